@@ -1,0 +1,497 @@
+"""Compiled kernels: vector fields per friction mode, Leine's switch model, and the Dormand-Prince 5(4)
+integrator with exact location of stick/slip events.
+
+The state layout is documented once in :mod:`drillnes.model`. Every kernel works on an extended state of
+``n + N_QUAD`` entries: the ``n`` model states followed by four quadratures used for the energy balance
+(motor work, friction dissipation at the upper and the lower disc, NES dashpot dissipation). Quadratures do
+not enter the step-size control, so the trajectory is the same whether or not they are used.
+
+Modes of a friction contact: ``SLIP_POS`` (+1, omega > 0), ``SLIP_NEG`` (-1, omega < 0), ``STICK`` (0).
+Disc 0 is the upper disc, disc 1 the lower disc.
+"""
+
+import numpy as np
+from numba import njit
+
+from .model import (P_B_L, P_B_U, P_C_A, P_DELTA_SL, P_J_ADD, P_J_L, P_J_U, P_K_M, P_K_NL, P_K_THETA,
+                    P_OMEGA_SL, P_T_CBL, P_T_SL, P_T_SU, P_U_C)
+
+STICK, SLIP_POS, SLIP_NEG = 0, 1, -1
+UPPER, LOWER = 0, 1
+N_QUAD = 4
+Q_MOTOR, Q_FRICTION_U, Q_FRICTION_L, Q_DAMPER = 0, 1, 2, 3
+
+# Kernel exit status.
+DONE, BUFFER_FULL, MAX_STEPS, STEP_UNDERFLOW, ZENO, NON_FINITE = 0, 1, 2, 3, 4, 5
+# Monitor record kinds.
+SECTION, OMEGA_L_MAX, OMEGA_L_MIN = 0, 1, 2
+
+# Dormand-Prince 5(4) tableau with Shampine's 4th-order dense output (as published; same numbers as in
+# Hairer-Norsett-Wanner and in scipy's RK45).
+RK_C = np.array([0.0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1.0])
+RK_A = np.array([
+    [0.0, 0.0, 0.0, 0.0, 0.0],
+    [1 / 5, 0.0, 0.0, 0.0, 0.0],
+    [3 / 40, 9 / 40, 0.0, 0.0, 0.0],
+    [44 / 45, -56 / 15, 32 / 9, 0.0, 0.0],
+    [19372 / 6561, -25360 / 2187, 64448 / 6561, -212 / 729, 0.0],
+    [9017 / 3168, -355 / 33, 46732 / 5247, 49 / 176, -5103 / 18656],
+])
+RK_B = np.array([35 / 384, 0.0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84])
+RK_E = np.array([-71 / 57600, 0.0, 71 / 16695, -71 / 1920, 17253 / 339200, -22 / 525, 1 / 40])
+RK_P = np.array([
+    [1.0, -8048581381 / 2820520608, 8663915743 / 2820520608, -12715105075 / 11282082432],
+    [0.0, 0.0, 0.0, 0.0],
+    [0.0, 131558114200 / 32700410799, -68118460800 / 10900136933, 87487479700 / 32700410799],
+    [0.0, -1754552775 / 470086768, 14199869525 / 1410260304, -10690763975 / 1880347072],
+    [0.0, 127303824393 / 49829197408, -318862633887 / 49829197408, 701980252875 / 199316789632],
+    [0.0, -282668133 / 205662961, 2019193451 / 616988883, -1453857185 / 822651844],
+    [0.0, 40617522 / 29380423, -110615467 / 29380423, 69997945 / 29380423],
+])
+
+
+@njit(cache=True)
+def applied_torque(disc, x, p, n):
+    """Torque on a disc from everything but its own friction [N m]."""
+    if disc == UPPER:
+        return p[P_K_M] * p[P_U_C] + p[P_K_THETA] * x[0]
+    t = -p[P_K_THETA] * x[0]
+    if n == 5:
+        t += p[P_K_NL] * x[3] ** 3 + p[P_C_A] * (x[4] - x[2])
+    return t
+
+
+@njit(cache=True)
+def static_limit(disc, p):
+    """Largest friction torque a stuck disc can hold [N m]: T_su, or T_cl(0) = T_sl."""
+    return p[P_T_SU] if disc == UPPER else p[P_T_SL]
+
+
+@njit(cache=True)
+def slip_friction(disc, sign, w, p):
+    """Friction torque in slip mode ``sign`` (+1/-1) at speed ``w``.
+
+    The viscous part is written ``b w`` rather than ``sign b |w|`` so the field of each slip mode extends
+    smoothly a little past w = 0, which keeps the Runge-Kutta stages accurate in a step that overshoots the
+    event. The Stribeck term is C^2 at w = 0 for delta_sl > 2."""
+    if disc == UPPER:
+        return sign * p[P_T_SU] + p[P_B_U] * w
+    r = abs(w) / p[P_OMEGA_SL]
+    stribeck = 0.0
+    if r > 0.0:
+        stribeck = np.exp(-(r ** p[P_DELTA_SL]))
+    else:
+        stribeck = 1.0
+    return sign * (p[P_T_CBL] + (p[P_T_SL] - p[P_T_CBL]) * stribeck) + p[P_B_L] * w
+
+
+@njit(cache=True)
+def _switch_friction(disc, w, t_app, j, p, eta, push):
+    """Leine's switch model: slip outside |w| <= eta; inside, stick (friction balances the applied torque
+    and the speed is pushed to zero at rate ``push``) if |T_app| <= T_s, else transition (friction T_s
+    sgn(T_app))."""
+    if w > eta:
+        return slip_friction(disc, 1.0, w, p)
+    if w < -eta:
+        return slip_friction(disc, -1.0, w, p)
+    ts = static_limit(disc, p)
+    if abs(t_app) <= ts:
+        return t_app + j * push * w
+    return ts if t_app > 0 else -ts
+
+
+@njit(cache=True)
+def switch_mode(disc, x, p, n, eta):
+    """Mode reported by the switch model for a disc: slip sign outside the band; stick, or the sign of the
+    applied torque (transition), inside it."""
+    w = x[1 + disc]
+    if w > eta:
+        return SLIP_POS
+    if w < -eta:
+        return SLIP_NEG
+    t = applied_torque(disc, x, p, n)
+    if abs(t) <= static_limit(disc, p):
+        return STICK
+    return SLIP_POS if t > 0 else SLIP_NEG
+
+
+@njit(cache=True)
+def rhs(x, modes, p, n, switch, eta, push, out):
+    """Extended vector field (model states, then quadratures) for the given disc modes, or the switch model."""
+    wu = x[1]
+    wl = x[2]
+    tu = applied_torque(UPPER, x, p, n)
+    tl = applied_torque(LOWER, x, p, n)
+    ju = p[P_J_U]
+    jl = p[P_J_L]
+    if switch:
+        fu = _switch_friction(UPPER, wu, tu, ju, p, eta, push)
+        fl = _switch_friction(LOWER, wl, tl, jl, p, eta, push)
+    else:
+        fu = tu if modes[0] == STICK else slip_friction(UPPER, float(modes[0]), wu, p)
+        fl = tl if modes[1] == STICK else slip_friction(LOWER, float(modes[1]), wl, p)
+    out[0] = wl - wu
+    out[1] = 0.0 if (not switch and modes[0] == STICK) else (tu - fu) / ju
+    out[2] = 0.0 if (not switch and modes[1] == STICK) else (tl - fl) / jl
+    damper = 0.0
+    if n == 5:
+        rel = x[4] - wl
+        torque = p[P_K_NL] * x[3] ** 3 + p[P_C_A] * rel
+        out[3] = rel
+        out[4] = -torque / p[P_J_ADD]
+        damper = p[P_C_A] * rel * rel
+    out[n + Q_MOTOR] = p[P_K_M] * p[P_U_C] * wu
+    out[n + Q_FRICTION_U] = fu * wu
+    out[n + Q_FRICTION_L] = fl * wl
+    out[n + Q_DAMPER] = damper
+
+
+@njit(cache=True)
+def mode_at_zero_speed(disc, x, p, n):
+    """Mode of a disc whose speed is zero: stick if the static friction can hold it, else slip in the
+    direction of the applied torque."""
+    t = applied_torque(disc, x, p, n)
+    if abs(t) <= static_limit(disc, p):
+        return STICK
+    return SLIP_POS if t > 0 else SLIP_NEG
+
+
+@njit(cache=True)
+def initial_modes(x, p, n, modes):
+    for d in range(2):
+        w = x[1 + d]
+        if w > 0:
+            modes[d] = SLIP_POS
+        elif w < 0:
+            modes[d] = SLIP_NEG
+        else:
+            modes[d] = mode_at_zero_speed(d, x, p, n)
+
+
+@njit(cache=True)
+def event_value(disc, mode, x, p, n):
+    """Positive inside the current mode; its zero is the switching event (speed reaching zero in slip,
+    |T_app| reaching T_s in stick)."""
+    if mode == STICK:
+        return static_limit(disc, p) - abs(applied_torque(disc, x, p, n))
+    return mode * x[1 + disc]
+
+
+@njit(cache=True)
+def _dopri_step(x, h, k, p, n, m, modes, switch, eta, push, xnew, err, tmp):
+    """One Dormand-Prince step; ``k[0]`` holds f(x) on entry, ``k[6]`` holds f(xnew) on exit."""
+    for s in range(1, 6):
+        for i in range(m):
+            acc = 0.0
+            for j in range(s):
+                acc += RK_A[s, j] * k[j, i]
+            tmp[i] = x[i] + h * acc
+        rhs(tmp, modes, p, n, switch, eta, push, k[s])
+    for i in range(m):
+        acc = 0.0
+        for j in range(6):
+            acc += RK_B[j] * k[j, i]
+        xnew[i] = x[i] + h * acc
+    rhs(xnew, modes, p, n, switch, eta, push, k[6])
+    for i in range(m):
+        acc = 0.0
+        for j in range(7):
+            acc += RK_E[j] * k[j, i]
+        err[i] = h * acc
+
+
+@njit(cache=True)
+def _dense(x, h, k, theta, m, out):
+    q = np.empty(7)
+    for j in range(7):
+        q[j] = theta * (RK_P[j, 0] + theta * (RK_P[j, 1] + theta * (RK_P[j, 2] + theta * RK_P[j, 3])))
+    for i in range(m):
+        acc = 0.0
+        for j in range(7):
+            acc += k[j, i] * q[j]
+        out[i] = x[i] + h * acc
+
+
+@njit(cache=True)
+def _error_norm(x, xnew, err, n, rtol, atol):
+    acc = 0.0
+    for i in range(n):
+        sc = atol + rtol * max(abs(x[i]), abs(xnew[i]))
+        acc += (err[i] / sc) ** 2
+    return np.sqrt(acc / n)
+
+
+@njit(cache=True)
+def _root_event(disc, mode, x, h, k, m, p, n, g0, g1, xd):
+    """Illinois regula falsi for the first zero of event_value along the dense output on [0, 1].
+    Returns theta on the far side of the surface (event value <= 0), so the new mode starts consistent."""
+    a, b = 0.0, 1.0
+    ga, gb = g0, g1
+    side = 0
+    for _ in range(100):
+        if b - a <= 4e-16:
+            break
+        c = b - gb * (b - a) / (gb - ga)
+        if not (a < c < b):
+            c = 0.5 * (a + b)
+        _dense(x, h, k, c, m, xd)
+        gc = event_value(disc, mode, xd, p, n)
+        if gc <= 0.0:
+            b, gb = c, gc
+            if side == -1:
+                ga *= 0.5
+            side = -1
+        else:
+            a, ga = c, gc
+            if side == 1:
+                gb *= 0.5
+            side = 1
+        if gc == 0.0:
+            break
+    return b
+
+
+@njit(cache=True)
+def _root_scalar(kind, x, h, k, m, p, n, modes, switch, eta, push, level, hi, g0, g1, xd, fd):
+    """Zero on [0, hi] of a monitor function along the dense output: kind SECTION, omega_l - level;
+    otherwise d omega_l / dt."""
+    a, b = 0.0, hi
+    ga, gb = g0, g1
+    side = 0
+    for _ in range(100):
+        if b - a <= 4e-16:
+            break
+        c = b - gb * (b - a) / (gb - ga)
+        if not (a < c < b):
+            c = 0.5 * (a + b)
+        _dense(x, h, k, c, m, xd)
+        if kind == SECTION:
+            gc = xd[2] - level
+        else:
+            rhs(xd, modes, p, n, switch, eta, push, fd)
+            gc = fd[2]
+        if (gc > 0) == (ga > 0):
+            a, ga = c, gc
+            if side == 1:
+                gb *= 0.5
+            side = 1
+        else:
+            b, gb = c, gc
+            if side == -1:
+                ga *= 0.5
+            side = -1
+        if gc == 0.0:
+            break
+    return 0.5 * (a + b)
+
+
+@njit(cache=True)
+def _initial_step(x, f0, p, n, m, modes, switch, eta, push, rtol, atol, span, tmp, f1):
+    d0 = 0.0
+    d1 = 0.0
+    for i in range(n):
+        sc = atol + rtol * abs(x[i])
+        d0 += (x[i] / sc) ** 2
+        d1 += (f0[i] / sc) ** 2
+    d0 = np.sqrt(d0 / n)
+    d1 = np.sqrt(d1 / n)
+    h0 = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
+    h0 = min(h0, span)
+    for i in range(m):
+        tmp[i] = x[i] + h0 * f0[i]
+    rhs(tmp, modes, p, n, switch, eta, push, f1)
+    d2 = 0.0
+    for i in range(n):
+        sc = atol + rtol * abs(x[i])
+        d2 += ((f1[i] - f0[i]) / sc) ** 2
+    d2 = np.sqrt(d2 / n) / h0
+    if max(d1, d2) <= 1e-15:
+        h1 = max(1e-6, h0 * 1e-3)
+    else:
+        h1 = (0.01 / max(d1, d2)) ** 0.2
+    return min(100 * h0, h1, span)
+
+
+@njit(cache=True)
+def integrate_kernel(p, n, switch, eta, push, x, modes, t, t_end, h, h_max, rtol, atol, max_steps,
+                     t_eval, i_eval, out_y, out_modes,
+                     ev_t, ev_disc, ev_from, ev_to, ev_x, i_ev,
+                     mon_t, mon_kind, mon_x, i_mon, section_level, counters):
+    """Integrate from ``t`` to ``t_end``, resumable.
+
+    ``x`` (extended state) and ``modes`` are updated in place. ``counters`` = [steps, rejected steps,
+    rhs evaluations, events]. Dense samples are written at ``t_eval[i_eval:]``; events (time, disc, old and
+    new mode, state) and monitor records (Poincare crossings omega_l = section_level upward, extrema of
+    omega_l) into their buffers. Returns (status, t, h, i_eval, i_ev, i_mon). With BUFFER_FULL the caller
+    enlarges the buffers and calls again with the returned t and h."""
+    m = n + N_QUAD
+    k = np.empty((7, m))
+    xnew = np.empty(m)
+    err = np.empty(m)
+    tmp = np.empty(m)
+    xd = np.empty(m)
+    fd = np.empty(m)
+    n_eval = t_eval.shape[0]
+    ev_cap = ev_t.shape[0]
+    mon_cap = mon_t.shape[0]
+
+    while i_eval < n_eval and t_eval[i_eval] <= t:
+        out_y[i_eval, :] = x
+        out_modes[i_eval, 0] = modes[0]
+        out_modes[i_eval, 1] = modes[1]
+        i_eval += 1
+
+    rhs(x, modes, p, n, switch, eta, push, k[0])
+    counters[2] += 1
+    if h <= 0.0:
+        h = _initial_step(x, k[0], p, n, m, modes, switch, eta, push, rtol, atol, t_end - t, tmp, fd)
+        counters[2] += 1
+    h = min(h, h_max)
+    zeno_t0 = t
+    zeno_count = 0
+    eps = 2.220446049250313e-16
+
+    while t < t_end:
+        if ev_cap - i_ev < 4 or mon_cap - i_mon < 8:
+            return BUFFER_FULL, t, h, i_eval, i_ev, i_mon
+        if counters[0] >= max_steps:
+            return MAX_STEPS, t, h, i_eval, i_ev, i_mon
+        if h < 16 * eps * max(1.0, abs(t)):
+            return STEP_UNDERFLOW, t, h, i_eval, i_ev, i_mon
+        last = t + h >= t_end
+        h_try = t_end - t if last else h
+        _dopri_step(x, h_try, k, p, n, m, modes, switch, eta, push, xnew, err, tmp)
+        counters[2] += 6
+        errn = _error_norm(x, xnew, err, n, rtol, atol)
+        if not np.isfinite(errn):
+            counters[1] += 1
+            h = 0.2 * h_try
+            if h < 16 * eps * max(1.0, abs(t)):
+                return NON_FINITE, t, h, i_eval, i_ev, i_mon
+            continue
+        if errn > 1.0:
+            counters[1] += 1
+            h = h_try * max(0.2, 0.9 * errn ** -0.2)
+            continue
+        counters[0] += 1
+
+        # Earliest switching event inside the accepted step.
+        theta_end = 1.0
+        event_disc = -1
+        if not switch:
+            for d in range(2):
+                g1 = event_value(d, modes[d], xnew, p, n)
+                if g1 < 0.0:
+                    g0 = event_value(d, modes[d], x, p, n)
+                    th = 0.0 if g0 <= 0.0 else _root_event(d, modes[d], x, h_try, k, m, p, n, g0, g1, xd)
+                    if th < theta_end or event_disc < 0:
+                        theta_end = th
+                        event_disc = d
+        if event_disc >= 0:
+            _dense(x, h_try, k, theta_end, m, xnew)
+            t_new = t + theta_end * h_try
+        else:
+            t_new = t_end if last else t + h_try
+
+        # Dense samples on (t, t_new].
+        while i_eval < n_eval and t_eval[i_eval] <= t_new:
+            th = (t_eval[i_eval] - t) / h_try
+            _dense(x, h_try, k, th, m, xd)
+            out_y[i_eval, :] = xd
+            if switch:
+                out_modes[i_eval, 0] = switch_mode(UPPER, xd, p, n, eta)
+                out_modes[i_eval, 1] = switch_mode(LOWER, xd, p, n, eta)
+            else:
+                out_modes[i_eval, 0] = modes[0]
+                out_modes[i_eval, 1] = modes[1]
+            i_eval += 1
+
+        # Monitors on [t, t_new]: Poincare section omega_l = level (upward) and extrema of omega_l.
+        if theta_end > 0.0:
+            s0 = x[2] - section_level
+            s1 = xnew[2] - section_level
+            if s0 < 0.0 and s1 >= 0.0:
+                th = _root_scalar(SECTION, x, h_try, k, m, p, n, modes, switch, eta, push, section_level,
+                                  theta_end, s0, s1, xd, fd)
+                _dense(x, h_try, k, th, m, xd)
+                mon_t[i_mon] = t + th * h_try
+                mon_kind[i_mon] = SECTION
+                mon_x[i_mon, :] = xd
+                i_mon += 1
+            a0 = k[0, 2]
+            if event_disc >= 0:
+                rhs(xnew, modes, p, n, switch, eta, push, fd)
+                counters[2] += 1
+                a1 = fd[2]
+            else:
+                a1 = k[6, 2]
+            if (a0 > 0.0 and a1 <= 0.0) or (a0 < 0.0 and a1 >= 0.0):
+                th = _root_scalar(OMEGA_L_MAX, x, h_try, k, m, p, n, modes, switch, eta, push, 0.0,
+                                  theta_end, a0, a1, xd, fd)
+                _dense(x, h_try, k, th, m, xd)
+                if abs(xd[2]) > eta:
+                    mon_t[i_mon] = t + th * h_try
+                    mon_kind[i_mon] = OMEGA_L_MAX if a0 > 0.0 else OMEGA_L_MIN
+                    mon_x[i_mon, :] = xd
+                    i_mon += 1
+
+        t = t_new
+        for i in range(m):
+            x[i] = xnew[i]
+
+        if event_disc >= 0:
+            # Apply the event, and any simultaneous one at the other disc.
+            for d in (event_disc, 1 - event_disc):
+                if d != event_disc and event_value(d, modes[d], x, p, n) > 0.0:
+                    continue
+                old = modes[d]
+                if old == STICK:
+                    new = SLIP_POS if applied_torque(d, x, p, n) > 0 else SLIP_NEG
+                else:
+                    x[1 + d] = 0.0
+                    new = mode_at_zero_speed(d, x, p, n)
+                modes[d] = new
+                ev_t[i_ev] = t
+                ev_disc[i_ev] = d
+                ev_from[i_ev] = old
+                ev_to[i_ev] = new
+                ev_x[i_ev, :] = x
+                i_ev += 1
+                counters[3] += 1
+            if t - zeno_t0 > 1e-9 * max(1.0, abs(t)):
+                zeno_t0 = t
+                zeno_count = 0
+            else:
+                zeno_count += 1
+                if zeno_count > 200:
+                    return ZENO, t, h, i_eval, i_ev, i_mon
+            rhs(x, modes, p, n, switch, eta, push, k[0])
+            counters[2] += 1
+        else:
+            if switch:
+                for d in range(2):
+                    new = switch_mode(d, x, p, n, eta)
+                    if new != modes[d]:
+                        ev_t[i_ev] = t
+                        ev_disc[i_ev] = d
+                        ev_from[i_ev] = modes[d]
+                        ev_to[i_ev] = new
+                        ev_x[i_ev, :] = x
+                        i_ev += 1
+                        counters[3] += 1
+                        modes[d] = new
+            for i in range(m):
+                k[0, i] = k[6, i]
+        factor = 10.0 if errn == 0.0 else min(10.0, max(0.2, 0.9 * errn ** -0.2))
+        h = min(h_try * factor, h_max)
+    return DONE, t, h, i_eval, i_ev, i_mon
+
+
+@njit(cache=True)
+def rhs_model(x, modes, p, n, out):
+    """Model vector field in given modes, without quadratures; ``out`` has length n (for Python callers)."""
+    full = np.empty(n + N_QUAD)
+    xe = np.zeros(n + N_QUAD)
+    xe[:n] = x[:n]
+    rhs(xe, modes, p, n, False, 0.0, 0.0, full)
+    out[:] = full[:n]

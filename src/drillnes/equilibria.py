@@ -1,0 +1,157 @@
+"""Equilibria of the algebraic inclusion, their linear stability, and Hopf points.
+
+For u_c >= 0 the inclusion 0 in f(x) has (state layout in :mod:`drillnes.model`):
+
+* for k_m u_c <= T_su + T_sl (u_c <= u_E): a *stuck equilibrium set*, both discs at rest and the twist in
+  the interval where both static frictions hold, |k_m u_c + k_theta alpha| <= T_su and |k_theta alpha| <= T_sl
+  (branch e1). It attracts nearby states (friction holds both discs), so drillnes counts it as stable.
+* for u_c > u_E: one slipping equilibrium omega_u = omega_l (= omega_a) = w > 0 with
+  k_theta alpha = -T_cl(w), alpha_a = 0 and k_m u_c = T_su + b_u w + T_cl(w). drillnes parametrises it by w,
+  which makes u_c(w) explicit (it is monotonic for Table 2 since b_u dominates the Stribeck slope).
+
+NES and the neutral eigenvalue: the NES spring k_nl alpha_a^3 has no linear term, so the Jacobian has a zero
+row and column for alpha_a and one eigenvalue exactly 0. That direction is not unstable: the cubic spring and
+the dashpot bring alpha_a back (a nonlinear, algebraic decay), so drillnes decides local stability from the
+other eigenvalues and reports the neutral one separately (``neutral`` in :class:`Equilibrium`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import brentq
+
+from .model import Model, ParameterError
+
+
+@dataclass(frozen=True)
+class Equilibrium:
+    """A slipping equilibrium (or, with ``stuck``, the stuck set: ``alpha_range``)."""
+
+    u_c: float
+    omega: float                    # common speed of all discs [rad/s]
+    state: np.ndarray               # full state in the model layout (alpha at the middle of the set if stuck)
+    stuck: bool
+    alpha_range: tuple[float, float] | None
+    eigenvalues: np.ndarray         # eigenvalues deciding stability (the NES neutral one removed)
+    neutral: int                    # number of neutral eigenvalues removed (1 with NES: alpha_a)
+    stable: bool
+
+    @property
+    def max_real(self) -> float:
+        return float(np.max(self.eigenvalues.real)) if self.eigenvalues.size else -np.inf
+
+
+def stuck_voltage(model: Model) -> float:
+    """u_E = (T_su + T_sl) / k_m: the largest voltage at which both discs can stay stuck [V]."""
+    d = model.drillstring
+    return (d.T_su + d.T_sl) / d.k_m
+
+
+def voltage_of_speed(model: Model, w):
+    """Input voltage whose slipping equilibrium has speed w > 0 [V]."""
+    d = model.drillstring
+    return (d.upper_friction_magnitude(w) + d.lower_friction_magnitude(w)) / d.k_m
+
+
+def slipping_equilibrium_speed(model: Model, u_c: float) -> float | None:
+    """Speed w of the slipping equilibrium at u_c, or None when u_c <= u_E (no slip equilibrium)."""
+    u = abs(float(u_c))
+    if u <= stuck_voltage(model):
+        return None
+    hi = 1.0
+    while voltage_of_speed(model, hi) < u:
+        hi *= 2.0
+        if hi > 1e12:
+            raise ParameterError(f"no slipping equilibrium found for u_c = {u_c}")
+    w = brentq(lambda w: voltage_of_speed(model, w) - u, 0.0, hi, xtol=1e-15, rtol=1e-15, maxiter=200)
+    return float(np.copysign(w, u_c))
+
+
+def jacobian(model: Model, w: float) -> np.ndarray:
+    """Jacobian of the vector field at the slipping equilibrium of speed w > 0 (full model layout)."""
+    d = model.drillstring
+    dTl = float(d.lower_friction_slope(abs(w)))
+    n = model.n_states
+    jac = np.zeros((n, n))
+    jac[0, 1], jac[0, 2] = -1.0, 1.0
+    jac[1, 0], jac[1, 1] = d.k_theta / d.J_u, -d.b_u / d.J_u
+    jac[2, 0], jac[2, 2] = -d.k_theta / d.J_l, -dTl / d.J_l
+    if model.nes is not None:
+        c, ja = model.nes.c_a, model.nes.J_add
+        # d/d alpha_a of k_nl alpha_a^3 is 0 at alpha_a = 0: the neutral direction.
+        jac[2, 2] -= c / d.J_l
+        jac[2, 4] = c / d.J_l
+        jac[3, 2], jac[3, 4] = -1.0, 1.0
+        jac[4, 2], jac[4, 4] = c / ja, -c / ja
+    return jac
+
+
+def _deciding_eigenvalues(model: Model, w: float) -> tuple[np.ndarray, int]:
+    jac = jacobian(model, w)
+    if model.nes is None:
+        return np.linalg.eigvals(jac), 0
+    keep = [0, 1, 2, 4]  # alpha_a's column is zero, so its eigenvalue 0 splits off exactly
+    return np.linalg.eigvals(jac[np.ix_(keep, keep)]), 1
+
+
+def critical_real_part(model: Model, w: float) -> float:
+    """Largest real part among the stability-deciding eigenvalues at speed w."""
+    return float(np.max(_deciding_eigenvalues(model, w)[0].real))
+
+
+def equilibrium(model: Model, u_c: float) -> Equilibrium:
+    """The equilibrium (slipping) or the stuck equilibrium set at u_c >= 0."""
+    u = float(u_c)
+    if not np.isfinite(u) or u < 0:
+        raise ParameterError(f"u_c must be finite and >= 0, got {u_c}")
+    d = model.drillstring
+    n = model.n_states
+    w = slipping_equilibrium_speed(model, u)
+    if w is None:
+        lo = max(-d.T_sl, -d.T_su - d.k_m * u) / d.k_theta
+        hi = min(d.T_sl, d.T_su - d.k_m * u) / d.k_theta
+        x = np.zeros(n)
+        x[0] = 0.5 * (lo + hi)
+        return Equilibrium(u, 0.0, x, True, (lo, hi), np.array([]), 0, True)
+    x = np.zeros(n)
+    x[0] = -float(d.lower_friction_magnitude(w)) / d.k_theta
+    x[1] = x[2] = w
+    if n == 5:
+        x[4] = w
+    eig, neutral = _deciding_eigenvalues(model, w)
+    return Equilibrium(u, w, x, False, None, eig, neutral, bool(np.max(eig.real) < 0))
+
+
+def hopf_points(model: Model, u_max: float = 10.0, n_grid: int = 4000) -> list[dict]:
+    """Hopf points of the slipping equilibria with u_E < u_c <= u_max, ascending: roots of the critical
+    real part along the branch (bracketed on a grid in w, refined by Brent's method to ~1e-14 in w)."""
+    w_max = slipping_equilibrium_speed(model, u_max) if u_max > stuck_voltage(model) else None
+    if w_max is None:
+        return []
+    # Dense near w = 0, where the Stribeck slope varies fastest.
+    ws = w_max * np.linspace(1e-9, 1.0, n_grid) ** 2
+    re = np.array([critical_real_part(model, w) for w in ws])
+    out = []
+    for i in np.nonzero(np.sign(re[:-1]) != np.sign(re[1:]))[0]:
+        w = brentq(lambda w: critical_real_part(model, w), ws[i], ws[i + 1], xtol=1e-15, rtol=1e-15)
+        eig, _ = _deciding_eigenvalues(model, w)
+        j = int(np.argmax(eig.real))
+        out.append({"u": float(voltage_of_speed(model, w)), "omega": float(w),
+                    "frequency_hz": float(abs(eig[j].imag) / (2 * np.pi)),
+                    "direction": "loses stability" if re[i] < 0 else "gains stability"})
+    return out
+
+
+def equilibrium_curve(model: Model, u_min: float = 0.0, u_max: float = 4.2, n: int = 421) -> dict:
+    """Sampled equilibrium branch: voltage, speed, twist (stuck: both ends of the set), stability."""
+    if not (np.isfinite(u_min) and np.isfinite(u_max)) or u_min < 0 or u_max <= u_min:
+        raise ParameterError(f"need 0 <= u_min < u_max, got u_min={u_min}, u_max={u_max}")
+    us = np.linspace(u_min, u_max, n)
+    eqs = [equilibrium(model, u) for u in us]
+    return {"u": us, "wl": np.array([e.omega for e in eqs]), "alpha": np.array([e.state[0] for e in eqs]),
+            "alpha_min": np.array([e.alpha_range[0] if e.stuck else e.state[0] for e in eqs]),
+            "alpha_max": np.array([e.alpha_range[1] if e.stuck else e.state[0] for e in eqs]),
+            "stuck": np.array([e.stuck for e in eqs]), "stable": np.array([e.stable for e in eqs]),
+            "max_real": np.array([e.max_real for e in eqs])}

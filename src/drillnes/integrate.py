@@ -1,0 +1,246 @@
+"""Integration of the differential inclusion: exact event-driven stick/slip, or Leine's switch model.
+
+One front function, :func:`simulate`, returns a :class:`Trajectory` shaped like scipy's ``OdeResult``
+(``t``, ``y`` with one row per state, ``status``, ``message``, ``success``) plus disc modes, the list of
+switching events, Poincare-section and extremum records, energy quadratures and counters.
+
+``method="event"`` (default): Dormand-Prince 5(4) on each smooth mode; every switching event (a disc's speed
+reaching zero, a stuck disc's applied torque reaching its static limit, velocity reversal) is located on the
+dense output by regula falsi, the step is cut there and the integration restarts in the new mode. Both discs
+switch independently.
+
+``method="switch"``: Leine's switch model (Sec. 3.1): a band |omega| <= eta around each switching surface;
+inside it, stick (friction equals the applied torque, plus a term ``J * push * omega`` that drives the
+speed to zero at rate ``push``) when |T_app| <= T_s, otherwise transition (friction T_s sgn(T_app)). The
+adaptive step-size control resolves the band. Results depend on eta: report it (``settings``).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import _kernels as K
+from .model import Model, ParameterError, initial_state
+
+MODE_NAMES = {K.STICK: "stick", K.SLIP_POS: "slip+", K.SLIP_NEG: "slip-"}
+DISC_NAMES = ("upper", "lower")
+STATUS_MESSAGES = {
+    K.DONE: "integration reached t_end",
+    K.MAX_STEPS: "maximum number of steps reached",
+    K.STEP_UNDERFLOW: "step size underflow",
+    K.ZENO: "event storm (Zeno behaviour): too many switching events in a vanishing time",
+    K.NON_FINITE: "non-finite state",
+}
+QUADRATURE_NAMES = ("motor_work", "upper_friction_dissipation", "lower_friction_dissipation",
+                    "damper_dissipation")
+
+
+class IntegrationError(RuntimeError):
+    """The integration could not reach t_end; carries the time and state where it stopped."""
+
+    def __init__(self, message: str, t: float, state: np.ndarray):
+        super().__init__(f"{message} at t = {t:.9g} s, state = {np.array2string(state, precision=6)}")
+        self.t = t
+        self.state = state
+
+
+@dataclass(frozen=True)
+class SolverSettings:
+    """Solver settings; all of them travel with saved results."""
+
+    method: str = "event"
+    rtol: float = 1e-9
+    atol: float = 1e-11
+    eta: float = 1e-5          # switch model: half-width of the band around omega = 0 [rad/s]
+    push: float = 100.0        # switch model: rate driving omega to zero in the stick band [1/s]
+    h_max: float = np.inf      # largest step [s]
+    max_steps: int = 20_000_000
+
+    def __post_init__(self):
+        if self.method not in ("event", "switch"):
+            raise ParameterError(f"unknown method {self.method!r}; use 'event' or 'switch'")
+        for name in ("rtol", "atol", "eta", "h_max"):
+            v = getattr(self, name)
+            if not (v > 0) or np.isnan(v):
+                raise ParameterError(f"{name} must be > 0, got {v}")
+        if not (self.push >= 0 and np.isfinite(self.push)):
+            raise ParameterError(f"push must be finite and >= 0, got {self.push}")
+        if int(self.max_steps) < 1:
+            raise ParameterError(f"max_steps must be >= 1, got {self.max_steps}")
+
+    def attrs(self) -> dict:
+        return {"method": self.method, "rtol": self.rtol, "atol": self.atol, "eta": self.eta,
+                "push": self.push, "h_max": float(self.h_max), "max_steps": int(self.max_steps)}
+
+
+@dataclass
+class Events:
+    """Switching events: time, disc (0 upper, 1 lower), old and new mode, extended state after the event."""
+
+    t: np.ndarray
+    disc: np.ndarray
+    old_mode: np.ndarray
+    new_mode: np.ndarray
+    state: np.ndarray
+
+    def __len__(self):
+        return self.t.size
+
+    def describe(self, i: int) -> str:
+        return (f"t={self.t[i]:.6f} s {DISC_NAMES[self.disc[i]]} disc: "
+                f"{MODE_NAMES[int(self.old_mode[i])]} -> {MODE_NAMES[int(self.new_mode[i])]}")
+
+
+@dataclass
+class Monitors:
+    """Located crossings of the Poincare section omega_l = ``section_level`` (upward) and extrema of
+    omega_l while the lower disc slips; each with its time and model state (rows)."""
+
+    section_level: float
+    section_t: np.ndarray
+    section_x: np.ndarray
+    max_t: np.ndarray
+    max_x: np.ndarray
+    min_t: np.ndarray
+    min_x: np.ndarray
+
+
+@dataclass
+class Trajectory:
+    """Result of :func:`simulate`, after ``scipy.integrate.OdeResult``.
+
+    ``t`` (N,), ``y`` (n, N) model states in the layout of :mod:`drillnes.model`, ``modes`` (2, N) disc modes
+    (0 stick, +1/-1 slip), ``quadratures`` (4, N) motor work and dissipations [J] since t0 (names in
+    ``QUADRATURE_NAMES``), ``events``, ``monitors``, ``stats`` (steps, rejected, rhs_evals, events, wall_s)."""
+
+    t: np.ndarray
+    y: np.ndarray
+    modes: np.ndarray
+    quadratures: np.ndarray
+    events: Events
+    monitors: Monitors
+    stats: dict
+    status: int
+    message: str
+    model: Model
+    u_c: float
+    settings: SolverSettings
+    t_final: float
+    final_state: np.ndarray
+    final_modes: np.ndarray = field(default_factory=lambda: np.zeros(2, dtype=np.int8))
+
+    @property
+    def success(self) -> bool:
+        return self.status == K.DONE
+
+
+def _grow(a: np.ndarray, new_len: int) -> np.ndarray:
+    out = np.empty((new_len,) + a.shape[1:], dtype=a.dtype)
+    out[: a.shape[0]] = a
+    return out
+
+
+def default_section_level(model: Model, u_c: float) -> float:
+    """Speed of the slipping equilibrium at u_c (the natural Poincare level), or 0.1 rad/s below u_E."""
+    from .equilibria import slipping_equilibrium_speed
+
+    w = slipping_equilibrium_speed(model, u_c)
+    return 0.1 if w is None else w
+
+
+def simulate(model: Model, u_c: float, t_end: float = 400.0, x0=None, *, t0: float = 0.0,
+             t_eval=None, dt: float = 0.01, settings: SolverSettings | None = None,
+             section_level: float | None = None, raise_on_failure: bool = True, **solver_options) -> Trajectory:
+    """Integrate the drill string (with its NES, if any) at constant input voltage ``u_c`` [V].
+
+    ``x0``: initial state (rest when None). ``t_eval``: sample times (default every ``dt`` s from t0 to
+    t_end). ``settings`` or keyword ``solver_options`` (``method``, ``rtol``, ``atol``, ``eta``, ``push``,
+    ``h_max``, ``max_steps``) choose the solver. A run that cannot reach ``t_end`` raises
+    :class:`IntegrationError` naming time and state (or, with ``raise_on_failure=False``, returns the partial
+    result with ``success`` False)."""
+    if settings is None:
+        settings = SolverSettings(**solver_options)
+    elif solver_options:
+        raise TypeError("give either settings or solver options, not both")
+    t0 = float(t0)
+    t_end = float(t_end)
+    if not np.isfinite(t_end) or t_end <= t0:
+        raise ParameterError(f"t_end must be finite and > t0 = {t0}, got {t_end}")
+    n = model.n_states
+    p = model.parameter_vector(u_c)
+    x = np.zeros(n + K.N_QUAD)
+    x[:n] = initial_state(model, x0)
+    if t_eval is None:
+        if not dt > 0:
+            raise ParameterError(f"dt must be > 0, got {dt}")
+        t_eval = np.arange(0, int(np.floor((t_end - t0) / dt + 1e-9)) + 1) * dt + t0
+    t_eval = np.asarray(t_eval, dtype=float)
+    if t_eval.ndim != 1 or np.any(np.diff(t_eval) < 0) or (t_eval.size and (t_eval[0] < t0 or t_eval[-1] > t_end)):
+        raise ParameterError("t_eval must be sorted and lie within [t0, t_end]")
+    level = default_section_level(model, u_c) if section_level is None else float(section_level)
+
+    switch = settings.method == "switch"
+    modes = np.zeros(2, dtype=np.int64)
+    if switch:
+        for d in range(2):
+            modes[d] = K.switch_mode(d, x, p, n, settings.eta)
+    else:
+        K.initial_modes(x, p, n, modes)
+    out_y = np.empty((t_eval.size, n + K.N_QUAD))
+    out_modes = np.empty((t_eval.size, 2), dtype=np.int8)
+    cap = 1024
+    ev_t = np.empty(cap)
+    ev_disc = np.empty(cap, dtype=np.int8)
+    ev_from = np.empty(cap, dtype=np.int8)
+    ev_to = np.empty(cap, dtype=np.int8)
+    ev_x = np.empty((cap, n + K.N_QUAD))
+    mcap = 1024
+    mon_t = np.empty(mcap)
+    mon_kind = np.empty(mcap, dtype=np.int8)
+    mon_x = np.empty((mcap, n + K.N_QUAD))
+    counters = np.zeros(4, dtype=np.int64)
+    t, h, i_eval, i_ev, i_mon = t0, 0.0, 0, 0, 0
+    wall = time.perf_counter()
+    while True:
+        status, t, h, i_eval, i_ev, i_mon = K.integrate_kernel(
+            p, n, switch, settings.eta, settings.push, x, modes, t, t_end, h, settings.h_max,
+            settings.rtol, settings.atol, int(settings.max_steps), t_eval, i_eval, out_y, out_modes,
+            ev_t, ev_disc, ev_from, ev_to, ev_x, i_ev, mon_t, mon_kind, mon_x, i_mon, level, counters)
+        if status != K.BUFFER_FULL:
+            break
+        if ev_t.size - i_ev < 4:
+            cap = 2 * ev_t.size
+            ev_t, ev_disc, ev_from, ev_to, ev_x = (_grow(a, cap) for a in (ev_t, ev_disc, ev_from, ev_to, ev_x))
+        if mon_t.size - i_mon < 8:
+            mcap = 2 * mon_t.size
+            mon_t, mon_kind, mon_x = (_grow(a, mcap) for a in (mon_t, mon_kind, mon_x))
+    wall = time.perf_counter() - wall
+
+    kinds = mon_kind[:i_mon]
+    mt, mx = mon_t[:i_mon], mon_x[:i_mon, :n]
+    monitors = Monitors(level, mt[kinds == K.SECTION], mx[kinds == K.SECTION],
+                        mt[kinds == K.OMEGA_L_MAX], mx[kinds == K.OMEGA_L_MAX],
+                        mt[kinds == K.OMEGA_L_MIN], mx[kinds == K.OMEGA_L_MIN])
+    events = Events(ev_t[:i_ev].copy(), ev_disc[:i_ev].copy(), ev_from[:i_ev].copy(), ev_to[:i_ev].copy(),
+                    ev_x[:i_ev].copy())
+    stats = {"steps": int(counters[0]), "rejected": int(counters[1]), "rhs_evals": int(counters[2]),
+             "events": int(counters[3]), "wall_s": wall}
+    result = Trajectory(
+        t=t_eval[:i_eval].copy(), y=out_y[:i_eval, :n].T.copy(), modes=out_modes[:i_eval].T.copy(),
+        quadratures=out_y[:i_eval, n:].T.copy(), events=events, monitors=monitors, stats=stats,
+        status=int(status), message=STATUS_MESSAGES[int(status)], model=model, u_c=float(u_c),
+        settings=settings, t_final=float(t), final_state=x[:n].copy(), final_modes=modes.astype(np.int8))
+    if status != K.DONE and raise_on_failure:
+        raise IntegrationError(result.message, float(t), x[:n].copy())
+    return result
+
+
+def vector_field(model: Model, u_c: float, x, modes) -> np.ndarray:
+    """The model's vector field at state ``x`` in the given disc modes (0 stick, +1/-1 slip)."""
+    n = model.n_states
+    out = np.empty(n)
+    K.rhs_model(np.asarray(x, dtype=float), np.asarray(modes, dtype=np.int64), model.parameter_vector(u_c), n, out)
+    return out

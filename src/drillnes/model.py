@@ -1,0 +1,289 @@
+"""Drill-string and NES model: parameters, presets, friction laws, equations of motion.
+
+State layout (the one place it is defined; everything else refers here)
+-----------------------------------------------------------------------
+Without NES, ``x = (alpha, omega_u, omega_l)``; with NES,
+``x = (alpha, omega_u, omega_l, alpha_a, omega_a)``, where
+
+* ``alpha   = theta_l - theta_u``  twist of the torsional spring [rad]
+* ``omega_u``                      upper-disc speed [rad/s]
+* ``omega_l``                      lower-disc speed [rad/s]
+* ``alpha_a = theta_a - theta_l``  twist of the NES cubic spring [rad]
+* ``omega_a``                      absolute NES-disc speed [rad/s]
+
+Equations of motion (Eqs. 1-5 and 12 of Viguie et al. 2009)::
+
+    alpha'   = omega_l - omega_u
+    J_u omega_u' = k_m u_c + k_theta alpha - T_fu(omega_u)
+    J_l omega_l' = -k_theta alpha + k_nl alpha_a^3 + c_a (omega_a - omega_l) - T_fl(omega_l)
+    alpha_a' = omega_a - omega_l
+    J_add omega_a' = -k_nl alpha_a^3 - c_a (omega_a - omega_l)
+
+Erratum: Eq. (12) of the paper prints the argument of T_fu as ``alpha' + omega_l``. Since
+``alpha = theta_l - theta_u`` the upper-disc speed is ``omega_u = omega_l - alpha'``, consistent with the
+inertia term ``J_u (omega_l' - alpha'') = J_u omega_u'`` of the same equation; drillnes uses ``T_fu(omega_u)``.
+
+Friction (set-valued at zero speed)::
+
+    T_fu in T_cu(w) sgn(w),  T_cu(w) = T_su + b_u |w|,                        [-T_su, T_su] at w = 0
+    T_fl in T_cl(w) sgn(w),  T_cl(w) = T_cbl + (T_sl - T_cbl) exp(-|w/omega_sl|^delta_sl) + b_l |w|,
+                                                                            [-T_sl, T_sl] at w = 0
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, fields, replace
+
+import numpy as np
+
+# Indices into the state vector (see the module docstring).
+ALPHA, OMEGA_U, OMEGA_L, ALPHA_A, OMEGA_A = 0, 1, 2, 3, 4
+STATE_NAMES_2DOF = ("alpha", "omega_u", "omega_l")
+STATE_NAMES_NES = ("alpha", "omega_u", "omega_l", "alpha_a", "omega_a")
+STATE_UNITS = {"alpha": "rad", "omega_u": "rad/s", "omega_l": "rad/s", "alpha_a": "rad", "omega_a": "rad/s"}
+
+# Layout of the flat parameter vector handed to the compiled kernels.
+(P_J_U, P_K_M, P_T_SU, P_B_U, P_K_THETA, P_J_L, P_T_SL, P_T_CBL, P_OMEGA_SL, P_DELTA_SL, P_B_L,
+ P_K_NL, P_J_ADD, P_C_A, P_U_C) = range(15)
+N_PARAMS = 15
+
+
+class ParameterError(ValueError):
+    """A model parameter, preset name or model file is invalid."""
+
+
+@dataclass(frozen=True)
+class Param:
+    """Description of one parameter: unit, meaning and admissible sign."""
+
+    unit: str
+    meaning: str
+    positive: bool = True  # strictly positive; otherwise non-negative
+
+
+DRILLSTRING_PARAMS = {
+    "J_u": Param("kg m^2", "inertia of the upper disc"),
+    "k_m": Param("N m/V", "motor constant"),
+    "T_su": Param("N m", "static (and Coulomb) friction torque at the upper disc"),
+    "b_u": Param("N m s/rad", "viscous friction coefficient at the upper disc", positive=False),
+    "k_theta": Param("N m/rad", "torsional stiffness of the string"),
+    "J_l": Param("kg m^2", "inertia of the lower disc"),
+    "T_sl": Param("N m", "static friction torque at the lower disc"),
+    "T_cbl": Param("N m", "Coulomb friction torque at the lower disc", positive=False),
+    "omega_sl": Param("rad/s", "Stribeck velocity at the lower disc"),
+    "delta_sl": Param("1", "Stribeck shape parameter"),
+    "b_l": Param("N m s/rad", "viscous friction coefficient at the lower disc", positive=False),
+}
+NES_PARAMS = {
+    "k_nl": Param("N m/rad^3", "cubic stiffness of the NES spring"),
+    "J_add": Param("kg m^2", "inertia of the NES disc"),
+    "c_a": Param("N m s/rad", "NES dashpot coefficient", positive=False),
+}
+
+
+def _check(name: str, value, spec: Param) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{name} must be a number, got {value!r}") from None
+    if not math.isfinite(v):
+        raise ParameterError(f"{name} must be finite, got {v}")
+    if spec.positive and v <= 0:
+        raise ParameterError(f"{name} must be > 0 ({spec.meaning}), got {v}")
+    if not spec.positive and v < 0:
+        raise ParameterError(f"{name} must be >= 0 ({spec.meaning}), got {v}")
+    return v
+
+
+@dataclass(frozen=True)
+class DrillString:
+    """Two-disc drill string of the TU/e set-up (Table 2). Units as in ``DRILLSTRING_PARAMS``."""
+
+    J_u: float = 0.4765
+    k_m: float = 4.3228
+    T_su: float = 0.37975
+    b_u: float = 2.4245
+    k_theta: float = 0.0775
+    J_l: float = 0.0414
+    T_sl: float = 0.2781
+    T_cbl: float = 0.0473
+    omega_sl: float = 1.4302
+    delta_sl: float = 2.0575
+    b_l: float = 0.0105
+
+    def __post_init__(self):
+        for f in fields(self):
+            object.__setattr__(self, f.name, _check(f.name, getattr(self, f.name), DRILLSTRING_PARAMS[f.name]))
+
+    @property
+    def J_tot(self) -> float:
+        """Total rotating inertia J_u + J_l [kg m^2]."""
+        return self.J_u + self.J_l
+
+    def upper_friction_magnitude(self, omega):
+        """T_cu(omega) = T_su + b_u |omega| [N m] (Eq. 4)."""
+        return self.T_su + self.b_u * np.abs(omega)
+
+    def lower_friction_magnitude(self, omega):
+        """T_cl(omega), the Stribeck curve of Eq. (5) [N m]."""
+        w = np.abs(omega)
+        return self.T_cbl + (self.T_sl - self.T_cbl) * np.exp(-((w / self.omega_sl) ** self.delta_sl)) + self.b_l * w
+
+    def lower_friction_slope(self, omega):
+        """d T_cl / d omega for omega > 0 [N m s/rad]; drives the Hopf instability where negative."""
+        w = np.asarray(omega, dtype=float)
+        r = w / self.omega_sl
+        return -(self.T_sl - self.T_cbl) * np.exp(-(r**self.delta_sl)) * self.delta_sl * r ** (self.delta_sl - 1) / self.omega_sl + self.b_l
+
+
+@dataclass(frozen=True)
+class NES:
+    """Nonlinear energy sink: a disc on a purely cubic spring and a dashpot (Eq. 12, Tables 3 and 7)."""
+
+    k_nl: float
+    J_add: float
+    c_a: float
+
+    def __post_init__(self):
+        for f in fields(self):
+            object.__setattr__(self, f.name, _check(f.name, getattr(self, f.name), NES_PARAMS[f.name]))
+
+
+NES_PRESETS = {
+    "init": NES(k_nl=0.0025, J_add=0.025895, c_a=0.0105),      # Table 3
+    "set1": NES(k_nl=0.002515, J_add=0.025895, c_a=0.0105),    # Table 7
+    "set2": NES(k_nl=0.002515, J_add=0.020716, c_a=0.0105),
+    "set3": NES(k_nl=0.002515, J_add=0.025895, c_a=0.0210),
+}
+DRILLSTRING_PRESETS = {"tue": DrillString()}
+
+
+@dataclass(frozen=True)
+class Model:
+    """A drill string with an optional NES. Immutable; derive variants with :meth:`with_params`."""
+
+    drillstring: DrillString = DrillString()
+    nes: NES | None = None
+
+    @property
+    def n_states(self) -> int:
+        return 3 if self.nes is None else 5
+
+    @property
+    def state_names(self) -> tuple[str, ...]:
+        return STATE_NAMES_2DOF if self.nes is None else STATE_NAMES_NES
+
+    def parameter_vector(self, u_c: float) -> np.ndarray:
+        """Flat float64 vector in the kernels' layout (``P_*`` indices); NES entries are zero without NES."""
+        u = float(u_c)
+        if not math.isfinite(u):
+            raise ParameterError(f"u_c must be finite, got {u}")
+        d = self.drillstring
+        n = self.nes
+        p = np.zeros(N_PARAMS)
+        p[:11] = [d.J_u, d.k_m, d.T_su, d.b_u, d.k_theta, d.J_l, d.T_sl, d.T_cbl, d.omega_sl, d.delta_sl, d.b_l]
+        if n is not None:
+            p[P_K_NL], p[P_J_ADD], p[P_C_A] = n.k_nl, n.J_add, n.c_a
+        else:
+            p[P_J_ADD] = 1.0  # never used; keeps divisions finite
+        p[P_U_C] = u
+        return p
+
+    def with_params(self, **changes) -> "Model":
+        """A copy with some drill-string or NES parameters changed, e.g. ``with_params(c_a=0.02)``."""
+        ds_changes = {k: v for k, v in changes.items() if k in DRILLSTRING_PARAMS}
+        nes_changes = {k: v for k, v in changes.items() if k in NES_PARAMS}
+        unknown = set(changes) - set(ds_changes) - set(nes_changes)
+        if unknown:
+            raise ParameterError(f"unknown model parameter(s): {', '.join(sorted(unknown))}")
+        nes = self.nes
+        if nes_changes:
+            if nes is None:
+                raise ParameterError(f"model has no NES; cannot set {', '.join(sorted(nes_changes))}")
+            nes = replace(nes, **nes_changes)
+        return Model(replace(self.drillstring, **ds_changes), nes)
+
+    def to_dict(self) -> dict:
+        out = {"drillstring": asdict(self.drillstring)}
+        if self.nes is not None:
+            out["nes"] = asdict(self.nes)
+        return out
+
+    def attrs(self) -> dict:
+        """Flat attributes for netCDF files: every parameter, ``nes`` flag."""
+        a = {k: v for k, v in asdict(self.drillstring).items()}
+        a["nes"] = int(self.nes is not None)
+        if self.nes is not None:
+            a.update(asdict(self.nes))
+        return a
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "Model":
+        """Build from ``{"drillstring": {...}, "nes": {...}}``; missing drill-string keys keep Table 2 values."""
+        if not isinstance(data, dict):
+            raise ParameterError("model description must be a table")
+        unknown_tables = set(data) - {"drillstring", "nes"}
+        if unknown_tables:
+            raise ParameterError(f"unknown table(s) in model: {', '.join(sorted(unknown_tables))}")
+        ds_data = data.get("drillstring", {})
+        if not isinstance(ds_data, dict):
+            raise ParameterError("[drillstring] must be a table")
+        bad = set(ds_data) - set(DRILLSTRING_PARAMS)
+        if bad:
+            raise ParameterError(f"unknown key(s) in [drillstring]: {', '.join(sorted(bad))}")
+        ds = DrillString(**ds_data)
+        nes = None
+        if "nes" in data:
+            nd = data["nes"]
+            if not isinstance(nd, dict):
+                raise ParameterError("[nes] must be a table")
+            bad = set(nd) - set(NES_PARAMS)
+            if bad:
+                raise ParameterError(f"unknown key(s) in [nes]: {', '.join(sorted(bad))}")
+            missing = set(NES_PARAMS) - set(nd)
+            if missing:
+                raise ParameterError(f"[nes] lacks key(s): {', '.join(sorted(missing))}")
+            nes = NES(**nd)
+        return cls(ds, nes)
+
+
+def nes_from_spec(spec: str | NES | None) -> NES | None:
+    """Parse ``none``, a preset name (``init``, ``set1``, ``set2``, ``set3``) or ``K,J,C``."""
+    if spec is None or isinstance(spec, NES):
+        return spec
+    s = str(spec).strip()
+    if s.lower() == "none":
+        return None
+    if s in NES_PRESETS:
+        return NES_PRESETS[s]
+    parts = s.split(",")
+    if len(parts) == 3:
+        try:
+            k, j, c = (float(v) for v in parts)
+        except ValueError:
+            raise ParameterError(f"NES spec {s!r}: expected three numbers K,J,C") from None
+        return NES(k_nl=k, J_add=j, c_a=c)
+    raise ParameterError(
+        f"unknown NES preset {s!r}; use none, {', '.join(NES_PRESETS)} or K,J,C (k_nl,J_add,c_a)")
+
+
+def preset(name: str = "tue", nes: str | NES | None = None) -> Model:
+    """The model of a named drill-string preset (``tue``: Table 2) with an optional NES."""
+    if name not in DRILLSTRING_PRESETS:
+        raise ParameterError(f"unknown drill-string preset {name!r}; known: {', '.join(DRILLSTRING_PRESETS)}")
+    return Model(DRILLSTRING_PRESETS[name], nes_from_spec(nes))
+
+
+def initial_state(model: Model, x0=None) -> np.ndarray:
+    """Validated initial state (rest when ``x0`` is None) in the documented layout."""
+    n = model.n_states
+    if x0 is None:
+        return np.zeros(n)
+    x = np.asarray(x0, dtype=float).ravel()
+    if x.size != n:
+        raise ParameterError(
+            f"x0 has {x.size} values but the model has {n} states ({', '.join(model.state_names)})")
+    if not np.all(np.isfinite(x)):
+        raise ParameterError(f"x0 must be finite, got {x.tolist()}")
+    return x

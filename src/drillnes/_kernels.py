@@ -19,6 +19,10 @@ from .model import (P_B_L, P_B_U, P_C_A, P_DELTA_SL, P_J_ADD, P_J_L, P_J_U, P_K_
 STICK, SLIP_POS, SLIP_NEG = 0, 1, -1
 UPPER, LOWER = 0, 1
 N_QUAD = 4
+# Relative margin on the static limit used for both the stick decision and the stick-exit event. The same
+# margin on both sides makes them consistent, so a disc resting where |T_app| = T_s to rounding (a
+# pseudo-equilibrium on the boundary of the stuck set) sticks instead of chattering between modes.
+STICK_MARGIN = 1e-10
 Q_MOTOR, Q_FRICTION_U, Q_FRICTION_L, Q_DAMPER = 0, 1, 2, 3
 
 # Kernel exit status.
@@ -151,7 +155,7 @@ def mode_at_zero_speed(disc, x, p, n):
     """Mode of a disc whose speed is zero: stick if the static friction can hold it, else slip in the
     direction of the applied torque."""
     t = applied_torque(disc, x, p, n)
-    if abs(t) <= static_limit(disc, p):
+    if abs(t) <= static_limit(disc, p) * (1.0 + STICK_MARGIN):
         return STICK
     return SLIP_POS if t > 0 else SLIP_NEG
 
@@ -173,7 +177,7 @@ def event_value(disc, mode, x, p, n):
     """Positive inside the current mode; its zero is the switching event (speed reaching zero in slip,
     |T_app| reaching T_s in stick)."""
     if mode == STICK:
-        return static_limit(disc, p) - abs(applied_torque(disc, x, p, n))
+        return static_limit(disc, p) * (1.0 + STICK_MARGIN) - abs(applied_torque(disc, x, p, n))
     return mode * x[1 + disc]
 
 

@@ -1,0 +1,257 @@
+"""The ``drillnes`` command line. It parses, validates and calls the library; it holds no physics."""
+
+from __future__ import annotations
+
+import functools
+import json
+import math
+import sys
+from pathlib import Path
+from typing import Optional
+
+import numpy as np
+import typer
+
+from . import __version__
+from .integrate import IntegrationError, SolverSettings, simulate as _simulate
+from .model import Model, ParameterError, nes_from_spec, preset
+
+app = typer.Typer(add_completion=False, pretty_exceptions_enable=False, no_args_is_help=True,
+                  help="Non-smooth drill-string dynamics and NES stabilisation (Viguie et al. 2009).")
+
+
+class CliError(Exception):
+    """A user error reported as one line with exit code 2."""
+
+
+def _errors(fn):
+    """Turn user errors into one line on stderr and exit code 2, with no traceback."""
+
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        try:
+            return fn(*args, **kwargs)
+        except (ParameterError, IntegrationError, CliError) as exc:
+            typer.echo(f"drillnes: error: {exc}", err=True)
+            raise typer.Exit(2) from None
+
+    return wrapper
+
+
+def _model(nes: Optional[str], model_file: Optional[Path]) -> Model:
+    if model_file is not None:
+        from .io import load_model
+
+        m = load_model(model_file)
+        return m if nes is None else Model(m.drillstring, nes_from_spec(nes))
+    return preset("tue", nes)
+
+
+def _floats(text: Optional[str], what: str) -> Optional[list[float]]:
+    if text is None:
+        return None
+    try:
+        vals = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise CliError(f"{what} must be comma-separated numbers, got {text!r}") from None
+    if not all(math.isfinite(v) for v in vals):
+        raise CliError(f"{what} must be finite, got {text!r}")
+    return vals
+
+
+def _output_path(path: Optional[Path], what: str) -> Optional[Path]:
+    """Check an output path can be written before any work is done."""
+    if path is None:
+        return None
+    parent = path.resolve().parent
+    if not parent.is_dir():
+        raise CliError(f"{what}: directory {str(parent)!r} does not exist")
+    if path.exists() and path.is_dir():
+        raise CliError(f"{what}: {str(path)!r} is a directory")
+    return path
+
+
+def _jsonable(v):
+    if isinstance(v, dict):
+        return {k: _jsonable(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_jsonable(x) for x in v]
+    if isinstance(v, np.ndarray):
+        return _jsonable(v.tolist())
+    if isinstance(v, (np.floating, float)):
+        v = float(v)
+        return v if math.isfinite(v) else None
+    if isinstance(v, np.integer):
+        return int(v)
+    if isinstance(v, np.bool_):
+        return bool(v)
+    return v
+
+
+def _print_json(obj) -> None:
+    typer.echo(json.dumps(_jsonable(obj)))
+
+
+NES_HELP = "NES: none, init, set1, set2, set3, or K,J,C (k_nl [N m/rad^3], J_add [kg m^2], c_a [N m s/rad])"
+
+
+@app.command()
+@_errors
+def simulate(
+    u: float = typer.Option(2.0, "--u", help="input voltage u_c [V]"),
+    nes: Optional[str] = typer.Option(None, "--nes", help=NES_HELP),
+    model: Optional[Path] = typer.Option(None, "--model", help="model TOML file"),
+    x0: Optional[str] = typer.Option(None, "--x0", help="initial state, comma-separated (default: rest)"),
+    t_end: float = typer.Option(400.0, "--t-end", help="end time [s]"),
+    method: str = typer.Option("event", "--method", help="event (exact stick/slip) or switch (Leine)"),
+    rtol: float = typer.Option(1e-9, "--rtol"),
+    atol: float = typer.Option(1e-11, "--atol"),
+    eta: float = typer.Option(1e-5, "--eta", help="switch model band half-width [rad/s]"),
+    dt: float = typer.Option(0.01, "--dt", help="sampling interval of the saved trajectory [s]"),
+    out: Optional[Path] = typer.Option(None, "--out", help="write the run as netCDF"),
+    plot: Optional[Path] = typer.Option(None, "--plot", help="write a time-series figure (PNG/SVG/PDF)"),
+    as_json: bool = typer.Option(False, "--json", help="print one JSON object"),
+):
+    """Simulate from x0 at constant voltage and classify the steady state."""
+    from .steady import classify
+
+    m = _model(nes, model)
+    if not math.isfinite(u):
+        raise CliError(f"--u must be finite, got {u}")
+    if not (math.isfinite(t_end) and t_end > 0):
+        raise CliError(f"--t-end must be > 0, got {t_end}")
+    if not (math.isfinite(dt) and dt > 0):
+        raise CliError(f"--dt must be > 0, got {dt}")
+    x = _floats(x0, "--x0")
+    settings = SolverSettings(method=method, rtol=rtol, atol=atol, eta=eta)
+    out = _output_path(out, "--out")
+    plot = _output_path(plot, "--plot")
+    traj = _simulate(m, u, t_end, x, settings=settings, dt=dt)
+    steady = classify(traj)
+    if out is not None:
+        from .io import trajectory_dataset, write_netcdf
+
+        write_netcdf(trajectory_dataset(traj, steady), out)
+    if plot is not None:
+        from . import plots
+
+        label = "no NES" if m.nes is None else "with NES"
+        plots.save(plots.time_series([traj], [label]), plot)
+    result = {"u_c": u, "nes": m.to_dict().get("nes"), "method": method, "steady": steady.to_dict(),
+              "final_state": traj.final_state, "state_layout": list(m.state_names), "stats": traj.stats,
+              "solver": settings.attrs()}
+    if as_json:
+        _print_json(result)
+    else:
+        s = steady
+        typer.echo(f"u_c = {u:g} V, {'no NES' if m.nes is None else 'NES ' + str(m.to_dict()['nes'])}")
+        typer.echo(f"steady state: {s.kind}" + (f", period {s.period:.9g} s" if s.period else ""))
+        typer.echo(f"omega_l over the tail: [{s.wl_min:.9g}, {s.wl_max:.9g}] rad/s, "
+                   f"lower disc stuck {100 * s.stick_fraction:.2f} % of the time")
+        typer.echo(f"final state ({', '.join(m.state_names)}): {np.array2string(traj.final_state, precision=8)}")
+        st = traj.stats
+        typer.echo(f"{st['steps']} steps, {st['rhs_evals']} rhs evaluations, {st['events']} events, "
+                   f"{st['wall_s'] * 1e3:.1f} ms")
+
+
+@app.command()
+@_errors
+def compare(
+    u: float = typer.Option(2.0, "--u", help="input voltage u_c [V]"),
+    nes: str = typer.Option("set1", "--nes", help=NES_HELP),
+    model: Optional[Path] = typer.Option(None, "--model", help="model TOML file (its drill string is used)"),
+    t_end: float = typer.Option(400.0, "--t-end", help="end time [s]"),
+    plot: Path = typer.Option(Path("fig11.png"), "--plot", help="figure to write"),
+    as_json: bool = typer.Option(False, "--json"),
+):
+    """Fig. 9 / Fig. 11: the same run from rest without and with the NES, side by side."""
+    from . import plots
+    from .steady import classify
+
+    base = _model("none", model)
+    with_nes = Model(base.drillstring, nes_from_spec(nes))
+    if with_nes.nes is None:
+        raise CliError("--nes must name an NES for a comparison")
+    if not (math.isfinite(t_end) and t_end > 0):
+        raise CliError(f"--t-end must be > 0, got {t_end}")
+    plot = _output_path(plot, "--plot")
+    runs = [_simulate(mm, u, t_end) for mm in (base, with_nes)]
+    steadies = [classify(r) for r in runs]
+    plots.save(plots.time_series(runs, ["no NES", f"NES {nes}"]), plot)
+    result = {"u_c": u, "no_nes": steadies[0].to_dict(), "nes": steadies[1].to_dict(), "plot": str(plot)}
+    if as_json:
+        _print_json(result)
+    else:
+        for lab, s in zip(("no NES", f"NES {nes}"), steadies):
+            typer.echo(f"{lab:>12}: {s.kind}" + (f", period {s.period:.6g} s, omega_l in "
+                                                   f"[{s.wl_min:.4g}, {s.wl_max:.4g}] rad/s" if s.period else ""))
+        typer.echo(f"figure written to {plot}")
+
+
+@app.command()
+@_errors
+def equilibria(
+    nes: Optional[str] = typer.Option(None, "--nes", help=NES_HELP),
+    model: Optional[Path] = typer.Option(None, "--model", help="model TOML file"),
+    u_min: float = typer.Option(0.0, "--u-min", help="[V]"),
+    u_max: float = typer.Option(4.2, "--u-max", help="[V]"),
+    n: int = typer.Option(421, "--n", help="number of sampled voltages"),
+    plot: Optional[Path] = typer.Option(None, "--plot", help="write the equilibrium branch figure"),
+    as_json: bool = typer.Option(False, "--json"),
+):
+    """Equilibria of the algebraic inclusion over [u_min, u_max], their stability and the Hopf points."""
+    from . import equilibria as eq
+
+    m = _model(nes, model)
+    if n < 2:
+        raise CliError(f"--n must be >= 2, got {n}")
+    plot = _output_path(plot, "--plot")
+    curve = eq.equilibrium_curve(m, u_min, u_max, n)
+    hopf = [h for h in eq.hopf_points(m, max(u_max, 10.0)) if u_min <= h["u"] <= u_max]
+    u_e = eq.stuck_voltage(m)
+    neutral = ("the NES cubic spring has no linear stiffness: one eigenvalue is exactly 0 (alpha_a); stability "
+               "is decided by the others" if m.nes is not None else None)
+    if plot is not None:
+        from . import plots
+
+        plots.save(plots.equilibrium_branch(curve, hopf, u_e), plot)
+    if as_json:
+        _print_json({"u_E": u_e, "hopf": [h["u"] for h in hopf], "hopf_points": hopf, "neutral_eigenvalue": neutral,
+                     "curve": {k: curve[k] for k in ("u", "wl", "alpha", "alpha_min", "alpha_max", "stable",
+                                                      "max_real")}})
+    else:
+        typer.echo(f"u_E = {u_e:.10g} V (both discs stuck below; stuck equilibrium set e1)")
+        for h in hopf:
+            typer.echo(f"Hopf point at u_c = {h['u']:.10g} V (omega = {h['omega']:.8g} rad/s, "
+                       f"{h['frequency_hz']:.6g} Hz), equilibrium {h['direction']}")
+        if neutral:
+            typer.echo(f"note: {neutral}")
+
+
+@app.command()
+@_errors
+def friction(
+    model: Optional[Path] = typer.Option(None, "--model", help="model TOML file"),
+    plot: Path = typer.Option(Path("friction.png"), "--plot", help="figure to write"),
+):
+    """Figs. 5 and 6: the friction laws of the upper and the lower disc."""
+    from . import plots
+
+    m = _model(None, model)
+    plot = _output_path(plot, "--plot")
+    plots.save(plots.friction_curves(m), plot)
+    typer.echo(f"figure written to {plot}")
+
+
+@app.command()
+def version():
+    """Print the drillnes version."""
+    typer.echo(__version__)
+
+
+def main() -> None:
+    app()
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

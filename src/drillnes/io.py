@@ -1,0 +1,102 @@
+"""Files: model TOML (``[drillstring]`` and optional ``[nes]`` tables) and trajectories as netCDF.
+
+Every netCDF file carries all model parameters and solver settings as attributes, so a result can be
+traced back to what made it.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+
+from . import __version__
+from .integrate import QUADRATURE_NAMES, Trajectory
+from .model import STATE_UNITS, Model, ParameterError
+
+
+def load_model(path: str | os.PathLike) -> Model:
+    """Read a model TOML file; any drill-string key left out keeps its Table 2 value."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ParameterError(f"cannot read model file {str(path)!r}: {exc.strerror}") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ParameterError(f"malformed TOML in {str(path)!r}: {exc}") from None
+    return Model.from_dict(data)
+
+
+def _fmt(v: float) -> str:
+    return repr(float(v)) if math.isfinite(v) else str(v)
+
+
+def model_to_toml(model: Model) -> str:
+    lines = ["[drillstring]"]
+    lines += [f"{k} = {_fmt(v)}" for k, v in model.to_dict()["drillstring"].items()]
+    if model.nes is not None:
+        lines += ["", "[nes]"] + [f"{k} = {_fmt(v)}" for k, v in model.to_dict()["nes"].items()]
+    return "\n".join(lines) + "\n"
+
+
+def save_model(model: Model, path: str | os.PathLike) -> None:
+    atomic_write_text(Path(path), model_to_toml(model))
+
+
+def atomic_write_text(path: Path, text: str) -> None:
+    """Write via a temporary file and rename, so a failure leaves no half-written file."""
+    fd, tmp = tempfile.mkstemp(dir=path.parent or ".", prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def write_netcdf(ds: xr.Dataset, path: str | os.PathLike) -> None:
+    """Write a dataset atomically (temporary file, then rename) with h5netcdf."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent if str(path.parent) else ".", prefix=f".{path.name}.", suffix=".tmp")
+    os.close(fd)
+    try:
+        ds.to_netcdf(tmp, engine="h5netcdf")
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def trajectory_dataset(traj: Trajectory, steady=None) -> xr.Dataset:
+    """A trajectory as an ``xarray.Dataset``: states, modes, energy quadratures over time; events; attributes
+    with every model parameter, the input voltage and the solver settings."""
+    names = traj.model.state_names
+    data = {name: ("time", traj.y[i], {"units": STATE_UNITS[name]}) for i, name in enumerate(names)}
+    data["mode_upper"] = ("time", traj.modes[0], {"description": "0 stick, +1 slip+, -1 slip-"})
+    data["mode_lower"] = ("time", traj.modes[1], {"description": "0 stick, +1 slip+, -1 slip-"})
+    for i, q in enumerate(QUADRATURE_NAMES):
+        data[q] = ("time", traj.quadratures[i], {"units": "J"})
+    ev = traj.events
+    data["event_time"] = ("event", ev.t, {"units": "s"})
+    data["event_disc"] = ("event", ev.disc, {"description": "0 upper, 1 lower"})
+    data["event_old_mode"] = ("event", ev.old_mode)
+    data["event_new_mode"] = ("event", ev.new_mode)
+    attrs = {f"model_{k}": v for k, v in traj.model.attrs().items()}
+    attrs.update({f"solver_{k}": v for k, v in traj.settings.attrs().items()})
+    attrs.update({"u_c": traj.u_c, "u_c_units": "V", "t_final": traj.t_final, "status": traj.message,
+                  "steps": traj.stats["steps"], "rhs_evals": traj.stats["rhs_evals"],
+                  "events": traj.stats["events"], "drillnes_version": __version__,
+                  "state_layout": ",".join(names)})
+    if steady is not None:
+        for k, v in steady.to_dict().items():
+            if k != "settings":
+                attrs[f"steady_{k}"] = "none" if v is None else v
+    return xr.Dataset(data, coords={"time": ("time", traj.t, {"units": "s"})}, attrs=attrs)

@@ -1,0 +1,118 @@
+"""Classification of the steady state reached by a simulated trajectory.
+
+Kinds:
+
+* ``equilibrium``: over the tail window every primary state (alpha, omega_u, omega_l) varies by less than
+  ``eq_tol`` and, with an NES, the NES relative speed |omega_a - omega_l| stays below ``nes_creep_tol``.
+  The NES twist alpha_a is *not* required to be constant: the purely cubic spring gives an algebraic,
+  overdamped creep alpha_a ~ sqrt(c_a / (2 k_nl t)) that never ends in finite time (the neutral eigenvalue
+  of :mod:`drillnes.equilibria`). A stuck lower disc alone is not an equilibrium: the upper disc and the
+  twist must be constant as well (so long stick phases of a stick-slip cycle are not misread).
+* ``periodic``: successive upward crossings of the Poincare section omega_l = omega_eq (located by the
+  integrator) return to the same state within ``period_tol`` (relative to the orbit's size) after m crossings
+  (m = 1 for a period-1 orbit, 2 after a period doubling, ...). Reported: period, min/max omega_l over the
+  tail (from located extrema, or 0 while the lower disc is stuck), and the fraction of a period the lower disc
+  is stuck.
+* ``other``: neither (a transient not yet settled, quasi-periodic or chaotic motion).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from .integrate import Trajectory
+
+EQ_TOL = 1e-5            # rad, rad/s: range of alpha, omega_u, omega_l over the tail
+NES_CREEP_TOL = 1e-3     # rad/s: |omega_a - omega_l| allowed for the slow cubic creep
+PERIOD_TOL = 1e-5        # relative return distance at the section
+MAX_MULTIPLICITY = 8     # largest m tried for period-m orbits
+TAIL_FRACTION = 0.25
+
+
+@dataclass(frozen=True)
+class SteadyState:
+    kind: str                      # "equilibrium", "periodic" or "other"
+    wl_min: float                  # rad/s, over the tail
+    wl_max: float
+    period: float | None           # s, when periodic
+    stick_fraction: float          # share of the period (or of the tail) with the lower disc stuck
+    multiplicity: int | None       # section crossings per period, when periodic
+    tail_start: float              # s
+    settings: dict
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def _stuck_time(traj: Trajectory, t_a: float, t_b: float) -> float:
+    """Time the lower disc spends stuck within [t_a, t_b], from the located events (exact)."""
+    ev = traj.events
+    lower = ev.disc == 1
+    times = ev.t[lower]
+    new = ev.new_mode[lower]
+    # Mode at t_a: last lower-disc event before t_a, or the initial mode.
+    before = times <= t_a
+    if np.any(before):
+        stuck = new[before][-1] == 0
+    else:
+        stuck = traj.modes[1, 0] == 0 if traj.modes.shape[1] else False
+    total = 0.0
+    start = t_a if stuck else None
+    for t, m in zip(times[~before], new[~before]):
+        if t > t_b:
+            break
+        if m == 0 and start is None:
+            start = t
+        elif m != 0 and start is not None:
+            total += t - start
+            start = None
+    if start is not None:
+        total += t_b - start
+    return total
+
+
+def classify(traj: Trajectory, tail: float | None = None, eq_tol: float = EQ_TOL,
+             nes_creep_tol: float = NES_CREEP_TOL, period_tol: float = PERIOD_TOL) -> SteadyState:
+    """Classify the steady state over the tail window ``[t_final - tail, t_final]``
+    (default: the last quarter of the run)."""
+    t_end = traj.t_final
+    t0 = traj.t[0] if traj.t.size else t_end
+    if tail is None:
+        tail = TAIL_FRACTION * (t_end - t0)
+    t_a = t_end - tail
+    settings = {"tail": tail, "eq_tol": eq_tol, "nes_creep_tol": nes_creep_tol, "period_tol": period_tol}
+    sel = traj.t >= t_a
+    y = traj.y[:, sel]
+    wl = y[2]
+    mon = traj.monitors
+    stuck_tail = _stuck_time(traj, t_a, t_end)
+
+    maxima = mon.max_x[mon.max_t >= t_a, 2]
+    minima = mon.min_x[mon.min_t >= t_a, 2]
+    wl_max = float(max(np.max(wl) if wl.size else -np.inf, np.max(maxima) if maxima.size else -np.inf))
+    wl_min = float(min(np.min(wl) if wl.size else np.inf, np.min(minima) if minima.size else np.inf))
+    if stuck_tail > 0:
+        wl_min = min(wl_min, 0.0)
+
+    if y.shape[1] >= 2:
+        primary_range = np.ptp(y[:3], axis=1)
+        creep = np.max(np.abs(y[4] - y[2])) if y.shape[0] == 5 else 0.0
+        if np.all(primary_range < eq_tol) and creep < nes_creep_tol:
+            return SteadyState("equilibrium", wl_min, wl_max, None, stuck_tail / tail, None, t_a, settings)
+
+    ts = mon.section_t[mon.section_t >= t_a]
+    xs = mon.section_x[mon.section_t >= t_a]
+    if ts.size >= 3:
+        scale = np.maximum(np.ptp(y, axis=1), 1e-12)[:, None] if y.shape[1] else 1.0
+        for mult in range(1, min(MAX_MULTIPLICITY, ts.size - 1) + 1):
+            pairs = min(ts.size - mult, 2 * mult)
+            d = (xs[-pairs:] - xs[-pairs - mult:-mult]).T / scale
+            if np.max(np.abs(d)) < period_tol:
+                periods = ts[-pairs:] - ts[-pairs - mult:-mult]
+                period = float(periods[-1])
+                stuck = _stuck_time(traj, t_end - period, t_end) if period <= tail else stuck_tail
+                return SteadyState("periodic", wl_min, wl_max, period, stuck / period, mult, t_a, settings)
+    return SteadyState("other", wl_min, wl_max, None, stuck_tail / tail if tail > 0 else 0.0, None, t_a,
+                       settings)

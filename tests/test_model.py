@@ -1,0 +1,102 @@
+import math
+
+import numpy as np
+import pytest
+
+from drillnes.integrate import vector_field
+from drillnes.io import load_model, model_to_toml, save_model
+from drillnes.model import NES, DrillString, Model, ParameterError, nes_from_spec, preset
+
+
+def test_table2_values_and_total_inertia():
+    d = DrillString()
+    assert (d.J_u, d.k_m, d.T_su, d.b_u, d.k_theta, d.J_l) == (0.4765, 4.3228, 0.37975, 2.4245, 0.0775, 0.0414)
+    assert (d.T_sl, d.T_cbl, d.omega_sl, d.delta_sl, d.b_l) == (0.2781, 0.0473, 1.4302, 2.0575, 0.0105)
+    assert d.J_tot == pytest.approx(0.5179, abs=1e-12)
+
+
+def test_nes_presets_match_tables_3_and_7():
+    assert nes_from_spec("init") == NES(0.0025, 0.025895, 0.0105)
+    assert nes_from_spec("set2") == NES(0.002515, 0.020716, 0.0105)
+    assert nes_from_spec("set3").c_a == 0.0210
+    # Table 3: J_add is 5 % of the total inertia, set 2 is 4 %.
+    assert nes_from_spec("set1").J_add / DrillString().J_tot == pytest.approx(0.05, rel=1e-4)
+    assert nes_from_spec("set2").J_add / DrillString().J_tot == pytest.approx(0.04, rel=1e-4)
+    assert nes_from_spec("1e-3,0.02,0.01") == NES(1e-3, 0.02, 0.01)
+    assert nes_from_spec("none") is None
+
+
+def test_friction_laws_eqs_4_5():
+    d = DrillString()
+    assert d.upper_friction_magnitude(0.0) == d.T_su
+    assert d.lower_friction_magnitude(0.0) == pytest.approx(d.T_sl)
+    # Far above the Stribeck velocity the lower friction is Coulomb plus viscous.
+    assert d.lower_friction_magnitude(50.0) == pytest.approx(d.T_cbl + d.b_l * 50.0, rel=1e-12)
+    w = 1.3
+    h = 1e-6
+    fd = (d.lower_friction_magnitude(w + h) - d.lower_friction_magnitude(w - h)) / (2 * h)
+    assert d.lower_friction_slope(w) == pytest.approx(fd, rel=1e-7)
+
+
+@pytest.mark.parametrize("bad", [dict(J_u=0.0), dict(J_l=-1.0), dict(k_theta=0.0), dict(T_sl=math.nan),
+                                 dict(b_u=math.inf), dict(k_m=-2.0)])
+def test_invalid_drillstring_parameters_are_refused(bad):
+    with pytest.raises(ParameterError, match=list(bad)[0]):
+        DrillString(**bad)
+
+
+def test_invalid_nes_and_presets_are_refused():
+    with pytest.raises(ParameterError, match="J_add"):
+        NES(0.0025, 0.0, 0.01)
+    with pytest.raises(ParameterError, match="unknown NES preset"):
+        nes_from_spec("set9")
+    with pytest.raises(ParameterError, match="unknown drill-string preset"):
+        preset("shell")
+
+
+def test_equations_of_motion_in_slip_match_eqs_1_and_12():
+    """Vector field against Eqs. (1) and (12) written out by hand (with the erratum: T_fu(omega_u))."""
+    m = preset(nes="set1")
+    d, n = m.drillstring, m.nes
+    u = 1.7
+    x = np.array([-0.8, 2.5, 3.1, 0.3, 2.0])
+    f = vector_field(m, u, x, (1, 1))
+    tcl = d.lower_friction_magnitude(x[2])
+    nes_torque = n.k_nl * x[3] ** 3 + n.c_a * (x[4] - x[2])
+    assert f[0] == pytest.approx(x[2] - x[1])
+    assert f[1] == pytest.approx((d.k_m * u + d.k_theta * x[0] - d.upper_friction_magnitude(x[1])) / d.J_u)
+    assert f[2] == pytest.approx((-d.k_theta * x[0] + nes_torque - tcl) / d.J_l)
+    assert f[3] == pytest.approx(x[4] - x[2])
+    assert f[4] == pytest.approx(-nes_torque / n.J_add)
+    # Stuck lower disc: no acceleration, the twist rate is -omega_u.
+    xs = x.copy()
+    xs[2] = 0.0
+    fs = vector_field(m, u, xs, (1, 0))
+    assert fs[2] == 0.0 and fs[0] == -xs[1]
+
+
+def test_toml_roundtrip_and_defaults(tmp_path):
+    p = tmp_path / "m.toml"
+    p.write_text("[drillstring]\nJ_l = 0.05\n\n[nes]\nk_nl = 0.002\nJ_add = 0.02\nc_a = 0.01\n")
+    m = load_model(p)
+    assert m.drillstring.J_l == 0.05 and m.drillstring.J_u == 0.4765
+    assert m.nes == NES(0.002, 0.02, 0.01)
+    q = tmp_path / "back.toml"
+    save_model(m, q)
+    assert load_model(q) == m
+    assert "[nes]" not in model_to_toml(Model())
+
+
+@pytest.mark.parametrize("text,match", [
+    ("[drillstring]\nJ_u = \n", "malformed TOML"),
+    ("[drillstring]\nfoo = 1.0\n", "unknown key"),
+    ("[drillstring]\nJ_u = -1.0\n", "J_u must be > 0"),
+    ("[drillstring]\nT_sl = nan\n", "T_sl must be finite"),
+    ("[nes]\nk_nl = 1.0\n", "lacks key"),
+    ("[motor]\nk = 1\n", "unknown table"),
+])
+def test_bad_model_files(tmp_path, text, match):
+    p = tmp_path / "bad.toml"
+    p.write_text(text)
+    with pytest.raises(ParameterError, match=match):
+        load_model(p)

@@ -291,7 +291,11 @@ def run_method(method, model, t_end, rtol, atol):
         wall = time.perf_counter() - t
         return Run(method, rtol, atol, r.max_t, r.max_x[:, 2] if r.max_x.size else [], r.final_state,
                    r.steps, r.nfev, r.ev_t.size, wall)
-    opts = dict(method="event") if method == "event" else dict(method="switch", eta=SWITCH_ETA)
+    # Same output as the baseline (located maxima, final state): no dense samples, no energy quadratures.
+    # "event_dense" adds what a user run writes: 100 Hz dense output and the energy quadratures.
+    opts = {"event": dict(method="event", t_eval=[t_end], quadratures=False),
+            "switch": dict(method="switch", eta=SWITCH_ETA, t_eval=[t_end], quadratures=False),
+            "event_dense": dict(method="event", dt=0.01, quadratures=True)}[method]
     t = time.perf_counter()
     tr = simulate(model, U_C, t_end, None, rtol=rtol, atol=atol, **opts)
     wall = time.perf_counter() - t
@@ -428,7 +432,8 @@ def main(argv=None):
 
         # timing at matched tolerance
         timed = {}
-        for meth in methods:
+        matched["event_dense"] = matched["event"]
+        for meth in methods + ["event_dense"]:
             rt, err = matched[meth]
             best = None
             reps = 3
@@ -444,10 +449,11 @@ def main(argv=None):
             best.err = err
             timed[meth] = best
         rows = []
-        for meth in methods:
+        for meth in methods + ["event_dense"]:
             r = timed[meth]
             name = {"event": "drillnes event", "switch": f"drillnes switch (eta={SWITCH_ETA:g})",
-                    "solve_ivp": "solve_ivp DOP853 events"}[meth]
+                    "solve_ivp": "solve_ivp DOP853 events",
+                    "event_dense": "drillnes event + 100 Hz output + energy"}[meth]
             rows.append([name, _fmt_tol(r.rtol), _fmt_tol(r.atol), f"{r.err:.1e}", r.steps, r.rhs, r.events,
                          f"{r.wall * 1e3:.2f}", "-" if r.kernel is None else f"{r.kernel * 1e3:.2f}",
                          f"best of {r.reps}"])
@@ -456,8 +462,9 @@ def main(argv=None):
                 "kernel [ms]", ""], rows, align=["<", ">", ">", ">", ">", ">", ">", ">", ">", "<"], indent="    ")
         s = timed["solve_ivp"].wall
         print(f"  speed-up: solve_ivp / drillnes event = {s / timed['event'].wall:.1f}x, "
-              f"solve_ivp / drillnes switch = {s / timed['switch'].wall:.1f}x "
-              f"(wall time of the whole call; drillnes also writes 100 samples/s of dense output)")
+              f"solve_ivp / drillnes switch = {s / timed['switch'].wall:.1f}x, "
+              f"solve_ivp / (drillnes event + 100 Hz output + energy) = {s / timed['event_dense'].wall:.1f}x "
+              f"(wall time of the whole call)")
         print()
         summary.append((title, {m: timed[m] for m in methods}))
 

@@ -3,8 +3,9 @@ integrator with exact location of stick/slip events.
 
 The state layout is documented once in :mod:`drillnes.model`. Every kernel works on an extended state of
 ``n + N_QUAD`` entries: the ``n`` model states followed by four quadratures used for the energy balance
-(motor work, friction dissipation at the upper and the lower disc, NES dashpot dissipation). Quadratures do
-not enter the step-size control, so the trajectory is the same whether or not they are used.
+(motor work, friction dissipation at the upper and the lower disc, NES dashpot dissipation), or on the
+``n`` model states alone when the quadratures are not wanted. Quadratures do not enter the step-size control,
+so the trajectory is the same either way.
 
 Modes of a friction contact: ``SLIP_POS`` (+1, omega > 0), ``SLIP_NEG`` (-1, omega < 0), ``STICK`` (0).
 Disc 0 is the upper disc, disc 1 the lower disc.
@@ -144,10 +145,11 @@ def rhs(x, modes, p, n, switch, eta, push, out):
         out[3] = rel
         out[4] = -torque / p[P_J_ADD]
         damper = p[P_C_A] * rel * rel
-    out[n + Q_MOTOR] = p[P_K_M] * p[P_U_C] * wu
-    out[n + Q_FRICTION_U] = fu * wu
-    out[n + Q_FRICTION_L] = fl * wl
-    out[n + Q_DAMPER] = damper
+    if out.shape[0] > n:
+        out[n + Q_MOTOR] = p[P_K_M] * p[P_U_C] * wu
+        out[n + Q_FRICTION_U] = fu * wu
+        out[n + Q_FRICTION_L] = fl * wl
+        out[n + Q_DAMPER] = damper
 
 
 @njit(cache=True)
@@ -206,14 +208,15 @@ def _dopri_step(x, h, k, p, n, m, modes, switch, eta, push, xnew, err, tmp):
 
 @njit(cache=True)
 def _dense(x, h, k, theta, m, out):
-    q = np.empty(7)
-    for j in range(7):
-        q[j] = theta * (RK_P[j, 0] + theta * (RK_P[j, 1] + theta * (RK_P[j, 2] + theta * RK_P[j, 3])))
+    q0 = theta * (RK_P[0, 0] + theta * (RK_P[0, 1] + theta * (RK_P[0, 2] + theta * RK_P[0, 3])))
+    q2 = theta * theta * (RK_P[2, 1] + theta * (RK_P[2, 2] + theta * RK_P[2, 3]))
+    q3 = theta * theta * (RK_P[3, 1] + theta * (RK_P[3, 2] + theta * RK_P[3, 3]))
+    q4 = theta * theta * (RK_P[4, 1] + theta * (RK_P[4, 2] + theta * RK_P[4, 3]))
+    q5 = theta * theta * (RK_P[5, 1] + theta * (RK_P[5, 2] + theta * RK_P[5, 3]))
+    q6 = theta * theta * (RK_P[6, 1] + theta * (RK_P[6, 2] + theta * RK_P[6, 3]))
     for i in range(m):
-        acc = 0.0
-        for j in range(7):
-            acc += k[j, i] * q[j]
-        out[i] = x[i] + h * acc
+        out[i] = x[i] + h * (k[0, i] * q0 + k[2, i] * q2 + k[3, i] * q3 + k[4, i] * q4 + k[5, i] * q5
+                             + k[6, i] * q6)
 
 
 @njit(cache=True)
@@ -323,12 +326,12 @@ def integrate_kernel(p, n, switch, eta, push, x, modes, t, t_end, h, h_max, rtol
                      mon_t, mon_kind, mon_x, i_mon, section_level, counters):
     """Integrate from ``t`` to ``t_end``, resumable.
 
-    ``x`` (extended state) and ``modes`` are updated in place. ``counters`` = [steps, rejected steps,
+    ``x`` (the model state, or the extended state with quadratures) and ``modes`` are updated in place. ``counters`` = [steps, rejected steps,
     rhs evaluations, events]. Dense samples are written at ``t_eval[i_eval:]``; events (time, disc, old and
     new mode, state) and monitor records (Poincare crossings omega_l = section_level upward, extrema of
     omega_l) into their buffers. Returns (status, t, h, i_eval, i_ev, i_mon). With BUFFER_FULL the caller
     enlarges the buffers and calls again with the returned t and h."""
-    m = n + N_QUAD
+    m = x.shape[0]
     k = np.empty((7, m))
     xnew = np.empty(m)
     err = np.empty(m)

@@ -153,12 +153,14 @@ def default_section_level(model: Model, u_c: float) -> float:
 
 def simulate(model: Model, u_c: float, t_end: float = 400.0, x0=None, *, t0: float = 0.0,
              t_eval=None, dt: float = 0.01, settings: SolverSettings | None = None,
-             section_level: float | None = None, raise_on_failure: bool = True, **solver_options) -> Trajectory:
+             section_level: float | None = None, quadratures: bool = True, raise_on_failure: bool = True,
+             **solver_options) -> Trajectory:
     """Integrate the drill string (with its NES, if any) at constant input voltage ``u_c`` [V].
 
     ``x0``: initial state (rest when None). ``t_eval``: sample times (default every ``dt`` s from t0 to
     t_end). ``settings`` or keyword ``solver_options`` (``method``, ``rtol``, ``atol``, ``eta``, ``push``,
-    ``h_max``, ``max_steps``) choose the solver. A run that cannot reach ``t_end`` raises
+    ``h_max``, ``max_steps``) choose the solver. ``quadratures=False`` skips the energy integrals (a little
+    faster; ``Trajectory.quadratures`` is then empty). A run that cannot reach ``t_end`` raises
     :class:`IntegrationError` naming time and state (or, with ``raise_on_failure=False``, returns the partial
     result with ``success`` False)."""
     if settings is None:
@@ -171,7 +173,8 @@ def simulate(model: Model, u_c: float, t_end: float = 400.0, x0=None, *, t0: flo
         raise ParameterError(f"t_end must be finite and > t0 = {t0}, got {t_end}")
     n = model.n_states
     p = model.parameter_vector(u_c)
-    x = np.zeros(n + K.N_QUAD)
+    m = n + K.N_QUAD if quadratures else n
+    x = np.zeros(m)
     x[:n] = initial_state(model, x0)
     if t_eval is None:
         if not dt > 0:
@@ -189,18 +192,18 @@ def simulate(model: Model, u_c: float, t_end: float = 400.0, x0=None, *, t0: flo
             modes[d] = K.switch_mode(d, x, p, n, settings.eta)
     else:
         K.initial_modes(x, p, n, modes)
-    out_y = np.empty((t_eval.size, n + K.N_QUAD))
+    out_y = np.empty((t_eval.size, m))
     out_modes = np.empty((t_eval.size, 2), dtype=np.int8)
     cap = 1024
     ev_t = np.empty(cap)
     ev_disc = np.empty(cap, dtype=np.int8)
     ev_from = np.empty(cap, dtype=np.int8)
     ev_to = np.empty(cap, dtype=np.int8)
-    ev_x = np.empty((cap, n + K.N_QUAD))
+    ev_x = np.empty((cap, m))
     mcap = 1024
     mon_t = np.empty(mcap)
     mon_kind = np.empty(mcap, dtype=np.int8)
-    mon_x = np.empty((mcap, n + K.N_QUAD))
+    mon_x = np.empty((mcap, m))
     counters = np.zeros(4, dtype=np.int64)
     t, h, i_eval, i_ev, i_mon = t0, 0.0, 0, 0, 0
     wall = time.perf_counter()

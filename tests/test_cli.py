@@ -1,0 +1,103 @@
+"""The console script: JSON contents, files written, and refusal of bad input (one line, exit 2, no file)."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from drillnes.equilibria import hopf_points, stuck_voltage
+from drillnes import preset
+
+
+def run(args, cwd):
+    env = dict(os.environ, PYTHONWARNINGS="ignore")
+    return subprocess.run([sys.executable, "-m", "drillnes.cli", *args], cwd=cwd, capture_output=True,
+                          text=True, env=env, timeout=300)
+
+
+def test_simulate_json_and_outputs(tmp_path):
+    r = run(["simulate", "--u", "2.0", "--json", "--out", "run.nc", "--plot", "fig.png"], tmp_path)
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert out["steady"]["kind"] == "periodic"
+    assert out["steady"]["wl_min"] == 0.0 and out["steady"]["wl_max"] > 8.0
+    assert out["steady"]["period"] == pytest.approx(5.0968, rel=1e-4)
+    assert 0 < out["steady"]["stick_fraction"] < 1
+    assert len(out["final_state"]) == 3
+    assert out["stats"]["steps"] > 0 and out["stats"]["events"] > 0 and out["stats"]["rhs_evals"] > 0
+    assert out["stats"]["wall_s"] > 0
+    import xarray as xr
+
+    with xr.open_dataset(tmp_path / "run.nc", engine="h5netcdf") as ds:
+        assert ds.attrs["model_J_u"] == 0.4765 and ds.attrs["solver_method"] == "event"
+        assert ds.attrs["u_c"] == 2.0 and "omega_l" in ds
+    assert (tmp_path / "fig.png").stat().st_size > 10_000
+
+
+def test_simulate_with_nes_reaches_equilibrium_json(tmp_path):
+    r = run(["simulate", "--u", "2", "--nes", "set1", "--json"], tmp_path)
+    out = json.loads(r.stdout)
+    assert out["steady"]["kind"] == "equilibrium" and out["steady"]["period"] is None
+    assert len(out["final_state"]) == 5
+
+
+def test_equilibria_json(tmp_path):
+    r = run(["equilibria", "--json", "--plot", "eq.png"], tmp_path)
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert out["u_E"] == pytest.approx(stuck_voltage(preset()))
+    assert out["hopf"] == pytest.approx([h["u"] for h in hopf_points(preset())])
+    assert out["hopf"] == sorted(out["hopf"])
+    assert len(out["curve"]["u"]) == len(out["curve"]["stable"]) == len(out["curve"]["wl"])
+    assert (tmp_path / "eq.png").exists()
+
+
+BAD = [
+    (["simulate", "--nes", "set7"], "unknown NES preset"),
+    (["simulate", "--nes", "1,2"], "unknown NES preset"),
+    (["simulate", "--nes", "0.0025,0,0.01"], "J_add must be > 0"),
+    (["simulate", "--nes", "0.0025,nan,0.01"], "J_add must be finite"),
+    (["simulate", "--x0", "1,2"], "x0 has 2 values"),
+    (["simulate", "--x0", "1,a,2"], "--x0 must be comma-separated numbers"),
+    (["simulate", "--t-end", "0"], "--t-end must be > 0"),
+    (["simulate", "--t-end", "-5"], "--t-end must be > 0"),
+    (["simulate", "--method", "rk4"], "unknown method"),
+    (["simulate", "--model", "zero_inertia.toml"], "J_l must be > 0"),
+    (["simulate", "--model", "negative_stiffness.toml"], "k_theta must be > 0"),
+    (["simulate", "--model", "inf.toml"], "T_sl must be finite"),
+    (["simulate", "--model", "malformed.toml"], "malformed TOML"),
+    (["simulate", "--model", "unknown_key.toml"], "unknown key"),
+    (["simulate", "--model", "missing.toml"], "cannot read model file"),
+    (["equilibria", "--nes", "nope"], "unknown NES preset"),
+    (["equilibria", "--u-min", "3", "--u-max", "1"], "u_min < u_max"),
+]
+MODEL_FILES = {
+    "zero_inertia.toml": "[drillstring]\nJ_l = 0.0\n",
+    "negative_stiffness.toml": "[drillstring]\nk_theta = -0.1\n",
+    "inf.toml": "[drillstring]\nT_sl = inf\n",
+    "malformed.toml": "[drillstring\nJ_u = 1\n",
+    "unknown_key.toml": "[drillstring]\nJ_upper = 1.0\n",
+}
+
+
+@pytest.mark.parametrize("args,message", BAD, ids=[" ".join(a) for a, _ in BAD])
+def test_bad_input_is_refused(tmp_path, args, message):
+    for name, text in MODEL_FILES.items():
+        (tmp_path / name).write_text(text)
+    before = set(os.listdir(tmp_path))
+    r = run([*args, "--out", "run.nc", "--plot", "fig.png"] if args[0] == "simulate" else
+            [*args, "--plot", "fig.png"], tmp_path)
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and message in lines[0], r.stderr
+    assert "Traceback" not in r.stderr and r.stdout == ""
+    assert set(os.listdir(tmp_path)) == before  # nothing written, not even a temporary file
+
+
+def test_console_script_is_installed():
+    exe = Path(sys.executable).parent / "drillnes"
+    r = subprocess.run([str(exe), "version"], capture_output=True, text=True)
+    assert r.returncode == 0 and r.stdout.strip()

@@ -1,0 +1,84 @@
+"""Equilibria of the inclusion, linear stability, Hopf points, Table 8 criteria 1 and 2."""
+
+import numpy as np
+import pytest
+
+from drillnes import preset
+from drillnes import equilibria as eq
+from drillnes.integrate import vector_field
+from drillnes.study import linear_criteria
+
+PAPER_TABLE8 = {"set1": {"criterion1": 11.04, "criterion2": 65.04},
+                "set3": {"criterion1": 15.89, "criterion2": 66.95}}
+
+
+@pytest.mark.parametrize("nes", [None, "set1"])
+@pytest.mark.parametrize("u", [0.3, 1.0, 2.0, 4.0])
+def test_slipping_equilibrium_is_a_zero_of_the_vector_field(nes, u):
+    m = preset(nes=nes)
+    e = eq.equilibrium(m, u)
+    assert not e.stuck and e.omega > 0
+    f = vector_field(m, u, e.state, (1, 1))
+    assert np.max(np.abs(f)) < 1e-12
+
+
+def test_jacobian_matches_finite_differences():
+    m = preset(nes="set3")
+    u = 1.2
+    e = eq.equilibrium(m, u)
+    jac = eq.jacobian(m, e.omega)
+    h = 1e-6
+    fd = np.empty_like(jac)
+    for j in range(m.n_states):
+        dx = np.zeros(m.n_states)
+        dx[j] = h
+        fd[:, j] = (vector_field(m, u, e.state + dx, (1, 1)) - vector_field(m, u, e.state - dx, (1, 1))) / (2 * h)
+    assert np.allclose(jac, fd, rtol=1e-6, atol=1e-8)
+
+
+def test_nes_adds_exactly_one_neutral_eigenvalue():
+    m = preset(nes="set1")
+    e = eq.equilibrium(m, 2.0)
+    full = np.linalg.eigvals(eq.jacobian(m, e.omega))
+    assert np.sum(np.abs(full) < 1e-12) == 1
+    assert e.neutral == 1 and e.eigenvalues.size == 4
+    assert np.allclose(np.sort_complex(full[np.abs(full) > 1e-12]), np.sort_complex(e.eigenvalues))
+
+
+def test_stuck_equilibrium_set_below_u_e():
+    m = preset()
+    d = m.drillstring
+    assert eq.stuck_voltage(m) == pytest.approx((d.T_su + d.T_sl) / d.k_m)
+    e = eq.equilibrium(m, 0.1)
+    lo, hi = e.alpha_range
+    assert e.stuck and e.stable and lo < hi
+    # At 0.1 V the set ends where the upper disc's static friction is exhausted (alpha = hi) and where the
+    # lower disc's is (alpha = lo).
+    assert d.k_m * 0.1 + d.k_theta * hi == pytest.approx(d.T_su, rel=1e-12)
+    assert d.k_theta * lo == pytest.approx(-d.T_sl, rel=1e-12)
+    assert eq.slipping_equilibrium_speed(m, eq.stuck_voltage(m) * (1 - 1e-9)) is None
+
+
+def test_hopf_points_without_nes():
+    """Two Hopf points bound the unstable branch e3 (Fig. 8): u_h1 just above u_E, u_h2 near 1.69 V,
+    the lower bound of Table 8's criterion-3 range."""
+    m = preset()
+    hopf = eq.hopf_points(m)
+    assert [h["direction"] for h in hopf] == ["loses stability", "gains stability"]
+    u_h1, u_h2 = hopf[0]["u"], hopf[1]["u"]
+    assert eq.stuck_voltage(m) < u_h1 < 0.3
+    assert u_h2 == pytest.approx(1.69, abs=0.01)
+    for h in hopf:
+        # A pair of purely imaginary eigenvalues at the Hopf point.
+        e = eq.equilibrium(m, h["u"])
+        j = np.argmax(e.eigenvalues.real)
+        assert abs(e.eigenvalues[j].real) < 1e-10 and abs(e.eigenvalues[j].imag) > 0.1
+    assert eq.equilibrium(m, 1.0).stable is False
+    assert eq.equilibrium(m, 2.0).stable and eq.equilibrium(m, 0.17).stable
+
+
+@pytest.mark.parametrize("name", ["set1", "set3"])
+def test_table8_criteria_1_and_2_from_linear_stability(name):
+    c = linear_criteria(preset(nes=name))
+    for key, paper in PAPER_TABLE8[name].items():
+        assert c[key] == pytest.approx(paper, abs=0.5), key

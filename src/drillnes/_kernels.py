@@ -5,7 +5,10 @@ The state layout is documented once in :mod:`drillnes.model`. Every kernel works
 ``n + N_QUAD`` entries: the ``n`` model states followed by four quadratures used for the energy balance
 (motor work, friction dissipation at the upper and the lower disc, NES dashpot dissipation), or on the
 ``n`` model states alone when the quadratures are not wanted. Quadratures do not enter the step-size control,
-so the trajectory is the same either way.
+so the trajectory is the same either way. For shooting, the extension may instead hold the fundamental
+matrix of the variational equations, ``n * n`` entries row-major after the state (``Phi' = A(x, modes) Phi``,
+with the saltation matrix applied at every switching event). The length of the state array tells which:
+``n``, ``n + N_QUAD`` or ``n + n * n`` (distinct for n = 3 and 5).
 
 Modes of a friction contact: ``SLIP_POS`` (+1, omega > 0), ``SLIP_NEG`` (-1, omega < 0), ``STICK`` (0).
 Disc 0 is the upper disc, disc 1 the lower disc.
@@ -145,11 +148,97 @@ def rhs(x, modes, p, n, switch, eta, push, out):
         out[3] = rel
         out[4] = -torque / p[P_J_ADD]
         damper = p[P_C_A] * rel * rel
-    if out.shape[0] > n:
+    if out.shape[0] == n + N_QUAD:
         out[n + Q_MOTOR] = p[P_K_M] * p[P_U_C] * wu
         out[n + Q_FRICTION_U] = fu * wu
         out[n + Q_FRICTION_L] = fl * wl
         out[n + Q_DAMPER] = damper
+    elif out.shape[0] == n + n * n:
+        a = np.empty((n, n))
+        mode_jacobian(x, modes, p, n, a)
+        for i in range(n):
+            for j in range(n):
+                acc = 0.0
+                for kk in range(n):
+                    acc += a[i, kk] * x[n + kk * n + j]
+                out[n + i * n + j] = acc
+
+
+@njit(cache=True)
+def mode_jacobian(x, modes, p, n, a):
+    """Jacobian of the event-driven vector field in the given modes (model states only). A stuck disc's
+    speed row is zero. Not for the switch model."""
+    for i in range(n):
+        for j in range(n):
+            a[i, j] = 0.0
+    a[0, 1] = -1.0
+    a[0, 2] = 1.0
+    ju, jl = p[P_J_U], p[P_J_L]
+    if modes[0] != STICK:
+        a[1, 0] = p[P_K_THETA] / ju
+        a[1, 1] = -p[P_B_U] / ju
+    if modes[1] != STICK:
+        w = x[2]
+        r = abs(w) / p[P_OMEGA_SL]
+        dstribeck = 0.0
+        if r > 0.0:
+            dl = p[P_DELTA_SL]
+            dstribeck = -(p[P_T_SL] - p[P_T_CBL]) * np.exp(-(r ** dl)) * dl * r ** (dl - 1.0) / p[P_OMEGA_SL]
+            dstribeck *= modes[1] * (1.0 if w > 0 else -1.0)
+        a[2, 0] = -p[P_K_THETA] / jl
+        a[2, 2] = -(dstribeck + p[P_B_L]) / jl
+        if n == 5:
+            a[2, 2] -= p[P_C_A] / jl
+            a[2, 3] = 3.0 * p[P_K_NL] * x[3] ** 2 / jl
+            a[2, 4] = p[P_C_A] / jl
+    if n == 5:
+        ja = p[P_J_ADD]
+        a[3, 2] = -1.0
+        a[3, 4] = 1.0
+        a[4, 2] = p[P_C_A] / ja
+        a[4, 3] = -3.0 * p[P_K_NL] * x[3] ** 2 / ja
+        a[4, 4] = -p[P_C_A] / ja
+
+
+@njit(cache=True)
+def event_gradient(disc, mode, x, p, n, g):
+    """Gradient of event_value for the disc in its current mode (model states only)."""
+    for i in range(n):
+        g[i] = 0.0
+    if mode != STICK:
+        g[1 + disc] = mode
+        return
+    sgn = -1.0 if applied_torque(disc, x, p, n) > 0 else 1.0  # d(T_s - |T|) = -sgn(T) dT
+    if disc == UPPER:
+        g[0] = sgn * p[P_K_THETA]
+    else:
+        g[0] = -sgn * p[P_K_THETA]
+        if n == 5:
+            g[2] = -sgn * p[P_C_A]
+            g[3] = sgn * 3.0 * p[P_K_NL] * x[3] ** 2
+            g[4] = sgn * p[P_C_A]
+
+
+@njit(cache=True)
+def apply_saltation(x, n, f_minus, f_plus, grad):
+    """Phi <- S Phi with S = I + (f+ - f-) grad^T / (grad^T f-), the jump of the fundamental matrix
+    (stored after the state) across a switching surface crossed from field f- to f+."""
+    den = 0.0
+    for i in range(n):
+        den += grad[i] * f_minus[i]
+    if den == 0.0:
+        return
+    row = np.empty(n)
+    for j in range(n):
+        acc = 0.0
+        for i in range(n):
+            acc += grad[i] * x[n + i * n + j]
+        row[j] = acc / den
+    for i in range(n):
+        df = f_plus[i] - f_minus[i]
+        if df != 0.0:
+            for j in range(n):
+                x[n + i * n + j] += df * row[j]
 
 
 @njit(cache=True)
@@ -338,6 +427,10 @@ def integrate_kernel(p, n, switch, eta, push, x, modes, t, t_end, h, h_max, rtol
     tmp = np.empty(m)
     xd = np.empty(m)
     fd = np.empty(m)
+    variational = m == n + n * n
+    grad = np.empty(n)
+    f_minus = np.empty(n)
+    f_plus = np.empty(n)
     n_eval = t_eval.shape[0]
     ev_cap = ev_t.shape[0]
     mon_cap = mon_t.shape[0]
@@ -452,12 +545,19 @@ def integrate_kernel(p, n, switch, eta, push, x, modes, t, t_end, h, h_max, rtol
                 if d != event_disc and event_value(d, modes[d], x, p, n) > 0.0:
                     continue
                 old = modes[d]
+                if variational:
+                    event_gradient(d, old, x, p, n, grad)
                 if old == STICK:
                     new = SLIP_POS if applied_torque(d, x, p, n) > 0 else SLIP_NEG
                 else:
                     x[1 + d] = 0.0
                     new = mode_at_zero_speed(d, x, p, n)
+                if variational:
+                    rhs(x, modes, p, n, False, 0.0, 0.0, f_minus)
                 modes[d] = new
+                if variational:
+                    rhs(x, modes, p, n, False, 0.0, 0.0, f_plus)
+                    apply_saltation(x, n, f_minus, f_plus, grad)
                 ev_t[i_ev] = t
                 ev_disc[i_ev] = d
                 ev_from[i_ev] = old

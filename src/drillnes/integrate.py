@@ -151,6 +151,66 @@ def default_section_level(model: Model, u_c: float) -> float:
     return 0.1 if w is None else w
 
 
+def _run_kernel(p, n, x, modes, t0, t_end, t_eval, settings: SolverSettings, level: float) -> dict:
+    """Run the compiled kernel to t_end on the (extended) state ``x`` and ``modes``, both updated in place,
+    growing the event and monitor buffers as needed."""
+    m = x.size
+    out_y = np.empty((t_eval.size, m))
+    out_modes = np.empty((t_eval.size, 2), dtype=np.int8)
+    cap = 1024
+    ev_t = np.empty(cap)
+    ev_disc = np.empty(cap, dtype=np.int8)
+    ev_from = np.empty(cap, dtype=np.int8)
+    ev_to = np.empty(cap, dtype=np.int8)
+    ev_x = np.empty((cap, m))
+    mon_t = np.empty(cap)
+    mon_kind = np.empty(cap, dtype=np.int8)
+    mon_x = np.empty((cap, m))
+    counters = np.zeros(4, dtype=np.int64)
+    t, h, i_eval, i_ev, i_mon = t0, 0.0, 0, 0, 0
+    switch = settings.method == "switch"
+    wall = time.perf_counter()
+    while True:
+        status, t, h, i_eval, i_ev, i_mon = K.integrate_kernel(
+            p, n, switch, settings.eta, settings.push, x, modes, t, t_end, h, settings.h_max,
+            settings.rtol, settings.atol, int(settings.max_steps), t_eval, i_eval, out_y, out_modes,
+            ev_t, ev_disc, ev_from, ev_to, ev_x, i_ev, mon_t, mon_kind, mon_x, i_mon, level, counters)
+        if status != K.BUFFER_FULL:
+            break
+        if ev_t.size - i_ev < 4:
+            ev_t, ev_disc, ev_from, ev_to, ev_x = (_grow(a, 2 * ev_t.size)
+                                                   for a in (ev_t, ev_disc, ev_from, ev_to, ev_x))
+        if mon_t.size - i_mon < 8:
+            mon_t, mon_kind, mon_x = (_grow(a, 2 * mon_t.size) for a in (mon_t, mon_kind, mon_x))
+    wall = time.perf_counter() - wall
+    return {"status": status, "t": t, "y": out_y, "modes": out_modes, "i_eval": i_eval, "wall": wall,
+            "events": (ev_t, ev_disc, ev_from, ev_to, ev_x, i_ev), "monitors": (mon_t, mon_kind, mon_x, i_mon),
+            "counters": counters}
+
+
+def flow_with_monodromy(model: Model, u_c: float, x0, t_end: float, settings: SolverSettings | None = None):
+    """Flow map and its Jacobian: (x(t_end), Phi(t_end), final modes, stats) from x(0) = x0, integrating the
+    variational equations on every smooth segment and applying the saltation matrix at every switching event
+    (event-driven method only)."""
+    settings = settings or SolverSettings()
+    if settings.method != "event":
+        raise ParameterError("the monodromy needs the event-driven method")
+    n = model.n_states
+    p = model.parameter_vector(u_c)
+    x = np.zeros(n + n * n)
+    x[:n] = initial_state(model, x0)
+    x[n:] = np.eye(n).ravel()
+    modes = np.zeros(2, dtype=np.int64)
+    K.initial_modes(x, p, n, modes)
+    raw = _run_kernel(p, n, x, modes, 0.0, float(t_end), np.empty(0), settings, np.inf)
+    if raw["status"] != K.DONE:
+        raise IntegrationError(STATUS_MESSAGES[int(raw["status"])], float(raw["t"]), x[:n].copy())
+    c = raw["counters"]
+    stats = {"steps": int(c[0]), "rejected": int(c[1]), "rhs_evals": int(c[2]), "events": int(c[3]),
+             "wall_s": raw["wall"]}
+    return x[:n].copy(), x[n:].reshape(n, n).copy(), modes.astype(np.int8), stats
+
+
 def simulate(model: Model, u_c: float, t_end: float = 400.0, x0=None, *, t0: float = 0.0,
              t_eval=None, dt: float = 0.01, settings: SolverSettings | None = None,
              section_level: float | None = None, quadratures: bool = True, raise_on_failure: bool = True,
@@ -192,36 +252,12 @@ def simulate(model: Model, u_c: float, t_end: float = 400.0, x0=None, *, t0: flo
             modes[d] = K.switch_mode(d, x, p, n, settings.eta)
     else:
         K.initial_modes(x, p, n, modes)
-    out_y = np.empty((t_eval.size, m))
-    out_modes = np.empty((t_eval.size, 2), dtype=np.int8)
-    cap = 1024
-    ev_t = np.empty(cap)
-    ev_disc = np.empty(cap, dtype=np.int8)
-    ev_from = np.empty(cap, dtype=np.int8)
-    ev_to = np.empty(cap, dtype=np.int8)
-    ev_x = np.empty((cap, m))
-    mcap = 1024
-    mon_t = np.empty(mcap)
-    mon_kind = np.empty(mcap, dtype=np.int8)
-    mon_x = np.empty((mcap, m))
-    counters = np.zeros(4, dtype=np.int64)
-    t, h, i_eval, i_ev, i_mon = t0, 0.0, 0, 0, 0
-    wall = time.perf_counter()
-    while True:
-        status, t, h, i_eval, i_ev, i_mon = K.integrate_kernel(
-            p, n, switch, settings.eta, settings.push, x, modes, t, t_end, h, settings.h_max,
-            settings.rtol, settings.atol, int(settings.max_steps), t_eval, i_eval, out_y, out_modes,
-            ev_t, ev_disc, ev_from, ev_to, ev_x, i_ev, mon_t, mon_kind, mon_x, i_mon, level, counters)
-        if status != K.BUFFER_FULL:
-            break
-        if ev_t.size - i_ev < 4:
-            cap = 2 * ev_t.size
-            ev_t, ev_disc, ev_from, ev_to, ev_x = (_grow(a, cap) for a in (ev_t, ev_disc, ev_from, ev_to, ev_x))
-        if mon_t.size - i_mon < 8:
-            mcap = 2 * mon_t.size
-            mon_t, mon_kind, mon_x = (_grow(a, mcap) for a in (mon_t, mon_kind, mon_x))
-    wall = time.perf_counter() - wall
-
+    raw = _run_kernel(p, n, x, modes, t0, t_end, t_eval, settings, level)
+    status, t, wall = raw["status"], raw["t"], raw["wall"]
+    out_y, out_modes, i_eval = raw["y"], raw["modes"], raw["i_eval"]
+    ev_t, ev_disc, ev_from, ev_to, ev_x, i_ev = raw["events"]
+    mon_t, mon_kind, mon_x, i_mon = raw["monitors"]
+    counters = raw["counters"]
     kinds = mon_kind[:i_mon]
     mt, mx = mon_t[:i_mon], mon_x[:i_mon, :n]
     monitors = Monitors(level, mt[kinds == K.SECTION], mx[kinds == K.SECTION],

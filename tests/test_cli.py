@@ -101,3 +101,18 @@ def test_console_script_is_installed():
     exe = Path(sys.executable).parent / "drillnes"
     r = subprocess.run([str(exe), "version"], capture_output=True, text=True)
     assert r.returncode == 0 and r.stdout.strip()
+
+
+def test_periodic_json(tmp_path):
+    r = run(["periodic", "--u", "2.0", "--json"], tmp_path)
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert out["stable"] is True and out["newton_iterations"] >= 1 and out["residual"] < 1e-9
+    assert out["period"] == pytest.approx(5.0968156, rel=1e-6)
+    assert min(abs(m - 1.0) for m in out["multipliers"] if not isinstance(m, list)) < 1e-6
+    assert len(out["x0"]) == 3
+
+
+def test_periodic_refuses_when_no_cycle_is_reached(tmp_path):
+    r = run(["periodic", "--u", "2.0", "--nes", "set1"], tmp_path)
+    assert r.returncode == 2 and "not on a limit cycle" in r.stderr and "Traceback" not in r.stderr

@@ -230,6 +230,45 @@ def equilibria(
 
 @app.command()
 @_errors
+def periodic(
+    u: float = typer.Option(2.0, "--u", help="input voltage u_c [V]"),
+    nes: Optional[str] = typer.Option(None, "--nes", help=NES_HELP),
+    model: Optional[Path] = typer.Option(None, "--model", help="model TOML file"),
+    x0: Optional[str] = typer.Option(None, "--x0", help="guess of a state on the orbit (default: seed by a "
+                                                        "simulation from rest)"),
+    period: Optional[float] = typer.Option(None, "--period", help="guess of the period [s] (with --x0)"),
+    as_json: bool = typer.Option(False, "--json"),
+):
+    """Find a periodic orbit by shooting; Floquet multipliers from the saltation-based monodromy."""
+    from .periodic import ShootingError, find_periodic_orbit, shoot
+
+    m = _model(nes, model)
+    if not math.isfinite(u) or u < 0:
+        raise CliError(f"--u must be finite and >= 0, got {u}")
+    guess = _floats(x0, "--x0")
+    if (guess is None) != (period is None):
+        raise CliError("give both --x0 and --period as a guess, or neither")
+    try:
+        orbit = find_periodic_orbit(m, u) if guess is None else shoot(m, u, guess, period)
+    except ShootingError as exc:
+        raise CliError(str(exc)) from None
+    mult = [float(z.real) if abs(z.imag) < 1e-14 else [float(z.real), float(z.imag)] for z in orbit.multipliers]
+    result = {"u_c": u, "period": orbit.period, "x0": orbit.x0, "state_layout": list(m.state_names),
+              "multipliers": mult, "stable": orbit.stable, "newton_iterations": orbit.newton_iterations,
+              "residual": orbit.residual, "wl_min": orbit.wl_min, "wl_max": orbit.wl_max,
+              "stick_fraction": orbit.stick_fraction, "section_level": orbit.level}
+    if as_json:
+        _print_json(result)
+    else:
+        typer.echo(f"periodic orbit at u_c = {u:g} V: period {orbit.period:.10g} s, omega_l in "
+                   f"[{orbit.wl_min:.8g}, {orbit.wl_max:.8g}] rad/s, stuck {100 * orbit.stick_fraction:.2f} %")
+        typer.echo(f"Floquet multipliers: {np.array2string(orbit.multipliers, precision=6)} -> "
+                   f"{'stable' if orbit.stable else 'unstable'}")
+        typer.echo(f"{orbit.newton_iterations} Newton iterations, residual {orbit.residual:.2e}")
+
+
+@app.command()
+@_errors
 def friction(
     model: Optional[Path] = typer.Option(None, "--model", help="model TOML file"),
     plot: Path = typer.Option(Path("friction.png"), "--plot", help="figure to write"),

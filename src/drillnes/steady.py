@@ -46,7 +46,7 @@ class SteadyState:
         return asdict(self)
 
 
-def _stuck_time(traj: Trajectory, t_a: float, t_b: float) -> float:
+def stuck_time(traj: Trajectory, t_a: float, t_b: float) -> float:
     """Time the lower disc spends stuck within [t_a, t_b], from the located events (exact)."""
     ev = traj.events
     lower = ev.disc == 1
@@ -87,7 +87,7 @@ def classify(traj: Trajectory, tail: float | None = None, eq_tol: float = EQ_TOL
     y = traj.y[:, sel]
     wl = y[2]
     mon = traj.monitors
-    stuck_tail = _stuck_time(traj, t_a, t_end)
+    stuck_tail = stuck_time(traj, t_a, t_end)
 
     maxima = mon.max_x[mon.max_t >= t_a, 2]
     minima = mon.min_x[mon.min_t >= t_a, 2]
@@ -112,7 +112,7 @@ def classify(traj: Trajectory, tail: float | None = None, eq_tol: float = EQ_TOL
             if np.max(np.abs(d)) < period_tol:
                 periods = ts[-pairs:] - ts[-pairs - mult:-mult]
                 period = float(periods[-1])
-                stuck = _stuck_time(traj, t_end - period, t_end) if period <= tail else stuck_tail
+                stuck = stuck_time(traj, t_end - period, t_end) if period <= tail else stuck_tail
                 return SteadyState("periodic", wl_min, wl_max, period, stuck / period, mult, t_a, settings)
     return SteadyState("other", wl_min, wl_max, None, stuck_tail / tail if tail > 0 else 0.0, None, t_a,
                        settings)

@@ -33,6 +33,7 @@ Q_MOTOR, Q_FRICTION_U, Q_FRICTION_L, Q_DAMPER = 0, 1, 2, 3
 DONE, BUFFER_FULL, MAX_STEPS, STEP_UNDERFLOW, ZENO, NON_FINITE = 0, 1, 2, 3, 4, 5
 # Monitor record kinds.
 SECTION, OMEGA_L_MAX, OMEGA_L_MIN = 0, 1, 2
+EVENT = 3  # kind of a located zero that is a switching event (not recorded as a monitor)
 
 # Dormand-Prince 5(4) tableau with Shampine's 4th-order dense output (as published; same numbers as in
 # Hairer-Norsett-Wanner and in scipy's RK45).
@@ -318,39 +319,21 @@ def _error_norm(x, xnew, err, n, rtol, atol):
 
 
 @njit(cache=True)
-def _root_event(disc, mode, x, h, k, m, p, n, g0, g1, xd):
-    """Illinois regula falsi for the first zero of event_value along the dense output on [0, 1].
-    Returns theta on the far side of the surface (event value <= 0), so the new mode starts consistent."""
-    a, b = 0.0, 1.0
-    ga, gb = g0, g1
-    side = 0
-    for _ in range(100):
-        if b - a <= 4e-16:
-            break
-        c = b - gb * (b - a) / (gb - ga)
-        if not (a < c < b):
-            c = 0.5 * (a + b)
-        _dense(x, h, k, c, m, xd)
-        gc = event_value(disc, mode, xd, p, n)
-        if gc <= 0.0:
-            b, gb = c, gc
-            if side == -1:
-                ga *= 0.5
-            side = -1
-        else:
-            a, ga = c, gc
-            if side == 1:
-                gb *= 0.5
-            side = 1
-        if gc == 0.0:
-            break
-    return b
+def _scalar(kind, disc, x, p, n, modes, switch, eta, push, level, fd):
+    """The scalar functions whose zeros are located: a disc's switching event (EVENT), the Poincare
+    section omega_l - level (SECTION), or d omega_l / dt (extrema)."""
+    if kind == EVENT:
+        return event_value(disc, modes[disc], x, p, n)
+    if kind == SECTION:
+        return x[2] - level
+    rhs(x, modes, p, n, switch, eta, push, fd)
+    return fd[2]
 
 
 @njit(cache=True)
-def _root_scalar(kind, x, h, k, m, p, n, modes, switch, eta, push, level, hi, g0, g1, xd, fd):
-    """Zero on [0, hi] of a monitor function along the dense output: kind SECTION, omega_l - level;
-    otherwise d omega_l / dt."""
+def _illinois(kind, disc, x, h, k, m, p, n, modes, switch, eta, push, level, hi, g0, g1, xd, fd):
+    """Illinois regula falsi for the sign change of ``_scalar`` on [0, hi] (in units of the step) along the
+    dense output. Returns the final bracket (a, b): b lies on the side of g1's sign, past the zero."""
     a, b = 0.0, hi
     ga, gb = g0, g1
     side = 0
@@ -361,11 +344,7 @@ def _root_scalar(kind, x, h, k, m, p, n, modes, switch, eta, push, level, hi, g0
         if not (a < c < b):
             c = 0.5 * (a + b)
         _dense(x, h, k, c, m, xd)
-        if kind == SECTION:
-            gc = xd[2] - level
-        else:
-            rhs(xd, modes, p, n, switch, eta, push, fd)
-            gc = fd[2]
+        gc = _scalar(kind, disc, xd, p, n, modes, switch, eta, push, level, fd)
         if (gc > 0) == (ga > 0):
             a, ga = c, gc
             if side == 1:
@@ -378,7 +357,7 @@ def _root_scalar(kind, x, h, k, m, p, n, modes, switch, eta, push, level, hi, g0
             side = -1
         if gc == 0.0:
             break
-    return 0.5 * (a + b)
+    return a, b
 
 
 @njit(cache=True)
@@ -483,7 +462,11 @@ def integrate_kernel(p, n, switch, eta, push, x, modes, t, t_end, h, h_max, rtol
                 g1 = event_value(d, modes[d], xnew, p, n)
                 if g1 < 0.0:
                     g0 = event_value(d, modes[d], x, p, n)
-                    th = 0.0 if g0 <= 0.0 else _root_event(d, modes[d], x, h_try, k, m, p, n, g0, g1, xd)
+                    th = 0.0
+                    if g0 > 0.0:
+                        # The far side of the surface, so the new mode starts consistent.
+                        th = _illinois(EVENT, d, x, h_try, k, m, p, n, modes, switch, eta, push, 0.0, 1.0,
+                                       g0, g1, xd, fd)[1]
                     if th < theta_end or event_disc < 0:
                         theta_end = th
                         event_disc = d
@@ -511,8 +494,9 @@ def integrate_kernel(p, n, switch, eta, push, x, modes, t, t_end, h, h_max, rtol
             s0 = x[2] - section_level
             s1 = xnew[2] - section_level
             if s0 < 0.0 and s1 >= 0.0:
-                th = _root_scalar(SECTION, x, h_try, k, m, p, n, modes, switch, eta, push, section_level,
-                                  theta_end, s0, s1, xd, fd)
+                ta, tb = _illinois(SECTION, 0, x, h_try, k, m, p, n, modes, switch, eta, push, section_level,
+                                   theta_end, s0, s1, xd, fd)
+                th = 0.5 * (ta + tb)
                 _dense(x, h_try, k, th, m, xd)
                 mon_t[i_mon] = t + th * h_try
                 mon_kind[i_mon] = SECTION
@@ -526,8 +510,9 @@ def integrate_kernel(p, n, switch, eta, push, x, modes, t, t_end, h, h_max, rtol
             else:
                 a1 = k[6, 2]
             if (a0 > 0.0 and a1 <= 0.0) or (a0 < 0.0 and a1 >= 0.0):
-                th = _root_scalar(OMEGA_L_MAX, x, h_try, k, m, p, n, modes, switch, eta, push, 0.0,
-                                  theta_end, a0, a1, xd, fd)
+                ta, tb = _illinois(OMEGA_L_MAX, 0, x, h_try, k, m, p, n, modes, switch, eta, push, 0.0,
+                                   theta_end, a0, a1, xd, fd)
+                th = 0.5 * (ta + tb)
                 _dense(x, h_try, k, th, m, xd)
                 if abs(xd[2]) > eta:
                     mon_t[i_mon] = t + th * h_try

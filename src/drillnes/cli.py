@@ -7,7 +7,7 @@ import json
 import math
 import sys
 from pathlib import Path
-from typing import Optional
+from typing import Annotated, Optional
 
 import numpy as np
 import typer
@@ -16,7 +16,7 @@ from . import __version__
 from .integrate import IntegrationError, SolverSettings, simulate as _simulate
 from .model import Model, ParameterError, nes_from_spec, preset
 
-app = typer.Typer(add_completion=False, pretty_exceptions_enable=False, no_args_is_help=True,
+app = typer.Typer(add_completion=False, pretty_exceptions_enable=False, no_args_is_help=True, rich_markup_mode=None,
                   help="Non-smooth drill-string dynamics and NES stabilisation (Viguie et al. 2009).")
 
 
@@ -93,14 +93,19 @@ def _print_json(obj) -> None:
 
 
 NES_HELP = "NES: none, init, set1, set2, set3, or K,J,C (k_nl [N m/rad^3], J_add [kg m^2], c_a [N m s/rad])"
+# Options shared by several commands.
+VoltageOption = Annotated[float, typer.Option("--u", help="input voltage u_c [V]")]
+NesOption = Annotated[Optional[str], typer.Option("--nes", help=NES_HELP)]
+ModelOption = Annotated[Optional[Path], typer.Option("--model", help="model TOML file")]
+JsonOption = Annotated[bool, typer.Option("--json", help="print one JSON object")]
 
 
 @app.command()
 @_errors
 def simulate(
-    u: float = typer.Option(2.0, "--u", help="input voltage u_c [V]"),
-    nes: Optional[str] = typer.Option(None, "--nes", help=NES_HELP),
-    model: Optional[Path] = typer.Option(None, "--model", help="model TOML file"),
+    u: VoltageOption = 2.0,
+    nes: NesOption = None,
+    model: ModelOption = None,
     x0: Optional[str] = typer.Option(None, "--x0", help="initial state, comma-separated (default: rest)"),
     t_end: float = typer.Option(400.0, "--t-end", help="end time [s]"),
     method: str = typer.Option("event", "--method", help="event (exact stick/slip) or switch (Leine)"),
@@ -110,7 +115,7 @@ def simulate(
     dt: float = typer.Option(0.01, "--dt", help="sampling interval of the saved trajectory [s]"),
     out: Optional[Path] = typer.Option(None, "--out", help="write the run as netCDF"),
     plot: Optional[Path] = typer.Option(None, "--plot", help="write a time-series figure (PNG/SVG/PDF)"),
-    as_json: bool = typer.Option(False, "--json", help="print one JSON object"),
+    as_json: JsonOption = False,
 ):
     """Simulate from x0 at constant voltage and classify the steady state."""
     from .steady import classify
@@ -162,9 +167,9 @@ def compare(
     model: Optional[Path] = typer.Option(None, "--model", help="model TOML file (its drill string is used)"),
     t_end: float = typer.Option(400.0, "--t-end", help="end time [s]"),
     plot: Path = typer.Option(Path("fig11.png"), "--plot", help="figure to write"),
-    as_json: bool = typer.Option(False, "--json"),
+    as_json: JsonOption = False,
 ):
-    """Fig. 9 / Fig. 11: the same run from rest without and with the NES, side by side."""
+    """Compare the same run from rest without and with the NES, side by side (Figs 9 and 11)."""
     from . import plots
     from .steady import classify
 
@@ -191,13 +196,13 @@ def compare(
 @app.command()
 @_errors
 def equilibria(
-    nes: Optional[str] = typer.Option(None, "--nes", help=NES_HELP),
-    model: Optional[Path] = typer.Option(None, "--model", help="model TOML file"),
+    nes: NesOption = None,
+    model: ModelOption = None,
     u_min: float = typer.Option(0.0, "--u-min", help="[V]"),
     u_max: float = typer.Option(4.2, "--u-max", help="[V]"),
     n: int = typer.Option(421, "--n", help="number of sampled voltages"),
     plot: Optional[Path] = typer.Option(None, "--plot", help="write the equilibrium branch figure"),
-    as_json: bool = typer.Option(False, "--json"),
+    as_json: JsonOption = False,
 ):
     """Equilibria of the algebraic inclusion over [u_min, u_max], their stability and the Hopf points."""
     from . import equilibria as eq
@@ -231,13 +236,13 @@ def equilibria(
 @app.command()
 @_errors
 def periodic(
-    u: float = typer.Option(2.0, "--u", help="input voltage u_c [V]"),
-    nes: Optional[str] = typer.Option(None, "--nes", help=NES_HELP),
-    model: Optional[Path] = typer.Option(None, "--model", help="model TOML file"),
+    u: VoltageOption = 2.0,
+    nes: NesOption = None,
+    model: ModelOption = None,
     x0: Optional[str] = typer.Option(None, "--x0", help="guess of a state on the orbit (default: seed by a "
                                                         "simulation from rest)"),
     period: Optional[float] = typer.Option(None, "--period", help="guess of the period [s] (with --x0)"),
-    as_json: bool = typer.Option(False, "--json"),
+    as_json: JsonOption = False,
 ):
     """Find a periodic orbit by shooting; Floquet multipliers from the saltation-based monodromy."""
     from .periodic import ShootingError, find_periodic_orbit, shoot
@@ -273,7 +278,7 @@ def friction(
     model: Optional[Path] = typer.Option(None, "--model", help="model TOML file"),
     plot: Path = typer.Option(Path("friction.png"), "--plot", help="figure to write"),
 ):
-    """Figs. 5 and 6: the friction laws of the upper and the lower disc."""
+    """Plot the friction laws of the upper and the lower disc (Figs 5 and 6)."""
     from . import plots
 
     m = _model(None, model)

@@ -514,7 +514,7 @@ def integrate_kernel(p, n, switch, eta, push, x, modes, t, t_end, h, h_max, rtol
                                    theta_end, a0, a1, xd, fd)
                 th = 0.5 * (ta + tb)
                 _dense(x, h_try, k, th, m, xd)
-                if abs(xd[2]) > eta:
+                if not switch or abs(xd[2]) > eta:
                     mon_t[i_mon] = t + th * h_try
                     mon_kind[i_mon] = OMEGA_L_MAX if a0 > 0.0 else OMEGA_L_MIN
                     mon_x[i_mon, :] = xd

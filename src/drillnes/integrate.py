@@ -97,7 +97,7 @@ class Events:
 @dataclass
 class Monitors:
     """Located crossings of the Poincare section omega_l = ``section_level`` (upward) and extrema of
-    omega_l while the lower disc slips; each with its time and model state (rows)."""
+    omega_l while the lower disc slips (switch model: outside the band); each with its time and model state."""
 
     section_level: float
     section_t: np.ndarray
@@ -188,18 +188,41 @@ def _run_kernel(p, n, x, modes, t0, t_end, t_eval, settings: SolverSettings, lev
             "counters": counters}
 
 
-def flow_with_monodromy(model: Model, u_c: float, x0, t_end: float, settings: SolverSettings | None = None):
-    """Flow map and its Jacobian: (x(t_end), Phi(t_end), final modes, stats) from x(0) = x0, integrating the
-    variational equations on every smooth segment and applying the saltation matrix at every switching event
-    (event-driven method only)."""
+@dataclass
+class Flow:
+    """Result of :func:`flow_with_monodromy`: the end state, the fundamental matrix, the end modes, the
+    switching events on the way (disc, new mode, time), located extrema of omega_l and counters."""
+
+    x: np.ndarray
+    monodromy: np.ndarray
+    modes: np.ndarray
+    event_t: np.ndarray
+    event_disc: np.ndarray
+    event_new_mode: np.ndarray
+    omega_l_max: float
+    omega_l_min: float
+    stats: dict
+
+    def stick_count(self, disc: int) -> int:
+        """Number of times the disc (0 upper, 1 lower) starts to stick."""
+        return int(np.sum((self.event_disc == disc) & (self.event_new_mode == K.STICK)))
+
+
+def flow_with_monodromy(model: Model, u_c: float, x0, t_end: float, settings: SolverSettings | None = None,
+                        variational: bool = True) -> Flow:
+    """Flow map from x(0) = x0 over ``t_end`` and its Jacobian, integrating the variational equations on every
+    smooth segment and applying the saltation matrix at every switching event (event-driven method only).
+    With ``variational=False`` only the flow map is computed (``monodromy`` is None)."""
     settings = settings or SolverSettings()
     if settings.method != "event":
         raise ParameterError("the monodromy needs the event-driven method")
     n = model.n_states
     p = model.parameter_vector(u_c)
-    x = np.zeros(n + n * n)
+    x = np.zeros(n + n * n if variational else n)
     x[:n] = initial_state(model, x0)
-    x[n:] = np.eye(n).ravel()
+    if variational:
+        x[n:] = np.eye(n).ravel()
+    start = x[:n].copy()
     modes = np.zeros(2, dtype=np.int64)
     K.initial_modes(x, p, n, modes)
     raw = _run_kernel(p, n, x, modes, 0.0, float(t_end), np.empty(0), settings, np.inf)
@@ -208,7 +231,16 @@ def flow_with_monodromy(model: Model, u_c: float, x0, t_end: float, settings: So
     c = raw["counters"]
     stats = {"steps": int(c[0]), "rejected": int(c[1]), "rhs_evals": int(c[2]), "events": int(c[3]),
              "wall_s": raw["wall"]}
-    return x[:n].copy(), x[n:].reshape(n, n).copy(), modes.astype(np.int8), stats
+    ev_t, ev_disc, _, ev_to, _, i_ev = raw["events"]
+    mon_t, mon_kind, mon_x, i_mon = raw["monitors"]
+    kinds = mon_kind[:i_mon]
+    wl = np.concatenate([[start[2], x[2]], mon_x[:i_mon][kinds != K.SECTION, 2]])
+    ev_disc, ev_to = ev_disc[:i_ev].copy(), ev_to[:i_ev].copy()
+    if np.any((ev_disc == 1) & (ev_to == K.STICK)):
+        wl = np.append(wl, 0.0)
+    mono = x[n:].reshape(n, n).copy() if variational else None
+    return Flow(x[:n].copy(), mono, modes.astype(np.int8), ev_t[:i_ev].copy(), ev_disc,
+                ev_to, float(wl.max()), float(wl.min()), stats)
 
 
 def simulate(model: Model, u_c: float, t_end: float = 400.0, x0=None, *, t0: float = 0.0,

@@ -69,7 +69,8 @@ def shoot(model: Model, u_c: float, x_guess, period_guess: float, *, level: floa
     residual = np.inf
     for it in range(1, max_iter + 1):
         try:
-            x_t, mono, modes, _ = flow_with_monodromy(model, u_c, x, period, settings)
+            flow = flow_with_monodromy(model, u_c, x, period, settings)
+            x_t, mono, modes = flow.x, flow.monodromy, flow.modes
         except IntegrationError as exc:
             raise ShootingError(f"shooting at u_c = {u_c} V failed: {exc}") from None
         r = x_t - x
@@ -145,7 +146,7 @@ def finite_difference_monodromy(model: Model, u_c: float, x0, period: float, h: 
     for j in range(n):
         dx = np.zeros(n)
         dx[j] = h
-        plus = flow_with_monodromy(model, u_c, x0 + dx, period, settings)[0]
-        minus = flow_with_monodromy(model, u_c, x0 - dx, period, settings)[0]
+        plus = flow_with_monodromy(model, u_c, x0 + dx, period, settings).x
+        minus = flow_with_monodromy(model, u_c, x0 - dx, period, settings).x
         out[:, j] = (plus - minus) / (2 * h)
     return out

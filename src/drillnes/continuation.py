@@ -319,10 +319,11 @@ class _PeriodicSystem:
 
 def continue_periodic(prob: Problem, x0, period: float, lam0: float, lam_range: tuple[float, float],
                       direction: float = 1.0, settings: ContinuationSettings = ContinuationSettings(),
-                      progress=None) -> Branch:
+                      progress=None, known: tuple = ()) -> Branch:
     """Continue a periodic orbit (x0 on the section, period, at parameter lam0) in the direction of
     increasing (``direction`` > 0) or decreasing parameter, until it leaves ``lam_range``, shrinks onto an
-    equilibrium (a Hopf point), or the corrector fails at the smallest step."""
+    equilibrium (a Hopf point), joins one of the ``known`` branches (checked from the fourth point on), or the
+    corrector fails at the smallest step."""
     t0 = time.perf_counter()
     scale = _param_scale(prob, settings, lam0)
     sys_ = _PeriodicSystem(prob, settings, scale)
@@ -368,6 +369,9 @@ def continue_periodic(prob: Problem, x0, period: float, lam0: float, lam_range: 
             break
         if not lo <= pt.param <= hi:
             branch.end_reason = "end of the parameter range"
+            break
+        if len(branch.points) > 3 and any(_same_orbit(k, pt) for k in known):
+            branch.end_reason = "joins a branch computed before"
             break
         ds = min(settings.ds_max, 1.5 * ds) if its <= 3 else (0.7 * ds if its >= 6 else ds)
     last = branch.points[-1]
@@ -433,6 +437,51 @@ def _detect(branch: Branch, a: PeriodicPoint, b: PeriodicPoint, param: str) -> N
         branch.special.append({"type": kind, **where})
 
 
+def refine_boundary(prob: Problem, point: PeriodicPoint, towards: float, settings: ContinuationSettings =
+                    ContinuationSettings(), tol: float = 1e-7) -> tuple[float, PeriodicPoint]:
+    """The parameter value where the orbit family through ``point`` stops existing with its stick/slip sequence
+    (a grazing or a discontinuous fold), searched in the direction ``towards`` (+1/-1): natural-parameter
+    shooting from the last good orbit, with the step doubled until the sequence changes or the orbit is
+    lost, then bisected to ``tol``. Returns (parameter, last orbit with the original sequence)."""
+    scale = _param_scale(prob, settings, point.param)
+    sys_ = _PeriodicSystem(prob, settings, scale)
+    n = sys_.n
+    e_lam = np.zeros(n + 2)
+    e_lam[-1] = 1.0
+    good_z = np.concatenate([point.x0, [point.period, point.param / scale]])
+    good, good_pt = point.param, point
+
+    def attempt(lam):
+        z0 = good_z.copy()
+        z0[-1] = lam / scale
+        z, jac, flow, ok, its = sys_.correct(z0, e_lam)
+        if not ok or (flow.stick_count(0), flow.stick_count(1)) != point.stick_signature:
+            return None
+        return z, sys_.point(z, jac, flow, its, e_lam)
+
+    step = 1e-3 * (1.0 if prob.param == "u" else scale)
+    bad = None
+    for _ in range(40):
+        trial = attempt(good + towards * step)
+        if trial is None:
+            bad = good + towards * step
+            break
+        good_z, good_pt = trial
+        good = good_pt.param
+        step *= 2.0
+    if bad is None:
+        return good, good_pt
+    while abs(bad - good) > tol * max(1.0, abs(good)):
+        mid = 0.5 * (good + bad)
+        trial = attempt(mid)
+        if trial is None:
+            bad = mid
+        else:
+            good_z, good_pt = trial
+            good = mid
+    return good, good_pt
+
+
 def hopf_start(prob: Problem, lam_hopf: float, amplitude: float = 0.2, side: float = 1.0):
     """A first orbit near a Hopf point, for branch switching: the linear guess (critical eigenvector of
     amplitude ``amplitude`` in omega_l) at lambda = lam_hopf + side * small offset; returns (x0, period, lam)."""
@@ -442,3 +491,119 @@ def hopf_start(prob: Problem, lam_hopf: float, amplitude: float = 0.2, side: flo
     model, u = prob.at(lam)
     x, period = hopf_guess(model, u, amplitude)
     return x, period, lam
+
+
+@dataclass
+class Diagram:
+    """A bifurcation diagram: the equilibrium branch, the periodic branches and their special points."""
+
+    problem: Problem
+    lam_range: tuple[float, float]
+    equilibria: Branch
+    periodic: list
+    points: list
+    settings: ContinuationSettings
+    wall_s: float = 0.0
+
+    def stable_cycle_range(self) -> tuple[float, float] | None:
+        """Smallest and largest parameter with a stable periodic orbit (boundaries refined where a stable
+        segment ends at a grazing or discontinuous fold), or None without stable cycles."""
+        vals = [p.param for b in self.periodic for p in b.points if p.stable]
+        vals += [s[self.problem.param] for s in self.points if s.get("stable_boundary")]
+        return (min(vals), max(vals)) if vals else None
+
+
+def _same_orbit(branch: Branch, pt: PeriodicPoint) -> bool:
+    """Whether ``pt`` lies on ``branch``: between two consecutive branch points with its stick/slip sequence
+    and parameter, with period and max omega_l within 1 % of the interpolated values."""
+    for a, b in zip(branch.points[:-1], branch.points[1:]):
+        if a.stick_signature != pt.stick_signature or b.stick_signature != pt.stick_signature:
+            continue
+        lo, hi = sorted((a.param, b.param))
+        if not lo - 1e-9 <= pt.param <= hi + 1e-9:
+            continue
+        w = 0.0 if hi == lo else (pt.param - a.param) / (b.param - a.param)
+        period = a.period + w * (b.period - a.period)
+        wl_max = a.wl_max + w * (b.wl_max - a.wl_max)
+        if abs(period - pt.period) < 0.01 * pt.period and abs(wl_max - pt.wl_max) < 0.01 * pt.wl_max:
+            return True
+    return False
+
+
+def bifurcation_diagram(prob: Problem, lam_range: tuple[float, float],
+                        settings: ContinuationSettings = ContinuationSettings(),
+                        seeds: tuple[float, ...] = (), progress=None) -> Diagram:
+    """Equilibria, periodic branches switched onto at every Hopf point (and grown from simulation seeds at the
+    parameter values ``seeds``), continued in both directions until they end; special points refined.
+    ``progress(message)`` is called per branch."""
+    from .periodic import ShootingError, find_periodic_orbit
+
+    t0 = time.perf_counter()
+    eq_branch = continue_equilibria(prob, lam_range, settings)
+    hopfs = [s for s in eq_branch.special if s["type"] == "hopf"]
+    branches: list[Branch] = []
+    starts = []
+    for h in sorted(hopfs, key=lambda h: -h[prob.param]):
+        for side in (+1.0, -1.0):
+            try:
+                amplitude = min(0.2, 0.3 * h["omega"])  # small against the speed, so the first orbit slips
+                x, period, lam = hopf_start(prob, h[prob.param], amplitude, side)
+                starts.append(("hopf", h[prob.param], x, period, lam, (side,), amplitude))
+            except (ParameterError, ShootingError):
+                continue
+    for lam in seeds:
+        model, u = prob.at(lam)
+        try:
+            orbit = find_periodic_orbit(model, u)
+        except (ShootingError, IntegrationError, ParameterError):
+            continue
+        starts.append(("seed", lam, orbit.x0, orbit.period, lam, (+1.0, -1.0), None))
+    for kind, where, x, period, lam, directions, amplitude in starts:
+        if kind == "hopf" and any(b.end_reason.startswith("the orbit shrinks") and
+                                  abs(b.points[-1].param - where) < 1e-3 for b in branches):
+            continue  # this Hopf point was already reached from another branch
+        earlier = list(branches)
+        for direction in directions:
+            try:
+                b = continue_periodic(prob, x, period, lam, lam_range, direction, settings, known=tuple(branches))
+            except ParameterError:
+                continue
+            if kind == "hopf" and b.points[0].wl_max - b.points[0].wl_min > 20 * amplitude:
+                continue  # the start converged onto a large orbit, not the one born at this Hopf point
+            if any(_same_orbit(o, b.points[0]) for o in earlier):
+                break  # this start lies on a branch computed from another start
+            b.start = {"kind": kind, prob.param: where}
+            branches.append(b)
+            if progress is not None:
+                progress(f"periodic branch from {kind} at {prob.param} = {where:.6g}: {len(b.points)} points, "
+                         f"{b.end_reason}")
+    points = [dict(h) for h in hopfs]
+    for b in branches:
+        for sp in b.special:
+            if sp["type"] in ("grazing", "discontinuous_fold"):
+                _refine_special(prob, b, sp, settings)
+            points.append(sp)
+    points.sort(key=lambda s: s[prob.param])
+    return Diagram(prob, lam_range, eq_branch, branches, points, settings, time.perf_counter() - t0)
+
+
+def _refine_special(prob, branch: Branch, sp: dict, settings) -> None:
+    """Refine a grazing or discontinuous fold from the side whose orbit sticks (that family ends exactly
+    there); mark it as the end of a stable segment when the sticking side is stable."""
+    pts = branch.points
+    i = next(i for i, p in enumerate(pts) if p.param == sp[prob.param] and p.stick_signature == sp["to"])
+    a, b = pts[i - 1], pts[i]
+    stick_side = a if a.stick_signature[1] > b.stick_signature[1] else b
+    other = b if stick_side is a else a
+    towards = np.sign(other.param - stick_side.param) or np.sign(stick_side.tangent_param) or 1.0
+    if sp["type"] == "discontinuous_fold":
+        towards = np.sign(stick_side.tangent_param if stick_side is a else -stick_side.tangent_param) or towards
+    try:
+        lam, edge = refine_boundary(prob, stick_side, towards, settings)
+    except (ParameterError, IntegrationError):
+        return
+    sp["between_points"] = [a.param, b.param]
+    sp[prob.param] = float(lam)
+    sp["wl_max"] = edge.wl_max
+    sp["period"] = edge.period
+    sp["stable_boundary"] = bool(edge.stable and not other.stable)

@@ -163,6 +163,7 @@ def continue_equilibria(prob: Problem, lam_range: tuple[float, float],
     z = np.array([w, lam / scale])
     tau = _eq_tangent(prob, z, scale, np.array([0.0, 1.0]))
     ds = settings.ds
+    ds_max = min(settings.ds_max, (hi - lo) / scale / 200)  # equilibria are cheap: sample the branch finely
     prev_re = None
     while len(branch.points) < settings.max_points:
         model, u = prob.at(z[1] * scale)
@@ -188,7 +189,7 @@ def continue_equilibria(prob: Problem, lam_range: tuple[float, float],
             continue
         tau = _eq_tangent(prob, zn, scale, zn - z)
         z = zn
-        ds = min(settings.ds_max, ds * 1.5) if its <= 2 else ds
+        ds = min(ds_max, ds * 1.5) if its <= 2 else ds
     branch.special.append({"type": "branch_end", prob.param: branch.points[-1]["param"],
                            "reason": branch.end_reason})
     branch.wall_s = time.perf_counter() - t0
@@ -482,17 +483,6 @@ def refine_boundary(prob: Problem, point: PeriodicPoint, towards: float, setting
     return good, good_pt
 
 
-def hopf_start(prob: Problem, lam_hopf: float, amplitude: float = 0.2, side: float = 1.0):
-    """A first orbit near a Hopf point, for branch switching: the linear guess (critical eigenvector of
-    amplitude ``amplitude`` in omega_l) at lambda = lam_hopf + side * small offset; returns (x0, period, lam)."""
-    from .periodic import hopf_guess
-
-    lam = lam_hopf + side * 1e-2 * (1.0 if prob.param == "u" else abs(lam_hopf))
-    model, u = prob.at(lam)
-    x, period = hopf_guess(model, u, amplitude)
-    return x, period, lam
-
-
 @dataclass
 class Diagram:
     """A bifurcation diagram: the equilibrium branch, the periodic branches and their special points."""
@@ -544,21 +534,20 @@ def bifurcation_diagram(prob: Problem, lam_range: tuple[float, float],
     branches: list[Branch] = []
     starts = []
     for h in sorted(hopfs, key=lambda h: -h[prob.param]):
+        base = min(0.2, 0.3 * h["omega"])  # small against the speed, so the first orbit slips
         for side in (+1.0, -1.0):
-            try:
-                amplitude = min(0.2, 0.3 * h["omega"])  # small against the speed, so the first orbit slips
-                x, period, lam = hopf_start(prob, h[prob.param], amplitude, side)
-                starts.append(("hopf", h[prob.param], x, period, lam, (side,), amplitude))
-            except (ParameterError, ShootingError):
-                continue
+            orbit = _hopf_orbit(prob, h[prob.param], side, base, settings.solver)
+            if orbit is not None:
+                starts.append(("hopf", h[prob.param], orbit.x0, orbit.period,
+                               _hopf_lambda(prob, h[prob.param], side), (side,)))
     for lam in seeds:
         model, u = prob.at(lam)
         try:
             orbit = find_periodic_orbit(model, u)
         except (ShootingError, IntegrationError, ParameterError):
             continue
-        starts.append(("seed", lam, orbit.x0, orbit.period, lam, (+1.0, -1.0), None))
-    for kind, where, x, period, lam, directions, amplitude in starts:
+        starts.append(("seed", lam, orbit.x0, orbit.period, lam, (+1.0, -1.0)))
+    for kind, where, x, period, lam, directions in starts:
         if kind == "hopf" and any(b.end_reason.startswith("the orbit shrinks") and
                                   abs(b.points[-1].param - where) < 1e-3 for b in branches):
             continue  # this Hopf point was already reached from another branch
@@ -568,8 +557,6 @@ def bifurcation_diagram(prob: Problem, lam_range: tuple[float, float],
                 b = continue_periodic(prob, x, period, lam, lam_range, direction, settings, known=tuple(branches))
             except ParameterError:
                 continue
-            if kind == "hopf" and b.points[0].wl_max - b.points[0].wl_min > 20 * amplitude:
-                continue  # the start converged onto a large orbit, not the one born at this Hopf point
             if any(_same_orbit(o, b.points[0]) for o in earlier):
                 break  # this start lies on a branch computed from another start
             b.start = {"kind": kind, prob.param: where}
@@ -585,6 +572,28 @@ def bifurcation_diagram(prob: Problem, lam_range: tuple[float, float],
             points.append(sp)
     points.sort(key=lambda s: s[prob.param])
     return Diagram(prob, lam_range, eq_branch, branches, points, settings, time.perf_counter() - t0)
+
+
+def _hopf_lambda(prob: Problem, lam_hopf: float, side: float) -> float:
+    return lam_hopf + side * 1e-2 * (1.0 if prob.param == "u" else abs(lam_hopf))
+
+
+def _hopf_orbit(prob: Problem, lam_hopf: float, side: float, amplitude: float, solver: SolverSettings):
+    """Branch switching at a Hopf point: shoot from the linear guess on one side of it, trying a few
+    amplitudes; keep an orbit only if it is small (born at this Hopf point, not a large coexisting one)."""
+    from .periodic import ShootingError, hopf_guess, shoot
+
+    lam = _hopf_lambda(prob, lam_hopf, side)
+    model, u = prob.at(lam)
+    for amp in (amplitude, 1.5 * amplitude, 0.5 * amplitude):
+        try:
+            x, period = hopf_guess(model, u, amp)
+            orbit = shoot(model, u, x, period, settings=solver)
+        except (ShootingError, ParameterError, IntegrationError):
+            continue
+        if orbit.wl_max - orbit.wl_min < 20 * amp:
+            return orbit
+    return None
 
 
 def _refine_special(prob, branch: Branch, sp: dict, settings) -> None:

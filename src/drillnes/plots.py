@@ -84,3 +84,99 @@ def equilibrium_branch(curve: dict, hopf: list[dict], u_e: float, title: str = "
 def save(fig, path) -> None:
     fig.savefig(path, dpi=120)
     plt.close(fig)
+
+
+SPECIAL_MARKERS = {"hopf": ("o", "k"), "discontinuous_fold": ("s", "r"), "fold": ("^", "m"),
+                   "grazing": ("D", "orange"), "period_doubling": ("v", "g"), "neimark_sacker": ("P", "c")}
+
+
+def diagram_labels(diagram) -> list[tuple[str, dict]]:
+    """Names of the special points in the paper's convention for the 2-DOF model over u_c: the Hopf points B
+    (lower) and C (upper), the discontinuous folds D (lower) and E (upper); others by type."""
+    pts = [p for p in diagram.points if p["type"] != "branch_end"]
+    hopf = [p for p in pts if p["type"] == "hopf"]
+    dfold = [p for p in pts if p["type"] == "discontinuous_fold"]
+    names = {}
+    if diagram.problem.param == "u" and diagram.problem.model.nes is None and len(hopf) == 2 and len(dfold) == 2:
+        names = {id(hopf[0]): "B", id(hopf[1]): "C", id(dfold[0]): "D", id(dfold[1]): "E"}
+    return [(names.get(id(p), ""), p) for p in pts]
+
+
+def _runs(x, y, stable):
+    """Split a branch into runs of equal stability, joined at the ends."""
+    start = 0
+    for i in range(1, len(x) + 1):
+        if i == len(x) or stable[i] != stable[start]:
+            yield x[start:min(i + 1, len(x))], y[start:min(i + 1, len(x))], bool(stable[start])
+            start = i
+
+
+def draw_diagram(ax, diagram, color="b", label=None, show_min=True, annotate=True):
+    """Equilibria and periodic branches (max, and min, of omega_l); stable solid, unstable dotted."""
+    param = diagram.problem.param
+    eqa = diagram.equilibria.arrays()
+    for x, y, st in _runs(eqa["param"], eqa["wl"], eqa["stable"]):
+        ax.plot(x, y, color=color, ls="-" if st else ":", lw=1.5)
+    if param == "u":
+        from .equilibria import stuck_voltage
+
+        ax.plot([diagram.lam_range[0], stuck_voltage(diagram.problem.model)], [0, 0], color=color, lw=2.5)
+    for b in diagram.periodic:
+        a = b.arrays()
+        for key in ("wl_max", "wl_min") if show_min else ("wl_max",):
+            for x, y, st in _runs(a["param"], a[key], a["stable"]):
+                ax.plot(x, y, color=color, ls="-" if st else ":", lw=1.0, alpha=1.0 if key == "wl_max" else 0.6)
+    for name, p in diagram_labels(diagram):
+        marker, mc = SPECIAL_MARKERS.get(p["type"], ("x", "k"))
+        y = p.get("omega", p.get("wl_max", 0.0))
+        ax.plot(p[param], y, marker=marker, color=mc, ms=5, ls="none")
+        if annotate and name:
+            ax.annotate(name, (p[param], y), textcoords="offset points", xytext=(4, 4), fontsize=11, weight="bold")
+    if label:
+        ax.plot([], [], color=color, label=label)
+    ax.set_xlabel("$u_c$ [V]" if param == "u" else param)
+    ax.set_ylabel(r"$\omega_l$ [rad/s] (equilibrium; max/min over the orbit)")
+    ax.grid(alpha=0.3)
+
+
+def _special_legend(ax):
+    for t, (marker, mc) in SPECIAL_MARKERS.items():
+        ax.plot([], [], marker=marker, color=mc, ls="none", label=t.replace("_", " "))
+    ax.plot([], [], "k-", label="stable")
+    ax.plot([], [], "k:", label="unstable")
+    ax.legend(fontsize=7, loc="upper left")
+
+
+def bifurcation_figure(diagram, title: str = "", closeup: tuple | None = None):
+    """Fig. 8 style: (a) the whole diagram, (b) a close-up (default: the low-voltage range with B and D)."""
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.8), constrained_layout=True)
+    draw_diagram(axes[0], diagram)
+    _special_legend(axes[0])
+    axes[0].set_title(f"(a) {title}" if title else "(a)")
+    draw_diagram(axes[1], diagram, show_min=True)
+    lo = closeup if closeup is not None else (0.1, 0.3, -0.02, 0.6)
+    axes[1].set_xlim(lo[0], lo[1])
+    axes[1].set_ylim(lo[2], lo[3])
+    axes[1].set_title("(b) close-up of the low-voltage range")
+    return fig
+
+
+def fig12(diagrams: dict):
+    """Fig. 12: (a) no NES, (b) set 1, (c) set 2, (d) sets 1 and 2 overlaid, (e) set 3."""
+    fig, axes = plt.subplots(2, 3, figsize=(16, 9), constrained_layout=True)
+    ax = axes.ravel()
+    panels = [("a", "none", "primary system"), ("b", "set1", "system + NES 1"), ("c", "set2", "system + NES 2")]
+    for i, (letter, key, title) in enumerate(panels):
+        draw_diagram(ax[i], diagrams[key])
+        ax[i].set_title(f"({letter}) {title}")
+    draw_diagram(ax[3], diagrams["set1"], color="b", label="NES 1", annotate=False)
+    draw_diagram(ax[3], diagrams["set2"], color="r", label="NES 2", annotate=False)
+    ax[3].legend(loc="upper left", fontsize=8)
+    ax[3].set_title("(d) NES 1 and NES 2")
+    draw_diagram(ax[4], diagrams["set3"])
+    ax[4].set_title("(e) system + NES 3")
+    _special_legend(ax[5])
+    ax[5].axis("off")
+    for a in ax[:5]:
+        a.set_xlim(0, 4.2)
+    return fig

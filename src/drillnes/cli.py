@@ -272,6 +272,111 @@ def periodic(
         typer.echo(f"{orbit.newton_iterations} Newton iterations, residual {orbit.residual:.2e}")
 
 
+def _diagram_json(diagram) -> dict:
+    param = diagram.problem.param
+    points = []
+    for p in diagram.points:
+        q = {k: v for k, v in p.items() if k not in ("from", "to")}
+        q["type"] = p["type"]
+        q[param] = p[param]
+        if "from" in p:
+            q["stick_sequence_from"], q["stick_sequence_to"] = list(p["from"]), list(p["to"])
+        points.append(q)
+    branches = [{"kind": "equilibrium", "param": param, **{k: v for k, v in diagram.equilibria.arrays().items()}}]
+    for b in diagram.periodic:
+        a = b.arrays()
+        branches.append({"kind": "periodic", "param": param, "values": a["param"], "stable": a["stable"],
+                         "wl_max": a["wl_max"], "wl_min": a["wl_min"], "period": a["period"],
+                         "stick_onsets_lower": a["stick_lower"], "max_multiplier": a["max_multiplier"],
+                         "end_reason": b.end_reason})
+    branches[0]["values"] = branches[0].pop("param")
+    return {"param": param, "range": list(diagram.lam_range), "points": points, "branches": branches,
+            "stable_cycle_intervals": diagram.stable_cycle_intervals(), "wall_s": diagram.wall_s}
+
+
+@app.command()
+@_errors
+def bifurcation(
+    nes: NesOption = None,
+    model: ModelOption = None,
+    param: str = typer.Option("u", "--param", help="continuation parameter: u, or a model parameter "
+                                                    "(k_nl, J_add, c_a, T_sl, ...)"),
+    lam_range: Optional[str] = typer.Option(None, "--range", help="A,B: parameter range (default 0,4.2 for u)"),
+    u: float = typer.Option(2.0, "--u", help="fixed input voltage [V] when --param is not u"),
+    seeds: Optional[str] = typer.Option(None, "--seeds", help="parameter values where a simulation from rest "
+                                                              "seeds periodic branches (default 1.0,1.6,2.0 for u)"),
+    plot: Optional[Path] = typer.Option(None, "--plot", help="write the diagram (Fig. 8 style)"),
+    out: Optional[Path] = typer.Option(None, "--out", help="write the branches as netCDF"),
+    as_json: JsonOption = False,
+):
+    """Bifurcation diagram by pseudo-arclength continuation: equilibria, periodic branches, special points."""
+    from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
+
+    from .continuation import Problem, bifurcation_diagram
+    from .study import DIAGRAM_RANGE, DIAGRAM_SEEDS
+
+    m = _model(nes, model)
+    prob = Problem(m, param, u)
+    if lam_range is None:
+        if param != "u":
+            raise CliError("--range is required when --param is not u")
+        rng = DIAGRAM_RANGE
+    else:
+        vals = _floats(lam_range, "--range")
+        if len(vals) != 2 or not vals[0] < vals[1]:
+            raise CliError(f"--range must be A,B with A < B, got {lam_range!r}")
+        rng = (vals[0], vals[1])
+    seed_vals = tuple(_floats(seeds, "--seeds") or ()) if seeds is not None else (DIAGRAM_SEEDS if param == "u" else ())
+    plot = _output_path(plot, "--plot")
+    out = _output_path(out, "--out")
+    with Progress(SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(), transient=True,
+                  disable=as_json or not sys.stderr.isatty()) as progress:
+        task = progress.add_task("continuation", total=None)
+        diagram = bifurcation_diagram(prob, rng, seeds=seed_vals,
+                                      progress=lambda msg: progress.update(task, description=msg))
+    if plot is not None:
+        from . import plots
+
+        title = "no NES" if m.nes is None else f"NES {m.to_dict()['nes']}"
+        plots.save(plots.bifurcation_figure(diagram, title), plot)
+    if out is not None:
+        from .io import diagram_dataset, write_netcdf
+
+        write_netcdf(diagram_dataset(diagram), out)
+    if as_json:
+        _print_json(_diagram_json(diagram))
+    else:
+        for p in diagram.points:
+            typer.echo(f"{p['type']:>20} at {param} = {p[param]:.8g}" +
+                       (f"  ({p['reason']})" if p["type"] == "branch_end" else ""))
+        typer.echo(f"stable limit cycles for {param} in {diagram.stable_cycle_intervals()}")
+        typer.echo(f"{sum(len(b.points) for b in diagram.periodic)} periodic points in {diagram.wall_s:.2f} s")
+
+
+@app.command()
+@_errors
+def criteria(
+    nes: NesOption = "set1",
+    model: ModelOption = None,
+    as_json: JsonOption = False,
+):
+    """Table 8's criteria 1-3 for an NES (1 and 2 from linear stability, 3 from the bifurcation diagram)."""
+    from .study import criteria as compute
+
+    m = _model(nes, model)
+    if m.nes is None:
+        raise CliError("criteria need an NES (--nes)")
+    c = compute(m)
+    result = {k: c[k] for k in ("criterion1", "criterion2", "criterion3")}
+    result["stable_cycle_intervals"] = c["stable_cycle_intervals"]
+    result["unstable_equilibrium_intervals"] = c["unstable_intervals"]
+    if as_json:
+        _print_json(result)
+    else:
+        for k in ("criterion1", "criterion2", "criterion3"):
+            typer.echo(f"{k}: {result[k]:.2f} %")
+
+
 @app.command()
 @_errors
 def friction(

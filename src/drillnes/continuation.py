@@ -495,12 +495,31 @@ class Diagram:
     settings: ContinuationSettings
     wall_s: float = 0.0
 
+    def stable_cycle_intervals(self) -> list[tuple[float, float]]:
+        """Parameter intervals with at least one stable periodic orbit: the union over all branches of the
+        spans between consecutive stable points, extended to the refined ends of stable segments (grazing or
+        discontinuous folds)."""
+        segs = []
+        for b in self.periodic:
+            for a, c in zip(b.points[:-1], b.points[1:]):
+                if a.stable and c.stable:
+                    segs.append(tuple(sorted((a.param, c.param))))
+        for sp in self.points:
+            if sp.get("stable_boundary"):
+                segs.append(tuple(sorted((sp["stable_side"], sp[self.problem.param]))))
+        segs.sort()
+        out = []
+        for lo, hi in segs:
+            if out and lo <= out[-1][1]:
+                out[-1] = (out[-1][0], max(out[-1][1], hi))
+            else:
+                out.append((lo, hi))
+        return out
+
     def stable_cycle_range(self) -> tuple[float, float] | None:
-        """Smallest and largest parameter with a stable periodic orbit (boundaries refined where a stable
-        segment ends at a grazing or discontinuous fold), or None without stable cycles."""
-        vals = [p.param for b in self.periodic for p in b.points if p.stable]
-        vals += [s[self.problem.param] for s in self.points if s.get("stable_boundary")]
-        return (min(vals), max(vals)) if vals else None
+        """Smallest and largest parameter with a stable periodic orbit, or None without stable cycles."""
+        iv = self.stable_cycle_intervals()
+        return (iv[0][0], iv[-1][1]) if iv else None
 
 
 def _same_orbit(branch: Branch, pt: PeriodicPoint) -> bool:
@@ -612,6 +631,7 @@ def _refine_special(prob, branch: Branch, sp: dict, settings) -> None:
     except (ParameterError, IntegrationError):
         return
     sp["between_points"] = [a.param, b.param]
+    sp["stable_side"] = stick_side.param
     sp[prob.param] = float(lam)
     sp["wl_max"] = edge.wl_max
     sp["period"] = edge.period

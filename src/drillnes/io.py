@@ -100,3 +100,31 @@ def trajectory_dataset(traj: Trajectory, steady=None) -> xr.Dataset:
             if k != "settings":
                 attrs[f"steady_{k}"] = "none" if v is None else v
     return xr.Dataset(data, coords={"time": ("time", traj.t, {"units": "s"})}, attrs=attrs)
+
+
+def diagram_dataset(diagram) -> xr.Dataset:
+    """A bifurcation diagram as an ``xarray.Dataset``: all branch points along one ``point`` dimension with
+    their branch number and kind, special points along ``special``, model and settings as attributes."""
+    param = diagram.problem.param
+    rows = {"branch": [], "kind": [], "param": [], "wl_max": [], "wl_min": [], "period": [], "stable": []}
+    eqa = diagram.equilibria.arrays()
+    for i in range(eqa["param"].size):
+        for k, v in (("branch", 0), ("kind", "equilibrium"), ("param", eqa["param"][i]), ("wl_max", eqa["wl"][i]),
+                     ("wl_min", eqa["wl"][i]), ("period", np.nan), ("stable", eqa["stable"][i])):
+            rows[k].append(v)
+    for j, b in enumerate(diagram.periodic, start=1):
+        a = b.arrays()
+        for i in range(a["param"].size):
+            for k, v in (("branch", j), ("kind", "periodic"), ("param", a["param"][i]), ("wl_max", a["wl_max"][i]),
+                         ("wl_min", a["wl_min"][i]), ("period", a["period"][i]), ("stable", a["stable"][i])):
+                rows[k].append(v)
+    data = {k: ("point", np.asarray(v)) for k, v in rows.items()}
+    data["param"] = ("point", np.asarray(rows["param"], float), {"long_name": param})
+    data["stable"] = ("point", np.asarray(rows["stable"], dtype=np.int8))
+    data["special_type"] = ("special", np.array([p["type"] for p in diagram.points]))
+    data["special_param"] = ("special", np.array([float(p[param]) for p in diagram.points]))
+    attrs = {f"model_{k}": v for k, v in diagram.problem.model.attrs().items()}
+    attrs.update({f"continuation_{k}": v for k, v in diagram.settings.attrs().items()})
+    attrs.update({"param": param, "u_c_fixed": diagram.problem.u_c, "range": list(diagram.lam_range),
+                  "drillnes_version": __version__})
+    return xr.Dataset(data, attrs=attrs)

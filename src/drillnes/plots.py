@@ -153,11 +153,21 @@ def bifurcation_figure(diagram, title: str = "", closeup: tuple | None = None):
     draw_diagram(axes[0], diagram)
     _special_legend(axes[0])
     axes[0].set_title(f"(a) {title}" if title else "(a)")
-    draw_diagram(axes[1], diagram, show_min=True)
-    lo = closeup if closeup is not None else (0.1, 0.3, -0.02, 0.6)
-    axes[1].set_xlim(lo[0], lo[1])
-    axes[1].set_ylim(lo[2], lo[3])
-    axes[1].set_title("(b) close-up of the low-voltage range")
+    if diagram.problem.param == "u":
+        draw_diagram(axes[1], diagram, show_min=True)
+        lo = closeup if closeup is not None else (0.1, 0.3, -0.02, 0.6)
+        axes[1].set_xlim(lo[0], lo[1])
+        axes[1].set_ylim(lo[2], lo[3])
+        axes[1].set_title("(b) close-up of the low-voltage range")
+    else:
+        for b in diagram.periodic:
+            a = b.arrays()
+            for x, y, st in _runs(a["param"], a["period"], a["stable"]):
+                axes[1].plot(x, y, "b-" if st else "b:")
+        axes[1].set_xlabel(diagram.problem.param)
+        axes[1].set_ylabel("period [s]")
+        axes[1].grid(alpha=0.3)
+        axes[1].set_title(f"(b) period of the periodic branches, u_c = {diagram.problem.u_c:g} V")
     return fig
 
 

@@ -8,8 +8,12 @@ How drillnes reads the criteria (one consistent reading; it matches the paper to
 * Criterion 2, "percentage of voltages leading to (locally or globally) stable equilibria over [0, 3.83] V":
   the share of [0, 3.83] V where the equilibrium (the stuck set e1 below u_E, the slipping equilibrium above)
   is locally stable.
-* Criterion 3 (share of [1.69, 3.83] V where no limit cycle survives) needs periodic orbits and is computed
-  by the continuation and basin tools.
+* Criterion 3, "percentage of [1.69, 3.83] V for which locally stable equilibria become globally stable
+  (complete LCO suppression)": the share of [1.69, 3.83] V where no *stable* periodic orbit exists, from the
+  bifurcation diagram (all periodic branches, the ends of their stable segments refined at the grazing or
+  discontinuous fold where they lose stability). Unstable cycles do not count: their basins have measure zero.
+  The range is the paper's: 1.69 V ~ u_h2 and 3.83 V ~ E without NES (drillnes finds u_h2 = 1.6920 V and
+  E = 3.8495 V).
 """
 
 from __future__ import annotations
@@ -18,6 +22,9 @@ from .equilibria import hopf_points
 from .model import Model
 
 CRITERION2_RANGE = (0.0, 3.83)   # V, Table 8
+CRITERION3_RANGE = (1.69, 3.83)  # V, Table 8
+DIAGRAM_RANGE = (0.0, 4.2)       # V, Figs. 8 and 12
+DIAGRAM_SEEDS = (1.0, 1.6, 2.0)  # V, simulation seeds for periodic branches not connected to a Hopf point
 
 
 def unstable_intervals(model: Model, u_max: float = 10.0) -> list[tuple[float, float]]:
@@ -52,3 +59,24 @@ def linear_criteria(model: Model, reference: Model | None = None) -> dict:
             "criterion2": 100.0 * (hi - lo - unstable_in_range) / (hi - lo),
             "unstable_intervals": unstable_intervals(model, u_max),
             "reference_unstable_intervals": unstable_intervals(ref, u_max)}
+
+
+def criterion3(model: Model, diagram=None) -> dict:
+    """Table 8's criterion 3 in percent, from the bifurcation diagram over u_c (computed when not given)."""
+    from .continuation import Problem, bifurcation_diagram
+
+    if diagram is None:
+        diagram = bifurcation_diagram(Problem(model, "u"), DIAGRAM_RANGE, seeds=DIAGRAM_SEEDS)
+    lo, hi = CRITERION3_RANGE
+    covered = _length_within(diagram.stable_cycle_intervals(), lo, hi)
+    return {"criterion3": 100.0 * (hi - lo - covered) / (hi - lo),
+            "stable_cycle_intervals": diagram.stable_cycle_intervals(), "diagram": diagram}
+
+
+def criteria(model: Model) -> dict:
+    """Table 8's three criteria in percent for a model with an NES."""
+    out = linear_criteria(model)
+    c3 = criterion3(model)
+    out["criterion3"] = c3["criterion3"]
+    out["stable_cycle_intervals"] = c3["stable_cycle_intervals"]
+    return out

@@ -116,3 +116,40 @@ def test_periodic_json(tmp_path):
 def test_periodic_refuses_when_no_cycle_is_reached(tmp_path):
     r = run(["periodic", "--u", "2.0", "--nes", "set1"], tmp_path)
     assert r.returncode == 2 and "not on a limit cycle" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_bifurcation_json_and_files(tmp_path):
+    r = run(["bifurcation", "--json", "--plot", "fig8.png", "--out", "branches.nc"], tmp_path)
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    types = [p["type"] for p in out["points"]]
+    assert types.count("hopf") == 2 and types.count("discontinuous_fold") == 2
+    assert all("u" in p for p in out["points"])
+    kinds = [b["kind"] for b in out["branches"]]
+    assert kinds[0] == "equilibrium" and "periodic" in kinds
+    per = out["branches"][1]
+    assert len(per["values"]) == len(per["stable"]) == len(per["wl_max"]) > 50
+    assert (tmp_path / "fig8.png").exists()
+    import xarray as xr
+
+    with xr.open_dataset(tmp_path / "branches.nc", engine="h5netcdf") as ds:
+        assert ds.attrs["param"] == "u" and ds.attrs["model_J_u"] == 0.4765
+        assert "continuation_ds_max" in ds.attrs and ds.sizes["point"] > 50
+
+
+def test_criteria_json(tmp_path):
+    r = run(["criteria", "--nes", "set3", "--json"], tmp_path)
+    out = json.loads(r.stdout)
+    assert out["criterion1"] == pytest.approx(15.89, abs=0.5)
+    assert out["criterion2"] == pytest.approx(66.95, abs=0.5)
+    assert out["criterion3"] == pytest.approx(97.66, abs=1.0)
+
+
+def test_bifurcation_bad_input(tmp_path):
+    for args, msg in ((["bifurcation", "--param", "k_nl", "--range", "1,2"], "needs a model with an NES"),
+                      (["bifurcation", "--param", "mass", "--range", "1,2"], "unknown continuation parameter"),
+                      (["bifurcation", "--range", "3,1"], "--range must be A,B"),
+                      (["bifurcation", "--nes", "set1", "--param", "c_a"], "--range is required")):
+        r = run([*args, "--out", "b.nc"], tmp_path)
+        assert r.returncode == 2 and msg in r.stderr and "Traceback" not in r.stderr, r.stderr
+        assert not (tmp_path / "b.nc").exists()

@@ -1,0 +1,97 @@
+"""Continuation and bifurcation diagrams: Fig. 8 topology, Hopf points, E against simulations, criterion 3."""
+
+import numpy as np
+import pytest
+
+from drillnes import preset, simulate
+from drillnes import equilibria as eq
+from drillnes.continuation import ContinuationSettings, Problem, bifurcation_diagram, continue_equilibria
+from drillnes.steady import classify
+from drillnes.study import criterion3
+
+PAPER_CRITERION3 = {"set1": 94.95, "set3": 97.66}
+
+
+@pytest.fixture(scope="module")
+def fig8():
+    return bifurcation_diagram(Problem(preset(), "u"), (0.0, 4.2), seeds=(2.0,))
+
+
+def _points(diagram, kind):
+    return [p for p in diagram.points if p["type"] == kind]
+
+
+def test_hopf_points_from_continuation_equal_the_equilibria_module(fig8):
+    ref = [h["u"] for h in eq.hopf_points(preset())]
+    found = [p["u"] for p in _points(fig8, "hopf")]
+    assert np.allclose(found, ref, atol=1e-6, rtol=0)
+
+
+def test_equilibrium_continuation_in_a_friction_parameter_matches_direct_solution():
+    """Continuation in T_sl at 1 V: every point is the equilibrium computed directly with that T_sl."""
+    prob = Problem(preset(), "T_sl", 1.0)
+    branch = continue_equilibria(prob, (0.2, 0.4))
+    for p in branch.points[::10]:
+        e = eq.equilibrium(preset().with_params(T_sl=p["param"]), 1.0)
+        assert p["omega"] == pytest.approx(e.omega, rel=1e-9)
+        assert p["stable"] == e.stable
+
+
+def test_fig8_topology(fig8):
+    """B (subcritical Hopf near u_h1) -> unstable slip-only p1 -> D (discontinuous fold) -> stable stick-slip
+    p2 -> E (discontinuous fold) -> unstable slip-only p3 -> C (subcritical Hopf near u_h2)."""
+    hopf = _points(fig8, "hopf")
+    dfold = _points(fig8, "discontinuous_fold")
+    assert len(hopf) == 2 and len(dfold) == 2
+    u_b, u_c = hopf[0]["u"], hopf[1]["u"]
+    u_d, u_e = dfold[0]["u"], dfold[1]["u"]
+    assert u_d < u_b < u_c < u_e
+    assert u_c == pytest.approx(1.69, abs=0.01) and u_e == pytest.approx(3.83, abs=0.05)
+    assert len(fig8.periodic) == 1  # one connected branch C -> E -> D -> B
+    pts = fig8.periodic[0].points
+    sticking = np.array([p.stick_signature[1] > 0 for p in pts])
+    stable = np.array([p.stable for p in pts])
+    u = np.array([p.param for p in pts])
+    # Slip-only orbits are unstable (p1, p3); stick-slip orbits are stable (p2).
+    assert np.all(~stable[~sticking]) and np.all(stable[sticking])
+    # The branch starts at C, runs up to E, down to D and ends at B.
+    assert u[0] == pytest.approx(u_c, abs=0.02) and u[-1] == pytest.approx(u_b, abs=1e-4)
+    assert u.max() == pytest.approx(u_e, abs=1e-4) and u.min() == pytest.approx(u_d, abs=1e-3)
+    p3 = ~sticking & (u > 1.0)
+    p1 = ~sticking & (u < 1.0)
+    assert np.all(u[p3] > u_c) and np.all(u[p1] < u_b)  # subcritical: the small cycles lie where e is stable
+    # Multipliers jump through +1 at the discontinuous folds.
+    i = int(np.argmax(u))
+    mags = [np.max(np.abs(p.nontrivial_multipliers)) for p in pts[i - 1:i + 2]]
+    assert min(mags) < 1 < max(mags)
+
+
+def test_e_against_long_simulations(fig8):
+    """The stick-slip cycle exists just below E and not just above."""
+    u_e = _points(fig8, "discontinuous_fold")[1]["u"]
+    edge = max(fig8.periodic[0].points, key=lambda p: p.param)
+    below = classify(simulate(preset(), u_e - 0.01, 600.0, x0=edge.x0))
+    above = classify(simulate(preset(), u_e + 0.01, 600.0, x0=edge.x0))
+    assert below.kind == "periodic" and below.wl_min == 0.0
+    assert above.kind == "equilibrium"
+
+
+@pytest.mark.parametrize("name", ["set1", "set3"])
+def test_criterion3_from_the_nes_diagrams(name):
+    c = criterion3(preset(nes=name))
+    assert c["criterion3"] == pytest.approx(PAPER_CRITERION3[name], abs=1.0)
+    # The last stable cycle (the end of the stick-slip branch, where it grazes) is confirmed by simulation:
+    # started on that cycle just below its end, the run stays on a stick-slip cycle.
+    d = c["diagram"]
+    edge = max((p for b in d.periodic for p in b.points if p.stable), key=lambda p: p.param)
+    run = classify(simulate(preset(nes=name), edge.param, 600.0, x0=edge.x0))
+    assert run.kind == "periodic" and run.wl_min == 0.0
+
+
+def test_continuation_settings_step_control():
+    """Coarser steps find the same E to the refinement tolerance (refinement does not depend on the path)."""
+    coarse = bifurcation_diagram(Problem(preset(), "u"), (0.0, 4.2), ContinuationSettings(ds_max=1.0))
+    fine = bifurcation_diagram(Problem(preset(), "u"), (0.0, 4.2), ContinuationSettings(ds_max=0.2))
+    e_c = _points(coarse, "discontinuous_fold")[-1]["u"]
+    e_f = _points(fine, "discontinuous_fold")[-1]["u"]
+    assert e_c == pytest.approx(e_f, abs=1e-5)

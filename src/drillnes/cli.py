@@ -355,6 +355,31 @@ def bifurcation(
 
 @app.command()
 @_errors
+def fig12(
+    plot: Path = typer.Option(Path("fig12.png"), "--plot", help="figure to write"),
+    as_json: JsonOption = False,
+):
+    """Fig. 12: bifurcation diagrams without NES and with NES sets 1, 2, 3, and sets 1 and 2 overlaid."""
+    from . import plots
+    from .continuation import Problem, bifurcation_diagram
+    from .study import DIAGRAM_RANGE, DIAGRAM_SEEDS
+
+    plot = _output_path(plot, "--plot")
+    diagrams = {}
+    for key in ("none", "set1", "set2", "set3"):
+        diagrams[key] = bifurcation_diagram(Problem(preset("tue", key), "u"), DIAGRAM_RANGE, seeds=DIAGRAM_SEEDS)
+        if not as_json:
+            typer.echo(f"{key}: stable limit cycles for u_c in {diagrams[key].stable_cycle_intervals()} "
+                       f"({diagrams[key].wall_s:.1f} s)")
+    plots.save(plots.fig12(diagrams), plot)
+    if as_json:
+        _print_json({k: _diagram_json(d) for k, d in diagrams.items()})
+    else:
+        typer.echo(f"figure written to {plot}")
+
+
+@app.command()
+@_errors
 def criteria(
     nes: NesOption = "set1",
     model: ModelOption = None,

@@ -584,6 +584,8 @@ def bifurcation_diagram(prob: Problem, lam_range: tuple[float, float],
                 progress(f"periodic branch from {kind} at {prob.param} = {where:.6g}: {len(b.points)} points, "
                          f"{b.end_reason}")
     points = [dict(h) for h in hopfs]
+    for h in points:
+        _classify_hopf(prob, h, branches)
     for b in branches:
         for sp in b.special:
             if sp["type"] in ("grazing", "discontinuous_fold"):
@@ -591,6 +593,23 @@ def bifurcation_diagram(prob: Problem, lam_range: tuple[float, float],
             points.append(sp)
     points.sort(key=lambda s: s[prob.param])
     return Diagram(prob, lam_range, eq_branch, branches, points, settings, time.perf_counter() - t0)
+
+
+def _classify_hopf(prob: Problem, h: dict, branches: list) -> None:
+    """Sub- or supercritical, from the periodic branch attached to the Hopf point: subcritical when the small
+    cycles lie on the side where the equilibrium is stable (they are then unstable)."""
+    lam_h = h[prob.param]
+    near = [p for b in branches for p in b.points
+            if abs(p.param - lam_h) < 0.02 * max(1.0, abs(lam_h)) and p.wl_max - p.wl_min < 0.5 * h["omega"] + 0.05]
+    if not near:
+        h["criticality"] = "unknown (no periodic branch attached)"
+        return
+    p = max(near, key=lambda p: abs(p.param - lam_h))  # the clearest side among the small cycles
+    side = np.sign(p.param - lam_h) or 1.0
+    model, u = prob.at(lam_h + side * 1e-4 * max(1.0, abs(lam_h)))
+    stable_side = eq.critical_real_part(model, eq.slipping_equilibrium_speed(model, u)) < 0
+    h["criticality"] = "subcritical" if stable_side else "supercritical"
+    h["cycles_stable"] = bool(p.stable)
 
 
 def _hopf_lambda(prob: Problem, lam_hopf: float, side: float) -> float:

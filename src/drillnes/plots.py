@@ -102,6 +102,39 @@ def diagram_labels(diagram) -> list[tuple[str, dict]]:
     return [(names.get(id(p), ""), p) for p in pts]
 
 
+def branch_labels(diagram) -> dict:
+    """Positions of the paper's branch names (Fig. 8) for the 2-DOF model over u_c: equilibria e1 (stuck set,
+    u <= u_E), e2 (stable, up to B), e3 (unstable, B to C), e4 (stable, above C); periodic p1 (unstable
+    slip-only from B), p2 (stable stick-slip), p3 (unstable slip-only from C)."""
+    named = {n: p for n, p in diagram_labels(diagram) if n}
+    if set(named) != {"B", "C", "D", "E"} or len(diagram.periodic) != 1:
+        return {}
+    from .equilibria import stuck_voltage
+
+    u_b, u_c, u_e = named["B"]["u"], named["C"]["u"], named["E"]["u"]
+    u_E = stuck_voltage(diagram.problem.model)
+    eqa = diagram.equilibria.arrays()
+
+    def on_eq(u):
+        return (u, float(np.interp(u, eqa["param"], eqa["wl"])))
+
+    pts = diagram.periodic[0].points
+
+    def pick(cond, target):
+        cands = [p for p in pts if cond(p)]
+        if not cands:
+            return None
+        p = min(cands, key=lambda p: abs(p.param - target))
+        return (p.param, p.wl_max)
+
+    out = {"e1": (0.5 * u_E, 0.0), "e2": on_eq(0.5 * (u_E + u_b)), "e3": on_eq(0.5 * (u_b + u_c)),
+           "e4": on_eq(0.5 * (u_c + 4.2)),
+           "p1": pick(lambda p: p.stick_signature[1] == 0 and p.param < u_b + 1e-9, 0.5 * (named["D"]["u"] + u_b)),
+           "p2": pick(lambda p: p.stick_signature[1] > 0, 1.0),
+           "p3": pick(lambda p: p.stick_signature[1] == 0 and p.param > u_c, 0.5 * (u_c + u_e))}
+    return {k: v for k, v in out.items() if v is not None}
+
+
 def _runs(x, y, stable):
     """Split a branch into runs of equal stability, joined at the ends."""
     start = 0
@@ -132,6 +165,10 @@ def draw_diagram(ax, diagram, color="b", label=None, show_min=True, annotate=Tru
         ax.plot(p[param], y, marker=marker, color=mc, ms=5, ls="none")
         if annotate and name:
             ax.annotate(name, (p[param], y), textcoords="offset points", xytext=(4, 4), fontsize=11, weight="bold")
+    if annotate:
+        for name, (x, y) in branch_labels(diagram).items():
+            ax.annotate(name, (x, y), textcoords="offset points", xytext=(3, -12), fontsize=10, style="italic",
+                        color="darkgreen")
     if label:
         ax.plot([], [], color=color, label=label)
     ax.set_xlabel("$u_c$ [V]" if param == "u" else param)
@@ -155,7 +192,7 @@ def bifurcation_figure(diagram, title: str = "", closeup: tuple | None = None):
     axes[0].set_title(f"(a) {title}" if title else "(a)")
     if diagram.problem.param == "u":
         draw_diagram(axes[1], diagram, show_min=True)
-        lo = closeup if closeup is not None else (0.1, 0.3, -0.02, 0.6)
+        lo = closeup if closeup is not None else (0.0, 0.3, -0.02, 0.6)
         axes[1].set_xlim(lo[0], lo[1])
         axes[1].set_ylim(lo[2], lo[3])
         axes[1].set_title("(b) close-up of the low-voltage range")

@@ -47,6 +47,7 @@ def test_fig8_topology(fig8):
     u_d, u_e = dfold[0]["u"], dfold[1]["u"]
     assert u_d < u_b < u_c < u_e
     assert u_c == pytest.approx(1.69, abs=0.01) and u_e == pytest.approx(3.83, abs=0.05)
+    assert [h["criticality"] for h in hopf] == ["subcritical", "subcritical"]
     assert len(fig8.periodic) == 1  # one connected branch C -> E -> D -> B
     pts = fig8.periodic[0].points
     sticking = np.array([p.stick_signature[1] > 0 for p in pts])

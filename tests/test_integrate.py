@@ -129,3 +129,18 @@ def test_non_terminating_runs_stop_with_a_clear_error():
         simulate(preset(), 2.0, 100.0, max_steps=50)
     tr = simulate(preset(), 2.0, 100.0, max_steps=50, raise_on_failure=False)
     assert not tr.success and tr.t_final < 100.0
+
+
+def test_reversal_followed_by_a_quick_stick_is_located_inside_the_step():
+    """From alpha = -5, omega_l = 11 rad/s at 2 V the lower disc stops with |T_app| just above T_sl: it reverses
+    (slip+ -> slip-), creeps backwards for ~1 ms and sticks. The second event lies inside the first step after
+    the reversal, whose event function starts at zero; it must be found there, not at the step's start
+    (which would repeat the reversal forever)."""
+    tr = simulate(preset(), 2.0, 5.0, x0=[-5.0, 0.0, 11.0], quadratures=False)
+    ev = tr.events
+    i = int(np.nonzero((ev.disc == 1) & (ev.old_mode == 1) & (ev.new_mode == -1))[0][0])
+    assert ev.new_mode[i + 1] == 0 and ev.disc[i + 1] == 1
+    assert 1e-4 < ev.t[i + 1] - ev.t[i] < 1e-2
+    # During the backward creep the applied torque really exceeded the static limit at the reversal.
+    d = preset().drillstring
+    assert abs(-d.k_theta * ev.state[i][0]) > d.T_sl

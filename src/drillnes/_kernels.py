@@ -331,10 +331,10 @@ def _scalar(kind, disc, x, p, n, modes, switch, eta, push, level, fd):
 
 
 @njit(cache=True)
-def _illinois(kind, disc, x, h, k, m, p, n, modes, switch, eta, push, level, hi, g0, g1, xd, fd):
-    """Illinois regula falsi for the sign change of ``_scalar`` on [0, hi] (in units of the step) along the
+def _illinois(kind, disc, x, h, k, m, p, n, modes, switch, eta, push, level, hi, g0, g1, xd, fd, lo=0.0):
+    """Illinois regula falsi for the sign change of ``_scalar`` on [lo, hi] (in units of the step) along the
     dense output. Returns the final bracket (a, b): b lies on the side of g1's sign, past the zero."""
-    a, b = 0.0, hi
+    a, b = lo, hi
     ga, gb = g0, g1
     side = 0
     for _ in range(100):
@@ -463,10 +463,20 @@ def integrate_kernel(p, n, switch, eta, push, x, modes, t, t_end, h, h_max, rtol
                 if g1 < 0.0:
                     g0 = event_value(d, modes[d], x, p, n)
                     th = 0.0
+                    lo = 0.0
+                    if g0 <= 0.0:
+                        # The step starts on the surface (the mode was just entered at zero speed): the exit
+                        # is immediate unless the event function first turns positive inside the step.
+                        for j in range(1, 16):
+                            _dense(x, h_try, k, j / 16.0, m, xd)
+                            gj = event_value(d, modes[d], xd, p, n)
+                            if gj > 0.0:
+                                lo, g0 = j / 16.0, gj
+                                break
                     if g0 > 0.0:
                         # The far side of the surface, so the new mode starts consistent.
                         th = _illinois(EVENT, d, x, h_try, k, m, p, n, modes, switch, eta, push, 0.0, 1.0,
-                                       g0, g1, xd, fd)[1]
+                                       g0, g1, xd, fd, lo)[1]
                     if th < theta_end or event_disc < 0:
                         theta_end = th
                         event_disc = d

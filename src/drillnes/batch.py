@@ -1,0 +1,371 @@
+"""Many trajectories at once: attractor identification, basins of attraction, brute-force sweeps.
+
+Work is cut into chunks of trajectories that are independent tasks: they run in a process pool on the local
+cores (default), serially (``workers=1``), or on a Dask distributed cluster (``scheduler="tcp://HOST:PORT"``
+or the ``DRILLNES_SCHEDULER`` environment variable). Every trajectory depends only on its own inputs, so the
+result is identical for any chunk size, worker count or executor. Only a fixed-size summary per trajectory is
+kept (bounded memory); with a checkpoint directory each finished chunk is stored, and a rerun of the same job
+loads them and computes only the rest (resume after an interruption).
+
+Attractors (:func:`identify_attractors`): a trajectory's steady state is classified by
+:func:`drillnes.steady.classify` over the tail window (a stuck lower disc alone is never an equilibrium:
+the upper disc and the twist must be constant too). Equilibria are told apart by their state (the slipping
+equilibrium, or a point of the stuck set); periodic orbits are matched across trajectories by period, max and
+min of omega_l and the state at the Poincare section omega_l = omega_eq.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import tempfile
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .integrate import IntegrationError, SolverSettings, simulate
+from .model import Model, ParameterError
+from .steady import classify
+
+KIND_CODES = {"equilibrium": 0, "periodic": 1, "other": 2, "failed": 3}
+KIND_NAMES = {v: k for k, v in KIND_CODES.items()}
+
+
+@dataclass(frozen=True)
+class BatchSettings:
+    t_end: float = 300.0          # s, length of each trajectory
+    tail: float = 75.0            # s, window at the end used to classify the steady state
+    sample_dt: float = 0.1        # s, sampling of the tail window (equilibrium test)
+    chunk_size: int = 250         # trajectories per task
+    solver: SolverSettings = field(default_factory=lambda: SolverSettings(rtol=1e-8, atol=1e-10))
+
+    def __post_init__(self):
+        if not (self.t_end > 0 and 0 < self.tail <= self.t_end):
+            raise ParameterError(f"need 0 < tail <= t_end, got tail={self.tail}, t_end={self.t_end}")
+        if not self.sample_dt > 0 or int(self.chunk_size) < 1:
+            raise ParameterError("sample_dt must be > 0 and chunk_size >= 1")
+
+    def attrs(self) -> dict:
+        a = {k: v for k, v in asdict(self).items() if k != "solver"}
+        a.update({f"solver_{k}": v for k, v in self.solver.attrs().items()})
+        return a
+
+
+def summarize_trajectory(model: Model, u_c: float, x0, settings: BatchSettings) -> dict:
+    """Fixed-size summary of one trajectory's steady state."""
+    n = model.n_states
+    t_a = settings.t_end - settings.tail
+    t_eval = np.arange(0, int(round(settings.tail / settings.sample_dt)) + 1) * settings.sample_dt + t_a
+    t_eval = t_eval[t_eval <= settings.t_end]
+    try:
+        tr = simulate(model, u_c, settings.t_end, x0, t_eval=t_eval, settings=settings.solver, quadratures=False)
+    except IntegrationError:
+        nan = np.full(n, np.nan)
+        return {"kind": KIND_CODES["failed"], "period": np.nan, "wl_min": np.nan, "wl_max": np.nan,
+                "stick_fraction": np.nan, "multiplicity": 0, "final_state": nan, "section_state": nan}
+    s = classify(tr, tail=settings.tail)
+    sec = tr.monitors.section_x
+    return {"kind": KIND_CODES[s.kind], "period": np.nan if s.period is None else s.period,
+            "wl_min": s.wl_min, "wl_max": s.wl_max, "stick_fraction": s.stick_fraction,
+            "multiplicity": 0 if s.multiplicity is None else s.multiplicity, "final_state": tr.final_state,
+            "section_state": sec[-1] if sec.shape[0] else np.full(n, np.nan)}
+
+
+SCALAR_FIELDS = ("kind", "period", "wl_min", "wl_max", "stick_fraction", "multiplicity")
+VECTOR_FIELDS = ("final_state", "section_state")
+
+
+def run_chunk(model_dict: dict, u_values, x0s, settings: BatchSettings) -> dict:
+    """Summaries of a chunk of trajectories (one task; arguments are plain and picklable)."""
+    model = Model.from_dict(model_dict)
+    rows = [summarize_trajectory(model, float(u), x0, settings) for u, x0 in zip(u_values, x0s)]
+    out = {k: np.array([r[k] for r in rows]) for k in SCALAR_FIELDS}
+    out["kind"] = out["kind"].astype(np.int8)
+    out["multiplicity"] = out["multiplicity"].astype(np.int16)
+    for k in VECTOR_FIELDS:
+        out[k] = np.array([r[k] for r in rows], dtype=float).reshape(len(rows), model.n_states)
+    return out
+
+
+def _job_hash(model: Model, u_values, x0s, settings: BatchSettings) -> str:
+    h = hashlib.sha256()
+    h.update(json.dumps(model.to_dict(), sort_keys=True).encode())
+    h.update(json.dumps(settings.attrs(), sort_keys=True, default=str).encode())
+    h.update(np.ascontiguousarray(u_values, dtype=float).tobytes())
+    h.update(np.ascontiguousarray(x0s, dtype=float).tobytes())
+    from . import __version__
+
+    h.update(__version__.encode())
+    return h.hexdigest()[:20]
+
+
+def _save_chunk(directory: Path, index: int, data: dict) -> None:
+    fd, tmp = tempfile.mkstemp(dir=directory, prefix=f".chunk_{index:06d}.", suffix=".npz")
+    os.close(fd)
+    np.savez(tmp, **data)
+    os.replace(tmp, directory / f"chunk_{index:06d}.npz")
+
+
+def scheduler_address(scheduler: str | None) -> str | None:
+    return scheduler or os.environ.get("DRILLNES_SCHEDULER") or None
+
+
+def run_batch(model: Model, u_values, x0s, settings: BatchSettings = BatchSettings(), *, workers: int | None = None,
+              scheduler: str | None = None, checkpoint_dir: str | os.PathLike | None = None,
+              progress: bool = False, description: str = "trajectories") -> dict:
+    """Summaries for trajectories (u_values[i], x0s[i]), in input order."""
+    u_values = np.asarray(u_values, dtype=float).ravel()
+    x0s = np.asarray(x0s, dtype=float).reshape(u_values.size, model.n_states)
+    size = int(settings.chunk_size)
+    bounds = [(i, min(i + size, u_values.size)) for i in range(0, u_values.size, size)]
+    results: dict[int, dict] = {}
+    directory = None
+    if checkpoint_dir is not None:
+        directory = Path(checkpoint_dir)
+        directory.mkdir(parents=True, exist_ok=True)
+        job = _job_hash(model, u_values, x0s, settings)
+        manifest = directory / "manifest.json"
+        if manifest.exists() and json.loads(manifest.read_text()).get("job") != job:
+            raise ParameterError(f"checkpoint directory {str(directory)!r} belongs to a different job; "
+                                 "remove it or choose another")
+        manifest.write_text(json.dumps({"job": job, "chunks": len(bounds), "chunk_size": size}))
+        for i in range(len(bounds)):
+            f = directory / f"chunk_{i:06d}.npz"
+            if f.exists():
+                with np.load(f) as z:
+                    results[i] = {k: z[k] for k in z.files}
+    todo = [i for i in range(len(bounds)) if i not in results]
+    md = model.to_dict()
+
+    def done(i, data):
+        results[i] = data
+        if directory is not None:
+            _save_chunk(directory, i, data)
+
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
+                  disable=not progress, transient=True) as bar:
+        task = bar.add_task(description, total=u_values.size, completed=sum(
+            bounds[i][1] - bounds[i][0] for i in results))
+        address = scheduler_address(scheduler)
+        if not todo:
+            pass
+        elif address:
+            from distributed import Client, as_completed
+
+            with Client(address) as client:
+                futures = {client.submit(run_chunk, md, u_values[a:b], x0s[a:b], settings, pure=False): i
+                           for i, (a, b) in ((i, bounds[i]) for i in todo)}
+                for fut in as_completed(futures):
+                    i = futures[fut]
+                    done(i, fut.result())
+                    bar.advance(task, bounds[i][1] - bounds[i][0])
+        elif (workers or os.cpu_count() or 1) <= 1 or len(todo) == 1:
+            for i in todo:
+                a, b = bounds[i]
+                done(i, run_chunk(md, u_values[a:b], x0s[a:b], settings))
+                bar.advance(task, b - a)
+        else:
+            from concurrent.futures import ProcessPoolExecutor, as_completed as done_futures
+
+            with ProcessPoolExecutor(max_workers=workers or os.cpu_count()) as pool:
+                futures = {pool.submit(run_chunk, md, u_values[bounds[i][0]:bounds[i][1]],
+                                       x0s[bounds[i][0]:bounds[i][1]], settings): i for i in todo}
+                for fut in done_futures(futures):
+                    i = futures[fut]
+                    done(i, fut.result())
+                    bar.advance(task, bounds[i][1] - bounds[i][0])
+    out = {k: np.concatenate([results[i][k] for i in range(len(bounds))]) for k in SCALAR_FIELDS + VECTOR_FIELDS}
+    out["u_c"] = u_values
+    out["x0"] = x0s
+    return out
+
+
+def identify_attractors(model: Model, summary: dict, rel_tol: float = 1e-3) -> tuple[np.ndarray, list[dict]]:
+    """Label each trajectory with an attractor: returns (ids, attractors) where ids[i] indexes ``attractors``
+    (-1: no attractor identified, i.e. "other" or a failed run). Equilibria are grouped by their state,
+    cycles by (multiplicity, period, max and min omega_l, section state) within ``rel_tol``."""
+    from .equilibria import equilibrium
+
+    ids = np.full(summary["kind"].size, -1, dtype=np.int32)
+    attractors: list[dict] = []
+    for i in range(ids.size):
+        kind = KIND_NAMES[int(summary["kind"][i])]
+        u = float(summary["u_c"][i])
+        if kind == "equilibrium":
+            x = summary["final_state"][i]
+            e = equilibrium(model, u)
+            label = "stuck set" if e.stuck else "slipping equilibrium"
+            if not e.stuck and abs(x[2] - e.omega) > 1e-4 * max(1.0, e.omega):
+                label = "other equilibrium"
+            key = ("equilibrium", label, round(u, 9))
+            desc = {"kind": "equilibrium", "label": label, "u_c": u, "omega_l": float(x[2])}
+        elif kind == "periodic":
+            key = None
+            desc = {"kind": "periodic", "u_c": u, "period": float(summary["period"][i]),
+                    "wl_max": float(summary["wl_max"][i]), "wl_min": float(summary["wl_min"][i]),
+                    "multiplicity": int(summary["multiplicity"][i]),
+                    "section_state": summary["section_state"][i].tolist(), "label": ""}
+        else:
+            continue
+        match = -1
+        for j, a in enumerate(attractors):
+            if kind == "equilibrium" and a.get("key") == key:
+                match = j
+                break
+            if kind == "periodic" and a["kind"] == "periodic" and a["u_c"] == u and \
+                    a["multiplicity"] == desc["multiplicity"] and \
+                    abs(a["period"] - desc["period"]) <= rel_tol * desc["period"] and \
+                    abs(a["wl_max"] - desc["wl_max"]) <= rel_tol * max(1.0, desc["wl_max"]) and \
+                    abs(a["wl_min"] - desc["wl_min"]) <= rel_tol * max(1.0, desc["wl_max"]):
+                match = j
+                break
+        if match < 0:
+            desc["key"] = key
+            if kind == "periodic":
+                desc["label"] = (f"{'stick-slip' if desc['wl_min'] <= 0 else 'slip'} cycle, "
+                                 f"T = {desc['period']:.4g} s")
+            attractors.append(desc)
+            match = len(attractors) - 1
+        ids[i] = match
+    for a in attractors:
+        a.pop("key", None)
+    return ids, attractors
+
+
+def wilson_interval(successes: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
+    """95 % Wilson score interval for a binomial proportion."""
+    if n == 0:
+        return (0.0, 1.0)
+    p = successes / n
+    den = 1 + z * z / n
+    centre = (p + z * z / (2 * n)) / den
+    half = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+def _execution_attrs(settings: BatchSettings) -> dict:
+    from . import __version__
+
+    return {**{f"batch_{k}": v for k, v in settings.attrs().items()}, "drillnes_version": __version__}
+
+
+def basin_grid(model: Model, u_c: float, shape: tuple[int, int] = (50, 50), wl_range=(0.0, 10.0),
+               alpha_range=(-6.0, 2.0), settings: BatchSettings = BatchSettings(), **execution):
+    """Basins of attraction on the (omega_l, alpha) plane with all other states zero (Sec. 5.2).
+
+    Returns an ``xarray.Dataset`` (dims ``omega_l``, ``alpha``) with the steady-state kind and attractor id of
+    every grid point, and in its attributes the model, u_c, batch and solver settings, the attractors found and
+    the share of each kind with a 95 % Wilson interval (``fractions``)."""
+    import xarray as xr
+
+    nw, na = (int(v) for v in shape)
+    if nw < 1 or na < 1:
+        raise ParameterError(f"grid must be at least 1x1, got {shape}")
+    for name, (a, b) in (("wl_range", wl_range), ("alpha_range", alpha_range)):
+        if not (np.isfinite(a) and np.isfinite(b) and a < b):
+            raise ParameterError(f"{name} must be A,B with A < B, got {a},{b}")
+    wl = np.linspace(wl_range[0], wl_range[1], nw)
+    al = np.linspace(alpha_range[0], alpha_range[1], na)
+    W, A = np.meshgrid(wl, al, indexing="ij")
+    x0 = np.zeros((W.size, model.n_states))
+    x0[:, 0] = A.ravel()
+    x0[:, 2] = W.ravel()
+    summary = run_batch(model, np.full(W.size, float(u_c)), x0, settings, description=f"basin at {u_c:g} V",
+                        **execution)
+    ids, attractors = identify_attractors(model, summary)
+    kinds = summary["kind"].reshape(nw, na)
+    fractions = fractions_by_kind(summary["kind"])
+    ds = xr.Dataset(
+        {"kind": (("omega_l", "alpha"), kinds, {"codes": json.dumps(KIND_CODES)}),
+         "attractor": (("omega_l", "alpha"), ids.reshape(nw, na)),
+         "period": (("omega_l", "alpha"), summary["period"].reshape(nw, na), {"units": "s"}),
+         "wl_max": (("omega_l", "alpha"), summary["wl_max"].reshape(nw, na), {"units": "rad/s"})},
+        coords={"omega_l": ("omega_l", wl, {"units": "rad/s", "long_name": "initial omega_l"}),
+                "alpha": ("alpha", al, {"units": "rad", "long_name": "initial alpha"})},
+        attrs={**{f"model_{k}": v for k, v in model.attrs().items()}, **_execution_attrs(settings),
+               "u_c": float(u_c), "fractions": json.dumps(fractions), "attractors": json.dumps(attractors),
+               "initial_state": "(alpha, 0, omega_l[, 0, 0])"})
+    return ds
+
+
+def fractions_by_kind(kinds) -> dict:
+    """Share of each steady-state kind with a 95 % Wilson interval."""
+    kinds = np.asarray(kinds)
+    n = kinds.size
+    out = {}
+    for name, code in KIND_CODES.items():
+        k = int(np.sum(kinds == code))
+        if name == "failed" and k == 0:
+            continue
+        lo, hi = wilson_interval(k, n)
+        out[name] = {"fraction": k / n if n else 0.0, "ci95": [lo, hi], "count": k}
+    return out
+
+
+def basin_stability(model: Model, u_c: float, n: int = 1000, box: dict | None = None, seed: int = 0,
+                    settings: BatchSettings = BatchSettings(), **execution) -> dict:
+    """Share of random initial conditions (uniform in ``box``: state name -> (low, high)) that reach the
+    equilibrium, with a 95 % Wilson interval. Default box: alpha in [-6, 2] rad, omega_u and omega_l in
+    [0, 10] rad/s, and with an NES alpha_a in [-2, 2] rad, omega_a in [0, 10] rad/s."""
+    names = model.state_names
+    default = {"alpha": (-6.0, 2.0), "omega_u": (0.0, 10.0), "omega_l": (0.0, 10.0), "alpha_a": (-2.0, 2.0),
+               "omega_a": (0.0, 10.0)}
+    box = {**{k: default[k] for k in names}, **(box or {})}
+    unknown = set(box) - set(names)
+    if unknown:
+        raise ParameterError(f"unknown state(s) in box: {', '.join(sorted(unknown))}")
+    rng = np.random.default_rng(seed)
+    x0 = np.column_stack([rng.uniform(*box[k], size=n) for k in names])
+    summary = run_batch(model, np.full(n, float(u_c)), x0, settings, description=f"basin stability {u_c:g} V",
+                        **execution)
+    k = int(np.sum(summary["kind"] == KIND_CODES["equilibrium"]))
+    lo, hi = wilson_interval(k, n)
+    return {"u_c": float(u_c), "n": n, "seed": seed, "box": box, "basin_stability": k / n, "ci95": [lo, hi]}
+
+
+def sweep(model: Model, u_values, settings: BatchSettings = BatchSettings(), extra_initial_states=(),
+          **execution):
+    """Brute-force bifurcation diagram over u_c: a sweep up and a sweep down, each run starting from the
+    previous run's final state, plus fresh runs from rest (and from ``extra_initial_states``) at every u_c.
+    Returns an ``xarray.Dataset`` over ``u_c`` and ``run`` (up, down, rest, extra_1, ...)."""
+    import xarray as xr
+
+    u_values = np.asarray(u_values, dtype=float)
+    n = model.n_states
+    fresh = [np.zeros(n)] + [np.asarray(x, float) for x in extra_initial_states]
+    u_all = np.repeat(u_values, len(fresh))
+    x_all = np.tile(np.array(fresh), (u_values.size, 1))
+    free = run_batch(model, u_all, x_all, settings, description="sweep: fresh runs", **execution)
+    runs = {}
+    for direction, order in (("up", np.arange(u_values.size)), ("down", np.arange(u_values.size)[::-1])):
+        x = np.zeros(n)
+        rows = [None] * u_values.size
+        for i in order:
+            r = summarize_trajectory(model, u_values[i], x, settings)
+            rows[i] = r
+            if np.all(np.isfinite(r["final_state"])):
+                x = r["final_state"]
+        runs[direction] = rows
+    names = ["up", "down", "rest"] + [f"extra_{i}" for i in range(1, len(fresh))]
+    fields = ("kind", "wl_max", "wl_min", "period", "stick_fraction")
+    data = {}
+    for f in fields:
+        arr = np.empty((u_values.size, len(names)))
+        for j, name in enumerate(names[:2]):
+            arr[:, j] = [r[f] for r in runs[name]]
+        arr[:, 2:] = free[f].reshape(u_values.size, len(fresh))
+        data[f] = (("u_c", "run"), arr.astype(np.int8) if f == "kind" else arr)
+    return xr.Dataset(data, coords={"u_c": ("u_c", u_values, {"units": "V"}), "run": ("run", names)},
+                      attrs={**{f"model_{k}": v for k, v in model.attrs().items()}, **_execution_attrs(settings),
+                             "kind_codes": json.dumps(KIND_CODES)})
+
+
+def periodic_range(ds) -> tuple[float, float] | None:
+    """Smallest and largest u_c of a sweep dataset at which any run ended on a periodic orbit."""
+    periodic = (ds["kind"] == KIND_CODES["periodic"]).any("run").values
+    u = ds["u_c"].values[periodic]
+    return (float(u.min()), float(u.max())) if u.size else None

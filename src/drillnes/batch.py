@@ -144,10 +144,14 @@ def run_batch(model: Model, u_values, x0s, settings: BatchSettings = BatchSettin
         if directory is not None:
             _save_chunk(directory, i, data)
 
+    import sys
+
+    from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
     with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
-                  disable=not progress, transient=True) as bar:
+                  console=Console(stderr=True), disable=not (progress and sys.stderr.isatty()),
+                  transient=True) as bar:
         task = bar.add_task(description, total=u_values.size, completed=sum(
             bounds[i][1] - bounds[i][0] for i in results))
         address = scheduler_address(scheduler)

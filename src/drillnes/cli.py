@@ -310,6 +310,7 @@ def bifurcation(
     as_json: JsonOption = False,
 ):
     """Bifurcation diagram by pseudo-arclength continuation: equilibria, periodic branches, special points."""
+    from rich.console import Console
     from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
 
     from .continuation import Problem, bifurcation_diagram
@@ -330,7 +331,7 @@ def bifurcation(
     plot = _output_path(plot, "--plot")
     out = _output_path(out, "--out")
     with Progress(SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(), transient=True,
-                  disable=as_json or not sys.stderr.isatty()) as progress:
+                  console=Console(stderr=True), disable=as_json or not sys.stderr.isatty()) as progress:
         task = progress.add_task("continuation", total=None)
         diagram = bifurcation_diagram(prob, rng, seeds=seed_vals,
                                       progress=lambda msg: progress.update(task, description=msg))
@@ -400,6 +401,174 @@ def criteria(
     else:
         for k in ("criterion1", "criterion2", "criterion3"):
             typer.echo(f"{k}: {result[k]:.2f} %")
+
+
+WorkersOption = Annotated[Optional[int], typer.Option("--workers", help="local worker processes (default: all "
+                                                                     "cores)")]
+SchedulerOption = Annotated[Optional[str], typer.Option("--scheduler", help="Dask scheduler tcp://HOST:PORT "
+                                                                         "(or DRILLNES_SCHEDULER)")]
+
+
+def _pair(text: str, what: str) -> tuple[float, float]:
+    vals = _floats(text, what)
+    if len(vals) != 2 or not vals[0] < vals[1]:
+        raise CliError(f"{what} must be A,B with A < B, got {text!r}")
+    return vals[0], vals[1]
+
+
+def _grid(text: str) -> tuple[int, int]:
+    try:
+        a, b = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise CliError(f"--grid must be NxM (e.g. 50x50), got {text!r}") from None
+    if a < 1 or b < 1:
+        raise CliError(f"--grid must be at least 1x1, got {text!r}")
+    return a, b
+
+
+@app.command()
+@_errors
+def basins(
+    u: VoltageOption = 2.0,
+    nes: NesOption = None,
+    model: ModelOption = None,
+    grid: str = typer.Option("50x50", "--grid", help="NxM: N values of omega_l, M of alpha"),
+    wl_range: str = typer.Option("0,10", "--wl-range", help="initial omega_l range A,B [rad/s]"),
+    alpha_range: str = typer.Option("-6,2", "--alpha-range", help="initial alpha range C,D [rad]"),
+    t_end: float = typer.Option(300.0, "--t-end", help="length of each trajectory [s]"),
+    basin_stability: int = typer.Option(0, "--basin-stability", help="also draw this many random initial "
+                                                                      "states in the full state space"),
+    resume: Optional[Path] = typer.Option(None, "--resume", help="checkpoint directory: finished chunks are "
+                                                                  "kept there and reused by a rerun"),
+    chunk_size: int = typer.Option(250, "--chunk-size", help="trajectories per task"),
+    workers: WorkersOption = None,
+    scheduler: SchedulerOption = None,
+    plot: Optional[Path] = typer.Option(None, "--plot", help="write the basin map (Figs. 13, 14)"),
+    out: Optional[Path] = typer.Option(None, "--out", help="write the grid as netCDF"),
+    as_json: JsonOption = False,
+):
+    """Basins of attraction on the (omega_l, alpha) plane, other states zero (Figs. 13, 14)."""
+    from .batch import BatchSettings, basin_grid, basin_stability as stability
+
+    m = _model(nes, model)
+    shape = _grid(grid)
+    wl, al = _pair(wl_range, "--wl-range"), _pair(alpha_range, "--alpha-range")
+    if not (math.isfinite(t_end) and t_end > 0):
+        raise CliError(f"--t-end must be > 0, got {t_end}")
+    settings = BatchSettings(t_end=t_end, tail=min(75.0, 0.25 * t_end), chunk_size=chunk_size)
+    plot, out = _output_path(plot, "--plot"), _output_path(out, "--out")
+    execution = {"workers": workers, "scheduler": scheduler, "progress": not as_json}
+    ds = basin_grid(m, u, shape, wl, al, settings, checkpoint_dir=resume, **execution)
+    result = {"u_c": u, "grid": list(shape), "fractions": {k: v["fraction"] for k, v in
+                                                           json.loads(ds.attrs["fractions"]).items()},
+              "fractions_ci95": {k: v["ci95"] for k, v in json.loads(ds.attrs["fractions"]).items()},
+              "attractors": json.loads(ds.attrs["attractors"])}
+    if basin_stability > 0:
+        result["basin_stability"] = stability(m, u, basin_stability, settings=settings, **execution)
+    if out is not None:
+        from .io import write_netcdf
+
+        write_netcdf(ds, out)
+    if plot is not None:
+        from . import plots
+
+        plots.save(plots.basin_map(ds), plot)
+    if as_json:
+        _print_json(result)
+    else:
+        for k, v in result["fractions"].items():
+            lo, hi = result["fractions_ci95"][k]
+            typer.echo(f"{k:>12}: {100 * v:6.2f} % of the grid (95 % CI {100 * lo:.2f}-{100 * hi:.2f} %)")
+        for a in result["attractors"]:
+            typer.echo(f"  attractor: {a['label']}")
+        if "basin_stability" in result:
+            b = result["basin_stability"]
+            typer.echo(f"basin stability of the equilibrium: {100 * b['basin_stability']:.2f} % "
+                       f"(95 % CI {100 * b['ci95'][0]:.2f}-{100 * b['ci95'][1]:.2f} %, n = {b['n']})")
+
+
+@app.command("sweep")
+@_errors
+def sweep_command(
+    nes: NesOption = None,
+    model: ModelOption = None,
+    u_range: str = typer.Option("0.2,4.2", "--u-range", help="voltage range A,B [V]"),
+    n: int = typer.Option(41, "--n", help="number of voltages"),
+    t_end: float = typer.Option(300.0, "--t-end", help="length of each run [s]"),
+    workers: WorkersOption = None,
+    scheduler: SchedulerOption = None,
+    with_branches: bool = typer.Option(True, "--branches/--no-branches", help="draw the continuation "
+                                                                               "branches under the sweep"),
+    plot: Optional[Path] = typer.Option(None, "--plot", help="write the brute-force diagram"),
+    out: Optional[Path] = typer.Option(None, "--out", help="write the sweep as netCDF"),
+    as_json: JsonOption = False,
+):
+    """Brute-force bifurcation diagram: sweeps up and down carrying the state, and runs from rest."""
+    from .batch import BatchSettings, periodic_range, sweep
+
+    m = _model(nes, model)
+    lo, hi = _pair(u_range, "--u-range")
+    if n < 2:
+        raise CliError(f"--n must be >= 2, got {n}")
+    if not (math.isfinite(t_end) and t_end > 0):
+        raise CliError(f"--t-end must be > 0, got {t_end}")
+    plot, out = _output_path(plot, "--plot"), _output_path(out, "--out")
+    ds = sweep(m, np.linspace(lo, hi, n), BatchSettings(t_end=t_end, tail=min(75.0, 0.25 * t_end)),
+               workers=workers, scheduler=scheduler, progress=not as_json)
+    if out is not None:
+        from .io import write_netcdf
+
+        write_netcdf(ds, out)
+    if plot is not None:
+        from . import plots
+        from .continuation import Problem, bifurcation_diagram
+        from .study import DIAGRAM_SEEDS
+
+        diagram = bifurcation_diagram(Problem(m, "u"), (lo, hi), seeds=DIAGRAM_SEEDS) if with_branches else None
+        plots.save(plots.sweep_figure(ds, diagram), plot)
+    rng = periodic_range(ds)
+    result = {"u_c": ds["u_c"].values, "runs": list(ds["run"].values),
+              "kind": {str(r): ds["kind"].sel(run=r).values for r in ds["run"].values},
+              "wl_max": {str(r): ds["wl_max"].sel(run=r).values for r in ds["run"].values},
+              "periodic_range": rng}
+    if as_json:
+        _print_json(result)
+    else:
+        typer.echo(f"periodic steady states for u_c in {rng}" if rng else "no periodic steady state found")
+
+
+@app.command()
+@_errors
+def study(
+    param: str = typer.Option("all", "--param", help="k_nl, J_add, c_a or all (Tables 4, 5, 6)"),
+    brute_force: bool = typer.Option(True, "--brute-force/--no-brute-force",
+                                     help="confirm X by a sweep of simulations"),
+    workers: WorkersOption = None,
+    scheduler: SchedulerOption = None,
+    as_json: JsonOption = False,
+):
+    """Tables 4-6: vary one NES parameter of Table 3; X above which only stable equilibria remain."""
+    from .study import PAPER_TABLES_4_6, study_row
+
+    params = list(PAPER_TABLES_4_6) if param == "all" else [param]
+    for p in params:
+        if p not in PAPER_TABLES_4_6:
+            raise CliError(f"--param must be k_nl, J_add, c_a or all, got {p!r}")
+    u_grid = np.round(np.arange(0.3, 4.2001, 0.1), 10) if brute_force else None
+    rows = []
+    for p in params:
+        for value, share, paper_x in PAPER_TABLES_4_6[p]:
+            row = study_row(p, value, u_grid, {"workers": workers, "scheduler": scheduler})
+            row.update({"share": share, "X_paper": paper_x})
+            rows.append(row)
+            if not as_json:
+                xc = row["X_continuation"]
+                xb = row.get("X_brute_force")
+                typer.echo(f"{p:>6} = {value:<9g} ({share:>6}): X paper {paper_x:.1f} V | continuation "
+                           f"{'-' if xc is None else f'{xc:.3f}'} V | brute force "
+                           f"{'-' if xb is None else f'{xb:.1f}'} V")
+    if as_json:
+        _print_json({"rows": rows})
 
 
 @app.command()

@@ -227,3 +227,52 @@ def fig12(diagrams: dict):
     for a in ax[:5]:
         a.set_xlim(0, 4.2)
     return fig
+
+
+BASIN_COLORS = {"equilibrium": "tab:blue", "periodic": "tab:red", "other": "0.6", "failed": "k"}
+
+
+def basin_map(ds, title: str = ""):
+    """Figs. 13 and 14: basins on the (omega_l, alpha) plane; blue: equilibrium, red: periodic solution."""
+    import json
+
+    from matplotlib.colors import ListedColormap
+    from matplotlib.patches import Patch
+
+    from .batch import KIND_CODES
+
+    fig, ax = plt.subplots(figsize=(6.5, 5.2), constrained_layout=True)
+    names = sorted(KIND_CODES, key=KIND_CODES.get)
+    cmap = ListedColormap([BASIN_COLORS[n] for n in names])
+    ax.pcolormesh(ds["alpha"].values, ds["omega_l"].values, ds["kind"].values, cmap=cmap, vmin=-0.5,
+                  vmax=len(names) - 0.5, shading="nearest")
+    fr = json.loads(ds.attrs["fractions"])
+    handles = [Patch(color=BASIN_COLORS[k], label=f"{k} {100 * v['fraction']:.1f} %") for k, v in fr.items()]
+    ax.legend(handles=handles, loc="upper right", fontsize=8)
+    ax.set_xlabel(r"initial $\alpha$ [rad]")
+    ax.set_ylabel(r"initial $\omega_l$ [rad/s]")
+    nes = "no NES" if not ds.attrs.get("model_nes") else (f"NES k_nl={ds.attrs['model_k_nl']:g}, "
+                                                          f"J_add={ds.attrs['model_J_add']:g}, c_a={ds.attrs['model_c_a']:g}")
+    ax.set_title(title or f"basins at $u_c$ = {ds.attrs['u_c']:g} V, {nes}", fontsize=10)
+    return fig
+
+
+def sweep_figure(ds, diagram=None, title: str = ""):
+    """Brute-force diagram (max and min of omega_l of each run's steady state) over the continuation branches."""
+    fig, ax = plt.subplots(figsize=(8, 5), constrained_layout=True)
+    if diagram is not None:
+        draw_diagram(ax, diagram, color="0.5", annotate=False)
+    style = {"up": ("^", "tab:green"), "down": ("v", "tab:purple"), "rest": ("o", "tab:red")}
+    u = ds["u_c"].values
+    for run in ds["run"].values:
+        m, c = style.get(str(run), (".", "tab:orange"))
+        sel = ds.sel(run=run)
+        ax.plot(u, sel["wl_max"].values, m, color=c, ms=4, ls="none", label=f"{run}: max $\\omega_l$")
+        ax.plot(u, sel["wl_min"].values, m, color=c, ms=3, ls="none", mfc="none")
+    ax.set_xlabel("$u_c$ [V]")
+    ax.set_ylabel(r"$\omega_l$ over the steady state [rad/s]")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="upper left")
+    if title:
+        ax.set_title(title)
+    return fig

@@ -1,0 +1,144 @@
+"""Global dynamics: sweeps, basins (Figs. 13, 14), attractor identification, Dask and resume."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from drillnes import preset
+from drillnes.batch import (KIND_CODES, BatchSettings, basin_grid, basin_stability, identify_attractors,
+                            run_batch, summarize_trajectory, sweep, wilson_interval)
+from drillnes.equilibria import equilibrium
+
+SETTINGS = BatchSettings()
+
+
+def fractions(ds):
+    return {k: v["fraction"] for k, v in json.loads(ds.attrs["fractions"]).items()}
+
+
+def test_limit_cycle_from_rest_at_2_and_3_8_volts_not_at_3_9():
+    m = preset()
+    kinds = [summarize_trajectory(m, u, None, SETTINGS)["kind"] for u in (2.0, 3.8, 3.9)]
+    assert kinds == [KIND_CODES["periodic"], KIND_CODES["periodic"], KIND_CODES["equilibrium"]]
+
+
+def test_coexistence_at_2_volts():
+    m = preset()
+    near = equilibrium(m, 2.0).state + np.array([0.01, 0.0, 0.01])
+    s = summarize_trajectory(m, 2.0, near, SETTINGS)
+    assert s["kind"] == KIND_CODES["equilibrium"]
+    assert s["final_state"][2] == pytest.approx(equilibrium(m, 2.0).omega, abs=1e-6)
+
+
+def test_results_do_not_depend_on_chunking_or_workers():
+    m = preset(nes="set1")
+    rng = np.random.default_rng(1)
+    x0 = np.column_stack([rng.uniform(-6, 2, 12), np.zeros(12), rng.uniform(0, 10, 12), np.zeros(12), np.zeros(12)])
+    u = np.full(12, 1.65)
+    a = run_batch(m, u, x0, BatchSettings(chunk_size=12), workers=1)
+    b = run_batch(m, u, x0, BatchSettings(chunk_size=5), workers=2)
+    for k in ("kind", "period", "wl_max", "final_state"):
+        np.testing.assert_array_equal(a[k], b[k])
+
+
+def test_basins_at_2_volts_fig13():
+    """With NES set 1 every grid point reaches the equilibrium; without NES the equilibrium and the stick-slip
+    cycle both have basins of non-zero measure."""
+    with_nes = basin_grid(preset(nes="set1"), 2.0, (12, 12), workers=2)
+    assert fractions(with_nes)["equilibrium"] == 1.0
+    without = basin_grid(preset(), 2.0, (16, 16), workers=2)
+    f = fractions(without)
+    assert 0 < f["equilibrium"] < 1 and 0 < f["periodic"] < 1 and f["equilibrium"] + f["periodic"] == 1.0
+    attractors = json.loads(without.attrs["attractors"])
+    assert sorted(a["kind"] for a in attractors) == ["equilibrium", "periodic"]
+    cycle = next(a for a in attractors if a["kind"] == "periodic")
+    assert cycle["period"] == pytest.approx(5.0968156, rel=1e-5) and cycle["wl_min"] == 0.0
+
+
+def test_basins_at_1_65_volts_fig14():
+    """Below u_h2 the equilibrium without NES is unstable: every grid point ends on the limit cycle. With
+    set 3 the equilibrium is locally stable there and has a basin of non-zero measure."""
+    without = basin_grid(preset(), 1.65, (10, 10), workers=2)
+    assert fractions(without)["periodic"] == 1.0
+    set3 = basin_grid(preset(nes="set3"), 1.65, (16, 16), workers=2)
+    assert fractions(set3)["equilibrium"] > 0
+
+
+def test_criterion3_edge_confirmed_by_brute_force():
+    """Set 1's stable cycles end at ~1.80 V (continuation): above it a basin grid finds only the equilibrium,
+    below it some initial states still end on a stick-slip cycle."""
+    above = basin_grid(preset(nes="set1"), 1.85, (10, 10), workers=2)
+    below = basin_grid(preset(nes="set1"), 1.75, (16, 16), workers=2)
+    assert fractions(above)["equilibrium"] == 1.0
+    assert fractions(below)["periodic"] > 0
+
+
+def test_sweep_hysteresis():
+    u = np.round(np.arange(1.6, 4.01, 0.1), 10)
+    ds = sweep(preset(), u, workers=2)
+    up = ds["kind"].sel(run="up").values
+    down = ds["kind"].sel(run="down").values
+    # Going up, the stick-slip cycle is carried up to E ~ 3.85 V, then the equilibrium takes over.
+    assert np.all(up[u <= 3.8] == KIND_CODES["periodic"]) and np.all(up[u >= 3.9] == KIND_CODES["equilibrium"])
+    # Coming down, the locally stable equilibrium is kept down to u_h2 ~ 1.69 V, below it the cycle returns.
+    assert np.all(down[u >= 1.8] == KIND_CODES["equilibrium"]) and down[0] == KIND_CODES["periodic"]
+
+
+def test_basin_stability_interval_contains_the_grid_estimate():
+    bs = basin_stability(preset(nes="set1"), 2.0, n=40, seed=3, workers=2)
+    assert bs["basin_stability"] == 1.0 and bs["ci95"][0] > 0.9
+    lo, hi = wilson_interval(0, 10)
+    assert lo == 0.0 and 0.25 < hi < 0.32
+
+
+def test_attractors_are_matched_across_trajectories():
+    m = preset()
+    x0 = np.array([[0.0, 0.0, 0.0], [-3.0, 0.0, 5.0], [1.0, 0.0, 2.0]])
+    s = run_batch(m, np.full(3, 2.0), x0, SETTINGS, workers=1)
+    ids, attractors = identify_attractors(m, s)
+    assert len(set(ids)) == 1 and len(attractors) == 1 and attractors[0]["kind"] == "periodic"
+
+
+def test_dask_result_is_identical_to_local():
+    distributed = pytest.importorskip("distributed")
+    m = preset(nes="set3")
+    local = basin_grid(m, 1.65, (6, 6), settings=BatchSettings(chunk_size=7), workers=1)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                  dashboard_address=None) as cluster:
+        remote = basin_grid(m, 1.65, (6, 6), settings=BatchSettings(chunk_size=7),
+                            scheduler=cluster.scheduler_address)
+    for k in ("kind", "attractor", "period", "wl_max"):
+        np.testing.assert_array_equal(local[k].values, remote[k].values)
+
+
+def _cli(args, cwd):
+    return subprocess.Popen([sys.executable, "-m", "drillnes.cli", *args], cwd=cwd, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+
+
+def test_interrupted_basin_run_resumes_to_the_same_result(tmp_path):
+    args = ["basins", "--u", "2.0", "--grid", "8x10", "--chunk-size", "8", "--workers", "1", "--t-end", "200"]
+    ref = _cli([*args, "--out", "ref.nc"], tmp_path)
+    assert ref.wait(timeout=600) == 0, ref.stderr.read()
+    ckpt = tmp_path / "ckpt"
+    run = _cli([*args, "--resume", str(ckpt), "--out", "resumed.nc"], tmp_path)
+    deadline = time.time() + 300
+    while time.time() < deadline and len(list(ckpt.glob("chunk_*.npz"))) < 3:
+        time.sleep(0.05)
+    run.send_signal(signal.SIGKILL)
+    run.wait()
+    done_before = len(list(ckpt.glob("chunk_*.npz")))
+    assert 0 < done_before < 10 and not (tmp_path / "resumed.nc").exists()
+    rerun = _cli([*args, "--resume", str(ckpt), "--out", "resumed.nc"], tmp_path)
+    assert rerun.wait(timeout=600) == 0, rerun.stderr.read()
+    import xarray as xr
+
+    with xr.open_dataset(tmp_path / "ref.nc") as a, xr.open_dataset(tmp_path / "resumed.nc") as b:
+        for k in ("kind", "attractor", "period", "wl_max"):
+            np.testing.assert_array_equal(a[k].values, b[k].values)

@@ -81,7 +81,12 @@ def shoot(model: Model, u_c: float, x_guess, period_guess: float, *, level: floa
         a[:n, :n] = mono - eye
         a[:n, n] = vector_field(model, u_c, x_t, modes)
         a[n, OMEGA_L] = 1.0
-        step = np.linalg.solve(a, np.concatenate([-r, [0.0]]))
+        try:
+            step = np.linalg.solve(a, np.concatenate([-r, [0.0]]))
+        except np.linalg.LinAlgError:
+            raise ShootingError(f"shooting at u_c = {u_c} V: singular Newton matrix") from None
+        if not np.all(np.isfinite(step)):
+            raise ShootingError(f"shooting at u_c = {u_c} V: non-finite Newton step")
         # Damp steps that would move the period by more than a quarter (keeps Newton on the branch).
         scale = min(1.0, 0.25 * period / max(abs(step[n]), 1e-300))
         x = x + scale * step[:n]

@@ -142,3 +142,14 @@ def test_interrupted_basin_run_resumes_to_the_same_result(tmp_path):
     with xr.open_dataset(tmp_path / "ref.nc") as a, xr.open_dataset(tmp_path / "resumed.nc") as b:
         for k in ("kind", "attractor", "period", "wl_max"):
             np.testing.assert_array_equal(a[k].values, b[k].values)
+
+
+def test_study_row_matches_table5():
+    """Table 5, J_add = 0.5 % of J_tot: periodic solutions up to 3.6 V in the paper."""
+    import numpy as np
+
+    from drillnes.study import study_row
+
+    row = study_row("J_add", 0.00259, np.round(np.arange(3.3, 3.81, 0.1), 10), {"workers": 2})
+    assert row["X_continuation"] == pytest.approx(3.6, abs=0.1)
+    assert row["X_brute_force"] == pytest.approx(3.6, abs=0.1)

@@ -153,3 +153,16 @@ def test_bifurcation_bad_input(tmp_path):
         r = run([*args, "--out", "b.nc"], tmp_path)
         assert r.returncode == 2 and msg in r.stderr and "Traceback" not in r.stderr, r.stderr
         assert not (tmp_path / "b.nc").exists()
+
+
+def test_basins_json_and_bad_grid(tmp_path):
+    r = run(["basins", "--u", "2.0", "--nes", "set1", "--grid", "4x5", "--json", "--out", "b.nc", "--plot",
+             "b.png", "--workers", "1"], tmp_path)
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert out["fractions"] == {"equilibrium": 1.0, "periodic": 0.0, "other": 0.0}
+    assert (tmp_path / "b.nc").exists() and (tmp_path / "b.png").exists()
+    for args, msg in ((["--grid", "4by5"], "--grid must be NxM"), (["--wl-range", "5,1"], "--wl-range must be"),
+                      (["--t-end", "0"], "--t-end must be > 0")):
+        r = run(["basins", *args, "--out", "c.nc"], tmp_path)
+        assert r.returncode == 2 and msg in r.stderr and not (tmp_path / "c.nc").exists(), r.stderr

@@ -384,23 +384,34 @@ def fig12(
 def criteria(
     nes: NesOption = "set1",
     model: ModelOption = None,
+    confirm: bool = typer.Option(True, "--confirm/--no-confirm", help="check criterion 3's edge by brute force"),
+    workers: WorkersOption = None,
+    scheduler: SchedulerOption = None,
     as_json: JsonOption = False,
 ):
-    """Table 8's criteria 1-3 for an NES (1 and 2 from linear stability, 3 from the bifurcation diagram)."""
+    """Table 8's criteria 1-3 for an NES (1 and 2 from linear stability, 3 from the bifurcation diagram,
+    confirmed by basin grids on both sides of the last stable cycle)."""
     from .study import criteria as compute
 
     m = _model(nes, model)
     if m.nes is None:
         raise CliError("criteria need an NES (--nes)")
-    c = compute(m)
+    c = compute(m, confirm=confirm, workers=workers, scheduler=scheduler)
     result = {k: c[k] for k in ("criterion1", "criterion2", "criterion3")}
     result["stable_cycle_intervals"] = c["stable_cycle_intervals"]
     result["unstable_equilibrium_intervals"] = c["unstable_intervals"]
+    if "brute_force" in c:
+        result["brute_force"] = c["brute_force"]
     if as_json:
         _print_json(result)
     else:
         for k in ("criterion1", "criterion2", "criterion3"):
             typer.echo(f"{k}: {result[k]:.2f} %")
+        if "brute_force" in result:
+            b = result["brute_force"]
+            typer.echo(f"criterion 3 edge by brute force: periodic runs {100 * b['below']['periodic_fraction']:.1f} % "
+                       f"at {b['below']['u_c']:.3f} V, {100 * b['above']['periodic_fraction']:.1f} % at "
+                       f"{b['above']['u_c']:.3f} V -> {'confirmed' if b['confirmed'] else 'NOT confirmed'}")
 
 
 WorkersOption = Annotated[Optional[int], typer.Option("--workers", help="local worker processes (default: all "

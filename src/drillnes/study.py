@@ -73,12 +73,33 @@ def criterion3(model: Model, diagram=None) -> dict:
             "stable_cycle_intervals": diagram.stable_cycle_intervals(), "diagram": diagram}
 
 
-def criteria(model: Model) -> dict:
-    """Table 8's three criteria in percent for a model with an NES."""
+def confirm_cycle_edge(model: Model, u_edge: float, margin: float = 0.03, grid: int = 12, **execution) -> dict:
+    """Brute-force check of the end of the stable cycles found by continuation: a basin grid at
+    u_edge + margin must find only the equilibrium, and one at u_edge - margin still some periodic runs
+    (Fig. 13 plane, all other states zero)."""
+    import json
+
+    from .batch import basin_grid
+
+    out = {}
+    for side, u in (("above", u_edge + margin), ("below", u_edge - margin)):
+        ds = basin_grid(model, u, (grid, grid), **execution)
+        f = json.loads(ds.attrs["fractions"])
+        out[side] = {"u_c": u, "periodic_fraction": f["periodic"]["fraction"],
+                     "equilibrium_fraction": f["equilibrium"]["fraction"]}
+    out["confirmed"] = out["above"]["periodic_fraction"] == 0.0 and out["below"]["periodic_fraction"] > 0.0
+    return out
+
+
+def criteria(model: Model, confirm: bool = False, **execution) -> dict:
+    """Table 8's three criteria in percent for a model with an NES; with ``confirm``, the end of the stable
+    cycles (criterion 3) is checked by brute force (:func:`confirm_cycle_edge`)."""
     out = linear_criteria(model)
     c3 = criterion3(model)
     out["criterion3"] = c3["criterion3"]
     out["stable_cycle_intervals"] = c3["stable_cycle_intervals"]
+    if confirm and c3["stable_cycle_intervals"]:
+        out["brute_force"] = confirm_cycle_edge(model, c3["stable_cycle_intervals"][-1][1], **execution)
     return out
 
 

@@ -153,3 +153,16 @@ def test_study_row_matches_table5():
     row = study_row("J_add", 0.00259, np.round(np.arange(3.3, 3.81, 0.1), 10), {"workers": 2})
     assert row["X_continuation"] == pytest.approx(3.6, abs=0.1)
     assert row["X_brute_force"] == pytest.approx(3.6, abs=0.1)
+
+
+def test_large_grids_can_be_written_as_zarr(tmp_path):
+    pytest.importorskip("zarr")
+    import xarray as xr
+
+    from drillnes.io import write_dataset
+
+    ds = basin_grid(preset(nes="set1"), 2.0, (3, 4), workers=1)
+    write_dataset(ds, tmp_path / "grid.zarr")
+    back = xr.open_zarr(tmp_path / "grid.zarr")
+    np.testing.assert_array_equal(back["kind"].values, ds["kind"].values)
+    assert back.attrs["u_c"] == 2.0 and back.attrs["model_k_nl"] == 0.002515

@@ -216,6 +216,7 @@ def identify_attractors(model: Model, summary: dict, rel_tol: float = 1e-3) -> t
         else:
             continue
         match = -1
+        sec = summary["section_state"][i]
         for j, a in enumerate(attractors):
             if kind == "equilibrium" and a.get("key") == key:
                 match = j
@@ -224,7 +225,10 @@ def identify_attractors(model: Model, summary: dict, rel_tol: float = 1e-3) -> t
                     a["multiplicity"] == desc["multiplicity"] and \
                     abs(a["period"] - desc["period"]) <= rel_tol * desc["period"] and \
                     abs(a["wl_max"] - desc["wl_max"]) <= rel_tol * max(1.0, desc["wl_max"]) and \
-                    abs(a["wl_min"] - desc["wl_min"]) <= rel_tol * max(1.0, desc["wl_max"]):
+                    abs(a["wl_min"] - desc["wl_min"]) <= rel_tol * max(1.0, desc["wl_max"]) and \
+                    (desc["multiplicity"] != 1 or np.allclose(a["section_state"], sec, rtol=0,
+                                                               atol=rel_tol * max(1.0, desc["wl_max"]))):
+                # A period-1 cycle crosses the section once per period: its Poincare point must agree too.
                 match = j
                 break
         if match < 0:

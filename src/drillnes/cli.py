@@ -455,7 +455,7 @@ def basins(
     workers: WorkersOption = None,
     scheduler: SchedulerOption = None,
     plot: Optional[Path] = typer.Option(None, "--plot", help="write the basin map (Figs. 13, 14)"),
-    out: Optional[Path] = typer.Option(None, "--out", help="write the grid as netCDF"),
+    out: Optional[Path] = typer.Option(None, "--out", help="write the grid as netCDF (or zarr: *.zarr)"),
     as_json: JsonOption = False,
 ):
     """Basins of attraction on the (omega_l, alpha) plane, other states zero (Figs. 13, 14)."""
@@ -477,9 +477,9 @@ def basins(
     if basin_stability > 0:
         result["basin_stability"] = stability(m, u, basin_stability, settings=settings, **execution)
     if out is not None:
-        from .io import write_netcdf
+        from .io import write_dataset
 
-        write_netcdf(ds, out)
+        write_dataset(ds, out)
     if plot is not None:
         from . import plots
 

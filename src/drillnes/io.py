@@ -75,6 +75,28 @@ def write_netcdf(ds: xr.Dataset, path: str | os.PathLike) -> None:
         raise
 
 
+def write_dataset(ds: xr.Dataset, path: str | os.PathLike) -> None:
+    """Write netCDF, or zarr when the path ends in ``.zarr`` (large grids; needs the ``zarr`` package)."""
+    path = Path(path)
+    if path.suffix != ".zarr":
+        write_netcdf(ds, path)
+        return
+    try:
+        import zarr  # noqa: F401
+    except ImportError:
+        raise ParameterError("writing .zarr needs the zarr package (pip install zarr)") from None
+    import shutil
+
+    tmp = Path(tempfile.mkdtemp(dir=path.parent if str(path.parent) else ".", prefix=f".{path.name}."))
+    try:
+        ds.to_zarr(tmp / "store.zarr", mode="w")
+        if path.exists():
+            shutil.rmtree(path)
+        os.replace(tmp / "store.zarr", path)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
 def trajectory_dataset(traj: Trajectory, steady=None) -> xr.Dataset:
     """A trajectory as an ``xarray.Dataset``: states, modes, energy quadratures over time; events; attributes
     with every model parameter, the input voltage and the solver settings."""

@@ -166,3 +166,14 @@ def test_basins_json_and_bad_grid(tmp_path):
                       (["--t-end", "0"], "--t-end must be > 0")):
         r = run(["basins", *args, "--out", "c.nc"], tmp_path)
         assert r.returncode == 2 and msg in r.stderr and not (tmp_path / "c.nc").exists(), r.stderr
+
+
+def test_wavelet_json(tmp_path):
+    r = run(["wavelet", "--u", "2.0", "--nes", "set1", "--json", "--plot", "fig15.png", "--energy-plot", "e.png"],
+            tmp_path)
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert len(out["ridge"]["t"]) == len(out["ridge"]["f_wl"]) == len(out["ridge"]["f_wa"]) > 1000
+    assert out["capture_intervals"] and all(a < b for a, b in out["capture_intervals"])
+    assert out["energy"]["balance_residual"] < 1e-6 and 0 < out["energy"]["nes_dissipated_share"] < 1
+    assert (tmp_path / "fig15.png").exists() and (tmp_path / "e.png").exists()

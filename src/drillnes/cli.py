@@ -584,6 +584,67 @@ def study(
 
 @app.command()
 @_errors
+def wavelet(
+    u: VoltageOption = 2.0,
+    nes: NesOption = "set1",
+    model: ModelOption = None,
+    t_end: float = typer.Option(400.0, "--t-end", help="end time [s]"),
+    x0: Optional[str] = typer.Option(None, "--x0", help="initial state, comma-separated (default: rest)"),
+    dt: float = typer.Option(0.01, "--dt", help="sampling interval [s]"),
+    n_freq: int = typer.Option(200, "--n-freq", help="number of frequencies"),
+    tolerance: float = typer.Option(0.05, "--tolerance", help="relative tolerance of a 1:1 frequency lock"),
+    min_duration: float = typer.Option(5.0, "--min-duration", help="shortest resonance capture [s]"),
+    plot: Optional[Path] = typer.Option(None, "--plot", help="write the scalogram figure (Figs. 15, 16)"),
+    energy_plot: Optional[Path] = typer.Option(None, "--energy-plot", help="write the energy-flow figure"),
+    as_json: JsonOption = False,
+):
+    """Morlet-wavelet instantaneous frequencies of omega_l and omega_a, resonance captures, energy transfer."""
+    from .energy import energy_budget
+    from .wavelet import CaptureSettings, analyse
+
+    m = _model(nes, model)
+    if not (math.isfinite(t_end) and t_end > 0):
+        raise CliError(f"--t-end must be > 0, got {t_end}")
+    if not (math.isfinite(dt) and 0 < dt < t_end / 8):
+        raise CliError(f"--dt must be > 0 and give at least 8 samples, got {dt}")
+    if n_freq < 3 or not tolerance > 0 or not min_duration >= 0:
+        raise CliError("need --n-freq >= 3, --tolerance > 0 and --min-duration >= 0")
+    x = _floats(x0, "--x0")
+    plot, energy_plot = _output_path(plot, "--plot"), _output_path(energy_plot, "--energy-plot")
+    traj = _simulate(m, u, t_end, x, dt=dt, settings=SolverSettings(rtol=1e-11, atol=1e-13))
+    res = analyse(traj, n_freq, CaptureSettings(tolerance=tolerance, min_duration=min_duration))
+    budget = energy_budget(traj)
+    if plot is not None:
+        from . import plots
+
+        label = "no NES" if m.nes is None else f"NES {m.to_dict()['nes']}"
+        plots.save(plots.scalogram_figure(res, f"u_c = {u:g} V, {label}"), plot)
+    if energy_plot is not None:
+        from . import plots
+
+        plots.save(plots.energy_figure(budget, f"u_c = {u:g} V"), energy_plot)
+    step = max(1, traj.t.size // 4000)
+    ridge = {"t": traj.t[::step], "f_wl": res["f_wl"][::step], "valid": res["valid"][::step]}
+    if "f_wa" in res:
+        ridge["f_wa"] = res["f_wa"][::step]
+    result = {"u_c": u, "ridge": ridge, "ridge_step_s": step * dt,
+              "frequency_band_hz": [res["scalogram_wl"].frequencies[0], res["scalogram_wl"].frequencies[-1]],
+              "capture_intervals": [[c["t_start"], c["t_end"]] for c in res["capture_intervals"]],
+              "energy": {"balance_residual": budget.relative_residual,
+                         "nes_dissipated_share": budget.nes_dissipated_share,
+                         "motor_work": budget.motor_work[-1], "nes_dissipated": budget.damper[-1]}}
+    if as_json:
+        _print_json(result)
+    else:
+        typer.echo(f"frequency band {result['frequency_band_hz'][0]:.4g}-{result['frequency_band_hz'][1]:.4g} Hz")
+        for a, b in result["capture_intervals"]:
+            typer.echo(f"resonance capture (1:1) from {a:.2f} s to {b:.2f} s")
+        typer.echo(f"NES dashpot dissipated {budget.damper[-1]:.4g} J = {100 * budget.nes_dissipated_share:.3f} % "
+                   f"of the motor work; energy balance residual {budget.relative_residual:.1e}")
+
+
+@app.command()
+@_errors
 def friction(
     model: Optional[Path] = typer.Option(None, "--model", help="model TOML file"),
     plot: Path = typer.Option(Path("friction.png"), "--plot", help="figure to write"),

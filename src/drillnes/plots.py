@@ -276,3 +276,83 @@ def sweep_figure(ds, diagram=None, title: str = ""):
     if title:
         ax.set_title(title)
     return fig
+
+
+def scalogram_figure(result: dict, title: str = ""):
+    """Figs. 15 and 16: (a) shaded scalograms of omega_l and omega_a, (b) their ridges (maximum
+    frequencies), with the resonance-capture intervals shaded and the cone of influence hatched."""
+    has_nes = "scalogram_wa" in result
+    rows = 3 if has_nes else 2
+    fig, axes = plt.subplots(rows, 1, figsize=(10, 3.0 * rows), sharex=True, constrained_layout=True)
+    t = result["t"]
+    for ax, key, name in ((axes[0], "scalogram_wl", r"$\omega_l$"), (axes[1], "scalogram_wa", r"$\omega_a$")):
+        if key not in result:
+            continue
+        sg = result[key]
+        step = max(1, t.size // 2000)
+        ax.pcolormesh(t[::step], sg.frequencies, sg.modulus[:, ::step], shading="nearest", cmap="viridis")
+        ax.fill_between(t[::step], sg.frequencies[0], np.interp(t[::step] - t[0], sg.coi[::-1], sg.frequencies[::-1],
+                                                               left=sg.frequencies[-1], right=sg.frequencies[0]),
+                        color="w", alpha=0.25, hatch="//", lw=0)
+        ax.fill_between(t[::step], sg.frequencies[0], np.interp(t[-1] - t[::step], sg.coi[::-1],
+                                                               sg.frequencies[::-1], left=sg.frequencies[-1],
+                                                               right=sg.frequencies[0]),
+                        color="w", alpha=0.25, hatch="//", lw=0)
+        ax.set_yscale("log")
+        ax.set_ylabel("frequency [Hz]")
+        ax.set_title(f"(a) |W| of {name} (Morlet, L1-normalised) [rad/s]" if key == "scalogram_wl" else
+                     f"|W| of {name} (NES)")
+    ax = axes[-1]
+    floor = result["capture_settings"].min_amplitude
+
+    def shown(f, amp):  # hide the ridge where the signal has died out (it is then only noise)
+        return np.where(result["valid"] & (amp > floor * np.max(amp)), f, np.nan)
+
+    ax.plot(t, shown(result["f_wl"], result["amp_wl"]), "b", lw=0.8, label=r"$\omega_l$")
+    if has_nes:
+        ax.plot(t, shown(result["f_wa"], result["amp_wa"]), "r", lw=0.8, alpha=0.8, label=r"$\omega_a$ (NES)")
+    for c in result["capture_intervals"]:
+        ax.axvspan(c["t_start"], c["t_end"], color="orange", alpha=0.25)
+    if result["capture_intervals"]:
+        ax.plot([], [], color="orange", alpha=0.4, lw=6, label="resonance capture")
+    ax.set_yscale("log")
+    ax.set_ylabel("max frequency [Hz]")
+    ax.set_xlabel("time [s]")
+    ax.set_title("(b) maximum frequencies (ridges)")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
+def energy_figure(budget, title: str = ""):
+    """Energy flow: stored energy of the primary system and the NES, cumulative dissipation by each friction
+    contact and the NES dashpot, and the share of the motor's input dissipated by the NES."""
+    fig, axes = plt.subplots(3, 1, figsize=(9, 8.5), sharex=True, constrained_layout=True)
+    t = budget.t
+    ax = axes[0]
+    ax.plot(t, budget.kinetic_primary + budget.elastic_primary, label="primary system (kinetic + elastic)")
+    ax.plot(t, budget.kinetic_nes + budget.elastic_nes, label="NES (kinetic + elastic)")
+    ax.set_ylabel("stored energy [J]")
+    ax.legend(fontsize=8)
+    ax = axes[1]
+    ax.plot(t, budget.motor_work, "k", label="motor work")
+    ax.plot(t, budget.upper_friction, label="upper-disc friction")
+    ax.plot(t, budget.lower_friction, label="lower-disc friction")
+    ax.plot(t, budget.damper, label="NES dashpot")
+    ax.set_yscale("symlog", linthresh=1e-3)
+    ax.set_ylabel("cumulative energy [J]")
+    ax.legend(fontsize=8)
+    ax = axes[2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        share = np.where(budget.motor_work > 0, budget.damper / budget.motor_work, 0.0)
+    ax.plot(t, 100 * share, "r")
+    ax.set_ylabel("NES dashpot / motor work [%]")
+    ax.set_xlabel("time [s]")
+    ax.set_title(f"energy balance residual {budget.relative_residual:.1e} (relative)", fontsize=9)
+    for a in axes:
+        a.grid(alpha=0.3)
+    if title:
+        fig.suptitle(title)
+    return fig

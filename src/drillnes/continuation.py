@@ -374,7 +374,16 @@ def continue_periodic(prob: Problem, x0, period: float, lam0: float, lam_range: 
         if len(branch.points) > 3 and any(_same_orbit(k, pt) for k in known):
             branch.end_reason = "joins a branch computed before"
             break
-        ds = min(settings.ds_max, 1.5 * ds) if its <= 3 else (0.7 * ds if its >= 6 else ds)
+        if len(branch.points) > 20 and _same_orbit(Branch("periodic", prob.param, branch.points[:6]), pt):
+            branch.end_reason = "closed loop: the branch returned to its start"
+            break
+        if len(branch.points) > 100:
+            old = branch.points[-100]
+            if abs(pt.param - old.param) < 1e-4 * (hi - lo) and abs(pt.wl_max - old.wl_max) < 1e-3 and \
+                    abs(pt.period - old.period) < 1e-3 * pt.period:
+                branch.end_reason = "stalled: 100 steps without progress"
+                break
+        ds = min(settings.ds_max, ds * (1.5 if its <= 3 else 1.1 if its <= 5 else 0.7))
     last = branch.points[-1]
     branch.special.append({"type": "branch_end", prob.param: last.param, "reason": branch.end_reason,
                            "wl_max": last.wl_max})

@@ -645,6 +645,29 @@ def wavelet(
 
 @app.command()
 @_errors
+def reproduce(
+    quick: bool = typer.Option(False, "--quick", help="coarser grids, about 5 minutes on 2 cores"),
+    out: Path = typer.Option(Path("report"), "--out", help="directory for index.html, figures, results.json"),
+    workers: WorkersOption = None,
+    scheduler: SchedulerOption = None,
+):
+    """Regenerate every figure and table of the paper into DIR/index.html, beside the paper's values."""
+    from .report import reproduce as run
+
+    parent = out.resolve().parent
+    if not parent.is_dir():
+        raise CliError(f"--out: directory {str(parent)!r} does not exist")
+    if out.exists() and not out.is_dir():
+        raise CliError(f"--out: {str(out)!r} is not a directory")
+    res = run(out, "quick" if quick else "full", workers, scheduler, progress=lambda m: typer.echo(m, err=True))
+    t8 = res["table8"]
+    typer.echo(f"report written to {out / 'index.html'} in {res['wall_s']:.1f} s")
+    for key in ("set1", "set3"):
+        typer.echo(f"Table 8 {key}: " + ", ".join(f"{k} {v:.2f} %" for k, v in t8[key].items()))
+
+
+@app.command()
+@_errors
 def friction(
     model: Optional[Path] = typer.Option(None, "--model", help="model TOML file"),
     plot: Path = typer.Option(Path("friction.png"), "--plot", help="figure to write"),

@@ -356,3 +356,29 @@ def energy_figure(budget, title: str = ""):
     if title:
         fig.suptitle(title)
     return fig
+
+
+def basin_panels(items, title: str = ""):
+    """Several basin maps side by side (Figs. 13 and 14): ``items`` = [(dataset, label), ...]."""
+    import json
+
+    from matplotlib.colors import ListedColormap
+    from matplotlib.patches import Patch
+
+    from .batch import KIND_CODES
+
+    names = sorted(KIND_CODES, key=KIND_CODES.get)
+    cmap = ListedColormap([BASIN_COLORS[n] for n in names])
+    fig, axes = plt.subplots(1, len(items), figsize=(4.2 * len(items), 4.2), squeeze=False, constrained_layout=True)
+    for ax, (ds, label), letter in zip(axes[0], items, "abcdefgh"):
+        ax.pcolormesh(ds["alpha"].values, ds["omega_l"].values, ds["kind"].values, cmap=cmap, vmin=-0.5,
+                      vmax=len(names) - 0.5, shading="nearest")
+        fr = json.loads(ds.attrs["fractions"])
+        ax.set_title(f"({letter}) {label}: equilibrium {100 * fr['equilibrium']['fraction']:.0f} %", fontsize=10)
+        ax.set_xlabel(r"initial $\alpha$ [rad]")
+        ax.set_ylabel(r"initial $\omega_l$ [rad/s]")
+    handles = [Patch(color=BASIN_COLORS[k], label=k) for k in ("equilibrium", "periodic", "other")]
+    axes[0][-1].legend(handles=handles, loc="upper right", fontsize=8)
+    if title:
+        fig.suptitle(title)
+    return fig

@@ -17,8 +17,8 @@ Disc 0 is the upper disc, disc 1 the lower disc.
 import numpy as np
 from numba import njit
 
-from .model import (P_B_L, P_B_U, P_C_A, P_DELTA_SL, P_J_ADD, P_J_L, P_J_U, P_K_M, P_K_NL, P_K_THETA,
-                    P_OMEGA_SL, P_T_CBL, P_T_SL, P_T_SU, P_U_C)
+from .model import (P_B_L, P_B_U, P_C_A, P_DELTA_SL, P_J_ADD, P_J_L, P_J_U, P_K_LIN, P_K_M, P_K_NL,
+                    P_K_THETA, P_OMEGA_SL, P_T_CBL, P_T_SL, P_T_SU, P_U_C)
 
 STICK, SLIP_POS, SLIP_NEG = 0, 1, -1
 UPPER, LOWER = 0, 1
@@ -66,7 +66,7 @@ def applied_torque(disc, x, p, n):
         return p[P_K_M] * p[P_U_C] + p[P_K_THETA] * x[0]
     t = -p[P_K_THETA] * x[0]
     if n == 5:
-        t += p[P_K_NL] * x[3] ** 3 + p[P_C_A] * (x[4] - x[2])
+        t += p[P_K_LIN] * x[3] + p[P_K_NL] * x[3] ** 3 + p[P_C_A] * (x[4] - x[2])
     return t
 
 
@@ -145,7 +145,7 @@ def rhs(x, modes, p, n, switch, eta, push, out):
     damper = 0.0
     if n == 5:
         rel = x[4] - wl
-        torque = p[P_K_NL] * x[3] ** 3 + p[P_C_A] * rel
+        torque = p[P_K_LIN] * x[3] + p[P_K_NL] * x[3] ** 3 + p[P_C_A] * rel
         out[3] = rel
         out[4] = -torque / p[P_J_ADD]
         damper = p[P_C_A] * rel * rel
@@ -190,14 +190,14 @@ def mode_jacobian(x, modes, p, n, a):
         a[2, 2] = -(dstribeck + p[P_B_L]) / jl
         if n == 5:
             a[2, 2] -= p[P_C_A] / jl
-            a[2, 3] = 3.0 * p[P_K_NL] * x[3] ** 2 / jl
+            a[2, 3] = (p[P_K_LIN] + 3.0 * p[P_K_NL] * x[3] ** 2) / jl
             a[2, 4] = p[P_C_A] / jl
     if n == 5:
         ja = p[P_J_ADD]
         a[3, 2] = -1.0
         a[3, 4] = 1.0
         a[4, 2] = p[P_C_A] / ja
-        a[4, 3] = -3.0 * p[P_K_NL] * x[3] ** 2 / ja
+        a[4, 3] = -(p[P_K_LIN] + 3.0 * p[P_K_NL] * x[3] ** 2) / ja
         a[4, 4] = -p[P_C_A] / ja
 
 
@@ -216,7 +216,7 @@ def event_gradient(disc, mode, x, p, n, g):
         g[0] = -sgn * p[P_K_THETA]
         if n == 5:
             g[2] = -sgn * p[P_C_A]
-            g[3] = sgn * 3.0 * p[P_K_NL] * x[3] ** 2
+            g[3] = sgn * (p[P_K_LIN] + 3.0 * p[P_K_NL] * x[3] ** 2)
             g[4] = sgn * p[P_C_A]
 
 

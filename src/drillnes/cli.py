@@ -14,7 +14,9 @@ import typer
 
 from . import __version__
 from .integrate import IntegrationError, SolverSettings, simulate as _simulate
-from .model import Model, ParameterError, nes_from_spec, preset
+from .model import NES_PRESETS, Model, ParameterError, nes_from_spec, preset
+
+NES_PRESETS_SET3 = NES_PRESETS["set3"]
 
 app = typer.Typer(add_completion=False, pretty_exceptions_enable=False, no_args_is_help=True, rich_markup_mode=None,
                   help="Non-smooth drill-string dynamics and NES stabilisation (Viguie et al. 2009).")
@@ -641,6 +643,130 @@ def wavelet(
             typer.echo(f"resonance capture (1:1) from {a:.2f} s to {b:.2f} s")
         typer.echo(f"NES dashpot dissipated {budget.damper[-1]:.4g} J = {100 * budget.nes_dissipated_share:.3f} % "
                    f"of the motor work; energy balance residual {budget.relative_residual:.1e}")
+
+
+@app.command()
+@_errors
+def optimize(
+    max_mass_ratio: float = typer.Option(0.05, "--max-mass-ratio", help="largest J_add / (J_u + J_l)"),
+    budget: int = typer.Option(200, "--budget", help="number of designs"),
+    seed: int = typer.Option(0, "--seed"),
+    storage: Optional[Path] = typer.Option(None, "--storage", help="journal file: an interrupted run resumes"),
+    verify_best: bool = typer.Option(True, "--verify/--no-verify", help="check the best design by basin grids"),
+    workers: WorkersOption = None,
+    scheduler: SchedulerOption = None,
+    plot: Optional[Path] = typer.Option(None, "--plot", help="write the Pareto front"),
+    out: Optional[Path] = typer.Option(None, "--out", help="write all designs as JSON"),
+    as_json: JsonOption = False,
+):
+    """Search NES designs (k_nl, J_add, c_a): mass ratio against the range of globally stable equilibria."""
+    from . import design
+
+    if budget < 1:
+        raise CliError(f"--budget must be >= 1, got {budget}")
+    if not (0 < max_mass_ratio <= 0.2):
+        raise CliError(f"--max-mass-ratio must be in (0, 0.2], got {max_mass_ratio}")
+    plot, out = _output_path(plot, "--plot"), _output_path(out, "--out")
+    if storage is not None:
+        _output_path(storage, "--storage")
+    res = design.optimize(budget, max_mass_ratio, seed, None if storage is None else str(storage), workers=workers,
+                          scheduler=scheduler, progress=None if as_json else lambda m: typer.echo(m, err=True))
+    set3 = design.evaluate(NES_PRESETS_SET3)
+    best = design.best_design(res, set3)
+    res["best_beating_set3"] = best
+    if best is not None and verify_best:
+        res["verification"] = design.verify(design.score_from_record(best), workers=workers, scheduler=scheduler)
+    if out is not None:
+        design.save_json(res, out)
+    if plot is not None:
+        from . import plots
+
+        refs = {}
+        for name in ("set1", "set3"):
+            sc = design.evaluate(preset("tue", name).nes)
+            refs[name] = (sc.mass_ratio, sc.globally_stable_range)
+        plots.save(plots.pareto_figure(res, refs), plot)
+    if as_json:
+        _print_json({k: v for k, v in res.items() if k != "designs"})
+    else:
+        typer.echo(f"{budget} designs in {res['wall_s']:.0f} s; designs per minute per core: "
+                   + ", ".join(f"{k} {v:.0f}" for k, v in res["designs_per_minute_per_core"].items() if v))
+        typer.echo("Pareto front (mass ratio, globally stable range):")
+        for d in res["pareto"]:
+            typer.echo(f"  {100 * d['mass_ratio']:5.2f} %  {d['globally_stable_range']:.3f} V  "
+                       f"(k_nl={d['k_nl']:.4g}, c_a={d['c_a']:.4g})")
+        if best is None:
+            typer.echo("no design in the search beats set 3 on all three criteria")
+        else:
+            typer.echo(f"best design beating set 3: k_nl={best['k_nl']:.5g}, J_add/J_tot={100 * best['mass_ratio']:.2f} %, "
+                       f"c_a={best['c_a']:.5g}: criteria {best['criterion1']:.2f} / {best['criterion2']:.2f} / "
+                       f"{best['criterion3']:.2f} % (set 3: {set3.criterion1:.2f} / {set3.criterion2:.2f} / "
+                       f"{set3.criterion3:.2f} %)" + (f"; verified by basins: {res['verification']['verified']}"
+                                                      if "verification" in res else ""))
+
+
+@app.command()
+@_errors
+def robustness(
+    nes: NesOption = "set3",
+    n: int = typer.Option(20, "--n", help="Monte Carlo samples"),
+    rel_std: float = typer.Option(0.05, "--rel-std", help="relative std of each friction parameter"),
+    seed: int = typer.Option(0, "--seed"),
+    workers: WorkersOption = None,
+    scheduler: SchedulerOption = None,
+    plot: Optional[Path] = typer.Option(None, "--plot", help="write the spread of the criteria"),
+    as_json: JsonOption = False,
+):
+    """Spread of Table 8's criteria under uncertain friction (T_sl, T_cbl, omega_sl, delta_sl, b_l)."""
+    from . import design
+
+    m = _model(nes, None)
+    if m.nes is None:
+        raise CliError("robustness needs an NES (--nes)")
+    if n < 2 or not (0 < rel_std < 0.3):
+        raise CliError("need --n >= 2 and 0 < --rel-std < 0.3")
+    plot = _output_path(plot, "--plot")
+    res = design.robustness(m.nes, n, rel_std, seed, workers=workers, scheduler=scheduler)
+    if plot is not None:
+        from . import plots
+
+        plots.save(plots.robustness_figure(res), plot)
+    if as_json:
+        _print_json({k: v for k, v in res.items() if k != "samples"})
+    else:
+        for c in ("criterion1", "criterion2", "criterion3"):
+            r = res[c]
+            typer.echo(f"{c}: nominal {res['nominal'][c]:.2f} %, mean {r['mean']:.2f} +- {r['std']:.2f} % "
+                       f"[{r['min']:.2f}, {r['max']:.2f}]")
+        typer.echo("FLAGGED: works only near the nominal friction" if res["flagged"] else "robust to this uncertainty")
+
+
+@app.command()
+@_errors
+def tmd(
+    nes: NesOption = "set3",
+    u_tune: float = typer.Option(2.0, "--u-tune", help="voltage whose limit-cycle frequency the TMD is tuned to"),
+    as_json: JsonOption = False,
+):
+    """Compare an NES with a linear tuned mass damper of the same inertia and dashpot (Table 8 criteria)."""
+    from . import design
+
+    m = _model(nes, None)
+    if m.nes is None:
+        raise CliError("tmd needs an NES to compare with (--nes)")
+    absorber = design.tuned_mass_damper(m.nes, u_tune)
+    a, b = design.evaluate(m.nes), design.evaluate(absorber)
+    result = {"u_tune": u_tune, "tmd_k_lin": absorber.k_lin,
+              "nes": {k: getattr(a, k) for k in ("criterion1", "criterion2", "criterion3", "globally_stable_range")},
+              "tmd": {k: getattr(b, k) for k in ("criterion1", "criterion2", "criterion3", "globally_stable_range")}}
+    if as_json:
+        _print_json(result)
+    else:
+        typer.echo(f"TMD: k_lin = {absorber.k_lin:.5g} N m/rad (tuned to the limit cycle at {u_tune:g} V)")
+        for name in ("nes", "tmd"):
+            r = result[name]
+            typer.echo(f"{name.upper():>4}: criteria {r['criterion1']:.2f} / {r['criterion2']:.2f} / "
+                       f"{r['criterion3']:.2f} %, globally stable over {r['globally_stable_range']:.3f} V")
 
 
 @app.command()

@@ -3,7 +3,7 @@
 Stored energy (state layout in :mod:`drillnes.model`)::
 
     kinetic = J_u omega_u^2 / 2 + J_l omega_l^2 / 2 (+ J_add omega_a^2 / 2)
-    elastic = k_theta alpha^2 / 2 (+ k_nl alpha_a^4 / 4)
+    elastic = k_theta alpha^2 / 2 (+ k_nl alpha_a^4 / 4 + k_lin alpha_a^2 / 2)
 
 Balance: motor work = change of stored energy + dissipation, where motor work = int k_m u_c omega_u dt and
 dissipation = friction at each disc (int T_f omega dt, zero while stuck) + NES dashpot
@@ -67,7 +67,7 @@ def energy_budget(traj: Trajectory) -> EnergyBudget:
     el_p = 0.5 * d.k_theta * y[0] ** 2
     if m.nes is not None:
         kin_n = 0.5 * m.nes.J_add * y[4] ** 2
-        el_n = 0.25 * m.nes.k_nl * y[3] ** 4
+        el_n = 0.25 * m.nes.k_nl * y[3] ** 4 + 0.5 * m.nes.k_lin * y[3] ** 2
     else:
         kin_n = el_n = np.zeros_like(traj.t)
     return EnergyBudget(traj.t, kin_p, kin_n, el_p, el_n, q[0], q[1], q[2], q[3])

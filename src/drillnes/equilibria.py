@@ -80,20 +80,30 @@ def jacobian(model: Model, w: float) -> np.ndarray:
     jac[2, 0], jac[2, 2] = -d.k_theta / d.J_l, -dTl / d.J_l
     if model.nes is not None:
         c, ja = model.nes.c_a, model.nes.J_add
-        # d/d alpha_a of k_nl alpha_a^3 is 0 at alpha_a = 0: the neutral direction.
+        # d/d alpha_a of k_nl alpha_a^3 is 0 at alpha_a = 0: without a linear spring, the neutral direction.
+        kl = model.nes.k_lin
         jac[2, 2] -= c / d.J_l
-        jac[2, 4] = c / d.J_l
+        jac[2, 3], jac[2, 4] = kl / d.J_l, c / d.J_l
         jac[3, 2], jac[3, 4] = -1.0, 1.0
-        jac[4, 2], jac[4, 4] = c / ja, -c / ja
+        jac[4, 2], jac[4, 3], jac[4, 4] = c / ja, -kl / ja, -c / ja
     return jac
 
 
 def _deciding_eigenvalues(model: Model, w: float) -> tuple[np.ndarray, int]:
     jac = jacobian(model, w)
-    if model.nes is None:
+    if model.nes is None or model.nes.k_lin > 0:
         return np.linalg.eigvals(jac), 0
     keep = [0, 1, 2, 4]  # alpha_a's column is zero, so its eigenvalue 0 splits off exactly
     return np.linalg.eigvals(jac[np.ix_(keep, keep)]), 1
+
+
+def _critical_real_parts(model: Model, ws: np.ndarray) -> np.ndarray:
+    """critical_real_part for many speeds at once (one stacked eigenvalue call)."""
+    jacs = np.stack([jacobian(model, w) for w in ws])
+    if model.nes is not None and model.nes.k_lin == 0:
+        keep = [0, 1, 2, 4]
+        jacs = jacs[:, keep][:, :, keep]
+    return np.max(np.linalg.eigvals(jacs).real, axis=1)
 
 
 def critical_real_part(model: Model, w: float) -> float:
@@ -132,7 +142,7 @@ def hopf_points(model: Model, u_max: float = 10.0, n_grid: int = 4000) -> list[d
         return []
     # Dense near w = 0, where the Stribeck slope varies fastest.
     ws = w_max * np.linspace(1e-9, 1.0, n_grid) ** 2
-    re = np.array([critical_real_part(model, w) for w in ws])
+    re = _critical_real_parts(model, ws)
     out = []
     for i in np.nonzero(np.sign(re[:-1]) != np.sign(re[1:]))[0]:
         w = brentq(lambda w: critical_real_part(model, w), ws[i], ws[i + 1], xtol=1e-15, rtol=1e-15)

@@ -19,6 +19,9 @@ Equations of motion (Eqs. 1-5 and 12 of Viguie et al. 2009)::
     alpha_a' = omega_a - omega_l
     J_add omega_a' = -k_nl alpha_a^3 - c_a (omega_a - omega_l)
 
+(An absorber may also have a linear spring k_lin alpha_a beside the cubic one, ``NES.k_lin``: 0 for an NES,
+the tuning stiffness of a linear tuned mass damper, see :func:`drillnes.design.tuned_mass_damper`.)
+
 Erratum: Eq. (12) of the paper prints the argument of T_fu as ``alpha' + omega_l``. Since
 ``alpha = theta_l - theta_u`` the upper-disc speed is ``omega_u = omega_l - alpha'``, consistent with the
 inertia term ``J_u (omega_l' - alpha'') = J_u omega_u'`` of the same equation; drillnes uses ``T_fu(omega_u)``.
@@ -45,8 +48,8 @@ STATE_UNITS = {"alpha": "rad", "omega_u": "rad/s", "omega_l": "rad/s", "alpha_a"
 
 # Layout of the flat parameter vector handed to the compiled kernels.
 (P_J_U, P_K_M, P_T_SU, P_B_U, P_K_THETA, P_J_L, P_T_SL, P_T_CBL, P_OMEGA_SL, P_DELTA_SL, P_B_L,
- P_K_NL, P_J_ADD, P_C_A, P_U_C) = range(15)
-N_PARAMS = 15
+ P_K_NL, P_J_ADD, P_C_A, P_U_C, P_K_LIN) = range(16)
+N_PARAMS = 16
 
 
 class ParameterError(ValueError):
@@ -76,10 +79,13 @@ DRILLSTRING_PARAMS = {
     "b_l": Param("N m s/rad", "viscous friction coefficient at the lower disc", positive=False),
 }
 NES_PARAMS = {
-    "k_nl": Param("N m/rad^3", "cubic stiffness of the NES spring"),
+    "k_nl": Param("N m/rad^3", "cubic stiffness of the NES spring", positive=False),
     "J_add": Param("kg m^2", "inertia of the NES disc"),
     "c_a": Param("N m s/rad", "NES dashpot coefficient", positive=False),
+    "k_lin": Param("N m/rad", "linear stiffness of the absorber spring (0 for an NES; a TMD's tuning)",
+                   positive=False),
 }
+NES_REQUIRED = ("k_nl", "J_add", "c_a")
 
 
 def _check(name: str, value, spec: Param) -> float:
@@ -144,10 +150,18 @@ class NES:
     k_nl: float
     J_add: float
     c_a: float
+    k_lin: float = 0.0
 
     def __post_init__(self):
         for f in fields(self):
             object.__setattr__(self, f.name, _check(f.name, getattr(self, f.name), NES_PARAMS[f.name]))
+        if self.k_nl == 0 and self.k_lin == 0:
+            raise ParameterError("the absorber needs a spring: k_nl > 0 (NES) or k_lin > 0 (tuned mass damper)")
+
+    @property
+    def is_linear(self) -> bool:
+        """A linear tuned mass damper (no cubic stiffness)."""
+        return self.k_nl == 0
 
 
 NES_PRESETS = {
@@ -184,7 +198,7 @@ class Model:
         p = np.zeros(N_PARAMS)
         p[:11] = [d.J_u, d.k_m, d.T_su, d.b_u, d.k_theta, d.J_l, d.T_sl, d.T_cbl, d.omega_sl, d.delta_sl, d.b_l]
         if n is not None:
-            p[P_K_NL], p[P_J_ADD], p[P_C_A] = n.k_nl, n.J_add, n.c_a
+            p[P_K_NL], p[P_J_ADD], p[P_C_A], p[P_K_LIN] = n.k_nl, n.J_add, n.c_a, n.k_lin
         else:
             p[P_J_ADD] = 1.0  # never used; keeps divisions finite
         p[P_U_C] = u
@@ -241,7 +255,7 @@ class Model:
             bad = set(nd) - set(NES_PARAMS)
             if bad:
                 raise ParameterError(f"unknown key(s) in [nes]: {', '.join(sorted(bad))}")
-            missing = set(NES_PARAMS) - set(nd)
+            missing = set(NES_REQUIRED) - set(nd)
             if missing:
                 raise ParameterError(f"[nes] lacks key(s): {', '.join(sorted(missing))}")
             nes = NES(**nd)

@@ -382,3 +382,53 @@ def basin_panels(items, title: str = ""):
     if title:
         fig.suptitle(title)
     return fig
+
+
+def pareto_figure(result: dict, references: dict | None = None):
+    """NES mass ratio against the voltage range with globally stable equilibria: every design evaluated,
+    the Pareto front, and reference designs (e.g. the paper's sets 1 and 3)."""
+    fig, ax = plt.subplots(figsize=(7.5, 5), constrained_layout=True)
+    d = [x for x in result["designs"] if x.get("globally_stable_range") is not None]
+    ax.plot([100 * x["mass_ratio"] for x in d], [x["globally_stable_range"] for x in d], "o", color="0.7", ms=4,
+            label="designs (continuation)")
+    p = result["pareto"]
+    ax.plot([100 * x["mass_ratio"] for x in p], [x["globally_stable_range"] for x in p], "r-o", ms=5,
+            label="Pareto front")
+    for name, (mr, gs) in (references or {}).items():
+        ax.plot(100 * mr, gs, "k*", ms=11)
+        ax.annotate(name, (100 * mr, gs), textcoords="offset points", xytext=(5, 5))
+    ax.set_xlabel("NES inertia / (J_u + J_l) [%]")
+    ax.set_ylabel("voltage range with globally stable equilibria in [0, 3.83] V [V]")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    return fig
+
+
+def robustness_figure(result: dict, title: str = ""):
+    """Spread of the three criteria over the friction Monte Carlo samples, with the nominal values."""
+    fig, axes = plt.subplots(1, 3, figsize=(11, 3.8), constrained_layout=True)
+    for ax, c in zip(axes, ("criterion1", "criterion2", "criterion3")):
+        vals = [s[c] for s in result["samples"]]
+        ax.boxplot(vals, widths=0.5)
+        ax.plot(np.ones(len(vals)) + 0.08 * np.random.default_rng(0).standard_normal(len(vals)), vals, ".",
+                color="tab:blue", alpha=0.6)
+        ax.axhline(result["nominal"][c], color="r", ls="--", label="nominal friction")
+        ax.set_title(c.replace("criterion", "criterion "))
+        ax.set_ylabel("[%]")
+        ax.set_xticks([])
+        ax.legend(fontsize=7)
+    fig.suptitle(title or f"friction uncertainty: {100 * result['rel_std']:.0f} % std on T_sl, T_cbl, omega_sl, "
+                          f"delta_sl, b_l ({result['n']} samples)" + ("  FLAGGED" if result["flagged"] else ""))
+    return fig
+
+
+def compare_diagrams(diagrams: dict, title: str = ""):
+    """Bifurcation diagrams of several designs overlaid (equilibria and max omega_l of the cycles)."""
+    fig, ax = plt.subplots(figsize=(8, 5), constrained_layout=True)
+    for (name, d), color in zip(diagrams.items(), ("tab:blue", "tab:red", "tab:green", "tab:purple")):
+        draw_diagram(ax, d, color=color, label=name, show_min=False, annotate=False)
+    ax.set_xlim(0, 4.2)
+    ax.legend(fontsize=8, loc="upper left")
+    if title:
+        ax.set_title(title)
+    return fig

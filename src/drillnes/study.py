@@ -52,13 +52,13 @@ def linear_criteria(model: Model, reference: Model | None = None) -> dict:
     ref = reference if reference is not None else Model(model.drillstring, None)
     lo, hi = CRITERION2_RANGE
     u_max = 10.0
-    l0 = _length_within(unstable_intervals(ref, u_max), 0.0, u_max)
-    l = _length_within(unstable_intervals(model, u_max), 0.0, u_max)
-    unstable_in_range = _length_within(unstable_intervals(model, u_max), lo, hi)
+    ref_iv = unstable_intervals(ref, u_max)
+    iv = unstable_intervals(model, u_max)
+    l0 = _length_within(ref_iv, 0.0, u_max)
+    l = _length_within(iv, 0.0, u_max)
     return {"criterion1": 100.0 * (l0 - l) / l0 if l0 > 0 else 0.0,
-            "criterion2": 100.0 * (hi - lo - unstable_in_range) / (hi - lo),
-            "unstable_intervals": unstable_intervals(model, u_max),
-            "reference_unstable_intervals": unstable_intervals(ref, u_max)}
+            "criterion2": 100.0 * (hi - lo - _length_within(iv, lo, hi)) / (hi - lo),
+            "unstable_intervals": iv, "reference_unstable_intervals": ref_iv}
 
 
 def criterion3(model: Model, diagram=None) -> dict:

@@ -1,0 +1,72 @@
+"""Beyond the paper: design objectives, optimisation (reproducible, resumable), robustness, TMD."""
+
+import math
+
+import numpy as np
+import pytest
+
+from drillnes import preset, simulate
+from drillnes import equilibria as eq
+from drillnes.design import (DesignScore, evaluate, globally_stable_range, optimize, robustness,
+                             tuned_mass_damper)
+from drillnes.energy import energy_budget
+from drillnes.model import NES, Model, ParameterError
+from drillnes.periodic import find_periodic_orbit
+
+
+def test_linear_absorber_has_no_neutral_eigenvalue_and_conserves_energy():
+    tmd = NES(k_nl=0.0, J_add=0.025895, c_a=0.021, k_lin=0.04)
+    m = Model(nes=tmd)
+    e = eq.equilibrium(m, 2.0)
+    assert e.neutral == 0 and e.eigenvalues.size == 5
+    tr = simulate(m, 2.0, 200.0, rtol=1e-11, atol=1e-13)
+    assert energy_budget(tr).relative_residual < 1e-6
+    with pytest.raises(ParameterError, match="needs a spring"):
+        NES(k_nl=0.0, J_add=0.02, c_a=0.01)
+
+
+def test_tmd_is_tuned_to_the_limit_cycle():
+    nes = preset(nes="set3").nes
+    tmd = tuned_mass_damper(nes, 2.0)
+    period = find_periodic_orbit(preset(), 2.0).period
+    assert tmd.J_add == nes.J_add and tmd.c_a == nes.c_a and tmd.k_nl == 0
+    assert math.sqrt(tmd.k_lin / tmd.J_add) == pytest.approx(2 * math.pi / period, rel=1e-12)
+
+
+def test_design_objectives_of_set3():
+    s = evaluate(preset(nes="set3").nes)
+    assert s.mass_ratio == pytest.approx(0.05, rel=1e-3)
+    assert s.criterion3 == pytest.approx(97.66, abs=1.0)
+    # One interval of stable cycles, which covers the whole interval of unstable equilibria (between the Hopf
+    # points): the equilibrium is globally stable everywhere else in [0, 3.83] V.
+    (a, b), = s.stable_cycle_intervals
+    hopf = [h["u"] for h in eq.hopf_points(preset(nes="set3"))]
+    assert a <= hopf[0] and hopf[1] <= b
+    assert s.globally_stable_range == pytest.approx(3.83 - (b - a), abs=2e-3)
+
+
+def test_optimisation_is_reproducible_from_its_seed():
+    a = optimize(budget=6, seed=3, workers=1, batch=3)
+    b = optimize(budget=6, seed=3, workers=2, batch=3)
+    keys = ("k_nl", "c_a", "mass_ratio", "criterion1", "criterion2", "criterion3", "globally_stable_range")
+    assert [[d[k] for k in keys] for d in a["designs"]] == [[d[k] for k in keys] for d in b["designs"]]
+    assert all(d["mass_ratio"] <= 0.05 for d in a["designs"])
+
+
+def test_interrupted_optimisation_resumes(tmp_path):
+    journal = tmp_path / "study.journal"
+    first = optimize(budget=3, seed=5, workers=1, batch=3, storage=str(journal))
+    resumed = optimize(budget=6, seed=5, workers=1, batch=3, storage=str(journal))
+    assert len(resumed["designs"]) == 6
+    assert sum(resumed["evaluated"].values()) == 3  # only the missing designs were evaluated
+    assert [d["k_nl"] for d in resumed["designs"][:3]] == [d["k_nl"] for d in first["designs"]]
+
+
+def test_robustness_propagates_the_uncertainty():
+    nes = preset(nes="set3").nes
+    tiny = robustness(nes, n=2, rel_std=1e-9, seed=0, workers=1)
+    for c in ("criterion1", "criterion2", "criterion3"):
+        assert tiny[c]["max"] - tiny[c]["min"] < 1e-3
+        assert tiny[c]["mean"] == pytest.approx(tiny["nominal"][c], abs=1e-3)
+    spread = robustness(nes, n=3, rel_std=0.05, seed=1, workers=2)
+    assert spread["criterion1"]["std"] > 0.01 and isinstance(spread["flagged"], bool)

@@ -652,7 +652,11 @@ def optimize(
     budget: int = typer.Option(200, "--budget", help="number of designs"),
     seed: int = typer.Option(0, "--seed"),
     storage: Optional[Path] = typer.Option(None, "--storage", help="journal file: an interrupted run resumes"),
-    verify_best: bool = typer.Option(True, "--verify/--no-verify", help="check the best design by basin grids"),
+    beat: str = typer.Option("none", "--beat", help="none, or a preset (e.g. set3) whose criteria 1-3 every "
+                                                    "design must exceed"),
+    sampler: str = typer.Option("tpe", "--sampler", help="tpe (multivariate TPE) or nsga2"),
+    verify_best: bool = typer.Option(True, "--verify/--no-verify",
+                                     help="check the Pareto designs (and the best) by basin grids"),
     workers: WorkersOption = None,
     scheduler: SchedulerOption = None,
     plot: Optional[Path] = typer.Option(None, "--plot", help="write the Pareto front"),
@@ -669,13 +673,18 @@ def optimize(
     plot, out = _output_path(plot, "--plot"), _output_path(out, "--out")
     if storage is not None:
         _output_path(storage, "--storage")
+    reference = None if beat == "none" else design.evaluate(nes_from_spec(beat))
     res = design.optimize(budget, max_mass_ratio, seed, None if storage is None else str(storage), workers=workers,
-                          scheduler=scheduler, progress=None if as_json else lambda m: typer.echo(m, err=True))
+                          scheduler=scheduler, progress=None if as_json else lambda m: typer.echo(m, err=True),
+                          sampler=sampler, beat=reference)
     set3 = design.evaluate(NES_PRESETS_SET3)
     best = design.best_design(res, set3)
     res["best_beating_set3"] = best
-    if best is not None and verify_best:
-        res["verification"] = design.verify(design.score_from_record(best), workers=workers, scheduler=scheduler)
+    if verify_best:
+        for d in res["pareto"] + ([best] if best is not None else []):
+            if d.get("criterion3") is not None and "verified" not in d:
+                d["verified"] = design.verify(design.score_from_record(d), workers=workers,
+                                              scheduler=scheduler)["verified"]
     if out is not None:
         design.save_json(res, out)
     if plot is not None:
@@ -694,15 +703,16 @@ def optimize(
         typer.echo("Pareto front (mass ratio, globally stable range):")
         for d in res["pareto"]:
             typer.echo(f"  {100 * d['mass_ratio']:5.2f} %  {d['globally_stable_range']:.3f} V  "
-                       f"(k_nl={d['k_nl']:.4g}, c_a={d['c_a']:.4g})")
+                       f"(k_nl={d['k_nl']:.4g}, c_a={d['c_a']:.4g})"
+                       + (f"  basin check: {'ok' if d['verified'] else 'FAILED'}" if "verified" in d else ""))
         if best is None:
             typer.echo("no design in the search beats set 3 on all three criteria")
         else:
             typer.echo(f"best design beating set 3: k_nl={best['k_nl']:.5g}, J_add/J_tot={100 * best['mass_ratio']:.2f} %, "
                        f"c_a={best['c_a']:.5g}: criteria {best['criterion1']:.2f} / {best['criterion2']:.2f} / "
                        f"{best['criterion3']:.2f} % (set 3: {set3.criterion1:.2f} / {set3.criterion2:.2f} / "
-                       f"{set3.criterion3:.2f} %)" + (f"; verified by basins: {res['verification']['verified']}"
-                                                      if "verification" in res else ""))
+                       f"{set3.criterion3:.2f} %)" + (f"; verified by basins: {best['verified']}"
+                                                      if "verified" in best else ""))
 
 
 @app.command()

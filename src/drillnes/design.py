@@ -28,7 +28,7 @@ from .model import NES, DrillString, Model, ParameterError
 from .study import CRITERION2_RANGE, DIAGRAM_RANGE, DIAGRAM_SEEDS, criterion3, linear_criteria
 
 #: Search box: k_nl and c_a log-uniform, J_add as a mass ratio.
-BOUNDS = {"k_nl": (1e-4, 0.1), "c_a": (3e-3, 0.06), "mass_ratio": (0.005, 0.05)}
+BOUNDS = {"k_nl": (3e-4, 0.03), "c_a": (5e-3, 0.05), "mass_ratio": (0.005, 0.05)}
 FRICTION_UNCERTAIN = ("T_sl", "T_cbl", "omega_sl", "delta_sl", "b_l")
 
 
@@ -130,27 +130,38 @@ def _evaluate_trial(params: dict, screen: dict) -> dict:
 
 def optimize(budget: int = 200, max_mass_ratio: float = 0.05, seed: int = 0, storage: str | None = None,
              batch: int | None = None, workers: int | None = None, scheduler: str | None = None,
-             screen: dict | None = None, progress=None) -> dict:
-    """Multi-objective search of (k_nl, J_add, c_a) with Optuna's NSGA-II sampler: minimise the mass ratio,
+             screen: dict | None = None, progress=None, sampler: str = "tpe",
+             beat: DesignScore | None = None) -> dict:
+    """Multi-objective search of (k_nl, J_add, c_a) with Optuna's multivariate TPE sampler (``sampler="tpe"``,
+    sample-efficient for expensive objectives) or NSGA-II (``sampler="nsga2"``): minimise the mass ratio,
     maximise the globally stable range. Trials are asked in batches and evaluated in parallel (local processes
     or Dask), told back in trial order, so a run is reproducible from ``seed``. With ``storage`` (a journal
     file) an interrupted optimisation resumes where it stopped. Designs whose linear criteria fall below
-    ``screen`` (default: set 1's) skip the continuation and score a globally stable range of 0."""
+    ``screen`` (default: set 1's) skip the continuation and score a globally stable range of 0. With ``beat``
+    (e.g. the paper's set 3), designs must also exceed its criteria 1 and 2 (constraints handed to the
+    sampler) and the linear screen is raised to them."""
     import optuna
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     if not 0 < max_mass_ratio <= BOUNDS["mass_ratio"][1] * 4:
         raise ParameterError(f"max_mass_ratio must be in (0, 0.2], got {max_mass_ratio}")
-    screen = screen or {"criterion1": 10.0, "criterion2": 64.0}
-    sampler = optuna.samplers.NSGAIISampler(seed=seed, population_size=min(20, max(4, budget // 5)))
+    screen = screen or ({"criterion1": beat.criterion1, "criterion2": beat.criterion2} if beat is not None
+                        else {"criterion1": 10.0, "criterion2": 64.0})
+    if sampler == "tpe":
+        chosen = optuna.samplers.TPESampler(seed=seed, multivariate=True, n_startup_trials=min(20, budget))
+    elif sampler == "nsga2":
+        chosen = optuna.samplers.NSGAIISampler(seed=seed, population_size=min(20, max(4, budget // 5)))
+    else:
+        raise ParameterError(f"unknown sampler {sampler!r}; use tpe or nsga2")
     kwargs = {}
     if storage is not None:
         from optuna.storages import JournalStorage
         from optuna.storages.journal import JournalFileBackend
 
         kwargs = {"storage": JournalStorage(JournalFileBackend(str(storage))), "load_if_exists": True}
-    study = optuna.create_study(study_name=f"drillnes-nes-seed{seed}", directions=["minimize", "maximize"],
-                                sampler=sampler, **kwargs)
+    name = f"drillnes-nes-seed{seed}" + ("" if beat is None else "-beat")
+    study = optuna.create_study(study_name=name, directions=["minimize", "maximize"],
+                                sampler=chosen, **kwargs)
     batch = batch or max(1, workers or 2)
     lo_m = BOUNDS["mass_ratio"][0]
     t0 = time.perf_counter()
@@ -168,6 +179,10 @@ def optimize(budget: int = 200, max_mass_ratio: float = 0.05, seed: int = 0, sto
             for key in ("criterion1", "criterion2", "criterion3", "globally_stable_range", "level", "wall_s"):
                 t.set_user_attr(key, s[key])
             t.set_user_attr("stable_cycle_intervals", s["stable_cycle_intervals"])
+            if beat is not None:  # feasible when every constraint is <= 0: better than the reference
+                t.set_constraint("criterion1", beat.criterion1 - s["criterion1"])
+                t.set_constraint("criterion2", beat.criterion2 - s["criterion2"])
+                t.set_constraint("criterion3", beat.criterion3 - (s["criterion3"] or 0.0))
             levels[s["level"]] += s["wall_s"]
             counts[s["level"]] += 1
             study.tell(t, [s["mass_ratio"], s["globally_stable_range"] or 0.0])

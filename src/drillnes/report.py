@@ -27,7 +27,7 @@ from .continuation import ContinuationSettings, Problem, bifurcation_diagram
 from .energy import energy_budget
 from .equilibria import hopf_points, stuck_voltage
 from .integrate import SolverSettings, simulate
-from .model import NES_PRESETS, Model, preset
+from .model import NES, NES_PRESETS, Model, preset
 from .study import (DIAGRAM_RANGE, DIAGRAM_SEEDS, PAPER_TABLES_4_6, criterion3, linear_criteria)
 from .wavelet import analyse
 
@@ -43,12 +43,14 @@ class Profile:
     max_points: int           # per continuation branch
     study_brute_force: bool   # confirm Tables 4-6 by sweeps
     sweep_step: float         # V, brute-force sweep spacing
+    opt_budget: int           # designs in the optimisation (beyond the paper)
+    robust_n: int             # friction Monte Carlo samples
 
 
 PROFILES = {
-    "full": Profile("full", 100, 300.0, 2000, True, 0.1),
-    "quick": Profile("quick", 30, 200.0, 400, False, 0.2),
-    "test": Profile("test", 8, 150.0, 60, False, 0.5),
+    "full": Profile("full", 100, 300.0, 2000, True, 0.1, 200, 20),
+    "quick": Profile("quick", 30, 200.0, 400, False, 0.2, 40, 6),
+    "test": Profile("test", 8, 150.0, 60, False, 0.5, 4, 2),
 }
 
 
@@ -267,6 +269,66 @@ def reproduce(out_dir, profile: str = "full", workers: int | None = None, schedu
                          "differences stay within ~0.5 percentage points: the published parameter values and "
                          "diagrams are rounded.",
                          (["criterion", "set", "paper [%]", "drillnes [%]", "difference [pp]"], rows)))
+
+    @stage("Beyond the paper: NES design")
+    def _():
+        from . import design
+
+        set1, set3 = design.evaluate(NES_PRESETS["set1"]), design.evaluate(NES_PRESETS["set3"])
+        opt = cache.get("optimize", {"budget": prof.opt_budget, "seed": 1, "beat": "set3"},
+                        lambda: design.optimize(prof.opt_budget, 0.05, seed=1, workers=workers, scheduler=scheduler,
+                                                beat=set3))
+        refs = {"set 1": (set1.mass_ratio, set1.globally_stable_range),
+                "set 3": (set3.mass_ratio, set3.globally_stable_range)}
+        plots.save(plots.pareto_figure(opt, refs), out / "pareto.png")
+        best = design.best_design(opt, set3)
+        rows = [["set 1 (paper)", f"{100 * set1.mass_ratio:.2f}", f"{set1.criterion1:.2f}", f"{set1.criterion2:.2f}",
+                 f"{set1.criterion3:.2f}", f"{set1.globally_stable_range:.3f}", "-"],
+                ["set 3 (paper)", f"{100 * set3.mass_ratio:.2f}", f"{set3.criterion1:.2f}", f"{set3.criterion2:.2f}",
+                 f"{set3.criterion3:.2f}", f"{set3.globally_stable_range:.3f}", "-"]]
+        images = ["pareto.png"]
+        best_nes = None
+        if best is not None:
+            score = design.score_from_record(best)
+            check = cache.get("verify_best", {"best": [best["k_nl"], best["c_a"], best["mass_ratio"]]},
+                              lambda: design.verify(score, grid=max(8, prof.basin_grid // 3), **execution))
+            best_nes = NES(best["k_nl"], score.J_add, best["c_a"])
+            rows.append([f"best found (k_nl={best['k_nl']:.4g}, c_a={best['c_a']:.4g})",
+                         f"{100 * best['mass_ratio']:.2f}", f"{best['criterion1']:.2f}", f"{best['criterion2']:.2f}",
+                         f"{best['criterion3']:.2f}", f"{best['globally_stable_range']:.3f}",
+                         "yes" if check["verified"] else "NO"])
+            diag_best = cache.get("diagram_best", {"nes": asdict(best_nes)},
+                                  lambda: bifurcation_diagram(Problem(Model(nes=best_nes), "u"), DIAGRAM_RANGE, cont,
+                                                              seeds=DIAGRAM_SEEDS))
+            plots.save(plots.compare_diagrams({"best found": diag_best, "set 1": diagrams["set1"],
+                                               "set 3": diagrams["set3"]}), out / "best_vs_sets.png")
+            images.append("best_vs_sets.png")
+        results["optimisation"] = {"budget": prof.opt_budget, "wall_s": opt["wall_s"], "pareto": opt["pareto"],
+                                   "best_beating_set3": best, "designs_per_minute_per_core":
+                                   opt["designs_per_minute_per_core"]}
+        for name, nes in (("set3", NES_PRESETS["set3"]),) + ((("best", best_nes),) if best_nes else ()):
+            rob = cache.get(f"robustness_{name}", {"nes": asdict(nes), "n": prof.robust_n},
+                            lambda nes=nes: design.robustness(nes, prof.robust_n, 0.05, seed=2, workers=workers,
+                                                              scheduler=scheduler))
+            plots.save(plots.robustness_figure(rob), out / f"robustness_{name}.png")
+            images.append(f"robustness_{name}.png")
+            results[f"robustness_{name}"] = {k: rob[k] for k in ("criterion1", "criterion2", "criterion3",
+                                                                 "flagged", "share_losing_criterion3")}
+        tmd_abs = design.tuned_mass_damper(NES_PRESETS["set3"], 2.0)
+        tmd = cache.get("tmd", {"k_lin": tmd_abs.k_lin}, lambda: design.evaluate(tmd_abs))
+        rows.append([f"linear TMD, J_add and c_a of set 3, tuned to the 2 V cycle (k_lin={tmd_abs.k_lin:.4g})",
+                     f"{100 * tmd.mass_ratio:.2f}", f"{tmd.criterion1:.2f}", f"{tmd.criterion2:.2f}",
+                     f"{tmd.criterion3:.2f}", f"{tmd.globally_stable_range:.3f}", "-"])
+        results["tmd"] = asdict(tmd)
+        sections.append(("Beyond the paper: NES design optimisation, robustness, tuned mass damper", images,
+                         f"Optuna multi-objective search ({prof.opt_budget} designs, seed 1, multivariate TPE) of "
+                         "(k_nl, J_add, c_a) with J_add <= 5 % of J_tot, constrained to beat set 3 on criteria 1-3: "
+                         "minimise the mass ratio, maximise the voltage range in [0, 3.83] V with globally stable "
+                         "equilibria (continuation; cheap linear screen first). "
+                         "'Verified' means basin grids at voltages in the claimed range reach the equilibrium "
+                         "everywhere. Robustness: 5 % standard deviation on T_sl, T_cbl, omega_sl, delta_sl, b_l.",
+                         (["design", "J_add / J_tot [%]", "criterion 1 [%]", "criterion 2 [%]", "criterion 3 [%]",
+                           "globally stable range [V]", "verified by basins"], rows)))
 
     total = time.perf_counter() - t_start
     results["wall_s"] = total

@@ -49,7 +49,7 @@ class Profile:
 
 PROFILES = {
     "full": Profile("full", 100, 300.0, 2000, True, 0.1, 200, 20),
-    "quick": Profile("quick", 30, 200.0, 400, False, 0.2, 40, 6),
+    "quick": Profile("quick", 30, 200.0, 400, False, 0.2, 120, 6),
     "test": Profile("test", 8, 150.0, 60, False, 0.5, 4, 2),
 }
 

@@ -50,29 +50,26 @@ def save_model(model: Model, path: str | os.PathLike) -> None:
     atomic_write_text(Path(path), model_to_toml(model))
 
 
-def atomic_write_text(path: Path, text: str) -> None:
-    """Write via a temporary file and rename, so a failure leaves no half-written file."""
-    fd, tmp = tempfile.mkstemp(dir=path.parent or ".", prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
-def write_netcdf(ds: xr.Dataset, path: str | os.PathLike) -> None:
-    """Write a dataset atomically (temporary file, then rename) with h5netcdf."""
-    path = Path(path)
+def _atomic(path: Path, write) -> None:
+    """Call ``write(tmp)`` on a temporary file beside ``path``, then rename it: a failure leaves nothing."""
     fd, tmp = tempfile.mkstemp(dir=path.parent if str(path.parent) else ".", prefix=f".{path.name}.", suffix=".tmp")
     os.close(fd)
     try:
-        ds.to_netcdf(tmp, engine="h5netcdf")
+        write(tmp)
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def atomic_write_text(path: Path, text: str) -> None:
+    """Write text atomically."""
+    _atomic(Path(path), lambda tmp: Path(tmp).write_text(text))
+
+
+def write_netcdf(ds: xr.Dataset, path: str | os.PathLike) -> None:
+    """Write a dataset atomically with h5netcdf."""
+    _atomic(Path(path), lambda tmp: ds.to_netcdf(tmp, engine="h5netcdf"))
 
 
 def write_dataset(ds: xr.Dataset, path: str | os.PathLike) -> None:

@@ -362,7 +362,7 @@ def fig12(
     plot: Path = typer.Option(Path("fig12.png"), "--plot", help="figure to write"),
     as_json: JsonOption = False,
 ):
-    """Fig. 12: bifurcation diagrams without NES and with NES sets 1, 2, 3, and sets 1 and 2 overlaid."""
+    """Draw Fig 12: bifurcation diagrams without NES, with NES sets 1, 2, 3, and sets 1 and 2 overlaid."""
     from . import plots
     from .continuation import Problem, bifurcation_diagram
     from .study import DIAGRAM_RANGE, DIAGRAM_SEEDS

@@ -391,9 +391,9 @@ def main(argv=None):
         if measure == "tail_max":
             print(f"  accuracy measure: |max omega_l over the last {tail:g} s - reference|")
         else:
-            print(f"  accuracy measure: |omega_l(t_end) - reference omega_l(t_end)| (the final state).")
-            print(f"  The NES suppresses the stick-slip: the motion decays onto the slipping equilibrium,")
-            print(f"  so there is no limit-cycle maximum of omega_l in the tail to compare.")
+            print("  accuracy measure: |omega_l(t_end) - reference omega_l(t_end)| (the final state).")
+            print("  The NES suppresses the stick-slip: the motion decays onto the slipping equilibrium,")
+            print("  so there is no limit-cycle maximum of omega_l in the tail to compare.")
         ref = run_method("event", model, t_end, REF_RTOL, REF_ATOL)
         ref_val = _tail_max(ref.max_t, ref.max_w, t_end, tail) if measure == "tail_max" else ref.final_state[2]
         print(f"  reference (drillnes event, rtol={REF_RTOL:g}, atol={REF_ATOL:g}): "

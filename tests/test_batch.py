@@ -1,7 +1,6 @@
 """Global dynamics: sweeps, basins (Figs. 13, 14), attractor identification, Dask and resume."""
 
 import json
-import os
 import signal
 import subprocess
 import sys

@@ -2,12 +2,11 @@
 
 import math
 
-import numpy as np
 import pytest
 
 from drillnes import preset, simulate
 from drillnes import equilibria as eq
-from drillnes.design import (DesignScore, evaluate, globally_stable_range, optimize, robustness,
+from drillnes.design import (evaluate, optimize, robustness,
                              tuned_mass_damper)
 from drillnes.energy import energy_budget
 from drillnes.model import NES, Model, ParameterError

@@ -105,8 +105,11 @@ def test_energy_transfer_balance_and_nes_share(set1_2v):
     tr, _ = set1_2v
     b = energy_budget(tr)
     assert b.relative_residual < 1e-6
-    # The NES stores energy only while it works and dissipates it in its dashpot.
-    e_nes = b.kinetic_nes + b.elastic_nes - 0.5 * tr.model.nes.J_add * tr.y[2] ** 2
+    # The NES takes up energy relative to the lower disc in the transient and gives it to its dashpot: the
+    # relative energy (relative motion + cubic spring) ends far below its transient peak.
+    nes = tr.model.nes
+    e_rel = 0.5 * nes.J_add * (tr.y[4] - tr.y[2]) ** 2 + 0.25 * nes.k_nl * tr.y[3] ** 4
+    assert e_rel[-1] < 1e-3 * e_rel.max()
     assert b.damper[-1] > 0 and 0 < b.nes_dissipated_share < 0.01
     transient = tr.t < 50
     assert np.max(np.diff(b.damper[transient])) > 100 * max(np.max(np.diff(b.damper[tr.t > 300])), 1e-300)

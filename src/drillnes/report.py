@@ -25,7 +25,7 @@ from . import __version__, plots
 from .batch import BatchSettings, basin_grid, periodic_range, sweep
 from .continuation import ContinuationSettings, Problem, bifurcation_diagram
 from .energy import energy_budget
-from .equilibria import hopf_points, stuck_voltage
+from .equilibria import stuck_voltage
 from .integrate import SolverSettings, simulate
 from .model import NES, NES_PRESETS, Model, preset
 from .study import (DIAGRAM_RANGE, DIAGRAM_SEEDS, PAPER_TABLES_4_6, criterion3, linear_criteria)

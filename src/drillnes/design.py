@@ -192,8 +192,8 @@ def optimize(budget: int = 200, max_mass_ratio: float = 0.05, seed: int = 0, sto
     complete = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
     designs = [{"number": t.number, "k_nl": t.params["k_nl"], "c_a": t.params["c_a"],
                 "mass_ratio": t.params["mass_ratio"], **t.user_attrs} for t in complete]
-    pareto = sorted(({"number": t.number, "mass_ratio": t.values[0], "globally_stable_range": t.values[1],
-                      **t.params, **t.user_attrs} for t in study.best_trials), key=lambda d: d["mass_ratio"])
+    pareto = sorted(({"number": t.number, **t.params, **t.user_attrs, "mass_ratio": t.values[0],
+                      "globally_stable_range": t.values[1]} for t in study.best_trials), key=lambda d: d["mass_ratio"])
     rate = {lvl: (60.0 * counts[lvl] / levels[lvl] if levels[lvl] > 0 else None) for lvl in levels}
     return {"seed": seed, "budget": budget, "max_mass_ratio": max_mass_ratio, "designs": designs,
             "pareto": pareto, "wall_s": wall, "evaluated": counts, "designs_per_minute_per_core": rate}

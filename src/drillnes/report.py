@@ -45,10 +45,11 @@ class Profile:
     sweep_step: float         # V, brute-force sweep spacing
     opt_budget: int           # designs in the optimisation (beyond the paper)
     robust_n: int             # friction Monte Carlo samples
+    pareto_free: bool = False  # also the unconstrained Pareto front over all mass ratios
 
 
 PROFILES = {
-    "full": Profile("full", 100, 300.0, 2000, True, 0.1, 200, 20),
+    "full": Profile("full", 100, 300.0, 2000, True, 0.1, 200, 20, True),
     "quick": Profile("quick", 30, 200.0, 400, False, 0.2, 120, 6),
     "test": Profile("test", 8, 150.0, 60, False, 0.5, 4, 2),
 }
@@ -281,12 +282,18 @@ def reproduce(out_dir, profile: str = "full", workers: int | None = None, schedu
         refs = {"set 1": (set1.mass_ratio, set1.globally_stable_range),
                 "set 3": (set3.mass_ratio, set3.globally_stable_range)}
         plots.save(plots.pareto_figure(opt, refs), out / "pareto.png")
+        if prof.pareto_free:
+            free = cache.get("optimize_free", {"budget": prof.opt_budget, "seed": 1},
+                             lambda: design.optimize(prof.opt_budget, 0.05, seed=1, workers=workers,
+                                                     scheduler=scheduler))
+            plots.save(plots.pareto_figure(free, refs), out / "pareto_free.png")
+            results["pareto_free"] = free["pareto"]
         best = design.best_design(opt, set3)
         rows = [["set 1 (paper)", f"{100 * set1.mass_ratio:.2f}", f"{set1.criterion1:.2f}", f"{set1.criterion2:.2f}",
                  f"{set1.criterion3:.2f}", f"{set1.globally_stable_range:.3f}", "-"],
                 ["set 3 (paper)", f"{100 * set3.mass_ratio:.2f}", f"{set3.criterion1:.2f}", f"{set3.criterion2:.2f}",
                  f"{set3.criterion3:.2f}", f"{set3.globally_stable_range:.3f}", "-"]]
-        images = ["pareto.png"]
+        images = ["pareto.png"] + (["pareto_free.png"] if prof.pareto_free else [])
         best_nes = None
         if best is not None:
             score = design.score_from_record(best)

@@ -1,0 +1,163 @@
+"""Progress of long work, reported on stderr without touching stdout (so ``--json`` stays one object).
+
+Library code says what it is doing and how far it got; it never prints. The command line installs a reporter
+for the duration of a command (:func:`reporting`); without one, every call here is a no-op.
+
+    with progress.task("basin at 2 V", total=900) as t:
+        for chunk in chunks:
+            ...
+            t.advance(len(chunk))
+
+Tasks nest: a stage of ``drillnes reproduce`` is a task, and the basin chunks inside it are another.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import sys
+import time
+from contextvars import ContextVar
+from typing import Iterator, Protocol
+
+
+class Reporter(Protocol):
+    def start(self, key: int, description: str, total: int | None) -> None: ...
+    def update(self, key: int, completed: int) -> None: ...
+    def stop(self, key: int) -> None: ...
+    def message(self, text: str) -> None: ...
+
+
+_current: ContextVar[Reporter | None] = ContextVar("drillnes_progress_reporter", default=None)
+_next_key = [0]
+
+
+class Task:
+    """A unit of long work with an optional count; ``advance`` as items finish."""
+
+    def __init__(self, description: str, total: int | None, completed: int = 0):
+        self.description = description
+        self.total = total
+        self.completed = completed
+        self._reporter = _current.get()
+        _next_key[0] += 1
+        self._key = _next_key[0]
+
+    def __enter__(self) -> "Task":
+        if self._reporter is not None:
+            self._reporter.start(self._key, self.description, self.total)
+            if self.completed:
+                self._reporter.update(self._key, self.completed)
+        return self
+
+    def advance(self, n: int = 1) -> None:
+        self.completed += n
+        if self._reporter is not None:
+            self._reporter.update(self._key, self.completed)
+
+    def __exit__(self, *exc) -> None:
+        if self._reporter is not None:
+            self._reporter.stop(self._key)
+
+
+def task(description: str, total: int | None = None, completed: int = 0) -> Task:
+    """A progress task under the current reporter (a no-op without one)."""
+    return Task(description, total, completed)
+
+
+def message(text: str) -> None:
+    """A one-line note (a stage finished, how to resume) under the current reporter."""
+    reporter = _current.get()
+    if reporter is not None:
+        reporter.message(text)
+
+
+class LineReporter:
+    """Plain lines on a stream (stderr by default), for logs and pipes: a task's start, then its count at most
+    every ``interval`` seconds, and its end."""
+
+    def __init__(self, stream=None, interval: float = 2.0):
+        self.stream = stream
+        self.interval = interval
+        self._tasks: dict[int, list] = {}
+
+    def _write(self, text: str) -> None:
+        stream = self.stream or sys.stderr
+        stream.write(text + "\n")
+        stream.flush()
+
+    def start(self, key, description, total):
+        self._tasks[key] = [description, total, 0, time.monotonic(), time.monotonic()]
+        self._write(f"{description} ..." if total is None else f"{description}: 0/{total}")
+
+    def update(self, key, completed):
+        entry = self._tasks.get(key)
+        if entry is None:
+            return
+        entry[2] = completed
+        now = time.monotonic()
+        if now - entry[3] >= self.interval or (entry[1] is not None and completed >= entry[1]):
+            entry[3] = now
+            self._write(f"{entry[0]}: {completed}/{entry[1] if entry[1] is not None else '?'}")
+
+    def stop(self, key):
+        entry = self._tasks.pop(key, None)
+        if entry is not None:
+            self._write(f"{entry[0]}: done in {time.monotonic() - entry[4]:.1f} s")
+
+    def message(self, text):
+        self._write(text)
+
+
+class RichReporter:
+    """Live rich progress bars on stderr, for a terminal."""
+
+    def __init__(self):
+        from rich.console import Console
+        from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn,
+                                   TimeRemainingColumn)
+
+        self._progress = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                                  TimeElapsedColumn(), TimeRemainingColumn(), console=Console(stderr=True))
+        self._ids: dict[int, object] = {}
+        self._started_at: dict[int, float] = {}
+
+    def __enter__(self):
+        self._progress.start()
+        return self
+
+    def __exit__(self, *exc):
+        self._progress.stop()
+
+    def start(self, key, description, total):
+        self._ids[key] = self._progress.add_task(description, total=total)
+        self._started_at[key] = time.monotonic()
+
+    def update(self, key, completed):
+        if key in self._ids:
+            self._progress.update(self._ids[key], completed=completed)
+
+    def stop(self, key):
+        task_id = self._ids.pop(key, None)
+        if task_id is not None:
+            desc = self._progress.tasks[[t.id for t in self._progress.tasks].index(task_id)].description
+            self._progress.remove_task(task_id)
+            self._progress.console.print(f"{desc}: done in {time.monotonic() - self._started_at.pop(key):.1f} s")
+
+    def message(self, text):
+        self._progress.console.print(text)
+
+
+@contextlib.contextmanager
+def reporting(reporter: Reporter | None = None) -> Iterator[Reporter]:
+    """Install ``reporter`` (default: rich bars on a terminal, plain lines otherwise) for the enclosed work."""
+    if reporter is None:
+        reporter = RichReporter() if sys.stderr.isatty() else LineReporter()
+    token = _current.set(reporter)
+    try:
+        if isinstance(reporter, RichReporter):
+            with reporter:
+                yield reporter
+        else:
+            yield reporter
+    finally:
+        _current.reset(token)

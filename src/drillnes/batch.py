@@ -29,7 +29,9 @@ from .integrate import IntegrationError, SolverSettings, simulate
 from .model import Model, ParameterError
 from .steady import classify
 
-KIND_CODES = {"equilibrium": 0, "periodic": 1, "other": 2, "failed": 3}
+#: Codes of the steady-state kinds (:mod:`drillnes.steady`) in batch results; "failed": the run stopped
+#: with an IntegrationError.
+KIND_CODES = {"equilibrium": 0, "periodic": 1, "unsettled": 2, "failed": 3, "complex": 4}
 KIND_NAMES = {v: k for k, v in KIND_CODES.items()}
 
 
@@ -190,7 +192,7 @@ def run_batch(model: Model, u_values, x0s, settings: BatchSettings = BatchSettin
 
 def identify_attractors(model: Model, summary: dict, rel_tol: float = 1e-3) -> tuple[np.ndarray, list[dict]]:
     """Label each trajectory with an attractor: returns (ids, attractors) where ids[i] indexes ``attractors``
-    (-1: no attractor identified, i.e. "other" or a failed run). Equilibria are grouped by their state,
+    (-1: no attractor identified: an unsettled, complex or failed run). Equilibria are grouped by their state,
     cycles by (multiplicity, period, max and min omega_l, section state) within ``rel_tol``."""
     from .equilibria import equilibrium
 

@@ -229,7 +229,8 @@ def fig12(diagrams: dict):
     return fig
 
 
-BASIN_COLORS = {"equilibrium": "tab:blue", "periodic": "tab:red", "other": "0.6", "failed": "k"}
+BASIN_COLORS = {"equilibrium": "tab:blue", "periodic": "tab:red", "unsettled": "0.75", "complex": "tab:purple",
+                "failed": "k"}
 
 
 def basin_map(ds, title: str = ""):
@@ -377,7 +378,7 @@ def basin_panels(items, title: str = ""):
         ax.set_title(f"({letter}) {label}: equilibrium {100 * fr['equilibrium']['fraction']:.0f} %", fontsize=10)
         ax.set_xlabel(r"initial $\alpha$ [rad]")
         ax.set_ylabel(r"initial $\omega_l$ [rad/s]")
-    handles = [Patch(color=BASIN_COLORS[k], label=k) for k in ("equilibrium", "periodic", "other")]
+    handles = [Patch(color=BASIN_COLORS[k], label=k) for k in ("equilibrium", "periodic", "unsettled", "complex")]
     axes[0][-1].legend(handles=handles, loc="upper right", fontsize=8)
     if title:
         fig.suptitle(title)

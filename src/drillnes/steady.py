@@ -13,7 +13,15 @@ Kinds:
   (m = 1 for a period-1 orbit, 2 after a period doubling, ...). Reported: period, min/max omega_l over the
   tail (from located extrema, or 0 while the lower disc is stuck), and the fraction of a period the lower disc
   is stuck.
-* ``other``: neither (a transient not yet settled, quasi-periodic or chaotic motion).
+* ``unsettled``: neither yet: the transient has not ended by the end of the run. Recognised when the section
+  points still converge (their return distance shrinks by more than ``CONVERGING_FACTOR`` across the tail),
+  when a state drifts monotonically through the section points (the NES twist creeping), or when the tail
+  holds too few section crossings (fewer than ``COMPLEX_MIN_CROSSINGS``) to judge recurrence. A longer run
+  settles it.
+* ``complex``: bounded motion whose Poincare section does not repeat: at least ``COMPLEX_MIN_CROSSINGS``
+  crossings in the tail, none returning within ``period_tol`` of an earlier one for any multiplicity up to
+  ``MAX_MULTIPLICITY``, with no converging trend and no drift: quasi-periodic (a torus after a
+  Neimark-Sacker point) or chaotic motion. A longer run does not change it.
 """
 
 from __future__ import annotations
@@ -29,11 +37,14 @@ NES_CREEP_TOL = 1e-3     # rad/s: |omega_a - omega_l| allowed for the slow cubic
 PERIOD_TOL = 1e-5        # relative return distance at the section
 MAX_MULTIPLICITY = 8     # largest m tried for period-m orbits
 TAIL_FRACTION = 0.25
+COMPLEX_MIN_CROSSINGS = 30  # section crossings in the tail needed to call a non-repeating motion complex
+CONVERGING_FACTOR = 0.5     # return distance shrinking below this share over the tail: still converging
+KINDS = ("equilibrium", "periodic", "unsettled", "complex")
 
 
 @dataclass(frozen=True)
 class SteadyState:
-    kind: str                      # "equilibrium", "periodic" or "other"
+    kind: str                      # one of KINDS
     wl_min: float                  # rad/s, over the tail
     wl_max: float
     period: float | None           # s, when periodic
@@ -114,5 +125,25 @@ def classify(traj: Trajectory, tail: float | None = None, eq_tol: float = EQ_TOL
                 period = float(periods[-1])
                 stuck = stuck_time(traj, t_end - period, t_end) if period <= tail else stuck_tail
                 return SteadyState("periodic", wl_min, wl_max, period, stuck / period, mult, t_a, settings)
-    return SteadyState("other", wl_min, wl_max, None, stuck_tail / tail if tail > 0 else 0.0, None, t_a,
-                       settings)
+    kind = classify_unrecurring(xs, y)
+    return SteadyState(kind, wl_min, wl_max, None, stuck_tail / tail if tail > 0 else 0.0, None, t_a, settings)
+
+
+def classify_unrecurring(xs: np.ndarray, y: np.ndarray) -> str:
+    """Tell a transient that has not ended from non-repeating (quasi-periodic or chaotic) motion, from the
+    tail's section points ``xs`` (one row per crossing) and samples ``y`` (states x times)."""
+    if xs.shape[0] < COMPLEX_MIN_CROSSINGS:
+        return "unsettled"
+    steps = np.diff(xs, axis=0)
+    if np.any(np.all(steps > 0, axis=0) | np.all(steps < 0, axis=0)):
+        return "unsettled"  # a state drifts through the section (e.g. the NES twist creeping)
+    scale = np.maximum(np.ptp(y, axis=1), 1e-12) if y.shape[1] else np.ones(xs.shape[1])
+    m_max = min(MAX_MULTIPLICITY, xs.shape[0] // 3)
+    # Closest return of each section point to one of its m_max predecessors, relative to the orbit's size.
+    returns = np.array([min(np.max(np.abs(xs[k] - xs[k - m]) / scale) for m in range(1, m_max + 1))
+                        for k in range(m_max, xs.shape[0])])
+    third = max(1, returns.size // 3)
+    early, late = np.median(returns[:third]), np.median(returns[-third:])
+    if late < CONVERGING_FACTOR * early:
+        return "unsettled"
+    return "complex"

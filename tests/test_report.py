@@ -1,13 +1,19 @@
-"""The reproduction report: results.json against Table 8, and the page in headless Chromium."""
+"""The reproduction report: results.json against the paper, captions from the results, the cache's keys,
+failed stages, and the page in headless Chromium."""
 
 import json
+import os
 import re
 import shutil
 import subprocess
+import warnings
 
 import pytest
 
-from drillnes.report import PAPER_TABLE8, reproduce
+import drillnes.report as report
+from drillnes import plots
+from drillnes.paper import TABLE8 as PAPER_TABLE8
+from drillnes.report import reproduce
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
@@ -15,32 +21,135 @@ FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-
 
 
 @pytest.fixture(scope="module")
-def report(tmp_path_factory):
+def report_dir(tmp_path_factory):
     out = tmp_path_factory.mktemp("report")
     results = reproduce(out, "test", workers=2)
     return out, results
 
 
-def test_results_json_table8(report):
-    out, _ = report
+def _captions(out) -> dict:
+    import html
+
+    page = (out / "index.html").read_text()
+    return {html.unescape(m.group(1)): html.unescape(m.group(2))
+            for m in re.finditer(r"<h2>(.*?)</h2><p>(.*?)</p>", page, re.S)}
+
+
+def test_results_json_table8(report_dir):
+    out, results = report_dir
+    assert results["failed_stages"] == {}
     res = json.loads((out / "results.json").read_text())
     for key in ("set1", "set3"):
-        for c, tol in (("criterion1", 0.5), ("criterion2", 0.5), ("criterion3", 2.5)):
+        for c, tol in (("criterion1", 0.5), ("criterion2", 0.5), ("criterion3", 0.5)):
             assert res["table8"][key][c] == pytest.approx(PAPER_TABLE8[key][c], abs=tol), (key, c)
     assert len(res["tables_4_6"]) == 15
 
 
-def test_rerun_reuses_the_stored_results(report):
-    out, first = report
+def test_one_value_per_quantity(report_dir):
+    # The design section scores sets 1 and 3 on the diagrams of Table 8: the same numbers, not recomputed.
+    _, res = report_dir
+    for key in ("set1", "set3"):
+        for c in ("criterion1", "criterion2", "criterion3"):
+            assert res["design_references"][key][c] == res["table8"][key][c]
+
+
+def test_captions_state_the_computed_numbers(report_dir):
+    out, res = report_dir
+    caps = _captions(out)
+    table8 = caps["Table 8: quantitative assessment of sets 1 and 3"]
+    worst = max(abs(res["table8"][k][c] - PAPER_TABLE8[k][c]) for k in res["table8"] for c in res["table8"][k])
+    assert f"largest difference from the paper is {worst:.2f} percentage points" in table8
+    rows = res["tables_4_6"]
+    close = sum(1 for r in rows if r["difference"] is not None and abs(r["difference"]) <= 0.1)
+    assert f"{close} of {len(rows)} rows agree with the paper within 0.1 V" in caps[
+        "Tables 4-6: one NES parameter varied from Table 3"]
+    fig13 = caps["Fig. 13: basins at 2 V (no NES, sets 1, 2, 3)"]
+    for key in ("set1", "set2", "set3"):
+        f = res["basin_fractions"][f"2V_{key}"]["equilibrium"]
+        expected = "all" if f["fraction"] == 1.0 else f"{100 * f['fraction']:.1f} %"
+        assert f"NES {key}: the equilibrium is locally stable and attracts {expected}" in fig13
+    fig9 = caps["Fig. 9: 2 V and 0.16 V from rest, without NES"]
+    period = res["time_series"]["lc"]["period"]
+    assert res["time_series"]["lc"]["kind"] == "periodic" and f"period {period:.4f} s" in fig9
+
+
+def test_fig8_points_named_from_their_types(report_dir):
+    _, res = report_dir
+    pts = res["fig8_points"]
+    assert res["fig8_label_problems"] == []
+    assert pts["B"]["type"] == pts["C"]["type"] == "hopf"
+    assert pts["D"]["type"] == pts["E"]["type"] == "discontinuous_fold"
+    assert pts["D"]["u"] < pts["B"]["u"] < pts["C"]["u"] < pts["E"]["u"]
+    assert pts["B"]["criticality"] == pts["C"]["criticality"] == "subcritical"
+
+
+def test_missing_points_are_reported(report_dir):
+    out, _ = report_dir
+    import pickle
+
+    diagram = pickle.loads(next((out / "cache").glob("diagram_none-*.pkl")).read_bytes())
+    diagram.points = [p for p in diagram.points if not (p["type"] == "hopf" and p["u"] > 1.0)]
+    named, problems = plots.paper_point_names(diagram)
+    assert "C" not in named and problems == ["expected 2 Hopf points (B, C), found 1"]
+
+
+def test_rerun_reuses_the_stored_results(report_dir):
+    out, first = report_dir
     again = reproduce(out, "test", workers=2)
     assert "diagram_set1" in again["cache_hits"] and "basin_2.0_none" in again["cache_hits"]
     assert again["table8"] == first["table8"]
     assert again["wall_s"] < first["wall_s"]
 
 
-@pytest.mark.skipif(CHROMIUM is None, reason="Debian's chromium is not installed (.ci/run installs it)")
-def test_report_renders_in_headless_chromium(report, tmp_path):
-    out, _ = report
+def test_a_source_change_invalidates_the_cache(report_dir, monkeypatch, tmp_path):
+    out, _ = report_dir
+    cache = report.Cache(out, report.PROFILES["test"])
+    key = cache.key("timeseries", {"u": 1})
+    monkeypatch.setattr(report, "source_hash", lambda: "edited")
+    assert report.Cache(out, report.PROFILES["test"]).key("timeseries", {"u": 1}) != key
+
+
+def test_unreadable_cache_entry_is_computed_again(tmp_path):
+    cache = report.Cache(tmp_path, report.PROFILES["test"])
+    assert cache.get("stage", {"x": 1}, lambda: 41) == 41
+    entry = next((tmp_path / "cache").glob("stage-*.pkl"))
+    entry.write_bytes(b"\x80\x05 not a pickle")
+    with pytest.warns(RuntimeWarning, match="cannot be read"):
+        assert cache.get("stage", {"x": 1}, lambda: 42) == 42
+    assert cache.recomputed_unreadable == ["stage"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert report.Cache(tmp_path, report.PROFILES["test"]).get("stage", {"x": 1}, lambda: 0) == 42
+
+
+def test_a_failed_stage_still_leaves_a_report(report_dir, monkeypatch, tmp_path):
+    out, first = report_dir
+    shutil.copytree(out / "cache", tmp_path / "cache")
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("wavelet stage broken on purpose")
+
+    monkeypatch.setattr(report, "analyse", broken)
+    res = reproduce(tmp_path, "test", workers=2)
+    assert list(res["failed_stages"]) == ["Figs. 15 and 16: wavelets and energy"]
+    assert "wavelet stage broken on purpose" in res["failed_stages"]["Figs. 15 and 16: wavelets and energy"]
+    page = (tmp_path / "index.html").read_text()
+    assert "This stage failed" in page and "Incomplete report" in page
+    assert res["table8"] == first["table8"]  # the other stages are kept
+    assert json.loads((tmp_path / "results.json").read_text())["failed_stages"] == res["failed_stages"]
+
+
+def test_browser_is_present_in_ci():
+    # CI installs Debian's Chromium; there its absence is a failure, not a skip.
+    if os.environ.get("CI") == "true":
+        assert CHROMIUM is not None, "chromium is missing in CI"
+
+
+@pytest.mark.skipif(CHROMIUM is None and os.environ.get("CI") != "true",
+                    reason="Debian's chromium is not installed (.ci/run installs it)")
+def test_report_renders_in_headless_chromium(report_dir, tmp_path):
+    assert CHROMIUM is not None
+    out, _ = report_dir
     page = (out / "index.html").as_uri()
     dom = subprocess.run([CHROMIUM, *FLAGS, f"--user-data-dir={tmp_path / 'profile'}", "--virtual-time-budget=5000",
                           "--dump-dom", page], capture_output=True, text=True, timeout=120).stdout

@@ -70,15 +70,17 @@ def globally_stable_range(model: Model, diagram) -> float:
 
 
 def evaluate(nes: NES, level: str = "continuation", drillstring: DrillString = DrillString(),
-             settings: ContinuationSettings = ContinuationSettings(max_points=600)) -> DesignScore:
-    """Score one design up to ``level`` ("linear" or "continuation")."""
+             settings: ContinuationSettings = ContinuationSettings(max_points=600), diagram=None) -> DesignScore:
+    """Score one design up to ``level`` ("linear" or "continuation"). A bifurcation ``diagram`` over u_c
+    already computed for this design is used instead of computing one (so a design is scored once)."""
     t0 = time.perf_counter()
     model = Model(drillstring, nes)
     lin = linear_criteria(model)
     score = DesignScore(nes.k_nl, nes.J_add, nes.c_a, nes.J_add / drillstring.J_tot, lin["criterion1"],
                         lin["criterion2"])
     if level == "continuation":
-        diagram = bifurcation_diagram(Problem(model, "u"), DIAGRAM_RANGE, settings, seeds=DIAGRAM_SEEDS)
+        if diagram is None:
+            diagram = bifurcation_diagram(Problem(model, "u"), DIAGRAM_RANGE, settings, seeds=DIAGRAM_SEEDS)
         score.criterion3 = criterion3(model, diagram)["criterion3"]
         score.stable_cycle_intervals = [list(iv) for iv in diagram.stable_cycle_intervals()]
         score.globally_stable_range = globally_stable_range(model, diagram)

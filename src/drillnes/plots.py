@@ -90,15 +90,45 @@ SPECIAL_MARKERS = {"hopf": ("o", "k"), "discontinuous_fold": ("s", "r"), "fold":
                    "grazing": ("D", "orange"), "period_doubling": ("v", "g"), "neimark_sacker": ("P", "c")}
 
 
-def diagram_labels(diagram) -> list[tuple[str, dict]]:
-    """Names of the special points in the paper's convention for the 2-DOF model over u_c: the Hopf points B
-    (lower) and C (upper), the discontinuous folds D (lower) and E (upper); others by type."""
+def paper_point_names(diagram) -> tuple[dict, list[str]]:
+    """The paper's names for the special points of a diagram over u_c without NES (Fig. 8), from the points'
+    types and positions: B and C are the Hopf points of the equilibrium branch (lower and upper), D the
+    discontinuous fold just below B (where the unstable slip-only cycles from B meet the stick-slip cycles) and
+    E the discontinuous fold above C (where the stick-slip cycles end). Returns (name -> point, problems): each
+    problem says why a name could not be given."""
+    problems = []
+    if diagram.problem.param != "u" or diagram.problem.model.nes is not None:
+        return {}, ["the paper's names B-E apply to the diagram over u_c without NES"]
     pts = [p for p in diagram.points if p["type"] != "branch_end"]
-    hopf = [p for p in pts if p["type"] == "hopf"]
-    dfold = [p for p in pts if p["type"] == "discontinuous_fold"]
+    hopf = sorted((p for p in pts if p["type"] == "hopf"), key=lambda p: p["u"])
+    dfold = sorted((p for p in pts if p["type"] == "discontinuous_fold"), key=lambda p: p["u"])
     names = {}
-    if diagram.problem.param == "u" and diagram.problem.model.nes is None and len(hopf) == 2 and len(dfold) == 2:
-        names = {id(hopf[0]): "B", id(hopf[1]): "C", id(dfold[0]): "D", id(dfold[1]): "E"}
+    if len(hopf) != 2:
+        problems.append(f"expected 2 Hopf points (B, C), found {len(hopf)}")
+    else:
+        names["B"], names["C"] = hopf
+        for name, p in names.items():
+            if "criticality" not in p:
+                problems.append(f"the criticality of {name} was not computed")
+        below_b = [p for p in dfold if p["u"] <= names["B"]["u"]]
+        above_c = [p for p in dfold if p["u"] > names["C"]["u"]]
+        if below_b:
+            names["D"] = below_b[-1]
+        else:
+            problems.append("no discontinuous fold below B (D)")
+        if above_c:
+            names["E"] = above_c[-1]
+        else:
+            problems.append("no discontinuous fold above C (E)")
+    return names, problems
+
+
+def diagram_labels(diagram) -> list[tuple[str, dict]]:
+    """Each special point with its name in the paper's convention (:func:`paper_point_names`), or ""."""
+    pts = [p for p in diagram.points if p["type"] != "branch_end"]
+    named, _ = paper_point_names(diagram) if diagram.problem.param == "u" and diagram.problem.model.nes is None \
+        else ({}, [])
+    names = {id(p): n for n, p in named.items()}
     return [(names.get(id(p), ""), p) for p in pts]
 
 

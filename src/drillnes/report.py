@@ -1,38 +1,47 @@
 """``drillnes reproduce``: every figure and table of the paper, computed again, into an HTML report.
 
 Each stage computes its results through the library (simulations, continuation, basins, wavelets, criteria),
-draws its figures and returns the rows of its tables. Results are cached in ``OUT/cache`` under a key made of
-the stage, the profile's settings, the models and the drillnes version, so a rerun reuses what was computed
-with the same inputs and recomputes only what is missing or changed.
+draws its figures and returns the rows of its tables. Every caption that states a result is written from the
+results of this run: if a number changes, the sentence changes with it, and a claim the results do not support
+is not made.
+
+Results are cached in ``OUT/cache`` under a key made of the stage, its inputs (the models among them), the
+profile, a hash of drillnes's own source and the versions of the numerical libraries, so a rerun reuses only
+what the same code computed from the same inputs. An entry that cannot be read is computed again, with a
+warning. A stage that fails is marked in the report with its error; the others are kept, and
+:func:`reproduce` reports the failure (``results["failed_stages"]``) so the command exits non-zero.
 """
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import html
 import json
+import os
 import pickle
 import platform
 import shlex
 import sys
+import tempfile
 import time
-from dataclasses import asdict, dataclass
+import warnings
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from . import __version__, plots
+from . import __version__, paper, plots, progress
 from .batch import BatchSettings, basin_grid, periodic_range, sweep
 from .continuation import ContinuationSettings, Problem, bifurcation_diagram
 from .energy import energy_budget
-from .equilibria import stuck_voltage
+from .equilibria import equilibrium, stuck_voltage
 from .integrate import SolverSettings, simulate
+from .io import atomic_write_text
 from .model import NES, NES_PRESETS, Model, preset
-from .study import (DIAGRAM_RANGE, DIAGRAM_SEEDS, PAPER_TABLES_4_6, criterion3, linear_criteria)
+from .steady import classify
+from .study import DIAGRAM_RANGE, DIAGRAM_SEEDS, criterion3, linear_criteria
 from .wavelet import analyse
-
-PAPER_TABLE8 = {"set1": {"criterion1": 11.04, "criterion2": 65.04, "criterion3": 94.95},
-                "set3": {"criterion1": 15.89, "criterion2": 66.95, "criterion3": 97.66}}
 
 
 @dataclass(frozen=True)
@@ -50,44 +59,109 @@ class Profile:
 
 PROFILES = {
     "full": Profile("full", 100, 300.0, 2000, True, 0.1, 200, 20, True),
-    "quick": Profile("quick", 30, 200.0, 400, False, 0.2, 120, 6),
-    "test": Profile("test", 8, 150.0, 60, False, 0.5, 4, 2),
+    "quick": Profile("quick", 30, 200.0, 600, False, 0.2, 120, 6),
+    "test": Profile("test", 8, 150.0, 600, False, 0.5, 4, 2),
 }
 
 
+@functools.lru_cache(maxsize=1)
+def source_hash() -> str:
+    """SHA-256 of drillnes's own source files: any edit of the code invalidates every cached result."""
+    root = Path(__file__).resolve().parent
+    h = hashlib.sha256()
+    for f in sorted(root.rglob("*.py")):
+        h.update(str(f.relative_to(root)).encode())
+        h.update(f.read_bytes())
+    return h.hexdigest()
+
+
+def _library_versions() -> dict:
+    import numba
+    import scipy
+
+    return {"numpy": np.__version__, "scipy": scipy.__version__, "numba": numba.__version__,
+            "python": platform.python_version()}
+
+
 class Cache:
+    """Stage results keyed by everything that could change them (see the module docstring)."""
+
     def __init__(self, directory: Path, profile: Profile):
         self.dir = directory / "cache"
         self.dir.mkdir(parents=True, exist_ok=True)
         self.profile = profile
-        self.hits = []
+        self.hits: list[str] = []
+        self.recomputed_unreadable: list[str] = []
+        self._code = {"source": source_hash(), "drillnes": __version__, **_library_versions()}
+
+    def key(self, stage: str, inputs: dict) -> str:
+        blob = json.dumps({"stage": stage, "inputs": inputs, "profile": asdict(self.profile), "code": self._code},
+                          sort_keys=True, default=str)
+        return hashlib.sha256(blob.encode()).hexdigest()[:20]
 
     def get(self, stage: str, inputs: dict, compute):
-        key = hashlib.sha256(json.dumps({"stage": stage, "inputs": inputs, "profile": asdict(self.profile),
-                                         "version": __version__}, sort_keys=True, default=str).encode())
-        path = self.dir / f"{stage}-{key.hexdigest()[:16]}.pkl"
+        path = self.dir / f"{stage}-{self.key(stage, inputs)}.pkl"
         if path.exists():
             try:
                 with open(path, "rb") as fh:
-                    self.hits.append(stage)
-                    return pickle.load(fh)
-            except (OSError, pickle.UnpicklingError, EOFError):
-                pass
+                    value = pickle.load(fh)
+                self.hits.append(stage)
+                return value
+            except Exception as exc:  # a corrupt, truncated or outdated pickle: compute it again
+                msg = f"cache entry {path.name} cannot be read ({type(exc).__name__}: {exc}); computing it again"
+                warnings.warn(msg, RuntimeWarning, stacklevel=2)
+                progress.message(f"warning: {msg}")
+                self.recomputed_unreadable.append(stage)
         value = compute()
-        tmp = path.with_suffix(".tmp")
-        with open(tmp, "wb") as fh:
-            pickle.dump(value, fh)
-        tmp.replace(path)
+        fd, tmp = tempfile.mkstemp(dir=self.dir, prefix=f".{stage}.", suffix=".tmp")
+        try:
+            with os.fdopen(fd, "wb") as fh:
+                pickle.dump(value, fh)
+            os.replace(tmp, path)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
         return value
+
+
+@dataclass
+class Section:
+    title: str
+    images: list = field(default_factory=list)
+    caption: str = ""
+    table: tuple | None = None    # (headers, rows)
+    error: str | None = None      # the stage failed with this error
+
+
+class StageSkipped(RuntimeError):
+    """A stage could not run because a stage it needs failed."""
 
 
 def _nes_models():
     return {"none": preset(), "set1": preset(nes="set1"), "set2": preset(nes="set2"), "set3": preset(nes="set3")}
 
 
-def reproduce(out_dir, profile: str = "full", workers: int | None = None, scheduler: str | None = None,
-              progress=None) -> dict:
-    """Run every stage, write the figures, ``index.html`` and ``results.json`` into ``out_dir``."""
+def describe(steady) -> str:
+    """One phrase for a classified steady state (:class:`drillnes.steady.SteadyState`)."""
+    if steady.kind == "equilibrium":
+        return ("an equilibrium with the lower disc stuck" if abs(steady.wl_max) < 1e-9 else
+                f"an equilibrium at omega_l = {steady.wl_max:.4g} rad/s")
+    if steady.kind == "periodic":
+        kind = "stick-slip" if steady.stick_fraction > 0 else "slip-only"
+        mult = "" if steady.multiplicity == 1 else f"period-{steady.multiplicity} "
+        stuck = f", lower disc stuck {100 * steady.stick_fraction:.1f} % of it" if steady.stick_fraction > 0 else ""
+        return (f"a {mult}{kind} limit cycle (period {steady.period:.4f} s, omega_l up to {steady.wl_max:.3f} "
+                f"rad/s{stuck})")
+    if steady.kind == "complex":
+        return "bounded motion whose Poincare section never repeats (quasi-periodic or chaotic)"
+    return "a transient that has not settled by the end of the run"
+
+
+def reproduce(out_dir, profile: str = "full", workers: int | None = None, scheduler: str | None = None) -> dict:
+    """Run every stage, write the figures, ``index.html`` and ``results.json`` into ``out_dir``.
+
+    A stage that raises is recorded in ``results["failed_stages"]`` (stage name -> error) and marked in the
+    report; stages that need its results are skipped and marked too. Interrupts are not caught."""
     prof = PROFILES[profile]
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -95,188 +169,290 @@ def reproduce(out_dir, profile: str = "full", workers: int | None = None, schedu
     execution = {"workers": workers, "scheduler": scheduler}
     models = _nes_models()
     cont = ContinuationSettings(max_points=prof.max_points)
-    say = progress or (lambda msg: None)
-    timings = {}
-    sections = []
-    results = {"profile": profile, "drillnes_version": __version__}
+    timings: dict[str, float] = {}
+    failed: dict[str, str] = {}
+    sections: list[Section] = []
+    results: dict = {"profile": profile, "drillnes_version": __version__, "source_hash": source_hash()}
     t_start = time.perf_counter()
+    stage_names = ["Figs. 5-6: friction laws", "Figs. 9 and 11: time series", "Figs. 8 and 12: bifurcation diagrams",
+                   "Figs. 13 and 14: basins of attraction", "Figs. 15 and 16: wavelets and energy",
+                   "Tables 4-6: parametric study", "Table 8: quantitative assessment", "Beyond the paper: NES design"]
+    overall = progress.task("drillnes reproduce: stages", total=len(stage_names))
+    overall.__enter__()
 
-    def stage(name):
+    def stage(name, title, needs=()):
         def wrap(fn):
             t = time.perf_counter()
-            say(f"stage {name} ...")
-            fn()
+            with progress.task(f"stage {name}"):
+                try:
+                    missing = [n for n in needs if n in failed]
+                    if missing:
+                        raise StageSkipped(f"skipped: it needs the results of the failed stage "
+                                           f"{', '.join(repr(m) for m in missing)}")
+                    fn()
+                except Exception as exc:
+                    failed[name] = f"{type(exc).__name__}: {exc}" if not isinstance(exc, StageSkipped) else str(exc)
+                    sections.append(Section(title, error=failed[name]))
+                    progress.message(f"stage {name} FAILED: {failed[name]}")
             timings[name] = time.perf_counter() - t
-            say(f"stage {name} done in {timings[name]:.1f} s")
+            overall.advance()
         return wrap
 
-    @stage("Figs. 5-6: friction laws")
+    @stage(stage_names[0], "Figs. 5 and 6: friction laws")
     def _():
         plots.save(plots.friction_curves(preset()), out / "fig05_06.png")
-        sections.append(("Figs. 5 and 6: friction laws", ["fig05_06.png"],
-                         "Set-valued friction at zero speed (vertical segments), Eqs. (2)-(5), Table 2.", None))
+        sections.append(Section("Figs. 5 and 6: friction laws", ["fig05_06.png"],
+                                "Set-valued friction at zero speed (vertical segments), Eqs. (2)-(5), Table 2."))
 
-    @stage("Figs. 9 and 11: time series")
+    @stage(stage_names[1], "Figs. 9 and 11: time series")
     def _():
-        runs = cache.get("timeseries", {"u": [2.0, 0.16]}, lambda: {
-            "lc": simulate(preset(), 2.0, 100.0), "eq": simulate(preset(), 0.16, 100.0),
+        runs = cache.get("timeseries", {"u": [2.0, 0.16], "models": [preset().to_dict(),
+                                                                    preset(nes="set1").to_dict()]}, lambda: {
+            "lc": simulate(preset(), 2.0, 100.0), "eq": simulate(preset(), 0.16, 200.0),
             "no_nes": simulate(preset(), 2.0, 400.0), "set1": simulate(preset(nes="set1"), 2.0, 400.0)})
-        plots.save(plots.time_series([runs["lc"], runs["eq"]], ["(a) stick-slip limit cycle",
-                                                                "(b) transition to an equilibrium"]), out / "fig09.png")
-        plots.save(plots.time_series([runs["no_nes"], runs["set1"]], ["(a) no NES", "(b) NES set 1"]),
+        steady = {k: classify(tr) for k, tr in runs.items()}
+        results["time_series"] = {k: {"u_c": float(runs[k].u_c), "t_end": float(runs[k].t_final),
+                                      **{f: getattr(s, f) for f in ("kind", "period", "wl_max", "stick_fraction")}}
+                                  for k, s in steady.items()}
+        plots.save(plots.time_series([runs["lc"], runs["eq"]], [f"(a) 2 V: {steady['lc'].kind}",
+                                                                f"(b) 0.16 V: {steady['eq'].kind}"]), out / "fig09.png")
+        plots.save(plots.time_series([runs["no_nes"], runs["set1"]], [f"(a) no NES: {steady['no_nes'].kind}",
+                                                                      f"(b) NES set 1: {steady['set1'].kind}"]),
                    out / "fig11.png")
-        sections.append(("Fig. 9: stick-slip limit cycle (2 V) and transition to an equilibrium (0.16 V)",
-                         ["fig09.png"], "From rest; event-driven integration.", None))
-        sections.append(("Fig. 11: 2 V without NES and with NES set 1", ["fig11.png"],
-                         "The NES suppresses the stick-slip cycle; the NES twist then creeps slowly to zero "
-                         "(cubic spring, no linear stiffness).", None))
+        sections.append(Section("Fig. 9: 2 V and 0.16 V from rest, without NES", ["fig09.png"],
+                                f"Event-driven integration from rest. Over {runs['lc'].t_final:g} s at 2 V the run "
+                                f"ends on {describe(steady['lc'])}; over {runs['eq'].t_final:g} s at 0.16 V on "
+                                f"{describe(steady['eq'])}."))
+        caption = (f"From rest over 400 s. Without NES the run ends on {describe(steady['no_nes'])}; with NES set 1 "
+                   f"on {describe(steady['set1'])}.")
+        set1 = runs["set1"]
+        if steady["set1"].kind == "equilibrium":
+            late = set1.t >= set1.t_final - 100.0
+            a_first, a_last = abs(set1.y[3, late][0]), abs(set1.y[3, late][-1])
+            if a_last < a_first:
+                caption += (f" The NES twist still creeps towards zero (|alpha_a| from {a_first:.3g} to "
+                            f"{a_last:.3g} rad over the last 100 s): the cubic spring has no linear stiffness.")
+        sections.append(Section("Fig. 11: 2 V without NES and with NES set 1", ["fig11.png"], caption))
 
     diagrams = {}
 
-    @stage("Figs. 8 and 12: bifurcation diagrams")
+    @stage(stage_names[2], "Figs. 8 and 12: bifurcation diagrams")
     def _():
         for key, m in models.items():
-            diagrams[key] = cache.get(f"diagram_{key}", {"model": m.to_dict(), "seeds": DIAGRAM_SEEDS},
+            diagrams[key] = cache.get(f"diagram_{key}", {"model": m.to_dict(), "seeds": DIAGRAM_SEEDS,
+                                                         "range": DIAGRAM_RANGE, "settings": asdict(cont)},
                                       lambda m=m: bifurcation_diagram(Problem(m, "u"), DIAGRAM_RANGE, cont,
                                                                       seeds=DIAGRAM_SEEDS))
         plots.save(plots.bifurcation_figure(diagrams["none"], "drill string without NES"), out / "fig08.png")
         plots.save(plots.fig12(diagrams), out / "fig12.png")
-        d = diagrams["none"]
-        hopf = [p for p in d.points if p["type"] == "hopf"]
-        dfold = [p for p in d.points if p["type"] == "discontinuous_fold"]
-        rows = [["u_E (end of the stuck set e1)", "-", f"{stuck_voltage(preset()):.4f}", ""],
-                ["B = u_h1 (subcritical Hopf)", "-", f"{hopf[0]['u']:.4f}" if hopf else "-", ""],
-                ["C = u_h2 (subcritical Hopf)", "1.69", f"{hopf[-1]['u']:.4f}" if hopf else "-",
-                 _diff(1.69, hopf[-1]["u"]) if hopf else ""],
-                ["D (discontinuous fold)", "-", f"{dfold[0]['u']:.4f}" if dfold else "-", ""],
-                ["E (discontinuous fold)", "3.83", f"{dfold[-1]['u']:.4f}" if dfold else "-",
-                 _diff(3.83, dfold[-1]["u"]) if dfold else ""]]
-        results["fig8_points"] = {r[0]: r[2] for r in rows}
-        sections.append(("Fig. 8: bifurcation diagram without NES", ["fig08.png"],
-                         "Pseudo-arclength continuation of equilibria and of periodic orbits (shooting with "
-                         "saltation matrices), switched onto at the Hopf point C and followed through E, D "
-                         "to B. Stable solid, unstable dotted; max and min of omega_l.",
-                         (["point", "paper [V]", "drillnes [V]", "difference"], rows)))
-        sections.append(("Fig. 12: bifurcation diagrams with NES sets 1-3", ["fig12.png"],
-                         "Set 1's branch shows folds, period doublings and Neimark-Sacker points (the 'much more "
-                         "complex' dynamics of the paper); set 3's is simple.", None))
+        named, problems = plots.paper_point_names(diagrams["none"])
+        rows = [["u_E (end of the stuck set e1)", "-", f"{stuck_voltage(preset()):.4f}", ""]]
+        for name, what in (("B", "u_h1, lower Hopf point"), ("C", "u_h2, upper Hopf point"),
+                           ("D", "lower discontinuous fold"), ("E", "upper discontinuous fold")):
+            p = named.get(name)
+            published = paper.FIG8_POINTS.get(name)
+            label = f"{name} ({what}" + (f", {p['criticality']}" if p is not None and "criticality" in p else "") + ")"
+            rows.append([label, "-" if published is None else f"{published:g}",
+                         "not found" if p is None else f"{p['u']:.4f}",
+                         _diff(published, p["u"]) if (p is not None and published is not None) else ""])
+        results["fig8_points"] = {name: (None if p is None else {k: p[k] for k in ("u", "type") if k in p} |
+                                         ({"criticality": p["criticality"]} if "criticality" in p else {}))
+                                  for name, p in ((n, named.get(n)) for n in "BCDE")}
+        results["fig8_label_problems"] = problems
+        ends = _branch_ends(diagrams)
+        results["branch_ends"] = ends
+        caption = ("Pseudo-arclength continuation of equilibria and of periodic orbits (shooting with saltation "
+                   "matrices), switched onto at the Hopf points. Stable solid, unstable dotted; max and min of "
+                   "omega_l. ")
+        if not problems:
+            caption += ("The periodic branch leaves C, turns at E, and ends at B through D, as in the paper. "
+                        if _fig8_topology(diagrams["none"], named) else
+                        "The points B-E are found, but the periodic branch does not join them as in the paper. ")
+        else:
+            caption += "The paper's points could not all be named: " + "; ".join(problems) + ". "
+        caption += _truncation_note(ends, "none")
+        sections.append(Section("Fig. 8: bifurcation diagram without NES", ["fig08.png"], caption,
+                                (["point", "paper [V]", "drillnes [V]", "difference"], rows)))
+        counts = {key: _special_counts(d) for key, d in diagrams.items() if key != "none"}
+        results["fig12_special_points"] = counts
+        desc = "; ".join(f"set {key[-1]}: " + (", ".join(f"{n} {t.replace('_', ' ')}" for t, n in c.items())
+                                               or "no special points on the periodic branches")
+                         for key, c in counts.items())
+        sections.append(Section("Fig. 12: bifurcation diagrams with NES sets 1-3", ["fig12.png"],
+                                f"Special points found on the periodic branches: {desc}. "
+                                + " ".join(_truncation_note(ends, k) for k in ("set1", "set2", "set3")).strip()))
 
     basins = {}
 
-    @stage("Figs. 13 and 14: basins of attraction")
+    @stage(stage_names[3], "Figs. 13 and 14: basins of attraction")
     def _():
         bs = BatchSettings(t_end=prof.basin_t_end, tail=min(75.0, 0.25 * prof.basin_t_end))
         shape = (prof.basin_grid, prof.basin_grid)
+        figures = {}
         for u, keys, fig in ((2.0, ("none", "set1", "set2", "set3"), "fig13.png"),
                              (1.65, ("none", "set1", "set3"), "fig14.png")):
             dss = []
             for key in keys:
                 m = models[key]
-                ds = cache.get(f"basin_{u}_{key}", {"model": m.to_dict(), "u": u, "shape": shape},
+                ds = cache.get(f"basin_{u}_{key}", {"model": m.to_dict(), "u": u, "shape": shape,
+                                                    "settings": bs.attrs()},
                                lambda m=m, u=u: basin_grid(m, u, shape, settings=bs, **execution))
                 basins[(u, key)] = ds
                 dss.append((ds, f"{key}"))
             plots.save(plots.basin_panels(dss, f"u_c = {u:g} V"), out / fig)
-        rows = []
-        for (u, key), ds in basins.items():
-            f = json.loads(ds.attrs["fractions"])
-            rows.append([f"{u:g}", key, _pct(f["equilibrium"]), _pct(f["periodic"]), _pct(f.get("other"))])
-        results["basin_fractions"] = {f"{u:g}V_{k}": json.loads(ds.attrs["fractions"]) for (u, k), ds in basins.items()}
-        table = (["u_c [V]", "NES", "equilibrium (95 % CI)", "periodic (95 % CI)", "other"], rows)
-        sections.append(("Fig. 13: basins at 2 V (no NES, sets 1, 2, 3)", ["fig13.png"],
-                         f"Initial (omega_l, alpha) on a {shape[0]} x {shape[1]} grid, other states zero; blue "
-                         "equilibrium, red periodic. With every NES the equilibrium attracts the whole grid.",
-                         table))
-        sections.append(("Fig. 14: basins at 1.65 V (no NES, sets 1, 3)", ["fig14.png"],
-                         "Without NES the equilibrium is unstable (1.65 V < u_h2): everything ends on the cycle. "
-                         "With the NES the equilibrium is locally stable and has a basin.", None))
+            figures[u] = (keys, fig)
+        fractions = {(u, k): json.loads(ds.attrs["fractions"]) for (u, k), ds in basins.items()}
+        rows = [[f"{u:g}", key] + [_pct(f.get(kind)) for kind in ("equilibrium", "periodic", "unsettled", "complex",
+                                                                   "failed")]
+                for (u, key), f in fractions.items()]
+        results["basin_fractions"] = {f"{u:g}V_{k}": f for (u, k), f in fractions.items()}
+        table = (["u_c [V]", "NES", "equilibrium (95 % CI)", "periodic (95 % CI)", "unsettled", "complex",
+                  "failed"], rows)
+        grid_note = (f"Initial (omega_l, alpha) on a {shape[0]} x {shape[1]} grid, other states zero, "
+                     f"{prof.basin_t_end:g} s per run, steady state judged over the last {bs.tail:g} s; blue "
+                     "equilibrium, red periodic, grey unsettled (the transient has not ended), purple complex "
+                     "(bounded, non-repeating Poincare section). ")
+        for u, title in ((2.0, "Fig. 13: basins at 2 V (no NES, sets 1, 2, 3)"),
+                         (1.65, "Fig. 14: basins at 1.65 V (no NES, sets 1, 3)")):
+            keys, fig = figures[u]
+            sentences = []
+            for key in keys:
+                e = equilibrium(models[key], u)
+                sentences.append(f"{'no NES' if key == 'none' else 'NES ' + key}: the equilibrium is locally "
+                                 f"{'stable' if e.stable else 'unstable'} and attracts "
+                                 f"{_share(fractions[(u, key)], 'equilibrium')} of the grid, a periodic orbit "
+                                 f"{_share(fractions[(u, key)], 'periodic')}"
+                                 + _rest(fractions[(u, key)]))
+            sections.append(Section(title, [fig], grid_note + "; ".join(sentences) + ".",
+                                    table if u == 1.65 else None))
 
-    @stage("Figs. 15 and 16: wavelets and energy")
+    @stage(stage_names[4], "Figs. 15 and 16: wavelets and energy")
     def _():
         rows = []
+        captions = {}
         for u, key, fig, efig in ((2.0, "set1", "fig15.png", "energy15.png"), (1.5, "set2", "fig16.png", "energy16.png")):
             m = models[key]
             tr = cache.get(f"wavelet_traj_{u}_{key}", {"model": m.to_dict(), "u": u},
                            lambda m=m, u=u: simulate(m, u, 400.0, settings=SolverSettings(rtol=1e-11, atol=1e-13)))
             res = analyse(tr)
             b = energy_budget(tr)
+            s = classify(tr)
             plots.save(plots.scalogram_figure(res, f"u_c = {u:g} V, NES {key}"), out / fig)
             plots.save(plots.energy_figure(b, f"u_c = {u:g} V, NES {key}"), out / efig)
-            caps = "; ".join(f"{c['t_start']:.1f}-{c['t_end']:.1f} s" for c in res["capture_intervals"]) or "none"
-            rows.append([f"{u:g}", key, caps, f"{100 * b.nes_dissipated_share:.3f} %", f"{b.relative_residual:.1e}"])
-            results[f"wavelet_{key}"] = {"capture_intervals": res["capture_intervals"],
+            caps = res["capture_intervals"]
+            text = "; ".join(f"{c['ratio']} {c['t_start']:.1f}-{c['t_end']:.1f} s" for c in caps) or "none"
+            rows.append([f"{u:g}", key, s.kind, text, f"{100 * b.nes_dissipated_share:.3f} %",
+                         f"{b.relative_residual:.1e}"])
+            results[f"wavelet_{key}"] = {"steady": s.kind, "capture_intervals": caps,
                                          "nes_dissipated_share": b.nes_dissipated_share,
                                          "balance_residual": b.relative_residual}
-        table = (["u_c [V]", "NES", "resonance captures (1:1)", "motor work dissipated by the NES",
+            captured = sum(c["t_end"] - c["t_start"] for c in caps)
+            locked_to_end = bool(caps) and caps[-1]["t_end"] >= tr.t_final - 0.2 * (tr.t_final - tr.t[0])
+            when = ("" if not caps else " until the end of the run" if locked_to_end else
+                    f", during the transient ({captured:.1f} s in all)")
+            captions[key] = (f"Morlet scalograms and ridges of omega_l and omega_a over 400 s from rest. The run ends "
+                             f"on {describe(s)}. Resonance captures (frequencies locked, shaded): {text}{when}. The "
+                             f"NES dashpot dissipates {100 * b.nes_dissipated_share:.3f} % of the motor work; the "
+                             f"energy balance closes to {b.relative_residual:.1e}.")
+        table = (["u_c [V]", "NES", "steady state", "resonance captures", "motor work dissipated by the NES",
                   "energy balance residual"], rows)
-        sections.append(("Fig. 15: instantaneous frequencies at 2 V, set 1", ["fig15.png", "energy15.png"],
-                         "Morlet scalograms and ridges of omega_l and omega_a; the frequencies lock (resonance "
-                         "capture, shaded) during the transient, and the NES dashpot dissipates energy then.",
-                         table))
-        sections.append(("Fig. 16: instantaneous frequencies at 1.5 V, set 2", ["fig16.png", "energy16.png"],
-                         "A periodic steady state: the NES stays locked 1:1 onto the limit cycle.", None))
+        sections.append(Section("Fig. 15: instantaneous frequencies at 2 V, set 1", ["fig15.png", "energy15.png"],
+                                captions["set1"], table))
+        sections.append(Section("Fig. 16: instantaneous frequencies at 1.5 V, set 2", ["fig16.png", "energy16.png"],
+                                captions["set2"]))
 
-    @stage("Tables 4-6: parametric study")
+    @stage(stage_names[5], "Tables 4-6: parametric study")
     def _():
         rows = []
+        records = []
         u_grid = np.round(np.arange(0.3, 4.2001, prof.sweep_step), 10) if prof.study_brute_force else None
-        for param, entries in PAPER_TABLES_4_6.items():
-            for value, share, paper_x in entries:
+        entries = [(param, e) for param, es in paper.TABLES_4_6.items() for e in es]
+        with progress.task("Tables 4-6 rows", total=len(entries)) as rows_task:
+            for param, (value, share, paper_x) in entries:
                 m = Model(nes=NES_PRESETS["init"]).with_params(**{param: value})
 
                 def compute(m=m):
                     c3 = criterion3(m, bifurcation_diagram(Problem(m, "u"), DIAGRAM_RANGE, cont,
                                                            seeds=DIAGRAM_SEEDS))
                     iv = c3["stable_cycle_intervals"]
-                    row = {"X_continuation": iv[-1][1] if iv else None}
+                    row = {"X_continuation": iv[-1][1] if iv else None,
+                           "truncated": bool(c3.get("truncated", False))}
                     if u_grid is not None:
                         rng = periodic_range(sweep(m, u_grid, BatchSettings(), **execution))
                         row["X_brute_force"] = None if rng is None else rng[1]
                     return row
-                r = cache.get(f"study_{param}_{value}", {"model": m.to_dict(), "grid": None if u_grid is None
-                                                         else u_grid.tolist()}, compute)
+                r = cache.get(f"study_{param}_{value}", {"model": m.to_dict(), "settings": asdict(cont),
+                                                         "grid": None if u_grid is None else u_grid.tolist()},
+                              compute)
+                rows_task.advance()
                 xc, xb = r["X_continuation"], r.get("X_brute_force")
+                records.append({"param": param, "value": value, "share": share, "X_paper": paper_x,
+                                "X_continuation": xc, "X_brute_force": xb, "truncated": r.get("truncated", False),
+                                "difference": None if xc is None else xc - paper_x})
                 rows.append([param, f"{value:g}", share, f"{paper_x:.1f}", "-" if xc is None else f"{xc:.3f}",
                              "-" if xb is None else f"{xb:.1f}", "-" if xc is None else _diff(paper_x, xc)])
-        results["tables_4_6"] = [dict(zip(["param", "value", "share", "X_paper", "X_continuation",
-                                           "X_brute_force", "difference"], r)) for r in rows]
-        sections.append(("Tables 4-6: one NES parameter varied from Table 3", [],
-                         "X: voltage above which only stable equilibria remain (periodic solutions on "
-                         "[0.3, X] V). drillnes: upper end of the stable periodic orbits found by continuation"
-                         + (", and the largest u_c at which a brute-force sweep (up, down, from rest; "
-                            f"{prof.sweep_step:g} V grid) ends on a periodic orbit" if prof.study_brute_force else "")
-                         + ". Most rows agree within ~0.1 V. Rows that differ more (J_add = 2.5 %, c_a = 0.5x) have "
-                         "long-period multi-stick cycles; drillnes finds no stable cycle above its X there, by "
-                         "continuation or by sweeps.",
-                         (["parameter", "value", "multiple / share", "X paper [V]", "X continuation [V]",
-                           "X brute force [V]", "difference"], rows)))
+        results["tables_4_6"] = records
+        tol = paper.TABLES_4_6_CLOSE_V
+        close = [r for r in records if r["difference"] is not None and abs(r["difference"]) <= tol]
+        far = [r for r in records if r["difference"] is not None and abs(r["difference"]) > tol]
+        none = [r for r in records if r["difference"] is None]
+        caption = ("X: voltage above which only stable equilibria remain (periodic solutions on [0.3, X] V). "
+                   "drillnes: upper end of the stable periodic orbits found by continuation"
+                   + (", and the largest u_c at which a brute-force sweep (up, down, from rest; "
+                      f"{prof.sweep_step:g} V grid) ends on a periodic orbit" if prof.study_brute_force else "")
+                   + f". {len(close)} of {len(records)} rows agree with the paper within {tol:g} V.")
+        if far:
+            caption += " Farther apart: " + "; ".join(
+                f"{r['param']} = {r['value']:g} ({r['X_continuation']:.2f} V against {r['X_paper']:.1f} V)"
+                for r in far) + "."
+        if none:
+            caption += (" Continuation finds no stable cycle at all for " +
+                        "; ".join(f"{r['param']} = {r['value']:g}" for r in none) + ".")
+        truncated = [r for r in records if r["truncated"]]
+        if truncated:
+            caption += (" Branches stopped at the point limit for " +
+                        "; ".join(f"{r['param']} = {r['value']:g}" for r in truncated) +
+                        ": their X is a lower bound.")
+        sections.append(Section("Tables 4-6: one NES parameter varied from Table 3", [], caption,
+                                (["parameter", "value", "multiple / share", "X paper [V]", "X continuation [V]",
+                                  "X brute force [V]", "difference"], rows)))
 
-    @stage("Table 8: quantitative assessment")
+    table8: dict = {}
+
+    @stage(stage_names[6], "Table 8: quantitative assessment", needs=(stage_names[2],))
     def _():
         rows = []
-        table8 = {}
         for key in ("set1", "set3"):
             lin = linear_criteria(models[key])
             c3 = criterion3(models[key], diagrams[key])
             vals = {"criterion1": lin["criterion1"], "criterion2": lin["criterion2"], "criterion3": c3["criterion3"]}
             table8[key] = vals
             for c in ("criterion1", "criterion2", "criterion3"):
-                rows.append([c[-1], key, f"{PAPER_TABLE8[key][c]:.2f}", f"{vals[c]:.2f}",
-                             f"{vals[c] - PAPER_TABLE8[key][c]:+.2f}"])
+                rows.append([c[-1], key, f"{paper.TABLE8[key][c]:.2f}", f"{vals[c]:.2f}",
+                             f"{vals[c] - paper.TABLE8[key][c]:+.2f}"])
         results["table8"] = table8
-        sections.append(("Table 8: quantitative assessment of sets 1 and 3", [],
-                         "Criteria 1 and 2 from linear stability (Hopf points of the equilibria), criterion 3 from "
-                         "the bifurcation diagrams (share of [1.69, 3.83] V without stable limit cycles). The "
-                         "differences stay within ~0.5 percentage points: the published parameter values and "
-                         "diagrams are rounded.",
-                         (["criterion", "set", "paper [%]", "drillnes [%]", "difference [pp]"], rows)))
+        diffs = [abs(table8[k][c] - paper.TABLE8[k][c]) for k in table8 for c in table8[k]]
+        worst = max(diffs)
+        caption = ("Criteria 1 and 2 from linear stability (Hopf points of the equilibria), criterion 3 from the "
+                   "bifurcation diagrams (share of [1.69, 3.83] V without stable limit cycles). "
+                   f"The largest difference from the paper is {worst:.2f} percentage points"
+                   + (f", within the {paper.TABLE8_CLOSE_PP:g} pp that the rounding of the published parameters "
+                      "and of the published diagrams explains." if worst <= paper.TABLE8_CLOSE_PP else
+                      f", more than the {paper.TABLE8_CLOSE_PP:g} pp that rounding explains.")
+                   + " " + _truncation_note(results.get("branch_ends", {}), "set1")
+                   + " " + _truncation_note(results.get("branch_ends", {}), "set3"))
+        sections.append(Section("Table 8: quantitative assessment of sets 1 and 3", [], caption.strip(),
+                                (["criterion", "set", "paper [%]", "drillnes [%]", "difference [pp]"], rows)))
 
-    @stage("Beyond the paper: NES design")
+    @stage(stage_names[7], "Beyond the paper: NES design optimisation, robustness, tuned mass damper",
+           needs=(stage_names[2],))
     def _():
         from . import design
 
-        set1, set3 = design.evaluate(NES_PRESETS["set1"]), design.evaluate(NES_PRESETS["set3"])
-        opt = cache.get("optimize", {"budget": prof.opt_budget, "seed": 1, "beat": "set3"},
+        # The reference designs are scored on the very diagrams of Table 8: one value per quantity.
+        set1 = design.evaluate(NES_PRESETS["set1"], diagram=diagrams["set1"])
+        set3 = design.evaluate(NES_PRESETS["set3"], diagram=diagrams["set3"])
+        opt = cache.get("optimize", {"budget": prof.opt_budget, "seed": 1, "beat": asdict(set3)},
                         lambda: design.optimize(prof.opt_budget, 0.05, seed=1, workers=workers, scheduler=scheduler,
                                                 beat=set3))
         refs = {"set 1": (set1.mass_ratio, set1.globally_stable_range),
@@ -288,77 +464,153 @@ def reproduce(out_dir, profile: str = "full", workers: int | None = None, schedu
                                                      scheduler=scheduler))
             plots.save(plots.pareto_figure(free, refs), out / "pareto_free.png")
             results["pareto_free"] = free["pareto"]
-        best = design.best_design(opt, set3)
-        rows = [["set 1 (paper)", f"{100 * set1.mass_ratio:.2f}", f"{set1.criterion1:.2f}", f"{set1.criterion2:.2f}",
-                 f"{set1.criterion3:.2f}", f"{set1.globally_stable_range:.3f}", "-"],
-                ["set 3 (paper)", f"{100 * set3.mass_ratio:.2f}", f"{set3.criterion1:.2f}", f"{set3.criterion2:.2f}",
-                 f"{set3.criterion3:.2f}", f"{set3.globally_stable_range:.3f}", "-"]]
+
+        def row(name, s, verified="-"):
+            return [name, f"{100 * s.mass_ratio:.2f}", f"{s.criterion1:.2f}", f"{s.criterion2:.2f}",
+                    f"{s.criterion3:.2f}", f"{s.globally_stable_range:.3f}", verified]
+
+        rows = [row("set 1 (paper)", set1), row("set 3 (paper)", set3)]
+        results["design_references"] = {"set1": asdict(set1), "set3": asdict(set3)}
         images = ["pareto.png"] + (["pareto_free.png"] if prof.pareto_free else [])
-        best_nes = None
+        best = design.best_design(opt, set3)
+        best_score = None
+        sentences = [f"{len(opt['designs'])} designs evaluated; {len(opt['pareto'])} on the Pareto front."]
         if best is not None:
-            score = design.score_from_record(best)
-            check = cache.get("verify_best", {"best": [best["k_nl"], best["c_a"], best["mass_ratio"]]},
-                              lambda: design.verify(score, grid=max(8, prof.basin_grid // 3), **execution))
-            best_nes = NES(best["k_nl"], score.J_add, best["c_a"])
-            rows.append([f"best found (k_nl={best['k_nl']:.4g}, c_a={best['c_a']:.4g})",
-                         f"{100 * best['mass_ratio']:.2f}", f"{best['criterion1']:.2f}", f"{best['criterion2']:.2f}",
-                         f"{best['criterion3']:.2f}", f"{best['globally_stable_range']:.3f}",
-                         "yes" if check["verified"] else "NO"])
-            diag_best = cache.get("diagram_best", {"nes": asdict(best_nes)},
+            best_nes = NES(best["k_nl"], best["mass_ratio"] * preset().drillstring.J_tot, best["c_a"])
+            diag_best = cache.get("diagram_best", {"nes": asdict(best_nes), "settings": asdict(cont)},
                                   lambda: bifurcation_diagram(Problem(Model(nes=best_nes), "u"), DIAGRAM_RANGE, cont,
                                                               seeds=DIAGRAM_SEEDS))
+            best_score = design.evaluate(best_nes, diagram=diag_best)
+            check = cache.get("verify_best", {"score": asdict(best_score), "grid": max(8, prof.basin_grid // 3)},
+                              lambda: design.verify(best_score, grid=max(8, prof.basin_grid // 3), **execution))
+            best_score.verified = check["verified"]
+            rows.append(row(f"best found (k_nl={best['k_nl']:.4g}, c_a={best['c_a']:.4g})", best_score,
+                            "yes" if check["verified"] else "NO"))
             plots.save(plots.compare_diagrams({"best found": diag_best, "set 1": diagrams["set1"],
                                                "set 3": diagrams["set3"]}), out / "best_vs_sets.png")
             images.append("best_vs_sets.png")
+            beats = best_score.beats(set3)
+            sentences.append(
+                f"The best design found uses {100 * best_score.mass_ratio:.2f} % of J_tot and "
+                + ("beats set 3 on all three criteria" if beats else "does not beat set 3 on all three criteria "
+                   "when scored on the report's diagram")
+                + f" (criterion 3: {best_score.criterion3:.2f} % against {set3.criterion3:.2f} %); basin grids "
+                + ("confirm" if check["verified"] else "do NOT confirm") + " its globally stable range.")
+            results["best_design"] = {**asdict(best_score), "verification": check}
+        else:
+            sentences.append("No design found beats set 3 on all three criteria.")
         results["optimisation"] = {"budget": prof.opt_budget, "wall_s": opt["wall_s"], "pareto": opt["pareto"],
                                    "best_beating_set3": best, "designs_per_minute_per_core":
                                    opt["designs_per_minute_per_core"]}
-        for name, nes in (("set3", NES_PRESETS["set3"]),) + ((("best", best_nes),) if best_nes else ()):
+        for name, nes in (("set3", NES_PRESETS["set3"]),) + ((("best", NES(best_score.k_nl, best_score.J_add,
+                                                                          best_score.c_a)),) if best_score else ()):
             rob = cache.get(f"robustness_{name}", {"nes": asdict(nes), "n": prof.robust_n},
                             lambda nes=nes: design.robustness(nes, prof.robust_n, 0.05, seed=2, workers=workers,
                                                               scheduler=scheduler))
             plots.save(plots.robustness_figure(rob), out / f"robustness_{name}.png")
             images.append(f"robustness_{name}.png")
-            results[f"robustness_{name}"] = {k: rob[k] for k in ("criterion1", "criterion2", "criterion3",
-                                                                 "flagged", "share_losing_criterion3")}
+            summary = {k: rob[k] for k in ("criterion1", "criterion2", "criterion3", "flagged",
+                                           "share_losing_criterion3")}
+            results[f"robustness_{name}"] = summary
+            c3 = rob["criterion3"]
+            sentences.append(f"Robustness of {name} ({prof.robust_n} friction samples): criterion 3 "
+                             f"{c3['mean']:.1f} +- {c3['std']:.1f} % (min {c3['min']:.1f}); "
+                             f"{100 * rob['share_losing_criterion3']:.0f} % of the samples lose more than 5 pp"
+                             + ("; flagged as sensitive." if rob["flagged"] else "; not flagged."))
         tmd_abs = design.tuned_mass_damper(NES_PRESETS["set3"], 2.0)
-        tmd = cache.get("tmd", {"k_lin": tmd_abs.k_lin}, lambda: design.evaluate(tmd_abs))
-        rows.append([f"linear TMD, J_add and c_a of set 3, tuned to the 2 V cycle (k_lin={tmd_abs.k_lin:.4g})",
-                     f"{100 * tmd.mass_ratio:.2f}", f"{tmd.criterion1:.2f}", f"{tmd.criterion2:.2f}",
-                     f"{tmd.criterion3:.2f}", f"{tmd.globally_stable_range:.3f}", "-"])
+        tmd = cache.get("tmd", {"absorber": asdict(tmd_abs), "settings": asdict(cont)},
+                        lambda: design.evaluate(tmd_abs, settings=cont))
+        rows.append(row(f"linear TMD, J_add and c_a of set 3, tuned to the 2 V cycle (k_lin={tmd_abs.k_lin:.4g})",
+                        tmd))
         results["tmd"] = asdict(tmd)
-        sections.append(("Beyond the paper: NES design optimisation, robustness, tuned mass damper", images,
-                         f"Optuna multi-objective search ({prof.opt_budget} designs, seed 1, multivariate TPE) of "
-                         "(k_nl, J_add, c_a) with J_add <= 5 % of J_tot, constrained to beat set 3 on criteria 1-3: "
-                         "minimise the mass ratio, maximise the voltage range in [0, 3.83] V with globally stable "
-                         "equilibria (continuation; cheap linear screen first). "
-                         "'Verified' means basin grids at voltages in the claimed range reach the equilibrium "
-                         "everywhere. Robustness: 5 % standard deviation on T_sl, T_cbl, omega_sl, delta_sl, b_l.",
-                         (["design", "J_add / J_tot [%]", "criterion 1 [%]", "criterion 2 [%]", "criterion 3 [%]",
-                           "globally stable range [V]", "verified by basins"], rows)))
+        sentences.append(f"The linear TMD of the same inertia reaches criteria {tmd.criterion1:.2f} / "
+                         f"{tmd.criterion2:.2f} / {tmd.criterion3:.2f} % against set 3's {set3.criterion1:.2f} / "
+                         f"{set3.criterion2:.2f} / {set3.criterion3:.2f} %, and a globally stable range of "
+                         f"{tmd.globally_stable_range:.3f} V against {set3.globally_stable_range:.3f} V.")
+        sections.append(Section(
+            "Beyond the paper: NES design optimisation, robustness, tuned mass damper", images,
+            f"Optuna multi-objective search ({prof.opt_budget} designs, seed 1, multivariate TPE) of "
+            "(k_nl, J_add, c_a) with J_add <= 5 % of J_tot, constrained to beat set 3 on criteria 1-3: minimise the "
+            "mass ratio, maximise the voltage range in [0, 3.83] V with globally stable equilibria (continuation; "
+            "cheap linear screen first). Every row is scored on the report's own bifurcation diagrams. 'Verified' "
+            "means basin grids at voltages in the claimed range reach the equilibrium everywhere. Robustness: 5 % "
+            "standard deviation on T_sl, T_cbl, omega_sl, delta_sl, b_l. " + " ".join(sentences),
+            (["design", "J_add / J_tot [%]", "criterion 1 [%]", "criterion 2 [%]", "criterion 3 [%]",
+              "globally stable range [V]", "verified by basins"], rows)))
 
+    overall.__exit__(None, None, None)
     total = time.perf_counter() - t_start
     results["wall_s"] = total
     results["stage_wall_s"] = timings
     results["cache_hits"] = cache.hits
-    (out / "results.json").write_text(json.dumps(results, indent=1, default=_json_default))
-    (out / "index.html").write_text(_html(sections, results, prof))
+    results["cache_unreadable_recomputed"] = cache.recomputed_unreadable
+    results["failed_stages"] = failed
+    atomic_write_text(out / "results.json", json.dumps(results, indent=1, default=_json_default))
+    atomic_write_text(out / "index.html", _html(sections, results, prof))
     return results
 
 
-def _diff(paper: float, ours: float) -> str:
-    return f"{ours - paper:+.3f} V ({100 * (ours - paper) / paper:+.1f} %)"
+def _branch_ends(diagrams: dict) -> dict:
+    """For each diagram, how each periodic branch ended (``end_reason``, where continuation records it)."""
+    return {key: [getattr(b, "end_reason", None) for b in d.periodic] for key, d in diagrams.items()}
+
+
+def _truncation_note(ends: dict, key: str) -> str:
+    cut = [r for r in ends.get(key, []) if r == "max_points"]
+    if not cut:
+        return ""
+    who = "the diagram without NES" if key == "none" else f"set {key[-1]}'s diagram"
+    return (f"{len(cut)} periodic branch(es) of {who} stopped at the point limit: the stable-cycle ranges read "
+            "from it are lower bounds.")
+
+
+def _special_counts(diagram) -> dict:
+    counts: dict[str, int] = {}
+    for p in diagram.points:
+        if p["type"] not in ("branch_end", "hopf"):
+            counts[p["type"]] = counts.get(p["type"], 0) + 1
+    return dict(sorted(counts.items()))
+
+
+def _fig8_topology(diagram, named: dict) -> bool:
+    """Fig. 8's story: one periodic branch carrying both Hopf points and both discontinuous folds."""
+    if len(diagram.periodic) != 1:
+        return False
+    params = [p.param for p in diagram.periodic[0].points]
+    lo, hi = min(params), max(params)
+    # D and E are refined by bisection beyond the last computed orbits at the corners: allow 1 mV.
+    return all(lo - 1e-3 <= named[n]["u"] <= hi + 1e-3 for n in "BCDE")
+
+
+def _share(fractions: dict, kind: str) -> str:
+    f = fractions.get(kind)
+    if not f:
+        return "none"
+    lo, hi = f["ci95"]
+    if f["count"] == 0:
+        return "none"
+    return "all" if f["fraction"] == 1.0 else f"{100 * f['fraction']:.1f} % (95 % CI {100 * lo:.1f}-{100 * hi:.1f} %)"
+
+
+def _rest(fractions: dict) -> str:
+    parts = [f"{fractions[k]['count']} {k}" for k in ("unsettled", "complex", "failed")
+             if fractions.get(k, {}).get("count")]
+    return f" (runs left: {', '.join(parts)})" if parts else ""
+
+
+def _diff(paper_value: float, ours: float) -> str:
+    return f"{ours - paper_value:+.3f} V ({100 * (ours - paper_value) / paper_value:+.1f} %)"
 
 
 def _pct(entry) -> str:
-    if not entry:
+    if not entry or not entry.get("count"):
         return "-"
     lo, hi = entry["ci95"]
     return f"{100 * entry['fraction']:.1f} % ({100 * lo:.1f}-{100 * hi:.1f})"
 
 
 def _json_default(o):
-    if isinstance(o, (np.floating, np.integer)):
+    if isinstance(o, (np.floating, np.integer, np.bool_)):
         return o.item()
     if isinstance(o, np.ndarray):
         return o.tolist()
@@ -367,13 +619,10 @@ def _json_default(o):
 
 def _versions() -> dict:
     import matplotlib
-    import numba
-    import scipy
     import xarray
 
-    return {"drillnes": __version__, "python": platform.python_version(), "numpy": np.__version__,
-            "scipy": scipy.__version__, "numba": numba.__version__, "xarray": xarray.__version__,
-            "matplotlib": matplotlib.__version__, "platform": platform.platform()}
+    return {"drillnes": __version__, "drillnes source (sha256)": source_hash()[:16], **_library_versions(),
+            "xarray": xarray.__version__, "matplotlib": matplotlib.__version__, "platform": platform.platform()}
 
 
 def _table_html(headers, rows) -> str:
@@ -382,20 +631,29 @@ def _table_html(headers, rows) -> str:
     return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
 
 
-def _html(sections, results, prof: Profile) -> str:
+def _html(sections: list[Section], results: dict, prof: Profile) -> str:
     parts = []
     toc = []
-    for i, (title, images, note, table) in enumerate(sections):
+    for i, sec in enumerate(sections):
         anchor = f"s{i}"
-        toc.append(f'<li><a href="#{anchor}">{html.escape(title)}</a></li>')
-        imgs = "".join(f'<img src="{html.escape(im)}" alt="{html.escape(title)}">' for im in images)
-        tab = _table_html(*table) if table else ""
-        parts.append(f'<section id="{anchor}"><h2>{html.escape(title)}</h2><p>{html.escape(note)}</p>{imgs}{tab}'
-                     "</section>")
+        mark = " (FAILED)" if sec.error else ""
+        toc.append(f'<li><a href="#{anchor}">{html.escape(sec.title + mark)}</a></li>')
+        if sec.error:
+            parts.append(f'<section id="{anchor}" class="failed"><h2>{html.escape(sec.title)}: not computed</h2>'
+                         f'<p class="error">This stage failed: <code>{html.escape(sec.error)}</code></p></section>')
+            continue
+        imgs = "".join(f'<img src="{html.escape(im)}" alt="{html.escape(sec.title)}">' for im in sec.images)
+        tab = _table_html(*sec.table) if sec.table else ""
+        parts.append(f'<section id="{anchor}"><h2>{html.escape(sec.title)}</h2><p>{html.escape(sec.caption)}</p>'
+                     f"{imgs}{tab}</section>")
+    failed = results["failed_stages"]
+    banner = ("" if not failed else '<p class="error"><b>Incomplete report:</b> ' + html.escape(
+        f"{len(failed)} stage(s) failed: {', '.join(failed)}.") + "</p>")
     versions = _table_html(["package", "version"], sorted(_versions().items()))
-    stage_rows = [[k, f"{v:.1f}"] for k, v in results["stage_wall_s"].items()]
+    stage_rows = [[k, f"{v:.1f}", "FAILED" if k in failed else "ok"] for k, v in results["stage_wall_s"].items()]
     cmd = " ".join(shlex.quote(a) for a in (["drillnes"] + sys.argv[1:] if sys.argv and "drillnes" in sys.argv[0]
                                             else ["drillnes", "reproduce"]))
+    hits = ", ".join(results["cache_hits"]) or "none"
     return f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><title>drillnes: reproduction of Viguie et al. (2009)</title>
 <style>
@@ -405,8 +663,10 @@ table {{ border-collapse: collapse; margin: 0.8em 0; font-size: 0.9em; }}
 th, td {{ border: 1px solid #bbb; padding: 0.25em 0.6em; text-align: left; }}
 th {{ background: #eef; }}
 section {{ margin-bottom: 2.5em; }}
+.error {{ color: #a00; }}
 </style></head><body>
 <h1>Using passive nonlinear targeted energy transfer to stabilize drill-string systems: reproduced</h1>
+{banner}
 <p>Viguie, Kerschen, Golinval, McFarland, Bergman, Vakakis, van de Wouw, Mech. Syst. Signal Process. (2009),
 recomputed by drillnes {html.escape(__version__)}. Profile <b>{prof.name}</b>; total wall time
 <b id="wall">{results['wall_s']:.1f} s</b>. Erratum used: T_fu(omega_u) in Eq. (12) (the paper prints its argument
@@ -414,9 +674,9 @@ as alpha' + omega_l).</p>
 <ul>{''.join(toc)}</ul>
 {''.join(parts)}
 <section><h2>How this report was made</h2>
-<p>Command: <code>{html.escape(cmd)}</code>. Stored results are reused when the stage, its inputs, the profile and
-the drillnes version are unchanged (cache hits this run: {html.escape(', '.join(results['cache_hits']) or 'none')}).</p>
-{_table_html(['stage', 'wall time [s]'], stage_rows)}
+<p>Command: <code>{html.escape(cmd)}</code>. Stored results are reused only when the stage, its inputs, the profile,
+drillnes's source (hashed) and the numerical libraries are unchanged (cache hits this run: {html.escape(hits)}).</p>
+{_table_html(['stage', 'wall time [s]', 'status'], stage_rows)}
 {versions}
 </section>
 <script>

@@ -16,17 +16,26 @@ min of omega_l and the state at the Poincare section omega_l = omega_eq.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
+import multiprocessing
 import os
+import re
+import signal
+import socket
+import sys
 import tempfile
+import threading
+import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from . import progress as _progress
 from .integrate import IntegrationError, SolverSettings, simulate
-from .model import Model, ParameterError
+from .model import Model, ParameterError, SetupError
 from .steady import classify
 
 #: Codes of the steady-state kinds (:mod:`drillnes.steady`) in batch results; "failed": the run stopped
@@ -104,86 +113,267 @@ def _job_hash(model: Model, u_values, x0s, settings: BatchSettings) -> str:
 
 
 def _save_chunk(directory: Path, index: int, data: dict) -> None:
+    from .io import default_mode
+
     fd, tmp = tempfile.mkstemp(dir=directory, prefix=f".chunk_{index:06d}.", suffix=".npz")
     os.close(fd)
-    np.savez(tmp, **data)
-    os.replace(tmp, directory / f"chunk_{index:06d}.npz")
+    try:
+        np.savez(tmp, **data)
+        os.chmod(tmp, default_mode())
+        os.replace(tmp, directory / f"chunk_{index:06d}.npz")
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
 
 
-def scheduler_address(scheduler: str | None) -> str | None:
-    return scheduler or os.environ.get("DRILLNES_SCHEDULER") or None
+class CheckpointWarning(UserWarning):
+    """A checkpoint file could not be read; its trajectories are computed again."""
+
+
+def _load_chunk(path: Path, rows: int, n_states: int) -> dict:
+    """A checkpoint chunk, checked to hold every field for ``rows`` trajectories (else an exception)."""
+    with open(path, "rb") as fh:  # our own handle: np.load leaks its own when the file is not a zip archive
+        with np.load(fh, allow_pickle=False) as z:
+            data = {k: z[k] for k in z.files}
+    for k in SCALAR_FIELDS + VECTOR_FIELDS:
+        if k not in data:
+            raise ValueError(f"field {k!r} missing")
+        shape = (rows,) if k in SCALAR_FIELDS else (rows, n_states)
+        if data[k].shape != shape:
+            raise ValueError(f"field {k!r} has shape {data[k].shape}, expected {shape}")
+    return data
+
+
+def _open_checkpoint(directory: Path, job: str, bounds, n_states: int) -> dict[int, dict]:
+    """Prepare a checkpoint directory for ``job`` and load its readable chunks; an unreadable chunk (or
+    manifest) gives a CheckpointWarning and is computed again."""
+    import warnings
+
+    if directory.exists() and not directory.is_dir():
+        raise ParameterError(f"checkpoint directory {str(directory)!r} is a file; name a directory")
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ParameterError(f"cannot create checkpoint directory {str(directory)!r}: {exc.strerror}") from None
+    manifest = directory / "manifest.json"
+    results: dict[int, dict] = {}
+    trusted = True
+    if manifest.exists():
+        try:
+            previous = json.loads(manifest.read_text()).get("job")
+        except (OSError, ValueError, AttributeError) as exc:
+            warnings.warn(f"checkpoint manifest {str(manifest)!r} is unreadable ({exc}); computing every chunk "
+                          "again", CheckpointWarning, stacklevel=3)
+            trusted = False
+        else:
+            if previous != job:
+                raise ParameterError(f"checkpoint directory {str(directory)!r} belongs to a different job; "
+                                     "remove it or choose another")
+    from .io import atomic_write_text
+
+    atomic_write_text(manifest, json.dumps({"job": job, "chunks": len(bounds),
+                                            "chunk_size": bounds[0][1] - bounds[0][0] if bounds else 0}))
+    if not trusted:
+        return results
+    for i, (a, b) in enumerate(bounds):
+        f = directory / f"chunk_{i:06d}.npz"
+        if not f.exists():
+            continue
+        try:
+            results[i] = _load_chunk(f, b - a, n_states)
+        except Exception as exc:  # any unreadable chunk (truncated, not a zip, wrong contents) is redone
+            warnings.warn(f"checkpoint chunk {str(f)!r} is unreadable ({type(exc).__name__}: {exc}); computing it "
+                          "again", CheckpointWarning, stacklevel=3)
+    return results
+
+
+# Dask scheduler addresses: [scheme://]host[:port], as distributed accepts them.
+_SCHEMES = ("tcp", "tls", "ws", "wss", "ucx")
+_ADDRESS = re.compile(r"^(?:(?P<scheme>[A-Za-z]+)://)?(?P<host>\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.-]+)"
+                      r"(?::(?P<port>[0-9]{1,5}))?/?$")
+#: Seconds allowed to reach a Dask scheduler before giving up.
+CONNECT_TIMEOUT = 5.0
+
+
+def scheduler_address(scheduler: str | None = None) -> str | None:
+    """The Dask scheduler to use: ``scheduler``, else the ``DRILLNES_SCHEDULER`` environment variable, else
+    None (local processes). A malformed address raises ParameterError."""
+    source = "scheduler address"
+    if not scheduler:
+        scheduler = os.environ.get("DRILLNES_SCHEDULER") or None
+        source = "DRILLNES_SCHEDULER"
+    if scheduler is None:
+        return None
+    text = str(scheduler).strip()
+    m = _ADDRESS.match(text)
+    if m is None or (m["scheme"] or "tcp").lower() not in _SCHEMES or (m["port"] and not 0 < int(m["port"]) < 65536):
+        raise ParameterError(f"{source} {scheduler!r} is not a Dask scheduler address (tcp://HOST:PORT)")
+    return text
+
+
+def require_distributed():
+    """The ``distributed`` module, or a SetupError naming the extra to install."""
+    try:
+        import distributed
+    except ImportError:
+        raise SetupError("a Dask scheduler needs the distributed package: pip install 'drillnes[dask]'") from None
+    return distributed
+
+
+def check_scheduler(address: str, timeout: float = CONNECT_TIMEOUT) -> None:
+    """Fail fast with a SetupError when a tcp:// or tls:// scheduler accepts no connection within ``timeout``."""
+    m = _ADDRESS.match(address)
+    if m is None or (m["scheme"] or "tcp").lower() not in ("tcp", "tls"):
+        return
+    host, port = m["host"].strip("[]"), int(m["port"] or 8786)
+    try:
+        socket.create_connection((host, port), timeout=timeout).close()
+    except OSError as exc:
+        reason = exc.strerror or str(exc) or type(exc).__name__
+        raise SetupError(f"cannot reach the Dask scheduler at {address}: {reason}") from None
+
+
+@contextlib.contextmanager
+def dask_client(address: str):
+    """A distributed Client of the scheduler at ``address``; SetupError when it cannot be had."""
+    distributed = require_distributed()
+    check_scheduler(address)
+    try:
+        client = distributed.Client(address, timeout=f"{CONNECT_TIMEOUT:g}s")
+    except (OSError, TimeoutError) as exc:
+        raise SetupError(f"cannot connect to the Dask scheduler at {address}: {exc}") from None
+    except ValueError as exc:
+        raise ParameterError(f"scheduler address {address!r}: {exc}") from None
+    with client:
+        yield client
+
+
+def _worker_init(main_pid: int, pdeathsig: bool, start_method: str = "fork") -> None:
+    """Initializer of local worker processes: they die with the process that started them, even when it is
+    killed with SIGKILL (Linux: PR_SET_PDEATHSIG; everywhere: a watchdog thread that polls the parent), and
+    they ignore SIGINT (a Ctrl-C reaches the whole process group; the parent stops the pool itself)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # a forked worker inherits the command line's handler
+    parent = os.getppid()
+    if start_method == "fork" and parent != main_pid:
+        os._exit(1)  # forked by main_pid, which is gone already (else the parent is a fork server)
+    if pdeathsig and sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGKILL), 0, 0, 0)  # PR_SET_PDEATHSIG = 1
+        except (OSError, AttributeError):
+            pass
+
+    def orphaned() -> bool:
+        if os.getppid() != parent:
+            return True
+        try:
+            os.kill(main_pid, 0)
+        except ProcessLookupError:
+            return True
+        except OSError:
+            pass
+        return False
+
+    if orphaned():
+        os._exit(1)
+
+    def watch():
+        while not orphaned():
+            time.sleep(0.25)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="drillnes-parent-watchdog", daemon=True).start()
+
+
+def _stop_pool(pool) -> None:
+    """Stop a process pool now: cancel what has not started, terminate (then kill) the running workers."""
+    procs = list((getattr(pool, "_processes", None) or {}).values())
+    for proc in procs:
+        if proc.is_alive():
+            proc.terminate()
+    pool.shutdown(wait=False, cancel_futures=True)
+    for proc in procs:
+        proc.join(timeout=3)
+        if proc.is_alive():
+            proc.kill()
+            proc.join(timeout=1)
+
+
+@contextlib.contextmanager
+def local_pool(max_workers: int):
+    """A process pool whose workers die with this process (SIGKILL included) and which is stopped at once,
+    workers terminated, when the enclosed code raises (an error, Ctrl-C)."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    context = multiprocessing.get_context()
+    # PR_SET_PDEATHSIG fires when the *thread* that forked the worker ends: only trust it from the main thread.
+    pool = ProcessPoolExecutor(max_workers=max_workers, mp_context=context, initializer=_worker_init,
+                               initargs=(os.getpid(), threading.current_thread() is threading.main_thread(),
+                                         context.get_start_method()))
+    try:
+        yield pool
+    except BaseException:
+        _stop_pool(pool)
+        raise
+    pool.shutdown(wait=True)
 
 
 def run_batch(model: Model, u_values, x0s, settings: BatchSettings = BatchSettings(), *, workers: int | None = None,
               scheduler: str | None = None, checkpoint_dir: str | os.PathLike | None = None,
               progress: bool = False, description: str = "trajectories") -> dict:
-    """Summaries for trajectories (u_values[i], x0s[i]), in input order."""
+    """Summaries for trajectories (u_values[i], x0s[i]), in input order.
+
+    Progress (trajectories done) goes to the reporter installed by :func:`drillnes.progress.reporting`
+    (``progress`` is ignored; it is kept for old callers). With ``checkpoint_dir`` a rerun loads the finished
+    chunks and computes only the others; it says how many of each through :func:`drillnes.progress.message`."""
     u_values = np.asarray(u_values, dtype=float).ravel()
     x0s = np.asarray(x0s, dtype=float).reshape(u_values.size, model.n_states)
     size = int(settings.chunk_size)
     bounds = [(i, min(i + size, u_values.size)) for i in range(0, u_values.size, size)]
+    address = scheduler_address(scheduler)
     results: dict[int, dict] = {}
     directory = None
     if checkpoint_dir is not None:
         directory = Path(checkpoint_dir)
-        directory.mkdir(parents=True, exist_ok=True)
-        job = _job_hash(model, u_values, x0s, settings)
-        manifest = directory / "manifest.json"
-        if manifest.exists() and json.loads(manifest.read_text()).get("job") != job:
-            raise ParameterError(f"checkpoint directory {str(directory)!r} belongs to a different job; "
-                                 "remove it or choose another")
-        manifest.write_text(json.dumps({"job": job, "chunks": len(bounds), "chunk_size": size}))
-        for i in range(len(bounds)):
-            f = directory / f"chunk_{i:06d}.npz"
-            if f.exists():
-                with np.load(f) as z:
-                    results[i] = {k: z[k] for k in z.files}
+        results = _open_checkpoint(directory, _job_hash(model, u_values, x0s, settings), bounds, model.n_states)
+        if results:
+            _progress.message(f"{description}: {len(results)} of {len(bounds)} chunks loaded from "
+                              f"{str(directory)!r}, computing {len(bounds) - len(results)}")
     todo = [i for i in range(len(bounds)) if i not in results]
     md = model.to_dict()
 
-    def done(i, data):
-        results[i] = data
-        if directory is not None:
-            _save_chunk(directory, i, data)
+    with _progress.task(description, total=int(u_values.size),
+                        completed=sum(bounds[i][1] - bounds[i][0] for i in results)) as task:
+        def done(i, data):
+            results[i] = data
+            if directory is not None:
+                _save_chunk(directory, i, data)
+            task.advance(bounds[i][1] - bounds[i][0])
 
-    import sys
-
-    from rich.console import Console
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
-
-    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
-                  console=Console(stderr=True), disable=not (progress and sys.stderr.isatty()),
-                  transient=True) as bar:
-        task = bar.add_task(description, total=u_values.size, completed=sum(
-            bounds[i][1] - bounds[i][0] for i in results))
-        address = scheduler_address(scheduler)
         if not todo:
             pass
         elif address:
-            from distributed import Client, as_completed
+            with dask_client(address) as client:
+                from distributed import as_completed
 
-            with Client(address) as client:
                 futures = {client.submit(run_chunk, md, u_values[a:b], x0s[a:b], settings, pure=False): i
                            for i, (a, b) in ((i, bounds[i]) for i in todo)}
                 for fut in as_completed(futures):
-                    i = futures[fut]
-                    done(i, fut.result())
-                    bar.advance(task, bounds[i][1] - bounds[i][0])
+                    done(futures[fut], fut.result())
         elif (workers or os.cpu_count() or 1) <= 1 or len(todo) == 1:
             for i in todo:
                 a, b = bounds[i]
                 done(i, run_chunk(md, u_values[a:b], x0s[a:b], settings))
-                bar.advance(task, b - a)
         else:
-            from concurrent.futures import ProcessPoolExecutor, as_completed as done_futures
+            from concurrent.futures import as_completed as done_futures
 
-            with ProcessPoolExecutor(max_workers=workers or os.cpu_count()) as pool:
+            with local_pool(min(len(todo), workers or os.cpu_count() or 1)) as pool:
                 futures = {pool.submit(run_chunk, md, u_values[bounds[i][0]:bounds[i][1]],
                                        x0s[bounds[i][0]:bounds[i][1]], settings): i for i in todo}
                 for fut in done_futures(futures):
-                    i = futures[fut]
-                    done(i, fut.result())
-                    bar.advance(task, bounds[i][1] - bounds[i][0])
+                    done(futures[fut], fut.result())
     out = {k: np.concatenate([results[i][k] for i in range(len(bounds))]) for k in SCALAR_FIELDS + VECTOR_FIELDS}
     out["u_c"] = u_values
     out["x0"] = x0s
@@ -354,11 +544,13 @@ def sweep(model: Model, u_values, settings: BatchSettings = BatchSettings(), ext
     for direction, order in (("up", np.arange(u_values.size)), ("down", np.arange(u_values.size)[::-1])):
         x = np.zeros(n)
         rows = [None] * u_values.size
-        for i in order:
-            r = summarize_trajectory(model, u_values[i], x, settings)
-            rows[i] = r
-            if np.all(np.isfinite(r["final_state"])):
-                x = r["final_state"]
+        with _progress.task(f"sweep {direction}: voltages", total=int(u_values.size)) as task:
+            for i in order:
+                r = summarize_trajectory(model, u_values[i], x, settings)
+                rows[i] = r
+                if np.all(np.isfinite(r["final_state"])):
+                    x = r["final_state"]
+                task.advance()
         runs[direction] = rows
     names = ["up", "down", "rest"] + [f"extra_{i}" for i in range(1, len(fresh))]
     fields = ("kind", "wl_max", "wl_min", "period", "stick_fraction")

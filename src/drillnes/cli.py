@@ -5,16 +5,21 @@ from __future__ import annotations
 import functools
 import json
 import math
+import os
+import signal
 import sys
+import threading
+import warnings
+from contextvars import ContextVar
 from pathlib import Path
 from typing import Annotated, Optional
 
 import numpy as np
 import typer
 
-from . import __version__
+from . import __version__, progress
 from .integrate import IntegrationError, SolverSettings, simulate as _simulate
-from .model import NES_PRESETS, Model, ParameterError, nes_from_spec, preset
+from .model import NES_PRESETS, U_RANGE, Model, ParameterError, SetupError, check_voltage, nes_from_spec, preset
 
 NES_PRESETS_SET3 = NES_PRESETS["set3"]
 
@@ -26,16 +31,76 @@ class CliError(Exception):
     """A user error reported as one line with exit code 2."""
 
 
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM, handled like Ctrl-C."""
+
+
+def _raise_terminated(signum, frame):
+    raise _Terminated()
+
+
+#: What a command says on an interruption about continuing (set by the command, see :func:`_on_interrupt`).
+_interrupt_hint: ContextVar[Optional[str]] = ContextVar("drillnes_interrupt_hint", default=None)
+
+
+def _on_interrupt(hint: str) -> None:
+    """Say ``hint`` (how to continue) if the running command is interrupted."""
+    _interrupt_hint.set(hint)
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None):
+    typer.echo(f"drillnes: warning: {message}", err=True)
+
+
+def _fail(text: str):
+    typer.echo(f"drillnes: error: {text}", err=True)
+    raise typer.Exit(2)
+
+
 def _errors(fn):
-    """Turn user errors into one line on stderr and exit code 2, with no traceback."""
+    """Run a command inside a progress reporter (stderr) and turn user and environment errors into one line on
+    stderr and exit code 2, with no traceback; an interruption (Ctrl-C, SIGTERM) says how to continue and exits
+    with 130 (143). ``DRILLNES_DEBUG=1`` lets the exceptions through, with their tracebacks."""
 
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
+        token = _interrupt_hint.set(None)
+        previous = None
+        if threading.current_thread() is threading.main_thread():
+            previous = signal.signal(signal.SIGTERM, _raise_terminated)
+        debug = os.environ.get("DRILLNES_DEBUG", "") not in ("", "0")
         try:
-            return fn(*args, **kwargs)
-        except (ParameterError, IntegrationError, CliError) as exc:
-            typer.echo(f"drillnes: error: {exc}", err=True)
-            raise typer.Exit(2) from None
+            with warnings.catch_warnings(), progress.reporting():
+                from .batch import CheckpointWarning
+
+                warnings.showwarning = _show_warning
+                warnings.simplefilter("always", CheckpointWarning)  # work done again: always said
+                return fn(*args, **kwargs)
+        except KeyboardInterrupt as exc:
+            hint = _interrupt_hint.get()
+            typer.echo("drillnes: interrupted" + (f"; {hint}" if hint else ""), err=True)
+            raise typer.Exit(143 if isinstance(exc, _Terminated) else 130) from None
+        except (ParameterError, IntegrationError, SetupError, CliError) as exc:
+            if debug:
+                raise
+            _fail(str(exc))
+        except MemoryError:
+            if debug:
+                raise
+            _fail("out of memory: ask for less (a shorter --t-end, a larger --dt, a coarser --grid)")
+        except OSError as exc:
+            if debug:
+                raise
+            _fail((exc.strerror or str(exc) or type(exc).__name__) + (f": {exc.filename!r}" if exc.filename else ""))
+        except ValueError as exc:
+            # A numerical routine refusing these inputs (e.g. a root bracket that does not exist for them).
+            if debug:
+                raise
+            _fail(f"cannot compute this case: {exc} (DRILLNES_DEBUG=1 shows where)")
+        finally:
+            if previous is not None:
+                signal.signal(signal.SIGTERM, previous)
+            _interrupt_hint.reset(token)
 
     return wrapper
 
@@ -61,16 +126,125 @@ def _floats(text: Optional[str], what: str) -> Optional[list[float]]:
     return vals
 
 
-def _output_path(path: Optional[Path], what: str) -> Optional[Path]:
-    """Check an output path can be written before any work is done."""
+FIGURE = {".png": "PNG", ".svg": "SVG", ".pdf": "PDF"}
+NETCDF = {".nc": "netCDF"}
+DATASET = {".nc": "netCDF", ".zarr": "zarr"}
+JSON = {".json": "JSON"}
+
+
+def _output_path(path: Optional[Path], what: str, formats: Optional[dict] = None) -> Optional[Path]:
+    """Check an output path can be written, and in a format its extension names, before any work is done.
+    ``formats`` (extension -> name) defaults to figures for ``--plot`` options and netCDF otherwise."""
     if path is None:
         return None
+    if formats is None:
+        formats = FIGURE if what.endswith("plot") else NETCDF
+    suffix = path.suffix.lower()
+    if suffix not in formats:
+        names = ", ".join(f"{ext} ({name})" for ext, name in formats.items())
+        raise CliError(f"{what}: {str(path)!r} has an unknown extension; use {names}")
+    if suffix == ".zarr":
+        from .io import require_zarr
+
+        require_zarr()
     parent = path.resolve().parent
     if not parent.is_dir():
         raise CliError(f"{what}: directory {str(parent)!r} does not exist")
-    if path.exists() and path.is_dir():
+    if path.exists() and path.is_dir() and suffix != ".zarr":
         raise CliError(f"{what}: {str(path)!r} is a directory")
     return path
+
+
+def _voltage(u: float, what: str = "--u") -> float:
+    """A voltage option, within the range every command accepts (:data:`drillnes.model.U_RANGE`)."""
+    return check_voltage(u, what)
+
+
+def _execution(workers: Optional[int], scheduler: Optional[str]) -> dict:
+    """Check --workers and the Dask scheduler (--scheduler or DRILLNES_SCHEDULER: well formed, the distributed
+    package installed, the scheduler reachable) before any work; the execution keywords of the library."""
+    from .batch import check_scheduler, require_distributed, scheduler_address
+
+    if workers is not None and workers < 1:
+        raise CliError(f"--workers must be >= 1, got {workers}")
+    address = scheduler_address(scheduler)
+    if address:
+        require_distributed()
+        check_scheduler(address)
+    return {"workers": workers, "scheduler": address}
+
+
+#: Upper bounds of what one simulated second adds to a trajectory's buffers besides its samples: switching
+#: events and records of the Poincare section and of omega_l's extrema. Runs over U_RANGE, with and without
+#: NES, store at most ~0.5 of each per second; the bounds leave a factor 4.
+EVENTS_PER_S = 2.0
+RECORDS_PER_S = 2.0
+
+
+def _available_memory() -> Optional[int]:
+    """Bytes of memory available to this process (MemAvailable, within a cgroup limit), None if unknown."""
+    avail = None
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    avail = int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        try:
+            avail = os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+        except (ValueError, OSError, AttributeError):
+            avail = None
+    try:
+        limit = Path("/sys/fs/cgroup/memory.max").read_text().strip()
+        if limit != "max":
+            used = int(Path("/sys/fs/cgroup/memory.current").read_text())
+            room = int(limit) - used
+            avail = room if avail is None else min(avail, room)
+    except (OSError, ValueError):
+        pass
+    return avail
+
+
+def _size(n: float) -> str:
+    for unit in ("B", "kB", "MB", "GB", "TB", "PB"):
+        if n < 1000 or unit == "PB":
+            return f"{n:.3g} {unit}"
+        n /= 1000
+    return f"{n:.3g} B"
+
+
+def trajectory_memory(n_states: int, t_end: float, samples: float, quadratures: bool = True) -> float:
+    """Bytes one simulation to ``t_end`` with ``samples`` saved samples needs at its peak: the kernel's sample
+    buffers (time, extended state, disc modes) and the trajectory's copies of them, and the event and record
+    buffers, which grow with t_end (doubled when full: up to 3x while growing)."""
+    m = n_states + (4 if quadratures else 0)           # extended state: the energy quadratures ride along
+    per_sample = 8 + 8 * m + 2 + (8 + 8 * m + 2)        # t_eval, y, modes; then the Trajectory's copies
+    per_event = 8 + 3 + 8 * m
+    per_record = 8 + 1 + 8 * m
+    return samples * per_sample + 3 * t_end * (EVENTS_PER_S * per_event + RECORDS_PER_S * per_record)
+
+
+def _check_memory(need: float, t_end: float, advice: str) -> None:
+    """Refuse a request whose memory estimate exceeds what is available, before allocating anything."""
+    avail = _available_memory()
+    if avail is not None and need > 0.8 * avail:
+        raise CliError(f"--t-end {t_end:g} s would need about {_size(need)} of memory, more than the "
+                       f"{_size(avail)} available; {advice}")
+
+
+def _check_simulation_memory(model: Model, t_end: float, dt: float, runs: int = 1, extra_per_sample: float = 0.0):
+    samples = math.floor(t_end / dt) + 1
+    need = runs * (trajectory_memory(model.n_states, t_end, samples) + samples * extra_per_sample)
+    _check_memory(need, t_end, "shorten --t-end or raise --dt")
+
+
+def _check_batch_memory(model: Model, settings, workers: Optional[int], n_trajectories: int):
+    """Batches keep only the tail window of each trajectory, but events still grow with t_end."""
+    samples = settings.tail / settings.sample_dt + 1
+    parallel = max(1, min(n_trajectories, workers or os.cpu_count() or 1))
+    per_run = trajectory_memory(model.n_states, settings.t_end, samples, quadratures=False)
+    _check_memory(parallel * per_run + n_trajectories * 8 * (6 + 2 * model.n_states), settings.t_end,
+                  "shorten --t-end")
 
 
 def _jsonable(v):
@@ -95,8 +269,9 @@ def _print_json(obj) -> None:
 
 
 NES_HELP = "NES: none, init, set1, set2, set3, or K,J,C (k_nl [N m/rad^3], J_add [kg m^2], c_a [N m s/rad])"
+U_HELP = f"in [{U_RANGE[0]:g}, {U_RANGE[1]:g}] V, the range of every command (see drillnes.model.U_RANGE)"
 # Options shared by several commands.
-VoltageOption = Annotated[float, typer.Option("--u", help="input voltage u_c [V]")]
+VoltageOption = Annotated[float, typer.Option("--u", help=f"input voltage u_c [V], {U_HELP}")]
 NesOption = Annotated[Optional[str], typer.Option("--nes", help=NES_HELP)]
 ModelOption = Annotated[Optional[Path], typer.Option("--model", help="model TOML file")]
 JsonOption = Annotated[bool, typer.Option("--json", help="print one JSON object")]
@@ -123,8 +298,7 @@ def simulate(
     from .steady import classify
 
     m = _model(nes, model)
-    if not math.isfinite(u):
-        raise CliError(f"--u must be finite, got {u}")
+    u = _voltage(u)
     if not (math.isfinite(t_end) and t_end > 0):
         raise CliError(f"--t-end must be > 0, got {t_end}")
     if not (math.isfinite(dt) and dt > 0):
@@ -133,6 +307,7 @@ def simulate(
     settings = SolverSettings(method=method, rtol=rtol, atol=atol, eta=eta)
     out = _output_path(out, "--out")
     plot = _output_path(plot, "--plot")
+    _check_simulation_memory(m, t_end, dt)
     traj = _simulate(m, u, t_end, x, settings=settings, dt=dt)
     steady = classify(traj)
     if out is not None:
@@ -164,7 +339,7 @@ def simulate(
 @app.command()
 @_errors
 def compare(
-    u: float = typer.Option(2.0, "--u", help="input voltage u_c [V]"),
+    u: VoltageOption = 2.0,
     nes: str = typer.Option("set1", "--nes", help=NES_HELP),
     model: Optional[Path] = typer.Option(None, "--model", help="model TOML file (its drill string is used)"),
     t_end: float = typer.Option(400.0, "--t-end", help="end time [s]"),
@@ -179,9 +354,11 @@ def compare(
     with_nes = Model(base.drillstring, nes_from_spec(nes))
     if with_nes.nes is None:
         raise CliError("--nes must name an NES for a comparison")
+    u = _voltage(u)
     if not (math.isfinite(t_end) and t_end > 0):
         raise CliError(f"--t-end must be > 0, got {t_end}")
     plot = _output_path(plot, "--plot")
+    _check_simulation_memory(with_nes, t_end, 0.01, runs=2)
     runs = [_simulate(mm, u, t_end) for mm in (base, with_nes)]
     steadies = [classify(r) for r in runs]
     plots.save(plots.time_series(runs, ["no NES", f"NES {nes}"]), plot)
@@ -200,8 +377,8 @@ def compare(
 def equilibria(
     nes: NesOption = None,
     model: ModelOption = None,
-    u_min: float = typer.Option(0.0, "--u-min", help="[V]"),
-    u_max: float = typer.Option(4.2, "--u-max", help="[V]"),
+    u_min: float = typer.Option(0.0, "--u-min", help=f"[V], {U_HELP}"),
+    u_max: float = typer.Option(4.2, "--u-max", help=f"[V], {U_HELP}"),
     n: int = typer.Option(421, "--n", help="number of sampled voltages"),
     plot: Optional[Path] = typer.Option(None, "--plot", help="write the equilibrium branch figure"),
     as_json: JsonOption = False,
@@ -210,6 +387,7 @@ def equilibria(
     from . import equilibria as eq
 
     m = _model(nes, model)
+    u_min, u_max = _voltage(u_min, "--u-min"), _voltage(u_max, "--u-max")
     if n < 2:
         raise CliError(f"--n must be >= 2, got {n}")
     plot = _output_path(plot, "--plot")
@@ -250,8 +428,7 @@ def periodic(
     from .periodic import ShootingError, find_periodic_orbit, shoot
 
     m = _model(nes, model)
-    if not math.isfinite(u) or u < 0:
-        raise CliError(f"--u must be finite and >= 0, got {u}")
+    u = _voltage(u)
     guess = _floats(x0, "--x0")
     if (guess is None) != (period is None):
         raise CliError("give both --x0 and --period as a guess, or neither")
@@ -369,11 +546,14 @@ def fig12(
 
     plot = _output_path(plot, "--plot")
     diagrams = {}
-    for key in ("none", "set1", "set2", "set3"):
-        diagrams[key] = bifurcation_diagram(Problem(preset("tue", key), "u"), DIAGRAM_RANGE, seeds=DIAGRAM_SEEDS)
-        if not as_json:
-            typer.echo(f"{key}: stable limit cycles for u_c in {diagrams[key].stable_cycle_intervals()} "
-                       f"({diagrams[key].wall_s:.1f} s)")
+    with progress.task("Fig. 12: bifurcation diagrams", total=4) as task:
+        for key in ("none", "set1", "set2", "set3"):
+            diagrams[key] = bifurcation_diagram(Problem(preset("tue", key), "u"), DIAGRAM_RANGE,
+                                                seeds=DIAGRAM_SEEDS)
+            task.advance()
+            if not as_json:
+                typer.echo(f"{key}: stable limit cycles for u_c in {diagrams[key].stable_cycle_intervals()} "
+                           f"({diagrams[key].wall_s:.1f} s)")
     plots.save(plots.fig12(diagrams), plot)
     if as_json:
         _print_json({k: _diagram_json(d) for k, d in diagrams.items()})
@@ -398,7 +578,9 @@ def criteria(
     m = _model(nes, model)
     if m.nes is None:
         raise CliError("criteria need an NES (--nes)")
-    c = compute(m, confirm=confirm, workers=workers, scheduler=scheduler)
+    execution = _execution(workers, scheduler)
+    with progress.task(f"criteria 1-3 of NES {nes}" + (" with the brute-force check" if confirm else "")):
+        c = compute(m, confirm=confirm, **execution)
     result = {k: c[k] for k in ("criterion1", "criterion2", "criterion3")}
     result["stable_cycle_intervals"] = c["stable_cycle_intervals"]
     result["unstable_equilibrium_intervals"] = c["unstable_intervals"]
@@ -464,13 +646,24 @@ def basins(
     from .batch import BatchSettings, basin_grid, basin_stability as stability
 
     m = _model(nes, model)
+    u = _voltage(u)
     shape = _grid(grid)
     wl, al = _pair(wl_range, "--wl-range"), _pair(alpha_range, "--alpha-range")
     if not (math.isfinite(t_end) and t_end > 0):
         raise CliError(f"--t-end must be > 0, got {t_end}")
+    if chunk_size < 1:
+        raise CliError(f"--chunk-size must be >= 1, got {chunk_size}")
+    if basin_stability < 0:
+        raise CliError(f"--basin-stability must be >= 0, got {basin_stability}")
+    if resume is not None and resume.exists() and not resume.is_dir():
+        raise CliError(f"--resume: {str(resume)!r} is a file; name a checkpoint directory (created if missing)")
     settings = BatchSettings(t_end=t_end, tail=min(75.0, 0.25 * t_end), chunk_size=chunk_size)
-    plot, out = _output_path(plot, "--plot"), _output_path(out, "--out")
-    execution = {"workers": workers, "scheduler": scheduler, "progress": not as_json}
+    plot, out = _output_path(plot, "--plot"), _output_path(out, "--out", DATASET)
+    execution = _execution(workers, scheduler)
+    _check_batch_memory(m, settings, workers, shape[0] * shape[1] + basin_stability)
+    _on_interrupt(f"rerun the same command to continue from the chunks finished in {str(resume)!r}"
+                  if resume is not None else "nothing was kept: rerun with --resume DIR to keep finished chunks "
+                  "and continue after an interruption")
     ds = basin_grid(m, u, shape, wl, al, settings, checkpoint_dir=resume, **execution)
     result = {"u_c": u, "grid": list(shape), "fractions": {k: v["fraction"] for k, v in
                                                            json.loads(ds.attrs["fractions"]).items()},
@@ -505,7 +698,7 @@ def basins(
 def sweep_command(
     nes: NesOption = None,
     model: ModelOption = None,
-    u_range: str = typer.Option("0.2,4.2", "--u-range", help="voltage range A,B [V]"),
+    u_range: str = typer.Option("0.2,4.2", "--u-range", help=f"voltage range A,B [V], {U_HELP}"),
     n: int = typer.Option(41, "--n", help="number of voltages"),
     t_end: float = typer.Option(300.0, "--t-end", help="length of each run [s]"),
     workers: WorkersOption = None,
@@ -521,13 +714,16 @@ def sweep_command(
 
     m = _model(nes, model)
     lo, hi = _pair(u_range, "--u-range")
+    lo, hi = _voltage(lo, "--u-range"), _voltage(hi, "--u-range")
     if n < 2:
         raise CliError(f"--n must be >= 2, got {n}")
     if not (math.isfinite(t_end) and t_end > 0):
         raise CliError(f"--t-end must be > 0, got {t_end}")
     plot, out = _output_path(plot, "--plot"), _output_path(out, "--out")
-    ds = sweep(m, np.linspace(lo, hi, n), BatchSettings(t_end=t_end, tail=min(75.0, 0.25 * t_end)),
-               workers=workers, scheduler=scheduler, progress=not as_json)
+    execution = _execution(workers, scheduler)
+    settings = BatchSettings(t_end=t_end, tail=min(75.0, 0.25 * t_end))
+    _check_batch_memory(m, settings, workers, 3 * n)
+    ds = sweep(m, np.linspace(lo, hi, n), settings, **execution)
     if out is not None:
         from .io import write_netcdf
 
@@ -537,7 +733,10 @@ def sweep_command(
         from .continuation import Problem, bifurcation_diagram
         from .study import DIAGRAM_SEEDS
 
-        diagram = bifurcation_diagram(Problem(m, "u"), (lo, hi), seeds=DIAGRAM_SEEDS) if with_branches else None
+        diagram = None
+        if with_branches:
+            with progress.task("sweep: continuation branches under it"):
+                diagram = bifurcation_diagram(Problem(m, "u"), (lo, hi), seeds=DIAGRAM_SEEDS)
         plots.save(plots.sweep_figure(ds, diagram), plot)
     rng = periodic_range(ds)
     result = {"u_c": ds["u_c"].values, "runs": list(ds["run"].values),
@@ -567,19 +766,22 @@ def study(
     for p in params:
         if p not in PAPER_TABLES_4_6:
             raise CliError(f"--param must be k_nl, J_add, c_a or all, got {p!r}")
+    execution = _execution(workers, scheduler)
     u_grid = np.round(np.arange(0.3, 4.2001, 0.1), 10) if brute_force else None
     rows = []
-    for p in params:
-        for value, share, paper_x in PAPER_TABLES_4_6[p]:
-            row = study_row(p, value, u_grid, {"workers": workers, "scheduler": scheduler})
-            row.update({"share": share, "X_paper": paper_x})
-            rows.append(row)
-            if not as_json:
-                xc = row["X_continuation"]
-                xb = row.get("X_brute_force")
-                typer.echo(f"{p:>6} = {value:<9g} ({share:>6}): X paper {paper_x:.1f} V | continuation "
-                           f"{'-' if xc is None else f'{xc:.3f}'} V | brute force "
-                           f"{'-' if xb is None else f'{xb:.1f}'} V")
+    with progress.task("Tables 4-6: rows", total=sum(len(PAPER_TABLES_4_6[p]) for p in params)) as task:
+        for p in params:
+            for value, share, paper_x in PAPER_TABLES_4_6[p]:
+                row = study_row(p, value, u_grid, execution)
+                row.update({"share": share, "X_paper": paper_x})
+                rows.append(row)
+                task.advance()
+                if not as_json:
+                    xc = row["X_continuation"]
+                    xb = row.get("X_brute_force")
+                    typer.echo(f"{p:>6} = {value:<9g} ({share:>6}): X paper {paper_x:.1f} V | continuation "
+                               f"{'-' if xc is None else f'{xc:.3f}'} V | brute force "
+                               f"{'-' if xb is None else f'{xb:.1f}'} V")
     if as_json:
         _print_json({"rows": rows})
 
@@ -605,6 +807,7 @@ def wavelet(
     from .wavelet import CaptureSettings, analyse
 
     m = _model(nes, model)
+    u = _voltage(u)
     if not (math.isfinite(t_end) and t_end > 0):
         raise CliError(f"--t-end must be > 0, got {t_end}")
     if not (math.isfinite(dt) and 0 < dt < t_end / 8):
@@ -613,6 +816,8 @@ def wavelet(
         raise CliError("need --n-freq >= 3, --tolerance > 0 and --min-duration >= 0")
     x = _floats(x0, "--x0")
     plot, energy_plot = _output_path(plot, "--plot"), _output_path(energy_plot, "--energy-plot")
+    # Each analysed signal (omega_l, omega_a) holds an n_freq x samples complex scalogram, plus FFT work space.
+    _check_simulation_memory(m, t_end, dt, extra_per_sample=3 * 2 * 16 * n_freq)
     traj = _simulate(m, u, t_end, x, dt=dt, settings=SolverSettings(rtol=1e-11, atol=1e-13))
     res = analyse(traj, n_freq, CaptureSettings(tolerance=tolerance, min_duration=min_duration))
     budget = energy_budget(traj)
@@ -670,21 +875,36 @@ def optimize(
         raise CliError(f"--budget must be >= 1, got {budget}")
     if not (0 < max_mass_ratio <= 0.2):
         raise CliError(f"--max-mass-ratio must be in (0, 0.2], got {max_mass_ratio}")
-    plot, out = _output_path(plot, "--plot"), _output_path(out, "--out")
+    plot, out = _output_path(plot, "--plot"), _output_path(out, "--out", JSON)
     if storage is not None:
-        _output_path(storage, "--storage")
-    reference = None if beat == "none" else design.evaluate(nes_from_spec(beat))
-    res = design.optimize(budget, max_mass_ratio, seed, None if storage is None else str(storage), workers=workers,
-                          scheduler=scheduler, progress=None if as_json else lambda m: typer.echo(m, err=True),
-                          sampler=sampler, beat=reference)
-    set3 = design.evaluate(NES_PRESETS_SET3)
+        if storage.exists() and storage.is_dir():
+            raise CliError(f"--storage: {str(storage)!r} is a directory; name a journal file")
+        if not storage.resolve().parent.is_dir():
+            raise CliError(f"--storage: directory {str(storage.resolve().parent)!r} does not exist")
+    if sampler not in ("tpe", "nsga2"):
+        raise CliError(f"--sampler must be tpe or nsga2, got {sampler!r}")
+    execution = _execution(workers, scheduler)
+    _on_interrupt(f"rerun the same command to continue from the designs kept in {str(storage)!r}"
+                  if storage is not None else "nothing was kept: rerun with --storage FILE to keep finished "
+                  "designs and continue after an interruption")
+    reference = None
+    if beat != "none":
+        with progress.task(f"reference design {beat}: criteria"):
+            reference = design.evaluate(nes_from_spec(beat))
+    res = design.optimize(budget, max_mass_ratio, seed, None if storage is None else str(storage),
+                          sampler=sampler, beat=reference, **execution)
+    with progress.task("set 3: criteria"):
+        set3 = design.evaluate(NES_PRESETS_SET3)
     best = design.best_design(res, set3)
     res["best_beating_set3"] = best
     if verify_best:
-        for d in res["pareto"] + ([best] if best is not None else []):
-            if d.get("criterion3") is not None and "verified" not in d:
-                d["verified"] = design.verify(design.score_from_record(d), workers=workers,
-                                              scheduler=scheduler)["verified"]
+        todo = [d for d in res["pareto"] + ([best] if best is not None else [])
+                if d.get("criterion3") is not None and "verified" not in d]
+        with progress.task("basin checks of the Pareto designs", total=len(todo)) as task:
+            for d in todo:
+                if "verified" not in d:  # the best design may be on the Pareto front too
+                    d["verified"] = design.verify(design.score_from_record(d), **execution)["verified"]
+                task.advance()
     if out is not None:
         design.save_json(res, out)
     if plot is not None:
@@ -736,7 +956,7 @@ def robustness(
     if n < 2 or not (0 < rel_std < 0.3):
         raise CliError("need --n >= 2 and 0 < --rel-std < 0.3")
     plot = _output_path(plot, "--plot")
-    res = design.robustness(m.nes, n, rel_std, seed, workers=workers, scheduler=scheduler)
+    res = design.robustness(m.nes, n, rel_std, seed, **_execution(workers, scheduler))
     if plot is not None:
         from . import plots
 
@@ -755,7 +975,8 @@ def robustness(
 @_errors
 def tmd(
     nes: NesOption = "set3",
-    u_tune: float = typer.Option(2.0, "--u-tune", help="voltage whose limit-cycle frequency the TMD is tuned to"),
+    u_tune: float = typer.Option(2.0, "--u-tune", help=f"voltage whose limit-cycle frequency the TMD is tuned "
+                                                        f"to [V], {U_HELP}"),
     as_json: JsonOption = False,
 ):
     """Compare an NES with a linear tuned mass damper of the same inertia and dashpot (Table 8 criteria)."""
@@ -764,6 +985,7 @@ def tmd(
     m = _model(nes, None)
     if m.nes is None:
         raise CliError("tmd needs an NES to compare with (--nes)")
+    u_tune = _voltage(u_tune, "--u-tune")
     absorber = design.tuned_mass_damper(m.nes, u_tune)
     a, b = design.evaluate(m.nes), design.evaluate(absorber)
     result = {"u_tune": u_tune, "tmd_k_lin": absorber.k_lin,
@@ -795,6 +1017,8 @@ def reproduce(
         raise CliError(f"--out: directory {str(parent)!r} does not exist")
     if out.exists() and not out.is_dir():
         raise CliError(f"--out: {str(out)!r} is not a directory")
+    scheduler = _execution(workers, scheduler)["scheduler"]
+    _on_interrupt(f"rerun the same command to continue: finished stages are cached in {str(out / 'cache')!r}")
     res = run(out, "quick" if quick else "full", workers, scheduler, progress=lambda m: typer.echo(m, err=True))
     t8 = res["table8"]
     typer.echo(f"report written to {out / 'index.html'} in {res['wall_s']:.1f} s")
@@ -821,6 +1045,20 @@ def friction(
 def version():
     """Print the drillnes version."""
     typer.echo(__version__)
+
+
+def _print_version(value: bool) -> None:
+    if value:
+        typer.echo(__version__)
+        raise typer.Exit()
+
+
+@app.callback()
+def _main_options(
+    show_version: bool = typer.Option(False, "--version", callback=_print_version, is_eager=True,
+                                      help="print the drillnes version and exit"),
+):
+    pass
 
 
 def main() -> None:

@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import progress as _progress
 from .continuation import ContinuationSettings, Problem, bifurcation_diagram
 from .model import NES, DrillString, Model, ParameterError
 from .study import CRITERION2_RANGE, DIAGRAM_RANGE, DIAGRAM_SEEDS, criterion3, linear_criteria
@@ -101,10 +102,13 @@ def verify(score: DesignScore, grid: int = 12, n_voltages: int = 3, **execution)
     start = max([1.69] + [b for _, b in score.stable_cycle_intervals])
     voltages = np.linspace(start + 0.05, 3.8, n_voltages)
     checks = []
-    for u in voltages:
-        ds = basin_grid(model, float(u), (grid, grid), **execution)
-        f = json.loads(ds.attrs["fractions"])
-        checks.append({"u_c": float(u), "equilibrium_fraction": f["equilibrium"]["fraction"]})
+    with _progress.task(f"basin check of k_nl={score.k_nl:.4g}, J_add={score.J_add:.4g}, c_a={score.c_a:.4g}: "
+                        "voltages", total=len(voltages)) as task:
+        for u in voltages:
+            ds = basin_grid(model, float(u), (grid, grid), **execution)
+            f = json.loads(ds.attrs["fractions"])
+            checks.append({"u_c": float(u), "equilibrium_fraction": f["equilibrium"]["fraction"]})
+            task.advance()
     ok = all(c["equilibrium_fraction"] == 1.0 for c in checks)
     score.verified = ok
     return {"checks": checks, "verified": ok}
@@ -169,6 +173,28 @@ def optimize(budget: int = 200, max_mass_ratio: float = 0.05, seed: int = 0, sto
     t0 = time.perf_counter()
     levels = {"linear": 0.0, "continuation": 0.0}
     counts = {"linear": 0, "continuation": 0}
+    n_complete = len([t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE])
+    if n_complete:
+        _progress.message(f"optimisation: {min(n_complete, budget)} of {budget} designs loaded from {storage}")
+    with _progress.task("optimisation: designs", total=budget, completed=min(n_complete, budget)) as task:
+        _ask_evaluate_tell(study, budget, batch, lo_m, max_mass_ratio, screen, beat, workers, scheduler, levels,
+                           counts, progress, task)
+    wall = time.perf_counter() - t0
+    complete = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
+    designs = [{"number": t.number, "k_nl": t.params["k_nl"], "c_a": t.params["c_a"],
+                "mass_ratio": t.params["mass_ratio"], **t.user_attrs} for t in complete]
+    pareto = sorted(({"number": t.number, **t.params, **t.user_attrs, "mass_ratio": t.values[0],
+                      "globally_stable_range": t.values[1]} for t in study.best_trials), key=lambda d: d["mass_ratio"])
+    rate = {lvl: (60.0 * counts[lvl] / levels[lvl] if levels[lvl] > 0 else None) for lvl in levels}
+    return {"seed": seed, "budget": budget, "max_mass_ratio": max_mass_ratio, "designs": designs,
+            "pareto": pareto, "wall_s": wall, "evaluated": counts, "designs_per_minute_per_core": rate}
+
+
+def _ask_evaluate_tell(study, budget, batch, lo_m, max_mass_ratio, screen, beat, workers, scheduler, levels,
+                       counts, progress, task) -> None:
+    """optimize's loop: ask a batch of trials, evaluate them in parallel, tell them back in trial order."""
+    import optuna
+
     while len([t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]) < budget:
         done = len([t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE])
         k = min(batch, budget - done)
@@ -176,7 +202,12 @@ def optimize(budget: int = 200, max_mass_ratio: float = 0.05, seed: int = 0, sto
         params = [{"k_nl": t.suggest_float("k_nl", *BOUNDS["k_nl"], log=True),
                    "c_a": t.suggest_float("c_a", *BOUNDS["c_a"], log=True),
                    "mass_ratio": t.suggest_float("mass_ratio", lo_m, max_mass_ratio)} for t in trials]
-        scores = _map(_evaluate_trial, params, screen, workers, scheduler)
+        try:
+            scores = _map(_evaluate_trial, params, screen, workers, scheduler, task)
+        except BaseException:
+            for t in trials:  # an interruption leaves no RUNNING trial behind in the journal
+                study.tell(t, state=optuna.trial.TrialState.FAIL)
+            raise
         for t, s in zip(trials, scores):
             for key in ("criterion1", "criterion2", "criterion3", "globally_stable_range", "level", "wall_s"):
                 t.set_user_attr(key, s[key])
@@ -190,33 +221,40 @@ def optimize(budget: int = 200, max_mass_ratio: float = 0.05, seed: int = 0, sto
             study.tell(t, [s["mass_ratio"], s["globally_stable_range"] or 0.0])
         if progress is not None:
             progress(f"{done + k}/{budget} designs")
-    wall = time.perf_counter() - t0
-    complete = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
-    designs = [{"number": t.number, "k_nl": t.params["k_nl"], "c_a": t.params["c_a"],
-                "mass_ratio": t.params["mass_ratio"], **t.user_attrs} for t in complete]
-    pareto = sorted(({"number": t.number, **t.params, **t.user_attrs, "mass_ratio": t.values[0],
-                      "globally_stable_range": t.values[1]} for t in study.best_trials), key=lambda d: d["mass_ratio"])
-    rate = {lvl: (60.0 * counts[lvl] / levels[lvl] if levels[lvl] > 0 else None) for lvl in levels}
-    return {"seed": seed, "budget": budget, "max_mass_ratio": max_mass_ratio, "designs": designs,
-            "pareto": pareto, "wall_s": wall, "evaluated": counts, "designs_per_minute_per_core": rate}
 
 
-def _map(fn, params, screen, workers, scheduler):
-    """Evaluate trials in parallel, results in input order."""
-    from .batch import scheduler_address
+def _map(fn, params, screen, workers, scheduler, task=None):
+    """Evaluate ``fn(p, screen)`` for every p in parallel (local processes or Dask), results in input order;
+    ``task`` (a :func:`drillnes.progress.task`) advances as each finishes."""
+    from .batch import dask_client, local_pool, scheduler_address
+
+    results = [None] * len(params)
+
+    def finished(i, value):
+        results[i] = value
+        if task is not None:
+            task.advance()
 
     address = scheduler_address(scheduler)
     if address:
-        from distributed import Client
+        with dask_client(address) as client:
+            from distributed import as_completed
 
-        with Client(address) as client:
-            return client.gather([client.submit(fn, p, screen, pure=False) for p in params])
+            futures = {client.submit(fn, p, screen, pure=False): i for i, p in enumerate(params)}
+            for fut in as_completed(futures):
+                finished(futures[fut], fut.result())
+        return results
     if (workers or 2) <= 1 or len(params) == 1:
-        return [fn(p, screen) for p in params]
-    from concurrent.futures import ProcessPoolExecutor
+        for i, p in enumerate(params):
+            finished(i, fn(p, screen))
+        return results
+    from concurrent.futures import as_completed as done_futures
 
-    with ProcessPoolExecutor(max_workers=min(len(params), workers or 2)) as pool:
-        return list(pool.map(fn, params, [screen] * len(params)))
+    with local_pool(min(len(params), workers or 2)) as pool:
+        futures = {pool.submit(fn, p, screen): i for i, p in enumerate(params)}
+        for fut in done_futures(futures):
+            finished(futures[fut], fut.result())
+    return results
 
 
 def best_design(result: dict, reference: DesignScore | None = None) -> dict | None:
@@ -243,8 +281,10 @@ def robustness(nes: NES, n: int = 20, rel_std: float = 0.05, seed: int = 0, drop
         z = np.clip(rng.standard_normal(len(FRICTION_UNCERTAIN)), -3, 3)
         samples.append({k: getattr(nominal, k) * (1 + rel_std * zi) for k, zi in zip(FRICTION_UNCERTAIN, z)})
     tasks = [{"nes": asdict(nes), "friction": s} for s in samples]
-    scores = _map(_robust_sample, tasks, None, workers, scheduler)
-    nominal_score = evaluate(nes, "continuation", settings=settings)
+    with _progress.task("robustness: friction samples", total=n + 1) as task:
+        scores = _map(_robust_sample, tasks, None, workers, scheduler, task)
+        nominal_score = evaluate(nes, "continuation", settings=settings)
+        task.advance()
     out = {"design": asdict(nes), "n": n, "rel_std": rel_std, "seed": seed, "nominal": asdict(nominal_score),
            "samples": [{**t["friction"], **{k: s[k] for k in ("criterion1", "criterion2", "criterion3")}}
                        for t, s in zip(tasks, scores)]}

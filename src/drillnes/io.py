@@ -17,7 +17,7 @@ import xarray as xr
 
 from . import __version__
 from .integrate import QUADRATURE_NAMES, Trajectory
-from .model import STATE_UNITS, Model, ParameterError
+from .model import STATE_UNITS, Model, ParameterError, SetupError
 
 
 def load_model(path: str | os.PathLike) -> Model:
@@ -50,12 +50,33 @@ def save_model(model: Model, path: str | os.PathLike) -> None:
     atomic_write_text(Path(path), model_to_toml(model))
 
 
+def current_umask() -> int:
+    """The process's file-creation mask (read without changing it where /proc allows)."""
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError, IndexError):
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+def default_mode(directory: bool = False) -> int:
+    """Permissions of a new file (or directory) under the user's umask, as open() or mkdir() would give."""
+    return (0o777 if directory else 0o666) & ~current_umask()
+
+
 def _atomic(path: Path, write) -> None:
-    """Call ``write(tmp)`` on a temporary file beside ``path``, then rename it: a failure leaves nothing."""
+    """Call ``write(tmp)`` on a temporary file beside ``path``, then rename it: a failure (or an interruption)
+    leaves nothing. The file gets the user's umask like any new file (``mkstemp`` alone would make it 0600)."""
     fd, tmp = tempfile.mkstemp(dir=path.parent if str(path.parent) else ".", prefix=f".{path.name}.", suffix=".tmp")
     os.close(fd)
     try:
         write(tmp)
+        os.chmod(tmp, default_mode())
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
@@ -72,21 +93,31 @@ def write_netcdf(ds: xr.Dataset, path: str | os.PathLike) -> None:
     _atomic(Path(path), lambda tmp: ds.to_netcdf(tmp, engine="h5netcdf"))
 
 
+def require_zarr() -> None:
+    """Raise a SetupError naming the extra to install when the optional zarr package is missing."""
+    try:
+        import zarr  # noqa: F401
+    except ImportError:
+        raise SetupError("writing .zarr needs the zarr package: pip install 'drillnes[zarr]'") from None
+
+
 def write_dataset(ds: xr.Dataset, path: str | os.PathLike) -> None:
     """Write netCDF, or zarr when the path ends in ``.zarr`` (large grids; needs the ``zarr`` package)."""
     path = Path(path)
     if path.suffix != ".zarr":
         write_netcdf(ds, path)
         return
-    try:
-        import zarr  # noqa: F401
-    except ImportError:
-        raise ParameterError("writing .zarr needs the zarr package (pip install zarr)") from None
+    require_zarr()
     import shutil
 
     tmp = Path(tempfile.mkdtemp(dir=path.parent if str(path.parent) else ".", prefix=f".{path.name}."))
     try:
-        ds.to_zarr(tmp / "store.zarr", mode="w")
+        import warnings
+
+        with warnings.catch_warnings():  # zarr 3 notes that consolidated metadata is an extension; xarray wants it
+            warnings.filterwarnings("ignore", message="Consolidated metadata", category=UserWarning)
+            ds.to_zarr(tmp / "store.zarr", mode="w")
+        os.chmod(tmp / "store.zarr", default_mode(directory=True))
         if path.exists():
             shutil.rmtree(path)
         os.replace(tmp / "store.zarr", path)

@@ -56,6 +56,31 @@ class ParameterError(ValueError):
     """A model parameter, preset name or model file is invalid."""
 
 
+class SetupError(RuntimeError):
+    """The environment cannot carry out a valid request: a missing optional package, an unreachable Dask
+    scheduler, not enough memory. (The command line reports it like a ParameterError: one line, exit 2.)"""
+
+
+#: Admissible input voltage u_c [V] of every command and study. Below 0: the motor would drive the string
+#: backwards; the equilibria, Hopf points, continuation and criteria are defined for u_c >= 0 only (the friction
+#: laws are odd, so a negative voltage only mirrors a positive one). Above 50 V (ten times the TU/e set-up's
+#: range, speeds near 90 rad/s): far outside the range where the friction laws of Table 2 were identified
+#: (u_c up to about 5 V), so results there would be extrapolation without physical meaning.
+U_RANGE = (0.0, 50.0)
+
+
+def check_voltage(u_c, name: str = "u_c") -> float:
+    """``u_c`` as a float within :data:`U_RANGE`, or a ParameterError naming ``name``."""
+    try:
+        u = float(u_c)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{name} must be a number, got {u_c!r}") from None
+    lo, hi = U_RANGE
+    if not (math.isfinite(u) and lo <= u <= hi):
+        raise ParameterError(f"{name} must be in [{lo:g}, {hi:g}] V (drillnes.model.U_RANGE), got {u:g}")
+    return u
+
+
 @dataclass(frozen=True)
 class Param:
     """Description of one parameter: unit, meaning and admissible sign."""

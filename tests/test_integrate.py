@@ -1,12 +1,18 @@
 """Event-driven integration of the inclusion: physics of the 2 V case, agreement with the switch model,
-convergence, energy balance."""
+convergence, energy balance, events inside a step (grazing), near-tangential and tangential events, regression
+pins derived from shooting."""
 
 import numpy as np
 import pytest
 
 from drillnes import IntegrationError, preset, simulate
+from drillnes import _kernels as K
+from drillnes.batch import KIND_CODES, BatchSettings, summarize_trajectory
+from drillnes.continuation import ContinuationSettings, PeriodicPoint, Problem, refine_boundary
 from drillnes.energy import energy_budget
 from drillnes.equilibria import equilibrium, slipping_equilibrium_speed
+from drillnes.integrate import SolverSettings, flow_with_monodromy, vector_field
+from drillnes.periodic import find_periodic_orbit
 from drillnes.steady import classify
 
 
@@ -144,3 +150,198 @@ def test_reversal_followed_by_a_quick_stick_is_located_inside_the_step():
     # During the backward creep the applied torque really exceeded the static limit at the reversal.
     d = preset().drillstring
     assert abs(-d.k_theta * ev.state[i][0]) > d.T_sl
+
+
+# ------------------------------------------------------------------------------------------ regression pins
+
+@pytest.fixture(scope="module")
+def shooting_2v():
+    """The 2 V stick-slip cycle without NES by shooting (Newton on (x0, T) with the saltation monodromy)."""
+    return find_periodic_orbit(preset(), 2.0)
+
+
+def test_2v_regression_pins_from_shooting(stick_slip_2v, shooting_2v):
+    """Regression pins for the 2 V limit cycle without NES (period ~5.0968 s, max omega_l ~8.606 rad/s). The
+    reference values are not copied from an earlier output: they are derived here by shooting, which solves
+    phi_T(x0) = x0 directly and does not depend on the long simulation's transient. The simulation from rest
+    (default tolerances) must land on that orbit to ~1e-9."""
+    o = shooting_2v
+    assert o.residual < 1e-11 and abs(o.trivial_multiplier - 1.0) < 1e-6
+    s = classify(stick_slip_2v)
+    # Regression pins: period, max omega_l and stick fraction of the simulated cycle = the shooting values.
+    assert s.period == pytest.approx(o.period, rel=1e-9)
+    assert s.wl_max == pytest.approx(o.wl_max, rel=1e-8)
+    assert s.stick_fraction == pytest.approx(o.stick_fraction, rel=1e-8)
+    # Regression pin: the time between consecutive stick onsets of the lower disc is the shooting period.
+    ev = stick_slip_2v.events
+    onsets = ev.t[(ev.disc == 1) & (ev.new_mode == K.STICK) & (ev.t > s.tail_start)]
+    assert np.allclose(np.diff(onsets), o.period, rtol=1e-9, atol=0)
+    # Nothing on this orbit is tangential or needs the special event paths.
+    st = stick_slip_2v.stats
+    assert st["tangential_events"] == 0 and st["surface_exits"] == 0
+
+
+# ----------------------------------------------------------------------------------- grazing inside a step
+
+@pytest.mark.slow
+def test_set1_grazing_point_does_not_depend_on_the_step_limit():
+    """The stable stick-slip cycles with NES set 1 end at a grazing (about 1.8047 V): there the stick phase of
+    the lower disc shrinks to nothing and the orbit becomes slip-only. Near it omega_l dips through zero for
+    microseconds, often with omega_l > 0 at both ends of a solver step; the dip is found from the minimum of
+    omega_l inside the step. The grazing point, refined by natural-parameter shooting
+    (continuation.refine_boundary), must not depend on the largest step allowed."""
+    m = preset(nes="set1")
+    o = find_periodic_orbit(m, 1.7, x0=[-4.0, 0.0, 0.0, 0.0, 0.0])
+    assert o.stable and o.wl_min == 0.0
+    prob = Problem(m, "u")
+    found = {}
+    for h_max in (np.inf, 0.02, 0.005):
+        solver = SolverSettings(rtol=1e-10, atol=1e-12, h_max=h_max)
+        flow = flow_with_monodromy(m, 1.7, o.x0, o.period, solver)
+        start = PeriodicPoint(1.7, o.x0, o.period, o.multipliers, o.stable, o.wl_min, o.wl_max,
+                              (flow.stick_count(0), flow.stick_count(1)), 0, 0.0)
+        assert start.stick_signature == (0, 1)
+        found[h_max] = refine_boundary(prob, start, +1.0, ContinuationSettings(solver=solver), tol=1e-10)
+    u_g = np.array([lam for lam, _ in found.values()])
+    assert u_g.max() - u_g.min() < 1e-7
+    assert u_g[0] == pytest.approx(1.8047, abs=1e-4)
+    # At the edge the stick phase lasts microseconds and, with unlimited steps, is found inside a step.
+    lam, edge = found[np.inf]
+    tr = simulate(m, lam, edge.period, x0=edge.x0, rtol=1e-10, atol=1e-12, quadratures=False)
+    stick = np.nonzero((tr.events.disc == 1) & (tr.events.new_mode == K.STICK))[0]
+    assert stick.size == 1 and tr.events.flagged("in_step")[stick[0]]
+    assert 0 < tr.events.t[stick[0] + 1] - tr.events.t[stick[0]] < 1e-4
+    assert tr.stats["in_step_events"] >= 1
+
+
+# --------------------------------------------------------- reversals at zero speed followed by an immediate stop
+
+# Initial states (alpha, omega_l; other states 0) of the 2 V basin grids (alpha in linspace(-6, 2, 100), omega_l
+# in linspace(0, 10, 100) or linspace(0, 14.2, 100); BatchSettings' solver) that ended in an "event storm" before
+# the exit of a mode entered at zero speed was located exactly. In each the lower disc reaches zero speed with
+# |T_app| above T_sl by 1e-5 to 1.4e-4 N m: it reverses, creeps backwards for 0.05 to 0.3 ms (at most 3e-9 to
+# 3e-7 rad/s fast) and sticks. The set-1 state (1.7575..., 8.6060...) is also the CLI reproduction of issue #10.
+STORM_STATES = [
+    (None, 1.7575757575757578, 8.88888888888889, "periodic"),
+    (None, -0.42424242424242387, 10.9010101010101, "periodic"),
+    (None, -3.6565656565656566, 11.474747474747474, "periodic"),
+    ("set1", 1.7575757575757578, 8.606060606060606, "equilibrium"),
+    ("set1", -0.5858585858585856, 12.048484848484847, "equilibrium"),
+    ("set1", -1.3131313131313131, 14.056565656565654, "equilibrium"),
+]
+
+
+def _x0(model, alpha, wl):
+    x = np.zeros(model.n_states)
+    x[0], x[2] = alpha, wl
+    return x
+
+
+@pytest.mark.parametrize("nes, alpha, wl, kind", STORM_STATES)
+def test_former_event_storm_states_integrate_and_classify(nes, alpha, wl, kind, shooting_2v):
+    m = preset(nes=nes)
+    summary = summarize_trajectory(m, 2.0, _x0(m, alpha, wl), BatchSettings())
+    assert summary["kind"] == KIND_CODES[kind]
+    if kind == "periodic":
+        assert summary["period"] == pytest.approx(shooting_2v.period, rel=1e-6) and summary["wl_min"] == 0.0
+    else:
+        assert np.allclose(summary["final_state"][:3], equilibrium(m, 2.0).state[:3], atol=1e-5, rtol=0)
+
+
+@pytest.mark.parametrize("nes, alpha, wl, kind", STORM_STATES)
+def test_physics_of_the_reversal_and_stop(nes, alpha, wl, kind):
+    """At the troublesome instant: a reversal slip+ -> slip- with |T_app| a hair above T_sl, then slip- -> stick
+    (the exit of a mode entered on its surface) after the time the slip- equation predicts. With the excess
+    torque e = |T_app| - T_sl at the reversal and r = -d|T_app|/dt, J_l omega_l' = -(e - r t) to leading order,
+    so omega_l = -(e t - r t^2 / 2) / J_l: back at zero at t* = 2 e / r, lowest at -e^2 / (2 r J_l). The energy
+    balance closes through it."""
+    m = preset(nes=nes)
+    d = m.drillstring
+    p = m.parameter_vector(2.0)
+    n = m.n_states
+    solver = BatchSettings().solver
+    tr = simulate(m, 2.0, 20.0, x0=_x0(m, alpha, wl), settings=solver)
+    ev = tr.events
+    exits = np.nonzero(ev.flagged("surface_exit"))[0]
+    assert exits.size == 1 and tr.stats["surface_exits"] == 1 and tr.stats["tangential_events"] == 0
+    j = int(exits[0])
+    i = j - 1
+    assert (ev.disc[i], ev.old_mode[i], ev.new_mode[i]) == (1, K.SLIP_POS, K.SLIP_NEG)
+    assert (ev.disc[j], ev.old_mode[j], ev.new_mode[j]) == (1, K.SLIP_NEG, K.STICK)
+    x_rev = ev.state[i][:n]
+    t_app = K.applied_torque(K.LOWER, x_rev, p, n)
+    e = abs(t_app) - d.T_sl
+    assert t_app < 0 and 0 < e < 1e-3 * d.T_sl
+    # r = dT_app/dt along the slip- field at the reversal (|T_app| = -T_app decreases).
+    upper = K.SLIP_POS if x_rev[1] > 0 else K.STICK
+    f = vector_field(m, 2.0, x_rev, (upper, K.SLIP_NEG))
+    r = -d.k_theta * f[0]
+    if n == 5:
+        r += 3 * m.nes.k_nl * x_rev[3] ** 2 * f[3] + m.nes.c_a * (f[4] - f[2])
+    assert r > 0
+    assert ev.t[j] - ev.t[i] == pytest.approx(2 * e / r, rel=1e-3)
+    # The speed during the backward creep: negative throughout, as deep as predicted.
+    ts = np.linspace(ev.t[i], ev.t[j], 41)[1:-1]
+    creep = simulate(m, 2.0, 20.0, x0=_x0(m, alpha, wl), t_eval=ts, settings=solver, quadratures=False)
+    assert np.array_equal(creep.events.t, ev.t)  # sampling does not change the steps
+    assert np.all(creep.y[2] < 0) and np.all(creep.modes[1] == K.SLIP_NEG)
+    assert creep.y[2].min() == pytest.approx(-e ** 2 / (2 * r * d.J_l), rel=1e-3)
+    # Stuck afterwards, within the static limit, until |T_app| reaches it again.
+    assert abs(K.applied_torque(K.LOWER, ev.state[j][:n], p, n)) <= d.T_sl
+    k = j + 1
+    assert (ev.disc[k], ev.old_mode[k]) == (1, K.STICK)
+    assert abs(K.applied_torque(K.LOWER, ev.state[k][:n], p, n)) == pytest.approx(d.T_sl, rel=1e-9)
+    # Energy balance through the episode (motor work = dissipation + stored energy).
+    assert energy_budget(tr).relative_residual < 1e-8
+
+
+def test_cli_reproduction_of_the_event_storm_runs_to_the_end():
+    """drillnes simulate --u 2 --nes set1 --x0 1.7575757575757578,0,8.606060606060606,0,0 --t-end 300 (default
+    solver settings) stopped at t = 0.80 s with an event storm; it must reach t_end and settle on the
+    equilibrium."""
+    tr = simulate(preset(nes="set1"), 2.0, 300.0, x0=[1.7575757575757578, 0, 8.606060606060606, 0, 0])
+    assert tr.success and classify(tr).kind == "equilibrium"
+    assert tr.stats["surface_exits"] == 1
+
+
+# ----------------------------------------------------------------------------------------- tangential events
+
+def _on_the_stick_limit(model, u_c):
+    """State at rest with the lower disc stuck exactly on its (margined) static limit. The upper disc starts to
+    slip, so d|T_app,l|/dt = k_theta omega_u is 0 at t = 0 and then grows: the stick boundary is reached
+    tangentially (grad(g)^T f = 0 exactly) and left at once."""
+    p = model.parameter_vector(u_c)
+    n = model.n_states
+    a = -model.drillstring.T_sl * (1 + K.STICK_MARGIN) / model.drillstring.k_theta
+    for _ in range(200):
+        x = np.zeros(n)
+        x[0] = a
+        g = K.event_value(K.LOWER, K.STICK, x, p, n)
+        if g == 0.0:
+            return x
+        a = np.nextafter(a, -np.inf if g > 0 else np.inf)
+    raise AssertionError("no alpha on the stick limit")
+
+
+@pytest.mark.parametrize("nes", [None, "set1"])
+def test_tangential_stick_exit_is_reported_and_integrated_through(nes):
+    m = preset(nes=nes)
+    d = m.drillstring
+    x0 = _on_the_stick_limit(m, 2.0)
+    ts = np.array([0.0, 1e-3, 2e-3])
+    tr = simulate(m, 2.0, 0.5, x0=x0, t_eval=ts, rtol=1e-11, atol=1e-14)
+    ev = tr.events
+    assert tr.success and tr.stats["tangential_events"] == 1
+    assert ev.tangential[0] and ev.cosine[0] == 0.0 and ev.t[0] == 0.0
+    assert (ev.disc[0], ev.old_mode[0], ev.new_mode[0]) == (1, K.STICK, K.SLIP_POS)
+    assert "tangential" in ev.describe(0) and not ev.tangential[1:].any()
+    # No spurious event at the upper disc, which starts to slip from rest at t = 0.
+    assert not np.any((ev.disc == 0) & (ev.t == 0.0))
+    # Leading order: J_l omega_l''' = d^2 T_app/dt^2 = k_theta omega_u'(0), omega_l = k_theta omega_u'(0) t^3 / (6 J_l).
+    wu_dot = (d.k_m * 2.0 + d.k_theta * x0[0] - d.T_su) / d.J_u
+    expected = d.k_theta * wu_dot * ts[1:] ** 3 / (6 * d.J_l)
+    assert np.allclose(tr.y[2][1:], expected, rtol=5e-3, atol=0)
+    # The monodromy cannot take a saltation matrix there: reported, not skipped silently.
+    flow = flow_with_monodromy(m, 2.0, x0, 0.5)
+    assert list(flow.tangential_t) == [0.0] and list(flow.no_saltation_t) == [0.0]
+    assert flow.stats["tangential_events"] == 1

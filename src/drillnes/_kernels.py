@@ -33,7 +33,21 @@ Q_MOTOR, Q_FRICTION_U, Q_FRICTION_L, Q_DAMPER = 0, 1, 2, 3
 DONE, BUFFER_FULL, MAX_STEPS, STEP_UNDERFLOW, ZENO, NON_FINITE = 0, 1, 2, 3, 4, 5
 # Monitor record kinds.
 SECTION, OMEGA_L_MAX, OMEGA_L_MIN = 0, 1, 2
-EVENT = 3  # kind of a located zero that is a switching event (not recorded as a monitor)
+# Kinds of located zeros that are not recorded as monitors: a switching event function g (EVENT); g / theta for
+# a mode entered on its surface, g(0) = 0, where the quotient tends to h dg/dt at theta = 0 (EVENT_REL); the
+# rate dg/dt, whose zero is an extremum of g (EVENT_RATE).
+EVENT, EVENT_REL, EVENT_RATE = 3, 4, 5
+# Event flags (bits of the per-event flag record).
+F_TANGENTIAL = 1      # grad(g)^T f- vanishes to TANGENTIAL_TOL: the surface was reached tangentially
+F_IN_STEP = 2         # g kept its sign at both ends of the step; found from g's minimum inside the step
+F_SURFACE_EXIT = 4    # exit of a mode entered on its own surface (zero speed), located through g / theta
+F_NO_SALTATION = 8    # grad(g)^T f- is exactly zero: no saltation matrix could be applied
+# A switching event is reported tangential when |grad(g)^T f-| <= TANGENTIAL_TOL |grad(g)| |f-|.
+TANGENTIAL_TOL = 1e-8
+# Counters: steps, rejected steps, rhs evaluations, events, tangential events, events found inside a step
+# from an extremum of g, exits of a mode entered on its own surface.
+C_STEPS, C_REJECTED, C_RHS, C_EVENTS, C_TANGENTIAL, C_IN_STEP, C_SURFACE_EXIT = range(7)
+N_COUNTERS = 7
 
 # Dormand-Prince 5(4) tableau with Shampine's 4th-order dense output (as published; same numbers as in
 # Hairer-Norsett-Wanner and in scipy's RK45).
@@ -221,14 +235,29 @@ def event_gradient(disc, mode, x, p, n, g):
 
 
 @njit(cache=True)
+def event_rate(disc, mode, x, f, p, n):
+    """Time derivative of event_value along the field ``f`` at ``x`` (for the disc in its current mode)."""
+    if mode != STICK:
+        return mode * f[1 + disc]
+    sgn = -1.0 if applied_torque(disc, x, p, n) > 0 else 1.0
+    if disc == UPPER:
+        return sgn * p[P_K_THETA] * f[0]
+    dt = -p[P_K_THETA] * f[0]
+    if n == 5:
+        dt += (p[P_K_LIN] + 3.0 * p[P_K_NL] * x[3] ** 2) * f[3] + p[P_C_A] * (f[4] - f[2])
+    return sgn * dt
+
+
+@njit(cache=True)
 def apply_saltation(x, n, f_minus, f_plus, grad):
     """Phi <- S Phi with S = I + (f+ - f-) grad^T / (grad^T f-), the jump of the fundamental matrix
-    (stored after the state) across a switching surface crossed from field f- to f+."""
+    (stored after the state) across a switching surface crossed from field f- to f+. Returns False (and
+    leaves Phi alone) where grad^T f- = 0: a tangential crossing has no saltation matrix."""
     den = 0.0
     for i in range(n):
         den += grad[i] * f_minus[i]
     if den == 0.0:
-        return
+        return False
     row = np.empty(n)
     for j in range(n):
         acc = 0.0
@@ -240,6 +269,7 @@ def apply_saltation(x, n, f_minus, f_plus, grad):
         if df != 0.0:
             for j in range(n):
                 x[n + i * n + j] += df * row[j]
+    return True
 
 
 @njit(cache=True)
@@ -322,18 +352,22 @@ def _error_norm(x, xnew, err, n, rtol, atol):
 def _scalar(kind, disc, x, p, n, modes, switch, eta, push, level, fd):
     """The scalar functions whose zeros are located: a disc's switching event (EVENT), the Poincare
     section omega_l - level (SECTION), or d omega_l / dt (extrema)."""
-    if kind == EVENT:
+    if kind == EVENT or kind == EVENT_REL:
         return event_value(disc, modes[disc], x, p, n)
     if kind == SECTION:
         return x[2] - level
     rhs(x, modes, p, n, switch, eta, push, fd)
+    if kind == EVENT_RATE:
+        return event_rate(disc, modes[disc], x, fd, p, n)
     return fd[2]
 
 
 @njit(cache=True)
 def _illinois(kind, disc, x, h, k, m, p, n, modes, switch, eta, push, level, hi, g0, g1, xd, fd, lo=0.0):
     """Illinois regula falsi for the sign change of ``_scalar`` on [lo, hi] (in units of the step) along the
-    dense output. Returns the final bracket (a, b): b lies on the side of g1's sign, past the zero."""
+    dense output. Returns the final bracket (a, b): b lies on the side of g1's sign, past the zero. With
+    ``kind == EVENT_REL`` the function is g(theta) / theta (lo = 0, g(0) = 0, g0 = h dg/dt at 0), which has the
+    sign of g inside the step but does not vanish at its start."""
     a, b = lo, hi
     ga, gb = g0, g1
     side = 0
@@ -345,6 +379,8 @@ def _illinois(kind, disc, x, h, k, m, p, n, modes, switch, eta, push, level, hi,
             c = 0.5 * (a + b)
         _dense(x, h, k, c, m, xd)
         gc = _scalar(kind, disc, xd, p, n, modes, switch, eta, push, level, fd)
+        if kind == EVENT_REL:
+            gc /= c
         if (gc > 0) == (ga > 0):
             a, ga = c, gc
             if side == 1:
@@ -388,15 +424,75 @@ def _initial_step(x, f0, p, n, m, modes, switch, eta, push, rtol, atol, span, tm
 
 
 @njit(cache=True)
+def _locate_event(d, x, xnew, h, k, m, p, n, modes, xd, fd):
+    """Where disc ``d`` leaves its mode inside the accepted step [x, xnew] (``k`` its stages, ``k[6]`` the
+    field at xnew): (theta, flag) with theta in [0, 1] on the far side of the surface, or (-1, 0) for none.
+
+    * g > 0 at the start and g < 0 at the end: the sign change, by Illinois.
+    * g > 0 at both ends but dg/dt < 0 at the start and > 0 at the end (grazing inside the step, e.g. a shallow
+      dip of a speed through zero): g's minimum is located (zero of dg/dt); if g is negative there, the event
+      lies between the start and the minimum (flag F_IN_STEP).
+    * g = 0 at the start (a slip mode entered at zero speed, g = mode * omega): g / theta, which tends to
+      h dg/dt > 0 at theta = 0, is used instead of g, so an exit after an arbitrarily short excursion into the
+      mode is found exactly (flag F_SURFACE_EXIT). mode_at_zero_speed guarantees dg/dt >= T_s STICK_MARGIN / J
+      > 0 for such a mode. A stuck disc exactly on its limit, g = 0, with dg/dt < 0 leaves at once; with
+      dg/dt = 0 (the stick boundary reached tangentially) it leaves at once unless g turns positive first."""
+    mode = modes[d]
+    g0 = event_value(d, mode, x, p, n)
+    g1 = event_value(d, mode, xnew, p, n)
+    if g0 > 0.0:
+        if g1 < 0.0:
+            th = _illinois(EVENT, d, x, h, k, m, p, n, modes, False, 0.0, 0.0, 0.0, 1.0, g0, g1, xd, fd)[1]
+            return th, 0
+        r0 = event_rate(d, mode, x, k[0], p, n)
+        r1 = event_rate(d, mode, xnew, k[6], p, n)
+        if r0 < 0.0 and r1 > 0.0:
+            ta, tb = _illinois(EVENT_RATE, d, x, h, k, m, p, n, modes, False, 0.0, 0.0, 0.0, 1.0, r0, r1, xd, fd)
+            tm = 0.5 * (ta + tb)
+            _dense(x, h, k, tm, m, xd)
+            gm = event_value(d, mode, xd, p, n)
+            if gm < 0.0:
+                th = _illinois(EVENT, d, x, h, k, m, p, n, modes, False, 0.0, 0.0, 0.0, tm, g0, gm, xd, fd)[1]
+                return th, F_IN_STEP
+        return -1.0, 0
+    if g0 == 0.0:
+        r0 = h * event_rate(d, mode, x, k[0], p, n)
+        if r0 < 0.0:
+            return 0.0, 0
+        if r0 == 0.0:
+            # Tangential at the start (dg/dt = 0 exactly): g may first turn positive inside the step (the mode
+            # is kept) before it crosses; otherwise the exit is immediate.
+            if g1 >= 0.0:
+                return -1.0, 0
+            for j in range(1, 16):
+                _dense(x, h, k, j / 16.0, m, xd)
+                gj = event_value(d, mode, xd, p, n)
+                if gj > 0.0:
+                    th = _illinois(EVENT, d, x, h, k, m, p, n, modes, False, 0.0, 0.0, 0.0, 1.0, gj, g1, xd, fd,
+                                   j / 16.0)[1]
+                    return th, 0
+            return 0.0, 0
+        if g1 < 0.0:
+            th = _illinois(EVENT_REL, d, x, h, k, m, p, n, modes, False, 0.0, 0.0, 0.0, 1.0, r0, g1, xd, fd)[1]
+            return th, F_SURFACE_EXIT
+        return -1.0, 0
+    # Outside its mode at the start (not reached by the kernel's own mode choices): leave it at once.
+    return (0.0, 0) if g1 < 0.0 else (-1.0, 0)
+
+
+@njit(cache=True)
 def integrate_kernel(p, n, switch, eta, push, x, modes, t, t_end, h, h_max, rtol, atol, max_steps,
                      t_eval, i_eval, out_y, out_modes,
-                     ev_t, ev_disc, ev_from, ev_to, ev_x, i_ev,
+                     ev_t, ev_disc, ev_from, ev_to, ev_x, ev_flag, ev_cos, i_ev,
                      mon_t, mon_kind, mon_x, i_mon, section_level, counters):
     """Integrate from ``t`` to ``t_end``, resumable.
 
-    ``x`` (the model state, or the extended state with quadratures) and ``modes`` are updated in place. ``counters`` = [steps, rejected steps,
-    rhs evaluations, events]. Dense samples are written at ``t_eval[i_eval:]``; events (time, disc, old and
-    new mode, state) and monitor records (Poincare crossings omega_l = section_level upward, extrema of
+    ``x`` (the model state, or the extended state with quadratures or the fundamental matrix) and ``modes``
+    are updated in place. ``counters`` (N_COUNTERS entries, indices C_*) count steps, rejected steps, rhs
+    evaluations, events, tangential events, events found inside a step from an extremum of the event function,
+    and exits of a mode entered on its own surface. Dense samples are written at ``t_eval[i_eval:]``; events
+    (time, disc, old and new mode, state, F_* flags, cosine between grad(g) and the arriving field; NaN for the
+    switch model) and monitor records (Poincare crossings omega_l = section_level upward, extrema of
     omega_l) into their buffers. Returns (status, t, h, i_eval, i_ev, i_mon). With BUFFER_FULL the caller
     enlarges the buffers and calls again with the returned t and h."""
     m = x.shape[0]
@@ -421,10 +517,10 @@ def integrate_kernel(p, n, switch, eta, push, x, modes, t, t_end, h, h_max, rtol
         i_eval += 1
 
     rhs(x, modes, p, n, switch, eta, push, k[0])
-    counters[2] += 1
+    counters[C_RHS] += 1
     if h <= 0.0:
         h = _initial_step(x, k[0], p, n, m, modes, switch, eta, push, rtol, atol, t_end - t, tmp, fd)
-        counters[2] += 1
+        counters[C_RHS] += 1
     h = min(h, h_max)
     zeno_t0 = t
     zeno_count = 0
@@ -433,53 +529,38 @@ def integrate_kernel(p, n, switch, eta, push, x, modes, t, t_end, h, h_max, rtol
     while t < t_end:
         if ev_cap - i_ev < 4 or mon_cap - i_mon < 8:
             return BUFFER_FULL, t, h, i_eval, i_ev, i_mon
-        if counters[0] >= max_steps:
+        if counters[C_STEPS] >= max_steps:
             return MAX_STEPS, t, h, i_eval, i_ev, i_mon
         if h < 16 * eps * max(1.0, abs(t)):
             return STEP_UNDERFLOW, t, h, i_eval, i_ev, i_mon
         last = t + h >= t_end
         h_try = t_end - t if last else h
         _dopri_step(x, h_try, k, p, n, m, modes, switch, eta, push, xnew, err, tmp)
-        counters[2] += 6
+        counters[C_RHS] += 6
         errn = _error_norm(x, xnew, err, n, rtol, atol)
         if not np.isfinite(errn):
-            counters[1] += 1
+            counters[C_REJECTED] += 1
             h = 0.2 * h_try
             if h < 16 * eps * max(1.0, abs(t)):
                 return NON_FINITE, t, h, i_eval, i_ev, i_mon
             continue
         if errn > 1.0:
-            counters[1] += 1
+            counters[C_REJECTED] += 1
             h = h_try * max(0.2, 0.9 * errn ** -0.2)
             continue
-        counters[0] += 1
+        counters[C_STEPS] += 1
 
         # Earliest switching event inside the accepted step.
         theta_end = 1.0
         event_disc = -1
+        event_flag = 0
         if not switch:
             for d in range(2):
-                g1 = event_value(d, modes[d], xnew, p, n)
-                if g1 < 0.0:
-                    g0 = event_value(d, modes[d], x, p, n)
-                    th = 0.0
-                    lo = 0.0
-                    if g0 <= 0.0:
-                        # The step starts on the surface (the mode was just entered at zero speed): the exit
-                        # is immediate unless the event function first turns positive inside the step.
-                        for j in range(1, 16):
-                            _dense(x, h_try, k, j / 16.0, m, xd)
-                            gj = event_value(d, modes[d], xd, p, n)
-                            if gj > 0.0:
-                                lo, g0 = j / 16.0, gj
-                                break
-                    if g0 > 0.0:
-                        # The far side of the surface, so the new mode starts consistent.
-                        th = _illinois(EVENT, d, x, h_try, k, m, p, n, modes, switch, eta, push, 0.0, 1.0,
-                                       g0, g1, xd, fd, lo)[1]
-                    if th < theta_end or event_disc < 0:
-                        theta_end = th
-                        event_disc = d
+                th, fl = _locate_event(d, x, xnew, h_try, k, m, p, n, modes, xd, fd)
+                if th >= 0.0 and (th < theta_end or event_disc < 0):
+                    theta_end = th
+                    event_disc = d
+                    event_flag = fl
         if event_disc >= 0:
             _dense(x, h_try, k, theta_end, m, xnew)
             t_new = t + theta_end * h_try
@@ -515,7 +596,7 @@ def integrate_kernel(p, n, switch, eta, push, x, modes, t, t_end, h, h_max, rtol
             a0 = k[0, 2]
             if event_disc >= 0:
                 rhs(xnew, modes, p, n, switch, eta, push, fd)
-                counters[2] += 1
+                counters[C_RHS] += 1
                 a1 = fd[2]
             else:
                 a1 = k[6, 2]
@@ -537,29 +618,55 @@ def integrate_kernel(p, n, switch, eta, push, x, modes, t, t_end, h, h_max, rtol
         if event_disc >= 0:
             # Apply the event, and any simultaneous one at the other disc.
             for d in (event_disc, 1 - event_disc):
-                if d != event_disc and event_value(d, modes[d], x, p, n) > 0.0:
-                    continue
+                if d != event_disc:
+                    # Simultaneous only if the other disc is outside its mode too, or on its surface and
+                    # leaving it (not a mode it entered on its surface and is moving into).
+                    gd = event_value(d, modes[d], x, p, n)
+                    if gd > 0.0:
+                        continue
+                    if gd == 0.0:
+                        rhs(x, modes, p, n, False, 0.0, 0.0, f_minus)
+                        if event_rate(d, modes[d], x, f_minus, p, n) > 0.0:
+                            continue
                 old = modes[d]
-                if variational:
-                    event_gradient(d, old, x, p, n, grad)
+                flag = event_flag if d == event_disc else 0
+                event_gradient(d, old, x, p, n, grad)
                 if old == STICK:
                     new = SLIP_POS if applied_torque(d, x, p, n) > 0 else SLIP_NEG
                 else:
                     x[1 + d] = 0.0
                     new = mode_at_zero_speed(d, x, p, n)
-                if variational:
-                    rhs(x, modes, p, n, False, 0.0, 0.0, f_minus)
+                rhs(x, modes, p, n, False, 0.0, 0.0, f_minus)
+                # Transversality of the crossing: cosine between grad(g) and the field it arrives with.
+                den = 0.0
+                gg = 0.0
+                ff = 0.0
+                for i in range(n):
+                    den += grad[i] * f_minus[i]
+                    gg += grad[i] * grad[i]
+                    ff += f_minus[i] * f_minus[i]
+                cosine = den / np.sqrt(gg * ff) if gg * ff > 0.0 else 0.0
+                if abs(cosine) <= TANGENTIAL_TOL:
+                    flag |= F_TANGENTIAL
+                    counters[C_TANGENTIAL] += 1
+                if flag & F_IN_STEP:
+                    counters[C_IN_STEP] += 1
+                if flag & F_SURFACE_EXIT:
+                    counters[C_SURFACE_EXIT] += 1
                 modes[d] = new
                 if variational:
                     rhs(x, modes, p, n, False, 0.0, 0.0, f_plus)
-                    apply_saltation(x, n, f_minus, f_plus, grad)
+                    if not apply_saltation(x, n, f_minus, f_plus, grad):
+                        flag |= F_NO_SALTATION
                 ev_t[i_ev] = t
                 ev_disc[i_ev] = d
                 ev_from[i_ev] = old
                 ev_to[i_ev] = new
                 ev_x[i_ev, :] = x
+                ev_flag[i_ev] = flag
+                ev_cos[i_ev] = cosine
                 i_ev += 1
-                counters[3] += 1
+                counters[C_EVENTS] += 1
             if t - zeno_t0 > 1e-9 * max(1.0, abs(t)):
                 zeno_t0 = t
                 zeno_count = 0
@@ -568,7 +675,7 @@ def integrate_kernel(p, n, switch, eta, push, x, modes, t, t_end, h, h_max, rtol
                 if zeno_count > 200:
                     return ZENO, t, h, i_eval, i_ev, i_mon
             rhs(x, modes, p, n, switch, eta, push, k[0])
-            counters[2] += 1
+            counters[C_RHS] += 1
         else:
             if switch:
                 for d in range(2):
@@ -579,8 +686,10 @@ def integrate_kernel(p, n, switch, eta, push, x, modes, t, t_end, h, h_max, rtol
                         ev_from[i_ev] = modes[d]
                         ev_to[i_ev] = new
                         ev_x[i_ev, :] = x
+                        ev_flag[i_ev] = 0
+                        ev_cos[i_ev] = np.nan
                         i_ev += 1
-                        counters[3] += 1
+                        counters[C_EVENTS] += 1
                         modes[d] = new
             for i in range(m):
                 k[0, i] = k[6, i]

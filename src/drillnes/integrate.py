@@ -7,7 +7,12 @@ switching events, Poincare-section and extremum records, energy quadratures and 
 ``method="event"`` (default): Dormand-Prince 5(4) on each smooth mode; every switching event (a disc's speed
 reaching zero, a stuck disc's applied torque reaching its static limit, velocity reversal) is located on the
 dense output by regula falsi, the step is cut there and the integration restarts in the new mode. Both discs
-switch independently.
+switch independently. An event function that has the same sign at both ends of a step but dips through zero
+inside it (a shallow dip of a speed through zero: grazing) is found from its minimum inside the step; the exit
+of a mode entered on its own surface (a reversal at zero speed followed by a stop after microseconds) is found
+from g / theta, which does not vanish at the step's start. Tangential events (grad(g)^T f- ~ 0, where the
+saltation matrix is singular or undefined) are flagged and counted (``Events.flags``, ``stats``,
+``Flow.tangential_t``).
 
 ``method="switch"``: Leine's switch model (Sec. 3.1): a band |omega| <= eta around each switching surface;
 inside it, stick (friction equals the applied torque, plus a term ``J * push * omega`` that drives the
@@ -34,6 +39,9 @@ STATUS_MESSAGES = {
     K.ZENO: "event storm (Zeno behaviour): too many switching events in a vanishing time",
     K.NON_FINITE: "non-finite state",
 }
+EVENT_FLAGS = {"tangential": K.F_TANGENTIAL, "in_step": K.F_IN_STEP, "surface_exit": K.F_SURFACE_EXIT,
+               "no_saltation": K.F_NO_SALTATION}
+TANGENTIAL_TOL = K.TANGENTIAL_TOL
 QUADRATURE_NAMES = ("motor_work", "upper_friction_dissipation", "lower_friction_dissipation",
                     "damper_dissipation")
 
@@ -78,20 +86,46 @@ class SolverSettings:
 
 @dataclass
 class Events:
-    """Switching events: time, disc (0 upper, 1 lower), old and new mode, extended state after the event."""
+    """Switching events: time, disc (0 upper, 1 lower), old and new mode, extended state after the event.
+
+    ``flags`` (bits ``EVENT_FLAGS``): ``tangential`` where the surface was reached tangentially,
+    |grad(g)^T f-| <= ``TANGENTIAL_TOL`` |grad(g)| |f-| (the saltation matrix is singular or, where
+    grad(g)^T f- = 0, undefined: ``no_saltation``); ``in_step`` for an event whose event function had the same
+    sign at both ends of the solver step (found from its minimum inside the step: a grazing dip);
+    ``surface_exit`` for the exit of a mode entered on its own surface (a disc that reversed or left stick at
+    zero speed and stops again, possibly after microseconds). ``cosine`` is the cosine between grad(g) and f- (NaN for
+    the switch model's band crossings)."""
 
     t: np.ndarray
     disc: np.ndarray
     old_mode: np.ndarray
     new_mode: np.ndarray
     state: np.ndarray
+    flags: np.ndarray = None
+    cosine: np.ndarray = None
+
+    def __post_init__(self):
+        if self.flags is None:
+            self.flags = np.zeros(self.t.size, dtype=np.int8)
+        if self.cosine is None:
+            self.cosine = np.full(self.t.size, np.nan)
 
     def __len__(self):
         return self.t.size
 
+    def flagged(self, name: str) -> np.ndarray:
+        """Boolean mask of the events carrying flag ``name`` (a key of ``EVENT_FLAGS``)."""
+        return (self.flags & EVENT_FLAGS[name]) != 0
+
+    @property
+    def tangential(self) -> np.ndarray:
+        return self.flagged("tangential")
+
     def describe(self, i: int) -> str:
+        names = [k for k, bit in EVENT_FLAGS.items() if self.flags[i] & bit]
+        extra = f" [{', '.join(names)}]" if names else ""
         return (f"t={self.t[i]:.6f} s {DISC_NAMES[self.disc[i]]} disc: "
-                f"{MODE_NAMES[int(self.old_mode[i])]} -> {MODE_NAMES[int(self.new_mode[i])]}")
+                f"{MODE_NAMES[int(self.old_mode[i])]} -> {MODE_NAMES[int(self.new_mode[i])]}{extra}")
 
 
 @dataclass
@@ -114,7 +148,8 @@ class Trajectory:
 
     ``t`` (N,), ``y`` (n, N) model states in the layout of :mod:`drillnes.model`, ``modes`` (2, N) disc modes
     (0 stick, +1/-1 slip), ``quadratures`` (4, N) motor work and dissipations [J] since t0 (names in
-    ``QUADRATURE_NAMES``), ``events``, ``monitors``, ``stats`` (steps, rejected, rhs_evals, events, wall_s)."""
+    ``QUADRATURE_NAMES``), ``events``, ``monitors``, ``stats`` (steps, rejected, rhs_evals, events,
+    tangential_events, in_step_events, surface_exits, wall_s)."""
 
     t: np.ndarray
     y: np.ndarray
@@ -163,10 +198,12 @@ def _run_kernel(p, n, x, modes, t0, t_end, t_eval, settings: SolverSettings, lev
     ev_from = np.empty(cap, dtype=np.int8)
     ev_to = np.empty(cap, dtype=np.int8)
     ev_x = np.empty((cap, m))
+    ev_flag = np.zeros(cap, dtype=np.int8)
+    ev_cos = np.empty(cap)
     mon_t = np.empty(cap)
     mon_kind = np.empty(cap, dtype=np.int8)
     mon_x = np.empty((cap, m))
-    counters = np.zeros(4, dtype=np.int64)
+    counters = np.zeros(K.N_COUNTERS, dtype=np.int64)
     t, h, i_eval, i_ev, i_mon = t0, 0.0, 0, 0, 0
     switch = settings.method == "switch"
     wall = time.perf_counter()
@@ -174,24 +211,36 @@ def _run_kernel(p, n, x, modes, t0, t_end, t_eval, settings: SolverSettings, lev
         status, t, h, i_eval, i_ev, i_mon = K.integrate_kernel(
             p, n, switch, settings.eta, settings.push, x, modes, t, t_end, h, settings.h_max,
             settings.rtol, settings.atol, int(settings.max_steps), t_eval, i_eval, out_y, out_modes,
-            ev_t, ev_disc, ev_from, ev_to, ev_x, i_ev, mon_t, mon_kind, mon_x, i_mon, level, counters)
+            ev_t, ev_disc, ev_from, ev_to, ev_x, ev_flag, ev_cos, i_ev, mon_t, mon_kind, mon_x, i_mon, level,
+            counters)
         if status != K.BUFFER_FULL:
             break
         if ev_t.size - i_ev < 4:
-            ev_t, ev_disc, ev_from, ev_to, ev_x = (_grow(a, 2 * ev_t.size)
-                                                   for a in (ev_t, ev_disc, ev_from, ev_to, ev_x))
+            ev_t, ev_disc, ev_from, ev_to, ev_x, ev_flag, ev_cos = (
+                _grow(a, 2 * ev_t.size) for a in (ev_t, ev_disc, ev_from, ev_to, ev_x, ev_flag, ev_cos))
         if mon_t.size - i_mon < 8:
             mon_t, mon_kind, mon_x = (_grow(a, 2 * mon_t.size) for a in (mon_t, mon_kind, mon_x))
     wall = time.perf_counter() - wall
     return {"status": status, "t": t, "y": out_y, "modes": out_modes, "i_eval": i_eval, "wall": wall,
-            "events": (ev_t, ev_disc, ev_from, ev_to, ev_x, i_ev), "monitors": (mon_t, mon_kind, mon_x, i_mon),
+            "events": (ev_t, ev_disc, ev_from, ev_to, ev_x, i_ev), "event_flags": ev_flag[:i_ev].copy(),
+            "event_cosine": ev_cos[:i_ev].copy(), "monitors": (mon_t, mon_kind, mon_x, i_mon),
             "counters": counters}
+
+
+def _stats(counters, wall: float) -> dict:
+    return {"steps": int(counters[K.C_STEPS]), "rejected": int(counters[K.C_REJECTED]),
+            "rhs_evals": int(counters[K.C_RHS]), "events": int(counters[K.C_EVENTS]),
+            "tangential_events": int(counters[K.C_TANGENTIAL]), "in_step_events": int(counters[K.C_IN_STEP]),
+            "surface_exits": int(counters[K.C_SURFACE_EXIT]), "wall_s": wall}
 
 
 @dataclass
 class Flow:
     """Result of :func:`flow_with_monodromy`: the end state, the fundamental matrix, the end modes, the
-    switching events on the way (disc, new mode, time), located extrema of omega_l and counters."""
+    switching events on the way (disc, new mode, time, flags as in :class:`Events`), located extrema of
+    omega_l and counters. ``tangential_t``: times of the tangential events (see :class:`Events`); at those the
+    flow map is not differentiable and the monodromy is unreliable (where grad(g)^T f- = 0 exactly no
+    saltation matrix was applied at all: ``no_saltation_t``)."""
 
     x: np.ndarray
     monodromy: np.ndarray
@@ -202,6 +251,15 @@ class Flow:
     omega_l_max: float
     omega_l_min: float
     stats: dict
+    event_flags: np.ndarray = None
+
+    @property
+    def tangential_t(self) -> np.ndarray:
+        return self.event_t[(self.event_flags & K.F_TANGENTIAL) != 0]
+
+    @property
+    def no_saltation_t(self) -> np.ndarray:
+        return self.event_t[(self.event_flags & K.F_NO_SALTATION) != 0]
 
     def stick_count(self, disc: int) -> int:
         """Number of times the disc (0 upper, 1 lower) starts to stick."""
@@ -228,9 +286,7 @@ def flow_with_monodromy(model: Model, u_c: float, x0, t_end: float, settings: So
     raw = _run_kernel(p, n, x, modes, 0.0, float(t_end), np.empty(0), settings, np.inf)
     if raw["status"] != K.DONE:
         raise IntegrationError(STATUS_MESSAGES[int(raw["status"])], float(raw["t"]), x[:n].copy())
-    c = raw["counters"]
-    stats = {"steps": int(c[0]), "rejected": int(c[1]), "rhs_evals": int(c[2]), "events": int(c[3]),
-             "wall_s": raw["wall"]}
+    stats = _stats(raw["counters"], raw["wall"])
     ev_t, ev_disc, _, ev_to, _, i_ev = raw["events"]
     mon_t, mon_kind, mon_x, i_mon = raw["monitors"]
     kinds = mon_kind[:i_mon]
@@ -240,7 +296,7 @@ def flow_with_monodromy(model: Model, u_c: float, x0, t_end: float, settings: So
         wl = np.append(wl, 0.0)
     mono = x[n:].reshape(n, n).copy() if variational else None
     return Flow(x[:n].copy(), mono, modes.astype(np.int8), ev_t[:i_ev].copy(), ev_disc,
-                ev_to, float(wl.max()), float(wl.min()), stats)
+                ev_to, float(wl.max()), float(wl.min()), stats, raw["event_flags"])
 
 
 def simulate(model: Model, u_c: float, t_end: float = 400.0, x0=None, *, t0: float = 0.0,
@@ -296,9 +352,8 @@ def simulate(model: Model, u_c: float, t_end: float = 400.0, x0=None, *, t0: flo
                         mt[kinds == K.OMEGA_L_MAX], mx[kinds == K.OMEGA_L_MAX],
                         mt[kinds == K.OMEGA_L_MIN], mx[kinds == K.OMEGA_L_MIN])
     events = Events(ev_t[:i_ev].copy(), ev_disc[:i_ev].copy(), ev_from[:i_ev].copy(), ev_to[:i_ev].copy(),
-                    ev_x[:i_ev].copy())
-    stats = {"steps": int(counters[0]), "rejected": int(counters[1]), "rhs_evals": int(counters[2]),
-             "events": int(counters[3]), "wall_s": wall}
+                    ev_x[:i_ev].copy(), raw["event_flags"], raw["event_cosine"])
+    stats = _stats(counters, wall)
     result = Trajectory(
         t=t_eval[:i_eval].copy(), y=out_y[:i_eval, :n].T.copy(), modes=out_modes[:i_eval].T.copy(),
         quadratures=out_y[:i_eval, n:].T.copy(), events=events, monitors=monitors, stats=stats,

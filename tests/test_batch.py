@@ -121,6 +121,54 @@ def _cli(args, cwd):
                             stderr=subprocess.PIPE, text=True)
 
 
+class Recorder:
+    """A progress reporter that keeps what it is told."""
+
+    def __init__(self):
+        self.messages, self.updates = [], []
+
+    def start(self, key, description, total):
+        pass
+
+    def update(self, key, completed):
+        self.updates.append(completed)
+
+    def stop(self, key):
+        pass
+
+    def message(self, text):
+        self.messages.append(text)
+
+
+def test_resume_computes_only_the_missing_chunks(tmp_path, monkeypatch):
+    import drillnes.batch as batch
+    from drillnes import progress
+
+    m = preset(nes="set3")
+    settings = BatchSettings(t_end=120.0, tail=30.0, chunk_size=4)
+    ref = basin_grid(m, 1.65, (4, 5), settings=settings, workers=1)           # 20 points: 5 chunks
+    basin_grid(m, 1.65, (4, 5), settings=settings, workers=1, checkpoint_dir=tmp_path)
+    assert len(list(tmp_path.glob("chunk_*.npz"))) == 5
+    (tmp_path / "chunk_000001.npz").unlink()
+    (tmp_path / "chunk_000003.npz").unlink()
+    computed = []
+    real = batch.run_chunk
+
+    def counting(model_dict, u_values, x0s, s):
+        computed.append(len(u_values))
+        return real(model_dict, u_values, x0s, s)
+
+    monkeypatch.setattr(batch, "run_chunk", counting)
+    with progress.reporting(Recorder()) as rec:
+        again = basin_grid(m, 1.65, (4, 5), settings=settings, workers=1, checkpoint_dir=tmp_path)
+    assert computed == [4, 4]  # exactly the two missing chunks
+    assert rec.messages == [f"basin at 1.65 V: 3 of 5 chunks loaded from {str(tmp_path)!r}, computing 2"]
+    assert rec.updates == [12, 16, 20]  # started from the 12 loaded trajectories
+    for k in ("kind", "attractor", "period", "wl_max"):
+        np.testing.assert_array_equal(ref[k].values, again[k].values)
+    assert len(list(tmp_path.glob("chunk_*.npz"))) == 5
+
+
 def test_interrupted_basin_run_resumes_to_the_same_result(tmp_path):
     args = ["basins", "--u", "2.0", "--grid", "8x10", "--chunk-size", "8", "--workers", "1", "--t-end", "200"]
     ref = _cli([*args, "--out", "ref.nc"], tmp_path)
@@ -135,7 +183,10 @@ def test_interrupted_basin_run_resumes_to_the_same_result(tmp_path):
     done_before = len(list(ckpt.glob("chunk_*.npz")))
     assert 0 < done_before < 10 and not (tmp_path / "resumed.nc").exists()
     rerun = _cli([*args, "--resume", str(ckpt), "--out", "resumed.nc"], tmp_path)
-    assert rerun.wait(timeout=600) == 0, rerun.stderr.read()
+    _, err = rerun.communicate(timeout=600)
+    assert rerun.returncode == 0, err
+    # The rerun says what it reuses and computes only the rest.
+    assert f"basin at 2 V: {done_before} of 10 chunks loaded from {str(ckpt)!r}, computing {10 - done_before}" in err
     import xarray as xr
 
     with xr.open_dataset(tmp_path / "ref.nc") as a, xr.open_dataset(tmp_path / "resumed.nc") as b:

@@ -39,9 +39,17 @@ def test_simulate_json_and_outputs(tmp_path):
 
 def test_simulate_with_nes_reaches_equilibrium_json(tmp_path):
     r = run(["simulate", "--u", "2", "--nes", "set1", "--json"], tmp_path)
+    assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
     assert out["steady"]["kind"] == "equilibrium" and out["steady"]["period"] is None
-    assert len(out["final_state"]) == 5
+    assert out["state_layout"] == ["alpha", "omega_u", "omega_l", "alpha_a", "omega_a"]
+    # Fig. 11b: the NES brings the string to the slipping equilibrium, all discs at the speed where the motor
+    # torque balances both frictions (3.3749 rad/s at 2 V). The NES twist relaxes only algebraically (its
+    # cubic spring has no linear term), so after 400 s it is small but not yet zero.
+    alpha, wu, wl, alpha_a, wa = out["final_state"]
+    assert wu == pytest.approx(3.3749016, abs=1e-4) and wl == pytest.approx(wu, abs=1e-4)
+    assert wa == pytest.approx(wu, abs=1e-3) and abs(alpha_a) < 0.2
+    assert alpha == pytest.approx(-1.0761424, abs=1e-4)
 
 
 def test_equilibria_json(tmp_path):
@@ -49,8 +57,15 @@ def test_equilibria_json(tmp_path):
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
     assert out["u_E"] == pytest.approx(stuck_voltage(preset()))
+    assert out["u_E"] == pytest.approx((0.37975 + 0.2781) / 4.3228, rel=1e-12)  # (T_su + T_sl) / k_m
     assert out["hopf"] == pytest.approx([h["u"] for h in hopf_points(preset())])
-    assert out["hopf"] == sorted(out["hopf"])
+    # The Hopf points B and C of Fig. 8 (C ~ 1.69 V bounds the paper's criterion 3 interval).
+    assert out["hopf"] == pytest.approx([0.18631, 1.69202], abs=1e-4)
+    assert [p["direction"] for p in out["hopf_points"]] == ["loses stability", "gains stability"]
+    u = out["curve"]["u"]
+    stable = out["curve"]["stable"]
+    assert all(s == (not (out["hopf"][0] < v < out["hopf"][1])) for v, s in zip(u, stable)
+               if min(abs(v - h) for h in out["hopf"]) > 1e-2)
     assert len(out["curve"]["u"]) == len(out["curve"]["stable"]) == len(out["curve"]["wl"])
     assert (tmp_path / "eq.png").exists()
 
@@ -98,9 +113,12 @@ def test_bad_input_is_refused(tmp_path, args, message):
 
 
 def test_console_script_is_installed():
+    from drillnes import __version__
+
     exe = Path(sys.executable).parent / "drillnes"
-    r = subprocess.run([str(exe), "version"], capture_output=True, text=True)
-    assert r.returncode == 0 and r.stdout.strip()
+    for args in (["version"], ["--version"]):
+        r = subprocess.run([str(exe), *args], capture_output=True, text=True)
+        assert r.returncode == 0 and r.stdout.strip() == __version__, r.stderr
 
 
 def test_periodic_json(tmp_path):
@@ -116,6 +134,7 @@ def test_periodic_json(tmp_path):
 def test_periodic_refuses_when_no_cycle_is_reached(tmp_path):
     r = run(["periodic", "--u", "2.0", "--nes", "set1"], tmp_path)
     assert r.returncode == 2 and "not on a limit cycle" in r.stderr and "Traceback" not in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1 and r.stdout == ""
 
 
 def test_bifurcation_json_and_files(tmp_path):
@@ -138,11 +157,20 @@ def test_bifurcation_json_and_files(tmp_path):
 
 
 def test_criteria_json(tmp_path):
-    r = run(["criteria", "--nes", "set3", "--json"], tmp_path)
+    r = run(["criteria", "--nes", "set3", "--json", "--workers", "2"], tmp_path)
+    assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
     assert out["criterion1"] == pytest.approx(15.89, abs=0.5)
     assert out["criterion2"] == pytest.approx(66.95, abs=0.5)
     assert out["criterion3"] == pytest.approx(97.66, abs=1.0)
+    # The claim is checked: basin grids just above the last stable cycle find only the equilibrium, just
+    # below it some stick-slip runs.
+    b = out["brute_force"]
+    edge = out["stable_cycle_intervals"][-1][1]
+    assert b["confirmed"] is True
+    assert b["above"]["u_c"] > edge > b["below"]["u_c"]
+    assert b["above"]["periodic_fraction"] == 0.0 and b["below"]["periodic_fraction"] > 0.0
+    assert "criteria 1-3 of NES set3" in r.stderr and "basin at" in r.stderr  # progress on stderr
 
 
 def test_bifurcation_bad_input(tmp_path):
@@ -157,11 +185,22 @@ def test_bifurcation_bad_input(tmp_path):
 
 def test_basins_json_and_bad_grid(tmp_path):
     r = run(["basins", "--u", "2.0", "--nes", "set1", "--grid", "4x5", "--json", "--out", "b.nc", "--plot",
-             "b.png", "--workers", "1"], tmp_path)
+             "b.png", "--workers", "1", "--chunk-size", "5"], tmp_path)
     assert r.returncode == 0, r.stderr
-    out = json.loads(r.stdout)
-    assert out["fractions"] == {"equilibrium": 1.0, "periodic": 0.0, "other": 0.0}
-    assert (tmp_path / "b.nc").exists() and (tmp_path / "b.png").exists()
+    out = json.loads(r.stdout)  # stdout is exactly one JSON object ...
+    assert r.stdout.count("\n") == 1 and r.stdout.startswith("{")
+    assert "basin at 2 V: 0/20" in r.stderr and "basin at 2 V: 20/20" in r.stderr  # ... progress is on stderr
+    # Fig. 13 with set 1: every grid point reaches the one slipping equilibrium.
+    assert out["fractions"]["equilibrium"] == 1.0 and sum(out["fractions"].values()) == 1.0
+    assert out["fractions_ci95"]["equilibrium"][0] > 0.8
+    (eq,) = out["attractors"]
+    assert eq["label"] == "slipping equilibrium" and eq["omega_l"] == pytest.approx(3.3749016, abs=1e-4)
+    assert (tmp_path / "b.png").stat().st_size > 10_000
+    import xarray as xr
+
+    with xr.open_dataset(tmp_path / "b.nc", engine="h5netcdf") as ds:
+        assert ds.sizes == {"omega_l": 4, "alpha": 5} and (ds["kind"].values == 0).all()
+        assert (ds["attractor"].values == 0).all() and ds.attrs["u_c"] == 2.0
     for args, msg in ((["--grid", "4by5"], "--grid must be NxM"), (["--wl-range", "5,1"], "--wl-range must be"),
                       (["--t-end", "0"], "--t-end must be > 0")):
         r = run(["basins", *args, "--out", "c.nc"], tmp_path)
@@ -177,3 +216,43 @@ def test_wavelet_json(tmp_path):
     assert out["capture_intervals"] and all(a < b for a, b in out["capture_intervals"])
     assert out["energy"]["balance_residual"] < 1e-6 and 0 < out["energy"]["nes_dissipated_share"] < 1
     assert (tmp_path / "fig15.png").exists() and (tmp_path / "e.png").exists()
+
+
+def test_compare_json(tmp_path):
+    r = run(["compare", "--u", "2.0", "--nes", "set1", "--t-end", "300", "--json", "--plot", "c.png"], tmp_path)
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    # Figs. 9 and 11: from rest at 2 V the bare string ends on the stick-slip cycle, with set 1 on the
+    # slipping equilibrium.
+    assert out["no_nes"]["kind"] == "periodic" and out["no_nes"]["period"] == pytest.approx(5.0968, rel=1e-3)
+    assert out["no_nes"]["wl_min"] == 0.0
+    assert out["nes"]["kind"] == "equilibrium"
+    assert (tmp_path / "c.png").stat().st_size > 10_000
+
+
+def test_sweep_json_shows_the_hysteresis(tmp_path):
+    r = run(["sweep", "--u-range", "3.5,4.0", "--n", "2", "--no-branches", "--json", "--workers", "1", "--out",
+             "s.nc"], tmp_path)
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    periodic, equilibrium = 1, 0
+    # Between u_h2 and E the cycle and the equilibrium coexist: going up from rest the stick-slip cycle is kept,
+    # coming down from above E the equilibrium is; at 4 V (> E = 3.85 V) only the equilibrium remains.
+    assert out["kind"]["up"] == [periodic, equilibrium]
+    assert out["kind"]["down"] == [equilibrium, equilibrium]
+    assert out["kind"]["rest"] == [periodic, equilibrium]
+    assert out["periodic_range"] == [3.5, 3.5]
+    assert "sweep up: voltages: 2/2" in r.stderr and "sweep down: voltages: 2/2" in r.stderr
+    assert (tmp_path / "s.nc").exists()
+
+
+def test_optimize_json_reports_progress_on_stderr(tmp_path):
+    r = run(["optimize", "--budget", "2", "--seed", "3", "--workers", "1", "--no-verify", "--json", "--out",
+             "designs.json"], tmp_path)
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert out["budget"] == 2 and sum(out["evaluated"].values()) == 2
+    assert all(d["mass_ratio"] <= 0.05 for d in out["pareto"])
+    assert "optimisation: designs: 2/2" in r.stderr
+    saved = json.loads((tmp_path / "designs.json").read_text())
+    assert len(saved["designs"]) == 2

@@ -50,6 +50,36 @@ def test_optimisation_is_reproducible_from_its_seed():
     keys = ("k_nl", "c_a", "mass_ratio", "criterion1", "criterion2", "criterion3", "globally_stable_range")
     assert [[d[k] for k in keys] for d in a["designs"]] == [[d[k] for k in keys] for d in b["designs"]]
     assert all(d["mass_ratio"] <= 0.05 for d in a["designs"])
+    # The expensive level ran too (the comparison covers the continuation's results, not just the screen).
+    assert a["evaluated"]["continuation"] > 0 and a["evaluated"] == b["evaluated"]
+    screened = [d for d in a["designs"] if d["level"] == "continuation"]
+    assert screened and all(math.isfinite(d["criterion3"]) and 0 <= d["criterion3"] <= 100 for d in screened)
+    assert all(d["globally_stable_range"] > 0 for d in screened)
+
+
+def test_optimisation_reports_its_trials():
+    from drillnes import progress
+
+    class Recorder:
+        def __init__(self):
+            self.tasks, self.last = {}, {}
+
+        def start(self, key, description, total):
+            self.tasks[key] = (description, total)
+
+        def update(self, key, completed):
+            self.last[key] = completed
+
+        def stop(self, key):
+            pass
+
+        def message(self, text):
+            pass
+
+    with progress.reporting(Recorder()) as rec:
+        optimize(budget=3, seed=3, workers=1, batch=3)
+    (key,) = [k for k, (d, _) in rec.tasks.items() if d == "optimisation: designs"]
+    assert rec.tasks[key][1] == 3 and rec.last[key] == 3
 
 
 def test_interrupted_optimisation_resumes(tmp_path):

@@ -100,3 +100,26 @@ def test_bad_model_files(tmp_path, text, match):
     p.write_text(text)
     with pytest.raises(ParameterError, match=match):
         load_model(p)
+
+
+def test_voltage_range_is_defined_once_and_checked():
+    from drillnes.model import U_RANGE, check_voltage
+
+    lo, hi = U_RANGE
+    assert lo == 0.0 and hi >= 5.0  # covers the TU/e set-up's voltages and Figs. 8-16 (0-4.2 V)
+    assert check_voltage(lo) == lo and check_voltage(hi) == hi and check_voltage("2.5") == 2.5
+    for bad in (-1e-9, hi * (1 + 1e-12), math.nan, math.inf, "abc"):
+        with pytest.raises(ParameterError, match="u_c must be"):
+            check_voltage(bad)
+
+
+def test_saved_files_follow_the_umask(tmp_path):
+    import os
+    import stat
+
+    old = os.umask(0o027)
+    try:
+        save_model(preset(nes="set1"), tmp_path / "m.toml")
+    finally:
+        os.umask(old)
+    assert stat.S_IMODE((tmp_path / "m.toml").stat().st_mode) == 0o640

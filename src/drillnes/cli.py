@@ -219,7 +219,7 @@ def trajectory_memory(n_states: int, t_end: float, samples: float, quadratures: 
     buffers, which grow with t_end (doubled when full: up to 3x while growing)."""
     m = n_states + (4 if quadratures else 0)           # extended state: the energy quadratures ride along
     per_sample = 8 + 8 * m + 2 + (8 + 8 * m + 2)        # t_eval, y, modes; then the Trajectory's copies
-    per_event = 8 + 3 + 8 * m
+    per_event = 8 + 3 + 1 + 8 + 8 * m                  # time, disc and modes, flag, cosine, state
     per_record = 8 + 1 + 8 * m
     return samples * per_sample + 3 * t_end * (EVENTS_PER_S * per_event + RECORDS_PER_S * per_record)
 

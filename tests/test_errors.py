@@ -19,7 +19,6 @@ from drillnes import preset
 from drillnes.cli import app
 from drillnes.model import U_RANGE, ParameterError
 
-psutil = pytest.importorskip("psutil")
 
 
 def cli(args, cwd, env=None, **kw):
@@ -210,13 +209,41 @@ def test_corrupt_chunk_on_the_command_line_is_a_warning(tmp_path):
 BASINS = ["basins", "--grid", "10x10", "--chunk-size", "2", "--workers", "2", "--t-end", "300", "--out", "b.nc"]
 
 
+needs_proc = pytest.mark.skipif(not os.path.isdir("/proc/self"), reason="reads processes from /proc")
+
+
+def _stat(pid):
+    """(state, parent pid) of a process from /proc, or None when it is gone."""
+    try:
+        text = open(f"/proc/{pid}/stat").read()
+    except OSError:
+        return None
+    fields = text[text.rindex(")") + 2:].split()
+    return fields[0], int(fields[1])
+
+
+def _children(pid):
+    out = []
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            st = _stat(int(entry))
+            if st is not None and st[1] == pid:
+                out.append(int(entry))
+    return out
+
+
+def _alive(pid):
+    st = _stat(pid)
+    return st is not None and st[0] != "Z"  # a zombie has ended; only its exit status is left
+
+
 def _start_with_workers(args, cwd):
     p = subprocess.Popen([sys.executable, "-m", "drillnes.cli", *args], cwd=cwd, stdout=subprocess.PIPE,
                          stderr=subprocess.PIPE, text=True, env=dict(os.environ, PYTHONWARNINGS="ignore"))
-    parent = psutil.Process(p.pid)
     deadline = time.monotonic() + 60
+    workers = []
     while time.monotonic() < deadline:
-        workers = parent.children(recursive=True)
+        workers = _children(p.pid)
         if len(workers) >= 2:
             break
         time.sleep(0.05)
@@ -225,27 +252,23 @@ def _start_with_workers(args, cwd):
     return p, workers
 
 
-def _gone_within(procs, seconds):
-    def alive(proc):
-        try:
-            return proc.status() != psutil.STATUS_ZOMBIE
-        except psutil.NoSuchProcess:
-            return False
-
+def _gone_within(pids, seconds):
     deadline = time.monotonic() + seconds
-    while time.monotonic() < deadline and any(alive(q) for q in procs):
+    while time.monotonic() < deadline and any(_alive(q) for q in pids):
         time.sleep(0.05)
-    return not any(alive(q) for q in procs)
+    return not any(_alive(q) for q in pids)
 
 
+@needs_proc
 def test_workers_die_when_the_parent_is_killed(tmp_path):
     p, workers = _start_with_workers(BASINS, tmp_path)
     p.send_signal(signal.SIGKILL)
     p.wait(timeout=10)
-    assert _gone_within(workers, 5), [w.pid for w in workers]
+    assert _gone_within(workers, 5), workers
     assert not (tmp_path / "b.nc").exists()
 
 
+@needs_proc
 def test_worker_watchdog_without_pdeathsig(tmp_path):
     """The portable fallback: a worker whose parent disappears ends itself within a second."""
     script = textwrap.dedent("""
@@ -264,10 +287,10 @@ def test_worker_watchdog_without_pdeathsig(tmp_path):
     pid_file = tmp_path / "pid"
     subprocess.run([sys.executable, "-c", script, str(pid_file)], stdout=subprocess.DEVNULL,
                    stderr=subprocess.DEVNULL, timeout=60)
-    child = psutil.Process(int(pid_file.read_text()))
-    assert _gone_within([child], 5)
+    assert _gone_within([int(pid_file.read_text())], 5)
 
 
+@needs_proc
 @pytest.mark.parametrize("resume", [False, True], ids=["without-resume", "with-resume"])
 def test_sigint_says_how_to_resume_and_stops_the_workers(tmp_path, resume):
     args = BASINS + (["--resume", "ck"] if resume else [])
@@ -279,7 +302,7 @@ def test_sigint_says_how_to_resume_and_stops_the_workers(tmp_path, resume):
     assert last.startswith("drillnes: interrupted; ")
     assert ("rerun the same command to continue from the chunks finished in 'ck'" in last if resume else
             "rerun with --resume DIR" in last)
-    assert _gone_within(workers, 5), [w.pid for w in workers]
+    assert _gone_within(workers, 5), workers
     assert not (tmp_path / "b.nc").exists()
     assert not [f for f in os.listdir(tmp_path) if f.startswith(".")]  # no temporary file left
 

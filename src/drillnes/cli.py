@@ -1019,11 +1019,17 @@ def reproduce(
         raise CliError(f"--out: {str(out)!r} is not a directory")
     scheduler = _execution(workers, scheduler)["scheduler"]
     _on_interrupt(f"rerun the same command to continue: finished stages are cached in {str(out / 'cache')!r}")
-    res = run(out, "quick" if quick else "full", workers, scheduler, progress=lambda m: typer.echo(m, err=True))
-    t8 = res["table8"]
+    from . import progress
+
+    with progress.reporting():
+        res = run(out, "quick" if quick else "full", workers, scheduler)
     typer.echo(f"report written to {out / 'index.html'} in {res['wall_s']:.1f} s")
-    for key in ("set1", "set3"):
-        typer.echo(f"Table 8 {key}: " + ", ".join(f"{k} {v:.2f} %" for k, v in t8[key].items()))
+    for key, vals in res.get("table8", {}).items():
+        typer.echo(f"Table 8 {key}: " + ", ".join(f"{k} {v:.2f} %" for k, v in vals.items()))
+    if res["failed_stages"]:
+        for name, err in res["failed_stages"].items():
+            typer.echo(f"drillnes: error: stage {name!r} failed: {err}", err=True)
+        raise typer.Exit(1)
 
 
 @app.command()

@@ -69,7 +69,7 @@ def default_mode(directory: bool = False) -> int:
     return (0o777 if directory else 0o666) & ~current_umask()
 
 
-def _atomic(path: Path, write) -> None:
+def atomic_write_with(path: Path, write) -> None:
     """Call ``write(tmp)`` on a temporary file beside ``path``, then rename it: a failure (or an interruption)
     leaves nothing. The file gets the user's umask like any new file (``mkstemp`` alone would make it 0600)."""
     fd, tmp = tempfile.mkstemp(dir=path.parent if str(path.parent) else ".", prefix=f".{path.name}.", suffix=".tmp")
@@ -85,12 +85,12 @@ def _atomic(path: Path, write) -> None:
 
 def atomic_write_text(path: Path, text: str) -> None:
     """Write text atomically."""
-    _atomic(Path(path), lambda tmp: Path(tmp).write_text(text))
+    atomic_write_with(Path(path), lambda tmp: Path(tmp).write_text(text))
 
 
 def write_netcdf(ds: xr.Dataset, path: str | os.PathLike) -> None:
     """Write a dataset atomically with h5netcdf."""
-    _atomic(Path(path), lambda tmp: ds.to_netcdf(tmp, engine="h5netcdf"))
+    atomic_write_with(Path(path), lambda tmp: ds.to_netcdf(tmp, engine="h5netcdf"))
 
 
 def require_zarr() -> None:

@@ -3,6 +3,8 @@ nothing here re-derives the physics."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import matplotlib
 
 matplotlib.use("Agg")
@@ -82,8 +84,15 @@ def equilibrium_branch(curve: dict, hopf: list[dict], u_e: float, title: str = "
 
 
 def save(fig, path) -> None:
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    """Write a figure atomically (a temporary file in the same folder, then renamed), with the user's umask:
+    an interrupted write leaves no partial figure."""
+    from .io import atomic_write_with
+
+    path = Path(path)
+    try:
+        atomic_write_with(path, lambda tmp: fig.savefig(tmp, dpi=120, format=path.suffix.lstrip(".") or "png"))
+    finally:
+        plt.close(fig)
 
 
 SPECIAL_MARKERS = {"hopf": ("o", "k"), "discontinuous_fold": ("s", "r"), "fold": ("^", "m"),

@@ -23,7 +23,7 @@ from typing import Iterator, Protocol
 class Reporter(Protocol):
     def start(self, key: int, description: str, total: int | None) -> None: ...
     def update(self, key: int, completed: int) -> None: ...
-    def stop(self, key: int) -> None: ...
+    def stop(self, key: int, outcome: str = "done") -> None: ...
     def message(self, text: str) -> None: ...
 
 
@@ -45,7 +45,7 @@ class Task:
     def __enter__(self) -> "Task":
         if self._reporter is not None:
             self._reporter.start(self._key, self.description, self.total)
-            if self.completed:
+            if self.total is not None:
                 self._reporter.update(self._key, self.completed)
         return self
 
@@ -54,9 +54,11 @@ class Task:
         if self._reporter is not None:
             self._reporter.update(self._key, self.completed)
 
-    def __exit__(self, *exc) -> None:
+    def __exit__(self, exc_type, exc, tb) -> None:
         if self._reporter is not None:
-            self._reporter.stop(self._key)
+            outcome = ("done" if exc_type is None else
+                       "interrupted" if issubclass(exc_type, KeyboardInterrupt) else "failed")
+            self._reporter.stop(self._key, outcome)
 
 
 def task(description: str, total: int | None = None, completed: int = 0) -> Task:
@@ -86,8 +88,11 @@ class LineReporter:
         stream.flush()
 
     def start(self, key, description, total):
+        # [description, total, completed, last line written at, started at]; the first count (0, or what a
+        # resumed task already holds) is written by the first update or by this start.
         self._tasks[key] = [description, total, 0, time.monotonic(), time.monotonic()]
-        self._write(f"{description} ..." if total is None else f"{description}: 0/{total}")
+        if total is None:
+            self._write(f"{description} ...")
 
     def update(self, key, completed):
         entry = self._tasks.get(key)
@@ -99,10 +104,11 @@ class LineReporter:
             entry[3] = now
             self._write(f"{entry[0]}: {completed}/{entry[1] if entry[1] is not None else '?'}")
 
-    def stop(self, key):
+    def stop(self, key, outcome="done"):
         entry = self._tasks.pop(key, None)
         if entry is not None:
-            self._write(f"{entry[0]}: done in {time.monotonic() - entry[4]:.1f} s")
+            self._write(f"{entry[0]}: {outcome} after {time.monotonic() - entry[4]:.1f} s"
+                        if outcome != "done" else f"{entry[0]}: done in {time.monotonic() - entry[4]:.1f} s")
 
     def message(self, text):
         self._write(text)
@@ -136,12 +142,14 @@ class RichReporter:
         if key in self._ids:
             self._progress.update(self._ids[key], completed=completed)
 
-    def stop(self, key):
+    def stop(self, key, outcome="done"):
         task_id = self._ids.pop(key, None)
         if task_id is not None:
             desc = self._progress.tasks[[t.id for t in self._progress.tasks].index(task_id)].description
             self._progress.remove_task(task_id)
-            self._progress.console.print(f"{desc}: done in {time.monotonic() - self._started_at.pop(key):.1f} s")
+            elapsed = time.monotonic() - self._started_at.pop(key)
+            self._progress.console.print(f"{desc}: done in {elapsed:.1f} s" if outcome == "done" else
+                                         f"{desc}: {outcome} after {elapsed:.1f} s")
 
     def message(self, text):
         self._progress.console.print(text)

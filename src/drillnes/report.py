@@ -18,12 +18,10 @@ import functools
 import hashlib
 import html
 import json
-import os
 import pickle
 import platform
 import shlex
 import sys
-import tempfile
 import time
 import warnings
 from dataclasses import asdict, dataclass, field
@@ -37,7 +35,7 @@ from .continuation import ContinuationSettings, Problem, bifurcation_diagram
 from .energy import energy_budget
 from .equilibria import equilibrium, stuck_voltage
 from .integrate import SolverSettings, simulate
-from .io import atomic_write_text
+from .io import atomic_write_text, atomic_write_with
 from .model import NES, NES_PRESETS, Model, preset
 from .steady import classify
 from .study import DIAGRAM_RANGE, DIAGRAM_SEEDS, criterion3, linear_criteria
@@ -113,14 +111,7 @@ class Cache:
                 progress.message(f"warning: {msg}")
                 self.recomputed_unreadable.append(stage)
         value = compute()
-        fd, tmp = tempfile.mkstemp(dir=self.dir, prefix=f".{stage}.", suffix=".tmp")
-        try:
-            with os.fdopen(fd, "wb") as fh:
-                pickle.dump(value, fh)
-            os.replace(tmp, path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
+        atomic_write_with(path, lambda tmp: Path(tmp).write_bytes(pickle.dumps(value)))
         return value
 
 

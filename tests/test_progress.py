@@ -1,0 +1,47 @@
+"""Progress reporting on stderr, and figures that are never left half-written."""
+
+import io
+
+import pytest
+
+from drillnes import progress
+
+
+def test_line_reporter_counts_and_outcomes():
+    out = io.StringIO()
+    with progress.reporting(progress.LineReporter(out, interval=0.0)):
+        with progress.task("chunks", total=4, completed=3) as t:  # a resumed task starts at what it holds
+            t.advance()
+        with pytest.raises(RuntimeError):
+            with progress.task("stage that breaks", total=2):
+                raise RuntimeError("boom")
+        progress.message("a note")
+    lines = out.getvalue().splitlines()
+    assert lines[0] == "chunks: 3/4" and lines[1] == "chunks: 4/4" and lines[2].startswith("chunks: done in")
+    assert lines[3] == "stage that breaks: 0/2" and lines[4].startswith("stage that breaks: failed after")
+    assert lines[5] == "a note"
+
+
+def test_no_reporter_no_output(capsys):
+    with progress.task("silent", total=3) as t:
+        t.advance(3)
+    progress.message("nobody listens")
+    assert capsys.readouterr() == ("", "")
+
+
+def test_an_interrupted_figure_leaves_no_file(tmp_path):
+    import matplotlib.pyplot as plt
+
+    from drillnes import plots
+
+    fig, ax = plt.subplots()
+    ax.plot([0, 1], [0, 1])
+
+    def broken_savefig(*args, **kwargs):
+        open(args[0], "wb").write(b"partial")
+        raise KeyboardInterrupt
+
+    fig.savefig = broken_savefig
+    with pytest.raises(KeyboardInterrupt):
+        plots.save(fig, tmp_path / "fig.png")
+    assert list(tmp_path.iterdir()) == []

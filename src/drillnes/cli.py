@@ -1019,10 +1019,7 @@ def reproduce(
         raise CliError(f"--out: {str(out)!r} is not a directory")
     scheduler = _execution(workers, scheduler)["scheduler"]
     _on_interrupt(f"rerun the same command to continue: finished stages are cached in {str(out / 'cache')!r}")
-    from . import progress
-
-    with progress.reporting():
-        res = run(out, "quick" if quick else "full", workers, scheduler)
+    res = run(out, "quick" if quick else "full", workers, scheduler)
     typer.echo(f"report written to {out / 'index.html'} in {res['wall_s']:.1f} s")
     for key, vals in res.get("table8", {}).items():
         typer.echo(f"Table 8 {key}: " + ", ".join(f"{k} {v:.2f} %" for k, v in vals.items()))

@@ -369,3 +369,38 @@ def test_switch_model_matches_the_reference(nes, u, alpha, t_end, eta):
     for d in (0, 1):
         stuck = ref["modes"][d] == STICK
         assert np.all(np.abs(tr.y[1 + d][stuck]) <= eta)
+
+
+def test_stick_limit_grazed_inside_a_step_matches_the_reference():
+    """Both discs stuck at 0 V, the NES swinging: the applied torque on the lower disc (spring plus NES) peaks
+    1e-7 N m above the static limit for ~13 ms. drillnes finds the exit from the minimum of T_s - |T_app| inside
+    a step (flag in_step), the creep at ~1e-8 rad/s, and the stop (the exit of a slip mode entered at zero
+    speed, flag surface_exit); the reference (steps of at most 1 ms) finds both by sign changes."""
+    from scipy.optimize import brentq, minimize_scalar
+
+    m = preset(nes="set1")
+    ref0 = Reference(m, 0.0)
+    f = ref0.field((STICK, STICK))
+    t_end = 0.6
+
+    def peak(a):
+        s = solve_ivp(f, (0.0, t_end), [a, 0.0, 0.0, -1.0, 1.0], method="DOP853", rtol=1e-13, atol=1e-16,
+                      dense_output=True)
+        tt = np.linspace(0.0, t_end, 601)
+        k = int(np.argmax([ref0.applied(1, s.sol(t)) for t in tt]))
+        r = minimize_scalar(lambda t: -ref0.applied(1, s.sol(t)), bounds=(tt[max(k - 1, 0)], tt[min(k + 1, 600)]),
+                            method="bounded", options={"xatol": 1e-12})
+        return -r.fun
+
+    limit = m.drillstring.T_sl * (1 + MARGIN)
+    a = brentq(lambda a: peak(a) - limit - 1e-7, -4.5, -3.0, xtol=1e-15)
+    x0 = np.array([a, 0.0, 0.0, -1.0, 1.0])
+    assert abs(ref0.applied(0, x0)) < m.drillstring.T_su and ref0.applied(1, x0) < limit  # both stuck at t = 0
+    tr, ref, err = _compare(m, 0.0, x0, t_end, max_step=1e-3)
+    ev = tr.events
+    assert [(ev.disc[i], ev.old_mode[i], ev.new_mode[i]) for i in range(len(ev))] == [(1, STICK, POS), (1, POS, STICK)]
+    assert ev.flagged("in_step")[0] and ev.flagged("surface_exit")[1]
+    assert 5e-3 < ev.t[1] - ev.t[0] < 5e-2
+    assert 0.0 < tr.y[2].max() < 1e-7
+    _assert_same_events(tr, ref, 2e-9)
+    assert np.all(err < 1e-9), err

@@ -5,7 +5,10 @@ import pytest
 
 from drillnes import preset, simulate
 from drillnes import equilibria as eq
-from drillnes.periodic import ShootingError, finite_difference_monodromy, find_periodic_orbit, hopf_guess, shoot
+from drillnes.integrate import flow_with_monodromy, vector_field
+from drillnes.model import OMEGA_L
+from drillnes.periodic import (ShootingError, finite_difference_monodromy, find_periodic_orbit, hopf_guess,
+                               poincare_matrix, poincare_multipliers, shoot, trivial_multiplier)
 from drillnes.steady import classify
 
 
@@ -76,3 +79,57 @@ def test_shooting_refuses_to_return_the_equilibrium():
     x, period = hopf_guess(m, u, 0.01)
     with pytest.raises(ShootingError, match="equilibrium"):
         shoot(m, u, x, period)
+
+
+def _multiset_close(a, b, tol):
+    rest = list(b)
+    for x in a:
+        j = int(np.argmin(np.abs(np.array(rest) - x)))
+        if abs(rest[j] - x) > tol:
+            return False
+        rest.pop(j)
+    return not rest
+
+
+@pytest.mark.parametrize("which", ["stick_slip_orbit", "slip_only_orbit"])
+def test_poincare_map_multipliers_are_the_monodromys_less_the_trivial_one(which, request):
+    """P = (I - f e^T / e^T f) M on the section omega_l = level: its eigenvalues are M's without the trivial
+    one (here well separated from the others, so removing the one closest to 1 is a safe reference)."""
+    o = request.getfixturevalue(which)
+    m = preset()
+    flow = flow_with_monodromy(m, o.u_c, o.x0, o.period)
+    f = vector_field(m, o.u_c, flow.x, flow.modes)
+    assert np.linalg.norm(o.monodromy @ f - f) < 1e-7 * np.linalg.norm(f)   # M f = f: f spans the trivial direction
+    assert abs(trivial_multiplier(o.monodromy, f) - 1.0) < 1e-8
+    p = poincare_matrix(o.monodromy, f)
+    assert p.shape == (m.n_states - 1, m.n_states - 1)
+    eig_m = np.linalg.eigvals(o.monodromy)
+    i = int(np.argmin(np.abs(eig_m - 1.0)))
+    others = np.delete(eig_m, i)
+    assert np.min(np.abs(others - 1.0)) > 1e-2
+    assert _multiset_close(np.linalg.eigvals(p), others, 1e-8)
+    assert _multiset_close(o.nontrivial_multipliers, others, 1e-8)
+    assert o.stable == bool(np.all(np.abs(o.nontrivial_multipliers) < 1))
+
+
+def test_projection_keeps_the_critical_multiplier_next_to_the_trivial_one():
+    """Near a fold a multiplier approaches 1: with the trivial one computed as 1 + 2e-7 and the critical one at
+    1 - 1e-7 (just stable), "remove the eigenvalue closest to 1" removes the critical one and calls the orbit
+    unstable; the projection along f removes the trivial one, whatever their distances to 1."""
+    rng = np.random.default_rng(3)
+    v = rng.normal(size=(3, 3))
+    f = v[:, 0]
+    assert abs(f[OMEGA_L]) > 0.1
+    mono = v @ np.diag([1 + 2e-7, 1 - 1e-7, 0.4]) @ np.linalg.inv(v)
+    closest = np.delete(np.linalg.eigvals(mono), np.argmin(np.abs(np.linalg.eigvals(mono) - 1.0)))
+    assert np.max(np.abs(closest)) > 1  # the naive choice: wrongly unstable
+    mu = poincare_multipliers(mono, f)
+    assert _multiset_close(mu, [1 - 1e-7, 0.4], 1e-9)
+    assert np.all(np.abs(mu) < 1)
+    assert trivial_multiplier(mono, f) == pytest.approx(1 + 2e-7, abs=1e-12)
+
+
+def test_poincare_map_refuses_a_flow_tangent_to_the_section():
+    f = np.array([1.0, 1.0, 0.0])
+    with pytest.raises(ShootingError, match="tangent"):
+        poincare_matrix(np.eye(3), f)

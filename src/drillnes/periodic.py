@@ -10,6 +10,14 @@ Sticking and the multipliers: when a disc sticks, the saltation matrix of the sl
 row of its speed (every nearby state arrives at omega = 0), so an orbit with a stick phase has a Floquet
 multiplier exactly 0 (the Filippov limit; the switch model shows a tiny one instead). The phase condition
 lives on a section crossed in slip, so stick phases never sit at the section.
+
+Floquet multipliers: the monodromy M has the trivial multiplier 1 (eigenvector f, the vector field at the
+section point). It is removed exactly by projecting along f onto the section: the Poincare map's Jacobian is
+P = (I - f e^T / (e^T f)) M restricted to the section {e^T v = 0} (e = e_omega_l, the section's normal). In the
+basis (f, section) M is block triangular, [[1, b], [0, P]], so P's eigenvalues are M's less the trivial one,
+without choosing "the eigenvalue closest to 1" (which swaps the trivial and the critical multiplier where a
+multiplier approaches 1: near folds, Hopf points, or the NES's neutral direction). The trivial multiplier is
+reported as e^T M f / e^T f, the diagonal entry of M along f (an accuracy check: it is 1 on an exact orbit).
 """
 
 from __future__ import annotations
@@ -44,15 +52,49 @@ class PeriodicOrbit:
     wl_min: float
     wl_max: float
     stick_fraction: float
+    section_multipliers: np.ndarray | None = None   # eigenvalues of the Poincare map (n - 1 of them)
+    trivial: float | None = None                     # e^T M f / e^T f (1 on an exact orbit)
 
     @property
     def trivial_multiplier(self) -> complex:
+        if self.trivial is not None:
+            return complex(self.trivial)
         return complex(self.multipliers[np.argmin(np.abs(self.multipliers - 1.0))])
 
     @property
     def nontrivial_multipliers(self) -> np.ndarray:
+        """The Floquet multipliers less the trivial one: the Poincare map's eigenvalues."""
+        if self.section_multipliers is not None:
+            return self.section_multipliers
         i = int(np.argmin(np.abs(self.multipliers - 1.0)))
         return np.delete(self.multipliers, i)
+
+
+def poincare_matrix(monodromy, f, section: int = OMEGA_L) -> np.ndarray:
+    """Jacobian of the Poincare map on the section x[section] = const through the orbit's point: the monodromy
+    projected along the vector field f onto the section, P = (I - f e^T / (e^T f)) M, restricted to the
+    section (rows and columns other than ``section``); (n - 1) x (n - 1)."""
+    m = np.asarray(monodromy, dtype=float)
+    f = np.asarray(f, dtype=float)
+    n = m.shape[0]
+    if not abs(f[section]) > 1e-300:
+        raise ShootingError("the flow is tangent to the Poincare section: no Poincare map")
+    e = np.zeros(n)
+    e[section] = 1.0
+    p = (np.eye(n) - np.outer(f, e) / f[section]) @ m
+    keep = [i for i in range(n) if i != section]
+    return p[np.ix_(keep, keep)]
+
+
+def poincare_multipliers(monodromy, f, section: int = OMEGA_L) -> np.ndarray:
+    """The non-trivial Floquet multipliers: eigenvalues of :func:`poincare_matrix`."""
+    return np.linalg.eigvals(poincare_matrix(monodromy, f, section))
+
+
+def trivial_multiplier(monodromy, f, section: int = OMEGA_L) -> float:
+    """The multiplier along the flow, e^T M f / e^T f (exactly 1 for an exact periodic orbit)."""
+    f = np.asarray(f, dtype=float)
+    return float((np.asarray(monodromy, dtype=float) @ f)[section] / f[section])
 
 
 def shoot(model: Model, u_c: float, x_guess, period_guess: float, *, level: float | None = None,
@@ -97,8 +139,8 @@ def shoot(model: Model, u_c: float, x_guess, period_guess: float, *, level: floa
         raise ShootingError(f"shooting at u_c = {u_c} V did not converge in {max_iter} iterations "
                             f"(residual {residual:.3g})")
     mult = np.linalg.eigvals(mono)
-    i_triv = int(np.argmin(np.abs(mult - 1.0)))
-    others = np.delete(mult, i_triv)
+    f = vector_field(model, u_c, x_t, modes)
+    others = poincare_multipliers(mono, f)
     one = simulate(model, u_c, period, x0=x, t_eval=np.linspace(0.0, period, 2001), settings=settings,
                    section_level=level, quadratures=False)
     wl_max = float(max(one.y[OMEGA_L].max(), one.monitors.max_x[:, OMEGA_L].max(initial=-np.inf)))
@@ -108,7 +150,7 @@ def shoot(model: Model, u_c: float, x_guess, period_guess: float, *, level: floa
                             "start from a guess farther from it")
     stuck = stuck_time(one, 0.0, period)
     return PeriodicOrbit(float(u_c), x, period, mult, mono, bool(np.all(np.abs(others) < 1.0)), it, residual,
-                         level, wl_min, wl_max, stuck / period)
+                         level, wl_min, wl_max, stuck / period, others, trivial_multiplier(mono, f))
 
 
 def find_periodic_orbit(model: Model, u_c: float, x0=None, *, t_transient: float = 400.0,

@@ -82,3 +82,63 @@ def test_table8_criteria_1_and_2_from_linear_stability(name):
     c = linear_criteria(preset(nes=name))
     for key, paper in PAPER_TABLE8[name].items():
         assert c[key] == pytest.approx(paper, abs=0.5), key
+
+
+def test_b_and_c_are_hopf_points_with_a_frequency():
+    """u_h1 (B) and u_h2 (C): a complex pair crosses the imaginary axis, so each is a Hopf point with a
+    nonzero frequency; no real eigenvalue crosses on the branch (no fold) for Table 2's parameters."""
+    m = preset()
+    changes = eq.stability_changes(m)
+    assert [c["type"] for c in changes] == ["hopf", "hopf"]
+    assert [c["u"] for c in changes] == pytest.approx([0.186314, 1.692021], abs=1e-6)
+    for c in changes:
+        re, im = c["eigenvalue"]
+        assert abs(re) < 1e-10 and abs(im) > 0.1 and c["frequency_hz"] == pytest.approx(abs(im) / (2 * np.pi))
+        assert eq.classify_crossing(eq.jacobian(m, c["omega"]))[0] == "hopf"
+
+
+def _similar(eigs, seed=0):
+    rng = np.random.default_rng(seed)
+    v = rng.normal(size=(3, 3))
+    if np.iscomplexobj(eigs):  # a real block for the complex pair
+        a, b = eigs[0].real, eigs[0].imag
+        d = np.array([[a, b, 0.0], [-b, a, 0.0], [0.0, 0.0, eigs[2].real]])
+    else:
+        d = np.diag(eigs)
+    return v @ d @ np.linalg.inv(v)
+
+
+def test_classify_crossing_on_matrices():
+    """A pair +-2i on the axis (the third eigenvalue stable) is a Hopf crossing; a real eigenvalue at 0 with a
+    stable complex pair, or with an unstable one, is not (the largest real part crosses 0 there too, which is
+    what a root search on the critical real part alone would have called a Hopf point)."""
+    hopf = _similar(np.array([2j, -2j, -1.0]))
+    real_stable_pair = np.array([[0.0, 0.0, 0.0], [0.0, -0.5, 3.0], [0.0, -3.0, -0.5]])
+    v = np.random.default_rng(1).normal(size=(3, 3))
+    real_stable_pair = v @ real_stable_pair @ np.linalg.inv(v)
+    real_unstable_pair = _similar(np.array([0.4 + 3j, 0.4 - 3j, 0.0]))
+    assert eq.classify_crossing(hopf)[0] == "hopf"
+    kind, ev = eq.classify_crossing(hopf)
+    assert abs(abs(ev.imag) - 2.0) < 1e-9
+    assert eq.classify_crossing(real_stable_pair)[0] == "real"
+    assert eq.classify_crossing(real_unstable_pair)[0] == "real"
+    assert eq.classify_crossing(np.array([1e-12, -1 + 1e-3j, -1 - 1e-3j]))[0] == "real"
+
+
+def test_a_real_crossing_where_the_equilibrium_curve_folds_is_not_a_hopf_point():
+    """With a weak upper-disc damping (b_u = 0.05 < the largest Stribeck slope ~0.13 N m s/rad) the curve
+    u_c(w) folds: there det J = 0, a real eigenvalue crosses 0. Those crossings are folds (no frequency);
+    hopf_points lists only the two complex crossings."""
+    m = preset().with_params(b_u=0.05)
+    d = m.drillstring
+    changes = eq.stability_changes(m)
+    folds = [c for c in changes if c["type"] == "fold"]
+    hopf = eq.hopf_points(m)
+    assert len(folds) == 2 and len(hopf) == 2
+    assert all(c["type"] == "hopf" and c["frequency_hz"] > 0.1 for c in hopf)
+    for c in folds:
+        assert c["frequency_hz"] == 0.0 and c["eigenvalue"][1] == 0.0
+        # a fold of the equilibrium curve: du/dw = (b_u + T_cl'(w)) / k_m = 0
+        assert abs(d.b_u + float(d.lower_friction_slope(c["omega"]))) < 1e-9
+        assert c["direction"] == "stays unstable"  # the complex pair is unstable there already
+    assert all(c["type"] != "fold" for c in eq.stability_changes(preset()))

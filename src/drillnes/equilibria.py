@@ -13,6 +13,10 @@ NES and the neutral eigenvalue: the NES spring k_nl alpha_a^3 has no linear term
 row and column for alpha_a and one eigenvalue exactly 0. That direction is not unstable: the cubic spring and
 the dashpot bring alpha_a back (a nonlinear, algebraic decay), so drillnes decides local stability from the
 other eigenvalues and reports the neutral one separately (``neutral`` in :class:`Equilibrium`).
+
+Stability changes: an eigenvalue crossing the imaginary axis is a Hopf point only when it is one of a complex
+pair (an oscillation is born with frequency Im(lambda) / 2 pi); a real eigenvalue through 0 makes det J = 0,
+which for this branch is du_c/dw = 0: a fold of the equilibrium curve (:func:`classify_crossing`).
 """
 
 from __future__ import annotations
@@ -89,12 +93,32 @@ def jacobian(model: Model, w: float) -> np.ndarray:
     return jac
 
 
+def deciding_eigenvalues(model: Model, w: float) -> np.ndarray:
+    """Eigenvalues of the Jacobian at speed w that decide stability (the NES's neutral one removed)."""
+    return _deciding_eigenvalues(model, w)[0]
+
+
 def _deciding_eigenvalues(model: Model, w: float) -> tuple[np.ndarray, int]:
     jac = jacobian(model, w)
     if model.nes is None or model.nes.k_lin > 0:
         return np.linalg.eigvals(jac), 0
     keep = [0, 1, 2, 4]  # alpha_a's column is zero, so its eigenvalue 0 splits off exactly
     return np.linalg.eigvals(jac[np.ix_(keep, keep)]), 1
+
+
+def classify_crossing(eigenvalues, tol: float = 1e-6) -> tuple[str, complex]:
+    """Which eigenvalue crossing the imaginary axis is at hand, from the eigenvalues at the crossing: the one
+    nearest the axis decides. ``"hopf"`` when it is one of a complex pair +-i omega with omega > tol (relative
+    to max(1, |eigenvalues|)), ``"real"`` when it is a real eigenvalue at 0 (a fold or branch point of
+    equilibria, not a Hopf point: no oscillation is born). Returns (kind, that eigenvalue). A Jacobian
+    (square matrix) is accepted too."""
+    ev = np.asarray(eigenvalues)
+    if ev.ndim == 2:
+        ev = np.linalg.eigvals(ev)
+    ev = ev.astype(complex)
+    j = int(np.argmin(np.abs(ev.real)))
+    scale = max(1.0, float(np.max(np.abs(ev))))
+    return ("hopf" if abs(ev[j].imag) > tol * scale else "real"), complex(ev[j])
 
 
 def _critical_real_parts(model: Model, ws: np.ndarray) -> np.ndarray:
@@ -134,24 +158,50 @@ def equilibrium(model: Model, u_c: float) -> Equilibrium:
     return Equilibrium(u, w, x, False, None, eig, neutral, bool(np.max(eig.real) < 0))
 
 
-def hopf_points(model: Model, u_max: float = 10.0, n_grid: int = 4000) -> list[dict]:
-    """Hopf points of the slipping equilibria with u_E < u_c <= u_max, ascending: roots of the critical
-    real part along the branch (bracketed on a grid in w, refined by Brent's method to ~1e-14 in w)."""
+def stability_changes(model: Model, u_max: float = 10.0, n_grid: int = 4000) -> list[dict]:
+    """Where eigenvalues of the slipping equilibria with u_E < u_c <= u_max cross the imaginary axis, by
+    increasing speed w: the number of eigenvalues with positive real part changes between grid points in w,
+    and the crossing real part (the (k+1)-th largest, k the smaller count) is refined by Brent's method to
+    ~1e-14 in w. Each crossing is classified (:func:`classify_crossing`): ``type`` ``"hopf"`` for a complex
+    pair (with its frequency), ``"fold"`` for a real eigenvalue through 0 (det J = 0, which here is
+    du_c/dw = 0: the equilibrium curve folds). ``direction``: loses / gains stability, or stays unstable."""
     w_max = slipping_equilibrium_speed(model, u_max) if u_max > stuck_voltage(model) else None
     if w_max is None:
         return []
     # Dense near w = 0, where the Stribeck slope varies fastest.
     ws = w_max * np.linspace(1e-9, 1.0, n_grid) ** 2
-    re = _critical_real_parts(model, ws)
+    reals = _sorted_real_parts(model, ws)
+    n_unstable = np.sum(reals > 0, axis=1)
     out = []
-    for i in np.nonzero(np.sign(re[:-1]) != np.sign(re[1:]))[0]:
-        w = brentq(lambda w: critical_real_part(model, w), ws[i], ws[i + 1], xtol=1e-15, rtol=1e-15)
+    for i in np.nonzero(n_unstable[:-1] != n_unstable[1:])[0]:
+        na, nb = int(n_unstable[i]), int(n_unstable[i + 1])
+        k = min(na, nb)
+
+        def g(w):
+            return float(np.sort(_deciding_eigenvalues(model, w)[0].real)[::-1][k])
+
+        w = brentq(g, ws[i], ws[i + 1], xtol=1e-15, rtol=1e-15)
         eig, _ = _deciding_eigenvalues(model, w)
-        j = int(np.argmax(eig.real))
-        out.append({"u": float(voltage_of_speed(model, w)), "omega": float(w),
-                    "frequency_hz": float(abs(eig[j].imag) / (2 * np.pi)),
-                    "direction": "loses stability" if re[i] < 0 else "gains stability"})
+        kind, ev = classify_crossing(eig)
+        direction = ("loses stability" if na == 0 else "gains stability" if nb == 0 else "stays unstable")
+        out.append({"type": "hopf" if kind == "hopf" else "fold", "u": float(voltage_of_speed(model, w)),
+                    "omega": float(w), "frequency_hz": float(abs(ev.imag) / (2 * np.pi)),
+                    "eigenvalue": [ev.real, ev.imag], "direction": direction})
     return out
+
+
+def _sorted_real_parts(model: Model, ws: np.ndarray) -> np.ndarray:
+    jacs = np.stack([jacobian(model, w) for w in ws])
+    if model.nes is not None and model.nes.k_lin == 0:
+        keep = [0, 1, 2, 4]
+        jacs = jacs[:, keep][:, :, keep]
+    return np.sort(np.linalg.eigvals(jacs).real, axis=1)[:, ::-1]
+
+
+def hopf_points(model: Model, u_max: float = 10.0, n_grid: int = 4000) -> list[dict]:
+    """Hopf points of the slipping equilibria with u_E < u_c <= u_max, ascending in w: the crossings of
+    :func:`stability_changes` by a complex pair (a real eigenvalue through 0 is a fold, not a Hopf point)."""
+    return [c for c in stability_changes(model, u_max, n_grid) if c["type"] == "hopf"]
 
 
 def equilibrium_curve(model: Model, u_min: float = 0.0, u_max: float = 4.2, n: int = 421) -> dict:

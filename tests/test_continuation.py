@@ -25,6 +25,33 @@ def test_hopf_points_from_continuation_equal_the_equilibria_module(fig8):
     ref = [h["u"] for h in eq.hopf_points(preset())]
     found = [p["u"] for p in _points(fig8, "hopf")]
     assert np.allclose(found, ref, atol=1e-6, rtol=0)
+    # B and C: a complex pair on the imaginary axis, with its frequency.
+    assert found == pytest.approx([0.186314, 1.692021], abs=1e-6)
+    for p in _points(fig8, "hopf"):
+        re, im = p["eigenvalue"]
+        assert abs(re) < 1e-9 and abs(im) > 0.1 and p["frequency_hz"] > 0.01
+    assert not _points(fig8, "branch_point") and not [p for p in fig8.points
+                                                      if p["type"] == "fold" and p.get("branch") == "equilibrium"]
+
+
+def test_equilibrium_folds_are_not_hopf_points():
+    """With b_u = 0.05 the equilibrium curve folds twice (a real eigenvalue through 0, on an already unstable
+    part): the continuation passes the folds (the parameter turns) and labels them folds, not Hopf points."""
+    m = preset().with_params(b_u=0.05)
+    branch = continue_equilibria(Problem(m, "u"), (0.0, 0.16), ContinuationSettings(max_points=20000))
+    assert branch.end_reason == "range_end"
+    kinds = [(s["type"], s["u"]) for s in branch.special if s["type"] != "branch_end"]
+    ref = [(c["type"], c["u"]) for c in eq.stability_changes(m, 0.16)]
+    assert [k for k, _ in kinds] == ["hopf", "fold", "fold", "hopf"] == [k for k, _ in ref]
+    assert np.allclose([u for _, u in kinds], [u for _, u in ref], atol=1e-9, rtol=0)
+    u = np.array([p["param"] for p in branch.points])
+    w = np.array([p["omega"] for p in branch.points])
+    for s in (s for s in branch.special if s["type"] == "fold"):
+        assert s["frequency_hz"] == 0.0
+        # The parameter turns there: the branch points next to the fold lie on one side of it.
+        i = int(np.argmin(np.abs(u - s["u"]) + np.abs(w - s["omega"])))
+        side = np.sign(u[i - 3:i + 4] - s["u"])
+        assert np.all(side <= 0) or np.all(side >= 0)
 
 
 def test_equilibrium_continuation_in_a_friction_parameter_matches_direct_solution():
@@ -95,4 +122,4 @@ def test_continuation_settings_step_control():
     fine = bifurcation_diagram(Problem(preset(), "u"), (0.0, 4.2), ContinuationSettings(ds_max=0.2))
     e_c = _points(coarse, "discontinuous_fold")[-1]["u"]
     e_f = _points(fine, "discontinuous_fold")[-1]["u"]
-    assert e_c == pytest.approx(e_f, abs=1e-5)
+    assert e_c == pytest.approx(e_f, abs=1e-7)

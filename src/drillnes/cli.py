@@ -461,16 +461,22 @@ def _diagram_json(diagram) -> dict:
         if "from" in p:
             q["stick_sequence_from"], q["stick_sequence_to"] = list(p["from"]), list(p["to"])
         points.append(q)
-    branches = [{"kind": "equilibrium", "param": param, **{k: v for k, v in diagram.equilibria.arrays().items()}}]
+    e = diagram.equilibria
+    branches = [{"kind": "equilibrium", "param": param, **{k: v for k, v in e.arrays().items()},
+                 "end_reason": e.end_reason, "end_detail": e.end_detail, "truncated": e.truncated}]
     for b in diagram.periodic:
         a = b.arrays()
         branches.append({"kind": "periodic", "param": param, "values": a["param"], "stable": a["stable"],
                          "wl_max": a["wl_max"], "wl_min": a["wl_min"], "period": a["period"],
                          "stick_onsets_lower": a["stick_lower"], "max_multiplier": a["max_multiplier"],
-                         "end_reason": b.end_reason})
+                         "end_reason": b.end_reason, "end_detail": b.end_detail, "truncated": b.truncated})
     branches[0]["values"] = branches[0].pop("param")
+    # A truncated diagram is reported by the flags, so no warning here.
     return {"param": param, "range": list(diagram.lam_range), "points": points, "branches": branches,
-            "stable_cycle_intervals": diagram.stable_cycle_intervals(), "wall_s": diagram.wall_s}
+            "stable_cycle_intervals": diagram.stable_cycle_intervals(on_truncation="ignore"),
+            "truncated": diagram.truncated, "truncated_branches": diagram.truncated_branches(),
+            "settings": {"max_points": diagram.settings.max_points, "ds_max": diagram.settings.ds_max},
+            "wall_s": diagram.wall_s}
 
 
 @app.command()
@@ -486,15 +492,37 @@ def bifurcation(
                                                               "seeds periodic branches (default 1.0,1.6,2.0 for u)"),
     plot: Optional[Path] = typer.Option(None, "--plot", help="write the diagram (Fig. 8 style)"),
     out: Optional[Path] = typer.Option(None, "--out", help="write the branches as netCDF"),
+    max_points: Optional[str] = typer.Option(None, "--max-points", metavar="N",
+                                             help="largest number of points per branch (default 2000); a branch "
+                                                  "stopped there ends with reason max_points"),
+    ds_max: Optional[str] = typer.Option(None, "--ds-max", metavar="DS",
+                                         help="largest continuation step, scaled arclength (default 0.5)"),
     as_json: JsonOption = False,
 ):
     """Bifurcation diagram by pseudo-arclength continuation: equilibria, periodic branches, special points."""
     from rich.console import Console
     from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
 
-    from .continuation import Problem, bifurcation_diagram
+    from .continuation import ContinuationSettings, Problem, bifurcation_diagram
     from .study import DIAGRAM_RANGE, DIAGRAM_SEEDS
 
+    cont = {}
+    if max_points is not None:
+        try:
+            cont["max_points"] = int(max_points)
+        except ValueError:
+            raise CliError(f"--max-points must be a positive integer, got {max_points!r}") from None
+        if cont["max_points"] < 1:
+            raise CliError(f"--max-points must be a positive integer, got {max_points!r}")
+    if ds_max is not None:
+        try:
+            cont["ds_max"] = float(ds_max)
+        except ValueError:
+            raise CliError(f"--ds-max must be a positive number, got {ds_max!r}") from None
+        if not (math.isfinite(cont["ds_max"]) and cont["ds_max"] > 0):
+            raise CliError(f"--ds-max must be a positive number, got {ds_max!r}")
+        cont["ds"] = min(ContinuationSettings.ds, cont["ds_max"])
+    settings = ContinuationSettings(**cont)
     m = _model(nes, model)
     prob = Problem(m, param, u)
     if lam_range is None:
@@ -512,7 +540,7 @@ def bifurcation(
     with Progress(SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(), transient=True,
                   console=Console(stderr=True), disable=as_json or not sys.stderr.isatty()) as progress:
         task = progress.add_task("continuation", total=None)
-        diagram = bifurcation_diagram(prob, rng, seeds=seed_vals,
+        diagram = bifurcation_diagram(prob, rng, settings, seeds=seed_vals,
                                       progress=lambda msg: progress.update(task, description=msg))
     if plot is not None:
         from . import plots
@@ -528,8 +556,13 @@ def bifurcation(
     else:
         for p in diagram.points:
             typer.echo(f"{p['type']:>20} at {param} = {p[param]:.8g}" +
-                       (f"  ({p['reason']})" if p["type"] == "branch_end" else ""))
-        typer.echo(f"stable limit cycles for {param} in {diagram.stable_cycle_intervals()}")
+                       (f"  ({p['branch']} branch: {p['reason']}, {p['detail']})" if p["type"] == "branch_end"
+                        else ""))
+        if diagram.truncated:
+            typer.echo(f"warning: truncated diagram, branches stopped at --max-points {settings.max_points}: "
+                       f"{diagram.truncated_branches()}")
+        typer.echo(f"stable limit cycles for {param} in {diagram.stable_cycle_intervals(on_truncation='ignore')}"
+                   + (" (may be incomplete: truncated)" if diagram.truncated else ""))
         typer.echo(f"{sum(len(b.points) for b in diagram.periodic)} periodic points in {diagram.wall_s:.2f} s")
 
 

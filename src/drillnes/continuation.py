@@ -8,9 +8,14 @@ result split).
 Periodic orbits: unknowns z = (x0, T, lambda); equations phi_T(x0; lambda) - x0 = 0 and the phase condition
 omega_l(0) = omega_eq(lambda) (the Poincare section through the slipping equilibrium, crossed in slip). The
 monodromy comes from the variational equations with saltation matrices; only the derivative with respect to
-lambda is a central finite difference of the flow map. Predictor: the tangent (null vector of the Jacobian,
-in scaled coordinates); corrector: Newton on the hyperplane orthogonal to it. The step grows after easy
-corrections and halves after failures.
+lambda is a central finite difference of the flow map (step 1e-6 of the parameter scale; tests check it
+against Richardson-extrapolated differences and check that Newton still converges quadratically). Predictor:
+the tangent (null vector of the Jacobian, in scaled coordinates); corrector: Newton on the hyperplane
+orthogonal to it. The step grows after easy corrections and halves after failures.
+
+Floquet multipliers are the eigenvalues of the Poincare map on the phase section (the monodromy projected
+along the vector field, :func:`drillnes.periodic.poincare_matrix`): the trivial multiplier is removed exactly,
+not guessed as "the one closest to 1".
 
 The shooting flow map is smooth between changes of the sequence of stick and slip segments and continuous
 across them, so continuation passes those changes without help. Where a slip-only orbit grazes omega_l = 0 the
@@ -18,25 +23,60 @@ branch has a corner (a discontinuous fold: the parameter turns back and a multip
 ordinary corrector fails at such a corner, drillnes steps the parameter back with the state free and accepts
 the solution with the other stick/slip sequence: the other side of the corner.
 
-Special points (``type``): ``hopf`` (equilibria), ``fold`` (the parameter turns back on a smooth part),
-``discontinuous_fold`` (it turns back where the stick/slip sequence changes), ``grazing`` (the sequence
-changes, e.g. onset of sticking, without a turn), ``period_doubling`` (a real multiplier crosses -1),
-``neimark_sacker`` (a complex pair crosses the unit circle), ``branch_end``.
+Special points (``type``): ``hopf`` (equilibria: a complex pair crosses the imaginary axis), ``fold`` (the
+parameter turns back on a smooth part; on the equilibrium branch also a real eigenvalue through 0),
+``branch_point`` (equilibria: a real eigenvalue crosses 0 without a turn), ``discontinuous_fold`` (it turns back
+where the stick/slip sequence changes), ``grazing`` (the sequence changes, e.g. onset of sticking, without a
+turn), ``period_doubling`` (a real multiplier crosses -1), ``neimark_sacker`` (a complex pair crosses the unit
+circle), ``branch_end`` (with the branch's ``reason``, one of ``END_REASONS``). Every special point of a
+periodic branch is refined to 1e-7 in the parameter (``refined``, ``refine_method``): folds, period doublings
+and Neimark-Sacker points by a root search along the branch between the two points that bracket it, grazings
+and discontinuous folds where the smallest slip minimum of omega_l of the family with fewer stick phases
+reaches 0.
+
+Truncation: a branch stopped by ``max_points`` ends with ``end_reason == "max_points"``;
+:meth:`Diagram.stable_cycle_intervals` warns (``TruncatedBranchWarning``) or raises on such a diagram, and
+:func:`extend_diagram` computes it again with more points.
 """
 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+import warnings
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.optimize import brentq
 
 from . import equilibria as eq
-from .integrate import IntegrationError, SolverSettings, flow_with_monodromy, vector_field
+from .integrate import IntegrationError, SolverSettings, flow_with_monodromy, simulate, vector_field
 from .model import DRILLSTRING_PARAMS, NES_PARAMS, OMEGA_L, Model, ParameterError
+from .periodic import ShootingError, poincare_multipliers, trivial_multiplier
 
 PARAMETERS = ("u",) + tuple(DRILLSTRING_PARAMS) + tuple(NES_PARAMS)
+
+#: Why a branch ended (``Branch.end_reason``) and what that means.
+END_REASONS = {
+    "range_end": "end of the parameter range",
+    "max_points": "stopped at the point limit (max_points): the branch goes on, the diagram is truncated",
+    "hopf": "the orbit shrinks onto the equilibrium (Hopf point)",
+    "rejoined": "joins a branch computed before",
+    "loop": "closed loop: the branch returned to its start",
+    "stalled": "stalled: 100 steps without progress",
+    "corrector_failed": "corrector failed at the smallest step",
+    "equilibrium_ends": "the slipping equilibrium ends (speed -> 0)",
+}
+#: End reasons after which nothing of the branch is missing from the diagram.
+COMPLETE_END_REASONS = ("range_end", "hopf", "rejoined", "loop", "equilibrium_ends")
+REFINE_TOL = 1e-7
+
+
+class TruncatedBranchWarning(UserWarning):
+    """A result was computed on a diagram with a branch stopped by ``max_points``."""
+
+
+class TruncatedBranchError(RuntimeError):
+    """A result needs a complete diagram, and a branch was stopped by ``max_points``."""
 
 
 @dataclass(frozen=True)
@@ -85,6 +125,18 @@ class ContinuationSettings:
     param_scale: float | None = None  # weight of the parameter in the arclength (default: 1 V, or |lambda0|)
     solver: SolverSettings = SolverSettings(rtol=1e-10, atol=1e-12)
 
+    def __post_init__(self):
+        for name in ("ds", "ds_min", "ds_max", "newton_tol", "amplitude_min"):
+            v = getattr(self, name)
+            if not (np.isfinite(v) and v > 0):
+                raise ParameterError(f"continuation setting {name} must be finite and > 0, got {v}")
+        if self.ds_max < self.ds_min:
+            raise ParameterError(f"ds_max = {self.ds_max} is below ds_min = {self.ds_min}")
+        if int(self.max_points) != self.max_points or self.max_points < 1:
+            raise ParameterError(f"max_points must be a positive integer, got {self.max_points}")
+        if int(self.newton_max_iter) < 1:
+            raise ParameterError(f"newton_max_iter must be >= 1, got {self.newton_max_iter}")
+
     def attrs(self) -> dict:
         a = {k: getattr(self, k) for k in ("ds", "ds_min", "ds_max", "max_points", "newton_tol",
                                            "newton_max_iter", "amplitude_min")}
@@ -98,17 +150,27 @@ class PeriodicPoint:
     param: float
     x0: np.ndarray
     period: float
-    multipliers: np.ndarray
-    stable: bool
+    multipliers: np.ndarray            # eigenvalues of the monodromy matrix (all n)
+    stable: bool                       # all Poincare-map multipliers inside the unit circle
     wl_min: float
     wl_max: float
     stick_signature: tuple[int, int]   # stick onsets per period at (upper, lower) disc
     newton_iterations: int
     tangent_param: float               # d lambda / ds (scaled) at the point
+    section_multipliers: np.ndarray | None = None  # eigenvalues of the Poincare map (n - 1)
+    trivial: float | None = None       # e^T M f / e^T f: the trivial multiplier (1 on an exact orbit)
+    tangent: np.ndarray | None = None  # unit tangent in scaled coordinates (x0, T, lambda / scale)
 
     @property
     def nontrivial_multipliers(self) -> np.ndarray:
+        if self.section_multipliers is not None:
+            return self.section_multipliers
         return np.delete(self.multipliers, int(np.argmin(np.abs(self.multipliers - 1.0))))
+
+    @property
+    def n_unstable(self) -> int:
+        """Number of non-trivial multipliers outside the unit circle."""
+        return int(np.sum(np.abs(self.nontrivial_multipliers) > 1.0))
 
 
 @dataclass
@@ -117,9 +179,23 @@ class Branch:
     param: str
     points: list = field(default_factory=list)
     special: list = field(default_factory=list)
-    end_reason: str = ""
+    end_reason: str = ""               # a key of END_REASONS
     wall_s: float = 0.0
     corrector_iterations: int = 0
+    scale: float = 1.0                 # parameter scale of the scaled coordinates
+
+    @property
+    def end_detail(self) -> str:
+        return END_REASONS.get(self.end_reason, self.end_reason)
+
+    @property
+    def truncated(self) -> bool:
+        """Stopped by ``max_points``: the branch goes on beyond its last point."""
+        return self.end_reason == "max_points"
+
+    @property
+    def complete(self) -> bool:
+        return self.end_reason in COMPLETE_END_REASONS
 
     def arrays(self) -> dict:
         if self.kind == "periodic":
@@ -137,6 +213,11 @@ class Branch:
                 "max_real": np.array([p["max_real"] for p in self.points])}
 
 
+def _branch_end(branch: Branch, param: str, where: float, **extra) -> dict:
+    return {"type": "branch_end", param: where, "branch": branch.kind, "reason": branch.end_reason,
+            "detail": branch.end_detail, **extra}
+
+
 # ---------------------------------------------------------------------------------------------- equilibria
 
 def _equilibrium_residual(prob: Problem, w: float, lam: float) -> float:
@@ -148,8 +229,10 @@ def _equilibrium_residual(prob: Problem, w: float, lam: float) -> float:
 def continue_equilibria(prob: Problem, lam_range: tuple[float, float],
                         settings: ContinuationSettings = ContinuationSettings()) -> Branch:
     """Pseudo-arclength continuation of the slipping equilibrium (speed w > 0) in the free parameter over
-    ``lam_range``; Hopf points located by Brent's method on the critical real part along the branch. The
-    branch ends at the stuck set (w -> 0, u = u_E for the voltage) or at the range's ends."""
+    ``lam_range``. Where the number of unstable eigenvalues changes, the crossing is located along the branch
+    (Brent's method) and classified from the eigenvalue on the imaginary axis: ``hopf`` for a complex pair,
+    ``fold`` / ``branch_point`` for a real eigenvalue through 0 (with / without a turn of the parameter). The
+    branch ends at the stuck set (w -> 0, u = u_E for the voltage), at the range's ends or at ``max_points``."""
     t0 = time.perf_counter()
     lo, hi = lam_range
     branch = Branch("equilibrium", prob.param)
@@ -160,23 +243,26 @@ def continue_equilibria(prob: Problem, lam_range: tuple[float, float],
         lam = brentq(lambda l: _equilibrium_residual(prob, 1e-12, l), lo, hi, xtol=1e-15)
         w = 1e-12
     scale = _param_scale(prob, settings, lam)
+    branch.scale = scale
     z = np.array([w, lam / scale])
     tau = _eq_tangent(prob, z, scale, np.array([0.0, 1.0]))
     ds = settings.ds
     ds_max = min(settings.ds_max, (hi - lo) / scale / 200)  # equilibria are cheap: sample the branch finely
-    prev_re = None
-    while len(branch.points) < settings.max_points:
+    while True:
+        if len(branch.points) >= settings.max_points:
+            branch.end_reason = "max_points"
+            break
         model, u = prob.at(z[1] * scale)
-        e = eq.jacobian(model, z[0])
-        re = eq.critical_real_part(model, z[0])
+        eig = eq.deciding_eigenvalues(model, z[0])
+        re = float(np.max(eig.real))
         branch.points.append({"param": z[1] * scale, "omega": z[0], "alpha": -float(
             model.drillstring.lower_friction_magnitude(z[0])) / model.drillstring.k_theta, "stable": re < 0,
-            "max_real": re, "jacobian": e})
-        if prev_re is not None and np.sign(re) != np.sign(prev_re):
-            branch.special.append(_locate_hopf(prob, branch.points[-2], branch.points[-1], scale))
-        prev_re = re
-        if z[1] * scale >= hi:
-            branch.end_reason = "end of the parameter range"
+            "max_real": re, "n_unstable": int(np.sum(eig.real > 0)), "tangent_param": float(tau[1]),
+            "jacobian": eq.jacobian(model, z[0])})
+        if len(branch.points) > 1:
+            branch.special.extend(_eq_detect(prob, branch.points[-2], branch.points[-1], scale, settings))
+        if z[1] * scale >= hi or (len(branch.points) > 1 and z[1] * scale < lo):
+            branch.end_reason = "range_end"
             break
         zp = z + ds * tau
         zn, ok, its = _eq_correct(prob, zp, tau, scale, settings)
@@ -184,14 +270,14 @@ def continue_equilibria(prob: Problem, lam_range: tuple[float, float],
         if not ok or zn[0] <= 0:
             ds *= 0.5
             if ds < settings.ds_min:
-                branch.end_reason = "the slipping equilibrium ends (speed -> 0)" if zn[0] <= 0 else "corrector failed"
+                branch.end_reason = "equilibrium_ends" if zn[0] <= 0 else "corrector_failed"
                 break
             continue
         tau = _eq_tangent(prob, zn, scale, zn - z)
         z = zn
         ds = min(ds_max, ds * 1.5) if its <= 2 else ds
-    branch.special.append({"type": "branch_end", prob.param: branch.points[-1]["param"],
-                           "reason": branch.end_reason})
+    last = branch.points[-1]
+    branch.special.append(_branch_end(branch, prob.param, float(last["param"]), omega=float(last["omega"])))
     branch.wall_s = time.perf_counter() - t0
     return branch
 
@@ -201,10 +287,15 @@ def _equilibrium_speed(prob, lam):
     return eq.slipping_equilibrium_speed(model, u)
 
 
-def _eq_tangent(prob, z, scale, orient):
+def _eq_derivatives(prob, z, scale):
     h = 1e-7
     fw = (_equilibrium_residual(prob, z[0] + h, z[1] * scale) - _equilibrium_residual(prob, z[0] - h, z[1] * scale)) / (2 * h)
     fl = (_equilibrium_residual(prob, z[0], (z[1] + h) * scale) - _equilibrium_residual(prob, z[0], (z[1] - h) * scale)) / (2 * h)
+    return fw, fl
+
+
+def _eq_tangent(prob, z, scale, orient):
+    fw, fl = _eq_derivatives(prob, z, scale)
     t = np.array([-fl, fw])
     t /= np.linalg.norm(t)
     return t if np.dot(t, orient) >= 0 else -t
@@ -212,11 +303,9 @@ def _eq_tangent(prob, z, scale, orient):
 
 def _eq_correct(prob, zp, tau, scale, settings):
     z = zp.copy()
-    h = 1e-7
     for it in range(1, settings.newton_max_iter + 1):
         f = _equilibrium_residual(prob, z[0], z[1] * scale)
-        fw = (_equilibrium_residual(prob, z[0] + h, z[1] * scale) - _equilibrium_residual(prob, z[0] - h, z[1] * scale)) / (2 * h)
-        fl = (_equilibrium_residual(prob, z[0], (z[1] + h) * scale) - _equilibrium_residual(prob, z[0], (z[1] - h) * scale)) / (2 * h)
+        fw, fl = _eq_derivatives(prob, z, scale)
         a = np.array([[fw, fl], tau])
         step = np.linalg.solve(a, -np.array([f, np.dot(tau, z - zp)]))
         z = z + step
@@ -225,18 +314,72 @@ def _eq_correct(prob, zp, tau, scale, settings):
     return z, False, settings.newton_max_iter
 
 
-def _locate_hopf(prob, a, b, scale):
-    """Hopf point between two branch points: root of the critical real part in the parameter."""
-    def crit(lam):
-        model, u = prob.at(lam)
-        w = eq.slipping_equilibrium_speed(model, u)
-        return eq.critical_real_part(model, w)
+def _eq_on_chord(prob, a, b, scale, settings):
+    """Points of the equilibrium branch between branch points a and b: Newton on the hyperplane orthogonal to
+    the chord a -> b through a + t (b - a), t in [0, 1]."""
+    za = np.array([a["omega"], a["param"] / scale])
+    zb = np.array([b["omega"], b["param"] / scale])
+    d = zb - za
+    length = np.linalg.norm(d)
+    d = d / length
 
-    lam = brentq(crit, a["param"], b["param"], xtol=1e-13, rtol=1e-15) if a["param"] != b["param"] else a["param"]
-    model, u = prob.at(lam)
-    w = eq.slipping_equilibrium_speed(model, u)
-    return {"type": "hopf", prob.param: float(lam), "omega": float(w),
-            "direction": "loses stability" if a["max_real"] < 0 else "gains stability"}
+    def at(t):
+        if t <= 0.0:
+            return za
+        if t >= 1.0:
+            return zb
+        z, ok, _ = _eq_correct(prob, za + t * length * d, d, scale, settings)
+        return z
+    return at
+
+
+def _eq_detect(prob, a, b, scale, settings) -> list:
+    """Special points of the equilibrium branch between consecutive points a and b: eigenvalue crossings of
+    the imaginary axis (located by Brent's method along the branch, classified by
+    :func:`drillnes.equilibria.classify_crossing`) and turns of the parameter."""
+    out = []
+    turned = np.sign(a["tangent_param"]) != np.sign(b["tangent_param"]) and a["tangent_param"] != 0
+    at = _eq_on_chord(prob, a, b, scale, settings)
+    if a["n_unstable"] != b["n_unstable"]:
+        k = min(a["n_unstable"], b["n_unstable"])  # the (k+1)-th largest real part crosses 0
+
+        def g(t):
+            z = at(t)
+            model, _ = prob.at(z[1] * scale)
+            return float(np.sort(eq.deciding_eigenvalues(model, z[0]).real)[::-1][k])
+
+        ga, gb = g(0.0), g(1.0)
+        t = brentq(g, 0.0, 1.0, xtol=1e-15, rtol=1e-15) if ga * gb < 0 else (0.0 if abs(ga) < abs(gb) else 1.0)
+        z = at(t)
+        model, _ = prob.at(z[1] * scale)
+        eig = eq.deciding_eigenvalues(model, z[0])
+        kind, ev = eq.classify_crossing(eig)
+        sp = {"type": "hopf" if kind == "hopf" else ("fold" if turned else "branch_point"),
+              prob.param: float(z[1] * scale), "omega": float(z[0]), "eigenvalue": [ev.real, ev.imag],
+              "frequency_hz": float(abs(ev.imag) / (2 * np.pi)), "branch": "equilibrium",
+              "n_unstable": [a["n_unstable"], b["n_unstable"]]}
+        if a["n_unstable"] == 0 or b["n_unstable"] == 0:
+            sp["direction"] = "loses stability" if a["n_unstable"] == 0 else "gains stability"
+        else:
+            sp["direction"] = "stays unstable"
+        out.append(sp)
+        if kind != "hopf" and turned:
+            return out
+    if turned:
+        # A turn without a crossing counted above (e.g. on an already unstable part): locate d lambda/ds = 0.
+        chord = np.array([b["omega"] - a["omega"], (b["param"] - a["param"]) / scale])
+
+        def gt(t):
+            return float(_eq_tangent(prob, at(t), scale, chord)[1])
+
+        ga, gb = gt(0.0), gt(1.0)
+        t = brentq(gt, 0.0, 1.0, xtol=1e-15, rtol=1e-15) if ga * gb < 0 else 0.5
+        z = at(t)
+        model, _ = prob.at(z[1] * scale)
+        kind, ev = eq.classify_crossing(eq.deciding_eigenvalues(model, z[0]))
+        out.append({"type": "fold", prob.param: float(z[1] * scale), "omega": float(z[0]), "branch": "equilibrium",
+                    "eigenvalue": [ev.real, ev.imag], "frequency_hz": float(abs(ev.imag) / (2 * np.pi))})
+    return out
 
 
 # ------------------------------------------------------------------------------------------ periodic orbits
@@ -256,6 +399,18 @@ class _PeriodicSystem:
         self.n = prob.model.n_states
         self.sc = np.ones(self.n + 2)
         self.sc[-1] = scale
+        self.history: list[float] = []   # residual norms of the last correction
+
+    def param_derivative(self, x0, period, lam, h=None) -> np.ndarray:
+        """d(phi_T(x0; lambda) - x0) / d lambda by central differences with step ``h`` (default 1e-6 of the
+        parameter scale)."""
+        h = 1e-6 * self.sc[-1] if h is None else h
+        solver = self.settings.solver
+        mp, up = self.prob.at(lam + h)
+        mm, um = self.prob.at(lam - h)
+        xp = flow_with_monodromy(mp, up, x0, period, solver, variational=False).x
+        xm = flow_with_monodromy(mm, um, x0, period, solver, variational=False).x
+        return (xp - xm) / (2 * h)
 
     def evaluate(self, zs):
         n = self.n
@@ -270,11 +425,7 @@ class _PeriodicSystem:
         jac[:n, :n] = flow.monodromy - np.eye(n)
         jac[:n, n] = vector_field(model, u, flow.x, flow.modes)
         h = 1e-6 * self.sc[-1]
-        mp, up = self.prob.at(lam + h)
-        mm, um = self.prob.at(lam - h)
-        xp = flow_with_monodromy(mp, up, x0, period, solver, variational=False).x
-        xm = flow_with_monodromy(mm, um, x0, period, solver, variational=False).x
-        jac[:n, n + 1] = (xp - xm) / (2 * h)
+        jac[:n, n + 1] = self.param_derivative(x0, period, lam, h)
         jac[n, OMEGA_L] = 1.0
         jac[n, n + 1] = -(self.prob.section_level(lam + h) - self.prob.section_level(lam - h)) / (2 * h)
         return r, jac * self.sc, flow
@@ -286,6 +437,7 @@ class _PeriodicSystem:
 
     def correct(self, zp, tau):
         zs = zp.copy()
+        self.history = []
         for it in range(1, self.settings.newton_max_iter + 1):
             try:
                 r, jac_s, flow = self.evaluate(zs)
@@ -293,6 +445,7 @@ class _PeriodicSystem:
                 return zs, None, None, False, it
             if not np.all(np.isfinite(jac_s)):
                 return zs, None, None, False, it
+            self.history.append(float(np.linalg.norm(r)))
             a = np.vstack([jac_s, tau])
             rhs = -np.concatenate([r, [np.dot(tau, zs - zp)]])
             try:
@@ -304,18 +457,31 @@ class _PeriodicSystem:
                 return zs, None, None, False, it
             if np.linalg.norm(step) < self.settings.newton_tol * max(1.0, np.linalg.norm(zs)) and \
                     np.linalg.norm(r) < 1e3 * self.settings.newton_tol:
-                r, jac_s, flow = self.evaluate(zs)
+                try:
+                    r, jac_s, flow = self.evaluate(zs)
+                except (IntegrationError, ParameterError):
+                    return zs, None, None, False, it
+                self.history.append(float(np.linalg.norm(r)))
                 return zs, jac_s, flow, True, it
         return zs, None, None, False, self.settings.newton_max_iter
 
     def point(self, zs, jac_s, flow, its, tau):
         n = self.n
         z = zs * self.sc
+        model, u = self.prob.at(z[n + 1])
+        f = vector_field(model, u, flow.x, flow.modes)
         mult = np.linalg.eigvals(flow.monodromy)
-        others = np.delete(mult, int(np.argmin(np.abs(mult - 1.0))))
-        return PeriodicPoint(float(z[n + 1]), z[:n].copy(), float(z[n]), mult, bool(np.all(np.abs(others) < 1)),
+        try:
+            sec = poincare_multipliers(flow.monodromy, f)
+            triv = trivial_multiplier(flow.monodromy, f)
+        except ShootingError:  # the flow is tangent to the section (not at a converged orbit on it)
+            sec, triv = np.delete(mult, int(np.argmin(np.abs(mult - 1.0)))), None
+        return PeriodicPoint(float(z[n + 1]), z[:n].copy(), float(z[n]), mult, bool(np.all(np.abs(sec) < 1)),
                              flow.omega_l_min, flow.omega_l_max, (flow.stick_count(0), flow.stick_count(1)), its,
-                             float(tau[-1]))
+                             float(tau[-1]), sec, triv, np.array(tau, dtype=float))
+
+    def scaled(self, pt: PeriodicPoint) -> np.ndarray:
+        return np.concatenate([pt.x0, [pt.period, pt.param]]) / self.sc
 
 
 def continue_periodic(prob: Problem, x0, period: float, lam0: float, lam_range: tuple[float, float],
@@ -323,13 +489,14 @@ def continue_periodic(prob: Problem, x0, period: float, lam0: float, lam_range: 
                       progress=None, known: tuple = ()) -> Branch:
     """Continue a periodic orbit (x0 on the section, period, at parameter lam0) in the direction of
     increasing (``direction`` > 0) or decreasing parameter, until it leaves ``lam_range``, shrinks onto an
-    equilibrium (a Hopf point), joins one of the ``known`` branches (checked from the fourth point on), or the
-    corrector fails at the smallest step."""
+    equilibrium (a Hopf point), joins one of the ``known`` branches (checked from the fourth point on), closes
+    a loop, stalls, the corrector fails at the smallest step, or ``settings.max_points`` points are reached;
+    ``end_reason`` says which (a key of ``END_REASONS``)."""
     t0 = time.perf_counter()
     scale = _param_scale(prob, settings, lam0)
     sys_ = _PeriodicSystem(prob, settings, scale)
     n = sys_.n
-    branch = Branch("periodic", prob.param)
+    branch = Branch("periodic", prob.param, scale=scale)
     zs = np.concatenate([np.asarray(x0, float), [period, lam0]]) / sys_.sc
     zs, jac_s, flow, ok, its = sys_.correct(zs, np.eye(n + 2)[n + 1])  # fix lambda for the first point
     if not ok:
@@ -340,7 +507,10 @@ def continue_periodic(prob: Problem, x0, period: float, lam0: float, lam_range: 
     branch.points.append(sys_.point(zs, jac_s, flow, its, tau))
     ds = settings.ds
     lo, hi = lam_range
-    while len(branch.points) < settings.max_points:
+    while True:
+        if len(branch.points) >= settings.max_points:
+            branch.end_reason = "max_points"
+            break
         znew, jac_new, flow, ok, its = sys_.correct(zs + ds * tau, tau)
         branch.corrector_iterations += its
         tau_new = None
@@ -357,36 +527,36 @@ def continue_periodic(prob: Problem, x0, period: float, lam0: float, lam_range: 
         if not ok:
             ds *= 0.5
             if ds < settings.ds_min:
-                branch.end_reason = "corrector failed at the smallest step"
+                branch.end_reason = "corrector_failed"
                 break
             continue
-        _detect(branch, branch.points[-1], pt, prob.param)
+        _detect(branch, branch.points[-1], pt, prob.param, len(branch.points))
         branch.points.append(pt)
         zs, tau = znew, tau_new
         if progress is not None:
             progress(pt)
         if pt.wl_max - pt.wl_min < settings.amplitude_min:
-            branch.end_reason = "the orbit shrinks onto the equilibrium (Hopf point)"
+            branch.end_reason = "hopf"
             break
         if not lo <= pt.param <= hi:
-            branch.end_reason = "end of the parameter range"
+            branch.end_reason = "range_end"
             break
         if len(branch.points) > 3 and any(_same_orbit(k, pt) for k in known):
-            branch.end_reason = "joins a branch computed before"
+            branch.end_reason = "rejoined"
             break
         if len(branch.points) > 20 and _same_orbit(Branch("periodic", prob.param, branch.points[:6]), pt):
-            branch.end_reason = "closed loop: the branch returned to its start"
+            branch.end_reason = "loop"
             break
         if len(branch.points) > 100:
             old = branch.points[-100]
             if abs(pt.param - old.param) < 1e-4 * (hi - lo) and abs(pt.wl_max - old.wl_max) < 1e-3 and \
                     abs(pt.period - old.period) < 1e-3 * pt.period:
-                branch.end_reason = "stalled: 100 steps without progress"
+                branch.end_reason = "stalled"
                 break
         ds = min(settings.ds_max, ds * (1.5 if its <= 3 else 1.1 if its <= 5 else 0.7))
     last = branch.points[-1]
-    branch.special.append({"type": "branch_end", prob.param: last.param, "reason": branch.end_reason,
-                           "wl_max": last.wl_max})
+    branch.special.append(_branch_end(branch, prob.param, last.param, wl_max=last.wl_max,
+                                      point_index=len(branch.points) - 1))
     branch.wall_s = time.perf_counter() - t0
     return branch
 
@@ -420,11 +590,12 @@ def _acceptable(prob: Problem, prev: PeriodicPoint, pt: PeriodicPoint, settings:
     return amp >= 0.5 * amp_prev or amp_prev < 10 * settings.amplitude_min
 
 
-def _detect(branch: Branch, a: PeriodicPoint, b: PeriodicPoint, param: str) -> None:
-    """Special points between consecutive points a and b of a periodic branch."""
+def _detect(branch: Branch, a: PeriodicPoint, b: PeriodicPoint, param: str, index: int) -> None:
+    """Special points between consecutive points a and b (= ``branch.points[index]``) of a periodic branch."""
     turned = np.sign(a.tangent_param) != np.sign(b.tangent_param) and a.tangent_param != 0
     changed = a.stick_signature != b.stick_signature
-    where = {param: b.param, "wl_max": b.wl_max, "wl_min": b.wl_min, "period": b.period}
+    where = {param: b.param, "wl_max": b.wl_max, "wl_min": b.wl_min, "period": b.period, "point_index": index,
+             "stability_change": bool(a.stable != b.stable)}
     if turned and changed:
         branch.special.append({"type": "discontinuous_fold", **where, "from": a.stick_signature,
                                "to": b.stick_signature})
@@ -432,27 +603,212 @@ def _detect(branch: Branch, a: PeriodicPoint, b: PeriodicPoint, param: str) -> N
     if changed:
         branch.special.append({"type": "grazing", **where, "from": a.stick_signature, "to": b.stick_signature})
     if turned:
-        branch.special.append({"type": "fold", **where})
+        branch.special.append({"type": "fold", **where, "test": "turn"})
         return
-    ma, mb = a.nontrivial_multipliers, b.nontrivial_multipliers
-    out_a, out_b = int(np.sum(np.abs(ma) > 1)), int(np.sum(np.abs(mb) > 1))
+    out_a, out_b = a.n_unstable, b.n_unstable
     if out_a != out_b and not changed:
-        crossing = mb[np.argmin(np.abs(np.abs(mb) - 1.0))]
+        k = min(out_a, out_b)  # the (k+1)-th largest multiplier modulus crosses 1
+        mb = b.nontrivial_multipliers
+        crossing = mb[np.argsort(-np.abs(mb))[k]]
         if abs(crossing.imag) > 1e-8:
             kind = "neimark_sacker"
         elif crossing.real < 0:
             kind = "period_doubling"
         else:
             kind = "fold"
-        branch.special.append({"type": kind, **where})
+        branch.special.append({"type": kind, **where, "test": "multiplier", "k": int(k)})
+
+
+# ----------------------------------------------------------------------------------- refinement of specials
+
+def _refine_on_segment(sys_: _PeriodicSystem, a: PeriodicPoint, b: PeriodicPoint, test, tol: float = REFINE_TOL,
+                       max_evals: int = 60):
+    """Root of ``test(point)`` on the branch between consecutive points a and b (the test has opposite signs
+    there): points between them come from Newton on the hyperplane orthogonal to the chord a -> b, the root
+    from the Illinois method on the chord fraction. Stops when the parameter is known to ``tol`` (relative
+    to max(1, |lambda|)): the bracket's parameter values agree, and the parameter cannot vary more inside it
+    (|d lambda/ds| times the bracket's arclength). Returns (lambda, point nearest the root) or None."""
+    za, zb = sys_.scaled(a), sys_.scaled(b)
+    d = zb - za
+    length = float(np.linalg.norm(d))
+    if length == 0.0:
+        return a.param, a
+    d = d / length
+    scale = sys_.sc[-1]
+
+    def at(t):
+        z, jac, flow, ok, its = sys_.correct(za + t * length * d, d)
+        if not ok:
+            return None
+        pt = sys_.point(z, jac, flow, its, sys_.tangent(jac, d))
+        return pt if pt.stick_signature == a.stick_signature else None
+
+    x0, p0, f0 = 0.0, a, float(test(a))
+    x1, p1, f1 = 1.0, b, float(test(b))
+    if not f0 * f1 < 0:
+        return None
+    side = 0
+    for _ in range(max_evals):
+        spread = abs(p1.param - p0.param)
+        slope = scale * max(abs(p0.tangent_param), abs(p1.tangent_param))
+        if max(spread, slope * (x1 - x0) * length) < tol * max(1.0, abs(p0.param)):
+            break
+        t = (x0 * f1 - x1 * f0) / (f1 - f0)
+        w = x1 - x0
+        if not x0 + 0.01 * w < t < x1 - 0.01 * w:
+            t = 0.5 * (x0 + x1)
+        pt = at(t)
+        if pt is None:  # try the middle once, then give up
+            t = 0.5 * (x0 + x1)
+            pt = at(t)
+            if pt is None:
+                return None
+            side = 0
+        f = float(test(pt))
+        if f == 0.0:
+            return pt.param, pt
+        if f * f1 > 0:
+            x1, p1, f1 = t, pt, f
+            if side == -1:
+                f0 *= 0.5
+            side = -1
+        else:
+            x0, p0, f0 = t, pt, f
+            if side == 1:
+                f1 *= 0.5
+            side = 1
+    else:
+        return None
+    best = p0 if abs(test(p0)) <= abs(test(p1)) else p1
+    return best.param, best
+
+
+def _multiplier_test(k: int):
+    """The (k+1)-th largest modulus of the Poincare multipliers, less 1 (continuous along a branch)."""
+    def g(p: PeriodicPoint) -> float:
+        return float(np.sort(np.abs(p.nontrivial_multipliers))[::-1][k] - 1.0)
+    return g
+
+
+def _refine_bifurcation(prob: Problem, branch: Branch, sp: dict, settings: ContinuationSettings,
+                        tol: float = REFINE_TOL) -> None:
+    """Refine a fold (d lambda/ds = 0), period doubling or Neimark-Sacker point (a multiplier modulus through 1)
+    between the two branch points that bracket it; the crossing multiplier at the refined point is recorded."""
+    i = sp["point_index"]
+    a, b = branch.points[i - 1], branch.points[i]
+    sys_ = _PeriodicSystem(prob, settings, branch.scale)
+    k = sp.get("k", min(a.n_unstable, b.n_unstable))
+    test = (lambda p: p.tangent_param) if sp.get("test") == "turn" else _multiplier_test(k)
+    sp["between_points"] = [a.param, b.param]
+    try:
+        res = _refine_on_segment(sys_, a, b, test, tol)
+    except (ParameterError, IntegrationError):
+        res = None
+    if res is None:
+        sp["refined"] = False
+        return
+    lam, pt = res
+    mult = pt.nontrivial_multipliers
+    crossing = mult[np.argmin(np.abs(np.abs(mult) - 1.0))]
+    if sp.get("test") == "multiplier":  # the type from the crossing multiplier itself, not from a neighbour
+        sp["type"] = ("neimark_sacker" if abs(crossing.imag) > 1e-6 else
+                      "period_doubling" if crossing.real < 0 else "fold")
+    sp.update({prob.param: float(lam), "wl_max": pt.wl_max, "wl_min": pt.wl_min, "period": pt.period,
+               "multiplier": [float(crossing.real), float(crossing.imag)], "refined": True, "refine_tol": tol,
+               "refine_method": "root along the branch (Illinois)"})
+    _mark_stability(sp, a, b)
+
+
+def _mark_stability(sp: dict, a: PeriodicPoint, b: PeriodicPoint) -> None:
+    sp["stable_boundary"] = bool(a.stable != b.stable)
+    if sp["stable_boundary"]:
+        sp["stable_side"] = (a if a.stable else b).param
+
+
+def _slip_minimum(prob: Problem, pt: PeriodicPoint, solver: SolverSettings) -> float | None:
+    """Smallest local minimum of omega_l > 0 over the orbit, outside stick onsets of the lower disc (the
+    minimum that reaches 0 where the orbit grazes); None when the orbit has none."""
+    if pt.stick_signature[1] == 0:
+        return pt.wl_min if pt.wl_min > 0 else None
+    model, u = prob.at(pt.param)
+    tr = simulate(model, u, pt.period, x0=pt.x0, t_eval=np.array([0.0]), settings=solver, quadratures=False)
+    ev = tr.events
+    stick_t = ev.t[(ev.disc == 1) & (ev.new_mode == 0)]
+    mins_t, mins = tr.monitors.min_t, tr.monitors.min_x[:, OMEGA_L]
+    keep = [m for t, m in zip(mins_t, mins) if m > 0 and not np.any(np.abs(stick_t - t) < 1e-6 * pt.period)]
+    return float(min(keep)) if keep else None
+
+
+def refine_grazing(prob: Problem, point: PeriodicPoint, orient, settings: ContinuationSettings =
+                   ContinuationSettings(), tol: float = REFINE_TOL, scale: float | None = None,
+                   previous: PeriodicPoint | None = None):
+    """The parameter where the family through ``point`` grazes omega_l = 0: where its smallest slip minimum of
+    omega_l (:func:`_slip_minimum`), smooth along the family, reaches 0. Pseudo-arclength steps from ``point``
+    along its tangent oriented with ``orient`` (a vector in scaled coordinates); each new orbit goes 90 % of the
+    way to the secant root of the minimum in arclength (from the last two orbits; ``previous``, a branch point
+    behind ``point``, gives the first secant), so orbits with the original stick/slip sequence approach the
+    grazing geometrically. Stops when the parameter at the secant root lies within ``tol`` (relative to
+    max(1, |lambda|)) of an orbit computed with that sequence. Returns (parameter, last orbit) or None when the
+    family has no slip minimum or the search fails."""
+    scale = _param_scale(prob, settings, point.param) if scale is None else scale
+    sys_ = _PeriodicSystem(prob, settings, scale)
+    g1 = _slip_minimum(prob, point, settings.solver)
+    if g1 is None or point.tangent is None:
+        return None
+    orient = np.asarray(orient, dtype=float)
+    tau = point.tangent if np.dot(point.tangent, orient) >= 0 else -point.tangent
+    hist = [(sys_.scaled(point), g1, point)]
+    if previous is not None and previous.stick_signature == point.stick_signature:
+        g0 = _slip_minimum(prob, previous, settings.solver)
+        if g0 is not None:
+            hist.insert(0, (sys_.scaled(previous), g0, previous))
+    step = 0.1 * settings.ds
+    frac = 0.9
+    for _ in range(80):
+        z1, g1, p1 = hist[-1]
+        s_root = np.nan
+        if len(hist) >= 2:
+            z0, g0, _ = hist[-2]
+            s0 = float(np.dot(tau, z0 - z1))
+            if g1 != g0 and s0 != 0:
+                s_root = -g1 * (0.0 - s0) / (g1 - g0)
+        if np.isfinite(s_root) and s_root > 0:
+            lam_root = p1.param + scale * tau[-1] * s_root
+            if abs(lam_root - p1.param) < tol * max(1.0, abs(p1.param)) and s_root < 1e-2:
+                return float(lam_root), p1
+            target = frac * s_root
+        else:
+            target = frac * step
+        try:
+            z, jac, flow, ok, its = sys_.correct(z1 + target * tau, tau)
+        except (ParameterError, IntegrationError):
+            ok = False
+        pt = None
+        if ok and (flow.stick_count(0), flow.stick_count(1)) == point.stick_signature:
+            pt = sys_.point(z, jac, flow, its, sys_.tangent(jac, tau))
+            g = _slip_minimum(prob, pt, settings.solver)
+            if g is None or not 0 < g < g1:
+                pt = None
+        if pt is None:
+            frac *= 0.5
+            if frac < 1e-6:
+                return None
+            continue
+        hist.append((z, g, pt))
+        tau = pt.tangent
+        frac = 0.9
+        step *= 2.0
+    return None
 
 
 def refine_boundary(prob: Problem, point: PeriodicPoint, towards: float, settings: ContinuationSettings =
-                    ContinuationSettings(), tol: float = 1e-7) -> tuple[float, PeriodicPoint]:
+                    ContinuationSettings(), tol: float = REFINE_TOL) -> tuple[float, PeriodicPoint]:
     """The parameter value where the orbit family through ``point`` stops existing with its stick/slip sequence
     (a grazing or a discontinuous fold), searched in the direction ``towards`` (+1/-1): natural-parameter
     shooting from the last good orbit, with the step doubled until the sequence changes or the orbit is
-    lost, then bisected to ``tol``. Returns (parameter, last orbit with the original sequence)."""
+    lost, then bisected to ``tol``. Returns (parameter, last orbit with the original sequence). The bisection
+    finds where Newton from the last good orbit stops converging, which near a corner can lie short of the
+    true end (by a few 1e-6 at E): :func:`refine_grazing` is used first where it applies."""
     scale = _param_scale(prob, settings, point.param)
     sys_ = _PeriodicSystem(prob, settings, scale)
     n = sys_.n
@@ -492,6 +848,54 @@ def refine_boundary(prob: Problem, point: PeriodicPoint, towards: float, setting
     return good, good_pt
 
 
+def _refine_special(prob, branch: Branch, sp: dict, settings) -> None:
+    """Refine a grazing or discontinuous fold: where the family with fewer stick phases grazes
+    (:func:`refine_grazing`), or, where that does not apply, by bisection from the sticking side
+    (:func:`refine_boundary`). Marks it as the end of a stable segment when one side is stable."""
+    pts = branch.points
+    i = sp["point_index"]
+    a, b = pts[i - 1], pts[i]
+    sp["between_points"] = [a.param, b.param]
+    fewer, more = (a, b) if sum(a.stick_signature) < sum(b.stick_signature) else (b, a)
+    dfold = sp["type"] == "discontinuous_fold"
+
+    def towards_end(p, default):
+        if dfold:  # both points lie on the same side of the corner: go on along the branch (a), or back (b)
+            return np.sign(p.tangent_param if p is a else -p.tangent_param) or default
+        return default
+
+    res, method = None, None
+    if fewer.stick_signature[0] == more.stick_signature[0] and fewer.tangent is not None:
+        # Towards the grazing along the branch: on to the other point (grazing), or at a corner on along the
+        # branch from a and back along it from b.
+        if dfold:
+            orient = fewer.tangent if fewer is a else -fewer.tangent
+        else:
+            orient = (np.concatenate([more.x0, [more.period, more.param / branch.scale]]) -
+                      np.concatenate([fewer.x0, [fewer.period, fewer.param / branch.scale]]))
+        j = i - 2 if fewer is a else i + 1
+        previous = pts[j] if 0 <= j < len(pts) else None
+        try:
+            res = refine_grazing(prob, fewer, orient, settings, scale=branch.scale, previous=previous)
+        except (ParameterError, IntegrationError):
+            res = None
+        method = "slip minimum of the family with fewer stick phases -> 0 (secant)"
+    if res is None:
+        towards = towards_end(more, np.sign(fewer.param - more.param) or np.sign(more.tangent_param) or 1.0)
+        try:
+            res = refine_boundary(prob, more, towards, settings)
+        except (ParameterError, IntegrationError):
+            sp["refined"] = False
+            return
+        method = "bisection from the sticking side"
+    lam, edge = res
+    sp.update({prob.param: float(lam), "wl_max": edge.wl_max, "period": edge.period, "refined": True,
+               "refine_tol": REFINE_TOL, "refine_method": method})
+    _mark_stability(sp, a, b)
+
+
+# -------------------------------------------------------------------------------------------------- diagram
+
 @dataclass
 class Diagram:
     """A bifurcation diagram: the equilibrium branch, the periodic branches and their special points."""
@@ -503,19 +907,75 @@ class Diagram:
     points: list
     settings: ContinuationSettings
     wall_s: float = 0.0
+    seeds: tuple = ()
 
-    def stable_cycle_intervals(self) -> list[tuple[float, float]]:
+    @property
+    def branches(self) -> list:
+        return [self.equilibria] + list(self.periodic)
+
+    @property
+    def truncated(self) -> bool:
+        """Whether a branch was stopped by ``max_points`` (the diagram misses what lies beyond it)."""
+        return any(getattr(b, "end_reason", "") == "max_points" for b in self.branches)
+
+    def truncated_branches(self) -> list[dict]:
+        """The branches stopped by ``max_points``: kind, index among the periodic branches, last parameter."""
+        out = []
+        if self.equilibria.truncated:
+            out.append({"branch": "equilibrium", self.problem.param: float(self.equilibria.points[-1]["param"])})
+        for i, b in enumerate(self.periodic):
+            if b.truncated:
+                out.append({"branch": "periodic", "index": i, self.problem.param: float(b.points[-1].param),
+                            "points": len(b.points)})
+        return out
+
+    def check_complete(self, on_truncation: str = "warn", what: str = "the result") -> bool:
+        """Warn (``"warn"``), raise :class:`TruncatedBranchError` (``"raise"``) or do nothing (``"ignore"``)
+        when the diagram is truncated; returns whether it is complete."""
+        if on_truncation not in ("warn", "raise", "ignore"):
+            raise ParameterError(f"on_truncation must be warn, raise or ignore, got {on_truncation!r}")
+        if not self.truncated:
+            return True
+        cut = self.truncated_branches()
+        msg = (f"{what} is computed on a truncated diagram: {len(cut)} branch(es) stopped at max_points = "
+               f"{self.settings.max_points} ({cut}); continue further (extend_diagram) or raise max_points")
+        if on_truncation == "raise":
+            raise TruncatedBranchError(msg)
+        if on_truncation == "warn":
+            warnings.warn(msg, TruncatedBranchWarning, stacklevel=3)
+        return False
+
+    def stable_cycle_intervals(self, on_truncation: str = "warn") -> list[tuple[float, float]]:
         """Parameter intervals with at least one stable periodic orbit: the union over all branches of the
-        spans between consecutive stable points, extended to the refined ends of stable segments (grazing or
-        discontinuous folds)."""
+        spans between consecutive stable points, and between a stable point and the refined stability
+        boundary (fold, period doubling, Neimark-Sacker, grazing or discontinuous fold) next to it; a stable
+        branch that ends at a Hopf point extends to it. A stable stretch of one point is kept (at least as
+        that point). On a truncated diagram: see :meth:`check_complete`."""
+        self.check_complete(on_truncation, "stable_cycle_intervals")
+        param = self.problem.param
+        hopf = [p[param] for p in self.points if p["type"] == "hopf"]
         segs = []
         for b in self.periodic:
-            for a, c in zip(b.points[:-1], b.points[1:]):
+            bounds: dict[int, list] = {}
+            for sp in b.special:
+                if sp.get("refined") and sp.get("stable_boundary") and "point_index" in sp:
+                    bounds.setdefault(sp["point_index"], []).append(sp[param])
+            pts = b.points
+            for p in pts:
+                if p.stable:
+                    segs.append((p.param, p.param))
+            for i in range(1, len(pts)):
+                a, c = pts[i - 1], pts[i]
                 if a.stable and c.stable:
                     segs.append(tuple(sorted((a.param, c.param))))
-        for sp in self.points:
-            if sp.get("stable_boundary"):
-                segs.append(tuple(sorted((sp["stable_side"], sp[self.problem.param]))))
+                elif a.stable != c.stable and i in bounds:
+                    st = a if a.stable else c
+                    for lam in bounds[i]:
+                        segs.append(tuple(sorted((st.param, lam))))
+            if pts and pts[-1].stable and b.end_reason == "hopf" and hopf:
+                lam_h = min(hopf, key=lambda h: abs(h - pts[-1].param))
+                if abs(lam_h - pts[-1].param) < 1e-2 * max(1.0, abs(lam_h)):
+                    segs.append(tuple(sorted((pts[-1].param, lam_h))))
         segs.sort()
         out = []
         for lo, hi in segs:
@@ -525,9 +985,9 @@ class Diagram:
                 out.append((lo, hi))
         return out
 
-    def stable_cycle_range(self) -> tuple[float, float] | None:
+    def stable_cycle_range(self, on_truncation: str = "warn") -> tuple[float, float] | None:
         """Smallest and largest parameter with a stable periodic orbit, or None without stable cycles."""
-        iv = self.stable_cycle_intervals()
+        iv = self.stable_cycle_intervals(on_truncation)
         return (iv[0][0], iv[-1][1]) if iv else None
 
 
@@ -554,7 +1014,7 @@ def bifurcation_diagram(prob: Problem, lam_range: tuple[float, float],
     """Equilibria, periodic branches switched onto at every Hopf point (and grown from simulation seeds at the
     parameter values ``seeds``), continued in both directions until they end; special points refined.
     ``progress(message)`` is called per branch."""
-    from .periodic import ShootingError, find_periodic_orbit
+    from .periodic import find_periodic_orbit
 
     t0 = time.perf_counter()
     eq_branch = continue_equilibria(prob, lam_range, settings)
@@ -576,8 +1036,8 @@ def bifurcation_diagram(prob: Problem, lam_range: tuple[float, float],
             continue
         starts.append(("seed", lam, orbit.x0, orbit.period, lam, (+1.0, -1.0)))
     for kind, where, x, period, lam, directions in starts:
-        if kind == "hopf" and any(b.end_reason.startswith("the orbit shrinks") and
-                                  abs(b.points[-1].param - where) < 1e-3 for b in branches):
+        if kind == "hopf" and any(b.end_reason == "hopf" and abs(b.points[-1].param - where) < 1e-3
+                                  for b in branches):
             continue  # this Hopf point was already reached from another branch
         earlier = list(branches)
         for direction in directions:
@@ -591,17 +1051,31 @@ def bifurcation_diagram(prob: Problem, lam_range: tuple[float, float],
             branches.append(b)
             if progress is not None:
                 progress(f"periodic branch from {kind} at {prob.param} = {where:.6g}: {len(b.points)} points, "
-                         f"{b.end_reason}")
-    points = [dict(h) for h in hopfs]
+                         f"{b.end_detail}")
+    points = [dict(s) for s in eq_branch.special]
     for h in points:
-        _classify_hopf(prob, h, branches)
-    for b in branches:
+        if h["type"] == "hopf":
+            _classify_hopf(prob, h, branches)
+    for bi, b in enumerate(branches):
         for sp in b.special:
+            sp["branch_index"] = bi
+            sp.setdefault("branch", "periodic")
             if sp["type"] in ("grazing", "discontinuous_fold"):
                 _refine_special(prob, b, sp, settings)
+            elif sp["type"] in ("fold", "period_doubling", "neimark_sacker"):
+                _refine_bifurcation(prob, b, sp, settings)
             points.append(sp)
     points.sort(key=lambda s: s[prob.param])
-    return Diagram(prob, lam_range, eq_branch, branches, points, settings, time.perf_counter() - t0)
+    return Diagram(prob, lam_range, eq_branch, branches, points, settings, time.perf_counter() - t0, tuple(seeds))
+
+
+def extend_diagram(diagram: Diagram, factor: int = 4, progress=None) -> Diagram:
+    """The diagram computed again with ``factor`` times its ``max_points``, so that branches stopped at the
+    point limit are continued further (the diagram itself when it is not truncated)."""
+    if not diagram.truncated:
+        return diagram
+    settings = replace(diagram.settings, max_points=int(diagram.settings.max_points * factor))
+    return bifurcation_diagram(diagram.problem, diagram.lam_range, settings, diagram.seeds, progress)
 
 
 def _classify_hopf(prob: Problem, h: dict, branches: list) -> None:
@@ -628,7 +1102,7 @@ def _hopf_lambda(prob: Problem, lam_hopf: float, side: float) -> float:
 def _hopf_orbit(prob: Problem, lam_hopf: float, side: float, amplitude: float, solver: SolverSettings):
     """Branch switching at a Hopf point: shoot from the linear guess on one side of it, trying a few
     amplitudes; keep an orbit only if it is small (born at this Hopf point, not a large coexisting one)."""
-    from .periodic import ShootingError, hopf_guess, shoot
+    from .periodic import hopf_guess, shoot
 
     lam = _hopf_lambda(prob, lam_hopf, side)
     model, u = prob.at(lam)
@@ -641,26 +1115,3 @@ def _hopf_orbit(prob: Problem, lam_hopf: float, side: float, amplitude: float, s
         if orbit.wl_max - orbit.wl_min < 20 * amp:
             return orbit
     return None
-
-
-def _refine_special(prob, branch: Branch, sp: dict, settings) -> None:
-    """Refine a grazing or discontinuous fold from the side whose orbit sticks (that family ends exactly
-    there); mark it as the end of a stable segment when the sticking side is stable."""
-    pts = branch.points
-    i = next(i for i, p in enumerate(pts) if p.param == sp[prob.param] and p.stick_signature == sp["to"])
-    a, b = pts[i - 1], pts[i]
-    stick_side = a if a.stick_signature[1] > b.stick_signature[1] else b
-    other = b if stick_side is a else a
-    towards = np.sign(other.param - stick_side.param) or np.sign(stick_side.tangent_param) or 1.0
-    if sp["type"] == "discontinuous_fold":
-        towards = np.sign(stick_side.tangent_param if stick_side is a else -stick_side.tangent_param) or towards
-    try:
-        lam, edge = refine_boundary(prob, stick_side, towards, settings)
-    except (ParameterError, IntegrationError):
-        return
-    sp["between_points"] = [a.param, b.param]
-    sp["stable_side"] = stick_side.param
-    sp[prob.param] = float(lam)
-    sp["wl_max"] = edge.wl_max
-    sp["period"] = edge.period
-    sp["stable_boundary"] = bool(edge.stable and not other.stable)

@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from . import progress as _progress
-from .continuation import ContinuationSettings, Problem, bifurcation_diagram
+from .continuation import ContinuationSettings, Problem, bifurcation_diagram, extend_diagram
 from .model import NES, DrillString, Model, ParameterError
 from .study import CRITERION2_RANGE, DIAGRAM_RANGE, DIAGRAM_SEEDS, criterion3, linear_criteria
 
@@ -59,10 +59,11 @@ def _length(intervals, lo, hi):
 
 
 def globally_stable_range(model: Model, diagram) -> float:
-    """Length [V] of [0, 3.83] with a locally stable equilibrium and no stable limit cycle."""
+    """Length [V] of [0, 3.83] with a locally stable equilibrium and no stable limit cycle. On a diagram with
+    a branch stopped by max_points it warns (TruncatedBranchWarning): cycles beyond the cut are missing."""
     lo, hi = CRITERION2_RANGE
     unstable = linear_criteria(model)["unstable_intervals"]
-    cycles = diagram.stable_cycle_intervals()
+    cycles = diagram.stable_cycle_intervals(on_truncation="warn")
     grid = np.linspace(lo, hi, 3831)
     bad = np.zeros(grid.size, bool)
     for a, b in list(unstable) + list(cycles):
@@ -82,8 +83,11 @@ def evaluate(nes: NES, level: str = "continuation", drillstring: DrillString = D
     if level == "continuation":
         if diagram is None:
             diagram = bifurcation_diagram(Problem(model, "u"), DIAGRAM_RANGE, settings, seeds=DIAGRAM_SEEDS)
-        score.criterion3 = criterion3(model, diagram)["criterion3"]
-        score.stable_cycle_intervals = [list(iv) for iv in diagram.stable_cycle_intervals()]
+        for _ in range(2):  # a branch stopped by max_points: continue further (4x, then 16x the points)
+            diagram = extend_diagram(diagram)
+        c3 = criterion3(model, diagram, extend=False)  # warns if still truncated
+        score.criterion3 = c3["criterion3"]
+        score.stable_cycle_intervals = [list(iv) for iv in c3["stable_cycle_intervals"]]
         score.globally_stable_range = globally_stable_range(model, diagram)
         score.level = "continuation"
     elif level != "linear":

@@ -18,7 +18,7 @@ How drillnes reads the criteria (one consistent reading; it matches the paper to
 
 from __future__ import annotations
 
-from .equilibria import hopf_points
+from .equilibria import stability_changes
 from .model import Model
 
 CRITERION2_RANGE = (0.0, 3.83)   # V, Table 8
@@ -28,14 +28,15 @@ DIAGRAM_SEEDS = (1.0, 1.6, 2.0)  # V, simulation seeds for periodic branches not
 
 
 def unstable_intervals(model: Model, u_max: float = 10.0) -> list[tuple[float, float]]:
-    """Voltage intervals within [0, u_max] where the equilibrium is linearly unstable, from the Hopf points."""
+    """Voltage intervals within [0, u_max] where the equilibrium is linearly unstable, from its stability
+    changes (Hopf points, and folds where a real eigenvalue crosses 0)."""
     out = []
     start = None
-    for h in hopf_points(model, u_max):
+    for h in stability_changes(model, u_max):
         if h["direction"] == "loses stability":
             start = h["u"]
-        elif start is not None:
-            out.append((start, h["u"]))
+        elif h["direction"] == "gains stability" and start is not None:
+            out.append(tuple(sorted((start, h["u"]))))
             start = None
     if start is not None:
         out.append((start, u_max))
@@ -61,16 +62,25 @@ def linear_criteria(model: Model, reference: Model | None = None) -> dict:
             "unstable_intervals": iv, "reference_unstable_intervals": ref_iv}
 
 
-def criterion3(model: Model, diagram=None) -> dict:
-    """Table 8's criterion 3 in percent, from the bifurcation diagram over u_c (computed when not given)."""
-    from .continuation import Problem, bifurcation_diagram
+def criterion3(model: Model, diagram=None, extend: bool = True) -> dict:
+    """Table 8's criterion 3 in percent, from the bifurcation diagram over u_c (computed when not given).
+
+    No silent truncation: when a branch of the diagram was stopped by ``max_points``, the diagram is computed
+    again with 4 times the points, then 16 times (``extend``); if it is still truncated, the result carries
+    ``truncated: True`` and the cut branches, and a :class:`~drillnes.continuation.TruncatedBranchWarning` is
+    issued (the stable-cycle intervals may then miss cycles beyond the cut)."""
+    from .continuation import Problem, bifurcation_diagram, extend_diagram
 
     if diagram is None:
         diagram = bifurcation_diagram(Problem(model, "u"), DIAGRAM_RANGE, seeds=DIAGRAM_SEEDS)
+    for _ in range(2 if extend else 0):  # 4x, then 16x the points
+        diagram = extend_diagram(diagram)
+    complete = diagram.check_complete("warn", "criterion 3")
     lo, hi = CRITERION3_RANGE
-    covered = _length_within(diagram.stable_cycle_intervals(), lo, hi)
-    return {"criterion3": 100.0 * (hi - lo - covered) / (hi - lo),
-            "stable_cycle_intervals": diagram.stable_cycle_intervals(), "diagram": diagram}
+    intervals = diagram.stable_cycle_intervals(on_truncation="ignore")
+    covered = _length_within(intervals, lo, hi)
+    return {"criterion3": 100.0 * (hi - lo - covered) / (hi - lo), "stable_cycle_intervals": intervals,
+            "truncated": not complete, "truncated_branches": diagram.truncated_branches(), "diagram": diagram}
 
 
 def confirm_cycle_edge(model: Model, u_edge: float, margin: float = 0.03, grid: int = 12, **execution) -> dict:
@@ -98,6 +108,7 @@ def criteria(model: Model, confirm: bool = False, **execution) -> dict:
     c3 = criterion3(model)
     out["criterion3"] = c3["criterion3"]
     out["stable_cycle_intervals"] = c3["stable_cycle_intervals"]
+    out["truncated"] = c3["truncated"]
     if confirm and c3["stable_cycle_intervals"]:
         out["brute_force"] = confirm_cycle_edge(model, c3["stable_cycle_intervals"][-1][1], **execution)
     return out
@@ -123,7 +134,8 @@ def study_row(param: str, value: float, brute_force_u=None, execution: dict | No
     model = Model(nes=NES_PRESETS["init"]).with_params(**{param: value})
     c3 = criterion3(model)
     iv = c3["stable_cycle_intervals"]
-    row = {"param": param, "value": value, "X_continuation": iv[-1][1] if iv else None}
+    row = {"param": param, "value": value, "X_continuation": iv[-1][1] if iv else None,
+           "truncated": c3["truncated"]}
     if brute_force_u is not None:
         import numpy as np
 

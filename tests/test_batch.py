@@ -133,7 +133,7 @@ class Recorder:
     def update(self, key, completed):
         self.updates.append(completed)
 
-    def stop(self, key):
+    def stop(self, key, outcome="done"):
         pass
 
     def message(self, text):

@@ -70,7 +70,7 @@ def test_optimisation_reports_its_trials():
         def update(self, key, completed):
             self.last[key] = completed
 
-        def stop(self, key):
+        def stop(self, key, outcome="done"):
             pass
 
         def message(self, text):

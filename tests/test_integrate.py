@@ -331,7 +331,7 @@ def test_tangential_stick_exit_is_reported_and_integrated_through(nes):
     ts = np.array([0.0, 1e-3, 2e-3])
     tr = simulate(m, 2.0, 0.5, x0=x0, t_eval=ts, rtol=1e-11, atol=1e-14)
     ev = tr.events
-    assert tr.success and tr.stats["tangential_events"] == 1
+    assert tr.success and tr.stats["tangential_events"] == 1 and list(tr.tangential_t) == [0.0]
     assert ev.tangential[0] and ev.cosine[0] == 0.0 and ev.t[0] == 0.0
     assert (ev.disc[0], ev.old_mode[0], ev.new_mode[0]) == (1, K.STICK, K.SLIP_POS)
     assert "tangential" in ev.describe(0) and not ev.tangential[1:].any()

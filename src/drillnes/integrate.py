@@ -171,6 +171,11 @@ class Trajectory:
     def success(self) -> bool:
         return self.status == K.DONE
 
+    @property
+    def tangential_t(self) -> np.ndarray:
+        """Times of the tangential switching events (see :class:`Events`)."""
+        return self.events.t[self.events.tangential]
+
 
 def _grow(a: np.ndarray, new_len: int) -> np.ndarray:
     out = np.empty((new_len,) + a.shape[1:], dtype=a.dtype)

@@ -158,16 +158,33 @@ def test_unknown_output_extensions_are_refused(monkeypatch, tmp_path, args, mess
 
 # Numerical dead ends of valid-looking input.
 
-@pytest.mark.xfail(strict=True, reason="continuation.py fix pending")
-def test_no_slipping_equilibrium_in_the_range_is_a_parameter_error():
+def test_equilibrium_continuation_without_a_start_is_a_parameter_error():
     from drillnes.continuation import Problem, continue_equilibria
 
+    # At 0.05 V the motor torque k_m u_c = 0.22 N m is below the upper disc's Coulomb level plus the lower
+    # disc's sliding level (T_su + T_cbl = 0.43 N m) whatever T_sl: no slipping equilibrium in the range.
     with pytest.raises(ParameterError, match="no slipping equilibrium"):
-        continue_equilibria(Problem(preset(), "T_sl", 2.0), (10, 20))
+        continue_equilibria(Problem(preset(), "T_sl", 0.05), (10, 20))
+
+
+def test_equilibrium_continuation_starts_on_the_fast_branch_beside_the_stuck_set():
+    from drillnes.continuation import Problem, continue_equilibria
+
+    # With T_sl in [10, 20] N m at 2 V the stuck set holds (k_m u_c < T_su + T_sl), but the Stribeck drop
+    # leaves a fast slipping equilibrium too: k_m u_c = T_su + b_u w + T_cl(w). The branch starts there.
+    branch = continue_equilibria(Problem(preset(), "T_sl", 2.0), (10, 20))
+    d = preset().drillstring
+    for p in (branch.points[0], branch.points[-1]):
+        m = preset().with_params(T_sl=p["param"])
+        w = p["omega"]
+        torque = m.drillstring.T_su + m.drillstring.b_u * w + float(m.drillstring.lower_friction_magnitude(w))
+        assert d.k_m * 2.0 == pytest.approx(torque, rel=1e-8)
+        assert w > 1.0
+    assert branch.points[0]["param"] == pytest.approx(10.0)
 
 
 def test_no_slipping_equilibrium_on_the_command_line_is_one_line(tmp_path):
-    refused(["bifurcation", "--param", "T_sl", "--range", "10,20", "--out", "b.nc"], "", tmp_path)
+    refused(["bifurcation", "--param", "T_sl", "--u", "0.05", "--range", "10,20", "--out", "b.nc"], "", tmp_path)
 
 
 # Checkpoints.

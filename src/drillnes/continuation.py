@@ -237,9 +237,14 @@ def continue_equilibria(prob: Problem, lam_range: tuple[float, float],
     lo, hi = lam_range
     branch = Branch("equilibrium", prob.param)
     lam = lo
-    w = _equilibrium_speed(prob, lam)
+    w = _equilibrium_speed(prob, lam) or _fastest_slipping_speed(prob, lam)
     if w is None:
         # Start where the slipping branch begins (the stuck set ends), found along lambda.
+        r_lo, r_hi = (_equilibrium_residual(prob, 1e-12, l) for l in (lo, hi))
+        if not (np.isfinite(r_lo) and np.isfinite(r_hi)) or r_lo * r_hi > 0:
+            where = f"u_c = {prob.u_c:g} V" if prob.param != "u" else "any voltage"
+            raise ParameterError(f"no slipping equilibrium for {prob.param} in [{lo:g}, {hi:g}] at {where}: "
+                                 "the discs stay stuck there")
         lam = brentq(lambda l: _equilibrium_residual(prob, 1e-12, l), lo, hi, xtol=1e-15)
         w = 1e-12
     scale = _param_scale(prob, settings, lam)
@@ -285,6 +290,18 @@ def continue_equilibria(prob: Problem, lam_range: tuple[float, float],
 def _equilibrium_speed(prob, lam):
     model, u = prob.at(lam)
     return eq.slipping_equilibrium_speed(model, u)
+
+
+def _fastest_slipping_speed(prob, lam, w_max: float = 1e3) -> float | None:
+    """The fastest slipping equilibrium at ``lam`` when the speed-voltage curve is not monotone (a steep
+    Stribeck drop: a slipping equilibrium coexists with the stuck set), or None when there is none."""
+    ws = np.geomspace(1e-9, w_max, 2000)
+    r = np.array([_equilibrium_residual(prob, w, lam) for w in ws])
+    change = np.nonzero(np.sign(r[:-1]) * np.sign(r[1:]) < 0)[0]
+    if change.size == 0:
+        return None
+    i = change[-1]
+    return float(brentq(lambda w: _equilibrium_residual(prob, w, lam), ws[i], ws[i + 1], xtol=1e-15))
 
 
 def _eq_derivatives(prob, z, scale):

@@ -113,7 +113,7 @@ def test_huge_t_end_is_refused_from_a_memory_estimate(monkeypatch, tmp_path, arg
 
 
 def test_memory_estimate_counts_samples_and_events():
-    from drillnes.cli import trajectory_memory
+    from drillnes.integrate import trajectory_memory
 
     small = trajectory_memory(3, 400.0, 40001)
     assert 40001 * 2 * (8 + 8 * 7 + 2) < small < 10e6  # the default simulation: a few MB

@@ -18,7 +18,7 @@ import numpy as np
 import typer
 
 from . import __version__, progress
-from .integrate import IntegrationError, SolverSettings, simulate as _simulate
+from .integrate import IntegrationError, check_memory, trajectory_memory, SolverSettings, simulate as _simulate
 from .model import NES_PRESETS, U_RANGE, Model, ParameterError, SetupError, check_voltage, nes_from_spec, preset
 
 NES_PRESETS_SET3 = NES_PRESETS["set3"]
@@ -174,62 +174,9 @@ def _execution(workers: Optional[int], scheduler: Optional[str]) -> dict:
     return {"workers": workers, "scheduler": address}
 
 
-#: Upper bounds of what one simulated second adds to a trajectory's buffers besides its samples: switching
-#: events and records of the Poincare section and of omega_l's extrema. Runs over U_RANGE, with and without
-#: NES, store at most ~0.5 of each per second; the bounds leave a factor 4.
-EVENTS_PER_S = 2.0
-RECORDS_PER_S = 2.0
-
-
-def _available_memory() -> Optional[int]:
-    """Bytes of memory available to this process (MemAvailable, within a cgroup limit), None if unknown."""
-    avail = None
-    try:
-        with open("/proc/meminfo") as f:
-            for line in f:
-                if line.startswith("MemAvailable:"):
-                    avail = int(line.split()[1]) * 1024
-    except (OSError, ValueError, IndexError):
-        try:
-            avail = os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
-        except (ValueError, OSError, AttributeError):
-            avail = None
-    try:
-        limit = Path("/sys/fs/cgroup/memory.max").read_text().strip()
-        if limit != "max":
-            used = int(Path("/sys/fs/cgroup/memory.current").read_text())
-            room = int(limit) - used
-            avail = room if avail is None else min(avail, room)
-    except (OSError, ValueError):
-        pass
-    return avail
-
-
-def _size(n: float) -> str:
-    for unit in ("B", "kB", "MB", "GB", "TB", "PB"):
-        if n < 1000 or unit == "PB":
-            return f"{n:.3g} {unit}"
-        n /= 1000
-    return f"{n:.3g} B"
-
-
-def trajectory_memory(n_states: int, t_end: float, samples: float, quadratures: bool = True) -> float:
-    """Bytes one simulation to ``t_end`` with ``samples`` saved samples needs at its peak: the kernel's sample
-    buffers (time, extended state, disc modes) and the trajectory's copies of them, and the event and record
-    buffers, which grow with t_end (doubled when full: up to 3x while growing)."""
-    m = n_states + (4 if quadratures else 0)           # extended state: the energy quadratures ride along
-    per_sample = 8 + 8 * m + 2 + (8 + 8 * m + 2)        # t_eval, y, modes; then the Trajectory's copies
-    per_event = 8 + 3 + 1 + 8 + 8 * m                  # time, disc and modes, flag, cosine, state
-    per_record = 8 + 1 + 8 * m
-    return samples * per_sample + 3 * t_end * (EVENTS_PER_S * per_event + RECORDS_PER_S * per_record)
-
-
 def _check_memory(need: float, t_end: float, advice: str) -> None:
     """Refuse a request whose memory estimate exceeds what is available, before allocating anything."""
-    avail = _available_memory()
-    if avail is not None and need > 0.8 * avail:
-        raise CliError(f"--t-end {t_end:g} s would need about {_size(need)} of memory, more than the "
-                       f"{_size(avail)} available; {advice}")
+    check_memory(need, f"--t-end {t_end:g} s", advice)
 
 
 def _check_simulation_memory(model: Model, t_end: float, dt: float, runs: int = 1, extra_per_sample: float = 0.0):

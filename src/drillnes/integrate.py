@@ -22,8 +22,10 @@ adaptive step-size control resolves the band. Results depend on eta: report it (
 
 from __future__ import annotations
 
+import os
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -304,6 +306,64 @@ def flow_with_monodromy(model: Model, u_c: float, x0, t_end: float, settings: So
                 ev_to, float(wl.max()), float(wl.min()), stats, raw["event_flags"])
 
 
+#: Upper bounds of what one simulated second adds to a trajectory's buffers besides its samples: switching
+#: events and records of the Poincare section and of omega_l's extrema. Runs over U_RANGE, with and without
+#: NES, store at most ~0.5 of each per second; the bounds leave a factor 4.
+EVENTS_PER_S = 2.0
+RECORDS_PER_S = 2.0
+
+
+def available_memory() -> int | None:
+    """Bytes of memory available to this process (MemAvailable, within a cgroup limit), None if unknown."""
+    avail = None
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    avail = int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        try:
+            avail = os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+        except (ValueError, OSError, AttributeError):
+            avail = None
+    try:
+        limit = Path("/sys/fs/cgroup/memory.max").read_text().strip()
+        if limit != "max":
+            used = int(Path("/sys/fs/cgroup/memory.current").read_text())
+            room = int(limit) - used
+            avail = room if avail is None else min(avail, room)
+    except (OSError, ValueError):
+        pass
+    return avail
+
+
+def _size(n: float) -> str:
+    for unit in ("B", "kB", "MB", "GB", "TB", "PB"):
+        if n < 1000 or unit == "PB":
+            return f"{n:.3g} {unit}"
+        n /= 1000
+    return f"{n:.3g} B"
+
+
+def trajectory_memory(n_states: int, t_end: float, samples: float, quadratures: bool = True) -> float:
+    """Bytes one simulation to ``t_end`` with ``samples`` saved samples needs at its peak: the kernel's sample
+    buffers (time, extended state, disc modes) and the trajectory's copies of them, and the event and record
+    buffers, which grow with t_end (doubled when full: up to 3x while growing)."""
+    m = n_states + (4 if quadratures else 0)           # extended state: the energy quadratures ride along
+    per_sample = 8 + 8 * m + 2 + (8 + 8 * m + 2)        # t_eval, y, modes; then the Trajectory's copies
+    per_event = 8 + 3 + 1 + 8 + 8 * m                  # time, disc and modes, flag, cosine, state
+    per_record = 8 + 1 + 8 * m
+    return samples * per_sample + 3 * t_end * (EVENTS_PER_S * per_event + RECORDS_PER_S * per_record)
+
+
+def check_memory(need: float, what: str, advice: str) -> None:
+    """Raise a ParameterError when ``need`` bytes exceed 80 % of the memory available, before allocating."""
+    avail = available_memory()
+    if avail is not None and need > 0.8 * avail:
+        raise ParameterError(f"{what} would need about {_size(need)} of memory, more than the {_size(avail)} "
+                             f"available; {advice}")
+
+
 def simulate(model: Model, u_c: float, t_end: float = 400.0, x0=None, *, t0: float = 0.0,
              t_eval=None, dt: float = 0.01, settings: SolverSettings | None = None,
              section_level: float | None = None, quadratures: bool = True, raise_on_failure: bool = True,
@@ -332,6 +392,8 @@ def simulate(model: Model, u_c: float, t_end: float = 400.0, x0=None, *, t0: flo
     if t_eval is None:
         if not dt > 0:
             raise ParameterError(f"dt must be > 0, got {dt}")
+        check_memory(trajectory_memory(n, t_end - t0, np.floor((t_end - t0) / dt) + 1, quadratures),
+                     f"a simulation to t_end = {t_end:g} s sampled every {dt:g} s", "shorten it or sample less often")
         t_eval = np.arange(0, int(np.floor((t_end - t0) / dt + 1e-9)) + 1) * dt + t0
     t_eval = np.asarray(t_eval, dtype=float)
     if t_eval.ndim != 1 or np.any(np.diff(t_eval) < 0) or (t_eval.size and (t_eval[0] < t0 or t_eval[-1] > t_end)):

@@ -90,7 +90,7 @@ class LineReporter:
     def start(self, key, description, total):
         # [description, total, completed, last line written at, started at]; the first count (0, or what a
         # resumed task already holds) is written by the first update or by this start.
-        self._tasks[key] = [description, total, 0, time.monotonic(), time.monotonic()]
+        self._tasks[key] = [description, total, 0, -float("inf"), time.monotonic()]
         if total is None:
             self._write(f"{description} ...")
 

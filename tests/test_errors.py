@@ -124,7 +124,9 @@ def test_memory_estimate_counts_samples_and_events():
 
 VOLTAGE_ARGS = [["simulate", "--u", "{}"], ["compare", "--u", "{}"], ["periodic", "--u", "{}"],
                 ["basins", "--grid", "2x2", "--u", "{}"], ["wavelet", "--u", "{}"], ["equilibria", "--u-min", "{}"],
-                ["equilibria", "--u-max", "{}"], ["sweep", "--u-range", "0.5,{}"], ["tmd", "--u-tune", "{}"]]
+                ["equilibria", "--u-max", "{}"], ["sweep", "--u-range", "0.5,{}"], ["tmd", "--u-tune", "{}"],
+                ["bifurcation", "--param", "k_nl", "--range", "0.001,0.01", "--u", "{}"],
+                ["bifurcation", "--range", "0.5,{}"]]
 
 
 @pytest.mark.parametrize("value", ["-0.5", "1e6"])
@@ -132,6 +134,8 @@ VOLTAGE_ARGS = [["simulate", "--u", "{}"], ["compare", "--u", "{}"], ["periodic"
 def test_every_command_refuses_voltages_outside_the_documented_range(monkeypatch, tmp_path, args, value):
     if args[0] == "sweep" and value == "-0.5":
         args = ["sweep", "--u-range", "-0.5,1"]
+    if args[:2] == ["bifurcation", "--range"] and value == "-0.5":
+        args = ["bifurcation", "--range", "-0.5,1"]
     refused_inproc(monkeypatch, [a.format(value) for a in args],
                    f"must be in [{U_RANGE[0]:g}, {U_RANGE[1]:g}] V", tmp_path)
 

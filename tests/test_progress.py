@@ -45,3 +45,16 @@ def test_an_interrupted_figure_leaves_no_file(tmp_path):
     with pytest.raises(KeyboardInterrupt):
         plots.save(fig, tmp_path / "fig.png")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_quick_failure_before_any_output_stays_silent():
+    # A command that fails at once prints only its error line: the task it had started says nothing.
+    out = io.StringIO()
+    with progress.reporting(progress.LineReporter(out)):
+        with pytest.raises(ValueError):
+            with progress.task("continuation"):
+                raise ValueError("no start")
+        with progress.task("stage"):
+            progress.message("inside")
+    assert out.getvalue().splitlines()[:2] == ["stage ...", "inside"]
+    assert out.getvalue().splitlines()[2].startswith("stage: done in")

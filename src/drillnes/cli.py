@@ -447,9 +447,7 @@ def bifurcation(
     as_json: JsonOption = False,
 ):
     """Bifurcation diagram by pseudo-arclength continuation: equilibria, periodic branches, special points."""
-    from rich.console import Console
-    from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
-
+    from . import progress
     from .continuation import ContinuationSettings, Problem, bifurcation_diagram
     from .study import DIAGRAM_RANGE, DIAGRAM_SEEDS
 
@@ -471,7 +469,7 @@ def bifurcation(
         cont["ds"] = min(ContinuationSettings.ds, cont["ds_max"])
     settings = ContinuationSettings(**cont)
     m = _model(nes, model)
-    prob = Problem(m, param, u)
+    prob = Problem(m, param, _voltage(u))
     if lam_range is None:
         if param != "u":
             raise CliError("--range is required when --param is not u")
@@ -481,14 +479,13 @@ def bifurcation(
         if len(vals) != 2 or not vals[0] < vals[1]:
             raise CliError(f"--range must be A,B with A < B, got {lam_range!r}")
         rng = (vals[0], vals[1])
+        if param == "u":
+            rng = (_voltage(rng[0], "--range"), _voltage(rng[1], "--range"))
     seed_vals = tuple(_floats(seeds, "--seeds") or ()) if seeds is not None else (DIAGRAM_SEEDS if param == "u" else ())
     plot = _output_path(plot, "--plot")
     out = _output_path(out, "--out")
-    with Progress(SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(), transient=True,
-                  console=Console(stderr=True), disable=as_json or not sys.stderr.isatty()) as progress:
-        task = progress.add_task("continuation", total=None)
-        diagram = bifurcation_diagram(prob, rng, settings, seeds=seed_vals,
-                                      progress=lambda msg: progress.update(task, description=msg))
+    with progress.task(f"continuation in {param} over [{rng[0]:g}, {rng[1]:g}]"):
+        diagram = bifurcation_diagram(prob, rng, settings, seeds=seed_vals, progress=progress.message)
     if plot is not None:
         from . import plots
 

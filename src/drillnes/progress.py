@@ -74,41 +74,48 @@ def message(text: str) -> None:
 
 
 class LineReporter:
-    """Plain lines on a stream (stderr by default), for logs and pipes: a task's start, then its count at most
-    every ``interval`` seconds, and its end."""
+    """Plain lines on a stream (stderr by default), for logs and pipes: a task's count at most every ``interval``
+    seconds, and its end. A task without a count is announced only once something happens inside it or it
+    ends, and one that fails before saying anything stays silent: the error line that follows says it all."""
 
     def __init__(self, stream=None, interval: float = 2.0):
         self.stream = stream
         self.interval = interval
-        self._tasks: dict[int, list] = {}
+        self._tasks: dict[int, dict] = {}
 
     def _write(self, text: str) -> None:
+        for entry in self._tasks.values():  # announce the enclosing tasks first, outermost first
+            if not entry["announced"]:
+                entry["announced"] = True
+                self._emit(f"{entry['description']} ...")
+        self._emit(text)
+
+    def _emit(self, text: str) -> None:
         stream = self.stream or sys.stderr
         stream.write(text + "\n")
         stream.flush()
 
     def start(self, key, description, total):
-        # [description, total, completed, last line written at, started at]; the first count (0, or what a
-        # resumed task already holds) is written by the first update or by this start.
-        self._tasks[key] = [description, total, 0, -float("inf"), time.monotonic()]
-        if total is None:
-            self._write(f"{description} ...")
+        self._tasks[key] = {"description": description, "total": total, "last": -float("inf"),
+                            "started": time.monotonic(), "announced": total is not None}
 
     def update(self, key, completed):
         entry = self._tasks.get(key)
         if entry is None:
             return
-        entry[2] = completed
         now = time.monotonic()
-        if now - entry[3] >= self.interval or (entry[1] is not None and completed >= entry[1]):
-            entry[3] = now
-            self._write(f"{entry[0]}: {completed}/{entry[1] if entry[1] is not None else '?'}")
+        total = entry["total"]
+        if now - entry["last"] >= self.interval or (total is not None and completed >= total):
+            entry["last"] = now
+            self._write(f"{entry['description']}: {completed}/{total if total is not None else '?'}")
 
     def stop(self, key, outcome="done"):
         entry = self._tasks.pop(key, None)
-        if entry is not None:
-            self._write(f"{entry[0]}: {outcome} after {time.monotonic() - entry[4]:.1f} s"
-                        if outcome != "done" else f"{entry[0]}: done in {time.monotonic() - entry[4]:.1f} s")
+        if entry is None or (outcome != "done" and not entry["announced"]):
+            return
+        elapsed = time.monotonic() - entry["started"]
+        self._write(f"{entry['description']}: done in {elapsed:.1f} s" if outcome == "done" else
+                    f"{entry['description']}: {outcome} after {elapsed:.1f} s")
 
     def message(self, text):
         self._write(text)

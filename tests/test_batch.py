@@ -46,7 +46,7 @@ def test_results_do_not_depend_on_chunking_or_workers():
         np.testing.assert_array_equal(a[k], b[k])
 
 
-def test_basins_at_2_volts_fig13():
+def test_basins_at_2_volts_fig13(shooting_2v):
     """With NES set 1 every grid point reaches the equilibrium; without NES the equilibrium and the stick-slip
     cycle both have basins of non-zero measure."""
     with_nes = basin_grid(preset(nes="set1"), 2.0, (12, 12), workers=2)
@@ -57,7 +57,8 @@ def test_basins_at_2_volts_fig13():
     attractors = json.loads(without.attrs["attractors"])
     assert sorted(a["kind"] for a in attractors) == ["equilibrium", "periodic"]
     cycle = next(a for a in attractors if a["kind"] == "periodic")
-    assert cycle["period"] == pytest.approx(5.0968156, rel=1e-5) and cycle["wl_min"] == 0.0
+    # The basin's cycle is the shooting orbit (batch tolerances rtol 1e-8).
+    assert cycle["period"] == pytest.approx(shooting_2v.period, rel=1e-6) and cycle["wl_min"] == 0.0
 
 
 def test_basins_at_1_65_volts_fig14():

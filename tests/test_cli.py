@@ -18,13 +18,14 @@ def run(args, cwd):
                           text=True, env=env, timeout=300)
 
 
-def test_simulate_json_and_outputs(tmp_path):
+def test_simulate_json_and_outputs(tmp_path, shooting_2v):
     r = run(["simulate", "--u", "2.0", "--json", "--out", "run.nc", "--plot", "fig.png"], tmp_path)
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
     assert out["steady"]["kind"] == "periodic"
     assert out["steady"]["wl_min"] == 0.0 and out["steady"]["wl_max"] > 8.0
-    assert out["steady"]["period"] == pytest.approx(5.0968, rel=1e-4)
+    # Regression pin (derived by shooting in the suite): the simulated cycle is the shooting orbit.
+    assert out["steady"]["period"] == pytest.approx(shooting_2v.period, rel=1e-7)
     assert 0 < out["steady"]["stick_fraction"] < 1
     assert len(out["final_state"]) == 3
     assert out["stats"]["steps"] > 0 and out["stats"]["events"] > 0 and out["stats"]["rhs_evals"] > 0
@@ -121,12 +122,15 @@ def test_console_script_is_installed():
         assert r.returncode == 0 and r.stdout.strip() == __version__, r.stderr
 
 
-def test_periodic_json(tmp_path):
+def test_periodic_json(tmp_path, stick_slip_2v):
     r = run(["periodic", "--u", "2.0", "--json"], tmp_path)
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
     assert out["stable"] is True and out["newton_iterations"] >= 1 and out["residual"] < 1e-9
-    assert out["period"] == pytest.approx(5.0968156, rel=1e-6)
+    # Two methods: the command's shooting against the period of a 400 s simulation from rest.
+    from drillnes.steady import classify
+
+    assert out["period"] == pytest.approx(classify(stick_slip_2v).period, rel=1e-8)
     assert min(abs(m - 1.0) for m in out["multipliers"] if not isinstance(m, list)) < 1e-6
     assert len(out["x0"]) == 3
 
@@ -218,13 +222,14 @@ def test_wavelet_json(tmp_path):
     assert (tmp_path / "fig15.png").exists() and (tmp_path / "e.png").exists()
 
 
-def test_compare_json(tmp_path):
+def test_compare_json(tmp_path, shooting_2v):
     r = run(["compare", "--u", "2.0", "--nes", "set1", "--t-end", "300", "--json", "--plot", "c.png"], tmp_path)
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
     # Figs. 9 and 11: from rest at 2 V the bare string ends on the stick-slip cycle, with set 1 on the
     # slipping equilibrium.
-    assert out["no_nes"]["kind"] == "periodic" and out["no_nes"]["period"] == pytest.approx(5.0968, rel=1e-3)
+    assert out["no_nes"]["kind"] == "periodic" and out["no_nes"]["period"] == pytest.approx(shooting_2v.period,
+                                                                                                  rel=1e-6)
     assert out["no_nes"]["wl_min"] == 0.0
     assert out["nes"]["kind"] == "equilibrium"
     assert (tmp_path / "c.png").stat().st_size > 10_000

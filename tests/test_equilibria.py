@@ -3,13 +3,13 @@
 import numpy as np
 import pytest
 
+from drillnes.paper import TABLE8 as PAPER_TABLE8
+
 from drillnes import preset
 from drillnes import equilibria as eq
 from drillnes.integrate import vector_field
 from drillnes.study import linear_criteria
 
-PAPER_TABLE8 = {"set1": {"criterion1": 11.04, "criterion2": 65.04},
-                "set3": {"criterion1": 15.89, "criterion2": 66.95}}
 
 
 @pytest.mark.parametrize("nes", [None, "set1"])
@@ -80,8 +80,8 @@ def test_hopf_points_without_nes():
 @pytest.mark.parametrize("name", ["set1", "set3"])
 def test_table8_criteria_1_and_2_from_linear_stability(name):
     c = linear_criteria(preset(nes=name))
-    for key, paper in PAPER_TABLE8[name].items():
-        assert c[key] == pytest.approx(paper, abs=0.5), key
+    for key in ("criterion1", "criterion2"):
+        assert c[key] == pytest.approx(PAPER_TABLE8[name][key], abs=0.5), key
 
 
 def test_b_and_c_are_hopf_points_with_a_frequency():

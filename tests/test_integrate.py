@@ -154,12 +154,6 @@ def test_reversal_followed_by_a_quick_stick_is_located_inside_the_step():
 
 # ------------------------------------------------------------------------------------------ regression pins
 
-@pytest.fixture(scope="module")
-def shooting_2v():
-    """The 2 V stick-slip cycle without NES by shooting (Newton on (x0, T) with the saltation monodromy)."""
-    return find_periodic_orbit(preset(), 2.0)
-
-
 def test_2v_regression_pins_from_shooting(stick_slip_2v, shooting_2v):
     """Regression pins for the 2 V limit cycle without NES (period ~5.0968 s, max omega_l ~8.606 rad/s). The
     reference values are not copied from an earlier output: they are derived here by shooting, which solves

@@ -737,7 +737,8 @@ def study(
     as_json: JsonOption = False,
 ):
     """Tables 4-6: vary one NES parameter of Table 3; X above which only stable equilibria remain."""
-    from .study import PAPER_TABLES_4_6, study_row
+    from .paper import TABLES_4_6 as PAPER_TABLES_4_6
+    from .study import study_row
 
     params = list(PAPER_TABLES_4_6) if param == "all" else [param]
     for p in params:

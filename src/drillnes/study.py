@@ -114,14 +114,6 @@ def criteria(model: Model, confirm: bool = False, **execution) -> dict:
     return out
 
 
-# Tables 4-6: one parameter of Table 3's initial NES varied; X = voltage above which only stable equilibria
-# remain ("stable equilibria from X V", "periodic solutions on [0.3, X] V").
-PAPER_TABLES_4_6 = {
-    "k_nl": [(0.0025, "1x", 1.7), (1.0, "4e2x", 3.5), (1e-2, "4x", 2.9), (1e-3, "4e-1x", 2.1), (1e-7, "4e-5x", 2.6)],
-    "J_add": [(0.25895, "50 %", 2.5), (0.05179, "10 %", 2.1), (0.03107, "6 %", 1.9), (0.02072, "4 %", 1.6),
-              (0.01294, "2.5 %", 2.8), (0.00259, "0.5 %", 3.6)],
-    "c_a": [(0.1050, "10x", 2.8), (0.0210, "2x", 1.7), (0.00525, "0.5x", 2.1), (0.00105, "0.1x", 3.5)],
-}
 
 
 def study_row(param: str, value: float, brute_force_u=None, execution: dict | None = None) -> dict:

@@ -10,6 +10,7 @@ from drillnes.model import OMEGA_L
 from drillnes.periodic import (ShootingError, finite_difference_monodromy, find_periodic_orbit, hopf_guess,
                                poincare_matrix, poincare_multipliers, shoot, trivial_multiplier)
 from drillnes.steady import classify
+from numerics_helpers import multiset_close
 
 
 @pytest.fixture(scope="module")
@@ -81,16 +82,6 @@ def test_shooting_refuses_to_return_the_equilibrium():
         shoot(m, u, x, period)
 
 
-def _multiset_close(a, b, tol):
-    rest = list(b)
-    for x in a:
-        j = int(np.argmin(np.abs(np.array(rest) - x)))
-        if abs(rest[j] - x) > tol:
-            return False
-        rest.pop(j)
-    return not rest
-
-
 @pytest.mark.parametrize("which", ["stick_slip_orbit", "slip_only_orbit"])
 def test_poincare_map_multipliers_are_the_monodromys_less_the_trivial_one(which, request):
     """P = (I - f e^T / e^T f) M on the section omega_l = level: its eigenvalues are M's without the trivial
@@ -107,8 +98,8 @@ def test_poincare_map_multipliers_are_the_monodromys_less_the_trivial_one(which,
     i = int(np.argmin(np.abs(eig_m - 1.0)))
     others = np.delete(eig_m, i)
     assert np.min(np.abs(others - 1.0)) > 1e-2
-    assert _multiset_close(np.linalg.eigvals(p), others, 1e-8)
-    assert _multiset_close(o.nontrivial_multipliers, others, 1e-8)
+    assert multiset_close(np.linalg.eigvals(p), others, 1e-8)
+    assert multiset_close(o.nontrivial_multipliers, others, 1e-8)
     assert o.stable == bool(np.all(np.abs(o.nontrivial_multipliers) < 1))
 
 
@@ -124,7 +115,7 @@ def test_projection_keeps_the_critical_multiplier_next_to_the_trivial_one():
     closest = np.delete(np.linalg.eigvals(mono), np.argmin(np.abs(np.linalg.eigvals(mono) - 1.0)))
     assert np.max(np.abs(closest)) > 1  # the naive choice: wrongly unstable
     mu = poincare_multipliers(mono, f)
-    assert _multiset_close(mu, [1 - 1e-7, 0.4], 1e-9)
+    assert multiset_close(mu, [1 - 1e-7, 0.4], 1e-9)
     assert np.all(np.abs(mu) < 1)
     assert trivial_multiplier(mono, f) == pytest.approx(1 + 2e-7, abs=1e-12)
 

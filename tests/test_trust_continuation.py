@@ -19,6 +19,7 @@ from drillnes.continuation import (END_REASONS, Branch, ContinuationSettings, Di
 from drillnes.design import globally_stable_range
 from drillnes.periodic import find_periodic_orbit, hopf_guess, shoot
 from drillnes.study import DIAGRAM_RANGE, DIAGRAM_SEEDS, criterion3
+from numerics_helpers import multiset_close
 
 REFINED_TYPES = ("fold", "period_doubling", "neimark_sacker", "grazing", "discontinuous_fold")
 
@@ -200,23 +201,13 @@ def test_the_single_stable_point_of_set1_is_bounded_by_refined_points(set1_diagr
 
 # ------------------------------------------------------------------------------------------------ multipliers
 
-def _multiset_close(a, b, tol):
-    rest = list(b)
-    for x in a:
-        j = int(np.argmin(np.abs(np.array(rest) - x)))
-        if abs(rest[j] - x) > tol:
-            return False
-        rest.pop(j)
-    return not rest
-
-
 def test_poincare_multipliers_on_every_orbit_of_set1(set1_diagrams):
     """On all ~200 orbits of set 1's branch (folds, period doublings, Neimark-Sacker points, the NES's
     near-neutral direction) the Poincare multipliers and the trivial one are the monodromy's eigenvalues."""
     b = set1_diagrams[0.5].periodic[0]
     for p in b.points:
         assert abs(p.trivial - 1.0) < 1e-6
-        assert _multiset_close(list(p.section_multipliers) + [p.trivial], p.multipliers, 1e-6)
+        assert multiset_close(list(p.section_multipliers) + [p.trivial], p.multipliers, 1e-6)
         assert p.stable == bool(np.all(np.abs(p.section_multipliers) < 1))
 
 

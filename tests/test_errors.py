@@ -188,7 +188,8 @@ def test_equilibrium_continuation_starts_on_the_fast_branch_beside_the_stuck_set
 
 
 def test_no_slipping_equilibrium_on_the_command_line_is_one_line(tmp_path):
-    refused(["bifurcation", "--param", "T_sl", "--u", "0.05", "--range", "10,20", "--out", "b.nc"], "", tmp_path)
+    refused(["bifurcation", "--param", "T_sl", "--u", "0.05", "--range", "10,20", "--out", "b.nc"],
+            "no slipping equilibrium", tmp_path)
 
 
 # Checkpoints.
@@ -339,3 +340,10 @@ def test_outputs_follow_the_umask(tmp_path):
     assert r.returncode == 0, r.stderr
     assert stat.S_IMODE((tmp_path / "b.nc").stat().st_mode) == 0o640
     assert stat.S_IMODE((tmp_path / "ck" / "chunk_000000.npz").stat().st_mode) == 0o640
+
+
+@pytest.mark.parametrize("u_tune", ["0.1", "4.5"], ids=["stuck", "above E"])
+def test_tmd_tuned_where_no_cycle_exists_is_one_line(tmp_path, u_tune):
+    # Below u_E the discs stay stuck and above E the run from rest ends on the equilibrium: there is no
+    # stick-slip cycle to tune the TMD to.
+    refused(["tmd", "--nes", "set3", "--u-tune", u_tune], "limit cycle", tmp_path)

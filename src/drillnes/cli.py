@@ -10,6 +10,7 @@ import signal
 import sys
 import threading
 import warnings
+from concurrent.futures.process import BrokenProcessPool
 from contextvars import ContextVar
 from pathlib import Path
 from typing import Annotated, Optional
@@ -18,8 +19,10 @@ import numpy as np
 import typer
 
 from . import __version__, progress
+from .continuation import TruncatedBranchError
 from .integrate import IntegrationError, check_memory, trajectory_memory, SolverSettings, simulate as _simulate
 from .model import NES_PRESETS, U_RANGE, Model, ParameterError, SetupError, check_voltage, nes_from_spec, preset
+from .periodic import ShootingError
 
 NES_PRESETS_SET3 = NES_PRESETS["set3"]
 
@@ -84,6 +87,15 @@ def _errors(fn):
             if debug:
                 raise
             _fail(str(exc))
+        except (ShootingError, TruncatedBranchError) as exc:
+            # The numerics could not answer for these inputs (no cycle to shoot, a branch cut short).
+            if debug:
+                raise
+            _fail(str(exc))
+        except BrokenProcessPool:
+            if debug:
+                raise
+            _fail("a worker process died (killed for memory?); retry with fewer --workers or a coarser grid")
         except MemoryError:
             if debug:
                 raise

@@ -142,3 +142,18 @@ def test_a_real_crossing_where_the_equilibrium_curve_folds_is_not_a_hopf_point()
         assert abs(d.b_u + float(d.lower_friction_slope(c["omega"]))) < 1e-9
         assert c["direction"] == "stays unstable"  # the complex pair is unstable there already
     assert all(c["type"] != "fold" for c in eq.stability_changes(preset()))
+
+
+def test_all_slipping_equilibria():
+    # Table 2's rig: u(w) is monotone, so exactly one slipping equilibrium, the one of slipping_equilibrium_speed.
+    m = preset()
+    assert eq.slipping_equilibrium_speeds(m, 2.0) == [pytest.approx(eq.slipping_equilibrium_speed(m, 2.0), rel=1e-12)]
+    # A steep Stribeck drop (T_sl = 12 N m): below u_E the stuck set holds, yet the motor torque balances the
+    # friction at two speeds, a slow and a fast one; each solves k_m u = T_su + b_u w + T_cl(w).
+    steep = preset().with_params(T_sl=12.0)
+    d = steep.drillstring
+    assert 2.0 < eq.stuck_voltage(steep)
+    speeds = eq.slipping_equilibrium_speeds(steep, 2.0)
+    assert len(speeds) == 2 and speeds[0] < speeds[1]
+    for w in speeds:
+        assert d.k_m * 2.0 == pytest.approx(d.T_su + d.b_u * w + float(d.lower_friction_magnitude(w)), rel=1e-10)

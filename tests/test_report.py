@@ -83,6 +83,19 @@ def test_fig8_points_named_from_their_types(report_dir):
     assert pts["B"]["criticality"] == pts["C"]["criticality"] == "subcritical"
 
 
+def test_fig8_story_is_read_off_the_branch(report_dir):
+    out, res = report_dir
+    import pickle
+
+    caption = _captions(out)["Fig. 8: bifurcation diagram without NES"]
+    assert f"leaves C ({res['fig8_points']['C']['u']:.4f} V)" in caption
+    diagram = pickle.loads(next((out / "cache").glob("diagram_none-*.pkl")).read_bytes())
+    named, _ = plots.paper_point_names(diagram)
+    assert report.fig8_story(diagram, named) is not None
+    diagram.periodic[0].special.reverse()  # D before E along the branch: not the paper's story
+    assert report.fig8_story(diagram, named) is None
+
+
 def test_missing_points_are_reported(report_dir):
     out, _ = report_dir
     import pickle

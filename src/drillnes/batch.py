@@ -320,6 +320,39 @@ def local_pool(max_workers: int):
     pool.shutdown(wait=True)
 
 
+def parallel_map(fn, items, *args, workers: int | None = None, scheduler: str | None = None, task=None) -> list:
+    """``[fn(item, *args) for item in items]`` evaluated in parallel (local processes, or Dask with
+    ``scheduler``), results in input order; ``task`` (a :func:`drillnes.progress.task`) advances as each
+    finishes. ``fn`` and its arguments must be picklable (a module-level function)."""
+    results = [None] * len(items)
+
+    def finished(i, value):
+        results[i] = value
+        if task is not None:
+            task.advance()
+
+    address = scheduler_address(scheduler)
+    if address:
+        with dask_client(address) as client:
+            from distributed import as_completed
+
+            futures = {client.submit(fn, item, *args, pure=False): i for i, item in enumerate(items)}
+            for fut in as_completed(futures):
+                finished(futures[fut], fut.result())
+        return results
+    if (workers or os.cpu_count() or 1) <= 1 or len(items) == 1:
+        for i, item in enumerate(items):
+            finished(i, fn(item, *args))
+        return results
+    from concurrent.futures import as_completed as done_futures
+
+    with local_pool(min(len(items), workers or os.cpu_count() or 1)) as pool:
+        futures = {pool.submit(fn, item, *args): i for i, item in enumerate(items)}
+        for fut in done_futures(futures):
+            finished(futures[fut], fut.result())
+    return results
+
+
 def run_batch(model: Model, u_values, x0s, settings: BatchSettings = BatchSettings(), *, workers: int | None = None,
               scheduler: str | None = None, checkpoint_dir: str | os.PathLike | None = None,
               progress: bool = False, description: str = "trajectories") -> dict:

@@ -292,16 +292,11 @@ def _equilibrium_speed(prob, lam):
     return eq.slipping_equilibrium_speed(model, u)
 
 
-def _fastest_slipping_speed(prob, lam, w_max: float = 1e3) -> float | None:
-    """The fastest slipping equilibrium at ``lam`` when the speed-voltage curve is not monotone (a steep
-    Stribeck drop: a slipping equilibrium coexists with the stuck set), or None when there is none."""
-    ws = np.geomspace(1e-9, w_max, 2000)
-    r = np.array([_equilibrium_residual(prob, w, lam) for w in ws])
-    change = np.nonzero(np.sign(r[:-1]) * np.sign(r[1:]) < 0)[0]
-    if change.size == 0:
-        return None
-    i = change[-1]
-    return float(brentq(lambda w: _equilibrium_residual(prob, w, lam), ws[i], ws[i + 1], xtol=1e-15))
+def _fastest_slipping_speed(prob, lam) -> float | None:
+    """The fastest slipping equilibrium at ``lam`` (one may coexist with the stuck set), or None."""
+    model, u = prob.at(lam)
+    speeds = eq.slipping_equilibrium_speeds(model, u)
+    return speeds[-1] if speeds else None
 
 
 def _eq_derivatives(prob, z, scale):

@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from . import progress as _progress
+from .batch import parallel_map
 from .continuation import ContinuationSettings, Problem, bifurcation_diagram, extend_diagram
 from .model import NES, DrillString, Model, ParameterError
 from .study import CRITERION2_RANGE, DIAGRAM_RANGE, DIAGRAM_SEEDS, criterion3, linear_criteria
@@ -207,7 +208,7 @@ def _ask_evaluate_tell(study, budget, batch, lo_m, max_mass_ratio, screen, beat,
                    "c_a": t.suggest_float("c_a", *BOUNDS["c_a"], log=True),
                    "mass_ratio": t.suggest_float("mass_ratio", lo_m, max_mass_ratio)} for t in trials]
         try:
-            scores = _map(_evaluate_trial, params, screen, workers, scheduler, task)
+            scores = parallel_map(_evaluate_trial, params, screen, workers=workers, scheduler=scheduler, task=task)
         except BaseException:
             for t in trials:  # an interruption leaves no RUNNING trial behind in the journal
                 study.tell(t, state=optuna.trial.TrialState.FAIL)
@@ -225,40 +226,6 @@ def _ask_evaluate_tell(study, budget, batch, lo_m, max_mass_ratio, screen, beat,
             study.tell(t, [s["mass_ratio"], s["globally_stable_range"] or 0.0])
         if progress is not None:
             progress(f"{done + k}/{budget} designs")
-
-
-def _map(fn, params, screen, workers, scheduler, task=None):
-    """Evaluate ``fn(p, screen)`` for every p in parallel (local processes or Dask), results in input order;
-    ``task`` (a :func:`drillnes.progress.task`) advances as each finishes."""
-    from .batch import dask_client, local_pool, scheduler_address
-
-    results = [None] * len(params)
-
-    def finished(i, value):
-        results[i] = value
-        if task is not None:
-            task.advance()
-
-    address = scheduler_address(scheduler)
-    if address:
-        with dask_client(address) as client:
-            from distributed import as_completed
-
-            futures = {client.submit(fn, p, screen, pure=False): i for i, p in enumerate(params)}
-            for fut in as_completed(futures):
-                finished(futures[fut], fut.result())
-        return results
-    if (workers or 2) <= 1 or len(params) == 1:
-        for i, p in enumerate(params):
-            finished(i, fn(p, screen))
-        return results
-    from concurrent.futures import as_completed as done_futures
-
-    with local_pool(min(len(params), workers or 2)) as pool:
-        futures = {pool.submit(fn, p, screen): i for i, p in enumerate(params)}
-        for fut in done_futures(futures):
-            finished(futures[fut], fut.result())
-    return results
 
 
 def best_design(result: dict, reference: DesignScore | None = None) -> dict | None:
@@ -286,7 +253,7 @@ def robustness(nes: NES, n: int = 20, rel_std: float = 0.05, seed: int = 0, drop
         samples.append({k: getattr(nominal, k) * (1 + rel_std * zi) for k, zi in zip(FRICTION_UNCERTAIN, z)})
     tasks = [{"nes": asdict(nes), "friction": s} for s in samples]
     with _progress.task("robustness: friction samples", total=n + 1) as task:
-        scores = _map(_robust_sample, tasks, None, workers, scheduler, task)
+        scores = parallel_map(_robust_sample, tasks, None, workers=workers, scheduler=scheduler, task=task)
         nominal_score = evaluate(nes, "continuation", settings=settings)
         task.advance()
     out = {"design": asdict(nes), "n": n, "rel_std": rel_std, "seed": seed, "nominal": asdict(nominal_score),

@@ -73,6 +73,19 @@ def slipping_equilibrium_speed(model: Model, u_c: float) -> float | None:
     return float(np.copysign(w, u_c))
 
 
+def slipping_equilibrium_speeds(model: Model, u_c: float, w_max: float = 1e3) -> list[float]:
+    """Every speed 0 < w <= w_max of a slipping equilibrium at u_c >= 0, ascending. Where the Stribeck drop is
+    steeper than the viscous terms (d u / d w < 0 somewhere) several coexist, and a fast one may exist beside
+    the stuck set (u_c <= u_E); :func:`slipping_equilibrium_speed` is the unique one of Table 2's rig."""
+    u = abs(float(u_c))
+    ws = np.geomspace(1e-9, w_max, 2000)
+    r = voltage_of_speed(model, ws) - u
+    out = []
+    for i in np.nonzero(np.sign(r[:-1]) * np.sign(r[1:]) < 0)[0]:
+        out.append(float(brentq(lambda w: voltage_of_speed(model, w) - u, ws[i], ws[i + 1], xtol=1e-15)))
+    return out
+
+
 def jacobian(model: Model, w: float) -> np.ndarray:
     """Jacobian of the vector field at the slipping equilibrium of speed w > 0 (full model layout)."""
     d = model.drillstring

@@ -30,15 +30,15 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__, paper, plots, progress
-from .batch import BatchSettings, basin_grid, periodic_range, sweep
-from .continuation import ContinuationSettings, Problem, bifurcation_diagram
+from .batch import BatchSettings, basin_grid, parallel_map, periodic_range, sweep
+from .continuation import ContinuationSettings, Problem, bifurcation_diagram, extend_diagram
 from .energy import energy_budget
 from .equilibria import equilibrium, stuck_voltage
 from .integrate import SolverSettings, simulate
 from .io import atomic_write_text, atomic_write_with
 from .model import NES, NES_PRESETS, Model, preset
 from .steady import classify
-from .study import DIAGRAM_RANGE, DIAGRAM_SEEDS, criterion3, linear_criteria
+from .study import CRITERION2_RANGE, CRITERION3_RANGE, DIAGRAM_RANGE, DIAGRAM_SEEDS, criterion3, linear_criteria
 from .wavelet import analyse
 
 
@@ -54,6 +54,13 @@ class Profile:
     robust_n: int             # friction Monte Carlo samples
     pareto_free: bool = False  # also the unconstrained Pareto front over all mass ratios
 
+
+#: Settings of the design section (beyond the paper), stated in its caption.
+DESIGN_SEED = 1
+DESIGN_MAX_MASS_RATIO = 0.05   # J_add / J_tot, the paper's 5 %
+ROBUST_REL_STD = 0.05          # relative standard deviation of the friction parameters
+ROBUST_SEED = 2
+ROBUST_DROP_PP = 5.0           # a sample "loses" criterion 3 when it drops by more than this
 
 PROFILES = {
     "full": Profile("full", 100, 300.0, 2000, True, 0.1, 200, 20, True),
@@ -97,21 +104,33 @@ class Cache:
                           sort_keys=True, default=str)
         return hashlib.sha256(blob.encode()).hexdigest()[:20]
 
+    def _path(self, stage: str, inputs: dict) -> Path:
+        return self.dir / f"{stage}-{self.key(stage, inputs)}.pkl"
+
+    def lookup(self, stage: str, inputs: dict) -> tuple[bool, object]:
+        """(True, value) for a stored, readable entry; (False, None) otherwise (an unreadable one is reported)."""
+        path = self._path(stage, inputs)
+        if not path.exists():
+            return False, None
+        try:
+            with open(path, "rb") as fh:
+                value = pickle.load(fh)
+        except Exception as exc:  # a corrupt, truncated or outdated pickle: compute it again
+            warnings.warn(f"cache entry {path.name} cannot be read ({type(exc).__name__}: {exc}); computing it "
+                          "again", RuntimeWarning, stacklevel=3)
+            self.recomputed_unreadable.append(stage)
+            return False, None
+        self.hits.append(stage)
+        return True, value
+
+    def store(self, stage: str, inputs: dict, value) -> None:
+        atomic_write_with(self._path(stage, inputs), lambda tmp: Path(tmp).write_bytes(pickle.dumps(value)))
+
     def get(self, stage: str, inputs: dict, compute):
-        path = self.dir / f"{stage}-{self.key(stage, inputs)}.pkl"
-        if path.exists():
-            try:
-                with open(path, "rb") as fh:
-                    value = pickle.load(fh)
-                self.hits.append(stage)
-                return value
-            except Exception as exc:  # a corrupt, truncated or outdated pickle: compute it again
-                msg = f"cache entry {path.name} cannot be read ({type(exc).__name__}: {exc}); computing it again"
-                warnings.warn(msg, RuntimeWarning, stacklevel=2)
-                progress.message(f"warning: {msg}")
-                self.recomputed_unreadable.append(stage)
-        value = compute()
-        atomic_write_with(path, lambda tmp: Path(tmp).write_bytes(pickle.dumps(value)))
+        hit, value = self.lookup(stage, inputs)
+        if not hit:
+            value = compute()
+            self.store(stage, inputs, value)
         return value
 
 
@@ -181,6 +200,9 @@ def reproduce(out_dir, profile: str = "full", workers: int | None = None, schedu
                         raise StageSkipped(f"skipped: it needs the results of the failed stage "
                                            f"{', '.join(repr(m) for m in missing)}")
                     fn()
+                except KeyboardInterrupt:
+                    overall.__exit__(KeyboardInterrupt, None, None)
+                    raise
                 except Exception as exc:
                     failed[name] = f"{type(exc).__name__}: {exc}" if not isinstance(exc, StageSkipped) else str(exc)
                     sections.append(Section(title, error=failed[name]))
@@ -232,8 +254,7 @@ def reproduce(out_dir, profile: str = "full", workers: int | None = None, schedu
         for key, m in models.items():
             diagrams[key] = cache.get(f"diagram_{key}", {"model": m.to_dict(), "seeds": DIAGRAM_SEEDS,
                                                          "range": DIAGRAM_RANGE, "settings": asdict(cont)},
-                                      lambda m=m: bifurcation_diagram(Problem(m, "u"), DIAGRAM_RANGE, cont,
-                                                                      seeds=DIAGRAM_SEEDS))
+                                      lambda m=m: complete_diagram(m, cont))
         plots.save(plots.bifurcation_figure(diagrams["none"], "drill string without NES"), out / "fig08.png")
         plots.save(plots.fig12(diagrams), out / "fig12.png")
         named, problems = plots.paper_point_names(diagrams["none"])
@@ -256,12 +277,11 @@ def reproduce(out_dir, profile: str = "full", workers: int | None = None, schedu
                    "matrices), switched onto at the Hopf points. Stable solid, unstable dotted; max and min of "
                    "omega_l. ")
         if not problems:
-            caption += ("The periodic branch leaves C, turns at E, and ends at B through D, as in the paper. "
-                        if _fig8_topology(diagrams["none"], named) else
-                        "The points B-E are found, but the periodic branch does not join them as in the paper. ")
+            caption += (fig8_story(diagrams["none"], named) or
+                        "The points B-E are found, but the periodic branches do not join them as in the paper. ")
         else:
             caption += "The paper's points could not all be named: " + "; ".join(problems) + ". "
-        caption += _truncation_note(ends, "none")
+        caption += _truncation_note(diagrams, "none")
         sections.append(Section("Fig. 8: bifurcation diagram without NES", ["fig08.png"], caption,
                                 (["point", "paper [V]", "drillnes [V]", "difference"], rows)))
         counts = {key: _special_counts(d) for key, d in diagrams.items() if key != "none"}
@@ -271,7 +291,7 @@ def reproduce(out_dir, profile: str = "full", workers: int | None = None, schedu
                          for key, c in counts.items())
         sections.append(Section("Fig. 12: bifurcation diagrams with NES sets 1-3", ["fig12.png"],
                                 f"Special points found on the periodic branches: {desc}. "
-                                + " ".join(_truncation_note(ends, k) for k in ("set1", "set2", "set3")).strip()))
+                                + " ".join(_truncation_note(diagrams, k) for k in ("set1", "set2", "set3")).strip()))
 
     basins = {}
 
@@ -358,30 +378,26 @@ def reproduce(out_dir, profile: str = "full", workers: int | None = None, schedu
         records = []
         u_grid = np.round(np.arange(0.3, 4.2001, prof.sweep_step), 10) if prof.study_brute_force else None
         entries = [(param, e) for param, es in paper.TABLES_4_6.items() for e in es]
-        with progress.task("Tables 4-6 rows", total=len(entries)) as rows_task:
-            for param, (value, share, paper_x) in entries:
-                m = Model(nes=NES_PRESETS["init"]).with_params(**{param: value})
-
-                def compute(m=m):
-                    c3 = criterion3(m, bifurcation_diagram(Problem(m, "u"), DIAGRAM_RANGE, cont,
-                                                           seeds=DIAGRAM_SEEDS))
-                    iv = c3["stable_cycle_intervals"]
-                    row = {"X_continuation": iv[-1][1] if iv else None,
-                           "truncated": bool(c3.get("truncated", False))}
-                    if u_grid is not None:
-                        rng = periodic_range(sweep(m, u_grid, BatchSettings(), **execution))
-                        row["X_brute_force"] = None if rng is None else rng[1]
-                    return row
-                r = cache.get(f"study_{param}_{value}", {"model": m.to_dict(), "settings": asdict(cont),
-                                                         "grid": None if u_grid is None else u_grid.tolist()},
-                              compute)
-                rows_task.advance()
-                xc, xb = r["X_continuation"], r.get("X_brute_force")
-                records.append({"param": param, "value": value, "share": share, "X_paper": paper_x,
-                                "X_continuation": xc, "X_brute_force": xb, "truncated": r.get("truncated", False),
-                                "difference": None if xc is None else xc - paper_x})
-                rows.append([param, f"{value:g}", share, f"{paper_x:.1f}", "-" if xc is None else f"{xc:.3f}",
-                             "-" if xb is None else f"{xb:.1f}", "-" if xc is None else _diff(paper_x, xc)])
+        specs = [{"param": param, "value": value, "settings": asdict(cont),
+                  "grid": None if u_grid is None else u_grid.tolist()} for param, (value, _, _) in entries]
+        inputs = [{"model": Model(nes=NES_PRESETS["init"]).with_params(**{sp["param"]: sp["value"]}).to_dict(),
+                   "settings": sp["settings"], "grid": sp["grid"]} for sp in specs]
+        found = [cache.lookup(f"study_{sp['param']}_{sp['value']}", inp) for sp, inp in zip(specs, inputs)]
+        todo = [i for i, (hit, _) in enumerate(found) if not hit]
+        with progress.task("Tables 4-6 rows", total=len(entries), completed=len(entries) - len(todo)) as rows_task:
+            # Rows are independent: one per worker (each runs its own sweep serially).
+            computed = parallel_map(table_4_6_row, [specs[i] for i in todo], workers=workers, scheduler=scheduler,
+                                    task=rows_task)
+        for i, row in zip(todo, computed):
+            cache.store(f"study_{specs[i]['param']}_{specs[i]['value']}", inputs[i], row)
+            found[i] = (True, row)
+        for (param, (value, share, paper_x)), (_, r) in zip(entries, found):
+            xc, xb = r["X_continuation"], r.get("X_brute_force")
+            records.append({"param": param, "value": value, "share": share, "X_paper": paper_x,
+                            "X_continuation": xc, "X_brute_force": xb, "truncated": r.get("truncated", False),
+                            "difference": None if xc is None else xc - paper_x})
+            rows.append([param, f"{value:g}", share, f"{paper_x:.1f}", "-" if xc is None else f"{xc:.3f}",
+                         "-" if xb is None else f"{xb:.1f}", "-" if xc is None else _diff(paper_x, xc)])
         results["tables_4_6"] = records
         tol = paper.TABLES_4_6_CLOSE_V
         close = [r for r in records if r["difference"] is not None and abs(r["difference"]) <= tol]
@@ -424,14 +440,13 @@ def reproduce(out_dir, profile: str = "full", workers: int | None = None, schedu
         results["table8"] = table8
         diffs = [abs(table8[k][c] - paper.TABLE8[k][c]) for k in table8 for c in table8[k]]
         worst = max(diffs)
-        caption = ("Criteria 1 and 2 from linear stability (Hopf points of the equilibria), criterion 3 from the "
-                   "bifurcation diagrams (share of [1.69, 3.83] V without stable limit cycles). "
+        lo3, hi3 = CRITERION3_RANGE
+        caption = ("Criteria 1 and 2 from linear stability (where the equilibria change stability), criterion 3 "
+                   f"from the bifurcation diagrams (share of [{lo3:g}, {hi3:g}] V without stable limit cycles). "
                    f"The largest difference from the paper is {worst:.2f} percentage points"
-                   + (f", within the {paper.TABLE8_CLOSE_PP:g} pp that the rounding of the published parameters "
-                      "and of the published diagrams explains." if worst <= paper.TABLE8_CLOSE_PP else
-                      f", more than the {paper.TABLE8_CLOSE_PP:g} pp that rounding explains.")
-                   + " " + _truncation_note(results.get("branch_ends", {}), "set1")
-                   + " " + _truncation_note(results.get("branch_ends", {}), "set3"))
+                   + (f", within {paper.TABLE8_CLOSE_PP:g} pp." if worst <= paper.TABLE8_CLOSE_PP else
+                      f", more than {paper.TABLE8_CLOSE_PP:g} pp.")
+                   + " " + _truncation_note(diagrams, "set1") + " " + _truncation_note(diagrams, "set3"))
         sections.append(Section("Table 8: quantitative assessment of sets 1 and 3", [], caption.strip(),
                                 (["criterion", "set", "paper [%]", "drillnes [%]", "difference [pp]"], rows)))
 
@@ -443,15 +458,19 @@ def reproduce(out_dir, profile: str = "full", workers: int | None = None, schedu
         # The reference designs are scored on the very diagrams of Table 8: one value per quantity.
         set1 = design.evaluate(NES_PRESETS["set1"], diagram=diagrams["set1"])
         set3 = design.evaluate(NES_PRESETS["set3"], diagram=diagrams["set3"])
-        opt = cache.get("optimize", {"budget": prof.opt_budget, "seed": 1, "beat": asdict(set3)},
-                        lambda: design.optimize(prof.opt_budget, 0.05, seed=1, workers=workers, scheduler=scheduler,
+        opt = cache.get("optimize", {"budget": prof.opt_budget, "seed": DESIGN_SEED, "max_mass_ratio": DESIGN_MAX_MASS_RATIO,
+                                    "beat": asdict(set3)},
+                        lambda: design.optimize(prof.opt_budget, DESIGN_MAX_MASS_RATIO, seed=DESIGN_SEED, workers=workers,
+                                                scheduler=scheduler,
                                                 beat=set3))
         refs = {"set 1": (set1.mass_ratio, set1.globally_stable_range),
                 "set 3": (set3.mass_ratio, set3.globally_stable_range)}
         plots.save(plots.pareto_figure(opt, refs), out / "pareto.png")
         if prof.pareto_free:
-            free = cache.get("optimize_free", {"budget": prof.opt_budget, "seed": 1},
-                             lambda: design.optimize(prof.opt_budget, 0.05, seed=1, workers=workers,
+            free = cache.get("optimize_free", {"budget": prof.opt_budget, "seed": DESIGN_SEED,
+                                                  "max_mass_ratio": DESIGN_MAX_MASS_RATIO},
+                             lambda: design.optimize(prof.opt_budget, DESIGN_MAX_MASS_RATIO, seed=DESIGN_SEED,
+                                                     workers=workers,
                                                      scheduler=scheduler))
             plots.save(plots.pareto_figure(free, refs), out / "pareto_free.png")
             results["pareto_free"] = free["pareto"]
@@ -469,8 +488,7 @@ def reproduce(out_dir, profile: str = "full", workers: int | None = None, schedu
         if best is not None:
             best_nes = NES(best["k_nl"], best["mass_ratio"] * preset().drillstring.J_tot, best["c_a"])
             diag_best = cache.get("diagram_best", {"nes": asdict(best_nes), "settings": asdict(cont)},
-                                  lambda: bifurcation_diagram(Problem(Model(nes=best_nes), "u"), DIAGRAM_RANGE, cont,
-                                                              seeds=DIAGRAM_SEEDS))
+                                  lambda: complete_diagram(Model(nes=best_nes), cont))
             best_score = design.evaluate(best_nes, diagram=diag_best)
             check = cache.get("verify_best", {"score": asdict(best_score), "grid": max(8, prof.basin_grid // 3)},
                               lambda: design.verify(best_score, grid=max(8, prof.basin_grid // 3), **execution))
@@ -495,8 +513,10 @@ def reproduce(out_dir, profile: str = "full", workers: int | None = None, schedu
                                    opt["designs_per_minute_per_core"]}
         for name, nes in (("set3", NES_PRESETS["set3"]),) + ((("best", NES(best_score.k_nl, best_score.J_add,
                                                                           best_score.c_a)),) if best_score else ()):
-            rob = cache.get(f"robustness_{name}", {"nes": asdict(nes), "n": prof.robust_n},
-                            lambda nes=nes: design.robustness(nes, prof.robust_n, 0.05, seed=2, workers=workers,
+            rob = cache.get(f"robustness_{name}", {"nes": asdict(nes), "n": prof.robust_n, "rel_std": ROBUST_REL_STD,
+                                                       "seed": ROBUST_SEED, "drop_pp": ROBUST_DROP_PP},
+                            lambda nes=nes: design.robustness(nes, prof.robust_n, ROBUST_REL_STD, seed=ROBUST_SEED,
+                                                              drop_pp=ROBUST_DROP_PP, workers=workers,
                                                               scheduler=scheduler))
             plots.save(plots.robustness_figure(rob), out / f"robustness_{name}.png")
             images.append(f"robustness_{name}.png")
@@ -506,7 +526,8 @@ def reproduce(out_dir, profile: str = "full", workers: int | None = None, schedu
             c3 = rob["criterion3"]
             sentences.append(f"Robustness of {name} ({prof.robust_n} friction samples): criterion 3 "
                              f"{c3['mean']:.1f} +- {c3['std']:.1f} % (min {c3['min']:.1f}); "
-                             f"{100 * rob['share_losing_criterion3']:.0f} % of the samples lose more than 5 pp"
+                             f"{100 * rob['share_losing_criterion3']:.0f} % of the samples lose more than "
+                             f"{ROBUST_DROP_PP:g} pp"
                              + ("; flagged as sensitive." if rob["flagged"] else "; not flagged."))
         tmd_abs = design.tuned_mass_damper(NES_PRESETS["set3"], 2.0)
         tmd = cache.get("tmd", {"absorber": asdict(tmd_abs), "settings": asdict(cont)},
@@ -520,12 +541,14 @@ def reproduce(out_dir, profile: str = "full", workers: int | None = None, schedu
                          f"{tmd.globally_stable_range:.3f} V against {set3.globally_stable_range:.3f} V.")
         sections.append(Section(
             "Beyond the paper: NES design optimisation, robustness, tuned mass damper", images,
-            f"Optuna multi-objective search ({prof.opt_budget} designs, seed 1, multivariate TPE) of "
-            "(k_nl, J_add, c_a) with J_add <= 5 % of J_tot, constrained to beat set 3 on criteria 1-3: minimise the "
-            "mass ratio, maximise the voltage range in [0, 3.83] V with globally stable equilibria (continuation; "
-            "cheap linear screen first). Every row is scored on the report's own bifurcation diagrams. 'Verified' "
-            "means basin grids at voltages in the claimed range reach the equilibrium everywhere. Robustness: 5 % "
-            "standard deviation on T_sl, T_cbl, omega_sl, delta_sl, b_l. " + " ".join(sentences),
+            f"Optuna multi-objective search ({prof.opt_budget} designs, seed {DESIGN_SEED}, multivariate TPE) of "
+            f"(k_nl, J_add, c_a) with J_add <= {100 * DESIGN_MAX_MASS_RATIO:g} % of J_tot, constrained to beat set 3 "
+            f"on criteria 1-3 (pareto.png{'; pareto_free.png without that constraint' if prof.pareto_free else ''}): "
+            f"minimise the mass ratio, maximise the voltage range in [{CRITERION2_RANGE[0]:g}, "
+            f"{CRITERION2_RANGE[1]:g}] V with globally stable equilibria (continuation; cheap linear screen first). "
+            "Every row is scored on the report's own bifurcation diagrams. 'Verified' means basin grids at voltages "
+            f"in the claimed range reach the equilibrium everywhere. Robustness: {100 * ROBUST_REL_STD:g} % "
+            f"standard deviation on {', '.join(design.FRICTION_UNCERTAIN)}. " + " ".join(sentences),
             (["design", "J_add / J_tot [%]", "criterion 1 [%]", "criterion 2 [%]", "criterion 3 [%]",
               "globally stable range [V]", "verified by basins"], rows)))
 
@@ -541,18 +564,40 @@ def reproduce(out_dir, profile: str = "full", workers: int | None = None, schedu
     return results
 
 
+def complete_diagram(model: Model, settings: ContinuationSettings):
+    """The report's bifurcation diagram over u_c: computed with ``settings`` and, where a branch was cut by
+    ``max_points``, continued with 4x and then 16x the points (it may stay truncated; the report says so)."""
+    diagram = bifurcation_diagram(Problem(model, "u"), DIAGRAM_RANGE, settings, seeds=DIAGRAM_SEEDS)
+    for _ in range(2):
+        diagram = extend_diagram(diagram)
+    return diagram
+
+
+def table_4_6_row(spec: dict) -> dict:
+    """One row of Tables 4-6 (a picklable task): X from continuation and, with a voltage grid, by brute force."""
+    m = Model(nes=NES_PRESETS["init"]).with_params(**{spec["param"]: spec["value"]})
+    c3 = criterion3(m, complete_diagram(m, ContinuationSettings(**spec["settings"])))
+    iv = c3["stable_cycle_intervals"]
+    row = {"X_continuation": iv[-1][1] if iv else None, "truncated": bool(c3["truncated"])}
+    if spec["grid"] is not None:
+        rng = periodic_range(sweep(m, np.asarray(spec["grid"]), BatchSettings(), workers=1))
+        row["X_brute_force"] = None if rng is None else rng[1]
+    return row
+
+
 def _branch_ends(diagrams: dict) -> dict:
-    """For each diagram, how each periodic branch ended (``end_reason``, where continuation records it)."""
-    return {key: [getattr(b, "end_reason", None) for b in d.periodic] for key, d in diagrams.items()}
+    """For each diagram, how each periodic branch ended."""
+    return {key: [b.end_reason for b in d.periodic] for key, d in diagrams.items()}
 
 
-def _truncation_note(ends: dict, key: str) -> str:
-    cut = [r for r in ends.get(key, []) if r == "max_points"]
-    if not cut:
+def _truncation_note(diagrams: dict, key: str) -> str:
+    d = diagrams.get(key)
+    if d is None or not d.truncated:
         return ""
+    cut = d.truncated_branches()
     who = "the diagram without NES" if key == "none" else f"set {key[-1]}'s diagram"
-    return (f"{len(cut)} periodic branch(es) of {who} stopped at the point limit: the stable-cycle ranges read "
-            "from it are lower bounds.")
+    return (f"{len(cut)} branch(es) of {who} still stopped at the point limit after continuing with 16 times "
+            f"the points ({cut}): what is read from it may miss what lies beyond.")
 
 
 def _special_counts(diagram) -> dict:
@@ -563,14 +608,21 @@ def _special_counts(diagram) -> dict:
     return dict(sorted(counts.items()))
 
 
-def _fig8_topology(diagram, named: dict) -> bool:
-    """Fig. 8's story: one periodic branch carrying both Hopf points and both discontinuous folds."""
-    if len(diagram.periodic) != 1:
-        return False
-    params = [p.param for p in diagram.periodic[0].points]
-    lo, hi = min(params), max(params)
-    # D and E are refined by bisection beyond the last computed orbits at the corners: allow 1 mV.
-    return all(lo - 1e-3 <= named[n]["u"] <= hi + 1e-3 for n in "BCDE")
+def fig8_story(diagram, named: dict) -> str | None:
+    """Fig. 8's story when the diagram tells it: one periodic branch that starts at the Hopf point C, turns at
+    the discontinuous folds E and then D (in that order along the branch) and ends on the Hopf point B. The
+    sentence, from the branch's own start, special points and end; None when the branch does something else."""
+    if len(diagram.periodic) != 1 or set(named) != set("BCDE"):
+        return None
+    b = diagram.periodic[0]
+    start = getattr(b, "start", None) or {}
+    folds = [sp["u"] for sp in b.special if sp["type"] == "discontinuous_fold"]
+    if not (start.get("kind") == "hopf" and abs(start.get("u", np.inf) - named["C"]["u"]) < 1e-6
+            and folds == [named["E"]["u"], named["D"]["u"]] and b.end_reason == "hopf"
+            and abs(b.points[-1].param - named["B"]["u"]) < 1e-3):
+        return None
+    return (f"One periodic branch leaves C ({named['C']['u']:.4f} V), turns at E ({named['E']['u']:.4f} V) and at "
+            f"D ({named['D']['u']:.4f} V), and ends on B ({named['B']['u']:.4f} V). ")
 
 
 def _share(fractions: dict, kind: str) -> str:

@@ -8,8 +8,9 @@ from pathlib import Path
 
 import pytest
 
-from drillnes.equilibria import hopf_points, stuck_voltage
 from drillnes import preset
+from drillnes.equilibria import equilibrium, hopf_points, stuck_voltage
+from drillnes.paper import FIG8_POINTS, TABLE8
 
 
 def run(args, cwd):
@@ -48,9 +49,10 @@ def test_simulate_with_nes_reaches_equilibrium_json(tmp_path):
     # torque balances both frictions (3.3749 rad/s at 2 V). The NES twist relaxes only algebraically (its
     # cubic spring has no linear term), so after 400 s it is small but not yet zero.
     alpha, wu, wl, alpha_a, wa = out["final_state"]
-    assert wu == pytest.approx(3.3749016, abs=1e-4) and wl == pytest.approx(wu, abs=1e-4)
+    e = equilibrium(preset(nes="set1"), 2.0)  # the algebraic inclusion, solved independently of the run
+    assert wu == pytest.approx(e.omega, abs=1e-4) and wl == pytest.approx(wu, abs=1e-4)
     assert wa == pytest.approx(wu, abs=1e-3) and abs(alpha_a) < 0.2
-    assert alpha == pytest.approx(-1.0761424, abs=1e-4)
+    assert alpha == pytest.approx(e.state[0], abs=1e-4)
 
 
 def test_equilibria_json(tmp_path):
@@ -60,8 +62,10 @@ def test_equilibria_json(tmp_path):
     assert out["u_E"] == pytest.approx(stuck_voltage(preset()))
     assert out["u_E"] == pytest.approx((0.37975 + 0.2781) / 4.3228, rel=1e-12)  # (T_su + T_sl) / k_m
     assert out["hopf"] == pytest.approx([h["u"] for h in hopf_points(preset())])
-    # The Hopf points B and C of Fig. 8 (C ~ 1.69 V bounds the paper's criterion 3 interval).
-    assert out["hopf"] == pytest.approx([0.18631, 1.69202], abs=1e-4)
+    # The Hopf points B and C of Fig. 8: C against the paper's 1.69 V; B (no published value) is a regression
+    # pin of drillnes's value, which continuation confirms independently (test_continuation).
+    assert out["hopf"][1] == pytest.approx(FIG8_POINTS["C"], abs=0.005)
+    assert out["hopf"][0] == pytest.approx(0.18631, abs=1e-4)  # regression pin
     assert [p["direction"] for p in out["hopf_points"]] == ["loses stability", "gains stability"]
     u = out["curve"]["u"]
     stable = out["curve"]["stable"]
@@ -164,9 +168,8 @@ def test_criteria_json(tmp_path):
     r = run(["criteria", "--nes", "set3", "--json", "--workers", "2"], tmp_path)
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
-    assert out["criterion1"] == pytest.approx(15.89, abs=0.5)
-    assert out["criterion2"] == pytest.approx(66.95, abs=0.5)
-    assert out["criterion3"] == pytest.approx(97.66, abs=1.0)
+    for c in ("criterion1", "criterion2", "criterion3"):
+        assert out[c] == pytest.approx(TABLE8["set3"][c], abs=0.5), c
     # The claim is checked: basin grids just above the last stable cycle find only the equilibrium, just
     # below it some stick-slip runs.
     b = out["brute_force"]
@@ -198,7 +201,8 @@ def test_basins_json_and_bad_grid(tmp_path):
     assert out["fractions"]["equilibrium"] == 1.0 and sum(out["fractions"].values()) == 1.0
     assert out["fractions_ci95"]["equilibrium"][0] > 0.8
     (eq,) = out["attractors"]
-    assert eq["label"] == "slipping equilibrium" and eq["omega_l"] == pytest.approx(3.3749016, abs=1e-4)
+    assert eq["label"] == "slipping equilibrium"
+    assert eq["omega_l"] == pytest.approx(equilibrium(preset(nes="set1"), 2.0).omega, abs=1e-4)
     assert (tmp_path / "b.png").stat().st_size > 10_000
     import xarray as xr
 

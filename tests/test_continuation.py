@@ -7,9 +7,10 @@ from drillnes import preset, simulate
 from drillnes import equilibria as eq
 from drillnes.continuation import ContinuationSettings, Problem, bifurcation_diagram, continue_equilibria
 from drillnes.steady import classify
+from drillnes.paper import TABLE8
 from drillnes.study import criterion3
 
-PAPER_CRITERION3 = {"set1": 94.95, "set3": 97.66}
+PAPER_CRITERION3 = {key: TABLE8[key]["criterion3"] for key in ("set1", "set3")}
 
 
 @pytest.fixture(scope="module")
@@ -26,7 +27,7 @@ def test_hopf_points_from_continuation_equal_the_equilibria_module(fig8):
     found = [p["u"] for p in _points(fig8, "hopf")]
     assert np.allclose(found, ref, atol=1e-6, rtol=0)
     # B and C: a complex pair on the imaginary axis, with its frequency.
-    assert found == pytest.approx([0.186314, 1.692021], abs=1e-6)
+    assert found == pytest.approx([0.186314, 1.692021], abs=1e-6)  # regression pins (paper: C ~ 1.69 V)
     for p in _points(fig8, "hopf"):
         re, im = p["eigenvalue"]
         assert abs(re) < 1e-9 and abs(im) > 0.1 and p["frequency_hz"] > 0.01

@@ -10,6 +10,7 @@ from drillnes.design import (evaluate, optimize, robustness,
                              tuned_mass_damper)
 from drillnes.energy import energy_budget
 from drillnes.model import NES, Model, ParameterError
+from drillnes.paper import TABLE8
 from drillnes.periodic import find_periodic_orbit
 
 
@@ -35,7 +36,7 @@ def test_tmd_is_tuned_to_the_limit_cycle():
 def test_design_objectives_of_set3():
     s = evaluate(preset(nes="set3").nes)
     assert s.mass_ratio == pytest.approx(0.05, rel=1e-3)
-    assert s.criterion3 == pytest.approx(97.66, abs=1.0)
+    assert s.criterion3 == pytest.approx(TABLE8["set3"]["criterion3"], abs=0.5)
     # One interval of stable cycles, which covers the whole interval of unstable equilibria (between the Hopf
     # points): the equilibrium is globally stable everywhere else in [0, 3.83] V.
     (a, b), = s.stable_cycle_intervals

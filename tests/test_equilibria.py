@@ -90,7 +90,7 @@ def test_b_and_c_are_hopf_points_with_a_frequency():
     m = preset()
     changes = eq.stability_changes(m)
     assert [c["type"] for c in changes] == ["hopf", "hopf"]
-    assert [c["u"] for c in changes] == pytest.approx([0.186314, 1.692021], abs=1e-6)
+    assert [c["u"] for c in changes] == pytest.approx([0.186314, 1.692021], abs=1e-6)  # regression pins
     for c in changes:
         re, im = c["eigenvalue"]
         assert abs(re) < 1e-10 and abs(im) > 0.1 and c["frequency_hz"] == pytest.approx(abs(im) / (2 * np.pi))

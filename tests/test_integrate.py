@@ -198,7 +198,7 @@ def test_set1_grazing_point_does_not_depend_on_the_step_limit():
         found[h_max] = refine_boundary(prob, start, +1.0, ContinuationSettings(solver=solver), tol=1e-10)
     u_g = np.array([lam for lam, _ in found.values()])
     assert u_g.max() - u_g.min() < 1e-7
-    assert u_g[0] == pytest.approx(1.8047, abs=1e-4)
+    assert u_g[0] == pytest.approx(1.8047, abs=1e-4)  # regression pin (criterion 3 edge of set 1)
     # At the edge the stick phase lasts microseconds and, with unlimited steps, is found inside a step.
     lam, edge = found[np.inf]
     tr = simulate(m, lam, edge.period, x0=edge.x0, rtol=1e-10, atol=1e-12, quadratures=False)

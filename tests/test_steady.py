@@ -16,7 +16,10 @@ def test_unsettled_run_settles_when_run_longer():
     short = classify(simulate(m, 1.65, 200.0, x0), tail=50.0)
     assert short.kind == "unsettled"
     long = classify(simulate(m, 1.65, 400.0, x0), tail=100.0)
-    assert long.kind == "periodic" and long.period == pytest.approx(4.4455, abs=1e-3)
+    # The cycle it ends on is the one a run from another basin point settles on (independent check).
+    reference = classify(simulate(m, 1.65, 1000.0, [-0.7586206896551726, 0.0, 8.620689655172415, 0.0, 0.0]))
+    assert reference.kind == "periodic"
+    assert long.kind == "periodic" and long.period == pytest.approx(reference.period, rel=1e-6)
 
 
 def test_quasi_periodic_section_is_complex():

@@ -19,6 +19,7 @@ from drillnes.continuation import (END_REASONS, Branch, ContinuationSettings, Di
 from drillnes.design import globally_stable_range
 from drillnes.periodic import find_periodic_orbit, hopf_guess, shoot
 from drillnes.study import DIAGRAM_RANGE, DIAGRAM_SEEDS, criterion3
+from drillnes.paper import FIG8_POINTS, TABLE8
 from numerics_helpers import multiset_close
 
 REFINED_TYPES = ("fold", "period_doubling", "neimark_sacker", "grazing", "discontinuous_fold")
@@ -74,7 +75,8 @@ def test_criterion3_continues_a_truncated_diagram(set3_cut):
     assert not c["truncated"] and not c["diagram"].truncated
     assert c["diagram"].settings.max_points == 640
     assert all(b.complete for b in c["diagram"].branches)
-    assert c["criterion3"] == pytest.approx(97.23, abs=0.01)
+    assert c["criterion3"] == pytest.approx(TABLE8["set3"]["criterion3"], abs=0.5)
+    assert c["criterion3"] == pytest.approx(97.23, abs=0.01)  # regression pin
     assert extend_diagram(c["diagram"]) is c["diagram"]  # nothing to extend
 
 
@@ -159,7 +161,8 @@ def test_fig8_e_and_d_do_not_depend_on_the_path():
     d_e = np.array([[p["u"] for p in r.points if p["type"] == "discontinuous_fold"] for r in runs])
     assert d_e.shape == (3, 2)
     assert np.ptp(d_e, axis=0).max() < 1e-7
-    assert d_e[0] == pytest.approx([0.1860625, 3.8495516], abs=2e-7)
+    assert d_e[0, 1] == pytest.approx(FIG8_POINTS["E"], abs=0.05)  # the paper's "about 3.83 V"
+    assert d_e[0] == pytest.approx([0.1860625, 3.8495516], abs=2e-7)  # regression pins
     assert all("slip minimum" in p["refine_method"] for r in runs for p in r.points
                if p["type"] == "discontinuous_fold")
 
@@ -275,7 +278,7 @@ def test_design_evaluation_continues_a_truncated_diagram():
     with warnings.catch_warnings():
         warnings.simplefilter("error", TruncatedBranchWarning)
         cut = evaluate(NES_PRESETS["set3"], settings=ContinuationSettings(max_points=40))
-    assert cut.criterion3 == pytest.approx(97.23, abs=0.01)
+    assert cut.criterion3 == pytest.approx(TABLE8["set3"]["criterion3"], abs=0.5)
     full = evaluate(NES_PRESETS["set3"])
     assert cut.criterion3 == pytest.approx(full.criterion3, abs=1e-9)
     assert cut.globally_stable_range == pytest.approx(full.globally_stable_range, abs=1e-9)

@@ -25,7 +25,6 @@ import re
 import signal
 import socket
 import sys
-import tempfile
 import threading
 import time
 from dataclasses import asdict, dataclass, field
@@ -113,17 +112,13 @@ def _job_hash(model: Model, u_values, x0s, settings: BatchSettings) -> str:
 
 
 def _save_chunk(directory: Path, index: int, data: dict) -> None:
-    from .io import default_mode
+    from .io import atomic_write_with
 
-    fd, tmp = tempfile.mkstemp(dir=directory, prefix=f".chunk_{index:06d}.", suffix=".npz")
-    os.close(fd)
-    try:
-        np.savez(tmp, **data)
-        os.chmod(tmp, default_mode())
-        os.replace(tmp, directory / f"chunk_{index:06d}.npz")
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    def write(tmp):
+        with open(tmp, "wb") as fh:  # a file object: np.savez would append ".npz" to a name
+            np.savez(fh, **data)
+
+    atomic_write_with(directory / f"chunk_{index:06d}.npz", write)
 
 
 class CheckpointWarning(UserWarning):
@@ -355,11 +350,10 @@ def parallel_map(fn, items, *args, workers: int | None = None, scheduler: str | 
 
 def run_batch(model: Model, u_values, x0s, settings: BatchSettings = BatchSettings(), *, workers: int | None = None,
               scheduler: str | None = None, checkpoint_dir: str | os.PathLike | None = None,
-              progress: bool = False, description: str = "trajectories") -> dict:
+              description: str = "trajectories") -> dict:
     """Summaries for trajectories (u_values[i], x0s[i]), in input order.
 
-    Progress (trajectories done) goes to the reporter installed by :func:`drillnes.progress.reporting`
-    (``progress`` is ignored; it is kept for old callers). With ``checkpoint_dir`` a rerun loads the finished
+    Progress (trajectories done) goes to the reporter installed by :func:`drillnes.progress.reporting`. With ``checkpoint_dir`` a rerun loads the finished
     chunks and computes only the others; it says how many of each through :func:`drillnes.progress.message`."""
     u_values = np.asarray(u_values, dtype=float).ravel()
     x0s = np.asarray(x0s, dtype=float).reshape(u_values.size, model.n_states)

@@ -326,23 +326,33 @@ def _eq_correct(prob, zp, tau, scale, settings):
     return z, False, settings.newton_max_iter
 
 
-def _eq_on_chord(prob, a, b, scale, settings):
-    """Points of the equilibrium branch between branch points a and b: Newton on the hyperplane orthogonal to
-    the chord a -> b through a + t (b - a), t in [0, 1]."""
-    za = np.array([a["omega"], a["param"] / scale])
-    zb = np.array([b["omega"], b["param"] / scale])
-    d = zb - za
-    length = np.linalg.norm(d)
-    d = d / length
+class _EqChord:
+    """Points of the equilibrium branch between branch points a and b: ``chord(t)`` is Newton's solution on
+    the hyperplane orthogonal to the chord a -> b through a + t (b - a), t in [0, 1]; ``converged(t)`` says
+    whether the corrector converged there."""
 
-    def at(t):
+    def __init__(self, prob, a, b, scale, settings):
+        self.prob, self.scale, self.settings = prob, scale, settings
+        self.za = np.array([a["omega"], a["param"] / scale])
+        self.zb = np.array([b["omega"], b["param"] / scale])
+        d = self.zb - self.za
+        self.length = np.linalg.norm(d)
+        self.direction = d / self.length
+        self._unconverged: set[float] = set()
+
+    def __call__(self, t: float) -> np.ndarray:
         if t <= 0.0:
-            return za
+            return self.za
         if t >= 1.0:
-            return zb
-        z, ok, _ = _eq_correct(prob, za + t * length * d, d, scale, settings)
+            return self.zb
+        z, ok, _ = _eq_correct(self.prob, self.za + t * self.length * self.direction, self.direction, self.scale,
+                               self.settings)
+        if not ok:
+            self._unconverged.add(t)
         return z
-    return at
+
+    def converged(self, t: float) -> bool:
+        return t not in self._unconverged
 
 
 def _eq_detect(prob, a, b, scale, settings) -> list:
@@ -351,29 +361,21 @@ def _eq_detect(prob, a, b, scale, settings) -> list:
     :func:`drillnes.equilibria.classify_crossing`) and turns of the parameter."""
     out = []
     turned = np.sign(a["tangent_param"]) != np.sign(b["tangent_param"]) and a["tangent_param"] != 0
-    at = _eq_on_chord(prob, a, b, scale, settings)
+    at = _EqChord(prob, a, b, scale, settings)
     if a["n_unstable"] != b["n_unstable"]:
-        k = min(a["n_unstable"], b["n_unstable"])  # the (k+1)-th largest real part crosses 0
-
-        def g(t):
+        def point(t):
             z = at(t)
-            model, _ = prob.at(z[1] * scale)
-            return float(np.sort(eq.deciding_eigenvalues(model, z[0]).real)[::-1][k])
+            return prob.at(z[1] * scale)[0], z[0]
 
-        ga, gb = g(0.0), g(1.0)
-        t = brentq(g, 0.0, 1.0, xtol=1e-15, rtol=1e-15) if ga * gb < 0 else (0.0 if abs(ga) < abs(gb) else 1.0)
-        z = at(t)
-        model, _ = prob.at(z[1] * scale)
-        eig = eq.deciding_eigenvalues(model, z[0])
-        kind, ev = eq.classify_crossing(eig)
+        c = eq.locate_crossing(point, 0.0, 1.0, a["n_unstable"], b["n_unstable"])
+        z = at(c["s"])
+        kind = c["kind"]
         sp = {"type": "hopf" if kind == "hopf" else ("fold" if turned else "branch_point"),
-              prob.param: float(z[1] * scale), "omega": float(z[0]), "eigenvalue": [ev.real, ev.imag],
-              "frequency_hz": float(abs(ev.imag) / (2 * np.pi)), "branch": "equilibrium",
-              "n_unstable": [a["n_unstable"], b["n_unstable"]]}
-        if a["n_unstable"] == 0 or b["n_unstable"] == 0:
-            sp["direction"] = "loses stability" if a["n_unstable"] == 0 else "gains stability"
-        else:
-            sp["direction"] = "stays unstable"
+              prob.param: float(z[1] * scale), "omega": float(z[0]), "eigenvalue": c["eigenvalue"],
+              "frequency_hz": c["frequency_hz"], "branch": "equilibrium",
+              "n_unstable": [a["n_unstable"], b["n_unstable"]], "direction": c["direction"]}
+        if not c["located"] or not at.converged(c["s"]):
+            sp["refined"] = False  # the end values did not bracket it, or the corrector did not converge there
         out.append(sp)
         if kind != "hopf" and turned:
             return out
@@ -385,12 +387,16 @@ def _eq_detect(prob, a, b, scale, settings) -> list:
             return float(_eq_tangent(prob, at(t), scale, chord)[1])
 
         ga, gb = gt(0.0), gt(1.0)
-        t = brentq(gt, 0.0, 1.0, xtol=1e-15, rtol=1e-15) if ga * gb < 0 else 0.5
+        located = ga * gb < 0
+        t = brentq(gt, 0.0, 1.0, xtol=1e-15, rtol=1e-15) if located else 0.5
         z = at(t)
         model, _ = prob.at(z[1] * scale)
         kind, ev = eq.classify_crossing(eq.deciding_eigenvalues(model, z[0]))
-        out.append({"type": "fold", prob.param: float(z[1] * scale), "omega": float(z[0]), "branch": "equilibrium",
-                    "eigenvalue": [ev.real, ev.imag], "frequency_hz": float(abs(ev.imag) / (2 * np.pi))})
+        fold = {"type": "fold", prob.param: float(z[1] * scale), "omega": float(z[0]), "branch": "equilibrium",
+                "eigenvalue": [ev.real, ev.imag], "frequency_hz": float(abs(ev.imag) / (2 * np.pi))}
+        if not located or not at.converged(t):
+            fold["refined"] = False
+        out.append(fold)
     return out
 
 

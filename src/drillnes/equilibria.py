@@ -111,11 +111,17 @@ def deciding_eigenvalues(model: Model, w: float) -> np.ndarray:
     return _deciding_eigenvalues(model, w)[0]
 
 
+def _deciding_states(model: Model) -> list[int] | None:
+    """The rows/columns of the Jacobian whose eigenvalues decide stability: all (None), or without alpha_a for
+    a purely cubic NES, whose column is zero so that its eigenvalue 0 splits off exactly."""
+    return None if model.nes is None or model.nes.k_lin > 0 else [0, 1, 2, 4]
+
+
 def _deciding_eigenvalues(model: Model, w: float) -> tuple[np.ndarray, int]:
     jac = jacobian(model, w)
-    if model.nes is None or model.nes.k_lin > 0:
+    keep = _deciding_states(model)
+    if keep is None:
         return np.linalg.eigvals(jac), 0
-    keep = [0, 1, 2, 4]  # alpha_a's column is zero, so its eigenvalue 0 splits off exactly
     return np.linalg.eigvals(jac[np.ix_(keep, keep)]), 1
 
 
@@ -132,15 +138,6 @@ def classify_crossing(eigenvalues, tol: float = 1e-6) -> tuple[str, complex]:
     j = int(np.argmin(np.abs(ev.real)))
     scale = max(1.0, float(np.max(np.abs(ev))))
     return ("hopf" if abs(ev[j].imag) > tol * scale else "real"), complex(ev[j])
-
-
-def _critical_real_parts(model: Model, ws: np.ndarray) -> np.ndarray:
-    """critical_real_part for many speeds at once (one stacked eigenvalue call)."""
-    jacs = np.stack([jacobian(model, w) for w in ws])
-    if model.nes is not None and model.nes.k_lin == 0:
-        keep = [0, 1, 2, 4]
-        jacs = jacs[:, keep][:, :, keep]
-    return np.max(np.linalg.eigvals(jacs).real, axis=1)
 
 
 def critical_real_part(model: Model, w: float) -> float:
@@ -187,26 +184,42 @@ def stability_changes(model: Model, u_max: float = 10.0, n_grid: int = 4000) -> 
     n_unstable = np.sum(reals > 0, axis=1)
     out = []
     for i in np.nonzero(n_unstable[:-1] != n_unstable[1:])[0]:
-        na, nb = int(n_unstable[i]), int(n_unstable[i + 1])
-        k = min(na, nb)
-
-        def g(w):
-            return float(np.sort(_deciding_eigenvalues(model, w)[0].real)[::-1][k])
-
-        w = brentq(g, ws[i], ws[i + 1], xtol=1e-15, rtol=1e-15)
-        eig, _ = _deciding_eigenvalues(model, w)
-        kind, ev = classify_crossing(eig)
-        direction = ("loses stability" if na == 0 else "gains stability" if nb == 0 else "stays unstable")
-        out.append({"type": "hopf" if kind == "hopf" else "fold", "u": float(voltage_of_speed(model, w)),
-                    "omega": float(w), "frequency_hz": float(abs(ev.imag) / (2 * np.pi)),
-                    "eigenvalue": [ev.real, ev.imag], "direction": direction})
+        c = locate_crossing(lambda w: (model, w), ws[i], ws[i + 1], int(n_unstable[i]), int(n_unstable[i + 1]))
+        out.append({"type": "hopf" if c["kind"] == "hopf" else "fold", "u": float(voltage_of_speed(model, c["w"])),
+                    "omega": c["w"], "frequency_hz": c["frequency_hz"], "eigenvalue": c["eigenvalue"],
+                    "direction": c["direction"]})
     return out
 
 
+def locate_crossing(point, s_a: float, s_b: float, n_unstable_a: int, n_unstable_b: int) -> dict:
+    """An eigenvalue crossing of the imaginary axis on a path of slipping equilibria ``point(s) -> (model, w)``
+    between s_a and s_b, where the number of unstable eigenvalues changes from ``n_unstable_a`` to
+    ``n_unstable_b``: the (k+1)-th largest real part (k the smaller count) is brought to 0 by Brent's method and
+    the crossing classified (:func:`classify_crossing`). Returns s, w, kind ("hopf" / "real"), eigenvalue,
+    frequency_hz, direction, and ``located`` (False when the end values do not bracket the crossing; s is
+    then the end nearer to it)."""
+    k = min(n_unstable_a, n_unstable_b)
+
+    def g(s):
+        model, w = point(s)
+        return float(np.sort(_deciding_eigenvalues(model, w)[0].real)[::-1][k])
+
+    ga, gb = g(s_a), g(s_b)
+    located = bool(ga * gb < 0)
+    s = brentq(g, s_a, s_b, xtol=1e-15, rtol=1e-15) if located else (s_a if abs(ga) < abs(gb) else s_b)
+    model, w = point(s)
+    kind, ev = classify_crossing(_deciding_eigenvalues(model, w)[0])
+    direction = ("loses stability" if n_unstable_a == 0 else "gains stability" if n_unstable_b == 0
+                 else "stays unstable")
+    return {"s": float(s), "w": float(w), "kind": kind, "eigenvalue": [ev.real, ev.imag],
+            "frequency_hz": float(abs(ev.imag) / (2 * np.pi)), "direction": direction, "located": located}
+
+
 def _sorted_real_parts(model: Model, ws: np.ndarray) -> np.ndarray:
+    """Real parts of the deciding eigenvalues at many speeds (one stacked eigenvalue call), descending."""
     jacs = np.stack([jacobian(model, w) for w in ws])
-    if model.nes is not None and model.nes.k_lin == 0:
-        keep = [0, 1, 2, 4]
+    keep = _deciding_states(model)
+    if keep is not None:
         jacs = jacs[:, keep][:, :, keep]
     return np.sort(np.linalg.eigvals(jacs).real, axis=1)[:, ::-1]
 

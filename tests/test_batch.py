@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from drillnes import preset
-from drillnes.batch import (KIND_CODES, BatchSettings, basin_grid, basin_stability, identify_attractors,
+from drillnes.batch import (KIND_CODES, BatchSettings, basin_grid, basin_stability, identify_attractors, parallel_map,
                             run_batch, summarize_trajectory, sweep, wilson_interval)
 from drillnes.equilibria import equilibrium
 
@@ -217,3 +217,13 @@ def test_large_grids_can_be_written_as_zarr(tmp_path):
     back = xr.open_zarr(tmp_path / "grid.zarr")
     np.testing.assert_array_equal(back["kind"].values, ds["kind"].values)
     assert back.attrs["u_c"] == 2.0 and back.attrs["model_k_nl"] == 0.002515
+
+
+def _square_plus(x, offset):
+    return x * x + offset
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_parallel_map_keeps_the_input_order(workers):
+    assert parallel_map(_square_plus, [3, 1, 2], 10, workers=workers) == [19, 11, 14]
+    assert parallel_map(_square_plus, [], 10, workers=workers) == []  # nothing to do: no pool started

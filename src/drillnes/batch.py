@@ -320,6 +320,8 @@ def parallel_map(fn, items, *args, workers: int | None = None, scheduler: str | 
     ``scheduler``), results in input order; ``task`` (a :func:`drillnes.progress.task`) advances as each
     finishes. ``fn`` and its arguments must be picklable (a module-level function)."""
     results = [None] * len(items)
+    if not items:
+        return results
 
     def finished(i, value):
         results[i] = value

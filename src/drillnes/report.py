@@ -193,20 +193,20 @@ def reproduce(out_dir, profile: str = "full", workers: int | None = None, schedu
     def stage(name, title, needs=()):
         def wrap(fn):
             t = time.perf_counter()
-            with progress.task(f"stage {name}"):
-                try:
+            try:
+                with progress.task(f"stage {name}"):  # says "failed" or "interrupted" when the stage raises
                     missing = [n for n in needs if n in failed]
                     if missing:
                         raise StageSkipped(f"skipped: it needs the results of the failed stage "
                                            f"{', '.join(repr(m) for m in missing)}")
                     fn()
-                except KeyboardInterrupt:
-                    overall.__exit__(KeyboardInterrupt, None, None)
-                    raise
-                except Exception as exc:
-                    failed[name] = f"{type(exc).__name__}: {exc}" if not isinstance(exc, StageSkipped) else str(exc)
-                    sections.append(Section(title, error=failed[name]))
-                    progress.message(f"stage {name} FAILED: {failed[name]}")
+            except KeyboardInterrupt:
+                overall.__exit__(KeyboardInterrupt, None, None)
+                raise
+            except Exception as exc:
+                failed[name] = f"{type(exc).__name__}: {exc}" if not isinstance(exc, StageSkipped) else str(exc)
+                sections.append(Section(title, error=failed[name]))
+                progress.message(f"stage {name}: {failed[name]}")
             timings[name] = time.perf_counter() - t
             overall.advance()
         return wrap
@@ -378,10 +378,10 @@ def reproduce(out_dir, profile: str = "full", workers: int | None = None, schedu
         records = []
         u_grid = np.round(np.arange(0.3, 4.2001, prof.sweep_step), 10) if prof.study_brute_force else None
         entries = [(param, e) for param, es in paper.TABLES_4_6.items() for e in es]
-        specs = [{"param": param, "value": value, "settings": asdict(cont),
+        specs = [{"param": param, "value": value, "settings": cont,
                   "grid": None if u_grid is None else u_grid.tolist()} for param, (value, _, _) in entries]
         inputs = [{"model": Model(nes=NES_PRESETS["init"]).with_params(**{sp["param"]: sp["value"]}).to_dict(),
-                   "settings": sp["settings"], "grid": sp["grid"]} for sp in specs]
+                   "settings": asdict(sp["settings"]), "grid": sp["grid"]} for sp in specs]
         found = [cache.lookup(f"study_{sp['param']}_{sp['value']}", inp) for sp, inp in zip(specs, inputs)]
         todo = [i for i, (hit, _) in enumerate(found) if not hit]
         with progress.task("Tables 4-6 rows", total=len(entries), completed=len(entries) - len(todo)) as rows_task:
@@ -574,9 +574,10 @@ def complete_diagram(model: Model, settings: ContinuationSettings):
 
 
 def table_4_6_row(spec: dict) -> dict:
-    """One row of Tables 4-6 (a picklable task): X from continuation and, with a voltage grid, by brute force."""
+    """One row of Tables 4-6 (a picklable task; ``settings`` a ContinuationSettings): X from continuation and,
+    with a voltage grid, by brute force."""
     m = Model(nes=NES_PRESETS["init"]).with_params(**{spec["param"]: spec["value"]})
-    c3 = criterion3(m, complete_diagram(m, ContinuationSettings(**spec["settings"])))
+    c3 = criterion3(m, complete_diagram(m, spec["settings"]))
     iv = c3["stable_cycle_intervals"]
     row = {"X_continuation": iv[-1][1] if iv else None, "truncated": bool(c3["truncated"])}
     if spec["grid"] is not None:

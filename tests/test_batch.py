@@ -206,17 +206,32 @@ def test_study_row_matches_table5():
     assert row["X_brute_force"] == pytest.approx(3.6, abs=0.1)
 
 
-def test_large_grids_can_be_written_as_zarr(tmp_path):
-    pytest.importorskip("zarr")
-    import xarray as xr
+def test_large_grids_can_be_written_as_zarr(tmp_path, monkeypatch):
+    import xarray as xr  # zarr is in the test extra: no skip
 
-    from drillnes.io import write_dataset
+    from drillnes import io
 
     ds = basin_grid(preset(nes="set1"), 2.0, (3, 4), workers=1)
-    write_dataset(ds, tmp_path / "grid.zarr")
+    io.write_dataset(ds, tmp_path / "grid.zarr")
     back = xr.open_zarr(tmp_path / "grid.zarr")
     np.testing.assert_array_equal(back["kind"].values, ds["kind"].values)
     assert back.attrs["u_c"] == 2.0 and back.attrs["model_k_nl"] == 0.002515
+    # Overwriting: an interruption while the new store is renamed into place brings the old one back.
+    real_replace = io.os.replace
+
+    def interrupted(src, dst):
+        if str(src).endswith("store.zarr"):
+            raise KeyboardInterrupt
+        real_replace(src, dst)
+
+    monkeypatch.setattr(io.os, "replace", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        io.write_dataset(ds.assign_attrs(u_c=9.0), tmp_path / "grid.zarr")
+    monkeypatch.setattr(io.os, "replace", real_replace)
+    assert xr.open_zarr(tmp_path / "grid.zarr").attrs["u_c"] == 2.0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["grid.zarr"]
+    io.write_dataset(ds.assign_attrs(u_c=9.0), tmp_path / "grid.zarr")
+    assert xr.open_zarr(tmp_path / "grid.zarr").attrs["u_c"] == 9.0
 
 
 def _square_plus(x, offset):

@@ -118,9 +118,15 @@ def write_dataset(ds: xr.Dataset, path: str | os.PathLike) -> None:
             warnings.filterwarnings("ignore", message="Consolidated metadata", category=UserWarning)
             ds.to_zarr(tmp / "store.zarr", mode="w")
         os.chmod(tmp / "store.zarr", default_mode(directory=True))
+        previous = tmp / "previous.zarr"
         if path.exists():
-            shutil.rmtree(path)
-        os.replace(tmp / "store.zarr", path)
+            os.replace(path, previous)  # kept until the new store is in place (two renames, no copy)
+        try:
+            os.replace(tmp / "store.zarr", path)
+        except BaseException:
+            if previous.exists() and not path.exists():
+                os.replace(previous, path)  # an interruption between the renames: the old output comes back
+            raise
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
 

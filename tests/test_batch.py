@@ -106,7 +106,8 @@ def test_attractors_are_matched_across_trajectories():
 
 
 def test_dask_result_is_identical_to_local():
-    distributed = pytest.importorskip("distributed")
+    import distributed  # in the test extra: no skip
+
     m = preset(nes="set3")
     local = basin_grid(m, 1.65, (6, 6), settings=BatchSettings(chunk_size=7), workers=1)
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",

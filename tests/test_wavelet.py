@@ -42,7 +42,8 @@ def test_two_tone_ridge_and_second_line():
 def test_agrees_with_pywavelets_cmor():
     """PyWavelets' complex Morlet with the same wavelet (cmor2-w0/2pi), converted to the L1 normalisation,
     gives the same ridge."""
-    pywt = pytest.importorskip("pywt")
+    import pywt  # PyWavelets is in the test extra: no skip
+
     x = np.cos(2 * np.pi * 0.3 * T[:20000]) + 0.4 * np.cos(2 * np.pi * 0.9 * T[:20000])
     freqs = np.geomspace(0.1, 2.0, 120)
     sg = cwt(x, DT, freqs)

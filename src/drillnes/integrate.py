@@ -330,6 +330,10 @@ def available_memory() -> int | None:
         limit = Path("/sys/fs/cgroup/memory.max").read_text().strip()
         if limit != "max":
             used = int(Path("/sys/fs/cgroup/memory.current").read_text())
+            # The page cache counts as used but is given back under pressure (like MemAvailable).
+            for line in Path("/sys/fs/cgroup/memory.stat").read_text().splitlines():
+                if line.startswith("inactive_file "):
+                    used -= int(line.split()[1])
             room = int(limit) - used
             avail = room if avail is None else min(avail, room)
     except (OSError, ValueError):

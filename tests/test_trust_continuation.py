@@ -188,6 +188,19 @@ def test_a_stable_stretch_of_one_point_is_kept():
     assert d.stable_cycle_intervals() == [(1.22, 1.22)]
 
 
+@pytest.mark.parametrize("criticality, reaches", [("supercritical", True), ("subcritical", False)])
+def test_stable_cycles_born_at_a_supercritical_hopf_point_reach_it(criticality, reaches):
+    """Branch switching starts 0.01 V from the Hopf point: at a supercritical Hopf point the stable small cycles
+    fill that gap too; at a subcritical one a stable first point lies beyond a fold, so nothing is added."""
+    pts = [_pt(2.01, True), _pt(2.05, True)]
+    b = Branch("periodic", "u", pts, end_reason="range_end")
+    b.start = {"kind": "hopf", "u": 2.0}
+    hopf = {"type": "hopf", "u": 2.0, "criticality": criticality, "branch": "equilibrium"}
+    d = Diagram(Problem(preset(), "u"), (0.0, 4.2), Branch("equilibrium", "u", end_reason="range_end"), [b],
+                [hopf], ContinuationSettings())
+    assert d.stable_cycle_intervals() == [(2.0 if reaches else 2.01, 2.05)]
+
+
 def test_the_single_stable_point_of_set1_is_bounded_by_refined_points(set1_diagrams):
     d = set1_diagrams[0.5]
     b = d.periodic[0]

@@ -972,6 +972,8 @@ class Diagram:
         self.check_complete(on_truncation, "stable_cycle_intervals")
         param = self.problem.param
         hopf = [p[param] for p in self.points if p["type"] == "hopf"]
+        supercritical = {p[param]: p["criticality"] == "supercritical" for p in self.points
+                         if p["type"] == "hopf" and p.get("criticality") in ("subcritical", "supercritical")}
         segs = []
         for b in self.periodic:
             bounds: dict[int, list] = {}
@@ -990,10 +992,17 @@ class Diagram:
                     st = a if a.stable else c
                     for lam in bounds[i]:
                         segs.append(tuple(sorted((st.param, lam))))
-            if pts and pts[-1].stable and b.end_reason == "hopf" and hopf:
-                lam_h = min(hopf, key=lambda h: abs(h - pts[-1].param))
-                if abs(lam_h - pts[-1].param) < 1e-2 * max(1.0, abs(lam_h)):
-                    segs.append(tuple(sorted((pts[-1].param, lam_h))))
+            # A stable branch that ends at, or starts from, a Hopf point reaches it (branch switching starts
+            # 1e-2 away from the Hopf point, and a branch ends short of it).
+            start = getattr(b, "start", None) or {}
+            ends = [pts[-1]] if pts and b.end_reason == "hopf" else []
+            if pts and start.get("kind") == "hopf" and supercritical.get(start.get(param)) is not False:
+                ends.append(pts[0])
+            for p in ends:
+                if p.stable and hopf:
+                    lam_h = min(hopf, key=lambda h: abs(h - p.param))
+                    if abs(lam_h - p.param) < 1.5e-2 * max(1.0, abs(lam_h)):
+                        segs.append(tuple(sorted((p.param, lam_h))))
         segs.sort()
         out = []
         for lo, hi in segs:

@@ -286,7 +286,7 @@ def reproduce(out_dir, profile: str = "full", workers: int | None = None, schedu
                                 (["point", "paper [V]", "drillnes [V]", "difference"], rows)))
         counts = {key: _special_counts(d) for key, d in diagrams.items() if key != "none"}
         results["fig12_special_points"] = counts
-        desc = "; ".join(f"set {key[-1]}: " + (", ".join(f"{n} {t.replace('_', ' ')}" for t, n in c.items())
+        desc = "; ".join(f"set {key[-1]}: " + (", ".join(f"{n} {t.replace('_', ' ')}{'s' if n != 1 else ''}" for t, n in c.items())
                                                or "no special points on the periodic branches")
                          for key, c in counts.items())
         sections.append(Section("Fig. 12: bifurcation diagrams with NES sets 1-3", ["fig12.png"],

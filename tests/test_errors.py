@@ -160,6 +160,15 @@ def test_unknown_output_extensions_are_refused(monkeypatch, tmp_path, args, mess
     refused_inproc(monkeypatch, args, message, tmp_path)
 
 
+def test_a_file_named_like_a_zarr_store_is_refused(monkeypatch, tmp_path):
+    (tmp_path / "grid.zarr").write_text("not a store")
+    monkeypatch.chdir(tmp_path)
+    r = CliRunner().invoke(app, ["basins", "--grid", "2x2", "--out", "grid.zarr"])
+    assert r.exit_code == 2 and r.stderr.strip().splitlines() == [
+        "drillnes: error: --out: 'grid.zarr' is a file, not a zarr store"]
+    assert (tmp_path / "grid.zarr").read_text() == "not a store"
+
+
 # Numerical dead ends of valid-looking input.
 
 def test_equilibrium_continuation_without_a_start_is_a_parameter_error():

@@ -20,7 +20,7 @@ import typer
 
 from . import __version__, progress
 from .continuation import TruncatedBranchError
-from .integrate import IntegrationError, check_memory, trajectory_memory, SolverSettings, simulate as _simulate
+from .integrate import IntegrationError, SolverSettings, check_memory, simulate as _simulate, trajectory_memory
 from .model import NES_PRESETS, U_RANGE, Model, ParameterError, SetupError, check_voltage, nes_from_spec, preset
 from .periodic import ShootingError
 
@@ -164,6 +164,8 @@ def _output_path(path: Optional[Path], what: str, formats: Optional[dict] = None
         raise CliError(f"{what}: directory {str(parent)!r} does not exist")
     if path.exists() and path.is_dir() and suffix != ".zarr":
         raise CliError(f"{what}: {str(path)!r} is a directory")
+    if path.exists() and not path.is_dir() and suffix == ".zarr":
+        raise CliError(f"{what}: {str(path)!r} is a file, not a zarr store")
     return path
 
 

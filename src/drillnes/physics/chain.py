@@ -1,0 +1,277 @@
+"""A torsional chain: the general drill-string model of issue #11, and its model file.
+
+A chain of rigid nodes 0 ... N-1; node 0 is the top (the upper disc, or the top drive), node N-1 the bit. Spring i
+joins node i and node i + 1. Absorbers hang on any node; the drive acts on node 0.
+
+State layout (defined here, once, for every chain)
+--------------------------------------------------
+::
+
+    alpha[1] ... alpha[N-1]        twists, alpha[i] = theta_i - theta_{i-1}           index i - 1
+    omega[0] ... omega[N-1]        node speeds                                         index N - 1 + i
+    alpha_a[j], omega_a[j]         per absorber j: angle relative to its node, and     index 2N - 1 + 2j,
+                                   its absolute speed                                  2N + 2j
+    drive states                   pi: pi_integral (z), then pi_reference (r) if       index 2N - 1 + 2 Na ...
+                                   tau_ref > 0
+
+For the paper's rig (2 nodes, one NES on node 1) this is exactly drillnes.model's
+``(alpha, omega_u, omega_l, alpha_a, omega_a)``.
+
+Model file (TOML)::
+
+    [drive]
+    kind = "voltage"          # voltage: k_m, u.  pi: omega_ref, k_p, k_i, tau_ref.  torque: torque
+    k_m = 4.3228
+    [[node]]
+    J = 0.4765
+    friction = { law = "coulomb", T_s = 0.37975, T_c = 0.37975, b = 2.4245 }
+    [[node]]
+    J = 0.0414
+    friction = { law = "stribeck", T_s = 0.2781, T_c = 0.0473, omega_s = 1.4302, delta = 2.0575, b = 0.0105 }
+    [[spring]]
+    k = 0.0775
+    [[absorber]]
+    node = 1                  # negative counts from the bit: -1 is the last node
+    J = 0.025895
+    k_nl = 0.002515
+    c = 0.0105
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass, replace
+from typing import NamedTuple
+
+import numpy as np
+
+from ..model import Model, ParameterError
+from .parts import DRIVE_PARAMS, Absorber, Contact, Drive, Node, Spring
+
+# Codes and columns of the packed arrays (ChainArrays); the kernels in drillnes.physics.field read these.
+LAW_STRIBECK, LAW_COULOMB = 0, 1
+LAW_CODES = {"stribeck": LAW_STRIBECK, "coulomb": LAW_COULOMB}
+CT_T_S, CT_T_C, CT_OMEGA_S, CT_DELTA, CT_B = range(5)          # columns of contact_par
+AB_J, AB_K_LIN, AB_K_NL, AB_C = range(4)                       # columns of absorber_par
+DRIVE_VOLTAGE, DRIVE_TORQUE, DRIVE_PI = 0, 1, 2
+DRIVE_CODES = {"voltage": DRIVE_VOLTAGE, "torque": DRIVE_TORQUE, "pi": DRIVE_PI}
+DR_K_M, DR_U, DR_TORQUE, DR_OMEGA_REF, DR_K_P, DR_K_I, DR_TAU_REF = range(7)   # entries of drive_par
+N_DRIVE_PAR = 7
+
+
+class ChainArrays(NamedTuple):
+    """A chain packed for the compiled kernels (a numba-typed named tuple of arrays; no positional scalars).
+
+    ``node_contact[i]`` is the contact index of node i or -1; ``contact_node[c]`` its inverse. Contacts are
+    numbered in node order, so the contact modes of the paper's rig are (upper, lower) as in _kernels."""
+
+    node_J: np.ndarray          # float64 (N,)
+    node_d: np.ndarray          # float64 (N,)   viscous damping to ground
+    node_contact: np.ndarray    # int64 (N,)
+    contact_node: np.ndarray    # int64 (Nc,)
+    contact_law: np.ndarray     # int64 (Nc,)    LAW_*
+    contact_par: np.ndarray     # float64 (Nc, 5) CT_* columns
+    spring_k: np.ndarray        # float64 (N-1,)
+    spring_c: np.ndarray        # float64 (N-1,)
+    absorber_node: np.ndarray   # int64 (Na,)    resolved, 0 <= node < N
+    absorber_par: np.ndarray    # float64 (Na, 4) AB_* columns
+    drive_kind: np.ndarray      # int64 (1,)     DRIVE_*
+    drive_par: np.ndarray       # float64 (7,)   DR_* entries, 0 where the kind does not use one
+
+
+@dataclass(frozen=True)
+class Chain:
+    """Nodes, the N - 1 springs between them, absorbers and the drive. Absorber node indices are resolved
+    (a negative index counts from the bit) on construction."""
+
+    nodes: tuple[Node, ...]
+    springs: tuple[Spring, ...]
+    drive: Drive
+    absorbers: tuple[Absorber, ...] = ()
+
+    def __post_init__(self):
+        object.__setattr__(self, "nodes", tuple(self.nodes))
+        object.__setattr__(self, "springs", tuple(self.springs))
+        object.__setattr__(self, "absorbers", tuple(self.absorbers))
+        n = len(self.nodes)
+        if n < 1:
+            raise ParameterError("a chain needs at least one node")
+        if len(self.springs) != n - 1:
+            raise ParameterError(f"a chain of {n} node(s) needs {n - 1} spring(s), got {len(self.springs)}")
+        if not isinstance(self.drive, Drive):
+            raise ParameterError("chain.drive must be a Drive")
+        resolved = []
+        for j, a in enumerate(self.absorbers):
+            if not -n <= a.node < n:
+                raise ParameterError(f"absorber[{j}].node = {a.node}: the chain has nodes 0 .. {n - 1} "
+                                     f"(or -{n} .. -1 from the bit)")
+            resolved.append(a if a.node >= 0 else replace(a, node=a.node + n))
+        object.__setattr__(self, "absorbers", tuple(resolved))
+
+    # -- layout -------------------------------------------------------------------------------------------
+    @property
+    def n_nodes(self) -> int:
+        return len(self.nodes)
+
+    @property
+    def n_states(self) -> int:
+        return 2 * self.n_nodes - 1 + 2 * len(self.absorbers) + self.drive.n_states
+
+    def omega_index(self, i: int) -> int:
+        return self.n_nodes - 1 + i
+
+    def alpha_index(self, i: int) -> int:
+        if not 1 <= i < self.n_nodes:
+            raise ParameterError(f"alpha[{i}]: twists are alpha[1] .. alpha[{self.n_nodes - 1}]")
+        return i - 1
+
+    @property
+    def state_names(self) -> tuple[str, ...]:
+        n = self.n_nodes
+        names = [f"alpha[{i}]" for i in range(1, n)] + [f"omega[{i}]" for i in range(n)]
+        for j in range(len(self.absorbers)):
+            names += [f"alpha_a[{j}]", f"omega_a[{j}]"]
+        return tuple(names) + self.drive.state_names
+
+    @property
+    def contact_nodes(self) -> tuple[int, ...]:
+        """Nodes that carry a friction contact, in order; the modes array of the kernels follows it."""
+        return tuple(i for i, nd in enumerate(self.nodes) if nd.contact is not None)
+
+    # -- conversions --------------------------------------------------------------------------------------
+    @classmethod
+    def from_model(cls, model: Model, u_c: float = 0.0) -> "Chain":
+        """The paper's rig (drillnes.model.Model, with or without NES) as a chain, at input voltage ``u_c``."""
+        d = model.drillstring
+        upper = Node(d.J_u, Contact("coulomb", T_s=d.T_su, T_c=d.T_su, b=d.b_u))
+        lower = Node(d.J_l, Contact("stribeck", T_s=d.T_sl, T_c=d.T_cbl, b=d.b_l, omega_s=d.omega_sl,
+                                    delta=d.delta_sl))
+        absorbers = ()
+        if model.nes is not None:
+            e = model.nes
+            absorbers = (Absorber(node=1, J=e.J_add, k_lin=e.k_lin, k_nl=e.k_nl, c=e.c_a),)
+        return cls((upper, lower), (Spring(d.k_theta),), Drive("voltage", k_m=d.k_m, u=u_c), absorbers)
+
+    def parameter_arrays(self) -> ChainArrays:
+        """The chain packed into float64 / int64 arrays for drillnes.physics.field."""
+        n = self.n_nodes
+        cn = self.contact_nodes
+        node_contact = np.full(n, -1, dtype=np.int64)
+        contact_par = np.zeros((len(cn), 5))
+        contact_law = np.zeros(len(cn), dtype=np.int64)
+        for c, i in enumerate(cn):
+            ct = self.nodes[i].contact
+            node_contact[i] = c
+            contact_law[c] = LAW_CODES[ct.law]
+            # omega_s and delta are unused by coulomb; 1.0 keeps any stray division finite.
+            contact_par[c] = (ct.T_s, ct.T_c, 1.0 if ct.omega_s is None else ct.omega_s,
+                              1.0 if ct.delta is None else ct.delta, ct.b)
+        dr = self.drive
+        drive_par = np.zeros(N_DRIVE_PAR)
+        for name, idx in (("k_m", DR_K_M), ("u", DR_U), ("torque", DR_TORQUE), ("omega_ref", DR_OMEGA_REF),
+                          ("k_p", DR_K_P), ("k_i", DR_K_I), ("tau_ref", DR_TAU_REF)):
+            v = getattr(dr, name)
+            drive_par[idx] = 0.0 if v is None else v
+        return ChainArrays(
+            node_J=np.array([nd.J for nd in self.nodes], dtype=np.float64),
+            node_d=np.array([nd.d for nd in self.nodes], dtype=np.float64),
+            node_contact=node_contact,
+            contact_node=np.array(cn, dtype=np.int64),
+            contact_law=contact_law,
+            contact_par=contact_par,
+            spring_k=np.array([s.k for s in self.springs], dtype=np.float64),
+            spring_c=np.array([s.c for s in self.springs], dtype=np.float64),
+            absorber_node=np.array([a.node for a in self.absorbers], dtype=np.int64),
+            absorber_par=np.array([(a.J, a.k_lin, a.k_nl, a.c) for a in self.absorbers],
+                                  dtype=np.float64).reshape(len(self.absorbers), 4),
+            drive_kind=np.array([DRIVE_CODES[dr.kind]], dtype=np.int64),
+            drive_par=drive_par,
+        )
+
+
+# -- model file ---------------------------------------------------------------------------------------------
+_TOP_KEYS = {"drive", "node", "spring", "absorber"}
+_NODE_KEYS = {"J", "friction", "d"}
+_FRICTION_KEYS = {"stribeck": {"law", "T_s", "T_c", "omega_s", "delta", "b"},
+                  "coulomb": {"law", "T_s", "T_c", "b"}}
+_SPRING_KEYS = {"k", "c"}
+_ABSORBER_KEYS = {"node", "J", "k_lin", "k_nl", "c"}
+
+
+def _table(where: str, value) -> dict:
+    if not isinstance(value, dict):
+        raise ParameterError(f"{where} must be a table")
+    return value
+
+
+def _tables(where: str, value) -> list:
+    if not isinstance(value, list) or not all(isinstance(v, dict) for v in value):
+        raise ParameterError(f"{where} must be an array of tables ([[{where}]])")
+    return value
+
+
+def _keys(where: str, data: dict, allowed: set, required: set = frozenset()):
+    bad = set(data) - allowed
+    if bad:
+        raise ParameterError(f"unknown key(s) in {where}: {', '.join(sorted(bad))}")
+    missing = set(required) - set(data)
+    if missing:
+        raise ParameterError(f"{where} lacks key(s): {', '.join(sorted(missing))}")
+
+
+def _build(where: str, part: str, factory, **kwargs):
+    """Construct a part; name in its ParameterError where it sits in the file (``node.J`` -> ``node[1].J``)."""
+    try:
+        return factory(**kwargs)
+    except ParameterError as exc:
+        msg = str(exc)
+        if msg.startswith(part + "."):
+            raise ParameterError(where + msg[len(part):]) from None
+        if msg.startswith("friction."):
+            raise ParameterError(f"{where}.{msg}") from None
+        raise ParameterError(f"{where}: {msg}") from None
+
+
+def chain_from_dict(data: dict) -> Chain:
+    """A chain from the parsed model file (see the module docstring); ParameterError with one line if bad."""
+    _table("model", data)
+    _keys("the chain model", data, _TOP_KEYS, {"drive", "node"})
+    drive = _table("[drive]", data["drive"])
+    kind = drive.get("kind")
+    if kind not in DRIVE_PARAMS:
+        raise ParameterError(f"[drive] kind must be one of {', '.join(DRIVE_PARAMS)}, got {kind!r}")
+    _keys(f"[drive] ({kind})", drive, {"kind"} | set(DRIVE_PARAMS[kind]))
+    drive = _build("drive", "drive", Drive, **drive)
+    nodes = []
+    for i, nd in enumerate(_tables("node", data["node"])):
+        where = f"node[{i}]"
+        _keys(where, nd, _NODE_KEYS, {"J"})
+        contact = None
+        if "friction" in nd:
+            fr = _table(f"{where}.friction", nd["friction"])
+            law = fr.get("law")
+            if law not in _FRICTION_KEYS:
+                raise ParameterError(f"{where}.friction: law must be one of {', '.join(_FRICTION_KEYS)}, "
+                                     f"got {law!r}")
+            req = _FRICTION_KEYS[law] - {"b"}
+            _keys(f"{where}.friction ({law})", fr, _FRICTION_KEYS[law], req)
+            contact = _build(where, "node", Contact, **fr)
+        nodes.append(_build(where, "node", Node, J=nd["J"], contact=contact, d=nd.get("d", 0.0)))
+    springs = []
+    for i, sp in enumerate(_tables("spring", data.get("spring", []))):
+        _keys(f"spring[{i}]", sp, _SPRING_KEYS, {"k"})
+        springs.append(_build(f"spring[{i}]", "spring", Spring, **sp))
+    absorbers = []
+    for j, ab in enumerate(_tables("absorber", data.get("absorber", []))):
+        _keys(f"absorber[{j}]", ab, _ABSORBER_KEYS, {"node", "J"})
+        absorbers.append(_build(f"absorber[{j}]", "absorber", Absorber, **ab))
+    return Chain(tuple(nodes), tuple(springs), drive, tuple(absorbers))
+
+
+def load_chain_toml(text: str) -> Chain:
+    """Parse a chain model file (TOML text)."""
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ParameterError(f"invalid TOML: {str(exc).splitlines()[0]}") from None
+    return chain_from_dict(data)

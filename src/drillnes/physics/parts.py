@@ -1,0 +1,187 @@
+"""The parts of a torsional chain: nodes with friction contacts, springs, absorbers and the drive.
+
+Every part is a frozen dataclass validated on construction; a bad value raises
+:class:`drillnes.model.ParameterError` with a one-line message naming the field (the command line turns it into
+exit status 2). Units: inertias kg m^2, torques N m, stiffnesses N m/rad (cubic: N m/rad^3), viscous
+coefficients N m s/rad, speeds rad/s, times s, the motor constant N m/V, voltages V.
+
+Friction laws of a contact (set-valued at zero speed, [-T_s, T_s]):
+
+* ``stribeck`` (the lower disc of Table 2): T(w) = T_c + (T_s - T_c) exp(-|w/omega_s|^delta) + b |w|
+* ``coulomb`` (the upper disc, with T_s = T_c = T_su): T(w) = T_c + b |w|, static level T_s >= T_c
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+from ..model import ParameterError
+
+LAWS = ("stribeck", "coulomb")
+DRIVE_KINDS = ("voltage", "torque", "pi")
+
+
+def _number(where: str, name: str, value, *, positive: bool = False, nonneg: bool = False) -> float:
+    """``value`` as a finite float, > 0 with ``positive``, >= 0 with ``nonneg``; else a ParameterError."""
+    if isinstance(value, bool):
+        raise ParameterError(f"{where}.{name} must be a number, got {value!r}")
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{where}.{name} must be a number, got {value!r}") from None
+    if not math.isfinite(v):
+        raise ParameterError(f"{where}.{name} must be finite, got {v}")
+    if positive and v <= 0:
+        raise ParameterError(f"{where}.{name} must be > 0, got {v}")
+    if nonneg and v < 0:
+        raise ParameterError(f"{where}.{name} must be >= 0, got {v}")
+    return v
+
+
+def _set(obj, name, value):
+    object.__setattr__(obj, name, value)
+
+
+@dataclass(frozen=True)
+class Contact:
+    """A friction contact of a node with the ground (the bit on the rock, a disc on its brake).
+
+    ``omega_s`` and ``delta`` belong to the ``stribeck`` law only and must be left out for ``coulomb``."""
+
+    law: str
+    T_s: float
+    T_c: float
+    b: float = 0.0
+    omega_s: float | None = None
+    delta: float | None = None
+
+    def __post_init__(self):
+        w = "friction"
+        if self.law not in LAWS:
+            raise ParameterError(f"{w}.law must be one of {', '.join(LAWS)}, got {self.law!r}")
+        _set(self, "T_s", _number(w, "T_s", self.T_s, positive=True))
+        _set(self, "T_c", _number(w, "T_c", self.T_c, nonneg=True))
+        _set(self, "b", _number(w, "b", self.b, nonneg=True))
+        if self.T_c > self.T_s:
+            raise ParameterError(f"{w}.T_c must be <= T_s (sliding level at most the static one), "
+                                 f"got T_c = {self.T_c} > T_s = {self.T_s}")
+        if self.law == "stribeck":
+            for name in ("omega_s", "delta"):
+                if getattr(self, name) is None:
+                    raise ParameterError(f"{w}.{name} is required by the stribeck law")
+                _set(self, name, _number(w, name, getattr(self, name), positive=True))
+        else:
+            for name in ("omega_s", "delta"):
+                if getattr(self, name) is not None:
+                    raise ParameterError(f"{w}.{name} belongs to the stribeck law, not to {self.law}")
+
+
+@dataclass(frozen=True)
+class Node:
+    """A rigid disc of the chain: inertia ``J`` > 0, an optional friction contact, a viscous damping to ground
+    ``d`` >= 0 (mud damping)."""
+
+    J: float
+    contact: Contact | None = None
+    d: float = 0.0
+
+    def __post_init__(self):
+        _set(self, "J", _number("node", "J", self.J, positive=True))
+        _set(self, "d", _number("node", "d", self.d, nonneg=True))
+        if self.contact is not None and not isinstance(self.contact, Contact):
+            raise ParameterError(f"node.contact must be a Contact, got {type(self.contact).__name__}")
+
+
+@dataclass(frozen=True)
+class Spring:
+    """The torsional spring joining node i to node i + 1: stiffness ``k`` > 0, a parallel damper ``c`` >= 0."""
+
+    k: float
+    c: float = 0.0
+
+    def __post_init__(self):
+        _set(self, "k", _number("spring", "k", self.k, positive=True))
+        _set(self, "c", _number("spring", "c", self.c, nonneg=True))
+
+
+@dataclass(frozen=True)
+class Absorber:
+    """A disc of inertia ``J`` attached to node ``node`` (negative: counted from the bit, -1 is the last node)
+    through a linear spring ``k_lin``, a cubic spring ``k_nl`` and a dashpot ``c`` in parallel.
+    NES: k_lin = 0; TMD: k_nl = 0; NLTVA: both. At least one spring is needed."""
+
+    node: int
+    J: float
+    k_lin: float = 0.0
+    k_nl: float = 0.0
+    c: float = 0.0
+
+    def __post_init__(self):
+        if isinstance(self.node, bool) or not isinstance(self.node, int):
+            raise ParameterError(f"absorber.node must be an integer node index, got {self.node!r}")
+        _set(self, "J", _number("absorber", "J", self.J, positive=True))
+        for name in ("k_lin", "k_nl", "c"):
+            _set(self, name, _number("absorber", name, getattr(self, name), nonneg=True))
+        if self.k_lin == 0 and self.k_nl == 0:
+            raise ParameterError("absorber needs a spring: k_nl > 0 (NES), k_lin > 0 (TMD) or both")
+
+
+#: Parameters of each drive kind; those with a default may be left out.
+DRIVE_PARAMS = {
+    "voltage": {"k_m": None, "u": 0.0},
+    "torque": {"torque": None},
+    "pi": {"omega_ref": None, "k_p": None, "k_i": None, "tau_ref": 0.0},
+}
+
+
+@dataclass(frozen=True)
+class Drive:
+    """The drive at node 0.
+
+    * ``voltage``: torque k_m u (the paper's motor, u the input voltage).
+    * ``torque``: a constant torque.
+    * ``pi``: torque k_p (r - omega_0) + k_i z with z' = r - omega_0 (a state); r = omega_ref when
+      ``tau_ref`` = 0, else a second state r' = (omega_ref - r) / tau_ref that ramps the reference in.
+
+    Parameters not used by the kind must be left as None."""
+
+    kind: str
+    k_m: float | None = None
+    u: float | None = None
+    torque: float | None = None
+    omega_ref: float | None = None
+    k_p: float | None = None
+    k_i: float | None = None
+    tau_ref: float | None = None
+
+    def __post_init__(self):
+        if self.kind not in DRIVE_KINDS:
+            raise ParameterError(f"drive.kind must be one of {', '.join(DRIVE_KINDS)}, got {self.kind!r}")
+        allowed = DRIVE_PARAMS[self.kind]
+        for f in fields(self):
+            if f.name == "kind":
+                continue
+            v = getattr(self, f.name)
+            if f.name not in allowed:
+                if v is not None:
+                    raise ParameterError(f"drive.{f.name} does not belong to a {self.kind} drive")
+                continue
+            if v is None:
+                if allowed[f.name] is None:
+                    raise ParameterError(f"drive.{f.name} is required by a {self.kind} drive")
+                v = allowed[f.name]
+            positive = f.name == "k_m"
+            nonneg = f.name in ("k_p", "k_i", "tau_ref")
+            _set(self, f.name, _number("drive", f.name, v, positive=positive, nonneg=nonneg))
+
+    @property
+    def n_states(self) -> int:
+        """States of the drive itself: the PI integrator, and the lagged reference when tau_ref > 0."""
+        if self.kind != "pi":
+            return 0
+        return 2 if self.tau_ref > 0 else 1
+
+    @property
+    def state_names(self) -> tuple[str, ...]:
+        return ("pi_integral", "pi_reference")[: self.n_states]

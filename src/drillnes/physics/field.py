@@ -79,8 +79,7 @@ def absorber_torque(j, x, ca):
     ia = absorber_index(j, ca)
     a = x[ia]
     rel = x[ia + 1] - x[omega_index(ca.absorber_node[j], ca)]
-    p = ca.absorber_par[j]
-    return p[AB_K_LIN] * a + p[AB_K_NL] * a * a * a + p[AB_C] * rel
+    return ca.absorber_par[j, AB_K_LIN] * a + ca.absorber_par[j, AB_K_NL] * a * a * a + ca.absorber_par[j, AB_C] * rel
 
 
 @njit(cache=True)
@@ -147,13 +146,13 @@ def slip_friction(c, sign, w, ca):
     sign * T_level(|w|) + b w: the viscous part is b w rather than sign b |w| so that the field of a slip mode
     extends smoothly a little past w = 0 (Runge-Kutta stages of a step overshooting the event stay accurate);
     this is also how drillnes._kernels writes it."""
-    p = ca.contact_par[c]
-    level = p[CT_T_C]
+    p = ca.contact_par   # indexed [c, col]: a row view would cost a reference count per call
+    level = p[c, CT_T_C]
     if ca.contact_law[c] == LAW_STRIBECK:
-        r = abs(w) / p[CT_OMEGA_S]
-        decay = np.exp(-(r ** p[CT_DELTA])) if r > 0.0 else 1.0
-        level += (p[CT_T_S] - p[CT_T_C]) * decay
-    return sign * level + p[CT_B] * w
+        r = abs(w) / p[c, CT_OMEGA_S]
+        decay = np.exp(-(r ** p[c, CT_DELTA])) if r > 0.0 else 1.0
+        level += (p[c, CT_T_S] - p[c, CT_T_C]) * decay
+    return sign * level + p[c, CT_B] * w
 
 
 @njit(cache=True)

@@ -1,0 +1,71 @@
+"""The general chain's compiled field (drillnes.physics.field) against today's hand-written kernel
+(drillnes._kernels.rhs) on the paper's rig, both called from inside compiled code as the integrator calls them
+(a Python-level call would measure numba's dispatch, not the field).
+
+    python benchmarks/bench_chain_field.py
+
+Prints ns per field evaluation for each, with and without NES, slipping and with the lower disc stuck, and the
+ratio general / hand-written, measured in the same run.
+"""
+
+import time
+
+import numpy as np
+from numba import njit
+
+from drillnes import _kernels as K
+from drillnes import preset
+from drillnes.physics import Chain
+from drillnes.physics.field import chain_rhs
+
+N_CALLS = 2_000_000
+
+
+@njit(cache=True)
+def _loop_hand_written(x, modes, p, n, out, calls):
+    acc = 0.0
+    for k in range(calls):
+        x[0] += 1e-12  # keep the calls from being hoisted
+        K.rhs(x, modes, p, n, False, 0.0, 0.0, out)
+        acc += out[1]
+    return acc
+
+
+@njit(cache=True)
+def _loop_chain(x, modes, ca, out, calls):
+    acc = 0.0
+    for k in range(calls):
+        x[0] += 1e-12
+        chain_rhs(x, modes, ca, out)
+        acc += out[1]
+    return acc
+
+
+def _best_ns(fn, *args, repeats=5):
+    fn(*args[:-1], 1000)  # compile / warm
+    best = np.inf
+    for _ in range(repeats):
+        t = time.perf_counter()
+        fn(*args)
+        best = min(best, time.perf_counter() - t)
+    return 1e9 * best / args[-1]
+
+
+def main():
+    print(f"{'case':<34}{'hand-written [ns]':>18}{'chain [ns]':>12}{'ratio':>8}")
+    for nes in (None, "set1"):
+        m = preset(nes=nes)
+        n = m.n_states
+        p = m.parameter_vector(2.0)
+        ca = Chain.from_model(m, 2.0).parameter_arrays()
+        for label, modes in (("slip, slip", (1, 1)), ("slip, lower stuck", (1, 0))):
+            x = np.array([-1.0, 3.3, 2.0, 0.05, 2.1][:n])
+            modes = np.array(modes, dtype=np.int64)
+            t_hand = _best_ns(_loop_hand_written, x.copy(), modes, p, n, np.empty(n), N_CALLS)
+            t_chain = _best_ns(_loop_chain, x.copy(), modes, ca, np.empty(n), N_CALLS)
+            case = f"{'no NES' if nes is None else 'NES ' + nes}, {label}"
+            print(f"{case:<34}{t_hand:>18.1f}{t_chain:>12.1f}{t_chain / t_hand:>8.2f}")
+
+
+if __name__ == "__main__":
+    main()

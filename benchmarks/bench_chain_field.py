@@ -32,11 +32,11 @@ def _loop_hand_written(x, modes, p, n, out, calls):
 
 
 @njit(cache=True)
-def _loop_chain(x, modes, ca, out, calls):
+def _loop_chain(x, modes, fpar, ipar, out, calls):
     acc = 0.0
     for k in range(calls):
         x[0] += 1e-12
-        chain_rhs(x, modes, ca, out)
+        chain_rhs(x, modes, fpar, ipar, out)
         acc += out[1]
     return acc
 
@@ -57,12 +57,12 @@ def main():
         m = preset(nes=nes)
         n = m.n_states
         p = m.parameter_vector(2.0)
-        ca = Chain.from_model(m, 2.0).parameter_arrays()
+        fpar, ipar = Chain.from_model(m, 2.0).packed()
         for label, modes in (("slip, slip", (1, 1)), ("slip, lower stuck", (1, 0))):
             x = np.array([-1.0, 3.3, 2.0, 0.05, 2.1][:n])
             modes = np.array(modes, dtype=np.int64)
             t_hand = _best_ns(_loop_hand_written, x.copy(), modes, p, n, np.empty(n), N_CALLS)
-            t_chain = _best_ns(_loop_chain, x.copy(), modes, ca, np.empty(n), N_CALLS)
+            t_chain = _best_ns(_loop_chain, x.copy(), modes, fpar, ipar, np.empty(n), N_CALLS)
             case = f"{'no NES' if nes is None else 'NES ' + nes}, {label}"
             print(f"{case:<34}{t_hand:>18.1f}{t_chain:>12.1f}{t_chain / t_hand:>8.2f}")
 

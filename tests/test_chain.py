@@ -48,7 +48,7 @@ def rig_cases(name):
     model = RIG_MODELS[name]
     rng = np.random.default_rng(sum(map(ord, name)))
     u = float(rng.uniform(0.0, 5.0))
-    ca = Chain.from_model(model, u_c=u).parameter_arrays()
+    ca = Chain.from_model(model, u_c=u).packed()   # (fpar, ipar)
     return model, model.parameter_vector(u), ca, random_states(rng, model.n_states, 60)
 
 
@@ -60,7 +60,7 @@ def kernel_rhs(x, modes, p, n):
 
 def chain_rhs(x, modes, ca):
     out = np.empty(x.shape[0])
-    F.chain_rhs(x, modes, ca, out)
+    F.chain_rhs(x, modes, *ca, out)
     return out
 
 
@@ -111,7 +111,7 @@ def test_rig_jacobian_equals_kernel_and_finite_differences(name):
         for m in itertools.product(MODES, repeat=2):
             modes = np.array(m, dtype=np.int64)
             K.mode_jacobian(x, modes, p, n, a_ref)
-            F.chain_jacobian(x, modes, ca, a)
+            F.chain_jacobian(x, modes, *ca, a)
             np.testing.assert_allclose(a, a_ref, rtol=1e-13, atol=1e-13 * max(1.0, np.abs(a_ref).max()))
             np.testing.assert_allclose(a, fd_jacobian(x, modes, ca), rtol=1e-6, atol=1e-6)
 
@@ -124,14 +124,14 @@ def test_rig_events_equal_kernel(name):
     g = np.empty(n)
     for x in states:
         for disc in (K.UPPER, K.LOWER):
-            assert F.applied_torque(disc, x, ca) == pytest.approx(K.applied_torque(disc, x, p, n), rel=1e-13,
+            assert F.applied_torque(disc, x, *ca) == pytest.approx(K.applied_torque(disc, x, p, n), rel=1e-13,
                                                                    abs=1e-13)
-            assert F.static_limit(disc, ca) == K.static_limit(disc, p)
+            assert F.static_limit(disc, *ca) == K.static_limit(disc, p)
             for mode in MODES:
                 v_ref = K.event_value(disc, mode, x, p, n)
-                assert F.event_value(disc, mode, x, ca) == pytest.approx(v_ref, rel=1e-13, abs=1e-13)
+                assert F.event_value(disc, mode, x, *ca) == pytest.approx(v_ref, rel=1e-13, abs=1e-13)
                 K.event_gradient(disc, mode, x, p, n, g_ref)
-                F.event_gradient(disc, mode, x, ca, g)
+                F.event_gradient(disc, mode, x, *ca, g)
                 np.testing.assert_allclose(g, g_ref, rtol=1e-13, atol=1e-15)
 
 
@@ -190,7 +190,7 @@ def energy_terms(chain, x, modes, f):
 @pytest.mark.parametrize("drive", sorted(DRIVES))
 def test_three_node_energy_rate(drive):
     chain = three_node_chain(DRIVES[drive])
-    ca = chain.parameter_arrays()
+    ca = chain.packed()
     rng = np.random.default_rng(3)
     for x in random_states(rng, chain.n_states, 200):
         # Slipping in the direction of each contact node's speed (the physical slip modes).
@@ -203,7 +203,7 @@ def test_three_node_energy_rate(drive):
 @pytest.mark.parametrize("drive", sorted(DRIVES))
 def test_three_node_jacobian_and_event_gradients(drive):
     chain = three_node_chain(DRIVES[drive])
-    ca = chain.parameter_arrays()
+    ca = chain.packed()
     n = chain.n_states
     assert n == 2 * 3 - 1 + 2 * 2 + chain.drive.n_states
     rng = np.random.default_rng(5)
@@ -212,34 +212,34 @@ def test_three_node_jacobian_and_event_gradients(drive):
     for x in random_states(rng, n, 6):
         for m in itertools.product(MODES, repeat=2):
             modes = np.array(m, dtype=np.int64)
-            F.chain_jacobian(x, modes, ca, a)
+            F.chain_jacobian(x, modes, *ca, a)
             np.testing.assert_allclose(a, fd_jacobian(x, modes, ca), rtol=1e-6, atol=1e-6)
             for c, i in enumerate(chain.contact_nodes):
                 if m[c] == F.STICK:   # a stuck node does not move, and its speed row is zero
                     assert chain_rhs(x, modes, ca)[chain.omega_index(i)] == 0.0
                     assert not a[chain.omega_index(i)].any()
-                F.event_gradient(c, m[c], x, ca, g)
+                F.event_gradient(c, m[c], x, *ca, g)
                 fd = np.empty(n)
                 for k in range(n):
                     xp, xm = x.copy(), x.copy()
                     xp[k] += 1e-6
                     xm[k] -= 1e-6
-                    fd[k] = (F.event_value(c, m[c], xp, ca) - F.event_value(c, m[c], xm, ca)) / 2e-6
+                    fd[k] = (F.event_value(c, m[c], xp, *ca) - F.event_value(c, m[c], xm, *ca)) / 2e-6
                 np.testing.assert_allclose(g, fd, rtol=1e-6, atol=1e-6)
 
 
 def test_stuck_node_contact_balances_applied_torque():
     """In stick the node's acceleration is zero: the contact torque is the applied torque, below T_s."""
     chain = three_node_chain()
-    ca = chain.parameter_arrays()
+    ca = chain.packed()
     x = np.zeros(chain.n_states)
     x[0] = 0.5                       # alpha[1]: node 0 pulled back by the string
     modes = np.array([0, 0], dtype=np.int64)
     f = chain_rhs(x, modes, ca)
     assert f[chain.omega_index(0)] == 0.0 and f[chain.omega_index(2)] == 0.0
     t0 = 4.3228 * 2.0 + 0.0775 * 0.5
-    assert F.applied_torque(0, x, ca) == pytest.approx(t0, rel=1e-15)
-    assert F.event_value(0, 0, x, ca) == pytest.approx(0.42 * (1 + F.STICK_MARGIN) - t0, rel=1e-14)
+    assert F.applied_torque(0, x, *ca) == pytest.approx(t0, rel=1e-15)
+    assert F.event_value(0, 0, x, *ca) == pytest.approx(0.42 * (1 + F.STICK_MARGIN) - t0, rel=1e-14)
     # Node 1 has no contact: it accelerates under the spring torque.
     assert f[chain.omega_index(1)] == pytest.approx(-0.0775 * 0.5 / 0.2, rel=1e-14)
 
@@ -251,6 +251,8 @@ def test_paper_toml_gives_the_arrays_of_the_model():
     for name in ref._fields:
         a, b = getattr(got, name), getattr(ref, name)
         assert a.dtype == b.dtype and a.shape == b.shape and np.array_equal(a, b), name
+    for a, b in zip(load_chain_toml(PAPER_TOML).packed(), Chain.from_model(preset(nes="set1")).packed()):
+        assert a.dtype == b.dtype and np.array_equal(a, b)
     # Counted from the bit, node = -1 is the same node.
     assert load_chain_toml(PAPER_TOML.replace("node = 1", "node = -1")) == load_chain_toml(PAPER_TOML)
 

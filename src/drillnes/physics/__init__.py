@@ -6,7 +6,8 @@ rig (tests/test_chain.py) before any solver is moved onto it. Nothing here impor
 presentation module (the physics layer is the bottom one).
 """
 
-from .chain import Chain, ChainArrays, load_chain_toml
+from .chain import Chain, ChainArrays, PackedChain, load_chain_toml
 from .parts import Absorber, Contact, Drive, Node, Spring
 
-__all__ = ["Absorber", "Chain", "ChainArrays", "Contact", "Drive", "Node", "Spring", "load_chain_toml"]
+__all__ = ["Absorber", "Chain", "ChainArrays", "Contact", "Drive", "Node", "PackedChain", "Spring",
+           "load_chain_toml"]

@@ -48,19 +48,52 @@ import numpy as np
 from ..model import Model, ParameterError
 from .parts import DRIVE_PARAMS, Absorber, Contact, Drive, Node, Spring
 
-# Codes and columns of the packed arrays (ChainArrays); the kernels in drillnes.physics.field read these.
+# Codes and columns of the parameter tables (ChainArrays, and their packed form below).
 LAW_STRIBECK, LAW_COULOMB = 0, 1
 LAW_CODES = {"stribeck": LAW_STRIBECK, "coulomb": LAW_COULOMB}
 CT_T_S, CT_T_C, CT_OMEGA_S, CT_DELTA, CT_B = range(5)          # columns of contact_par
+N_CT_PAR = 5
 AB_J, AB_K_LIN, AB_K_NL, AB_C = range(4)                       # columns of absorber_par
+N_AB_PAR = 4
 DRIVE_VOLTAGE, DRIVE_TORQUE, DRIVE_PI = 0, 1, 2
 DRIVE_CODES = {"voltage": DRIVE_VOLTAGE, "torque": DRIVE_TORQUE, "pi": DRIVE_PI}
 DR_K_M, DR_U, DR_TORQUE, DR_OMEGA_REF, DR_K_P, DR_K_I, DR_TAU_REF = range(7)   # entries of drive_par
 N_DRIVE_PAR = 7
 
+# Packed form (Chain.packed), what the kernels of drillnes.physics.field take: the tables of ChainArrays laid
+# end to end in ONE float64 array ``fpar`` and ONE int64 array ``ipar``. Passing two arrays between compiled
+# functions is cheap; a named tuple of a dozen arrays costs a reference count per array at every call.
+#
+# ipar begins with a header of N_HEADER ints, addressed by the IP_* names:
+#
+#   ipar[IP_N_NODES], ipar[IP_N_CONTACTS], ipar[IP_N_ABSORBERS]    N, Nc, Na
+#   ipar[IP_DRIVE_KIND]                                            DRIVE_*
+#   ipar[IP_NODE_CONTACT] ... ipar[IP_ABSORBER_NODE]               offsets into ipar of the int tables
+#   ipar[IP_NODE_J] ... ipar[IP_DRIVE_PAR]                         offsets into fpar of the float tables
+#
+# so, e.g., node_contact[i] = ipar[ipar[IP_NODE_CONTACT] + i] and
+# contact_par[c, k] = fpar[ipar[IP_CONTACT_PAR] + N_CT_PAR * c + k] (row-major, as absorber_par with N_AB_PAR).
+(IP_N_NODES, IP_N_CONTACTS, IP_N_ABSORBERS, IP_DRIVE_KIND,
+ IP_NODE_CONTACT, IP_CONTACT_NODE, IP_CONTACT_LAW, IP_ABSORBER_NODE,                   # -> ipar
+ IP_NODE_J, IP_NODE_D, IP_CONTACT_PAR, IP_SPRING_K, IP_SPRING_C, IP_ABSORBER_PAR, IP_DRIVE_PAR,   # -> fpar
+ ) = range(15)
+N_HEADER = 15
+_INT_TABLES = ((IP_NODE_CONTACT, "node_contact"), (IP_CONTACT_NODE, "contact_node"),
+               (IP_CONTACT_LAW, "contact_law"), (IP_ABSORBER_NODE, "absorber_node"))
+_FLOAT_TABLES = ((IP_NODE_J, "node_J"), (IP_NODE_D, "node_d"), (IP_CONTACT_PAR, "contact_par"),
+                 (IP_SPRING_K, "spring_k"), (IP_SPRING_C, "spring_c"), (IP_ABSORBER_PAR, "absorber_par"),
+                 (IP_DRIVE_PAR, "drive_par"))
+
+
+class PackedChain(NamedTuple):
+    """A chain packed for the compiled kernels: ``fpar`` (float64) and ``ipar`` (int64, header IP_* first)."""
+
+    fpar: np.ndarray
+    ipar: np.ndarray
+
 
 class ChainArrays(NamedTuple):
-    """A chain packed for the compiled kernels (a numba-typed named tuple of arrays; no positional scalars).
+    """The parameter tables of a chain, one array each (Chain.packed lays them end to end for the kernels).
 
     ``node_contact[i]`` is the contact index of node i or -1; ``contact_node[c]`` its inverse. Contacts are
     numbered in node order, so the contact modes of the paper's rig are (upper, lower) as in _kernels."""
@@ -187,6 +220,28 @@ class Chain:
             drive_kind=np.array([DRIVE_CODES[dr.kind]], dtype=np.int64),
             drive_par=drive_par,
         )
+
+    def packed(self) -> PackedChain:
+        """The tables of :meth:`parameter_arrays` in the two arrays the kernels of drillnes.physics.field take
+        (layout: the IP_* header, see above)."""
+        ca = self.parameter_arrays()
+        head = np.zeros(N_HEADER, dtype=np.int64)
+        head[IP_N_NODES] = self.n_nodes
+        head[IP_N_CONTACTS] = ca.contact_node.shape[0]
+        head[IP_N_ABSORBERS] = ca.absorber_node.shape[0]
+        head[IP_DRIVE_KIND] = ca.drive_kind[0]
+        ints, floats = [head], []
+        at = N_HEADER
+        for slot, name in _INT_TABLES:
+            head[slot] = at
+            ints.append(getattr(ca, name))
+            at += ints[-1].size
+        at = 0
+        for slot, name in _FLOAT_TABLES:
+            head[slot] = at
+            floats.append(getattr(ca, name).ravel())
+            at += floats[-1].size
+        return PackedChain(np.concatenate(floats).astype(np.float64), np.concatenate(ints).astype(np.int64))
 
 
 # -- model file ---------------------------------------------------------------------------------------------

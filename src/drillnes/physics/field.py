@@ -1,10 +1,13 @@
 """The compiled vector field of a torsional chain, its Jacobian and its stick/slip event functions.
 
-Generic numba loops over the packed parts (:class:`drillnes.physics.chain.ChainArrays`, passed as one typed
-named tuple ``ca``), for any number of nodes and absorbers. The state layout is the one documented in
-:mod:`drillnes.physics.chain`.
+Generic numba loops over the packed parts, for any number of nodes and absorbers. Every kernel takes the chain
+as the two arrays of :meth:`drillnes.physics.chain.Chain.packed`, ``fpar`` (float64) and ``ipar`` (int64), and
+reads its tables by the offsets in the ``ipar`` header (the IP_* layout documented in
+:mod:`drillnes.physics.chain`, which also defines the state layout). Two plain arrays cross the boundary
+between compiled functions for almost nothing; a named tuple of a dozen arrays cost a reference count per array
+at every call, which made the field 2.4x slower than drillnes._kernels.
 
-Contact modes: ``modes[c]`` for contact c (contacts numbered in node order, see ``ca.contact_node``) is +1 (slip,
+Contact modes: ``modes[c]`` for contact c (contacts numbered in node order, see ``contact_node``) is +1 (slip,
 omega > 0), -1 (slip, omega < 0) or 0 (stuck). A stuck node keeps omega_i = 0: its contact torque equals the
 applied torque, so d omega_i / dt = 0 (and its speed row of the Jacobian is zero). A node without a contact
 always moves freely.
@@ -19,7 +22,9 @@ from numba import njit
 
 from .chain import (AB_C, AB_J, AB_K_LIN, AB_K_NL, CT_B, CT_DELTA, CT_OMEGA_S, CT_T_C, CT_T_S, DR_K_I, DR_K_M,
                     DR_K_P, DR_OMEGA_REF, DR_TAU_REF, DR_TORQUE, DR_U, DRIVE_PI, DRIVE_TORQUE, DRIVE_VOLTAGE,
-                    LAW_STRIBECK)
+                    IP_ABSORBER_NODE, IP_ABSORBER_PAR, IP_CONTACT_LAW, IP_CONTACT_NODE, IP_CONTACT_PAR,
+                    IP_DRIVE_KIND, IP_DRIVE_PAR, IP_N_ABSORBERS, IP_N_NODES, IP_NODE_CONTACT, IP_NODE_D, IP_NODE_J,
+                    IP_SPRING_C, IP_SPRING_K, LAW_STRIBECK, N_AB_PAR, N_CT_PAR)
 
 STICK, SLIP_POS, SLIP_NEG = 0, 1, -1
 # Relative margin on the static limit in the stick event, the same as drillnes._kernels.STICK_MARGIN (checked by
@@ -27,239 +32,283 @@ STICK, SLIP_POS, SLIP_NEG = 0, 1, -1
 STICK_MARGIN = 1e-10
 
 
-# -- layout -----------------------------------------------------------------------------------------------------
+# -- layout (plain ints: n nodes, na absorbers) -----------------------------------------------------------------
 @njit(cache=True)
-def n_drive_states(ca):
-    if ca.drive_kind[0] == DRIVE_PI:
-        return 2 if ca.drive_par[DR_TAU_REF] > 0.0 else 1
+def omega_index(i, n):
+    return n - 1 + i
+
+
+@njit(cache=True)
+def absorber_index(j, n):
+    """Index of alpha_a[j]; omega_a[j] follows it."""
+    return 2 * n - 1 + 2 * j
+
+
+@njit(cache=True)
+def drive_index(n, na):
+    """Index of the first drive state (the PI integrator z; the lagged reference r follows it)."""
+    return 2 * n - 1 + 2 * na
+
+
+@njit(cache=True)
+def n_drive_states(fpar, ipar):
+    if ipar[IP_DRIVE_KIND] == DRIVE_PI:
+        return 2 if fpar[ipar[IP_DRIVE_PAR] + DR_TAU_REF] > 0.0 else 1
     return 0
 
 
-@njit(cache=True)
-def omega_index(i, ca):
-    return ca.node_J.shape[0] - 1 + i
-
-
-@njit(cache=True)
-def absorber_index(j, ca):
-    """Index of alpha_a[j]; omega_a[j] follows it."""
-    return 2 * ca.node_J.shape[0] - 1 + 2 * j
-
-
-@njit(cache=True)
-def drive_index(ca):
-    """Index of the first drive state (the PI integrator z; the lagged reference r follows it)."""
-    return 2 * ca.node_J.shape[0] - 1 + 2 * ca.absorber_node.shape[0]
-
-
 # -- torques ----------------------------------------------------------------------------------------------------
+# Reference counts: every array passed to a compiled function is incref'd / decref'd (atomic, ~5 ns each) unless
+# LLVM's refcount pruning removes the pair, which it does not around a call inside a loop whose body holds other
+# refcount operations. So the kernels that take (x, fpar, ipar) are inlined (inline="always"), and inside their
+# loops they call only helpers of scalars (spring_torque, absorber_law, pi_torque, friction_law) or an inlined
+# kernel without such calls in a loop (applied_torque, slip_friction). Keep it so, and measure with
+# benchmarks/bench_chain_field.py after removing its cache (numba does not recompile a cached caller when
+# field.py changes).
 @njit(cache=True)
-def drive_reference(x, ca):
-    """The PI drive's current reference speed r: omega_ref, or the lagged state when tau_ref > 0."""
-    if ca.drive_par[DR_TAU_REF] > 0.0:
-        return x[drive_index(ca) + 1]
-    return ca.drive_par[DR_OMEGA_REF]
+def spring_torque(k, c, twist, rel_speed):
+    """Torque of a spring (stiffness k, damper c) at the given twist and relative speed [N m]."""
+    return k * twist + c * rel_speed
 
 
 @njit(cache=True)
-def drive_torque(x, ca):
+def absorber_law(k_lin, k_nl, c, a, rel_speed):
+    """Torque of an absorber at relative angle ``a`` and relative speed [N m]: k_lin a + k_nl a^3 + c rel."""
+    return k_lin * a + k_nl * a * a * a + c * rel_speed
+
+
+@njit(cache=True)
+def pi_torque(k_p, k_i, ref, w0, z):
+    """Torque of the PI drive: k_p (r - omega_0) + k_i z [N m]."""
+    return k_p * (ref - w0) + k_i * z
+
+
+@njit(cache=True, inline="always")
+def drive_torque(x, fpar, ipar):
     """Torque of the drive on node 0 [N m]."""
-    kind = ca.drive_kind[0]
+    kind = ipar[IP_DRIVE_KIND]
+    d = ipar[IP_DRIVE_PAR]
     if kind == DRIVE_VOLTAGE:
-        return ca.drive_par[DR_K_M] * ca.drive_par[DR_U]
+        return fpar[d + DR_K_M] * fpar[d + DR_U]
     if kind == DRIVE_TORQUE:
-        return ca.drive_par[DR_TORQUE]
-    err = drive_reference(x, ca) - x[omega_index(0, ca)]
-    return ca.drive_par[DR_K_P] * err + ca.drive_par[DR_K_I] * x[drive_index(ca)]
+        return fpar[d + DR_TORQUE]
+    n = ipar[IP_N_NODES]
+    idr = drive_index(n, ipar[IP_N_ABSORBERS])
+    ref = x[idr + 1] if fpar[d + DR_TAU_REF] > 0.0 else fpar[d + DR_OMEGA_REF]   # the lagged or the set reference
+    return pi_torque(fpar[d + DR_K_P], fpar[d + DR_K_I], ref, x[omega_index(0, n)], x[idr])
 
 
-@njit(cache=True)
-def absorber_torque(j, x, ca):
-    """Torque of absorber j on its node (its own disc gets the opposite) [N m]."""
-    ia = absorber_index(j, ca)
-    a = x[ia]
-    rel = x[ia + 1] - x[omega_index(ca.absorber_node[j], ca)]
-    return ca.absorber_par[j, AB_K_LIN] * a + ca.absorber_par[j, AB_K_NL] * a * a * a + ca.absorber_par[j, AB_C] * rel
-
-
-@njit(cache=True)
-def applied_torque(i, x, ca):
+@njit(cache=True, inline="always")
+def applied_torque(i, x, fpar, ipar):
     """Torque on node i from everything but its own friction contact [N m]: drive (node 0), springs and their
     dampers on either side, damping to ground, absorbers. The stick test compares it with T_s."""
-    n = ca.node_J.shape[0]
-    wi = x[omega_index(i, ca)]
-    t = -ca.node_d[i] * wi
+    n = ipar[IP_N_NODES]
+    sk = ipar[IP_SPRING_K]
+    sc = ipar[IP_SPRING_C]
+    wi = x[omega_index(i, n)]
+    t = -fpar[ipar[IP_NODE_D] + i] * wi
     if i == 0:
-        t += drive_torque(x, ca)
+        t += drive_torque(x, fpar, ipar)
     if i > 0:   # spring i-1 (twist alpha[i], index i-1) pulls node i back towards node i-1
-        t -= ca.spring_k[i - 1] * x[i - 1] + ca.spring_c[i - 1] * (wi - x[omega_index(i - 1, ca)])
+        t -= spring_torque(fpar[sk + i - 1], fpar[sc + i - 1], x[i - 1], wi - x[omega_index(i - 1, n)])
     if i < n - 1:  # spring i (twist alpha[i+1], index i) pulls node i on towards node i+1
-        t += ca.spring_k[i] * x[i] + ca.spring_c[i] * (x[omega_index(i + 1, ca)] - wi)
-    for j in range(ca.absorber_node.shape[0]):
-        if ca.absorber_node[j] == i:
-            t += absorber_torque(j, x, ca)
+        t += spring_torque(fpar[sk + i], fpar[sc + i], x[i], x[omega_index(i + 1, n)] - wi)
+    an = ipar[IP_ABSORBER_NODE]
+    ap = ipar[IP_ABSORBER_PAR]
+    for j in range(ipar[IP_N_ABSORBERS]):
+        if ipar[an + j] == i:
+            q = ap + N_AB_PAR * j
+            ia = absorber_index(j, n)
+            t += absorber_law(fpar[q + AB_K_LIN], fpar[q + AB_K_NL], fpar[q + AB_C], x[ia], x[ia + 1] - wi)
     return t
 
 
-@njit(cache=True)
-def applied_torque_gradient(i, x, ca, g):
+@njit(cache=True, inline="always")
+def applied_torque_gradient(i, x, fpar, ipar, g):
     """d applied_torque(i) / dx, written into ``g`` (length n_states)."""
     for k in range(g.shape[0]):
         g[k] = 0.0
-    n = ca.node_J.shape[0]
-    iw = omega_index(i, ca)
-    g[iw] -= ca.node_d[i]
-    if i == 0 and ca.drive_kind[0] == DRIVE_PI:
-        g[iw] -= ca.drive_par[DR_K_P]
-        g[drive_index(ca)] += ca.drive_par[DR_K_I]
-        if ca.drive_par[DR_TAU_REF] > 0.0:
-            g[drive_index(ca) + 1] += ca.drive_par[DR_K_P]
+    n = ipar[IP_N_NODES]
+    na = ipar[IP_N_ABSORBERS]
+    sk = ipar[IP_SPRING_K]
+    sc = ipar[IP_SPRING_C]
+    iw = omega_index(i, n)
+    g[iw] -= fpar[ipar[IP_NODE_D] + i]
+    if i == 0 and ipar[IP_DRIVE_KIND] == DRIVE_PI:
+        d = ipar[IP_DRIVE_PAR]
+        idr = drive_index(n, na)
+        g[iw] -= fpar[d + DR_K_P]
+        g[idr] += fpar[d + DR_K_I]
+        if fpar[d + DR_TAU_REF] > 0.0:
+            g[idr + 1] += fpar[d + DR_K_P]
     if i > 0:
-        g[i - 1] -= ca.spring_k[i - 1]
-        g[iw] -= ca.spring_c[i - 1]
-        g[omega_index(i - 1, ca)] += ca.spring_c[i - 1]
+        g[i - 1] -= fpar[sk + i - 1]
+        g[iw] -= fpar[sc + i - 1]
+        g[omega_index(i - 1, n)] += fpar[sc + i - 1]
     if i < n - 1:
-        g[i] += ca.spring_k[i]
-        g[omega_index(i + 1, ca)] += ca.spring_c[i]
-        g[iw] -= ca.spring_c[i]
-    for j in range(ca.absorber_node.shape[0]):
-        if ca.absorber_node[j] == i:
-            ia = absorber_index(j, ca)
-            p = ca.absorber_par[j]
-            g[ia] += p[AB_K_LIN] + 3.0 * p[AB_K_NL] * x[ia] * x[ia]
-            g[ia + 1] += p[AB_C]
-            g[iw] -= p[AB_C]
+        g[i] += fpar[sk + i]
+        g[omega_index(i + 1, n)] += fpar[sc + i]
+        g[iw] -= fpar[sc + i]
+    an = ipar[IP_ABSORBER_NODE]
+    for j in range(na):
+        if ipar[an + j] == i:
+            ia = absorber_index(j, n)
+            q = ipar[IP_ABSORBER_PAR] + N_AB_PAR * j
+            g[ia] += fpar[q + AB_K_LIN] + 3.0 * fpar[q + AB_K_NL] * x[ia] * x[ia]
+            g[ia + 1] += fpar[q + AB_C]
+            g[iw] -= fpar[q + AB_C]
 
 
 # -- friction ---------------------------------------------------------------------------------------------------
-@njit(cache=True)
-def static_limit(c, ca):
+@njit(cache=True, inline="always")
+def static_limit(c, fpar, ipar):
     """Largest torque contact c holds while stuck: T_s (for stribeck also its level at zero speed)."""
-    return ca.contact_par[c, CT_T_S]
+    return fpar[ipar[IP_CONTACT_PAR] + N_CT_PAR * c + CT_T_S]
 
 
 @njit(cache=True)
-def slip_friction(c, sign, w, ca):
+def friction_law(law, t_s, t_c, omega_s, delta, b, sign, w):
+    """sign * T_level(|w|) + b w for the law code and parameters of a contact (see slip_friction)."""
+    level = t_c
+    if law == LAW_STRIBECK:
+        r = abs(w) / omega_s
+        decay = np.exp(-(r ** delta)) if r > 0.0 else 1.0
+        level += (t_s - t_c) * decay
+    return sign * level + b * w
+
+
+@njit(cache=True, inline="always")
+def slip_friction(c, sign, w, fpar, ipar):
     """Friction torque of contact c slipping in direction ``sign`` (+1/-1) at speed ``w`` (it opposes the
     motion: the node gets minus this).
 
     sign * T_level(|w|) + b w: the viscous part is b w rather than sign b |w| so that the field of a slip mode
     extends smoothly a little past w = 0 (Runge-Kutta stages of a step overshooting the event stay accurate);
     this is also how drillnes._kernels writes it."""
-    p = ca.contact_par   # indexed [c, col]: a row view would cost a reference count per call
-    level = p[c, CT_T_C]
-    if ca.contact_law[c] == LAW_STRIBECK:
-        r = abs(w) / p[c, CT_OMEGA_S]
-        decay = np.exp(-(r ** p[c, CT_DELTA])) if r > 0.0 else 1.0
-        level += (p[c, CT_T_S] - p[c, CT_T_C]) * decay
-    return sign * level + p[c, CT_B] * w
+    q = ipar[IP_CONTACT_PAR] + N_CT_PAR * c
+    return friction_law(ipar[ipar[IP_CONTACT_LAW] + c], fpar[q + CT_T_S], fpar[q + CT_T_C], fpar[q + CT_OMEGA_S],
+                        fpar[q + CT_DELTA], fpar[q + CT_B], sign, w)
 
 
-@njit(cache=True)
-def slip_friction_slope(c, sign, w, ca):
+@njit(cache=True, inline="always")
+def slip_friction_slope(c, sign, w, fpar, ipar):
     """d slip_friction / dw. The Stribeck term's slope is 0 at w = 0 (delta > 1)."""
-    p = ca.contact_par[c]
-    slope = p[CT_B]
-    if ca.contact_law[c] == LAW_STRIBECK:
-        r = abs(w) / p[CT_OMEGA_S]
+    q = ipar[IP_CONTACT_PAR] + N_CT_PAR * c
+    slope = fpar[q + CT_B]
+    if ipar[ipar[IP_CONTACT_LAW] + c] == LAW_STRIBECK:
+        ws = fpar[q + CT_OMEGA_S]
+        r = abs(w) / ws
         if r > 0.0:
-            dl = p[CT_DELTA]
-            d_level = -(p[CT_T_S] - p[CT_T_C]) * np.exp(-(r ** dl)) * dl * r ** (dl - 1.0) / p[CT_OMEGA_S]
+            dl = fpar[q + CT_DELTA]
+            d_level = -(fpar[q + CT_T_S] - fpar[q + CT_T_C]) * np.exp(-(r ** dl)) * dl * r ** (dl - 1.0) / ws
             slope += sign * (1.0 if w > 0 else -1.0) * d_level
     return slope
 
 
 # -- field and Jacobian -----------------------------------------------------------------------------------------
 @njit(cache=True)
-def chain_rhs(x, modes, ca, out):
+def chain_rhs(x, modes, fpar, ipar, out):
     """The vector field for the given contact modes; ``out`` has length n_states."""
-    n = ca.node_J.shape[0]
+    n = ipar[IP_N_NODES]
+    na = ipar[IP_N_ABSORBERS]
+    nc = ipar[IP_NODE_CONTACT]
+    nj = ipar[IP_NODE_J]
     for i in range(1, n):
-        out[i - 1] = x[omega_index(i, ca)] - x[omega_index(i - 1, ca)]
+        out[i - 1] = x[omega_index(i, n)] - x[omega_index(i - 1, n)]
     for i in range(n):
-        iw = omega_index(i, ca)
-        c = ca.node_contact[i]
+        iw = omega_index(i, n)
+        c = ipar[nc + i]
         if c >= 0 and modes[c] == STICK:
             out[iw] = 0.0
             continue
-        t = applied_torque(i, x, ca)
-        if c >= 0:
-            t -= slip_friction(c, float(modes[c]), x[iw], ca)
-        out[iw] = t / ca.node_J[i]
-    for j in range(ca.absorber_node.shape[0]):
-        ia = absorber_index(j, ca)
-        out[ia] = x[ia + 1] - x[omega_index(ca.absorber_node[j], ca)]
-        out[ia + 1] = -absorber_torque(j, x, ca) / ca.absorber_par[j, AB_J]
-    if ca.drive_kind[0] == DRIVE_PI:
-        idr = drive_index(ca)
-        out[idr] = drive_reference(x, ca) - x[omega_index(0, ca)]
-        if ca.drive_par[DR_TAU_REF] > 0.0:
-            out[idr + 1] = (ca.drive_par[DR_OMEGA_REF] - x[idr + 1]) / ca.drive_par[DR_TAU_REF]
+        f = slip_friction(c, float(modes[c]), x[iw], fpar, ipar) if c >= 0 else 0.0
+        out[iw] = (applied_torque(i, x, fpar, ipar) - f) / fpar[nj + i]
+    an = ipar[IP_ABSORBER_NODE]
+    ap = ipar[IP_ABSORBER_PAR]
+    for j in range(na):
+        ia = absorber_index(j, n)
+        q = ap + N_AB_PAR * j
+        rel = x[ia + 1] - x[omega_index(ipar[an + j], n)]
+        out[ia] = rel
+        out[ia + 1] = -absorber_law(fpar[q + AB_K_LIN], fpar[q + AB_K_NL], fpar[q + AB_C], x[ia], rel) / fpar[q + AB_J]
+    if ipar[IP_DRIVE_KIND] == DRIVE_PI:   # z' = r - omega_0; with a lag, r' = (omega_ref - r) / tau_ref
+        d = ipar[IP_DRIVE_PAR]
+        idr = drive_index(n, na)
+        tau_ref = fpar[d + DR_TAU_REF]
+        ref = x[idr + 1] if tau_ref > 0.0 else fpar[d + DR_OMEGA_REF]
+        out[idr] = ref - x[omega_index(0, n)]
+        if tau_ref > 0.0:
+            out[idr + 1] = (fpar[d + DR_OMEGA_REF] - ref) / tau_ref
 
 
 @njit(cache=True)
-def chain_jacobian(x, modes, ca, a):
+def chain_jacobian(x, modes, fpar, ipar, a):
     """Analytic Jacobian d chain_rhs / dx in the given modes, into ``a`` (n_states x n_states). A stuck
     node's speed row is zero."""
     m = a.shape[0]
     for r in range(m):
         for k in range(m):
             a[r, k] = 0.0
-    n = ca.node_J.shape[0]
+    n = ipar[IP_N_NODES]
+    na = ipar[IP_N_ABSORBERS]
+    nc = ipar[IP_NODE_CONTACT]
+    nj = ipar[IP_NODE_J]
     for i in range(1, n):
-        a[i - 1, omega_index(i, ca)] = 1.0
-        a[i - 1, omega_index(i - 1, ca)] = -1.0
+        a[i - 1, omega_index(i, n)] = 1.0
+        a[i - 1, omega_index(i - 1, n)] = -1.0
     for i in range(n):
-        iw = omega_index(i, ca)
-        c = ca.node_contact[i]
+        iw = omega_index(i, n)
+        c = ipar[nc + i]
         if c >= 0 and modes[c] == STICK:
             continue
         row = a[iw]
-        applied_torque_gradient(i, x, ca, row)
+        applied_torque_gradient(i, x, fpar, ipar, row)
         if c >= 0:
-            row[iw] -= slip_friction_slope(c, float(modes[c]), x[iw], ca)
-        inv = 1.0 / ca.node_J[i]
+            row[iw] -= slip_friction_slope(c, float(modes[c]), x[iw], fpar, ipar)
+        inv = 1.0 / fpar[nj + i]
         for k in range(m):
             row[k] *= inv
-    for j in range(ca.absorber_node.shape[0]):
-        ia = absorber_index(j, ca)
-        iw = omega_index(ca.absorber_node[j], ca)
-        p = ca.absorber_par[j]
+    an = ipar[IP_ABSORBER_NODE]
+    for j in range(na):
+        ia = absorber_index(j, n)
+        iw = omega_index(ipar[an + j], n)
+        q = ipar[IP_ABSORBER_PAR] + N_AB_PAR * j
         a[ia, ia + 1] = 1.0
         a[ia, iw] = -1.0
-        ja = p[AB_J]
-        a[ia + 1, ia] = -(p[AB_K_LIN] + 3.0 * p[AB_K_NL] * x[ia] * x[ia]) / ja
-        a[ia + 1, ia + 1] = -p[AB_C] / ja
-        a[ia + 1, iw] = p[AB_C] / ja
-    if ca.drive_kind[0] == DRIVE_PI:
-        idr = drive_index(ca)
-        a[idr, omega_index(0, ca)] = -1.0
-        if ca.drive_par[DR_TAU_REF] > 0.0:
+        ja = fpar[q + AB_J]
+        a[ia + 1, ia] = -(fpar[q + AB_K_LIN] + 3.0 * fpar[q + AB_K_NL] * x[ia] * x[ia]) / ja
+        a[ia + 1, ia + 1] = -fpar[q + AB_C] / ja
+        a[ia + 1, iw] = fpar[q + AB_C] / ja
+    if ipar[IP_DRIVE_KIND] == DRIVE_PI:
+        d = ipar[IP_DRIVE_PAR]
+        idr = drive_index(n, na)
+        a[idr, omega_index(0, n)] = -1.0
+        if fpar[d + DR_TAU_REF] > 0.0:
             a[idr, idr + 1] = 1.0
-            a[idr + 1, idr + 1] = -1.0 / ca.drive_par[DR_TAU_REF]
+            a[idr + 1, idr + 1] = -1.0 / fpar[d + DR_TAU_REF]
 
 
 # -- events -----------------------------------------------------------------------------------------------------
 @njit(cache=True)
-def event_value(c, mode, x, ca):
+def event_value(c, mode, x, fpar, ipar):
     """Positive inside contact c's current mode; its zero is the switching event: the speed reaching zero in
     slip (mode * omega), |T_app| reaching the static limit in stick (T_s (1 + STICK_MARGIN) - |T_app|)."""
-    i = ca.contact_node[c]
+    i = ipar[ipar[IP_CONTACT_NODE] + c]
     if mode == STICK:
-        return static_limit(c, ca) * (1.0 + STICK_MARGIN) - abs(applied_torque(i, x, ca))
-    return mode * x[omega_index(i, ca)]
+        return static_limit(c, fpar, ipar) * (1.0 + STICK_MARGIN) - abs(applied_torque(i, x, fpar, ipar))
+    return mode * x[omega_index(i, ipar[IP_N_NODES])]
 
 
 @njit(cache=True)
-def event_gradient(c, mode, x, ca, g):
+def event_gradient(c, mode, x, fpar, ipar, g):
     """d event_value / dx for contact c in its current mode, into ``g`` (length n_states)."""
-    i = ca.contact_node[c]
+    i = ipar[ipar[IP_CONTACT_NODE] + c]
     if mode != STICK:
         for k in range(g.shape[0]):
             g[k] = 0.0
-        g[omega_index(i, ca)] = mode
+        g[omega_index(i, ipar[IP_N_NODES])] = mode
         return
-    applied_torque_gradient(i, x, ca, g)
-    sgn = -1.0 if applied_torque(i, x, ca) > 0 else 1.0   # d(T_s - |T|) = -sgn(T) dT
+    applied_torque_gradient(i, x, fpar, ipar, g)
+    sgn = -1.0 if applied_torque(i, x, fpar, ipar) > 0 else 1.0   # d(T_s - |T|) = -sgn(T) dT
     for k in range(g.shape[0]):
         g[k] *= sgn

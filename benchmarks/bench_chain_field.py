@@ -1,5 +1,5 @@
 """The general chain's compiled field (drillnes.physics.field) against today's hand-written kernel
-(drillnes._kernels.rhs) on the paper's rig, both called from inside compiled code as the integrator calls them
+(benchmarks/legacy_kernels.py, a frozen copy of drillnes._kernels before issue #11) on the paper's rig, both called from inside compiled code as the integrator calls them
 (a Python-level call would measure numba's dispatch, not the field).
 
     python benchmarks/bench_chain_field.py
@@ -10,13 +10,18 @@ ratio general / hand-written, measured in the same run.
 
 import time
 
+import sys
+from pathlib import Path
+
 import numpy as np
 from numba import njit
 
-from drillnes import _kernels as K
-from drillnes import preset
-from drillnes.physics import Chain
-from drillnes.physics.field import chain_rhs
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import legacy_kernels as K  # noqa: E402
+
+from drillnes import preset  # noqa: E402
+from drillnes.physics import Chain  # noqa: E402
+from drillnes.physics.field import chain_rhs  # noqa: E402
 
 N_CALLS = 2_000_000
 
@@ -56,7 +61,7 @@ def main():
     for nes in (None, "set1"):
         m = preset(nes=nes)
         n = m.n_states
-        p = m.parameter_vector(2.0)
+        p = K.parameter_vector(m, 2.0)
         fpar, ipar = Chain.from_model(m, 2.0).packed()
         for label, modes in (("slip, slip", (1, 1)), ("slip, lower stuck", (1, 0))):
             x = np.array([-1.0, 3.3, 2.0, 0.05, 2.1][:n])

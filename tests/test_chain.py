@@ -1,5 +1,6 @@
-"""The general torsional chain (drillnes.physics, issue #11) against today's hand-written kernel on the paper's
-rig, its energy balance on a three-node chain, its analytic Jacobian, and its model file."""
+"""The general torsional chain (drillnes.physics, issue #11): on the paper's rig against the paper's equations
+written out here independently (Eqs. 1-5 and 12, with the erratum), its energy balance on a three-node chain,
+its analytic Jacobian and event gradients against finite differences, and its model file."""
 
 import itertools
 import math
@@ -7,7 +8,6 @@ import math
 import numpy as np
 import pytest
 
-import drillnes._kernels as K
 from drillnes.model import NES, STATE_NAMES_NES, DrillString, Model, ParameterError, preset
 from drillnes.physics import Absorber, Chain, Contact, Drive, Node, Spring, load_chain_toml
 from drillnes.physics import field as F
@@ -49,13 +49,31 @@ def rig_cases(name):
     rng = np.random.default_rng(sum(map(ord, name)))
     u = float(rng.uniform(0.0, 5.0))
     ca = Chain.from_model(model, u_c=u).packed()   # (fpar, ipar)
-    return model, model.parameter_vector(u), ca, random_states(rng, model.n_states, 60)
+    return model, u, ca, random_states(rng, model.n_states, 60)
 
 
-def kernel_rhs(x, modes, p, n):
-    out = np.empty(n)
-    K.rhs(x, modes, p, n, False, 0.0, 0.0, out)
-    return out
+def paper_applied_torques(model, u, x):
+    """Torques on the upper and lower disc from everything but their own friction (Eqs. 1-5, 12)."""
+    d, e = model.drillstring, model.nes
+    upper = d.k_m * u + d.k_theta * x[0]
+    lower = -d.k_theta * x[0]
+    if e is not None:
+        lower += e.k_lin * x[3] + e.k_nl * x[3] ** 3 + e.c_a * (x[4] - x[2])
+    return upper, lower
+
+
+def paper_rhs(model, u, x, modes):
+    """The paper's equations in the given disc modes; a slip mode's friction is sign * level + b w."""
+    d, e = model.drillstring, model.nes
+    tu, tl = paper_applied_torques(model, u, x)
+    wu, wl = x[1], x[2]
+    fu = modes[0] * d.T_su + d.b_u * wu
+    fl = modes[1] * (d.T_cbl + (d.T_sl - d.T_cbl) * math.exp(-abs(wl / d.omega_sl) ** d.delta_sl)) + d.b_l * wl
+    out = [wl - wu, 0.0 if modes[0] == 0 else (tu - fu) / d.J_u, 0.0 if modes[1] == 0 else (tl - fl) / d.J_l]
+    if e is not None:
+        torque = e.k_lin * x[3] + e.k_nl * x[3] ** 3 + e.c_a * (x[4] - wl)
+        out += [x[4] - wl, -torque / e.J_add]
+    return np.array(out)
 
 
 def chain_rhs(x, modes, ca):
@@ -76,7 +94,7 @@ def fd_jacobian(x, modes, ca, h=1e-6):
     return a
 
 
-# -- the paper's rig: the chain equals drillnes._kernels ---------------------------------------------------------
+# -- the paper's rig: the chain equals the paper's equations -----------------------------------------------------
 def test_layout_of_the_paper_rig():
     chain = Chain.from_model(preset(nes="set1"))
     assert chain.n_states == 5
@@ -86,53 +104,46 @@ def test_layout_of_the_paper_rig():
     assert chain.alpha_index(1) == legacy["alpha"]
     assert chain.omega_index(0) == legacy["omega_u"] and chain.omega_index(1) == legacy["omega_l"]
     assert Chain.from_model(preset()).state_names == ("alpha[1]", "omega[0]", "omega[1]")
-    assert F.STICK_MARGIN == K.STICK_MARGIN
 
 
 @pytest.mark.parametrize("name", sorted(RIG_MODELS))
-def test_rig_field_equals_kernel(name):
-    model, p, ca, states = rig_cases(name)
-    n = model.n_states
+def test_rig_field_equals_the_paper(name):
+    model, u, ca, states = rig_cases(name)
     for x in states:
         for m in itertools.product(MODES, repeat=2):
             modes = np.array(m, dtype=np.int64)
-            ref = kernel_rhs(x, modes, p, n)
+            ref = paper_rhs(model, u, x, m)
             got = chain_rhs(x, modes, ca)
             np.testing.assert_allclose(got, ref, rtol=1e-13, atol=1e-13 * max(1.0, np.abs(ref).max()))
 
 
 @pytest.mark.parametrize("name", sorted(RIG_MODELS))
-def test_rig_jacobian_equals_kernel_and_finite_differences(name):
-    model, p, ca, states = rig_cases(name)
+def test_rig_jacobian_equals_finite_differences(name):
+    model, u, ca, states = rig_cases(name)
     n = model.n_states
-    a_ref = np.empty((n, n))
     a = np.empty((n, n))
     for x in states[:25]:
         for m in itertools.product(MODES, repeat=2):
             modes = np.array(m, dtype=np.int64)
-            K.mode_jacobian(x, modes, p, n, a_ref)
             F.chain_jacobian(x, modes, *ca, a)
-            np.testing.assert_allclose(a, a_ref, rtol=1e-13, atol=1e-13 * max(1.0, np.abs(a_ref).max()))
             np.testing.assert_allclose(a, fd_jacobian(x, modes, ca), rtol=1e-6, atol=1e-6)
 
 
 @pytest.mark.parametrize("name", sorted(RIG_MODELS))
-def test_rig_events_equal_kernel(name):
-    model, p, ca, states = rig_cases(name)
-    n = model.n_states
-    g_ref = np.empty(n)
-    g = np.empty(n)
+def test_rig_events_equal_the_paper(name):
+    """Applied torques, static limits (T_su, T_sl = T_cl(0)) and the event functions: the speed in slip, the
+    margined static limit minus |T_app| in stick."""
+    model, u, ca, states = rig_cases(name)
+    d = model.drillstring
     for x in states:
-        for disc in (K.UPPER, K.LOWER):
-            assert F.applied_torque(disc, x, *ca) == pytest.approx(K.applied_torque(disc, x, p, n), rel=1e-13,
-                                                                   abs=1e-13)
-            assert F.static_limit(disc, *ca) == K.static_limit(disc, p)
-            for mode in MODES:
-                v_ref = K.event_value(disc, mode, x, p, n)
-                assert F.event_value(disc, mode, x, *ca) == pytest.approx(v_ref, rel=1e-13, abs=1e-13)
-                K.event_gradient(disc, mode, x, p, n, g_ref)
-                F.event_gradient(disc, mode, x, *ca, g)
-                np.testing.assert_allclose(g, g_ref, rtol=1e-13, atol=1e-15)
+        torques = paper_applied_torques(model, u, x)
+        for disc, limit in ((0, d.T_su), (1, d.T_sl)):
+            assert F.applied_torque(disc, x, *ca) == pytest.approx(torques[disc], rel=1e-13, abs=1e-13)
+            assert F.static_limit(disc, *ca) == limit
+            assert F.event_value(disc, 1, x, *ca) == x[1 + disc]
+            assert F.event_value(disc, -1, x, *ca) == -x[1 + disc]
+            assert F.event_value(disc, 0, x, *ca) == pytest.approx(
+                limit * (1 + F.STICK_MARGIN) - abs(torques[disc]), rel=1e-13, abs=1e-13)
 
 
 # -- a three-node chain: energy balance, Jacobian, events --------------------------------------------------------

@@ -224,7 +224,7 @@ def _compare(model, u, x0, t_end, n_samples=201, method="event", eta=1e-5, push=
 
 def _assert_same_events(tr, ref, t_tol):
     ev = tr.events
-    got = list(zip(ev.disc.tolist(), ev.old_mode.tolist(), ev.new_mode.tolist()))
+    got = list(zip(ev.contact.tolist(), ev.old_mode.tolist(), ev.new_mode.tolist()))
     want = list(zip(ref["ev_disc"].tolist(), ref["ev_from"].tolist(), ref["ev_to"].tolist()))
     assert got == want
     if len(got):
@@ -261,9 +261,9 @@ def _visited(ref_modes, tr):
         seen.add("lower_stuck")
     if np.any((mu == STICK) & (ml == STICK)):
         seen.add("both_stuck")
-    if np.any(mu == NEG) or np.any(tr.events.new_mode[tr.events.disc == 0] == NEG):
+    if np.any(mu == NEG) or np.any(tr.events.new_mode[tr.events.contact == 0] == NEG):
         seen.add("upper_negative")
-    if np.any(ml == NEG) or np.any(tr.events.new_mode[tr.events.disc == 1] == NEG):
+    if np.any(ml == NEG) or np.any(tr.events.new_mode[tr.events.contact == 1] == NEG):
         seen.add("lower_negative")
     return seen
 
@@ -329,7 +329,7 @@ def test_shallow_dip_through_zero_inside_a_step_matches_the_reference(disc, nes)
     x0 = _grazing_start(m, u, disc, 1e-9)
     tr, ref, err = _compare(m, u, x0, 0.05, max_step=1e-5)
     ev = tr.events
-    first = np.nonzero(ev.disc == disc)[0][:2]
+    first = np.nonzero(ev.contact == disc)[0][:2]
     assert [(ev.old_mode[i], ev.new_mode[i]) for i in first] == [(POS, STICK), (STICK, POS)]
     assert ev.flagged("in_step")[first[0]]
     _assert_same_events(tr, ref, 1e-9)
@@ -398,7 +398,7 @@ def test_stick_limit_grazed_inside_a_step_matches_the_reference():
     assert abs(ref0.applied(0, x0)) < m.drillstring.T_su and ref0.applied(1, x0) < limit  # both stuck at t = 0
     tr, ref, err = _compare(m, 0.0, x0, t_end, max_step=1e-3)
     ev = tr.events
-    assert [(ev.disc[i], ev.old_mode[i], ev.new_mode[i]) for i in range(len(ev))] == [(1, STICK, POS), (1, POS, STICK)]
+    assert [(ev.contact[i], ev.old_mode[i], ev.new_mode[i]) for i in range(len(ev))] == [(1, STICK, POS), (1, POS, STICK)]
     assert ev.flagged("in_step")[0] and ev.flagged("surface_exit")[1]
     assert 5e-3 < ev.t[1] - ev.t[0] < 5e-2
     assert 0.0 < tr.y[2].max() < 1e-7

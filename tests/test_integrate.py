@@ -6,14 +6,16 @@ import numpy as np
 import pytest
 
 from drillnes import IntegrationError, preset, simulate
-from drillnes import _kernels as K
 from drillnes.batch import KIND_CODES, BatchSettings, summarize_trajectory
 from drillnes.continuation import ContinuationSettings, PeriodicPoint, Problem, refine_boundary
 from drillnes.energy import energy_budget
 from drillnes.equilibria import equilibrium, slipping_equilibrium_speed
-from drillnes.integrate import SolverSettings, flow_with_monodromy, vector_field
+from drillnes.integrate import SolverSettings, flow_with_monodromy, packed_at, vector_field
 from drillnes.periodic import find_periodic_orbit
+from drillnes.physics import field as K
 from drillnes.steady import classify
+
+LOWER = 1   # the lower disc's node (and contact) on the paper's rig
 
 
 def test_2v_without_nes_is_a_stick_slip_limit_cycle(stick_slip_2v):
@@ -23,7 +25,7 @@ def test_2v_without_nes_is_a_stick_slip_limit_cycle(stick_slip_2v):
     assert s.wl_min == 0.0 and s.stick_fraction > 0.1
     # The lower disc sticks once in every period of the tail, and omega_l is exactly zero while stuck.
     ev = tr.events
-    stick_times = ev.t[(ev.disc == 1) & (ev.new_mode == 0) & (ev.t > s.tail_start)]
+    stick_times = ev.t[(ev.contact == 1) & (ev.new_mode == 0) & (ev.t > s.tail_start)]
     gaps = np.diff(stick_times)
     assert np.allclose(gaps, s.period, rtol=1e-6)
     stuck = tr.modes[1] == 0
@@ -107,7 +109,7 @@ def test_energy_balance_closes(nes):
     assert b.relative_residual < 1e-6
     # Dissipation is non-negative and the motor does positive work.
     assert b.motor_work[-1] > 0
-    for q in (b.upper_friction, b.lower_friction, b.damper):
+    for q in (*b.contact_friction, b.damper):
         assert np.all(np.diff(q) >= -1e-12)
     if nes:
         assert b.nes_dissipated_share > 0
@@ -127,7 +129,7 @@ def test_modes_switch_independently_with_upper_disc_stick():
     for d in (0, 1):
         stuck = tr.modes[d] == 0
         assert np.all(tr.y[1 + d][stuck] == 0.0)
-    assert set(np.unique(tr.events.disc)) == {0, 1}
+    assert set(np.unique(tr.events.contact)) == {0, 1}
 
 
 def test_non_terminating_runs_stop_with_a_clear_error():
@@ -144,8 +146,8 @@ def test_reversal_followed_by_a_quick_stick_is_located_inside_the_step():
     (which would repeat the reversal forever)."""
     tr = simulate(preset(), 2.0, 5.0, x0=[-5.0, 0.0, 11.0], quadratures=False)
     ev = tr.events
-    i = int(np.nonzero((ev.disc == 1) & (ev.old_mode == 1) & (ev.new_mode == -1))[0][0])
-    assert ev.new_mode[i + 1] == 0 and ev.disc[i + 1] == 1
+    i = int(np.nonzero((ev.contact == 1) & (ev.old_mode == 1) & (ev.new_mode == -1))[0][0])
+    assert ev.new_mode[i + 1] == 0 and ev.contact[i + 1] == 1
     assert 1e-4 < ev.t[i + 1] - ev.t[i] < 1e-2
     # During the backward creep the applied torque really exceeded the static limit at the reversal.
     d = preset().drillstring
@@ -168,7 +170,7 @@ def test_2v_regression_pins_from_shooting(stick_slip_2v, shooting_2v):
     assert s.stick_fraction == pytest.approx(o.stick_fraction, rel=1e-8)
     # Regression pin: the time between consecutive stick onsets of the lower disc is the shooting period.
     ev = stick_slip_2v.events
-    onsets = ev.t[(ev.disc == 1) & (ev.new_mode == K.STICK) & (ev.t > s.tail_start)]
+    onsets = ev.t[(ev.contact == 1) & (ev.new_mode == K.STICK) & (ev.t > s.tail_start)]
     assert np.allclose(np.diff(onsets), o.period, rtol=1e-9, atol=0)
     # Nothing on this orbit is tangential or needs the special event paths.
     st = stick_slip_2v.stats
@@ -202,7 +204,7 @@ def test_set1_grazing_point_does_not_depend_on_the_step_limit():
     # At the edge the stick phase lasts microseconds and, with unlimited steps, is found inside a step.
     lam, edge = found[np.inf]
     tr = simulate(m, lam, edge.period, x0=edge.x0, rtol=1e-10, atol=1e-12, quadratures=False)
-    stick = np.nonzero((tr.events.disc == 1) & (tr.events.new_mode == K.STICK))[0]
+    stick = np.nonzero((tr.events.contact == 1) & (tr.events.new_mode == K.STICK))[0]
     assert stick.size == 1 and tr.events.flagged("in_step")[stick[0]]
     assert 0 < tr.events.t[stick[0] + 1] - tr.events.t[stick[0]] < 1e-4
     assert tr.stats["in_step_events"] >= 1
@@ -251,7 +253,7 @@ def test_physics_of_the_reversal_and_stop(nes, alpha, wl, kind):
     balance closes through it."""
     m = preset(nes=nes)
     d = m.drillstring
-    p = m.parameter_vector(2.0)
+    _, fpar, ipar = packed_at(m, 2.0)
     n = m.n_states
     solver = BatchSettings().solver
     tr = simulate(m, 2.0, 20.0, x0=_x0(m, alpha, wl), settings=solver)
@@ -260,10 +262,10 @@ def test_physics_of_the_reversal_and_stop(nes, alpha, wl, kind):
     assert exits.size == 1 and tr.stats["surface_exits"] == 1 and tr.stats["tangential_events"] == 0
     j = int(exits[0])
     i = j - 1
-    assert (ev.disc[i], ev.old_mode[i], ev.new_mode[i]) == (1, K.SLIP_POS, K.SLIP_NEG)
-    assert (ev.disc[j], ev.old_mode[j], ev.new_mode[j]) == (1, K.SLIP_NEG, K.STICK)
+    assert (ev.contact[i], ev.old_mode[i], ev.new_mode[i]) == (1, K.SLIP_POS, K.SLIP_NEG)
+    assert (ev.contact[j], ev.old_mode[j], ev.new_mode[j]) == (1, K.SLIP_NEG, K.STICK)
     x_rev = ev.state[i][:n]
-    t_app = K.applied_torque(K.LOWER, x_rev, p, n)
+    t_app = K.applied_torque(LOWER, x_rev, fpar, ipar)
     e = abs(t_app) - d.T_sl
     assert t_app < 0 and 0 < e < 1e-3 * d.T_sl
     # r = dT_app/dt along the slip- field at the reversal (|T_app| = -T_app decreases).
@@ -281,10 +283,10 @@ def test_physics_of_the_reversal_and_stop(nes, alpha, wl, kind):
     assert np.all(creep.y[2] < 0) and np.all(creep.modes[1] == K.SLIP_NEG)
     assert creep.y[2].min() == pytest.approx(-e ** 2 / (2 * r * d.J_l), rel=1e-3)
     # Stuck afterwards, within the static limit, until |T_app| reaches it again.
-    assert abs(K.applied_torque(K.LOWER, ev.state[j][:n], p, n)) <= d.T_sl
+    assert abs(K.applied_torque(LOWER, ev.state[j][:n], fpar, ipar)) <= d.T_sl
     k = j + 1
-    assert (ev.disc[k], ev.old_mode[k]) == (1, K.STICK)
-    assert abs(K.applied_torque(K.LOWER, ev.state[k][:n], p, n)) == pytest.approx(d.T_sl, rel=1e-9)
+    assert (ev.contact[k], ev.old_mode[k]) == (1, K.STICK)
+    assert abs(K.applied_torque(LOWER, ev.state[k][:n], fpar, ipar)) == pytest.approx(d.T_sl, rel=1e-9)
     # Energy balance through the episode (motor work = dissipation + stored energy).
     assert energy_budget(tr).relative_residual < 1e-8
 
@@ -304,13 +306,13 @@ def _on_the_stick_limit(model, u_c):
     """State at rest with the lower disc stuck exactly on its (margined) static limit. The upper disc starts to
     slip, so d|T_app,l|/dt = k_theta omega_u is 0 at t = 0 and then grows: the stick boundary is reached
     tangentially (grad(g)^T f = 0 exactly) and left at once."""
-    p = model.parameter_vector(u_c)
+    _, fpar, ipar = packed_at(model, u_c)
     n = model.n_states
     a = -model.drillstring.T_sl * (1 + K.STICK_MARGIN) / model.drillstring.k_theta
     for _ in range(200):
         x = np.zeros(n)
         x[0] = a
-        g = K.event_value(K.LOWER, K.STICK, x, p, n)
+        g = K.event_value(LOWER, K.STICK, x, fpar, ipar)
         if g == 0.0:
             return x
         a = np.nextafter(a, -np.inf if g > 0 else np.inf)
@@ -327,10 +329,10 @@ def test_tangential_stick_exit_is_reported_and_integrated_through(nes):
     ev = tr.events
     assert tr.success and tr.stats["tangential_events"] == 1 and list(tr.tangential_t) == [0.0]
     assert ev.tangential[0] and ev.cosine[0] == 0.0 and ev.t[0] == 0.0
-    assert (ev.disc[0], ev.old_mode[0], ev.new_mode[0]) == (1, K.STICK, K.SLIP_POS)
+    assert (ev.contact[0], ev.old_mode[0], ev.new_mode[0]) == (1, K.STICK, K.SLIP_POS)
     assert "tangential" in ev.describe(0) and not ev.tangential[1:].any()
     # No spurious event at the upper disc, which starts to slip from rest at t = 0.
-    assert not np.any((ev.disc == 0) & (ev.t == 0.0))
+    assert not np.any((ev.contact == 0) & (ev.t == 0.0))
     # Leading order: J_l omega_l''' = d^2 T_app/dt^2 = k_theta omega_u'(0), omega_l = k_theta omega_u'(0) t^3 / (6 J_l).
     wu_dot = (d.k_m * 2.0 + d.k_theta * x0[0] - d.T_su) / d.J_u
     expected = d.k_theta * wu_dot * ts[1:] ** 3 / (6 * d.J_l)

@@ -751,7 +751,7 @@ def _slip_minimum(prob: Problem, pt: PeriodicPoint, solver: SolverSettings) -> f
     model, u = prob.at(pt.param)
     tr = simulate(model, u, pt.period, x0=pt.x0, t_eval=np.array([0.0]), settings=solver, quadratures=False)
     ev = tr.events
-    stick_t = ev.t[(ev.disc == 1) & (ev.new_mode == 0)]
+    stick_t = ev.t[(ev.contact == 1) & (ev.new_mode == 0)]
     mins_t, mins = tr.monitors.min_t, tr.monitors.min_x[:, OMEGA_L]
     keep = [m for t, m in zip(mins_t, mins) if m > 0 and not np.any(np.abs(stick_t - t) < 1e-6 * pt.period)]
     return float(min(keep)) if keep else None

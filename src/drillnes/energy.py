@@ -1,14 +1,15 @@
-"""Energy bookkeeping along a trajectory.
+"""Energy bookkeeping along a trajectory, for any torsional chain (the paper's rig included).
 
-Stored energy (state layout in :mod:`drillnes.model`)::
+Stored energy (state layout in :mod:`drillnes.physics.chain`)::
 
-    kinetic = J_u omega_u^2 / 2 + J_l omega_l^2 / 2 (+ J_add omega_a^2 / 2)
-    elastic = k_theta alpha^2 / 2 (+ k_nl alpha_a^4 / 4 + k_lin alpha_a^2 / 2)
+    kinetic = sum_i J_i omega_i^2 / 2 (+ sum_j J_a,j omega_a,j^2 / 2)
+    elastic = sum_i k_i alpha_i^2 / 2 (+ sum_j k_lin,j alpha_a,j^2 / 2 + k_nl,j alpha_a,j^4 / 4)
 
-Balance: motor work = change of stored energy + dissipation, where motor work = int k_m u_c omega_u dt and
-dissipation = friction at each disc (int T_f omega dt, zero while stuck) + NES dashpot
-(int c_a (omega_a - omega_l)^2 dt). The integrals are quadratures carried by the integrator with the state,
-so they share its accuracy.
+Balance: drive work = change of stored energy + dissipation, where drive work = int T_drive omega_0 dt (the
+paper's motor: k_m u_c omega_u) and dissipation = friction at each contact (int T_f omega dt, zero while stuck)
++ absorber dashpots (int c (omega_a - omega_node)^2 dt) + damping to ground and spring dampers. The integrals
+are quadratures carried by the integrator with the state (drillnes.physics.field.power_flows), so they share
+its accuracy; the stored energy comes from the parts (Chain.stored_energy).
 """
 
 from __future__ import annotations
@@ -22,15 +23,21 @@ from .integrate import Trajectory
 
 @dataclass
 class EnergyBudget:
+    """Energy terms along a trajectory [J]: stored in the string (nodes and springs) and in the absorbers, the
+    drive's work (``motor_work``), each contact's friction dissipation (``contact_friction``, one row per
+    contact, named ``contact_names``), the absorbers' dashpots (``damper``) and the viscous damping of the
+    string (``damping``: to ground and in the spring dampers)."""
+
     t: np.ndarray
     kinetic_primary: np.ndarray
     kinetic_nes: np.ndarray
     elastic_primary: np.ndarray
     elastic_nes: np.ndarray
     motor_work: np.ndarray
-    upper_friction: np.ndarray
-    lower_friction: np.ndarray
+    contact_friction: np.ndarray
     damper: np.ndarray
+    damping: np.ndarray
+    contact_names: tuple[str, ...]
 
     @property
     def stored(self) -> np.ndarray:
@@ -38,7 +45,7 @@ class EnergyBudget:
 
     @property
     def dissipated(self) -> np.ndarray:
-        return self.upper_friction + self.lower_friction + self.damper
+        return self.contact_friction.sum(axis=0) + self.damper + self.damping
 
     @property
     def residual(self) -> np.ndarray:
@@ -53,21 +60,17 @@ class EnergyBudget:
 
     @property
     def nes_dissipated_share(self) -> float:
-        """Share of the motor's input dissipated by the NES dashpot over the run."""
+        """Share of the drive's input dissipated by the absorbers' dashpots over the run."""
         w = self.motor_work[-1]
         return float(self.damper[-1] / w) if w != 0 else 0.0
 
 
 def energy_budget(traj: Trajectory) -> EnergyBudget:
-    m = traj.model
-    d = m.drillstring
-    y = traj.y
+    chain = traj.chain
     q = traj.quadratures
-    kin_p = 0.5 * d.J_u * y[1] ** 2 + 0.5 * d.J_l * y[2] ** 2
-    el_p = 0.5 * d.k_theta * y[0] ** 2
-    if m.nes is not None:
-        kin_n = 0.5 * m.nes.J_add * y[4] ** 2
-        el_n = 0.25 * m.nes.k_nl * y[3] ** 4 + 0.5 * m.nes.k_lin * y[3] ** 2
-    else:
-        kin_n = el_n = np.zeros_like(traj.t)
-    return EnergyBudget(traj.t, kin_p, kin_n, el_p, el_n, q[0], q[1], q[2], q[3])
+    if q.shape[0] == 0:
+        raise ValueError("the trajectory carries no energy quadratures (simulate with quadratures=True)")
+    nc, na = len(chain.contact_nodes), len(chain.absorbers)
+    kin, el, kin_a, el_a = chain.stored_energy(traj.y)
+    return EnergyBudget(traj.t, kin, kin_a, el, el_a, q[0], q[1:1 + nc], q[1 + nc:1 + nc + na].sum(axis=0),
+                        q[1 + nc + na] + q[2 + nc + na], traj.events.contact_names)

@@ -29,11 +29,15 @@ from pathlib import Path
 
 import numpy as np
 
-from . import _kernels as K
-from .model import Model, ParameterError, initial_state
+from functools import lru_cache
 
-MODE_NAMES = {K.STICK: "stick", K.SLIP_POS: "slip+", K.SLIP_NEG: "slip-"}
-DISC_NAMES = ("upper", "lower")
+from .model import Model, ParameterError, initial_state
+from .physics import Chain, field as F
+from .solvers import kernel as K
+
+MODE_NAMES = {F.STICK: "stick", F.SLIP_POS: "slip+", F.SLIP_NEG: "slip-"}
+#: Names of the paper rig's two contacts (contact 0 on the upper disc, 1 on the lower one).
+RIG_CONTACT_NAMES = ("upper disc", "lower disc")
 STATUS_MESSAGES = {
     K.DONE: "integration reached t_end",
     K.MAX_STEPS: "maximum number of steps reached",
@@ -44,8 +48,82 @@ STATUS_MESSAGES = {
 EVENT_FLAGS = {"tangential": K.F_TANGENTIAL, "in_step": K.F_IN_STEP, "surface_exit": K.F_SURFACE_EXIT,
                "no_saltation": K.F_NO_SALTATION}
 TANGENTIAL_TOL = K.TANGENTIAL_TOL
-QUADRATURE_NAMES = ("motor_work", "upper_friction_dissipation", "lower_friction_dissipation",
-                    "damper_dissipation")
+
+System = Model | Chain
+
+
+@lru_cache(maxsize=256)
+def as_chain(model: System) -> Chain:
+    """The torsional chain of a model: the paper's rig (:class:`drillnes.model.Model`) as its two-node preset
+    (:meth:`Chain.from_model`), a :class:`Chain` as it is."""
+    return model if isinstance(model, Chain) else Chain.from_model(model)
+
+
+@lru_cache(maxsize=256)
+def _packed(chain: Chain) -> tuple[np.ndarray, np.ndarray, int]:
+    fpar, ipar = chain.packed()
+    fpar.flags.writeable = False
+    ipar.flags.writeable = False
+    return fpar, ipar, chain.drive_parameter_slot()
+
+
+def packed_at(model: System, value: float | None) -> tuple[Chain, np.ndarray, np.ndarray]:
+    """(chain, fpar, ipar) of a model with its drive parameter (the rig's voltage u_c; a chain's
+    Drive.parameter) set to ``value``, or as the chain says when ``value`` is None."""
+    chain = as_chain(model)
+    fpar, ipar, slot = _packed(chain)
+    fpar = fpar.copy()
+    if value is not None:
+        v = float(value)
+        if not np.isfinite(v):
+            raise ParameterError(f"{chain.drive.parameter} must be finite, got {v}")
+        fpar[slot] = v
+    return chain, fpar, ipar
+
+
+#: The paper rig's names of the drive work and of its contacts' and absorber's dissipation (as before #11).
+RIG_QUADRATURE_NAMES = {"drive_work": "motor_work", "contact_dissipation[0]": "upper_friction_dissipation",
+                        "contact_dissipation[1]": "lower_friction_dissipation",
+                        "absorber_dissipation[0]": "damper_dissipation"}
+
+
+def drive_parameter_value(model: System, value: float | None) -> float:
+    """``value``, or the chain's own drive parameter when None."""
+    if value is not None:
+        return float(value)
+    chain = as_chain(model)
+    return float(getattr(chain.drive, chain.drive.parameter))
+
+
+def quadrature_names(model: System) -> tuple[str, ...]:
+    """Names of a trajectory's energy quadratures (:attr:`Trajectory.quadratures` rows) [J]."""
+    names = as_chain(model).quadrature_names
+    return tuple(RIG_QUADRATURE_NAMES.get(q, q) for q in names) if isinstance(model, Model) else names
+
+
+def state_names(model: System) -> tuple[str, ...]:
+    """Names of the states (the paper's rig keeps its names: alpha, omega_u, omega_l, alpha_a, omega_a)."""
+    return model.state_names
+
+
+def state_units(name: str) -> str:
+    """Unit of a state of that name: twists and angles rad, speeds rad/s, the PI integral rad."""
+    return "rad/s" if name.startswith("omega") or name == "pi_reference" else "rad"
+
+
+def state_of(model: System, x0=None) -> np.ndarray:
+    """Validated initial state in the model's layout (rest when ``x0`` is None)."""
+    if isinstance(model, Model):
+        return initial_state(model, x0)
+    n = model.n_states
+    if x0 is None:
+        return np.zeros(n)
+    x = np.asarray(x0, dtype=float).ravel()
+    if x.size != n:
+        raise ParameterError(f"x0 has {x.size} values but the model has {n} states ({', '.join(model.state_names)})")
+    if not np.all(np.isfinite(x)):
+        raise ParameterError(f"x0 must be finite, got {x.tolist()}")
+    return x
 
 
 class IntegrationError(RuntimeError):
@@ -88,7 +166,8 @@ class SolverSettings:
 
 @dataclass
 class Events:
-    """Switching events: time, disc (0 upper, 1 lower), old and new mode, extended state after the event.
+    """Switching events: time, contact (numbered in node order: for the paper's rig 0 is the upper disc, 1 the
+    lower disc), old and new mode, extended state after the event.
 
     ``flags`` (bits ``EVENT_FLAGS``): ``tangential`` where the surface was reached tangentially,
     |grad(g)^T f-| <= ``TANGENTIAL_TOL`` |grad(g)| |f-| (the saltation matrix is singular or, where
@@ -99,12 +178,13 @@ class Events:
     the switch model's band crossings)."""
 
     t: np.ndarray
-    disc: np.ndarray
+    contact: np.ndarray
     old_mode: np.ndarray
     new_mode: np.ndarray
     state: np.ndarray
     flags: np.ndarray = None
     cosine: np.ndarray = None
+    contact_names: tuple[str, ...] = RIG_CONTACT_NAMES
 
     def __post_init__(self):
         if self.flags is None:
@@ -126,14 +206,15 @@ class Events:
     def describe(self, i: int) -> str:
         names = [k for k, bit in EVENT_FLAGS.items() if self.flags[i] & bit]
         extra = f" [{', '.join(names)}]" if names else ""
-        return (f"t={self.t[i]:.6f} s {DISC_NAMES[self.disc[i]]} disc: "
+        return (f"t={self.t[i]:.6f} s {self.contact_names[self.contact[i]]}: "
                 f"{MODE_NAMES[int(self.old_mode[i])]} -> {MODE_NAMES[int(self.new_mode[i])]}{extra}")
 
 
 @dataclass
 class Monitors:
-    """Located crossings of the Poincare section omega_l = ``section_level`` (upward) and extrema of
-    omega_l while the lower disc slips (switch model: outside the band); each with its time and model state."""
+    """Located crossings of the Poincare section omega_bit = ``section_level`` (upward) and extrema of the
+    bit's speed omega_bit (omega_l on the paper's rig) while it slips (switch model: outside the band); each
+    with its time and model state."""
 
     section_level: float
     section_t: np.ndarray
@@ -148,10 +229,12 @@ class Monitors:
 class Trajectory:
     """Result of :func:`simulate`, after ``scipy.integrate.OdeResult``.
 
-    ``t`` (N,), ``y`` (n, N) model states in the layout of :mod:`drillnes.model`, ``modes`` (2, N) disc modes
-    (0 stick, +1/-1 slip), ``quadratures`` (4, N) motor work and dissipations [J] since t0 (names in
-    ``QUADRATURE_NAMES``), ``events``, ``monitors``, ``stats`` (steps, rejected, rhs_evals, events,
-    tangential_events, in_step_events, surface_exits, wall_s)."""
+    ``t`` (N,), ``y`` (n, N) model states in the layout of :mod:`drillnes.physics.chain` (for the paper's rig
+    that of :mod:`drillnes.model`), ``modes`` (Nc, N) contact modes (0 stick, +1/-1 slip), ``quadratures``
+    (Q, N) drive work and dissipations [J] since t0 (names: :func:`quadrature_names`), ``events``,
+    ``monitors``, ``stats`` (steps, rejected, rhs_evals, events, tangential_events, in_step_events,
+    surface_exits, wall_s). ``model`` is what was simulated (a Model or a Chain), ``u_c`` the drive parameter
+    (the rig's voltage)."""
 
     t: np.ndarray
     y: np.ndarray
@@ -162,12 +245,17 @@ class Trajectory:
     stats: dict
     status: int
     message: str
-    model: Model
+    model: System
     u_c: float
     settings: SolverSettings
     t_final: float
     final_state: np.ndarray
     final_modes: np.ndarray = field(default_factory=lambda: np.zeros(2, dtype=np.int8))
+
+    @property
+    def chain(self) -> Chain:
+        """The torsional chain that was integrated (the paper's rig as its two-node preset)."""
+        return as_chain(self.model)
 
     @property
     def success(self) -> bool:
@@ -185,53 +273,54 @@ def _grow(a: np.ndarray, new_len: int) -> np.ndarray:
     return out
 
 
-def default_section_level(model: Model, u_c: float) -> float:
-    """Speed of the slipping equilibrium at u_c (the natural Poincare level), or 0.1 rad/s below u_E."""
+def default_section_level(model: System, u_c: float | None) -> float:
+    """Speed of the slipping equilibrium at u_c (the natural Poincare level), or 0.1 rad/s where there is none."""
+    if isinstance(model, Chain):
+        from .chain_equilibria import all_slip_equilibrium
+
+        eq = all_slip_equilibrium(model if u_c is None else model.with_drive_parameter(u_c))
+        return 0.1 if eq is None else eq.speed
     from .equilibria import slipping_equilibrium_speed
 
     w = slipping_equilibrium_speed(model, u_c)
     return 0.1 if w is None else w
 
 
-def _run_kernel(p, n, x, modes, t0, t_end, t_eval, settings: SolverSettings, level: float) -> dict:
+def _run_kernel(fpar, ipar, x, modes, t0, t_end, t_eval, settings: SolverSettings, level: float,
+                extension: int, monitor_index: int) -> dict:
     """Run the compiled kernel to t_end on the (extended) state ``x`` and ``modes``, both updated in place,
     growing the event and monitor buffers as needed."""
     m = x.size
-    out_y = np.empty((t_eval.size, m))
-    out_modes = np.empty((t_eval.size, 2), dtype=np.int8)
     cap = 1024
-    ev_t = np.empty(cap)
-    ev_disc = np.empty(cap, dtype=np.int8)
-    ev_from = np.empty(cap, dtype=np.int8)
-    ev_to = np.empty(cap, dtype=np.int8)
-    ev_x = np.empty((cap, m))
-    ev_flag = np.zeros(cap, dtype=np.int8)
-    ev_cos = np.empty(cap)
-    mon_t = np.empty(cap)
-    mon_kind = np.empty(cap, dtype=np.int8)
-    mon_x = np.empty((cap, m))
-    counters = np.zeros(K.N_COUNTERS, dtype=np.int64)
-    t, h, i_eval, i_ev, i_mon = t0, 0.0, 0, 0, 0
-    switch = settings.method == "switch"
+    nc = modes.size
+    buf = K.Buffers(
+        t_eval=t_eval, out_y=np.empty((t_eval.size, m)), out_modes=np.empty((t_eval.size, nc), dtype=np.int8),
+        ev_t=np.empty(cap), ev_contact=np.empty(cap, dtype=np.int64), ev_from=np.empty(cap, dtype=np.int8),
+        ev_to=np.empty(cap, dtype=np.int8), ev_x=np.empty((cap, m)), ev_flag=np.zeros(cap, dtype=np.int8),
+        ev_cos=np.empty(cap), mon_t=np.empty(cap), mon_kind=np.empty(cap, dtype=np.int8),
+        mon_x=np.empty((cap, m)), counters=np.zeros(K.N_COUNTERS, dtype=np.int64))
+    ks = K.KernelSettings(switch=settings.method == "switch", eta=float(settings.eta), push=float(settings.push),
+                          rtol=float(settings.rtol), atol=float(settings.atol), h_max=float(settings.h_max),
+                          max_steps=int(settings.max_steps), extension=extension, monitor_index=monitor_index,
+                          section_level=float(level))
+    cur = K.Cursor(float(t0), 0.0, 0, 0, 0)
     wall = time.perf_counter()
     while True:
-        status, t, h, i_eval, i_ev, i_mon = K.integrate_kernel(
-            p, n, switch, settings.eta, settings.push, x, modes, t, t_end, h, settings.h_max,
-            settings.rtol, settings.atol, int(settings.max_steps), t_eval, i_eval, out_y, out_modes,
-            ev_t, ev_disc, ev_from, ev_to, ev_x, ev_flag, ev_cos, i_ev, mon_t, mon_kind, mon_x, i_mon, level,
-            counters)
+        status, cur = K.integrate(fpar, ipar, ks, x, modes, float(t_end), cur, buf)
         if status != K.BUFFER_FULL:
             break
-        if ev_t.size - i_ev < 4:
-            ev_t, ev_disc, ev_from, ev_to, ev_x, ev_flag, ev_cos = (
-                _grow(a, 2 * ev_t.size) for a in (ev_t, ev_disc, ev_from, ev_to, ev_x, ev_flag, ev_cos))
-        if mon_t.size - i_mon < 8:
-            mon_t, mon_kind, mon_x = (_grow(a, 2 * mon_t.size) for a in (mon_t, mon_kind, mon_x))
+        if buf.ev_t.size - cur.i_ev < nc + 2:
+            grown = {f: _grow(getattr(buf, f), 2 * buf.ev_t.size)
+                     for f in ("ev_t", "ev_contact", "ev_from", "ev_to", "ev_x", "ev_flag", "ev_cos")}
+            buf = buf._replace(**grown)
+        if buf.mon_t.size - cur.i_mon < 8:
+            buf = buf._replace(**{f: _grow(getattr(buf, f), 2 * buf.mon_t.size) for f in ("mon_t", "mon_kind", "mon_x")})
     wall = time.perf_counter() - wall
-    return {"status": status, "t": t, "y": out_y, "modes": out_modes, "i_eval": i_eval, "wall": wall,
-            "events": (ev_t, ev_disc, ev_from, ev_to, ev_x, i_ev), "event_flags": ev_flag[:i_ev].copy(),
-            "event_cosine": ev_cos[:i_ev].copy(), "monitors": (mon_t, mon_kind, mon_x, i_mon),
-            "counters": counters}
+    i_ev = cur.i_ev
+    return {"status": status, "t": cur.t, "y": buf.out_y, "modes": buf.out_modes, "i_eval": cur.i_eval,
+            "wall": wall, "events": (buf.ev_t, buf.ev_contact, buf.ev_from, buf.ev_to, buf.ev_x, i_ev),
+            "event_flags": buf.ev_flag[:i_ev].copy(), "event_cosine": buf.ev_cos[:i_ev].copy(),
+            "monitors": (buf.mon_t, buf.mon_kind, buf.mon_x, cur.i_mon), "counters": buf.counters}
 
 
 def _stats(counters, wall: float) -> dict:
@@ -244,8 +333,8 @@ def _stats(counters, wall: float) -> dict:
 @dataclass
 class Flow:
     """Result of :func:`flow_with_monodromy`: the end state, the fundamental matrix, the end modes, the
-    switching events on the way (disc, new mode, time, flags as in :class:`Events`), located extrema of
-    omega_l and counters. ``tangential_t``: times of the tangential events (see :class:`Events`); at those the
+    switching events on the way (contact, new mode, time, flags as in :class:`Events`), located extrema of
+    the bit's speed (omega_l on the paper's rig) and counters. ``tangential_t``: times of the tangential events (see :class:`Events`); at those the
     flow map is not differentiable and the monodromy is unreliable (where grad(g)^T f- = 0 exactly no
     saltation matrix was applied at all: ``no_saltation_t``)."""
 
@@ -253,7 +342,7 @@ class Flow:
     monodromy: np.ndarray
     modes: np.ndarray
     event_t: np.ndarray
-    event_disc: np.ndarray
+    event_contact: np.ndarray
     event_new_mode: np.ndarray
     omega_l_max: float
     omega_l_min: float
@@ -268,41 +357,44 @@ class Flow:
     def no_saltation_t(self) -> np.ndarray:
         return self.event_t[(self.event_flags & K.F_NO_SALTATION) != 0]
 
-    def stick_count(self, disc: int) -> int:
-        """Number of times the disc (0 upper, 1 lower) starts to stick."""
-        return int(np.sum((self.event_disc == disc) & (self.event_new_mode == K.STICK)))
+    def stick_count(self, contact: int) -> int:
+        """Number of times the contact (on the paper's rig: 0 upper disc, 1 lower disc) starts to stick."""
+        return int(np.sum((self.event_contact == contact) & (self.event_new_mode == F.STICK)))
 
 
-def flow_with_monodromy(model: Model, u_c: float, x0, t_end: float, settings: SolverSettings | None = None,
-                        variational: bool = True) -> Flow:
+def flow_with_monodromy(model: System, u_c: float | None, x0, t_end: float,
+                        settings: SolverSettings | None = None, variational: bool = True) -> Flow:
     """Flow map from x(0) = x0 over ``t_end`` and its Jacobian, integrating the variational equations on every
     smooth segment and applying the saltation matrix at every switching event (event-driven method only).
     With ``variational=False`` only the flow map is computed (``monodromy`` is None)."""
     settings = settings or SolverSettings()
     if settings.method != "event":
         raise ParameterError("the monodromy needs the event-driven method")
-    n = model.n_states
-    p = model.parameter_vector(u_c)
+    chain, fpar, ipar = packed_at(model, u_c)
+    n = chain.n_states
     x = np.zeros(n + n * n if variational else n)
-    x[:n] = initial_state(model, x0)
+    x[:n] = state_of(model, x0)
     if variational:
         x[n:] = np.eye(n).ravel()
     start = x[:n].copy()
-    modes = np.zeros(2, dtype=np.int64)
-    K.initial_modes(x, p, n, modes)
-    raw = _run_kernel(p, n, x, modes, 0.0, float(t_end), np.empty(0), settings, np.inf)
+    modes = np.zeros(len(chain.contact_nodes), dtype=np.int64)
+    F.initial_modes(x, fpar, ipar, modes)
+    bit = chain.bit_speed_index
+    raw = _run_kernel(fpar, ipar, x, modes, 0.0, float(t_end), np.empty(0), settings, np.inf,
+                      K.EXT_VARIATIONAL if variational else K.EXT_NONE, bit)
     if raw["status"] != K.DONE:
         raise IntegrationError(STATUS_MESSAGES[int(raw["status"])], float(raw["t"]), x[:n].copy())
     stats = _stats(raw["counters"], raw["wall"])
-    ev_t, ev_disc, _, ev_to, _, i_ev = raw["events"]
+    ev_t, ev_contact, _, ev_to, _, i_ev = raw["events"]
     mon_t, mon_kind, mon_x, i_mon = raw["monitors"]
     kinds = mon_kind[:i_mon]
-    wl = np.concatenate([[start[2], x[2]], mon_x[:i_mon][kinds != K.SECTION, 2]])
-    ev_disc, ev_to = ev_disc[:i_ev].copy(), ev_to[:i_ev].copy()
-    if np.any((ev_disc == 1) & (ev_to == K.STICK)):
-        wl = np.append(wl, 0.0)
+    wl = np.concatenate([[start[bit], x[bit]], mon_x[:i_mon][kinds != K.SECTION, bit]])
+    ev_contact, ev_to = ev_contact[:i_ev].copy(), ev_to[:i_ev].copy()
+    if chain.nodes[-1].contact is not None and np.any((ev_contact == len(chain.contact_nodes) - 1)
+                                                      & (ev_to == F.STICK)):
+        wl = np.append(wl, 0.0)   # the bit stuck on the way: its speed was 0 there
     mono = x[n:].reshape(n, n).copy() if variational else None
-    return Flow(x[:n].copy(), mono, modes.astype(np.int8), ev_t[:i_ev].copy(), ev_disc,
+    return Flow(x[:n].copy(), mono, modes.astype(np.int8), ev_t[:i_ev].copy(), ev_contact,
                 ev_to, float(wl.max()), float(wl.min()), stats, raw["event_flags"])
 
 
@@ -349,13 +441,15 @@ def _size(n: float) -> str:
     return f"{n:.3g} B"
 
 
-def trajectory_memory(n_states: int, t_end: float, samples: float, quadratures: bool = True) -> float:
+def trajectory_memory(n_states: int, t_end: float, samples: float, quadratures: bool = True,
+                      n_quadratures: int = 6, n_contacts: int = 2) -> float:
     """Bytes one simulation to ``t_end`` with ``samples`` saved samples needs at its peak: the kernel's sample
-    buffers (time, extended state, disc modes) and the trajectory's copies of them, and the event and record
-    buffers, which grow with t_end (doubled when full: up to 3x while growing)."""
-    m = n_states + (4 if quadratures else 0)           # extended state: the energy quadratures ride along
-    per_sample = 8 + 8 * m + 2 + (8 + 8 * m + 2)        # t_eval, y, modes; then the Trajectory's copies
-    per_event = 8 + 3 + 1 + 8 + 8 * m                  # time, disc and modes, flag, cosine, state
+    buffers (time, extended state, contact modes) and the trajectory's copies of them, and the event and record
+    buffers, which grow with t_end (doubled when full: up to 3x while growing). The defaults of
+    ``n_quadratures`` and ``n_contacts`` are the paper's rig's."""
+    m = n_states + (n_quadratures if quadratures else 0)   # extended state: the energy quadratures ride along
+    per_sample = 8 + 8 * m + n_contacts + (8 + 8 * m + n_contacts)   # t_eval, y, modes; the Trajectory's copies
+    per_event = 8 + 10 + 1 + 8 + 8 * m                 # time, contact and modes, flag, cosine, state
     per_record = 8 + 1 + 8 * m
     return samples * per_sample + 3 * t_end * (EVENTS_PER_S * per_event + RECORDS_PER_S * per_record)
 
@@ -368,11 +462,13 @@ def check_memory(need: float, what: str, advice: str) -> None:
                              f"available; {advice}")
 
 
-def simulate(model: Model, u_c: float, t_end: float = 400.0, x0=None, *, t0: float = 0.0,
+def simulate(model: System, u_c: float | None, t_end: float = 400.0, x0=None, *, t0: float = 0.0,
              t_eval=None, dt: float = 0.01, settings: SolverSettings | None = None,
              section_level: float | None = None, quadratures: bool = True, raise_on_failure: bool = True,
              **solver_options) -> Trajectory:
-    """Integrate the drill string (with its NES, if any) at constant input voltage ``u_c`` [V].
+    """Integrate a model: the paper's rig (a :class:`~drillnes.model.Model`, with its NES if any) at constant
+    input voltage ``u_c`` [V], or any :class:`~drillnes.physics.Chain` with its drive parameter
+    (``Drive.parameter``: u, omega_ref or torque) set to ``u_c`` (as the chain says when None).
 
     ``x0``: initial state (rest when None). ``t_eval``: sample times (default every ``dt`` s from t0 to
     t_end). ``settings`` or keyword ``solver_options`` (``method``, ``rtol``, ``atol``, ``eta``, ``push``,
@@ -388,15 +484,19 @@ def simulate(model: Model, u_c: float, t_end: float = 400.0, x0=None, *, t0: flo
     t_end = float(t_end)
     if not np.isfinite(t_end) or t_end <= t0:
         raise ParameterError(f"t_end must be finite and > t0 = {t0}, got {t_end}")
-    n = model.n_states
-    p = model.parameter_vector(u_c)
-    m = n + K.N_QUAD if quadratures else n
+    if isinstance(model, Model) and u_c is None:
+        raise ParameterError("u_c is required for the paper's rig")
+    chain, fpar, ipar = packed_at(model, u_c)
+    n = chain.n_states
+    nq = F.n_quadratures(ipar)
+    m = n + nq if quadratures else n
     x = np.zeros(m)
-    x[:n] = initial_state(model, x0)
+    x[:n] = state_of(model, x0)
     if t_eval is None:
         if not dt > 0:
             raise ParameterError(f"dt must be > 0, got {dt}")
-        check_memory(trajectory_memory(n, t_end - t0, np.floor((t_end - t0) / dt) + 1, quadratures),
+        check_memory(trajectory_memory(n, t_end - t0, np.floor((t_end - t0) / dt) + 1, quadratures, nq,
+                                       len(chain.contact_nodes)),
                      f"a simulation to t_end = {t_end:g} s sampled every {dt:g} s", "shorten it or sample less often")
         t_eval = np.arange(0, int(np.floor((t_end - t0) / dt + 1e-9)) + 1) * dt + t0
     t_eval = np.asarray(t_eval, dtype=float)
@@ -404,40 +504,42 @@ def simulate(model: Model, u_c: float, t_end: float = 400.0, x0=None, *, t0: flo
         raise ParameterError("t_eval must be sorted and lie within [t0, t_end]")
     level = default_section_level(model, u_c) if section_level is None else float(section_level)
 
-    switch = settings.method == "switch"
-    modes = np.zeros(2, dtype=np.int64)
-    if switch:
-        for d in range(2):
-            modes[d] = K.switch_mode(d, x, p, n, settings.eta)
+    modes = np.zeros(len(chain.contact_nodes), dtype=np.int64)
+    if settings.method == "switch":
+        for c in range(modes.size):
+            modes[c] = F.switch_mode(c, x, fpar, ipar, settings.eta)
     else:
-        K.initial_modes(x, p, n, modes)
-    raw = _run_kernel(p, n, x, modes, t0, t_end, t_eval, settings, level)
+        F.initial_modes(x, fpar, ipar, modes)
+    raw = _run_kernel(fpar, ipar, x, modes, t0, t_end, t_eval, settings, level,
+                      K.EXT_QUADRATURES if quadratures else K.EXT_NONE, chain.bit_speed_index)
     status, t, wall = raw["status"], raw["t"], raw["wall"]
     out_y, out_modes, i_eval = raw["y"], raw["modes"], raw["i_eval"]
-    ev_t, ev_disc, ev_from, ev_to, ev_x, i_ev = raw["events"]
+    ev_t, ev_contact, ev_from, ev_to, ev_x, i_ev = raw["events"]
     mon_t, mon_kind, mon_x, i_mon = raw["monitors"]
     counters = raw["counters"]
     kinds = mon_kind[:i_mon]
     mt, mx = mon_t[:i_mon], mon_x[:i_mon, :n]
     monitors = Monitors(level, mt[kinds == K.SECTION], mx[kinds == K.SECTION],
-                        mt[kinds == K.OMEGA_L_MAX], mx[kinds == K.OMEGA_L_MAX],
-                        mt[kinds == K.OMEGA_L_MIN], mx[kinds == K.OMEGA_L_MIN])
-    events = Events(ev_t[:i_ev].copy(), ev_disc[:i_ev].copy(), ev_from[:i_ev].copy(), ev_to[:i_ev].copy(),
-                    ev_x[:i_ev].copy(), raw["event_flags"], raw["event_cosine"])
+                        mt[kinds == K.SPEED_MAX], mx[kinds == K.SPEED_MAX],
+                        mt[kinds == K.SPEED_MIN], mx[kinds == K.SPEED_MIN])
+    names = RIG_CONTACT_NAMES if isinstance(model, Model) else chain.contact_names
+    events = Events(ev_t[:i_ev].copy(), ev_contact[:i_ev].copy(), ev_from[:i_ev].copy(), ev_to[:i_ev].copy(),
+                    ev_x[:i_ev].copy(), raw["event_flags"], raw["event_cosine"], names)
     stats = _stats(counters, wall)
     result = Trajectory(
         t=t_eval[:i_eval].copy(), y=out_y[:i_eval, :n].T.copy(), modes=out_modes[:i_eval].T.copy(),
         quadratures=out_y[:i_eval, n:].T.copy(), events=events, monitors=monitors, stats=stats,
-        status=int(status), message=STATUS_MESSAGES[int(status)], model=model, u_c=float(u_c),
+        status=int(status), message=STATUS_MESSAGES[int(status)], model=model,
+        u_c=float(fpar[_packed(chain)[2]]),
         settings=settings, t_final=float(t), final_state=x[:n].copy(), final_modes=modes.astype(np.int8))
     if status != K.DONE and raise_on_failure:
         raise IntegrationError(result.message, float(t), x[:n].copy())
     return result
 
 
-def vector_field(model: Model, u_c: float, x, modes) -> np.ndarray:
-    """The model's vector field at state ``x`` in the given disc modes (0 stick, +1/-1 slip)."""
-    n = model.n_states
-    out = np.empty(n)
-    K.rhs_model(np.asarray(x, dtype=float), np.asarray(modes, dtype=np.int64), model.parameter_vector(u_c), n, out)
+def vector_field(model: System, u_c: float | None, x, modes) -> np.ndarray:
+    """The model's vector field at state ``x`` in the given contact modes (0 stick, +1/-1 slip)."""
+    chain, fpar, ipar = packed_at(model, u_c)
+    out = np.empty(chain.n_states)
+    F.chain_rhs(np.asarray(x, dtype=float), np.asarray(modes, dtype=np.int64), fpar, ipar, out)
     return out

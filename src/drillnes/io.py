@@ -16,8 +16,8 @@ import numpy as np
 import xarray as xr
 
 from . import __version__
-from .integrate import QUADRATURE_NAMES, Trajectory
-from .model import STATE_UNITS, Model, ParameterError, SetupError
+from .integrate import Trajectory, quadrature_names, state_units
+from .model import Model, ParameterError, SetupError
 
 
 def load_model(path: str | os.PathLike) -> Model:
@@ -135,19 +135,24 @@ def trajectory_dataset(traj: Trajectory, steady=None) -> xr.Dataset:
     """A trajectory as an ``xarray.Dataset``: states, modes, energy quadratures over time; events; attributes
     with every model parameter, the input voltage and the solver settings."""
     names = traj.model.state_names
-    data = {name: ("time", traj.y[i], {"units": STATE_UNITS[name]}) for i, name in enumerate(names)}
-    data["mode_upper"] = ("time", traj.modes[0], {"description": "0 stick, +1 slip+, -1 slip-"})
-    data["mode_lower"] = ("time", traj.modes[1], {"description": "0 stick, +1 slip+, -1 slip-"})
-    for i, q in enumerate(QUADRATURE_NAMES):
+    data = {name: ("time", traj.y[i], {"units": state_units(name)}) for i, name in enumerate(names)}
+    rig = isinstance(traj.model, Model)
+    for c, contact in enumerate(traj.events.contact_names):
+        name = ("mode_upper", "mode_lower")[c] if rig else f"mode_{contact}"
+        data[name] = ("time", traj.modes[c], {"description": f"contact at {contact}: 0 stick, +1 slip+, -1 slip-"})
+    for i, q in enumerate(quadrature_names(traj.model)[:traj.quadratures.shape[0]]):
         data[q] = ("time", traj.quadratures[i], {"units": "J"})
     ev = traj.events
     data["event_time"] = ("event", ev.t, {"units": "s"})
-    data["event_disc"] = ("event", ev.disc, {"description": "0 upper, 1 lower"})
+    data["event_contact"] = ("event", ev.contact, {"description": "contact index: " + ", ".join(
+        f"{c} {name}" for c, name in enumerate(ev.contact_names))})
     data["event_old_mode"] = ("event", ev.old_mode)
     data["event_new_mode"] = ("event", ev.new_mode)
     attrs = {f"model_{k}": v for k, v in traj.model.attrs().items()}
     attrs.update({f"solver_{k}": v for k, v in traj.settings.attrs().items()})
-    attrs.update({"u_c": traj.u_c, "u_c_units": "V", "t_final": traj.t_final, "status": traj.message,
+    param = "u_c" if isinstance(traj.model, Model) else traj.chain.drive.parameter
+    attrs.update({param: traj.u_c, f"{param}_units": {"u_c": "V", "u": "V", "omega_ref": "rad/s",
+                                                      "torque": "N m"}[param], "t_final": traj.t_final, "status": traj.message,
                   "steps": traj.stats["steps"], "rhs_evals": traj.stats["rhs_evals"],
                   "events": traj.stats["events"], "drillnes_version": __version__,
                   "state_layout": ",".join(names)})

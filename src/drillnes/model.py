@@ -44,12 +44,7 @@ import numpy as np
 ALPHA, OMEGA_U, OMEGA_L, ALPHA_A, OMEGA_A = 0, 1, 2, 3, 4
 STATE_NAMES_2DOF = ("alpha", "omega_u", "omega_l")
 STATE_NAMES_NES = ("alpha", "omega_u", "omega_l", "alpha_a", "omega_a")
-STATE_UNITS = {"alpha": "rad", "omega_u": "rad/s", "omega_l": "rad/s", "alpha_a": "rad", "omega_a": "rad/s"}
 
-# Layout of the flat parameter vector handed to the compiled kernels.
-(P_J_U, P_K_M, P_T_SU, P_B_U, P_K_THETA, P_J_L, P_T_SL, P_T_CBL, P_OMEGA_SL, P_DELTA_SL, P_B_L,
- P_K_NL, P_J_ADD, P_C_A, P_U_C, P_K_LIN) = range(16)
-N_PARAMS = 16
 
 
 class ParameterError(ValueError):
@@ -212,22 +207,6 @@ class Model:
     @property
     def state_names(self) -> tuple[str, ...]:
         return STATE_NAMES_2DOF if self.nes is None else STATE_NAMES_NES
-
-    def parameter_vector(self, u_c: float) -> np.ndarray:
-        """Flat float64 vector in the kernels' layout (``P_*`` indices); NES entries are zero without NES."""
-        u = float(u_c)
-        if not math.isfinite(u):
-            raise ParameterError(f"u_c must be finite, got {u}")
-        d = self.drillstring
-        n = self.nes
-        p = np.zeros(N_PARAMS)
-        p[:11] = [d.J_u, d.k_m, d.T_su, d.b_u, d.k_theta, d.J_l, d.T_sl, d.T_cbl, d.omega_sl, d.delta_sl, d.b_l]
-        if n is not None:
-            p[P_K_NL], p[P_J_ADD], p[P_C_A], p[P_K_LIN] = n.k_nl, n.J_add, n.c_a, n.k_lin
-        else:
-            p[P_J_ADD] = 1.0  # never used; keeps divisions finite
-        p[P_U_C] = u
-        return p
 
     def with_params(self, **changes) -> "Model":
         """A copy with some drill-string or NES parameters changed, e.g. ``with_params(c_a=0.02)``."""

@@ -26,9 +26,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .integrate import (IntegrationError, SolverSettings, default_section_level, flow_with_monodromy,
-                        simulate, vector_field)
-from .model import OMEGA_L, Model, ParameterError, initial_state
+from .integrate import (IntegrationError, SolverSettings, System, as_chain, default_section_level,
+                        drive_parameter_value, flow_with_monodromy, simulate, state_of, vector_field)
+from .model import OMEGA_L, Model, ParameterError
 from .steady import classify, stuck_time
 
 SHOOTING_SETTINGS = SolverSettings(rtol=1e-12, atol=1e-14)
@@ -97,13 +97,15 @@ def trivial_multiplier(monodromy, f, section: int = OMEGA_L) -> float:
     return float((np.asarray(monodromy, dtype=float) @ f)[section] / f[section])
 
 
-def shoot(model: Model, u_c: float, x_guess, period_guess: float, *, level: float | None = None,
+def shoot(model: System, u_c: float | None, x_guess, period_guess: float, *, level: float | None = None,
           settings: SolverSettings = SHOOTING_SETTINGS, tol: float = 1e-10, max_iter: int = 30) -> PeriodicOrbit:
-    """Newton's method on (x0, T); ``x_guess`` near the section omega_l = level."""
+    """Newton's method on (x0, T); ``x_guess`` near the section omega_bit = level (omega_l on the paper's rig;
+    any chain: the last node's speed, at the chain's drive parameter ``u_c``)."""
     n = model.n_states
+    sec = as_chain(model).bit_speed_index
     level = default_section_level(model, u_c) if level is None else float(level)
-    x = initial_state(model, x_guess).copy()
-    x[OMEGA_L] = level
+    x = state_of(model, x_guess).copy()
+    x[sec] = level
     period = float(period_guess)
     if not period > 0:
         raise ParameterError(f"period guess must be > 0, got {period_guess}")
@@ -122,7 +124,7 @@ def shoot(model: Model, u_c: float, x_guess, period_guess: float, *, level: floa
         a = np.zeros((n + 1, n + 1))
         a[:n, :n] = mono - eye
         a[:n, n] = vector_field(model, u_c, x_t, modes)
-        a[n, OMEGA_L] = 1.0
+        a[n, sec] = 1.0
         try:
             step = np.linalg.solve(a, np.concatenate([-r, [0.0]]))
         except np.linalg.LinAlgError:
@@ -140,20 +142,20 @@ def shoot(model: Model, u_c: float, x_guess, period_guess: float, *, level: floa
                             f"(residual {residual:.3g})")
     mult = np.linalg.eigvals(mono)
     f = vector_field(model, u_c, x_t, modes)
-    others = poincare_multipliers(mono, f)
+    others = poincare_multipliers(mono, f, sec)
     one = simulate(model, u_c, period, x0=x, t_eval=np.linspace(0.0, period, 2001), settings=settings,
                    section_level=level, quadratures=False)
-    wl_max = float(max(one.y[OMEGA_L].max(), one.monitors.max_x[:, OMEGA_L].max(initial=-np.inf)))
-    wl_min = float(min(one.y[OMEGA_L].min(), one.monitors.min_x[:, OMEGA_L].min(initial=np.inf)))
+    wl_max = float(max(one.y[sec].max(), one.monitors.max_x[:, sec].max(initial=-np.inf)))
+    wl_min = float(min(one.y[sec].min(), one.monitors.min_x[:, sec].min(initial=np.inf)))
     if wl_max - wl_min < 1e-8 * max(1.0, abs(wl_max)):
         raise ShootingError(f"shooting at u_c = {u_c} V converged to the equilibrium, not to a periodic orbit; "
                             "start from a guess farther from it")
     stuck = stuck_time(one, 0.0, period)
-    return PeriodicOrbit(float(u_c), x, period, mult, mono, bool(np.all(np.abs(others) < 1.0)), it, residual,
-                         level, wl_min, wl_max, stuck / period, others, trivial_multiplier(mono, f))
+    return PeriodicOrbit(drive_parameter_value(model, u_c), x, period, mult, mono, bool(np.all(np.abs(others) < 1.0)), it, residual,
+                         level, wl_min, wl_max, stuck / period, others, trivial_multiplier(mono, f, sec))
 
 
-def find_periodic_orbit(model: Model, u_c: float, x0=None, *, t_transient: float = 400.0,
+def find_periodic_orbit(model: System, u_c: float | None, x0=None, *, t_transient: float = 400.0,
                         settings: SolverSettings = SHOOTING_SETTINGS, **kwargs) -> PeriodicOrbit:
     """Seed the shooting with a simulation from ``x0`` (rest by default) that settles on a limit cycle."""
     tr = simulate(model, u_c, t_transient, x0, settings=SolverSettings(rtol=1e-10, atol=1e-12),

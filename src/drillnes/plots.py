@@ -378,9 +378,11 @@ def energy_figure(budget, title: str = ""):
     ax.legend(fontsize=8)
     ax = axes[1]
     ax.plot(t, budget.motor_work, "k", label="motor work")
-    ax.plot(t, budget.upper_friction, label="upper-disc friction")
-    ax.plot(t, budget.lower_friction, label="lower-disc friction")
-    ax.plot(t, budget.damper, label="NES dashpot")
+    for name, q in zip(budget.contact_names, budget.contact_friction):
+        ax.plot(t, q, label=f"{name} friction")
+    ax.plot(t, budget.damper, label="absorber dashpot")
+    if np.any(budget.damping):
+        ax.plot(t, budget.damping, label="string damping")
     ax.set_yscale("symlog", linthresh=1e-3)
     ax.set_ylabel("cumulative energy [J]")
     ax.legend(fontsize=8)

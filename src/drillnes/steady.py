@@ -57,18 +57,28 @@ class SteadyState:
         return asdict(self)
 
 
+def bit_contact(traj: Trajectory) -> int | None:
+    """Index of the bit's contact (the last node's; the lower disc on the paper's rig), None without one."""
+    chain = traj.chain
+    return len(chain.contact_nodes) - 1 if chain.nodes[-1].contact is not None else None
+
+
 def stuck_time(traj: Trajectory, t_a: float, t_b: float) -> float:
-    """Time the lower disc spends stuck within [t_a, t_b], from the located events (exact)."""
+    """Time the bit (the lower disc on the paper's rig) spends stuck within [t_a, t_b], from the located
+    events (exact); 0 for a bit without a friction contact."""
+    c = bit_contact(traj)
+    if c is None:
+        return 0.0
     ev = traj.events
-    lower = ev.disc == 1
-    times = ev.t[lower]
-    new = ev.new_mode[lower]
-    # Mode at t_a: last lower-disc event before t_a, or the initial mode.
+    mine = ev.contact == c
+    times = ev.t[mine]
+    new = ev.new_mode[mine]
+    # Mode at t_a: last bit event before t_a, or the initial mode.
     before = times <= t_a
     if np.any(before):
         stuck = new[before][-1] == 0
     else:
-        stuck = traj.modes[1, 0] == 0 if traj.modes.shape[1] else False
+        stuck = traj.modes[c, 0] == 0 if traj.modes.shape[1] else False
     total = 0.0
     start = t_a if stuck else None
     for t, m in zip(times[~before], new[~before]):
@@ -96,20 +106,27 @@ def classify(traj: Trajectory, tail: float | None = None, eq_tol: float = EQ_TOL
     settings = {"tail": tail, "eq_tol": eq_tol, "nes_creep_tol": nes_creep_tol, "period_tol": period_tol}
     sel = traj.t >= t_a
     y = traj.y[:, sel]
-    wl = y[2]
+    chain = traj.chain
+    bit = chain.bit_speed_index
+    wl = y[bit]
     mon = traj.monitors
     stuck_tail = stuck_time(traj, t_a, t_end)
 
-    maxima = mon.max_x[mon.max_t >= t_a, 2]
-    minima = mon.min_x[mon.min_t >= t_a, 2]
+    maxima = mon.max_x[mon.max_t >= t_a, bit]
+    minima = mon.min_x[mon.min_t >= t_a, bit]
     wl_max = float(max(np.max(wl) if wl.size else -np.inf, np.max(maxima) if maxima.size else -np.inf))
     wl_min = float(min(np.min(wl) if wl.size else np.inf, np.min(minima) if minima.size else np.inf))
     if stuck_tail > 0:
         wl_min = min(wl_min, 0.0)
 
     if y.shape[1] >= 2:
-        primary_range = np.ptp(y[:3], axis=1)
-        creep = np.max(np.abs(y[4] - y[2])) if y.shape[0] == 5 else 0.0
+        # The string and the drive must stand still; an absorber (a cubic spring has no restoring stiffness at
+        # alpha_a = 0) may creep slowly on its node, which is judged by its speed relative to the node.
+        n = chain.n_nodes
+        angles = [2 * n - 1 + 2 * j for j in range(len(chain.absorbers))]
+        primary_range = np.ptp(np.delete(y, angles + [a + 1 for a in angles], axis=0), axis=1)
+        creep = max((float(np.max(np.abs(y[a + 1] - y[chain.omega_index(ab.node)])))
+                     for a, ab in zip(angles, chain.absorbers)), default=0.0)
         if np.all(primary_range < eq_tol) and creep < nes_creep_tol:
             return SteadyState("equilibrium", wl_min, wl_max, None, stuck_tail / tail, None, t_a, settings)
 

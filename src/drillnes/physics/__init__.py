@@ -1,9 +1,10 @@
 """Physics layer: the general torsional-chain model (parts, chain, model files) and its compiled vector field.
 
-This subpackage is the start of issue #11 ("one physics, any drill string"). It is additive: the paper's rig
-is still integrated by :mod:`drillnes._kernels`; :mod:`drillnes.physics.field` is checked against it on that
-rig (tests/test_chain.py) before any solver is moved onto it. Nothing here imports a solver, analysis or
-presentation module (the physics layer is the bottom one).
+The one place the equations are written: the parts and their assembly into a chain (with the state layout),
+and the compiled field, Jacobian, event functions and energy flows derived from them. The paper's rig is the
+two-node preset (:meth:`Chain.from_model`); every solver integrates a chain through
+:mod:`drillnes.physics.field`. Nothing here imports a solver, analysis or presentation module (the physics
+layer is the bottom one).
 """
 
 from .chain import Chain, ChainArrays, PackedChain, load_chain_toml

@@ -96,7 +96,7 @@ class ChainArrays(NamedTuple):
     """The parameter tables of a chain, one array each (Chain.packed lays them end to end for the kernels).
 
     ``node_contact[i]`` is the contact index of node i or -1; ``contact_node[c]`` its inverse. Contacts are
-    numbered in node order, so the contact modes of the paper's rig are (upper, lower) as in _kernels."""
+    numbered in node order, so the contact modes of the paper's rig are (upper, lower)."""
 
     node_J: np.ndarray          # float64 (N,)
     node_d: np.ndarray          # float64 (N,)   viscous damping to ground
@@ -170,6 +170,66 @@ class Chain:
     def contact_nodes(self) -> tuple[int, ...]:
         """Nodes that carry a friction contact, in order; the modes array of the kernels follows it."""
         return tuple(i for i, nd in enumerate(self.nodes) if nd.contact is not None)
+
+    @property
+    def contact_names(self) -> tuple[str, ...]:
+        """A name per contact: the node it sits on (``node[i]``)."""
+        return tuple(f"node[{i}]" for i in self.contact_nodes)
+
+    @property
+    def bit_speed_index(self) -> int:
+        """State index of omega[N-1], the bit's speed (what the steady-state measures and monitors describe)."""
+        return self.omega_index(self.n_nodes - 1)
+
+    @property
+    def quadrature_names(self) -> tuple[str, ...]:
+        """Names of the energy quadratures (layout of drillnes.physics.field.power_flows) [J]."""
+        return (("drive_work",) + tuple(f"contact_dissipation[{c}]" for c in range(len(self.contact_nodes)))
+                + tuple(f"absorber_dissipation[{j}]" for j in range(len(self.absorbers)))
+                + ("ground_damping_dissipation", "spring_damper_dissipation"))
+
+    def attrs(self) -> dict:
+        """Every parameter as a flat dict (for netCDF attributes): ``drive_kind``, ``drive_<name>``,
+        ``node<i>_J``, ``node<i>_d``, ``node<i>_friction_<name>``, ``spring<i>_k``, ``absorber<j>_<name>``."""
+        out = {"n_nodes": self.n_nodes, "drive_kind": self.drive.kind}
+        out.update({f"drive_{k}": getattr(self.drive, k) for k in DRIVE_PARAMS[self.drive.kind]})
+        for i, nd in enumerate(self.nodes):
+            out[f"node{i}_J"], out[f"node{i}_d"] = nd.J, nd.d
+            if nd.contact is not None:
+                ct = nd.contact
+                out[f"node{i}_friction_law"] = ct.law
+                for k in ("T_s", "T_c", "b", "omega_s", "delta"):
+                    if getattr(ct, k) is not None:
+                        out[f"node{i}_friction_{k}"] = getattr(ct, k)
+        for i, sp in enumerate(self.springs):
+            out[f"spring{i}_k"], out[f"spring{i}_c"] = sp.k, sp.c
+        for j, ab in enumerate(self.absorbers):
+            for k in ("node", "J", "k_lin", "k_nl", "c"):
+                out[f"absorber{j}_{k}"] = getattr(ab, k)
+        return out
+
+    def with_drive_parameter(self, value: float) -> "Chain":
+        """A copy with the drive parameter (Drive.parameter: u, omega_ref or torque) set to ``value``."""
+        return replace(self, drive=replace(self.drive, **{self.drive.parameter: value}))
+
+    def drive_parameter_slot(self) -> int:
+        """Index into the packed ``fpar`` of the drive parameter (see :meth:`packed`)."""
+        slot = {"u": DR_U, "omega_ref": DR_OMEGA_REF, "torque": DR_TORQUE}[self.drive.parameter]
+        return int(self.packed().ipar[IP_DRIVE_PAR]) + slot
+
+    def stored_energy(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Stored energy along states ``y`` (n_states, T) [J]: (kinetic of the nodes, elastic of the springs,
+        kinetic of the absorbers, elastic of the absorbers)."""
+        n = self.n_nodes
+        kin = sum(0.5 * nd.J * y[self.omega_index(i)] ** 2 for i, nd in enumerate(self.nodes))
+        el = sum((0.5 * sp.k * y[i] ** 2 for i, sp in enumerate(self.springs)), np.zeros(y.shape[1:]))
+        kin_a = np.zeros(y.shape[1:])
+        el_a = np.zeros(y.shape[1:])
+        for j, ab in enumerate(self.absorbers):
+            a, wa = y[2 * n - 1 + 2 * j], y[2 * n + 2 * j]
+            kin_a = kin_a + 0.5 * ab.J * wa ** 2
+            el_a = el_a + 0.5 * ab.k_lin * a ** 2 + 0.25 * ab.k_nl * a ** 4
+        return kin, el, kin_a, el_a
 
     # -- conversions --------------------------------------------------------------------------------------
     @classmethod

@@ -5,7 +5,7 @@ as the two arrays of :meth:`drillnes.physics.chain.Chain.packed`, ``fpar`` (floa
 reads its tables by the offsets in the ``ipar`` header (the IP_* layout documented in
 :mod:`drillnes.physics.chain`, which also defines the state layout). Two plain arrays cross the boundary
 between compiled functions for almost nothing; a named tuple of a dozen arrays cost a reference count per array
-at every call, which made the field 2.4x slower than drillnes._kernels.
+at every call, which made the field 2.4x slower than the hand-written kernel it replaced.
 
 Contact modes: ``modes[c]`` for contact c (contacts numbered in node order, see ``contact_node``) is +1 (slip,
 omega > 0), -1 (slip, omega < 0) or 0 (stuck). A stuck node keeps omega_i = 0: its contact torque equals the
@@ -23,12 +23,13 @@ from numba import njit
 from .chain import (AB_C, AB_J, AB_K_LIN, AB_K_NL, CT_B, CT_DELTA, CT_OMEGA_S, CT_T_C, CT_T_S, DR_K_I, DR_K_M,
                     DR_K_P, DR_OMEGA_REF, DR_TAU_REF, DR_TORQUE, DR_U, DRIVE_PI, DRIVE_TORQUE, DRIVE_VOLTAGE,
                     IP_ABSORBER_NODE, IP_ABSORBER_PAR, IP_CONTACT_LAW, IP_CONTACT_NODE, IP_CONTACT_PAR,
-                    IP_DRIVE_KIND, IP_DRIVE_PAR, IP_N_ABSORBERS, IP_N_NODES, IP_NODE_CONTACT, IP_NODE_D, IP_NODE_J,
-                    IP_SPRING_C, IP_SPRING_K, LAW_STRIBECK, N_AB_PAR, N_CT_PAR)
+                    IP_DRIVE_KIND, IP_DRIVE_PAR, IP_N_ABSORBERS, IP_N_CONTACTS, IP_N_NODES, IP_NODE_CONTACT,
+                    IP_NODE_D, IP_NODE_J, IP_SPRING_C, IP_SPRING_K, LAW_STRIBECK, N_AB_PAR, N_CT_PAR)
 
 STICK, SLIP_POS, SLIP_NEG = 0, 1, -1
-# Relative margin on the static limit in the stick event, the same as drillnes._kernels.STICK_MARGIN (checked by
-# the tests): a node resting where |T_app| = T_s to rounding then stays stuck instead of chattering.
+# Relative margin on the static limit, used for both the stick decision (mode_at_zero_speed) and the stick-exit
+# event. The same margin on both sides makes them consistent, so a node resting where |T_app| = T_s to rounding (a
+# pseudo-equilibrium on the boundary of the stuck set) sticks instead of chattering between modes.
 STICK_MARGIN = 1e-10
 
 
@@ -55,6 +56,13 @@ def n_drive_states(fpar, ipar):
     if ipar[IP_DRIVE_KIND] == DRIVE_PI:
         return 2 if fpar[ipar[IP_DRIVE_PAR] + DR_TAU_REF] > 0.0 else 1
     return 0
+
+
+@njit(cache=True)
+def n_states(fpar, ipar):
+    """Number of model states (the layout of drillnes.physics.chain)."""
+    n = ipar[IP_N_NODES]
+    return 2 * n - 1 + 2 * ipar[IP_N_ABSORBERS] + n_drive_states(fpar, ipar)
 
 
 # -- torques ----------------------------------------------------------------------------------------------------
@@ -183,8 +191,8 @@ def slip_friction(c, sign, w, fpar, ipar):
     motion: the node gets minus this).
 
     sign * T_level(|w|) + b w: the viscous part is b w rather than sign b |w| so that the field of a slip mode
-    extends smoothly a little past w = 0 (Runge-Kutta stages of a step overshooting the event stay accurate);
-    this is also how drillnes._kernels writes it."""
+    extends smoothly a little past w = 0 (Runge-Kutta stages of a step overshooting the event stay accurate).
+    The Stribeck term is C^2 at w = 0 for delta > 2."""
     q = ipar[IP_CONTACT_PAR] + N_CT_PAR * c
     return friction_law(ipar[ipar[IP_CONTACT_LAW] + c], fpar[q + CT_T_S], fpar[q + CT_T_C], fpar[q + CT_OMEGA_S],
                         fpar[q + CT_DELTA], fpar[q + CT_B], sign, w)
@@ -205,10 +213,59 @@ def slip_friction_slope(c, sign, w, fpar, ipar):
     return slope
 
 
+@njit(cache=True, inline="always")
+def applied_torque_rate(i, x, v, fpar, ipar):
+    """d applied_torque(i) / dt along v = dx/dt: the gradient of applied_torque_gradient dotted with v, summed
+    over the node's neighbours only (O(1) per node, whatever the chain's length)."""
+    n = ipar[IP_N_NODES]
+    sk = ipar[IP_SPRING_K]
+    sc = ipar[IP_SPRING_C]
+    iw = omega_index(i, n)
+    r = -fpar[ipar[IP_NODE_D] + i] * v[iw]
+    if i == 0 and ipar[IP_DRIVE_KIND] == DRIVE_PI:
+        d = ipar[IP_DRIVE_PAR]
+        idr = drive_index(n, ipar[IP_N_ABSORBERS])
+        r += -fpar[d + DR_K_P] * v[iw] + fpar[d + DR_K_I] * v[idr]
+        if fpar[d + DR_TAU_REF] > 0.0:
+            r += fpar[d + DR_K_P] * v[idr + 1]
+    if i > 0:
+        r -= spring_torque(fpar[sk + i - 1], fpar[sc + i - 1], v[i - 1], v[iw] - v[omega_index(i - 1, n)])
+    if i < n - 1:
+        r += spring_torque(fpar[sk + i], fpar[sc + i], v[i], v[omega_index(i + 1, n)] - v[iw])
+    an = ipar[IP_ABSORBER_NODE]
+    ap = ipar[IP_ABSORBER_PAR]
+    for j in range(ipar[IP_N_ABSORBERS]):
+        if ipar[an + j] == i:
+            q = ap + N_AB_PAR * j
+            ia = absorber_index(j, n)
+            a = x[ia]
+            r += ((fpar[q + AB_K_LIN] + 3.0 * fpar[q + AB_K_NL] * a * a) * v[ia]
+                  + fpar[q + AB_C] * (v[ia + 1] - v[iw]))
+    return r
+
+
+@njit(cache=True, inline="always")
+def switch_friction(c, w, t_app, j, fpar, ipar, eta, push):
+    """Friction torque of contact c in Leine's switch model, at speed ``w`` with applied torque ``t_app`` on its
+    node (inertia ``j``): the slip law outside the band |w| <= eta; inside it, stick (t_app + j push w, which
+    balances the applied torque and pushes the speed to zero at rate ``push``) while |t_app| <= T_s, else
+    transition (T_s sgn(t_app))."""
+    if w > eta:
+        return slip_friction(c, 1.0, w, fpar, ipar)
+    if w < -eta:
+        return slip_friction(c, -1.0, w, fpar, ipar)
+    ts = static_limit(c, fpar, ipar)
+    if abs(t_app) <= ts:
+        return t_app + j * push * w
+    return ts if t_app > 0 else -ts
+
+
 # -- field and Jacobian -----------------------------------------------------------------------------------------
 @njit(cache=True)
-def chain_rhs(x, modes, fpar, ipar, out):
-    """The vector field for the given contact modes; ``out`` has length n_states."""
+def chain_field(x, modes, fpar, ipar, switch, eta, push, out):
+    """The vector field in the given contact modes (event-driven), or Leine's switch model (``switch``: modes
+    ignored, band half-width ``eta``, stick rate ``push``). Writes out[0:n_states]; ``x`` and ``out`` may be
+    longer (an extended state)."""
     n = ipar[IP_N_NODES]
     na = ipar[IP_N_ABSORBERS]
     nc = ipar[IP_NODE_CONTACT]
@@ -218,6 +275,11 @@ def chain_rhs(x, modes, fpar, ipar, out):
     for i in range(n):
         iw = omega_index(i, n)
         c = ipar[nc + i]
+        if switch and c >= 0:
+            j = fpar[nj + i]
+            t = applied_torque(i, x, fpar, ipar)
+            out[iw] = (t - switch_friction(c, x[iw], t, j, fpar, ipar, eta, push)) / j
+            continue
         if c >= 0 and modes[c] == STICK:
             out[iw] = 0.0
             continue
@@ -239,6 +301,68 @@ def chain_rhs(x, modes, fpar, ipar, out):
         out[idr] = ref - x[omega_index(0, n)]
         if tau_ref > 0.0:
             out[idr + 1] = (fpar[d + DR_OMEGA_REF] - ref) / tau_ref
+
+
+@njit(cache=True)
+def chain_rhs(x, modes, fpar, ipar, out):
+    """The event-driven vector field for the given contact modes (chain_field without the switch model)."""
+    chain_field(x, modes, fpar, ipar, False, 0.0, 0.0, out)
+
+
+# -- energy flows -----------------------------------------------------------------------------------------------
+# Quadrature layout (the energy integrals an integrator may carry after the state), n_quadratures of them:
+#   Q_DRIVE                  work of the drive on node 0, int T_drive omega_0 dt
+#   Q_CONTACT + c            dissipation of contact c, int T_f(c) omega dt (zero while stuck)
+#   Q_CONTACT + Nc + j       dissipation of absorber j's dashpot, int c (omega_a - omega_node)^2 dt
+#   Q_CONTACT + Nc + Na      damping to ground, int sum_i d_i omega_i^2 dt
+#   Q_CONTACT + Nc + Na + 1  spring dampers, int sum_i c_i (omega_{i+1} - omega_i)^2 dt
+# For the paper's rig the first four are drillnes' historical (motor work, upper friction, lower friction, NES
+# dashpot).
+Q_DRIVE, Q_CONTACT = 0, 1
+
+
+@njit(cache=True)
+def n_quadratures(ipar):
+    return 3 + ipar[IP_N_CONTACTS] + ipar[IP_N_ABSORBERS]
+
+
+@njit(cache=True, inline="always")
+def power_flows(x, modes, fpar, ipar, switch, eta, push, out, offset):
+    """The rates of the quadratures (layout above), into out[offset:offset + n_quadratures]."""
+    n = ipar[IP_N_NODES]
+    ncon = ipar[IP_N_CONTACTS]
+    na = ipar[IP_N_ABSORBERS]
+    nj = ipar[IP_NODE_J]
+    out[offset + Q_DRIVE] = drive_torque(x, fpar, ipar) * x[omega_index(0, n)]
+    cn = ipar[IP_CONTACT_NODE]
+    for c in range(ncon):
+        i = ipar[cn + c]
+        w = x[omega_index(i, n)]
+        if switch:
+            t = applied_torque(i, x, fpar, ipar)
+            out[offset + Q_CONTACT + c] = switch_friction(c, w, t, fpar[nj + i], fpar, ipar, eta, push) * w
+        elif modes[c] == STICK:
+            out[offset + Q_CONTACT + c] = 0.0
+        else:
+            out[offset + Q_CONTACT + c] = slip_friction(c, float(modes[c]), w, fpar, ipar) * w
+    an = ipar[IP_ABSORBER_NODE]
+    ap = ipar[IP_ABSORBER_PAR]
+    for j in range(na):
+        ia = absorber_index(j, n)
+        rel = x[ia + 1] - x[omega_index(ipar[an + j], n)]
+        out[offset + Q_CONTACT + ncon + j] = fpar[ap + N_AB_PAR * j + AB_C] * rel * rel
+    ground = 0.0
+    nd = ipar[IP_NODE_D]
+    for i in range(n):
+        w = x[omega_index(i, n)]
+        ground += fpar[nd + i] * w * w
+    springs = 0.0
+    sc = ipar[IP_SPRING_C]
+    for i in range(n - 1):
+        rel = x[omega_index(i + 1, n)] - x[omega_index(i, n)]
+        springs += fpar[sc + i] * rel * rel
+    out[offset + Q_CONTACT + ncon + na] = ground
+    out[offset + Q_CONTACT + ncon + na + 1] = springs
 
 
 @njit(cache=True)
@@ -289,7 +413,7 @@ def chain_jacobian(x, modes, fpar, ipar, a):
 
 
 # -- events -----------------------------------------------------------------------------------------------------
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def event_value(c, mode, x, fpar, ipar):
     """Positive inside contact c's current mode; its zero is the switching event: the speed reaching zero in
     slip (mode * omega), |T_app| reaching the static limit in stick (T_s (1 + STICK_MARGIN) - |T_app|)."""
@@ -299,7 +423,7 @@ def event_value(c, mode, x, fpar, ipar):
     return mode * x[omega_index(i, ipar[IP_N_NODES])]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def event_gradient(c, mode, x, fpar, ipar, g):
     """d event_value / dx for contact c in its current mode, into ``g`` (length n_states)."""
     i = ipar[ipar[IP_CONTACT_NODE] + c]
@@ -312,3 +436,54 @@ def event_gradient(c, mode, x, fpar, ipar, g):
     sgn = -1.0 if applied_torque(i, x, fpar, ipar) > 0 else 1.0   # d(T_s - |T|) = -sgn(T) dT
     for k in range(g.shape[0]):
         g[k] *= sgn
+
+
+@njit(cache=True, inline="always")
+def event_rate(c, mode, x, f, fpar, ipar):
+    """d event_value / dt along the field ``f`` at ``x``, for contact c in its current mode."""
+    i = ipar[ipar[IP_CONTACT_NODE] + c]
+    if mode != STICK:
+        return mode * f[omega_index(i, ipar[IP_N_NODES])]
+    sgn = -1.0 if applied_torque(i, x, fpar, ipar) > 0 else 1.0
+    return sgn * applied_torque_rate(i, x, f, fpar, ipar)
+
+
+@njit(cache=True, inline="always")
+def mode_at_zero_speed(c, x, fpar, ipar):
+    """Mode of contact c whose node's speed is zero: stuck if the static friction can hold the applied torque
+    (within STICK_MARGIN, as the stick event), else slipping in the direction of the applied torque."""
+    t = applied_torque(ipar[ipar[IP_CONTACT_NODE] + c], x, fpar, ipar)
+    if abs(t) <= static_limit(c, fpar, ipar) * (1.0 + STICK_MARGIN):
+        return STICK
+    return SLIP_POS if t > 0 else SLIP_NEG
+
+
+@njit(cache=True)
+def initial_modes(x, fpar, ipar, modes):
+    """Contact modes of state ``x``: the sign of each contact node's speed, or mode_at_zero_speed."""
+    n = ipar[IP_N_NODES]
+    cn = ipar[IP_CONTACT_NODE]
+    for c in range(ipar[IP_N_CONTACTS]):
+        w = x[omega_index(ipar[cn + c], n)]
+        if w > 0:
+            modes[c] = SLIP_POS
+        elif w < 0:
+            modes[c] = SLIP_NEG
+        else:
+            modes[c] = mode_at_zero_speed(c, x, fpar, ipar)
+
+
+@njit(cache=True, inline="always")
+def switch_mode(c, x, fpar, ipar, eta):
+    """Mode the switch model reports for contact c: the slip sign outside the band; inside it, stick, or the
+    sign of the applied torque (transition)."""
+    i = ipar[ipar[IP_CONTACT_NODE] + c]
+    w = x[omega_index(i, ipar[IP_N_NODES])]
+    if w > eta:
+        return SLIP_POS
+    if w < -eta:
+        return SLIP_NEG
+    t = applied_torque(i, x, fpar, ipar)
+    if abs(t) <= static_limit(c, fpar, ipar):
+        return STICK
+    return SLIP_POS if t > 0 else SLIP_NEG

@@ -127,6 +127,9 @@ class Absorber:
             raise ParameterError("absorber needs a spring: k_nl > 0 (NES), k_lin > 0 (TMD) or both")
 
 
+#: The drive parameter of each kind: the scalar a run is made at (``simulate(chain, value)``), the axis of
+#: equilibrium curves, Hopf points and default continuation.
+DRIVE_PARAMETER = {"voltage": "u", "torque": "torque", "pi": "omega_ref"}
 #: Parameters of each drive kind; those with a default may be left out.
 DRIVE_PARAMS = {
     "voltage": {"k_m": None, "u": 0.0},
@@ -174,6 +177,11 @@ class Drive:
             positive = f.name == "k_m"
             nonneg = f.name in ("k_p", "k_i", "tau_ref")
             _set(self, f.name, _number("drive", f.name, v, positive=positive, nonneg=nonneg))
+
+    @property
+    def parameter(self) -> str:
+        """Name of the drive parameter (DRIVE_PARAMETER)."""
+        return DRIVE_PARAMETER[self.kind]
 
     @property
     def n_states(self) -> int:

@@ -1,4 +1,8 @@
-"""Compiled kernels: vector fields per friction mode, Leine's switch model, and the Dormand-Prince 5(4)
+"""FROZEN COPY, for benchmarks only: drillnes' hand-written kernel of the paper's rig as it was before issue #11
+(src/drillnes/_kernels.py at commit f2b0d97), kept so the general kernel (drillnes.solvers.kernel) can be
+timed and compared against it in the same run. Not part of the package and not imported by it; do not edit.
+
+Compiled kernels: vector fields per friction mode, Leine's switch model, and the Dormand-Prince 5(4)
 integrator with exact location of stick/slip events.
 
 The state layout is documented once in :mod:`drillnes.model`. Every kernel works on an extended state of
@@ -17,8 +21,23 @@ Disc 0 is the upper disc, disc 1 the lower disc.
 import numpy as np
 from numba import njit
 
-from .model import (P_B_L, P_B_U, P_C_A, P_DELTA_SL, P_J_ADD, P_J_L, P_J_U, P_K_LIN, P_K_M, P_K_NL,
-                    P_K_THETA, P_OMEGA_SL, P_T_CBL, P_T_SL, P_T_SU, P_U_C)
+# The flat parameter vector of the old kernel (drillnes.model's P_* layout at f2b0d97).
+(P_J_U, P_K_M, P_T_SU, P_B_U, P_K_THETA, P_J_L, P_T_SL, P_T_CBL, P_OMEGA_SL, P_DELTA_SL, P_B_L,
+ P_K_NL, P_J_ADD, P_C_A, P_U_C, P_K_LIN) = range(16)
+N_PARAMS = 16
+
+
+def parameter_vector(model, u_c):
+    """The old kernel's parameter vector of a drillnes.model.Model at voltage u_c."""
+    d, e = model.drillstring, model.nes
+    p = np.zeros(N_PARAMS)
+    p[:11] = [d.J_u, d.k_m, d.T_su, d.b_u, d.k_theta, d.J_l, d.T_sl, d.T_cbl, d.omega_sl, d.delta_sl, d.b_l]
+    if e is not None:
+        p[P_K_NL], p[P_J_ADD], p[P_C_A], p[P_K_LIN] = e.k_nl, e.J_add, e.c_a, e.k_lin
+    else:
+        p[P_J_ADD] = 1.0
+    p[P_U_C] = u_c
+    return p
 
 STICK, SLIP_POS, SLIP_NEG = 0, 1, -1
 UPPER, LOWER = 0, 1
@@ -706,3 +725,22 @@ def rhs_model(x, modes, p, n, out):
     xe[:n] = x[:n]
     rhs(xe, modes, p, n, False, 0.0, 0.0, full)
     out[:] = full[:n]
+
+
+def run(model, u_c, t_end, rtol=1e-9, atol=1e-11):
+    """Integrate from rest to t_end with no samples and no quadratures; returns (final state, steps, rhs evals)."""
+    n = model.n_states
+    p = parameter_vector(model, u_c)
+    x = np.zeros(n)
+    modes = np.zeros(2, dtype=np.int64)
+    initial_modes(x, p, n, modes)
+    cap = 4096
+    counters = np.zeros(N_COUNTERS, dtype=np.int64)
+    status, *_ = integrate_kernel(p, n, False, 1e-5, 100.0, x, modes, 0.0, t_end, 0.0, np.inf, rtol, atol,
+                                  20_000_000, np.empty(0), 0, np.empty((0, n)), np.empty((0, 2), dtype=np.int8),
+                                  np.empty(cap), np.empty(cap, dtype=np.int8), np.empty(cap, dtype=np.int8),
+                                  np.empty(cap, dtype=np.int8), np.empty((cap, n)), np.zeros(cap, dtype=np.int8),
+                                  np.empty(cap), 0, np.empty(cap), np.empty(cap, dtype=np.int8),
+                                  np.empty((cap, n)), 0, np.inf, counters)
+    assert status == DONE
+    return x, int(counters[C_STEPS]), int(counters[C_RHS])

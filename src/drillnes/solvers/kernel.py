@@ -1,0 +1,557 @@
+"""The compiled integration kernel: Dormand-Prince 5(4) on each smooth mode of a torsional chain, with exact
+location of every contact's stick/slip events, or Leine's switch model.
+
+It knows the model only through :mod:`drillnes.physics.field` and the packed chain (``fpar``, ``ipar``); the
+solver settings come as one typed record (:class:`KernelSettings`), the output buffers as another
+(:class:`Buffers`), and where the integration stands as a third (:class:`Cursor`), so a call is resumable.
+
+Extended state (``KernelSettings.extension``, explicit): ``EXT_NONE`` the n model states; ``EXT_QUADRATURES``
+the states followed by the energy quadratures of ``field.power_flows``; ``EXT_VARIATIONAL`` the states followed
+by the fundamental matrix of the variational equations (n * n, row-major; Phi' = A(x, modes) Phi, and the
+saltation matrix applied at every switching event). Neither extension enters the step-size control, so the
+trajectory is the same whatever the extension.
+
+Contact modes: ``field.SLIP_POS`` (+1), ``field.SLIP_NEG`` (-1), ``field.STICK`` (0), one per contact.
+"""
+
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+from ..physics import field as F
+from ..physics.chain import IP_CONTACT_NODE, IP_N_CONTACTS, IP_N_NODES
+from .dopri5 import RK_A, RK_B, RK_E, dense, error_norm
+
+EXT_NONE, EXT_QUADRATURES, EXT_VARIATIONAL = 0, 1, 2
+# Exit status.
+DONE, BUFFER_FULL, MAX_STEPS, STEP_UNDERFLOW, ZENO, NON_FINITE = 0, 1, 2, 3, 4, 5
+# Monitor record kinds: upward crossings of the Poincare section (monitored speed = section_level), maxima and
+# minima of the monitored speed.
+SECTION, SPEED_MAX, SPEED_MIN = 0, 1, 2
+# Kinds of located zeros that are not recorded: a switching event function g (EVENT); g / theta for a mode
+# entered on its surface, g(0) = 0, where the quotient tends to h dg/dt at theta = 0 (EVENT_REL); the rate
+# dg/dt, whose zero is an extremum of g (EVENT_RATE).
+EVENT, EVENT_REL, EVENT_RATE = 3, 4, 5
+# Event flags (bits of the per-event flag record).
+F_TANGENTIAL = 1      # grad(g)^T f- vanishes to TANGENTIAL_TOL: the surface was reached tangentially
+F_IN_STEP = 2         # g kept its sign at both ends of the step; found from g's minimum inside the step
+F_SURFACE_EXIT = 4    # exit of a mode entered on its own surface (zero speed), located through g / theta
+F_NO_SALTATION = 8    # grad(g)^T f- is exactly zero: no saltation matrix could be applied
+# A switching event is reported tangential when |grad(g)^T f-| <= TANGENTIAL_TOL |grad(g)| |f-|.
+TANGENTIAL_TOL = 1e-8
+# Counters: steps, rejected steps, rhs evaluations, events, tangential events, events found inside a step
+# from an extremum of g, exits of a mode entered on its own surface.
+C_STEPS, C_REJECTED, C_RHS, C_EVENTS, C_TANGENTIAL, C_IN_STEP, C_SURFACE_EXIT = range(7)
+N_COUNTERS = 7
+# Zeno guard: more than ZENO_EVENTS events without the time advancing by 1e-9 (relative) stops the run.
+ZENO_EVENTS = 200
+
+
+class KernelSettings(NamedTuple):
+    """Everything the kernel needs besides the model, the state and the buffers (all scalars)."""
+
+    switch: bool            # Leine's switch model instead of exact events
+    eta: float              # switch model: band half-width [rad/s]
+    push: float             # switch model: stick rate [1/s]
+    rtol: float
+    atol: float
+    h_max: float            # largest step [s]
+    max_steps: int
+    extension: int          # EXT_*
+    monitor_index: int      # state index of the monitored speed (sections and extrema): the bit's speed
+    section_level: float    # Poincare section: monitored speed = section_level, crossed upwards
+
+
+class Buffers(NamedTuple):
+    """Where the kernel writes: samples at ``t_eval`` (state and modes), events (time, contact, old and new
+    mode, extended state after it, F_* flags, cosine between grad(g) and the arriving field; NaN for the switch
+    model's band crossings), monitor records (time, kind, extended state), and the C_* counters."""
+
+    t_eval: np.ndarray      # float64 (S,)
+    out_y: np.ndarray       # float64 (S, m)
+    out_modes: np.ndarray   # int8 (S, Nc)
+    ev_t: np.ndarray        # float64 (E,)
+    ev_contact: np.ndarray  # int64 (E,)
+    ev_from: np.ndarray     # int8 (E,)
+    ev_to: np.ndarray       # int8 (E,)
+    ev_x: np.ndarray        # float64 (E, m)
+    ev_flag: np.ndarray     # int8 (E,)
+    ev_cos: np.ndarray      # float64 (E,)
+    mon_t: np.ndarray       # float64 (R,)
+    mon_kind: np.ndarray    # int8 (R,)
+    mon_x: np.ndarray       # float64 (R, m)
+    counters: np.ndarray    # int64 (N_COUNTERS,)
+
+
+class Cursor(NamedTuple):
+    """Where a (resumable) integration stands: time, next step size (0: choose one), and how much of each
+    buffer is filled."""
+
+    t: float
+    h: float
+    i_eval: int
+    i_ev: int
+    i_mon: int
+
+
+@njit(cache=True)
+def extension_rhs(x, modes, fpar, ipar, s, n, jac, out):
+    """The field of the extension (``s.extension``) into out[n:], at the extended state ``x``; ``jac`` is an
+    (n, n) work array for the variational equations."""
+    if s.extension == EXT_QUADRATURES:
+        F.power_flows(x, modes, fpar, ipar, s.switch, s.eta, s.push, out, n)
+    elif s.extension == EXT_VARIATIONAL:
+        F.chain_jacobian(x, modes, fpar, ipar, jac)
+        for i in range(n):
+            for j in range(n):
+                acc = 0.0
+                for kk in range(n):
+                    acc += jac[i, kk] * x[n + kk * n + j]
+                out[n + i * n + j] = acc
+
+
+@njit(cache=True)
+def extended_rhs(x, modes, fpar, ipar, s, n, jac, out):
+    """The field of the extended state: the model states, then the extension of ``s.extension``."""
+    F.chain_field(x, modes, fpar, ipar, s.switch, s.eta, s.push, out)
+    if s.extension != EXT_NONE:
+        extension_rhs(x, modes, fpar, ipar, s, n, jac, out)
+
+
+@njit(cache=True)
+def apply_saltation(x, n, f_minus, f_plus, grad):
+    """Phi <- S Phi with S = I + (f+ - f-) grad^T / (grad^T f-), the jump of the fundamental matrix (stored
+    after the state) across a switching surface crossed from field f- to f+. Returns False (and leaves Phi
+    alone) where grad^T f- = 0: a tangential crossing has no saltation matrix."""
+    den = 0.0
+    for i in range(n):
+        den += grad[i] * f_minus[i]
+    if den == 0.0:
+        return False
+    row = np.empty(n)
+    for j in range(n):
+        acc = 0.0
+        for i in range(n):
+            acc += grad[i] * x[n + i * n + j]
+        row[j] = acc / den
+    for i in range(n):
+        df = f_plus[i] - f_minus[i]
+        if df != 0.0:
+            for j in range(n):
+                x[n + i * n + j] += df * row[j]
+    return True
+
+
+@njit(cache=True)
+def _step(x, h, k, modes, fpar, ipar, s, n, m, jac, xnew, err, tmp):
+    """One Dormand-Prince step; ``k[0]`` holds f(x) on entry, ``k[6]`` holds f(xnew) on exit (FSAL)."""
+    plain = s.extension == EXT_NONE
+    for st in range(1, 7):
+        if st < 6:
+            for i in range(m):
+                acc = 0.0
+                for j in range(st):
+                    acc += RK_A[st, j] * k[j, i]
+                tmp[i] = x[i] + h * acc
+        else:
+            for i in range(m):
+                acc = 0.0
+                for j in range(6):
+                    acc += RK_B[j] * k[j, i]
+                xnew[i] = x[i] + h * acc
+                tmp[i] = xnew[i]
+        # The model's field is called directly here, and the extension's in a separate loop below: a second
+        # call taking arrays in this loop defeats numba's reference-count pruning and costs ~40 % of the step.
+        F.chain_field(tmp, modes, fpar, ipar, s.switch, s.eta, s.push, k[st])
+        if not plain:
+            break
+    if not plain:
+        _extended_stages(x, h, k, modes, fpar, ipar, s, n, m, jac, xnew, tmp)
+    for i in range(m):
+        acc = 0.0
+        for j in range(7):
+            acc += RK_E[j] * k[j, i]
+        err[i] = h * acc
+
+
+@njit(cache=True)
+def _extended_stages(x, h, k, modes, fpar, ipar, s, n, m, jac, xnew, tmp):
+    """The stages of a step with an extension (quadratures or the variational equations); stage 1's model
+    part is already in k[1]."""
+    for st in range(1, 7):
+        if st < 6:
+            for i in range(m):
+                acc = 0.0
+                for j in range(st):
+                    acc += RK_A[st, j] * k[j, i]
+                tmp[i] = x[i] + h * acc
+        else:
+            for i in range(m):
+                acc = 0.0
+                for j in range(6):
+                    acc += RK_B[j] * k[j, i]
+                xnew[i] = x[i] + h * acc
+                tmp[i] = xnew[i]
+        if st > 1:
+            F.chain_field(tmp, modes, fpar, ipar, s.switch, s.eta, s.push, k[st])
+        extension_rhs(tmp, modes, fpar, ipar, s, n, jac, k[st])
+
+
+@njit(cache=True)
+def _scalar(kind, c, x, modes, fpar, ipar, s, fd):
+    """The scalar functions whose zeros are located: contact c's switching event (EVENT, EVENT_REL) or its
+    rate (EVENT_RATE), the Poincare section (SECTION), or the rate of the monitored speed (extrema)."""
+    if kind == EVENT or kind == EVENT_REL:
+        return F.event_value(c, modes[c], x, fpar, ipar)
+    if kind == SECTION:
+        return x[s.monitor_index] - s.section_level
+    F.chain_field(x, modes, fpar, ipar, s.switch, s.eta, s.push, fd)
+    if kind == EVENT_RATE:
+        return F.event_rate(c, modes[c], x, fd, fpar, ipar)
+    return fd[s.monitor_index]
+
+
+@njit(cache=True)
+def _illinois(kind, c, x, h, k, m, modes, fpar, ipar, s, hi, g0, g1, xd, fd, lo=0.0):
+    """Illinois regula falsi for the sign change of ``_scalar`` on [lo, hi] (in units of the step) along the
+    dense output. Returns the final bracket (a, b): b lies on the side of g1's sign, past the zero. With
+    ``kind == EVENT_REL`` the function is g(theta) / theta (lo = 0, g(0) = 0, g0 = h dg/dt at 0), which has the
+    sign of g inside the step but does not vanish at its start."""
+    a, b = lo, hi
+    ga, gb = g0, g1
+    side = 0
+    for _ in range(100):
+        if b - a <= 4e-16:
+            break
+        cc = b - gb * (b - a) / (gb - ga)
+        if not (a < cc < b):
+            cc = 0.5 * (a + b)
+        dense(x, h, k, cc, m, xd)
+        gc = _scalar(kind, c, xd, modes, fpar, ipar, s, fd)
+        if kind == EVENT_REL:
+            gc /= cc
+        if (gc > 0) == (ga > 0):
+            a, ga = cc, gc
+            if side == 1:
+                gb *= 0.5
+            side = 1
+        else:
+            b, gb = cc, gc
+            if side == -1:
+                ga *= 0.5
+            side = -1
+        if gc == 0.0:
+            break
+    return a, b
+
+
+@njit(cache=True)
+def _initial_step(x, f0, modes, fpar, ipar, s, n, m, jac, span, tmp, f1):
+    """Hairer-Norsett-Wanner's starting step (II.4), as scipy's select_initial_step."""
+    rtol, atol = s.rtol, s.atol
+    d0 = 0.0
+    d1 = 0.0
+    for i in range(n):
+        sc = atol + rtol * abs(x[i])
+        d0 += (x[i] / sc) ** 2
+        d1 += (f0[i] / sc) ** 2
+    d0 = np.sqrt(d0 / n)
+    d1 = np.sqrt(d1 / n)
+    h0 = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
+    h0 = min(h0, span)
+    for i in range(m):
+        tmp[i] = x[i] + h0 * f0[i]
+    extended_rhs(tmp, modes, fpar, ipar, s, n, jac, f1)
+    d2 = 0.0
+    for i in range(n):
+        sc = atol + rtol * abs(x[i])
+        d2 += ((f1[i] - f0[i]) / sc) ** 2
+    d2 = np.sqrt(d2 / n) / h0
+    if max(d1, d2) <= 1e-15:
+        h1 = max(1e-6, h0 * 1e-3)
+    else:
+        h1 = (0.01 / max(d1, d2)) ** 0.2
+    return min(100 * h0, h1, span)
+
+
+@njit(cache=True)
+def _locate_event(c, x, xnew, h, k, m, modes, fpar, ipar, s, xd, fd):
+    """Where contact ``c`` leaves its mode inside the accepted step [x, xnew] (``k`` its stages, ``k[6]`` the
+    field at xnew): (theta, flag) with theta in [0, 1] on the far side of the surface, or (-1, 0) for none.
+
+    * g > 0 at the start and g < 0 at the end: the sign change, by Illinois.
+    * g > 0 at both ends but dg/dt < 0 at the start and > 0 at the end (grazing inside the step, e.g. a shallow
+      dip of a speed through zero): g's minimum is located (zero of dg/dt); if g is negative there, the event
+      lies between the start and the minimum (flag F_IN_STEP).
+    * g = 0 at the start (a slip mode entered at zero speed, g = mode * omega): g / theta, which tends to
+      h dg/dt > 0 at theta = 0, is used instead of g, so an exit after an arbitrarily short excursion into the
+      mode is found exactly (flag F_SURFACE_EXIT). field.mode_at_zero_speed guarantees
+      dg/dt >= T_s STICK_MARGIN / J > 0 for such a mode. A stuck contact exactly on its limit, g = 0, with
+      dg/dt < 0 leaves at once; with dg/dt = 0 (the stick boundary reached tangentially) it leaves at once
+      unless g turns positive first."""
+    mode = modes[c]
+    g0 = F.event_value(c, mode, x, fpar, ipar)
+    g1 = F.event_value(c, mode, xnew, fpar, ipar)
+    if g0 > 0.0:
+        if g1 < 0.0:
+            return _illinois(EVENT, c, x, h, k, m, modes, fpar, ipar, s, 1.0, g0, g1, xd, fd)[1], 0
+        r0 = F.event_rate(c, mode, x, k[0], fpar, ipar)
+        r1 = F.event_rate(c, mode, xnew, k[6], fpar, ipar)
+        if r0 < 0.0 and r1 > 0.0:
+            ta, tb = _illinois(EVENT_RATE, c, x, h, k, m, modes, fpar, ipar, s, 1.0, r0, r1, xd, fd)
+            tm = 0.5 * (ta + tb)
+            dense(x, h, k, tm, m, xd)
+            gm = F.event_value(c, mode, xd, fpar, ipar)
+            if gm < 0.0:
+                return _illinois(EVENT, c, x, h, k, m, modes, fpar, ipar, s, tm, g0, gm, xd, fd)[1], F_IN_STEP
+        return -1.0, 0
+    if g0 == 0.0:
+        r0 = h * F.event_rate(c, mode, x, k[0], fpar, ipar)
+        if r0 < 0.0:
+            return 0.0, 0
+        if r0 == 0.0:
+            # Tangential at the start (dg/dt = 0 exactly): g may first turn positive inside the step (the mode
+            # is kept) before it crosses; otherwise the exit is immediate.
+            if g1 >= 0.0:
+                return -1.0, 0
+            for j in range(1, 16):
+                dense(x, h, k, j / 16.0, m, xd)
+                gj = F.event_value(c, mode, xd, fpar, ipar)
+                if gj > 0.0:
+                    return _illinois(EVENT, c, x, h, k, m, modes, fpar, ipar, s, 1.0, gj, g1, xd, fd, j / 16.0)[1], 0
+            return 0.0, 0
+        if g1 < 0.0:
+            return (_illinois(EVENT_REL, c, x, h, k, m, modes, fpar, ipar, s, 1.0, r0, g1, xd, fd)[1],
+                    F_SURFACE_EXIT)
+        return -1.0, 0
+    # Outside its mode at the start (not reached by the kernel's own mode choices): leave it at once.
+    return (0.0, 0) if g1 < 0.0 else (-1.0, 0)
+
+
+@njit(cache=True)
+def _apply_event(c, x, modes, fpar, ipar, n, flag, variational, grad, f_minus, f_plus, counters):
+    """Switch contact c out of its mode at state ``x`` (a stuck contact slips in the direction of its applied
+    torque; a slipping one is set to zero speed and sticks or reverses), applying the saltation matrix to the
+    fundamental matrix if ``variational``. Returns (old mode, new mode, flags, cosine)."""
+    old = modes[c]
+    i = ipar[ipar[IP_CONTACT_NODE] + c]
+    F.event_gradient(c, old, x, fpar, ipar, grad)
+    if old == F.STICK:
+        new = F.SLIP_POS if F.applied_torque(i, x, fpar, ipar) > 0 else F.SLIP_NEG
+    else:
+        x[F.omega_index(i, ipar[IP_N_NODES])] = 0.0
+        new = F.mode_at_zero_speed(c, x, fpar, ipar)
+    F.chain_field(x, modes, fpar, ipar, False, 0.0, 0.0, f_minus)
+    # Transversality of the crossing: cosine between grad(g) and the field it arrives with.
+    den = 0.0
+    gg = 0.0
+    ff = 0.0
+    for k in range(n):
+        den += grad[k] * f_minus[k]
+        gg += grad[k] * grad[k]
+        ff += f_minus[k] * f_minus[k]
+    cosine = den / np.sqrt(gg * ff) if gg * ff > 0.0 else 0.0
+    if abs(cosine) <= TANGENTIAL_TOL:
+        flag |= F_TANGENTIAL
+        counters[C_TANGENTIAL] += 1
+    if flag & F_IN_STEP:
+        counters[C_IN_STEP] += 1
+    if flag & F_SURFACE_EXIT:
+        counters[C_SURFACE_EXIT] += 1
+    modes[c] = new
+    if variational:
+        F.chain_field(x, modes, fpar, ipar, False, 0.0, 0.0, f_plus)
+        if not apply_saltation(x, n, f_minus, f_plus, grad):
+            flag |= F_NO_SALTATION
+    return old, new, flag, cosine
+
+
+@njit(cache=True)
+def integrate(fpar, ipar, s, x, modes, t_end, cur, b):
+    """Integrate the chain (``fpar``, ``ipar``) with settings ``s`` from ``cur.t`` to ``t_end``, resumable.
+
+    ``x`` (the extended state of ``s.extension``) and ``modes`` are updated in place; samples, events, monitor
+    records and counters go to the buffers ``b``. Returns (status, cursor). With BUFFER_FULL the caller enlarges
+    the event or record buffers and calls again with the returned cursor."""
+    n = F.n_states(fpar, ipar)
+    m = x.shape[0]
+    ncon = ipar[IP_N_CONTACTS]
+    k = np.empty((7, m))
+    xnew = np.empty(m)
+    err = np.empty(m)
+    tmp = np.empty(m)
+    xd = np.empty(m)
+    fd = np.empty(m)
+    jac = np.empty((n, n))
+    variational = s.extension == EXT_VARIATIONAL
+    grad = np.empty(n)
+    f_minus = np.empty(n)
+    f_plus = np.empty(n)
+    counters = b.counters
+    t_eval, out_y, out_modes = b.t_eval, b.out_y, b.out_modes
+    n_eval = t_eval.shape[0]
+    ev_cap = b.ev_t.shape[0]
+    mon_cap = b.mon_t.shape[0]
+    mi = s.monitor_index
+    level = s.section_level
+    t, h, i_eval, i_ev, i_mon = cur.t, cur.h, cur.i_eval, cur.i_ev, cur.i_mon
+
+    while i_eval < n_eval and t_eval[i_eval] <= t:
+        out_y[i_eval, :] = x
+        for c in range(ncon):
+            out_modes[i_eval, c] = modes[c]
+        i_eval += 1
+
+    extended_rhs(x, modes, fpar, ipar, s, n, jac, k[0])
+    counters[C_RHS] += 1
+    if h <= 0.0:
+        h = _initial_step(x, k[0], modes, fpar, ipar, s, n, m, jac, t_end - t, tmp, fd)
+        counters[C_RHS] += 1
+    h = min(h, s.h_max)
+    zeno_t0 = t
+    zeno_count = 0
+    eps = 2.220446049250313e-16
+    status = DONE
+
+    while t < t_end:
+        if ev_cap - i_ev < ncon + 2 or mon_cap - i_mon < 8:
+            status = BUFFER_FULL
+            break
+        if counters[C_STEPS] >= s.max_steps:
+            status = MAX_STEPS
+            break
+        if h < 16 * eps * max(1.0, abs(t)):
+            status = STEP_UNDERFLOW
+            break
+        last = t + h >= t_end
+        h_try = t_end - t if last else h
+        _step(x, h_try, k, modes, fpar, ipar, s, n, m, jac, xnew, err, tmp)
+        counters[C_RHS] += 6
+        errn = error_norm(x, xnew, err, n, s.rtol, s.atol)
+        if not np.isfinite(errn):
+            counters[C_REJECTED] += 1
+            h = 0.2 * h_try
+            if h < 16 * eps * max(1.0, abs(t)):
+                status = NON_FINITE
+                break
+            continue
+        if errn > 1.0:
+            counters[C_REJECTED] += 1
+            h = h_try * max(0.2, 0.9 * errn ** -0.2)
+            continue
+        counters[C_STEPS] += 1
+
+        # Earliest switching event inside the accepted step.
+        theta_end = 1.0
+        event_contact = -1
+        event_flag = 0
+        if not s.switch:
+            for c in range(ncon):
+                th, fl = _locate_event(c, x, xnew, h_try, k, m, modes, fpar, ipar, s, xd, fd)
+                if th >= 0.0 and (th < theta_end or event_contact < 0):
+                    theta_end = th
+                    event_contact = c
+                    event_flag = fl
+        if event_contact >= 0:
+            dense(x, h_try, k, theta_end, m, xnew)
+            t_new = t + theta_end * h_try
+        else:
+            t_new = t_end if last else t + h_try
+
+        # Dense samples on (t, t_new].
+        while i_eval < n_eval and t_eval[i_eval] <= t_new:
+            dense(x, h_try, k, (t_eval[i_eval] - t) / h_try, m, xd)
+            out_y[i_eval, :] = xd
+            for c in range(ncon):
+                out_modes[i_eval, c] = F.switch_mode(c, xd, fpar, ipar, s.eta) if s.switch else modes[c]
+            i_eval += 1
+
+        # Monitors on [t, t_new]: the Poincare section (upward) and extrema of the monitored speed.
+        if theta_end > 0.0:
+            s0 = x[mi] - level
+            s1 = xnew[mi] - level
+            if s0 < 0.0 and s1 >= 0.0:
+                ta, tb = _illinois(SECTION, 0, x, h_try, k, m, modes, fpar, ipar, s, theta_end, s0, s1, xd, fd)
+                th = 0.5 * (ta + tb)
+                dense(x, h_try, k, th, m, xd)
+                b.mon_t[i_mon] = t + th * h_try
+                b.mon_kind[i_mon] = SECTION
+                b.mon_x[i_mon, :] = xd
+                i_mon += 1
+            a0 = k[0, mi]
+            if event_contact >= 0:
+                F.chain_field(xnew, modes, fpar, ipar, s.switch, s.eta, s.push, fd)
+                counters[C_RHS] += 1
+                a1 = fd[mi]
+            else:
+                a1 = k[6, mi]
+            if (a0 > 0.0 and a1 <= 0.0) or (a0 < 0.0 and a1 >= 0.0):
+                ta, tb = _illinois(SPEED_MAX, 0, x, h_try, k, m, modes, fpar, ipar, s, theta_end, a0, a1, xd, fd)
+                th = 0.5 * (ta + tb)
+                dense(x, h_try, k, th, m, xd)
+                if not s.switch or abs(xd[mi]) > s.eta:
+                    b.mon_t[i_mon] = t + th * h_try
+                    b.mon_kind[i_mon] = SPEED_MAX if a0 > 0.0 else SPEED_MIN
+                    b.mon_x[i_mon, :] = xd
+                    i_mon += 1
+
+        t = t_new
+        for i in range(m):
+            x[i] = xnew[i]
+
+        if event_contact >= 0:
+            # Apply the event, then any simultaneous one at another contact: one outside its mode too, or on its
+            # surface and leaving it (not a mode it entered on its surface and is moving into).
+            for step in range(ncon):
+                c = event_contact if step == 0 else (step - 1 if step - 1 < event_contact else step)
+                if step > 0:
+                    gd = F.event_value(c, modes[c], x, fpar, ipar)
+                    if gd > 0.0:
+                        continue
+                    if gd == 0.0:
+                        F.chain_field(x, modes, fpar, ipar, False, 0.0, 0.0, f_minus)
+                        if F.event_rate(c, modes[c], x, f_minus, fpar, ipar) > 0.0:
+                            continue
+                old, new, flag, cosine = _apply_event(c, x, modes, fpar, ipar, n,
+                                                      event_flag if step == 0 else 0, variational, grad,
+                                                      f_minus, f_plus, counters)
+                b.ev_t[i_ev] = t
+                b.ev_contact[i_ev] = c
+                b.ev_from[i_ev] = old
+                b.ev_to[i_ev] = new
+                b.ev_x[i_ev, :] = x
+                b.ev_flag[i_ev] = flag
+                b.ev_cos[i_ev] = cosine
+                i_ev += 1
+                counters[C_EVENTS] += 1
+            if t - zeno_t0 > 1e-9 * max(1.0, abs(t)):
+                zeno_t0 = t
+                zeno_count = 0
+            else:
+                zeno_count += 1
+                if zeno_count > ZENO_EVENTS:
+                    status = ZENO
+                    break
+            extended_rhs(x, modes, fpar, ipar, s, n, jac, k[0])
+            counters[C_RHS] += 1
+        else:
+            if s.switch:
+                for c in range(ncon):
+                    new = F.switch_mode(c, x, fpar, ipar, s.eta)
+                    if new != modes[c]:
+                        b.ev_t[i_ev] = t
+                        b.ev_contact[i_ev] = c
+                        b.ev_from[i_ev] = modes[c]
+                        b.ev_to[i_ev] = new
+                        b.ev_x[i_ev, :] = x
+                        b.ev_flag[i_ev] = 0
+                        b.ev_cos[i_ev] = np.nan
+                        i_ev += 1
+                        counters[C_EVENTS] += 1
+                        modes[c] = new
+            for i in range(m):
+                k[0, i] = k[6, i]
+        factor = 10.0 if errn == 0.0 else min(10.0, max(0.2, 0.9 * errn ** -0.2))
+        h = min(h_try * factor, s.h_max)
+    return status, Cursor(t, h, i_eval, i_ev, i_mon)

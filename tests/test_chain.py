@@ -321,3 +321,24 @@ def test_invalid_model_files_are_refused(case):
 def test_invalid_parts_are_refused(make):
     with pytest.raises(ParameterError):
         make()
+
+
+def test_rig_parameter_paths_name_the_rig_parameters():
+    """Every path of RIG_PARAMETER_PATHS names, in the rig's chain, the value of the rig parameter it maps to."""
+    from drillnes.continuation import Problem
+    from drillnes.model import RIG_PARAMETER_PATHS
+
+    model = preset(nes="set1").with_params(k_lin=0.01)
+    chain = Chain.from_model(model, u_c=1.7)
+    values = {**model.to_dict()["drillstring"], **model.to_dict()["nes"], "u": 1.7}
+    for path, name in RIG_PARAMETER_PATHS.items():
+        head, _, leaf = path.rpartition(".")
+        part = chain
+        for step in head.split("."):
+            kind, _, index = step.partition("[")
+            part = getattr(part, {"node": "nodes", "absorber": "absorbers", "spring": "springs",
+                                  "friction": "contact"}.get(kind, kind))
+            if index:
+                part = part[int(index.rstrip("]"))]
+        assert getattr(part, leaf) == values[name], path
+        assert Problem(model, path).param == name

@@ -9,6 +9,7 @@ from drillnes import preset
 from drillnes import equilibria as eq
 from drillnes.integrate import vector_field
 from drillnes.study import linear_criteria
+import paper_laws
 
 
 
@@ -139,7 +140,7 @@ def test_a_real_crossing_where_the_equilibrium_curve_folds_is_not_a_hopf_point()
     for c in folds:
         assert c["frequency_hz"] == 0.0 and c["eigenvalue"][1] == 0.0
         # a fold of the equilibrium curve: du/dw = (b_u + T_cl'(w)) / k_m = 0
-        assert abs(d.b_u + float(d.lower_friction_slope(c["omega"]))) < 1e-9
+        assert abs(d.b_u + float(paper_laws.lower_friction_slope(d, c["omega"]))) < 1e-9
         assert c["direction"] == "stays unstable"  # the complex pair is unstable there already
     assert all(c["type"] != "fold" for c in eq.stability_changes(preset()))
 
@@ -156,4 +157,4 @@ def test_all_slipping_equilibria():
     speeds = eq.slipping_equilibrium_speeds(steep, 2.0)
     assert len(speeds) == 2 and speeds[0] < speeds[1]
     for w in speeds:
-        assert d.k_m * 2.0 == pytest.approx(d.T_su + d.b_u * w + float(d.lower_friction_magnitude(w)), rel=1e-10)
+        assert d.k_m * 2.0 == pytest.approx(d.T_su + d.b_u * w + float(paper_laws.lower_friction(d, w)), rel=1e-10)

@@ -18,6 +18,7 @@ from typer.testing import CliRunner
 from drillnes import preset
 from drillnes.cli import app
 from drillnes.model import U_RANGE, ParameterError
+import paper_laws
 
 
 
@@ -190,7 +191,7 @@ def test_equilibrium_continuation_starts_on_the_fast_branch_beside_the_stuck_set
     for p in (branch.points[0], branch.points[-1]):
         m = preset().with_params(T_sl=p["param"])
         w = p["omega"]
-        torque = m.drillstring.T_su + m.drillstring.b_u * w + float(m.drillstring.lower_friction_magnitude(w))
+        torque = m.drillstring.T_su + m.drillstring.b_u * w + float(paper_laws.lower_friction(m.drillstring, w))
         assert d.k_m * 2.0 == pytest.approx(torque, rel=1e-8)
         assert w > 1.0
     assert branch.points[0]["param"] == pytest.approx(10.0)

@@ -6,6 +6,7 @@ import pytest
 from drillnes.integrate import vector_field
 from drillnes.io import load_model, model_to_toml, save_model
 from drillnes.model import NES, DrillString, Model, ParameterError, nes_from_spec, preset
+import paper_laws
 
 
 def test_table2_values_and_total_inertia():
@@ -28,14 +29,14 @@ def test_nes_presets_match_tables_3_and_7():
 
 def test_friction_laws_eqs_4_5():
     d = DrillString()
-    assert d.upper_friction_magnitude(0.0) == d.T_su
-    assert d.lower_friction_magnitude(0.0) == pytest.approx(d.T_sl)
+    assert paper_laws.upper_friction(d, 0.0) == d.T_su
+    assert paper_laws.lower_friction(d, 0.0) == pytest.approx(d.T_sl)
     # Far above the Stribeck velocity the lower friction is Coulomb plus viscous.
-    assert d.lower_friction_magnitude(50.0) == pytest.approx(d.T_cbl + d.b_l * 50.0, rel=1e-12)
+    assert paper_laws.lower_friction(d, 50.0) == pytest.approx(d.T_cbl + d.b_l * 50.0, rel=1e-12)
     w = 1.3
     h = 1e-6
-    fd = (d.lower_friction_magnitude(w + h) - d.lower_friction_magnitude(w - h)) / (2 * h)
-    assert d.lower_friction_slope(w) == pytest.approx(fd, rel=1e-7)
+    fd = (paper_laws.lower_friction(d, w + h) - paper_laws.lower_friction(d, w - h)) / (2 * h)
+    assert paper_laws.lower_friction_slope(d, w) == pytest.approx(fd, rel=1e-7)
 
 
 @pytest.mark.parametrize("bad", [dict(J_u=0.0), dict(J_l=-1.0), dict(k_theta=0.0), dict(T_sl=math.nan),
@@ -61,10 +62,10 @@ def test_equations_of_motion_in_slip_match_eqs_1_and_12():
     u = 1.7
     x = np.array([-0.8, 2.5, 3.1, 0.3, 2.0])
     f = vector_field(m, u, x, (1, 1))
-    tcl = d.lower_friction_magnitude(x[2])
+    tcl = paper_laws.lower_friction(d, x[2])
     nes_torque = n.k_nl * x[3] ** 3 + n.c_a * (x[4] - x[2])
     assert f[0] == pytest.approx(x[2] - x[1])
-    assert f[1] == pytest.approx((d.k_m * u + d.k_theta * x[0] - d.upper_friction_magnitude(x[1])) / d.J_u)
+    assert f[1] == pytest.approx((d.k_m * u + d.k_theta * x[0] - paper_laws.upper_friction(d, x[1])) / d.J_u)
     assert f[2] == pytest.approx((-d.k_theta * x[0] + nes_torque - tcl) / d.J_l)
     assert f[3] == pytest.approx(x[4] - x[2])
     assert f[4] == pytest.approx(-nes_torque / n.J_add)

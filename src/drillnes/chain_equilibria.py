@@ -1,19 +1,8 @@
 """Equilibria of a torsional chain's inclusion in which every node turns (all contacts slipping), their linear
-stability, and the Hopf points in the drive parameter.
+stability, and the Hopf points in the drive parameter. The balance itself (load, drive parameter of a speed, the
+equilibrium state) is drillnes.physics.balance's; what follows it here is taken from there.
 
-In such an equilibrium every node turns at one speed w > 0 (no spring changes its twist), each absorber rides
-its node unstretched (alpha_a = 0, omega_a = w), and the drive balances the load
-
-    L(w) = sum_c T_c(w) + sum_i d_i w,          T_c(w) = T_level,c(w) + b_c w  (the slip law at w > 0),
-
-while spring i carries what lies below it: k_i alpha[i+1] = -sum_{j > i} (T_j(w) + d_j w). The drive
-parameter of the equilibrium of speed w is explicit:
-
-* ``voltage``: u = L(w) / k_m;    ``torque``: torque = L(w);
-* ``pi``: omega_ref = w when k_i > 0 (the integrator holds z = L(w) / k_i, so the speed error vanishes);
-  with k_i = 0, omega_ref = w + L(w) / k_p (a proportional loop keeps a speed offset).
-
-So the branch is parametrised by w, as drillnes.equilibria does for the paper's rig. Its stability comes from
+The branch is parametrised by its speed w, as drillnes.equilibria does for the paper's rig. Its stability comes from
 the Jacobian of drillnes.physics.field (all contacts in slip +1); an absorber without a linear spring adds an
 exactly neutral eigenvalue (its column is zero at alpha_a = 0), which is removed as in drillnes.equilibria.
 """
@@ -21,14 +10,13 @@ exactly neutral eigenvalue (its column is zero at alpha_a = 0), which is removed
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
 
 import numpy as np
 from scipy.optimize import brentq
 
-from .model import ParameterError
 from .physics import Chain
 from .physics import field as F
+from .physics.balance import all_slip_speeds, equilibrium_state, parameter_of_speed
 
 
 @dataclass(frozen=True)
@@ -45,61 +33,6 @@ class ChainEquilibrium:
     @property
     def max_real(self) -> float:
         return float(np.max(self.eigenvalues.real)) if self.eigenvalues.size else -np.inf
-
-
-def _contact_torque(chain: Chain, i: int, w: float) -> float:
-    ct = chain.nodes[i].contact
-    if ct is None:
-        return 0.0
-    level = ct.T_c
-    if ct.law == "stribeck":
-        level += (ct.T_s - ct.T_c) * np.exp(-((w / ct.omega_s) ** ct.delta))
-    return level + ct.b * w
-
-
-def node_loads(chain: Chain, w: float) -> np.ndarray:
-    """Torque each node needs at speed w > 0 to keep turning: its contact's slip torque and its damping [N m]."""
-    return np.array([_contact_torque(chain, i, w) + nd.d * w for i, nd in enumerate(chain.nodes)])
-
-
-def load_torque(chain: Chain, w):
-    """L(w): the drive torque that holds every node at speed w > 0 [N m] (w may be an array)."""
-    return sum(_contact_torque(chain, i, w) + nd.d * w for i, nd in enumerate(chain.nodes))
-
-
-def parameter_of_speed(chain: Chain, w):
-    """The drive parameter (Drive.parameter) whose all-slip equilibrium turns at speed w > 0 (w may be an
-    array)."""
-    dr = chain.drive
-    load = load_torque(chain, w)
-    if dr.kind == "voltage":
-        return load / dr.k_m
-    if dr.kind == "torque":
-        return load
-    if dr.k_i > 0:
-        return w + 0.0 * load
-    if dr.k_p == 0:
-        raise ParameterError("a pi drive with k_p = k_i = 0 applies no torque")
-    return w + load / dr.k_p
-
-
-def equilibrium_state(chain: Chain, w: float) -> np.ndarray:
-    """The state of the all-slip equilibrium of speed w (layout of drillnes.physics.chain)."""
-    n = chain.n_nodes
-    x = np.zeros(chain.n_states)
-    below = np.cumsum(node_loads(chain, w)[::-1])[::-1]     # below[i] = sum_{j >= i} load_j
-    for i in range(1, n):
-        x[i - 1] = -below[i] / chain.springs[i - 1].k
-    x[n - 1:2 * n - 1] = w
-    for j in range(len(chain.absorbers)):
-        x[2 * n + 2 * j] = w
-    dr = chain.drive
-    if dr.kind == "pi":
-        z = 2 * n - 1 + 2 * len(chain.absorbers)
-        x[z] = load_torque(chain, w) / dr.k_i if dr.k_i > 0 else 0.0
-        if dr.tau_ref > 0:
-            x[z + 1] = parameter_of_speed(chain, w)
-    return x
 
 
 def _deciding(chain: Chain) -> list[int]:
@@ -126,25 +59,6 @@ def equilibrium_at_speed(chain: Chain, w: float) -> ChainEquilibrium:
     eig = np.linalg.eigvals(jacobian(at, x)[np.ix_(keep, keep)])
     return ChainEquilibrium(parameter_of_speed(chain, w), float(w), x, eig, at.n_states - len(keep),
                             bool(np.max(eig.real) < 0))
-
-
-def all_slip_speeds(chain: Chain, w_max: float = 1e3) -> list[float]:
-    """Every speed 0 < w <= w_max of an all-slip equilibrium at the chain's drive parameter, ascending."""
-    dr = chain.drive
-    target = getattr(dr, dr.parameter)
-    if dr.kind == "pi" and dr.k_i > 0:
-        return [float(target)] if 0 < target <= w_max else []
-    return list(_speeds(chain, float(target), float(w_max)))
-
-
-@lru_cache(maxsize=1024)
-def _speeds(chain: Chain, target: float, w_max: float) -> tuple[float, ...]:
-    ws = np.geomspace(1e-9, w_max, 2000)
-    r = parameter_of_speed(chain, ws) - target
-    out = []
-    for i in np.nonzero(np.sign(r[:-1]) * np.sign(r[1:]) < 0)[0]:
-        out.append(float(brentq(lambda w: parameter_of_speed(chain, w) - target, ws[i], ws[i + 1], xtol=1e-15)))
-    return tuple(out)
 
 
 def all_slip_equilibrium(chain: Chain) -> ChainEquilibrium | None:

@@ -20,9 +20,11 @@ import typer
 
 from . import __version__, progress
 from .continuation import TruncatedBranchError
-from .integrate import IntegrationError, SolverSettings, check_memory, simulate as _simulate, trajectory_memory
+from .integrate import (IntegrationError, SolverSettings, as_chain, check_memory, simulate as _simulate,
+                        trajectory_memory)
 from .model import NES_PRESETS, U_RANGE, Model, ParameterError, SetupError, check_voltage, nes_from_spec, preset
 from .periodic import ShootingError
+from .physics import Chain
 
 NES_PRESETS_SET3 = NES_PRESETS["set3"]
 
@@ -117,13 +119,39 @@ def _errors(fn):
     return wrapper
 
 
-def _model(nes: Optional[str], model_file: Optional[Path]) -> Model:
+#: Commands that take any torsional chain from a model file; the others still need the paper's rig.
+CHAIN_COMMANDS = ("simulate", "periodic", "equilibria")
+
+
+def _model(nes: Optional[str], model_file: Optional[Path], chains: bool = False):
+    """The model of --nes / --model: a Model (the paper's rig, also when a chain file describes it), or, for
+    commands that take one (``chains``), a general Chain."""
     if model_file is not None:
         from .io import load_model
 
         m = load_model(model_file)
+        if isinstance(m, Chain):
+            if not chains:
+                raise CliError(f"{model_file} is a general chain; so far only {', '.join(CHAIN_COMMANDS)} take "
+                               "one (the other commands need the paper's rig: [drillstring] / [nes])")
+            if nes is not None:
+                raise CliError("--nes applies to the paper's rig; put absorbers into the chain file ([[absorber]])")
+            return m
         return m if nes is None else Model(m.drillstring, nes_from_spec(nes))
     return preset("tue", nes)
+
+
+def _drive_value(m, u: Optional[float], default: float = 2.0) -> Optional[float]:
+    """The drive parameter a run is made at: --u (a voltage) for the paper's rig and voltage-driven chains;
+    a chain's own value from its file when --u is not given."""
+    if isinstance(m, Model):
+        return _voltage(default if u is None else u)
+    if u is None:
+        return None
+    if m.drive.kind != "voltage":
+        raise CliError(f"--u sets a voltage drive; this chain's drive is {m.drive.kind}: set drive."
+                       f"{m.drive.parameter} in its model file")
+    return _voltage(u)
 
 
 def _floats(text: Optional[str], what: str) -> Optional[list[float]]:
@@ -193,9 +221,12 @@ def _check_memory(need: float, t_end: float, advice: str) -> None:
     check_memory(need, f"--t-end {t_end:g} s", advice)
 
 
-def _check_simulation_memory(model: Model, t_end: float, dt: float, runs: int = 1, extra_per_sample: float = 0.0):
+def _check_simulation_memory(model, t_end: float, dt: float, runs: int = 1, extra_per_sample: float = 0.0):
     samples = math.floor(t_end / dt) + 1
-    need = runs * (trajectory_memory(model.n_states, t_end, samples) + samples * extra_per_sample)
+    chain = as_chain(model)
+    nc, na = len(chain.contact_nodes), len(chain.absorbers)
+    need = runs * (trajectory_memory(model.n_states, t_end, samples, True, 3 + nc + na, nc)
+                   + samples * extra_per_sample)
     _check_memory(need, t_end, "shorten --t-end or raise --dt")
 
 
@@ -233,6 +264,8 @@ NES_HELP = "NES: none, init, set1, set2, set3, or K,J,C (k_nl [N m/rad^3], J_add
 U_HELP = f"in [{U_RANGE[0]:g}, {U_RANGE[1]:g}] V, the range of every command (see drillnes.model.U_RANGE)"
 # Options shared by several commands.
 VoltageOption = Annotated[float, typer.Option("--u", help=f"input voltage u_c [V], {U_HELP}")]
+DriveOption = Annotated[Optional[float], typer.Option(
+    "--u", help=f"input voltage u_c [V], {U_HELP}; default 2 V for the paper's rig, a chain file's own drive")]
 NesOption = Annotated[Optional[str], typer.Option("--nes", help=NES_HELP)]
 ModelOption = Annotated[Optional[Path], typer.Option("--model", help="model TOML file")]
 JsonOption = Annotated[bool, typer.Option("--json", help="print one JSON object")]
@@ -241,7 +274,7 @@ JsonOption = Annotated[bool, typer.Option("--json", help="print one JSON object"
 @app.command()
 @_errors
 def simulate(
-    u: VoltageOption = 2.0,
+    u: DriveOption = None,
     nes: NesOption = None,
     model: ModelOption = None,
     x0: Optional[str] = typer.Option(None, "--x0", help="initial state, comma-separated (default: rest)"),
@@ -255,11 +288,11 @@ def simulate(
     plot: Optional[Path] = typer.Option(None, "--plot", help="write a time-series figure (PNG/SVG/PDF)"),
     as_json: JsonOption = False,
 ):
-    """Simulate from x0 at constant voltage and classify the steady state."""
+    """Simulate from x0 at constant voltage (or a chain's drive) and classify the bit's steady state."""
     from .steady import classify
 
-    m = _model(nes, model)
-    u = _voltage(u)
+    m = _model(nes, model, chains=True)
+    u = _drive_value(m, u)
     if not (math.isfinite(t_end) and t_end > 0):
         raise CliError(f"--t-end must be > 0, got {t_end}")
     if not (math.isfinite(dt) and dt > 0):
@@ -278,19 +311,29 @@ def simulate(
     if plot is not None:
         from . import plots
 
-        label = "no NES" if m.nes is None else "with NES"
-        plots.save(plots.time_series([traj], [label]), plot)
-    result = {"u_c": u, "nes": m.to_dict().get("nes"), "method": method, "steady": steady.to_dict(),
-              "final_state": traj.final_state, "state_layout": list(m.state_names), "stats": traj.stats,
-              "solver": settings.attrs()}
+        if isinstance(m, Model):
+            plots.save(plots.time_series([traj], ["no NES" if m.nes is None else "with NES"]), plot)
+        else:
+            plots.save(plots.chain_time_series(traj), plot)
+    if isinstance(m, Model):
+        head = {"u_c": u, "nes": m.to_dict().get("nes")}
+        title = f"u_c = {u:g} V, {'no NES' if m.nes is None else 'NES ' + str(m.to_dict()['nes'])}"
+        bit, who = "omega_l", "lower disc"
+    else:
+        param = m.drive.parameter
+        head = {"drive": m.drive.kind, param: traj.u_c, "n_nodes": m.n_nodes, "absorbers": len(m.absorbers)}
+        title = f"{m.n_nodes}-node chain, {m.drive.kind} drive, {param} = {traj.u_c:g}"
+        bit, who = f"omega[{m.n_nodes - 1}] (the bit)", "bit"
+    result = {**head, "method": method, "steady": steady.to_dict(), "final_state": traj.final_state,
+              "state_layout": list(m.state_names), "stats": traj.stats, "solver": settings.attrs()}
     if as_json:
         _print_json(result)
     else:
         s = steady
-        typer.echo(f"u_c = {u:g} V, {'no NES' if m.nes is None else 'NES ' + str(m.to_dict()['nes'])}")
+        typer.echo(title)
         typer.echo(f"steady state: {s.kind}" + (f", period {s.period:.9g} s" if s.period else ""))
-        typer.echo(f"omega_l over the tail: [{s.wl_min:.9g}, {s.wl_max:.9g}] rad/s, "
-                   f"lower disc stuck {100 * s.stick_fraction:.2f} % of the time")
+        typer.echo(f"{bit} over the tail: [{s.wl_min:.9g}, {s.wl_max:.9g}] rad/s, "
+                   f"{who} stuck {100 * s.stick_fraction:.2f} % of the time")
         typer.echo(f"final state ({', '.join(m.state_names)}): {np.array2string(traj.final_state, precision=8)}")
         st = traj.stats
         typer.echo(f"{st['steps']} steps, {st['rhs_evals']} rhs evaluations, {st['events']} events, "
@@ -344,10 +387,14 @@ def equilibria(
     plot: Optional[Path] = typer.Option(None, "--plot", help="write the equilibrium branch figure"),
     as_json: JsonOption = False,
 ):
-    """Equilibria of the algebraic inclusion over [u_min, u_max], their stability and the Hopf points."""
+    """Equilibria of the algebraic inclusion over [u_min, u_max], their stability and the Hopf points (a chain
+    file: its all-slip equilibrium at the file's drive parameter and the Hopf points in that parameter)."""
     from . import equilibria as eq
 
-    m = _model(nes, model)
+    m = _model(nes, model, chains=True)
+    if isinstance(m, Chain):
+        _chain_equilibria(m, as_json)
+        return
     u_min, u_max = _voltage(u_min, "--u-min"), _voltage(u_max, "--u-max")
     if n < 2:
         raise CliError(f"--n must be >= 2, got {n}")
@@ -374,10 +421,32 @@ def equilibria(
             typer.echo(f"note: {neutral}")
 
 
+def _chain_equilibria(chain: Chain, as_json: bool) -> None:
+    from .chain_equilibria import all_slip_equilibrium, hopf_points
+
+    param = chain.drive.parameter
+    e = all_slip_equilibrium(chain)
+    hopf = hopf_points(chain)
+    here = None if e is None else {"speed": e.speed, "state": e.state, "stable": e.stable, "max_real": e.max_real,
+                                   "neutral_eigenvalues": e.neutral}
+    if as_json:
+        _print_json({"drive": chain.drive.kind, "parameter": param, param: getattr(chain.drive, param),
+                     "state_layout": list(chain.state_names), "all_slip_equilibrium": here, "hopf_points": hopf})
+        return
+    if e is None:
+        typer.echo(f"no all-slip equilibrium at {param} = {getattr(chain.drive, param):g}")
+    else:
+        typer.echo(f"all-slip equilibrium at {param} = {getattr(chain.drive, param):g}: every node at "
+                   f"{e.speed:.8g} rad/s, {'stable' if e.stable else 'unstable'} (max Re = {e.max_real:.3g} 1/s)")
+    for h in hopf:
+        typer.echo(f"Hopf point at {param} = {h['parameter']:.10g} (speed {h['speed']:.8g} rad/s, "
+                   f"{h['frequency']:.6g} Hz), {h['direction']}")
+
+
 @app.command()
 @_errors
 def periodic(
-    u: VoltageOption = 2.0,
+    u: DriveOption = None,
     nes: NesOption = None,
     model: ModelOption = None,
     x0: Optional[str] = typer.Option(None, "--x0", help="guess of a state on the orbit (default: seed by a "
@@ -388,8 +457,8 @@ def periodic(
     """Find a periodic orbit by shooting; Floquet multipliers from the saltation-based monodromy."""
     from .periodic import ShootingError, find_periodic_orbit, shoot
 
-    m = _model(nes, model)
-    u = _voltage(u)
+    m = _model(nes, model, chains=True)
+    u = _drive_value(m, u)
     guess = _floats(x0, "--x0")
     if (guess is None) != (period is None):
         raise CliError("give both --x0 and --period as a guess, or neither")
@@ -398,14 +467,16 @@ def periodic(
     except ShootingError as exc:
         raise CliError(str(exc)) from None
     mult = [float(z.real) if abs(z.imag) < 1e-14 else [float(z.real), float(z.imag)] for z in orbit.multipliers]
-    result = {"u_c": u, "period": orbit.period, "x0": orbit.x0, "state_layout": list(m.state_names),
+    head = {"u_c": u} if isinstance(m, Model) else {"drive": m.drive.kind, m.drive.parameter: orbit.u_c}
+    result = {**head, "period": orbit.period, "x0": orbit.x0, "state_layout": list(m.state_names),
               "multipliers": mult, "stable": orbit.stable, "newton_iterations": orbit.newton_iterations,
               "residual": orbit.residual, "wl_min": orbit.wl_min, "wl_max": orbit.wl_max,
               "stick_fraction": orbit.stick_fraction, "section_level": orbit.level}
     if as_json:
         _print_json(result)
     else:
-        typer.echo(f"periodic orbit at u_c = {u:g} V: period {orbit.period:.10g} s, omega_l in "
+        at = f"u_c = {u:g} V" if isinstance(m, Model) else f"{m.drive.parameter} = {orbit.u_c:g}"
+        typer.echo(f"periodic orbit at {at}: period {orbit.period:.10g} s, bit speed in "
                    f"[{orbit.wl_min:.8g}, {orbit.wl_max:.8g}] rad/s, stuck {100 * orbit.stick_fraction:.2f} %")
         typer.echo(f"Floquet multipliers: {np.array2string(orbit.multipliers, precision=6)} -> "
                    f"{'stable' if orbit.stable else 'unstable'}")
@@ -445,8 +516,9 @@ def _diagram_json(diagram) -> dict:
 def bifurcation(
     nes: NesOption = None,
     model: ModelOption = None,
-    param: str = typer.Option("u", "--param", help="continuation parameter: u, or a model parameter "
-                                                    "(k_nl, J_add, c_a, T_sl, ...)"),
+    param: str = typer.Option("u", "--param", help="continuation parameter: u, a model parameter (k_nl, J_add, "
+                                                    "c_a, T_sl, ...) or its path (drive.u, absorber[0].k_nl, "
+                                                    "node[1].friction.T_s, spring[0].k, ...)"),
     lam_range: Optional[str] = typer.Option(None, "--range", help="A,B: parameter range (default 0,4.2 for u)"),
     u: float = typer.Option(2.0, "--u", help="fixed input voltage [V] when --param is not u"),
     seeds: Optional[str] = typer.Option(None, "--seeds", help="parameter values where a simulation from rest "
@@ -484,6 +556,7 @@ def bifurcation(
     settings = ContinuationSettings(**cont)
     m = _model(nes, model)
     prob = Problem(m, param, _voltage(u))
+    param = prob.param
     if lam_range is None:
         if param != "u":
             raise CliError("--range is required when --param is not u")

@@ -50,7 +50,7 @@ from scipy.optimize import brentq
 
 from . import equilibria as eq
 from .integrate import IntegrationError, SolverSettings, flow_with_monodromy, simulate, vector_field
-from .model import DRILLSTRING_PARAMS, NES_PARAMS, OMEGA_L, Model, ParameterError
+from .model import DRILLSTRING_PARAMS, NES_PARAMS, OMEGA_L, RIG_PARAMETER_PATHS, Model, ParameterError
 from .periodic import ShootingError, poincare_multipliers, trivial_multiplier
 
 PARAMETERS = ("u",) + tuple(DRILLSTRING_PARAMS) + tuple(NES_PARAMS)
@@ -88,8 +88,11 @@ class Problem:
     u_c: float = 2.0
 
     def __post_init__(self):
+        # A parameter may be named by its path in the general chain (drive.u, node[1].friction.T_s, ...).
+        object.__setattr__(self, "param", RIG_PARAMETER_PATHS.get(self.param, self.param))
         if self.param not in PARAMETERS:
-            raise ParameterError(f"unknown continuation parameter {self.param!r}; use one of {', '.join(PARAMETERS)}")
+            raise ParameterError(f"unknown continuation parameter {self.param!r}; use one of {', '.join(PARAMETERS)}"
+                                 f" or a path: {', '.join(RIG_PARAMETER_PATHS)}")
         if self.param in NES_PARAMS and self.model.nes is None:
             raise ParameterError(f"parameter {self.param} needs a model with an NES")
 
@@ -222,8 +225,7 @@ def _branch_end(branch: Branch, param: str, where: float, **extra) -> dict:
 
 def _equilibrium_residual(prob: Problem, w: float, lam: float) -> float:
     model, u = prob.at(lam)
-    d = model.drillstring
-    return d.k_m * u - float(d.upper_friction_magnitude(w)) - float(d.lower_friction_magnitude(w))
+    return model.drillstring.k_m * (u - eq.voltage_of_speed(model, w))
 
 
 def continue_equilibria(prob: Problem, lam_range: tuple[float, float],
@@ -260,8 +262,8 @@ def continue_equilibria(prob: Problem, lam_range: tuple[float, float],
         model, u = prob.at(z[1] * scale)
         eig = eq.deciding_eigenvalues(model, z[0])
         re = float(np.max(eig.real))
-        branch.points.append({"param": z[1] * scale, "omega": z[0], "alpha": -float(
-            model.drillstring.lower_friction_magnitude(z[0])) / model.drillstring.k_theta, "stable": re < 0,
+        branch.points.append({"param": z[1] * scale, "omega": z[0], "alpha": eq.twist_of_speed(model, z[0]),
+            "stable": re < 0,
             "max_real": re, "n_unstable": int(np.sum(eig.real > 0)), "tangent_param": float(tau[1]),
             "jacobian": eq.jacobian(model, z[0])})
         if len(branch.points) > 1:

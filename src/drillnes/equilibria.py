@@ -26,7 +26,10 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq
 
+from .integrate import as_chain, packed_at
 from .model import Model, ParameterError
+from .physics import balance
+from .physics.field import chain_jacobian
 
 
 @dataclass(frozen=True)
@@ -54,9 +57,13 @@ def stuck_voltage(model: Model) -> float:
 
 
 def voltage_of_speed(model: Model, w):
-    """Input voltage whose slipping equilibrium has speed w > 0 [V]."""
-    d = model.drillstring
-    return (d.upper_friction_magnitude(w) + d.lower_friction_magnitude(w)) / d.k_m
+    """Input voltage whose slipping equilibrium has speed w > 0 [V] (w may be an array)."""
+    return balance.parameter_of_speed(as_chain(model), w)
+
+
+def twist_of_speed(model: Model, w: float) -> float:
+    """The spring's twist alpha in the slipping equilibrium of speed w > 0 [rad]: -T_cl(w) / k_theta."""
+    return float(balance.equilibrium_state(as_chain(model), w)[0])
 
 
 def slipping_equilibrium_speed(model: Model, u_c: float) -> float | None:
@@ -87,22 +94,12 @@ def slipping_equilibrium_speeds(model: Model, u_c: float, w_max: float = 1e3) ->
 
 
 def jacobian(model: Model, w: float) -> np.ndarray:
-    """Jacobian of the vector field at the slipping equilibrium of speed w > 0 (full model layout)."""
-    d = model.drillstring
-    dTl = float(d.lower_friction_slope(abs(w)))
-    n = model.n_states
-    jac = np.zeros((n, n))
-    jac[0, 1], jac[0, 2] = -1.0, 1.0
-    jac[1, 0], jac[1, 1] = d.k_theta / d.J_u, -d.b_u / d.J_u
-    jac[2, 0], jac[2, 2] = -d.k_theta / d.J_l, -dTl / d.J_l
-    if model.nes is not None:
-        c, ja = model.nes.c_a, model.nes.J_add
-        # d/d alpha_a of k_nl alpha_a^3 is 0 at alpha_a = 0: without a linear spring, the neutral direction.
-        kl = model.nes.k_lin
-        jac[2, 2] -= c / d.J_l
-        jac[2, 3], jac[2, 4] = kl / d.J_l, c / d.J_l
-        jac[3, 2], jac[3, 4] = -1.0, 1.0
-        jac[4, 2], jac[4, 3], jac[4, 4] = c / ja, -kl / ja, -c / ja
+    """Jacobian of the vector field at the slipping equilibrium of speed w > 0 (full model layout): the chain's
+    field Jacobian (drillnes.physics.field.chain_jacobian) with both discs slipping forward."""
+    chain, fpar, ipar = packed_at(model, None)
+    x = balance.equilibrium_state(chain, w)
+    jac = np.empty((chain.n_states, chain.n_states))
+    chain_jacobian(x, np.ones(2, dtype=np.int64), fpar, ipar, jac)
     return jac
 
 
@@ -159,11 +156,7 @@ def equilibrium(model: Model, u_c: float) -> Equilibrium:
         x = np.zeros(n)
         x[0] = 0.5 * (lo + hi)
         return Equilibrium(u, 0.0, x, True, (lo, hi), np.array([]), 0, True)
-    x = np.zeros(n)
-    x[0] = -float(d.lower_friction_magnitude(w)) / d.k_theta
-    x[1] = x[2] = w
-    if n == 5:
-        x[4] = w
+    x = balance.equilibrium_state(as_chain(model), w)
     eig, neutral = _deciding_eigenvalues(model, w)
     return Equilibrium(u, w, x, False, None, eig, neutral, bool(np.max(eig.real) < 0))
 

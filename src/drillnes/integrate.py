@@ -32,7 +32,7 @@ import numpy as np
 from functools import lru_cache
 
 from .model import Model, ParameterError, initial_state
-from .physics import Chain, field as F
+from .physics import Chain, balance, field as F
 from .solvers import kernel as K
 
 MODE_NAMES = {F.STICK: "stick", F.SLIP_POS: "slip+", F.SLIP_NEG: "slip-"}
@@ -274,16 +274,19 @@ def _grow(a: np.ndarray, new_len: int) -> np.ndarray:
 
 
 def default_section_level(model: System, u_c: float | None) -> float:
-    """Speed of the slipping equilibrium at u_c (the natural Poincare level), or 0.1 rad/s where there is none."""
-    if isinstance(model, Chain):
-        from .chain_equilibria import all_slip_equilibrium
-
-        eq = all_slip_equilibrium(model if u_c is None else model.with_drive_parameter(u_c))
-        return 0.1 if eq is None else eq.speed
-    from .equilibria import slipping_equilibrium_speed
-
-    w = slipping_equilibrium_speed(model, u_c)
-    return 0.1 if w is None else w
+    """The natural Poincare level: the speed of the (fastest) all-slip equilibrium at the drive parameter u_c,
+    or 0.1 rad/s where there is none or where a voltage or torque drive is too weak to break every contact
+    loose (below the sum of the static limits: u_E on the paper's rig)."""
+    chain = as_chain(model)
+    if u_c is not None:
+        chain = chain.with_drive_parameter(u_c)
+    dr = chain.drive
+    if dr.kind != "pi":
+        torque = dr.k_m * dr.u if dr.kind == "voltage" else dr.torque
+        if abs(torque) <= sum(nd.contact.T_s for nd in chain.nodes if nd.contact is not None):
+            return 0.1
+    speeds = balance.all_slip_speeds(chain)
+    return speeds[-1] if speeds else 0.1
 
 
 def _run_kernel(fpar, ipar, x, modes, t0, t_end, t_eval, settings: SolverSettings, level: float,

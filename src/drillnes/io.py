@@ -18,10 +18,15 @@ import xarray as xr
 from . import __version__
 from .integrate import Trajectory, quadrature_names, state_units
 from .model import Model, ParameterError, SetupError
+from .physics import Chain
+from .physics.chain import chain_from_dict
 
 
-def load_model(path: str | os.PathLike) -> Model:
-    """Read a model TOML file; any drill-string key left out keeps its Table 2 value."""
+def load_model(path: str | os.PathLike) -> Model | Chain:
+    """Read a model TOML file: the paper's rig (``[drillstring]``, ``[nes]``; any drill-string key left out keeps
+    its Table 2 value), or a general chain (``[drive]``, ``[[node]]``, ``[[spring]]``, ``[[absorber]]``; see
+    drillnes.physics.chain). A chain that is the paper's rig is returned as its Model, so both file formats
+    give the same results."""
     path = Path(path)
     try:
         text = path.read_text()
@@ -31,6 +36,9 @@ def load_model(path: str | os.PathLike) -> Model:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ParameterError(f"malformed TOML in {str(path)!r}: {exc}") from None
+    if isinstance(data, dict) and ("drive" in data or "node" in data):
+        chain = chain_from_dict(data)
+        return chain.to_model() or chain
     return Model.from_dict(data)
 
 

@@ -26,7 +26,8 @@ Erratum: Eq. (12) of the paper prints the argument of T_fu as ``alpha' + omega_l
 ``alpha = theta_l - theta_u`` the upper-disc speed is ``omega_u = omega_l - alpha'``, consistent with the
 inertia term ``J_u (omega_l' - alpha'') = J_u omega_u'`` of the same equation; drillnes uses ``T_fu(omega_u)``.
 
-Friction (set-valued at zero speed)::
+Friction (set-valued at zero speed; evaluated, for every contact of any chain, by
+drillnes.physics.field.friction_law and drillnes.physics.balance.slip_torque)::
 
     T_fu in T_cu(w) sgn(w),  T_cu(w) = T_su + b_u |w|,                        [-T_su, T_su] at w = 0
     T_fl in T_cl(w) sgn(w),  T_cl(w) = T_cbl + (T_sl - T_cbl) exp(-|w/omega_sl|^delta_sl) + b_l |w|,
@@ -107,6 +108,16 @@ NES_PARAMS = {
 }
 NES_REQUIRED = ("k_nl", "J_add", "c_a")
 
+#: The paper rig's parameters named by their path in the general chain (drillnes.physics.chain): the drive,
+#: node 0 (upper disc), node 1 (lower disc, the bit), spring 0 and absorber 0. The upper disc's Coulomb law has
+#: T_s = T_c = T_su, so its friction levels have no path of their own here (changing one would leave the rig).
+RIG_PARAMETER_PATHS = {
+    "drive.u": "u", "drive.k_m": "k_m", "node[0].J": "J_u", "node[0].friction.b": "b_u", "spring[0].k": "k_theta",
+    "node[1].J": "J_l", "node[1].friction.T_s": "T_sl", "node[1].friction.T_c": "T_cbl",
+    "node[1].friction.omega_s": "omega_sl", "node[1].friction.delta": "delta_sl", "node[1].friction.b": "b_l",
+    "absorber[0].J": "J_add", "absorber[0].k_nl": "k_nl", "absorber[0].c": "c_a", "absorber[0].k_lin": "k_lin",
+}
+
 
 def _check(name: str, value, spec: Param) -> float:
     try:
@@ -146,21 +157,6 @@ class DrillString:
     def J_tot(self) -> float:
         """Total rotating inertia J_u + J_l [kg m^2]."""
         return self.J_u + self.J_l
-
-    def upper_friction_magnitude(self, omega):
-        """T_cu(omega) = T_su + b_u |omega| [N m] (Eq. 4)."""
-        return self.T_su + self.b_u * np.abs(omega)
-
-    def lower_friction_magnitude(self, omega):
-        """T_cl(omega), the Stribeck curve of Eq. (5) [N m]."""
-        w = np.abs(omega)
-        return self.T_cbl + (self.T_sl - self.T_cbl) * np.exp(-((w / self.omega_sl) ** self.delta_sl)) + self.b_l * w
-
-    def lower_friction_slope(self, omega):
-        """d T_cl / d omega for omega > 0 [N m s/rad]; drives the Hopf instability where negative."""
-        w = np.asarray(omega, dtype=float)
-        r = w / self.omega_sl
-        return -(self.T_sl - self.T_cbl) * np.exp(-(r**self.delta_sl)) * self.delta_sl * r ** (self.delta_sl - 1) / self.omega_sl + self.b_l
 
 
 @dataclass(frozen=True)

@@ -97,12 +97,21 @@ def trivial_multiplier(monodromy, f, section: int = OMEGA_L) -> float:
     return float((np.asarray(monodromy, dtype=float) @ f)[section] / f[section])
 
 
+def _where(model: System, u_c: float | None) -> str:
+    """Where a run is made, for messages: ``u_c = 2 V`` on the paper's rig, ``omega_ref = 5`` on a chain."""
+    if isinstance(model, Model):
+        return f"u_c = {u_c} V"
+    chain = as_chain(model)
+    return f"{chain.drive.parameter} = {drive_parameter_value(model, u_c):g}"
+
+
 def shoot(model: System, u_c: float | None, x_guess, period_guess: float, *, level: float | None = None,
           settings: SolverSettings = SHOOTING_SETTINGS, tol: float = 1e-10, max_iter: int = 30) -> PeriodicOrbit:
     """Newton's method on (x0, T); ``x_guess`` near the section omega_bit = level (omega_l on the paper's rig;
     any chain: the last node's speed, at the chain's drive parameter ``u_c``)."""
     n = model.n_states
     sec = as_chain(model).bit_speed_index
+    where = _where(model, u_c)
     level = default_section_level(model, u_c) if level is None else float(level)
     x = state_of(model, x_guess).copy()
     x[sec] = level
@@ -116,7 +125,7 @@ def shoot(model: System, u_c: float | None, x_guess, period_guess: float, *, lev
             flow = flow_with_monodromy(model, u_c, x, period, settings)
             x_t, mono, modes = flow.x, flow.monodromy, flow.modes
         except IntegrationError as exc:
-            raise ShootingError(f"shooting at u_c = {u_c} V failed: {exc}") from None
+            raise ShootingError(f"shooting at {where} failed: {exc}") from None
         r = x_t - x
         residual = float(np.linalg.norm(r))
         if residual < tol * max(1.0, np.linalg.norm(x)):
@@ -128,17 +137,17 @@ def shoot(model: System, u_c: float | None, x_guess, period_guess: float, *, lev
         try:
             step = np.linalg.solve(a, np.concatenate([-r, [0.0]]))
         except np.linalg.LinAlgError:
-            raise ShootingError(f"shooting at u_c = {u_c} V: singular Newton matrix") from None
+            raise ShootingError(f"shooting at {where}: singular Newton matrix") from None
         if not np.all(np.isfinite(step)):
-            raise ShootingError(f"shooting at u_c = {u_c} V: non-finite Newton step")
+            raise ShootingError(f"shooting at {where}: non-finite Newton step")
         # Damp steps that would move the period by more than a quarter (keeps Newton on the branch).
         scale = min(1.0, 0.25 * period / max(abs(step[n]), 1e-300))
         x = x + scale * step[:n]
         period = period + scale * step[n]
         if not period > 0:
-            raise ShootingError(f"shooting at u_c = {u_c} V: the period became non-positive")
+            raise ShootingError(f"shooting at {where}: the period became non-positive")
     else:
-        raise ShootingError(f"shooting at u_c = {u_c} V did not converge in {max_iter} iterations "
+        raise ShootingError(f"shooting at {where} did not converge in {max_iter} iterations "
                             f"(residual {residual:.3g})")
     mult = np.linalg.eigvals(mono)
     f = vector_field(model, u_c, x_t, modes)
@@ -148,7 +157,7 @@ def shoot(model: System, u_c: float | None, x_guess, period_guess: float, *, lev
     wl_max = float(max(one.y[sec].max(), one.monitors.max_x[:, sec].max(initial=-np.inf)))
     wl_min = float(min(one.y[sec].min(), one.monitors.min_x[:, sec].min(initial=np.inf)))
     if wl_max - wl_min < 1e-8 * max(1.0, abs(wl_max)):
-        raise ShootingError(f"shooting at u_c = {u_c} V converged to the equilibrium, not to a periodic orbit; "
+        raise ShootingError(f"shooting at {where} converged to the equilibrium, not to a periodic orbit; "
                             "start from a guess farther from it")
     stuck = stuck_time(one, 0.0, period)
     return PeriodicOrbit(drive_parameter_value(model, u_c), x, period, mult, mono, bool(np.all(np.abs(others) < 1.0)), it, residual,
@@ -158,11 +167,12 @@ def shoot(model: System, u_c: float | None, x_guess, period_guess: float, *, lev
 def find_periodic_orbit(model: System, u_c: float | None, x0=None, *, t_transient: float = 400.0,
                         settings: SolverSettings = SHOOTING_SETTINGS, **kwargs) -> PeriodicOrbit:
     """Seed the shooting with a simulation from ``x0`` (rest by default) that settles on a limit cycle."""
+    where = _where(model, u_c)
     tr = simulate(model, u_c, t_transient, x0, settings=SolverSettings(rtol=1e-10, atol=1e-12),
                   quadratures=False)
     s = classify(tr)
     if s.kind != "periodic" or tr.monitors.section_x.shape[0] == 0:
-        raise ShootingError(f"the simulation from x0 at u_c = {u_c} V ends on a(n) {s.kind} state, not on a "
+        raise ShootingError(f"the simulation from x0 at {where} ends on a(n) {s.kind} state, not on a "
                             "limit cycle; give a guess (x0 and period) instead")
     return shoot(model, u_c, tr.monitors.section_x[-1], s.period, level=tr.monitors.section_level,
                  settings=settings, **kwargs)

@@ -17,21 +17,51 @@ from .model import Model  # noqa: E402
 
 def friction_curves(model: Model, w_max: float = 10.0):
     """Figs. 5 and 6: friction torque against disc speed, with the set-valued part at zero speed."""
-    d = model.drillstring
+    from .physics import Chain
+    from .physics.balance import slip_torque
+
+    upper, lower = (nd.contact for nd in Chain.from_model(model).nodes)
     w = np.linspace(-w_max, w_max, 2001)
     w = w[w != 0]
     fig, axes = plt.subplots(1, 2, figsize=(10, 4), constrained_layout=True)
-    for ax, mag, ts, title in ((axes[0], d.upper_friction_magnitude, d.T_su, "upper disc $T_{fu}$ (Fig. 5)"),
-                               (axes[1], d.lower_friction_magnitude, d.T_sl, "lower disc $T_{fl}$ (Fig. 6)")):
+    for ax, ct, title in ((axes[0], upper, "upper disc $T_{fu}$ (Fig. 5)"),
+                          (axes[1], lower, "lower disc $T_{fl}$ (Fig. 6)")):
         neg, pos = w[w < 0], w[w > 0]
-        ax.plot(neg, -mag(neg), "b")
-        ax.plot(pos, mag(pos), "b")
+        ts = ct.T_s
+        ax.plot(neg, -slip_torque(ct, neg), "b")
+        ax.plot(pos, slip_torque(ct, pos), "b")
         ax.plot([0, 0], [-ts, ts], "b", lw=2, label=r"set-valued at $\omega=0$")
         ax.set_xlabel(r"$\omega$ [rad/s]")
         ax.set_ylabel("friction torque [N m]")
         ax.set_title(title)
         ax.grid(alpha=0.3)
         ax.legend(loc="lower right")
+    return fig
+
+
+def chain_time_series(traj: Trajectory, max_lines: int = 8):
+    """A chain's run: node speeds (the top, the bit and up to ``max_lines`` nodes evenly between) and absorber
+    speeds over time, and the twists of the springs at the same nodes."""
+    chain = traj.chain
+    n = chain.n_nodes
+    nodes = sorted(set(np.linspace(0, n - 1, min(n, max_lines)).round().astype(int)))
+    fig, axes = plt.subplots(2, 1, figsize=(9, 6.5), sharex=True, constrained_layout=True)
+    for i in nodes:
+        axes[0].plot(traj.t, traj.y[chain.omega_index(i)], lw=0.9,
+                     label=f"omega[{i}]" + (" (top)" if i == 0 else " (bit)" if i == n - 1 else ""))
+    for j in range(len(chain.absorbers)):
+        axes[0].plot(traj.t, traj.y[2 * n + 2 * j], lw=0.8, ls="--", label=f"omega_a[{j}]")
+    axes[0].set_ylabel("speed [rad/s]")
+    axes[0].legend(fontsize=7, ncol=2)
+    for i in [k for k in nodes if k > 0]:
+        axes[1].plot(traj.t, traj.y[chain.alpha_index(i)], lw=0.9, label=f"alpha[{i}]")
+    axes[1].set_ylabel("twist [rad]")
+    axes[1].set_xlabel("time [s]")
+    if n > 1:
+        axes[1].legend(fontsize=7, ncol=2)
+    for a in axes:
+        a.grid(alpha=0.3)
+    fig.suptitle(f"{n}-node chain, {chain.drive.kind} drive, {chain.drive.parameter} = {traj.u_c:g}")
     return fig
 
 

@@ -245,6 +245,30 @@ class Chain:
             absorbers = (Absorber(node=1, J=e.J_add, k_lin=e.k_lin, k_nl=e.k_nl, c=e.c_a),)
         return cls((upper, lower), (Spring(d.k_theta),), Drive("voltage", k_m=d.k_m, u=u_c), absorbers)
 
+    def to_model(self) -> Model | None:
+        """The paper's rig as a :class:`drillnes.model.Model` when this chain is one (two nodes, a Coulomb
+        contact with T_s = T_c on top, a Stribeck bit, one undamped spring, no damping to ground, a voltage
+        drive, at most one absorber, on the bit), else None. Loading such a chain from a file gives the Model,
+        so old and new files give the same results."""
+        from ..model import NES, DrillString
+
+        if self.n_nodes != 2 or self.drive.kind != "voltage" or len(self.absorbers) > 1:
+            return None
+        top, bit = self.nodes
+        up, lo = top.contact, bit.contact
+        if (up is None or lo is None or up.law != "coulomb" or up.T_s != up.T_c or lo.law != "stribeck"
+                or top.d != 0 or bit.d != 0 or self.springs[0].c != 0):
+            return None
+        if self.absorbers and self.absorbers[0].node != 1:
+            return None
+        ds = DrillString(J_u=top.J, k_m=self.drive.k_m, T_su=up.T_s, b_u=up.b, k_theta=self.springs[0].k,
+                         J_l=bit.J, T_sl=lo.T_s, T_cbl=lo.T_c, omega_sl=lo.omega_s, delta_sl=lo.delta, b_l=lo.b)
+        nes = None
+        if self.absorbers:
+            a = self.absorbers[0]
+            nes = NES(k_nl=a.k_nl, J_add=a.J, c_a=a.c, k_lin=a.k_lin)
+        return Model(ds, nes)
+
     def parameter_arrays(self) -> ChainArrays:
         """The chain packed into float64 / int64 arrays for drillnes.physics.field."""
         n = self.n_nodes

@@ -185,6 +185,18 @@ def friction_law(law, t_s, t_c, omega_s, delta, b, sign, w):
     return sign * level + b * w
 
 
+@njit(cache=True)
+def friction_law_slope(law, t_s, t_c, omega_s, delta, b, sign, w):
+    """d friction_law / dw. The Stribeck term's slope is 0 at w = 0 (delta > 1)."""
+    slope = b
+    if law == LAW_STRIBECK:
+        r = abs(w) / omega_s
+        if r > 0.0:
+            d_level = -(t_s - t_c) * np.exp(-(r ** delta)) * delta * r ** (delta - 1.0) / omega_s
+            slope += sign * (1.0 if w > 0 else -1.0) * d_level
+    return slope
+
+
 @njit(cache=True, inline="always")
 def slip_friction(c, sign, w, fpar, ipar):
     """Friction torque of contact c slipping in direction ``sign`` (+1/-1) at speed ``w`` (it opposes the
@@ -200,17 +212,10 @@ def slip_friction(c, sign, w, fpar, ipar):
 
 @njit(cache=True, inline="always")
 def slip_friction_slope(c, sign, w, fpar, ipar):
-    """d slip_friction / dw. The Stribeck term's slope is 0 at w = 0 (delta > 1)."""
+    """d slip_friction / dw (friction_law_slope of contact c)."""
     q = ipar[IP_CONTACT_PAR] + N_CT_PAR * c
-    slope = fpar[q + CT_B]
-    if ipar[ipar[IP_CONTACT_LAW] + c] == LAW_STRIBECK:
-        ws = fpar[q + CT_OMEGA_S]
-        r = abs(w) / ws
-        if r > 0.0:
-            dl = fpar[q + CT_DELTA]
-            d_level = -(fpar[q + CT_T_S] - fpar[q + CT_T_C]) * np.exp(-(r ** dl)) * dl * r ** (dl - 1.0) / ws
-            slope += sign * (1.0 if w > 0 else -1.0) * d_level
-    return slope
+    return friction_law_slope(ipar[ipar[IP_CONTACT_LAW] + c], fpar[q + CT_T_S], fpar[q + CT_T_C],
+                              fpar[q + CT_OMEGA_S], fpar[q + CT_DELTA], fpar[q + CT_B], sign, w)
 
 
 @njit(cache=True, inline="always")

@@ -1,0 +1,113 @@
+"""The static balance of a torsional chain: the friction laws as functions of speed, the load the drive must
+carry, and the state in which every node turns at one speed (the all-slip equilibrium).
+
+Everything here evaluates the friction laws through drillnes.physics.field (``friction_law``,
+``friction_law_slope``), so the laws are written once. In the all-slip equilibrium of speed w > 0 every node
+turns at w (no spring changes its twist), each absorber rides its node unstretched (alpha_a = 0, omega_a = w),
+and the drive balances the load
+
+    L(w) = sum_c T_c(w) + sum_i d_i w,          T_c(w) = T_level,c(w) + b_c w  (the slip law at w > 0),
+
+while spring i carries what lies below it: k_i alpha[i+1] = -sum_{j > i} (T_j(w) + d_j w). The drive
+parameter of that equilibrium is explicit:
+
+* ``voltage``: u = L(w) / k_m;    ``torque``: torque = L(w);
+* ``pi``: omega_ref = w when k_i > 0 (the integrator holds z = L(w) / k_i, so the speed error vanishes); with
+  k_i = 0, omega_ref = w + L(w) / k_p (a proportional loop keeps a speed offset).
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+from scipy.optimize import brentq
+
+from ..model import ParameterError
+from . import field as F
+from .chain import LAW_CODES, Chain
+from .parts import Contact
+
+
+def _law_args(contact: Contact) -> tuple:
+    return (LAW_CODES[contact.law], contact.T_s, contact.T_c, contact.omega_s or 1.0, contact.delta or 1.0,
+            contact.b)
+
+
+def slip_torque(contact: Contact, w):
+    """Magnitude of the sliding friction at speed w [N m]: T_level(|w|) + b |w| (Eqs. 4-5 of the paper for its
+    two discs). ``w`` may be an array."""
+    args = _law_args(contact)
+    return np.vectorize(lambda v: F.friction_law(*args, 1.0, abs(v)), otypes=[float])(w)
+
+
+def slip_torque_slope(contact: Contact, w):
+    """d slip_torque / dw at w > 0 [N m s/rad]; the Stribeck drop makes it negative (the Hopf instability)."""
+    args = _law_args(contact)
+    return np.vectorize(lambda v: F.friction_law_slope(*args, 1.0, v), otypes=[float])(w)
+
+
+def node_loads(chain: Chain, w) -> list:
+    """Torque each node needs at speed w > 0 to keep turning: its contact's slip torque and its damping [N m]."""
+    return [(0.0 if nd.contact is None else slip_torque(nd.contact, w)) + nd.d * w for nd in chain.nodes]
+
+
+def load_torque(chain: Chain, w):
+    """L(w): the drive torque that holds every node at speed w > 0 [N m] (w may be an array)."""
+    return sum(node_loads(chain, w))
+
+
+def parameter_of_speed(chain: Chain, w):
+    """The drive parameter (Drive.parameter) whose all-slip equilibrium turns at speed w > 0 (w may be an
+    array)."""
+    dr = chain.drive
+    load = load_torque(chain, w)
+    if dr.kind == "voltage":
+        return load / dr.k_m
+    if dr.kind == "torque":
+        return load
+    if dr.k_i > 0:
+        return w + 0.0 * load
+    if dr.k_p == 0:
+        raise ParameterError("a pi drive with k_p = k_i = 0 applies no torque")
+    return w + load / dr.k_p
+
+
+def equilibrium_state(chain: Chain, w: float) -> np.ndarray:
+    """The state of the all-slip equilibrium of speed w (layout of drillnes.physics.chain)."""
+    n = chain.n_nodes
+    x = np.zeros(chain.n_states)
+    loads = np.array([float(v) for v in node_loads(chain, w)])
+    below = np.cumsum(loads[::-1])[::-1]     # below[i] = sum_{j >= i} load_j
+    for i in range(1, n):
+        x[i - 1] = -below[i] / chain.springs[i - 1].k
+    x[n - 1:2 * n - 1] = w
+    for j in range(len(chain.absorbers)):
+        x[2 * n + 2 * j] = w
+    dr = chain.drive
+    if dr.kind == "pi":
+        z = 2 * n - 1 + 2 * len(chain.absorbers)
+        x[z] = below[0] / dr.k_i if dr.k_i > 0 else 0.0
+        if dr.tau_ref > 0:
+            x[z + 1] = float(parameter_of_speed(chain, w))
+    return x
+
+
+def all_slip_speeds(chain: Chain, w_max: float = 1e3) -> list[float]:
+    """Every speed 0 < w <= w_max of an all-slip equilibrium at the chain's drive parameter, ascending."""
+    dr = chain.drive
+    target = float(getattr(dr, dr.parameter))
+    if dr.kind == "pi" and dr.k_i > 0:
+        return [target] if 0 < target <= w_max else []
+    return list(_speeds(chain, target, float(w_max)))
+
+
+@lru_cache(maxsize=1024)
+def _speeds(chain: Chain, target: float, w_max: float) -> tuple[float, ...]:
+    ws = np.geomspace(1e-9, w_max, 2000)
+    r = parameter_of_speed(chain, ws) - target
+    out = []
+    for i in np.nonzero(np.sign(r[:-1]) * np.sign(r[1:]) < 0)[0]:
+        out.append(float(brentq(lambda w: float(parameter_of_speed(chain, w)) - target, ws[i], ws[i + 1],
+                                xtol=1e-15, rtol=1e-15, maxiter=200)))
+    return tuple(out)

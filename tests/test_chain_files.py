@@ -1,0 +1,144 @@
+"""Model files of the general chain (issue #11): the paper's rig written as a chain gives exactly the rig's
+model and results; a general chain file works with simulate, periodic and equilibria from the command line,
+with its states named from the layout; and the commands that need the rig refuse a chain in one line."""
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from drillnes import preset
+from drillnes.io import load_model
+from drillnes.physics import Chain
+
+RIG_AS_CHAIN = textwrap.dedent("""
+    [drive]
+    kind = "voltage"
+    k_m = 4.3228
+    [[node]]
+    J = 0.4765
+    friction = { law = "coulomb", T_s = 0.37975, T_c = 0.37975, b = 2.4245 }
+    [[node]]
+    J = 0.0414
+    friction = { law = "stribeck", T_s = 0.2781, T_c = 0.0473, omega_s = 1.4302, delta = 2.0575, b = 0.0105 }
+    [[spring]]
+    k = 0.0775
+    [[absorber]]
+    node = 1
+    J = 0.025895
+    k_nl = 0.002515
+    c = 0.0105
+""")
+
+THREE_NODE_PI = textwrap.dedent("""
+    [drive]
+    kind = "pi"
+    omega_ref = 1.5
+    k_p = 2.0
+    k_i = 1.0
+    [[node]]
+    J = 0.4765
+    friction = { law = "coulomb", T_s = 0.37975, T_c = 0.37975, b = 2.4245 }
+    [[node]]
+    J = 0.05
+    d = 0.002
+    [[node]]
+    J = 0.0414
+    friction = { law = "stribeck", T_s = 0.2781, T_c = 0.0473, omega_s = 1.4302, delta = 2.0575, b = 0.0105 }
+    [[spring]]
+    k = 0.155
+    [[spring]]
+    k = 0.155
+    c = 0.001
+    [[absorber]]
+    node = -2
+    J = 0.01
+    k_nl = 0.002515
+    c = 0.0105
+""")
+
+
+def run(args, cwd):
+    env = dict(os.environ, PYTHONWARNINGS="ignore")
+    return subprocess.run([sys.executable, "-m", "drillnes.cli", *args], cwd=cwd, capture_output=True,
+                          text=True, env=env, timeout=300)
+
+
+def without_wall_time(out: dict) -> dict:
+    out["stats"].pop("wall_s")
+    return out
+
+
+def test_the_rig_written_as_a_chain_is_the_rig(tmp_path):
+    path = tmp_path / "rig.toml"
+    path.write_text(RIG_AS_CHAIN)
+    assert load_model(path) == preset(nes="set1")
+    # Changing anything the rig cannot express (damping to ground) keeps it a general chain.
+    path.write_text(RIG_AS_CHAIN.replace("J = 0.0414\n", "J = 0.0414\nd = 0.001\n"))
+    assert isinstance(load_model(path), Chain)
+
+
+def test_old_and_new_files_give_the_same_json(tmp_path):
+    (tmp_path / "rig.toml").write_text(RIG_AS_CHAIN)
+    for args in (["simulate", "--u", "2", "--t-end", "100"], ["equilibria"]):
+        new = run([*args, "--model", "rig.toml", "--json"], tmp_path)
+        old = run([*args, "--nes", "set1", "--json"], tmp_path)
+        assert new.returncode == 0 and old.returncode == 0, new.stderr + old.stderr
+        a, b = json.loads(new.stdout), json.loads(old.stdout)
+        if args[0] == "simulate":
+            a, b = without_wall_time(a), without_wall_time(b)
+        assert a == b
+
+
+@pytest.fixture(scope="module")
+def chain_dir(tmp_path_factory):
+    d = tmp_path_factory.mktemp("chain")
+    (d / "three.toml").write_text(THREE_NODE_PI)
+    return d
+
+
+def test_simulate_a_three_node_pi_chain(chain_dir):
+    r = run(["simulate", "--model", "three.toml", "--json", "--out", "run.nc", "--plot", "run.png"], chain_dir)
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert out["drive"] == "pi" and out["omega_ref"] == 1.5 and out["n_nodes"] == 3
+    assert out["state_layout"] == ["alpha[1]", "alpha[2]", "omega[0]", "omega[1]", "omega[2]", "alpha_a[0]",
+                                   "omega_a[0]", "pi_integral"]
+    s = out["steady"]
+    # At 1.5 rad/s, below the PI loop's Hopf points, the bit sticks and slips.
+    assert s["kind"] == "periodic" and 0 < s["stick_fraction"] < 1 and s["wl_min"] == 0.0
+    with xr.open_dataset(chain_dir / "run.nc", engine="h5netcdf") as ds:
+        assert ds["omega[2]"].attrs["units"] == "rad/s" and ds["pi_integral"].attrs["units"] == "rad"
+        assert ds.attrs["omega_ref"] == 1.5 and ds.attrs["model_node1_d"] == 0.002
+        assert "mode_node[2]" in ds and "drive_work" in ds
+    assert (chain_dir / "run.png").stat().st_size > 10_000
+    p = run(["periodic", "--model", "three.toml", "--json"], chain_dir)
+    assert p.returncode == 0, p.stderr
+    orbit = json.loads(p.stdout)
+    assert orbit["period"] == pytest.approx(s["period"], rel=1e-8) and orbit["stable"]
+
+
+def test_equilibria_of_a_three_node_pi_chain(chain_dir):
+    r = run(["equilibria", "--model", "three.toml", "--json"], chain_dir)
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    e = out["all_slip_equilibrium"]
+    assert e["speed"] == 1.5 and not e["stable"]
+    assert np.allclose(np.array(e["state"])[[2, 3, 4, 6]], 1.5)
+    crossings = [h["parameter"] for h in out["hopf_points"]]
+    assert crossings == sorted(crossings) and any(h["direction"] == "stabilising" for h in out["hopf_points"])
+
+
+@pytest.mark.parametrize("args, message", [
+    (["basins", "--model", "three.toml"], "is a general chain"),
+    (["simulate", "--model", "three.toml", "--u", "2"], "set drive.omega_ref"),
+    (["simulate", "--model", "three.toml", "--nes", "set1"], "put absorbers into the chain file"),
+])
+def test_chain_files_refused_in_one_line(chain_dir, args, message):
+    r = run(args, chain_dir)
+    assert r.returncode == 2 and message in r.stderr and len(r.stderr.strip().splitlines()) == 1

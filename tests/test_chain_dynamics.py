@@ -13,7 +13,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from drillnes import preset, simulate
-from drillnes.chain_equilibria import all_slip_equilibrium, hopf_points
+from drillnes.equilibria import equilibrium, hopf_points
 from drillnes.energy import energy_budget
 from drillnes.periodic import find_periodic_orbit
 from drillnes.physics import Absorber, Chain, Contact, Drive, Node, Spring
@@ -188,8 +188,8 @@ def pi_rig(omega_ref: float) -> Chain:
 
 def test_pi_drive_settles_on_its_set_point():
     chain = pi_rig(5.0)
-    eq = all_slip_equilibrium(chain)
-    assert eq.speed == 5.0 and eq.stable
+    eq = equilibrium(chain, 5.0)
+    assert eq.omega == 5.0 and eq.stable
     # From a kick off the computed equilibrium (from rest the rig's stick-slip cycle, which coexists, wins).
     x0 = eq.state.copy()
     x0[chain.omega_index(1)] += 0.5
@@ -201,16 +201,16 @@ def test_pi_drive_settles_on_its_set_point():
 def test_pi_drive_hopf_point_in_the_set_point_separates_decay_from_growth():
     """Linear stability of the all-slip equilibrium against the simulated response to a small kick on either
     side of the Hopf point in omega_ref."""
-    hopf = [h for h in hopf_points(pi_rig(1.0)) if h["direction"] == "stabilising"]
+    hopf = [h for h in hopf_points(pi_rig(1.0)) if h["direction"] == "gains stability"]
     assert len(hopf) == 1
-    w_h = hopf[0]["parameter"]
+    w_h = hopf[0]["u"]
     for factor, grows in ((0.9, True), (1.1, False)):
         chain = pi_rig(factor * w_h)
-        eq = all_slip_equilibrium(chain)
+        eq = equilibrium(chain, factor * w_h)
         assert eq.stable is not grows
         x0 = eq.state.copy()
         x0[chain.omega_index(1)] += 0.01
         tr = simulate(chain, None, 60.0, x0=x0)
-        dev = np.abs(tr.y[chain.omega_index(1)] - eq.speed)
+        dev = np.abs(tr.y[chain.omega_index(1)] - eq.omega)
         early, late = dev[(tr.t > 5) & (tr.t < 20)].max(), dev[tr.t > 45].max()
         assert bool(late > early) == grows

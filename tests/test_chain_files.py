@@ -130,15 +130,89 @@ def test_equilibria_of_a_three_node_pi_chain(chain_dir):
     e = out["all_slip_equilibrium"]
     assert e["speed"] == 1.5 and not e["stable"]
     assert np.allclose(np.array(e["state"])[[2, 3, 4, 6]], 1.5)
-    crossings = [h["parameter"] for h in out["hopf_points"]]
-    assert crossings == sorted(crossings) and any(h["direction"] == "stabilising" for h in out["hopf_points"])
+    crossings = [h["u"] for h in out["hopf_points"]]
+    assert crossings == sorted(crossings) and any(h["direction"] == "gains stability" for h in out["hopf_points"])
 
 
 @pytest.mark.parametrize("args, message", [
-    (["basins", "--model", "three.toml"], "is a general chain"),
+    (["criteria", "--model", "three.toml"], "is a general chain"),
     (["simulate", "--model", "three.toml", "--u", "2"], "set drive.omega_ref"),
     (["simulate", "--model", "three.toml", "--nes", "set1"], "put absorbers into the chain file"),
 ])
 def test_chain_files_refused_in_one_line(chain_dir, args, message):
     r = run(args, chain_dir)
     assert r.returncode == 2 and message in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+RIG_PI = textwrap.dedent("""
+    [drive]
+    kind = "pi"
+    omega_ref = 2.0
+    k_p = 2.0
+    k_i = 1.0
+    [[node]]
+    J = 0.4765
+    friction = { law = "coulomb", T_s = 0.37975, T_c = 0.37975, b = 2.4245 }
+    [[node]]
+    J = 0.0414
+    friction = { law = "stribeck", T_s = 0.2781, T_c = 0.0473, omega_s = 1.4302, delta = 2.0575, b = 0.0105 }
+    [[spring]]
+    k = 0.0775
+""")
+
+
+def test_bifurcation_in_the_pi_set_point(tmp_path):
+    """The rig under a PI speed loop, continued in omega_ref: the Hopf points are the equilibria's, and the end
+    of the stable stick-slip cycles (a discontinuous fold) is where brute force loses the cycle: followed by
+    simulation in small steps of the set point (each run starting where the last ended), the stick-slip cycle
+    persists up to 2 % below the fold and gives way to steady rotation 2 % above it."""
+    from drillnes import simulate
+    from drillnes.equilibria import hopf_points
+    from drillnes.steady import classify
+
+    (tmp_path / "pi.toml").write_text(RIG_PI)
+    r = run(["bifurcation", "--model", "pi.toml", "--param", "drive.omega_ref", "--range", "0.05,8", "--json",
+             "--plot", "pi.png"], tmp_path)
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert out["param"] == "drive.omega_ref" and not out["truncated"]
+    chain = load_model(tmp_path / "pi.toml")
+    hopf = [p["drive.omega_ref"] for p in out["points"] if p["type"] == "hopf"]
+    np.testing.assert_allclose(hopf, [h["u"] for h in hopf_points(chain)], rtol=1e-9)
+    edge = out["stable_cycle_intervals"][-1][1]
+    assert hopf[-1] < edge < 8
+    x = simulate(chain, 5.0, 400.0, quadratures=False).final_state
+    for w in np.linspace(5.0, 0.98 * edge, 12)[1:]:
+        tr = simulate(chain, w, 200.0, x0=x, quadratures=False)
+        x = tr.final_state
+        below = classify(tr)
+        assert below.kind == "periodic" and below.stick_fraction > 0, w
+    assert classify(simulate(chain, 1.02 * edge, 400.0, x0=x, quadratures=False)).kind == "equilibrium"
+    assert (tmp_path / "pi.png").stat().st_size > 10_000
+
+
+def test_basins_of_a_chain_on_named_axes(tmp_path):
+    """The rig under a PI loop at omega_ref = 5 rad/s, where steady rotation and the stick-slip cycle coexist:
+    each grid point's class is that of its own simulation, and the cycle found is the shooting orbit."""
+    from drillnes import simulate
+    from drillnes.periodic import shoot
+    from drillnes.steady import classify
+
+    (tmp_path / "pi.toml").write_text(RIG_PI.replace("omega_ref = 2.0", "omega_ref = 5.0"))
+    r = run(["basins", "--model", "pi.toml", "--axes", "omega[1],alpha[1]", "--x0", "0,0,0,3", "--grid", "5x5",
+             "--wl-range", "0,10", "--alpha-range", "-8,0", "--t-end", "300", "--json", "--out", "b.nc"], tmp_path)
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert out["axes"] == ["omega[1]", "alpha[1]"] and out["u_c"] == 5.0
+    assert out["fractions"]["equilibrium"] > 0 and out["fractions"]["periodic"] > 0
+    chain = load_model(tmp_path / "pi.toml")
+    with xr.open_dataset(tmp_path / "b.nc", engine="h5netcdf") as ds:
+        assert ds["kind"].dims == ("omega[1]", "alpha[1]")
+        codes = json.loads(ds["kind"].attrs["codes"])
+        for w in ds["omega[1]"].values[::2]:
+            for a in ds["alpha[1]"].values[::2]:
+                tr = simulate(chain, None, 300.0, x0=[a, 0.0, w, 3.0], quadratures=False)
+                assert ds["kind"].sel({"omega[1]": w, "alpha[1]": a}).item() == codes[classify(tr, tail=75.0).kind]
+    cycle = next(a for a in out["attractors"] if a["kind"] == "periodic")
+    orbit = shoot(chain, None, cycle["section_state"], cycle["period"])
+    assert orbit.period == pytest.approx(cycle["period"], rel=1e-6) and orbit.stable

@@ -15,7 +15,7 @@ LAYERS = (
     ("support", ("progress", "paper")),
     ("physics", ("model", "physics")),
     ("solvers", ("solvers", "integrate")),
-    ("analyses", ("steady", "energy", "equilibria", "chain_equilibria", "periodic", "continuation", "batch",
+    ("analyses", ("steady", "energy", "equilibria", "periodic", "continuation", "batch",
                   "wavelet", "io")),
     ("studies", ("study", "design")),
     ("presentation", ("plots", "report", "cli")),

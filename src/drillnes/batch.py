@@ -33,7 +33,8 @@ from pathlib import Path
 import numpy as np
 
 from . import progress as _progress
-from .integrate import IntegrationError, SolverSettings, simulate
+from .integrate import (IntegrationError, SolverSettings, System, as_chain, drive_parameter_value, simulate,
+                        state_of, state_units)
 from .model import Model, ParameterError, SetupError
 from .steady import classify
 
@@ -87,9 +88,10 @@ SCALAR_FIELDS = ("kind", "period", "wl_min", "wl_max", "stick_fraction", "multip
 VECTOR_FIELDS = ("final_state", "section_state")
 
 
-def run_chunk(model_dict: dict, u_values, x0s, settings: BatchSettings) -> dict:
-    """Summaries of a chunk of trajectories (one task; arguments are plain and picklable)."""
-    model = Model.from_dict(model_dict)
+def run_chunk(model_spec, u_values, x0s, settings: BatchSettings) -> dict:
+    """Summaries of a chunk of trajectories (one task; arguments are picklable: the rig as its dict, a chain as
+    itself)."""
+    model = Model.from_dict(model_spec) if isinstance(model_spec, dict) else model_spec
     rows = [summarize_trajectory(model, float(u), x0, settings) for u, x0 in zip(u_values, x0s)]
     out = {k: np.array([r[k] for r in rows]) for k in SCALAR_FIELDS}
     out["kind"] = out["kind"].astype(np.int8)
@@ -101,7 +103,7 @@ def run_chunk(model_dict: dict, u_values, x0s, settings: BatchSettings) -> dict:
 
 def _job_hash(model: Model, u_values, x0s, settings: BatchSettings) -> str:
     h = hashlib.sha256()
-    h.update(json.dumps(model.to_dict(), sort_keys=True).encode())
+    h.update(json.dumps(model.to_dict() if isinstance(model, Model) else model.attrs(), sort_keys=True).encode())
     h.update(json.dumps(settings.attrs(), sort_keys=True, default=str).encode())
     h.update(np.ascontiguousarray(u_values, dtype=float).tobytes())
     h.update(np.ascontiguousarray(x0s, dtype=float).tobytes())
@@ -371,7 +373,7 @@ def run_batch(model: Model, u_values, x0s, settings: BatchSettings = BatchSettin
             _progress.message(f"{description}: {len(results)} of {len(bounds)} chunks loaded from "
                               f"{str(directory)!r}, computing {len(bounds) - len(results)}")
     todo = [i for i in range(len(bounds)) if i not in results]
-    md = model.to_dict()
+    md = model.to_dict() if isinstance(model, Model) else model
 
     with _progress.task(description, total=int(u_values.size),
                         completed=sum(bounds[i][1] - bounds[i][0] for i in results)) as task:
@@ -415,6 +417,7 @@ def identify_attractors(model: Model, summary: dict, rel_tol: float = 1e-3) -> t
     cycles by (multiplicity, period, max and min omega_l, section state) within ``rel_tol``."""
     from .equilibria import equilibrium
 
+    bit = as_chain(model).bit_speed_index
     ids = np.full(summary["kind"].size, -1, dtype=np.int32)
     attractors: list[dict] = []
     for i in range(ids.size):
@@ -424,10 +427,10 @@ def identify_attractors(model: Model, summary: dict, rel_tol: float = 1e-3) -> t
             x = summary["final_state"][i]
             e = equilibrium(model, u)
             label = "stuck set" if e.stuck else "slipping equilibrium"
-            if not e.stuck and abs(x[2] - e.omega) > 1e-4 * max(1.0, e.omega):
+            if not e.stuck and abs(x[bit] - e.omega) > 1e-4 * max(1.0, e.omega):
                 label = "other equilibrium"
             key = ("equilibrium", label, round(u, 9))
-            desc = {"kind": "equilibrium", "label": label, "u_c": u, "omega_l": float(x[2])}
+            desc = {"kind": "equilibrium", "label": label, "u_c": u, "omega_l": float(x[bit])}
         elif kind == "periodic":
             key = None
             desc = {"kind": "periodic", "u_c": u, "period": float(summary["period"][i]),
@@ -482,42 +485,61 @@ def _execution_attrs(settings: BatchSettings) -> dict:
     return {**{f"batch_{k}": v for k, v in settings.attrs().items()}, "drillnes_version": __version__}
 
 
-def basin_grid(model: Model, u_c: float, shape: tuple[int, int] = (50, 50), wl_range=(0.0, 10.0),
-               alpha_range=(-6.0, 2.0), settings: BatchSettings = BatchSettings(), **execution):
-    """Basins of attraction on the (omega_l, alpha) plane with all other states zero (Sec. 5.2).
+def basin_grid(model: System, u_c: float | None, shape: tuple[int, int] = (50, 50), wl_range=(0.0, 10.0),
+               alpha_range=(-6.0, 2.0), settings: BatchSettings = BatchSettings(), *,
+               axes: tuple[str, str] | None = None, x0=None, **execution):
+    """Basins of attraction on a plane of two initial states, all others as in ``x0`` (zero by default).
 
-    Returns an ``xarray.Dataset`` (dims ``omega_l``, ``alpha``) with the steady-state kind and attractor id of
-    every grid point, and in its attributes the model, u_c, batch and solver settings, the attractors found and
-    the share of each kind with a 95 % Wilson interval (``fractions``)."""
+    ``axes`` names the two states (default: the paper's (omega_l, alpha) plane of Sec. 5.2; for a chain, the
+    bit's speed and the first twist, (omega[N-1], alpha[1])); ``wl_range`` and ``alpha_range`` are the
+    ranges of the first and the second. ``u_c``: the drive parameter (a chain's own when None). Returns an
+    ``xarray.Dataset`` (dims: the two axes) with the steady-state kind and attractor id of every grid point, and
+    in its attributes the model, u_c, batch and solver settings, the attractors found and the share of each
+    kind with a 95 % Wilson interval (``fractions``)."""
     import xarray as xr
 
+    chain = as_chain(model)
+    names = list(model.state_names)
+    if axes is None:
+        axes = ("omega_l", "alpha") if isinstance(model, Model) else (names[chain.bit_speed_index], names[0])
+    axes = tuple(axes)
+    for a in axes:
+        if a not in names:
+            raise ParameterError(f"basin axis {a!r} is not a state of the model ({', '.join(names)})")
+    if len(axes) != 2 or axes[0] == axes[1]:
+        raise ParameterError(f"basins need two different axes, got {axes}")
     nw, na = (int(v) for v in shape)
     if nw < 1 or na < 1:
         raise ParameterError(f"grid must be at least 1x1, got {shape}")
     for name, (a, b) in (("wl_range", wl_range), ("alpha_range", alpha_range)):
         if not (np.isfinite(a) and np.isfinite(b) and a < b):
             raise ParameterError(f"{name} must be A,B with A < B, got {a},{b}")
-    wl = np.linspace(wl_range[0], wl_range[1], nw)
-    al = np.linspace(alpha_range[0], alpha_range[1], na)
-    W, A = np.meshgrid(wl, al, indexing="ij")
-    x0 = np.zeros((W.size, model.n_states))
-    x0[:, 0] = A.ravel()
-    x0[:, 2] = W.ravel()
-    summary = run_batch(model, np.full(W.size, float(u_c)), x0, settings, description=f"basin at {u_c:g} V",
-                        **execution)
+    base = state_of(model, x0)
+    u = drive_parameter_value(model, u_c)
+    first = np.linspace(wl_range[0], wl_range[1], nw)
+    second = np.linspace(alpha_range[0], alpha_range[1], na)
+    W, A = np.meshgrid(first, second, indexing="ij")
+    x0s = np.tile(base, (W.size, 1))
+    i0, i1 = names.index(axes[0]), names.index(axes[1])
+    x0s[:, i0] = W.ravel()
+    x0s[:, i1] = A.ravel()
+    where = f"{u:g} V" if isinstance(model, Model) else f"{chain.drive.parameter} = {u:g}"
+    summary = run_batch(model, np.full(W.size, u), x0s, settings, description=f"basin at {where}", **execution)
     ids, attractors = identify_attractors(model, summary)
     kinds = summary["kind"].reshape(nw, na)
     fractions = fractions_by_kind(summary["kind"])
+    dims = axes
     ds = xr.Dataset(
-        {"kind": (("omega_l", "alpha"), kinds, {"codes": json.dumps(KIND_CODES)}),
-         "attractor": (("omega_l", "alpha"), ids.reshape(nw, na)),
-         "period": (("omega_l", "alpha"), summary["period"].reshape(nw, na), {"units": "s"}),
-         "wl_max": (("omega_l", "alpha"), summary["wl_max"].reshape(nw, na), {"units": "rad/s"})},
-        coords={"omega_l": ("omega_l", wl, {"units": "rad/s", "long_name": "initial omega_l"}),
-                "alpha": ("alpha", al, {"units": "rad", "long_name": "initial alpha"})},
+        {"kind": (dims, kinds, {"codes": json.dumps(KIND_CODES)}),
+         "attractor": (dims, ids.reshape(nw, na)),
+         "period": (dims, summary["period"].reshape(nw, na), {"units": "s"}),
+         "wl_max": (dims, summary["wl_max"].reshape(nw, na), {"units": "rad/s"})},
+        coords={axes[0]: (axes[0], first, {"units": state_units(axes[0]), "long_name": f"initial {axes[0]}"}),
+                axes[1]: (axes[1], second, {"units": state_units(axes[1]), "long_name": f"initial {axes[1]}"})},
         attrs={**{f"model_{k}": v for k, v in model.attrs().items()}, **_execution_attrs(settings),
-               "u_c": float(u_c), "fractions": json.dumps(fractions), "attractors": json.dumps(attractors),
-               "initial_state": "(alpha, 0, omega_l[, 0, 0])"})
+               "u_c": u, "fractions": json.dumps(fractions), "attractors": json.dumps(attractors),
+               "axes": ",".join(axes),
+               "initial_state": "(" + ", ".join(n if n in axes else f"{v:g}" for n, v in zip(names, base)) + ")"})
     return ds
 
 

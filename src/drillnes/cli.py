@@ -120,7 +120,7 @@ def _errors(fn):
 
 
 #: Commands that take any torsional chain from a model file; the others still need the paper's rig.
-CHAIN_COMMANDS = ("simulate", "periodic", "equilibria")
+CHAIN_COMMANDS = ("simulate", "periodic", "equilibria", "bifurcation", "basins")
 
 
 def _model(nes: Optional[str], model_file: Optional[Path], chains: bool = False):
@@ -422,25 +422,26 @@ def equilibria(
 
 
 def _chain_equilibria(chain: Chain, as_json: bool) -> None:
-    from .chain_equilibria import all_slip_equilibrium, hopf_points
+    from . import equilibria as eq
 
     param = chain.drive.parameter
-    e = all_slip_equilibrium(chain)
-    hopf = hopf_points(chain)
-    here = None if e is None else {"speed": e.speed, "state": e.state, "stable": e.stable, "max_real": e.max_real,
-                                   "neutral_eigenvalues": e.neutral}
+    value = float(getattr(chain.drive, param))
+    e = eq.equilibrium(chain, value)
+    hopf = eq.hopf_points(chain, max(10.0, 2 * value))
+    here = None if e.stuck else {"speed": e.omega, "state": e.state, "stable": e.stable, "max_real": e.max_real,
+                                 "neutral_eigenvalues": e.neutral}
     if as_json:
-        _print_json({"drive": chain.drive.kind, "parameter": param, param: getattr(chain.drive, param),
+        _print_json({"drive": chain.drive.kind, "parameter": param, param: value,
                      "state_layout": list(chain.state_names), "all_slip_equilibrium": here, "hopf_points": hopf})
         return
-    if e is None:
-        typer.echo(f"no all-slip equilibrium at {param} = {getattr(chain.drive, param):g}")
+    if e.stuck:
+        typer.echo(f"no all-slip equilibrium at {param} = {value:g}: the string can rest stuck")
     else:
-        typer.echo(f"all-slip equilibrium at {param} = {getattr(chain.drive, param):g}: every node at "
-                   f"{e.speed:.8g} rad/s, {'stable' if e.stable else 'unstable'} (max Re = {e.max_real:.3g} 1/s)")
+        typer.echo(f"all-slip equilibrium at {param} = {value:g}: every node at {e.omega:.8g} rad/s, "
+                   f"{'stable' if e.stable else 'unstable'} (max Re = {e.max_real:.3g} 1/s)")
     for h in hopf:
-        typer.echo(f"Hopf point at {param} = {h['parameter']:.10g} (speed {h['speed']:.8g} rad/s, "
-                   f"{h['frequency']:.6g} Hz), {h['direction']}")
+        typer.echo(f"Hopf point at {param} = {h['u']:.10g} (speed {h['omega']:.8g} rad/s, "
+                   f"{h['frequency_hz']:.6g} Hz), equilibrium {h['direction']}")
 
 
 @app.command()
@@ -554,12 +555,13 @@ def bifurcation(
             raise CliError(f"--ds-max must be a positive number, got {ds_max!r}")
         cont["ds"] = min(ContinuationSettings.ds, cont["ds_max"])
     settings = ContinuationSettings(**cont)
-    m = _model(nes, model)
-    prob = Problem(m, param, _voltage(u))
+    m = _model(nes, model, chains=True)
+    # A chain's drive parameter, where it is not the free one, is its file's.
+    prob = Problem(m, param, _voltage(u) if isinstance(m, Model) else None)
     param = prob.param
     if lam_range is None:
         if param != "u":
-            raise CliError("--range is required when --param is not u")
+            raise CliError("--range is required when --param is not u (the paper's rig's voltage)")
         rng = DIAGRAM_RANGE
     else:
         vals = _floats(lam_range, "--range")
@@ -576,7 +578,10 @@ def bifurcation(
     if plot is not None:
         from . import plots
 
-        title = "no NES" if m.nes is None else f"NES {m.to_dict()['nes']}"
+        if isinstance(m, Model):
+            title = "no NES" if m.nes is None else f"NES {m.to_dict()['nes']}"
+        else:
+            title = f"{m.n_nodes}-node chain, {m.drive.kind} drive, {len(m.absorbers)} absorber(s)"
         plots.save(plots.bifurcation_figure(diagram, title), plot)
     if out is not None:
         from .io import diagram_dataset, write_netcdf
@@ -688,12 +693,15 @@ def _grid(text: str) -> tuple[int, int]:
 @app.command()
 @_errors
 def basins(
-    u: VoltageOption = 2.0,
+    u: DriveOption = None,
     nes: NesOption = None,
     model: ModelOption = None,
-    grid: str = typer.Option("50x50", "--grid", help="NxM: N values of omega_l, M of alpha"),
-    wl_range: str = typer.Option("0,10", "--wl-range", help="initial omega_l range A,B [rad/s]"),
-    alpha_range: str = typer.Option("-6,2", "--alpha-range", help="initial alpha range C,D [rad]"),
+    grid: str = typer.Option("50x50", "--grid", help="NxM: N values of the first axis, M of the second"),
+    axes: Optional[str] = typer.Option(None, "--axes", help="the two initial states of the plane, by name "
+                                                            "(default omega_l,alpha; a chain: omega[N-1],alpha[1])"),
+    x0: Optional[str] = typer.Option(None, "--x0", help="the other initial states, comma-separated (default 0)"),
+    wl_range: str = typer.Option("0,10", "--wl-range", help="range A,B of the first axis (omega_l [rad/s])"),
+    alpha_range: str = typer.Option("-6,2", "--alpha-range", help="range C,D of the second axis (alpha [rad])"),
     t_end: float = typer.Option(300.0, "--t-end", help="length of each trajectory [s]"),
     basin_stability: int = typer.Option(0, "--basin-stability", help="also draw this many random initial "
                                                                       "states in the full state space"),
@@ -706,11 +714,18 @@ def basins(
     out: Optional[Path] = typer.Option(None, "--out", help="write the grid as netCDF (or zarr: *.zarr)"),
     as_json: JsonOption = False,
 ):
-    """Basins of attraction on the (omega_l, alpha) plane, other states zero (Figs. 13, 14)."""
+    """Basins of attraction on the plane of two initial states, the paper's (omega_l, alpha) by default, the
+    other states from --x0 or zero (Figs. 13, 14)."""
     from .batch import BatchSettings, basin_grid, basin_stability as stability
 
-    m = _model(nes, model)
-    u = _voltage(u)
+    m = _model(nes, model, chains=True)
+    u = _drive_value(m, u)
+    plane = None if axes is None else tuple(a.strip() for a in axes.split(","))
+    if plane is not None and len(plane) != 2:
+        raise CliError(f"--axes must name two states, got {axes!r}")
+    base = _floats(x0, "--x0")
+    if basin_stability > 0 and not isinstance(m, Model):
+        raise CliError("--basin-stability samples the paper's rig's state space; it does not take a chain yet")
     shape = _grid(grid)
     wl, al = _pair(wl_range, "--wl-range"), _pair(alpha_range, "--alpha-range")
     if not (math.isfinite(t_end) and t_end > 0):
@@ -728,8 +743,8 @@ def basins(
     _on_interrupt(f"rerun the same command to continue from the chunks finished in {str(resume)!r}"
                   if resume is not None else "nothing was kept: rerun with --resume DIR to keep finished chunks "
                   "and continue after an interruption")
-    ds = basin_grid(m, u, shape, wl, al, settings, checkpoint_dir=resume, **execution)
-    result = {"u_c": u, "grid": list(shape), "fractions": {k: v["fraction"] for k, v in
+    ds = basin_grid(m, u, shape, wl, al, settings, axes=plane, x0=base, checkpoint_dir=resume, **execution)
+    result = {"u_c": ds.attrs["u_c"], "axes": ds.attrs["axes"].split(","), "grid": list(shape), "fractions": {k: v["fraction"] for k, v in
                                                            json.loads(ds.attrs["fractions"]).items()},
               "fractions_ci95": {k: v["ci95"] for k, v in json.loads(ds.attrs["fractions"]).items()},
               "attractors": json.loads(ds.attrs["attractors"])}

@@ -49,8 +49,10 @@ import numpy as np
 from scipy.optimize import brentq
 
 from . import equilibria as eq
-from .integrate import IntegrationError, SolverSettings, flow_with_monodromy, simulate, vector_field
-from .model import DRILLSTRING_PARAMS, NES_PARAMS, OMEGA_L, RIG_PARAMETER_PATHS, Model, ParameterError
+from .integrate import (IntegrationError, SolverSettings, System, as_chain, flow_with_monodromy, simulate,
+                        vector_field)
+from .model import DRILLSTRING_PARAMS, NES_PARAMS, RIG_PARAMETER_PATHS, Model, ParameterError
+from .physics import Chain
 from .periodic import ShootingError, poincare_multipliers, trivial_multiplier
 
 PARAMETERS = ("u",) + tuple(DRILLSTRING_PARAMS) + tuple(NES_PARAMS)
@@ -81,13 +83,25 @@ class TruncatedBranchError(RuntimeError):
 
 @dataclass(frozen=True)
 class Problem:
-    """Model, free parameter and the fixed input voltage (when the free parameter is not ``u``)."""
+    """Model, free parameter and the fixed input voltage (when the free parameter is not ``u``).
 
-    model: Model
+    The model is the paper's rig (a :class:`Model`; parameters by name, ``u`` for the voltage, or by their chain
+    path, see RIG_PARAMETER_PATHS) or any :class:`Chain`: then ``param`` is a parameter path
+    (``drive.omega_ref``, ``node[1].friction.T_s``, ``absorber[0].k_nl``, ...; ``u`` means the drive
+    parameter) and ``u_c`` the drive parameter while another one is free (None: the chain's own)."""
+
+    model: System
     param: str = "u"
-    u_c: float = 2.0
+    u_c: float | None = 2.0
 
     def __post_init__(self):
+        if isinstance(self.model, Chain):
+            drive = f"drive.{self.model.drive.parameter}"
+            object.__setattr__(self, "param", drive if self.param == "u" else self.param.replace(" ", ""))
+            self.model.parameter(self.param)            # a ParameterError names a bad path
+            if self.u_c is None:
+                object.__setattr__(self, "u_c", self.model.parameter(drive))
+            return
         # A parameter may be named by its path in the general chain (drive.u, node[1].friction.T_s, ...).
         object.__setattr__(self, "param", RIG_PARAMETER_PATHS.get(self.param, self.param))
         if self.param not in PARAMETERS:
@@ -96,15 +110,42 @@ class Problem:
         if self.param in NES_PARAMS and self.model.nes is None:
             raise ParameterError(f"parameter {self.param} needs a model with an NES")
 
-    def at(self, lam: float) -> tuple[Model, float]:
-        if self.param == "u":
+    @property
+    def is_drive(self) -> bool:
+        """Whether the free parameter is the drive parameter (the rig's voltage u)."""
+        if isinstance(self.model, Chain):
+            return self.param == f"drive.{self.model.drive.parameter}"
+        return self.param == "u"
+
+    @property
+    def bit(self) -> int:
+        """State index of the bit's speed (omega_l on the paper's rig): the Poincare section's coordinate."""
+        return as_chain(self.model).bit_speed_index
+
+    @property
+    def bit_contact(self) -> int | None:
+        """Index of the bit's friction contact (1 on the paper's rig), None if the bit has none."""
+        chain = as_chain(self.model)
+        return len(chain.contact_nodes) - 1 if chain.nodes[-1].contact is not None else None
+
+    @property
+    def slip_modes(self) -> np.ndarray:
+        """Every contact slipping forward."""
+        return np.ones(len(as_chain(self.model).contact_nodes), dtype=np.int64)
+
+    def at(self, lam: float) -> tuple[System, float]:
+        if self.is_drive:
             return self.model, float(lam)
+        if isinstance(self.model, Chain):
+            return self.model.with_parameter(self.param, float(lam)), self.u_c
         return self.model.with_params(**{self.param: float(lam)}), self.u_c
 
     def value(self) -> float:
         """The free parameter's value in ``model`` (or u_c)."""
-        if self.param == "u":
+        if self.is_drive:
             return self.u_c
+        if isinstance(self.model, Chain):
+            return self.model.parameter(self.param)
         src = self.model.nes if self.param in NES_PARAMS else self.model.drillstring
         return float(getattr(src, self.param))
 
@@ -114,6 +155,11 @@ class Problem:
         if w is None:
             raise ParameterError(f"no slipping equilibrium at {self.param} = {lam}: no Poincare section")
         return w
+
+
+def stick_signature(flow) -> tuple[int, ...]:
+    """How often each contact starts to stick along a flow (the discontinuous folds change it)."""
+    return tuple(flow.stick_count(c) for c in range(flow.modes.size))
 
 
 @dataclass(frozen=True)
@@ -207,7 +253,7 @@ class Branch:
                     "wl_min": np.array([p.wl_min for p in self.points]),
                     "wl_max": np.array([p.wl_max for p in self.points]),
                     "stable": np.array([p.stable for p in self.points]),
-                    "stick_lower": np.array([p.stick_signature[1] for p in self.points]),
+                    "stick_lower": np.array([p.stick_signature[-1] for p in self.points]),
                     "max_multiplier": np.array([np.max(np.abs(p.nontrivial_multipliers)) for p in self.points])}
         return {"param": np.array([p["param"] for p in self.points]),
                 "wl": np.array([p["omega"] for p in self.points]),
@@ -225,7 +271,8 @@ def _branch_end(branch: Branch, param: str, where: float, **extra) -> dict:
 
 def _equilibrium_residual(prob: Problem, w: float, lam: float) -> float:
     model, u = prob.at(lam)
-    return model.drillstring.k_m * (u - eq.voltage_of_speed(model, w))
+    scale = model.drillstring.k_m if isinstance(model, Model) else 1.0   # a torque balance on the rig [N m]
+    return scale * (u - eq.voltage_of_speed(model, w))
 
 
 def continue_equilibria(prob: Problem, lam_range: tuple[float, float],
@@ -244,7 +291,7 @@ def continue_equilibria(prob: Problem, lam_range: tuple[float, float],
         # Start where the slipping branch begins (the stuck set ends), found along lambda.
         r_lo, r_hi = (_equilibrium_residual(prob, 1e-12, l) for l in (lo, hi))
         if not (np.isfinite(r_lo) and np.isfinite(r_hi)) or r_lo * r_hi > 0:
-            where = f"u_c = {prob.u_c:g} V" if prob.param != "u" else "any voltage"
+            where = f"u_c = {prob.u_c:g} V" if not prob.is_drive else "any voltage"
             raise ParameterError(f"no slipping equilibrium for {prob.param} in [{lo:g}, {hi:g}] at {where}: "
                                  "the discs stay stuck there")
         lam = brentq(lambda l: _equilibrium_residual(prob, 1e-12, l), lo, hi, xtol=1e-15)
@@ -407,7 +454,7 @@ def _eq_detect(prob, a, b, scale, settings) -> list:
 def _param_scale(prob, settings, lam):
     if settings.param_scale is not None:
         return settings.param_scale
-    return 1.0 if prob.param == "u" else max(abs(lam), 1e-12)
+    return 1.0 if prob.is_drive else max(abs(lam), 1e-12)
 
 
 class _PeriodicSystem:
@@ -440,13 +487,13 @@ class _PeriodicSystem:
         solver = self.settings.solver
         flow = flow_with_monodromy(model, u, x0, period, solver)
         level = self.prob.section_level(lam)
-        r = np.concatenate([flow.x - x0, [x0[OMEGA_L] - level]])
+        r = np.concatenate([flow.x - x0, [x0[self.prob.bit] - level]])
         jac = np.zeros((n + 1, n + 2))
         jac[:n, :n] = flow.monodromy - np.eye(n)
         jac[:n, n] = vector_field(model, u, flow.x, flow.modes)
         h = 1e-6 * self.sc[-1]
         jac[:n, n + 1] = self.param_derivative(x0, period, lam, h)
-        jac[n, OMEGA_L] = 1.0
+        jac[n, self.prob.bit] = 1.0
         jac[n, n + 1] = -(self.prob.section_level(lam + h) - self.prob.section_level(lam - h)) / (2 * h)
         return r, jac * self.sc, flow
 
@@ -497,7 +544,7 @@ class _PeriodicSystem:
         except ShootingError:  # the flow is tangent to the section (not at a converged orbit on it)
             sec, triv = np.delete(mult, int(np.argmin(np.abs(mult - 1.0)))), None
         return PeriodicPoint(float(z[n + 1]), z[:n].copy(), float(z[n]), mult, bool(np.all(np.abs(sec) < 1)),
-                             flow.omega_l_min, flow.omega_l_max, (flow.stick_count(0), flow.stick_count(1)), its,
+                             flow.omega_l_min, flow.omega_l_max, stick_signature(flow), its,
                              float(tau[-1]), sec, triv, np.array(tau, dtype=float))
 
     def scaled(self, pt: PeriodicPoint) -> np.ndarray:
@@ -594,7 +641,7 @@ def _jump_corner(sys_: "_PeriodicSystem", zs, tau, last: PeriodicPoint):
     for delta in (1e-5, 1e-4, 1e-3, 1e-2):
         z, jac, flow, ok, its = sys_.correct(zs + back * delta * e_lam, e_lam)
         its_total += its
-        if ok and (flow.stick_count(0), flow.stick_count(1)) != last.stick_signature:
+        if ok and stick_signature(flow) != last.stick_signature:
             return z, jac, flow, True, its_total
     return zs, None, None, False, its_total
 
@@ -604,7 +651,7 @@ def _acceptable(prob: Problem, prev: PeriodicPoint, pt: PeriodicPoint, settings:
     zero amplitude at a Hopf point), or onto the equilibrium itself (which solves the shooting equations too);
     the step is then halved, so the branch approaches such places gradually."""
     model, u = prob.at(pt.param)
-    if vector_field(model, u, pt.x0, (1, 1))[OMEGA_L] <= 0:
+    if vector_field(model, u, pt.x0, prob.slip_modes)[prob.bit] <= 0:
         return False
     amp, amp_prev = pt.wl_max - pt.wl_min, prev.wl_max - prev.wl_min
     return amp >= 0.5 * amp_prev or amp_prev < 10 * settings.amplitude_min
@@ -748,13 +795,14 @@ def _mark_stability(sp: dict, a: PeriodicPoint, b: PeriodicPoint) -> None:
 def _slip_minimum(prob: Problem, pt: PeriodicPoint, solver: SolverSettings) -> float | None:
     """Smallest local minimum of omega_l > 0 over the orbit, outside stick onsets of the lower disc (the
     minimum that reaches 0 where the orbit grazes); None when the orbit has none."""
-    if pt.stick_signature[1] == 0:
+    bc = prob.bit_contact
+    if bc is None or pt.stick_signature[bc] == 0:
         return pt.wl_min if pt.wl_min > 0 else None
     model, u = prob.at(pt.param)
     tr = simulate(model, u, pt.period, x0=pt.x0, t_eval=np.array([0.0]), settings=solver, quadratures=False)
     ev = tr.events
-    stick_t = ev.t[(ev.contact == 1) & (ev.new_mode == 0)]
-    mins_t, mins = tr.monitors.min_t, tr.monitors.min_x[:, OMEGA_L]
+    stick_t = ev.t[(ev.contact == bc) & (ev.new_mode == 0)]
+    mins_t, mins = tr.monitors.min_t, tr.monitors.min_x[:, prob.bit]
     keep = [m for t, m in zip(mins_t, mins) if m > 0 and not np.any(np.abs(stick_t - t) < 1e-6 * pt.period)]
     return float(min(keep)) if keep else None
 
@@ -804,7 +852,7 @@ def refine_grazing(prob: Problem, point: PeriodicPoint, orient, settings: Contin
         except (ParameterError, IntegrationError):
             ok = False
         pt = None
-        if ok and (flow.stick_count(0), flow.stick_count(1)) == point.stick_signature:
+        if ok and stick_signature(flow) == point.stick_signature:
             pt = sys_.point(z, jac, flow, its, sys_.tangent(jac, tau))
             g = _slip_minimum(prob, pt, settings.solver)
             if g is None or not 0 < g < g1:
@@ -841,11 +889,11 @@ def refine_boundary(prob: Problem, point: PeriodicPoint, towards: float, setting
         z0 = good_z.copy()
         z0[-1] = lam / scale
         z, jac, flow, ok, its = sys_.correct(z0, e_lam)
-        if not ok or (flow.stick_count(0), flow.stick_count(1)) != point.stick_signature:
+        if not ok or stick_signature(flow) != point.stick_signature:
             return None
         return z, sys_.point(z, jac, flow, its, e_lam)
 
-    step = 1e-3 * (1.0 if prob.param == "u" else scale)
+    step = 1e-3 * (1.0 if prob.is_drive else scale)
     bad = None
     for _ in range(40):
         trial = attempt(good + towards * step)
@@ -1125,7 +1173,7 @@ def _classify_hopf(prob: Problem, h: dict, branches: list) -> None:
 
 
 def _hopf_lambda(prob: Problem, lam_hopf: float, side: float) -> float:
-    return lam_hopf + side * 1e-2 * (1.0 if prob.param == "u" else abs(lam_hopf))
+    return lam_hopf + side * 1e-2 * (1.0 if prob.is_drive else abs(lam_hopf))
 
 
 def _hopf_orbit(prob: Problem, lam_hopf: float, side: float, amplitude: float, solver: SolverSettings):

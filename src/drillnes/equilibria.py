@@ -14,6 +14,11 @@ row and column for alpha_a and one eigenvalue exactly 0. That direction is not u
 the dashpot bring alpha_a back (a nonlinear, algebraic decay), so drillnes decides local stability from the
 other eigenvalues and reports the neutral one separately (``neutral`` in :class:`Equilibrium`).
 
+Any torsional chain (:mod:`drillnes.physics`): the same functions, with the chain's drive parameter (u,
+omega_ref or torque; :attr:`Drive.parameter`) in place of u_c, the all-slip equilibrium (every node at w, from
+:mod:`drillnes.physics.balance`) as the slipping one, and each purely cubic absorber contributing a neutral
+eigenvalue. A chain's stuck set (every node at rest) is reported as stuck without its extent.
+
 Stability changes: an eigenvalue crossing the imaginary axis is a Hopf point only when it is one of a complex
 pair (an oscillation is born with frequency Im(lambda) / 2 pi); a real eigenvalue through 0 makes det J = 0,
 which for this branch is du_c/dw = 0: a fold of the equilibrium curve (:func:`classify_crossing`).
@@ -26,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq
 
-from .integrate import as_chain, packed_at
+from .integrate import System, as_chain, packed_at
 from .model import Model, ParameterError
 from .physics import balance
 from .physics.field import chain_jacobian
@@ -50,27 +55,39 @@ class Equilibrium:
         return float(np.max(self.eigenvalues.real)) if self.eigenvalues.size else -np.inf
 
 
-def stuck_voltage(model: Model) -> float:
-    """u_E = (T_su + T_sl) / k_m: the largest voltage at which both discs can stay stuck [V]."""
-    d = model.drillstring
-    return (d.T_su + d.T_sl) / d.k_m
+def stuck_voltage(model: System) -> float:
+    """The drive parameter up to which every contact can stay stuck: u_E = (T_su + T_sl) / k_m on the paper's
+    rig [V]; for a chain, the sum of the static limits over k_m (voltage drive) or itself (torque drive). A PI
+    drive has none (0): its integrator winds up until the string turns."""
+    if isinstance(model, Model):
+        d = model.drillstring
+        return (d.T_su + d.T_sl) / d.k_m
+    dr = model.drive
+    limits = sum(nd.contact.T_s for nd in model.nodes if nd.contact is not None)
+    return limits / dr.k_m if dr.kind == "voltage" else limits if dr.kind == "torque" else 0.0
 
 
-def voltage_of_speed(model: Model, w):
-    """Input voltage whose slipping equilibrium has speed w > 0 [V] (w may be an array)."""
+def voltage_of_speed(model: System, w):
+    """The drive parameter (the rig's input voltage [V]) whose slipping equilibrium has speed w > 0 (w may be
+    an array)."""
     return balance.parameter_of_speed(as_chain(model), w)
 
 
-def twist_of_speed(model: Model, w: float) -> float:
-    """The spring's twist alpha in the slipping equilibrium of speed w > 0 [rad]: -T_cl(w) / k_theta."""
+def twist_of_speed(model: System, w: float) -> float:
+    """The first spring's twist alpha[1] in the slipping equilibrium of speed w > 0 [rad] (-T_cl(w) / k_theta on
+    the paper's rig)."""
     return float(balance.equilibrium_state(as_chain(model), w)[0])
 
 
-def slipping_equilibrium_speed(model: Model, u_c: float) -> float | None:
-    """Speed w of the slipping equilibrium at u_c, or None when u_c <= u_E (no slip equilibrium)."""
+def slipping_equilibrium_speed(model: System, u_c: float) -> float | None:
+    """Speed w of the slipping equilibrium at the drive parameter u_c, or None when u_c <= u_E (no slip
+    equilibrium)."""
     u = abs(float(u_c))
     if u <= stuck_voltage(model):
         return None
+    chain = as_chain(model)
+    if chain.drive.kind == "pi" and chain.drive.k_i > 0:
+        return float(u_c)
     hi = 1.0
     while voltage_of_speed(model, hi) < u:
         hi *= 2.0
@@ -80,46 +97,44 @@ def slipping_equilibrium_speed(model: Model, u_c: float) -> float | None:
     return float(np.copysign(w, u_c))
 
 
-def slipping_equilibrium_speeds(model: Model, u_c: float, w_max: float = 1e3) -> list[float]:
+def slipping_equilibrium_speeds(model: System, u_c: float, w_max: float = 1e3) -> list[float]:
     """Every speed 0 < w <= w_max of a slipping equilibrium at u_c >= 0, ascending. Where the Stribeck drop is
     steeper than the viscous terms (d u / d w < 0 somewhere) several coexist, and a fast one may exist beside
     the stuck set (u_c <= u_E); :func:`slipping_equilibrium_speed` is the unique one of Table 2's rig."""
-    u = abs(float(u_c))
-    ws = np.geomspace(1e-9, w_max, 2000)
-    r = voltage_of_speed(model, ws) - u
-    out = []
-    for i in np.nonzero(np.sign(r[:-1]) * np.sign(r[1:]) < 0)[0]:
-        out.append(float(brentq(lambda w: voltage_of_speed(model, w) - u, ws[i], ws[i + 1], xtol=1e-15)))
-    return out
+    return balance.all_slip_speeds(as_chain(model).with_drive_parameter(abs(float(u_c))), w_max)
 
 
-def jacobian(model: Model, w: float) -> np.ndarray:
+def jacobian(model: System, w: float) -> np.ndarray:
     """Jacobian of the vector field at the slipping equilibrium of speed w > 0 (full model layout): the chain's
-    field Jacobian (drillnes.physics.field.chain_jacobian) with both discs slipping forward."""
-    chain, fpar, ipar = packed_at(model, None)
+    field Jacobian (drillnes.physics.field.chain_jacobian) with every contact slipping forward."""
+    chain = as_chain(model)
+    chain, fpar, ipar = packed_at(chain, float(balance.parameter_of_speed(chain, w)))
     x = balance.equilibrium_state(chain, w)
     jac = np.empty((chain.n_states, chain.n_states))
-    chain_jacobian(x, np.ones(2, dtype=np.int64), fpar, ipar, jac)
+    chain_jacobian(x, np.ones(len(chain.contact_nodes), dtype=np.int64), fpar, ipar, jac)
     return jac
 
 
-def deciding_eigenvalues(model: Model, w: float) -> np.ndarray:
+def deciding_eigenvalues(model: System, w: float) -> np.ndarray:
     """Eigenvalues of the Jacobian at speed w that decide stability (the NES's neutral one removed)."""
     return _deciding_eigenvalues(model, w)[0]
 
 
-def _deciding_states(model: Model) -> list[int] | None:
-    """The rows/columns of the Jacobian whose eigenvalues decide stability: all (None), or without alpha_a for
-    a purely cubic NES, whose column is zero so that its eigenvalue 0 splits off exactly."""
-    return None if model.nes is None or model.nes.k_lin > 0 else [0, 1, 2, 4]
+def _deciding_states(model: System) -> list[int] | None:
+    """The rows/columns of the Jacobian whose eigenvalues decide stability: all (None), or without alpha_a of
+    each purely cubic absorber (an NES), whose column is zero so that its eigenvalue 0 splits off exactly."""
+    chain = as_chain(model)
+    n = chain.n_nodes
+    neutral = {2 * n - 1 + 2 * j for j, ab in enumerate(chain.absorbers) if ab.k_lin == 0}
+    return [k for k in range(chain.n_states) if k not in neutral] if neutral else None
 
 
-def _deciding_eigenvalues(model: Model, w: float) -> tuple[np.ndarray, int]:
+def _deciding_eigenvalues(model: System, w: float) -> tuple[np.ndarray, int]:
     jac = jacobian(model, w)
     keep = _deciding_states(model)
     if keep is None:
         return np.linalg.eigvals(jac), 0
-    return np.linalg.eigvals(jac[np.ix_(keep, keep)]), 1
+    return np.linalg.eigvals(jac[np.ix_(keep, keep)]), jac.shape[0] - len(keep)
 
 
 def classify_crossing(eigenvalues, tol: float = 1e-6) -> tuple[str, complex]:
@@ -137,31 +152,34 @@ def classify_crossing(eigenvalues, tol: float = 1e-6) -> tuple[str, complex]:
     return ("hopf" if abs(ev[j].imag) > tol * scale else "real"), complex(ev[j])
 
 
-def critical_real_part(model: Model, w: float) -> float:
+def critical_real_part(model: System, w: float) -> float:
     """Largest real part among the stability-deciding eigenvalues at speed w."""
     return float(np.max(_deciding_eigenvalues(model, w)[0].real))
 
 
-def equilibrium(model: Model, u_c: float) -> Equilibrium:
+def equilibrium(model: System, u_c: float) -> Equilibrium:
     """The equilibrium (slipping) or the stuck equilibrium set at u_c >= 0."""
     u = float(u_c)
     if not np.isfinite(u) or u < 0:
         raise ParameterError(f"u_c must be finite and >= 0, got {u_c}")
-    d = model.drillstring
     n = model.n_states
     w = slipping_equilibrium_speed(model, u)
+    if w is None and not isinstance(model, Model):
+        # A chain's stuck set (every node at rest, each contact within its static limit) is not resolved.
+        return Equilibrium(u, 0.0, np.zeros(n), True, None, np.array([]), 0, True)
     if w is None:
+        d = model.drillstring
         lo = max(-d.T_sl, -d.T_su - d.k_m * u) / d.k_theta
         hi = min(d.T_sl, d.T_su - d.k_m * u) / d.k_theta
         x = np.zeros(n)
         x[0] = 0.5 * (lo + hi)
         return Equilibrium(u, 0.0, x, True, (lo, hi), np.array([]), 0, True)
-    x = balance.equilibrium_state(as_chain(model), w)
+    x = balance.equilibrium_state(as_chain(model).with_drive_parameter(u), w)
     eig, neutral = _deciding_eigenvalues(model, w)
     return Equilibrium(u, w, x, False, None, eig, neutral, bool(np.max(eig.real) < 0))
 
 
-def stability_changes(model: Model, u_max: float = 10.0, n_grid: int = 4000) -> list[dict]:
+def stability_changes(model: System, u_max: float = 10.0, n_grid: int = 4000) -> list[dict]:
     """Where eigenvalues of the slipping equilibria with u_E < u_c <= u_max cross the imaginary axis, by
     increasing speed w: the number of eigenvalues with positive real part changes between grid points in w,
     and the crossing real part (the (k+1)-th largest, k the smaller count) is refined by Brent's method to
@@ -208,7 +226,7 @@ def locate_crossing(point, s_a: float, s_b: float, n_unstable_a: int, n_unstable
             "frequency_hz": float(abs(ev.imag) / (2 * np.pi)), "direction": direction, "located": located}
 
 
-def _sorted_real_parts(model: Model, ws: np.ndarray) -> np.ndarray:
+def _sorted_real_parts(model: System, ws: np.ndarray) -> np.ndarray:
     """Real parts of the deciding eigenvalues at many speeds (one stacked eigenvalue call), descending."""
     jacs = np.stack([jacobian(model, w) for w in ws])
     keep = _deciding_states(model)
@@ -217,13 +235,13 @@ def _sorted_real_parts(model: Model, ws: np.ndarray) -> np.ndarray:
     return np.sort(np.linalg.eigvals(jacs).real, axis=1)[:, ::-1]
 
 
-def hopf_points(model: Model, u_max: float = 10.0, n_grid: int = 4000) -> list[dict]:
+def hopf_points(model: System, u_max: float = 10.0, n_grid: int = 4000) -> list[dict]:
     """Hopf points of the slipping equilibria with u_E < u_c <= u_max, ascending in w: the crossings of
     :func:`stability_changes` by a complex pair (a real eigenvalue through 0 is a fold, not a Hopf point)."""
     return [c for c in stability_changes(model, u_max, n_grid) if c["type"] == "hopf"]
 
 
-def equilibrium_curve(model: Model, u_min: float = 0.0, u_max: float = 4.2, n: int = 421) -> dict:
+def equilibrium_curve(model: System, u_min: float = 0.0, u_max: float = 4.2, n: int = 421) -> dict:
     """Sampled equilibrium branch: voltage, speed, twist (stuck: both ends of the set), stability."""
     if not (np.isfinite(u_min) and np.isfinite(u_max)) or u_min < 0 or u_max <= u_min:
         raise ParameterError(f"need 0 <= u_min < u_max, got u_min={u_min}, u_max={u_max}")

@@ -178,7 +178,7 @@ def find_periodic_orbit(model: System, u_c: float | None, x0=None, *, t_transien
                  settings=settings, **kwargs)
 
 
-def hopf_guess(model: Model, u_c: float, amplitude: float) -> tuple[np.ndarray, float]:
+def hopf_guess(model: System, u_c: float, amplitude: float) -> tuple[np.ndarray, float]:
     """A shooting guess near a small orbit around the slipping equilibrium at u_c: the equilibrium plus
     ``amplitude`` (in omega_l, rad/s) along the critical eigenvector, at the phase where omega_l crosses its
     equilibrium value upward, and the linear period 2 pi / Im(lambda)."""
@@ -186,11 +186,11 @@ def hopf_guess(model: Model, u_c: float, amplitude: float) -> tuple[np.ndarray, 
 
     e = equilibrium(model, u_c)
     if e.stuck:
-        raise ParameterError(f"no slipping equilibrium at u_c = {u_c} V")
+        raise ParameterError(f"no slipping equilibrium at {_where(model, u_c)}")
     lam, vec = np.linalg.eig(jacobian(model, e.omega))
     lam_oscillating = np.where(np.abs(lam.imag) > 1e-12, lam.real, -np.inf)
     j = int(np.argmax(lam_oscillating))
-    v = vec[:, j] / vec[OMEGA_L, j]
+    v = vec[:, j] / vec[as_chain(model).bit_speed_index, j]
     # Re(v e^{i phi}) has omega_l component cos(phi): phi = -pi/2 puts omega_l at its mean, increasing.
     x = e.state + amplitude * np.real(v * np.exp(-0.5j * np.pi * np.sign(lam[j].imag)))
     return x, 2 * np.pi / abs(lam[j].imag)

@@ -241,7 +241,8 @@ def draw_diagram(ax, diagram, color="b", label=None, show_min=True, annotate=Tru
     if label:
         ax.plot([], [], color=color, label=label)
     ax.set_xlabel("$u_c$ [V]" if param == "u" else param)
-    ax.set_ylabel(r"$\omega_l$ [rad/s] (equilibrium; max/min over the orbit)")
+    bit = r"$\omega_l$" if isinstance(diagram.problem.model, Model) else "bit speed"
+    ax.set_ylabel(bit + " [rad/s] (equilibrium; max/min over the orbit)")
     ax.grid(alpha=0.3)
 
 
@@ -273,7 +274,12 @@ def bifurcation_figure(diagram, title: str = "", closeup: tuple | None = None):
         axes[1].set_xlabel(diagram.problem.param)
         axes[1].set_ylabel("period [s]")
         axes[1].grid(alpha=0.3)
-        axes[1].set_title(f"(b) period of the periodic branches, u_c = {diagram.problem.u_c:g} V")
+        if diagram.problem.is_drive:
+            axes[1].set_title("(b) period of the periodic branches")
+        else:
+            fixed = ("u_c" if isinstance(diagram.problem.model, Model) else
+                     f"drive.{diagram.problem.model.drive.parameter}")
+            axes[1].set_title(f"(b) period of the periodic branches, {fixed} = {diagram.problem.u_c:g}")
     return fig
 
 
@@ -303,7 +309,8 @@ BASIN_COLORS = {"equilibrium": "tab:blue", "periodic": "tab:red", "unsettled": "
 
 
 def basin_map(ds, title: str = ""):
-    """Figs. 13 and 14: basins on the (omega_l, alpha) plane; blue: equilibrium, red: periodic solution."""
+    """Figs. 13 and 14: basins on the plane of two initial states (the paper's (omega_l, alpha)); blue:
+    equilibrium, red: periodic solution."""
     import json
 
     from matplotlib.colors import ListedColormap
@@ -314,16 +321,23 @@ def basin_map(ds, title: str = ""):
     fig, ax = plt.subplots(figsize=(6.5, 5.2), constrained_layout=True)
     names = sorted(KIND_CODES, key=KIND_CODES.get)
     cmap = ListedColormap([BASIN_COLORS[n] for n in names])
-    ax.pcolormesh(ds["alpha"].values, ds["omega_l"].values, ds["kind"].values, cmap=cmap, vmin=-0.5,
+    first, second = ds["kind"].dims
+    ax.pcolormesh(ds[second].values, ds[first].values, ds["kind"].values, cmap=cmap, vmin=-0.5,
                   vmax=len(names) - 0.5, shading="nearest")
     fr = json.loads(ds.attrs["fractions"])
     handles = [Patch(color=BASIN_COLORS[k], label=f"{k} {100 * v['fraction']:.1f} %") for k, v in fr.items()]
     ax.legend(handles=handles, loc="upper right", fontsize=8)
-    ax.set_xlabel(r"initial $\alpha$ [rad]")
-    ax.set_ylabel(r"initial $\omega_l$ [rad/s]")
-    nes = "no NES" if not ds.attrs.get("model_nes") else (f"NES k_nl={ds.attrs['model_k_nl']:g}, "
-                                                          f"J_add={ds.attrs['model_J_add']:g}, c_a={ds.attrs['model_c_a']:g}")
-    ax.set_title(title or f"basins at $u_c$ = {ds.attrs['u_c']:g} V, {nes}", fontsize=10)
+    label = {"alpha": r"$\alpha$", "omega_l": r"$\omega_l$"}
+    ax.set_xlabel(f"initial {label.get(second, second)} [{ds[second].attrs.get('units', '')}]")
+    ax.set_ylabel(f"initial {label.get(first, first)} [{ds[first].attrs.get('units', '')}]")
+    if "model_drive_kind" in ds.attrs:
+        what = (f"{ds.attrs['model_n_nodes']}-node chain, {ds.attrs['model_drive_kind']} drive = "
+                f"{ds.attrs['u_c']:g}")
+    else:
+        nes = "no NES" if not ds.attrs.get("model_nes") else (
+            f"NES k_nl={ds.attrs['model_k_nl']:g}, J_add={ds.attrs['model_J_add']:g}, c_a={ds.attrs['model_c_a']:g}")
+        what = f"$u_c$ = {ds.attrs['u_c']:g} V, {nes}"
+    ax.set_title(title or f"basins at {what}", fontsize=10)
     return fig
 
 

@@ -39,6 +39,7 @@ Model file (TOML)::
 
 from __future__ import annotations
 
+import re
 import tomllib
 from dataclasses import dataclass, replace
 from typing import NamedTuple
@@ -208,6 +209,48 @@ class Chain:
                 out[f"absorber{j}_{k}"] = getattr(ab, k)
         return out
 
+    def _locate(self, path: str):
+        """(part, field, rebuild) for a parameter path: ``rebuild(new_part)`` returns the chain with it."""
+        m = _PATH.match(path.replace(" ", ""))
+        if m is None:
+            raise ParameterError(f"parameter path {path!r}: use drive.<name>, node[i].J, node[i].d, "
+                                 "node[i].friction.<name>, spring[i].k, spring[i].c or absorber[j].<name>")
+        if m.group(1):
+            return self.drive, m.group(2), lambda part: replace(self, drive=part)
+        kind, index, friction, name = m.group(3), int(m.group(4)), m.group(5), m.group(6)
+        parts = {"node": self.nodes, "spring": self.springs, "absorber": self.absorbers}[kind]
+        if not -len(parts) <= index < len(parts):
+            raise ParameterError(f"parameter path {path!r}: the chain has {len(parts)} {kind}(s)")
+        index %= len(parts)
+        field = {"node": "nodes", "spring": "springs", "absorber": "absorbers"}[kind]
+
+        def put(part):
+            seq = list(parts)
+            seq[index] = part
+            return replace(self, **{field: tuple(seq)})
+
+        if friction:
+            node = parts[index]
+            if node.contact is None:
+                raise ParameterError(f"parameter path {path!r}: node[{index}] has no friction contact")
+            return node.contact, name, lambda ct: put(replace(node, contact=ct))
+        return parts[index], name, put
+
+    def parameter(self, path: str) -> float:
+        """The value of a parameter named by its path (``drive.omega_ref``, ``node[1].friction.T_s``,
+        ``spring[0].k``, ``absorber[0].k_nl``; negative indices count from the bit)."""
+        part, name, _ = self._locate(path)
+        value = getattr(part, name, None)
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ParameterError(f"parameter path {path!r} names no number of this chain")
+        return float(value)
+
+    def with_parameter(self, path: str, value: float) -> "Chain":
+        """A copy with the parameter named by ``path`` set to ``value`` (validated like the model file)."""
+        self.parameter(path)
+        part, name, rebuild = self._locate(path)
+        return rebuild(replace(part, **{name: value}))
+
     def with_drive_parameter(self, value: float) -> "Chain":
         """A copy with the drive parameter (Drive.parameter: u, omega_ref or torque) set to ``value``."""
         return replace(self, drive=replace(self.drive, **{self.drive.parameter: value}))
@@ -326,6 +369,9 @@ class Chain:
             floats.append(getattr(ca, name).ravel())
             at += floats[-1].size
         return PackedChain(np.concatenate(floats).astype(np.float64), np.concatenate(ints).astype(np.int64))
+
+
+_PATH = re.compile(r"^(drive)\.(\w+)$|^(node|spring|absorber)\[(-?\d+)\]\.(?:(friction)\.)?(\w+)$")
 
 
 # -- model file ---------------------------------------------------------------------------------------------

@@ -214,3 +214,29 @@ def test_pi_drive_hopf_point_in_the_set_point_separates_decay_from_growth():
         dev = np.abs(tr.y[chain.omega_index(1)] - eq.omega)
         early, late = dev[(tr.t > 5) & (tr.t < 20)].max(), dev[tr.t > 45].max()
         assert bool(late > early) == grows
+
+
+def test_the_stuck_set_of_a_chain_holds_and_ends_where_a_contact_slips():
+    """A three-node chain (contacts on the top and the bit, none on the middle node) at a drive torque below
+    the sum of the static limits: the computed rest state stays at rest; at the end of the bit spring's twist
+    interval the string rests, and a little beyond it the top breaks loose."""
+    from drillnes.physics.balance import stuck_set
+
+    chain = three_node_chain(u=0.1)
+    eq = equilibrium(chain, 0.1)
+    assert eq.stuck and len(eq.twist_ranges) == 2
+    tr = simulate(chain, None, 5.0, x0=eq.state)
+    assert len(tr.events) == 0 and not np.any(tr.y[[2, 3, 4]])
+    # The smallest bit load the set allows: the bit holds f_2 = A, the top f_0 = tau - A (the middle node
+    # carries nothing), so both springs carry -A; below it the top would have to hold more than T_su.
+    tau = D.k_m * 0.1
+    lo, hi = eq.twist_ranges[1]
+    a_min = -hi * chain.springs[1].k
+    assert a_min == pytest.approx(max(-D.T_sl, tau - D.T_su))
+    for shift, rests in ((1e-6, True), (-1e-4, False)):
+        a = a_min + shift
+        x0 = np.zeros(chain.n_states)
+        x0[0], x0[1] = -a / chain.springs[0].k, -a / chain.springs[1].k
+        run = simulate(chain, None, 5.0, x0=x0)
+        assert (not np.any(run.y[[2, 3, 4]])) is rests
+    assert stuck_set(three_node_chain(u=0.2)) is None     # k_m u > T_su + T_sl: no rest

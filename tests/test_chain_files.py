@@ -16,10 +16,8 @@ from drillnes import preset
 from drillnes.io import load_model
 from drillnes.physics import Chain
 
-RIG_AS_CHAIN = textwrap.dedent("""
-    [drive]
-    kind = "voltage"
-    k_m = 4.3228
+# The paper's rig's two discs and spring, written as a chain.
+RIG_STRING = textwrap.dedent("""
     [[node]]
     J = 0.4765
     friction = { law = "coulomb", T_s = 0.37975, T_c = 0.37975, b = 2.4245 }
@@ -28,12 +26,17 @@ RIG_AS_CHAIN = textwrap.dedent("""
     friction = { law = "stribeck", T_s = 0.2781, T_c = 0.0473, omega_s = 1.4302, delta = 2.0575, b = 0.0105 }
     [[spring]]
     k = 0.0775
+""")
+# The paper's rig with NES set 1.
+RIG_AS_CHAIN = '[drive]\nkind = "voltage"\nk_m = 4.3228\n' + RIG_STRING + textwrap.dedent("""
     [[absorber]]
     node = 1
     J = 0.025895
     k_nl = 0.002515
     c = 0.0105
 """)
+# The rig without NES under a PI speed loop (k_p = 2 N m s/rad, k_i = 1 N m/rad).
+RIG_PI = '[drive]\nkind = "pi"\nomega_ref = 2.0\nk_p = 2.0\nk_i = 1.0\n' + RIG_STRING
 
 THREE_NODE_PI = textwrap.dedent("""
     [drive]
@@ -142,23 +145,6 @@ def test_equilibria_of_a_three_node_pi_chain(chain_dir):
 def test_chain_files_refused_in_one_line(chain_dir, args, message):
     r = run(args, chain_dir)
     assert r.returncode == 2 and message in r.stderr and len(r.stderr.strip().splitlines()) == 1
-
-
-RIG_PI = textwrap.dedent("""
-    [drive]
-    kind = "pi"
-    omega_ref = 2.0
-    k_p = 2.0
-    k_i = 1.0
-    [[node]]
-    J = 0.4765
-    friction = { law = "coulomb", T_s = 0.37975, T_c = 0.37975, b = 2.4245 }
-    [[node]]
-    J = 0.0414
-    friction = { law = "stribeck", T_s = 0.2781, T_c = 0.0473, omega_s = 1.4302, delta = 2.0575, b = 0.0105 }
-    [[spring]]
-    k = 0.0775
-""")
 
 
 def test_bifurcation_in_the_pi_set_point(tmp_path):

@@ -296,6 +296,16 @@ def _stop_pool(pool) -> None:
         if proc.is_alive():
             proc.kill()
             proc.join(timeout=1)
+    # The pool's manager thread closes its wake-up pipe when it ends, but stays registered for the interpreter's
+    # exit hook, which then writes to the closed pipe and prints a traceback ("Bad file descriptor", CPython
+    # 3.11). Let it end and unregister it.
+    manager = getattr(pool, "_executor_manager_thread", None)
+    if manager is not None:
+        manager.join(timeout=3)
+        if not manager.is_alive():
+            from concurrent.futures import process as futures_process
+
+            getattr(futures_process, "_threads_wakeups", {}).pop(manager, None)
 
 
 @contextlib.contextmanager

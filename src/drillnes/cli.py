@@ -426,16 +426,24 @@ def _chain_equilibria(chain: Chain, as_json: bool) -> None:
 
     param = chain.drive.parameter
     value = float(getattr(chain.drive, param))
-    e = eq.equilibrium(chain, value)
+    try:
+        e = eq.equilibrium(chain, value)
+    except ParameterError:
+        e = None     # neither turning nor at rest: a PI loop whose set point has no all-slip equilibrium
     hopf = eq.hopf_points(chain, max(10.0, 2 * value))
-    here = None if e.stuck else {"speed": e.omega, "state": e.state, "stable": e.stable, "max_real": e.max_real,
-                                 "neutral_eigenvalues": e.neutral}
+    here = None if e is None or e.stuck else {"speed": e.omega, "state": e.state, "stable": e.stable,
+                                              "max_real": e.max_real, "neutral_eigenvalues": e.neutral}
+    rest = None if e is None or not e.stuck else {"twist_ranges": e.twist_ranges, "state": e.state}
     if as_json:
         _print_json({"drive": chain.drive.kind, "parameter": param, param: value,
-                     "state_layout": list(chain.state_names), "all_slip_equilibrium": here, "hopf_points": hopf})
+                     "state_layout": list(chain.state_names), "all_slip_equilibrium": here, "stuck_set": rest,
+                     "hopf_points": hopf})
         return
-    if e.stuck:
-        typer.echo(f"no all-slip equilibrium at {param} = {value:g}: the string can rest stuck")
+    if e is None:
+        typer.echo(f"no equilibrium at {param} = {value:g}")
+    elif e.stuck:
+        spans = ", ".join(f"alpha[{i + 1}] in [{lo:.6g}, {hi:.6g}]" for i, (lo, hi) in enumerate(e.twist_ranges))
+        typer.echo(f"at {param} = {value:g} the string rests stuck (no all-slip equilibrium): {spans} rad")
     else:
         typer.echo(f"all-slip equilibrium at {param} = {value:g}: every node at {e.omega:.8g} rad/s, "
                    f"{'stable' if e.stable else 'unstable'} (max Re = {e.max_real:.3g} 1/s)")

@@ -17,7 +17,9 @@ other eigenvalues and reports the neutral one separately (``neutral`` in :class:
 Any torsional chain (:mod:`drillnes.physics`): the same functions, with the chain's drive parameter (u,
 omega_ref or torque; :attr:`Drive.parameter`) in place of u_c, the all-slip equilibrium (every node at w, from
 :mod:`drillnes.physics.balance`) as the slipping one, and each purely cubic absorber contributing a neutral
-eigenvalue. A chain's stuck set (every node at rest) is reported as stuck without its extent.
+eigenvalue. Nodes joined by springs turn at one speed in any equilibrium, so a chain's equilibria are the
+all-slip branch and the stuck set (every node at rest: an equilibrium with some contacts stuck has them all at
+rest), whose twists are given by :func:`drillnes.physics.balance.stuck_set`.
 
 Stability changes: an eigenvalue crossing the imaginary axis is a Hopf point only when it is one of a complex
 pair (an oscillation is born with frequency Im(lambda) / 2 pi); a real eigenvalue through 0 makes det J = 0,
@@ -49,6 +51,7 @@ class Equilibrium:
     eigenvalues: np.ndarray         # eigenvalues deciding stability (the NES neutral one removed)
     neutral: int                    # number of neutral eigenvalues removed (1 with NES: alpha_a)
     stable: bool
+    twist_ranges: tuple | None = None   # stuck set of a chain: the interval of every twist alpha[1..N-1]
 
     @property
     def max_real(self) -> float:
@@ -165,8 +168,12 @@ def equilibrium(model: System, u_c: float) -> Equilibrium:
     n = model.n_states
     w = slipping_equilibrium_speed(model, u)
     if w is None and not isinstance(model, Model):
-        # A chain's stuck set (every node at rest, each contact within its static limit) is not resolved.
-        return Equilibrium(u, 0.0, np.zeros(n), True, None, np.array([]), 0, True)
+        rest = balance.stuck_set(model.with_drive_parameter(u))
+        if rest is None:
+            raise ParameterError(f"no equilibrium at {model.drive.parameter} = {u:g}")
+        ranges, x = rest
+        return Equilibrium(u, 0.0, x, True, ranges[0] if ranges else None, np.array([]), 0, True,
+                           tuple(ranges))
     if w is None:
         d = model.drillstring
         lo = max(-d.T_sl, -d.T_su - d.k_m * u) / d.k_theta

@@ -1,13 +1,15 @@
 """Integration of the differential inclusion: exact event-driven stick/slip, or Leine's switch model.
 
 One front function, :func:`simulate`, returns a :class:`Trajectory` shaped like scipy's ``OdeResult``
-(``t``, ``y`` with one row per state, ``status``, ``message``, ``success``) plus disc modes, the list of
-switching events, Poincare-section and extremum records, energy quadratures and counters.
+(``t``, ``y`` with one row per state, ``status``, ``message``, ``success``) plus contact modes, the list of
+switching events, Poincare-section and extremum records, energy quadratures and counters. The model is the
+paper's rig (:class:`drillnes.model.Model`, run as its two-node chain) or any :class:`drillnes.physics.Chain`;
+the compiled kernel is :mod:`drillnes.solvers.kernel`.
 
-``method="event"`` (default): Dormand-Prince 5(4) on each smooth mode; every switching event (a disc's speed
-reaching zero, a stuck disc's applied torque reaching its static limit, velocity reversal) is located on the
-dense output by regula falsi, the step is cut there and the integration restarts in the new mode. Both discs
-switch independently. An event function that has the same sign at both ends of a step but dips through zero
+``method="event"`` (default): Dormand-Prince 5(4) on each smooth mode; every switching event (a contact's
+speed reaching zero, a stuck contact's applied torque reaching its static limit, velocity reversal) is located
+on the dense output by regula falsi, the step is cut there and the integration restarts in the new mode.
+Every contact switches independently. An event function that has the same sign at both ends of a step but dips through zero
 inside it (a shallow dip of a speed through zero: grazing) is found from its minimum inside the step; the exit
 of a mode entered on its own surface (a reversal at zero speed followed by a stop after microseconds) is found
 from g / theta, which does not vanish at the step's start. Tangential events (grad(g)^T f- ~ 0, where the
@@ -99,11 +101,6 @@ def quadrature_names(model: System) -> tuple[str, ...]:
     """Names of a trajectory's energy quadratures (:attr:`Trajectory.quadratures` rows) [J]."""
     names = as_chain(model).quadrature_names
     return tuple(RIG_QUADRATURE_NAMES.get(q, q) for q in names) if isinstance(model, Model) else names
-
-
-def state_names(model: System) -> tuple[str, ...]:
-    """Names of the states (the paper's rig keeps its names: alpha, omega_u, omega_l, alpha_a, omega_a)."""
-    return model.state_names
 
 
 def state_units(name: str) -> str:

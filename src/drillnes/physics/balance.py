@@ -111,3 +111,39 @@ def _speeds(chain: Chain, target: float, w_max: float) -> tuple[float, ...]:
         out.append(float(brentq(lambda w: float(parameter_of_speed(chain, w)) - target, ws[i], ws[i + 1],
                                 xtol=1e-15, rtol=1e-15, maxiter=200)))
     return tuple(out)
+
+
+def drive_torque_at_rest(chain: Chain) -> float | None:
+    """The drive's torque while the string rests [N m]: k_m u or the set torque; None for a PI loop (its
+    integrator winds up while the top is at rest, so the string cannot rest unless omega_ref = 0)."""
+    dr = chain.drive
+    if dr.kind == "voltage":
+        return dr.k_m * dr.u
+    if dr.kind == "torque":
+        return dr.torque
+    return None
+
+
+def stuck_set(chain: Chain) -> tuple[list[tuple[float, float]], np.ndarray] | None:
+    """The stuck set: every node at rest, each contact holding at most its static limit. None where the string
+    cannot rest (the drive torque exceeds the sum of the static limits, or a PI loop).
+
+    At rest node i balances T_app,i = f_i, with |f_i| <= T_s,i at a contact and f_i = 0 elsewhere; spring i then
+    carries k_i alpha[i+1] = -sum_{j > i} f_j, and the drive torque is sum_i f_i. Returns the interval of each
+    twist alpha[i+1] over the set (its projection) and one state in it (each contact holding the same share
+    of its limit)."""
+    tau = drive_torque_at_rest(chain)
+    limits = np.array([0.0 if nd.contact is None else nd.contact.T_s for nd in chain.nodes])
+    total = limits.sum()
+    if tau is None or abs(tau) > total:
+        return None
+    ranges = []
+    for i, sp in enumerate(chain.springs):
+        above, below = limits[:i + 1].sum(), limits[i + 1:].sum()
+        lo, hi = max(-below, tau - above), min(below, tau + above)     # sum_{j > i} f_j
+        ranges.append((float(-hi / sp.k), float(-lo / sp.k)))
+    f = tau * limits / total if total > 0 else limits
+    x = np.zeros(chain.n_states)
+    for i, sp in enumerate(chain.springs):
+        x[i] = -f[i + 1:].sum() / sp.k
+    return ranges, x

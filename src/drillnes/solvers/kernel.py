@@ -146,28 +146,27 @@ def apply_saltation(x, n, f_minus, f_plus, grad):
 @njit(cache=True)
 def _step(x, h, k, modes, fpar, ipar, s, n, m, jac, xnew, err, tmp):
     """One Dormand-Prince step; ``k[0]`` holds f(x) on entry, ``k[6]`` holds f(xnew) on exit (FSAL)."""
-    plain = s.extension == EXT_NONE
-    for st in range(1, 7):
-        if st < 6:
-            for i in range(m):
-                acc = 0.0
-                for j in range(st):
-                    acc += RK_A[st, j] * k[j, i]
-                tmp[i] = x[i] + h * acc
-        else:
-            for i in range(m):
-                acc = 0.0
-                for j in range(6):
-                    acc += RK_B[j] * k[j, i]
-                xnew[i] = x[i] + h * acc
-                tmp[i] = xnew[i]
-        # The model's field is called directly here, and the extension's in a separate loop below: a second
-        # call taking arrays in this loop defeats numba's reference-count pruning and costs ~40 % of the step.
-        F.chain_field(tmp, modes, fpar, ipar, s.switch, s.eta, s.push, k[st])
-        if not plain:
-            break
-    if not plain:
+    if s.extension != EXT_NONE:
         _extended_stages(x, h, k, modes, fpar, ipar, s, n, m, jac, xnew, tmp)
+    else:
+        # Only the field is called in this loop, and the stage sums are written out here rather than in a helper
+        # (_extended_stages repeats them): a second call taking arrays in this loop, even an inlined one,
+        # defeats numba's reference-count pruning and costs 10-40 % of the step (benchmarks/bench_chain_kernel).
+        for st in range(1, 7):
+            if st < 6:
+                for i in range(m):
+                    acc = 0.0
+                    for j in range(st):
+                        acc += RK_A[st, j] * k[j, i]
+                    tmp[i] = x[i] + h * acc
+            else:
+                for i in range(m):
+                    acc = 0.0
+                    for j in range(6):
+                        acc += RK_B[j] * k[j, i]
+                    xnew[i] = x[i] + h * acc
+                    tmp[i] = xnew[i]
+            F.chain_field(tmp, modes, fpar, ipar, s.switch, s.eta, s.push, k[st])
     for i in range(m):
         acc = 0.0
         for j in range(7):
@@ -177,8 +176,8 @@ def _step(x, h, k, modes, fpar, ipar, s, n, m, jac, xnew, err, tmp):
 
 @njit(cache=True)
 def _extended_stages(x, h, k, modes, fpar, ipar, s, n, m, jac, xnew, tmp):
-    """The stages of a step with an extension (quadratures or the variational equations); stage 1's model
-    part is already in k[1]."""
+    """The stages of a step with an extension (quadratures or the variational equations): the model's field
+    and the extension's at each stage point."""
     for st in range(1, 7):
         if st < 6:
             for i in range(m):
@@ -193,8 +192,7 @@ def _extended_stages(x, h, k, modes, fpar, ipar, s, n, m, jac, xnew, tmp):
                     acc += RK_B[j] * k[j, i]
                 xnew[i] = x[i] + h * acc
                 tmp[i] = xnew[i]
-        if st > 1:
-            F.chain_field(tmp, modes, fpar, ipar, s.switch, s.eta, s.push, k[st])
+        F.chain_field(tmp, modes, fpar, ipar, s.switch, s.eta, s.push, k[st])
         extension_rhs(tmp, modes, fpar, ipar, s, n, jac, k[st])
 
 

@@ -34,17 +34,23 @@ def _law_args(contact: Contact) -> tuple:
             contact.b)
 
 
+def _law_at(contact: Contact, w, slope: bool):
+    w = np.asarray(w, dtype=float)
+    flat = np.ascontiguousarray(np.abs(w) if not slope else w).ravel()
+    out = np.empty_like(flat)
+    F.friction_law_array(*_law_args(contact), 1.0, flat, slope, out)
+    return out.reshape(w.shape) if w.ndim else float(out[0])
+
+
 def slip_torque(contact: Contact, w):
     """Magnitude of the sliding friction at speed w [N m]: T_level(|w|) + b |w| (Eqs. 4-5 of the paper for its
     two discs). ``w`` may be an array."""
-    args = _law_args(contact)
-    return np.vectorize(lambda v: F.friction_law(*args, 1.0, abs(v)), otypes=[float])(w)
+    return _law_at(contact, w, False)
 
 
 def slip_torque_slope(contact: Contact, w):
     """d slip_torque / dw at w > 0 [N m s/rad]; the Stribeck drop makes it negative (the Hopf instability)."""
-    args = _law_args(contact)
-    return np.vectorize(lambda v: F.friction_law_slope(*args, 1.0, v), otypes=[float])(w)
+    return _law_at(contact, w, True)
 
 
 def node_loads(chain: Chain, w) -> list:

@@ -197,6 +197,17 @@ def friction_law_slope(law, t_s, t_c, omega_s, delta, b, sign, w):
     return slope
 
 
+@njit(cache=True)
+def friction_law_array(law, t_s, t_c, omega_s, delta, b, sign, w, slope, out):
+    """friction_law (or, with ``slope``, friction_law_slope) at every speed of ``w``, into ``out`` (for
+    evaluations over many speeds from Python: the static balance, plots)."""
+    for i in range(w.shape[0]):
+        if slope:
+            out[i] = friction_law_slope(law, t_s, t_c, omega_s, delta, b, sign, w[i])
+        else:
+            out[i] = friction_law(law, t_s, t_c, omega_s, delta, b, sign, w[i])
+
+
 @njit(cache=True, inline="always")
 def slip_friction(c, sign, w, fpar, ipar):
     """Friction torque of contact c slipping in direction ``sign`` (+1/-1) at speed ``w`` (it opposes the

@@ -1,7 +1,28 @@
 """The paper's friction laws (Eqs. 4-5 of Viguie et al. 2009), written out here independently of drillnes, for
-tests that check drillnes' field, equilibria and continuation against them."""
+tests that check drillnes' field, equilibria and continuation against them; and the paper's rig (Tables 2, 7)
+as a chain model file."""
 
 import numpy as np
+
+# The rig's two discs and spring (Table 2), in the chain model file's format.
+RIG_STRING = """
+[[node]]
+J = 0.4765
+friction = { law = "coulomb", T_s = 0.37975, T_c = 0.37975, b = 2.4245 }
+[[node]]
+J = 0.0414
+friction = { law = "stribeck", T_s = 0.2781, T_c = 0.0473, omega_s = 1.4302, delta = 2.0575, b = 0.0105 }
+[[spring]]
+k = 0.0775
+"""
+# The rig with NES set 1 (Table 7), driven by the paper's motor.
+RIG_AS_CHAIN = '[drive]\nkind = "voltage"\nk_m = 4.3228\n' + RIG_STRING + """
+[[absorber]]
+node = 1
+J = 0.025895
+k_nl = 0.002515
+c = 0.0105
+"""
 
 
 def upper_friction(d, w):

@@ -11,6 +11,7 @@ import pytest
 from drillnes.model import NES, STATE_NAMES_NES, DrillString, Model, ParameterError, preset
 from drillnes.physics import Absorber, Chain, Contact, Drive, Node, Spring, load_chain_toml
 from drillnes.physics import field as F
+from paper_laws import RIG_AS_CHAIN
 
 MODES = (-1, 0, 1)
 RIG_MODELS = {
@@ -19,24 +20,7 @@ RIG_MODELS = {
     "nltva": Model(DrillString(), NES(k_nl=0.002515, J_add=0.025895, c_a=0.0105, k_lin=0.0431)),
 }
 
-PAPER_TOML = """
-[drive]
-kind = "voltage"
-k_m = 4.3228
-[[node]]
-J = 0.4765
-friction = { law = "coulomb", T_s = 0.37975, T_c = 0.37975, b = 2.4245 }
-[[node]]
-J = 0.0414
-friction = { law = "stribeck", T_s = 0.2781, T_c = 0.0473, omega_s = 1.4302, delta = 2.0575, b = 0.0105 }
-[[spring]]
-k = 0.0775
-[[absorber]]
-node = 1
-J = 0.025895
-k_nl = 0.002515
-c = 0.0105
-"""
+PAPER_TOML = RIG_AS_CHAIN   # the paper's rig with NES set 1, as a chain model file
 
 
 def random_states(rng, n_states, count):

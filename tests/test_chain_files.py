@@ -15,26 +15,8 @@ import xarray as xr
 from drillnes import preset
 from drillnes.io import load_model
 from drillnes.physics import Chain
+from paper_laws import RIG_AS_CHAIN, RIG_STRING
 
-# The paper's rig's two discs and spring, written as a chain.
-RIG_STRING = textwrap.dedent("""
-    [[node]]
-    J = 0.4765
-    friction = { law = "coulomb", T_s = 0.37975, T_c = 0.37975, b = 2.4245 }
-    [[node]]
-    J = 0.0414
-    friction = { law = "stribeck", T_s = 0.2781, T_c = 0.0473, omega_s = 1.4302, delta = 2.0575, b = 0.0105 }
-    [[spring]]
-    k = 0.0775
-""")
-# The paper's rig with NES set 1.
-RIG_AS_CHAIN = '[drive]\nkind = "voltage"\nk_m = 4.3228\n' + RIG_STRING + textwrap.dedent("""
-    [[absorber]]
-    node = 1
-    J = 0.025895
-    k_nl = 0.002515
-    c = 0.0105
-""")
 # The rig without NES under a PI speed loop (k_p = 2 N m s/rad, k_i = 1 N m/rad).
 RIG_PI = '[drive]\nkind = "pi"\nomega_ref = 2.0\nk_p = 2.0\nk_i = 1.0\n' + RIG_STRING
 

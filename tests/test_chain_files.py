@@ -120,7 +120,8 @@ def test_equilibria_of_a_three_node_pi_chain(chain_dir):
 
 
 @pytest.mark.parametrize("args, message", [
-    (["criteria", "--model", "three.toml"], "is a general chain"),
+    (["sweep", "--model", "three.toml"], "is a general chain"),
+    (["criteria", "--model", "three.toml"], "add range = [lo, hi] to its [drive] table"),
     (["simulate", "--model", "three.toml", "--u", "2"], "set drive.omega_ref"),
     (["simulate", "--model", "three.toml", "--nes", "set1"], "put absorbers into the chain file"),
 ])

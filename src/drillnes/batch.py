@@ -567,25 +567,36 @@ def fractions_by_kind(kinds) -> dict:
     return out
 
 
-def basin_stability(model: Model, u_c: float, n: int = 1000, box: dict | None = None, seed: int = 0,
-                    settings: BatchSettings = BatchSettings(), **execution) -> dict:
-    """Share of random initial conditions (uniform in ``box``: state name -> (low, high)) that reach the
-    equilibrium, with a 95 % Wilson interval. Default box: alpha in [-6, 2] rad, omega_u and omega_l in
-    [0, 10] rad/s, and with an NES alpha_a in [-2, 2] rad, omega_a in [0, 10] rad/s."""
+def default_box(model: System) -> dict:
+    """The state box that basin stability samples by default: twists in [-6, 2] rad, node speeds in [0, 10]
+    rad/s, absorber angles in [-2, 2] rad and speeds in [0, 10] rad/s (the paper's rig: alpha, omega_u,
+    omega_l, alpha_a, omega_a). A drive's own states (a PI integrator) start at 0."""
     names = model.state_names
-    default = {"alpha": (-6.0, 2.0), "omega_u": (0.0, 10.0), "omega_l": (0.0, 10.0), "alpha_a": (-2.0, 2.0),
-               "omega_a": (0.0, 10.0)}
-    box = {**{k: default[k] for k in names}, **(box or {})}
+    if isinstance(model, Model):
+        default = {"alpha": (-6.0, 2.0), "omega_u": (0.0, 10.0), "omega_l": (0.0, 10.0), "alpha_a": (-2.0, 2.0),
+                   "omega_a": (0.0, 10.0)}
+        return {k: default[k] for k in names}
+    prefix = {"alpha": (-6.0, 2.0), "omega": (0.0, 10.0), "alpha_a": (-2.0, 2.0), "omega_a": (0.0, 10.0)}
+    return {k: prefix.get(k.split("[")[0], (0.0, 0.0)) for k in names}
+
+
+def basin_stability(model: System, u_c: float | None, n: int = 1000, box: dict | None = None, seed: int = 0,
+                    settings: BatchSettings = BatchSettings(), **execution) -> dict:
+    """Share of random initial conditions (uniform in ``box``: state name -> (low, high), default
+    :func:`default_box`) that reach the equilibrium, with a 95 % Wilson interval. ``u_c``: the drive parameter
+    (a chain's own when None)."""
+    names = model.state_names
+    box = {**default_box(model), **(box or {})}
     unknown = set(box) - set(names)
     if unknown:
         raise ParameterError(f"unknown state(s) in box: {', '.join(sorted(unknown))}")
+    u = drive_parameter_value(model, u_c)
     rng = np.random.default_rng(seed)
     x0 = np.column_stack([rng.uniform(*box[k], size=n) for k in names])
-    summary = run_batch(model, np.full(n, float(u_c)), x0, settings, description=f"basin stability {u_c:g} V",
-                        **execution)
+    summary = run_batch(model, np.full(n, u), x0, settings, description=f"basin stability at {u:g}", **execution)
     k = int(np.sum(summary["kind"] == KIND_CODES["equilibrium"]))
     lo, hi = wilson_interval(k, n)
-    return {"u_c": float(u_c), "n": n, "seed": seed, "box": box, "basin_stability": k / n, "ci95": [lo, hi]}
+    return {"u_c": u, "n": n, "seed": seed, "box": box, "basin_stability": k / n, "ci95": [lo, hi]}
 
 
 def sweep(model: Model, u_values, settings: BatchSettings = BatchSettings(), extra_initial_states=(),

@@ -119,13 +119,16 @@ def _errors(fn):
     return wrapper
 
 
-#: Commands that take any torsional chain from a model file; the others still need the paper's rig.
-CHAIN_COMMANDS = ("simulate", "periodic", "equilibria", "bifurcation", "basins")
+#: Commands that take any torsional chain from a model file; the others (the paper's figures and tables, the
+#: sweep and the friction plot of the two discs) need the paper's rig.
+CHAIN_COMMANDS = ("simulate", "compare", "periodic", "equilibria", "bifurcation", "basins", "criteria", "study",
+                  "wavelet", "optimize", "robustness", "tmd")
 
 
-def _model(nes: Optional[str], model_file: Optional[Path], chains: bool = False):
+def _model(nes: Optional[str], model_file: Optional[Path], chains: bool = False, default_nes: Optional[str] = None):
     """The model of --nes / --model: a Model (the paper's rig, also when a chain file describes it), or, for
-    commands that take one (``chains``), a general Chain."""
+    commands that take one (``chains``), a general Chain. Without --model the rig carries --nes, else
+    ``default_nes``; a rig file keeps its own NES unless --nes names one."""
     if model_file is not None:
         from .io import load_model
 
@@ -138,7 +141,7 @@ def _model(nes: Optional[str], model_file: Optional[Path], chains: bool = False)
                 raise CliError("--nes applies to the paper's rig; put absorbers into the chain file ([[absorber]])")
             return m
         return m if nes is None else Model(m.drillstring, nes_from_spec(nes))
-    return preset("tue", nes)
+    return preset("tue", nes if nes is not None else default_nes)
 
 
 def _drive_value(m, u: Optional[float], default: float = 2.0) -> Optional[float]:
@@ -343,35 +346,52 @@ def simulate(
 @app.command()
 @_errors
 def compare(
-    u: VoltageOption = 2.0,
-    nes: str = typer.Option("set1", "--nes", help=NES_HELP),
-    model: Optional[Path] = typer.Option(None, "--model", help="model TOML file (its drill string is used)"),
+    u: DriveOption = None,
+    nes: NesOption = None,
+    model: Optional[Path] = typer.Option(None, "--model", help="model TOML file: the paper's rig (its drill string "
+                                                               "is used) or a chain (run with and without its "
+                                                               "absorbers)"),
     t_end: float = typer.Option(400.0, "--t-end", help="end time [s]"),
     plot: Path = typer.Option(Path("fig11.png"), "--plot", help="figure to write"),
     as_json: JsonOption = False,
 ):
-    """Compare the same run from rest without and with the NES, side by side (Figs 9 and 11)."""
+    """Compare the same run from rest without and with the NES (a chain: without and with its absorbers), side
+    by side (Figs 9 and 11)."""
     from . import plots
     from .steady import classify
+    from .study import without_absorbers
 
-    base = _model("none", model)
-    with_nes = Model(base.drillstring, nes_from_spec(nes))
-    if with_nes.nes is None:
-        raise CliError("--nes must name an NES for a comparison")
-    u = _voltage(u)
+    m = _model(nes, model, chains=True, default_nes="set1")
+    if isinstance(m, Model):
+        with_nes = Model(m.drillstring, nes_from_spec(nes or "set1"))
+        if with_nes.nes is None:
+            raise CliError("--nes must name an NES for a comparison")
+        label = f"NES {nes or 'set1'}"
+    else:
+        if not m.absorbers:
+            raise CliError(f"{model} has no [[absorber]] to compare against")
+        with_nes, label = m, f"{len(m.absorbers)} absorber(s)"
+    base = without_absorbers(with_nes)
+    u = _drive_value(m, u)
     if not (math.isfinite(t_end) and t_end > 0):
         raise CliError(f"--t-end must be > 0, got {t_end}")
     plot = _output_path(plot, "--plot")
     _check_simulation_memory(with_nes, t_end, 0.01, runs=2)
     runs = [_simulate(mm, u, t_end) for mm in (base, with_nes)]
     steadies = [classify(r) for r in runs]
-    plots.save(plots.time_series(runs, ["no NES", f"NES {nes}"]), plot)
-    result = {"u_c": u, "no_nes": steadies[0].to_dict(), "nes": steadies[1].to_dict(), "plot": str(plot)}
+    if isinstance(m, Model):
+        plots.save(plots.time_series(runs, ["no NES", label]), plot)
+        head = {"u_c": u}
+    else:
+        plots.save(plots.chain_time_series(runs, ["no absorber", label]), plot)
+        head = {"drive": m.drive.kind, m.drive.parameter: runs[0].u_c}
+    result = {**head, "no_nes": steadies[0].to_dict(), "nes": steadies[1].to_dict(), "plot": str(plot)}
     if as_json:
         _print_json(result)
     else:
-        for lab, s in zip(("no NES", f"NES {nes}"), steadies):
-            typer.echo(f"{lab:>12}: {s.kind}" + (f", period {s.period:.6g} s, omega_l in "
+        bit = "omega_l" if isinstance(m, Model) else "bit speed"
+        for lab, s in zip(("no absorber" if not isinstance(m, Model) else "no NES", label), steadies):
+            typer.echo(f"{lab:>14}: {s.kind}" + (f", period {s.period:.6g} s, {bit} in "
                                                    f"[{s.wl_min:.4g}, {s.wl_max:.4g}] rad/s" if s.period else ""))
         typer.echo(f"figure written to {plot}")
 
@@ -567,10 +587,15 @@ def bifurcation(
     # A chain's drive parameter, where it is not the free one, is its file's.
     prob = Problem(m, param, _voltage(u) if isinstance(m, Model) else None)
     param = prob.param
+    chain_span = isinstance(m, Chain) and prob.is_drive and m.drive.range is not None
     if lam_range is None:
-        if param != "u":
-            raise CliError("--range is required when --param is not u (the paper's rig's voltage)")
-        rng = DIAGRAM_RANGE
+        if chain_span:
+            rng = m.drive.range
+        elif param != "u":
+            raise CliError("--range is required when --param is not u (the paper's rig's voltage) and the chain "
+                           "names no [drive] range")
+        else:
+            rng = DIAGRAM_RANGE
     else:
         vals = _floats(lam_range, "--range")
         if len(vals) != 2 or not vals[0] < vals[1]:
@@ -578,7 +603,14 @@ def bifurcation(
         rng = (vals[0], vals[1])
         if param == "u":
             rng = (_voltage(rng[0], "--range"), _voltage(rng[1], "--range"))
-    seed_vals = tuple(_floats(seeds, "--seeds") or ()) if seeds is not None else (DIAGRAM_SEEDS if param == "u" else ())
+    if seeds is not None:
+        seed_vals = tuple(_floats(seeds, "--seeds") or ())
+    elif chain_span and lam_range is None:
+        from .study import study_ranges
+
+        seed_vals = study_ranges(m).seeds
+    else:
+        seed_vals = DIAGRAM_SEEDS if param == "u" else ()
     plot = _output_path(plot, "--plot")
     out = _output_path(out, "--out")
     with progress.task(f"continuation in {param} over [{rng[0]:g}, {rng[1]:g}]"):
@@ -641,7 +673,7 @@ def fig12(
 @app.command()
 @_errors
 def criteria(
-    nes: NesOption = "set1",
+    nes: NesOption = None,
     model: ModelOption = None,
     confirm: bool = typer.Option(True, "--confirm/--no-confirm", help="check criterion 3's edge by brute force"),
     workers: WorkersOption = None,
@@ -649,16 +681,24 @@ def criteria(
     as_json: JsonOption = False,
 ):
     """Table 8's criteria 1-3 for an NES (1 and 2 from linear stability, 3 from the bifurcation diagram,
-    confirmed by basin grids on both sides of the last stable cycle)."""
+    confirmed by basin grids on both sides of the last stable cycle); for a chain, over the span of its drive
+    parameter ([drive] range)."""
     from .study import criteria as compute
 
-    m = _model(nes, model)
-    if m.nes is None:
-        raise CliError("criteria need an NES (--nes)")
+    m = _model(nes, model, chains=True, default_nes="set1")
+    if not as_chain(m).absorbers:
+        raise CliError("criteria need an NES (--nes) or a chain with an [[absorber]]")
+    what = f"NES {nes or 'set1'}" if model is None else str(model)
     execution = _execution(workers, scheduler)
-    with progress.task(f"criteria 1-3 of NES {nes}" + (" with the brute-force check" if confirm else "")):
+    with progress.task(f"criteria 1-3 of {what}" + (" with the brute-force check" if confirm else "")):
         c = compute(m, confirm=confirm, **execution)
     result = {k: c[k] for k in ("criterion1", "criterion2", "criterion3")}
+    if not isinstance(m, Model):
+        from .study import study_ranges
+
+        r = study_ranges(m)
+        result["ranges"] = {"parameter": r.parameter, "unit": r.unit, "criterion1": r.criterion1,
+                            "criterion2": r.criterion2, "criterion3": r.criterion3, "diagram": r.diagram}
     result["stable_cycle_intervals"] = c["stable_cycle_intervals"]
     result["unstable_equilibrium_intervals"] = c["unstable_intervals"]
     if "brute_force" in c:
@@ -670,9 +710,10 @@ def criteria(
             typer.echo(f"{k}: {result[k]:.2f} %")
         if "brute_force" in result:
             b = result["brute_force"]
+            unit = result["ranges"]["unit"] if "ranges" in result else "V"
             typer.echo(f"criterion 3 edge by brute force: periodic runs {100 * b['below']['periodic_fraction']:.1f} % "
-                       f"at {b['below']['u_c']:.3f} V, {100 * b['above']['periodic_fraction']:.1f} % at "
-                       f"{b['above']['u_c']:.3f} V -> {'confirmed' if b['confirmed'] else 'NOT confirmed'}")
+                       f"at {b['below']['u_c']:.3f} {unit}, {100 * b['above']['periodic_fraction']:.1f} % at "
+                       f"{b['above']['u_c']:.3f} {unit} -> {'confirmed' if b['confirmed'] else 'NOT confirmed'}")
 
 
 WorkersOption = Annotated[Optional[int], typer.Option("--workers", help="local worker processes (default: all "
@@ -732,8 +773,6 @@ def basins(
     if plane is not None and len(plane) != 2:
         raise CliError(f"--axes must name two states, got {axes!r}")
     base = _floats(x0, "--x0")
-    if basin_stability > 0 and not isinstance(m, Model):
-        raise CliError("--basin-stability samples the paper's rig's state space; it does not take a chain yet")
     shape = _grid(grid)
     wl, al = _pair(wl_range, "--wl-range"), _pair(alpha_range, "--alpha-range")
     if not (math.isfinite(t_end) and t_end > 0):
@@ -839,28 +878,56 @@ def sweep_command(
 @app.command()
 @_errors
 def study(
-    param: str = typer.Option("all", "--param", help="k_nl, J_add, c_a or all (Tables 4, 5, 6)"),
+    param: str = typer.Option("all", "--param", help="k_nl, J_add, c_a or all (Tables 4, 5, 6); with a chain "
+                                                     "--model, a parameter path (absorber[0].k_nl, ...)"),
+    values: Optional[str] = typer.Option(None, "--values", help="with a chain --model: the values of --param, "
+                                                                "comma-separated"),
+    model: ModelOption = None,
     brute_force: bool = typer.Option(True, "--brute-force/--no-brute-force",
                                      help="confirm X by a sweep of simulations"),
     workers: WorkersOption = None,
     scheduler: SchedulerOption = None,
     as_json: JsonOption = False,
 ):
-    """Tables 4-6: vary one NES parameter of Table 3; X above which only stable equilibria remain."""
+    """Tables 4-6: vary one NES parameter of Table 3; X above which only stable equilibria remain. With a chain
+    --model: vary one of its parameters (--param PATH --values A,B,...) over the span of its drive parameter."""
     from .paper import TABLES_4_6 as PAPER_TABLES_4_6
-    from .study import study_row
+    from .study import study_ranges, study_row
 
+    m = None if model is None else _model(None, model, chains=True)
+    execution = _execution(workers, scheduler)
+    rows = []
+    if isinstance(m, Chain):
+        vals = _floats(values, "--values")
+        if not vals:
+            raise CliError("a chain study needs --param PATH and --values A,B,...")
+        m.parameter(param)
+        ranges = study_ranges(m)
+        u_grid = np.linspace(*ranges.criterion2, 40) if brute_force else None
+        with progress.task(f"study of {param}: values", total=len(vals)) as task:
+            for value in vals:
+                row = study_row(param, value, u_grid, execution, base=m)
+                rows.append(row)
+                task.advance()
+                if not as_json:
+                    xc, xb = row["X_continuation"], row.get("X_brute_force")
+                    typer.echo(f"{param} = {value:<10g}: X continuation {'-' if xc is None else f'{xc:.4g}'} "
+                               f"{ranges.unit} | brute force {'-' if xb is None else f'{xb:.4g}'} {ranges.unit}")
+        if as_json:
+            _print_json({"parameter": ranges.parameter, "unit": ranges.unit, "rows": rows})
+        return
+    if values is not None:
+        raise CliError("--values belongs to a chain study (--model CHAIN.toml); the paper's tables fix them")
     params = list(PAPER_TABLES_4_6) if param == "all" else [param]
     for p in params:
         if p not in PAPER_TABLES_4_6:
             raise CliError(f"--param must be k_nl, J_add, c_a or all, got {p!r}")
-    execution = _execution(workers, scheduler)
     u_grid = np.round(np.arange(0.3, 4.2001, 0.1), 10) if brute_force else None
-    rows = []
+    base = None if m is None else Model(m.drillstring, NES_PRESETS["init"])
     with progress.task("Tables 4-6: rows", total=sum(len(PAPER_TABLES_4_6[p]) for p in params)) as task:
         for p in params:
             for value, share, paper_x in PAPER_TABLES_4_6[p]:
-                row = study_row(p, value, u_grid, execution)
+                row = study_row(p, value, u_grid, execution, base=base)
                 row.update({"share": share, "X_paper": paper_x})
                 rows.append(row)
                 task.advance()
@@ -877,8 +944,8 @@ def study(
 @app.command()
 @_errors
 def wavelet(
-    u: VoltageOption = 2.0,
-    nes: NesOption = "set1",
+    u: DriveOption = None,
+    nes: NesOption = None,
     model: ModelOption = None,
     t_end: float = typer.Option(400.0, "--t-end", help="end time [s]"),
     x0: Optional[str] = typer.Option(None, "--x0", help="initial state, comma-separated (default: rest)"),
@@ -890,12 +957,13 @@ def wavelet(
     energy_plot: Optional[Path] = typer.Option(None, "--energy-plot", help="write the energy-flow figure"),
     as_json: JsonOption = False,
 ):
-    """Morlet-wavelet instantaneous frequencies of omega_l and omega_a, resonance captures, energy transfer."""
+    """Morlet-wavelet instantaneous frequencies of the bit's speed (omega_l) and the first absorber's (omega_a),
+    resonance captures, energy transfer."""
     from .energy import energy_budget
     from .wavelet import CaptureSettings, analyse
 
-    m = _model(nes, model)
-    u = _voltage(u)
+    m = _model(nes, model, chains=True, default_nes="set1")
+    u = _drive_value(m, u)
     if not (math.isfinite(t_end) and t_end > 0):
         raise CliError(f"--t-end must be > 0, got {t_end}")
     if not (math.isfinite(dt) and 0 < dt < t_end / 8):
@@ -904,25 +972,31 @@ def wavelet(
         raise CliError("need --n-freq >= 3, --tolerance > 0 and --min-duration >= 0")
     x = _floats(x0, "--x0")
     plot, energy_plot = _output_path(plot, "--plot"), _output_path(energy_plot, "--energy-plot")
-    # Each analysed signal (omega_l, omega_a) holds an n_freq x samples complex scalogram, plus FFT work space.
+    # Each analysed signal (bit, absorber) holds an n_freq x samples complex scalogram, plus FFT work space.
     _check_simulation_memory(m, t_end, dt, extra_per_sample=3 * 2 * 16 * n_freq)
     traj = _simulate(m, u, t_end, x, dt=dt, settings=SolverSettings(rtol=1e-11, atol=1e-13))
     res = analyse(traj, n_freq, CaptureSettings(tolerance=tolerance, min_duration=min_duration))
     budget = energy_budget(traj)
+    if isinstance(m, Model):
+        where = f"u_c = {u:g} V"
+        label = "no NES" if m.nes is None else f"NES {m.to_dict()['nes']}"
+    else:
+        where = f"{m.drive.parameter} = {traj.u_c:g}"
+        label = f"{m.n_nodes}-node chain, {len(m.absorbers)} absorber(s)"
     if plot is not None:
         from . import plots
 
-        label = "no NES" if m.nes is None else f"NES {m.to_dict()['nes']}"
-        plots.save(plots.scalogram_figure(res, f"u_c = {u:g} V, {label}"), plot)
+        plots.save(plots.scalogram_figure(res, f"{where}, {label}"), plot)
     if energy_plot is not None:
         from . import plots
 
-        plots.save(plots.energy_figure(budget, f"u_c = {u:g} V"), energy_plot)
+        plots.save(plots.energy_figure(budget, where), energy_plot)
     step = max(1, traj.t.size // 4000)
     ridge = {"t": traj.t[::step], "f_wl": res["f_wl"][::step], "valid": res["valid"][::step]}
     if "f_wa" in res:
         ridge["f_wa"] = res["f_wa"][::step]
-    result = {"u_c": u, "ridge": ridge, "ridge_step_s": step * dt,
+    head = {"u_c": u} if isinstance(m, Model) else {"drive": m.drive.kind, m.drive.parameter: traj.u_c}
+    result = {**head, "ridge": ridge, "ridge_step_s": step * dt,
               "frequency_band_hz": [res["scalogram_wl"].frequencies[0], res["scalogram_wl"].frequencies[-1]],
               "capture_intervals": [[c["t_start"], c["t_end"]] for c in res["capture_intervals"]],
               "energy": {"balance_residual": budget.relative_residual,
@@ -941,6 +1015,11 @@ def wavelet(
 @app.command()
 @_errors
 def optimize(
+    model: Optional[Path] = typer.Option(None, "--model", help="a chain model file: search its absorbers (and "
+                                                               "--search) over the span of its drive parameter"),
+    search: Optional[list[str]] = typer.Option(None, "--search", help="with a chain --model: PATH=LOW:HIGH[:log|"
+                                                                      ":int], repeated (default: every absorber's "
+                                                                      "springs, dashpot, inertia and node)"),
     max_mass_ratio: float = typer.Option(0.05, "--max-mass-ratio", help="largest J_add / (J_u + J_l)"),
     budget: int = typer.Option(200, "--budget", help="number of designs"),
     seed: int = typer.Option(0, "--seed"),
@@ -956,7 +1035,8 @@ def optimize(
     out: Optional[Path] = typer.Option(None, "--out", help="write all designs as JSON"),
     as_json: JsonOption = False,
 ):
-    """Search NES designs (k_nl, J_add, c_a): mass ratio against the range of globally stable equilibria."""
+    """Search NES designs (k_nl, J_add, c_a): mass ratio against the range of globally stable equilibria. With a
+    chain --model: any named parameters, the node each absorber hangs on included."""
     from . import design
 
     if budget < 1:
@@ -972,9 +1052,20 @@ def optimize(
     if sampler not in ("tpe", "nsga2"):
         raise CliError(f"--sampler must be tpe or nsga2, got {sampler!r}")
     execution = _execution(workers, scheduler)
+    m = None if model is None else _model(None, model, chains=True)
+    if isinstance(m, Model):
+        raise CliError(f"{model} is the paper's rig: optimize searches its NES without --model")
+    if m is None and search:
+        raise CliError("--search names parameters of a chain: give its --model")
     _on_interrupt(f"rerun the same command to continue from the designs kept in {str(storage)!r}"
                   if storage is not None else "nothing was kept: rerun with --storage FILE to keep finished "
                   "designs and continue after an interruption")
+    if m is not None:
+        if beat != "none":
+            raise CliError("--beat compares with the paper's sets; a chain search reports its file's own design")
+        _optimize_chain(m, [design.SearchParameter.parse(t) for t in search or []] or None, budget,
+                        max_mass_ratio, seed, storage, sampler, verify_best, execution, plot, out, as_json)
+        return
     reference = None
     if beat != "none":
         with progress.task(f"reference design {beat}: criteria"):
@@ -1023,10 +1114,53 @@ def optimize(
                                                       if "verified" in best else ""))
 
 
+def _optimize_chain(m, search, budget, max_mass_ratio, seed, storage, sampler, verify_best, execution, plot, out,
+                    as_json) -> None:
+    """optimize on a chain: the search, the basin check of the best design, the Pareto figure, the output."""
+    from . import design
+    from .study import study_ranges
+
+    ranges = study_ranges(m)
+    with progress.task("the file's own design: criteria"):
+        own = design.score_system(m)
+    res = design.optimize_chain(m, search, budget, max_mass_ratio, seed, None if storage is None else str(storage),
+                                sampler=sampler, **execution)
+    res["file_design"] = {"mass_ratio": design.mass_ratio(m), **own}
+    best = res["best"]
+    if verify_best and best is not None and best.get("criterion3") is not None:
+        best["verified"] = design.verify_system(design.chain_design(m, best["params"]),
+                                                best["stable_cycle_intervals"], **execution)["verified"]
+    if out is not None:
+        design.save_json(res, out)
+    if plot is not None:
+        from . import plots
+
+        lo, hi = ranges.criterion2
+        plots.save(plots.pareto_figure(res, {"file design": (design.mass_ratio(m), own["globally_stable_range"])},
+                                       xlabel="absorber inertia / node inertia [%]",
+                                       ylabel=f"range of {ranges.parameter} with globally stable equilibria in "
+                                              f"[{lo:g}, {hi:g}] [{ranges.unit}]"), plot)
+    if as_json:
+        _print_json({k: v for k, v in res.items() if k != "designs"})
+        return
+    typer.echo(f"{budget} designs in {res['wall_s']:.0f} s")
+    typer.echo(f"the file's design: {100 * design.mass_ratio(m):.2f} %, globally stable over "
+               f"{own['globally_stable_range']:.4g} {ranges.unit}")
+    typer.echo(f"Pareto front (mass ratio, globally stable range of {ranges.parameter}):")
+    for d in res["pareto"]:
+        typer.echo(f"  {100 * d['mass_ratio']:5.2f} %  {d['globally_stable_range'] or 0.0:.4g} {ranges.unit}  "
+                   + ", ".join(f"{k}={v:.4g}" for k, v in d["params"].items()))
+    if best is not None:
+        typer.echo(f"best: {', '.join(f'{k}={v:.5g}' for k, v in best['params'].items())}: globally stable over "
+                   f"{best['globally_stable_range'] or 0.0:.4g} {ranges.unit}"
+                   + (f"; verified by basins: {best['verified']}" if "verified" in best else ""))
+
+
 @app.command()
 @_errors
 def robustness(
-    nes: NesOption = "set3",
+    nes: NesOption = None,
+    model: ModelOption = None,
     n: int = typer.Option(20, "--n", help="Monte Carlo samples"),
     rel_std: float = typer.Option(0.05, "--rel-std", help="relative std of each friction parameter"),
     seed: int = typer.Option(0, "--seed"),
@@ -1035,16 +1169,21 @@ def robustness(
     plot: Optional[Path] = typer.Option(None, "--plot", help="write the spread of the criteria"),
     as_json: JsonOption = False,
 ):
-    """Spread of Table 8's criteria under uncertain friction (T_sl, T_cbl, omega_sl, delta_sl, b_l)."""
+    """Spread of Table 8's criteria under uncertain friction (T_sl, T_cbl, omega_sl, delta_sl, b_l; on a chain,
+    the bit's friction parameters)."""
     from . import design
 
-    m = _model(nes, None)
-    if m.nes is None:
-        raise CliError("robustness needs an NES (--nes)")
+    m = _model(nes, model, chains=True, default_nes="set3")
+    if not as_chain(m).absorbers:
+        raise CliError("robustness needs an NES (--nes) or a chain with an [[absorber]]")
     if n < 2 or not (0 < rel_std < 0.3):
         raise CliError("need --n >= 2 and 0 < --rel-std < 0.3")
     plot = _output_path(plot, "--plot")
-    res = design.robustness(m.nes, n, rel_std, seed, **_execution(workers, scheduler))
+    execution = _execution(workers, scheduler)
+    if isinstance(m, Model):
+        res = design.robustness(m.nes, n, rel_std, seed, **execution)
+    else:
+        res = design.robustness_of(m, n, rel_std, seed, **execution)
     if plot is not None:
         from . import plots
 
@@ -1062,31 +1201,43 @@ def robustness(
 @app.command()
 @_errors
 def tmd(
-    nes: NesOption = "set3",
-    u_tune: float = typer.Option(2.0, "--u-tune", help=f"voltage whose limit-cycle frequency the TMD is tuned "
-                                                        f"to [V], {U_HELP}"),
+    nes: NesOption = None,
+    model: ModelOption = None,
+    u_tune: Optional[float] = typer.Option(None, "--u-tune", help=f"drive value whose limit-cycle frequency the "
+                                                                  f"TMD is tuned to: a voltage [V], {U_HELP}, "
+                                                                  f"default 2 V; a chain: its file's drive value"),
     as_json: JsonOption = False,
 ):
-    """Compare an NES with a linear tuned mass damper of the same inertia and dashpot (Table 8 criteria)."""
+    """Compare an NES (a chain's absorbers) with linear tuned mass dampers of the same inertia, dashpot and node
+    (Table 8 criteria)."""
     from . import design
 
-    m = _model(nes, None)
-    if m.nes is None:
-        raise CliError("tmd needs an NES to compare with (--nes)")
-    u_tune = _voltage(u_tune, "--u-tune")
-    absorber = design.tuned_mass_damper(m.nes, u_tune)
-    a, b = design.evaluate(m.nes), design.evaluate(absorber)
-    result = {"u_tune": u_tune, "tmd_k_lin": absorber.k_lin,
-              "nes": {k: getattr(a, k) for k in ("criterion1", "criterion2", "criterion3", "globally_stable_range")},
-              "tmd": {k: getattr(b, k) for k in ("criterion1", "criterion2", "criterion3", "globally_stable_range")}}
+    m = _model(nes, model, chains=True, default_nes="set3")
+    if not as_chain(m).absorbers:
+        raise CliError("tmd needs an NES to compare with (--nes) or a chain with an [[absorber]]")
+    if isinstance(m, Model):
+        u_tune = _voltage(2.0 if u_tune is None else u_tune, "--u-tune")
+    elif u_tune is not None and not math.isfinite(u_tune):
+        raise CliError(f"--u-tune must be finite, got {u_tune}")
+    tuned, period = design.tuned_absorbers(m, u_tune)
+    a, b = design.score_system(m), design.score_system(tuned)
+    keys = ("criterion1", "criterion2", "criterion3", "globally_stable_range")
+    result = {"u_tune": u_tune if isinstance(m, Model) else (u_tune if u_tune is not None
+                                                              else m.parameter(f"drive.{m.drive.parameter}")),
+              "limit_cycle_period": period,
+              "tmd_k_lin": [ab.k_lin for ab in as_chain(tuned).absorbers] if not isinstance(m, Model)
+              else tuned.nes.k_lin,
+              "nes": {k: a[k] for k in keys}, "tmd": {k: b[k] for k in keys}}
     if as_json:
         _print_json(result)
     else:
-        typer.echo(f"TMD: k_lin = {absorber.k_lin:.5g} N m/rad (tuned to the limit cycle at {u_tune:g} V)")
+        k_lin = result["tmd_k_lin"]
+        typer.echo(f"TMD: k_lin = {np.array2string(np.asarray(k_lin), precision=5)} N m/rad (tuned to the limit "
+                   f"cycle of period {period:.5g} s at {result['u_tune']:g})")
         for name in ("nes", "tmd"):
             r = result[name]
             typer.echo(f"{name.upper():>4}: criteria {r['criterion1']:.2f} / {r['criterion2']:.2f} / "
-                       f"{r['criterion3']:.2f} %, globally stable over {r['globally_stable_range']:.3f} V")
+                       f"{r['criterion3']:.2f} %, globally stable over {r['globally_stable_range']:.4g}")
 
 
 @app.command()

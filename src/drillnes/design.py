@@ -11,6 +11,11 @@ Objectives of a design (k_nl, J_add, c_a), cheapest first:
    everywhere (tens of seconds).
 
 The mass ratio is J_add / (J_u + J_l), the paper's convention (5 % for sets 1 and 3).
+
+Any torsional chain is designed the same way (:func:`optimize_chain`): the search runs over named parameters
+of its model file (``absorber[0].k_nl``, ``absorber[0].J``, the node ``absorber[0].node`` an absorber hangs
+on, any other path), the criteria over the span of its drive parameter (drillnes.study.study_ranges), and the
+mass ratio is the absorbers' inertia over the nodes' inertia.
 """
 
 from __future__ import annotations
@@ -25,9 +30,12 @@ import numpy as np
 
 from . import progress as _progress
 from .batch import parallel_map
-from .continuation import ContinuationSettings, Problem, bifurcation_diagram, extend_diagram
+from .continuation import ContinuationSettings, extend_diagram
+from .integrate import System
 from .model import NES, DrillString, Model, ParameterError
-from .study import CRITERION2_RANGE, DIAGRAM_RANGE, DIAGRAM_SEEDS, criterion3, linear_criteria
+from .physics import Chain
+from .study import (CRITERION2_RANGE, criterion3, diagram_of, linear_criteria, study_ranges,
+                    without_absorbers)
 
 #: Search box: k_nl and c_a log-uniform, J_add as a mass ratio.
 BOUNDS = {"k_nl": (3e-4, 0.03), "c_a": (5e-3, 0.05), "mass_ratio": (0.005, 0.05)}
@@ -59,10 +67,11 @@ def _length(intervals, lo, hi):
     return sum(max(0.0, min(b, hi) - max(a, lo)) for a, b in intervals)
 
 
-def globally_stable_range(model: Model, diagram) -> float:
-    """Length [V] of [0, 3.83] with a locally stable equilibrium and no stable limit cycle. On a diagram with
-    a branch stopped by max_points it warns (TruncatedBranchWarning): cycles beyond the cut are missing."""
-    lo, hi = CRITERION2_RANGE
+def globally_stable_range(model: System, diagram) -> float:
+    """Length of the criterion-2 span ([0, 3.83] V on the paper's rig) with a locally stable equilibrium and no
+    stable limit cycle, in the unit of the drive parameter. On a diagram with a branch stopped by max_points
+    it warns (TruncatedBranchWarning): cycles beyond the cut are missing."""
+    lo, hi = study_ranges(model).criterion2
     unstable = linear_criteria(model)["unstable_intervals"]
     cycles = diagram.stable_cycle_intervals(on_truncation="warn")
     grid = np.linspace(lo, hi, 3831)
@@ -72,51 +81,68 @@ def globally_stable_range(model: Model, diagram) -> float:
     return float((hi - lo) * np.mean(~bad))
 
 
-def evaluate(nes: NES, level: str = "continuation", drillstring: DrillString = DrillString(),
-             settings: ContinuationSettings = ContinuationSettings(max_points=600), diagram=None) -> DesignScore:
-    """Score one design up to ``level`` ("linear" or "continuation"). A bifurcation ``diagram`` over u_c
-    already computed for this design is used instead of computing one (so a design is scored once)."""
+def score_system(model: System, level: str = "continuation",
+                 settings: ContinuationSettings = ContinuationSettings(max_points=600), diagram=None) -> dict:
+    """Table 8's criteria of any model (the rig with an NES, a chain with absorbers) up to ``level``
+    ("linear" or "continuation"), and its globally stable range. A bifurcation ``diagram`` in the drive
+    parameter already computed for this model is used instead of computing one."""
     t0 = time.perf_counter()
-    model = Model(drillstring, nes)
     lin = linear_criteria(model)
-    score = DesignScore(nes.k_nl, nes.J_add, nes.c_a, nes.J_add / drillstring.J_tot, lin["criterion1"],
-                        lin["criterion2"])
+    out = {"criterion1": lin["criterion1"], "criterion2": lin["criterion2"], "criterion3": None,
+           "globally_stable_range": None, "stable_cycle_intervals": [], "level": "linear"}
     if level == "continuation":
         if diagram is None:
-            diagram = bifurcation_diagram(Problem(model, "u"), DIAGRAM_RANGE, settings, seeds=DIAGRAM_SEEDS)
+            diagram = diagram_of(model, settings)
         for _ in range(2):  # a branch stopped by max_points: continue further (4x, then 16x the points)
             diagram = extend_diagram(diagram)
         c3 = criterion3(model, diagram, extend=False)  # warns if still truncated
-        score.criterion3 = c3["criterion3"]
-        score.stable_cycle_intervals = [list(iv) for iv in c3["stable_cycle_intervals"]]
-        score.globally_stable_range = globally_stable_range(model, diagram)
-        score.level = "continuation"
+        out.update(criterion3=c3["criterion3"], level="continuation",
+                   stable_cycle_intervals=[list(iv) for iv in c3["stable_cycle_intervals"]],
+                   globally_stable_range=globally_stable_range(model, diagram))
     elif level != "linear":
         raise ParameterError(f"unknown evaluation level {level!r}")
-    score.wall_s = time.perf_counter() - t0
-    return score
+    out["wall_s"] = time.perf_counter() - t0
+    return out
 
 
-def verify(score: DesignScore, grid: int = 12, n_voltages: int = 3, **execution) -> dict:
-    """Independent check of a design's claim by brute force: basin grids (Fig. 13 plane) at voltages spread
-    over the part of [max(last stable cycle, 1.69), 3.83] V claimed free of stable cycles must reach the
-    equilibrium from every grid point."""
+def evaluate(nes: NES, level: str = "continuation", drillstring: DrillString = DrillString(),
+             settings: ContinuationSettings = ContinuationSettings(max_points=600), diagram=None) -> DesignScore:
+    """Score one NES design on the paper's rig up to ``level`` ("linear" or "continuation"). A bifurcation
+    ``diagram`` over u_c already computed for this design is used instead of computing one (so a design is
+    scored once)."""
+    s = score_system(Model(drillstring, nes), level, settings, diagram)
+    return DesignScore(nes.k_nl, nes.J_add, nes.c_a, nes.J_add / drillstring.J_tot, **s)
+
+
+def verify_system(model: System, stable_cycle_intervals, grid: int = 12, n_values: int = 3, **execution) -> dict:
+    """Independent check of a design's claim by brute force: basin grids (Fig. 13 plane, or a chain's (bit
+    speed, first twist) plane) at drive values spread over the part of the criterion-3 span beyond the last
+    stable cycle ([max(last stable cycle, 1.69) + 0.05, 3.8] V on the paper's rig, the same shares of a
+    chain's span) must reach the equilibrium from every grid point."""
     from .batch import basin_grid
 
-    model = Model(nes=NES(score.k_nl, score.J_add, score.c_a))
-    start = max([1.69] + [b for _, b in score.stable_cycle_intervals])
-    voltages = np.linspace(start + 0.05, 3.8, n_voltages)
+    ranges = study_ranges(model)
+    lo, hi = ranges.criterion2
+    scale = (hi - lo) / (CRITERION2_RANGE[1] - CRITERION2_RANGE[0])
+    start = max([ranges.criterion3[0]] + [b for _, b in stable_cycle_intervals])
+    values = np.linspace(start + 0.05 * scale, hi - 0.03 * scale, n_values)
     checks = []
-    with _progress.task(f"basin check of k_nl={score.k_nl:.4g}, J_add={score.J_add:.4g}, c_a={score.c_a:.4g}: "
-                        "voltages", total=len(voltages)) as task:
-        for u in voltages:
+    with _progress.task("basin check: drive values", total=len(values)) as task:
+        for u in values:
             ds = basin_grid(model, float(u), (grid, grid), **execution)
             f = json.loads(ds.attrs["fractions"])
             checks.append({"u_c": float(u), "equilibrium_fraction": f["equilibrium"]["fraction"]})
             task.advance()
-    ok = all(c["equilibrium_fraction"] == 1.0 for c in checks)
-    score.verified = ok
-    return {"checks": checks, "verified": ok}
+    return {"checks": checks, "verified": all(c["equilibrium_fraction"] == 1.0 for c in checks)}
+
+
+def verify(score: DesignScore, grid: int = 12, n_voltages: int = 3, **execution) -> dict:
+    """:func:`verify_system` for an NES design on the paper's rig; sets ``score.verified``."""
+    with _progress.task(f"basin check of k_nl={score.k_nl:.4g}, J_add={score.J_add:.4g}, c_a={score.c_a:.4g}"):
+        out = verify_system(Model(nes=NES(score.k_nl, score.J_add, score.c_a)), score.stable_cycle_intervals,
+                            grid, n_voltages, **execution)
+    score.verified = out["verified"]
+    return out
 
 
 def score_from_record(rec: dict) -> DesignScore:
@@ -182,8 +208,8 @@ def optimize(budget: int = 200, max_mass_ratio: float = 0.05, seed: int = 0, sto
     if n_complete:
         _progress.message(f"optimisation: {min(n_complete, budget)} of {budget} designs loaded from {storage}")
     with _progress.task("optimisation: designs", total=budget, completed=min(n_complete, budget)) as task:
-        _ask_evaluate_tell(study, budget, batch, lo_m, max_mass_ratio, screen, beat, workers, scheduler, levels,
-                           counts, progress, task)
+        _ask_evaluate_tell(study, budget, batch, lambda t: _suggest_rig(t, lo_m, max_mass_ratio), _evaluate_trial,
+                           screen, beat, workers, scheduler, levels, counts, progress, task)
     wall = time.perf_counter() - t0
     complete = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
     designs = [{"number": t.number, "k_nl": t.params["k_nl"], "c_a": t.params["c_a"],
@@ -195,20 +221,27 @@ def optimize(budget: int = 200, max_mass_ratio: float = 0.05, seed: int = 0, sto
             "pareto": pareto, "wall_s": wall, "evaluated": counts, "designs_per_minute_per_core": rate}
 
 
-def _ask_evaluate_tell(study, budget, batch, lo_m, max_mass_ratio, screen, beat, workers, scheduler, levels,
-                       counts, progress, task) -> None:
-    """optimize's loop: ask a batch of trials, evaluate them in parallel, tell them back in trial order."""
+def _suggest_rig(trial, lo_m: float, max_mass_ratio: float) -> dict:
+    return {"k_nl": trial.suggest_float("k_nl", *BOUNDS["k_nl"], log=True),
+            "c_a": trial.suggest_float("c_a", *BOUNDS["c_a"], log=True),
+            "mass_ratio": trial.suggest_float("mass_ratio", lo_m, max_mass_ratio)}
+
+
+def _ask_evaluate_tell(study, budget, batch, suggest, evaluate_trial, context, beat, workers, scheduler, levels,
+                       counts, progress, task, mass_limit: float | None = None) -> None:
+    """The optimisers' loop: ask a batch of trials (their parameters from ``suggest(trial)``), evaluate them in
+    parallel (``evaluate_trial(params, context)``, a module-level function for the worker processes), tell
+    them back in trial order. Constraints: better than ``beat`` on the three criteria, a mass ratio within
+    ``mass_limit``."""
     import optuna
 
     while len([t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]) < budget:
         done = len([t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE])
         k = min(batch, budget - done)
         trials = [study.ask() for _ in range(k)]
-        params = [{"k_nl": t.suggest_float("k_nl", *BOUNDS["k_nl"], log=True),
-                   "c_a": t.suggest_float("c_a", *BOUNDS["c_a"], log=True),
-                   "mass_ratio": t.suggest_float("mass_ratio", lo_m, max_mass_ratio)} for t in trials]
+        params = [suggest(t) for t in trials]
         try:
-            scores = parallel_map(_evaluate_trial, params, screen, workers=workers, scheduler=scheduler, task=task)
+            scores = parallel_map(evaluate_trial, params, context, workers=workers, scheduler=scheduler, task=task)
         except BaseException:
             for t in trials:  # an interruption leaves no RUNNING trial behind in the journal
                 study.tell(t, state=optuna.trial.TrialState.FAIL)
@@ -221,11 +254,153 @@ def _ask_evaluate_tell(study, budget, batch, lo_m, max_mass_ratio, screen, beat,
                 t.set_constraint("criterion1", beat.criterion1 - s["criterion1"])
                 t.set_constraint("criterion2", beat.criterion2 - s["criterion2"])
                 t.set_constraint("criterion3", beat.criterion3 - (s["criterion3"] or 0.0))
+            if mass_limit is not None:
+                t.set_constraint("mass_ratio", s["mass_ratio"] - mass_limit)
             levels[s["level"]] += s["wall_s"]
             counts[s["level"]] += 1
             study.tell(t, [s["mass_ratio"], s["globally_stable_range"] or 0.0])
         if progress is not None:
             progress(f"{done + k}/{budget} designs")
+
+
+@dataclass(frozen=True)
+class SearchParameter:
+    """One searched parameter of a chain: its path (drillnes.physics.Chain.parameter), its bounds, searched
+    log-uniformly (``log``) or over whole numbers (``integer``, e.g. ``absorber[0].node``)."""
+
+    path: str
+    low: float
+    high: float
+    log: bool = False
+    integer: bool = False
+
+    def __post_init__(self):
+        if not (math.isfinite(self.low) and math.isfinite(self.high) and self.low < self.high):
+            raise ParameterError(f"search of {self.path}: need finite bounds low < high, got {self.low}:{self.high}")
+        if self.log and self.low <= 0:
+            raise ParameterError(f"search of {self.path}: a log-uniform search needs low > 0, got {self.low}")
+
+    @classmethod
+    def parse(cls, text: str) -> "SearchParameter":
+        """``path=low:high``, optionally ``:log`` or ``:int`` (e.g. ``absorber[0].k_nl=1e-4:1e-2:log``)."""
+        path, sep, spec = text.replace(" ", "").partition("=")
+        parts = spec.split(":")
+        if not sep or len(parts) not in (2, 3) or (len(parts) == 3 and parts[2] not in ("log", "int")):
+            raise ParameterError(f"search {text!r}: write path=low:high, optionally :log or :int")
+        try:
+            low, high = float(parts[0]), float(parts[1])
+        except ValueError:
+            raise ParameterError(f"search {text!r}: the bounds must be numbers") from None
+        kind = parts[2] if len(parts) == 3 else ""
+        return cls(path, low, high, log=kind == "log", integer=kind == "int")
+
+    def suggest(self, trial) -> float:
+        if self.integer:
+            return trial.suggest_int(self.path, int(math.ceil(self.low)), int(math.floor(self.high)))
+        return trial.suggest_float(self.path, self.low, self.high, log=self.log)
+
+
+def mass_ratio(chain: Chain) -> float:
+    """The absorbers' inertia over the nodes' inertia (J_add / (J_u + J_l) on the paper's rig)."""
+    return sum(a.J for a in chain.absorbers) / sum(nd.J for nd in chain.nodes)
+
+
+def default_search(chain: Chain, max_mass_ratio: float = 0.05) -> list[SearchParameter]:
+    """The search around a chain's own absorbers: each one's cubic and linear spring and dashpot (those it
+    has) a decade either side of the file's value, log-uniform; its inertia up to its share of
+    ``max_mass_ratio``; and the node it hangs on, over every node."""
+    if not chain.absorbers:
+        raise ParameterError("a design search needs a chain with at least one [[absorber]] to place and tune")
+    j_nodes = sum(nd.J for nd in chain.nodes)
+    share = max_mass_ratio / len(chain.absorbers)
+    out = []
+    for j, a in enumerate(chain.absorbers):
+        for name in ("k_lin", "k_nl", "c"):
+            v = getattr(a, name)
+            if v > 0:
+                out.append(SearchParameter(f"absorber[{j}].{name}", v / 10, v * 10, log=True))
+        out.append(SearchParameter(f"absorber[{j}].J", 0.1 * share * j_nodes, share * j_nodes))
+        if chain.n_nodes > 1:
+            out.append(SearchParameter(f"absorber[{j}].node", 0, chain.n_nodes - 1, integer=True))
+    return out
+
+
+def chain_design(chain: Chain, params: dict) -> Chain:
+    """``chain`` with the searched parameters (path -> value) set."""
+    for path, value in params.items():
+        chain = chain.with_parameter(path, value)
+    return chain
+
+
+def _evaluate_chain_trial(params: dict, context: dict) -> dict:
+    """Evaluate one chain design (a process-pool or Dask task)."""
+    design = chain_design(context["chain"], params)
+    return {**score_system(design, "continuation"), "mass_ratio": mass_ratio(design)}
+
+
+def optimize_chain(chain: Chain, search: list[SearchParameter] | None = None, budget: int = 100,
+                   max_mass_ratio: float = 0.05, seed: int = 0, storage: str | None = None,
+                   batch: int | None = None, workers: int | None = None, scheduler: str | None = None,
+                   progress=None, sampler: str = "tpe") -> dict:
+    """Multi-objective search over named parameters of a chain (``search``; default :func:`default_search`):
+    minimise the mass ratio (:func:`mass_ratio`), maximise the globally stable range of the drive parameter
+    over the chain's span (its ``[drive] range``). Designs above ``max_mass_ratio`` are infeasible. Trials
+    run in parallel and are told back in order (reproducible from ``seed``); ``storage`` resumes."""
+    import optuna
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    study_ranges(chain)  # a chain without a span fails here, before any design
+    search = list(search) if search is not None else default_search(chain, max_mass_ratio)
+    if not search:
+        raise ParameterError("nothing to search: name at least one parameter")
+    for sp in search:
+        chain.parameter(sp.path)  # a bad path fails before any design
+    if sampler == "tpe":
+        chosen = optuna.samplers.TPESampler(seed=seed, multivariate=True, n_startup_trials=min(20, budget))
+    elif sampler == "nsga2":
+        chosen = optuna.samplers.NSGAIISampler(seed=seed, population_size=min(20, max(4, budget // 5)))
+    else:
+        raise ParameterError(f"unknown sampler {sampler!r}; use tpe or nsga2")
+    kwargs = {}
+    if storage is not None:
+        from optuna.storages import JournalStorage
+        from optuna.storages.journal import JournalFileBackend
+
+        kwargs = {"storage": JournalStorage(JournalFileBackend(str(storage))), "load_if_exists": True}
+    study = optuna.create_study(study_name=f"drillnes-chain-seed{seed}", directions=["minimize", "maximize"],
+                                sampler=chosen, **kwargs)
+    levels = {"linear": 0.0, "continuation": 0.0}
+    counts = {"linear": 0, "continuation": 0}
+    t0 = time.perf_counter()
+
+    def suggest(trial):
+        return {sp.path: sp.suggest(trial) for sp in search}
+
+    with _progress.task("optimisation: designs", total=budget) as task:
+        _ask_evaluate_tell(study, budget, batch or max(1, workers or 2), suggest, _evaluate_chain_trial,
+                           {"chain": chain}, None, workers, scheduler, levels, counts, progress, task,
+                           mass_limit=max_mass_ratio)
+    complete = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
+    designs = [{"number": t.number, "params": dict(t.params), "mass_ratio": t.values[0], **t.user_attrs}
+               for t in complete]
+    feasible = [d for d in designs if d["mass_ratio"] <= max_mass_ratio]
+    pareto = _pareto(feasible)
+    rate = {lvl: (60.0 * counts[lvl] / levels[lvl] if levels[lvl] > 0 else None) for lvl in levels}
+    return {"seed": seed, "budget": budget, "max_mass_ratio": max_mass_ratio,
+            "search": [asdict(sp) for sp in search], "designs": designs, "pareto": pareto,
+            "best": max(feasible, key=lambda d: d["globally_stable_range"] or 0.0) if feasible else None,
+            "wall_s": time.perf_counter() - t0, "evaluated": counts, "designs_per_minute_per_core": rate}
+
+
+def _pareto(designs: list[dict]) -> list[dict]:
+    """The designs no other one beats on both objectives (less mass, wider globally stable range)."""
+    def rng(d):
+        return d["globally_stable_range"] or 0.0
+
+    front = [d for d in designs if not any(o["mass_ratio"] <= d["mass_ratio"] and rng(o) >= rng(d)
+                                           and (o["mass_ratio"] < d["mass_ratio"] or rng(o) > rng(d))
+                                           for o in designs)]
+    return sorted(front, key=lambda d: d["mass_ratio"])
 
 
 def best_design(result: dict, reference: DesignScore | None = None) -> dict | None:
@@ -238,40 +413,72 @@ def best_design(result: dict, reference: DesignScore | None = None) -> dict | No
     return max(cands, key=lambda d: d["globally_stable_range"]) if cands else None
 
 
-def robustness(nes: NES, n: int = 20, rel_std: float = 0.05, seed: int = 0, drop_pp: float = 5.0,
-               settings: ContinuationSettings = ContinuationSettings(max_points=600), workers: int | None = None,
-               scheduler: str | None = None) -> dict:
-    """Monte Carlo over the identified friction parameters (T_sl, T_cbl, omega_sl, delta_sl, b_l), each normal
-    with relative standard deviation ``rel_std`` around Table 2 (truncated at +-3 sigma), propagated to the
-    three criteria. The design is flagged when more than 20 % of the samples lose more than ``drop_pp``
-    percentage points of criterion 3 against the nominal friction."""
+def uncertain_friction(model: System) -> tuple[str, ...]:
+    """The friction parameters robustness varies: the lower disc's identified ones on the paper's rig
+    (T_sl, T_cbl, omega_sl, delta_sl, b_l); on a chain, those of the bit's contact that are not zero, by path."""
+    if isinstance(model, Model):
+        return FRICTION_UNCERTAIN
+    contact = model.nodes[-1].contact
+    if contact is None:
+        raise ParameterError("robustness varies the bit's friction; this chain's last node has no contact")
+    return tuple(f"node[{model.n_nodes - 1}].friction.{k}" for k in ("T_s", "T_c", "omega_s", "delta", "b")
+                 if getattr(contact, k) not in (None, 0.0))
+
+
+def _with_changes(model: System, changes: dict) -> System:
+    if isinstance(model, Model):
+        return model.with_params(**changes)
+    return chain_design(model, changes)
+
+
+def robustness_of(model: System, n: int = 20, rel_std: float = 0.05, seed: int = 0, drop_pp: float = 5.0,
+                  parameters: tuple[str, ...] | None = None,
+                  settings: ContinuationSettings = ContinuationSettings(max_points=600), workers: int | None = None,
+                  scheduler: str | None = None) -> dict:
+    """Monte Carlo over friction ``parameters`` (default :func:`uncertain_friction`), each normal with relative
+    standard deviation ``rel_std`` around the model's value (truncated at +-3 sigma), propagated to the three
+    criteria. The design is flagged when more than 20 % of the samples lose more than ``drop_pp`` percentage
+    points of criterion 3 against the nominal friction."""
+    parameters = tuple(parameters or uncertain_friction(model))
+    nominal = {k: (getattr(model.drillstring, k) if isinstance(model, Model) else model.parameter(k))
+               for k in parameters}
     rng = np.random.default_rng(seed)
-    nominal = DrillString()
     samples = []
     for _ in range(n):
-        z = np.clip(rng.standard_normal(len(FRICTION_UNCERTAIN)), -3, 3)
-        samples.append({k: getattr(nominal, k) * (1 + rel_std * zi) for k, zi in zip(FRICTION_UNCERTAIN, z)})
-    tasks = [{"nes": asdict(nes), "friction": s} for s in samples]
+        z = np.clip(rng.standard_normal(len(parameters)), -3, 3)
+        samples.append({k: nominal[k] * (1 + rel_std * zi) for k, zi in zip(parameters, z)})
+    tasks = [{"model": model, "friction": s, "settings": settings} for s in samples]
     with _progress.task("robustness: friction samples", total=n + 1) as task:
         scores = parallel_map(_robust_sample, tasks, None, workers=workers, scheduler=scheduler, task=task)
-        nominal_score = evaluate(nes, "continuation", settings=settings)
+        nominal_score = score_system(model, "continuation", settings)
         task.advance()
-    out = {"design": asdict(nes), "n": n, "rel_std": rel_std, "seed": seed, "nominal": asdict(nominal_score),
+    out = {"n": n, "rel_std": rel_std, "seed": seed, "parameters": list(parameters), "nominal": nominal_score,
            "samples": [{**t["friction"], **{k: s[k] for k in ("criterion1", "criterion2", "criterion3")}}
                        for t, s in zip(tasks, scores)]}
     for c in ("criterion1", "criterion2", "criterion3"):
         vals = np.array([s[c] for s in scores], float)
         out[c] = {"mean": float(vals.mean()), "std": float(vals.std(ddof=1)) if n > 1 else 0.0,
                   "min": float(vals.min()), "max": float(vals.max())}
-    drops = np.array([nominal_score.criterion3 - s["criterion3"] for s in scores])
+    drops = np.array([nominal_score["criterion3"] - s["criterion3"] for s in scores])
     out["share_losing_criterion3"] = float(np.mean(drops > drop_pp))
     out["flagged"] = bool(out["share_losing_criterion3"] > 0.2)
     return out
 
 
+def robustness(nes: NES, n: int = 20, rel_std: float = 0.05, seed: int = 0, drop_pp: float = 5.0,
+               settings: ContinuationSettings = ContinuationSettings(max_points=600), workers: int | None = None,
+               scheduler: str | None = None) -> dict:
+    """:func:`robustness_of` an NES on the paper's rig (Table 2's friction, T_sl, T_cbl, omega_sl, delta_sl,
+    b_l uncertain)."""
+    out = robustness_of(Model(DrillString(), nes), n, rel_std, seed, drop_pp, settings=settings, workers=workers,
+                        scheduler=scheduler)
+    nominal = out.pop("nominal")
+    return {"design": asdict(nes), **out, "nominal": asdict(DesignScore(
+        nes.k_nl, nes.J_add, nes.c_a, nes.J_add / DrillString().J_tot, **nominal))}
+
+
 def _robust_sample(task: dict, _screen=None) -> dict:
-    ds = DrillString(**{**asdict(DrillString()), **task["friction"]})
-    return asdict(evaluate(NES(**task["nes"]), "continuation", drillstring=ds))
+    return score_system(_with_changes(task["model"], task["friction"]), "continuation", task["settings"])
 
 
 def tuned_mass_damper(nes: NES, u_tune: float = 2.0, drillstring: DrillString = DrillString()) -> NES:
@@ -282,6 +489,28 @@ def tuned_mass_damper(nes: NES, u_tune: float = 2.0, drillstring: DrillString = 
     orbit = find_periodic_orbit(Model(drillstring), u_tune)
     k_lin = nes.J_add * (2 * math.pi / orbit.period) ** 2
     return NES(k_nl=0.0, J_add=nes.J_add, c_a=nes.c_a, k_lin=k_lin)
+
+
+def tuned_absorbers(model: System, u_tune: float | None = None) -> tuple[System, float]:
+    """The model with each NES or absorber turned into a linear TMD of the same inertia, dashpot and node, its
+    spring tuned to the limit cycle of the bare drill string at drive value ``u_tune`` (default: 2 V on the
+    paper's rig, the chain's own drive value): k_lin = J (2 pi / T_LC)^2, k_nl = 0. Returns it and T_LC."""
+    from dataclasses import replace
+
+    from .periodic import find_periodic_orbit
+
+    if isinstance(model, Model):
+        if model.nes is None:
+            raise ParameterError("a TMD comparison needs an NES")
+        u = 2.0 if u_tune is None else u_tune
+        tmd = tuned_mass_damper(model.nes, u, model.drillstring)
+        return Model(model.drillstring, tmd), 2 * math.pi * math.sqrt(tmd.J_add / tmd.k_lin)
+    if not model.absorbers:
+        raise ParameterError("a TMD comparison needs a chain with at least one [[absorber]]")
+    orbit = find_periodic_orbit(without_absorbers(model), u_tune)
+    omega = 2 * math.pi / orbit.period
+    absorbers = tuple(replace(a, k_nl=0.0, k_lin=a.J * omega ** 2) for a in model.absorbers)
+    return replace(model, absorbers=absorbers), orbit.period
 
 
 def save_json(obj: dict, path: str | Path) -> None:

@@ -39,29 +39,36 @@ def friction_curves(model: Model, w_max: float = 10.0):
     return fig
 
 
-def chain_time_series(traj: Trajectory, max_lines: int = 8):
-    """A chain's run: node speeds (the top, the bit and up to ``max_lines`` nodes evenly between) and absorber
-    speeds over time, and the twists of the springs at the same nodes."""
-    chain = traj.chain
-    n = chain.n_nodes
-    nodes = sorted(set(np.linspace(0, n - 1, min(n, max_lines)).round().astype(int)))
-    fig, axes = plt.subplots(2, 1, figsize=(9, 6.5), sharex=True, constrained_layout=True)
-    for i in nodes:
-        axes[0].plot(traj.t, traj.y[chain.omega_index(i)], lw=0.9,
+def chain_time_series(trajs, labels: list[str] | None = None, max_lines: int = 8):
+    """Runs of a chain, one column each (a single trajectory or a list, with ``labels``): node speeds (the top,
+    the bit and up to ``max_lines`` nodes evenly between) and absorber speeds over time, and the twists of the
+    springs at the same nodes."""
+    trajs = [trajs] if isinstance(trajs, Trajectory) else list(trajs)
+    labels = labels or [""] * len(trajs)
+    fig, axes = plt.subplots(2, len(trajs), figsize=(9 if len(trajs) == 1 else 5.5 * len(trajs), 6.5),
+                             squeeze=False, sharex="col", constrained_layout=True)
+    for col, (traj, label) in enumerate(zip(trajs, labels)):
+        chain = traj.chain
+        n = chain.n_nodes
+        top, bottom = axes[0, col], axes[1, col]
+        nodes = sorted(set(np.linspace(0, n - 1, min(n, max_lines)).round().astype(int)))
+        for i in nodes:
+            top.plot(traj.t, traj.y[chain.omega_index(i)], lw=0.9,
                      label=f"omega[{i}]" + (" (top)" if i == 0 else " (bit)" if i == n - 1 else ""))
-    for j in range(len(chain.absorbers)):
-        axes[0].plot(traj.t, traj.y[2 * n + 2 * j], lw=0.8, ls="--", label=f"omega_a[{j}]")
-    axes[0].set_ylabel("speed [rad/s]")
-    axes[0].legend(fontsize=7, ncol=2)
-    for i in [k for k in nodes if k > 0]:
-        axes[1].plot(traj.t, traj.y[chain.alpha_index(i)], lw=0.9, label=f"alpha[{i}]")
-    axes[1].set_ylabel("twist [rad]")
-    axes[1].set_xlabel("time [s]")
-    if n > 1:
-        axes[1].legend(fontsize=7, ncol=2)
-    for a in axes:
-        a.grid(alpha=0.3)
-    fig.suptitle(f"{n}-node chain, {chain.drive.kind} drive, {chain.drive.parameter} = {traj.u_c:g}")
+        for j in range(len(chain.absorbers)):
+            top.plot(traj.t, traj.y[2 * n + 2 * j], lw=0.8, ls="--", label=f"omega_a[{j}]")
+        top.set_ylabel("speed [rad/s]")
+        top.legend(fontsize=7, ncol=2)
+        top.set_title(f"{label + ', ' if label else ''}{n}-node chain, {chain.drive.kind} drive, "
+                      f"{chain.drive.parameter} = {traj.u_c:g}", fontsize=9)
+        for i in [k for k in nodes if k > 0]:
+            bottom.plot(traj.t, traj.y[chain.alpha_index(i)], lw=0.9, label=f"alpha[{i}]")
+        bottom.set_ylabel("twist [rad]")
+        bottom.set_xlabel("time [s]")
+        if n > 1:
+            bottom.legend(fontsize=7, ncol=2)
+        for ax in (top, bottom):
+            ax.grid(alpha=0.3)
     return fig
 
 
@@ -470,9 +477,11 @@ def basin_panels(items, title: str = ""):
     return fig
 
 
-def pareto_figure(result: dict, references: dict | None = None):
-    """NES mass ratio against the voltage range with globally stable equilibria: every design evaluated,
-    the Pareto front, and reference designs (e.g. the paper's sets 1 and 3)."""
+def pareto_figure(result: dict, references: dict | None = None, xlabel: str = "NES inertia / (J_u + J_l) [%]",
+                  ylabel: str = "voltage range with globally stable equilibria in [0, 3.83] V [V]"):
+    """NES mass ratio against the voltage range with globally stable equilibria (a chain: absorber inertia
+    against its drive parameter's range, with ``xlabel`` and ``ylabel``): every design evaluated, the Pareto
+    front, and reference designs (e.g. the paper's sets 1 and 3)."""
     fig, ax = plt.subplots(figsize=(7.5, 5), constrained_layout=True)
     d = [x for x in result["designs"] if x.get("globally_stable_range") is not None]
     ax.plot([100 * x["mass_ratio"] for x in d], [x["globally_stable_range"] for x in d], "o", color="0.7", ms=4,
@@ -483,8 +492,8 @@ def pareto_figure(result: dict, references: dict | None = None):
     for name, (mr, gs) in (references or {}).items():
         ax.plot(100 * mr, gs, "k*", ms=11)
         ax.annotate(name, (100 * mr, gs), textcoords="offset points", xytext=(5, 5))
-    ax.set_xlabel("NES inertia / (J_u + J_l) [%]")
-    ax.set_ylabel("voltage range with globally stable equilibria in [0, 3.83] V [V]")
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     return fig

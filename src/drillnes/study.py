@@ -14,22 +14,83 @@ How drillnes reads the criteria (one consistent reading; it matches the paper to
   discontinuous fold where they lose stability). Unstable cycles do not count: their basins have measure zero.
   The range is the paper's: 1.69 V ~ u_h2 and 3.83 V ~ E without NES (drillnes finds u_h2 = 1.6920 V and
   E = 3.8495 V).
+
+Any torsional chain is studied the same way in its drive parameter (a voltage, a PI set-point speed or a torque),
+over the span its model file names (``[drive] range = [lo, hi]``, see :func:`study_ranges`): criterion 1 counts
+the unstable intervals within that span, criterion 2 covers the span, criterion 3 runs from the upper Hopf point
+of the chain without absorbers (where its equilibrium regains stability; the span's start if it has none) to the
+span's end, and bifurcation diagrams cover the span.
 """
 
 from __future__ import annotations
 
-from .equilibria import stability_changes
-from .model import Model
+from dataclasses import dataclass, replace
+from functools import lru_cache
 
+from .equilibria import stability_changes
+from .integrate import System
+from .model import Model, ParameterError
+from .physics import Chain
+
+CRITERION1_RANGE = (0.0, 10.0)   # V, where unstable equilibria are counted (both Hopf points lie inside)
 CRITERION2_RANGE = (0.0, 3.83)   # V, Table 8
 CRITERION3_RANGE = (1.69, 3.83)  # V, Table 8
 DIAGRAM_RANGE = (0.0, 4.2)       # V, Figs. 8 and 12
 DIAGRAM_SEEDS = (1.0, 1.6, 2.0)  # V, simulation seeds for periodic branches not connected to a Hopf point
+#: Where in a chain's span (0 = start, 1 = end) periodic branches are also seeded by simulation: the paper's
+#: seeds relative to its diagram range.
+SEED_FRACTIONS = tuple(s / DIAGRAM_RANGE[1] for s in DIAGRAM_SEEDS)
+DRIVE_UNITS = {"u": "V", "omega_ref": "rad/s", "torque": "N m"}
 
 
-def unstable_intervals(model: Model, u_max: float = 10.0) -> list[tuple[float, float]]:
-    """Voltage intervals within [0, u_max] where the equilibrium is linearly unstable, from its stability
-    changes (Hopf points, and folds where a real eigenvalue crosses 0)."""
+@dataclass(frozen=True)
+class StudyRanges:
+    """The spans of the drive parameter ``parameter`` (a continuation parameter: ``u`` on the paper's rig, a
+    path such as ``drive.omega_ref`` on a chain) that the criteria and diagrams of a model cover."""
+
+    parameter: str
+    unit: str
+    diagram: tuple[float, float]
+    criterion1: tuple[float, float]
+    criterion2: tuple[float, float]
+    criterion3: tuple[float, float]
+    seeds: tuple[float, ...]
+
+
+def without_absorbers(model: System) -> System:
+    """The same drill string with no NES or absorber: the reference of criterion 1."""
+    if isinstance(model, Model):
+        return Model(model.drillstring, None)
+    return replace(model, absorbers=())
+
+
+def study_ranges(model: System) -> StudyRanges:
+    """The paper's ranges for its rig (Table 8, Figs. 8 and 12); for a chain, those of the module docstring,
+    from the span of its drive parameter (``[drive] range``; a ParameterError when the file names none)."""
+    if isinstance(model, Model):
+        return StudyRanges("u", "V", DIAGRAM_RANGE, CRITERION1_RANGE, CRITERION2_RANGE, CRITERION3_RANGE,
+                           DIAGRAM_SEEDS)
+    return _chain_ranges(model)
+
+
+@lru_cache(maxsize=64)
+def _chain_ranges(model: Chain) -> StudyRanges:
+    drive = model.drive
+    if drive.range is None:
+        raise ParameterError(f"studying this chain needs the span of its drive parameter {drive.parameter}: "
+                             "add range = [lo, hi] to its [drive] table")
+    lo, hi = drive.range
+    regains = [h["u"] for h in stability_changes(without_absorbers(model), hi)
+               if h["direction"] == "gains stability" and lo < h["u"] < hi]
+    c3 = (max(regains) if regains else lo, hi)
+    seeds = tuple(lo + f * (hi - lo) for f in SEED_FRACTIONS)
+    return StudyRanges(f"drive.{drive.parameter}", DRIVE_UNITS[drive.parameter], (lo, hi), (lo, hi), (lo, hi),
+                       c3, seeds)
+
+
+def unstable_intervals(model: System, u_max: float = 10.0) -> list[tuple[float, float]]:
+    """Drive-parameter intervals within [0, u_max] where the equilibrium is linearly unstable, from its
+    stability changes (Hopf points, and folds where a real eigenvalue crosses 0)."""
     out = []
     start = None
     for h in stability_changes(model, u_max):
@@ -47,50 +108,67 @@ def _length_within(intervals, lo, hi) -> float:
     return sum(max(0.0, min(b, hi) - max(a, lo)) for a, b in intervals)
 
 
-def linear_criteria(model: Model, reference: Model | None = None) -> dict:
-    """Table 8's criteria 1 and 2 in percent from linear stability; ``reference`` is the model without NES
-    (default: the same drill string without NES)."""
-    ref = reference if reference is not None else Model(model.drillstring, None)
-    lo, hi = CRITERION2_RANGE
-    u_max = 10.0
+def linear_criteria(model: System, reference: System | None = None) -> dict:
+    """Table 8's criteria 1 and 2 in percent from linear stability; ``reference`` is the model without
+    absorbers (default: the same drill string without NES or absorber)."""
+    ref = reference if reference is not None else without_absorbers(model)
+    ranges = study_ranges(model)
+    lo, hi = ranges.criterion2
+    lo1, u_max = ranges.criterion1
     ref_iv = unstable_intervals(ref, u_max)
     iv = unstable_intervals(model, u_max)
-    l0 = _length_within(ref_iv, 0.0, u_max)
-    l = _length_within(iv, 0.0, u_max)
+    l0 = _length_within(ref_iv, lo1, u_max)
+    l = _length_within(iv, lo1, u_max)
     return {"criterion1": 100.0 * (l0 - l) / l0 if l0 > 0 else 0.0,
             "criterion2": 100.0 * (hi - lo - _length_within(iv, lo, hi)) / (hi - lo),
             "unstable_intervals": iv, "reference_unstable_intervals": ref_iv}
 
 
-def criterion3(model: Model, diagram=None, extend: bool = True) -> dict:
-    """Table 8's criterion 3 in percent, from the bifurcation diagram over u_c (computed when not given).
+def diagram_of(model: System, settings=None):
+    """The bifurcation diagram of a model in its drive parameter over its diagram range (:func:`study_ranges`),
+    with its simulation seeds."""
+    from .continuation import ContinuationSettings, Problem, bifurcation_diagram
+
+    ranges = study_ranges(model)
+    return bifurcation_diagram(Problem(model, ranges.parameter, None if isinstance(model, Chain) else 2.0),
+                               ranges.diagram, settings or ContinuationSettings(), seeds=ranges.seeds)
+
+
+def criterion3(model: System, diagram=None, extend: bool = True) -> dict:
+    """Table 8's criterion 3 in percent, from the bifurcation diagram in the drive parameter (computed when not
+    given, :func:`diagram_of`).
 
     No silent truncation: when a branch of the diagram was stopped by ``max_points``, the diagram is computed
     again with 4 times the points, then 16 times (``extend``); if it is still truncated, the result carries
     ``truncated: True`` and the cut branches, and a :class:`~drillnes.continuation.TruncatedBranchWarning` is
     issued (the stable-cycle intervals may then miss cycles beyond the cut)."""
-    from .continuation import Problem, bifurcation_diagram, extend_diagram
+    from .continuation import extend_diagram
 
     if diagram is None:
-        diagram = bifurcation_diagram(Problem(model, "u"), DIAGRAM_RANGE, seeds=DIAGRAM_SEEDS)
+        diagram = diagram_of(model)
     for _ in range(2 if extend else 0):  # 4x, then 16x the points
         diagram = extend_diagram(diagram)
     complete = diagram.check_complete("warn", "criterion 3")
-    lo, hi = CRITERION3_RANGE
+    lo, hi = study_ranges(model).criterion3
     intervals = diagram.stable_cycle_intervals(on_truncation="ignore")
     covered = _length_within(intervals, lo, hi)
     return {"criterion3": 100.0 * (hi - lo - covered) / (hi - lo), "stable_cycle_intervals": intervals,
             "truncated": not complete, "truncated_branches": diagram.truncated_branches(), "diagram": diagram}
 
 
-def confirm_cycle_edge(model: Model, u_edge: float, margin: float = 0.03, grid: int = 12, **execution) -> dict:
+def confirm_cycle_edge(model: System, u_edge: float, margin: float | None = None, grid: int = 12,
+                       **execution) -> dict:
     """Brute-force check of the end of the stable cycles found by continuation: a basin grid at
     u_edge + margin must find only the equilibrium, and one at u_edge - margin still some periodic runs
-    (Fig. 13 plane, all other states zero)."""
+    (Fig. 13 plane, or a chain's (bit speed, first twist) plane, all other states zero). The margin is 0.03 V
+    on the paper's rig, the same share of the criterion-2 span on a chain."""
     import json
 
     from .batch import basin_grid
 
+    if margin is None:
+        lo, hi = study_ranges(model).criterion2
+        margin = 0.03 * (hi - lo) / (CRITERION2_RANGE[1] - CRITERION2_RANGE[0])
     out = {}
     for side, u in (("above", u_edge + margin), ("below", u_edge - margin)):
         ds = basin_grid(model, u, (grid, grid), **execution)
@@ -101,9 +179,10 @@ def confirm_cycle_edge(model: Model, u_edge: float, margin: float = 0.03, grid: 
     return out
 
 
-def criteria(model: Model, confirm: bool = False, **execution) -> dict:
-    """Table 8's three criteria in percent for a model with an NES; with ``confirm``, the end of the stable
-    cycles (criterion 3) is checked by brute force (:func:`confirm_cycle_edge`)."""
+def criteria(model: System, confirm: bool = False, **execution) -> dict:
+    """Table 8's three criteria in percent for a model with an NES (or a chain with absorbers); with
+    ``confirm``, the end of the stable cycles (criterion 3) is checked by brute force
+    (:func:`confirm_cycle_edge`)."""
     out = linear_criteria(model)
     c3 = criterion3(model)
     out["criterion3"] = c3["criterion3"]
@@ -114,16 +193,18 @@ def criteria(model: Model, confirm: bool = False, **execution) -> dict:
     return out
 
 
-
-
-def study_row(param: str, value: float, brute_force_u=None, execution: dict | None = None) -> dict:
-    """One row of Tables 4-6: the initial NES (Table 3) with ``param`` = ``value``. X from continuation (upper
-    end of the stable periodic orbits) and from a brute-force sweep (largest u_c at which a run from rest or
-    a sweep carrying the state ends on a periodic orbit)."""
+def study_row(param: str, value: float, brute_force_u=None, execution: dict | None = None,
+              base: System | None = None) -> dict:
+    """One row of Tables 4-6: ``base`` (default: the rig with the initial NES of Table 3) with ``param`` =
+    ``value`` (a rig parameter name, or a chain's parameter path). X from continuation (upper end of the
+    stable periodic orbits) and from a brute-force sweep (largest drive value at which a run from rest or a
+    sweep carrying the state ends on a periodic orbit)."""
     from .batch import BatchSettings, periodic_range, sweep
     from .model import NES_PRESETS
 
-    model = Model(nes=NES_PRESETS["init"]).with_params(**{param: value})
+    if base is None:
+        base = Model(nes=NES_PRESETS["init"])
+    model = base.with_parameter(param, value) if isinstance(base, Chain) else base.with_params(**{param: value})
     c3 = criterion3(model)
     iv = c3["stable_cycle_intervals"]
     row = {"param": param, "value": value, "X_continuation": iv[-1][1] if iv else None,

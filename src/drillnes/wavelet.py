@@ -150,20 +150,23 @@ def capture_intervals(t, f_primary, f_nes, amp_primary, amp_nes, valid, settings
 
 
 def analyse(traj, n_freq: int = 200, capture: CaptureSettings = CaptureSettings()) -> dict:
-    """Scalograms and ridges of omega_l and (with an NES) omega_a, and the resonance-capture intervals.
-    The trajectory must be sampled uniformly."""
+    """Scalograms and ridges of the bit's speed (omega_l on the paper's rig; the keys keep its names ``wl``)
+    and, with an absorber, of the first absorber's speed omega_a, and the resonance-capture intervals. The
+    trajectory must be sampled uniformly."""
     t = traj.t
     dt = float(t[1] - t[0])
     if not np.allclose(np.diff(t), dt, rtol=1e-6, atol=1e-12):
         raise ValueError("the wavelet analysis needs uniformly sampled trajectories")
-    freqs = choose_band(traj.y[2], dt, n_freq)
-    sg_l = cwt(traj.y[2], dt, freqs)
+    chain = traj.chain
+    bit = traj.y[chain.bit_speed_index]
+    freqs = choose_band(bit, dt, n_freq)
+    sg_l = cwt(bit, dt, freqs)
     f_l, a_l = ridge(sg_l)
     out = {"t": t, "scalogram_wl": sg_l, "f_wl": f_l, "amp_wl": a_l}
     valid = sg_l.valid_along(f_l)
     out["valid"] = valid
-    if traj.y.shape[0] == 5:
-        sg_a = cwt(traj.y[4], dt, freqs)
+    if chain.absorbers:
+        sg_a = cwt(traj.y[2 * chain.n_nodes], dt, freqs)  # omega_a[0] (state layout of drillnes.physics.chain)
         f_a, a_a = ridge(sg_a)
         out.update({"scalogram_wa": sg_a, "f_wa": f_a, "amp_wa": a_a})
         out["capture_intervals"] = capture_intervals(t, f_l, f_a, a_l, a_a, valid, capture)

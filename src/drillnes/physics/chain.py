@@ -22,6 +22,7 @@ Model file (TOML)::
     [drive]
     kind = "voltage"          # voltage: k_m, u.  pi: omega_ref, k_p, k_i, tau_ref.  torque: torque
     k_m = 4.3228
+    range = [0.0, 4.2]        # optional: the drive parameter's span for studies (criteria, design)
     [[node]]
     J = 0.4765
     friction = { law = "coulomb", T_s = 0.37975, T_c = 0.37975, b = 2.4245 }
@@ -194,6 +195,8 @@ class Chain:
         ``node<i>_J``, ``node<i>_d``, ``node<i>_friction_<name>``, ``spring<i>_k``, ``absorber<j>_<name>``."""
         out = {"n_nodes": self.n_nodes, "drive_kind": self.drive.kind}
         out.update({f"drive_{k}": getattr(self.drive, k) for k in DRIVE_PARAMS[self.drive.kind]})
+        if self.drive.range is not None:
+            out["drive_range"] = list(self.drive.range)
         for i, nd in enumerate(self.nodes):
             out[f"node{i}_J"], out[f"node{i}_d"] = nd.J, nd.d
             if nd.contact is not None:
@@ -246,9 +249,14 @@ class Chain:
         return float(value)
 
     def with_parameter(self, path: str, value: float) -> "Chain":
-        """A copy with the parameter named by ``path`` set to ``value`` (validated like the model file)."""
+        """A copy with the parameter named by ``path`` set to ``value`` (validated like the model file).
+        ``absorber[j].node`` takes a whole number: the node the absorber moves to (negative: from the bit)."""
         self.parameter(path)
         part, name, rebuild = self._locate(path)
+        if isinstance(part, Absorber) and name == "node":
+            if isinstance(value, bool) or float(value) != round(float(value)):
+                raise ParameterError(f"{path} must be a whole node index, got {value!r}")
+            value = int(round(float(value)))
         return rebuild(replace(part, **{name: value}))
 
     def with_drive_parameter(self, value: float) -> "Chain":
@@ -291,11 +299,13 @@ class Chain:
     def to_model(self) -> Model | None:
         """The paper's rig as a :class:`drillnes.model.Model` when this chain is one (two nodes, a Coulomb
         contact with T_s = T_c on top, a Stribeck bit, one undamped spring, no damping to ground, a voltage
-        drive, at most one absorber, on the bit), else None. Loading such a chain from a file gives the Model,
-        so old and new files give the same results."""
+        drive without a range of its own, at most one absorber, on the bit), else None. Loading such a chain
+        from a file gives the Model, so old and new files give the same results; a rig that names its own
+        ``range`` stays a chain, to be studied over that range instead of the paper's."""
         from ..model import NES, DrillString
 
-        if self.n_nodes != 2 or self.drive.kind != "voltage" or len(self.absorbers) > 1:
+        if (self.n_nodes != 2 or self.drive.kind != "voltage" or len(self.absorbers) > 1
+                or self.drive.range is not None):
             return None
         top, bit = self.nodes
         up, lo = top.contact, bit.contact
@@ -425,7 +435,7 @@ def chain_from_dict(data: dict) -> Chain:
     kind = drive.get("kind")
     if kind not in DRIVE_PARAMS:
         raise ParameterError(f"[drive] kind must be one of {', '.join(DRIVE_PARAMS)}, got {kind!r}")
-    _keys(f"[drive] ({kind})", drive, {"kind"} | set(DRIVE_PARAMS[kind]))
+    _keys(f"[drive] ({kind})", drive, {"kind", "range"} | set(DRIVE_PARAMS[kind]))
     drive = _build("drive", "drive", Drive, **drive)
     nodes = []
     for i, nd in enumerate(_tables("node", data["node"])):

@@ -147,7 +147,9 @@ class Drive:
     * ``pi``: torque k_p (r - omega_0) + k_i z with z' = r - omega_0 (a state); r = omega_ref when
       ``tau_ref`` = 0, else a second state r' = (omega_ref - r) / tau_ref that ramps the reference in.
 
-    Parameters not used by the kind must be left as None."""
+    Parameters not used by the kind must be left as None. ``range`` (lo, hi) is the span of the drive parameter
+    that studies of this model cover (bifurcation diagrams, Table 8's criteria, design searches); None when
+    the model does not name one."""
 
     kind: str
     k_m: float | None = None
@@ -157,13 +159,21 @@ class Drive:
     k_p: float | None = None
     k_i: float | None = None
     tau_ref: float | None = None
+    range: tuple[float, float] | None = None
 
     def __post_init__(self):
         if self.kind not in DRIVE_KINDS:
             raise ParameterError(f"drive.kind must be one of {', '.join(DRIVE_KINDS)}, got {self.kind!r}")
+        if self.range is not None:
+            if isinstance(self.range, (str, bytes)) or not hasattr(self.range, "__len__") or len(self.range) != 2:
+                raise ParameterError(f"drive.range must be [lo, hi], got {self.range!r}")
+            lo, hi = (_number("drive", "range", v) for v in self.range)
+            if not lo < hi:
+                raise ParameterError(f"drive.range must be [lo, hi] with lo < hi, got [{lo}, {hi}]")
+            _set(self, "range", (lo, hi))
         allowed = DRIVE_PARAMS[self.kind]
         for f in fields(self):
-            if f.name == "kind":
+            if f.name in ("kind", "range"):
                 continue
             v = getattr(self, f.name)
             if f.name not in allowed:

@@ -1,0 +1,136 @@
+"""Studies on any chain (issue #11): Table 8's criteria, the TMD comparison, robustness, the design search and
+the wavelet analysis take a chain and the span of its drive parameter from its model file. The paper's rig
+written as a chain with its own span is checked against the rig's own code path; the wavelet ridge of a
+three-node chain against its simulated period."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from drillnes import preset, simulate
+from drillnes.design import (SearchParameter, chain_design, optimize_chain, robustness_of, score_system,
+                             tuned_absorbers, tuned_mass_damper)
+from drillnes.model import ParameterError
+from drillnes.paper import FIG8_POINTS
+from drillnes.physics import Chain
+from drillnes.physics.chain import load_chain_toml
+from drillnes.steady import classify
+from drillnes.study import criteria, study_ranges
+from drillnes.wavelet import analyse
+from paper_laws import RIG_AS_CHAIN, RIG_STRING
+from test_chain_files import run
+
+# The rig with NES set 1, studied over the paper's criterion-2 span [0, 3.83] V, at 2 V.
+RIG_SPAN = RIG_AS_CHAIN.replace("k_m = 4.3228\n", "k_m = 4.3228\nu = 2.0\nrange = [0.0, 3.83]\n")
+THREE_NODE = ('[drive]\nkind = "voltage"\nk_m = 4.3228\nu = 2.0\nrange = [0.0, 4.0]\n'
+              + RIG_STRING.replace("k = 0.0775", "k = 0.155\n[[spring]]\nk = 0.155").replace(
+                  "[[node]]\nJ = 0.0414", "[[node]]\nJ = 0.05\n[[node]]\nJ = 0.0414", 1))
+
+
+@pytest.fixture(scope="module")
+def rig_chain() -> Chain:
+    chain = load_chain_toml(RIG_SPAN)
+    assert isinstance(chain, Chain) and chain.to_model() is None  # its own span keeps it a chain
+    return chain
+
+
+def test_the_span_comes_from_the_model_file(rig_chain):
+    r = study_ranges(rig_chain)
+    assert r.parameter == "drive.u" and r.criterion2 == (0.0, 3.83) and r.diagram == (0.0, 3.83)
+    # Criterion 3 starts where the bare string's equilibrium regains stability: Fig. 8's point C.
+    assert r.criterion3[0] == pytest.approx(FIG8_POINTS["C"], abs=0.005)
+    assert r.criterion3[1] == 3.83
+    with pytest.raises(ParameterError, match=r"add range = \[lo, hi\] to its \[drive\] table"):
+        study_ranges(load_chain_toml(RIG_AS_CHAIN))
+    for bad in ("[1.0, 1.0]", "[0.0]", "[0.0, inf]", '"wide"'):
+        with pytest.raises(ParameterError, match="drive.range"):
+            load_chain_toml(RIG_AS_CHAIN.replace("k_m = 4.3228", f"k_m = 4.3228\nrange = {bad}"))
+
+
+def test_criteria_of_the_rig_as_a_chain_are_the_rigs(rig_chain):
+    """Two code paths, the rig's Model and the general chain, over the same span: criteria 1 and 2 agree to
+    1e-9; criterion 3 is the rig's stable cycles measured from the chain's own start (u_h2, not the printed
+    1.69 V)."""
+    chain = criteria(rig_chain)
+    rig = criteria(preset(nes="set1"))
+    assert chain["criterion1"] == pytest.approx(rig["criterion1"], abs=1e-9)
+    assert chain["criterion2"] == pytest.approx(rig["criterion2"], abs=1e-9)
+    lo, hi = study_ranges(rig_chain).criterion3
+    covered = sum(max(0.0, min(b, hi) - max(a, lo)) for a, b in rig["stable_cycle_intervals"])
+    assert chain["criterion3"] == pytest.approx(100 * (1 - covered / (hi - lo)), abs=1e-6)
+    assert np.allclose(chain["stable_cycle_intervals"], rig["stable_cycle_intervals"], atol=1e-8)
+
+
+def test_tmd_of_a_chain_is_tuned_to_its_simulated_limit_cycle(rig_chain):
+    tuned, period = tuned_absorbers(rig_chain, 2.0)
+    (a,), (orig,) = tuned.absorbers, rig_chain.absorbers
+    assert a.k_nl == 0 and a.J == orig.J and a.c == orig.c and a.node == orig.node
+    assert a.k_lin == pytest.approx(tuned_mass_damper(preset(nes="set1").nes, 2.0).k_lin, rel=1e-9)
+    bare = simulate(Chain(rig_chain.nodes, rig_chain.springs, rig_chain.drive), None, 400.0)
+    assert classify(bare).period == pytest.approx(period, rel=1e-6)  # shooting against simulation
+
+
+def test_robustness_of_a_chain_varies_the_bits_friction(rig_chain):
+    tiny = robustness_of(rig_chain, n=2, rel_std=1e-9, seed=0, workers=2)
+    assert tiny["parameters"] == [f"node[1].friction.{k}" for k in ("T_s", "T_c", "omega_s", "delta", "b")]
+    for c in ("criterion1", "criterion2", "criterion3"):
+        assert tiny[c]["max"] - tiny[c]["min"] < 1e-3
+        assert tiny[c]["mean"] == pytest.approx(tiny["nominal"][c], abs=1e-3)
+
+
+def test_an_absorbers_node_is_a_parameter(rig_chain):
+    moved = rig_chain.with_parameter("absorber[0].node", 0)
+    from_file = load_chain_toml(RIG_SPAN.replace("node = 1", "node = 0"))
+    assert moved == from_file and moved.absorbers[0].node == 0
+    assert rig_chain.with_parameter("absorber[0].node", -2) == from_file  # counted from the bit
+    with pytest.raises(ParameterError, match="whole node index"):
+        rig_chain.with_parameter("absorber[0].node", 0.5)
+    with pytest.raises(ParameterError, match="nodes 0 .. 1"):
+        rig_chain.with_parameter("absorber[0].node", 2)
+    # An NES on the heavy top disc barely moves it: the bit's stick-slip stays (criterion 1 near 0).
+    top = score_system(moved, "linear")
+    bit = score_system(rig_chain, "linear")
+    assert abs(top["criterion1"]) < abs(bit["criterion1"])
+
+
+def test_design_search_over_named_parameters(rig_chain, tmp_path):
+    """Each design the search reports is scored as the chain file with those values written in it."""
+    search = [SearchParameter.parse("absorber[0].c=0.008:0.03:log")]
+    res = optimize_chain(rig_chain, search, budget=2, seed=1, workers=2)
+    assert len(res["designs"]) == 2 and res["best"] in res["designs"]
+    for d in res["designs"]:
+        c = d["params"]["absorber[0].c"]
+        assert 0.008 <= c <= 0.03
+        written = load_chain_toml(RIG_SPAN.replace("c = 0.0105", f"c = {c!r}"))
+        assert written == chain_design(rig_chain, d["params"])
+        assert d["criterion2"] == pytest.approx(score_system(written, "linear")["criterion2"], abs=1e-12)
+    for text in ("absorber[0].c", "absorber[0].c=1:0", "absorber[0].c=0:1:log", "absorber[0].c=1:2:cubic"):
+        with pytest.raises(ParameterError):
+            SearchParameter.parse(text)
+
+
+def test_wavelet_ridge_of_a_three_node_chain_is_its_inverse_period():
+    chain = load_chain_toml(THREE_NODE)
+    assert chain.n_nodes == 3 and not chain.absorbers
+    tr = simulate(chain, None, 400.0)
+    period = classify(tr).period
+    assert period is not None
+    res = analyse(tr)
+    f = res["f_wl"][res["valid"] & (tr.t > 100)]
+    assert np.median(f) * period == pytest.approx(1.0, abs=0.02)
+
+
+def test_compare_on_a_chain_runs_it_with_and_without_its_absorbers(tmp_path):
+    (tmp_path / "rig.toml").write_text(RIG_SPAN)
+    (tmp_path / "bare.toml").write_text(RIG_SPAN[:RIG_SPAN.index("[[absorber]]")])
+    r = run(["compare", "--model", "rig.toml", "--t-end", "200", "--plot", "c.png", "--json"], tmp_path)
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    bare = json.loads(run(["simulate", "--model", "bare.toml", "--t-end", "200", "--json"], tmp_path).stdout)
+    assert out["no_nes"] == bare["steady"] and out["no_nes"]["kind"] == "periodic"
+    with_nes = json.loads(run(["simulate", "--model", "rig.toml", "--t-end", "200", "--json"], tmp_path).stdout)
+    assert out["nes"] == with_nes["steady"]
+    assert (tmp_path / "c.png").stat().st_size > 0
+    assert math.isclose(out["u"], 2.0)

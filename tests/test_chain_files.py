@@ -54,11 +54,6 @@ def run(args, cwd):
                           text=True, env=env, timeout=300)
 
 
-def without_wall_time(out: dict) -> dict:
-    out["stats"].pop("wall_s")
-    return out
-
-
 def test_the_rig_written_as_a_chain_is_the_rig(tmp_path):
     path = tmp_path / "rig.toml"
     path.write_text(RIG_AS_CHAIN)
@@ -68,16 +63,29 @@ def test_the_rig_written_as_a_chain_is_the_rig(tmp_path):
     assert isinstance(load_model(path), Chain)
 
 
+def _without_wall_time(value):
+    if isinstance(value, dict):
+        return {k: _without_wall_time(v) for k, v in value.items() if k != "wall_s"}
+    if isinstance(value, list):
+        return [_without_wall_time(v) for v in value]
+    return value
+
+
 def test_old_and_new_files_give_the_same_json(tmp_path):
+    """The rig with NES set 1 as a chain file and as an old [drillstring] / [nes] file: every JSON field of
+    simulate, equilibria, periodic, bifurcation and criteria is the same (wall times aside)."""
+    from drillnes.io import save_model
+
     (tmp_path / "rig.toml").write_text(RIG_AS_CHAIN)
-    for args in (["simulate", "--u", "2", "--t-end", "100"], ["equilibria"]):
+    save_model(preset(nes="set1"), tmp_path / "old.toml")
+    assert "[drillstring]" in (tmp_path / "old.toml").read_text()
+    for args in (["simulate", "--u", "2", "--t-end", "100"], ["equilibria"], ["periodic", "--u", "1.2"],
+                 ["bifurcation"], ["criteria", "--no-confirm"]):
         new = run([*args, "--model", "rig.toml", "--json"], tmp_path)
-        old = run([*args, "--nes", "set1", "--json"], tmp_path)
+        old = run([*args, "--model", "old.toml", "--json"], tmp_path)
         assert new.returncode == 0 and old.returncode == 0, new.stderr + old.stderr
-        a, b = json.loads(new.stdout), json.loads(old.stdout)
-        if args[0] == "simulate":
-            a, b = without_wall_time(a), without_wall_time(b)
-        assert a == b
+        a, b = _without_wall_time(json.loads(new.stdout)), _without_wall_time(json.loads(old.stdout))
+        assert a == b, args[0]
 
 
 @pytest.fixture(scope="module")

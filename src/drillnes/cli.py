@@ -270,7 +270,9 @@ VoltageOption = Annotated[float, typer.Option("--u", help=f"input voltage u_c [V
 DriveOption = Annotated[Optional[float], typer.Option(
     "--u", help=f"input voltage u_c [V], {U_HELP}; default 2 V for the paper's rig, a chain file's own drive")]
 NesOption = Annotated[Optional[str], typer.Option("--nes", help=NES_HELP)]
-ModelOption = Annotated[Optional[Path], typer.Option("--model", help="model TOML file")]
+ModelOption = Annotated[Optional[Path], typer.Option("--model", help="model TOML file (the paper's rig, a chain "
+                                                                    "or a [well]), or a preset well: wellB, "
+                                                                    "well_template")]
 JsonOption = Annotated[bool, typer.Option("--json", help="print one JSON object")]
 
 
@@ -288,11 +290,14 @@ def simulate(
     eta: float = typer.Option(1e-5, "--eta", help="switch model band half-width [rad/s]"),
     dt: float = typer.Option(0.01, "--dt", help="sampling interval of the saved trajectory [s]"),
     out: Optional[Path] = typer.Option(None, "--out", help="write the run as netCDF"),
-    plot: Optional[Path] = typer.Option(None, "--plot", help="write a time-series figure (PNG/SVG/PDF)"),
+    plot: Optional[Path] = typer.Option(None, "--plot", help="write a time-series figure (PNG/SVG/PDF); a well: "
+                                                             "torque, speeds, profiles along the depth"),
+    profiles_at: Optional[str] = typer.Option(None, "--profiles-at", help="a well: instants of the depth "
+                                                                         "profiles [s], comma-separated"),
     as_json: JsonOption = False,
 ):
     """Simulate from x0 at constant voltage (or a chain's drive) and classify the bit's steady state."""
-    from .steady import classify
+    from .steady import classify, string_summary
 
     m = _model(nes, model, chains=True)
     u = _drive_value(m, u)
@@ -311,11 +316,14 @@ def simulate(
         from .io import trajectory_dataset, write_netcdf
 
         write_netcdf(trajectory_dataset(traj, steady), out)
+    summary = string_summary(traj, steady.tail_start)
     if plot is not None:
         from . import plots
 
         if isinstance(m, Model):
             plots.save(plots.time_series([traj], ["no NES" if m.nes is None else "with NES"]), plot)
+        elif m.node_md is not None:
+            plots.save(plots.well_figure(traj, summary, _floats(profiles_at, "--profiles-at")), plot)
         else:
             plots.save(plots.chain_time_series(traj), plot)
     if isinstance(m, Model):
@@ -327,7 +335,7 @@ def simulate(
         head = {"drive": m.drive.kind, param: traj.u_c, "n_nodes": m.n_nodes, "absorbers": len(m.absorbers)}
         title = f"{m.n_nodes}-node chain, {m.drive.kind} drive, {param} = {traj.u_c:g}"
         bit, who = f"omega[{m.n_nodes - 1}] (the bit)", "bit"
-    result = {**head, "method": method, "steady": steady.to_dict(), "final_state": traj.final_state,
+    result = {**head, "method": method, "steady": steady.to_dict(), **summary, "final_state": traj.final_state,
               "state_layout": list(m.state_names), "stats": traj.stats, "solver": settings.attrs()}
     if as_json:
         _print_json(result)

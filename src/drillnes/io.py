@@ -24,10 +24,15 @@ from .physics.chain import chain_from_dict
 
 def load_model(path: str | os.PathLike) -> Model | Chain:
     """Read a model TOML file: the paper's rig (``[drillstring]``, ``[nes]``; any drill-string key left out keeps
-    its Table 2 value), or a general chain (``[drive]``, ``[[node]]``, ``[[spring]]``, ``[[absorber]]``; see
-    drillnes.physics.chain). A chain that is the paper's rig is returned as its Model, so both file formats
-    give the same results."""
+    its Table 2 value), a general chain (``[drive]``, ``[[node]]``, ``[[spring]]``, ``[[absorber]]``; see
+    drillnes.physics.chain), or a well (``[well]``, drillnes.physics.well), lumped into its chain. A chain that
+    is the paper's rig is returned as its Model, so both file formats give the same results. A name of
+    drillnes.physics.WELL_PRESETS (``wellB``) that is not a file loads the packaged preset."""
+    from .physics.well import WELL_PRESETS, preset_path, well_from_dict
+
     path = Path(path)
+    if not path.exists() and str(path) in WELL_PRESETS:
+        path = preset_path(str(path))
     try:
         text = path.read_text()
     except OSError as exc:
@@ -36,6 +41,10 @@ def load_model(path: str | os.PathLike) -> Model | Chain:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ParameterError(f"malformed TOML in {str(path)!r}: {exc}") from None
+    if isinstance(data, dict) and "well" in data:
+        if set(data) != {"well"}:
+            raise ParameterError(f"{str(path)!r}: a well model file holds one [well] table and its sub-tables")
+        return well_from_dict(data["well"]).chain()
     if isinstance(data, dict) and ("drive" in data or "node" in data):
         chain = chain_from_dict(data)
         return chain.to_model() or chain

@@ -527,3 +527,63 @@ def compare_diagrams(diagrams: dict, title: str = ""):
     if title:
         ax.set_title(title)
     return fig
+
+
+def well_figure(traj: Trajectory, summary: dict, instants=None):
+    """A well's run (a chain that lumps a well, ``chain.node_md``): top-drive torque, top and bit speed against
+    time; the speed and the torque along the string at chosen ``instants`` (default: four spread over the
+    run); the share of the tail each node is stuck (``summary``: drillnes.steady.string_summary)."""
+    from .steady import drive_torque
+
+    chain = traj.chain
+    depth = np.asarray(chain.node_md)
+    n = chain.n_nodes
+    if instants is None:
+        instants = np.linspace(traj.t[0], traj.t[-1], 6)[1:-1]
+    fig, axes = plt.subplots(2, 3, figsize=(15, 8), constrained_layout=True)
+    ax = axes[0, 0]
+    ax.plot(traj.t, drive_torque(traj) / 1e3, "k", lw=0.9)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("top-drive torque [kN m]")
+    ax.set_title("top-drive torque")
+    ax = axes[0, 1]
+    rpm = 60 / (2 * np.pi)
+    ax.plot(traj.t, rpm * traj.y[chain.omega_index(0)], lw=0.9, label="top drive")
+    ax.plot(traj.t, rpm * traj.y[chain.bit_speed_index], lw=0.9, label="bit")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("speed [rpm]")
+    ax.set_title("top-drive and bit speed")
+    ax.legend(fontsize=8)
+    for t_k in instants:
+        k = int(np.argmin(np.abs(traj.t - t_k)))
+        y = traj.y[:, k]
+        axes[1, 0].plot(rpm * y[n - 1:2 * n - 1], depth, lw=1, label=f"t = {traj.t[k]:.1f} s")
+        mid = 0.5 * (depth[:-1] + depth[1:])
+        torque = np.array([-sp.k * y[i] - sp.c * (y[n + i] - y[n - 1 + i]) for i, sp in enumerate(chain.springs)])
+        axes[1, 1].plot(torque / 1e3, mid, lw=1, label=f"t = {traj.t[k]:.1f} s")
+    for ax, what in ((axes[1, 0], "speed [rpm]"), (axes[1, 1], "torque in the string [kN m]")):
+        ax.set_xlabel(what)
+        ax.set_ylabel("measured depth [m]")
+        ax.invert_yaxis()
+        ax.legend(fontsize=8)
+    axes[1, 0].set_title("speed along the string")
+    axes[1, 1].set_title("torque along the string")
+    ax = axes[0, 2]
+    frac = np.array([np.nan if f is None else 100 * f for f in summary["stick_fraction"]])
+    ax.plot(frac, depth, "o-", ms=2, lw=0.8)
+    ax.set_xlabel("stuck share of the tail [%]")
+    ax.set_ylabel("measured depth [m]")
+    ax.invert_yaxis()
+    ax.set_xlim(-2, 102)
+    ax.set_title("stick fraction per node")
+    axes[1, 2].axis("off")
+    axes[1, 2].text(0.0, 0.9, "\n".join([
+        f"{n} nodes, {len(chain.contact_nodes)} contacts, {len(chain.absorbers)} absorber(s)",
+        f"drive: {chain.drive.kind}, {chain.drive.parameter} = {traj.u_c:.4g}",
+        f"top-drive torque: max {summary['drive_torque']['max'] / 1e3:.3f} kN m, "
+        f"tail mean {summary['drive_torque']['mean_tail'] / 1e3:.3f} kN m",
+        f"bit speed over the tail: [{rpm * summary['speeds']['bit']['min']:.1f}, "
+        f"{rpm * summary['speeds']['bit']['max']:.1f}] rpm"]), va="top", fontsize=9, family="monospace")
+    for a in axes.flat[:5]:
+        a.grid(alpha=0.3)
+    return fig

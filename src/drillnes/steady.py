@@ -146,6 +146,35 @@ def classify(traj: Trajectory, tail: float | None = None, eq_tol: float = EQ_TOL
     return SteadyState(kind, wl_min, wl_max, None, stuck_tail / tail if tail > 0 else 0.0, None, t_a, settings)
 
 
+def drive_torque(traj: Trajectory) -> np.ndarray:
+    """The drive's torque on node 0 along the trajectory [N m] (k_m u, the constant torque, or the PI law)."""
+    from .physics import field
+
+    fpar, ipar = traj.chain.with_drive_parameter(traj.u_c).packed()
+    out = np.empty(traj.t.size)
+    field.drive_torque_series(np.ascontiguousarray(traj.y), fpar, ipar, out)
+    return out
+
+
+def string_summary(traj: Trajectory, tail_start: float) -> dict:
+    """What a drilling engineer reads off a run: the drive torque [N m] (``max``, ``min`` over the whole run,
+    ``mean_tail`` over t >= tail_start), the speeds of the top and the bit over the tail [rad/s], and the
+    share of the tail each node's contact is stuck (sampled; None for a node without a contact)."""
+    torque = drive_torque(traj)
+    tail = traj.t >= tail_start
+    chain = traj.chain
+    speeds = {}
+    for name, i in (("top", 0), ("bit", chain.n_nodes - 1)):
+        w = traj.y[chain.omega_index(i), tail]
+        speeds[name] = {"max": float(w.max()), "min": float(w.min())} if w.size else {"max": None, "min": None}
+    stuck = (traj.modes[:, tail] == 0).mean(axis=1) if tail.any() else np.zeros(traj.modes.shape[0])
+    contact_of = {node: c for c, node in enumerate(chain.contact_nodes)}
+    fractions = [float(stuck[contact_of[i]]) if i in contact_of else None for i in range(chain.n_nodes)]
+    return {"drive_torque": {"max": float(torque.max()), "min": float(torque.min()),
+                             "mean_tail": float(torque[tail].mean()) if tail.any() else None},
+            "speeds": speeds, "stick_fraction": fractions}
+
+
 def classify_unrecurring(xs: np.ndarray, y: np.ndarray) -> str:
     """Tell a transient that has not ended from non-repeating (quasi-periodic or chaotic) motion, from the
     tail's section points ``xs`` (one row per crossing) and samples ``y`` (states x times)."""

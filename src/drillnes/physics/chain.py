@@ -123,8 +123,14 @@ class Chain:
     springs: tuple[Spring, ...]
     drive: Drive
     absorbers: tuple[Absorber, ...] = ()
+    #: Measured depth of every node [m] when the chain lumps a well (drillnes.physics.well), else None.
+    node_md: tuple[float, ...] | None = None
 
     def __post_init__(self):
+        if self.node_md is not None:
+            object.__setattr__(self, "node_md", tuple(float(x) for x in self.node_md))
+            if len(self.node_md) != len(self.nodes):
+                raise ParameterError(f"node_md has {len(self.node_md)} depths for {len(self.nodes)} nodes")
         object.__setattr__(self, "nodes", tuple(self.nodes))
         object.__setattr__(self, "springs", tuple(self.springs))
         object.__setattr__(self, "absorbers", tuple(self.absorbers))
@@ -210,6 +216,8 @@ class Chain:
         for j, ab in enumerate(self.absorbers):
             for k in ("node", "J", "k_lin", "k_nl", "c"):
                 out[f"absorber{j}_{k}"] = getattr(ab, k)
+        if self.node_md is not None:
+            out["node_md"] = list(self.node_md)
         return out
 
     def _locate(self, path: str):

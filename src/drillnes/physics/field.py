@@ -106,6 +106,16 @@ def drive_torque(x, fpar, ipar):
     return pi_torque(fpar[d + DR_K_P], fpar[d + DR_K_I], ref, x[omega_index(0, n)], x[idr])
 
 
+@njit(cache=True)
+def drive_torque_series(y, fpar, ipar, out):
+    """The drive's torque [N m] at every column of the states ``y`` (n_states, T), into ``out`` (T,)."""
+    x = np.empty(y.shape[0])
+    for k in range(y.shape[1]):
+        for i in range(y.shape[0]):
+            x[i] = y[i, k]
+        out[k] = drive_torque(x, fpar, ipar)
+
+
 @njit(cache=True, inline="always")
 def applied_torque(i, x, fpar, ipar):
     """Torque on node i from everything but its own friction contact [N m]: drive (node 0), springs and their

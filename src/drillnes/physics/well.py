@@ -1,0 +1,387 @@
+"""A field well built from its geometry (issue #12): sections of pipe and collars, the survey, side friction,
+distributed damping, the top drive and its PI loop, the bit and absorbers at measured depths, lumped into the
+torsional chain of drillnes.physics.chain.
+
+Lumping
+-------
+Each section is cut into equal elements no longer than ``element_length`` (a section's ends are element ends,
+so every section interface is a node and nothing is averaged across it). An element of length h, polar moment
+J_p, shear modulus G and density rho is a torsional spring G J_p / h between its two end nodes, and gives each
+of them half its inertia, rho J_p h / 2 (lumped masses with linear elements: the natural frequencies converge
+at second order in h). Node 0, the top, also carries the top drive's inertia. Everything distributed is
+lumped the same way, over each node's share of the string (half of each adjacent element):
+
+* damping to ground: ``damping`` * rho J_p [N m s/rad per metre], d_i = damping * (string inertia of node i);
+* side friction: a Coulomb contact per node with the static level T_s,i = integral of tau_s(x) over the node's
+  share, tau_s = mu g sin(inc(x)) rho A r_o [N m/m] (the soft-string contact of wells.md), and the sliding level
+  T_c,i = sliding_ratio * T_s,i. Nodes where tau_s vanishes (a vertical stretch) have no contact.
+
+The contact is drillnes' exact set-valued Coulomb law: a node sticks at omega = 0 and slides at the sliding
+level as soon as it moves. The source of Well B instead keeps the static level for |omega| < 1.5 rad/s, a
+regularisation of its scheme; drillnes keeps the exact law, which needs no band whose width changes the answer.
+
+The bit is off bottom (side friction only), or on bottom with the paper's Stribeck law (Table 2's lower disc)
+scaled so that its static level is the bit's static torque T_b = (2/3) mu_b W R (weight on bit W, bit radius R,
+bit-rock friction mu_b: a flat cutting face); the bit node's side friction adds to its levels.
+
+Model file::
+
+    [well]
+    md = 2500.0                  # measured depth of the bit [m]
+    element_length = 25.0        # longest element [m]
+    top_drive_inertia = 2900.0   # [kg m^2]
+    damping = 0.0833             # distributed damping [1/s]: torque rho J_p damping omega per metre
+    collar_length = 230.0        # optional: replace the sections below the first by one uniform collar of this
+                                 # length (length-weighted mean area, polar moment, outer radius, G and rho),
+                                 # as the source of Well B does
+    [[well.section]]             # from the top down; the first one's length may be left out: md minus the rest
+    od = 0.146529                # outer and inner diameter [m]
+    id = 0.123024
+    G = 61e9                     # shear modulus [Pa]
+    rho = 7850.0                 # density [kg/m^3]
+    [[well.section]]
+    length = 48.7
+    ...
+    [well.survey]
+    md = [0.0, 500.0, 1600.0, 4000.0]          # [m]
+    inclination = [0.0, 0.0, 60.0, 60.0]       # [deg], linear in between
+    [well.side_friction]
+    mu = 0.3
+    sliding_ratio = 0.65
+    [well.drive]                 # a drive as in a chain file (pi: omega_ref, k_p, k_i, tau_ref; range)
+    kind = "pi"
+    ...
+    [well.bit]
+    kind = "off_bottom"          # or "on_bottom" with weight_on_bit [N], radius [m], mu
+    [[well.absorber]]            # an absorber at a measured depth (on the nearest node)
+    md = 2450.0
+    J = 10.0
+    k_nl = 1e5
+    c = 50.0
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from ..model import ParameterError
+from .chain import Chain, _build, _keys, _table, _tables
+from .parts import DRIVE_PARAMS, Absorber, Contact, Drive, Node, Spring, _number
+
+GRAVITY = 9.81  # m/s^2
+#: The paper's lower-disc Stribeck law (Table 2), whose shape an on-bottom bit takes: T_s, T_c, omega_s, delta, b.
+PAPER_BIT = {"T_s": 0.2781, "T_c": 0.0473, "omega_s": 1.4302, "delta": 2.0575, "b": 0.0105}
+
+
+@dataclass(frozen=True)
+class Section:
+    """A uniform stretch of string: its length [m], steel area A [m^2], polar moment J_p [m^4], outer radius
+    r_o [m], shear modulus G [Pa] and density rho [kg/m^3]."""
+
+    length: float
+    area: float
+    polar_moment: float
+    outer_radius: float
+    G: float
+    rho: float
+
+    @classmethod
+    def tube(cls, length: float, od: float, id: float, G: float, rho: float) -> "Section":
+        """A tube of outer and inner diameter od > id >= 0: A = pi (od^2 - id^2) / 4, J_p = pi (od^4 - id^4) / 32."""
+        if not od > id >= 0:
+            raise ParameterError(f"a section needs od > id >= 0, got od = {od}, id = {id}")
+        return cls(length, math.pi * (od ** 2 - id ** 2) / 4, math.pi * (od ** 4 - id ** 4) / 32, od / 2, G, rho)
+
+    @property
+    def wave_speed(self) -> float:
+        """Torsional wave speed sqrt(G / rho) [m/s]."""
+        return math.sqrt(self.G / self.rho)
+
+
+def uniform_collar(sections, length: float | None = None) -> Section:
+    """One uniform section for several: of ``length`` (default their total length), with the length-weighted
+    means of their area, polar moment, outer radius, shear modulus and density."""
+    total = sum(s.length for s in sections)
+
+    def mean(name):
+        return sum(getattr(s, name) * s.length for s in sections) / total
+
+    return Section(total if length is None else length, mean("area"), mean("polar_moment"), mean("outer_radius"), mean("G"), mean("rho"))
+
+
+@dataclass(frozen=True)
+class Bit:
+    """Off bottom (``weight_on_bit`` = 0), or on bottom: static torque T_b = (2/3) mu W R."""
+
+    weight_on_bit: float = 0.0
+    radius: float = 0.0
+    mu: float = 0.0
+
+    @property
+    def static_torque(self) -> float:
+        return 2.0 / 3.0 * self.mu * self.weight_on_bit * self.radius
+
+
+@dataclass(frozen=True)
+class WellAbsorber:
+    """An absorber at measured depth ``md`` (placed on the nearest node)."""
+
+    md: float
+    J: float
+    k_lin: float = 0.0
+    k_nl: float = 0.0
+    c: float = 0.0
+
+
+@dataclass(frozen=True)
+class Well:
+    """A well described by its geometry (see the module docstring). ``sections`` are from the top down and
+    sum to ``md``; the survey is (measured depth [m], inclination [rad]) pairs, linear in between."""
+
+    sections: tuple[Section, ...]
+    survey_md: tuple[float, ...]
+    survey_inclination: tuple[float, ...]
+    top_drive_inertia: float
+    drive: Drive
+    element_length: float
+    mu: float = 0.3
+    sliding_ratio: float = 0.65
+    damping: float = 0.0
+    bit: Bit = field(default_factory=Bit)
+    absorbers: tuple[WellAbsorber, ...] = ()
+
+    def __post_init__(self):
+        if not self.sections:
+            raise ParameterError("a well needs at least one section")
+        if not self.element_length > 0:
+            raise ParameterError(f"well.element_length must be > 0, got {self.element_length}")
+        if len(self.survey_md) != len(self.survey_inclination) or len(self.survey_md) < 1:
+            raise ParameterError("well.survey needs md and inclination lists of the same length")
+        if any(b <= a for a, b in zip(self.survey_md, self.survey_md[1:])):
+            raise ParameterError("well.survey md must increase")
+        if not 0 < self.sliding_ratio <= 1:
+            raise ParameterError(f"well.side_friction.sliding_ratio must be in (0, 1], got {self.sliding_ratio}")
+        for a in self.absorbers:
+            if not 0 <= a.md <= self.md:
+                raise ParameterError(f"well.absorber md = {a.md} m lies outside the string [0, {self.md:g}] m")
+
+    @property
+    def md(self) -> float:
+        return sum(s.length for s in self.sections)
+
+    # -- the continuous string, for checks that do not depend on the lumping ---------------------------------
+    def section_bounds(self) -> np.ndarray:
+        return np.concatenate([[0.0], np.cumsum([s.length for s in self.sections])])
+
+    def inclination(self, x):
+        """Inclination [rad] at measured depth x (linear between survey stations, constant beyond)."""
+        return np.interp(x, self.survey_md, self.survey_inclination)
+
+    def side_friction_density(self, x):
+        """Static side-friction torque per metre tau_s(x) = mu g sin(inc) rho A r_o [N m/m]."""
+        x = np.asarray(x, dtype=float)
+        idx = np.clip(np.searchsorted(self.section_bounds(), x, side="right") - 1, 0, len(self.sections) - 1)
+        w = np.array([s.rho * s.area * s.outer_radius for s in self.sections])[idx]
+        return self.mu * GRAVITY * np.sin(self.inclination(x)) * w
+
+    def _breakpoints(self, a: float, b: float) -> np.ndarray:
+        inner = [p for p in list(self.section_bounds()) + list(self.survey_md) if a < p < b]
+        return np.unique(np.concatenate([[a, b], inner]))
+
+    def side_friction_between(self, a: float, b: float) -> float:
+        """Integral of tau_s over [a, b] [N m]: Gauss-Legendre on the pieces between section ends and survey
+        stations, where tau_s is rho A r_o times the sine of a linear function (exact to rounding)."""
+        nodes, weights = np.polynomial.legendre.leggauss(12)
+        total = 0.0
+        pts = self._breakpoints(a, b)
+        for lo, hi in zip(pts[:-1], pts[1:]):
+            x = 0.5 * (hi - lo) * nodes + 0.5 * (hi + lo)
+            total += 0.5 * (hi - lo) * float(np.dot(weights, self.side_friction_density(x)))
+        return total
+
+    def break_away_torque(self) -> float:
+        """tau_max(0) = integral of tau_s over the string: the torque that turns it all from rest [N m]."""
+        return self.side_friction_between(0.0, self.md)
+
+    def rotating_torque(self) -> float:
+        """tau_min = tau_max(0) (1 - 2 (1 - sliding_ratio)): the lowest top torque while the string rotates."""
+        return self.break_away_torque() * (1 - 2 * (1 - self.sliding_ratio))
+
+    def break_away_twist(self, n: int = 4000) -> float:
+        """phi_max(0) = integral over x of tau_max(x) / (G J_p(x)): the top drive's twist when the whole string
+        is just held [rad] (Gauss-Legendre per section, tau_max by the same integral)."""
+        nodes, weights = np.polynomial.legendre.leggauss(12)
+        bounds = self.section_bounds()
+        total = 0.0
+        for s, a, b in zip(self.sections, bounds[:-1], bounds[1:]):
+            pieces = max(1, int(math.ceil(n * (b - a) / self.md)))
+            edges = np.linspace(a, b, pieces + 1)
+            for lo, hi in zip(edges[:-1], edges[1:]):
+                x = 0.5 * (hi - lo) * nodes + 0.5 * (hi + lo)
+                tau = np.array([self.side_friction_between(xi, self.md) for xi in x])
+                total += 0.5 * (hi - lo) * float(np.dot(weights, tau)) / (s.G * s.polar_moment)
+        return total
+
+    def travel_time(self) -> float:
+        """Time a torsional wave takes from the top to the bit, sum of L_i / sqrt(G_i / rho_i) [s]."""
+        return sum(s.length / s.wave_speed for s in self.sections)
+
+    # -- lumping ------------------------------------------------------------------------------------------
+    def element_lengths(self) -> list[tuple[Section, int, float]]:
+        """(section, number of elements, element length) for every section."""
+        out = []
+        for s in self.sections:
+            n = max(1, int(math.ceil(s.length / self.element_length - 1e-9)))
+            out.append((s, n, s.length / n))
+        return out
+
+    def node_depths(self) -> np.ndarray:
+        """Measured depth of every node of the lumped chain [m], 0 at the top."""
+        xs = [0.0]
+        for s, n, h in self.element_lengths():
+            start = xs[-1]
+            xs += [start + h * (k + 1) for k in range(n)]
+        xs[-1] = self.md
+        return np.array(xs)
+
+    def chain(self) -> Chain:
+        """The lumped chain (see the module docstring)."""
+        elements = [(s, h) for s, n, h in self.element_lengths() for _ in range(n)]
+        depths = self.node_depths()
+        n_nodes = len(elements) + 1
+        inertia = np.zeros(n_nodes)
+        for e, (s, h) in enumerate(elements):
+            inertia[e] += 0.5 * s.rho * s.polar_moment * h
+            inertia[e + 1] += 0.5 * s.rho * s.polar_moment * h
+        # Each node's share of the string: half of each adjacent element.
+        lo = np.concatenate([[0.0], 0.5 * (depths[:-1] + depths[1:])])
+        hi = np.concatenate([0.5 * (depths[:-1] + depths[1:]), [self.md]])
+        nodes = []
+        bit = self.bit.static_torque
+        for i in range(n_nodes):
+            t_s = self.side_friction_between(lo[i], hi[i]) if self.mu > 0 else 0.0
+            contact = None
+            if i == n_nodes - 1 and bit > 0:
+                scale = bit / PAPER_BIT["T_s"]
+                contact = Contact("stribeck", T_s=bit + t_s, T_c=PAPER_BIT["T_c"] * scale + self.sliding_ratio * t_s,
+                                  b=PAPER_BIT["b"] * scale, omega_s=PAPER_BIT["omega_s"], delta=PAPER_BIT["delta"])
+            elif t_s > 0:
+                contact = Contact("coulomb", T_s=t_s, T_c=self.sliding_ratio * t_s)
+            j = inertia[i] + (self.top_drive_inertia if i == 0 else 0.0)
+            nodes.append(Node(j, contact, d=self.damping * inertia[i]))
+        springs = [Spring(s.G * s.polar_moment / h) for s, h in elements]
+        absorbers = [Absorber(node=int(np.argmin(np.abs(depths - a.md))), J=a.J, k_lin=a.k_lin, k_nl=a.k_nl, c=a.c)
+                     for a in self.absorbers]
+        return Chain(tuple(nodes), tuple(springs), self.drive, tuple(absorbers), node_md=tuple(depths))
+
+    def with_element_length(self, element_length: float) -> "Well":
+        return replace(self, element_length=element_length)
+
+    def bha_inertia(self) -> float:
+        """Inertia of the sections below the first (the BHA) [kg m^2]."""
+        return sum(s.rho * s.polar_moment * s.length for s in self.sections[1:])
+
+
+# -- model file ---------------------------------------------------------------------------------------------
+_WELL_KEYS = {"md", "element_length", "top_drive_inertia", "damping", "collar_length", "section", "survey",
+              "side_friction", "drive", "bit", "absorber"}
+_SECTION_KEYS = {"length", "od", "id", "G", "rho"}
+
+
+def well_from_dict(data: dict) -> Well:
+    """A well from the parsed ``[well]`` table (module docstring); one-line ParameterError if bad."""
+    w = _table("[well]", data)
+    _keys("[well]", w, _WELL_KEYS, {"md", "element_length", "top_drive_inertia", "section", "survey", "drive"})
+    md = _number("well", "md", w["md"], positive=True)
+    raw = _tables("well.section", w["section"])
+    if not raw:
+        raise ParameterError("[well] needs at least one [[well.section]]")
+    sections = []
+    for i, s in enumerate(raw):
+        where = f"well.section[{i}]"
+        _keys(where, s, _SECTION_KEYS, {"od", "id", "G", "rho"} | ({"length"} if i else set()))
+        vals = {k: _number(where, k, s[k], positive=k != "id", nonneg=k == "id") for k in ("od", "id", "G", "rho")}
+        length = _number(where, "length", s["length"], positive=True) if "length" in s else None
+        try:
+            sections.append(Section.tube(length, **vals))
+        except ParameterError as exc:
+            raise ParameterError(f"{where}: {exc}") from None
+    if "collar_length" in w:
+        if len(sections) < 2:
+            raise ParameterError("well.collar_length replaces the sections below the first: list them")
+        collar = _number("well", "collar_length", w["collar_length"], positive=True)
+        sections = [sections[0], uniform_collar(sections[1:], collar)]
+    rest = sum(s.length for s in sections[1:])
+    if sections[0].length is None:
+        if not md > rest:
+            raise ParameterError(f"well.md = {md} m leaves nothing for the first section ({rest} m below it)")
+        sections[0] = replace(sections[0], length=md - rest)
+    if not math.isclose(sum(s.length for s in sections), md, rel_tol=1e-9):
+        raise ParameterError(f"the sections add up to {sum(s.length for s in sections):g} m, not well.md = {md:g} m")
+    sv = _table("well.survey", w["survey"])
+    _keys("well.survey", sv, {"md", "inclination"}, {"md", "inclination"})
+    s_md = tuple(_number("well.survey", "md", v, nonneg=True) for v in sv["md"])
+    s_inc = tuple(math.radians(_number("well.survey", "inclination", v)) for v in sv["inclination"])
+    sf = _table("well.side_friction", w.get("side_friction", {"mu": 0.0}))
+    _keys("well.side_friction", sf, {"mu", "sliding_ratio"})
+    drive = _table("well.drive", w["drive"])
+    kind = drive.get("kind")
+    if kind not in DRIVE_PARAMS:
+        raise ParameterError(f"[well.drive] kind must be one of {', '.join(DRIVE_PARAMS)}, got {kind!r}")
+    _keys(f"[well.drive] ({kind})", drive, {"kind", "range"} | set(DRIVE_PARAMS[kind]))
+    drive = _build("well.drive", "drive", Drive, **drive)
+    bt = _table("well.bit", w.get("bit", {"kind": "off_bottom"}))
+    if bt.get("kind") == "on_bottom":
+        _keys("well.bit (on_bottom)", bt, {"kind", "weight_on_bit", "radius", "mu"}, {"kind", "weight_on_bit",
+                                                                                       "radius", "mu"})
+        bit = Bit(*(_number("well.bit", k, bt[k], positive=True) for k in ("weight_on_bit", "radius", "mu")))
+    elif bt.get("kind") == "off_bottom":
+        _keys("well.bit (off_bottom)", bt, {"kind"})
+        bit = Bit()
+    else:
+        raise ParameterError(f"well.bit.kind must be off_bottom or on_bottom, got {bt.get('kind')!r}")
+    absorbers = []
+    for j, ab in enumerate(_tables("well.absorber", w.get("absorber", []))):
+        where = f"well.absorber[{j}]"
+        _keys(where, ab, {"md", "J", "k_lin", "k_nl", "c"}, {"md", "J"})
+        absorbers.append(WellAbsorber(**{k: _number(where, k, v, nonneg=True) for k, v in ab.items()}))
+        _build(where, "absorber", Absorber, node=0, J=ab["J"], k_lin=ab.get("k_lin", 0.0),
+               k_nl=ab.get("k_nl", 0.0), c=ab.get("c", 0.0))  # validates the absorber's own values
+    return Well(tuple(sections), s_md, s_inc,
+                _number("well", "top_drive_inertia", w["top_drive_inertia"], positive=True), drive,
+                _number("well", "element_length", w["element_length"], positive=True),
+                mu=_number("well.side_friction", "mu", sf.get("mu", 0.0), nonneg=True),
+                sliding_ratio=_number("well.side_friction", "sliding_ratio", sf.get("sliding_ratio", 1.0),
+                                      positive=True),
+                damping=_number("well", "damping", w.get("damping", 0.0), nonneg=True), bit=bit,
+                absorbers=tuple(absorbers))
+
+
+def load_well_toml(text: str) -> Well:
+    """Parse a well model file (TOML text with a ``[well]`` table)."""
+    import tomllib
+
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ParameterError(f"invalid TOML: {str(exc).splitlines()[0]}") from None
+    if set(data) != {"well"}:
+        raise ParameterError("a well model file holds one [well] table (and its sub-tables)")
+    return well_from_dict(data["well"])
+
+
+#: Wells shipped with drillnes (drillnes/presets/<name>.toml): ``wellB`` (Aarsnes & Shor 2018) and the
+#: template to copy for your own.
+WELL_PRESETS = ("wellB", "well_template")
+
+
+def preset_path(name: str):
+    """The packaged model file of a preset well."""
+    from importlib import resources
+
+    if name not in WELL_PRESETS:
+        raise ParameterError(f"unknown well preset {name!r}; known: {', '.join(WELL_PRESETS)}")
+    return resources.files("drillnes").joinpath(f"presets/{name}.toml")

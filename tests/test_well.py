@@ -1,0 +1,174 @@
+"""A field well from its geometry (issue #12): Well B of Aarsnes & Shor (2018), lumped into a chain. Checks with
+known answers: the statics of the description in closed form, the torsional natural frequencies of the
+continuous shaft (transfer matrices) approached at the lumping's second order, the travel time of a torsional
+wave, and the energy balance of a start-up."""
+
+import math
+import tomllib
+from dataclasses import replace
+from importlib import resources
+
+import numpy as np
+import pytest
+from scipy.integrate import quad
+from scipy.linalg import eigh
+from scipy.optimize import brentq
+
+from drillnes import simulate
+from drillnes.energy import energy_budget
+from drillnes.model import ParameterError
+from drillnes.physics.parts import Drive
+from drillnes.physics.well import GRAVITY, well_from_dict
+
+WELLB = tomllib.loads(resources.files("drillnes").joinpath("presets/wellB.toml").read_text())["well"]
+
+
+def wellb(**changes):
+    return replace(well_from_dict(WELLB), **changes)
+
+
+def test_wellb_geometry_is_the_published_one():
+    w = wellb()
+    pipe, collar = w.sections
+    assert pipe.length == pytest.approx(2270.0) and collar.length == pytest.approx(230.0)
+    assert pipe.polar_moment == pytest.approx(math.pi * (0.146529 ** 4 - 0.123024 ** 4) / 32, rel=1e-14)
+    bha = [(48.7, 0.150473, 0.096207), (114.8, 0.187322, 0.098912), (56.7, 0.209550, 0.071438),
+           (38.88, 0.247280, 0.123391)]
+    total = sum(length for length, _, _ in bha)
+    mean_j = sum(length * math.pi * (od ** 4 - id ** 4) / 32 for length, od, id in bha) / total
+    assert collar.polar_moment == pytest.approx(mean_j, rel=1e-14)
+    assert pipe.wave_speed == pytest.approx(2788, abs=1)  # wells.md: about 2788 m/s in the pipe
+    chain = w.chain()
+    depths = w.node_depths()
+    assert 2270.0 in depths  # the pipe-collar interface is a node
+    assert np.max(np.diff(depths)) <= w.element_length + 1e-9
+    # Lumping conserves the string's inertia and its side friction, node by node.
+    string = pipe.rho * (pipe.polar_moment * pipe.length + collar.polar_moment * collar.length)
+    assert sum(nd.J for nd in chain.nodes) == pytest.approx(string + 2900.0, rel=1e-12)
+    assert sum(nd.contact.T_s for nd in chain.nodes if nd.contact) == pytest.approx(w.break_away_torque(),
+                                                                                      rel=1e-12)
+    assert chain.drive.kind == "pi" and chain.drive.omega_ref == pytest.approx(40 * 2 * math.pi / 60)
+
+
+def test_statics_in_closed_form():
+    """tau_max(0) = mu g rho sum A r_o int sin(inc): the inclination is linear from 0 deg at 500 m to 60 deg at
+    1600 m, so the integral of its sine there is (1100 / (pi/3)) (1 - cos 60 deg)."""
+    w = wellb()
+    pipe, collar = w.sections
+    ramp = 1100.0 / (math.pi / 3) * (1 - math.cos(math.pi / 3))
+    s60 = math.sin(math.pi / 3)
+    expected = 0.3 * GRAVITY * 7850.0 * (pipe.area * pipe.outer_radius * (ramp + 670.0 * s60)
+                                         + collar.area * collar.outer_radius * 230.0 * s60)
+    assert w.break_away_torque() == pytest.approx(expected, rel=1e-12)
+    assert w.rotating_torque() == pytest.approx(expected * (1 - 2 * 0.35), rel=1e-12)
+
+    # phi_max(0) by adaptive quadrature of the closed-form tau_max(x).
+    def tau_max(x):
+        return quad(lambda s: float(w.side_friction_density(s)), x, 2500.0, points=[500.0, 1600.0, 2270.0],
+                    limit=200, epsabs=1e-10)[0]
+
+    phi = sum(quad(lambda x: tau_max(x) / (s.G * s.polar_moment), a, b, limit=200, epsabs=1e-10,
+                   points=[p for p in (500.0, 1600.0) if a < p < b])[0]
+              for s, a, b in zip(w.sections, (0.0, 2270.0), (2270.0, 2500.0)))
+    assert w.break_away_twist() == pytest.approx(phi, rel=1e-8)
+
+
+def test_a_slow_start_up_breaks_the_string_loose_at_the_static_torque_and_twist():
+    """Turned slowly from rest (set point 0.1 rad/s) with the sliding level equal to the static one, the string
+    breaks loose from the top down; when the bit moves at last, the top drive holds the break-away torque
+    tau_max(0) and the string's twist is phi_max(0). Within 5e-4: the lumping (friction lumped on 50 m
+    elements) and the slow turning's damping torque (~2 N m of 19.5 kN m)."""
+    from drillnes.steady import drive_torque
+
+    w = wellb(element_length=50.0, sliding_ratio=1.0,
+              drive=Drive("pi", omega_ref=0.1, k_p=38e3, k_i=100e3, tau_ref=1.0))
+    chain = w.chain()
+    tr = simulate(chain, None, 300.0, dt=0.05)
+    bit = len(chain.contact_nodes) - 1
+    ev = tr.events
+    t_break = float(ev.t[(ev.contact == bit) & (ev.new_mode != 0)][0])
+    torque = np.interp(t_break, tr.t, drive_torque(tr))
+    twist = np.interp(t_break, tr.t, -tr.y[:chain.n_nodes - 1].sum(axis=0))
+    assert torque == pytest.approx(w.break_away_torque(), rel=5e-4)
+    assert twist == pytest.approx(w.break_away_twist(), rel=5e-4)
+    # Before that the bit has not moved: the twist builds from the top down.
+    assert np.all(tr.y[chain.bit_speed_index, tr.t < t_break - 0.1] == 0.0)
+
+
+def _continuous_frequencies(w, n: int, f_max: float = 20.0) -> np.ndarray:
+    """Natural frequencies [rad/s] of the continuous shaft (top-drive inertia, free bit), from the transfer
+    matrices of its uniform sections: with theta(0) = 1 and T(0) = -I w^2, the torque at the bit must vanish."""
+    def bit_torque(om):
+        theta, torque = 1.0, -w.top_drive_inertia * om ** 2
+        for s in w.sections:
+            k = om * math.sqrt(s.rho / s.G)
+            z = s.G * s.polar_moment * k
+            c, sn = math.cos(k * s.length), math.sin(k * s.length)
+            theta, torque = theta * c + torque * sn / z, -z * theta * sn + torque * c
+        return torque
+
+    grid = np.linspace(1e-3, f_max, 20000)
+    vals = np.array([bit_torque(om) for om in grid])
+    roots = [brentq(bit_torque, a, b, xtol=1e-14) for a, b, fa, fb in zip(grid[:-1], grid[1:], vals[:-1], vals[1:])
+             if fa * fb < 0]
+    return np.array(roots[:n])
+
+
+def _lumped_frequencies(chain, n: int) -> np.ndarray:
+    """Natural frequencies [rad/s] of the lumped chain's springs and inertias (the drive off)."""
+    size = chain.n_nodes
+    stiffness = np.zeros((size, size))
+    for i, sp in enumerate(chain.springs):
+        stiffness[i:i + 2, i:i + 2] += sp.k * np.array([[1.0, -1.0], [-1.0, 1.0]])
+    w2 = eigh(stiffness, np.diag([nd.J for nd in chain.nodes]), eigvals_only=True)
+    return np.sqrt(np.abs(w2[1:n + 1]))  # skip the rigid rotation
+
+
+def test_natural_frequencies_converge_at_second_order():
+    w = wellb(mu=0.0, damping=0.0)
+    exact = _continuous_frequencies(w, 3)
+    sizes = (100.0, 50.0, 25.0)
+    errors = []
+    for h in sizes:
+        ww = w.with_element_length(h)
+        errors.append(np.abs(_lumped_frequencies(ww.chain(), 3) - exact) / exact)
+    errors = np.array(errors)
+    assert np.all(errors[-1] < 2e-3)
+    h_max = [max(np.diff(w.with_element_length(h).node_depths())) for h in sizes]
+    orders = np.log(errors[:-1] / errors[1:]) / np.log(np.array(h_max[:-1]) / np.array(h_max[1:]))[:, None]
+    assert np.all(np.abs(orders - 2.0) < 0.15), orders
+
+
+def test_a_torque_step_reaches_the_bit_after_the_wave_travel_time():
+    """A torque step on the top drive, friction and damping off: the bit's speed rises as a ramp from the
+    moment the wave arrives, sum L_i / sqrt(G_i / rho_i); a straight line through its first part, before the
+    reflection from the pipe-collar interface returns, meets zero there (within 0.5 %, the lumping's
+    dispersion at 10 m elements)."""
+    w = wellb(mu=0.0, damping=0.0, drive=Drive("torque", torque=1e4))
+    t_a = w.travel_time()
+    tr = simulate(w.chain(), None, t_a + 0.16, dt=1e-4)
+    bit = tr.y[tr.chain.bit_speed_index]
+    collar = w.sections[1]
+    echo = 2 * collar.length / collar.wave_speed
+    window = (tr.t > t_a + 0.25 * echo) & (tr.t < t_a + 0.75 * echo)
+    slope, intercept = np.polyfit(tr.t[window], bit[window], 1)
+    assert -intercept / slope == pytest.approx(t_a, rel=5e-3)
+    assert np.max(np.abs(bit[tr.t < 0.9 * t_a])) < 1e-6 * np.max(bit)  # nothing arrives before the wave
+
+
+def test_energy_balance_of_a_start_up():
+    chain = wellb(element_length=50.0).chain()
+    tr = simulate(chain, None, 20.0, rtol=1e-10, atol=1e-12)
+    budget = energy_budget(tr)
+    assert budget.relative_residual < 1e-8
+    assert budget.contact_friction.sum() > 0 and budget.damping[-1] > 0
+
+
+def test_well_files_are_validated():
+    for key, value, message in (("md", -1.0, "well.md must be > 0"), ("element_length", 0.0, "must be > 0"),
+                                ("collar_length", 3000.0, "leaves nothing"), ("bogus", 1, "unknown key")):
+        data = {**WELLB, key: value}
+        with pytest.raises(ParameterError, match=message):
+            well_from_dict(data)
+    with pytest.raises(ParameterError, match="outside the string"):
+        well_from_dict({**WELLB, "absorber": [{"md": 3000.0, "J": 1.0, "k_nl": 1.0}]})

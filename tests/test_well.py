@@ -172,3 +172,60 @@ def test_well_files_are_validated():
             well_from_dict(data)
     with pytest.raises(ParameterError, match="outside the string"):
         well_from_dict({**WELLB, "absorber": [{"md": 3000.0, "J": 1.0, "k_nl": 1.0}]})
+
+
+def test_simulate_a_well_reports_the_torque_of_steady_rotation(tmp_path):
+    """simulate --model on a well: at 40 rpm the string turns at the sliding level of its side friction plus the
+    damping torque, sum T_c + damping * (string inertia) * omega, which the tail's mean top-drive torque meets
+    within 1 % (the start-up's oscillation is still dying out)."""
+    import json
+
+    from test_chain_files import run
+
+    text = resources.files("drillnes").joinpath("presets/wellB.toml").read_text()
+    (tmp_path / "well.toml").write_text(text.replace("element_length = 10.0", "element_length = 100.0"))
+    r = run(["simulate", "--model", "well.toml", "--t-end", "60", "--json", "--plot", "well.png"], tmp_path)
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    w = wellb(element_length=100.0)
+    pipe, collar = w.sections
+    string = pipe.rho * (pipe.polar_moment * pipe.length + collar.polar_moment * collar.length)
+    omega = 40 * 2 * math.pi / 60
+    expected = 0.65 * w.break_away_torque() + 0.0833 * string * omega
+    assert out["drive_torque"]["mean_tail"] == pytest.approx(expected, rel=0.01)
+    assert out["speeds"]["top"]["min"] == pytest.approx(omega, rel=0.01)
+    assert len(out["stick_fraction"]) == out["n_nodes"] == len(w.node_depths())
+    assert out["stick_fraction"][0] is None  # the vertical top has no side friction
+    assert (tmp_path / "well.png").stat().st_size > 0
+
+
+def test_off_bottom_stick_slip_needs_the_static_band():
+    """With drillnes' exact Coulomb contact (sliding level as soon as a node moves) and positive damping, steady
+    rotation at 40 rpm attracts the start-up: no node sticks once it has settled. The source's law, static level
+    below 1.5 rad/s, weakens the friction with speed there and sustains off-bottom stick-slip: the bit sticks
+    again and again, and its period barely changes when the elements are halved (within 2 %)."""
+    from drillnes.steady import string_summary
+
+    exact = simulate(wellb(element_length=50.0).chain(), None, 120.0)
+    s = string_summary(exact, 80.0)
+    assert s["stick_slip"]["break_aways"] == 0 and max(f for f in s["stick_fraction"] if f is not None) == 0.0
+    periods = []
+    for h in (50.0, 25.0):
+        tr = simulate(wellb(element_length=h, static_speed=1.5).chain(), None, 120.0)
+        s = string_summary(tr, 60.0)
+        assert s["stick_slip"]["break_aways"] >= 5 and s["speeds"]["bit"]["min"] <= 0.0
+        periods.append(s["stick_slip"]["period"])
+    assert periods[1] == pytest.approx(periods[0], rel=0.02)
+
+
+def test_set3_scaled_to_the_rig_itself_is_set3():
+    from drillnes.design import scaled_set3
+    from drillnes.model import NES_PRESETS, DrillString
+
+    a = scaled_set3(DrillString().J_tot, 1.0, 1.0)
+    s3 = NES_PRESETS["set3"]
+    assert a["J"] == pytest.approx(s3.J_add, rel=1e-12) and a["k_nl"] == pytest.approx(s3.k_nl, rel=1e-12)
+    assert a["c"] == pytest.approx(s3.c_a, rel=1e-12)
+    b = scaled_set3(2 * DrillString().J_tot, 2.0, 1.0)  # twice the inertia, twice as slow
+    assert b["J"] == pytest.approx(2 * s3.J_add) and b["c"] == pytest.approx(s3.c_a)
+    assert b["k_nl"] == pytest.approx(s3.k_nl / 2)

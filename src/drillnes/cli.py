@@ -1028,7 +1028,12 @@ def optimize(
     search: Optional[list[str]] = typer.Option(None, "--search", help="with a chain --model: PATH=LOW:HIGH[:log|"
                                                                       ":int], repeated (default: every absorber's "
                                                                       "springs, dashpot, inertia and node)"),
-    max_mass_ratio: float = typer.Option(0.05, "--max-mass-ratio", help="largest J_add / (J_u + J_l)"),
+    n_absorbers: int = typer.Option(1, "--absorbers", help="a well without absorbers: how many NESs to place "
+                                                           "(each starts as the paper's set 3, scaled)"),
+    n_set_points: int = typer.Option(12, "--set-points", help="a well: set points across its [drive] range"),
+    t_end: float = typer.Option(120.0, "--t-end", help="a well: length of each run from rest [s]"),
+    max_mass_ratio: float = typer.Option(0.05, "--max-mass-ratio", help="largest J_add / (J_u + J_l); a well: "
+                                                                        "absorber inertia / BHA inertia"),
     budget: int = typer.Option(200, "--budget", help="number of designs"),
     seed: int = typer.Option(0, "--seed"),
     storage: Optional[Path] = typer.Option(None, "--storage", help="journal file: an interrupted run resumes"),
@@ -1061,6 +1066,12 @@ def optimize(
         raise CliError(f"--sampler must be tpe or nsga2, got {sampler!r}")
     execution = _execution(workers, scheduler)
     m = None if model is None else _model(None, model, chains=True)
+    if m is not None and getattr(m, "node_md", None) is not None:
+        from .io import load_well
+
+        _optimize_well(load_well(model), budget, seed, storage, n_absorbers, n_set_points, t_end, verify_best,
+                       execution, out, as_json)
+        return
     if isinstance(m, Model):
         raise CliError(f"{model} is the paper's rig: optimize searches its NES without --model")
     if m is None and search:
@@ -1120,6 +1131,38 @@ def optimize(
                        f"{best['criterion3']:.2f} % (set 3: {set3.criterion1:.2f} / {set3.criterion2:.2f} / "
                        f"{set3.criterion3:.2f} %)" + (f"; verified by basins: {best['verified']}"
                                                       if "verified" in best else ""))
+
+
+def _optimize_well(well, budget, seed, storage, n_absorbers, n_set_points, t_end, verify_best, execution, out,
+                   as_json) -> None:
+    """optimize on a well (design.well_design_study), printed."""
+    from . import design
+
+    if n_absorbers < 1 or n_set_points < 2:
+        raise CliError("need --absorbers >= 1 and --set-points >= 2")
+    if not (math.isfinite(t_end) and t_end > 20):
+        raise CliError(f"--t-end must be > 20 s, got {t_end}")
+    res = design.well_design_study(well, n_absorbers, n_set_points, budget, seed, t_end,
+                                   None if storage is None else str(storage), verify_best, **execution)
+    if out is not None:
+        design.save_json(res, out)
+    if as_json:
+        _print_json({k: v for k, v in res.items() if k != "designs"})
+        return
+    rpm = 60 / (2 * math.pi) if well.drive.kind == "pi" else 1.0
+    unit = "rpm" if well.drive.kind == "pi" else well.drive.parameter
+    lo, hi = res["set_points"][0], res["set_points"][-1]
+    typer.echo(f"set points without stick-slip in [{rpm * lo:.4g}, {rpm * hi:.4g}] {unit}:")
+    typer.echo(f"  no absorber:              {rpm * res['no_absorber']['range']:.4g} {unit}")
+    typer.echo(f"  paper's set 3, scaled:    {rpm * res['scaled_set3']['range']:.4g} {unit}")
+    best = res["best"]
+    if best is not None:
+        typer.echo(f"  best of {budget} designs: {rpm * best['stick_free_range']:.4g} {unit} with "
+                   + ", ".join(f"{k}={v:.4g}" for k, v in best["params"].items())
+                   + f" (at {', '.join(f'{d:.0f} m' for d in best['depths_md'])} MD)")
+        if "basin_check" in best:
+            typer.echo(f"  basin check at {rpm * best['basin_check']['set_point']:.4g} {unit}: "
+                       f"{best['basin_check']['fractions']}")
 
 
 def _optimize_chain(m, search, budget, max_mass_ratio, seed, storage, sampler, verify_best, execution, plot, out,

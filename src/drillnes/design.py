@@ -23,7 +23,7 @@ from __future__ import annotations
 import json
 import math
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -227,12 +227,17 @@ def _suggest_rig(trial, lo_m: float, max_mass_ratio: float) -> dict:
             "mass_ratio": trial.suggest_float("mass_ratio", lo_m, max_mass_ratio)}
 
 
+RECORDED = ("criterion1", "criterion2", "criterion3", "globally_stable_range", "level", "wall_s",
+            "stable_cycle_intervals")
+
+
 def _ask_evaluate_tell(study, budget, batch, suggest, evaluate_trial, context, beat, workers, scheduler, levels,
-                       counts, progress, task, mass_limit: float | None = None) -> None:
+                       counts, progress, task, mass_limit: float | None = None,
+                       objectives=("mass_ratio", "globally_stable_range"), recorded=RECORDED) -> None:
     """The optimisers' loop: ask a batch of trials (their parameters from ``suggest(trial)``), evaluate them in
     parallel (``evaluate_trial(params, context)``, a module-level function for the worker processes), tell
-    them back in trial order. Constraints: better than ``beat`` on the three criteria, a mass ratio within
-    ``mass_limit``."""
+    them back in trial order: the two ``objectives`` (minimised, maximised) and the ``recorded`` keys of each
+    result. Constraints: better than ``beat`` on the three criteria, a mass ratio within ``mass_limit``."""
     import optuna
 
     while len([t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]) < budget:
@@ -247,9 +252,8 @@ def _ask_evaluate_tell(study, budget, batch, suggest, evaluate_trial, context, b
                 study.tell(t, state=optuna.trial.TrialState.FAIL)
             raise
         for t, s in zip(trials, scores):
-            for key in ("criterion1", "criterion2", "criterion3", "globally_stable_range", "level", "wall_s"):
+            for key in recorded:
                 t.set_user_attr(key, s[key])
-            t.set_user_attr("stable_cycle_intervals", s["stable_cycle_intervals"])
             if beat is not None:  # feasible when every constraint is <= 0: better than the reference
                 t.set_constraint("criterion1", beat.criterion1 - s["criterion1"])
                 t.set_constraint("criterion2", beat.criterion2 - s["criterion2"])
@@ -258,7 +262,7 @@ def _ask_evaluate_tell(study, budget, batch, suggest, evaluate_trial, context, b
                 t.set_constraint("mass_ratio", s["mass_ratio"] - mass_limit)
             levels[s["level"]] += s["wall_s"]
             counts[s["level"]] += 1
-            study.tell(t, [s["mass_ratio"], s["globally_stable_range"] or 0.0])
+            study.tell(t, [s[objectives[0]], s[objectives[1]] or 0.0])
         if progress is not None:
             progress(f"{done + k}/{budget} designs")
 
@@ -495,8 +499,6 @@ def tuned_absorbers(model: System, u_tune: float | None = None) -> tuple[System,
     """The model with each NES or absorber turned into a linear TMD of the same inertia, dashpot and node, its
     spring tuned to the limit cycle of the bare drill string at drive value ``u_tune`` (default: 2 V on the
     paper's rig, the chain's own drive value): k_lin = J (2 pi / T_LC)^2, k_nl = 0. Returns it and T_LC."""
-    from dataclasses import replace
-
     from .periodic import find_periodic_orbit
 
     if isinstance(model, Model):
@@ -518,3 +520,149 @@ def save_json(obj: dict, path: str | Path) -> None:
 
     atomic_write_text(Path(path), json.dumps(obj, indent=1, default=lambda o: o.item() if hasattr(o, "item")
                                              else str(o)))
+
+
+# -- a field well: the range of set points without stick-slip, and where an absorber helps ---------------------
+def stick_free_range(chain: Chain, set_points, t_end: float = 120.0, tail: float = 40.0,
+                     workers: int | None = None, scheduler: str | None = None) -> dict:
+    """Which drive set points (``set_points``, ascending, in the drive parameter's unit) a chain reaches from rest
+    and then turns at without stick-slip: the bit never sticks over the last ``tail`` seconds of a run of
+    ``t_end``. ``range`` is the total width of the set-point cells (halfway to the neighbours) that do."""
+    from .batch import BatchSettings, run_batch
+
+    u = np.asarray(set_points, dtype=float)
+    if u.ndim != 1 or u.size < 2 or np.any(np.diff(u) <= 0):
+        raise ParameterError("stick_free_range needs at least two ascending set points")
+    settings = BatchSettings(t_end=t_end, tail=tail, chunk_size=1)
+    summary = run_batch(chain, u, np.zeros((u.size, chain.n_states)), settings,
+                        description="set points: stick-slip or not", workers=workers, scheduler=scheduler)
+    free = (summary["stick_fraction"] == 0.0) & (summary["wl_min"] > 0.0)
+    edges = np.concatenate([[u[0]], 0.5 * (u[:-1] + u[1:]), [u[-1]]])
+    return {"set_points": u.tolist(), "stick_free": free.tolist(),
+            "bit_stick_fraction": summary["stick_fraction"].tolist(),
+            "range": float(np.sum(np.diff(edges)[free])), "t_end": t_end, "tail": tail}
+
+
+def scaled_set3(bha_inertia: float, period_ratio: float, md: float) -> dict:
+    """The paper's NES set 3 scaled to a well: its inertia the same share of the BHA's inertia as of the rig's
+    (J_add / (J_u + J_l) = 5 %), time stretched by ``period_ratio`` (the well's stick-slip period over the rig's
+    at 2 V): c scales as inertia / time and k_nl as inertia / time^2 (angles kept). Returns an absorber's
+    values at measured depth ``md``."""
+    from .model import NES_PRESETS
+
+    s3 = NES_PRESETS["set3"]
+    ratio = s3.J_add / DrillString().J_tot
+    beta = ratio * bha_inertia / s3.J_add
+    return {"md": md, "J": s3.J_add * beta, "k_nl": s3.k_nl * beta / period_ratio ** 2,
+            "c": s3.c_a * beta / period_ratio}
+
+
+def _evaluate_well_trial(params: dict, context: dict) -> dict:
+    design = chain_design(context["chain"], params)
+    t0 = time.perf_counter()
+    r = stick_free_range(design, context["set_points"], context["t_end"], context["tail"], workers=1)
+    return {"absorber_inertia": sum(a.J for a in design.absorbers), "stick_free_range": r["range"],
+            "stick_free": r["stick_free"], "level": "continuation", "wall_s": time.perf_counter() - t0}
+
+
+def well_search(chain: Chain, bha_inertia: float, max_share: float = 0.05) -> list[SearchParameter]:
+    """The search of a well's absorbers: each one's node (below the top drive), its cubic spring and dashpot a
+    decade and more either side of its value (log-uniform), and its inertia up to its share of ``max_share``
+    of the BHA's inertia."""
+    out = []
+    share = max_share * bha_inertia / max(1, len(chain.absorbers))
+    for j, a in enumerate(chain.absorbers):
+        out += [SearchParameter(f"absorber[{j}].node", 1, chain.n_nodes - 1, integer=True),
+                SearchParameter(f"absorber[{j}].k_nl", a.k_nl / 30, a.k_nl * 30, log=True),
+                SearchParameter(f"absorber[{j}].c", a.c / 10, a.c * 10, log=True),
+                SearchParameter(f"absorber[{j}].J", 0.2 * share, share)]
+    return out
+
+
+def optimize_well(chain: Chain, search: list[SearchParameter], set_points, budget: int = 20, seed: int = 0,
+                  t_end: float = 120.0, tail: float = 40.0, storage: str | None = None, workers: int | None = None,
+                  scheduler: str | None = None) -> dict:
+    """Where and how an absorber helps a well most: Optuna's TPE sampler over ``search`` (:func:`well_search`),
+    maximising the range of set points without stick-slip (:func:`stick_free_range`) and minimising the
+    absorbers' inertia. Designs are evaluated in parallel, told back in order (reproducible from ``seed``)."""
+    import optuna
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    for sp in search:
+        chain.parameter(sp.path)
+    kwargs = {}
+    if storage is not None:
+        from optuna.storages import JournalStorage
+        from optuna.storages.journal import JournalFileBackend
+
+        kwargs = {"storage": JournalStorage(JournalFileBackend(str(storage))), "load_if_exists": True}
+    study = optuna.create_study(study_name=f"drillnes-well-seed{seed}", directions=["minimize", "maximize"],
+                                sampler=optuna.samplers.TPESampler(seed=seed, multivariate=True,
+                                                                   n_startup_trials=min(10, budget)), **kwargs)
+    levels = {"linear": 0.0, "continuation": 0.0}
+    counts = {"linear": 0, "continuation": 0}
+    t0 = time.perf_counter()
+    context = {"chain": chain, "set_points": list(map(float, set_points)), "t_end": t_end, "tail": tail}
+    with _progress.task("well design: designs", total=budget) as task:
+        _ask_evaluate_tell(study, budget, max(1, workers or 2), lambda t: {sp.path: sp.suggest(t) for sp in search},
+                           _evaluate_well_trial, context, None, workers, scheduler, levels, counts, None, task,
+                           objectives=("absorber_inertia", "stick_free_range"),
+                           recorded=("stick_free_range", "stick_free", "wall_s"))
+    complete = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
+    designs = [{"number": t.number, "params": dict(t.params), "absorber_inertia": t.values[0], **t.user_attrs}
+               for t in complete]
+    best = max(designs, key=lambda d: (d["stick_free_range"], -d["absorber_inertia"])) if designs else None
+    return {"seed": seed, "budget": budget, "search": [asdict(sp) for sp in search], "set_points": context["set_points"],
+            "t_end": t_end, "tail": tail, "designs": designs, "best": best, "wall_s": time.perf_counter() - t0}
+
+
+def well_design_study(well, n_absorbers: int = 1, n_set_points: int = 12, budget: int = 20, seed: int = 0,
+                      t_end: float = 120.0, storage: str | None = None, verify: bool = True,
+                      workers: int | None = None, scheduler: str | None = None) -> dict:
+    """The field study of a well (drillnes.physics.Well): the range of set points across its drive's ``range``
+    without stick-slip (:func:`stick_free_range`), for the bare string, with the paper's set 3 scaled to it
+    (:func:`scaled_set3`, at the bit), and with the best of ``budget`` designs of ``n_absorbers`` NESs of at most
+    5 % of the BHA's inertia in all, their depths, springs and inertias searched (:func:`optimize_well`; the
+    well's own absorbers are the starting design when it has some). With ``verify``, a small basin grid at the
+    best design's lowest stick-free set point checks that steady rotation attracts other initial states too."""
+    from .physics.well import WellAbsorber
+    from .periodic import find_periodic_orbit
+    from .steady import string_summary
+
+    if well.drive.range is None:
+        raise ParameterError("the well's [well.drive] needs range = [lo, hi]: the set points to study")
+    execution = {"workers": workers, "scheduler": scheduler}
+    set_points = np.linspace(*well.drive.range, n_set_points)
+    tail = min(40.0, 0.35 * t_end)
+    bare = replace(well, absorbers=())
+    with _progress.task("well: the bare string's set points"):
+        r_bare = stick_free_range(bare.chain(), set_points, t_end, tail, **execution)
+    # Set 3 is scaled by the bare well's stick-slip period at the file's set point against the rig's at 2 V.
+    from .integrate import simulate
+    from .model import preset
+
+    rig_period = find_periodic_orbit(preset("tue"), 2.0).period
+    period = string_summary(simulate(bare.chain(), None, t_end), t_end - tail)["stick_slip"]["period"] or rig_period
+    ratio = period / rig_period
+    set3 = WellAbsorber(**scaled_set3(well.bha_inertia(), ratio, well.md))
+    with _progress.task("well: the paper's set 3, scaled, at the bit"):
+        r_set3 = stick_free_range(replace(well, absorbers=(set3,)).chain(), set_points, t_end, tail, **execution)
+    start = well.absorbers or tuple(WellAbsorber(**scaled_set3(well.bha_inertia() / n_absorbers, ratio, well.md))
+                                    for _ in range(n_absorbers))
+    chain = replace(well, absorbers=start).chain()
+    res = optimize_well(chain, well_search(chain, well.bha_inertia()), set_points, budget, seed, t_end, tail,
+                        storage, **execution)
+    best = res["best"]
+    if best is not None:
+        best["depths_md"] = [chain.node_md[int(best["params"][f"absorber[{j}].node"])] for j in range(len(start))]
+        free = [u for u, f in zip(set_points, best["stick_free"]) if f]
+        if verify and free:
+            from .batch import basin_grid
+
+            ds = basin_grid(chain_design(chain, best["params"]), float(free[0]), (3, 3),
+                            wl_range=(0.0, 2 * float(free[0])), alpha_range=(-0.05, 0.0), **execution)
+            best["basin_check"] = {"set_point": float(free[0]), "fractions": {
+                k: v["fraction"] for k, v in json.loads(ds.attrs["fractions"]).items()}}
+    res.update({"no_absorber": r_bare, "scaled_set3": {**r_set3, "absorber": asdict(set3)},
+                "stick_slip_period": period, "period_ratio_to_rig": ratio, "bha_inertia": well.bha_inertia()})
+    return res

@@ -51,6 +51,20 @@ def load_model(path: str | os.PathLike) -> Model | Chain:
     return Model.from_dict(data)
 
 
+def load_well(path: str | os.PathLike):
+    """The :class:`drillnes.physics.Well` of a ``[well]`` model file or preset name, or None for other models."""
+    from .physics.well import WELL_PRESETS, preset_path, well_from_dict
+
+    path = Path(path)
+    if not path.exists() and str(path) in WELL_PRESETS:
+        path = preset_path(str(path))
+    try:
+        data = tomllib.loads(path.read_text())
+    except (OSError, tomllib.TOMLDecodeError):
+        return None
+    return well_from_dict(data["well"]) if isinstance(data, dict) and set(data) == {"well"} else None
+
+
 def _fmt(v: float) -> str:
     return repr(float(v)) if math.isfinite(v) else str(v)
 

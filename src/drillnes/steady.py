@@ -158,8 +158,10 @@ def drive_torque(traj: Trajectory) -> np.ndarray:
 
 def string_summary(traj: Trajectory, tail_start: float) -> dict:
     """What a drilling engineer reads off a run: the drive torque [N m] (``max``, ``min`` over the whole run,
-    ``mean_tail`` over t >= tail_start), the speeds of the top and the bit over the tail [rad/s], and the
-    share of the tail each node's contact is stuck (sampled; None for a node without a contact)."""
+    ``mean_tail`` and ``swing_tail`` (max - min) over t >= tail_start), the speeds of the top and the bit over
+    the tail [rad/s], the share of the tail each node's contact is stuck (sampled; None for a node without a
+    contact), and the bit's stick-slip over the tail (how often it breaks loose, ``break_aways``, and, when it
+    does, the ``period`` of the strongest line in the top-drive torque's spectrum [s])."""
     torque = drive_torque(traj)
     tail = traj.t >= tail_start
     chain = traj.chain
@@ -170,9 +172,31 @@ def string_summary(traj: Trajectory, tail_start: float) -> dict:
     stuck = (traj.modes[:, tail] == 0).mean(axis=1) if tail.any() else np.zeros(traj.modes.shape[0])
     contact_of = {node: c for c, node in enumerate(chain.contact_nodes)}
     fractions = [float(stuck[contact_of[i]]) if i in contact_of else None for i in range(chain.n_nodes)]
+    tq_tail = torque[tail]
+    # Stick-slip of the bit: the times it breaks loose over the tail, and the median time between them.
+    bit = len(chain.contact_nodes) - 1 if chain.nodes[-1].contact is not None else None
+    ev = traj.events
+    onsets = (ev.t[(ev.contact == bit) & (ev.old_mode == 0) & (ev.new_mode != 0) & (ev.t >= tail_start)]
+              if bit is not None else np.zeros(0))
     return {"drive_torque": {"max": float(torque.max()), "min": float(torque.min()),
-                             "mean_tail": float(torque[tail].mean()) if tail.any() else None},
-            "speeds": speeds, "stick_fraction": fractions}
+                             "mean_tail": float(tq_tail.mean()) if tq_tail.size else None,
+                             "swing_tail": float(np.ptp(tq_tail)) if tq_tail.size else None},
+            "speeds": speeds, "stick_fraction": fractions,
+            "stick_slip": {"break_aways": int(onsets.size),
+                           "period": _dominant_period(traj.t[tail], tq_tail) if onsets.size else None}}
+
+
+def _dominant_period(t: np.ndarray, signal: np.ndarray) -> float | None:
+    """The period [s] of the strongest spectral line of a uniformly sampled signal (its mean removed), refined
+    by a parabola through the peak's neighbours; None for fewer than 16 samples or a flat signal."""
+    if t.size < 16 or np.ptp(signal) == 0:
+        return None
+    spectrum = np.abs(np.fft.rfft((signal - signal.mean()) * np.hanning(t.size)))
+    k = int(np.argmax(spectrum[1:])) + 1
+    if 1 <= k < spectrum.size - 1:
+        a, b, c = np.log(spectrum[k - 1:k + 2] + 1e-300)
+        k = k + 0.5 * (a - c) / (a - 2 * b + c)
+    return float((t[-1] - t[0] + (t[1] - t[0])) / k)
 
 
 def classify_unrecurring(xs: np.ndarray, y: np.ndarray) -> str:

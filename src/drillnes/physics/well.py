@@ -18,7 +18,11 @@ lumped the same way, over each node's share of the string (half of each adjacent
 
 The contact is drillnes' exact set-valued Coulomb law: a node sticks at omega = 0 and slides at the sliding
 level as soon as it moves. The source of Well B instead keeps the static level for |omega| < 1.5 rad/s, a
-regularisation of its scheme; drillnes keeps the exact law, which needs no band whose width changes the answer.
+regularisation of its scheme; drillnes keeps the exact law by default, which needs no band whose width changes
+the answer. ``static_speed`` = 1.5 gives the source's law instead, made continuous so that every stick and slip
+stays an exact event: the Stribeck law T_c + (T_s - T_c) exp(-(|omega| / static_speed)^static_exponent), about
+the static level below static_speed and the sliding level above (exponent 8: within 1 % of the step between
+them outside [0.56, 1.21] static_speed).
 
 The bit is off bottom (side friction only), or on bottom with the paper's Stribeck law (Table 2's lower disc)
 scaled so that its static level is the bit's static torque T_b = (2/3) mu_b W R (weight on bit W, bit radius R,
@@ -48,6 +52,8 @@ Model file::
     [well.side_friction]
     mu = 0.3
     sliding_ratio = 0.65
+    static_speed = 1.5           # optional: the source's static level below this speed [rad/s]
+    static_exponent = 8.0        # and how sharply the level drops there
     [well.drive]                 # a drive as in a chain file (pi: omega_ref, k_p, k_i, tau_ref; range)
     kind = "pi"
     ...
@@ -149,6 +155,8 @@ class Well:
     element_length: float
     mu: float = 0.3
     sliding_ratio: float = 0.65
+    static_speed: float | None = None
+    static_exponent: float = 8.0
     damping: float = 0.0
     bit: Bit = field(default_factory=Bit)
     absorbers: tuple[WellAbsorber, ...] = ()
@@ -268,6 +276,9 @@ class Well:
                 scale = bit / PAPER_BIT["T_s"]
                 contact = Contact("stribeck", T_s=bit + t_s, T_c=PAPER_BIT["T_c"] * scale + self.sliding_ratio * t_s,
                                   b=PAPER_BIT["b"] * scale, omega_s=PAPER_BIT["omega_s"], delta=PAPER_BIT["delta"])
+            elif t_s > 0 and self.static_speed is not None:
+                contact = Contact("stribeck", T_s=t_s, T_c=self.sliding_ratio * t_s, omega_s=self.static_speed,
+                                  delta=self.static_exponent)
             elif t_s > 0:
                 contact = Contact("coulomb", T_s=t_s, T_c=self.sliding_ratio * t_s)
             j = inertia[i] + (self.top_drive_inertia if i == 0 else 0.0)
@@ -326,7 +337,11 @@ def well_from_dict(data: dict) -> Well:
     s_md = tuple(_number("well.survey", "md", v, nonneg=True) for v in sv["md"])
     s_inc = tuple(math.radians(_number("well.survey", "inclination", v)) for v in sv["inclination"])
     sf = _table("well.side_friction", w.get("side_friction", {"mu": 0.0}))
-    _keys("well.side_friction", sf, {"mu", "sliding_ratio"})
+    _keys("well.side_friction", sf, {"mu", "sliding_ratio", "static_speed", "static_exponent"})
+    static_speed = (_number("well.side_friction", "static_speed", sf["static_speed"], positive=True)
+                    if "static_speed" in sf else None)
+    static_exponent = _number("well.side_friction", "static_exponent", sf.get("static_exponent", 8.0),
+                              positive=True)
     drive = _table("well.drive", w["drive"])
     kind = drive.get("kind")
     if kind not in DRIVE_PARAMS:
@@ -356,6 +371,7 @@ def well_from_dict(data: dict) -> Well:
                 mu=_number("well.side_friction", "mu", sf.get("mu", 0.0), nonneg=True),
                 sliding_ratio=_number("well.side_friction", "sliding_ratio", sf.get("sliding_ratio", 1.0),
                                       positive=True),
+                static_speed=static_speed, static_exponent=static_exponent,
                 damping=_number("well", "damping", w.get("damping", 0.0), nonneg=True), bit=bit,
                 absorbers=tuple(absorbers))
 
@@ -373,9 +389,10 @@ def load_well_toml(text: str) -> Well:
     return well_from_dict(data["well"])
 
 
-#: Wells shipped with drillnes (drillnes/presets/<name>.toml): ``wellB`` (Aarsnes & Shor 2018) and the
+#: Wells shipped with drillnes (drillnes/presets/<name>.toml): ``wellB`` (Aarsnes & Shor 2018, exact Coulomb side
+#: friction), ``wellB_source_friction`` (the same with the source's static band below 1.5 rad/s) and the
 #: template to copy for your own.
-WELL_PRESETS = ("wellB", "well_template")
+WELL_PRESETS = ("wellB", "wellB_source_friction", "well_template")
 
 
 def preset_path(name: str):

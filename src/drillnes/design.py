@@ -165,6 +165,27 @@ def _evaluate_trial(params: dict, screen: dict) -> dict:
     return asdict(s)
 
 
+def _create_study(name: str, sampler: str, seed: int, budget: int, storage: str | None):
+    """An Optuna study minimising the first objective and maximising the second, with multivariate TPE
+    (``sampler="tpe"``) or NSGA-II (``"nsga2"``); with ``storage`` (a journal file) it resumes an earlier run."""
+    import optuna
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    if sampler == "tpe":
+        chosen = optuna.samplers.TPESampler(seed=seed, multivariate=True, n_startup_trials=min(20, budget))
+    elif sampler == "nsga2":
+        chosen = optuna.samplers.NSGAIISampler(seed=seed, population_size=min(20, max(4, budget // 5)))
+    else:
+        raise ParameterError(f"unknown sampler {sampler!r}; use tpe or nsga2")
+    kwargs = {}
+    if storage is not None:
+        from optuna.storages import JournalStorage
+        from optuna.storages.journal import JournalFileBackend
+
+        kwargs = {"storage": JournalStorage(JournalFileBackend(str(storage))), "load_if_exists": True}
+    return optuna.create_study(study_name=name, directions=["minimize", "maximize"], sampler=chosen, **kwargs)
+
+
 def optimize(budget: int = 200, max_mass_ratio: float = 0.05, seed: int = 0, storage: str | None = None,
              batch: int | None = None, workers: int | None = None, scheduler: str | None = None,
              screen: dict | None = None, progress=None, sampler: str = "tpe",
@@ -184,21 +205,8 @@ def optimize(budget: int = 200, max_mass_ratio: float = 0.05, seed: int = 0, sto
         raise ParameterError(f"max_mass_ratio must be in (0, 0.2], got {max_mass_ratio}")
     screen = screen or ({"criterion1": beat.criterion1, "criterion2": beat.criterion2} if beat is not None
                         else {"criterion1": 10.0, "criterion2": 64.0})
-    if sampler == "tpe":
-        chosen = optuna.samplers.TPESampler(seed=seed, multivariate=True, n_startup_trials=min(20, budget))
-    elif sampler == "nsga2":
-        chosen = optuna.samplers.NSGAIISampler(seed=seed, population_size=min(20, max(4, budget // 5)))
-    else:
-        raise ParameterError(f"unknown sampler {sampler!r}; use tpe or nsga2")
-    kwargs = {}
-    if storage is not None:
-        from optuna.storages import JournalStorage
-        from optuna.storages.journal import JournalFileBackend
-
-        kwargs = {"storage": JournalStorage(JournalFileBackend(str(storage))), "load_if_exists": True}
-    name = f"drillnes-nes-seed{seed}" + ("" if beat is None else "-beat")
-    study = optuna.create_study(study_name=name, directions=["minimize", "maximize"],
-                                sampler=chosen, **kwargs)
+    study = _create_study(f"drillnes-nes-seed{seed}" + ("" if beat is None else "-beat"), sampler, seed, budget,
+                          storage)
     batch = batch or max(1, workers or 2)
     lo_m = BOUNDS["mass_ratio"][0]
     t0 = time.perf_counter()
@@ -359,20 +367,7 @@ def optimize_chain(chain: Chain, search: list[SearchParameter] | None = None, bu
         raise ParameterError("nothing to search: name at least one parameter")
     for sp in search:
         chain.parameter(sp.path)  # a bad path fails before any design
-    if sampler == "tpe":
-        chosen = optuna.samplers.TPESampler(seed=seed, multivariate=True, n_startup_trials=min(20, budget))
-    elif sampler == "nsga2":
-        chosen = optuna.samplers.NSGAIISampler(seed=seed, population_size=min(20, max(4, budget // 5)))
-    else:
-        raise ParameterError(f"unknown sampler {sampler!r}; use tpe or nsga2")
-    kwargs = {}
-    if storage is not None:
-        from optuna.storages import JournalStorage
-        from optuna.storages.journal import JournalFileBackend
-
-        kwargs = {"storage": JournalStorage(JournalFileBackend(str(storage))), "load_if_exists": True}
-    study = optuna.create_study(study_name=f"drillnes-chain-seed{seed}", directions=["minimize", "maximize"],
-                                sampler=chosen, **kwargs)
+    study = _create_study(f"drillnes-chain-seed{seed}", sampler, seed, budget, storage)
     levels = {"linear": 0.0, "continuation": 0.0}
     counts = {"linear": 0, "continuation": 0}
     t0 = time.perf_counter()
@@ -590,15 +585,7 @@ def optimize_well(chain: Chain, search: list[SearchParameter], set_points, budge
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     for sp in search:
         chain.parameter(sp.path)
-    kwargs = {}
-    if storage is not None:
-        from optuna.storages import JournalStorage
-        from optuna.storages.journal import JournalFileBackend
-
-        kwargs = {"storage": JournalStorage(JournalFileBackend(str(storage))), "load_if_exists": True}
-    study = optuna.create_study(study_name=f"drillnes-well-seed{seed}", directions=["minimize", "maximize"],
-                                sampler=optuna.samplers.TPESampler(seed=seed, multivariate=True,
-                                                                   n_startup_trials=min(10, budget)), **kwargs)
+    study = _create_study(f"drillnes-well-seed{seed}", "tpe", seed, budget, storage)
     levels = {"linear": 0.0, "continuation": 0.0}
     counts = {"linear": 0, "continuation": 0}
     t0 = time.perf_counter()

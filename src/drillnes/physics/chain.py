@@ -435,16 +435,21 @@ def _build(where: str, part: str, factory, **kwargs):
         raise ParameterError(f"{where}: {msg}") from None
 
 
+def drive_from_table(where: str, table) -> Drive:
+    """The drive of a ``[drive]`` table (``where``: its name in the file); ParameterError with one line if bad."""
+    drive = _table(f"[{where}]", table)
+    kind = drive.get("kind")
+    if kind not in DRIVE_PARAMS:
+        raise ParameterError(f"[{where}] kind must be one of {', '.join(DRIVE_PARAMS)}, got {kind!r}")
+    _keys(f"[{where}] ({kind})", drive, {"kind", "range"} | set(DRIVE_PARAMS[kind]))
+    return _build(where, "drive", Drive, **drive)
+
+
 def chain_from_dict(data: dict) -> Chain:
     """A chain from the parsed model file (see the module docstring); ParameterError with one line if bad."""
     _table("model", data)
     _keys("the chain model", data, _TOP_KEYS, {"drive", "node"})
-    drive = _table("[drive]", data["drive"])
-    kind = drive.get("kind")
-    if kind not in DRIVE_PARAMS:
-        raise ParameterError(f"[drive] kind must be one of {', '.join(DRIVE_PARAMS)}, got {kind!r}")
-    _keys(f"[drive] ({kind})", drive, {"kind", "range"} | set(DRIVE_PARAMS[kind]))
-    drive = _build("drive", "drive", Drive, **drive)
+    drive = drive_from_table("drive", data["drive"])
     nodes = []
     for i, nd in enumerate(_tables("node", data["node"])):
         where = f"node[{i}]"

@@ -74,8 +74,8 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ..model import ParameterError
-from .chain import Chain, _build, _keys, _table, _tables
-from .parts import DRIVE_PARAMS, Absorber, Contact, Drive, Node, Spring, _number
+from .chain import Chain, _build, _keys, _table, _tables, drive_from_table
+from .parts import Absorber, Contact, Drive, Node, Spring, _number
 
 GRAVITY = 9.81  # m/s^2
 #: The paper's lower-disc Stribeck law (Table 2), whose shape an on-bottom bit takes: T_s, T_c, omega_s, delta, b.
@@ -342,12 +342,7 @@ def well_from_dict(data: dict) -> Well:
                     if "static_speed" in sf else None)
     static_exponent = _number("well.side_friction", "static_exponent", sf.get("static_exponent", 8.0),
                               positive=True)
-    drive = _table("well.drive", w["drive"])
-    kind = drive.get("kind")
-    if kind not in DRIVE_PARAMS:
-        raise ParameterError(f"[well.drive] kind must be one of {', '.join(DRIVE_PARAMS)}, got {kind!r}")
-    _keys(f"[well.drive] ({kind})", drive, {"kind", "range"} | set(DRIVE_PARAMS[kind]))
-    drive = _build("well.drive", "drive", Drive, **drive)
+    drive = drive_from_table("well.drive", w["drive"])
     bt = _table("well.bit", w.get("bit", {"kind": "off_bottom"}))
     if bt.get("kind") == "on_bottom":
         _keys("well.bit (on_bottom)", bt, {"kind", "weight_on_bit", "radius", "mu"}, {"kind", "weight_on_bit",

@@ -177,3 +177,27 @@ def test_report_renders_in_headless_chromium(report_dir, tmp_path):
     subprocess.run([CHROMIUM, *FLAGS, f"--user-data-dir={tmp_path / 'profile2'}", "--window-size=1300,3000",
                     f"--screenshot={shot}", page], capture_output=True, timeout=120)
     assert shot.exists() and shot.stat().st_size > 50_000
+
+
+def test_the_real_well_section_states_its_statics_and_ranges(report_dir):
+    """The section "A real well" shows Well B's break-away torque (the closed form of tests/test_well.py), the
+    start-up's peak torque below it (the string breaks loose from the top down), and the stick-free ranges it
+    computed; every figure it names is written."""
+    import math
+
+    out, res = report_dir
+    well = res["real_well"]
+    pipe_a = math.pi * (0.146529 ** 2 - 0.123024 ** 2) / 4
+    ramp = 1100.0 / (math.pi / 3) * (1 - math.cos(math.pi / 3))
+    from drillnes.physics.well import load_well_toml, preset_path
+
+    collar = load_well_toml(preset_path("wellB").read_text()).sections[1]
+    expected = 0.3 * 9.81 * 7850.0 * (pipe_a * 0.146529 / 2 * (ramp + 670.0 * math.sin(math.pi / 3))
+                                      + collar.area * collar.outer_radius * 230.0 * math.sin(math.pi / 3))
+    assert well["break_away_torque"] == pytest.approx(expected, rel=1e-12)
+    assert 0.65 * expected < well["startup"]["drive_torque"]["max"] < expected
+    caption = _captions(out)["A real well: Well B of Aarsnes & Shor (2018)"]
+    assert f"tau_max(0) = {expected / 1e3:.3f} kN m" in caption
+    assert f"{well['stick_free_range_rpm']['no_absorber']:.1f} rpm without absorber" in caption
+    for image in ("well_startup.png", "well_stick_slip.png", "well_speed_range.png"):
+        assert (out / image).stat().st_size > 0

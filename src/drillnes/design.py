@@ -557,7 +557,8 @@ def _evaluate_well_trial(params: dict, context: dict) -> dict:
     t0 = time.perf_counter()
     r = stick_free_range(design, context["set_points"], context["t_end"], context["tail"], workers=1)
     return {"absorber_inertia": sum(a.J for a in design.absorbers), "stick_free_range": r["range"],
-            "stick_free": r["stick_free"], "level": "continuation", "wall_s": time.perf_counter() - t0}
+            "stick_free": r["stick_free"], "bit_stick_fraction": r["bit_stick_fraction"], "level": "continuation",
+            "wall_s": time.perf_counter() - t0}
 
 
 def well_search(chain: Chain, bha_inertia: float, max_share: float = 0.05) -> list[SearchParameter]:
@@ -579,13 +580,17 @@ def optimize_well(chain: Chain, search: list[SearchParameter], set_points, budge
                   scheduler: str | None = None) -> dict:
     """Where and how an absorber helps a well most: Optuna's TPE sampler over ``search`` (:func:`well_search`),
     maximising the range of set points without stick-slip (:func:`stick_free_range`) and minimising the
-    absorbers' inertia. Designs are evaluated in parallel, told back in order (reproducible from ``seed``)."""
+    absorbers' inertia. The chain's own absorbers are the first design. Designs are evaluated in parallel, told
+    back in order (reproducible from ``seed``)."""
     import optuna
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     for sp in search:
         chain.parameter(sp.path)
     study = _create_study(f"drillnes-well-seed{seed}", "tpe", seed, budget, storage)
+    if not study.trials:  # the starting design first: the best found is at least as good
+        study.enqueue_trial({sp.path: (int(chain.parameter(sp.path)) if sp.integer else chain.parameter(sp.path))
+                             for sp in search})
     levels = {"linear": 0.0, "continuation": 0.0}
     counts = {"linear": 0, "continuation": 0}
     t0 = time.perf_counter()
@@ -594,7 +599,7 @@ def optimize_well(chain: Chain, search: list[SearchParameter], set_points, budge
         _ask_evaluate_tell(study, budget, max(1, workers or 2), lambda t: {sp.path: sp.suggest(t) for sp in search},
                            _evaluate_well_trial, context, None, workers, scheduler, levels, counts, None, task,
                            objectives=("absorber_inertia", "stick_free_range"),
-                           recorded=("stick_free_range", "stick_free", "wall_s"))
+                           recorded=("stick_free_range", "stick_free", "bit_stick_fraction", "wall_s"))
     complete = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
     designs = [{"number": t.number, "params": dict(t.params), "absorber_inertia": t.values[0], **t.user_attrs}
                for t in complete]

@@ -53,6 +53,10 @@ class Profile:
     opt_budget: int           # designs in the optimisation (beyond the paper)
     robust_n: int             # friction Monte Carlo samples
     pareto_free: bool = False  # also the unconstrained Pareto front over all mass ratios
+    well_element_length: float = 100.0  # m, the lumping of Well B in "A real well"
+    well_set_points: int = 6            # set points across 10-200 rpm
+    well_t_end: float = 80.0            # s per run from rest
+    well_budget: int = 4                # absorber designs searched
 
 
 #: Settings of the design section (beyond the paper), stated in its caption.
@@ -63,9 +67,9 @@ ROBUST_SEED = 2
 ROBUST_DROP_PP = 5.0           # a sample "loses" criterion 3 when it drops by more than this
 
 PROFILES = {
-    "full": Profile("full", 100, 300.0, 2000, True, 0.1, 200, 20, True),
+    "full": Profile("full", 100, 300.0, 2000, True, 0.1, 200, 20, True, 50.0, 12, 120.0, 12),
     "quick": Profile("quick", 30, 200.0, 600, False, 0.2, 120, 6),
-    "test": Profile("test", 8, 150.0, 600, False, 0.5, 4, 2),
+    "test": Profile("test", 8, 150.0, 600, False, 0.5, 4, 2, False, 250.0, 3, 40.0, 2),
 }
 
 
@@ -186,7 +190,8 @@ def reproduce(out_dir, profile: str = "full", workers: int | None = None, schedu
     t_start = time.perf_counter()
     stage_names = ["Figs. 5-6: friction laws", "Figs. 9 and 11: time series", "Figs. 8 and 12: bifurcation diagrams",
                    "Figs. 13 and 14: basins of attraction", "Figs. 15 and 16: wavelets and energy",
-                   "Tables 4-6: parametric study", "Table 8: quantitative assessment", "Beyond the paper: NES design"]
+                   "Tables 4-6: parametric study", "Table 8: quantitative assessment", "Beyond the paper: NES design",
+                   "A real well"]
     overall = progress.task("drillnes reproduce: stages", total=len(stage_names))
     overall.__enter__()
 
@@ -552,6 +557,10 @@ def reproduce(out_dir, profile: str = "full", workers: int | None = None, schedu
             (["design", "J_add / J_tot [%]", "criterion 1 [%]", "criterion 2 [%]", "criterion 3 [%]",
               "globally stable range [V]", "verified by basins"], rows)))
 
+    @stage(stage_names[8], "A real well: Well B of Aarsnes & Shor (2018)")
+    def _():
+        _real_well(prof, cache, out, results, sections, execution)
+
     overall.__exit__(None, None, None)
     total = time.perf_counter() - t_start
     results["wall_s"] = total
@@ -562,6 +571,65 @@ def reproduce(out_dir, profile: str = "full", workers: int | None = None, schedu
     atomic_write_text(out / "results.json", json.dumps(results, indent=1, default=_json_default))
     atomic_write_text(out / "index.html", _html(sections, results, prof))
     return results
+
+
+def _real_well(prof: Profile, cache, out: Path, results: dict, sections: list, execution: dict) -> None:
+    """The stage "A real well": Well B's start-up (exact side friction), its off-bottom stick-slip (the source's
+    friction law), and the set points without stick-slip, bare, with set 3 scaled and with the best NES."""
+
+    from . import design
+    from .physics.well import load_well_toml, preset_path
+    from .steady import string_summary
+
+    rpm = 60 / (2 * np.pi)
+    h = prof.well_element_length
+    exact = load_well_toml(preset_path("wellB").read_text()).with_element_length(h)
+    source = load_well_toml(preset_path("wellB_source_friction").read_text()).with_element_length(h)
+    runs = cache.get("well_runs", {"element_length": h, "t_end": [60.0, 120.0]}, lambda: {
+        "startup": simulate(exact.chain(), None, 60.0), "stick_slip": simulate(source.chain(), None, 120.0)})
+    summaries = {"startup": string_summary(runs["startup"], 45.0), "stick_slip": string_summary(runs["stick_slip"], 60.0)}
+    plots.save(plots.well_figure(runs["startup"], summaries["startup"]), out / "well_startup.png")
+    plots.save(plots.well_figure(runs["stick_slip"], summaries["stick_slip"]), out / "well_stick_slip.png")
+    study = cache.get("well_study", {"element_length": h, "set_points": prof.well_set_points,
+                                     "t_end": prof.well_t_end, "budget": prof.well_budget, "seed": DESIGN_SEED},
+                      lambda: design.well_design_study(source, 1, prof.well_set_points, prof.well_budget,
+                                                       DESIGN_SEED, prof.well_t_end, verify=False, **execution))
+    plots.save(plots.speed_range_figure(study), out / "well_speed_range.png")
+    tau, phi, tau_min = exact.break_away_torque(), exact.break_away_twist(), exact.rotating_torque()
+    st, ss = summaries["startup"], summaries["stick_slip"]
+    best = study["best"]
+    results["real_well"] = {"element_length": h, "n_nodes": runs["startup"].chain.n_nodes,
+                            "break_away_torque": tau, "rotating_torque": tau_min, "break_away_twist": phi,
+                            "startup": st, "stick_slip": {k: ss[k] for k in ("drive_torque", "speeds", "stick_slip")},
+                            "stick_free_range_rpm": {"no_absorber": rpm * study["no_absorber"]["range"],
+                                                     "scaled_set3": rpm * study["scaled_set3"]["range"],
+                                                     "best": None if best is None else rpm * best["stick_free_range"]},
+                            "best": best, "scaled_set3": study["scaled_set3"]["absorber"]}
+    period = ss["stick_slip"]["period"]
+    sections.append(Section(
+        "A real well: Well B of Aarsnes & Shor (2018)", ["well_startup.png", "well_stick_slip.png",
+                                                         "well_speed_range.png"],
+        f"Well B (drillnes/presets/wellB.toml) lumped on elements of at most {h:g} m "
+        f"({runs['startup'].chain.n_nodes} nodes), PI top drive ramping to 40 rpm, bit off bottom. Statics: the "
+        f"break-away torque tau_max(0) = {tau / 1e3:.3f} kN m, the lowest rotating torque {tau_min / 1e3:.3f} kN m, "
+        f"the twist phi_max(0) = {phi:.2f} rad. With drillnes' exact Coulomb side friction (well_startup.png) the "
+        f"top-drive torque peaks at {st['drive_torque']['max'] / 1e3:.3f} kN m "
+        f"({100 * st['drive_torque']['max'] / tau:.0f} % of tau_max(0): the string breaks loose from the top down, "
+        f"its upper part already sliding) and the start-up settles towards steady rotation at "
+        f"{st['drive_torque']['mean_tail'] / 1e3:.3f} kN m. With the source's friction law, the static level below "
+        f"1.5 rad/s (well_stick_slip.png), the string stick-slips off bottom: "
+        + (f"period {period:.2f} s, " if period else "")
+        + f"torque swing {ss['drive_torque']['swing_tail'] / 1e3:.2f} kN m, bit between "
+        f"{rpm * ss['speeds']['bit']['min']:.0f} and {rpm * ss['speeds']['bit']['max']:.0f} rpm. "
+        f"Set points without stick-slip in 10-200 rpm ({prof.well_set_points} set points, runs of "
+        f"{prof.well_t_end:g} s from rest, well_speed_range.png): {rpm * study['no_absorber']['range']:.1f} rpm "
+        f"without absorber, {rpm * study['scaled_set3']['range']:.1f} rpm with the paper's set 3 scaled to 5 % of the "
+        f"BHA's inertia at the bit"
+        + ("" if best is None else
+           f", {rpm * best['stick_free_range']:.1f} rpm with the best of {prof.well_budget} designs searched "
+           f"(depth {best['depths_md'][0]:.0f} m MD, J = {best['params']['absorber[0].J']:.3g} kg m^2, "
+           f"k_nl = {best['params']['absorber[0].k_nl']:.3g} N m/rad^3, c = {best['params']['absorber[0].c']:.3g} "
+           "N m s/rad)") + "."))
 
 
 def complete_diagram(model: Model, settings: ContinuationSettings):

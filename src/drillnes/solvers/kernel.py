@@ -445,7 +445,16 @@ def integrate(fpar, ipar, s, x, modes, t_end, cur, b):
         event_contact = -1
         event_flag = 0
         if not s.switch:
+            k0 = k[0]
+            k6 = k[6]
             for c in range(ncon):
+                # The common case inline (inside the mode at both ends, not dipping out of it in between: the
+                # first test of _locate_event): a call taking arrays per contact costs more than the test.
+                mode = modes[c]
+                if (F.event_value(c, mode, x, fpar, ipar) > 0.0 and F.event_value(c, mode, xnew, fpar, ipar) >= 0.0
+                        and not (F.event_rate(c, mode, x, k0, fpar, ipar) < 0.0
+                                 and F.event_rate(c, mode, xnew, k6, fpar, ipar) > 0.0)):
+                    continue
                 th, fl = _locate_event(c, x, xnew, h_try, k, m, modes, fpar, ipar, s, xd, fd)
                 if th >= 0.0 and (th < theta_end or event_contact < 0):
                     theta_end = th

@@ -306,6 +306,7 @@ def simulate(
     if not (math.isfinite(dt) and dt > 0):
         raise CliError(f"--dt must be > 0, got {dt}")
     x = _floats(x0, "--x0")
+    instants = _floats(profiles_at, "--profiles-at")
     settings = SolverSettings(method=method, rtol=rtol, atol=atol, eta=eta)
     out = _output_path(out, "--out")
     plot = _output_path(plot, "--plot")
@@ -323,7 +324,7 @@ def simulate(
         if isinstance(m, Model):
             plots.save(plots.time_series([traj], ["no NES" if m.nes is None else "with NES"]), plot)
         elif m.node_md is not None:
-            plots.save(plots.well_figure(traj, summary, _floats(profiles_at, "--profiles-at")), plot)
+            plots.save(plots.well_figure(traj, summary, instants), plot)
         else:
             plots.save(plots.chain_time_series(traj), plot)
     if isinstance(m, Model):

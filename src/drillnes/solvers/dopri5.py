@@ -55,3 +55,23 @@ def error_norm(x, xnew, err, n, rtol, atol):
         sc = atol + rtol * max(abs(x[i]), abs(xnew[i]))
         acc += (err[i] / sc) ** 2
     return np.sqrt(acc / n)
+
+
+@njit(cache=True)
+def dense_bounds(x, h, k, i):
+    """Bounds (low, high) of component ``i`` of the continuous extension over the whole step (theta in [0, 1]):
+    the extreme coefficients of its quartic in the Bernstein basis, which enclose the polynomial."""
+    c1 = h * k[0, i] * RK_P[0, 0]
+    c2 = h * k[0, i] * RK_P[0, 1]
+    c3 = h * k[0, i] * RK_P[0, 2]
+    c4 = h * k[0, i] * RK_P[0, 3]
+    for j in range(2, 7):
+        c2 += h * k[j, i] * RK_P[j, 1]
+        c3 += h * k[j, i] * RK_P[j, 2]
+        c4 += h * k[j, i] * RK_P[j, 3]
+    c0 = x[i]
+    b1 = c0 + c1 / 4.0
+    b2 = c0 + c1 / 2.0 + c2 / 6.0
+    b3 = c0 + 0.75 * c1 + c2 / 2.0 + c3 / 4.0
+    b4 = c0 + c1 + c2 + c3 + c4
+    return min(c0, b1, b2, b3, b4), max(c0, b1, b2, b3, b4)

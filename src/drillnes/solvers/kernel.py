@@ -21,7 +21,7 @@ from numba import njit
 
 from ..physics import field as F
 from ..physics.chain import IP_CONTACT_NODE, IP_N_CONTACTS, IP_N_NODES
-from .dopri5 import RK_A, RK_B, RK_E, dense, error_norm
+from .dopri5 import RK_A, RK_B, RK_E, dense, dense_bounds, error_norm
 
 EXT_NONE, EXT_QUADRATURES, EXT_VARIATIONAL = 0, 1, 2
 # Exit status.
@@ -375,6 +375,7 @@ def integrate(fpar, ipar, s, x, modes, t_end, cur, b):
     n = F.n_states(fpar, ipar)
     m = x.shape[0]
     ncon = ipar[IP_N_CONTACTS]
+    n_nodes = ipar[IP_N_NODES]
     k = np.empty((7, m))
     xnew = np.empty(m)
     err = np.empty(m)
@@ -451,10 +452,17 @@ def integrate(fpar, ipar, s, x, modes, t_end, cur, b):
                 # The common case inline (inside the mode at both ends, not dipping out of it in between: the
                 # first test of _locate_event): a call taking arrays per contact costs more than the test.
                 mode = modes[c]
-                if (F.event_value(c, mode, x, fpar, ipar) > 0.0 and F.event_value(c, mode, xnew, fpar, ipar) >= 0.0
-                        and not (F.event_rate(c, mode, x, k0, fpar, ipar) < 0.0
-                                 and F.event_rate(c, mode, xnew, k6, fpar, ipar) > 0.0)):
-                    continue
+                if F.event_value(c, mode, x, fpar, ipar) > 0.0 and F.event_value(c, mode, xnew, fpar, ipar) >= 0.0:
+                    if not (F.event_rate(c, mode, x, k0, fpar, ipar) < 0.0
+                            and F.event_rate(c, mode, xnew, k6, fpar, ipar) > 0.0):
+                        continue
+                    if mode != 0:
+                        # A slipping node whose speed dips inside the step: if the dense output's enclosure
+                        # keeps g = mode * omega above zero, the dip cannot reach the surface (what
+                        # _locate_event would conclude after locating the dip with field evaluations).
+                        lo, hi = dense_bounds(x, h_try, k, F.omega_index(ipar[ipar[IP_CONTACT_NODE] + c], n_nodes))
+                        if (lo if mode > 0 else -hi) > 0.0:
+                            continue
                 th, fl = _locate_event(c, x, xnew, h_try, k, m, modes, fpar, ipar, s, xd, fd)
                 if th >= 0.0 and (th < theta_end or event_contact < 0):
                     theta_end = th

@@ -341,3 +341,24 @@ def test_tangential_stick_exit_is_reported_and_integrated_through(nes):
     flow = flow_with_monodromy(m, 2.0, x0, 0.5)
     assert list(flow.tangential_t) == [0.0] and list(flow.no_saltation_t) == [0.0]
     assert flow.stats["tangential_events"] == 1
+
+
+def test_dense_bounds_enclose_the_continuous_extension():
+    """The Bernstein coefficients of the dense output's quartic enclose it on the whole step: the kernel skips
+    a slipping node's dip on that guarantee."""
+    import numpy as np
+
+    from drillnes.solvers.dopri5 import dense, dense_bounds
+
+    rng = np.random.default_rng(7)
+    theta = np.linspace(0.0, 1.0, 401)
+    out = np.empty(3)
+    for _ in range(200):
+        x, k, h = rng.normal(size=3), rng.normal(size=(7, 3)) * rng.uniform(0.1, 10), rng.uniform(1e-3, 1.0)
+        values = np.empty((theta.size, 3))
+        for j, th in enumerate(theta):
+            dense(x, h, k, th, 3, out)
+            values[j] = out
+        for i in range(3):
+            lo, hi = dense_bounds(x, h, k, i)
+            assert lo <= values[:, i].min() + 1e-12 and values[:, i].max() <= hi + 1e-12

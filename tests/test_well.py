@@ -229,3 +229,33 @@ def test_set3_scaled_to_the_rig_itself_is_set3():
     b = scaled_set3(2 * DrillString().J_tot, 2.0, 1.0)  # twice the inertia, twice as slow
     assert b["J"] == pytest.approx(2 * s3.J_add) and b["c"] == pytest.approx(s3.c_a)
     assert b["k_nl"] == pytest.approx(s3.k_nl / 2)
+
+
+def test_an_absorber_added_at_rest_changes_nothing_until_the_string_moves_it():
+    """The basin check starts a design from the bare string's states with each absorber untwisted and turning
+    with its node: there it exerts no torque, so the nodes' and the drive's rates equal the bare string's, and
+    the absorber's own relative rate is zero."""
+    from drillnes.design import with_absorbers_at_rest
+    from drillnes.physics import field
+    from drillnes.physics.well import WellAbsorber
+
+    bare_well = wellb(element_length=250.0, static_speed=1.5)
+    bare = bare_well.chain()
+    design = replace(bare_well, absorbers=(WellAbsorber(md=1200.0, J=8.0, k_nl=50.0, c=20.0),
+                                           WellAbsorber(md=2500.0, J=4.0, k_nl=10.0, c=5.0))).chain()
+    x_bare = simulate(bare, None, 7.0).y[:, -1]
+    x = with_absorbers_at_rest(bare, design, x_bare)
+    rates = []
+    for chain, state in ((bare, x_bare), (design, x)):
+        fpar, ipar = chain.packed()
+        modes = np.zeros(len(chain.contact_nodes), dtype=np.int64)
+        field.initial_modes(state, fpar, ipar, modes)
+        out = np.empty(chain.n_states)
+        field.chain_rhs(state, modes, fpar, ipar, out)
+        rates.append(out)
+    n = bare.n_nodes
+    np.testing.assert_array_equal(rates[1][: 2 * n - 1], rates[0][: 2 * n - 1])
+    np.testing.assert_array_equal(rates[1][2 * n + 3:], rates[0][2 * n - 1:])
+    for j, a in enumerate(design.absorbers):
+        ia = 2 * n - 1 + 2 * j
+        assert x[ia] == 0.0 and rates[1][ia] == 0.0 and x[ia + 1] == x_bare[bare.omega_index(a.node)]

@@ -1150,8 +1150,8 @@ def _optimize_well(well, budget, seed, storage, n_absorbers, n_set_points, t_end
     if as_json:
         _print_json({k: v for k, v in res.items() if k != "designs"})
         return
-    rpm = 60 / (2 * math.pi) if well.drive.kind == "pi" else 1.0
-    unit = "rpm" if well.drive.kind == "pi" else well.drive.parameter
+    rpm = 60 / (2 * math.pi) if well.drive.speed_loop else 1.0
+    unit = "rpm" if well.drive.speed_loop else well.drive.parameter
     lo, hi = res["set_points"][0], res["set_points"][-1]
     typer.echo(f"set points without stick-slip in [{rpm * lo:.4g}, {rpm * hi:.4g}] {unit}:")
     typer.echo(f"  no absorber:              {rpm * res['no_absorber']['range']:.4g} {unit}")
@@ -1162,8 +1162,10 @@ def _optimize_well(well, budget, seed, storage, n_absorbers, n_set_points, t_end
                    + ", ".join(f"{k}={v:.4g}" for k, v in best["params"].items())
                    + f" (at {', '.join(f'{d:.0f} m' for d in best['depths_md'])} MD)")
         if "basin_check" in best:
-            typer.echo(f"  basin check at {rpm * best['basin_check']['set_point']:.4g} {unit}: "
-                       f"{best['basin_check']['fractions']}")
+            check = best["basin_check"]
+            typer.echo(f"  basin check at {rpm * check['set_point']:.4g} {unit}: "
+                       f"{sum(check['stick_free'])} of {len(check['stick_free'])} starts from "
+                       f"{check['starts']} end without stick-slip")
 
 
 def _optimize_chain(m, search, budget, max_mass_ratio, seed, storage, sampler, verify_best, execution, plot, out,

@@ -538,6 +538,42 @@ def stick_free_range(chain: Chain, set_points, t_end: float = 120.0, tail: float
             "range": float(np.sum(np.diff(edges)[free])), "t_end": t_end, "tail": tail}
 
 
+def with_absorbers_at_rest(bare: Chain, design: Chain, x_bare: np.ndarray) -> np.ndarray:
+    """A state of ``design`` (``bare`` with absorbers added) made from a state of ``bare``: each absorber
+    untwisted and turning with its node, the nodes and the drive as in ``x_bare``."""
+    if design.n_nodes != bare.n_nodes or bare.absorbers:
+        raise ParameterError("the design must be the bare chain with absorbers added")
+    n = bare.n_nodes
+    x_bare = np.asarray(x_bare, dtype=float)
+    absorbers = [v for a in design.absorbers for v in (0.0, x_bare[bare.omega_index(a.node % n)])]
+    return np.concatenate([x_bare[: 2 * n - 1], absorbers, x_bare[2 * n - 1:]])
+
+
+def well_basin_check(bare: Chain, design: Chain, set_point: float, n_phases: int = 6, t_end: float = 120.0,
+                     tail: float = 40.0, workers: int | None = None, scheduler: str | None = None) -> dict:
+    """Does a design's steady rotation at ``set_point`` attract more than the start from rest? The design
+    (``bare`` with absorbers) is started from ``n_phases`` states of the bare string's own run at that set point,
+    spread over its last ``tail`` seconds (phases of its stick-slip cycle when it has one), each absorber
+    untwisted and turning with its node, and run ``t_end`` s on. ``fraction`` is the share of them that rotate
+    without stick-slip over the last ``tail`` seconds (the criterion of :func:`stick_free_range`)."""
+    from .batch import BatchSettings, run_batch
+    from .integrate import simulate
+    from .steady import string_summary
+
+    run = simulate(bare, set_point, t_end)
+    bare_sticks = (string_summary(run, t_end - tail)["stick_fraction"][-1] or 0.0) > 0.0
+    times = t_end - tail + tail * np.arange(n_phases) / n_phases
+    starts = np.array([with_absorbers_at_rest(bare, design, run.y[:, np.searchsorted(run.t, t)]) for t in times])
+    summary = run_batch(design, np.full(n_phases, float(set_point)), starts,
+                        BatchSettings(t_end=t_end, tail=tail, chunk_size=1),
+                        description="basin check: from the bare string's states", workers=workers,
+                        scheduler=scheduler)
+    free = (summary["stick_fraction"] == 0.0) & (summary["wl_min"] > 0.0)
+    return {"set_point": float(set_point), "starts": "the bare string's stick-slip cycle" if bare_sticks
+            else "the bare string's steady rotation", "start_times": times.tolist(),
+            "stick_free": free.tolist(), "fraction": float(np.mean(free)), "t_end": t_end, "tail": tail}
+
+
 def scaled_set3(bha_inertia: float, period_ratio: float, md: float) -> dict:
     """The paper's NES set 3 scaled to a well: its inertia the same share of the BHA's inertia as of the rig's
     (J_add / (J_u + J_l) = 5 %), time stretched by ``period_ratio`` (the well's stick-slip period over the rig's
@@ -647,14 +683,13 @@ def well_design_study(well, n_absorbers: int = 1, n_set_points: int = 12, budget
     best = res["best"]
     if best is not None:
         best["depths_md"] = [chain.node_md[int(best["params"][f"absorber[{j}].node"])] for j in range(len(start))]
-        free = [u for u, f in zip(set_points, best["stick_free"]) if f]
+        # The basin check where the design gains most: its lowest stick-free set point the bare string
+        # does not turn at without stick-slip (or its lowest stick-free one).
+        gained = [u for u, f, b in zip(set_points, best["stick_free"], r_bare["stick_free"]) if f and not b]
+        free = gained or [u for u, f in zip(set_points, best["stick_free"]) if f]
         if verify and free:
-            from .batch import basin_grid
-
-            ds = basin_grid(chain_design(chain, best["params"]), float(free[0]), (3, 3),
-                            wl_range=(0.0, 2 * float(free[0])), alpha_range=(-0.05, 0.0), **execution)
-            best["basin_check"] = {"set_point": float(free[0]), "fractions": {
-                k: v["fraction"] for k, v in json.loads(ds.attrs["fractions"]).items()}}
+            best["basin_check"] = well_basin_check(bare.chain(), chain_design(chain, best["params"]),
+                                                   float(free[0]), t_end=t_end, tail=tail, **execution)
     res.update({"no_absorber": r_bare, "scaled_set3": {**r_set3, "absorber": asdict(set3)},
                 "stick_slip_period": period, "period_ratio_to_rig": ratio, "bha_inertia": well.bha_inertia()})
     return res

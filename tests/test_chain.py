@@ -148,6 +148,8 @@ DRIVES = {
     "torque": Drive("torque", torque=1.3),
     "pi": Drive("pi", omega_ref=5.0, k_p=0.8, k_i=0.3),
     "pi_lag": Drive("pi", omega_ref=5.0, k_p=0.8, k_i=0.3, tau_ref=2.0),
+    "impedance": Drive("impedance", omega_ref=5.0, k_p=0.8, k_i=0.3, impedance=0.25, tau_hp=3.0),
+    "impedance_lag": Drive("impedance", omega_ref=5.0, k_p=0.8, k_i=0.3, tau_ref=2.0, impedance=0.25, tau_hp=3.0),
 }
 
 
@@ -177,8 +179,13 @@ def energy_terms(chain, x, modes, f):
     elif dr.kind == "torque":
         torque = dr.torque
     else:
-        ref = x[chain.n_states - 1] if dr.tau_ref > 0 else dr.omega_ref
-        torque = dr.k_p * (ref - w[0]) + dr.k_i * x[2 * n - 1 + 2 * len(chain.absorbers)]
+        z = 2 * n - 1 + 2 * len(chain.absorbers)
+        error = (x[z + 1] if dr.tau_ref > 0 else dr.omega_ref) - w[0]
+        if dr.kind == "impedance":   # the reference less the string torque's fluctuation at the top over Z
+            top = chain.springs[0]
+            string_torque = -(top.k * x[0] + top.c * (w[1] - w[0]))
+            error -= (string_torque - x[chain.n_states - 1]) / dr.impedance
+        torque = dr.k_p * error + dr.k_i * x[z]
     return rate, torque * w[0] - dissipation, abs(torque * w[0]) + abs(dissipation)
 
 
@@ -300,6 +307,10 @@ def test_invalid_model_files_are_refused(case):
     lambda: Drive("pi", omega_ref=1.0, k_p=1.0),
     lambda: Drive("voltage", k_m=1.0, torque=2.0),
     lambda: Drive("pi", omega_ref=1.0, k_p=1.0, k_i=1.0, tau_ref=-1.0),
+    lambda: Drive("impedance", omega_ref=1.0, k_p=1.0, k_i=1.0, tau_hp=1.0),
+    lambda: Drive("impedance", omega_ref=1.0, k_p=1.0, k_i=1.0, impedance=0.0, tau_hp=1.0),
+    lambda: Drive("pi", omega_ref=1.0, k_p=1.0, k_i=1.0, impedance=1.0),
+    lambda: Chain((Node(1.0),), (), Drive("impedance", omega_ref=1.0, k_p=1.0, k_i=1.0, impedance=1.0, tau_hp=1.0)),
     lambda: Chain((Node(1.0), Node(1.0)), (), Drive("torque", torque=1.0)),
 ])
 def test_invalid_parts_are_refused(make):

@@ -89,7 +89,7 @@ def slipping_equilibrium_speed(model: System, u_c: float) -> float | None:
     if u <= stuck_voltage(model):
         return None
     chain = as_chain(model)
-    if chain.drive.kind == "pi" and chain.drive.k_i > 0:
+    if chain.drive.speed_loop and chain.drive.k_i > 0:
         return float(u_c)
     hi = 1.0
     while voltage_of_speed(model, hi) < u:

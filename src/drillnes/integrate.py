@@ -104,7 +104,10 @@ def quadrature_names(model: System) -> tuple[str, ...]:
 
 
 def state_units(name: str) -> str:
-    """Unit of a state of that name: twists and angles rad, speeds rad/s, the PI integral rad."""
+    """Unit of a state of that name: twists and angles rad, speeds rad/s, the loop's integral rad, the
+    impedance loop's torque mean N m."""
+    if name == "torque_mean":
+        return "N m"
     return "rad/s" if name.startswith("omega") or name == "pi_reference" else "rad"
 
 
@@ -278,7 +281,7 @@ def default_section_level(model: System, u_c: float | None) -> float:
     if u_c is not None:
         chain = chain.with_drive_parameter(u_c)
     dr = chain.drive
-    if dr.kind != "pi":
+    if not dr.speed_loop:
         torque = dr.k_m * dr.u if dr.kind == "voltage" else dr.torque
         if abs(torque) <= sum(nd.contact.T_s for nd in chain.nodes if nd.contact is not None):
             return 0.1

@@ -91,11 +91,13 @@ def equilibrium_state(chain: Chain, w: float) -> np.ndarray:
     for j in range(len(chain.absorbers)):
         x[2 * n + 2 * j] = w
     dr = chain.drive
-    if dr.kind == "pi":
+    if dr.speed_loop:
         z = 2 * n - 1 + 2 * len(chain.absorbers)
         x[z] = below[0] / dr.k_i if dr.k_i > 0 else 0.0
         if dr.tau_ref > 0:
             x[z + 1] = float(parameter_of_speed(chain, w))
+        if dr.kind == "impedance":   # the torque mean is the steady string torque at the top
+            x[z + dr.n_states - 1] = below[1] if n > 1 else 0.0
     return x
 
 
@@ -103,7 +105,7 @@ def all_slip_speeds(chain: Chain, w_max: float = 1e3) -> list[float]:
     """Every speed 0 < w <= w_max of an all-slip equilibrium at the chain's drive parameter, ascending."""
     dr = chain.drive
     target = float(getattr(dr, dr.parameter))
-    if dr.kind == "pi" and dr.k_i > 0:
+    if dr.speed_loop and dr.k_i > 0:
         return [target] if 0 < target <= w_max else []
     return list(_speeds(chain, target, float(w_max)))
 

@@ -12,7 +12,8 @@ State layout (defined here, once, for every chain)
     alpha_a[j], omega_a[j]         per absorber j: angle relative to its node, and     index 2N - 1 + 2j,
                                    its absolute speed                                  2N + 2j
     drive states                   pi: pi_integral (z), then pi_reference (r) if       index 2N - 1 + 2 Na ...
-                                   tau_ref > 0
+                                   tau_ref > 0; impedance: the same, then
+                                   torque_mean (m)
 
 For the paper's rig (2 nodes, one NES on node 1) this is exactly drillnes.model's
 ``(alpha, omega_u, omega_l, alpha_a, omega_a)``.
@@ -21,6 +22,7 @@ Model file (TOML)::
 
     [drive]
     kind = "voltage"          # voltage: k_m, u.  pi: omega_ref, k_p, k_i, tau_ref.  torque: torque
+                              # impedance: as pi, and impedance, tau_hp
     k_m = 4.3228
     range = [0.0, 4.2]        # optional: the drive parameter's span for studies (criteria, design)
     [[node]]
@@ -57,10 +59,11 @@ CT_T_S, CT_T_C, CT_OMEGA_S, CT_DELTA, CT_B = range(5)          # columns of cont
 N_CT_PAR = 5
 AB_J, AB_K_LIN, AB_K_NL, AB_C = range(4)                       # columns of absorber_par
 N_AB_PAR = 4
-DRIVE_VOLTAGE, DRIVE_TORQUE, DRIVE_PI = 0, 1, 2
-DRIVE_CODES = {"voltage": DRIVE_VOLTAGE, "torque": DRIVE_TORQUE, "pi": DRIVE_PI}
-DR_K_M, DR_U, DR_TORQUE, DR_OMEGA_REF, DR_K_P, DR_K_I, DR_TAU_REF = range(7)   # entries of drive_par
-N_DRIVE_PAR = 7
+DRIVE_VOLTAGE, DRIVE_TORQUE, DRIVE_PI, DRIVE_IMPEDANCE = 0, 1, 2, 3
+DRIVE_CODES = {"voltage": DRIVE_VOLTAGE, "torque": DRIVE_TORQUE, "pi": DRIVE_PI, "impedance": DRIVE_IMPEDANCE}
+(DR_K_M, DR_U, DR_TORQUE, DR_OMEGA_REF, DR_K_P, DR_K_I, DR_TAU_REF, DR_IMPEDANCE,
+ DR_TAU_HP) = range(9)                                          # entries of drive_par
+N_DRIVE_PAR = 9
 
 # Packed form (Chain.packed), what the kernels of drillnes.physics.field take: the tables of ChainArrays laid
 # end to end in ONE float64 array ``fpar`` and ONE int64 array ``ipar``. Passing two arrays between compiled
@@ -141,6 +144,9 @@ class Chain:
             raise ParameterError(f"a chain of {n} node(s) needs {n - 1} spring(s), got {len(self.springs)}")
         if not isinstance(self.drive, Drive):
             raise ParameterError("chain.drive must be a Drive")
+        if self.drive.kind == "impedance" and n < 2:
+            raise ParameterError("an impedance drive feeds back the first spring's torque: the chain needs "
+                                 "at least two nodes")
         resolved = []
         for j, a in enumerate(self.absorbers):
             if not -n <= a.node < n:
@@ -347,7 +353,8 @@ class Chain:
         dr = self.drive
         drive_par = np.zeros(N_DRIVE_PAR)
         for name, idx in (("k_m", DR_K_M), ("u", DR_U), ("torque", DR_TORQUE), ("omega_ref", DR_OMEGA_REF),
-                          ("k_p", DR_K_P), ("k_i", DR_K_I), ("tau_ref", DR_TAU_REF)):
+                          ("k_p", DR_K_P), ("k_i", DR_K_I), ("tau_ref", DR_TAU_REF),
+                          ("impedance", DR_IMPEDANCE), ("tau_hp", DR_TAU_HP)):
             v = getattr(dr, name)
             drive_par[idx] = 0.0 if v is None else v
         return ChainArrays(

@@ -21,7 +21,8 @@ import numpy as np
 from numba import njit
 
 from .chain import (AB_C, AB_J, AB_K_LIN, AB_K_NL, CT_B, CT_DELTA, CT_OMEGA_S, CT_T_C, CT_T_S, DR_K_I, DR_K_M,
-                    DR_K_P, DR_OMEGA_REF, DR_TAU_REF, DR_TORQUE, DR_U, DRIVE_PI, DRIVE_TORQUE, DRIVE_VOLTAGE,
+                    DR_IMPEDANCE, DR_K_P, DR_OMEGA_REF, DR_TAU_HP, DR_TAU_REF, DR_TORQUE, DR_U, DRIVE_IMPEDANCE, DRIVE_PI,
+                    DRIVE_TORQUE, DRIVE_VOLTAGE,
                     IP_ABSORBER_NODE, IP_ABSORBER_PAR, IP_CONTACT_LAW, IP_CONTACT_NODE, IP_CONTACT_PAR,
                     IP_DRIVE_KIND, IP_DRIVE_PAR, IP_N_ABSORBERS, IP_N_CONTACTS, IP_N_NODES, IP_NODE_CONTACT,
                     IP_NODE_D, IP_NODE_J, IP_SPRING_C, IP_SPRING_K, LAW_STRIBECK, N_AB_PAR, N_CT_PAR)
@@ -47,15 +48,28 @@ def absorber_index(j, n):
 
 @njit(cache=True)
 def drive_index(n, na):
-    """Index of the first drive state (the PI integrator z; the lagged reference r follows it)."""
+    """Index of the first drive state (the loop's integrator z; the lagged reference r follows it, then the
+    impedance loop's torque mean m)."""
     return 2 * n - 1 + 2 * na
+
+
+@njit(cache=True, inline="always")
+def speed_loop(ipar):
+    """Whether the drive is a speed loop (pi, impedance), with the integrator state z."""
+    return ipar[IP_DRIVE_KIND] == DRIVE_PI or ipar[IP_DRIVE_KIND] == DRIVE_IMPEDANCE
+
+
+@njit(cache=True, inline="always")
+def has_lag(fpar, ipar):
+    """Whether the speed loop's reference is a lagged state r (tau_ref > 0)."""
+    return fpar[ipar[IP_DRIVE_PAR] + DR_TAU_REF] > 0.0
 
 
 @njit(cache=True)
 def n_drive_states(fpar, ipar):
-    if ipar[IP_DRIVE_KIND] == DRIVE_PI:
-        return 2 if fpar[ipar[IP_DRIVE_PAR] + DR_TAU_REF] > 0.0 else 1
-    return 0
+    if not speed_loop(ipar):
+        return 0
+    return 1 + (1 if has_lag(fpar, ipar) else 0) + (1 if ipar[IP_DRIVE_KIND] == DRIVE_IMPEDANCE else 0)
 
 
 @njit(cache=True)
@@ -69,7 +83,7 @@ def n_states(fpar, ipar):
 # Reference counts: every array passed to a compiled function is incref'd / decref'd (atomic, ~5 ns each) unless
 # LLVM's refcount pruning removes the pair, which it does not around a call inside a loop whose body holds other
 # refcount operations. So the kernels that take (x, fpar, ipar) are inlined (inline="always"), and inside their
-# loops they call only helpers of scalars (spring_torque, absorber_law, pi_torque, friction_law) or an inlined
+# loops they call only helpers of scalars (spring_torque, absorber_law, friction_law) or an inlined
 # kernel without such calls in a loop (applied_torque, slip_friction). Keep it so, and measure with
 # benchmarks/bench_chain_field.py after removing its cache (numba does not recompile a cached caller when
 # field.py changes).
@@ -85,25 +99,75 @@ def absorber_law(k_lin, k_nl, c, a, rel_speed):
     return k_lin * a + k_nl * a * a * a + c * rel_speed
 
 
-@njit(cache=True)
-def pi_torque(k_p, k_i, ref, w0, z):
-    """Torque of the PI drive: k_p (r - omega_0) + k_i z [N m]."""
-    return k_p * (ref - w0) + k_i * z
+@njit(cache=True, inline="always")
+def top_string_torque(x, fpar, ipar):
+    """The torque the string's first spring puts on the top, tau_s = -(k_0 alpha[1] + c_0 (omega_1 - omega_0))
+    [N m]: what a torque sub under the top drive measures (positive while the drive winds the string up)."""
+    n = ipar[IP_N_NODES]
+    return -spring_torque(fpar[ipar[IP_SPRING_K]], fpar[ipar[IP_SPRING_C]], x[0],
+                          x[omega_index(1, n)] - x[omega_index(0, n)])
+
+
+@njit(cache=True, inline="always")
+def speed_error(x, fpar, ipar):
+    """The speed loop's error e [rad/s]: r - omega_0 (pi); r - (tau_s - m) / Z - omega_0 (impedance)."""
+    d = ipar[IP_DRIVE_PAR]
+    n = ipar[IP_N_NODES]
+    idr = drive_index(n, ipar[IP_N_ABSORBERS])
+    lag = has_lag(fpar, ipar)
+    e = (x[idr + 1] if lag else fpar[d + DR_OMEGA_REF]) - x[omega_index(0, n)]   # the lagged or the set reference
+    if ipar[IP_DRIVE_KIND] == DRIVE_IMPEDANCE:
+        e -= (top_string_torque(x, fpar, ipar) - x[idr + (2 if lag else 1)]) / fpar[d + DR_IMPEDANCE]
+    return e
+
+
+@njit(cache=True, inline="always")
+def add_speed_error_gradient(x, fpar, ipar, scale, g):
+    """g += scale * d speed_error / dx (speed_error is affine in x)."""
+    d = ipar[IP_DRIVE_PAR]
+    n = ipar[IP_N_NODES]
+    idr = drive_index(n, ipar[IP_N_ABSORBERS])
+    lag = has_lag(fpar, ipar)
+    w0 = omega_index(0, n)
+    g[w0] -= scale
+    if lag:
+        g[idr + 1] += scale
+    if ipar[IP_DRIVE_KIND] == DRIVE_IMPEDANCE:
+        s = scale / fpar[d + DR_IMPEDANCE]
+        k0 = fpar[ipar[IP_SPRING_K]]
+        c0 = fpar[ipar[IP_SPRING_C]]
+        g[0] += s * k0
+        g[omega_index(1, n)] += s * c0
+        g[w0] -= s * c0
+        g[idr + (2 if lag else 1)] += s
+
+
+@njit(cache=True, inline="always")
+def speed_error_rate(v, fpar, ipar):
+    """d speed_error / dt along v = dx/dt."""
+    d = ipar[IP_DRIVE_PAR]
+    n = ipar[IP_N_NODES]
+    idr = drive_index(n, ipar[IP_N_ABSORBERS])
+    lag = has_lag(fpar, ipar)
+    w0 = omega_index(0, n)
+    r = -v[w0] + (v[idr + 1] if lag else 0.0)
+    if ipar[IP_DRIVE_KIND] == DRIVE_IMPEDANCE:
+        r += (fpar[ipar[IP_SPRING_K]] * v[0] + fpar[ipar[IP_SPRING_C]] * (v[omega_index(1, n)] - v[w0])
+              + v[idr + (2 if lag else 1)]) / fpar[d + DR_IMPEDANCE]
+    return r
 
 
 @njit(cache=True, inline="always")
 def drive_torque(x, fpar, ipar):
-    """Torque of the drive on node 0 [N m]."""
+    """Torque of the drive on node 0 [N m]: k_m u, the set torque, or k_p e + k_i z (speed loops)."""
     kind = ipar[IP_DRIVE_KIND]
     d = ipar[IP_DRIVE_PAR]
     if kind == DRIVE_VOLTAGE:
         return fpar[d + DR_K_M] * fpar[d + DR_U]
     if kind == DRIVE_TORQUE:
         return fpar[d + DR_TORQUE]
-    n = ipar[IP_N_NODES]
-    idr = drive_index(n, ipar[IP_N_ABSORBERS])
-    ref = x[idr + 1] if fpar[d + DR_TAU_REF] > 0.0 else fpar[d + DR_OMEGA_REF]   # the lagged or the set reference
-    return pi_torque(fpar[d + DR_K_P], fpar[d + DR_K_I], ref, x[omega_index(0, n)], x[idr])
+    idr = drive_index(ipar[IP_N_NODES], ipar[IP_N_ABSORBERS])
+    return fpar[d + DR_K_P] * speed_error(x, fpar, ipar) + fpar[d + DR_K_I] * x[idr]
 
 
 @njit(cache=True)
@@ -152,13 +216,10 @@ def applied_torque_gradient(i, x, fpar, ipar, g):
     sc = ipar[IP_SPRING_C]
     iw = omega_index(i, n)
     g[iw] -= fpar[ipar[IP_NODE_D] + i]
-    if i == 0 and ipar[IP_DRIVE_KIND] == DRIVE_PI:
+    if i == 0 and speed_loop(ipar):
         d = ipar[IP_DRIVE_PAR]
-        idr = drive_index(n, na)
-        g[iw] -= fpar[d + DR_K_P]
-        g[idr] += fpar[d + DR_K_I]
-        if fpar[d + DR_TAU_REF] > 0.0:
-            g[idr + 1] += fpar[d + DR_K_P]
+        add_speed_error_gradient(x, fpar, ipar, fpar[d + DR_K_P], g)
+        g[drive_index(n, na)] += fpar[d + DR_K_I]
     if i > 0:
         g[i - 1] -= fpar[sk + i - 1]
         g[iw] -= fpar[sc + i - 1]
@@ -248,12 +309,9 @@ def applied_torque_rate(i, x, v, fpar, ipar):
     sc = ipar[IP_SPRING_C]
     iw = omega_index(i, n)
     r = -fpar[ipar[IP_NODE_D] + i] * v[iw]
-    if i == 0 and ipar[IP_DRIVE_KIND] == DRIVE_PI:
+    if i == 0 and speed_loop(ipar):
         d = ipar[IP_DRIVE_PAR]
-        idr = drive_index(n, ipar[IP_N_ABSORBERS])
-        r += -fpar[d + DR_K_P] * v[iw] + fpar[d + DR_K_I] * v[idr]
-        if fpar[d + DR_TAU_REF] > 0.0:
-            r += fpar[d + DR_K_P] * v[idr + 1]
+        r += fpar[d + DR_K_P] * speed_error_rate(v, fpar, ipar) + fpar[d + DR_K_I] * v[drive_index(n, ipar[IP_N_ABSORBERS])]
     if i > 0:
         r -= spring_torque(fpar[sk + i - 1], fpar[sc + i - 1], v[i - 1], v[iw] - v[omega_index(i - 1, n)])
     if i < n - 1:
@@ -319,14 +377,16 @@ def chain_field(x, modes, fpar, ipar, switch, eta, push, out):
         rel = x[ia + 1] - x[omega_index(ipar[an + j], n)]
         out[ia] = rel
         out[ia + 1] = -absorber_law(fpar[q + AB_K_LIN], fpar[q + AB_K_NL], fpar[q + AB_C], x[ia], rel) / fpar[q + AB_J]
-    if ipar[IP_DRIVE_KIND] == DRIVE_PI:   # z' = r - omega_0; with a lag, r' = (omega_ref - r) / tau_ref
+    if speed_loop(ipar):   # z' = e; with a lag, r' = (omega_ref - r) / tau_ref; impedance: m' = (tau_s - m) / tau_hp
         d = ipar[IP_DRIVE_PAR]
         idr = drive_index(n, na)
-        tau_ref = fpar[d + DR_TAU_REF]
-        ref = x[idr + 1] if tau_ref > 0.0 else fpar[d + DR_OMEGA_REF]
-        out[idr] = ref - x[omega_index(0, n)]
-        if tau_ref > 0.0:
-            out[idr + 1] = (fpar[d + DR_OMEGA_REF] - ref) / tau_ref
+        out[idr] = speed_error(x, fpar, ipar)
+        lag = has_lag(fpar, ipar)
+        if lag:
+            out[idr + 1] = (fpar[d + DR_OMEGA_REF] - x[idr + 1]) / fpar[d + DR_TAU_REF]
+        if ipar[IP_DRIVE_KIND] == DRIVE_IMPEDANCE:
+            im = idr + (2 if lag else 1)
+            out[im] = (top_string_torque(x, fpar, ipar) - x[im]) / fpar[d + DR_TAU_HP]
 
 
 @njit(cache=True)
@@ -429,13 +489,20 @@ def chain_jacobian(x, modes, fpar, ipar, a):
         a[ia + 1, ia] = -(fpar[q + AB_K_LIN] + 3.0 * fpar[q + AB_K_NL] * x[ia] * x[ia]) / ja
         a[ia + 1, ia + 1] = -fpar[q + AB_C] / ja
         a[ia + 1, iw] = fpar[q + AB_C] / ja
-    if ipar[IP_DRIVE_KIND] == DRIVE_PI:
+    if speed_loop(ipar):
         d = ipar[IP_DRIVE_PAR]
         idr = drive_index(n, na)
-        a[idr, omega_index(0, n)] = -1.0
-        if fpar[d + DR_TAU_REF] > 0.0:
-            a[idr, idr + 1] = 1.0
+        add_speed_error_gradient(x, fpar, ipar, 1.0, a[idr])
+        lag = has_lag(fpar, ipar)
+        if lag:
             a[idr + 1, idr + 1] = -1.0 / fpar[d + DR_TAU_REF]
+        if ipar[IP_DRIVE_KIND] == DRIVE_IMPEDANCE:
+            im = idr + (2 if lag else 1)
+            inv = 1.0 / fpar[d + DR_TAU_HP]
+            a[im, 0] = -fpar[ipar[IP_SPRING_K]] * inv
+            a[im, omega_index(1, n)] = -fpar[ipar[IP_SPRING_C]] * inv
+            a[im, omega_index(0, n)] = fpar[ipar[IP_SPRING_C]] * inv
+            a[im, im] = -inv
 
 
 # -- events -----------------------------------------------------------------------------------------------------

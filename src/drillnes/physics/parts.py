@@ -19,7 +19,7 @@ from dataclasses import dataclass, fields
 from ..model import ParameterError
 
 LAWS = ("stribeck", "coulomb")
-DRIVE_KINDS = ("voltage", "torque", "pi")
+DRIVE_KINDS = ("voltage", "torque", "pi", "impedance")
 
 
 def _number(where: str, name: str, value, *, positive: bool = False, nonneg: bool = False) -> float:
@@ -129,13 +129,16 @@ class Absorber:
 
 #: The drive parameter of each kind: the scalar a run is made at (``simulate(chain, value)``), the axis of
 #: equilibrium curves, Hopf points and default continuation.
-DRIVE_PARAMETER = {"voltage": "u", "torque": "torque", "pi": "omega_ref"}
+DRIVE_PARAMETER = {"voltage": "u", "torque": "torque", "pi": "omega_ref", "impedance": "omega_ref"}
 #: Parameters of each drive kind; those with a default may be left out.
 DRIVE_PARAMS = {
     "voltage": {"k_m": None, "u": 0.0},
     "torque": {"torque": None},
     "pi": {"omega_ref": None, "k_p": None, "k_i": None, "tau_ref": 0.0},
+    "impedance": {"omega_ref": None, "k_p": None, "k_i": None, "tau_ref": 0.0, "impedance": None, "tau_hp": None},
 }
+#: The drive kinds that control the top's speed (a speed loop with an integrator state).
+SPEED_LOOPS = ("pi", "impedance")
 
 
 @dataclass(frozen=True)
@@ -144,8 +147,16 @@ class Drive:
 
     * ``voltage``: torque k_m u (the paper's motor, u the input voltage).
     * ``torque``: a constant torque.
-    * ``pi``: torque k_p (r - omega_0) + k_i z with z' = r - omega_0 (a state); r = omega_ref when
-      ``tau_ref`` = 0, else a second state r' = (omega_ref - r) / tau_ref that ramps the reference in.
+    * ``pi``: torque k_p e + k_i z with the speed error e = r - omega_0 and z' = e (a state); r = omega_ref
+      when ``tau_ref`` = 0, else a second state r' = (omega_ref - r) / tau_ref that ramps the reference in.
+    * ``impedance``: the same speed loop, its reference lowered by the string's torque at the top over an
+      impedance Z (``impedance``, N m s/rad): e = r - (tau_s - m) / Z - omega_0, tau_s = -(k_0 alpha[1] +
+      c_0 (omega_1 - omega_0)) the torque the first spring puts on the top, m' = (tau_s - m) / tau_hp a state
+      (the torque's low-passed mean, so the loop feeds back its fluctuation only and the top still turns at
+      r on average). With stiff gains the top moves as omega_0 = r - (tau_s - m) / Z: to a wave running up the
+      string it is a damper of impedance Z, which absorbs the wave when Z is the string's characteristic
+      impedance J sqrt(G rho) (sqrt(k_0 J_1) for a lumped chain). This is the principle of the soft-torque
+      and Z-torque systems (Kyllingstad & Nessjoen, SPE 119660, 2009; Dwars, SPE 173037, 2015).
 
     Parameters not used by the kind must be left as None. ``range`` (lo, hi) is the span of the drive parameter
     that studies of this model cover (bifurcation diagrams, Table 8's criteria, design searches); None when
@@ -159,6 +170,8 @@ class Drive:
     k_p: float | None = None
     k_i: float | None = None
     tau_ref: float | None = None
+    impedance: float | None = None
+    tau_hp: float | None = None
     range: tuple[float, float] | None = None
 
     def __post_init__(self):
@@ -184,7 +197,7 @@ class Drive:
                 if allowed[f.name] is None:
                     raise ParameterError(f"drive.{f.name} is required by a {self.kind} drive")
                 v = allowed[f.name]
-            positive = f.name == "k_m"
+            positive = f.name in ("k_m", "impedance", "tau_hp")
             nonneg = f.name in ("k_p", "k_i", "tau_ref")
             _set(self, f.name, _number("drive", f.name, v, positive=positive, nonneg=nonneg))
 
@@ -194,12 +207,19 @@ class Drive:
         return DRIVE_PARAMETER[self.kind]
 
     @property
+    def speed_loop(self) -> bool:
+        """Whether the drive controls the top's speed (pi, impedance): omega_ref is then its parameter."""
+        return self.kind in SPEED_LOOPS
+
+    @property
     def n_states(self) -> int:
-        """States of the drive itself: the PI integrator, and the lagged reference when tau_ref > 0."""
-        if self.kind != "pi":
-            return 0
-        return 2 if self.tau_ref > 0 else 1
+        """States of the drive itself: the loop's integrator, the lagged reference when tau_ref > 0, and the
+        impedance loop's low-passed string torque."""
+        return len(self.state_names)
 
     @property
     def state_names(self) -> tuple[str, ...]:
-        return ("pi_integral", "pi_reference")[: self.n_states]
+        if not self.speed_loop:
+            return ()
+        names = ("pi_integral", "pi_reference") if self.tau_ref > 0 else ("pi_integral",)
+        return names + (("torque_mean",) if self.kind == "impedance" else ())

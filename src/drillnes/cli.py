@@ -1029,6 +1029,9 @@ def optimize(
     search: Optional[list[str]] = typer.Option(None, "--search", help="with a chain --model: PATH=LOW:HIGH[:log|"
                                                                       ":int], repeated (default: every absorber's "
                                                                       "springs, dashpot, inertia and node)"),
+    absorber: Optional[str] = typer.Option(None, "--absorber", help="the paper's rig: nes, tmd or nltva (linear "
+                                                                    "and cubic springs): search that absorber "
+                                                                    "on the lower disc (issue #13)"),
     n_absorbers: int = typer.Option(1, "--absorbers", help="a well without absorbers: how many NESs to place "
                                                            "(each starts as the paper's set 3, scaled)"),
     n_set_points: int = typer.Option(12, "--set-points", help="a well: set points across its [drive] range"),
@@ -1067,6 +1070,11 @@ def optimize(
         raise CliError(f"--sampler must be tpe or nsga2, got {sampler!r}")
     execution = _execution(workers, scheduler)
     m = None if model is None else _model(None, model, chains=True)
+    if absorber is not None:
+        if m is not None:
+            raise CliError("--absorber searches an absorber on the paper's rig: leave out --model")
+        _optimize_absorber(absorber, budget, max_mass_ratio, seed, verify_best, execution, out, as_json)
+        return
     if m is not None and getattr(m, "node_md", None) is not None:
         from .io import load_well
 
@@ -1132,6 +1140,35 @@ def optimize(
                        f"{best['criterion3']:.2f} % (set 3: {set3.criterion1:.2f} / {set3.criterion2:.2f} / "
                        f"{set3.criterion3:.2f} %)" + (f"; verified by basins: {best['verified']}"
                                                       if "verified" in best else ""))
+
+
+def _optimize_absorber(kind, budget, max_mass_ratio, seed, verify_best, execution, out, as_json) -> None:
+    """optimize --absorber on the paper's rig (compare.absorber_study), printed."""
+    from . import compare, design
+
+    if kind not in compare.ABSORBER_KINDS:
+        raise CliError(f"--absorber must be one of {', '.join(compare.ABSORBER_KINDS)}, got {kind!r}")
+    res = compare.absorber_study(kind, budget, seed, max_mass_ratio, verify_best, **execution)
+    if out is not None:
+        design.save_json(res, out)
+    if as_json:
+        _print_json({k: v for k, v in res.items() if k != "designs"})
+        return
+    a, t8 = res["absorber"], res["table8"]
+    typer.echo(f"best {kind.upper()} of {budget} designs ({100 * res['mass_ratio']:.2f} % of J_u + J_l): "
+               f"k_lin={a['k_lin']:.5g} N m/rad, k_nl={a['k_nl']:.5g} N m/rad^3, c={a['c']:.5g} N m s/rad, "
+               f"J={a['J']:.5g} kg m^2")
+    typer.echo(f"  Table 8 criteria {t8['criterion1']:.2f} / {t8['criterion2']:.2f} / {t8['criterion3']:.2f} %, "
+               f"globally stable over {t8['globally_stable_range']:.4g} V")
+    goal = res["goal"]
+    typer.echo(f"  goal (criterion 1 >= {goal['criterion1']:g} %, criterion 3 = {goal['criterion3']:g} %): "
+               + ("met" if res["goal_met"] else "not met"))
+    if "basin_check" in res:
+        typer.echo("  basin check beyond the last stable cycle: "
+                   + ("ok" if res["basin_check"]["verified"] else "FAILED"))
+    typer.echo("  front of the search (criterion 1, criterion 3):")
+    for d in res["front"]:
+        typer.echo(f"    {d['criterion1']:6.2f} %  {d['criterion3'] or 0.0:6.2f} %")
 
 
 def _optimize_well(well, budget, seed, storage, n_absorbers, n_set_points, t_end, verify_best, execution, out,
@@ -1250,6 +1287,57 @@ def robustness(
             typer.echo(f"{c}: nominal {res['nominal'][c]:.2f} %, mean {r['mean']:.2f} +- {r['std']:.2f} % "
                        f"[{r['min']:.2f}, {r['max']:.2f}]")
         typer.echo("FLAGGED: works only near the nominal friction" if res["flagged"] else "robust to this uncertainty")
+
+
+@app.command("compare-absorbers")
+@_errors
+def compare_absorbers(
+    budget: int = typer.Option(24, "--budget", help="designs searched for each of the optimised NES, TMD and "
+                                                    "NLTVA (0: the tuned starting designs stand in)"),
+    seed: int = typer.Option(0, "--seed"),
+    n_set_points: int = typer.Option(12, "--set-points", help="set points of the stick-fraction sweep"),
+    plot: Optional[Path] = typer.Option(None, "--plot", help="write the stick fraction against the set point of "
+                                                             "every contender"),
+    diagrams: Optional[Path] = typer.Option(None, "--diagrams", help="write one bifurcation diagram per drive law"),
+    out: Optional[Path] = typer.Option(None, "--out", help="write the whole comparison as JSON"),
+    workers: WorkersOption = None,
+    scheduler: SchedulerOption = None,
+    as_json: JsonOption = False,
+):
+    """Passive against active on the paper's rig: NES set 1 and set 3, the optimised NES, TMD and NLTVA, under the
+    open-loop drive, a stiff PI speed loop and an impedance (soft-torque) loop, each scored on one set-point
+    scale (drillnes.compare): criteria 1-3, globally stable range, worst stick fraction, start-up torques."""
+    from . import compare, design
+
+    if budget < 0:
+        raise CliError(f"--budget must be >= 0, got {budget}")
+    if n_set_points < 2:
+        raise CliError(f"--set-points must be >= 2, got {n_set_points}")
+    plot, out = _output_path(plot, "--plot"), _output_path(out, "--out", JSON)
+    diagrams = _output_path(diagrams, "--diagrams", FIGURE)
+    res = compare.compare_absorbers(budget, seed, n_set_points, **_execution(workers, scheduler))
+    figures = res.pop("diagrams")
+    if out is not None:
+        design.save_json(_jsonable(res), out)
+    if plot is not None or diagrams is not None:
+        from . import plots
+
+        if plot is not None:
+            plots.save(plots.stick_fraction_figure(res), plot)
+        if diagrams is not None:
+            plots.save(plots.drive_law_diagrams(figures), diagrams)
+    if as_json:
+        _print_json({"contenders": res["contenders"], "scale": res["scale"], "set_points": res["set_points"], "budget": budget, "seed": seed,
+            "settings": res["settings"]})
+        return
+    typer.echo(f"{'contender':30s} {'mass':>6s} {'crit. 1':>8s} {'crit. 2':>8s} {'crit. 3':>8s} "
+               f"{'stable':>7s} {'stuck':>6s} {'string':>7s} {'drive':>7s} {'power':>7s}")
+    typer.echo(f"{'':30s} {'[%]':>6s} {'[%]':>8s} {'[%]':>8s} {'[%]':>8s} {'[rad/s]':>7s} {'[%]':>6s} "
+               f"{'[N m]':>7s} {'[N m]':>7s} {'[W]':>7s}")
+    for r in res["contenders"]:
+        typer.echo(f"{r['name']:30s} {100 * r['mass_ratio']:6.2f} {r['criterion1']:8.2f} {r['criterion2']:8.2f} "
+                   f"{r['criterion3']:8.2f} {r['stable_range']:7.3f} {100 * r['worst_stick_fraction']:6.1f} "
+                   f"{r['peak_string_torque']:7.3f} {r['peak_drive_torque']:7.3f} {r['peak_drive_power']:7.2f}")
 
 
 @app.command()

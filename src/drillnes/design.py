@@ -353,11 +353,12 @@ def _evaluate_chain_trial(params: dict, context: dict) -> dict:
 def optimize_chain(chain: Chain, search: list[SearchParameter] | None = None, budget: int = 100,
                    max_mass_ratio: float = 0.05, seed: int = 0, storage: str | None = None,
                    batch: int | None = None, workers: int | None = None, scheduler: str | None = None,
-                   progress=None, sampler: str = "tpe") -> dict:
+                   progress=None, sampler: str = "tpe", enqueue_start: bool = False) -> dict:
     """Multi-objective search over named parameters of a chain (``search``; default :func:`default_search`):
     minimise the mass ratio (:func:`mass_ratio`), maximise the globally stable range of the drive parameter
     over the chain's span (its ``[drive] range``). Designs above ``max_mass_ratio`` are infeasible. Trials
-    run in parallel and are told back in order (reproducible from ``seed``); ``storage`` resumes."""
+    run in parallel and are told back in order (reproducible from ``seed``); ``storage`` resumes. With
+    ``enqueue_start`` the chain's own values are the first design, so the best found is at least as good."""
     import optuna
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
@@ -368,6 +369,8 @@ def optimize_chain(chain: Chain, search: list[SearchParameter] | None = None, bu
     for sp in search:
         chain.parameter(sp.path)  # a bad path fails before any design
     study = _create_study(f"drillnes-chain-seed{seed}", sampler, seed, budget, storage)
+    if enqueue_start and not study.trials:
+        study.enqueue_trial(_values_of(chain, search))
     levels = {"linear": 0.0, "continuation": 0.0}
     counts = {"linear": 0, "continuation": 0}
     t0 = time.perf_counter()
@@ -389,6 +392,11 @@ def optimize_chain(chain: Chain, search: list[SearchParameter] | None = None, bu
             "search": [asdict(sp) for sp in search], "designs": designs, "pareto": pareto,
             "best": max(feasible, key=lambda d: d["globally_stable_range"] or 0.0) if feasible else None,
             "wall_s": time.perf_counter() - t0, "evaluated": counts, "designs_per_minute_per_core": rate}
+
+
+def _values_of(chain: Chain, search: list[SearchParameter]) -> dict:
+    """The chain's own values of the searched parameters (an Optuna trial to enqueue)."""
+    return {sp.path: (int(chain.parameter(sp.path)) if sp.integer else chain.parameter(sp.path)) for sp in search}
 
 
 def _pareto(designs: list[dict]) -> list[dict]:
@@ -625,8 +633,7 @@ def optimize_well(chain: Chain, search: list[SearchParameter], set_points, budge
         chain.parameter(sp.path)
     study = _create_study(f"drillnes-well-seed{seed}", "tpe", seed, budget, storage)
     if not study.trials:  # the starting design first: the best found is at least as good
-        study.enqueue_trial({sp.path: (int(chain.parameter(sp.path)) if sp.integer else chain.parameter(sp.path))
-                             for sp in search})
+        study.enqueue_trial(_values_of(chain, search))
     levels = {"linear": 0.0, "continuation": 0.0}
     counts = {"linear": 0, "continuation": 0}
     t0 = time.perf_counter()

@@ -610,3 +610,36 @@ def speed_range_figure(study: dict, unit_scale: float = 60 / (2 * np.pi), unit: 
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     return fig
+
+
+def drive_law_diagrams(diagrams: dict):
+    """One bifurcation diagram per drive law (drillnes.compare): name -> diagram in the law's own parameter
+    (the voltage of the open-loop drive, the set point omega_ref of a speed loop)."""
+    fig, axes = plt.subplots(1, len(diagrams), figsize=(5.2 * len(diagrams), 4.6), constrained_layout=True,
+                             squeeze=False)
+    for ax, (name, d), letter in zip(axes[0], diagrams.items(), "abcdef"):
+        draw_diagram(ax, d, annotate=False)
+        ax.set_xlabel("input voltage $u$ [V]" if d.problem.param.endswith("u") else
+                      r"set point $\omega_{ref}$ [rad/s]")
+        ax.set_title(f"({letter}) no absorber, {name}")
+    _special_legend(axes[0][0])
+    return fig
+
+
+def stick_fraction_figure(result: dict):
+    """The bit's stuck share of the tail of runs from rest against the set point, for every contender of
+    drillnes.compare.compare_absorbers, one panel per drive law."""
+    laws = list(dict.fromkeys(r["name"].rsplit(", ", 1)[1] for r in result["contenders"]))
+    fig, axes = plt.subplots(1, len(laws), figsize=(5.2 * len(laws), 4.4), constrained_layout=True, sharey=True,
+                             squeeze=False)
+    sp = np.asarray(result["set_points"])
+    for ax, law, letter in zip(axes[0], laws, "abcdef"):
+        for r, marker in zip([r for r in result["contenders"] if r["name"].endswith(", " + law)], "osD^vx<>"):
+            ax.plot(sp, 100 * np.asarray(r["stick_fractions"]), marker + "-", ms=4, lw=0.8,
+                    label=f"{r['name'].rsplit(', ', 1)[0]}: stable over {r['stable_range']:.2f} rad/s")
+        ax.set_xlabel("set point: all-slip equilibrium speed [rad/s]")
+        ax.set_title(f"({letter}) {law}")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    axes[0][0].set_ylabel("bit stuck, share of the last 100 s [%]")
+    return fig

@@ -54,8 +54,8 @@ def test_the_rig_model_of_an_absorber_is_the_chain_with_it():
 def comparison(tmp_path_factory):
     """compare-absorbers with the tuned (not searched) TMD and NLTVA and four sweep set points."""
     out = tmp_path_factory.mktemp("compare")
-    r = CliRunner().invoke(app, ["compare-absorbers", "--budget", "0", "--set-points", "4", "--json",
-                                 "--plot", str(out / "sf.png"), "--diagrams", str(out / "dg.png")])
+    r = CliRunner().invoke(app, ["compare-absorbers", "--budget", "0", "--set-points", "4", "--robustness", "0",
+                                 "--json", "--plot", str(out / "sf.png"), "--diagrams", str(out / "dg.png")])
     assert r.exit_code == 0, r.output
     return json.loads(r.stdout), out
 
@@ -99,3 +99,27 @@ def test_the_open_loop_nes_sets_are_near_table8_on_the_set_point_axis(comparison
         c = next(c for c in res["contenders"] if c["name"] == name)
         for k in ("criterion1", "criterion3"):
             assert c[k] == pytest.approx(TABLE8[key][k], abs=1.0), (name, k)
+
+
+def test_basins_confirm_the_impedance_loop_stabilises_the_rig_where_the_stiff_loop_does_not():
+    """A third method on the impedance drive: basin grids (bit speed, twist) at the 2 V set point, x0 on the
+    all-slip equilibrium of each loop, from rest otherwise. Continuation finds no stable cycle there under
+    the impedance loop (criterion 3 = 100 %) and the bare rig's stick-slip cycle under the stiff PI loop: every
+    grid point reaches the equilibrium with the first (within 600 s: the torque mean's lag, 18 s, makes the
+    slowest approach from rest slow), and some reach stick-slip with the second."""
+    import json as _json
+
+    from drillnes.batch import BatchSettings, basin_grid
+    from drillnes.physics.balance import equilibrium_state
+
+    rig = compare.rig_chain()
+    w = compare.Scale.of(rig).operating_point
+    fractions = {}
+    for law in ("stiff PI", "impedance"):
+        chain = replace(rig, drive=compare.rig_drives()[law])
+        ds = basin_grid(chain, w, (3, 3), wl_range=(0.0, 2 * w), alpha_range=(-8.0, 0.0),
+                        settings=BatchSettings(t_end=600.0, tail=100.0, chunk_size=3),
+                        x0=equilibrium_state(chain, w), workers=2)
+        fractions[law] = _json.loads(ds.attrs["fractions"])
+    assert fractions["impedance"]["equilibrium"]["fraction"] == 1.0
+    assert fractions["stiff PI"].get("periodic", {"fraction": 0.0})["fraction"] > 0.0

@@ -201,3 +201,18 @@ def test_the_real_well_section_states_its_statics_and_ranges(report_dir):
     assert f"{well['stick_free_range_rpm']['no_absorber']:.1f} rpm without absorber" in caption
     for image in ("well_startup.png", "well_stick_slip.png", "well_speed_range.png"):
         assert (out / image).stat().st_size > 0
+
+
+def test_the_passive_against_active_section_reads_its_numbers_off_the_comparison(report_dir):
+    """The section's table and conclusion carry the comparison's own numbers, and both figures are written."""
+    out, res = report_dir
+    pa = res["passive_against_active"]
+    names = [c["name"] for c in pa["contenders"]]
+    assert "no absorber, impedance" in names and "NES set 3, stiff PI" in names
+    caption = _captions(out)["Passive against active: absorbers and top-drive controllers on one scale"]
+    imp = next(c for c in pa["contenders"] if c["name"] == "no absorber, impedance")
+    assert f"the impedance loop alone reaches {imp['stable_range']:.3f} rad/s" in caption
+    best = max(pa["contenders"], key=lambda c: c["stable_range"])
+    assert f"{best['name']}'s, {best['stable_range']:.3f} rad/s" in caption
+    for image in ("stick_fraction.png", "drive_laws.png"):
+        assert (out / image).stat().st_size > 0

@@ -1292,10 +1292,16 @@ def robustness(
 @app.command("compare-absorbers")
 @_errors
 def compare_absorbers(
+    model: Optional[Path] = typer.Option(None, "--model", help="a [well] file or preset (wellB): compare its PI "
+                                                               "loop and the impedance loop, bare and with the "
+                                                               "paper's set 3 scaled, over its [drive] range"),
+    t_end: float = typer.Option(120.0, "--t-end", help="a well: length of each run from rest [s]"),
     budget: int = typer.Option(24, "--budget", help="designs searched for each of the optimised NES, TMD and "
                                                     "NLTVA (0: the tuned starting designs stand in)"),
     seed: int = typer.Option(0, "--seed"),
     n_set_points: int = typer.Option(12, "--set-points", help="set points of the stick-fraction sweep"),
+    n_robust: int = typer.Option(8, "--robustness", help="friction draws of the Monte Carlo for the best "
+                                                         "contender of each kind (0: none)"),
     plot: Optional[Path] = typer.Option(None, "--plot", help="write the stick fraction against the set point of "
                                                              "every contender"),
     diagrams: Optional[Path] = typer.Option(None, "--diagrams", help="write one bifurcation diagram per drive law"),
@@ -1313,9 +1319,33 @@ def compare_absorbers(
         raise CliError(f"--budget must be >= 0, got {budget}")
     if n_set_points < 2:
         raise CliError(f"--set-points must be >= 2, got {n_set_points}")
+    if n_robust < 0:
+        raise CliError(f"--robustness must be >= 0, got {n_robust}")
     plot, out = _output_path(plot, "--plot"), _output_path(out, "--out", JSON)
     diagrams = _output_path(diagrams, "--diagrams", FIGURE)
-    res = compare.compare_absorbers(budget, seed, n_set_points, **_execution(workers, scheduler))
+    if model is not None:
+        from .io import load_well
+
+        if not (math.isfinite(t_end) and t_end > 0):
+            raise CliError(f"--t-end must be > 0, got {t_end}")
+        res = compare.well_comparison(load_well(model), None, n_set_points, t_end, **_execution(workers, scheduler))
+        if out is not None:
+            design.save_json(_jsonable(res), out)
+        if plot is not None:
+            from . import plots
+
+            plots.save(plots.speed_range_figure({"set_points": res["set_points"], "rows": res["contenders"]}), plot)
+        if as_json:
+            _print_json(res)
+            return
+        rpm = 60 / (2 * math.pi)
+        typer.echo(f"{'contender':34s} {'stick-free':>10s} {'string':>9s} {'drive':>9s} {'power':>9s}")
+        typer.echo(f"{'':34s} {'[rpm]':>10s} {'[kN m]':>9s} {'[kN m]':>9s} {'[kW]':>9s}")
+        for r in res["contenders"]:
+            typer.echo(f"{r['name']:34s} {rpm * r['stick_free_range']:10.1f} {r['peak_string_torque'] / 1e3:9.2f} "
+                       f"{r['peak_drive_torque'] / 1e3:9.2f} {r['peak_drive_power'] / 1e3:9.1f}")
+        return
+    res = compare.compare_absorbers(budget, seed, n_set_points, n_robust, **_execution(workers, scheduler))
     figures = res.pop("diagrams")
     if out is not None:
         design.save_json(_jsonable(res), out)
@@ -1338,6 +1368,14 @@ def compare_absorbers(
         typer.echo(f"{r['name']:30s} {100 * r['mass_ratio']:6.2f} {r['criterion1']:8.2f} {r['criterion2']:8.2f} "
                    f"{r['criterion3']:8.2f} {r['stable_range']:7.3f} {100 * r['worst_stick_fraction']:6.1f} "
                    f"{r['peak_string_torque']:7.3f} {r['peak_drive_torque']:7.3f} {r['peak_drive_power']:7.2f}")
+    robust = [r for r in res["contenders"] if "robustness" in r]
+    if robust:
+        n = robust[0]["robustness"]["n"]
+        typer.echo(f"friction Monte Carlo ({n} draws, 5 % relative spread), criterion 3 and stable range, min / mean:")
+        for r in robust:
+            rb = r["robustness"]
+            typer.echo(f"  {r['name']:30s} {rb['criterion3']['min']:6.2f} / {rb['criterion3']['mean']:6.2f} %   "
+                       f"{rb['stable_range']['min']:.3f} / {rb['stable_range']['mean']:.3f} rad/s")
 
 
 @app.command()

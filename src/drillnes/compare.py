@@ -326,13 +326,55 @@ def contenders(optimised: dict[str, Absorber], drillstring: DrillString = DrillS
     return out
 
 
-def compare_absorbers(budget: int = 24, seed: int = 0, n_set_points: int = 12,
+def _robust_task(task: dict, scale: Scale) -> dict:
+    from .design import chain_design
+
+    s = stability_scores(chain_design(task["chain"], task["friction"]), scale)
+    return {k: s[k] for k in ("criterion1", "criterion2", "criterion3", "stable_range")}
+
+
+def robustness(chain: Chain, scale: Scale, n: int = 8, rel_std: float = 0.05, seed: int = 0, workers=None,
+               scheduler=None) -> dict:
+    """The friction Monte Carlo of ``drillnes robustness`` on the set-point scale: the lower disc's friction
+    parameters (:func:`drillnes.design.uncertain_friction`) drawn ``n`` times (:func:`drillnes.design.friction_samples`),
+    each draw scored by :func:`stability_scores` against the nominal scale."""
+    from .design import friction_samples, uncertain_friction
+
+    parameters = uncertain_friction(chain)
+    samples = friction_samples(chain, parameters, n, rel_std, seed)
+    scores = parallel_map(_robust_task, [{"chain": chain, "friction": s} for s in samples], scale,
+                          workers=workers, scheduler=scheduler)
+    out = {"n": n, "rel_std": rel_std, "seed": seed, "parameters": list(parameters), "samples": scores}
+    for k in ("criterion1", "criterion2", "criterion3", "stable_range"):
+        v = np.array([s[k] for s in scores], float)
+        out[k] = {"mean": float(v.mean()), "min": float(v.min()), "max": float(v.max())}
+    return out
+
+
+def best_of_each_kind(records: list[dict]) -> list[str]:
+    """The contender with the widest globally stable range of each absorber kind (none, NES, TMD, NLTVA) and of
+    each drive law: the names robustness is run for."""
+    def kind(r):
+        a = r["absorber"]
+        return "none" if a is None else ("NES" if a["k_lin"] == 0 else "TMD" if a["k_nl"] == 0 else "NLTVA")
+
+    groups: dict[str, dict] = {}
+    for r in records:
+        for key in (f"absorber:{kind(r)}", f"drive:{r['name'].rsplit(', ', 1)[1]}"):
+            if key not in groups or r["stable_range"] > groups[key]["stable_range"]:
+                groups[key] = r
+    return list(dict.fromkeys(r["name"] for r in groups.values()))
+
+
+def compare_absorbers(budget: int = 24, seed: int = 0, n_set_points: int = 12, n_robust: int = 0,
                       drillstring: DrillString = DrillString(), workers: int | None = None,
                       scheduler: str | None = None) -> dict:
     """The whole comparison: the optimised NES, TMD and NLTVA (``budget`` designs each, :func:`optimise_absorber`),
     then every contender (:func:`contenders`) scored on the set-point scale (module docstring). With
     ``budget`` = 0 the searches are skipped and their starting designs stand in (named "tuned", not
-    "optimised"). ``diagrams`` (drive law -> the bare rig's bifurcation diagram) is not JSON: pop it first."""
+    "optimised"). With ``n_robust`` > 0 the best of each kind (:func:`best_of_each_kind`) also gets the friction
+    Monte Carlo (:func:`robustness`) of that many draws. ``diagrams`` (drive law -> the bare rig's bifurcation
+    diagram) is not JSON: pop it first."""
     execution = {"workers": workers, "scheduler": scheduler}
     t0 = time.perf_counter()
     scale = Scale.of(rig_chain(drillstring))
@@ -352,8 +394,79 @@ def compare_absorbers(budget: int = 24, seed: int = 0, n_set_points: int = 12,
     with _progress.task("comparison: contenders", total=len(field)) as task:
         records = parallel_map(_score_task, field, context, workers=workers, scheduler=scheduler, task=task)
     diagrams = {bare[r["name"]]: r.pop("diagram") for r in records if r["name"] in bare}
+    if n_robust > 0:
+        chains = {c.name: c.chain for c in field}
+        best = best_of_each_kind(records)
+        with _progress.task("comparison: friction Monte Carlo of the best of each kind", total=len(best)) as task:
+            for r in records:
+                if r["name"] in best:
+                    r["robustness"] = robustness(with_span(chains[r["name"]], scale), scale, n_robust, seed=seed,
+                                                 **execution)
+                    task.advance()
     return {"contenders": records, "diagrams": diagrams, "set_points": set_points.tolist(), "scale": asdict(scale),
             "searches": searches, "budget": budget, "seed": seed,
             "settings": {"sweep_t_end": SWEEP_T_END, "sweep_tail": SWEEP_TAIL, "start_up_t_end": START_UP_T_END,
                          "operating_voltage": OPERATING_VOLTAGE},
             "wall_s": time.perf_counter() - t0}
+
+
+# -- the field well ----------------------------------------------------------------------------------------------
+def well_drives(well) -> dict[str, Drive]:
+    """The well's own PI loop and the impedance loop with the same gains and ramp, Z the drill pipe's
+    characteristic impedance J_p sqrt(G rho) (the string's first section) and the torque's mean taken over
+    four periods of the string's first mode with the top held (4 x 4 L / c)."""
+    pipe = well.sections[0]
+    dr = well.drive
+    if not dr.speed_loop:
+        raise ParameterError("the well comparison needs a well driven by a speed loop ([well.drive] kind = pi)")
+    z = pipe.polar_moment * math.sqrt(pipe.G * pipe.rho)
+    loop = dict(omega_ref=dr.omega_ref, k_p=dr.k_p, k_i=dr.k_i, tau_ref=dr.tau_ref, range=dr.range)
+    return {"PI (the well's)": Drive("pi", **loop),
+            "impedance": Drive("impedance", impedance=z, tau_hp=16 * well.travel_time(), **loop)}
+
+
+def _well_task(item: tuple, context: dict) -> dict:
+    from .design import stick_free_range
+
+    name, chain = item
+    t0 = time.perf_counter()
+    r = stick_free_range(chain, context["set_points"], context["t_end"], context["tail"], workers=1)
+    return {"name": name, "absorber": None if not chain.absorbers else {**absorber_record(chain),
+                                                                        "md": chain.node_md[chain.absorbers[0].node]},
+            "drive": drive_record(chain.drive), "stick_free_range": r["range"], "stick_free": r["stick_free"],
+            "bit_stick_fraction": r["bit_stick_fraction"], **start_up(chain, chain.drive.omega_ref),
+            "wall_s": time.perf_counter() - t0}
+
+
+def well_comparison(well, absorbers: dict | None = None, n_set_points: int = 12, t_end: float = 120.0,
+                    workers: int | None = None, scheduler: str | None = None) -> dict:
+    """Passive against active on a field well: the stick-free range of set points across its drive's range
+    (:func:`drillnes.design.stick_free_range`) and a start-up to its file's set point, for the bare string and
+    each of ``absorbers`` (name -> WellAbsorber; default: the paper's set 3 scaled to it, at the bit), under
+    its PI loop and the impedance loop (:func:`well_drives`)."""
+    from .design import scaled_set3
+    from .integrate import simulate
+    from .periodic import find_periodic_orbit
+    from .physics.well import WellAbsorber
+    from .steady import string_summary
+
+    if well.drive.range is None:
+        raise ParameterError("the well's [well.drive] needs range = [lo, hi]: the set points to compare over")
+    tail = min(40.0, 0.35 * t_end)
+    bare = replace(well, absorbers=())
+    if absorbers is None:
+        rig_period = find_periodic_orbit(Model(DrillString()), OPERATING_VOLTAGE).period
+        period = string_summary(simulate(bare.chain(), None, t_end), t_end - tail)["stick_slip"]["period"]
+        absorbers = {"NES set 3, scaled": WellAbsorber(**scaled_set3(well.bha_inertia(), (period or rig_period)
+                                                                     / rig_period, well.md))}
+    items = []
+    for law, drive in well_drives(well).items():
+        items.append((f"no absorber, {law}", replace(bare, drive=drive).chain()))
+        items += [(f"{name}, {law}", replace(bare, drive=drive, absorbers=(a,)).chain())
+                  for name, a in absorbers.items()]
+    set_points = np.linspace(*well.drive.range, n_set_points)
+    context = {"set_points": set_points.tolist(), "t_end": t_end, "tail": tail}
+    with _progress.task("well comparison: contenders", total=len(items)) as task:
+        records = parallel_map(_well_task, items, context, workers=workers, scheduler=scheduler, task=task)
+    return {"contenders": records, "set_points": set_points.tolist(), "t_end": t_end, "tail": tail,
+            "element_length": well.element_length, "n_nodes": items[0][1].n_nodes}

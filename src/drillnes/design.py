@@ -438,6 +438,19 @@ def _with_changes(model: System, changes: dict) -> System:
     return chain_design(model, changes)
 
 
+def friction_samples(model: System, parameters: tuple[str, ...], n: int, rel_std: float, seed: int) -> list[dict]:
+    """``n`` draws of the friction ``parameters`` (paths), each normal with relative standard deviation
+    ``rel_std`` around the model's value, truncated at +-3 sigma (reproducible from ``seed``)."""
+    nominal = {k: (getattr(model.drillstring, k) if isinstance(model, Model) else model.parameter(k))
+               for k in parameters}
+    rng = np.random.default_rng(seed)
+    samples = []
+    for _ in range(n):
+        z = np.clip(rng.standard_normal(len(parameters)), -3, 3)
+        samples.append({k: nominal[k] * (1 + rel_std * zi) for k, zi in zip(parameters, z)})
+    return samples
+
+
 def robustness_of(model: System, n: int = 20, rel_std: float = 0.05, seed: int = 0, drop_pp: float = 5.0,
                   parameters: tuple[str, ...] | None = None,
                   settings: ContinuationSettings = ContinuationSettings(max_points=600), workers: int | None = None,
@@ -447,13 +460,7 @@ def robustness_of(model: System, n: int = 20, rel_std: float = 0.05, seed: int =
     criteria. The design is flagged when more than 20 % of the samples lose more than ``drop_pp`` percentage
     points of criterion 3 against the nominal friction."""
     parameters = tuple(parameters or uncertain_friction(model))
-    nominal = {k: (getattr(model.drillstring, k) if isinstance(model, Model) else model.parameter(k))
-               for k in parameters}
-    rng = np.random.default_rng(seed)
-    samples = []
-    for _ in range(n):
-        z = np.clip(rng.standard_normal(len(parameters)), -3, 3)
-        samples.append({k: nominal[k] * (1 + rel_std * zi) for k, zi in zip(parameters, z)})
+    samples = friction_samples(model, parameters, n, rel_std, seed)
     tasks = [{"model": model, "friction": s, "settings": settings} for s in samples]
     with _progress.task("robustness: friction samples", total=n + 1) as task:
         scores = parallel_map(_robust_sample, tasks, None, workers=workers, scheduler=scheduler, task=task)

@@ -591,15 +591,21 @@ def well_figure(traj: Trajectory, summary: dict, instants=None):
 
 def speed_range_figure(study: dict, unit_scale: float = 60 / (2 * np.pi), unit: str = "rpm"):
     """A well's set points without stick-slip (drillnes.design.well_design_study): the bit's stuck share of the
-    tail at each set point, without absorber, with the paper's set 3 scaled, and with the best design found."""
+    tail at each set point, without absorber, with the paper's set 3 scaled, and with the best design found; or,
+    for drillnes.compare.well_comparison (``study["rows"]``, its contenders), one line per contender."""
     fig, ax = plt.subplots(figsize=(8, 4.5), constrained_layout=True)
-    rows = [("no absorber", study["no_absorber"]), ("set 3, scaled, at the bit", study["scaled_set3"])]
-    best = study.get("best")
+    if "rows" in study:
+        rows = [(r["name"], {"set_points": study["set_points"], "range": r["stick_free_range"],
+                             "bit_stick_fraction": r["bit_stick_fraction"]}) for r in study["rows"]]
+        best = None
+    else:
+        rows = [("no absorber", study["no_absorber"]), ("set 3, scaled, at the bit", study["scaled_set3"])]
+        best = study.get("best")
     if best is not None:
         rows.append(("best design found", {"set_points": study["set_points"], "range": best["stick_free_range"],
                                            "bit_stick_fraction": best["bit_stick_fraction"],
                                            "stick_free": best["stick_free"]}))
-    for (label, r), marker in zip(rows, "osD"):
+    for (label, r), marker in zip(rows, "osD^vx<>"):
         sp = unit_scale * np.asarray(r["set_points"])
         frac = 100 * np.asarray(r["bit_stick_fraction"], dtype=float)
         ax.plot(sp, frac, marker + "-", ms=5, lw=0.8,

@@ -57,6 +57,9 @@ class Profile:
     well_set_points: int = 6            # set points across 10-200 rpm
     well_t_end: float = 80.0            # s per run from rest
     well_budget: int = 4                # absorber designs searched
+    compare_budget: int = 3             # designs searched for each optimised NES, TMD and NLTVA
+    compare_set_points: int = 6         # set points of the stick-fraction sweep
+    compare_robust_n: int = 0           # friction draws for the best contender of each kind
 
 
 #: Settings of the design section (beyond the paper), stated in its caption.
@@ -67,9 +70,9 @@ ROBUST_SEED = 2
 ROBUST_DROP_PP = 5.0           # a sample "loses" criterion 3 when it drops by more than this
 
 PROFILES = {
-    "full": Profile("full", 100, 300.0, 2000, True, 0.1, 200, 20, True, 50.0, 12, 120.0, 12),
+    "full": Profile("full", 100, 300.0, 2000, True, 0.1, 200, 20, True, 50.0, 12, 120.0, 12, 24, 12, 8),
     "quick": Profile("quick", 30, 200.0, 600, False, 0.2, 120, 6),
-    "test": Profile("test", 8, 150.0, 600, False, 0.5, 4, 2, False, 250.0, 3, 40.0, 2),
+    "test": Profile("test", 8, 150.0, 600, False, 0.5, 4, 2, False, 250.0, 3, 40.0, 2, 0, 3, 0),
 }
 
 
@@ -191,7 +194,7 @@ def reproduce(out_dir, profile: str = "full", workers: int | None = None, schedu
     stage_names = ["Figs. 5-6: friction laws", "Figs. 9 and 11: time series", "Figs. 8 and 12: bifurcation diagrams",
                    "Figs. 13 and 14: basins of attraction", "Figs. 15 and 16: wavelets and energy",
                    "Tables 4-6: parametric study", "Table 8: quantitative assessment", "Beyond the paper: NES design",
-                   "A real well"]
+                   "A real well", "Passive against active"]
     overall = progress.task("drillnes reproduce: stages", total=len(stage_names))
     overall.__enter__()
 
@@ -561,6 +564,10 @@ def reproduce(out_dir, profile: str = "full", workers: int | None = None, schedu
     def _():
         _real_well(prof, cache, out, results, sections, execution)
 
+    @stage(stage_names[9], "Passive against active: absorbers and top-drive controllers on one scale")
+    def _():
+        _passive_against_active(prof, cache, out, results, sections, execution)
+
     overall.__exit__(None, None, None)
     total = time.perf_counter() - t_start
     results["wall_s"] = total
@@ -630,6 +637,62 @@ def _real_well(prof: Profile, cache, out: Path, results: dict, sections: list, e
            f"(depth {best['depths_md'][0]:.0f} m MD, J = {best['params']['absorber[0].J']:.3g} kg m^2, "
            f"k_nl = {best['params']['absorber[0].k_nl']:.3g} N m/rad^3, c = {best['params']['absorber[0].c']:.3g} "
            "N m s/rad)") + "."))
+
+
+def _passive_against_active(prof: Profile, cache, out: Path, results: dict, sections: list, execution: dict) -> None:
+    """The stage "Passive against active" (drillnes.compare): the table of every contender, one bifurcation
+    diagram per drive law, the stick fraction against the set point, and a conclusion read off the numbers."""
+    from . import compare
+
+    res = cache.get("passive_active", {"budget": prof.compare_budget, "set_points": prof.compare_set_points,
+                                       "robust": prof.compare_robust_n, "seed": DESIGN_SEED},
+                    lambda: compare.compare_absorbers(prof.compare_budget, DESIGN_SEED, prof.compare_set_points,
+                                                      prof.compare_robust_n, **execution))
+    plots.save(plots.drive_law_diagrams(res["diagrams"]), out / "drive_laws.png")
+    plots.save(plots.stick_fraction_figure(res), out / "stick_fraction.png")
+    records = res["contenders"]
+    results["passive_against_active"] = {k: v for k, v in res.items() if k != "diagrams"}
+    rows = []
+    for r in records:
+        rb = r.get("robustness")
+        rows.append([r["name"], f"{100 * r['mass_ratio']:.1f}", f"{r['criterion1']:.2f}", f"{r['criterion2']:.2f}",
+                     f"{r['criterion3']:.2f}", f"{r['stable_range']:.3f}", f"{100 * r['worst_stick_fraction']:.1f}",
+                     f"{r['peak_string_torque']:.3f}", f"{r['peak_drive_torque']:.2f}", f"{r['peak_drive_power']:.1f}",
+                     "" if rb is None else f"{rb['stable_range']['min']:.3f} / {rb['stable_range']['mean']:.3f}"])
+    by = {r["name"]: r for r in records}
+    best = max(records, key=lambda r: r["stable_range"])
+    passive = max((r for r in records if r["name"].endswith(", open loop") and r["absorber"] is not None),
+                  key=lambda r: r["stable_range"])
+    bare = {law: by[f"no absorber, {law}"] for law in ("open loop", "stiff PI", "impedance")}
+    span = res["scale"]["span"][1]
+    searched = (f"the best of {prof.compare_budget} designs searched for each of the NES, TMD and NLTVA"
+                if prof.compare_budget > 0 else "a TMD and an NLTVA tuned to the bare rig's 2 V limit cycle "
+                "(no search in this profile)")
+    conclusion = (
+        f"Over set points 0-{span:.3f} rad/s (Table 8's 0-3.83 V through the all-slip equilibrium's speed), the bare "
+        f"rig is globally stable over {bare['open loop']['stable_range']:.3f} rad/s under the open-loop motor and "
+        f"{bare['stiff PI']['stable_range']:.3f} rad/s under a stiff PI speed loop: holding the top's speed keeps "
+        f"the lower disc's stick-slip (criterion 3 {bare['stiff PI']['criterion3']:.1f} %). The best passive "
+        f"absorber on the open-loop rig, {passive['name'].rsplit(', ', 1)[0]}, reaches "
+        f"{passive['stable_range']:.3f} rad/s (criterion 3 {passive['criterion3']:.1f} %); the impedance loop alone "
+        f"reaches {bare['impedance']['stable_range']:.3f} rad/s (criterion 3 {bare['impedance']['criterion3']:.1f} "
+        f"%), at a peak motor power of {bare['impedance']['peak_drive_power']:.1f} W against "
+        f"{bare['open loop']['peak_drive_power']:.1f} W open loop. The widest globally stable range is "
+        f"{best['name']}'s, {best['stable_range']:.3f} rad/s; at the lowest set points of the sweep every "
+        f"contender still stick-slips (worst stuck share {100 * min(r['worst_stick_fraction'] for r in records):.0f} "
+        "% or more).")
+    sections.append(Section(
+        "Passive against active: absorbers and top-drive controllers on one scale",
+        ["stick_fraction.png", "drive_laws.png"],
+        "Every contender on the paper's rig (drillnes compare-absorbers): no absorber, NES sets 1 and 3, "
+        f"{searched}, each under the open-loop motor, a stiff PI speed loop (bandwidth 10 w_n) and an impedance "
+        "loop (Z = sqrt(k J_l), the soft-torque principle), w_n = sqrt(k / J_l). Criteria on the set-point axis "
+        "(drillnes.compare); stuck = the largest share of the last 100 s of a run from rest that the bit is stuck, "
+        f"over {prof.compare_set_points} set points; string, drive and power: peaks of a start-up to the 2 V set "
+        "point. " + conclusion,
+        (["contender", "mass [%]", "criterion 1 [%]", "criterion 2 [%]", "criterion 3 [%]",
+          "globally stable [rad/s]", "stuck [%]", "string torque [N m]", "drive torque [N m]", "drive power [W]",
+          "stable range, friction Monte Carlo min / mean [rad/s]"], rows)))
 
 
 def complete_diagram(model: Model, settings: ContinuationSettings):

@@ -123,3 +123,20 @@ def test_basins_confirm_the_impedance_loop_stabilises_the_rig_where_the_stiff_lo
         fractions[law] = _json.loads(ds.attrs["fractions"])
     assert fractions["impedance"]["equilibrium"]["fraction"] == 1.0
     assert fractions["stiff PI"].get("periodic", {"fraction": 0.0})["fraction"] > 0.0
+
+
+def test_well_bs_impedance_loop_matches_its_drill_pipe():
+    """Z = J_p sqrt(G rho) of Well B's drill pipe (wells.md: OD 0.146529 m, ID 0.123024 m, G 61 GPa, rho 7850
+    kg/m^3); the loop keeps the well's own PI gains and ramp, and its torque mean spans four periods of the
+    string's first mode with the top held (4 x 4 L / c)."""
+    import math
+
+    from drillnes.io import load_well
+
+    well = load_well("wellB")
+    drives = compare.well_drives(well)
+    j_p = math.pi * (0.146529 ** 4 - 0.123024 ** 4) / 32
+    imp = drives["impedance"]
+    assert imp.impedance == pytest.approx(j_p * math.sqrt(61e9 * 7850.0), rel=1e-12)
+    assert (imp.k_p, imp.k_i, imp.tau_ref) == (38e3, 100e3, 1.0) == (well.drive.k_p, well.drive.k_i, well.drive.tau_ref)
+    assert imp.tau_hp == pytest.approx(16 * well.travel_time(), rel=1e-12)

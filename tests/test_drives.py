@@ -75,3 +75,17 @@ def test_the_impedance_drive_rests_in_steady_rotation_at_its_set_point(tau_ref):
     field.chain_rhs(x, np.ones(2, dtype=np.int64), fpar, ipar, out)
     np.testing.assert_allclose(out, 0.0, atol=1e-12)
     assert x[chain.omega_index(0)] == 3.0 and x[-1] == pytest.approx(-0.3 * x[0], rel=1e-14)
+
+
+def test_the_energy_balance_of_an_impedance_driven_start_up_closes():
+    """Drive work = kinetic + strain energy + everything dissipated, for the rig with NES set 1 started from
+    rest under the impedance loop (through stick-slip: the lower disc sticks and slips on the way up)."""
+    from drillnes import compare
+    from drillnes.energy import energy_budget
+
+    chain = compare.rig_chain()
+    chain = Chain(chain.nodes, chain.springs, compare.rig_drives()["impedance"],
+                  (compare.paper_absorbers()["NES set 1"],))
+    run = simulate(chain, 1.5, 150.0, rtol=1e-12, atol=1e-14)
+    budget = energy_budget(run)
+    assert len(run.events) > 4 and budget.relative_residual < 1e-9

@@ -242,11 +242,25 @@ def starting_absorber(kind: str, drillstring: DrillString = DrillString()) -> Ab
     return tmd if kind == "tmd" else replace(tmd, k_nl=set3.k_nl)
 
 
+@dataclass(frozen=True)
+class Goal:
+    """Criteria a design search is told to exceed (Optuna constraints), in percent."""
+
+    criterion1: float = 0.0
+    criterion2: float = 0.0
+    criterion3: float = 0.0
+
+    def met_by(self, d: dict) -> bool:
+        return all((d.get(k) or 0.0) >= getattr(self, k) for k in ("criterion1", "criterion2", "criterion3"))
+
+
 def optimise_absorber(kind: str, budget: int, seed: int = 0, max_share: float = 0.05,
-                      drillstring: DrillString = DrillString(), **execution) -> dict:
+                      drillstring: DrillString = DrillString(), goal: Goal | None = None, **execution) -> dict:
     """The best absorber of ``kind`` (nes, tmd, nltva) on the open-loop rig: :func:`drillnes.design.optimize_chain`
     over :func:`absorber_search`, the start (:func:`starting_absorber`) evaluated first, maximising the globally
-    stable range over Table 8's [0, 3.83] V. Returns the search's result with ``absorber`` (the best one)."""
+    stable range over Table 8's [0, 3.83] V; with a ``goal``, the sampler is steered towards designs that meet
+    it and the best is the widest-range design meeting it (if any). Returns the search's result with
+    ``absorber`` (the best one)."""
     from .design import chain_design, optimize_chain
 
     if kind not in ABSORBER_KINDS:
@@ -256,15 +270,16 @@ def optimise_absorber(kind: str, budget: int, seed: int = 0, max_share: float = 
     chain = replace(chain, drive=replace(chain.drive, range=CRITERION2_RANGE))
     j_nodes = sum(nd.J for nd in chain.nodes)
     search = absorber_search(kind, start, max_share, j_nodes)
-    res = optimize_chain(chain, search, budget, max_share, seed, enqueue_start=True, **execution)
-    best = res["best"]
+    res = optimize_chain(chain, search, budget, max_share, seed, enqueue_start=True, beat=goal, **execution)
+    meeting = [d for d in res["designs"] if goal is not None and goal.met_by(d)]
+    best = max(meeting, key=lambda d: d["globally_stable_range"] or 0.0) if meeting else res["best"]
     res["absorber"] = asdict(chain_design(chain, best["params"]).absorbers[0] if best else start)
     res["kind"] = kind
     return res
 
 
 #: The issue's goal for an NLTVA of at most 5 % of the rig's inertia, against set 3's 15.9 % and 97.7 %.
-NLTVA_GOAL = {"criterion1": 25.0, "criterion3": 100.0}
+NLTVA_GOAL = Goal(criterion1=25.0, criterion3=100.0)
 
 
 def as_rig_model(absorber: Absorber, drillstring: DrillString = DrillString()) -> Model:
@@ -295,19 +310,19 @@ def absorber_study(kind: str, budget: int, seed: int = 0, max_share: float = 0.0
     against criterion 3 over every design searched (what is reachable)."""
     from .design import score_system, verify_system
 
-    res = optimise_absorber(kind, budget, seed, max_share, drillstring, **execution)
+    res = optimise_absorber(kind, budget, seed, max_share, drillstring, NLTVA_GOAL if kind == "nltva" else None,
+                            **execution)
     best = Absorber(**res["absorber"])
     model = as_rig_model(best, drillstring)
     table8 = score_system(model)
     out = {"kind": kind, "budget": budget, "seed": seed, "absorber": res["absorber"],
            "mass_ratio": best.J / drillstring.J_tot, "table8": {k: table8[k] for k in (
                "criterion1", "criterion2", "criterion3", "globally_stable_range", "stable_cycle_intervals")},
-           "goal": NLTVA_GOAL, "front": [{k: d.get(k) for k in ("params", "criterion1", "criterion3",
+           "goal": asdict(NLTVA_GOAL), "front": [{k: d.get(k) for k in ("params", "criterion1", "criterion3",
                                                                 "globally_stable_range")}
                                          for d in _front(res["designs"])],
            "designs": res["designs"], "search": res["search"], "wall_s": res["wall_s"]}
-    out["goal_met"] = (table8["criterion1"] >= NLTVA_GOAL["criterion1"]
-                       and table8["criterion3"] >= NLTVA_GOAL["criterion3"])
+    out["goal_met"] = NLTVA_GOAL.met_by(table8)
     if verify:
         out["basin_check"] = verify_system(model, table8["stable_cycle_intervals"], grid, **execution)
     return out

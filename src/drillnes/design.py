@@ -353,12 +353,13 @@ def _evaluate_chain_trial(params: dict, context: dict) -> dict:
 def optimize_chain(chain: Chain, search: list[SearchParameter] | None = None, budget: int = 100,
                    max_mass_ratio: float = 0.05, seed: int = 0, storage: str | None = None,
                    batch: int | None = None, workers: int | None = None, scheduler: str | None = None,
-                   progress=None, sampler: str = "tpe", enqueue_start: bool = False) -> dict:
+                   progress=None, sampler: str = "tpe", enqueue_start: bool = False, beat=None) -> dict:
     """Multi-objective search over named parameters of a chain (``search``; default :func:`default_search`):
     minimise the mass ratio (:func:`mass_ratio`), maximise the globally stable range of the drive parameter
     over the chain's span (its ``[drive] range``). Designs above ``max_mass_ratio`` are infeasible. Trials
     run in parallel and are told back in order (reproducible from ``seed``); ``storage`` resumes. With
-    ``enqueue_start`` the chain's own values are the first design, so the best found is at least as good."""
+    ``enqueue_start`` the chain's own values are the first design, so the best found is at least as good. With
+    ``beat`` (anything with criterion1-3 attributes) the sampler is also told to exceed its three criteria."""
     import optuna
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
@@ -380,7 +381,7 @@ def optimize_chain(chain: Chain, search: list[SearchParameter] | None = None, bu
 
     with _progress.task("optimisation: designs", total=budget) as task:
         _ask_evaluate_tell(study, budget, batch or max(1, workers or 2), suggest, _evaluate_chain_trial,
-                           {"chain": chain}, None, workers, scheduler, levels, counts, progress, task,
+                           {"chain": chain}, beat, workers, scheduler, levels, counts, progress, task,
                            mass_limit=max_mass_ratio)
     complete = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
     designs = [{"number": t.number, "params": dict(t.params), "mass_ratio": t.values[0], **t.user_attrs}

@@ -1036,6 +1036,9 @@ def optimize(
                                                            "(each starts as the paper's set 3, scaled)"),
     n_set_points: int = typer.Option(12, "--set-points", help="a well: set points across its [drive] range"),
     t_end: float = typer.Option(120.0, "--t-end", help="a well: length of each run from rest [s]"),
+    element_length: Optional[float] = typer.Option(None, "--element-length", help="a well: lump it on elements of "
+                                                                                  "at most this length [m] "
+                                                                                  "instead of its file's"),
     max_mass_ratio: float = typer.Option(0.05, "--max-mass-ratio", help="largest J_add / (J_u + J_l); a well: "
                                                                         "absorber inertia / BHA inertia"),
     budget: int = typer.Option(200, "--budget", help="number of designs"),
@@ -1078,7 +1081,7 @@ def optimize(
     if m is not None and getattr(m, "node_md", None) is not None:
         from .io import load_well
 
-        _optimize_well(load_well(model), budget, seed, storage, n_absorbers, n_set_points, t_end, verify_best,
+        _optimize_well(_lumped(load_well(model), element_length), budget, seed, storage, n_absorbers, n_set_points, t_end, verify_best,
                        execution, out, as_json)
         return
     if isinstance(m, Model):
@@ -1140,6 +1143,15 @@ def optimize(
                        f"{best['criterion3']:.2f} % (set 3: {set3.criterion1:.2f} / {set3.criterion2:.2f} / "
                        f"{set3.criterion3:.2f} %)" + (f"; verified by basins: {best['verified']}"
                                                       if "verified" in best else ""))
+
+
+def _lumped(well, element_length: Optional[float]):
+    """The well, lumped on --element-length when given."""
+    if element_length is None:
+        return well
+    if not (math.isfinite(element_length) and element_length > 0):
+        raise CliError(f"--element-length must be > 0, got {element_length}")
+    return well.with_element_length(element_length)
 
 
 def _optimize_absorber(kind, budget, max_mass_ratio, seed, verify_best, execution, out, as_json) -> None:
@@ -1296,6 +1308,9 @@ def compare_absorbers(
                                                                "loop and the impedance loop, bare and with the "
                                                                "paper's set 3 scaled, over its [drive] range"),
     t_end: float = typer.Option(120.0, "--t-end", help="a well: length of each run from rest [s]"),
+    element_length: Optional[float] = typer.Option(None, "--element-length", help="a well: lump it on elements of "
+                                                                                  "at most this length [m] "
+                                                                                  "instead of its file's"),
     budget: int = typer.Option(24, "--budget", help="designs searched for each of the optimised NES, TMD and "
                                                     "NLTVA (0: the tuned starting designs stand in)"),
     seed: int = typer.Option(0, "--seed"),
@@ -1328,7 +1343,7 @@ def compare_absorbers(
 
         if not (math.isfinite(t_end) and t_end > 0):
             raise CliError(f"--t-end must be > 0, got {t_end}")
-        res = compare.well_comparison(load_well(model), None, n_set_points, t_end, **_execution(workers, scheduler))
+        res = compare.well_comparison(_lumped(load_well(model), element_length), None, n_set_points, t_end, **_execution(workers, scheduler))
         if out is not None:
             design.save_json(_jsonable(res), out)
         if plot is not None:

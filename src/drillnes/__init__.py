@@ -17,7 +17,7 @@ LAYERS = (
     ("solvers", ("solvers", "integrate")),
     ("analyses", ("steady", "energy", "equilibria", "periodic", "continuation", "batch",
                   "wavelet", "io")),
-    ("studies", ("study", "design")),
+    ("studies", ("study", "design", "compare")),
     ("presentation", ("plots", "report", "cli")),
 )
 

@@ -54,7 +54,8 @@ Model file::
     sliding_ratio = 0.65
     static_speed = 1.5           # optional: the source's static level below this speed [rad/s]
     static_exponent = 8.0        # and how sharply the level drops there
-    [well.drive]                 # a drive as in a chain file (pi: omega_ref, k_p, k_i, tau_ref; range)
+    [well.drive]                 # a drive as in a chain file (pi: omega_ref, k_p, k_i, tau_ref; impedance: and
+                                 # impedance, tau_hp; range)
     kind = "pi"
     ...
     [well.bit]

@@ -62,8 +62,8 @@ N_AB_PAR = 4
 DRIVE_VOLTAGE, DRIVE_TORQUE, DRIVE_PI, DRIVE_IMPEDANCE = 0, 1, 2, 3
 DRIVE_CODES = {"voltage": DRIVE_VOLTAGE, "torque": DRIVE_TORQUE, "pi": DRIVE_PI, "impedance": DRIVE_IMPEDANCE}
 (DR_K_M, DR_U, DR_TORQUE, DR_OMEGA_REF, DR_K_P, DR_K_I, DR_TAU_REF, DR_IMPEDANCE,
- DR_TAU_HP) = range(9)                                          # entries of drive_par
-N_DRIVE_PAR = 9
+ DR_TAU_HP, DR_INV_IMPEDANCE) = range(10)                       # entries of drive_par
+N_DRIVE_PAR = 10
 
 # Packed form (Chain.packed), what the kernels of drillnes.physics.field take: the tables of ChainArrays laid
 # end to end in ONE float64 array ``fpar`` and ONE int64 array ``ipar``. Passing two arrays between compiled
@@ -357,6 +357,7 @@ class Chain:
                           ("impedance", DR_IMPEDANCE), ("tau_hp", DR_TAU_HP)):
             v = getattr(dr, name)
             drive_par[idx] = 0.0 if v is None else v
+        drive_par[DR_INV_IMPEDANCE] = 1.0 / dr.impedance if dr.kind == "impedance" else 0.0   # 0: no feedback
         return ChainArrays(
             node_J=np.array([nd.J for nd in self.nodes], dtype=np.float64),
             node_d=np.array([nd.d for nd in self.nodes], dtype=np.float64),

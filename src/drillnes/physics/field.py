@@ -21,7 +21,7 @@ import numpy as np
 from numba import njit
 
 from .chain import (AB_C, AB_J, AB_K_LIN, AB_K_NL, CT_B, CT_DELTA, CT_OMEGA_S, CT_T_C, CT_T_S, DR_K_I, DR_K_M,
-                    DR_IMPEDANCE, DR_K_P, DR_OMEGA_REF, DR_TAU_HP, DR_TAU_REF, DR_TORQUE, DR_U, DRIVE_IMPEDANCE, DRIVE_PI,
+                    DR_IMPEDANCE, DR_INV_IMPEDANCE, DR_K_P, DR_OMEGA_REF, DR_TAU_HP, DR_TAU_REF, DR_TORQUE, DR_U, DRIVE_IMPEDANCE, DRIVE_PI,
                     DRIVE_TORQUE, DRIVE_VOLTAGE,
                     IP_ABSORBER_NODE, IP_ABSORBER_PAR, IP_CONTACT_LAW, IP_CONTACT_NODE, IP_CONTACT_PAR,
                     IP_DRIVE_KIND, IP_DRIVE_PAR, IP_N_ABSORBERS, IP_N_CONTACTS, IP_N_NODES, IP_NODE_CONTACT,
@@ -110,15 +110,17 @@ def top_string_torque(x, fpar, ipar):
 
 @njit(cache=True, inline="always")
 def speed_error(x, fpar, ipar):
-    """The speed loop's error e [rad/s]: r - omega_0 (pi); r - (tau_s - m) / Z - omega_0 (impedance)."""
+    """The speed loop's error e [rad/s] (loop_error): r - omega_0 (pi); r - (tau_s - m) / Z - omega_0 (impedance)."""
     d = ipar[IP_DRIVE_PAR]
     n = ipar[IP_N_NODES]
     idr = drive_index(n, ipar[IP_N_ABSORBERS])
     lag = has_lag(fpar, ipar)
-    e = (x[idr + 1] if lag else fpar[d + DR_OMEGA_REF]) - x[omega_index(0, n)]   # the lagged or the set reference
-    if ipar[IP_DRIVE_KIND] == DRIVE_IMPEDANCE:
-        e -= (top_string_torque(x, fpar, ipar) - x[idr + (2 if lag else 1)]) / fpar[d + DR_IMPEDANCE]
-    return e
+    ref = x[idr + 1] if lag else fpar[d + DR_OMEGA_REF]   # the lagged or the set reference
+    # Branch-free from here (a branch for the impedance loop made the loops that inline drive_torque 1.6x
+    # slower): a PI loop reads z in place of the torque mean and weighs it by inv_impedance = 0.
+    mean = idr + (2 if lag else 1) * (1 if ipar[IP_DRIVE_KIND] == DRIVE_IMPEDANCE else 0)
+    return loop_error(ref, x[omega_index(0, n)], fpar[ipar[IP_SPRING_K]], fpar[ipar[IP_SPRING_C]], x[0],
+                      x[omega_index(1, n)], x[mean], fpar[d + DR_INV_IMPEDANCE])
 
 
 @njit(cache=True, inline="always")
@@ -144,30 +146,43 @@ def add_speed_error_gradient(x, fpar, ipar, scale, g):
 
 @njit(cache=True, inline="always")
 def speed_error_rate(v, fpar, ipar):
-    """d speed_error / dt along v = dx/dt."""
+    """d speed_error / dt along v = dx/dt (speed_error is affine: loop_error of the rates, the set reference's
+    and the spring's constant parts dropped). Branch-free, as speed_error."""
     d = ipar[IP_DRIVE_PAR]
     n = ipar[IP_N_NODES]
     idr = drive_index(n, ipar[IP_N_ABSORBERS])
     lag = has_lag(fpar, ipar)
-    w0 = omega_index(0, n)
-    r = -v[w0] + (v[idr + 1] if lag else 0.0)
-    if ipar[IP_DRIVE_KIND] == DRIVE_IMPEDANCE:
-        r += (fpar[ipar[IP_SPRING_K]] * v[0] + fpar[ipar[IP_SPRING_C]] * (v[omega_index(1, n)] - v[w0])
-              + v[idr + (2 if lag else 1)]) / fpar[d + DR_IMPEDANCE]
-    return r
+    mean = idr + (2 if lag else 1) * (1 if ipar[IP_DRIVE_KIND] == DRIVE_IMPEDANCE else 0)
+    return loop_error(v[idr + 1] if lag else 0.0, v[omega_index(0, n)], fpar[ipar[IP_SPRING_K]],
+                      fpar[ipar[IP_SPRING_C]], v[0], v[omega_index(1, n)], v[mean], fpar[d + DR_INV_IMPEDANCE])
+
+
+@njit(cache=True)
+def loop_error(ref, w0, k0, c0, alpha0, w1, torque_mean, inv_impedance):
+    """The speed loop's error e [rad/s]: ref - w0 - (tau_s - m) / Z, with tau_s = -(k0 alpha0 + c0 (w1 - w0)) the
+    first spring's torque on the top and inv_impedance = 1 / Z (0 for a PI loop: e = ref - w0)."""
+    string = -spring_torque(k0, c0, alpha0, w1 - w0)
+    return ref - w0 - (string - torque_mean) * inv_impedance
+
+
+@njit(cache=True)
+def loop_torque(k_p, k_i, error, z):
+    """Torque of a speed loop: k_p e + k_i z [N m]."""
+    return k_p * error + k_i * z
 
 
 @njit(cache=True, inline="always")
 def drive_torque(x, fpar, ipar):
-    """Torque of the drive on node 0 [N m]: k_m u, the set torque, or k_p e + k_i z (speed loops)."""
+    """Torque of the drive on node 0 [N m]: k_m u, the set torque, or a speed loop's k_p e + k_i z with e its
+    error (loop_error)."""
     kind = ipar[IP_DRIVE_KIND]
     d = ipar[IP_DRIVE_PAR]
     if kind == DRIVE_VOLTAGE:
         return fpar[d + DR_K_M] * fpar[d + DR_U]
     if kind == DRIVE_TORQUE:
         return fpar[d + DR_TORQUE]
-    idr = drive_index(ipar[IP_N_NODES], ipar[IP_N_ABSORBERS])
-    return fpar[d + DR_K_P] * speed_error(x, fpar, ipar) + fpar[d + DR_K_I] * x[idr]
+    return loop_torque(fpar[d + DR_K_P], fpar[d + DR_K_I], speed_error(x, fpar, ipar),
+                       x[drive_index(ipar[IP_N_NODES], ipar[IP_N_ABSORBERS])])
 
 
 @njit(cache=True)

@@ -274,6 +274,10 @@ ModelOption = Annotated[Optional[Path], typer.Option("--model", help="model TOML
                                                                     "or a [well]), or a preset well: wellB, "
                                                                     "well_template")]
 JsonOption = Annotated[bool, typer.Option("--json", help="print one JSON object")]
+WellTEndOption = Annotated[float, typer.Option("--t-end", help="a well: length of each run from rest [s]")]
+ElementLengthOption = Annotated[Optional[float], typer.Option("--element-length", help="a well: lump it on elements "
+                                                                                      "of at most this length [m] "
+                                                                                      "instead of its file's")]
 
 
 @app.command()
@@ -1035,10 +1039,8 @@ def optimize(
     n_absorbers: int = typer.Option(1, "--absorbers", help="a well without absorbers: how many NESs to place "
                                                            "(each starts as the paper's set 3, scaled)"),
     n_set_points: int = typer.Option(12, "--set-points", help="a well: set points across its [drive] range"),
-    t_end: float = typer.Option(120.0, "--t-end", help="a well: length of each run from rest [s]"),
-    element_length: Optional[float] = typer.Option(None, "--element-length", help="a well: lump it on elements of "
-                                                                                  "at most this length [m] "
-                                                                                  "instead of its file's"),
+    t_end: WellTEndOption = 120.0,
+    element_length: ElementLengthOption = None,
     max_mass_ratio: float = typer.Option(0.05, "--max-mass-ratio", help="largest J_add / (J_u + J_l); a well: "
                                                                         "absorber inertia / BHA inertia"),
     budget: int = typer.Option(200, "--budget", help="number of designs"),
@@ -1307,10 +1309,8 @@ def compare_absorbers(
     model: Optional[Path] = typer.Option(None, "--model", help="a [well] file or preset (wellB): compare its PI "
                                                                "loop and the impedance loop, bare and with the "
                                                                "paper's set 3 scaled, over its [drive] range"),
-    t_end: float = typer.Option(120.0, "--t-end", help="a well: length of each run from rest [s]"),
-    element_length: Optional[float] = typer.Option(None, "--element-length", help="a well: lump it on elements of "
-                                                                                  "at most this length [m] "
-                                                                                  "instead of its file's"),
+    t_end: WellTEndOption = 120.0,
+    element_length: ElementLengthOption = None,
     budget: int = typer.Option(24, "--budget", help="designs searched for each of the optimised NES, TMD and "
                                                     "NLTVA (0: the tuned starting designs stand in)"),
     seed: int = typer.Option(0, "--seed"),

@@ -652,13 +652,15 @@ def _passive_against_active(prof: Profile, cache, out: Path, results: dict, sect
     plots.save(plots.stick_fraction_figure(res), out / "stick_fraction.png")
     records = res["contenders"]
     results["passive_against_active"] = {k: v for k, v in res.items() if k != "diagrams"}
+    robust = any("robustness" in r for r in records)   # the Monte Carlo's column only when the profile runs it
     rows = []
     for r in records:
         rb = r.get("robustness")
         rows.append([r["name"], f"{100 * r['mass_ratio']:.1f}", f"{r['criterion1']:.2f}", f"{r['criterion2']:.2f}",
                      f"{r['criterion3']:.2f}", f"{r['stable_range']:.3f}", f"{100 * r['worst_stick_fraction']:.1f}",
-                     f"{r['peak_string_torque']:.3f}", f"{r['peak_drive_torque']:.2f}", f"{r['peak_drive_power']:.1f}",
-                     "" if rb is None else f"{rb['stable_range']['min']:.3f} / {rb['stable_range']['mean']:.3f}"])
+                     f"{r['peak_string_torque']:.3f}", f"{r['peak_drive_torque']:.2f}", f"{r['peak_drive_power']:.1f}"]
+                    + ([] if not robust else
+                       ["" if rb is None else f"{rb['stable_range']['min']:.3f} / {rb['stable_range']['mean']:.3f}"]))
     by = {r["name"]: r for r in records}
     best = max(records, key=lambda r: r["stable_range"])
     passive = max((r for r in records if r["name"].endswith(", open loop") and r["absorber"] is not None),
@@ -691,8 +693,8 @@ def _passive_against_active(prof: Profile, cache, out: Path, results: dict, sect
         f"over {prof.compare_set_points} set points; string, drive and power: peaks of a start-up to the 2 V set "
         "point. " + conclusion,
         (["contender", "mass [%]", "criterion 1 [%]", "criterion 2 [%]", "criterion 3 [%]",
-          "globally stable [rad/s]", "stuck [%]", "string torque [N m]", "drive torque [N m]", "drive power [W]",
-          "stable range, friction Monte Carlo min / mean [rad/s]"], rows)))
+          "globally stable [rad/s]", "stuck [%]", "string torque [N m]", "drive torque [N m]", "drive power [W]"]
+         + (["stable range, friction Monte Carlo min / mean [rad/s]"] if robust else []), rows)))
 
 
 def complete_diagram(model: Model, settings: ContinuationSettings):

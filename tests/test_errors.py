@@ -357,3 +357,17 @@ def test_tmd_tuned_where_no_cycle_exists_is_one_line(tmp_path, u_tune):
     # Below u_E the discs stay stuck and above E the run from rest ends on the equilibrium: there is no
     # stick-slip cycle to tune the TMD to.
     refused(["tmd", "--nes", "set3", "--u-tune", u_tune], "limit cycle", tmp_path)
+
+
+@pytest.mark.parametrize("args,message", [
+    (["compare-absorbers", "--model", "missing.toml"], "cannot read model file"),
+    (["compare-absorbers", "--model", "rig.toml"], "is not a [well] model"),
+    (["compare-absorbers", "--set-points", "1"], "--set-points must be >= 2"),
+    (["compare-absorbers", "--robustness", "-1"], "--robustness must be >= 0"),
+    (["compare-absorbers", "--model", "wellB", "--element-length", "0"], "--element-length must be > 0"),
+    (["optimize", "--absorber", "tvd"], "--absorber must be one of nes, tmd, nltva"),
+    (["optimize", "--absorber", "tmd", "--model", "wellB"], "leave out --model"),
+])
+def test_the_comparison_commands_refuse_bad_input_in_one_line(monkeypatch, tmp_path, args, message):
+    (tmp_path / "rig.toml").write_text('[drive]\nkind = "voltage"\nk_m = 4.3228\nu = 2.0\n[[node]]\nJ = 0.4765\n')
+    refused_inproc(monkeypatch, args, message, tmp_path)

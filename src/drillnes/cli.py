@@ -1343,7 +1343,13 @@ def compare_absorbers(
 
         if not (math.isfinite(t_end) and t_end > 0):
             raise CliError(f"--t-end must be > 0, got {t_end}")
-        res = compare.well_comparison(_lumped(load_well(model), element_length), None, n_set_points, t_end, **_execution(workers, scheduler))
+        _model(None, model, chains=True)   # a missing or malformed file fails here, with its own message
+        well = load_well(model)
+        if well is None:
+            raise CliError(f"{model} is not a [well] model: compare-absorbers --model takes a well file or preset "
+                           "(wellB, wellB_source_friction)")
+        res = compare.well_comparison(_lumped(well, element_length), None, n_set_points, t_end,
+                                      **_execution(workers, scheduler))
         if out is not None:
             design.save_json(_jsonable(res), out)
         if plot is not None:

@@ -35,7 +35,7 @@ from .batch import BatchSettings, parallel_map, run_batch
 from .model import NES_PRESETS, DrillString, Model, ParameterError
 from .physics import Chain, balance
 from .physics.parts import Absorber, Drive
-from .study import CRITERION1_RANGE, CRITERION2_RANGE, DIAGRAM_RANGE, diagram_of, unstable_intervals
+from .study import CRITERION1_RANGE, CRITERION2_RANGE, DIAGRAM_RANGE, diagram_of, length_within, unstable_intervals
 
 OPERATING_VOLTAGE = 2.0   # V: the paper's operating point, where start-ups are compared
 #: The comparison's settings: the runs behind the stick fractions and the start-up.
@@ -99,10 +99,6 @@ def _to_speed(chain: Chain, intervals) -> list[tuple[float, float]]:
     return [(set_point_speed(chain, a), set_point_speed(chain, b)) for a, b in intervals]
 
 
-def _length_within(intervals, lo, hi) -> float:
-    return sum(max(0.0, min(b, hi) - max(a, lo)) for a, b in intervals)
-
-
 @dataclass(frozen=True)
 class Scale:
     """The span of set points [rad/s] every contender is scored over, from the bare open-loop rig."""
@@ -122,7 +118,7 @@ class Scale:
         c1_max = set_point_speed(open_loop, CRITERION1_RANGE[1])
         return cls((0.0, set_point_speed(open_loop, CRITERION2_RANGE[1])), c1_max, set_point_speed(open_loop, u_h2),
                    set_point_speed(open_loop, DIAGRAM_RANGE[1]),
-                   _length_within(_to_speed(open_loop, unstable), 0.0, c1_max),
+                   length_within(_to_speed(open_loop, unstable), 0.0, c1_max),
                    set_point_speed(open_loop, OPERATING_VOLTAGE))
 
 
@@ -163,9 +159,9 @@ def stability_scores(chain: Chain, scale: Scale, settings=None) -> dict:
     for a, b in unstable + cycles:
         bad |= (grid >= a) & (grid <= b)
     l0 = scale.reference_unstable_length
-    return {"criterion1": 100.0 * (l0 - _length_within(unstable, 0.0, scale.criterion1_max)) / l0,
-            "criterion2": 100.0 * (hi - lo - _length_within(unstable, lo, hi)) / (hi - lo),
-            "criterion3": 100.0 * (hi - c3_lo - _length_within(cycles, c3_lo, hi)) / (hi - c3_lo),
+    return {"criterion1": 100.0 * (l0 - length_within(unstable, 0.0, scale.criterion1_max)) / l0,
+            "criterion2": 100.0 * (hi - lo - length_within(unstable, lo, hi)) / (hi - lo),
+            "criterion3": 100.0 * (hi - c3_lo - length_within(cycles, c3_lo, hi)) / (hi - c3_lo),
             "stable_range": float((hi - lo) * np.mean(~bad)), "unstable_set_points": unstable,
             "stable_cycle_set_points": cycles, "diagram": diagram}
 

@@ -104,7 +104,8 @@ def unstable_intervals(model: System, u_max: float = 10.0) -> list[tuple[float, 
     return out
 
 
-def _length_within(intervals, lo, hi) -> float:
+def length_within(intervals, lo, hi) -> float:
+    """Total length of the ``intervals`` (a, b) inside [lo, hi]."""
     return sum(max(0.0, min(b, hi) - max(a, lo)) for a, b in intervals)
 
 
@@ -117,10 +118,10 @@ def linear_criteria(model: System, reference: System | None = None) -> dict:
     lo1, u_max = ranges.criterion1
     ref_iv = unstable_intervals(ref, u_max)
     iv = unstable_intervals(model, u_max)
-    l0 = _length_within(ref_iv, lo1, u_max)
-    l = _length_within(iv, lo1, u_max)
+    l0 = length_within(ref_iv, lo1, u_max)
+    l = length_within(iv, lo1, u_max)
     return {"criterion1": 100.0 * (l0 - l) / l0 if l0 > 0 else 0.0,
-            "criterion2": 100.0 * (hi - lo - _length_within(iv, lo, hi)) / (hi - lo),
+            "criterion2": 100.0 * (hi - lo - length_within(iv, lo, hi)) / (hi - lo),
             "unstable_intervals": iv, "reference_unstable_intervals": ref_iv}
 
 
@@ -151,7 +152,7 @@ def criterion3(model: System, diagram=None, extend: bool = True) -> dict:
     complete = diagram.check_complete("warn", "criterion 3")
     lo, hi = study_ranges(model).criterion3
     intervals = diagram.stable_cycle_intervals(on_truncation="ignore")
-    covered = _length_within(intervals, lo, hi)
+    covered = length_within(intervals, lo, hi)
     return {"criterion3": 100.0 * (hi - lo - covered) / (hi - lo), "stable_cycle_intervals": intervals,
             "truncated": not complete, "truncated_branches": diagram.truncated_branches(), "diagram": diagram}
 

@@ -21,7 +21,8 @@ import sys
 import time
 
 PY = sys.executable
-HEAVY = ("matplotlib", "xarray", "h5netcdf", "rich", "dask", "distributed", "optuna", "pywt", "pandas")
+HEAVY = ("matplotlib", "xarray", "h5netcdf", "rich", "dask", "distributed", "optuna", "pywt", "pandas",
+         "scipy.optimize")
 CASES = {
     "baseline: import numpy, scipy, numba": [PY, "-c", "import numpy, scipy, numba"],
     "drillnes --help": [PY, "-m", "drillnes.cli", "--help"],

@@ -1,11 +1,12 @@
 """The command line's start stays lean (issue #14, goal 2): importing the CLI and running ``simulate --json``
-load none of the plotting, dataset, cluster or optimisation packages (benchmarks/bench_cli_start.py times it)."""
+load none of the plotting, dataset, cluster or optimisation packages, nor scipy.optimize (benchmarks/bench_cli_start.py times it)."""
 
 import json
 import subprocess
 import sys
 
-HEAVY = ("matplotlib", "xarray", "h5netcdf", "dask", "distributed", "optuna", "pywt", "pandas")
+# scipy.optimize alone costs 0.44 s of import: the analyses that need it (continuation, equilibria) load it.
+HEAVY = ("matplotlib", "xarray", "h5netcdf", "dask", "distributed", "optuna", "pywt", "pandas", "scipy.optimize")
 PROBE = """
 import json, sys
 import drillnes.cli

@@ -19,11 +19,10 @@ import numpy as np
 import typer
 
 from . import __version__, progress
-from .continuation import TruncatedBranchError
 from .integrate import (IntegrationError, SolverSettings, as_chain, check_memory, simulate as _simulate,
                         trajectory_memory)
-from .model import NES_PRESETS, U_RANGE, Model, ParameterError, SetupError, check_voltage, nes_from_spec, preset
-from .periodic import ShootingError
+from .model import (NES_PRESETS, U_RANGE, Model, ParameterError, SetupError, ShootingError, TruncatedBranchError,
+                    check_voltage, nes_from_spec, preset)
 from .physics import Chain
 
 NES_PRESETS_SET3 = NES_PRESETS["set3"]

@@ -51,7 +51,7 @@ from scipy.optimize import brentq
 from . import equilibria as eq
 from .integrate import (IntegrationError, SolverSettings, System, as_chain, flow_with_monodromy, simulate,
                         vector_field)
-from .model import DRILLSTRING_PARAMS, NES_PARAMS, RIG_PARAMETER_PATHS, Model, ParameterError
+from .model import DRILLSTRING_PARAMS, NES_PARAMS, RIG_PARAMETER_PATHS, Model, ParameterError, TruncatedBranchError
 from .physics import Chain
 from .periodic import ShootingError, poincare_multipliers, trivial_multiplier
 
@@ -75,10 +75,6 @@ REFINE_TOL = 1e-7
 
 class TruncatedBranchWarning(UserWarning):
     """A result was computed on a diagram with a branch stopped by ``max_points``."""
-
-
-class TruncatedBranchError(RuntimeError):
-    """A result needs a complete diagram, and a branch was stopped by ``max_points``."""
 
 
 @dataclass(frozen=True)

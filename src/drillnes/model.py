@@ -57,6 +57,16 @@ class SetupError(RuntimeError):
     scheduler, not enough memory. (The command line reports it like a ParameterError: one line, exit 2.)"""
 
 
+class ShootingError(RuntimeError):
+    """Newton's method for the periodic orbit did not converge (raised by :mod:`drillnes.periodic`)."""
+
+
+class TruncatedBranchError(RuntimeError):
+    """A result needs a complete diagram, and a branch was stopped by ``max_points`` (raised by
+    :mod:`drillnes.continuation`). Defined here with the other errors, so that the command line catches them
+    without importing the analyses (and scipy.optimize) at its start."""
+
+
 #: Admissible input voltage u_c [V] of every command and study. Below 0: the motor would drive the string
 #: backwards; the equilibria, Hopf points, continuation and criteria are defined for u_c >= 0 only (the friction
 #: laws are odd, so a negative voltage only mirrors a positive one). Above 50 V (ten times the TU/e set-up's

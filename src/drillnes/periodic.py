@@ -28,14 +28,10 @@ import numpy as np
 
 from .integrate import (IntegrationError, SolverSettings, System, as_chain, default_section_level,
                         drive_parameter_value, flow_with_monodromy, simulate, state_of, vector_field)
-from .model import OMEGA_L, Model, ParameterError
+from .model import OMEGA_L, Model, ParameterError, ShootingError
 from .steady import classify, stuck_time
 
 SHOOTING_SETTINGS = SolverSettings(rtol=1e-12, atol=1e-14)
-
-
-class ShootingError(RuntimeError):
-    """Newton's method for the periodic orbit did not converge."""
 
 
 @dataclass

@@ -21,7 +21,6 @@ from __future__ import annotations
 from functools import lru_cache
 
 import numpy as np
-from scipy.optimize import brentq
 
 from ..model import ParameterError
 from . import field as F
@@ -116,9 +115,35 @@ def _speeds(chain: Chain, target: float, w_max: float) -> tuple[float, ...]:
     r = parameter_of_speed(chain, ws) - target
     out = []
     for i in np.nonzero(np.sign(r[:-1]) * np.sign(r[1:]) < 0)[0]:
-        out.append(float(brentq(lambda w: float(parameter_of_speed(chain, w)) - target, ws[i], ws[i + 1],
-                                xtol=1e-15, rtol=1e-15, maxiter=200)))
+        out.append(bracketed_root(lambda w: float(parameter_of_speed(chain, w)) - target, ws[i], ws[i + 1]))
     return tuple(out)
+
+
+def bracketed_root(f, a: float, b: float, tol: float = 1e-15) -> float:
+    """The zero of a continuous f with f(a) f(b) < 0, to a bracket of width <= tol (1 + |x|): Illinois regula
+    falsi, the kernel's root finder. Written here because importing scipy.optimize for brentq costs 0.44 s, most
+    of a whole ``drillnes simulate``'s start (issue #14)."""
+    a, b = float(a), float(b)
+    fa, fb = f(a), f(b)
+    side = 0
+    for _ in range(400):
+        if fa == 0.0 or fb == 0.0 or abs(b - a) <= tol * (1.0 + max(abs(a), abs(b))):
+            break
+        c = b - fb * (b - a) / (fb - fa)
+        if not min(a, b) < c < max(a, b):
+            c = 0.5 * (a + b)
+        fc = f(c)
+        if (fc > 0) == (fa > 0):
+            a, fa = c, fc
+            if side == 1:
+                fb *= 0.5
+            side = 1
+        else:
+            b, fb = c, fc
+            if side == -1:
+                fa *= 0.5
+            side = -1
+    return a if abs(fa) < abs(fb) else b
 
 
 def drive_torque_at_rest(chain: Chain) -> float | None:

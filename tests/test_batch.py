@@ -30,9 +30,12 @@ def test_limit_cycle_from_rest_at_2_and_3_8_volts_not_at_3_9():
 def test_coexistence_at_2_volts():
     m = preset()
     near = equilibrium(m, 2.0).state + np.array([0.01, 0.0, 0.01])
-    s = summarize_trajectory(m, 2.0, near, SETTINGS)
-    assert s["kind"] == KIND_CODES["equilibrium"]
-    assert s["final_state"][2] == pytest.approx(equilibrium(m, 2.0).omega, abs=1e-6)
+    full = summarize_trajectory(m, 2.0, near, BatchSettings(early_stop=False))
+    assert full["kind"] == KIND_CODES["equilibrium"]
+    assert full["final_state"][2] == pytest.approx(equilibrium(m, 2.0).omega, abs=1e-6)
+    early = summarize_trajectory(m, 2.0, near, SETTINGS)   # stopped by linear decay, near the equilibrium
+    assert early["kind"] == KIND_CODES["equilibrium"]
+    assert early["final_state"][2] == pytest.approx(equilibrium(m, 2.0).omega, abs=5e-5 * 3.4)
 
 
 def test_results_do_not_depend_on_chunking_or_workers():
@@ -172,7 +175,9 @@ def test_resume_computes_only_the_missing_chunks(tmp_path, monkeypatch):
 
 
 def test_interrupted_basin_run_resumes_to_the_same_result(tmp_path):
-    args = ["basins", "--u", "2.0", "--grid", "8x10", "--chunk-size", "8", "--workers", "1", "--t-end", "200"]
+    # Full-length runs (--no-early-stop): slow enough for the kill to land while chunks remain.
+    args = ["basins", "--u", "2.0", "--grid", "8x10", "--chunk-size", "8", "--workers", "1", "--t-end", "200",
+            "--no-early-stop"]
     ref = _cli([*args, "--out", "ref.nc"], tmp_path)
     assert ref.wait(timeout=600) == 0, ref.stderr.read()
     ckpt = tmp_path / "ckpt"
@@ -243,3 +248,87 @@ def _square_plus(x, offset):
 def test_parallel_map_keeps_the_input_order(workers):
     assert parallel_map(_square_plus, [3, 1, 2], 10, workers=workers) == [19, 11, 14]
     assert parallel_map(_square_plus, [], 10, workers=workers) == []  # nothing to do: no pool started
+
+
+# -- early stopping (issue #14) ---------------------------------------------------------------------------------
+class _NeverStop:
+    """An early-stopping rule that only pauses the kernel (at an awkward interval) and never stops it."""
+
+    check_every = 7.3
+    calls = 0
+
+    def __call__(self, view):
+        self.calls += 1
+        return None
+
+
+def test_a_paused_run_takes_the_very_steps_of_an_uninterrupted_one():
+    from drillnes import simulate
+
+    m = preset()
+    t_eval = np.arange(0, 2001) * 0.1
+    plain = simulate(m, 2.0, 200.0, t_eval=t_eval, quadratures=False)
+    rule = _NeverStop()
+    paused = simulate(m, 2.0, 200.0, t_eval=t_eval, quadratures=False, early_stop=rule)
+    assert rule.calls == 27 and not paused.stopped_early
+    assert np.array_equal(paused.y, plain.y) and np.array_equal(paused.events.t, plain.events.t)
+    assert paused.stats["steps"] == plain.stats["steps"] and paused.stats["rejected"] == plain.stats["rejected"]
+
+
+@pytest.mark.parametrize("nes", [None, "set1"])
+def test_early_stopping_classifies_a_basin_grid_like_full_length_runs(nes):
+    """The 20 x 20 grid at 2 V: the same kind and the same attractor at every point, with and without early
+    stopping; and the runs did stop early (without NES, the stick-slip cycle within 60 s)."""
+    m = preset(nes=nes)
+    full = basin_grid(m, 2.0, (20, 20), settings=BatchSettings(early_stop=False))
+    early = basin_grid(m, 2.0, (20, 20), settings=SETTINGS)
+    assert np.array_equal(full["kind"].values, early["kind"].values)
+    assert np.array_equal(full["attractor"].values, early["attractor"].values)
+    assert json.loads(full.attrs["attractors"])[0]["kind"] == json.loads(early.attrs["attractors"])[0]["kind"]
+    stops = early["t_final"].values.ravel()
+    assert np.all(full["t_final"].values == SETTINGS.t_end)
+    if nes is None:
+        assert np.all(stops[full["kind"].values.ravel() == KIND_CODES["periodic"]] <= 60.0)
+    assert np.median(stops) < 0.5 * SETTINGS.t_end
+
+
+@pytest.mark.parametrize("nes, x0", [(None, (-2.0, 0.0, 5.0)), ("set1", (-3.0, 0.0, 6.0, 0.0, 0.0))])
+def test_the_compiled_pause_loop_and_the_python_protocol_agree(nes, x0):
+    """RecurrenceStop judges its pauses in compiled code (``advance``); called through the plain protocol (at
+    each pause, from Python) it must stop the same run at the same step with the same verdict."""
+    from drillnes import simulate
+    from drillnes.steady import RecurrenceStop
+
+    m = preset(nes=nes)
+    rule = RecurrenceStop(m, 2.0, window=20.0, settle_by=225.0)
+
+    class PlainProtocol:   # the rule without its compiled loop
+        check_every = rule.check_every
+
+        def __call__(self, view):
+            return rule(view)
+
+    t_eval = np.arange(0, 3001) * 0.1
+    runs = [simulate(m, 2.0, 300.0, np.array(x0), t_eval=t_eval, quadratures=False, rtol=1e-8, atol=1e-10,
+                     early_stop=r) for r in (rule, PlainProtocol())]
+    assert runs[0].stopped_early and runs[0].t_final < 150.0
+    assert runs[0].settled == runs[1].settled and runs[0].t_final == runs[1].t_final
+    assert runs[0].settled.kind == ("periodic" if nes is None else "equilibrium")
+
+
+def test_the_linear_decay_bound_holds_along_a_run():
+    """RecurrenceStop's bound on the deviation from a stable equilibrium (from the eigenvectors of its Jacobian)
+    is never below the deviation the integrator finds later, and not loose by more than a factor 20."""
+    from drillnes import simulate
+    from drillnes.steady import RecurrenceStop
+
+    m = preset()
+    rule = RecurrenceStop(m, 2.0)
+    x_eq = rule.equilibrium
+    x0 = x_eq + np.array([1e-3, -2e-3, 1e-3])
+    tr = simulate(m, 2.0, 60.0, x0, t_eval=[10.0, 20.0, 40.0, 60.0], rtol=1e-12, atol=1e-14, quadratures=False)
+    for k, tau in enumerate((10.0, 20.0, 40.0, 60.0)):
+        actual = np.max(np.abs(tr.y[:, k] - x_eq))
+        bound = rule.decay_bound(x0 - x_eq, tau)
+        assert actual <= bound * (1 + 1e-9)
+        assert bound < 20 * actual

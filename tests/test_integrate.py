@@ -236,8 +236,9 @@ def _x0(model, alpha, wl):
 @pytest.mark.parametrize("nes, alpha, wl, kind", STORM_STATES)
 def test_former_event_storm_states_integrate_and_classify(nes, alpha, wl, kind, shooting_2v):
     m = preset(nes=nes)
-    summary = summarize_trajectory(m, 2.0, _x0(m, alpha, wl), BatchSettings())
+    summary = summarize_trajectory(m, 2.0, _x0(m, alpha, wl), BatchSettings(early_stop=False))
     assert summary["kind"] == KIND_CODES[kind]
+    assert summarize_trajectory(m, 2.0, _x0(m, alpha, wl), BatchSettings())["kind"] == KIND_CODES[kind]
     if kind == "periodic":
         assert summary["period"] == pytest.approx(shooting_2v.period, rel=1e-6) and summary["wl_min"] == 0.0
     else:

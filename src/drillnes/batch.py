@@ -27,7 +27,7 @@ import socket
 import sys
 import threading
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -36,7 +36,7 @@ from . import progress as _progress
 from .integrate import (IntegrationError, SolverSettings, System, as_chain, drive_parameter_value, simulate,
                         state_of, state_units)
 from .model import Model, ParameterError, SetupError
-from .steady import classify
+from .steady import RecurrenceStop, classify, classify_settled
 
 #: Codes of the steady-state kinds (:mod:`drillnes.steady`) in batch results; "failed": the run stopped
 #: with an IntegrationError.
@@ -51,40 +51,65 @@ class BatchSettings:
     sample_dt: float = 0.1        # s, sampling of the tail window (equilibrium test)
     chunk_size: int = 250         # trajectories per task
     solver: SolverSettings = field(default_factory=lambda: SolverSettings(rtol=1e-8, atol=1e-10))
+    early_stop: bool = True       # end a run once its attractor is known (steady.RecurrenceStop)
+    early_window: float = 15.0    # s, the trailing window the early-stopping rule judges (at most the tail)
 
     def __post_init__(self):
         if not (self.t_end > 0 and 0 < self.tail <= self.t_end):
             raise ParameterError(f"need 0 < tail <= t_end, got tail={self.tail}, t_end={self.t_end}")
         if not self.sample_dt > 0 or int(self.chunk_size) < 1:
             raise ParameterError("sample_dt must be > 0 and chunk_size >= 1")
+        if not self.early_window > 0:
+            raise ParameterError(f"early_window must be > 0, got {self.early_window}")
 
     def attrs(self) -> dict:
-        a = {k: v for k, v in asdict(self).items() if k != "solver"}
+        # netCDF has no booleans: flags as 0/1
+        a = {k: int(v) if isinstance(v, bool) else v for k, v in asdict(self).items() if k != "solver"}
         a.update({f"solver_{k}": v for k, v in self.solver.attrs().items()})
         return a
 
 
-def summarize_trajectory(model: Model, u_c: float, x0, settings: BatchSettings) -> dict:
-    """Fixed-size summary of one trajectory's steady state."""
+def early_stop_rule(model: System, u_c: float, settings: BatchSettings) -> RecurrenceStop | None:
+    """The early-stopping rule of a batch's runs at drive parameter u_c (None when ``settings.early_stop`` is
+    off): an equilibrium must have settled by the start of the full run's tail."""
+    if not settings.early_stop:
+        return None
+    return RecurrenceStop(model, u_c, window=min(settings.early_window, settings.tail),
+                          settle_by=settings.t_end - settings.tail)
+
+
+def summarize_trajectory(model: Model, u_c: float, x0, settings: BatchSettings,
+                         rule: RecurrenceStop | None = None) -> dict:
+    """Fixed-size summary of one trajectory's steady state. With ``settings.early_stop`` the run ends as soon
+    as ``rule`` (default: :func:`early_stop_rule`) knows its attractor, and is classified over the span that
+    settled it; otherwise over the tail of the full run."""
     n = model.n_states
-    t_a = settings.t_end - settings.tail
-    t_eval = np.arange(0, int(round(settings.tail / settings.sample_dt)) + 1) * settings.sample_dt + t_a
+    if settings.early_stop:
+        rule = rule if rule is not None else early_stop_rule(model, u_c, settings)
+        t_a = 0.0   # the rule judges trailing windows anywhere in the run
+    else:
+        t_a = settings.t_end - settings.tail
+    t_eval = np.arange(0, int(round((settings.t_end - t_a) / settings.sample_dt)) + 1) * settings.sample_dt + t_a
     t_eval = t_eval[t_eval <= settings.t_end]
     try:
-        tr = simulate(model, u_c, settings.t_end, x0, t_eval=t_eval, settings=settings.solver, quadratures=False)
+        tr = simulate(model, u_c, settings.t_end, x0, t_eval=t_eval, settings=settings.solver, quadratures=False,
+                      early_stop=rule)
     except IntegrationError:
         nan = np.full(n, np.nan)
         return {"kind": KIND_CODES["failed"], "period": np.nan, "wl_min": np.nan, "wl_max": np.nan,
-                "stick_fraction": np.nan, "multiplicity": 0, "final_state": nan, "section_state": nan}
-    s = classify(tr, tail=settings.tail)
+                "stick_fraction": np.nan, "multiplicity": 0, "t_final": np.nan, "final_state": nan,
+                "section_state": nan}
+    s = classify_settled(tr) if tr.stopped_early else classify(tr, tail=settings.tail)
     sec = tr.monitors.section_x
     return {"kind": KIND_CODES[s.kind], "period": np.nan if s.period is None else s.period,
             "wl_min": s.wl_min, "wl_max": s.wl_max, "stick_fraction": s.stick_fraction,
-            "multiplicity": 0 if s.multiplicity is None else s.multiplicity, "final_state": tr.final_state,
+            "multiplicity": 0 if s.multiplicity is None else s.multiplicity, "t_final": tr.t_final,
+            "final_state": tr.final_state,
             "section_state": sec[-1] if sec.shape[0] else np.full(n, np.nan)}
 
 
-SCALAR_FIELDS = ("kind", "period", "wl_min", "wl_max", "stick_fraction", "multiplicity")
+#: t_final: where the run ended, t_end or earlier where early stopping settled it [s].
+SCALAR_FIELDS = ("kind", "period", "wl_min", "wl_max", "stick_fraction", "multiplicity", "t_final")
 VECTOR_FIELDS = ("final_state", "section_state")
 
 
@@ -92,7 +117,13 @@ def run_chunk(model_spec, u_values, x0s, settings: BatchSettings) -> dict:
     """Summaries of a chunk of trajectories (one task; arguments are picklable: the rig as its dict, a chain as
     itself)."""
     model = Model.from_dict(model_spec) if isinstance(model_spec, dict) else model_spec
-    rows = [summarize_trajectory(model, float(u), x0, settings) for u, x0 in zip(u_values, x0s)]
+    rules: dict = {}
+    rows = []
+    for u, x0 in zip(u_values, x0s):
+        u = float(u)
+        if u not in rules:
+            rules[u] = early_stop_rule(model, u, settings)
+        rows.append(summarize_trajectory(model, u, x0, settings, rules[u]))
     out = {k: np.array([r[k] for r in rows]) for k in SCALAR_FIELDS}
     out["kind"] = out["kind"].astype(np.int8)
     out["multiplicity"] = out["multiplicity"].astype(np.int16)
@@ -430,12 +461,16 @@ def identify_attractors(model: Model, summary: dict, rel_tol: float = 1e-3) -> t
     bit = as_chain(model).bit_speed_index
     ids = np.full(summary["kind"].size, -1, dtype=np.int32)
     attractors: list[dict] = []
+    equilibria: dict[float, object] = {}   # one per drive value: it took 0.2 ms a trajectory
+    sections: list[np.ndarray] = []        # each attractor's section state, as an array
     for i in range(ids.size):
         kind = KIND_NAMES[int(summary["kind"][i])]
         u = float(summary["u_c"][i])
         if kind == "equilibrium":
             x = summary["final_state"][i]
-            e = equilibrium(model, u)
+            if u not in equilibria:
+                equilibria[u] = equilibrium(model, u)
+            e = equilibria[u]
             label = "stuck set" if e.stuck else "slipping equilibrium"
             if not e.stuck and abs(x[bit] - e.omega) > 1e-4 * max(1.0, e.omega):
                 label = "other equilibrium"
@@ -460,12 +495,13 @@ def identify_attractors(model: Model, summary: dict, rel_tol: float = 1e-3) -> t
                     abs(a["period"] - desc["period"]) <= rel_tol * desc["period"] and \
                     abs(a["wl_max"] - desc["wl_max"]) <= rel_tol * max(1.0, desc["wl_max"]) and \
                     abs(a["wl_min"] - desc["wl_min"]) <= rel_tol * max(1.0, desc["wl_max"]) and \
-                    (desc["multiplicity"] != 1 or np.allclose(a["section_state"], sec, rtol=0,
-                                                               atol=rel_tol * max(1.0, desc["wl_max"]))):
+                    (desc["multiplicity"] != 1 or float(np.max(np.abs(sections[j] - sec)))
+                     <= rel_tol * max(1.0, desc["wl_max"])):
                 # A period-1 cycle crosses the section once per period: its Poincare point must agree too.
                 match = j
                 break
         if match < 0:
+            sections.append(np.asarray(sec, dtype=float))
             desc["key"] = key
             if kind == "periodic":
                 desc["label"] = (f"{'stick-slip' if desc['wl_min'] <= 0 else 'slip'} cycle, "
@@ -543,7 +579,9 @@ def basin_grid(model: System, u_c: float | None, shape: tuple[int, int] = (50, 5
         {"kind": (dims, kinds, {"codes": json.dumps(KIND_CODES)}),
          "attractor": (dims, ids.reshape(nw, na)),
          "period": (dims, summary["period"].reshape(nw, na), {"units": "s"}),
-         "wl_max": (dims, summary["wl_max"].reshape(nw, na), {"units": "rad/s"})},
+         "wl_max": (dims, summary["wl_max"].reshape(nw, na), {"units": "rad/s"}),
+         "t_final": (dims, summary["t_final"].reshape(nw, na),
+                     {"units": "s", "long_name": "end of the run (earlier than t_end where early stopping settled it)"})},
         coords={axes[0]: (axes[0], first, {"units": state_units(axes[0]), "long_name": f"initial {axes[0]}"}),
                 axes[1]: (axes[1], second, {"units": state_units(axes[1]), "long_name": f"initial {axes[1]}"})},
         attrs={**{f"model_{k}": v for k, v in model.attrs().items()}, **_execution_attrs(settings),
@@ -603,7 +641,12 @@ def sweep(model: Model, u_values, settings: BatchSettings = BatchSettings(), ext
           **execution):
     """Brute-force bifurcation diagram over u_c: a sweep up and a sweep down, each run starting from the
     previous run's final state, plus fresh runs from rest (and from ``extra_initial_states``) at every u_c.
-    Returns an ``xarray.Dataset`` over ``u_c`` and ``run`` (up, down, rest, extra_1, ...)."""
+    Returns an ``xarray.Dataset`` over ``u_c`` and ``run`` (up, down, rest, extra_1, ...).
+
+    The up and down runs go to ``t_end`` whatever ``settings.early_stop`` says: the next run starts where this
+    one ends, and near a fold of cycles the phase at which a run on a cycle ends decides the basin the next one
+    starts in (with early stopping the sweep up left the 3.7 V cycle at a phase from which the 3.8 V run found
+    the equilibrium)."""
     import xarray as xr
 
     u_values = np.asarray(u_values, dtype=float)
@@ -612,13 +655,14 @@ def sweep(model: Model, u_values, settings: BatchSettings = BatchSettings(), ext
     u_all = np.repeat(u_values, len(fresh))
     x_all = np.tile(np.array(fresh), (u_values.size, 1))
     free = run_batch(model, u_all, x_all, settings, description="sweep: fresh runs", **execution)
+    carried = replace(settings, early_stop=False)
     runs = {}
     for direction, order in (("up", np.arange(u_values.size)), ("down", np.arange(u_values.size)[::-1])):
         x = np.zeros(n)
         rows = [None] * u_values.size
         with _progress.task(f"sweep {direction}: voltages", total=int(u_values.size)) as task:
             for i in order:
-                r = summarize_trajectory(model, u_values[i], x, settings)
+                r = summarize_trajectory(model, u_values[i], x, carried)
                 rows[i] = r
                 if np.all(np.isfinite(r["final_state"])):
                     x = r["final_state"]

@@ -769,6 +769,9 @@ def basins(
     resume: Optional[Path] = typer.Option(None, "--resume", help="checkpoint directory: finished chunks are "
                                                                   "kept there and reused by a rerun"),
     chunk_size: int = typer.Option(250, "--chunk-size", help="trajectories per task"),
+    early_stop: bool = typer.Option(True, "--early-stop/--no-early-stop",
+                                    help="end each run once its attractor is known (the same classification as "
+                                         "runs of the full --t-end, which --no-early-stop makes)"),
     workers: WorkersOption = None,
     scheduler: SchedulerOption = None,
     plot: Optional[Path] = typer.Option(None, "--plot", help="write the basin map (Figs. 13, 14)"),
@@ -795,7 +798,8 @@ def basins(
         raise CliError(f"--basin-stability must be >= 0, got {basin_stability}")
     if resume is not None and resume.exists() and not resume.is_dir():
         raise CliError(f"--resume: {str(resume)!r} is a file; name a checkpoint directory (created if missing)")
-    settings = BatchSettings(t_end=t_end, tail=min(75.0, 0.25 * t_end), chunk_size=chunk_size)
+    settings = BatchSettings(t_end=t_end, tail=min(75.0, 0.25 * t_end), chunk_size=chunk_size,
+                             early_stop=early_stop)
     plot, out = _output_path(plot, "--plot"), _output_path(out, "--out", DATASET)
     execution = _execution(workers, scheduler)
     _check_batch_memory(m, settings, workers, shape[0] * shape[1] + basin_stability)

@@ -234,7 +234,8 @@ class Trajectory:
     (Q, N) drive work and dissipations [J] since t0 (names: :func:`quadrature_names`), ``events``,
     ``monitors``, ``stats`` (steps, rejected, rhs_evals, events, tangential_events, in_step_events,
     surface_exits, wall_s). ``model`` is what was simulated (a Model or a Chain), ``u_c`` the drive parameter
-    (the rig's voltage)."""
+    (the rig's voltage). ``settled``: what the ``early_stop`` rule concluded when it ended the run at
+    ``t_final`` < t_end (None otherwise; ``stopped_early``)."""
 
     t: np.ndarray
     y: np.ndarray
@@ -251,6 +252,11 @@ class Trajectory:
     t_final: float
     final_state: np.ndarray
     final_modes: np.ndarray = field(default_factory=lambda: np.zeros(2, dtype=np.int8))
+    settled: object = None
+
+    @property
+    def stopped_early(self) -> bool:
+        return self.settled is not None
 
     @property
     def chain(self) -> Chain:
@@ -290,9 +296,11 @@ def default_section_level(model: System, u_c: float | None) -> float:
 
 
 def _run_kernel(fpar, ipar, x, modes, t0, t_end, t_eval, settings: SolverSettings, level: float,
-                extension: int, monitor_index: int) -> dict:
+                extension: int, monitor_index: int, early_stop=None) -> dict:
     """Run the compiled kernel to t_end on the (extended) state ``x`` and ``modes``, both updated in place,
-    growing the event and monitor buffers as needed."""
+    growing the event and monitor buffers as needed. With ``early_stop`` (see :func:`simulate`) the kernel
+    pauses every ``early_stop.check_every`` s and the run ends where ``early_stop(view)`` returns a verdict (or,
+    for a rule with an ``advance`` method, where that compiled loop over the pauses returns one)."""
     m = x.size
     cap = 1024
     nc = modes.size
@@ -308,8 +316,25 @@ def _run_kernel(fpar, ipar, x, modes, t0, t_end, t_eval, settings: SolverSetting
                           section_level=float(level))
     cur = K.Cursor(float(t0), 0.0, 0, 0, 0)
     wall = time.perf_counter()
+    every = float(early_stop.check_every) if early_stop is not None else np.inf
+    t_pause = float(t0) + every
+    settled = None
+    # A rule with ``advance`` judges its pauses in compiled code; any other is called from here at each pause.
+    advance = getattr(early_stop, "advance", None)
     while True:
-        status, cur = K.integrate(fpar, ipar, ks, x, modes, float(t_end), cur, buf)
+        if advance is not None:
+            status, cur, t_pause, settled = advance(fpar, ipar, ks, x, modes, float(t_end), t_pause, cur, buf)
+            if settled is not None:
+                break
+        else:
+            status, cur = K.integrate(fpar, ipar, ks, x, modes, float(t_end), t_pause, cur, buf)
+        if status == K.PAUSED:
+            t_pause = cur.t + every
+            settled = early_stop(KernelView(buf, cur, x, modes))
+            if settled is not None:
+                status = K.DONE
+                break
+            continue
         if status != K.BUFFER_FULL:
             break
         if buf.ev_t.size - cur.i_ev < nc + 2:
@@ -323,7 +348,35 @@ def _run_kernel(fpar, ipar, x, modes, t0, t_end, t_eval, settings: SolverSetting
     return {"status": status, "t": cur.t, "y": buf.out_y, "modes": buf.out_modes, "i_eval": cur.i_eval,
             "wall": wall, "events": (buf.ev_t, buf.ev_contact, buf.ev_from, buf.ev_to, buf.ev_x, i_ev),
             "event_flags": buf.ev_flag[:i_ev].copy(), "event_cosine": buf.ev_cos[:i_ev].copy(),
-            "monitors": (buf.mon_t, buf.mon_kind, buf.mon_x, cur.i_mon), "counters": buf.counters}
+            "monitors": (buf.mon_t, buf.mon_kind, buf.mon_x, cur.i_mon), "counters": buf.counters,
+            "settled": settled}
+
+
+@dataclass(frozen=True)
+class KernelView:
+    """What an early-stopping rule sees at a pause of the kernel: the buffers so far (samples ``t_eval[:i_eval]``,
+    ``out_y``; monitor records ``mon_t``, ``mon_kind``, ``mon_x`` up to ``i_mon``; events up to ``i_ev``), the
+    time, the extended state and the contact modes (read-only by convention)."""
+
+    buffers: K.Buffers
+    cursor: K.Cursor
+    x: np.ndarray
+    modes: np.ndarray
+
+    @property
+    def t(self) -> float:
+        return self.cursor.t
+
+    def samples(self) -> tuple[np.ndarray, np.ndarray]:
+        """(times, states as rows) of the samples so far."""
+        i = self.cursor.i_eval
+        return self.buffers.t_eval[:i], self.buffers.out_y[:i]
+
+    def sections(self) -> tuple[np.ndarray, np.ndarray]:
+        """(times, states as rows) of the Poincare section's crossings so far."""
+        i = self.cursor.i_mon
+        sel = self.buffers.mon_kind[:i] == K.SECTION
+        return self.buffers.mon_t[:i][sel], self.buffers.mon_x[:i][sel]
 
 
 def _stats(counters, wall: float) -> dict:
@@ -468,7 +521,7 @@ def check_memory(need: float, what: str, advice: str) -> None:
 def simulate(model: System, u_c: float | None, t_end: float = 400.0, x0=None, *, t0: float = 0.0,
              t_eval=None, dt: float = 0.01, settings: SolverSettings | None = None,
              section_level: float | None = None, quadratures: bool = True, raise_on_failure: bool = True,
-             **solver_options) -> Trajectory:
+             early_stop=None, **solver_options) -> Trajectory:
     """Integrate a model: the paper's rig (a :class:`~drillnes.model.Model`, with its NES if any) at constant
     input voltage ``u_c`` [V], or any :class:`~drillnes.physics.Chain` with its drive parameter
     (``Drive.parameter``: u, omega_ref or torque) set to ``u_c`` (as the chain says when None).
@@ -478,7 +531,10 @@ def simulate(model: System, u_c: float | None, t_end: float = 400.0, x0=None, *,
     ``h_max``, ``max_steps``) choose the solver. ``quadratures=False`` skips the energy integrals (a little
     faster; ``Trajectory.quadratures`` is then empty). A run that cannot reach ``t_end`` raises
     :class:`IntegrationError` naming time and state (or, with ``raise_on_failure=False``, returns the partial
-    result with ``success`` False)."""
+    result with ``success`` False). ``early_stop``: a callable with a ``check_every`` attribute [s]; the kernel
+    pauses that often (after the first step to reach the time, so the steps are those of an uninterrupted run)
+    and ends the run where ``early_stop(view)`` (a :class:`KernelView`) returns a verdict other than None
+    (``Trajectory.settled``; :class:`drillnes.steady.RecurrenceStop` is such a rule)."""
     if settings is None:
         settings = SolverSettings(**solver_options)
     elif solver_options:
@@ -514,7 +570,7 @@ def simulate(model: System, u_c: float | None, t_end: float = 400.0, x0=None, *,
     else:
         F.initial_modes(x, fpar, ipar, modes)
     raw = _run_kernel(fpar, ipar, x, modes, t0, t_end, t_eval, settings, level,
-                      K.EXT_QUADRATURES if quadratures else K.EXT_NONE, chain.bit_speed_index)
+                      K.EXT_QUADRATURES if quadratures else K.EXT_NONE, chain.bit_speed_index, early_stop)
     status, t, wall = raw["status"], raw["t"], raw["wall"]
     out_y, out_modes, i_eval = raw["y"], raw["modes"], raw["i_eval"]
     ev_t, ev_contact, ev_from, ev_to, ev_x, i_ev = raw["events"]
@@ -534,7 +590,8 @@ def simulate(model: System, u_c: float | None, t_end: float = 400.0, x0=None, *,
         quadratures=out_y[:i_eval, n:].T.copy(), events=events, monitors=monitors, stats=stats,
         status=int(status), message=STATUS_MESSAGES[int(status)], model=model,
         u_c=float(fpar[_packed(chain)[2]]),
-        settings=settings, t_final=float(t), final_state=x[:n].copy(), final_modes=modes.astype(np.int8))
+        settings=settings, t_final=float(t), final_state=x[:n].copy(), final_modes=modes.astype(np.int8),
+        settled=raw["settled"])
     if status != K.DONE and raise_on_failure:
         raise IntegrationError(result.message, float(t), x[:n].copy())
     return result

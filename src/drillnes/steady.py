@@ -29,8 +29,10 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 
 import numpy as np
+from numba import njit
 
 from .integrate import Trajectory
+from .solvers import kernel as K
 
 EQ_TOL = 1e-5            # rad, rad/s: range of alpha, omega_u, omega_l over the tail
 NES_CREEP_TOL = 1e-3     # rad/s: |omega_a - omega_l| allowed for the slow cubic creep
@@ -217,3 +219,340 @@ def classify_unrecurring(xs: np.ndarray, y: np.ndarray) -> str:
     if late < CONVERGING_FACTOR * early:
         return "unsettled"
     return "complex"
+
+
+#: Early stopping: the share of classify's tolerances a run must meet to end early. The margin (and, for an
+#: equilibrium, its linear stability) is what makes the full-length run classify the same.
+EARLY_MARGIN = 0.1
+#: An equilibrium's neighbourhoods, as shares of max(1, its smallest speed): a run stops by linear decay only with
+#: its primary states within LABEL_RADIUS (half the tolerance of drillnes.batch.identify_attractors, so it keeps
+#: the equilibrium's label) and the bound of the linear decay within LINEAR_RADIUS at all later times (far inside
+#: the slip region, where the linearisation holds).
+LABEL_RADIUS = 5e-5
+LINEAR_RADIUS = 1e-2
+
+
+# The packed early-stopping rule (RecurrenceStop.packed): float parameters by index, verdict kinds.
+(RS_WINDOW, RS_CHECK_EVERY, RS_SETTLE_BY, RS_EQ_LIMIT, RS_CREEP_LIMIT, RS_STRICT_TOL, RS_PERIOD_TOL, RS_HAS_EQ,
+ RS_LABEL_RADIUS, RS_LINEAR_RADIUS, RS_DECAY_LIMIT) = range(11)
+KIND_EQUILIBRIUM, KIND_PERIODIC = 1, 2
+#: A cycle's section points settle it when their return distances shrink by this factor over the returns
+#: judged, or are below EXACT_RETURN (relative).
+CONTRACTION = 0.5
+EXACT_RETURN = 1e-10
+
+
+@njit(cache=True)
+def _window_tests(ts, ys, sec_t, sec_x, t_start, primary, angles, nodes, eq_limit, creep_limit, strict_tol,
+                  period_tol, max_mult):
+    """The early-stopping tests over the trailing window t >= t_start, on the samples (ts, ys: rows) and the
+    section points (sec_t, sec_x). Returns (still, creep_ok, first): ``still``, whether the primary states varied
+    by less than ``eq_limit``; ``creep_ok``, whether every absorber's speed relative to its node is below
+    ``creep_limit`` and below where it was at the window's start; ``first``, the index into sec_x of the first of the section points that close a cycle
+    (-1 for none): for the smallest multiplicity m with all of the last 2 m returns within ``period_tol``
+    (relative to the window's extent of each state), all within ``strict_tol`` and the last at most CONTRACTION
+    times the first or below EXACT_RETURN."""
+    i0 = np.searchsorted(ts, t_start)
+    rows = ts.shape[0] - i0
+    n = ys.shape[1]
+    still = rows >= 2
+    lo = np.empty(n)
+    hi = np.empty(n)
+    for j in range(n):
+        lo[j] = ys[i0, j]
+        hi[j] = ys[i0, j]
+    for r in range(i0 + 1, ts.shape[0]):
+        for j in range(n):
+            v = ys[r, j]
+            if v < lo[j]:
+                lo[j] = v
+            if v > hi[j]:
+                hi[j] = v
+    for j in primary:
+        if hi[j] - lo[j] >= eq_limit:
+            still = False
+    creep_ok = rows >= 2
+    for a in range(angles.shape[0]):
+        wa, wn = angles[a] + 1, nodes[a]
+        c0 = abs(ys[i0, wa] - ys[i0, wn])
+        c1 = abs(ys[ts.shape[0] - 1, wa] - ys[ts.shape[0] - 1, wn])
+        if c1 >= c0 or c1 >= creep_limit:
+            creep_ok = False
+    s0 = np.searchsorted(sec_t, t_start)
+    k = sec_t.shape[0] - s0
+    first = -1
+    for mult in range(1, min(max_mult, k - 1) + 1):
+        pairs = 2 * mult
+        if k < pairs + mult:
+            break
+        worst = 0.0
+        d_first = 0.0
+        d_last = 0.0
+        for q in range(pairs):
+            row = sec_t.shape[0] - pairs + q
+            d = 0.0
+            for j in range(n):
+                d = max(d, abs(sec_x[row, j] - sec_x[row - mult, j]) / max(hi[j] - lo[j], 1e-12))
+            worst = max(worst, d)
+            if q == 0:
+                d_first = d
+            d_last = d
+        if worst < strict_tol:
+            # Attracting, not a slow passage by the ghost of a vanished cycle (whose returns stay small but do
+            # not shrink): the returns contract by 2 or more, or have reached rounding (a stick phase resets it).
+            if d_last <= CONTRACTION * d_first or d_last < EXACT_RETURN:
+                first = sec_t.shape[0] - pairs - mult
+            break
+        if worst < period_tol:
+            break   # classify would take this multiplicity: wait until the margin holds
+    return still, creep_ok, first
+
+
+@njit(cache=True)
+def _decay_bound(d, tau, rates, inv_re, inv_im, weights):
+    """max_p sum_k weights[p, k] |(V^-1 d)_k| exp(rates[k] tau): the linear decay's bound on the primary states'
+    deviation tau s after the deviation d (V^-1 as its real and imaginary parts, neutral rows zero)."""
+    nk = rates.shape[0]
+    c = np.empty(nk)
+    for k in range(nk):
+        re = 0.0
+        im = 0.0
+        for j in range(d.shape[0]):
+            re += inv_re[k, j] * d[j]
+            im += inv_im[k, j] * d[j]
+        c[k] = np.sqrt(re * re + im * im) * np.exp(rates[k] * tau)
+    worst = 0.0
+    for p in range(weights.shape[0]):
+        acc = 0.0
+        for k in range(nk):
+            acc += weights[p, k] * c[k]
+        worst = max(worst, acc)
+    return worst
+
+
+@njit(cache=True)
+def _verdict(ts, ys, sec_t, sec_x, x, modes, t, ip, fp, x_eq, rates, inv_re, inv_im, weights):
+    """The early-stopping verdict at time t (RecurrenceStop's rules): (0, 0) go on, (KIND_PERIODIC, span) or
+    (KIND_EQUILIBRIUM, span). ``ip``: primary, angle, absorber-node and speed indices (RS_* layout, with their
+    counts), ``fp``: the RS_* tolerances and times."""
+    window = fp[RS_WINDOW]
+    if ts.shape[0] < 2 or t - ts[0] < window:
+        return 0, 0.0
+    n_p, n_a, n_s = ip[0], ip[1], ip[2]
+    primary = ip[3:3 + n_p]
+    angles = ip[3 + n_p:3 + n_p + n_a]
+    nodes = ip[3 + n_p + n_a:3 + n_p + 2 * n_a]
+    speeds = ip[3 + n_p + 2 * n_a:3 + n_p + 2 * n_a + n_s]
+    still, creep_ok, first = _window_tests(ts, ys, sec_t, sec_x, t - window, primary, angles, nodes,
+                                           fp[RS_EQ_LIMIT], fp[RS_CREEP_LIMIT], fp[RS_STRICT_TOL],
+                                           fp[RS_PERIOD_TOL], MAX_MULTIPLICITY)
+    if first >= 0:   # the span reaches a little before the first point, so the tail surely holds it
+        return KIND_PERIODIC, t - sec_t[first] + 1e-6 * fp[RS_CHECK_EVERY]
+    if not creep_ok:
+        return 0, 0.0
+    all_slip = True
+    all_stuck = True
+    for c in range(modes.shape[0]):
+        if modes[c] != 1:
+            all_slip = False
+        if modes[c] != 0:
+            all_stuck = False
+    near = False
+    if fp[RS_HAS_EQ] > 0 and all_slip:
+        n = x_eq.shape[0]
+        d = np.empty(n)
+        for j in range(n):
+            d[j] = x[j] - x_eq[j]
+        dev = 0.0
+        for j in primary:
+            dev = max(dev, abs(d[j]))
+        if dev < fp[RS_LABEL_RADIUS]:
+            near = True
+            if (fp[RS_SETTLE_BY] >= 0.0
+                    and _decay_bound(d, 0.0, rates, inv_re, inv_im, weights) < fp[RS_LINEAR_RADIUS]
+                    and _decay_bound(d, max(fp[RS_SETTLE_BY] - t, 0.0), rates, inv_re, inv_im, weights)
+                    < fp[RS_DECAY_LIMIT]):
+                return KIND_EQUILIBRIUM, window
+    if still:
+        if near:
+            return KIND_EQUILIBRIUM, window
+        if all_stuck:
+            rest = True
+            for j in speeds:
+                if x[j] != 0.0:
+                    rest = False
+            if rest:
+                return KIND_EQUILIBRIUM, window
+    return 0, 0.0
+
+
+@njit(cache=True)
+def _section_records(b, i_mon, t_start):
+    """The Poincare section's records among the first ``i_mon`` monitor records with time >= t_start: (times,
+    states as rows)."""
+    k = 0
+    for r in range(i_mon):
+        if b.mon_kind[r] == K.SECTION and b.mon_t[r] >= t_start:
+            k += 1
+    sec_t = np.empty(k)
+    sec_x = np.empty((k, b.mon_x.shape[1]))
+    k = 0
+    for r in range(i_mon):
+        if b.mon_kind[r] == K.SECTION and b.mon_t[r] >= t_start:
+            sec_t[k] = b.mon_t[r]
+            sec_x[k, :] = b.mon_x[r]
+            k += 1
+    return sec_t, sec_x
+
+
+@njit(cache=True)
+def _advance_until_settled(fpar, ipar, ks, x, modes, t_end, t_pause, cur, b, ip, fp, x_eq, rates, inv_re, inv_im,
+                           weights):
+    """The kernel, paused every RS_CHECK_EVERY s and judged by _verdict without leaving compiled code. Returns
+    (status, cursor, next pause, kind, span): DONE with kind > 0 where the verdict stopped it; any status but
+    PAUSED is handed back (BUFFER_FULL: enlarge the buffers and call again)."""
+    while True:
+        status, cur = K.integrate(fpar, ipar, ks, x, modes, t_end, t_pause, cur, b)
+        if status != K.PAUSED:
+            return status, cur, t_pause, 0, 0.0
+        t_pause = cur.t + fp[RS_CHECK_EVERY]
+        sec_t, sec_x = _section_records(b, cur.i_mon, cur.t - fp[RS_WINDOW])
+        kind, span = _verdict(b.t_eval[:cur.i_eval], b.out_y[:cur.i_eval], sec_t, sec_x, x, modes, cur.t, ip, fp,
+                              x_eq, rates, inv_re, inv_im, weights)
+        if kind != 0:
+            return K.DONE, cur, t_pause, kind, span
+
+
+@dataclass(frozen=True)
+class Settled:
+    """What an early-stopping rule concluded: the attractor's ``kind`` ("equilibrium" or "periodic") and the
+    trailing ``span`` [s] of the run that settled it."""
+
+    kind: str
+    span: float
+
+
+def classify_settled(traj: Trajectory) -> SteadyState:
+    """The steady state of a run that its early-stopping rule ended (``traj.settled``): :func:`classify` over the
+    span that settled it; an equilibrium settled by linear decay (still moving, but bounded to settle) is
+    reported as such, with its speeds over the span."""
+    settled = traj.settled
+    s = classify(traj, tail=settled.span)
+    if settled.kind == "equilibrium" and s.kind != "equilibrium":
+        s = SteadyState("equilibrium", s.wl_min, s.wl_max, None, 0.0, None, s.tail_start, s.settings)
+    return s
+
+
+class RecurrenceStop:
+    """An early-stopping rule for :func:`drillnes.integrate.simulate` (``early_stop=``), after the recurrence
+    idea of Attractors.jl's ``AttractorsViaRecurrences``: a run ends as soon as its attractor is known, checked
+    every ``check_every`` s with the criteria of :func:`classify` tightened by ``EARLY_MARGIN``:
+
+    * **equilibrium**, either way:
+
+      - *by linear decay*: every contact slips forward, and the primary states (all but the absorbers' angles and
+        speeds) lie within ``LABEL_RADIUS`` max(1, smallest speed) of the all-slip equilibrium, which is
+        linearly stable (every eigenvalue of its Jacobian A has a negative real part, but for the
+        neutral ones of cubic absorbers, |lambda| < 1e-9). The deviation d = x - x_eq, written in A's
+        eigenvectors (d = V c, the neutral components dropped), is bounded at any later time tau by
+        sum_k |V_pk| |c_k| exp(Re(lambda_k) tau) on each primary state p; the run ends when that bound stays
+        within ``LINEAR_RADIUS`` max(1, smallest speed) and is below ``EARLY_MARGIN eq_tol / 2`` by
+        ``settle_by`` (the start of the full run's tail), and each absorber's speed relative to its node is
+        below ``nes_creep_tol`` and below where it was a ``window`` ago (a cubic absorber's creep only decays);
+      - *by stillness*: over the trailing ``window`` the primary states vary by less than
+        ``EARLY_MARGIN eq_tol``, the absorbers creep as above, and either the linear-decay test's neighbourhood
+        holds or every contact is stuck and nothing moves (an exact rest point).
+    * **periodic**: for the smallest multiplicity m that :func:`classify` would take, each of the last 2 m section
+      points in the window returns within ``EARLY_MARGIN period_tol`` (relative to the window's extent of each
+      state) of the point m crossings earlier, and the return distance shrinks by ``CONTRACTION`` over them or is
+      below ``EXACT_RETURN`` (the cycle attracts: near a fold of cycles, the slow passage by the vanished
+      cycle's ghost has small returns that do not shrink).
+
+    A run that meets none (a slow transient, complex motion) runs to its end, so the classification of the whole
+    run is unchanged: the tests compare both on basin grids. A call returns None (go on) or a :class:`Settled`:
+    the kind, and the trailing span that settled it (the window for an equilibrium; for a cycle the time since
+    the first of the matched section points, so the transient before it is not read as part of the cycle).
+    :func:`classify_settled` classifies such a run."""
+
+    def __init__(self, model, u_c, *, window: float = 30.0, check_every: float = 2.5,
+                 settle_by: float | None = None, eq_tol: float = EQ_TOL, nes_creep_tol: float = NES_CREEP_TOL,
+                 period_tol: float = PERIOD_TOL):
+        from .integrate import as_chain
+        from .physics import balance, field
+
+        chain = as_chain(model)
+        if u_c is not None:
+            chain = chain.with_drive_parameter(u_c)
+        self.window, self.check_every = float(window), float(check_every)
+        self.settle_by = None if settle_by is None else float(settle_by)
+        self.eq_tol, self.nes_creep_tol, self.period_tol = eq_tol, nes_creep_tol, period_tol
+        n = chain.n_nodes
+        angles = [2 * n - 1 + 2 * j for j in range(len(chain.absorbers))]
+        self.angles = np.array(angles, dtype=np.int64)
+        self.absorber_nodes = np.array([chain.omega_index(ab.node) for ab in chain.absorbers], dtype=np.int64)
+        self.primary = np.setdiff1d(np.arange(chain.n_states), angles + [a + 1 for a in angles]).astype(np.int64)
+        self.speeds = np.array([chain.omega_index(i) for i in range(n)])
+        self.equilibrium = None
+        n_states = chain.n_states
+        label_radius = linear_radius = 0.0
+        self._rates = np.zeros(n_states)
+        self._inv = np.zeros((n_states, n_states), dtype=complex)
+        self._weights = np.zeros((self.primary.size, n_states))
+        speeds = balance.all_slip_speeds(chain)
+        if speeds:
+            x_eq = balance.equilibrium_state(chain, speeds[-1])
+            fpar, ipar = chain.packed()
+            jac = np.empty((n_states, n_states))
+            field.chain_jacobian(x_eq, np.ones(len(chain.contact_nodes), dtype=np.int64), fpar, ipar, jac)
+            lam, vec = np.linalg.eig(jac)
+            neutral = np.abs(lam) < 1e-9
+            if np.all((lam.real < 0) | neutral) and np.linalg.cond(vec) < 1e12:
+                self.equilibrium = x_eq
+                scale = max(1.0, float(np.min(np.abs(x_eq[self.speeds]))))
+                label_radius, linear_radius = LABEL_RADIUS * scale, LINEAR_RADIUS * scale
+                self._rates = np.where(neutral, 0.0, lam.real)
+                self._inv = np.linalg.inv(vec)
+                self._inv[neutral] = 0.0           # the neutral components (a cubic absorber's creep) dropped
+                self._weights = np.abs(vec[self.primary])
+        fp = np.zeros(11)
+        fp[RS_WINDOW], fp[RS_CHECK_EVERY] = self.window, self.check_every
+        fp[RS_SETTLE_BY] = -1.0 if self.settle_by is None else self.settle_by
+        fp[RS_EQ_LIMIT], fp[RS_CREEP_LIMIT] = EARLY_MARGIN * eq_tol, nes_creep_tol
+        fp[RS_STRICT_TOL], fp[RS_PERIOD_TOL] = EARLY_MARGIN * period_tol, period_tol
+        fp[RS_HAS_EQ] = 1.0 if self.equilibrium is not None else 0.0
+        fp[RS_LABEL_RADIUS], fp[RS_LINEAR_RADIUS] = label_radius, linear_radius
+        fp[RS_DECAY_LIMIT] = 0.5 * EARLY_MARGIN * eq_tol
+        ip = np.concatenate([[self.primary.size, self.angles.size, self.speeds.size], self.primary, self.angles,
+                             self.absorber_nodes, self.speeds]).astype(np.int64)
+        x_ref = self.equilibrium if self.equilibrium is not None else np.zeros(n_states)
+        self._packed = (ip, fp, x_ref, self._rates, np.ascontiguousarray(self._inv.real),
+                        np.ascontiguousarray(self._inv.imag), self._weights)
+
+    def decay_bound(self, d: np.ndarray, tau: float) -> float:
+        """The linear bound on the primary states' deviation from the equilibrium tau s after the deviation d."""
+        _, _, _, rates, inv_re, inv_im, weights = self._packed
+        return float(_decay_bound(np.asarray(d, dtype=float), float(tau), rates, inv_re, inv_im, weights))
+
+    @staticmethod
+    def _settled(kind: int, span: float) -> Settled | None:
+        if kind == KIND_PERIODIC:
+            return Settled("periodic", float(span))
+        if kind == KIND_EQUILIBRIUM:
+            return Settled("equilibrium", float(span))
+        return None
+
+    def __call__(self, view) -> Settled | None:
+        """The verdict at a pause of the kernel (:class:`drillnes.integrate.KernelView`)."""
+        ts, ys = view.samples()
+        sec_t, sec_x = view.sections()
+        n = ys.shape[1]
+        kind, span = _verdict(ts, ys, sec_t, np.ascontiguousarray(sec_x[:, :n]), view.x, view.modes, view.t,
+                              *self._packed)
+        return self._settled(kind, span)
+
+    def advance(self, fpar, ipar, ks, x, modes, t_end, t_pause, cur, buffers):
+        """Run the kernel to the verdict, to t_end or to a status the caller must handle, judging every pause in
+        compiled code (no Python between pauses). Returns (status, cursor, next pause, Settled or None)."""
+        status, cur, t_pause, kind, span = _advance_until_settled(fpar, ipar, ks, x, modes, float(t_end),
+                                                                  float(t_pause), cur, buffers, *self._packed)
+        return status, cur, t_pause, self._settled(kind, span)

@@ -24,8 +24,9 @@ from ..physics.chain import IP_CONTACT_NODE, IP_N_CONTACTS, IP_N_NODES
 from .dopri5 import RK_A, RK_B, RK_E, dense, dense_bounds, error_norm
 
 EXT_NONE, EXT_QUADRATURES, EXT_VARIATIONAL = 0, 1, 2
-# Exit status.
-DONE, BUFFER_FULL, MAX_STEPS, STEP_UNDERFLOW, ZENO, NON_FINITE = 0, 1, 2, 3, 4, 5
+# Exit status. PAUSED: the first accepted step to reach the pause time ended there (not shortened to it), so a
+# run resumed from the returned cursor takes the very steps of an uninterrupted one.
+DONE, BUFFER_FULL, MAX_STEPS, STEP_UNDERFLOW, ZENO, NON_FINITE, PAUSED = 0, 1, 2, 3, 4, 5, 6
 # Monitor record kinds: upward crossings of the Poincare section (monitored speed = section_level), maxima and
 # minima of the monitored speed.
 SECTION, SPEED_MAX, SPEED_MIN = 0, 1, 2
@@ -366,12 +367,13 @@ def _apply_event(c, x, modes, fpar, ipar, n, flag, variational, grad, f_minus, f
 
 
 @njit(cache=True)
-def integrate(fpar, ipar, s, x, modes, t_end, cur, b):
+def integrate(fpar, ipar, s, x, modes, t_end, t_pause, cur, b):
     """Integrate the chain (``fpar``, ``ipar``) with settings ``s`` from ``cur.t`` to ``t_end``, resumable.
 
     ``x`` (the extended state of ``s.extension``) and ``modes`` are updated in place; samples, events, monitor
     records and counters go to the buffers ``b``. Returns (status, cursor). With BUFFER_FULL the caller enlarges
-    the event or record buffers and calls again with the returned cursor."""
+    the event or record buffers and calls again with the returned cursor; with PAUSED (the first step ending at or
+    after ``t_pause`` < t_end) it may look at the buffers and resume likewise."""
     n = F.n_states(fpar, ipar)
     m = x.shape[0]
     ncon = ipar[IP_N_CONTACTS]
@@ -569,4 +571,7 @@ def integrate(fpar, ipar, s, x, modes, t_end, cur, b):
                 k[0, i] = k[6, i]
         factor = 10.0 if errn == 0.0 else min(10.0, max(0.2, 0.9 * errn ** -0.2))
         h = min(h_try * factor, s.h_max)
+        if t >= t_pause and t < t_end:
+            status = PAUSED
+            break
     return status, Cursor(t, h, i_eval, i_ev, i_mon)

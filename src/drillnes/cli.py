@@ -317,9 +317,9 @@ def simulate(
     traj = _simulate(m, u, t_end, x, settings=settings, dt=dt)
     steady = classify(traj)
     if out is not None:
-        from .io import trajectory_dataset, write_netcdf
+        from .io import history_line, trajectory_dataset, write_netcdf
 
-        write_netcdf(trajectory_dataset(traj, steady), out)
+        write_netcdf(trajectory_dataset(traj, steady), out, history_line())
     summary = string_summary(traj, steady.tail_start)
     if plot is not None:
         from . import plots
@@ -636,9 +636,9 @@ def bifurcation(
             title = f"{m.n_nodes}-node chain, {m.drive.kind} drive, {len(m.absorbers)} absorber(s)"
         plots.save(plots.bifurcation_figure(diagram, title), plot)
     if out is not None:
-        from .io import diagram_dataset, write_netcdf
+        from .io import diagram_dataset, history_line, write_netcdf
 
-        write_netcdf(diagram_dataset(diagram), out)
+        write_netcdf(diagram_dataset(diagram), out, history_line())
     if as_json:
         _print_json(_diagram_json(diagram))
     else:
@@ -814,9 +814,9 @@ def basins(
     if basin_stability > 0:
         result["basin_stability"] = stability(m, u, basin_stability, settings=settings, **execution)
     if out is not None:
-        from .io import write_dataset
+        from .io import history_line, write_dataset
 
-        write_dataset(ds, out)
+        write_dataset(ds, out, history_line())
     if plot is not None:
         from . import plots
 
@@ -867,9 +867,9 @@ def sweep_command(
     _check_batch_memory(m, settings, workers, 3 * n)
     ds = sweep(m, np.linspace(lo, hi, n), settings, **execution)
     if out is not None:
-        from .io import write_netcdf
+        from .io import history_line, write_netcdf
 
-        write_netcdf(ds, out)
+        write_netcdf(ds, out, history_line())
     if plot is not None:
         from . import plots
         from .continuation import Problem, bifurcation_diagram

@@ -111,6 +111,26 @@ def state_units(name: str) -> str:
     return "rad/s" if name.startswith("omega") or name == "pi_reference" else "rad"
 
 
+#: Long names (CF ``long_name``) of the paper's rig's states; a chain's follow from their names (state_long_name).
+RIG_LONG_NAMES = {"alpha": "twist of the string, theta_l - theta_u", "omega_u": "speed of the upper disc",
+                  "omega_l": "speed of the lower disc (the bit)", "alpha_a": "twist of the NES, theta_a - theta_l",
+                  "omega_a": "speed of the NES"}
+
+
+def state_long_name(name: str) -> str:
+    """A readable name of a state (the rig's, or a chain's ``alpha[i]``, ``omega[i]``, ``alpha_a[j]``,
+    ``omega_a[j]`` and drive states)."""
+    if name in RIG_LONG_NAMES:
+        return RIG_LONG_NAMES[name]
+    base, _, rest = name.partition("[")
+    i = rest.rstrip("]")
+    return {"alpha": f"twist of spring {i}: theta[{i}] - theta[{int(i) - 1 if i.isdigit() else i}]",
+            "omega": f"speed of node {i}", "alpha_a": f"twist of absorber {i} on its node",
+            "omega_a": f"speed of absorber {i}", "pi_integral": "speed loop's integral of its error",
+            "pi_reference": "speed loop's lagged reference",
+            "torque_mean": "running mean of the string torque at the top"}.get(base, name)
+
+
 def state_of(model: System, x0=None) -> np.ndarray:
     """Validated initial state in the model's layout (rest when ``x0`` is None)."""
     if isinstance(model, Model):
@@ -271,6 +291,54 @@ class Trajectory:
     def tangential_t(self) -> np.ndarray:
         """Times of the tangential switching events (see :class:`Events`)."""
         return self.events.t[self.events.tangential]
+
+    def to_xarray(self):
+        """The trajectory as an ``xarray.Dataset`` following the CF conventions: each state, contact mode and
+        energy quadrature over ``time`` (``units``, ``long_name``), the switching events along ``event``, and
+        as attributes every model parameter, the drive parameter, the solver settings and the run's counters."""
+        import xarray as xr
+
+        from . import __version__
+
+        names = self.model.state_names
+        data = {name: ("time", self.y[i], {"units": state_units(name), "long_name": state_long_name(name)})
+                for i, name in enumerate(names)}
+        rig = isinstance(self.model, Model)
+        for c, contact in enumerate(self.events.contact_names):
+            name = ("mode_upper", "mode_lower")[c] if rig else f"mode_{contact}"
+            data[name] = ("time", self.modes[c], {"units": "1", "long_name": f"contact mode at {contact}",
+                                                  "flag_values": np.array([-1, 0, 1], dtype=np.int8),
+                                                  "flag_meanings": "slip_negative stick slip_positive",
+                                                  "description": f"contact at {contact}: 0 stick, +1 slip+, -1 slip-"})
+        for i, q in enumerate(quadrature_names(self.model)[:self.quadratures.shape[0]]):
+            data[q] = ("time", self.quadratures[i], {"units": "J", "long_name": q.replace("_", " ") + " since t0"})
+        ev = self.events
+        data["event_time"] = ("event", ev.t, {"units": "s", "long_name": "time of the switching event"})
+        data["event_contact"] = ("event", ev.contact, {"long_name": "contact that switched", "description":
+                                                       "contact index: " + ", ".join(
+                                                           f"{c} {name}" for c, name in enumerate(ev.contact_names))})
+        data["event_old_mode"] = ("event", ev.old_mode, {"long_name": "contact mode before the event"})
+        data["event_new_mode"] = ("event", ev.new_mode, {"long_name": "contact mode after the event"})
+        attrs = {"Conventions": "CF-1.10", "title": "drillnes trajectory", "source": f"drillnes {__version__}"}
+        attrs.update({f"model_{k}": v for k, v in self.model.attrs().items()})
+        attrs.update({f"solver_{k}": v for k, v in self.settings.attrs().items()})
+        param = "u_c" if rig else self.chain.drive.parameter
+        attrs.update({param: self.u_c, f"{param}_units": {"u_c": "V", "u": "V", "omega_ref": "rad/s",
+                                                          "torque": "N m"}[param],
+                      "t_final": self.t_final, "status": self.message, "steps": self.stats["steps"],
+                      "rhs_evals": self.stats["rhs_evals"], "events": self.stats["events"],
+                      "drillnes_version": __version__, "state_layout": ",".join(names)})
+        time = {"units": "s", "standard_name": "time", "long_name": "time since the start of the run", "axis": "T"}
+        return xr.Dataset(data, coords={"time": ("time", self.t, time)}, attrs=attrs)
+
+    def to_dataframe(self):
+        """The samples as a ``pandas.DataFrame`` indexed by time [s]: a column per state, contact mode and energy
+        quadrature; ``frame.attrs["units"]`` maps each column to its unit."""
+        ds = self.to_xarray()
+        columns = [v for v in ds.data_vars if ds[v].dims == ("time",)]
+        frame = ds[columns].to_dataframe()
+        frame.attrs["units"] = {c: ds[c].attrs.get("units", "") for c in columns}
+        return frame
 
 
 def _grow(a: np.ndarray, new_len: int) -> np.ndarray:

@@ -16,7 +16,7 @@ import numpy as np
 import xarray as xr
 
 from . import __version__
-from .integrate import Trajectory, quadrature_names, state_units
+from .integrate import Trajectory
 from .model import Model, ParameterError, SetupError
 from .physics import Chain
 from .physics.chain import chain_from_dict
@@ -119,8 +119,23 @@ def atomic_write_text(path: Path, text: str) -> None:
     atomic_write_with(Path(path), lambda tmp: Path(tmp).write_text(text))
 
 
-def write_netcdf(ds: xr.Dataset, path: str | os.PathLike) -> None:
-    """Write a dataset atomically with h5netcdf."""
+def history_line(argv=None) -> str:
+    """A CF ``history`` entry: the UTC time and the command line that made the file."""
+    import datetime
+    import shlex
+    import sys
+
+    argv = sys.argv[1:] if argv is None else argv
+    now = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
+    return f"{now}: drillnes {shlex.join(str(a) for a in argv)}"
+
+
+def write_netcdf(ds: xr.Dataset, path: str | os.PathLike, history: str | None = None) -> None:
+    """Write a dataset atomically with h5netcdf; ``history`` (a :func:`history_line`) is appended to the CF
+    ``history`` attribute."""
+    if history is not None:
+        ds = ds.copy()
+        ds.attrs["history"] = "\n".join(filter(None, [ds.attrs.get("history"), history]))
     atomic_write_with(Path(path), lambda tmp: ds.to_netcdf(tmp, engine="h5netcdf"))
 
 
@@ -132,12 +147,15 @@ def require_zarr() -> None:
         raise SetupError("writing .zarr needs the zarr package: pip install 'drillnes[zarr]'") from None
 
 
-def write_dataset(ds: xr.Dataset, path: str | os.PathLike) -> None:
+def write_dataset(ds: xr.Dataset, path: str | os.PathLike, history: str | None = None) -> None:
     """Write netCDF, or zarr when the path ends in ``.zarr`` (large grids; needs the ``zarr`` package)."""
     path = Path(path)
     if path.suffix != ".zarr":
-        write_netcdf(ds, path)
+        write_netcdf(ds, path, history)
         return
+    if history is not None:
+        ds = ds.copy()
+        ds.attrs["history"] = "\n".join(filter(None, [ds.attrs.get("history"), history]))
     require_zarr()
     import shutil
 
@@ -163,35 +181,14 @@ def write_dataset(ds: xr.Dataset, path: str | os.PathLike) -> None:
 
 
 def trajectory_dataset(traj: Trajectory, steady=None) -> xr.Dataset:
-    """A trajectory as an ``xarray.Dataset``: states, modes, energy quadratures over time; events; attributes
-    with every model parameter, the input voltage and the solver settings."""
-    names = traj.model.state_names
-    data = {name: ("time", traj.y[i], {"units": state_units(name)}) for i, name in enumerate(names)}
-    rig = isinstance(traj.model, Model)
-    for c, contact in enumerate(traj.events.contact_names):
-        name = ("mode_upper", "mode_lower")[c] if rig else f"mode_{contact}"
-        data[name] = ("time", traj.modes[c], {"description": f"contact at {contact}: 0 stick, +1 slip+, -1 slip-"})
-    for i, q in enumerate(quadrature_names(traj.model)[:traj.quadratures.shape[0]]):
-        data[q] = ("time", traj.quadratures[i], {"units": "J"})
-    ev = traj.events
-    data["event_time"] = ("event", ev.t, {"units": "s"})
-    data["event_contact"] = ("event", ev.contact, {"description": "contact index: " + ", ".join(
-        f"{c} {name}" for c, name in enumerate(ev.contact_names))})
-    data["event_old_mode"] = ("event", ev.old_mode)
-    data["event_new_mode"] = ("event", ev.new_mode)
-    attrs = {f"model_{k}": v for k, v in traj.model.attrs().items()}
-    attrs.update({f"solver_{k}": v for k, v in traj.settings.attrs().items()})
-    param = "u_c" if isinstance(traj.model, Model) else traj.chain.drive.parameter
-    attrs.update({param: traj.u_c, f"{param}_units": {"u_c": "V", "u": "V", "omega_ref": "rad/s",
-                                                      "torque": "N m"}[param], "t_final": traj.t_final, "status": traj.message,
-                  "steps": traj.stats["steps"], "rhs_evals": traj.stats["rhs_evals"],
-                  "events": traj.stats["events"], "drillnes_version": __version__,
-                  "state_layout": ",".join(names)})
+    """A trajectory as an ``xarray.Dataset`` (:meth:`Trajectory.to_xarray`), with the steady state's
+    classification as ``steady_*`` attributes when given."""
+    ds = traj.to_xarray()
     if steady is not None:
         for k, v in steady.to_dict().items():
             if k != "settings":
-                attrs[f"steady_{k}"] = "none" if v is None else v
-    return xr.Dataset(data, coords={"time": ("time", traj.t, {"units": "s"})}, attrs=attrs)
+                ds.attrs[f"steady_{k}"] = "none" if v is None else v
+    return ds
 
 
 def diagram_dataset(diagram) -> xr.Dataset:

@@ -1,0 +1,63 @@
+"""Results that fit the ecosystem (issue #15): a trajectory as an xarray.Dataset and a pandas.DataFrame with CF
+attributes, and the command line's netCDF files with a ``history`` of the command that made them."""
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from drillnes import preset, simulate
+from drillnes.physics import Chain, Contact, Drive, Node, Spring
+
+
+@pytest.fixture(scope="module")
+def run_nes():
+    return simulate(preset(nes="set1"), 2.0, 60.0)
+
+
+def test_the_dataset_carries_the_states_with_units_and_the_model(run_nes):
+    ds = run_nes.to_xarray()
+    assert ds.attrs["Conventions"] == "CF-1.10" and ds.attrs["u_c"] == 2.0
+    assert ds["time"].attrs["standard_name"] == "time" and ds["time"].attrs["units"] == "s"
+    np.testing.assert_array_equal(ds["omega_l"].values, run_nes.y[2])
+    assert ds["omega_l"].attrs["units"] == "rad/s" and ds["alpha"].attrs["units"] == "rad"
+    assert "lower disc" in ds["omega_l"].attrs["long_name"]
+    assert ds["motor_work"].attrs["units"] == "J"
+    assert ds.attrs["model_k_nl"] == preset(nes="set1").nes.k_nl
+    assert ds.sizes["event"] == len(run_nes.events)
+
+
+def test_the_energy_balance_closes_on_the_dataframe(run_nes):
+    """The frame's columns are the integrator's: drive work = stored energy change + dissipations, to the
+    integration's accuracy, computed from the DataFrame alone."""
+    m = preset(nes="set1")
+    df = run_nes.to_dataframe()
+    assert df.index.name == "time" and df.attrs["units"]["omega_u"] == "rad/s"
+    d, n = m.drillstring, m.nes
+    stored = (0.5 * d.J_u * df.omega_u ** 2 + 0.5 * d.J_l * df.omega_l ** 2 + 0.5 * n.J_add * df.omega_a ** 2
+              + 0.5 * d.k_theta * df.alpha ** 2 + 0.25 * n.k_nl * df.alpha_a ** 4)
+    dissipated = (df.upper_friction_dissipation + df.lower_friction_dissipation + df.damper_dissipation
+                  + df.ground_damping_dissipation + df.spring_damper_dissipation)
+    residual = df.motor_work - (stored - stored.iloc[0]) - dissipated
+    assert np.max(np.abs(residual)) < 1e-6 * np.max(np.abs(df.motor_work))
+
+
+def test_a_chain_s_states_are_named_and_described():
+    nodes = (Node(J=1.0, contact=None), Node(J=0.5, contact=Contact(law="coulomb", T_s=0.1, T_c=0.1)))
+    chain = Chain(nodes=nodes, springs=(Spring(k=2.0),), drive=Drive(kind="torque", torque=0.5))
+    ds = simulate(chain, None, 5.0).to_xarray()
+    assert ds["omega[1]"].attrs["long_name"] == "speed of node 1"
+    assert ds["alpha[1]"].attrs["long_name"] == "twist of spring 1: theta[1] - theta[0]"
+    assert ds.attrs["torque"] == 0.5 and ds.attrs["torque_units"] == "N m"
+
+
+def test_the_command_line_s_netcdf_says_which_command_made_it(tmp_path):
+    import xarray as xr
+
+    out = tmp_path / "run.nc"
+    subprocess.run([sys.executable, "-m", "drillnes.cli", "simulate", "--u", "2", "--t-end", "20", "--out",
+                    str(out)], check=True, capture_output=True)
+    with xr.open_dataset(out) as ds:
+        assert ds.attrs["history"].endswith(f"drillnes simulate --u 2 --t-end 20 --out {out}")
+        assert ds.attrs["Conventions"] == "CF-1.10" and ds["omega_l"].attrs["units"] == "rad/s"

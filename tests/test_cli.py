@@ -84,7 +84,9 @@ BAD = [
     (["simulate", "--x0", "1,a,2"], "--x0 must be comma-separated numbers"),
     (["simulate", "--t-end", "0"], "--t-end must be > 0"),
     (["simulate", "--t-end", "-5"], "--t-end must be > 0"),
-    (["simulate", "--method", "rk4"], "unknown method"),
+    (["simulate", "--method", "rk4"], "'rk4' is not one of 'event', 'switch'"),   # click's choice message
+    (["simulate", "--t-end", "abc"], "Invalid value for '--t-end'"),
+    (["simulate", "--no-such-option"], "No such option: --no-such-option"),
     (["simulate", "--model", "zero_inertia.toml"], "J_l must be > 0"),
     (["simulate", "--model", "negative_stiffness.toml"], "k_theta must be > 0"),
     (["simulate", "--model", "inf.toml"], "T_sl must be finite"),
@@ -265,3 +267,10 @@ def test_optimize_json_reports_progress_on_stderr(tmp_path):
     assert "optimisation: designs: 2/2" in r.stderr
     saved = json.loads((tmp_path / "designs.json").read_text())
     assert len(saved["designs"]) == 2
+
+
+def test_options_with_fixed_values_list_them_in_help(tmp_path):
+    r = run(["simulate", "--help"], tmp_path)
+    assert r.returncode == 0 and "<event|switch>" in r.stdout
+    r = run(["optimize", "--help"], tmp_path)
+    assert r.returncode == 0 and "<tpe|nsga2>" in r.stdout and "<nes|tmd|nltva>" in r.stdout

@@ -365,7 +365,7 @@ def test_tmd_tuned_where_no_cycle_exists_is_one_line(tmp_path, u_tune):
     (["compare-absorbers", "--set-points", "1"], "--set-points must be >= 2"),
     (["compare-absorbers", "--robustness", "-1"], "--robustness must be >= 0"),
     (["compare-absorbers", "--model", "wellB", "--element-length", "0"], "--element-length must be > 0"),
-    (["optimize", "--absorber", "tvd"], "--absorber must be one of nes, tmd, nltva"),
+    (["optimize", "--absorber", "tvd"], "'tvd' is not one of 'nes', 'tmd', 'nltva'"),
     (["optimize", "--absorber", "tmd", "--model", "wellB"], "leave out --model"),
 ])
 def test_the_comparison_commands_refuse_bad_input_in_one_line(monkeypatch, tmp_path, args, message):

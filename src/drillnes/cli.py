@@ -13,6 +13,7 @@ import warnings
 from concurrent.futures.process import BrokenProcessPool
 from contextvars import ContextVar
 from pathlib import Path
+from enum import Enum
 from typing import Annotated, Optional
 
 import numpy as np
@@ -24,11 +25,54 @@ from .integrate import (IntegrationError, SolverSettings, as_chain, check_memory
 from .model import (NES_PRESETS, U_RANGE, Model, ParameterError, SetupError, ShootingError, TruncatedBranchError,
                     check_voltage, nes_from_spec, preset)
 from .physics import Chain
+from .physics.parts import ABSORBER_KINDS
 
 NES_PRESETS_SET3 = NES_PRESETS["set3"]
 
+class _OneLineErrors(typer.core.TyperGroup):
+    """The command group, whose usage errors (an unknown option, a value that is not a number or not one of an
+    option's choices: click's message) are one line on stderr with exit code 2, as drillnes' own errors are."""
+
+    def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True, **extra):
+        if not standalone_mode:
+            return super().main(args, prog_name, complete_var, standalone_mode, **extra)
+        # typer vendors click: its UsageError is the base of typer.BadParameter.
+        usage_error = typer.BadParameter.__base__
+        try:
+            rv = super().main(args, prog_name, complete_var, False, **extra)
+        except usage_error as exc:
+            if type(exc).__name__ == "NoArgsIsHelpError":   # no arguments: the help, as click shows it
+                exc.show()
+                sys.exit(exc.exit_code)
+            print(f"drillnes: error: {exc.format_message()}", file=sys.stderr)
+            sys.exit(2)
+        except typer.Abort:
+            print("Aborted!", file=sys.stderr)
+            sys.exit(1)
+        sys.exit(rv if isinstance(rv, int) else 0)
+
+
 app = typer.Typer(add_completion=False, pretty_exceptions_enable=False, no_args_is_help=True, rich_markup_mode=None,
+                  cls=_OneLineErrors,
                   help="Non-smooth drill-string dynamics and NES stabilisation (Viguie et al. 2009).")
+
+
+class Method(str, Enum):
+    """--method: the integration method."""
+
+    event = "event"
+    switch = "switch"
+
+
+class Sampler(str, Enum):
+    """--sampler: Optuna's sampler of the design search."""
+
+    tpe = "tpe"
+    nsga2 = "nsga2"
+
+
+AbsorberKind = Enum("AbsorberKind", {kind: kind for kind in ABSORBER_KINDS}, type=str)
+AbsorberKind.__doc__ = "--absorber: the absorber kind searched on the paper's rig."
 
 
 class CliError(Exception):
@@ -287,7 +331,7 @@ def simulate(
     model: ModelOption = None,
     x0: Optional[str] = typer.Option(None, "--x0", help="initial state, comma-separated (default: rest)"),
     t_end: float = typer.Option(400.0, "--t-end", help="end time [s]"),
-    method: str = typer.Option("event", "--method", help="event (exact stick/slip) or switch (Leine)"),
+    method: Method = typer.Option(Method.event, "--method", help="event (exact stick/slip) or switch (Leine)"),
     rtol: float = typer.Option(1e-9, "--rtol"),
     atol: float = typer.Option(1e-11, "--atol"),
     eta: float = typer.Option(1e-5, "--eta", help="switch model band half-width [rad/s]"),
@@ -310,7 +354,7 @@ def simulate(
         raise CliError(f"--dt must be > 0, got {dt}")
     x = _floats(x0, "--x0")
     instants = _floats(profiles_at, "--profiles-at")
-    settings = SolverSettings(method=method, rtol=rtol, atol=atol, eta=eta)
+    settings = SolverSettings(method=method.value, rtol=rtol, atol=atol, eta=eta)
     out = _output_path(out, "--out")
     plot = _output_path(plot, "--plot")
     _check_simulation_memory(m, t_end, dt)
@@ -339,7 +383,7 @@ def simulate(
         head = {"drive": m.drive.kind, param: traj.u_c, "n_nodes": m.n_nodes, "absorbers": len(m.absorbers)}
         title = f"{m.n_nodes}-node chain, {m.drive.kind} drive, {param} = {traj.u_c:g}"
         bit, who = f"omega[{m.n_nodes - 1}] (the bit)", "bit"
-    result = {**head, "method": method, "steady": steady.to_dict(), **summary, "final_state": traj.final_state,
+    result = {**head, "method": method.value, "steady": steady.to_dict(), **summary, "final_state": traj.final_state,
               "state_layout": list(m.state_names), "stats": traj.stats, "solver": settings.attrs()}
     if as_json:
         _print_json(result)
@@ -1036,7 +1080,7 @@ def optimize(
     search: Optional[list[str]] = typer.Option(None, "--search", help="with a chain --model: PATH=LOW:HIGH[:log|"
                                                                       ":int], repeated (default: every absorber's "
                                                                       "springs, dashpot, inertia and node)"),
-    absorber: Optional[str] = typer.Option(None, "--absorber", help="the paper's rig: nes, tmd or nltva (linear "
+    absorber: Optional[AbsorberKind] = typer.Option(None, "--absorber", help="the paper's rig: nes, tmd or nltva (linear "
                                                                     "and cubic springs): search that absorber "
                                                                     "on the lower disc (issue #13)"),
     n_absorbers: int = typer.Option(1, "--absorbers", help="a well without absorbers: how many NESs to place "
@@ -1051,7 +1095,7 @@ def optimize(
     storage: Optional[Path] = typer.Option(None, "--storage", help="journal file: an interrupted run resumes"),
     beat: str = typer.Option("none", "--beat", help="none, or a preset (e.g. set3) whose criteria 1-3 every "
                                                     "design must exceed"),
-    sampler: str = typer.Option("tpe", "--sampler", help="tpe (multivariate TPE) or nsga2"),
+    sampler: Sampler = typer.Option(Sampler.tpe, "--sampler", help="tpe (multivariate TPE) or nsga2"),
     verify_best: bool = typer.Option(True, "--verify/--no-verify",
                                      help="check the Pareto designs (and the best) by basin grids"),
     workers: WorkersOption = None,
@@ -1074,14 +1118,13 @@ def optimize(
             raise CliError(f"--storage: {str(storage)!r} is a directory; name a journal file")
         if not storage.resolve().parent.is_dir():
             raise CliError(f"--storage: directory {str(storage.resolve().parent)!r} does not exist")
-    if sampler not in ("tpe", "nsga2"):
-        raise CliError(f"--sampler must be tpe or nsga2, got {sampler!r}")
+    sampler = sampler.value
     execution = _execution(workers, scheduler)
     m = None if model is None else _model(None, model, chains=True)
     if absorber is not None:
         if m is not None:
             raise CliError("--absorber searches an absorber on the paper's rig: leave out --model")
-        _optimize_absorber(absorber, budget, max_mass_ratio, seed, verify_best, execution, out, as_json)
+        _optimize_absorber(absorber.value, budget, max_mass_ratio, seed, verify_best, execution, out, as_json)
         return
     if m is not None and getattr(m, "node_md", None) is not None:
         from .io import load_well
@@ -1163,8 +1206,6 @@ def _optimize_absorber(kind, budget, max_mass_ratio, seed, verify_best, executio
     """optimize --absorber on the paper's rig (compare.absorber_study), printed."""
     from . import compare, design
 
-    if kind not in compare.ABSORBER_KINDS:
-        raise CliError(f"--absorber must be one of {', '.join(compare.ABSORBER_KINDS)}, got {kind!r}")
     res = compare.absorber_study(kind, budget, seed, max_mass_ratio, verify_best, **execution)
     if out is not None:
         design.save_json(res, out)

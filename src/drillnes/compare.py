@@ -34,13 +34,12 @@ from . import progress as _progress
 from .batch import BatchSettings, parallel_map, run_batch
 from .model import NES_PRESETS, DrillString, Model, ParameterError
 from .physics import Chain, balance
-from .physics.parts import Absorber, Drive
+from .physics.parts import ABSORBER_KINDS, Absorber, Drive
 from .study import CRITERION1_RANGE, CRITERION2_RANGE, DIAGRAM_RANGE, diagram_of, length_within, unstable_intervals
 
 OPERATING_VOLTAGE = 2.0   # V: the paper's operating point, where start-ups are compared
 #: The comparison's settings: the runs behind the stick fractions and the start-up.
 SWEEP_T_END, SWEEP_TAIL, START_UP_T_END = 200.0, 100.0, 100.0
-ABSORBER_KINDS = ("nes", "tmd", "nltva")
 
 
 @dataclass(frozen=True)

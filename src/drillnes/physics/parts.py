@@ -20,6 +20,9 @@ from ..model import ParameterError
 
 LAWS = ("stribeck", "coulomb")
 DRIVE_KINDS = ("voltage", "torque", "pi", "impedance")
+#: Absorber kinds the studies search on one node: a nonlinear energy sink (cubic spring), a tuned mass damper
+#: (linear spring) and a nonlinear tuned vibration absorber (both).
+ABSORBER_KINDS = ("nes", "tmd", "nltva")
 
 
 def _number(where: str, name: str, value, *, positive: bool = False, nonneg: bool = False) -> float:

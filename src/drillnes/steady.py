@@ -232,7 +232,7 @@ LABEL_RADIUS = 5e-5
 LINEAR_RADIUS = 1e-2
 
 
-# The packed early-stopping rule (RecurrenceStop.packed): float parameters by index, verdict kinds.
+# The packed early-stopping rule (RecurrenceStop._packed): float parameters by index, verdict kinds.
 (RS_WINDOW, RS_CHECK_EVERY, RS_SETTLE_BY, RS_EQ_LIMIT, RS_CREEP_LIMIT, RS_STRICT_TOL, RS_PERIOD_TOL, RS_HAS_EQ,
  RS_LABEL_RADIUS, RS_LINEAR_RADIUS, RS_DECAY_LIMIT) = range(11)
 KIND_EQUILIBRIUM, KIND_PERIODIC = 1, 2
@@ -298,8 +298,8 @@ def _window_tests(ts, ys, sec_t, sec_x, t_start, primary, angles, nodes, eq_limi
                 d_first = d
             d_last = d
         if worst < strict_tol:
-            # Attracting, not a slow passage by the ghost of a vanished cycle (whose returns stay small but do
-            # not shrink): the returns contract by 2 or more, or have reached rounding (a stick phase resets it).
+            # Attracting, not a slow passage by a cycle (returns small but not shrinking): the returns contract
+            # by 2 or more, or have reached rounding (after a stick phase they do at once on the rig).
             if d_last <= CONTRACTION * d_first or d_last < EXACT_RETURN:
                 first = sec_t.shape[0] - pairs - mult
             break
@@ -465,8 +465,8 @@ class RecurrenceStop:
     * **periodic**: for the smallest multiplicity m that :func:`classify` would take, each of the last 2 m section
       points in the window returns within ``EARLY_MARGIN period_tol`` (relative to the window's extent of each
       state) of the point m crossings earlier, and the return distance shrinks by ``CONTRACTION`` over them or is
-      below ``EXACT_RETURN`` (the cycle attracts: near a fold of cycles, the slow passage by the vanished
-      cycle's ghost has small returns that do not shrink).
+      below ``EXACT_RETURN`` (the cycle attracts: a run passing slowly by a cycle, as near a fold of cycles,
+      has small returns that do not shrink).
 
     A run that meets none (a slow transient, complex motion) runs to its end, so the classification of the whole
     run is unchanged: the tests compare both on basin grids. A call returns None (go on) or a :class:`Settled`:

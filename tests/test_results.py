@@ -61,3 +61,39 @@ def test_the_command_line_s_netcdf_says_which_command_made_it(tmp_path):
     with xr.open_dataset(out) as ds:
         assert ds.attrs["history"].endswith(f"drillnes simulate --u 2 --t-end 20 --out {out}")
         assert ds.attrs["Conventions"] == "CF-1.10" and ds["omega_l"].attrs["units"] == "rad/s"
+
+
+def test_parameters_show_as_tables_with_their_units_in_jupyter():
+    """A model's HTML display lists every parameter once, with its value and its unit."""
+    import html.parser
+
+    from drillnes.model import DRILLSTRING_PARAMS, NES_PARAMS
+
+    class Rows(html.parser.HTMLParser):
+        def __init__(self):
+            super().__init__()
+            self.rows, self.cell = [], None
+
+        def handle_starttag(self, tag, attrs):
+            if tag == "tr":
+                self.rows.append([])
+            elif tag in ("td", "th"):
+                self.cell = ""
+
+        def handle_data(self, data):
+            if self.cell is not None:
+                self.cell += data
+
+        def handle_endtag(self, tag):
+            if tag in ("td", "th"):
+                self.rows[-1].append(self.cell)
+                self.cell = None
+
+    m = preset(nes="set3")
+    parser = Rows()
+    parser.feed(m._repr_html_())
+    table = {r[0]: r[1:] for r in parser.rows if r and r[0] != "parameter"}
+    specs = {**DRILLSTRING_PARAMS, **NES_PARAMS}
+    assert set(table) == set(specs)
+    assert float(table["c_a"][0]) == m.nes.c_a and table["c_a"][1] == NES_PARAMS["c_a"].unit
+    assert float(table["k_theta"][0]) == m.drillstring.k_theta and table["k_theta"][1] == "N m/rad"

@@ -143,6 +143,17 @@ def _check(name: str, value, spec: Param) -> float:
     return v
 
 
+def parameter_table_html(title: str, values: dict, specs: dict) -> str:
+    """An HTML table of parameters (name, value, unit, meaning) for Jupyter's rich display."""
+    import html
+
+    rows = "".join(f"<tr><td><code>{html.escape(k)}</code></td><td>{v:.6g}</td><td>{html.escape(specs[k].unit)}</td>"
+                   f"<td style='text-align:left'>{html.escape(specs[k].meaning)}</td></tr>" for k, v in values.items())
+    return (f"<table><caption style='text-align:left'><b>{html.escape(title)}</b></caption>"
+            f"<tr><th>parameter</th><th>value</th><th>unit</th><th style='text-align:left'>meaning</th></tr>"
+            f"{rows}</table>")
+
+
 @dataclass(frozen=True)
 class DrillString:
     """Two-disc drill string of the TU/e set-up (Table 2). Units as in ``DRILLSTRING_PARAMS``."""
@@ -168,6 +179,9 @@ class DrillString:
         """Total rotating inertia J_u + J_l [kg m^2]."""
         return self.J_u + self.J_l
 
+    def _repr_html_(self) -> str:
+        return parameter_table_html("Drill string (Table 2)", asdict(self), DRILLSTRING_PARAMS)
+
 
 @dataclass(frozen=True)
 class NES:
@@ -189,6 +203,9 @@ class NES:
         """A linear tuned mass damper (no cubic stiffness)."""
         return self.k_nl == 0
 
+    def _repr_html_(self) -> str:
+        return parameter_table_html("Tuned mass damper" if self.is_linear else "NES", asdict(self), NES_PARAMS)
+
 
 NES_PRESETS = {
     "init": NES(k_nl=0.0025, J_add=0.025895, c_a=0.0105),      # Table 3
@@ -209,6 +226,10 @@ class Model:
     @property
     def n_states(self) -> int:
         return 3 if self.nes is None else 5
+
+    def _repr_html_(self) -> str:
+        parts = [self.drillstring._repr_html_()] + ([self.nes._repr_html_()] if self.nes is not None else [])
+        return "".join(parts)
 
     @property
     def state_names(self) -> tuple[str, ...]:

@@ -262,6 +262,18 @@ class _NeverStop:
         return None
 
 
+def test_early_stopping_keeps_runs_that_settle_inside_the_full_run_s_tail():
+    """The quick report's 1.65 V grid with set 1 (200 s runs, tail from 150 s): runs that settle on the
+    equilibrium only at 180-198 s are "unsettled" over the full run's tail, and so must they be with early
+    stopping (30 of the 900 were called equilibria before the verdict needed evidence from before the tail)."""
+    m = preset(nes="set1")
+    grids = [basin_grid(m, 1.65, (30, 30), settings=BatchSettings(t_end=200.0, tail=50.0, early_stop=early))
+             for early in (False, True)]
+    assert np.array_equal(grids[0]["kind"].values, grids[1]["kind"].values)
+    assert np.array_equal(grids[0]["attractor"].values, grids[1]["attractor"].values)
+    assert np.sum(grids[0]["kind"].values == KIND_CODES["unsettled"]) > 400
+
+
 def test_a_paused_run_takes_the_very_steps_of_an_uninterrupted_one():
     from drillnes import simulate
 

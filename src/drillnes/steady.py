@@ -346,7 +346,12 @@ def _verdict(ts, ys, sec_t, sec_x, x, modes, t, ip, fp, x_eq, rates, inv_re, inv
     still, creep_ok, first = _window_tests(ts, ys, sec_t, sec_x, t - window, primary, angles, nodes,
                                            fp[RS_EQ_LIMIT], fp[RS_CREEP_LIMIT], fp[RS_STRICT_TOL],
                                            fp[RS_PERIOD_TOL], MAX_MULTIPLICITY)
-    if first >= 0:   # the span reaches a little before the first point, so the tail surely holds it
+    # With a full run to match (settle_by >= 0), whose tail starts at settle_by: a verdict reached after
+    # settle_by stands only if its evidence starts before it, or the tail would hold a transient the full run
+    # sees (a run settling at 190 s of 200 would be "unsettled" over a tail from 150 s).
+    settle_by = fp[RS_SETTLE_BY]
+    if first >= 0 and (settle_by < 0.0 or sec_t[first] <= settle_by):
+        # the span reaches a little before the first point, so the tail surely holds it
         return KIND_PERIODIC, t - sec_t[first] + 1e-6 * fp[RS_CHECK_EVERY]
     if not creep_ok:
         return 0, 0.0
@@ -368,12 +373,11 @@ def _verdict(ts, ys, sec_t, sec_x, x, modes, t, ip, fp, x_eq, rates, inv_re, inv
             dev = max(dev, abs(d[j]))
         if dev < fp[RS_LABEL_RADIUS]:
             near = True
-            if (fp[RS_SETTLE_BY] >= 0.0
+            if (0.0 <= t <= settle_by
                     and _decay_bound(d, 0.0, rates, inv_re, inv_im, weights) < fp[RS_LINEAR_RADIUS]
-                    and _decay_bound(d, max(fp[RS_SETTLE_BY] - t, 0.0), rates, inv_re, inv_im, weights)
-                    < fp[RS_DECAY_LIMIT]):
+                    and _decay_bound(d, settle_by - t, rates, inv_re, inv_im, weights) < fp[RS_DECAY_LIMIT]):
                 return KIND_EQUILIBRIUM, window
-    if still:
+    if still and (settle_by < 0.0 or t - window <= settle_by):
         if near:
             return KIND_EQUILIBRIUM, window
         if all_stuck:
@@ -468,8 +472,10 @@ class RecurrenceStop:
       below ``EXACT_RETURN`` (the cycle attracts: a run passing slowly by a cycle, as near a fold of cycles,
       has small returns that do not shrink).
 
-    A run that meets none (a slow transient, complex motion) runs to its end, so the classification of the whole
-    run is unchanged: the tests compare both on basin grids. A call returns None (go on) or a :class:`Settled`:
+    With ``settle_by`` (the start of the tail of the full run to match), a verdict after it needs evidence from
+    before it: the window's start, the first matched section point; the linear-decay test applies before it
+    only. A run that meets none (a slow transient, complex motion) runs to its end, so the classification of
+    the whole run is unchanged: the tests compare both on basin grids. A call returns None (go on) or a :class:`Settled`:
     the kind, and the trailing span that settled it (the window for an equilibrium; for a cycle the time since
     the first of the matched section points, so the transient before it is not read as part of the cycle).
     :func:`classify_settled` classifies such a run."""

@@ -16,12 +16,12 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-import time
 
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(__file__))
 from bench_chain_field import _loop_chain  # noqa: E402
+from bench_chain_kernel import best_of  # noqa: E402
 from bench_integrate import solve_ivp_event_driven  # noqa: E402
 
 from drillnes import preset  # noqa: E402
@@ -29,16 +29,6 @@ from drillnes.integrate import SolverSettings, flow_with_monodromy  # noqa: E402
 from drillnes.physics import Chain  # noqa: E402
 
 RTOL, ATOL, T_END, U = 1e-9, 1e-11, 400.0, 2.0
-
-
-def best(fn, repeats):
-    fn()
-    out = np.inf
-    for _ in range(repeats):
-        t = time.perf_counter()
-        fn()
-        out = min(out, time.perf_counter() - t)
-    return out
 
 
 def main():
@@ -53,14 +43,14 @@ def main():
         m = preset(nes=nes)
         x0 = np.zeros(m.n_states)
         flow = flow_with_monodromy(m, U, x0, T_END, settings, variational=False)
-        wall = best(lambda: flow_with_monodromy(m, U, x0, T_END, settings, variational=False), args.repeats)
+        wall = best_of(lambda: flow_with_monodromy(m, U, x0, T_END, settings, variational=False), args.repeats)
         st = flow.stats
         fpar, ipar = Chain.from_model(m, U).packed()
         calls = 1_000_000
         x = np.array([-1.0, 3.3, 2.0, 0.05, 2.1][:m.n_states])
         modes = np.ones(2, dtype=np.int64)
-        field_ns = 1e9 * best(lambda: _loop_chain(x, modes, fpar, ipar, np.empty(m.n_states), calls), 3) / calls
-        t_ivp = best(lambda: solve_ivp_event_driven(m, U, T_END, x0, RTOL, ATOL), 1)
+        field_ns = 1e9 * best_of(lambda: _loop_chain(x, modes, fpar, ipar, np.empty(m.n_states), calls), 3) / calls
+        t_ivp = best_of(lambda: solve_ivp_event_driven(m, U, T_END, x0, RTOL, ATOL), 1)
         print(f"{'no NES' if nes is None else nes:10s}{1e3 * wall:10.2f}{st['steps']:8d}{st['rejected']:9d}"
               f"{st['rhs_evals']:8d}{st['rhs_evals'] / st['steps']:9.2f}{1e9 * wall / st['rhs_evals']:8.0f}"
               f"{field_ns:9.0f}{1e3 * t_ivp:11.0f}{t_ivp / wall:7.0f}")

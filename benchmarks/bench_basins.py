@@ -15,10 +15,9 @@ import time
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(__file__))
-from bench_integrate import solve_ivp_event_driven  # noqa: E402
-
-from drillnes import preset  # noqa: E402
-from drillnes.batch import BatchSettings, basin_grid, run_batch  # noqa: E402
+from bench_integrate import solve_ivp_event_driven
+from drillnes import preset
+from drillnes.batch import BatchSettings, basin_grid, run_batch
 
 
 def main():
@@ -33,9 +32,11 @@ def main():
     t = time.perf_counter()
     ds = basin_grid(model, 2.0, (args.grid, args.grid), settings=settings, workers=args.workers)
     wall = time.perf_counter() - t
-    n = args.grid ** 2
-    print(f"{args.grid}x{args.grid} basin, u_c = 2 V, NES set 1, {settings.t_end:g} s per trajectory, "
-          f"rtol={settings.solver.rtol:g}: {wall:.2f} s wall on {args.workers} workers, {n / wall:.0f} trajectories/s")
+    n = args.grid**2
+    print(
+        f"{args.grid}x{args.grid} basin, u_c = 2 V, NES set 1, {settings.t_end:g} s per trajectory, "
+        f"rtol={settings.solver.rtol:g}: {wall:.2f} s wall on {args.workers} workers, {n / wall:.0f} trajectories/s"
+    )
     print(f"fractions: {ds.attrs['fractions']}")
     self_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     child_mb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
@@ -53,8 +54,10 @@ def main():
     for x in x0:
         solve_ivp_event_driven(model, 2.0, settings.t_end, x, settings.solver.rtol, settings.solver.atol)
     t_ivp = time.perf_counter() - t
-    print(f"{W.size} trajectories serially: drillnes {t_drillnes:.2f} s ({W.size / t_drillnes:.0f}/s), "
-          f"solve_ivp baseline {t_ivp:.2f} s ({W.size / t_ivp:.1f}/s): ratio {t_ivp / t_drillnes:.0f}x")
+    print(
+        f"{W.size} trajectories serially: drillnes {t_drillnes:.2f} s ({W.size / t_drillnes:.0f}/s), "
+        f"solve_ivp baseline {t_ivp:.2f} s ({W.size / t_ivp:.1f}/s): ratio {t_ivp / t_drillnes:.0f}x"
+    )
     print("Floor (issue #4): the 100 x 100 basin in at most 30 s wall on 2 cores.")
 
 

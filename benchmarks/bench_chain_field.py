@@ -8,20 +8,18 @@ Prints ns per field evaluation for each, with and without NES, slipping and with
 ratio general / hand-written, measured in the same run.
 """
 
-import time
-
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
 from numba import njit
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-import legacy_kernels as K  # noqa: E402
-
-from drillnes import preset  # noqa: E402
-from drillnes.physics import Chain  # noqa: E402
-from drillnes.physics.field import chain_rhs  # noqa: E402
+import legacy_kernels as K
+from drillnes import preset
+from drillnes.physics import Chain
+from drillnes.physics.field import chain_rhs
 
 N_CALLS = 2_000_000
 

@@ -17,14 +17,17 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-import legacy_kernels as legacy  # noqa: E402
+import legacy_kernels as legacy
+from drillnes import preset, simulate
+from drillnes.physics import Chain, Contact, Drive, Node, Spring
 
-from drillnes import preset, simulate  # noqa: E402
-from drillnes.physics import Chain, Contact, Drive, Node, Spring  # noqa: E402
-
-RIG_CASES = [("no NES, 2 V (stick-slip)", None, 2.0, 400.0), ("no NES, 4 V (slip)", None, 4.0, 400.0),
-             ("set1, 0.5 V (stick-slip)", "set1", 0.5, 400.0), ("set1, 2 V", "set1", 2.0, 400.0),
-             ("set3, 1.2 V (stick-slip)", "set3", 1.2, 400.0)]
+RIG_CASES = [
+    ("no NES, 2 V (stick-slip)", None, 2.0, 400.0),
+    ("no NES, 4 V (slip)", None, 4.0, 400.0),
+    ("set1, 0.5 V (stick-slip)", "set1", 0.5, 400.0),
+    ("set1, 2 V", "set1", 2.0, 400.0),
+    ("set3, 1.2 V (stick-slip)", "set3", 1.2, 400.0),
+]
 
 
 def best_of(fn, repeats):
@@ -55,8 +58,7 @@ def main():
     end = np.array([0.0])
 
     print("Paper's rig, from rest, rtol 1e-9")
-    print(f"{'case':28s} {'hand-written [ms]':>18s} {'general [ms]':>13s} {'ratio':>6s} {'steps':>7s} "
-          f"{'max |dx|':>9s}")
+    print(f"{'case':28s} {'hand-written [ms]':>18s} {'general [ms]':>13s} {'ratio':>6s} {'steps':>7s} {'max |dx|':>9s}")
     for name, nes, u, t_end in RIG_CASES:
         model = preset(nes=nes)
         end[0] = t_end
@@ -65,21 +67,27 @@ def main():
         t_old = best_of(lambda: legacy.run(model, u, t_end), args.repeats)
         t_new = best_of(lambda: simulate(model, u, t_end, t_eval=end, quadratures=False), args.repeats)
         assert tr.stats["steps"] == steps_old
-        print(f"{name:28s} {1e3 * t_old:18.2f} {1e3 * t_new:13.2f} {t_new / t_old:6.2f} {steps_old:7d} "
-              f"{np.abs(tr.final_state - x_old).max():9.1e}")
+        print(
+            f"{name:28s} {1e3 * t_old:18.2f} {1e3 * t_new:13.2f} {t_new / t_old:6.2f} {steps_old:7d} "
+            f"{np.abs(tr.final_state - x_old).max():9.1e}"
+        )
 
     print("\nChains (rig cut into N nodes, 2 V, 60 s from rest)")
-    print(f"{'N':>4s} {'states':>6s} {'wall [ms]':>10s} {'steps':>7s} {'rhs':>8s} {'events':>7s} "
-          f"{'us/step':>8s} {'ns/rhs':>8s} {'ns/rhs/state':>13s}")
+    print(
+        f"{'N':>4s} {'states':>6s} {'wall [ms]':>10s} {'steps':>7s} {'rhs':>8s} {'events':>7s} "
+        f"{'us/step':>8s} {'ns/rhs':>8s} {'ns/rhs/state':>13s}"
+    )
     for n_nodes in (2, 10, 50, 200):
         chain = uniform_chain(n_nodes)
         end[0] = 60.0
         tr = simulate(chain, None, 60.0, t_eval=end, quadratures=False)
         wall = best_of(lambda: simulate(chain, None, 60.0, t_eval=end, quadratures=False), max(2, args.repeats // 3))
         st = tr.stats
-        print(f"{n_nodes:4d} {chain.n_states:6d} {1e3 * wall:10.2f} {st['steps']:7d} {st['rhs_evals']:8d} "
-              f"{st['events']:7d} {1e6 * wall / st['steps']:8.2f} {1e9 * wall / st['rhs_evals']:8.1f} "
-              f"{1e9 * wall / st['rhs_evals'] / chain.n_states:13.2f}")
+        print(
+            f"{n_nodes:4d} {chain.n_states:6d} {1e3 * wall:10.2f} {st['steps']:7d} {st['rhs_evals']:8d} "
+            f"{st['events']:7d} {1e6 * wall / st['steps']:8.2f} {1e9 * wall / st['rhs_evals']:8.1f} "
+            f"{1e9 * wall / st['rhs_evals'] / chain.n_states:13.2f}"
+        )
 
 
 if __name__ == "__main__":

@@ -21,18 +21,39 @@ import sys
 import time
 
 PY = sys.executable
-HEAVY = ("matplotlib", "xarray", "h5netcdf", "rich", "dask", "distributed", "optuna", "pywt", "pandas",
-         "scipy.optimize")
+HEAVY = (
+    "matplotlib",
+    "xarray",
+    "h5netcdf",
+    "rich",
+    "dask",
+    "distributed",
+    "optuna",
+    "pywt",
+    "pandas",
+    "scipy.optimize",
+)
 CASES = {
     "baseline: import numpy, scipy, numba": [PY, "-c", "import numpy, scipy, numba"],
     "drillnes --help": [PY, "-m", "drillnes.cli", "--help"],
     "drillnes simulate --u 2 --json": [PY, "-m", "drillnes.cli", "simulate", "--u", "2", "--json"],
-    "drillnes simulate --u 2 --nes set1 --json": [PY, "-m", "drillnes.cli", "simulate", "--u", "2", "--nes", "set1",
-                                                  "--json"],
+    "drillnes simulate --u 2 --nes set1 --json": [
+        PY,
+        "-m",
+        "drillnes.cli",
+        "simulate",
+        "--u",
+        "2",
+        "--nes",
+        "set1",
+        "--json",
+    ],
 }
-PROBE = ("import sys\nfrom drillnes.cli import app\ntry:\n    app(['simulate', '--u', '2', '--json'], "
-         "standalone_mode=False)\nexcept SystemExit:\n    pass\n"
-         f"print(' '.join(m for m in {HEAVY!r} if m in sys.modules), file=sys.stderr)")
+PROBE = (
+    "import sys\nfrom drillnes.cli import app\ntry:\n    app(['simulate', '--u', '2', '--json'], "
+    "standalone_mode=False)\nexcept SystemExit:\n    pass\n"
+    f"print(' '.join(m for m in {HEAVY!r} if m in sys.modules), file=sys.stderr)"
+)
 
 
 def best_of(cmd: list[str], repeat: int) -> float:

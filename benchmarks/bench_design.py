@@ -28,10 +28,15 @@ def main():
     wall = time.perf_counter() - t
     print(f"{args.budget} designs, seed {args.seed}: {wall:.1f} s wall on {args.workers} workers")
     for level, rate in res["designs_per_minute_per_core"].items():
-        print(f"  {level:>12}: {res['evaluated'][level]} designs, {rate:.0f} designs/minute/core" if rate else
-              f"  {level:>12}: none")
-    print(f"set 3: criteria {set3.criterion1:.2f} / {set3.criterion2:.2f} / {set3.criterion3:.2f} %, "
-          f"globally stable over {set3.globally_stable_range:.3f} V")
+        print(
+            f"  {level:>12}: {res['evaluated'][level]} designs, {rate:.0f} designs/minute/core"
+            if rate
+            else f"  {level:>12}: none"
+        )
+    print(
+        f"set 3: criteria {set3.criterion1:.2f} / {set3.criterion2:.2f} / {set3.criterion3:.2f} %, "
+        f"globally stable over {set3.globally_stable_range:.3f} V"
+    )
     print("Pareto front (mass ratio %, globally stable range V, k_nl, c_a):")
     for d in res["pareto"]:
         print(f"  {100 * d['mass_ratio']:5.2f}  {d['globally_stable_range']:.3f}  {d['k_nl']:.4g}  {d['c_a']:.4g}")
@@ -41,9 +46,11 @@ def main():
     else:
         score = score_from_record(best)
         check = verify(score, grid=16, n_voltages=4, workers=args.workers)
-        print(f"best design beating set 3: k_nl={best['k_nl']:.6g}, J_add/J_tot={100 * best['mass_ratio']:.3f} %, "
-              f"c_a={best['c_a']:.6g}: criteria {best['criterion1']:.2f} / {best['criterion2']:.2f} / "
-              f"{best['criterion3']:.2f} %")
+        print(
+            f"best design beating set 3: k_nl={best['k_nl']:.6g}, J_add/J_tot={100 * best['mass_ratio']:.3f} %, "
+            f"c_a={best['c_a']:.6g}: criteria {best['criterion1']:.2f} / {best['criterion2']:.2f} / "
+            f"{best['criterion3']:.2f} %"
+        )
         print(f"  basin check: {json.dumps(check)}")
     if args.out:
         with open(args.out, "w") as fh:

@@ -26,8 +26,22 @@ CASES = {"NES set 1": ["--nes", "set1"], "no NES": []}
 
 
 def run(grid: int, extra: list[str], early: bool, out: Path, workers: int) -> float:
-    cmd = [sys.executable, "-m", "drillnes.cli", "basins", "--u", "2", "--grid", f"{grid}x{grid}", "--workers",
-           str(workers), "--out", str(out), "--json", *extra]
+    cmd = [
+        sys.executable,
+        "-m",
+        "drillnes.cli",
+        "basins",
+        "--u",
+        "2",
+        "--grid",
+        f"{grid}x{grid}",
+        "--workers",
+        str(workers),
+        "--out",
+        str(out),
+        "--json",
+        *extra,
+    ]
     if not early:
         cmd.append("--no-early-stop")
     t = time.perf_counter()
@@ -45,19 +59,24 @@ def main():
     with tempfile.TemporaryDirectory() as tmp:
         run(4, [], True, Path(tmp) / "warm.nc", 1)
         print(f"{args.grid}x{args.grid} basin at 2 V, 300 s per trajectory, {args.workers} workers, whole process")
-        print(f"{'case':<12}{'full length [s]':>16}{'early stop [s]':>16}{'ratio':>8}{'t_final median':>16}"
-              f"{'p95':>8}  identical")
+        print(
+            f"{'case':<12}{'full length [s]':>16}{'early stop [s]':>16}{'ratio':>8}{'t_final median':>16}"
+            f"{'p95':>8}  identical"
+        )
         for name, extra in CASES.items():
             full_nc, early_nc = Path(tmp) / "full.nc", Path(tmp) / "early.nc"
             t_full = min(run(args.grid, extra, False, full_nc, args.workers) for _ in range(args.repeat))
             t_early = min(run(args.grid, extra, True, early_nc, args.workers) for _ in range(args.repeat))
             with xr.open_dataset(full_nc) as a, xr.open_dataset(early_nc) as b:
-                same = (np.array_equal(a["kind"].values, b["kind"].values)
-                        and np.array_equal(a["attractor"].values, b["attractor"].values))
+                same = np.array_equal(a["kind"].values, b["kind"].values) and np.array_equal(
+                    a["attractor"].values, b["attractor"].values
+                )
                 stops = b["t_final"].values.ravel()
                 failed = int(np.sum(b["kind"].values == 3))
-            print(f"{name:<12}{t_full:>16.2f}{t_early:>16.2f}{t_full / t_early:>8.2f}{np.median(stops):>16.1f}"
-                  f"{np.percentile(stops, 95):>8.1f}  {same} (failed runs: {failed})")
+            print(
+                f"{name:<12}{t_full:>16.2f}{t_early:>16.2f}{t_full / t_early:>8.2f}{np.median(stops):>16.1f}"
+                f"{np.percentile(stops, 95):>8.1f}  {same} (failed runs: {failed})"
+            )
 
 
 if __name__ == "__main__":

@@ -46,7 +46,7 @@ from drillnes.model import preset
 
 STICK, SLIP_POS, SLIP_NEG = 0, 1, -1
 MODE_NAMES = {STICK: "stick", SLIP_POS: "slip+", SLIP_NEG: "slip-"}
-LADDER = [10.0 ** -k for k in range(6, 13)]
+LADDER = [10.0**-k for k in range(6, 13)]
 ATOL_FACTOR = 1e-2
 MATCH = 1e-6
 REF_RTOL, REF_ATOL = 1e-12, 1e-14
@@ -57,6 +57,7 @@ U_C = 2.0
 # --------------------------------------------------------------------------------------------------------
 # Plain-scipy event-driven reference integrator (independent of drillnes' kernels)
 # --------------------------------------------------------------------------------------------------------
+
 
 class _Physics:
     """Equations of motion of the model docstring, for fixed disc modes, in plain Python floats.
@@ -89,8 +90,11 @@ class _Physics:
         return self.T_su + self.b_u * v
 
     def T_cl(self, v, w):
-        return (self.T_cbl + (self.T_sl - self.T_cbl) * math.exp(-((abs(w) / self.omega_sl) ** self.delta_sl))
-                + self.b_l * v)
+        return (
+            self.T_cbl
+            + (self.T_sl - self.T_cbl) * math.exp(-((abs(w) / self.omega_sl) ** self.delta_sl))
+            + self.b_l * v
+        )
 
     def static_limit(self, disc):
         return self.T_su if disc == 0 else self.T_sl
@@ -114,8 +118,15 @@ class _Physics:
         """f(t, y) for fixed modes (a closure; solve_ivp calls it many times)."""
         mu, ml = modes
         n = self.n
-        J_u, J_l, J_add, drive, k_theta, k_nl, c_a = (self.J_u, self.J_l, self.J_add, self.drive, self.k_theta,
-                                                     self.k_nl, self.c_a)
+        J_u, J_l, J_add, drive, k_theta, k_nl, c_a = (
+            self.J_u,
+            self.J_l,
+            self.J_add,
+            self.drive,
+            self.k_theta,
+            self.k_nl,
+            self.c_a,
+        )
         friction = self.friction
 
         def f(t, y):
@@ -143,16 +154,20 @@ class _Physics:
             def g(t, y):
                 return ts - abs(self.applied(disc, y))
         else:
+
             def g(t, y):
                 return mode * y[1 + disc]
+
         g.terminal = True
         g.direction = -1
         return g
 
     def max_event(self, f):
         """Non-terminal event d(omega_l)/dt = 0 from above: a maximum of omega_l."""
+
         def g(t, y):
             return f(t, y)[2]
+
         g.terminal = False
         g.direction = -1
         return g
@@ -188,8 +203,9 @@ class RefResult:
         return self
 
 
-def solve_ivp_event_driven(model, u_c, t_end, x0=None, rtol=1e-9, atol=1e-11, *, t0=0.0,
-                           extension="analytic", max_segments=1_000_000):
+def solve_ivp_event_driven(
+    model, u_c, t_end, x0=None, rtol=1e-9, atol=1e-11, *, t0=0.0, extension="analytic", max_segments=1_000_000
+):
     """Event-driven integration of the stick/slip drill string (with NES if the model has one) with
     ``scipy.integrate.solve_ivp(method="DOP853")``, restarted at each switching event.
 
@@ -262,6 +278,7 @@ def solve_ivp_event_driven(model, u_c, t_end, x0=None, rtol=1e-9, atol=1e-11, *,
 # Benchmark helpers
 # --------------------------------------------------------------------------------------------------------
 
+
 def _tail_max(max_t, max_w, t_end, tail):
     sel = np.asarray(max_t) >= t_end - tail
     return float(np.max(np.asarray(max_w)[sel])) if np.any(sel) else math.nan
@@ -289,19 +306,42 @@ def run_method(method, model, t_end, rtol, atol):
         t = time.perf_counter()
         r = solve_ivp_event_driven(model, U_C, t_end, None, rtol, atol)
         wall = time.perf_counter() - t
-        return Run(method, rtol, atol, r.max_t, r.max_x[:, 2] if r.max_x.size else [], r.final_state,
-                   r.steps, r.nfev, r.ev_t.size, wall)
+        return Run(
+            method,
+            rtol,
+            atol,
+            r.max_t,
+            r.max_x[:, 2] if r.max_x.size else [],
+            r.final_state,
+            r.steps,
+            r.nfev,
+            r.ev_t.size,
+            wall,
+        )
     # Same output as the baseline (located maxima, final state): no dense samples, no energy quadratures.
     # "event_dense" adds what a user run writes: 100 Hz dense output and the energy quadratures.
-    opts = {"event": dict(method="event", t_eval=[t_end], quadratures=False),
-            "switch": dict(method="switch", eta=SWITCH_ETA, t_eval=[t_end], quadratures=False),
-            "event_dense": dict(method="event", dt=0.01, quadratures=True)}[method]
+    opts = {
+        "event": dict(method="event", t_eval=[t_end], quadratures=False),
+        "switch": dict(method="switch", eta=SWITCH_ETA, t_eval=[t_end], quadratures=False),
+        "event_dense": dict(method="event", dt=0.01, quadratures=True),
+    }[method]
     t = time.perf_counter()
     tr = simulate(model, U_C, t_end, None, rtol=rtol, atol=atol, **opts)
     wall = time.perf_counter() - t
     s = tr.stats
-    return Run(method, rtol, atol, tr.monitors.max_t, tr.monitors.max_x[:, 2], tr.final_state,
-               s["steps"], s["rhs_evals"], s["events"], wall, s["wall_s"])
+    return Run(
+        method,
+        rtol,
+        atol,
+        tr.monitors.max_t,
+        tr.monitors.max_x[:, 2],
+        tr.final_state,
+        s["steps"],
+        s["rhs_evals"],
+        s["events"],
+        wall,
+        s["wall_s"],
+    )
 
 
 def accuracy(run, ref, measure, t_end, tail):
@@ -312,12 +352,18 @@ def accuracy(run, ref, measure, t_end, tail):
 
 def compile_times(repo_root):
     """Fresh-process time to import drillnes and run a 1 s simulation (compile or cache load)."""
-    cmd = [sys.executable, "-c",
-           "import time;t=time.time();from drillnes.model import preset;from drillnes.integrate import simulate;"
-           "simulate(preset(),2.0,1.0);print(time.time()-t)"]
-    imp = [sys.executable, "-c",
-           "import time;t=time.time();from drillnes.model import preset;from drillnes.integrate import simulate;"
-           "print(time.time()-t)"]
+    cmd = [
+        sys.executable,
+        "-c",
+        "import time;t=time.time();from drillnes.model import preset;from drillnes.integrate import simulate;"
+        "simulate(preset(),2.0,1.0);print(time.time()-t)",
+    ]
+    imp = [
+        sys.executable,
+        "-c",
+        "import time;t=time.time();from drillnes.model import preset;from drillnes.integrate import simulate;"
+        "print(time.time()-t)",
+    ]
     out = []
 
     def once(label, c, env=None):
@@ -349,12 +395,13 @@ def _table(headers, rows, align=None, indent="  "):
     print(indent + line)
     print(indent + sep)
     for r in rows:
-        print(indent + "  ".join(f"{str(c):{a}{w}}" for c, a, w in zip(r, align, widths)))
+        print(indent + "  ".join(f"{c!s:{a}{w}}" for c, a, w in zip(r, align, widths)))
 
 
 # --------------------------------------------------------------------------------------------------------
 # Main
 # --------------------------------------------------------------------------------------------------------
+
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
@@ -365,10 +412,14 @@ def main(argv=None):
     repo_root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
     print("drillnes integrator benchmark")
-    print(f"python {platform.python_version()}, numpy {np.__version__}, scipy {scipy.__version__}, "
-          f"{platform.machine()} ({os.cpu_count()} CPUs)")
-    print(f"u_c = {U_C} V, from rest, t_end = {t_end:g} s; matched accuracy: within {MATCH:g} of the drillnes "
-          f"event reference (rtol={REF_RTOL:g}, atol={REF_ATOL:g}); ladder rtol 1e-6..1e-12, atol = rtol*1e-2")
+    print(
+        f"python {platform.python_version()}, numpy {np.__version__}, scipy {scipy.__version__}, "
+        f"{platform.machine()} ({os.cpu_count()} CPUs)"
+    )
+    print(
+        f"u_c = {U_C} V, from rest, t_end = {t_end:g} s; matched accuracy: within {MATCH:g} of the drillnes "
+        f"event reference (rtol={REF_RTOL:g}, atol={REF_ATOL:g}); ladder rtol 1e-6..1e-12, atol = rtol*1e-2"
+    )
     print()
 
     print("Compile / cache-load time of a fresh process (import + simulate(preset(), 2.0, 1.0)):")
@@ -380,8 +431,7 @@ def main(argv=None):
     simulate(preset(), U_C, 1.0)
     simulate(preset(), U_C, 1.0, method="switch", eta=SWITCH_ETA)
 
-    cases = [("no NES (stick-slip limit cycle)", preset(), "tail_max"),
-             ("NES set1", preset(nes="set1"), "final")]
+    cases = [("no NES (stick-slip limit cycle)", preset(), "tail_max"), ("NES set1", preset(nes="set1"), "final")]
     methods = ["event", "switch", "solve_ivp"]
     summary = []
     validations = []
@@ -396,13 +446,17 @@ def main(argv=None):
             print("  so there is no limit-cycle maximum of omega_l in the tail to compare.")
         ref = run_method("event", model, t_end, REF_RTOL, REF_ATOL)
         ref_val = _tail_max(ref.max_t, ref.max_w, t_end, tail) if measure == "tail_max" else ref.final_state[2]
-        print(f"  reference (drillnes event, rtol={REF_RTOL:g}, atol={REF_ATOL:g}): "
-              f"{'max omega_l' if measure == 'tail_max' else 'omega_l(t_end)'} = {ref_val:.12f} rad/s, "
-              f"events = {ref.events}, steps = {ref.steps}, "
-              f"located maxima of omega_l in the last {tail:g} s: {int(np.sum(ref.max_t >= t_end - tail))}")
+        print(
+            f"  reference (drillnes event, rtol={REF_RTOL:g}, atol={REF_ATOL:g}): "
+            f"{'max omega_l' if measure == 'tail_max' else 'omega_l(t_end)'} = {ref_val:.12f} rad/s, "
+            f"events = {ref.events}, steps = {ref.steps}, "
+            f"located maxima of omega_l in the last {tail:g} s: {int(np.sum(ref.max_t >= t_end - tail))}"
+        )
         if measure == "tail_max":
-            print(f"  reference period (mean spacing of maxima in the tail) = "
-                  f"{_tail_period(ref.max_t, t_end, tail):.12f} s")
+            print(
+                f"  reference period (mean spacing of maxima in the tail) = "
+                f"{_tail_period(ref.max_t, t_end, tail):.12f} s"
+            )
         print()
         ladder_rows = []
         matched = {}
@@ -412,8 +466,18 @@ def main(argv=None):
                 r = run_method(meth, model, t_end, rt, rt * ATOL_FACTOR)
                 err = accuracy(r, ref, measure, t_end, tail)
                 ok = err <= MATCH
-                ladder_rows.append([meth, _fmt_tol(rt), _fmt_tol(rt * ATOL_FACTOR), f"{err:.2e}",
-                                    "yes" if ok else "no", r.steps, r.rhs, r.events])
+                ladder_rows.append(
+                    [
+                        meth,
+                        _fmt_tol(rt),
+                        _fmt_tol(rt * ATOL_FACTOR),
+                        f"{err:.2e}",
+                        "yes" if ok else "no",
+                        r.steps,
+                        r.rhs,
+                        r.events,
+                    ]
+                )
                 if ok:
                     chosen = (rt, err)
                     break
@@ -422,12 +486,15 @@ def main(argv=None):
                 ladder_rows[-1][4] = "no (tightest used)"
             matched[meth] = chosen
         print("  Tolerance ladder (stops at the first rung within the match):")
-        _table(["method", "rtol", "atol", "error", "matched", "steps", "rhs evals", "events"],
-               ladder_rows, indent="    ")
+        _table(
+            ["method", "rtol", "atol", "error", "matched", "steps", "rhs evals", "events"], ladder_rows, indent="    "
+        )
         loosest = [m for m in methods if matched[m][0] == LADDER[0] and matched[m][1] <= MATCH]
         if loosest:
-            print(f"  note: {', '.join(loosest)} already match at the loosest rung ({_fmt_tol(LADDER[0])}); "
-                  "a looser tolerance might match too.")
+            print(
+                f"  note: {', '.join(loosest)} already match at the loosest rung ({_fmt_tol(LADDER[0])}); "
+                "a looser tolerance might match too."
+            )
         print()
 
         # timing at matched tolerance
@@ -451,20 +518,40 @@ def main(argv=None):
         rows = []
         for meth in methods + ["event_dense"]:
             r = timed[meth]
-            name = {"event": "drillnes event", "switch": f"drillnes switch (eta={SWITCH_ETA:g})",
-                    "solve_ivp": "solve_ivp DOP853 events",
-                    "event_dense": "drillnes event + 100 Hz output + energy"}[meth]
-            rows.append([name, _fmt_tol(r.rtol), _fmt_tol(r.atol), f"{r.err:.1e}", r.steps, r.rhs, r.events,
-                         f"{r.wall * 1e3:.2f}", "-" if r.kernel is None else f"{r.kernel * 1e3:.2f}",
-                         f"best of {r.reps}"])
+            name = {
+                "event": "drillnes event",
+                "switch": f"drillnes switch (eta={SWITCH_ETA:g})",
+                "solve_ivp": "solve_ivp DOP853 events",
+                "event_dense": "drillnes event + 100 Hz output + energy",
+            }[meth]
+            rows.append(
+                [
+                    name,
+                    _fmt_tol(r.rtol),
+                    _fmt_tol(r.atol),
+                    f"{r.err:.1e}",
+                    r.steps,
+                    r.rhs,
+                    r.events,
+                    f"{r.wall * 1e3:.2f}",
+                    "-" if r.kernel is None else f"{r.kernel * 1e3:.2f}",
+                    f"best of {r.reps}",
+                ]
+            )
         print("  Timing at matched tolerance:")
-        _table(["method", "rtol", "atol", "error", "steps", "rhs evals", "events", "wall [ms]",
-                "kernel [ms]", ""], rows, align=["<", ">", ">", ">", ">", ">", ">", ">", ">", "<"], indent="    ")
+        _table(
+            ["method", "rtol", "atol", "error", "steps", "rhs evals", "events", "wall [ms]", "kernel [ms]", ""],
+            rows,
+            align=["<", ">", ">", ">", ">", ">", ">", ">", ">", "<"],
+            indent="    ",
+        )
         s = timed["solve_ivp"].wall
-        print(f"  speed-up: solve_ivp / drillnes event = {s / timed['event'].wall:.1f}x, "
-              f"solve_ivp / drillnes switch = {s / timed['switch'].wall:.1f}x, "
-              f"solve_ivp / (drillnes event + 100 Hz output + energy) = {s / timed['event_dense'].wall:.1f}x "
-              f"(wall time of the whole call)")
+        print(
+            f"  speed-up: solve_ivp / drillnes event = {s / timed['event'].wall:.1f}x, "
+            f"solve_ivp / drillnes switch = {s / timed['switch'].wall:.1f}x, "
+            f"solve_ivp / (drillnes event + 100 Hz output + energy) = {s / timed['event_dense'].wall:.1f}x "
+            f"(wall time of the whole call)"
+        )
         print()
         summary.append((title, {m: timed[m] for m in methods}))
 
@@ -481,14 +568,26 @@ def main(argv=None):
             lt_ref = ref.max_t[ref.max_t >= t_end - tail]
             lt_b = base.max_t[base.max_t >= t_end - tail]
             if lt_ref.size == lt_b.size and lt_ref.size:
-                vrows.append(["time of last maximum [s]", f"{lt_ref[-1]:.10f}", f"{lt_b[-1]:.10f}",
-                              f"{abs(lt_ref[-1] - lt_b[-1]):.1e}"])
+                vrows.append(
+                    [
+                        "time of last maximum [s]",
+                        f"{lt_ref[-1]:.10f}",
+                        f"{lt_b[-1]:.10f}",
+                        f"{abs(lt_ref[-1] - lt_b[-1]):.1e}",
+                    ]
+                )
             validations.append((title, abs(m_ref - m_b), abs(p_ref - p_b)))
         else:
             validations.append((title, abs(ref.final_state[2] - base.final_state[2]), math.nan))
         for i, name in enumerate(model.state_names):
-            vrows.append([f"{name}(t_end)", f"{ref.final_state[i]:.12f}", f"{base.final_state[i]:.12f}",
-                          f"{abs(ref.final_state[i] - base.final_state[i]):.1e}"])
+            vrows.append(
+                [
+                    f"{name}(t_end)",
+                    f"{ref.final_state[i]:.12f}",
+                    f"{base.final_state[i]:.12f}",
+                    f"{abs(ref.final_state[i] - base.final_state[i]):.1e}",
+                ]
+            )
         _table(["quantity", "drillnes event", "solve_ivp", "|diff|"], vrows, indent="    ")
         print()
 
@@ -497,14 +596,22 @@ def main(argv=None):
     rows = []
     for title, t in summary:
         s = t["solve_ivp"].wall
-        rows.append([title, f"{t['event'].wall * 1e3:.2f} ms ({_fmt_tol(t['event'].rtol)})",
-                     f"{t['switch'].wall * 1e3:.2f} ms ({_fmt_tol(t['switch'].rtol)})",
-                     f"{s * 1e3:.1f} ms ({_fmt_tol(t['solve_ivp'].rtol)})",
-                     f"{s / t['event'].wall:.1f}x", f"{s / t['switch'].wall:.1f}x"])
+        rows.append(
+            [
+                title,
+                f"{t['event'].wall * 1e3:.2f} ms ({_fmt_tol(t['event'].rtol)})",
+                f"{t['switch'].wall * 1e3:.2f} ms ({_fmt_tol(t['switch'].rtol)})",
+                f"{s * 1e3:.1f} ms ({_fmt_tol(t['solve_ivp'].rtol)})",
+                f"{s / t['event'].wall:.1f}x",
+                f"{s / t['switch'].wall:.1f}x",
+            ]
+        )
     _table(["case", "event", "switch", "solve_ivp", "ivp/event", "ivp/switch"], rows, indent="")
     ok = all(v[1] <= MATCH and (math.isnan(v[2]) or v[2] <= MATCH) for v in validations)
-    print(f"independent validation (baseline vs drillnes at rtol=1e-12): {'agree' if ok else 'DISAGREE'} "
-          f"to {MATCH:g} in max omega_l / period / final omega_l")
+    print(
+        f"independent validation (baseline vs drillnes at rtol=1e-12): {'agree' if ok else 'DISAGREE'} "
+        f"to {MATCH:g} in max omega_l / period / final omega_l"
+    )
 
 
 if __name__ == "__main__":

@@ -20,13 +20,12 @@ import sys
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(__file__))
-from bench_chain_field import _loop_chain  # noqa: E402
-from bench_chain_kernel import best_of  # noqa: E402
-from bench_integrate import solve_ivp_event_driven  # noqa: E402
-
-from drillnes import preset  # noqa: E402
-from drillnes.integrate import SolverSettings, flow_with_monodromy  # noqa: E402
-from drillnes.physics import Chain  # noqa: E402
+from bench_chain_field import _loop_chain
+from bench_chain_kernel import best_of
+from bench_integrate import solve_ivp_event_driven
+from drillnes import preset
+from drillnes.integrate import SolverSettings, flow_with_monodromy
+from drillnes.physics import Chain
 
 RTOL, ATOL, T_END, U = 1e-9, 1e-11, 400.0, 2.0
 
@@ -37,8 +36,10 @@ def main():
     args = ap.parse_args()
     settings = SolverSettings(rtol=RTOL, atol=ATOL)
     print(f"{T_END:g} s at {U:g} V from rest, rtol {RTOL:g}, atol {ATOL:g}, kernel only")
-    print(f"{'case':10s}{'wall [ms]':>10s}{'steps':>8s}{'rejected':>9s}{'rhs':>8s}{'rhs/step':>9s}"
-          f"{'ns/rhs':>8s}{'field ns':>9s}{'scipy [ms]':>11s}{'ratio':>7s}")
+    print(
+        f"{'case':10s}{'wall [ms]':>10s}{'steps':>8s}{'rejected':>9s}{'rhs':>8s}{'rhs/step':>9s}"
+        f"{'ns/rhs':>8s}{'field ns':>9s}{'scipy [ms]':>11s}{'ratio':>7s}"
+    )
     for nes in (None, "set1"):
         m = preset(nes=nes)
         x0 = np.zeros(m.n_states)
@@ -47,13 +48,15 @@ def main():
         st = flow.stats
         fpar, ipar = Chain.from_model(m, U).packed()
         calls = 1_000_000
-        x = np.array([-1.0, 3.3, 2.0, 0.05, 2.1][:m.n_states])
+        x = np.array([-1.0, 3.3, 2.0, 0.05, 2.1][: m.n_states])
         modes = np.ones(2, dtype=np.int64)
         field_ns = 1e9 * best_of(lambda: _loop_chain(x, modes, fpar, ipar, np.empty(m.n_states), calls), 3) / calls
         t_ivp = best_of(lambda: solve_ivp_event_driven(m, U, T_END, x0, RTOL, ATOL), 1)
-        print(f"{'no NES' if nes is None else nes:10s}{1e3 * wall:10.2f}{st['steps']:8d}{st['rejected']:9d}"
-              f"{st['rhs_evals']:8d}{st['rhs_evals'] / st['steps']:9.2f}{1e9 * wall / st['rhs_evals']:8.0f}"
-              f"{field_ns:9.0f}{1e3 * t_ivp:11.0f}{t_ivp / wall:7.0f}")
+        print(
+            f"{'no NES' if nes is None else nes:10s}{1e3 * wall:10.2f}{st['steps']:8d}{st['rejected']:9d}"
+            f"{st['rhs_evals']:8d}{st['rhs_evals'] / st['steps']:9.2f}{1e9 * wall / st['rhs_evals']:8.0f}"
+            f"{field_ns:9.0f}{1e3 * t_ivp:11.0f}{t_ivp / wall:7.0f}"
+        )
 
 
 if __name__ == "__main__":

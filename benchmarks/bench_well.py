@@ -24,8 +24,10 @@ def main() -> None:
     args = ap.parse_args()
     well = load_well_toml(preset_path("wellB").read_text())
     simulate(well.with_element_length(500.0).chain(), None, 0.5)  # compile outside the timings
-    print("| nodes | contacts | method | wall [s] | steps | RHS evals | events | max |d bit speed| [rad/s] | "
-          "max |d torque| [kN m] | wall / event-driven |")
+    print(
+        "| nodes | contacts | method | wall [s] | steps | RHS evals | events | max |d bit speed| [rad/s] | "
+        "max |d torque| [kN m] | wall / event-driven |"
+    )
     print("|---|---|---|---|---|---|---|---|---|---|")
     for n in (int(v) for v in args.nodes.split(",")):
         chain = well.with_element_length(well.md / (n - 1) * 1.0000001).chain()
@@ -39,8 +41,11 @@ def main() -> None:
             d_bit = float(np.max(np.abs(tr.y[chain.bit_speed_index] - ref.y[chain.bit_speed_index])))
             d_tq = float(np.max(np.abs(drive_torque(tr) - drive_torque(ref)))) / 1e3
             st = tr.stats
-            print(f"| {chain.n_nodes} | {len(chain.contact_nodes)} | {method} | {wall:.1f} | {st['steps']} | "
-                  f"{st['rhs_evals']} | {st['events']} | {d_bit:.2e} | {d_tq:.2e} | {wall / ref_t:.2f} |", flush=True)
+            print(
+                f"| {chain.n_nodes} | {len(chain.contact_nodes)} | {method} | {wall:.1f} | {st['steps']} | "
+                f"{st['rhs_evals']} | {st['events']} | {d_bit:.2e} | {d_tq:.2e} | {wall / ref_t:.2f} |",
+                flush=True,
+            )
 
 
 if __name__ == "__main__":

@@ -22,8 +22,24 @@ import numpy as np
 from numba import njit
 
 # The flat parameter vector of the old kernel (drillnes.model's P_* layout at f2b0d97).
-(P_J_U, P_K_M, P_T_SU, P_B_U, P_K_THETA, P_J_L, P_T_SL, P_T_CBL, P_OMEGA_SL, P_DELTA_SL, P_B_L,
- P_K_NL, P_J_ADD, P_C_A, P_U_C, P_K_LIN) = range(16)
+(
+    P_J_U,
+    P_K_M,
+    P_T_SU,
+    P_B_U,
+    P_K_THETA,
+    P_J_L,
+    P_T_SL,
+    P_T_CBL,
+    P_OMEGA_SL,
+    P_DELTA_SL,
+    P_B_L,
+    P_K_NL,
+    P_J_ADD,
+    P_C_A,
+    P_U_C,
+    P_K_LIN,
+) = range(16)
 N_PARAMS = 16
 
 
@@ -38,6 +54,7 @@ def parameter_vector(model, u_c):
         p[P_J_ADD] = 1.0
     p[P_U_C] = u_c
     return p
+
 
 STICK, SLIP_POS, SLIP_NEG = 0, 1, -1
 UPPER, LOWER = 0, 1
@@ -57,10 +74,10 @@ SECTION, OMEGA_L_MAX, OMEGA_L_MIN = 0, 1, 2
 # rate dg/dt, whose zero is an extremum of g (EVENT_RATE).
 EVENT, EVENT_REL, EVENT_RATE = 3, 4, 5
 # Event flags (bits of the per-event flag record).
-F_TANGENTIAL = 1      # grad(g)^T f- vanishes to TANGENTIAL_TOL: the surface was reached tangentially
-F_IN_STEP = 2         # g kept its sign at both ends of the step; found from g's minimum inside the step
-F_SURFACE_EXIT = 4    # exit of a mode entered on its own surface (zero speed), located through g / theta
-F_NO_SALTATION = 8    # grad(g)^T f- is exactly zero: no saltation matrix could be applied
+F_TANGENTIAL = 1  # grad(g)^T f- vanishes to TANGENTIAL_TOL: the surface was reached tangentially
+F_IN_STEP = 2  # g kept its sign at both ends of the step; found from g's minimum inside the step
+F_SURFACE_EXIT = 4  # exit of a mode entered on its own surface (zero speed), located through g / theta
+F_NO_SALTATION = 8  # grad(g)^T f- is exactly zero: no saltation matrix could be applied
 # A switching event is reported tangential when |grad(g)^T f-| <= TANGENTIAL_TOL |grad(g)| |f-|.
 TANGENTIAL_TOL = 1e-8
 # Counters: steps, rejected steps, rhs evaluations, events, tangential events, events found inside a step
@@ -71,25 +88,29 @@ N_COUNTERS = 7
 # Dormand-Prince 5(4) tableau with Shampine's 4th-order dense output (as published; same numbers as in
 # Hairer-Norsett-Wanner and in scipy's RK45).
 RK_C = np.array([0.0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1.0])
-RK_A = np.array([
-    [0.0, 0.0, 0.0, 0.0, 0.0],
-    [1 / 5, 0.0, 0.0, 0.0, 0.0],
-    [3 / 40, 9 / 40, 0.0, 0.0, 0.0],
-    [44 / 45, -56 / 15, 32 / 9, 0.0, 0.0],
-    [19372 / 6561, -25360 / 2187, 64448 / 6561, -212 / 729, 0.0],
-    [9017 / 3168, -355 / 33, 46732 / 5247, 49 / 176, -5103 / 18656],
-])
+RK_A = np.array(
+    [
+        [0.0, 0.0, 0.0, 0.0, 0.0],
+        [1 / 5, 0.0, 0.0, 0.0, 0.0],
+        [3 / 40, 9 / 40, 0.0, 0.0, 0.0],
+        [44 / 45, -56 / 15, 32 / 9, 0.0, 0.0],
+        [19372 / 6561, -25360 / 2187, 64448 / 6561, -212 / 729, 0.0],
+        [9017 / 3168, -355 / 33, 46732 / 5247, 49 / 176, -5103 / 18656],
+    ]
+)
 RK_B = np.array([35 / 384, 0.0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84])
 RK_E = np.array([-71 / 57600, 0.0, 71 / 16695, -71 / 1920, 17253 / 339200, -22 / 525, 1 / 40])
-RK_P = np.array([
-    [1.0, -8048581381 / 2820520608, 8663915743 / 2820520608, -12715105075 / 11282082432],
-    [0.0, 0.0, 0.0, 0.0],
-    [0.0, 131558114200 / 32700410799, -68118460800 / 10900136933, 87487479700 / 32700410799],
-    [0.0, -1754552775 / 470086768, 14199869525 / 1410260304, -10690763975 / 1880347072],
-    [0.0, 127303824393 / 49829197408, -318862633887 / 49829197408, 701980252875 / 199316789632],
-    [0.0, -282668133 / 205662961, 2019193451 / 616988883, -1453857185 / 822651844],
-    [0.0, 40617522 / 29380423, -110615467 / 29380423, 69997945 / 29380423],
-])
+RK_P = np.array(
+    [
+        [1.0, -8048581381 / 2820520608, 8663915743 / 2820520608, -12715105075 / 11282082432],
+        [0.0, 0.0, 0.0, 0.0],
+        [0.0, 131558114200 / 32700410799, -68118460800 / 10900136933, 87487479700 / 32700410799],
+        [0.0, -1754552775 / 470086768, 14199869525 / 1410260304, -10690763975 / 1880347072],
+        [0.0, 127303824393 / 49829197408, -318862633887 / 49829197408, 701980252875 / 199316789632],
+        [0.0, -282668133 / 205662961, 2019193451 / 616988883, -1453857185 / 822651844],
+        [0.0, 40617522 / 29380423, -110615467 / 29380423, 69997945 / 29380423],
+    ]
+)
 
 
 @njit(cache=True)
@@ -217,7 +238,7 @@ def mode_jacobian(x, modes, p, n, a):
         dstribeck = 0.0
         if r > 0.0:
             dl = p[P_DELTA_SL]
-            dstribeck = -(p[P_T_SL] - p[P_T_CBL]) * np.exp(-(r ** dl)) * dl * r ** (dl - 1.0) / p[P_OMEGA_SL]
+            dstribeck = -(p[P_T_SL] - p[P_T_CBL]) * np.exp(-(r**dl)) * dl * r ** (dl - 1.0) / p[P_OMEGA_SL]
             dstribeck *= modes[1] * (1.0 if w > 0 else -1.0)
         a[2, 0] = -p[P_K_THETA] / jl
         a[2, 2] = -(dstribeck + p[P_B_L]) / jl
@@ -354,8 +375,7 @@ def _dense(x, h, k, theta, m, out):
     q5 = theta * theta * (RK_P[5, 1] + theta * (RK_P[5, 2] + theta * RK_P[5, 3]))
     q6 = theta * theta * (RK_P[6, 1] + theta * (RK_P[6, 2] + theta * RK_P[6, 3]))
     for i in range(m):
-        out[i] = x[i] + h * (k[0, i] * q0 + k[2, i] * q2 + k[3, i] * q3 + k[4, i] * q4 + k[5, i] * q5
-                             + k[6, i] * q6)
+        out[i] = x[i] + h * (k[0, i] * q0 + k[2, i] * q2 + k[3, i] * q3 + k[4, i] * q4 + k[5, i] * q5 + k[6, i] * q6)
 
 
 @njit(cache=True)
@@ -487,8 +507,9 @@ def _locate_event(d, x, xnew, h, k, m, p, n, modes, xd, fd):
                 _dense(x, h, k, j / 16.0, m, xd)
                 gj = event_value(d, mode, xd, p, n)
                 if gj > 0.0:
-                    th = _illinois(EVENT, d, x, h, k, m, p, n, modes, False, 0.0, 0.0, 0.0, 1.0, gj, g1, xd, fd,
-                                   j / 16.0)[1]
+                    th = _illinois(
+                        EVENT, d, x, h, k, m, p, n, modes, False, 0.0, 0.0, 0.0, 1.0, gj, g1, xd, fd, j / 16.0
+                    )[1]
                     return th, 0
             return 0.0, 0
         if g1 < 0.0:
@@ -500,10 +521,40 @@ def _locate_event(d, x, xnew, h, k, m, p, n, modes, xd, fd):
 
 
 @njit(cache=True)
-def integrate_kernel(p, n, switch, eta, push, x, modes, t, t_end, h, h_max, rtol, atol, max_steps,
-                     t_eval, i_eval, out_y, out_modes,
-                     ev_t, ev_disc, ev_from, ev_to, ev_x, ev_flag, ev_cos, i_ev,
-                     mon_t, mon_kind, mon_x, i_mon, section_level, counters):
+def integrate_kernel(
+    p,
+    n,
+    switch,
+    eta,
+    push,
+    x,
+    modes,
+    t,
+    t_end,
+    h,
+    h_max,
+    rtol,
+    atol,
+    max_steps,
+    t_eval,
+    i_eval,
+    out_y,
+    out_modes,
+    ev_t,
+    ev_disc,
+    ev_from,
+    ev_to,
+    ev_x,
+    ev_flag,
+    ev_cos,
+    i_ev,
+    mon_t,
+    mon_kind,
+    mon_x,
+    i_mon,
+    section_level,
+    counters,
+):
     """Integrate from ``t`` to ``t_end``, resumable.
 
     ``x`` (the model state, or the extended state with quadratures or the fundamental matrix) and ``modes``
@@ -565,7 +616,7 @@ def integrate_kernel(p, n, switch, eta, push, x, modes, t, t_end, h, h_max, rtol
             continue
         if errn > 1.0:
             counters[C_REJECTED] += 1
-            h = h_try * max(0.2, 0.9 * errn ** -0.2)
+            h = h_try * max(0.2, 0.9 * errn**-0.2)
             continue
         counters[C_STEPS] += 1
 
@@ -604,8 +655,9 @@ def integrate_kernel(p, n, switch, eta, push, x, modes, t, t_end, h, h_max, rtol
             s0 = x[2] - section_level
             s1 = xnew[2] - section_level
             if s0 < 0.0 and s1 >= 0.0:
-                ta, tb = _illinois(SECTION, 0, x, h_try, k, m, p, n, modes, switch, eta, push, section_level,
-                                   theta_end, s0, s1, xd, fd)
+                ta, tb = _illinois(
+                    SECTION, 0, x, h_try, k, m, p, n, modes, switch, eta, push, section_level, theta_end, s0, s1, xd, fd
+                )
                 th = 0.5 * (ta + tb)
                 _dense(x, h_try, k, th, m, xd)
                 mon_t[i_mon] = t + th * h_try
@@ -620,8 +672,9 @@ def integrate_kernel(p, n, switch, eta, push, x, modes, t, t_end, h, h_max, rtol
             else:
                 a1 = k[6, 2]
             if (a0 > 0.0 and a1 <= 0.0) or (a0 < 0.0 and a1 >= 0.0):
-                ta, tb = _illinois(OMEGA_L_MAX, 0, x, h_try, k, m, p, n, modes, switch, eta, push, 0.0,
-                                   theta_end, a0, a1, xd, fd)
+                ta, tb = _illinois(
+                    OMEGA_L_MAX, 0, x, h_try, k, m, p, n, modes, switch, eta, push, 0.0, theta_end, a0, a1, xd, fd
+                )
                 th = 0.5 * (ta + tb)
                 _dense(x, h_try, k, th, m, xd)
                 if not switch or abs(xd[2]) > eta:
@@ -712,7 +765,7 @@ def integrate_kernel(p, n, switch, eta, push, x, modes, t, t_end, h, h_max, rtol
                         modes[d] = new
             for i in range(m):
                 k[0, i] = k[6, i]
-        factor = 10.0 if errn == 0.0 else min(10.0, max(0.2, 0.9 * errn ** -0.2))
+        factor = 10.0 if errn == 0.0 else min(10.0, max(0.2, 0.9 * errn**-0.2))
         h = min(h_try * factor, h_max)
     return DONE, t, h, i_eval, i_ev, i_mon
 
@@ -736,11 +789,39 @@ def run(model, u_c, t_end, rtol=1e-9, atol=1e-11):
     initial_modes(x, p, n, modes)
     cap = 4096
     counters = np.zeros(N_COUNTERS, dtype=np.int64)
-    status, *_ = integrate_kernel(p, n, False, 1e-5, 100.0, x, modes, 0.0, t_end, 0.0, np.inf, rtol, atol,
-                                  20_000_000, np.empty(0), 0, np.empty((0, n)), np.empty((0, 2), dtype=np.int8),
-                                  np.empty(cap), np.empty(cap, dtype=np.int8), np.empty(cap, dtype=np.int8),
-                                  np.empty(cap, dtype=np.int8), np.empty((cap, n)), np.zeros(cap, dtype=np.int8),
-                                  np.empty(cap), 0, np.empty(cap), np.empty(cap, dtype=np.int8),
-                                  np.empty((cap, n)), 0, np.inf, counters)
+    status, *_ = integrate_kernel(
+        p,
+        n,
+        False,
+        1e-5,
+        100.0,
+        x,
+        modes,
+        0.0,
+        t_end,
+        0.0,
+        np.inf,
+        rtol,
+        atol,
+        20_000_000,
+        np.empty(0),
+        0,
+        np.empty((0, n)),
+        np.empty((0, 2), dtype=np.int8),
+        np.empty(cap),
+        np.empty(cap, dtype=np.int8),
+        np.empty(cap, dtype=np.int8),
+        np.empty(cap, dtype=np.int8),
+        np.empty((cap, n)),
+        np.zeros(cap, dtype=np.int8),
+        np.empty(cap),
+        0,
+        np.empty(cap),
+        np.empty(cap, dtype=np.int8),
+        np.empty((cap, n)),
+        0,
+        np.inf,
+        counters,
+    )
     assert status == DONE
     return x, int(counters[C_STEPS]), int(counters[C_RHS])

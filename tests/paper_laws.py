@@ -16,13 +16,17 @@ friction = { law = "stribeck", T_s = 0.2781, T_c = 0.0473, omega_s = 1.4302, del
 k = 0.0775
 """
 # The rig with NES set 1 (Table 7), driven by the paper's motor.
-RIG_AS_CHAIN = '[drive]\nkind = "voltage"\nk_m = 4.3228\n' + RIG_STRING + """
+RIG_AS_CHAIN = (
+    '[drive]\nkind = "voltage"\nk_m = 4.3228\n'
+    + RIG_STRING
+    + """
 [[absorber]]
 node = 1
 J = 0.025895
 k_nl = 0.002515
 c = 0.0105
 """
+)
 
 
 def upper_friction(d, w):
@@ -39,4 +43,4 @@ def lower_friction(d, w):
 def lower_friction_slope(d, w):
     """d T_cl / d w for w > 0."""
     r = np.asarray(w, dtype=float) / d.omega_sl
-    return -(d.T_sl - d.T_cbl) * np.exp(-(r ** d.delta_sl)) * d.delta_sl * r ** (d.delta_sl - 1) / d.omega_sl + d.b_l
+    return -(d.T_sl - d.T_cbl) * np.exp(-(r**d.delta_sl)) * d.delta_sl * r ** (d.delta_sl - 1) / d.omega_sl + d.b_l

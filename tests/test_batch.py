@@ -10,8 +10,18 @@ import numpy as np
 import pytest
 
 from drillnes import preset
-from drillnes.batch import (KIND_CODES, BatchSettings, basin_grid, basin_stability, identify_attractors, parallel_map,
-                            run_batch, summarize_trajectory, sweep, wilson_interval)
+from drillnes.batch import (
+    KIND_CODES,
+    BatchSettings,
+    basin_grid,
+    basin_stability,
+    identify_attractors,
+    parallel_map,
+    run_batch,
+    summarize_trajectory,
+    sweep,
+    wilson_interval,
+)
 from drillnes.equilibria import equilibrium
 
 SETTINGS = BatchSettings()
@@ -33,7 +43,7 @@ def test_coexistence_at_2_volts():
     full = summarize_trajectory(m, 2.0, near, BatchSettings(early_stop=False))
     assert full["kind"] == KIND_CODES["equilibrium"]
     assert full["final_state"][2] == pytest.approx(equilibrium(m, 2.0).omega, abs=1e-6)
-    early = summarize_trajectory(m, 2.0, near, SETTINGS)   # stopped by linear decay, near the equilibrium
+    early = summarize_trajectory(m, 2.0, near, SETTINGS)  # stopped by linear decay, near the equilibrium
     assert early["kind"] == KIND_CODES["equilibrium"]
     assert early["final_state"][2] == pytest.approx(equilibrium(m, 2.0).omega, abs=5e-5 * 3.4)
 
@@ -113,17 +123,22 @@ def test_dask_result_is_identical_to_local():
 
     m = preset(nes="set3")
     local = basin_grid(m, 1.65, (6, 6), settings=BatchSettings(chunk_size=7), workers=1)
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                  dashboard_address=None) as cluster:
-        remote = basin_grid(m, 1.65, (6, 6), settings=BatchSettings(chunk_size=7),
-                            scheduler=cluster.scheduler_address)
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None
+    ) as cluster:
+        remote = basin_grid(m, 1.65, (6, 6), settings=BatchSettings(chunk_size=7), scheduler=cluster.scheduler_address)
     for k in ("kind", "attractor", "period", "wl_max"):
         np.testing.assert_array_equal(local[k].values, remote[k].values)
 
 
 def _cli(args, cwd):
-    return subprocess.Popen([sys.executable, "-m", "drillnes.cli", *args], cwd=cwd, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+    return subprocess.Popen(
+        [sys.executable, "-m", "drillnes.cli", *args],
+        cwd=cwd,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
 
 
 class Recorder:
@@ -151,7 +166,7 @@ def test_resume_computes_only_the_missing_chunks(tmp_path, monkeypatch):
 
     m = preset(nes="set3")
     settings = BatchSettings(t_end=120.0, tail=30.0, chunk_size=4)
-    ref = basin_grid(m, 1.65, (4, 5), settings=settings, workers=1)           # 20 points: 5 chunks
+    ref = basin_grid(m, 1.65, (4, 5), settings=settings, workers=1)  # 20 points: 5 chunks
     basin_grid(m, 1.65, (4, 5), settings=settings, workers=1, checkpoint_dir=tmp_path)
     assert len(list(tmp_path.glob("chunk_*.npz"))) == 5
     (tmp_path / "chunk_000001.npz").unlink()
@@ -176,8 +191,20 @@ def test_resume_computes_only_the_missing_chunks(tmp_path, monkeypatch):
 
 def test_interrupted_basin_run_resumes_to_the_same_result(tmp_path):
     # Full-length runs (--no-early-stop): slow enough for the kill to land while chunks remain.
-    args = ["basins", "--u", "2.0", "--grid", "8x10", "--chunk-size", "8", "--workers", "1", "--t-end", "200",
-            "--no-early-stop"]
+    args = [
+        "basins",
+        "--u",
+        "2.0",
+        "--grid",
+        "8x10",
+        "--chunk-size",
+        "8",
+        "--workers",
+        "1",
+        "--t-end",
+        "200",
+        "--no-early-stop",
+    ]
     ref = _cli([*args, "--out", "ref.nc"], tmp_path)
     assert ref.wait(timeout=600) == 0, ref.stderr.read()
     ckpt = tmp_path / "ckpt"
@@ -267,8 +294,10 @@ def test_early_stopping_keeps_runs_that_settle_inside_the_full_run_s_tail():
     equilibrium only at 180-198 s are "unsettled" over the full run's tail, and so must they be with early
     stopping (30 of the 900 were called equilibria before the verdict needed evidence from before the tail)."""
     m = preset(nes="set1")
-    grids = [basin_grid(m, 1.65, (30, 30), settings=BatchSettings(t_end=200.0, tail=50.0, early_stop=early))
-             for early in (False, True)]
+    grids = [
+        basin_grid(m, 1.65, (30, 30), settings=BatchSettings(t_end=200.0, tail=50.0, early_stop=early))
+        for early in (False, True)
+    ]
     assert np.array_equal(grids[0]["kind"].values, grids[1]["kind"].values)
     assert np.array_equal(grids[0]["attractor"].values, grids[1]["attractor"].values)
     assert np.sum(grids[0]["kind"].values == KIND_CODES["unsettled"]) > 400
@@ -314,15 +343,17 @@ def test_the_compiled_pause_loop_and_the_python_protocol_agree(nes, x0):
     m = preset(nes=nes)
     rule = RecurrenceStop(m, 2.0, window=20.0, settle_by=225.0)
 
-    class PlainProtocol:   # the rule without its compiled loop
+    class PlainProtocol:  # the rule without its compiled loop
         check_every = rule.check_every
 
         def __call__(self, view):
             return rule(view)
 
     t_eval = np.arange(0, 3001) * 0.1
-    runs = [simulate(m, 2.0, 300.0, np.array(x0), t_eval=t_eval, quadratures=False, rtol=1e-8, atol=1e-10,
-                     early_stop=r) for r in (rule, PlainProtocol())]
+    runs = [
+        simulate(m, 2.0, 300.0, np.array(x0), t_eval=t_eval, quadratures=False, rtol=1e-8, atol=1e-10, early_stop=r)
+        for r in (rule, PlainProtocol())
+    ]
     assert runs[0].stopped_early and runs[0].t_final < 150.0
     assert runs[0].settled == runs[1].settled and runs[0].t_final == runs[1].t_final
     assert runs[0].settled.kind == ("periodic" if nes is None else "equilibrium")

@@ -20,7 +20,7 @@ RIG_MODELS = {
     "nltva": Model(DrillString(), NES(k_nl=0.002515, J_add=0.025895, c_a=0.0105, k_lin=0.0431)),
 }
 
-PAPER_TOML = RIG_AS_CHAIN   # the paper's rig with NES set 1, as a chain model file
+PAPER_TOML = RIG_AS_CHAIN  # the paper's rig with NES set 1, as a chain model file
 
 
 def random_states(rng, n_states, count):
@@ -32,7 +32,7 @@ def rig_cases(name):
     model = RIG_MODELS[name]
     rng = np.random.default_rng(sum(map(ord, name)))
     u = float(rng.uniform(0.0, 5.0))
-    ca = Chain.from_model(model, u_c=u).packed()   # (fpar, ipar)
+    ca = Chain.from_model(model, u_c=u).packed()  # (fpar, ipar)
     return model, u, ca, random_states(rng, model.n_states, 60)
 
 
@@ -52,7 +52,7 @@ def paper_rhs(model, u, x, modes):
     tu, tl = paper_applied_torques(model, u, x)
     wu, wl = x[1], x[2]
     fu = modes[0] * d.T_su + d.b_u * wu
-    fl = modes[1] * (d.T_cbl + (d.T_sl - d.T_cbl) * math.exp(-abs(wl / d.omega_sl) ** d.delta_sl)) + d.b_l * wl
+    fl = modes[1] * (d.T_cbl + (d.T_sl - d.T_cbl) * math.exp(-(abs(wl / d.omega_sl) ** d.delta_sl))) + d.b_l * wl
     out = [wl - wu, 0.0 if modes[0] == 0 else (tu - fu) / d.J_u, 0.0 if modes[1] == 0 else (tl - fl) / d.J_l]
     if e is not None:
         torque = e.k_lin * x[3] + e.k_nl * x[3] ** 3 + e.c_a * (x[4] - wl)
@@ -127,7 +127,8 @@ def test_rig_events_equal_the_paper(name):
             assert F.event_value(disc, 1, x, *ca) == x[1 + disc]
             assert F.event_value(disc, -1, x, *ca) == -x[1 + disc]
             assert F.event_value(disc, 0, x, *ca) == pytest.approx(
-                limit * (1 + F.STICK_MARGIN) - abs(torques[disc]), rel=1e-13, abs=1e-13)
+                limit * (1 + F.STICK_MARGIN) - abs(torques[disc]), rel=1e-13, abs=1e-13
+            )
 
 
 # -- a three-node chain: energy balance, Jacobian, events --------------------------------------------------------
@@ -138,8 +139,10 @@ def three_node_chain(drive=None):
         Node(0.0414, Contact("stribeck", T_s=0.2781, T_c=0.0473, omega_s=1.4302, delta=2.0575, b=0.0105)),
     )
     springs = (Spring(0.0775, c=0.002), Spring(0.12, c=0.001))
-    absorbers = (Absorber(node=1, J=0.025895, k_nl=0.002515, c=0.0105),          # NES on the middle node
-                 Absorber(node=-1, J=0.01, k_lin=0.03, k_nl=0.001, c=0.004))      # NLTVA on the bit
+    absorbers = (
+        Absorber(node=1, J=0.025895, k_nl=0.002515, c=0.0105),  # NES on the middle node
+        Absorber(node=-1, J=0.01, k_lin=0.03, k_nl=0.001, c=0.004),
+    )  # NLTVA on the bit
     return Chain(nodes, springs, drive or Drive("voltage", k_m=4.3228, u=2.0), absorbers)
 
 
@@ -165,13 +168,13 @@ def energy_terms(chain, x, modes, f):
     for j, ab in enumerate(chain.absorbers):
         ia = 2 * n - 1 + 2 * j
         a, wa = x[ia], x[ia + 1]
-        rate += ab.J * wa * f[ia + 1] + (ab.k_lin * a + ab.k_nl * a ** 3) * f[ia]
+        rate += ab.J * wa * f[ia + 1] + (ab.k_lin * a + ab.k_nl * a**3) * f[ia]
         dissipation += ab.c * (wa - w[ab.node]) ** 2
     for c, i in enumerate(chain.contact_nodes):
         ct = chain.nodes[i].contact
         level = ct.T_c
         if ct.law == "stribeck":
-            level += (ct.T_s - ct.T_c) * math.exp(-abs(w[i] / ct.omega_s) ** ct.delta)
+            level += (ct.T_s - ct.T_c) * math.exp(-(abs(w[i] / ct.omega_s) ** ct.delta))
         dissipation += (math.copysign(level, w[i]) + ct.b * w[i]) * w[i]
     dr = chain.drive
     if dr.kind == "voltage":
@@ -181,7 +184,7 @@ def energy_terms(chain, x, modes, f):
     else:
         z = 2 * n - 1 + 2 * len(chain.absorbers)
         error = (x[z + 1] if dr.tau_ref > 0 else dr.omega_ref) - w[0]
-        if dr.kind == "impedance":   # the reference less the string torque's fluctuation at the top over Z
+        if dr.kind == "impedance":  # the reference less the string torque's fluctuation at the top over Z
             top = chain.springs[0]
             string_torque = -(top.k * x[0] + top.c * (w[1] - w[0]))
             error -= (string_torque - x[chain.n_states - 1]) / dr.impedance
@@ -217,7 +220,7 @@ def test_three_node_jacobian_and_event_gradients(drive):
             F.chain_jacobian(x, modes, *ca, a)
             np.testing.assert_allclose(a, fd_jacobian(x, modes, ca), rtol=1e-6, atol=1e-6)
             for c, i in enumerate(chain.contact_nodes):
-                if m[c] == F.STICK:   # a stuck node does not move, and its speed row is zero
+                if m[c] == F.STICK:  # a stuck node does not move, and its speed row is zero
                     assert chain_rhs(x, modes, ca)[chain.omega_index(i)] == 0.0
                     assert not a[chain.omega_index(i)].any()
                 F.event_gradient(c, m[c], x, *ca, g)
@@ -235,7 +238,7 @@ def test_stuck_node_contact_balances_applied_torque():
     chain = three_node_chain()
     ca = chain.packed()
     x = np.zeros(chain.n_states)
-    x[0] = 0.5                       # alpha[1]: node 0 pulled back by the string
+    x[0] = 0.5  # alpha[1]: node 0 pulled back by the string
     modes = np.array([0, 0], dtype=np.int64)
     f = chain_rhs(x, modes, ca)
     assert f[chain.omega_index(0)] == 0.0 and f[chain.omega_index(2)] == 0.0
@@ -292,27 +295,30 @@ def test_invalid_model_files_are_refused(case):
     assert "\n" not in str(err.value)
 
 
-@pytest.mark.parametrize("make", [
-    lambda: Node(0.0),
-    lambda: Node(float("nan")),
-    lambda: Node(1.0, d=-0.1),
-    lambda: Contact("coulomb", T_s=0.3, T_c=0.4),
-    lambda: Contact("stribeck", T_s=0.3, T_c=0.1, omega_s=1.0),
-    lambda: Contact("coulomb", T_s=0.3, T_c=0.3, delta=2.0),
-    lambda: Contact("viscous", T_s=0.3, T_c=0.3),
-    lambda: Spring(0.0),
-    lambda: Spring(1.0, c=float("inf")),
-    lambda: Absorber(node=0, J=-1.0, k_nl=1.0),
-    lambda: Absorber(node=0.5, J=1.0, k_nl=1.0),
-    lambda: Drive("pi", omega_ref=1.0, k_p=1.0),
-    lambda: Drive("voltage", k_m=1.0, torque=2.0),
-    lambda: Drive("pi", omega_ref=1.0, k_p=1.0, k_i=1.0, tau_ref=-1.0),
-    lambda: Drive("impedance", omega_ref=1.0, k_p=1.0, k_i=1.0, tau_hp=1.0),
-    lambda: Drive("impedance", omega_ref=1.0, k_p=1.0, k_i=1.0, impedance=0.0, tau_hp=1.0),
-    lambda: Drive("pi", omega_ref=1.0, k_p=1.0, k_i=1.0, impedance=1.0),
-    lambda: Chain((Node(1.0),), (), Drive("impedance", omega_ref=1.0, k_p=1.0, k_i=1.0, impedance=1.0, tau_hp=1.0)),
-    lambda: Chain((Node(1.0), Node(1.0)), (), Drive("torque", torque=1.0)),
-])
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda: Node(0.0),
+        lambda: Node(float("nan")),
+        lambda: Node(1.0, d=-0.1),
+        lambda: Contact("coulomb", T_s=0.3, T_c=0.4),
+        lambda: Contact("stribeck", T_s=0.3, T_c=0.1, omega_s=1.0),
+        lambda: Contact("coulomb", T_s=0.3, T_c=0.3, delta=2.0),
+        lambda: Contact("viscous", T_s=0.3, T_c=0.3),
+        lambda: Spring(0.0),
+        lambda: Spring(1.0, c=float("inf")),
+        lambda: Absorber(node=0, J=-1.0, k_nl=1.0),
+        lambda: Absorber(node=0.5, J=1.0, k_nl=1.0),
+        lambda: Drive("pi", omega_ref=1.0, k_p=1.0),
+        lambda: Drive("voltage", k_m=1.0, torque=2.0),
+        lambda: Drive("pi", omega_ref=1.0, k_p=1.0, k_i=1.0, tau_ref=-1.0),
+        lambda: Drive("impedance", omega_ref=1.0, k_p=1.0, k_i=1.0, tau_hp=1.0),
+        lambda: Drive("impedance", omega_ref=1.0, k_p=1.0, k_i=1.0, impedance=0.0, tau_hp=1.0),
+        lambda: Drive("pi", omega_ref=1.0, k_p=1.0, k_i=1.0, impedance=1.0),
+        lambda: Chain((Node(1.0),), (), Drive("impedance", omega_ref=1.0, k_p=1.0, k_i=1.0, impedance=1.0, tau_hp=1.0)),
+        lambda: Chain((Node(1.0), Node(1.0)), (), Drive("torque", torque=1.0)),
+    ],
+)
 def test_invalid_parts_are_refused(make):
     with pytest.raises(ParameterError):
         make()
@@ -331,8 +337,10 @@ def test_rig_parameter_paths_name_the_rig_parameters():
         part = chain
         for step in head.split("."):
             kind, _, index = step.partition("[")
-            part = getattr(part, {"node": "nodes", "absorber": "absorbers", "spring": "springs",
-                                  "friction": "contact"}.get(kind, kind))
+            part = getattr(
+                part,
+                {"node": "nodes", "absorber": "absorbers", "spring": "springs", "friction": "contact"}.get(kind, kind),
+            )
             if index:
                 part = part[int(index.rstrip("]"))]
         assert getattr(part, leaf) == values[name], path

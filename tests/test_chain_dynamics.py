@@ -13,14 +13,14 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from drillnes import preset, simulate
-from drillnes.equilibria import equilibrium, hopf_points
 from drillnes.energy import energy_budget
+from drillnes.equilibria import equilibrium, hopf_points
 from drillnes.periodic import find_periodic_orbit
 from drillnes.physics import Absorber, Chain, Contact, Drive, Node, Spring
 from drillnes.steady import classify
 
 D = preset().drillstring
-MARGIN = 1e-10   # the same relative margin on the static limit as drillnes (see test_independent.py)
+MARGIN = 1e-10  # the same relative margin on the static limit as drillnes (see test_independent.py)
 
 
 def three_node_chain(u: float = 2.0) -> Chain:
@@ -29,8 +29,12 @@ def three_node_chain(u: float = 2.0) -> Chain:
     top = Node(D.J_u, Contact("coulomb", T_s=D.T_su, T_c=D.T_su, b=D.b_u))
     middle = Node(0.05, d=0.002)
     bit = Node(D.J_l, Contact("stribeck", T_s=D.T_sl, T_c=D.T_cbl, b=D.b_l, omega_s=D.omega_sl, delta=D.delta_sl))
-    return Chain((top, middle, bit), (Spring(2 * D.k_theta), Spring(2 * D.k_theta, c=0.001)),
-                 Drive("voltage", k_m=D.k_m, u=u), (Absorber(node=1, J=0.01, k_nl=0.002515, c=0.0105),))
+    return Chain(
+        (top, middle, bit),
+        (Spring(2 * D.k_theta), Spring(2 * D.k_theta, c=0.001)),
+        Drive("voltage", k_m=D.k_m, u=u),
+        (Absorber(node=1, J=0.01, k_nl=0.002515, c=0.0105),),
+    )
 
 
 class ChainReference:
@@ -61,14 +65,14 @@ class ChainReference:
         for j, ab in enumerate(c.absorbers):
             if ab.node == i:
                 a, wa = y[2 * n - 1 + 2 * j], y[2 * n + 2 * j]
-                t += ab.k_lin * a + ab.k_nl * a ** 3 + ab.c * (wa - self.w(y, i))
+                t += ab.k_lin * a + ab.k_nl * a**3 + ab.c * (wa - self.w(y, i))
         return t
 
     def slip(self, i, s, w):
         ct = self.c.nodes[i].contact
         level = ct.T_c
         if ct.law == "stribeck":
-            level += (ct.T_s - ct.T_c) * math.exp(-abs(w / ct.omega_s) ** ct.delta)
+            level += (ct.T_s - ct.T_c) * math.exp(-(abs(w / ct.omega_s) ** ct.delta))
         return s * level + ct.b * w
 
     def field(self, modes):
@@ -89,8 +93,9 @@ class ChainReference:
                 a, wa = y[2 * n - 1 + 2 * j], y[2 * n + 2 * j]
                 rel = wa - self.w(y, ab.node)
                 out[2 * n - 1 + 2 * j] = rel
-                out[2 * n + 2 * j] = -(ab.k_lin * a + ab.k_nl * a ** 3 + ab.c * rel) / ab.J
+                out[2 * n + 2 * j] = -(ab.k_lin * a + ab.k_nl * a**3 + ab.c * rel) / ab.J
             return out
+
         return f
 
     def mode_at_zero(self, y, i):
@@ -116,12 +121,23 @@ class ChainReference:
 
             def peak(t, y, fld=fld):
                 return fld(t, y)[self.n - 1 + bit]
+
             peak.terminal, peak.direction = False, -1
-            sol = solve_ivp(fld, (t, t_end), y, method="DOP853", rtol=rtol, atol=atol, events=evs + [peak],
-                            first_step=1e-9, max_step=0.5)
+            sol = solve_ivp(
+                fld,
+                (t, t_end),
+                y,
+                method="DOP853",
+                rtol=rtol,
+                atol=atol,
+                events=evs + [peak],
+                first_step=1e-9,
+                max_step=0.5,
+            )
             assert sol.status >= 0
-            maxima += [(tt, yy[self.n - 1 + bit]) for tt, yy in zip(sol.t_events[-1], sol.y_events[-1])
-                       if modes.get(bit) != 0]
+            maxima += [
+                (tt, yy[self.n - 1 + bit]) for tt, yy in zip(sol.t_events[-1], sol.y_events[-1]) if modes.get(bit) != 0
+            ]
             t, y = sol.t[-1], sol.y[:, -1].copy()
             if sol.status == 0:
                 break
@@ -239,4 +255,4 @@ def test_the_stuck_set_of_a_chain_holds_and_ends_where_a_contact_slips():
         x0[0], x0[1] = -a / chain.springs[0].k, -a / chain.springs[1].k
         run = simulate(chain, None, 5.0, x0=x0)
         assert (not np.any(run.y[[2, 3, 4]])) is rests
-    assert stuck_set(three_node_chain(u=0.2)) is None     # k_m u > T_su + T_sl: no rest
+    assert stuck_set(three_node_chain(u=0.2)) is None  # k_m u > T_su + T_sl: no rest

@@ -50,8 +50,9 @@ THREE_NODE_PI = textwrap.dedent("""
 
 def run(args, cwd):
     env = dict(os.environ, PYTHONWARNINGS="ignore")
-    return subprocess.run([sys.executable, "-m", "drillnes.cli", *args], cwd=cwd, capture_output=True,
-                          text=True, env=env, timeout=300)
+    return subprocess.run(
+        [sys.executable, "-m", "drillnes.cli", *args], cwd=cwd, capture_output=True, text=True, env=env, timeout=300
+    )
 
 
 def test_the_rig_written_as_a_chain_is_the_rig(tmp_path):
@@ -79,8 +80,13 @@ def test_old_and_new_files_give_the_same_json(tmp_path):
     (tmp_path / "rig.toml").write_text(RIG_AS_CHAIN)
     save_model(preset(nes="set1"), tmp_path / "old.toml")
     assert "[drillstring]" in (tmp_path / "old.toml").read_text()
-    for args in (["simulate", "--u", "2", "--t-end", "100"], ["equilibria"], ["periodic", "--u", "1.2"],
-                 ["bifurcation"], ["criteria", "--no-confirm"]):
+    for args in (
+        ["simulate", "--u", "2", "--t-end", "100"],
+        ["equilibria"],
+        ["periodic", "--u", "1.2"],
+        ["bifurcation"],
+        ["criteria", "--no-confirm"],
+    ):
         new = run([*args, "--model", "rig.toml", "--json"], tmp_path)
         old = run([*args, "--model", "old.toml", "--json"], tmp_path)
         assert new.returncode == 0 and old.returncode == 0, new.stderr + old.stderr
@@ -100,8 +106,16 @@ def test_simulate_a_three_node_pi_chain(chain_dir):
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
     assert out["drive"] == "pi" and out["omega_ref"] == 1.5 and out["n_nodes"] == 3
-    assert out["state_layout"] == ["alpha[1]", "alpha[2]", "omega[0]", "omega[1]", "omega[2]", "alpha_a[0]",
-                                   "omega_a[0]", "pi_integral"]
+    assert out["state_layout"] == [
+        "alpha[1]",
+        "alpha[2]",
+        "omega[0]",
+        "omega[1]",
+        "omega[2]",
+        "alpha_a[0]",
+        "omega_a[0]",
+        "pi_integral",
+    ]
     s = out["steady"]
     # At 1.5 rad/s, below the PI loop's Hopf points, the bit sticks and slips.
     assert s["kind"] == "periodic" and 0 < s["stick_fraction"] < 1 and s["wl_min"] == 0.0
@@ -127,12 +141,15 @@ def test_equilibria_of_a_three_node_pi_chain(chain_dir):
     assert crossings == sorted(crossings) and any(h["direction"] == "gains stability" for h in out["hopf_points"])
 
 
-@pytest.mark.parametrize("args, message", [
-    (["sweep", "--model", "three.toml"], "is a general chain"),
-    (["criteria", "--model", "three.toml"], "add range = [lo, hi] to its [drive] table"),
-    (["simulate", "--model", "three.toml", "--u", "2"], "set drive.omega_ref"),
-    (["simulate", "--model", "three.toml", "--nes", "set1"], "put absorbers into the chain file"),
-])
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["sweep", "--model", "three.toml"], "is a general chain"),
+        (["criteria", "--model", "three.toml"], "add range = [lo, hi] to its [drive] table"),
+        (["simulate", "--model", "three.toml", "--u", "2"], "set drive.omega_ref"),
+        (["simulate", "--model", "three.toml", "--nes", "set1"], "put absorbers into the chain file"),
+    ],
+)
 def test_chain_files_refused_in_one_line(chain_dir, args, message):
     r = run(args, chain_dir)
     assert r.returncode == 2 and message in r.stderr and len(r.stderr.strip().splitlines()) == 1
@@ -148,8 +165,21 @@ def test_bifurcation_in_the_pi_set_point(tmp_path):
     from drillnes.steady import classify
 
     (tmp_path / "pi.toml").write_text(RIG_PI)
-    r = run(["bifurcation", "--model", "pi.toml", "--param", "drive.omega_ref", "--range", "0.05,8", "--json",
-             "--plot", "pi.png"], tmp_path)
+    r = run(
+        [
+            "bifurcation",
+            "--model",
+            "pi.toml",
+            "--param",
+            "drive.omega_ref",
+            "--range",
+            "0.05,8",
+            "--json",
+            "--plot",
+            "pi.png",
+        ],
+        tmp_path,
+    )
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
     assert out["param"] == "drive.omega_ref" and not out["truncated"]
@@ -176,8 +206,29 @@ def test_basins_of_a_chain_on_named_axes(tmp_path):
     from drillnes.steady import classify
 
     (tmp_path / "pi.toml").write_text(RIG_PI.replace("omega_ref = 2.0", "omega_ref = 5.0"))
-    r = run(["basins", "--model", "pi.toml", "--axes", "omega[1],alpha[1]", "--x0", "0,0,0,3", "--grid", "5x5",
-             "--wl-range", "0,10", "--alpha-range", "-8,0", "--t-end", "300", "--json", "--out", "b.nc"], tmp_path)
+    r = run(
+        [
+            "basins",
+            "--model",
+            "pi.toml",
+            "--axes",
+            "omega[1],alpha[1]",
+            "--x0",
+            "0,0,0,3",
+            "--grid",
+            "5x5",
+            "--wl-range",
+            "0,10",
+            "--alpha-range",
+            "-8,0",
+            "--t-end",
+            "300",
+            "--json",
+            "--out",
+            "b.nc",
+        ],
+        tmp_path,
+    )
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
     assert out["axes"] == ["omega[1]", "alpha[1]"] and out["u_c"] == 5.0

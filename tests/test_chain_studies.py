@@ -10,8 +10,15 @@ import numpy as np
 import pytest
 
 from drillnes import preset, simulate
-from drillnes.design import (SearchParameter, chain_design, optimize_chain, robustness_of, score_system,
-                             tuned_absorbers, tuned_mass_damper)
+from drillnes.design import (
+    SearchParameter,
+    chain_design,
+    optimize_chain,
+    robustness_of,
+    score_system,
+    tuned_absorbers,
+    tuned_mass_damper,
+)
 from drillnes.model import ParameterError
 from drillnes.paper import FIG8_POINTS
 from drillnes.physics import Chain
@@ -24,9 +31,9 @@ from test_chain_files import run
 
 # The rig with NES set 1, studied over the paper's criterion-2 span [0, 3.83] V, at 2 V.
 RIG_SPAN = RIG_AS_CHAIN.replace("k_m = 4.3228\n", "k_m = 4.3228\nu = 2.0\nrange = [0.0, 3.83]\n")
-THREE_NODE = ('[drive]\nkind = "voltage"\nk_m = 4.3228\nu = 2.0\nrange = [0.0, 4.0]\n'
-              + RIG_STRING.replace("k = 0.0775", "k = 0.155\n[[spring]]\nk = 0.155").replace(
-                  "[[node]]\nJ = 0.0414", "[[node]]\nJ = 0.05\n[[node]]\nJ = 0.0414", 1))
+THREE_NODE = '[drive]\nkind = "voltage"\nk_m = 4.3228\nu = 2.0\nrange = [0.0, 4.0]\n' + RIG_STRING.replace(
+    "k = 0.0775", "k = 0.155\n[[spring]]\nk = 0.155"
+).replace("[[node]]\nJ = 0.0414", "[[node]]\nJ = 0.05\n[[node]]\nJ = 0.0414", 1)
 
 
 @pytest.fixture(scope="module")
@@ -124,7 +131,7 @@ def test_wavelet_ridge_of_a_three_node_chain_is_its_inverse_period():
 
 def test_compare_on_a_chain_runs_it_with_and_without_its_absorbers(tmp_path):
     (tmp_path / "rig.toml").write_text(RIG_SPAN)
-    (tmp_path / "bare.toml").write_text(RIG_SPAN[:RIG_SPAN.index("[[absorber]]")])
+    (tmp_path / "bare.toml").write_text(RIG_SPAN[: RIG_SPAN.index("[[absorber]]")])
     r = run(["compare", "--model", "rig.toml", "--t-end", "200", "--plot", "c.png", "--json"], tmp_path)
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)

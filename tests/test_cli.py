@@ -15,8 +15,9 @@ from drillnes.paper import FIG8_POINTS, TABLE8
 
 def run(args, cwd):
     env = dict(os.environ, PYTHONWARNINGS="ignore")
-    return subprocess.run([sys.executable, "-m", "drillnes.cli", *args], cwd=cwd, capture_output=True,
-                          text=True, env=env, timeout=300)
+    return subprocess.run(
+        [sys.executable, "-m", "drillnes.cli", *args], cwd=cwd, capture_output=True, text=True, env=env, timeout=300
+    )
 
 
 def test_simulate_json_and_outputs(tmp_path, shooting_2v):
@@ -69,8 +70,11 @@ def test_equilibria_json(tmp_path):
     assert [p["direction"] for p in out["hopf_points"]] == ["loses stability", "gains stability"]
     u = out["curve"]["u"]
     stable = out["curve"]["stable"]
-    assert all(s == (not (out["hopf"][0] < v < out["hopf"][1])) for v, s in zip(u, stable)
-               if min(abs(v - h) for h in out["hopf"]) > 1e-2)
+    assert all(
+        s == (not (out["hopf"][0] < v < out["hopf"][1]))
+        for v, s in zip(u, stable)
+        if min(abs(v - h) for h in out["hopf"]) > 1e-2
+    )
     assert len(out["curve"]["u"]) == len(out["curve"]["stable"]) == len(out["curve"]["wl"])
     assert (tmp_path / "eq.png").exists()
 
@@ -84,7 +88,7 @@ BAD = [
     (["simulate", "--x0", "1,a,2"], "--x0 must be comma-separated numbers"),
     (["simulate", "--t-end", "0"], "--t-end must be > 0"),
     (["simulate", "--t-end", "-5"], "--t-end must be > 0"),
-    (["simulate", "--method", "rk4"], "'rk4' is not one of 'event', 'switch'"),   # click's choice message
+    (["simulate", "--method", "rk4"], "'rk4' is not one of 'event', 'switch'"),  # click's choice message
     (["simulate", "--t-end", "abc"], "Invalid value for '--t-end'"),
     (["simulate", "--no-such-option"], "No such option: --no-such-option"),
     (["simulate", "--model", "zero_inertia.toml"], "J_l must be > 0"),
@@ -110,8 +114,10 @@ def test_bad_input_is_refused(tmp_path, args, message):
     for name, text in MODEL_FILES.items():
         (tmp_path / name).write_text(text)
     before = set(os.listdir(tmp_path))
-    r = run([*args, "--out", "run.nc", "--plot", "fig.png"] if args[0] == "simulate" else
-            [*args, "--plot", "fig.png"], tmp_path)
+    r = run(
+        [*args, "--out", "run.nc", "--plot", "fig.png"] if args[0] == "simulate" else [*args, "--plot", "fig.png"],
+        tmp_path,
+    )
     assert r.returncode == 2
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and message in lines[0], r.stderr
@@ -183,18 +189,39 @@ def test_criteria_json(tmp_path):
 
 
 def test_bifurcation_bad_input(tmp_path):
-    for args, msg in ((["bifurcation", "--param", "k_nl", "--range", "1,2"], "needs a model with an NES"),
-                      (["bifurcation", "--param", "mass", "--range", "1,2"], "unknown continuation parameter"),
-                      (["bifurcation", "--range", "3,1"], "--range must be A,B"),
-                      (["bifurcation", "--nes", "set1", "--param", "c_a"], "--range is required")):
+    for args, msg in (
+        (["bifurcation", "--param", "k_nl", "--range", "1,2"], "needs a model with an NES"),
+        (["bifurcation", "--param", "mass", "--range", "1,2"], "unknown continuation parameter"),
+        (["bifurcation", "--range", "3,1"], "--range must be A,B"),
+        (["bifurcation", "--nes", "set1", "--param", "c_a"], "--range is required"),
+    ):
         r = run([*args, "--out", "b.nc"], tmp_path)
         assert r.returncode == 2 and msg in r.stderr and "Traceback" not in r.stderr, r.stderr
         assert not (tmp_path / "b.nc").exists()
 
 
 def test_basins_json_and_bad_grid(tmp_path):
-    r = run(["basins", "--u", "2.0", "--nes", "set1", "--grid", "4x5", "--json", "--out", "b.nc", "--plot",
-             "b.png", "--workers", "1", "--chunk-size", "5"], tmp_path)
+    r = run(
+        [
+            "basins",
+            "--u",
+            "2.0",
+            "--nes",
+            "set1",
+            "--grid",
+            "4x5",
+            "--json",
+            "--out",
+            "b.nc",
+            "--plot",
+            "b.png",
+            "--workers",
+            "1",
+            "--chunk-size",
+            "5",
+        ],
+        tmp_path,
+    )
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)  # stdout is exactly one JSON object ...
     assert r.stdout.count("\n") == 1 and r.stdout.startswith("{")
@@ -211,15 +238,19 @@ def test_basins_json_and_bad_grid(tmp_path):
     with xr.open_dataset(tmp_path / "b.nc", engine="h5netcdf") as ds:
         assert ds.sizes == {"omega_l": 4, "alpha": 5} and (ds["kind"].values == 0).all()
         assert (ds["attractor"].values == 0).all() and ds.attrs["u_c"] == 2.0
-    for args, msg in ((["--grid", "4by5"], "--grid must be NxM"), (["--wl-range", "5,1"], "--wl-range must be"),
-                      (["--t-end", "0"], "--t-end must be > 0")):
+    for args, msg in (
+        (["--grid", "4by5"], "--grid must be NxM"),
+        (["--wl-range", "5,1"], "--wl-range must be"),
+        (["--t-end", "0"], "--t-end must be > 0"),
+    ):
         r = run(["basins", *args, "--out", "c.nc"], tmp_path)
         assert r.returncode == 2 and msg in r.stderr and not (tmp_path / "c.nc").exists(), r.stderr
 
 
 def test_wavelet_json(tmp_path):
-    r = run(["wavelet", "--u", "2.0", "--nes", "set1", "--json", "--plot", "fig15.png", "--energy-plot", "e.png"],
-            tmp_path)
+    r = run(
+        ["wavelet", "--u", "2.0", "--nes", "set1", "--json", "--plot", "fig15.png", "--energy-plot", "e.png"], tmp_path
+    )
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
     assert len(out["ridge"]["t"]) == len(out["ridge"]["f_wl"]) == len(out["ridge"]["f_wa"]) > 1000
@@ -234,16 +265,19 @@ def test_compare_json(tmp_path, shooting_2v):
     out = json.loads(r.stdout)
     # Figs. 9 and 11: from rest at 2 V the bare string ends on the stick-slip cycle, with set 1 on the
     # slipping equilibrium.
-    assert out["no_nes"]["kind"] == "periodic" and out["no_nes"]["period"] == pytest.approx(shooting_2v.period,
-                                                                                                  rel=1e-6)
+    assert out["no_nes"]["kind"] == "periodic" and out["no_nes"]["period"] == pytest.approx(
+        shooting_2v.period, rel=1e-6
+    )
     assert out["no_nes"]["wl_min"] == 0.0
     assert out["nes"]["kind"] == "equilibrium"
     assert (tmp_path / "c.png").stat().st_size > 10_000
 
 
 def test_sweep_json_shows_the_hysteresis(tmp_path):
-    r = run(["sweep", "--u-range", "3.5,4.0", "--n", "2", "--no-branches", "--json", "--workers", "1", "--out",
-             "s.nc"], tmp_path)
+    r = run(
+        ["sweep", "--u-range", "3.5,4.0", "--n", "2", "--no-branches", "--json", "--workers", "1", "--out", "s.nc"],
+        tmp_path,
+    )
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
     periodic, equilibrium = 1, 0
@@ -258,8 +292,22 @@ def test_sweep_json_shows_the_hysteresis(tmp_path):
 
 
 def test_optimize_json_reports_progress_on_stderr(tmp_path):
-    r = run(["optimize", "--budget", "2", "--seed", "3", "--workers", "1", "--no-verify", "--json", "--out",
-             "designs.json"], tmp_path)
+    r = run(
+        [
+            "optimize",
+            "--budget",
+            "2",
+            "--seed",
+            "3",
+            "--workers",
+            "1",
+            "--no-verify",
+            "--json",
+            "--out",
+            "designs.json",
+        ],
+        tmp_path,
+    )
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
     assert out["budget"] == 2 and sum(out["evaluated"].values()) == 2

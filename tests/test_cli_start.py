@@ -22,8 +22,7 @@ print(json.dumps({{"import": after_import, "simulate": [m for m in {heavy!r} if 
 
 
 def test_cli_import_and_simulate_json_do_not_load_heavy_packages():
-    r = subprocess.run([sys.executable, "-c", PROBE.format(heavy=HEAVY)], capture_output=True, text=True,
-                       check=True)
+    r = subprocess.run([sys.executable, "-c", PROBE.format(heavy=HEAVY)], capture_output=True, text=True, check=True)
     loaded = json.loads(r.stderr.strip().splitlines()[-1])
     assert loaded == {"import": [], "simulate": []}
-    assert json.loads(r.stdout)["steady"]["kind"] == "periodic"   # it ran: the bare rig's stick-slip at 2 V
+    assert json.loads(r.stdout)["steady"]["kind"] == "periodic"  # it ran: the bare rig's stick-slip at 2 V

@@ -54,8 +54,23 @@ def test_the_rig_model_of_an_absorber_is_the_chain_with_it():
 def comparison(tmp_path_factory):
     """compare-absorbers with the tuned (not searched) TMD and NLTVA and four sweep set points."""
     out = tmp_path_factory.mktemp("compare")
-    r = CliRunner().invoke(app, ["compare-absorbers", "--budget", "0", "--set-points", "4", "--robustness", "0",
-                                 "--json", "--plot", str(out / "sf.png"), "--diagrams", str(out / "dg.png")])
+    r = CliRunner().invoke(
+        app,
+        [
+            "compare-absorbers",
+            "--budget",
+            "0",
+            "--set-points",
+            "4",
+            "--robustness",
+            "0",
+            "--json",
+            "--plot",
+            str(out / "sf.png"),
+            "--diagrams",
+            str(out / "dg.png"),
+        ],
+    )
     assert r.exit_code == 0, r.output
     return json.loads(r.stdout), out
 
@@ -67,8 +82,18 @@ def test_compare_absorbers_prints_every_contender_with_its_measures(comparison):
     for law in laws:
         for absorber in ("no absorber", "NES set 1", "NES set 3", "TMD tuned", "NLTVA tuned"):
             assert f"{absorber}, {law}" in names
-    keys = {"name", "absorber", "drive", "mass_ratio", "criterion1", "criterion2", "criterion3", "stable_range",
-            "worst_stick_fraction", "peak_string_torque"}
+    keys = {
+        "name",
+        "absorber",
+        "drive",
+        "mass_ratio",
+        "criterion1",
+        "criterion2",
+        "criterion3",
+        "stable_range",
+        "worst_stick_fraction",
+        "peak_string_torque",
+    }
     for c in res["contenders"]:
         assert keys <= set(c)
         assert (c["absorber"] is None) == c["name"].startswith("no absorber")
@@ -117,9 +142,16 @@ def test_basins_confirm_the_impedance_loop_stabilises_the_rig_where_the_stiff_lo
     fractions = {}
     for law in ("stiff PI", "impedance"):
         chain = replace(rig, drive=compare.rig_drives()[law])
-        ds = basin_grid(chain, w, (3, 3), wl_range=(0.0, 2 * w), alpha_range=(-8.0, 0.0),
-                        settings=BatchSettings(t_end=600.0, tail=100.0, chunk_size=3),
-                        x0=equilibrium_state(chain, w), workers=2)
+        ds = basin_grid(
+            chain,
+            w,
+            (3, 3),
+            wl_range=(0.0, 2 * w),
+            alpha_range=(-8.0, 0.0),
+            settings=BatchSettings(t_end=600.0, tail=100.0, chunk_size=3),
+            x0=equilibrium_state(chain, w),
+            workers=2,
+        )
         fractions[law] = _json.loads(ds.attrs["fractions"])
     assert fractions["impedance"]["equilibrium"]["fraction"] == 1.0
     assert fractions["stiff PI"].get("periodic", {"fraction": 0.0})["fraction"] > 0.0
@@ -135,7 +167,7 @@ def test_well_bs_impedance_loop_matches_its_drill_pipe():
 
     well = load_well("wellB")
     drives = compare.well_drives(well)
-    j_p = math.pi * (0.146529 ** 4 - 0.123024 ** 4) / 32
+    j_p = math.pi * (0.146529**4 - 0.123024**4) / 32
     imp = drives["impedance"]
     assert imp.impedance == pytest.approx(j_p * math.sqrt(61e9 * 7850.0), rel=1e-12)
     assert (imp.k_p, imp.k_i, imp.tau_ref) == (38e3, 100e3, 1.0) == (well.drive.k_p, well.drive.k_i, well.drive.tau_ref)

@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
-from drillnes import preset, simulate
 from drillnes import equilibria as eq
+from drillnes import preset, simulate
 from drillnes.continuation import ContinuationSettings, Problem, bifurcation_diagram, continue_equilibria
-from drillnes.steady import classify
 from drillnes.paper import TABLE8
+from drillnes.steady import classify
 from drillnes.study import criterion3
 
 PAPER_CRITERION3 = {key: TABLE8[key]["criterion3"] for key in ("set1", "set3")}
@@ -31,8 +31,9 @@ def test_hopf_points_from_continuation_equal_the_equilibria_module(fig8):
     for p in _points(fig8, "hopf"):
         re, im = p["eigenvalue"]
         assert abs(re) < 1e-9 and abs(im) > 0.1 and p["frequency_hz"] > 0.01
-    assert not _points(fig8, "branch_point") and not [p for p in fig8.points
-                                                      if p["type"] == "fold" and p.get("branch") == "equilibrium"]
+    assert not _points(fig8, "branch_point") and not [
+        p for p in fig8.points if p["type"] == "fold" and p.get("branch") == "equilibrium"
+    ]
 
 
 def test_equilibrium_folds_are_not_hopf_points():
@@ -51,7 +52,7 @@ def test_equilibrium_folds_are_not_hopf_points():
         assert s["frequency_hz"] == 0.0
         # The parameter turns there: the branch points next to the fold lie on one side of it.
         i = int(np.argmin(np.abs(u - s["u"]) + np.abs(w - s["omega"])))
-        side = np.sign(u[i - 3:i + 4] - s["u"])
+        side = np.sign(u[i - 3 : i + 4] - s["u"])
         assert np.all(side <= 0) or np.all(side >= 0)
 
 
@@ -91,7 +92,7 @@ def test_fig8_topology(fig8):
     assert np.all(u[p3] > u_c) and np.all(u[p1] < u_b)  # subcritical: the small cycles lie where e is stable
     # Multipliers jump through +1 at the discontinuous folds.
     i = int(np.argmax(u))
-    mags = [np.max(np.abs(p.nontrivial_multipliers)) for p in pts[i - 1:i + 2]]
+    mags = [np.max(np.abs(p.nontrivial_multipliers)) for p in pts[i - 1 : i + 2]]
     assert min(mags) < 1 < max(mags)
 
 

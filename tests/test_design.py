@@ -4,10 +4,9 @@ import math
 
 import pytest
 
-from drillnes import preset, simulate
 from drillnes import equilibria as eq
-from drillnes.design import (evaluate, optimize, robustness,
-                             tuned_mass_damper)
+from drillnes import preset, simulate
+from drillnes.design import evaluate, optimize, robustness, tuned_mass_damper
 from drillnes.energy import energy_budget
 from drillnes.model import NES, Model, ParameterError
 from drillnes.paper import TABLE8
@@ -39,7 +38,7 @@ def test_design_objectives_of_set3():
     assert s.criterion3 == pytest.approx(TABLE8["set3"]["criterion3"], abs=0.5)
     # One interval of stable cycles, which covers the whole interval of unstable equilibria (between the Hopf
     # points): the equilibrium is globally stable everywhere else in [0, 3.83] V.
-    (a, b), = s.stable_cycle_intervals
+    ((a, b),) = s.stable_cycle_intervals
     hopf = [h["u"] for h in eq.hopf_points(preset(nes="set3"))]
     assert a <= hopf[0] and hopf[1] <= b
     assert s.globally_stable_range == pytest.approx(3.83 - (b - a), abs=2e-3)

@@ -3,14 +3,12 @@
 import numpy as np
 import pytest
 
-from drillnes.paper import TABLE8 as PAPER_TABLE8
-
-from drillnes import preset
-from drillnes import equilibria as eq
-from drillnes.integrate import vector_field
-from drillnes.study import linear_criteria
 import paper_laws
-
+from drillnes import equilibria as eq
+from drillnes import preset
+from drillnes.integrate import vector_field
+from drillnes.paper import TABLE8 as PAPER_TABLE8
+from drillnes.study import linear_criteria
 
 
 @pytest.mark.parametrize("nes", [None, "set1"])
@@ -153,7 +151,7 @@ def test_all_slipping_equilibria():
     # friction at two speeds, a slow and a fast one; each solves k_m u = T_su + b_u w + T_cl(w).
     steep = preset().with_params(T_sl=12.0)
     d = steep.drillstring
-    assert 2.0 < eq.stuck_voltage(steep)
+    assert eq.stuck_voltage(steep) > 2.0
     speeds = eq.slipping_equilibrium_speeds(steep, 2.0)
     assert len(speeds) == 2 and speeds[0] < speeds[1]
     for w in speeds:

@@ -15,17 +15,23 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
+import paper_laws
 from drillnes import preset
 from drillnes.cli import app
 from drillnes.model import U_RANGE, ParameterError
-import paper_laws
-
 
 
 def cli(args, cwd, env=None, **kw):
     full = dict(os.environ, PYTHONWARNINGS="ignore", **(env or {}))
-    return subprocess.run([sys.executable, "-m", "drillnes.cli", *args], cwd=cwd, capture_output=True, text=True,
-                          env=full, timeout=120, **kw)
+    return subprocess.run(
+        [sys.executable, "-m", "drillnes.cli", *args],
+        cwd=cwd,
+        capture_output=True,
+        text=True,
+        env=full,
+        timeout=120,
+        **kw,
+    )
 
 
 def assert_refused(returncode, stderr, stdout, message, cwd, before):
@@ -56,6 +62,7 @@ def refused_inproc(monkeypatch, args, message, cwd):
 
 # Missing optional dependencies: the import fails in-process (sys.modules[name] = None).
 
+
 def invoke_without(monkeypatch, tmp_path, module, args, message):
     for name in list(sys.modules):
         if name == module or name.startswith(module + "."):
@@ -65,34 +72,52 @@ def invoke_without(monkeypatch, tmp_path, module, args, message):
 
 
 def test_missing_distributed_names_the_extra(monkeypatch, tmp_path):
-    invoke_without(monkeypatch, tmp_path, "distributed",
-                   ["basins", "--grid", "2x2", "--scheduler", "tcp://127.0.0.1:8786", "--out", "b.nc"],
-                   "needs the distributed package: pip install 'drillnes[dask]'")
+    invoke_without(
+        monkeypatch,
+        tmp_path,
+        "distributed",
+        ["basins", "--grid", "2x2", "--scheduler", "tcp://127.0.0.1:8786", "--out", "b.nc"],
+        "needs the distributed package: pip install 'drillnes[dask]'",
+    )
 
 
 def test_missing_distributed_through_the_environment_variable(monkeypatch, tmp_path):
     monkeypatch.setenv("DRILLNES_SCHEDULER", "tcp://127.0.0.1:8786")
-    invoke_without(monkeypatch, tmp_path, "distributed", ["sweep", "--n", "2", "--out", "s.nc"],
-                   "pip install 'drillnes[dask]'")
+    invoke_without(
+        monkeypatch, tmp_path, "distributed", ["sweep", "--n", "2", "--out", "s.nc"], "pip install 'drillnes[dask]'"
+    )
 
 
 def test_missing_zarr_names_the_extra(monkeypatch, tmp_path):
-    invoke_without(monkeypatch, tmp_path, "zarr", ["basins", "--grid", "2x2", "--out", "g.zarr"],
-                   "needs the zarr package: pip install 'drillnes[zarr]'")
+    invoke_without(
+        monkeypatch,
+        tmp_path,
+        "zarr",
+        ["basins", "--grid", "2x2", "--out", "g.zarr"],
+        "needs the zarr package: pip install 'drillnes[zarr]'",
+    )
 
 
 # Scheduler addresses.
 
+
 def test_unreachable_scheduler_answers_quickly(tmp_path):
     t0 = time.monotonic()
-    refused(["basins", "--grid", "2x2", "--scheduler", "tcp://127.0.0.1:1", "--out", "b.nc"],
-            "cannot reach the Dask scheduler at tcp://127.0.0.1:1", tmp_path)
+    refused(
+        ["basins", "--grid", "2x2", "--scheduler", "tcp://127.0.0.1:1", "--out", "b.nc"],
+        "cannot reach the Dask scheduler at tcp://127.0.0.1:1",
+        tmp_path,
+    )
     assert time.monotonic() - t0 < 10
 
 
 def test_malformed_scheduler_variable(tmp_path):
-    refused(["basins", "--grid", "2x2", "--out", "b.nc"], "DRILLNES_SCHEDULER 'not a url' is not a Dask scheduler",
-            tmp_path, env={"DRILLNES_SCHEDULER": "not a url"})
+    refused(
+        ["basins", "--grid", "2x2", "--out", "b.nc"],
+        "DRILLNES_SCHEDULER 'not a url' is not a Dask scheduler",
+        tmp_path,
+        env={"DRILLNES_SCHEDULER": "not a url"},
+    )
     refused(["criteria", "--scheduler", "tcp://host:99999"], "is not a Dask scheduler address", tmp_path)
 
 
@@ -103,12 +128,18 @@ def test_resume_naming_a_file(tmp_path):
 
 # Requests too large for memory are refused from an estimate, before anything is allocated.
 
-@pytest.mark.parametrize("args", [["simulate", "--t-end", "1e12", "--out", "r.nc"],
-                                  ["basins", "--t-end", "1e12", "--grid", "2x2", "--out", "b.nc"],
-                                  ["wavelet", "--t-end", "1e12", "--plot", "w.png"],
-                                  ["compare", "--t-end", "1e12", "--plot", "c.png"],
-                                  ["sweep", "--t-end", "1e12", "--n", "3", "--out", "s.nc"]],
-                         ids=lambda a: a[0])
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["simulate", "--t-end", "1e12", "--out", "r.nc"],
+        ["basins", "--t-end", "1e12", "--grid", "2x2", "--out", "b.nc"],
+        ["wavelet", "--t-end", "1e12", "--plot", "w.png"],
+        ["compare", "--t-end", "1e12", "--plot", "c.png"],
+        ["sweep", "--t-end", "1e12", "--n", "3", "--out", "s.nc"],
+    ],
+    ids=lambda a: a[0],
+)
 def test_huge_t_end_is_refused_from_a_memory_estimate(monkeypatch, tmp_path, args):
     refused_inproc(monkeypatch, args, "--t-end 1e+12 s would need about", tmp_path)
 
@@ -123,11 +154,19 @@ def test_memory_estimate_counts_samples_and_events():
 
 # One voltage range for every command.
 
-VOLTAGE_ARGS = [["simulate", "--u", "{}"], ["compare", "--u", "{}"], ["periodic", "--u", "{}"],
-                ["basins", "--grid", "2x2", "--u", "{}"], ["wavelet", "--u", "{}"], ["equilibria", "--u-min", "{}"],
-                ["equilibria", "--u-max", "{}"], ["sweep", "--u-range", "0.5,{}"], ["tmd", "--u-tune", "{}"],
-                ["bifurcation", "--param", "k_nl", "--range", "0.001,0.01", "--u", "{}"],
-                ["bifurcation", "--range", "0.5,{}"]]
+VOLTAGE_ARGS = [
+    ["simulate", "--u", "{}"],
+    ["compare", "--u", "{}"],
+    ["periodic", "--u", "{}"],
+    ["basins", "--grid", "2x2", "--u", "{}"],
+    ["wavelet", "--u", "{}"],
+    ["equilibria", "--u-min", "{}"],
+    ["equilibria", "--u-max", "{}"],
+    ["sweep", "--u-range", "0.5,{}"],
+    ["tmd", "--u-tune", "{}"],
+    ["bifurcation", "--param", "k_nl", "--range", "0.001,0.01", "--u", "{}"],
+    ["bifurcation", "--range", "0.5,{}"],
+]
 
 
 @pytest.mark.parametrize("value", ["-0.5", "1e6"])
@@ -137,8 +176,9 @@ def test_every_command_refuses_voltages_outside_the_documented_range(monkeypatch
         args = ["sweep", "--u-range", "-0.5,1"]
     if args[:2] == ["bifurcation", "--range"] and value == "-0.5":
         args = ["bifurcation", "--range", "-0.5,1"]
-    refused_inproc(monkeypatch, [a.format(value) for a in args],
-                   f"must be in [{U_RANGE[0]:g}, {U_RANGE[1]:g}] V", tmp_path)
+    refused_inproc(
+        monkeypatch, [a.format(value) for a in args], f"must be in [{U_RANGE[0]:g}, {U_RANGE[1]:g}] V", tmp_path
+    )
 
 
 def test_voltage_range_is_in_the_help(tmp_path):
@@ -149,14 +189,19 @@ def test_voltage_range_is_in_the_help(tmp_path):
 
 # Output formats named by the extension.
 
-@pytest.mark.parametrize("args,message", [
-    (["simulate", "--out", "x.txt"], "use .nc (netCDF)"),
-    (["simulate", "--plot", "x.txt"], "use .png (PNG), .svg (SVG), .pdf (PDF)"),
-    (["basins", "--grid", "2x2", "--out", "x.txt"], "use .nc (netCDF), .zarr (zarr)"),
-    (["bifurcation", "--out", "x.json"], "use .nc (netCDF)"),
-    (["optimize", "--budget", "1", "--out", "x.nc"], "use .json (JSON)"),
-    (["wavelet", "--energy-plot", "e.jpeg"], "unknown extension"),
-], ids=lambda v: " ".join(v) if isinstance(v, list) else "")
+
+@pytest.mark.parametrize(
+    "args,message",
+    [
+        (["simulate", "--out", "x.txt"], "use .nc (netCDF)"),
+        (["simulate", "--plot", "x.txt"], "use .png (PNG), .svg (SVG), .pdf (PDF)"),
+        (["basins", "--grid", "2x2", "--out", "x.txt"], "use .nc (netCDF), .zarr (zarr)"),
+        (["bifurcation", "--out", "x.json"], "use .nc (netCDF)"),
+        (["optimize", "--budget", "1", "--out", "x.nc"], "use .json (JSON)"),
+        (["wavelet", "--energy-plot", "e.jpeg"], "unknown extension"),
+    ],
+    ids=lambda v: " ".join(v) if isinstance(v, list) else "",
+)
 def test_unknown_output_extensions_are_refused(monkeypatch, tmp_path, args, message):
     refused_inproc(monkeypatch, args, message, tmp_path)
 
@@ -166,11 +211,13 @@ def test_a_file_named_like_a_zarr_store_is_refused(monkeypatch, tmp_path):
     monkeypatch.chdir(tmp_path)
     r = CliRunner().invoke(app, ["basins", "--grid", "2x2", "--out", "grid.zarr"])
     assert r.exit_code == 2 and r.stderr.strip().splitlines() == [
-        "drillnes: error: --out: 'grid.zarr' is a file, not a zarr store"]
+        "drillnes: error: --out: 'grid.zarr' is a file, not a zarr store"
+    ]
     assert (tmp_path / "grid.zarr").read_text() == "not a store"
 
 
 # Numerical dead ends of valid-looking input.
+
 
 def test_equilibrium_continuation_without_a_start_is_a_parameter_error():
     from drillnes.continuation import Problem, continue_equilibria
@@ -198,11 +245,15 @@ def test_equilibrium_continuation_starts_on_the_fast_branch_beside_the_stuck_set
 
 
 def test_no_slipping_equilibrium_on_the_command_line_is_one_line(tmp_path):
-    refused(["bifurcation", "--param", "T_sl", "--u", "0.05", "--range", "10,20", "--out", "b.nc"],
-            "no slipping equilibrium", tmp_path)
+    refused(
+        ["bifurcation", "--param", "T_sl", "--u", "0.05", "--range", "10,20", "--out", "b.nc"],
+        "no slipping equilibrium",
+        tmp_path,
+    )
 
 
 # Checkpoints.
+
 
 def test_unreadable_checkpoint_chunks_are_computed_again(tmp_path):
     from drillnes.batch import BatchSettings, CheckpointWarning, basin_grid
@@ -210,12 +261,13 @@ def test_unreadable_checkpoint_chunks_are_computed_again(tmp_path):
     settings = BatchSettings(t_end=60.0, tail=15.0, chunk_size=2)
     ref = basin_grid(preset(nes="set1"), 2.0, (2, 3), settings=settings, workers=1)
     basin_grid(preset(nes="set1"), 2.0, (2, 3), settings=settings, workers=1, checkpoint_dir=tmp_path)
-    (tmp_path / "chunk_000000.npz").write_bytes(b"PK\x03\x04 truncated")    # a BadZipFile
-    np.savez(tmp_path / "chunk_000001.npz", kind=np.zeros(5, np.int8))      # readable, wrong contents
+    (tmp_path / "chunk_000000.npz").write_bytes(b"PK\x03\x04 truncated")  # a BadZipFile
+    np.savez(tmp_path / "chunk_000001.npz", kind=np.zeros(5, np.int8))  # readable, wrong contents
     with pytest.warns(CheckpointWarning) as record:
         again = basin_grid(preset(nes="set1"), 2.0, (2, 3), settings=settings, workers=1, checkpoint_dir=tmp_path)
-    redone = sorted(os.path.basename(str(w.message).split("'")[1]) for w in record
-                    if issubclass(w.category, CheckpointWarning))
+    redone = sorted(
+        os.path.basename(str(w.message).split("'")[1]) for w in record if issubclass(w.category, CheckpointWarning)
+    )
     assert redone == ["chunk_000000.npz", "chunk_000001.npz"]
     for k in ("kind", "attractor", "period", "wl_max"):
         np.testing.assert_array_equal(ref[k].values, again[k].values)
@@ -225,13 +277,27 @@ def test_unreadable_checkpoint_chunks_are_computed_again(tmp_path):
 
 
 def test_corrupt_chunk_on_the_command_line_is_a_warning(tmp_path):
-    args = ["basins", "--nes", "set1", "--grid", "2x2", "--t-end", "200", "--chunk-size", "2", "--workers", "1",
-            "--resume", "ck", "--json"]
+    args = [
+        "basins",
+        "--nes",
+        "set1",
+        "--grid",
+        "2x2",
+        "--t-end",
+        "200",
+        "--chunk-size",
+        "2",
+        "--workers",
+        "1",
+        "--resume",
+        "ck",
+        "--json",
+    ]
     assert cli(args, tmp_path).returncode == 0
     (tmp_path / "ck" / "chunk_000001.npz").write_bytes(b"garbage")
     r = cli(args, tmp_path)
     assert r.returncode == 0 and "Traceback" not in r.stderr
-    warning, = [line for line in r.stderr.splitlines() if line.startswith("drillnes: warning:")]
+    (warning,) = [line for line in r.stderr.splitlines() if line.startswith("drillnes: warning:")]
     assert "chunk_000001.npz" in warning and "computing it again" in warning
     assert json.loads(r.stdout)["fractions"]["equilibrium"] == 1.0
 
@@ -250,7 +316,7 @@ def _stat(pid):
         text = open(f"/proc/{pid}/stat").read()
     except OSError:
         return None
-    fields = text[text.rindex(")") + 2:].split()
+    fields = text[text.rindex(")") + 2 :].split()
     return fields[0], int(fields[1])
 
 
@@ -270,8 +336,14 @@ def _alive(pid):
 
 
 def _start_with_workers(args, cwd):
-    p = subprocess.Popen([sys.executable, "-m", "drillnes.cli", *args], cwd=cwd, stdout=subprocess.PIPE,
-                         stderr=subprocess.PIPE, text=True, env=dict(os.environ, PYTHONWARNINGS="ignore"))
+    p = subprocess.Popen(
+        [sys.executable, "-m", "drillnes.cli", *args],
+        cwd=cwd,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=dict(os.environ, PYTHONWARNINGS="ignore"),
+    )
     deadline = time.monotonic() + 60
     workers = []
     while time.monotonic() < deadline:
@@ -317,8 +389,9 @@ def test_worker_watchdog_without_pdeathsig(tmp_path):
         os._exit(0)
     """)
     pid_file = tmp_path / "pid"
-    subprocess.run([sys.executable, "-c", script, str(pid_file)], stdout=subprocess.DEVNULL,
-                   stderr=subprocess.DEVNULL, timeout=60)
+    subprocess.run(
+        [sys.executable, "-c", script, str(pid_file)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, timeout=60
+    )
     assert _gone_within([int(pid_file.read_text())], 5)
 
 
@@ -332,8 +405,11 @@ def test_sigint_says_how_to_resume_and_stops_the_workers(tmp_path, resume):
     assert p.returncode == 130 and "Traceback" not in err, err
     last = err.strip().splitlines()[-1]
     assert last.startswith("drillnes: interrupted; ")
-    assert ("rerun the same command to continue from the chunks finished in 'ck'" in last if resume else
-            "rerun with --resume DIR" in last)
+    assert (
+        "rerun the same command to continue from the chunks finished in 'ck'" in last
+        if resume
+        else "rerun with --resume DIR" in last
+    )
     assert _gone_within(workers, 5), workers
     assert not (tmp_path / "b.nc").exists()
     assert not [f for f in os.listdir(tmp_path) if f.startswith(".")]  # no temporary file left
@@ -341,12 +417,16 @@ def test_sigint_says_how_to_resume_and_stops_the_workers(tmp_path, resume):
 
 # Permissions.
 
+
 def test_outputs_follow_the_umask(tmp_path):
     r = cli(["simulate", "--t-end", "20", "--out", "run.nc"], tmp_path, preexec_fn=lambda: os.umask(0o022))
     assert r.returncode == 0, r.stderr
     assert stat.S_IMODE((tmp_path / "run.nc").stat().st_mode) == 0o644
-    r = cli(["basins", "--grid", "2x2", "--t-end", "40", "--workers", "1", "--resume", "ck", "--out", "b.nc"],
-            tmp_path, preexec_fn=lambda: os.umask(0o027))
+    r = cli(
+        ["basins", "--grid", "2x2", "--t-end", "40", "--workers", "1", "--resume", "ck", "--out", "b.nc"],
+        tmp_path,
+        preexec_fn=lambda: os.umask(0o027),
+    )
     assert r.returncode == 0, r.stderr
     assert stat.S_IMODE((tmp_path / "b.nc").stat().st_mode) == 0o640
     assert stat.S_IMODE((tmp_path / "ck" / "chunk_000000.npz").stat().st_mode) == 0o640
@@ -359,15 +439,18 @@ def test_tmd_tuned_where_no_cycle_exists_is_one_line(tmp_path, u_tune):
     refused(["tmd", "--nes", "set3", "--u-tune", u_tune], "limit cycle", tmp_path)
 
 
-@pytest.mark.parametrize("args,message", [
-    (["compare-absorbers", "--model", "missing.toml"], "cannot read model file"),
-    (["compare-absorbers", "--model", "rig.toml"], "is not a [well] model"),
-    (["compare-absorbers", "--set-points", "1"], "--set-points must be >= 2"),
-    (["compare-absorbers", "--robustness", "-1"], "--robustness must be >= 0"),
-    (["compare-absorbers", "--model", "wellB", "--element-length", "0"], "--element-length must be > 0"),
-    (["optimize", "--absorber", "tvd"], "'tvd' is not one of 'nes', 'tmd', 'nltva'"),
-    (["optimize", "--absorber", "tmd", "--model", "wellB"], "leave out --model"),
-])
+@pytest.mark.parametrize(
+    "args,message",
+    [
+        (["compare-absorbers", "--model", "missing.toml"], "cannot read model file"),
+        (["compare-absorbers", "--model", "rig.toml"], "is not a [well] model"),
+        (["compare-absorbers", "--set-points", "1"], "--set-points must be >= 2"),
+        (["compare-absorbers", "--robustness", "-1"], "--robustness must be >= 0"),
+        (["compare-absorbers", "--model", "wellB", "--element-length", "0"], "--element-length must be > 0"),
+        (["optimize", "--absorber", "tvd"], "'tvd' is not one of 'nes', 'tmd', 'nltva'"),
+        (["optimize", "--absorber", "tmd", "--model", "wellB"], "leave out --model"),
+    ],
+)
 def test_the_comparison_commands_refuse_bad_input_in_one_line(monkeypatch, tmp_path, args, message):
     (tmp_path / "rig.toml").write_text('[drive]\nkind = "voltage"\nk_m = 4.3228\nu = 2.0\n[[node]]\nJ = 0.4765\n')
     refused_inproc(monkeypatch, args, message, tmp_path)

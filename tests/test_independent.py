@@ -48,8 +48,7 @@ class Reference:
         self.J_u, self.J_l = d.J_u, d.J_l
         self.k_m, self.k_theta = d.k_m, d.k_theta
         self.T_su, self.b_u = d.T_su, d.b_u
-        self.T_sl, self.T_cbl, self.omega_sl, self.delta_sl, self.b_l = (d.T_sl, d.T_cbl, d.omega_sl, d.delta_sl,
-                                                                           d.b_l)
+        self.T_sl, self.T_cbl, self.omega_sl, self.delta_sl, self.b_l = (d.T_sl, d.T_cbl, d.omega_sl, d.delta_sl, d.b_l)
         self.nes = model.nes is not None
         if self.nes:
             self.k_nl, self.J_add, self.c_a = model.nes.k_nl, model.nes.J_add, model.nes.c_a
@@ -68,7 +67,7 @@ class Reference:
         w = 0 for the solver's trial stages)."""
         if disc == 0:
             return s * self.T_su + self.b_u * w
-        stribeck = math.exp(-abs(w / self.omega_sl) ** self.delta_sl)
+        stribeck = math.exp(-(abs(w / self.omega_sl) ** self.delta_sl))
         return s * (self.T_cbl + (self.T_sl - self.T_cbl) * stribeck) + self.b_l * w
 
     def applied(self, disc, y):
@@ -97,13 +96,16 @@ class Reference:
         stuck_l = modes[1] == STICK and not self.switch
 
         def f(t, y):
-            wu_dot = 0.0 if stuck_u else (self.k_m * self.u + self.k_theta * y[0] - self.friction(0, modes[0], y)) / self.J_u
+            wu_dot = (
+                0.0 if stuck_u else (self.k_m * self.u + self.k_theta * y[0] - self.friction(0, modes[0], y)) / self.J_u
+            )
             wl_dot = 0.0 if stuck_l else (self.applied(1, y) - self.friction(1, modes[1], y)) / self.J_l
             out = [y[2] - y[1], wu_dot, wl_dot]
             if self.nes:
                 rel = y[4] - y[2]
                 out += [rel, -(self.k_nl * y[3] ** 3 + self.c_a * rel) / self.J_add]
             return out
+
         return f
 
     # --- modes and events ---------------------------------------------------------------------------------
@@ -168,8 +170,18 @@ class Reference:
                 for k, g in enumerate(self.events(d, modes[d])):
                     evs.append(g)
                     owner.append((d, k))
-            sol = solve_ivp(self.field(tuple(modes)), (t, t_end), y, method="DOP853", rtol=rtol, atol=atol,
-                            events=evs, dense_output=True, first_step=1e-9, max_step=max_step)
+            sol = solve_ivp(
+                self.field(tuple(modes)),
+                (t, t_end),
+                y,
+                method="DOP853",
+                rtol=rtol,
+                atol=atol,
+                events=evs,
+                dense_output=True,
+                first_step=1e-9,
+                max_step=max_step,
+            )
             if sol.status < 0:
                 raise RuntimeError(f"solve_ivp failed at t = {sol.t[-1]}: {sol.message}")
             t_new = sol.t[-1]
@@ -197,12 +209,19 @@ class Reference:
                 ev_to.append(new)
         else:
             raise RuntimeError(f"too many segments (Zeno?) at t = {t}")
-        return {"t": t_eval[:i], "x": ys[:, :i], "modes": ms[:, :i], "ev_t": np.array(ev_t),
-                "ev_disc": np.array(ev_disc, dtype=int), "ev_from": np.array(ev_from, dtype=int),
-                "ev_to": np.array(ev_to, dtype=int)}
+        return {
+            "t": t_eval[:i],
+            "x": ys[:, :i],
+            "modes": ms[:, :i],
+            "ev_t": np.array(ev_t),
+            "ev_disc": np.array(ev_disc, dtype=int),
+            "ev_from": np.array(ev_from, dtype=int),
+            "ev_to": np.array(ev_to, dtype=int),
+        }
 
 
 # --------------------------------------------------------------------------------------------------- helpers
+
 
 def _x0(model, alpha, omega_u=0.0, omega_l=0.0):
     x = np.zeros(3 if model.nes is None else 5)
@@ -216,8 +235,9 @@ def _compare(model, u, x0, t_end, n_samples=201, method="event", eta=1e-5, push=
     ts = np.linspace(0.0, t_end, n_samples)
     switch = method == "switch"
     ref = Reference(model, u, switch=switch, eta=eta, push=push).run(x0, t_end, ts, **ref_options)
-    tr = simulate(model, u, t_end, x0=x0, t_eval=ts, rtol=1e-12, atol=1e-14, quadratures=False, method=method,
-                  eta=eta, push=push)
+    tr = simulate(
+        model, u, t_end, x0=x0, t_eval=ts, rtol=1e-12, atol=1e-14, quadratures=False, method=method, eta=eta, push=push
+    )
     assert tr.success and ref["t"].size == ts.size
     return tr, ref, np.abs(tr.y - ref["x"]).max(axis=1)
 
@@ -237,18 +257,66 @@ def _assert_same_events(tr, ref, t_tol):
 EVENT_CASES = [
     ("lower disc sticks: 2 V stick-slip from rest", None, 2.0, 0.0, 0.0, 0.0, 20.0, {"lower_stuck"}),
     ("lower disc sticks: 2 V stick-slip from rest", "set1", 2.0, 0.0, 0.0, 0.0, 20.0, {"lower_stuck"}),
-    ("upper disc stuck, lower disc slips both ways", None, 0.3, -15.0, 0.0, 0.0, 30.0,
-     {"upper_stuck", "lower_negative", "lower_stuck"}),
-    ("upper disc stuck, lower disc slips both ways", "set1", 0.3, -15.0, 0.0, 0.0, 30.0,
-     {"upper_stuck", "lower_negative", "lower_stuck"}),
-    ("both discs slip backwards, both stick", None, 0.0, -8.0, 0.0, 0.0, 20.0,
-     {"upper_negative", "upper_stuck", "lower_negative", "lower_stuck", "both_stuck"}),
-    ("upper disc slips backwards, both stick", "set1", 0.0, -8.0, 0.0, 0.0, 20.0,
-     {"upper_negative", "upper_stuck", "lower_stuck", "both_stuck"}),
-    ("reversal 2e-5 N m above T_sl, creep, stop", None, 2.0, 1.7575757575757578, 0.0, 8.88888888888889, 3.0,
-     {"lower_negative", "lower_stuck"}),
-    ("reversal 1e-5 N m above T_sl, creep, stop", "set1", 2.0, 1.7575757575757578, 0.0, 8.606060606060606, 3.0,
-     {"lower_negative", "lower_stuck"}),
+    (
+        "upper disc stuck, lower disc slips both ways",
+        None,
+        0.3,
+        -15.0,
+        0.0,
+        0.0,
+        30.0,
+        {"upper_stuck", "lower_negative", "lower_stuck"},
+    ),
+    (
+        "upper disc stuck, lower disc slips both ways",
+        "set1",
+        0.3,
+        -15.0,
+        0.0,
+        0.0,
+        30.0,
+        {"upper_stuck", "lower_negative", "lower_stuck"},
+    ),
+    (
+        "both discs slip backwards, both stick",
+        None,
+        0.0,
+        -8.0,
+        0.0,
+        0.0,
+        20.0,
+        {"upper_negative", "upper_stuck", "lower_negative", "lower_stuck", "both_stuck"},
+    ),
+    (
+        "upper disc slips backwards, both stick",
+        "set1",
+        0.0,
+        -8.0,
+        0.0,
+        0.0,
+        20.0,
+        {"upper_negative", "upper_stuck", "lower_stuck", "both_stuck"},
+    ),
+    (
+        "reversal 2e-5 N m above T_sl, creep, stop",
+        None,
+        2.0,
+        1.7575757575757578,
+        0.0,
+        8.88888888888889,
+        3.0,
+        {"lower_negative", "lower_stuck"},
+    ),
+    (
+        "reversal 1e-5 N m above T_sl, creep, stop",
+        "set1",
+        2.0,
+        1.7575757575757578,
+        0.0,
+        8.606060606060606,
+        3.0,
+        {"lower_negative", "lower_stuck"},
+    ),
 ]
 
 
@@ -268,8 +336,11 @@ def _visited(ref_modes, tr):
     return seen
 
 
-@pytest.mark.parametrize("label, nes, u, alpha, wu, wl, t_end, visits", EVENT_CASES,
-                         ids=[f"{c[0]} ({c[1] or 'no NES'})" for c in EVENT_CASES])
+@pytest.mark.parametrize(
+    "label, nes, u, alpha, wu, wl, t_end, visits",
+    EVENT_CASES,
+    ids=[f"{c[0]} ({c[1] or 'no NES'})" for c in EVENT_CASES],
+)
 def test_event_driven_method_matches_the_reference(label, nes, u, alpha, wu, wl, t_end, visits):
     m = preset(nes=nes)
     tr, ref, err = _compare(m, u, _x0(m, alpha, wu, wl), t_end)
@@ -286,6 +357,7 @@ def test_event_driven_method_matches_the_reference(label, nes, u, alpha, wu, wl,
 
 # ---------------------------------------------------------------------------- grazing inside a solver step
 
+
 def _grazing_start(model, u, disc, depth):
     """Initial state from which disc ``disc`` (slipping forwards at 1e-4 rad/s, with the other disc fast)
     decelerates, turns round and, were it to keep slipping, would dip to -``depth`` rad/s for a few tens of
@@ -295,10 +367,10 @@ def _grazing_start(model, u, disc, depth):
     ref = Reference(model, u)
     f = ref.field((POS, POS))
     d = model.drillstring
-    if disc == 0:   # the upper disc slows down while the twist grows (omega_l > omega_u)
+    if disc == 0:  # the upper disc slows down while the twist grows (omega_l > omega_u)
         base = lambda a: _x0(model, a, 1e-4, 5.0)
         drive = lambda a: d.k_m * u + d.k_theta * a - d.T_su
-    else:           # the lower disc slows down while the twist shrinks (omega_u > omega_l)
+    else:  # the lower disc slows down while the twist shrinks (omega_u > omega_l)
         base = lambda a: _x0(model, a, 3.5, 1e-4)
         drive = lambda a: -d.k_theta * a - d.T_sl
     t_end = 0.05
@@ -307,8 +379,12 @@ def _grazing_start(model, u, disc, depth):
         s = solve_ivp(f, (0.0, t_end), base(a), method="DOP853", rtol=1e-13, atol=1e-16, dense_output=True)
         tt = np.linspace(0.0, t_end, 2001)
         k = int(np.argmin(s.sol(tt)[1 + disc]))
-        r = minimize_scalar(lambda t: s.sol(t)[1 + disc], bounds=(tt[max(k - 1, 0)], tt[min(k + 1, 2000)]),
-                            method="bounded", options={"xatol": 1e-13})
+        r = minimize_scalar(
+            lambda t: s.sol(t)[1 + disc],
+            bounds=(tt[max(k - 1, 0)], tt[min(k + 1, 2000)]),
+            method="bounded",
+            options={"xatol": 1e-13},
+        )
         return r.fun
 
     # alpha where the initial deceleration is 0.012 rad/s^2 times the inertia, then refined to the depth.
@@ -341,7 +417,7 @@ def test_shallow_dip_through_zero_inside_a_step_matches_the_reference(disc, nes)
 SWITCH_CASES = [
     (None, 2.0, 0.0, 20.0, 1e-5),
     ("set1", 2.0, 0.0, 20.0, 1e-5),
-    (None, 2.0, 0.0, 20.0, 1e-2),      # a wide band: the stick phase is visibly the switch model's
+    (None, 2.0, 0.0, 20.0, 1e-2),  # a wide band: the stick phase is visibly the switch model's
     (None, 0.3, -15.0, 30.0, 1e-5),
     ("set1", 0.3, -15.0, 30.0, 1e-5),
     (None, 0.0, -8.0, 20.0, 1e-5),
@@ -354,8 +430,8 @@ def test_switch_model_matches_the_reference(nes, u, alpha, t_end, eta):
     reference's switch model with the band edges and the static limit inside the band located as events."""
     m = preset(nes=nes)
     tr, ref, err = _compare(m, u, _x0(m, alpha), t_end, method="switch", eta=eta, push=100.0)
-    assert np.any(ref["modes"] == STICK)                    # the band's stick region is visited ...
-    assert np.any(ref["ev_to"] == TRANSITION)               # ... and its transition region
+    assert np.any(ref["modes"] == STICK)  # the band's stick region is visited ...
+    assert np.any(ref["ev_to"] == TRANSITION)  # ... and its transition region
     assert np.all(err < 2e-9), err
     # Modes at the samples: drillnes reports a transition as the sign of the applied torque.
     want = ref["modes"].copy()
@@ -384,12 +460,17 @@ def test_stick_limit_grazed_inside_a_step_matches_the_reference():
     t_end = 0.6
 
     def peak(a):
-        s = solve_ivp(f, (0.0, t_end), [a, 0.0, 0.0, -1.0, 1.0], method="DOP853", rtol=1e-13, atol=1e-16,
-                      dense_output=True)
+        s = solve_ivp(
+            f, (0.0, t_end), [a, 0.0, 0.0, -1.0, 1.0], method="DOP853", rtol=1e-13, atol=1e-16, dense_output=True
+        )
         tt = np.linspace(0.0, t_end, 601)
         k = int(np.argmax([ref0.applied(1, s.sol(t)) for t in tt]))
-        r = minimize_scalar(lambda t: -ref0.applied(1, s.sol(t)), bounds=(tt[max(k - 1, 0)], tt[min(k + 1, 600)]),
-                            method="bounded", options={"xatol": 1e-12})
+        r = minimize_scalar(
+            lambda t: -ref0.applied(1, s.sol(t)),
+            bounds=(tt[max(k - 1, 0)], tt[min(k + 1, 600)]),
+            method="bounded",
+            options={"xatol": 1e-12},
+        )
         return -r.fun
 
     limit = m.drillstring.T_sl * (1 + MARGIN)
@@ -398,7 +479,10 @@ def test_stick_limit_grazed_inside_a_step_matches_the_reference():
     assert abs(ref0.applied(0, x0)) < m.drillstring.T_su and ref0.applied(1, x0) < limit  # both stuck at t = 0
     tr, ref, err = _compare(m, 0.0, x0, t_end, max_step=1e-3)
     ev = tr.events
-    assert [(ev.contact[i], ev.old_mode[i], ev.new_mode[i]) for i in range(len(ev))] == [(1, STICK, POS), (1, POS, STICK)]
+    assert [(ev.contact[i], ev.old_mode[i], ev.new_mode[i]) for i in range(len(ev))] == [
+        (1, STICK, POS),
+        (1, POS, STICK),
+    ]
     assert ev.flagged("in_step")[0] and ev.flagged("surface_exit")[1]
     assert 5e-3 < ev.t[1] - ev.t[0] < 5e-2
     assert 0.0 < tr.y[2].max() < 1e-7

@@ -15,7 +15,7 @@ from drillnes.periodic import find_periodic_orbit
 from drillnes.physics import field as K
 from drillnes.steady import classify
 
-LOWER = 1   # the lower disc's node (and contact) on the paper's rig
+LOWER = 1  # the lower disc's node (and contact) on the paper's rig
 
 
 def test_2v_without_nes_is_a_stick_slip_limit_cycle(stick_slip_2v):
@@ -156,6 +156,7 @@ def test_reversal_followed_by_a_quick_stick_is_located_inside_the_step():
 
 # ------------------------------------------------------------------------------------------ regression pins
 
+
 def test_2v_regression_pins_from_shooting(stick_slip_2v, shooting_2v):
     """Regression pins for the 2 V limit cycle without NES (period ~5.0968 s, max omega_l ~8.606 rad/s). The
     reference values are not copied from an earlier output: they are derived here by shooting, which solves
@@ -179,6 +180,7 @@ def test_2v_regression_pins_from_shooting(stick_slip_2v, shooting_2v):
 
 # ----------------------------------------------------------------------------------- grazing inside a step
 
+
 @pytest.mark.slow
 def test_set1_grazing_point_does_not_depend_on_the_step_limit():
     """The stable stick-slip cycles with NES set 1 end at a grazing (about 1.8047 V): there the stick phase of
@@ -194,8 +196,18 @@ def test_set1_grazing_point_does_not_depend_on_the_step_limit():
     for h_max in (np.inf, 0.02, 0.005):
         solver = SolverSettings(rtol=1e-10, atol=1e-12, h_max=h_max)
         flow = flow_with_monodromy(m, 1.7, o.x0, o.period, solver)
-        start = PeriodicPoint(1.7, o.x0, o.period, o.multipliers, o.stable, o.wl_min, o.wl_max,
-                              (flow.stick_count(0), flow.stick_count(1)), 0, 0.0)
+        start = PeriodicPoint(
+            1.7,
+            o.x0,
+            o.period,
+            o.multipliers,
+            o.stable,
+            o.wl_min,
+            o.wl_max,
+            (flow.stick_count(0), flow.stick_count(1)),
+            0,
+            0.0,
+        )
         assert start.stick_signature == (0, 1)
         found[h_max] = refine_boundary(prob, start, +1.0, ContinuationSettings(solver=solver), tol=1e-10)
     u_g = np.array([lam for lam, _ in found.values()])
@@ -282,7 +294,7 @@ def test_physics_of_the_reversal_and_stop(nes, alpha, wl, kind):
     creep = simulate(m, 2.0, 20.0, x0=_x0(m, alpha, wl), t_eval=ts, settings=solver, quadratures=False)
     assert np.array_equal(creep.events.t, ev.t)  # sampling does not change the steps
     assert np.all(creep.y[2] < 0) and np.all(creep.modes[1] == K.SLIP_NEG)
-    assert creep.y[2].min() == pytest.approx(-e ** 2 / (2 * r * d.J_l), rel=1e-3)
+    assert creep.y[2].min() == pytest.approx(-(e**2) / (2 * r * d.J_l), rel=1e-3)
     # Stuck afterwards, within the static limit, until |T_app| reaches it again.
     assert abs(K.applied_torque(LOWER, ev.state[j][:n], fpar, ipar)) <= d.T_sl
     k = j + 1
@@ -302,6 +314,7 @@ def test_cli_reproduction_of_the_event_storm_runs_to_the_end():
 
 
 # ----------------------------------------------------------------------------------------- tangential events
+
 
 def _on_the_stick_limit(model, u_c):
     """State at rest with the lower disc stuck exactly on its (margined) static limit. The upper disc starts to

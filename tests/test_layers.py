@@ -29,14 +29,19 @@ def imported_modules(path: Path) -> set[str]:
                     continue
             else:
                 base = (package[: len(package) - node.level + 1] if node.level > 1 else package) + (
-                    node.module.split(".") if node.module else [])
+                    node.module.split(".") if node.module else []
+                )
             names = [a.name for a in node.names]
             if not node.module and node.level == 1 and names == ["__version__"]:
-                continue   # the package's version string
+                continue  # the package's version string
             for name in names:
                 candidate = ".".join(base + [name])
-                out.add(candidate if (SRC / Path(*candidate.split("."))).with_suffix(".py").exists()
-                        or (SRC / Path(*candidate.split("."))).is_dir() else ".".join(base))
+                out.add(
+                    candidate
+                    if (SRC / Path(*candidate.split("."))).with_suffix(".py").exists()
+                    or (SRC / Path(*candidate.split("."))).is_dir()
+                    else ".".join(base)
+                )
         elif isinstance(node, ast.Import):
             for a in node.names:
                 if a.name.startswith("drillnes."):
@@ -57,10 +62,11 @@ def test_every_module_is_in_a_layer_and_imports_only_downwards():
     for path in sorted(SRC.rglob("*.py")):
         mod = module_name(path)
         if mod == "":
-            continue   # the package's front door re-exports from several layers
+            continue  # the package's front door re-exports from several layers
         mine = layer_of(mod)
         for dep in imported_modules(path):
             if layer_of(dep) > mine:
-                violations.append(f"{mod} ({drillnes.LAYERS[mine][0]}) imports {dep} "
-                                  f"({drillnes.LAYERS[layer_of(dep)][0]})")
+                violations.append(
+                    f"{mod} ({drillnes.LAYERS[mine][0]}) imports {dep} ({drillnes.LAYERS[layer_of(dep)][0]})"
+                )
     assert not violations, "\n".join(violations)

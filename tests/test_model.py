@@ -3,10 +3,10 @@ import math
 import numpy as np
 import pytest
 
+import paper_laws
 from drillnes.integrate import vector_field
 from drillnes.io import load_model, model_to_toml, save_model
 from drillnes.model import NES, DrillString, Model, ParameterError, nes_from_spec, preset
-import paper_laws
 
 
 def test_table2_values_and_total_inertia():
@@ -39,10 +39,11 @@ def test_friction_laws_eqs_4_5():
     assert paper_laws.lower_friction_slope(d, w) == pytest.approx(fd, rel=1e-7)
 
 
-@pytest.mark.parametrize("bad", [dict(J_u=0.0), dict(J_l=-1.0), dict(k_theta=0.0), dict(T_sl=math.nan),
-                                 dict(b_u=math.inf), dict(k_m=-2.0)])
+@pytest.mark.parametrize(
+    "bad", [dict(J_u=0.0), dict(J_l=-1.0), dict(k_theta=0.0), dict(T_sl=math.nan), dict(b_u=math.inf), dict(k_m=-2.0)]
+)
 def test_invalid_drillstring_parameters_are_refused(bad):
-    with pytest.raises(ParameterError, match=list(bad)[0]):
+    with pytest.raises(ParameterError, match=next(iter(bad))):
         DrillString(**bad)
 
 
@@ -88,14 +89,17 @@ def test_toml_roundtrip_and_defaults(tmp_path):
     assert "[nes]" not in model_to_toml(Model())
 
 
-@pytest.mark.parametrize("text,match", [
-    ("[drillstring]\nJ_u = \n", "malformed TOML"),
-    ("[drillstring]\nfoo = 1.0\n", "unknown key"),
-    ("[drillstring]\nJ_u = -1.0\n", "J_u must be > 0"),
-    ("[drillstring]\nT_sl = nan\n", "T_sl must be finite"),
-    ("[nes]\nk_nl = 1.0\n", "lacks key"),
-    ("[motor]\nk = 1\n", "unknown table"),
-])
+@pytest.mark.parametrize(
+    "text,match",
+    [
+        ("[drillstring]\nJ_u = \n", "malformed TOML"),
+        ("[drillstring]\nfoo = 1.0\n", "unknown key"),
+        ("[drillstring]\nJ_u = -1.0\n", "J_u must be > 0"),
+        ("[drillstring]\nT_sl = nan\n", "T_sl must be finite"),
+        ("[nes]\nk_nl = 1.0\n", "lacks key"),
+        ("[motor]\nk = 1\n", "unknown table"),
+    ],
+)
 def test_bad_model_files(tmp_path, text, match):
     p = tmp_path / "bad.toml"
     p.write_text(text)

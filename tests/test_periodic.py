@@ -3,12 +3,20 @@
 import numpy as np
 import pytest
 
-from drillnes import preset, simulate
 from drillnes import equilibria as eq
+from drillnes import preset, simulate
 from drillnes.integrate import flow_with_monodromy, vector_field
 from drillnes.model import OMEGA_L
-from drillnes.periodic import (ShootingError, finite_difference_monodromy, find_periodic_orbit, hopf_guess,
-                               poincare_matrix, poincare_multipliers, shoot, trivial_multiplier)
+from drillnes.periodic import (
+    ShootingError,
+    find_periodic_orbit,
+    finite_difference_monodromy,
+    hopf_guess,
+    poincare_matrix,
+    poincare_multipliers,
+    shoot,
+    trivial_multiplier,
+)
 from drillnes.steady import classify
 from numerics_helpers import multiset_close
 
@@ -90,7 +98,7 @@ def test_poincare_map_multipliers_are_the_monodromys_less_the_trivial_one(which,
     m = preset()
     flow = flow_with_monodromy(m, o.u_c, o.x0, o.period)
     f = vector_field(m, o.u_c, flow.x, flow.modes)
-    assert np.linalg.norm(o.monodromy @ f - f) < 1e-7 * np.linalg.norm(f)   # M f = f: f spans the trivial direction
+    assert np.linalg.norm(o.monodromy @ f - f) < 1e-7 * np.linalg.norm(f)  # M f = f: f spans the trivial direction
     assert abs(trivial_multiplier(o.monodromy, f) - 1.0) < 1e-8
     p = poincare_matrix(o.monodromy, f)
     assert p.shape == (m.n_states - 1, m.n_states - 1)

@@ -12,9 +12,8 @@ def test_line_reporter_counts_and_outcomes():
     with progress.reporting(progress.LineReporter(out, interval=0.0)):
         with progress.task("chunks", total=4, completed=3) as t:  # a resumed task starts at what it holds
             t.advance()
-        with pytest.raises(RuntimeError):
-            with progress.task("stage that breaks", total=2):
-                raise RuntimeError("boom")
+        with pytest.raises(RuntimeError), progress.task("stage that breaks", total=2):
+            raise RuntimeError("boom")
         progress.message("a note")
     lines = out.getvalue().splitlines()
     assert lines[0] == "chunks: 3/4" and lines[1] == "chunks: 4/4" and lines[2].startswith("chunks: done in")
@@ -51,9 +50,8 @@ def test_a_quick_failure_before_any_output_stays_silent():
     # A command that fails at once prints only its error line: the task it had started says nothing.
     out = io.StringIO()
     with progress.reporting(progress.LineReporter(out)):
-        with pytest.raises(ValueError):
-            with progress.task("continuation"):
-                raise ValueError("no start")
+        with pytest.raises(ValueError), progress.task("continuation"):
+            raise ValueError("no start")
         with progress.task("stage"):
             progress.message("inside")
     assert out.getvalue().splitlines()[:2] == ["stage ...", "inside"]

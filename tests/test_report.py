@@ -16,8 +16,16 @@ from drillnes.paper import TABLE8 as PAPER_TABLE8
 from drillnes.report import reproduce
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
-FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-         "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+FLAGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
 
 
 @pytest.fixture(scope="module")
@@ -31,8 +39,10 @@ def _captions(out) -> dict:
     import html
 
     page = (out / "index.html").read_text()
-    return {html.unescape(m.group(1)): html.unescape(m.group(2))
-            for m in re.finditer(r"<h2>(.*?)</h2><p>(.*?)</p>", page, re.S)}
+    return {
+        html.unescape(m.group(1)): html.unescape(m.group(2))
+        for m in re.finditer(r"<h2>(.*?)</h2><p>(.*?)</p>", page, re.S)
+    }
 
 
 def test_results_json_table8(report_dir):
@@ -61,8 +71,10 @@ def test_captions_state_the_computed_numbers(report_dir):
     assert f"largest difference from the paper is {worst:.2f} percentage points" in table8
     rows = res["tables_4_6"]
     close = sum(1 for r in rows if r["difference"] is not None and abs(r["difference"]) <= 0.1)
-    assert f"{close} of {len(rows)} rows agree with the paper within 0.1 V" in caps[
-        "Tables 4-6: one NES parameter varied from Table 3"]
+    assert (
+        f"{close} of {len(rows)} rows agree with the paper within 0.1 V"
+        in caps["Tables 4-6: one NES parameter varied from Table 3"]
+    )
     fig13 = caps["Fig. 13: basins at 2 V (no NES, sets 1, 2, 3)"]
     for key in ("set1", "set2", "set3"):
         f = res["basin_fractions"][f"2V_{key}"]["equilibrium"]
@@ -158,14 +170,20 @@ def test_browser_is_present_in_ci():
         assert CHROMIUM is not None, "chromium is missing in CI"
 
 
-@pytest.mark.skipif(CHROMIUM is None and os.environ.get("CI") != "true",
-                    reason="Debian's chromium is not installed (.ci/run installs it)")
+@pytest.mark.skipif(
+    CHROMIUM is None and os.environ.get("CI") != "true",
+    reason="Debian's chromium is not installed (.ci/run installs it)",
+)
 def test_report_renders_in_headless_chromium(report_dir, tmp_path):
     assert CHROMIUM is not None
     out, _ = report_dir
     page = (out / "index.html").as_uri()
-    dom = subprocess.run([CHROMIUM, *FLAGS, f"--user-data-dir={tmp_path / 'profile'}", "--virtual-time-budget=5000",
-                          "--dump-dom", page], capture_output=True, text=True, timeout=120).stdout
+    dom = subprocess.run(
+        [CHROMIUM, *FLAGS, f"--user-data-dir={tmp_path / 'profile'}", "--virtual-time-budget=5000", "--dump-dom", page],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    ).stdout
     images = int(re.search(r'data-images="(\d+)"', dom).group(1))
     loaded = int(re.search(r'data-images-loaded="(\d+)"', dom).group(1))
     rows = int(re.search(r'data-tables="(\d+)"', dom).group(1))
@@ -174,8 +192,18 @@ def test_report_renders_in_headless_chromium(report_dir, tmp_path):
     for title in ("Fig. 8", "Fig. 12", "Fig. 13", "Fig. 14", "Fig. 15", "Fig. 16", "Tables 4-6", "Table 8"):
         assert title in dom
     shot = out / "screenshot.png"
-    subprocess.run([CHROMIUM, *FLAGS, f"--user-data-dir={tmp_path / 'profile2'}", "--window-size=1300,3000",
-                    f"--screenshot={shot}", page], capture_output=True, timeout=120)
+    subprocess.run(
+        [
+            CHROMIUM,
+            *FLAGS,
+            f"--user-data-dir={tmp_path / 'profile2'}",
+            "--window-size=1300,3000",
+            f"--screenshot={shot}",
+            page,
+        ],
+        capture_output=True,
+        timeout=120,
+    )
     assert shot.exists() and shot.stat().st_size > 50_000
 
 
@@ -187,13 +215,20 @@ def test_the_real_well_section_states_its_statics_and_ranges(report_dir):
 
     out, res = report_dir
     well = res["real_well"]
-    pipe_a = math.pi * (0.146529 ** 2 - 0.123024 ** 2) / 4
+    pipe_a = math.pi * (0.146529**2 - 0.123024**2) / 4
     ramp = 1100.0 / (math.pi / 3) * (1 - math.cos(math.pi / 3))
     from drillnes.physics.well import load_well_toml, preset_path
 
     collar = load_well_toml(preset_path("wellB").read_text()).sections[1]
-    expected = 0.3 * 9.81 * 7850.0 * (pipe_a * 0.146529 / 2 * (ramp + 670.0 * math.sin(math.pi / 3))
-                                      + collar.area * collar.outer_radius * 230.0 * math.sin(math.pi / 3))
+    expected = (
+        0.3
+        * 9.81
+        * 7850.0
+        * (
+            pipe_a * 0.146529 / 2 * (ramp + 670.0 * math.sin(math.pi / 3))
+            + collar.area * collar.outer_radius * 230.0 * math.sin(math.pi / 3)
+        )
+    )
     assert well["break_away_torque"] == pytest.approx(expected, rel=1e-12)
     assert 0.65 * expected < well["startup"]["drive_torque"]["max"] < expected
     caption = _captions(out)["A real well: Well B of Aarsnes & Shor (2018)"]

@@ -35,10 +35,20 @@ def test_the_energy_balance_closes_on_the_dataframe(run_nes):
     df = run_nes.to_dataframe()
     assert df.index.name == "time" and df.attrs["units"]["omega_u"] == "rad/s"
     d, n = m.drillstring, m.nes
-    stored = (0.5 * d.J_u * df.omega_u ** 2 + 0.5 * d.J_l * df.omega_l ** 2 + 0.5 * n.J_add * df.omega_a ** 2
-              + 0.5 * d.k_theta * df.alpha ** 2 + 0.25 * n.k_nl * df.alpha_a ** 4)
-    dissipated = (df.upper_friction_dissipation + df.lower_friction_dissipation + df.damper_dissipation
-                  + df.ground_damping_dissipation + df.spring_damper_dissipation)
+    stored = (
+        0.5 * d.J_u * df.omega_u**2
+        + 0.5 * d.J_l * df.omega_l**2
+        + 0.5 * n.J_add * df.omega_a**2
+        + 0.5 * d.k_theta * df.alpha**2
+        + 0.25 * n.k_nl * df.alpha_a**4
+    )
+    dissipated = (
+        df.upper_friction_dissipation
+        + df.lower_friction_dissipation
+        + df.damper_dissipation
+        + df.ground_damping_dissipation
+        + df.spring_damper_dissipation
+    )
     residual = df.motor_work - (stored - stored.iloc[0]) - dissipated
     assert np.max(np.abs(residual)) < 1e-6 * np.max(np.abs(df.motor_work))
 
@@ -56,8 +66,11 @@ def test_the_command_line_s_netcdf_says_which_command_made_it(tmp_path):
     import xarray as xr
 
     out = tmp_path / "run.nc"
-    subprocess.run([sys.executable, "-m", "drillnes.cli", "simulate", "--u", "2", "--t-end", "20", "--out",
-                    str(out)], check=True, capture_output=True)
+    subprocess.run(
+        [sys.executable, "-m", "drillnes.cli", "simulate", "--u", "2", "--t-end", "20", "--out", str(out)],
+        check=True,
+        capture_output=True,
+    )
     with xr.open_dataset(out) as ds:
         assert ds.attrs["history"].endswith(f"drillnes simulate --u 2 --t-end 20 --out {out}")
         assert ds.attrs["Conventions"] == "CF-1.10" and ds["omega_l"].attrs["units"] == "rad/s"

@@ -28,15 +28,16 @@ def test_quasi_periodic_section_is_complex():
     k = np.arange(3 * COMPLEX_MIN_CROSSINGS)
     phase = 2 * np.pi * k * (np.sqrt(5) - 1) / 2
     xs = np.column_stack([np.cos(phase), np.sin(phase), 0.3 * np.cos(2 * phase)])
-    samples = np.vstack([np.cos(np.linspace(0, 50, 500)), np.sin(np.linspace(0, 50, 500)),
-                         0.3 * np.cos(np.linspace(0, 100, 500))])
+    samples = np.vstack(
+        [np.cos(np.linspace(0, 50, 500)), np.sin(np.linspace(0, 50, 500)), 0.3 * np.cos(np.linspace(0, 100, 500))]
+    )
     assert classify_unrecurring(xs, samples) == "complex"
     # The same circle with a spiral onto a cycle (radius shrinking geometrically): still converging.
-    r = 0.9 ** k
+    r = 0.9**k
     assert classify_unrecurring(xs * r[:, None], samples) == "unsettled"
     # A state drifting through the section (a creeping NES twist): not settled.
     drift = xs.copy()
     drift[:, 2] = 0.01 * k
     assert classify_unrecurring(drift, samples) == "unsettled"
     # Too few crossings to judge recurrence.
-    assert classify_unrecurring(xs[:COMPLEX_MIN_CROSSINGS - 1], samples) == "unsettled"
+    assert classify_unrecurring(xs[: COMPLEX_MIN_CROSSINGS - 1], samples) == "unsettled"

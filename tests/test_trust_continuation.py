@@ -11,15 +11,25 @@ import warnings
 import numpy as np
 import pytest
 
-from drillnes import preset
 from drillnes import equilibria as eq
-from drillnes.continuation import (END_REASONS, Branch, ContinuationSettings, Diagram, PeriodicPoint, Problem,
-                                   TruncatedBranchError, TruncatedBranchWarning, _PeriodicSystem,
-                                   bifurcation_diagram, extend_diagram)
+from drillnes import preset
+from drillnes.continuation import (
+    END_REASONS,
+    Branch,
+    ContinuationSettings,
+    Diagram,
+    PeriodicPoint,
+    Problem,
+    TruncatedBranchError,
+    TruncatedBranchWarning,
+    _PeriodicSystem,
+    bifurcation_diagram,
+    extend_diagram,
+)
 from drillnes.design import globally_stable_range
+from drillnes.paper import FIG8_POINTS, TABLE8
 from drillnes.periodic import find_periodic_orbit, hopf_guess, shoot
 from drillnes.study import DIAGRAM_RANGE, DIAGRAM_SEEDS, criterion3
-from drillnes.paper import FIG8_POINTS, TABLE8
 from numerics_helpers import multiset_close
 
 REFINED_TYPES = ("fold", "period_doubling", "neimark_sacker", "grazing", "discontinuous_fold")
@@ -28,18 +38,24 @@ REFINED_TYPES = ("fold", "period_doubling", "neimark_sacker", "grazing", "discon
 @pytest.fixture(scope="module")
 def set3_cut():
     """Set 3's diagram with far too few points: every periodic branch is cut by max_points."""
-    return bifurcation_diagram(Problem(preset(nes="set3"), "u"), DIAGRAM_RANGE, ContinuationSettings(max_points=40),
-                               seeds=DIAGRAM_SEEDS)
+    return bifurcation_diagram(
+        Problem(preset(nes="set3"), "u"), DIAGRAM_RANGE, ContinuationSettings(max_points=40), seeds=DIAGRAM_SEEDS
+    )
 
 
 @pytest.fixture(scope="module")
 def set1_diagrams():
     """Set 1's diagram (folds, period doublings, Neimark-Sacker points, grazings) along two different paths."""
-    return {ds: bifurcation_diagram(Problem(preset(nes="set1"), "u"), DIAGRAM_RANGE, ContinuationSettings(ds_max=ds),
-                                    seeds=DIAGRAM_SEEDS) for ds in (0.5, 0.2)}
+    return {
+        ds: bifurcation_diagram(
+            Problem(preset(nes="set1"), "u"), DIAGRAM_RANGE, ContinuationSettings(ds_max=ds), seeds=DIAGRAM_SEEDS
+        )
+        for ds in (0.5, 0.2)
+    }
 
 
 # ------------------------------------------------------------------------------------------------ truncation
+
 
 def test_a_branch_cut_by_max_points_says_so(set3_cut):
     d = set3_cut
@@ -92,8 +108,9 @@ def test_every_branch_of_a_complete_diagram_has_an_end_reason():
 
 def _cli(args, cwd):
     env = dict(os.environ, PYTHONWARNINGS="ignore")
-    return subprocess.run([sys.executable, "-m", "drillnes.cli", *args], cwd=cwd, capture_output=True, text=True,
-                          env=env, timeout=300)
+    return subprocess.run(
+        [sys.executable, "-m", "drillnes.cli", *args], cwd=cwd, capture_output=True, text=True, env=env, timeout=300
+    )
 
 
 def test_cli_bifurcation_max_points_and_ds_max(tmp_path):
@@ -105,16 +122,19 @@ def test_cli_bifurcation_max_points_and_ds_max(tmp_path):
     assert any(p["reason"] == "max_points" for p in ends)
     assert all(b["end_reason"] in END_REASONS for b in out["branches"])
     assert [b["end_reason"] == "max_points" for b in out["branches"]] == [b["truncated"] for b in out["branches"]]
-    for args, msg in ((["--max-points", "0"], "--max-points must be a positive integer"),
-                      (["--max-points", "2.5"], "--max-points must be a positive integer"),
-                      (["--ds-max", "-0.1"], "--ds-max must be a positive number"),
-                      (["--ds-max", "nan"], "--ds-max must be a positive number"),
-                      (["--ds-max", "x"], "--ds-max must be a positive number")):
+    for args, msg in (
+        (["--max-points", "0"], "--max-points must be a positive integer"),
+        (["--max-points", "2.5"], "--max-points must be a positive integer"),
+        (["--ds-max", "-0.1"], "--ds-max must be a positive number"),
+        (["--ds-max", "nan"], "--ds-max must be a positive number"),
+        (["--ds-max", "x"], "--ds-max must be a positive number"),
+    ):
         r = _cli(["bifurcation", *args], tmp_path)
         assert r.returncode == 2 and msg in r.stderr and r.stderr.count("\n") == 1, r.stderr
 
 
 # ------------------------------------------------------------------------------------------------ refinement
+
 
 def test_every_special_point_is_refined_independently_of_the_path(set1_diagrams):
     """Set 1's folds, period doublings, Neimark-Sacker points, grazings and discontinuous folds, refined on two
@@ -156,15 +176,18 @@ def test_refined_points_are_what_their_type_says(set1_diagrams):
 def test_fig8_e_and_d_do_not_depend_on_the_path():
     """E and D (discontinuous folds) refined where the slip-only orbit grazes: the same to 1e-7 for coarse and
     fine steps and for different seeds (the bisection from the sticking side stopped ~7e-6 short of E)."""
-    runs = [bifurcation_diagram(Problem(preset(), "u"), DIAGRAM_RANGE, ContinuationSettings(ds_max=ds), seeds=seeds)
-            for ds, seeds in ((1.0, ()), (0.2, (2.0,)), (0.5, DIAGRAM_SEEDS))]
+    runs = [
+        bifurcation_diagram(Problem(preset(), "u"), DIAGRAM_RANGE, ContinuationSettings(ds_max=ds), seeds=seeds)
+        for ds, seeds in ((1.0, ()), (0.2, (2.0,)), (0.5, DIAGRAM_SEEDS))
+    ]
     d_e = np.array([[p["u"] for p in r.points if p["type"] == "discontinuous_fold"] for r in runs])
     assert d_e.shape == (3, 2)
     assert np.ptp(d_e, axis=0).max() < 1e-7
     assert d_e[0, 1] == pytest.approx(FIG8_POINTS["E"], abs=0.05)  # the paper's "about 3.83 V"
     assert d_e[0] == pytest.approx([0.1860625, 3.8495516], abs=2e-7)  # regression pins
-    assert all("slip minimum" in p["refine_method"] for r in runs for p in r.points
-               if p["type"] == "discontinuous_fold")
+    assert all(
+        "slip minimum" in p["refine_method"] for r in runs for p in r.points if p["type"] == "discontinuous_fold"
+    )
 
 
 def _pt(param, stable):
@@ -176,8 +199,10 @@ def test_a_stable_stretch_of_one_point_is_kept():
     (as at 1.22 V with set 1): its stretch is the interval between the two refined points."""
     pts = [_pt(1.25, False), _pt(1.22, True), _pt(1.218, False)]
     b = Branch("periodic", "u", pts)
-    b.special = [{"type": "neimark_sacker", "u": 1.2324, "point_index": 1, "refined": True, "stable_boundary": True},
-                 {"type": "fold", "u": 1.2165, "point_index": 2, "refined": True, "stable_boundary": True}]
+    b.special = [
+        {"type": "neimark_sacker", "u": 1.2324, "point_index": 1, "refined": True, "stable_boundary": True},
+        {"type": "fold", "u": 1.2165, "point_index": 2, "refined": True, "stable_boundary": True},
+    ]
     prob = Problem(preset(), "u")
     eqb = Branch("equilibrium", "u", end_reason="range_end")
     b.end_reason = "hopf"
@@ -196,16 +221,25 @@ def test_stable_cycles_born_at_a_supercritical_hopf_point_reach_it(criticality, 
     b = Branch("periodic", "u", pts, end_reason="range_end")
     b.start = {"kind": "hopf", "u": 2.0}
     hopf = {"type": "hopf", "u": 2.0, "criticality": criticality, "branch": "equilibrium"}
-    d = Diagram(Problem(preset(), "u"), (0.0, 4.2), Branch("equilibrium", "u", end_reason="range_end"), [b],
-                [hopf], ContinuationSettings())
+    d = Diagram(
+        Problem(preset(), "u"),
+        (0.0, 4.2),
+        Branch("equilibrium", "u", end_reason="range_end"),
+        [b],
+        [hopf],
+        ContinuationSettings(),
+    )
     assert d.stable_cycle_intervals() == [(2.0 if reaches else 2.01, 2.05)]
 
 
 def test_the_single_stable_point_of_set1_is_bounded_by_refined_points(set1_diagrams):
     d = set1_diagrams[0.5]
     b = d.periodic[0]
-    lone = [i for i in range(1, len(b.points) - 1)
-            if b.points[i].stable and not b.points[i - 1].stable and not b.points[i + 1].stable]
+    lone = [
+        i
+        for i in range(1, len(b.points) - 1)
+        if b.points[i].stable and not b.points[i - 1].stable and not b.points[i + 1].stable
+    ]
     assert lone
     param = {sp["point_index"]: sp["u"] for sp in b.special if sp.get("stable_boundary")}
     iv = d.stable_cycle_intervals()
@@ -216,6 +250,7 @@ def test_the_single_stable_point_of_set1_is_bounded_by_refined_points(set1_diagr
 
 
 # ------------------------------------------------------------------------------------------------ multipliers
+
 
 def test_poincare_multipliers_on_every_orbit_of_set1(set1_diagrams):
     """On all ~200 orbits of set 1's branch (folds, period doublings, Neimark-Sacker points, the NES's
@@ -243,13 +278,17 @@ def test_critical_multiplier_next_to_the_trivial_one_near_the_hopf_point(set1_di
 
 # ------------------------------------------------------------------------------------------ d phi / d lambda
 
+
 def _orbits():
     m = preset()
     u = eq.hopf_points(m)[1]["u"] + 0.01
     x, period = hopf_guess(m, u, 0.2)
     m1 = preset(nes="set1")
-    return [("stick-slip 2 V", m, 2.0, find_periodic_orbit(m, 2.0)), ("slip-only", m, u, shoot(m, u, x, period)),
-            ("set 1, 1.7 V", m1, 1.7, find_periodic_orbit(m1, 1.7, x0=[-4.0, 0.0, 0.0, 0.0, 0.0]))]
+    return [
+        ("stick-slip 2 V", m, 2.0, find_periodic_orbit(m, 2.0)),
+        ("slip-only", m, u, shoot(m, u, x, period)),
+        ("set 1, 1.7 V", m1, 1.7, find_periodic_orbit(m1, 1.7, x0=[-4.0, 0.0, 0.0, 0.0, 0.0])),
+    ]
 
 
 @pytest.mark.parametrize("case", range(3))
@@ -261,7 +300,7 @@ def test_parameter_derivative_against_richardson_extrapolation(case):
     d = {h: sys_.param_derivative(o.x0, o.period, u, h) for h in (1e-6, 1e-3, 2e-3, 4e-3)}
     r1 = {h: (4 * d[h] - d[2 * h]) / 3 for h in (1e-3, 2e-3)}
     ref = (16 * r1[1e-3] - r1[2e-3]) / 15
-    assert np.linalg.norm(r1[1e-3] - ref) < 1e-6 * np.linalg.norm(ref)   # the extrapolation has converged
+    assert np.linalg.norm(r1[1e-3] - ref) < 1e-6 * np.linalg.norm(ref)  # the extrapolation has converged
     assert np.linalg.norm(d[1e-6] - ref) < 1e-6 * np.linalg.norm(ref), name
 
 
@@ -279,7 +318,7 @@ def test_newton_converges_quadratically(case):
     assert ok and r[0] > 1e-3 and r[-1] < 1e-11, (name, r)
     for a, b in zip(r[:-1], r[1:]):
         if a > 1e-11:
-            assert b <= max(10 * a ** 2, 1e-12), (name, r)
+            assert b <= max(10 * a**2, 1e-12), (name, r)
 
 
 def test_design_evaluation_continues_a_truncated_diagram():

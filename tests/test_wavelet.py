@@ -17,7 +17,7 @@ def test_linear_chirp_ridge():
     """A linear chirp over a decade (0.2 -> 2 Hz in 400 s): the ridge equals the instantaneous frequency
     within 1 % away from the cone of influence (outside twice its e-folding width)."""
     f_true = 0.2 + (1.8 / 400) * T
-    x = np.cos(2 * np.pi * (0.2 * T + 0.5 * (1.8 / 400) * T ** 2))
+    x = np.cos(2 * np.pi * (0.2 * T + 0.5 * (1.8 / 400) * T**2))
     sg = cwt(x, DT, FREQS)
     f, amp = ridge(sg)
     ok = sg.valid_along(f_true, 2.0)
@@ -60,8 +60,9 @@ def test_agrees_with_pywavelets_cmor():
         ratio = sg.modulus[i, mid] / l1[i, mid]
         assert np.std(ratio) / np.mean(ratio) < 1e-3
     i3, i9 = np.argmin(np.abs(freqs - 0.3)), np.argmin(np.abs(freqs - 0.9))
-    assert (sg.modulus[i3, mid] / l1[i3, mid]).mean() == pytest.approx((sg.modulus[i9, mid] / l1[i9, mid]).mean(),
-                                                                        rel=0.02)
+    assert (sg.modulus[i3, mid] / l1[i3, mid]).mean() == pytest.approx(
+        (sg.modulus[i9, mid] / l1[i9, mid]).mean(), rel=0.02
+    )
 
 
 def test_limit_cycle_ridge_is_the_inverse_period():

@@ -31,11 +31,15 @@ def test_wellb_geometry_is_the_published_one():
     w = wellb()
     pipe, collar = w.sections
     assert pipe.length == pytest.approx(2270.0) and collar.length == pytest.approx(230.0)
-    assert pipe.polar_moment == pytest.approx(math.pi * (0.146529 ** 4 - 0.123024 ** 4) / 32, rel=1e-14)
-    bha = [(48.7, 0.150473, 0.096207), (114.8, 0.187322, 0.098912), (56.7, 0.209550, 0.071438),
-           (38.88, 0.247280, 0.123391)]
+    assert pipe.polar_moment == pytest.approx(math.pi * (0.146529**4 - 0.123024**4) / 32, rel=1e-14)
+    bha = [
+        (48.7, 0.150473, 0.096207),
+        (114.8, 0.187322, 0.098912),
+        (56.7, 0.209550, 0.071438),
+        (38.88, 0.247280, 0.123391),
+    ]
     total = sum(length for length, _, _ in bha)
-    mean_j = sum(length * math.pi * (od ** 4 - id ** 4) / 32 for length, od, id in bha) / total
+    mean_j = sum(length * math.pi * (od**4 - id**4) / 32 for length, od, id in bha) / total
     assert collar.polar_moment == pytest.approx(mean_j, rel=1e-14)
     assert pipe.wave_speed == pytest.approx(2788, abs=1)  # wells.md: about 2788 m/s in the pipe
     chain = w.chain()
@@ -45,8 +49,7 @@ def test_wellb_geometry_is_the_published_one():
     # Lumping conserves the string's inertia and its side friction, node by node.
     string = pipe.rho * (pipe.polar_moment * pipe.length + collar.polar_moment * collar.length)
     assert sum(nd.J for nd in chain.nodes) == pytest.approx(string + 2900.0, rel=1e-12)
-    assert sum(nd.contact.T_s for nd in chain.nodes if nd.contact) == pytest.approx(w.break_away_torque(),
-                                                                                      rel=1e-12)
+    assert sum(nd.contact.T_s for nd in chain.nodes if nd.contact) == pytest.approx(w.break_away_torque(), rel=1e-12)
     assert chain.drive.kind == "pi" and chain.drive.omega_ref == pytest.approx(40 * 2 * math.pi / 60)
 
 
@@ -57,19 +60,37 @@ def test_statics_in_closed_form():
     pipe, collar = w.sections
     ramp = 1100.0 / (math.pi / 3) * (1 - math.cos(math.pi / 3))
     s60 = math.sin(math.pi / 3)
-    expected = 0.3 * GRAVITY * 7850.0 * (pipe.area * pipe.outer_radius * (ramp + 670.0 * s60)
-                                         + collar.area * collar.outer_radius * 230.0 * s60)
+    expected = (
+        0.3
+        * GRAVITY
+        * 7850.0
+        * (pipe.area * pipe.outer_radius * (ramp + 670.0 * s60) + collar.area * collar.outer_radius * 230.0 * s60)
+    )
     assert w.break_away_torque() == pytest.approx(expected, rel=1e-12)
     assert w.rotating_torque() == pytest.approx(expected * (1 - 2 * 0.35), rel=1e-12)
 
     # phi_max(0) by adaptive quadrature of the closed-form tau_max(x).
     def tau_max(x):
-        return quad(lambda s: float(w.side_friction_density(s)), x, 2500.0, points=[500.0, 1600.0, 2270.0],
-                    limit=200, epsabs=1e-10)[0]
+        return quad(
+            lambda s: float(w.side_friction_density(s)),
+            x,
+            2500.0,
+            points=[500.0, 1600.0, 2270.0],
+            limit=200,
+            epsabs=1e-10,
+        )[0]
 
-    phi = sum(quad(lambda x: tau_max(x) / (s.G * s.polar_moment), a, b, limit=200, epsabs=1e-10,
-                   points=[p for p in (500.0, 1600.0) if a < p < b])[0]
-              for s, a, b in zip(w.sections, (0.0, 2270.0), (2270.0, 2500.0)))
+    phi = sum(
+        quad(
+            lambda x: tau_max(x) / (s.G * s.polar_moment),
+            a,
+            b,
+            limit=200,
+            epsabs=1e-10,
+            points=[p for p in (500.0, 1600.0) if a < p < b],
+        )[0]
+        for s, a, b in zip(w.sections, (0.0, 2270.0), (2270.0, 2500.0))
+    )
     assert w.break_away_twist() == pytest.approx(phi, rel=1e-8)
 
 
@@ -80,15 +101,16 @@ def test_a_slow_start_up_breaks_the_string_loose_at_the_static_torque_and_twist(
     elements) and the slow turning's damping torque (~2 N m of 19.5 kN m)."""
     from drillnes.steady import drive_torque
 
-    w = wellb(element_length=50.0, sliding_ratio=1.0,
-              drive=Drive("pi", omega_ref=0.1, k_p=38e3, k_i=100e3, tau_ref=1.0))
+    w = wellb(
+        element_length=50.0, sliding_ratio=1.0, drive=Drive("pi", omega_ref=0.1, k_p=38e3, k_i=100e3, tau_ref=1.0)
+    )
     chain = w.chain()
     tr = simulate(chain, None, 300.0, dt=0.05)
     bit = len(chain.contact_nodes) - 1
     ev = tr.events
     t_break = float(ev.t[(ev.contact == bit) & (ev.new_mode != 0)][0])
     torque = np.interp(t_break, tr.t, drive_torque(tr))
-    twist = np.interp(t_break, tr.t, -tr.y[:chain.n_nodes - 1].sum(axis=0))
+    twist = np.interp(t_break, tr.t, -tr.y[: chain.n_nodes - 1].sum(axis=0))
     assert torque == pytest.approx(w.break_away_torque(), rel=5e-4)
     assert twist == pytest.approx(w.break_away_twist(), rel=5e-4)
     # Before that the bit has not moved: the twist builds from the top down.
@@ -98,8 +120,9 @@ def test_a_slow_start_up_breaks_the_string_loose_at_the_static_torque_and_twist(
 def _continuous_frequencies(w, n: int, f_max: float = 20.0) -> np.ndarray:
     """Natural frequencies [rad/s] of the continuous shaft (top-drive inertia, free bit), from the transfer
     matrices of its uniform sections: with theta(0) = 1 and T(0) = -I w^2, the torque at the bit must vanish."""
+
     def bit_torque(om):
-        theta, torque = 1.0, -w.top_drive_inertia * om ** 2
+        theta, torque = 1.0, -w.top_drive_inertia * om**2
         for s in w.sections:
             k = om * math.sqrt(s.rho / s.G)
             z = s.G * s.polar_moment * k
@@ -109,8 +132,11 @@ def _continuous_frequencies(w, n: int, f_max: float = 20.0) -> np.ndarray:
 
     grid = np.linspace(1e-3, f_max, 20000)
     vals = np.array([bit_torque(om) for om in grid])
-    roots = [brentq(bit_torque, a, b, xtol=1e-14) for a, b, fa, fb in zip(grid[:-1], grid[1:], vals[:-1], vals[1:])
-             if fa * fb < 0]
+    roots = [
+        brentq(bit_torque, a, b, xtol=1e-14)
+        for a, b, fa, fb in zip(grid[:-1], grid[1:], vals[:-1], vals[1:])
+        if fa * fb < 0
+    ]
     return np.array(roots[:n])
 
 
@@ -119,9 +145,9 @@ def _lumped_frequencies(chain, n: int) -> np.ndarray:
     size = chain.n_nodes
     stiffness = np.zeros((size, size))
     for i, sp in enumerate(chain.springs):
-        stiffness[i:i + 2, i:i + 2] += sp.k * np.array([[1.0, -1.0], [-1.0, 1.0]])
+        stiffness[i : i + 2, i : i + 2] += sp.k * np.array([[1.0, -1.0], [-1.0, 1.0]])
     w2 = eigh(stiffness, np.diag([nd.J for nd in chain.nodes]), eigvals_only=True)
-    return np.sqrt(np.abs(w2[1:n + 1]))  # skip the rigid rotation
+    return np.sqrt(np.abs(w2[1 : n + 1]))  # skip the rigid rotation
 
 
 def test_natural_frequencies_converge_at_second_order():
@@ -165,8 +191,12 @@ def test_energy_balance_of_a_start_up():
 
 
 def test_well_files_are_validated():
-    for key, value, message in (("md", -1.0, "well.md must be > 0"), ("element_length", 0.0, "must be > 0"),
-                                ("collar_length", 3000.0, "leaves nothing"), ("bogus", 1, "unknown key")):
+    for key, value, message in (
+        ("md", -1.0, "well.md must be > 0"),
+        ("element_length", 0.0, "must be > 0"),
+        ("collar_length", 3000.0, "leaves nothing"),
+        ("bogus", 1, "unknown key"),
+    ):
         data = {**WELLB, key: value}
         with pytest.raises(ParameterError, match=message):
             well_from_dict(data)
@@ -241,8 +271,10 @@ def test_an_absorber_added_at_rest_changes_nothing_until_the_string_moves_it():
 
     bare_well = wellb(element_length=250.0, static_speed=1.5)
     bare = bare_well.chain()
-    design = replace(bare_well, absorbers=(WellAbsorber(md=1200.0, J=8.0, k_nl=50.0, c=20.0),
-                                           WellAbsorber(md=2500.0, J=4.0, k_nl=10.0, c=5.0))).chain()
+    design = replace(
+        bare_well,
+        absorbers=(WellAbsorber(md=1200.0, J=8.0, k_nl=50.0, c=20.0), WellAbsorber(md=2500.0, J=4.0, k_nl=10.0, c=5.0)),
+    ).chain()
     x_bare = simulate(bare, None, 7.0).y[:, -1]
     x = with_absorbers_at_rest(bare, design, x_bare)
     rates = []
@@ -255,7 +287,7 @@ def test_an_absorber_added_at_rest_changes_nothing_until_the_string_moves_it():
         rates.append(out)
     n = bare.n_nodes
     np.testing.assert_array_equal(rates[1][: 2 * n - 1], rates[0][: 2 * n - 1])
-    np.testing.assert_array_equal(rates[1][2 * n + 3:], rates[0][2 * n - 1:])
+    np.testing.assert_array_equal(rates[1][2 * n + 3 :], rates[0][2 * n - 1 :])
     for j, a in enumerate(design.absorbers):
         ia = 2 * n - 1 + 2 * j
         assert x[ia] == 0.0 and rates[1][ia] == 0.0 and x[ia + 1] == x_bare[bare.omega_index(a.node)]

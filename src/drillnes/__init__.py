@@ -15,16 +15,32 @@ LAYERS = (
     ("support", ("progress", "paper")),
     ("physics", ("model", "physics")),
     ("solvers", ("solvers", "integrate")),
-    ("analyses", ("steady", "energy", "equilibria", "periodic", "continuation", "batch",
-                  "wavelet", "io")),
+    ("analyses", ("steady", "energy", "equilibria", "periodic", "continuation", "batch", "wavelet", "io")),
     ("studies", ("study", "design", "compare")),
     ("presentation", ("plots", "report", "cli")),
 )
 
-from .model import NES, DrillString, Model, ParameterError, preset  # noqa: E402
 from .integrate import IntegrationError, SolverSettings, Trajectory, simulate  # noqa: E402
+from .model import NES, DrillString, Model, ParameterError, preset  # noqa: E402
 from .physics import Absorber, Chain, Contact, Drive, Node, Spring, load_chain_toml  # noqa: E402
 
-__all__ = ["NES", "DrillString", "Model", "ParameterError", "preset", "IntegrationError", "SolverSettings",
-           "Trajectory", "simulate", "Absorber", "Chain", "Contact", "Drive", "Node", "Spring", "load_chain_toml",
-           "LAYERS", "__version__"]
+__all__ = [
+    "LAYERS",
+    "NES",
+    "Absorber",
+    "Chain",
+    "Contact",
+    "DrillString",
+    "Drive",
+    "IntegrationError",
+    "Model",
+    "Node",
+    "ParameterError",
+    "SolverSettings",
+    "Spring",
+    "Trajectory",
+    "__version__",
+    "load_chain_toml",
+    "preset",
+    "simulate",
+]

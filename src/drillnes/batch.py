@@ -33,8 +33,16 @@ from pathlib import Path
 import numpy as np
 
 from . import progress as _progress
-from .integrate import (IntegrationError, SolverSettings, System, as_chain, drive_parameter_value, simulate,
-                        state_of, state_units)
+from .integrate import (
+    IntegrationError,
+    SolverSettings,
+    System,
+    as_chain,
+    drive_parameter_value,
+    simulate,
+    state_of,
+    state_units,
+)
 from .model import Model, ParameterError, SetupError
 from .steady import RecurrenceStop, classify, classify_settled
 
@@ -43,16 +51,33 @@ from .steady import RecurrenceStop, classify, classify_settled
 KIND_CODES = {"equilibrium": 0, "periodic": 1, "unsettled": 2, "failed": 3, "complex": 4}
 KIND_NAMES = {v: k for k, v in KIND_CODES.items()}
 
+#: CF attributes of the per-run fields of basin grids and sweeps (so that their HTML repr and plots read well).
+FIELD_ATTRS: dict[str, dict[str, object]] = {
+    "kind": {
+        "long_name": "steady-state kind",
+        "units": "1",
+        "flag_values": np.array(sorted(KIND_NAMES), dtype=np.int8),
+        "flag_meanings": " ".join(KIND_NAMES[c] for c in sorted(KIND_NAMES)),
+        "codes": json.dumps(KIND_CODES),
+    },
+    "attractor": {"long_name": "attractor id (see the attribute 'attractors'; -1: none)", "units": "1"},
+    "period": {"long_name": "period of the periodic steady state", "units": "s"},
+    "wl_max": {"long_name": "largest bit speed over the steady state", "units": "rad/s"},
+    "wl_min": {"long_name": "smallest bit speed over the steady state", "units": "rad/s"},
+    "stick_fraction": {"long_name": "share of the steady state with the bit stuck", "units": "1"},
+    "t_final": {"long_name": "end of the run (earlier than t_end where early stopping settled it)", "units": "s"},
+}
+
 
 @dataclass(frozen=True)
 class BatchSettings:
-    t_end: float = 300.0          # s, length of each trajectory
-    tail: float = 75.0            # s, window at the end used to classify the steady state
-    sample_dt: float = 0.1        # s, sampling of the tail window (equilibrium test)
-    chunk_size: int = 250         # trajectories per task
+    t_end: float = 300.0  # s, length of each trajectory
+    tail: float = 75.0  # s, window at the end used to classify the steady state
+    sample_dt: float = 0.1  # s, sampling of the tail window (equilibrium test)
+    chunk_size: int = 250  # trajectories per task
     solver: SolverSettings = field(default_factory=lambda: SolverSettings(rtol=1e-8, atol=1e-10))
-    early_stop: bool = True       # end a run once its attractor is known (steady.RecurrenceStop)
-    early_window: float = 15.0    # s, the trailing window the early-stopping rule judges (at most the tail)
+    early_stop: bool = True  # end a run once its attractor is known (steady.RecurrenceStop)
+    early_window: float = 15.0  # s, the trailing window the early-stopping rule judges (at most the tail)
 
     def __post_init__(self):
         if not (self.t_end > 0 and 0 < self.tail <= self.t_end):
@@ -74,38 +99,55 @@ def early_stop_rule(model: System, u_c: float, settings: BatchSettings) -> Recur
     off): an equilibrium must have settled by the start of the full run's tail."""
     if not settings.early_stop:
         return None
-    return RecurrenceStop(model, u_c, window=min(settings.early_window, settings.tail),
-                          settle_by=settings.t_end - settings.tail)
+    return RecurrenceStop(
+        model, u_c, window=min(settings.early_window, settings.tail), settle_by=settings.t_end - settings.tail
+    )
 
 
-def summarize_trajectory(model: Model, u_c: float, x0, settings: BatchSettings,
-                         rule: RecurrenceStop | None = None) -> dict:
+def summarize_trajectory(
+    model: Model, u_c: float, x0, settings: BatchSettings, rule: RecurrenceStop | None = None
+) -> dict:
     """Fixed-size summary of one trajectory's steady state. With ``settings.early_stop`` the run ends as soon
     as ``rule`` (default: :func:`early_stop_rule`) knows its attractor, and is classified over the span that
     settled it; otherwise over the tail of the full run."""
     n = model.n_states
     if settings.early_stop:
         rule = rule if rule is not None else early_stop_rule(model, u_c, settings)
-        t_a = 0.0   # the rule judges trailing windows anywhere in the run
+        t_a = 0.0  # the rule judges trailing windows anywhere in the run
     else:
         t_a = settings.t_end - settings.tail
     t_eval = np.arange(0, int(round((settings.t_end - t_a) / settings.sample_dt)) + 1) * settings.sample_dt + t_a
     t_eval = t_eval[t_eval <= settings.t_end]
     try:
-        tr = simulate(model, u_c, settings.t_end, x0, t_eval=t_eval, settings=settings.solver, quadratures=False,
-                      early_stop=rule)
+        tr = simulate(
+            model, u_c, settings.t_end, x0, t_eval=t_eval, settings=settings.solver, quadratures=False, early_stop=rule
+        )
     except IntegrationError:
         nan = np.full(n, np.nan)
-        return {"kind": KIND_CODES["failed"], "period": np.nan, "wl_min": np.nan, "wl_max": np.nan,
-                "stick_fraction": np.nan, "multiplicity": 0, "t_final": np.nan, "final_state": nan,
-                "section_state": nan}
+        return {
+            "kind": KIND_CODES["failed"],
+            "period": np.nan,
+            "wl_min": np.nan,
+            "wl_max": np.nan,
+            "stick_fraction": np.nan,
+            "multiplicity": 0,
+            "t_final": np.nan,
+            "final_state": nan,
+            "section_state": nan,
+        }
     s = classify_settled(tr) if tr.stopped_early else classify(tr, tail=settings.tail)
     sec = tr.monitors.section_x
-    return {"kind": KIND_CODES[s.kind], "period": np.nan if s.period is None else s.period,
-            "wl_min": s.wl_min, "wl_max": s.wl_max, "stick_fraction": s.stick_fraction,
-            "multiplicity": 0 if s.multiplicity is None else s.multiplicity, "t_final": tr.t_final,
-            "final_state": tr.final_state,
-            "section_state": sec[-1] if sec.shape[0] else np.full(n, np.nan)}
+    return {
+        "kind": KIND_CODES[s.kind],
+        "period": np.nan if s.period is None else s.period,
+        "wl_min": s.wl_min,
+        "wl_max": s.wl_max,
+        "stick_fraction": s.stick_fraction,
+        "multiplicity": 0 if s.multiplicity is None else s.multiplicity,
+        "t_final": tr.t_final,
+        "final_state": tr.final_state,
+        "section_state": sec[-1] if sec.shape[0] else np.full(n, np.nan),
+    }
 
 
 #: t_final: where the run ended, t_end or earlier where early stopping settled it [s].
@@ -160,9 +202,9 @@ class CheckpointWarning(UserWarning):
 
 def _load_chunk(path: Path, rows: int, n_states: int) -> dict:
     """A checkpoint chunk, checked to hold every field for ``rows`` trajectories (else an exception)."""
-    with open(path, "rb") as fh:  # our own handle: np.load leaks its own when the file is not a zip archive
-        with np.load(fh, allow_pickle=False) as z:
-            data = {k: z[k] for k in z.files}
+    # Our own handle: np.load leaks its own when the file is not a zip archive.
+    with open(path, "rb") as fh, np.load(fh, allow_pickle=False) as z:
+        data = {k: z[k] for k in z.files}
     for k in SCALAR_FIELDS + VECTOR_FIELDS:
         if k not in data:
             raise ValueError(f"field {k!r} missing")
@@ -190,17 +232,23 @@ def _open_checkpoint(directory: Path, job: str, bounds, n_states: int) -> dict[i
         try:
             previous = json.loads(manifest.read_text()).get("job")
         except (OSError, ValueError, AttributeError) as exc:
-            warnings.warn(f"checkpoint manifest {str(manifest)!r} is unreadable ({exc}); computing every chunk "
-                          "again", CheckpointWarning, stacklevel=3)
+            warnings.warn(
+                f"checkpoint manifest {str(manifest)!r} is unreadable ({exc}); computing every chunk again",
+                CheckpointWarning,
+                stacklevel=3,
+            )
             trusted = False
         else:
             if previous != job:
-                raise ParameterError(f"checkpoint directory {str(directory)!r} belongs to a different job; "
-                                     "remove it or choose another")
+                raise ParameterError(
+                    f"checkpoint directory {str(directory)!r} belongs to a different job; remove it or choose another"
+                )
     from .io import atomic_write_text
 
-    atomic_write_text(manifest, json.dumps({"job": job, "chunks": len(bounds),
-                                            "chunk_size": bounds[0][1] - bounds[0][0] if bounds else 0}))
+    atomic_write_text(
+        manifest,
+        json.dumps({"job": job, "chunks": len(bounds), "chunk_size": bounds[0][1] - bounds[0][0] if bounds else 0}),
+    )
     if not trusted:
         return results
     for i, (a, b) in enumerate(bounds):
@@ -210,15 +258,20 @@ def _open_checkpoint(directory: Path, job: str, bounds, n_states: int) -> dict[i
         try:
             results[i] = _load_chunk(f, b - a, n_states)
         except Exception as exc:  # any unreadable chunk (truncated, not a zip, wrong contents) is redone
-            warnings.warn(f"checkpoint chunk {str(f)!r} is unreadable ({type(exc).__name__}: {exc}); computing it "
-                          "again", CheckpointWarning, stacklevel=3)
+            warnings.warn(
+                f"checkpoint chunk {str(f)!r} is unreadable ({type(exc).__name__}: {exc}); computing it again",
+                CheckpointWarning,
+                stacklevel=3,
+            )
     return results
 
 
 # Dask scheduler addresses: [scheme://]host[:port], as distributed accepts them.
 _SCHEMES = ("tcp", "tls", "ws", "wss", "ucx")
-_ADDRESS = re.compile(r"^(?:(?P<scheme>[A-Za-z]+)://)?(?P<host>\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.-]+)"
-                      r"(?::(?P<port>[0-9]{1,5}))?/?$")
+_ADDRESS = re.compile(
+    r"^(?:(?P<scheme>[A-Za-z]+)://)?(?P<host>\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.-]+)"
+    r"(?::(?P<port>[0-9]{1,5}))?/?$"
+)
 #: Seconds allowed to reach a Dask scheduler before giving up.
 CONNECT_TIMEOUT = 5.0
 
@@ -347,9 +400,12 @@ def local_pool(max_workers: int):
 
     context = multiprocessing.get_context()
     # PR_SET_PDEATHSIG fires when the *thread* that forked the worker ends: only trust it from the main thread.
-    pool = ProcessPoolExecutor(max_workers=max_workers, mp_context=context, initializer=_worker_init,
-                               initargs=(os.getpid(), threading.current_thread() is threading.main_thread(),
-                                         context.get_start_method()))
+    pool = ProcessPoolExecutor(
+        max_workers=max_workers,
+        mp_context=context,
+        initializer=_worker_init,
+        initargs=(os.getpid(), threading.current_thread() is threading.main_thread(), context.get_start_method()),
+    )
     try:
         yield pool
     except BaseException:
@@ -393,9 +449,17 @@ def parallel_map(fn, items, *args, workers: int | None = None, scheduler: str | 
     return results
 
 
-def run_batch(model: Model, u_values, x0s, settings: BatchSettings = BatchSettings(), *, workers: int | None = None,
-              scheduler: str | None = None, checkpoint_dir: str | os.PathLike | None = None,
-              description: str = "trajectories") -> dict:
+def run_batch(
+    model: Model,
+    u_values,
+    x0s,
+    settings: BatchSettings = BatchSettings(),
+    *,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    checkpoint_dir: str | os.PathLike | None = None,
+    description: str = "trajectories",
+) -> dict:
     """Summaries for trajectories (u_values[i], x0s[i]), in input order.
 
     Progress (trajectories done) goes to the reporter installed by :func:`drillnes.progress.reporting`. With ``checkpoint_dir`` a rerun loads the finished
@@ -411,13 +475,17 @@ def run_batch(model: Model, u_values, x0s, settings: BatchSettings = BatchSettin
         directory = Path(checkpoint_dir)
         results = _open_checkpoint(directory, _job_hash(model, u_values, x0s, settings), bounds, model.n_states)
         if results:
-            _progress.message(f"{description}: {len(results)} of {len(bounds)} chunks loaded from "
-                              f"{str(directory)!r}, computing {len(bounds) - len(results)}")
+            _progress.message(
+                f"{description}: {len(results)} of {len(bounds)} chunks loaded from "
+                f"{str(directory)!r}, computing {len(bounds) - len(results)}"
+            )
     todo = [i for i in range(len(bounds)) if i not in results]
     md = model.to_dict() if isinstance(model, Model) else model
 
-    with _progress.task(description, total=int(u_values.size),
-                        completed=sum(bounds[i][1] - bounds[i][0] for i in results)) as task:
+    with _progress.task(
+        description, total=int(u_values.size), completed=sum(bounds[i][1] - bounds[i][0] for i in results)
+    ) as task:
+
         def done(i, data):
             results[i] = data
             if directory is not None:
@@ -430,8 +498,10 @@ def run_batch(model: Model, u_values, x0s, settings: BatchSettings = BatchSettin
             with dask_client(address) as client:
                 from distributed import as_completed
 
-                futures = {client.submit(run_chunk, md, u_values[a:b], x0s[a:b], settings, pure=False): i
-                           for i, (a, b) in ((i, bounds[i]) for i in todo)}
+                futures = {
+                    client.submit(run_chunk, md, u_values[a:b], x0s[a:b], settings, pure=False): i
+                    for i, (a, b) in ((i, bounds[i]) for i in todo)
+                }
                 for fut in as_completed(futures):
                     done(futures[fut], fut.result())
         elif (workers or os.cpu_count() or 1) <= 1 or len(todo) == 1:
@@ -442,8 +512,12 @@ def run_batch(model: Model, u_values, x0s, settings: BatchSettings = BatchSettin
             from concurrent.futures import as_completed as done_futures
 
             with local_pool(min(len(todo), workers or os.cpu_count() or 1)) as pool:
-                futures = {pool.submit(run_chunk, md, u_values[bounds[i][0]:bounds[i][1]],
-                                       x0s[bounds[i][0]:bounds[i][1]], settings): i for i in todo}
+                futures = {
+                    pool.submit(
+                        run_chunk, md, u_values[bounds[i][0] : bounds[i][1]], x0s[bounds[i][0] : bounds[i][1]], settings
+                    ): i
+                    for i in todo
+                }
                 for fut in done_futures(futures):
                     done(futures[fut], fut.result())
     out = {k: np.concatenate([results[i][k] for i in range(len(bounds))]) for k in SCALAR_FIELDS + VECTOR_FIELDS}
@@ -461,8 +535,8 @@ def identify_attractors(model: Model, summary: dict, rel_tol: float = 1e-3) -> t
     bit = as_chain(model).bit_speed_index
     ids = np.full(summary["kind"].size, -1, dtype=np.int32)
     attractors: list[dict] = []
-    equilibria: dict[float, object] = {}   # one per drive value: it took 0.2 ms a trajectory
-    sections: list[np.ndarray] = []        # each attractor's section state, as an array
+    equilibria: dict[float, object] = {}  # one per drive value: it took 0.2 ms a trajectory
+    sections: list[np.ndarray] = []  # each attractor's section state, as an array
     for i in range(ids.size):
         kind = KIND_NAMES[int(summary["kind"][i])]
         u = float(summary["u_c"][i])
@@ -478,10 +552,16 @@ def identify_attractors(model: Model, summary: dict, rel_tol: float = 1e-3) -> t
             desc = {"kind": "equilibrium", "label": label, "u_c": u, "omega_l": float(x[bit])}
         elif kind == "periodic":
             key = None
-            desc = {"kind": "periodic", "u_c": u, "period": float(summary["period"][i]),
-                    "wl_max": float(summary["wl_max"][i]), "wl_min": float(summary["wl_min"][i]),
-                    "multiplicity": int(summary["multiplicity"][i]),
-                    "section_state": summary["section_state"][i].tolist(), "label": ""}
+            desc = {
+                "kind": "periodic",
+                "u_c": u,
+                "period": float(summary["period"][i]),
+                "wl_max": float(summary["wl_max"][i]),
+                "wl_min": float(summary["wl_min"][i]),
+                "multiplicity": int(summary["multiplicity"][i]),
+                "section_state": summary["section_state"][i].tolist(),
+                "label": "",
+            }
         else:
             continue
         match = -1
@@ -490,13 +570,19 @@ def identify_attractors(model: Model, summary: dict, rel_tol: float = 1e-3) -> t
             if kind == "equilibrium" and a.get("key") == key:
                 match = j
                 break
-            if kind == "periodic" and a["kind"] == "periodic" and a["u_c"] == u and \
-                    a["multiplicity"] == desc["multiplicity"] and \
-                    abs(a["period"] - desc["period"]) <= rel_tol * desc["period"] and \
-                    abs(a["wl_max"] - desc["wl_max"]) <= rel_tol * max(1.0, desc["wl_max"]) and \
-                    abs(a["wl_min"] - desc["wl_min"]) <= rel_tol * max(1.0, desc["wl_max"]) and \
-                    (desc["multiplicity"] != 1 or float(np.max(np.abs(sections[j] - sec)))
-                     <= rel_tol * max(1.0, desc["wl_max"])):
+            if (
+                kind == "periodic"
+                and a["kind"] == "periodic"
+                and a["u_c"] == u
+                and a["multiplicity"] == desc["multiplicity"]
+                and abs(a["period"] - desc["period"]) <= rel_tol * desc["period"]
+                and abs(a["wl_max"] - desc["wl_max"]) <= rel_tol * max(1.0, desc["wl_max"])
+                and abs(a["wl_min"] - desc["wl_min"]) <= rel_tol * max(1.0, desc["wl_max"])
+                and (
+                    desc["multiplicity"] != 1
+                    or float(np.max(np.abs(sections[j] - sec))) <= rel_tol * max(1.0, desc["wl_max"])
+                )
+            ):
                 # A period-1 cycle crosses the section once per period: its Poincare point must agree too.
                 match = j
                 break
@@ -504,8 +590,7 @@ def identify_attractors(model: Model, summary: dict, rel_tol: float = 1e-3) -> t
             sections.append(np.asarray(sec, dtype=float))
             desc["key"] = key
             if kind == "periodic":
-                desc["label"] = (f"{'stick-slip' if desc['wl_min'] <= 0 else 'slip'} cycle, "
-                                 f"T = {desc['period']:.4g} s")
+                desc["label"] = f"{'stick-slip' if desc['wl_min'] <= 0 else 'slip'} cycle, T = {desc['period']:.4g} s"
             attractors.append(desc)
             match = len(attractors) - 1
         ids[i] = match
@@ -531,9 +616,18 @@ def _execution_attrs(settings: BatchSettings) -> dict:
     return {**{f"batch_{k}": v for k, v in settings.attrs().items()}, "drillnes_version": __version__}
 
 
-def basin_grid(model: System, u_c: float | None, shape: tuple[int, int] = (50, 50), wl_range=(0.0, 10.0),
-               alpha_range=(-6.0, 2.0), settings: BatchSettings = BatchSettings(), *,
-               axes: tuple[str, str] | None = None, x0=None, **execution):
+def basin_grid(
+    model: System,
+    u_c: float | None,
+    shape: tuple[int, int] = (50, 50),
+    wl_range=(0.0, 10.0),
+    alpha_range=(-6.0, 2.0),
+    settings: BatchSettings = BatchSettings(),
+    *,
+    axes: tuple[str, str] | None = None,
+    x0=None,
+    **execution,
+):
     """Basins of attraction on a plane of two initial states, all others as in ``x0`` (zero by default).
 
     ``axes`` names the two states (default: the paper's (omega_l, alpha) plane of Sec. 5.2; for a chain, the
@@ -576,18 +670,25 @@ def basin_grid(model: System, u_c: float | None, shape: tuple[int, int] = (50, 5
     fractions = fractions_by_kind(summary["kind"])
     dims = axes
     ds = xr.Dataset(
-        {"kind": (dims, kinds, {"codes": json.dumps(KIND_CODES)}),
-         "attractor": (dims, ids.reshape(nw, na)),
-         "period": (dims, summary["period"].reshape(nw, na), {"units": "s"}),
-         "wl_max": (dims, summary["wl_max"].reshape(nw, na), {"units": "rad/s"}),
-         "t_final": (dims, summary["t_final"].reshape(nw, na),
-                     {"units": "s", "long_name": "end of the run (earlier than t_end where early stopping settled it)"})},
-        coords={axes[0]: (axes[0], first, {"units": state_units(axes[0]), "long_name": f"initial {axes[0]}"}),
-                axes[1]: (axes[1], second, {"units": state_units(axes[1]), "long_name": f"initial {axes[1]}"})},
-        attrs={**{f"model_{k}": v for k, v in model.attrs().items()}, **_execution_attrs(settings),
-               "u_c": u, "fractions": json.dumps(fractions), "attractors": json.dumps(attractors),
-               "axes": ",".join(axes),
-               "initial_state": "(" + ", ".join(n if n in axes else f"{v:g}" for n, v in zip(names, base)) + ")"})
+        {
+            "kind": (dims, kinds, FIELD_ATTRS["kind"]),
+            "attractor": (dims, ids.reshape(nw, na), FIELD_ATTRS["attractor"]),
+            **{f: (dims, summary[f].reshape(nw, na), FIELD_ATTRS[f]) for f in ("period", "wl_max", "t_final")},
+        },
+        coords={
+            axes[0]: (axes[0], first, {"units": state_units(axes[0]), "long_name": f"initial {axes[0]}"}),
+            axes[1]: (axes[1], second, {"units": state_units(axes[1]), "long_name": f"initial {axes[1]}"}),
+        },
+        attrs={
+            **{f"model_{k}": v for k, v in model.attrs().items()},
+            **_execution_attrs(settings),
+            "u_c": u,
+            "fractions": json.dumps(fractions),
+            "attractors": json.dumps(attractors),
+            "axes": ",".join(axes),
+            "initial_state": "(" + ", ".join(n if n in axes else f"{v:g}" for n, v in zip(names, base)) + ")",
+        },
+    )
     return ds
 
 
@@ -611,15 +712,27 @@ def default_box(model: System) -> dict:
     omega_l, alpha_a, omega_a). A drive's own states (a PI integrator) start at 0."""
     names = model.state_names
     if isinstance(model, Model):
-        default = {"alpha": (-6.0, 2.0), "omega_u": (0.0, 10.0), "omega_l": (0.0, 10.0), "alpha_a": (-2.0, 2.0),
-                   "omega_a": (0.0, 10.0)}
+        default = {
+            "alpha": (-6.0, 2.0),
+            "omega_u": (0.0, 10.0),
+            "omega_l": (0.0, 10.0),
+            "alpha_a": (-2.0, 2.0),
+            "omega_a": (0.0, 10.0),
+        }
         return {k: default[k] for k in names}
     prefix = {"alpha": (-6.0, 2.0), "omega": (0.0, 10.0), "alpha_a": (-2.0, 2.0), "omega_a": (0.0, 10.0)}
     return {k: prefix.get(k.split("[")[0], (0.0, 0.0)) for k in names}
 
 
-def basin_stability(model: System, u_c: float | None, n: int = 1000, box: dict | None = None, seed: int = 0,
-                    settings: BatchSettings = BatchSettings(), **execution) -> dict:
+def basin_stability(
+    model: System,
+    u_c: float | None,
+    n: int = 1000,
+    box: dict | None = None,
+    seed: int = 0,
+    settings: BatchSettings = BatchSettings(),
+    **execution,
+) -> dict:
     """Share of random initial conditions (uniform in ``box``: state name -> (low, high), default
     :func:`default_box`) that reach the equilibrium, with a 95 % Wilson interval. ``u_c``: the drive parameter
     (a chain's own when None)."""
@@ -637,8 +750,7 @@ def basin_stability(model: System, u_c: float | None, n: int = 1000, box: dict |
     return {"u_c": u, "n": n, "seed": seed, "box": box, "basin_stability": k / n, "ci95": [lo, hi]}
 
 
-def sweep(model: Model, u_values, settings: BatchSettings = BatchSettings(), extra_initial_states=(),
-          **execution):
+def sweep(model: Model, u_values, settings: BatchSettings = BatchSettings(), extra_initial_states=(), **execution):
     """Brute-force bifurcation diagram over u_c: a sweep up and a sweep down, each run starting from the
     previous run's final state, plus fresh runs from rest (and from ``extra_initial_states``) at every u_c.
     Returns an ``xarray.Dataset`` over ``u_c`` and ``run`` (up, down, rest, extra_1, ...).
@@ -676,10 +788,19 @@ def sweep(model: Model, u_values, settings: BatchSettings = BatchSettings(), ext
         for j, name in enumerate(names[:2]):
             arr[:, j] = [r[f] for r in runs[name]]
         arr[:, 2:] = free[f].reshape(u_values.size, len(fresh))
-        data[f] = (("u_c", "run"), arr.astype(np.int8) if f == "kind" else arr)
-    return xr.Dataset(data, coords={"u_c": ("u_c", u_values, {"units": "V"}), "run": ("run", names)},
-                      attrs={**{f"model_{k}": v for k, v in model.attrs().items()}, **_execution_attrs(settings),
-                             "kind_codes": json.dumps(KIND_CODES)})
+        data[f] = (("u_c", "run"), arr.astype(np.int8) if f == "kind" else arr, FIELD_ATTRS[f])
+    return xr.Dataset(
+        data,
+        coords={
+            "u_c": ("u_c", u_values, {"units": "V", "long_name": "input voltage"}),
+            "run": ("run", names, {"long_name": "start of the run (up, down: the previous run's end)"}),
+        },
+        attrs={
+            **{f"model_{k}": v for k, v in model.attrs().items()},
+            **_execution_attrs(settings),
+            "kind_codes": json.dumps(KIND_CODES),
+        },
+    )
 
 
 def periodic_range(ds) -> tuple[float, float] | None:

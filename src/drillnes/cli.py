@@ -12,22 +12,33 @@ import threading
 import warnings
 from concurrent.futures.process import BrokenProcessPool
 from contextvars import ContextVar
-from pathlib import Path
 from enum import Enum
-from typing import Annotated, Optional
+from pathlib import Path
+from typing import Annotated
 
 import numpy as np
 import typer
 
 from . import __version__, progress
-from .integrate import (IntegrationError, SolverSettings, as_chain, check_memory, simulate as _simulate,
-                        trajectory_memory)
-from .model import (NES_PRESETS, U_RANGE, Model, ParameterError, SetupError, ShootingError, TruncatedBranchError,
-                    check_voltage, nes_from_spec, preset)
+from .integrate import IntegrationError, SolverSettings, as_chain, check_memory, trajectory_memory
+from .integrate import simulate as _simulate
+from .model import (
+    NES_PRESETS,
+    U_RANGE,
+    Model,
+    ParameterError,
+    SetupError,
+    ShootingError,
+    TruncatedBranchError,
+    check_voltage,
+    nes_from_spec,
+    preset,
+)
 from .physics import Chain
 from .physics.parts import ABSORBER_KINDS
 
 NES_PRESETS_SET3 = NES_PRESETS["set3"]
+
 
 class _OneLineErrors(typer.core.TyperGroup):
     """The command group, whose usage errors (an unknown option, a value that is not a number or not one of an
@@ -41,7 +52,7 @@ class _OneLineErrors(typer.core.TyperGroup):
         try:
             rv = super().main(args, prog_name, complete_var, False, **extra)
         except usage_error as exc:
-            if type(exc).__name__ == "NoArgsIsHelpError":   # no arguments: the help, as click shows it
+            if type(exc).__name__ == "NoArgsIsHelpError":  # no arguments: the help, as click shows it
                 exc.show()
                 sys.exit(exc.exit_code)
             print(f"drillnes: error: {exc.format_message()}", file=sys.stderr)
@@ -52,9 +63,14 @@ class _OneLineErrors(typer.core.TyperGroup):
         sys.exit(rv if isinstance(rv, int) else 0)
 
 
-app = typer.Typer(add_completion=False, pretty_exceptions_enable=False, no_args_is_help=True, rich_markup_mode=None,
-                  cls=_OneLineErrors,
-                  help="Non-smooth drill-string dynamics and NES stabilisation (Viguie et al. 2009).")
+app = typer.Typer(
+    add_completion=False,
+    pretty_exceptions_enable=False,
+    no_args_is_help=True,
+    rich_markup_mode=None,
+    cls=_OneLineErrors,
+    help="Non-smooth drill-string dynamics and NES stabilisation (Viguie et al. 2009).",
+)
 
 
 class Method(str, Enum):
@@ -88,7 +104,7 @@ def _raise_terminated(signum, frame):
 
 
 #: What a command says on an interruption about continuing (set by the command, see :func:`_on_interrupt`).
-_interrupt_hint: ContextVar[Optional[str]] = ContextVar("drillnes_interrupt_hint", default=None)
+_interrupt_hint: ContextVar[str | None] = ContextVar("drillnes_interrupt_hint", default=None)
 
 
 def _on_interrupt(hint: str) -> None:
@@ -164,11 +180,23 @@ def _errors(fn):
 
 #: Commands that take any torsional chain from a model file; the others (the paper's figures and tables, the
 #: sweep and the friction plot of the two discs) need the paper's rig.
-CHAIN_COMMANDS = ("simulate", "compare", "periodic", "equilibria", "bifurcation", "basins", "criteria", "study",
-                  "wavelet", "optimize", "robustness", "tmd")
+CHAIN_COMMANDS = (
+    "simulate",
+    "compare",
+    "periodic",
+    "equilibria",
+    "bifurcation",
+    "basins",
+    "criteria",
+    "study",
+    "wavelet",
+    "optimize",
+    "robustness",
+    "tmd",
+)
 
 
-def _model(nes: Optional[str], model_file: Optional[Path], chains: bool = False, default_nes: Optional[str] = None):
+def _model(nes: str | None, model_file: Path | None, chains: bool = False, default_nes: str | None = None):
     """The model of --nes / --model: a Model (the paper's rig, also when a chain file describes it), or, for
     commands that take one (``chains``), a general Chain. Without --model the rig carries --nes, else
     ``default_nes``; a rig file keeps its own NES unless --nes names one."""
@@ -178,8 +206,10 @@ def _model(nes: Optional[str], model_file: Optional[Path], chains: bool = False,
         m = load_model(model_file)
         if isinstance(m, Chain):
             if not chains:
-                raise CliError(f"{model_file} is a general chain; so far only {', '.join(CHAIN_COMMANDS)} take "
-                               "one (the other commands need the paper's rig: [drillstring] / [nes])")
+                raise CliError(
+                    f"{model_file} is a general chain; so far only {', '.join(CHAIN_COMMANDS)} take "
+                    "one (the other commands need the paper's rig: [drillstring] / [nes])"
+                )
             if nes is not None:
                 raise CliError("--nes applies to the paper's rig; put absorbers into the chain file ([[absorber]])")
             return m
@@ -187,7 +217,7 @@ def _model(nes: Optional[str], model_file: Optional[Path], chains: bool = False,
     return preset("tue", nes if nes is not None else default_nes)
 
 
-def _drive_value(m, u: Optional[float], default: float = 2.0) -> Optional[float]:
+def _drive_value(m, u: float | None, default: float = 2.0) -> float | None:
     """The drive parameter a run is made at: --u (a voltage) for the paper's rig and voltage-driven chains;
     a chain's own value from its file when --u is not given."""
     if isinstance(m, Model):
@@ -195,12 +225,14 @@ def _drive_value(m, u: Optional[float], default: float = 2.0) -> Optional[float]
     if u is None:
         return None
     if m.drive.kind != "voltage":
-        raise CliError(f"--u sets a voltage drive; this chain's drive is {m.drive.kind}: set drive."
-                       f"{m.drive.parameter} in its model file")
+        raise CliError(
+            f"--u sets a voltage drive; this chain's drive is {m.drive.kind}: set drive."
+            f"{m.drive.parameter} in its model file"
+        )
     return _voltage(u)
 
 
-def _floats(text: Optional[str], what: str) -> Optional[list[float]]:
+def _floats(text: str | None, what: str) -> list[float] | None:
     if text is None:
         return None
     try:
@@ -218,7 +250,7 @@ DATASET = {".nc": "netCDF", ".zarr": "zarr"}
 JSON = {".json": "JSON"}
 
 
-def _output_path(path: Optional[Path], what: str, formats: Optional[dict] = None) -> Optional[Path]:
+def _output_path(path: Path | None, what: str, formats: dict | None = None) -> Path | None:
     """Check an output path can be written, and in a format its extension names, before any work is done.
     ``formats`` (extension -> name) defaults to figures for ``--plot`` options and netCDF otherwise."""
     if path is None:
@@ -248,7 +280,7 @@ def _voltage(u: float, what: str = "--u") -> float:
     return check_voltage(u, what)
 
 
-def _execution(workers: Optional[int], scheduler: Optional[str]) -> dict:
+def _execution(workers: int | None, scheduler: str | None) -> dict:
     """Check --workers and the Dask scheduler (--scheduler or DRILLNES_SCHEDULER: well formed, the distributed
     package installed, the scheduler reachable) before any work; the execution keywords of the library."""
     from .batch import check_scheduler, require_distributed, scheduler_address
@@ -271,18 +303,18 @@ def _check_simulation_memory(model, t_end: float, dt: float, runs: int = 1, extr
     samples = math.floor(t_end / dt) + 1
     chain = as_chain(model)
     nc, na = len(chain.contact_nodes), len(chain.absorbers)
-    need = runs * (trajectory_memory(model.n_states, t_end, samples, True, 3 + nc + na, nc)
-                   + samples * extra_per_sample)
+    need = runs * (
+        trajectory_memory(model.n_states, t_end, samples, True, 3 + nc + na, nc) + samples * extra_per_sample
+    )
     _check_memory(need, t_end, "shorten --t-end or raise --dt")
 
 
-def _check_batch_memory(model: Model, settings, workers: Optional[int], n_trajectories: int):
+def _check_batch_memory(model: Model, settings, workers: int | None, n_trajectories: int):
     """Batches keep only the tail window of each trajectory, but events still grow with t_end."""
     samples = settings.tail / settings.sample_dt + 1
     parallel = max(1, min(n_trajectories, workers or os.cpu_count() or 1))
     per_run = trajectory_memory(model.n_states, settings.t_end, samples, quadratures=False)
-    _check_memory(parallel * per_run + n_trajectories * 8 * (6 + 2 * model.n_states), settings.t_end,
-                  "shorten --t-end")
+    _check_memory(parallel * per_run + n_trajectories * 8 * (6 + 2 * model.n_states), settings.t_end, "shorten --t-end")
 
 
 def _jsonable(v):
@@ -310,17 +342,27 @@ NES_HELP = "NES: none, init, set1, set2, set3, or K,J,C (k_nl [N m/rad^3], J_add
 U_HELP = f"in [{U_RANGE[0]:g}, {U_RANGE[1]:g}] V, the range of every command (see drillnes.model.U_RANGE)"
 # Options shared by several commands.
 VoltageOption = Annotated[float, typer.Option("--u", help=f"input voltage u_c [V], {U_HELP}")]
-DriveOption = Annotated[Optional[float], typer.Option(
-    "--u", help=f"input voltage u_c [V], {U_HELP}; default 2 V for the paper's rig, a chain file's own drive")]
-NesOption = Annotated[Optional[str], typer.Option("--nes", help=NES_HELP)]
-ModelOption = Annotated[Optional[Path], typer.Option("--model", help="model TOML file (the paper's rig, a chain "
-                                                                    "or a [well]), or a preset well: wellB, "
-                                                                    "well_template")]
+DriveOption = Annotated[
+    float | None,
+    typer.Option(
+        "--u", help=f"input voltage u_c [V], {U_HELP}; default 2 V for the paper's rig, a chain file's own drive"
+    ),
+]
+NesOption = Annotated[str | None, typer.Option("--nes", help=NES_HELP)]
+ModelOption = Annotated[
+    Path | None,
+    typer.Option(
+        "--model", help="model TOML file (the paper's rig, a chain or a [well]), or a preset well: wellB, well_template"
+    ),
+]
 JsonOption = Annotated[bool, typer.Option("--json", help="print one JSON object")]
 WellTEndOption = Annotated[float, typer.Option("--t-end", help="a well: length of each run from rest [s]")]
-ElementLengthOption = Annotated[Optional[float], typer.Option("--element-length", help="a well: lump it on elements "
-                                                                                      "of at most this length [m] "
-                                                                                      "instead of its file's")]
+ElementLengthOption = Annotated[
+    float | None,
+    typer.Option(
+        "--element-length", help="a well: lump it on elements of at most this length [m] instead of its file's"
+    ),
+]
 
 
 @app.command()
@@ -329,18 +371,22 @@ def simulate(
     u: DriveOption = None,
     nes: NesOption = None,
     model: ModelOption = None,
-    x0: Optional[str] = typer.Option(None, "--x0", help="initial state, comma-separated (default: rest)"),
+    x0: str | None = typer.Option(None, "--x0", help="initial state, comma-separated (default: rest)"),
     t_end: float = typer.Option(400.0, "--t-end", help="end time [s]"),
     method: Method = typer.Option(Method.event, "--method", help="event (exact stick/slip) or switch (Leine)"),
     rtol: float = typer.Option(1e-9, "--rtol"),
     atol: float = typer.Option(1e-11, "--atol"),
     eta: float = typer.Option(1e-5, "--eta", help="switch model band half-width [rad/s]"),
     dt: float = typer.Option(0.01, "--dt", help="sampling interval of the saved trajectory [s]"),
-    out: Optional[Path] = typer.Option(None, "--out", help="write the run as netCDF"),
-    plot: Optional[Path] = typer.Option(None, "--plot", help="write a time-series figure (PNG/SVG/PDF); a well: "
-                                                             "torque, speeds, profiles along the depth"),
-    profiles_at: Optional[str] = typer.Option(None, "--profiles-at", help="a well: instants of the depth "
-                                                                         "profiles [s], comma-separated"),
+    out: Path | None = typer.Option(None, "--out", help="write the run as netCDF"),
+    plot: Path | None = typer.Option(
+        None,
+        "--plot",
+        help="write a time-series figure (PNG/SVG/PDF); a well: torque, speeds, profiles along the depth",
+    ),
+    profiles_at: str | None = typer.Option(
+        None, "--profiles-at", help="a well: instants of the depth profiles [s], comma-separated"
+    ),
     as_json: JsonOption = False,
 ):
     """Simulate from x0 at constant voltage (or a chain's drive) and classify the bit's steady state."""
@@ -383,20 +429,32 @@ def simulate(
         head = {"drive": m.drive.kind, param: traj.u_c, "n_nodes": m.n_nodes, "absorbers": len(m.absorbers)}
         title = f"{m.n_nodes}-node chain, {m.drive.kind} drive, {param} = {traj.u_c:g}"
         bit, who = f"omega[{m.n_nodes - 1}] (the bit)", "bit"
-    result = {**head, "method": method.value, "steady": steady.to_dict(), **summary, "final_state": traj.final_state,
-              "state_layout": list(m.state_names), "stats": traj.stats, "solver": settings.attrs()}
+    result = {
+        **head,
+        "method": method.value,
+        "steady": steady.to_dict(),
+        **summary,
+        "final_state": traj.final_state,
+        "state_layout": list(m.state_names),
+        "stats": traj.stats,
+        "solver": settings.attrs(),
+    }
     if as_json:
         _print_json(result)
     else:
         s = steady
         typer.echo(title)
         typer.echo(f"steady state: {s.kind}" + (f", period {s.period:.9g} s" if s.period else ""))
-        typer.echo(f"{bit} over the tail: [{s.wl_min:.9g}, {s.wl_max:.9g}] rad/s, "
-                   f"{who} stuck {100 * s.stick_fraction:.2f} % of the time")
+        typer.echo(
+            f"{bit} over the tail: [{s.wl_min:.9g}, {s.wl_max:.9g}] rad/s, "
+            f"{who} stuck {100 * s.stick_fraction:.2f} % of the time"
+        )
         typer.echo(f"final state ({', '.join(m.state_names)}): {np.array2string(traj.final_state, precision=8)}")
         st = traj.stats
-        typer.echo(f"{st['steps']} steps, {st['rhs_evals']} rhs evaluations, {st['events']} events, "
-                   f"{st['wall_s'] * 1e3:.1f} ms")
+        typer.echo(
+            f"{st['steps']} steps, {st['rhs_evals']} rhs evaluations, {st['events']} events, "
+            f"{st['wall_s'] * 1e3:.1f} ms"
+        )
 
 
 @app.command()
@@ -404,9 +462,13 @@ def simulate(
 def compare(
     u: DriveOption = None,
     nes: NesOption = None,
-    model: Optional[Path] = typer.Option(None, "--model", help="model TOML file: the paper's rig (its drill string "
-                                                               "is used) or a chain (run with and without its "
-                                                               "absorbers)"),
+    model: Path | None = typer.Option(
+        None,
+        "--model",
+        help="model TOML file: the paper's rig (its drill string "
+        "is used) or a chain (run with and without its "
+        "absorbers)",
+    ),
     t_end: float = typer.Option(400.0, "--t-end", help="end time [s]"),
     plot: Path = typer.Option(Path("fig11.png"), "--plot", help="figure to write"),
     as_json: JsonOption = False,
@@ -447,8 +509,10 @@ def compare(
     else:
         bit = "omega_l" if isinstance(m, Model) else "bit speed"
         for lab, s in zip(("no absorber" if not isinstance(m, Model) else "no NES", label), steadies):
-            typer.echo(f"{lab:>14}: {s.kind}" + (f", period {s.period:.6g} s, {bit} in "
-                                                   f"[{s.wl_min:.4g}, {s.wl_max:.4g}] rad/s" if s.period else ""))
+            typer.echo(
+                f"{lab:>14}: {s.kind}"
+                + (f", period {s.period:.6g} s, {bit} in [{s.wl_min:.4g}, {s.wl_max:.4g}] rad/s" if s.period else "")
+            )
         typer.echo(f"figure written to {plot}")
 
 
@@ -460,7 +524,7 @@ def equilibria(
     u_min: float = typer.Option(0.0, "--u-min", help=f"[V], {U_HELP}"),
     u_max: float = typer.Option(4.2, "--u-max", help=f"[V], {U_HELP}"),
     n: int = typer.Option(421, "--n", help="number of sampled voltages"),
-    plot: Optional[Path] = typer.Option(None, "--plot", help="write the equilibrium branch figure"),
+    plot: Path | None = typer.Option(None, "--plot", help="write the equilibrium branch figure"),
     as_json: JsonOption = False,
 ):
     """Equilibria of the algebraic inclusion over [u_min, u_max], their stability and the Hopf points (a chain
@@ -478,21 +542,33 @@ def equilibria(
     curve = eq.equilibrium_curve(m, u_min, u_max, n)
     hopf = [h for h in eq.hopf_points(m, max(u_max, 10.0)) if u_min <= h["u"] <= u_max]
     u_e = eq.stuck_voltage(m)
-    neutral = ("the NES cubic spring has no linear stiffness: one eigenvalue is exactly 0 (alpha_a); stability "
-               "is decided by the others" if m.nes is not None else None)
+    neutral = (
+        "the NES cubic spring has no linear stiffness: one eigenvalue is exactly 0 (alpha_a); stability "
+        "is decided by the others"
+        if m.nes is not None
+        else None
+    )
     if plot is not None:
         from . import plots
 
         plots.save(plots.equilibrium_branch(curve, hopf, u_e), plot)
     if as_json:
-        _print_json({"u_E": u_e, "hopf": [h["u"] for h in hopf], "hopf_points": hopf, "neutral_eigenvalue": neutral,
-                     "curve": {k: curve[k] for k in ("u", "wl", "alpha", "alpha_min", "alpha_max", "stable",
-                                                      "max_real")}})
+        _print_json(
+            {
+                "u_E": u_e,
+                "hopf": [h["u"] for h in hopf],
+                "hopf_points": hopf,
+                "neutral_eigenvalue": neutral,
+                "curve": {k: curve[k] for k in ("u", "wl", "alpha", "alpha_min", "alpha_max", "stable", "max_real")},
+            }
+        )
     else:
         typer.echo(f"u_E = {u_e:.10g} V (both discs stuck below; stuck equilibrium set e1)")
         for h in hopf:
-            typer.echo(f"Hopf point at u_c = {h['u']:.10g} V (omega = {h['omega']:.8g} rad/s, "
-                       f"{h['frequency_hz']:.6g} Hz), equilibrium {h['direction']}")
+            typer.echo(
+                f"Hopf point at u_c = {h['u']:.10g} V (omega = {h['omega']:.8g} rad/s, "
+                f"{h['frequency_hz']:.6g} Hz), equilibrium {h['direction']}"
+            )
         if neutral:
             typer.echo(f"note: {neutral}")
 
@@ -505,15 +581,32 @@ def _chain_equilibria(chain: Chain, as_json: bool) -> None:
     try:
         e = eq.equilibrium(chain, value)
     except ParameterError:
-        e = None     # neither turning nor at rest: a PI loop whose set point has no all-slip equilibrium
+        e = None  # neither turning nor at rest: a PI loop whose set point has no all-slip equilibrium
     hopf = eq.hopf_points(chain, max(10.0, 2 * value))
-    here = None if e is None or e.stuck else {"speed": e.omega, "state": e.state, "stable": e.stable,
-                                              "max_real": e.max_real, "neutral_eigenvalues": e.neutral}
+    here = (
+        None
+        if e is None or e.stuck
+        else {
+            "speed": e.omega,
+            "state": e.state,
+            "stable": e.stable,
+            "max_real": e.max_real,
+            "neutral_eigenvalues": e.neutral,
+        }
+    )
     rest = None if e is None or not e.stuck else {"twist_ranges": e.twist_ranges, "state": e.state}
     if as_json:
-        _print_json({"drive": chain.drive.kind, "parameter": param, param: value,
-                     "state_layout": list(chain.state_names), "all_slip_equilibrium": here, "stuck_set": rest,
-                     "hopf_points": hopf})
+        _print_json(
+            {
+                "drive": chain.drive.kind,
+                "parameter": param,
+                param: value,
+                "state_layout": list(chain.state_names),
+                "all_slip_equilibrium": here,
+                "stuck_set": rest,
+                "hopf_points": hopf,
+            }
+        )
         return
     if e is None:
         typer.echo(f"no equilibrium at {param} = {value:g}")
@@ -521,11 +614,15 @@ def _chain_equilibria(chain: Chain, as_json: bool) -> None:
         spans = ", ".join(f"alpha[{i + 1}] in [{lo:.6g}, {hi:.6g}]" for i, (lo, hi) in enumerate(e.twist_ranges))
         typer.echo(f"at {param} = {value:g} the string rests stuck (no all-slip equilibrium): {spans} rad")
     else:
-        typer.echo(f"all-slip equilibrium at {param} = {value:g}: every node at {e.omega:.8g} rad/s, "
-                   f"{'stable' if e.stable else 'unstable'} (max Re = {e.max_real:.3g} 1/s)")
+        typer.echo(
+            f"all-slip equilibrium at {param} = {value:g}: every node at {e.omega:.8g} rad/s, "
+            f"{'stable' if e.stable else 'unstable'} (max Re = {e.max_real:.3g} 1/s)"
+        )
     for h in hopf:
-        typer.echo(f"Hopf point at {param} = {h['u']:.10g} (speed {h['omega']:.8g} rad/s, "
-                   f"{h['frequency_hz']:.6g} Hz), equilibrium {h['direction']}")
+        typer.echo(
+            f"Hopf point at {param} = {h['u']:.10g} (speed {h['omega']:.8g} rad/s, "
+            f"{h['frequency_hz']:.6g} Hz), equilibrium {h['direction']}"
+        )
 
 
 @app.command()
@@ -534,9 +631,10 @@ def periodic(
     u: DriveOption = None,
     nes: NesOption = None,
     model: ModelOption = None,
-    x0: Optional[str] = typer.Option(None, "--x0", help="guess of a state on the orbit (default: seed by a "
-                                                        "simulation from rest)"),
-    period: Optional[float] = typer.Option(None, "--period", help="guess of the period [s] (with --x0)"),
+    x0: str | None = typer.Option(
+        None, "--x0", help="guess of a state on the orbit (default: seed by a simulation from rest)"
+    ),
+    period: float | None = typer.Option(None, "--period", help="guess of the period [s] (with --x0)"),
     as_json: JsonOption = False,
 ):
     """Find a periodic orbit by shooting; Floquet multipliers from the saltation-based monodromy."""
@@ -553,18 +651,32 @@ def periodic(
         raise CliError(str(exc)) from None
     mult = [float(z.real) if abs(z.imag) < 1e-14 else [float(z.real), float(z.imag)] for z in orbit.multipliers]
     head = {"u_c": u} if isinstance(m, Model) else {"drive": m.drive.kind, m.drive.parameter: orbit.u_c}
-    result = {**head, "period": orbit.period, "x0": orbit.x0, "state_layout": list(m.state_names),
-              "multipliers": mult, "stable": orbit.stable, "newton_iterations": orbit.newton_iterations,
-              "residual": orbit.residual, "wl_min": orbit.wl_min, "wl_max": orbit.wl_max,
-              "stick_fraction": orbit.stick_fraction, "section_level": orbit.level}
+    result = {
+        **head,
+        "period": orbit.period,
+        "x0": orbit.x0,
+        "state_layout": list(m.state_names),
+        "multipliers": mult,
+        "stable": orbit.stable,
+        "newton_iterations": orbit.newton_iterations,
+        "residual": orbit.residual,
+        "wl_min": orbit.wl_min,
+        "wl_max": orbit.wl_max,
+        "stick_fraction": orbit.stick_fraction,
+        "section_level": orbit.level,
+    }
     if as_json:
         _print_json(result)
     else:
         at = f"u_c = {u:g} V" if isinstance(m, Model) else f"{m.drive.parameter} = {orbit.u_c:g}"
-        typer.echo(f"periodic orbit at {at}: period {orbit.period:.10g} s, bit speed in "
-                   f"[{orbit.wl_min:.8g}, {orbit.wl_max:.8g}] rad/s, stuck {100 * orbit.stick_fraction:.2f} %")
-        typer.echo(f"Floquet multipliers: {np.array2string(orbit.multipliers, precision=6)} -> "
-                   f"{'stable' if orbit.stable else 'unstable'}")
+        typer.echo(
+            f"periodic orbit at {at}: period {orbit.period:.10g} s, bit speed in "
+            f"[{orbit.wl_min:.8g}, {orbit.wl_max:.8g}] rad/s, stuck {100 * orbit.stick_fraction:.2f} %"
+        )
+        typer.echo(
+            f"Floquet multipliers: {np.array2string(orbit.multipliers, precision=6)} -> "
+            f"{'stable' if orbit.stable else 'unstable'}"
+        )
         typer.echo(f"{orbit.newton_iterations} Newton iterations, residual {orbit.residual:.2e}")
 
 
@@ -579,21 +691,47 @@ def _diagram_json(diagram) -> dict:
             q["stick_sequence_from"], q["stick_sequence_to"] = list(p["from"]), list(p["to"])
         points.append(q)
     e = diagram.equilibria
-    branches = [{"kind": "equilibrium", "param": param, **{k: v for k, v in e.arrays().items()},
-                 "end_reason": e.end_reason, "end_detail": e.end_detail, "truncated": e.truncated}]
+    branches = [
+        {
+            "kind": "equilibrium",
+            "param": param,
+            **{k: v for k, v in e.arrays().items()},
+            "end_reason": e.end_reason,
+            "end_detail": e.end_detail,
+            "truncated": e.truncated,
+        }
+    ]
     for b in diagram.periodic:
         a = b.arrays()
-        branches.append({"kind": "periodic", "param": param, "values": a["param"], "stable": a["stable"],
-                         "wl_max": a["wl_max"], "wl_min": a["wl_min"], "period": a["period"],
-                         "stick_onsets_lower": a["stick_lower"], "max_multiplier": a["max_multiplier"],
-                         "end_reason": b.end_reason, "end_detail": b.end_detail, "truncated": b.truncated})
+        branches.append(
+            {
+                "kind": "periodic",
+                "param": param,
+                "values": a["param"],
+                "stable": a["stable"],
+                "wl_max": a["wl_max"],
+                "wl_min": a["wl_min"],
+                "period": a["period"],
+                "stick_onsets_lower": a["stick_lower"],
+                "max_multiplier": a["max_multiplier"],
+                "end_reason": b.end_reason,
+                "end_detail": b.end_detail,
+                "truncated": b.truncated,
+            }
+        )
     branches[0]["values"] = branches[0].pop("param")
     # A truncated diagram is reported by the flags, so no warning here.
-    return {"param": param, "range": list(diagram.lam_range), "points": points, "branches": branches,
-            "stable_cycle_intervals": diagram.stable_cycle_intervals(on_truncation="ignore"),
-            "truncated": diagram.truncated, "truncated_branches": diagram.truncated_branches(),
-            "settings": {"max_points": diagram.settings.max_points, "ds_max": diagram.settings.ds_max},
-            "wall_s": diagram.wall_s}
+    return {
+        "param": param,
+        "range": list(diagram.lam_range),
+        "points": points,
+        "branches": branches,
+        "stable_cycle_intervals": diagram.stable_cycle_intervals(on_truncation="ignore"),
+        "truncated": diagram.truncated,
+        "truncated_branches": diagram.truncated_branches(),
+        "settings": {"max_points": diagram.settings.max_points, "ds_max": diagram.settings.ds_max},
+        "wall_s": diagram.wall_s,
+    }
 
 
 @app.command()
@@ -601,20 +739,31 @@ def _diagram_json(diagram) -> dict:
 def bifurcation(
     nes: NesOption = None,
     model: ModelOption = None,
-    param: str = typer.Option("u", "--param", help="continuation parameter: u, a model parameter (k_nl, J_add, "
-                                                    "c_a, T_sl, ...) or its path (drive.u, absorber[0].k_nl, "
-                                                    "node[1].friction.T_s, spring[0].k, ...)"),
-    lam_range: Optional[str] = typer.Option(None, "--range", help="A,B: parameter range (default 0,4.2 for u)"),
+    param: str = typer.Option(
+        "u",
+        "--param",
+        help="continuation parameter: u, a model parameter (k_nl, J_add, "
+        "c_a, T_sl, ...) or its path (drive.u, absorber[0].k_nl, "
+        "node[1].friction.T_s, spring[0].k, ...)",
+    ),
+    lam_range: str | None = typer.Option(None, "--range", help="A,B: parameter range (default 0,4.2 for u)"),
     u: float = typer.Option(2.0, "--u", help="fixed input voltage [V] when --param is not u"),
-    seeds: Optional[str] = typer.Option(None, "--seeds", help="parameter values where a simulation from rest "
-                                                              "seeds periodic branches (default 1.0,1.6,2.0 for u)"),
-    plot: Optional[Path] = typer.Option(None, "--plot", help="write the diagram (Fig. 8 style)"),
-    out: Optional[Path] = typer.Option(None, "--out", help="write the branches as netCDF"),
-    max_points: Optional[str] = typer.Option(None, "--max-points", metavar="N",
-                                             help="largest number of points per branch (default 2000); a branch "
-                                                  "stopped there ends with reason max_points"),
-    ds_max: Optional[str] = typer.Option(None, "--ds-max", metavar="DS",
-                                         help="largest continuation step, scaled arclength (default 0.5)"),
+    seeds: str | None = typer.Option(
+        None,
+        "--seeds",
+        help="parameter values where a simulation from rest seeds periodic branches (default 1.0,1.6,2.0 for u)",
+    ),
+    plot: Path | None = typer.Option(None, "--plot", help="write the diagram (Fig. 8 style)"),
+    out: Path | None = typer.Option(None, "--out", help="write the branches as netCDF"),
+    max_points: str | None = typer.Option(
+        None,
+        "--max-points",
+        metavar="N",
+        help="largest number of points per branch (default 2000); a branch stopped there ends with reason max_points",
+    ),
+    ds_max: str | None = typer.Option(
+        None, "--ds-max", metavar="DS", help="largest continuation step, scaled arclength (default 0.5)"
+    ),
     as_json: JsonOption = False,
 ):
     """Bifurcation diagram by pseudo-arclength continuation: equilibria, periodic branches, special points."""
@@ -648,8 +797,10 @@ def bifurcation(
         if chain_span:
             rng = m.drive.range
         elif param != "u":
-            raise CliError("--range is required when --param is not u (the paper's rig's voltage) and the chain "
-                           "names no [drive] range")
+            raise CliError(
+                "--range is required when --param is not u (the paper's rig's voltage) and the chain "
+                "names no [drive] range"
+            )
         else:
             rng = DIAGRAM_RANGE
     else:
@@ -687,14 +838,19 @@ def bifurcation(
         _print_json(_diagram_json(diagram))
     else:
         for p in diagram.points:
-            typer.echo(f"{p['type']:>20} at {param} = {p[param]:.8g}" +
-                       (f"  ({p['branch']} branch: {p['reason']}, {p['detail']})" if p["type"] == "branch_end"
-                        else ""))
+            typer.echo(
+                f"{p['type']:>20} at {param} = {p[param]:.8g}"
+                + (f"  ({p['branch']} branch: {p['reason']}, {p['detail']})" if p["type"] == "branch_end" else "")
+            )
         if diagram.truncated:
-            typer.echo(f"warning: truncated diagram, branches stopped at --max-points {settings.max_points}: "
-                       f"{diagram.truncated_branches()}")
-        typer.echo(f"stable limit cycles for {param} in {diagram.stable_cycle_intervals(on_truncation='ignore')}"
-                   + (" (may be incomplete: truncated)" if diagram.truncated else ""))
+            typer.echo(
+                f"warning: truncated diagram, branches stopped at --max-points {settings.max_points}: "
+                f"{diagram.truncated_branches()}"
+            )
+        typer.echo(
+            f"stable limit cycles for {param} in {diagram.stable_cycle_intervals(on_truncation='ignore')}"
+            + (" (may be incomplete: truncated)" if diagram.truncated else "")
+        )
         typer.echo(f"{sum(len(b.points) for b in diagram.periodic)} periodic points in {diagram.wall_s:.2f} s")
 
 
@@ -713,12 +869,13 @@ def fig12(
     diagrams = {}
     with progress.task("Fig. 12: bifurcation diagrams", total=4) as task:
         for key in ("none", "set1", "set2", "set3"):
-            diagrams[key] = bifurcation_diagram(Problem(preset("tue", key), "u"), DIAGRAM_RANGE,
-                                                seeds=DIAGRAM_SEEDS)
+            diagrams[key] = bifurcation_diagram(Problem(preset("tue", key), "u"), DIAGRAM_RANGE, seeds=DIAGRAM_SEEDS)
             task.advance()
             if not as_json:
-                typer.echo(f"{key}: stable limit cycles for u_c in {diagrams[key].stable_cycle_intervals()} "
-                           f"({diagrams[key].wall_s:.1f} s)")
+                typer.echo(
+                    f"{key}: stable limit cycles for u_c in {diagrams[key].stable_cycle_intervals()} "
+                    f"({diagrams[key].wall_s:.1f} s)"
+                )
     plots.save(plots.fig12(diagrams), plot)
     if as_json:
         _print_json({k: _diagram_json(d) for k, d in diagrams.items()})
@@ -753,8 +910,14 @@ def criteria(
         from .study import study_ranges
 
         r = study_ranges(m)
-        result["ranges"] = {"parameter": r.parameter, "unit": r.unit, "criterion1": r.criterion1,
-                            "criterion2": r.criterion2, "criterion3": r.criterion3, "diagram": r.diagram}
+        result["ranges"] = {
+            "parameter": r.parameter,
+            "unit": r.unit,
+            "criterion1": r.criterion1,
+            "criterion2": r.criterion2,
+            "criterion3": r.criterion3,
+            "diagram": r.diagram,
+        }
     result["stable_cycle_intervals"] = c["stable_cycle_intervals"]
     result["unstable_equilibrium_intervals"] = c["unstable_intervals"]
     if "brute_force" in c:
@@ -767,15 +930,17 @@ def criteria(
         if "brute_force" in result:
             b = result["brute_force"]
             unit = result["ranges"]["unit"] if "ranges" in result else "V"
-            typer.echo(f"criterion 3 edge by brute force: periodic runs {100 * b['below']['periodic_fraction']:.1f} % "
-                       f"at {b['below']['u_c']:.3f} {unit}, {100 * b['above']['periodic_fraction']:.1f} % at "
-                       f"{b['above']['u_c']:.3f} {unit} -> {'confirmed' if b['confirmed'] else 'NOT confirmed'}")
+            typer.echo(
+                f"criterion 3 edge by brute force: periodic runs {100 * b['below']['periodic_fraction']:.1f} % "
+                f"at {b['below']['u_c']:.3f} {unit}, {100 * b['above']['periodic_fraction']:.1f} % at "
+                f"{b['above']['u_c']:.3f} {unit} -> {'confirmed' if b['confirmed'] else 'NOT confirmed'}"
+            )
 
 
-WorkersOption = Annotated[Optional[int], typer.Option("--workers", help="local worker processes (default: all "
-                                                                     "cores)")]
-SchedulerOption = Annotated[Optional[str], typer.Option("--scheduler", help="Dask scheduler tcp://HOST:PORT "
-                                                                         "(or DRILLNES_SCHEDULER)")]
+WorkersOption = Annotated[int | None, typer.Option("--workers", help="local worker processes (default: all cores)")]
+SchedulerOption = Annotated[
+    str | None, typer.Option("--scheduler", help="Dask scheduler tcp://HOST:PORT (or DRILLNES_SCHEDULER)")
+]
 
 
 def _pair(text: str, what: str) -> tuple[float, float]:
@@ -802,29 +967,38 @@ def basins(
     nes: NesOption = None,
     model: ModelOption = None,
     grid: str = typer.Option("50x50", "--grid", help="NxM: N values of the first axis, M of the second"),
-    axes: Optional[str] = typer.Option(None, "--axes", help="the two initial states of the plane, by name "
-                                                            "(default omega_l,alpha; a chain: omega[N-1],alpha[1])"),
-    x0: Optional[str] = typer.Option(None, "--x0", help="the other initial states, comma-separated (default 0)"),
+    axes: str | None = typer.Option(
+        None,
+        "--axes",
+        help="the two initial states of the plane, by name (default omega_l,alpha; a chain: omega[N-1],alpha[1])",
+    ),
+    x0: str | None = typer.Option(None, "--x0", help="the other initial states, comma-separated (default 0)"),
     wl_range: str = typer.Option("0,10", "--wl-range", help="range A,B of the first axis (omega_l [rad/s])"),
     alpha_range: str = typer.Option("-6,2", "--alpha-range", help="range C,D of the second axis (alpha [rad])"),
     t_end: float = typer.Option(300.0, "--t-end", help="length of each trajectory [s]"),
-    basin_stability: int = typer.Option(0, "--basin-stability", help="also draw this many random initial "
-                                                                      "states in the full state space"),
-    resume: Optional[Path] = typer.Option(None, "--resume", help="checkpoint directory: finished chunks are "
-                                                                  "kept there and reused by a rerun"),
+    basin_stability: int = typer.Option(
+        0, "--basin-stability", help="also draw this many random initial states in the full state space"
+    ),
+    resume: Path | None = typer.Option(
+        None, "--resume", help="checkpoint directory: finished chunks are kept there and reused by a rerun"
+    ),
     chunk_size: int = typer.Option(250, "--chunk-size", help="trajectories per task"),
-    early_stop: bool = typer.Option(True, "--early-stop/--no-early-stop",
-                                    help="end each run once its attractor is known (the same classification as "
-                                         "runs of the full --t-end, which --no-early-stop makes)"),
+    early_stop: bool = typer.Option(
+        True,
+        "--early-stop/--no-early-stop",
+        help="end each run once its attractor is known (the same classification as "
+        "runs of the full --t-end, which --no-early-stop makes)",
+    ),
     workers: WorkersOption = None,
     scheduler: SchedulerOption = None,
-    plot: Optional[Path] = typer.Option(None, "--plot", help="write the basin map (Figs. 13, 14)"),
-    out: Optional[Path] = typer.Option(None, "--out", help="write the grid as netCDF (or zarr: *.zarr)"),
+    plot: Path | None = typer.Option(None, "--plot", help="write the basin map (Figs. 13, 14)"),
+    out: Path | None = typer.Option(None, "--out", help="write the grid as netCDF (or zarr: *.zarr)"),
     as_json: JsonOption = False,
 ):
     """Basins of attraction on the plane of two initial states, the paper's (omega_l, alpha) by default, the
     other states from --x0 or zero (Figs. 13, 14)."""
-    from .batch import BatchSettings, basin_grid, basin_stability as stability
+    from .batch import BatchSettings, basin_grid
+    from .batch import basin_stability as stability
 
     m = _model(nes, model, chains=True)
     u = _drive_value(m, u)
@@ -842,19 +1016,24 @@ def basins(
         raise CliError(f"--basin-stability must be >= 0, got {basin_stability}")
     if resume is not None and resume.exists() and not resume.is_dir():
         raise CliError(f"--resume: {str(resume)!r} is a file; name a checkpoint directory (created if missing)")
-    settings = BatchSettings(t_end=t_end, tail=min(75.0, 0.25 * t_end), chunk_size=chunk_size,
-                             early_stop=early_stop)
+    settings = BatchSettings(t_end=t_end, tail=min(75.0, 0.25 * t_end), chunk_size=chunk_size, early_stop=early_stop)
     plot, out = _output_path(plot, "--plot"), _output_path(out, "--out", DATASET)
     execution = _execution(workers, scheduler)
     _check_batch_memory(m, settings, workers, shape[0] * shape[1] + basin_stability)
-    _on_interrupt(f"rerun the same command to continue from the chunks finished in {str(resume)!r}"
-                  if resume is not None else "nothing was kept: rerun with --resume DIR to keep finished chunks "
-                  "and continue after an interruption")
+    _on_interrupt(
+        f"rerun the same command to continue from the chunks finished in {str(resume)!r}"
+        if resume is not None
+        else "nothing was kept: rerun with --resume DIR to keep finished chunks and continue after an interruption"
+    )
     ds = basin_grid(m, u, shape, wl, al, settings, axes=plane, x0=base, checkpoint_dir=resume, **execution)
-    result = {"u_c": ds.attrs["u_c"], "axes": ds.attrs["axes"].split(","), "grid": list(shape), "fractions": {k: v["fraction"] for k, v in
-                                                           json.loads(ds.attrs["fractions"]).items()},
-              "fractions_ci95": {k: v["ci95"] for k, v in json.loads(ds.attrs["fractions"]).items()},
-              "attractors": json.loads(ds.attrs["attractors"])}
+    result = {
+        "u_c": ds.attrs["u_c"],
+        "axes": ds.attrs["axes"].split(","),
+        "grid": list(shape),
+        "fractions": {k: v["fraction"] for k, v in json.loads(ds.attrs["fractions"]).items()},
+        "fractions_ci95": {k: v["ci95"] for k, v in json.loads(ds.attrs["fractions"]).items()},
+        "attractors": json.loads(ds.attrs["attractors"]),
+    }
     if basin_stability > 0:
         result["basin_stability"] = stability(m, u, basin_stability, settings=settings, **execution)
     if out is not None:
@@ -875,8 +1054,10 @@ def basins(
             typer.echo(f"  attractor: {a['label']}")
         if "basin_stability" in result:
             b = result["basin_stability"]
-            typer.echo(f"basin stability of the equilibrium: {100 * b['basin_stability']:.2f} % "
-                       f"(95 % CI {100 * b['ci95'][0]:.2f}-{100 * b['ci95'][1]:.2f} %, n = {b['n']})")
+            typer.echo(
+                f"basin stability of the equilibrium: {100 * b['basin_stability']:.2f} % "
+                f"(95 % CI {100 * b['ci95'][0]:.2f}-{100 * b['ci95'][1]:.2f} %, n = {b['n']})"
+            )
 
 
 @app.command("sweep")
@@ -889,10 +1070,11 @@ def sweep_command(
     t_end: float = typer.Option(300.0, "--t-end", help="length of each run [s]"),
     workers: WorkersOption = None,
     scheduler: SchedulerOption = None,
-    with_branches: bool = typer.Option(True, "--branches/--no-branches", help="draw the continuation "
-                                                                               "branches under the sweep"),
-    plot: Optional[Path] = typer.Option(None, "--plot", help="write the brute-force diagram"),
-    out: Optional[Path] = typer.Option(None, "--out", help="write the sweep as netCDF"),
+    with_branches: bool = typer.Option(
+        True, "--branches/--no-branches", help="draw the continuation branches under the sweep"
+    ),
+    plot: Path | None = typer.Option(None, "--plot", help="write the brute-force diagram"),
+    out: Path | None = typer.Option(None, "--out", help="write the sweep as netCDF"),
     as_json: JsonOption = False,
 ):
     """Brute-force bifurcation diagram: sweeps up and down carrying the state, and runs from rest."""
@@ -925,10 +1107,13 @@ def sweep_command(
                 diagram = bifurcation_diagram(Problem(m, "u"), (lo, hi), seeds=DIAGRAM_SEEDS)
         plots.save(plots.sweep_figure(ds, diagram), plot)
     rng = periodic_range(ds)
-    result = {"u_c": ds["u_c"].values, "runs": list(ds["run"].values),
-              "kind": {str(r): ds["kind"].sel(run=r).values for r in ds["run"].values},
-              "wl_max": {str(r): ds["wl_max"].sel(run=r).values for r in ds["run"].values},
-              "periodic_range": rng}
+    result = {
+        "u_c": ds["u_c"].values,
+        "runs": list(ds["run"].values),
+        "kind": {str(r): ds["kind"].sel(run=r).values for r in ds["run"].values},
+        "wl_max": {str(r): ds["wl_max"].sel(run=r).values for r in ds["run"].values},
+        "periodic_range": rng,
+    }
     if as_json:
         _print_json(result)
     else:
@@ -938,13 +1123,18 @@ def sweep_command(
 @app.command()
 @_errors
 def study(
-    param: str = typer.Option("all", "--param", help="k_nl, J_add, c_a or all (Tables 4, 5, 6); with a chain "
-                                                     "--model, a parameter path (absorber[0].k_nl, ...)"),
-    values: Optional[str] = typer.Option(None, "--values", help="with a chain --model: the values of --param, "
-                                                                "comma-separated"),
+    param: str = typer.Option(
+        "all",
+        "--param",
+        help="k_nl, J_add, c_a or all (Tables 4, 5, 6); with a chain --model, a parameter path (absorber[0].k_nl, ...)",
+    ),
+    values: str | None = typer.Option(
+        None, "--values", help="with a chain --model: the values of --param, comma-separated"
+    ),
     model: ModelOption = None,
-    brute_force: bool = typer.Option(True, "--brute-force/--no-brute-force",
-                                     help="confirm X by a sweep of simulations"),
+    brute_force: bool = typer.Option(
+        True, "--brute-force/--no-brute-force", help="confirm X by a sweep of simulations"
+    ),
     workers: WorkersOption = None,
     scheduler: SchedulerOption = None,
     as_json: JsonOption = False,
@@ -971,8 +1161,10 @@ def study(
                 task.advance()
                 if not as_json:
                     xc, xb = row["X_continuation"], row.get("X_brute_force")
-                    typer.echo(f"{param} = {value:<10g}: X continuation {'-' if xc is None else f'{xc:.4g}'} "
-                               f"{ranges.unit} | brute force {'-' if xb is None else f'{xb:.4g}'} {ranges.unit}")
+                    typer.echo(
+                        f"{param} = {value:<10g}: X continuation {'-' if xc is None else f'{xc:.4g}'} "
+                        f"{ranges.unit} | brute force {'-' if xb is None else f'{xb:.4g}'} {ranges.unit}"
+                    )
         if as_json:
             _print_json({"parameter": ranges.parameter, "unit": ranges.unit, "rows": rows})
         return
@@ -994,9 +1186,11 @@ def study(
                 if not as_json:
                     xc = row["X_continuation"]
                     xb = row.get("X_brute_force")
-                    typer.echo(f"{p:>6} = {value:<9g} ({share:>6}): X paper {paper_x:.1f} V | continuation "
-                               f"{'-' if xc is None else f'{xc:.3f}'} V | brute force "
-                               f"{'-' if xb is None else f'{xb:.1f}'} V")
+                    typer.echo(
+                        f"{p:>6} = {value:<9g} ({share:>6}): X paper {paper_x:.1f} V | continuation "
+                        f"{'-' if xc is None else f'{xc:.3f}'} V | brute force "
+                        f"{'-' if xb is None else f'{xb:.1f}'} V"
+                    )
     if as_json:
         _print_json({"rows": rows})
 
@@ -1008,13 +1202,13 @@ def wavelet(
     nes: NesOption = None,
     model: ModelOption = None,
     t_end: float = typer.Option(400.0, "--t-end", help="end time [s]"),
-    x0: Optional[str] = typer.Option(None, "--x0", help="initial state, comma-separated (default: rest)"),
+    x0: str | None = typer.Option(None, "--x0", help="initial state, comma-separated (default: rest)"),
     dt: float = typer.Option(0.01, "--dt", help="sampling interval [s]"),
     n_freq: int = typer.Option(200, "--n-freq", help="number of frequencies"),
     tolerance: float = typer.Option(0.05, "--tolerance", help="relative tolerance of a 1:1 frequency lock"),
     min_duration: float = typer.Option(5.0, "--min-duration", help="shortest resonance capture [s]"),
-    plot: Optional[Path] = typer.Option(None, "--plot", help="write the scalogram figure (Figs. 15, 16)"),
-    energy_plot: Optional[Path] = typer.Option(None, "--energy-plot", help="write the energy-flow figure"),
+    plot: Path | None = typer.Option(None, "--plot", help="write the scalogram figure (Figs. 15, 16)"),
+    energy_plot: Path | None = typer.Option(None, "--energy-plot", help="write the energy-flow figure"),
     as_json: JsonOption = False,
 ):
     """Morlet-wavelet instantaneous frequencies of the bit's speed (omega_l) and the first absorber's (omega_a),
@@ -1056,52 +1250,78 @@ def wavelet(
     if "f_wa" in res:
         ridge["f_wa"] = res["f_wa"][::step]
     head = {"u_c": u} if isinstance(m, Model) else {"drive": m.drive.kind, m.drive.parameter: traj.u_c}
-    result = {**head, "ridge": ridge, "ridge_step_s": step * dt,
-              "frequency_band_hz": [res["scalogram_wl"].frequencies[0], res["scalogram_wl"].frequencies[-1]],
-              "capture_intervals": [[c["t_start"], c["t_end"]] for c in res["capture_intervals"]],
-              "energy": {"balance_residual": budget.relative_residual,
-                         "nes_dissipated_share": budget.nes_dissipated_share,
-                         "motor_work": budget.motor_work[-1], "nes_dissipated": budget.damper[-1]}}
+    result = {
+        **head,
+        "ridge": ridge,
+        "ridge_step_s": step * dt,
+        "frequency_band_hz": [res["scalogram_wl"].frequencies[0], res["scalogram_wl"].frequencies[-1]],
+        "capture_intervals": [[c["t_start"], c["t_end"]] for c in res["capture_intervals"]],
+        "energy": {
+            "balance_residual": budget.relative_residual,
+            "nes_dissipated_share": budget.nes_dissipated_share,
+            "motor_work": budget.motor_work[-1],
+            "nes_dissipated": budget.damper[-1],
+        },
+    }
     if as_json:
         _print_json(result)
     else:
         typer.echo(f"frequency band {result['frequency_band_hz'][0]:.4g}-{result['frequency_band_hz'][1]:.4g} Hz")
         for a, b in result["capture_intervals"]:
             typer.echo(f"resonance capture (1:1) from {a:.2f} s to {b:.2f} s")
-        typer.echo(f"NES dashpot dissipated {budget.damper[-1]:.4g} J = {100 * budget.nes_dissipated_share:.3f} % "
-                   f"of the motor work; energy balance residual {budget.relative_residual:.1e}")
+        typer.echo(
+            f"NES dashpot dissipated {budget.damper[-1]:.4g} J = {100 * budget.nes_dissipated_share:.3f} % "
+            f"of the motor work; energy balance residual {budget.relative_residual:.1e}"
+        )
 
 
 @app.command()
 @_errors
 def optimize(
-    model: Optional[Path] = typer.Option(None, "--model", help="a chain model file: search its absorbers (and "
-                                                               "--search) over the span of its drive parameter"),
-    search: Optional[list[str]] = typer.Option(None, "--search", help="with a chain --model: PATH=LOW:HIGH[:log|"
-                                                                      ":int], repeated (default: every absorber's "
-                                                                      "springs, dashpot, inertia and node)"),
-    absorber: Optional[AbsorberKind] = typer.Option(None, "--absorber", help="the paper's rig: nes, tmd or nltva (linear "
-                                                                    "and cubic springs): search that absorber "
-                                                                    "on the lower disc (issue #13)"),
-    n_absorbers: int = typer.Option(1, "--absorbers", help="a well without absorbers: how many NESs to place "
-                                                           "(each starts as the paper's set 3, scaled)"),
+    model: Path | None = typer.Option(
+        None,
+        "--model",
+        help="a chain model file: search its absorbers (and --search) over the span of its drive parameter",
+    ),
+    search: list[str] | None = typer.Option(
+        None,
+        "--search",
+        help="with a chain --model: PATH=LOW:HIGH[:log|"
+        ":int], repeated (default: every absorber's "
+        "springs, dashpot, inertia and node)",
+    ),
+    absorber: AbsorberKind | None = typer.Option(
+        None,
+        "--absorber",
+        help="the paper's rig: nes, tmd or nltva (linear "
+        "and cubic springs): search that absorber "
+        "on the lower disc (issue #13)",
+    ),
+    n_absorbers: int = typer.Option(
+        1,
+        "--absorbers",
+        help="a well without absorbers: how many NESs to place (each starts as the paper's set 3, scaled)",
+    ),
     n_set_points: int = typer.Option(12, "--set-points", help="a well: set points across its [drive] range"),
     t_end: WellTEndOption = 120.0,
     element_length: ElementLengthOption = None,
-    max_mass_ratio: float = typer.Option(0.05, "--max-mass-ratio", help="largest J_add / (J_u + J_l); a well: "
-                                                                        "absorber inertia / BHA inertia"),
+    max_mass_ratio: float = typer.Option(
+        0.05, "--max-mass-ratio", help="largest J_add / (J_u + J_l); a well: absorber inertia / BHA inertia"
+    ),
     budget: int = typer.Option(200, "--budget", help="number of designs"),
     seed: int = typer.Option(0, "--seed"),
-    storage: Optional[Path] = typer.Option(None, "--storage", help="journal file: an interrupted run resumes"),
-    beat: str = typer.Option("none", "--beat", help="none, or a preset (e.g. set3) whose criteria 1-3 every "
-                                                    "design must exceed"),
+    storage: Path | None = typer.Option(None, "--storage", help="journal file: an interrupted run resumes"),
+    beat: str = typer.Option(
+        "none", "--beat", help="none, or a preset (e.g. set3) whose criteria 1-3 every design must exceed"
+    ),
     sampler: Sampler = typer.Option(Sampler.tpe, "--sampler", help="tpe (multivariate TPE) or nsga2"),
-    verify_best: bool = typer.Option(True, "--verify/--no-verify",
-                                     help="check the Pareto designs (and the best) by basin grids"),
+    verify_best: bool = typer.Option(
+        True, "--verify/--no-verify", help="check the Pareto designs (and the best) by basin grids"
+    ),
     workers: WorkersOption = None,
     scheduler: SchedulerOption = None,
-    plot: Optional[Path] = typer.Option(None, "--plot", help="write the Pareto front"),
-    out: Optional[Path] = typer.Option(None, "--out", help="write all designs as JSON"),
+    plot: Path | None = typer.Option(None, "--plot", help="write the Pareto front"),
+    out: Path | None = typer.Option(None, "--out", help="write all designs as JSON"),
     as_json: JsonOption = False,
 ):
     """Search NES designs (k_nl, J_add, c_a): mass ratio against the range of globally stable equilibria. With a
@@ -1129,35 +1349,70 @@ def optimize(
     if m is not None and getattr(m, "node_md", None) is not None:
         from .io import load_well
 
-        _optimize_well(_lumped(load_well(model), element_length), budget, seed, storage, n_absorbers, n_set_points, t_end, verify_best,
-                       execution, out, as_json)
+        _optimize_well(
+            _lumped(load_well(model), element_length),
+            budget,
+            seed,
+            storage,
+            n_absorbers,
+            n_set_points,
+            t_end,
+            verify_best,
+            execution,
+            out,
+            as_json,
+        )
         return
     if isinstance(m, Model):
         raise CliError(f"{model} is the paper's rig: optimize searches its NES without --model")
     if m is None and search:
         raise CliError("--search names parameters of a chain: give its --model")
-    _on_interrupt(f"rerun the same command to continue from the designs kept in {str(storage)!r}"
-                  if storage is not None else "nothing was kept: rerun with --storage FILE to keep finished "
-                  "designs and continue after an interruption")
+    _on_interrupt(
+        f"rerun the same command to continue from the designs kept in {str(storage)!r}"
+        if storage is not None
+        else "nothing was kept: rerun with --storage FILE to keep finished designs and continue after an interruption"
+    )
     if m is not None:
         if beat != "none":
             raise CliError("--beat compares with the paper's sets; a chain search reports its file's own design")
-        _optimize_chain(m, [design.SearchParameter.parse(t) for t in search or []] or None, budget,
-                        max_mass_ratio, seed, storage, sampler, verify_best, execution, plot, out, as_json)
+        _optimize_chain(
+            m,
+            [design.SearchParameter.parse(t) for t in search or []] or None,
+            budget,
+            max_mass_ratio,
+            seed,
+            storage,
+            sampler,
+            verify_best,
+            execution,
+            plot,
+            out,
+            as_json,
+        )
         return
     reference = None
     if beat != "none":
         with progress.task(f"reference design {beat}: criteria"):
             reference = design.evaluate(nes_from_spec(beat))
-    res = design.optimize(budget, max_mass_ratio, seed, None if storage is None else str(storage),
-                          sampler=sampler, beat=reference, **execution)
+    res = design.optimize(
+        budget,
+        max_mass_ratio,
+        seed,
+        None if storage is None else str(storage),
+        sampler=sampler,
+        beat=reference,
+        **execution,
+    )
     with progress.task("set 3: criteria"):
         set3 = design.evaluate(NES_PRESETS_SET3)
     best = design.best_design(res, set3)
     res["best_beating_set3"] = best
     if verify_best:
-        todo = [d for d in res["pareto"] + ([best] if best is not None else [])
-                if d.get("criterion3") is not None and "verified" not in d]
+        todo = [
+            d
+            for d in res["pareto"] + ([best] if best is not None else [])
+            if d.get("criterion3") is not None and "verified" not in d
+        ]
         with progress.task("basin checks of the Pareto designs", total=len(todo)) as task:
             for d in todo:
                 if "verified" not in d:  # the best design may be on the Pareto front too
@@ -1176,24 +1431,30 @@ def optimize(
     if as_json:
         _print_json({k: v for k, v in res.items() if k != "designs"})
     else:
-        typer.echo(f"{budget} designs in {res['wall_s']:.0f} s; designs per minute per core: "
-                   + ", ".join(f"{k} {v:.0f}" for k, v in res["designs_per_minute_per_core"].items() if v))
+        typer.echo(
+            f"{budget} designs in {res['wall_s']:.0f} s; designs per minute per core: "
+            + ", ".join(f"{k} {v:.0f}" for k, v in res["designs_per_minute_per_core"].items() if v)
+        )
         typer.echo("Pareto front (mass ratio, globally stable range):")
         for d in res["pareto"]:
-            typer.echo(f"  {100 * d['mass_ratio']:5.2f} %  {d['globally_stable_range']:.3f} V  "
-                       f"(k_nl={d['k_nl']:.4g}, c_a={d['c_a']:.4g})"
-                       + (f"  basin check: {'ok' if d['verified'] else 'FAILED'}" if "verified" in d else ""))
+            typer.echo(
+                f"  {100 * d['mass_ratio']:5.2f} %  {d['globally_stable_range']:.3f} V  "
+                f"(k_nl={d['k_nl']:.4g}, c_a={d['c_a']:.4g})"
+                + (f"  basin check: {'ok' if d['verified'] else 'FAILED'}" if "verified" in d else "")
+            )
         if best is None:
             typer.echo("no design in the search beats set 3 on all three criteria")
         else:
-            typer.echo(f"best design beating set 3: k_nl={best['k_nl']:.5g}, J_add/J_tot={100 * best['mass_ratio']:.2f} %, "
-                       f"c_a={best['c_a']:.5g}: criteria {best['criterion1']:.2f} / {best['criterion2']:.2f} / "
-                       f"{best['criterion3']:.2f} % (set 3: {set3.criterion1:.2f} / {set3.criterion2:.2f} / "
-                       f"{set3.criterion3:.2f} %)" + (f"; verified by basins: {best['verified']}"
-                                                      if "verified" in best else ""))
+            typer.echo(
+                f"best design beating set 3: k_nl={best['k_nl']:.5g}, J_add/J_tot={100 * best['mass_ratio']:.2f} %, "
+                f"c_a={best['c_a']:.5g}: criteria {best['criterion1']:.2f} / {best['criterion2']:.2f} / "
+                f"{best['criterion3']:.2f} % (set 3: {set3.criterion1:.2f} / {set3.criterion2:.2f} / "
+                f"{set3.criterion3:.2f} %)"
+                + (f"; verified by basins: {best['verified']}" if "verified" in best else "")
+            )
 
 
-def _lumped(well, element_length: Optional[float]):
+def _lumped(well, element_length: float | None):
     """The well, lumped on --element-length when given."""
     if element_length is None:
         return well
@@ -1213,24 +1474,32 @@ def _optimize_absorber(kind, budget, max_mass_ratio, seed, verify_best, executio
         _print_json({k: v for k, v in res.items() if k != "designs"})
         return
     a, t8 = res["absorber"], res["table8"]
-    typer.echo(f"best {kind.upper()} of {budget} designs ({100 * res['mass_ratio']:.2f} % of J_u + J_l): "
-               f"k_lin={a['k_lin']:.5g} N m/rad, k_nl={a['k_nl']:.5g} N m/rad^3, c={a['c']:.5g} N m s/rad, "
-               f"J={a['J']:.5g} kg m^2")
-    typer.echo(f"  Table 8 criteria {t8['criterion1']:.2f} / {t8['criterion2']:.2f} / {t8['criterion3']:.2f} %, "
-               f"globally stable over {t8['globally_stable_range']:.4g} V")
+    typer.echo(
+        f"best {kind.upper()} of {budget} designs ({100 * res['mass_ratio']:.2f} % of J_u + J_l): "
+        f"k_lin={a['k_lin']:.5g} N m/rad, k_nl={a['k_nl']:.5g} N m/rad^3, c={a['c']:.5g} N m s/rad, "
+        f"J={a['J']:.5g} kg m^2"
+    )
+    typer.echo(
+        f"  Table 8 criteria {t8['criterion1']:.2f} / {t8['criterion2']:.2f} / {t8['criterion3']:.2f} %, "
+        f"globally stable over {t8['globally_stable_range']:.4g} V"
+    )
     goal = res["goal"]
-    typer.echo(f"  goal (criterion 1 >= {goal['criterion1']:g} %, criterion 3 = {goal['criterion3']:g} %): "
-               + ("met" if res["goal_met"] else "not met"))
+    typer.echo(
+        f"  goal (criterion 1 >= {goal['criterion1']:g} %, criterion 3 = {goal['criterion3']:g} %): "
+        + ("met" if res["goal_met"] else "not met")
+    )
     if "basin_check" in res:
-        typer.echo("  basin check beyond the last stable cycle: "
-                   + ("ok" if res["basin_check"]["verified"] else "FAILED"))
+        typer.echo(
+            "  basin check beyond the last stable cycle: " + ("ok" if res["basin_check"]["verified"] else "FAILED")
+        )
     typer.echo("  front of the search (criterion 1, criterion 3):")
     for d in res["front"]:
         typer.echo(f"    {d['criterion1']:6.2f} %  {d['criterion3'] or 0.0:6.2f} %")
 
 
-def _optimize_well(well, budget, seed, storage, n_absorbers, n_set_points, t_end, verify_best, execution, out,
-                   as_json) -> None:
+def _optimize_well(
+    well, budget, seed, storage, n_absorbers, n_set_points, t_end, verify_best, execution, out, as_json
+) -> None:
     """optimize on a well (design.well_design_study), printed."""
     from . import design
 
@@ -1238,8 +1507,17 @@ def _optimize_well(well, budget, seed, storage, n_absorbers, n_set_points, t_end
         raise CliError("need --absorbers >= 1 and --set-points >= 2")
     if not (math.isfinite(t_end) and t_end > 20):
         raise CliError(f"--t-end must be > 20 s, got {t_end}")
-    res = design.well_design_study(well, n_absorbers, n_set_points, budget, seed, t_end,
-                                   None if storage is None else str(storage), verify_best, **execution)
+    res = design.well_design_study(
+        well,
+        n_absorbers,
+        n_set_points,
+        budget,
+        seed,
+        t_end,
+        None if storage is None else str(storage),
+        verify_best,
+        **execution,
+    )
     if out is not None:
         design.save_json(res, out)
     if as_json:
@@ -1253,18 +1531,23 @@ def _optimize_well(well, budget, seed, storage, n_absorbers, n_set_points, t_end
     typer.echo(f"  paper's set 3, scaled:    {rpm * res['scaled_set3']['range']:.4g} {unit}")
     best = res["best"]
     if best is not None:
-        typer.echo(f"  best of {budget} designs: {rpm * best['stick_free_range']:.4g} {unit} with "
-                   + ", ".join(f"{k}={v:.4g}" for k, v in best["params"].items())
-                   + f" (at {', '.join(f'{d:.0f} m' for d in best['depths_md'])} MD)")
+        typer.echo(
+            f"  best of {budget} designs: {rpm * best['stick_free_range']:.4g} {unit} with "
+            + ", ".join(f"{k}={v:.4g}" for k, v in best["params"].items())
+            + f" (at {', '.join(f'{d:.0f} m' for d in best['depths_md'])} MD)"
+        )
         if "basin_check" in best:
             check = best["basin_check"]
-            typer.echo(f"  basin check at {rpm * check['set_point']:.4g} {unit}: "
-                       f"{sum(check['stick_free'])} of {len(check['stick_free'])} starts from "
-                       f"{check['starts']} end without stick-slip")
+            typer.echo(
+                f"  basin check at {rpm * check['set_point']:.4g} {unit}: "
+                f"{sum(check['stick_free'])} of {len(check['stick_free'])} starts from "
+                f"{check['starts']} end without stick-slip"
+            )
 
 
-def _optimize_chain(m, search, budget, max_mass_ratio, seed, storage, sampler, verify_best, execution, plot, out,
-                    as_json) -> None:
+def _optimize_chain(
+    m, search, budget, max_mass_ratio, seed, storage, sampler, verify_best, execution, plot, out, as_json
+) -> None:
     """optimize on a chain: the search, the basin check of the best design, the Pareto figure, the output."""
     from . import design
     from .study import study_ranges
@@ -1272,37 +1555,51 @@ def _optimize_chain(m, search, budget, max_mass_ratio, seed, storage, sampler, v
     ranges = study_ranges(m)
     with progress.task("the file's own design: criteria"):
         own = design.score_system(m)
-    res = design.optimize_chain(m, search, budget, max_mass_ratio, seed, None if storage is None else str(storage),
-                                sampler=sampler, **execution)
+    res = design.optimize_chain(
+        m, search, budget, max_mass_ratio, seed, None if storage is None else str(storage), sampler=sampler, **execution
+    )
     res["file_design"] = {"mass_ratio": design.mass_ratio(m), **own}
     best = res["best"]
     if verify_best and best is not None and best.get("criterion3") is not None:
-        best["verified"] = design.verify_system(design.chain_design(m, best["params"]),
-                                                best["stable_cycle_intervals"], **execution)["verified"]
+        best["verified"] = design.verify_system(
+            design.chain_design(m, best["params"]), best["stable_cycle_intervals"], **execution
+        )["verified"]
     if out is not None:
         design.save_json(res, out)
     if plot is not None:
         from . import plots
 
         lo, hi = ranges.criterion2
-        plots.save(plots.pareto_figure(res, {"file design": (design.mass_ratio(m), own["globally_stable_range"])},
-                                       xlabel="absorber inertia / node inertia [%]",
-                                       ylabel=f"range of {ranges.parameter} with globally stable equilibria in "
-                                              f"[{lo:g}, {hi:g}] [{ranges.unit}]"), plot)
+        plots.save(
+            plots.pareto_figure(
+                res,
+                {"file design": (design.mass_ratio(m), own["globally_stable_range"])},
+                xlabel="absorber inertia / node inertia [%]",
+                ylabel=f"range of {ranges.parameter} with globally stable equilibria in "
+                f"[{lo:g}, {hi:g}] [{ranges.unit}]",
+            ),
+            plot,
+        )
     if as_json:
         _print_json({k: v for k, v in res.items() if k != "designs"})
         return
     typer.echo(f"{budget} designs in {res['wall_s']:.0f} s")
-    typer.echo(f"the file's design: {100 * design.mass_ratio(m):.2f} %, globally stable over "
-               f"{own['globally_stable_range']:.4g} {ranges.unit}")
+    typer.echo(
+        f"the file's design: {100 * design.mass_ratio(m):.2f} %, globally stable over "
+        f"{own['globally_stable_range']:.4g} {ranges.unit}"
+    )
     typer.echo(f"Pareto front (mass ratio, globally stable range of {ranges.parameter}):")
     for d in res["pareto"]:
-        typer.echo(f"  {100 * d['mass_ratio']:5.2f} %  {d['globally_stable_range'] or 0.0:.4g} {ranges.unit}  "
-                   + ", ".join(f"{k}={v:.4g}" for k, v in d["params"].items()))
+        typer.echo(
+            f"  {100 * d['mass_ratio']:5.2f} %  {d['globally_stable_range'] or 0.0:.4g} {ranges.unit}  "
+            + ", ".join(f"{k}={v:.4g}" for k, v in d["params"].items())
+        )
     if best is not None:
-        typer.echo(f"best: {', '.join(f'{k}={v:.5g}' for k, v in best['params'].items())}: globally stable over "
-                   f"{best['globally_stable_range'] or 0.0:.4g} {ranges.unit}"
-                   + (f"; verified by basins: {best['verified']}" if "verified" in best else ""))
+        typer.echo(
+            f"best: {', '.join(f'{k}={v:.5g}' for k, v in best['params'].items())}: globally stable over "
+            f"{best['globally_stable_range'] or 0.0:.4g} {ranges.unit}"
+            + (f"; verified by basins: {best['verified']}" if "verified" in best else "")
+        )
 
 
 @app.command()
@@ -1315,7 +1612,7 @@ def robustness(
     seed: int = typer.Option(0, "--seed"),
     workers: WorkersOption = None,
     scheduler: SchedulerOption = None,
-    plot: Optional[Path] = typer.Option(None, "--plot", help="write the spread of the criteria"),
+    plot: Path | None = typer.Option(None, "--plot", help="write the spread of the criteria"),
     as_json: JsonOption = False,
 ):
     """Spread of Table 8's criteria under uncertain friction (T_sl, T_cbl, omega_sl, delta_sl, b_l; on a chain,
@@ -1342,29 +1639,40 @@ def robustness(
     else:
         for c in ("criterion1", "criterion2", "criterion3"):
             r = res[c]
-            typer.echo(f"{c}: nominal {res['nominal'][c]:.2f} %, mean {r['mean']:.2f} +- {r['std']:.2f} % "
-                       f"[{r['min']:.2f}, {r['max']:.2f}]")
+            typer.echo(
+                f"{c}: nominal {res['nominal'][c]:.2f} %, mean {r['mean']:.2f} +- {r['std']:.2f} % "
+                f"[{r['min']:.2f}, {r['max']:.2f}]"
+            )
         typer.echo("FLAGGED: works only near the nominal friction" if res["flagged"] else "robust to this uncertainty")
 
 
 @app.command("compare-absorbers")
 @_errors
 def compare_absorbers(
-    model: Optional[Path] = typer.Option(None, "--model", help="a [well] file or preset (wellB): compare its PI "
-                                                               "loop and the impedance loop, bare and with the "
-                                                               "paper's set 3 scaled, over its [drive] range"),
+    model: Path | None = typer.Option(
+        None,
+        "--model",
+        help="a [well] file or preset (wellB): compare its PI "
+        "loop and the impedance loop, bare and with the "
+        "paper's set 3 scaled, over its [drive] range",
+    ),
     t_end: WellTEndOption = 120.0,
     element_length: ElementLengthOption = None,
-    budget: int = typer.Option(24, "--budget", help="designs searched for each of the optimised NES, TMD and "
-                                                    "NLTVA (0: the tuned starting designs stand in)"),
+    budget: int = typer.Option(
+        24,
+        "--budget",
+        help="designs searched for each of the optimised NES, TMD and NLTVA (0: the tuned starting designs stand in)",
+    ),
     seed: int = typer.Option(0, "--seed"),
     n_set_points: int = typer.Option(12, "--set-points", help="set points of the stick-fraction sweep"),
-    n_robust: int = typer.Option(8, "--robustness", help="friction draws of the Monte Carlo for the best "
-                                                         "contender of each kind (0: none)"),
-    plot: Optional[Path] = typer.Option(None, "--plot", help="write the stick fraction against the set point of "
-                                                             "every contender"),
-    diagrams: Optional[Path] = typer.Option(None, "--diagrams", help="write one bifurcation diagram per drive law"),
-    out: Optional[Path] = typer.Option(None, "--out", help="write the whole comparison as JSON"),
+    n_robust: int = typer.Option(
+        8, "--robustness", help="friction draws of the Monte Carlo for the best contender of each kind (0: none)"
+    ),
+    plot: Path | None = typer.Option(
+        None, "--plot", help="write the stick fraction against the set point of every contender"
+    ),
+    diagrams: Path | None = typer.Option(None, "--diagrams", help="write one bifurcation diagram per drive law"),
+    out: Path | None = typer.Option(None, "--out", help="write the whole comparison as JSON"),
     workers: WorkersOption = None,
     scheduler: SchedulerOption = None,
     as_json: JsonOption = False,
@@ -1387,13 +1695,16 @@ def compare_absorbers(
 
         if not (math.isfinite(t_end) and t_end > 0):
             raise CliError(f"--t-end must be > 0, got {t_end}")
-        _model(None, model, chains=True)   # a missing or malformed file fails here, with its own message
+        _model(None, model, chains=True)  # a missing or malformed file fails here, with its own message
         well = load_well(model)
         if well is None:
-            raise CliError(f"{model} is not a [well] model: compare-absorbers --model takes a well file or preset "
-                           "(wellB, wellB_source_friction)")
-        res = compare.well_comparison(_lumped(well, element_length), None, n_set_points, t_end,
-                                      **_execution(workers, scheduler))
+            raise CliError(
+                f"{model} is not a [well] model: compare-absorbers --model takes a well file or preset "
+                "(wellB, wellB_source_friction)"
+            )
+        res = compare.well_comparison(
+            _lumped(well, element_length), None, n_set_points, t_end, **_execution(workers, scheduler)
+        )
         if out is not None:
             design.save_json(_jsonable(res), out)
         if plot is not None:
@@ -1407,8 +1718,10 @@ def compare_absorbers(
         typer.echo(f"{'contender':34s} {'stick-free':>10s} {'string':>9s} {'drive':>9s} {'power':>9s}")
         typer.echo(f"{'':34s} {'[rpm]':>10s} {'[kN m]':>9s} {'[kN m]':>9s} {'[kW]':>9s}")
         for r in res["contenders"]:
-            typer.echo(f"{r['name']:34s} {rpm * r['stick_free_range']:10.1f} {r['peak_string_torque'] / 1e3:9.2f} "
-                       f"{r['peak_drive_torque'] / 1e3:9.2f} {r['peak_drive_power'] / 1e3:9.1f}")
+            typer.echo(
+                f"{r['name']:34s} {rpm * r['stick_free_range']:10.1f} {r['peak_string_torque'] / 1e3:9.2f} "
+                f"{r['peak_drive_torque'] / 1e3:9.2f} {r['peak_drive_power'] / 1e3:9.1f}"
+            )
         return
     res = compare.compare_absorbers(budget, seed, n_set_points, n_robust, **_execution(workers, scheduler))
     figures = res.pop("diagrams")
@@ -1422,25 +1735,41 @@ def compare_absorbers(
         if diagrams is not None:
             plots.save(plots.drive_law_diagrams(figures), diagrams)
     if as_json:
-        _print_json({"contenders": res["contenders"], "scale": res["scale"], "set_points": res["set_points"], "budget": budget, "seed": seed,
-            "settings": res["settings"]})
+        _print_json(
+            {
+                "contenders": res["contenders"],
+                "scale": res["scale"],
+                "set_points": res["set_points"],
+                "budget": budget,
+                "seed": seed,
+                "settings": res["settings"],
+            }
+        )
         return
-    typer.echo(f"{'contender':30s} {'mass':>6s} {'crit. 1':>8s} {'crit. 2':>8s} {'crit. 3':>8s} "
-               f"{'stable':>7s} {'stuck':>6s} {'string':>7s} {'drive':>7s} {'power':>7s}")
-    typer.echo(f"{'':30s} {'[%]':>6s} {'[%]':>8s} {'[%]':>8s} {'[%]':>8s} {'[rad/s]':>7s} {'[%]':>6s} "
-               f"{'[N m]':>7s} {'[N m]':>7s} {'[W]':>7s}")
+    typer.echo(
+        f"{'contender':30s} {'mass':>6s} {'crit. 1':>8s} {'crit. 2':>8s} {'crit. 3':>8s} "
+        f"{'stable':>7s} {'stuck':>6s} {'string':>7s} {'drive':>7s} {'power':>7s}"
+    )
+    typer.echo(
+        f"{'':30s} {'[%]':>6s} {'[%]':>8s} {'[%]':>8s} {'[%]':>8s} {'[rad/s]':>7s} {'[%]':>6s} "
+        f"{'[N m]':>7s} {'[N m]':>7s} {'[W]':>7s}"
+    )
     for r in res["contenders"]:
-        typer.echo(f"{r['name']:30s} {100 * r['mass_ratio']:6.2f} {r['criterion1']:8.2f} {r['criterion2']:8.2f} "
-                   f"{r['criterion3']:8.2f} {r['stable_range']:7.3f} {100 * r['worst_stick_fraction']:6.1f} "
-                   f"{r['peak_string_torque']:7.3f} {r['peak_drive_torque']:7.3f} {r['peak_drive_power']:7.2f}")
+        typer.echo(
+            f"{r['name']:30s} {100 * r['mass_ratio']:6.2f} {r['criterion1']:8.2f} {r['criterion2']:8.2f} "
+            f"{r['criterion3']:8.2f} {r['stable_range']:7.3f} {100 * r['worst_stick_fraction']:6.1f} "
+            f"{r['peak_string_torque']:7.3f} {r['peak_drive_torque']:7.3f} {r['peak_drive_power']:7.2f}"
+        )
     robust = [r for r in res["contenders"] if "robustness" in r]
     if robust:
         n = robust[0]["robustness"]["n"]
         typer.echo(f"friction Monte Carlo ({n} draws, 5 % relative spread), criterion 3 and stable range, min / mean:")
         for r in robust:
             rb = r["robustness"]
-            typer.echo(f"  {r['name']:30s} {rb['criterion3']['min']:6.2f} / {rb['criterion3']['mean']:6.2f} %   "
-                       f"{rb['stable_range']['min']:.3f} / {rb['stable_range']['mean']:.3f} rad/s")
+            typer.echo(
+                f"  {r['name']:30s} {rb['criterion3']['min']:6.2f} / {rb['criterion3']['mean']:6.2f} %   "
+                f"{rb['stable_range']['min']:.3f} / {rb['stable_range']['mean']:.3f} rad/s"
+            )
 
 
 @app.command()
@@ -1448,9 +1777,13 @@ def compare_absorbers(
 def tmd(
     nes: NesOption = None,
     model: ModelOption = None,
-    u_tune: Optional[float] = typer.Option(None, "--u-tune", help=f"drive value whose limit-cycle frequency the "
-                                                                  f"TMD is tuned to: a voltage [V], {U_HELP}, "
-                                                                  f"default 2 V; a chain: its file's drive value"),
+    u_tune: float | None = typer.Option(
+        None,
+        "--u-tune",
+        help=f"drive value whose limit-cycle frequency the "
+        f"TMD is tuned to: a voltage [V], {U_HELP}, "
+        f"default 2 V; a chain: its file's drive value",
+    ),
     as_json: JsonOption = False,
 ):
     """Compare an NES (a chain's absorbers) with linear tuned mass dampers of the same inertia, dashpot and node
@@ -1467,22 +1800,29 @@ def tmd(
     tuned, period = design.tuned_absorbers(m, u_tune)
     a, b = design.score_system(m), design.score_system(tuned)
     keys = ("criterion1", "criterion2", "criterion3", "globally_stable_range")
-    result = {"u_tune": u_tune if isinstance(m, Model) else (u_tune if u_tune is not None
-                                                              else m.parameter(f"drive.{m.drive.parameter}")),
-              "limit_cycle_period": period,
-              "tmd_k_lin": [ab.k_lin for ab in as_chain(tuned).absorbers] if not isinstance(m, Model)
-              else tuned.nes.k_lin,
-              "nes": {k: a[k] for k in keys}, "tmd": {k: b[k] for k in keys}}
+    result = {
+        "u_tune": u_tune
+        if isinstance(m, Model)
+        else (u_tune if u_tune is not None else m.parameter(f"drive.{m.drive.parameter}")),
+        "limit_cycle_period": period,
+        "tmd_k_lin": [ab.k_lin for ab in as_chain(tuned).absorbers] if not isinstance(m, Model) else tuned.nes.k_lin,
+        "nes": {k: a[k] for k in keys},
+        "tmd": {k: b[k] for k in keys},
+    }
     if as_json:
         _print_json(result)
     else:
         k_lin = result["tmd_k_lin"]
-        typer.echo(f"TMD: k_lin = {np.array2string(np.asarray(k_lin), precision=5)} N m/rad (tuned to the limit "
-                   f"cycle of period {period:.5g} s at {result['u_tune']:g})")
+        typer.echo(
+            f"TMD: k_lin = {np.array2string(np.asarray(k_lin), precision=5)} N m/rad (tuned to the limit "
+            f"cycle of period {period:.5g} s at {result['u_tune']:g})"
+        )
         for name in ("nes", "tmd"):
             r = result[name]
-            typer.echo(f"{name.upper():>4}: criteria {r['criterion1']:.2f} / {r['criterion2']:.2f} / "
-                       f"{r['criterion3']:.2f} %, globally stable over {r['globally_stable_range']:.4g}")
+            typer.echo(
+                f"{name.upper():>4}: criteria {r['criterion1']:.2f} / {r['criterion2']:.2f} / "
+                f"{r['criterion3']:.2f} %, globally stable over {r['globally_stable_range']:.4g}"
+            )
 
 
 @app.command()
@@ -1516,7 +1856,7 @@ def reproduce(
 @app.command()
 @_errors
 def friction(
-    model: Optional[Path] = typer.Option(None, "--model", help="model TOML file"),
+    model: Path | None = typer.Option(None, "--model", help="model TOML file"),
     plot: Path = typer.Option(Path("friction.png"), "--plot", help="figure to write"),
 ):
     """Plot the friction laws of the upper and the lower disc (Figs 5 and 6)."""
@@ -1542,8 +1882,9 @@ def _print_version(value: bool) -> None:
 
 @app.callback()
 def _main_options(
-    show_version: bool = typer.Option(False, "--version", callback=_print_version, is_eager=True,
-                                      help="print the drillnes version and exit"),
+    show_version: bool = typer.Option(
+        False, "--version", callback=_print_version, is_eager=True, help="print the drillnes version and exit"
+    ),
 ):
     pass
 

@@ -37,7 +37,7 @@ from .physics import Chain, balance
 from .physics.parts import ABSORBER_KINDS, Absorber, Drive
 from .study import CRITERION1_RANGE, CRITERION2_RANGE, DIAGRAM_RANGE, diagram_of, length_within, unstable_intervals
 
-OPERATING_VOLTAGE = 2.0   # V: the paper's operating point, where start-ups are compared
+OPERATING_VOLTAGE = 2.0  # V: the paper's operating point, where start-ups are compared
 #: The comparison's settings: the runs behind the stick fractions and the start-up.
 SWEEP_T_END, SWEEP_TAIL, START_UP_T_END = 200.0, 100.0, 100.0
 
@@ -69,16 +69,20 @@ def rig_drives(drillstring: DrillString = DrillString()) -> dict[str, Drive]:
     ds = drillstring
     w_n = math.sqrt(ds.k_theta / ds.J_l)
     w_c = 10 * w_n
-    loop = dict(omega_ref=1.0, k_p=2 * w_c * ds.J_u, k_i=w_c ** 2 * ds.J_u, tau_ref=1.0)
-    return {"open loop": rig_chain(ds).drive, "stiff PI": Drive("pi", **loop),
-            "impedance": Drive("impedance", impedance=math.sqrt(ds.k_theta * ds.J_l), tau_hp=4 * 2 * math.pi / w_n,
-                               **loop)}
+    loop = dict(omega_ref=1.0, k_p=2 * w_c * ds.J_u, k_i=w_c**2 * ds.J_u, tau_ref=1.0)
+    return {
+        "open loop": rig_chain(ds).drive,
+        "stiff PI": Drive("pi", **loop),
+        "impedance": Drive("impedance", impedance=math.sqrt(ds.k_theta * ds.J_l), tau_hp=4 * 2 * math.pi / w_n, **loop),
+    }
 
 
 def paper_absorbers() -> dict[str, Absorber]:
     """The paper's NES set 1 and set 3 on the lower disc, as absorbers."""
-    return {name: Absorber(node=1, J=NES_PRESETS[key].J_add, k_nl=NES_PRESETS[key].k_nl, c=NES_PRESETS[key].c_a)
-            for name, key in (("NES set 1", "set1"), ("NES set 3", "set3"))}
+    return {
+        name: Absorber(node=1, J=NES_PRESETS[key].J_add, k_nl=NES_PRESETS[key].k_nl, c=NES_PRESETS[key].c_a)
+        for name, key in (("NES set 1", "set1"), ("NES set 3", "set3"))
+    }
 
 
 # -- the set-point scale -----------------------------------------------------------------------------------------
@@ -102,23 +106,27 @@ def _to_speed(chain: Chain, intervals) -> list[tuple[float, float]]:
 class Scale:
     """The span of set points [rad/s] every contender is scored over, from the bare open-loop rig."""
 
-    span: tuple[float, float]          # Table 8's [0, 3.83] V
-    criterion1_max: float              # the speed of 10 V
-    criterion3_start: float            # the speed of the bare rig's upper Hopf point
-    diagram_max: float                 # the speed of 4.2 V (Figs. 8, 12)
-    reference_unstable_length: float   # the bare open-loop rig's unstable set-point length up to criterion1_max
-    operating_point: float             # the speed of 2 V
+    span: tuple[float, float]  # Table 8's [0, 3.83] V
+    criterion1_max: float  # the speed of 10 V
+    criterion3_start: float  # the speed of the bare rig's upper Hopf point
+    diagram_max: float  # the speed of 4.2 V (Figs. 8, 12)
+    reference_unstable_length: float  # the bare open-loop rig's unstable set-point length up to criterion1_max
+    operating_point: float  # the speed of 2 V
 
     @classmethod
-    def of(cls, open_loop: Chain) -> "Scale":
+    def of(cls, open_loop: Chain) -> Scale:
         open_loop = replace(open_loop, absorbers=())
         unstable = unstable_intervals(open_loop, CRITERION1_RANGE[1])
         u_h2 = max(b for _, b in unstable)
         c1_max = set_point_speed(open_loop, CRITERION1_RANGE[1])
-        return cls((0.0, set_point_speed(open_loop, CRITERION2_RANGE[1])), c1_max, set_point_speed(open_loop, u_h2),
-                   set_point_speed(open_loop, DIAGRAM_RANGE[1]),
-                   length_within(_to_speed(open_loop, unstable), 0.0, c1_max),
-                   set_point_speed(open_loop, OPERATING_VOLTAGE))
+        return cls(
+            (0.0, set_point_speed(open_loop, CRITERION2_RANGE[1])),
+            c1_max,
+            set_point_speed(open_loop, u_h2),
+            set_point_speed(open_loop, DIAGRAM_RANGE[1]),
+            length_within(_to_speed(open_loop, unstable), 0.0, c1_max),
+            set_point_speed(open_loop, OPERATING_VOLTAGE),
+        )
 
 
 def with_span(chain: Chain, scale: Scale) -> Chain:
@@ -135,8 +143,12 @@ def absorber_record(chain: Chain) -> dict | None:
 
 
 def drive_record(drive: Drive) -> dict:
-    keys = {"voltage": ("k_m",), "torque": (), "pi": ("k_p", "k_i", "tau_ref"),
-            "impedance": ("k_p", "k_i", "tau_ref", "impedance", "tau_hp")}[drive.kind]
+    keys = {
+        "voltage": ("k_m",),
+        "torque": (),
+        "pi": ("k_p", "k_i", "tau_ref"),
+        "impedance": ("k_p", "k_i", "tau_ref", "impedance", "tau_hp"),
+    }[drive.kind]
     return {"kind": drive.kind, **{k: getattr(drive, k) for k in keys}}
 
 
@@ -158,19 +170,29 @@ def stability_scores(chain: Chain, scale: Scale, settings=None) -> dict:
     for a, b in unstable + cycles:
         bad |= (grid >= a) & (grid <= b)
     l0 = scale.reference_unstable_length
-    return {"criterion1": 100.0 * (l0 - length_within(unstable, 0.0, scale.criterion1_max)) / l0,
-            "criterion2": 100.0 * (hi - lo - length_within(unstable, lo, hi)) / (hi - lo),
-            "criterion3": 100.0 * (hi - c3_lo - length_within(cycles, c3_lo, hi)) / (hi - c3_lo),
-            "stable_range": float((hi - lo) * np.mean(~bad)), "unstable_set_points": unstable,
-            "stable_cycle_set_points": cycles, "diagram": diagram}
+    return {
+        "criterion1": 100.0 * (l0 - length_within(unstable, 0.0, scale.criterion1_max)) / l0,
+        "criterion2": 100.0 * (hi - lo - length_within(unstable, lo, hi)) / (hi - lo),
+        "criterion3": 100.0 * (hi - c3_lo - length_within(cycles, c3_lo, hi)) / (hi - c3_lo),
+        "stable_range": float((hi - lo) * np.mean(~bad)),
+        "unstable_set_points": unstable,
+        "stable_cycle_set_points": cycles,
+        "diagram": diagram,
+    }
 
 
 def stick_fractions(chain: Chain, set_points, workers=None, scheduler=None) -> np.ndarray:
     """The bit's stuck share of the last SWEEP_TAIL s of runs of SWEEP_T_END s from rest, at each set point."""
     values = np.array([drive_value(chain, w) for w in set_points])
-    summary = run_batch(chain, values, np.zeros((values.size, chain.n_states)),
-                        BatchSettings(t_end=SWEEP_T_END, tail=SWEEP_TAIL, chunk_size=1),
-                        description="set points: stick fraction", workers=workers, scheduler=scheduler)
+    summary = run_batch(
+        chain,
+        values,
+        np.zeros((values.size, chain.n_states)),
+        BatchSettings(t_end=SWEEP_T_END, tail=SWEEP_TAIL, chunk_size=1),
+        description="set points: stick fraction",
+        workers=workers,
+        scheduler=scheduler,
+    )
     return np.asarray(summary["stick_fraction"], dtype=float)
 
 
@@ -182,11 +204,14 @@ def start_up(chain: Chain, speed: float) -> dict:
 
     run = simulate(chain, drive_value(chain, speed), START_UP_T_END)
     n = chain.n_nodes
-    w = run.y[n - 1:2 * n - 1]
+    w = run.y[n - 1 : 2 * n - 1]
     string = max(np.max(np.abs(s.k * run.y[i] + s.c * (w[i + 1] - w[i]))) for i, s in enumerate(chain.springs))
     torque = drive_torque(run)
-    return {"peak_string_torque": float(string), "peak_drive_torque": float(np.max(np.abs(torque))),
-            "peak_drive_power": float(np.max(np.abs(torque * w[0])))}
+    return {
+        "peak_string_torque": float(string),
+        "peak_drive_torque": float(np.max(np.abs(torque))),
+        "peak_drive_power": float(np.max(np.abs(torque * w[0]))),
+    }
 
 
 def _score_task(contender: Contender, context: dict) -> dict:
@@ -197,16 +222,28 @@ def _score_task(contender: Contender, context: dict) -> dict:
     diagram = stab.pop("diagram")
     set_points = np.asarray(context["set_points"])
     fractions = stick_fractions(contender.chain, set_points, workers=1)
-    claimed = ~np.any([(set_points >= a) & (set_points <= b)
-                       for a, b in stab["unstable_set_points"] + stab["stable_cycle_set_points"]] or [False], axis=0)
-    return {"name": contender.name, "absorber": absorber_record(contender.chain),
-            "drive": drive_record(contender.chain.drive),
-            "mass_ratio": sum(a.J for a in contender.chain.absorbers) / sum(nd.J for nd in contender.chain.nodes),
-            **stab, "worst_stick_fraction": float(np.max(fractions)), "stick_fractions": fractions.tolist(),
-            # The runs from rest at set points the continuation calls globally stable: a brute-force check.
-            "worst_stick_fraction_in_stable_range": float(np.max(fractions[claimed])) if claimed.any() else None,
-            **start_up(contender.chain, scale.operating_point), "wall_s": time.perf_counter() - t0,
-            **({"diagram": diagram} if contender.name in context["keep_diagrams"] else {})}
+    claimed = ~np.any(
+        [
+            (set_points >= a) & (set_points <= b)
+            for a, b in stab["unstable_set_points"] + stab["stable_cycle_set_points"]
+        ]
+        or [False],
+        axis=0,
+    )
+    return {
+        "name": contender.name,
+        "absorber": absorber_record(contender.chain),
+        "drive": drive_record(contender.chain.drive),
+        "mass_ratio": sum(a.J for a in contender.chain.absorbers) / sum(nd.J for nd in contender.chain.nodes),
+        **stab,
+        "worst_stick_fraction": float(np.max(fractions)),
+        "stick_fractions": fractions.tolist(),
+        # The runs from rest at set points the continuation calls globally stable: a brute-force check.
+        "worst_stick_fraction_in_stable_range": float(np.max(fractions[claimed])) if claimed.any() else None,
+        **start_up(contender.chain, scale.operating_point),
+        "wall_s": time.perf_counter() - t0,
+        **({"diagram": diagram} if contender.name in context["keep_diagrams"] else {}),
+    }
 
 
 # -- optimised absorbers -----------------------------------------------------------------------------------------
@@ -217,8 +254,7 @@ def absorber_search(kind: str, start: Absorber, max_share: float, j_nodes: float
     from .design import SearchParameter
 
     names = {"nes": ("k_nl", "c"), "tmd": ("k_lin", "c"), "nltva": ("k_lin", "k_nl", "c")}[kind]
-    out = [SearchParameter(f"absorber[0].{n}", getattr(start, n) / 10, getattr(start, n) * 10, log=True)
-           for n in names]
+    out = [SearchParameter(f"absorber[0].{n}", getattr(start, n) / 10, getattr(start, n) * 10, log=True) for n in names]
     if kind == "nes":
         out.append(SearchParameter("absorber[0].J", 0.2 * max_share * j_nodes, max_share * j_nodes))
     return out
@@ -249,8 +285,15 @@ class Goal:
         return all((d.get(k) or 0.0) >= getattr(self, k) for k in ("criterion1", "criterion2", "criterion3"))
 
 
-def optimise_absorber(kind: str, budget: int, seed: int = 0, max_share: float = 0.05,
-                      drillstring: DrillString = DrillString(), goal: Goal | None = None, **execution) -> dict:
+def optimise_absorber(
+    kind: str,
+    budget: int,
+    seed: int = 0,
+    max_share: float = 0.05,
+    drillstring: DrillString = DrillString(),
+    goal: Goal | None = None,
+    **execution,
+) -> dict:
     """The best absorber of ``kind`` (nes, tmd, nltva) on the open-loop rig: :func:`drillnes.design.optimize_chain`
     over :func:`absorber_search`, the start (:func:`starting_absorber`) evaluated first, maximising the globally
     stable range over Table 8's [0, 3.83] V; with a ``goal``, the sampler is steered towards designs that meet
@@ -289,34 +332,55 @@ def as_rig_model(absorber: Absorber, drillstring: DrillString = DrillString()) -
 
 def _front(designs: list[dict], keys=("criterion1", "criterion3")) -> list[dict]:
     """The designs no other one beats on both ``keys`` (both maximised), by the first key."""
+
     def v(d):
         return tuple(d.get(k) or 0.0 for k in keys)
 
-    front = [d for d in designs if not any(all(a >= b for a, b in zip(v(o), v(d))) and v(o) != v(d)
-                                           for o in designs)]
+    front = [d for d in designs if not any(all(a >= b for a, b in zip(v(o), v(d))) and v(o) != v(d) for o in designs)]
     return sorted(front, key=lambda d: v(d)[0])
 
 
-def absorber_study(kind: str, budget: int, seed: int = 0, max_share: float = 0.05, verify: bool = True,
-                   grid: int = 12, drillstring: DrillString = DrillString(), **execution) -> dict:
+def absorber_study(
+    kind: str,
+    budget: int,
+    seed: int = 0,
+    max_share: float = 0.05,
+    verify: bool = True,
+    grid: int = 12,
+    drillstring: DrillString = DrillString(),
+    **execution,
+) -> dict:
     """``optimize --absorber KIND``: :func:`optimise_absorber`, the best design scored again with Table 8's own
     definitions on the rig (:func:`as_rig_model`), checked by basin grids beyond its last stable cycle
     (:func:`drillnes.design.verify_system`), whether it meets :data:`NLTVA_GOAL`, and the front of criterion 1
     against criterion 3 over every design searched (what is reachable)."""
     from .design import score_system, verify_system
 
-    res = optimise_absorber(kind, budget, seed, max_share, drillstring, NLTVA_GOAL if kind == "nltva" else None,
-                            **execution)
+    res = optimise_absorber(
+        kind, budget, seed, max_share, drillstring, NLTVA_GOAL if kind == "nltva" else None, **execution
+    )
     best = Absorber(**res["absorber"])
     model = as_rig_model(best, drillstring)
     table8 = score_system(model)
-    out = {"kind": kind, "budget": budget, "seed": seed, "absorber": res["absorber"],
-           "mass_ratio": best.J / drillstring.J_tot, "table8": {k: table8[k] for k in (
-               "criterion1", "criterion2", "criterion3", "globally_stable_range", "stable_cycle_intervals")},
-           "goal": asdict(NLTVA_GOAL), "front": [{k: d.get(k) for k in ("params", "criterion1", "criterion3",
-                                                                "globally_stable_range")}
-                                         for d in _front(res["designs"])],
-           "designs": res["designs"], "search": res["search"], "wall_s": res["wall_s"]}
+    out = {
+        "kind": kind,
+        "budget": budget,
+        "seed": seed,
+        "absorber": res["absorber"],
+        "mass_ratio": best.J / drillstring.J_tot,
+        "table8": {
+            k: table8[k]
+            for k in ("criterion1", "criterion2", "criterion3", "globally_stable_range", "stable_cycle_intervals")
+        },
+        "goal": asdict(NLTVA_GOAL),
+        "front": [
+            {k: d.get(k) for k in ("params", "criterion1", "criterion3", "globally_stable_range")}
+            for d in _front(res["designs"])
+        ],
+        "designs": res["designs"],
+        "search": res["search"],
+        "wall_s": res["wall_s"],
+    }
     out["goal_met"] = NLTVA_GOAL.met_by(table8)
     if verify:
         out["basin_check"] = verify_system(model, table8["stable_cycle_intervals"], grid, **execution)
@@ -343,8 +407,9 @@ def _robust_task(task: dict, scale: Scale) -> dict:
     return {k: s[k] for k in ("criterion1", "criterion2", "criterion3", "stable_range")}
 
 
-def robustness(chain: Chain, scale: Scale, n: int = 8, rel_std: float = 0.05, seed: int = 0, workers=None,
-               scheduler=None) -> dict:
+def robustness(
+    chain: Chain, scale: Scale, n: int = 8, rel_std: float = 0.05, seed: int = 0, workers=None, scheduler=None
+) -> dict:
     """The friction Monte Carlo of ``drillnes robustness`` on the set-point scale: the lower disc's friction
     parameters (:func:`drillnes.design.uncertain_friction`) drawn ``n`` times (:func:`drillnes.design.friction_samples`),
     each draw scored by :func:`stability_scores` against the nominal scale."""
@@ -352,8 +417,9 @@ def robustness(chain: Chain, scale: Scale, n: int = 8, rel_std: float = 0.05, se
 
     parameters = uncertain_friction(chain)
     samples = friction_samples(chain, parameters, n, rel_std, seed)
-    scores = parallel_map(_robust_task, [{"chain": chain, "friction": s} for s in samples], scale,
-                          workers=workers, scheduler=scheduler)
+    scores = parallel_map(
+        _robust_task, [{"chain": chain, "friction": s} for s in samples], scale, workers=workers, scheduler=scheduler
+    )
     out = {"n": n, "rel_std": rel_std, "seed": seed, "parameters": list(parameters), "samples": scores}
     for k in ("criterion1", "criterion2", "criterion3", "stable_range"):
         v = np.array([s[k] for s in scores], float)
@@ -364,6 +430,7 @@ def robustness(chain: Chain, scale: Scale, n: int = 8, rel_std: float = 0.05, se
 def best_of_each_kind(records: list[dict]) -> list[str]:
     """The contender with the widest globally stable range of each absorber kind (none, NES, TMD, NLTVA) and of
     each drive law: the names robustness is run for."""
+
     def kind(r):
         a = r["absorber"]
         return "none" if a is None else ("NES" if a["k_lin"] == 0 else "TMD" if a["k_nl"] == 0 else "NLTVA")
@@ -376,9 +443,15 @@ def best_of_each_kind(records: list[dict]) -> list[str]:
     return list(dict.fromkeys(r["name"] for r in groups.values()))
 
 
-def compare_absorbers(budget: int = 24, seed: int = 0, n_set_points: int = 12, n_robust: int = 0,
-                      drillstring: DrillString = DrillString(), workers: int | None = None,
-                      scheduler: str | None = None) -> dict:
+def compare_absorbers(
+    budget: int = 24,
+    seed: int = 0,
+    n_set_points: int = 12,
+    n_robust: int = 0,
+    drillstring: DrillString = DrillString(),
+    workers: int | None = None,
+    scheduler: str | None = None,
+) -> dict:
     """The whole comparison: the optimised NES, TMD and NLTVA (``budget`` designs each, :func:`optimise_absorber`),
     then every contender (:func:`contenders`) scored on the set-point scale (module docstring). With
     ``budget`` = 0 the searches are skipped and their starting designs stand in (named "tuned", not
@@ -410,14 +483,26 @@ def compare_absorbers(budget: int = 24, seed: int = 0, n_set_points: int = 12, n
         with _progress.task("comparison: friction Monte Carlo of the best of each kind", total=len(best)) as task:
             for r in records:
                 if r["name"] in best:
-                    r["robustness"] = robustness(with_span(chains[r["name"]], scale), scale, n_robust, seed=seed,
-                                                 **execution)
+                    r["robustness"] = robustness(
+                        with_span(chains[r["name"]], scale), scale, n_robust, seed=seed, **execution
+                    )
                     task.advance()
-    return {"contenders": records, "diagrams": diagrams, "set_points": set_points.tolist(), "scale": asdict(scale),
-            "searches": searches, "budget": budget, "seed": seed,
-            "settings": {"sweep_t_end": SWEEP_T_END, "sweep_tail": SWEEP_TAIL, "start_up_t_end": START_UP_T_END,
-                         "operating_voltage": OPERATING_VOLTAGE},
-            "wall_s": time.perf_counter() - t0}
+    return {
+        "contenders": records,
+        "diagrams": diagrams,
+        "set_points": set_points.tolist(),
+        "scale": asdict(scale),
+        "searches": searches,
+        "budget": budget,
+        "seed": seed,
+        "settings": {
+            "sweep_t_end": SWEEP_T_END,
+            "sweep_tail": SWEEP_TAIL,
+            "start_up_t_end": START_UP_T_END,
+            "operating_voltage": OPERATING_VOLTAGE,
+        },
+        "wall_s": time.perf_counter() - t0,
+    }
 
 
 # -- the field well ----------------------------------------------------------------------------------------------
@@ -431,8 +516,10 @@ def well_drives(well) -> dict[str, Drive]:
         raise ParameterError("the well comparison needs a well driven by a speed loop ([well.drive] kind = pi)")
     z = pipe.polar_moment * math.sqrt(pipe.G * pipe.rho)
     loop = dict(omega_ref=dr.omega_ref, k_p=dr.k_p, k_i=dr.k_i, tau_ref=dr.tau_ref, range=dr.range)
-    return {"PI (the well's)": Drive("pi", **loop),
-            "impedance": Drive("impedance", impedance=z, tau_hp=16 * well.travel_time(), **loop)}
+    return {
+        "PI (the well's)": Drive("pi", **loop),
+        "impedance": Drive("impedance", impedance=z, tau_hp=16 * well.travel_time(), **loop),
+    }
 
 
 def _well_task(item: tuple, context: dict) -> dict:
@@ -441,15 +528,28 @@ def _well_task(item: tuple, context: dict) -> dict:
     name, chain = item
     t0 = time.perf_counter()
     r = stick_free_range(chain, context["set_points"], context["t_end"], context["tail"], workers=1)
-    return {"name": name, "absorber": None if not chain.absorbers else {**absorber_record(chain),
-                                                                        "md": chain.node_md[chain.absorbers[0].node]},
-            "drive": drive_record(chain.drive), "stick_free_range": r["range"], "stick_free": r["stick_free"],
-            "bit_stick_fraction": r["bit_stick_fraction"], **start_up(chain, chain.drive.omega_ref),
-            "wall_s": time.perf_counter() - t0}
+    return {
+        "name": name,
+        "absorber": None
+        if not chain.absorbers
+        else {**absorber_record(chain), "md": chain.node_md[chain.absorbers[0].node]},
+        "drive": drive_record(chain.drive),
+        "stick_free_range": r["range"],
+        "stick_free": r["stick_free"],
+        "bit_stick_fraction": r["bit_stick_fraction"],
+        **start_up(chain, chain.drive.omega_ref),
+        "wall_s": time.perf_counter() - t0,
+    }
 
 
-def well_comparison(well, absorbers: dict | None = None, n_set_points: int = 12, t_end: float = 120.0,
-                    workers: int | None = None, scheduler: str | None = None) -> dict:
+def well_comparison(
+    well,
+    absorbers: dict | None = None,
+    n_set_points: int = 12,
+    t_end: float = 120.0,
+    workers: int | None = None,
+    scheduler: str | None = None,
+) -> dict:
     """Passive against active on a field well: the stick-free range of set points across its drive's range
     (:func:`drillnes.design.stick_free_range`) and a start-up to its file's set point, for the bare string and
     each of ``absorbers`` (name -> WellAbsorber; default: the paper's set 3 scaled to it, at the bit), under
@@ -467,16 +567,26 @@ def well_comparison(well, absorbers: dict | None = None, n_set_points: int = 12,
     if absorbers is None:
         rig_period = find_periodic_orbit(Model(DrillString()), OPERATING_VOLTAGE).period
         period = string_summary(simulate(bare.chain(), None, t_end), t_end - tail)["stick_slip"]["period"]
-        absorbers = {"NES set 3, scaled": WellAbsorber(**scaled_set3(well.bha_inertia(), (period or rig_period)
-                                                                     / rig_period, well.md))}
+        absorbers = {
+            "NES set 3, scaled": WellAbsorber(
+                **scaled_set3(well.bha_inertia(), (period or rig_period) / rig_period, well.md)
+            )
+        }
     items = []
     for law, drive in well_drives(well).items():
         items.append((f"no absorber, {law}", replace(bare, drive=drive).chain()))
-        items += [(f"{name}, {law}", replace(bare, drive=drive, absorbers=(a,)).chain())
-                  for name, a in absorbers.items()]
+        items += [
+            (f"{name}, {law}", replace(bare, drive=drive, absorbers=(a,)).chain()) for name, a in absorbers.items()
+        ]
     set_points = np.linspace(*well.drive.range, n_set_points)
     context = {"set_points": set_points.tolist(), "t_end": t_end, "tail": tail}
     with _progress.task("well comparison: contenders", total=len(items)) as task:
         records = parallel_map(_well_task, items, context, workers=workers, scheduler=scheduler, task=task)
-    return {"contenders": records, "set_points": set_points.tolist(), "t_end": t_end, "tail": tail,
-            "element_length": well.element_length, "n_nodes": items[0][1].n_nodes}
+    return {
+        "contenders": records,
+        "set_points": set_points.tolist(),
+        "t_end": t_end,
+        "tail": tail,
+        "element_length": well.element_length,
+        "n_nodes": items[0][1].n_nodes,
+    }

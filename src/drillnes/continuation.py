@@ -49,11 +49,10 @@ import numpy as np
 from scipy.optimize import brentq
 
 from . import equilibria as eq
-from .integrate import (IntegrationError, SolverSettings, System, as_chain, flow_with_monodromy, simulate,
-                        vector_field)
+from .integrate import IntegrationError, SolverSettings, System, as_chain, flow_with_monodromy, simulate, vector_field
 from .model import DRILLSTRING_PARAMS, NES_PARAMS, RIG_PARAMETER_PATHS, Model, ParameterError, TruncatedBranchError
-from .physics import Chain
 from .periodic import ShootingError, poincare_multipliers, trivial_multiplier
+from .physics import Chain
 
 PARAMETERS = ("u",) + tuple(DRILLSTRING_PARAMS) + tuple(NES_PARAMS)
 
@@ -94,15 +93,17 @@ class Problem:
         if isinstance(self.model, Chain):
             drive = f"drive.{self.model.drive.parameter}"
             object.__setattr__(self, "param", drive if self.param == "u" else self.param.replace(" ", ""))
-            self.model.parameter(self.param)            # a ParameterError names a bad path
+            self.model.parameter(self.param)  # a ParameterError names a bad path
             if self.u_c is None:
                 object.__setattr__(self, "u_c", self.model.parameter(drive))
             return
         # A parameter may be named by its path in the general chain (drive.u, node[1].friction.T_s, ...).
         object.__setattr__(self, "param", RIG_PARAMETER_PATHS.get(self.param, self.param))
         if self.param not in PARAMETERS:
-            raise ParameterError(f"unknown continuation parameter {self.param!r}; use one of {', '.join(PARAMETERS)}"
-                                 f" or a path: {', '.join(RIG_PARAMETER_PATHS)}")
+            raise ParameterError(
+                f"unknown continuation parameter {self.param!r}; use one of {', '.join(PARAMETERS)}"
+                f" or a path: {', '.join(RIG_PARAMETER_PATHS)}"
+            )
         if self.param in NES_PARAMS and self.model.nes is None:
             raise ParameterError(f"parameter {self.param} needs a model with an NES")
 
@@ -160,13 +161,13 @@ def stick_signature(flow) -> tuple[int, ...]:
 
 @dataclass(frozen=True)
 class ContinuationSettings:
-    ds: float = 0.05              # initial step, scaled arclength
+    ds: float = 0.05  # initial step, scaled arclength
     ds_min: float = 1e-5
     ds_max: float = 0.5
     max_points: int = 2000
     newton_tol: float = 1e-9
     newton_max_iter: int = 7
-    amplitude_min: float = 2e-3   # rad/s: a periodic branch narrower than this has reached its Hopf point
+    amplitude_min: float = 2e-3  # rad/s: a periodic branch narrower than this has reached its Hopf point
     param_scale: float | None = None  # weight of the parameter in the arclength (default: 1 V, or |lambda0|)
     solver: SolverSettings = SolverSettings(rtol=1e-10, atol=1e-12)
 
@@ -183,8 +184,10 @@ class ContinuationSettings:
             raise ParameterError(f"newton_max_iter must be >= 1, got {self.newton_max_iter}")
 
     def attrs(self) -> dict:
-        a = {k: getattr(self, k) for k in ("ds", "ds_min", "ds_max", "max_points", "newton_tol",
-                                           "newton_max_iter", "amplitude_min")}
+        a = {
+            k: getattr(self, k)
+            for k in ("ds", "ds_min", "ds_max", "max_points", "newton_tol", "newton_max_iter", "amplitude_min")
+        }
         a["param_scale"] = -1.0 if self.param_scale is None else self.param_scale
         a.update({f"solver_{k}": v for k, v in self.solver.attrs().items()})
         return a
@@ -195,15 +198,15 @@ class PeriodicPoint:
     param: float
     x0: np.ndarray
     period: float
-    multipliers: np.ndarray            # eigenvalues of the monodromy matrix (all n)
-    stable: bool                       # all Poincare-map multipliers inside the unit circle
+    multipliers: np.ndarray  # eigenvalues of the monodromy matrix (all n)
+    stable: bool  # all Poincare-map multipliers inside the unit circle
     wl_min: float
     wl_max: float
-    stick_signature: tuple[int, int]   # stick onsets per period at (upper, lower) disc
+    stick_signature: tuple[int, int]  # stick onsets per period at (upper, lower) disc
     newton_iterations: int
-    tangent_param: float               # d lambda / ds (scaled) at the point
+    tangent_param: float  # d lambda / ds (scaled) at the point
     section_multipliers: np.ndarray | None = None  # eigenvalues of the Poincare map (n - 1)
-    trivial: float | None = None       # e^T M f / e^T f: the trivial multiplier (1 on an exact orbit)
+    trivial: float | None = None  # e^T M f / e^T f: the trivial multiplier (1 on an exact orbit)
     tangent: np.ndarray | None = None  # unit tangent in scaled coordinates (x0, T, lambda / scale)
 
     @property
@@ -220,14 +223,14 @@ class PeriodicPoint:
 
 @dataclass
 class Branch:
-    kind: str                          # "equilibrium" or "periodic"
+    kind: str  # "equilibrium" or "periodic"
     param: str
     points: list = field(default_factory=list)
     special: list = field(default_factory=list)
-    end_reason: str = ""               # a key of END_REASONS
+    end_reason: str = ""  # a key of END_REASONS
     wall_s: float = 0.0
     corrector_iterations: int = 0
-    scale: float = 1.0                 # parameter scale of the scaled coordinates
+    scale: float = 1.0  # parameter scale of the scaled coordinates
 
     @property
     def end_detail(self) -> str:
@@ -244,35 +247,47 @@ class Branch:
 
     def arrays(self) -> dict:
         if self.kind == "periodic":
-            return {"param": np.array([p.param for p in self.points]),
-                    "period": np.array([p.period for p in self.points]),
-                    "wl_min": np.array([p.wl_min for p in self.points]),
-                    "wl_max": np.array([p.wl_max for p in self.points]),
-                    "stable": np.array([p.stable for p in self.points]),
-                    "stick_lower": np.array([p.stick_signature[-1] for p in self.points]),
-                    "max_multiplier": np.array([np.max(np.abs(p.nontrivial_multipliers)) for p in self.points])}
-        return {"param": np.array([p["param"] for p in self.points]),
-                "wl": np.array([p["omega"] for p in self.points]),
-                "alpha": np.array([p["alpha"] for p in self.points]),
-                "stable": np.array([p["stable"] for p in self.points]),
-                "max_real": np.array([p["max_real"] for p in self.points])}
+            return {
+                "param": np.array([p.param for p in self.points]),
+                "period": np.array([p.period for p in self.points]),
+                "wl_min": np.array([p.wl_min for p in self.points]),
+                "wl_max": np.array([p.wl_max for p in self.points]),
+                "stable": np.array([p.stable for p in self.points]),
+                "stick_lower": np.array([p.stick_signature[-1] for p in self.points]),
+                "max_multiplier": np.array([np.max(np.abs(p.nontrivial_multipliers)) for p in self.points]),
+            }
+        return {
+            "param": np.array([p["param"] for p in self.points]),
+            "wl": np.array([p["omega"] for p in self.points]),
+            "alpha": np.array([p["alpha"] for p in self.points]),
+            "stable": np.array([p["stable"] for p in self.points]),
+            "max_real": np.array([p["max_real"] for p in self.points]),
+        }
 
 
 def _branch_end(branch: Branch, param: str, where: float, **extra) -> dict:
-    return {"type": "branch_end", param: where, "branch": branch.kind, "reason": branch.end_reason,
-            "detail": branch.end_detail, **extra}
+    return {
+        "type": "branch_end",
+        param: where,
+        "branch": branch.kind,
+        "reason": branch.end_reason,
+        "detail": branch.end_detail,
+        **extra,
+    }
 
 
 # ---------------------------------------------------------------------------------------------- equilibria
 
+
 def _equilibrium_residual(prob: Problem, w: float, lam: float) -> float:
     model, u = prob.at(lam)
-    scale = model.drillstring.k_m if isinstance(model, Model) else 1.0   # a torque balance on the rig [N m]
+    scale = model.drillstring.k_m if isinstance(model, Model) else 1.0  # a torque balance on the rig [N m]
     return scale * (u - eq.voltage_of_speed(model, w))
 
 
-def continue_equilibria(prob: Problem, lam_range: tuple[float, float],
-                        settings: ContinuationSettings = ContinuationSettings()) -> Branch:
+def continue_equilibria(
+    prob: Problem, lam_range: tuple[float, float], settings: ContinuationSettings = ContinuationSettings()
+) -> Branch:
     """Pseudo-arclength continuation of the slipping equilibrium (speed w > 0) in the free parameter over
     ``lam_range``. Where the number of unstable eigenvalues changes, the crossing is located along the branch
     (Brent's method) and classified from the eigenvalue on the imaginary axis: ``hopf`` for a complex pair,
@@ -285,12 +300,13 @@ def continue_equilibria(prob: Problem, lam_range: tuple[float, float],
     w = _equilibrium_speed(prob, lam) or _fastest_slipping_speed(prob, lam)
     if w is None:
         # Start where the slipping branch begins (the stuck set ends), found along lambda.
-        r_lo, r_hi = (_equilibrium_residual(prob, 1e-12, l) for l in (lo, hi))
+        r_lo, r_hi = (_equilibrium_residual(prob, 1e-12, end) for end in (lo, hi))
         if not (np.isfinite(r_lo) and np.isfinite(r_hi)) or r_lo * r_hi > 0:
             where = f"u_c = {prob.u_c:g} V" if not prob.is_drive else "any voltage"
-            raise ParameterError(f"no slipping equilibrium for {prob.param} in [{lo:g}, {hi:g}] at {where}: "
-                                 "the discs stay stuck there")
-        lam = brentq(lambda l: _equilibrium_residual(prob, 1e-12, l), lo, hi, xtol=1e-15)
+            raise ParameterError(
+                f"no slipping equilibrium for {prob.param} in [{lo:g}, {hi:g}] at {where}: the discs stay stuck there"
+            )
+        lam = brentq(lambda value: _equilibrium_residual(prob, 1e-12, value), lo, hi, xtol=1e-15)
         w = 1e-12
     scale = _param_scale(prob, settings, lam)
     branch.scale = scale
@@ -302,13 +318,21 @@ def continue_equilibria(prob: Problem, lam_range: tuple[float, float],
         if len(branch.points) >= settings.max_points:
             branch.end_reason = "max_points"
             break
-        model, u = prob.at(z[1] * scale)
+        model, _ = prob.at(z[1] * scale)
         eig = eq.deciding_eigenvalues(model, z[0])
         re = float(np.max(eig.real))
-        branch.points.append({"param": z[1] * scale, "omega": z[0], "alpha": eq.twist_of_speed(model, z[0]),
-            "stable": re < 0,
-            "max_real": re, "n_unstable": int(np.sum(eig.real > 0)), "tangent_param": float(tau[1]),
-            "jacobian": eq.jacobian(model, z[0])})
+        branch.points.append(
+            {
+                "param": z[1] * scale,
+                "omega": z[0],
+                "alpha": eq.twist_of_speed(model, z[0]),
+                "stable": re < 0,
+                "max_real": re,
+                "n_unstable": int(np.sum(eig.real > 0)),
+                "tangent_param": float(tau[1]),
+                "jacobian": eq.jacobian(model, z[0]),
+            }
+        )
         if len(branch.points) > 1:
             branch.special.extend(_eq_detect(prob, branch.points[-2], branch.points[-1], scale, settings))
         if z[1] * scale >= hi or (len(branch.points) > 1 and z[1] * scale < lo):
@@ -346,8 +370,12 @@ def _fastest_slipping_speed(prob, lam) -> float | None:
 
 def _eq_derivatives(prob, z, scale):
     h = 1e-7
-    fw = (_equilibrium_residual(prob, z[0] + h, z[1] * scale) - _equilibrium_residual(prob, z[0] - h, z[1] * scale)) / (2 * h)
-    fl = (_equilibrium_residual(prob, z[0], (z[1] + h) * scale) - _equilibrium_residual(prob, z[0], (z[1] - h) * scale)) / (2 * h)
+    fw = (_equilibrium_residual(prob, z[0] + h, z[1] * scale) - _equilibrium_residual(prob, z[0] - h, z[1] * scale)) / (
+        2 * h
+    )
+    fl = (
+        _equilibrium_residual(prob, z[0], (z[1] + h) * scale) - _equilibrium_residual(prob, z[0], (z[1] - h) * scale)
+    ) / (2 * h)
     return fw, fl
 
 
@@ -390,8 +418,9 @@ class _EqChord:
             return self.za
         if t >= 1.0:
             return self.zb
-        z, ok, _ = _eq_correct(self.prob, self.za + t * self.length * self.direction, self.direction, self.scale,
-                               self.settings)
+        z, ok, _ = _eq_correct(
+            self.prob, self.za + t * self.length * self.direction, self.direction, self.scale, self.settings
+        )
         if not ok:
             self._unconverged.add(t)
         return z
@@ -408,6 +437,7 @@ def _eq_detect(prob, a, b, scale, settings) -> list:
     turned = np.sign(a["tangent_param"]) != np.sign(b["tangent_param"]) and a["tangent_param"] != 0
     at = _EqChord(prob, a, b, scale, settings)
     if a["n_unstable"] != b["n_unstable"]:
+
         def point(t):
             z = at(t)
             return prob.at(z[1] * scale)[0], z[0]
@@ -415,10 +445,16 @@ def _eq_detect(prob, a, b, scale, settings) -> list:
         c = eq.locate_crossing(point, 0.0, 1.0, a["n_unstable"], b["n_unstable"])
         z = at(c["s"])
         kind = c["kind"]
-        sp = {"type": "hopf" if kind == "hopf" else ("fold" if turned else "branch_point"),
-              prob.param: float(z[1] * scale), "omega": float(z[0]), "eigenvalue": c["eigenvalue"],
-              "frequency_hz": c["frequency_hz"], "branch": "equilibrium",
-              "n_unstable": [a["n_unstable"], b["n_unstable"]], "direction": c["direction"]}
+        sp = {
+            "type": "hopf" if kind == "hopf" else ("fold" if turned else "branch_point"),
+            prob.param: float(z[1] * scale),
+            "omega": float(z[0]),
+            "eigenvalue": c["eigenvalue"],
+            "frequency_hz": c["frequency_hz"],
+            "branch": "equilibrium",
+            "n_unstable": [a["n_unstable"], b["n_unstable"]],
+            "direction": c["direction"],
+        }
         if not c["located"] or not at.converged(c["s"]):
             sp["refined"] = False  # the end values did not bracket it, or the corrector did not converge there
         out.append(sp)
@@ -437,8 +473,14 @@ def _eq_detect(prob, a, b, scale, settings) -> list:
         z = at(t)
         model, _ = prob.at(z[1] * scale)
         kind, ev = eq.classify_crossing(eq.deciding_eigenvalues(model, z[0]))
-        fold = {"type": "fold", prob.param: float(z[1] * scale), "omega": float(z[0]), "branch": "equilibrium",
-                "eigenvalue": [ev.real, ev.imag], "frequency_hz": float(abs(ev.imag) / (2 * np.pi))}
+        fold = {
+            "type": "fold",
+            prob.param: float(z[1] * scale),
+            "omega": float(z[0]),
+            "branch": "equilibrium",
+            "eigenvalue": [ev.real, ev.imag],
+            "frequency_hz": float(abs(ev.imag) / (2 * np.pi)),
+        }
         if not located or not at.converged(t):
             fold["refined"] = False
         out.append(fold)
@@ -446,6 +488,7 @@ def _eq_detect(prob, a, b, scale, settings) -> list:
 
 
 # ------------------------------------------------------------------------------------------ periodic orbits
+
 
 def _param_scale(prob, settings, lam):
     if settings.param_scale is not None:
@@ -462,7 +505,7 @@ class _PeriodicSystem:
         self.n = prob.model.n_states
         self.sc = np.ones(self.n + 2)
         self.sc[-1] = scale
-        self.history: list[float] = []   # residual norms of the last correction
+        self.history: list[float] = []  # residual norms of the last correction
 
     def param_derivative(self, x0, period, lam, h=None) -> np.ndarray:
         """d(phi_T(x0; lambda) - x0) / d lambda by central differences with step ``h`` (default 1e-6 of the
@@ -518,8 +561,10 @@ class _PeriodicSystem:
             zs = zs + step
             if zs[self.n] <= 0:
                 return zs, None, None, False, it
-            if np.linalg.norm(step) < self.settings.newton_tol * max(1.0, np.linalg.norm(zs)) and \
-                    np.linalg.norm(r) < 1e3 * self.settings.newton_tol:
+            if (
+                np.linalg.norm(step) < self.settings.newton_tol * max(1.0, np.linalg.norm(zs))
+                and np.linalg.norm(r) < 1e3 * self.settings.newton_tol
+            ):
                 try:
                     r, jac_s, flow = self.evaluate(zs)
                 except (IntegrationError, ParameterError):
@@ -539,17 +584,37 @@ class _PeriodicSystem:
             triv = trivial_multiplier(flow.monodromy, f)
         except ShootingError:  # the flow is tangent to the section (not at a converged orbit on it)
             sec, triv = np.delete(mult, int(np.argmin(np.abs(mult - 1.0)))), None
-        return PeriodicPoint(float(z[n + 1]), z[:n].copy(), float(z[n]), mult, bool(np.all(np.abs(sec) < 1)),
-                             flow.omega_l_min, flow.omega_l_max, stick_signature(flow), its,
-                             float(tau[-1]), sec, triv, np.array(tau, dtype=float))
+        return PeriodicPoint(
+            float(z[n + 1]),
+            z[:n].copy(),
+            float(z[n]),
+            mult,
+            bool(np.all(np.abs(sec) < 1)),
+            flow.omega_l_min,
+            flow.omega_l_max,
+            stick_signature(flow),
+            its,
+            float(tau[-1]),
+            sec,
+            triv,
+            np.array(tau, dtype=float),
+        )
 
     def scaled(self, pt: PeriodicPoint) -> np.ndarray:
         return np.concatenate([pt.x0, [pt.period, pt.param]]) / self.sc
 
 
-def continue_periodic(prob: Problem, x0, period: float, lam0: float, lam_range: tuple[float, float],
-                      direction: float = 1.0, settings: ContinuationSettings = ContinuationSettings(),
-                      progress=None, known: tuple = ()) -> Branch:
+def continue_periodic(
+    prob: Problem,
+    x0,
+    period: float,
+    lam0: float,
+    lam_range: tuple[float, float],
+    direction: float = 1.0,
+    settings: ContinuationSettings = ContinuationSettings(),
+    progress=None,
+    known: tuple = (),
+) -> Branch:
     """Continue a periodic orbit (x0 on the section, period, at parameter lam0) in the direction of
     increasing (``direction`` > 0) or decreasing parameter, until it leaves ``lam_range``, shrinks onto an
     equilibrium (a Hopf point), joins one of the ``known`` branches (checked from the fourth point on), closes
@@ -612,19 +677,23 @@ def continue_periodic(prob: Problem, x0, period: float, lam0: float, lam_range: 
             break
         if len(branch.points) > 100:
             old = branch.points[-100]
-            if abs(pt.param - old.param) < 1e-4 * (hi - lo) and abs(pt.wl_max - old.wl_max) < 1e-3 and \
-                    abs(pt.period - old.period) < 1e-3 * pt.period:
+            if (
+                abs(pt.param - old.param) < 1e-4 * (hi - lo)
+                and abs(pt.wl_max - old.wl_max) < 1e-3
+                and abs(pt.period - old.period) < 1e-3 * pt.period
+            ):
                 branch.end_reason = "stalled"
                 break
         ds = min(settings.ds_max, ds * (1.5 if its <= 3 else 1.1 if its <= 5 else 0.7))
     last = branch.points[-1]
-    branch.special.append(_branch_end(branch, prob.param, last.param, wl_max=last.wl_max,
-                                      point_index=len(branch.points) - 1))
+    branch.special.append(
+        _branch_end(branch, prob.param, last.param, wl_max=last.wl_max, point_index=len(branch.points) - 1)
+    )
     branch.wall_s = time.perf_counter() - t0
     return branch
 
 
-def _jump_corner(sys_: "_PeriodicSystem", zs, tau, last: PeriodicPoint):
+def _jump_corner(sys_: _PeriodicSystem, zs, tau, last: PeriodicPoint):
     """Cross a corner of the branch (a discontinuous fold, where a slip-only orbit grazes and meets a
     stick-slip one and the parameter turns back): the other side lies behind the corrector's hyperplane, so
     step the parameter back by increasing amounts with the state free (natural-parameter Newton from the last
@@ -657,11 +726,18 @@ def _detect(branch: Branch, a: PeriodicPoint, b: PeriodicPoint, param: str, inde
     """Special points between consecutive points a and b (= ``branch.points[index]``) of a periodic branch."""
     turned = np.sign(a.tangent_param) != np.sign(b.tangent_param) and a.tangent_param != 0
     changed = a.stick_signature != b.stick_signature
-    where = {param: b.param, "wl_max": b.wl_max, "wl_min": b.wl_min, "period": b.period, "point_index": index,
-             "stability_change": bool(a.stable != b.stable)}
+    where = {
+        param: b.param,
+        "wl_max": b.wl_max,
+        "wl_min": b.wl_min,
+        "period": b.period,
+        "point_index": index,
+        "stability_change": bool(a.stable != b.stable),
+    }
     if turned and changed:
-        branch.special.append({"type": "discontinuous_fold", **where, "from": a.stick_signature,
-                               "to": b.stick_signature})
+        branch.special.append(
+            {"type": "discontinuous_fold", **where, "from": a.stick_signature, "to": b.stick_signature}
+        )
         return
     if changed:
         branch.special.append({"type": "grazing", **where, "from": a.stick_signature, "to": b.stick_signature})
@@ -684,8 +760,10 @@ def _detect(branch: Branch, a: PeriodicPoint, b: PeriodicPoint, param: str, inde
 
 # ----------------------------------------------------------------------------------- refinement of specials
 
-def _refine_on_segment(sys_: _PeriodicSystem, a: PeriodicPoint, b: PeriodicPoint, test, tol: float = REFINE_TOL,
-                       max_evals: int = 60):
+
+def _refine_on_segment(
+    sys_: _PeriodicSystem, a: PeriodicPoint, b: PeriodicPoint, test, tol: float = REFINE_TOL, max_evals: int = 60
+):
     """Root of ``test(point)`` on the branch between consecutive points a and b (the test has opposite signs
     there): points between them come from Newton on the hyperplane orthogonal to the chord a -> b, the root
     from the Illinois method on the chord fraction. Stops when the parameter is known to ``tol`` (relative
@@ -748,13 +826,16 @@ def _refine_on_segment(sys_: _PeriodicSystem, a: PeriodicPoint, b: PeriodicPoint
 
 def _multiplier_test(k: int):
     """The (k+1)-th largest modulus of the Poincare multipliers, less 1 (continuous along a branch)."""
+
     def g(p: PeriodicPoint) -> float:
         return float(np.sort(np.abs(p.nontrivial_multipliers))[::-1][k] - 1.0)
+
     return g
 
 
-def _refine_bifurcation(prob: Problem, branch: Branch, sp: dict, settings: ContinuationSettings,
-                        tol: float = REFINE_TOL) -> None:
+def _refine_bifurcation(
+    prob: Problem, branch: Branch, sp: dict, settings: ContinuationSettings, tol: float = REFINE_TOL
+) -> None:
     """Refine a fold (d lambda/ds = 0), period doubling or Neimark-Sacker point (a multiplier modulus through 1)
     between the two branch points that bracket it; the crossing multiplier at the refined point is recorded."""
     i = sp["point_index"]
@@ -774,11 +855,21 @@ def _refine_bifurcation(prob: Problem, branch: Branch, sp: dict, settings: Conti
     mult = pt.nontrivial_multipliers
     crossing = mult[np.argmin(np.abs(np.abs(mult) - 1.0))]
     if sp.get("test") == "multiplier":  # the type from the crossing multiplier itself, not from a neighbour
-        sp["type"] = ("neimark_sacker" if abs(crossing.imag) > 1e-6 else
-                      "period_doubling" if crossing.real < 0 else "fold")
-    sp.update({prob.param: float(lam), "wl_max": pt.wl_max, "wl_min": pt.wl_min, "period": pt.period,
-               "multiplier": [float(crossing.real), float(crossing.imag)], "refined": True, "refine_tol": tol,
-               "refine_method": "root along the branch (Illinois)"})
+        sp["type"] = (
+            "neimark_sacker" if abs(crossing.imag) > 1e-6 else "period_doubling" if crossing.real < 0 else "fold"
+        )
+    sp.update(
+        {
+            prob.param: float(lam),
+            "wl_max": pt.wl_max,
+            "wl_min": pt.wl_min,
+            "period": pt.period,
+            "multiplier": [float(crossing.real), float(crossing.imag)],
+            "refined": True,
+            "refine_tol": tol,
+            "refine_method": "root along the branch (Illinois)",
+        }
+    )
     _mark_stability(sp, a, b)
 
 
@@ -803,9 +894,15 @@ def _slip_minimum(prob: Problem, pt: PeriodicPoint, solver: SolverSettings) -> f
     return float(min(keep)) if keep else None
 
 
-def refine_grazing(prob: Problem, point: PeriodicPoint, orient, settings: ContinuationSettings =
-                   ContinuationSettings(), tol: float = REFINE_TOL, scale: float | None = None,
-                   previous: PeriodicPoint | None = None):
+def refine_grazing(
+    prob: Problem,
+    point: PeriodicPoint,
+    orient,
+    settings: ContinuationSettings = ContinuationSettings(),
+    tol: float = REFINE_TOL,
+    scale: float | None = None,
+    previous: PeriodicPoint | None = None,
+):
     """The parameter where the family through ``point`` grazes omega_l = 0: where its smallest slip minimum of
     omega_l (:func:`_slip_minimum`), smooth along the family, reaches 0. Pseudo-arclength steps from ``point``
     along its tangent oriented with ``orient`` (a vector in scaled coordinates); each new orbit goes 90 % of the
@@ -865,8 +962,13 @@ def refine_grazing(prob: Problem, point: PeriodicPoint, orient, settings: Contin
     return None
 
 
-def refine_boundary(prob: Problem, point: PeriodicPoint, towards: float, settings: ContinuationSettings =
-                    ContinuationSettings(), tol: float = REFINE_TOL) -> tuple[float, PeriodicPoint]:
+def refine_boundary(
+    prob: Problem,
+    point: PeriodicPoint,
+    towards: float,
+    settings: ContinuationSettings = ContinuationSettings(),
+    tol: float = REFINE_TOL,
+) -> tuple[float, PeriodicPoint]:
     """The parameter value where the orbit family through ``point`` stops existing with its stick/slip sequence
     (a grazing or a discontinuous fold), searched in the direction ``towards`` (+1/-1): natural-parameter
     shooting from the last good orbit, with the step doubled until the sequence changes or the orbit is
@@ -935,8 +1037,9 @@ def _refine_special(prob, branch: Branch, sp: dict, settings) -> None:
         if dfold:
             orient = fewer.tangent if fewer is a else -fewer.tangent
         else:
-            orient = (np.concatenate([more.x0, [more.period, more.param / branch.scale]]) -
-                      np.concatenate([fewer.x0, [fewer.period, fewer.param / branch.scale]]))
+            orient = np.concatenate([more.x0, [more.period, more.param / branch.scale]]) - np.concatenate(
+                [fewer.x0, [fewer.period, fewer.param / branch.scale]]
+            )
         j = i - 2 if fewer is a else i + 1
         previous = pts[j] if 0 <= j < len(pts) else None
         try:
@@ -953,12 +1056,21 @@ def _refine_special(prob, branch: Branch, sp: dict, settings) -> None:
             return
         method = "bisection from the sticking side"
     lam, edge = res
-    sp.update({prob.param: float(lam), "wl_max": edge.wl_max, "period": edge.period, "refined": True,
-               "refine_tol": REFINE_TOL, "refine_method": method})
+    sp.update(
+        {
+            prob.param: float(lam),
+            "wl_max": edge.wl_max,
+            "period": edge.period,
+            "refined": True,
+            "refine_tol": REFINE_TOL,
+            "refine_method": method,
+        }
+    )
     _mark_stability(sp, a, b)
 
 
 # -------------------------------------------------------------------------------------------------- diagram
+
 
 @dataclass
 class Diagram:
@@ -989,8 +1101,14 @@ class Diagram:
             out.append({"branch": "equilibrium", self.problem.param: float(self.equilibria.points[-1]["param"])})
         for i, b in enumerate(self.periodic):
             if b.truncated:
-                out.append({"branch": "periodic", "index": i, self.problem.param: float(b.points[-1].param),
-                            "points": len(b.points)})
+                out.append(
+                    {
+                        "branch": "periodic",
+                        "index": i,
+                        self.problem.param: float(b.points[-1].param),
+                        "points": len(b.points),
+                    }
+                )
         return out
 
     def check_complete(self, on_truncation: str = "warn", what: str = "the result") -> bool:
@@ -1001,8 +1119,10 @@ class Diagram:
         if not self.truncated:
             return True
         cut = self.truncated_branches()
-        msg = (f"{what} is computed on a truncated diagram: {len(cut)} branch(es) stopped at max_points = "
-               f"{self.settings.max_points} ({cut}); continue further (extend_diagram) or raise max_points")
+        msg = (
+            f"{what} is computed on a truncated diagram: {len(cut)} branch(es) stopped at max_points = "
+            f"{self.settings.max_points} ({cut}); continue further (extend_diagram) or raise max_points"
+        )
         if on_truncation == "raise":
             raise TruncatedBranchError(msg)
         if on_truncation == "warn":
@@ -1018,8 +1138,11 @@ class Diagram:
         self.check_complete(on_truncation, "stable_cycle_intervals")
         param = self.problem.param
         hopf = [p[param] for p in self.points if p["type"] == "hopf"]
-        supercritical = {p[param]: p["criticality"] == "supercritical" for p in self.points
-                         if p["type"] == "hopf" and p.get("criticality") in ("subcritical", "supercritical")}
+        supercritical = {
+            p[param]: p["criticality"] == "supercritical"
+            for p in self.points
+            if p["type"] == "hopf" and p.get("criticality") in ("subcritical", "supercritical")
+        }
         segs = []
         for b in self.periodic:
             bounds: dict[int, list] = {}
@@ -1081,9 +1204,13 @@ def _same_orbit(branch: Branch, pt: PeriodicPoint) -> bool:
     return False
 
 
-def bifurcation_diagram(prob: Problem, lam_range: tuple[float, float],
-                        settings: ContinuationSettings = ContinuationSettings(),
-                        seeds: tuple[float, ...] = (), progress=None) -> Diagram:
+def bifurcation_diagram(
+    prob: Problem,
+    lam_range: tuple[float, float],
+    settings: ContinuationSettings = ContinuationSettings(),
+    seeds: tuple[float, ...] = (),
+    progress=None,
+) -> Diagram:
     """Equilibria, periodic branches switched onto at every Hopf point (and grown from simulation seeds at the
     parameter values ``seeds``), continued in both directions until they end; special points refined.
     ``progress(message)`` is called per branch."""
@@ -1099,8 +1226,9 @@ def bifurcation_diagram(prob: Problem, lam_range: tuple[float, float],
         for side in (+1.0, -1.0):
             orbit = _hopf_orbit(prob, h[prob.param], side, base, settings.solver)
             if orbit is not None:
-                starts.append(("hopf", h[prob.param], orbit.x0, orbit.period,
-                               _hopf_lambda(prob, h[prob.param], side), (side,)))
+                starts.append(
+                    ("hopf", h[prob.param], orbit.x0, orbit.period, _hopf_lambda(prob, h[prob.param], side), (side,))
+                )
     for lam in seeds:
         model, u = prob.at(lam)
         try:
@@ -1109,8 +1237,7 @@ def bifurcation_diagram(prob: Problem, lam_range: tuple[float, float],
             continue
         starts.append(("seed", lam, orbit.x0, orbit.period, lam, (+1.0, -1.0)))
     for kind, where, x, period, lam, directions in starts:
-        if kind == "hopf" and any(b.end_reason == "hopf" and abs(b.points[-1].param - where) < 1e-3
-                                  for b in branches):
+        if kind == "hopf" and any(b.end_reason == "hopf" and abs(b.points[-1].param - where) < 1e-3 for b in branches):
             continue  # this Hopf point was already reached from another branch
         earlier = list(branches)
         for direction in directions:
@@ -1123,8 +1250,9 @@ def bifurcation_diagram(prob: Problem, lam_range: tuple[float, float],
             b.start = {"kind": kind, prob.param: where}
             branches.append(b)
             if progress is not None:
-                progress(f"periodic branch from {kind} at {prob.param} = {where:.6g}: {len(b.points)} points, "
-                         f"{b.end_detail}")
+                progress(
+                    f"periodic branch from {kind} at {prob.param} = {where:.6g}: {len(b.points)} points, {b.end_detail}"
+                )
     points = [dict(s) for s in eq_branch.special]
     for h in points:
         if h["type"] == "hopf":
@@ -1155,8 +1283,12 @@ def _classify_hopf(prob: Problem, h: dict, branches: list) -> None:
     """Sub- or supercritical, from the periodic branch attached to the Hopf point: subcritical when the small
     cycles lie on the side where the equilibrium is stable (they are then unstable)."""
     lam_h = h[prob.param]
-    near = [p for b in branches for p in b.points
-            if abs(p.param - lam_h) < 0.02 * max(1.0, abs(lam_h)) and p.wl_max - p.wl_min < 0.5 * h["omega"] + 0.05]
+    near = [
+        p
+        for b in branches
+        for p in b.points
+        if abs(p.param - lam_h) < 0.02 * max(1.0, abs(lam_h)) and p.wl_max - p.wl_min < 0.5 * h["omega"] + 0.05
+    ]
     if not near:
         h["criticality"] = "unknown (no periodic branch attached)"
         return

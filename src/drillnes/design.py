@@ -34,8 +34,7 @@ from .continuation import ContinuationSettings, extend_diagram
 from .integrate import System
 from .model import NES, DrillString, Model, ParameterError
 from .physics import Chain
-from .study import (CRITERION2_RANGE, criterion3, diagram_of, linear_criteria, study_ranges,
-                    without_absorbers)
+from .study import CRITERION2_RANGE, criterion3, diagram_of, linear_criteria, study_ranges, without_absorbers
 
 #: Search box: k_nl and c_a log-uniform, J_add as a mass ratio.
 BOUNDS = {"k_nl": (3e-4, 0.03), "c_a": (5e-3, 0.05), "mass_ratio": (0.005, 0.05)}
@@ -51,16 +50,21 @@ class DesignScore:
     criterion1: float
     criterion2: float
     criterion3: float | None = None
-    globally_stable_range: float | None = None   # V within [0, 3.83]
+    globally_stable_range: float | None = None  # V within [0, 3.83]
     stable_cycle_intervals: list = field(default_factory=list)
     level: str = "linear"
     verified: bool | None = None
     wall_s: float = 0.0
 
-    def beats(self, other: "DesignScore") -> bool:
+    def beats(self, other: DesignScore) -> bool:
         """Better on all three Table 8 criteria."""
-        return (self.criterion3 is not None and other.criterion3 is not None and self.criterion1 > other.criterion1
-                and self.criterion2 > other.criterion2 and self.criterion3 > other.criterion3)
+        return (
+            self.criterion3 is not None
+            and other.criterion3 is not None
+            and self.criterion1 > other.criterion1
+            and self.criterion2 > other.criterion2
+            and self.criterion3 > other.criterion3
+        )
 
 
 def _length(intervals, lo, hi):
@@ -81,32 +85,50 @@ def globally_stable_range(model: System, diagram) -> float:
     return float((hi - lo) * np.mean(~bad))
 
 
-def score_system(model: System, level: str = "continuation",
-                 settings: ContinuationSettings = ContinuationSettings(max_points=600), diagram=None) -> dict:
+def score_system(
+    model: System,
+    level: str = "continuation",
+    settings: ContinuationSettings = ContinuationSettings(max_points=600),
+    diagram=None,
+) -> dict:
     """Table 8's criteria of any model (the rig with an NES, a chain with absorbers) up to ``level``
     ("linear" or "continuation"), and its globally stable range. A bifurcation ``diagram`` in the drive
     parameter already computed for this model is used instead of computing one."""
     t0 = time.perf_counter()
     lin = linear_criteria(model)
-    out = {"criterion1": lin["criterion1"], "criterion2": lin["criterion2"], "criterion3": None,
-           "globally_stable_range": None, "stable_cycle_intervals": [], "level": "linear"}
+    out = {
+        "criterion1": lin["criterion1"],
+        "criterion2": lin["criterion2"],
+        "criterion3": None,
+        "globally_stable_range": None,
+        "stable_cycle_intervals": [],
+        "level": "linear",
+    }
     if level == "continuation":
         if diagram is None:
             diagram = diagram_of(model, settings)
         for _ in range(2):  # a branch stopped by max_points: continue further (4x, then 16x the points)
             diagram = extend_diagram(diagram)
         c3 = criterion3(model, diagram, extend=False)  # warns if still truncated
-        out.update(criterion3=c3["criterion3"], level="continuation",
-                   stable_cycle_intervals=[list(iv) for iv in c3["stable_cycle_intervals"]],
-                   globally_stable_range=globally_stable_range(model, diagram))
+        out.update(
+            criterion3=c3["criterion3"],
+            level="continuation",
+            stable_cycle_intervals=[list(iv) for iv in c3["stable_cycle_intervals"]],
+            globally_stable_range=globally_stable_range(model, diagram),
+        )
     elif level != "linear":
         raise ParameterError(f"unknown evaluation level {level!r}")
     out["wall_s"] = time.perf_counter() - t0
     return out
 
 
-def evaluate(nes: NES, level: str = "continuation", drillstring: DrillString = DrillString(),
-             settings: ContinuationSettings = ContinuationSettings(max_points=600), diagram=None) -> DesignScore:
+def evaluate(
+    nes: NES,
+    level: str = "continuation",
+    drillstring: DrillString = DrillString(),
+    settings: ContinuationSettings = ContinuationSettings(max_points=600),
+    diagram=None,
+) -> DesignScore:
     """Score one NES design on the paper's rig up to ``level`` ("linear" or "continuation"). A bifurcation
     ``diagram`` over u_c already computed for this design is used instead of computing one (so a design is
     scored once)."""
@@ -139,8 +161,13 @@ def verify_system(model: System, stable_cycle_intervals, grid: int = 12, n_value
 def verify(score: DesignScore, grid: int = 12, n_voltages: int = 3, **execution) -> dict:
     """:func:`verify_system` for an NES design on the paper's rig; sets ``score.verified``."""
     with _progress.task(f"basin check of k_nl={score.k_nl:.4g}, J_add={score.J_add:.4g}, c_a={score.c_a:.4g}"):
-        out = verify_system(Model(nes=NES(score.k_nl, score.J_add, score.c_a)), score.stable_cycle_intervals,
-                            grid, n_voltages, **execution)
+        out = verify_system(
+            Model(nes=NES(score.k_nl, score.J_add, score.c_a)),
+            score.stable_cycle_intervals,
+            grid,
+            n_voltages,
+            **execution,
+        )
     score.verified = out["verified"]
     return out
 
@@ -148,8 +175,9 @@ def verify(score: DesignScore, grid: int = 12, n_voltages: int = 3, **execution)
 def score_from_record(rec: dict) -> DesignScore:
     """A DesignScore from one of :func:`optimize`'s design records."""
     names = set(DesignScore.__dataclass_fields__)
-    return DesignScore(**{"J_add": rec["mass_ratio"] * DrillString().J_tot,
-                          **{k: v for k, v in rec.items() if k in names}})
+    return DesignScore(
+        **{"J_add": rec["mass_ratio"] * DrillString().J_tot, **{k: v for k, v in rec.items() if k in names}}
+    )
 
 
 def _design_from_params(params: dict, drillstring: DrillString = DrillString()) -> NES:
@@ -186,10 +214,19 @@ def _create_study(name: str, sampler: str, seed: int, budget: int, storage: str 
     return optuna.create_study(study_name=name, directions=["minimize", "maximize"], sampler=chosen, **kwargs)
 
 
-def optimize(budget: int = 200, max_mass_ratio: float = 0.05, seed: int = 0, storage: str | None = None,
-             batch: int | None = None, workers: int | None = None, scheduler: str | None = None,
-             screen: dict | None = None, progress=None, sampler: str = "tpe",
-             beat: DesignScore | None = None) -> dict:
+def optimize(
+    budget: int = 200,
+    max_mass_ratio: float = 0.05,
+    seed: int = 0,
+    storage: str | None = None,
+    batch: int | None = None,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    screen: dict | None = None,
+    progress=None,
+    sampler: str = "tpe",
+    beat: DesignScore | None = None,
+) -> dict:
     """Multi-objective search of (k_nl, J_add, c_a) with Optuna's multivariate TPE sampler (``sampler="tpe"``,
     sample-efficient for expensive objectives) or NSGA-II (``sampler="nsga2"``): minimise the mass ratio,
     maximise the globally stable range. Trials are asked in batches and evaluated in parallel (local processes
@@ -203,10 +240,14 @@ def optimize(budget: int = 200, max_mass_ratio: float = 0.05, seed: int = 0, sto
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     if not 0 < max_mass_ratio <= BOUNDS["mass_ratio"][1] * 4:
         raise ParameterError(f"max_mass_ratio must be in (0, 0.2], got {max_mass_ratio}")
-    screen = screen or ({"criterion1": beat.criterion1, "criterion2": beat.criterion2} if beat is not None
-                        else {"criterion1": 10.0, "criterion2": 64.0})
-    study = _create_study(f"drillnes-nes-seed{seed}" + ("" if beat is None else "-beat"), sampler, seed, budget,
-                          storage)
+    screen = screen or (
+        {"criterion1": beat.criterion1, "criterion2": beat.criterion2}
+        if beat is not None
+        else {"criterion1": 10.0, "criterion2": 64.0}
+    )
+    study = _create_study(
+        f"drillnes-nes-seed{seed}" + ("" if beat is None else "-beat"), sampler, seed, budget, storage
+    )
     batch = batch or max(1, workers or 2)
     lo_m = BOUNDS["mass_ratio"][0]
     t0 = time.perf_counter()
@@ -216,32 +257,96 @@ def optimize(budget: int = 200, max_mass_ratio: float = 0.05, seed: int = 0, sto
     if n_complete:
         _progress.message(f"optimisation: {min(n_complete, budget)} of {budget} designs loaded from {storage}")
     with _progress.task("optimisation: designs", total=budget, completed=min(n_complete, budget)) as task:
-        _ask_evaluate_tell(study, budget, batch, lambda t: _suggest_rig(t, lo_m, max_mass_ratio), _evaluate_trial,
-                           screen, beat, workers, scheduler, levels, counts, progress, task)
+        _ask_evaluate_tell(
+            study,
+            budget,
+            batch,
+            lambda t: _suggest_rig(t, lo_m, max_mass_ratio),
+            _evaluate_trial,
+            screen,
+            beat,
+            workers,
+            scheduler,
+            levels,
+            counts,
+            progress,
+            task,
+        )
     wall = time.perf_counter() - t0
     complete = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
-    designs = [{"number": t.number, "k_nl": t.params["k_nl"], "c_a": t.params["c_a"],
-                "mass_ratio": t.params["mass_ratio"], **t.user_attrs} for t in complete]
-    pareto = sorted(({"number": t.number, **t.params, **t.user_attrs, "mass_ratio": t.values[0],
-                      "globally_stable_range": t.values[1]} for t in study.best_trials), key=lambda d: d["mass_ratio"])
+    designs = [
+        {
+            "number": t.number,
+            "k_nl": t.params["k_nl"],
+            "c_a": t.params["c_a"],
+            "mass_ratio": t.params["mass_ratio"],
+            **t.user_attrs,
+        }
+        for t in complete
+    ]
+    pareto = sorted(
+        (
+            {
+                "number": t.number,
+                **t.params,
+                **t.user_attrs,
+                "mass_ratio": t.values[0],
+                "globally_stable_range": t.values[1],
+            }
+            for t in study.best_trials
+        ),
+        key=lambda d: d["mass_ratio"],
+    )
     rate = {lvl: (60.0 * counts[lvl] / levels[lvl] if levels[lvl] > 0 else None) for lvl in levels}
-    return {"seed": seed, "budget": budget, "max_mass_ratio": max_mass_ratio, "designs": designs,
-            "pareto": pareto, "wall_s": wall, "evaluated": counts, "designs_per_minute_per_core": rate}
+    return {
+        "seed": seed,
+        "budget": budget,
+        "max_mass_ratio": max_mass_ratio,
+        "designs": designs,
+        "pareto": pareto,
+        "wall_s": wall,
+        "evaluated": counts,
+        "designs_per_minute_per_core": rate,
+    }
 
 
 def _suggest_rig(trial, lo_m: float, max_mass_ratio: float) -> dict:
-    return {"k_nl": trial.suggest_float("k_nl", *BOUNDS["k_nl"], log=True),
-            "c_a": trial.suggest_float("c_a", *BOUNDS["c_a"], log=True),
-            "mass_ratio": trial.suggest_float("mass_ratio", lo_m, max_mass_ratio)}
+    return {
+        "k_nl": trial.suggest_float("k_nl", *BOUNDS["k_nl"], log=True),
+        "c_a": trial.suggest_float("c_a", *BOUNDS["c_a"], log=True),
+        "mass_ratio": trial.suggest_float("mass_ratio", lo_m, max_mass_ratio),
+    }
 
 
-RECORDED = ("criterion1", "criterion2", "criterion3", "globally_stable_range", "level", "wall_s",
-            "stable_cycle_intervals")
+RECORDED = (
+    "criterion1",
+    "criterion2",
+    "criterion3",
+    "globally_stable_range",
+    "level",
+    "wall_s",
+    "stable_cycle_intervals",
+)
 
 
-def _ask_evaluate_tell(study, budget, batch, suggest, evaluate_trial, context, beat, workers, scheduler, levels,
-                       counts, progress, task, mass_limit: float | None = None,
-                       objectives=("mass_ratio", "globally_stable_range"), recorded=RECORDED) -> None:
+def _ask_evaluate_tell(
+    study,
+    budget,
+    batch,
+    suggest,
+    evaluate_trial,
+    context,
+    beat,
+    workers,
+    scheduler,
+    levels,
+    counts,
+    progress,
+    task,
+    mass_limit: float | None = None,
+    objectives=("mass_ratio", "globally_stable_range"),
+    recorded=RECORDED,
+) -> None:
     """The optimisers' loop: ask a batch of trials (their parameters from ``suggest(trial)``), evaluate them in
     parallel (``evaluate_trial(params, context)``, a module-level function for the worker processes), tell
     them back in trial order: the two ``objectives`` (minimised, maximised) and the ``recorded`` keys of each
@@ -293,7 +398,7 @@ class SearchParameter:
             raise ParameterError(f"search of {self.path}: a log-uniform search needs low > 0, got {self.low}")
 
     @classmethod
-    def parse(cls, text: str) -> "SearchParameter":
+    def parse(cls, text: str) -> SearchParameter:
         """``path=low:high``, optionally ``:log`` or ``:int`` (e.g. ``absorber[0].k_nl=1e-4:1e-2:log``)."""
         path, sep, spec = text.replace(" ", "").partition("=")
         parts = spec.split(":")
@@ -350,10 +455,21 @@ def _evaluate_chain_trial(params: dict, context: dict) -> dict:
     return {**score_system(design, "continuation"), "mass_ratio": mass_ratio(design)}
 
 
-def optimize_chain(chain: Chain, search: list[SearchParameter] | None = None, budget: int = 100,
-                   max_mass_ratio: float = 0.05, seed: int = 0, storage: str | None = None,
-                   batch: int | None = None, workers: int | None = None, scheduler: str | None = None,
-                   progress=None, sampler: str = "tpe", enqueue_start: bool = False, beat=None) -> dict:
+def optimize_chain(
+    chain: Chain,
+    search: list[SearchParameter] | None = None,
+    budget: int = 100,
+    max_mass_ratio: float = 0.05,
+    seed: int = 0,
+    storage: str | None = None,
+    batch: int | None = None,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    progress=None,
+    sampler: str = "tpe",
+    enqueue_start: bool = False,
+    beat=None,
+) -> dict:
     """Multi-objective search over named parameters of a chain (``search``; default :func:`default_search`):
     minimise the mass ratio (:func:`mass_ratio`), maximise the globally stable range of the drive parameter
     over the chain's span (its ``[drive] range``). Designs above ``max_mass_ratio`` are infeasible. Trials
@@ -380,19 +496,41 @@ def optimize_chain(chain: Chain, search: list[SearchParameter] | None = None, bu
         return {sp.path: sp.suggest(trial) for sp in search}
 
     with _progress.task("optimisation: designs", total=budget) as task:
-        _ask_evaluate_tell(study, budget, batch or max(1, workers or 2), suggest, _evaluate_chain_trial,
-                           {"chain": chain}, beat, workers, scheduler, levels, counts, progress, task,
-                           mass_limit=max_mass_ratio)
+        _ask_evaluate_tell(
+            study,
+            budget,
+            batch or max(1, workers or 2),
+            suggest,
+            _evaluate_chain_trial,
+            {"chain": chain},
+            beat,
+            workers,
+            scheduler,
+            levels,
+            counts,
+            progress,
+            task,
+            mass_limit=max_mass_ratio,
+        )
     complete = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
-    designs = [{"number": t.number, "params": dict(t.params), "mass_ratio": t.values[0], **t.user_attrs}
-               for t in complete]
+    designs = [
+        {"number": t.number, "params": dict(t.params), "mass_ratio": t.values[0], **t.user_attrs} for t in complete
+    ]
     feasible = [d for d in designs if d["mass_ratio"] <= max_mass_ratio]
     pareto = _pareto(feasible)
     rate = {lvl: (60.0 * counts[lvl] / levels[lvl] if levels[lvl] > 0 else None) for lvl in levels}
-    return {"seed": seed, "budget": budget, "max_mass_ratio": max_mass_ratio,
-            "search": [asdict(sp) for sp in search], "designs": designs, "pareto": pareto,
-            "best": max(feasible, key=lambda d: d["globally_stable_range"] or 0.0) if feasible else None,
-            "wall_s": time.perf_counter() - t0, "evaluated": counts, "designs_per_minute_per_core": rate}
+    return {
+        "seed": seed,
+        "budget": budget,
+        "max_mass_ratio": max_mass_ratio,
+        "search": [asdict(sp) for sp in search],
+        "designs": designs,
+        "pareto": pareto,
+        "best": max(feasible, key=lambda d: d["globally_stable_range"] or 0.0) if feasible else None,
+        "wall_s": time.perf_counter() - t0,
+        "evaluated": counts,
+        "designs_per_minute_per_core": rate,
+    }
 
 
 def _values_of(chain: Chain, search: list[SearchParameter]) -> dict:
@@ -402,12 +540,20 @@ def _values_of(chain: Chain, search: list[SearchParameter]) -> dict:
 
 def _pareto(designs: list[dict]) -> list[dict]:
     """The designs no other one beats on both objectives (less mass, wider globally stable range)."""
+
     def rng(d):
         return d["globally_stable_range"] or 0.0
 
-    front = [d for d in designs if not any(o["mass_ratio"] <= d["mass_ratio"] and rng(o) >= rng(d)
-                                           and (o["mass_ratio"] < d["mass_ratio"] or rng(o) > rng(d))
-                                           for o in designs)]
+    front = [
+        d
+        for d in designs
+        if not any(
+            o["mass_ratio"] <= d["mass_ratio"]
+            and rng(o) >= rng(d)
+            and (o["mass_ratio"] < d["mass_ratio"] or rng(o) > rng(d))
+            for o in designs
+        )
+    ]
     return sorted(front, key=lambda d: d["mass_ratio"])
 
 
@@ -416,8 +562,13 @@ def best_design(result: dict, reference: DesignScore | None = None) -> dict | No
     (or simply the widest range without a reference)."""
     cands = [d for d in result["designs"] if d.get("criterion3") is not None]
     if reference is not None:
-        cands = [d for d in cands if d["criterion1"] > reference.criterion1 and
-                 d["criterion2"] > reference.criterion2 and d["criterion3"] > reference.criterion3]
+        cands = [
+            d
+            for d in cands
+            if d["criterion1"] > reference.criterion1
+            and d["criterion2"] > reference.criterion2
+            and d["criterion3"] > reference.criterion3
+        ]
     return max(cands, key=lambda d: d["globally_stable_range"]) if cands else None
 
 
@@ -429,8 +580,11 @@ def uncertain_friction(model: System) -> tuple[str, ...]:
     contact = model.nodes[-1].contact
     if contact is None:
         raise ParameterError("robustness varies the bit's friction; this chain's last node has no contact")
-    return tuple(f"node[{model.n_nodes - 1}].friction.{k}" for k in ("T_s", "T_c", "omega_s", "delta", "b")
-                 if getattr(contact, k) not in (None, 0.0))
+    return tuple(
+        f"node[{model.n_nodes - 1}].friction.{k}"
+        for k in ("T_s", "T_c", "omega_s", "delta", "b")
+        if getattr(contact, k) not in (None, 0.0)
+    )
 
 
 def _with_changes(model: System, changes: dict) -> System:
@@ -442,8 +596,9 @@ def _with_changes(model: System, changes: dict) -> System:
 def friction_samples(model: System, parameters: tuple[str, ...], n: int, rel_std: float, seed: int) -> list[dict]:
     """``n`` draws of the friction ``parameters`` (paths), each normal with relative standard deviation
     ``rel_std`` around the model's value, truncated at +-3 sigma (reproducible from ``seed``)."""
-    nominal = {k: (getattr(model.drillstring, k) if isinstance(model, Model) else model.parameter(k))
-               for k in parameters}
+    nominal = {
+        k: (getattr(model.drillstring, k) if isinstance(model, Model) else model.parameter(k)) for k in parameters
+    }
     rng = np.random.default_rng(seed)
     samples = []
     for _ in range(n):
@@ -452,10 +607,17 @@ def friction_samples(model: System, parameters: tuple[str, ...], n: int, rel_std
     return samples
 
 
-def robustness_of(model: System, n: int = 20, rel_std: float = 0.05, seed: int = 0, drop_pp: float = 5.0,
-                  parameters: tuple[str, ...] | None = None,
-                  settings: ContinuationSettings = ContinuationSettings(max_points=600), workers: int | None = None,
-                  scheduler: str | None = None) -> dict:
+def robustness_of(
+    model: System,
+    n: int = 20,
+    rel_std: float = 0.05,
+    seed: int = 0,
+    drop_pp: float = 5.0,
+    parameters: tuple[str, ...] | None = None,
+    settings: ContinuationSettings = ContinuationSettings(max_points=600),
+    workers: int | None = None,
+    scheduler: str | None = None,
+) -> dict:
     """Monte Carlo over friction ``parameters`` (default :func:`uncertain_friction`), each normal with relative
     standard deviation ``rel_std`` around the model's value (truncated at +-3 sigma), propagated to the three
     criteria. The design is flagged when more than 20 % of the samples lose more than ``drop_pp`` percentage
@@ -467,29 +629,52 @@ def robustness_of(model: System, n: int = 20, rel_std: float = 0.05, seed: int =
         scores = parallel_map(_robust_sample, tasks, None, workers=workers, scheduler=scheduler, task=task)
         nominal_score = score_system(model, "continuation", settings)
         task.advance()
-    out = {"n": n, "rel_std": rel_std, "seed": seed, "parameters": list(parameters), "nominal": nominal_score,
-           "samples": [{**t["friction"], **{k: s[k] for k in ("criterion1", "criterion2", "criterion3")}}
-                       for t, s in zip(tasks, scores)]}
+    out = {
+        "n": n,
+        "rel_std": rel_std,
+        "seed": seed,
+        "parameters": list(parameters),
+        "nominal": nominal_score,
+        "samples": [
+            {**t["friction"], **{k: s[k] for k in ("criterion1", "criterion2", "criterion3")}}
+            for t, s in zip(tasks, scores)
+        ],
+    }
     for c in ("criterion1", "criterion2", "criterion3"):
         vals = np.array([s[c] for s in scores], float)
-        out[c] = {"mean": float(vals.mean()), "std": float(vals.std(ddof=1)) if n > 1 else 0.0,
-                  "min": float(vals.min()), "max": float(vals.max())}
+        out[c] = {
+            "mean": float(vals.mean()),
+            "std": float(vals.std(ddof=1)) if n > 1 else 0.0,
+            "min": float(vals.min()),
+            "max": float(vals.max()),
+        }
     drops = np.array([nominal_score["criterion3"] - s["criterion3"] for s in scores])
     out["share_losing_criterion3"] = float(np.mean(drops > drop_pp))
     out["flagged"] = bool(out["share_losing_criterion3"] > 0.2)
     return out
 
 
-def robustness(nes: NES, n: int = 20, rel_std: float = 0.05, seed: int = 0, drop_pp: float = 5.0,
-               settings: ContinuationSettings = ContinuationSettings(max_points=600), workers: int | None = None,
-               scheduler: str | None = None) -> dict:
+def robustness(
+    nes: NES,
+    n: int = 20,
+    rel_std: float = 0.05,
+    seed: int = 0,
+    drop_pp: float = 5.0,
+    settings: ContinuationSettings = ContinuationSettings(max_points=600),
+    workers: int | None = None,
+    scheduler: str | None = None,
+) -> dict:
     """:func:`robustness_of` an NES on the paper's rig (Table 2's friction, T_sl, T_cbl, omega_sl, delta_sl,
     b_l uncertain)."""
-    out = robustness_of(Model(DrillString(), nes), n, rel_std, seed, drop_pp, settings=settings, workers=workers,
-                        scheduler=scheduler)
+    out = robustness_of(
+        Model(DrillString(), nes), n, rel_std, seed, drop_pp, settings=settings, workers=workers, scheduler=scheduler
+    )
     nominal = out.pop("nominal")
-    return {"design": asdict(nes), **out, "nominal": asdict(DesignScore(
-        nes.k_nl, nes.J_add, nes.c_a, nes.J_add / DrillString().J_tot, **nominal))}
+    return {
+        "design": asdict(nes),
+        **out,
+        "nominal": asdict(DesignScore(nes.k_nl, nes.J_add, nes.c_a, nes.J_add / DrillString().J_tot, **nominal)),
+    }
 
 
 def _robust_sample(task: dict, _screen=None) -> dict:
@@ -522,20 +707,27 @@ def tuned_absorbers(model: System, u_tune: float | None = None) -> tuple[System,
         raise ParameterError("a TMD comparison needs a chain with at least one [[absorber]]")
     orbit = find_periodic_orbit(without_absorbers(model), u_tune)
     omega = 2 * math.pi / orbit.period
-    absorbers = tuple(replace(a, k_nl=0.0, k_lin=a.J * omega ** 2) for a in model.absorbers)
+    absorbers = tuple(replace(a, k_nl=0.0, k_lin=a.J * omega**2) for a in model.absorbers)
     return replace(model, absorbers=absorbers), orbit.period
 
 
 def save_json(obj: dict, path: str | Path) -> None:
     from .io import atomic_write_text
 
-    atomic_write_text(Path(path), json.dumps(obj, indent=1, default=lambda o: o.item() if hasattr(o, "item")
-                                             else str(o)))
+    atomic_write_text(
+        Path(path), json.dumps(obj, indent=1, default=lambda o: o.item() if hasattr(o, "item") else str(o))
+    )
 
 
 # -- a field well: the range of set points without stick-slip, and where an absorber helps ---------------------
-def stick_free_range(chain: Chain, set_points, t_end: float = 120.0, tail: float = 40.0,
-                     workers: int | None = None, scheduler: str | None = None) -> dict:
+def stick_free_range(
+    chain: Chain,
+    set_points,
+    t_end: float = 120.0,
+    tail: float = 40.0,
+    workers: int | None = None,
+    scheduler: str | None = None,
+) -> dict:
     """Which drive set points (``set_points``, ascending, in the drive parameter's unit) a chain reaches from rest
     and then turns at without stick-slip: the bit never sticks over the last ``tail`` seconds of a run of
     ``t_end``. ``range`` is the total width of the set-point cells (halfway to the neighbours) that do."""
@@ -545,13 +737,25 @@ def stick_free_range(chain: Chain, set_points, t_end: float = 120.0, tail: float
     if u.ndim != 1 or u.size < 2 or np.any(np.diff(u) <= 0):
         raise ParameterError("stick_free_range needs at least two ascending set points")
     settings = BatchSettings(t_end=t_end, tail=tail, chunk_size=1)
-    summary = run_batch(chain, u, np.zeros((u.size, chain.n_states)), settings,
-                        description="set points: stick-slip or not", workers=workers, scheduler=scheduler)
+    summary = run_batch(
+        chain,
+        u,
+        np.zeros((u.size, chain.n_states)),
+        settings,
+        description="set points: stick-slip or not",
+        workers=workers,
+        scheduler=scheduler,
+    )
     free = (summary["stick_fraction"] == 0.0) & (summary["wl_min"] > 0.0)
     edges = np.concatenate([[u[0]], 0.5 * (u[:-1] + u[1:]), [u[-1]]])
-    return {"set_points": u.tolist(), "stick_free": free.tolist(),
-            "bit_stick_fraction": summary["stick_fraction"].tolist(),
-            "range": float(np.sum(np.diff(edges)[free])), "t_end": t_end, "tail": tail}
+    return {
+        "set_points": u.tolist(),
+        "stick_free": free.tolist(),
+        "bit_stick_fraction": summary["stick_fraction"].tolist(),
+        "range": float(np.sum(np.diff(edges)[free])),
+        "t_end": t_end,
+        "tail": tail,
+    }
 
 
 def with_absorbers_at_rest(bare: Chain, design: Chain, x_bare: np.ndarray) -> np.ndarray:
@@ -562,11 +766,19 @@ def with_absorbers_at_rest(bare: Chain, design: Chain, x_bare: np.ndarray) -> np
     n = bare.n_nodes
     x_bare = np.asarray(x_bare, dtype=float)
     absorbers = [v for a in design.absorbers for v in (0.0, x_bare[bare.omega_index(a.node % n)])]
-    return np.concatenate([x_bare[: 2 * n - 1], absorbers, x_bare[2 * n - 1:]])
+    return np.concatenate([x_bare[: 2 * n - 1], absorbers, x_bare[2 * n - 1 :]])
 
 
-def well_basin_check(bare: Chain, design: Chain, set_point: float, n_phases: int = 6, t_end: float = 120.0,
-                     tail: float = 40.0, workers: int | None = None, scheduler: str | None = None) -> dict:
+def well_basin_check(
+    bare: Chain,
+    design: Chain,
+    set_point: float,
+    n_phases: int = 6,
+    t_end: float = 120.0,
+    tail: float = 40.0,
+    workers: int | None = None,
+    scheduler: str | None = None,
+) -> dict:
     """Does a design's steady rotation at ``set_point`` attract more than the start from rest? The design
     (``bare`` with absorbers) is started from ``n_phases`` states of the bare string's own run at that set point,
     spread over its last ``tail`` seconds (phases of its stick-slip cycle when it has one), each absorber
@@ -580,14 +792,25 @@ def well_basin_check(bare: Chain, design: Chain, set_point: float, n_phases: int
     bare_sticks = (string_summary(run, t_end - tail)["stick_fraction"][-1] or 0.0) > 0.0
     times = t_end - tail + tail * np.arange(n_phases) / n_phases
     starts = np.array([with_absorbers_at_rest(bare, design, run.y[:, np.searchsorted(run.t, t)]) for t in times])
-    summary = run_batch(design, np.full(n_phases, float(set_point)), starts,
-                        BatchSettings(t_end=t_end, tail=tail, chunk_size=1),
-                        description="basin check: from the bare string's states", workers=workers,
-                        scheduler=scheduler)
+    summary = run_batch(
+        design,
+        np.full(n_phases, float(set_point)),
+        starts,
+        BatchSettings(t_end=t_end, tail=tail, chunk_size=1),
+        description="basin check: from the bare string's states",
+        workers=workers,
+        scheduler=scheduler,
+    )
     free = (summary["stick_fraction"] == 0.0) & (summary["wl_min"] > 0.0)
-    return {"set_point": float(set_point), "starts": "the bare string's stick-slip cycle" if bare_sticks
-            else "the bare string's steady rotation", "start_times": times.tolist(),
-            "stick_free": free.tolist(), "fraction": float(np.mean(free)), "t_end": t_end, "tail": tail}
+    return {
+        "set_point": float(set_point),
+        "starts": "the bare string's stick-slip cycle" if bare_sticks else "the bare string's steady rotation",
+        "start_times": times.tolist(),
+        "stick_free": free.tolist(),
+        "fraction": float(np.mean(free)),
+        "t_end": t_end,
+        "tail": tail,
+    }
 
 
 def scaled_set3(bha_inertia: float, period_ratio: float, md: float) -> dict:
@@ -600,17 +823,21 @@ def scaled_set3(bha_inertia: float, period_ratio: float, md: float) -> dict:
     s3 = NES_PRESETS["set3"]
     ratio = s3.J_add / DrillString().J_tot
     beta = ratio * bha_inertia / s3.J_add
-    return {"md": md, "J": s3.J_add * beta, "k_nl": s3.k_nl * beta / period_ratio ** 2,
-            "c": s3.c_a * beta / period_ratio}
+    return {"md": md, "J": s3.J_add * beta, "k_nl": s3.k_nl * beta / period_ratio**2, "c": s3.c_a * beta / period_ratio}
 
 
 def _evaluate_well_trial(params: dict, context: dict) -> dict:
     design = chain_design(context["chain"], params)
     t0 = time.perf_counter()
     r = stick_free_range(design, context["set_points"], context["t_end"], context["tail"], workers=1)
-    return {"absorber_inertia": sum(a.J for a in design.absorbers), "stick_free_range": r["range"],
-            "stick_free": r["stick_free"], "bit_stick_fraction": r["bit_stick_fraction"], "level": "continuation",
-            "wall_s": time.perf_counter() - t0}
+    return {
+        "absorber_inertia": sum(a.J for a in design.absorbers),
+        "stick_free_range": r["range"],
+        "stick_free": r["stick_free"],
+        "bit_stick_fraction": r["bit_stick_fraction"],
+        "level": "continuation",
+        "wall_s": time.perf_counter() - t0,
+    }
 
 
 def well_search(chain: Chain, bha_inertia: float, max_share: float = 0.05) -> list[SearchParameter]:
@@ -620,16 +847,27 @@ def well_search(chain: Chain, bha_inertia: float, max_share: float = 0.05) -> li
     out = []
     share = max_share * bha_inertia / max(1, len(chain.absorbers))
     for j, a in enumerate(chain.absorbers):
-        out += [SearchParameter(f"absorber[{j}].node", 1, chain.n_nodes - 1, integer=True),
-                SearchParameter(f"absorber[{j}].k_nl", a.k_nl / 30, a.k_nl * 30, log=True),
-                SearchParameter(f"absorber[{j}].c", a.c / 10, a.c * 10, log=True),
-                SearchParameter(f"absorber[{j}].J", 0.2 * share, share)]
+        out += [
+            SearchParameter(f"absorber[{j}].node", 1, chain.n_nodes - 1, integer=True),
+            SearchParameter(f"absorber[{j}].k_nl", a.k_nl / 30, a.k_nl * 30, log=True),
+            SearchParameter(f"absorber[{j}].c", a.c / 10, a.c * 10, log=True),
+            SearchParameter(f"absorber[{j}].J", 0.2 * share, share),
+        ]
     return out
 
 
-def optimize_well(chain: Chain, search: list[SearchParameter], set_points, budget: int = 20, seed: int = 0,
-                  t_end: float = 120.0, tail: float = 40.0, storage: str | None = None, workers: int | None = None,
-                  scheduler: str | None = None) -> dict:
+def optimize_well(
+    chain: Chain,
+    search: list[SearchParameter],
+    set_points,
+    budget: int = 20,
+    seed: int = 0,
+    t_end: float = 120.0,
+    tail: float = 40.0,
+    storage: str | None = None,
+    workers: int | None = None,
+    scheduler: str | None = None,
+) -> dict:
     """Where and how an absorber helps a well most: Optuna's TPE sampler over ``search`` (:func:`well_search`),
     maximising the range of set points without stick-slip (:func:`stick_free_range`) and minimising the
     absorbers' inertia. The chain's own absorbers are the first design. Designs are evaluated in parallel, told
@@ -647,29 +885,62 @@ def optimize_well(chain: Chain, search: list[SearchParameter], set_points, budge
     t0 = time.perf_counter()
     context = {"chain": chain, "set_points": list(map(float, set_points)), "t_end": t_end, "tail": tail}
     with _progress.task("well design: designs", total=budget) as task:
-        _ask_evaluate_tell(study, budget, max(1, workers or 2), lambda t: {sp.path: sp.suggest(t) for sp in search},
-                           _evaluate_well_trial, context, None, workers, scheduler, levels, counts, None, task,
-                           objectives=("absorber_inertia", "stick_free_range"),
-                           recorded=("stick_free_range", "stick_free", "bit_stick_fraction", "wall_s"))
+        _ask_evaluate_tell(
+            study,
+            budget,
+            max(1, workers or 2),
+            lambda t: {sp.path: sp.suggest(t) for sp in search},
+            _evaluate_well_trial,
+            context,
+            None,
+            workers,
+            scheduler,
+            levels,
+            counts,
+            None,
+            task,
+            objectives=("absorber_inertia", "stick_free_range"),
+            recorded=("stick_free_range", "stick_free", "bit_stick_fraction", "wall_s"),
+        )
     complete = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
-    designs = [{"number": t.number, "params": dict(t.params), "absorber_inertia": t.values[0], **t.user_attrs}
-               for t in complete]
+    designs = [
+        {"number": t.number, "params": dict(t.params), "absorber_inertia": t.values[0], **t.user_attrs}
+        for t in complete
+    ]
     best = max(designs, key=lambda d: (d["stick_free_range"], -d["absorber_inertia"])) if designs else None
-    return {"seed": seed, "budget": budget, "search": [asdict(sp) for sp in search], "set_points": context["set_points"],
-            "t_end": t_end, "tail": tail, "designs": designs, "best": best, "wall_s": time.perf_counter() - t0}
+    return {
+        "seed": seed,
+        "budget": budget,
+        "search": [asdict(sp) for sp in search],
+        "set_points": context["set_points"],
+        "t_end": t_end,
+        "tail": tail,
+        "designs": designs,
+        "best": best,
+        "wall_s": time.perf_counter() - t0,
+    }
 
 
-def well_design_study(well, n_absorbers: int = 1, n_set_points: int = 12, budget: int = 20, seed: int = 0,
-                      t_end: float = 120.0, storage: str | None = None, verify: bool = True,
-                      workers: int | None = None, scheduler: str | None = None) -> dict:
+def well_design_study(
+    well,
+    n_absorbers: int = 1,
+    n_set_points: int = 12,
+    budget: int = 20,
+    seed: int = 0,
+    t_end: float = 120.0,
+    storage: str | None = None,
+    verify: bool = True,
+    workers: int | None = None,
+    scheduler: str | None = None,
+) -> dict:
     """The field study of a well (drillnes.physics.Well): the range of set points across its drive's ``range``
     without stick-slip (:func:`stick_free_range`), for the bare string, with the paper's set 3 scaled to it
     (:func:`scaled_set3`, at the bit), and with the best of ``budget`` designs of ``n_absorbers`` NESs of at most
     5 % of the BHA's inertia in all, their depths, springs and inertias searched (:func:`optimize_well`; the
     well's own absorbers are the starting design when it has some). With ``verify``, a small basin grid at the
     best design's lowest stick-free set point checks that steady rotation attracts other initial states too."""
-    from .physics.well import WellAbsorber
     from .periodic import find_periodic_orbit
+    from .physics.well import WellAbsorber
     from .steady import string_summary
 
     if well.drive.range is None:
@@ -690,11 +961,13 @@ def well_design_study(well, n_absorbers: int = 1, n_set_points: int = 12, budget
     set3 = WellAbsorber(**scaled_set3(well.bha_inertia(), ratio, well.md))
     with _progress.task("well: the paper's set 3, scaled, at the bit"):
         r_set3 = stick_free_range(replace(well, absorbers=(set3,)).chain(), set_points, t_end, tail, **execution)
-    start = well.absorbers or tuple(WellAbsorber(**scaled_set3(well.bha_inertia() / n_absorbers, ratio, well.md))
-                                    for _ in range(n_absorbers))
+    start = well.absorbers or tuple(
+        WellAbsorber(**scaled_set3(well.bha_inertia() / n_absorbers, ratio, well.md)) for _ in range(n_absorbers)
+    )
     chain = replace(well, absorbers=start).chain()
-    res = optimize_well(chain, well_search(chain, well.bha_inertia()), set_points, budget, seed, t_end, tail,
-                        storage, **execution)
+    res = optimize_well(
+        chain, well_search(chain, well.bha_inertia()), set_points, budget, seed, t_end, tail, storage, **execution
+    )
     best = res["best"]
     if best is not None:
         best["depths_md"] = [chain.node_md[int(best["params"][f"absorber[{j}].node"])] for j in range(len(start))]
@@ -703,8 +976,16 @@ def well_design_study(well, n_absorbers: int = 1, n_set_points: int = 12, budget
         gained = [u for u, f, b in zip(set_points, best["stick_free"], r_bare["stick_free"]) if f and not b]
         free = gained or [u for u, f in zip(set_points, best["stick_free"]) if f]
         if verify and free:
-            best["basin_check"] = well_basin_check(bare.chain(), chain_design(chain, best["params"]),
-                                                   float(free[0]), t_end=t_end, tail=tail, **execution)
-    res.update({"no_absorber": r_bare, "scaled_set3": {**r_set3, "absorber": asdict(set3)},
-                "stick_slip_period": period, "period_ratio_to_rig": ratio, "bha_inertia": well.bha_inertia()})
+            best["basin_check"] = well_basin_check(
+                bare.chain(), chain_design(chain, best["params"]), float(free[0]), t_end=t_end, tail=tail, **execution
+            )
+    res.update(
+        {
+            "no_absorber": r_bare,
+            "scaled_set3": {**r_set3, "absorber": asdict(set3)},
+            "stick_slip_period": period,
+            "period_ratio_to_rig": ratio,
+            "bha_inertia": well.bha_inertia(),
+        }
+    )
     return res

@@ -72,5 +72,15 @@ def energy_budget(traj: Trajectory) -> EnergyBudget:
         raise ValueError("the trajectory carries no energy quadratures (simulate with quadratures=True)")
     nc, na = len(chain.contact_nodes), len(chain.absorbers)
     kin, el, kin_a, el_a = chain.stored_energy(traj.y)
-    return EnergyBudget(traj.t, kin, kin_a, el, el_a, q[0], q[1:1 + nc], q[1 + nc:1 + nc + na].sum(axis=0),
-                        q[1 + nc + na] + q[2 + nc + na], traj.events.contact_names)
+    return EnergyBudget(
+        traj.t,
+        kin,
+        kin_a,
+        el,
+        el_a,
+        q[0],
+        q[1 : 1 + nc],
+        q[1 + nc : 1 + nc + na].sum(axis=0),
+        q[1 + nc + na] + q[2 + nc + na],
+        traj.events.contact_names,
+    )

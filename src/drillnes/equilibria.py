@@ -44,14 +44,14 @@ class Equilibrium:
     """A slipping equilibrium (or, with ``stuck``, the stuck set: ``alpha_range``)."""
 
     u_c: float
-    omega: float                    # common speed of all discs [rad/s]
-    state: np.ndarray               # full state in the model layout (alpha at the middle of the set if stuck)
+    omega: float  # common speed of all discs [rad/s]
+    state: np.ndarray  # full state in the model layout (alpha at the middle of the set if stuck)
     stuck: bool
     alpha_range: tuple[float, float] | None
-    eigenvalues: np.ndarray         # eigenvalues deciding stability (the NES neutral one removed)
-    neutral: int                    # number of neutral eigenvalues removed (1 with NES: alpha_a)
+    eigenvalues: np.ndarray  # eigenvalues deciding stability (the NES neutral one removed)
+    neutral: int  # number of neutral eigenvalues removed (1 with NES: alpha_a)
     stable: bool
-    twist_ranges: tuple | None = None   # stuck set of a chain: the interval of every twist alpha[1..N-1]
+    twist_ranges: tuple | None = None  # stuck set of a chain: the interval of every twist alpha[1..N-1]
 
     @property
     def max_real(self) -> float:
@@ -172,8 +172,7 @@ def equilibrium(model: System, u_c: float) -> Equilibrium:
         if rest is None:
             raise ParameterError(f"no equilibrium at {model.drive.parameter} = {u:g}")
         ranges, x = rest
-        return Equilibrium(u, 0.0, x, True, ranges[0] if ranges else None, np.array([]), 0, True,
-                           tuple(ranges))
+        return Equilibrium(u, 0.0, x, True, ranges[0] if ranges else None, np.array([]), 0, True, tuple(ranges))
     if w is None:
         d = model.drillstring
         lo = max(-d.T_sl, -d.T_su - d.k_m * u) / d.k_theta
@@ -203,9 +202,16 @@ def stability_changes(model: System, u_max: float = 10.0, n_grid: int = 4000) ->
     out = []
     for i in np.nonzero(n_unstable[:-1] != n_unstable[1:])[0]:
         c = locate_crossing(lambda w: (model, w), ws[i], ws[i + 1], int(n_unstable[i]), int(n_unstable[i + 1]))
-        out.append({"type": "hopf" if c["kind"] == "hopf" else "fold", "u": float(voltage_of_speed(model, c["w"])),
-                    "omega": c["w"], "frequency_hz": c["frequency_hz"], "eigenvalue": c["eigenvalue"],
-                    "direction": c["direction"]})
+        out.append(
+            {
+                "type": "hopf" if c["kind"] == "hopf" else "fold",
+                "u": float(voltage_of_speed(model, c["w"])),
+                "omega": c["w"],
+                "frequency_hz": c["frequency_hz"],
+                "eigenvalue": c["eigenvalue"],
+                "direction": c["direction"],
+            }
+        )
     return out
 
 
@@ -227,10 +233,16 @@ def locate_crossing(point, s_a: float, s_b: float, n_unstable_a: int, n_unstable
     s = brentq(g, s_a, s_b, xtol=1e-15, rtol=1e-15) if located else (s_a if abs(ga) < abs(gb) else s_b)
     model, w = point(s)
     kind, ev = classify_crossing(_deciding_eigenvalues(model, w)[0])
-    direction = ("loses stability" if n_unstable_a == 0 else "gains stability" if n_unstable_b == 0
-                 else "stays unstable")
-    return {"s": float(s), "w": float(w), "kind": kind, "eigenvalue": [ev.real, ev.imag],
-            "frequency_hz": float(abs(ev.imag) / (2 * np.pi)), "direction": direction, "located": located}
+    direction = "loses stability" if n_unstable_a == 0 else "gains stability" if n_unstable_b == 0 else "stays unstable"
+    return {
+        "s": float(s),
+        "w": float(w),
+        "kind": kind,
+        "eigenvalue": [ev.real, ev.imag],
+        "frequency_hz": float(abs(ev.imag) / (2 * np.pi)),
+        "direction": direction,
+        "located": located,
+    }
 
 
 def _sorted_real_parts(model: System, ws: np.ndarray) -> np.ndarray:
@@ -254,8 +266,13 @@ def equilibrium_curve(model: System, u_min: float = 0.0, u_max: float = 4.2, n: 
         raise ParameterError(f"need 0 <= u_min < u_max, got u_min={u_min}, u_max={u_max}")
     us = np.linspace(u_min, u_max, n)
     eqs = [equilibrium(model, u) for u in us]
-    return {"u": us, "wl": np.array([e.omega for e in eqs]), "alpha": np.array([e.state[0] for e in eqs]),
-            "alpha_min": np.array([e.alpha_range[0] if e.stuck else e.state[0] for e in eqs]),
-            "alpha_max": np.array([e.alpha_range[1] if e.stuck else e.state[0] for e in eqs]),
-            "stuck": np.array([e.stuck for e in eqs]), "stable": np.array([e.stable for e in eqs]),
-            "max_real": np.array([e.max_real for e in eqs])}
+    return {
+        "u": us,
+        "wl": np.array([e.omega for e in eqs]),
+        "alpha": np.array([e.state[0] for e in eqs]),
+        "alpha_min": np.array([e.alpha_range[0] if e.stuck else e.state[0] for e in eqs]),
+        "alpha_max": np.array([e.alpha_range[1] if e.stuck else e.state[0] for e in eqs]),
+        "stuck": np.array([e.stuck for e in eqs]),
+        "stable": np.array([e.stable for e in eqs]),
+        "max_real": np.array([e.max_real for e in eqs]),
+    }

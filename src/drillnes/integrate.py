@@ -27,14 +27,14 @@ from __future__ import annotations
 import os
 import time
 from dataclasses import dataclass, field
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
 
-from functools import lru_cache
-
 from .model import Model, ParameterError, initial_state
-from .physics import Chain, balance, field as F
+from .physics import Chain, balance
+from .physics import field as F
 from .solvers import kernel as K
 
 MODE_NAMES = {F.STICK: "stick", F.SLIP_POS: "slip+", F.SLIP_NEG: "slip-"}
@@ -47,8 +47,12 @@ STATUS_MESSAGES = {
     K.ZENO: "event storm (Zeno behaviour): too many switching events in a vanishing time",
     K.NON_FINITE: "non-finite state",
 }
-EVENT_FLAGS = {"tangential": K.F_TANGENTIAL, "in_step": K.F_IN_STEP, "surface_exit": K.F_SURFACE_EXIT,
-               "no_saltation": K.F_NO_SALTATION}
+EVENT_FLAGS = {
+    "tangential": K.F_TANGENTIAL,
+    "in_step": K.F_IN_STEP,
+    "surface_exit": K.F_SURFACE_EXIT,
+    "no_saltation": K.F_NO_SALTATION,
+}
 TANGENTIAL_TOL = K.TANGENTIAL_TOL
 
 System = Model | Chain
@@ -84,9 +88,12 @@ def packed_at(model: System, value: float | None) -> tuple[Chain, np.ndarray, np
 
 
 #: The paper rig's names of the drive work and of its contacts' and absorber's dissipation (as before #11).
-RIG_QUADRATURE_NAMES = {"drive_work": "motor_work", "contact_dissipation[0]": "upper_friction_dissipation",
-                        "contact_dissipation[1]": "lower_friction_dissipation",
-                        "absorber_dissipation[0]": "damper_dissipation"}
+RIG_QUADRATURE_NAMES = {
+    "drive_work": "motor_work",
+    "contact_dissipation[0]": "upper_friction_dissipation",
+    "contact_dissipation[1]": "lower_friction_dissipation",
+    "absorber_dissipation[0]": "damper_dissipation",
+}
 
 
 def drive_parameter_value(model: System, value: float | None) -> float:
@@ -112,9 +119,13 @@ def state_units(name: str) -> str:
 
 
 #: Long names (CF ``long_name``) of the paper's rig's states; a chain's follow from their names (state_long_name).
-RIG_LONG_NAMES = {"alpha": "twist of the string, theta_l - theta_u", "omega_u": "speed of the upper disc",
-                  "omega_l": "speed of the lower disc (the bit)", "alpha_a": "twist of the NES, theta_a - theta_l",
-                  "omega_a": "speed of the NES"}
+RIG_LONG_NAMES = {
+    "alpha": "twist of the string, theta_l - theta_u",
+    "omega_u": "speed of the upper disc",
+    "omega_l": "speed of the lower disc (the bit)",
+    "alpha_a": "twist of the NES, theta_a - theta_l",
+    "omega_a": "speed of the NES",
+}
 
 
 def state_long_name(name: str) -> str:
@@ -124,11 +135,15 @@ def state_long_name(name: str) -> str:
         return RIG_LONG_NAMES[name]
     base, _, rest = name.partition("[")
     i = rest.rstrip("]")
-    return {"alpha": f"twist of spring {i}: theta[{i}] - theta[{int(i) - 1 if i.isdigit() else i}]",
-            "omega": f"speed of node {i}", "alpha_a": f"twist of absorber {i} on its node",
-            "omega_a": f"speed of absorber {i}", "pi_integral": "speed loop's integral of its error",
-            "pi_reference": "speed loop's lagged reference",
-            "torque_mean": "running mean of the string torque at the top"}.get(base, name)
+    return {
+        "alpha": f"twist of spring {i}: theta[{i}] - theta[{int(i) - 1 if i.isdigit() else i}]",
+        "omega": f"speed of node {i}",
+        "alpha_a": f"twist of absorber {i} on its node",
+        "omega_a": f"speed of absorber {i}",
+        "pi_integral": "speed loop's integral of its error",
+        "pi_reference": "speed loop's lagged reference",
+        "torque_mean": "running mean of the string torque at the top",
+    }.get(base, name)
 
 
 def state_of(model: System, x0=None) -> np.ndarray:
@@ -162,9 +177,9 @@ class SolverSettings:
     method: str = "event"
     rtol: float = 1e-9
     atol: float = 1e-11
-    eta: float = 1e-5          # switch model: half-width of the band around omega = 0 [rad/s]
-    push: float = 100.0        # switch model: rate driving omega to zero in the stick band [1/s]
-    h_max: float = np.inf      # largest step [s]
+    eta: float = 1e-5  # switch model: half-width of the band around omega = 0 [rad/s]
+    push: float = 100.0  # switch model: rate driving omega to zero in the stick band [1/s]
+    h_max: float = np.inf  # largest step [s]
     max_steps: int = 20_000_000
 
     def __post_init__(self):
@@ -180,8 +195,15 @@ class SolverSettings:
             raise ParameterError(f"max_steps must be >= 1, got {self.max_steps}")
 
     def attrs(self) -> dict:
-        return {"method": self.method, "rtol": self.rtol, "atol": self.atol, "eta": self.eta,
-                "push": self.push, "h_max": float(self.h_max), "max_steps": int(self.max_steps)}
+        return {
+            "method": self.method,
+            "rtol": self.rtol,
+            "atol": self.atol,
+            "eta": self.eta,
+            "push": self.push,
+            "h_max": float(self.h_max),
+            "max_steps": int(self.max_steps),
+        }
 
 
 @dataclass
@@ -226,8 +248,10 @@ class Events:
     def describe(self, i: int) -> str:
         names = [k for k, bit in EVENT_FLAGS.items() if self.flags[i] & bit]
         extra = f" [{', '.join(names)}]" if names else ""
-        return (f"t={self.t[i]:.6f} s {self.contact_names[self.contact[i]]}: "
-                f"{MODE_NAMES[int(self.old_mode[i])]} -> {MODE_NAMES[int(self.new_mode[i])]}{extra}")
+        return (
+            f"t={self.t[i]:.6f} s {self.contact_names[self.contact[i]]}: "
+            f"{MODE_NAMES[int(self.old_mode[i])]} -> {MODE_NAMES[int(self.new_mode[i])]}{extra}"
+        )
 
 
 @dataclass
@@ -301,33 +325,55 @@ class Trajectory:
         from . import __version__
 
         names = self.model.state_names
-        data = {name: ("time", self.y[i], {"units": state_units(name), "long_name": state_long_name(name)})
-                for i, name in enumerate(names)}
+        data = {
+            name: ("time", self.y[i], {"units": state_units(name), "long_name": state_long_name(name)})
+            for i, name in enumerate(names)
+        }
         rig = isinstance(self.model, Model)
         for c, contact in enumerate(self.events.contact_names):
             name = ("mode_upper", "mode_lower")[c] if rig else f"mode_{contact}"
-            data[name] = ("time", self.modes[c], {"units": "1", "long_name": f"contact mode at {contact}",
-                                                  "flag_values": np.array([-1, 0, 1], dtype=np.int8),
-                                                  "flag_meanings": "slip_negative stick slip_positive",
-                                                  "description": f"contact at {contact}: 0 stick, +1 slip+, -1 slip-"})
-        for i, q in enumerate(quadrature_names(self.model)[:self.quadratures.shape[0]]):
+            data[name] = (
+                "time",
+                self.modes[c],
+                {
+                    "units": "1",
+                    "long_name": f"contact mode at {contact}",
+                    "flag_values": np.array([-1, 0, 1], dtype=np.int8),
+                    "flag_meanings": "slip_negative stick slip_positive",
+                    "description": f"contact at {contact}: 0 stick, +1 slip+, -1 slip-",
+                },
+            )
+        for i, q in enumerate(quadrature_names(self.model)[: self.quadratures.shape[0]]):
             data[q] = ("time", self.quadratures[i], {"units": "J", "long_name": q.replace("_", " ") + " since t0"})
         ev = self.events
         data["event_time"] = ("event", ev.t, {"units": "s", "long_name": "time of the switching event"})
-        data["event_contact"] = ("event", ev.contact, {"long_name": "contact that switched", "description":
-                                                       "contact index: " + ", ".join(
-                                                           f"{c} {name}" for c, name in enumerate(ev.contact_names))})
+        data["event_contact"] = (
+            "event",
+            ev.contact,
+            {
+                "long_name": "contact that switched",
+                "description": "contact index: " + ", ".join(f"{c} {name}" for c, name in enumerate(ev.contact_names)),
+            },
+        )
         data["event_old_mode"] = ("event", ev.old_mode, {"long_name": "contact mode before the event"})
         data["event_new_mode"] = ("event", ev.new_mode, {"long_name": "contact mode after the event"})
         attrs = {"Conventions": "CF-1.10", "title": "drillnes trajectory", "source": f"drillnes {__version__}"}
         attrs.update({f"model_{k}": v for k, v in self.model.attrs().items()})
         attrs.update({f"solver_{k}": v for k, v in self.settings.attrs().items()})
         param = "u_c" if rig else self.chain.drive.parameter
-        attrs.update({param: self.u_c, f"{param}_units": {"u_c": "V", "u": "V", "omega_ref": "rad/s",
-                                                          "torque": "N m"}[param],
-                      "t_final": self.t_final, "status": self.message, "steps": self.stats["steps"],
-                      "rhs_evals": self.stats["rhs_evals"], "events": self.stats["events"],
-                      "drillnes_version": __version__, "state_layout": ",".join(names)})
+        attrs.update(
+            {
+                param: self.u_c,
+                f"{param}_units": {"u_c": "V", "u": "V", "omega_ref": "rad/s", "torque": "N m"}[param],
+                "t_final": self.t_final,
+                "status": self.message,
+                "steps": self.stats["steps"],
+                "rhs_evals": self.stats["rhs_evals"],
+                "events": self.stats["events"],
+                "drillnes_version": __version__,
+                "state_layout": ",".join(names),
+            }
+        )
         time = {"units": "s", "standard_name": "time", "long_name": "time since the start of the run", "axis": "T"}
         return xr.Dataset(data, coords={"time": ("time", self.t, time)}, attrs=attrs)
 
@@ -363,8 +409,20 @@ def default_section_level(model: System, u_c: float | None) -> float:
     return speeds[-1] if speeds else 0.1
 
 
-def _run_kernel(fpar, ipar, x, modes, t0, t_end, t_eval, settings: SolverSettings, level: float,
-                extension: int, monitor_index: int, early_stop=None) -> dict:
+def _run_kernel(
+    fpar,
+    ipar,
+    x,
+    modes,
+    t0,
+    t_end,
+    t_eval,
+    settings: SolverSettings,
+    level: float,
+    extension: int,
+    monitor_index: int,
+    early_stop=None,
+) -> dict:
     """Run the compiled kernel to t_end on the (extended) state ``x`` and ``modes``, both updated in place,
     growing the event and monitor buffers as needed. With ``early_stop`` (see :func:`simulate`) the kernel
     pauses every ``early_stop.check_every`` s and the run ends where ``early_stop(view)`` returns a verdict (or,
@@ -373,15 +431,33 @@ def _run_kernel(fpar, ipar, x, modes, t0, t_end, t_eval, settings: SolverSetting
     cap = 1024
     nc = modes.size
     buf = K.Buffers(
-        t_eval=t_eval, out_y=np.empty((t_eval.size, m)), out_modes=np.empty((t_eval.size, nc), dtype=np.int8),
-        ev_t=np.empty(cap), ev_contact=np.empty(cap, dtype=np.int64), ev_from=np.empty(cap, dtype=np.int8),
-        ev_to=np.empty(cap, dtype=np.int8), ev_x=np.empty((cap, m)), ev_flag=np.zeros(cap, dtype=np.int8),
-        ev_cos=np.empty(cap), mon_t=np.empty(cap), mon_kind=np.empty(cap, dtype=np.int8),
-        mon_x=np.empty((cap, m)), counters=np.zeros(K.N_COUNTERS, dtype=np.int64))
-    ks = K.KernelSettings(switch=settings.method == "switch", eta=float(settings.eta), push=float(settings.push),
-                          rtol=float(settings.rtol), atol=float(settings.atol), h_max=float(settings.h_max),
-                          max_steps=int(settings.max_steps), extension=extension, monitor_index=monitor_index,
-                          section_level=float(level))
+        t_eval=t_eval,
+        out_y=np.empty((t_eval.size, m)),
+        out_modes=np.empty((t_eval.size, nc), dtype=np.int8),
+        ev_t=np.empty(cap),
+        ev_contact=np.empty(cap, dtype=np.int64),
+        ev_from=np.empty(cap, dtype=np.int8),
+        ev_to=np.empty(cap, dtype=np.int8),
+        ev_x=np.empty((cap, m)),
+        ev_flag=np.zeros(cap, dtype=np.int8),
+        ev_cos=np.empty(cap),
+        mon_t=np.empty(cap),
+        mon_kind=np.empty(cap, dtype=np.int8),
+        mon_x=np.empty((cap, m)),
+        counters=np.zeros(K.N_COUNTERS, dtype=np.int64),
+    )
+    ks = K.KernelSettings(
+        switch=settings.method == "switch",
+        eta=float(settings.eta),
+        push=float(settings.push),
+        rtol=float(settings.rtol),
+        atol=float(settings.atol),
+        h_max=float(settings.h_max),
+        max_steps=int(settings.max_steps),
+        extension=extension,
+        monitor_index=monitor_index,
+        section_level=float(level),
+    )
     cur = K.Cursor(float(t0), 0.0, 0, 0, 0)
     wall = time.perf_counter()
     every = float(early_stop.check_every) if early_stop is not None else np.inf
@@ -406,18 +482,31 @@ def _run_kernel(fpar, ipar, x, modes, t0, t_end, t_eval, settings: SolverSetting
         if status != K.BUFFER_FULL:
             break
         if buf.ev_t.size - cur.i_ev < nc + 2:
-            grown = {f: _grow(getattr(buf, f), 2 * buf.ev_t.size)
-                     for f in ("ev_t", "ev_contact", "ev_from", "ev_to", "ev_x", "ev_flag", "ev_cos")}
+            grown = {
+                f: _grow(getattr(buf, f), 2 * buf.ev_t.size)
+                for f in ("ev_t", "ev_contact", "ev_from", "ev_to", "ev_x", "ev_flag", "ev_cos")
+            }
             buf = buf._replace(**grown)
         if buf.mon_t.size - cur.i_mon < 8:
-            buf = buf._replace(**{f: _grow(getattr(buf, f), 2 * buf.mon_t.size) for f in ("mon_t", "mon_kind", "mon_x")})
+            buf = buf._replace(
+                **{f: _grow(getattr(buf, f), 2 * buf.mon_t.size) for f in ("mon_t", "mon_kind", "mon_x")}
+            )
     wall = time.perf_counter() - wall
     i_ev = cur.i_ev
-    return {"status": status, "t": cur.t, "y": buf.out_y, "modes": buf.out_modes, "i_eval": cur.i_eval,
-            "wall": wall, "events": (buf.ev_t, buf.ev_contact, buf.ev_from, buf.ev_to, buf.ev_x, i_ev),
-            "event_flags": buf.ev_flag[:i_ev].copy(), "event_cosine": buf.ev_cos[:i_ev].copy(),
-            "monitors": (buf.mon_t, buf.mon_kind, buf.mon_x, cur.i_mon), "counters": buf.counters,
-            "settled": settled}
+    return {
+        "status": status,
+        "t": cur.t,
+        "y": buf.out_y,
+        "modes": buf.out_modes,
+        "i_eval": cur.i_eval,
+        "wall": wall,
+        "events": (buf.ev_t, buf.ev_contact, buf.ev_from, buf.ev_to, buf.ev_x, i_ev),
+        "event_flags": buf.ev_flag[:i_ev].copy(),
+        "event_cosine": buf.ev_cos[:i_ev].copy(),
+        "monitors": (buf.mon_t, buf.mon_kind, buf.mon_x, cur.i_mon),
+        "counters": buf.counters,
+        "settled": settled,
+    }
 
 
 @dataclass(frozen=True)
@@ -448,10 +537,16 @@ class KernelView:
 
 
 def _stats(counters, wall: float) -> dict:
-    return {"steps": int(counters[K.C_STEPS]), "rejected": int(counters[K.C_REJECTED]),
-            "rhs_evals": int(counters[K.C_RHS]), "events": int(counters[K.C_EVENTS]),
-            "tangential_events": int(counters[K.C_TANGENTIAL]), "in_step_events": int(counters[K.C_IN_STEP]),
-            "surface_exits": int(counters[K.C_SURFACE_EXIT]), "wall_s": wall}
+    return {
+        "steps": int(counters[K.C_STEPS]),
+        "rejected": int(counters[K.C_REJECTED]),
+        "rhs_evals": int(counters[K.C_RHS]),
+        "events": int(counters[K.C_EVENTS]),
+        "tangential_events": int(counters[K.C_TANGENTIAL]),
+        "in_step_events": int(counters[K.C_IN_STEP]),
+        "surface_exits": int(counters[K.C_SURFACE_EXIT]),
+        "wall_s": wall,
+    }
 
 
 @dataclass
@@ -486,8 +581,9 @@ class Flow:
         return int(np.sum((self.event_contact == contact) & (self.event_new_mode == F.STICK)))
 
 
-def flow_with_monodromy(model: System, u_c: float | None, x0, t_end: float,
-                        settings: SolverSettings | None = None, variational: bool = True) -> Flow:
+def flow_with_monodromy(
+    model: System, u_c: float | None, x0, t_end: float, settings: SolverSettings | None = None, variational: bool = True
+) -> Flow:
     """Flow map from x(0) = x0 over ``t_end`` and its Jacobian, integrating the variational equations on every
     smooth segment and applying the saltation matrix at every switching event (event-driven method only).
     With ``variational=False`` only the flow map is computed (``monodromy`` is None)."""
@@ -504,22 +600,44 @@ def flow_with_monodromy(model: System, u_c: float | None, x0, t_end: float,
     modes = np.zeros(len(chain.contact_nodes), dtype=np.int64)
     F.initial_modes(x, fpar, ipar, modes)
     bit = chain.bit_speed_index
-    raw = _run_kernel(fpar, ipar, x, modes, 0.0, float(t_end), np.empty(0), settings, np.inf,
-                      K.EXT_VARIATIONAL if variational else K.EXT_NONE, bit)
+    raw = _run_kernel(
+        fpar,
+        ipar,
+        x,
+        modes,
+        0.0,
+        float(t_end),
+        np.empty(0),
+        settings,
+        np.inf,
+        K.EXT_VARIATIONAL if variational else K.EXT_NONE,
+        bit,
+    )
     if raw["status"] != K.DONE:
         raise IntegrationError(STATUS_MESSAGES[int(raw["status"])], float(raw["t"]), x[:n].copy())
     stats = _stats(raw["counters"], raw["wall"])
     ev_t, ev_contact, _, ev_to, _, i_ev = raw["events"]
-    mon_t, mon_kind, mon_x, i_mon = raw["monitors"]
+    _, mon_kind, mon_x, i_mon = raw["monitors"]
     kinds = mon_kind[:i_mon]
     wl = np.concatenate([[start[bit], x[bit]], mon_x[:i_mon][kinds != K.SECTION, bit]])
     ev_contact, ev_to = ev_contact[:i_ev].copy(), ev_to[:i_ev].copy()
-    if chain.nodes[-1].contact is not None and np.any((ev_contact == len(chain.contact_nodes) - 1)
-                                                      & (ev_to == F.STICK)):
-        wl = np.append(wl, 0.0)   # the bit stuck on the way: its speed was 0 there
+    if chain.nodes[-1].contact is not None and np.any(
+        (ev_contact == len(chain.contact_nodes) - 1) & (ev_to == F.STICK)
+    ):
+        wl = np.append(wl, 0.0)  # the bit stuck on the way: its speed was 0 there
     mono = x[n:].reshape(n, n).copy() if variational else None
-    return Flow(x[:n].copy(), mono, modes.astype(np.int8), ev_t[:i_ev].copy(), ev_contact,
-                ev_to, float(wl.max()), float(wl.min()), stats, raw["event_flags"])
+    return Flow(
+        x[:n].copy(),
+        mono,
+        modes.astype(np.int8),
+        ev_t[:i_ev].copy(),
+        ev_contact,
+        ev_to,
+        float(wl.max()),
+        float(wl.min()),
+        stats,
+        raw["event_flags"],
+    )
 
 
 #: Upper bounds of what one simulated second adds to a trajectory's buffers besides its samples: switching
@@ -565,15 +683,16 @@ def _size(n: float) -> str:
     return f"{n:.3g} B"
 
 
-def trajectory_memory(n_states: int, t_end: float, samples: float, quadratures: bool = True,
-                      n_quadratures: int = 6, n_contacts: int = 2) -> float:
+def trajectory_memory(
+    n_states: int, t_end: float, samples: float, quadratures: bool = True, n_quadratures: int = 6, n_contacts: int = 2
+) -> float:
     """Bytes one simulation to ``t_end`` with ``samples`` saved samples needs at its peak: the kernel's sample
     buffers (time, extended state, contact modes) and the trajectory's copies of them, and the event and record
     buffers, which grow with t_end (doubled when full: up to 3x while growing). The defaults of
     ``n_quadratures`` and ``n_contacts`` are the paper's rig's."""
-    m = n_states + (n_quadratures if quadratures else 0)   # extended state: the energy quadratures ride along
-    per_sample = 8 + 8 * m + n_contacts + (8 + 8 * m + n_contacts)   # t_eval, y, modes; the Trajectory's copies
-    per_event = 8 + 10 + 1 + 8 + 8 * m                 # time, contact and modes, flag, cosine, state
+    m = n_states + (n_quadratures if quadratures else 0)  # extended state: the energy quadratures ride along
+    per_sample = 8 + 8 * m + n_contacts + (8 + 8 * m + n_contacts)  # t_eval, y, modes; the Trajectory's copies
+    per_event = 8 + 10 + 1 + 8 + 8 * m  # time, contact and modes, flag, cosine, state
     per_record = 8 + 1 + 8 * m
     return samples * per_sample + 3 * t_end * (EVENTS_PER_S * per_event + RECORDS_PER_S * per_record)
 
@@ -582,14 +701,27 @@ def check_memory(need: float, what: str, advice: str) -> None:
     """Raise a ParameterError when ``need`` bytes exceed 80 % of the memory available, before allocating."""
     avail = available_memory()
     if avail is not None and need > 0.8 * avail:
-        raise ParameterError(f"{what} would need about {_size(need)} of memory, more than the {_size(avail)} "
-                             f"available; {advice}")
+        raise ParameterError(
+            f"{what} would need about {_size(need)} of memory, more than the {_size(avail)} available; {advice}"
+        )
 
 
-def simulate(model: System, u_c: float | None, t_end: float = 400.0, x0=None, *, t0: float = 0.0,
-             t_eval=None, dt: float = 0.01, settings: SolverSettings | None = None,
-             section_level: float | None = None, quadratures: bool = True, raise_on_failure: bool = True,
-             early_stop=None, **solver_options) -> Trajectory:
+def simulate(
+    model: System,
+    u_c: float | None,
+    t_end: float = 400.0,
+    x0=None,
+    *,
+    t0: float = 0.0,
+    t_eval=None,
+    dt: float = 0.01,
+    settings: SolverSettings | None = None,
+    section_level: float | None = None,
+    quadratures: bool = True,
+    raise_on_failure: bool = True,
+    early_stop=None,
+    **solver_options,
+) -> Trajectory:
     """Integrate a model: the paper's rig (a :class:`~drillnes.model.Model`, with its NES if any) at constant
     input voltage ``u_c`` [V], or any :class:`~drillnes.physics.Chain` with its drive parameter
     (``Drive.parameter``: u, omega_ref or torque) set to ``u_c`` (as the chain says when None).
@@ -622,9 +754,13 @@ def simulate(model: System, u_c: float | None, t_end: float = 400.0, x0=None, *,
     if t_eval is None:
         if not dt > 0:
             raise ParameterError(f"dt must be > 0, got {dt}")
-        check_memory(trajectory_memory(n, t_end - t0, np.floor((t_end - t0) / dt) + 1, quadratures, nq,
-                                       len(chain.contact_nodes)),
-                     f"a simulation to t_end = {t_end:g} s sampled every {dt:g} s", "shorten it or sample less often")
+        check_memory(
+            trajectory_memory(
+                n, t_end - t0, np.floor((t_end - t0) / dt) + 1, quadratures, nq, len(chain.contact_nodes)
+            ),
+            f"a simulation to t_end = {t_end:g} s sampled every {dt:g} s",
+            "shorten it or sample less often",
+        )
         t_eval = np.arange(0, int(np.floor((t_end - t0) / dt + 1e-9)) + 1) * dt + t0
     t_eval = np.asarray(t_eval, dtype=float)
     if t_eval.ndim != 1 or np.any(np.diff(t_eval) < 0) or (t_eval.size and (t_eval[0] < t0 or t_eval[-1] > t_end)):
@@ -637,8 +773,20 @@ def simulate(model: System, u_c: float | None, t_end: float = 400.0, x0=None, *,
             modes[c] = F.switch_mode(c, x, fpar, ipar, settings.eta)
     else:
         F.initial_modes(x, fpar, ipar, modes)
-    raw = _run_kernel(fpar, ipar, x, modes, t0, t_end, t_eval, settings, level,
-                      K.EXT_QUADRATURES if quadratures else K.EXT_NONE, chain.bit_speed_index, early_stop)
+    raw = _run_kernel(
+        fpar,
+        ipar,
+        x,
+        modes,
+        t0,
+        t_end,
+        t_eval,
+        settings,
+        level,
+        K.EXT_QUADRATURES if quadratures else K.EXT_NONE,
+        chain.bit_speed_index,
+        early_stop,
+    )
     status, t, wall = raw["status"], raw["t"], raw["wall"]
     out_y, out_modes, i_eval = raw["y"], raw["modes"], raw["i_eval"]
     ev_t, ev_contact, ev_from, ev_to, ev_x, i_ev = raw["events"]
@@ -646,20 +794,45 @@ def simulate(model: System, u_c: float | None, t_end: float = 400.0, x0=None, *,
     counters = raw["counters"]
     kinds = mon_kind[:i_mon]
     mt, mx = mon_t[:i_mon], mon_x[:i_mon, :n]
-    monitors = Monitors(level, mt[kinds == K.SECTION], mx[kinds == K.SECTION],
-                        mt[kinds == K.SPEED_MAX], mx[kinds == K.SPEED_MAX],
-                        mt[kinds == K.SPEED_MIN], mx[kinds == K.SPEED_MIN])
+    monitors = Monitors(
+        level,
+        mt[kinds == K.SECTION],
+        mx[kinds == K.SECTION],
+        mt[kinds == K.SPEED_MAX],
+        mx[kinds == K.SPEED_MAX],
+        mt[kinds == K.SPEED_MIN],
+        mx[kinds == K.SPEED_MIN],
+    )
     names = RIG_CONTACT_NAMES if isinstance(model, Model) else chain.contact_names
-    events = Events(ev_t[:i_ev].copy(), ev_contact[:i_ev].copy(), ev_from[:i_ev].copy(), ev_to[:i_ev].copy(),
-                    ev_x[:i_ev].copy(), raw["event_flags"], raw["event_cosine"], names)
+    events = Events(
+        ev_t[:i_ev].copy(),
+        ev_contact[:i_ev].copy(),
+        ev_from[:i_ev].copy(),
+        ev_to[:i_ev].copy(),
+        ev_x[:i_ev].copy(),
+        raw["event_flags"],
+        raw["event_cosine"],
+        names,
+    )
     stats = _stats(counters, wall)
     result = Trajectory(
-        t=t_eval[:i_eval].copy(), y=out_y[:i_eval, :n].T.copy(), modes=out_modes[:i_eval].T.copy(),
-        quadratures=out_y[:i_eval, n:].T.copy(), events=events, monitors=monitors, stats=stats,
-        status=int(status), message=STATUS_MESSAGES[int(status)], model=model,
+        t=t_eval[:i_eval].copy(),
+        y=out_y[:i_eval, :n].T.copy(),
+        modes=out_modes[:i_eval].T.copy(),
+        quadratures=out_y[:i_eval, n:].T.copy(),
+        events=events,
+        monitors=monitors,
+        stats=stats,
+        status=int(status),
+        message=STATUS_MESSAGES[int(status)],
+        model=model,
         u_c=float(fpar[_packed(chain)[2]]),
-        settings=settings, t_final=float(t), final_state=x[:n].copy(), final_modes=modes.astype(np.int8),
-        settled=raw["settled"])
+        settings=settings,
+        t_final=float(t),
+        final_state=x[:n].copy(),
+        final_modes=modes.astype(np.int8),
+        settled=raw["settled"],
+    )
     if status != K.DONE and raise_on_failure:
         raise IntegrationError(result.message, float(t), x[:n].copy())
     return result

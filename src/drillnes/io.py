@@ -126,7 +126,7 @@ def history_line(argv=None) -> str:
     import sys
 
     argv = sys.argv[1:] if argv is None else argv
-    now = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
+    now = datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
     return f"{now}: drillnes {shlex.join(str(a) for a in argv)}"
 
 
@@ -198,22 +198,59 @@ def diagram_dataset(diagram) -> xr.Dataset:
     rows = {"branch": [], "kind": [], "param": [], "wl_max": [], "wl_min": [], "period": [], "stable": []}
     eqa = diagram.equilibria.arrays()
     for i in range(eqa["param"].size):
-        for k, v in (("branch", 0), ("kind", "equilibrium"), ("param", eqa["param"][i]), ("wl_max", eqa["wl"][i]),
-                     ("wl_min", eqa["wl"][i]), ("period", np.nan), ("stable", eqa["stable"][i])):
+        for k, v in (
+            ("branch", 0),
+            ("kind", "equilibrium"),
+            ("param", eqa["param"][i]),
+            ("wl_max", eqa["wl"][i]),
+            ("wl_min", eqa["wl"][i]),
+            ("period", np.nan),
+            ("stable", eqa["stable"][i]),
+        ):
             rows[k].append(v)
     for j, b in enumerate(diagram.periodic, start=1):
         a = b.arrays()
         for i in range(a["param"].size):
-            for k, v in (("branch", j), ("kind", "periodic"), ("param", a["param"][i]), ("wl_max", a["wl_max"][i]),
-                         ("wl_min", a["wl_min"][i]), ("period", a["period"][i]), ("stable", a["stable"][i])):
+            for k, v in (
+                ("branch", j),
+                ("kind", "periodic"),
+                ("param", a["param"][i]),
+                ("wl_max", a["wl_max"][i]),
+                ("wl_min", a["wl_min"][i]),
+                ("period", a["period"][i]),
+                ("stable", a["stable"][i]),
+            ):
                 rows[k].append(v)
-    data = {k: ("point", np.asarray(v)) for k, v in rows.items()}
-    data["param"] = ("point", np.asarray(rows["param"], float), {"long_name": param})
-    data["stable"] = ("point", np.asarray(rows["stable"], dtype=np.int8))
-    data["special_type"] = ("special", np.array([p["type"] for p in diagram.points]))
-    data["special_param"] = ("special", np.array([float(p[param]) for p in diagram.points]))
+    described = {
+        "branch": {"long_name": "branch number (0: the equilibria)"},
+        "kind": {"long_name": "branch kind"},
+        "wl_max": {"long_name": "largest bit speed on the orbit (the equilibrium's speed)", "units": "rad/s"},
+        "wl_min": {"long_name": "smallest bit speed on the orbit (the equilibrium's speed)", "units": "rad/s"},
+        "period": {"long_name": "period of the orbit", "units": "s"},
+    }
+    data = {k: ("point", np.asarray(v), described.get(k, {})) for k, v in rows.items()}
+    param_attrs = {"long_name": f"continuation parameter {param}", **({"units": "V"} if param == "u" else {})}
+    data["param"] = ("point", np.asarray(rows["param"], float), param_attrs)
+    data["stable"] = ("point", np.asarray(rows["stable"], dtype=np.int8), {"long_name": "stable (1) or not (0)"})
+    data["special_type"] = ("special", np.array([p["type"] for p in diagram.points]), {"long_name": "special point"})
+    data["special_param"] = (
+        "special",
+        np.array([float(p[param]) for p in diagram.points]),
+        {**param_attrs, "long_name": f"{param} at the special point"},
+    )
+    data["special_wl"] = (
+        "special",
+        np.array([float(p.get("omega", p.get("wl_max", np.nan))) for p in diagram.points]),
+        {"long_name": "bit speed at the special point (the equilibrium's, or the orbit's largest)", "units": "rad/s"},
+    )
     attrs = {f"model_{k}": v for k, v in diagram.problem.model.attrs().items()}
     attrs.update({f"continuation_{k}": v for k, v in diagram.settings.attrs().items()})
-    attrs.update({"param": param, "u_c_fixed": diagram.problem.u_c, "range": list(diagram.lam_range),
-                  "drillnes_version": __version__})
+    attrs.update(
+        {
+            "param": param,
+            "u_c_fixed": diagram.problem.u_c,
+            "range": list(diagram.lam_range),
+            "drillnes_version": __version__,
+        }
+    )
     return xr.Dataset(data, attrs=attrs)

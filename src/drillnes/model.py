@@ -47,7 +47,6 @@ STATE_NAMES_2DOF = ("alpha", "omega_u", "omega_l")
 STATE_NAMES_NES = ("alpha", "omega_u", "omega_l", "alpha_a", "omega_a")
 
 
-
 class ParameterError(ValueError):
     """A model parameter, preset name or model file is invalid."""
 
@@ -113,8 +112,7 @@ NES_PARAMS = {
     "k_nl": Param("N m/rad^3", "cubic stiffness of the NES spring", positive=False),
     "J_add": Param("kg m^2", "inertia of the NES disc"),
     "c_a": Param("N m s/rad", "NES dashpot coefficient", positive=False),
-    "k_lin": Param("N m/rad", "linear stiffness of the absorber spring (0 for an NES; a TMD's tuning)",
-                   positive=False),
+    "k_lin": Param("N m/rad", "linear stiffness of the absorber spring (0 for an NES; a TMD's tuning)", positive=False),
 }
 NES_REQUIRED = ("k_nl", "J_add", "c_a")
 
@@ -122,10 +120,21 @@ NES_REQUIRED = ("k_nl", "J_add", "c_a")
 #: node 0 (upper disc), node 1 (lower disc, the bit), spring 0 and absorber 0. The upper disc's Coulomb law has
 #: T_s = T_c = T_su, so its friction levels have no path of their own here (changing one would leave the rig).
 RIG_PARAMETER_PATHS = {
-    "drive.u": "u", "drive.k_m": "k_m", "node[0].J": "J_u", "node[0].friction.b": "b_u", "spring[0].k": "k_theta",
-    "node[1].J": "J_l", "node[1].friction.T_s": "T_sl", "node[1].friction.T_c": "T_cbl",
-    "node[1].friction.omega_s": "omega_sl", "node[1].friction.delta": "delta_sl", "node[1].friction.b": "b_l",
-    "absorber[0].J": "J_add", "absorber[0].k_nl": "k_nl", "absorber[0].c": "c_a", "absorber[0].k_lin": "k_lin",
+    "drive.u": "u",
+    "drive.k_m": "k_m",
+    "node[0].J": "J_u",
+    "node[0].friction.b": "b_u",
+    "spring[0].k": "k_theta",
+    "node[1].J": "J_l",
+    "node[1].friction.T_s": "T_sl",
+    "node[1].friction.T_c": "T_cbl",
+    "node[1].friction.omega_s": "omega_sl",
+    "node[1].friction.delta": "delta_sl",
+    "node[1].friction.b": "b_l",
+    "absorber[0].J": "J_add",
+    "absorber[0].k_nl": "k_nl",
+    "absorber[0].c": "c_a",
+    "absorber[0].k_lin": "k_lin",
 }
 
 
@@ -147,11 +156,16 @@ def parameter_table_html(title: str, values: dict, specs: dict) -> str:
     """An HTML table of parameters (name, value, unit, meaning) for Jupyter's rich display."""
     import html
 
-    rows = "".join(f"<tr><td><code>{html.escape(k)}</code></td><td>{v:.6g}</td><td>{html.escape(specs[k].unit)}</td>"
-                   f"<td style='text-align:left'>{html.escape(specs[k].meaning)}</td></tr>" for k, v in values.items())
-    return (f"<table><caption style='text-align:left'><b>{html.escape(title)}</b></caption>"
-            f"<tr><th>parameter</th><th>value</th><th>unit</th><th style='text-align:left'>meaning</th></tr>"
-            f"{rows}</table>")
+    rows = "".join(
+        f"<tr><td><code>{html.escape(k)}</code></td><td>{v:.6g}</td><td>{html.escape(specs[k].unit)}</td>"
+        f"<td style='text-align:left'>{html.escape(specs[k].meaning)}</td></tr>"
+        for k, v in values.items()
+    )
+    return (
+        f"<table><caption style='text-align:left'><b>{html.escape(title)}</b></caption>"
+        f"<tr><th>parameter</th><th>value</th><th>unit</th><th style='text-align:left'>meaning</th></tr>"
+        f"{rows}</table>"
+    )
 
 
 @dataclass(frozen=True)
@@ -208,8 +222,8 @@ class NES:
 
 
 NES_PRESETS = {
-    "init": NES(k_nl=0.0025, J_add=0.025895, c_a=0.0105),      # Table 3
-    "set1": NES(k_nl=0.002515, J_add=0.025895, c_a=0.0105),    # Table 7
+    "init": NES(k_nl=0.0025, J_add=0.025895, c_a=0.0105),  # Table 3
+    "set1": NES(k_nl=0.002515, J_add=0.025895, c_a=0.0105),  # Table 7
     "set2": NES(k_nl=0.002515, J_add=0.020716, c_a=0.0105),
     "set3": NES(k_nl=0.002515, J_add=0.025895, c_a=0.0210),
 }
@@ -235,7 +249,7 @@ class Model:
     def state_names(self) -> tuple[str, ...]:
         return STATE_NAMES_2DOF if self.nes is None else STATE_NAMES_NES
 
-    def with_params(self, **changes) -> "Model":
+    def with_params(self, **changes) -> Model:
         """A copy with some drill-string or NES parameters changed, e.g. ``with_params(c_a=0.02)``."""
         ds_changes = {k: v for k, v in changes.items() if k in DRILLSTRING_PARAMS}
         nes_changes = {k: v for k, v in changes.items() if k in NES_PARAMS}
@@ -264,7 +278,7 @@ class Model:
         return a
 
     @classmethod
-    def from_dict(cls, data: dict) -> "Model":
+    def from_dict(cls, data: dict) -> Model:
         """Build from ``{"drillstring": {...}, "nes": {...}}``; missing drill-string keys keep Table 2 values."""
         if not isinstance(data, dict):
             raise ParameterError("model description must be a table")
@@ -309,8 +323,7 @@ def nes_from_spec(spec: str | NES | None) -> NES | None:
         except ValueError:
             raise ParameterError(f"NES spec {s!r}: expected three numbers K,J,C") from None
         return NES(k_nl=k, J_add=j, c_a=c)
-    raise ParameterError(
-        f"unknown NES preset {s!r}; use none, {', '.join(NES_PRESETS)} or K,J,C (k_nl,J_add,c_a)")
+    raise ParameterError(f"unknown NES preset {s!r}; use none, {', '.join(NES_PRESETS)} or K,J,C (k_nl,J_add,c_a)")
 
 
 def preset(name: str = "tue", nes: str | NES | None = None) -> Model:
@@ -327,8 +340,7 @@ def initial_state(model: Model, x0=None) -> np.ndarray:
         return np.zeros(n)
     x = np.asarray(x0, dtype=float).ravel()
     if x.size != n:
-        raise ParameterError(
-            f"x0 has {x.size} values but the model has {n} states ({', '.join(model.state_names)})")
+        raise ParameterError(f"x0 has {x.size} values but the model has {n} states ({', '.join(model.state_names)})")
     if not np.all(np.isfinite(x)):
         raise ParameterError(f"x0 must be finite, got {x.tolist()}")
     return x

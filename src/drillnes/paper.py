@@ -8,16 +8,24 @@ gives a value for. Tests and the report read them here.
 from __future__ import annotations
 
 #: Table 8: quantitative assessment of NES sets 1 and 3, in percent.
-TABLE8 = {"set1": {"criterion1": 11.04, "criterion2": 65.04, "criterion3": 94.95},
-          "set3": {"criterion1": 15.89, "criterion2": 66.95, "criterion3": 97.66}}
+TABLE8 = {
+    "set1": {"criterion1": 11.04, "criterion2": 65.04, "criterion3": 94.95},
+    "set3": {"criterion1": 15.89, "criterion2": 66.95, "criterion3": 97.66},
+}
 
 #: Tables 4-6: one parameter of Table 3's initial NES varied; X [V] = voltage above which only stable
 #: equilibria remain ("stable equilibria from X V", "periodic solutions on [0.3, X] V"), by brute force.
 #: Entries: (value, multiple or share as printed, X).
 TABLES_4_6 = {
     "k_nl": [(0.0025, "1x", 1.7), (1.0, "4e2x", 3.5), (1e-2, "4x", 2.9), (1e-3, "4e-1x", 2.1), (1e-7, "4e-5x", 2.6)],
-    "J_add": [(0.25895, "50 %", 2.5), (0.05179, "10 %", 2.1), (0.03107, "6 %", 1.9), (0.02072, "4 %", 1.6),
-              (0.01294, "2.5 %", 2.8), (0.00259, "0.5 %", 3.6)],
+    "J_add": [
+        (0.25895, "50 %", 2.5),
+        (0.05179, "10 %", 2.1),
+        (0.03107, "6 %", 1.9),
+        (0.02072, "4 %", 1.6),
+        (0.01294, "2.5 %", 2.8),
+        (0.00259, "0.5 %", 3.6),
+    ],
     "c_a": [(0.1050, "10x", 2.8), (0.0210, "2x", 1.7), (0.00525, "0.5x", 2.1), (0.00105, "0.1x", 3.5)],
 }
 

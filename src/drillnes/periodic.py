@@ -26,8 +26,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .integrate import (IntegrationError, SolverSettings, System, as_chain, default_section_level,
-                        drive_parameter_value, flow_with_monodromy, simulate, state_of, vector_field)
+from .integrate import (
+    IntegrationError,
+    SolverSettings,
+    System,
+    as_chain,
+    default_section_level,
+    drive_parameter_value,
+    flow_with_monodromy,
+    simulate,
+    state_of,
+    vector_field,
+)
 from .model import OMEGA_L, Model, ParameterError, ShootingError
 from .steady import classify, stuck_time
 
@@ -37,19 +47,19 @@ SHOOTING_SETTINGS = SolverSettings(rtol=1e-12, atol=1e-14)
 @dataclass
 class PeriodicOrbit:
     u_c: float
-    x0: np.ndarray                  # state on the section omega_l = level (model layout)
-    period: float                   # s
-    multipliers: np.ndarray         # Floquet multipliers (eigenvalues of the monodromy matrix)
+    x0: np.ndarray  # state on the section omega_l = level (model layout)
+    period: float  # s
+    multipliers: np.ndarray  # Floquet multipliers (eigenvalues of the monodromy matrix)
     monodromy: np.ndarray
-    stable: bool                    # all non-trivial multipliers inside the unit circle
+    stable: bool  # all non-trivial multipliers inside the unit circle
     newton_iterations: int
-    residual: float                 # |phi_T(x0) - x0| at convergence
+    residual: float  # |phi_T(x0) - x0| at convergence
     level: float
     wl_min: float
     wl_max: float
     stick_fraction: float
-    section_multipliers: np.ndarray | None = None   # eigenvalues of the Poincare map (n - 1 of them)
-    trivial: float | None = None                     # e^T M f / e^T f (1 on an exact orbit)
+    section_multipliers: np.ndarray | None = None  # eigenvalues of the Poincare map (n - 1 of them)
+    trivial: float | None = None  # e^T M f / e^T f (1 on an exact orbit)
 
     @property
     def trivial_multiplier(self) -> complex:
@@ -101,8 +111,17 @@ def _where(model: System, u_c: float | None) -> str:
     return f"{chain.drive.parameter} = {drive_parameter_value(model, u_c):g}"
 
 
-def shoot(model: System, u_c: float | None, x_guess, period_guess: float, *, level: float | None = None,
-          settings: SolverSettings = SHOOTING_SETTINGS, tol: float = 1e-10, max_iter: int = 30) -> PeriodicOrbit:
+def shoot(
+    model: System,
+    u_c: float | None,
+    x_guess,
+    period_guess: float,
+    *,
+    level: float | None = None,
+    settings: SolverSettings = SHOOTING_SETTINGS,
+    tol: float = 1e-10,
+    max_iter: int = 30,
+) -> PeriodicOrbit:
     """Newton's method on (x0, T); ``x_guess`` near the section omega_bit = level (omega_l on the paper's rig;
     any chain: the last node's speed, at the chain's drive parameter ``u_c``)."""
     n = model.n_states
@@ -116,7 +135,7 @@ def shoot(model: System, u_c: float | None, x_guess, period_guess: float, *, lev
         raise ParameterError(f"period guess must be > 0, got {period_guess}")
     eye = np.eye(n)
     residual = np.inf
-    for it in range(1, max_iter + 1):
+    for it in range(1, max_iter + 1):  # noqa: B007 (the count is returned after the loop)
         try:
             flow = flow_with_monodromy(model, u_c, x, period, settings)
             x_t, mono, modes = flow.x, flow.monodromy, flow.modes
@@ -143,35 +162,67 @@ def shoot(model: System, u_c: float | None, x_guess, period_guess: float, *, lev
         if not period > 0:
             raise ShootingError(f"shooting at {where}: the period became non-positive")
     else:
-        raise ShootingError(f"shooting at {where} did not converge in {max_iter} iterations "
-                            f"(residual {residual:.3g})")
+        raise ShootingError(f"shooting at {where} did not converge in {max_iter} iterations (residual {residual:.3g})")
     mult = np.linalg.eigvals(mono)
     f = vector_field(model, u_c, x_t, modes)
     others = poincare_multipliers(mono, f, sec)
-    one = simulate(model, u_c, period, x0=x, t_eval=np.linspace(0.0, period, 2001), settings=settings,
-                   section_level=level, quadratures=False)
+    one = simulate(
+        model,
+        u_c,
+        period,
+        x0=x,
+        t_eval=np.linspace(0.0, period, 2001),
+        settings=settings,
+        section_level=level,
+        quadratures=False,
+    )
     wl_max = float(max(one.y[sec].max(), one.monitors.max_x[:, sec].max(initial=-np.inf)))
     wl_min = float(min(one.y[sec].min(), one.monitors.min_x[:, sec].min(initial=np.inf)))
     if wl_max - wl_min < 1e-8 * max(1.0, abs(wl_max)):
-        raise ShootingError(f"shooting at {where} converged to the equilibrium, not to a periodic orbit; "
-                            "start from a guess farther from it")
+        raise ShootingError(
+            f"shooting at {where} converged to the equilibrium, not to a periodic orbit; "
+            "start from a guess farther from it"
+        )
     stuck = stuck_time(one, 0.0, period)
-    return PeriodicOrbit(drive_parameter_value(model, u_c), x, period, mult, mono, bool(np.all(np.abs(others) < 1.0)), it, residual,
-                         level, wl_min, wl_max, stuck / period, others, trivial_multiplier(mono, f, sec))
+    return PeriodicOrbit(
+        drive_parameter_value(model, u_c),
+        x,
+        period,
+        mult,
+        mono,
+        bool(np.all(np.abs(others) < 1.0)),
+        it,
+        residual,
+        level,
+        wl_min,
+        wl_max,
+        stuck / period,
+        others,
+        trivial_multiplier(mono, f, sec),
+    )
 
 
-def find_periodic_orbit(model: System, u_c: float | None, x0=None, *, t_transient: float = 400.0,
-                        settings: SolverSettings = SHOOTING_SETTINGS, **kwargs) -> PeriodicOrbit:
+def find_periodic_orbit(
+    model: System,
+    u_c: float | None,
+    x0=None,
+    *,
+    t_transient: float = 400.0,
+    settings: SolverSettings = SHOOTING_SETTINGS,
+    **kwargs,
+) -> PeriodicOrbit:
     """Seed the shooting with a simulation from ``x0`` (rest by default) that settles on a limit cycle."""
     where = _where(model, u_c)
-    tr = simulate(model, u_c, t_transient, x0, settings=SolverSettings(rtol=1e-10, atol=1e-12),
-                  quadratures=False)
+    tr = simulate(model, u_c, t_transient, x0, settings=SolverSettings(rtol=1e-10, atol=1e-12), quadratures=False)
     s = classify(tr)
     if s.kind != "periodic" or tr.monitors.section_x.shape[0] == 0:
-        raise ShootingError(f"the simulation from x0 at {where} ends on a(n) {s.kind} state, not on a "
-                            "limit cycle; give a guess (x0 and period) instead")
-    return shoot(model, u_c, tr.monitors.section_x[-1], s.period, level=tr.monitors.section_level,
-                 settings=settings, **kwargs)
+        raise ShootingError(
+            f"the simulation from x0 at {where} ends on a(n) {s.kind} state, not on a "
+            "limit cycle; give a guess (x0 and period) instead"
+        )
+    return shoot(
+        model, u_c, tr.monitors.section_x[-1], s.period, level=tr.monitors.section_level, settings=settings, **kwargs
+    )
 
 
 def hopf_guess(model: System, u_c: float, amplitude: float) -> tuple[np.ndarray, float]:
@@ -192,8 +243,9 @@ def hopf_guess(model: System, u_c: float, amplitude: float) -> tuple[np.ndarray,
     return x, 2 * np.pi / abs(lam[j].imag)
 
 
-def finite_difference_monodromy(model: Model, u_c: float, x0, period: float, h: float = 1e-6,
-                                settings: SolverSettings = SHOOTING_SETTINGS) -> np.ndarray:
+def finite_difference_monodromy(
+    model: Model, u_c: float, x0, period: float, h: float = 1e-6, settings: SolverSettings = SHOOTING_SETTINGS
+) -> np.ndarray:
     """Central finite differences of the flow map over ``period`` (a check on the saltation monodromy)."""
     x0 = np.asarray(x0, dtype=float)
     n = x0.size

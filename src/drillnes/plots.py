@@ -3,16 +3,19 @@ nothing here re-derives the physics."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
+import xarray as xr
+from matplotlib.figure import Figure
 
-from .integrate import Trajectory  # noqa: E402
-from .model import Model  # noqa: E402
+from .integrate import Trajectory
+from .model import Model
 
 
 def friction_curves(model: Model, w_max: float = 10.0):
@@ -24,8 +27,10 @@ def friction_curves(model: Model, w_max: float = 10.0):
     w = np.linspace(-w_max, w_max, 2001)
     w = w[w != 0]
     fig, axes = plt.subplots(1, 2, figsize=(10, 4), constrained_layout=True)
-    for ax, ct, title in ((axes[0], upper, "upper disc $T_{fu}$ (Fig. 5)"),
-                          (axes[1], lower, "lower disc $T_{fl}$ (Fig. 6)")):
+    for ax, ct, title in (
+        (axes[0], upper, "upper disc $T_{fu}$ (Fig. 5)"),
+        (axes[1], lower, "lower disc $T_{fl}$ (Fig. 6)"),
+    ):
         neg, pos = w[w < 0], w[w > 0]
         ts = ct.T_s
         ax.plot(neg, -slip_torque(ct, neg), "b")
@@ -45,22 +50,35 @@ def chain_time_series(trajs, labels: list[str] | None = None, max_lines: int = 8
     springs at the same nodes."""
     trajs = [trajs] if isinstance(trajs, Trajectory) else list(trajs)
     labels = labels or [""] * len(trajs)
-    fig, axes = plt.subplots(2, len(trajs), figsize=(9 if len(trajs) == 1 else 5.5 * len(trajs), 6.5),
-                             squeeze=False, sharex="col", constrained_layout=True)
+    fig, axes = plt.subplots(
+        2,
+        len(trajs),
+        figsize=(9 if len(trajs) == 1 else 5.5 * len(trajs), 6.5),
+        squeeze=False,
+        sharex="col",
+        constrained_layout=True,
+    )
     for col, (traj, label) in enumerate(zip(trajs, labels)):
         chain = traj.chain
         n = chain.n_nodes
         top, bottom = axes[0, col], axes[1, col]
         nodes = sorted(set(np.linspace(0, n - 1, min(n, max_lines)).round().astype(int)))
         for i in nodes:
-            top.plot(traj.t, traj.y[chain.omega_index(i)], lw=0.9,
-                     label=f"omega[{i}]" + (" (top)" if i == 0 else " (bit)" if i == n - 1 else ""))
+            top.plot(
+                traj.t,
+                traj.y[chain.omega_index(i)],
+                lw=0.9,
+                label=f"omega[{i}]" + (" (top)" if i == 0 else " (bit)" if i == n - 1 else ""),
+            )
         for j in range(len(chain.absorbers)):
             top.plot(traj.t, traj.y[2 * n + 2 * j], lw=0.8, ls="--", label=f"omega_a[{j}]")
         top.set_ylabel("speed [rad/s]")
         top.legend(fontsize=7, ncol=2)
-        top.set_title(f"{label + ', ' if label else ''}{n}-node chain, {chain.drive.kind} drive, "
-                      f"{chain.drive.parameter} = {traj.u_c:g}", fontsize=9)
+        top.set_title(
+            f"{label + ', ' if label else ''}{n}-node chain, {chain.drive.kind} drive, "
+            f"{chain.drive.parameter} = {traj.u_c:g}",
+            fontsize=9,
+        )
         for i in [k for k in nodes if k > 0]:
             bottom.plot(traj.t, traj.y[chain.alpha_index(i)], lw=0.9, label=f"alpha[{i}]")
         bottom.set_ylabel("twist [rad]")
@@ -75,8 +93,7 @@ def chain_time_series(trajs, labels: list[str] | None = None, max_lines: int = 8
 def time_series(trajs: list[Trajectory], labels: list[str], title: str = ""):
     """Figs. 9 and 11: omega_u, omega_l (and omega_a) and the twist alpha over time, one column per run."""
     ncol = len(trajs)
-    fig, axes = plt.subplots(2, ncol, figsize=(5.5 * ncol, 6), squeeze=False, sharex="col",
-                             constrained_layout=True)
+    fig, axes = plt.subplots(2, ncol, figsize=(5.5 * ncol, 6), squeeze=False, sharex="col", constrained_layout=True)
     for j, (tr, lab) in enumerate(zip(trajs, labels)):
         ax = axes[0, j]
         ax.plot(tr.t, tr.y[1], label=r"$\omega_u$", lw=1)
@@ -132,8 +149,14 @@ def save(fig, path) -> None:
         plt.close(fig)
 
 
-SPECIAL_MARKERS = {"hopf": ("o", "k"), "discontinuous_fold": ("s", "r"), "fold": ("^", "m"),
-                   "grazing": ("D", "orange"), "period_doubling": ("v", "g"), "neimark_sacker": ("P", "c")}
+SPECIAL_MARKERS = {
+    "hopf": ("o", "k"),
+    "discontinuous_fold": ("s", "r"),
+    "fold": ("^", "m"),
+    "grazing": ("D", "orange"),
+    "period_doubling": ("v", "g"),
+    "neimark_sacker": ("P", "c"),
+}
 
 
 def paper_point_names(diagram) -> tuple[dict, list[str]]:
@@ -172,8 +195,9 @@ def paper_point_names(diagram) -> tuple[dict, list[str]]:
 def diagram_labels(diagram) -> list[tuple[str, dict]]:
     """Each special point with its name in the paper's convention (:func:`paper_point_names`), or ""."""
     pts = [p for p in diagram.points if p["type"] != "branch_end"]
-    named, _ = paper_point_names(diagram) if diagram.problem.param == "u" and diagram.problem.model.nes is None \
-        else ({}, [])
+    named, _ = (
+        paper_point_names(diagram) if diagram.problem.param == "u" and diagram.problem.model.nes is None else ({}, [])
+    )
     names = {id(p): n for n, p in named.items()}
     return [(names.get(id(p), ""), p) for p in pts]
 
@@ -203,11 +227,15 @@ def branch_labels(diagram) -> dict:
         p = min(cands, key=lambda p: abs(p.param - target))
         return (p.param, p.wl_max)
 
-    out = {"e1": (0.5 * u_E, 0.0), "e2": on_eq(0.5 * (u_E + u_b)), "e3": on_eq(0.5 * (u_b + u_c)),
-           "e4": on_eq(0.5 * (u_c + 4.2)),
-           "p1": pick(lambda p: p.stick_signature[1] == 0 and p.param < u_b + 1e-9, 0.5 * (named["D"]["u"] + u_b)),
-           "p2": pick(lambda p: p.stick_signature[1] > 0, 1.0),
-           "p3": pick(lambda p: p.stick_signature[1] == 0 and p.param > u_c, 0.5 * (u_c + u_e))}
+    out = {
+        "e1": (0.5 * u_E, 0.0),
+        "e2": on_eq(0.5 * (u_E + u_b)),
+        "e3": on_eq(0.5 * (u_b + u_c)),
+        "e4": on_eq(0.5 * (u_c + 4.2)),
+        "p1": pick(lambda p: p.stick_signature[1] == 0 and p.param < u_b + 1e-9, 0.5 * (named["D"]["u"] + u_b)),
+        "p2": pick(lambda p: p.stick_signature[1] > 0, 1.0),
+        "p3": pick(lambda p: p.stick_signature[1] == 0 and p.param > u_c, 0.5 * (u_c + u_e)),
+    }
     return {k: v for k, v in out.items() if v is not None}
 
 
@@ -216,7 +244,7 @@ def _runs(x, y, stable):
     start = 0
     for i in range(1, len(x) + 1):
         if i == len(x) or stable[i] != stable[start]:
-            yield x[start:min(i + 1, len(x))], y[start:min(i + 1, len(x))], bool(stable[start])
+            yield x[start : min(i + 1, len(x))], y[start : min(i + 1, len(x))], bool(stable[start])
             start = i
 
 
@@ -243,8 +271,15 @@ def draw_diagram(ax, diagram, color="b", label=None, show_min=True, annotate=Tru
             ax.annotate(name, (p[param], y), textcoords="offset points", xytext=(4, 4), fontsize=11, weight="bold")
     if annotate:
         for name, (x, y) in branch_labels(diagram).items():
-            ax.annotate(name, (x, y), textcoords="offset points", xytext=(3, -12), fontsize=10, style="italic",
-                        color="darkgreen")
+            ax.annotate(
+                name,
+                (x, y),
+                textcoords="offset points",
+                xytext=(3, -12),
+                fontsize=10,
+                style="italic",
+                color="darkgreen",
+            )
     if label:
         ax.plot([], [], color=color, label=label)
     ax.set_xlabel("$u_c$ [V]" if param == "u" else param)
@@ -284,8 +319,9 @@ def bifurcation_figure(diagram, title: str = "", closeup: tuple | None = None):
         if diagram.problem.is_drive:
             axes[1].set_title("(b) period of the periodic branches")
         else:
-            fixed = ("u_c" if isinstance(diagram.problem.model, Model) else
-                     f"drive.{diagram.problem.model.drive.parameter}")
+            fixed = (
+                "u_c" if isinstance(diagram.problem.model, Model) else f"drive.{diagram.problem.model.drive.parameter}"
+            )
             axes[1].set_title(f"(b) period of the periodic branches, {fixed} = {diagram.problem.u_c:g}")
     return fig
 
@@ -311,8 +347,13 @@ def fig12(diagrams: dict):
     return fig
 
 
-BASIN_COLORS = {"equilibrium": "tab:blue", "periodic": "tab:red", "unsettled": "0.75", "complex": "tab:purple",
-                "failed": "k"}
+BASIN_COLORS = {
+    "equilibrium": "tab:blue",
+    "periodic": "tab:red",
+    "unsettled": "0.75",
+    "complex": "tab:purple",
+    "failed": "k",
+}
 
 
 def basin_map(ds, title: str = ""):
@@ -329,8 +370,15 @@ def basin_map(ds, title: str = ""):
     names = sorted(KIND_CODES, key=KIND_CODES.get)
     cmap = ListedColormap([BASIN_COLORS[n] for n in names])
     first, second = ds["kind"].dims
-    ax.pcolormesh(ds[second].values, ds[first].values, ds["kind"].values, cmap=cmap, vmin=-0.5,
-                  vmax=len(names) - 0.5, shading="nearest")
+    ax.pcolormesh(
+        ds[second].values,
+        ds[first].values,
+        ds["kind"].values,
+        cmap=cmap,
+        vmin=-0.5,
+        vmax=len(names) - 0.5,
+        shading="nearest",
+    )
     fr = json.loads(ds.attrs["fractions"])
     handles = [Patch(color=BASIN_COLORS[k], label=f"{k} {100 * v['fraction']:.1f} %") for k, v in fr.items()]
     ax.legend(handles=handles, loc="upper right", fontsize=8)
@@ -338,11 +386,15 @@ def basin_map(ds, title: str = ""):
     ax.set_xlabel(f"initial {label.get(second, second)} [{ds[second].attrs.get('units', '')}]")
     ax.set_ylabel(f"initial {label.get(first, first)} [{ds[first].attrs.get('units', '')}]")
     if "model_drive_kind" in ds.attrs:
-        what = (f"{ds.attrs['model_n_nodes']}-node chain, {ds.attrs['model_drive_kind']} drive = "
-                f"{ds.attrs['u_c']:g}")
+        what = f"{ds.attrs['model_n_nodes']}-node chain, {ds.attrs['model_drive_kind']} drive = {ds.attrs['u_c']:g}"
     else:
-        nes = "no NES" if not ds.attrs.get("model_nes") else (
-            f"NES k_nl={ds.attrs['model_k_nl']:g}, J_add={ds.attrs['model_J_add']:g}, c_a={ds.attrs['model_c_a']:g}")
+        nes = (
+            "no NES"
+            if not ds.attrs.get("model_nes")
+            else (
+                f"NES k_nl={ds.attrs['model_k_nl']:g}, J_add={ds.attrs['model_J_add']:g}, c_a={ds.attrs['model_c_a']:g}"
+            )
+        )
         what = f"$u_c$ = {ds.attrs['u_c']:g} V, {nes}"
     ax.set_title(title or f"basins at {what}", fontsize=10)
     return fig
@@ -382,17 +434,33 @@ def scalogram_figure(result: dict, title: str = ""):
         sg = result[key]
         step = max(1, t.size // 2000)
         ax.pcolormesh(t[::step], sg.frequencies, sg.modulus[:, ::step], shading="nearest", cmap="viridis")
-        ax.fill_between(t[::step], sg.frequencies[0], np.interp(t[::step] - t[0], sg.coi[::-1], sg.frequencies[::-1],
-                                                               left=sg.frequencies[-1], right=sg.frequencies[0]),
-                        color="w", alpha=0.25, hatch="//", lw=0)
-        ax.fill_between(t[::step], sg.frequencies[0], np.interp(t[-1] - t[::step], sg.coi[::-1],
-                                                               sg.frequencies[::-1], left=sg.frequencies[-1],
-                                                               right=sg.frequencies[0]),
-                        color="w", alpha=0.25, hatch="//", lw=0)
+        ax.fill_between(
+            t[::step],
+            sg.frequencies[0],
+            np.interp(
+                t[::step] - t[0], sg.coi[::-1], sg.frequencies[::-1], left=sg.frequencies[-1], right=sg.frequencies[0]
+            ),
+            color="w",
+            alpha=0.25,
+            hatch="//",
+            lw=0,
+        )
+        ax.fill_between(
+            t[::step],
+            sg.frequencies[0],
+            np.interp(
+                t[-1] - t[::step], sg.coi[::-1], sg.frequencies[::-1], left=sg.frequencies[-1], right=sg.frequencies[0]
+            ),
+            color="w",
+            alpha=0.25,
+            hatch="//",
+            lw=0,
+        )
         ax.set_yscale("log")
         ax.set_ylabel("frequency [Hz]")
-        ax.set_title(f"(a) |W| of {name} (Morlet, L1-normalised) [rad/s]" if key == "scalogram_wl" else
-                     f"|W| of {name} (NES)")
+        ax.set_title(
+            f"(a) |W| of {name} (Morlet, L1-normalised) [rad/s]" if key == "scalogram_wl" else f"|W| of {name} (NES)"
+        )
     ax = axes[-1]
     floor = result["capture_settings"].min_amplitude
 
@@ -464,8 +532,15 @@ def basin_panels(items, title: str = ""):
     cmap = ListedColormap([BASIN_COLORS[n] for n in names])
     fig, axes = plt.subplots(1, len(items), figsize=(4.2 * len(items), 4.2), squeeze=False, constrained_layout=True)
     for ax, (ds, label), letter in zip(axes[0], items, "abcdefgh"):
-        ax.pcolormesh(ds["alpha"].values, ds["omega_l"].values, ds["kind"].values, cmap=cmap, vmin=-0.5,
-                      vmax=len(names) - 0.5, shading="nearest")
+        ax.pcolormesh(
+            ds["alpha"].values,
+            ds["omega_l"].values,
+            ds["kind"].values,
+            cmap=cmap,
+            vmin=-0.5,
+            vmax=len(names) - 0.5,
+            shading="nearest",
+        )
         fr = json.loads(ds.attrs["fractions"])
         ax.set_title(f"({letter}) {label}: equilibrium {100 * fr['equilibrium']['fraction']:.0f} %", fontsize=10)
         ax.set_xlabel(r"initial $\alpha$ [rad]")
@@ -477,18 +552,29 @@ def basin_panels(items, title: str = ""):
     return fig
 
 
-def pareto_figure(result: dict, references: dict | None = None, xlabel: str = "NES inertia / (J_u + J_l) [%]",
-                  ylabel: str = "voltage range with globally stable equilibria in [0, 3.83] V [V]"):
+def pareto_figure(
+    result: dict,
+    references: dict | None = None,
+    xlabel: str = "NES inertia / (J_u + J_l) [%]",
+    ylabel: str = "voltage range with globally stable equilibria in [0, 3.83] V [V]",
+):
     """NES mass ratio against the voltage range with globally stable equilibria (a chain: absorber inertia
     against its drive parameter's range, with ``xlabel`` and ``ylabel``): every design evaluated, the Pareto
     front, and reference designs (e.g. the paper's sets 1 and 3)."""
     fig, ax = plt.subplots(figsize=(7.5, 5), constrained_layout=True)
     d = [x for x in result["designs"] if x.get("globally_stable_range") is not None]
-    ax.plot([100 * x["mass_ratio"] for x in d], [x["globally_stable_range"] for x in d], "o", color="0.7", ms=4,
-            label="designs (continuation)")
+    ax.plot(
+        [100 * x["mass_ratio"] for x in d],
+        [x["globally_stable_range"] for x in d],
+        "o",
+        color="0.7",
+        ms=4,
+        label="designs (continuation)",
+    )
     p = result["pareto"]
-    ax.plot([100 * x["mass_ratio"] for x in p], [x["globally_stable_range"] for x in p], "r-o", ms=5,
-            label="Pareto front")
+    ax.plot(
+        [100 * x["mass_ratio"] for x in p], [x["globally_stable_range"] for x in p], "r-o", ms=5, label="Pareto front"
+    )
     for name, (mr, gs) in (references or {}).items():
         ax.plot(100 * mr, gs, "k*", ms=11)
         ax.annotate(name, (100 * mr, gs), textcoords="offset points", xytext=(5, 5))
@@ -505,15 +591,24 @@ def robustness_figure(result: dict, title: str = ""):
     for ax, c in zip(axes, ("criterion1", "criterion2", "criterion3")):
         vals = [s[c] for s in result["samples"]]
         ax.boxplot(vals, widths=0.5)
-        ax.plot(np.ones(len(vals)) + 0.08 * np.random.default_rng(0).standard_normal(len(vals)), vals, ".",
-                color="tab:blue", alpha=0.6)
+        ax.plot(
+            np.ones(len(vals)) + 0.08 * np.random.default_rng(0).standard_normal(len(vals)),
+            vals,
+            ".",
+            color="tab:blue",
+            alpha=0.6,
+        )
         ax.axhline(result["nominal"][c], color="r", ls="--", label="nominal friction")
         ax.set_title(c.replace("criterion", "criterion "))
         ax.set_ylabel("[%]")
         ax.set_xticks([])
         ax.legend(fontsize=7)
-    fig.suptitle(title or f"friction uncertainty: {100 * result['rel_std']:.0f} % std on T_sl, T_cbl, omega_sl, "
-                          f"delta_sl, b_l ({result['n']} samples)" + ("  FLAGGED" if result["flagged"] else ""))
+    fig.suptitle(
+        title
+        or f"friction uncertainty: {100 * result['rel_std']:.0f} % std on T_sl, T_cbl, omega_sl, "
+        f"delta_sl, b_l ({result['n']} samples)"
+        + ("  FLAGGED" if result["flagged"] else "")
+    )
     return fig
 
 
@@ -557,7 +652,7 @@ def well_figure(traj: Trajectory, summary: dict, instants=None):
     for t_k in instants:
         k = int(np.argmin(np.abs(traj.t - t_k)))
         y = traj.y[:, k]
-        axes[1, 0].plot(rpm * y[n - 1:2 * n - 1], depth, lw=1, label=f"t = {traj.t[k]:.1f} s")
+        axes[1, 0].plot(rpm * y[n - 1 : 2 * n - 1], depth, lw=1, label=f"t = {traj.t[k]:.1f} s")
         mid = 0.5 * (depth[:-1] + depth[1:])
         torque = np.array([-sp.k * y[i] - sp.c * (y[n + i] - y[n - 1 + i]) for i, sp in enumerate(chain.springs)])
         axes[1, 1].plot(torque / 1e3, mid, lw=1, label=f"t = {traj.t[k]:.1f} s")
@@ -577,13 +672,23 @@ def well_figure(traj: Trajectory, summary: dict, instants=None):
     ax.set_xlim(-2, 102)
     ax.set_title("stick fraction per node")
     axes[1, 2].axis("off")
-    axes[1, 2].text(0.0, 0.9, "\n".join([
-        f"{n} nodes, {len(chain.contact_nodes)} contacts, {len(chain.absorbers)} absorber(s)",
-        f"drive: {chain.drive.kind}, {chain.drive.parameter} = {traj.u_c:.4g}",
-        f"top-drive torque: max {summary['drive_torque']['max'] / 1e3:.3f} kN m, "
-        f"tail mean {summary['drive_torque']['mean_tail'] / 1e3:.3f} kN m",
-        f"bit speed over the tail: [{rpm * summary['speeds']['bit']['min']:.1f}, "
-        f"{rpm * summary['speeds']['bit']['max']:.1f}] rpm"]), va="top", fontsize=9, family="monospace")
+    axes[1, 2].text(
+        0.0,
+        0.9,
+        "\n".join(
+            [
+                f"{n} nodes, {len(chain.contact_nodes)} contacts, {len(chain.absorbers)} absorber(s)",
+                f"drive: {chain.drive.kind}, {chain.drive.parameter} = {traj.u_c:.4g}",
+                f"top-drive torque: max {summary['drive_torque']['max'] / 1e3:.3f} kN m, "
+                f"tail mean {summary['drive_torque']['mean_tail'] / 1e3:.3f} kN m",
+                f"bit speed over the tail: [{rpm * summary['speeds']['bit']['min']:.1f}, "
+                f"{rpm * summary['speeds']['bit']['max']:.1f}] rpm",
+            ]
+        ),
+        va="top",
+        fontsize=9,
+        family="monospace",
+    )
     for a in axes.flat[:5]:
         a.grid(alpha=0.3)
     return fig
@@ -595,21 +700,39 @@ def speed_range_figure(study: dict, unit_scale: float = 60 / (2 * np.pi), unit: 
     for drillnes.compare.well_comparison (``study["rows"]``, its contenders), one line per contender."""
     fig, ax = plt.subplots(figsize=(8, 4.5), constrained_layout=True)
     if "rows" in study:
-        rows = [(r["name"], {"set_points": study["set_points"], "range": r["stick_free_range"],
-                             "bit_stick_fraction": r["bit_stick_fraction"]}) for r in study["rows"]]
+        rows = [
+            (
+                r["name"],
+                {
+                    "set_points": study["set_points"],
+                    "range": r["stick_free_range"],
+                    "bit_stick_fraction": r["bit_stick_fraction"],
+                },
+            )
+            for r in study["rows"]
+        ]
         best = None
     else:
         rows = [("no absorber", study["no_absorber"]), ("set 3, scaled, at the bit", study["scaled_set3"])]
         best = study.get("best")
     if best is not None:
-        rows.append(("best design found", {"set_points": study["set_points"], "range": best["stick_free_range"],
-                                           "bit_stick_fraction": best["bit_stick_fraction"],
-                                           "stick_free": best["stick_free"]}))
+        rows.append(
+            (
+                "best design found",
+                {
+                    "set_points": study["set_points"],
+                    "range": best["stick_free_range"],
+                    "bit_stick_fraction": best["bit_stick_fraction"],
+                    "stick_free": best["stick_free"],
+                },
+            )
+        )
     for (label, r), marker in zip(rows, "osD^vx<>"):
         sp = unit_scale * np.asarray(r["set_points"])
         frac = 100 * np.asarray(r["bit_stick_fraction"], dtype=float)
-        ax.plot(sp, frac, marker + "-", ms=5, lw=0.8,
-                label=f"{label}: stick-free over {unit_scale * r['range']:.3g} {unit}")
+        ax.plot(
+            sp, frac, marker + "-", ms=5, lw=0.8, label=f"{label}: stick-free over {unit_scale * r['range']:.3g} {unit}"
+        )
     ax.set_xlabel(f"set point [{unit}]")
     ax.set_ylabel("bit stuck, share of the tail [%]")
     ax.set_title("where the string turns without stick-slip (0 %)")
@@ -621,12 +744,12 @@ def speed_range_figure(study: dict, unit_scale: float = 60 / (2 * np.pi), unit: 
 def drive_law_diagrams(diagrams: dict):
     """One bifurcation diagram per drive law (drillnes.compare): name -> diagram in the law's own parameter
     (the voltage of the open-loop drive, the set point omega_ref of a speed loop)."""
-    fig, axes = plt.subplots(1, len(diagrams), figsize=(5.2 * len(diagrams), 4.6), constrained_layout=True,
-                             squeeze=False)
+    fig, axes = plt.subplots(
+        1, len(diagrams), figsize=(5.2 * len(diagrams), 4.6), constrained_layout=True, squeeze=False
+    )
     for ax, (name, d), letter in zip(axes[0], diagrams.items(), "abcdef"):
         draw_diagram(ax, d, annotate=False)
-        ax.set_xlabel("input voltage $u$ [V]" if d.problem.param.endswith("u") else
-                      r"set point $\omega_{ref}$ [rad/s]")
+        ax.set_xlabel("input voltage $u$ [V]" if d.problem.param.endswith("u") else r"set point $\omega_{ref}$ [rad/s]")
         ax.set_title(f"({letter}) no absorber, {name}")
     _special_legend(axes[0][0])
     return fig
@@ -636,16 +759,101 @@ def stick_fraction_figure(result: dict):
     """The bit's stuck share of the tail of runs from rest against the set point, for every contender of
     drillnes.compare.compare_absorbers, one panel per drive law."""
     laws = list(dict.fromkeys(r["name"].rsplit(", ", 1)[1] for r in result["contenders"]))
-    fig, axes = plt.subplots(1, len(laws), figsize=(5.2 * len(laws), 4.4), constrained_layout=True, sharey=True,
-                             squeeze=False)
+    fig, axes = plt.subplots(
+        1, len(laws), figsize=(5.2 * len(laws), 4.4), constrained_layout=True, sharey=True, squeeze=False
+    )
     sp = np.asarray(result["set_points"])
     for ax, law, letter in zip(axes[0], laws, "abcdef"):
         for r, marker in zip([r for r in result["contenders"] if r["name"].endswith(", " + law)], "osD^vx<>"):
-            ax.plot(sp, 100 * np.asarray(r["stick_fractions"]), marker + "-", ms=4, lw=0.8,
-                    label=f"{r['name'].rsplit(', ', 1)[0]}: stable over {r['stable_range']:.2f} rad/s")
+            ax.plot(
+                sp,
+                100 * np.asarray(r["stick_fractions"]),
+                marker + "-",
+                ms=4,
+                lw=0.8,
+                label=f"{r['name'].rsplit(', ', 1)[0]}: stable over {r['stable_range']:.2f} rad/s",
+            )
         ax.set_xlabel("set point: all-slip equilibrium speed [rad/s]")
         ax.set_title(f"({letter}) {law}")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
     axes[0][0].set_ylabel("bit stuck, share of the last 100 s [%]")
     return fig
+
+
+# ------------------------------------------------------------------------------------------- datasets
+
+
+def diagram_dataset_figure(ds: xr.Dataset, title: str = "") -> Figure:
+    """A saved bifurcation diagram (:func:`drillnes.io.diagram_dataset`, ``drillnes bifurcation --out``) in the
+    style of Fig. 8: the max and min of the bit speed on every branch, stable solid, unstable dotted, and the
+    special points."""
+    fig, ax = plt.subplots(figsize=(8, 5), constrained_layout=True)
+    branch = ds["branch"].values
+    for number in np.unique(branch):
+        on = branch == number
+        x, stable = ds["param"].values[on], ds["stable"].values[on].astype(bool)
+        for key in ("wl_max", "wl_min") if number > 0 else ("wl_max",):
+            for xs, ys, st in _runs(x, ds[key].values[on], stable):
+                ax.plot(xs, ys, color="b", ls="-" if st else ":", lw=1.5 if number == 0 else 1.0)
+    for kind, at, wl in zip(ds["special_type"].values, ds["special_param"].values, ds["special_wl"].values):
+        if str(kind) in SPECIAL_MARKERS:
+            marker, mc = SPECIAL_MARKERS[str(kind)]
+            ax.plot(at, wl, marker=marker, color=mc, ms=5, ls="none")
+    _special_legend(ax)
+    param = ds.attrs.get("param", "u")
+    ax.set_xlabel("$u_c$ [V]" if param == "u" else str(param))
+    ax.set_ylabel("bit speed [rad/s] (equilibrium; max/min over the orbit)")
+    ax.grid(alpha=0.3)
+    ax.set_title(title or "bifurcation diagram")
+    return fig
+
+
+def trajectory_dataset_figure(ds: xr.Dataset, title: str = "") -> Figure:
+    """A saved trajectory (:meth:`drillnes.Trajectory.to_xarray`, ``drillnes simulate --out``): every speed
+    against time."""
+    fig, ax = plt.subplots(figsize=(9, 4), constrained_layout=True)
+    for name, var in ds.data_vars.items():
+        if var.dims == ("time",) and var.attrs.get("units") == "rad/s":
+            ax.plot(ds["time"].values, var.values, lw=1.0, label=var.attrs.get("long_name", str(name)))
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("speed [rad/s]")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="upper right")
+    ax.set_title(title)
+    return fig
+
+
+@xr.register_dataset_accessor("drillnes")
+class DrillnesAccessor:
+    """``ds.drillnes``, registered by ``import drillnes.plots``: the figure of a drillnes result.
+
+    ``ds.drillnes.plot()`` draws the paper's figure for what the dataset holds: a basin grid (Figs. 13 and 14),
+    a sweep (the brute-force diagram), a bifurcation diagram (Fig. 8) or a trajectory (Figs. 9 and 11)."""
+
+    def __init__(self, ds: xr.Dataset) -> None:
+        self._ds = ds
+
+    @property
+    def result(self) -> str:
+        """What the dataset holds: ``basins``, ``sweep``, ``bifurcation_diagram`` or ``trajectory``."""
+        ds = self._ds
+        if "time" in ds.dims:
+            return "trajectory"
+        if "point" in ds.dims and "special_type" in ds:
+            return "bifurcation_diagram"
+        if {"u_c", "run"} <= set(ds.dims):
+            return "sweep"
+        if "kind" in ds and "attractor" in ds and ds["kind"].ndim == 2:
+            return "basins"
+        raise ValueError("not a drillnes result: expected a basin grid, a sweep, a bifurcation diagram or a trajectory")
+
+    def plot(self, title: str = "") -> Figure:
+        """The figure of this result (a matplotlib Figure)."""
+        draw: dict[str, Callable[[xr.Dataset, str], Figure]] = {
+            "basins": basin_map,
+            "sweep": lambda ds, title: sweep_figure(ds, title=title),
+            "bifurcation_diagram": diagram_dataset_figure,
+            "trajectory": trajectory_dataset_figure,
+        }
+        return draw[self.result](self._ds, title)

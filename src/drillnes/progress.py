@@ -16,8 +16,9 @@ from __future__ import annotations
 import contextlib
 import sys
 import time
+from collections.abc import Iterator
 from contextvars import ContextVar
-from typing import Iterator, Protocol
+from typing import Protocol
 
 
 class Reporter(Protocol):
@@ -42,7 +43,7 @@ class Task:
         _next_key[0] += 1
         self._key = _next_key[0]
 
-    def __enter__(self) -> "Task":
+    def __enter__(self) -> Task:
         if self._reporter is not None:
             self._reporter.start(self._key, self.description, self.total)
             if self.total is not None:
@@ -56,8 +57,9 @@ class Task:
 
     def __exit__(self, exc_type, exc, tb) -> None:
         if self._reporter is not None:
-            outcome = ("done" if exc_type is None else
-                       "interrupted" if issubclass(exc_type, KeyboardInterrupt) else "failed")
+            outcome = (
+                "done" if exc_type is None else "interrupted" if issubclass(exc_type, KeyboardInterrupt) else "failed"
+            )
             self._reporter.stop(self._key, outcome)
 
 
@@ -96,8 +98,13 @@ class LineReporter:
         stream.flush()
 
     def start(self, key, description, total):
-        self._tasks[key] = {"description": description, "total": total, "last": -float("inf"),
-                            "started": time.monotonic(), "announced": total is not None}
+        self._tasks[key] = {
+            "description": description,
+            "total": total,
+            "last": -float("inf"),
+            "started": time.monotonic(),
+            "announced": total is not None,
+        }
 
     def update(self, key, completed):
         entry = self._tasks.get(key)
@@ -114,8 +121,11 @@ class LineReporter:
         if entry is None or (outcome != "done" and not entry["announced"]):
             return
         elapsed = time.monotonic() - entry["started"]
-        self._write(f"{entry['description']}: done in {elapsed:.1f} s" if outcome == "done" else
-                    f"{entry['description']}: {outcome} after {elapsed:.1f} s")
+        self._write(
+            f"{entry['description']}: done in {elapsed:.1f} s"
+            if outcome == "done"
+            else f"{entry['description']}: {outcome} after {elapsed:.1f} s"
+        )
 
     def message(self, text):
         self._write(text)
@@ -126,11 +136,23 @@ class RichReporter:
 
     def __init__(self):
         from rich.console import Console
-        from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn,
-                                   TimeRemainingColumn)
+        from rich.progress import (
+            BarColumn,
+            MofNCompleteColumn,
+            Progress,
+            TextColumn,
+            TimeElapsedColumn,
+            TimeRemainingColumn,
+        )
 
-        self._progress = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
-                                  TimeElapsedColumn(), TimeRemainingColumn(), console=Console(stderr=True))
+        self._progress = Progress(
+            TextColumn("{task.description}"),
+            BarColumn(),
+            MofNCompleteColumn(),
+            TimeElapsedColumn(),
+            TimeRemainingColumn(),
+            console=Console(stderr=True),
+        )
         self._ids: dict[int, object] = {}
         self._started_at: dict[int, float] = {}
 
@@ -155,8 +177,9 @@ class RichReporter:
             desc = self._progress.tasks[[t.id for t in self._progress.tasks].index(task_id)].description
             self._progress.remove_task(task_id)
             elapsed = time.monotonic() - self._started_at.pop(key)
-            self._progress.console.print(f"{desc}: done in {elapsed:.1f} s" if outcome == "done" else
-                                         f"{desc}: {outcome} after {elapsed:.1f} s")
+            self._progress.console.print(
+                f"{desc}: done in {elapsed:.1f} s" if outcome == "done" else f"{desc}: {outcome} after {elapsed:.1f} s"
+            )
 
     def message(self, text):
         self._progress.console.print(text)

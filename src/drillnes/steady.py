@@ -34,25 +34,25 @@ from numba import njit
 from .integrate import Trajectory
 from .solvers import kernel as K
 
-EQ_TOL = 1e-5            # rad, rad/s: range of alpha, omega_u, omega_l over the tail
-NES_CREEP_TOL = 1e-3     # rad/s: |omega_a - omega_l| allowed for the slow cubic creep
-PERIOD_TOL = 1e-5        # relative return distance at the section
-MAX_MULTIPLICITY = 8     # largest m tried for period-m orbits
+EQ_TOL = 1e-5  # rad, rad/s: range of alpha, omega_u, omega_l over the tail
+NES_CREEP_TOL = 1e-3  # rad/s: |omega_a - omega_l| allowed for the slow cubic creep
+PERIOD_TOL = 1e-5  # relative return distance at the section
+MAX_MULTIPLICITY = 8  # largest m tried for period-m orbits
 TAIL_FRACTION = 0.25
 COMPLEX_MIN_CROSSINGS = 30  # section crossings in the tail needed to call a non-repeating motion complex
-CONVERGING_FACTOR = 0.5     # return distance shrinking below this share over the tail: still converging
+CONVERGING_FACTOR = 0.5  # return distance shrinking below this share over the tail: still converging
 KINDS = ("equilibrium", "periodic", "unsettled", "complex")
 
 
 @dataclass(frozen=True)
 class SteadyState:
-    kind: str                      # one of KINDS
-    wl_min: float                  # rad/s, over the tail
+    kind: str  # one of KINDS
+    wl_min: float  # rad/s, over the tail
     wl_max: float
-    period: float | None           # s, when periodic
-    stick_fraction: float          # share of the period (or of the tail) with the lower disc stuck
-    multiplicity: int | None       # section crossings per period, when periodic
-    tail_start: float              # s
+    period: float | None  # s, when periodic
+    stick_fraction: float  # share of the period (or of the tail) with the lower disc stuck
+    multiplicity: int | None  # section crossings per period, when periodic
+    tail_start: float  # s
     settings: dict
 
     def to_dict(self) -> dict:
@@ -96,8 +96,13 @@ def stuck_time(traj: Trajectory, t_a: float, t_b: float) -> float:
     return total
 
 
-def classify(traj: Trajectory, tail: float | None = None, eq_tol: float = EQ_TOL,
-             nes_creep_tol: float = NES_CREEP_TOL, period_tol: float = PERIOD_TOL) -> SteadyState:
+def classify(
+    traj: Trajectory,
+    tail: float | None = None,
+    eq_tol: float = EQ_TOL,
+    nes_creep_tol: float = NES_CREEP_TOL,
+    period_tol: float = PERIOD_TOL,
+) -> SteadyState:
     """Classify the steady state over the tail window ``[t_final - tail, t_final]``
     (default: the last quarter of the run)."""
     t_end = traj.t_final
@@ -127,8 +132,10 @@ def classify(traj: Trajectory, tail: float | None = None, eq_tol: float = EQ_TOL
         n = chain.n_nodes
         angles = [2 * n - 1 + 2 * j for j in range(len(chain.absorbers))]
         primary_range = np.ptp(np.delete(y, angles + [a + 1 for a in angles], axis=0), axis=1)
-        creep = max((float(np.max(np.abs(y[a + 1] - y[chain.omega_index(ab.node)])))
-                     for a, ab in zip(angles, chain.absorbers)), default=0.0)
+        creep = max(
+            (float(np.max(np.abs(y[a + 1] - y[chain.omega_index(ab.node)]))) for a, ab in zip(angles, chain.absorbers)),
+            default=0.0,
+        )
         if np.all(primary_range < eq_tol) and creep < nes_creep_tol:
             return SteadyState("equilibrium", wl_min, wl_max, None, stuck_tail / tail, None, t_a, settings)
 
@@ -138,9 +145,9 @@ def classify(traj: Trajectory, tail: float | None = None, eq_tol: float = EQ_TOL
         scale = np.maximum(np.ptp(y, axis=1), 1e-12)[:, None] if y.shape[1] else 1.0
         for mult in range(1, min(MAX_MULTIPLICITY, ts.size - 1) + 1):
             pairs = min(ts.size - mult, 2 * mult)
-            d = (xs[-pairs:] - xs[-pairs - mult:-mult]).T / scale
+            d = (xs[-pairs:] - xs[-pairs - mult : -mult]).T / scale
             if np.max(np.abs(d)) < period_tol:
-                periods = ts[-pairs:] - ts[-pairs - mult:-mult]
+                periods = ts[-pairs:] - ts[-pairs - mult : -mult]
                 period = float(periods[-1])
                 stuck = stuck_time(traj, t_end - period, t_end) if period <= tail else stuck_tail
                 return SteadyState("periodic", wl_min, wl_max, period, stuck / period, mult, t_a, settings)
@@ -178,14 +185,25 @@ def string_summary(traj: Trajectory, tail_start: float) -> dict:
     # Stick-slip of the bit: the times it breaks loose over the tail, and the median time between them.
     bit = len(chain.contact_nodes) - 1 if chain.nodes[-1].contact is not None else None
     ev = traj.events
-    onsets = (ev.t[(ev.contact == bit) & (ev.old_mode == 0) & (ev.new_mode != 0) & (ev.t >= tail_start)]
-              if bit is not None else np.zeros(0))
-    return {"drive_torque": {"max": float(torque.max()), "min": float(torque.min()),
-                             "mean_tail": float(tq_tail.mean()) if tq_tail.size else None,
-                             "swing_tail": float(np.ptp(tq_tail)) if tq_tail.size else None},
-            "speeds": speeds, "stick_fraction": fractions,
-            "stick_slip": {"break_aways": int(onsets.size),
-                           "period": _dominant_period(traj.t[tail], tq_tail) if onsets.size else None}}
+    onsets = (
+        ev.t[(ev.contact == bit) & (ev.old_mode == 0) & (ev.new_mode != 0) & (ev.t >= tail_start)]
+        if bit is not None
+        else np.zeros(0)
+    )
+    return {
+        "drive_torque": {
+            "max": float(torque.max()),
+            "min": float(torque.min()),
+            "mean_tail": float(tq_tail.mean()) if tq_tail.size else None,
+            "swing_tail": float(np.ptp(tq_tail)) if tq_tail.size else None,
+        },
+        "speeds": speeds,
+        "stick_fraction": fractions,
+        "stick_slip": {
+            "break_aways": int(onsets.size),
+            "period": _dominant_period(traj.t[tail], tq_tail) if onsets.size else None,
+        },
+    }
 
 
 def _dominant_period(t: np.ndarray, signal: np.ndarray) -> float | None:
@@ -196,7 +214,7 @@ def _dominant_period(t: np.ndarray, signal: np.ndarray) -> float | None:
     spectrum = np.abs(np.fft.rfft((signal - signal.mean()) * np.hanning(t.size)))
     k = int(np.argmax(spectrum[1:])) + 1
     if 1 <= k < spectrum.size - 1:
-        a, b, c = np.log(spectrum[k - 1:k + 2] + 1e-300)
+        a, b, c = np.log(spectrum[k - 1 : k + 2] + 1e-300)
         k = k + 0.5 * (a - c) / (a - 2 * b + c)
     return float((t[-1] - t[0] + (t[1] - t[0])) / k)
 
@@ -212,8 +230,9 @@ def classify_unrecurring(xs: np.ndarray, y: np.ndarray) -> str:
     scale = np.maximum(np.ptp(y, axis=1), 1e-12) if y.shape[1] else np.ones(xs.shape[1])
     m_max = min(MAX_MULTIPLICITY, xs.shape[0] // 3)
     # Closest return of each section point to one of its m_max predecessors, relative to the orbit's size.
-    returns = np.array([min(np.max(np.abs(xs[k] - xs[k - m]) / scale) for m in range(1, m_max + 1))
-                        for k in range(m_max, xs.shape[0])])
+    returns = np.array(
+        [min(np.max(np.abs(xs[k] - xs[k - m]) / scale) for m in range(1, m_max + 1)) for k in range(m_max, xs.shape[0])]
+    )
     third = max(1, returns.size // 3)
     early, late = np.median(returns[:third]), np.median(returns[-third:])
     if late < CONVERGING_FACTOR * early:
@@ -233,8 +252,19 @@ LINEAR_RADIUS = 1e-2
 
 
 # The packed early-stopping rule (RecurrenceStop._packed): float parameters by index, verdict kinds.
-(RS_WINDOW, RS_CHECK_EVERY, RS_SETTLE_BY, RS_EQ_LIMIT, RS_CREEP_LIMIT, RS_STRICT_TOL, RS_PERIOD_TOL, RS_HAS_EQ,
- RS_LABEL_RADIUS, RS_LINEAR_RADIUS, RS_DECAY_LIMIT) = range(11)
+(
+    RS_WINDOW,
+    RS_CHECK_EVERY,
+    RS_SETTLE_BY,
+    RS_EQ_LIMIT,
+    RS_CREEP_LIMIT,
+    RS_STRICT_TOL,
+    RS_PERIOD_TOL,
+    RS_HAS_EQ,
+    RS_LABEL_RADIUS,
+    RS_LINEAR_RADIUS,
+    RS_DECAY_LIMIT,
+) = range(11)
 KIND_EQUILIBRIUM, KIND_PERIODIC = 1, 2
 #: A cycle's section points settle it when their return distances shrink by this factor over the returns
 #: judged, or are below EXACT_RETURN (relative).
@@ -243,8 +273,9 @@ EXACT_RETURN = 1e-10
 
 
 @njit(cache=True)
-def _window_tests(ts, ys, sec_t, sec_x, t_start, primary, angles, nodes, eq_limit, creep_limit, strict_tol,
-                  period_tol, max_mult):
+def _window_tests(
+    ts, ys, sec_t, sec_x, t_start, primary, angles, nodes, eq_limit, creep_limit, strict_tol, period_tol, max_mult
+):
     """The early-stopping tests over the trailing window t >= t_start, on the samples (ts, ys: rows) and the
     section points (sec_t, sec_x). Returns (still, creep_ok, first): ``still``, whether the primary states varied
     by less than ``eq_limit``; ``creep_ok``, whether every absorber's speed relative to its node is below
@@ -304,7 +335,7 @@ def _window_tests(ts, ys, sec_t, sec_x, t_start, primary, angles, nodes, eq_limi
                 first = sec_t.shape[0] - pairs - mult
             break
         if worst < period_tol:
-            break   # classify would take this multiplicity: wait until the margin holds
+            break  # classify would take this multiplicity: wait until the margin holds
     return still, creep_ok, first
 
 
@@ -339,13 +370,25 @@ def _verdict(ts, ys, sec_t, sec_x, x, modes, t, ip, fp, x_eq, rates, inv_re, inv
     if ts.shape[0] < 2 or t - ts[0] < window:
         return 0, 0.0
     n_p, n_a, n_s = ip[0], ip[1], ip[2]
-    primary = ip[3:3 + n_p]
-    angles = ip[3 + n_p:3 + n_p + n_a]
-    nodes = ip[3 + n_p + n_a:3 + n_p + 2 * n_a]
-    speeds = ip[3 + n_p + 2 * n_a:3 + n_p + 2 * n_a + n_s]
-    still, creep_ok, first = _window_tests(ts, ys, sec_t, sec_x, t - window, primary, angles, nodes,
-                                           fp[RS_EQ_LIMIT], fp[RS_CREEP_LIMIT], fp[RS_STRICT_TOL],
-                                           fp[RS_PERIOD_TOL], MAX_MULTIPLICITY)
+    primary = ip[3 : 3 + n_p]
+    angles = ip[3 + n_p : 3 + n_p + n_a]
+    nodes = ip[3 + n_p + n_a : 3 + n_p + 2 * n_a]
+    speeds = ip[3 + n_p + 2 * n_a : 3 + n_p + 2 * n_a + n_s]
+    still, creep_ok, first = _window_tests(
+        ts,
+        ys,
+        sec_t,
+        sec_x,
+        t - window,
+        primary,
+        angles,
+        nodes,
+        fp[RS_EQ_LIMIT],
+        fp[RS_CREEP_LIMIT],
+        fp[RS_STRICT_TOL],
+        fp[RS_PERIOD_TOL],
+        MAX_MULTIPLICITY,
+    )
     # With a full run to match (settle_by >= 0), whose tail starts at settle_by: a verdict reached after
     # settle_by stands only if its evidence starts before it, or the tail would hold a transient the full run
     # sees (a run settling at 190 s of 200 would be "unsettled" over a tail from 150 s).
@@ -373,9 +416,11 @@ def _verdict(ts, ys, sec_t, sec_x, x, modes, t, ip, fp, x_eq, rates, inv_re, inv
             dev = max(dev, abs(d[j]))
         if dev < fp[RS_LABEL_RADIUS]:
             near = True
-            if (0.0 <= t <= settle_by
-                    and _decay_bound(d, 0.0, rates, inv_re, inv_im, weights) < fp[RS_LINEAR_RADIUS]
-                    and _decay_bound(d, settle_by - t, rates, inv_re, inv_im, weights) < fp[RS_DECAY_LIMIT]):
+            if (
+                0.0 <= t <= settle_by
+                and _decay_bound(d, 0.0, rates, inv_re, inv_im, weights) < fp[RS_LINEAR_RADIUS]
+                and _decay_bound(d, settle_by - t, rates, inv_re, inv_im, weights) < fp[RS_DECAY_LIMIT]
+            ):
                 return KIND_EQUILIBRIUM, window
     if still and (settle_by < 0.0 or t - window <= settle_by):
         if near:
@@ -410,8 +455,9 @@ def _section_records(b, i_mon, t_start):
 
 
 @njit(cache=True)
-def _advance_until_settled(fpar, ipar, ks, x, modes, t_end, t_pause, cur, b, ip, fp, x_eq, rates, inv_re, inv_im,
-                           weights):
+def _advance_until_settled(
+    fpar, ipar, ks, x, modes, t_end, t_pause, cur, b, ip, fp, x_eq, rates, inv_re, inv_im, weights
+):
     """The kernel, paused every RS_CHECK_EVERY s and judged by _verdict without leaving compiled code. Returns
     (status, cursor, next pause, kind, span): DONE with kind > 0 where the verdict stopped it; any status but
     PAUSED is handed back (BUFFER_FULL: enlarge the buffers and call again)."""
@@ -421,8 +467,22 @@ def _advance_until_settled(fpar, ipar, ks, x, modes, t_end, t_pause, cur, b, ip,
             return status, cur, t_pause, 0, 0.0
         t_pause = cur.t + fp[RS_CHECK_EVERY]
         sec_t, sec_x = _section_records(b, cur.i_mon, cur.t - fp[RS_WINDOW])
-        kind, span = _verdict(b.t_eval[:cur.i_eval], b.out_y[:cur.i_eval], sec_t, sec_x, x, modes, cur.t, ip, fp,
-                              x_eq, rates, inv_re, inv_im, weights)
+        kind, span = _verdict(
+            b.t_eval[: cur.i_eval],
+            b.out_y[: cur.i_eval],
+            sec_t,
+            sec_x,
+            x,
+            modes,
+            cur.t,
+            ip,
+            fp,
+            x_eq,
+            rates,
+            inv_re,
+            inv_im,
+            weights,
+        )
         if kind != 0:
             return K.DONE, cur, t_pause, kind, span
 
@@ -480,9 +540,18 @@ class RecurrenceStop:
     the first of the matched section points, so the transient before it is not read as part of the cycle).
     :func:`classify_settled` classifies such a run."""
 
-    def __init__(self, model, u_c, *, window: float = 30.0, check_every: float = 2.5,
-                 settle_by: float | None = None, eq_tol: float = EQ_TOL, nes_creep_tol: float = NES_CREEP_TOL,
-                 period_tol: float = PERIOD_TOL):
+    def __init__(
+        self,
+        model,
+        u_c,
+        *,
+        window: float = 30.0,
+        check_every: float = 2.5,
+        settle_by: float | None = None,
+        eq_tol: float = EQ_TOL,
+        nes_creep_tol: float = NES_CREEP_TOL,
+        period_tol: float = PERIOD_TOL,
+    ):
         from .integrate import as_chain
         from .physics import balance, field
 
@@ -518,7 +587,7 @@ class RecurrenceStop:
                 label_radius, linear_radius = LABEL_RADIUS * scale, LINEAR_RADIUS * scale
                 self._rates = np.where(neutral, 0.0, lam.real)
                 self._inv = np.linalg.inv(vec)
-                self._inv[neutral] = 0.0           # the neutral components (a cubic absorber's creep) dropped
+                self._inv[neutral] = 0.0  # the neutral components (a cubic absorber's creep) dropped
                 self._weights = np.abs(vec[self.primary])
         fp = np.zeros(11)
         fp[RS_WINDOW], fp[RS_CHECK_EVERY] = self.window, self.check_every
@@ -528,11 +597,25 @@ class RecurrenceStop:
         fp[RS_HAS_EQ] = 1.0 if self.equilibrium is not None else 0.0
         fp[RS_LABEL_RADIUS], fp[RS_LINEAR_RADIUS] = label_radius, linear_radius
         fp[RS_DECAY_LIMIT] = 0.5 * EARLY_MARGIN * eq_tol
-        ip = np.concatenate([[self.primary.size, self.angles.size, self.speeds.size], self.primary, self.angles,
-                             self.absorber_nodes, self.speeds]).astype(np.int64)
+        ip = np.concatenate(
+            [
+                [self.primary.size, self.angles.size, self.speeds.size],
+                self.primary,
+                self.angles,
+                self.absorber_nodes,
+                self.speeds,
+            ]
+        ).astype(np.int64)
         x_ref = self.equilibrium if self.equilibrium is not None else np.zeros(n_states)
-        self._packed = (ip, fp, x_ref, self._rates, np.ascontiguousarray(self._inv.real),
-                        np.ascontiguousarray(self._inv.imag), self._weights)
+        self._packed = (
+            ip,
+            fp,
+            x_ref,
+            self._rates,
+            np.ascontiguousarray(self._inv.real),
+            np.ascontiguousarray(self._inv.imag),
+            self._weights,
+        )
 
     def decay_bound(self, d: np.ndarray, tau: float) -> float:
         """The linear bound on the primary states' deviation from the equilibrium tau s after the deviation d."""
@@ -552,13 +635,15 @@ class RecurrenceStop:
         ts, ys = view.samples()
         sec_t, sec_x = view.sections()
         n = ys.shape[1]
-        kind, span = _verdict(ts, ys, sec_t, np.ascontiguousarray(sec_x[:, :n]), view.x, view.modes, view.t,
-                              *self._packed)
+        kind, span = _verdict(
+            ts, ys, sec_t, np.ascontiguousarray(sec_x[:, :n]), view.x, view.modes, view.t, *self._packed
+        )
         return self._settled(kind, span)
 
     def advance(self, fpar, ipar, ks, x, modes, t_end, t_pause, cur, buffers):
         """Run the kernel to the verdict, to t_end or to a status the caller must handle, judging every pause in
         compiled code (no Python between pauses). Returns (status, cursor, next pause, Settled or None)."""
-        status, cur, t_pause, kind, span = _advance_until_settled(fpar, ipar, ks, x, modes, float(t_end),
-                                                                  float(t_pause), cur, buffers, *self._packed)
+        status, cur, t_pause, kind, span = _advance_until_settled(
+            fpar, ipar, ks, x, modes, float(t_end), float(t_pause), cur, buffers, *self._packed
+        )
         return status, cur, t_pause, self._settled(kind, span)

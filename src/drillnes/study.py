@@ -32,10 +32,10 @@ from .integrate import System
 from .model import Model, ParameterError
 from .physics import Chain
 
-CRITERION1_RANGE = (0.0, 10.0)   # V, where unstable equilibria are counted (both Hopf points lie inside)
-CRITERION2_RANGE = (0.0, 3.83)   # V, Table 8
+CRITERION1_RANGE = (0.0, 10.0)  # V, where unstable equilibria are counted (both Hopf points lie inside)
+CRITERION2_RANGE = (0.0, 3.83)  # V, Table 8
 CRITERION3_RANGE = (1.69, 3.83)  # V, Table 8
-DIAGRAM_RANGE = (0.0, 4.2)       # V, Figs. 8 and 12
+DIAGRAM_RANGE = (0.0, 4.2)  # V, Figs. 8 and 12
 DIAGRAM_SEEDS = (1.0, 1.6, 2.0)  # V, simulation seeds for periodic branches not connected to a Hopf point
 #: Where in a chain's span (0 = start, 1 = end) periodic branches are also seeded by simulation: the paper's
 #: seeds relative to its diagram range.
@@ -68,8 +68,7 @@ def study_ranges(model: System) -> StudyRanges:
     """The paper's ranges for its rig (Table 8, Figs. 8 and 12); for a chain, those of the module docstring,
     from the span of its drive parameter (``[drive] range``; a ParameterError when the file names none)."""
     if isinstance(model, Model):
-        return StudyRanges("u", "V", DIAGRAM_RANGE, CRITERION1_RANGE, CRITERION2_RANGE, CRITERION3_RANGE,
-                           DIAGRAM_SEEDS)
+        return StudyRanges("u", "V", DIAGRAM_RANGE, CRITERION1_RANGE, CRITERION2_RANGE, CRITERION3_RANGE, DIAGRAM_SEEDS)
     return _chain_ranges(model)
 
 
@@ -77,15 +76,21 @@ def study_ranges(model: System) -> StudyRanges:
 def _chain_ranges(model: Chain) -> StudyRanges:
     drive = model.drive
     if drive.range is None:
-        raise ParameterError(f"studying this chain needs the span of its drive parameter {drive.parameter}: "
-                             "add range = [lo, hi] to its [drive] table")
+        raise ParameterError(
+            f"studying this chain needs the span of its drive parameter {drive.parameter}: "
+            "add range = [lo, hi] to its [drive] table"
+        )
     lo, hi = drive.range
-    regains = [h["u"] for h in stability_changes(without_absorbers(model), hi)
-               if h["direction"] == "gains stability" and lo < h["u"] < hi]
+    regains = [
+        h["u"]
+        for h in stability_changes(without_absorbers(model), hi)
+        if h["direction"] == "gains stability" and lo < h["u"] < hi
+    ]
     c3 = (max(regains) if regains else lo, hi)
     seeds = tuple(lo + f * (hi - lo) for f in SEED_FRACTIONS)
-    return StudyRanges(f"drive.{drive.parameter}", DRIVE_UNITS[drive.parameter], (lo, hi), (lo, hi), (lo, hi),
-                       c3, seeds)
+    return StudyRanges(
+        f"drive.{drive.parameter}", DRIVE_UNITS[drive.parameter], (lo, hi), (lo, hi), (lo, hi), c3, seeds
+    )
 
 
 def unstable_intervals(model: System, u_max: float = 10.0) -> list[tuple[float, float]]:
@@ -119,10 +124,13 @@ def linear_criteria(model: System, reference: System | None = None) -> dict:
     ref_iv = unstable_intervals(ref, u_max)
     iv = unstable_intervals(model, u_max)
     l0 = length_within(ref_iv, lo1, u_max)
-    l = length_within(iv, lo1, u_max)
-    return {"criterion1": 100.0 * (l0 - l) / l0 if l0 > 0 else 0.0,
-            "criterion2": 100.0 * (hi - lo - length_within(iv, lo, hi)) / (hi - lo),
-            "unstable_intervals": iv, "reference_unstable_intervals": ref_iv}
+    l1 = length_within(iv, lo1, u_max)
+    return {
+        "criterion1": 100.0 * (l0 - l1) / l0 if l0 > 0 else 0.0,
+        "criterion2": 100.0 * (hi - lo - length_within(iv, lo, hi)) / (hi - lo),
+        "unstable_intervals": iv,
+        "reference_unstable_intervals": ref_iv,
+    }
 
 
 def diagram_of(model: System, settings=None):
@@ -131,8 +139,12 @@ def diagram_of(model: System, settings=None):
     from .continuation import ContinuationSettings, Problem, bifurcation_diagram
 
     ranges = study_ranges(model)
-    return bifurcation_diagram(Problem(model, ranges.parameter, None if isinstance(model, Chain) else 2.0),
-                               ranges.diagram, settings or ContinuationSettings(), seeds=ranges.seeds)
+    return bifurcation_diagram(
+        Problem(model, ranges.parameter, None if isinstance(model, Chain) else 2.0),
+        ranges.diagram,
+        settings or ContinuationSettings(),
+        seeds=ranges.seeds,
+    )
 
 
 def criterion3(model: System, diagram=None, extend: bool = True) -> dict:
@@ -153,12 +165,16 @@ def criterion3(model: System, diagram=None, extend: bool = True) -> dict:
     lo, hi = study_ranges(model).criterion3
     intervals = diagram.stable_cycle_intervals(on_truncation="ignore")
     covered = length_within(intervals, lo, hi)
-    return {"criterion3": 100.0 * (hi - lo - covered) / (hi - lo), "stable_cycle_intervals": intervals,
-            "truncated": not complete, "truncated_branches": diagram.truncated_branches(), "diagram": diagram}
+    return {
+        "criterion3": 100.0 * (hi - lo - covered) / (hi - lo),
+        "stable_cycle_intervals": intervals,
+        "truncated": not complete,
+        "truncated_branches": diagram.truncated_branches(),
+        "diagram": diagram,
+    }
 
 
-def confirm_cycle_edge(model: System, u_edge: float, margin: float | None = None, grid: int = 12,
-                       **execution) -> dict:
+def confirm_cycle_edge(model: System, u_edge: float, margin: float | None = None, grid: int = 12, **execution) -> dict:
     """Brute-force check of the end of the stable cycles found by continuation: a basin grid at
     u_edge + margin must find only the equilibrium, and one at u_edge - margin still some periodic runs
     (Fig. 13 plane, or a chain's (bit speed, first twist) plane, all other states zero). The margin is 0.03 V
@@ -174,8 +190,11 @@ def confirm_cycle_edge(model: System, u_edge: float, margin: float | None = None
     for side, u in (("above", u_edge + margin), ("below", u_edge - margin)):
         ds = basin_grid(model, u, (grid, grid), **execution)
         f = json.loads(ds.attrs["fractions"])
-        out[side] = {"u_c": u, "periodic_fraction": f["periodic"]["fraction"],
-                     "equilibrium_fraction": f["equilibrium"]["fraction"]}
+        out[side] = {
+            "u_c": u,
+            "periodic_fraction": f["periodic"]["fraction"],
+            "equilibrium_fraction": f["equilibrium"]["fraction"],
+        }
     out["confirmed"] = out["above"]["periodic_fraction"] == 0.0 and out["below"]["periodic_fraction"] > 0.0
     return out
 
@@ -194,8 +213,9 @@ def criteria(model: System, confirm: bool = False, **execution) -> dict:
     return out
 
 
-def study_row(param: str, value: float, brute_force_u=None, execution: dict | None = None,
-              base: System | None = None) -> dict:
+def study_row(
+    param: str, value: float, brute_force_u=None, execution: dict | None = None, base: System | None = None
+) -> dict:
     """One row of Tables 4-6: ``base`` (default: the rig with the initial NES of Table 3) with ``param`` =
     ``value`` (a rig parameter name, or a chain's parameter path). X from continuation (upper end of the
     stable periodic orbits) and from a brute-force sweep (largest drive value at which a run from rest or a
@@ -208,8 +228,7 @@ def study_row(param: str, value: float, brute_force_u=None, execution: dict | No
     model = base.with_parameter(param, value) if isinstance(base, Chain) else base.with_params(**{param: value})
     c3 = criterion3(model)
     iv = c3["stable_cycle_intervals"]
-    row = {"param": param, "value": value, "X_continuation": iv[-1][1] if iv else None,
-           "truncated": c3["truncated"]}
+    row = {"param": param, "value": value, "X_continuation": iv[-1][1] if iv else None, "truncated": c3["truncated"]}
     if brute_force_u is not None:
         import numpy as np
 

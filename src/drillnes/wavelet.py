@@ -25,11 +25,11 @@ OMEGA0 = 6.0
 
 @dataclass
 class Scalogram:
-    t: np.ndarray                 # s
-    frequencies: np.ndarray       # Hz, ascending
-    modulus: np.ndarray           # |W| (frequency, time), L1-normalised: a tone's amplitude
-    coi: np.ndarray               # s, cone of influence per frequency: affected where t < coi or t > T - coi
-    phase_frequency: np.ndarray   # Hz, d arg(W) / dt / (2 pi): the instantaneous frequency seen at each scale
+    t: np.ndarray  # s
+    frequencies: np.ndarray  # Hz, ascending
+    modulus: np.ndarray  # |W| (frequency, time), L1-normalised: a tone's amplitude
+    coi: np.ndarray  # s, cone of influence per frequency: affected where t < coi or t > T - coi
+    phase_frequency: np.ndarray  # Hz, d arg(W) / dt / (2 pi): the instantaneous frequency seen at each scale
 
     def inside_coi(self, factor: float = 1.0) -> np.ndarray:
         """Boolean mask (frequency, time): True within ``factor`` times the cone of influence of an edge."""
@@ -53,7 +53,9 @@ def choose_band(x, dt: float, n_freq: int = 200) -> np.ndarray:
     f_lo_allowed = 3.0 / (n * dt)
     f_hi_allowed = 0.25 / dt
     sel = (f >= f_lo_allowed) & (f <= f_hi_allowed)
-    f_peak = f[sel][np.argmax(spec[sel])] if np.any(sel) and np.max(spec[sel]) > 0 else np.sqrt(f_lo_allowed * f_hi_allowed)
+    f_peak = (
+        f[sel][np.argmax(spec[sel])] if np.any(sel) and np.max(spec[sel]) > 0 else np.sqrt(f_lo_allowed * f_hi_allowed)
+    )
     lo = max(f_lo_allowed, f_peak / 8.0)
     hi = min(f_hi_allowed, f_peak * 6.0)
     return np.geomspace(lo, hi, n_freq)
@@ -77,16 +79,16 @@ def cwt(x, dt: float, frequencies=None, n_freq: int = 200, block: int = 25) -> S
     inst = np.empty((freqs.size, n))
     pos = omega > 0
     for a in range(0, freqs.size, block):
-        s = scales[a:a + block, None]
+        s = scales[a : a + block, None]
         # L1 normalisation: a tone of amplitude A gives |W| = A at its frequency (factor 2 for the analytic
         # wavelet, which sees only the positive-frequency half of the tone).
         kernel = np.where(pos[None, :], 2.0 * np.exp(-0.5 * (s * omega[None, :] - OMEGA0) ** 2), 0.0)
         prod = spectrum[None, :] * kernel.astype(np.float32)
         w = sfft.ifft(prod, axis=1, workers=-1)[:, :n]
         dw = sfft.ifft(prod * (1j * omega[None, :]).astype(np.complex64), axis=1, workers=-1)[:, :n]  # dW/dt
-        out[a:a + block] = np.abs(w)
+        out[a : a + block] = np.abs(w)
         with np.errstate(divide="ignore", invalid="ignore"):
-            inst[a:a + block] = np.imag(dw / w) / (2 * np.pi)
+            inst[a : a + block] = np.imag(dw / w) / (2 * np.pi)
     coi = np.sqrt(2.0) * scales
     return Scalogram(np.arange(n) * dt, freqs, out, coi, inst)
 
@@ -125,10 +127,10 @@ def ridge(sg: Scalogram, exclude_coi: bool = True, method: str = "phase") -> tup
 
 @dataclass(frozen=True)
 class CaptureSettings:
-    ratios: tuple = ((1, 1),)     # n:m locks looked for, f_nes / f_primary = n / m
-    tolerance: float = 0.05       # relative
-    min_duration: float = 5.0     # s
-    min_amplitude: float = 0.05   # ridge modulus relative to the signal's largest, below which it is noise
+    ratios: tuple = ((1, 1),)  # n:m locks looked for, f_nes / f_primary = n / m
+    tolerance: float = 0.05  # relative
+    min_duration: float = 5.0  # s
+    min_amplitude: float = 0.05  # ridge modulus relative to the signal's largest, below which it is noise
 
 
 def capture_intervals(t, f_primary, f_nes, amp_primary, amp_nes, valid, settings: CaptureSettings = CaptureSettings()):
@@ -136,8 +138,11 @@ def capture_intervals(t, f_primary, f_nes, amp_primary, amp_nes, valid, settings
     ``min_duration``, both signals carrying energy (ridge modulus above ``min_amplitude`` of its maximum) and
     outside the cone of influence (``valid``). Returns a list of dicts (t_start, t_end, ratio)."""
     out = []
-    strong = (amp_primary > settings.min_amplitude * np.max(amp_primary)) & \
-             (amp_nes > settings.min_amplitude * np.max(amp_nes)) & valid
+    strong = (
+        (amp_primary > settings.min_amplitude * np.max(amp_primary))
+        & (amp_nes > settings.min_amplitude * np.max(amp_nes))
+        & valid
+    )
     for n_, m_ in settings.ratios:
         target = n_ / m_
         locked = strong & (np.abs(f_nes / f_primary - target) <= settings.tolerance * target)

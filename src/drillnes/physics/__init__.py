@@ -11,5 +11,17 @@ from .chain import Chain, ChainArrays, PackedChain, load_chain_toml
 from .parts import Absorber, Contact, Drive, Node, Spring
 from .well import WELL_PRESETS, Well, load_well_toml
 
-__all__ = ["Absorber", "Chain", "ChainArrays", "Contact", "Drive", "Node", "PackedChain", "Spring", "WELL_PRESETS",
-           "Well", "load_chain_toml", "load_well_toml"]
+__all__ = [
+    "WELL_PRESETS",
+    "Absorber",
+    "Chain",
+    "ChainArrays",
+    "Contact",
+    "Drive",
+    "Node",
+    "PackedChain",
+    "Spring",
+    "Well",
+    "load_chain_toml",
+    "load_well_toml",
+]

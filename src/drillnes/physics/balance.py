@@ -29,8 +29,7 @@ from .parts import Contact
 
 
 def _law_args(contact: Contact) -> tuple:
-    return (LAW_CODES[contact.law], contact.T_s, contact.T_c, contact.omega_s or 1.0, contact.delta or 1.0,
-            contact.b)
+    return (LAW_CODES[contact.law], contact.T_s, contact.T_c, contact.omega_s or 1.0, contact.delta or 1.0, contact.b)
 
 
 def _law_at(contact: Contact, w, slope: bool):
@@ -83,10 +82,10 @@ def equilibrium_state(chain: Chain, w: float) -> np.ndarray:
     n = chain.n_nodes
     x = np.zeros(chain.n_states)
     loads = np.array([float(v) for v in node_loads(chain, w)])
-    below = np.cumsum(loads[::-1])[::-1]     # below[i] = sum_{j >= i} load_j
+    below = np.cumsum(loads[::-1])[::-1]  # below[i] = sum_{j >= i} load_j
     for i in range(1, n):
         x[i - 1] = -below[i] / chain.springs[i - 1].k
-    x[n - 1:2 * n - 1] = w
+    x[n - 1 : 2 * n - 1] = w
     for j in range(len(chain.absorbers)):
         x[2 * n + 2 * j] = w
     dr = chain.drive
@@ -95,7 +94,7 @@ def equilibrium_state(chain: Chain, w: float) -> np.ndarray:
         x[z] = below[0] / dr.k_i if dr.k_i > 0 else 0.0
         if dr.tau_ref > 0:
             x[z + 1] = float(parameter_of_speed(chain, w))
-        if dr.kind == "impedance":   # the torque mean is the steady string torque at the top
+        if dr.kind == "impedance":  # the torque mean is the steady string torque at the top
             x[z + dr.n_states - 1] = below[1] if n > 1 else 0.0
     return x
 
@@ -172,11 +171,11 @@ def stuck_set(chain: Chain) -> tuple[list[tuple[float, float]], np.ndarray] | No
         return None
     ranges = []
     for i, sp in enumerate(chain.springs):
-        above, below = limits[:i + 1].sum(), limits[i + 1:].sum()
-        lo, hi = max(-below, tau - above), min(below, tau + above)     # sum_{j > i} f_j
+        above, below = limits[: i + 1].sum(), limits[i + 1 :].sum()
+        lo, hi = max(-below, tau - above), min(below, tau + above)  # sum_{j > i} f_j
         ranges.append((float(-hi / sp.k), float(-lo / sp.k)))
     f = tau * limits / total if total > 0 else limits
     x = np.zeros(chain.n_states)
     for i, sp in enumerate(chain.springs):
-        x[i] = -f[i + 1:].sum() / sp.k
+        x[i] = -f[i + 1 :].sum() / sp.k
     return ranges, x

@@ -55,14 +55,15 @@ from .parts import DRIVE_PARAMS, Absorber, Contact, Drive, Node, Spring
 # Codes and columns of the parameter tables (ChainArrays, and their packed form below).
 LAW_STRIBECK, LAW_COULOMB = 0, 1
 LAW_CODES = {"stribeck": LAW_STRIBECK, "coulomb": LAW_COULOMB}
-CT_T_S, CT_T_C, CT_OMEGA_S, CT_DELTA, CT_B = range(5)          # columns of contact_par
+CT_T_S, CT_T_C, CT_OMEGA_S, CT_DELTA, CT_B = range(5)  # columns of contact_par
 N_CT_PAR = 5
-AB_J, AB_K_LIN, AB_K_NL, AB_C = range(4)                       # columns of absorber_par
+AB_J, AB_K_LIN, AB_K_NL, AB_C = range(4)  # columns of absorber_par
 N_AB_PAR = 4
 DRIVE_VOLTAGE, DRIVE_TORQUE, DRIVE_PI, DRIVE_IMPEDANCE = 0, 1, 2, 3
 DRIVE_CODES = {"voltage": DRIVE_VOLTAGE, "torque": DRIVE_TORQUE, "pi": DRIVE_PI, "impedance": DRIVE_IMPEDANCE}
-(DR_K_M, DR_U, DR_TORQUE, DR_OMEGA_REF, DR_K_P, DR_K_I, DR_TAU_REF, DR_IMPEDANCE,
- DR_TAU_HP, DR_INV_IMPEDANCE) = range(10)                       # entries of drive_par
+(DR_K_M, DR_U, DR_TORQUE, DR_OMEGA_REF, DR_K_P, DR_K_I, DR_TAU_REF, DR_IMPEDANCE, DR_TAU_HP, DR_INV_IMPEDANCE) = range(
+    10
+)  # entries of drive_par
 N_DRIVE_PAR = 10
 
 # Packed form (Chain.packed), what the kernels of drillnes.physics.field take: the tables of ChainArrays laid
@@ -78,16 +79,39 @@ N_DRIVE_PAR = 10
 #
 # so, e.g., node_contact[i] = ipar[ipar[IP_NODE_CONTACT] + i] and
 # contact_par[c, k] = fpar[ipar[IP_CONTACT_PAR] + N_CT_PAR * c + k] (row-major, as absorber_par with N_AB_PAR).
-(IP_N_NODES, IP_N_CONTACTS, IP_N_ABSORBERS, IP_DRIVE_KIND,
- IP_NODE_CONTACT, IP_CONTACT_NODE, IP_CONTACT_LAW, IP_ABSORBER_NODE,                   # -> ipar
- IP_NODE_J, IP_NODE_D, IP_CONTACT_PAR, IP_SPRING_K, IP_SPRING_C, IP_ABSORBER_PAR, IP_DRIVE_PAR,   # -> fpar
- ) = range(15)
+(
+    IP_N_NODES,
+    IP_N_CONTACTS,
+    IP_N_ABSORBERS,
+    IP_DRIVE_KIND,
+    IP_NODE_CONTACT,
+    IP_CONTACT_NODE,
+    IP_CONTACT_LAW,
+    IP_ABSORBER_NODE,  # -> ipar
+    IP_NODE_J,
+    IP_NODE_D,
+    IP_CONTACT_PAR,
+    IP_SPRING_K,
+    IP_SPRING_C,
+    IP_ABSORBER_PAR,
+    IP_DRIVE_PAR,  # -> fpar
+) = range(15)
 N_HEADER = 15
-_INT_TABLES = ((IP_NODE_CONTACT, "node_contact"), (IP_CONTACT_NODE, "contact_node"),
-               (IP_CONTACT_LAW, "contact_law"), (IP_ABSORBER_NODE, "absorber_node"))
-_FLOAT_TABLES = ((IP_NODE_J, "node_J"), (IP_NODE_D, "node_d"), (IP_CONTACT_PAR, "contact_par"),
-                 (IP_SPRING_K, "spring_k"), (IP_SPRING_C, "spring_c"), (IP_ABSORBER_PAR, "absorber_par"),
-                 (IP_DRIVE_PAR, "drive_par"))
+_INT_TABLES = (
+    (IP_NODE_CONTACT, "node_contact"),
+    (IP_CONTACT_NODE, "contact_node"),
+    (IP_CONTACT_LAW, "contact_law"),
+    (IP_ABSORBER_NODE, "absorber_node"),
+)
+_FLOAT_TABLES = (
+    (IP_NODE_J, "node_J"),
+    (IP_NODE_D, "node_d"),
+    (IP_CONTACT_PAR, "contact_par"),
+    (IP_SPRING_K, "spring_k"),
+    (IP_SPRING_C, "spring_c"),
+    (IP_ABSORBER_PAR, "absorber_par"),
+    (IP_DRIVE_PAR, "drive_par"),
+)
 
 
 class PackedChain(NamedTuple):
@@ -103,18 +127,18 @@ class ChainArrays(NamedTuple):
     ``node_contact[i]`` is the contact index of node i or -1; ``contact_node[c]`` its inverse. Contacts are
     numbered in node order, so the contact modes of the paper's rig are (upper, lower)."""
 
-    node_J: np.ndarray          # float64 (N,)
-    node_d: np.ndarray          # float64 (N,)   viscous damping to ground
-    node_contact: np.ndarray    # int64 (N,)
-    contact_node: np.ndarray    # int64 (Nc,)
-    contact_law: np.ndarray     # int64 (Nc,)    LAW_*
-    contact_par: np.ndarray     # float64 (Nc, 5) CT_* columns
-    spring_k: np.ndarray        # float64 (N-1,)
-    spring_c: np.ndarray        # float64 (N-1,)
-    absorber_node: np.ndarray   # int64 (Na,)    resolved, 0 <= node < N
-    absorber_par: np.ndarray    # float64 (Na, 4) AB_* columns
-    drive_kind: np.ndarray      # int64 (1,)     DRIVE_*
-    drive_par: np.ndarray       # float64 (7,)   DR_* entries, 0 where the kind does not use one
+    node_J: np.ndarray  # float64 (N,)
+    node_d: np.ndarray  # float64 (N,)   viscous damping to ground
+    node_contact: np.ndarray  # int64 (N,)
+    contact_node: np.ndarray  # int64 (Nc,)
+    contact_law: np.ndarray  # int64 (Nc,)    LAW_*
+    contact_par: np.ndarray  # float64 (Nc, 5) CT_* columns
+    spring_k: np.ndarray  # float64 (N-1,)
+    spring_c: np.ndarray  # float64 (N-1,)
+    absorber_node: np.ndarray  # int64 (Na,)    resolved, 0 <= node < N
+    absorber_par: np.ndarray  # float64 (Na, 4) AB_* columns
+    drive_kind: np.ndarray  # int64 (1,)     DRIVE_*
+    drive_par: np.ndarray  # float64 (7,)   DR_* entries, 0 where the kind does not use one
 
 
 @dataclass(frozen=True)
@@ -145,13 +169,15 @@ class Chain:
         if not isinstance(self.drive, Drive):
             raise ParameterError("chain.drive must be a Drive")
         if self.drive.kind == "impedance" and n < 2:
-            raise ParameterError("an impedance drive feeds back the first spring's torque: the chain needs "
-                                 "at least two nodes")
+            raise ParameterError(
+                "an impedance drive feeds back the first spring's torque: the chain needs at least two nodes"
+            )
         resolved = []
         for j, a in enumerate(self.absorbers):
             if not -n <= a.node < n:
-                raise ParameterError(f"absorber[{j}].node = {a.node}: the chain has nodes 0 .. {n - 1} "
-                                     f"(or -{n} .. -1 from the bit)")
+                raise ParameterError(
+                    f"absorber[{j}].node = {a.node}: the chain has nodes 0 .. {n - 1} (or -{n} .. -1 from the bit)"
+                )
             resolved.append(a if a.node >= 0 else replace(a, node=a.node + n))
         object.__setattr__(self, "absorbers", tuple(resolved))
 
@@ -198,9 +224,12 @@ class Chain:
     @property
     def quadrature_names(self) -> tuple[str, ...]:
         """Names of the energy quadratures (layout of drillnes.physics.field.power_flows) [J]."""
-        return (("drive_work",) + tuple(f"contact_dissipation[{c}]" for c in range(len(self.contact_nodes)))
-                + tuple(f"absorber_dissipation[{j}]" for j in range(len(self.absorbers)))
-                + ("ground_damping_dissipation", "spring_damper_dissipation"))
+        return (
+            ("drive_work",)
+            + tuple(f"contact_dissipation[{c}]" for c in range(len(self.contact_nodes)))
+            + tuple(f"absorber_dissipation[{j}]" for j in range(len(self.absorbers)))
+            + ("ground_damping_dissipation", "spring_damper_dissipation")
+        )
 
     def attrs(self) -> dict:
         """Every parameter as a flat dict (for netCDF attributes): ``drive_kind``, ``drive_<name>``,
@@ -230,8 +259,10 @@ class Chain:
         """(part, field, rebuild) for a parameter path: ``rebuild(new_part)`` returns the chain with it."""
         m = _PATH.match(path.replace(" ", ""))
         if m is None:
-            raise ParameterError(f"parameter path {path!r}: use drive.<name>, node[i].J, node[i].d, "
-                                 "node[i].friction.<name>, spring[i].k, spring[i].c or absorber[j].<name>")
+            raise ParameterError(
+                f"parameter path {path!r}: use drive.<name>, node[i].J, node[i].d, "
+                "node[i].friction.<name>, spring[i].k, spring[i].c or absorber[j].<name>"
+            )
         if m.group(1):
             return self.drive, m.group(2), lambda part: replace(self, drive=part)
         kind, index, friction, name = m.group(3), int(m.group(4)), m.group(5), m.group(6)
@@ -262,7 +293,7 @@ class Chain:
             raise ParameterError(f"parameter path {path!r} names no number of this chain")
         return float(value)
 
-    def with_parameter(self, path: str, value: float) -> "Chain":
+    def with_parameter(self, path: str, value: float) -> Chain:
         """A copy with the parameter named by ``path`` set to ``value`` (validated like the model file).
         ``absorber[j].node`` takes a whole number: the node the absorber moves to (negative: from the bit)."""
         self.parameter(path)
@@ -273,7 +304,7 @@ class Chain:
             value = int(round(float(value)))
         return rebuild(replace(part, **{name: value}))
 
-    def with_drive_parameter(self, value: float) -> "Chain":
+    def with_drive_parameter(self, value: float) -> Chain:
         """A copy with the drive parameter (Drive.parameter: u, omega_ref or torque) set to ``value``."""
         return replace(self, drive=replace(self.drive, **{self.drive.parameter: value}))
 
@@ -292,18 +323,17 @@ class Chain:
         el_a = np.zeros(y.shape[1:])
         for j, ab in enumerate(self.absorbers):
             a, wa = y[2 * n - 1 + 2 * j], y[2 * n + 2 * j]
-            kin_a = kin_a + 0.5 * ab.J * wa ** 2
-            el_a = el_a + 0.5 * ab.k_lin * a ** 2 + 0.25 * ab.k_nl * a ** 4
+            kin_a = kin_a + 0.5 * ab.J * wa**2
+            el_a = el_a + 0.5 * ab.k_lin * a**2 + 0.25 * ab.k_nl * a**4
         return kin, el, kin_a, el_a
 
     # -- conversions --------------------------------------------------------------------------------------
     @classmethod
-    def from_model(cls, model: Model, u_c: float = 0.0) -> "Chain":
+    def from_model(cls, model: Model, u_c: float = 0.0) -> Chain:
         """The paper's rig (drillnes.model.Model, with or without NES) as a chain, at input voltage ``u_c``."""
         d = model.drillstring
         upper = Node(d.J_u, Contact("coulomb", T_s=d.T_su, T_c=d.T_su, b=d.b_u))
-        lower = Node(d.J_l, Contact("stribeck", T_s=d.T_sl, T_c=d.T_cbl, b=d.b_l, omega_s=d.omega_sl,
-                                    delta=d.delta_sl))
+        lower = Node(d.J_l, Contact("stribeck", T_s=d.T_sl, T_c=d.T_cbl, b=d.b_l, omega_s=d.omega_sl, delta=d.delta_sl))
         absorbers = ()
         if model.nes is not None:
             e = model.nes
@@ -318,18 +348,36 @@ class Chain:
         ``range`` stays a chain, to be studied over that range instead of the paper's."""
         from ..model import NES, DrillString
 
-        if (self.n_nodes != 2 or self.drive.kind != "voltage" or len(self.absorbers) > 1
-                or self.drive.range is not None):
+        if self.n_nodes != 2 or self.drive.kind != "voltage" or len(self.absorbers) > 1 or self.drive.range is not None:
             return None
         top, bit = self.nodes
         up, lo = top.contact, bit.contact
-        if (up is None or lo is None or up.law != "coulomb" or up.T_s != up.T_c or lo.law != "stribeck"
-                or top.d != 0 or bit.d != 0 or self.springs[0].c != 0):
+        if (
+            up is None
+            or lo is None
+            or up.law != "coulomb"
+            or up.T_s != up.T_c
+            or lo.law != "stribeck"
+            or top.d != 0
+            or bit.d != 0
+            or self.springs[0].c != 0
+        ):
             return None
         if self.absorbers and self.absorbers[0].node != 1:
             return None
-        ds = DrillString(J_u=top.J, k_m=self.drive.k_m, T_su=up.T_s, b_u=up.b, k_theta=self.springs[0].k,
-                         J_l=bit.J, T_sl=lo.T_s, T_cbl=lo.T_c, omega_sl=lo.omega_s, delta_sl=lo.delta, b_l=lo.b)
+        ds = DrillString(
+            J_u=top.J,
+            k_m=self.drive.k_m,
+            T_su=up.T_s,
+            b_u=up.b,
+            k_theta=self.springs[0].k,
+            J_l=bit.J,
+            T_sl=lo.T_s,
+            T_cbl=lo.T_c,
+            omega_sl=lo.omega_s,
+            delta_sl=lo.delta,
+            b_l=lo.b,
+        )
         nes = None
         if self.absorbers:
             a = self.absorbers[0]
@@ -348,16 +396,29 @@ class Chain:
             node_contact[i] = c
             contact_law[c] = LAW_CODES[ct.law]
             # omega_s and delta are unused by coulomb; 1.0 keeps any stray division finite.
-            contact_par[c] = (ct.T_s, ct.T_c, 1.0 if ct.omega_s is None else ct.omega_s,
-                              1.0 if ct.delta is None else ct.delta, ct.b)
+            contact_par[c] = (
+                ct.T_s,
+                ct.T_c,
+                1.0 if ct.omega_s is None else ct.omega_s,
+                1.0 if ct.delta is None else ct.delta,
+                ct.b,
+            )
         dr = self.drive
         drive_par = np.zeros(N_DRIVE_PAR)
-        for name, idx in (("k_m", DR_K_M), ("u", DR_U), ("torque", DR_TORQUE), ("omega_ref", DR_OMEGA_REF),
-                          ("k_p", DR_K_P), ("k_i", DR_K_I), ("tau_ref", DR_TAU_REF),
-                          ("impedance", DR_IMPEDANCE), ("tau_hp", DR_TAU_HP)):
+        for name, idx in (
+            ("k_m", DR_K_M),
+            ("u", DR_U),
+            ("torque", DR_TORQUE),
+            ("omega_ref", DR_OMEGA_REF),
+            ("k_p", DR_K_P),
+            ("k_i", DR_K_I),
+            ("tau_ref", DR_TAU_REF),
+            ("impedance", DR_IMPEDANCE),
+            ("tau_hp", DR_TAU_HP),
+        ):
             v = getattr(dr, name)
             drive_par[idx] = 0.0 if v is None else v
-        drive_par[DR_INV_IMPEDANCE] = 1.0 / dr.impedance if dr.kind == "impedance" else 0.0   # 0: no feedback
+        drive_par[DR_INV_IMPEDANCE] = 1.0 / dr.impedance if dr.kind == "impedance" else 0.0  # 0: no feedback
         return ChainArrays(
             node_J=np.array([nd.J for nd in self.nodes], dtype=np.float64),
             node_d=np.array([nd.d for nd in self.nodes], dtype=np.float64),
@@ -368,8 +429,9 @@ class Chain:
             spring_k=np.array([s.k for s in self.springs], dtype=np.float64),
             spring_c=np.array([s.c for s in self.springs], dtype=np.float64),
             absorber_node=np.array([a.node for a in self.absorbers], dtype=np.int64),
-            absorber_par=np.array([(a.J, a.k_lin, a.k_nl, a.c) for a in self.absorbers],
-                                  dtype=np.float64).reshape(len(self.absorbers), 4),
+            absorber_par=np.array([(a.J, a.k_lin, a.k_nl, a.c) for a in self.absorbers], dtype=np.float64).reshape(
+                len(self.absorbers), 4
+            ),
             drive_kind=np.array([DRIVE_CODES[dr.kind]], dtype=np.int64),
             drive_par=drive_par,
         )
@@ -403,8 +465,7 @@ _PATH = re.compile(r"^(drive)\.(\w+)$|^(node|spring|absorber)\[(-?\d+)\]\.(?:(fr
 # -- model file ---------------------------------------------------------------------------------------------
 _TOP_KEYS = {"drive", "node", "spring", "absorber"}
 _NODE_KEYS = {"J", "friction", "d"}
-_FRICTION_KEYS = {"stribeck": {"law", "T_s", "T_c", "omega_s", "delta", "b"},
-                  "coulomb": {"law", "T_s", "T_c", "b"}}
+_FRICTION_KEYS = {"stribeck": {"law", "T_s", "T_c", "omega_s", "delta", "b"}, "coulomb": {"law", "T_s", "T_c", "b"}}
 _SPRING_KEYS = {"k", "c"}
 _ABSORBER_KEYS = {"node", "J", "k_lin", "k_nl", "c"}
 
@@ -437,7 +498,7 @@ def _build(where: str, part: str, factory, **kwargs):
     except ParameterError as exc:
         msg = str(exc)
         if msg.startswith(part + "."):
-            raise ParameterError(where + msg[len(part):]) from None
+            raise ParameterError(where + msg[len(part) :]) from None
         if msg.startswith("friction."):
             raise ParameterError(f"{where}.{msg}") from None
         raise ParameterError(f"{where}: {msg}") from None
@@ -467,8 +528,7 @@ def chain_from_dict(data: dict) -> Chain:
             fr = _table(f"{where}.friction", nd["friction"])
             law = fr.get("law")
             if law not in _FRICTION_KEYS:
-                raise ParameterError(f"{where}.friction: law must be one of {', '.join(_FRICTION_KEYS)}, "
-                                     f"got {law!r}")
+                raise ParameterError(f"{where}.friction: law must be one of {', '.join(_FRICTION_KEYS)}, got {law!r}")
             req = _FRICTION_KEYS[law] - {"b"}
             _keys(f"{where}.friction ({law})", fr, _FRICTION_KEYS[law], req)
             contact = _build(where, "node", Contact, **fr)

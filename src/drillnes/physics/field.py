@@ -20,12 +20,49 @@ them and from the friction law (:func:`slip_friction`, :func:`slip_friction_slop
 import numpy as np
 from numba import njit
 
-from .chain import (AB_C, AB_J, AB_K_LIN, AB_K_NL, CT_B, CT_DELTA, CT_OMEGA_S, CT_T_C, CT_T_S, DR_K_I, DR_K_M,
-                    DR_IMPEDANCE, DR_INV_IMPEDANCE, DR_K_P, DR_OMEGA_REF, DR_TAU_HP, DR_TAU_REF, DR_TORQUE, DR_U, DRIVE_IMPEDANCE, DRIVE_PI,
-                    DRIVE_TORQUE, DRIVE_VOLTAGE,
-                    IP_ABSORBER_NODE, IP_ABSORBER_PAR, IP_CONTACT_LAW, IP_CONTACT_NODE, IP_CONTACT_PAR,
-                    IP_DRIVE_KIND, IP_DRIVE_PAR, IP_N_ABSORBERS, IP_N_CONTACTS, IP_N_NODES, IP_NODE_CONTACT,
-                    IP_NODE_D, IP_NODE_J, IP_SPRING_C, IP_SPRING_K, LAW_STRIBECK, N_AB_PAR, N_CT_PAR)
+from .chain import (
+    AB_C,
+    AB_J,
+    AB_K_LIN,
+    AB_K_NL,
+    CT_B,
+    CT_DELTA,
+    CT_OMEGA_S,
+    CT_T_C,
+    CT_T_S,
+    DR_IMPEDANCE,
+    DR_INV_IMPEDANCE,
+    DR_K_I,
+    DR_K_M,
+    DR_K_P,
+    DR_OMEGA_REF,
+    DR_TAU_HP,
+    DR_TAU_REF,
+    DR_TORQUE,
+    DR_U,
+    DRIVE_IMPEDANCE,
+    DRIVE_PI,
+    DRIVE_TORQUE,
+    DRIVE_VOLTAGE,
+    IP_ABSORBER_NODE,
+    IP_ABSORBER_PAR,
+    IP_CONTACT_LAW,
+    IP_CONTACT_NODE,
+    IP_CONTACT_PAR,
+    IP_DRIVE_KIND,
+    IP_DRIVE_PAR,
+    IP_N_ABSORBERS,
+    IP_N_CONTACTS,
+    IP_N_NODES,
+    IP_NODE_CONTACT,
+    IP_NODE_D,
+    IP_NODE_J,
+    IP_SPRING_C,
+    IP_SPRING_K,
+    LAW_STRIBECK,
+    N_AB_PAR,
+    N_CT_PAR,
+)
 
 STICK, SLIP_POS, SLIP_NEG = 0, 1, -1
 # Relative margin on the static limit, used for both the stick decision (mode_at_zero_speed) and the stick-exit
@@ -104,8 +141,9 @@ def top_string_torque(x, fpar, ipar):
     """The torque the string's first spring puts on the top, tau_s = -(k_0 alpha[1] + c_0 (omega_1 - omega_0))
     [N m]: what a torque sub under the top drive measures (positive while the drive winds the string up)."""
     n = ipar[IP_N_NODES]
-    return -spring_torque(fpar[ipar[IP_SPRING_K]], fpar[ipar[IP_SPRING_C]], x[0],
-                          x[omega_index(1, n)] - x[omega_index(0, n)])
+    return -spring_torque(
+        fpar[ipar[IP_SPRING_K]], fpar[ipar[IP_SPRING_C]], x[0], x[omega_index(1, n)] - x[omega_index(0, n)]
+    )
 
 
 @njit(cache=True, inline="always")
@@ -115,12 +153,20 @@ def speed_error(x, fpar, ipar):
     n = ipar[IP_N_NODES]
     idr = drive_index(n, ipar[IP_N_ABSORBERS])
     lag = has_lag(fpar, ipar)
-    ref = x[idr + 1] if lag else fpar[d + DR_OMEGA_REF]   # the lagged or the set reference
+    ref = x[idr + 1] if lag else fpar[d + DR_OMEGA_REF]  # the lagged or the set reference
     # Branch-free from here (a branch for the impedance loop made the loops that inline drive_torque 1.6x
     # slower): a PI loop reads z in place of the torque mean and weighs it by inv_impedance = 0.
     mean = idr + (2 if lag else 1) * (1 if ipar[IP_DRIVE_KIND] == DRIVE_IMPEDANCE else 0)
-    return loop_error(ref, x[omega_index(0, n)], fpar[ipar[IP_SPRING_K]], fpar[ipar[IP_SPRING_C]], x[0],
-                      x[omega_index(1, n)], x[mean], fpar[d + DR_INV_IMPEDANCE])
+    return loop_error(
+        ref,
+        x[omega_index(0, n)],
+        fpar[ipar[IP_SPRING_K]],
+        fpar[ipar[IP_SPRING_C]],
+        x[0],
+        x[omega_index(1, n)],
+        x[mean],
+        fpar[d + DR_INV_IMPEDANCE],
+    )
 
 
 @njit(cache=True, inline="always")
@@ -153,8 +199,16 @@ def speed_error_rate(v, fpar, ipar):
     idr = drive_index(n, ipar[IP_N_ABSORBERS])
     lag = has_lag(fpar, ipar)
     mean = idr + (2 if lag else 1) * (1 if ipar[IP_DRIVE_KIND] == DRIVE_IMPEDANCE else 0)
-    return loop_error(v[idr + 1] if lag else 0.0, v[omega_index(0, n)], fpar[ipar[IP_SPRING_K]],
-                      fpar[ipar[IP_SPRING_C]], v[0], v[omega_index(1, n)], v[mean], fpar[d + DR_INV_IMPEDANCE])
+    return loop_error(
+        v[idr + 1] if lag else 0.0,
+        v[omega_index(0, n)],
+        fpar[ipar[IP_SPRING_K]],
+        fpar[ipar[IP_SPRING_C]],
+        v[0],
+        v[omega_index(1, n)],
+        v[mean],
+        fpar[d + DR_INV_IMPEDANCE],
+    )
 
 
 @njit(cache=True)
@@ -181,8 +235,12 @@ def drive_torque(x, fpar, ipar):
         return fpar[d + DR_K_M] * fpar[d + DR_U]
     if kind == DRIVE_TORQUE:
         return fpar[d + DR_TORQUE]
-    return loop_torque(fpar[d + DR_K_P], fpar[d + DR_K_I], speed_error(x, fpar, ipar),
-                       x[drive_index(ipar[IP_N_NODES], ipar[IP_N_ABSORBERS])])
+    return loop_torque(
+        fpar[d + DR_K_P],
+        fpar[d + DR_K_I],
+        speed_error(x, fpar, ipar),
+        x[drive_index(ipar[IP_N_NODES], ipar[IP_N_ABSORBERS])],
+    )
 
 
 @njit(cache=True)
@@ -206,7 +264,7 @@ def applied_torque(i, x, fpar, ipar):
     t = -fpar[ipar[IP_NODE_D] + i] * wi
     if i == 0:
         t += drive_torque(x, fpar, ipar)
-    if i > 0:   # spring i-1 (twist alpha[i], index i-1) pulls node i back towards node i-1
+    if i > 0:  # spring i-1 (twist alpha[i], index i-1) pulls node i back towards node i-1
         t -= spring_torque(fpar[sk + i - 1], fpar[sc + i - 1], x[i - 1], wi - x[omega_index(i - 1, n)])
     if i < n - 1:  # spring i (twist alpha[i+1], index i) pulls node i on towards node i+1
         t += spring_torque(fpar[sk + i], fpar[sc + i], x[i], x[omega_index(i + 1, n)] - wi)
@@ -266,7 +324,7 @@ def friction_law(law, t_s, t_c, omega_s, delta, b, sign, w):
     level = t_c
     if law == LAW_STRIBECK:
         r = abs(w) / omega_s
-        decay = np.exp(-(r ** delta)) if r > 0.0 else 1.0
+        decay = np.exp(-(r**delta)) if r > 0.0 else 1.0
         level += (t_s - t_c) * decay
     return sign * level + b * w
 
@@ -278,7 +336,7 @@ def friction_law_slope(law, t_s, t_c, omega_s, delta, b, sign, w):
     if law == LAW_STRIBECK:
         r = abs(w) / omega_s
         if r > 0.0:
-            d_level = -(t_s - t_c) * np.exp(-(r ** delta)) * delta * r ** (delta - 1.0) / omega_s
+            d_level = -(t_s - t_c) * np.exp(-(r**delta)) * delta * r ** (delta - 1.0) / omega_s
             slope += sign * (1.0 if w > 0 else -1.0) * d_level
     return slope
 
@@ -303,16 +361,32 @@ def slip_friction(c, sign, w, fpar, ipar):
     extends smoothly a little past w = 0 (Runge-Kutta stages of a step overshooting the event stay accurate).
     The Stribeck term is C^2 at w = 0 for delta > 2."""
     q = ipar[IP_CONTACT_PAR] + N_CT_PAR * c
-    return friction_law(ipar[ipar[IP_CONTACT_LAW] + c], fpar[q + CT_T_S], fpar[q + CT_T_C], fpar[q + CT_OMEGA_S],
-                        fpar[q + CT_DELTA], fpar[q + CT_B], sign, w)
+    return friction_law(
+        ipar[ipar[IP_CONTACT_LAW] + c],
+        fpar[q + CT_T_S],
+        fpar[q + CT_T_C],
+        fpar[q + CT_OMEGA_S],
+        fpar[q + CT_DELTA],
+        fpar[q + CT_B],
+        sign,
+        w,
+    )
 
 
 @njit(cache=True, inline="always")
 def slip_friction_slope(c, sign, w, fpar, ipar):
     """d slip_friction / dw (friction_law_slope of contact c)."""
     q = ipar[IP_CONTACT_PAR] + N_CT_PAR * c
-    return friction_law_slope(ipar[ipar[IP_CONTACT_LAW] + c], fpar[q + CT_T_S], fpar[q + CT_T_C],
-                              fpar[q + CT_OMEGA_S], fpar[q + CT_DELTA], fpar[q + CT_B], sign, w)
+    return friction_law_slope(
+        ipar[ipar[IP_CONTACT_LAW] + c],
+        fpar[q + CT_T_S],
+        fpar[q + CT_T_C],
+        fpar[q + CT_OMEGA_S],
+        fpar[q + CT_DELTA],
+        fpar[q + CT_B],
+        sign,
+        w,
+    )
 
 
 @njit(cache=True, inline="always")
@@ -326,7 +400,10 @@ def applied_torque_rate(i, x, v, fpar, ipar):
     r = -fpar[ipar[IP_NODE_D] + i] * v[iw]
     if i == 0 and speed_loop(ipar):
         d = ipar[IP_DRIVE_PAR]
-        r += fpar[d + DR_K_P] * speed_error_rate(v, fpar, ipar) + fpar[d + DR_K_I] * v[drive_index(n, ipar[IP_N_ABSORBERS])]
+        r += (
+            fpar[d + DR_K_P] * speed_error_rate(v, fpar, ipar)
+            + fpar[d + DR_K_I] * v[drive_index(n, ipar[IP_N_ABSORBERS])]
+        )
     if i > 0:
         r -= spring_torque(fpar[sk + i - 1], fpar[sc + i - 1], v[i - 1], v[iw] - v[omega_index(i - 1, n)])
     if i < n - 1:
@@ -338,8 +415,7 @@ def applied_torque_rate(i, x, v, fpar, ipar):
             q = ap + N_AB_PAR * j
             ia = absorber_index(j, n)
             a = x[ia]
-            r += ((fpar[q + AB_K_LIN] + 3.0 * fpar[q + AB_K_NL] * a * a) * v[ia]
-                  + fpar[q + AB_C] * (v[ia + 1] - v[iw]))
+            r += (fpar[q + AB_K_LIN] + 3.0 * fpar[q + AB_K_NL] * a * a) * v[ia] + fpar[q + AB_C] * (v[ia + 1] - v[iw])
     return r
 
 
@@ -392,7 +468,7 @@ def chain_field(x, modes, fpar, ipar, switch, eta, push, out):
         rel = x[ia + 1] - x[omega_index(ipar[an + j], n)]
         out[ia] = rel
         out[ia + 1] = -absorber_law(fpar[q + AB_K_LIN], fpar[q + AB_K_NL], fpar[q + AB_C], x[ia], rel) / fpar[q + AB_J]
-    if speed_loop(ipar):   # z' = e; with a lag, r' = (omega_ref - r) / tau_ref; impedance: m' = (tau_s - m) / tau_hp
+    if speed_loop(ipar):  # z' = e; with a lag, r' = (omega_ref - r) / tau_ref; impedance: m' = (tau_s - m) / tau_hp
         d = ipar[IP_DRIVE_PAR]
         idr = drive_index(n, na)
         out[idr] = speed_error(x, fpar, ipar)
@@ -541,7 +617,7 @@ def event_gradient(c, mode, x, fpar, ipar, g):
         g[omega_index(i, ipar[IP_N_NODES])] = mode
         return
     applied_torque_gradient(i, x, fpar, ipar, g)
-    sgn = -1.0 if applied_torque(i, x, fpar, ipar) > 0 else 1.0   # d(T_s - |T|) = -sgn(T) dT
+    sgn = -1.0 if applied_torque(i, x, fpar, ipar) > 0 else 1.0  # d(T_s - |T|) = -sgn(T) dT
     for k in range(g.shape[0]):
         g[k] *= sgn
 

@@ -67,8 +67,10 @@ class Contact:
         _set(self, "T_c", _number(w, "T_c", self.T_c, nonneg=True))
         _set(self, "b", _number(w, "b", self.b, nonneg=True))
         if self.T_c > self.T_s:
-            raise ParameterError(f"{w}.T_c must be <= T_s (sliding level at most the static one), "
-                                 f"got T_c = {self.T_c} > T_s = {self.T_s}")
+            raise ParameterError(
+                f"{w}.T_c must be <= T_s (sliding level at most the static one), "
+                f"got T_c = {self.T_c} > T_s = {self.T_s}"
+            )
         if self.law == "stribeck":
             for name in ("omega_s", "delta"):
                 if getattr(self, name) is None:

@@ -96,11 +96,11 @@ class Section:
     rho: float
 
     @classmethod
-    def tube(cls, length: float, od: float, id: float, G: float, rho: float) -> "Section":
+    def tube(cls, length: float, od: float, id: float, G: float, rho: float) -> Section:
         """A tube of outer and inner diameter od > id >= 0: A = pi (od^2 - id^2) / 4, J_p = pi (od^4 - id^4) / 32."""
         if not od > id >= 0:
             raise ParameterError(f"a section needs od > id >= 0, got od = {od}, id = {id}")
-        return cls(length, math.pi * (od ** 2 - id ** 2) / 4, math.pi * (od ** 4 - id ** 4) / 32, od / 2, G, rho)
+        return cls(length, math.pi * (od**2 - id**2) / 4, math.pi * (od**4 - id**4) / 32, od / 2, G, rho)
 
     @property
     def wave_speed(self) -> float:
@@ -116,7 +116,14 @@ def uniform_collar(sections, length: float | None = None) -> Section:
     def mean(name):
         return sum(getattr(s, name) * s.length for s in sections) / total
 
-    return Section(total if length is None else length, mean("area"), mean("polar_moment"), mean("outer_radius"), mean("G"), mean("rho"))
+    return Section(
+        total if length is None else length,
+        mean("area"),
+        mean("polar_moment"),
+        mean("outer_radius"),
+        mean("G"),
+        mean("rho"),
+    )
 
 
 @dataclass(frozen=True)
@@ -250,7 +257,7 @@ class Well:
     def node_depths(self) -> np.ndarray:
         """Measured depth of every node of the lumped chain [m], 0 at the top."""
         xs = [0.0]
-        for s, n, h in self.element_lengths():
+        for _, n, h in self.element_lengths():
             start = xs[-1]
             xs += [start + h * (k + 1) for k in range(n)]
         xs[-1] = self.md
@@ -275,21 +282,34 @@ class Well:
             contact = None
             if i == n_nodes - 1 and bit > 0:
                 scale = bit / PAPER_BIT["T_s"]
-                contact = Contact("stribeck", T_s=bit + t_s, T_c=PAPER_BIT["T_c"] * scale + self.sliding_ratio * t_s,
-                                  b=PAPER_BIT["b"] * scale, omega_s=PAPER_BIT["omega_s"], delta=PAPER_BIT["delta"])
+                contact = Contact(
+                    "stribeck",
+                    T_s=bit + t_s,
+                    T_c=PAPER_BIT["T_c"] * scale + self.sliding_ratio * t_s,
+                    b=PAPER_BIT["b"] * scale,
+                    omega_s=PAPER_BIT["omega_s"],
+                    delta=PAPER_BIT["delta"],
+                )
             elif t_s > 0 and self.static_speed is not None:
-                contact = Contact("stribeck", T_s=t_s, T_c=self.sliding_ratio * t_s, omega_s=self.static_speed,
-                                  delta=self.static_exponent)
+                contact = Contact(
+                    "stribeck",
+                    T_s=t_s,
+                    T_c=self.sliding_ratio * t_s,
+                    omega_s=self.static_speed,
+                    delta=self.static_exponent,
+                )
             elif t_s > 0:
                 contact = Contact("coulomb", T_s=t_s, T_c=self.sliding_ratio * t_s)
             j = inertia[i] + (self.top_drive_inertia if i == 0 else 0.0)
             nodes.append(Node(j, contact, d=self.damping * inertia[i]))
         springs = [Spring(s.G * s.polar_moment / h) for s, h in elements]
-        absorbers = [Absorber(node=int(np.argmin(np.abs(depths - a.md))), J=a.J, k_lin=a.k_lin, k_nl=a.k_nl, c=a.c)
-                     for a in self.absorbers]
+        absorbers = [
+            Absorber(node=int(np.argmin(np.abs(depths - a.md))), J=a.J, k_lin=a.k_lin, k_nl=a.k_nl, c=a.c)
+            for a in self.absorbers
+        ]
         return Chain(tuple(nodes), tuple(springs), self.drive, tuple(absorbers), node_md=tuple(depths))
 
-    def with_element_length(self, element_length: float) -> "Well":
+    def with_element_length(self, element_length: float) -> Well:
         return replace(self, element_length=element_length)
 
     def bha_inertia(self) -> float:
@@ -298,8 +318,19 @@ class Well:
 
 
 # -- model file ---------------------------------------------------------------------------------------------
-_WELL_KEYS = {"md", "element_length", "top_drive_inertia", "damping", "collar_length", "section", "survey",
-              "side_friction", "drive", "bit", "absorber"}
+_WELL_KEYS = {
+    "md",
+    "element_length",
+    "top_drive_inertia",
+    "damping",
+    "collar_length",
+    "section",
+    "survey",
+    "side_friction",
+    "drive",
+    "bit",
+    "absorber",
+}
 _SECTION_KEYS = {"length", "od", "id", "G", "rho"}
 
 
@@ -339,15 +370,21 @@ def well_from_dict(data: dict) -> Well:
     s_inc = tuple(math.radians(_number("well.survey", "inclination", v)) for v in sv["inclination"])
     sf = _table("well.side_friction", w.get("side_friction", {"mu": 0.0}))
     _keys("well.side_friction", sf, {"mu", "sliding_ratio", "static_speed", "static_exponent"})
-    static_speed = (_number("well.side_friction", "static_speed", sf["static_speed"], positive=True)
-                    if "static_speed" in sf else None)
-    static_exponent = _number("well.side_friction", "static_exponent", sf.get("static_exponent", 8.0),
-                              positive=True)
+    static_speed = (
+        _number("well.side_friction", "static_speed", sf["static_speed"], positive=True)
+        if "static_speed" in sf
+        else None
+    )
+    static_exponent = _number("well.side_friction", "static_exponent", sf.get("static_exponent", 8.0), positive=True)
     drive = drive_from_table("well.drive", w["drive"])
     bt = _table("well.bit", w.get("bit", {"kind": "off_bottom"}))
     if bt.get("kind") == "on_bottom":
-        _keys("well.bit (on_bottom)", bt, {"kind", "weight_on_bit", "radius", "mu"}, {"kind", "weight_on_bit",
-                                                                                       "radius", "mu"})
+        _keys(
+            "well.bit (on_bottom)",
+            bt,
+            {"kind", "weight_on_bit", "radius", "mu"},
+            {"kind", "weight_on_bit", "radius", "mu"},
+        )
         bit = Bit(*(_number("well.bit", k, bt[k], positive=True) for k in ("weight_on_bit", "radius", "mu")))
     elif bt.get("kind") == "off_bottom":
         _keys("well.bit (off_bottom)", bt, {"kind"})
@@ -359,17 +396,31 @@ def well_from_dict(data: dict) -> Well:
         where = f"well.absorber[{j}]"
         _keys(where, ab, {"md", "J", "k_lin", "k_nl", "c"}, {"md", "J"})
         absorbers.append(WellAbsorber(**{k: _number(where, k, v, nonneg=True) for k, v in ab.items()}))
-        _build(where, "absorber", Absorber, node=0, J=ab["J"], k_lin=ab.get("k_lin", 0.0),
-               k_nl=ab.get("k_nl", 0.0), c=ab.get("c", 0.0))  # validates the absorber's own values
-    return Well(tuple(sections), s_md, s_inc,
-                _number("well", "top_drive_inertia", w["top_drive_inertia"], positive=True), drive,
-                _number("well", "element_length", w["element_length"], positive=True),
-                mu=_number("well.side_friction", "mu", sf.get("mu", 0.0), nonneg=True),
-                sliding_ratio=_number("well.side_friction", "sliding_ratio", sf.get("sliding_ratio", 1.0),
-                                      positive=True),
-                static_speed=static_speed, static_exponent=static_exponent,
-                damping=_number("well", "damping", w.get("damping", 0.0), nonneg=True), bit=bit,
-                absorbers=tuple(absorbers))
+        _build(
+            where,
+            "absorber",
+            Absorber,
+            node=0,
+            J=ab["J"],
+            k_lin=ab.get("k_lin", 0.0),
+            k_nl=ab.get("k_nl", 0.0),
+            c=ab.get("c", 0.0),
+        )  # validates the absorber's own values
+    return Well(
+        tuple(sections),
+        s_md,
+        s_inc,
+        _number("well", "top_drive_inertia", w["top_drive_inertia"], positive=True),
+        drive,
+        _number("well", "element_length", w["element_length"], positive=True),
+        mu=_number("well.side_friction", "mu", sf.get("mu", 0.0), nonneg=True),
+        sliding_ratio=_number("well.side_friction", "sliding_ratio", sf.get("sliding_ratio", 1.0), positive=True),
+        static_speed=static_speed,
+        static_exponent=static_exponent,
+        damping=_number("well", "damping", w.get("damping", 0.0), nonneg=True),
+        bit=bit,
+        absorbers=tuple(absorbers),
+    )
 
 
 def load_well_toml(text: str) -> Well:

@@ -35,10 +35,10 @@ SECTION, SPEED_MAX, SPEED_MIN = 0, 1, 2
 # dg/dt, whose zero is an extremum of g (EVENT_RATE).
 EVENT, EVENT_REL, EVENT_RATE = 3, 4, 5
 # Event flags (bits of the per-event flag record).
-F_TANGENTIAL = 1      # grad(g)^T f- vanishes to TANGENTIAL_TOL: the surface was reached tangentially
-F_IN_STEP = 2         # g kept its sign at both ends of the step; found from g's minimum inside the step
-F_SURFACE_EXIT = 4    # exit of a mode entered on its own surface (zero speed), located through g / theta
-F_NO_SALTATION = 8    # grad(g)^T f- is exactly zero: no saltation matrix could be applied
+F_TANGENTIAL = 1  # grad(g)^T f- vanishes to TANGENTIAL_TOL: the surface was reached tangentially
+F_IN_STEP = 2  # g kept its sign at both ends of the step; found from g's minimum inside the step
+F_SURFACE_EXIT = 4  # exit of a mode entered on its own surface (zero speed), located through g / theta
+F_NO_SALTATION = 8  # grad(g)^T f- is exactly zero: no saltation matrix could be applied
 # A switching event is reported tangential when |grad(g)^T f-| <= TANGENTIAL_TOL |grad(g)| |f-|.
 TANGENTIAL_TOL = 1e-8
 # Counters: steps, rejected steps, rhs evaluations, events, tangential events, events found inside a step
@@ -52,16 +52,16 @@ ZENO_EVENTS = 200
 class KernelSettings(NamedTuple):
     """Everything the kernel needs besides the model, the state and the buffers (all scalars)."""
 
-    switch: bool            # Leine's switch model instead of exact events
-    eta: float              # switch model: band half-width [rad/s]
-    push: float             # switch model: stick rate [1/s]
+    switch: bool  # Leine's switch model instead of exact events
+    eta: float  # switch model: band half-width [rad/s]
+    push: float  # switch model: stick rate [1/s]
     rtol: float
     atol: float
-    h_max: float            # largest step [s]
+    h_max: float  # largest step [s]
     max_steps: int
-    extension: int          # EXT_*
-    monitor_index: int      # state index of the monitored speed (sections and extrema): the bit's speed
-    section_level: float    # Poincare section: monitored speed = section_level, crossed upwards
+    extension: int  # EXT_*
+    monitor_index: int  # state index of the monitored speed (sections and extrema): the bit's speed
+    section_level: float  # Poincare section: monitored speed = section_level, crossed upwards
 
 
 class Buffers(NamedTuple):
@@ -69,20 +69,20 @@ class Buffers(NamedTuple):
     mode, extended state after it, F_* flags, cosine between grad(g) and the arriving field; NaN for the switch
     model's band crossings), monitor records (time, kind, extended state), and the C_* counters."""
 
-    t_eval: np.ndarray      # float64 (S,)
-    out_y: np.ndarray       # float64 (S, m)
-    out_modes: np.ndarray   # int8 (S, Nc)
-    ev_t: np.ndarray        # float64 (E,)
+    t_eval: np.ndarray  # float64 (S,)
+    out_y: np.ndarray  # float64 (S, m)
+    out_modes: np.ndarray  # int8 (S, Nc)
+    ev_t: np.ndarray  # float64 (E,)
     ev_contact: np.ndarray  # int64 (E,)
-    ev_from: np.ndarray     # int8 (E,)
-    ev_to: np.ndarray       # int8 (E,)
-    ev_x: np.ndarray        # float64 (E, m)
-    ev_flag: np.ndarray     # int8 (E,)
-    ev_cos: np.ndarray      # float64 (E,)
-    mon_t: np.ndarray       # float64 (R,)
-    mon_kind: np.ndarray    # int8 (R,)
-    mon_x: np.ndarray       # float64 (R, m)
-    counters: np.ndarray    # int64 (N_COUNTERS,)
+    ev_from: np.ndarray  # int8 (E,)
+    ev_to: np.ndarray  # int8 (E,)
+    ev_x: np.ndarray  # float64 (E, m)
+    ev_flag: np.ndarray  # int8 (E,)
+    ev_cos: np.ndarray  # float64 (E,)
+    mon_t: np.ndarray  # float64 (R,)
+    mon_kind: np.ndarray  # int8 (R,)
+    mon_x: np.ndarray  # float64 (R, m)
+    counters: np.ndarray  # int64 (N_COUNTERS,)
 
 
 class Cursor(NamedTuple):
@@ -321,8 +321,7 @@ def _locate_event(c, x, xnew, h, k, m, modes, fpar, ipar, s, xd, fd):
                     return _illinois(EVENT, c, x, h, k, m, modes, fpar, ipar, s, 1.0, gj, g1, xd, fd, j / 16.0)[1], 0
             return 0.0, 0
         if g1 < 0.0:
-            return (_illinois(EVENT_REL, c, x, h, k, m, modes, fpar, ipar, s, 1.0, r0, g1, xd, fd)[1],
-                    F_SURFACE_EXIT)
+            return (_illinois(EVENT_REL, c, x, h, k, m, modes, fpar, ipar, s, 1.0, r0, g1, xd, fd)[1], F_SURFACE_EXIT)
         return -1.0, 0
     # Outside its mode at the start (not reached by the kernel's own mode choices): leave it at once.
     return (0.0, 0) if g1 < 0.0 else (-1.0, 0)
@@ -439,7 +438,7 @@ def integrate(fpar, ipar, s, x, modes, t_end, t_pause, cur, b):
             continue
         if errn > 1.0:
             counters[C_REJECTED] += 1
-            h = h_try * max(0.2, 0.9 * errn ** -0.2)
+            h = h_try * max(0.2, 0.9 * errn**-0.2)
             continue
         counters[C_STEPS] += 1
 
@@ -455,8 +454,10 @@ def integrate(fpar, ipar, s, x, modes, t_end, t_pause, cur, b):
                 # first test of _locate_event): a call taking arrays per contact costs more than the test.
                 mode = modes[c]
                 if F.event_value(c, mode, x, fpar, ipar) > 0.0 and F.event_value(c, mode, xnew, fpar, ipar) >= 0.0:
-                    if not (F.event_rate(c, mode, x, k0, fpar, ipar) < 0.0
-                            and F.event_rate(c, mode, xnew, k6, fpar, ipar) > 0.0):
+                    if not (
+                        F.event_rate(c, mode, x, k0, fpar, ipar) < 0.0
+                        and F.event_rate(c, mode, xnew, k6, fpar, ipar) > 0.0
+                    ):
                         continue
                     if mode != 0:
                         # A slipping node whose speed dips inside the step: if the dense output's enclosure
@@ -530,9 +531,20 @@ def integrate(fpar, ipar, s, x, modes, t_end, t_pause, cur, b):
                         F.chain_field(x, modes, fpar, ipar, False, 0.0, 0.0, f_minus)
                         if F.event_rate(c, modes[c], x, f_minus, fpar, ipar) > 0.0:
                             continue
-                old, new, flag, cosine = _apply_event(c, x, modes, fpar, ipar, n,
-                                                      event_flag if step == 0 else 0, variational, grad,
-                                                      f_minus, f_plus, counters)
+                old, new, flag, cosine = _apply_event(
+                    c,
+                    x,
+                    modes,
+                    fpar,
+                    ipar,
+                    n,
+                    event_flag if step == 0 else 0,
+                    variational,
+                    grad,
+                    f_minus,
+                    f_plus,
+                    counters,
+                )
                 b.ev_t[i_ev] = t
                 b.ev_contact[i_ev] = c
                 b.ev_from[i_ev] = old
@@ -569,7 +581,7 @@ def integrate(fpar, ipar, s, x, modes, t_end, t_pause, cur, b):
                         modes[c] = new
             for i in range(m):
                 k[0, i] = k[6, i]
-        factor = 10.0 if errn == 0.0 else min(10.0, max(0.2, 0.9 * errn ** -0.2))
+        factor = 10.0 if errn == 0.0 else min(10.0, max(0.2, 0.9 * errn**-0.2))
         h = min(h_try * factor, s.h_max)
         if t >= t_pause and t < t_end:
             status = PAUSED

@@ -64,7 +64,7 @@ class _OneLineErrors(typer.core.TyperGroup):
 
 
 app = typer.Typer(
-    add_completion=False,
+    add_completion=True,  # --install-completion and --show-completion, as typer offers them
     pretty_exceptions_enable=False,
     no_args_is_help=True,
     rich_markup_mode=None,

@@ -125,3 +125,27 @@ def test_continuation_settings_step_control():
     e_c = _points(coarse, "discontinuous_fold")[-1]["u"]
     e_f = _points(fine, "discontinuous_fold")[-1]["u"]
     assert e_c == pytest.approx(e_f, abs=1e-7)
+
+
+def test_a_saved_diagram_plots_its_branches_and_special_points(fig8, tmp_path):
+    """A diagram saved as netCDF (``bifurcation --out``) draws from the file alone: the Hopf markers sit at the Hopf
+    points of the diagram, and the branches span the parameters the diagram holds."""
+    import xarray as xr
+
+    import drillnes.plots
+    from drillnes.io import diagram_dataset, write_netcdf
+
+    path = tmp_path / "fig8.nc"
+    write_netcdf(diagram_dataset(fig8), path)
+    with xr.open_dataset(path) as ds:
+        assert ds.drillnes.result == "bifurcation_diagram"
+        assert ds["special_wl"].attrs["units"] == "rad/s"
+        fig = ds.drillnes.plot()
+    ax = fig.axes[0]
+    hopf_u = sorted(float(p["u"]) for p in fig8.points if p["type"] == "hopf")
+    marked = sorted(float(x) for line in ax.lines if line.get_marker() == "o" for x in line.get_xdata())
+    np.testing.assert_allclose(marked, hopf_u, rtol=0, atol=1e-12)
+    drawn = np.concatenate([np.asarray(line.get_xdata(), float) for line in ax.lines if line.get_marker() == "None"])
+    params = np.concatenate([b.arrays()["param"] for b in fig8.branches])
+    assert drawn.min() == pytest.approx(params.min()) and drawn.max() == pytest.approx(params.max())
+    drillnes.plots.plt.close(fig)

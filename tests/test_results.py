@@ -110,3 +110,59 @@ def test_parameters_show_as_tables_with_their_units_in_jupyter():
     assert set(table) == set(specs)
     assert float(table["c_a"][0]) == m.nes.c_a and table["c_a"][1] == NES_PARAMS["c_a"].unit
     assert float(table["k_theta"][0]) == m.drillstring.k_theta and table["k_theta"][1] == "N m/rad"
+
+
+def test_a_trajectory_dataset_plots_its_speeds_through_the_accessor(run_nes, tmp_path):
+    """``ds.drillnes.plot()`` draws the saved data itself, also after a round trip through netCDF."""
+    import xarray as xr
+
+    import drillnes.plots  # registers the accessor
+    from drillnes.io import write_netcdf
+
+    path = tmp_path / "run.nc"
+    write_netcdf(run_nes.to_xarray(), path)
+    with xr.open_dataset(path) as ds:
+        assert ds.drillnes.result == "trajectory"
+        fig = ds.drillnes.plot()
+    lines = {line.get_label(): line for line in fig.axes[0].lines}
+    speeds = [n for n in run_nes.model.state_names if n.startswith("omega")]
+    assert len(lines) == len(speeds)
+    for i, name in enumerate(run_nes.model.state_names):
+        if name in speeds:
+            line = next(v for k, v in lines.items() if name.split("_")[1] in k or k == name)
+            np.testing.assert_array_equal(line.get_ydata(), run_nes.y[i])
+    assert fig.axes[0].get_xlabel() == "time [s]"
+    drillnes.plots.plt.close(fig)
+
+
+def test_a_basin_grid_plots_its_kinds_and_refuses_what_is_not_a_result():
+    """The basin figure colours each grid point by the kind the grid holds; a dataset that is no drillnes result is
+    refused with a message, not a traceback from deep inside matplotlib."""
+    import xarray as xr
+
+    import drillnes.plots
+    from drillnes.batch import KIND_CODES, BatchSettings, basin_grid
+
+    ds = basin_grid(preset(nes="set1"), 2.0, shape=(5, 4), settings=BatchSettings(t_end=120.0), workers=1)
+    assert ds["kind"].attrs["long_name"] == "steady-state kind"
+    assert ds["kind"].attrs["flag_meanings"].split() == sorted(KIND_CODES, key=KIND_CODES.get)
+    assert ds.drillnes.result == "basins"
+    fig = ds.drillnes.plot()
+    mesh = fig.axes[0].collections[0]
+    np.testing.assert_array_equal(np.asarray(mesh.get_array()).reshape(ds["kind"].shape), ds["kind"].values)
+    drillnes.plots.plt.close(fig)
+    with pytest.raises(ValueError, match="not a drillnes result"):
+        xr.Dataset({"x": ("y", [1.0, 2.0])}).drillnes.plot()
+
+
+def test_shell_completion_completes_the_commands():
+    """Completion as typer offers it: the bash script, and the completion of a partial command name."""
+    import os
+    from pathlib import Path
+
+    exe = Path(sys.executable).with_name("drillnes")
+    script = subprocess.run([exe, "--show-completion", "bash"], capture_output=True, text=True, timeout=60)
+    assert script.returncode == 0 and "_drillnes_completion" in script.stdout
+    env = {**os.environ, "_DRILLNES_COMPLETE": "complete_bash", "COMP_WORDS": "drillnes sim", "COMP_CWORD": "1"}
+    done = subprocess.run([exe], capture_output=True, text=True, env=env, timeout=60)
+    assert done.stdout.split() == ["simulate"]

@@ -124,13 +124,13 @@ def test_a_trajectory_dataset_plots_its_speeds_through_the_accessor(run_nes, tmp
     with xr.open_dataset(path) as ds:
         assert ds.drillnes.result == "trajectory"
         fig = ds.drillnes.plot()
+        long_names = {name: ds[name].attrs["long_name"] for name in run_nes.model.state_names}
     lines = {line.get_label(): line for line in fig.axes[0].lines}
     speeds = [n for n in run_nes.model.state_names if n.startswith("omega")]
-    assert len(lines) == len(speeds)
+    assert len(lines) == len(speeds) == 3
     for i, name in enumerate(run_nes.model.state_names):
         if name in speeds:
-            line = next(v for k, v in lines.items() if name.split("_")[1] in k or k == name)
-            np.testing.assert_array_equal(line.get_ydata(), run_nes.y[i])
+            np.testing.assert_array_equal(lines[long_names[name]].get_ydata(), run_nes.y[i])
     assert fig.axes[0].get_xlabel() == "time [s]"
     drillnes.plots.plt.close(fig)
 

@@ -27,10 +27,13 @@ import socket
 import sys
 import threading
 import time
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import numpy as np
+import numpy.typing as npt
 
 from . import progress as _progress
 from .integrate import (
@@ -45,6 +48,16 @@ from .integrate import (
 )
 from .model import Model, ParameterError, SetupError
 from .steady import RecurrenceStop, classify, classify_settled
+
+if TYPE_CHECKING:
+    from concurrent.futures import ProcessPoolExecutor
+
+    import xarray as xr
+    from distributed import Client
+
+    from .equilibria import Equilibrium
+
+_T = TypeVar("_T")
 
 #: Codes of the steady-state kinds (:mod:`drillnes.steady`) in batch results; "failed": the run stopped
 #: with an IntegrationError.
@@ -79,7 +92,7 @@ class BatchSettings:
     early_stop: bool = True  # end a run once its attractor is known (steady.RecurrenceStop)
     early_window: float = 15.0  # s, the trailing window the early-stopping rule judges (at most the tail)
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if not (self.t_end > 0 and 0 < self.tail <= self.t_end):
             raise ParameterError(f"need 0 < tail <= t_end, got tail={self.tail}, t_end={self.t_end}")
         if not self.sample_dt > 0 or int(self.chunk_size) < 1:
@@ -87,7 +100,7 @@ class BatchSettings:
         if not self.early_window > 0:
             raise ParameterError(f"early_window must be > 0, got {self.early_window}")
 
-    def attrs(self) -> dict:
+    def attrs(self) -> dict[str, Any]:
         # netCDF has no booleans: flags as 0/1
         a = {k: int(v) if isinstance(v, bool) else v for k, v in asdict(self).items() if k != "solver"}
         a.update({f"solver_{k}": v for k, v in self.solver.attrs().items()})
@@ -105,8 +118,8 @@ def early_stop_rule(model: System, u_c: float, settings: BatchSettings) -> Recur
 
 
 def summarize_trajectory(
-    model: Model, u_c: float, x0, settings: BatchSettings, rule: RecurrenceStop | None = None
-) -> dict:
+    model: System, u_c: float, x0: npt.ArrayLike | None, settings: BatchSettings, rule: RecurrenceStop | None = None
+) -> dict[str, Any]:
     """Fixed-size summary of one trajectory's steady state. With ``settings.early_stop`` the run ends as soon
     as ``rule`` (default: :func:`early_stop_rule`) knows its attractor, and is classified over the span that
     settled it; otherwise over the tail of the full run."""
@@ -155,18 +168,23 @@ SCALAR_FIELDS = ("kind", "period", "wl_min", "wl_max", "stick_fraction", "multip
 VECTOR_FIELDS = ("final_state", "section_state")
 
 
-def run_chunk(model_spec, u_values, x0s, settings: BatchSettings) -> dict:
+def run_chunk(
+    model_spec: dict[str, Any] | System,
+    u_values: npt.NDArray[np.float64],
+    x0s: npt.NDArray[np.float64],
+    settings: BatchSettings,
+) -> dict[str, npt.NDArray[Any]]:
     """Summaries of a chunk of trajectories (one task; arguments are picklable: the rig as its dict, a chain as
     itself)."""
     model = Model.from_dict(model_spec) if isinstance(model_spec, dict) else model_spec
-    rules: dict = {}
-    rows = []
+    rules: dict[float, RecurrenceStop | None] = {}
+    rows: list[dict[str, Any]] = []
     for u, x0 in zip(u_values, x0s):
         u = float(u)
         if u not in rules:
             rules[u] = early_stop_rule(model, u, settings)
         rows.append(summarize_trajectory(model, u, x0, settings, rules[u]))
-    out = {k: np.array([r[k] for r in rows]) for k in SCALAR_FIELDS}
+    out: dict[str, npt.NDArray[Any]] = {k: np.array([r[k] for r in rows]) for k in SCALAR_FIELDS}
     out["kind"] = out["kind"].astype(np.int8)
     out["multiplicity"] = out["multiplicity"].astype(np.int16)
     for k in VECTOR_FIELDS:
@@ -174,7 +192,9 @@ def run_chunk(model_spec, u_values, x0s, settings: BatchSettings) -> dict:
     return out
 
 
-def _job_hash(model: Model, u_values, x0s, settings: BatchSettings) -> str:
+def _job_hash(
+    model: System, u_values: npt.NDArray[np.float64], x0s: npt.NDArray[np.float64], settings: BatchSettings
+) -> str:
     h = hashlib.sha256()
     h.update(json.dumps(model.to_dict() if isinstance(model, Model) else model.attrs(), sort_keys=True).encode())
     h.update(json.dumps(settings.attrs(), sort_keys=True, default=str).encode())
@@ -186,12 +206,12 @@ def _job_hash(model: Model, u_values, x0s, settings: BatchSettings) -> str:
     return h.hexdigest()[:20]
 
 
-def _save_chunk(directory: Path, index: int, data: dict) -> None:
+def _save_chunk(directory: Path, index: int, data: dict[str, npt.NDArray[Any]]) -> None:
     from .io import atomic_write_with
 
-    def write(tmp):
+    def write(tmp: str) -> None:
         with open(tmp, "wb") as fh:  # a file object: np.savez would append ".npz" to a name
-            np.savez(fh, **data)
+            np.savez(fh, **data)  # type: ignore[arg-type]  # numpy's stub lets **kwds reach allow_pickle: bool
 
     atomic_write_with(directory / f"chunk_{index:06d}.npz", write)
 
@@ -200,7 +220,7 @@ class CheckpointWarning(UserWarning):
     """A checkpoint file could not be read; its trajectories are computed again."""
 
 
-def _load_chunk(path: Path, rows: int, n_states: int) -> dict:
+def _load_chunk(path: Path, rows: int, n_states: int) -> dict[str, npt.NDArray[Any]]:
     """A checkpoint chunk, checked to hold every field for ``rows`` trajectories (else an exception)."""
     # Our own handle: np.load leaks its own when the file is not a zip archive.
     with open(path, "rb") as fh, np.load(fh, allow_pickle=False) as z:
@@ -214,7 +234,9 @@ def _load_chunk(path: Path, rows: int, n_states: int) -> dict:
     return data
 
 
-def _open_checkpoint(directory: Path, job: str, bounds, n_states: int) -> dict[int, dict]:
+def _open_checkpoint(
+    directory: Path, job: str, bounds: list[tuple[int, int]], n_states: int
+) -> dict[int, dict[str, npt.NDArray[Any]]]:
     """Prepare a checkpoint directory for ``job`` and load its readable chunks; an unreadable chunk (or
     manifest) gives a CheckpointWarning and is computed again."""
     import warnings
@@ -226,7 +248,7 @@ def _open_checkpoint(directory: Path, job: str, bounds, n_states: int) -> dict[i
     except OSError as exc:
         raise ParameterError(f"cannot create checkpoint directory {str(directory)!r}: {exc.strerror}") from None
     manifest = directory / "manifest.json"
-    results: dict[int, dict] = {}
+    results: dict[int, dict[str, npt.NDArray[Any]]] = {}
     trusted = True
     if manifest.exists():
         try:
@@ -292,7 +314,7 @@ def scheduler_address(scheduler: str | None = None) -> str | None:
     return text
 
 
-def require_distributed():
+def require_distributed() -> Any:
     """The ``distributed`` module, or a SetupError naming the extra to install."""
     try:
         import distributed
@@ -315,7 +337,7 @@ def check_scheduler(address: str, timeout: float = CONNECT_TIMEOUT) -> None:
 
 
 @contextlib.contextmanager
-def dask_client(address: str):
+def dask_client(address: str) -> Iterator[Client]:
     """A distributed Client of the scheduler at ``address``; SetupError when it cannot be had."""
     distributed = require_distributed()
     check_scheduler(address)
@@ -360,7 +382,7 @@ def _worker_init(main_pid: int, pdeathsig: bool, start_method: str = "fork") -> 
     if orphaned():
         os._exit(1)
 
-    def watch():
+    def watch() -> None:
         while not orphaned():
             time.sleep(0.25)
         os._exit(1)
@@ -368,7 +390,7 @@ def _worker_init(main_pid: int, pdeathsig: bool, start_method: str = "fork") -> 
     threading.Thread(target=watch, name="drillnes-parent-watchdog", daemon=True).start()
 
 
-def _stop_pool(pool) -> None:
+def _stop_pool(pool: ProcessPoolExecutor) -> None:
     """Stop a process pool now: cancel what has not started, terminate (then kill) the running workers."""
     procs = list((getattr(pool, "_processes", None) or {}).values())
     for proc in procs:
@@ -393,7 +415,7 @@ def _stop_pool(pool) -> None:
 
 
 @contextlib.contextmanager
-def local_pool(max_workers: int):
+def local_pool(max_workers: int) -> Iterator[ProcessPoolExecutor]:
     """A process pool whose workers die with this process (SIGKILL included) and which is stopped at once,
     workers terminated, when the enclosed code raises (an error, Ctrl-C)."""
     from concurrent.futures import ProcessPoolExecutor
@@ -414,15 +436,22 @@ def local_pool(max_workers: int):
     pool.shutdown(wait=True)
 
 
-def parallel_map(fn, items, *args, workers: int | None = None, scheduler: str | None = None, task=None) -> list:
+def parallel_map(
+    fn: Callable[..., _T],
+    items: Sequence[Any],
+    *args: Any,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    task: _progress.Task | None = None,
+) -> list[_T]:
     """``[fn(item, *args) for item in items]`` evaluated in parallel (local processes, or Dask with
     ``scheduler``), results in input order; ``task`` (a :func:`drillnes.progress.task`) advances as each
     finishes. ``fn`` and its arguments must be picklable (a module-level function)."""
-    results = [None] * len(items)
+    results: list[Any] = [None] * len(items)  # every slot is filled before it returns
     if not items:
         return results
 
-    def finished(i, value):
+    def finished(i: int, value: _T) -> None:
         results[i] = value
         if task is not None:
             task.advance()
@@ -432,8 +461,9 @@ def parallel_map(fn, items, *args, workers: int | None = None, scheduler: str | 
         with dask_client(address) as client:
             from distributed import as_completed
 
-            futures = {client.submit(fn, item, *args, pure=False): i for i, item in enumerate(items)}
-            for fut in as_completed(futures):
+            # Any keys: the same name holds concurrent.futures Futures below.
+            futures: dict[Any, int] = {client.submit(fn, item, *args, pure=False): i for i, item in enumerate(items)}
+            for fut in as_completed(futures):  # type: ignore[no-untyped-call]  # distributed leaves it unannotated
                 finished(futures[fut], fut.result())
         return results
     if (workers or os.cpu_count() or 1) <= 1 or len(items) == 1:
@@ -450,16 +480,16 @@ def parallel_map(fn, items, *args, workers: int | None = None, scheduler: str | 
 
 
 def run_batch(
-    model: Model,
-    u_values,
-    x0s,
+    model: System,
+    u_values: npt.ArrayLike,
+    x0s: npt.ArrayLike,
     settings: BatchSettings = BatchSettings(),
     *,
     workers: int | None = None,
     scheduler: str | None = None,
-    checkpoint_dir: str | os.PathLike | None = None,
+    checkpoint_dir: str | os.PathLike[str] | None = None,
     description: str = "trajectories",
-) -> dict:
+) -> dict[str, npt.NDArray[Any]]:
     """Summaries for trajectories (u_values[i], x0s[i]), in input order.
 
     Progress (trajectories done) goes to the reporter installed by :func:`drillnes.progress.reporting`. With ``checkpoint_dir`` a rerun loads the finished
@@ -469,8 +499,8 @@ def run_batch(
     size = int(settings.chunk_size)
     bounds = [(i, min(i + size, u_values.size)) for i in range(0, u_values.size, size)]
     address = scheduler_address(scheduler)
-    results: dict[int, dict] = {}
-    directory = None
+    results: dict[int, dict[str, npt.NDArray[Any]]] = {}
+    directory: Path | None = None
     if checkpoint_dir is not None:
         directory = Path(checkpoint_dir)
         results = _open_checkpoint(directory, _job_hash(model, u_values, x0s, settings), bounds, model.n_states)
@@ -486,7 +516,7 @@ def run_batch(
         description, total=int(u_values.size), completed=sum(bounds[i][1] - bounds[i][0] for i in results)
     ) as task:
 
-        def done(i, data):
+        def done(i: int, data: dict[str, npt.NDArray[Any]]) -> None:
             results[i] = data
             if directory is not None:
                 _save_chunk(directory, i, data)
@@ -498,11 +528,12 @@ def run_batch(
             with dask_client(address) as client:
                 from distributed import as_completed
 
-                futures = {
+                # Any keys: the same name holds concurrent.futures Futures below.
+                futures: dict[Any, int] = {
                     client.submit(run_chunk, md, u_values[a:b], x0s[a:b], settings, pure=False): i
                     for i, (a, b) in ((i, bounds[i]) for i in todo)
                 }
-                for fut in as_completed(futures):
+                for fut in as_completed(futures):  # type: ignore[no-untyped-call]  # distributed leaves it unannotated
                     done(futures[fut], fut.result())
         elif (workers or os.cpu_count() or 1) <= 1 or len(todo) == 1:
             for i in todo:
@@ -520,13 +551,17 @@ def run_batch(
                 }
                 for fut in done_futures(futures):
                     done(futures[fut], fut.result())
-    out = {k: np.concatenate([results[i][k] for i in range(len(bounds))]) for k in SCALAR_FIELDS + VECTOR_FIELDS}
+    out: dict[str, npt.NDArray[Any]] = {
+        k: np.concatenate([results[i][k] for i in range(len(bounds))]) for k in SCALAR_FIELDS + VECTOR_FIELDS
+    }
     out["u_c"] = u_values
     out["x0"] = x0s
     return out
 
 
-def identify_attractors(model: Model, summary: dict, rel_tol: float = 1e-3) -> tuple[np.ndarray, list[dict]]:
+def identify_attractors(
+    model: System, summary: dict[str, npt.NDArray[Any]], rel_tol: float = 1e-3
+) -> tuple[npt.NDArray[np.int32], list[dict[str, Any]]]:
     """Label each trajectory with an attractor: returns (ids, attractors) where ids[i] indexes ``attractors``
     (-1: no attractor identified: an unsettled, complex or failed run). Equilibria are grouped by their state,
     cycles by (multiplicity, period, max and min omega_l, section state) within ``rel_tol``."""
@@ -534,9 +569,9 @@ def identify_attractors(model: Model, summary: dict, rel_tol: float = 1e-3) -> t
 
     bit = as_chain(model).bit_speed_index
     ids = np.full(summary["kind"].size, -1, dtype=np.int32)
-    attractors: list[dict] = []
-    equilibria: dict[float, object] = {}  # one per drive value: it took 0.2 ms a trajectory
-    sections: list[np.ndarray] = []  # each attractor's section state, as an array
+    attractors: list[dict[str, Any]] = []
+    equilibria: dict[float, Equilibrium] = {}  # one per drive value: it took 0.2 ms a trajectory
+    sections: list[npt.NDArray[np.float64]] = []  # each attractor's section state, as an array
     for i in range(ids.size):
         kind = KIND_NAMES[int(summary["kind"][i])]
         u = float(summary["u_c"][i])
@@ -549,7 +584,7 @@ def identify_attractors(model: Model, summary: dict, rel_tol: float = 1e-3) -> t
             if not e.stuck and abs(x[bit] - e.omega) > 1e-4 * max(1.0, e.omega):
                 label = "other equilibrium"
             key = ("equilibrium", label, round(u, 9))
-            desc = {"kind": "equilibrium", "label": label, "u_c": u, "omega_l": float(x[bit])}
+            desc: dict[str, Any] = {"kind": "equilibrium", "label": label, "u_c": u, "omega_l": float(x[bit])}
         elif kind == "periodic":
             key = None
             desc = {
@@ -610,7 +645,7 @@ def wilson_interval(successes: int, n: int, z: float = 1.959963984540054) -> tup
     return (max(0.0, centre - half), min(1.0, centre + half))
 
 
-def _execution_attrs(settings: BatchSettings) -> dict:
+def _execution_attrs(settings: BatchSettings) -> dict[str, Any]:
     from . import __version__
 
     return {**{f"batch_{k}": v for k, v in settings.attrs().items()}, "drillnes_version": __version__}
@@ -620,14 +655,14 @@ def basin_grid(
     model: System,
     u_c: float | None,
     shape: tuple[int, int] = (50, 50),
-    wl_range=(0.0, 10.0),
-    alpha_range=(-6.0, 2.0),
+    wl_range: tuple[float, float] = (0.0, 10.0),
+    alpha_range: tuple[float, float] = (-6.0, 2.0),
     settings: BatchSettings = BatchSettings(),
     *,
-    axes: tuple[str, str] | None = None,
-    x0=None,
-    **execution,
-):
+    axes: Sequence[str] | None = None,
+    x0: npt.ArrayLike | None = None,
+    **execution: Any,
+) -> xr.Dataset:
     """Basins of attraction on a plane of two initial states, all others as in ``x0`` (zero by default).
 
     ``axes`` names the two states (default: the paper's (omega_l, alpha) plane of Sec. 5.2; for a chain, the
@@ -643,9 +678,9 @@ def basin_grid(
     if axes is None:
         axes = ("omega_l", "alpha") if isinstance(model, Model) else (names[chain.bit_speed_index], names[0])
     axes = tuple(axes)
-    for a in axes:
-        if a not in names:
-            raise ParameterError(f"basin axis {a!r} is not a state of the model ({', '.join(names)})")
+    for ax in axes:
+        if ax not in names:
+            raise ParameterError(f"basin axis {ax!r} is not a state of the model ({', '.join(names)})")
     if len(axes) != 2 or axes[0] == axes[1]:
         raise ParameterError(f"basins need two different axes, got {axes}")
     nw, na = (int(v) for v in shape)
@@ -692,11 +727,11 @@ def basin_grid(
     return ds
 
 
-def fractions_by_kind(kinds) -> dict:
+def fractions_by_kind(kinds: npt.ArrayLike) -> dict[str, dict[str, Any]]:
     """Share of each steady-state kind with a 95 % Wilson interval."""
     kinds = np.asarray(kinds)
     n = kinds.size
-    out = {}
+    out: dict[str, dict[str, Any]] = {}
     for name, code in KIND_CODES.items():
         k = int(np.sum(kinds == code))
         if name == "failed" and k == 0:
@@ -706,7 +741,7 @@ def fractions_by_kind(kinds) -> dict:
     return out
 
 
-def default_box(model: System) -> dict:
+def default_box(model: System) -> dict[str, tuple[float, float]]:
     """The state box that basin stability samples by default: twists in [-6, 2] rad, node speeds in [0, 10]
     rad/s, absorber angles in [-2, 2] rad and speeds in [0, 10] rad/s (the paper's rig: alpha, omega_u,
     omega_l, alpha_a, omega_a). A drive's own states (a PI integrator) start at 0."""
@@ -728,11 +763,11 @@ def basin_stability(
     model: System,
     u_c: float | None,
     n: int = 1000,
-    box: dict | None = None,
+    box: dict[str, tuple[float, float]] | None = None,
     seed: int = 0,
     settings: BatchSettings = BatchSettings(),
-    **execution,
-) -> dict:
+    **execution: Any,
+) -> dict[str, Any]:
     """Share of random initial conditions (uniform in ``box``: state name -> (low, high), default
     :func:`default_box`) that reach the equilibrium, with a 95 % Wilson interval. ``u_c``: the drive parameter
     (a chain's own when None)."""
@@ -750,7 +785,13 @@ def basin_stability(
     return {"u_c": u, "n": n, "seed": seed, "box": box, "basin_stability": k / n, "ci95": [lo, hi]}
 
 
-def sweep(model: Model, u_values, settings: BatchSettings = BatchSettings(), extra_initial_states=(), **execution):
+def sweep(
+    model: System,
+    u_values: npt.ArrayLike,
+    settings: BatchSettings = BatchSettings(),
+    extra_initial_states: Iterable[npt.ArrayLike] = (),
+    **execution: Any,
+) -> xr.Dataset:
     """Brute-force bifurcation diagram over u_c: a sweep up and a sweep down, each run starting from the
     previous run's final state, plus fresh runs from rest (and from ``extra_initial_states``) at every u_c.
     Returns an ``xarray.Dataset`` over ``u_c`` and ``run`` (up, down, rest, extra_1, ...).
@@ -768,10 +809,10 @@ def sweep(model: Model, u_values, settings: BatchSettings = BatchSettings(), ext
     x_all = np.tile(np.array(fresh), (u_values.size, 1))
     free = run_batch(model, u_all, x_all, settings, description="sweep: fresh runs", **execution)
     carried = replace(settings, early_stop=False)
-    runs = {}
+    runs: dict[str, list[dict[str, Any]]] = {}
     for direction, order in (("up", np.arange(u_values.size)), ("down", np.arange(u_values.size)[::-1])):
         x = np.zeros(n)
-        rows = [None] * u_values.size
+        rows: list[Any] = [None] * u_values.size  # every row is filled by the loop below
         with _progress.task(f"sweep {direction}: voltages", total=int(u_values.size)) as task:
             for i in order:
                 r = summarize_trajectory(model, u_values[i], x, carried)
@@ -782,7 +823,7 @@ def sweep(model: Model, u_values, settings: BatchSettings = BatchSettings(), ext
         runs[direction] = rows
     names = ["up", "down", "rest"] + [f"extra_{i}" for i in range(1, len(fresh))]
     fields = ("kind", "wl_max", "wl_min", "period", "stick_fraction")
-    data = {}
+    data: dict[str, tuple[tuple[str, str], npt.NDArray[Any], dict[str, object]]] = {}
     for f in fields:
         arr = np.empty((u_values.size, len(names)))
         for j, name in enumerate(names[:2]):
@@ -803,7 +844,7 @@ def sweep(model: Model, u_values, settings: BatchSettings = BatchSettings(), ext
     )
 
 
-def periodic_range(ds) -> tuple[float, float] | None:
+def periodic_range(ds: xr.Dataset) -> tuple[float, float] | None:
     """Smallest and largest u_c of a sweep dataset at which any run ended on a periodic orbit."""
     periodic = (ds["kind"] == KIND_CODES["periodic"]).any("run").values
     u = ds["u_c"].values[periodic]

@@ -10,11 +10,12 @@ import signal
 import sys
 import threading
 import warnings
+from collections.abc import Callable, Sequence
 from concurrent.futures.process import BrokenProcessPool
 from contextvars import ContextVar
 from enum import Enum
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated, Any, Literal, NoReturn, ParamSpec, TypeVar, cast, overload
 
 import numpy as np
 import typer
@@ -37,6 +38,21 @@ from .model import (
 from .physics import Chain
 from .physics.parts import ABSORBER_KINDS
 
+if TYPE_CHECKING:
+    from types import FrameType
+    from typing import TextIO
+
+    from typer._click.exceptions import UsageError
+
+    from .batch import BatchSettings
+    from .continuation import Diagram
+    from .design import SearchParameter
+    from .model import NES
+    from .physics.well import Well
+
+_P = ParamSpec("_P")
+_R = TypeVar("_R")
+
 NES_PRESETS_SET3 = NES_PRESETS["set3"]
 
 
@@ -44,13 +60,21 @@ class _OneLineErrors(typer.core.TyperGroup):
     """The command group, whose usage errors (an unknown option, a value that is not a number or not one of an
     option's choices: click's message) are one line on stderr with exit code 2, as drillnes' own errors are."""
 
-    def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True, **extra):
+    def main(
+        self,
+        args: Sequence[str] | None = None,
+        prog_name: str | None = None,
+        complete_var: str | None = None,
+        standalone_mode: bool = True,
+        windows_expand_args: bool = True,
+        **extra: Any,
+    ) -> Any:
         if not standalone_mode:
-            return super().main(args, prog_name, complete_var, standalone_mode, **extra)
+            return super().main(args, prog_name, complete_var, standalone_mode, windows_expand_args, **extra)
         # typer vendors click: its UsageError is the base of typer.BadParameter.
-        usage_error = typer.BadParameter.__base__
+        usage_error = cast("type[UsageError]", typer.BadParameter.__base__)
         try:
-            rv = super().main(args, prog_name, complete_var, False, **extra)
+            rv = super().main(args, prog_name, complete_var, False, windows_expand_args, **extra)
         except usage_error as exc:
             if type(exc).__name__ == "NoArgsIsHelpError":  # no arguments: the help, as click shows it
                 exc.show()
@@ -87,7 +111,8 @@ class Sampler(str, Enum):
     nsga2 = "nsga2"
 
 
-AbsorberKind = Enum("AbsorberKind", {kind: kind for kind in ABSORBER_KINDS}, type=str)
+# mypy cannot read the members of a functional Enum built from a dict comprehension
+AbsorberKind = Enum("AbsorberKind", {kind: kind for kind in ABSORBER_KINDS}, type=str)  # type: ignore[misc]
 AbsorberKind.__doc__ = "--absorber: the absorber kind searched on the paper's rig."
 
 
@@ -99,7 +124,7 @@ class _Terminated(KeyboardInterrupt):
     """SIGTERM, handled like Ctrl-C."""
 
 
-def _raise_terminated(signum, frame):
+def _raise_terminated(signum: int, frame: FrameType | None) -> NoReturn:
     raise _Terminated()
 
 
@@ -112,22 +137,29 @@ def _on_interrupt(hint: str) -> None:
     _interrupt_hint.set(hint)
 
 
-def _show_warning(message, category, filename, lineno, file=None, line=None):
+def _show_warning(
+    message: Warning | str,
+    category: type[Warning],
+    filename: str,
+    lineno: int,
+    file: TextIO | None = None,
+    line: str | None = None,
+) -> None:
     typer.echo(f"drillnes: warning: {message}", err=True)
 
 
-def _fail(text: str):
+def _fail(text: str) -> NoReturn:
     typer.echo(f"drillnes: error: {text}", err=True)
     raise typer.Exit(2)
 
 
-def _errors(fn):
+def _errors(fn: Callable[_P, _R]) -> Callable[_P, _R]:
     """Run a command inside a progress reporter (stderr) and turn user and environment errors into one line on
     stderr and exit code 2, with no traceback; an interruption (Ctrl-C, SIGTERM) says how to continue and exits
     with 130 (143). ``DRILLNES_DEBUG=1`` lets the exceptions through, with their tracebacks."""
 
     @functools.wraps(fn)
-    def wrapper(*args, **kwargs):
+    def wrapper(*args: _P.args, **kwargs: _P.kwargs) -> _R:
         token = _interrupt_hint.set(None)
         previous = None
         if threading.current_thread() is threading.main_thread():
@@ -196,7 +228,17 @@ CHAIN_COMMANDS = (
 )
 
 
-def _model(nes: str | None, model_file: Path | None, chains: bool = False, default_nes: str | None = None):
+@overload
+def _model(
+    nes: str | None, model_file: Path | None, chains: Literal[False] = False, default_nes: str | None = None
+) -> Model: ...
+@overload
+def _model(
+    nes: str | None, model_file: Path | None, chains: bool = False, default_nes: str | None = None
+) -> Model | Chain: ...
+def _model(
+    nes: str | None, model_file: Path | None, chains: bool = False, default_nes: str | None = None
+) -> Model | Chain:
     """The model of --nes / --model: a Model (the paper's rig, also when a chain file describes it), or, for
     commands that take one (``chains``), a general Chain. Without --model the rig carries --nes, else
     ``default_nes``; a rig file keeps its own NES unless --nes names one."""
@@ -217,7 +259,7 @@ def _model(nes: str | None, model_file: Path | None, chains: bool = False, defau
     return preset("tue", nes if nes is not None else default_nes)
 
 
-def _drive_value(m, u: float | None, default: float = 2.0) -> float | None:
+def _drive_value(m: Model | Chain, u: float | None, default: float = 2.0) -> float | None:
     """The drive parameter a run is made at: --u (a voltage) for the paper's rig and voltage-driven chains;
     a chain's own value from its file when --u is not given."""
     if isinstance(m, Model):
@@ -232,6 +274,12 @@ def _drive_value(m, u: float | None, default: float = 2.0) -> float | None:
     return _voltage(u)
 
 
+@overload
+def _floats(text: str, what: str) -> list[float]: ...
+@overload
+def _floats(text: None, what: str) -> None: ...
+@overload
+def _floats(text: str | None, what: str) -> list[float] | None: ...
 def _floats(text: str | None, what: str) -> list[float] | None:
     if text is None:
         return None
@@ -250,7 +298,13 @@ DATASET = {".nc": "netCDF", ".zarr": "zarr"}
 JSON = {".json": "JSON"}
 
 
-def _output_path(path: Path | None, what: str, formats: dict | None = None) -> Path | None:
+@overload
+def _output_path(path: Path, what: str, formats: dict[str, str] | None = None) -> Path: ...
+@overload
+def _output_path(path: None, what: str, formats: dict[str, str] | None = None) -> None: ...
+@overload
+def _output_path(path: Path | None, what: str, formats: dict[str, str] | None = None) -> Path | None: ...
+def _output_path(path: Path | None, what: str, formats: dict[str, str] | None = None) -> Path | None:
     """Check an output path can be written, and in a format its extension names, before any work is done.
     ``formats`` (extension -> name) defaults to figures for ``--plot`` options and netCDF otherwise."""
     if path is None:
@@ -280,7 +334,7 @@ def _voltage(u: float, what: str = "--u") -> float:
     return check_voltage(u, what)
 
 
-def _execution(workers: int | None, scheduler: str | None) -> dict:
+def _execution(workers: int | None, scheduler: str | None) -> dict[str, Any]:
     """Check --workers and the Dask scheduler (--scheduler or DRILLNES_SCHEDULER: well formed, the distributed
     package installed, the scheduler reachable) before any work; the execution keywords of the library."""
     from .batch import check_scheduler, require_distributed, scheduler_address
@@ -299,7 +353,9 @@ def _check_memory(need: float, t_end: float, advice: str) -> None:
     check_memory(need, f"--t-end {t_end:g} s", advice)
 
 
-def _check_simulation_memory(model, t_end: float, dt: float, runs: int = 1, extra_per_sample: float = 0.0):
+def _check_simulation_memory(
+    model: Model | Chain, t_end: float, dt: float, runs: int = 1, extra_per_sample: float = 0.0
+) -> None:
     samples = math.floor(t_end / dt) + 1
     chain = as_chain(model)
     nc, na = len(chain.contact_nodes), len(chain.absorbers)
@@ -309,7 +365,9 @@ def _check_simulation_memory(model, t_end: float, dt: float, runs: int = 1, extr
     _check_memory(need, t_end, "shorten --t-end or raise --dt")
 
 
-def _check_batch_memory(model: Model, settings, workers: int | None, n_trajectories: int):
+def _check_batch_memory(
+    model: Model | Chain, settings: BatchSettings, workers: int | None, n_trajectories: int
+) -> None:
     """Batches keep only the tail window of each trajectory, but events still grow with t_end."""
     samples = settings.tail / settings.sample_dt + 1
     parallel = max(1, min(n_trajectories, workers or os.cpu_count() or 1))
@@ -317,7 +375,7 @@ def _check_batch_memory(model: Model, settings, workers: int | None, n_trajector
     _check_memory(parallel * per_run + n_trajectories * 8 * (6 + 2 * model.n_states), settings.t_end, "shorten --t-end")
 
 
-def _jsonable(v):
+def _jsonable(v: Any) -> Any:
     if isinstance(v, dict):
         return {k: _jsonable(x) for k, x in v.items()}
     if isinstance(v, (list, tuple)):
@@ -334,7 +392,7 @@ def _jsonable(v):
     return v
 
 
-def _print_json(obj) -> None:
+def _print_json(obj: Any) -> None:
     typer.echo(json.dumps(_jsonable(obj)))
 
 
@@ -388,7 +446,7 @@ def simulate(
         None, "--profiles-at", help="a well: instants of the depth profiles [s], comma-separated"
     ),
     as_json: JsonOption = False,
-):
+) -> None:
     """Simulate from x0 at constant voltage (or a chain's drive) and classify the bit's steady state."""
     from .steady import classify, string_summary
 
@@ -421,7 +479,7 @@ def simulate(
         else:
             plots.save(plots.chain_time_series(traj), plot)
     if isinstance(m, Model):
-        head = {"u_c": u, "nes": m.to_dict().get("nes")}
+        head: dict[str, Any] = {"u_c": u, "nes": m.to_dict().get("nes")}
         title = f"u_c = {u:g} V, {'no NES' if m.nes is None else 'NES ' + str(m.to_dict()['nes'])}"
         bit, who = "omega_l", "lower disc"
     else:
@@ -472,7 +530,7 @@ def compare(
     t_end: float = typer.Option(400.0, "--t-end", help="end time [s]"),
     plot: Path = typer.Option(Path("fig11.png"), "--plot", help="figure to write"),
     as_json: JsonOption = False,
-):
+) -> None:
     """Compare the same run from rest without and with the NES (a chain: without and with its absorbers), side
     by side (Figs 9 and 11)."""
     from . import plots
@@ -480,6 +538,7 @@ def compare(
     from .study import without_absorbers
 
     m = _model(nes, model, chains=True, default_nes="set1")
+    with_nes: Model | Chain
     if isinstance(m, Model):
         with_nes = Model(m.drillstring, nes_from_spec(nes or "set1"))
         if with_nes.nes is None:
@@ -499,7 +558,7 @@ def compare(
     steadies = [classify(r) for r in runs]
     if isinstance(m, Model):
         plots.save(plots.time_series(runs, ["no NES", label]), plot)
-        head = {"u_c": u}
+        head: dict[str, Any] = {"u_c": u}
     else:
         plots.save(plots.chain_time_series(runs, ["no absorber", label]), plot)
         head = {"drive": m.drive.kind, m.drive.parameter: runs[0].u_c}
@@ -526,7 +585,7 @@ def equilibria(
     n: int = typer.Option(421, "--n", help="number of sampled voltages"),
     plot: Path | None = typer.Option(None, "--plot", help="write the equilibrium branch figure"),
     as_json: JsonOption = False,
-):
+) -> None:
     """Equilibria of the algebraic inclusion over [u_min, u_max], their stability and the Hopf points (a chain
     file: its all-slip equilibrium at the file's drive parameter and the Hopf points in that parameter)."""
     from . import equilibria as eq
@@ -611,6 +670,7 @@ def _chain_equilibria(chain: Chain, as_json: bool) -> None:
     if e is None:
         typer.echo(f"no equilibrium at {param} = {value:g}")
     elif e.stuck:
+        assert e.twist_ranges is not None  # a chain's stuck set has them
         spans = ", ".join(f"alpha[{i + 1}] in [{lo:.6g}, {hi:.6g}]" for i, (lo, hi) in enumerate(e.twist_ranges))
         typer.echo(f"at {param} = {value:g} the string rests stuck (no all-slip equilibrium): {spans} rad")
     else:
@@ -636,9 +696,9 @@ def periodic(
     ),
     period: float | None = typer.Option(None, "--period", help="guess of the period [s] (with --x0)"),
     as_json: JsonOption = False,
-):
+) -> None:
     """Find a periodic orbit by shooting; Floquet multipliers from the saltation-based monodromy."""
-    from .periodic import ShootingError, find_periodic_orbit, shoot
+    from .periodic import find_periodic_orbit, shoot  # ShootingError: drillnes.model's, imported above
 
     m = _model(nes, model, chains=True)
     u = _drive_value(m, u)
@@ -646,11 +706,11 @@ def periodic(
     if (guess is None) != (period is None):
         raise CliError("give both --x0 and --period as a guess, or neither")
     try:
-        orbit = find_periodic_orbit(m, u) if guess is None else shoot(m, u, guess, period)
+        orbit = find_periodic_orbit(m, u) if guess is None else shoot(m, u, guess, cast(float, period))
     except ShootingError as exc:
         raise CliError(str(exc)) from None
     mult = [float(z.real) if abs(z.imag) < 1e-14 else [float(z.real), float(z.imag)] for z in orbit.multipliers]
-    head = {"u_c": u} if isinstance(m, Model) else {"drive": m.drive.kind, m.drive.parameter: orbit.u_c}
+    head: dict[str, Any] = {"u_c": u} if isinstance(m, Model) else {"drive": m.drive.kind, m.drive.parameter: orbit.u_c}
     result = {
         **head,
         "period": orbit.period,
@@ -680,7 +740,7 @@ def periodic(
         typer.echo(f"{orbit.newton_iterations} Newton iterations, residual {orbit.residual:.2e}")
 
 
-def _diagram_json(diagram) -> dict:
+def _diagram_json(diagram: Diagram) -> dict[str, Any]:
     param = diagram.problem.param
     points = []
     for p in diagram.points:
@@ -765,13 +825,13 @@ def bifurcation(
         None, "--ds-max", metavar="DS", help="largest continuation step, scaled arclength (default 0.5)"
     ),
     as_json: JsonOption = False,
-):
+) -> None:
     """Bifurcation diagram by pseudo-arclength continuation: equilibria, periodic branches, special points."""
     from . import progress
     from .continuation import ContinuationSettings, Problem, bifurcation_diagram
     from .study import DIAGRAM_RANGE, DIAGRAM_SEEDS
 
-    cont = {}
+    cont: dict[str, Any] = {}
     if max_points is not None:
         try:
             cont["max_points"] = int(max_points)
@@ -795,6 +855,7 @@ def bifurcation(
     chain_span = isinstance(m, Chain) and prob.is_drive and m.drive.range is not None
     if lam_range is None:
         if chain_span:
+            assert isinstance(m, Chain) and m.drive.range is not None  # chain_span says so
             rng = m.drive.range
         elif param != "u":
             raise CliError(
@@ -859,7 +920,7 @@ def bifurcation(
 def fig12(
     plot: Path = typer.Option(Path("fig12.png"), "--plot", help="figure to write"),
     as_json: JsonOption = False,
-):
+) -> None:
     """Draw Fig 12: bifurcation diagrams without NES, with NES sets 1, 2, 3, and sets 1 and 2 overlaid."""
     from . import plots
     from .continuation import Problem, bifurcation_diagram
@@ -892,7 +953,7 @@ def criteria(
     workers: WorkersOption = None,
     scheduler: SchedulerOption = None,
     as_json: JsonOption = False,
-):
+) -> None:
     """Table 8's criteria 1-3 for an NES (1 and 2 from linear stability, 3 from the bifurcation diagram,
     confirmed by basin grids on both sides of the last stable cycle); for a chain, over the span of its drive
     parameter ([drive] range)."""
@@ -994,7 +1055,7 @@ def basins(
     plot: Path | None = typer.Option(None, "--plot", help="write the basin map (Figs. 13, 14)"),
     out: Path | None = typer.Option(None, "--out", help="write the grid as netCDF (or zarr: *.zarr)"),
     as_json: JsonOption = False,
-):
+) -> None:
     """Basins of attraction on the plane of two initial states, the paper's (omega_l, alpha) by default, the
     other states from --x0 or zero (Figs. 13, 14)."""
     from .batch import BatchSettings, basin_grid
@@ -1076,7 +1137,7 @@ def sweep_command(
     plot: Path | None = typer.Option(None, "--plot", help="write the brute-force diagram"),
     out: Path | None = typer.Option(None, "--out", help="write the sweep as netCDF"),
     as_json: JsonOption = False,
-):
+) -> None:
     """Brute-force bifurcation diagram: sweeps up and down carrying the state, and runs from rest."""
     from .batch import BatchSettings, periodic_range, sweep
 
@@ -1138,7 +1199,7 @@ def study(
     workers: WorkersOption = None,
     scheduler: SchedulerOption = None,
     as_json: JsonOption = False,
-):
+) -> None:
     """Tables 4-6: vary one NES parameter of Table 3; X above which only stable equilibria remain. With a chain
     --model: vary one of its parameters (--param PATH --values A,B,...) over the span of its drive parameter."""
     from .paper import TABLES_4_6 as PAPER_TABLES_4_6
@@ -1210,7 +1271,7 @@ def wavelet(
     plot: Path | None = typer.Option(None, "--plot", help="write the scalogram figure (Figs. 15, 16)"),
     energy_plot: Path | None = typer.Option(None, "--energy-plot", help="write the energy-flow figure"),
     as_json: JsonOption = False,
-):
+) -> None:
     """Morlet-wavelet instantaneous frequencies of the bit's speed (omega_l) and the first absorber's (omega_a),
     resonance captures, energy transfer."""
     from .energy import energy_budget
@@ -1250,7 +1311,7 @@ def wavelet(
     if "f_wa" in res:
         ridge["f_wa"] = res["f_wa"][::step]
     head = {"u_c": u} if isinstance(m, Model) else {"drive": m.drive.kind, m.drive.parameter: traj.u_c}
-    result = {
+    result: dict[str, Any] = {
         **head,
         "ridge": ridge,
         "ridge_step_s": step * dt,
@@ -1323,7 +1384,7 @@ def optimize(
     plot: Path | None = typer.Option(None, "--plot", help="write the Pareto front"),
     out: Path | None = typer.Option(None, "--out", help="write all designs as JSON"),
     as_json: JsonOption = False,
-):
+) -> None:
     """Search NES designs (k_nl, J_add, c_a): mass ratio against the range of globally stable equilibria. With a
     chain --model: any named parameters, the node each absorber hangs on included."""
     from . import design
@@ -1338,7 +1399,7 @@ def optimize(
             raise CliError(f"--storage: {str(storage)!r} is a directory; name a journal file")
         if not storage.resolve().parent.is_dir():
             raise CliError(f"--storage: directory {str(storage.resolve().parent)!r} does not exist")
-    sampler = sampler.value
+    sampler_name = sampler.value
     execution = _execution(workers, scheduler)
     m = None if model is None else _model(None, model, chains=True)
     if absorber is not None:
@@ -1349,8 +1410,9 @@ def optimize(
     if m is not None and getattr(m, "node_md", None) is not None:
         from .io import load_well
 
+        assert model is not None  # m is loaded from it
         _optimize_well(
-            _lumped(load_well(model), element_length),
+            _lumped(cast("Well", load_well(model)), element_length),
             budget,
             seed,
             storage,
@@ -1382,7 +1444,7 @@ def optimize(
             max_mass_ratio,
             seed,
             storage,
-            sampler,
+            sampler_name,
             verify_best,
             execution,
             plot,
@@ -1393,13 +1455,14 @@ def optimize(
     reference = None
     if beat != "none":
         with progress.task(f"reference design {beat}: criteria"):
-            reference = design.evaluate(nes_from_spec(beat))
+            # an NES for beat != "none"; --beat None (other case) still gives None, as before
+            reference = design.evaluate(cast("NES", nes_from_spec(beat)))
     res = design.optimize(
         budget,
         max_mass_ratio,
         seed,
         None if storage is None else str(storage),
-        sampler=sampler,
+        sampler=sampler_name,
         beat=reference,
         **execution,
     )
@@ -1425,7 +1488,7 @@ def optimize(
 
         refs = {}
         for name in ("set1", "set3"):
-            sc = design.evaluate(preset("tue", name).nes)
+            sc = design.evaluate(cast("NES", preset("tue", name).nes))
             refs[name] = (sc.mass_ratio, sc.globally_stable_range)
         plots.save(plots.pareto_figure(res, refs), plot)
     if as_json:
@@ -1454,7 +1517,7 @@ def optimize(
             )
 
 
-def _lumped(well, element_length: float | None):
+def _lumped(well: Well, element_length: float | None) -> Well:
     """The well, lumped on --element-length when given."""
     if element_length is None:
         return well
@@ -1463,7 +1526,16 @@ def _lumped(well, element_length: float | None):
     return well.with_element_length(element_length)
 
 
-def _optimize_absorber(kind, budget, max_mass_ratio, seed, verify_best, execution, out, as_json) -> None:
+def _optimize_absorber(
+    kind: str,
+    budget: int,
+    max_mass_ratio: float,
+    seed: int,
+    verify_best: bool,
+    execution: dict[str, Any],
+    out: Path | None,
+    as_json: bool,
+) -> None:
     """optimize --absorber on the paper's rig (compare.absorber_study), printed."""
     from . import compare, design
 
@@ -1498,7 +1570,17 @@ def _optimize_absorber(kind, budget, max_mass_ratio, seed, verify_best, executio
 
 
 def _optimize_well(
-    well, budget, seed, storage, n_absorbers, n_set_points, t_end, verify_best, execution, out, as_json
+    well: Well,
+    budget: int,
+    seed: int,
+    storage: Path | None,
+    n_absorbers: int,
+    n_set_points: int,
+    t_end: float,
+    verify_best: bool,
+    execution: dict[str, Any],
+    out: Path | None,
+    as_json: bool,
 ) -> None:
     """optimize on a well (design.well_design_study), printed."""
     from . import design
@@ -1546,7 +1628,18 @@ def _optimize_well(
 
 
 def _optimize_chain(
-    m, search, budget, max_mass_ratio, seed, storage, sampler, verify_best, execution, plot, out, as_json
+    m: Chain,
+    search: list[SearchParameter] | None,
+    budget: int,
+    max_mass_ratio: float,
+    seed: int,
+    storage: Path | None,
+    sampler: str,
+    verify_best: bool,
+    execution: dict[str, Any],
+    plot: Path | None,
+    out: Path | None,
+    as_json: bool,
 ) -> None:
     """optimize on a chain: the search, the basin check of the best design, the Pareto figure, the output."""
     from . import design
@@ -1614,7 +1707,7 @@ def robustness(
     scheduler: SchedulerOption = None,
     plot: Path | None = typer.Option(None, "--plot", help="write the spread of the criteria"),
     as_json: JsonOption = False,
-):
+) -> None:
     """Spread of Table 8's criteria under uncertain friction (T_sl, T_cbl, omega_sl, delta_sl, b_l; on a chain,
     the bit's friction parameters)."""
     from . import design
@@ -1627,7 +1720,7 @@ def robustness(
     plot = _output_path(plot, "--plot")
     execution = _execution(workers, scheduler)
     if isinstance(m, Model):
-        res = design.robustness(m.nes, n, rel_std, seed, **execution)
+        res = design.robustness(cast("NES", m.nes), n, rel_std, seed, **execution)  # absorbers checked above
     else:
         res = design.robustness_of(m, n, rel_std, seed, **execution)
     if plot is not None:
@@ -1676,7 +1769,7 @@ def compare_absorbers(
     workers: WorkersOption = None,
     scheduler: SchedulerOption = None,
     as_json: JsonOption = False,
-):
+) -> None:
     """Passive against active on the paper's rig: NES set 1 and set 3, the optimised NES, TMD and NLTVA, under the
     open-loop drive, a stiff PI speed loop and an impedance (soft-torque) loop, each scored on one set-point
     scale (drillnes.compare): criteria 1-3, globally stable range, worst stick fraction, start-up torques."""
@@ -1785,7 +1878,7 @@ def tmd(
         f"default 2 V; a chain: its file's drive value",
     ),
     as_json: JsonOption = False,
-):
+) -> None:
     """Compare an NES (a chain's absorbers) with linear tuned mass dampers of the same inertia, dashpot and node
     (Table 8 criteria)."""
     from . import design
@@ -1800,12 +1893,14 @@ def tmd(
     tuned, period = design.tuned_absorbers(m, u_tune)
     a, b = design.score_system(m), design.score_system(tuned)
     keys = ("criterion1", "criterion2", "criterion3", "globally_stable_range")
-    result = {
+    result: dict[str, Any] = {
         "u_tune": u_tune
         if isinstance(m, Model)
         else (u_tune if u_tune is not None else m.parameter(f"drive.{m.drive.parameter}")),
         "limit_cycle_period": period,
-        "tmd_k_lin": [ab.k_lin for ab in as_chain(tuned).absorbers] if not isinstance(m, Model) else tuned.nes.k_lin,
+        "tmd_k_lin": [ab.k_lin for ab in as_chain(tuned).absorbers]
+        if not isinstance(m, Model)
+        else cast("NES", cast(Model, tuned).nes).k_lin,  # a rig's TMD is a rig with an NES
         "nes": {k: a[k] for k in keys},
         "tmd": {k: b[k] for k in keys},
     }
@@ -1832,7 +1927,7 @@ def reproduce(
     out: Path = typer.Option(Path("report"), "--out", help="directory for index.html, figures, results.json"),
     workers: WorkersOption = None,
     scheduler: SchedulerOption = None,
-):
+) -> None:
     """Regenerate every figure and table of the paper into DIR/index.html, beside the paper's values."""
     from .report import reproduce as run
 
@@ -1858,7 +1953,7 @@ def reproduce(
 def friction(
     model: Path | None = typer.Option(None, "--model", help="model TOML file"),
     plot: Path = typer.Option(Path("friction.png"), "--plot", help="figure to write"),
-):
+) -> None:
     """Plot the friction laws of the upper and the lower disc (Figs 5 and 6)."""
     from . import plots
 
@@ -1869,7 +1964,7 @@ def friction(
 
 
 @app.command()
-def version():
+def version() -> None:
     """Print the drillnes version."""
     typer.echo(__version__)
 
@@ -1885,13 +1980,15 @@ def _main_options(
     show_version: bool = typer.Option(
         False, "--version", callback=_print_version, is_eager=True, help="print the drillnes version and exit"
     ),
-):
+) -> None:
     pass
 
 
 def main() -> None:
+    # Figures go to files only: no window, and no display needed (set before matplotlib is imported, lazily).
+    os.environ.setdefault("MPLBACKEND", "Agg")
     app()
 
 
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    sys.exit(main())  # type: ignore[func-returns-value]  # main() returns None: sys.exit(None) exits with 0

@@ -26,9 +26,12 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Iterable
 from dataclasses import asdict, dataclass, replace
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
+import numpy.typing as npt
 
 from . import progress as _progress
 from .batch import BatchSettings, parallel_map, run_batch
@@ -36,6 +39,11 @@ from .model import NES_PRESETS, DrillString, Model, ParameterError
 from .physics import Chain, balance
 from .physics.parts import ABSORBER_KINDS, Absorber, Drive
 from .study import CRITERION1_RANGE, CRITERION2_RANGE, DIAGRAM_RANGE, diagram_of, length_within, unstable_intervals
+
+if TYPE_CHECKING:
+    from .continuation import ContinuationSettings
+    from .design import SearchParameter
+    from .physics.well import Well, WellAbsorber
 
 OPERATING_VOLTAGE = 2.0  # V: the paper's operating point, where start-ups are compared
 #: The comparison's settings: the runs behind the stick fractions and the start-up.
@@ -69,7 +77,7 @@ def rig_drives(drillstring: DrillString = DrillString()) -> dict[str, Drive]:
     ds = drillstring
     w_n = math.sqrt(ds.k_theta / ds.J_l)
     w_c = 10 * w_n
-    loop = dict(omega_ref=1.0, k_p=2 * w_c * ds.J_u, k_i=w_c**2 * ds.J_u, tau_ref=1.0)
+    loop: dict[str, Any] = dict(omega_ref=1.0, k_p=2 * w_c * ds.J_u, k_i=w_c**2 * ds.J_u, tau_ref=1.0)
     return {
         "open loop": rig_chain(ds).drive,
         "stiff PI": Drive("pi", **loop),
@@ -98,7 +106,7 @@ def drive_value(chain: Chain, speed: float) -> float:
     return float(balance.parameter_of_speed(chain, float(speed)))
 
 
-def _to_speed(chain: Chain, intervals) -> list[tuple[float, float]]:
+def _to_speed(chain: Chain, intervals: Iterable[tuple[float, float]]) -> list[tuple[float, float]]:
     return [(set_point_speed(chain, a), set_point_speed(chain, b)) for a, b in intervals]
 
 
@@ -135,14 +143,14 @@ def with_span(chain: Chain, scale: Scale) -> Chain:
 
 
 # -- the measures ------------------------------------------------------------------------------------------------
-def absorber_record(chain: Chain) -> dict | None:
+def absorber_record(chain: Chain) -> dict[str, Any] | None:
     if not chain.absorbers:
         return None
     a = chain.absorbers[0]
     return {"k_lin": a.k_lin, "k_nl": a.k_nl, "J_add": a.J, "c_a": a.c, "node": a.node}
 
 
-def drive_record(drive: Drive) -> dict:
+def drive_record(drive: Drive) -> dict[str, Any]:
     keys = {
         "voltage": ("k_m",),
         "torque": (),
@@ -152,7 +160,7 @@ def drive_record(drive: Drive) -> dict:
     return {"kind": drive.kind, **{k: getattr(drive, k) for k in keys}}
 
 
-def stability_scores(chain: Chain, scale: Scale, settings=None) -> dict:
+def stability_scores(chain: Chain, scale: Scale, settings: ContinuationSettings | None = None) -> dict[str, Any]:
     """Criteria 1-3 and the globally stable range on the set-point scale, from linear stability and the
     bifurcation diagram in the chain's drive parameter."""
     from .continuation import extend_diagram
@@ -181,7 +189,9 @@ def stability_scores(chain: Chain, scale: Scale, settings=None) -> dict:
     }
 
 
-def stick_fractions(chain: Chain, set_points, workers=None, scheduler=None) -> np.ndarray:
+def stick_fractions(
+    chain: Chain, set_points: Iterable[float], workers: int | None = None, scheduler: str | None = None
+) -> npt.NDArray[np.float64]:
     """The bit's stuck share of the last SWEEP_TAIL s of runs of SWEEP_T_END s from rest, at each set point."""
     values = np.array([drive_value(chain, w) for w in set_points])
     summary = run_batch(
@@ -196,7 +206,7 @@ def stick_fractions(chain: Chain, set_points, workers=None, scheduler=None) -> n
     return np.asarray(summary["stick_fraction"], dtype=float)
 
 
-def start_up(chain: Chain, speed: float) -> dict:
+def start_up(chain: Chain, speed: float) -> dict[str, float]:
     """A start-up from rest to the set point ``speed``: the peak string (spring) torque [N m], and the drive's
     peak torque [N m] and power [W]."""
     from .integrate import simulate
@@ -214,7 +224,7 @@ def start_up(chain: Chain, speed: float) -> dict:
     }
 
 
-def _score_task(contender: Contender, context: dict) -> dict:
+def _score_task(contender: Contender, context: dict[str, Any]) -> dict[str, Any]:
     """Everything measured of one contender (a process-pool task)."""
     scale = context["scale"]
     t0 = time.perf_counter()
@@ -247,7 +257,7 @@ def _score_task(contender: Contender, context: dict) -> dict:
 
 
 # -- optimised absorbers -----------------------------------------------------------------------------------------
-def absorber_search(kind: str, start: Absorber, max_share: float, j_nodes: float):
+def absorber_search(kind: str, start: Absorber, max_share: float, j_nodes: float) -> list[SearchParameter]:
     """What ``optimize --absorber KIND`` searches around ``start``: a decade either side of each spring it has
     and of its dashpot (log-uniform); an NES also its inertia up to ``max_share`` of the nodes' inertia (a TMD
     and an NLTVA keep the inertia they start with, the comparison's "same inertia")."""
@@ -281,7 +291,7 @@ class Goal:
     criterion2: float = 0.0
     criterion3: float = 0.0
 
-    def met_by(self, d: dict) -> bool:
+    def met_by(self, d: dict[str, Any]) -> bool:
         return all((d.get(k) or 0.0) >= getattr(self, k) for k in ("criterion1", "criterion2", "criterion3"))
 
 
@@ -292,8 +302,8 @@ def optimise_absorber(
     max_share: float = 0.05,
     drillstring: DrillString = DrillString(),
     goal: Goal | None = None,
-    **execution,
-) -> dict:
+    **execution: Any,
+) -> dict[str, Any]:
     """The best absorber of ``kind`` (nes, tmd, nltva) on the open-loop rig: :func:`drillnes.design.optimize_chain`
     over :func:`absorber_search`, the start (:func:`starting_absorber`) evaluated first, maximising the globally
     stable range over Table 8's [0, 3.83] V; with a ``goal``, the sampler is steered towards designs that meet
@@ -330,10 +340,10 @@ def as_rig_model(absorber: Absorber, drillstring: DrillString = DrillString()) -
     return Model(drillstring, NES(k_nl=absorber.k_nl, J_add=absorber.J, c_a=absorber.c, k_lin=absorber.k_lin))
 
 
-def _front(designs: list[dict], keys=("criterion1", "criterion3")) -> list[dict]:
+def _front(designs: list[dict[str, Any]], keys: tuple[str, ...] = ("criterion1", "criterion3")) -> list[dict[str, Any]]:
     """The designs no other one beats on both ``keys`` (both maximised), by the first key."""
 
-    def v(d):
+    def v(d: dict[str, Any]) -> tuple[float, ...]:
         return tuple(d.get(k) or 0.0 for k in keys)
 
     front = [d for d in designs if not any(all(a >= b for a, b in zip(v(o), v(d))) and v(o) != v(d) for o in designs)]
@@ -348,8 +358,8 @@ def absorber_study(
     verify: bool = True,
     grid: int = 12,
     drillstring: DrillString = DrillString(),
-    **execution,
-) -> dict:
+    **execution: Any,
+) -> dict[str, Any]:
     """``optimize --absorber KIND``: :func:`optimise_absorber`, the best design scored again with Table 8's own
     definitions on the rig (:func:`as_rig_model`), checked by basin grids beyond its last stable cycle
     (:func:`drillnes.design.verify_system`), whether it meets :data:`NLTVA_GOAL`, and the front of criterion 1
@@ -362,7 +372,7 @@ def absorber_study(
     best = Absorber(**res["absorber"])
     model = as_rig_model(best, drillstring)
     table8 = score_system(model)
-    out = {
+    out: dict[str, Any] = {
         "kind": kind,
         "budget": budget,
         "seed": seed,
@@ -400,7 +410,7 @@ def contenders(optimised: dict[str, Absorber], drillstring: DrillString = DrillS
     return out
 
 
-def _robust_task(task: dict, scale: Scale) -> dict:
+def _robust_task(task: dict[str, Any], scale: Scale) -> dict[str, Any]:
     from .design import chain_design
 
     s = stability_scores(chain_design(task["chain"], task["friction"]), scale)
@@ -408,8 +418,14 @@ def _robust_task(task: dict, scale: Scale) -> dict:
 
 
 def robustness(
-    chain: Chain, scale: Scale, n: int = 8, rel_std: float = 0.05, seed: int = 0, workers=None, scheduler=None
-) -> dict:
+    chain: Chain,
+    scale: Scale,
+    n: int = 8,
+    rel_std: float = 0.05,
+    seed: int = 0,
+    workers: int | None = None,
+    scheduler: str | None = None,
+) -> dict[str, Any]:
     """The friction Monte Carlo of ``drillnes robustness`` on the set-point scale: the lower disc's friction
     parameters (:func:`drillnes.design.uncertain_friction`) drawn ``n`` times (:func:`drillnes.design.friction_samples`),
     each draw scored by :func:`stability_scores` against the nominal scale."""
@@ -420,22 +436,22 @@ def robustness(
     scores = parallel_map(
         _robust_task, [{"chain": chain, "friction": s} for s in samples], scale, workers=workers, scheduler=scheduler
     )
-    out = {"n": n, "rel_std": rel_std, "seed": seed, "parameters": list(parameters), "samples": scores}
+    out: dict[str, Any] = {"n": n, "rel_std": rel_std, "seed": seed, "parameters": list(parameters), "samples": scores}
     for k in ("criterion1", "criterion2", "criterion3", "stable_range"):
         v = np.array([s[k] for s in scores], float)
         out[k] = {"mean": float(v.mean()), "min": float(v.min()), "max": float(v.max())}
     return out
 
 
-def best_of_each_kind(records: list[dict]) -> list[str]:
+def best_of_each_kind(records: list[dict[str, Any]]) -> list[str]:
     """The contender with the widest globally stable range of each absorber kind (none, NES, TMD, NLTVA) and of
     each drive law: the names robustness is run for."""
 
-    def kind(r):
+    def kind(r: dict[str, Any]) -> str:
         a = r["absorber"]
         return "none" if a is None else ("NES" if a["k_lin"] == 0 else "TMD" if a["k_nl"] == 0 else "NLTVA")
 
-    groups: dict[str, dict] = {}
+    groups: dict[str, dict[str, Any]] = {}
     for r in records:
         for key in (f"absorber:{kind(r)}", f"drive:{r['name'].rsplit(', ', 1)[1]}"):
             if key not in groups or r["stable_range"] > groups[key]["stable_range"]:
@@ -451,16 +467,18 @@ def compare_absorbers(
     drillstring: DrillString = DrillString(),
     workers: int | None = None,
     scheduler: str | None = None,
-) -> dict:
+) -> dict[str, Any]:
     """The whole comparison: the optimised NES, TMD and NLTVA (``budget`` designs each, :func:`optimise_absorber`),
     then every contender (:func:`contenders`) scored on the set-point scale (module docstring). With
     ``budget`` = 0 the searches are skipped and their starting designs stand in (named "tuned", not
     "optimised"). With ``n_robust`` > 0 the best of each kind (:func:`best_of_each_kind`) also gets the friction
     Monte Carlo (:func:`robustness`) of that many draws. ``diagrams`` (drive law -> the bare rig's bifurcation
     diagram) is not JSON: pop it first."""
-    execution = {"workers": workers, "scheduler": scheduler}
+    execution: dict[str, Any] = {"workers": workers, "scheduler": scheduler}
     t0 = time.perf_counter()
     scale = Scale.of(rig_chain(drillstring))
+    optimised: dict[str, Absorber]
+    searches: dict[str, dict[str, Any]]
     optimised, searches = {}, {}
     for kind, label in (("nes", "NES"), ("tmd", "TMD"), ("nltva", "NLTVA")):
         if budget > 0:
@@ -473,7 +491,7 @@ def compare_absorbers(
     field = contenders(optimised, drillstring)
     set_points = np.linspace(scale.span[1] / n_set_points, scale.span[1], n_set_points)
     bare = {c.name: c.name.rsplit(", ", 1)[1] for c in field if not c.chain.absorbers}
-    context = {"scale": scale, "set_points": set_points.tolist(), "keep_diagrams": tuple(bare)}
+    context: dict[str, Any] = {"scale": scale, "set_points": set_points.tolist(), "keep_diagrams": tuple(bare)}
     with _progress.task("comparison: contenders", total=len(field)) as task:
         records = parallel_map(_score_task, field, context, workers=workers, scheduler=scheduler, task=task)
     diagrams = {bare[r["name"]]: r.pop("diagram") for r in records if r["name"] in bare}
@@ -506,7 +524,7 @@ def compare_absorbers(
 
 
 # -- the field well ----------------------------------------------------------------------------------------------
-def well_drives(well) -> dict[str, Drive]:
+def well_drives(well: Well) -> dict[str, Drive]:
     """The well's own PI loop and the impedance loop with the same gains and ramp, Z the drill pipe's
     characteristic impedance J_p sqrt(G rho) (the string's first section) and the torque's mean taken over
     four periods of the string's first mode with the top held (4 x 4 L / c)."""
@@ -515,24 +533,29 @@ def well_drives(well) -> dict[str, Drive]:
     if not dr.speed_loop:
         raise ParameterError("the well comparison needs a well driven by a speed loop ([well.drive] kind = pi)")
     z = pipe.polar_moment * math.sqrt(pipe.G * pipe.rho)
-    loop = dict(omega_ref=dr.omega_ref, k_p=dr.k_p, k_i=dr.k_i, tau_ref=dr.tau_ref, range=dr.range)
+    loop: dict[str, Any] = dict(omega_ref=dr.omega_ref, k_p=dr.k_p, k_i=dr.k_i, tau_ref=dr.tau_ref, range=dr.range)
     return {
         "PI (the well's)": Drive("pi", **loop),
         "impedance": Drive("impedance", impedance=z, tau_hp=16 * well.travel_time(), **loop),
     }
 
 
-def _well_task(item: tuple, context: dict) -> dict:
+def _well_task(item: tuple[str, Chain], context: dict[str, Any]) -> dict[str, Any]:
     from .design import stick_free_range
 
     name, chain = item
     t0 = time.perf_counter()
     r = stick_free_range(chain, context["set_points"], context["t_end"], context["tail"], workers=1)
+    assert chain.drive.omega_ref is not None  # a speed loop's set point (well_drives)
     return {
         "name": name,
         "absorber": None
         if not chain.absorbers
-        else {**absorber_record(chain), "md": chain.node_md[chain.absorbers[0].node]},
+        # a well's chain has absorbers here, and names its nodes' depths
+        else {
+            **cast("dict[str, Any]", absorber_record(chain)),
+            "md": cast("tuple[float, ...]", chain.node_md)[chain.absorbers[0].node],
+        },
         "drive": drive_record(chain.drive),
         "stick_free_range": r["range"],
         "stick_free": r["stick_free"],
@@ -543,13 +566,13 @@ def _well_task(item: tuple, context: dict) -> dict:
 
 
 def well_comparison(
-    well,
-    absorbers: dict | None = None,
+    well: Well,
+    absorbers: dict[str, WellAbsorber] | None = None,
     n_set_points: int = 12,
     t_end: float = 120.0,
     workers: int | None = None,
     scheduler: str | None = None,
-) -> dict:
+) -> dict[str, Any]:
     """Passive against active on a field well: the stick-free range of set points across its drive's range
     (:func:`drillnes.design.stick_free_range`) and a start-up to its file's set point, for the bare string and
     each of ``absorbers`` (name -> WellAbsorber; default: the paper's set 3 scaled to it, at the bit), under
@@ -572,14 +595,14 @@ def well_comparison(
                 **scaled_set3(well.bha_inertia(), (period or rig_period) / rig_period, well.md)
             )
         }
-    items = []
+    items: list[tuple[str, Chain]] = []
     for law, drive in well_drives(well).items():
         items.append((f"no absorber, {law}", replace(bare, drive=drive).chain()))
         items += [
             (f"{name}, {law}", replace(bare, drive=drive, absorbers=(a,)).chain()) for name, a in absorbers.items()
         ]
     set_points = np.linspace(*well.drive.range, n_set_points)
-    context = {"set_points": set_points.tolist(), "t_end": t_end, "tail": tail}
+    context: dict[str, Any] = {"set_points": set_points.tolist(), "t_end": t_end, "tail": tail}
     with _progress.task("well comparison: contenders", total=len(items)) as task:
         records = parallel_map(_well_task, items, context, workers=workers, scheduler=scheduler, task=task)
     return {

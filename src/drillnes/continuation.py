@@ -43,9 +43,12 @@ from __future__ import annotations
 
 import time
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
+import numpy.typing as npt
 from scipy.optimize import brentq
 
 from . import equilibria as eq
@@ -53,6 +56,10 @@ from .integrate import IntegrationError, SolverSettings, System, as_chain, flow_
 from .model import DRILLSTRING_PARAMS, NES_PARAMS, RIG_PARAMETER_PATHS, Model, ParameterError, TruncatedBranchError
 from .periodic import ShootingError, poincare_multipliers, trivial_multiplier
 from .physics import Chain
+
+if TYPE_CHECKING:
+    from .integrate import Flow
+    from .periodic import PeriodicOrbit
 
 PARAMETERS = ("u",) + tuple(DRILLSTRING_PARAMS) + tuple(NES_PARAMS)
 
@@ -89,7 +96,7 @@ class Problem:
     param: str = "u"
     u_c: float | None = 2.0
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if isinstance(self.model, Chain):
             drive = f"drive.{self.model.drive.parameter}"
             object.__setattr__(self, "param", drive if self.param == "u" else self.param.replace(" ", ""))
@@ -126,21 +133,22 @@ class Problem:
         return len(chain.contact_nodes) - 1 if chain.nodes[-1].contact is not None else None
 
     @property
-    def slip_modes(self) -> np.ndarray:
+    def slip_modes(self) -> npt.NDArray[np.int64]:
         """Every contact slipping forward."""
         return np.ones(len(as_chain(self.model).contact_nodes), dtype=np.int64)
 
     def at(self, lam: float) -> tuple[System, float]:
+        # u_c: a float once __post_init__ has run (None is taken for a chain only, and replaced there)
         if self.is_drive:
             return self.model, float(lam)
         if isinstance(self.model, Chain):
-            return self.model.with_parameter(self.param, float(lam)), self.u_c
-        return self.model.with_params(**{self.param: float(lam)}), self.u_c
+            return self.model.with_parameter(self.param, float(lam)), cast(float, self.u_c)
+        return self.model.with_params(**{self.param: float(lam)}), cast(float, self.u_c)
 
     def value(self) -> float:
         """The free parameter's value in ``model`` (or u_c)."""
         if self.is_drive:
-            return self.u_c
+            return cast(float, self.u_c)
         if isinstance(self.model, Chain):
             return self.model.parameter(self.param)
         src = self.model.nes if self.param in NES_PARAMS else self.model.drillstring
@@ -154,7 +162,7 @@ class Problem:
         return w
 
 
-def stick_signature(flow) -> tuple[int, ...]:
+def stick_signature(flow: Flow) -> tuple[int, ...]:
     """How often each contact starts to stick along a flow (the discontinuous folds change it)."""
     return tuple(flow.stick_count(c) for c in range(flow.modes.size))
 
@@ -171,7 +179,7 @@ class ContinuationSettings:
     param_scale: float | None = None  # weight of the parameter in the arclength (default: 1 V, or |lambda0|)
     solver: SolverSettings = SolverSettings(rtol=1e-10, atol=1e-12)
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         for name in ("ds", "ds_min", "ds_max", "newton_tol", "amplitude_min"):
             v = getattr(self, name)
             if not (np.isfinite(v) and v > 0):
@@ -183,7 +191,7 @@ class ContinuationSettings:
         if int(self.newton_max_iter) < 1:
             raise ParameterError(f"newton_max_iter must be >= 1, got {self.newton_max_iter}")
 
-    def attrs(self) -> dict:
+    def attrs(self) -> dict[str, Any]:
         a = {
             k: getattr(self, k)
             for k in ("ds", "ds_min", "ds_max", "max_points", "newton_tol", "newton_max_iter", "amplitude_min")
@@ -196,21 +204,21 @@ class ContinuationSettings:
 @dataclass
 class PeriodicPoint:
     param: float
-    x0: np.ndarray
+    x0: npt.NDArray[np.float64]
     period: float
-    multipliers: np.ndarray  # eigenvalues of the monodromy matrix (all n)
+    multipliers: npt.NDArray[Any]  # eigenvalues of the monodromy matrix (all n)
     stable: bool  # all Poincare-map multipliers inside the unit circle
     wl_min: float
     wl_max: float
-    stick_signature: tuple[int, int]  # stick onsets per period at (upper, lower) disc
+    stick_signature: tuple[int, ...]  # stick onsets per period at each contact (rig: upper, lower disc)
     newton_iterations: int
     tangent_param: float  # d lambda / ds (scaled) at the point
-    section_multipliers: np.ndarray | None = None  # eigenvalues of the Poincare map (n - 1)
+    section_multipliers: npt.NDArray[Any] | None = None  # eigenvalues of the Poincare map (n - 1)
     trivial: float | None = None  # e^T M f / e^T f: the trivial multiplier (1 on an exact orbit)
-    tangent: np.ndarray | None = None  # unit tangent in scaled coordinates (x0, T, lambda / scale)
+    tangent: npt.NDArray[np.float64] | None = None  # unit tangent in scaled coordinates (x0, T, lambda / scale)
 
     @property
-    def nontrivial_multipliers(self) -> np.ndarray:
+    def nontrivial_multipliers(self) -> npt.NDArray[Any]:
         if self.section_multipliers is not None:
             return self.section_multipliers
         return np.delete(self.multipliers, int(np.argmin(np.abs(self.multipliers - 1.0))))
@@ -225,12 +233,15 @@ class PeriodicPoint:
 class Branch:
     kind: str  # "equilibrium" or "periodic"
     param: str
-    points: list = field(default_factory=list)
-    special: list = field(default_factory=list)
+    points: list[Any] = field(default_factory=list)  # dicts (equilibrium branch) or PeriodicPoint (periodic)
+    special: list[dict[str, Any]] = field(default_factory=list)
     end_reason: str = ""  # a key of END_REASONS
     wall_s: float = 0.0
     corrector_iterations: int = 0
     scale: float = 1.0  # parameter scale of the scaled coordinates
+    if TYPE_CHECKING:
+        # Set by bifurcation_diagram on its periodic branches (read with getattr): not a dataclass field.
+        start: dict[str, Any] = field(init=False)
 
     @property
     def end_detail(self) -> str:
@@ -245,7 +256,7 @@ class Branch:
     def complete(self) -> bool:
         return self.end_reason in COMPLETE_END_REASONS
 
-    def arrays(self) -> dict:
+    def arrays(self) -> dict[str, npt.NDArray[Any]]:
         if self.kind == "periodic":
             return {
                 "param": np.array([p.param for p in self.points]),
@@ -265,7 +276,7 @@ class Branch:
         }
 
 
-def _branch_end(branch: Branch, param: str, where: float, **extra) -> dict:
+def _branch_end(branch: Branch, param: str, where: float, **extra: Any) -> dict[str, Any]:
     return {
         "type": "branch_end",
         param: where,
@@ -356,19 +367,19 @@ def continue_equilibria(
     return branch
 
 
-def _equilibrium_speed(prob, lam):
+def _equilibrium_speed(prob: Problem, lam: float) -> float | None:
     model, u = prob.at(lam)
     return eq.slipping_equilibrium_speed(model, u)
 
 
-def _fastest_slipping_speed(prob, lam) -> float | None:
+def _fastest_slipping_speed(prob: Problem, lam: float) -> float | None:
     """The fastest slipping equilibrium at ``lam`` (one may coexist with the stuck set), or None."""
     model, u = prob.at(lam)
     speeds = eq.slipping_equilibrium_speeds(model, u)
     return speeds[-1] if speeds else None
 
 
-def _eq_derivatives(prob, z, scale):
+def _eq_derivatives(prob: Problem, z: npt.NDArray[np.float64], scale: float) -> tuple[float, float]:
     h = 1e-7
     fw = (_equilibrium_residual(prob, z[0] + h, z[1] * scale) - _equilibrium_residual(prob, z[0] - h, z[1] * scale)) / (
         2 * h
@@ -379,14 +390,22 @@ def _eq_derivatives(prob, z, scale):
     return fw, fl
 
 
-def _eq_tangent(prob, z, scale, orient):
+def _eq_tangent(
+    prob: Problem, z: npt.NDArray[np.float64], scale: float, orient: npt.NDArray[np.float64]
+) -> npt.NDArray[np.float64]:
     fw, fl = _eq_derivatives(prob, z, scale)
     t = np.array([-fl, fw])
     t /= np.linalg.norm(t)
     return t if np.dot(t, orient) >= 0 else -t
 
 
-def _eq_correct(prob, zp, tau, scale, settings):
+def _eq_correct(
+    prob: Problem,
+    zp: npt.NDArray[np.float64],
+    tau: npt.NDArray[np.float64],
+    scale: float,
+    settings: ContinuationSettings,
+) -> tuple[npt.NDArray[np.float64], bool, int]:
     z = zp.copy()
     for it in range(1, settings.newton_max_iter + 1):
         f = _equilibrium_residual(prob, z[0], z[1] * scale)
@@ -404,7 +423,9 @@ class _EqChord:
     the hyperplane orthogonal to the chord a -> b through a + t (b - a), t in [0, 1]; ``converged(t)`` says
     whether the corrector converged there."""
 
-    def __init__(self, prob, a, b, scale, settings):
+    def __init__(
+        self, prob: Problem, a: dict[str, Any], b: dict[str, Any], scale: float, settings: ContinuationSettings
+    ) -> None:
         self.prob, self.scale, self.settings = prob, scale, settings
         self.za = np.array([a["omega"], a["param"] / scale])
         self.zb = np.array([b["omega"], b["param"] / scale])
@@ -413,7 +434,7 @@ class _EqChord:
         self.direction = d / self.length
         self._unconverged: set[float] = set()
 
-    def __call__(self, t: float) -> np.ndarray:
+    def __call__(self, t: float) -> npt.NDArray[np.float64]:
         if t <= 0.0:
             return self.za
         if t >= 1.0:
@@ -429,16 +450,18 @@ class _EqChord:
         return t not in self._unconverged
 
 
-def _eq_detect(prob, a, b, scale, settings) -> list:
+def _eq_detect(
+    prob: Problem, a: dict[str, Any], b: dict[str, Any], scale: float, settings: ContinuationSettings
+) -> list[dict[str, Any]]:
     """Special points of the equilibrium branch between consecutive points a and b: eigenvalue crossings of
     the imaginary axis (located by Brent's method along the branch, classified by
     :func:`drillnes.equilibria.classify_crossing`) and turns of the parameter."""
-    out = []
+    out: list[dict[str, Any]] = []
     turned = np.sign(a["tangent_param"]) != np.sign(b["tangent_param"]) and a["tangent_param"] != 0
     at = _EqChord(prob, a, b, scale, settings)
     if a["n_unstable"] != b["n_unstable"]:
 
-        def point(t):
+        def point(t: float) -> tuple[System, float]:
             z = at(t)
             return prob.at(z[1] * scale)[0], z[0]
 
@@ -464,7 +487,7 @@ def _eq_detect(prob, a, b, scale, settings) -> list:
         # A turn without a crossing counted above (e.g. on an already unstable part): locate d lambda/ds = 0.
         chord = np.array([b["omega"] - a["omega"], (b["param"] - a["param"]) / scale])
 
-        def gt(t):
+        def gt(t: float) -> float:
             return float(_eq_tangent(prob, at(t), scale, chord)[1])
 
         ga, gb = gt(0.0), gt(1.0)
@@ -490,7 +513,7 @@ def _eq_detect(prob, a, b, scale, settings) -> list:
 # ------------------------------------------------------------------------------------------ periodic orbits
 
 
-def _param_scale(prob, settings, lam):
+def _param_scale(prob: Problem, settings: ContinuationSettings, lam: float) -> float:
     if settings.param_scale is not None:
         return settings.param_scale
     return 1.0 if prob.is_drive else max(abs(lam), 1e-12)
@@ -499,7 +522,7 @@ def _param_scale(prob, settings, lam):
 class _PeriodicSystem:
     """Residual and Jacobian of the shooting system in scaled coordinates zs = z / sc."""
 
-    def __init__(self, prob: Problem, settings: ContinuationSettings, scale: float):
+    def __init__(self, prob: Problem, settings: ContinuationSettings, scale: float) -> None:
         self.prob = prob
         self.settings = settings
         self.n = prob.model.n_states
@@ -507,7 +530,9 @@ class _PeriodicSystem:
         self.sc[-1] = scale
         self.history: list[float] = []  # residual norms of the last correction
 
-    def param_derivative(self, x0, period, lam, h=None) -> np.ndarray:
+    def param_derivative(
+        self, x0: npt.NDArray[np.float64], period: float, lam: float, h: float | None = None
+    ) -> npt.NDArray[np.float64]:
         """d(phi_T(x0; lambda) - x0) / d lambda by central differences with step ``h`` (default 1e-6 of the
         parameter scale)."""
         h = 1e-6 * self.sc[-1] if h is None else h
@@ -518,13 +543,14 @@ class _PeriodicSystem:
         xm = flow_with_monodromy(mm, um, x0, period, solver, variational=False).x
         return (xp - xm) / (2 * h)
 
-    def evaluate(self, zs):
+    def evaluate(self, zs: npt.NDArray[np.float64]) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], Flow]:
         n = self.n
         z = zs * self.sc
         x0, period, lam = z[:n], z[n], z[n + 1]
         model, u = self.prob.at(lam)
         solver = self.settings.solver
         flow = flow_with_monodromy(model, u, x0, period, solver)
+        assert flow.monodromy is not None  # variational flow: the monodromy is computed
         level = self.prob.section_level(lam)
         r = np.concatenate([flow.x - x0, [x0[self.prob.bit] - level]])
         jac = np.zeros((n + 1, n + 2))
@@ -537,11 +563,15 @@ class _PeriodicSystem:
         return r, jac * self.sc, flow
 
     @staticmethod
-    def tangent(jac_s, orient):
-        t = np.linalg.svd(jac_s)[2][-1]
+    def tangent(jac_s: npt.NDArray[np.float64], orient: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+        t: npt.NDArray[np.float64] = np.linalg.svd(jac_s)[2][-1]
         return t if np.dot(t, orient) >= 0 else -t
 
-    def correct(self, zp, tau):
+    def correct(
+        self, zp: npt.NDArray[np.float64], tau: npt.NDArray[np.float64]
+    ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64] | None, Flow | None, bool, int]:
+        """Newton on the hyperplane orthogonal to ``tau`` through ``zp``: (zs, jac_s, flow, converged,
+        iterations); jac_s and flow are None unless it converged."""
         zs = zp.copy()
         self.history = []
         for it in range(1, self.settings.newton_max_iter + 1):
@@ -562,7 +592,7 @@ class _PeriodicSystem:
             if zs[self.n] <= 0:
                 return zs, None, None, False, it
             if (
-                np.linalg.norm(step) < self.settings.newton_tol * max(1.0, np.linalg.norm(zs))
+                np.linalg.norm(step) < self.settings.newton_tol * max(1.0, cast(float, np.linalg.norm(zs)))
                 and np.linalg.norm(r) < 1e3 * self.settings.newton_tol
             ):
                 try:
@@ -573,11 +603,19 @@ class _PeriodicSystem:
                 return zs, jac_s, flow, True, it
         return zs, None, None, False, self.settings.newton_max_iter
 
-    def point(self, zs, jac_s, flow, its, tau):
+    def point(
+        self,
+        zs: npt.NDArray[np.float64],
+        jac_s: npt.NDArray[np.float64] | None,  # unused
+        flow: Flow,
+        its: int,
+        tau: npt.NDArray[np.float64],
+    ) -> PeriodicPoint:
         n = self.n
         z = zs * self.sc
         model, u = self.prob.at(z[n + 1])
         f = vector_field(model, u, flow.x, flow.modes)
+        assert flow.monodromy is not None  # a flow from evaluate (variational)
         mult = np.linalg.eigvals(flow.monodromy)
         try:
             sec = poincare_multipliers(flow.monodromy, f)
@@ -600,20 +638,20 @@ class _PeriodicSystem:
             np.array(tau, dtype=float),
         )
 
-    def scaled(self, pt: PeriodicPoint) -> np.ndarray:
+    def scaled(self, pt: PeriodicPoint) -> npt.NDArray[np.float64]:
         return np.concatenate([pt.x0, [pt.period, pt.param]]) / self.sc
 
 
 def continue_periodic(
     prob: Problem,
-    x0,
+    x0: npt.ArrayLike,
     period: float,
     lam0: float,
     lam_range: tuple[float, float],
     direction: float = 1.0,
     settings: ContinuationSettings = ContinuationSettings(),
-    progress=None,
-    known: tuple = (),
+    progress: Callable[[PeriodicPoint], object] | None = None,
+    known: tuple[Branch, ...] = (),
 ) -> Branch:
     """Continue a periodic orbit (x0 on the section, period, at parameter lam0) in the direction of
     increasing (``direction`` > 0) or decreasing parameter, until it leaves ``lam_range``, shrinks onto an
@@ -629,6 +667,7 @@ def continue_periodic(
     zs, jac_s, flow, ok, its = sys_.correct(zs, np.eye(n + 2)[n + 1])  # fix lambda for the first point
     if not ok:
         raise ParameterError(f"no periodic orbit near the starting guess at {prob.param} = {lam0}")
+    assert jac_s is not None and flow is not None  # set when the corrector converged
     orient = np.zeros(n + 2)
     orient[-1] = np.sign(direction) or 1.0
     tau = sys_.tangent(jac_s, orient)
@@ -643,14 +682,19 @@ def continue_periodic(
         branch.corrector_iterations += its
         tau_new = None
         if ok:
+            assert jac_new is not None  # set when the corrector converged
             tau_new = sys_.tangent(jac_new, tau)
         elif ds <= 4 * settings.ds_min:
             znew, jac_new, flow, ok, its2 = _jump_corner(sys_, zs, tau, branch.points[-1])
             branch.corrector_iterations += its2
             if ok:
+                assert jac_new is not None  # set when the corner was crossed
                 tau_new = sys_.tangent(jac_new, znew - zs)
-        pt = sys_.point(znew, jac_new, flow, its, tau_new) if ok else None
-        if ok and not _acceptable(prob, branch.points[-1], pt, settings):
+        # ok: flow and tau_new are set (above)
+        pt = (
+            sys_.point(znew, jac_new, cast("Flow", flow), its, cast("npt.NDArray[np.float64]", tau_new)) if ok else None
+        )
+        if ok and not _acceptable(prob, branch.points[-1], cast(PeriodicPoint, pt), settings):
             ok = False
         if not ok:
             ds *= 0.5
@@ -658,6 +702,7 @@ def continue_periodic(
                 branch.end_reason = "corrector_failed"
                 break
             continue
+        assert pt is not None and tau_new is not None  # ok: both were computed
         _detect(branch, branch.points[-1], pt, prob.param, len(branch.points))
         branch.points.append(pt)
         zs, tau = znew, tau_new
@@ -693,7 +738,9 @@ def continue_periodic(
     return branch
 
 
-def _jump_corner(sys_: _PeriodicSystem, zs, tau, last: PeriodicPoint):
+def _jump_corner(
+    sys_: _PeriodicSystem, zs: npt.NDArray[np.float64], tau: npt.NDArray[np.float64], last: PeriodicPoint
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64] | None, Flow | None, bool, int]:
     """Cross a corner of the branch (a discontinuous fold, where a slip-only orbit grazes and meets a
     stick-slip one and the parameter turns back): the other side lies behind the corrector's hyperplane, so
     step the parameter back by increasing amounts with the state free (natural-parameter Newton from the last
@@ -706,7 +753,7 @@ def _jump_corner(sys_: _PeriodicSystem, zs, tau, last: PeriodicPoint):
     for delta in (1e-5, 1e-4, 1e-3, 1e-2):
         z, jac, flow, ok, its = sys_.correct(zs + back * delta * e_lam, e_lam)
         its_total += its
-        if ok and stick_signature(flow) != last.stick_signature:
+        if ok and stick_signature(cast("Flow", flow)) != last.stick_signature:  # ok: flow is set
             return z, jac, flow, True, its_total
     return zs, None, None, False, its_total
 
@@ -762,8 +809,13 @@ def _detect(branch: Branch, a: PeriodicPoint, b: PeriodicPoint, param: str, inde
 
 
 def _refine_on_segment(
-    sys_: _PeriodicSystem, a: PeriodicPoint, b: PeriodicPoint, test, tol: float = REFINE_TOL, max_evals: int = 60
-):
+    sys_: _PeriodicSystem,
+    a: PeriodicPoint,
+    b: PeriodicPoint,
+    test: Callable[[PeriodicPoint], float],
+    tol: float = REFINE_TOL,
+    max_evals: int = 60,
+) -> tuple[float, PeriodicPoint] | None:
     """Root of ``test(point)`` on the branch between consecutive points a and b (the test has opposite signs
     there): points between them come from Newton on the hyperplane orthogonal to the chord a -> b, the root
     from the Illinois method on the chord fraction. Stops when the parameter is known to ``tol`` (relative
@@ -777,10 +829,11 @@ def _refine_on_segment(
     d = d / length
     scale = sys_.sc[-1]
 
-    def at(t):
+    def at(t: float) -> PeriodicPoint | None:
         z, jac, flow, ok, its = sys_.correct(za + t * length * d, d)
         if not ok:
             return None
+        assert jac is not None and flow is not None  # set when the corrector converged
         pt = sys_.point(z, jac, flow, its, sys_.tangent(jac, d))
         return pt if pt.stick_signature == a.stick_signature else None
 
@@ -824,7 +877,7 @@ def _refine_on_segment(
     return best.param, best
 
 
-def _multiplier_test(k: int):
+def _multiplier_test(k: int) -> Callable[[PeriodicPoint], float]:
     """The (k+1)-th largest modulus of the Poincare multipliers, less 1 (continuous along a branch)."""
 
     def g(p: PeriodicPoint) -> float:
@@ -834,7 +887,7 @@ def _multiplier_test(k: int):
 
 
 def _refine_bifurcation(
-    prob: Problem, branch: Branch, sp: dict, settings: ContinuationSettings, tol: float = REFINE_TOL
+    prob: Problem, branch: Branch, sp: dict[str, Any], settings: ContinuationSettings, tol: float = REFINE_TOL
 ) -> None:
     """Refine a fold (d lambda/ds = 0), period doubling or Neimark-Sacker point (a multiplier modulus through 1)
     between the two branch points that bracket it; the crossing multiplier at the refined point is recorded."""
@@ -873,7 +926,7 @@ def _refine_bifurcation(
     _mark_stability(sp, a, b)
 
 
-def _mark_stability(sp: dict, a: PeriodicPoint, b: PeriodicPoint) -> None:
+def _mark_stability(sp: dict[str, Any], a: PeriodicPoint, b: PeriodicPoint) -> None:
     sp["stable_boundary"] = bool(a.stable != b.stable)
     if sp["stable_boundary"]:
         sp["stable_side"] = (a if a.stable else b).param
@@ -897,12 +950,12 @@ def _slip_minimum(prob: Problem, pt: PeriodicPoint, solver: SolverSettings) -> f
 def refine_grazing(
     prob: Problem,
     point: PeriodicPoint,
-    orient,
+    orient: npt.ArrayLike,
     settings: ContinuationSettings = ContinuationSettings(),
     tol: float = REFINE_TOL,
     scale: float | None = None,
     previous: PeriodicPoint | None = None,
-):
+) -> tuple[float, PeriodicPoint] | None:
     """The parameter where the family through ``point`` grazes omega_l = 0: where its smallest slip minimum of
     omega_l (:func:`_slip_minimum`), smooth along the family, reaches 0. Pseudo-arclength steps from ``point``
     along its tangent oriented with ``orient`` (a vector in scaled coordinates); each new orbit goes 90 % of the
@@ -945,7 +998,8 @@ def refine_grazing(
         except (ParameterError, IntegrationError):
             ok = False
         pt = None
-        if ok and stick_signature(flow) == point.stick_signature:
+        if ok and stick_signature(cast("Flow", flow)) == point.stick_signature:  # ok: flow is set
+            assert jac is not None and flow is not None  # set when the corrector converged
             pt = sys_.point(z, jac, flow, its, sys_.tangent(jac, tau))
             g = _slip_minimum(prob, pt, settings.solver)
             if g is None or not 0 < g < g1:
@@ -955,6 +1009,7 @@ def refine_grazing(
             if frac < 1e-6:
                 return None
             continue
+        assert g is not None and pt.tangent is not None  # checked above; point() sets the tangent
         hist.append((z, g, pt))
         tau = pt.tangent
         frac = 0.9
@@ -983,12 +1038,13 @@ def refine_boundary(
     good_z = np.concatenate([point.x0, [point.period, point.param / scale]])
     good, good_pt = point.param, point
 
-    def attempt(lam):
+    def attempt(lam: float) -> tuple[npt.NDArray[np.float64], PeriodicPoint] | None:
         z0 = good_z.copy()
         z0[-1] = lam / scale
         z, jac, flow, ok, its = sys_.correct(z0, e_lam)
-        if not ok or stick_signature(flow) != point.stick_signature:
+        if not ok or stick_signature(cast("Flow", flow)) != point.stick_signature:  # ok: flow is set
             return None
+        assert flow is not None  # set when the corrector converged
         return z, sys_.point(z, jac, flow, its, e_lam)
 
     step = 1e-3 * (1.0 if prob.is_drive else scale)
@@ -1014,7 +1070,7 @@ def refine_boundary(
     return good, good_pt
 
 
-def _refine_special(prob, branch: Branch, sp: dict, settings) -> None:
+def _refine_special(prob: Problem, branch: Branch, sp: dict[str, Any], settings: ContinuationSettings) -> None:
     """Refine a grazing or discontinuous fold: where the family with fewer stick phases grazes
     (:func:`refine_grazing`), or, where that does not apply, by bisection from the sticking side
     (:func:`refine_boundary`). Marks it as the end of a stable segment when one side is stable."""
@@ -1025,7 +1081,7 @@ def _refine_special(prob, branch: Branch, sp: dict, settings) -> None:
     fewer, more = (a, b) if sum(a.stick_signature) < sum(b.stick_signature) else (b, a)
     dfold = sp["type"] == "discontinuous_fold"
 
-    def towards_end(p, default):
+    def towards_end(p: PeriodicPoint, default: float) -> float:
         if dfold:  # both points lie on the same side of the corner: go on along the branch (a), or back (b)
             return np.sign(p.tangent_param if p is a else -p.tangent_param) or default
         return default
@@ -1079,14 +1135,14 @@ class Diagram:
     problem: Problem
     lam_range: tuple[float, float]
     equilibria: Branch
-    periodic: list
-    points: list
+    periodic: list[Branch]
+    points: list[dict[str, Any]]
     settings: ContinuationSettings
     wall_s: float = 0.0
-    seeds: tuple = ()
+    seeds: tuple[float, ...] = ()
 
     @property
-    def branches(self) -> list:
+    def branches(self) -> list[Branch]:
         return [self.equilibria] + list(self.periodic)
 
     @property
@@ -1094,9 +1150,9 @@ class Diagram:
         """Whether a branch was stopped by ``max_points`` (the diagram misses what lies beyond it)."""
         return any(getattr(b, "end_reason", "") == "max_points" for b in self.branches)
 
-    def truncated_branches(self) -> list[dict]:
+    def truncated_branches(self) -> list[dict[str, Any]]:
         """The branches stopped by ``max_points``: kind, index among the periodic branches, last parameter."""
-        out = []
+        out: list[dict[str, Any]] = []
         if self.equilibria.truncated:
             out.append({"branch": "equilibrium", self.problem.param: float(self.equilibria.points[-1]["param"])})
         for i, b in enumerate(self.periodic):
@@ -1143,9 +1199,9 @@ class Diagram:
             for p in self.points
             if p["type"] == "hopf" and p.get("criticality") in ("subcritical", "supercritical")
         }
-        segs = []
+        segs: list[tuple[float, ...]] = []
         for b in self.periodic:
-            bounds: dict[int, list] = {}
+            bounds: dict[int, list[float]] = {}
             for sp in b.special:
                 if sp.get("refined") and sp.get("stable_boundary") and "point_index" in sp:
                     bounds.setdefault(sp["point_index"], []).append(sp[param])
@@ -1173,7 +1229,7 @@ class Diagram:
                     if abs(lam_h - p.param) < 1.5e-2 * max(1.0, abs(lam_h)):
                         segs.append(tuple(sorted((p.param, lam_h))))
         segs.sort()
-        out = []
+        out: list[tuple[float, float]] = []
         for lo, hi in segs:
             if out and lo <= out[-1][1]:
                 out[-1] = (out[-1][0], max(out[-1][1], hi))
@@ -1209,7 +1265,7 @@ def bifurcation_diagram(
     lam_range: tuple[float, float],
     settings: ContinuationSettings = ContinuationSettings(),
     seeds: tuple[float, ...] = (),
-    progress=None,
+    progress: Callable[[str], object] | None = None,
 ) -> Diagram:
     """Equilibria, periodic branches switched onto at every Hopf point (and grown from simulation seeds at the
     parameter values ``seeds``), continued in both directions until they end; special points refined.
@@ -1220,7 +1276,7 @@ def bifurcation_diagram(
     eq_branch = continue_equilibria(prob, lam_range, settings)
     hopfs = [s for s in eq_branch.special if s["type"] == "hopf"]
     branches: list[Branch] = []
-    starts = []
+    starts: list[tuple[str, float, npt.NDArray[np.float64], float, float, tuple[float, ...]]] = []
     for h in sorted(hopfs, key=lambda h: -h[prob.param]):
         base = min(0.2, 0.3 * h["omega"])  # small against the speed, so the first orbit slips
         for side in (+1.0, -1.0):
@@ -1270,7 +1326,7 @@ def bifurcation_diagram(
     return Diagram(prob, lam_range, eq_branch, branches, points, settings, time.perf_counter() - t0, tuple(seeds))
 
 
-def extend_diagram(diagram: Diagram, factor: int = 4, progress=None) -> Diagram:
+def extend_diagram(diagram: Diagram, factor: int = 4, progress: Callable[[str], object] | None = None) -> Diagram:
     """The diagram computed again with ``factor`` times its ``max_points``, so that branches stopped at the
     point limit are continued further (the diagram itself when it is not truncated)."""
     if not diagram.truncated:
@@ -1279,7 +1335,7 @@ def extend_diagram(diagram: Diagram, factor: int = 4, progress=None) -> Diagram:
     return bifurcation_diagram(diagram.problem, diagram.lam_range, settings, diagram.seeds, progress)
 
 
-def _classify_hopf(prob: Problem, h: dict, branches: list) -> None:
+def _classify_hopf(prob: Problem, h: dict[str, Any], branches: list[Branch]) -> None:
     """Sub- or supercritical, from the periodic branch attached to the Hopf point: subcritical when the small
     cycles lie on the side where the equilibrium is stable (they are then unstable)."""
     lam_h = h[prob.param]
@@ -1295,7 +1351,8 @@ def _classify_hopf(prob: Problem, h: dict, branches: list) -> None:
     p = max(near, key=lambda p: abs(p.param - lam_h))  # the clearest side among the small cycles
     side = np.sign(p.param - lam_h) or 1.0
     model, u = prob.at(lam_h + side * 1e-4 * max(1.0, abs(lam_h)))
-    stable_side = eq.critical_real_part(model, eq.slipping_equilibrium_speed(model, u)) < 0
+    # Just beside a Hopf point of the slipping branch its equilibrium slips (w is not None).
+    stable_side = eq.critical_real_part(model, cast(float, eq.slipping_equilibrium_speed(model, u))) < 0
     h["criticality"] = "subcritical" if stable_side else "supercritical"
     h["cycles_stable"] = bool(p.stable)
 
@@ -1304,7 +1361,9 @@ def _hopf_lambda(prob: Problem, lam_hopf: float, side: float) -> float:
     return lam_hopf + side * 1e-2 * (1.0 if prob.is_drive else abs(lam_hopf))
 
 
-def _hopf_orbit(prob: Problem, lam_hopf: float, side: float, amplitude: float, solver: SolverSettings):
+def _hopf_orbit(
+    prob: Problem, lam_hopf: float, side: float, amplitude: float, solver: SolverSettings
+) -> PeriodicOrbit | None:
     """Branch switching at a Hopf point: shoot from the linear guess on one side of it, trying a few
     amplitudes; keep an orbit only if it is small (born at this Hopf point, not a large coexisting one)."""
     from .periodic import hopf_guess, shoot

@@ -23,10 +23,13 @@ from __future__ import annotations
 import json
 import math
 import time
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
+from typing import TYPE_CHECKING, Any, Protocol, cast, overload
 
 import numpy as np
+import numpy.typing as npt
 
 from . import progress as _progress
 from .batch import parallel_map
@@ -35,6 +38,27 @@ from .integrate import System
 from .model import NES, DrillString, Model, ParameterError
 from .physics import Chain
 from .study import CRITERION2_RANGE, criterion3, diagram_of, linear_criteria, study_ranges, without_absorbers
+
+if TYPE_CHECKING:
+    from optuna import Study
+    from optuna.samplers import BaseSampler
+    from optuna.trial import Trial
+
+    from .continuation import Diagram
+    from .physics.well import Well
+
+
+class _Criteria(Protocol):
+    """Anything with Table 8's three criteria (a DesignScore, a drillnes.compare.Goal): what a search is told
+    to beat."""
+
+    @property
+    def criterion1(self) -> float: ...
+    @property
+    def criterion2(self) -> float: ...
+    @property
+    def criterion3(self) -> float | None: ...
+
 
 #: Search box: k_nl and c_a log-uniform, J_add as a mass ratio.
 BOUNDS = {"k_nl": (3e-4, 0.03), "c_a": (5e-3, 0.05), "mass_ratio": (0.005, 0.05)}
@@ -51,7 +75,7 @@ class DesignScore:
     criterion2: float
     criterion3: float | None = None
     globally_stable_range: float | None = None  # V within [0, 3.83]
-    stable_cycle_intervals: list = field(default_factory=list)
+    stable_cycle_intervals: list[list[float]] = field(default_factory=list)
     level: str = "linear"
     verified: bool | None = None
     wall_s: float = 0.0
@@ -67,11 +91,11 @@ class DesignScore:
         )
 
 
-def _length(intervals, lo, hi):
+def _length(intervals: Iterable[tuple[float, float]], lo: float, hi: float) -> float:
     return sum(max(0.0, min(b, hi) - max(a, lo)) for a, b in intervals)
 
 
-def globally_stable_range(model: System, diagram) -> float:
+def globally_stable_range(model: System, diagram: Diagram) -> float:
     """Length of the criterion-2 span ([0, 3.83] V on the paper's rig) with a locally stable equilibrium and no
     stable limit cycle, in the unit of the drive parameter. On a diagram with a branch stopped by max_points
     it warns (TruncatedBranchWarning): cycles beyond the cut are missing."""
@@ -89,14 +113,14 @@ def score_system(
     model: System,
     level: str = "continuation",
     settings: ContinuationSettings = ContinuationSettings(max_points=600),
-    diagram=None,
-) -> dict:
+    diagram: Diagram | None = None,
+) -> dict[str, Any]:
     """Table 8's criteria of any model (the rig with an NES, a chain with absorbers) up to ``level``
     ("linear" or "continuation"), and its globally stable range. A bifurcation ``diagram`` in the drive
     parameter already computed for this model is used instead of computing one."""
     t0 = time.perf_counter()
     lin = linear_criteria(model)
-    out = {
+    out: dict[str, Any] = {
         "criterion1": lin["criterion1"],
         "criterion2": lin["criterion2"],
         "criterion3": None,
@@ -127,7 +151,7 @@ def evaluate(
     level: str = "continuation",
     drillstring: DrillString = DrillString(),
     settings: ContinuationSettings = ContinuationSettings(max_points=600),
-    diagram=None,
+    diagram: Diagram | None = None,
 ) -> DesignScore:
     """Score one NES design on the paper's rig up to ``level`` ("linear" or "continuation"). A bifurcation
     ``diagram`` over u_c already computed for this design is used instead of computing one (so a design is
@@ -136,7 +160,13 @@ def evaluate(
     return DesignScore(nes.k_nl, nes.J_add, nes.c_a, nes.J_add / drillstring.J_tot, **s)
 
 
-def verify_system(model: System, stable_cycle_intervals, grid: int = 12, n_values: int = 3, **execution) -> dict:
+def verify_system(
+    model: System,
+    stable_cycle_intervals: Iterable[Sequence[float]],
+    grid: int = 12,
+    n_values: int = 3,
+    **execution: Any,
+) -> dict[str, Any]:
     """Independent check of a design's claim by brute force: basin grids (Fig. 13 plane, or a chain's (bit
     speed, first twist) plane) at drive values spread over the part of the criterion-3 span beyond the last
     stable cycle ([max(last stable cycle, 1.69) + 0.05, 3.8] V on the paper's rig, the same shares of a
@@ -148,7 +178,7 @@ def verify_system(model: System, stable_cycle_intervals, grid: int = 12, n_value
     scale = (hi - lo) / (CRITERION2_RANGE[1] - CRITERION2_RANGE[0])
     start = max([ranges.criterion3[0]] + [b for _, b in stable_cycle_intervals])
     values = np.linspace(start + 0.05 * scale, hi - 0.03 * scale, n_values)
-    checks = []
+    checks: list[dict[str, float]] = []
     with _progress.task("basin check: drive values", total=len(values)) as task:
         for u in values:
             ds = basin_grid(model, float(u), (grid, grid), **execution)
@@ -158,7 +188,7 @@ def verify_system(model: System, stable_cycle_intervals, grid: int = 12, n_value
     return {"checks": checks, "verified": all(c["equilibrium_fraction"] == 1.0 for c in checks)}
 
 
-def verify(score: DesignScore, grid: int = 12, n_voltages: int = 3, **execution) -> dict:
+def verify(score: DesignScore, grid: int = 12, n_voltages: int = 3, **execution: Any) -> dict[str, Any]:
     """:func:`verify_system` for an NES design on the paper's rig; sets ``score.verified``."""
     with _progress.task(f"basin check of k_nl={score.k_nl:.4g}, J_add={score.J_add:.4g}, c_a={score.c_a:.4g}"):
         out = verify_system(
@@ -172,7 +202,7 @@ def verify(score: DesignScore, grid: int = 12, n_voltages: int = 3, **execution)
     return out
 
 
-def score_from_record(rec: dict) -> DesignScore:
+def score_from_record(rec: dict[str, Any]) -> DesignScore:
     """A DesignScore from one of :func:`optimize`'s design records."""
     names = set(DesignScore.__dataclass_fields__)
     return DesignScore(
@@ -180,11 +210,11 @@ def score_from_record(rec: dict) -> DesignScore:
     )
 
 
-def _design_from_params(params: dict, drillstring: DrillString = DrillString()) -> NES:
+def _design_from_params(params: dict[str, float], drillstring: DrillString = DrillString()) -> NES:
     return NES(params["k_nl"], params["mass_ratio"] * drillstring.J_tot, params["c_a"])
 
 
-def _evaluate_trial(params: dict, screen: dict) -> dict:
+def _evaluate_trial(params: dict[str, float], screen: dict[str, float]) -> dict[str, Any]:
     """Evaluate one trial (a process-pool or Dask task): linear screen, continuation if it passes."""
     nes = _design_from_params(params)
     s = evaluate(nes, "linear")
@@ -193,19 +223,20 @@ def _evaluate_trial(params: dict, screen: dict) -> dict:
     return asdict(s)
 
 
-def _create_study(name: str, sampler: str, seed: int, budget: int, storage: str | None):
+def _create_study(name: str, sampler: str, seed: int, budget: int, storage: str | None) -> Study:
     """An Optuna study minimising the first objective and maximising the second, with multivariate TPE
     (``sampler="tpe"``) or NSGA-II (``"nsga2"``); with ``storage`` (a journal file) it resumes an earlier run."""
     import optuna
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
+    chosen: BaseSampler
     if sampler == "tpe":
         chosen = optuna.samplers.TPESampler(seed=seed, multivariate=True, n_startup_trials=min(20, budget))
     elif sampler == "nsga2":
         chosen = optuna.samplers.NSGAIISampler(seed=seed, population_size=min(20, max(4, budget // 5)))
     else:
         raise ParameterError(f"unknown sampler {sampler!r}; use tpe or nsga2")
-    kwargs = {}
+    kwargs: dict[str, Any] = {}
     if storage is not None:
         from optuna.storages import JournalStorage
         from optuna.storages.journal import JournalFileBackend
@@ -222,11 +253,11 @@ def optimize(
     batch: int | None = None,
     workers: int | None = None,
     scheduler: str | None = None,
-    screen: dict | None = None,
-    progress=None,
+    screen: dict[str, float] | None = None,
+    progress: Callable[[str], None] | None = None,
     sampler: str = "tpe",
     beat: DesignScore | None = None,
-) -> dict:
+) -> dict[str, Any]:
     """Multi-objective search of (k_nl, J_add, c_a) with Optuna's multivariate TPE sampler (``sampler="tpe"``,
     sample-efficient for expensive objectives) or NSGA-II (``sampler="nsga2"``): minimise the mass ratio,
     maximise the globally stable range. Trials are asked in batches and evaluated in parallel (local processes
@@ -251,8 +282,8 @@ def optimize(
     batch = batch or max(1, workers or 2)
     lo_m = BOUNDS["mass_ratio"][0]
     t0 = time.perf_counter()
-    levels = {"linear": 0.0, "continuation": 0.0}
-    counts = {"linear": 0, "continuation": 0}
+    levels: dict[str, float] = {"linear": 0.0, "continuation": 0.0}
+    counts: dict[str, int] = {"linear": 0, "continuation": 0}
     n_complete = len([t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE])
     if n_complete:
         _progress.message(f"optimisation: {min(n_complete, budget)} of {budget} designs loaded from {storage}")
@@ -310,7 +341,7 @@ def optimize(
     }
 
 
-def _suggest_rig(trial, lo_m: float, max_mass_ratio: float) -> dict:
+def _suggest_rig(trial: Trial, lo_m: float, max_mass_ratio: float) -> dict[str, float]:
     return {
         "k_nl": trial.suggest_float("k_nl", *BOUNDS["k_nl"], log=True),
         "c_a": trial.suggest_float("c_a", *BOUNDS["c_a"], log=True),
@@ -330,22 +361,22 @@ RECORDED = (
 
 
 def _ask_evaluate_tell(
-    study,
-    budget,
-    batch,
-    suggest,
-    evaluate_trial,
-    context,
-    beat,
-    workers,
-    scheduler,
-    levels,
-    counts,
-    progress,
-    task,
+    study: Study,
+    budget: int,
+    batch: int,
+    suggest: Callable[[Trial], dict[str, float]],
+    evaluate_trial: Callable[[dict[str, float], Any], dict[str, Any]],
+    context: Any,
+    beat: _Criteria | None,
+    workers: int | None,
+    scheduler: str | None,
+    levels: dict[str, float],
+    counts: dict[str, int],
+    progress: Callable[[str], None] | None,
+    task: _progress.Task,
     mass_limit: float | None = None,
-    objectives=("mass_ratio", "globally_stable_range"),
-    recorded=RECORDED,
+    objectives: tuple[str, str] = ("mass_ratio", "globally_stable_range"),
+    recorded: tuple[str, ...] = RECORDED,
 ) -> None:
     """The optimisers' loop: ask a batch of trials (their parameters from ``suggest(trial)``), evaluate them in
     parallel (``evaluate_trial(params, context)``, a module-level function for the worker processes), tell
@@ -370,7 +401,8 @@ def _ask_evaluate_tell(
             if beat is not None:  # feasible when every constraint is <= 0: better than the reference
                 t.set_constraint("criterion1", beat.criterion1 - s["criterion1"])
                 t.set_constraint("criterion2", beat.criterion2 - s["criterion2"])
-                t.set_constraint("criterion3", beat.criterion3 - (s["criterion3"] or 0.0))
+                # a reference to beat has its criterion 3 (a DesignScore scored up to the continuation)
+                t.set_constraint("criterion3", cast(float, beat.criterion3) - (s["criterion3"] or 0.0))
             if mass_limit is not None:
                 t.set_constraint("mass_ratio", s["mass_ratio"] - mass_limit)
             levels[s["level"]] += s["wall_s"]
@@ -391,7 +423,7 @@ class SearchParameter:
     log: bool = False
     integer: bool = False
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if not (math.isfinite(self.low) and math.isfinite(self.high) and self.low < self.high):
             raise ParameterError(f"search of {self.path}: need finite bounds low < high, got {self.low}:{self.high}")
         if self.log and self.low <= 0:
@@ -411,7 +443,7 @@ class SearchParameter:
         kind = parts[2] if len(parts) == 3 else ""
         return cls(path, low, high, log=kind == "log", integer=kind == "int")
 
-    def suggest(self, trial) -> float:
+    def suggest(self, trial: Trial) -> float:
         if self.integer:
             return trial.suggest_int(self.path, int(math.ceil(self.low)), int(math.floor(self.high)))
         return trial.suggest_float(self.path, self.low, self.high, log=self.log)
@@ -430,7 +462,7 @@ def default_search(chain: Chain, max_mass_ratio: float = 0.05) -> list[SearchPar
         raise ParameterError("a design search needs a chain with at least one [[absorber]] to place and tune")
     j_nodes = sum(nd.J for nd in chain.nodes)
     share = max_mass_ratio / len(chain.absorbers)
-    out = []
+    out: list[SearchParameter] = []
     for j, a in enumerate(chain.absorbers):
         for name in ("k_lin", "k_nl", "c"):
             v = getattr(a, name)
@@ -442,14 +474,14 @@ def default_search(chain: Chain, max_mass_ratio: float = 0.05) -> list[SearchPar
     return out
 
 
-def chain_design(chain: Chain, params: dict) -> Chain:
+def chain_design(chain: Chain, params: dict[str, float]) -> Chain:
     """``chain`` with the searched parameters (path -> value) set."""
     for path, value in params.items():
         chain = chain.with_parameter(path, value)
     return chain
 
 
-def _evaluate_chain_trial(params: dict, context: dict) -> dict:
+def _evaluate_chain_trial(params: dict[str, float], context: dict[str, Any]) -> dict[str, Any]:
     """Evaluate one chain design (a process-pool or Dask task)."""
     design = chain_design(context["chain"], params)
     return {**score_system(design, "continuation"), "mass_ratio": mass_ratio(design)}
@@ -465,11 +497,11 @@ def optimize_chain(
     batch: int | None = None,
     workers: int | None = None,
     scheduler: str | None = None,
-    progress=None,
+    progress: Callable[[str], None] | None = None,
     sampler: str = "tpe",
     enqueue_start: bool = False,
-    beat=None,
-) -> dict:
+    beat: _Criteria | None = None,
+) -> dict[str, Any]:
     """Multi-objective search over named parameters of a chain (``search``; default :func:`default_search`):
     minimise the mass ratio (:func:`mass_ratio`), maximise the globally stable range of the drive parameter
     over the chain's span (its ``[drive] range``). Designs above ``max_mass_ratio`` are infeasible. Trials
@@ -488,11 +520,11 @@ def optimize_chain(
     study = _create_study(f"drillnes-chain-seed{seed}", sampler, seed, budget, storage)
     if enqueue_start and not study.trials:
         study.enqueue_trial(_values_of(chain, search))
-    levels = {"linear": 0.0, "continuation": 0.0}
-    counts = {"linear": 0, "continuation": 0}
+    levels: dict[str, float] = {"linear": 0.0, "continuation": 0.0}
+    counts: dict[str, int] = {"linear": 0, "continuation": 0}
     t0 = time.perf_counter()
 
-    def suggest(trial):
+    def suggest(trial: Trial) -> dict[str, float]:
         return {sp.path: sp.suggest(trial) for sp in search}
 
     with _progress.task("optimisation: designs", total=budget) as task:
@@ -533,15 +565,15 @@ def optimize_chain(
     }
 
 
-def _values_of(chain: Chain, search: list[SearchParameter]) -> dict:
+def _values_of(chain: Chain, search: list[SearchParameter]) -> dict[str, float]:
     """The chain's own values of the searched parameters (an Optuna trial to enqueue)."""
     return {sp.path: (int(chain.parameter(sp.path)) if sp.integer else chain.parameter(sp.path)) for sp in search}
 
 
-def _pareto(designs: list[dict]) -> list[dict]:
+def _pareto(designs: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """The designs no other one beats on both objectives (less mass, wider globally stable range)."""
 
-    def rng(d):
+    def rng(d: dict[str, Any]) -> float:
         return d["globally_stable_range"] or 0.0
 
     front = [
@@ -557,7 +589,7 @@ def _pareto(designs: list[dict]) -> list[dict]:
     return sorted(front, key=lambda d: d["mass_ratio"])
 
 
-def best_design(result: dict, reference: DesignScore | None = None) -> dict | None:
+def best_design(result: dict[str, Any], reference: DesignScore | None = None) -> dict[str, Any] | None:
     """The design with the widest globally stable range that beats ``reference`` on all three criteria
     (or simply the widest range without a reference)."""
     cands = [d for d in result["designs"] if d.get("criterion3") is not None]
@@ -587,20 +619,22 @@ def uncertain_friction(model: System) -> tuple[str, ...]:
     )
 
 
-def _with_changes(model: System, changes: dict) -> System:
+def _with_changes(model: System, changes: dict[str, float]) -> System:
     if isinstance(model, Model):
         return model.with_params(**changes)
     return chain_design(model, changes)
 
 
-def friction_samples(model: System, parameters: tuple[str, ...], n: int, rel_std: float, seed: int) -> list[dict]:
+def friction_samples(
+    model: System, parameters: tuple[str, ...], n: int, rel_std: float, seed: int
+) -> list[dict[str, float]]:
     """``n`` draws of the friction ``parameters`` (paths), each normal with relative standard deviation
     ``rel_std`` around the model's value, truncated at +-3 sigma (reproducible from ``seed``)."""
     nominal = {
         k: (getattr(model.drillstring, k) if isinstance(model, Model) else model.parameter(k)) for k in parameters
     }
     rng = np.random.default_rng(seed)
-    samples = []
+    samples: list[dict[str, float]] = []
     for _ in range(n):
         z = np.clip(rng.standard_normal(len(parameters)), -3, 3)
         samples.append({k: nominal[k] * (1 + rel_std * zi) for k, zi in zip(parameters, z)})
@@ -617,19 +651,19 @@ def robustness_of(
     settings: ContinuationSettings = ContinuationSettings(max_points=600),
     workers: int | None = None,
     scheduler: str | None = None,
-) -> dict:
+) -> dict[str, Any]:
     """Monte Carlo over friction ``parameters`` (default :func:`uncertain_friction`), each normal with relative
     standard deviation ``rel_std`` around the model's value (truncated at +-3 sigma), propagated to the three
     criteria. The design is flagged when more than 20 % of the samples lose more than ``drop_pp`` percentage
     points of criterion 3 against the nominal friction."""
     parameters = tuple(parameters or uncertain_friction(model))
     samples = friction_samples(model, parameters, n, rel_std, seed)
-    tasks = [{"model": model, "friction": s, "settings": settings} for s in samples]
+    tasks: list[dict[str, Any]] = [{"model": model, "friction": s, "settings": settings} for s in samples]
     with _progress.task("robustness: friction samples", total=n + 1) as task:
         scores = parallel_map(_robust_sample, tasks, None, workers=workers, scheduler=scheduler, task=task)
         nominal_score = score_system(model, "continuation", settings)
         task.advance()
-    out = {
+    out: dict[str, Any] = {
         "n": n,
         "rel_std": rel_std,
         "seed": seed,
@@ -663,7 +697,7 @@ def robustness(
     settings: ContinuationSettings = ContinuationSettings(max_points=600),
     workers: int | None = None,
     scheduler: str | None = None,
-) -> dict:
+) -> dict[str, Any]:
     """:func:`robustness_of` an NES on the paper's rig (Table 2's friction, T_sl, T_cbl, omega_sl, delta_sl,
     b_l uncertain)."""
     out = robustness_of(
@@ -677,7 +711,7 @@ def robustness(
     }
 
 
-def _robust_sample(task: dict, _screen=None) -> dict:
+def _robust_sample(task: dict[str, Any], _screen: object = None) -> dict[str, Any]:
     return score_system(_with_changes(task["model"], task["friction"]), "continuation", task["settings"])
 
 
@@ -691,6 +725,10 @@ def tuned_mass_damper(nes: NES, u_tune: float = 2.0, drillstring: DrillString = 
     return NES(k_nl=0.0, J_add=nes.J_add, c_a=nes.c_a, k_lin=k_lin)
 
 
+@overload
+def tuned_absorbers(model: Model, u_tune: float | None = None) -> tuple[Model, float]: ...
+@overload
+def tuned_absorbers(model: Chain, u_tune: float | None = None) -> tuple[Chain, float]: ...
 def tuned_absorbers(model: System, u_tune: float | None = None) -> tuple[System, float]:
     """The model with each NES or absorber turned into a linear TMD of the same inertia, dashpot and node, its
     spring tuned to the limit cycle of the bare drill string at drive value ``u_tune`` (default: 2 V on the
@@ -711,7 +749,7 @@ def tuned_absorbers(model: System, u_tune: float | None = None) -> tuple[System,
     return replace(model, absorbers=absorbers), orbit.period
 
 
-def save_json(obj: dict, path: str | Path) -> None:
+def save_json(obj: dict[str, Any], path: str | Path) -> None:
     from .io import atomic_write_text
 
     atomic_write_text(
@@ -722,12 +760,12 @@ def save_json(obj: dict, path: str | Path) -> None:
 # -- a field well: the range of set points without stick-slip, and where an absorber helps ---------------------
 def stick_free_range(
     chain: Chain,
-    set_points,
+    set_points: npt.ArrayLike,
     t_end: float = 120.0,
     tail: float = 40.0,
     workers: int | None = None,
     scheduler: str | None = None,
-) -> dict:
+) -> dict[str, Any]:
     """Which drive set points (``set_points``, ascending, in the drive parameter's unit) a chain reaches from rest
     and then turns at without stick-slip: the bit never sticks over the last ``tail`` seconds of a run of
     ``t_end``. ``range`` is the total width of the set-point cells (halfway to the neighbours) that do."""
@@ -758,7 +796,7 @@ def stick_free_range(
     }
 
 
-def with_absorbers_at_rest(bare: Chain, design: Chain, x_bare: np.ndarray) -> np.ndarray:
+def with_absorbers_at_rest(bare: Chain, design: Chain, x_bare: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
     """A state of ``design`` (``bare`` with absorbers added) made from a state of ``bare``: each absorber
     untwisted and turning with its node, the nodes and the drive as in ``x_bare``."""
     if design.n_nodes != bare.n_nodes or bare.absorbers:
@@ -778,7 +816,7 @@ def well_basin_check(
     tail: float = 40.0,
     workers: int | None = None,
     scheduler: str | None = None,
-) -> dict:
+) -> dict[str, Any]:
     """Does a design's steady rotation at ``set_point`` attract more than the start from rest? The design
     (``bare`` with absorbers) is started from ``n_phases`` states of the bare string's own run at that set point,
     spread over its last ``tail`` seconds (phases of its stick-slip cycle when it has one), each absorber
@@ -813,7 +851,7 @@ def well_basin_check(
     }
 
 
-def scaled_set3(bha_inertia: float, period_ratio: float, md: float) -> dict:
+def scaled_set3(bha_inertia: float, period_ratio: float, md: float) -> dict[str, float]:
     """The paper's NES set 3 scaled to a well: its inertia the same share of the BHA's inertia as of the rig's
     (J_add / (J_u + J_l) = 5 %), time stretched by ``period_ratio`` (the well's stick-slip period over the rig's
     at 2 V): c scales as inertia / time and k_nl as inertia / time^2 (angles kept). Returns an absorber's
@@ -826,7 +864,7 @@ def scaled_set3(bha_inertia: float, period_ratio: float, md: float) -> dict:
     return {"md": md, "J": s3.J_add * beta, "k_nl": s3.k_nl * beta / period_ratio**2, "c": s3.c_a * beta / period_ratio}
 
 
-def _evaluate_well_trial(params: dict, context: dict) -> dict:
+def _evaluate_well_trial(params: dict[str, float], context: dict[str, Any]) -> dict[str, Any]:
     design = chain_design(context["chain"], params)
     t0 = time.perf_counter()
     r = stick_free_range(design, context["set_points"], context["t_end"], context["tail"], workers=1)
@@ -844,7 +882,7 @@ def well_search(chain: Chain, bha_inertia: float, max_share: float = 0.05) -> li
     """The search of a well's absorbers: each one's node (below the top drive), its cubic spring and dashpot a
     decade and more either side of its value (log-uniform), and its inertia up to its share of ``max_share``
     of the BHA's inertia."""
-    out = []
+    out: list[SearchParameter] = []
     share = max_share * bha_inertia / max(1, len(chain.absorbers))
     for j, a in enumerate(chain.absorbers):
         out += [
@@ -859,7 +897,7 @@ def well_search(chain: Chain, bha_inertia: float, max_share: float = 0.05) -> li
 def optimize_well(
     chain: Chain,
     search: list[SearchParameter],
-    set_points,
+    set_points: Iterable[float],
     budget: int = 20,
     seed: int = 0,
     t_end: float = 120.0,
@@ -867,7 +905,7 @@ def optimize_well(
     storage: str | None = None,
     workers: int | None = None,
     scheduler: str | None = None,
-) -> dict:
+) -> dict[str, Any]:
     """Where and how an absorber helps a well most: Optuna's TPE sampler over ``search`` (:func:`well_search`),
     maximising the range of set points without stick-slip (:func:`stick_free_range`) and minimising the
     absorbers' inertia. The chain's own absorbers are the first design. Designs are evaluated in parallel, told
@@ -880,10 +918,10 @@ def optimize_well(
     study = _create_study(f"drillnes-well-seed{seed}", "tpe", seed, budget, storage)
     if not study.trials:  # the starting design first: the best found is at least as good
         study.enqueue_trial(_values_of(chain, search))
-    levels = {"linear": 0.0, "continuation": 0.0}
-    counts = {"linear": 0, "continuation": 0}
+    levels: dict[str, float] = {"linear": 0.0, "continuation": 0.0}
+    counts: dict[str, int] = {"linear": 0, "continuation": 0}
     t0 = time.perf_counter()
-    context = {"chain": chain, "set_points": list(map(float, set_points)), "t_end": t_end, "tail": tail}
+    context: dict[str, Any] = {"chain": chain, "set_points": list(map(float, set_points)), "t_end": t_end, "tail": tail}
     with _progress.task("well design: designs", total=budget) as task:
         _ask_evaluate_tell(
             study,
@@ -922,7 +960,7 @@ def optimize_well(
 
 
 def well_design_study(
-    well,
+    well: Well,
     n_absorbers: int = 1,
     n_set_points: int = 12,
     budget: int = 20,
@@ -932,7 +970,7 @@ def well_design_study(
     verify: bool = True,
     workers: int | None = None,
     scheduler: str | None = None,
-) -> dict:
+) -> dict[str, Any]:
     """The field study of a well (drillnes.physics.Well): the range of set points across its drive's ``range``
     without stick-slip (:func:`stick_free_range`), for the bare string, with the paper's set 3 scaled to it
     (:func:`scaled_set3`, at the bit), and with the best of ``budget`` designs of ``n_absorbers`` NESs of at most
@@ -945,7 +983,7 @@ def well_design_study(
 
     if well.drive.range is None:
         raise ParameterError("the well's [well.drive] needs range = [lo, hi]: the set points to study")
-    execution = {"workers": workers, "scheduler": scheduler}
+    execution: dict[str, Any] = {"workers": workers, "scheduler": scheduler}
     set_points = np.linspace(*well.drive.range, n_set_points)
     tail = min(40.0, 0.35 * t_end)
     bare = replace(well, absorbers=())
@@ -970,6 +1008,7 @@ def well_design_study(
     )
     best = res["best"]
     if best is not None:
+        assert chain.node_md is not None  # a well's chain names its nodes' depths
         best["depths_md"] = [chain.node_md[int(best["params"][f"absorber[{j}].node"])] for j in range(len(start))]
         # The basin check where the design gains most: its lowest stick-free set point the bare string
         # does not turn at without stick-slip (or its lowest stick-free one).

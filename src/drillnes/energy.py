@@ -15,8 +15,10 @@ its accuracy; the stored energy comes from the parts (Chain.stored_energy).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
+import numpy.typing as npt
 
 from .integrate import Trajectory
 
@@ -28,29 +30,29 @@ class EnergyBudget:
     contact, named ``contact_names``), the absorbers' dashpots (``damper``) and the viscous damping of the
     string (``damping``: to ground and in the spring dampers)."""
 
-    t: np.ndarray
-    kinetic_primary: np.ndarray
-    kinetic_nes: np.ndarray
-    elastic_primary: np.ndarray
-    elastic_nes: np.ndarray
-    motor_work: np.ndarray
-    contact_friction: np.ndarray
-    damper: np.ndarray
-    damping: np.ndarray
+    t: npt.NDArray[np.float64]
+    kinetic_primary: npt.NDArray[np.float64]
+    kinetic_nes: npt.NDArray[np.float64]
+    elastic_primary: npt.NDArray[np.float64]
+    elastic_nes: npt.NDArray[np.float64]
+    motor_work: npt.NDArray[np.float64]
+    contact_friction: npt.NDArray[np.float64]
+    damper: npt.NDArray[np.float64]
+    damping: npt.NDArray[np.float64]
     contact_names: tuple[str, ...]
 
     @property
-    def stored(self) -> np.ndarray:
+    def stored(self) -> npt.NDArray[np.float64]:
         return self.kinetic_primary + self.kinetic_nes + self.elastic_primary + self.elastic_nes
 
     @property
-    def dissipated(self) -> np.ndarray:
-        return self.contact_friction.sum(axis=0) + self.damper + self.damping
+    def dissipated(self) -> npt.NDArray[np.float64]:
+        return cast(npt.NDArray[np.float64], self.contact_friction.sum(axis=0) + self.damper + self.damping)
 
     @property
-    def residual(self) -> np.ndarray:
+    def residual(self) -> npt.NDArray[np.float64]:
         """motor work - (stored - stored(t0)) - dissipated [J]; zero for an exact solution."""
-        return self.motor_work - (self.stored - self.stored[0]) - self.dissipated
+        return cast(npt.NDArray[np.float64], self.motor_work - (self.stored - self.stored[0]) - self.dissipated)
 
     @property
     def relative_residual(self) -> float:

@@ -28,9 +28,12 @@ which for this branch is du_c/dw = 0: a fold of the equilibrium curve (:func:`cl
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any, cast, overload
 
 import numpy as np
+import numpy.typing as npt
 from scipy.optimize import brentq
 
 from .integrate import System, as_chain, packed_at
@@ -45,13 +48,14 @@ class Equilibrium:
 
     u_c: float
     omega: float  # common speed of all discs [rad/s]
-    state: np.ndarray  # full state in the model layout (alpha at the middle of the set if stuck)
+    state: npt.NDArray[np.float64]  # full state in the model layout (alpha at the middle of the set if stuck)
     stuck: bool
     alpha_range: tuple[float, float] | None
-    eigenvalues: np.ndarray  # eigenvalues deciding stability (the NES neutral one removed)
+    eigenvalues: npt.NDArray[Any]  # eigenvalues deciding stability (the NES neutral one removed)
     neutral: int  # number of neutral eigenvalues removed (1 with NES: alpha_a)
     stable: bool
-    twist_ranges: tuple | None = None  # stuck set of a chain: the interval of every twist alpha[1..N-1]
+    # stuck set of a chain: the interval of every twist alpha[1..N-1]
+    twist_ranges: tuple[tuple[float, float], ...] | None = None
 
     @property
     def max_real(self) -> float:
@@ -67,10 +71,15 @@ def stuck_voltage(model: System) -> float:
         return (d.T_su + d.T_sl) / d.k_m
     dr = model.drive
     limits = sum(nd.contact.T_s for nd in model.nodes if nd.contact is not None)
-    return limits / dr.k_m if dr.kind == "voltage" else limits if dr.kind == "torque" else 0.0
+    # k_m is set on a voltage drive (Drive.__post_init__)
+    return limits / cast(float, dr.k_m) if dr.kind == "voltage" else limits if dr.kind == "torque" else 0.0
 
 
-def voltage_of_speed(model: System, w):
+@overload
+def voltage_of_speed(model: System, w: float) -> float: ...
+@overload
+def voltage_of_speed(model: System, w: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]: ...
+def voltage_of_speed(model: System, w: float | npt.NDArray[np.float64]) -> float | npt.NDArray[np.float64]:
     """The drive parameter (the rig's input voltage [V]) whose slipping equilibrium has speed w > 0 (w may be
     an array)."""
     return balance.parameter_of_speed(as_chain(model), w)
@@ -89,7 +98,7 @@ def slipping_equilibrium_speed(model: System, u_c: float) -> float | None:
     if u <= stuck_voltage(model):
         return None
     chain = as_chain(model)
-    if chain.drive.speed_loop and chain.drive.k_i > 0:
+    if chain.drive.speed_loop and cast(float, chain.drive.k_i) > 0:  # k_i is set on a speed loop
         return float(u_c)
     hi = 1.0
     while voltage_of_speed(model, hi) < u:
@@ -107,7 +116,7 @@ def slipping_equilibrium_speeds(model: System, u_c: float, w_max: float = 1e3) -
     return balance.all_slip_speeds(as_chain(model).with_drive_parameter(abs(float(u_c))), w_max)
 
 
-def jacobian(model: System, w: float) -> np.ndarray:
+def jacobian(model: System, w: float) -> npt.NDArray[np.float64]:
     """Jacobian of the vector field at the slipping equilibrium of speed w > 0 (full model layout): the chain's
     field Jacobian (drillnes.physics.field.chain_jacobian) with every contact slipping forward."""
     chain = as_chain(model)
@@ -118,7 +127,7 @@ def jacobian(model: System, w: float) -> np.ndarray:
     return jac
 
 
-def deciding_eigenvalues(model: System, w: float) -> np.ndarray:
+def deciding_eigenvalues(model: System, w: float) -> npt.NDArray[Any]:
     """Eigenvalues of the Jacobian at speed w that decide stability (the NES's neutral one removed)."""
     return _deciding_eigenvalues(model, w)[0]
 
@@ -132,7 +141,7 @@ def _deciding_states(model: System) -> list[int] | None:
     return [k for k in range(chain.n_states) if k not in neutral] if neutral else None
 
 
-def _deciding_eigenvalues(model: System, w: float) -> tuple[np.ndarray, int]:
+def _deciding_eigenvalues(model: System, w: float) -> tuple[npt.NDArray[Any], int]:
     jac = jacobian(model, w)
     keep = _deciding_states(model)
     if keep is None:
@@ -140,7 +149,7 @@ def _deciding_eigenvalues(model: System, w: float) -> tuple[np.ndarray, int]:
     return np.linalg.eigvals(jac[np.ix_(keep, keep)]), jac.shape[0] - len(keep)
 
 
-def classify_crossing(eigenvalues, tol: float = 1e-6) -> tuple[str, complex]:
+def classify_crossing(eigenvalues: npt.ArrayLike, tol: float = 1e-6) -> tuple[str, complex]:
     """Which eigenvalue crossing the imaginary axis is at hand, from the eigenvalues at the crossing: the one
     nearest the axis decides. ``"hopf"`` when it is one of a complex pair +-i omega with omega > tol (relative
     to max(1, |eigenvalues|)), ``"real"`` when it is a real eigenvalue at 0 (a fold or branch point of
@@ -174,7 +183,7 @@ def equilibrium(model: System, u_c: float) -> Equilibrium:
         ranges, x = rest
         return Equilibrium(u, 0.0, x, True, ranges[0] if ranges else None, np.array([]), 0, True, tuple(ranges))
     if w is None:
-        d = model.drillstring
+        d = cast(Model, model).drillstring  # a chain returned above
         lo = max(-d.T_sl, -d.T_su - d.k_m * u) / d.k_theta
         hi = min(d.T_sl, d.T_su - d.k_m * u) / d.k_theta
         x = np.zeros(n)
@@ -185,7 +194,7 @@ def equilibrium(model: System, u_c: float) -> Equilibrium:
     return Equilibrium(u, w, x, False, None, eig, neutral, bool(np.max(eig.real) < 0))
 
 
-def stability_changes(model: System, u_max: float = 10.0, n_grid: int = 4000) -> list[dict]:
+def stability_changes(model: System, u_max: float = 10.0, n_grid: int = 4000) -> list[dict[str, Any]]:
     """Where eigenvalues of the slipping equilibria with u_E < u_c <= u_max cross the imaginary axis, by
     increasing speed w: the number of eigenvalues with positive real part changes between grid points in w,
     and the crossing real part (the (k+1)-th largest, k the smaller count) is refined by Brent's method to
@@ -215,7 +224,9 @@ def stability_changes(model: System, u_max: float = 10.0, n_grid: int = 4000) ->
     return out
 
 
-def locate_crossing(point, s_a: float, s_b: float, n_unstable_a: int, n_unstable_b: int) -> dict:
+def locate_crossing(
+    point: Callable[[float], tuple[System, float]], s_a: float, s_b: float, n_unstable_a: int, n_unstable_b: int
+) -> dict[str, Any]:
     """An eigenvalue crossing of the imaginary axis on a path of slipping equilibria ``point(s) -> (model, w)``
     between s_a and s_b, where the number of unstable eigenvalues changes from ``n_unstable_a`` to
     ``n_unstable_b``: the (k+1)-th largest real part (k the smaller count) is brought to 0 by Brent's method and
@@ -224,7 +235,7 @@ def locate_crossing(point, s_a: float, s_b: float, n_unstable_a: int, n_unstable
     then the end nearer to it)."""
     k = min(n_unstable_a, n_unstable_b)
 
-    def g(s):
+    def g(s: float) -> float:
         model, w = point(s)
         return float(np.sort(_deciding_eigenvalues(model, w)[0].real)[::-1][k])
 
@@ -245,7 +256,7 @@ def locate_crossing(point, s_a: float, s_b: float, n_unstable_a: int, n_unstable
     }
 
 
-def _sorted_real_parts(model: System, ws: np.ndarray) -> np.ndarray:
+def _sorted_real_parts(model: System, ws: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
     """Real parts of the deciding eigenvalues at many speeds (one stacked eigenvalue call), descending."""
     jacs = np.stack([jacobian(model, w) for w in ws])
     keep = _deciding_states(model)
@@ -254,13 +265,15 @@ def _sorted_real_parts(model: System, ws: np.ndarray) -> np.ndarray:
     return np.sort(np.linalg.eigvals(jacs).real, axis=1)[:, ::-1]
 
 
-def hopf_points(model: System, u_max: float = 10.0, n_grid: int = 4000) -> list[dict]:
+def hopf_points(model: System, u_max: float = 10.0, n_grid: int = 4000) -> list[dict[str, Any]]:
     """Hopf points of the slipping equilibria with u_E < u_c <= u_max, ascending in w: the crossings of
     :func:`stability_changes` by a complex pair (a real eigenvalue through 0 is a fold, not a Hopf point)."""
     return [c for c in stability_changes(model, u_max, n_grid) if c["type"] == "hopf"]
 
 
-def equilibrium_curve(model: System, u_min: float = 0.0, u_max: float = 4.2, n: int = 421) -> dict:
+def equilibrium_curve(
+    model: System, u_min: float = 0.0, u_max: float = 4.2, n: int = 421
+) -> dict[str, npt.NDArray[Any]]:
     """Sampled equilibrium branch: voltage, speed, twist (stuck: both ends of the set), stability."""
     if not (np.isfinite(u_min) and np.isfinite(u_max)) or u_min < 0 or u_max <= u_min:
         raise ParameterError(f"need 0 <= u_min < u_max, got u_min={u_min}, u_max={u_max}")
@@ -270,8 +283,9 @@ def equilibrium_curve(model: System, u_min: float = 0.0, u_max: float = 4.2, n: 
         "u": us,
         "wl": np.array([e.omega for e in eqs]),
         "alpha": np.array([e.state[0] for e in eqs]),
-        "alpha_min": np.array([e.alpha_range[0] if e.stuck else e.state[0] for e in eqs]),
-        "alpha_max": np.array([e.alpha_range[1] if e.stuck else e.state[0] for e in eqs]),
+        # a stuck equilibrium has its alpha_range (but for a chain without springs: None)
+        "alpha_min": np.array([cast("tuple[float, float]", e.alpha_range)[0] if e.stuck else e.state[0] for e in eqs]),
+        "alpha_max": np.array([cast("tuple[float, float]", e.alpha_range)[1] if e.stuck else e.state[0] for e in eqs]),
         "stuck": np.array([e.stuck for e in eqs]),
         "stable": np.array([e.stable for e in eqs]),
         "max_real": np.array([e.max_real for e in eqs]),

@@ -29,8 +29,10 @@ import time
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
+from typing import TYPE_CHECKING, Any, Protocol, cast
 
 import numpy as np
+import numpy.typing as npt
 
 from .model import Model, ParameterError, initial_state
 from .physics import Chain, balance
@@ -57,6 +59,17 @@ TANGENTIAL_TOL = K.TANGENTIAL_TOL
 
 System = Model | Chain
 
+if TYPE_CHECKING:
+    import xarray as xr
+
+    class EarlyStop(Protocol):
+        """An early-stopping rule (see :func:`simulate`): called with a :class:`KernelView` at every pause, every
+        ``check_every`` s; a result other than None ends the run (``Trajectory.settled``)."""
+
+        check_every: float
+
+        def __call__(self, view: KernelView) -> object: ...
+
 
 @lru_cache(maxsize=256)
 def as_chain(model: System) -> Chain:
@@ -66,14 +79,14 @@ def as_chain(model: System) -> Chain:
 
 
 @lru_cache(maxsize=256)
-def _packed(chain: Chain) -> tuple[np.ndarray, np.ndarray, int]:
+def _packed(chain: Chain) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int64], int]:
     fpar, ipar = chain.packed()
     fpar.flags.writeable = False
     ipar.flags.writeable = False
     return fpar, ipar, chain.drive_parameter_slot()
 
 
-def packed_at(model: System, value: float | None) -> tuple[Chain, np.ndarray, np.ndarray]:
+def packed_at(model: System, value: float | None) -> tuple[Chain, npt.NDArray[np.float64], npt.NDArray[np.int64]]:
     """(chain, fpar, ipar) of a model with its drive parameter (the rig's voltage u_c; a chain's
     Drive.parameter) set to ``value``, or as the chain says when ``value`` is None."""
     chain = as_chain(model)
@@ -146,7 +159,7 @@ def state_long_name(name: str) -> str:
     }.get(base, name)
 
 
-def state_of(model: System, x0=None) -> np.ndarray:
+def state_of(model: System, x0: npt.ArrayLike | None = None) -> npt.NDArray[np.float64]:
     """Validated initial state in the model's layout (rest when ``x0`` is None)."""
     if isinstance(model, Model):
         return initial_state(model, x0)
@@ -164,7 +177,7 @@ def state_of(model: System, x0=None) -> np.ndarray:
 class IntegrationError(RuntimeError):
     """The integration could not reach t_end; carries the time and state where it stopped."""
 
-    def __init__(self, message: str, t: float, state: np.ndarray):
+    def __init__(self, message: str, t: float, state: npt.NDArray[np.float64]) -> None:
         super().__init__(f"{message} at t = {t:.9g} s, state = {np.array2string(state, precision=6)}")
         self.t = t
         self.state = state
@@ -182,7 +195,7 @@ class SolverSettings:
     h_max: float = np.inf  # largest step [s]
     max_steps: int = 20_000_000
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if self.method not in ("event", "switch"):
             raise ParameterError(f"unknown method {self.method!r}; use 'event' or 'switch'")
         for name in ("rtol", "atol", "eta", "h_max"):
@@ -194,7 +207,7 @@ class SolverSettings:
         if int(self.max_steps) < 1:
             raise ParameterError(f"max_steps must be >= 1, got {self.max_steps}")
 
-    def attrs(self) -> dict:
+    def attrs(self) -> dict[str, Any]:
         return {
             "method": self.method,
             "rtol": self.rtol,
@@ -219,33 +232,35 @@ class Events:
     zero speed and stops again, possibly after microseconds). ``cosine`` is the cosine between grad(g) and f- (NaN for
     the switch model's band crossings)."""
 
-    t: np.ndarray
-    contact: np.ndarray
-    old_mode: np.ndarray
-    new_mode: np.ndarray
-    state: np.ndarray
-    flags: np.ndarray = None
-    cosine: np.ndarray = None
+    t: npt.NDArray[np.float64]
+    contact: npt.NDArray[np.int64]
+    old_mode: npt.NDArray[np.int8]
+    new_mode: npt.NDArray[np.int8]
+    state: npt.NDArray[np.float64]
+    flags: npt.NDArray[np.int8] | None = None  # None: no flags (filled in by __post_init__)
+    cosine: npt.NDArray[np.float64] | None = None  # None: NaN (filled in by __post_init__)
     contact_names: tuple[str, ...] = RIG_CONTACT_NAMES
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if self.flags is None:
             self.flags = np.zeros(self.t.size, dtype=np.int8)
         if self.cosine is None:
             self.cosine = np.full(self.t.size, np.nan)
 
-    def __len__(self):
+    def __len__(self) -> int:
         return self.t.size
 
-    def flagged(self, name: str) -> np.ndarray:
+    def flagged(self, name: str) -> npt.NDArray[np.bool_]:
         """Boolean mask of the events carrying flag ``name`` (a key of ``EVENT_FLAGS``)."""
-        return (self.flags & EVENT_FLAGS[name]) != 0
+        assert self.flags is not None  # set by __post_init__
+        return (self.flags & EVENT_FLAGS[name]) != 0  # type: ignore[no-any-return]  # numpy: array != 0 is Any
 
     @property
-    def tangential(self) -> np.ndarray:
+    def tangential(self) -> npt.NDArray[np.bool_]:
         return self.flagged("tangential")
 
     def describe(self, i: int) -> str:
+        assert self.flags is not None  # set by __post_init__
         names = [k for k, bit in EVENT_FLAGS.items() if self.flags[i] & bit]
         extra = f" [{', '.join(names)}]" if names else ""
         return (
@@ -261,12 +276,12 @@ class Monitors:
     with its time and model state."""
 
     section_level: float
-    section_t: np.ndarray
-    section_x: np.ndarray
-    max_t: np.ndarray
-    max_x: np.ndarray
-    min_t: np.ndarray
-    min_x: np.ndarray
+    section_t: npt.NDArray[np.float64]
+    section_x: npt.NDArray[np.float64]
+    max_t: npt.NDArray[np.float64]
+    max_x: npt.NDArray[np.float64]
+    min_t: npt.NDArray[np.float64]
+    min_x: npt.NDArray[np.float64]
 
 
 @dataclass
@@ -281,21 +296,21 @@ class Trajectory:
     (the rig's voltage). ``settled``: what the ``early_stop`` rule concluded when it ended the run at
     ``t_final`` < t_end (None otherwise; ``stopped_early``)."""
 
-    t: np.ndarray
-    y: np.ndarray
-    modes: np.ndarray
-    quadratures: np.ndarray
+    t: npt.NDArray[np.float64]
+    y: npt.NDArray[np.float64]
+    modes: npt.NDArray[np.int8]
+    quadratures: npt.NDArray[np.float64]
     events: Events
     monitors: Monitors
-    stats: dict
+    stats: dict[str, float]
     status: int
     message: str
     model: System
     u_c: float
     settings: SolverSettings
     t_final: float
-    final_state: np.ndarray
-    final_modes: np.ndarray = field(default_factory=lambda: np.zeros(2, dtype=np.int8))
+    final_state: npt.NDArray[np.float64]
+    final_modes: npt.NDArray[np.int8] = field(default_factory=lambda: np.zeros(2, dtype=np.int8))
     settled: object = None
 
     @property
@@ -312,11 +327,11 @@ class Trajectory:
         return self.status == K.DONE
 
     @property
-    def tangential_t(self) -> np.ndarray:
+    def tangential_t(self) -> npt.NDArray[np.float64]:
         """Times of the tangential switching events (see :class:`Events`)."""
         return self.events.t[self.events.tangential]
 
-    def to_xarray(self):
+    def to_xarray(self) -> xr.Dataset:
         """The trajectory as an ``xarray.Dataset`` following the CF conventions: each state, contact mode and
         energy quadrature over ``time`` (``units``, ``long_name``), the switching events along ``event``, and
         as attributes every model parameter, the drive parameter, the solver settings and the run's counters."""
@@ -325,7 +340,7 @@ class Trajectory:
         from . import __version__
 
         names = self.model.state_names
-        data = {
+        data: dict[str, tuple[str, npt.NDArray[Any], dict[str, Any]]] = {
             name: ("time", self.y[i], {"units": state_units(name), "long_name": state_long_name(name)})
             for i, name in enumerate(names)
         }
@@ -357,7 +372,11 @@ class Trajectory:
         )
         data["event_old_mode"] = ("event", ev.old_mode, {"long_name": "contact mode before the event"})
         data["event_new_mode"] = ("event", ev.new_mode, {"long_name": "contact mode after the event"})
-        attrs = {"Conventions": "CF-1.10", "title": "drillnes trajectory", "source": f"drillnes {__version__}"}
+        attrs: dict[str, Any] = {
+            "Conventions": "CF-1.10",
+            "title": "drillnes trajectory",
+            "source": f"drillnes {__version__}",
+        }
         attrs.update({f"model_{k}": v for k, v in self.model.attrs().items()})
         attrs.update({f"solver_{k}": v for k, v in self.settings.attrs().items()})
         param = "u_c" if rig else self.chain.drive.parameter
@@ -377,7 +396,7 @@ class Trajectory:
         time = {"units": "s", "standard_name": "time", "long_name": "time since the start of the run", "axis": "T"}
         return xr.Dataset(data, coords={"time": ("time", self.t, time)}, attrs=attrs)
 
-    def to_dataframe(self):
+    def to_dataframe(self) -> Any:  # a pandas.DataFrame (pandas ships no type information)
         """The samples as a ``pandas.DataFrame`` indexed by time [s]: a column per state, contact mode and energy
         quadrature; ``frame.attrs["units"]`` maps each column to its unit."""
         ds = self.to_xarray()
@@ -387,7 +406,7 @@ class Trajectory:
         return frame
 
 
-def _grow(a: np.ndarray, new_len: int) -> np.ndarray:
+def _grow(a: npt.NDArray[Any], new_len: int) -> npt.NDArray[Any]:
     out = np.empty((new_len,) + a.shape[1:], dtype=a.dtype)
     out[: a.shape[0]] = a
     return out
@@ -402,7 +421,8 @@ def default_section_level(model: System, u_c: float | None) -> float:
         chain = chain.with_drive_parameter(u_c)
     dr = chain.drive
     if not dr.speed_loop:
-        torque = dr.k_m * dr.u if dr.kind == "voltage" else dr.torque
+        # The drive's own validation sets the parameters of its kind: k_m and u for a voltage drive, else torque.
+        torque = cast(float, dr.k_m) * cast(float, dr.u) if dr.kind == "voltage" else cast(float, dr.torque)
         if abs(torque) <= sum(nd.contact.T_s for nd in chain.nodes if nd.contact is not None):
             return 0.1
     speeds = balance.all_slip_speeds(chain)
@@ -410,19 +430,19 @@ def default_section_level(model: System, u_c: float | None) -> float:
 
 
 def _run_kernel(
-    fpar,
-    ipar,
-    x,
-    modes,
-    t0,
-    t_end,
-    t_eval,
+    fpar: npt.NDArray[np.float64],
+    ipar: npt.NDArray[np.int64],
+    x: npt.NDArray[np.float64],
+    modes: npt.NDArray[np.int64],
+    t0: float,
+    t_end: float,
+    t_eval: npt.NDArray[np.float64],
     settings: SolverSettings,
     level: float,
     extension: int,
     monitor_index: int,
-    early_stop=None,
-) -> dict:
+    early_stop: EarlyStop | None = None,
+) -> dict[str, Any]:
     """Run the compiled kernel to t_end on the (extended) state ``x`` and ``modes``, both updated in place,
     growing the event and monitor buffers as needed. With ``early_stop`` (see :func:`simulate`) the kernel
     pauses every ``early_stop.check_every`` s and the run ends where ``early_stop(view)`` returns a verdict (or,
@@ -462,7 +482,7 @@ def _run_kernel(
     wall = time.perf_counter()
     every = float(early_stop.check_every) if early_stop is not None else np.inf
     t_pause = float(t0) + every
-    settled = None
+    settled: object = None
     # A rule with ``advance`` judges its pauses in compiled code; any other is called from here at each pause.
     advance = getattr(early_stop, "advance", None)
     while True:
@@ -474,6 +494,7 @@ def _run_kernel(
             status, cur = K.integrate(fpar, ipar, ks, x, modes, float(t_end), t_pause, cur, buf)
         if status == K.PAUSED:
             t_pause = cur.t + every
+            assert early_stop is not None  # the kernel pauses only when there is a rule (t_pause < inf)
             settled = early_stop(KernelView(buf, cur, x, modes))
             if settled is not None:
                 status = K.DONE
@@ -517,26 +538,26 @@ class KernelView:
 
     buffers: K.Buffers
     cursor: K.Cursor
-    x: np.ndarray
-    modes: np.ndarray
+    x: npt.NDArray[np.float64]
+    modes: npt.NDArray[np.int64]
 
     @property
     def t(self) -> float:
         return self.cursor.t
 
-    def samples(self) -> tuple[np.ndarray, np.ndarray]:
+    def samples(self) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
         """(times, states as rows) of the samples so far."""
         i = self.cursor.i_eval
         return self.buffers.t_eval[:i], self.buffers.out_y[:i]
 
-    def sections(self) -> tuple[np.ndarray, np.ndarray]:
+    def sections(self) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
         """(times, states as rows) of the Poincare section's crossings so far."""
         i = self.cursor.i_mon
         sel = self.buffers.mon_kind[:i] == K.SECTION
         return self.buffers.mon_t[:i][sel], self.buffers.mon_x[:i][sel]
 
 
-def _stats(counters, wall: float) -> dict:
+def _stats(counters: npt.NDArray[np.int64], wall: float) -> dict[str, float]:
     return {
         "steps": int(counters[K.C_STEPS]),
         "rejected": int(counters[K.C_REJECTED]),
@@ -557,24 +578,26 @@ class Flow:
     flow map is not differentiable and the monodromy is unreliable (where grad(g)^T f- = 0 exactly no
     saltation matrix was applied at all: ``no_saltation_t``)."""
 
-    x: np.ndarray
-    monodromy: np.ndarray
-    modes: np.ndarray
-    event_t: np.ndarray
-    event_contact: np.ndarray
-    event_new_mode: np.ndarray
+    x: npt.NDArray[np.float64]
+    monodromy: npt.NDArray[np.float64] | None  # None: flow_with_monodromy(variational=False)
+    modes: npt.NDArray[np.int8]
+    event_t: npt.NDArray[np.float64]
+    event_contact: npt.NDArray[np.int64]
+    event_new_mode: npt.NDArray[np.int8]
     omega_l_max: float
     omega_l_min: float
-    stats: dict
-    event_flags: np.ndarray = None
+    stats: dict[str, float]
+    event_flags: npt.NDArray[np.int8] | None = None
 
     @property
-    def tangential_t(self) -> np.ndarray:
-        return self.event_t[(self.event_flags & K.F_TANGENTIAL) != 0]
+    def tangential_t(self) -> npt.NDArray[np.float64]:
+        assert self.event_flags is not None  # flow_with_monodromy sets them
+        return self.event_t[(self.event_flags & K.F_TANGENTIAL) != 0]  # type: ignore[no-any-return]  # numpy: Any
 
     @property
-    def no_saltation_t(self) -> np.ndarray:
-        return self.event_t[(self.event_flags & K.F_NO_SALTATION) != 0]
+    def no_saltation_t(self) -> npt.NDArray[np.float64]:
+        assert self.event_flags is not None  # flow_with_monodromy sets them
+        return self.event_t[(self.event_flags & K.F_NO_SALTATION) != 0]  # type: ignore[no-any-return]  # numpy: Any
 
     def stick_count(self, contact: int) -> int:
         """Number of times the contact (on the paper's rig: 0 upper disc, 1 lower disc) starts to stick."""
@@ -582,7 +605,12 @@ class Flow:
 
 
 def flow_with_monodromy(
-    model: System, u_c: float | None, x0, t_end: float, settings: SolverSettings | None = None, variational: bool = True
+    model: System,
+    u_c: float | None,
+    x0: npt.ArrayLike | None,
+    t_end: float,
+    settings: SolverSettings | None = None,
+    variational: bool = True,
 ) -> Flow:
     """Flow map from x(0) = x0 over ``t_end`` and its Jacobian, integrating the variational equations on every
     smooth segment and applying the saltation matrix at every switching event (event-driven method only).
@@ -710,17 +738,17 @@ def simulate(
     model: System,
     u_c: float | None,
     t_end: float = 400.0,
-    x0=None,
+    x0: npt.ArrayLike | None = None,
     *,
     t0: float = 0.0,
-    t_eval=None,
+    t_eval: npt.ArrayLike | None = None,
     dt: float = 0.01,
     settings: SolverSettings | None = None,
     section_level: float | None = None,
     quadratures: bool = True,
     raise_on_failure: bool = True,
-    early_stop=None,
-    **solver_options,
+    early_stop: EarlyStop | None = None,
+    **solver_options: Any,
 ) -> Trajectory:
     """Integrate a model: the paper's rig (a :class:`~drillnes.model.Model`, with its NES if any) at constant
     input voltage ``u_c`` [V], or any :class:`~drillnes.physics.Chain` with its drive parameter
@@ -838,7 +866,7 @@ def simulate(
     return result
 
 
-def vector_field(model: System, u_c: float | None, x, modes) -> np.ndarray:
+def vector_field(model: System, u_c: float | None, x: npt.ArrayLike, modes: npt.ArrayLike) -> npt.NDArray[np.float64]:
     """The model's vector field at state ``x`` in the given contact modes (0 stick, +1/-1 slip)."""
     chain, fpar, ipar = packed_at(model, u_c)
     out = np.empty(chain.n_states)

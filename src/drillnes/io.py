@@ -10,7 +10,9 @@ import math
 import os
 import tempfile
 import tomllib
+from collections.abc import Callable, Iterable
 from pathlib import Path
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 import xarray as xr
@@ -21,8 +23,13 @@ from .model import Model, ParameterError, SetupError
 from .physics import Chain
 from .physics.chain import chain_from_dict
 
+if TYPE_CHECKING:
+    from .continuation import Diagram
+    from .physics.well import Well
+    from .steady import SteadyState
 
-def load_model(path: str | os.PathLike) -> Model | Chain:
+
+def load_model(path: str | os.PathLike[str]) -> Model | Chain:
     """Read a model TOML file: the paper's rig (``[drillstring]``, ``[nes]``; any drill-string key left out keeps
     its Table 2 value), a general chain (``[drive]``, ``[[node]]``, ``[[spring]]``, ``[[absorber]]``; see
     drillnes.physics.chain), or a well (``[well]``, drillnes.physics.well), lumped into its chain. A chain that
@@ -32,7 +39,7 @@ def load_model(path: str | os.PathLike) -> Model | Chain:
 
     path = Path(path)
     if not path.exists() and str(path) in WELL_PRESETS:
-        path = preset_path(str(path))
+        path = cast(Path, preset_path(str(path)))  # a Traversable; the code needs only read_text and str
     try:
         text = path.read_text()
     except OSError as exc:
@@ -51,13 +58,13 @@ def load_model(path: str | os.PathLike) -> Model | Chain:
     return Model.from_dict(data)
 
 
-def load_well(path: str | os.PathLike):
+def load_well(path: str | os.PathLike[str]) -> Well | None:
     """The :class:`drillnes.physics.Well` of a ``[well]`` model file or preset name, or None for other models."""
     from .physics.well import WELL_PRESETS, preset_path, well_from_dict
 
     path = Path(path)
     if not path.exists() and str(path) in WELL_PRESETS:
-        path = preset_path(str(path))
+        path = cast(Path, preset_path(str(path)))  # a Traversable; the code needs only read_text and str
     try:
         data = tomllib.loads(path.read_text())
     except (OSError, tomllib.TOMLDecodeError):
@@ -77,7 +84,7 @@ def model_to_toml(model: Model) -> str:
     return "\n".join(lines) + "\n"
 
 
-def save_model(model: Model, path: str | os.PathLike) -> None:
+def save_model(model: Model, path: str | os.PathLike[str]) -> None:
     atomic_write_text(Path(path), model_to_toml(model))
 
 
@@ -100,7 +107,7 @@ def default_mode(directory: bool = False) -> int:
     return (0o777 if directory else 0o666) & ~current_umask()
 
 
-def atomic_write_with(path: Path, write) -> None:
+def atomic_write_with(path: Path, write: Callable[[str], object]) -> None:
     """Call ``write(tmp)`` on a temporary file beside ``path``, then rename it: a failure (or an interruption)
     leaves nothing. The file gets the user's umask like any new file (``mkstemp`` alone would make it 0600)."""
     fd, tmp = tempfile.mkstemp(dir=path.parent if str(path.parent) else ".", prefix=f".{path.name}.", suffix=".tmp")
@@ -119,7 +126,7 @@ def atomic_write_text(path: Path, text: str) -> None:
     atomic_write_with(Path(path), lambda tmp: Path(tmp).write_text(text))
 
 
-def history_line(argv=None) -> str:
+def history_line(argv: Iterable[object] | None = None) -> str:
     """A CF ``history`` entry: the UTC time and the command line that made the file."""
     import datetime
     import shlex
@@ -130,7 +137,7 @@ def history_line(argv=None) -> str:
     return f"{now}: drillnes {shlex.join(str(a) for a in argv)}"
 
 
-def write_netcdf(ds: xr.Dataset, path: str | os.PathLike, history: str | None = None) -> None:
+def write_netcdf(ds: xr.Dataset, path: str | os.PathLike[str], history: str | None = None) -> None:
     """Write a dataset atomically with h5netcdf; ``history`` (a :func:`history_line`) is appended to the CF
     ``history`` attribute."""
     if history is not None:
@@ -147,7 +154,7 @@ def require_zarr() -> None:
         raise SetupError("writing .zarr needs the zarr package: pip install 'drillnes[zarr]'") from None
 
 
-def write_dataset(ds: xr.Dataset, path: str | os.PathLike, history: str | None = None) -> None:
+def write_dataset(ds: xr.Dataset, path: str | os.PathLike[str], history: str | None = None) -> None:
     """Write netCDF, or zarr when the path ends in ``.zarr`` (large grids; needs the ``zarr`` package)."""
     path = Path(path)
     if path.suffix != ".zarr":
@@ -180,7 +187,7 @@ def write_dataset(ds: xr.Dataset, path: str | os.PathLike, history: str | None =
         shutil.rmtree(tmp, ignore_errors=True)
 
 
-def trajectory_dataset(traj: Trajectory, steady=None) -> xr.Dataset:
+def trajectory_dataset(traj: Trajectory, steady: SteadyState | None = None) -> xr.Dataset:
     """A trajectory as an ``xarray.Dataset`` (:meth:`Trajectory.to_xarray`), with the steady state's
     classification as ``steady_*`` attributes when given."""
     ds = traj.to_xarray()
@@ -191,11 +198,19 @@ def trajectory_dataset(traj: Trajectory, steady=None) -> xr.Dataset:
     return ds
 
 
-def diagram_dataset(diagram) -> xr.Dataset:
+def diagram_dataset(diagram: Diagram) -> xr.Dataset:
     """A bifurcation diagram as an ``xarray.Dataset``: all branch points along one ``point`` dimension with
     their branch number and kind, special points along ``special``, model and settings as attributes."""
     param = diagram.problem.param
-    rows = {"branch": [], "kind": [], "param": [], "wl_max": [], "wl_min": [], "period": [], "stable": []}
+    rows: dict[str, list[Any]] = {
+        "branch": [],
+        "kind": [],
+        "param": [],
+        "wl_max": [],
+        "wl_min": [],
+        "period": [],
+        "stable": [],
+    }
     eqa = diagram.equilibria.arrays()
     for i in range(eqa["param"].size):
         for k, v in (
@@ -243,7 +258,7 @@ def diagram_dataset(diagram) -> xr.Dataset:
         np.array([float(p.get("omega", p.get("wl_max", np.nan))) for p in diagram.points]),
         {"long_name": "bit speed at the special point (the equilibrium's, or the orbit's largest)", "units": "rad/s"},
     )
-    attrs = {f"model_{k}": v for k, v in diagram.problem.model.attrs().items()}
+    attrs: dict[str, Any] = {f"model_{k}": v for k, v in diagram.problem.model.attrs().items()}
     attrs.update({f"continuation_{k}": v for k, v in diagram.settings.attrs().items()})
     attrs.update(
         {

@@ -38,8 +38,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, fields, replace
+from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 # Indices into the state vector (see the module docstring).
 ALPHA, OMEGA_U, OMEGA_L, ALPHA_A, OMEGA_A = 0, 1, 2, 3, 4
@@ -74,7 +76,7 @@ class TruncatedBranchError(RuntimeError):
 U_RANGE = (0.0, 50.0)
 
 
-def check_voltage(u_c, name: str = "u_c") -> float:
+def check_voltage(u_c: Any, name: str = "u_c") -> float:
     """``u_c`` as a float within :data:`U_RANGE`, or a ParameterError naming ``name``."""
     try:
         u = float(u_c)
@@ -138,7 +140,7 @@ RIG_PARAMETER_PATHS = {
 }
 
 
-def _check(name: str, value, spec: Param) -> float:
+def _check(name: str, value: Any, spec: Param) -> float:
     try:
         v = float(value)
     except (TypeError, ValueError):
@@ -152,7 +154,7 @@ def _check(name: str, value, spec: Param) -> float:
     return v
 
 
-def parameter_table_html(title: str, values: dict, specs: dict) -> str:
+def parameter_table_html(title: str, values: dict[str, float], specs: dict[str, Param]) -> str:
     """An HTML table of parameters (name, value, unit, meaning) for Jupyter's rich display."""
     import html
 
@@ -184,7 +186,7 @@ class DrillString:
     delta_sl: float = 2.0575
     b_l: float = 0.0105
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         for f in fields(self):
             object.__setattr__(self, f.name, _check(f.name, getattr(self, f.name), DRILLSTRING_PARAMS[f.name]))
 
@@ -206,7 +208,7 @@ class NES:
     c_a: float
     k_lin: float = 0.0
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         for f in fields(self):
             object.__setattr__(self, f.name, _check(f.name, getattr(self, f.name), NES_PARAMS[f.name]))
         if self.k_nl == 0 and self.k_lin == 0:
@@ -249,7 +251,7 @@ class Model:
     def state_names(self) -> tuple[str, ...]:
         return STATE_NAMES_2DOF if self.nes is None else STATE_NAMES_NES
 
-    def with_params(self, **changes) -> Model:
+    def with_params(self, **changes: float) -> Model:
         """A copy with some drill-string or NES parameters changed, e.g. ``with_params(c_a=0.02)``."""
         ds_changes = {k: v for k, v in changes.items() if k in DRILLSTRING_PARAMS}
         nes_changes = {k: v for k, v in changes.items() if k in NES_PARAMS}
@@ -263,13 +265,13 @@ class Model:
             nes = replace(nes, **nes_changes)
         return Model(replace(self.drillstring, **ds_changes), nes)
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, dict[str, Any]]:
         out = {"drillstring": asdict(self.drillstring)}
         if self.nes is not None:
             out["nes"] = asdict(self.nes)
         return out
 
-    def attrs(self) -> dict:
+    def attrs(self) -> dict[str, Any]:
         """Flat attributes for netCDF files: every parameter, ``nes`` flag."""
         a = {k: v for k, v in asdict(self.drillstring).items()}
         a["nes"] = int(self.nes is not None)
@@ -278,7 +280,7 @@ class Model:
         return a
 
     @classmethod
-    def from_dict(cls, data: dict) -> Model:
+    def from_dict(cls, data: dict[str, Any]) -> Model:
         """Build from ``{"drillstring": {...}, "nes": {...}}``; missing drill-string keys keep Table 2 values."""
         if not isinstance(data, dict):
             raise ParameterError("model description must be a table")
@@ -333,7 +335,7 @@ def preset(name: str = "tue", nes: str | NES | None = None) -> Model:
     return Model(DRILLSTRING_PRESETS[name], nes_from_spec(nes))
 
 
-def initial_state(model: Model, x0=None) -> np.ndarray:
+def initial_state(model: Model, x0: npt.ArrayLike | None = None) -> npt.NDArray[np.float64]:
     """Validated initial state (rest when ``x0`` is None) in the documented layout."""
     n = model.n_states
     if x0 is None:

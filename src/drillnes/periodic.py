@@ -23,8 +23,10 @@ reported as e^T M f / e^T f, the diagonal entry of M along f (an accuracy check:
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any, cast
 
 import numpy as np
+import numpy.typing as npt
 
 from .integrate import (
     IntegrationError,
@@ -38,7 +40,8 @@ from .integrate import (
     state_of,
     vector_field,
 )
-from .model import OMEGA_L, Model, ParameterError, ShootingError
+from .model import OMEGA_L, Model, ParameterError
+from .model import ShootingError as ShootingError  # re-exported: callers catch it from here
 from .steady import classify, stuck_time
 
 SHOOTING_SETTINGS = SolverSettings(rtol=1e-12, atol=1e-14)
@@ -47,10 +50,10 @@ SHOOTING_SETTINGS = SolverSettings(rtol=1e-12, atol=1e-14)
 @dataclass
 class PeriodicOrbit:
     u_c: float
-    x0: np.ndarray  # state on the section omega_l = level (model layout)
+    x0: npt.NDArray[np.float64]  # state on the section omega_l = level (model layout)
     period: float  # s
-    multipliers: np.ndarray  # Floquet multipliers (eigenvalues of the monodromy matrix)
-    monodromy: np.ndarray
+    multipliers: npt.NDArray[Any]  # Floquet multipliers (eigenvalues of the monodromy matrix)
+    monodromy: npt.NDArray[np.float64]
     stable: bool  # all non-trivial multipliers inside the unit circle
     newton_iterations: int
     residual: float  # |phi_T(x0) - x0| at convergence
@@ -58,7 +61,7 @@ class PeriodicOrbit:
     wl_min: float
     wl_max: float
     stick_fraction: float
-    section_multipliers: np.ndarray | None = None  # eigenvalues of the Poincare map (n - 1 of them)
+    section_multipliers: npt.NDArray[Any] | None = None  # eigenvalues of the Poincare map (n - 1 of them)
     trivial: float | None = None  # e^T M f / e^T f (1 on an exact orbit)
 
     @property
@@ -68,7 +71,7 @@ class PeriodicOrbit:
         return complex(self.multipliers[np.argmin(np.abs(self.multipliers - 1.0))])
 
     @property
-    def nontrivial_multipliers(self) -> np.ndarray:
+    def nontrivial_multipliers(self) -> npt.NDArray[Any]:
         """The Floquet multipliers less the trivial one: the Poincare map's eigenvalues."""
         if self.section_multipliers is not None:
             return self.section_multipliers
@@ -76,7 +79,7 @@ class PeriodicOrbit:
         return np.delete(self.multipliers, i)
 
 
-def poincare_matrix(monodromy, f, section: int = OMEGA_L) -> np.ndarray:
+def poincare_matrix(monodromy: npt.ArrayLike, f: npt.ArrayLike, section: int = OMEGA_L) -> npt.NDArray[np.float64]:
     """Jacobian of the Poincare map on the section x[section] = const through the orbit's point: the monodromy
     projected along the vector field f onto the section, P = (I - f e^T / (e^T f)) M, restricted to the
     section (rows and columns other than ``section``); (n - 1) x (n - 1)."""
@@ -87,17 +90,17 @@ def poincare_matrix(monodromy, f, section: int = OMEGA_L) -> np.ndarray:
         raise ShootingError("the flow is tangent to the Poincare section: no Poincare map")
     e = np.zeros(n)
     e[section] = 1.0
-    p = (np.eye(n) - np.outer(f, e) / f[section]) @ m
+    p: npt.NDArray[np.float64] = (np.eye(n) - np.outer(f, e) / f[section]) @ m
     keep = [i for i in range(n) if i != section]
     return p[np.ix_(keep, keep)]
 
 
-def poincare_multipliers(monodromy, f, section: int = OMEGA_L) -> np.ndarray:
+def poincare_multipliers(monodromy: npt.ArrayLike, f: npt.ArrayLike, section: int = OMEGA_L) -> npt.NDArray[Any]:
     """The non-trivial Floquet multipliers: eigenvalues of :func:`poincare_matrix`."""
     return np.linalg.eigvals(poincare_matrix(monodromy, f, section))
 
 
-def trivial_multiplier(monodromy, f, section: int = OMEGA_L) -> float:
+def trivial_multiplier(monodromy: npt.ArrayLike, f: npt.ArrayLike, section: int = OMEGA_L) -> float:
     """The multiplier along the flow, e^T M f / e^T f (exactly 1 for an exact periodic orbit)."""
     f = np.asarray(f, dtype=float)
     return float((np.asarray(monodromy, dtype=float) @ f)[section] / f[section])
@@ -114,7 +117,7 @@ def _where(model: System, u_c: float | None) -> str:
 def shoot(
     model: System,
     u_c: float | None,
-    x_guess,
+    x_guess: npt.ArrayLike,
     period_guess: float,
     *,
     level: float | None = None,
@@ -141,9 +144,10 @@ def shoot(
             x_t, mono, modes = flow.x, flow.monodromy, flow.modes
         except IntegrationError as exc:
             raise ShootingError(f"shooting at {where} failed: {exc}") from None
+        assert mono is not None  # variational flow: the monodromy is computed
         r = x_t - x
         residual = float(np.linalg.norm(r))
-        if residual < tol * max(1.0, np.linalg.norm(x)):
+        if residual < tol * max(1.0, cast(float, np.linalg.norm(x))):
             break
         a = np.zeros((n + 1, n + 1))
         a[:n, :n] = mono - eye
@@ -205,11 +209,11 @@ def shoot(
 def find_periodic_orbit(
     model: System,
     u_c: float | None,
-    x0=None,
+    x0: npt.ArrayLike | None = None,
     *,
     t_transient: float = 400.0,
     settings: SolverSettings = SHOOTING_SETTINGS,
-    **kwargs,
+    **kwargs: Any,
 ) -> PeriodicOrbit:
     """Seed the shooting with a simulation from ``x0`` (rest by default) that settles on a limit cycle."""
     where = _where(model, u_c)
@@ -220,12 +224,13 @@ def find_periodic_orbit(
             f"the simulation from x0 at {where} ends on a(n) {s.kind} state, not on a "
             "limit cycle; give a guess (x0 and period) instead"
         )
+    assert s.period is not None  # a periodic steady state has its period
     return shoot(
         model, u_c, tr.monitors.section_x[-1], s.period, level=tr.monitors.section_level, settings=settings, **kwargs
     )
 
 
-def hopf_guess(model: System, u_c: float, amplitude: float) -> tuple[np.ndarray, float]:
+def hopf_guess(model: System, u_c: float, amplitude: float) -> tuple[npt.NDArray[np.float64], float]:
     """A shooting guess near a small orbit around the slipping equilibrium at u_c: the equilibrium plus
     ``amplitude`` (in omega_l, rad/s) along the critical eigenvector, at the phase where omega_l crosses its
     equilibrium value upward, and the linear period 2 pi / Im(lambda)."""
@@ -244,8 +249,13 @@ def hopf_guess(model: System, u_c: float, amplitude: float) -> tuple[np.ndarray,
 
 
 def finite_difference_monodromy(
-    model: Model, u_c: float, x0, period: float, h: float = 1e-6, settings: SolverSettings = SHOOTING_SETTINGS
-) -> np.ndarray:
+    model: Model,
+    u_c: float,
+    x0: npt.ArrayLike,
+    period: float,
+    h: float = 1e-6,
+    settings: SolverSettings = SHOOTING_SETTINGS,
+) -> npt.NDArray[np.float64]:
     """Central finite differences of the flow map over ``period`` (a check on the saltation monodromy)."""
     x0 = np.asarray(x0, dtype=float)
     n = x0.size

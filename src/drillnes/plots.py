@@ -3,12 +3,13 @@ nothing here re-derives the physics."""
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import os
+from collections.abc import Callable, Hashable, Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING, Any, cast
 
-import matplotlib
-
-matplotlib.use("Agg")
+# No backend is forced here: in Jupyter the figures show inline. The command line draws into files only and
+# selects Agg itself (cli.main).
 import matplotlib.pyplot as plt
 import numpy as np
 import xarray as xr
@@ -17,8 +18,15 @@ from matplotlib.figure import Figure
 from .integrate import Trajectory
 from .model import Model
 
+if TYPE_CHECKING:
+    import numpy.typing as npt
+    from matplotlib.axes import Axes
 
-def friction_curves(model: Model, w_max: float = 10.0):
+    from .continuation import Diagram, PeriodicPoint
+    from .energy import EnergyBudget
+
+
+def friction_curves(model: Model, w_max: float = 10.0) -> Figure:
     """Figs. 5 and 6: friction torque against disc speed, with the set-valued part at zero speed."""
     from .physics import Chain
     from .physics.balance import slip_torque
@@ -31,6 +39,7 @@ def friction_curves(model: Model, w_max: float = 10.0):
         (axes[0], upper, "upper disc $T_{fu}$ (Fig. 5)"),
         (axes[1], lower, "lower disc $T_{fl}$ (Fig. 6)"),
     ):
+        assert ct is not None  # both discs of the paper's rig have a friction contact
         neg, pos = w[w < 0], w[w > 0]
         ts = ct.T_s
         ax.plot(neg, -slip_torque(ct, neg), "b")
@@ -44,7 +53,9 @@ def friction_curves(model: Model, w_max: float = 10.0):
     return fig
 
 
-def chain_time_series(trajs, labels: list[str] | None = None, max_lines: int = 8):
+def chain_time_series(
+    trajs: Trajectory | Iterable[Trajectory], labels: list[str] | None = None, max_lines: int = 8
+) -> Figure:
     """Runs of a chain, one column each (a single trajectory or a list, with ``labels``): node speeds (the top,
     the bit and up to ``max_lines`` nodes evenly between) and absorber speeds over time, and the twists of the
     springs at the same nodes."""
@@ -90,7 +101,7 @@ def chain_time_series(trajs, labels: list[str] | None = None, max_lines: int = 8
     return fig
 
 
-def time_series(trajs: list[Trajectory], labels: list[str], title: str = ""):
+def time_series(trajs: list[Trajectory], labels: list[str], title: str = "") -> Figure:
     """Figs. 9 and 11: omega_u, omega_l (and omega_a) and the twist alpha over time, one column per run."""
     ncol = len(trajs)
     fig, axes = plt.subplots(2, ncol, figsize=(5.5 * ncol, 6), squeeze=False, sharex="col", constrained_layout=True)
@@ -117,7 +128,7 @@ def time_series(trajs: list[Trajectory], labels: list[str], title: str = ""):
     return fig
 
 
-def equilibrium_branch(curve: dict, hopf: list[dict], u_e: float, title: str = ""):
+def equilibrium_branch(curve: dict[str, Any], hopf: list[dict[str, Any]], u_e: float, title: str = "") -> Figure:
     """Equilibrium speed over input voltage, stable solid, unstable dotted, Hopf points and u_E marked."""
     fig, ax = plt.subplots(figsize=(7, 4.5), constrained_layout=True)
     u, wl, stable = curve["u"], curve["wl"], curve["stable"]
@@ -137,7 +148,7 @@ def equilibrium_branch(curve: dict, hopf: list[dict], u_e: float, title: str = "
     return fig
 
 
-def save(fig, path) -> None:
+def save(fig: Figure, path: str | os.PathLike[str]) -> None:
     """Write a figure atomically (a temporary file in the same folder, then renamed), with the user's umask:
     an interrupted write leaves no partial figure."""
     from .io import atomic_write_with
@@ -159,19 +170,20 @@ SPECIAL_MARKERS = {
 }
 
 
-def paper_point_names(diagram) -> tuple[dict, list[str]]:
+def paper_point_names(diagram: Diagram) -> tuple[dict[str, dict[str, Any]], list[str]]:
     """The paper's names for the special points of a diagram over u_c without NES (Fig. 8), from the points'
     types and positions: B and C are the Hopf points of the equilibrium branch (lower and upper), D the
     discontinuous fold just below B (where the unstable slip-only cycles from B meet the stick-slip cycles) and
     E the discontinuous fold above C (where the stick-slip cycles end). Returns (name -> point, problems): each
     problem says why a name could not be given."""
-    problems = []
-    if diagram.problem.param != "u" or diagram.problem.model.nes is not None:
+    problems: list[str] = []
+    # A chain's Problem names its drive parameter by its path (drive.u, ...): param "u" means the paper's rig.
+    if diagram.problem.param != "u" or cast(Model, diagram.problem.model).nes is not None:
         return {}, ["the paper's names B-E apply to the diagram over u_c without NES"]
     pts = [p for p in diagram.points if p["type"] != "branch_end"]
     hopf = sorted((p for p in pts if p["type"] == "hopf"), key=lambda p: p["u"])
     dfold = sorted((p for p in pts if p["type"] == "discontinuous_fold"), key=lambda p: p["u"])
-    names = {}
+    names: dict[str, dict[str, Any]] = {}
     if len(hopf) != 2:
         problems.append(f"expected 2 Hopf points (B, C), found {len(hopf)}")
     else:
@@ -192,17 +204,19 @@ def paper_point_names(diagram) -> tuple[dict, list[str]]:
     return names, problems
 
 
-def diagram_labels(diagram) -> list[tuple[str, dict]]:
+def diagram_labels(diagram: Diagram) -> list[tuple[str, dict[str, Any]]]:
     """Each special point with its name in the paper's convention (:func:`paper_point_names`), or ""."""
     pts = [p for p in diagram.points if p["type"] != "branch_end"]
     named, _ = (
-        paper_point_names(diagram) if diagram.problem.param == "u" and diagram.problem.model.nes is None else ({}, [])
+        paper_point_names(diagram)
+        if diagram.problem.param == "u" and cast(Model, diagram.problem.model).nes is None  # "u": the paper's rig
+        else ({}, [])
     )
     names = {id(p): n for n, p in named.items()}
     return [(names.get(id(p), ""), p) for p in pts]
 
 
-def branch_labels(diagram) -> dict:
+def branch_labels(diagram: Diagram) -> dict[str, tuple[float, float]]:
     """Positions of the paper's branch names (Fig. 8) for the 2-DOF model over u_c: equilibria e1 (stuck set,
     u <= u_E), e2 (stable, up to B), e3 (unstable, B to C), e4 (stable, above C); periodic p1 (unstable
     slip-only from B), p2 (stable stick-slip), p3 (unstable slip-only from C)."""
@@ -215,12 +229,12 @@ def branch_labels(diagram) -> dict:
     u_E = stuck_voltage(diagram.problem.model)
     eqa = diagram.equilibria.arrays()
 
-    def on_eq(u):
+    def on_eq(u: float) -> tuple[float, float]:
         return (u, float(np.interp(u, eqa["param"], eqa["wl"])))
 
     pts = diagram.periodic[0].points
 
-    def pick(cond, target):
+    def pick(cond: Callable[[PeriodicPoint], bool], target: float) -> tuple[float, float] | None:
         cands = [p for p in pts if cond(p)]
         if not cands:
             return None
@@ -239,7 +253,9 @@ def branch_labels(diagram) -> dict:
     return {k: v for k, v in out.items() if v is not None}
 
 
-def _runs(x, y, stable):
+def _runs(
+    x: npt.NDArray[Any], y: npt.NDArray[Any], stable: npt.NDArray[Any]
+) -> Iterator[tuple[npt.NDArray[Any], npt.NDArray[Any], bool]]:
     """Split a branch into runs of equal stability, joined at the ends."""
     start = 0
     for i in range(1, len(x) + 1):
@@ -248,10 +264,19 @@ def _runs(x, y, stable):
             start = i
 
 
-def draw_diagram(ax, diagram, color="b", label=None, show_min=True, annotate=True):
+def draw_diagram(
+    ax: Axes,
+    diagram: Diagram,
+    color: str = "b",
+    label: str | None = None,
+    show_min: bool = True,
+    annotate: bool = True,
+) -> None:
     """Equilibria and periodic branches (max, and min, of omega_l); stable solid, unstable dotted."""
     param = diagram.problem.param
     eqa = diagram.equilibria.arrays()
+    x: npt.NDArray[Any] | float  # a branch's values, then a point's
+    y: npt.NDArray[Any] | float
     for x, y, st in _runs(eqa["param"], eqa["wl"], eqa["stable"]):
         ax.plot(x, y, color=color, ls="-" if st else ":", lw=1.5)
     if param == "u":
@@ -288,7 +313,7 @@ def draw_diagram(ax, diagram, color="b", label=None, show_min=True, annotate=Tru
     ax.grid(alpha=0.3)
 
 
-def _special_legend(ax):
+def _special_legend(ax: Axes) -> None:
     for t, (marker, mc) in SPECIAL_MARKERS.items():
         ax.plot([], [], marker=marker, color=mc, ls="none", label=t.replace("_", " "))
     ax.plot([], [], "k-", label="stable")
@@ -296,7 +321,9 @@ def _special_legend(ax):
     ax.legend(fontsize=7, loc="upper left")
 
 
-def bifurcation_figure(diagram, title: str = "", closeup: tuple | None = None):
+def bifurcation_figure(
+    diagram: Diagram, title: str = "", closeup: tuple[float, float, float, float] | None = None
+) -> Figure:
     """Fig. 8 style: (a) the whole diagram, (b) a close-up (default: the low-voltage range with B and D)."""
     fig, axes = plt.subplots(1, 2, figsize=(12, 4.8), constrained_layout=True)
     draw_diagram(axes[0], diagram)
@@ -326,7 +353,7 @@ def bifurcation_figure(diagram, title: str = "", closeup: tuple | None = None):
     return fig
 
 
-def fig12(diagrams: dict):
+def fig12(diagrams: Mapping[str, Diagram]) -> Figure:
     """Fig. 12: (a) no NES, (b) set 1, (c) set 2, (d) sets 1 and 2 overlaid, (e) set 3."""
     fig, axes = plt.subplots(2, 3, figsize=(16, 9), constrained_layout=True)
     ax = axes.ravel()
@@ -356,7 +383,7 @@ BASIN_COLORS = {
 }
 
 
-def basin_map(ds, title: str = ""):
+def basin_map(ds: xr.Dataset, title: str = "") -> Figure:
     """Figs. 13 and 14: basins on the plane of two initial states (the paper's (omega_l, alpha)); blue:
     equilibrium, red: periodic solution."""
     import json
@@ -367,7 +394,7 @@ def basin_map(ds, title: str = ""):
     from .batch import KIND_CODES
 
     fig, ax = plt.subplots(figsize=(6.5, 5.2), constrained_layout=True)
-    names = sorted(KIND_CODES, key=KIND_CODES.get)
+    names = sorted(KIND_CODES, key=cast("Callable[[str], int]", KIND_CODES.get))
     cmap = ListedColormap([BASIN_COLORS[n] for n in names])
     first, second = ds["kind"].dims
     ax.pcolormesh(
@@ -382,7 +409,7 @@ def basin_map(ds, title: str = ""):
     fr = json.loads(ds.attrs["fractions"])
     handles = [Patch(color=BASIN_COLORS[k], label=f"{k} {100 * v['fraction']:.1f} %") for k, v in fr.items()]
     ax.legend(handles=handles, loc="upper right", fontsize=8)
-    label = {"alpha": r"$\alpha$", "omega_l": r"$\omega_l$"}
+    label: dict[Hashable, str] = {"alpha": r"$\alpha$", "omega_l": r"$\omega_l$"}
     ax.set_xlabel(f"initial {label.get(second, second)} [{ds[second].attrs.get('units', '')}]")
     ax.set_ylabel(f"initial {label.get(first, first)} [{ds[first].attrs.get('units', '')}]")
     if "model_drive_kind" in ds.attrs:
@@ -400,7 +427,7 @@ def basin_map(ds, title: str = ""):
     return fig
 
 
-def sweep_figure(ds, diagram=None, title: str = ""):
+def sweep_figure(ds: xr.Dataset, diagram: Diagram | None = None, title: str = "") -> Figure:
     """Brute-force diagram (max and min of omega_l of each run's steady state) over the continuation branches."""
     fig, ax = plt.subplots(figsize=(8, 5), constrained_layout=True)
     if diagram is not None:
@@ -421,7 +448,7 @@ def sweep_figure(ds, diagram=None, title: str = ""):
     return fig
 
 
-def scalogram_figure(result: dict, title: str = ""):
+def scalogram_figure(result: dict[str, Any], title: str = "") -> Figure:
     """Figs. 15 and 16: (a) shaded scalograms of omega_l and omega_a, (b) their ridges (maximum
     frequencies), with the resonance-capture intervals shaded and the cone of influence hatched."""
     has_nes = "scalogram_wa" in result
@@ -464,7 +491,8 @@ def scalogram_figure(result: dict, title: str = ""):
     ax = axes[-1]
     floor = result["capture_settings"].min_amplitude
 
-    def shown(f, amp):  # hide the ridge where the signal has died out (it is then only noise)
+    def shown(f: npt.NDArray[np.float64], amp: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+        # hide the ridge where the signal has died out (it is then only noise)
         return np.where(result["valid"] & (amp > floor * np.max(amp)), f, np.nan)
 
     ax.plot(t, shown(result["f_wl"], result["amp_wl"]), "b", lw=0.8, label=r"$\omega_l$")
@@ -485,7 +513,7 @@ def scalogram_figure(result: dict, title: str = ""):
     return fig
 
 
-def energy_figure(budget, title: str = ""):
+def energy_figure(budget: EnergyBudget, title: str = "") -> Figure:
     """Energy flow: stored energy of the primary system and the NES, cumulative dissipation by each friction
     contact and the NES dashpot, and the share of the motor's input dissipated by the NES."""
     fig, axes = plt.subplots(3, 1, figsize=(9, 8.5), sharex=True, constrained_layout=True)
@@ -519,7 +547,7 @@ def energy_figure(budget, title: str = ""):
     return fig
 
 
-def basin_panels(items, title: str = ""):
+def basin_panels(items: Sequence[tuple[xr.Dataset, str]], title: str = "") -> Figure:
     """Several basin maps side by side (Figs. 13 and 14): ``items`` = [(dataset, label), ...]."""
     import json
 
@@ -528,7 +556,7 @@ def basin_panels(items, title: str = ""):
 
     from .batch import KIND_CODES
 
-    names = sorted(KIND_CODES, key=KIND_CODES.get)
+    names = sorted(KIND_CODES, key=cast("Callable[[str], int]", KIND_CODES.get))
     cmap = ListedColormap([BASIN_COLORS[n] for n in names])
     fig, axes = plt.subplots(1, len(items), figsize=(4.2 * len(items), 4.2), squeeze=False, constrained_layout=True)
     for ax, (ds, label), letter in zip(axes[0], items, "abcdefgh"):
@@ -553,11 +581,11 @@ def basin_panels(items, title: str = ""):
 
 
 def pareto_figure(
-    result: dict,
-    references: dict | None = None,
+    result: dict[str, Any],
+    references: Mapping[str, tuple[float, float | None]] | None = None,
     xlabel: str = "NES inertia / (J_u + J_l) [%]",
     ylabel: str = "voltage range with globally stable equilibria in [0, 3.83] V [V]",
-):
+) -> Figure:
     """NES mass ratio against the voltage range with globally stable equilibria (a chain: absorber inertia
     against its drive parameter's range, with ``xlabel`` and ``ylabel``): every design evaluated, the Pareto
     front, and reference designs (e.g. the paper's sets 1 and 3)."""
@@ -576,7 +604,7 @@ def pareto_figure(
         [100 * x["mass_ratio"] for x in p], [x["globally_stable_range"] for x in p], "r-o", ms=5, label="Pareto front"
     )
     for name, (mr, gs) in (references or {}).items():
-        ax.plot(100 * mr, gs, "k*", ms=11)
+        ax.plot(100 * mr, cast(float, gs), "k*", ms=11)  # references are scored designs: gs is set
         ax.annotate(name, (100 * mr, gs), textcoords="offset points", xytext=(5, 5))
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
@@ -585,7 +613,7 @@ def pareto_figure(
     return fig
 
 
-def robustness_figure(result: dict, title: str = ""):
+def robustness_figure(result: dict[str, Any], title: str = "") -> Figure:
     """Spread of the three criteria over the friction Monte Carlo samples, with the nominal values."""
     fig, axes = plt.subplots(1, 3, figsize=(11, 3.8), constrained_layout=True)
     for ax, c in zip(axes, ("criterion1", "criterion2", "criterion3")):
@@ -612,7 +640,7 @@ def robustness_figure(result: dict, title: str = ""):
     return fig
 
 
-def compare_diagrams(diagrams: dict, title: str = ""):
+def compare_diagrams(diagrams: Mapping[str, Diagram], title: str = "") -> Figure:
     """Bifurcation diagrams of several designs overlaid (equilibria and max omega_l of the cycles)."""
     fig, ax = plt.subplots(figsize=(8, 5), constrained_layout=True)
     for (name, d), color in zip(diagrams.items(), ("tab:blue", "tab:red", "tab:green", "tab:purple")):
@@ -624,7 +652,7 @@ def compare_diagrams(diagrams: dict, title: str = ""):
     return fig
 
 
-def well_figure(traj: Trajectory, summary: dict, instants=None):
+def well_figure(traj: Trajectory, summary: dict[str, Any], instants: Iterable[float] | None = None) -> Figure:
     """A well's run (a chain that lumps a well, ``chain.node_md``): top-drive torque, top and bit speed against
     time; the speed and the torque along the string at chosen ``instants`` (default: four spread over the
     run); the share of the tail each node is stuck (``summary``: drillnes.steady.string_summary)."""
@@ -694,7 +722,7 @@ def well_figure(traj: Trajectory, summary: dict, instants=None):
     return fig
 
 
-def speed_range_figure(study: dict, unit_scale: float = 60 / (2 * np.pi), unit: str = "rpm"):
+def speed_range_figure(study: dict[str, Any], unit_scale: float = 60 / (2 * np.pi), unit: str = "rpm") -> Figure:
     """A well's set points without stick-slip (drillnes.design.well_design_study): the bit's stuck share of the
     tail at each set point, without absorber, with the paper's set 3 scaled, and with the best design found; or,
     for drillnes.compare.well_comparison (``study["rows"]``, its contenders), one line per contender."""
@@ -741,7 +769,7 @@ def speed_range_figure(study: dict, unit_scale: float = 60 / (2 * np.pi), unit: 
     return fig
 
 
-def drive_law_diagrams(diagrams: dict):
+def drive_law_diagrams(diagrams: Mapping[str, Diagram]) -> Figure:
     """One bifurcation diagram per drive law (drillnes.compare): name -> diagram in the law's own parameter
     (the voltage of the open-loop drive, the set point omega_ref of a speed loop)."""
     fig, axes = plt.subplots(
@@ -755,7 +783,7 @@ def drive_law_diagrams(diagrams: dict):
     return fig
 
 
-def stick_fraction_figure(result: dict):
+def stick_fraction_figure(result: dict[str, Any]) -> Figure:
     """The bit's stuck share of the tail of runs from rest against the set point, for every contender of
     drillnes.compare.compare_absorbers, one panel per drive law."""
     laws = list(dict.fromkeys(r["name"].rsplit(", ", 1)[1] for r in result["contenders"]))
@@ -824,7 +852,7 @@ def trajectory_dataset_figure(ds: xr.Dataset, title: str = "") -> Figure:
     return fig
 
 
-@xr.register_dataset_accessor("drillnes")
+@xr.register_dataset_accessor("drillnes")  # type: ignore[no-untyped-call]  # xarray leaves it unannotated
 class DrillnesAccessor:
     """``ds.drillnes``, registered by ``import drillnes.plots``: the figure of a drillnes result.
 

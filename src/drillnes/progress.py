@@ -18,7 +18,12 @@ import sys
 import time
 from collections.abc import Iterator
 from contextvars import ContextVar
-from typing import Protocol
+from typing import TYPE_CHECKING, Any, Protocol, TextIO
+
+if TYPE_CHECKING:
+    from types import TracebackType
+
+    from rich.progress import TaskID
 
 
 class Reporter(Protocol):
@@ -35,7 +40,7 @@ _next_key = [0]
 class Task:
     """A unit of long work with an optional count; ``advance`` as items finish."""
 
-    def __init__(self, description: str, total: int | None, completed: int = 0):
+    def __init__(self, description: str, total: int | None, completed: int = 0) -> None:
         self.description = description
         self.total = total
         self.completed = completed
@@ -55,7 +60,9 @@ class Task:
         if self._reporter is not None:
             self._reporter.update(self._key, self.completed)
 
-    def __exit__(self, exc_type, exc, tb) -> None:
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
         if self._reporter is not None:
             outcome = (
                 "done" if exc_type is None else "interrupted" if issubclass(exc_type, KeyboardInterrupt) else "failed"
@@ -80,10 +87,10 @@ class LineReporter:
     seconds, and its end. A task without a count is announced only once something happens inside it or it
     ends, and one that fails before saying anything stays silent: the error line that follows says it all."""
 
-    def __init__(self, stream=None, interval: float = 2.0):
+    def __init__(self, stream: TextIO | None = None, interval: float = 2.0) -> None:
         self.stream = stream
         self.interval = interval
-        self._tasks: dict[int, dict] = {}
+        self._tasks: dict[int, dict[str, Any]] = {}
 
     def _write(self, text: str) -> None:
         for entry in self._tasks.values():  # announce the enclosing tasks first, outermost first
@@ -97,7 +104,7 @@ class LineReporter:
         stream.write(text + "\n")
         stream.flush()
 
-    def start(self, key, description, total):
+    def start(self, key: int, description: str, total: int | None) -> None:
         self._tasks[key] = {
             "description": description,
             "total": total,
@@ -106,7 +113,7 @@ class LineReporter:
             "announced": total is not None,
         }
 
-    def update(self, key, completed):
+    def update(self, key: int, completed: int) -> None:
         entry = self._tasks.get(key)
         if entry is None:
             return
@@ -116,7 +123,7 @@ class LineReporter:
             entry["last"] = now
             self._write(f"{entry['description']}: {completed}/{total if total is not None else '?'}")
 
-    def stop(self, key, outcome="done"):
+    def stop(self, key: int, outcome: str = "done") -> None:
         entry = self._tasks.pop(key, None)
         if entry is None or (outcome != "done" and not entry["announced"]):
             return
@@ -127,14 +134,14 @@ class LineReporter:
             else f"{entry['description']}: {outcome} after {elapsed:.1f} s"
         )
 
-    def message(self, text):
+    def message(self, text: str) -> None:
         self._write(text)
 
 
 class RichReporter:
     """Live rich progress bars on stderr, for a terminal."""
 
-    def __init__(self):
+    def __init__(self) -> None:
         from rich.console import Console
         from rich.progress import (
             BarColumn,
@@ -153,25 +160,25 @@ class RichReporter:
             TimeRemainingColumn(),
             console=Console(stderr=True),
         )
-        self._ids: dict[int, object] = {}
+        self._ids: dict[int, TaskID] = {}
         self._started_at: dict[int, float] = {}
 
-    def __enter__(self):
+    def __enter__(self) -> RichReporter:
         self._progress.start()
         return self
 
-    def __exit__(self, *exc):
+    def __exit__(self, *exc: object) -> None:
         self._progress.stop()
 
-    def start(self, key, description, total):
+    def start(self, key: int, description: str, total: int | None) -> None:
         self._ids[key] = self._progress.add_task(description, total=total)
         self._started_at[key] = time.monotonic()
 
-    def update(self, key, completed):
+    def update(self, key: int, completed: int) -> None:
         if key in self._ids:
             self._progress.update(self._ids[key], completed=completed)
 
-    def stop(self, key, outcome="done"):
+    def stop(self, key: int, outcome: str = "done") -> None:
         task_id = self._ids.pop(key, None)
         if task_id is not None:
             desc = self._progress.tasks[[t.id for t in self._progress.tasks].index(task_id)].description
@@ -181,7 +188,7 @@ class RichReporter:
                 f"{desc}: done in {elapsed:.1f} s" if outcome == "done" else f"{desc}: {outcome} after {elapsed:.1f} s"
             )
 
-    def message(self, text):
+    def message(self, text: str) -> None:
         self._progress.console.print(text)
 
 

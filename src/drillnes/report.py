@@ -18,14 +18,17 @@ import functools
 import hashlib
 import html
 import json
+import os
 import pickle
 import platform
 import shlex
 import sys
 import time
 import warnings
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import numpy as np
 
@@ -40,6 +43,15 @@ from .model import NES, NES_PRESETS, Model, preset
 from .steady import classify
 from .study import CRITERION2_RANGE, CRITERION3_RANGE, DIAGRAM_RANGE, DIAGRAM_SEEDS, criterion3, linear_criteria
 from .wavelet import analyse
+
+if TYPE_CHECKING:
+    import xarray as xr
+
+    from .continuation import Diagram
+    from .design import DesignScore
+    from .steady import SteadyState
+
+T = TypeVar("T")
 
 
 @dataclass(frozen=True)
@@ -87,7 +99,7 @@ def source_hash() -> str:
     return h.hexdigest()
 
 
-def _library_versions() -> dict:
+def _library_versions() -> dict[str, str]:
     import numba
     import scipy
 
@@ -102,7 +114,7 @@ def _library_versions() -> dict:
 class Cache:
     """Stage results keyed by everything that could change them (see the module docstring)."""
 
-    def __init__(self, directory: Path, profile: Profile):
+    def __init__(self, directory: Path, profile: Profile) -> None:
         self.dir = directory / "cache"
         self.dir.mkdir(parents=True, exist_ok=True)
         self.profile = profile
@@ -110,7 +122,7 @@ class Cache:
         self.recomputed_unreadable: list[str] = []
         self._code = {"source": source_hash(), "drillnes": __version__, **_library_versions()}
 
-    def key(self, stage: str, inputs: dict) -> str:
+    def key(self, stage: str, inputs: dict[str, Any]) -> str:
         blob = json.dumps(
             {"stage": stage, "inputs": inputs, "profile": asdict(self.profile), "code": self._code},
             sort_keys=True,
@@ -118,10 +130,10 @@ class Cache:
         )
         return hashlib.sha256(blob.encode()).hexdigest()[:20]
 
-    def _path(self, stage: str, inputs: dict) -> Path:
+    def _path(self, stage: str, inputs: dict[str, Any]) -> Path:
         return self.dir / f"{stage}-{self.key(stage, inputs)}.pkl"
 
-    def lookup(self, stage: str, inputs: dict) -> tuple[bool, object]:
+    def lookup(self, stage: str, inputs: dict[str, Any]) -> tuple[bool, Any]:
         """(True, value) for a stored, readable entry; (False, None) otherwise (an unreadable one is reported)."""
         path = self._path(stage, inputs)
         if not path.exists():
@@ -140,10 +152,11 @@ class Cache:
         self.hits.append(stage)
         return True, value
 
-    def store(self, stage: str, inputs: dict, value) -> None:
+    def store(self, stage: str, inputs: dict[str, Any], value: object) -> None:
         atomic_write_with(self._path(stage, inputs), lambda tmp: Path(tmp).write_bytes(pickle.dumps(value)))
 
-    def get(self, stage: str, inputs: dict, compute):
+    def get(self, stage: str, inputs: dict[str, Any], compute: Callable[..., T]) -> T:
+        value: T
         hit, value = self.lookup(stage, inputs)
         if not hit:
             value = compute()
@@ -154,9 +167,9 @@ class Cache:
 @dataclass
 class Section:
     title: str
-    images: list = field(default_factory=list)
+    images: list[str] = field(default_factory=list)
     caption: str = ""
-    table: tuple | None = None  # (headers, rows)
+    table: tuple[list[str], list[list[str]]] | None = None  # (headers, rows)
     error: str | None = None  # the stage failed with this error
 
 
@@ -164,11 +177,11 @@ class StageSkipped(RuntimeError):
     """A stage could not run because a stage it needs failed."""
 
 
-def _nes_models():
+def _nes_models() -> dict[str, Model]:
     return {"none": preset(), "set1": preset(nes="set1"), "set2": preset(nes="set2"), "set3": preset(nes="set3")}
 
 
-def describe(steady) -> str:
+def describe(steady: SteadyState) -> str:
     """One phrase for a classified steady state (:class:`drillnes.steady.SteadyState`)."""
     if steady.kind == "equilibrium":
         return (
@@ -188,7 +201,9 @@ def describe(steady) -> str:
     return "a transient that has not settled by the end of the run"
 
 
-def reproduce(out_dir, profile: str = "full", workers: int | None = None, scheduler: str | None = None) -> dict:
+def reproduce(
+    out_dir: str | os.PathLike[str], profile: str = "full", workers: int | None = None, scheduler: str | None = None
+) -> dict[str, Any]:
     """Run every stage, write the figures, ``index.html`` and ``results.json`` into ``out_dir``.
 
     A stage that raises is recorded in ``results["failed_stages"]`` (stage name -> error) and marked in the
@@ -197,13 +212,13 @@ def reproduce(out_dir, profile: str = "full", workers: int | None = None, schedu
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     cache = Cache(out, prof)
-    execution = {"workers": workers, "scheduler": scheduler}
+    execution: dict[str, Any] = {"workers": workers, "scheduler": scheduler}
     models = _nes_models()
     cont = ContinuationSettings(max_points=prof.max_points)
     timings: dict[str, float] = {}
     failed: dict[str, str] = {}
     sections: list[Section] = []
-    results: dict = {"profile": profile, "drillnes_version": __version__, "source_hash": source_hash()}
+    results: dict[str, Any] = {"profile": profile, "drillnes_version": __version__, "source_hash": source_hash()}
     t_start = time.perf_counter()
     stage_names = [
         "Figs. 5-6: friction laws",
@@ -220,8 +235,8 @@ def reproduce(out_dir, profile: str = "full", workers: int | None = None, schedu
     overall = progress.task("drillnes reproduce: stages", total=len(stage_names))
     overall.__enter__()
 
-    def stage(name, title, needs=()):
-        def wrap(fn):
+    def stage(name: str, title: str, needs: tuple[str, ...] = ()) -> Callable[[Callable[[], None]], None]:
+        def wrap(fn: Callable[[], None]) -> None:
             t = time.perf_counter()
             try:
                 with progress.task(f"stage {name}"):  # says "failed" or "interrupted" when the stage raises
@@ -244,7 +259,7 @@ def reproduce(out_dir, profile: str = "full", workers: int | None = None, schedu
         return wrap
 
     @stage(stage_names[0], "Figs. 5 and 6: friction laws")
-    def _():
+    def _() -> None:
         plots.save(plots.friction_curves(preset()), out / "fig05_06.png")
         sections.append(
             Section(
@@ -255,7 +270,7 @@ def reproduce(out_dir, profile: str = "full", workers: int | None = None, schedu
         )
 
     @stage(stage_names[1], "Figs. 9 and 11: time series")
-    def _():
+    def _() -> None:
         runs = cache.get(
             "timeseries",
             {"u": [2.0, 0.16], "models": [preset().to_dict(), preset(nes="set1").to_dict()]},
@@ -312,10 +327,10 @@ def reproduce(out_dir, profile: str = "full", workers: int | None = None, schedu
                 )
         sections.append(Section("Fig. 11: 2 V without NES and with NES set 1", ["fig11.png"], caption))
 
-    diagrams = {}
+    diagrams: dict[str, Diagram] = {}
 
     @stage(stage_names[2], "Figs. 8 and 12: bifurcation diagrams")
-    def _():
+    def _() -> None:
         for key, m in models.items():
             diagrams[key] = cache.get(
                 f"diagram_{key}",
@@ -395,18 +410,19 @@ def reproduce(out_dir, profile: str = "full", workers: int | None = None, schedu
             )
         )
 
-    basins = {}
+    basins: dict[tuple[float, str], xr.Dataset] = {}
 
     @stage(stage_names[3], "Figs. 13 and 14: basins of attraction")
-    def _():
+    def _() -> None:
         bs = BatchSettings(t_end=prof.basin_t_end, tail=min(75.0, 0.25 * prof.basin_t_end))
         shape = (prof.basin_grid, prof.basin_grid)
-        figures = {}
+        figures: dict[float, tuple[tuple[str, ...], str]] = {}
+        keys: tuple[str, ...]
         for u, keys, fig in (
             (2.0, ("none", "set1", "set2", "set3"), "fig13.png"),
             (1.65, ("none", "set1", "set3"), "fig14.png"),
         ):
-            dss = []
+            dss: list[tuple[xr.Dataset, str]] = []
             for key in keys:
                 m = models[key]
                 ds = cache.get(
@@ -452,9 +468,9 @@ def reproduce(out_dir, profile: str = "full", workers: int | None = None, schedu
             sections.append(Section(title, [fig], grid_note + "; ".join(sentences) + ".", table if u == 1.65 else None))
 
     @stage(stage_names[4], "Figs. 15 and 16: wavelets and energy")
-    def _():
-        rows = []
-        captions = {}
+    def _() -> None:
+        rows: list[list[str]] = []
+        captions: dict[str, str] = {}
         for u, key, fig, efig in (
             (2.0, "set1", "fig15.png", "energy15.png"),
             (1.5, "set2", "fig16.png", "energy16.png"),
@@ -522,12 +538,12 @@ def reproduce(out_dir, profile: str = "full", workers: int | None = None, schedu
         )
 
     @stage(stage_names[5], "Tables 4-6: parametric study")
-    def _():
-        rows = []
-        records = []
+    def _() -> None:
+        rows: list[list[str]] = []
+        records: list[dict[str, Any]] = []
         u_grid = np.round(np.arange(0.3, 4.2001, prof.sweep_step), 10) if prof.study_brute_force else None
         entries = [(param, e) for param, es in paper.TABLES_4_6.items() for e in es]
-        specs = [
+        specs: list[dict[str, Any]] = [
             {"param": param, "value": value, "settings": cont, "grid": None if u_grid is None else u_grid.tolist()}
             for param, (value, _, _) in entries
         ]
@@ -632,10 +648,10 @@ def reproduce(out_dir, profile: str = "full", workers: int | None = None, schedu
             )
         )
 
-    table8: dict = {}
+    table8: dict[str, dict[str, float]] = {}
 
     @stage(stage_names[6], "Table 8: quantitative assessment", needs=(stage_names[2],))
-    def _():
+    def _() -> None:
         rows = []
         for key in ("set1", "set3"):
             lin = linear_criteria(models[key])
@@ -684,7 +700,7 @@ def reproduce(out_dir, profile: str = "full", workers: int | None = None, schedu
         "Beyond the paper: NES design optimisation, robustness, tuned mass damper",
         needs=(stage_names[2],),
     )
-    def _():
+    def _() -> None:
         from . import design
 
         # The reference designs are scored on the very diagrams of Table 8: one value per quantity.
@@ -723,7 +739,7 @@ def reproduce(out_dir, profile: str = "full", workers: int | None = None, schedu
             plots.save(plots.pareto_figure(free, refs), out / "pareto_free.png")
             results["pareto_free"] = free["pareto"]
 
-        def row(name, s, verified="-"):
+        def row(name: str, s: DesignScore, verified: str = "-") -> list[str]:
             return [
                 name,
                 f"{100 * s.mass_ratio:.2f}",
@@ -865,11 +881,11 @@ def reproduce(out_dir, profile: str = "full", workers: int | None = None, schedu
         )
 
     @stage(stage_names[8], "A real well: Well B of Aarsnes & Shor (2018)")
-    def _():
+    def _() -> None:
         _real_well(prof, cache, out, results, sections, execution)
 
     @stage(stage_names[9], "Passive against active: absorbers and top-drive controllers on one scale")
-    def _():
+    def _() -> None:
         _passive_against_active(prof, cache, out, results, sections, execution)
 
     overall.__exit__(None, None, None)
@@ -884,7 +900,14 @@ def reproduce(out_dir, profile: str = "full", workers: int | None = None, schedu
     return results
 
 
-def _real_well(prof: Profile, cache, out: Path, results: dict, sections: list, execution: dict) -> None:
+def _real_well(
+    prof: Profile,
+    cache: Cache,
+    out: Path,
+    results: dict[str, Any],
+    sections: list[Section],
+    execution: dict[str, Any],
+) -> None:
     """The stage "A real well": Well B's start-up (exact side friction), its off-bottom stick-slip (the source's
     friction law), and the set points without stick-slip, bare, with set 3 scaled and with the best NES."""
 
@@ -974,7 +997,14 @@ def _real_well(prof: Profile, cache, out: Path, results: dict, sections: list, e
     )
 
 
-def _passive_against_active(prof: Profile, cache, out: Path, results: dict, sections: list, execution: dict) -> None:
+def _passive_against_active(
+    prof: Profile,
+    cache: Cache,
+    out: Path,
+    results: dict[str, Any],
+    sections: list[Section],
+    execution: dict[str, Any],
+) -> None:
     """The stage "Passive against active" (drillnes.compare): the table of every contender, one bifurcation
     diagram per drive law, the stick fraction against the set point, and a conclusion read off the numbers."""
     from . import compare
@@ -1075,7 +1105,7 @@ def _passive_against_active(prof: Profile, cache, out: Path, results: dict, sect
     )
 
 
-def complete_diagram(model: Model, settings: ContinuationSettings):
+def complete_diagram(model: Model, settings: ContinuationSettings) -> Diagram:
     """The report's bifurcation diagram over u_c: computed with ``settings`` and, where a branch was cut by
     ``max_points``, continued with 4x and then 16x the points (it may stay truncated; the report says so)."""
     diagram = bifurcation_diagram(Problem(model, "u"), DIAGRAM_RANGE, settings, seeds=DIAGRAM_SEEDS)
@@ -1084,7 +1114,7 @@ def complete_diagram(model: Model, settings: ContinuationSettings):
     return diagram
 
 
-def table_4_6_row(spec: dict) -> dict:
+def table_4_6_row(spec: dict[str, Any]) -> dict[str, Any]:
     """One row of Tables 4-6 (a picklable task; ``settings`` a ContinuationSettings): X from continuation and,
     with a voltage grid, by brute force."""
     m = Model(nes=NES_PRESETS["init"]).with_params(**{spec["param"]: spec["value"]})
@@ -1097,12 +1127,12 @@ def table_4_6_row(spec: dict) -> dict:
     return row
 
 
-def _branch_ends(diagrams: dict) -> dict:
+def _branch_ends(diagrams: Mapping[str, Diagram]) -> dict[str, list[str]]:
     """For each diagram, how each periodic branch ended."""
     return {key: [b.end_reason for b in d.periodic] for key, d in diagrams.items()}
 
 
-def _truncation_note(diagrams: dict, key: str) -> str:
+def _truncation_note(diagrams: Mapping[str, Diagram], key: str) -> str:
     d = diagrams.get(key)
     if d is None or not d.truncated:
         return ""
@@ -1114,7 +1144,7 @@ def _truncation_note(diagrams: dict, key: str) -> str:
     )
 
 
-def _special_counts(diagram) -> dict:
+def _special_counts(diagram: Diagram) -> dict[str, int]:
     counts: dict[str, int] = {}
     for p in diagram.points:
         if p["type"] not in ("branch_end", "hopf"):
@@ -1122,7 +1152,7 @@ def _special_counts(diagram) -> dict:
     return dict(sorted(counts.items()))
 
 
-def fig8_story(diagram, named: dict) -> str | None:
+def fig8_story(diagram: Diagram, named: dict[str, dict[str, Any]]) -> str | None:
     """Fig. 8's story when the diagram tells it: one periodic branch that starts at the Hopf point C, turns at
     the discontinuous folds E and then D (in that order along the branch) and ends on the Hopf point B. The
     sentence, from the branch's own start, special points and end; None when the branch does something else."""
@@ -1145,7 +1175,7 @@ def fig8_story(diagram, named: dict) -> str | None:
     )
 
 
-def _share(fractions: dict, kind: str) -> str:
+def _share(fractions: dict[str, Any], kind: str) -> str:
     f = fractions.get(kind)
     if not f:
         return "none"
@@ -1155,7 +1185,7 @@ def _share(fractions: dict, kind: str) -> str:
     return "all" if f["fraction"] == 1.0 else f"{100 * f['fraction']:.1f} % (95 % CI {100 * lo:.1f}-{100 * hi:.1f} %)"
 
 
-def _rest(fractions: dict) -> str:
+def _rest(fractions: dict[str, Any]) -> str:
     parts = [
         f"{fractions[k]['count']} {k}" for k in ("unsettled", "complex", "failed") if fractions.get(k, {}).get("count")
     ]
@@ -1166,14 +1196,14 @@ def _diff(paper_value: float, ours: float) -> str:
     return f"{ours - paper_value:+.3f} V ({100 * (ours - paper_value) / paper_value:+.1f} %)"
 
 
-def _pct(entry) -> str:
+def _pct(entry: dict[str, Any] | None) -> str:
     if not entry or not entry.get("count"):
         return "-"
     lo, hi = entry["ci95"]
     return f"{100 * entry['fraction']:.1f} % ({100 * lo:.1f}-{100 * hi:.1f})"
 
 
-def _json_default(o):
+def _json_default(o: object) -> object:
     if isinstance(o, (np.floating, np.integer, np.bool_)):
         return o.item()
     if isinstance(o, np.ndarray):
@@ -1181,7 +1211,7 @@ def _json_default(o):
     return str(o)
 
 
-def _versions() -> dict:
+def _versions() -> dict[str, str]:
     import matplotlib
     import xarray
 
@@ -1195,13 +1225,13 @@ def _versions() -> dict:
     }
 
 
-def _table_html(headers, rows) -> str:
+def _table_html(headers: Iterable[object], rows: Iterable[Iterable[object]]) -> str:
     head = "".join(f"<th>{html.escape(str(h))}</th>" for h in headers)
     body = "".join("<tr>" + "".join(f"<td>{html.escape(str(c))}</td>" for c in r) + "</tr>" for r in rows)
     return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
 
 
-def _html(sections: list[Section], results: dict, prof: Profile) -> str:
+def _html(sections: list[Section], results: dict[str, Any], prof: Profile) -> str:
     parts = []
     toc = []
     for i, sec in enumerate(sections):

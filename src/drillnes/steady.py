@@ -27,12 +27,17 @@ Kinds:
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
+import numpy.typing as npt
 from numba import njit
 
 from .integrate import Trajectory
 from .solvers import kernel as K
+
+if TYPE_CHECKING:
+    from .integrate import KernelView, System
 
 EQ_TOL = 1e-5  # rad, rad/s: range of alpha, omega_u, omega_l over the tail
 NES_CREEP_TOL = 1e-3  # rad/s: |omega_a - omega_l| allowed for the slow cubic creep
@@ -53,9 +58,9 @@ class SteadyState:
     stick_fraction: float  # share of the period (or of the tail) with the lower disc stuck
     multiplicity: int | None  # section crossings per period, when periodic
     tail_start: float  # s
-    settings: dict
+    settings: dict[str, float]
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         return asdict(self)
 
 
@@ -155,7 +160,7 @@ def classify(
     return SteadyState(kind, wl_min, wl_max, None, stuck_tail / tail if tail > 0 else 0.0, None, t_a, settings)
 
 
-def drive_torque(traj: Trajectory) -> np.ndarray:
+def drive_torque(traj: Trajectory) -> npt.NDArray[np.float64]:
     """The drive's torque on node 0 along the trajectory [N m] (k_m u, the constant torque, or the PI law)."""
     from .physics import field
 
@@ -165,7 +170,7 @@ def drive_torque(traj: Trajectory) -> np.ndarray:
     return out
 
 
-def string_summary(traj: Trajectory, tail_start: float) -> dict:
+def string_summary(traj: Trajectory, tail_start: float) -> dict[str, Any]:
     """What a drilling engineer reads off a run: the drive torque [N m] (``max``, ``min`` over the whole run,
     ``mean_tail`` and ``swing_tail`` (max - min) over t >= tail_start), the speeds of the top and the bit over
     the tail [rad/s], the share of the tail each node's contact is stuck (sampled; None for a node without a
@@ -174,7 +179,7 @@ def string_summary(traj: Trajectory, tail_start: float) -> dict:
     torque = drive_torque(traj)
     tail = traj.t >= tail_start
     chain = traj.chain
-    speeds = {}
+    speeds: dict[str, dict[str, float | None]] = {}
     for name, i in (("top", 0), ("bit", chain.n_nodes - 1)):
         w = traj.y[chain.omega_index(i), tail]
         speeds[name] = {"max": float(w.max()), "min": float(w.min())} if w.size else {"max": None, "min": None}
@@ -206,7 +211,7 @@ def string_summary(traj: Trajectory, tail_start: float) -> dict:
     }
 
 
-def _dominant_period(t: np.ndarray, signal: np.ndarray) -> float | None:
+def _dominant_period(t: npt.NDArray[np.float64], signal: npt.NDArray[np.float64]) -> float | None:
     """The period [s] of the strongest spectral line of a uniformly sampled signal (its mean removed), refined
     by a parabola through the peak's neighbours; None for fewer than 16 samples or a flat signal."""
     if t.size < 16 or np.ptp(signal) == 0:
@@ -219,7 +224,7 @@ def _dominant_period(t: np.ndarray, signal: np.ndarray) -> float | None:
     return float((t[-1] - t[0] + (t[1] - t[0])) / k)
 
 
-def classify_unrecurring(xs: np.ndarray, y: np.ndarray) -> str:
+def classify_unrecurring(xs: npt.NDArray[np.float64], y: npt.NDArray[np.float64]) -> str:
     """Tell a transient that has not ended from non-repeating (quasi-periodic or chaotic) motion, from the
     tail's section points ``xs`` (one row per crossing) and samples ``y`` (states x times)."""
     if xs.shape[0] < COMPLEX_MIN_CROSSINGS:
@@ -274,8 +279,20 @@ EXACT_RETURN = 1e-10
 
 @njit(cache=True)
 def _window_tests(
-    ts, ys, sec_t, sec_x, t_start, primary, angles, nodes, eq_limit, creep_limit, strict_tol, period_tol, max_mult
-):
+    ts: npt.NDArray[np.float64],
+    ys: npt.NDArray[np.float64],
+    sec_t: npt.NDArray[np.float64],
+    sec_x: npt.NDArray[np.float64],
+    t_start: float,
+    primary: npt.NDArray[np.int64],
+    angles: npt.NDArray[np.int64],
+    nodes: npt.NDArray[np.int64],
+    eq_limit: float,
+    creep_limit: float,
+    strict_tol: float,
+    period_tol: float,
+    max_mult: int,
+) -> tuple[bool, bool, int]:
     """The early-stopping tests over the trailing window t >= t_start, on the samples (ts, ys: rows) and the
     section points (sec_t, sec_x). Returns (still, creep_ok, first): ``still``, whether the primary states varied
     by less than ``eq_limit``; ``creep_ok``, whether every absorber's speed relative to its node is below
@@ -340,7 +357,14 @@ def _window_tests(
 
 
 @njit(cache=True)
-def _decay_bound(d, tau, rates, inv_re, inv_im, weights):
+def _decay_bound(
+    d: npt.NDArray[np.float64],
+    tau: float,
+    rates: npt.NDArray[np.float64],
+    inv_re: npt.NDArray[np.float64],
+    inv_im: npt.NDArray[np.float64],
+    weights: npt.NDArray[np.float64],
+) -> float:
     """max_p sum_k weights[p, k] |(V^-1 d)_k| exp(rates[k] tau): the linear decay's bound on the primary states'
     deviation tau s after the deviation d (V^-1 as its real and imaginary parts, neutral rows zero)."""
     nk = rates.shape[0]
@@ -362,7 +386,22 @@ def _decay_bound(d, tau, rates, inv_re, inv_im, weights):
 
 
 @njit(cache=True)
-def _verdict(ts, ys, sec_t, sec_x, x, modes, t, ip, fp, x_eq, rates, inv_re, inv_im, weights):
+def _verdict(
+    ts: npt.NDArray[np.float64],
+    ys: npt.NDArray[np.float64],
+    sec_t: npt.NDArray[np.float64],
+    sec_x: npt.NDArray[np.float64],
+    x: npt.NDArray[np.float64],
+    modes: npt.NDArray[np.int64],
+    t: float,
+    ip: npt.NDArray[np.int64],
+    fp: npt.NDArray[np.float64],
+    x_eq: npt.NDArray[np.float64],
+    rates: npt.NDArray[np.float64],
+    inv_re: npt.NDArray[np.float64],
+    inv_im: npt.NDArray[np.float64],
+    weights: npt.NDArray[np.float64],
+) -> tuple[int, float]:
     """The early-stopping verdict at time t (RecurrenceStop's rules): (0, 0) go on, (KIND_PERIODIC, span) or
     (KIND_EQUILIBRIUM, span). ``ip``: primary, angle, absorber-node and speed indices (RS_* layout, with their
     counts), ``fp``: the RS_* tolerances and times."""
@@ -436,7 +475,9 @@ def _verdict(ts, ys, sec_t, sec_x, x, modes, t, ip, fp, x_eq, rates, inv_re, inv
 
 
 @njit(cache=True)
-def _section_records(b, i_mon, t_start):
+def _section_records(
+    b: K.Buffers, i_mon: int, t_start: float
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
     """The Poincare section's records among the first ``i_mon`` monitor records with time >= t_start: (times,
     states as rows)."""
     k = 0
@@ -456,8 +497,23 @@ def _section_records(b, i_mon, t_start):
 
 @njit(cache=True)
 def _advance_until_settled(
-    fpar, ipar, ks, x, modes, t_end, t_pause, cur, b, ip, fp, x_eq, rates, inv_re, inv_im, weights
-):
+    fpar: npt.NDArray[np.float64],
+    ipar: npt.NDArray[np.int64],
+    ks: K.KernelSettings,
+    x: npt.NDArray[np.float64],
+    modes: npt.NDArray[np.int64],
+    t_end: float,
+    t_pause: float,
+    cur: K.Cursor,
+    b: K.Buffers,
+    ip: npt.NDArray[np.int64],
+    fp: npt.NDArray[np.float64],
+    x_eq: npt.NDArray[np.float64],
+    rates: npt.NDArray[np.float64],
+    inv_re: npt.NDArray[np.float64],
+    inv_im: npt.NDArray[np.float64],
+    weights: npt.NDArray[np.float64],
+) -> tuple[int, K.Cursor, float, int, float]:
     """The kernel, paused every RS_CHECK_EVERY s and judged by _verdict without leaving compiled code. Returns
     (status, cursor, next pause, kind, span): DONE with kind > 0 where the verdict stopped it; any status but
     PAUSED is handed back (BUFFER_FULL: enlarge the buffers and call again)."""
@@ -500,7 +556,7 @@ def classify_settled(traj: Trajectory) -> SteadyState:
     """The steady state of a run that its early-stopping rule ended (``traj.settled``): :func:`classify` over the
     span that settled it; an equilibrium settled by linear decay (still moving, but bounded to settle) is
     reported as such, with its speeds over the span."""
-    settled = traj.settled
+    settled = cast(Settled, traj.settled)  # a RecurrenceStop's verdict: Trajectory.settled is typed object
     s = classify(traj, tail=settled.span)
     if settled.kind == "equilibrium" and s.kind != "equilibrium":
         s = SteadyState("equilibrium", s.wl_min, s.wl_max, None, 0.0, None, s.tail_start, s.settings)
@@ -542,8 +598,8 @@ class RecurrenceStop:
 
     def __init__(
         self,
-        model,
-        u_c,
+        model: System,
+        u_c: float | None,
         *,
         window: float = 30.0,
         check_every: float = 2.5,
@@ -551,7 +607,7 @@ class RecurrenceStop:
         eq_tol: float = EQ_TOL,
         nes_creep_tol: float = NES_CREEP_TOL,
         period_tol: float = PERIOD_TOL,
-    ):
+    ) -> None:
         from .integrate import as_chain
         from .physics import balance, field
 
@@ -563,16 +619,20 @@ class RecurrenceStop:
         self.eq_tol, self.nes_creep_tol, self.period_tol = eq_tol, nes_creep_tol, period_tol
         n = chain.n_nodes
         angles = [2 * n - 1 + 2 * j for j in range(len(chain.absorbers))]
-        self.angles = np.array(angles, dtype=np.int64)
-        self.absorber_nodes = np.array([chain.omega_index(ab.node) for ab in chain.absorbers], dtype=np.int64)
-        self.primary = np.setdiff1d(np.arange(chain.n_states), angles + [a + 1 for a in angles]).astype(np.int64)
-        self.speeds = np.array([chain.omega_index(i) for i in range(n)])
-        self.equilibrium = None
+        self.angles: npt.NDArray[np.int64] = np.array(angles, dtype=np.int64)
+        self.absorber_nodes: npt.NDArray[np.int64] = np.array(
+            [chain.omega_index(ab.node) for ab in chain.absorbers], dtype=np.int64
+        )
+        self.primary: npt.NDArray[np.int64] = np.setdiff1d(
+            np.arange(chain.n_states), angles + [a + 1 for a in angles]
+        ).astype(np.int64)
+        self.speeds: npt.NDArray[np.int64] = np.array([chain.omega_index(i) for i in range(n)])
+        self.equilibrium: npt.NDArray[np.float64] | None = None
         n_states = chain.n_states
         label_radius = linear_radius = 0.0
-        self._rates = np.zeros(n_states)
-        self._inv = np.zeros((n_states, n_states), dtype=complex)
-        self._weights = np.zeros((self.primary.size, n_states))
+        self._rates: npt.NDArray[np.float64] = np.zeros(n_states)
+        self._inv: npt.NDArray[np.complex128] = np.zeros((n_states, n_states), dtype=complex)
+        self._weights: npt.NDArray[np.float64] = np.zeros((self.primary.size, n_states))
         speeds = balance.all_slip_speeds(chain)
         if speeds:
             x_eq = balance.equilibrium_state(chain, speeds[-1])
@@ -607,7 +667,15 @@ class RecurrenceStop:
             ]
         ).astype(np.int64)
         x_ref = self.equilibrium if self.equilibrium is not None else np.zeros(n_states)
-        self._packed = (
+        self._packed: tuple[
+            npt.NDArray[np.int64],
+            npt.NDArray[np.float64],
+            npt.NDArray[np.float64],
+            npt.NDArray[np.float64],
+            npt.NDArray[np.float64],
+            npt.NDArray[np.float64],
+            npt.NDArray[np.float64],
+        ] = (
             ip,
             fp,
             x_ref,
@@ -617,7 +685,7 @@ class RecurrenceStop:
             self._weights,
         )
 
-    def decay_bound(self, d: np.ndarray, tau: float) -> float:
+    def decay_bound(self, d: npt.ArrayLike, tau: float) -> float:
         """The linear bound on the primary states' deviation from the equilibrium tau s after the deviation d."""
         _, _, _, rates, inv_re, inv_im, weights = self._packed
         return float(_decay_bound(np.asarray(d, dtype=float), float(tau), rates, inv_re, inv_im, weights))
@@ -630,7 +698,7 @@ class RecurrenceStop:
             return Settled("equilibrium", float(span))
         return None
 
-    def __call__(self, view) -> Settled | None:
+    def __call__(self, view: KernelView) -> Settled | None:
         """The verdict at a pause of the kernel (:class:`drillnes.integrate.KernelView`)."""
         ts, ys = view.samples()
         sec_t, sec_x = view.sections()
@@ -640,7 +708,18 @@ class RecurrenceStop:
         )
         return self._settled(kind, span)
 
-    def advance(self, fpar, ipar, ks, x, modes, t_end, t_pause, cur, buffers):
+    def advance(
+        self,
+        fpar: npt.NDArray[np.float64],
+        ipar: npt.NDArray[np.int64],
+        ks: K.KernelSettings,
+        x: npt.NDArray[np.float64],
+        modes: npt.NDArray[np.int64],
+        t_end: float,
+        t_pause: float,
+        cur: K.Cursor,
+        buffers: K.Buffers,
+    ) -> tuple[int, K.Cursor, float, Settled | None]:
         """Run the kernel to the verdict, to t_end or to a status the caller must handle, judging every pause in
         compiled code (no Python between pauses). Returns (status, cursor, next pause, Settled or None)."""
         status, cur, t_pause, kind, span = _advance_until_settled(

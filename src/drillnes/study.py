@@ -24,13 +24,20 @@ span's end, and bifurcation diagrams cover the span.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass, replace
 from functools import lru_cache
+from typing import TYPE_CHECKING, Any
 
 from .equilibria import stability_changes
 from .integrate import System
 from .model import Model, ParameterError
 from .physics import Chain
+
+if TYPE_CHECKING:
+    import numpy.typing as npt
+
+    from .continuation import ContinuationSettings, Diagram
 
 CRITERION1_RANGE = (0.0, 10.0)  # V, where unstable equilibria are counted (both Hopf points lie inside)
 CRITERION2_RANGE = (0.0, 3.83)  # V, Table 8
@@ -96,8 +103,8 @@ def _chain_ranges(model: Chain) -> StudyRanges:
 def unstable_intervals(model: System, u_max: float = 10.0) -> list[tuple[float, float]]:
     """Drive-parameter intervals within [0, u_max] where the equilibrium is linearly unstable, from its
     stability changes (Hopf points, and folds where a real eigenvalue crosses 0)."""
-    out = []
-    start = None
+    out: list[tuple[float, float]] = []
+    start: float | None = None
     for h in stability_changes(model, u_max):
         if h["direction"] == "loses stability":
             start = h["u"]
@@ -109,12 +116,12 @@ def unstable_intervals(model: System, u_max: float = 10.0) -> list[tuple[float, 
     return out
 
 
-def length_within(intervals, lo, hi) -> float:
+def length_within(intervals: Iterable[tuple[float, float]], lo: float, hi: float) -> float:
     """Total length of the ``intervals`` (a, b) inside [lo, hi]."""
     return sum(max(0.0, min(b, hi) - max(a, lo)) for a, b in intervals)
 
 
-def linear_criteria(model: System, reference: System | None = None) -> dict:
+def linear_criteria(model: System, reference: System | None = None) -> dict[str, Any]:
     """Table 8's criteria 1 and 2 in percent from linear stability; ``reference`` is the model without
     absorbers (default: the same drill string without NES or absorber)."""
     ref = reference if reference is not None else without_absorbers(model)
@@ -133,7 +140,7 @@ def linear_criteria(model: System, reference: System | None = None) -> dict:
     }
 
 
-def diagram_of(model: System, settings=None):
+def diagram_of(model: System, settings: ContinuationSettings | None = None) -> Diagram:
     """The bifurcation diagram of a model in its drive parameter over its diagram range (:func:`study_ranges`),
     with its simulation seeds."""
     from .continuation import ContinuationSettings, Problem, bifurcation_diagram
@@ -147,7 +154,7 @@ def diagram_of(model: System, settings=None):
     )
 
 
-def criterion3(model: System, diagram=None, extend: bool = True) -> dict:
+def criterion3(model: System, diagram: Diagram | None = None, extend: bool = True) -> dict[str, Any]:
     """Table 8's criterion 3 in percent, from the bifurcation diagram in the drive parameter (computed when not
     given, :func:`diagram_of`).
 
@@ -174,7 +181,9 @@ def criterion3(model: System, diagram=None, extend: bool = True) -> dict:
     }
 
 
-def confirm_cycle_edge(model: System, u_edge: float, margin: float | None = None, grid: int = 12, **execution) -> dict:
+def confirm_cycle_edge(
+    model: System, u_edge: float, margin: float | None = None, grid: int = 12, **execution: Any
+) -> dict[str, Any]:
     """Brute-force check of the end of the stable cycles found by continuation: a basin grid at
     u_edge + margin must find only the equilibrium, and one at u_edge - margin still some periodic runs
     (Fig. 13 plane, or a chain's (bit speed, first twist) plane, all other states zero). The margin is 0.03 V
@@ -186,7 +195,7 @@ def confirm_cycle_edge(model: System, u_edge: float, margin: float | None = None
     if margin is None:
         lo, hi = study_ranges(model).criterion2
         margin = 0.03 * (hi - lo) / (CRITERION2_RANGE[1] - CRITERION2_RANGE[0])
-    out = {}
+    out: dict[str, Any] = {}
     for side, u in (("above", u_edge + margin), ("below", u_edge - margin)):
         ds = basin_grid(model, u, (grid, grid), **execution)
         f = json.loads(ds.attrs["fractions"])
@@ -199,7 +208,7 @@ def confirm_cycle_edge(model: System, u_edge: float, margin: float | None = None
     return out
 
 
-def criteria(model: System, confirm: bool = False, **execution) -> dict:
+def criteria(model: System, confirm: bool = False, **execution: Any) -> dict[str, Any]:
     """Table 8's three criteria in percent for a model with an NES (or a chain with absorbers); with
     ``confirm``, the end of the stable cycles (criterion 3) is checked by brute force
     (:func:`confirm_cycle_edge`)."""
@@ -214,8 +223,12 @@ def criteria(model: System, confirm: bool = False, **execution) -> dict:
 
 
 def study_row(
-    param: str, value: float, brute_force_u=None, execution: dict | None = None, base: System | None = None
-) -> dict:
+    param: str,
+    value: float,
+    brute_force_u: npt.ArrayLike | None = None,
+    execution: dict[str, Any] | None = None,
+    base: System | None = None,
+) -> dict[str, Any]:
     """One row of Tables 4-6: ``base`` (default: the rig with the initial NES of Table 3) with ``param`` =
     ``value`` (a rig parameter name, or a chain's parameter path). X from continuation (upper end of the
     stable periodic orbits) and from a brute-force sweep (largest drive value at which a run from rest or a
@@ -228,7 +241,12 @@ def study_row(
     model = base.with_parameter(param, value) if isinstance(base, Chain) else base.with_params(**{param: value})
     c3 = criterion3(model)
     iv = c3["stable_cycle_intervals"]
-    row = {"param": param, "value": value, "X_continuation": iv[-1][1] if iv else None, "truncated": c3["truncated"]}
+    row: dict[str, Any] = {
+        "param": param,
+        "value": value,
+        "X_continuation": iv[-1][1] if iv else None,
+        "truncated": c3["truncated"],
+    }
     if brute_force_u is not None:
         import numpy as np
 

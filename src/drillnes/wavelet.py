@@ -16,34 +16,40 @@ FFT transform because it is several times faster on long signals and gives an un
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
+import numpy.typing as npt
 import scipy.fft as sfft
+
+if TYPE_CHECKING:
+    from .integrate import Trajectory
 
 OMEGA0 = 6.0
 
 
 @dataclass
 class Scalogram:
-    t: np.ndarray  # s
-    frequencies: np.ndarray  # Hz, ascending
-    modulus: np.ndarray  # |W| (frequency, time), L1-normalised: a tone's amplitude
-    coi: np.ndarray  # s, cone of influence per frequency: affected where t < coi or t > T - coi
-    phase_frequency: np.ndarray  # Hz, d arg(W) / dt / (2 pi): the instantaneous frequency seen at each scale
+    t: npt.NDArray[np.floating[Any]]  # s
+    frequencies: npt.NDArray[np.float64]  # Hz, ascending
+    modulus: npt.NDArray[np.float64]  # |W| (frequency, time), L1-normalised: a tone's amplitude
+    coi: npt.NDArray[np.float64]  # s, cone of influence per frequency: affected where t < coi or t > T - coi
+    # Hz, d arg(W) / dt / (2 pi): the instantaneous frequency seen at each scale
+    phase_frequency: npt.NDArray[np.float64]
 
-    def inside_coi(self, factor: float = 1.0) -> np.ndarray:
+    def inside_coi(self, factor: float = 1.0) -> npt.NDArray[np.bool_]:
         """Boolean mask (frequency, time): True within ``factor`` times the cone of influence of an edge."""
         t = self.t - self.t[0]
         c = factor * self.coi[:, None]
-        return (t[None, :] < c) | (t[None, :] > t[-1] - c)
+        return cast(npt.NDArray[np.bool_], (t[None, :] < c) | (t[None, :] > t[-1] - c))
 
-    def valid_along(self, f, factor: float = 1.0) -> np.ndarray:
+    def valid_along(self, f: npt.ArrayLike, factor: float = 1.0) -> npt.NDArray[np.bool_]:
         """For a curve f(t) (e.g. a ridge): True where it lies outside ``factor`` times the cone of influence."""
         i = np.clip(np.searchsorted(self.frequencies, f), 0, self.frequencies.size - 1)
         return ~self.inside_coi(factor)[i, np.arange(self.t.size)]
 
 
-def choose_band(x, dt: float, n_freq: int = 200) -> np.ndarray:
+def choose_band(x: npt.NDArray[np.float64], dt: float, n_freq: int = 200) -> npt.NDArray[np.float64]:
     """Frequencies (Hz, log-spaced) for a signal: a decade and a half around its strongest spectral peak,
     within what the record length (at least ~3 cycles) and the sampling (a quarter of Nyquist) allow."""
     x = np.asarray(x, float) - np.mean(x)
@@ -61,7 +67,9 @@ def choose_band(x, dt: float, n_freq: int = 200) -> np.ndarray:
     return np.geomspace(lo, hi, n_freq)
 
 
-def cwt(x, dt: float, frequencies=None, n_freq: int = 200, block: int = 25) -> Scalogram:
+def cwt(
+    x: npt.ArrayLike, dt: float, frequencies: npt.ArrayLike | None = None, n_freq: int = 200, block: int = 25
+) -> Scalogram:
     """Continuous Morlet transform of a uniformly sampled signal (mean removed, zero-padded to a fast length)."""
     x = np.asarray(x, float)
     if x.ndim != 1 or x.size < 8:
@@ -93,7 +101,9 @@ def cwt(x, dt: float, frequencies=None, n_freq: int = 200, block: int = 25) -> S
     return Scalogram(np.arange(n) * dt, freqs, out, coi, inst)
 
 
-def ridge(sg: Scalogram, exclude_coi: bool = True, method: str = "phase") -> tuple[np.ndarray, np.ndarray]:
+def ridge(
+    sg: Scalogram, exclude_coi: bool = True, method: str = "phase"
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
     """Dominant instantaneous frequency over time. The ridge is the maximum of |W| over frequency at each
     instant (over the frequencies outside the cone of influence there, unless ``exclude_coi`` is False).
     ``method="phase"`` (default) reads the frequency off the phase derivative of W on the ridge, which does
@@ -127,17 +137,25 @@ def ridge(sg: Scalogram, exclude_coi: bool = True, method: str = "phase") -> tup
 
 @dataclass(frozen=True)
 class CaptureSettings:
-    ratios: tuple = ((1, 1),)  # n:m locks looked for, f_nes / f_primary = n / m
+    ratios: tuple[tuple[int, int], ...] = ((1, 1),)  # n:m locks looked for, f_nes / f_primary = n / m
     tolerance: float = 0.05  # relative
     min_duration: float = 5.0  # s
     min_amplitude: float = 0.05  # ridge modulus relative to the signal's largest, below which it is noise
 
 
-def capture_intervals(t, f_primary, f_nes, amp_primary, amp_nes, valid, settings: CaptureSettings = CaptureSettings()):
+def capture_intervals(
+    t: npt.NDArray[np.float64],
+    f_primary: npt.NDArray[np.float64],
+    f_nes: npt.NDArray[np.float64],
+    amp_primary: npt.NDArray[np.float64],
+    amp_nes: npt.NDArray[np.float64],
+    valid: npt.NDArray[np.bool_],
+    settings: CaptureSettings = CaptureSettings(),
+) -> list[dict[str, Any]]:
     """Intervals where the two instantaneous frequencies lock at n:m within the tolerance for at least
     ``min_duration``, both signals carrying energy (ridge modulus above ``min_amplitude`` of its maximum) and
     outside the cone of influence (``valid``). Returns a list of dicts (t_start, t_end, ratio)."""
-    out = []
+    out: list[dict[str, Any]] = []
     strong = (
         (amp_primary > settings.min_amplitude * np.max(amp_primary))
         & (amp_nes > settings.min_amplitude * np.max(amp_nes))
@@ -154,7 +172,7 @@ def capture_intervals(t, f_primary, f_nes, amp_primary, amp_nes, valid, settings
     return sorted(out, key=lambda c: c["t_start"])
 
 
-def analyse(traj, n_freq: int = 200, capture: CaptureSettings = CaptureSettings()) -> dict:
+def analyse(traj: Trajectory, n_freq: int = 200, capture: CaptureSettings = CaptureSettings()) -> dict[str, Any]:
     """Scalograms and ridges of the bit's speed (omega_l on the paper's rig; the keys keep its names ``wl``)
     and, with an absorber, of the first absorber's speed omega_a, and the resonance-capture intervals. The
     trajectory must be sampled uniformly."""
@@ -167,7 +185,7 @@ def analyse(traj, n_freq: int = 200, capture: CaptureSettings = CaptureSettings(
     freqs = choose_band(bit, dt, n_freq)
     sg_l = cwt(bit, dt, freqs)
     f_l, a_l = ridge(sg_l)
-    out = {"t": t, "scalogram_wl": sg_l, "f_wl": f_l, "amp_wl": a_l}
+    out: dict[str, Any] = {"t": t, "scalogram_wl": sg_l, "f_wl": f_l, "amp_wl": a_l}
     valid = sg_l.valid_along(f_l)
     out["valid"] = valid
     if chain.absorbers:

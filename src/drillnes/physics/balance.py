@@ -18,9 +18,12 @@ parameter of that equilibrium is explicit:
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from functools import lru_cache
+from typing import Any, cast, overload
 
 import numpy as np
+import numpy.typing as npt
 
 from ..model import ParameterError
 from . import field as F
@@ -28,11 +31,11 @@ from .chain import LAW_CODES, Chain
 from .parts import Contact
 
 
-def _law_args(contact: Contact) -> tuple:
+def _law_args(contact: Contact) -> tuple[int, float, float, float, float, float]:
     return (LAW_CODES[contact.law], contact.T_s, contact.T_c, contact.omega_s or 1.0, contact.delta or 1.0, contact.b)
 
 
-def _law_at(contact: Contact, w, slope: bool):
+def _law_at(contact: Contact, w: float | npt.NDArray[np.float64], slope: bool) -> float | npt.NDArray[np.float64]:
     w = np.asarray(w, dtype=float)
     flat = np.ascontiguousarray(np.abs(w) if not slope else w).ravel()
     out = np.empty_like(flat)
@@ -40,36 +43,58 @@ def _law_at(contact: Contact, w, slope: bool):
     return out.reshape(w.shape) if w.ndim else float(out[0])
 
 
-def slip_torque(contact: Contact, w):
+@overload
+def slip_torque(contact: Contact, w: float) -> float: ...
+@overload
+def slip_torque(contact: Contact, w: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]: ...
+def slip_torque(contact: Contact, w: float | npt.NDArray[np.float64]) -> float | npt.NDArray[np.float64]:
     """Magnitude of the sliding friction at speed w [N m]: T_level(|w|) + b |w| (Eqs. 4-5 of the paper for its
     two discs). ``w`` may be an array."""
     return _law_at(contact, w, False)
 
 
-def slip_torque_slope(contact: Contact, w):
+@overload
+def slip_torque_slope(contact: Contact, w: float) -> float: ...
+@overload
+def slip_torque_slope(contact: Contact, w: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]: ...
+def slip_torque_slope(contact: Contact, w: float | npt.NDArray[np.float64]) -> float | npt.NDArray[np.float64]:
     """d slip_torque / dw at w > 0 [N m s/rad]; the Stribeck drop makes it negative (the Hopf instability)."""
     return _law_at(contact, w, True)
 
 
-def node_loads(chain: Chain, w) -> list:
+@overload
+def node_loads(chain: Chain, w: float) -> list[float]: ...
+@overload
+def node_loads(chain: Chain, w: npt.NDArray[np.float64]) -> list[npt.NDArray[np.float64]]: ...
+def node_loads(chain: Chain, w: float | npt.NDArray[np.float64]) -> list[Any]:  # list[float] or list[NDArray]
     """Torque each node needs at speed w > 0 to keep turning: its contact's slip torque and its damping [N m]."""
     return [(0.0 if nd.contact is None else slip_torque(nd.contact, w)) + nd.d * w for nd in chain.nodes]
 
 
-def load_torque(chain: Chain, w):
+@overload
+def load_torque(chain: Chain, w: float) -> float: ...
+@overload
+def load_torque(chain: Chain, w: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]: ...
+def load_torque(chain: Chain, w: float | npt.NDArray[np.float64]) -> float | npt.NDArray[np.float64]:
     """L(w): the drive torque that holds every node at speed w > 0 [N m] (w may be an array)."""
     return sum(node_loads(chain, w))
 
 
-def parameter_of_speed(chain: Chain, w):
+@overload
+def parameter_of_speed(chain: Chain, w: float) -> float: ...
+@overload
+def parameter_of_speed(chain: Chain, w: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]: ...
+def parameter_of_speed(chain: Chain, w: float | npt.NDArray[np.float64]) -> float | npt.NDArray[np.float64]:
     """The drive parameter (Drive.parameter) whose all-slip equilibrium turns at speed w > 0 (w may be an
     array)."""
     dr = chain.drive
     load = load_torque(chain, w)
     if dr.kind == "voltage":
+        assert dr.k_m is not None  # a voltage drive's k_m is required on construction
         return load / dr.k_m
     if dr.kind == "torque":
         return load
+    assert dr.k_i is not None and dr.k_p is not None  # required by a speed loop on construction
     if dr.k_i > 0:
         return w + 0.0 * load
     if dr.k_p == 0:
@@ -77,7 +102,7 @@ def parameter_of_speed(chain: Chain, w):
     return w + load / dr.k_p
 
 
-def equilibrium_state(chain: Chain, w: float) -> np.ndarray:
+def equilibrium_state(chain: Chain, w: float) -> npt.NDArray[np.float64]:
     """The state of the all-slip equilibrium of speed w (layout of drillnes.physics.chain)."""
     n = chain.n_nodes
     x = np.zeros(chain.n_states)
@@ -90,6 +115,7 @@ def equilibrium_state(chain: Chain, w: float) -> np.ndarray:
         x[2 * n + 2 * j] = w
     dr = chain.drive
     if dr.speed_loop:
+        assert dr.k_i is not None and dr.tau_ref is not None  # a speed loop's are filled in on construction
         z = 2 * n - 1 + 2 * len(chain.absorbers)
         x[z] = below[0] / dr.k_i if dr.k_i > 0 else 0.0
         if dr.tau_ref > 0:
@@ -103,7 +129,7 @@ def all_slip_speeds(chain: Chain, w_max: float = 1e3) -> list[float]:
     """Every speed 0 < w <= w_max of an all-slip equilibrium at the chain's drive parameter, ascending."""
     dr = chain.drive
     target = float(getattr(dr, dr.parameter))
-    if dr.speed_loop and dr.k_i > 0:
+    if dr.speed_loop and cast(float, dr.k_i) > 0:  # k_i is set for a speed loop
         return [target] if 0 < target <= w_max else []
     return list(_speeds(chain, target, float(w_max)))
 
@@ -118,7 +144,7 @@ def _speeds(chain: Chain, target: float, w_max: float) -> tuple[float, ...]:
     return tuple(out)
 
 
-def bracketed_root(f, a: float, b: float, tol: float = 1e-15) -> float:
+def bracketed_root(f: Callable[[float], float], a: float, b: float, tol: float = 1e-15) -> float:
     """The zero of a continuous f with f(a) f(b) < 0, to a bracket of width <= tol (1 + |x|): Illinois regula
     falsi, the kernel's root finder. Written here because importing scipy.optimize for brentq costs 0.44 s, most
     of a whole ``drillnes simulate``'s start (issue #14)."""
@@ -150,13 +176,14 @@ def drive_torque_at_rest(chain: Chain) -> float | None:
     integrator winds up while the top is at rest, so the string cannot rest unless omega_ref = 0)."""
     dr = chain.drive
     if dr.kind == "voltage":
+        assert dr.k_m is not None and dr.u is not None  # a voltage drive's are filled in on construction
         return dr.k_m * dr.u
     if dr.kind == "torque":
         return dr.torque
     return None
 
 
-def stuck_set(chain: Chain) -> tuple[list[tuple[float, float]], np.ndarray] | None:
+def stuck_set(chain: Chain) -> tuple[list[tuple[float, float]], npt.NDArray[np.float64]] | None:
     """The stuck set: every node at rest, each contact holding at most its static limit. None where the string
     cannot rest (the drive torque exceeds the sum of the static limits, or a PI loop).
 

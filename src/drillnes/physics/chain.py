@@ -44,10 +44,12 @@ from __future__ import annotations
 
 import re
 import tomllib
+from collections.abc import Callable, Set
 from dataclasses import dataclass, replace
-from typing import NamedTuple
+from typing import Any, NamedTuple, TypeVar, cast
 
 import numpy as np
+import numpy.typing as npt
 
 from ..model import Model, ParameterError
 from .parts import DRIVE_PARAMS, Absorber, Contact, Drive, Node, Spring
@@ -117,8 +119,8 @@ _FLOAT_TABLES = (
 class PackedChain(NamedTuple):
     """A chain packed for the compiled kernels: ``fpar`` (float64) and ``ipar`` (int64, header IP_* first)."""
 
-    fpar: np.ndarray
-    ipar: np.ndarray
+    fpar: npt.NDArray[np.float64]
+    ipar: npt.NDArray[np.int64]
 
 
 class ChainArrays(NamedTuple):
@@ -127,18 +129,18 @@ class ChainArrays(NamedTuple):
     ``node_contact[i]`` is the contact index of node i or -1; ``contact_node[c]`` its inverse. Contacts are
     numbered in node order, so the contact modes of the paper's rig are (upper, lower)."""
 
-    node_J: np.ndarray  # float64 (N,)
-    node_d: np.ndarray  # float64 (N,)   viscous damping to ground
-    node_contact: np.ndarray  # int64 (N,)
-    contact_node: np.ndarray  # int64 (Nc,)
-    contact_law: np.ndarray  # int64 (Nc,)    LAW_*
-    contact_par: np.ndarray  # float64 (Nc, 5) CT_* columns
-    spring_k: np.ndarray  # float64 (N-1,)
-    spring_c: np.ndarray  # float64 (N-1,)
-    absorber_node: np.ndarray  # int64 (Na,)    resolved, 0 <= node < N
-    absorber_par: np.ndarray  # float64 (Na, 4) AB_* columns
-    drive_kind: np.ndarray  # int64 (1,)     DRIVE_*
-    drive_par: np.ndarray  # float64 (7,)   DR_* entries, 0 where the kind does not use one
+    node_J: npt.NDArray[np.float64]  # float64 (N,)
+    node_d: npt.NDArray[np.float64]  # float64 (N,)   viscous damping to ground
+    node_contact: npt.NDArray[np.int64]  # int64 (N,)
+    contact_node: npt.NDArray[np.int64]  # int64 (Nc,)
+    contact_law: npt.NDArray[np.int64]  # int64 (Nc,)    LAW_*
+    contact_par: npt.NDArray[np.float64]  # float64 (Nc, 5) CT_* columns
+    spring_k: npt.NDArray[np.float64]  # float64 (N-1,)
+    spring_c: npt.NDArray[np.float64]  # float64 (N-1,)
+    absorber_node: npt.NDArray[np.int64]  # int64 (Na,)    resolved, 0 <= node < N
+    absorber_par: npt.NDArray[np.float64]  # float64 (Na, 4) AB_* columns
+    drive_kind: npt.NDArray[np.int64]  # int64 (1,)     DRIVE_*
+    drive_par: npt.NDArray[np.float64]  # float64 (7,)   DR_* entries, 0 where the kind does not use one
 
 
 @dataclass(frozen=True)
@@ -153,7 +155,7 @@ class Chain:
     #: Measured depth of every node [m] when the chain lumps a well (drillnes.physics.well), else None.
     node_md: tuple[float, ...] | None = None
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if self.node_md is not None:
             object.__setattr__(self, "node_md", tuple(float(x) for x in self.node_md))
             if len(self.node_md) != len(self.nodes):
@@ -231,10 +233,10 @@ class Chain:
             + ("ground_damping_dissipation", "spring_damper_dissipation")
         )
 
-    def attrs(self) -> dict:
+    def attrs(self) -> dict[str, Any]:
         """Every parameter as a flat dict (for netCDF attributes): ``drive_kind``, ``drive_<name>``,
         ``node<i>_J``, ``node<i>_d``, ``node<i>_friction_<name>``, ``spring<i>_k``, ``absorber<j>_<name>``."""
-        out = {"n_nodes": self.n_nodes, "drive_kind": self.drive.kind}
+        out: dict[str, Any] = {"n_nodes": self.n_nodes, "drive_kind": self.drive.kind}
         out.update({f"drive_{k}": getattr(self.drive, k) for k in DRIVE_PARAMS[self.drive.kind]})
         if self.drive.range is not None:
             out["drive_range"] = list(self.drive.range)
@@ -255,7 +257,7 @@ class Chain:
             out["node_md"] = list(self.node_md)
         return out
 
-    def _locate(self, path: str):
+    def _locate(self, path: str) -> tuple[Drive | Node | Spring | Absorber | Contact, str, Callable[[Any], Chain]]:
         """(part, field, rebuild) for a parameter path: ``rebuild(new_part)`` returns the chain with it."""
         m = _PATH.match(path.replace(" ", ""))
         if m is None:
@@ -266,19 +268,22 @@ class Chain:
         if m.group(1):
             return self.drive, m.group(2), lambda part: replace(self, drive=part)
         kind, index, friction, name = m.group(3), int(m.group(4)), m.group(5), m.group(6)
-        parts = {"node": self.nodes, "spring": self.springs, "absorber": self.absorbers}[kind]
+        parts = cast(
+            "tuple[Node | Spring | Absorber, ...]",
+            {"node": self.nodes, "spring": self.springs, "absorber": self.absorbers}[kind],
+        )
         if not -len(parts) <= index < len(parts):
             raise ParameterError(f"parameter path {path!r}: the chain has {len(parts)} {kind}(s)")
         index %= len(parts)
         field = {"node": "nodes", "spring": "springs", "absorber": "absorbers"}[kind]
 
-        def put(part):
+        def put(part: Node | Spring | Absorber) -> Chain:
             seq = list(parts)
             seq[index] = part
-            return replace(self, **{field: tuple(seq)})
+            return replace(self, **cast("dict[str, Any]", {field: tuple(seq)}))
 
         if friction:
-            node = parts[index]
+            node = cast(Node, parts[index])  # a friction path names a node
             if node.contact is None:
                 raise ParameterError(f"parameter path {path!r}: node[{index}] has no friction contact")
             return node.contact, name, lambda ct: put(replace(node, contact=ct))
@@ -302,18 +307,20 @@ class Chain:
             if isinstance(value, bool) or float(value) != round(float(value)):
                 raise ParameterError(f"{path} must be a whole node index, got {value!r}")
             value = int(round(float(value)))
-        return rebuild(replace(part, **{name: value}))
+        return rebuild(replace(part, **cast("dict[str, Any]", {name: value})))
 
     def with_drive_parameter(self, value: float) -> Chain:
         """A copy with the drive parameter (Drive.parameter: u, omega_ref or torque) set to ``value``."""
-        return replace(self, drive=replace(self.drive, **{self.drive.parameter: value}))
+        return replace(self, drive=replace(self.drive, **cast("dict[str, Any]", {self.drive.parameter: value})))
 
     def drive_parameter_slot(self) -> int:
         """Index into the packed ``fpar`` of the drive parameter (see :meth:`packed`)."""
         slot = {"u": DR_U, "omega_ref": DR_OMEGA_REF, "torque": DR_TORQUE}[self.drive.parameter]
         return int(self.packed().ipar[IP_DRIVE_PAR]) + slot
 
-    def stored_energy(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    def stored_energy(
+        self, y: npt.NDArray[np.float64]
+    ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], npt.NDArray[np.float64], npt.NDArray[np.float64]]:
         """Stored energy along states ``y`` (n_states, T) [J]: (kinetic of the nodes, elastic of the springs,
         kinetic of the absorbers, elastic of the absorbers)."""
         n = self.n_nodes
@@ -334,7 +341,7 @@ class Chain:
         d = model.drillstring
         upper = Node(d.J_u, Contact("coulomb", T_s=d.T_su, T_c=d.T_su, b=d.b_u))
         lower = Node(d.J_l, Contact("stribeck", T_s=d.T_sl, T_c=d.T_cbl, b=d.b_l, omega_s=d.omega_sl, delta=d.delta_sl))
-        absorbers = ()
+        absorbers: tuple[Absorber, ...] = ()
         if model.nes is not None:
             e = model.nes
             absorbers = (Absorber(node=1, J=e.J_add, k_lin=e.k_lin, k_nl=e.k_nl, c=e.c_a),)
@@ -365,6 +372,8 @@ class Chain:
             return None
         if self.absorbers and self.absorbers[0].node != 1:
             return None
+        assert self.drive.k_m is not None  # a voltage drive's k_m is required on construction
+        assert lo.omega_s is not None and lo.delta is not None  # required by the stribeck law on construction
         ds = DrillString(
             J_u=top.J,
             k_m=self.drive.k_m,
@@ -393,6 +402,7 @@ class Chain:
         contact_law = np.zeros(len(cn), dtype=np.int64)
         for c, i in enumerate(cn):
             ct = self.nodes[i].contact
+            assert ct is not None  # i is a contact node
             node_contact[i] = c
             contact_law[c] = LAW_CODES[ct.law]
             # omega_s and delta are unused by coulomb; 1.0 keeps any stray division finite.
@@ -418,7 +428,9 @@ class Chain:
         ):
             v = getattr(dr, name)
             drive_par[idx] = 0.0 if v is None else v
-        drive_par[DR_INV_IMPEDANCE] = 1.0 / dr.impedance if dr.kind == "impedance" else 0.0  # 0: no feedback
+        drive_par[DR_INV_IMPEDANCE] = (
+            1.0 / cast(float, dr.impedance) if dr.kind == "impedance" else 0.0  # 0: no feedback
+        )
         return ChainArrays(
             node_J=np.array([nd.J for nd in self.nodes], dtype=np.float64),
             node_d=np.array([nd.d for nd in self.nodes], dtype=np.float64),
@@ -468,21 +480,22 @@ _NODE_KEYS = {"J", "friction", "d"}
 _FRICTION_KEYS = {"stribeck": {"law", "T_s", "T_c", "omega_s", "delta", "b"}, "coulomb": {"law", "T_s", "T_c", "b"}}
 _SPRING_KEYS = {"k", "c"}
 _ABSORBER_KEYS = {"node", "J", "k_lin", "k_nl", "c"}
+_PartT = TypeVar("_PartT")
 
 
-def _table(where: str, value) -> dict:
+def _table(where: str, value: object) -> dict[str, Any]:
     if not isinstance(value, dict):
         raise ParameterError(f"{where} must be a table")
     return value
 
 
-def _tables(where: str, value) -> list:
+def _tables(where: str, value: object) -> list[dict[str, Any]]:
     if not isinstance(value, list) or not all(isinstance(v, dict) for v in value):
         raise ParameterError(f"{where} must be an array of tables ([[{where}]])")
     return value
 
 
-def _keys(where: str, data: dict, allowed: set, required: set = frozenset()):
+def _keys(where: str, data: dict[str, Any], allowed: Set[str], required: Set[str] = frozenset()) -> None:
     bad = set(data) - allowed
     if bad:
         raise ParameterError(f"unknown key(s) in {where}: {', '.join(sorted(bad))}")
@@ -491,7 +504,7 @@ def _keys(where: str, data: dict, allowed: set, required: set = frozenset()):
         raise ParameterError(f"{where} lacks key(s): {', '.join(sorted(missing))}")
 
 
-def _build(where: str, part: str, factory, **kwargs):
+def _build(where: str, part: str, factory: Callable[..., _PartT], **kwargs: Any) -> _PartT:
     """Construct a part; name in its ParameterError where it sits in the file (``node.J`` -> ``node[1].J``)."""
     try:
         return factory(**kwargs)
@@ -504,7 +517,7 @@ def _build(where: str, part: str, factory, **kwargs):
         raise ParameterError(f"{where}: {msg}") from None
 
 
-def drive_from_table(where: str, table) -> Drive:
+def drive_from_table(where: str, table: object) -> Drive:
     """The drive of a ``[drive]`` table (``where``: its name in the file); ParameterError with one line if bad."""
     drive = _table(f"[{where}]", table)
     kind = drive.get("kind")
@@ -514,7 +527,7 @@ def drive_from_table(where: str, table) -> Drive:
     return _build(where, "drive", Drive, **drive)
 
 
-def chain_from_dict(data: dict) -> Chain:
+def chain_from_dict(data: dict[str, Any]) -> Chain:
     """A chain from the parsed model file (see the module docstring); ParameterError with one line if bad."""
     _table("model", data)
     _keys("the chain model", data, _TOP_KEYS, {"drive", "node"})

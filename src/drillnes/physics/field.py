@@ -18,6 +18,7 @@ them and from the friction law (:func:`slip_friction`, :func:`slip_friction_slop
 """
 
 import numpy as np
+import numpy.typing as npt
 from numba import njit
 
 from .chain import (
@@ -73,47 +74,47 @@ STICK_MARGIN = 1e-10
 
 # -- layout (plain ints: n nodes, na absorbers) -----------------------------------------------------------------
 @njit(cache=True)
-def omega_index(i, n):
+def omega_index(i: int, n: int) -> int:
     return n - 1 + i
 
 
 @njit(cache=True)
-def absorber_index(j, n):
+def absorber_index(j: int, n: int) -> int:
     """Index of alpha_a[j]; omega_a[j] follows it."""
     return 2 * n - 1 + 2 * j
 
 
 @njit(cache=True)
-def drive_index(n, na):
+def drive_index(n: int, na: int) -> int:
     """Index of the first drive state (the loop's integrator z; the lagged reference r follows it, then the
     impedance loop's torque mean m)."""
     return 2 * n - 1 + 2 * na
 
 
 @njit(cache=True, inline="always")
-def speed_loop(ipar):
+def speed_loop(ipar: npt.NDArray[np.int64]) -> bool:
     """Whether the drive is a speed loop (pi, impedance), with the integrator state z."""
-    return ipar[IP_DRIVE_KIND] == DRIVE_PI or ipar[IP_DRIVE_KIND] == DRIVE_IMPEDANCE
+    return ipar[IP_DRIVE_KIND] == DRIVE_PI or ipar[IP_DRIVE_KIND] == DRIVE_IMPEDANCE  # type: ignore[no-any-return]  # numpy types array elements as Any
 
 
 @njit(cache=True, inline="always")
-def has_lag(fpar, ipar):
+def has_lag(fpar: npt.NDArray[np.float64], ipar: npt.NDArray[np.int64]) -> bool:
     """Whether the speed loop's reference is a lagged state r (tau_ref > 0)."""
-    return fpar[ipar[IP_DRIVE_PAR] + DR_TAU_REF] > 0.0
+    return fpar[ipar[IP_DRIVE_PAR] + DR_TAU_REF] > 0.0  # type: ignore[no-any-return]  # numpy types array elements as Any
 
 
 @njit(cache=True)
-def n_drive_states(fpar, ipar):
+def n_drive_states(fpar: npt.NDArray[np.float64], ipar: npt.NDArray[np.int64]) -> int:
     if not speed_loop(ipar):
         return 0
     return 1 + (1 if has_lag(fpar, ipar) else 0) + (1 if ipar[IP_DRIVE_KIND] == DRIVE_IMPEDANCE else 0)
 
 
 @njit(cache=True)
-def n_states(fpar, ipar):
+def n_states(fpar: npt.NDArray[np.float64], ipar: npt.NDArray[np.int64]) -> int:
     """Number of model states (the layout of drillnes.physics.chain)."""
     n = ipar[IP_N_NODES]
-    return 2 * n - 1 + 2 * ipar[IP_N_ABSORBERS] + n_drive_states(fpar, ipar)
+    return 2 * n - 1 + 2 * ipar[IP_N_ABSORBERS] + n_drive_states(fpar, ipar)  # type: ignore[no-any-return]  # numpy types array elements as Any
 
 
 # -- torques ----------------------------------------------------------------------------------------------------
@@ -125,19 +126,19 @@ def n_states(fpar, ipar):
 # benchmarks/bench_chain_field.py after removing its cache (numba does not recompile a cached caller when
 # field.py changes).
 @njit(cache=True)
-def spring_torque(k, c, twist, rel_speed):
+def spring_torque(k: float, c: float, twist: float, rel_speed: float) -> float:
     """Torque of a spring (stiffness k, damper c) at the given twist and relative speed [N m]."""
     return k * twist + c * rel_speed
 
 
 @njit(cache=True)
-def absorber_law(k_lin, k_nl, c, a, rel_speed):
+def absorber_law(k_lin: float, k_nl: float, c: float, a: float, rel_speed: float) -> float:
     """Torque of an absorber at relative angle ``a`` and relative speed [N m]: k_lin a + k_nl a^3 + c rel."""
     return k_lin * a + k_nl * a * a * a + c * rel_speed
 
 
 @njit(cache=True, inline="always")
-def top_string_torque(x, fpar, ipar):
+def top_string_torque(x: npt.NDArray[np.float64], fpar: npt.NDArray[np.float64], ipar: npt.NDArray[np.int64]) -> float:
     """The torque the string's first spring puts on the top, tau_s = -(k_0 alpha[1] + c_0 (omega_1 - omega_0))
     [N m]: what a torque sub under the top drive measures (positive while the drive winds the string up)."""
     n = ipar[IP_N_NODES]
@@ -147,7 +148,7 @@ def top_string_torque(x, fpar, ipar):
 
 
 @njit(cache=True, inline="always")
-def speed_error(x, fpar, ipar):
+def speed_error(x: npt.NDArray[np.float64], fpar: npt.NDArray[np.float64], ipar: npt.NDArray[np.int64]) -> float:
     """The speed loop's error e [rad/s] (loop_error): r - omega_0 (pi); r - (tau_s - m) / Z - omega_0 (impedance)."""
     d = ipar[IP_DRIVE_PAR]
     n = ipar[IP_N_NODES]
@@ -170,7 +171,13 @@ def speed_error(x, fpar, ipar):
 
 
 @njit(cache=True, inline="always")
-def add_speed_error_gradient(x, fpar, ipar, scale, g):
+def add_speed_error_gradient(
+    x: npt.NDArray[np.float64],
+    fpar: npt.NDArray[np.float64],
+    ipar: npt.NDArray[np.int64],
+    scale: float,
+    g: npt.NDArray[np.float64],
+) -> None:
     """g += scale * d speed_error / dx (speed_error is affine in x)."""
     d = ipar[IP_DRIVE_PAR]
     n = ipar[IP_N_NODES]
@@ -191,7 +198,7 @@ def add_speed_error_gradient(x, fpar, ipar, scale, g):
 
 
 @njit(cache=True, inline="always")
-def speed_error_rate(v, fpar, ipar):
+def speed_error_rate(v: npt.NDArray[np.float64], fpar: npt.NDArray[np.float64], ipar: npt.NDArray[np.int64]) -> float:
     """d speed_error / dt along v = dx/dt (speed_error is affine: loop_error of the rates, the set reference's
     and the spring's constant parts dropped). Branch-free, as speed_error."""
     d = ipar[IP_DRIVE_PAR]
@@ -212,7 +219,9 @@ def speed_error_rate(v, fpar, ipar):
 
 
 @njit(cache=True)
-def loop_error(ref, w0, k0, c0, alpha0, w1, torque_mean, inv_impedance):
+def loop_error(
+    ref: float, w0: float, k0: float, c0: float, alpha0: float, w1: float, torque_mean: float, inv_impedance: float
+) -> float:
     """The speed loop's error e [rad/s]: ref - w0 - (tau_s - m) / Z, with tau_s = -(k0 alpha0 + c0 (w1 - w0)) the
     first spring's torque on the top and inv_impedance = 1 / Z (0 for a PI loop: e = ref - w0)."""
     string = -spring_torque(k0, c0, alpha0, w1 - w0)
@@ -220,21 +229,21 @@ def loop_error(ref, w0, k0, c0, alpha0, w1, torque_mean, inv_impedance):
 
 
 @njit(cache=True)
-def loop_torque(k_p, k_i, error, z):
+def loop_torque(k_p: float, k_i: float, error: float, z: float) -> float:
     """Torque of a speed loop: k_p e + k_i z [N m]."""
     return k_p * error + k_i * z
 
 
 @njit(cache=True, inline="always")
-def drive_torque(x, fpar, ipar):
+def drive_torque(x: npt.NDArray[np.float64], fpar: npt.NDArray[np.float64], ipar: npt.NDArray[np.int64]) -> float:
     """Torque of the drive on node 0 [N m]: k_m u, the set torque, or a speed loop's k_p e + k_i z with e its
     error (loop_error)."""
     kind = ipar[IP_DRIVE_KIND]
     d = ipar[IP_DRIVE_PAR]
     if kind == DRIVE_VOLTAGE:
-        return fpar[d + DR_K_M] * fpar[d + DR_U]
+        return fpar[d + DR_K_M] * fpar[d + DR_U]  # type: ignore[no-any-return]  # numpy types array elements as Any
     if kind == DRIVE_TORQUE:
-        return fpar[d + DR_TORQUE]
+        return fpar[d + DR_TORQUE]  # type: ignore[no-any-return]  # numpy types array elements as Any
     return loop_torque(
         fpar[d + DR_K_P],
         fpar[d + DR_K_I],
@@ -244,7 +253,9 @@ def drive_torque(x, fpar, ipar):
 
 
 @njit(cache=True)
-def drive_torque_series(y, fpar, ipar, out):
+def drive_torque_series(
+    y: npt.NDArray[np.float64], fpar: npt.NDArray[np.float64], ipar: npt.NDArray[np.int64], out: npt.NDArray[np.float64]
+) -> None:
     """The drive's torque [N m] at every column of the states ``y`` (n_states, T), into ``out`` (T,)."""
     x = np.empty(y.shape[0])
     for k in range(y.shape[1]):
@@ -254,7 +265,9 @@ def drive_torque_series(y, fpar, ipar, out):
 
 
 @njit(cache=True, inline="always")
-def applied_torque(i, x, fpar, ipar):
+def applied_torque(
+    i: int, x: npt.NDArray[np.float64], fpar: npt.NDArray[np.float64], ipar: npt.NDArray[np.int64]
+) -> float:
     """Torque on node i from everything but its own friction contact [N m]: drive (node 0), springs and their
     dampers on either side, damping to ground, absorbers. The stick test compares it with T_s."""
     n = ipar[IP_N_NODES]
@@ -275,11 +288,17 @@ def applied_torque(i, x, fpar, ipar):
             q = ap + N_AB_PAR * j
             ia = absorber_index(j, n)
             t += absorber_law(fpar[q + AB_K_LIN], fpar[q + AB_K_NL], fpar[q + AB_C], x[ia], x[ia + 1] - wi)
-    return t
+    return t  # type: ignore[no-any-return]  # numpy types array elements as Any
 
 
 @njit(cache=True, inline="always")
-def applied_torque_gradient(i, x, fpar, ipar, g):
+def applied_torque_gradient(
+    i: int,
+    x: npt.NDArray[np.float64],
+    fpar: npt.NDArray[np.float64],
+    ipar: npt.NDArray[np.int64],
+    g: npt.NDArray[np.float64],
+) -> None:
     """d applied_torque(i) / dx, written into ``g`` (length n_states)."""
     for k in range(g.shape[0]):
         g[k] = 0.0
@@ -313,13 +332,15 @@ def applied_torque_gradient(i, x, fpar, ipar, g):
 
 # -- friction ---------------------------------------------------------------------------------------------------
 @njit(cache=True, inline="always")
-def static_limit(c, fpar, ipar):
+def static_limit(c: int, fpar: npt.NDArray[np.float64], ipar: npt.NDArray[np.int64]) -> float:
     """Largest torque contact c holds while stuck: T_s (for stribeck also its level at zero speed)."""
-    return fpar[ipar[IP_CONTACT_PAR] + N_CT_PAR * c + CT_T_S]
+    return fpar[ipar[IP_CONTACT_PAR] + N_CT_PAR * c + CT_T_S]  # type: ignore[no-any-return]  # numpy types array elements as Any
 
 
 @njit(cache=True)
-def friction_law(law, t_s, t_c, omega_s, delta, b, sign, w):
+def friction_law(
+    law: int, t_s: float, t_c: float, omega_s: float, delta: float, b: float, sign: float, w: float
+) -> float:
     """sign * T_level(|w|) + b w for the law code and parameters of a contact (see slip_friction)."""
     level = t_c
     if law == LAW_STRIBECK:
@@ -330,7 +351,9 @@ def friction_law(law, t_s, t_c, omega_s, delta, b, sign, w):
 
 
 @njit(cache=True)
-def friction_law_slope(law, t_s, t_c, omega_s, delta, b, sign, w):
+def friction_law_slope(
+    law: int, t_s: float, t_c: float, omega_s: float, delta: float, b: float, sign: float, w: float
+) -> float:
     """d friction_law / dw. The Stribeck term's slope is 0 at w = 0 (delta > 1)."""
     slope = b
     if law == LAW_STRIBECK:
@@ -342,7 +365,18 @@ def friction_law_slope(law, t_s, t_c, omega_s, delta, b, sign, w):
 
 
 @njit(cache=True)
-def friction_law_array(law, t_s, t_c, omega_s, delta, b, sign, w, slope, out):
+def friction_law_array(
+    law: int,
+    t_s: float,
+    t_c: float,
+    omega_s: float,
+    delta: float,
+    b: float,
+    sign: float,
+    w: npt.NDArray[np.float64],
+    slope: bool,
+    out: npt.NDArray[np.float64],
+) -> None:
     """friction_law (or, with ``slope``, friction_law_slope) at every speed of ``w``, into ``out`` (for
     evaluations over many speeds from Python: the static balance, plots)."""
     for i in range(w.shape[0]):
@@ -353,7 +387,7 @@ def friction_law_array(law, t_s, t_c, omega_s, delta, b, sign, w, slope, out):
 
 
 @njit(cache=True, inline="always")
-def slip_friction(c, sign, w, fpar, ipar):
+def slip_friction(c: int, sign: float, w: float, fpar: npt.NDArray[np.float64], ipar: npt.NDArray[np.int64]) -> float:
     """Friction torque of contact c slipping in direction ``sign`` (+1/-1) at speed ``w`` (it opposes the
     motion: the node gets minus this).
 
@@ -374,7 +408,9 @@ def slip_friction(c, sign, w, fpar, ipar):
 
 
 @njit(cache=True, inline="always")
-def slip_friction_slope(c, sign, w, fpar, ipar):
+def slip_friction_slope(
+    c: int, sign: float, w: float, fpar: npt.NDArray[np.float64], ipar: npt.NDArray[np.int64]
+) -> float:
     """d slip_friction / dw (friction_law_slope of contact c)."""
     q = ipar[IP_CONTACT_PAR] + N_CT_PAR * c
     return friction_law_slope(
@@ -390,7 +426,13 @@ def slip_friction_slope(c, sign, w, fpar, ipar):
 
 
 @njit(cache=True, inline="always")
-def applied_torque_rate(i, x, v, fpar, ipar):
+def applied_torque_rate(
+    i: int,
+    x: npt.NDArray[np.float64],
+    v: npt.NDArray[np.float64],
+    fpar: npt.NDArray[np.float64],
+    ipar: npt.NDArray[np.int64],
+) -> float:
     """d applied_torque(i) / dt along v = dx/dt: the gradient of applied_torque_gradient dotted with v, summed
     over the node's neighbours only (O(1) per node, whatever the chain's length)."""
     n = ipar[IP_N_NODES]
@@ -416,11 +458,20 @@ def applied_torque_rate(i, x, v, fpar, ipar):
             ia = absorber_index(j, n)
             a = x[ia]
             r += (fpar[q + AB_K_LIN] + 3.0 * fpar[q + AB_K_NL] * a * a) * v[ia] + fpar[q + AB_C] * (v[ia + 1] - v[iw])
-    return r
+    return r  # type: ignore[no-any-return]  # numpy types array elements as Any
 
 
 @njit(cache=True, inline="always")
-def switch_friction(c, w, t_app, j, fpar, ipar, eta, push):
+def switch_friction(
+    c: int,
+    w: float,
+    t_app: float,
+    j: float,
+    fpar: npt.NDArray[np.float64],
+    ipar: npt.NDArray[np.int64],
+    eta: float,
+    push: float,
+) -> float:
     """Friction torque of contact c in Leine's switch model, at speed ``w`` with applied torque ``t_app`` on its
     node (inertia ``j``): the slip law outside the band |w| <= eta; inside it, stick (t_app + j push w, which
     balances the applied torque and pushes the speed to zero at rate ``push``) while |t_app| <= T_s, else
@@ -437,7 +488,16 @@ def switch_friction(c, w, t_app, j, fpar, ipar, eta, push):
 
 # -- field and Jacobian -----------------------------------------------------------------------------------------
 @njit(cache=True)
-def chain_field(x, modes, fpar, ipar, switch, eta, push, out):
+def chain_field(
+    x: npt.NDArray[np.float64],
+    modes: npt.NDArray[np.int64],
+    fpar: npt.NDArray[np.float64],
+    ipar: npt.NDArray[np.int64],
+    switch: bool,
+    eta: float,
+    push: float,
+    out: npt.NDArray[np.float64],
+) -> None:
     """The vector field in the given contact modes (event-driven), or Leine's switch model (``switch``: modes
     ignored, band half-width ``eta``, stick rate ``push``). Writes out[0:n_states]; ``x`` and ``out`` may be
     longer (an extended state)."""
@@ -481,7 +541,13 @@ def chain_field(x, modes, fpar, ipar, switch, eta, push, out):
 
 
 @njit(cache=True)
-def chain_rhs(x, modes, fpar, ipar, out):
+def chain_rhs(
+    x: npt.NDArray[np.float64],
+    modes: npt.NDArray[np.int64],
+    fpar: npt.NDArray[np.float64],
+    ipar: npt.NDArray[np.int64],
+    out: npt.NDArray[np.float64],
+) -> None:
     """The event-driven vector field for the given contact modes (chain_field without the switch model)."""
     chain_field(x, modes, fpar, ipar, False, 0.0, 0.0, out)
 
@@ -499,12 +565,22 @@ Q_DRIVE, Q_CONTACT = 0, 1
 
 
 @njit(cache=True)
-def n_quadratures(ipar):
-    return 3 + ipar[IP_N_CONTACTS] + ipar[IP_N_ABSORBERS]
+def n_quadratures(ipar: npt.NDArray[np.int64]) -> int:
+    return 3 + ipar[IP_N_CONTACTS] + ipar[IP_N_ABSORBERS]  # type: ignore[no-any-return]  # numpy types array elements as Any
 
 
 @njit(cache=True, inline="always")
-def power_flows(x, modes, fpar, ipar, switch, eta, push, out, offset):
+def power_flows(
+    x: npt.NDArray[np.float64],
+    modes: npt.NDArray[np.int64],
+    fpar: npt.NDArray[np.float64],
+    ipar: npt.NDArray[np.int64],
+    switch: bool,
+    eta: float,
+    push: float,
+    out: npt.NDArray[np.float64],
+    offset: int,
+) -> None:
     """The rates of the quadratures (layout above), into out[offset:offset + n_quadratures]."""
     n = ipar[IP_N_NODES]
     ncon = ipar[IP_N_CONTACTS]
@@ -543,7 +619,13 @@ def power_flows(x, modes, fpar, ipar, switch, eta, push, out, offset):
 
 
 @njit(cache=True)
-def chain_jacobian(x, modes, fpar, ipar, a):
+def chain_jacobian(
+    x: npt.NDArray[np.float64],
+    modes: npt.NDArray[np.int64],
+    fpar: npt.NDArray[np.float64],
+    ipar: npt.NDArray[np.int64],
+    a: npt.NDArray[np.float64],
+) -> None:
     """Analytic Jacobian d chain_rhs / dx in the given modes, into ``a`` (n_states x n_states). A stuck
     node's speed row is zero."""
     m = a.shape[0]
@@ -598,17 +680,26 @@ def chain_jacobian(x, modes, fpar, ipar, a):
 
 # -- events -----------------------------------------------------------------------------------------------------
 @njit(cache=True, inline="always")
-def event_value(c, mode, x, fpar, ipar):
+def event_value(
+    c: int, mode: int, x: npt.NDArray[np.float64], fpar: npt.NDArray[np.float64], ipar: npt.NDArray[np.int64]
+) -> float:
     """Positive inside contact c's current mode; its zero is the switching event: the speed reaching zero in
     slip (mode * omega), |T_app| reaching the static limit in stick (T_s (1 + STICK_MARGIN) - |T_app|)."""
     i = ipar[ipar[IP_CONTACT_NODE] + c]
     if mode == STICK:
         return static_limit(c, fpar, ipar) * (1.0 + STICK_MARGIN) - abs(applied_torque(i, x, fpar, ipar))
-    return mode * x[omega_index(i, ipar[IP_N_NODES])]
+    return mode * x[omega_index(i, ipar[IP_N_NODES])]  # type: ignore[no-any-return]  # numpy types array elements as Any
 
 
 @njit(cache=True, inline="always")
-def event_gradient(c, mode, x, fpar, ipar, g):
+def event_gradient(
+    c: int,
+    mode: int,
+    x: npt.NDArray[np.float64],
+    fpar: npt.NDArray[np.float64],
+    ipar: npt.NDArray[np.int64],
+    g: npt.NDArray[np.float64],
+) -> None:
     """d event_value / dx for contact c in its current mode, into ``g`` (length n_states)."""
     i = ipar[ipar[IP_CONTACT_NODE] + c]
     if mode != STICK:
@@ -623,17 +714,26 @@ def event_gradient(c, mode, x, fpar, ipar, g):
 
 
 @njit(cache=True, inline="always")
-def event_rate(c, mode, x, f, fpar, ipar):
+def event_rate(
+    c: int,
+    mode: int,
+    x: npt.NDArray[np.float64],
+    f: npt.NDArray[np.float64],
+    fpar: npt.NDArray[np.float64],
+    ipar: npt.NDArray[np.int64],
+) -> float:
     """d event_value / dt along the field ``f`` at ``x``, for contact c in its current mode."""
     i = ipar[ipar[IP_CONTACT_NODE] + c]
     if mode != STICK:
-        return mode * f[omega_index(i, ipar[IP_N_NODES])]
+        return mode * f[omega_index(i, ipar[IP_N_NODES])]  # type: ignore[no-any-return]  # numpy types array elements as Any
     sgn = -1.0 if applied_torque(i, x, fpar, ipar) > 0 else 1.0
     return sgn * applied_torque_rate(i, x, f, fpar, ipar)
 
 
 @njit(cache=True, inline="always")
-def mode_at_zero_speed(c, x, fpar, ipar):
+def mode_at_zero_speed(
+    c: int, x: npt.NDArray[np.float64], fpar: npt.NDArray[np.float64], ipar: npt.NDArray[np.int64]
+) -> int:
     """Mode of contact c whose node's speed is zero: stuck if the static friction can hold the applied torque
     (within STICK_MARGIN, as the stick event), else slipping in the direction of the applied torque."""
     t = applied_torque(ipar[ipar[IP_CONTACT_NODE] + c], x, fpar, ipar)
@@ -643,7 +743,9 @@ def mode_at_zero_speed(c, x, fpar, ipar):
 
 
 @njit(cache=True)
-def initial_modes(x, fpar, ipar, modes):
+def initial_modes(
+    x: npt.NDArray[np.float64], fpar: npt.NDArray[np.float64], ipar: npt.NDArray[np.int64], modes: npt.NDArray[np.int64]
+) -> None:
     """Contact modes of state ``x``: the sign of each contact node's speed, or mode_at_zero_speed."""
     n = ipar[IP_N_NODES]
     cn = ipar[IP_CONTACT_NODE]
@@ -658,7 +760,9 @@ def initial_modes(x, fpar, ipar, modes):
 
 
 @njit(cache=True, inline="always")
-def switch_mode(c, x, fpar, ipar, eta):
+def switch_mode(
+    c: int, x: npt.NDArray[np.float64], fpar: npt.NDArray[np.float64], ipar: npt.NDArray[np.int64], eta: float
+) -> int:
     """Mode the switch model reports for contact c: the slip sign outside the band; inside it, stick, or the
     sign of the applied torque (transition)."""
     i = ipar[ipar[IP_CONTACT_NODE] + c]

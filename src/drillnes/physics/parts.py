@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
+from typing import Any
 
 from ..model import ParameterError
 
@@ -25,7 +26,7 @@ DRIVE_KINDS = ("voltage", "torque", "pi", "impedance")
 ABSORBER_KINDS = ("nes", "tmd", "nltva")
 
 
-def _number(where: str, name: str, value, *, positive: bool = False, nonneg: bool = False) -> float:
+def _number(where: str, name: str, value: Any, *, positive: bool = False, nonneg: bool = False) -> float:
     """``value`` as a finite float, > 0 with ``positive``, >= 0 with ``nonneg``; else a ParameterError."""
     if isinstance(value, bool):
         raise ParameterError(f"{where}.{name} must be a number, got {value!r}")
@@ -42,7 +43,7 @@ def _number(where: str, name: str, value, *, positive: bool = False, nonneg: boo
     return v
 
 
-def _set(obj, name, value):
+def _set(obj: object, name: str, value: object) -> None:
     object.__setattr__(obj, name, value)
 
 
@@ -59,7 +60,7 @@ class Contact:
     omega_s: float | None = None
     delta: float | None = None
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         w = "friction"
         if self.law not in LAWS:
             raise ParameterError(f"{w}.law must be one of {', '.join(LAWS)}, got {self.law!r}")
@@ -91,7 +92,7 @@ class Node:
     contact: Contact | None = None
     d: float = 0.0
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         _set(self, "J", _number("node", "J", self.J, positive=True))
         _set(self, "d", _number("node", "d", self.d, nonneg=True))
         if self.contact is not None and not isinstance(self.contact, Contact):
@@ -105,7 +106,7 @@ class Spring:
     k: float
     c: float = 0.0
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         _set(self, "k", _number("spring", "k", self.k, positive=True))
         _set(self, "c", _number("spring", "c", self.c, nonneg=True))
 
@@ -122,7 +123,7 @@ class Absorber:
     k_nl: float = 0.0
     c: float = 0.0
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if isinstance(self.node, bool) or not isinstance(self.node, int):
             raise ParameterError(f"absorber.node must be an integer node index, got {self.node!r}")
         _set(self, "J", _number("absorber", "J", self.J, positive=True))
@@ -134,9 +135,9 @@ class Absorber:
 
 #: The drive parameter of each kind: the scalar a run is made at (``simulate(chain, value)``), the axis of
 #: equilibrium curves, Hopf points and default continuation.
-DRIVE_PARAMETER = {"voltage": "u", "torque": "torque", "pi": "omega_ref", "impedance": "omega_ref"}
+DRIVE_PARAMETER: dict[str, str] = {"voltage": "u", "torque": "torque", "pi": "omega_ref", "impedance": "omega_ref"}
 #: Parameters of each drive kind; those with a default may be left out.
-DRIVE_PARAMS = {
+DRIVE_PARAMS: dict[str, dict[str, float | None]] = {
     "voltage": {"k_m": None, "u": 0.0},
     "torque": {"torque": None},
     "pi": {"omega_ref": None, "k_p": None, "k_i": None, "tau_ref": 0.0},
@@ -179,7 +180,7 @@ class Drive:
     tau_hp: float | None = None
     range: tuple[float, float] | None = None
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if self.kind not in DRIVE_KINDS:
             raise ParameterError(f"drive.kind must be one of {', '.join(DRIVE_KINDS)}, got {self.kind!r}")
         if self.range is not None:
@@ -226,5 +227,6 @@ class Drive:
     def state_names(self) -> tuple[str, ...]:
         if not self.speed_loop:
             return ()
+        assert self.tau_ref is not None  # a speed loop's tau_ref is filled in (default 0.0) on construction
         names = ("pi_integral", "pi_reference") if self.tau_ref > 0 else ("pi_integral",)
         return names + (("torque_mean",) if self.kind == "impedance" else ())

@@ -70,13 +70,19 @@ Model file::
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
+import numpy.typing as npt
 
 from ..model import ParameterError
 from .chain import Chain, _build, _keys, _table, _tables, drive_from_table
 from .parts import Absorber, Contact, Drive, Node, Spring, _number
+
+if TYPE_CHECKING:
+    from importlib.resources.abc import Traversable
 
 GRAVITY = 9.81  # m/s^2
 #: The paper's lower-disc Stribeck law (Table 2), whose shape an on-bottom bit takes: T_s, T_c, omega_s, delta, b.
@@ -108,13 +114,13 @@ class Section:
         return math.sqrt(self.G / self.rho)
 
 
-def uniform_collar(sections, length: float | None = None) -> Section:
+def uniform_collar(sections: Sequence[Section], length: float | None = None) -> Section:
     """One uniform section for several: of ``length`` (default their total length), with the length-weighted
     means of their area, polar moment, outer radius, shear modulus and density."""
     total = sum(s.length for s in sections)
 
-    def mean(name):
-        return sum(getattr(s, name) * s.length for s in sections) / total
+    def mean(name: str) -> float:
+        return cast(float, sum(getattr(s, name) * s.length for s in sections) / total)
 
     return Section(
         total if length is None else length,
@@ -169,7 +175,7 @@ class Well:
     bit: Bit = field(default_factory=Bit)
     absorbers: tuple[WellAbsorber, ...] = ()
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if not self.sections:
             raise ParameterError("a well needs at least one section")
         if not self.element_length > 0:
@@ -189,21 +195,21 @@ class Well:
         return sum(s.length for s in self.sections)
 
     # -- the continuous string, for checks that do not depend on the lumping ---------------------------------
-    def section_bounds(self) -> np.ndarray:
+    def section_bounds(self) -> npt.NDArray[np.float64]:
         return np.concatenate([[0.0], np.cumsum([s.length for s in self.sections])])
 
-    def inclination(self, x):
+    def inclination(self, x: float | npt.NDArray[np.float64]) -> float | npt.NDArray[np.float64]:
         """Inclination [rad] at measured depth x (linear between survey stations, constant beyond)."""
         return np.interp(x, self.survey_md, self.survey_inclination)
 
-    def side_friction_density(self, x):
+    def side_friction_density(self, x: npt.ArrayLike) -> npt.NDArray[np.float64]:
         """Static side-friction torque per metre tau_s(x) = mu g sin(inc) rho A r_o [N m/m]."""
         x = np.asarray(x, dtype=float)
         idx = np.clip(np.searchsorted(self.section_bounds(), x, side="right") - 1, 0, len(self.sections) - 1)
-        w = np.array([s.rho * s.area * s.outer_radius for s in self.sections])[idx]
+        w: npt.NDArray[np.float64] = np.array([s.rho * s.area * s.outer_radius for s in self.sections])[idx]
         return self.mu * GRAVITY * np.sin(self.inclination(x)) * w
 
-    def _breakpoints(self, a: float, b: float) -> np.ndarray:
+    def _breakpoints(self, a: float, b: float) -> npt.NDArray[np.float64]:
         inner = [p for p in list(self.section_bounds()) + list(self.survey_md) if a < p < b]
         return np.unique(np.concatenate([[a, b], inner]))
 
@@ -254,7 +260,7 @@ class Well:
             out.append((s, n, s.length / n))
         return out
 
-    def node_depths(self) -> np.ndarray:
+    def node_depths(self) -> npt.NDArray[np.float64]:
         """Measured depth of every node of the lumped chain [m], 0 at the top."""
         xs = [0.0]
         for _, n, h in self.element_lengths():
@@ -334,7 +340,7 @@ _WELL_KEYS = {
 _SECTION_KEYS = {"length", "od", "id", "G", "rho"}
 
 
-def well_from_dict(data: dict) -> Well:
+def well_from_dict(data: dict[str, Any]) -> Well:
     """A well from the parsed ``[well]`` table (module docstring); one-line ParameterError if bad."""
     w = _table("[well]", data)
     _keys("[well]", w, _WELL_KEYS, {"md", "element_length", "top_drive_inertia", "section", "survey", "drive"})
@@ -349,7 +355,8 @@ def well_from_dict(data: dict) -> Well:
         vals = {k: _number(where, k, s[k], positive=k != "id", nonneg=k == "id") for k in ("od", "id", "G", "rho")}
         length = _number(where, "length", s["length"], positive=True) if "length" in s else None
         try:
-            sections.append(Section.tube(length, **vals))
+            # the first section's length may be left out (None here): md fills it in below
+            sections.append(Section.tube(cast(float, length), **vals))
         except ParameterError as exc:
             raise ParameterError(f"{where}: {exc}") from None
     if "collar_length" in w:
@@ -442,7 +449,7 @@ def load_well_toml(text: str) -> Well:
 WELL_PRESETS = ("wellB", "wellB_source_friction", "well_template")
 
 
-def preset_path(name: str):
+def preset_path(name: str) -> Traversable:
     """The packaged model file of a preset well."""
     from importlib import resources
 

@@ -6,6 +6,7 @@ RK45). The step itself, which needs the vector field, lives with the integration
 """
 
 import numpy as np
+import numpy.typing as npt
 from numba import njit
 
 RK_C = np.array([0.0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1.0])
@@ -36,7 +37,9 @@ ORDER = 5
 
 
 @njit(cache=True)
-def dense(x, h, k, theta, m, out):
+def dense(
+    x: npt.NDArray[np.float64], h: float, k: npt.NDArray[np.float64], theta: float, m: int, out: npt.NDArray[np.float64]
+) -> None:
     """The 4th-order continuous extension at x + theta h (theta in [0, 1]) from the stages ``k`` of the step
     from ``x`` (``k[6]``: the field at the step's end), first ``m`` entries."""
     q0 = theta * (RK_P[0, 0] + theta * (RK_P[0, 1] + theta * (RK_P[0, 2] + theta * RK_P[0, 3])))
@@ -50,18 +53,25 @@ def dense(x, h, k, theta, m, out):
 
 
 @njit(cache=True)
-def error_norm(x, xnew, err, n, rtol, atol):
+def error_norm(
+    x: npt.NDArray[np.float64],
+    xnew: npt.NDArray[np.float64],
+    err: npt.NDArray[np.float64],
+    n: int,
+    rtol: float,
+    atol: float,
+) -> float:
     """RMS of the error estimate over the first ``n`` entries (the model states; quadratures and the
     fundamental matrix do not steer the step), scaled by atol + rtol max(|x|, |xnew|)."""
     acc = 0.0
     for i in range(n):
         sc = atol + rtol * max(abs(x[i]), abs(xnew[i]))
         acc += (err[i] / sc) ** 2
-    return np.sqrt(acc / n)
+    return np.sqrt(acc / n)  # type: ignore[no-any-return]  # numpy types np.sqrt of a float as Any
 
 
 @njit(cache=True)
-def dense_bounds(x, h, k, i):
+def dense_bounds(x: npt.NDArray[np.float64], h: float, k: npt.NDArray[np.float64], i: int) -> tuple[float, float]:
     """Bounds (low, high) of component ``i`` of the continuous extension over the whole step (theta in [0, 1]):
     the extreme coefficients of its quartic in the Bernstein basis, which enclose the polynomial."""
     c1 = h * k[0, i] * RK_P[0, 0]

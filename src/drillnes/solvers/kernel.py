@@ -17,6 +17,7 @@ Contact modes: ``field.SLIP_POS`` (+1), ``field.SLIP_NEG`` (-1), ``field.STICK``
 from typing import NamedTuple
 
 import numpy as np
+import numpy.typing as npt
 from numba import njit
 
 from ..physics import field as F
@@ -69,20 +70,20 @@ class Buffers(NamedTuple):
     mode, extended state after it, F_* flags, cosine between grad(g) and the arriving field; NaN for the switch
     model's band crossings), monitor records (time, kind, extended state), and the C_* counters."""
 
-    t_eval: np.ndarray  # float64 (S,)
-    out_y: np.ndarray  # float64 (S, m)
-    out_modes: np.ndarray  # int8 (S, Nc)
-    ev_t: np.ndarray  # float64 (E,)
-    ev_contact: np.ndarray  # int64 (E,)
-    ev_from: np.ndarray  # int8 (E,)
-    ev_to: np.ndarray  # int8 (E,)
-    ev_x: np.ndarray  # float64 (E, m)
-    ev_flag: np.ndarray  # int8 (E,)
-    ev_cos: np.ndarray  # float64 (E,)
-    mon_t: np.ndarray  # float64 (R,)
-    mon_kind: np.ndarray  # int8 (R,)
-    mon_x: np.ndarray  # float64 (R, m)
-    counters: np.ndarray  # int64 (N_COUNTERS,)
+    t_eval: npt.NDArray[np.float64]  # (S,)
+    out_y: npt.NDArray[np.float64]  # (S, m)
+    out_modes: npt.NDArray[np.int8]  # (S, Nc)
+    ev_t: npt.NDArray[np.float64]  # (E,)
+    ev_contact: npt.NDArray[np.int64]  # (E,)
+    ev_from: npt.NDArray[np.int8]  # (E,)
+    ev_to: npt.NDArray[np.int8]  # (E,)
+    ev_x: npt.NDArray[np.float64]  # (E, m)
+    ev_flag: npt.NDArray[np.int8]  # (E,)
+    ev_cos: npt.NDArray[np.float64]  # (E,)
+    mon_t: npt.NDArray[np.float64]  # (R,)
+    mon_kind: npt.NDArray[np.int8]  # (R,)
+    mon_x: npt.NDArray[np.float64]  # (R, m)
+    counters: npt.NDArray[np.int64]  # (N_COUNTERS,)
 
 
 class Cursor(NamedTuple):
@@ -97,7 +98,16 @@ class Cursor(NamedTuple):
 
 
 @njit(cache=True)
-def extension_rhs(x, modes, fpar, ipar, s, n, jac, out):
+def extension_rhs(
+    x: npt.NDArray[np.float64],
+    modes: npt.NDArray[np.int64],
+    fpar: npt.NDArray[np.float64],
+    ipar: npt.NDArray[np.int64],
+    s: KernelSettings,
+    n: int,
+    jac: npt.NDArray[np.float64],
+    out: npt.NDArray[np.float64],
+) -> None:
     """The field of the extension (``s.extension``) into out[n:], at the extended state ``x``; ``jac`` is an
     (n, n) work array for the variational equations."""
     if s.extension == EXT_QUADRATURES:
@@ -113,7 +123,16 @@ def extension_rhs(x, modes, fpar, ipar, s, n, jac, out):
 
 
 @njit(cache=True)
-def extended_rhs(x, modes, fpar, ipar, s, n, jac, out):
+def extended_rhs(
+    x: npt.NDArray[np.float64],
+    modes: npt.NDArray[np.int64],
+    fpar: npt.NDArray[np.float64],
+    ipar: npt.NDArray[np.int64],
+    s: KernelSettings,
+    n: int,
+    jac: npt.NDArray[np.float64],
+    out: npt.NDArray[np.float64],
+) -> None:
     """The field of the extended state: the model states, then the extension of ``s.extension``."""
     F.chain_field(x, modes, fpar, ipar, s.switch, s.eta, s.push, out)
     if s.extension != EXT_NONE:
@@ -121,7 +140,13 @@ def extended_rhs(x, modes, fpar, ipar, s, n, jac, out):
 
 
 @njit(cache=True)
-def apply_saltation(x, n, f_minus, f_plus, grad):
+def apply_saltation(
+    x: npt.NDArray[np.float64],
+    n: int,
+    f_minus: npt.NDArray[np.float64],
+    f_plus: npt.NDArray[np.float64],
+    grad: npt.NDArray[np.float64],
+) -> bool:
     """Phi <- S Phi with S = I + (f+ - f-) grad^T / (grad^T f-), the jump of the fundamental matrix (stored
     after the state) across a switching surface crossed from field f- to f+. Returns False (and leaves Phi
     alone) where grad^T f- = 0: a tangential crossing has no saltation matrix."""
@@ -145,7 +170,21 @@ def apply_saltation(x, n, f_minus, f_plus, grad):
 
 
 @njit(cache=True)
-def _step(x, h, k, modes, fpar, ipar, s, n, m, jac, xnew, err, tmp):
+def _step(
+    x: npt.NDArray[np.float64],
+    h: float,
+    k: npt.NDArray[np.float64],
+    modes: npt.NDArray[np.int64],
+    fpar: npt.NDArray[np.float64],
+    ipar: npt.NDArray[np.int64],
+    s: KernelSettings,
+    n: int,
+    m: int,
+    jac: npt.NDArray[np.float64],
+    xnew: npt.NDArray[np.float64],
+    err: npt.NDArray[np.float64],
+    tmp: npt.NDArray[np.float64],
+) -> None:
     """One Dormand-Prince step; ``k[0]`` holds f(x) on entry, ``k[6]`` holds f(xnew) on exit (FSAL)."""
     if s.extension != EXT_NONE:
         _extended_stages(x, h, k, modes, fpar, ipar, s, n, m, jac, xnew, tmp)
@@ -176,7 +215,20 @@ def _step(x, h, k, modes, fpar, ipar, s, n, m, jac, xnew, err, tmp):
 
 
 @njit(cache=True)
-def _extended_stages(x, h, k, modes, fpar, ipar, s, n, m, jac, xnew, tmp):
+def _extended_stages(
+    x: npt.NDArray[np.float64],
+    h: float,
+    k: npt.NDArray[np.float64],
+    modes: npt.NDArray[np.int64],
+    fpar: npt.NDArray[np.float64],
+    ipar: npt.NDArray[np.int64],
+    s: KernelSettings,
+    n: int,
+    m: int,
+    jac: npt.NDArray[np.float64],
+    xnew: npt.NDArray[np.float64],
+    tmp: npt.NDArray[np.float64],
+) -> None:
     """The stages of a step with an extension (quadratures or the variational equations): the model's field
     and the extension's at each stage point."""
     for st in range(1, 7):
@@ -198,21 +250,47 @@ def _extended_stages(x, h, k, modes, fpar, ipar, s, n, m, jac, xnew, tmp):
 
 
 @njit(cache=True)
-def _scalar(kind, c, x, modes, fpar, ipar, s, fd):
+def _scalar(
+    kind: int,
+    c: int,
+    x: npt.NDArray[np.float64],
+    modes: npt.NDArray[np.int64],
+    fpar: npt.NDArray[np.float64],
+    ipar: npt.NDArray[np.int64],
+    s: KernelSettings,
+    fd: npt.NDArray[np.float64],
+) -> float:
     """The scalar functions whose zeros are located: contact c's switching event (EVENT, EVENT_REL) or its
     rate (EVENT_RATE), the Poincare section (SECTION), or the rate of the monitored speed (extrema)."""
     if kind == EVENT or kind == EVENT_REL:
         return F.event_value(c, modes[c], x, fpar, ipar)
     if kind == SECTION:
-        return x[s.monitor_index] - s.section_level
+        return x[s.monitor_index] - s.section_level  # type: ignore[no-any-return]  # numpy: x[i] is Any
     F.chain_field(x, modes, fpar, ipar, s.switch, s.eta, s.push, fd)
     if kind == EVENT_RATE:
         return F.event_rate(c, modes[c], x, fd, fpar, ipar)
-    return fd[s.monitor_index]
+    return fd[s.monitor_index]  # type: ignore[no-any-return]  # numpy types fd[i] as Any
 
 
 @njit(cache=True)
-def _illinois(kind, c, x, h, k, m, modes, fpar, ipar, s, hi, g0, g1, xd, fd, lo=0.0):
+def _illinois(
+    kind: int,
+    c: int,
+    x: npt.NDArray[np.float64],
+    h: float,
+    k: npt.NDArray[np.float64],
+    m: int,
+    modes: npt.NDArray[np.int64],
+    fpar: npt.NDArray[np.float64],
+    ipar: npt.NDArray[np.int64],
+    s: KernelSettings,
+    hi: float,
+    g0: float,
+    g1: float,
+    xd: npt.NDArray[np.float64],
+    fd: npt.NDArray[np.float64],
+    lo: float = 0.0,
+) -> tuple[float, float]:
     """Illinois regula falsi for the sign change of ``_scalar`` on [lo, hi] (in units of the step) along the
     dense output. Returns the final bracket (a, b): b lies on the side of g1's sign, past the zero. With
     ``kind == EVENT_REL`` the function is g(theta) / theta (lo = 0, g(0) = 0, g0 = h dg/dt at 0), which has the
@@ -246,7 +324,20 @@ def _illinois(kind, c, x, h, k, m, modes, fpar, ipar, s, hi, g0, g1, xd, fd, lo=
 
 
 @njit(cache=True)
-def _initial_step(x, f0, modes, fpar, ipar, s, n, m, jac, span, tmp, f1):
+def _initial_step(
+    x: npt.NDArray[np.float64],
+    f0: npt.NDArray[np.float64],
+    modes: npt.NDArray[np.int64],
+    fpar: npt.NDArray[np.float64],
+    ipar: npt.NDArray[np.int64],
+    s: KernelSettings,
+    n: int,
+    m: int,
+    jac: npt.NDArray[np.float64],
+    span: float,
+    tmp: npt.NDArray[np.float64],
+    f1: npt.NDArray[np.float64],
+) -> float:
     """Hairer-Norsett-Wanner's starting step (II.4), as scipy's select_initial_step."""
     rtol, atol = s.rtol, s.atol
     d0 = 0.0
@@ -275,7 +366,20 @@ def _initial_step(x, f0, modes, fpar, ipar, s, n, m, jac, span, tmp, f1):
 
 
 @njit(cache=True)
-def _locate_event(c, x, xnew, h, k, m, modes, fpar, ipar, s, xd, fd):
+def _locate_event(
+    c: int,
+    x: npt.NDArray[np.float64],
+    xnew: npt.NDArray[np.float64],
+    h: float,
+    k: npt.NDArray[np.float64],
+    m: int,
+    modes: npt.NDArray[np.int64],
+    fpar: npt.NDArray[np.float64],
+    ipar: npt.NDArray[np.int64],
+    s: KernelSettings,
+    xd: npt.NDArray[np.float64],
+    fd: npt.NDArray[np.float64],
+) -> tuple[float, int]:
     """Where contact ``c`` leaves its mode inside the accepted step [x, xnew] (``k`` its stages, ``k[6]`` the
     field at xnew): (theta, flag) with theta in [0, 1] on the far side of the surface, or (-1, 0) for none.
 
@@ -328,7 +432,20 @@ def _locate_event(c, x, xnew, h, k, m, modes, fpar, ipar, s, xd, fd):
 
 
 @njit(cache=True)
-def _apply_event(c, x, modes, fpar, ipar, n, flag, variational, grad, f_minus, f_plus, counters):
+def _apply_event(
+    c: int,
+    x: npt.NDArray[np.float64],
+    modes: npt.NDArray[np.int64],
+    fpar: npt.NDArray[np.float64],
+    ipar: npt.NDArray[np.int64],
+    n: int,
+    flag: int,
+    variational: bool,
+    grad: npt.NDArray[np.float64],
+    f_minus: npt.NDArray[np.float64],
+    f_plus: npt.NDArray[np.float64],
+    counters: npt.NDArray[np.int64],
+) -> tuple[int, int, int, float]:
     """Switch contact c out of its mode at state ``x`` (a stuck contact slips in the direction of its applied
     torque; a slipping one is set to zero speed and sticks or reverses), applying the saltation matrix to the
     fundamental matrix if ``variational``. Returns (old mode, new mode, flags, cosine)."""
@@ -366,7 +483,17 @@ def _apply_event(c, x, modes, fpar, ipar, n, flag, variational, grad, f_minus, f
 
 
 @njit(cache=True)
-def integrate(fpar, ipar, s, x, modes, t_end, t_pause, cur, b):
+def integrate(
+    fpar: npt.NDArray[np.float64],
+    ipar: npt.NDArray[np.int64],
+    s: KernelSettings,
+    x: npt.NDArray[np.float64],
+    modes: npt.NDArray[np.int64],
+    t_end: float,
+    t_pause: float,
+    cur: Cursor,
+    b: Buffers,
+) -> tuple[int, Cursor]:
     """Integrate the chain (``fpar``, ``ipar``) with settings ``s`` from ``cur.t`` to ``t_end``, resumable.
 
     ``x`` (the extended state of ``s.extension``) and ``modes`` are updated in place; samples, events, monitor

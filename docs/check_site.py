@@ -3,7 +3,7 @@
 1. Every internal link and image of every page resolves: the file exists and so does the ``#anchor`` it names.
 2. Headless Chromium opens the start page, the API reference, the tutorial, the command-line page and the
    gallery: no script or resource errors, every image loaded, and the API page and the tutorial hold what they
-   must (the documented modules; the tutorial's figures).
+   must (the documented modules; the tutorial's figures), with every formula typeset by MathJax.
 
 External links (those of the theme and of sphinx-gallery) are listed, not fetched: CI has no network beyond the
 package registries.
@@ -39,6 +39,7 @@ PAGES = {
     "index.html": (0, ["drillnes", "Tutorial", "API reference"]),
     "api.html": (0, ["drillnes.integrate", "drillnes.physics", "drillnes.continuation", "drillnes.batch"]),
     "generated/drillnes.integrate.html": (0, ["simulate", "Trajectory", "to_xarray", "SolverSettings"]),
+    "guide/model.html": (0, ["Erratum", "set-point"]),
     "tutorial.html": (6, ["stick-slip", "Fig. 8", "Basins of attraction", "Resonance capture"]),
     "guide/cli.html": (10, ["$ drillnes simulate", "$ drillnes basins", "$ drillnes wavelet"]),
     "auto_examples/index.html": (6, ["Fig. 11", "Fig. 14"]),
@@ -123,12 +124,16 @@ def check_in_browser(site: Path, screenshots: Path | None) -> list[str]:
                 continue
             images, loaded, errors = (int(v.group(1)) for v in state.values())
             if errors:
-                problems.append(f"{name}: {errors} script or resource errors in Chromium")
+                listed = re.search(r'data-script-error-list="([^"]*)"', dom)
+                problems.append(f"{name}: {errors} script or resource errors in Chromium: {listed and listed.group(1)}")
             if loaded != images:
                 problems.append(f"{name}: {images - loaded} of {images} images did not load")
             if images < min_images:
                 problems.append(f"{name}: {images} images, expected at least {min_images}")
             problems += [f"{name}: does not contain {t!r}" for t in texts if t not in dom]
+            formulas, typeset = dom.count('class="math notranslate'), dom.count('type="math/tex')
+            if typeset < formulas:
+                problems.append(f"{name}: MathJax typeset {typeset} of its {formulas} formulas")
             if screenshots is not None:
                 screenshots.mkdir(parents=True, exist_ok=True)
                 shot = screenshots / (name.replace("/", "_").removesuffix(".html") + ".png")

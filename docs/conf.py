@@ -69,6 +69,18 @@ html_title = f"drillnes {release}"
 # render their formulas without a CDN, offline and in CI.
 _MATHJAX = Path(jupyter_server_mathjax.__file__).parent / "static"
 mathjax_path = "mathjax/MathJax.js?config=TeX-AMS-MML_HTMLorMML-full"
+# MathJax 2 reads its own configuration: the notebooks' sections carry tex2jax_ignore, and their formulas the class
+# "math", which must still be typeset.
+mathjax2_config = {
+    "tex2jax": {
+        "inlineMath": [["\\(", "\\)"]],
+        "displayMath": [["\\[", "\\]"]],
+        "processEscapes": True,
+        "processClass": "tex2jax_process|mathjax_process|math|output_area",
+    },
+    # The package ships the STIX-Web fonts only (as Jupyter configures it).
+    "HTML-CSS": {"availableFonts": [], "preferredFont": None, "webFont": "STIX-Web", "imageFont": None},
+}
 html_static_path = ["_static"]
 html_js_files = ["page-state.js"]
 html_theme_options = {

@@ -304,7 +304,9 @@ def test_corrupt_chunk_on_the_command_line_is_a_warning(tmp_path):
 
 # Signals: workers die with their parent; an interruption says how to continue.
 
-BASINS = ["basins", "--grid", "10x10", "--chunk-size", "2", "--workers", "2", "--t-end", "300", "--out", "b.nc"]
+# Full-length runs (no early stopping), long enough that the signals below arrive while the batch runs.
+BASINS = ["basins", "--grid", "10x10", "--chunk-size", "2", "--workers", "2", "--t-end", "2000", "--no-early-stop"]
+BASINS += ["--out", "b.nc"]
 
 
 needs_proc = pytest.mark.skipif(not os.path.isdir("/proc/self"), reason="reads processes from /proc")

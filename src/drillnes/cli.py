@@ -1987,7 +1987,14 @@ def _main_options(
 def main() -> None:
     # Figures go to files only: no window, and no display needed (set before matplotlib is imported, lazily).
     os.environ.setdefault("MPLBACKEND", "Agg")
-    app()
+    try:
+        app()
+    finally:
+        # The process ends here, its command over (files written, or the interruption reported): a Ctrl-C during
+        # the interpreter's shutdown must not turn the exit status into a death by SIGINT (-2). Only in this
+        # entry point, so that a program calling the app in-process keeps its own SIGINT handling.
+        if threading.current_thread() is threading.main_thread():
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -37,6 +37,7 @@ import numpy.typing as npt
 from .model import Model, ParameterError, initial_state
 from .physics import Chain, balance
 from .physics import field as F
+from .physics.codegen import count_steps, topology
 from .solvers import kernel as K
 
 MODE_NAMES = {F.STICK: "stick", F.SLIP_POS: "slip+", F.SLIP_NEG: "slip-"}
@@ -477,6 +478,7 @@ def _run_kernel(
         extension=extension,
         monitor_index=monitor_index,
         section_level=float(level),
+        topology=topology(fpar, ipar, settings.method == "switch"),
     )
     cur = K.Cursor(float(t0), 0.0, 0, 0, 0)
     wall = time.perf_counter()
@@ -513,6 +515,7 @@ def _run_kernel(
                 **{f: _grow(getattr(buf, f), 2 * buf.mon_t.size) for f in ("mon_t", "mon_kind", "mon_x")}
             )
     wall = time.perf_counter() - wall
+    count_steps(fpar, ipar, ks.switch, int(buf.counters[K.C_STEPS] + buf.counters[K.C_REJECTED]))
     i_ev = cur.i_ev
     return {
         "status": status,

@@ -461,6 +461,33 @@ def applied_torque_rate(
     return r  # type: ignore[no-any-return]  # numpy types array elements as Any
 
 
+@njit(cache=True)
+def switch_law(
+    law: int,
+    t_s: float,
+    t_c: float,
+    omega_s: float,
+    delta: float,
+    b: float,
+    w: float,
+    t_app: float,
+    j: float,
+    eta: float,
+    push: float,
+) -> float:
+    """Friction torque of Leine's switch model for the law code and parameters of a contact, at speed ``w`` with
+    applied torque ``t_app`` on its node (inertia ``j``): the slip law outside the band |w| <= eta; inside it,
+    stick (t_app + j push w, which balances the applied torque and pushes the speed to zero at rate ``push``)
+    while |t_app| <= T_s, else transition (T_s sgn(t_app))."""
+    if w > eta:
+        return friction_law(law, t_s, t_c, omega_s, delta, b, 1.0, w)
+    if w < -eta:
+        return friction_law(law, t_s, t_c, omega_s, delta, b, -1.0, w)
+    if abs(t_app) <= t_s:
+        return t_app + j * push * w
+    return t_s if t_app > 0 else -t_s
+
+
 @njit(cache=True, inline="always")
 def switch_friction(
     c: int,
@@ -472,18 +499,21 @@ def switch_friction(
     eta: float,
     push: float,
 ) -> float:
-    """Friction torque of contact c in Leine's switch model, at speed ``w`` with applied torque ``t_app`` on its
-    node (inertia ``j``): the slip law outside the band |w| <= eta; inside it, stick (t_app + j push w, which
-    balances the applied torque and pushes the speed to zero at rate ``push``) while |t_app| <= T_s, else
-    transition (T_s sgn(t_app))."""
-    if w > eta:
-        return slip_friction(c, 1.0, w, fpar, ipar)
-    if w < -eta:
-        return slip_friction(c, -1.0, w, fpar, ipar)
-    ts = static_limit(c, fpar, ipar)
-    if abs(t_app) <= ts:
-        return t_app + j * push * w
-    return ts if t_app > 0 else -ts
+    """Friction torque of contact c in Leine's switch model (switch_law with the contact's law and parameters)."""
+    q = ipar[IP_CONTACT_PAR] + N_CT_PAR * c
+    return switch_law(
+        ipar[ipar[IP_CONTACT_LAW] + c],
+        fpar[q + CT_T_S],
+        fpar[q + CT_T_C],
+        fpar[q + CT_OMEGA_S],
+        fpar[q + CT_DELTA],
+        fpar[q + CT_B],
+        w,
+        t_app,
+        j,
+        eta,
+        push,
+    )
 
 
 # -- field and Jacobian -----------------------------------------------------------------------------------------

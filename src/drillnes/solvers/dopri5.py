@@ -9,6 +9,10 @@ import numpy as np
 import numpy.typing as npt
 from numba import njit
 
+from ..physics.codegen import NO_REFCOUNTS
+
+# Compiled without reference counting, as the kernel's step loop that calls them (see drillnes.solvers.kernel).
+
 RK_C = np.array([0.0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1.0])
 RK_A = np.array(
     [
@@ -36,7 +40,7 @@ RK_P = np.array(
 ORDER = 5
 
 
-@njit(cache=True)
+@njit(cache=True, **NO_REFCOUNTS)
 def dense(
     x: npt.NDArray[np.float64], h: float, k: npt.NDArray[np.float64], theta: float, m: int, out: npt.NDArray[np.float64]
 ) -> None:
@@ -52,7 +56,7 @@ def dense(
         out[i] = x[i] + h * (k[0, i] * q0 + k[2, i] * q2 + k[3, i] * q3 + k[4, i] * q4 + k[5, i] * q5 + k[6, i] * q6)
 
 
-@njit(cache=True)
+@njit(cache=True, **NO_REFCOUNTS)
 def error_norm(
     x: npt.NDArray[np.float64],
     xnew: npt.NDArray[np.float64],
@@ -70,7 +74,7 @@ def error_norm(
     return np.sqrt(acc / n)  # type: ignore[no-any-return]  # numpy types np.sqrt of a float as Any
 
 
-@njit(cache=True)
+@njit(cache=True, **NO_REFCOUNTS)
 def dense_bounds(x: npt.NDArray[np.float64], h: float, k: npt.NDArray[np.float64], i: int) -> tuple[float, float]:
     """Bounds (low, high) of component ``i`` of the continuous extension over the whole step (theta in [0, 1]):
     the extreme coefficients of its quartic in the Bernstein basis, which enclose the polynomial."""

@@ -20,9 +20,18 @@ import numpy as np
 import numpy.typing as npt
 from numba import njit
 
+from ..physics import codegen as G
 from ..physics import field as F
 from ..physics.chain import IP_CONTACT_NODE, IP_N_CONTACTS, IP_N_NODES
+from ..physics.codegen import NO_REFCOUNTS, Topology
 from .dopri5 import RK_A, RK_B, RK_E, dense, dense_bounds, error_norm
+
+# Reference counts. numba counts references to every array a compiled function takes or slices (an atomic
+# increment and decrement each), and its pruning pass leaves most of them in a loop that calls functions: they
+# took half the time of a stick-slip run (perf, benchmarks/bench_orbit.py). The step loop allocates nothing, so
+# it and every helper it calls are compiled without reference counting (NO_REFCOUNTS; numba refuses to compile
+# such a function if it allocates). ``integrate`` alone keeps it: it allocates the work arrays, which stay alive
+# while it runs the loop (_integrate).
 
 EXT_NONE, EXT_QUADRATURES, EXT_VARIATIONAL = 0, 1, 2
 # Exit status. PAUSED: the first accepted step to reach the pause time ended there (not shortened to it), so a
@@ -63,6 +72,7 @@ class KernelSettings(NamedTuple):
     extension: int  # EXT_*
     monitor_index: int  # state index of the monitored speed (sections and extrema): the bit's speed
     section_level: float  # Poincare section: monitored speed = section_level, crossed upwards
+    topology: Topology  # the chain's topology, which selects the field compiled for it (physics.codegen)
 
 
 class Buffers(NamedTuple):
@@ -97,7 +107,7 @@ class Cursor(NamedTuple):
     i_mon: int
 
 
-@njit(cache=True)
+@njit(cache=True, **NO_REFCOUNTS)
 def extension_rhs(
     x: npt.NDArray[np.float64],
     modes: npt.NDArray[np.int64],
@@ -111,9 +121,9 @@ def extension_rhs(
     """The field of the extension (``s.extension``) into out[n:], at the extended state ``x``; ``jac`` is an
     (n, n) work array for the variational equations."""
     if s.extension == EXT_QUADRATURES:
-        F.power_flows(x, modes, fpar, ipar, s.switch, s.eta, s.push, out, n)
+        G.power_flows(s.topology, x, modes, fpar, ipar, s.switch, s.eta, s.push, out, n)
     elif s.extension == EXT_VARIATIONAL:
-        F.chain_jacobian(x, modes, fpar, ipar, jac)
+        G.chain_jacobian(s.topology, x, modes, fpar, ipar, jac)
         for i in range(n):
             for j in range(n):
                 acc = 0.0
@@ -122,7 +132,7 @@ def extension_rhs(
                 out[n + i * n + j] = acc
 
 
-@njit(cache=True)
+@njit(cache=True, **NO_REFCOUNTS)
 def extended_rhs(
     x: npt.NDArray[np.float64],
     modes: npt.NDArray[np.int64],
@@ -134,28 +144,28 @@ def extended_rhs(
     out: npt.NDArray[np.float64],
 ) -> None:
     """The field of the extended state: the model states, then the extension of ``s.extension``."""
-    F.chain_field(x, modes, fpar, ipar, s.switch, s.eta, s.push, out)
+    G.chain_field(s.topology, x, modes, fpar, ipar, s.switch, s.eta, s.push, out)
     if s.extension != EXT_NONE:
         extension_rhs(x, modes, fpar, ipar, s, n, jac, out)
 
 
-@njit(cache=True)
+@njit(cache=True, **NO_REFCOUNTS)
 def apply_saltation(
     x: npt.NDArray[np.float64],
     n: int,
     f_minus: npt.NDArray[np.float64],
     f_plus: npt.NDArray[np.float64],
     grad: npt.NDArray[np.float64],
+    row: npt.NDArray[np.float64],
 ) -> bool:
     """Phi <- S Phi with S = I + (f+ - f-) grad^T / (grad^T f-), the jump of the fundamental matrix (stored
     after the state) across a switching surface crossed from field f- to f+. Returns False (and leaves Phi
-    alone) where grad^T f- = 0: a tangential crossing has no saltation matrix."""
+    alone) where grad^T f- = 0: a tangential crossing has no saltation matrix. ``row`` is work space (n)."""
     den = 0.0
     for i in range(n):
         den += grad[i] * f_minus[i]
     if den == 0.0:
         return False
-    row = np.empty(n)
     for j in range(n):
         acc = 0.0
         for i in range(n):
@@ -169,7 +179,7 @@ def apply_saltation(
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, **NO_REFCOUNTS)
 def _step(
     x: npt.NDArray[np.float64],
     h: float,
@@ -206,7 +216,7 @@ def _step(
                         acc += RK_B[j] * k[j, i]
                     xnew[i] = x[i] + h * acc
                     tmp[i] = xnew[i]
-            F.chain_field(tmp, modes, fpar, ipar, s.switch, s.eta, s.push, k[st])
+            G.chain_field(s.topology, tmp, modes, fpar, ipar, s.switch, s.eta, s.push, k[st])
     for i in range(m):
         acc = 0.0
         for j in range(7):
@@ -214,7 +224,7 @@ def _step(
         err[i] = h * acc
 
 
-@njit(cache=True)
+@njit(cache=True, **NO_REFCOUNTS)
 def _extended_stages(
     x: npt.NDArray[np.float64],
     h: float,
@@ -245,11 +255,11 @@ def _extended_stages(
                     acc += RK_B[j] * k[j, i]
                 xnew[i] = x[i] + h * acc
                 tmp[i] = xnew[i]
-        F.chain_field(tmp, modes, fpar, ipar, s.switch, s.eta, s.push, k[st])
+        G.chain_field(s.topology, tmp, modes, fpar, ipar, s.switch, s.eta, s.push, k[st])
         extension_rhs(tmp, modes, fpar, ipar, s, n, jac, k[st])
 
 
-@njit(cache=True)
+@njit(cache=True, **NO_REFCOUNTS)
 def _scalar(
     kind: int,
     c: int,
@@ -263,16 +273,16 @@ def _scalar(
     """The scalar functions whose zeros are located: contact c's switching event (EVENT, EVENT_REL) or its
     rate (EVENT_RATE), the Poincare section (SECTION), or the rate of the monitored speed (extrema)."""
     if kind == EVENT or kind == EVENT_REL:
-        return F.event_value(c, modes[c], x, fpar, ipar)
+        return G.event_value(s.topology, c, modes[c], x, fpar, ipar)
     if kind == SECTION:
         return x[s.monitor_index] - s.section_level  # type: ignore[no-any-return]  # numpy: x[i] is Any
-    F.chain_field(x, modes, fpar, ipar, s.switch, s.eta, s.push, fd)
+    G.chain_field(s.topology, x, modes, fpar, ipar, s.switch, s.eta, s.push, fd)
     if kind == EVENT_RATE:
-        return F.event_rate(c, modes[c], x, fd, fpar, ipar)
+        return G.event_rate(s.topology, c, modes[c], x, fd, fpar, ipar)
     return fd[s.monitor_index]  # type: ignore[no-any-return]  # numpy types fd[i] as Any
 
 
-@njit(cache=True)
+@njit(cache=True, **NO_REFCOUNTS)
 def _illinois(
     kind: int,
     c: int,
@@ -323,7 +333,7 @@ def _illinois(
     return a, b
 
 
-@njit(cache=True)
+@njit(cache=True, **NO_REFCOUNTS)
 def _initial_step(
     x: npt.NDArray[np.float64],
     f0: npt.NDArray[np.float64],
@@ -365,7 +375,7 @@ def _initial_step(
     return min(100 * h0, h1, span)
 
 
-@njit(cache=True)
+@njit(cache=True, **NO_REFCOUNTS)
 def _locate_event(
     c: int,
     x: npt.NDArray[np.float64],
@@ -394,23 +404,23 @@ def _locate_event(
       dg/dt < 0 leaves at once; with dg/dt = 0 (the stick boundary reached tangentially) it leaves at once
       unless g turns positive first."""
     mode = modes[c]
-    g0 = F.event_value(c, mode, x, fpar, ipar)
-    g1 = F.event_value(c, mode, xnew, fpar, ipar)
+    g0 = G.event_value(s.topology, c, mode, x, fpar, ipar)
+    g1 = G.event_value(s.topology, c, mode, xnew, fpar, ipar)
     if g0 > 0.0:
         if g1 < 0.0:
             return _illinois(EVENT, c, x, h, k, m, modes, fpar, ipar, s, 1.0, g0, g1, xd, fd)[1], 0
-        r0 = F.event_rate(c, mode, x, k[0], fpar, ipar)
-        r1 = F.event_rate(c, mode, xnew, k[6], fpar, ipar)
+        r0 = G.event_rate(s.topology, c, mode, x, k[0], fpar, ipar)
+        r1 = G.event_rate(s.topology, c, mode, xnew, k[6], fpar, ipar)
         if r0 < 0.0 and r1 > 0.0:
             ta, tb = _illinois(EVENT_RATE, c, x, h, k, m, modes, fpar, ipar, s, 1.0, r0, r1, xd, fd)
             tm = 0.5 * (ta + tb)
             dense(x, h, k, tm, m, xd)
-            gm = F.event_value(c, mode, xd, fpar, ipar)
+            gm = G.event_value(s.topology, c, mode, xd, fpar, ipar)
             if gm < 0.0:
                 return _illinois(EVENT, c, x, h, k, m, modes, fpar, ipar, s, tm, g0, gm, xd, fd)[1], F_IN_STEP
         return -1.0, 0
     if g0 == 0.0:
-        r0 = h * F.event_rate(c, mode, x, k[0], fpar, ipar)
+        r0 = h * G.event_rate(s.topology, c, mode, x, k[0], fpar, ipar)
         if r0 < 0.0:
             return 0.0, 0
         if r0 == 0.0:
@@ -420,7 +430,7 @@ def _locate_event(
                 return -1.0, 0
             for j in range(1, 16):
                 dense(x, h, k, j / 16.0, m, xd)
-                gj = F.event_value(c, mode, xd, fpar, ipar)
+                gj = G.event_value(s.topology, c, mode, xd, fpar, ipar)
                 if gj > 0.0:
                     return _illinois(EVENT, c, x, h, k, m, modes, fpar, ipar, s, 1.0, gj, g1, xd, fd, j / 16.0)[1], 0
             return 0.0, 0
@@ -431,19 +441,21 @@ def _locate_event(
     return (0.0, 0) if g1 < 0.0 else (-1.0, 0)
 
 
-@njit(cache=True)
+@njit(cache=True, **NO_REFCOUNTS)
 def _apply_event(
     c: int,
     x: npt.NDArray[np.float64],
     modes: npt.NDArray[np.int64],
     fpar: npt.NDArray[np.float64],
     ipar: npt.NDArray[np.int64],
+    s: KernelSettings,
     n: int,
     flag: int,
     variational: bool,
     grad: npt.NDArray[np.float64],
     f_minus: npt.NDArray[np.float64],
     f_plus: npt.NDArray[np.float64],
+    row: npt.NDArray[np.float64],
     counters: npt.NDArray[np.int64],
 ) -> tuple[int, int, int, float]:
     """Switch contact c out of its mode at state ``x`` (a stuck contact slips in the direction of its applied
@@ -451,13 +463,13 @@ def _apply_event(
     fundamental matrix if ``variational``. Returns (old mode, new mode, flags, cosine)."""
     old = modes[c]
     i = ipar[ipar[IP_CONTACT_NODE] + c]
-    F.event_gradient(c, old, x, fpar, ipar, grad)
+    G.event_gradient(s.topology, c, old, x, fpar, ipar, grad)
     if old == F.STICK:
-        new = F.SLIP_POS if F.applied_torque(i, x, fpar, ipar) > 0 else F.SLIP_NEG
+        new = F.SLIP_POS if G.applied_torque(s.topology, i, x, fpar, ipar) > 0 else F.SLIP_NEG
     else:
         x[F.omega_index(i, ipar[IP_N_NODES])] = 0.0
-        new = F.mode_at_zero_speed(c, x, fpar, ipar)
-    F.chain_field(x, modes, fpar, ipar, False, 0.0, 0.0, f_minus)
+        new = G.mode_at_zero_speed(s.topology, c, x, fpar, ipar)
+    G.chain_field(s.topology, x, modes, fpar, ipar, False, 0.0, 0.0, f_minus)
     # Transversality of the crossing: cosine between grad(g) and the field it arrives with.
     den = 0.0
     gg = 0.0
@@ -476,10 +488,33 @@ def _apply_event(
         counters[C_SURFACE_EXIT] += 1
     modes[c] = new
     if variational:
-        F.chain_field(x, modes, fpar, ipar, False, 0.0, 0.0, f_plus)
-        if not apply_saltation(x, n, f_minus, f_plus, grad):
+        G.chain_field(s.topology, x, modes, fpar, ipar, False, 0.0, 0.0, f_plus)
+        if not apply_saltation(x, n, f_minus, f_plus, grad, row):
             flag |= F_NO_SALTATION
     return old, new, flag, cosine
+
+
+@njit(cache=True, **NO_REFCOUNTS)
+def _store_row(dst: npt.NDArray[np.float64], r: int, src: npt.NDArray[np.float64]) -> None:
+    """dst[r, :] = src, element by element: numba's slice assignment may allocate a temporary copy."""
+    for i in range(src.shape[0]):
+        dst[r, i] = src[i]
+
+
+class Work(NamedTuple):
+    """The work arrays of one integration (m: the extended state's length, n: the model's)."""
+
+    k: npt.NDArray[np.float64]  # (7, m) the stages
+    xnew: npt.NDArray[np.float64]  # (m,)
+    err: npt.NDArray[np.float64]  # (m,)
+    tmp: npt.NDArray[np.float64]  # (m,)
+    xd: npt.NDArray[np.float64]  # (m,) dense output
+    fd: npt.NDArray[np.float64]  # (m,) the field there
+    jac: npt.NDArray[np.float64]  # (n, n)
+    grad: npt.NDArray[np.float64]  # (n,) an event function's gradient
+    f_minus: npt.NDArray[np.float64]  # (n,) the field before an event
+    f_plus: npt.NDArray[np.float64]  # (n,) and after it
+    row: npt.NDArray[np.float64]  # (n,) saltation work space
 
 
 @njit(cache=True)
@@ -502,19 +537,43 @@ def integrate(
     after ``t_pause`` < t_end) it may look at the buffers and resume likewise."""
     n = F.n_states(fpar, ipar)
     m = x.shape[0]
+    w = Work(
+        np.empty((7, m)),
+        np.empty(m),
+        np.empty(m),
+        np.empty(m),
+        np.empty(m),
+        np.empty(m),
+        np.empty((n, n)),
+        np.empty(n),
+        np.empty(n),
+        np.empty(n),
+        np.empty(n),
+    )
+    return _integrate(fpar, ipar, s, x, modes, t_end, t_pause, cur, b, w)  # type: ignore[no-any-return]  # numba's Dispatcher call is Any
+
+
+@njit(cache=True, **NO_REFCOUNTS)
+def _integrate(
+    fpar: npt.NDArray[np.float64],
+    ipar: npt.NDArray[np.int64],
+    s: KernelSettings,
+    x: npt.NDArray[np.float64],
+    modes: npt.NDArray[np.int64],
+    t_end: float,
+    t_pause: float,
+    cur: Cursor,
+    b: Buffers,
+    w: Work,
+) -> tuple[int, Cursor]:
+    """The step loop of :func:`integrate`, on the work arrays ``w``."""
+    n = F.n_states(fpar, ipar)
+    m = x.shape[0]
     ncon = ipar[IP_N_CONTACTS]
     n_nodes = ipar[IP_N_NODES]
-    k = np.empty((7, m))
-    xnew = np.empty(m)
-    err = np.empty(m)
-    tmp = np.empty(m)
-    xd = np.empty(m)
-    fd = np.empty(m)
-    jac = np.empty((n, n))
+    k, xnew, err, tmp, xd, fd, jac = w.k, w.xnew, w.err, w.tmp, w.xd, w.fd, w.jac
+    grad, f_minus, f_plus, row = w.grad, w.f_minus, w.f_plus, w.row
     variational = s.extension == EXT_VARIATIONAL
-    grad = np.empty(n)
-    f_minus = np.empty(n)
-    f_plus = np.empty(n)
     counters = b.counters
     t_eval, out_y, out_modes = b.t_eval, b.out_y, b.out_modes
     n_eval = t_eval.shape[0]
@@ -525,7 +584,7 @@ def integrate(
     t, h, i_eval, i_ev, i_mon = cur.t, cur.h, cur.i_eval, cur.i_ev, cur.i_mon
 
     while i_eval < n_eval and t_eval[i_eval] <= t:
-        out_y[i_eval, :] = x
+        _store_row(out_y, i_eval, x)
         for c in range(ncon):
             out_modes[i_eval, c] = modes[c]
         i_eval += 1
@@ -580,10 +639,13 @@ def integrate(
                 # The common case inline (inside the mode at both ends, not dipping out of it in between: the
                 # first test of _locate_event): a call taking arrays per contact costs more than the test.
                 mode = modes[c]
-                if F.event_value(c, mode, x, fpar, ipar) > 0.0 and F.event_value(c, mode, xnew, fpar, ipar) >= 0.0:
+                if (
+                    G.event_value(s.topology, c, mode, x, fpar, ipar) > 0.0
+                    and G.event_value(s.topology, c, mode, xnew, fpar, ipar) >= 0.0
+                ):
                     if not (
-                        F.event_rate(c, mode, x, k0, fpar, ipar) < 0.0
-                        and F.event_rate(c, mode, xnew, k6, fpar, ipar) > 0.0
+                        G.event_rate(s.topology, c, mode, x, k0, fpar, ipar) < 0.0
+                        and G.event_rate(s.topology, c, mode, xnew, k6, fpar, ipar) > 0.0
                     ):
                         continue
                     if mode != 0:
@@ -607,9 +669,9 @@ def integrate(
         # Dense samples on (t, t_new].
         while i_eval < n_eval and t_eval[i_eval] <= t_new:
             dense(x, h_try, k, (t_eval[i_eval] - t) / h_try, m, xd)
-            out_y[i_eval, :] = xd
+            _store_row(out_y, i_eval, xd)
             for c in range(ncon):
-                out_modes[i_eval, c] = F.switch_mode(c, xd, fpar, ipar, s.eta) if s.switch else modes[c]
+                out_modes[i_eval, c] = G.switch_mode(s.topology, c, xd, fpar, ipar, s.eta) if s.switch else modes[c]
             i_eval += 1
 
         # Monitors on [t, t_new]: the Poincare section (upward) and extrema of the monitored speed.
@@ -622,11 +684,11 @@ def integrate(
                 dense(x, h_try, k, th, m, xd)
                 b.mon_t[i_mon] = t + th * h_try
                 b.mon_kind[i_mon] = SECTION
-                b.mon_x[i_mon, :] = xd
+                _store_row(b.mon_x, i_mon, xd)
                 i_mon += 1
             a0 = k[0, mi]
             if event_contact >= 0:
-                F.chain_field(xnew, modes, fpar, ipar, s.switch, s.eta, s.push, fd)
+                G.chain_field(s.topology, xnew, modes, fpar, ipar, s.switch, s.eta, s.push, fd)
                 counters[C_RHS] += 1
                 a1 = fd[mi]
             else:
@@ -638,7 +700,7 @@ def integrate(
                 if not s.switch or abs(xd[mi]) > s.eta:
                     b.mon_t[i_mon] = t + th * h_try
                     b.mon_kind[i_mon] = SPEED_MAX if a0 > 0.0 else SPEED_MIN
-                    b.mon_x[i_mon, :] = xd
+                    _store_row(b.mon_x, i_mon, xd)
                     i_mon += 1
 
         t = t_new
@@ -651,12 +713,12 @@ def integrate(
             for step in range(ncon):
                 c = event_contact if step == 0 else (step - 1 if step - 1 < event_contact else step)
                 if step > 0:
-                    gd = F.event_value(c, modes[c], x, fpar, ipar)
+                    gd = G.event_value(s.topology, c, modes[c], x, fpar, ipar)
                     if gd > 0.0:
                         continue
                     if gd == 0.0:
-                        F.chain_field(x, modes, fpar, ipar, False, 0.0, 0.0, f_minus)
-                        if F.event_rate(c, modes[c], x, f_minus, fpar, ipar) > 0.0:
+                        G.chain_field(s.topology, x, modes, fpar, ipar, False, 0.0, 0.0, f_minus)
+                        if G.event_rate(s.topology, c, modes[c], x, f_minus, fpar, ipar) > 0.0:
                             continue
                 old, new, flag, cosine = _apply_event(
                     c,
@@ -664,19 +726,21 @@ def integrate(
                     modes,
                     fpar,
                     ipar,
+                    s,
                     n,
                     event_flag if step == 0 else 0,
                     variational,
                     grad,
                     f_minus,
                     f_plus,
+                    row,
                     counters,
                 )
                 b.ev_t[i_ev] = t
                 b.ev_contact[i_ev] = c
                 b.ev_from[i_ev] = old
                 b.ev_to[i_ev] = new
-                b.ev_x[i_ev, :] = x
+                _store_row(b.ev_x, i_ev, x)
                 b.ev_flag[i_ev] = flag
                 b.ev_cos[i_ev] = cosine
                 i_ev += 1
@@ -694,13 +758,13 @@ def integrate(
         else:
             if s.switch:
                 for c in range(ncon):
-                    new = F.switch_mode(c, x, fpar, ipar, s.eta)
+                    new = G.switch_mode(s.topology, c, x, fpar, ipar, s.eta)
                     if new != modes[c]:
                         b.ev_t[i_ev] = t
                         b.ev_contact[i_ev] = c
                         b.ev_from[i_ev] = modes[c]
                         b.ev_to[i_ev] = new
-                        b.ev_x[i_ev, :] = x
+                        _store_row(b.ev_x, i_ev, x)
                         b.ev_flag[i_ev] = 0
                         b.ev_cos[i_ev] = np.nan
                         i_ev += 1

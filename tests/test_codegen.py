@@ -139,31 +139,44 @@ def test_topologies():
     assert G.SOURCE_HASH in str(typeof(G.topology(*rig, False, True)))
 
 
-def test_a_topology_gets_its_own_kernels_after_enough_steps(monkeypatch):
-    chain = two_free_nodes()
-    fpar, ipar = chain.packed()
+def test_a_topology_gets_its_own_kernels_after_enough_steps_or_once_compiled(monkeypatch, tmp_path):
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
     monkeypatch.setattr(G, "SPECIALISE_AFTER_STEPS", 5000)
     monkeypatch.setattr(G, "_steps", {})
-    assert G.topology(fpar, ipar, False) is G.GENERIC_TOPOLOGY
-    G.count_steps(fpar, ipar, False, 4999)
-    assert G.topology(fpar, ipar, False) is G.GENERIC_TOPOLOGY
-    G.count_steps(fpar, ipar, True, 10**6)  # the switch model's steps are its own
-    assert G.topology(fpar, ipar, False) is G.GENERIC_TOPOLOGY
-    G.count_steps(fpar, ipar, False, 1)
-    assert G.topology(fpar, ipar, False) is G.topology(fpar, ipar, False, True)
+    monkeypatch.setattr(G, "_marked", set())
+    fpar, ipar = two_free_nodes().packed()
+    generic = G.GENERIC_TOPOLOGY
+    assert G.topology(fpar, ipar, False) is generic
+    G.count_steps(fpar, ipar, False, 4999, generic)
+    assert G.topology(fpar, ipar, False) is generic
+    G.count_steps(fpar, ipar, True, 10**6, generic)  # the switch model's steps are its own
+    assert G.topology(fpar, ipar, False) is generic
+    G.count_steps(fpar, ipar, False, 1, generic)
+    own = G.topology(fpar, ipar, False)
+    assert own is not generic and own is G.topology(fpar, ipar, False, True)
+    # A later process (no steps yet) uses them at once when this machine compiled them, and only then.
+    G.count_steps(fpar, ipar, False, 10, own)
+    monkeypatch.setattr(G, "_steps", {})
+    monkeypatch.setattr(G, "_specialised", {})
+    assert G.topology(fpar, ipar, False).spec == own.spec
+    assert G.topology(fpar, ipar, True) is generic
 
 
 @pytest.mark.parametrize("method", ["event", "switch"])
-def test_the_rig_s_own_kernels_integrate_as_the_generic_ones_bit_for_bit(monkeypatch, method):
+def test_the_rig_s_own_kernels_integrate_as_the_generic_ones_bit_for_bit(monkeypatch, tmp_path, method):
     """The same run of the paper's rig with NES set 1 through the generic kernels and through those of its
     topology: the same steps, samples, events and monitor records."""
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))  # no record of compiled kernels: the threshold decides
     monkeypatch.setattr(G, "_steps", {})
+    monkeypatch.setattr(G, "_specialised", {})
     model = preset(nes="set1")
     settings = SolverSettings(method=method)
-    runs = {}
+    runs, compiled = {}, {}
     for name, threshold in (("generic", 10**18), ("own", 0)):
         monkeypatch.setattr(G, "SPECIALISE_AFTER_STEPS", threshold)
         runs[name] = simulate(model, 0.6, 150.0, dt=0.05, settings=settings)
+        compiled[name] = len(list(tmp_path.rglob("kernels/*")))  # the record of a topology's own kernels used
+    assert compiled == {"generic": 0, "own": 1}
     generic, own = runs["generic"], runs["own"]
     assert generic.stats["events"] > 20  # stick-slip: the event machinery is exercised
     for field in ("steps", "rejected", "rhs_evals", "events"):

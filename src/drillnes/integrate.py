@@ -515,7 +515,7 @@ def _run_kernel(
                 **{f: _grow(getattr(buf, f), 2 * buf.mon_t.size) for f in ("mon_t", "mon_kind", "mon_x")}
             )
     wall = time.perf_counter() - wall
-    count_steps(fpar, ipar, ks.switch, int(buf.counters[K.C_STEPS] + buf.counters[K.C_REJECTED]))
+    count_steps(fpar, ipar, ks.switch, int(buf.counters[K.C_STEPS] + buf.counters[K.C_REJECTED]), ks.topology)
     i_ev = cur.i_ev
     return {
         "status": status,

@@ -25,8 +25,11 @@ little per state, and each topology costs a compile.
 from __future__ import annotations
 
 import hashlib
+import inspect
+import os
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn, TypeVar
 
 import numpy as np
 import numpy.typing as npt
@@ -133,10 +136,23 @@ def _unbox_topology(typ: TopologyType, obj: Any, c: Any) -> NativeValue:
 GENERIC_TOPOLOGY = Topology(GENERIC)
 _specialised: dict[tuple[bytes, bool, bool], Topology] = {}
 _steps: dict[tuple[bytes, bool, bool], int] = {}
+_marked: set[str] = set()
 
 
 def _key(fpar: npt.NDArray[np.float64], ipar: npt.NDArray[np.int64], switch: bool) -> tuple[bytes, bool, bool]:
     return ipar.tobytes(), bool(F.speed_loop(ipar) and F.has_lag(fpar, ipar)), bool(switch)
+
+
+def _spec(ipar: npt.NDArray[np.int64], lag: bool, switch: bool) -> str:
+    return ",".join(str(int(v)) for v in ipar) + (";lag" if lag else "") + (";switch" if switch else "")
+
+
+def _marker(spec: str) -> Path:
+    """A file that says this machine has compiled (so numba has cached) the kernels of ``spec`` from these
+    sources: then later processes use them from their first run."""
+    home = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    name = hashlib.sha1(f"{SOURCE_HASH};{spec}".encode()).hexdigest()[:16]
+    return Path(home) / "drillnes" / "kernels" / name
 
 
 def topology(
@@ -146,29 +162,38 @@ def topology(
     ``switch``, by Leine's switch model.
 
     By default (``specialise=None``) a chain of at most MAX_SPECIALISED_NODES nodes gets its own topology once
-    this process has integrated it for SPECIALISE_AFTER_STEPS steps (:func:`count_steps`); before that, and for
-    longer chains, the generic one. So a single run never waits for a compile, and a batch, a continuation or
-    a study pays it once on a machine (numba caches it) and then runs at full speed. The two give the same
-    trajectories bit for bit. ``specialise=True`` asks for the chain's own topology at once (benchmarks, tests)
-    and ``False`` for the generic one."""
-    key = _key(fpar, ipar, switch)
-    if specialise is None:
-        specialise = _steps.get(key, 0) >= SPECIALISE_AFTER_STEPS
-    if not specialise or not 2 <= int(ipar[IP_N_NODES]) <= MAX_SPECIALISED_NODES:
+    this process has integrated it for SPECIALISE_AFTER_STEPS steps (:func:`count_steps`), or at once where this
+    machine has compiled its kernels before (numba cached them); otherwise, and for longer chains, the generic
+    one. So a single run never waits for a compile, and a batch, a continuation or a study pays it once on a
+    machine and then runs at full speed. The two give the same trajectories bit for bit. ``specialise=True``
+    asks for the chain's own topology at once (benchmarks, tests) and ``False`` for the generic one."""
+    if not 2 <= int(ipar[IP_N_NODES]) <= MAX_SPECIALISED_NODES or specialise is False:
         return GENERIC_TOPOLOGY
+    key = _key(fpar, ipar, switch)
     found = _specialised.get(key)
     if found is None:
-        _, lag, switch = key
-        spec = ",".join(str(int(v)) for v in ipar) + (";lag" if lag else "") + (";switch" if switch else "")
-        found = _specialised[key] = Topology(spec)
+        found = Topology(_spec(ipar, key[1], key[2]))
+    if specialise is None and _steps.get(key, 0) < SPECIALISE_AFTER_STEPS and not _marker(found.spec).exists():
+        return GENERIC_TOPOLOGY
+    _specialised[key] = found
     return found
 
 
-def count_steps(fpar: npt.NDArray[np.float64], ipar: npt.NDArray[np.int64], switch: bool, steps: int) -> None:
-    """Record ``steps`` more integration steps of the chain (``fpar``, ``ipar``) in this process (see
-    :func:`topology`)."""
+def count_steps(
+    fpar: npt.NDArray[np.float64], ipar: npt.NDArray[np.int64], switch: bool, steps: int, used: Topology
+) -> None:
+    """Record ``steps`` more integration steps of the chain (``fpar``, ``ipar``) in this process, integrated
+    with the kernels of topology ``used`` (see :func:`topology`)."""
     key = _key(fpar, ipar, switch)
     _steps[key] = _steps.get(key, 0) + int(steps)
+    if used.spec != GENERIC and used.spec not in _marked:
+        _marked.add(used.spec)
+        marker = _marker(used.spec)
+        try:  # a cache that cannot be written costs later processes a second of generic work, no more
+            marker.parent.mkdir(parents=True, exist_ok=True)
+            marker.touch()
+        except OSError:
+            pass
 
 
 def _parse(spec: str) -> tuple[list[int], bool, bool]:
@@ -284,11 +309,11 @@ class _Layout:
         return lines
 
 
-def _function(arguments: str, lines: list[str]) -> str:
-    """Source of ``def impl(arguments)`` with the given body. Its arguments are annotated as the overload's own:
-    numba checks that the two signatures are the same."""
+def _function(arguments: str, lines: list[str], name: str = "impl") -> str:
+    """Source of ``def name(arguments)`` with the given body. Its arguments are annotated as the overload's own
+    typing function's: numba checks that the two signatures are the same."""
     annotated = ", ".join(f"{a.strip()}: Any" for a in arguments.split(","))
-    return "\n".join([f"def impl({annotated}):", *("    " + line for line in lines)]) + "\n"
+    return "\n".join([f"def {name}({annotated}):", *("    " + line for line in lines)]) + "\n"
 
 
 def field_source(spec: str) -> str:
@@ -439,176 +464,99 @@ def jacobian_source(spec: str) -> str:
     return _function("topo, x, modes, fpar, ipar, a", lines)
 
 
-def _compiled(source: str, spec: str) -> Any:
-    namespace: dict[str, Any] = {"F": F, "Any": Any}
+def _compiled(source: str, name: str = "impl", **names: Any) -> Any:
+    """The function ``name`` that ``source`` defines, with the field's module as ``F``."""
+    namespace: dict[str, Any] = {"F": F, "Any": Any, **names}
     # Compiled with this module's future flags, so its annotations are strings as the overload's own are.
-    exec(compile(source, f"<drillnes field {spec}>", "exec"), namespace)
-    return namespace["impl"]
+    exec(compile(source, "<drillnes.physics.codegen>", "exec"), namespace)
+    return namespace[name]
 
 
+_StubT = TypeVar("_StubT", bound=Callable[..., Any])
+
+
+def _by_topology(source: Callable[[str], str] | None = None) -> Callable[[_StubT], _StubT]:
+    """Decorator of a stub taking the topology first: registers numba's implementation of it, ``source(spec)``
+    for a specialised topology (where given) and otherwise the generic function of drillnes.physics.field of
+    the same name. Compiled without reference counting, as the kernel's step loop that calls it."""
+
+    def register(stub: _StubT) -> _StubT:
+        arguments = ", ".join(inspect.signature(stub).parameters)
+        generic = _function(arguments, [f"return F.{stub.__name__}({arguments.partition(', ')[2]})"])
+
+        def implementation(topo: Any) -> Any:
+            if not isinstance(topo, TopologyType):
+                return None
+            return _compiled(generic if source is None or topo.spec == GENERIC else source(topo.spec))
+
+        # numba requires the typing function to take the stub's arguments by name.
+        typer = _compiled(
+            _function(arguments, ["return implementation(topo)"], name="typer"), "typer", implementation=implementation
+        )
+        overload(stub, jit_options=NO_REFCOUNTS)(typer)
+        return stub
+
+    return register
+
+
+# The functions the kernels call, by topology (compiled code only: numba resolves them by the topology's type).
+# Each is compiled once per topology as a function of its own: inlined where the kernel calls them, the generic
+# event functions made the kernel take a minute to compile.
+def _compiled_only() -> NoReturn:
+    raise NotImplementedError("compiled code only: a kernel's functions of a topology")
+
+
+@_by_topology(field_source)
 def chain_field(
-    topo: Topology,
-    x: npt.NDArray[np.float64],
-    modes: npt.NDArray[np.int64],
-    fpar: npt.NDArray[np.float64],
-    ipar: npt.NDArray[np.int64],
-    switch: bool,
-    eta: float,
-    push: float,
-    out: npt.NDArray[np.float64],
+    topo: Topology, x: Any, modes: Any, fpar: Any, ipar: Any, switch: bool, eta: float, push: float, out: Any
 ) -> None:
-    """:func:`drillnes.physics.field.chain_field` of the chain of topology ``topo``, specialised to it (compiled
-    code only: numba resolves it by the topology's type)."""
-    raise NotImplementedError("chain_field of a topology is compiled-code only")
+    """:func:`drillnes.physics.field.chain_field` of topology ``topo``."""
+    _compiled_only()
 
 
-@overload(chain_field, jit_options=NO_REFCOUNTS)
-def _chain_field_of(
-    topo: Any, x: Any, modes: Any, fpar: Any, ipar: Any, switch: Any, eta: Any, push: Any, out: Any
-) -> Any:
-    if not isinstance(topo, TopologyType):
-        return None
-    if topo.spec == GENERIC:
-
-        def generic(
-            topo: Any, x: Any, modes: Any, fpar: Any, ipar: Any, switch: Any, eta: Any, push: Any, out: Any
-        ) -> None:
-            F.chain_field(x, modes, fpar, ipar, switch, eta, push, out)
-
-        return generic
-    return _compiled(field_source(topo.spec), topo.spec)
+@_by_topology(jacobian_source)
+def chain_jacobian(topo: Topology, x: Any, modes: Any, fpar: Any, ipar: Any, a: Any) -> None:
+    """:func:`drillnes.physics.field.chain_jacobian` of topology ``topo``."""
+    _compiled_only()
 
 
-def chain_jacobian(
-    topo: Topology,
-    x: npt.NDArray[np.float64],
-    modes: npt.NDArray[np.int64],
-    fpar: npt.NDArray[np.float64],
-    ipar: npt.NDArray[np.int64],
-    a: npt.NDArray[np.float64],
-) -> None:
-    """:func:`drillnes.physics.field.chain_jacobian` of the chain of topology ``topo``, specialised to it
-    (compiled code only)."""
-    raise NotImplementedError("chain_jacobian of a topology is compiled-code only")
-
-
-@overload(chain_jacobian, jit_options=NO_REFCOUNTS)
-def _chain_jacobian_of(topo: Any, x: Any, modes: Any, fpar: Any, ipar: Any, a: Any) -> Any:
-    if not isinstance(topo, TopologyType):
-        return None
-    if topo.spec == GENERIC:
-
-        def generic(topo: Any, x: Any, modes: Any, fpar: Any, ipar: Any, a: Any) -> None:
-            F.chain_jacobian(x, modes, fpar, ipar, a)
-
-        return generic
-    return _compiled(jacobian_source(topo.spec), topo.spec)
-
-
-# The event functions and the energy flows of a topology. They are compiled once per topology as functions of
-# their own, not inlined where the kernel calls them: inlined, they made the kernel take a minute to compile.
+@_by_topology(event_value_source)
 def event_value(topo: Topology, c: int, mode: int, x: Any, fpar: Any, ipar: Any) -> float:
-    """:func:`drillnes.physics.field.event_value` (compiled code only)."""
-    raise NotImplementedError("compiled code only")
+    """:func:`drillnes.physics.field.event_value` of topology ``topo``."""
+    _compiled_only()
 
 
-@overload(event_value, jit_options=NO_REFCOUNTS)
-def _event_value_of(topo: Any, c: Any, mode: Any, x: Any, fpar: Any, ipar: Any) -> Any:
-    if not isinstance(topo, TopologyType):
-        return None
-
-    if topo.spec != GENERIC:
-        return _compiled(event_value_source(topo.spec), topo.spec)
-
-    def impl(topo: Any, c: Any, mode: Any, x: Any, fpar: Any, ipar: Any) -> float:
-        return F.event_value(c, mode, x, fpar, ipar)
-
-    return impl
-
-
+@_by_topology(event_rate_source)
 def event_rate(topo: Topology, c: int, mode: int, x: Any, f: Any, fpar: Any, ipar: Any) -> float:
-    """:func:`drillnes.physics.field.event_rate` (compiled code only)."""
-    raise NotImplementedError("compiled code only")
+    """:func:`drillnes.physics.field.event_rate` of topology ``topo``."""
+    _compiled_only()
 
 
-@overload(event_rate, jit_options=NO_REFCOUNTS)
-def _event_rate_of(topo: Any, c: Any, mode: Any, x: Any, f: Any, fpar: Any, ipar: Any) -> Any:
-    if not isinstance(topo, TopologyType):
-        return None
-
-    if topo.spec != GENERIC:
-        return _compiled(event_rate_source(topo.spec), topo.spec)
-
-    def impl(topo: Any, c: Any, mode: Any, x: Any, f: Any, fpar: Any, ipar: Any) -> float:
-        return F.event_rate(c, mode, x, f, fpar, ipar)
-
-    return impl
-
-
+@_by_topology()
 def event_gradient(topo: Topology, c: int, mode: int, x: Any, fpar: Any, ipar: Any, g: Any) -> None:
-    """:func:`drillnes.physics.field.event_gradient` (compiled code only)."""
-    raise NotImplementedError("compiled code only")
+    """:func:`drillnes.physics.field.event_gradient` of topology ``topo`` (the generic one: called at events)."""
+    _compiled_only()
 
 
-@overload(event_gradient, jit_options=NO_REFCOUNTS)
-def _event_gradient_of(topo: Any, c: Any, mode: Any, x: Any, fpar: Any, ipar: Any, g: Any) -> Any:
-    if not isinstance(topo, TopologyType):
-        return None
-
-    def impl(topo: Any, c: Any, mode: Any, x: Any, fpar: Any, ipar: Any, g: Any) -> None:
-        F.event_gradient(c, mode, x, fpar, ipar, g)
-
-    return impl
-
-
+@_by_topology()
 def applied_torque(topo: Topology, i: int, x: Any, fpar: Any, ipar: Any) -> float:
-    """:func:`drillnes.physics.field.applied_torque` (compiled code only)."""
-    raise NotImplementedError("compiled code only")
+    """:func:`drillnes.physics.field.applied_torque` of topology ``topo`` (the generic one: called at events)."""
+    _compiled_only()
 
 
-@overload(applied_torque, jit_options=NO_REFCOUNTS)
-def _applied_torque_of(topo: Any, i: Any, x: Any, fpar: Any, ipar: Any) -> Any:
-    if not isinstance(topo, TopologyType):
-        return None
-
-    def impl(topo: Any, i: Any, x: Any, fpar: Any, ipar: Any) -> float:
-        return F.applied_torque(i, x, fpar, ipar)
-
-    return impl
-
-
+@_by_topology()
 def mode_at_zero_speed(topo: Topology, c: int, x: Any, fpar: Any, ipar: Any) -> int:
-    """:func:`drillnes.physics.field.mode_at_zero_speed` (compiled code only)."""
-    raise NotImplementedError("compiled code only")
+    """:func:`drillnes.physics.field.mode_at_zero_speed` of topology ``topo`` (the generic one)."""
+    _compiled_only()
 
 
-@overload(mode_at_zero_speed, jit_options=NO_REFCOUNTS)
-def _mode_at_zero_speed_of(topo: Any, c: Any, x: Any, fpar: Any, ipar: Any) -> Any:
-    if not isinstance(topo, TopologyType):
-        return None
-
-    def impl(topo: Any, c: Any, x: Any, fpar: Any, ipar: Any) -> int:
-        return F.mode_at_zero_speed(c, x, fpar, ipar)
-
-    return impl
-
-
+@_by_topology()
 def switch_mode(topo: Topology, c: int, x: Any, fpar: Any, ipar: Any, eta: float) -> int:
-    """:func:`drillnes.physics.field.switch_mode` (compiled code only)."""
-    raise NotImplementedError("compiled code only")
+    """:func:`drillnes.physics.field.switch_mode` of topology ``topo`` (the generic one)."""
+    _compiled_only()
 
 
-@overload(switch_mode, jit_options=NO_REFCOUNTS)
-def _switch_mode_of(topo: Any, c: Any, x: Any, fpar: Any, ipar: Any, eta: Any) -> Any:
-    if not isinstance(topo, TopologyType):
-        return None
-
-    def impl(topo: Any, c: Any, x: Any, fpar: Any, ipar: Any, eta: Any) -> int:
-        return F.switch_mode(c, x, fpar, ipar, eta)
-
-    return impl
-
-
+@_by_topology()
 def power_flows(
     topo: Topology,
     x: Any,
@@ -621,20 +569,5 @@ def power_flows(
     out: Any,
     offset: int,
 ) -> None:
-    """:func:`drillnes.physics.field.power_flows` (compiled code only)."""
-    raise NotImplementedError("compiled code only")
-
-
-@overload(power_flows, jit_options=NO_REFCOUNTS)
-def _power_flows_of(
-    topo: Any, x: Any, modes: Any, fpar: Any, ipar: Any, switch: Any, eta: Any, push: Any, out: Any, offset: Any
-) -> Any:
-    if not isinstance(topo, TopologyType):
-        return None
-
-    def impl(
-        topo: Any, x: Any, modes: Any, fpar: Any, ipar: Any, switch: Any, eta: Any, push: Any, out: Any, offset: Any
-    ) -> None:
-        F.power_flows(x, modes, fpar, ipar, switch, eta, push, out, offset)
-
-    return impl
+    """:func:`drillnes.physics.field.power_flows` of topology ``topo`` (the generic one)."""
+    _compiled_only()

@@ -20,6 +20,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import tempfile
 
 import numpy as np
 
@@ -41,6 +42,8 @@ def best_with(kernel, fn, repeats):
     """best_of with the given kernels: the generic ones, or the topology's own (compiled, or loaded from numba's
     cache, by the first call)."""
     G.SPECIALISE_AFTER_STEPS = KERNELS[kernel]
+    # No record of compiled topology kernels (an earlier "own" run leaves one), so the threshold alone decides.
+    os.environ["XDG_CACHE_HOME"] = tempfile.mkdtemp()
     return best_of(fn, repeats)
 
 

@@ -1,9 +1,10 @@
 """The compiled integration kernel: Dormand-Prince 5(4) on each smooth mode of a torsional chain, with exact
 location of every contact's stick/slip events, or Leine's switch model.
 
-It knows the model only through :mod:`drillnes.physics.field` and the packed chain (``fpar``, ``ipar``); the
-solver settings come as one typed record (:class:`KernelSettings`), the output buffers as another
-(:class:`Buffers`), and where the integration stands as a third (:class:`Cursor`), so a call is resumable.
+It knows the model only through the functions of the chain's topology (:mod:`drillnes.physics.codegen`, over
+:mod:`drillnes.physics.field`) and the packed chain (``fpar``, ``ipar``); the solver settings come as one typed
+record (:class:`KernelSettings`), the output buffers as another (:class:`Buffers`), and where the integration
+stands as a third (:class:`Cursor`), so a call is resumable.
 
 Extended state (``KernelSettings.extension``, explicit): ``EXT_NONE`` the n model states; ``EXT_QUADRATURES``
 the states followed by the energy quadratures of ``field.power_flows``; ``EXT_VARIATIONAL`` the states followed
@@ -195,52 +196,8 @@ def _step(
     err: npt.NDArray[np.float64],
     tmp: npt.NDArray[np.float64],
 ) -> None:
-    """One Dormand-Prince step; ``k[0]`` holds f(x) on entry, ``k[6]`` holds f(xnew) on exit (FSAL)."""
-    if s.extension != EXT_NONE:
-        _extended_stages(x, h, k, modes, fpar, ipar, s, n, m, jac, xnew, tmp)
-    else:
-        # Only the field is called in this loop, and the stage sums are written out here rather than in a helper
-        # (_extended_stages repeats them): a second call taking arrays in this loop, even an inlined one,
-        # defeats numba's reference-count pruning and costs 10-40 % of the step (benchmarks/bench_chain_kernel).
-        for st in range(1, 7):
-            if st < 6:
-                for i in range(m):
-                    acc = 0.0
-                    for j in range(st):
-                        acc += RK_A[st, j] * k[j, i]
-                    tmp[i] = x[i] + h * acc
-            else:
-                for i in range(m):
-                    acc = 0.0
-                    for j in range(6):
-                        acc += RK_B[j] * k[j, i]
-                    xnew[i] = x[i] + h * acc
-                    tmp[i] = xnew[i]
-            G.chain_field(s.topology, tmp, modes, fpar, ipar, s.switch, s.eta, s.push, k[st])
-    for i in range(m):
-        acc = 0.0
-        for j in range(7):
-            acc += RK_E[j] * k[j, i]
-        err[i] = h * acc
-
-
-@njit(cache=True, **NO_REFCOUNTS)
-def _extended_stages(
-    x: npt.NDArray[np.float64],
-    h: float,
-    k: npt.NDArray[np.float64],
-    modes: npt.NDArray[np.int64],
-    fpar: npt.NDArray[np.float64],
-    ipar: npt.NDArray[np.int64],
-    s: KernelSettings,
-    n: int,
-    m: int,
-    jac: npt.NDArray[np.float64],
-    xnew: npt.NDArray[np.float64],
-    tmp: npt.NDArray[np.float64],
-) -> None:
-    """The stages of a step with an extension (quadratures or the variational equations): the model's field
-    and the extension's at each stage point."""
+    """One Dormand-Prince step; ``k[0]`` holds f(x) on entry, ``k[6]`` holds f(xnew) on exit (FSAL). With an
+    extension (quadratures or the variational equations), its field is evaluated at each stage point too."""
     for st in range(1, 7):
         if st < 6:
             for i in range(m):
@@ -256,7 +213,13 @@ def _extended_stages(
                 xnew[i] = x[i] + h * acc
                 tmp[i] = xnew[i]
         G.chain_field(s.topology, tmp, modes, fpar, ipar, s.switch, s.eta, s.push, k[st])
-        extension_rhs(tmp, modes, fpar, ipar, s, n, jac, k[st])
+        if s.extension != EXT_NONE:
+            extension_rhs(tmp, modes, fpar, ipar, s, n, jac, k[st])
+    for i in range(m):
+        acc = 0.0
+        for j in range(7):
+            acc += RK_E[j] * k[j, i]
+        err[i] = h * acc
 
 
 @njit(cache=True, **NO_REFCOUNTS)

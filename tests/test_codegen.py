@@ -169,6 +169,7 @@ def test_the_rig_s_own_kernels_integrate_as_the_generic_ones_bit_for_bit(monkeyp
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))  # no record of compiled kernels: the threshold decides
     monkeypatch.setattr(G, "_steps", {})
     monkeypatch.setattr(G, "_specialised", {})
+    monkeypatch.setattr(G, "_marked", set())  # an earlier test may have recorded these kernels elsewhere
     model = preset(nes="set1")
     settings = SolverSettings(method=method)
     runs, compiled = {}, {}

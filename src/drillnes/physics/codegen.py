@@ -81,7 +81,7 @@ from .chain import (
 
 MAX_SPECIALISED_NODES = 4
 # About a second of the generic kernels' work: a topology's own kernels take about 20 s to compile (2 cores), once
-# per machine, and then halve the time of every integration of it.
+# per machine, and then make every integration of it 1.2-1.4 times as fast (benchmarks/bench_orbit.py).
 SPECIALISE_AFTER_STEPS = 1_000_000
 # numba's option to compile a function without reference counting (private, and stable since numba 0.49): for the
 # integration kernel's step loop and what it calls, which allocate nothing (see drillnes.solvers.kernel). numba

@@ -12,17 +12,22 @@ import pytest
 from drillnes import preset
 from drillnes.batch import (
     KIND_CODES,
+    SCALAR_FIELDS,
+    VECTOR_FIELDS,
     BatchSettings,
     basin_grid,
     basin_stability,
+    early_stop_rule,
     identify_attractors,
     parallel_map,
     run_batch,
+    run_chunk,
     summarize_trajectory,
     sweep,
     wilson_interval,
 )
 from drillnes.equilibria import equilibrium
+from drillnes.integrate import SolverSettings
 
 SETTINGS = BatchSettings()
 
@@ -46,6 +51,41 @@ def test_coexistence_at_2_volts():
     early = summarize_trajectory(m, 2.0, near, SETTINGS)  # stopped by linear decay, near the equilibrium
     assert early["kind"] == KIND_CODES["equilibrium"]
     assert early["final_state"][2] == pytest.approx(equilibrium(m, 2.0).omega, abs=5e-5 * 3.4)
+
+
+@pytest.mark.parametrize("nes", [None, "set1"])
+@pytest.mark.parametrize("method", ["event", "switch"])
+@pytest.mark.parametrize("early_stop", [True, False])
+def test_compiled_chunk_summarises_each_run_as_the_per_run_path(nes, method, early_stop):
+    # run_chunk integrates and classifies a chunk's runs in one compiled loop (steady.classify_arrays on the
+    # kernel's buffers); summarize_trajectory builds a Trajectory per run and classifies it from Python. Every
+    # field must agree bit for bit: stick-slip and slip cycles, both equilibria, runs stopped early and full
+    # ones, at two drive values in one chunk, with buffers that start at 4 events and must grow many times.
+    m = preset(nes=nes)
+    settings = BatchSettings(early_stop=early_stop, solver=SolverSettings(rtol=1e-8, atol=1e-10, method=method))
+    rng = np.random.default_rng(7)
+    u = rng.choice([1.65, 2.0], 10)
+    x0 = np.zeros((10, m.n_states))
+    x0[:, 0], x0[:, 2] = rng.uniform(-6, 2, 10), rng.uniform(0, 10, 10)
+    x0[0] = equilibrium(m, u[0]).state + np.r_[0.01, 0.0, 0.01, np.zeros(m.n_states - 3)]  # settles on the equilibrium
+    compiled = run_chunk(m.to_dict(), u, x0, settings, capacity=4)
+    rules = {v: early_stop_rule(m, v, settings) for v in set(u.tolist())}
+    per_run = [summarize_trajectory(m, v, x, settings, rules[v]) for v, x in zip(u.tolist(), x0)]
+    kinds = set(compiled["kind"].tolist())
+    assert {KIND_CODES["equilibrium"], KIND_CODES["periodic"]} <= kinds
+    for k in SCALAR_FIELDS + VECTOR_FIELDS:
+        expected = np.array([r[k] for r in per_run]).reshape(compiled[k].shape)
+        np.testing.assert_array_equal(compiled[k], expected, err_msg=k)
+
+
+def test_compiled_chunk_reports_a_failed_run_as_the_per_run_path():
+    m = preset()
+    settings = BatchSettings(solver=SolverSettings(rtol=1e-8, atol=1e-10, max_steps=200))
+    x0 = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 5.0]])
+    compiled = run_chunk(m.to_dict(), np.full(2, 2.0), x0, settings)
+    per_run = [summarize_trajectory(m, 2.0, x, settings) for x in x0]
+    assert compiled["kind"].tolist() == [KIND_CODES["failed"]] * 2 == [r["kind"] for r in per_run]
+    assert np.all(np.isnan(compiled["final_state"])) and np.all(np.isnan(compiled["period"]))
 
 
 def test_results_do_not_depend_on_chunking_or_workers():

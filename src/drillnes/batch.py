@@ -34,20 +34,44 @@ from typing import TYPE_CHECKING, Any, TypeVar
 
 import numpy as np
 import numpy.typing as npt
+from numba import njit
 
 from . import progress as _progress
+from . import steady
 from .integrate import (
+    BUFFER_CAPACITY,
     IntegrationError,
     SolverSettings,
     System,
     as_chain,
+    default_section_level,
     drive_parameter_value,
+    kernel_settings,
+    new_buffers,
+    packed_at,
     simulate,
     state_of,
     state_units,
 )
 from .model import Model, ParameterError, SetupError
-from .steady import RecurrenceStop, classify, classify_settled
+from .physics import field as F
+from .physics.chain import IP_N_CONTACTS
+from .physics.codegen import count_steps
+from .solvers import kernel as K
+from .steady import (
+    EQ_TOL,
+    EQUILIBRIUM_CODE,
+    KIND_EQUILIBRIUM,
+    KINDS,
+    NES_CREEP_TOL,
+    PERIOD_TOL,
+    RS_CHECK_EVERY,
+    RecurrenceStop,
+    advance_until_settled,
+    classify,
+    classify_arrays,
+    classify_settled,
+)
 
 if TYPE_CHECKING:
     from concurrent.futures import ProcessPoolExecutor
@@ -117,6 +141,14 @@ def early_stop_rule(model: System, u_c: float, settings: BatchSettings) -> Recur
     )
 
 
+def _sample_times(settings: BatchSettings) -> npt.NDArray[np.float64]:
+    """A batch run's sample times: every sample_dt s over the tail, or with early stopping over the whole run
+    (the rule judges trailing windows anywhere in it)."""
+    t_a = 0.0 if settings.early_stop else settings.t_end - settings.tail
+    t_eval = np.arange(0, int(round((settings.t_end - t_a) / settings.sample_dt)) + 1) * settings.sample_dt + t_a
+    return np.ascontiguousarray(t_eval[t_eval <= settings.t_end], dtype=np.float64)
+
+
 def summarize_trajectory(
     model: System, u_c: float, x0: npt.ArrayLike | None, settings: BatchSettings, rule: RecurrenceStop | None = None
 ) -> dict[str, Any]:
@@ -126,11 +158,7 @@ def summarize_trajectory(
     n = model.n_states
     if settings.early_stop:
         rule = rule if rule is not None else early_stop_rule(model, u_c, settings)
-        t_a = 0.0  # the rule judges trailing windows anywhere in the run
-    else:
-        t_a = settings.t_end - settings.tail
-    t_eval = np.arange(0, int(round((settings.t_end - t_a) / settings.sample_dt)) + 1) * settings.sample_dt + t_a
-    t_eval = t_eval[t_eval <= settings.t_end]
+    t_eval = _sample_times(settings)
     try:
         tr = simulate(
             model, u_c, settings.t_end, x0, t_eval=t_eval, settings=settings.solver, quadratures=False, early_stop=rule
@@ -168,27 +196,194 @@ SCALAR_FIELDS = ("kind", "period", "wl_min", "wl_max", "stick_fraction", "multip
 VECTOR_FIELDS = ("final_state", "section_state")
 
 
+#: A run that failed (IntegrationError) as _summarize_runs reports it; steady-state kinds are steady's codes.
+_FAILED = -1
+#: steady's kind codes (KINDS order) as batch KIND_CODES.
+_BATCH_KIND = np.array([KIND_CODES[k] for k in KINDS], dtype=np.int8)
+
+
+@njit(cache=True)
+def _summarize_runs(
+    fpar: npt.NDArray[np.float64],
+    ipar: npt.NDArray[np.int64],
+    ks: K.KernelSettings,
+    x0s: npt.NDArray[np.float64],
+    t_end: float,
+    tail: float,
+    early: bool,
+    b: K.Buffers,
+    ip: npt.NDArray[np.int64],
+    fp: npt.NDArray[np.float64],
+    x_eq: npt.NDArray[np.float64],
+    rates: npt.NDArray[np.float64],
+    inv_re: npt.NDArray[np.float64],
+    inv_im: npt.NDArray[np.float64],
+    weights: npt.NDArray[np.float64],
+    bit: int,
+    contact: int,
+    angles: npt.NDArray[np.int64],
+    absorber_nodes: npt.NDArray[np.int64],
+    kind: npt.NDArray[np.int64],
+    period: npt.NDArray[np.float64],
+    wl_min: npt.NDArray[np.float64],
+    wl_max: npt.NDArray[np.float64],
+    stick_fraction: npt.NDArray[np.float64],
+    multiplicity: npt.NDArray[np.int64],
+    t_final: npt.NDArray[np.float64],
+    final_state: npt.NDArray[np.float64],
+    section_state: npt.NDArray[np.float64],
+) -> int:
+    """:func:`summarize_trajectory` for the runs from each row of ``x0s`` of one packed chain, in compiled code:
+    each run integrated from t = 0 (samples at ``b.t_eval``), with ``early`` stopped by the packed
+    RecurrenceStop rule (``ip`` ... ``weights``), and classified by steady.classify_arrays. Writes each run's
+    summary to the output arrays (``kind``: steady's code, or _FAILED) and returns the steps taken in all."""
+    n = x0s.shape[1]
+    nc = ipar[IP_N_CONTACTS]
+    steps = 0
+    for r in range(x0s.shape[0]):
+        x = x0s[r].copy()
+        modes = np.zeros(nc, dtype=np.int64)
+        if ks.switch:
+            for c in range(nc):
+                modes[c] = F.switch_mode(c, x, fpar, ipar, ks.eta)
+        else:
+            F.initial_modes(x, fpar, ipar, modes)
+        b.counters[:] = 0
+        cur = K.Cursor(0.0, 0.0, 0, 0, 0)
+        t_pause = fp[RS_CHECK_EVERY] if early else np.inf
+        settled, span = 0, 0.0
+        while True:
+            if early:
+                status, cur, t_pause, settled, span = advance_until_settled(
+                    fpar, ipar, ks, x, modes, t_end, t_pause, cur, b, ip, fp, x_eq, rates, inv_re, inv_im, weights
+                )
+            else:
+                status, cur = K.integrate(fpar, ipar, ks, x, modes, t_end, t_pause, cur, b)
+            if status != K.BUFFER_FULL:
+                break
+            b = K.grown(b, cur, nc)
+        steps += b.counters[K.C_STEPS] + b.counters[K.C_REJECTED]
+        if status != K.DONE:
+            kind[r], multiplicity[r] = _FAILED, 0
+            period[r] = wl_min[r] = wl_max[r] = stick_fraction[r] = t_final[r] = np.nan
+            final_state[r, :] = np.nan
+            section_state[r, :] = np.nan
+            continue
+        code, lo, hi, per, stick, mult = classify_arrays(
+            b.t_eval[: cur.i_eval],
+            b.out_y[: cur.i_eval],
+            b.out_modes[0] if cur.i_eval > 0 else b.out_modes[0:0, 0],
+            b.ev_t[: cur.i_ev],
+            b.ev_contact[: cur.i_ev],
+            b.ev_to[: cur.i_ev],
+            b.mon_t[: cur.i_mon],
+            b.mon_kind[: cur.i_mon],
+            b.mon_x[: cur.i_mon],
+            bit,
+            contact,
+            angles,
+            absorber_nodes,
+            cur.t,
+            span if settled != 0 else tail,
+            EQ_TOL,
+            NES_CREEP_TOL,
+            PERIOD_TOL,
+        )
+        if settled == KIND_EQUILIBRIUM and code != EQUILIBRIUM_CODE:
+            # settled by linear decay: still moving, but bounded to settle (classify_settled)
+            code, per, stick, mult = EQUILIBRIUM_CODE, np.nan, 0.0, 0
+        kind[r], period[r], wl_min[r], wl_max[r], stick_fraction[r], multiplicity[r] = code, per, lo, hi, stick, mult
+        t_final[r] = cur.t
+        for j in range(n):
+            final_state[r, j] = x[j]
+            section_state[r, j] = np.nan
+        for q in range(cur.i_mon - 1, -1, -1):
+            if b.mon_kind[q] == K.SECTION:
+                for j in range(n):
+                    section_state[r, j] = b.mon_x[q, j]
+                break
+    return steps
+
+
+def _summarize_group(
+    model: System,
+    u: float,
+    x0s: npt.NDArray[np.float64],
+    settings: BatchSettings,
+    rule: RecurrenceStop | None,
+    capacity: int = BUFFER_CAPACITY,
+) -> dict[str, npt.NDArray[Any]]:
+    """:func:`summarize_trajectory` for every row of ``x0s`` at drive parameter ``u``, one compiled call for them
+    all (``rule``: the group's :func:`early_stop_rule`); ``capacity``: the buffers' initial room for events and
+    monitor records."""
+    chain, fpar, ipar = packed_at(model, u)
+    n = chain.n_states
+    rows = x0s.shape[0]
+    t_eval = _sample_times(settings)
+    level = default_section_level(model, u)
+    ks = kernel_settings(fpar, ipar, settings.solver, level, K.EXT_NONE, chain.bit_speed_index)
+    # Without a rule the compiled loop ignores the rule's arrays: any of their types do.
+    packed_rule = rule.packed if rule is not None else steady.unused_rule(n)
+    angles, nodes = steady.absorber_indices(chain)
+    bit_contact = steady.chain_bit_contact(chain)
+    out: dict[str, npt.NDArray[Any]] = {
+        "kind": np.empty(rows, dtype=np.int64),
+        "multiplicity": np.empty(rows, dtype=np.int64),
+        **{k: np.empty(rows) for k in ("period", "wl_min", "wl_max", "stick_fraction", "t_final")},
+        **{k: np.empty((rows, n)) for k in VECTOR_FIELDS},
+    }
+    steps = _summarize_runs(
+        fpar,
+        ipar,
+        ks,
+        np.ascontiguousarray(x0s, dtype=float),
+        float(settings.t_end),
+        float(settings.tail),
+        rule is not None,
+        new_buffers(t_eval, n, len(chain.contact_nodes), capacity),
+        *packed_rule,
+        chain.bit_speed_index,
+        -1 if bit_contact is None else bit_contact,
+        angles,
+        nodes,
+        out["kind"],
+        out["period"],
+        out["wl_min"],
+        out["wl_max"],
+        out["stick_fraction"],
+        out["multiplicity"],
+        out["t_final"],
+        out["final_state"],
+        out["section_state"],
+    )
+    count_steps(fpar, ipar, ks.switch, steps, ks.topology)
+    failed = out["kind"] == _FAILED
+    out["kind"] = np.where(failed, KIND_CODES["failed"], _BATCH_KIND[np.where(failed, 0, out["kind"])])
+    return out
+
+
 def run_chunk(
     model_spec: dict[str, Any] | System,
     u_values: npt.NDArray[np.float64],
     x0s: npt.NDArray[np.float64],
     settings: BatchSettings,
+    capacity: int = BUFFER_CAPACITY,
 ) -> dict[str, npt.NDArray[Any]]:
     """Summaries of a chunk of trajectories (one task; arguments are picklable: the rig as its dict, a chain as
-    itself)."""
+    itself), as :func:`summarize_trajectory` gives them, each drive value's runs in one compiled call."""
     model = Model.from_dict(model_spec) if isinstance(model_spec, dict) else model_spec
-    rules: dict[float, RecurrenceStop | None] = {}
-    rows: list[dict[str, Any]] = []
-    for u, x0 in zip(u_values, x0s):
-        u = float(u)
-        if u not in rules:
-            rules[u] = early_stop_rule(model, u, settings)
-        rows.append(summarize_trajectory(model, u, x0, settings, rules[u]))
-    out: dict[str, npt.NDArray[Any]] = {k: np.array([r[k] for r in rows]) for k in SCALAR_FIELDS}
-    out["kind"] = out["kind"].astype(np.int8)
-    out["multiplicity"] = out["multiplicity"].astype(np.int16)
+    u_values = np.asarray(u_values, dtype=float)
+    x0s = np.asarray(x0s, dtype=float).reshape(u_values.size, model.n_states)
+    out: dict[str, npt.NDArray[Any]] = {k: np.empty(u_values.size) for k in SCALAR_FIELDS}
+    out["kind"] = np.empty(u_values.size, dtype=np.int8)
+    out["multiplicity"] = np.empty(u_values.size, dtype=np.int16)
     for k in VECTOR_FIELDS:
-        out[k] = np.array([r[k] for r in rows], dtype=float).reshape(len(rows), model.n_states)
+        out[k] = np.empty((u_values.size, model.n_states))
+    for u in dict.fromkeys(u_values.tolist()):  # each drive value once, in order of appearance
+        rows = np.flatnonzero(u_values == u)
+        group = _summarize_group(model, u, x0s[rows], settings, early_stop_rule(model, u, settings), capacity)
+        for k, v in group.items():
+            out[k][rows] = v
     return out
 
 

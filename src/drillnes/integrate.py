@@ -407,12 +407,6 @@ class Trajectory:
         return frame
 
 
-def _grow(a: npt.NDArray[Any], new_len: int) -> npt.NDArray[Any]:
-    out = np.empty((new_len,) + a.shape[1:], dtype=a.dtype)
-    out[: a.shape[0]] = a
-    return out
-
-
 def default_section_level(model: System, u_c: float | None) -> float:
     """The natural Poincare level: the speed of the (fastest) all-slip equilibrium at the drive parameter u_c,
     or 0.1 rad/s where there is none or where a voltage or torque drive is too weak to break every contact
@@ -428,6 +422,56 @@ def default_section_level(model: System, u_c: float | None) -> float:
             return 0.1
     speeds = balance.all_slip_speeds(chain)
     return speeds[-1] if speeds else 0.1
+
+
+#: Events and monitor records the kernel's buffers hold at first (they double when full).
+BUFFER_CAPACITY = 1024
+
+
+def new_buffers(t_eval: npt.NDArray[np.float64], m: int, nc: int, capacity: int = BUFFER_CAPACITY) -> K.Buffers:
+    """Empty kernel buffers for samples at ``t_eval`` of an extended state of size ``m`` with ``nc`` contacts,
+    room for ``capacity`` events and monitor records."""
+    return K.Buffers(
+        t_eval=t_eval,
+        out_y=np.empty((t_eval.size, m)),
+        out_modes=np.empty((t_eval.size, nc), dtype=np.int8),
+        ev_t=np.empty(capacity),
+        ev_contact=np.empty(capacity, dtype=np.int64),
+        ev_from=np.empty(capacity, dtype=np.int8),
+        ev_to=np.empty(capacity, dtype=np.int8),
+        ev_x=np.empty((capacity, m)),
+        ev_flag=np.zeros(capacity, dtype=np.int8),
+        ev_cos=np.empty(capacity),
+        mon_t=np.empty(capacity),
+        mon_kind=np.empty(capacity, dtype=np.int8),
+        mon_x=np.empty((capacity, m)),
+        counters=np.zeros(K.N_COUNTERS, dtype=np.int64),
+    )
+
+
+def kernel_settings(
+    fpar: npt.NDArray[np.float64],
+    ipar: npt.NDArray[np.int64],
+    settings: SolverSettings,
+    level: float,
+    extension: int,
+    monitor_index: int,
+) -> K.KernelSettings:
+    """The kernel's settings for the packed chain: the solver's, the extension, the monitored speed and the
+    Poincare level, and the topology whose kernels run it (:func:`drillnes.physics.codegen.topology`)."""
+    return K.KernelSettings(
+        switch=settings.method == "switch",
+        eta=float(settings.eta),
+        push=float(settings.push),
+        rtol=float(settings.rtol),
+        atol=float(settings.atol),
+        h_max=float(settings.h_max),
+        max_steps=int(settings.max_steps),
+        extension=extension,
+        monitor_index=monitor_index,
+        section_level=float(level),
+        topology=topology(fpar, ipar, settings.method == "switch"),
+    )
 
 
 def _run_kernel(
@@ -448,38 +492,9 @@ def _run_kernel(
     growing the event and monitor buffers as needed. With ``early_stop`` (see :func:`simulate`) the kernel
     pauses every ``early_stop.check_every`` s and the run ends where ``early_stop(view)`` returns a verdict (or,
     for a rule with an ``advance`` method, where that compiled loop over the pauses returns one)."""
-    m = x.size
-    cap = 1024
     nc = modes.size
-    buf = K.Buffers(
-        t_eval=t_eval,
-        out_y=np.empty((t_eval.size, m)),
-        out_modes=np.empty((t_eval.size, nc), dtype=np.int8),
-        ev_t=np.empty(cap),
-        ev_contact=np.empty(cap, dtype=np.int64),
-        ev_from=np.empty(cap, dtype=np.int8),
-        ev_to=np.empty(cap, dtype=np.int8),
-        ev_x=np.empty((cap, m)),
-        ev_flag=np.zeros(cap, dtype=np.int8),
-        ev_cos=np.empty(cap),
-        mon_t=np.empty(cap),
-        mon_kind=np.empty(cap, dtype=np.int8),
-        mon_x=np.empty((cap, m)),
-        counters=np.zeros(K.N_COUNTERS, dtype=np.int64),
-    )
-    ks = K.KernelSettings(
-        switch=settings.method == "switch",
-        eta=float(settings.eta),
-        push=float(settings.push),
-        rtol=float(settings.rtol),
-        atol=float(settings.atol),
-        h_max=float(settings.h_max),
-        max_steps=int(settings.max_steps),
-        extension=extension,
-        monitor_index=monitor_index,
-        section_level=float(level),
-        topology=topology(fpar, ipar, settings.method == "switch"),
-    )
+    buf = new_buffers(t_eval, x.size, nc)
+    ks = kernel_settings(fpar, ipar, settings, level, extension, monitor_index)
     cur = K.Cursor(float(t0), 0.0, 0, 0, 0)
     wall = time.perf_counter()
     every = float(early_stop.check_every) if early_stop is not None else np.inf
@@ -504,16 +519,7 @@ def _run_kernel(
             continue
         if status != K.BUFFER_FULL:
             break
-        if buf.ev_t.size - cur.i_ev < nc + 2:
-            grown = {
-                f: _grow(getattr(buf, f), 2 * buf.ev_t.size)
-                for f in ("ev_t", "ev_contact", "ev_from", "ev_to", "ev_x", "ev_flag", "ev_cos")
-            }
-            buf = buf._replace(**grown)
-        if buf.mon_t.size - cur.i_mon < 8:
-            buf = buf._replace(
-                **{f: _grow(getattr(buf, f), 2 * buf.mon_t.size) for f in ("mon_t", "mon_kind", "mon_x")}
-            )
+        buf = K.grown(buf, cur, nc)
     wall = time.perf_counter() - wall
     count_steps(fpar, ipar, ks.switch, int(buf.counters[K.C_STEPS] + buf.counters[K.C_REJECTED]), ks.topology)
     i_ev = cur.i_ev

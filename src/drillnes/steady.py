@@ -38,6 +38,7 @@ from .solvers import kernel as K
 
 if TYPE_CHECKING:
     from .integrate import KernelView, System
+    from .physics import Chain
 
 EQ_TOL = 1e-5  # rad, rad/s: range of alpha, omega_u, omega_l over the tail
 NES_CREEP_TOL = 1e-3  # rad/s: |omega_a - omega_l| allowed for the slow cubic creep
@@ -64,10 +65,49 @@ class SteadyState:
         return asdict(self)
 
 
-def bit_contact(traj: Trajectory) -> int | None:
-    """Index of the bit's contact (the last node's; the lower disc on the paper's rig), None without one."""
-    chain = traj.chain
+def chain_bit_contact(chain: Chain) -> int | None:
+    """Index of a chain's bit contact (the last node's; the lower disc on the paper's rig), None without one."""
     return len(chain.contact_nodes) - 1 if chain.nodes[-1].contact is not None else None
+
+
+def bit_contact(traj: Trajectory) -> int | None:
+    """Index of the trajectory's bit contact (:func:`chain_bit_contact`)."""
+    return chain_bit_contact(traj.chain)
+
+
+@njit(cache=True)
+def _stuck_time(
+    ev_t: npt.NDArray[np.float64],
+    ev_contact: npt.NDArray[np.int64],
+    ev_to: npt.NDArray[np.int8],
+    contact: int,
+    stuck_at_first_sample: bool,
+    t_a: float,
+    t_b: float,
+) -> float:
+    """Time contact ``contact`` spends stuck within [t_a, t_b], from its located events (new modes ``ev_to``);
+    its mode at t_a is that of its last event up to t_a, or where it has none, its mode at the first sample."""
+    stuck = stuck_at_first_sample
+    for e in range(ev_t.shape[0]):
+        if ev_contact[e] == contact and ev_t[e] <= t_a:
+            stuck = ev_to[e] == 0
+    total = 0.0
+    start = t_a
+    stuck_now = stuck
+    for e in range(ev_t.shape[0]):
+        if ev_contact[e] != contact or ev_t[e] <= t_a:
+            continue
+        if ev_t[e] > t_b:
+            break
+        if ev_to[e] == 0 and not stuck_now:
+            start = ev_t[e]
+            stuck_now = True
+        elif ev_to[e] != 0 and stuck_now:
+            total += ev_t[e] - start
+            stuck_now = False
+    if stuck_now:
+        total += t_b - start
+    return total
 
 
 def stuck_time(traj: Trajectory, t_a: float, t_b: float) -> float:
@@ -77,28 +117,176 @@ def stuck_time(traj: Trajectory, t_a: float, t_b: float) -> float:
     if c is None:
         return 0.0
     ev = traj.events
-    mine = ev.contact == c
-    times = ev.t[mine]
-    new = ev.new_mode[mine]
-    # Mode at t_a: last bit event before t_a, or the initial mode.
-    before = times <= t_a
-    if np.any(before):
-        stuck = new[before][-1] == 0
-    else:
-        stuck = traj.modes[c, 0] == 0 if traj.modes.shape[1] else False
-    total = 0.0
-    start = t_a if stuck else None
-    for t, m in zip(times[~before], new[~before]):
-        if t > t_b:
-            break
-        if m == 0 and start is None:
-            start = t
-        elif m != 0 and start is not None:
-            total += t - start
-            start = None
-    if start is not None:
-        total += t_b - start
-    return total
+    first_stuck = bool(traj.modes[c, 0] == 0) if traj.modes.shape[1] else False
+    return float(_stuck_time(ev.t, ev.contact.astype(np.int64), ev.new_mode.astype(np.int8), c, first_stuck, t_a, t_b))
+
+
+# Steady-state kinds as classify_arrays returns them: indices into KINDS.
+EQUILIBRIUM_CODE, PERIODIC_CODE, UNSETTLED_CODE, COMPLEX_CODE = range(4)
+
+
+@njit(cache=True)
+def classify_arrays(
+    t: npt.NDArray[np.float64],
+    y: npt.NDArray[np.float64],
+    first_modes: npt.NDArray[np.int8],
+    ev_t: npt.NDArray[np.float64],
+    ev_contact: npt.NDArray[np.int64],
+    ev_to: npt.NDArray[np.int8],
+    mon_t: npt.NDArray[np.float64],
+    mon_kind: npt.NDArray[np.int8],
+    mon_x: npt.NDArray[np.float64],
+    bit: int,
+    contact: int,
+    angles: npt.NDArray[np.int64],
+    absorber_nodes: npt.NDArray[np.int64],
+    t_end: float,
+    tail: float,
+    eq_tol: float,
+    nes_creep_tol: float,
+    period_tol: float,
+) -> tuple[int, float, float, float, float, int]:
+    """:func:`classify` on arrays: the samples (times ``t``, states ``y`` as rows, the contact modes at the first
+    sample), the events (time, contact, new mode) and the monitor records (time, kind, state as a row, its first
+    ``y.shape[1]`` entries the state), the bit's speed index and contact (-1: none), the absorbers' angle and
+    node speed indices. Returns (kind code, wl_min, wl_max, period (NaN unless periodic), stick fraction,
+    multiplicity (0 unless periodic))."""
+    n = y.shape[1]
+    t_a = t_end - tail
+    i0 = np.searchsorted(t, t_a)  # t is sorted: the tail's samples are t[i0:]
+    rows = t.shape[0] - i0
+    first_stuck = contact >= 0 and t.shape[0] > 0 and first_modes[contact] == 0
+    stuck_tail = _stuck_time(ev_t, ev_contact, ev_to, contact, first_stuck, t_a, t_end) if contact >= 0 else 0.0
+    wl_max = -np.inf
+    wl_min = np.inf
+    lo = np.empty(n)
+    hi = np.empty(n)
+    for j in range(n):
+        lo[j] = np.inf
+        hi[j] = -np.inf
+    for r in range(i0, t.shape[0]):
+        for j in range(n):
+            lo[j] = min(lo[j], y[r, j])
+            hi[j] = max(hi[j], y[r, j])
+    if rows > 0:
+        wl_max, wl_min = hi[bit], lo[bit]
+    k = 0  # the tail's section points
+    for r in range(mon_t.shape[0]):
+        if mon_t[r] >= t_a:
+            if mon_kind[r] == K.SPEED_MAX:
+                wl_max = max(wl_max, mon_x[r, bit])
+            elif mon_kind[r] == K.SPEED_MIN:
+                wl_min = min(wl_min, mon_x[r, bit])
+            elif mon_kind[r] == K.SECTION:
+                k += 1
+    if stuck_tail > 0:
+        wl_min = min(wl_min, 0.0)
+    stick = stuck_tail / tail if tail > 0 else 0.0
+
+    if rows >= 2:
+        # The string and the drive must stand still; an absorber (a cubic spring has no restoring stiffness at
+        # alpha_a = 0) may creep slowly on its node, which is judged by its speed relative to the node.
+        still = True
+        for j in range(n):
+            absorber_state = False
+            for a in angles:
+                if j == a or j == a + 1:
+                    absorber_state = True
+            if not absorber_state and hi[j] - lo[j] >= eq_tol:
+                still = False
+        creep = 0.0
+        for q in range(angles.shape[0]):
+            for r in range(i0, t.shape[0]):
+                creep = max(creep, abs(y[r, angles[q] + 1] - y[r, absorber_nodes[q]]))
+        if still and creep < nes_creep_tol:
+            return EQUILIBRIUM_CODE, wl_min, wl_max, np.nan, stuck_tail / tail, 0
+
+    ts = np.empty(k)
+    xs = np.empty((k, n))
+    k = 0
+    for r in range(mon_t.shape[0]):
+        if mon_t[r] >= t_a and mon_kind[r] == K.SECTION:
+            ts[k] = mon_t[r]
+            for j in range(n):
+                xs[k, j] = mon_x[r, j]
+            k += 1
+    scale = np.ones(n)
+    if rows > 0:
+        for j in range(n):
+            scale[j] = max(hi[j] - lo[j], 1e-12)
+    if k >= 3:
+        for mult in range(1, min(MAX_MULTIPLICITY, k - 1) + 1):
+            pairs = min(k - mult, 2 * mult)
+            worst = 0.0
+            for q in range(k - pairs, k):
+                for j in range(n):
+                    worst = max(worst, abs((xs[q, j] - xs[q - mult, j]) / scale[j]))
+            if worst < period_tol:
+                period = ts[k - 1] - ts[k - 1 - mult]
+                stuck = stuck_tail
+                if period <= tail and contact >= 0:
+                    stuck = _stuck_time(ev_t, ev_contact, ev_to, contact, first_stuck, t_end - period, t_end)
+                return PERIODIC_CODE, wl_min, wl_max, period, stuck / period, mult
+    return _unrecurring_kind(xs, scale), wl_min, wl_max, np.nan, stick, 0
+
+
+@njit(cache=True)
+def _unrecurring_kind(xs: npt.NDArray[np.float64], scale: npt.NDArray[np.float64]) -> int:
+    """UNSETTLED_CODE or COMPLEX_CODE for the tail's section points ``xs`` (rows) that do not recur, each state
+    scaled by its extent over the tail (``scale``); see :func:`classify_unrecurring`."""
+    k, n = xs.shape
+    if k < COMPLEX_MIN_CROSSINGS:
+        return UNSETTLED_CODE
+    for j in range(n):
+        rising = True
+        falling = True
+        for q in range(1, k):
+            step = xs[q, j] - xs[q - 1, j]
+            if not step > 0:
+                rising = False
+            if not step < 0:
+                falling = False
+        if rising or falling:
+            return UNSETTLED_CODE  # a state drifts through the section (e.g. the NES twist creeping)
+    m_max = min(MAX_MULTIPLICITY, k // 3)
+    # Closest return of each section point to one of its m_max predecessors, relative to the orbit's size.
+    returns = np.empty(k - m_max)
+    for q in range(m_max, k):
+        closest = np.inf
+        for m in range(1, m_max + 1):
+            d = 0.0
+            for j in range(n):
+                d = max(d, abs(xs[q, j] - xs[q - m, j]) / scale[j])
+            closest = min(closest, d)
+        returns[q - m_max] = closest
+    third = max(1, returns.shape[0] // 3)
+    if np.median(returns[-third:]) < CONVERGING_FACTOR * np.median(returns[:third]):
+        return UNSETTLED_CODE
+    return COMPLEX_CODE
+
+
+def _monitor_records(traj: Trajectory) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int8], npt.NDArray[np.float64]]:
+    """A trajectory's monitors as the kernel's records (time, kind, state), the section points in their order."""
+    mon = traj.monitors
+    parts = (
+        (mon.section_t, mon.section_x, K.SECTION),
+        (mon.max_t, mon.max_x, K.SPEED_MAX),
+        (mon.min_t, mon.min_x, K.SPEED_MIN),
+    )
+    n = traj.y.shape[0]
+    return (
+        np.concatenate([p[0] for p in parts]).astype(float),
+        np.concatenate([np.full(p[0].size, p[2], dtype=np.int8) for p in parts]),
+        np.ascontiguousarray(np.concatenate([np.reshape(p[1], (-1, n)) for p in parts]), dtype=float),
+    )
+
+
+def absorber_indices(chain: Chain) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]:
+    """(angle indices, their nodes' speed indices) of a chain's absorbers."""
+    n = chain.n_nodes
+    angles = np.array([2 * n - 1 + 2 * j for j in range(len(chain.absorbers))], dtype=np.int64)
+    nodes = np.array([chain.omega_index(ab.node) for ab in chain.absorbers], dtype=np.int64)
+    return angles, nodes
 
 
 def classify(
@@ -114,50 +302,43 @@ def classify(
     t0 = traj.t[0] if traj.t.size else t_end
     if tail is None:
         tail = TAIL_FRACTION * (t_end - t0)
-    t_a = t_end - tail
     settings = {"tail": tail, "eq_tol": eq_tol, "nes_creep_tol": nes_creep_tol, "period_tol": period_tol}
-    sel = traj.t >= t_a
-    y = traj.y[:, sel]
     chain = traj.chain
-    bit = chain.bit_speed_index
-    wl = y[bit]
-    mon = traj.monitors
-    stuck_tail = stuck_time(traj, t_a, t_end)
-
-    maxima = mon.max_x[mon.max_t >= t_a, bit]
-    minima = mon.min_x[mon.min_t >= t_a, bit]
-    wl_max = float(max(np.max(wl) if wl.size else -np.inf, np.max(maxima) if maxima.size else -np.inf))
-    wl_min = float(min(np.min(wl) if wl.size else np.inf, np.min(minima) if minima.size else np.inf))
-    if stuck_tail > 0:
-        wl_min = min(wl_min, 0.0)
-
-    if y.shape[1] >= 2:
-        # The string and the drive must stand still; an absorber (a cubic spring has no restoring stiffness at
-        # alpha_a = 0) may creep slowly on its node, which is judged by its speed relative to the node.
-        n = chain.n_nodes
-        angles = [2 * n - 1 + 2 * j for j in range(len(chain.absorbers))]
-        primary_range = np.ptp(np.delete(y, angles + [a + 1 for a in angles], axis=0), axis=1)
-        creep = max(
-            (float(np.max(np.abs(y[a + 1] - y[chain.omega_index(ab.node)]))) for a, ab in zip(angles, chain.absorbers)),
-            default=0.0,
-        )
-        if np.all(primary_range < eq_tol) and creep < nes_creep_tol:
-            return SteadyState("equilibrium", wl_min, wl_max, None, stuck_tail / tail, None, t_a, settings)
-
-    ts = mon.section_t[mon.section_t >= t_a]
-    xs = mon.section_x[mon.section_t >= t_a]
-    if ts.size >= 3:
-        scale = np.maximum(np.ptp(y, axis=1), 1e-12)[:, None] if y.shape[1] else 1.0
-        for mult in range(1, min(MAX_MULTIPLICITY, ts.size - 1) + 1):
-            pairs = min(ts.size - mult, 2 * mult)
-            d = (xs[-pairs:] - xs[-pairs - mult : -mult]).T / scale
-            if np.max(np.abs(d)) < period_tol:
-                periods = ts[-pairs:] - ts[-pairs - mult : -mult]
-                period = float(periods[-1])
-                stuck = stuck_time(traj, t_end - period, t_end) if period <= tail else stuck_tail
-                return SteadyState("periodic", wl_min, wl_max, period, stuck / period, mult, t_a, settings)
-    kind = classify_unrecurring(xs, y)
-    return SteadyState(kind, wl_min, wl_max, None, stuck_tail / tail if tail > 0 else 0.0, None, t_a, settings)
+    c = bit_contact(traj)
+    angles, nodes = absorber_indices(chain)
+    ev = traj.events
+    mon_t, mon_kind, mon_x = _monitor_records(traj)
+    first_modes = traj.modes[:, 0].astype(np.int8) if traj.modes.shape[1] else np.zeros(0, dtype=np.int8)
+    kind, wl_min, wl_max, period, stick, mult = classify_arrays(
+        np.ascontiguousarray(traj.t, dtype=float),
+        np.ascontiguousarray(traj.y.T, dtype=float),
+        first_modes,
+        np.ascontiguousarray(ev.t, dtype=float),
+        ev.contact.astype(np.int64),
+        ev.new_mode.astype(np.int8),
+        mon_t,
+        mon_kind,
+        mon_x,
+        chain.bit_speed_index,
+        -1 if c is None else c,
+        angles,
+        nodes,
+        float(t_end),
+        float(tail),
+        float(eq_tol),
+        float(nes_creep_tol),
+        float(period_tol),
+    )
+    return SteadyState(
+        KINDS[kind],
+        float(wl_min),
+        float(wl_max),
+        None if kind != PERIODIC_CODE else float(period),
+        float(stick),
+        None if kind != PERIODIC_CODE else int(mult),
+        t_end - tail,
+        settings,
+    )
 
 
 def drive_torque(traj: Trajectory) -> npt.NDArray[np.float64]:
@@ -227,22 +408,9 @@ def _dominant_period(t: npt.NDArray[np.float64], signal: npt.NDArray[np.float64]
 def classify_unrecurring(xs: npt.NDArray[np.float64], y: npt.NDArray[np.float64]) -> str:
     """Tell a transient that has not ended from non-repeating (quasi-periodic or chaotic) motion, from the
     tail's section points ``xs`` (one row per crossing) and samples ``y`` (states x times)."""
-    if xs.shape[0] < COMPLEX_MIN_CROSSINGS:
-        return "unsettled"
-    steps = np.diff(xs, axis=0)
-    if np.any(np.all(steps > 0, axis=0) | np.all(steps < 0, axis=0)):
-        return "unsettled"  # a state drifts through the section (e.g. the NES twist creeping)
+    xs = np.ascontiguousarray(xs, dtype=float)
     scale = np.maximum(np.ptp(y, axis=1), 1e-12) if y.shape[1] else np.ones(xs.shape[1])
-    m_max = min(MAX_MULTIPLICITY, xs.shape[0] // 3)
-    # Closest return of each section point to one of its m_max predecessors, relative to the orbit's size.
-    returns = np.array(
-        [min(np.max(np.abs(xs[k] - xs[k - m]) / scale) for m in range(1, m_max + 1)) for k in range(m_max, xs.shape[0])]
-    )
-    third = max(1, returns.size // 3)
-    early, late = np.median(returns[:third]), np.median(returns[-third:])
-    if late < CONVERGING_FACTOR * early:
-        return "unsettled"
-    return "complex"
+    return KINDS[_unrecurring_kind(xs, np.ascontiguousarray(scale, dtype=float))]
 
 
 #: Early stopping: the share of classify's tolerances a run must meet to end early. The margin (and, for an
@@ -256,7 +424,7 @@ LABEL_RADIUS = 5e-5
 LINEAR_RADIUS = 1e-2
 
 
-# The packed early-stopping rule (RecurrenceStop._packed): float parameters by index, verdict kinds.
+# The packed early-stopping rule (RecurrenceStop.packed): float parameters by index, verdict kinds.
 (
     RS_WINDOW,
     RS_CHECK_EVERY,
@@ -496,7 +664,7 @@ def _section_records(
 
 
 @njit(cache=True)
-def _advance_until_settled(
+def advance_until_settled(
     fpar: npt.NDArray[np.float64],
     ipar: npt.NDArray[np.int64],
     ks: K.KernelSettings,
@@ -541,6 +709,32 @@ def _advance_until_settled(
         )
         if kind != 0:
             return K.DONE, cur, t_pause, kind, span
+
+
+#: RecurrenceStop.packed: the arrays of _verdict's arguments ip ... weights.
+PackedRule = tuple[
+    npt.NDArray[np.int64],
+    npt.NDArray[np.float64],
+    npt.NDArray[np.float64],
+    npt.NDArray[np.float64],
+    npt.NDArray[np.float64],
+    npt.NDArray[np.float64],
+    npt.NDArray[np.float64],
+]
+
+
+def unused_rule(n_states: int) -> PackedRule:
+    """Arrays of a packed rule's types (:attr:`RecurrenceStop.packed`) for a compiled loop that stops no run early
+    and ignores them."""
+    return (
+        np.zeros(3, dtype=np.int64),
+        np.zeros(11),
+        np.zeros(n_states),
+        np.zeros(n_states),
+        np.zeros((n_states, n_states)),
+        np.zeros((n_states, n_states)),
+        np.zeros((0, n_states)),
+    )
 
 
 @dataclass(frozen=True)
@@ -618,13 +812,9 @@ class RecurrenceStop:
         self.settle_by = None if settle_by is None else float(settle_by)
         self.eq_tol, self.nes_creep_tol, self.period_tol = eq_tol, nes_creep_tol, period_tol
         n = chain.n_nodes
-        angles = [2 * n - 1 + 2 * j for j in range(len(chain.absorbers))]
-        self.angles: npt.NDArray[np.int64] = np.array(angles, dtype=np.int64)
-        self.absorber_nodes: npt.NDArray[np.int64] = np.array(
-            [chain.omega_index(ab.node) for ab in chain.absorbers], dtype=np.int64
-        )
+        self.angles, self.absorber_nodes = absorber_indices(chain)
         self.primary: npt.NDArray[np.int64] = np.setdiff1d(
-            np.arange(chain.n_states), angles + [a + 1 for a in angles]
+            np.arange(chain.n_states), np.r_[self.angles, self.angles + 1]
         ).astype(np.int64)
         self.speeds: npt.NDArray[np.int64] = np.array([chain.omega_index(i) for i in range(n)])
         self.equilibrium: npt.NDArray[np.float64] | None = None
@@ -667,15 +857,7 @@ class RecurrenceStop:
             ]
         ).astype(np.int64)
         x_ref = self.equilibrium if self.equilibrium is not None else np.zeros(n_states)
-        self._packed: tuple[
-            npt.NDArray[np.int64],
-            npt.NDArray[np.float64],
-            npt.NDArray[np.float64],
-            npt.NDArray[np.float64],
-            npt.NDArray[np.float64],
-            npt.NDArray[np.float64],
-            npt.NDArray[np.float64],
-        ] = (
+        self.packed: PackedRule = (
             ip,
             fp,
             x_ref,
@@ -687,7 +869,7 @@ class RecurrenceStop:
 
     def decay_bound(self, d: npt.ArrayLike, tau: float) -> float:
         """The linear bound on the primary states' deviation from the equilibrium tau s after the deviation d."""
-        _, _, _, rates, inv_re, inv_im, weights = self._packed
+        _, _, _, rates, inv_re, inv_im, weights = self.packed
         return float(_decay_bound(np.asarray(d, dtype=float), float(tau), rates, inv_re, inv_im, weights))
 
     @staticmethod
@@ -704,7 +886,7 @@ class RecurrenceStop:
         sec_t, sec_x = view.sections()
         n = ys.shape[1]
         kind, span = _verdict(
-            ts, ys, sec_t, np.ascontiguousarray(sec_x[:, :n]), view.x, view.modes, view.t, *self._packed
+            ts, ys, sec_t, np.ascontiguousarray(sec_x[:, :n]), view.x, view.modes, view.t, *self.packed
         )
         return self._settled(kind, span)
 
@@ -722,7 +904,7 @@ class RecurrenceStop:
     ) -> tuple[int, K.Cursor, float, Settled | None]:
         """Run the kernel to the verdict, to t_end or to a status the caller must handle, judging every pause in
         compiled code (no Python between pauses). Returns (status, cursor, next pause, Settled or None)."""
-        status, cur, t_pause, kind, span = _advance_until_settled(
-            fpar, ipar, ks, x, modes, float(t_end), float(t_pause), cur, buffers, *self._packed
+        status, cur, t_pause, kind, span = advance_until_settled(
+            fpar, ipar, ks, x, modes, float(t_end), float(t_pause), cur, buffers, *self.packed
         )
         return status, cur, t_pause, self._settled(kind, span)

@@ -15,7 +15,7 @@ trajectory is the same whatever the extension.
 Contact modes: ``field.SLIP_POS`` (+1), ``field.SLIP_NEG`` (-1), ``field.STICK`` (0), one per contact.
 """
 
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -514,6 +514,57 @@ def integrate(
         np.empty(n),
     )
     return _integrate(fpar, ipar, s, x, modes, t_end, t_pause, cur, b, w)  # type: ignore[no-any-return]  # numba's Dispatcher call is Any
+
+
+@njit(cache=True)
+def _doubled(a: npt.NDArray[Any], filled: int) -> npt.NDArray[Any]:
+    out = np.empty((2 * a.shape[0],) + a.shape[1:], dtype=a.dtype)
+    out[:filled] = a[:filled]
+    return out
+
+
+@njit(cache=True)
+def grown(b: Buffers, cur: Cursor, n_contacts: int) -> Buffers:
+    """The buffers after BUFFER_FULL: the event buffers doubled where fewer than a step's events (n_contacts + 2)
+    fit, the monitor buffers where fewer than a step's records (8) fit; what is filled (``cur``) kept."""
+    ev_t, ev_contact, ev_from, ev_to, ev_x, ev_flag, ev_cos = (
+        b.ev_t,
+        b.ev_contact,
+        b.ev_from,
+        b.ev_to,
+        b.ev_x,
+        b.ev_flag,
+        b.ev_cos,
+    )
+    if b.ev_t.shape[0] - cur.i_ev < n_contacts + 2:
+        i = cur.i_ev
+        ev_t, ev_contact, ev_from, ev_to = (
+            _doubled(ev_t, i),
+            _doubled(ev_contact, i),
+            _doubled(ev_from, i),
+            _doubled(ev_to, i),
+        )
+        ev_x, ev_flag, ev_cos = _doubled(ev_x, i), _doubled(ev_flag, i), _doubled(ev_cos, i)
+    mon_t, mon_kind, mon_x = b.mon_t, b.mon_kind, b.mon_x
+    if b.mon_t.shape[0] - cur.i_mon < 8:
+        i = cur.i_mon
+        mon_t, mon_kind, mon_x = _doubled(mon_t, i), _doubled(mon_kind, i), _doubled(mon_x, i)
+    return Buffers(
+        b.t_eval,
+        b.out_y,
+        b.out_modes,
+        ev_t,
+        ev_contact,
+        ev_from,
+        ev_to,
+        ev_x,
+        ev_flag,
+        ev_cos,
+        mon_t,
+        mon_kind,
+        mon_x,
+        b.counters,
+    )
 
 
 @njit(cache=True, **NO_REFCOUNTS)

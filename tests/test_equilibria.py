@@ -156,3 +156,41 @@ def test_all_slipping_equilibria():
     assert len(speeds) == 2 and speeds[0] < speeds[1]
     for w in speeds:
         assert d.k_m * 2.0 == pytest.approx(d.T_su + d.b_u * w + float(paper_laws.lower_friction(d, w)), rel=1e-10)
+
+
+@pytest.mark.parametrize(
+    "model",
+    [
+        preset(nes="set1"),
+        pytest.param("pi", id="pi-drive chain with NES"),
+    ],
+)
+def test_stacked_equilibria_are_zeros_of_the_field_and_their_jacobians_its_derivative(model):
+    # balance.equilibrium_states and equilibria.jacobians evaluate many speeds in one call (the stability scan of
+    # every bifurcation diagram); each row must be an equilibrium at its own drive parameter, and each Jacobian
+    # the central difference of the field there, for a voltage-driven rig and a PI-driven chain.
+    from dataclasses import replace
+
+    from drillnes.integrate import as_chain
+    from drillnes.physics import Drive, balance
+
+    if model == "pi":
+        model = replace(as_chain(preset(nes="set1")), drive=Drive("pi", omega_ref=5.0, k_p=0.8, k_i=0.3, tau_ref=2.0))
+    chain = as_chain(model)
+    ws = np.array([0.4, 1.5, 3.0, 7.0])
+    states = balance.equilibrium_states(chain, ws)
+    jacs = eq.jacobians(model, ws)
+    params = balance.parameter_of_speed(chain, ws)
+    modes = np.ones(len(chain.contact_nodes), dtype=np.int64)
+    h = 1e-6
+    for x, p, jac in zip(states, params, jacs):
+        f = vector_field(model, float(p), x, modes)
+        assert np.max(np.abs(f)) < 1e-12
+        fd = np.column_stack(
+            [
+                (vector_field(model, float(p), x + h * e, modes) - vector_field(model, float(p), x - h * e, modes))
+                / (2 * h)
+                for e in np.eye(x.size)
+            ]
+        )
+        np.testing.assert_allclose(jac, fd, rtol=1e-6, atol=1e-6)

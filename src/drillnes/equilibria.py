@@ -30,15 +30,18 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Any, cast, overload
 
 import numpy as np
 import numpy.typing as npt
+from numba import njit
 from scipy.optimize import brentq
 
-from .integrate import System, as_chain, packed_at
+from .integrate import System, as_chain, drive_parameter_slot, packed_at
 from .model import Model, ParameterError
 from .physics import balance
+from .physics.chain import IP_N_CONTACTS
 from .physics.field import chain_jacobian
 
 
@@ -94,6 +97,12 @@ def twist_of_speed(model: System, w: float) -> float:
 def slipping_equilibrium_speed(model: System, u_c: float) -> float | None:
     """Speed w of the slipping equilibrium at the drive parameter u_c, or None when u_c <= u_E (no slip
     equilibrium)."""
+    return _slipping_equilibrium_speed(model, float(u_c))
+
+
+# A continuation asks for it at every flow (its Poincare level); the root finding costs 0.15 ms.
+@lru_cache(maxsize=4096)
+def _slipping_equilibrium_speed(model: System, u_c: float) -> float | None:
     u = abs(float(u_c))
     if u <= stuck_voltage(model):
         return None
@@ -119,12 +128,38 @@ def slipping_equilibrium_speeds(model: System, u_c: float, w_max: float = 1e3) -
 def jacobian(model: System, w: float) -> npt.NDArray[np.float64]:
     """Jacobian of the vector field at the slipping equilibrium of speed w > 0 (full model layout): the chain's
     field Jacobian (drillnes.physics.field.chain_jacobian) with every contact slipping forward."""
-    chain = as_chain(model)
-    chain, fpar, ipar = packed_at(chain, float(balance.parameter_of_speed(chain, w)))
-    x = balance.equilibrium_state(chain, w)
-    jac = np.empty((chain.n_states, chain.n_states))
-    chain_jacobian(x, np.ones(len(chain.contact_nodes), dtype=np.int64), fpar, ipar, jac)
+    jac: npt.NDArray[np.float64] = jacobians(model, np.array([float(w)]))[0]
     return jac
+
+
+def jacobians(model: System, ws: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+    """:func:`jacobian` at each of the speeds ``ws`` > 0 (stacked: speeds x states x states), in one compiled
+    call."""
+    chain = as_chain(model)
+    ws = np.asarray(ws, dtype=float).ravel()
+    params = np.broadcast_to(balance.parameter_of_speed(chain, ws), ws.shape).astype(float)
+    chain, fpar, ipar = packed_at(chain, None)
+    out = np.empty((ws.size, chain.n_states, chain.n_states))
+    _equilibrium_jacobians(balance.equilibrium_states(chain, ws), params, drive_parameter_slot(chain), fpar, ipar, out)
+    return out
+
+
+@njit(cache=True)
+def _equilibrium_jacobians(
+    states: npt.NDArray[np.float64],
+    params: npt.NDArray[np.float64],
+    slot: int,
+    fpar: npt.NDArray[np.float64],
+    ipar: npt.NDArray[np.int64],
+    out: npt.NDArray[np.float64],
+) -> None:
+    """out[i]: the field's Jacobian at states[i] with every contact slipping forward and the drive parameter
+    (fpar[slot]) params[i]."""
+    modes = np.ones(ipar[IP_N_CONTACTS], dtype=np.int64)
+    f = fpar.copy()
+    for i in range(states.shape[0]):
+        f[slot] = params[i]
+        chain_jacobian(states[i], modes, f, ipar, out[i])
 
 
 def deciding_eigenvalues(model: System, w: float) -> npt.NDArray[Any]:
@@ -258,7 +293,7 @@ def locate_crossing(
 
 def _sorted_real_parts(model: System, ws: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
     """Real parts of the deciding eigenvalues at many speeds (one stacked eigenvalue call), descending."""
-    jacs = np.stack([jacobian(model, w) for w in ws])
+    jacs = jacobians(model, ws)
     keep = _deciding_states(model)
     if keep is not None:
         jacs = jacs[:, keep][:, :, keep]

@@ -87,6 +87,11 @@ def _packed(chain: Chain) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int64
     return fpar, ipar, chain.drive_parameter_slot()
 
 
+def drive_parameter_slot(model: System) -> int:
+    """Index into the packed ``fpar`` of the model's drive parameter (:meth:`Chain.drive_parameter_slot`)."""
+    return _packed(as_chain(model))[2]
+
+
 def packed_at(model: System, value: float | None) -> tuple[Chain, npt.NDArray[np.float64], npt.NDArray[np.int64]]:
     """(chain, fpar, ipar) of a model with its drive parameter (the rig's voltage u_c; a chain's
     Drive.parameter) set to ``value``, or as the chain says when ``value`` is None."""

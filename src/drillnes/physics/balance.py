@@ -104,24 +104,32 @@ def parameter_of_speed(chain: Chain, w: float | npt.NDArray[np.float64]) -> floa
 
 def equilibrium_state(chain: Chain, w: float) -> npt.NDArray[np.float64]:
     """The state of the all-slip equilibrium of speed w (layout of drillnes.physics.chain)."""
+    state: npt.NDArray[np.float64] = equilibrium_states(chain, np.array([float(w)]))[0]
+    return state
+
+
+def equilibrium_states(chain: Chain, ws: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+    """The states of the all-slip equilibria of speeds ``ws`` > 0, one row each (what :func:`equilibrium_state`
+    gives for each, bit for bit)."""
+    ws = np.asarray(ws, dtype=float).ravel()
     n = chain.n_nodes
-    x = np.zeros(chain.n_states)
-    loads = np.array([float(v) for v in node_loads(chain, w)])
-    below = np.cumsum(loads[::-1])[::-1]  # below[i] = sum_{j >= i} load_j
+    x = np.zeros((ws.size, chain.n_states))
+    loads = np.stack([np.broadcast_to(v, ws.shape) for v in node_loads(chain, ws)], axis=1)
+    below = np.cumsum(loads[:, ::-1], axis=1)[:, ::-1]  # below[:, i] = sum_{j >= i} load_j
     for i in range(1, n):
-        x[i - 1] = -below[i] / chain.springs[i - 1].k
-    x[n - 1 : 2 * n - 1] = w
+        x[:, i - 1] = -below[:, i] / chain.springs[i - 1].k
+    x[:, n - 1 : 2 * n - 1] = ws[:, None]
     for j in range(len(chain.absorbers)):
-        x[2 * n + 2 * j] = w
+        x[:, 2 * n + 2 * j] = ws
     dr = chain.drive
     if dr.speed_loop:
         assert dr.k_i is not None and dr.tau_ref is not None  # a speed loop's are filled in on construction
         z = 2 * n - 1 + 2 * len(chain.absorbers)
-        x[z] = below[0] / dr.k_i if dr.k_i > 0 else 0.0
+        x[:, z] = below[:, 0] / dr.k_i if dr.k_i > 0 else 0.0
         if dr.tau_ref > 0:
-            x[z + 1] = float(parameter_of_speed(chain, w))
+            x[:, z + 1] = parameter_of_speed(chain, ws)
         if dr.kind == "impedance":  # the torque mean is the steady string torque at the top
-            x[z + dr.n_states - 1] = below[1] if n > 1 else 0.0
+            x[:, z + dr.n_states - 1] = below[:, 1] if n > 1 else 0.0
     return x
 
 

@@ -194,3 +194,17 @@ def test_stacked_equilibria_are_zeros_of_the_field_and_their_jacobians_its_deriv
             ]
         )
         np.testing.assert_allclose(jac, fd, rtol=1e-6, atol=1e-6)
+
+
+def test_voltage_of_one_speed_is_the_paper_s_balance_and_the_array_path_s_bit_for_bit():
+    # One speed goes through one compiled call (balance.SpeedBalance), many through the friction-law arrays;
+    # both must be the paper's balance k_m u = T_fu(w) + T_fl(w) (upper and lower disc slipping at w, Eqs. 4-5),
+    # and agree bit for bit so that a root found either way is the same.
+    m = preset(nes="set1")
+    d = m.drillstring
+    ws = np.geomspace(1e-6, 50.0, 400)
+    many = eq.voltage_of_speed(m, ws)
+    one = np.array([eq.voltage_of_speed(m, float(w)) for w in ws])
+    np.testing.assert_array_equal(one, many)
+    paper = (paper_laws.upper_friction(d, ws) + paper_laws.lower_friction(d, ws)) / d.k_m
+    np.testing.assert_allclose(one, paper, rtol=1e-12)

@@ -109,12 +109,14 @@ def _slipping_equilibrium_speed(model: System, u_c: float) -> float | None:
     chain = as_chain(model)
     if chain.drive.speed_loop and cast(float, chain.drive.k_i) > 0:  # k_i is set on a speed loop
         return float(u_c)
+    balance.parameter_of_speed(chain, 1.0)  # raises for a drive without torque
+    parameter = balance.speed_balance(chain).parameter  # voltage_of_speed at one speed, without the model's lookup
     hi = 1.0
-    while voltage_of_speed(model, hi) < u:
+    while parameter(hi) < u:
         hi *= 2.0
         if hi > 1e12:
             raise ParameterError(f"no slipping equilibrium found for u_c = {u_c}")
-    w = brentq(lambda w: voltage_of_speed(model, w) - u, 0.0, hi, xtol=1e-15, rtol=1e-15, maxiter=200)
+    w = brentq(lambda w: parameter(w) - u, 0.0, hi, xtol=1e-15, rtol=1e-15, maxiter=200)
     return float(np.copysign(w, u_c))
 
 

@@ -20,10 +20,11 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from functools import lru_cache
-from typing import Any, cast, overload
+from typing import Any, NamedTuple, cast, overload
 
 import numpy as np
 import numpy.typing as npt
+from numba import njit
 
 from ..model import ParameterError
 from . import field as F
@@ -88,6 +89,10 @@ def parameter_of_speed(chain: Chain, w: float | npt.NDArray[np.float64]) -> floa
     """The drive parameter (Drive.parameter) whose all-slip equilibrium turns at speed w > 0 (w may be an
     array)."""
     dr = chain.drive
+    if dr.speed_loop and not cast(float, dr.k_i) > 0 and dr.k_p == 0:
+        raise ParameterError("a pi drive with k_p = k_i = 0 applies no torque")
+    if np.ndim(w) == 0:  # one speed (a root finder's step): in one compiled call
+        return speed_balance(chain).parameter(float(w))
     load = load_torque(chain, w)
     if dr.kind == "voltage":
         assert dr.k_m is not None  # a voltage drive's k_m is required on construction
@@ -97,9 +102,66 @@ def parameter_of_speed(chain: Chain, w: float | npt.NDArray[np.float64]) -> floa
     assert dr.k_i is not None and dr.k_p is not None  # required by a speed loop on construction
     if dr.k_i > 0:
         return w + 0.0 * load
-    if dr.k_p == 0:
-        raise ParameterError("a pi drive with k_p = k_i = 0 applies no torque")
     return w + load / dr.k_p
+
+
+# How the drive parameter of an all-slip equilibrium follows from its load (_parameter_of_speed).
+LOAD_OVER_K_M, LOAD, SPEED, SPEED_PLUS_LOAD_OVER_K_P = range(4)
+
+
+class SpeedBalance(NamedTuple):
+    """What :func:`parameter_of_speed` needs of a chain, as tables for compiled code: each node's contact law code
+    (-1: none), its law parameters (T_s, T_c, omega_s, delta, b) and damping d as a row of ``table``, how the
+    parameter follows from the load (``rule``), and k_m or k_p (``gain``)."""
+
+    codes: npt.NDArray[np.int64]
+    table: npt.NDArray[np.float64]
+    rule: int
+    gain: float
+
+    def parameter(self, w: float) -> float:
+        """parameter_of_speed at one speed w, in one compiled call (a root finder's step)."""
+        return float(_parameter_of_speed(self.codes, self.table, self.rule, self.gain, w))
+
+
+@lru_cache(maxsize=256)
+def speed_balance(chain: Chain) -> SpeedBalance:
+    """The chain's :class:`SpeedBalance`."""
+    codes = np.array([-1 if nd.contact is None else LAW_CODES[nd.contact.law] for nd in chain.nodes], dtype=np.int64)
+    table = np.array(
+        [(0.0,) * 5 + (nd.d,) if nd.contact is None else (*_law_args(nd.contact)[1:], nd.d) for nd in chain.nodes],
+        dtype=float,
+    )
+    dr = chain.drive
+    if dr.kind == "voltage":
+        return SpeedBalance(codes, table, LOAD_OVER_K_M, cast(float, dr.k_m))
+    if dr.kind == "torque":
+        return SpeedBalance(codes, table, LOAD, 1.0)
+    if cast(float, dr.k_i) > 0:
+        return SpeedBalance(codes, table, SPEED, 1.0)
+    return SpeedBalance(codes, table, SPEED_PLUS_LOAD_OVER_K_P, cast(float, dr.k_p))
+
+
+@njit(cache=True)
+def _parameter_of_speed(
+    codes: npt.NDArray[np.int64], table: npt.NDArray[np.float64], rule: int, gain: float, w: float
+) -> float:
+    """parameter_of_speed at one speed from :func:`speed_balance`'s tables, in node_loads' and load_torque's
+    order of operations (so bit for bit their result)."""
+    load = 0.0
+    for i in range(codes.shape[0]):
+        friction = 0.0
+        if codes[i] >= 0:
+            t_s, t_c, omega_s, delta, b = table[i, 0], table[i, 1], table[i, 2], table[i, 3], table[i, 4]
+            friction = F.friction_law(codes[i], t_s, t_c, omega_s, delta, b, 1.0, abs(w))
+        load += friction + table[i, 5] * w
+    if rule == LOAD_OVER_K_M:
+        return load / gain
+    if rule == LOAD:
+        return load
+    if rule == SPEED:
+        return w + 0.0 * load
+    return w + load / gain
 
 
 def equilibrium_state(chain: Chain, w: float) -> npt.NDArray[np.float64]:

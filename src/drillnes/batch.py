@@ -202,7 +202,9 @@ _FAILED = -1
 _BATCH_KIND = np.array([KIND_CODES[k] for k in KINDS], dtype=np.int8)
 
 
-@njit(cache=True)
+# nogil: a chunk runs for seconds in one call; other threads of the process (a Dask worker's event loop and its
+# sampling profiler) run meanwhile instead of contending for the GIL.
+@njit(cache=True, nogil=True)
 def _summarize_runs(
     fpar: npt.NDArray[np.float64],
     ipar: npt.NDArray[np.int64],

@@ -2,6 +2,8 @@
 drillnes.physics.field, which the rest of the suite checks against the paper's equations, energy balances and
 finite differences. The generated code sums the same terms in the same order, so the two agree bit for bit."""
 
+import os
+
 import numpy as np
 import pytest
 from numba import njit, typeof
@@ -160,6 +162,36 @@ def test_a_topology_gets_its_own_kernels_after_enough_steps_or_once_compiled(mon
     monkeypatch.setattr(G, "_specialised", {})
     assert G.topology(fpar, ipar, False).spec == own.spec
     assert G.topology(fpar, ipar, True) is generic
+
+
+def test_only_one_process_at_a_time_compiles_a_topology_s_kernels(monkeypatch, tmp_path):
+    # Pool workers cross the threshold together; the first claims the compile, the others go on with the
+    # generic kernels until its record appears. A claim whose process has died is taken over.
+    import subprocess
+    import sys
+
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    monkeypatch.setattr(G, "SPECIALISE_AFTER_STEPS", 10)
+    monkeypatch.setattr(G, "_steps", {})
+    monkeypatch.setattr(G, "_specialised", {})
+    monkeypatch.setattr(G, "_marked", set())
+    fpar, ipar = two_free_nodes().packed()
+    G.count_steps(fpar, ipar, False, 10, G.GENERIC_TOPOLOGY)
+    spec = G.topology(fpar, ipar, False, True).spec
+    monkeypatch.setattr(G, "_specialised", {})
+    lock = G._marker(spec).with_suffix(".compiling")
+    lock.parent.mkdir(parents=True)
+    other = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    try:
+        lock.write_text(str(other.pid))
+        assert G.topology(fpar, ipar, False) is G.GENERIC_TOPOLOGY  # a live process is compiling them
+    finally:
+        other.kill()
+        other.wait()
+    own = G.topology(fpar, ipar, False)  # its process died: this one claims them
+    assert own.spec == spec and lock.read_text() == str(os.getpid())
+    G.count_steps(fpar, ipar, False, 1, own)  # ran on them: the record is written, the claim released
+    assert G._marker(spec).exists() and not lock.exists()
 
 
 @pytest.mark.parametrize("method", ["event", "switch"])

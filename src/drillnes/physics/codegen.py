@@ -27,6 +27,7 @@ from __future__ import annotations
 import hashlib
 import inspect
 import os
+import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any, NoReturn, TypeVar
@@ -83,6 +84,8 @@ MAX_SPECIALISED_NODES = 4
 # About a second of the generic kernels' work: a topology's own kernels take about 20 s to compile (2 cores), once
 # per machine, and then make every integration of it 1.2-1.4 times as fast (benchmarks/bench_orbit.py).
 SPECIALISE_AFTER_STEPS = 1_000_000
+# A claim to compile a topology's kernels (_claim) older than this is stale [s]: compiling takes about 20 s.
+CLAIM_LIFETIME = 600.0
 # numba's option to compile a function without reference counting (private, and stable since numba 0.49): for the
 # integration kernel's step loop and what it calls, which allocate nothing (see drillnes.solvers.kernel). numba
 # refuses to compile a function so marked if it allocates.
@@ -164,8 +167,10 @@ def topology(
     By default (``specialise=None``) a chain of at most MAX_SPECIALISED_NODES nodes gets its own topology once
     this process has integrated it for SPECIALISE_AFTER_STEPS steps (:func:`count_steps`), or at once where this
     machine has compiled its kernels before (numba cached them); otherwise, and for longer chains, the generic
-    one. So a single run never waits for a compile, and a batch, a continuation or a study pays it once on a
-    machine and then runs at full speed. The two give the same trajectories bit for bit. ``specialise=True``
+    one. Of the processes that cross the threshold together (a pool's workers), one compiles them (a lock file
+    beside the record) and the others stay on the generic kernels until it has. So a single run never waits for
+    a compile, and a batch, a continuation or a study pays it once on a machine and then runs at full speed. The
+    two give the same trajectories bit for bit. ``specialise=True``
     asks for the chain's own topology at once (benchmarks, tests) and ``False`` for the generic one."""
     if not 2 <= int(ipar[IP_N_NODES]) <= MAX_SPECIALISED_NODES or specialise is False:
         return GENERIC_TOPOLOGY
@@ -173,10 +178,53 @@ def topology(
     found = _specialised.get(key)
     if found is None:
         found = Topology(_spec(ipar, key[1], key[2]))
-    if specialise is None and _steps.get(key, 0) < SPECIALISE_AFTER_STEPS and not _marker(found.spec).exists():
+    if (
+        specialise is None
+        and not _marker(found.spec).exists()
+        and (_steps.get(key, 0) < SPECIALISE_AFTER_STEPS or not _claim(found.spec))
+    ):
         return GENERIC_TOPOLOGY
     _specialised[key] = found
     return found
+
+
+def _claim(spec: str) -> bool:
+    """Whether this process is to compile the kernels of ``spec``: True unless another live process of this
+    machine has claimed them (a lock file beside the record, holding its pid) and is compiling them, so that
+    the workers of a pool do not all compile the same kernels at once; they go on with the generic ones until
+    the record appears. Where no lock can be written, every process compiles for itself."""
+    lock = _marker(spec).with_suffix(".compiling")
+    for _ in range(2):
+        try:
+            lock.parent.mkdir(parents=True, exist_ok=True)
+            fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+        except FileExistsError:
+            try:
+                pid = int(lock.read_text() or "0")
+            except (OSError, ValueError):
+                pid = 0
+            if pid == os.getpid():
+                return True
+            if pid > 0 and time.time() - lock.stat().st_mtime < CLAIM_LIFETIME and _alive(pid):
+                return False
+            lock.unlink(missing_ok=True)  # its process died (or it was never written): claim it afresh
+            continue
+        except OSError:
+            return True
+        with os.fdopen(fd, "w") as fh:
+            fh.write(str(os.getpid()))
+        return True
+    return True
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's process
+        return True
+    return True
 
 
 def count_steps(
@@ -192,6 +240,7 @@ def count_steps(
         try:  # a cache that cannot be written costs later processes a second of generic work, no more
             marker.parent.mkdir(parents=True, exist_ok=True)
             marker.touch()
+            marker.with_suffix(".compiling").unlink(missing_ok=True)
         except OSError:
             pass
 

@@ -1,12 +1,13 @@
 """Hand-run benchmark of a basin on a local Dask cluster against the local process pool (issue #14, goal 5). Not
 part of the test suite. Run::
 
-    python benchmarks/bench_dask_basin.py [--grid 200] [--nes none] [--chunk-size 1000] [--kill-worker-after 20]
+    python benchmarks/bench_dask_basin.py [--grid 200] [--nes none] [--chunk-size 1000] [--kill-worker-after 20] [--format zarr]
 
 It times the whole process of ``drillnes basins --u 2 --grid NxN --json`` twice in the same run: on the local
 process pool (``--workers 2``: the baseline) and through ``--scheduler`` on a ``distributed.LocalCluster`` of two
 single-threaded worker processes started here (both warmed first, so that neither loads the numba cache during
-the timed run). It prints trajectories per second per core for each, their ratio, the peak RSS of the command's
+the timed run). ``--format zarr`` writes the grids as zarr stores, streamed chunk by chunk (the summaries never
+all in the client's memory). It prints trajectories per second per core for each, their ratio, the peak RSS of the command's
 process (the Dask client) and whether the two grids agree point by point (kind and attractor). With
 ``--kill-worker-after S`` one Dask worker process is killed S seconds into the run; the nanny restarts it, the
 scheduler reruns its chunks, and the grid must still agree.
@@ -78,6 +79,7 @@ def main() -> None:
     ap.add_argument("--nes", default="none")
     ap.add_argument("--chunk-size", type=int, default=1000)
     ap.add_argument("--kill-worker-after", type=float, default=None)
+    ap.add_argument("--format", choices=("nc", "zarr"), default="nc", help="the timed runs' --out (zarr: streamed)")
     args = ap.parse_args()
     n = args.grid**2
     with tempfile.TemporaryDirectory() as tmp:
@@ -85,7 +87,7 @@ def main() -> None:
         basins(6, args.nes, tmp_path / "warm.nc", 4, None)  # the numba cache, compiled once
         children = resource.getrusage(resource.RUSAGE_CHILDREN)
         local_wall, local_rss, local_client_cpu = basins(
-            args.grid, args.nes, tmp_path / "local.nc", args.chunk_size, None
+            args.grid, args.nes, tmp_path / f"local.{args.format}", args.chunk_size, None
         )
         after = resource.getrusage(resource.RUSAGE_CHILDREN)
         # The command and its pool workers (all reaped children of this process) against the command alone.
@@ -107,7 +109,7 @@ def main() -> None:
                 killer = threading.Timer(args.kill_worker_after, os.kill, (victim, signal.SIGKILL))
                 killer.start()
             dask_wall, dask_rss, dask_client_cpu = basins(
-                args.grid, args.nes, tmp_path / "dask.nc", args.chunk_size, cluster.scheduler_address
+                args.grid, args.nes, tmp_path / f"dask.{args.format}", args.chunk_size, cluster.scheduler_address
             )
             if killer is not None:
                 killer.cancel()
@@ -120,7 +122,10 @@ def main() -> None:
                     "scheduler (and this script)": (now.ru_utime + now.ru_stime) - (own.ru_utime + own.ru_stime),
                     "client": dask_client_cpu,
                 }
-        with xr.open_dataset(tmp_path / "local.nc") as a, xr.open_dataset(tmp_path / "dask.nc") as b:
+        with (
+            xr.open_dataset(tmp_path / f"local.{args.format}") as a,
+            xr.open_dataset(tmp_path / f"dask.{args.format}") as b,
+        ):
             same = all(np.array_equal(a[k].values, b[k].values) for k in ("kind", "attractor"))
     per_core_local, per_core_dask = n / local_wall / 2, n / dask_wall / 2
     print(f"{args.grid} x {args.grid} basin at 2 V, NES {args.nes}, chunks of {args.chunk_size}, whole process")

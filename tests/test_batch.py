@@ -307,6 +307,25 @@ def test_large_grids_can_be_written_as_zarr(tmp_path, monkeypatch):
     assert xr.open_zarr(tmp_path / "grid.zarr").attrs["u_c"] == 9.0
 
 
+@pytest.mark.parametrize("chunk_size", [3, 10])
+def test_a_basin_streamed_into_zarr_is_the_in_memory_grid(tmp_path, chunk_size):
+    # The streamed grid labels its attractors chunk by chunk and writes blocks of rows, with chunks that cross
+    # rows (3 points, rows of 5) and blocks (10 points, blocks of 2 rows); it must be the grid computed in memory,
+    # value for value, with the same attractors and fractions, and leave nothing but the store behind.
+    import xarray as xr
+
+    model = preset()
+    settings = BatchSettings(chunk_size=chunk_size)
+    in_memory = basin_grid(model, 2.0, (7, 5), settings=settings, workers=1)
+    streamed = basin_grid(model, 2.0, (7, 5), settings=settings, workers=2, store=tmp_path / "grid.zarr", history="h")
+    assert len(json.loads(in_memory.attrs["attractors"])) == 2  # the equilibrium and the stick-slip cycle at 2 V
+    xr.testing.assert_equal(streamed.load(), in_memory)
+    for key in ("attractors", "fractions", "u_c", "axes", "initial_state"):
+        assert streamed.attrs[key] == in_memory.attrs[key]
+    assert streamed.attrs["history"] == "h"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["grid.zarr"]
+
+
 def _square_plus(x, offset):
     return x * x + offset
 

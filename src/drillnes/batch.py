@@ -25,6 +25,7 @@ import re
 import signal
 import socket
 import sys
+import tempfile
 import threading
 import time
 from collections.abc import Callable, Iterable, Iterator, Sequence
@@ -403,6 +404,17 @@ def _job_hash(
     return h.hexdigest()[:20]
 
 
+def chunk_bounds(n: int, chunk_size: int) -> list[tuple[int, int]]:
+    """The [start, stop) ranges of a batch of n trajectories cut into chunks of ``chunk_size`` (its tasks)."""
+    size = int(chunk_size)
+    return [(i, min(i + size, n)) for i in range(0, n, size)]
+
+
+def chunk_path(directory: str | os.PathLike[str], index: int) -> Path:
+    """The file of chunk ``index`` in a batch's checkpoint directory (an ``.npz`` of the summary fields)."""
+    return Path(directory) / f"chunk_{index:06d}.npz"
+
+
 def _save_chunk(directory: Path, index: int, data: dict[str, npt.NDArray[Any]]) -> None:
     from .io import atomic_write_with
 
@@ -410,7 +422,7 @@ def _save_chunk(directory: Path, index: int, data: dict[str, npt.NDArray[Any]]) 
         with open(tmp, "wb") as fh:  # a file object: np.savez would append ".npz" to a name
             np.savez(fh, **data)  # type: ignore[arg-type]  # numpy's stub lets **kwds reach allow_pickle: bool
 
-    atomic_write_with(directory / f"chunk_{index:06d}.npz", write)
+    atomic_write_with(chunk_path(directory, index), write)
 
 
 class CheckpointWarning(UserWarning):
@@ -432,10 +444,11 @@ def _load_chunk(path: Path, rows: int, n_states: int) -> dict[str, npt.NDArray[A
 
 
 def _open_checkpoint(
-    directory: Path, job: str, bounds: list[tuple[int, int]], n_states: int
+    directory: Path, job: str, bounds: list[tuple[int, int]], n_states: int, keep: bool = True
 ) -> dict[int, dict[str, npt.NDArray[Any]]]:
-    """Prepare a checkpoint directory for ``job`` and load its readable chunks; an unreadable chunk (or
-    manifest) gives a CheckpointWarning and is computed again."""
+    """Prepare a checkpoint directory for ``job`` and load its readable chunks (with ``keep=False`` only check
+    them: their entries are empty); an unreadable chunk (or manifest) gives a CheckpointWarning and is computed
+    again."""
     import warnings
 
     if directory.exists() and not directory.is_dir():
@@ -471,11 +484,12 @@ def _open_checkpoint(
     if not trusted:
         return results
     for i, (a, b) in enumerate(bounds):
-        f = directory / f"chunk_{i:06d}.npz"
+        f = chunk_path(directory, i)
         if not f.exists():
             continue
         try:
-            results[i] = _load_chunk(f, b - a, n_states)
+            data = _load_chunk(f, b - a, n_states)
+            results[i] = data if keep else {}  # checked; read again from its file when needed
         except Exception as exc:  # any unreadable chunk (truncated, not a zip, wrong contents) is redone
             warnings.warn(
                 f"checkpoint chunk {str(f)!r} is unreadable ({type(exc).__name__}: {exc}); computing it again",
@@ -686,21 +700,25 @@ def run_batch(
     scheduler: str | None = None,
     checkpoint_dir: str | os.PathLike[str] | None = None,
     description: str = "trajectories",
+    keep: bool = True,
 ) -> dict[str, npt.NDArray[Any]]:
     """Summaries for trajectories (u_values[i], x0s[i]), in input order.
 
     Progress (trajectories done) goes to the reporter installed by :func:`drillnes.progress.reporting`. With ``checkpoint_dir`` a rerun loads the finished
-    chunks and computes only the others; it says how many of each through :func:`drillnes.progress.message`."""
+    chunks and computes only the others; it says how many of each through :func:`drillnes.progress.message`.
+    With ``keep=False`` (which needs ``checkpoint_dir``) no summary stays in memory: each chunk is only in its
+    file there (:func:`chunk_path`, chunks of :func:`chunk_bounds`), and the result holds u_c and x0 alone."""
     u_values = np.asarray(u_values, dtype=float).ravel()
     x0s = np.asarray(x0s, dtype=float).reshape(u_values.size, model.n_states)
-    size = int(settings.chunk_size)
-    bounds = [(i, min(i + size, u_values.size)) for i in range(0, u_values.size, size)]
+    if not keep and checkpoint_dir is None:
+        raise ParameterError("a batch that keeps no summaries in memory needs a checkpoint directory")
+    bounds = chunk_bounds(u_values.size, settings.chunk_size)
     address = scheduler_address(scheduler)
     results: dict[int, dict[str, npt.NDArray[Any]]] = {}
     directory: Path | None = None
     if checkpoint_dir is not None:
         directory = Path(checkpoint_dir)
-        results = _open_checkpoint(directory, _job_hash(model, u_values, x0s, settings), bounds, model.n_states)
+        results = _open_checkpoint(directory, _job_hash(model, u_values, x0s, settings), bounds, model.n_states, keep)
         if results:
             _progress.message(
                 f"{description}: {len(results)} of {len(bounds)} chunks loaded from "
@@ -714,7 +732,7 @@ def run_batch(
     ) as task:
 
         def done(i: int, data: dict[str, npt.NDArray[Any]]) -> None:
-            results[i] = data
+            results[i] = data if keep else {}
             if directory is not None:
                 _save_chunk(directory, i, data)
             task.advance(bounds[i][1] - bounds[i][0])
@@ -748,9 +766,11 @@ def run_batch(
                 }
                 for fut in done_futures(futures):
                     done(futures[fut], fut.result())
-    out: dict[str, npt.NDArray[Any]] = {
-        k: np.concatenate([results[i][k] for i in range(len(bounds))]) for k in SCALAR_FIELDS + VECTOR_FIELDS
-    }
+    out: dict[str, npt.NDArray[Any]] = (
+        {k: np.concatenate([results[i][k] for i in range(len(bounds))]) for k in SCALAR_FIELDS + VECTOR_FIELDS}
+        if keep
+        else {}
+    )
     out["u_c"] = u_values
     out["x0"] = x0s
     return out
@@ -762,73 +782,94 @@ def identify_attractors(
     """Label each trajectory with an attractor: returns (ids, attractors) where ids[i] indexes ``attractors``
     (-1: no attractor identified: an unsettled, complex or failed run). Equilibria are grouped by their state,
     cycles by (multiplicity, period, max and min omega_l, section state) within ``rel_tol``."""
-    from .equilibria import equilibrium
+    catalogue = AttractorCatalogue(model, rel_tol)
+    ids = catalogue.label(summary)
+    return ids, catalogue.attractors()
 
-    bit = as_chain(model).bit_speed_index
-    ids = np.full(summary["kind"].size, -1, dtype=np.int32)
-    attractors: list[dict[str, Any]] = []
-    equilibria: dict[float, Equilibrium] = {}  # one per drive value: it took 0.2 ms a trajectory
-    sections: list[npt.NDArray[np.float64]] = []  # each attractor's section state, as an array
-    for i in range(ids.size):
-        kind = KIND_NAMES[int(summary["kind"][i])]
-        u = float(summary["u_c"][i])
-        if kind == "equilibrium":
-            x = summary["final_state"][i]
-            if u not in equilibria:
-                equilibria[u] = equilibrium(model, u)
-            e = equilibria[u]
-            label = "stuck set" if e.stuck else "slipping equilibrium"
-            if not e.stuck and abs(x[bit] - e.omega) > 1e-4 * max(1.0, e.omega):
-                label = "other equilibrium"
-            key = ("equilibrium", label, round(u, 9))
-            desc: dict[str, Any] = {"kind": "equilibrium", "label": label, "u_c": u, "omega_l": float(x[bit])}
-        elif kind == "periodic":
-            key = None
-            desc = {
-                "kind": "periodic",
-                "u_c": u,
-                "period": float(summary["period"][i]),
-                "wl_max": float(summary["wl_max"][i]),
-                "wl_min": float(summary["wl_min"][i]),
-                "multiplicity": int(summary["multiplicity"][i]),
-                "section_state": summary["section_state"][i].tolist(),
-                "label": "",
-            }
-        else:
-            continue
-        match = -1
-        sec = summary["section_state"][i]
-        for j, a in enumerate(attractors):
-            if kind == "equilibrium" and a.get("key") == key:
-                match = j
-                break
-            if (
-                kind == "periodic"
-                and a["kind"] == "periodic"
-                and a["u_c"] == u
-                and a["multiplicity"] == desc["multiplicity"]
-                and abs(a["period"] - desc["period"]) <= rel_tol * desc["period"]
-                and abs(a["wl_max"] - desc["wl_max"]) <= rel_tol * max(1.0, desc["wl_max"])
-                and abs(a["wl_min"] - desc["wl_min"]) <= rel_tol * max(1.0, desc["wl_max"])
-                and (
-                    desc["multiplicity"] != 1
-                    or float(np.max(np.abs(sections[j] - sec))) <= rel_tol * max(1.0, desc["wl_max"])
-                )
-            ):
-                # A period-1 cycle crosses the section once per period: its Poincare point must agree too.
-                match = j
-                break
-        if match < 0:
-            sections.append(np.asarray(sec, dtype=float))
-            desc["key"] = key
-            if kind == "periodic":
-                desc["label"] = f"{'stick-slip' if desc['wl_min'] <= 0 else 'slip'} cycle, T = {desc['period']:.4g} s"
-            attractors.append(desc)
-            match = len(attractors) - 1
-        ids[i] = match
-    for a in attractors:
-        a.pop("key", None)
-    return ids, attractors
+
+class AttractorCatalogue:
+    """The attractors met so far in a batch's summaries, labelled in order (:func:`identify_attractors`); a
+    batch read chunk by chunk, in order, gets the labels of the whole batch at once."""
+
+    def __init__(self, model: System, rel_tol: float = 1e-3) -> None:
+        self.model, self.rel_tol = model, rel_tol
+        self.bit = as_chain(model).bit_speed_index
+        self._found: list[dict[str, Any]] = []
+        self._equilibria: dict[float, Equilibrium] = {}  # one per drive value: it took 0.2 ms a trajectory
+        self._sections: list[npt.NDArray[np.float64]] = []  # each attractor's section state, as an array
+
+    def attractors(self) -> list[dict[str, Any]]:
+        """The attractors found, in order of their ids."""
+        return [{k: v for k, v in a.items() if k != "key"} for a in self._found]
+
+    def label(self, summary: dict[str, npt.NDArray[Any]]) -> npt.NDArray[np.int32]:
+        """The attractor id of each trajectory of ``summary`` (the fields of :func:`run_batch`), adding the new
+        attractors to the catalogue."""
+        from .equilibria import equilibrium
+
+        model, rel_tol, bit = self.model, self.rel_tol, self.bit
+        attractors, equilibria, sections = self._found, self._equilibria, self._sections
+        ids = np.full(summary["kind"].size, -1, dtype=np.int32)
+        for i in range(ids.size):
+            kind = KIND_NAMES[int(summary["kind"][i])]
+            u = float(summary["u_c"][i])
+            if kind == "equilibrium":
+                x = summary["final_state"][i]
+                if u not in equilibria:
+                    equilibria[u] = equilibrium(model, u)
+                e = equilibria[u]
+                label = "stuck set" if e.stuck else "slipping equilibrium"
+                if not e.stuck and abs(x[bit] - e.omega) > 1e-4 * max(1.0, e.omega):
+                    label = "other equilibrium"
+                key = ("equilibrium", label, round(u, 9))
+                desc: dict[str, Any] = {"kind": "equilibrium", "label": label, "u_c": u, "omega_l": float(x[bit])}
+            elif kind == "periodic":
+                key = None
+                desc = {
+                    "kind": "periodic",
+                    "u_c": u,
+                    "period": float(summary["period"][i]),
+                    "wl_max": float(summary["wl_max"][i]),
+                    "wl_min": float(summary["wl_min"][i]),
+                    "multiplicity": int(summary["multiplicity"][i]),
+                    "section_state": summary["section_state"][i].tolist(),
+                    "label": "",
+                }
+            else:
+                continue
+            match = -1
+            sec = summary["section_state"][i]
+            for j, a in enumerate(attractors):
+                if kind == "equilibrium" and a.get("key") == key:
+                    match = j
+                    break
+                if (
+                    kind == "periodic"
+                    and a["kind"] == "periodic"
+                    and a["u_c"] == u
+                    and a["multiplicity"] == desc["multiplicity"]
+                    and abs(a["period"] - desc["period"]) <= rel_tol * desc["period"]
+                    and abs(a["wl_max"] - desc["wl_max"]) <= rel_tol * max(1.0, desc["wl_max"])
+                    and abs(a["wl_min"] - desc["wl_min"]) <= rel_tol * max(1.0, desc["wl_max"])
+                    and (
+                        desc["multiplicity"] != 1
+                        or float(np.max(np.abs(sections[j] - sec))) <= rel_tol * max(1.0, desc["wl_max"])
+                    )
+                ):
+                    # A period-1 cycle crosses the section once per period: its Poincare point must agree too.
+                    match = j
+                    break
+            if match < 0:
+                sections.append(np.asarray(sec, dtype=float))
+                desc["key"] = key
+                if kind == "periodic":
+                    desc["label"] = (
+                        f"{'stick-slip' if desc['wl_min'] <= 0 else 'slip'} cycle, T = {desc['period']:.4g} s"
+                    )
+                attractors.append(desc)
+                match = len(attractors) - 1
+            ids[i] = match
+        return ids
 
 
 def wilson_interval(successes: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
@@ -858,6 +899,8 @@ def basin_grid(
     *,
     axes: Sequence[str] | None = None,
     x0: npt.ArrayLike | None = None,
+    store: str | os.PathLike[str] | None = None,
+    history: str | None = None,
     **execution: Any,
 ) -> xr.Dataset:
     """Basins of attraction on a plane of two initial states, all others as in ``x0`` (zero by default).
@@ -867,7 +910,12 @@ def basin_grid(
     ranges of the first and the second. ``u_c``: the drive parameter (a chain's own when None). Returns an
     ``xarray.Dataset`` (dims: the two axes) with the steady-state kind and attractor id of every grid point, and
     in its attributes the model, u_c, batch and solver settings, the attractors found and the share of each
-    kind with a 95 % Wilson interval (``fractions``)."""
+    kind with a 95 % Wilson interval (``fractions``).
+
+    With ``store`` (a ``.zarr`` path; needs the ``zarr`` extra) the grid streams there: each finished chunk goes to
+    a file (in ``checkpoint_dir`` if given), never all of them into memory, and the store is written a block of
+    rows at a time and then put in place of ``store``; the result is the store opened lazily, equal to the
+    in-memory grid. ``history`` is then its CF history attribute."""
     import xarray as xr
 
     chain = as_chain(model)
@@ -896,22 +944,23 @@ def basin_grid(
     x0s[:, i0] = W.ravel()
     x0s[:, i1] = A.ravel()
     where = f"{u:g} V" if isinstance(model, Model) else f"{chain.drive.parameter} = {u:g}"
-    summary = run_batch(model, np.full(W.size, u), x0s, settings, description=f"basin at {where}", **execution)
-    ids, attractors = identify_attractors(model, summary)
-    kinds = summary["kind"].reshape(nw, na)
-    fractions = fractions_by_kind(summary["kind"])
-    dims = axes
-    ds = xr.Dataset(
-        {
-            "kind": (dims, kinds, FIELD_ATTRS["kind"]),
-            "attractor": (dims, ids.reshape(nw, na), FIELD_ATTRS["attractor"]),
-            **{f: (dims, summary[f].reshape(nw, na), FIELD_ATTRS[f]) for f in ("period", "wl_max", "t_final")},
-        },
-        coords={
-            axes[0]: (axes[0], first, {"units": state_units(axes[0]), "long_name": f"initial {axes[0]}"}),
-            axes[1]: (axes[1], second, {"units": state_units(axes[1]), "long_name": f"initial {axes[1]}"}),
-        },
-        attrs={
+    description = f"basin at {where}"
+    u_all = np.full(W.size, u)
+
+    def grid(summary: dict[str, npt.NDArray[Any]], rows: slice, attrs: dict[str, Any]) -> xr.Dataset:
+        """The grid's rows ``rows`` from the summaries of their points."""
+        shape = (rows.stop - rows.start, na)
+        return xr.Dataset(
+            {f: (axes, summary[f].reshape(shape), FIELD_ATTRS[f]) for f in GRID_FIELDS},
+            coords={
+                axes[0]: (axes[0], first[rows], {"units": state_units(axes[0]), "long_name": f"initial {axes[0]}"}),
+                axes[1]: (axes[1], second, {"units": state_units(axes[1]), "long_name": f"initial {axes[1]}"}),
+            },
+            attrs=attrs,
+        )
+
+    def attrs(fractions: dict[str, Any], attractors: list[dict[str, Any]]) -> dict[str, Any]:
+        return {
             **{f"model_{k}": v for k, v in model.attrs().items()},
             **_execution_attrs(settings),
             "u_c": u,
@@ -919,9 +968,83 @@ def basin_grid(
             "attractors": json.dumps(attractors),
             "axes": ",".join(axes),
             "initial_state": "(" + ", ".join(n if n in axes else f"{v:g}" for n, v in zip(names, base)) + ")",
-        },
-    )
-    return ds
+            **({} if history is None else {"history": history}),
+        }
+
+    if store is None:
+        summary = run_batch(model, u_all, x0s, settings, description=description, **execution)
+        summary["attractor"], attractors = identify_attractors(model, summary)
+        return grid(summary, slice(0, nw), attrs(fractions_by_kind(summary["kind"]), attractors))
+    return _stream_basin(model, u_all, x0s, settings, Path(store), description, na, grid, attrs, execution)
+
+
+#: The per-point fields of a basin grid.
+GRID_FIELDS = ("kind", "attractor", "period", "wl_max", "t_final")
+
+
+def _stream_basin(
+    model: System,
+    u_all: npt.NDArray[np.float64],
+    x0s: npt.NDArray[np.float64],
+    settings: BatchSettings,
+    path: Path,
+    description: str,
+    na: int,
+    grid: Callable[[dict[str, npt.NDArray[Any]], slice, dict[str, Any]], xr.Dataset],
+    attrs: Callable[[dict[str, Any], list[dict[str, Any]]], dict[str, Any]],
+    execution: dict[str, Any],
+) -> xr.Dataset:
+    """basin_grid into the zarr store ``path``: the chunks' summaries go to files, the attractors are labelled
+    chunk by chunk in order (so as identify_attractors labels them all at once), and the store is appended a block
+    of whole rows at a time. Memory: the kinds and ids of the grid (5 bytes a point) and a block."""
+    import xarray as xr
+
+    from .io import to_zarr, zarr_store_in_place
+
+    with tempfile.TemporaryDirectory(dir=path.parent if str(path.parent) else ".", prefix=f".{path.name}.") as tmp:
+        directory = Path(execution.pop("checkpoint_dir", None) or Path(tmp) / "chunks")
+        run_batch(
+            model, u_all, x0s, settings, description=description, checkpoint_dir=directory, keep=False, **execution
+        )
+        bounds = chunk_bounds(u_all.size, settings.chunk_size)
+        n = model.n_states
+        catalogue = AttractorCatalogue(model)
+        kinds = np.empty(u_all.size, dtype=np.int8)
+        ids = np.empty(u_all.size, dtype=np.int32)
+        for i, (a, b) in enumerate(bounds):
+            chunk = {**_load_chunk(chunk_path(directory, i), b - a, n), "u_c": u_all[a:b]}
+            kinds[a:b] = chunk["kind"]
+            ids[a:b] = catalogue.label(chunk)
+        header = attrs(fractions_by_kind(kinds), catalogue.attractors())
+        rows_per_block = max(1, int(settings.chunk_size) // na)
+        nw = u_all.size // na
+        with zarr_store_in_place(path) as target:
+            loaded: dict[int, dict[str, npt.NDArray[Any]]] = {}
+            for r0 in range(0, nw, rows_per_block):
+                rows = slice(r0, min(r0 + rows_per_block, nw))
+                a, b = rows.start * na, rows.stop * na
+                needed = [i for i, (c0, c1) in enumerate(bounds) if c0 < b and c1 > a]
+                # the chunks the block's rows lie in; one may reach into the next block
+                loaded = {
+                    i: loaded[i]
+                    if i in loaded
+                    else _load_chunk(chunk_path(directory, i), bounds[i][1] - bounds[i][0], n)
+                    for i in needed
+                }
+                start = bounds[needed[0]][0]
+                block = {
+                    f: np.concatenate([loaded[i][f] for i in needed])[a - start : b - start]
+                    for f in ("period", "wl_max", "t_final")
+                }
+                block["kind"], block["attractor"] = kinds[a:b], ids[a:b]
+                ds = grid(block, rows, header)
+                if r0 == 0:
+                    encoding = {f: {"chunks": (rows_per_block, na)} for f in GRID_FIELDS}
+                    to_zarr(ds, target, mode="w", encoding=encoding)
+                else:
+                    to_zarr(ds, target, append_dim=ds[GRID_FIELDS[0]].dims[0])
+    opened: xr.Dataset = xr.open_zarr(path, chunks=None)
+    return opened
 
 
 def fractions_by_kind(kinds: npt.ArrayLike) -> dict[str, dict[str, Any]]:

@@ -1086,7 +1086,24 @@ def basins(
         if resume is not None
         else "nothing was kept: rerun with --resume DIR to keep finished chunks and continue after an interruption"
     )
-    ds = basin_grid(m, u, shape, wl, al, settings, axes=plane, x0=base, checkpoint_dir=resume, **execution)
+    from .io import history_line, write_dataset
+
+    # A zarr store takes the grid as it is computed (large grids: the summaries never all in memory).
+    streamed = out is not None and out.suffix == ".zarr"
+    ds = basin_grid(
+        m,
+        u,
+        shape,
+        wl,
+        al,
+        settings,
+        axes=plane,
+        x0=base,
+        checkpoint_dir=resume,
+        store=out if streamed else None,
+        history=history_line() if streamed else None,
+        **execution,
+    )
     result = {
         "u_c": ds.attrs["u_c"],
         "axes": ds.attrs["axes"].split(","),
@@ -1097,9 +1114,7 @@ def basins(
     }
     if basin_stability > 0:
         result["basin_stability"] = stability(m, u, basin_stability, settings=settings, **execution)
-    if out is not None:
-        from .io import history_line, write_dataset
-
+    if out is not None and not streamed:
         write_dataset(ds, out, history_line())
     if plot is not None:
         from . import plots

@@ -6,11 +6,12 @@ traced back to what made it.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import tempfile
 import tomllib
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, cast
 
@@ -163,16 +164,31 @@ def write_dataset(ds: xr.Dataset, path: str | os.PathLike[str], history: str | N
     if history is not None:
         ds = ds.copy()
         ds.attrs["history"] = "\n".join(filter(None, [ds.attrs.get("history"), history]))
+    with zarr_store_in_place(path) as store:
+        to_zarr(ds, store, mode="w")
+
+
+def to_zarr(ds: xr.Dataset, store: Path, **options: Any) -> None:
+    """``ds.to_zarr(store, **options)``, without zarr 3's note that consolidated metadata (which xarray wants)
+    is an extension."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="Consolidated metadata", category=UserWarning)
+        ds.to_zarr(store, **options)
+
+
+@contextlib.contextmanager
+def zarr_store_in_place(path: Path) -> Iterator[Path]:
+    """A temporary zarr store beside ``path`` to write; once the block ends without an exception it replaces
+    ``path`` (two renames: an old store at ``path`` stays until the new one is in place), otherwise it is
+    removed and ``path`` is untouched."""
     require_zarr()
     import shutil
 
     tmp = Path(tempfile.mkdtemp(dir=path.parent if str(path.parent) else ".", prefix=f".{path.name}."))
     try:
-        import warnings
-
-        with warnings.catch_warnings():  # zarr 3 notes that consolidated metadata is an extension; xarray wants it
-            warnings.filterwarnings("ignore", message="Consolidated metadata", category=UserWarning)
-            ds.to_zarr(tmp / "store.zarr", mode="w")
+        yield tmp / "store.zarr"
         os.chmod(tmp / "store.zarr", default_mode(directory=True))
         previous = tmp / "previous.zarr"
         if path.exists():

@@ -27,7 +27,7 @@ Kinds:
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
-from typing import TYPE_CHECKING, Any, cast
+from typing import TYPE_CHECKING, Any, NamedTuple, cast
 
 import numpy as np
 import numpy.typing as npt
@@ -711,22 +711,25 @@ def advance_until_settled(
             return K.DONE, cur, t_pause, kind, span
 
 
-#: RecurrenceStop.packed: the arrays of _verdict's arguments ip ... weights.
-PackedRule = tuple[
-    npt.NDArray[np.int64],
-    npt.NDArray[np.float64],
-    npt.NDArray[np.float64],
-    npt.NDArray[np.float64],
-    npt.NDArray[np.float64],
-    npt.NDArray[np.float64],
-    npt.NDArray[np.float64],
-]
+class PackedRule(NamedTuple):
+    """An early-stopping rule as compiled code takes it (:attr:`RecurrenceStop.packed`, passed field by field):
+    the index layout ``ip`` (counts, then the primary, angle, absorber-node and speed indices), the RS_*
+    tolerances and times ``fp``, the equilibrium ``x_eq``, the decay rates of its eigenvectors, the real and
+    imaginary parts of their inverse, and the weights of the primary states in them."""
+
+    ip: npt.NDArray[np.int64]
+    fp: npt.NDArray[np.float64]
+    x_eq: npt.NDArray[np.float64]
+    rates: npt.NDArray[np.float64]
+    inv_re: npt.NDArray[np.float64]
+    inv_im: npt.NDArray[np.float64]
+    weights: npt.NDArray[np.float64]
 
 
 def unused_rule(n_states: int) -> PackedRule:
     """Arrays of a packed rule's types (:attr:`RecurrenceStop.packed`) for a compiled loop that stops no run early
     and ignores them."""
-    return (
+    return PackedRule(
         np.zeros(3, dtype=np.int64),
         np.zeros(11),
         np.zeros(n_states),
@@ -857,7 +860,7 @@ class RecurrenceStop:
             ]
         ).astype(np.int64)
         x_ref = self.equilibrium if self.equilibrium is not None else np.zeros(n_states)
-        self.packed: PackedRule = (
+        self.packed = PackedRule(
             ip,
             fp,
             x_ref,

@@ -307,13 +307,17 @@ def test_large_grids_can_be_written_as_zarr(tmp_path, monkeypatch):
     assert xr.open_zarr(tmp_path / "grid.zarr").attrs["u_c"] == 9.0
 
 
-@pytest.mark.parametrize("chunk_size", [3, 10])
-def test_a_basin_streamed_into_zarr_is_the_in_memory_grid(tmp_path, chunk_size):
-    # The streamed grid labels its attractors chunk by chunk and writes blocks of rows, with chunks that cross
-    # rows (3 points, rows of 5) and blocks (10 points, blocks of 2 rows); it must be the grid computed in memory,
-    # value for value, with the same attractors and fractions, and leave nothing but the store behind.
+@pytest.mark.parametrize("chunk_size", [3, 7])
+def test_a_basin_streamed_into_zarr_is_the_in_memory_grid(tmp_path, monkeypatch, chunk_size):
+    # The streamed grid labels its attractors chunk by chunk and writes blocks of rows (here 2 rows of 5 points,
+    # the last one row), with chunks that cross rows and blocks; it must be the grid computed in memory, value for
+    # value, with the same attractors and fractions, and leave nothing but the store behind.
     import xarray as xr
 
+    from drillnes import batch
+
+    monkeypatch.setattr(batch, "STORE_CHUNK_POINTS", 5)
+    monkeypatch.setattr(batch, "STORE_BLOCK_CHUNKS", 2)
     model = preset()
     settings = BatchSettings(chunk_size=chunk_size)
     in_memory = basin_grid(model, 2.0, (7, 5), settings=settings, workers=1)

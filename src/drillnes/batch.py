@@ -980,6 +980,18 @@ def basin_grid(
 
 #: The per-point fields of a basin grid.
 GRID_FIELDS = ("kind", "attractor", "period", "wl_max", "t_final")
+#: A streamed basin store's chunks: about this many points (2 MiB of a float field) ...
+STORE_CHUNK_POINTS = 1 << 18
+#: ... written this many at a time (a block: about 10 MiB of the client's memory per chunk).
+STORE_BLOCK_CHUNKS = 1
+#: What a streamed basin store takes from the chunk files besides the kinds and ids.
+_BLOCK_FIELDS = ("period", "wl_max", "t_final")
+
+
+def _chunk_fields(path: Path) -> dict[str, npt.NDArray[Any]]:
+    """The _BLOCK_FIELDS of a chunk file (checked whole when it was labelled)."""
+    with open(path, "rb") as fh, np.load(fh, allow_pickle=False) as z:
+        return {f: z[f] for f in _BLOCK_FIELDS}
 
 
 def _stream_basin(
@@ -1016,7 +1028,10 @@ def _stream_basin(
             kinds[a:b] = chunk["kind"]
             ids[a:b] = catalogue.label(chunk)
         header = attrs(fractions_by_kind(kinds), catalogue.attractors())
-        rows_per_block = max(1, int(settings.chunk_size) // na)
+        # zarr chunks of about STORE_CHUNK_POINTS points, written STORE_BLOCK_CHUNKS at a time (each append of
+        # xarray costs tens of ms: few, large blocks)
+        chunk_rows = max(1, STORE_CHUNK_POINTS // na)
+        rows_per_block = chunk_rows * STORE_BLOCK_CHUNKS
         nw = u_all.size // na
         with zarr_store_in_place(path) as target:
             loaded: dict[int, dict[str, npt.NDArray[Any]]] = {}
@@ -1025,21 +1040,15 @@ def _stream_basin(
                 a, b = rows.start * na, rows.stop * na
                 needed = [i for i, (c0, c1) in enumerate(bounds) if c0 < b and c1 > a]
                 # the chunks the block's rows lie in; one may reach into the next block
-                loaded = {
-                    i: loaded[i]
-                    if i in loaded
-                    else _load_chunk(chunk_path(directory, i), bounds[i][1] - bounds[i][0], n)
-                    for i in needed
-                }
+                loaded = {i: loaded[i] if i in loaded else _chunk_fields(chunk_path(directory, i)) for i in needed}
                 start = bounds[needed[0]][0]
                 block = {
-                    f: np.concatenate([loaded[i][f] for i in needed])[a - start : b - start]
-                    for f in ("period", "wl_max", "t_final")
+                    f: np.concatenate([loaded[i][f] for i in needed])[a - start : b - start] for f in _BLOCK_FIELDS
                 }
                 block["kind"], block["attractor"] = kinds[a:b], ids[a:b]
                 ds = grid(block, rows, header)
                 if r0 == 0:
-                    encoding = {f: {"chunks": (rows_per_block, na)} for f in GRID_FIELDS}
+                    encoding = {f: {"chunks": (chunk_rows, na)} for f in GRID_FIELDS}
                     to_zarr(ds, target, mode="w", encoding=encoding)
                 else:
                     to_zarr(ds, target, append_dim=ds[GRID_FIELDS[0]].dims[0])

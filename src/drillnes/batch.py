@@ -215,13 +215,7 @@ def _summarize_runs(
     tail: float,
     early: bool,
     b: K.Buffers,
-    ip: npt.NDArray[np.int64],
-    fp: npt.NDArray[np.float64],
-    x_eq: npt.NDArray[np.float64],
-    rates: npt.NDArray[np.float64],
-    inv_re: npt.NDArray[np.float64],
-    inv_im: npt.NDArray[np.float64],
-    weights: npt.NDArray[np.float64],
+    rule: steady.PackedRule,
     bit: int,
     contact: int,
     angles: npt.NDArray[np.int64],
@@ -238,7 +232,7 @@ def _summarize_runs(
 ) -> int:
     """:func:`summarize_trajectory` for the runs from each row of ``x0s`` of one packed chain, in compiled code:
     each run integrated from t = 0 (samples at ``b.t_eval``), with ``early`` stopped by the packed
-    RecurrenceStop rule (``ip`` ... ``weights``), and classified by steady.classify_arrays. Writes each run's
+    RecurrenceStop rule ``rule``, and classified by steady.classify_arrays. Writes each run's
     summary to the output arrays (``kind``: steady's code, or _FAILED) and returns the steps taken in all."""
     n = x0s.shape[1]
     nc = ipar[IP_N_CONTACTS]
@@ -253,12 +247,12 @@ def _summarize_runs(
             F.initial_modes(x, fpar, ipar, modes)
         b.counters[:] = 0
         cur = K.Cursor(0.0, 0.0, 0, 0, 0)
-        t_pause = fp[RS_CHECK_EVERY] if early else np.inf
+        t_pause = rule.fp[RS_CHECK_EVERY] if early else np.inf
         settled, span = 0, 0.0
         while True:
             if early:
                 status, cur, t_pause, settled, span = advance_until_settled(
-                    fpar, ipar, ks, x, modes, t_end, t_pause, cur, b, ip, fp, x_eq, rates, inv_re, inv_im, weights
+                    fpar, ipar, ks, x, modes, t_end, t_pause, cur, b, rule
                 )
             else:
                 status, cur = K.integrate(fpar, ipar, ks, x, modes, t_end, t_pause, cur, b)
@@ -344,7 +338,7 @@ def _summarize_group(
         float(settings.tail),
         rule is not None,
         new_buffers(t_eval, n, len(chain.contact_nodes), capacity),
-        *packed_rule,
+        packed_rule,
         chain.bit_speed_index,
         -1 if bit_contact is None else bit_contact,
         angles,

@@ -553,6 +553,21 @@ def _decay_bound(
     return worst
 
 
+class PackedRule(NamedTuple):
+    """An early-stopping rule as compiled code takes it (:attr:`RecurrenceStop.packed`):
+    the index layout ``ip`` (counts, then the primary, angle, absorber-node and speed indices), the RS_*
+    tolerances and times ``fp``, the equilibrium ``x_eq``, the decay rates of its eigenvectors, the real and
+    imaginary parts of their inverse, and the weights of the primary states in them."""
+
+    ip: npt.NDArray[np.int64]
+    fp: npt.NDArray[np.float64]
+    x_eq: npt.NDArray[np.float64]
+    rates: npt.NDArray[np.float64]
+    inv_re: npt.NDArray[np.float64]
+    inv_im: npt.NDArray[np.float64]
+    weights: npt.NDArray[np.float64]
+
+
 @njit(cache=True)
 def _verdict(
     ts: npt.NDArray[np.float64],
@@ -562,17 +577,12 @@ def _verdict(
     x: npt.NDArray[np.float64],
     modes: npt.NDArray[np.int64],
     t: float,
-    ip: npt.NDArray[np.int64],
-    fp: npt.NDArray[np.float64],
-    x_eq: npt.NDArray[np.float64],
-    rates: npt.NDArray[np.float64],
-    inv_re: npt.NDArray[np.float64],
-    inv_im: npt.NDArray[np.float64],
-    weights: npt.NDArray[np.float64],
+    rule: PackedRule,
 ) -> tuple[int, float]:
-    """The early-stopping verdict at time t (RecurrenceStop's rules): (0, 0) go on, (KIND_PERIODIC, span) or
-    (KIND_EQUILIBRIUM, span). ``ip``: primary, angle, absorber-node and speed indices (RS_* layout, with their
-    counts), ``fp``: the RS_* tolerances and times."""
+    """The early-stopping verdict at time t (RecurrenceStop's rules, packed): (0, 0) go on, (KIND_PERIODIC, span)
+    or (KIND_EQUILIBRIUM, span)."""
+    ip, fp, x_eq = rule.ip, rule.fp, rule.x_eq
+    rates, inv_re, inv_im, weights = rule.rates, rule.inv_re, rule.inv_im, rule.weights
     window = fp[RS_WINDOW]
     if ts.shape[0] < 2 or t - ts[0] < window:
         return 0, 0.0
@@ -674,13 +684,7 @@ def advance_until_settled(
     t_pause: float,
     cur: K.Cursor,
     b: K.Buffers,
-    ip: npt.NDArray[np.int64],
-    fp: npt.NDArray[np.float64],
-    x_eq: npt.NDArray[np.float64],
-    rates: npt.NDArray[np.float64],
-    inv_re: npt.NDArray[np.float64],
-    inv_im: npt.NDArray[np.float64],
-    weights: npt.NDArray[np.float64],
+    rule: PackedRule,
 ) -> tuple[int, K.Cursor, float, int, float]:
     """The kernel, paused every RS_CHECK_EVERY s and judged by _verdict without leaving compiled code. Returns
     (status, cursor, next pause, kind, span): DONE with kind > 0 where the verdict stopped it; any status but
@@ -689,8 +693,8 @@ def advance_until_settled(
         status, cur = K.integrate(fpar, ipar, ks, x, modes, t_end, t_pause, cur, b)
         if status != K.PAUSED:
             return status, cur, t_pause, 0, 0.0
-        t_pause = cur.t + fp[RS_CHECK_EVERY]
-        sec_t, sec_x = _section_records(b, cur.i_mon, cur.t - fp[RS_WINDOW])
+        t_pause = cur.t + rule.fp[RS_CHECK_EVERY]
+        sec_t, sec_x = _section_records(b, cur.i_mon, cur.t - rule.fp[RS_WINDOW])
         kind, span = _verdict(
             b.t_eval[: cur.i_eval],
             b.out_y[: cur.i_eval],
@@ -699,31 +703,10 @@ def advance_until_settled(
             x,
             modes,
             cur.t,
-            ip,
-            fp,
-            x_eq,
-            rates,
-            inv_re,
-            inv_im,
-            weights,
+            rule,
         )
         if kind != 0:
             return K.DONE, cur, t_pause, kind, span
-
-
-class PackedRule(NamedTuple):
-    """An early-stopping rule as compiled code takes it (:attr:`RecurrenceStop.packed`, passed field by field):
-    the index layout ``ip`` (counts, then the primary, angle, absorber-node and speed indices), the RS_*
-    tolerances and times ``fp``, the equilibrium ``x_eq``, the decay rates of its eigenvectors, the real and
-    imaginary parts of their inverse, and the weights of the primary states in them."""
-
-    ip: npt.NDArray[np.int64]
-    fp: npt.NDArray[np.float64]
-    x_eq: npt.NDArray[np.float64]
-    rates: npt.NDArray[np.float64]
-    inv_re: npt.NDArray[np.float64]
-    inv_im: npt.NDArray[np.float64]
-    weights: npt.NDArray[np.float64]
 
 
 def unused_rule(n_states: int) -> PackedRule:
@@ -889,7 +872,7 @@ class RecurrenceStop:
         sec_t, sec_x = view.sections()
         n = ys.shape[1]
         kind, span = _verdict(
-            ts, ys, sec_t, np.ascontiguousarray(sec_x[:, :n]), view.x, view.modes, view.t, *self.packed
+            ts, ys, sec_t, np.ascontiguousarray(sec_x[:, :n]), view.x, view.modes, view.t, self.packed
         )
         return self._settled(kind, span)
 
@@ -908,6 +891,6 @@ class RecurrenceStop:
         """Run the kernel to the verdict, to t_end or to a status the caller must handle, judging every pause in
         compiled code (no Python between pauses). Returns (status, cursor, next pause, Settled or None)."""
         status, cur, t_pause, kind, span = advance_until_settled(
-            fpar, ipar, ks, x, modes, float(t_end), float(t_pause), cur, buffers, *self.packed
+            fpar, ipar, ks, x, modes, float(t_end), float(t_pause), cur, buffers, self.packed
         )
         return status, cur, t_pause, self._settled(kind, span)

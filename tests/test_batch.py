@@ -330,6 +330,18 @@ def test_a_basin_streamed_into_zarr_is_the_in_memory_grid(tmp_path, monkeypatch,
     assert sorted(p.name for p in tmp_path.iterdir()) == ["grid.zarr"]
 
 
+def test_a_bad_basin_store_is_refused_before_any_run(tmp_path, monkeypatch):
+    from drillnes import batch
+    from drillnes.model import ParameterError
+
+    monkeypatch.setattr(batch, "run_batch", lambda *a, **k: pytest.fail("the grid ran before its store was checked"))
+    with pytest.raises(ParameterError, match=r"zarr store \(\*\.zarr\)"):
+        basin_grid(preset(), 2.0, (2, 2), store=tmp_path / "grid.nc")
+    with pytest.raises(ParameterError, match="its directory does not exist"):
+        basin_grid(preset(), 2.0, (2, 2), store=tmp_path / "missing" / "grid.zarr")
+    assert list(tmp_path.iterdir()) == []
+
+
 def _square_plus(x, offset):
     return x * x + offset
 

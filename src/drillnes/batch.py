@@ -922,6 +922,14 @@ def basin_grid(
             raise ParameterError(f"basin axis {ax!r} is not a state of the model ({', '.join(names)})")
     if len(axes) != 2 or axes[0] == axes[1]:
         raise ParameterError(f"basins need two different axes, got {axes}")
+    if store is not None:  # checked before any run: a bad store must not cost the grid's computation
+        from .io import require_zarr
+
+        if Path(store).suffix != ".zarr":
+            raise ParameterError(f"store {str(store)!r}: a streamed basin goes to a zarr store (*.zarr)")
+        if not Path(store).resolve().parent.is_dir():
+            raise ParameterError(f"store {str(store)!r}: its directory does not exist")
+        require_zarr()
     nw, na = (int(v) for v in shape)
     if nw < 1 or na < 1:
         raise ParameterError(f"grid must be at least 1x1, got {shape}")

@@ -25,8 +25,10 @@ from drillnes.continuation import (
     _PeriodicSystem,
     bifurcation_diagram,
     extend_diagram,
+    extended_diagram,
 )
 from drillnes.design import globally_stable_range
+from drillnes.integrate import ParameterShift, flow_with_monodromy
 from drillnes.paper import FIG8_POINTS, TABLE8
 from drillnes.periodic import find_periodic_orbit, hopf_guess, shoot
 from drillnes.study import DIAGRAM_RANGE, DIAGRAM_SEEDS, criterion3
@@ -82,18 +84,42 @@ def test_results_on_a_truncated_diagram_warn_or_raise(set3_cut):
     assert c["truncated"] and c["truncated_branches"]
 
 
-def test_criterion3_continues_a_truncated_diagram(set3_cut):
-    """criterion3 computes the cut diagram again with 4x, then 16x the points: complete (the equilibrium branch
-    needs ~400 points), it gives set 3's value."""
+@pytest.fixture(scope="module")
+def set3_continued(set3_cut):
+    """criterion3 on the cut diagram, which computes it again with 4x, then 16x the points."""
     with warnings.catch_warnings():
         warnings.simplefilter("error", TruncatedBranchWarning)
-        c = criterion3(preset(nes="set3"), set3_cut)
+        return criterion3(preset(nes="set3"), set3_cut)
+
+
+def test_criterion3_continues_a_truncated_diagram(set3_continued):
+    """criterion3 computes the cut diagram again with 4x, then 16x the points: complete (the equilibrium branch
+    needs ~400 points), it gives set 3's value."""
+    c = set3_continued
     assert not c["truncated"] and not c["diagram"].truncated
     assert c["diagram"].settings.max_points == 640
     assert all(b.complete for b in c["diagram"].branches)
     assert c["criterion3"] == pytest.approx(TABLE8["set3"]["criterion3"], abs=0.5)
     assert c["criterion3"] == pytest.approx(97.23, abs=0.01)  # regression pin
     assert extend_diagram(c["diagram"]) is c["diagram"]  # nothing to extend
+
+
+def test_one_pass_with_the_largest_limit_is_the_stepwise_extension(set3_continued):
+    """extended_diagram computes once, with 40 x 16 points, what three passes of 40, 160 and 640 points give:
+    the same branches point for point, the same special points, and the limit the stepwise passes ended with."""
+    stepwise = set3_continued["diagram"]
+    one_pass = extended_diagram(
+        Problem(preset(nes="set3"), "u"), DIAGRAM_RANGE, ContinuationSettings(max_points=40), seeds=DIAGRAM_SEEDS
+    )
+    assert one_pass.settings == stepwise.settings
+    assert len(one_pass.periodic) == len(stepwise.periodic)
+    for a, b in zip(one_pass.branches, stepwise.branches):
+        assert a.end_reason == b.end_reason and len(a.points) == len(b.points)
+        if a.kind == "periodic":
+            assert all(np.array_equal(p.x0, q.x0) and p.param == q.param for p, q in zip(a.points, b.points))
+        else:
+            assert [(p["param"], p["omega"]) for p in a.points] == [(q["param"], q["omega"]) for q in b.points]
+    assert [(p["type"], p.get("u")) for p in one_pass.points] == [(p["type"], p.get("u")) for p in stepwise.points]
 
 
 def test_every_branch_of_a_complete_diagram_has_an_end_reason():
@@ -291,17 +317,39 @@ def _orbits():
     ]
 
 
-@pytest.mark.parametrize("case", range(3))
-def test_parameter_derivative_against_richardson_extrapolation(case):
-    """The central difference with step 1e-6 that shooting uses for d phi / d u agrees with an independent
-    value, Richardson-extrapolated (twice) from differences with steps 1, 2 and 4 mV, to 1e-6 relative."""
+def _flow_difference(prob, x0, period, lam, h):
+    """(phi_T(x0; lambda + h) - phi_T(x0; lambda - h)) / 2h from two plain flows."""
+    solver = ContinuationSettings().solver
+    xp = flow_with_monodromy(*prob.at(lam + h), x0, period, solver, variational=False).x
+    xm = flow_with_monodromy(*prob.at(lam - h), x0, period, solver, variational=False).x
+    return (xp - xm) / (2 * h)
+
+
+@pytest.mark.parametrize(
+    "case, param",
+    # T_sl moves the stick/slip threshold itself (the saltation term of dg/dlambda); k_nl and J_add act through
+    # the absorber on a cycle with stick phases.
+    [(0, "u"), (0, "T_sl"), (0, "k_theta"), (1, "u"), (2, "u"), (2, "k_nl"), (2, "J_add")],
+)
+def test_parameter_derivative_against_richardson_extrapolation(case, param):
+    """d phi_T / d lambda from the sensitivity equations (what shooting uses) agrees with an independent value,
+    Richardson-extrapolated (twice) from central differences of plain flows with steps of 1, 2 and 4 in 1000 of
+    the parameter's scale, to 1e-6 relative; the flow itself is the same bit for bit as without them."""
     name, m, u, o = _orbits()[case]
-    sys_ = _PeriodicSystem(Problem(m, "u"), ContinuationSettings(), 1.0)
-    d = {h: sys_.param_derivative(o.x0, o.period, u, h) for h in (1e-6, 1e-3, 2e-3, 4e-3)}
-    r1 = {h: (4 * d[h] - d[2 * h]) / 3 for h in (1e-3, 2e-3)}
-    ref = (16 * r1[1e-3] - r1[2e-3]) / 15
-    assert np.linalg.norm(r1[1e-3] - ref) < 1e-6 * np.linalg.norm(ref)  # the extrapolation has converged
-    assert np.linalg.norm(d[1e-6] - ref) < 1e-6 * np.linalg.norm(ref), name
+    prob = Problem(m, param, u_c=u)
+    lam = prob.value()
+    scale = 1.0 if prob.is_drive else abs(lam)
+    h = 1e-6 * scale
+    solver = ContinuationSettings().solver
+    along = ParameterShift(prob.at(lam + h), prob.at(lam - h), h)
+    flow = flow_with_monodromy(*prob.at(lam), o.x0, o.period, solver, along=along)
+    plain = flow_with_monodromy(*prob.at(lam), o.x0, o.period, solver)
+    assert np.array_equal(flow.x, plain.x) and np.array_equal(flow.monodromy, plain.monodromy)
+    d = {k: _flow_difference(prob, o.x0, o.period, lam, k * 1e-3 * scale) for k in (1, 2, 4)}
+    r1 = {k: (4 * d[k] - d[2 * k]) / 3 for k in (1, 2)}
+    ref = (16 * r1[1] - r1[2]) / 15
+    assert np.linalg.norm(r1[1] - ref) < 1e-6 * np.linalg.norm(ref)  # the extrapolation has converged
+    assert np.linalg.norm(flow.parameter_derivative - ref) < 1e-6 * np.linalg.norm(ref), (name, param)
 
 
 @pytest.mark.parametrize("case", range(3))

@@ -163,14 +163,10 @@ def drive_record(drive: Drive) -> dict[str, Any]:
 def stability_scores(chain: Chain, scale: Scale, settings: ContinuationSettings | None = None) -> dict[str, Any]:
     """Criteria 1-3 and the globally stable range on the set-point scale, from linear stability and the
     bifurcation diagram in the chain's drive parameter."""
-    from .continuation import extend_diagram
-
     chain = with_span(chain, scale)
     lo, hi = scale.span
     unstable = _to_speed(chain, unstable_intervals(chain, drive_value(chain, scale.criterion1_max)))
-    diagram = diagram_of(chain, settings)
-    for _ in range(2):  # a branch stopped by max_points: continue further
-        diagram = extend_diagram(diagram)
+    diagram = diagram_of(chain, settings, extensions=2)  # a branch stopped by max_points: continue further
     cycles = _to_speed(chain, diagram.stable_cycle_intervals(on_truncation="warn"))
     c3_lo = scale.criterion3_start
     grid = np.linspace(lo, hi, 4001)

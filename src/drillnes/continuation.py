@@ -36,7 +36,8 @@ reaches 0.
 
 Truncation: a branch stopped by ``max_points`` ends with ``end_reason == "max_points"``;
 :meth:`Diagram.stable_cycle_intervals` warns (``TruncatedBranchWarning``) or raises on such a diagram, and
-:func:`extend_diagram` computes it again with more points.
+:func:`extend_diagram` computes it again with more points; :func:`extended_diagram` gives, in one pass, what
+a diagram extended that way until it is complete (or a last limit is reached) is.
 """
 
 from __future__ import annotations
@@ -52,7 +53,16 @@ import numpy.typing as npt
 from scipy.optimize import brentq
 
 from . import equilibria as eq
-from .integrate import IntegrationError, SolverSettings, System, as_chain, flow_with_monodromy, simulate, vector_field
+from .integrate import (
+    IntegrationError,
+    ParameterShift,
+    SolverSettings,
+    System,
+    as_chain,
+    flow_with_monodromy,
+    simulate,
+    vector_field,
+)
 from .model import DRILLSTRING_PARAMS, NES_PARAMS, RIG_PARAMETER_PATHS, Model, ParameterError, TruncatedBranchError
 from .periodic import ShootingError, poincare_multipliers, trivial_multiplier
 from .physics import Chain
@@ -530,34 +540,23 @@ class _PeriodicSystem:
         self.sc[-1] = scale
         self.history: list[float] = []  # residual norms of the last correction
 
-    def param_derivative(
-        self, x0: npt.NDArray[np.float64], period: float, lam: float, h: float | None = None
-    ) -> npt.NDArray[np.float64]:
-        """d(phi_T(x0; lambda) - x0) / d lambda by central differences with step ``h`` (default 1e-6 of the
-        parameter scale)."""
-        h = 1e-6 * self.sc[-1] if h is None else h
-        solver = self.settings.solver
-        mp, up = self.prob.at(lam + h)
-        mm, um = self.prob.at(lam - h)
-        xp = flow_with_monodromy(mp, up, x0, period, solver, variational=False).x
-        xm = flow_with_monodromy(mm, um, x0, period, solver, variational=False).x
-        return (xp - xm) / (2 * h)
-
     def evaluate(self, zs: npt.NDArray[np.float64]) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], Flow]:
         n = self.n
         z = zs * self.sc
         x0, period, lam = z[:n], z[n], z[n + 1]
         model, u = self.prob.at(lam)
-        solver = self.settings.solver
-        flow = flow_with_monodromy(model, u, x0, period, solver)
-        assert flow.monodromy is not None  # variational flow: the monodromy is computed
+        # d phi / d lambda from the sensitivity equations, their field differenced over lambda +- h: one flow
+        # for the whole Jacobian, and no integration error divided by h.
+        h = 1e-6 * self.sc[-1]
+        along = ParameterShift(self.prob.at(lam + h), self.prob.at(lam - h), h)
+        flow = flow_with_monodromy(model, u, x0, period, self.settings.solver, along=along)
+        assert flow.monodromy is not None and flow.parameter_derivative is not None  # asked for above
         level = self.prob.section_level(lam)
         r = np.concatenate([flow.x - x0, [x0[self.prob.bit] - level]])
         jac = np.zeros((n + 1, n + 2))
         jac[:n, :n] = flow.monodromy - np.eye(n)
         jac[:n, n] = vector_field(model, u, flow.x, flow.modes)
-        h = 1e-6 * self.sc[-1]
-        jac[:n, n + 1] = self.param_derivative(x0, period, lam, h)
+        jac[:n, n + 1] = flow.parameter_derivative
         jac[n, self.prob.bit] = 1.0
         jac[n, n + 1] = -(self.prob.section_level(lam + h) - self.prob.section_level(lam - h)) / (2 * h)
         return r, jac * self.sc, flow
@@ -1333,6 +1332,30 @@ def extend_diagram(diagram: Diagram, factor: int = 4, progress: Callable[[str], 
         return diagram
     settings = replace(diagram.settings, max_points=int(diagram.settings.max_points * factor))
     return bifurcation_diagram(diagram.problem, diagram.lam_range, settings, diagram.seeds, progress)
+
+
+def extended_diagram(
+    prob: Problem,
+    lam_range: tuple[float, float],
+    settings: ContinuationSettings = ContinuationSettings(),
+    seeds: tuple[float, ...] = (),
+    extensions: int = 2,
+    factor: int = 4,
+    progress: Callable[[str], object] | None = None,
+) -> Diagram:
+    """The diagram of :func:`bifurcation_diagram` with ``settings`` followed by up to ``extensions`` calls of
+    :func:`extend_diagram` (``factor`` times the points each, while a branch is stopped by max_points), in one
+    pass.
+
+    max_points only stops branches, and the continuation is deterministic, so a diagram none of whose branches
+    reached a limit is the same with any larger one. The one pass with the largest limit therefore has the very
+    branches and points of the stepwise result, without computing them again for each limit. Its ``settings``
+    record the limit the stepwise result ends with: the smallest one that no branch reached."""
+    limits = [int(settings.max_points) * factor**k for k in range(extensions + 1)]
+    diagram = bifurcation_diagram(prob, lam_range, replace(settings, max_points=limits[-1]), seeds, progress)
+    longest = max(len(b.points) for b in diagram.branches)
+    reached = next((lim for lim in limits if longest < lim and not diagram.truncated), limits[-1])
+    return replace(diagram, settings=replace(settings, max_points=reached))
 
 
 def _classify_hopf(prob: Problem, h: dict[str, Any], branches: list[Branch]) -> None:

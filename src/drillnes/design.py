@@ -130,9 +130,11 @@ def score_system(
     }
     if level == "continuation":
         if diagram is None:
-            diagram = diagram_of(model, settings)
-        for _ in range(2):  # a branch stopped by max_points: continue further (4x, then 16x the points)
-            diagram = extend_diagram(diagram)
+            # A branch stopped by max_points: continue further (4x, then 16x the points).
+            diagram = diagram_of(model, settings, extensions=2)
+        else:
+            for _ in range(2):
+                diagram = extend_diagram(diagram)
         c3 = criterion3(model, diagram, extend=False)  # warns if still truncated
         out.update(
             criterion3=c3["criterion3"],

@@ -34,7 +34,7 @@ import numpy as np
 
 from . import __version__, paper, plots, progress
 from .batch import BatchSettings, basin_grid, parallel_map, periodic_range, sweep
-from .continuation import ContinuationSettings, Problem, bifurcation_diagram, extend_diagram
+from .continuation import ContinuationSettings, Problem, extended_diagram
 from .energy import energy_budget
 from .equilibria import equilibrium, stuck_voltage
 from .integrate import SolverSettings, simulate
@@ -1108,10 +1108,7 @@ def _passive_against_active(
 def complete_diagram(model: Model, settings: ContinuationSettings) -> Diagram:
     """The report's bifurcation diagram over u_c: computed with ``settings`` and, where a branch was cut by
     ``max_points``, continued with 4x and then 16x the points (it may stay truncated; the report says so)."""
-    diagram = bifurcation_diagram(Problem(model, "u"), DIAGRAM_RANGE, settings, seeds=DIAGRAM_SEEDS)
-    for _ in range(2):
-        diagram = extend_diagram(diagram)
-    return diagram
+    return extended_diagram(Problem(model, "u"), DIAGRAM_RANGE, settings, seeds=DIAGRAM_SEEDS)
 
 
 def table_4_6_row(spec: dict[str, Any]) -> dict[str, Any]:

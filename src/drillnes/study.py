@@ -140,17 +140,19 @@ def linear_criteria(model: System, reference: System | None = None) -> dict[str,
     }
 
 
-def diagram_of(model: System, settings: ContinuationSettings | None = None) -> Diagram:
+def diagram_of(model: System, settings: ContinuationSettings | None = None, extensions: int = 0) -> Diagram:
     """The bifurcation diagram of a model in its drive parameter over its diagram range (:func:`study_ranges`),
-    with its simulation seeds."""
-    from .continuation import ContinuationSettings, Problem, bifurcation_diagram
+    with its simulation seeds; with ``extensions``, computed again with 4 times the points that many times while
+    a branch is stopped by max_points (:func:`~drillnes.continuation.extended_diagram`)."""
+    from .continuation import ContinuationSettings, Problem, extended_diagram
 
     ranges = study_ranges(model)
-    return bifurcation_diagram(
+    return extended_diagram(
         Problem(model, ranges.parameter, None if isinstance(model, Chain) else 2.0),
         ranges.diagram,
         settings or ContinuationSettings(),
         seeds=ranges.seeds,
+        extensions=extensions,
     )
 
 
@@ -165,9 +167,10 @@ def criterion3(model: System, diagram: Diagram | None = None, extend: bool = Tru
     from .continuation import extend_diagram
 
     if diagram is None:
-        diagram = diagram_of(model)
-    for _ in range(2 if extend else 0):  # 4x, then 16x the points
-        diagram = extend_diagram(diagram)
+        diagram = diagram_of(model, extensions=2 if extend else 0)
+    else:
+        for _ in range(2 if extend else 0):  # 4x, then 16x the points
+            diagram = extend_diagram(diagram)
     complete = diagram.check_complete("warn", "criterion 3")
     lo, hi = study_ranges(model).criterion3
     intervals = diagram.stable_cycle_intervals(on_truncation="ignore")

@@ -331,8 +331,9 @@ def _flow_difference(prob, x0, period, lam, h):
     # the absorber on a cycle with stick phases.
     [(0, "u"), (0, "T_sl"), (0, "k_theta"), (1, "u"), (2, "u"), (2, "k_nl"), (2, "J_add")],
 )
-def test_parameter_derivative_against_richardson_extrapolation(case, param):
-    """d phi_T / d lambda from the sensitivity equations (what shooting uses) agrees with an independent value,
+def test_sensitivity_equations_against_richardson_extrapolation(case, param):
+    """d phi_T / d lambda from the sensitivity equations (flow_with_monodromy(along=...)) agrees with an
+    independent value,
     Richardson-extrapolated (twice) from central differences of plain flows with steps of 1, 2 and 4 in 1000 of
     the parameter's scale, to 1e-6 relative; the flow itself is the same bit for bit as without them."""
     name, m, u, o = _orbits()[case]
@@ -350,6 +351,19 @@ def test_parameter_derivative_against_richardson_extrapolation(case, param):
     ref = (16 * r1[1] - r1[2]) / 15
     assert np.linalg.norm(r1[1] - ref) < 1e-6 * np.linalg.norm(ref)  # the extrapolation has converged
     assert np.linalg.norm(flow.parameter_derivative - ref) < 1e-6 * np.linalg.norm(ref), (name, param)
+
+
+@pytest.mark.parametrize("case", range(3))
+def test_parameter_derivative_against_richardson_extrapolation(case):
+    """The central difference with step 1e-6 that shooting uses for d phi / d u agrees with an independent
+    value, Richardson-extrapolated (twice) from differences with steps 1, 2 and 4 mV, to 1e-6 relative."""
+    name, m, u, o = _orbits()[case]
+    sys_ = _PeriodicSystem(Problem(m, "u"), ContinuationSettings(), 1.0)
+    d = {h: sys_.param_derivative(o.x0, o.period, u, h) for h in (1e-6, 1e-3, 2e-3, 4e-3)}
+    r1 = {h: (4 * d[h] - d[2 * h]) / 3 for h in (1e-3, 2e-3)}
+    ref = (16 * r1[1e-3] - r1[2e-3]) / 15
+    assert np.linalg.norm(r1[1e-3] - ref) < 1e-6 * np.linalg.norm(ref)  # the extrapolation has converged
+    assert np.linalg.norm(d[1e-6] - ref) < 1e-6 * np.linalg.norm(ref), name
 
 
 @pytest.mark.parametrize("case", range(3))

@@ -53,16 +53,7 @@ import numpy.typing as npt
 from scipy.optimize import brentq
 
 from . import equilibria as eq
-from .integrate import (
-    IntegrationError,
-    ParameterShift,
-    SolverSettings,
-    System,
-    as_chain,
-    flow_with_monodromy,
-    simulate,
-    vector_field,
-)
+from .integrate import IntegrationError, SolverSettings, System, as_chain, flow_with_monodromy, simulate, vector_field
 from .model import DRILLSTRING_PARAMS, NES_PARAMS, RIG_PARAMETER_PATHS, Model, ParameterError, TruncatedBranchError
 from .periodic import ShootingError, poincare_multipliers, trivial_multiplier
 from .physics import Chain
@@ -540,23 +531,39 @@ class _PeriodicSystem:
         self.sc[-1] = scale
         self.history: list[float] = []  # residual norms of the last correction
 
+    def param_derivative(
+        self, x0: npt.NDArray[np.float64], period: float, lam: float, h: float | None = None
+    ) -> npt.NDArray[np.float64]:
+        """d(phi_T(x0; lambda) - x0) / d lambda by central differences of two flows with step ``h`` (default 1e-6
+        of the parameter scale).
+
+        Not the sensitivity equations (``flow_with_monodromy(along=...)``), though they are as accurate and take
+        one flow instead of three: at a grazing corner they give the one-sided derivative, while this secant
+        spans lambda +- h, and the paths differ there. On set 2's diagram the corner at 1.5576 V was then no
+        longer crossed, and its branch ended with corrector_failed instead of closing its loop."""
+        h = 1e-6 * self.sc[-1] if h is None else h
+        solver = self.settings.solver
+        mp, up = self.prob.at(lam + h)
+        mm, um = self.prob.at(lam - h)
+        xp = flow_with_monodromy(mp, up, x0, period, solver, variational=False).x
+        xm = flow_with_monodromy(mm, um, x0, period, solver, variational=False).x
+        return (xp - xm) / (2 * h)
+
     def evaluate(self, zs: npt.NDArray[np.float64]) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], Flow]:
         n = self.n
         z = zs * self.sc
         x0, period, lam = z[:n], z[n], z[n + 1]
         model, u = self.prob.at(lam)
-        # d phi / d lambda from the sensitivity equations, their field differenced over lambda +- h: one flow
-        # for the whole Jacobian, and no integration error divided by h.
-        h = 1e-6 * self.sc[-1]
-        along = ParameterShift(self.prob.at(lam + h), self.prob.at(lam - h), h)
-        flow = flow_with_monodromy(model, u, x0, period, self.settings.solver, along=along)
-        assert flow.monodromy is not None and flow.parameter_derivative is not None  # asked for above
+        solver = self.settings.solver
+        flow = flow_with_monodromy(model, u, x0, period, solver)
+        assert flow.monodromy is not None  # variational flow: the monodromy is computed
         level = self.prob.section_level(lam)
         r = np.concatenate([flow.x - x0, [x0[self.prob.bit] - level]])
         jac = np.zeros((n + 1, n + 2))
         jac[:n, :n] = flow.monodromy - np.eye(n)
         jac[:n, n] = vector_field(model, u, flow.x, flow.modes)
-        jac[:n, n + 1] = flow.parameter_derivative
+        h = 1e-6 * self.sc[-1]
+        jac[:n, n + 1] = self.param_derivative(x0, period, lam, h)
         jac[n, self.prob.bit] = 1.0
         jac[n, n + 1] = -(self.prob.section_level(lam + h) - self.prob.section_level(lam - h)) / (2 * h)
         return r, jac * self.sc, flow

@@ -132,18 +132,3 @@ def test_poincare_map_refuses_a_flow_tangent_to_the_section():
     f = np.array([1.0, 1.0, 0.0])
     with pytest.raises(ShootingError, match="tangent"):
         poincare_matrix(np.eye(3), f)
-
-
-@pytest.mark.parametrize("a, b", [(1.0, 2.0), (2.0, 0.5), (0.3, -1.0)])
-def test_saltation_of_a_parameter_dependent_event_matches_the_exact_flow(a, b):
-    """x' = a until x reaches lambda, then x' = b: with x(0) = 0 the event is at t* = lambda / a, and
-    x(t) = lambda + b (t - lambda / a) after it, so dx/dlambda jumps from 0 to 1 - b / a there. The kernel's jump
-    (apply_saltation with the event function's own dependence on lambda, g = x - lambda: dg/dlambda = -1) gives
-    that, and leaves Phi = dx/dx0 at its exact value b / a."""
-    from drillnes.solvers.kernel import apply_saltation
-
-    x = np.array([1.7, 1.0, 0.0])  # the state at the event, Phi = 1, z = dx/dlambda = 0
-    applied = apply_saltation(x, 1, np.array([a]), np.array([b]), np.array([1.0]), np.empty(1), True, -1.0)
-    assert applied
-    assert x[1] == pytest.approx(b / a, rel=1e-15)
-    assert x[2] == pytest.approx(1.0 - b / a, rel=1e-15)

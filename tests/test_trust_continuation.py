@@ -28,7 +28,6 @@ from drillnes.continuation import (
     extended_diagram,
 )
 from drillnes.design import globally_stable_range
-from drillnes.integrate import ParameterShift, flow_with_monodromy
 from drillnes.paper import FIG8_POINTS, TABLE8
 from drillnes.periodic import find_periodic_orbit, hopf_guess, shoot
 from drillnes.study import DIAGRAM_RANGE, DIAGRAM_SEEDS, criterion3
@@ -315,42 +314,6 @@ def _orbits():
         ("slip-only", m, u, shoot(m, u, x, period)),
         ("set 1, 1.7 V", m1, 1.7, find_periodic_orbit(m1, 1.7, x0=[-4.0, 0.0, 0.0, 0.0, 0.0])),
     ]
-
-
-def _flow_difference(prob, x0, period, lam, h):
-    """(phi_T(x0; lambda + h) - phi_T(x0; lambda - h)) / 2h from two plain flows."""
-    solver = ContinuationSettings().solver
-    xp = flow_with_monodromy(*prob.at(lam + h), x0, period, solver, variational=False).x
-    xm = flow_with_monodromy(*prob.at(lam - h), x0, period, solver, variational=False).x
-    return (xp - xm) / (2 * h)
-
-
-@pytest.mark.parametrize(
-    "case, param",
-    # T_sl moves the stick/slip threshold itself (the saltation term of dg/dlambda); k_nl and J_add act through
-    # the absorber on a cycle with stick phases.
-    [(0, "u"), (0, "T_sl"), (0, "k_theta"), (1, "u"), (2, "u"), (2, "k_nl"), (2, "J_add")],
-)
-def test_sensitivity_equations_against_richardson_extrapolation(case, param):
-    """d phi_T / d lambda from the sensitivity equations (flow_with_monodromy(along=...)) agrees with an
-    independent value,
-    Richardson-extrapolated (twice) from central differences of plain flows with steps of 1, 2 and 4 in 1000 of
-    the parameter's scale, to 1e-6 relative; the flow itself is the same bit for bit as without them."""
-    name, m, u, o = _orbits()[case]
-    prob = Problem(m, param, u_c=u)
-    lam = prob.value()
-    scale = 1.0 if prob.is_drive else abs(lam)
-    h = 1e-6 * scale
-    solver = ContinuationSettings().solver
-    along = ParameterShift(prob.at(lam + h), prob.at(lam - h), h)
-    flow = flow_with_monodromy(*prob.at(lam), o.x0, o.period, solver, along=along)
-    plain = flow_with_monodromy(*prob.at(lam), o.x0, o.period, solver)
-    assert np.array_equal(flow.x, plain.x) and np.array_equal(flow.monodromy, plain.monodromy)
-    d = {k: _flow_difference(prob, o.x0, o.period, lam, k * 1e-3 * scale) for k in (1, 2, 4)}
-    r1 = {k: (4 * d[k] - d[2 * k]) / 3 for k in (1, 2)}
-    ref = (16 * r1[1] - r1[2]) / 15
-    assert np.linalg.norm(r1[1] - ref) < 1e-6 * np.linalg.norm(ref)  # the extrapolation has converged
-    assert np.linalg.norm(flow.parameter_derivative - ref) < 1e-6 * np.linalg.norm(ref), (name, param)
 
 
 @pytest.mark.parametrize("case", range(3))

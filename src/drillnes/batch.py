@@ -237,7 +237,6 @@ def _summarize_runs(
     n = x0s.shape[1]
     nc = ipar[IP_N_CONTACTS]
     steps = 0
-    pair = K.no_parameter_pair()
     for r in range(x0s.shape[0]):
         x = x0s[r].copy()
         modes = np.zeros(nc, dtype=np.int64)
@@ -256,7 +255,7 @@ def _summarize_runs(
                     fpar, ipar, ks, x, modes, t_end, t_pause, cur, b, rule
                 )
             else:
-                status, cur = K.integrate(fpar, ipar, ks, x, modes, t_end, t_pause, cur, b, pair)
+                status, cur = K.integrate(fpar, ipar, ks, x, modes, t_end, t_pause, cur, b)
             if status != K.BUFFER_FULL:
                 break
             b = K.grown(b, cur, nc)

@@ -534,13 +534,8 @@ class _PeriodicSystem:
     def param_derivative(
         self, x0: npt.NDArray[np.float64], period: float, lam: float, h: float | None = None
     ) -> npt.NDArray[np.float64]:
-        """d(phi_T(x0; lambda) - x0) / d lambda by central differences of two flows with step ``h`` (default 1e-6
-        of the parameter scale).
-
-        Not the sensitivity equations (``flow_with_monodromy(along=...)``), though they are as accurate and take
-        one flow instead of three: at a grazing corner they give the one-sided derivative, while this secant
-        spans lambda +- h, and the paths differ there. On set 2's diagram the corner at 1.5576 V was then no
-        longer crossed, and its branch ended with corrector_failed instead of closing its loop."""
+        """d(phi_T(x0; lambda) - x0) / d lambda by central differences with step ``h`` (default 1e-6 of the
+        parameter scale)."""
         h = 1e-6 * self.sc[-1] if h is None else h
         solver = self.settings.solver
         mp, up = self.prob.at(lam + h)

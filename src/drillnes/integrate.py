@@ -492,14 +492,12 @@ def _run_kernel(
     extension: int,
     monitor_index: int,
     early_stop: EarlyStop | None = None,
-    pair: K.ParameterPair | None = None,
 ) -> dict[str, Any]:
     """Run the compiled kernel to t_end on the (extended) state ``x`` and ``modes``, both updated in place,
-    growing the event and monitor buffers as needed (``pair``: see kernel.integrate). With ``early_stop`` (see :func:`simulate`) the kernel
+    growing the event and monitor buffers as needed. With ``early_stop`` (see :func:`simulate`) the kernel
     pauses every ``early_stop.check_every`` s and the run ends where ``early_stop(view)`` returns a verdict (or,
     for a rule with an ``advance`` method, where that compiled loop over the pauses returns one)."""
     nc = modes.size
-    pair = K.no_parameter_pair() if pair is None else pair
     buf = new_buffers(t_eval, x.size, nc)
     ks = kernel_settings(fpar, ipar, settings, level, extension, monitor_index)
     cur = K.Cursor(float(t0), 0.0, 0, 0, 0)
@@ -515,7 +513,7 @@ def _run_kernel(
             if settled is not None:
                 break
         else:
-            status, cur = K.integrate(fpar, ipar, ks, x, modes, float(t_end), t_pause, cur, buf, pair)
+            status, cur = K.integrate(fpar, ipar, ks, x, modes, float(t_end), t_pause, cur, buf)
         if status == K.PAUSED:
             t_pause = cur.t + every
             assert early_stop is not None  # the kernel pauses only when there is a rule (t_pause < inf)
@@ -586,17 +584,6 @@ def _stats(counters: npt.NDArray[np.int64], wall: float) -> dict[str, float]:
     }
 
 
-@dataclass(frozen=True)
-class ParameterShift:
-    """One parameter lambda moved to lambda + h and lambda - h: the system and its drive parameter (as
-    :func:`flow_with_monodromy` takes them) at each, for the flow's derivative along lambda
-    (``flow_with_monodromy(along=...)``)."""
-
-    plus: tuple[System, float | None]
-    minus: tuple[System, float | None]
-    h: float
-
-
 @dataclass
 class Flow:
     """Result of :func:`flow_with_monodromy`: the end state, the fundamental matrix, the end modes, the
@@ -615,8 +602,6 @@ class Flow:
     omega_l_min: float
     stats: dict[str, float]
     event_flags: npt.NDArray[np.int8] | None = None
-    # d x(t_end) / d lambda at fixed x0 and t_end: flow_with_monodromy(along=...), None otherwise
-    parameter_derivative: npt.NDArray[np.float64] | None = None
 
     @property
     def tangential_t(self) -> npt.NDArray[np.float64]:
@@ -640,34 +625,19 @@ def flow_with_monodromy(
     t_end: float,
     settings: SolverSettings | None = None,
     variational: bool = True,
-    along: ParameterShift | None = None,
 ) -> Flow:
     """Flow map from x(0) = x0 over ``t_end`` and its Jacobian, integrating the variational equations on every
     smooth segment and applying the saltation matrix at every switching event (event-driven method only).
-    With ``variational=False`` only the flow map is computed (``monodromy`` is None).
-
-    With ``along`` (and ``variational``) also the flow's derivative along a parameter lambda
-    (``parameter_derivative``), from the sensitivity equations: z' = A z + df/dlambda, the field's derivative a
-    central difference between the system at lambda + h and lambda - h, with each event's saltation term for its
-    event function's own dependence on lambda. The trajectory is the same step for step as without it."""
+    With ``variational=False`` only the flow map is computed (``monodromy`` is None)."""
     settings = settings or SolverSettings()
     if settings.method != "event":
         raise ParameterError("the monodromy needs the event-driven method")
-    if along is not None and not variational:
-        raise ParameterError("a parameter derivative (along=) needs the variational equations")
     chain, fpar, ipar = packed_at(model, u_c)
     n = chain.n_states
-    pair = None
-    if along is not None:
-        _, fpar_plus, ipar_plus = packed_at(*along.plus)
-        _, fpar_minus, ipar_minus = packed_at(*along.minus)
-        if not (np.array_equal(ipar_plus, ipar) and np.array_equal(ipar_minus, ipar)):
-            raise ParameterError("the parameter changes the chain's structure: no derivative along it")
-        pair = K.ParameterPair(fpar_plus, fpar_minus, 2.0 * float(along.h))
-    x = np.zeros(n + n * n + (n if pair is not None else 0) if variational else n)
+    x = np.zeros(n + n * n if variational else n)
     x[:n] = state_of(model, x0)
     if variational:
-        x[n : n + n * n] = np.eye(n).ravel()
+        x[n:] = np.eye(n).ravel()
     start = x[:n].copy()
     modes = np.zeros(len(chain.contact_nodes), dtype=np.int64)
     F.initial_modes(x, fpar, ipar, modes)
@@ -682,9 +652,8 @@ def flow_with_monodromy(
         np.empty(0),
         settings,
         np.inf,
-        K.EXT_NONE if not variational else K.EXT_VARIATIONAL if pair is None else K.EXT_SENSITIVITY,
+        K.EXT_VARIATIONAL if variational else K.EXT_NONE,
         bit,
-        pair=pair,
     )
     if raw["status"] != K.DONE:
         raise IntegrationError(STATUS_MESSAGES[int(raw["status"])], float(raw["t"]), x[:n].copy())
@@ -698,7 +667,7 @@ def flow_with_monodromy(
         (ev_contact == len(chain.contact_nodes) - 1) & (ev_to == F.STICK)
     ):
         wl = np.append(wl, 0.0)  # the bit stuck on the way: its speed was 0 there
-    mono = x[n : n + n * n].reshape(n, n).copy() if variational else None
+    mono = x[n:].reshape(n, n).copy() if variational else None
     return Flow(
         x[:n].copy(),
         mono,
@@ -710,7 +679,6 @@ def flow_with_monodromy(
         float(wl.min()),
         stats,
         raw["event_flags"],
-        x[n + n * n :].copy() if pair is not None else None,
     )
 
 

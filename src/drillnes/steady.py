@@ -689,9 +689,8 @@ def advance_until_settled(
     """The kernel, paused every RS_CHECK_EVERY s and judged by _verdict without leaving compiled code. Returns
     (status, cursor, next pause, kind, span): DONE with kind > 0 where the verdict stopped it; any status but
     PAUSED is handed back (BUFFER_FULL: enlarge the buffers and call again)."""
-    pair = K.no_parameter_pair()
     while True:
-        status, cur = K.integrate(fpar, ipar, ks, x, modes, t_end, t_pause, cur, b, pair)
+        status, cur = K.integrate(fpar, ipar, ks, x, modes, t_end, t_pause, cur, b)
         if status != K.PAUSED:
             return status, cur, t_pause, 0, 0.0
         t_pause = cur.t + rule.fp[RS_CHECK_EVERY]

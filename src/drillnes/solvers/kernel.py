@@ -9,10 +9,8 @@ stands as a third (:class:`Cursor`), so a call is resumable.
 Extended state (``KernelSettings.extension``, explicit): ``EXT_NONE`` the n model states; ``EXT_QUADRATURES``
 the states followed by the energy quadratures of ``field.power_flows``; ``EXT_VARIATIONAL`` the states followed
 by the fundamental matrix of the variational equations (n * n, row-major; Phi' = A(x, modes) Phi, and the
-saltation matrix applied at every switching event); ``EXT_SENSITIVITY`` those followed by the derivative z of
-the state along one parameter lambda (n; z' = A z + df/dlambda, z(0) = 0, and at each event the saltation
-term of the event function's own dependence on lambda: see :func:`apply_saltation`). No extension enters the
-step-size control, so the trajectory is the same whatever the extension.
+saltation matrix applied at every switching event). Neither extension enters the step-size control, so the
+trajectory is the same whatever the extension.
 
 Contact modes: ``field.SLIP_POS`` (+1), ``field.SLIP_NEG`` (-1), ``field.STICK`` (0), one per contact.
 """
@@ -36,7 +34,7 @@ from .dopri5 import RK_A, RK_B, RK_E, dense, dense_bounds, error_norm
 # such a function if it allocates). ``integrate`` alone keeps it: it allocates the work arrays, which stay alive
 # while it runs the loop (_integrate).
 
-EXT_NONE, EXT_QUADRATURES, EXT_VARIATIONAL, EXT_SENSITIVITY = 0, 1, 2, 3
+EXT_NONE, EXT_QUADRATURES, EXT_VARIATIONAL = 0, 1, 2
 # Exit status. PAUSED: the first accepted step to reach the pause time ended there (not shortened to it), so a
 # run resumed from the returned cursor takes the very steps of an uninterrupted one.
 DONE, BUFFER_FULL, MAX_STEPS, STEP_UNDERFLOW, ZENO, NON_FINITE, PAUSED = 0, 1, 2, 3, 4, 5, 6
@@ -99,24 +97,6 @@ class Buffers(NamedTuple):
     counters: npt.NDArray[np.int64]  # (N_COUNTERS,)
 
 
-class ParameterPair(NamedTuple):
-    """The chain packed at lambda + h and at lambda - h (the same topology, so the same ``ipar``), for
-    ``EXT_SENSITIVITY``: derivatives along lambda are central differences between the two, of the field at each
-    stage and of an event function at its event. Only the field is differenced, never a flow, so their error is
-    that of the difference formula (h^2) and rounding, not the integration's. Empty for the other extensions
-    (:func:`no_parameter_pair`)."""
-
-    fpar_plus: npt.NDArray[np.float64]
-    fpar_minus: npt.NDArray[np.float64]
-    width: float  # 2 h, the distance between the two values of lambda
-
-
-@njit(cache=True)
-def no_parameter_pair() -> ParameterPair:
-    """The pair of an integration without ``EXT_SENSITIVITY``."""
-    return ParameterPair(np.empty(0), np.empty(0), 0.0)
-
-
 class Cursor(NamedTuple):
     """Where a (resumable) integration stands: time, next step size (0: choose one), and how much of each
     buffer is filled."""
@@ -137,15 +117,13 @@ def extension_rhs(
     s: KernelSettings,
     n: int,
     jac: npt.NDArray[np.float64],
-    pair: ParameterPair,
-    f_pair: npt.NDArray[np.float64],
     out: npt.NDArray[np.float64],
 ) -> None:
     """The field of the extension (``s.extension``) into out[n:], at the extended state ``x``; ``jac`` is an
-    (n, n) work array for the variational equations, ``f_pair`` a (2, n) one for the field at ``pair``."""
+    (n, n) work array for the variational equations."""
     if s.extension == EXT_QUADRATURES:
         G.power_flows(s.topology, x, modes, fpar, ipar, s.switch, s.eta, s.push, out, n)
-    elif s.extension == EXT_VARIATIONAL or s.extension == EXT_SENSITIVITY:
+    elif s.extension == EXT_VARIATIONAL:
         G.chain_jacobian(s.topology, x, modes, fpar, ipar, jac)
         for i in range(n):
             for j in range(n):
@@ -153,15 +131,6 @@ def extension_rhs(
                 for kk in range(n):
                     acc += jac[i, kk] * x[n + kk * n + j]
                 out[n + i * n + j] = acc
-        if s.extension == EXT_SENSITIVITY:
-            G.chain_field(s.topology, x, modes, pair.fpar_plus, ipar, s.switch, s.eta, s.push, f_pair[0])
-            G.chain_field(s.topology, x, modes, pair.fpar_minus, ipar, s.switch, s.eta, s.push, f_pair[1])
-            z = n + n * n
-            for i in range(n):
-                acc = (f_pair[0, i] - f_pair[1, i]) / pair.width
-                for kk in range(n):
-                    acc += jac[i, kk] * x[z + kk]
-                out[z + i] = acc
 
 
 @njit(cache=True, **NO_REFCOUNTS)
@@ -173,14 +142,12 @@ def extended_rhs(
     s: KernelSettings,
     n: int,
     jac: npt.NDArray[np.float64],
-    pair: ParameterPair,
-    f_pair: npt.NDArray[np.float64],
     out: npt.NDArray[np.float64],
 ) -> None:
     """The field of the extended state: the model states, then the extension of ``s.extension``."""
     G.chain_field(s.topology, x, modes, fpar, ipar, s.switch, s.eta, s.push, out)
     if s.extension != EXT_NONE:
-        extension_rhs(x, modes, fpar, ipar, s, n, jac, pair, f_pair, out)
+        extension_rhs(x, modes, fpar, ipar, s, n, jac, out)
 
 
 @njit(cache=True, **NO_REFCOUNTS)
@@ -191,28 +158,15 @@ def apply_saltation(
     f_plus: npt.NDArray[np.float64],
     grad: npt.NDArray[np.float64],
     row: npt.NDArray[np.float64],
-    sensitivity: bool,
-    g_lambda: float,
 ) -> bool:
     """Phi <- S Phi with S = I + (f+ - f-) grad^T / (grad^T f-), the jump of the fundamental matrix (stored
-    after the state) across a switching surface g = 0 crossed from field f- to f+. With ``sensitivity`` the
-    parameter derivative z (stored after Phi) jumps too: z <- z + (f+ - f-) (grad^T z + dg/dlambda) / (grad^T f-),
-    ``g_lambda`` = dg/dlambda (the event time moves with lambda through the state and through g itself).
-    Returns False (and leaves Phi and z alone) where grad^T f- = 0: a tangential crossing has no saltation
-    matrix. ``row`` is work space (n)."""
+    after the state) across a switching surface crossed from field f- to f+. Returns False (and leaves Phi
+    alone) where grad^T f- = 0: a tangential crossing has no saltation matrix. ``row`` is work space (n)."""
     den = 0.0
     for i in range(n):
         den += grad[i] * f_minus[i]
     if den == 0.0:
         return False
-    if sensitivity:
-        z = n + n * n
-        acc = g_lambda
-        for i in range(n):
-            acc += grad[i] * x[z + i]
-        shift = acc / den
-        for i in range(n):
-            x[z + i] += (f_plus[i] - f_minus[i]) * shift
     for j in range(n):
         acc = 0.0
         for i in range(n):
@@ -238,8 +192,6 @@ def _step(
     n: int,
     m: int,
     jac: npt.NDArray[np.float64],
-    pair: ParameterPair,
-    f_pair: npt.NDArray[np.float64],
     xnew: npt.NDArray[np.float64],
     err: npt.NDArray[np.float64],
     tmp: npt.NDArray[np.float64],
@@ -262,7 +214,7 @@ def _step(
                 tmp[i] = xnew[i]
         G.chain_field(s.topology, tmp, modes, fpar, ipar, s.switch, s.eta, s.push, k[st])
         if s.extension != EXT_NONE:
-            extension_rhs(tmp, modes, fpar, ipar, s, n, jac, pair, f_pair, k[st])
+            extension_rhs(tmp, modes, fpar, ipar, s, n, jac, k[st])
     for i in range(m):
         acc = 0.0
         for j in range(7):
@@ -355,8 +307,6 @@ def _initial_step(
     n: int,
     m: int,
     jac: npt.NDArray[np.float64],
-    pair: ParameterPair,
-    f_pair: npt.NDArray[np.float64],
     span: float,
     tmp: npt.NDArray[np.float64],
     f1: npt.NDArray[np.float64],
@@ -375,7 +325,7 @@ def _initial_step(
     h0 = min(h0, span)
     for i in range(m):
         tmp[i] = x[i] + h0 * f0[i]
-    extended_rhs(tmp, modes, fpar, ipar, s, n, jac, pair, f_pair, f1)
+    extended_rhs(tmp, modes, fpar, ipar, s, n, jac, f1)
     d2 = 0.0
     for i in range(n):
         sc = atol + rtol * abs(x[i])
@@ -465,7 +415,6 @@ def _apply_event(
     n: int,
     flag: int,
     variational: bool,
-    pair: ParameterPair,
     grad: npt.NDArray[np.float64],
     f_minus: npt.NDArray[np.float64],
     f_plus: npt.NDArray[np.float64],
@@ -474,18 +423,10 @@ def _apply_event(
 ) -> tuple[int, int, int, float]:
     """Switch contact c out of its mode at state ``x`` (a stuck contact slips in the direction of its applied
     torque; a slipping one is set to zero speed and sticks or reverses), applying the saltation matrix to the
-    fundamental matrix if ``variational`` (and to the parameter derivative with EXT_SENSITIVITY). Returns (old
-    mode, new mode, flags, cosine)."""
+    fundamental matrix if ``variational``. Returns (old mode, new mode, flags, cosine)."""
     old = modes[c]
     i = ipar[ipar[IP_CONTACT_NODE] + c]
     G.event_gradient(s.topology, c, old, x, fpar, ipar, grad)
-    sensitivity = s.extension == EXT_SENSITIVITY
-    g_lambda = 0.0
-    if sensitivity:
-        g_lambda = (
-            G.event_value(s.topology, c, old, x, pair.fpar_plus, ipar)
-            - G.event_value(s.topology, c, old, x, pair.fpar_minus, ipar)
-        ) / pair.width
     if old == F.STICK:
         new = F.SLIP_POS if G.applied_torque(s.topology, i, x, fpar, ipar) > 0 else F.SLIP_NEG
     else:
@@ -511,7 +452,7 @@ def _apply_event(
     modes[c] = new
     if variational:
         G.chain_field(s.topology, x, modes, fpar, ipar, False, 0.0, 0.0, f_plus)
-        if not apply_saltation(x, n, f_minus, f_plus, grad, row, sensitivity, g_lambda):
+        if not apply_saltation(x, n, f_minus, f_plus, grad, row):
             flag |= F_NO_SALTATION
     return old, new, flag, cosine
 
@@ -537,7 +478,6 @@ class Work(NamedTuple):
     f_minus: npt.NDArray[np.float64]  # (n,) the field before an event
     f_plus: npt.NDArray[np.float64]  # (n,) and after it
     row: npt.NDArray[np.float64]  # (n,) saltation work space
-    f_pair: npt.NDArray[np.float64]  # (2, n) the field at the two parameter values of a ParameterPair
 
 
 @njit(cache=True)
@@ -551,13 +491,11 @@ def integrate(
     t_pause: float,
     cur: Cursor,
     b: Buffers,
-    pair: ParameterPair,
 ) -> tuple[int, Cursor]:
     """Integrate the chain (``fpar``, ``ipar``) with settings ``s`` from ``cur.t`` to ``t_end``, resumable.
 
     ``x`` (the extended state of ``s.extension``) and ``modes`` are updated in place; samples, events, monitor
-    records and counters go to the buffers ``b``; ``pair`` is the chain at two nearby values of the parameter
-    that ``EXT_SENSITIVITY`` differentiates along (:func:`no_parameter_pair` otherwise). Returns (status, cursor). With BUFFER_FULL the caller enlarges
+    records and counters go to the buffers ``b``. Returns (status, cursor). With BUFFER_FULL the caller enlarges
     the event or record buffers and calls again with the returned cursor; with PAUSED (the first step ending at or
     after ``t_pause`` < t_end) it may look at the buffers and resume likewise."""
     n = F.n_states(fpar, ipar)
@@ -574,9 +512,8 @@ def integrate(
         np.empty(n),
         np.empty(n),
         np.empty(n),
-        np.empty((2, n)),
     )
-    return _integrate(fpar, ipar, s, x, modes, t_end, t_pause, cur, b, w, pair)  # type: ignore[no-any-return]  # numba's Dispatcher call is Any
+    return _integrate(fpar, ipar, s, x, modes, t_end, t_pause, cur, b, w)  # type: ignore[no-any-return]  # numba's Dispatcher call is Any
 
 
 @njit(cache=True)
@@ -642,7 +579,6 @@ def _integrate(
     cur: Cursor,
     b: Buffers,
     w: Work,
-    pair: ParameterPair,
 ) -> tuple[int, Cursor]:
     """The step loop of :func:`integrate`, on the work arrays ``w``."""
     n = F.n_states(fpar, ipar)
@@ -650,8 +586,8 @@ def _integrate(
     ncon = ipar[IP_N_CONTACTS]
     n_nodes = ipar[IP_N_NODES]
     k, xnew, err, tmp, xd, fd, jac = w.k, w.xnew, w.err, w.tmp, w.xd, w.fd, w.jac
-    grad, f_minus, f_plus, row, f_pair = w.grad, w.f_minus, w.f_plus, w.row, w.f_pair
-    variational = s.extension == EXT_VARIATIONAL or s.extension == EXT_SENSITIVITY
+    grad, f_minus, f_plus, row = w.grad, w.f_minus, w.f_plus, w.row
+    variational = s.extension == EXT_VARIATIONAL
     counters = b.counters
     t_eval, out_y, out_modes = b.t_eval, b.out_y, b.out_modes
     n_eval = t_eval.shape[0]
@@ -667,10 +603,10 @@ def _integrate(
             out_modes[i_eval, c] = modes[c]
         i_eval += 1
 
-    extended_rhs(x, modes, fpar, ipar, s, n, jac, pair, f_pair, k[0])
+    extended_rhs(x, modes, fpar, ipar, s, n, jac, k[0])
     counters[C_RHS] += 1
     if h <= 0.0:
-        h = _initial_step(x, k[0], modes, fpar, ipar, s, n, m, jac, pair, f_pair, t_end - t, tmp, fd)
+        h = _initial_step(x, k[0], modes, fpar, ipar, s, n, m, jac, t_end - t, tmp, fd)
         counters[C_RHS] += 1
     h = min(h, s.h_max)
     zeno_t0 = t
@@ -690,7 +626,7 @@ def _integrate(
             break
         last = t + h >= t_end
         h_try = t_end - t if last else h
-        _step(x, h_try, k, modes, fpar, ipar, s, n, m, jac, pair, f_pair, xnew, err, tmp)
+        _step(x, h_try, k, modes, fpar, ipar, s, n, m, jac, xnew, err, tmp)
         counters[C_RHS] += 6
         errn = error_norm(x, xnew, err, n, s.rtol, s.atol)
         if not np.isfinite(errn):
@@ -808,7 +744,6 @@ def _integrate(
                     n,
                     event_flag if step == 0 else 0,
                     variational,
-                    pair,
                     grad,
                     f_minus,
                     f_plus,
@@ -832,7 +767,7 @@ def _integrate(
                 if zeno_count > ZENO_EVENTS:
                     status = ZENO
                     break
-            extended_rhs(x, modes, fpar, ipar, s, n, jac, pair, f_pair, k[0])
+            extended_rhs(x, modes, fpar, ipar, s, n, jac, k[0])
             counters[C_RHS] += 1
         else:
             if s.switch:

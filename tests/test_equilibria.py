@@ -208,3 +208,26 @@ def test_voltage_of_one_speed_is_the_paper_s_balance_and_the_array_path_s_bit_fo
     np.testing.assert_array_equal(one, many)
     paper = (paper_laws.upper_friction(d, ws) + paper_laws.lower_friction(d, ws)) / d.k_m
     np.testing.assert_allclose(one, paper, rtol=1e-12)
+
+
+def test_equilibrium_curve_of_a_chain_without_springs():
+    """One disc with the lower disc's Stribeck law on a voltage drive: no spring, so no twist (NaN), and the
+    sampled equilibria are the drive's balance with friction. Stuck up to u_E = T_s / k_m; above it the speed
+    is a zero of the vector field."""
+    from drillnes.physics import Chain
+    from drillnes.physics.chain import Contact, Drive, Node
+
+    chain = Chain(
+        (Node(0.0414, Contact("stribeck", T_s=0.2781, T_c=0.0473, omega_s=1.4302, delta=2.0575, b=0.0105)),),
+        (),
+        Drive("voltage", k_m=4.3228, u=2.0),
+    )
+    curve = eq.equilibrium_curve(chain, 0.0, 4.2, 43)
+    assert np.all(np.isnan(curve["alpha"])) and np.all(np.isnan(curve["alpha_min"]))
+    assert np.all(np.isnan(curve["alpha_max"]))
+    u_e = 0.2781 / 4.3228
+    assert np.all(curve["stuck"] == (curve["u"] <= u_e))
+    for u, w, stuck in zip(curve["u"], curve["wl"], curve["stuck"]):
+        if not stuck:
+            assert w > 0
+            assert vector_field(chain, u, np.array([w]), np.ones(1, dtype=np.int64))[0] == pytest.approx(0.0, abs=1e-9)

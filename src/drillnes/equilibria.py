@@ -311,18 +311,25 @@ def hopf_points(model: System, u_max: float = 10.0, n_grid: int = 4000) -> list[
 def equilibrium_curve(
     model: System, u_min: float = 0.0, u_max: float = 4.2, n: int = 421
 ) -> dict[str, npt.NDArray[Any]]:
-    """Sampled equilibrium branch: voltage, speed, twist (stuck: both ends of the set), stability."""
+    """Sampled equilibrium branch: voltage, speed, twist of the first spring (stuck: both ends of the set; NaN for
+    a chain without springs, which has no twist), stability."""
     if not (np.isfinite(u_min) and np.isfinite(u_max)) or u_min < 0 or u_max <= u_min:
         raise ParameterError(f"need 0 <= u_min < u_max, got u_min={u_min}, u_max={u_max}")
     us = np.linspace(u_min, u_max, n)
     eqs = [equilibrium(model, u) for u in us]
+    twisted = len(as_chain(model).springs) > 0
+
+    def twist(e: Equilibrium, end: int) -> float:
+        if not twisted:
+            return np.nan
+        return cast("tuple[float, float]", e.alpha_range)[end] if e.stuck else float(e.state[0])
+
     return {
         "u": us,
         "wl": np.array([e.omega for e in eqs]),
-        "alpha": np.array([e.state[0] for e in eqs]),
-        # a stuck equilibrium has its alpha_range (but for a chain without springs: None)
-        "alpha_min": np.array([cast("tuple[float, float]", e.alpha_range)[0] if e.stuck else e.state[0] for e in eqs]),
-        "alpha_max": np.array([cast("tuple[float, float]", e.alpha_range)[1] if e.stuck else e.state[0] for e in eqs]),
+        "alpha": np.array([e.state[0] if twisted else np.nan for e in eqs]),
+        "alpha_min": np.array([twist(e, 0) for e in eqs]),
+        "alpha_max": np.array([twist(e, 1) for e in eqs]),
         "stuck": np.array([e.stuck for e in eqs]),
         "stable": np.array([e.stable for e in eqs]),
         "max_real": np.array([e.max_real for e in eqs]),

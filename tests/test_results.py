@@ -161,7 +161,11 @@ def test_shell_completion_completes_the_commands():
     from pathlib import Path
 
     exe = Path(sys.executable).with_name("drillnes")
-    script = subprocess.run([exe, "--show-completion", "bash"], capture_output=True, text=True, timeout=60)
+    # --show-completion is a flag that detects the calling shell from the process tree, so it runs under bash
+    # (not exec'd by it): from a shell-less parent (a detached job) detection fails and typer prints no script.
+    script = subprocess.run(
+        ["bash", "-c", '"$0" --show-completion; exit $?', str(exe)], capture_output=True, text=True, timeout=60
+    )
     assert script.returncode == 0 and "_drillnes_completion" in script.stdout
     env = {**os.environ, "_DRILLNES_COMPLETE": "complete_bash", "COMP_WORDS": "drillnes sim", "COMP_CWORD": "1"}
     done = subprocess.run([exe], capture_output=True, text=True, env=env, timeout=60)

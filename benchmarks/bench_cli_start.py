@@ -35,12 +35,12 @@ HEAVY = (
 )
 CASES = {
     "baseline: import numpy, scipy, numba": [PY, "-c", "import numpy, scipy, numba"],
-    "drillnes --help": [PY, "-m", "drillnes.cli", "--help"],
-    "drillnes simulate --u 2 --json": [PY, "-m", "drillnes.cli", "simulate", "--u", "2", "--json"],
+    "drillnes --help": [PY, "-m", "drillnes", "--help"],
+    "drillnes simulate --u 2 --json": [PY, "-m", "drillnes", "simulate", "--u", "2", "--json"],
     "drillnes simulate --u 2 --nes set1 --json": [
         PY,
         "-m",
-        "drillnes.cli",
+        "drillnes",
         "simulate",
         "--u",
         "2",

@@ -337,7 +337,7 @@ def test_a_bad_basin_store_is_refused_before_any_run(tmp_path, monkeypatch):
     monkeypatch.setattr(batch, "run_batch", lambda *a, **k: pytest.fail("the grid ran before its store was checked"))
     with pytest.raises(ParameterError, match=r"zarr store \(\*\.zarr\)"):
         basin_grid(preset(), 2.0, (2, 2), store=tmp_path / "grid.nc")
-    with pytest.raises(ParameterError, match="its directory does not exist"):
+    with pytest.raises(ParameterError, match="directory .* does not exist"):
         basin_grid(preset(), 2.0, (2, 2), store=tmp_path / "missing" / "grid.zarr")
     assert list(tmp_path.iterdir()) == []
 
@@ -352,7 +352,7 @@ def test_parallel_map_keeps_the_input_order(workers):
     assert parallel_map(_square_plus, [], 10, workers=workers) == []  # nothing to do: no pool started
 
 
-# -- early stopping (issue #14) ---------------------------------------------------------------------------------
+# -- early stopping ------------------------------------------------------------------------------------------------
 class _NeverStop:
     """An early-stopping rule that only pauses the kernel (at an awkward interval) and never stops it."""
 

@@ -1,4 +1,4 @@
-"""The general torsional chain (drillnes.physics, issue #11): on the paper's rig against the paper's equations
+"""The general torsional chain (drillnes.physics): on the paper's rig against the paper's equations
 written out here independently (Eqs. 1-5 and 12, with the erratum), its energy balance on a three-node chain,
 its analytic Jacobian and event gradients against finite differences, and its model file."""
 

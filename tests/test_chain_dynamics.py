@@ -1,4 +1,4 @@
-"""Integration of general torsional chains (issue #11): a three-node chain against an independent scipy
+"""Integration of general torsional chains: a three-node chain against an independent scipy
 ``solve_ivp`` event-restart integrator written here from the parts (sharing no code with drillnes' field or
 kernel), shooting against simulation, the energy balance with two absorbers, and the PI drive's equilibrium and
 Hopf point against simulation."""

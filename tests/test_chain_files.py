@@ -1,4 +1,4 @@
-"""Model files of the general chain (issue #11): the paper's rig written as a chain gives exactly the rig's
+"""Model files of the general chain: the paper's rig written as a chain gives exactly the rig's
 model and results; a general chain file works with simulate, periodic and equilibria from the command line,
 with its states named from the layout; and the commands that need the rig refuse a chain in one line."""
 

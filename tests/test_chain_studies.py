@@ -1,4 +1,4 @@
-"""Studies on any chain (issue #11): Table 8's criteria, the TMD comparison, robustness, the design search and
+"""Studies on any chain: Table 8's criteria, the TMD comparison, robustness, the design search and
 the wavelet analysis take a chain and the span of its drive parameter from its model file. The paper's rig
 written as a chain with its own span is checked against the rig's own code path; the wavelet ridge of a
 three-node chain against its simulated period."""

@@ -1,4 +1,4 @@
-"""The command line's start stays lean (issue #14, goal 2): importing the CLI and running ``simulate --json``
+"""The command line's start stays lean: importing the CLI and running ``simulate --json``
 load none of the plotting, dataset, cluster or optimisation packages, nor scipy.optimize (benchmarks/bench_cli_start.py times it)."""
 
 import json

@@ -1,4 +1,4 @@
-"""Passive against active on one scale (drillnes.compare, issue #13)."""
+"""Passive against active on one scale (drillnes.compare)."""
 
 import json
 from dataclasses import replace

@@ -1,4 +1,4 @@
-"""The top drive's controllers as drive laws (issue #13): the stiff PI speed loop and the impedance loop."""
+"""The top drive's controllers as drive laws: the stiff PI speed loop and the impedance loop."""
 
 import numpy as np
 import pytest
@@ -49,7 +49,7 @@ def returned_share(drive: Drive) -> float:
 
 
 def test_the_impedance_drive_absorbs_a_wave_that_a_stiff_speed_loop_reflects():
-    """Issue #13's acceptance: side friction off, 200 nodes, a pulse reflected at the free bit. The impedance
+    """Side friction off, 200 nodes, a pulse reflected at the free bit. The impedance
     loop (Z the string's characteristic impedance) lets less than 10 % of it return; a stiff PI loop holds the
     top still and sends back more than 90 %. Both loops have the same gains, fast against the pulse."""
     k_p = 100 * Z_STRING

@@ -429,10 +429,12 @@ def test_switch_model_matches_the_reference(nes, u, alpha, t_end, eta):
     """drillnes' switch model (no event location: its step-size control resolves the band edges) against the
     reference's switch model with the band edges and the static limit inside the band located as events."""
     m = preset(nes=nes)
-    tr, ref, err = _compare(m, u, _x0(m, alpha), t_end, method="switch", eta=eta, push=100.0)
+    # The reference's steps are held to 0.05 s: with its default 0.5 s DOP853 (scipy 1.17) strays up to 3e-9 from
+    # a reference of tighter tolerances in the NES cases, drillnes 4e-11 (the reference is the one to tighten).
+    tr, ref, err = _compare(m, u, _x0(m, alpha), t_end, method="switch", eta=eta, push=100.0, max_step=0.05)
     assert np.any(ref["modes"] == STICK)  # the band's stick region is visited ...
     assert np.any(ref["ev_to"] == TRANSITION)  # ... and its transition region
-    assert np.all(err < 2e-9), err
+    assert np.all(err < 5e-10), err
     # Modes at the samples: drillnes reports a transition as the sign of the applied torque.
     want = ref["modes"].copy()
     for d in (0, 1):

@@ -228,7 +228,7 @@ def test_set1_grazing_point_does_not_depend_on_the_step_limit():
 # in linspace(0, 10, 100) or linspace(0, 14.2, 100); BatchSettings' solver) that ended in an "event storm" before
 # the exit of a mode entered at zero speed was located exactly. In each the lower disc reaches zero speed with
 # |T_app| above T_sl by 1e-5 to 1.4e-4 N m: it reverses, creeps backwards for 0.05 to 0.3 ms (at most 3e-9 to
-# 3e-7 rad/s fast) and sticks. The set-1 state (1.7575..., 8.6060...) is also the CLI reproduction of issue #10.
+# 3e-7 rad/s fast) and sticks. The set-1 state (1.7575..., 8.6060...) is also what the CLI reproduces.
 STORM_STATES = [
     (None, 1.7575757575757578, 8.88888888888889, "periodic"),
     (None, -0.42424242424242387, 10.9010101010101, "periodic"),

@@ -112,8 +112,8 @@ def test_voltage_range_is_defined_once_and_checked():
 
     lo, hi = U_RANGE
     assert lo == 0.0 and hi >= 5.0  # covers the TU/e set-up's voltages and Figs. 8-16 (0-4.2 V)
-    assert check_voltage(lo) == lo and check_voltage(hi) == hi and check_voltage("2.5") == 2.5
-    for bad in (-1e-9, hi * (1 + 1e-12), math.nan, math.inf, "abc"):
+    assert check_voltage(lo) == lo and check_voltage(hi) == hi and check_voltage(2) == 2.0
+    for bad in (-1e-9, hi * (1 + 1e-12), math.nan, math.inf, "abc", "2.5", True):  # a string is not parsed
         with pytest.raises(ParameterError, match="u_c must be"):
             check_voltage(bad)
 

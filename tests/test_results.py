@@ -1,4 +1,4 @@
-"""Results that fit the ecosystem (issue #15): a trajectory as an xarray.Dataset and a pandas.DataFrame with CF
+"""Results that fit the ecosystem: a trajectory as an xarray.Dataset and a pandas.DataFrame with CF
 attributes, and the command line's netCDF files with a ``history`` of the command that made them."""
 
 import subprocess

@@ -1,4 +1,4 @@
-"""Trust in continuation results (issue #10, section 3): no silent truncation, every special point refined to
+"""Trust in continuation results: no silent truncation, every special point refined to
 1e-7 independently of the path, stable stretches of a single point kept, and an accurate parameter derivative
 of the shooting residual (Newton stays quadratic)."""
 

@@ -1,4 +1,4 @@
-"""A field well from its geometry (issue #12): Well B of Aarsnes & Shor (2018), lumped into a chain. Checks with
+"""A field well from its geometry : Well B of Aarsnes & Shor (2018), lumped into a chain. Checks with
 known answers: the statics of the description in closed form, the torsional natural frequencies of the
 continuous shaft (transfer matrices) approached at the lumping's second order, the travel time of a torsional
 wave, and the energy balance of a start-up."""
@@ -222,10 +222,11 @@ def test_simulate_a_well_reports_the_torque_of_steady_rotation(tmp_path):
     string = pipe.rho * (pipe.polar_moment * pipe.length + collar.polar_moment * collar.length)
     omega = 40 * 2 * math.pi / 60
     expected = 0.65 * w.break_away_torque() + 0.0833 * string * omega
-    assert out["drive_torque"]["mean_tail"] == pytest.approx(expected, rel=0.01)
-    assert out["speeds"]["top"]["min"] == pytest.approx(omega, rel=0.01)
-    assert len(out["stick_fraction"]) == out["n_nodes"] == len(w.node_depths())
-    assert out["stick_fraction"][0] is None  # the vertical top has no side friction
+    string = out["string"]
+    assert string["drive_torque"]["mean_tail"] == pytest.approx(expected, rel=0.01)
+    assert string["speeds"]["top"]["min"] == pytest.approx(omega, rel=0.01)
+    assert len(string["stick_fraction_per_node"]) == out["n_nodes"] == len(w.node_depths())
+    assert string["stick_fraction_per_node"][0] is None  # the vertical top has no side friction
     assert (tmp_path / "well.png").stat().st_size > 0
 
 
@@ -234,17 +235,18 @@ def test_off_bottom_stick_slip_needs_the_static_band():
     rotation at 40 rpm attracts the start-up: no node sticks once it has settled. The source's law, static level
     below 1.5 rad/s, weakens the friction with speed there and sustains off-bottom stick-slip: the bit sticks
     again and again, and its period barely changes when the elements are halved (within 2 %)."""
-    from drillnes.steady import string_summary
+    from drillnes.steady import stick_slip_period, string_summary
 
     exact = simulate(wellb(element_length=50.0).chain(), None, 120.0)
     s = string_summary(exact, 80.0)
-    assert s["stick_slip"]["break_aways"] == 0 and max(f for f in s["stick_fraction"] if f is not None) == 0.0
+    assert s["break_aways"] == 0 and max(f for f in s["stick_fraction_per_node"] if f is not None) == 0.0
+    assert stick_slip_period(exact, 80.0) is None
     periods = []
     for h in (50.0, 25.0):
         tr = simulate(wellb(element_length=h, static_speed=1.5).chain(), None, 120.0)
         s = string_summary(tr, 60.0)
-        assert s["stick_slip"]["break_aways"] >= 5 and s["speeds"]["bit"]["min"] <= 0.0
-        periods.append(s["stick_slip"]["period"])
+        assert s["break_aways"] >= 5 and s["speeds"]["bit"]["min"] <= 0.0
+        periods.append(stick_slip_period(tr, 60.0))
     assert periods[1] == pytest.approx(periods[0], rel=0.02)
 
 

@@ -6,23 +6,50 @@ preset (:mod:`drillnes.model`, which also gives the paper's equations with the e
 
 The modules are layered; each imports only from its own layer or the ones listed before it (checked by
 tests/test_layers.py): see :data:`LAYERS`.
+
+The names re-exported here load on first use, so that importing the package loads no numpy: the command line's
+entry (:mod:`drillnes.__main__`) sets up the process (BLAS threads, the address-space limit) before numpy loads.
 """
+
+import importlib
+from typing import TYPE_CHECKING, Any
 
 __version__ = "0.1.0"
 
 #: The layers of the package, bottom first: (name, modules and subpackages).
 LAYERS = (
-    ("support", ("progress", "paper")),
+    ("support", ("progress", "paper", "interrupts")),
     ("physics", ("model", "physics")),
     ("solvers", ("solvers", "integrate")),
     ("analyses", ("steady", "energy", "equilibria", "periodic", "continuation", "batch", "wavelet", "io")),
     ("studies", ("study", "design", "compare")),
-    ("presentation", ("plots", "report", "cli")),
+    ("presentation", ("plots", "report", "cli", "__main__")),
 )
 
-from .integrate import IntegrationError, SolverSettings, Trajectory, simulate  # noqa: E402
-from .model import NES, DrillString, Model, ParameterError, preset  # noqa: E402
-from .physics import Absorber, Chain, Contact, Drive, Node, Spring, load_chain_toml  # noqa: E402
+if TYPE_CHECKING:
+    from .integrate import IntegrationError, SolverSettings, Trajectory, simulate
+    from .model import NES, DrillString, Model, ParameterError, preset
+    from .physics import Absorber, Chain, Contact, Drive, Node, Spring, load_chain_toml
+
+#: The module of each re-exported name.
+_EXPORTS = {
+    **dict.fromkeys(("IntegrationError", "SolverSettings", "Trajectory", "simulate"), "integrate"),
+    **dict.fromkeys(("NES", "DrillString", "Model", "ParameterError", "preset"), "model"),
+    **dict.fromkeys(("Absorber", "Chain", "Contact", "Drive", "Node", "Spring", "load_chain_toml"), "physics"),
+}
+
+
+def __getattr__(name: str) -> Any:
+    if name not in _EXPORTS:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f".{_EXPORTS[name]}", __name__), name)
+    globals()[name] = value  # loaded once
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *_EXPORTS})
+
 
 __all__ = [
     "LAYERS",

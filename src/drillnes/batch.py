@@ -37,8 +37,8 @@ import numpy as np
 import numpy.typing as npt
 from numba import njit
 
+from . import interrupts, steady
 from . import progress as _progress
-from . import steady
 from .integrate import (
     BUFFER_CAPACITY,
     IntegrationError,
@@ -251,14 +251,15 @@ def _summarize_runs(
         settled, span = 0, 0.0
         while True:
             if early:
-                status, cur, t_pause, settled, span = advance_until_settled(
+                status, fields, t_pause, settled, span = advance_until_settled(
                     fpar, ipar, ks, x, modes, t_end, t_pause, cur, b, rule
                 )
             else:
-                status, cur = K.integrate(fpar, ipar, ks, x, modes, t_end, t_pause, cur, b)
+                status, fields = K.integrate(fpar, ipar, ks, x, modes, t_end, t_pause, cur, b)
+            cur = K.Cursor(*fields)
             if status != K.BUFFER_FULL:
                 break
-            b = K.grown(b, cur, nc)
+            b = K.Buffers(*K.grown(b, cur, nc))
         steps += b.counters[K.C_STEPS] + b.counters[K.C_REJECTED]
         if status != K.DONE:
             kind[r], multiplicity[r] = _FAILED, 0
@@ -419,6 +420,10 @@ def _save_chunk(directory: Path, index: int, data: dict[str, npt.NDArray[Any]]) 
     atomic_write_with(chunk_path(directory, index), write)
 
 
+#: What a checkpoint directory holds: its manifest, its chunks, and the temporary files of writes under way.
+_CHECKPOINT_ENTRY = re.compile(r"^(manifest\.json|chunk_\d{6}\.npz|\.(manifest\.json|chunk_\d{6}\.npz)\..+\.tmp)$")
+
+
 class CheckpointWarning(UserWarning):
     """A checkpoint file could not be read; its trajectories are computed again."""
 
@@ -452,6 +457,12 @@ def _open_checkpoint(
     except OSError as exc:
         raise ParameterError(f"cannot create checkpoint directory {str(directory)!r}: {exc.strerror}") from None
     manifest = directory / "manifest.json"
+    foreign = sorted(p.name for p in directory.iterdir() if not _CHECKPOINT_ENTRY.match(p.name))
+    if foreign:
+        raise ParameterError(
+            f"checkpoint directory {str(directory)!r} holds files that are not a drillnes checkpoint "
+            f"({', '.join(foreign[:3])}{', ...' if len(foreign) > 3 else ''}); name a new or empty directory"
+        )
     results: dict[int, dict[str, npt.NDArray[Any]]] = {}
     trusted = True
     if manifest.exists():
@@ -501,6 +512,11 @@ _ADDRESS = re.compile(
 )
 #: Seconds allowed to reach a Dask scheduler before giving up.
 CONNECT_TIMEOUT = 5.0
+#: Seconds a Dask scheduler has to greet a new connection: it sends its handshake as soon as it accepts one.
+HANDSHAKE_TIMEOUT = 3.0
+#: The largest first message a Dask scheduler greets with: its handshake takes under a hundred bytes. The first
+#: eight bytes are its length; those of an HTTP reply read as 3 EiB.
+_LARGEST_GREETING = 1 << 20
 
 
 def scheduler_address(scheduler: str | None = None) -> str | None:
@@ -528,17 +544,73 @@ def require_distributed() -> Any:
     return distributed
 
 
-def check_scheduler(address: str, timeout: float = CONNECT_TIMEOUT) -> None:
-    """Fail fast with a SetupError when a tcp:// or tls:// scheduler accepts no connection within ``timeout``."""
+def check_scheduler(address: str, timeout: float = CONNECT_TIMEOUT, handshake: float = HANDSHAKE_TIMEOUT) -> None:
+    """Fail fast with a SetupError when a tcp:// or tls:// scheduler accepts no connection within ``timeout``,
+    or when what answers at a tcp:// address is not a Dask scheduler: one greets a connection with its handshake
+    within ``handshake`` seconds (distributed's own client would wait for it without a limit, and read an HTTP
+    reply as the length of a message of exabytes)."""
     m = _ADDRESS.match(address)
-    if m is None or (m["scheme"] or "tcp").lower() not in ("tcp", "tls"):
+    scheme = (m["scheme"] or "tcp").lower() if m is not None else None
+    if m is None or scheme not in ("tcp", "tls"):
         return
     host, port = m["host"].strip("[]"), int(m["port"] or 8786)
     try:
-        socket.create_connection((host, port), timeout=timeout).close()
+        conn = socket.create_connection((host, port), timeout=timeout)
     except OSError as exc:
         reason = exc.strerror or str(exc) or type(exc).__name__
         raise SetupError(f"cannot reach the Dask scheduler at {address}: {reason}") from None
+    with conn:
+        if scheme == "tcp":  # a tls:// greeting is encrypted: distributed's client reads it
+            problem = _not_a_scheduler(conn, handshake)
+            if problem:
+                raise SetupError(f"the scheduler address {address} {problem}")
+
+
+def _not_a_scheduler(conn: socket.socket, wait: float) -> str | None:
+    """What is wrong with the peer of ``conn`` as a Dask scheduler (None: it greets as one), from what it sends
+    within ``wait`` seconds; a peer that stays silent is asked as an HTTP server would be, to say which it is."""
+    greeting = _first_bytes(conn, 8, wait)
+    if greeting is None:
+        try:
+            conn.sendall(b"HEAD / HTTP/1.0\r\n\r\n")
+        except OSError:
+            return "closed the connection without answering as a Dask scheduler"
+        reply = _first_bytes(conn, 5, 1.0)
+        if reply and reply.startswith(b"HTTP/"):
+            return "is not a Dask scheduler (it answered HTTP)"
+        return f"accepted the connection but did not answer as a Dask scheduler within {wait:g} s"
+    if not greeting:
+        return "closed the connection without answering as a Dask scheduler"
+    if greeting.startswith(b"HTTP/"):
+        return "is not a Dask scheduler (it answered HTTP)"
+    if len(greeting) < 8 or not 0 < int.from_bytes(greeting[:8], "little") <= _LARGEST_GREETING:
+        line = greeting.split(b"\n", 1)[0].strip()[:40]
+        if line and line.isascii() and line.decode("ascii").isprintable():
+            return f"is not a Dask scheduler (it answered {line.decode('ascii')!r})"
+        return "is not a Dask scheduler (its answer is not a Dask message)"
+    return None
+
+
+def _first_bytes(conn: socket.socket, n: int, wait: float) -> bytes | None:
+    """What the peer sends within ``wait`` seconds, once it has sent ``n`` bytes or more (up to a line's worth):
+    less if it closes the connection (b"" if at once), None if it sends nothing in that time."""
+    data = b""
+    deadline = time.monotonic() + wait
+    while len(data) < n:
+        left = deadline - time.monotonic()
+        if left <= 0:
+            break
+        conn.settimeout(left)
+        try:
+            chunk = conn.recv(80)
+        except TimeoutError:
+            break
+        except OSError:
+            return data
+        if not chunk:
+            return data
+        data += chunk
+    return data or None
 
 
 @contextlib.contextmanager
@@ -678,7 +750,8 @@ def parallel_map(
     from concurrent.futures import as_completed as done_futures
 
     with local_pool(min(len(items), workers or os.cpu_count() or 1)) as pool:
-        futures = {pool.submit(fn, item, *args): i for i, item in enumerate(items)}
+        with interrupts.deferred():  # the first submit forks the workers, where an interrupt is lost
+            futures = {pool.submit(fn, item, *args): i for i, item in enumerate(items)}
         for fut in done_futures(futures):
             finished(futures[fut], fut.result())
     return results
@@ -752,12 +825,17 @@ def run_batch(
             from concurrent.futures import as_completed as done_futures
 
             with local_pool(min(len(todo), workers or os.cpu_count() or 1)) as pool:
-                futures = {
-                    pool.submit(
-                        run_chunk, md, u_values[bounds[i][0] : bounds[i][1]], x0s[bounds[i][0] : bounds[i][1]], settings
-                    ): i
-                    for i in todo
-                }
+                with interrupts.deferred():  # the first submit forks the workers, where an interrupt is lost
+                    futures = {
+                        pool.submit(
+                            run_chunk,
+                            md,
+                            u_values[bounds[i][0] : bounds[i][1]],
+                            x0s[bounds[i][0] : bounds[i][1]],
+                            settings,
+                        ): i
+                        for i in todo
+                    }
                 for fut in done_futures(futures):
                     done(futures[fut], fut.result())
     out: dict[str, npt.NDArray[Any]] = (
@@ -923,13 +1001,12 @@ def basin_grid(
     if len(axes) != 2 or axes[0] == axes[1]:
         raise ParameterError(f"basins need two different axes, got {axes}")
     if store is not None:  # checked before any run: a bad store must not cost the grid's computation
-        from .io import require_zarr
+        from .io import check_target, require_zarr
 
         if Path(store).suffix != ".zarr":
             raise ParameterError(f"store {str(store)!r}: a streamed basin goes to a zarr store (*.zarr)")
-        if not Path(store).resolve().parent.is_dir():
-            raise ParameterError(f"store {str(store)!r}: its directory does not exist")
         require_zarr()
+        check_target(store, "store")
     nw, na = (int(v) for v in shape)
     if nw < 1 or na < 1:
         raise ParameterError(f"grid must be at least 1x1, got {shape}")

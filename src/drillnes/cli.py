@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import contextlib
 import functools
+import inspect
 import json
 import math
 import os
@@ -20,7 +22,7 @@ from typing import TYPE_CHECKING, Annotated, Any, Literal, NoReturn, ParamSpec, 
 import numpy as np
 import typer
 
-from . import __version__, progress
+from . import __version__, interrupts, progress
 from .integrate import IntegrationError, SolverSettings, as_chain, check_memory, trajectory_memory
 from .integrate import simulate as _simulate
 from .model import (
@@ -35,11 +37,10 @@ from .model import (
     nes_from_spec,
     preset,
 )
-from .physics import Chain
+from .physics import WELL_PRESETS, Chain
 from .physics.parts import ABSORBER_KINDS
 
 if TYPE_CHECKING:
-    from types import FrameType
     from typing import TextIO
 
     from typer._click.exceptions import UsageError
@@ -84,6 +85,8 @@ class _OneLineErrors(typer.core.TyperGroup):
         except typer.Abort:
             print("Aborted!", file=sys.stderr)
             sys.exit(1)
+        if rv == 130:  # typer's for a Ctrl-C while it parsed, before the command ran (drillnes' own: SystemExit)
+            print("drillnes: interrupted", file=sys.stderr)
         sys.exit(rv if isinstance(rv, int) else 0)
 
 
@@ -120,14 +123,6 @@ class CliError(Exception):
     """A user error reported as one line with exit code 2."""
 
 
-class _Terminated(KeyboardInterrupt):
-    """SIGTERM, handled like Ctrl-C."""
-
-
-def _raise_terminated(signum: int, frame: FrameType | None) -> NoReturn:
-    raise _Terminated()
-
-
 #: What a command says on an interruption about continuing (set by the command, see :func:`_on_interrupt`).
 _interrupt_hint: ContextVar[str | None] = ContextVar("drillnes_interrupt_hint", default=None)
 
@@ -153,6 +148,20 @@ def _fail(text: str) -> NoReturn:
     raise typer.Exit(2)
 
 
+#: What a command can ask less of when it runs out of memory, by the name of its parameter: the options that
+#: the memory of its work grows with.
+_LESS_MEMORY = {
+    "t_end": "a shorter --t-end",
+    "dt": "a larger --dt",
+    "grid": "a coarser --grid",
+    "n": "a smaller --n",
+    "basin_stability": "a smaller --basin-stability",
+    "n_freq": "a smaller --n-freq",
+    "element_length": "a longer --element-length (a well)",
+    "workers": "fewer --workers",
+}
+
+
 def _errors(fn: Callable[_P, _R]) -> Callable[_P, _R]:
     """Run a command inside a progress reporter (stderr) and turn user and environment errors into one line on
     stderr and exit code 2, with no traceback; an interruption (Ctrl-C, SIGTERM) says how to continue and exits
@@ -161,12 +170,11 @@ def _errors(fn: Callable[_P, _R]) -> Callable[_P, _R]:
     @functools.wraps(fn)
     def wrapper(*args: _P.args, **kwargs: _P.kwargs) -> _R:
         token = _interrupt_hint.set(None)
-        previous = None
-        if threading.current_thread() is threading.main_thread():
-            previous = signal.signal(signal.SIGTERM, _raise_terminated)
+        held = contextlib.ExitStack()
+        held_token = _held_outputs.set((held, set()))
         debug = os.environ.get("DRILLNES_DEBUG", "") not in ("", "0")
         try:
-            with warnings.catch_warnings(), progress.reporting():
+            with warnings.catch_warnings(), progress.reporting(), interrupts.handling():
                 from .batch import CheckpointWarning
 
                 warnings.showwarning = _show_warning
@@ -175,7 +183,9 @@ def _errors(fn: Callable[_P, _R]) -> Callable[_P, _R]:
         except KeyboardInterrupt as exc:
             hint = _interrupt_hint.get()
             typer.echo("drillnes: interrupted" + (f"; {hint}" if hint else ""), err=True)
-            raise typer.Exit(143 if isinstance(exc, _Terminated) else 130) from None
+            # Not typer.Exit: typer turns a Ctrl-C before the command into an exit code 130 of its own, which
+            # _OneLineErrors says is an interruption.
+            raise SystemExit(143 if isinstance(exc, interrupts.Terminated) else 130) from None
         except (ParameterError, IntegrationError, SetupError, CliError) as exc:
             if debug:
                 raise
@@ -192,19 +202,21 @@ def _errors(fn: Callable[_P, _R]) -> Callable[_P, _R]:
         except MemoryError:
             if debug:
                 raise
-            _fail("out of memory: ask for less (a shorter --t-end, a larger --dt, a coarser --grid)")
+            less = [ask for name, ask in _LESS_MEMORY.items() if name in inspect.signature(fn).parameters]
+            _fail(f"out of memory: ask for less ({', '.join(less)})" if less else "out of memory")
         except OSError as exc:
             if debug:
                 raise
             _fail((exc.strerror or str(exc) or type(exc).__name__) + (f": {exc.filename!r}" if exc.filename else ""))
-        except ValueError as exc:
-            # A numerical routine refusing these inputs (e.g. a root bracket that does not exist for them).
+        except (ValueError, ArithmeticError) as exc:
+            # A numerical routine refusing these inputs (e.g. a root bracket that does not exist for them), or
+            # overflowing on them (compiled code divides as Python does: by zero, it raises).
             if debug:
                 raise
             _fail(f"cannot compute this case: {exc} (DRILLNES_DEBUG=1 shows where)")
         finally:
-            if previous is not None:
-                signal.signal(signal.SIGTERM, previous)
+            held.close()
+            _held_outputs.reset(held_token)
             _interrupt_hint.reset(token)
 
     return wrapper
@@ -257,6 +269,18 @@ def _model(
             return m
         return m if nes is None else Model(m.drillstring, nes_from_spec(nes))
     return preset("tue", nes if nes is not None else default_nes)
+
+
+def _nes_label(m: Model, nes: str | None, model_file: Path | None) -> str:
+    """Which NES the rig ``m`` of :func:`_model` carries: --nes as given, a model file's own, or the command's
+    default, said to be one (the commands' defaults differ)."""
+    if m.nes is None:
+        return "no NES"
+    if nes is not None:
+        return f"NES {nes}"
+    if model_file is not None:
+        return f"the NES of {model_file}"
+    return f"NES {next(k for k, v in NES_PRESETS.items() if v == m.nes)} (default)"
 
 
 def _drive_value(m: Model | Chain, u: float | None, default: float = 2.0) -> float | None:
@@ -315,18 +339,39 @@ def _output_path(path: Path | None, what: str, formats: dict[str, str] | None = 
     if suffix not in formats:
         names = ", ".join(f"{ext} ({name})" for ext, name in formats.items())
         raise CliError(f"{what}: {str(path)!r} has an unknown extension; use {names}")
-    if suffix == ".zarr":
-        from .io import require_zarr
+    from .io import check_target, require_zarr
 
+    if suffix == ".zarr":
         require_zarr()
-    parent = path.resolve().parent
-    if not parent.is_dir():
-        raise CliError(f"{what}: directory {str(parent)!r} does not exist")
     if path.exists() and path.is_dir() and suffix != ".zarr":
         raise CliError(f"{what}: {str(path)!r} is a directory")
     if path.exists() and not path.is_dir() and suffix == ".zarr":
         raise CliError(f"{what}: {str(path)!r} is a file, not a zarr store")
+    check_target(path, what)
+    _hold(path, what)
     return path
+
+
+#: The outputs the running command holds (:func:`drillnes.io.hold_target`) until it ends.
+_held_outputs: ContextVar[tuple[contextlib.ExitStack, set[Path]] | None] = ContextVar(
+    "drillnes_held_outputs", default=None
+)
+
+
+def _hold(path: Path, what: str) -> None:
+    """Hold an output of the running command until it ends, so that a second drillnes given the same target is
+    refused at once (and the directory is known to be writable before any work)."""
+    from .io import hold_target
+
+    held = _held_outputs.get()
+    if held is None:
+        return
+    stack, paths = held
+    key = path.resolve()
+    if key in paths:
+        raise CliError(f"{what}: {str(path)!r} is named for two outputs")
+    stack.enter_context(hold_target(path, what))
+    paths.add(key)
 
 
 def _voltage(u: float, what: str = "--u") -> float:
@@ -366,13 +411,21 @@ def _check_simulation_memory(
 
 
 def _check_batch_memory(
-    model: Model | Chain, settings: BatchSettings, workers: int | None, n_trajectories: int
+    model: Model | Chain, settings: BatchSettings, workers: int | None, n_trajectories: int, count: str, fewer: str
 ) -> None:
-    """Batches keep only the tail window of each trajectory, but events still grow with t_end."""
+    """Batches keep only the tail window of each trajectory, but events still grow with t_end. The advice names
+    the larger part of the estimate: the runs under way (one per worker) grow with --t-end, the summaries kept
+    with the number of runs, which the option ``count`` (with its value) sets; ``fewer`` says how to ask for less."""
     samples = settings.tail / settings.sample_dt + 1
     parallel = max(1, min(n_trajectories, workers or os.cpu_count() or 1))
-    per_run = trajectory_memory(model.n_states, settings.t_end, samples, quadratures=False)
-    _check_memory(parallel * per_run + n_trajectories * 8 * (6 + 2 * model.n_states), settings.t_end, "shorten --t-end")
+    running = parallel * trajectory_memory(model.n_states, settings.t_end, samples, quadratures=False)
+    kept = n_trajectories * 8 * (6 + 2 * model.n_states)
+    if kept > running:
+        check_memory(running + kept, count, fewer)
+    else:
+        _check_memory(
+            running + kept, settings.t_end, "shorten --t-end" + (" or use fewer --workers" if parallel > 1 else "")
+        )
 
 
 def _jsonable(v: Any) -> Any:
@@ -396,31 +449,123 @@ def _print_json(obj: Any) -> None:
     typer.echo(json.dumps(_jsonable(obj)))
 
 
-NES_HELP = "NES: none, init, set1, set2, set3, or K,J,C (k_nl [N m/rad^3], J_add [kg m^2], c_a [N m s/rad])"
+NES_HELP = f"NES: none, {', '.join(NES_PRESETS)}, or K,J,C (k_nl [N m/rad^3], J_add [kg m^2], c_a [N m s/rad])"
+#: Without --nes, the commands that study an NES (compare, criteria, wavelet) take the paper's set 1 (Table 7),
+#: those that assess a finished design (robustness, tmd) its best, set 3 (Table 8); the others the bare string.
+STUDIED_NES = "set1"
+DESIGN_NES = "set3"
 U_HELP = f"in [{U_RANGE[0]:g}, {U_RANGE[1]:g}] V, the range of every command (see drillnes.model.U_RANGE)"
+MODEL_HELP = "model TOML file (the paper's rig, a chain or a [well]), or a preset well: " + ", ".join(WELL_PRESETS)
+RIG_MODEL_HELP = "model TOML file of the paper's rig ([drillstring] / [nes]); this command takes no chain or well"
 # Options shared by several commands.
-VoltageOption = Annotated[float, typer.Option("--u", help=f"input voltage u_c [V], {U_HELP}")]
 DriveOption = Annotated[
     float | None,
+    typer.Option("--u", help=f"input voltage u_c [V], {U_HELP}", show_default="2 V; a chain file: its own drive"),
+]
+NesOption = Annotated[
+    str | None, typer.Option("--nes", help=NES_HELP, show_default="none; a rig model file: its own NES")
+]
+StudiedNesOption = Annotated[
+    str | None,
     typer.Option(
-        "--u", help=f"input voltage u_c [V], {U_HELP}; default 2 V for the paper's rig, a chain file's own drive"
+        "--nes",
+        help=f"{NES_HELP}; this command studies an NES, so without --nes it takes the paper's {STUDIED_NES}",
+        show_default=f"{STUDIED_NES}; a rig model file: its own NES",
     ),
 ]
-NesOption = Annotated[str | None, typer.Option("--nes", help=NES_HELP)]
-ModelOption = Annotated[
-    Path | None,
+DesignNesOption = Annotated[
+    str | None,
     typer.Option(
-        "--model", help="model TOML file (the paper's rig, a chain or a [well]), or a preset well: wellB, well_template"
+        "--nes",
+        help=f"{NES_HELP}; this command assesses a design, so without --nes it takes the paper's best, {DESIGN_NES}",
+        show_default=f"{DESIGN_NES}; a rig model file: its own NES",
     ),
 ]
+ModelOption = Annotated[Path | None, typer.Option("--model", help=MODEL_HELP, show_default="the paper's rig")]
+RigModelOption = Annotated[Path | None, typer.Option("--model", help=RIG_MODEL_HELP, show_default="the paper's rig")]
 JsonOption = Annotated[bool, typer.Option("--json", help="print one JSON object")]
 WellTEndOption = Annotated[float, typer.Option("--t-end", help="a well: length of each run from rest [s]")]
 ElementLengthOption = Annotated[
     float | None,
     typer.Option(
-        "--element-length", help="a well: lump it on elements of at most this length [m] instead of its file's"
+        "--element-length",
+        help="a well: lump it on elements of at most this length [m]",
+        show_default="the well file's element_length",
     ),
 ]
+
+
+#: ``simulate --json``, every key (an object's keys joined to its own by dots): for which models it appears ("rig":
+#: the paper's rig, "chain": a chain or a well file, "all"), its unit and what it holds. The README and the guide's
+#: command-line page list the same keys; ``<parameter>`` stands for the name of a chain's drive parameter.
+SIMULATE_JSON: dict[str, tuple[str, str, str]] = {
+    "u_c": ("rig", "V", "input voltage"),
+    "nes": ("rig", "", "the NES (null without one)"),
+    "nes.k_nl": ("rig", "N m/rad^3", "its cubic stiffness"),
+    "nes.J_add": ("rig", "kg m^2", "its inertia"),
+    "nes.c_a": ("rig", "N m s/rad", "its damping"),
+    "nes.k_lin": ("rig", "N m/rad", "its linear stiffness (0 for an NES)"),
+    "drive": ("chain", "", "the kind of drive (voltage, pi, ...)"),
+    "<parameter>": ("chain", "the drive's", "the drive parameter, named as in the file (u, omega_ref, ...)"),
+    "n_nodes": ("chain", "", "number of nodes"),
+    "absorbers": ("chain", "", "number of absorbers"),
+    "method": ("all", "", "integration method: event or switch"),
+    "steady": ("all", "", "the bit's steady state over the tail (drillnes.steady.classify)"),
+    "steady.kind": ("all", "", "equilibrium, periodic, unsettled or complex"),
+    "steady.wl_min": ("all", "rad/s", "the bit's lowest speed over the tail"),
+    "steady.wl_max": ("all", "rad/s", "the bit's highest speed over the tail"),
+    "steady.period": ("all", "s", "the period of a periodic steady state (else null): the output's only period"),
+    "steady.stick_fraction": ("all", "", "share of the period (else of the tail) the bit is stuck, from its events"),
+    "steady.multiplicity": ("all", "", "crossings of the Poincare section per period (null unless periodic)"),
+    "steady.tail_start": ("all", "s", "start of the tail"),
+    "steady.settings": ("all", "", "the classifier's settings"),
+    "steady.settings.tail": ("all", "s", "length of the tail"),
+    "steady.settings.eq_tol": ("all", "rad, rad/s", "largest spread of the states of an equilibrium over the tail"),
+    "steady.settings.nes_creep_tol": (
+        "all",
+        "rad/s",
+        "largest speed of the NES relative to the bit in an equilibrium (its slow creep)",
+    ),
+    "steady.settings.period_tol": ("all", "", "largest relative return distance of a period"),
+    "string": ("all", "", "the whole string over the run (drillnes.steady.string_summary)"),
+    "string.drive_torque": ("all", "", "the torque of the drive"),
+    "string.drive_torque.max": ("all", "N m", "largest over the run"),
+    "string.drive_torque.min": ("all", "N m", "smallest over the run"),
+    "string.drive_torque.mean_tail": ("all", "N m", "mean over the tail"),
+    "string.drive_torque.swing_tail": ("all", "N m", "largest minus smallest over the tail"),
+    "string.speeds": ("all", "", "speeds over the tail"),
+    "string.speeds.top": ("all", "", "of the top node (the upper disc)"),
+    "string.speeds.top.max": ("all", "rad/s", "highest"),
+    "string.speeds.top.min": ("all", "rad/s", "lowest"),
+    "string.speeds.bit": ("all", "", "of the bit (the lower disc)"),
+    "string.speeds.bit.max": ("all", "rad/s", "highest"),
+    "string.speeds.bit.min": ("all", "rad/s", "lowest"),
+    "string.stick_fraction_per_node": (
+        "all",
+        "",
+        "share of the tail each node's contact is stuck, sampled every --dt (null: a node without a contact)",
+    ),
+    "string.break_aways": ("all", "", "times the bit breaks loose over the tail"),
+    "final_state": ("all", "rad, rad/s", "the state at --t-end, in the order of state_layout"),
+    "state_layout": ("all", "", "names of the states"),
+    "stats": ("all", "", "the solver's counters"),
+    "stats.steps": ("all", "", "accepted steps"),
+    "stats.rejected": ("all", "", "rejected steps"),
+    "stats.rhs_evals": ("all", "", "evaluations of the right-hand side"),
+    "stats.events": ("all", "", "located stick and slip events"),
+    "stats.tangential_events": ("all", "", "events where the switching surface was reached tangentially"),
+    "stats.in_step_events": ("all", "", "events found inside a step, from an extremum of the switching function"),
+    "stats.surface_exits": ("all", "", "exits of a mode entered on its own switching surface"),
+    "stats.wall_s": ("all", "s", "wall time of the integration"),
+    "solver": ("all", "", "the solver's settings (drillnes.integrate.SolverSettings)"),
+    "solver.method": ("all", "", "event or switch"),
+    "solver.rtol": ("all", "", "relative tolerance"),
+    "solver.atol": ("all", "", "absolute tolerance"),
+    "solver.eta": ("all", "rad/s", "half-width of the switch model's stick band"),
+    "solver.push": ("all", "1/s", "rate at which the switch model drives a speed to zero in its band"),
+    "solver.h_max": ("all", "s", "largest step (null: none)"),
+    "solver.max_steps": ("all", "", "most steps allowed"),
+}
 
 
 @app.command()
@@ -429,21 +574,29 @@ def simulate(
     u: DriveOption = None,
     nes: NesOption = None,
     model: ModelOption = None,
-    x0: str | None = typer.Option(None, "--x0", help="initial state, comma-separated (default: rest)"),
+    x0: str | None = typer.Option(None, "--x0", help="initial state, comma-separated", show_default="rest"),
     t_end: float = typer.Option(400.0, "--t-end", help="end time [s]"),
     method: Method = typer.Option(Method.event, "--method", help="event (exact stick/slip) or switch (Leine)"),
-    rtol: float = typer.Option(1e-9, "--rtol"),
-    atol: float = typer.Option(1e-11, "--atol"),
-    eta: float = typer.Option(1e-5, "--eta", help="switch model band half-width [rad/s]"),
+    rtol: float = typer.Option(
+        1e-9, "--rtol", help="relative tolerance of the error control per step, in (0, 0.1] (SolverSettings)"
+    ),
+    atol: float = typer.Option(
+        1e-11, "--atol", help="absolute tolerance per step, in (0, 1e-3] (in the states' units: rad, rad/s)"
+    ),
+    eta: float = typer.Option(1e-5, "--eta", help="switch model band half-width [rad/s], in (0, 0.1]"),
     dt: float = typer.Option(0.01, "--dt", help="sampling interval of the saved trajectory [s]"),
-    out: Path | None = typer.Option(None, "--out", help="write the run as netCDF"),
+    out: Path | None = typer.Option(None, "--out", help="write the run as netCDF", show_default="none"),
     plot: Path | None = typer.Option(
         None,
         "--plot",
         help="write a time-series figure (PNG/SVG/PDF); a well: torque, speeds, profiles along the depth",
+        show_default="none",
     ),
     profiles_at: str | None = typer.Option(
-        None, "--profiles-at", help="a well: instants of the depth profiles [s], comma-separated"
+        None,
+        "--profiles-at",
+        help="a well: instants of the depth profiles [s], comma-separated",
+        show_default="four spread over the run",
     ),
     as_json: JsonOption = False,
 ) -> None:
@@ -456,8 +609,18 @@ def simulate(
         raise CliError(f"--t-end must be > 0, got {t_end}")
     if not (math.isfinite(dt) and dt > 0):
         raise CliError(f"--dt must be > 0, got {dt}")
+    if dt > t_end / 2:  # fewer than three samples: the saved run would not even hold its end
+        raise CliError(f"--dt must be at most half of --t-end ({t_end:g} s) so the run is sampled, got {dt:g}")
     x = _floats(x0, "--x0")
     instants = _floats(profiles_at, "--profiles-at")
+    if instants is not None:
+        if isinstance(m, Model) or m.node_md is None:
+            raise CliError("--profiles-at draws a well's depth profiles; this model is not a [well]")
+        if plot is None:
+            raise CliError("--profiles-at sets instants of the figure: give --plot too")
+        late = [v for v in instants if not 0.0 <= v <= t_end]
+        if late:
+            raise CliError(f"--profiles-at: {', '.join(f'{v:g}' for v in late)} s outside the run [0, {t_end:g}] s")
     settings = SolverSettings(method=method.value, rtol=rtol, atol=atol, eta=eta)
     out = _output_path(out, "--out")
     plot = _output_path(plot, "--plot")
@@ -491,7 +654,7 @@ def simulate(
         **head,
         "method": method.value,
         "steady": steady.to_dict(),
-        **summary,
+        "string": summary,
         "final_state": traj.final_state,
         "state_layout": list(m.state_names),
         "stats": traj.stats,
@@ -519,13 +682,13 @@ def simulate(
 @_errors
 def compare(
     u: DriveOption = None,
-    nes: NesOption = None,
+    nes: StudiedNesOption = None,
     model: Path | None = typer.Option(
         None,
         "--model",
-        help="model TOML file: the paper's rig (its drill string "
-        "is used) or a chain (run with and without its "
-        "absorbers)",
+        help="model TOML file: the paper's rig (run without and with its NES) or a chain (run without and with "
+        "its absorbers)",
+        show_default="the paper's rig",
     ),
     t_end: float = typer.Option(400.0, "--t-end", help="end time [s]"),
     plot: Path = typer.Option(Path("fig11.png"), "--plot", help="figure to write"),
@@ -537,13 +700,12 @@ def compare(
     from .steady import classify
     from .study import without_absorbers
 
-    m = _model(nes, model, chains=True, default_nes="set1")
+    m = _model(nes, model, chains=True, default_nes=STUDIED_NES)
     with_nes: Model | Chain
     if isinstance(m, Model):
-        with_nes = Model(m.drillstring, nes_from_spec(nes or "set1"))
-        if with_nes.nes is None:
-            raise CliError("--nes must name an NES for a comparison")
-        label = f"NES {nes or 'set1'}"
+        if m.nes is None:
+            raise CliError("a comparison needs an NES: name one with --nes, or give a model file with [nes]")
+        with_nes, label = m, _nes_label(m, nes, model)
     else:
         if not m.absorbers:
             raise CliError(f"{model} has no [[absorber]] to compare against")
@@ -583,7 +745,12 @@ def equilibria(
     u_min: float = typer.Option(0.0, "--u-min", help=f"[V], {U_HELP}"),
     u_max: float = typer.Option(4.2, "--u-max", help=f"[V], {U_HELP}"),
     n: int = typer.Option(421, "--n", help="number of sampled voltages"),
-    plot: Path | None = typer.Option(None, "--plot", help="write the equilibrium branch figure"),
+    hopf_grid: int = typer.Option(
+        4000,
+        "--hopf-grid",
+        help="speeds along the slipping branch at which the Hopf scan solves the eigenvalue problem (0: no scan)",
+    ),
+    plot: Path | None = typer.Option(None, "--plot", help="write the equilibrium branch figure", show_default="none"),
     as_json: JsonOption = False,
 ) -> None:
     """Equilibria of the algebraic inclusion over [u_min, u_max], their stability and the Hopf points (a chain
@@ -591,15 +758,19 @@ def equilibria(
     from . import equilibria as eq
 
     m = _model(nes, model, chains=True)
+    _check_hopf_scan(m, hopf_grid)
     if isinstance(m, Chain):
-        _chain_equilibria(m, as_json)
+        _chain_equilibria(m, hopf_grid, as_json)
         return
     u_min, u_max = _voltage(u_min, "--u-min"), _voltage(u_max, "--u-max")
     if n < 2:
         raise CliError(f"--n must be >= 2, got {n}")
     plot = _output_path(plot, "--plot")
     curve = eq.equilibrium_curve(m, u_min, u_max, n)
-    hopf = [h for h in eq.hopf_points(m, max(u_max, 10.0)) if u_min <= h["u"] <= u_max]
+    scanned: list[dict[str, Any]] | None = None  # the Hopf points, when scanned for
+    if hopf_grid:
+        scanned = [h for h in eq.hopf_points(m, max(u_max, 10.0), hopf_grid) if u_min <= h["u"] <= u_max]
+    hopf = scanned or []
     u_e = eq.stuck_voltage(m)
     neutral = (
         "the NES cubic spring has no linear stiffness: one eigenvalue is exactly 0 (alpha_a); stability "
@@ -615,8 +786,8 @@ def equilibria(
         _print_json(
             {
                 "u_E": u_e,
-                "hopf": [h["u"] for h in hopf],
-                "hopf_points": hopf,
+                "hopf": None if scanned is None else [h["u"] for h in scanned],
+                "hopf_points": scanned,
                 "neutral_eigenvalue": neutral,
                 "curve": {k: curve[k] for k in ("u", "wl", "alpha", "alpha_min", "alpha_max", "stable", "max_real")},
             }
@@ -628,11 +799,43 @@ def equilibria(
                 f"Hopf point at u_c = {h['u']:.10g} V (omega = {h['omega']:.8g} rad/s, "
                 f"{h['frequency_hz']:.6g} Hz), equilibrium {h['direction']}"
             )
+        if scanned is None:
+            typer.echo(NO_HOPF_SCAN)
         if neutral:
             typer.echo(f"note: {neutral}")
 
 
-def _chain_equilibria(chain: Chain, as_json: bool) -> None:
+#: The longest Hopf scan that ``equilibria`` starts [s]; a longer one is refused, naming a coarser --hopf-grid.
+HOPF_SCAN_SECONDS = 600.0
+NO_HOPF_SCAN = "Hopf points: not scanned (--hopf-grid 0)"
+
+
+def _check_hopf_scan(model: Model | Chain, hopf_grid: int) -> None:
+    """Refuse, before any work, a --hopf-grid out of range or a scan that would take longer than
+    :data:`HOPF_SCAN_SECONDS` here (its eigenvalue problems grow with the cube of the model's states)."""
+    from .equilibria import scan_seconds
+
+    if hopf_grid < 0 or hopf_grid == 1:
+        raise CliError(f"--hopf-grid must be 0 (no scan) or >= 2, got {hopf_grid}")
+    if not hopf_grid:
+        return
+    seconds = scan_seconds(model, hopf_grid)
+    if seconds <= HOPF_SCAN_SECONDS:
+        return
+    fits = int(hopf_grid * HOPF_SCAN_SECONDS / seconds)
+    fits -= fits % 10 ** max(0, len(str(fits)) - 2)  # two significant digits, rounded down
+    took = f"{seconds / 3600:.1f} h" if seconds >= 3600 else f"{seconds / 60:.0f} min"
+    raise CliError(
+        f"the Hopf scan would solve {hopf_grid} eigenvalue problems of {model.n_states} states, about {took} here; "
+        + (
+            f"scan fewer speeds with --hopf-grid {fits}, or none with --hopf-grid 0"
+            if fits >= 2
+            else "skip it with --hopf-grid 0"
+        )
+    )
+
+
+def _chain_equilibria(chain: Chain, hopf_grid: int, as_json: bool) -> None:
     from . import equilibria as eq
 
     param = chain.drive.parameter
@@ -641,7 +844,7 @@ def _chain_equilibria(chain: Chain, as_json: bool) -> None:
         e = eq.equilibrium(chain, value)
     except ParameterError:
         e = None  # neither turning nor at rest: a PI loop whose set point has no all-slip equilibrium
-    hopf = eq.hopf_points(chain, max(10.0, 2 * value))
+    hopf = eq.hopf_points(chain, max(10.0, 2 * value), hopf_grid) if hopf_grid else None
     here = (
         None
         if e is None or e.stuck
@@ -678,7 +881,9 @@ def _chain_equilibria(chain: Chain, as_json: bool) -> None:
             f"all-slip equilibrium at {param} = {value:g}: every node at {e.omega:.8g} rad/s, "
             f"{'stable' if e.stable else 'unstable'} (max Re = {e.max_real:.3g} 1/s)"
         )
-    for h in hopf:
+    if hopf is None:
+        typer.echo(NO_HOPF_SCAN)
+    for h in hopf or []:
         typer.echo(
             f"Hopf point at {param} = {h['u']:.10g} (speed {h['omega']:.8g} rad/s, "
             f"{h['frequency_hz']:.6g} Hz), equilibrium {h['direction']}"
@@ -692,9 +897,11 @@ def periodic(
     nes: NesOption = None,
     model: ModelOption = None,
     x0: str | None = typer.Option(
-        None, "--x0", help="guess of a state on the orbit (default: seed by a simulation from rest)"
+        None, "--x0", help="guess of a state on the orbit", show_default="seeded by a simulation from rest"
     ),
-    period: float | None = typer.Option(None, "--period", help="guess of the period [s] (with --x0)"),
+    period: float | None = typer.Option(
+        None, "--period", help="guess of the period [s] (with --x0)", show_default="seeded with --x0"
+    ),
     as_json: JsonOption = False,
 ) -> None:
     """Find a periodic orbit by shooting; Floquet multipliers from the saltation-based monodromy."""
@@ -806,23 +1013,27 @@ def bifurcation(
         "c_a, T_sl, ...) or its path (drive.u, absorber[0].k_nl, "
         "node[1].friction.T_s, spring[0].k, ...)",
     ),
-    lam_range: str | None = typer.Option(None, "--range", help="A,B: parameter range (default 0,4.2 for u)"),
+    lam_range: str | None = typer.Option(
+        None, "--range", help="A,B: parameter range", show_default="0,4.2 for u; a chain: its [drive] range"
+    ),
     u: float = typer.Option(2.0, "--u", help="fixed input voltage [V] when --param is not u"),
     seeds: str | None = typer.Option(
         None,
         "--seeds",
-        help="parameter values where a simulation from rest seeds periodic branches (default 1.0,1.6,2.0 for u)",
+        help="parameter values where a simulation from rest seeds periodic branches",
+        show_default="those of 1.0,1.6,2.0 in the range, for u; a chain: its study's",
     ),
-    plot: Path | None = typer.Option(None, "--plot", help="write the diagram (Fig. 8 style)"),
-    out: Path | None = typer.Option(None, "--out", help="write the branches as netCDF"),
+    plot: Path | None = typer.Option(None, "--plot", help="write the diagram (Fig. 8 style)", show_default="none"),
+    out: Path | None = typer.Option(None, "--out", help="write the branches as netCDF", show_default="none"),
     max_points: str | None = typer.Option(
         None,
         "--max-points",
         metavar="N",
-        help="largest number of points per branch (default 2000); a branch stopped there ends with reason max_points",
+        help="largest number of points per branch; a branch stopped there ends with reason max_points",
+        show_default="2000",
     ),
     ds_max: str | None = typer.Option(
-        None, "--ds-max", metavar="DS", help="largest continuation step, scaled arclength (default 0.5)"
+        None, "--ds-max", metavar="DS", help="largest continuation step, scaled arclength", show_default="0.5"
     ),
     as_json: JsonOption = False,
 ) -> None:
@@ -877,8 +1088,14 @@ def bifurcation(
         from .study import study_ranges
 
         seed_vals = study_ranges(m).seeds
-    else:
-        seed_vals = DIAGRAM_SEEDS if param == "u" else ()
+    else:  # the paper's seeds, those within the range asked for
+        seed_vals = tuple(v for v in DIAGRAM_SEEDS if rng[0] <= v <= rng[1]) if param == "u" else ()
+    outside = [v for v in seed_vals if not rng[0] <= v <= rng[1]]
+    if outside:
+        raise CliError(
+            f"--seeds: {', '.join(f'{v:g}' for v in outside)} outside the range [{rng[0]:g}, {rng[1]:g}]"
+            + ("" if lam_range is not None else " (the default range; set --range)")
+        )
     plot = _output_path(plot, "--plot")
     out = _output_path(out, "--out")
     with progress.task(f"continuation in {param} over [{rng[0]:g}, {rng[1]:g}]"):
@@ -947,7 +1164,7 @@ def fig12(
 @app.command()
 @_errors
 def criteria(
-    nes: NesOption = None,
+    nes: StudiedNesOption = None,
     model: ModelOption = None,
     confirm: bool = typer.Option(True, "--confirm/--no-confirm", help="check criterion 3's edge by brute force"),
     workers: WorkersOption = None,
@@ -959,10 +1176,10 @@ def criteria(
     parameter ([drive] range)."""
     from .study import criteria as compute
 
-    m = _model(nes, model, chains=True, default_nes="set1")
+    m = _model(nes, model, chains=True, default_nes=STUDIED_NES)
     if not as_chain(m).absorbers:
         raise CliError("criteria need an NES (--nes) or a chain with an [[absorber]]")
-    what = f"NES {nes or 'set1'}" if model is None else str(model)
+    what = _nes_label(m, nes, model) if isinstance(m, Model) else str(model)
     execution = _execution(workers, scheduler)
     with progress.task(f"criteria 1-3 of {what}" + (" with the brute-force check" if confirm else "")):
         c = compute(m, confirm=confirm, **execution)
@@ -986,6 +1203,7 @@ def criteria(
     if as_json:
         _print_json(result)
     else:
+        typer.echo(f"Table 8's criteria of {what}")
         for k in ("criterion1", "criterion2", "criterion3"):
             typer.echo(f"{k}: {result[k]:.2f} %")
         if "brute_force" in result:
@@ -998,9 +1216,14 @@ def criteria(
             )
 
 
-WorkersOption = Annotated[int | None, typer.Option("--workers", help="local worker processes (default: all cores)")]
+WorkersOption = Annotated[
+    int | None, typer.Option("--workers", help="local worker processes", show_default="all cores")
+]
 SchedulerOption = Annotated[
-    str | None, typer.Option("--scheduler", help="Dask scheduler tcp://HOST:PORT (or DRILLNES_SCHEDULER)")
+    str | None,
+    typer.Option(
+        "--scheduler", help="Dask scheduler tcp://HOST:PORT", show_default="$DRILLNES_SCHEDULER, else local workers"
+    ),
 ]
 
 
@@ -1031,9 +1254,10 @@ def basins(
     axes: str | None = typer.Option(
         None,
         "--axes",
-        help="the two initial states of the plane, by name (default omega_l,alpha; a chain: omega[N-1],alpha[1])",
+        help="the two initial states of the plane, by name",
+        show_default="omega_l,alpha; a chain: omega[N-1],alpha[1]",
     ),
-    x0: str | None = typer.Option(None, "--x0", help="the other initial states, comma-separated (default 0)"),
+    x0: str | None = typer.Option(None, "--x0", help="the other initial states, comma-separated", show_default="0"),
     wl_range: str = typer.Option("0,10", "--wl-range", help="range A,B of the first axis (omega_l [rad/s])"),
     alpha_range: str = typer.Option("-6,2", "--alpha-range", help="range C,D of the second axis (alpha [rad])"),
     t_end: float = typer.Option(300.0, "--t-end", help="length of each trajectory [s]"),
@@ -1041,7 +1265,10 @@ def basins(
         0, "--basin-stability", help="also draw this many random initial states in the full state space"
     ),
     resume: Path | None = typer.Option(
-        None, "--resume", help="checkpoint directory: finished chunks are kept there and reused by a rerun"
+        None,
+        "--resume",
+        help="checkpoint directory: finished chunks are kept there and reused by a rerun",
+        show_default="none: nothing kept",
     ),
     chunk_size: int = typer.Option(250, "--chunk-size", help="trajectories per task"),
     early_stop: bool = typer.Option(
@@ -1052,8 +1279,10 @@ def basins(
     ),
     workers: WorkersOption = None,
     scheduler: SchedulerOption = None,
-    plot: Path | None = typer.Option(None, "--plot", help="write the basin map (Figs. 13, 14)"),
-    out: Path | None = typer.Option(None, "--out", help="write the grid as netCDF (or zarr: *.zarr)"),
+    plot: Path | None = typer.Option(None, "--plot", help="write the basin map (Figs. 13, 14)", show_default="none"),
+    out: Path | None = typer.Option(
+        None, "--out", help="write the grid as netCDF (or zarr: *.zarr)", show_default="none"
+    ),
     as_json: JsonOption = False,
 ) -> None:
     """Basins of attraction on the plane of two initial states, the paper's (omega_l, alpha) by default, the
@@ -1080,7 +1309,14 @@ def basins(
     settings = BatchSettings(t_end=t_end, tail=min(75.0, 0.25 * t_end), chunk_size=chunk_size, early_stop=early_stop)
     plot, out = _output_path(plot, "--plot"), _output_path(out, "--out", DATASET)
     execution = _execution(workers, scheduler)
-    _check_batch_memory(m, settings, workers, shape[0] * shape[1] + basin_stability)
+    _check_batch_memory(
+        m,
+        settings,
+        workers,
+        shape[0] * shape[1] + basin_stability,
+        f"--grid {grid}" + (f" with --basin-stability {basin_stability}" if basin_stability else ""),
+        "use a coarser --grid" + (" or a smaller --basin-stability" if basin_stability else ""),
+    )
     _on_interrupt(
         f"rerun the same command to continue from the chunks finished in {str(resume)!r}"
         if resume is not None
@@ -1140,7 +1376,7 @@ def basins(
 @_errors
 def sweep_command(
     nes: NesOption = None,
-    model: ModelOption = None,
+    model: RigModelOption = None,
     u_range: str = typer.Option("0.2,4.2", "--u-range", help=f"voltage range A,B [V], {U_HELP}"),
     n: int = typer.Option(41, "--n", help="number of voltages"),
     t_end: float = typer.Option(300.0, "--t-end", help="length of each run [s]"),
@@ -1149,11 +1385,12 @@ def sweep_command(
     with_branches: bool = typer.Option(
         True, "--branches/--no-branches", help="draw the continuation branches under the sweep"
     ),
-    plot: Path | None = typer.Option(None, "--plot", help="write the brute-force diagram"),
-    out: Path | None = typer.Option(None, "--out", help="write the sweep as netCDF"),
+    plot: Path | None = typer.Option(None, "--plot", help="write the brute-force diagram", show_default="none"),
+    out: Path | None = typer.Option(None, "--out", help="write the sweep as netCDF", show_default="none"),
     as_json: JsonOption = False,
 ) -> None:
-    """Brute-force bifurcation diagram: sweeps up and down carrying the state, and runs from rest."""
+    """Brute-force bifurcation diagram of the paper's rig over its voltage: sweeps up and down carrying the
+    state, and runs from rest (a chain or a well: bifurcation)."""
     from .batch import BatchSettings, periodic_range, sweep
 
     m = _model(nes, model)
@@ -1166,7 +1403,7 @@ def sweep_command(
     plot, out = _output_path(plot, "--plot"), _output_path(out, "--out")
     execution = _execution(workers, scheduler)
     settings = BatchSettings(t_end=t_end, tail=min(75.0, 0.25 * t_end))
-    _check_batch_memory(m, settings, workers, 3 * n)
+    _check_batch_memory(m, settings, workers, 3 * n, f"--n {n}", "use a smaller --n")  # runs up, down and from rest
     ds = sweep(m, np.linspace(lo, hi, n), settings, **execution)
     if out is not None:
         from .io import history_line, write_netcdf
@@ -1180,7 +1417,8 @@ def sweep_command(
         diagram = None
         if with_branches:
             with progress.task("sweep: continuation branches under it"):
-                diagram = bifurcation_diagram(Problem(m, "u"), (lo, hi), seeds=DIAGRAM_SEEDS)
+                seeds = tuple(v for v in DIAGRAM_SEEDS if lo <= v <= hi)
+                diagram = bifurcation_diagram(Problem(m, "u"), (lo, hi), seeds=seeds)
         plots.save(plots.sweep_figure(ds, diagram), plot)
     rng = periodic_range(ds)
     result = {
@@ -1205,7 +1443,10 @@ def study(
         help="k_nl, J_add, c_a or all (Tables 4, 5, 6); with a chain --model, a parameter path (absorber[0].k_nl, ...)",
     ),
     values: str | None = typer.Option(
-        None, "--values", help="with a chain --model: the values of --param, comma-separated"
+        None,
+        "--values",
+        help="with a chain --model: the values of --param, comma-separated",
+        show_default="the paper's rig: Tables 4-6's",
     ),
     model: ModelOption = None,
     brute_force: bool = typer.Option(
@@ -1275,16 +1516,20 @@ def study(
 @_errors
 def wavelet(
     u: DriveOption = None,
-    nes: NesOption = None,
+    nes: StudiedNesOption = None,
     model: ModelOption = None,
     t_end: float = typer.Option(400.0, "--t-end", help="end time [s]"),
-    x0: str | None = typer.Option(None, "--x0", help="initial state, comma-separated (default: rest)"),
+    x0: str | None = typer.Option(None, "--x0", help="initial state, comma-separated", show_default="rest"),
     dt: float = typer.Option(0.01, "--dt", help="sampling interval [s]"),
     n_freq: int = typer.Option(200, "--n-freq", help="number of frequencies"),
     tolerance: float = typer.Option(0.05, "--tolerance", help="relative tolerance of a 1:1 frequency lock"),
     min_duration: float = typer.Option(5.0, "--min-duration", help="shortest resonance capture [s]"),
-    plot: Path | None = typer.Option(None, "--plot", help="write the scalogram figure (Figs. 15, 16)"),
-    energy_plot: Path | None = typer.Option(None, "--energy-plot", help="write the energy-flow figure"),
+    plot: Path | None = typer.Option(
+        None, "--plot", help="write the scalogram figure (Figs. 15, 16)", show_default="none"
+    ),
+    energy_plot: Path | None = typer.Option(
+        None, "--energy-plot", help="write the energy-flow figure", show_default="none"
+    ),
     as_json: JsonOption = False,
 ) -> None:
     """Morlet-wavelet instantaneous frequencies of the bit's speed (omega_l) and the first absorber's (omega_a),
@@ -1292,7 +1537,7 @@ def wavelet(
     from .energy import energy_budget
     from .wavelet import CaptureSettings, analyse
 
-    m = _model(nes, model, chains=True, default_nes="set1")
+    m = _model(nes, model, chains=True, default_nes=STUDIED_NES)
     u = _drive_value(m, u)
     if not (math.isfinite(t_end) and t_end > 0):
         raise CliError(f"--t-end must be > 0, got {t_end}")
@@ -1309,7 +1554,7 @@ def wavelet(
     budget = energy_budget(traj)
     if isinstance(m, Model):
         where = f"u_c = {u:g} V"
-        label = "no NES" if m.nes is None else f"NES {m.to_dict()['nes']}"
+        label = _nes_label(m, nes, model)
     else:
         where = f"{m.drive.parameter} = {traj.u_c:g}"
         label = f"{m.n_nodes}-node chain, {len(m.absorbers)} absorber(s)"
@@ -1325,7 +1570,11 @@ def wavelet(
     ridge = {"t": traj.t[::step], "f_wl": res["f_wl"][::step], "valid": res["valid"][::step]}
     if "f_wa" in res:
         ridge["f_wa"] = res["f_wa"][::step]
-    head = {"u_c": u} if isinstance(m, Model) else {"drive": m.drive.kind, m.drive.parameter: traj.u_c}
+    head = (
+        {"u_c": u, "nes": m.to_dict().get("nes")}
+        if isinstance(m, Model)
+        else {"drive": m.drive.kind, m.drive.parameter: traj.u_c}
+    )
     result: dict[str, Any] = {
         **head,
         "ridge": ridge,
@@ -1342,13 +1591,17 @@ def wavelet(
     if as_json:
         _print_json(result)
     else:
+        typer.echo(f"{where}, {label}")
         typer.echo(f"frequency band {result['frequency_band_hz'][0]:.4g}-{result['frequency_band_hz'][1]:.4g} Hz")
         for a, b in result["capture_intervals"]:
             typer.echo(f"resonance capture (1:1) from {a:.2f} s to {b:.2f} s")
-        typer.echo(
-            f"NES dashpot dissipated {budget.damper[-1]:.4g} J = {100 * budget.nes_dissipated_share:.3f} % "
-            f"of the motor work; energy balance residual {budget.relative_residual:.1e}"
+        dissipated = (
+            f"{'NES dashpot' if isinstance(m, Model) else 'absorber dashpots'} dissipated {budget.damper[-1]:.4g} J "
+            f"= {100 * budget.nes_dissipated_share:.3f} % of the motor work"
+            if as_chain(m).absorbers
+            else "no absorber to dissipate energy"
         )
+        typer.echo(f"{dissipated}; energy balance residual {budget.relative_residual:.1e}")
 
 
 @app.command()
@@ -1358,20 +1611,20 @@ def optimize(
         None,
         "--model",
         help="a chain model file: search its absorbers (and --search) over the span of its drive parameter",
+        show_default="the paper's rig, its NES searched",
     ),
     search: list[str] | None = typer.Option(
         None,
         "--search",
-        help="with a chain --model: PATH=LOW:HIGH[:log|"
-        ":int], repeated (default: every absorber's "
-        "springs, dashpot, inertia and node)",
+        help="with a chain --model: PATH=LOW:HIGH[:log|:int], repeated",
+        show_default="every absorber's springs, dashpot, inertia and node",
     ),
     absorber: AbsorberKind | None = typer.Option(
         None,
         "--absorber",
-        help="the paper's rig: nes, tmd or nltva (linear "
-        "and cubic springs): search that absorber "
-        "on the lower disc (issue #13)",
+        help="the paper's rig: nes, tmd or nltva (linear and cubic springs): search that absorber on the lower "
+        "disc against Table 8's criteria and basins",
+        show_default="none: the NES search of k_nl, J_add, c_a",
     ),
     n_absorbers: int = typer.Option(
         1,
@@ -1386,7 +1639,9 @@ def optimize(
     ),
     budget: int = typer.Option(200, "--budget", help="number of designs"),
     seed: int = typer.Option(0, "--seed"),
-    storage: Path | None = typer.Option(None, "--storage", help="journal file: an interrupted run resumes"),
+    storage: Path | None = typer.Option(
+        None, "--storage", help="journal file: an interrupted run resumes", show_default="none"
+    ),
     beat: str = typer.Option(
         "none", "--beat", help="none, or a preset (e.g. set3) whose criteria 1-3 every design must exceed"
     ),
@@ -1396,8 +1651,8 @@ def optimize(
     ),
     workers: WorkersOption = None,
     scheduler: SchedulerOption = None,
-    plot: Path | None = typer.Option(None, "--plot", help="write the Pareto front"),
-    out: Path | None = typer.Option(None, "--out", help="write all designs as JSON"),
+    plot: Path | None = typer.Option(None, "--plot", help="write the Pareto front", show_default="none"),
+    out: Path | None = typer.Option(None, "--out", help="write all designs as JSON", show_default="none"),
     as_json: JsonOption = False,
 ) -> None:
     """Search NES designs (k_nl, J_add, c_a): mass ratio against the range of globally stable equilibria. With a
@@ -1713,21 +1968,21 @@ def _optimize_chain(
 @app.command()
 @_errors
 def robustness(
-    nes: NesOption = None,
+    nes: DesignNesOption = None,
     model: ModelOption = None,
-    n: int = typer.Option(20, "--n", help="Monte Carlo samples"),
+    n: int = typer.Option(20, "--n", help="friction draws of the Monte Carlo, besides the nominal friction"),
     rel_std: float = typer.Option(0.05, "--rel-std", help="relative std of each friction parameter"),
     seed: int = typer.Option(0, "--seed"),
     workers: WorkersOption = None,
     scheduler: SchedulerOption = None,
-    plot: Path | None = typer.Option(None, "--plot", help="write the spread of the criteria"),
+    plot: Path | None = typer.Option(None, "--plot", help="write the spread of the criteria", show_default="none"),
     as_json: JsonOption = False,
 ) -> None:
     """Spread of Table 8's criteria under uncertain friction (T_sl, T_cbl, omega_sl, delta_sl, b_l; on a chain,
     the bit's friction parameters)."""
     from . import design
 
-    m = _model(nes, model, chains=True, default_nes="set3")
+    m = _model(nes, model, chains=True, default_nes=DESIGN_NES)
     if not as_chain(m).absorbers:
         raise CliError("robustness needs an NES (--nes) or a chain with an [[absorber]]")
     if n < 2 or not (0 < rel_std < 0.3):
@@ -1745,6 +2000,8 @@ def robustness(
     if as_json:
         _print_json({k: v for k, v in res.items() if k != "samples"})
     else:
+        what = _nes_label(m, nes, model) if isinstance(m, Model) else f"the absorbers of {model}"
+        typer.echo(f"{what}: Table 8's criteria over {n} friction draws ({100 * rel_std:g} % relative spread)")
         for c in ("criterion1", "criterion2", "criterion3"):
             r = res[c]
             typer.echo(
@@ -1760,9 +2017,9 @@ def compare_absorbers(
     model: Path | None = typer.Option(
         None,
         "--model",
-        help="a [well] file or preset (wellB): compare its PI "
-        "loop and the impedance loop, bare and with the "
-        "paper's set 3 scaled, over its [drive] range",
+        help=f"a [well] file or preset ({', '.join(WELL_PRESETS)}): compare its PI loop and the impedance loop, "
+        "bare and with the paper's set 3 scaled, over its [drive] range",
+        show_default="the paper's rig",
     ),
     t_end: WellTEndOption = 120.0,
     element_length: ElementLengthOption = None,
@@ -1777,10 +2034,12 @@ def compare_absorbers(
         8, "--robustness", help="friction draws of the Monte Carlo for the best contender of each kind (0: none)"
     ),
     plot: Path | None = typer.Option(
-        None, "--plot", help="write the stick fraction against the set point of every contender"
+        None, "--plot", help="write the stick fraction against the set point of every contender", show_default="none"
     ),
-    diagrams: Path | None = typer.Option(None, "--diagrams", help="write one bifurcation diagram per drive law"),
-    out: Path | None = typer.Option(None, "--out", help="write the whole comparison as JSON"),
+    diagrams: Path | None = typer.Option(
+        None, "--diagrams", help="write one bifurcation diagram per drive law", show_default="none"
+    ),
+    out: Path | None = typer.Option(None, "--out", help="write the whole comparison as JSON", show_default="none"),
     workers: WorkersOption = None,
     scheduler: SchedulerOption = None,
     as_json: JsonOption = False,
@@ -1808,7 +2067,7 @@ def compare_absorbers(
         if well is None:
             raise CliError(
                 f"{model} is not a [well] model: compare-absorbers --model takes a well file or preset "
-                "(wellB, wellB_source_friction)"
+                f"({', '.join(WELL_PRESETS)})"
             )
         res = compare.well_comparison(
             _lumped(well, element_length), None, n_set_points, t_end, **_execution(workers, scheduler)
@@ -1883,14 +2142,13 @@ def compare_absorbers(
 @app.command()
 @_errors
 def tmd(
-    nes: NesOption = None,
+    nes: DesignNesOption = None,
     model: ModelOption = None,
     u_tune: float | None = typer.Option(
         None,
         "--u-tune",
-        help=f"drive value whose limit-cycle frequency the "
-        f"TMD is tuned to: a voltage [V], {U_HELP}, "
-        f"default 2 V; a chain: its file's drive value",
+        help=f"drive value whose limit-cycle frequency the TMD is tuned to: a voltage [V], {U_HELP}",
+        show_default="2 V; a chain: its file's drive value",
     ),
     as_json: JsonOption = False,
 ) -> None:
@@ -1898,15 +2156,20 @@ def tmd(
     (Table 8 criteria)."""
     from . import design
 
-    m = _model(nes, model, chains=True, default_nes="set3")
+    m = _model(nes, model, chains=True, default_nes=DESIGN_NES)
     if not as_chain(m).absorbers:
         raise CliError("tmd needs an NES to compare with (--nes) or a chain with an [[absorber]]")
     if isinstance(m, Model):
         u_tune = _voltage(2.0 if u_tune is None else u_tune, "--u-tune")
     elif u_tune is not None and not math.isfinite(u_tune):
         raise CliError(f"--u-tune must be finite, got {u_tune}")
-    tuned, period = design.tuned_absorbers(m, u_tune)
-    a, b = design.score_system(m), design.score_system(tuned)
+    with progress.task("tmd: tuning the TMD to the limit cycle"):
+        tuned, period = design.tuned_absorbers(m, u_tune)
+    with progress.task("tmd: Table 8's criteria of the NES and of the TMD", total=2) as steps:
+        a = design.score_system(m)
+        steps.advance()
+        b = design.score_system(tuned)
+        steps.advance()
     keys = ("criterion1", "criterion2", "criterion3", "globally_stable_range")
     result: dict[str, Any] = {
         "u_tune": u_tune
@@ -1923,6 +2186,8 @@ def tmd(
         _print_json(result)
     else:
         k_lin = result["tmd_k_lin"]
+        what = _nes_label(m, nes, model) if isinstance(m, Model) else f"the absorbers of {model}"
+        typer.echo(f"{what} against tuned mass dampers of the same inertia")
         typer.echo(
             f"TMD: k_lin = {np.array2string(np.asarray(k_lin), precision=5)} N m/rad (tuned to the limit "
             f"cycle of period {period:.5g} s at {result['u_tune']:g})"
@@ -1943,14 +2208,13 @@ def reproduce(
     workers: WorkersOption = None,
     scheduler: SchedulerOption = None,
 ) -> None:
-    """Regenerate every figure and table of the paper into DIR/index.html, beside the paper's values."""
+    """Regenerate every figure and table of the paper into DIR/index.html, beside the paper's values: the paper's
+    rig, with no model file (a chain or a well: the other commands' --model)."""
+    from .report import check_report_directory
     from .report import reproduce as run
 
-    parent = out.resolve().parent
-    if not parent.is_dir():
-        raise CliError(f"--out: directory {str(parent)!r} does not exist")
-    if out.exists() and not out.is_dir():
-        raise CliError(f"--out: {str(out)!r} is not a directory")
+    check_report_directory(out)
+    _hold(out, "--out")
     scheduler = _execution(workers, scheduler)["scheduler"]
     _on_interrupt(f"rerun the same command to continue: finished stages are cached in {str(out / 'cache')!r}")
     res = run(out, "quick" if quick else "full", workers, scheduler)
@@ -1966,10 +2230,10 @@ def reproduce(
 @app.command()
 @_errors
 def friction(
-    model: Path | None = typer.Option(None, "--model", help="model TOML file"),
+    model: RigModelOption = None,
     plot: Path = typer.Option(Path("friction.png"), "--plot", help="figure to write"),
 ) -> None:
-    """Plot the friction laws of the upper and the lower disc (Figs 5 and 6)."""
+    """Plot the friction laws of the paper's rig, its upper and its lower disc (Figs 5 and 6)."""
     from . import plots
 
     m = _model(None, model)
@@ -2010,6 +2274,7 @@ def main() -> None:
         # entry point, so that a program calling the app in-process keeps its own SIGINT handling.
         if threading.current_thread() is threading.main_thread():
             signal.signal(signal.SIGINT, signal.SIG_IGN)
+        interrupts.keep_exit_code()
 
 
 if __name__ == "__main__":  # pragma: no cover

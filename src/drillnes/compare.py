@@ -1,4 +1,4 @@
-"""Passive against active (issue #13): absorbers (NES, TMD, NLTVA) and the top drive's controllers (a stiff PI
+"""Passive against active: absorbers (NES, TMD, NLTVA) and the top drive's controllers (a stiff PI
 speed loop, an impedance loop) on the paper's rig, on one scale.
 
 The scale is the set point: the speed of the all-slip equilibrium a drive aims at. A speed loop's parameter is
@@ -577,7 +577,7 @@ def well_comparison(
     from .integrate import simulate
     from .periodic import find_periodic_orbit
     from .physics.well import WellAbsorber
-    from .steady import string_summary
+    from .steady import stick_slip_period
 
     if well.drive.range is None:
         raise ParameterError("the well's [well.drive] needs range = [lo, hi]: the set points to compare over")
@@ -585,7 +585,7 @@ def well_comparison(
     bare = replace(well, absorbers=())
     if absorbers is None:
         rig_period = find_periodic_orbit(Model(DrillString()), OPERATING_VOLTAGE).period
-        period = string_summary(simulate(bare.chain(), None, t_end), t_end - tail)["stick_slip"]["period"]
+        period = stick_slip_period(simulate(bare.chain(), None, t_end), t_end - tail)
         absorbers = {
             "NES set 3, scaled": WellAbsorber(
                 **scaled_set3(well.bha_inertia(), (period or rig_period) / rig_period, well.md)

@@ -1269,10 +1269,16 @@ def bifurcation_diagram(
     progress: Callable[[str], object] | None = None,
 ) -> Diagram:
     """Equilibria, periodic branches switched onto at every Hopf point (and grown from simulation seeds at the
-    parameter values ``seeds``), continued in both directions until they end; special points refined.
-    ``progress(message)`` is called per branch."""
+    parameter values ``seeds``, each within ``lam_range``), continued in both directions until they end; special
+    points refined. ``progress(message)`` is called per branch, and for a seed where no periodic orbit is found."""
     from .periodic import find_periodic_orbit
 
+    outside = [lam for lam in seeds if not lam_range[0] <= lam <= lam_range[1]]
+    if outside:
+        raise ParameterError(
+            f"seeds {', '.join(f'{v:g}' for v in outside)} lie outside the range "
+            f"[{lam_range[0]:g}, {lam_range[1]:g}] of the diagram"
+        )
     t0 = time.perf_counter()
     eq_branch = continue_equilibria(prob, lam_range, settings)
     hopfs = [s for s in eq_branch.special if s["type"] == "hopf"]
@@ -1290,7 +1296,9 @@ def bifurcation_diagram(
         model, u = prob.at(lam)
         try:
             orbit = find_periodic_orbit(model, u)
-        except (ShootingError, IntegrationError, ParameterError):
+        except (ShootingError, IntegrationError, ParameterError) as exc:
+            if progress is not None:
+                progress(f"seed at {prob.param} = {lam:g}: no periodic orbit to start a branch from ({exc})")
             continue
         starts.append(("seed", lam, orbit.x0, orbit.period, lam, (+1.0, -1.0)))
     for kind, where, x, period, lam, directions in starts:

@@ -31,6 +31,7 @@ from typing import TYPE_CHECKING, Any, Protocol, cast, overload
 import numpy as np
 import numpy.typing as npt
 
+from . import interrupts
 from . import progress as _progress
 from .batch import parallel_map
 from .continuation import ContinuationSettings, extend_diagram
@@ -225,6 +226,37 @@ def _evaluate_trial(params: dict[str, float], screen: dict[str, float]) -> dict[
     return asdict(s)
 
 
+def _check_journal_text(storage: str) -> None:
+    """Refuse, naming it, a ``storage`` file that exists but is not text (an optuna journal is UTF-8 JSON lines;
+    a binary file would fail deep inside optuna with a codec error)."""
+    path = Path(storage)
+    if not path.is_file():
+        return
+    try:
+        with path.open(encoding="utf-8") as f:
+            for _ in f:
+                pass
+    except UnicodeDecodeError:
+        raise ParameterError(f"storage {storage!r} is not an optuna journal: not UTF-8 text (a binary file?)") from None
+    except OSError as exc:
+        raise ParameterError(f"cannot read storage {storage!r}: {exc.strerror or exc}") from None
+
+
+def _check_journal_records(path: Path) -> None:
+    """A ValueError unless each line of the journal at ``path`` (if any) is a whole JSON object. optuna skips a
+    last line that is not, as a record being written, and then fails on it once it appends the next one."""
+    if not path.is_file():
+        return
+    with path.open(encoding="utf-8") as f:
+        for number, line in enumerate(f, 1):
+            try:
+                record = json.loads(line)
+            except json.JSONDecodeError as exc:
+                raise ValueError(f"line {number}: {exc}") from None
+            if not isinstance(record, dict) or not line.endswith("\n"):
+                raise ValueError(f"line {number} is not a whole record")
+
+
 def _create_study(name: str, sampler: str, seed: int, budget: int, storage: str | None) -> Study:
     """An Optuna study minimising the first objective and maximising the second, with multivariate TPE
     (``sampler="tpe"``) or NSGA-II (``"nsga2"``); with ``storage`` (a journal file) it resumes an earlier run."""
@@ -243,8 +275,19 @@ def _create_study(name: str, sampler: str, seed: int, budget: int, storage: str 
         from optuna.storages import JournalStorage
         from optuna.storages.journal import JournalFileBackend
 
-        kwargs = {"storage": JournalStorage(JournalFileBackend(str(storage))), "load_if_exists": True}
-    return optuna.create_study(study_name=name, directions=["minimize", "maximize"], sampler=chosen, **kwargs)
+        _check_journal_text(str(storage))
+        try:
+            _check_journal_records(Path(storage))
+            # optuna replays the journal here, and fails on a record it does not know with any of these
+            journal = JournalStorage(JournalFileBackend(str(storage)))
+        except (AssertionError, AttributeError, IndexError, KeyError, TypeError, ValueError) as exc:
+            raise ParameterError(
+                f"storage {storage!r} is not an optuna journal drillnes can read ({type(exc).__name__}: {exc}); "
+                "name a new file, or the journal of an earlier drillnes optimisation"
+            ) from None
+        kwargs = {"storage": journal, "load_if_exists": True}
+    with interrupts.deferred():  # its records reach the journal whole
+        return optuna.create_study(study_name=name, directions=["minimize", "maximize"], sampler=chosen, **kwargs)
 
 
 def optimize(
@@ -389,27 +432,35 @@ def _ask_evaluate_tell(
     while len([t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]) < budget:
         done = len([t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE])
         k = min(batch, budget - done)
-        trials = [study.ask() for _ in range(k)]
-        params = [suggest(t) for t in trials]
+        trials: list[Trial] = []
+        told = 0
         try:
+            # Every call on a trial appends to the journal: deferred, an interruption comes between two records
+            # (then here), never inside one.
+            with interrupts.deferred():
+                trials = [study.ask() for _ in range(k)]
+                params = [suggest(t) for t in trials]
             scores = parallel_map(evaluate_trial, params, context, workers=workers, scheduler=scheduler, task=task)
+            with interrupts.deferred():
+                for t, s in zip(trials, scores):
+                    for key in recorded:
+                        t.set_user_attr(key, s[key])
+                    if beat is not None:  # feasible when every constraint is <= 0: better than the reference
+                        t.set_constraint("criterion1", beat.criterion1 - s["criterion1"])
+                        t.set_constraint("criterion2", beat.criterion2 - s["criterion2"])
+                        # a reference to beat has its criterion 3 (a DesignScore scored up to the continuation)
+                        t.set_constraint("criterion3", cast(float, beat.criterion3) - (s["criterion3"] or 0.0))
+                    if mass_limit is not None:
+                        t.set_constraint("mass_ratio", s["mass_ratio"] - mass_limit)
+                    levels[s["level"]] += s["wall_s"]
+                    counts[s["level"]] += 1
+                    study.tell(t, [s[objectives[0]], s[objectives[1]] or 0.0])
+                    told += 1
         except BaseException:
-            for t in trials:  # an interruption leaves no RUNNING trial behind in the journal
-                study.tell(t, state=optuna.trial.TrialState.FAIL)
+            with interrupts.deferred():
+                for t in trials[told:]:  # an interruption leaves no RUNNING trial behind in the journal
+                    study.tell(t, state=optuna.trial.TrialState.FAIL)
             raise
-        for t, s in zip(trials, scores):
-            for key in recorded:
-                t.set_user_attr(key, s[key])
-            if beat is not None:  # feasible when every constraint is <= 0: better than the reference
-                t.set_constraint("criterion1", beat.criterion1 - s["criterion1"])
-                t.set_constraint("criterion2", beat.criterion2 - s["criterion2"])
-                # a reference to beat has its criterion 3 (a DesignScore scored up to the continuation)
-                t.set_constraint("criterion3", cast(float, beat.criterion3) - (s["criterion3"] or 0.0))
-            if mass_limit is not None:
-                t.set_constraint("mass_ratio", s["mass_ratio"] - mass_limit)
-            levels[s["level"]] += s["wall_s"]
-            counts[s["level"]] += 1
-            study.tell(t, [s[objectives[0]], s[objectives[1]] or 0.0])
         if progress is not None:
             progress(f"{done + k}/{budget} designs")
 
@@ -521,7 +572,8 @@ def optimize_chain(
         chain.parameter(sp.path)  # a bad path fails before any design
     study = _create_study(f"drillnes-chain-seed{seed}", sampler, seed, budget, storage)
     if enqueue_start and not study.trials:
-        study.enqueue_trial(_values_of(chain, search))
+        with interrupts.deferred():  # its records reach the journal whole
+            study.enqueue_trial(_values_of(chain, search))
     levels: dict[str, float] = {"linear": 0.0, "continuation": 0.0}
     counts: dict[str, int] = {"linear": 0, "continuation": 0}
     t0 = time.perf_counter()
@@ -661,10 +713,10 @@ def robustness_of(
     parameters = tuple(parameters or uncertain_friction(model))
     samples = friction_samples(model, parameters, n, rel_std, seed)
     tasks: list[dict[str, Any]] = [{"model": model, "friction": s, "settings": settings} for s in samples]
-    with _progress.task("robustness: friction samples", total=n + 1) as task:
-        scores = parallel_map(_robust_sample, tasks, None, workers=workers, scheduler=scheduler, task=task)
+    with _progress.task("robustness: the nominal friction"):
         nominal_score = score_system(model, "continuation", settings)
-        task.advance()
+    with _progress.task("robustness: friction draws", total=n) as task:
+        scores = parallel_map(_robust_sample, tasks, None, workers=workers, scheduler=scheduler, task=task)
     out: dict[str, Any] = {
         "n": n,
         "rel_std": rel_std,
@@ -752,10 +804,15 @@ def tuned_absorbers(model: System, u_tune: float | None = None) -> tuple[System,
 
 
 def save_json(obj: dict[str, Any], path: str | Path) -> None:
-    from .io import atomic_write_text
+    """Write ``obj`` as JSON atomically, marked as drillnes output (its ``drillnes_version`` key); a file already
+    at ``path`` is replaced only if drillnes wrote it."""
+    from . import __version__
+    from .io import OUTPUT_MARK, atomic_write_text, check_target
 
+    check_target(path)
+    marked = {**obj, OUTPUT_MARK: obj.get(OUTPUT_MARK, __version__)}
     atomic_write_text(
-        Path(path), json.dumps(obj, indent=1, default=lambda o: o.item() if hasattr(o, "item") else str(o))
+        Path(path), json.dumps(marked, indent=1, default=lambda o: o.item() if hasattr(o, "item") else str(o))
     )
 
 
@@ -829,7 +886,7 @@ def well_basin_check(
     from .steady import string_summary
 
     run = simulate(bare, set_point, t_end)
-    bare_sticks = (string_summary(run, t_end - tail)["stick_fraction"][-1] or 0.0) > 0.0
+    bare_sticks = (string_summary(run, t_end - tail)["stick_fraction_per_node"][-1] or 0.0) > 0.0
     times = t_end - tail + tail * np.arange(n_phases) / n_phases
     starts = np.array([with_absorbers_at_rest(bare, design, run.y[:, np.searchsorted(run.t, t)]) for t in times])
     summary = run_batch(
@@ -919,7 +976,8 @@ def optimize_well(
         chain.parameter(sp.path)
     study = _create_study(f"drillnes-well-seed{seed}", "tpe", seed, budget, storage)
     if not study.trials:  # the starting design first: the best found is at least as good
-        study.enqueue_trial(_values_of(chain, search))
+        with interrupts.deferred():  # its records reach the journal whole
+            study.enqueue_trial(_values_of(chain, search))
     levels: dict[str, float] = {"linear": 0.0, "continuation": 0.0}
     counts: dict[str, int] = {"linear": 0, "continuation": 0}
     t0 = time.perf_counter()
@@ -981,7 +1039,7 @@ def well_design_study(
     best design's lowest stick-free set point checks that steady rotation attracts other initial states too."""
     from .periodic import find_periodic_orbit
     from .physics.well import WellAbsorber
-    from .steady import string_summary
+    from .steady import stick_slip_period
 
     if well.drive.range is None:
         raise ParameterError("the well's [well.drive] needs range = [lo, hi]: the set points to study")
@@ -996,7 +1054,7 @@ def well_design_study(
     from .model import preset
 
     rig_period = find_periodic_orbit(preset("tue"), 2.0).period
-    period = string_summary(simulate(bare.chain(), None, t_end), t_end - tail)["stick_slip"]["period"] or rig_period
+    period = stick_slip_period(simulate(bare.chain(), None, t_end), t_end - tail) or rig_period
     ratio = period / rig_period
     set3 = WellAbsorber(**scaled_set3(well.bha_inertia(), ratio, well.md))
     with _progress.task("well: the paper's set 3, scaled, at the bit"):

@@ -20,7 +20,8 @@ from typing import cast
 import numpy as np
 import numpy.typing as npt
 
-from .integrate import Trajectory
+from .integrate import Trajectory, check_trajectory
+from .model import ParameterError
 
 
 @dataclass
@@ -68,10 +69,12 @@ class EnergyBudget:
 
 
 def energy_budget(traj: Trajectory) -> EnergyBudget:
+    """The energy terms along a trajectory simulated with its quadratures (``simulate(..., quadratures=True)``)."""
+    traj = check_trajectory(traj)
     chain = traj.chain
     q = traj.quadratures
     if q.shape[0] == 0:
-        raise ValueError("the trajectory carries no energy quadratures (simulate with quadratures=True)")
+        raise ParameterError("traj carries no energy quadratures (simulate with quadratures=True)")
     nc, na = len(chain.contact_nodes), len(chain.absorbers)
     kin, el, kin_a, el_a = chain.stored_energy(traj.y)
     return EnergyBudget(

@@ -28,6 +28,8 @@ which for this branch is du_c/dw = 0: a fold of the equilibrium curve (:func:`cl
 
 from __future__ import annotations
 
+import contextlib
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import lru_cache
@@ -38,8 +40,9 @@ import numpy.typing as npt
 from numba import njit
 from scipy.optimize import brentq
 
-from .integrate import System, as_chain, drive_parameter_slot, packed_at
-from .model import Model, ParameterError
+from . import progress
+from .integrate import System, as_chain, check_model, drive_parameter_slot, packed_at
+from .model import Model, ParameterError, check_integer, check_real
 from .physics import balance
 from .physics.chain import IP_N_CONTACTS
 from .physics.field import chain_jacobian
@@ -208,8 +211,9 @@ def critical_real_part(model: System, w: float) -> float:
 
 def equilibrium(model: System, u_c: float) -> Equilibrium:
     """The equilibrium (slipping) or the stuck equilibrium set at u_c >= 0."""
-    u = float(u_c)
-    if not np.isfinite(u) or u < 0:
+    model = check_model(model)
+    u = check_real(u_c, "u_c")
+    if u < 0:
         raise ParameterError(f"u_c must be finite and >= 0, got {u_c}")
     n = model.n_states
     w = slipping_equilibrium_speed(model, u)
@@ -238,6 +242,11 @@ def stability_changes(model: System, u_max: float = 10.0, n_grid: int = 4000) ->
     ~1e-14 in w. Each crossing is classified (:func:`classify_crossing`): ``type`` ``"hopf"`` for a complex
     pair (with its frequency), ``"fold"`` for a real eigenvalue through 0 (det J = 0, which here is
     du_c/dw = 0: the equilibrium curve folds). ``direction``: loses / gains stability, or stays unstable."""
+    model = check_model(model)
+    u_max = check_real(u_max, "u_max")
+    n_grid = check_integer(n_grid, "n_grid")
+    if n_grid < 2:
+        raise ParameterError(f"n_grid must be >= 2, got {n_grid}")
     w_max = slipping_equilibrium_speed(model, u_max) if u_max > stuck_voltage(model) else None
     if w_max is None:
         return []
@@ -293,13 +302,46 @@ def locate_crossing(
     }
 
 
+#: Bytes of Jacobians the stability scan holds at once: it builds and solves them in blocks of this size, so that
+#: its memory stays bounded for any model (a chain of 500 nodes has Jacobians of 999 x 999, 8 MB each; the
+#: rig's whole scan is one block, one stacked eigenvalue call).
+SCAN_BLOCK_BYTES = 64 * 2**20
+
+
 def _sorted_real_parts(model: System, ws: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
-    """Real parts of the deciding eigenvalues at many speeds (one stacked eigenvalue call), descending."""
-    jacs = jacobians(model, ws)
+    """Real parts of the deciding eigenvalues at many speeds (a row per speed), descending."""
     keep = _deciding_states(model)
-    if keep is not None:
-        jacs = jacs[:, keep][:, :, keep]
-    return np.sort(np.linalg.eigvals(jacs).real, axis=1)[:, ::-1]
+    n = as_chain(model).n_states
+    block = max(1, SCAN_BLOCK_BYTES // (8 * n * n))
+    out = np.empty((ws.size, n if keep is None else len(keep)))
+    # A scan of several blocks takes a while: it says how far it got.
+    task = progress.task("stability scan of the slipping equilibria", total=ws.size) if ws.size > block else None
+    with task or contextlib.nullcontext():
+        for start in range(0, ws.size, block):
+            jacs = jacobians(model, ws[start : start + block])
+            if keep is not None:
+                jacs = jacs[:, keep][:, :, keep]
+            out[start : start + len(jacs)] = np.sort(np.linalg.eigvals(jacs).real, axis=1)[:, ::-1]
+            if task is not None:
+                task.advance(len(jacs))
+    return out
+
+
+def scan_seconds(model: System, n_grid: int = 4000) -> float:
+    """About how long the stability scan of :func:`stability_changes` with ``n_grid`` speeds takes on this machine
+    [s]: one eigenvalue problem per speed, timed on matrices of the model's size, stacked as the scan stacks small
+    ones (above 1000 states, on one of 1000, scaled by the cube of the size: the work of a solve). Locating each
+    crossing adds a few dozen problems."""
+    n_grid = check_integer(n_grid, "n_grid")
+    if n_grid < 2:
+        raise ParameterError(f"n_grid must be >= 2, got {n_grid}")
+    n = as_chain(model).n_states
+    size = min(n, 1000)
+    stack = min(n_grid, max(1, (200 // size) ** 3))
+    matrices = np.random.default_rng(0).standard_normal((stack, size, size))
+    t0 = time.perf_counter()
+    np.linalg.eigvals(matrices)
+    return n_grid * (time.perf_counter() - t0) / stack * (n / size) ** 3
 
 
 def hopf_points(model: System, u_max: float = 10.0, n_grid: int = 4000) -> list[dict[str, Any]]:
@@ -313,7 +355,9 @@ def equilibrium_curve(
 ) -> dict[str, npt.NDArray[Any]]:
     """Sampled equilibrium branch: voltage, speed, twist of the first spring (stuck: both ends of the set; NaN for
     a chain without springs, which has no twist), stability."""
-    if not (np.isfinite(u_min) and np.isfinite(u_max)) or u_min < 0 or u_max <= u_min:
+    model = check_model(model)
+    u_min, u_max, n = check_real(u_min, "u_min"), check_real(u_max, "u_max"), check_integer(n, "n")
+    if u_min < 0 or u_max <= u_min:
         raise ParameterError(f"need 0 <= u_min < u_max, got u_min={u_min}, u_max={u_max}")
     us = np.linspace(u_min, u_max, n)
     eqs = [equilibrium(model, u) for u in us]

@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import os
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from functools import lru_cache
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Protocol, cast
@@ -34,7 +34,8 @@ from typing import TYPE_CHECKING, Any, Protocol, cast
 import numpy as np
 import numpy.typing as npt
 
-from .model import Model, ParameterError, initial_state
+from . import interrupts
+from .model import Model, ParameterError, check_instance, check_integer, check_real, check_reals, check_state
 from .physics import Chain, balance
 from .physics import field as F
 from .physics.codegen import count_steps, topology
@@ -72,10 +73,23 @@ if TYPE_CHECKING:
         def __call__(self, view: KernelView) -> object: ...
 
 
-@lru_cache(maxsize=256)
+#: What a model argument of the public functions takes.
+MODEL_EXPECTS = "a drillnes Model or Chain (drillnes.preset(), drillnes.io.load_model(path))"
+
+
+def check_model(value: object, name: str = "model") -> System:
+    """``value`` when it is a model (the paper's rig or a chain); else a ParameterError naming ``name``."""
+    return cast(System, check_instance(value, (Model, Chain), name, MODEL_EXPECTS))
+
+
 def as_chain(model: System) -> Chain:
     """The torsional chain of a model: the paper's rig (:class:`drillnes.model.Model`) as its two-node preset
-    (:meth:`Chain.from_model`), a :class:`Chain` as it is."""
+    (:meth:`Chain.from_model`), a :class:`Chain` as it is. Anything else is a ParameterError (:func:`check_model`)."""
+    return _as_chain(check_model(model))
+
+
+@lru_cache(maxsize=256)
+def _as_chain(model: System) -> Chain:
     return model if isinstance(model, Chain) else Chain.from_model(model)
 
 
@@ -99,10 +113,7 @@ def packed_at(model: System, value: float | None) -> tuple[Chain, npt.NDArray[np
     fpar, ipar, slot = _packed(chain)
     fpar = fpar.copy()
     if value is not None:
-        v = float(value)
-        if not np.isfinite(v):
-            raise ParameterError(f"{chain.drive.parameter} must be finite, got {v}")
-        fpar[slot] = v
+        fpar[slot] = check_real(value, "u_c" if isinstance(model, Model) else f"u_c ({chain.drive.parameter})")
     return chain, fpar, ipar
 
 
@@ -166,18 +177,8 @@ def state_long_name(name: str) -> str:
 
 
 def state_of(model: System, x0: npt.ArrayLike | None = None) -> npt.NDArray[np.float64]:
-    """Validated initial state in the model's layout (rest when ``x0`` is None)."""
-    if isinstance(model, Model):
-        return initial_state(model, x0)
-    n = model.n_states
-    if x0 is None:
-        return np.zeros(n)
-    x = np.asarray(x0, dtype=float).ravel()
-    if x.size != n:
-        raise ParameterError(f"x0 has {x.size} values but the model has {n} states ({', '.join(model.state_names)})")
-    if not np.all(np.isfinite(x)):
-        raise ParameterError(f"x0 must be finite, got {x.tolist()}")
-    return x
+    """Validated initial state in the model's layout (rest when ``x0`` is None; :func:`drillnes.model.check_state`)."""
+    return check_state(x0, check_model(model))
 
 
 class IntegrationError(RuntimeError):
@@ -187,6 +188,31 @@ class IntegrationError(RuntimeError):
         super().__init__(f"{message} at t = {t:.9g} s, state = {np.array2string(state, precision=6)}")
         self.t = t
         self.state = state
+
+
+#: Largest tolerances that still mean something (SolverSettings refuses larger ones). rtol: beyond 10 % a step
+#: that changes the state by a tenth of its size passes the error test and the explicit method runs unstable
+#: (rtol = 10 gives bit speeds of -3.6e13 rad/s). atol, in the states' units (rad, rad/s; J for the energy
+#: integrals): above 1e-3 the error allowed rivals the smallest motions resolved (the NES twist creeps through
+#: 1e-2 rad, a stuck contact's speed is exactly 0). eta, the switch model's band half-width [rad/s]: wider than
+#: 0.1 it is a sizeable part of the Stribeck velocity (1.43 rad/s in Table 2), no longer an approximate stick.
+MAX_RTOL, MAX_ATOL, MAX_ETA = 0.1, 1e-3, 0.1
+
+
+def check_settings(settings: object, name: str = "settings") -> SolverSettings:
+    """``settings`` when it is a SolverSettings, the default ones for None; else a ParameterError naming
+    ``name`` (a dict of options goes through ``SolverSettings(**options)``)."""
+    if settings is None:
+        return SolverSettings()
+    return cast(
+        SolverSettings,
+        check_instance(settings, SolverSettings, name, "a drillnes.SolverSettings (SolverSettings(**options)) or None"),
+    )
+
+
+def check_trajectory(value: object, name: str = "traj") -> Trajectory:
+    """``value`` when it is a :class:`Trajectory`; else a ParameterError naming ``name``."""
+    return cast(Trajectory, check_instance(value, Trajectory, name, "a Trajectory (the result of drillnes.simulate)"))
 
 
 @dataclass(frozen=True)
@@ -202,16 +228,25 @@ class SolverSettings:
     max_steps: int = 20_000_000
 
     def __post_init__(self) -> None:
-        if self.method not in ("event", "switch"):
+        if not isinstance(self.method, str) or self.method not in ("event", "switch"):
             raise ParameterError(f"unknown method {self.method!r}; use 'event' or 'switch'")
-        for name in ("rtol", "atol", "eta", "h_max"):
-            v = getattr(self, name)
-            if not (v > 0) or np.isnan(v):
-                raise ParameterError(f"{name} must be > 0, got {v}")
-        if not (self.push >= 0 and np.isfinite(self.push)):
-            raise ParameterError(f"push must be finite and >= 0, got {self.push}")
-        if int(self.max_steps) < 1:
-            raise ParameterError(f"max_steps must be >= 1, got {self.max_steps}")
+        for name, top in (("rtol", MAX_RTOL), ("atol", MAX_ATOL), ("eta", MAX_ETA)):
+            v = check_real(getattr(self, name), name)
+            if not 0 < v <= top:
+                raise ParameterError(f"{name} must be in (0, {top:g}], got {v:g}")
+            object.__setattr__(self, name, v)
+        h_max = check_real(self.h_max, "h_max", allow_inf=True)
+        if not h_max > 0:
+            raise ParameterError(f"h_max must be > 0, got {h_max:g}")
+        push = check_real(self.push, "push")
+        if not push >= 0:
+            raise ParameterError(f"push must be finite and >= 0, got {push:g}")
+        max_steps = check_integer(self.max_steps, "max_steps")
+        if max_steps < 1:
+            raise ParameterError(f"max_steps must be >= 1, got {max_steps}")
+        object.__setattr__(self, "h_max", h_max)
+        object.__setattr__(self, "push", push)
+        object.__setattr__(self, "max_steps", max_steps)
 
     def attrs(self) -> dict[str, Any]:
         return {
@@ -399,8 +434,15 @@ class Trajectory:
                 "state_layout": ",".join(names),
             }
         )
+        # The end of the run, wherever the sampling grid stops before it.
+        data["final_state"] = (
+            "state",
+            self.final_state,
+            {"long_name": "state at t_final", "units": ", ".join(state_units(name) for name in names)},
+        )
         time = {"units": "s", "standard_name": "time", "long_name": "time since the start of the run", "axis": "T"}
-        return xr.Dataset(data, coords={"time": ("time", self.t, time)}, attrs=attrs)
+        coords = {"time": ("time", self.t, time), "state": ("state", np.array(names), {"long_name": "state name"})}
+        return xr.Dataset(data, coords=coords, attrs=attrs)
 
     def to_dataframe(self) -> Any:  # a pandas.DataFrame (pandas ships no type information)
         """The samples as a ``pandas.DataFrame`` indexed by time [s]: a column per state, contact mode and energy
@@ -508,12 +550,14 @@ def _run_kernel(
     # A rule with ``advance`` judges its pauses in compiled code; any other is called from here at each pause.
     advance = getattr(early_stop, "advance", None)
     while True:
+        interrupts.check()  # each kernel run is a safe point for an interruption (drillnes.interrupts)
         if advance is not None:
             status, cur, t_pause, settled = advance(fpar, ipar, ks, x, modes, float(t_end), t_pause, cur, buf)
             if settled is not None:
                 break
         else:
-            status, cur = K.integrate(fpar, ipar, ks, x, modes, float(t_end), t_pause, cur, buf)
+            status, fields = K.integrate(fpar, ipar, ks, x, modes, float(t_end), t_pause, cur, buf)
+            cur = K.Cursor(*fields)
         if status == K.PAUSED:
             t_pause = cur.t + every
             assert early_stop is not None  # the kernel pauses only when there is a rule (t_pause < inf)
@@ -524,7 +568,7 @@ def _run_kernel(
             continue
         if status != K.BUFFER_FULL:
             break
-        buf = K.grown(buf, cur, nc)
+        buf = K.Buffers(*K.grown(buf, cur, nc))
     wall = time.perf_counter() - wall
     count_steps(fpar, ipar, ks.switch, int(buf.counters[K.C_STEPS] + buf.counters[K.C_REJECTED]), ks.topology)
     i_ev = cur.i_ev
@@ -629,9 +673,10 @@ def flow_with_monodromy(
     """Flow map from x(0) = x0 over ``t_end`` and its Jacobian, integrating the variational equations on every
     smooth segment and applying the saltation matrix at every switching event (event-driven method only).
     With ``variational=False`` only the flow map is computed (``monodromy`` is None)."""
-    settings = settings or SolverSettings()
+    settings = check_settings(settings)
     if settings.method != "event":
         raise ParameterError("the monodromy needs the event-driven method")
+    t_end = check_real(t_end, "t_end")
     chain, fpar, ipar = packed_at(model, u_c)
     n = chain.n_states
     x = np.zeros(n + n * n if variational else n)
@@ -777,12 +822,18 @@ def simulate(
     pauses that often (after the first step to reach the time, so the steps are those of an uninterrupted run)
     and ends the run where ``early_stop(view)`` (a :class:`KernelView`) returns a verdict other than None
     (``Trajectory.settled``; :class:`drillnes.steady.RecurrenceStop` is such a rule)."""
+    check_model(model)
     if settings is None:
+        unknown = set(solver_options) - {f.name for f in fields(SolverSettings)}
+        if unknown:
+            known = ", ".join(f.name for f in fields(SolverSettings))
+            raise ParameterError(f"unknown solver option(s) {', '.join(sorted(unknown))}; known: {known}")
         settings = SolverSettings(**solver_options)
     elif solver_options:
-        raise TypeError("give either settings or solver options, not both")
-    t0 = float(t0)
-    t_end = float(t_end)
+        raise ParameterError(f"give either settings or solver options ({', '.join(solver_options)}), not both")
+    settings = check_settings(settings)
+    t0 = check_real(t0, "t0")
+    t_end = check_real(t_end, "t_end", allow_inf=True)
     if not np.isfinite(t_end) or t_end <= t0:
         raise ParameterError(f"t_end must be finite and > t0 = {t0}, got {t_end}")
     if isinstance(model, Model) and u_c is None:
@@ -793,7 +844,10 @@ def simulate(
     m = n + nq if quadratures else n
     x = np.zeros(m)
     x[:n] = state_of(model, x0)
+    if t_eval is not None:
+        t_eval = check_reals(t_eval, "t_eval", "sample times: a 1-D sequence of real numbers")
     if t_eval is None:
+        dt = check_real(dt, "dt")
         if not dt > 0:
             raise ParameterError(f"dt must be > 0, got {dt}")
         check_memory(
@@ -807,7 +861,7 @@ def simulate(
     t_eval = np.asarray(t_eval, dtype=float)
     if t_eval.ndim != 1 or np.any(np.diff(t_eval) < 0) or (t_eval.size and (t_eval[0] < t0 or t_eval[-1] > t_end)):
         raise ParameterError("t_eval must be sorted and lie within [t0, t_end]")
-    level = default_section_level(model, u_c) if section_level is None else float(section_level)
+    level = default_section_level(model, u_c) if section_level is None else check_real(section_level, "section_level")
 
     modes = np.zeros(len(chain.contact_nodes), dtype=np.int64)
     if settings.method == "switch":

@@ -20,14 +20,21 @@ import xarray as xr
 
 from . import __version__
 from .integrate import Trajectory
-from .model import Model, ParameterError, SetupError
+from .model import Model, ParameterError, SetupError, check_text
 from .physics import Chain
-from .physics.chain import chain_from_dict
+from .physics.chain import chain_from_dict, read_model_file
 
 if TYPE_CHECKING:
     from .continuation import Diagram
     from .physics.well import Well
     from .steady import SteadyState
+
+
+def model_path(path: object) -> Path:
+    """``path`` (a str or os.PathLike naming a model file) as a Path; bytes or anything else is a ParameterError."""
+    if isinstance(path, os.PathLike):
+        return Path(path)
+    return Path(check_text(path, "path", "a model file's path (a str or pathlib.Path)"))
 
 
 def load_model(path: str | os.PathLike[str]) -> Model | Chain:
@@ -38,13 +45,10 @@ def load_model(path: str | os.PathLike[str]) -> Model | Chain:
     drillnes.physics.WELL_PRESETS (``wellB``) that is not a file loads the packaged preset."""
     from .physics.well import WELL_PRESETS, preset_path, well_from_dict
 
-    path = Path(path)
+    path = model_path(path)
     if not path.exists() and str(path) in WELL_PRESETS:
         path = cast(Path, preset_path(str(path)))  # a Traversable; the code needs only read_text and str
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise ParameterError(f"cannot read model file {str(path)!r}: {exc.strerror}") from None
+    text = read_model_file(path)
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -60,15 +64,16 @@ def load_model(path: str | os.PathLike[str]) -> Model | Chain:
 
 
 def load_well(path: str | os.PathLike[str]) -> Well | None:
-    """The :class:`drillnes.physics.Well` of a ``[well]`` model file or preset name, or None for other models."""
+    """The :class:`drillnes.physics.Well` of a ``[well]`` model file or preset name, or None for other models
+    (and for a file that is not TOML: :func:`load_model` says what is wrong with it)."""
     from .physics.well import WELL_PRESETS, preset_path, well_from_dict
 
-    path = Path(path)
+    path = model_path(path)
     if not path.exists() and str(path) in WELL_PRESETS:
         path = cast(Path, preset_path(str(path)))  # a Traversable; the code needs only read_text and str
     try:
-        data = tomllib.loads(path.read_text())
-    except (OSError, tomllib.TOMLDecodeError):
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
         return None
     return well_from_dict(data["well"]) if isinstance(data, dict) and set(data) == {"well"} else None
 
@@ -85,8 +90,13 @@ def model_to_toml(model: Model) -> str:
     return "\n".join(lines) + "\n"
 
 
+#: The first line of a model file drillnes writes (and so may replace).
+MODEL_FILE_HEADER = "# written by drillnes"
+
+
 def save_model(model: Model, path: str | os.PathLike[str]) -> None:
-    atomic_write_text(Path(path), model_to_toml(model))
+    check_target(path, "model file")
+    atomic_write_text(Path(path), f"{MODEL_FILE_HEADER} {__version__}\n" + model_to_toml(model))
 
 
 def current_umask() -> int:
@@ -110,16 +120,151 @@ def default_mode(directory: bool = False) -> int:
 
 def atomic_write_with(path: Path, write: Callable[[str], object]) -> None:
     """Call ``write(tmp)`` on a temporary file beside ``path``, then rename it: a failure (or an interruption)
-    leaves nothing. The file gets the user's umask like any new file (``mkstemp`` alone would make it 0600)."""
-    fd, tmp = tempfile.mkstemp(dir=path.parent if str(path.parent) else ".", prefix=f".{path.name}.", suffix=".tmp")
+    leaves nothing. The file gets the user's umask like any new file (``mkstemp`` alone would make it 0600). An
+    error writing the temporary file names ``path``, the file the caller asked for."""
+    try:
+        fd, tmp = tempfile.mkstemp(dir=path.parent if str(path.parent) else ".", prefix=f".{path.name}.", suffix=".tmp")
+    except OSError as exc:
+        raise OSError(exc.errno, exc.strerror, str(path)) from None
     os.close(fd)
     try:
         write(tmp)
         os.chmod(tmp, default_mode())
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as exc:
         Path(tmp).unlink(missing_ok=True)
+        if isinstance(exc, OSError) and exc.filename is not None and exc.filename in (tmp, path.name, str(path)):
+            raise OSError(exc.errno, exc.strerror, str(path)) from None
         raise
+
+
+#: The attribute (of a dataset), key (of a JSON object) or text (in a figure's, page's or model file's metadata)
+#: by which drillnes recognises what it wrote, and so may replace it.
+OUTPUT_MARK = "drillnes_version"
+_FIGURE_SUFFIXES = (".png", ".svg", ".pdf")
+#: The most of a file read to find the mark of a figure or page (the metadata is near the start or the end).
+_MARK_SCAN_BYTES = 1 << 16
+
+
+def figure_metadata(suffix: str) -> dict[str, str]:
+    """Metadata that marks a figure as drillnes output (PNG's Software, SVG's and PDF's Creator)."""
+    import matplotlib
+
+    text = f"drillnes {__version__} (Matplotlib {matplotlib.__version__})"
+    return {"Software": text} if suffix.lower() == ".png" else {"Creator": text}
+
+
+def _head_and_tail(path: Path) -> bytes:
+    with open(path, "rb") as fh:
+        head = fh.read(_MARK_SCAN_BYTES)
+        fh.seek(0, os.SEEK_END)
+        size = fh.tell()
+        fh.seek(max(len(head), size - _MARK_SCAN_BYTES))
+        return head + fh.read()
+
+
+def _dataset_attributes(path: Path) -> dict[str, Any]:
+    """The global attributes of a netCDF file or zarr store, without opening its data."""
+    import json
+
+    if path.is_dir():
+        for meta in ("zarr.json", ".zattrs"):
+            if (path / meta).is_file():
+                data = json.loads((path / meta).read_text())
+                attributes = data.get("attributes", {}) if meta == "zarr.json" else data
+                return attributes if isinstance(attributes, dict) else {}
+        return {}
+    import h5py
+
+    with h5py.File(path, "r") as f:
+        return {k: f.attrs[k] for k in f.attrs}
+
+
+def written_by_drillnes(path: str | os.PathLike[str]) -> bool:
+    """Whether the existing file or directory ``path`` is one drillnes wrote, recognised by its own metadata: a
+    dataset's ``drillnes_version`` attribute (or a CF history of drillnes), a JSON object's ``drillnes_version``
+    key, a figure's or page's generator, a model file's first line. Anything unreadable is not."""
+    import json
+
+    path = Path(path)
+    suffix = path.suffix.lower()
+    try:
+        if suffix in (".nc", ".zarr"):
+            attributes = _dataset_attributes(path)
+            history = attributes.get("history", "")
+            history = history.decode() if isinstance(history, bytes) else str(history)
+            return OUTPUT_MARK in attributes or ": drillnes " in history
+        if path.is_dir():
+            return False
+        if suffix == ".json":
+            data = json.loads(path.read_text())
+            return isinstance(data, dict) and OUTPUT_MARK in data
+        if suffix in _FIGURE_SUFFIXES:
+            return b"drillnes " in _head_and_tail(path)
+        if suffix == ".html":
+            return b'<meta name="generator" content="drillnes' in _head_and_tail(path)
+        if suffix == ".toml":
+            with open(path, "rb") as fh:
+                return fh.readline().startswith(MODEL_FILE_HEADER.encode())
+    except (OSError, ValueError, UnicodeDecodeError):
+        return False
+    return False
+
+
+def check_target(path: str | os.PathLike[str], what: str = "output") -> None:
+    """Refuse (ParameterError) to write ``path`` where its directory is missing, or where something is there
+    that drillnes did not write (:func:`written_by_drillnes`; an empty directory is fine): drillnes replaces
+    only its own results, whole."""
+    path = Path(path)
+    parent = path.resolve().parent
+    if not parent.is_dir():
+        raise ParameterError(f"{what}: directory {str(parent)!r} does not exist")
+    if path.exists() and not written_by_drillnes(path) and not (path.is_dir() and not any(path.iterdir())):
+        kind = "directory" if path.is_dir() else "file"
+        raise ParameterError(
+            f"{what}: {str(path)!r} is a {kind} that drillnes did not write; remove it or choose another name"
+        )
+
+
+@contextlib.contextmanager
+def hold_target(path: str | os.PathLike[str], what: str = "output") -> Iterator[None]:
+    """Hold ``path`` for this process while it computes what it will write there: a lock file beside it
+    (``.NAME.lock``, removed at the end) that a second drillnes writing the same target finds held, and is
+    refused at once (ParameterError) instead of one result silently replacing the other. Creating the lock also
+    shows, before any work, that the directory can be written."""
+    import fcntl
+
+    path = Path(path)
+    lock = path.parent / f".{path.name}.lock"
+    while True:
+        try:
+            fd = os.open(lock, os.O_CREAT | os.O_RDWR, default_mode())
+        except OSError as exc:
+            raise ParameterError(f"{what}: cannot write in {str(path.resolve().parent)!r}: {exc.strerror}") from None
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.read(fd, 32).decode(errors="replace").strip() or "?"
+            os.close(fd)
+            raise ParameterError(
+                f"{what}: another drillnes process (pid {holder}) is writing {str(path)!r}; "
+                "wait for it to finish or choose another name"
+            ) from None
+        try:  # the holder before us may have removed the lock file between our open and our flock
+            same = os.path.samestat(os.fstat(fd), os.stat(lock))
+        except FileNotFoundError:
+            same = False
+        if same:
+            break
+        os.close(fd)
+    try:
+        os.ftruncate(fd, 0)
+        os.write(fd, str(os.getpid()).encode())
+        yield
+    finally:
+        with contextlib.suppress(OSError):
+            os.unlink(lock)
+        os.close(fd)
 
 
 def atomic_write_text(path: Path, text: str) -> None:
@@ -141,10 +286,18 @@ def history_line(argv: Iterable[object] | None = None) -> str:
 def write_netcdf(ds: xr.Dataset, path: str | os.PathLike[str], history: str | None = None) -> None:
     """Write a dataset atomically with h5netcdf; ``history`` (a :func:`history_line`) is appended to the CF
     ``history`` attribute."""
-    if history is not None:
-        ds = ds.copy()
-        ds.attrs["history"] = "\n".join(filter(None, [ds.attrs.get("history"), history]))
+    check_target(path)
+    ds = _marked(ds, history)
     atomic_write_with(Path(path), lambda tmp: ds.to_netcdf(tmp, engine="h5netcdf"))
+
+
+def _marked(ds: xr.Dataset, history: str | None) -> xr.Dataset:
+    """``ds`` with drillnes' mark (:data:`OUTPUT_MARK`) and ``history`` appended to its CF history."""
+    ds = ds.copy()
+    ds.attrs.setdefault(OUTPUT_MARK, __version__)
+    if history is not None:
+        ds.attrs["history"] = "\n".join(filter(None, [ds.attrs.get("history"), history]))
+    return ds
 
 
 def require_zarr() -> None:
@@ -161,9 +314,8 @@ def write_dataset(ds: xr.Dataset, path: str | os.PathLike[str], history: str | N
     if path.suffix != ".zarr":
         write_netcdf(ds, path, history)
         return
-    if history is not None:
-        ds = ds.copy()
-        ds.attrs["history"] = "\n".join(filter(None, [ds.attrs.get("history"), history]))
+    check_target(path)
+    ds = _marked(ds, history)
     with zarr_store_in_place(path) as store:
         to_zarr(ds, store, mode="w")
 
@@ -182,8 +334,9 @@ def to_zarr(ds: xr.Dataset, store: Path, **options: Any) -> None:
 def zarr_store_in_place(path: Path) -> Iterator[Path]:
     """A temporary zarr store beside ``path`` to write; once the block ends without an exception it replaces
     ``path`` (two renames: an old store at ``path`` stays until the new one is in place), otherwise it is
-    removed and ``path`` is untouched."""
+    removed and ``path`` is untouched. Only a store drillnes wrote is replaced (:func:`check_target`)."""
     require_zarr()
+    check_target(path)
     import shutil
 
     tmp = Path(tempfile.mkdtemp(dir=path.parent if str(path.parent) else ".", prefix=f".{path.name}."))

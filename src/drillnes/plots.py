@@ -129,33 +129,45 @@ def time_series(trajs: list[Trajectory], labels: list[str], title: str = "") -> 
 
 
 def equilibrium_branch(curve: dict[str, Any], hopf: list[dict[str, Any]], u_e: float, title: str = "") -> Figure:
-    """Equilibrium speed over input voltage, stable solid, unstable dotted, Hopf points and u_E marked."""
+    """Equilibrium speed over input voltage, stable solid, unstable dotted, Hopf points and u_E marked. The
+    values of the marks are in the legend: near u_E the marks are too close together for labels beside them."""
     fig, ax = plt.subplots(figsize=(7, 4.5), constrained_layout=True)
     u, wl, stable = curve["u"], curve["wl"], curve["stable"]
     ax.plot(u, np.where(stable, wl, np.nan), "b-", label="stable equilibria")
     ax.plot(u, np.where(~stable, wl, np.nan), "b:", label="unstable equilibria")
-    for h in hopf:
-        ax.plot(h["u"], h["omega"], "ko")
-        ax.annotate(f"Hopf {h['u']:.4f} V", (h["u"], h["omega"]), textcoords="offset points", xytext=(5, -12))
-    ax.axvline(u_e, color="gray", lw=0.8, ls="--")
-    ax.annotate(f"$u_E$ = {u_e:.4f} V", (u_e, 0), textcoords="offset points", xytext=(4, 8), color="gray")
+    if hopf:
+        ax.plot(
+            [h["u"] for h in hopf],
+            [h["omega"] for h in hopf],
+            "ko",
+            label="Hopf points: " + ", ".join(f"{h['u']:.4f}" for h in hopf) + " V",
+        )
+    ax.axvline(u_e, color="gray", lw=0.8, ls="--", label=f"$u_E$ = {u_e:.4f} V: both discs stuck below")
     ax.set_xlabel("$u_c$ [V]")
     ax.set_ylabel(r"$\omega_l$ at equilibrium [rad/s]")
     ax.grid(alpha=0.3)
-    ax.legend(loc="upper left")
+    ax.legend(loc="lower right")  # below the branch, clear of it and of the line at u_E
     if title:
         ax.set_title(title)
     return fig
 
 
-def save(fig: Figure, path: str | os.PathLike[str]) -> None:
+def save(fig: Figure, path: str | os.PathLike[str], in_own_directory: bool = False) -> None:
     """Write a figure atomically (a temporary file in the same folder, then renamed), with the user's umask:
-    an interrupted write leaves no partial figure."""
-    from .io import atomic_write_with
+    an interrupted write leaves no partial figure. The figure's metadata marks it as drillnes output; a file
+    already at ``path`` is replaced only if drillnes wrote it (:func:`drillnes.io.check_target`), unless
+    ``in_own_directory`` says the folder is one drillnes made for its output (a report's)."""
+    from .io import atomic_write_with, check_target, figure_metadata
 
     path = Path(path)
     try:
-        atomic_write_with(path, lambda tmp: fig.savefig(tmp, dpi=120, format=path.suffix.lstrip(".") or "png"))
+        if not in_own_directory:
+            check_target(path, "figure")
+        suffix = path.suffix or ".png"
+        atomic_write_with(
+            path,
+            lambda tmp: fig.savefig(tmp, dpi=120, format=suffix.lstrip("."), metadata=figure_metadata(suffix)),
+        )
     finally:
         plt.close(fig)
 
@@ -264,6 +276,52 @@ def _runs(
             start = i
 
 
+def clip_polyline(
+    x: npt.ArrayLike, y: npt.ArrayLike, lo: float, hi: float
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+    """The polyline (x, y) cut to lo <= x <= hi: the pieces inside, ending where it crosses lo or hi, separated
+    by NaN (a break in a drawn line). A continuation overshoots its range by up to one step."""
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    if x.size < 2:
+        inside = (x >= lo) & (x <= hi)
+        return x[inside], y[inside]
+    xs: list[float] = []
+    ys: list[float] = []
+    joined = False  # the previous segment ended inside, at its own end point
+    for x0, x1, y0, y1 in zip(x[:-1], x[1:], y[:-1], y[1:]):
+        if x1 == x0:
+            ta, tb = (0.0, 1.0) if lo <= x0 <= hi else (1.0, 0.0)
+        else:
+            ta, tb = sorted(((lo - x0) / (x1 - x0), (hi - x0) / (x1 - x0)))
+            ta, tb = max(ta, 0.0), min(tb, 1.0)
+        if ta > tb:
+            joined = False
+            continue
+        if not (joined and ta == 0.0):
+            if xs:
+                xs.append(np.nan)
+                ys.append(np.nan)
+            xs.append(x0 + ta * (x1 - x0))
+            ys.append(y0 + ta * (y1 - y0))
+        xs.append(x0 + tb * (x1 - x0))
+        ys.append(y0 + tb * (y1 - y0))
+        joined = tb == 1.0
+    return np.clip(np.array(xs), lo, hi), np.array(ys)
+
+
+#: A branch stopped by ContinuationSettings.max_points: the mark at its last point.
+CUT_MARKER = ("X", "tab:red")
+CUT_LABEL = "branch cut (max_points)"
+#: Where a branch name sits from its point [pt], where the default (3, -12) would cover another name.
+BRANCH_LABEL_OFFSETS = {"e1": (3, 4), "p1": (-16, -4)}
+#: The close-up of the low-voltage range of a diagram over u_c, (u0, u1, w0, w1): B, D, e1, e2, p1 lie there.
+LOW_VOLTAGE_CLOSEUP = (0.0, 0.3, -0.02, 0.6)
+
+
+def _inside(x: float, y: float, window: tuple[float, float, float, float]) -> bool:
+    return window[0] <= x <= window[1] and window[2] <= y <= window[3]
+
+
 def draw_diagram(
     ax: Axes,
     diagram: Diagram,
@@ -271,40 +329,69 @@ def draw_diagram(
     label: str | None = None,
     show_min: bool = True,
     annotate: bool = True,
+    closeup: tuple[float, float, float, float] | None = None,
+    view: tuple[float, float, float, float] | None = None,
 ) -> None:
-    """Equilibria and periodic branches (max, and min, of omega_l); stable solid, unstable dotted."""
+    """Equilibria and periodic branches (max, and min, of omega_l) within the diagram's range; stable solid,
+    unstable dotted; the last point of a branch cut short by max_points marked (:data:`CUT_MARKER`). Names of
+    points and branches are drawn within ``view`` (u0, u1, w0, w1: what the axes show, default all), except those
+    inside ``closeup``, left to a close-up drawn elsewhere."""
     param = diagram.problem.param
+    lo, hi = diagram.lam_range
+
+    def named(x: float, y: float) -> bool:
+        return (view is None or _inside(x, y, view)) and (closeup is None or not _inside(x, y, closeup))
+
     eqa = diagram.equilibria.arrays()
     x: npt.NDArray[Any] | float  # a branch's values, then a point's
     y: npt.NDArray[Any] | float
     for x, y, st in _runs(eqa["param"], eqa["wl"], eqa["stable"]):
-        ax.plot(x, y, color=color, ls="-" if st else ":", lw=1.5)
+        ax.plot(*clip_polyline(x, y, lo, hi), color=color, ls="-" if st else ":", lw=1.5)
     if param == "u":
         from .equilibria import stuck_voltage
 
-        ax.plot([diagram.lam_range[0], stuck_voltage(diagram.problem.model)], [0, 0], color=color, lw=2.5)
+        u_e = stuck_voltage(diagram.problem.model)
+        if lo < u_e:  # the stuck set e1, at zero speed up to u_E
+            ax.plot([lo, min(u_e, hi)], [0, 0], color=color, lw=2.5)
+    cut: list[tuple[float, float]] = []
+    if diagram.equilibria.truncated:
+        cut.append((float(eqa["param"][-1]), float(eqa["wl"][-1])))
     for b in diagram.periodic:
         a = b.arrays()
         for key in ("wl_max", "wl_min") if show_min else ("wl_max",):
             for x, y, st in _runs(a["param"], a[key], a["stable"]):
-                ax.plot(x, y, color=color, ls="-" if st else ":", lw=1.0, alpha=1.0 if key == "wl_max" else 0.6)
+                ax.plot(
+                    *clip_polyline(x, y, lo, hi),
+                    color=color,
+                    ls="-" if st else ":",
+                    lw=1.0,
+                    alpha=1.0 if key == "wl_max" else 0.6,
+                )
+        if b.truncated:
+            cut.append((float(a["param"][-1]), float(a["wl_max"][-1])))
+    for x, y in cut:
+        if lo <= x <= hi:
+            ax.plot(x, y, marker=CUT_MARKER[0], color=CUT_MARKER[1], ms=8, ls="none")
     for name, p in diagram_labels(diagram):
+        if not lo <= p[param] <= hi:
+            continue
         marker, mc = SPECIAL_MARKERS.get(p["type"], ("x", "k"))
-        y = p.get("omega", p.get("wl_max", 0.0))
-        ax.plot(p[param], y, marker=marker, color=mc, ms=5, ls="none")
-        if annotate and name:
-            ax.annotate(name, (p[param], y), textcoords="offset points", xytext=(4, 4), fontsize=11, weight="bold")
+        w = float(p.get("omega", p.get("wl_max", 0.0)))
+        ax.plot(p[param], w, marker=marker, color=mc, ms=5, ls="none")
+        if annotate and name and named(p[param], w):
+            ax.annotate(name, (p[param], w), textcoords="offset points", xytext=(4, 4), fontsize=11, weight="bold")
     if annotate:
         for name, (x, y) in branch_labels(diagram).items():
-            ax.annotate(
-                name,
-                (x, y),
-                textcoords="offset points",
-                xytext=(3, -12),
-                fontsize=10,
-                style="italic",
-                color="darkgreen",
-            )
+            if named(x, y):
+                ax.annotate(
+                    name,
+                    (x, y),
+                    textcoords="offset points",
+                    xytext=BRANCH_LABEL_OFFSETS.get(name, (3, -12)),
+                    fontsize=10,
+                    style="italic",
+                    color="darkgreen",
+                )
     if label:
         ax.plot([], [], color=color, label=label)
     ax.set_xlabel("$u_c$ [V]" if param == "u" else param)
@@ -313,34 +400,54 @@ def draw_diagram(
     ax.grid(alpha=0.3)
 
 
-def _special_legend(ax: Axes) -> None:
+def _special_legend(ax: Axes, cut: bool = False) -> None:
+    """The legend of the special points and line styles; with ``cut``, of the mark of a cut branch too."""
     for t, (marker, mc) in SPECIAL_MARKERS.items():
         ax.plot([], [], marker=marker, color=mc, ls="none", label=t.replace("_", " "))
+    if cut:
+        ax.plot([], [], marker=CUT_MARKER[0], color=CUT_MARKER[1], ms=8, ls="none", label=CUT_LABEL)
     ax.plot([], [], "k-", label="stable")
     ax.plot([], [], "k:", label="unstable")
     ax.legend(fontsize=7, loc="upper left")
 
 
+def _closeup_window(
+    diagram: Diagram, window: tuple[float, float, float, float]
+) -> tuple[float, float, float, float] | None:
+    """``window`` cut to the diagram's range; None where it leaves nothing of it."""
+    lo, hi = max(window[0], diagram.lam_range[0]), min(window[1], diagram.lam_range[1])
+    return (lo, hi, window[2], window[3]) if lo < hi else None
+
+
 def bifurcation_figure(
     diagram: Diagram, title: str = "", closeup: tuple[float, float, float, float] | None = None
 ) -> Figure:
-    """Fig. 8 style: (a) the whole diagram, (b) a close-up (default: the low-voltage range with B and D)."""
+    """Fig. 8 style: (a) the whole diagram over its range, (b) a close-up (default: the low-voltage range with B
+    and D) within that range; where the close-up leaves the range, or the parameter is not u_c, (b) is the
+    period of the periodic branches."""
     fig, axes = plt.subplots(1, 2, figsize=(12, 4.8), constrained_layout=True)
-    draw_diagram(axes[0], diagram)
-    _special_legend(axes[0])
+    window = (
+        _closeup_window(diagram, closeup if closeup is not None else LOW_VOLTAGE_CLOSEUP)
+        if diagram.problem.param == "u"
+        else None
+    )
+    draw_diagram(axes[0], diagram, closeup=window)
+    axes[0].set_xlim(*diagram.lam_range)
+    _special_legend(axes[0], cut=diagram.truncated)
     axes[0].set_title(f"(a) {title}" if title else "(a)")
-    if diagram.problem.param == "u":
-        draw_diagram(axes[1], diagram, show_min=True)
-        lo = closeup if closeup is not None else (0.0, 0.3, -0.02, 0.6)
-        axes[1].set_xlim(lo[0], lo[1])
-        axes[1].set_ylim(lo[2], lo[3])
+    if window is not None:
+        draw_diagram(axes[1], diagram, show_min=True, view=window)
+        axes[1].set_xlim(window[0], window[1])
+        axes[1].set_ylim(window[2], window[3])
         axes[1].set_title("(b) close-up of the low-voltage range")
     else:
+        lo, hi = diagram.lam_range
         for b in diagram.periodic:
             a = b.arrays()
             for x, y, st in _runs(a["param"], a["period"], a["stable"]):
-                axes[1].plot(x, y, "b-" if st else "b:")
-        axes[1].set_xlabel(diagram.problem.param)
+                axes[1].plot(*clip_polyline(x, y, lo, hi), "b-" if st else "b:")
+        axes[1].set_xlim(lo, hi)
+        axes[1].set_xlabel("$u_c$ [V]" if diagram.problem.param == "u" else diagram.problem.param)
         axes[1].set_ylabel("period [s]")
         axes[1].grid(alpha=0.3)
         if diagram.problem.is_drive:
@@ -353,24 +460,37 @@ def bifurcation_figure(
     return fig
 
 
+#: Fig. 12 (a)'s inset: the low-voltage range, low enough in speed to keep the names of B and D apart.
+FIG12_INSET = (0.0, 0.3, -0.02, 0.3)
+
+
 def fig12(diagrams: Mapping[str, Diagram]) -> Figure:
-    """Fig. 12: (a) no NES, (b) set 1, (c) set 2, (d) sets 1 and 2 overlaid, (e) set 3."""
+    """Fig. 12: (a) no NES, with an inset of the low-voltage range, (b) set 1, (c) set 2, (d) sets 1 and 2
+    overlaid, (e) set 3."""
     fig, axes = plt.subplots(2, 3, figsize=(16, 9), constrained_layout=True)
     ax = axes.ravel()
     panels = [("a", "none", "primary system"), ("b", "set1", "system + NES 1"), ("c", "set2", "system + NES 2")]
     for i, (letter, key, title) in enumerate(panels):
-        draw_diagram(ax[i], diagrams[key])
+        draw_diagram(ax[i], diagrams[key], closeup=FIG12_INSET if key == "none" else None)
         ax[i].set_title(f"({letter}) {title}")
+    # Upper left of (a), above the stick-slip branch p2: the close-up of B, D, e1, e2 and p1.
+    inset = ax[0].inset_axes((0.09, 0.62, 0.28, 0.32))
+    draw_diagram(inset, diagrams["none"], view=FIG12_INSET)
+    inset.set_xlim(FIG12_INSET[0], FIG12_INSET[1])
+    inset.set_ylim(FIG12_INSET[2], FIG12_INSET[3])
+    inset.set_xlabel("")
+    inset.set_ylabel("")
+    inset.tick_params(labelsize=7)
     draw_diagram(ax[3], diagrams["set1"], color="b", label="NES 1", annotate=False)
     draw_diagram(ax[3], diagrams["set2"], color="r", label="NES 2", annotate=False)
     ax[3].legend(loc="upper left", fontsize=8)
     ax[3].set_title("(d) NES 1 and NES 2")
     draw_diagram(ax[4], diagrams["set3"])
     ax[4].set_title("(e) system + NES 3")
-    _special_legend(ax[5])
+    _special_legend(ax[5], cut=any(d.truncated for d in diagrams.values()))
     ax[5].axis("off")
-    for a in ax[:5]:
-        a.set_xlim(0, 4.2)
+    for a, key in zip(ax[:5], ("none", "set1", "set2", "set1", "set3")):
+        a.set_xlim(*diagrams[key].lam_range)
     return fig
 
 
@@ -692,7 +812,7 @@ def well_figure(traj: Trajectory, summary: dict[str, Any], instants: Iterable[fl
     axes[1, 0].set_title("speed along the string")
     axes[1, 1].set_title("torque along the string")
     ax = axes[0, 2]
-    frac = np.array([np.nan if f is None else 100 * f for f in summary["stick_fraction"]])
+    frac = np.array([np.nan if f is None else 100 * f for f in summary["stick_fraction_per_node"]])
     ax.plot(frac, depth, "o-", ms=2, lw=0.8)
     ax.set_xlabel("stuck share of the tail [%]")
     ax.set_ylabel("measured depth [m]")

@@ -20,6 +20,8 @@ from collections.abc import Iterator
 from contextvars import ContextVar
 from typing import TYPE_CHECKING, Any, Protocol, TextIO
 
+from . import interrupts
+
 if TYPE_CHECKING:
     from types import TracebackType
 
@@ -56,6 +58,7 @@ class Task:
         return self
 
     def advance(self, n: int = 1) -> None:
+        interrupts.check()  # each step of long work is a safe point for an interruption
         self.completed += n
         if self._reporter is not None:
             self._reporter.update(self._key, self.completed)
@@ -192,17 +195,56 @@ class RichReporter:
         self._progress.console.print(text)
 
 
+class _CompileNotices:
+    """A numba event listener that makes a compile (not a load from numba's cache) a progress task: the first run
+    on a machine compiles the kernels for a minute or more, which must not look like a hang. Nested compiles (a
+    kernel compiling what it calls) are one task."""
+
+    def __init__(self) -> None:
+        from numba.core import event
+
+        class Listener(event.Listener):
+            def on_start(inner, ev: Any) -> None:
+                self.depth += 1
+                if self.depth == 1:
+                    self.name = getattr(ev.data.get("dispatcher"), "__name__", "kernels")
+                    self.started = time.monotonic()
+                    message(f"compiling numba kernel {self.name} (once per machine, then cached) ...")
+
+            def on_end(inner, ev: Any) -> None:
+                self.depth -= 1
+                if self.depth == 0:
+                    message(f"compiled {self.name} in {time.monotonic() - self.started:.1f} s")
+
+        self.depth = 0
+        self.name = ""
+        self.started = 0.0
+        self.listener = Listener()
+
+    def __enter__(self) -> None:
+        from numba.core import event
+
+        event.register("numba:compile", self.listener)  # type: ignore[no-untyped-call]  # numba is untyped
+
+    def __exit__(self, *exc: object) -> None:
+        from numba.core import event
+
+        event.unregister("numba:compile", self.listener)  # type: ignore[no-untyped-call]  # numba is untyped
+
+
 @contextlib.contextmanager
 def reporting(reporter: Reporter | None = None) -> Iterator[Reporter]:
-    """Install ``reporter`` (default: rich bars on a terminal, plain lines otherwise) for the enclosed work."""
+    """Install ``reporter`` (default: rich bars on a terminal, plain lines otherwise) for the enclosed work; numba
+    compiles inside it are reported too."""
     if reporter is None:
         reporter = RichReporter() if sys.stderr.isatty() else LineReporter()
     token = _current.set(reporter)
     try:
-        if isinstance(reporter, RichReporter):
-            with reporter:
+        with _CompileNotices():
+            if isinstance(reporter, RichReporter):
+                with reporter:
+                    yield reporter
+            else:
                 yield reporter
-        else:
-            yield reporter
     finally:
         _current.reset(token)

@@ -39,13 +39,14 @@ from .energy import energy_budget
 from .equilibria import equilibrium, stuck_voltage
 from .integrate import SolverSettings, simulate
 from .io import atomic_write_text, atomic_write_with
-from .model import NES, NES_PRESETS, Model, preset
+from .model import NES, NES_PRESETS, Model, ParameterError, preset
 from .steady import classify
 from .study import CRITERION2_RANGE, CRITERION3_RANGE, DIAGRAM_RANGE, DIAGRAM_SEEDS, criterion3, linear_criteria
 from .wavelet import analyse
 
 if TYPE_CHECKING:
     import xarray as xr
+    from matplotlib.figure import Figure
 
     from .continuation import Diagram
     from .design import DesignScore
@@ -201,6 +202,32 @@ def describe(steady: SteadyState) -> str:
     return "a transient that has not settled by the end of the run"
 
 
+def _save_figure(fig: Figure, path: Path) -> None:
+    """A figure of the report, in its directory (checked whole by :func:`check_report_directory`)."""
+    plots.save(fig, path, in_own_directory=True)
+
+
+def check_report_directory(out: Path) -> None:
+    """Refuse (ParameterError) a report directory that is a file, or that holds anything while it is not a report
+    drillnes wrote (its ``results.json`` or ``index.html``, recognised by :func:`drillnes.io.written_by_drillnes`,
+    or a cache it started): a report replaces its own files only."""
+    from .io import written_by_drillnes
+
+    if not out.resolve().parent.is_dir():
+        raise ParameterError(f"report directory: {str(out.resolve().parent)!r} does not exist")
+    if out.exists() and not out.is_dir():
+        raise ParameterError(f"report directory: {str(out)!r} is a file, not a directory")
+    if not out.exists() or not any(out.iterdir()):
+        return
+    if (
+        not any(written_by_drillnes(out / name) for name in ("results.json", "index.html"))
+        and not (out / "cache").is_dir()
+    ):
+        raise ParameterError(
+            f"report directory: {str(out)!r} holds files that are not a drillnes report; name a new or empty directory"
+        )
+
+
 def reproduce(
     out_dir: str | os.PathLike[str], profile: str = "full", workers: int | None = None, scheduler: str | None = None
 ) -> dict[str, Any]:
@@ -210,6 +237,7 @@ def reproduce(
     report; stages that need its results are skipped and marked too. Interrupts are not caught."""
     prof = PROFILES[profile]
     out = Path(out_dir)
+    check_report_directory(out)
     out.mkdir(parents=True, exist_ok=True)
     cache = Cache(out, prof)
     execution: dict[str, Any] = {"workers": workers, "scheduler": scheduler}
@@ -260,7 +288,7 @@ def reproduce(
 
     @stage(stage_names[0], "Figs. 5 and 6: friction laws")
     def _() -> None:
-        plots.save(plots.friction_curves(preset()), out / "fig05_06.png")
+        _save_figure(plots.friction_curves(preset()), out / "fig05_06.png")
         sections.append(
             Section(
                 "Figs. 5 and 6: friction laws",
@@ -290,13 +318,13 @@ def reproduce(
             }
             for k, s in steady.items()
         }
-        plots.save(
+        _save_figure(
             plots.time_series(
                 [runs["lc"], runs["eq"]], [f"(a) 2 V: {steady['lc'].kind}", f"(b) 0.16 V: {steady['eq'].kind}"]
             ),
             out / "fig09.png",
         )
-        plots.save(
+        _save_figure(
             plots.time_series(
                 [runs["no_nes"], runs["set1"]],
                 [f"(a) no NES: {steady['no_nes'].kind}", f"(b) NES set 1: {steady['set1'].kind}"],
@@ -337,8 +365,8 @@ def reproduce(
                 {"model": m.to_dict(), "seeds": DIAGRAM_SEEDS, "range": DIAGRAM_RANGE, "settings": asdict(cont)},
                 lambda m=m: complete_diagram(m, cont),
             )
-        plots.save(plots.bifurcation_figure(diagrams["none"], "drill string without NES"), out / "fig08.png")
-        plots.save(plots.fig12(diagrams), out / "fig12.png")
+        _save_figure(plots.bifurcation_figure(diagrams["none"], "drill string without NES"), out / "fig08.png")
+        _save_figure(plots.fig12(diagrams), out / "fig12.png")
         named, problems = plots.paper_point_names(diagrams["none"])
         rows = [["u_E (end of the stuck set e1)", "-", f"{stuck_voltage(preset()):.4f}", ""]]
         for name, what in (
@@ -432,7 +460,7 @@ def reproduce(
                 )
                 basins[(u, key)] = ds
                 dss.append((ds, f"{key}"))
-            plots.save(plots.basin_panels(dss, f"u_c = {u:g} V"), out / fig)
+            _save_figure(plots.basin_panels(dss, f"u_c = {u:g} V"), out / fig)
             figures[u] = (keys, fig)
         fractions = {(u, k): json.loads(ds.attrs["fractions"]) for (u, k), ds in basins.items()}
         rows = [
@@ -484,8 +512,8 @@ def reproduce(
             res = analyse(tr)
             b = energy_budget(tr)
             s = classify(tr)
-            plots.save(plots.scalogram_figure(res, f"u_c = {u:g} V, NES {key}"), out / fig)
-            plots.save(plots.energy_figure(b, f"u_c = {u:g} V, NES {key}"), out / efig)
+            _save_figure(plots.scalogram_figure(res, f"u_c = {u:g} V, NES {key}"), out / fig)
+            _save_figure(plots.energy_figure(b, f"u_c = {u:g} V, NES {key}"), out / efig)
             caps = res["capture_intervals"]
             text = "; ".join(f"{c['ratio']} {c['t_start']:.1f}-{c['t_end']:.1f} s" for c in caps) or "none"
             rows.append(
@@ -727,7 +755,7 @@ def reproduce(
             "set 1": (set1.mass_ratio, set1.globally_stable_range),
             "set 3": (set3.mass_ratio, set3.globally_stable_range),
         }
-        plots.save(plots.pareto_figure(opt, refs), out / "pareto.png")
+        _save_figure(plots.pareto_figure(opt, refs), out / "pareto.png")
         if prof.pareto_free:
             free = cache.get(
                 "optimize_free",
@@ -736,7 +764,7 @@ def reproduce(
                     prof.opt_budget, DESIGN_MAX_MASS_RATIO, seed=DESIGN_SEED, workers=workers, scheduler=scheduler
                 ),
             )
-            plots.save(plots.pareto_figure(free, refs), out / "pareto_free.png")
+            _save_figure(plots.pareto_figure(free, refs), out / "pareto_free.png")
             results["pareto_free"] = free["pareto"]
 
         def row(name: str, s: DesignScore, verified: str = "-") -> list[str]:
@@ -777,7 +805,7 @@ def reproduce(
                     "yes" if check["verified"] else "NO",
                 )
             )
-            plots.save(
+            _save_figure(
                 plots.compare_diagrams({"best found": diag_best, "set 1": diagrams["set1"], "set 3": diagrams["set3"]}),
                 out / "best_vs_sets.png",
             )
@@ -826,7 +854,7 @@ def reproduce(
                     scheduler=scheduler,
                 ),
             )
-            plots.save(plots.robustness_figure(rob), out / f"robustness_{name}.png")
+            _save_figure(plots.robustness_figure(rob), out / f"robustness_{name}.png")
             images.append(f"robustness_{name}.png")
             summary = {
                 k: rob[k] for k in ("criterion1", "criterion2", "criterion3", "flagged", "share_losing_criterion3")
@@ -913,7 +941,7 @@ def _real_well(
 
     from . import design
     from .physics.well import load_well_toml, preset_path
-    from .steady import string_summary
+    from .steady import stick_slip_period, string_summary
 
     rpm = 60 / (2 * np.pi)
     h = prof.well_element_length
@@ -928,8 +956,8 @@ def _real_well(
         "startup": string_summary(runs["startup"], 45.0),
         "stick_slip": string_summary(runs["stick_slip"], 60.0),
     }
-    plots.save(plots.well_figure(runs["startup"], summaries["startup"]), out / "well_startup.png")
-    plots.save(plots.well_figure(runs["stick_slip"], summaries["stick_slip"]), out / "well_stick_slip.png")
+    _save_figure(plots.well_figure(runs["startup"], summaries["startup"]), out / "well_startup.png")
+    _save_figure(plots.well_figure(runs["stick_slip"], summaries["stick_slip"]), out / "well_stick_slip.png")
     study = cache.get(
         "well_study",
         {
@@ -943,9 +971,10 @@ def _real_well(
             source, 1, prof.well_set_points, prof.well_budget, DESIGN_SEED, prof.well_t_end, verify=False, **execution
         ),
     )
-    plots.save(plots.speed_range_figure(study), out / "well_speed_range.png")
+    _save_figure(plots.speed_range_figure(study), out / "well_speed_range.png")
     tau, phi, tau_min = exact.break_away_torque(), exact.break_away_twist(), exact.rotating_torque()
     st, ss = summaries["startup"], summaries["stick_slip"]
+    period = stick_slip_period(runs["stick_slip"], 60.0)
     best = study["best"]
     results["real_well"] = {
         "element_length": h,
@@ -954,7 +983,7 @@ def _real_well(
         "rotating_torque": tau_min,
         "break_away_twist": phi,
         "startup": st,
-        "stick_slip": {k: ss[k] for k in ("drive_torque", "speeds", "stick_slip")},
+        "stick_slip": {**{k: ss[k] for k in ("drive_torque", "speeds", "break_aways")}, "period": period},
         "stick_free_range_rpm": {
             "no_absorber": rpm * study["no_absorber"]["range"],
             "scaled_set3": rpm * study["scaled_set3"]["range"],
@@ -963,7 +992,6 @@ def _real_well(
         "best": best,
         "scaled_set3": study["scaled_set3"]["absorber"],
     }
-    period = ss["stick_slip"]["period"]
     sections.append(
         Section(
             "A real well: Well B of Aarsnes & Shor (2018)",
@@ -1021,8 +1049,8 @@ def _passive_against_active(
             prof.compare_budget, DESIGN_SEED, prof.compare_set_points, prof.compare_robust_n, **execution
         ),
     )
-    plots.save(plots.drive_law_diagrams(res["diagrams"]), out / "drive_laws.png")
-    plots.save(plots.stick_fraction_figure(res), out / "stick_fraction.png")
+    _save_figure(plots.drive_law_diagrams(res["diagrams"]), out / "drive_laws.png")
+    _save_figure(plots.stick_fraction_figure(res), out / "stick_fraction.png")
     records = res["contenders"]
     results["passive_against_active"] = {k: v for k, v in res.items() if k != "diagrams"}
     robust = any("robustness" in r for r in records)  # the Monte Carlo's column only when the profile runs it
@@ -1263,7 +1291,7 @@ def _html(sections: list[Section], results: dict[str, Any], prof: Profile) -> st
     )
     hits = ", ".join(results["cache_hits"]) or "none"
     return f"""<!DOCTYPE html>
-<html lang="en"><head><meta charset="utf-8"><title>drillnes: reproduction of Viguie et al. (2009)</title>
+<html lang="en"><head><meta charset="utf-8"><meta name="generator" content="drillnes {__version__}"><title>drillnes: reproduction of Viguie et al. (2009)</title>
 <style>
 body {{ font-family: sans-serif; max-width: 1250px; margin: 2em auto; color: #222; }}
 img {{ max-width: 100%; display: block; margin: 0.8em 0; border: 1px solid #ddd; }}

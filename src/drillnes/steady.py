@@ -33,7 +33,8 @@ import numpy as np
 import numpy.typing as npt
 from numba import njit
 
-from .integrate import Trajectory
+from .integrate import Trajectory, check_trajectory
+from .model import ParameterError, check_real
 from .solvers import kernel as K
 
 if TYPE_CHECKING:
@@ -298,10 +299,16 @@ def classify(
 ) -> SteadyState:
     """Classify the steady state over the tail window ``[t_final - tail, t_final]``
     (default: the last quarter of the run)."""
+    traj = check_trajectory(traj)
     t_end = traj.t_final
     t0 = traj.t[0] if traj.t.size else t_end
     if tail is None:
         tail = TAIL_FRACTION * (t_end - t0)
+    elif not check_real(tail, "tail") > 0:
+        raise ParameterError(f"tail must be > 0 s, got {tail}")
+    for name, tol in (("eq_tol", eq_tol), ("nes_creep_tol", nes_creep_tol), ("period_tol", period_tol)):
+        if not check_real(tol, name) > 0:
+            raise ParameterError(f"{name} must be > 0, got {tol}")
     settings = {"tail": tail, "eq_tol": eq_tol, "nes_creep_tol": nes_creep_tol, "period_tol": period_tol}
     chain = traj.chain
     c = bit_contact(traj)
@@ -354,9 +361,9 @@ def drive_torque(traj: Trajectory) -> npt.NDArray[np.float64]:
 def string_summary(traj: Trajectory, tail_start: float) -> dict[str, Any]:
     """What a drilling engineer reads off a run: the drive torque [N m] (``max``, ``min`` over the whole run,
     ``mean_tail`` and ``swing_tail`` (max - min) over t >= tail_start), the speeds of the top and the bit over
-    the tail [rad/s], the share of the tail each node's contact is stuck (sampled; None for a node without a
-    contact), and the bit's stick-slip over the tail (how often it breaks loose, ``break_aways``, and, when it
-    does, the ``period`` of the strongest line in the top-drive torque's spectrum [s])."""
+    the tail [rad/s], the share of the tail each node's contact is stuck (``stick_fraction_per_node``: sampled;
+    None for a node without a contact), and how often the bit breaks loose over the tail (``break_aways``). The
+    bit's period is :func:`classify`'s (exact, when the run is periodic) or :func:`stick_slip_period`'s."""
     torque = drive_torque(traj)
     tail = traj.t >= tail_start
     chain = traj.chain
@@ -368,14 +375,6 @@ def string_summary(traj: Trajectory, tail_start: float) -> dict[str, Any]:
     contact_of = {node: c for c, node in enumerate(chain.contact_nodes)}
     fractions = [float(stuck[contact_of[i]]) if i in contact_of else None for i in range(chain.n_nodes)]
     tq_tail = torque[tail]
-    # Stick-slip of the bit: the times it breaks loose over the tail, and the median time between them.
-    bit = len(chain.contact_nodes) - 1 if chain.nodes[-1].contact is not None else None
-    ev = traj.events
-    onsets = (
-        ev.t[(ev.contact == bit) & (ev.old_mode == 0) & (ev.new_mode != 0) & (ev.t >= tail_start)]
-        if bit is not None
-        else np.zeros(0)
-    )
     return {
         "drive_torque": {
             "max": float(torque.max()),
@@ -384,12 +383,28 @@ def string_summary(traj: Trajectory, tail_start: float) -> dict[str, Any]:
             "swing_tail": float(np.ptp(tq_tail)) if tq_tail.size else None,
         },
         "speeds": speeds,
-        "stick_fraction": fractions,
-        "stick_slip": {
-            "break_aways": int(onsets.size),
-            "period": _dominant_period(traj.t[tail], tq_tail) if onsets.size else None,
-        },
+        "stick_fraction_per_node": fractions,
+        "break_aways": int(_break_aways(traj, tail_start).size),
     }
+
+
+def stick_slip_period(traj: Trajectory, tail_start: float) -> float | None:
+    """The period [s] of the strongest line in the top-drive torque's spectrum over t >= tail_start, when the bit
+    breaks loose there: a stick-slip period for runs in which :func:`classify` finds no exact one (a long well's
+    string). None when the bit does not break loose, or the torque is flat (a voltage drive's)."""
+    if not _break_aways(traj, tail_start).size:
+        return None
+    tail = traj.t >= tail_start
+    return _dominant_period(traj.t[tail], drive_torque(traj)[tail])
+
+
+def _break_aways(traj: Trajectory, tail_start: float) -> npt.NDArray[np.float64]:
+    """The times the bit breaks loose (stuck to slipping) at t >= tail_start; none without a bit contact."""
+    bit = bit_contact(traj)
+    if bit is None:
+        return np.zeros(0)
+    ev = traj.events
+    return np.asarray(ev.t[(ev.contact == bit) & (ev.old_mode == 0) & (ev.new_mode != 0) & (ev.t >= tail_start)])
 
 
 def _dominant_period(t: npt.NDArray[np.float64], signal: npt.NDArray[np.float64]) -> float | None:
@@ -685,14 +700,16 @@ def advance_until_settled(
     cur: K.Cursor,
     b: K.Buffers,
     rule: PackedRule,
-) -> tuple[int, K.Cursor, float, int, float]:
+) -> tuple[int, K.CursorFields, float, int, float]:
     """The kernel, paused every RS_CHECK_EVERY s and judged by _verdict without leaving compiled code. Returns
-    (status, cursor, next pause, kind, span): DONE with kind > 0 where the verdict stopped it; any status but
-    PAUSED is handed back (BUFFER_FULL: enlarge the buffers and call again)."""
+    (status, the cursor's fields (:data:`drillnes.solvers.kernel.CursorFields`), next pause, kind, span): DONE
+    with kind > 0 where the verdict stopped it; any status but PAUSED is handed back (BUFFER_FULL: enlarge the
+    buffers and call again)."""
     while True:
-        status, cur = K.integrate(fpar, ipar, ks, x, modes, t_end, t_pause, cur, b)
+        status, fields = K.integrate(fpar, ipar, ks, x, modes, t_end, t_pause, cur, b)
         if status != K.PAUSED:
-            return status, cur, t_pause, 0, 0.0
+            return status, fields, t_pause, 0, 0.0
+        cur = K.Cursor(*fields)
         t_pause = cur.t + rule.fp[RS_CHECK_EVERY]
         sec_t, sec_x = _section_records(b, cur.i_mon, cur.t - rule.fp[RS_WINDOW])
         kind, span = _verdict(
@@ -706,7 +723,7 @@ def advance_until_settled(
             rule,
         )
         if kind != 0:
-            return K.DONE, cur, t_pause, kind, span
+            return K.DONE, fields, t_pause, kind, span
 
 
 def unused_rule(n_states: int) -> PackedRule:
@@ -890,7 +907,7 @@ class RecurrenceStop:
     ) -> tuple[int, K.Cursor, float, Settled | None]:
         """Run the kernel to the verdict, to t_end or to a status the caller must handle, judging every pause in
         compiled code (no Python between pauses). Returns (status, cursor, next pause, Settled or None)."""
-        status, cur, t_pause, kind, span = advance_until_settled(
+        status, fields, t_pause, kind, span = advance_until_settled(
             fpar, ipar, ks, x, modes, float(t_end), float(t_pause), cur, buffers, self.packed
         )
-        return status, cur, t_pause, self._settled(kind, span)
+        return status, K.Cursor(*fields), t_pause, self._settled(kind, span)

@@ -7,9 +7,13 @@ two-node preset (:meth:`Chain.from_model`); every solver integrates a chain thro
 layer is the bottom one).
 """
 
+from .. import interrupts
 from .chain import Chain, ChainArrays, PackedChain, load_chain_toml
 from .parts import Absorber, Contact, Drive, Node, Spring
 from .well import WELL_PRESETS, Well, load_well_toml
+
+# Before anything is compiled: every module with a compiled kernel imports this package first.
+interrupts.defer_during_compiles()
 
 __all__ = [
     "WELL_PRESETS",

@@ -217,7 +217,7 @@ def _speeds(chain: Chain, target: float, w_max: float) -> tuple[float, ...]:
 def bracketed_root(f: Callable[[float], float], a: float, b: float, tol: float = 1e-15) -> float:
     """The zero of a continuous f with f(a) f(b) < 0, to a bracket of width <= tol (1 + |x|): Illinois regula
     falsi, the kernel's root finder. Written here because importing scipy.optimize for brentq costs 0.44 s, most
-    of a whole ``drillnes simulate``'s start (issue #14)."""
+    of a whole ``drillnes simulate``'s start."""
     a, b = float(a), float(b)
     fa, fb = f(a), f(b)
     side = 0

@@ -1,4 +1,4 @@
-"""A torsional chain: the general drill-string model of issue #11, and its model file.
+"""A torsional chain: the general drill-string model, and its model file.
 
 A chain of rigid nodes 0 ... N-1; node 0 is the top (the upper disc, or the top drive), node N-1 the bit. Spring i
 joins node i and node i + 1. Absorbers hang on any node; the drive acts on node 0.
@@ -42,16 +42,19 @@ Model file (TOML)::
 
 from __future__ import annotations
 
+import contextlib
+import os
 import re
 import tomllib
 from collections.abc import Callable, Set
 from dataclasses import dataclass, replace
+from pathlib import Path
 from typing import Any, NamedTuple, TypeVar, cast
 
 import numpy as np
 import numpy.typing as npt
 
-from ..model import Model, ParameterError
+from ..model import Model, ParameterError, check_instance, check_real, check_text, describe
 from .parts import DRIVE_PARAMS, Absorber, Contact, Drive, Node, Spring
 
 # Codes and columns of the parameter tables (ChainArrays, and their packed form below).
@@ -143,6 +146,18 @@ class ChainArrays(NamedTuple):
     drive_par: npt.NDArray[np.float64]  # float64 (7,)   DR_* entries, 0 where the kind does not use one
 
 
+def _parts(name: str, value: object, part: type) -> tuple[Any, ...]:
+    """``value`` as a tuple when it is a sequence (not a string) of ``part`` (of real numbers for float);
+    else a ParameterError naming ``name``."""
+    expects = f"a sequence of {'real numbers' if part is float else part.__name__}"
+    if isinstance(value, (str, bytes, bytearray)) or not isinstance(value, (tuple, list)):
+        raise ParameterError(f"chain.{name} must be {expects} (a tuple or list), got {describe(value)}")
+    if part is not float:
+        for i, item in enumerate(value):
+            check_instance(item, part, f"chain.{name}[{i}]", f"a {part.__name__}")
+    return tuple(value)
+
+
 @dataclass(frozen=True)
 class Chain:
     """Nodes, the N - 1 springs between them, absorbers and the drive. Absorber node indices are resolved
@@ -156,13 +171,13 @@ class Chain:
     node_md: tuple[float, ...] | None = None
 
     def __post_init__(self) -> None:
+        for name, part in (("nodes", Node), ("springs", Spring), ("absorbers", Absorber)):
+            object.__setattr__(self, name, _parts(name, getattr(self, name), part))
         if self.node_md is not None:
-            object.__setattr__(self, "node_md", tuple(float(x) for x in self.node_md))
-            if len(self.node_md) != len(self.nodes):
-                raise ParameterError(f"node_md has {len(self.node_md)} depths for {len(self.nodes)} nodes")
-        object.__setattr__(self, "nodes", tuple(self.nodes))
-        object.__setattr__(self, "springs", tuple(self.springs))
-        object.__setattr__(self, "absorbers", tuple(self.absorbers))
+            depths = _parts("node_md", self.node_md, float)
+            object.__setattr__(self, "node_md", tuple(check_real(x, f"node_md[{i}]") for i, x in enumerate(depths)))
+            if len(depths) != len(self.nodes):
+                raise ParameterError(f"node_md has {len(depths)} depths for {len(self.nodes)} nodes")
         n = len(self.nodes)
         if n < 1:
             raise ParameterError("a chain needs at least one node")
@@ -557,10 +572,46 @@ def chain_from_dict(data: dict[str, Any]) -> Chain:
     return Chain(tuple(nodes), tuple(springs), drive, tuple(absorbers))
 
 
-def load_chain_toml(text: str) -> Chain:
-    """Parse a chain model file (TOML text)."""
+def read_model_file(path: os.PathLike[str] | str) -> str:
+    """The text of a model file (a path, or a packaged preset's resource); a ParameterError naming the file when
+    it cannot be read or is not text."""
+    file = cast(Path, path) if hasattr(path, "read_text") else Path(path)
     try:
-        data = tomllib.loads(text)
+        return file.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ParameterError(f"cannot read model file {str(path)!r}: {exc.strerror or exc}") from None
+    except UnicodeDecodeError:
+        raise ParameterError(
+            f"model file {str(path)!r} is not UTF-8 text (a binary file?); a model file is TOML"
+        ) from None
+
+
+def toml_text(source: object, what: str) -> str:
+    """The TOML text that ``what`` (a function reading model text) is given: a str is the text itself, a
+    pathlib.Path (any os.PathLike) is read as a file; bytes or anything else is a ParameterError."""
+    if isinstance(source, os.PathLike):
+        return read_model_file(source)
+    return check_text(source, "text", f"TOML text (a str) or a pathlib.Path of a file for {what}")
+
+
+def parse_toml(text: str, what: str) -> dict[str, Any]:
+    """Parsed TOML text; a ParameterError on malformed text, which says so when the text is a file's name
+    instead (a str is always the text itself: pass a pathlib.Path for a file)."""
+    try:
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
+        if "\n" not in text and len(text) < 4096:
+            with contextlib.suppress(OSError):
+                if Path(text).is_file():
+                    raise ParameterError(
+                        f"{what} takes TOML text, and {text!r} is the name of a file: pass pathlib.Path({text!r}) "
+                        "or use drillnes.io.load_model(path)"
+                    ) from None
         raise ParameterError(f"invalid TOML: {str(exc).splitlines()[0]}") from None
-    return chain_from_dict(data)
+
+
+def load_chain_toml(text: str | os.PathLike[str]) -> Chain:
+    """Parse a chain model file: ``text`` is the TOML text itself (a str), or a pathlib.Path (any os.PathLike)
+    of the file to read. A str is never taken for a file name (a str that names a file is refused, saying to
+    pass a Path); bytes are refused (decode them first)."""
+    return chain_from_dict(parse_toml(toml_text(text, "load_chain_toml"), "load_chain_toml"))

@@ -13,11 +13,10 @@ Friction laws of a contact (set-valued at zero speed, [-T_s, T_s]):
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, fields
 from typing import Any
 
-from ..model import ParameterError
+from ..model import ParameterError, check_real, check_scale
 
 LAWS = ("stribeck", "coulomb")
 DRIVE_KINDS = ("voltage", "torque", "pi", "impedance")
@@ -26,21 +25,18 @@ DRIVE_KINDS = ("voltage", "torque", "pi", "impedance")
 ABSORBER_KINDS = ("nes", "tmd", "nltva")
 
 
-def _number(where: str, name: str, value: Any, *, positive: bool = False, nonneg: bool = False) -> float:
-    """``value`` as a finite float, > 0 with ``positive``, >= 0 with ``nonneg``; else a ParameterError."""
-    if isinstance(value, bool):
-        raise ParameterError(f"{where}.{name} must be a number, got {value!r}")
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ParameterError(f"{where}.{name} must be a number, got {value!r}") from None
-    if not math.isfinite(v):
-        raise ParameterError(f"{where}.{name} must be finite, got {v}")
+def _number(
+    where: str, name: str, value: Any, *, positive: bool = False, nonneg: bool = False, divisor: bool = False
+) -> float:
+    """``value`` as a finite float (a real number, not a bool or a string), > 0 with ``positive``, >= 0 with
+    ``nonneg``, within drillnes.model.PARAMETER_LIMITS (bounded below as well for a ``divisor``: the equations
+    divide by it); else a ParameterError naming ``where.name``."""
+    v = check_real(value, f"{where}.{name}")
     if positive and v <= 0:
         raise ParameterError(f"{where}.{name} must be > 0, got {v}")
     if nonneg and v < 0:
         raise ParameterError(f"{where}.{name} must be >= 0, got {v}")
-    return v
+    return check_scale(v, f"{where}.{name}", divisor=divisor)
 
 
 def _set(obj: object, name: str, value: object) -> None:
@@ -76,7 +72,7 @@ class Contact:
             for name in ("omega_s", "delta"):
                 if getattr(self, name) is None:
                     raise ParameterError(f"{w}.{name} is required by the stribeck law")
-                _set(self, name, _number(w, name, getattr(self, name), positive=True))
+                _set(self, name, _number(w, name, getattr(self, name), positive=True, divisor=name == "omega_s"))
         else:
             for name in ("omega_s", "delta"):
                 if getattr(self, name) is not None:
@@ -93,7 +89,7 @@ class Node:
     d: float = 0.0
 
     def __post_init__(self) -> None:
-        _set(self, "J", _number("node", "J", self.J, positive=True))
+        _set(self, "J", _number("node", "J", self.J, positive=True, divisor=True))
         _set(self, "d", _number("node", "d", self.d, nonneg=True))
         if self.contact is not None and not isinstance(self.contact, Contact):
             raise ParameterError(f"node.contact must be a Contact, got {type(self.contact).__name__}")
@@ -126,7 +122,7 @@ class Absorber:
     def __post_init__(self) -> None:
         if isinstance(self.node, bool) or not isinstance(self.node, int):
             raise ParameterError(f"absorber.node must be an integer node index, got {self.node!r}")
-        _set(self, "J", _number("absorber", "J", self.J, positive=True))
+        _set(self, "J", _number("absorber", "J", self.J, positive=True, divisor=True))
         for name in ("k_lin", "k_nl", "c"):
             _set(self, name, _number("absorber", name, getattr(self, name), nonneg=True))
         if self.k_lin == 0 and self.k_nl == 0:
@@ -205,7 +201,8 @@ class Drive:
                 v = allowed[f.name]
             positive = f.name in ("k_m", "impedance", "tau_hp")
             nonneg = f.name in ("k_p", "k_i", "tau_ref")
-            _set(self, f.name, _number("drive", f.name, v, positive=positive, nonneg=nonneg))
+            divisor = f.name in ("impedance", "tau_hp", "tau_ref")
+            _set(self, f.name, _number("drive", f.name, v, positive=positive, nonneg=nonneg, divisor=divisor))
 
     @property
     def parameter(self) -> str:

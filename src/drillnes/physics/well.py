@@ -1,4 +1,4 @@
-"""A field well built from its geometry (issue #12): sections of pipe and collars, the survey, side friction,
+"""A field well built from its geometry: sections of pipe and collars, the survey, side friction,
 distributed damping, the top drive and its PI loop, the bit and absorbers at measured depths, lumped into the
 torsional chain of drillnes.physics.chain.
 
@@ -70,6 +70,7 @@ Model file::
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any, cast
@@ -77,14 +78,19 @@ from typing import TYPE_CHECKING, Any, cast
 import numpy as np
 import numpy.typing as npt
 
-from ..model import ParameterError
-from .chain import Chain, _build, _keys, _table, _tables, drive_from_table
+from .. import progress
+from ..model import ParameterError, check_instance, check_real, describe
+from .chain import Chain, _build, _keys, _table, _tables, drive_from_table, parse_toml, toml_text
 from .parts import Absorber, Contact, Drive, Node, Spring, _number
 
 if TYPE_CHECKING:
     from importlib.resources.abc import Traversable
 
 GRAVITY = 9.81  # m/s^2
+#: The most nodes a well is lumped into. The stable step shrinks with the element, so a run's cost grows as the
+#: square of the node count: Well B on 501 nodes takes about 1.3 s per simulated second on 2 cores, on 10,000
+#: about 10 minutes.
+MAX_LUMPED_NODES = 10_000
 #: The paper's lower-disc Stribeck law (Table 2), whose shape an on-bottom bit takes: T_s, T_c, omega_s, delta, b.
 PAPER_BIT = {"T_s": 0.2781, "T_c": 0.0473, "omega_s": 1.4302, "delta": 2.0575, "b": 0.0105}
 
@@ -176,10 +182,37 @@ class Well:
     absorbers: tuple[WellAbsorber, ...] = ()
 
     def __post_init__(self) -> None:
+        def put(name: str, value: object) -> None:
+            object.__setattr__(self, name, value)
+
+        for name, part in (("sections", Section), ("absorbers", WellAbsorber)):
+            items = getattr(self, name)
+            if isinstance(items, (str, bytes)) or not isinstance(items, (tuple, list)):
+                raise ParameterError(f"well.{name} must be a tuple of {part.__name__}, got {describe(items)}")
+            for i, item in enumerate(items):
+                check_instance(item, part, f"well.{name}[{i}]", f"a {part.__name__}")
+            put(name, tuple(items))
         if not self.sections:
             raise ParameterError("a well needs at least one section")
-        if not self.element_length > 0:
-            raise ParameterError(f"well.element_length must be > 0, got {self.element_length}")
+        for name in ("survey_md", "survey_inclination"):
+            values = getattr(self, name)
+            if isinstance(values, (str, bytes)) or not isinstance(values, (tuple, list, np.ndarray)):
+                raise ParameterError(f"well.{name} must be a sequence of real numbers, got {describe(values)}")
+            put(name, tuple(check_real(v, f"well.{name}[{i}]") for i, v in enumerate(values)))
+        for i, inc in enumerate(self.survey_inclination):
+            if not 0 <= inc <= math.pi:
+                raise ParameterError(f"well.survey_inclination[{i}] must be in [0, pi] rad, got {inc}")
+        check_instance(self.drive, Drive, "well.drive", "a Drive")
+        check_instance(self.bit, Bit, "well.bit", "a Bit")
+        put("top_drive_inertia", _number("well", "top_drive_inertia", self.top_drive_inertia, positive=True))
+        put("element_length", _number("well", "element_length", self.element_length, positive=True, divisor=True))
+        put("mu", _number("well.side_friction", "mu", self.mu, nonneg=True))
+        put("sliding_ratio", _number("well.side_friction", "sliding_ratio", self.sliding_ratio))
+        if self.static_speed is not None:
+            speed = _number("well.side_friction", "static_speed", self.static_speed, positive=True, divisor=True)
+            put("static_speed", speed)
+        put("static_exponent", _number("well.side_friction", "static_exponent", self.static_exponent, positive=True))
+        put("damping", _number("well", "damping", self.damping, nonneg=True))
         if len(self.survey_md) != len(self.survey_inclination) or len(self.survey_md) < 1:
             raise ParameterError("well.survey needs md and inclination lists of the same length")
         if any(b <= a for a, b in zip(self.survey_md, self.survey_md[1:])):
@@ -253,11 +286,20 @@ class Well:
 
     # -- lumping ------------------------------------------------------------------------------------------
     def element_lengths(self) -> list[tuple[Section, int, float]]:
-        """(section, number of elements, element length) for every section."""
+        """(section, number of elements, element length) for every section. A lumping into more than
+        MAX_LUMPED_NODES nodes is refused (ParameterError) before anything is built."""
         out = []
         for s in self.sections:
             n = max(1, int(math.ceil(s.length / self.element_length - 1e-9)))
             out.append((s, n, s.length / n))
+        nodes = 1 + sum(n for _, n, _ in out)
+        if nodes > MAX_LUMPED_NODES:
+            shortest = self.md / (MAX_LUMPED_NODES - 1 - len(self.sections))
+            raise ParameterError(
+                f"well.element_length = {self.element_length:g} m lumps the well into {nodes:,} nodes, beyond the "
+                f"{MAX_LUMPED_NODES:,} in reach (a run's cost grows as the square of the node count); "
+                f"use an element_length of at least {shortest:.3g} m"
+            )
         return out
 
     def node_depths(self) -> npt.NDArray[np.float64]:
@@ -283,7 +325,13 @@ class Well:
         hi = np.concatenate([0.5 * (depths[:-1] + depths[1:]), [self.md]])
         nodes = []
         bit = self.bit.static_torque
+        # About a millisecond a node: a fine lumping takes seconds, and says so.
+        lumping = progress.task(f"lumping the well into {n_nodes:,} nodes", total=n_nodes) if n_nodes > 2000 else None
+        if lumping is not None:
+            lumping.__enter__()
         for i in range(n_nodes):
+            if lumping is not None:
+                lumping.advance()
             t_s = self.side_friction_between(lo[i], hi[i]) if self.mu > 0 else 0.0
             contact = None
             if i == n_nodes - 1 and bit > 0:
@@ -308,6 +356,8 @@ class Well:
                 contact = Contact("coulomb", T_s=t_s, T_c=self.sliding_ratio * t_s)
             j = inertia[i] + (self.top_drive_inertia if i == 0 else 0.0)
             nodes.append(Node(j, contact, d=self.damping * inertia[i]))
+        if lumping is not None:
+            lumping.__exit__(None, None, None)
         springs = [Spring(s.G * s.polar_moment / h) for s, h in elements]
         absorbers = [
             Absorber(node=int(np.argmin(np.abs(depths - a.md))), J=a.J, k_lin=a.k_lin, k_nl=a.k_nl, c=a.c)
@@ -373,8 +423,17 @@ def well_from_dict(data: dict[str, Any]) -> Well:
         raise ParameterError(f"the sections add up to {sum(s.length for s in sections):g} m, not well.md = {md:g} m")
     sv = _table("well.survey", w["survey"])
     _keys("well.survey", sv, {"md", "inclination"}, {"md", "inclination"})
+    for key in ("md", "inclination"):
+        if not isinstance(sv[key], list):
+            raise ParameterError(f"well.survey.{key} must be a list of numbers, got {describe(sv[key])}")
     s_md = tuple(_number("well.survey", "md", v, nonneg=True) for v in sv["md"])
-    s_inc = tuple(math.radians(_number("well.survey", "inclination", v)) for v in sv["inclination"])
+    s_inc = []
+    for i, v in enumerate(sv["inclination"]):
+        degrees = _number("well.survey", "inclination", v)
+        if not 0 <= degrees <= 180:  # 0: vertical, 90: horizontal, 180: vertical upwards
+            at = f" (the station at md = {s_md[i]:g} m)" if i < len(s_md) else ""
+            raise ParameterError(f"well.survey.inclination[{i}]{at} must be in [0, 180] degrees, got {degrees:g}")
+        s_inc.append(math.radians(degrees))
     sf = _table("well.side_friction", w.get("side_friction", {"mu": 0.0}))
     _keys("well.side_friction", sf, {"mu", "sliding_ratio", "static_speed", "static_exponent"})
     static_speed = (
@@ -416,7 +475,7 @@ def well_from_dict(data: dict[str, Any]) -> Well:
     return Well(
         tuple(sections),
         s_md,
-        s_inc,
+        tuple(s_inc),
         _number("well", "top_drive_inertia", w["top_drive_inertia"], positive=True),
         drive,
         _number("well", "element_length", w["element_length"], positive=True),
@@ -430,14 +489,10 @@ def well_from_dict(data: dict[str, Any]) -> Well:
     )
 
 
-def load_well_toml(text: str) -> Well:
-    """Parse a well model file (TOML text with a ``[well]`` table)."""
-    import tomllib
-
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ParameterError(f"invalid TOML: {str(exc).splitlines()[0]}") from None
+def load_well_toml(text: str | os.PathLike[str]) -> Well:
+    """Parse a well model file (TOML with a ``[well]`` table): ``text`` is the TOML text itself (a str), or a
+    pathlib.Path (any os.PathLike) of the file, as for :func:`drillnes.physics.load_chain_toml`."""
+    data = parse_toml(toml_text(text, "load_well_toml"), "load_well_toml")
     if set(data) != {"well"}:
         raise ParameterError("a well model file holds one [well] table (and its sub-tables)")
     return well_from_dict(data["well"])

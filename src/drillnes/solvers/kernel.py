@@ -108,6 +108,13 @@ class Cursor(NamedTuple):
     i_mon: int
 
 
+# What the kernels return to Python: plain tuples of the fields of a Cursor or Buffers, rebuilt by the caller
+# (``Cursor(*fields)``). numba hands a NamedTuple back by calling its class, which is Python code: a signal
+# pending from the compiled run has its handler run there, and numba's boxing, not checking for the
+# KeyboardInterrupt raised, then calls a null pointer (a segfault on Ctrl-C).
+CursorFields = tuple[float, float, int, int, int]
+
+
 @njit(cache=True, **NO_REFCOUNTS)
 def extension_rhs(
     x: npt.NDArray[np.float64],
@@ -322,6 +329,10 @@ def _initial_step(
     d0 = np.sqrt(d0 / n)
     d1 = np.sqrt(d1 / n)
     h0 = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
+    if not h0 > 0.0:
+        # The field overflows its error scale (d1 = inf): no step fits, and the caller's test of the step size
+        # ends the run (STEP_UNDERFLOW) instead of a division by zero here.
+        return 0.0
     h0 = min(h0, span)
     for i in range(m):
         tmp[i] = x[i] + h0 * f0[i]
@@ -491,13 +502,13 @@ def integrate(
     t_pause: float,
     cur: Cursor,
     b: Buffers,
-) -> tuple[int, Cursor]:
+) -> tuple[int, CursorFields]:
     """Integrate the chain (``fpar``, ``ipar``) with settings ``s`` from ``cur.t`` to ``t_end``, resumable.
 
     ``x`` (the extended state of ``s.extension``) and ``modes`` are updated in place; samples, events, monitor
-    records and counters go to the buffers ``b``. Returns (status, cursor). With BUFFER_FULL the caller enlarges
-    the event or record buffers and calls again with the returned cursor; with PAUSED (the first step ending at or
-    after ``t_pause`` < t_end) it may look at the buffers and resume likewise."""
+    records and counters go to the buffers ``b``. Returns (status, the new cursor's fields). With BUFFER_FULL
+    the caller enlarges the event or record buffers and calls again with the new cursor; with PAUSED (the first
+    step ending at or after ``t_pause`` < t_end) it may look at the buffers and resume likewise."""
     n = F.n_states(fpar, ipar)
     m = x.shape[0]
     w = Work(
@@ -524,9 +535,10 @@ def _doubled(a: npt.NDArray[Any], filled: int) -> npt.NDArray[Any]:
 
 
 @njit(cache=True)
-def grown(b: Buffers, cur: Cursor, n_contacts: int) -> Buffers:
-    """The buffers after BUFFER_FULL: the event buffers doubled where fewer than a step's events (n_contacts + 2)
-    fit, the monitor buffers where fewer than a step's records (8) fit; what is filled (``cur``) kept."""
+def grown(b: Buffers, cur: Cursor, n_contacts: int) -> tuple[npt.NDArray[Any], ...]:
+    """The fields of the buffers after BUFFER_FULL (``Buffers(*fields)``): the event buffers doubled where fewer
+    than a step's events (n_contacts + 2) fit, the monitor buffers where fewer than a step's records (8) fit; what
+    is filled (``cur``) kept."""
     ev_t, ev_contact, ev_from, ev_to, ev_x, ev_flag, ev_cos = (
         b.ev_t,
         b.ev_contact,
@@ -549,7 +561,7 @@ def grown(b: Buffers, cur: Cursor, n_contacts: int) -> Buffers:
     if b.mon_t.shape[0] - cur.i_mon < 8:
         i = cur.i_mon
         mon_t, mon_kind, mon_x = _doubled(mon_t, i), _doubled(mon_kind, i), _doubled(mon_x, i)
-    return Buffers(
+    return (
         b.t_eval,
         b.out_y,
         b.out_modes,
@@ -579,7 +591,7 @@ def _integrate(
     cur: Cursor,
     b: Buffers,
     w: Work,
-) -> tuple[int, Cursor]:
+) -> tuple[int, CursorFields]:
     """The step loop of :func:`integrate`, on the work arrays ``w``."""
     n = F.n_states(fpar, ipar)
     m = x.shape[0]
@@ -791,4 +803,4 @@ def _integrate(
         if t >= t_pause and t < t_end:
             status = PAUSED
             break
-    return status, Cursor(t, h, i_eval, i_ev, i_mon)
+    return status, (t, h, i_eval, i_ev, i_mon)

@@ -1,0 +1,86 @@
+"""Values the command line used to accept silently, and work that used to run without a word: a sampling step
+longer than the run, seeds outside the diagram, depth profiles outside the run, a well lumped beyond reach, a
+first compile."""
+
+import io as std_io
+import re
+
+import numpy as np
+import pytest
+import xarray as xr
+from numba import njit
+
+from drillnes import preset, progress, simulate
+from drillnes.continuation import Problem, bifurcation_diagram
+from drillnes.io import load_well
+from drillnes.model import ParameterError
+from drillnes.physics import well as well_module
+from test_errors import cli, refused
+
+
+def test_a_sampling_step_beyond_the_run_is_refused(tmp_path):
+    refused(["simulate", "--t-end", "20", "--dt", "100", "--out", "run.nc"], "--dt must be at most half", tmp_path)
+
+
+def test_the_saved_run_holds_its_final_state_where_the_samples_stop_short(tmp_path):
+    """With --dt 3 on a 20 s run the samples end at 18 s; the file still holds the state at 20 s, which is the
+    state a finely sampled run has at its last sample (sampling does not change the integration)."""
+    r = cli(["simulate", "--t-end", "20", "--dt", "3", "--out", "run.nc"], tmp_path)
+    assert r.returncode == 0, r.stderr
+    with xr.open_dataset(tmp_path / "run.nc", engine="h5netcdf") as ds:
+        assert float(ds["time"][-1]) == 18.0 and float(ds.attrs["t_final"]) == 20.0
+        final = ds["final_state"].values
+        assert list(ds["state"].values) == ["alpha", "omega_u", "omega_l"]
+    fine = simulate(preset(), 2.0, 20.0, dt=0.01)
+    assert fine.t[-1] == pytest.approx(20.0)
+    np.testing.assert_allclose(final, fine.y[:, -1], rtol=1e-9, atol=1e-11)
+
+
+def test_seeds_outside_the_range_are_refused(tmp_path):
+    refused(["bifurcation", "--range", "1.5,2", "--seeds", "1.0,1.8"], "--seeds: 1 outside the range", tmp_path)
+    with pytest.raises(ParameterError, match="seeds 1 lie outside the range"):
+        bifurcation_diagram(Problem(preset(), "u"), (1.5, 2.0), seeds=(1.0, 1.8))
+
+
+def test_depth_profiles_outside_the_run_or_without_a_well_are_refused(tmp_path):
+    base = ["simulate", "--t-end", "5", "--plot", "w.png", "--profiles-at"]
+    refused([*base, "2,9", "--model", "wellB"], "--profiles-at: 9 s outside the run [0, 5] s", tmp_path)
+    refused([*base, "2"], "not a [well]", tmp_path)
+
+
+def test_a_well_lumped_beyond_reach_is_refused_before_it_is_built(tmp_path):
+    text = well_module.preset_path("wellB").read_text()
+    (tmp_path / "fine.toml").write_text(re.sub(r"(?m)^element_length = .*$", "element_length = 0.01", text))
+    err = refused(["simulate", "--model", "fine.toml", "--t-end", "20"], "nodes, beyond the 10,000 in reach", tmp_path)
+    shortest = float(re.search(r"at least ([0-9.]+) m", err).group(1))
+    well = load_well("wellB")
+    # the advice holds: at the element length it names the well is within reach, and just below it is not
+    nodes = 1 + sum(n for _, n, _ in well.with_element_length(shortest * 1.001).element_lengths())
+    assert nodes <= well_module.MAX_LUMPED_NODES
+    with pytest.raises(ParameterError, match="beyond the"):
+        well.with_element_length(shortest * 0.9).element_lengths()
+
+
+def test_a_compile_is_reported_while_it_runs():
+    """A numba compile (not a load from the cache) says what it compiles and how long it took."""
+
+    @njit
+    def freshly_compiled(x):
+        return 2.0 * x + 1.0
+
+    stream = std_io.StringIO()
+    with progress.reporting(progress.LineReporter(stream)):
+        assert freshly_compiled(1.5) == 4.0
+        assert freshly_compiled(2.5) == 6.0  # compiled already: nothing more to say
+    lines = stream.getvalue().splitlines()
+    assert lines[0] == "compiling numba kernel freshly_compiled (once per machine, then cached) ..."
+    assert re.fullmatch(r"compiled freshly_compiled in [0-9.]+ s", lines[1]) and len(lines) == 2
+
+
+@pytest.mark.parametrize(
+    ("option", "value", "message"),
+    [("--rtol", "10", "rtol must be in (0, 0.1], got 10"), ("--atol", "1e6", "atol must be in (0, 0.001]")],
+)
+def test_tolerances_that_control_no_error_are_refused(tmp_path, option, value, message):
+    """A relative tolerance of 10 let the run print speeds of -3.6e13 rad/s; such tolerances are refused."""
+    refused(["simulate", "--t-end", "5", option, value], message, tmp_path)

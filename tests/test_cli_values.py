@@ -84,3 +84,16 @@ def test_a_compile_is_reported_while_it_runs():
 def test_tolerances_that_control_no_error_are_refused(tmp_path, option, value, message):
     """A relative tolerance of 10 let the run print speeds of -3.6e13 rad/s; such tolerances are refused."""
     refused(["simulate", "--t-end", "5", option, value], message, tmp_path)
+
+
+def test_a_compile_that_fails_says_it_stopped():
+    from numba.core.errors import TypingError
+
+    @njit
+    def untypable(x):
+        return x.no_such_attribute
+
+    stream = std_io.StringIO()
+    with progress.reporting(progress.LineReporter(stream)), pytest.raises(TypingError):
+        untypable(1.0)
+    assert re.fullmatch(r"stopped compiling untypable after [0-9.]+ s", stream.getvalue().splitlines()[-1])

@@ -14,6 +14,7 @@ Tasks nest: a stage of ``drillnes reproduce`` is a task, and the basin chunks in
 from __future__ import annotations
 
 import contextlib
+import os
 import sys
 import time
 from collections.abc import Iterator
@@ -196,9 +197,10 @@ class RichReporter:
 
 
 class _CompileNotices:
-    """A numba event listener that makes a compile (not a load from numba's cache) a progress task: the first run
-    on a machine compiles the kernels for a minute or more, which must not look like a hang. Nested compiles (a
-    kernel compiling what it calls) are one task."""
+    """A numba event listener that announces each compile (not a load from numba's cache) of the process that
+    installed it, and its duration: the first run on a machine compiles the kernels for a minute or more, which
+    must not look like a hang. Nested compiles (a kernel compiling what it calls) are one; a forked worker's
+    are not said, since its reporter is a copy of the parent's."""
 
     def __init__(self) -> None:
         from numba.core import event
@@ -206,17 +208,25 @@ class _CompileNotices:
         class Listener(event.Listener):
             def on_start(inner, ev: Any) -> None:
                 self.depth += 1
-                if self.depth == 1:
+                if self.depth == 1 and os.getpid() == self.pid:  # a forked worker's compiles are its own
                     self.name = getattr(ev.data.get("dispatcher"), "__name__", "kernels")
                     self.started = time.monotonic()
                     message(f"compiling numba kernel {self.name} (once per machine, then cached) ...")
 
             def on_end(inner, ev: Any) -> None:
                 self.depth -= 1
-                if self.depth == 0:
-                    message(f"compiled {self.name} in {time.monotonic() - self.started:.1f} s")
+                if self.depth == 0 and os.getpid() == self.pid:
+                    elapsed = time.monotonic() - self.started
+                    # An error, or an interruption let through. (numba's Event.is_failed says the opposite of
+                    # what it means: it is True when no exception is carried.)
+                    details = getattr(ev, "_exc_details", None) or (None,)
+                    if details[0] is not None:
+                        message(f"stopped compiling {self.name} after {elapsed:.1f} s")
+                    else:
+                        message(f"compiled {self.name} in {elapsed:.1f} s")
 
         self.depth = 0
+        self.pid = os.getpid()
         self.name = ""
         self.started = 0.0
         self.listener = Listener()

@@ -20,7 +20,7 @@ from test_chain_files import THREE_NODE_PI, run
 
 ROOT = Path(__file__).resolve().parent.parent
 COMMANDS = typer.main.get_command(app).commands
-ISSUE_NUMBER = re.compile(r"(issue ?#[0-9]+|\(#[0-9]+\))", re.IGNORECASE)
+ISSUE_NUMBER = re.compile(r"(?:issue ?#[0-9]+|\(#[0-9]+\)|(?:before|see|in|of) #[0-9]+|the issue's)", re.IGNORECASE)
 NES_DEFAULTS = {"compare": STUDIED_NES, "criteria": STUDIED_NES, "wavelet": STUDIED_NES}
 NES_DEFAULTS.update(robustness=DESIGN_NES, tmd=DESIGN_NES)
 
@@ -94,7 +94,11 @@ def test_no_issue_numbers_in_help_code_or_docs():
         ("docs", "*.ipynb"),
         ("tests", "*.py"),
     ):
-        texts |= {str(p): p.read_text() for p in (ROOT / folder).rglob(pattern) if "_build" not in p.parts}
+        texts |= {
+            str(p): p.read_text()
+            for p in (ROOT / folder).rglob(pattern)
+            if "_build" not in p.parts and p != Path(__file__).resolve()  # this file names the patterns
+        }
     texts["README.md"] = (ROOT / "README.md").read_text()
     found = {where: ISSUE_NUMBER.findall(text) for where, text in texts.items()}
     assert {k: v for k, v in found.items() if v} == {}

@@ -1,6 +1,6 @@
-"""Values the command line used to accept silently, and work that used to run without a word: a sampling step
-longer than the run, seeds outside the diagram, depth profiles outside the run, a well lumped beyond reach, a
-first compile."""
+"""Values refused rather than taken silently, and long work that says what it does: a sampling step longer than the
+run, seeds outside the diagram, depth profiles outside the run, tolerances that control nothing, a well lumped
+beyond reach, a compile."""
 
 import io as std_io
 import re
@@ -31,6 +31,7 @@ def test_the_saved_run_holds_its_final_state_where_the_samples_stop_short(tmp_pa
         assert float(ds["time"][-1]) == 18.0 and float(ds.attrs["t_final"]) == 20.0
         final = ds["final_state"].values
         assert list(ds["state"].values) == ["alpha", "omega_u", "omega_l"]
+        assert list(ds["state_units"].values) == ["rad", "rad/s", "rad/s"]
     fine = simulate(preset(), 2.0, 20.0, dt=0.01)
     assert fine.t[-1] == pytest.approx(20.0)
     np.testing.assert_allclose(final, fine.y[:, -1], rtol=1e-9, atol=1e-11)

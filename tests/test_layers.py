@@ -70,3 +70,18 @@ def test_every_module_is_in_a_layer_and_imports_only_downwards():
                     f"{mod} ({drillnes.LAYERS[mine][0]}) imports {dep} ({drillnes.LAYERS[layer_of(dep)][0]})"
                 )
     assert not violations, "\n".join(violations)
+
+
+def test_the_package_loads_its_names_and_modules_on_first_use():
+    """``import drillnes`` loads no numpy (the command line sets BLAS up first), yet its names and its modules are
+    there as attributes, as with any package."""
+    import subprocess
+    import sys
+
+    script = (
+        "import sys, drillnes; assert 'numpy' not in sys.modules; "
+        "print(drillnes.model.U_RANGE, drillnes.preset().drillstring.J_u)"
+    )
+    r = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.split() == ["(0.0,", "50.0)", "0.4765"]

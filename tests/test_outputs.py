@@ -233,3 +233,30 @@ def test_a_report_directory_of_other_files_is_refused(tmp_path):
     refused(["reproduce", "--quick", "--out", "report"], "not a drillnes report", tmp_path)
     (tmp_path / "report" / "results.json").write_text('{"drillnes_version": "0.1.0"}')
     check_report_directory(tmp_path / "report")  # a report of drillnes' own may be written again
+
+
+def test_a_lone_manifest_of_the_user_is_not_a_checkpoint(tmp_path):
+    folder = tmp_path / "mine"
+    folder.mkdir()
+    (folder / "manifest.json").write_text('["my", "packing", "list"]')
+    refused(["basins", "--grid", "2x2", "--t-end", "20", "--resume", "mine"], "not a drillnes checkpoint", tmp_path)
+    assert (folder / "manifest.json").read_text() == '["my", "packing", "list"]'
+
+
+def test_a_folder_with_a_cache_subfolder_is_not_a_report(tmp_path):
+    from drillnes.report import check_report_directory
+
+    (tmp_path / "report" / "cache").mkdir(parents=True)
+    (tmp_path / "report" / "thesis.tex").write_text("\\begin{document}")
+    with pytest.raises(ParameterError, match="not a drillnes report"):
+        check_report_directory(tmp_path / "report")
+
+
+def test_only_drillnes_metadata_marks_a_figure_and_odd_metadata_is_not_a_crash(tmp_path):
+    (tmp_path / "notes.svg").write_text("<svg><text>drillnes run 3</text></svg>")
+    assert not io.written_by_drillnes(tmp_path / "notes.svg")
+    (tmp_path / "odd.zarr").mkdir()
+    (tmp_path / "odd.zarr" / "zarr.json").write_text("[1, 2]")
+    assert not io.written_by_drillnes(tmp_path / "odd.zarr")
+    with pytest.raises(ParameterError, match="drillnes did not write"):
+        io.check_target(tmp_path / "odd.zarr")

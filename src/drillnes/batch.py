@@ -421,7 +421,7 @@ def _save_chunk(directory: Path, index: int, data: dict[str, npt.NDArray[Any]]) 
 
 
 #: What a checkpoint directory holds: its manifest, its chunks, and the temporary files of writes under way.
-_CHECKPOINT_ENTRY = re.compile(r"^(manifest\.json|chunk_\d{6}\.npz|\.(manifest\.json|chunk_\d{6}\.npz)\..+\.tmp)$")
+_CHECKPOINT_ENTRY = re.compile(r"^(manifest\.json|chunk_\d{6,}\.npz|\.(manifest\.json|chunk_\d{6,}\.npz)\..+\.tmp)$")
 
 
 class CheckpointWarning(UserWarning):
@@ -469,6 +469,11 @@ def _open_checkpoint(
         try:
             previous = json.loads(manifest.read_text()).get("job")
         except (OSError, ValueError, AttributeError) as exc:
+            if not any(p.name.startswith("chunk_") for p in directory.iterdir()):  # no chunk of ours: not ours
+                raise ParameterError(
+                    f"checkpoint directory {str(directory)!r} holds a manifest.json that is not a drillnes "
+                    f"checkpoint's ({exc}); name a new or empty directory"
+                ) from None
             warnings.warn(
                 f"checkpoint manifest {str(manifest)!r} is unreadable ({exc}); computing every chunk again",
                 CheckpointWarning,

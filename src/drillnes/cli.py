@@ -158,6 +158,7 @@ _LESS_MEMORY = {
     "basin_stability": "a smaller --basin-stability",
     "n_freq": "a smaller --n-freq",
     "element_length": "a longer --element-length (a well)",
+    "hopf_grid": "a smaller --hopf-grid",
     "workers": "fewer --workers",
 }
 

@@ -322,7 +322,7 @@ def optimise_absorber(
     return res
 
 
-#: The issue's goal for an NLTVA of at most 5 % of the rig's inertia, against set 3's 15.9 % and 97.7 %.
+#: The goal set for an NLTVA of at most 5 % of the rig's inertia, against set 3's 15.9 % and 97.7 %.
 NLTVA_GOAL = Goal(criterion1=25.0, criterion3=100.0)
 
 

@@ -117,7 +117,7 @@ def packed_at(model: System, value: float | None) -> tuple[Chain, npt.NDArray[np
     return chain, fpar, ipar
 
 
-#: The paper rig's names of the drive work and of its contacts' and absorber's dissipation (as before #11).
+#: The paper rig's names of the drive work and of its contacts' and absorber's dissipation (those of its own files).
 RIG_QUADRATURE_NAMES = {
     "drive_work": "motor_work",
     "contact_dissipation[0]": "upper_friction_dissipation",
@@ -435,13 +435,19 @@ class Trajectory:
             }
         )
         # The end of the run, wherever the sampling grid stops before it.
-        data["final_state"] = (
-            "state",
-            self.final_state,
-            {"long_name": "state at t_final", "units": ", ".join(state_units(name) for name in names)},
-        )
+        # Its entries have the units of their states (rad, rad/s, ...): one CF units attribute cannot say so, so
+        # the units stand beside the names, in the coordinate state_units.
+        data["final_state"] = ("state", self.final_state, {"long_name": "state at t_final, in state_units"})
         time = {"units": "s", "standard_name": "time", "long_name": "time since the start of the run", "axis": "T"}
-        coords = {"time": ("time", self.t, time), "state": ("state", np.array(names), {"long_name": "state name"})}
+        coords = {
+            "time": ("time", self.t, time),
+            "state": ("state", np.array(names), {"long_name": "state name"}),
+            "state_units": (
+                "state",
+                np.array([state_units(name) for name in names]),
+                {"long_name": "unit of the state"},
+            ),
+        }
         return xr.Dataset(data, coords=coords, attrs=attrs)
 
     def to_dataframe(self) -> Any:  # a pandas.DataFrame (pandas ships no type information)

@@ -99,17 +99,24 @@ def _enter() -> bool:
 
 def _leave() -> None:
     """Close a section; the outermost one restores the handlers and delivers what it recorded, unless an
-    interruption is already on its way out (or comes while it restores them, and goes out in its place)."""
+    interruption is already on its way out."""
     global _depth, _noticed
     _depth -= 1
     if _depth:
         return
     _noticed = False
-    received = list(_received)
-    _received.clear()
-    for signum in list(_replaced):
-        signal.signal(signum, _replaced[signum])
-        del _replaced[signum]  # after: a handler is never left replaced without its record
+    # The signals are blocked while the handlers are put back, so that none arrives between taking the record and
+    # restoring its handler (it would be recorded and lost); one that arrives now waits, and reaches the restored
+    # handler when they are unblocked.
+    blocked = signal.pthread_sigmask(signal.SIG_BLOCK, SIGNALS)
+    try:
+        for signum, handler in _replaced.items():
+            signal.signal(signum, handler)
+        _replaced.clear()
+        received = list(_received)
+        _received.clear()
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
     if received and not isinstance(sys.exc_info()[1], KeyboardInterrupt):
         _deliver(received[0], None)
 

@@ -141,7 +141,13 @@ def atomic_write_with(path: Path, write: Callable[[str], object]) -> None:
 #: The attribute (of a dataset), key (of a JSON object) or text (in a figure's, page's or model file's metadata)
 #: by which drillnes recognises what it wrote, and so may replace it.
 OUTPUT_MARK = "drillnes_version"
-_FIGURE_SUFFIXES = (".png", ".svg", ".pdf")
+#: How each figure format holds the metadata of :func:`figure_metadata`: the field, then its value's start.
+_FIGURE_MARKS = {
+    ".png": b"tEXtSoftware\x00drillnes ",
+    ".svg": b"<dc:title>drillnes ",
+    ".pdf": b"/Creator (drillnes ",
+}
+_FIGURE_SUFFIXES = tuple(_FIGURE_MARKS)
 #: The most of a file read to find the mark of a figure or page (the metadata is near the start or the end).
 _MARK_SCAN_BYTES = 1 << 16
 
@@ -171,6 +177,8 @@ def _dataset_attributes(path: Path) -> dict[str, Any]:
         for meta in ("zarr.json", ".zattrs"):
             if (path / meta).is_file():
                 data = json.loads((path / meta).read_text())
+                if not isinstance(data, dict):
+                    return {}
                 attributes = data.get("attributes", {}) if meta == "zarr.json" else data
                 return attributes if isinstance(attributes, dict) else {}
         return {}
@@ -200,13 +208,13 @@ def written_by_drillnes(path: str | os.PathLike[str]) -> bool:
             data = json.loads(path.read_text())
             return isinstance(data, dict) and OUTPUT_MARK in data
         if suffix in _FIGURE_SUFFIXES:
-            return b"drillnes " in _head_and_tail(path)
+            return _FIGURE_MARKS[suffix] in _head_and_tail(path)
         if suffix == ".html":
             return b'<meta name="generator" content="drillnes' in _head_and_tail(path)
         if suffix == ".toml":
             with open(path, "rb") as fh:
                 return fh.readline().startswith(MODEL_FILE_HEADER.encode())
-    except (OSError, ValueError, UnicodeDecodeError):
+    except (OSError, ValueError, TypeError, UnicodeDecodeError):  # unreadable, or of another shape: not ours
         return False
     return False
 

@@ -112,12 +112,19 @@ def _library_versions() -> dict[str, str]:
     }
 
 
+#: The file that marks a report's stage cache (and so its directory) as drillnes'.
+CACHE_MARKER = "manifest.json"
+
+
 class Cache:
     """Stage results keyed by everything that could change them (see the module docstring)."""
 
     def __init__(self, directory: Path, profile: Profile) -> None:
         self.dir = directory / "cache"
         self.dir.mkdir(parents=True, exist_ok=True)
+        marker = self.dir / CACHE_MARKER
+        if not marker.exists():  # says the report directory is drillnes' own before the report is written
+            atomic_write_text(marker, json.dumps({"drillnes_version": __version__, "what": "a report's stage cache"}))
         self.profile = profile
         self.hits: list[str] = []
         self.recomputed_unreadable: list[str] = []
@@ -209,8 +216,8 @@ def _save_figure(fig: Figure, path: Path) -> None:
 
 def check_report_directory(out: Path) -> None:
     """Refuse (ParameterError) a report directory that is a file, or that holds anything while it is not a report
-    drillnes wrote (its ``results.json`` or ``index.html``, recognised by :func:`drillnes.io.written_by_drillnes`,
-    or a cache it started): a report replaces its own files only."""
+    drillnes wrote (its ``results.json``, ``index.html`` or the marker of its stage cache, recognised by
+    :func:`drillnes.io.written_by_drillnes`): a report replaces its own files only."""
     from .io import written_by_drillnes
 
     if not out.resolve().parent.is_dir():
@@ -219,10 +226,7 @@ def check_report_directory(out: Path) -> None:
         raise ParameterError(f"report directory: {str(out)!r} is a file, not a directory")
     if not out.exists() or not any(out.iterdir()):
         return
-    if (
-        not any(written_by_drillnes(out / name) for name in ("results.json", "index.html"))
-        and not (out / "cache").is_dir()
-    ):
+    if not any(written_by_drillnes(out / name) for name in ("results.json", "index.html", f"cache/{CACHE_MARKER}")):
         raise ParameterError(
             f"report directory: {str(out)!r} holds files that are not a drillnes report; name a new or empty directory"
         )

@@ -69,6 +69,7 @@ Model file::
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 from collections.abc import Sequence
@@ -326,38 +327,35 @@ class Well:
         nodes = []
         bit = self.bit.static_torque
         # About a millisecond a node: a fine lumping takes seconds, and says so.
-        lumping = progress.task(f"lumping the well into {n_nodes:,} nodes", total=n_nodes) if n_nodes > 2000 else None
-        if lumping is not None:
-            lumping.__enter__()
-        for i in range(n_nodes):
-            if lumping is not None:
-                lumping.advance()
-            t_s = self.side_friction_between(lo[i], hi[i]) if self.mu > 0 else 0.0
-            contact = None
-            if i == n_nodes - 1 and bit > 0:
-                scale = bit / PAPER_BIT["T_s"]
-                contact = Contact(
-                    "stribeck",
-                    T_s=bit + t_s,
-                    T_c=PAPER_BIT["T_c"] * scale + self.sliding_ratio * t_s,
-                    b=PAPER_BIT["b"] * scale,
-                    omega_s=PAPER_BIT["omega_s"],
-                    delta=PAPER_BIT["delta"],
-                )
-            elif t_s > 0 and self.static_speed is not None:
-                contact = Contact(
-                    "stribeck",
-                    T_s=t_s,
-                    T_c=self.sliding_ratio * t_s,
-                    omega_s=self.static_speed,
-                    delta=self.static_exponent,
-                )
-            elif t_s > 0:
-                contact = Contact("coulomb", T_s=t_s, T_c=self.sliding_ratio * t_s)
-            j = inertia[i] + (self.top_drive_inertia if i == 0 else 0.0)
-            nodes.append(Node(j, contact, d=self.damping * inertia[i]))
-        if lumping is not None:
-            lumping.__exit__(None, None, None)
+        counted = progress.task(f"lumping the well into {n_nodes:,} nodes", total=n_nodes) if n_nodes > 2000 else None
+        with counted or contextlib.nullcontext():
+            for i in range(n_nodes):
+                if counted is not None:
+                    counted.advance()
+                t_s = self.side_friction_between(lo[i], hi[i]) if self.mu > 0 else 0.0
+                contact = None
+                if i == n_nodes - 1 and bit > 0:
+                    scale = bit / PAPER_BIT["T_s"]
+                    contact = Contact(
+                        "stribeck",
+                        T_s=bit + t_s,
+                        T_c=PAPER_BIT["T_c"] * scale + self.sliding_ratio * t_s,
+                        b=PAPER_BIT["b"] * scale,
+                        omega_s=PAPER_BIT["omega_s"],
+                        delta=PAPER_BIT["delta"],
+                    )
+                elif t_s > 0 and self.static_speed is not None:
+                    contact = Contact(
+                        "stribeck",
+                        T_s=t_s,
+                        T_c=self.sliding_ratio * t_s,
+                        omega_s=self.static_speed,
+                        delta=self.static_exponent,
+                    )
+                elif t_s > 0:
+                    contact = Contact("coulomb", T_s=t_s, T_c=self.sliding_ratio * t_s)
+                j = inertia[i] + (self.top_drive_inertia if i == 0 else 0.0)
+                nodes.append(Node(j, contact, d=self.damping * inertia[i]))
         springs = [Spring(s.G * s.polar_moment / h) for s, h in elements]
         absorbers = [
             Absorber(node=int(np.argmin(np.abs(depths - a.md))), J=a.J, k_lin=a.k_lin, k_nl=a.k_nl, c=a.c)

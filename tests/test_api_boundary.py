@@ -27,7 +27,7 @@ from drillnes import (
     simulate,
 )
 from drillnes.energy import energy_budget
-from drillnes.equilibria import critical_real_part, equilibrium, hopf_points
+from drillnes.equilibria import critical_real_part, equilibrium, equilibrium_curve, hopf_points
 from drillnes.integrate import flow_with_monodromy
 from drillnes.io import load_model, load_well
 from drillnes.model import PARAMETER_LIMITS, ParameterError
@@ -54,6 +54,11 @@ WELL_PATH = Path(__file__).resolve().parents[1] / "src" / "drillnes" / "presets"
 
 # (what is called, the call, the argument its message must name)
 BAD_CALLS = [
+    # flags, rules and counts of the right kind
+    ("simulate quadratures='no'", lambda: simulate(RIG, 2.0, 1.0, quadratures="no"), "quadratures"),
+    ("simulate early_stop=5", lambda: simulate(RIG, 2.0, 1.0, early_stop=5), "early_stop"),
+    ("equilibrium_curve n=-1", lambda: equilibrium_curve(RIG, n=-1), "n must be at least 2"),
+    ("equilibrium_curve n=1", lambda: equilibrium_curve(RIG, n=1), "n must be at least 2"),
     # a string for a number is refused, not parsed
     ("simulate u_c='a'", lambda: simulate(RIG, "a", 1.0), "u_c"),
     ("simulate u_c='2.0'", lambda: simulate(RIG, "2.0", 1.0), "u_c"),

@@ -359,6 +359,8 @@ def equilibrium_curve(
     u_min, u_max, n = check_real(u_min, "u_min"), check_real(u_max, "u_max"), check_integer(n, "n")
     if u_min < 0 or u_max <= u_min:
         raise ParameterError(f"need 0 <= u_min < u_max, got u_min={u_min}, u_max={u_max}")
+    if n < 2:
+        raise ParameterError(f"n must be at least 2 (the curve's samples), got {n}")
     us = np.linspace(u_min, u_max, n)
     eqs = [equilibrium(model, u) for u in us]
     twisted = len(as_chain(model).springs) > 0

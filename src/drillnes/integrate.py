@@ -35,7 +35,7 @@ import numpy as np
 import numpy.typing as npt
 
 from . import interrupts
-from .model import Model, ParameterError, check_instance, check_integer, check_real, check_reals, check_state
+from .model import Model, ParameterError, check_instance, check_integer, check_real, check_reals, check_state, describe
 from .physics import Chain, balance
 from .physics import field as F
 from .physics.codegen import count_steps, topology
@@ -844,6 +844,12 @@ def simulate(
         raise ParameterError(f"t_end must be finite and > t0 = {t0}, got {t_end}")
     if isinstance(model, Model) and u_c is None:
         raise ParameterError("u_c is required for the paper's rig")
+    for name, flag in (("quadratures", quadratures), ("raise_on_failure", raise_on_failure)):
+        check_instance(flag, (bool, np.bool_), name, "True or False")
+    if early_stop is not None and not (callable(early_stop) and hasattr(early_stop, "check_every")):
+        raise ParameterError(
+            f"early_stop must be a rule: a callable with a check_every attribute [s], got {describe(early_stop)}"
+        )
     chain, fpar, ipar = packed_at(model, u_c)
     n = chain.n_states
     nq = F.n_quadratures(ipar)

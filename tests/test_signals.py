@@ -116,7 +116,7 @@ def _interrupted_run(args, after, cwd):
 
 # Each runs far longer than the latest interruption. At 0.5 s it is loading (Python's imports), at 3 s starting
 # (loading its kernels, starting its workers, its journal) or at work, at 6 s at work: the continuations of fig12
-# and bifurcation, the shooting's simulation of periodic, the pool's chunks and trials.
+# and bifurcation, the shooting's simulation of periodic, the pool's chunks and trials, the sweep's runs, the wavelet's simulation, the criteria's continuations.
 COMMANDS = {
     "simulate": ["simulate", "--t-end", "200000", "--dt", "1", "--out", "run.nc"],
     "fig12": ["fig12", "--plot", "f12.png"],
@@ -124,6 +124,9 @@ COMMANDS = {
     "basins": ["basins", "--grid", "20x20", "--t-end", "400", "--no-early-stop", "--chunk-size", "20", "--out", "b.nc"],
     "optimize": ["optimize", "--budget", "50", "--no-verify", "--storage", "st.journal"],
     "periodic": ["periodic", "--model", "wellB"],
+    "sweep": ["sweep", "--n", "321", "--t-end", "3000", "--out", "sweep.nc"],
+    "wavelet": ["wavelet", "--t-end", "3000", "--plot", "w.png"],
+    "criteria": ["criteria"],
 }
 INTERRUPT_AFTER = (0.5, 3.0, 6.0)
 TRIES = 5

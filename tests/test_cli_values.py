@@ -98,3 +98,29 @@ def test_a_compile_that_fails_says_it_stopped():
     with progress.reporting(progress.LineReporter(stream)), pytest.raises(TypingError):
         untypable(1.0)
     assert re.fullmatch(r"stopped compiling untypable after [0-9.]+ s", stream.getvalue().splitlines()[-1])
+
+
+def test_a_long_run_reports_how_far_it_got_without_changing_its_steps():
+    """The progress rule pauses the kernel at even steps of simulated time: the run is the same, sample for
+    sample and step for step (each resume evaluates the field once more), and the count climbs to its end."""
+    from drillnes.integrate import RunProgress
+
+    stream = std_io.StringIO()
+    plain = simulate(preset(nes="set1"), 2.0, 400.0)
+    rule = RunProgress("simulating 400 s", 0.0, 400.0, parts=20, quiet_for=0.0)
+    with progress.reporting(progress.LineReporter(stream, interval=0.0)), rule:
+        reported = simulate(preset(nes="set1"), 2.0, 400.0, early_stop=rule)
+    np.testing.assert_array_equal(reported.y, plain.y)
+    assert reported.stats["steps"] == plain.stats["steps"]
+    counts = [int(m.group(1)) for m in re.finditer(r"simulating 400 s: (\d+)/20", stream.getvalue())]
+    assert counts == sorted(counts) and counts[-1] == 20 and len(counts) >= 10
+    assert stream.getvalue().splitlines()[-1].startswith("simulating 400 s: done in")
+
+
+def test_a_short_run_stays_quiet():
+    from drillnes.integrate import RunProgress
+
+    stream = std_io.StringIO()
+    with progress.reporting(progress.LineReporter(stream)), RunProgress("simulating 5 s", 0.0, 5.0) as rule:
+        simulate(preset(), 2.0, 5.0, early_stop=rule)
+    assert stream.getvalue() == ""

@@ -23,7 +23,7 @@ import numpy as np
 import typer
 
 from . import __version__, interrupts, progress
-from .integrate import IntegrationError, SolverSettings, as_chain, check_memory, trajectory_memory
+from .integrate import IntegrationError, RunProgress, SolverSettings, as_chain, check_memory, trajectory_memory
 from .integrate import simulate as _simulate
 from .model import (
     NES_PRESETS,
@@ -626,7 +626,8 @@ def simulate(
     out = _output_path(out, "--out")
     plot = _output_path(plot, "--plot")
     _check_simulation_memory(m, t_end, dt)
-    traj = _simulate(m, u, t_end, x, settings=settings, dt=dt)
+    with RunProgress(f"simulating {t_end:g} s", 0.0, t_end) as run_progress:
+        traj = _simulate(m, u, t_end, x, settings=settings, dt=dt, early_stop=run_progress)
     steady = classify(traj)
     if out is not None:
         from .io import history_line, trajectory_dataset, write_netcdf

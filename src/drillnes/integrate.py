@@ -34,7 +34,7 @@ from typing import TYPE_CHECKING, Any, Protocol, cast
 import numpy as np
 import numpy.typing as npt
 
-from . import interrupts
+from . import interrupts, progress
 from .model import Model, ParameterError, check_instance, check_integer, check_real, check_reals, check_state, describe
 from .physics import Chain, balance
 from .physics import field as F
@@ -592,6 +592,41 @@ def _run_kernel(
         "counters": buf.counters,
         "settled": settled,
     }
+
+
+class RunProgress:
+    """A rule for ``simulate(early_stop=...)`` that never stops the run: it pauses the kernel at ``parts`` even
+    steps of the simulated span (which leaves the steps as they are) and, once the run has taken
+    ``quiet_for`` s of wall time, reports how far it got as a progress task: a long run says so, a short one
+    stays silent. A context manager: its end ends the task.
+
+        with RunProgress("simulating 400 s", 0.0, 400.0) as rule:
+            trajectory = simulate(model, 2.0, 400.0, early_stop=rule)
+    """
+
+    def __init__(self, description: str, t0: float, t_end: float, parts: int = 100, quiet_for: float = 2.0) -> None:
+        self.check_every = (float(t_end) - float(t0)) / parts
+        self.description, self.t0, self.parts, self.quiet_for = description, float(t0), parts, quiet_for
+        self.started = time.monotonic()
+        self.task: progress.Task | None = None
+
+    def __call__(self, view: KernelView) -> None:
+        done = min(self.parts, round((view.t - self.t0) / self.check_every))
+        if self.task is None and time.monotonic() - self.started > self.quiet_for:
+            self.task = progress.task(self.description, total=self.parts, completed=done)
+            self.task.__enter__()
+        elif self.task is not None:
+            self.task.advance(done - self.task.completed)
+
+    def __enter__(self) -> RunProgress:
+        return self
+
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: Any) -> None:
+        if self.task is not None:
+            if exc_type is None:
+                self.task.advance(self.parts - self.task.completed)
+            self.task.__exit__(exc_type, exc, tb)
+            self.task = None
 
 
 @dataclass(frozen=True)

@@ -345,6 +345,8 @@ def _start_with_workers(args, cwd):
         stderr=subprocess.PIPE,
         text=True,
         env=dict(os.environ, PYTHONWARNINGS="ignore"),
+        # a child of a background job inherits SIGINT ignored; the test sends it as a terminal's Ctrl-C does
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     deadline = time.monotonic() + 60
     workers = []

@@ -20,6 +20,15 @@ pytestmark = pytest.mark.skipif(not os.path.isdir("/proc/self"), reason="reads p
 ENV = dict(os.environ, PYTHONWARNINGS="ignore")
 
 
+@pytest.fixture
+def sigint_raises():
+    """SIGINT raises KeyboardInterrupt in this process, as in a command typed at a terminal, even where the test
+    run inherited it ignored (a background job of a shell)."""
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, previous)
+
+
 def _start(args, cwd, env=ENV):
     # SIG_DFL: a child of a background job inherits SIGINT ignored, and then ignores it as a background job of a
     # shell does; these tests need it to take the signal as a command typed at a terminal does.
@@ -228,7 +237,7 @@ def test_kernel_calls_survive_interruptions_raised_anywhere_in_them(tmp_path):
     assert int(interrupted) > 1000 and unchanged == "True", r.stdout
 
 
-def test_a_deferred_section_takes_the_interruption_at_its_end():
+def test_a_deferred_section_takes_the_interruption_at_its_end(sigint_raises):
     handler = signal.getsignal(signal.SIGINT)
     done = []
     with pytest.raises(KeyboardInterrupt), interrupts.deferred():
@@ -239,7 +248,7 @@ def test_a_deferred_section_takes_the_interruption_at_its_end():
     assert signal.getsignal(signal.SIGINT) is handler
 
 
-def test_a_second_interruption_inside_a_section_is_taken_at_once():
+def test_a_second_interruption_inside_a_section_is_taken_at_once(sigint_raises):
     handler = signal.getsignal(signal.SIGINT)
     done = []
     with pytest.raises(KeyboardInterrupt), interrupts.deferred():
@@ -252,7 +261,7 @@ def test_a_second_interruption_inside_a_section_is_taken_at_once():
     assert signal.getsignal(signal.SIGINT) is handler
 
 
-def test_a_compile_takes_the_interruption_once_it_has_ended():
+def test_a_compile_takes_the_interruption_once_it_has_ended(sigint_raises):
     from numba import njit
     from numba.core import event
 
@@ -274,7 +283,7 @@ def test_a_compile_takes_the_interruption_once_it_has_ended():
     assert fresh(1.0) == fresh.py_func(1.0)
 
 
-def test_an_interruption_that_a_callback_swallowed_is_raised_at_the_next_safe_point(capfd):
+def test_an_interruption_that_a_callback_swallowed_is_raised_at_the_next_safe_point(capfd, sigint_raises):
     class Held:
         pass
 

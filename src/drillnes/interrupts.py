@@ -134,13 +134,17 @@ def deferred() -> Iterator[None]:
 
 
 def _after_fork_in_child() -> None:
-    """A child forked inside a section starts outside any, with the handlers it inherited restored."""
-    global _depth, _compiling
+    """A child forked inside a section starts outside any, with the handlers it inherited restored, and with no
+    interruption pending: the parent's is the parent's (a pool's worker forked while the parent unwinds from one
+    would raise it at its first safe point, with a traceback)."""
+    global _depth, _compiling, _noticed, _pending
     for signum, handler in _replaced.items():
         signal.signal(signum, handler)
     _replaced.clear()
     _received.clear()
     _depth = _compiling = 0
+    _noticed = False
+    _pending = None
 
 
 os.register_at_fork(after_in_child=_after_fork_in_child)

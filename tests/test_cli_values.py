@@ -3,6 +3,7 @@ run, seeds outside the diagram, depth profiles outside the run, tolerances that 
 beyond reach, a compile."""
 
 import io as std_io
+import os
 import re
 
 import numpy as np
@@ -76,6 +77,29 @@ def test_a_compile_is_reported_while_it_runs():
     lines = stream.getvalue().splitlines()
     assert lines[0] == "compiling numba kernel freshly_compiled (once per machine, then cached) ..."
     assert re.fullmatch(r"compiled freshly_compiled in [0-9.]+ s", lines[1]) and len(lines) == 2
+
+
+def test_a_forked_worker_says_its_own_compiles_with_its_process_id(tmp_path):
+    """A pool worker forked before the kernel it runs was loaded compiles it itself: that is said too, with the
+    worker's process id (its parent, which compiled nothing, says nothing)."""
+
+    @njit
+    def compiled_in_the_worker(x):
+        return 3.0 * x
+
+    log = tmp_path / "log.txt"
+    with open(log, "w") as stream, progress.reporting(progress.LineReporter(stream)):
+        stream.flush()
+        pid = os.fork()
+        if pid == 0:  # the worker: compile, then leave at once, as a pool worker's exit does
+            code = 0 if compiled_in_the_worker(2.0) == 6.0 else 1
+            stream.flush()
+            os._exit(code)
+        _, status = os.waitpid(pid, 0)
+    assert os.waitstatus_to_exitcode(status) == 0
+    lines = log.read_text().splitlines()
+    assert lines[0] == f"worker {pid}: compiling numba kernel compiled_in_the_worker (once per machine, then cached) ..."
+    assert re.fullmatch(rf"worker {pid}: compiled compiled_in_the_worker in [0-9.]+ s", lines[1]) and len(lines) == 2
 
 
 @pytest.mark.parametrize(

@@ -199,8 +199,8 @@ class RichReporter:
 class _CompileNotices:
     """A numba event listener that announces each compile (not a load from numba's cache) of the process that
     installed it, and its duration: the first run on a machine compiles the kernels for a minute or more, which
-    must not look like a hang. Nested compiles (a kernel compiling what it calls) are one; a forked worker's
-    are not said, since its reporter is a copy of the parent's."""
+    must not look like a hang. Nested compiles (a kernel compiling what it calls) are one. A forked worker
+    inherits the listener, and says its own compiles with its process id (its parent had not loaded that kernel)."""
 
     def __init__(self) -> None:
         from numba.core import event
@@ -208,28 +208,32 @@ class _CompileNotices:
         class Listener(event.Listener):
             def on_start(inner, ev: Any) -> None:
                 self.depth += 1
-                if self.depth == 1 and os.getpid() == self.pid:  # a forked worker's compiles are its own
+                if self.depth == 1:
                     self.name = getattr(ev.data.get("dispatcher"), "__name__", "kernels")
                     self.started = time.monotonic()
-                    message(f"compiling numba kernel {self.name} (once per machine, then cached) ...")
+                    message(f"{self.who()}compiling numba kernel {self.name} (once per machine, then cached) ...")
 
             def on_end(inner, ev: Any) -> None:
                 self.depth -= 1
-                if self.depth == 0 and os.getpid() == self.pid:
+                if self.depth == 0:
                     elapsed = time.monotonic() - self.started
                     # An error, or an interruption let through. (numba's Event.is_failed says the opposite of
                     # what it means: it is True when no exception is carried.)
                     details = getattr(ev, "_exc_details", None) or (None,)
                     if details[0] is not None:
-                        message(f"stopped compiling {self.name} after {elapsed:.1f} s")
+                        message(f"{self.who()}stopped compiling {self.name} after {elapsed:.1f} s")
                     else:
-                        message(f"compiled {self.name} in {elapsed:.1f} s")
+                        message(f"{self.who()}compiled {self.name} in {elapsed:.1f} s")
 
         self.depth = 0
         self.pid = os.getpid()
         self.name = ""
         self.started = 0.0
         self.listener = Listener()
+
+    def who(self) -> str:
+        """Whose compile it is: nothing for the command's own process, a forked worker's process id."""
+        return "" if os.getpid() == self.pid else f"worker {os.getpid()}: "
 
     def __enter__(self) -> None:
         from numba.core import event

@@ -98,7 +98,9 @@ def test_a_forked_worker_says_its_own_compiles_with_its_process_id(tmp_path):
         _, status = os.waitpid(pid, 0)
     assert os.waitstatus_to_exitcode(status) == 0
     lines = log.read_text().splitlines()
-    assert lines[0] == f"worker {pid}: compiling numba kernel compiled_in_the_worker (once per machine, then cached) ..."
+    assert (
+        lines[0] == f"worker {pid}: compiling numba kernel compiled_in_the_worker (once per machine, then cached) ..."
+    )
     assert re.fullmatch(rf"worker {pid}: compiled compiled_in_the_worker in [0-9.]+ s", lines[1]) and len(lines) == 2
 
 

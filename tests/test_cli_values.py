@@ -143,6 +143,25 @@ def test_a_long_run_reports_how_far_it_got_without_changing_its_steps():
     assert stream.getvalue().splitlines()[-1].startswith("simulating 400 s: done in")
 
 
+def test_a_slow_periodic_orbit_search_says_how_far_it_got_and_finds_the_same_orbit(monkeypatch):
+    """The transient that seeds the shooting and the Newton iterations report their counts once they take long
+    (here at once); the orbit found is the one found in silence, digit for digit."""
+    from drillnes.periodic import find_periodic_orbit
+
+    quiet = find_periodic_orbit(preset(), 2.0)
+    monkeypatch.setattr(progress, "QUIET_FOR", 0.0)
+    stream = std_io.StringIO()
+    with progress.reporting(progress.LineReporter(stream, interval=0.0)):
+        shown = find_periodic_orbit(preset(), 2.0)
+    assert shown.period == quiet.period and np.array_equal(shown.x0, quiet.x0)
+    said = stream.getvalue()
+    transient = [int(c) for c in re.findall(r"simulating the 400 s transient: (\d+)/100", said)]
+    assert transient == sorted(transient) and transient[-1] == 100
+    newton = [int(c) for c in re.findall(r"Newton iterations \(at most 30\): (\d+)/30", said)]
+    assert newton == list(range(quiet.newton_iterations)), said  # the iterations done before each next one
+    assert "Newton iterations (at most 30): done in" in said
+
+
 def test_a_short_run_stays_quiet():
     from drillnes.integrate import RunProgress
 

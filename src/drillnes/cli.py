@@ -718,7 +718,10 @@ def compare(
         raise CliError(f"--t-end must be > 0, got {t_end}")
     plot = _output_path(plot, "--plot")
     _check_simulation_memory(with_nes, t_end, 0.01, runs=2)
-    runs = [_simulate(mm, u, t_end) for mm in (base, with_nes)]
+    runs = []
+    for mm, which in ((base, "without"), (with_nes, "with")):
+        with RunProgress(f"simulating {t_end:g} s {which} absorbers", 0.0, t_end) as run_progress:
+            runs.append(_simulate(mm, u, t_end, early_stop=run_progress))
     steadies = [classify(r) for r in runs]
     if isinstance(m, Model):
         plots.save(plots.time_series(runs, ["no NES", label]), plot)
@@ -1551,7 +1554,10 @@ def wavelet(
     plot, energy_plot = _output_path(plot, "--plot"), _output_path(energy_plot, "--energy-plot")
     # Each analysed signal (bit, absorber) holds an n_freq x samples complex scalogram, plus FFT work space.
     _check_simulation_memory(m, t_end, dt, extra_per_sample=3 * 2 * 16 * n_freq)
-    traj = _simulate(m, u, t_end, x, dt=dt, settings=SolverSettings(rtol=1e-11, atol=1e-13))
+    with RunProgress(f"simulating {t_end:g} s", 0.0, t_end) as run_progress:
+        traj = _simulate(
+            m, u, t_end, x, dt=dt, settings=SolverSettings(rtol=1e-11, atol=1e-13), early_stop=run_progress
+        )
     res = analyse(traj, n_freq, CaptureSettings(tolerance=tolerance, min_duration=min_duration))
     budget = energy_budget(traj)
     if isinstance(m, Model):

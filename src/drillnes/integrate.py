@@ -594,39 +594,25 @@ def _run_kernel(
     }
 
 
-class RunProgress:
+class RunProgress(progress.LateTask):
     """A rule for ``simulate(early_stop=...)`` that never stops the run: it pauses the kernel at ``parts`` even
     steps of the simulated span (which leaves the steps as they are) and, once the run has taken
-    ``quiet_for`` s of wall time, reports how far it got as a progress task: a long run says so, a short one
+    ``quiet_for`` s of wall time (:data:`drillnes.progress.QUIET_FOR`), reports how far it got as a progress task: a long run says so, a short one
     stays silent. A context manager: its end ends the task.
 
         with RunProgress("simulating 400 s", 0.0, 400.0) as rule:
             trajectory = simulate(model, 2.0, 400.0, early_stop=rule)
     """
 
-    def __init__(self, description: str, t0: float, t_end: float, parts: int = 100, quiet_for: float = 2.0) -> None:
+    def __init__(
+        self, description: str, t0: float, t_end: float, parts: int = 100, quiet_for: float | None = None
+    ) -> None:
+        super().__init__(description, parts, quiet_for)
         self.check_every = (float(t_end) - float(t0)) / parts
-        self.description, self.t0, self.parts, self.quiet_for = description, float(t0), parts, quiet_for
-        self.started = time.monotonic()
-        self.task: progress.Task | None = None
+        self.t0 = float(t0)
 
     def __call__(self, view: KernelView) -> None:
-        done = min(self.parts, round((view.t - self.t0) / self.check_every))
-        if self.task is None and time.monotonic() - self.started > self.quiet_for:
-            self.task = progress.task(self.description, total=self.parts, completed=done)
-            self.task.__enter__()
-        elif self.task is not None:
-            self.task.advance(done - self.task.completed)
-
-    def __enter__(self) -> RunProgress:
-        return self
-
-    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: Any) -> None:
-        if self.task is not None:
-            if exc_type is None:
-                self.task.advance(self.parts - self.task.completed)
-            self.task.__exit__(exc_type, exc, tb)
-            self.task = None
+        self.update(min(self.total, round((view.t - self.t0) / self.check_every)))
 
 
 @dataclass(frozen=True)

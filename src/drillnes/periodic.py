@@ -28,8 +28,10 @@ from typing import Any, cast
 import numpy as np
 import numpy.typing as npt
 
+from . import progress
 from .integrate import (
     IntegrationError,
+    RunProgress,
     SolverSettings,
     System,
     as_chain,
@@ -138,35 +140,41 @@ def shoot(
         raise ParameterError(f"period guess must be > 0, got {period_guess}")
     eye = np.eye(n)
     residual = np.inf
-    for it in range(1, max_iter + 1):  # noqa: B007 (the count is returned after the loop)
-        try:
-            flow = flow_with_monodromy(model, u_c, x, period, settings)
-            x_t, mono, modes = flow.x, flow.monodromy, flow.modes
-        except IntegrationError as exc:
-            raise ShootingError(f"shooting at {where} failed: {exc}") from None
-        assert mono is not None  # variational flow: the monodromy is computed
-        r = x_t - x
-        residual = float(np.linalg.norm(r))
-        if residual < tol * max(1.0, cast(float, np.linalg.norm(x))):
-            break
-        a = np.zeros((n + 1, n + 1))
-        a[:n, :n] = mono - eye
-        a[:n, n] = vector_field(model, u_c, x_t, modes)
-        a[n, sec] = 1.0
-        try:
-            step = np.linalg.solve(a, np.concatenate([-r, [0.0]]))
-        except np.linalg.LinAlgError:
-            raise ShootingError(f"shooting at {where}: singular Newton matrix") from None
-        if not np.all(np.isfinite(step)):
-            raise ShootingError(f"shooting at {where}: non-finite Newton step")
-        # Damp steps that would move the period by more than a quarter (keeps Newton on the branch).
-        scale = min(1.0, 0.25 * period / max(abs(step[n]), 1e-300))
-        x = x + scale * step[:n]
-        period = period + scale * step[n]
-        if not period > 0:
-            raise ShootingError(f"shooting at {where}: the period became non-positive")
-    else:
-        raise ShootingError(f"shooting at {where} did not converge in {max_iter} iterations (residual {residual:.3g})")
+    with progress.LateTask(
+        f"shooting at {where}: Newton iterations (at most {max_iter})", max_iter, complete_at_end=False
+    ) as newton:
+        for it in range(1, max_iter + 1):
+            newton.update(it - 1)
+            try:
+                flow = flow_with_monodromy(model, u_c, x, period, settings)
+                x_t, mono, modes = flow.x, flow.monodromy, flow.modes
+            except IntegrationError as exc:
+                raise ShootingError(f"shooting at {where} failed: {exc}") from None
+            assert mono is not None  # variational flow: the monodromy is computed
+            r = x_t - x
+            residual = float(np.linalg.norm(r))
+            if residual < tol * max(1.0, cast(float, np.linalg.norm(x))):
+                break
+            a = np.zeros((n + 1, n + 1))
+            a[:n, :n] = mono - eye
+            a[:n, n] = vector_field(model, u_c, x_t, modes)
+            a[n, sec] = 1.0
+            try:
+                step = np.linalg.solve(a, np.concatenate([-r, [0.0]]))
+            except np.linalg.LinAlgError:
+                raise ShootingError(f"shooting at {where}: singular Newton matrix") from None
+            if not np.all(np.isfinite(step)):
+                raise ShootingError(f"shooting at {where}: non-finite Newton step")
+            # Damp steps that would move the period by more than a quarter (keeps Newton on the branch).
+            scale = min(1.0, 0.25 * period / max(abs(step[n]), 1e-300))
+            x = x + scale * step[:n]
+            period = period + scale * step[n]
+            if not period > 0:
+                raise ShootingError(f"shooting at {where}: the period became non-positive")
+        else:
+            raise ShootingError(
+                f"shooting at {where} did not converge in {max_iter} iterations (residual {residual:.3g})"
+            )
     mult = np.linalg.eigvals(mono)
     f = vector_field(model, u_c, x_t, modes)
     others = poincare_multipliers(mono, f, sec)
@@ -217,7 +225,18 @@ def find_periodic_orbit(
 ) -> PeriodicOrbit:
     """Seed the shooting with a simulation from ``x0`` (rest by default) that settles on a limit cycle."""
     where = _where(model, u_c)
-    tr = simulate(model, u_c, t_transient, x0, settings=SolverSettings(rtol=1e-10, atol=1e-12), quadratures=False)
+    with RunProgress(
+        f"periodic orbit at {where}: simulating the {t_transient:g} s transient", 0.0, t_transient
+    ) as rule:
+        tr = simulate(
+            model,
+            u_c,
+            t_transient,
+            x0,
+            settings=SolverSettings(rtol=1e-10, atol=1e-12),
+            quadratures=False,
+            early_stop=rule,
+        )
     s = classify(tr)
     if s.kind != "periodic" or tr.monitors.section_x.shape[0] == 0:
         raise ShootingError(

@@ -79,6 +79,45 @@ def task(description: str, total: int | None = None, completed: int = 0) -> Task
     return Task(description, total, completed)
 
 
+#: How long a :class:`LateTask` stays silent [s of wall time].
+QUIET_FOR = 2.0
+
+
+class LateTask:
+    """A counted task that stays silent until it has run for ``quiet_for`` s of wall time (:data:`QUIET_FOR`): a long piece of work
+    says how far it got, a short one (one of many inside a larger task) says nothing. ``update`` with the count
+    so far; a context manager, whose end ends the task (complete, unless it failed)."""
+
+    def __init__(
+        self, description: str, total: int, quiet_for: float | None = None, *, complete_at_end: bool = True
+    ) -> None:
+        self.description, self.total = description, total
+        self.quiet_for = QUIET_FOR if quiet_for is None else quiet_for
+        self.complete_at_end = complete_at_end
+        self.started = time.monotonic()
+        self.task: Task | None = None
+
+    def update(self, completed: int) -> None:
+        interrupts.check()
+        if self.task is None:
+            if time.monotonic() - self.started > self.quiet_for:
+                self.task = task(self.description, total=self.total, completed=completed).__enter__()
+        else:
+            self.task.advance(completed - self.task.completed)
+
+    def __enter__(self) -> LateTask:
+        return self
+
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        if self.task is not None:
+            if exc_type is None and self.complete_at_end:
+                self.task.advance(self.total - self.task.completed)
+            self.task.__exit__(exc_type, exc, tb)
+            self.task = None
+
+
 def message(text: str) -> None:
     """A one-line note (a stage finished, how to resume) under the current reporter."""
     reporter = _current.get()

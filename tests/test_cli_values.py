@@ -50,6 +50,23 @@ def test_depth_profiles_outside_the_run_or_without_a_well_are_refused(tmp_path):
     refused([*base, "2"], "not a [well]", tmp_path)
 
 
+def test_a_chain_file_beyond_reach_is_refused_before_it_is_built(tmp_path):
+    """A chain written node by node (by a script, say) of more nodes than any run can afford is refused, as a
+    well lumped that finely is, and the largest one allowed is taken."""
+    from drillnes.physics.chain import MAX_NODES, load_chain_toml
+
+    def chain_file(nodes):
+        return (
+            '[drive]\nkind = "voltage"\nk_m = 4.3228\nu = 2.0\n'
+            + "[[node]]\nJ = 0.01\n" * nodes
+            + "[[spring]]\nk = 1.0\n" * (nodes - 1)
+        )
+
+    (tmp_path / "long.toml").write_text(chain_file(MAX_NODES + 1))
+    refused(["simulate", "--model", "long.toml", "--t-end", "1"], "nodes is beyond the 10,000 in reach", tmp_path)
+    assert load_chain_toml(chain_file(MAX_NODES)).n_nodes == MAX_NODES
+
+
 def test_a_well_lumped_beyond_reach_is_refused_before_it_is_built(tmp_path):
     text = well_module.preset_path("wellB").read_text()
     (tmp_path / "fine.toml").write_text(re.sub(r"(?m)^element_length = .*$", "element_length = 0.01", text))

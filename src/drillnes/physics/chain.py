@@ -158,6 +158,12 @@ def _parts(name: str, value: object, part: type) -> tuple[Any, ...]:
     return tuple(value)
 
 
+#: The most nodes a chain may have. The stable step shrinks with the element, so a run's cost grows as the square
+#: of the node count: Well B lumped on 501 nodes takes about 1.3 s per simulated second on 2 cores, on 10,000
+#: about 10 minutes.
+MAX_NODES = 10_000
+
+
 @dataclass(frozen=True)
 class Chain:
     """Nodes, the N - 1 springs between them, absorbers and the drive. Absorber node indices are resolved
@@ -181,6 +187,11 @@ class Chain:
         n = len(self.nodes)
         if n < 1:
             raise ParameterError("a chain needs at least one node")
+        if n > MAX_NODES:
+            raise ParameterError(
+                f"a chain of {n:,} nodes is beyond the {MAX_NODES:,} in reach (a run's cost grows as the square of "
+                "the node count): lump it more coarsely"
+            )
         if len(self.springs) != n - 1:
             raise ParameterError(f"a chain of {n} node(s) needs {n - 1} spring(s), got {len(self.springs)}")
         if not isinstance(self.drive, Drive):

@@ -81,17 +81,15 @@ import numpy.typing as npt
 
 from .. import progress
 from ..model import ParameterError, check_instance, check_real, describe
-from .chain import Chain, _build, _keys, _table, _tables, drive_from_table, parse_toml, toml_text
+from .chain import MAX_NODES, Chain, _build, _keys, _table, _tables, drive_from_table, parse_toml, toml_text
 from .parts import Absorber, Contact, Drive, Node, Spring, _number
 
 if TYPE_CHECKING:
     from importlib.resources.abc import Traversable
 
 GRAVITY = 9.81  # m/s^2
-#: The most nodes a well is lumped into. The stable step shrinks with the element, so a run's cost grows as the
-#: square of the node count: Well B on 501 nodes takes about 1.3 s per simulated second on 2 cores, on 10,000
-#: about 10 minutes.
-MAX_LUMPED_NODES = 10_000
+#: The most nodes a well is lumped into: as many as a chain may have.
+MAX_LUMPED_NODES = MAX_NODES
 #: The paper's lower-disc Stribeck law (Table 2), whose shape an on-bottom bit takes: T_s, T_c, omega_s, delta, b.
 PAPER_BIT = {"T_s": 0.2781, "T_c": 0.0473, "omega_s": 1.4302, "delta": 2.0575, "b": 0.0105}
 

@@ -4,6 +4,7 @@ left, nothing half-written. Underneath, the mechanisms of drillnes.interrupts, i
 
 import concurrent.futures
 import os
+import pickle
 import signal
 import subprocess
 import sys
@@ -123,22 +124,90 @@ def _interrupted_run(args, after, cwd):
     return p.returncode, err, sorted(workers)
 
 
-# Each runs far longer than the latest interruption. At 0.5 s it is loading (Python's imports), at 3 s starting
-# (loading its kernels, starting its workers, its journal) or at work, at 6 s at work: the continuations of fig12
-# and bifurcation, the shooting's simulation of periodic, the pool's chunks and trials, the sweep's runs, the wavelet's simulation, the criteria's continuations.
+# Each runs far longer than the latest interruption (at least three times as long on a 2-core machine). At 0.5 s
+# it is loading (Python's imports), at 3 s starting (loading its kernels, starting its workers, its journal) or at
+# work, at 6 s at work: the long simulations of simulate, compare and wavelet, the continuations of fig12,
+# bifurcation, criteria and tmd, the shooting's transient of periodic, the pool's chunks, draws and trials of
+# basins, study, robustness, optimize and compare-absorbers, the sweep's runs, and the report's stages.
 COMMANDS = {
-    "simulate": ["simulate", "--t-end", "200000", "--dt", "1", "--out", "run.nc"],
+    "simulate": ["simulate", "--t-end", "600000", "--dt", "1", "--out", "run.nc"],
+    "compare": ["compare", "--t-end", "100000", "--plot", "c.png"],
     "fig12": ["fig12", "--plot", "f12.png"],
-    "bifurcation": ["bifurcation", "--nes", "set1", "--plot", "bif.png"],
-    "basins": ["basins", "--grid", "20x20", "--t-end", "400", "--no-early-stop", "--chunk-size", "20", "--out", "b.nc"],
+    "bifurcation": ["bifurcation", "--nes", "set1", "--ds-max", "0.02", "--plot", "bif.png"],
+    "basins": ["basins", "--grid", "40x40", "--t-end", "600", "--no-early-stop", "--chunk-size", "40", "--out", "b.nc"],
     "optimize": ["optimize", "--budget", "50", "--no-verify", "--storage", "st.journal"],
     "periodic": ["periodic", "--model", "wellB"],
     "sweep": ["sweep", "--n", "321", "--t-end", "3000", "--out", "sweep.nc"],
     "wavelet": ["wavelet", "--t-end", "3000", "--plot", "w.png"],
-    "criteria": ["criteria"],
+    "criteria": ["criteria", "--nes", "set2"],
+    "study": ["study", "--param", "k_nl"],
+    "robustness": ["robustness", "--n", "50"],
+    "tmd": ["tmd", "--model", "chain7.toml", "--u-tune", "2.0"],
+    "compare-absorbers": ["compare-absorbers", "--budget", "10", "--set-points", "5", "--robustness", "5"],
+    "reproduce": ["reproduce", "--quick", "--out", "rep"],
 }
 INTERRUPT_AFTER = (0.5, 3.0, 6.0)
 TRIES = 5
+
+#: Files a command reads, written into its directory before it starts.
+GIVEN = {
+    # The rig with its NES on the bit, its upper disc split into six nodes joined by stiff springs: a chain whose
+    # continuations take a while.
+    "tmd": {
+        "chain7.toml": '[drive]\nkind = "voltage"\nk_m = 4.3228\nrange = [0.0, 4.2]\n'
+        + '[[node]]\nJ = 0.0794167\nfriction = { law = "coulomb", T_s = 0.37975, T_c = 0.37975, b = 2.4245 }\n'
+        + "[[node]]\nJ = 0.0794167\n" * 5
+        + '[[node]]\nJ = 0.0414\nfriction = { law = "stribeck", T_s = 0.2781, T_c = 0.0473, omega_s = 1.4302, '
+        + "delta = 2.0575, b = 0.0105 }\n"
+        + "[[spring]]\nk = 50.0\n" * 5
+        + "[[spring]]\nk = 0.0775\n"
+        + "[[absorber]]\nnode = -1\nJ = 0.025895\nk_nl = 0.002515\nc = 0.0105\n"
+    },
+}
+
+
+def _left_problems(command, cwd, after, err):
+    """What an interrupted command left in its directory that it should not have."""
+    left = set(os.listdir(cwd)) - set(GIVEN.get(command, {}))
+    if command == "optimize":
+        problems = []
+        if after == INTERRUPT_AFTER[-1] and "continue from the designs kept in 'st.journal'" not in err:
+            problems.append("no hint about --storage")
+        # The journal: whole records only, and no trial left running (nor its lock).
+        if not left <= {"st.journal"}:
+            problems.append(f"files left: {sorted(left)}")
+        elif left and "RUNNING" in _journal_trial_states(cwd / "st.journal"):
+            problems.append("a RUNNING trial in the journal")
+        return problems
+    if command == "reproduce":
+        # The stages done so far stay cached, each entry whole, to be taken up by the next run; nothing else.
+        return _report_left_problems(cwd, left)
+    return [f"files left: {sorted(left)}"] if left else []  # no output, not even a temporary file
+
+
+def _report_left_problems(cwd, left):
+    from drillnes.io import written_by_drillnes
+    from drillnes.report import CACHE_MARKER
+
+    if not left:
+        return []
+    if left != {"rep"}:
+        return [f"files left: {sorted(left)}"]
+    problems = []
+    for path in sorted((cwd / "rep").rglob("*")):
+        if path.is_dir():
+            continue
+        name = path.relative_to(cwd / "rep")
+        if path.name.startswith("."):
+            problems.append(f"a temporary or lock file left: {name}")
+        elif name.parts[0] == "cache" and path.suffix == ".pkl":
+            try:
+                pickle.loads(path.read_bytes())
+            except Exception as exc:
+                problems.append(f"a cache entry cut short: {name} ({type(exc).__name__})")
+        elif not (str(name) == f"cache/{CACHE_MARKER}" or written_by_drillnes(path)):
+            problems.append(f"a file that is not drillnes' whole output: {name}")
+    return problems
 
 
 def _journal_trial_states(path):
@@ -155,26 +224,50 @@ def test_sigint_at_any_moment_stops_the_command_cleanly(command, tmp_path):
     runs = [(after, i) for after in INTERRUPT_AFTER for i in range(TRIES)]
     for after, i in runs:
         (tmp_path / f"{after}-{i}").mkdir()
+        for name, text in GIVEN.get(command, {}).items():
+            (tmp_path / f"{after}-{i}" / name).write_text(text)
     with concurrent.futures.ThreadPoolExecutor(2) as pool:  # two at once: the tests' machines have 2 cores
         results = list(pool.map(lambda r: _interrupted_run(COMMANDS[command], r[0], tmp_path / f"{r[0]}-{r[1]}"), runs))
     failed = {}
     for (after, i), (returncode, err, workers) in zip(runs, results):
-        cwd = tmp_path / f"{after}-{i}"
         problems = interruption_problems(returncode, err, workers)
-        left = set(os.listdir(cwd))
-        if command == "optimize":
-            if after == INTERRUPT_AFTER[-1] and "continue from the designs kept in 'st.journal'" not in err:
-                problems.append("no hint about --storage")
-            # The journal: whole records only, and no trial left running (nor its lock).
-            if not left <= {"st.journal"}:
-                problems.append(f"files left: {sorted(left)}")
-            elif left and "RUNNING" in _journal_trial_states(cwd / "st.journal"):
-                problems.append("a RUNNING trial in the journal")
-        elif left:
-            problems.append(f"files left: {sorted(left)}")  # no output, not even a temporary file
+        problems += _left_problems(command, tmp_path / f"{after}-{i}", after, err)
         if problems:
             failed[f"SIGINT {after} s after the start, try {i}"] = (problems, err[-1500:])
     assert not failed, failed
+
+
+@pytest.mark.parametrize("signals", [1, 2])
+def test_sigint_while_numba_loads_its_c_extensions_stops_the_command_cleanly(tmp_path, signals):
+    """SIGINT (once, or twice: the second is taken at once) just as numba's C extension starts up, which imports
+    another and fails with an ImportError and a traceback when an interruption cuts that short."""
+    script = textwrap.dedent(f"""
+        import os, signal, sys
+
+        class InterruptOnImport:
+            def find_spec(self, name, path=None, target=None):
+                if name == "numba._devicearray":
+                    sys.meta_path.remove(self)
+                    for _ in range({signals}):
+                        os.kill(os.getpid(), signal.SIGINT)
+                return None
+
+        sys.meta_path.insert(0, InterruptOnImport())
+        sys.argv = ["drillnes", "simulate", "--t-end", "5"]
+        from drillnes.__main__ import main
+        main()
+    """)
+    (tmp_path / "interrupted_import.py").write_text(script)
+    r = subprocess.run(
+        [sys.executable, "interrupted_import.py"],
+        cwd=tmp_path,
+        env=ENV,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
+    assert_interrupted_cleanly(r.returncode, r.stderr, [])
 
 
 @pytest.mark.slow

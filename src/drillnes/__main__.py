@@ -2,11 +2,16 @@
 
 Before numpy loads, it holds the BLAS libraries to one thread and refuses, in one line, an address-space limit
 (``ulimit -v``) too small for drillnes: under one, the OpenBLAS that scipy bundles retries a failed allocation
-without end while it loads (deaf to Ctrl-C and SIGTERM), and numba's compiler aborts.
+without end while it loads (deaf to Ctrl-C and SIGTERM), and numba's compiler aborts. While the libraries load,
+Ctrl-C waits for them (see :func:`_load_command_line`).
 """
 
 import os
+import signal
 import sys
+from collections.abc import Callable
+from types import FrameType, ModuleType
+from typing import NoReturn
 
 #: The BLAS libraries' thread counts (OpenBLAS, OpenMP, MKL). The command line's linear algebra is small, and its
 #: parallel work runs in processes; each BLAS thread would reserve buffers of its own (32 MiB of address space in
@@ -41,16 +46,51 @@ def main() -> None:
     if shortfall:
         print(f"drillnes: error: {shortfall}", file=sys.stderr)
         sys.exit(2)
-    try:
-        from .cli import main as run_command
+    from . import interrupts
 
+    try:
+        run_command = _load_command_line()
         run_command()
     except KeyboardInterrupt:  # while it loads, before a command reports its own interruption
-        from .interrupts import keep_exit_code
+        _interrupted(interrupts)
+    except Exception:
+        if _interruptions_while_loading:  # an import cut short by the third one fails with an ImportError
+            _interrupted(interrupts)
+        raise
 
-        print("drillnes: interrupted", file=sys.stderr)
-        keep_exit_code()
-        sys.exit(130)
+
+#: How many times SIGINT arrived while the command line loaded.
+_interruptions_while_loading = 0
+
+
+def _load_command_line() -> Callable[[], None]:
+    """Import the command line, with numpy, scipy and numba (a second or two). SIGINT is held back until the
+    imports end: the C extension whose initialisation it cuts short (numba's) fails with an ImportError and a
+    traceback. The third one still stops the loading at once, should it hang."""
+
+    def hold(signum: int, frame: FrameType | None) -> None:
+        global _interruptions_while_loading
+        _interruptions_while_loading += 1
+        if _interruptions_while_loading >= 3:
+            signal.default_int_handler(signum, frame)
+
+    watching = signal.getsignal(signal.SIGINT) is signal.default_int_handler  # not where it is ignored
+    if watching:
+        signal.signal(signal.SIGINT, hold)
+    try:
+        from .cli import main as run_command
+    finally:
+        if watching:
+            signal.signal(signal.SIGINT, signal.default_int_handler)
+    if _interruptions_while_loading:
+        raise KeyboardInterrupt
+    return run_command
+
+
+def _interrupted(interrupts: ModuleType) -> NoReturn:
+    print("drillnes: interrupted", file=sys.stderr)
+    interrupts.keep_exit_code()
+    sys.exit(130)
 
 
 if __name__ == "__main__":

@@ -19,7 +19,7 @@ import sys
 import time
 from collections.abc import Iterator
 from contextvars import ContextVar
-from typing import TYPE_CHECKING, Any, Protocol, TextIO
+from typing import TYPE_CHECKING, Any, Protocol, Self, TextIO
 
 from . import interrupts
 
@@ -105,7 +105,7 @@ class LateTask:
         else:
             self.task.advance(completed - self.task.completed)
 
-    def __enter__(self) -> LateTask:
+    def __enter__(self) -> Self:
         return self
 
     def __exit__(

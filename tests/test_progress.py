@@ -1,6 +1,8 @@
 """Progress reporting on stderr, and figures that are never left half-written."""
 
 import io
+import re
+import time
 
 import pytest
 
@@ -19,6 +21,21 @@ def test_line_reporter_counts_and_outcomes():
     assert lines[0] == "chunks: 3/4" and lines[1] == "chunks: 4/4" and lines[2].startswith("chunks: done in")
     assert lines[3] == "stage that breaks: 0/2" and lines[4].startswith("stage that breaks: failed after")
     assert lines[5] == "a note"
+
+
+def test_a_late_task_stays_silent_at_first_then_says_its_whole_duration():
+    """A LateTask says nothing for its first quiet_for seconds; once it shows, its count goes on from where the
+    work is, and its duration counts from the start of the work, not from when it was first shown."""
+    out = io.StringIO()
+    with progress.reporting(progress.LineReporter(out, interval=0.0)):
+        with progress.LateTask("steps", total=3, quiet_for=0.3) as late:
+            late.update(1)  # too early: nothing shown
+            time.sleep(0.4)
+            late.update(2)
+    lines = out.getvalue().splitlines()
+    assert lines[:2] == ["steps: 2/3", "steps: 3/3"], lines
+    seconds = float(re.fullmatch(r"steps: done in ([0-9.]+) s", lines[2]).group(1))
+    assert 0.4 <= seconds < 5.0 and len(lines) == 3
 
 
 def test_no_reporter_no_output(capsys):

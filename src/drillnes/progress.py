@@ -30,7 +30,7 @@ if TYPE_CHECKING:
 
 
 class Reporter(Protocol):
-    def start(self, key: int, description: str, total: int | None) -> None: ...
+    def start(self, key: int, description: str, total: int | None, started: float | None = None) -> None: ...
     def update(self, key: int, completed: int) -> None: ...
     def stop(self, key: int, outcome: str = "done") -> None: ...
     def message(self, text: str) -> None: ...
@@ -41,19 +41,24 @@ _next_key = [0]
 
 
 class Task:
-    """A unit of long work with an optional count; ``advance`` as items finish."""
+    """A unit of long work with an optional count; ``advance`` as items finish. ``started`` (time.monotonic()):
+    when the work began, if before the task (a :class:`LateTask`'s)."""
 
-    def __init__(self, description: str, total: int | None, completed: int = 0) -> None:
+    def __init__(self, description: str, total: int | None, completed: int = 0, started: float | None = None) -> None:
         self.description = description
         self.total = total
         self.completed = completed
+        self.started = started
         self._reporter = _current.get()
         _next_key[0] += 1
         self._key = _next_key[0]
 
     def __enter__(self) -> Task:
         if self._reporter is not None:
-            self._reporter.start(self._key, self.description, self.total)
+            if self.started is None:
+                self._reporter.start(self._key, self.description, self.total)
+            else:
+                self._reporter.start(self._key, self.description, self.total, started=self.started)
             if self.total is not None:
                 self._reporter.update(self._key, self.completed)
         return self
@@ -101,7 +106,7 @@ class LateTask:
         interrupts.check()
         if self.task is None:
             if time.monotonic() - self.started > self.quiet_for:
-                self.task = task(self.description, total=self.total, completed=completed).__enter__()
+                self.task = Task(self.description, self.total, completed, started=self.started).__enter__()
         else:
             self.task.advance(completed - self.task.completed)
 
@@ -147,12 +152,12 @@ class LineReporter:
         stream.write(text + "\n")
         stream.flush()
 
-    def start(self, key: int, description: str, total: int | None) -> None:
+    def start(self, key: int, description: str, total: int | None, started: float | None = None) -> None:
         self._tasks[key] = {
             "description": description,
             "total": total,
             "last": -float("inf"),
-            "started": time.monotonic(),
+            "started": time.monotonic() if started is None else started,
             "announced": total is not None,
         }
 
@@ -213,9 +218,9 @@ class RichReporter:
     def __exit__(self, *exc: object) -> None:
         self._progress.stop()
 
-    def start(self, key: int, description: str, total: int | None) -> None:
+    def start(self, key: int, description: str, total: int | None, started: float | None = None) -> None:
         self._ids[key] = self._progress.add_task(description, total=total)
-        self._started_at[key] = time.monotonic()
+        self._started_at[key] = time.monotonic() if started is None else started
 
     def update(self, key: int, completed: int) -> None:
         if key in self._ids:

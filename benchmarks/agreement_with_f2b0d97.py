@@ -1,7 +1,7 @@
-"""The paper's numbers from the general chain against the hand-written kernel they came from before issue #11
+"""The paper's numbers from the general chain against the hand-written kernel they came from before the general chain
 (commit f2b0d97): Hopf points, the 2 V period and its max omega_l by shooting, Table 8 for sets 1 and 3 and
 their stable-cycle intervals. The old code is taken from git (``git archive``) into a temporary folder and run
-in a subprocess; the largest relative difference of each quantity is printed (the issue asks for <= 1e-10).
+in a subprocess; the largest relative difference of each quantity is printed (the floor: <= 1e-10).
 
     python benchmarks/agreement_with_f2b0d97.py
 """

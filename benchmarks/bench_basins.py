@@ -58,7 +58,7 @@ def main():
         f"{W.size} trajectories serially: drillnes {t_drillnes:.2f} s ({W.size / t_drillnes:.0f}/s), "
         f"solve_ivp baseline {t_ivp:.2f} s ({W.size / t_ivp:.1f}/s): ratio {t_ivp / t_drillnes:.0f}x"
     )
-    print("Floor (issue #4): the 100 x 100 basin in at most 30 s wall on 2 cores.")
+    print("Floor: the 100 x 100 basin in at most 30 s wall on 2 cores.")
 
 
 if __name__ == "__main__":

@@ -1,5 +1,5 @@
 """The general chain's compiled field (drillnes.physics.field) and the one generated for the rig's topology
-(drillnes.physics.codegen, what the integration kernel calls) against the hand-written kernel of before issue #11
+(drillnes.physics.codegen, what the integration kernel calls) against the hand-written kernel of before the general chain
 (benchmarks/legacy_kernels.py, a frozen copy of drillnes._kernels) on the paper's rig, all called from inside
 compiled code as the integrator calls them (a Python-level call would measure numba's dispatch, not the field).
 

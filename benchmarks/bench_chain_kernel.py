@@ -6,7 +6,7 @@ then chains of 2, 10, 50 and 200 nodes, 60 s each, with the cost per step and pe
 
 Both kernels integrate from rest to t_end at rtol 1e-9, atol 1e-11, without samples or quadratures; the times
 are the best of ``repeats`` runs (after a warm-up that compiles). The ratio general / hand-written is printed
-per case; the issue's target is <= 1.10.
+per case; the floor is <= 1.10.
 """
 
 import argparse

@@ -1,4 +1,4 @@
-"""Hand-run benchmark of the command line's start (issue #14, goal 2). Not part of the test suite. Run::
+"""Hand-run benchmark of the command line's start. Not part of the test suite. Run::
 
     python benchmarks/bench_cli_start.py [--repeat 5]
 

@@ -34,7 +34,7 @@ def main():
             f"{name or 'none':>8} {wall:9.2f} {npts:7d} {1e3 * wall / max(npts, 1):8.2f} {its / max(npts, 1):10.2f}  "
             + ", ".join(f"{k} {v}" for k, v in sorted(kinds.items()))
         )
-    print("\nFloor (issue #3): Fig. 8 with all its branches in under 60 s on 2 cores.")
+    print("\nFloor: Fig. 8 with all its branches in under 60 s on 2 cores.")
 
 
 if __name__ == "__main__":

@@ -1,4 +1,4 @@
-"""Hand-run benchmark of a basin on a local Dask cluster against the local process pool (issue #14, goal 5). Not
+"""Hand-run benchmark of a basin on a local Dask cluster against the local process pool. Not
 part of the test suite. Run::
 
     python benchmarks/bench_dask_basin.py [--grid 200] [--nes none] [--chunk-size 1000] [--kill-worker-after 20] [--format zarr]
@@ -17,7 +17,7 @@ workers and the command alone; for Dask, the two workers, their nannies, the sch
 script's process) and the client (the command). Against 2 x wall core-seconds available, this says where the
 cores went.
 
-Needs the ``dask`` extra. The issue's targets: throughput per core within 10 % of the local pool, client peak
+Needs the ``dask`` extra. The floors: throughput per core within 10 % of the local pool, client peak
 memory under 500 MiB for 1000 x 1000.
 """
 

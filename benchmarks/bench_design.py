@@ -1,4 +1,4 @@
-"""Benchmark and acceptance check for NES design optimisation (issue #7).
+"""Benchmark and acceptance check for NES design optimisation.
 
 Run by hand: python benchmarks/bench_design.py [--budget 200] [--seed 1] [--workers 2]
 Prints the wall time of the run, designs evaluated per minute per core at each screening level, the Pareto

@@ -1,4 +1,4 @@
-"""Hand-run benchmark of early-stopping basins (issue #14, goal 3). Not part of the test suite. Run::
+"""Hand-run benchmark of early-stopping basins. Not part of the test suite. Run::
 
     python benchmarks/bench_early_stop.py [--grid 100] [--workers 2] [--repeat 1]
 
@@ -6,7 +6,7 @@ For the 100 x 100 basin at 2 V (300 s per trajectory), with NES set 1 and withou
 process of ``drillnes basins --u 2 [--nes set1] --grid 100x100 --json`` twice in the same run: with
 ``--no-early-stop`` (every trajectory runs its full 300 s: the baseline) and with early stopping (the default).
 It prints the wall times, their ratio, when the early runs ended (median and 95th percentile of ``t_final``), and
-whether the two grids agree point by point (the kind and the attractor of every initial state). The issue's
+whether the two grids agree point by point (the kind and the attractor of every initial state). The
 targets: set 1 in at most 1.5 s, no NES in at most 5 s, the classification identical.
 """
 

@@ -1,4 +1,4 @@
-"""Hand-run benchmark of the report's complete diagrams (issue #14, goal 4). Not part of the test suite. Run::
+"""Hand-run benchmark of the report's complete diagrams. Not part of the test suite. Run::
 
     python benchmarks/bench_extended_diagram.py [--rows J_add=0.05179 k_nl=1.0 c_a=0.00105]
 

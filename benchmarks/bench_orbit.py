@@ -1,4 +1,4 @@
-"""Hand-run benchmark of the kernel on the issue #14 workload (goal 1). Not part of the test suite. Run::
+"""Hand-run benchmark of the kernel on an orbit workload. Not part of the test suite. Run::
 
     python benchmarks/bench_orbit.py [--repeats 9]
 
@@ -9,7 +9,7 @@ RHS evaluations per step, wall time per RHS evaluation (all of the step included
 evaluation, measured in a compiled loop (``benchmarks/bench_chain_field.py``'s): the generic field and the one
 generated for the rig's topology, which the kernel calls. The ratio against scipy's ``solve_ivp`` (DOP853,
 restarted at every event: ``bench_integrate.solve_ivp_event_driven``) at the same tolerance is measured in the
-same run. The issue's target: at most 3 ms without NES (>= 200x scipy).
+same run. The floor: at most 3 ms without NES (>= 200x scipy).
 
 Each case runs on the generic kernels and on the rig's own (drillnes.physics.codegen), measured in the same run.
 Then the flows that shooting runs: 100 s with the variational equations (the monodromy matrix) at rtol 1e-12.
@@ -34,7 +34,7 @@ from drillnes.physics import Chain
 from drillnes.physics import codegen as G
 
 RTOL, ATOL, T_END, U = 1e-9, 1e-11, 400.0, 2.0
-# The generic kernels (those of every topology before issue #14's generated code) and the rig's own.
+# The generic kernels (those of every topology before the generated code) and the rig's own.
 KERNELS = {"generic": 10**18, "own": 0}
 
 

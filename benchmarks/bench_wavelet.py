@@ -39,7 +39,7 @@ def main():
     rows = np.argmax(sg.modulus[:, 2000:30000], axis=0)
     rows_pywt = np.argmax((np.abs(coef) / np.sqrt(scales)[:, None])[:, 2000:30000], axis=0)
     print(f"  same ridge bin as PyWavelets (L1-converted) at {100 * np.mean(rows == rows_pywt):.1f} % of instants")
-    print("Floor (issue #5): under 1 s.")
+    print("Floor: under 1 s.")
 
 
 if __name__ == "__main__":

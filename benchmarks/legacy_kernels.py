@@ -1,4 +1,4 @@
-"""FROZEN COPY, for benchmarks only: drillnes' hand-written kernel of the paper's rig as it was before issue #11
+"""FROZEN COPY, for benchmarks only: drillnes' hand-written kernel of the paper's rig as it was before the general chain
 (src/drillnes/_kernels.py at commit f2b0d97), kept so the general kernel (drillnes.solvers.kernel) can be
 timed and compared against it in the same run. Not part of the package and not imported by it; do not edit.
 

@@ -32,8 +32,6 @@ def imported_modules(path: Path) -> set[str]:
                     node.module.split(".") if node.module else []
                 )
             names = [a.name for a in node.names]
-            if not node.module and node.level == 1 and names == ["__version__"]:
-                continue  # the package's version string
             for name in names:
                 candidate = ".".join(base + [name])
                 out.add(
@@ -70,6 +68,15 @@ def test_every_module_is_in_a_layer_and_imports_only_downwards():
                     f"{mod} ({drillnes.LAYERS[mine][0]}) imports {dep} ({drillnes.LAYERS[layer_of(dep)][0]})"
                 )
     assert not violations, "\n".join(violations)
+
+
+def test_the_version_is_the_project_s():
+    import tomllib
+
+    from drillnes.version import __version__
+
+    project = tomllib.loads((SRC.parent.parent / "pyproject.toml").read_text())["project"]
+    assert __version__ == project["version"] == drillnes.__version__
 
 
 def test_the_package_loads_its_names_and_modules_on_first_use():

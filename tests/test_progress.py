@@ -27,11 +27,13 @@ def test_a_late_task_stays_silent_at_first_then_says_its_whole_duration():
     """A LateTask says nothing for its first quiet_for seconds; once it shows, its count goes on from where the
     work is, and its duration counts from the start of the work, not from when it was first shown."""
     out = io.StringIO()
-    with progress.reporting(progress.LineReporter(out, interval=0.0)):
-        with progress.LateTask("steps", total=3, quiet_for=0.3) as late:
-            late.update(1)  # too early: nothing shown
-            time.sleep(0.4)
-            late.update(2)
+    with (
+        progress.reporting(progress.LineReporter(out, interval=0.0)),
+        progress.LateTask("steps", total=3, quiet_for=0.3) as late,
+    ):
+        late.update(1)  # too early: nothing shown
+        time.sleep(0.4)
+        late.update(2)
     lines = out.getvalue().splitlines()
     assert lines[:2] == ["steps: 2/3", "steps: 3/3"], lines
     seconds = float(re.fullmatch(r"steps: done in ([0-9.]+) s", lines[2]).group(1))

@@ -118,14 +118,6 @@ def test_missing_points_are_reported(report_dir):
     assert "C" not in named and problems == ["expected 2 Hopf points (B, C), found 1"]
 
 
-def test_rerun_reuses_the_stored_results(report_dir):
-    out, first = report_dir
-    again = reproduce(out, "test", workers=2)
-    assert "diagram_set1" in again["cache_hits"] and "basin_2.0_none" in again["cache_hits"]
-    assert again["table8"] == first["table8"]
-    assert again["wall_s"] < first["wall_s"]
-
-
 def test_a_source_change_invalidates_the_cache(report_dir, monkeypatch, tmp_path):
     out, _ = report_dir
     cache = report.Cache(out, report.PROFILES["test"])
@@ -147,7 +139,9 @@ def test_unreadable_cache_entry_is_computed_again(tmp_path):
         assert report.Cache(tmp_path, report.PROFILES["test"]).get("stage", {"x": 1}, lambda: 0) == 42
 
 
-def test_a_failed_stage_still_leaves_a_report(report_dir, monkeypatch, tmp_path):
+def test_a_rerun_reuses_the_stored_results_and_a_failed_stage_still_leaves_a_report(report_dir, monkeypatch, tmp_path):
+    """A second run on the first one's cache, with one stage broken: the other stages are read from the cache
+    (the same Table 8, in less time), and the page and results.json say which stage failed."""
     out, first = report_dir
     shutil.copytree(out / "cache", tmp_path / "cache")
 
@@ -161,6 +155,8 @@ def test_a_failed_stage_still_leaves_a_report(report_dir, monkeypatch, tmp_path)
     page = (tmp_path / "index.html").read_text()
     assert "This stage failed" in page and "Incomplete report" in page
     assert res["table8"] == first["table8"]  # the other stages are kept
+    assert "diagram_set1" in res["cache_hits"] and "basin_2.0_none" in res["cache_hits"]
+    assert res["wall_s"] < first["wall_s"]
     assert json.loads((tmp_path / "results.json").read_text())["failed_stages"] == res["failed_stages"]
 
 

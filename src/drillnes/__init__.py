@@ -14,11 +14,11 @@ entry (:mod:`drillnes.__main__`) sets up the process (BLAS threads, the address-
 import importlib
 from typing import TYPE_CHECKING, Any
 
-__version__ = "0.1.0"
+from .version import __version__
 
 #: The layers of the package, bottom first: (name, modules and subpackages).
 LAYERS = (
-    ("support", ("progress", "paper", "interrupts")),
+    ("support", ("version", "errors", "progress", "paper", "interrupts")),
     ("physics", ("model", "physics")),
     ("solvers", ("solvers", "integrate")),
     ("analyses", ("steady", "energy", "equilibria", "periodic", "continuation", "batch", "wavelet", "io")),

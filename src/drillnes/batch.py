@@ -393,7 +393,7 @@ def _job_hash(
     h.update(json.dumps(settings.attrs(), sort_keys=True, default=str).encode())
     h.update(np.ascontiguousarray(u_values, dtype=float).tobytes())
     h.update(np.ascontiguousarray(x0s, dtype=float).tobytes())
-    from . import __version__
+    from .version import __version__
 
     h.update(__version__.encode())
     return h.hexdigest()[:20]
@@ -961,7 +961,7 @@ def wilson_interval(successes: int, n: int, z: float = 1.959963984540054) -> tup
 
 
 def _execution_attrs(settings: BatchSettings) -> dict[str, Any]:
-    from . import __version__
+    from .version import __version__
 
     return {**{f"batch_{k}": v for k, v in settings.attrs().items()}, "drillnes_version": __version__}
 

@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING, Annotated, Any, Literal, NoReturn, ParamSpec, 
 import numpy as np
 import typer
 
-from . import __version__, interrupts, progress
+from . import interrupts, progress
 from .integrate import IntegrationError, RunProgress, SolverSettings, as_chain, check_memory, trajectory_memory
 from .integrate import simulate as _simulate
 from .model import (
@@ -39,6 +39,7 @@ from .model import (
 )
 from .physics import WELL_PRESETS, Chain
 from .physics.parts import ABSORBER_KINDS
+from .version import __version__
 
 if TYPE_CHECKING:
     from typing import TextIO
@@ -1104,7 +1105,7 @@ def bifurcation(
     plot = _output_path(plot, "--plot")
     out = _output_path(out, "--out")
     with progress.task(f"continuation in {param} over [{rng[0]:g}, {rng[1]:g}]"):
-        diagram = bifurcation_diagram(prob, rng, settings, seeds=seed_vals, progress=progress.message)
+        diagram = bifurcation_diagram(prob, rng, settings, seeds=seed_vals)
     if plot is not None:
         from . import plots
 

@@ -53,6 +53,7 @@ import numpy.typing as npt
 from scipy.optimize import brentq
 
 from . import equilibria as eq
+from . import progress as _progress
 from .integrate import IntegrationError, SolverSettings, System, as_chain, flow_with_monodromy, simulate, vector_field
 from .model import DRILLSTRING_PARAMS, NES_PARAMS, RIG_PARAMETER_PATHS, Model, ParameterError, TruncatedBranchError
 from .periodic import ShootingError, poincare_multipliers, trivial_multiplier
@@ -607,7 +608,6 @@ class _PeriodicSystem:
     def point(
         self,
         zs: npt.NDArray[np.float64],
-        jac_s: npt.NDArray[np.float64] | None,  # unused
         flow: Flow,
         its: int,
         tau: npt.NDArray[np.float64],
@@ -651,7 +651,6 @@ def continue_periodic(
     lam_range: tuple[float, float],
     direction: float = 1.0,
     settings: ContinuationSettings = ContinuationSettings(),
-    progress: Callable[[PeriodicPoint], object] | None = None,
     known: tuple[Branch, ...] = (),
 ) -> Branch:
     """Continue a periodic orbit (x0 on the section, period, at parameter lam0) in the direction of
@@ -672,7 +671,7 @@ def continue_periodic(
     orient = np.zeros(n + 2)
     orient[-1] = np.sign(direction) or 1.0
     tau = sys_.tangent(jac_s, orient)
-    branch.points.append(sys_.point(zs, jac_s, flow, its, tau))
+    branch.points.append(sys_.point(zs, flow, its, tau))
     ds = settings.ds
     lo, hi = lam_range
     while True:
@@ -692,9 +691,7 @@ def continue_periodic(
                 assert jac_new is not None  # set when the corner was crossed
                 tau_new = sys_.tangent(jac_new, znew - zs)
         # ok: flow and tau_new are set (above)
-        pt = (
-            sys_.point(znew, jac_new, cast("Flow", flow), its, cast("npt.NDArray[np.float64]", tau_new)) if ok else None
-        )
+        pt = sys_.point(znew, cast("Flow", flow), its, cast("npt.NDArray[np.float64]", tau_new)) if ok else None
         if ok and not _acceptable(prob, branch.points[-1], cast(PeriodicPoint, pt), settings):
             ok = False
         if not ok:
@@ -707,8 +704,6 @@ def continue_periodic(
         _detect(branch, branch.points[-1], pt, prob.param, len(branch.points))
         branch.points.append(pt)
         zs, tau = znew, tau_new
-        if progress is not None:
-            progress(pt)
         if pt.wl_max - pt.wl_min < settings.amplitude_min:
             branch.end_reason = "hopf"
             break
@@ -835,7 +830,7 @@ def _refine_on_segment(
         if not ok:
             return None
         assert jac is not None and flow is not None  # set when the corrector converged
-        pt = sys_.point(z, jac, flow, its, sys_.tangent(jac, d))
+        pt = sys_.point(z, flow, its, sys_.tangent(jac, d))
         return pt if pt.stick_signature == a.stick_signature else None
 
     x0, p0, f0 = 0.0, a, float(test(a))
@@ -1001,7 +996,7 @@ def refine_grazing(
         pt = None
         if ok and stick_signature(cast("Flow", flow)) == point.stick_signature:  # ok: flow is set
             assert jac is not None and flow is not None  # set when the corrector converged
-            pt = sys_.point(z, jac, flow, its, sys_.tangent(jac, tau))
+            pt = sys_.point(z, flow, its, sys_.tangent(jac, tau))
             g = _slip_minimum(prob, pt, settings.solver)
             if g is None or not 0 < g < g1:
                 pt = None
@@ -1042,11 +1037,11 @@ def refine_boundary(
     def attempt(lam: float) -> tuple[npt.NDArray[np.float64], PeriodicPoint] | None:
         z0 = good_z.copy()
         z0[-1] = lam / scale
-        z, jac, flow, ok, its = sys_.correct(z0, e_lam)
+        z, _, flow, ok, its = sys_.correct(z0, e_lam)
         if not ok or stick_signature(cast("Flow", flow)) != point.stick_signature:  # ok: flow is set
             return None
         assert flow is not None  # set when the corrector converged
-        return z, sys_.point(z, jac, flow, its, e_lam)
+        return z, sys_.point(z, flow, its, e_lam)
 
     step = 1e-3 * (1.0 if prob.is_drive else scale)
     bad = None
@@ -1238,11 +1233,6 @@ class Diagram:
                 out.append((lo, hi))
         return out
 
-    def stable_cycle_range(self, on_truncation: str = "warn") -> tuple[float, float] | None:
-        """Smallest and largest parameter with a stable periodic orbit, or None without stable cycles."""
-        iv = self.stable_cycle_intervals(on_truncation)
-        return (iv[0][0], iv[-1][1]) if iv else None
-
 
 def _same_orbit(branch: Branch, pt: PeriodicPoint) -> bool:
     """Whether ``pt`` lies on ``branch``: between two consecutive branch points with its stick/slip sequence
@@ -1266,11 +1256,11 @@ def bifurcation_diagram(
     lam_range: tuple[float, float],
     settings: ContinuationSettings = ContinuationSettings(),
     seeds: tuple[float, ...] = (),
-    progress: Callable[[str], object] | None = None,
 ) -> Diagram:
     """Equilibria, periodic branches switched onto at every Hopf point (and grown from simulation seeds at the
     parameter values ``seeds``, each within ``lam_range``), continued in both directions until they end; special
-    points refined. ``progress(message)`` is called per branch, and for a seed where no periodic orbit is found."""
+    points refined. Each branch is said (:func:`drillnes.progress.message`), and so is a seed where no periodic
+    orbit is found."""
     from .periodic import find_periodic_orbit
 
     outside = [lam for lam in seeds if not lam_range[0] <= lam <= lam_range[1]]
@@ -1297,8 +1287,7 @@ def bifurcation_diagram(
         try:
             orbit = find_periodic_orbit(model, u)
         except (ShootingError, IntegrationError, ParameterError) as exc:
-            if progress is not None:
-                progress(f"seed at {prob.param} = {lam:g}: no periodic orbit to start a branch from ({exc})")
+            _progress.message(f"seed at {prob.param} = {lam:g}: no periodic orbit to start a branch from ({exc})")
             continue
         starts.append(("seed", lam, orbit.x0, orbit.period, lam, (+1.0, -1.0)))
     for kind, where, x, period, lam, directions in starts:
@@ -1314,10 +1303,9 @@ def bifurcation_diagram(
                 break  # this start lies on a branch computed from another start
             b.start = {"kind": kind, prob.param: where}
             branches.append(b)
-            if progress is not None:
-                progress(
-                    f"periodic branch from {kind} at {prob.param} = {where:.6g}: {len(b.points)} points, {b.end_detail}"
-                )
+            _progress.message(
+                f"periodic branch from {kind} at {prob.param} = {where:.6g}: {len(b.points)} points, {b.end_detail}"
+            )
     points = [dict(s) for s in eq_branch.special]
     for h in points:
         if h["type"] == "hopf":
@@ -1335,13 +1323,13 @@ def bifurcation_diagram(
     return Diagram(prob, lam_range, eq_branch, branches, points, settings, time.perf_counter() - t0, tuple(seeds))
 
 
-def extend_diagram(diagram: Diagram, factor: int = 4, progress: Callable[[str], object] | None = None) -> Diagram:
+def extend_diagram(diagram: Diagram, factor: int = 4) -> Diagram:
     """The diagram computed again with ``factor`` times its ``max_points``, so that branches stopped at the
     point limit are continued further (the diagram itself when it is not truncated)."""
     if not diagram.truncated:
         return diagram
     settings = replace(diagram.settings, max_points=int(diagram.settings.max_points * factor))
-    return bifurcation_diagram(diagram.problem, diagram.lam_range, settings, diagram.seeds, progress)
+    return bifurcation_diagram(diagram.problem, diagram.lam_range, settings, diagram.seeds)
 
 
 def extended_diagram(
@@ -1351,7 +1339,6 @@ def extended_diagram(
     seeds: tuple[float, ...] = (),
     extensions: int = 2,
     factor: int = 4,
-    progress: Callable[[str], object] | None = None,
 ) -> Diagram:
     """The diagram of :func:`bifurcation_diagram` with ``settings`` followed by up to ``extensions`` calls of
     :func:`extend_diagram` (``factor`` times the points each, while a branch is stopped by max_points), in one
@@ -1362,7 +1349,7 @@ def extended_diagram(
     branches and points of the stepwise result, without computing them again for each limit. Its ``settings``
     record the limit the stepwise result ends with: the smallest one that no branch reached."""
     limits = [int(settings.max_points) * factor**k for k in range(extensions + 1)]
-    diagram = bifurcation_diagram(prob, lam_range, replace(settings, max_points=limits[-1]), seeds, progress)
+    diagram = bifurcation_diagram(prob, lam_range, replace(settings, max_points=limits[-1]), seeds)
     longest = max(len(b.points) for b in diagram.branches)
     reached = next((lim for lim in limits if longest < lim and not diagram.truncated), limits[-1])
     return replace(diagram, settings=replace(settings, max_points=reached))

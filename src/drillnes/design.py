@@ -92,10 +92,6 @@ class DesignScore:
         )
 
 
-def _length(intervals: Iterable[tuple[float, float]], lo: float, hi: float) -> float:
-    return sum(max(0.0, min(b, hi) - max(a, lo)) for a, b in intervals)
-
-
 def globally_stable_range(model: System, diagram: Diagram) -> float:
     """Length of the criterion-2 span ([0, 3.83] V on the paper's rig) with a locally stable equilibrium and no
     stable limit cycle, in the unit of the drive parameter. On a diagram with a branch stopped by max_points
@@ -299,7 +295,6 @@ def optimize(
     workers: int | None = None,
     scheduler: str | None = None,
     screen: dict[str, float] | None = None,
-    progress: Callable[[str], None] | None = None,
     sampler: str = "tpe",
     beat: DesignScore | None = None,
 ) -> dict[str, Any]:
@@ -345,7 +340,6 @@ def optimize(
             scheduler,
             levels,
             counts,
-            progress,
             task,
         )
     wall = time.perf_counter() - t0
@@ -417,7 +411,6 @@ def _ask_evaluate_tell(
     scheduler: str | None,
     levels: dict[str, float],
     counts: dict[str, int],
-    progress: Callable[[str], None] | None,
     task: _progress.Task,
     mass_limit: float | None = None,
     objectives: tuple[str, str] = ("mass_ratio", "globally_stable_range"),
@@ -461,8 +454,6 @@ def _ask_evaluate_tell(
                 for t in trials[told:]:  # an interruption leaves no RUNNING trial behind in the journal
                     study.tell(t, state=optuna.trial.TrialState.FAIL)
             raise
-        if progress is not None:
-            progress(f"{done + k}/{budget} designs")
 
 
 @dataclass(frozen=True)
@@ -550,7 +541,6 @@ def optimize_chain(
     batch: int | None = None,
     workers: int | None = None,
     scheduler: str | None = None,
-    progress: Callable[[str], None] | None = None,
     sampler: str = "tpe",
     enqueue_start: bool = False,
     beat: _Criteria | None = None,
@@ -594,7 +584,6 @@ def optimize_chain(
             scheduler,
             levels,
             counts,
-            progress,
             task,
             mass_limit=max_mass_ratio,
         )
@@ -806,8 +795,8 @@ def tuned_absorbers(model: System, u_tune: float | None = None) -> tuple[System,
 def save_json(obj: dict[str, Any], path: str | Path) -> None:
     """Write ``obj`` as JSON atomically, marked as drillnes output (its ``drillnes_version`` key); a file already
     at ``path`` is replaced only if drillnes wrote it."""
-    from . import __version__
     from .io import OUTPUT_MARK, atomic_write_text, check_target
+    from .version import __version__
 
     check_target(path)
     marked = {**obj, OUTPUT_MARK: obj.get(OUTPUT_MARK, __version__)}
@@ -995,7 +984,6 @@ def optimize_well(
             scheduler,
             levels,
             counts,
-            None,
             task,
             objectives=("absorber_inertia", "stick_free_range"),
             recorded=("stick_free_range", "stick_free", "bit_stick_fraction", "wall_s"),

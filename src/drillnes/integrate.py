@@ -35,6 +35,7 @@ import numpy as np
 import numpy.typing as npt
 
 from . import interrupts, progress
+from .errors import IntegrationError as IntegrationError  # importable from here too
 from .model import Model, ParameterError, check_instance, check_integer, check_real, check_reals, check_state, describe
 from .physics import Chain, balance
 from .physics import field as F
@@ -179,15 +180,6 @@ def state_long_name(name: str) -> str:
 def state_of(model: System, x0: npt.ArrayLike | None = None) -> npt.NDArray[np.float64]:
     """Validated initial state in the model's layout (rest when ``x0`` is None; :func:`drillnes.model.check_state`)."""
     return check_state(x0, check_model(model))
-
-
-class IntegrationError(RuntimeError):
-    """The integration could not reach t_end; carries the time and state where it stopped."""
-
-    def __init__(self, message: str, t: float, state: npt.NDArray[np.float64]) -> None:
-        super().__init__(f"{message} at t = {t:.9g} s, state = {np.array2string(state, precision=6)}")
-        self.t = t
-        self.state = state
 
 
 #: Largest tolerances that still mean something (SolverSettings refuses larger ones). rtol: beyond 10 % a step
@@ -378,7 +370,7 @@ class Trajectory:
         as attributes every model parameter, the drive parameter, the solver settings and the run's counters."""
         import xarray as xr
 
-        from . import __version__
+        from .version import __version__
 
         names = self.model.state_names
         data: dict[str, tuple[str, npt.NDArray[Any], dict[str, Any]]] = {

@@ -18,11 +18,11 @@ from typing import TYPE_CHECKING, Any, cast
 import numpy as np
 import xarray as xr
 
-from . import __version__
 from .integrate import Trajectory
 from .model import Model, ParameterError, SetupError, check_text
 from .physics import Chain
 from .physics.chain import chain_from_dict, read_model_file
+from .version import __version__
 
 if TYPE_CHECKING:
     from .continuation import Diagram

@@ -45,29 +45,15 @@ from typing import Any, Protocol
 import numpy as np
 import numpy.typing as npt
 
+from .errors import ParameterError as ParameterError  # the errors are importable from here too
+from .errors import SetupError as SetupError
+from .errors import ShootingError as ShootingError
+from .errors import TruncatedBranchError as TruncatedBranchError
+
 # Indices into the state vector (see the module docstring).
 ALPHA, OMEGA_U, OMEGA_L, ALPHA_A, OMEGA_A = 0, 1, 2, 3, 4
 STATE_NAMES_2DOF = ("alpha", "omega_u", "omega_l")
 STATE_NAMES_NES = ("alpha", "omega_u", "omega_l", "alpha_a", "omega_a")
-
-
-class ParameterError(ValueError):
-    """A model parameter, preset name or model file is invalid."""
-
-
-class SetupError(RuntimeError):
-    """The environment cannot carry out a valid request: a missing optional package, an unreachable Dask
-    scheduler, not enough memory. (The command line reports it like a ParameterError: one line, exit 2.)"""
-
-
-class ShootingError(RuntimeError):
-    """Newton's method for the periodic orbit did not converge (raised by :mod:`drillnes.periodic`)."""
-
-
-class TruncatedBranchError(RuntimeError):
-    """A result needs a complete diagram, and a branch was stopped by ``max_points`` (raised by
-    :mod:`drillnes.continuation`). Defined here with the other errors, so that the command line catches them
-    without importing the analyses (and scipy.optimize) at its start."""
 
 
 #: Admissible input voltage u_c [V] of every command and study. Below 0: the motor would drive the string

@@ -32,7 +32,7 @@ from typing import TYPE_CHECKING, Any, TypeVar
 
 import numpy as np
 
-from . import __version__, paper, plots, progress
+from . import paper, plots, progress
 from .batch import BatchSettings, basin_grid, parallel_map, periodic_range, sweep
 from .continuation import ContinuationSettings, Problem, extended_diagram
 from .energy import energy_budget
@@ -42,6 +42,7 @@ from .io import atomic_write_text, atomic_write_with
 from .model import NES, NES_PRESETS, Model, ParameterError, preset
 from .steady import classify
 from .study import CRITERION2_RANGE, CRITERION3_RANGE, DIAGRAM_RANGE, DIAGRAM_SEEDS, criterion3, linear_criteria
+from .version import __version__
 from .wavelet import analyse
 
 if TYPE_CHECKING:
@@ -55,8 +56,10 @@ if TYPE_CHECKING:
 T = TypeVar("T")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class Profile:
+    """How finely ``reproduce`` computes each stage; the report states it."""
+
     name: str
     basin_grid: int  # N x N grid of Figs. 13, 14
     basin_t_end: float  # s per basin trajectory
@@ -83,9 +86,52 @@ ROBUST_SEED = 2
 ROBUST_DROP_PP = 5.0  # a sample "loses" criterion 3 when it drops by more than this
 
 PROFILES = {
-    "full": Profile("full", 100, 300.0, 2000, True, 0.1, 200, 20, True, 50.0, 12, 120.0, 12, 24, 12, 8),
-    "quick": Profile("quick", 30, 200.0, 600, False, 0.2, 120, 6),
-    "test": Profile("test", 8, 150.0, 600, False, 0.5, 4, 2, False, 250.0, 3, 40.0, 2, 0, 3, 0),
+    "full": Profile(
+        name="full",
+        basin_grid=100,
+        basin_t_end=300.0,
+        max_points=2000,
+        study_brute_force=True,
+        sweep_step=0.1,
+        opt_budget=200,
+        robust_n=20,
+        pareto_free=True,
+        well_element_length=50.0,
+        well_set_points=12,
+        well_t_end=120.0,
+        well_budget=12,
+        compare_budget=24,
+        compare_set_points=12,
+        compare_robust_n=8,
+    ),
+    "quick": Profile(
+        name="quick",
+        basin_grid=30,
+        basin_t_end=200.0,
+        max_points=600,
+        study_brute_force=False,
+        sweep_step=0.2,
+        opt_budget=120,
+        robust_n=6,
+    ),
+    "test": Profile(
+        name="test",
+        basin_grid=8,
+        basin_t_end=150.0,
+        max_points=600,
+        study_brute_force=False,
+        sweep_step=0.5,
+        opt_budget=4,
+        robust_n=2,
+        pareto_free=False,
+        well_element_length=250.0,
+        well_set_points=3,
+        well_t_end=40.0,
+        well_budget=2,
+        compare_budget=0,
+        compare_set_points=3,
+        compare_robust_n=0,
+    ),
 }
 
 

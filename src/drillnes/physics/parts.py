@@ -1,7 +1,7 @@
 """The parts of a torsional chain: nodes with friction contacts, springs, absorbers and the drive.
 
 Every part is a frozen dataclass validated on construction; a bad value raises
-:class:`drillnes.model.ParameterError` with a one-line message naming the field (the command line turns it into
+:class:`drillnes.errors.ParameterError` with a one-line message naming the field (the command line turns it into
 exit status 2). Units: inertias kg m^2, torques N m, stiffnesses N m/rad (cubic: N m/rad^3), viscous
 coefficients N m s/rad, speeds rad/s, times s, the motor constant N m/V, voltages V.
 

@@ -37,7 +37,11 @@ RK_P = np.array(
         [0.0, 40617522 / 29380423, -110615467 / 29380423, 69997945 / 29380423],
     ]
 )
+#: The order of the Dormand-Prince solution; the local error estimate, against the embedded 4th-order solution,
+#: is O(h**ORDER).
 ORDER = 5
+#: The step-size controller's exponent, from that error estimate.
+ERROR_EXPONENT = -1.0 / ORDER
 
 
 @njit(cache=True, **NO_REFCOUNTS)

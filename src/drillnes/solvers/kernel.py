@@ -25,7 +25,7 @@ from ..physics import codegen as G
 from ..physics import field as F
 from ..physics.chain import IP_CONTACT_NODE, IP_N_CONTACTS, IP_N_NODES
 from ..physics.codegen import NO_REFCOUNTS, Topology
-from .dopri5 import RK_A, RK_B, RK_E, dense, dense_bounds, error_norm
+from .dopri5 import ERROR_EXPONENT, RK_A, RK_B, RK_E, dense, dense_bounds, error_norm
 
 # Reference counts. numba counts references to every array a compiled function takes or slices (an atomic
 # increment and decrement each), and its pruning pass leaves most of them in a loop that calls functions: they
@@ -650,7 +650,7 @@ def _integrate(
             continue
         if errn > 1.0:
             counters[C_REJECTED] += 1
-            h = h_try * max(0.2, 0.9 * errn**-0.2)
+            h = h_try * max(0.2, 0.9 * errn**ERROR_EXPONENT)
             continue
         counters[C_STEPS] += 1
 
@@ -798,7 +798,7 @@ def _integrate(
                         modes[c] = new
             for i in range(m):
                 k[0, i] = k[6, i]
-        factor = 10.0 if errn == 0.0 else min(10.0, max(0.2, 0.9 * errn**-0.2))
+        factor = 10.0 if errn == 0.0 else min(10.0, max(0.2, 0.9 * errn**ERROR_EXPONENT))
         h = min(h_try * factor, s.h_max)
         if t >= t_pause and t < t_end:
             status = PAUSED

@@ -139,7 +139,7 @@ COMMANDS = {
     "periodic": ["periodic", "--model", "wellB"],
     "sweep": ["sweep", "--n", "321", "--t-end", "3000", "--out", "sweep.nc"],
     "wavelet": ["wavelet", "--t-end", "3000", "--plot", "w.png"],
-    "criteria": ["criteria", "--nes", "set2"],
+    "criteria": ["criteria", "--model", "chain7.toml"],
     "study": ["study", "--param", "k_nl"],
     "robustness": ["robustness", "--n", "50"],
     "tmd": ["tmd", "--model", "chain7.toml", "--u-tune", "2.0"],
@@ -149,21 +149,20 @@ COMMANDS = {
 INTERRUPT_AFTER = (0.5, 3.0, 6.0)
 TRIES = 5
 
+# The rig with its NES on the bit, its upper disc split into six nodes joined by stiff springs: a chain whose
+# continuations take a while.
+CHAIN7 = (
+    '[drive]\nkind = "voltage"\nk_m = 4.3228\nrange = [0.0, 4.2]\n'
+    + '[[node]]\nJ = 0.0794167\nfriction = { law = "coulomb", T_s = 0.37975, T_c = 0.37975, b = 2.4245 }\n'
+    + "[[node]]\nJ = 0.0794167\n" * 5
+    + '[[node]]\nJ = 0.0414\nfriction = { law = "stribeck", T_s = 0.2781, T_c = 0.0473, omega_s = 1.4302, '
+    + "delta = 2.0575, b = 0.0105 }\n"
+    + "[[spring]]\nk = 50.0\n" * 5
+    + "[[spring]]\nk = 0.0775\n"
+    + "[[absorber]]\nnode = -1\nJ = 0.025895\nk_nl = 0.002515\nc = 0.0105\n"
+)
 #: Files a command reads, written into its directory before it starts.
-GIVEN = {
-    # The rig with its NES on the bit, its upper disc split into six nodes joined by stiff springs: a chain whose
-    # continuations take a while.
-    "tmd": {
-        "chain7.toml": '[drive]\nkind = "voltage"\nk_m = 4.3228\nrange = [0.0, 4.2]\n'
-        + '[[node]]\nJ = 0.0794167\nfriction = { law = "coulomb", T_s = 0.37975, T_c = 0.37975, b = 2.4245 }\n'
-        + "[[node]]\nJ = 0.0794167\n" * 5
-        + '[[node]]\nJ = 0.0414\nfriction = { law = "stribeck", T_s = 0.2781, T_c = 0.0473, omega_s = 1.4302, '
-        + "delta = 2.0575, b = 0.0105 }\n"
-        + "[[spring]]\nk = 50.0\n" * 5
-        + "[[spring]]\nk = 0.0775\n"
-        + "[[absorber]]\nnode = -1\nJ = 0.025895\nk_nl = 0.002515\nc = 0.0105\n"
-    },
-}
+GIVEN = {"criteria": {"chain7.toml": CHAIN7}, "tmd": {"chain7.toml": CHAIN7}}
 
 
 def _left_problems(command, cwd, after, err):

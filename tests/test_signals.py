@@ -134,7 +134,7 @@ COMMANDS = {
     "compare": ["compare", "--t-end", "100000", "--plot", "c.png"],
     "fig12": ["fig12", "--plot", "f12.png"],
     "bifurcation": ["bifurcation", "--nes", "set1", "--ds-max", "0.02", "--plot", "bif.png"],
-    "basins": ["basins", "--grid", "40x40", "--t-end", "600", "--no-early-stop", "--chunk-size", "40", "--out", "b.nc"],
+    "basins": ["basins", "--grid", "60x60", "--t-end", "600", "--no-early-stop", "--chunk-size", "40", "--out", "b.nc"],
     "optimize": ["optimize", "--budget", "50", "--no-verify", "--storage", "st.journal"],
     "periodic": ["periodic", "--model", "wellB"],
     "sweep": ["sweep", "--n", "321", "--t-end", "3000", "--out", "sweep.nc"],

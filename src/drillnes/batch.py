@@ -675,6 +675,7 @@ def _worker_init(main_pid: int, pdeathsig: bool, start_method: str = "fork") -> 
 def _stop_pool(pool: ProcessPoolExecutor) -> None:
     """Stop a process pool now: cancel what has not started, terminate (then kill) the running workers."""
     procs = list((getattr(pool, "_processes", None) or {}).values())
+    manager = getattr(pool, "_executor_manager_thread", None)  # shutdown() forgets it
     for proc in procs:
         if proc.is_alive():
             proc.terminate()
@@ -686,14 +687,13 @@ def _stop_pool(pool: ProcessPoolExecutor) -> None:
             proc.join(timeout=1)
     # The pool's manager thread closes its wake-up pipe when it ends, but stays registered for the interpreter's
     # exit hook, which then writes to the closed pipe and prints a traceback ("Bad file descriptor", CPython
-    # 3.11). Let it end and unregister it.
-    manager = getattr(pool, "_executor_manager_thread", None)
+    # 3.11). Let it end, and unregister it: woken by shutdown(), it ends by itself, and the interpreter waits for
+    # it as for any thread.
     if manager is not None:
         manager.join(timeout=3)
-        if not manager.is_alive():
-            from concurrent.futures import process as futures_process
+        from concurrent.futures import process as futures_process
 
-            getattr(futures_process, "_threads_wakeups", {}).pop(manager, None)
+        getattr(futures_process, "_threads_wakeups", {}).pop(manager, None)
 
 
 @contextlib.contextmanager

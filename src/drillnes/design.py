@@ -35,7 +35,7 @@ from . import interrupts
 from . import progress as _progress
 from .batch import parallel_map
 from .continuation import ContinuationSettings, extend_diagram
-from .integrate import System
+from .integrate import Chain
 from .model import NES, DrillString, Model, ParameterError
 from .physics import Chain
 from .study import CRITERION2_RANGE, criterion3, diagram_of, linear_criteria, study_ranges, without_absorbers
@@ -92,7 +92,7 @@ class DesignScore:
         )
 
 
-def globally_stable_range(model: System, diagram: Diagram) -> float:
+def globally_stable_range(model: Chain, diagram: Diagram) -> float:
     """Length of the criterion-2 span ([0, 3.83] V on the paper's rig) with a locally stable equilibrium and no
     stable limit cycle, in the unit of the drive parameter. On a diagram with a branch stopped by max_points
     it warns (TruncatedBranchWarning): cycles beyond the cut are missing."""
@@ -107,7 +107,7 @@ def globally_stable_range(model: System, diagram: Diagram) -> float:
 
 
 def score_system(
-    model: System,
+    model: Chain,
     level: str = "continuation",
     settings: ContinuationSettings = ContinuationSettings(max_points=600),
     diagram: Diagram | None = None,
@@ -160,7 +160,7 @@ def evaluate(
 
 
 def verify_system(
-    model: System,
+    model: Chain,
     stable_cycle_intervals: Iterable[Sequence[float]],
     grid: int = 12,
     n_values: int = 3,
@@ -647,7 +647,7 @@ def best_design(result: dict[str, Any], reference: DesignScore | None = None) ->
     return max(cands, key=lambda d: d["globally_stable_range"]) if cands else None
 
 
-def uncertain_friction(model: System) -> tuple[str, ...]:
+def uncertain_friction(model: Chain) -> tuple[str, ...]:
     """The friction parameters robustness varies: the lower disc's identified ones on the paper's rig
     (T_sl, T_cbl, omega_sl, delta_sl, b_l); on a chain, those of the bit's contact that are not zero, by path."""
     if isinstance(model, Model):
@@ -662,14 +662,14 @@ def uncertain_friction(model: System) -> tuple[str, ...]:
     )
 
 
-def _with_changes(model: System, changes: dict[str, float]) -> System:
+def _with_changes(model: Chain, changes: dict[str, float]) -> Chain:
     if isinstance(model, Model):
         return model.with_params(**changes)
     return chain_design(model, changes)
 
 
 def friction_samples(
-    model: System, parameters: tuple[str, ...], n: int, rel_std: float, seed: int
+    model: Chain, parameters: tuple[str, ...], n: int, rel_std: float, seed: int
 ) -> list[dict[str, float]]:
     """``n`` draws of the friction ``parameters`` (paths), each normal with relative standard deviation
     ``rel_std`` around the model's value, truncated at +-3 sigma (reproducible from ``seed``)."""
@@ -685,7 +685,7 @@ def friction_samples(
 
 
 def robustness_of(
-    model: System,
+    model: Chain,
     n: int = 20,
     rel_std: float = 0.05,
     seed: int = 0,
@@ -772,7 +772,7 @@ def tuned_mass_damper(nes: NES, u_tune: float = 2.0, drillstring: DrillString = 
 def tuned_absorbers(model: Model, u_tune: float | None = None) -> tuple[Model, float]: ...
 @overload
 def tuned_absorbers(model: Chain, u_tune: float | None = None) -> tuple[Chain, float]: ...
-def tuned_absorbers(model: System, u_tune: float | None = None) -> tuple[System, float]:
+def tuned_absorbers(model: Chain, u_tune: float | None = None) -> tuple[Chain, float]:
     """The model with each NES or absorber turned into a linear TMD of the same inertia, dashpot and node, its
     spring tuned to the limit cycle of the bare drill string at drive value ``u_tune`` (default: 2 V on the
     paper's rig, the chain's own drive value): k_lin = J (2 pi / T_LC)^2, k_nl = 0. Returns it and T_LC."""

@@ -21,7 +21,7 @@ import numpy as np
 import numpy.typing as npt
 
 from .integrate import Trajectory, check_trajectory
-from .model import ParameterError
+from .checks import ParameterError
 
 
 @dataclass

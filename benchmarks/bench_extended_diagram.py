@@ -18,7 +18,7 @@ import numpy as np
 
 from drillnes.continuation import ContinuationSettings, Problem, bifurcation_diagram, extend_diagram, extended_diagram
 from drillnes.model import NES_PRESETS, Model
-from drillnes.study import DIAGRAM_RANGE, DIAGRAM_SEEDS
+from drillnes.paper import DIAGRAM_RANGE, DIAGRAM_SEEDS
 
 
 def same(a, b) -> bool:

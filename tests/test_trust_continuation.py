@@ -30,7 +30,8 @@ from drillnes.continuation import (
 from drillnes.design import globally_stable_range
 from drillnes.paper import FIG8_POINTS, TABLE8
 from drillnes.periodic import find_periodic_orbit, hopf_guess, shoot
-from drillnes.study import DIAGRAM_RANGE, DIAGRAM_SEEDS, criterion3
+from drillnes.paper import DIAGRAM_RANGE, DIAGRAM_SEEDS
+from drillnes.study import criterion3
 from numerics_helpers import multiset_close
 
 REFINED_TYPES = ("fold", "period_doubling", "neimark_sacker", "grazing", "discontinuous_fold")

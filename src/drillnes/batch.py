@@ -39,12 +39,12 @@ from numba import njit
 
 from . import interrupts, steady
 from . import progress as _progress
+from .errors import ParameterError, SetupError
 from .integrate import (
     BUFFER_CAPACITY,
     IntegrationError,
     SolverSettings,
-    Chain,
-    as_chain,
+    check_model,
     default_section_level,
     drive_parameter_value,
     kernel_settings,
@@ -54,7 +54,7 @@ from .integrate import (
     state_of,
     state_units,
 )
-from .errors import ParameterError, SetupError
+from .physics import Chain
 from .physics import field as F
 from .physics.chain import IP_N_CONTACTS
 from .physics.codegen import count_steps

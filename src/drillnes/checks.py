@@ -130,6 +130,24 @@ def check_state(x0: object, layout: StateLayout, name: str = "x0") -> npt.NDArra
     return x
 
 
+#: Admissible input voltage of a voltage drive [V] (the paper's u_c) in every command and study. Below 0: the
+#: motor would drive the string backwards; the equilibria, Hopf points, continuation and criteria are defined for
+#: u >= 0 only (the friction laws are odd, so a negative voltage only mirrors a positive one). Above 50 V (ten
+#: times the TU/e set-up's range, speeds near 90 rad/s): far outside the range where the friction laws of
+#: Table 2 were identified (u_c up to about 5 V), so results there would be extrapolation without physical
+#: meaning.
+U_RANGE = (0.0, 50.0)
+
+
+def check_voltage(u_c: Any, name: str = "u_c") -> float:
+    """``u_c`` as a float within :data:`U_RANGE`, or a ParameterError naming ``name``."""
+    u = check_real(u_c, name, allow_inf=True)
+    lo, hi = U_RANGE
+    if not (math.isfinite(u) and lo <= u <= hi):
+        raise ParameterError(f"{name} must be in [{lo:g}, {hi:g}] V (drillnes.checks.U_RANGE), got {u:g}")
+    return u
+
+
 #: Physical range of every parameter of a model (the rig, a chain's parts, a well), in SI units: at most
 #: PARAMETER_LIMITS[1] in magnitude, and, where the equations divide by it (an inertia, a Stribeck velocity, a
 #: time constant, an impedance, an element length), at least PARAMETER_LIMITS[0] unless it is 0. No drill string

@@ -20,8 +20,8 @@ from typing import cast
 import numpy as np
 import numpy.typing as npt
 
-from .integrate import Trajectory, check_trajectory
 from .checks import ParameterError
+from .integrate import Trajectory, check_trajectory
 
 
 @dataclass

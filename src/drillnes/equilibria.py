@@ -43,8 +43,7 @@ from scipy.optimize import brentq
 from . import progress
 from .checks import ParameterError, check_integer, check_real
 from .integrate import check_model, drive_parameter_slot, packed_at
-from .physics import Chain
-from .physics import balance
+from .physics import Chain, balance
 from .physics.chain import IP_N_CONTACTS
 from .physics.field import chain_jacobian
 

@@ -35,8 +35,8 @@ import numpy as np
 import numpy.typing as npt
 
 from . import interrupts, progress
-from .errors import IntegrationError as IntegrationError  # importable from here too
 from .checks import ParameterError, check_instance, check_integer, check_real, check_reals, check_state, describe
+from .errors import IntegrationError as IntegrationError  # importable from here too
 from .physics import Chain, balance
 from .physics import field as F
 from .physics.codegen import count_steps, topology
@@ -377,7 +377,7 @@ class Trajectory:
         }
         attrs.update({f"model_{k}": v for k, v in self.model.attrs().items()})
         attrs.update({f"solver_{k}": v for k, v in self.settings.attrs().items()})
-        param = self.chain.names.drive_value or self.chain.drive.parameter
+        param = self.chain.drive_label
         attrs.update(
             {
                 param: self.u_c,

@@ -20,9 +20,9 @@ from typing import TYPE_CHECKING, Any, cast
 import numpy as np
 import xarray as xr
 
-from .integrate import Trajectory
 from .checks import check_text
 from .errors import ParameterError, SetupError
+from .integrate import Trajectory
 from .physics import Chain
 from .physics.chain import chain_from_dict, read_model_file
 from .physics.presets import RIG_NAMES, is_rig, rig_from_tables, rig_tables
@@ -429,7 +429,9 @@ def diagram_dataset(diagram: Diagram) -> xr.Dataset:
         "period": {"long_name": "period of the orbit", "units": "s"},
     }
     data = {k: ("point", np.asarray(v), described.get(k, {})) for k, v in rows.items()}
-    param_attrs = {"long_name": f"continuation parameter {param}", **({"units": "V"} if param == "u" else {})}
+    model = diagram.problem.model
+    units = {"units": model.drive_unit} if diagram.problem.is_drive else {}
+    param_attrs = {"long_name": f"continuation parameter {param}", **units}
     data["param"] = ("point", np.asarray(rows["param"], float), param_attrs)
     data["stable"] = ("point", np.asarray(rows["stable"], dtype=np.int8), {"long_name": "stable (1) or not (0)"})
     data["special_type"] = ("special", np.array([p["type"] for p in diagram.points]), {"long_name": "special point"})

@@ -29,6 +29,8 @@ import numpy as np
 import numpy.typing as npt
 
 from . import progress
+from .errors import ParameterError
+from .errors import ShootingError as ShootingError  # re-exported: callers catch it from here
 from .integrate import (
     IntegrationError,
     RunProgress,
@@ -41,8 +43,6 @@ from .integrate import (
     state_of,
     vector_field,
 )
-from .errors import ParameterError
-from .errors import ShootingError as ShootingError  # re-exported: callers catch it from here
 from .physics import Chain
 from .steady import classify, stuck_time
 

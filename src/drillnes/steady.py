@@ -33,8 +33,8 @@ import numpy as np
 import numpy.typing as npt
 from numba import njit
 
-from .integrate import Trajectory, check_trajectory
 from .checks import ParameterError, check_real
+from .integrate import Trajectory, check_trajectory
 from .solvers import kernel as K
 
 if TYPE_CHECKING:

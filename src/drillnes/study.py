@@ -31,7 +31,7 @@ from typing import TYPE_CHECKING, Any
 
 from .equilibria import stability_changes
 from .errors import ParameterError
-from .paper import CRITERION1_RANGE, CRITERION2_RANGE, CRITERION3_RANGE, DIAGRAM_RANGE, DIAGRAM_SEEDS
+from .paper import CRITERION2_RANGE, DIAGRAM_RANGE, DIAGRAM_SEEDS
 from .physics import Chain
 from .physics.parts import DRIVE_UNITS
 

@@ -177,7 +177,7 @@ class Chain:
     #: Measured depth of every node [m] when the chain lumps a well (drillnes.physics.well), else None.
     node_md: tuple[float, ...] | None = None
     #: Display names its preset gives it (the paper's rig: omega_l, u_c, the NES); structural ones by default.
-    names: Names = Names()
+    names: Names = Names()  # noqa: RUF009 -- a frozen dataclass: one shared default is safe
 
     def __post_init__(self) -> None:
         for name, part in (("nodes", Node), ("springs", Spring), ("absorbers", Absorber)):
@@ -290,8 +290,9 @@ class Chain:
 
     @property
     def drive_label(self) -> str:
-        """What the drive parameter is called: its preset's name (the rig's ``u_c``), else its path."""
-        return self.names.drive_value or self.drive_path
+        """What the drive parameter is called: its preset's name (the rig's ``u_c``), else the drive's own
+        (``u``, ``omega_ref``, ``torque``)."""
+        return self.names.drive_value or self.drive.parameter
 
     @property
     def bit_node(self) -> int:

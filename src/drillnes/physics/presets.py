@@ -41,7 +41,7 @@ from __future__ import annotations
 from typing import Any
 
 from .. import paper
-from ..checks import ParameterError, check_real, check_text, describe
+from ..checks import ParameterError, check_real, check_scale, check_text, describe
 from .chain import Chain
 from .names import Names
 from .parts import Absorber, Contact, Drive, Node, Spring
@@ -163,7 +163,7 @@ def rig(absorber: str | Absorber | None = None, u_c: float = RIG_VOLTAGE, **tabl
     unknown = set(table2) - set(TABLE2_NAMES)
     if unknown:
         raise ParameterError(f"unknown drill-string parameter(s): {', '.join(sorted(unknown))}")
-    d = {**paper.TABLE2, **{k: check_real(v, k) for k, v in table2.items()}}
+    d = {**paper.TABLE2, **{k: _table2_value(k, v) for k, v in table2.items()}}
     upper = Node(d["J_u"], Contact("coulomb", T_s=d["T_su"], T_c=d["T_su"], b=d["b_u"]))
     lower = Node(
         d["J_l"],
@@ -172,6 +172,22 @@ def rig(absorber: str | Absorber | None = None, u_c: float = RIG_VOLTAGE, **tabl
     a = nes_from_spec(absorber)
     drive = Drive("voltage", k_m=d["k_m"], u=u_c)
     return Chain((upper, lower), (Spring(d["k_theta"]),), drive, () if a is None else (a,), names=RIG_NAMES)
+
+
+#: Table 2's parameters that must be > 0 (the others >= 0), and those the equations divide by.
+_POSITIVE = {"J_u", "k_m", "T_su", "k_theta", "J_l", "T_sl", "omega_sl", "delta_sl"}
+_DIVISORS = {"J_u", "J_l", "omega_sl"}
+
+
+def _table2_value(name: str, value: object) -> float:
+    """A value of Table 2's parameter ``name``, checked under that name (the chain's parts check it again)."""
+    v = check_real(value, name)
+    meaning = RIG_PARAMETER_UNITS[name][1]
+    if name in _POSITIVE and v <= 0:
+        raise ParameterError(f"{name} must be > 0 ({meaning}), got {v}")
+    if v < 0:
+        raise ParameterError(f"{name} must be >= 0 ({meaning}), got {v}")
+    return check_scale(v, name, divisor=name in _DIVISORS)
 
 
 #: The drill-string presets by name.

@@ -28,9 +28,8 @@ from drillnes.continuation import (
     extended_diagram,
 )
 from drillnes.design import globally_stable_range
-from drillnes.paper import FIG8_POINTS, TABLE8
+from drillnes.paper import DIAGRAM_RANGE, DIAGRAM_SEEDS, FIG8_POINTS, TABLE8
 from drillnes.periodic import find_periodic_orbit, hopf_guess, shoot
-from drillnes.paper import DIAGRAM_RANGE, DIAGRAM_SEEDS
 from drillnes.study import criterion3
 from numerics_helpers import multiset_close
 

@@ -14,7 +14,7 @@ import xarray as xr
 
 from drillnes import preset
 from drillnes.io import load_model
-from drillnes.physics import Chain
+from drillnes.physics.names import Names
 from paper_laws import RIG_AS_CHAIN, RIG_STRING
 
 # The rig without NES under a PI speed loop (k_p = 2 N m s/rad, k_i = 1 N m/rad).
@@ -58,10 +58,10 @@ def run(args, cwd):
 def test_the_rig_written_as_a_chain_is_the_rig(tmp_path):
     path = tmp_path / "rig.toml"
     path.write_text(RIG_AS_CHAIN)
-    assert load_model(path) == preset(nes="set1")
-    # Changing anything the rig cannot express (damping to ground) keeps it a general chain.
+    assert load_model(path) == preset(nes="set1").with_drive_parameter(0.0)  # the file names no voltage: 0 V
+    # Changing anything the rig cannot express (damping to ground) leaves a chain of structural names.
     path.write_text(RIG_AS_CHAIN.replace("J = 0.0414\n", "J = 0.0414\nd = 0.001\n"))
-    assert isinstance(load_model(path), Chain)
+    assert load_model(path).names == Names()
 
 
 def _without_wall_time(value):
@@ -77,7 +77,8 @@ def test_old_and_new_files_give_the_same_json(tmp_path):
     simulate, equilibria, periodic, bifurcation and criteria is the same (wall times aside)."""
     from drillnes.io import save_model
 
-    (tmp_path / "rig.toml").write_text(RIG_AS_CHAIN)
+    # The old format names no voltage: the rig's own 2 V.
+    (tmp_path / "rig.toml").write_text(RIG_AS_CHAIN.replace("k_m = 4.3228\n", "k_m = 4.3228\nu = 2.0\n"))
     save_model(preset(nes="set1"), tmp_path / "old.toml")
     assert "[drillstring]" in (tmp_path / "old.toml").read_text()
     for args in (

@@ -225,7 +225,9 @@ def test_basins_json_and_bad_grid(tmp_path):
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)  # stdout is exactly one JSON object ...
     assert r.stdout.count("\n") == 1 and r.stdout.startswith("{")
-    assert "basin at 2 V: 0/20" in r.stderr and "basin at 2 V: 20/20" in r.stderr  # ... progress is on stderr
+    assert (
+        "basin at u_c = 2 V: 0/20" in r.stderr and "basin at u_c = 2 V: 20/20" in r.stderr
+    )  # ... progress is on stderr
     # Fig. 13 with set 1: every grid point reaches the one slipping equilibrium.
     assert out["fractions"]["equilibrium"] == 1.0 and sum(out["fractions"].values()) == 1.0
     assert out["fractions_ci95"]["equilibrium"][0] > 0.8

@@ -13,8 +13,8 @@ from typer.testing import CliRunner
 
 from drillnes import preset, progress, simulate
 from drillnes.cli import DESIGN_NES, SIMULATE_JSON, STUDIED_NES, app
-from drillnes.model import NES_PRESETS
 from drillnes.physics import WELL_PRESETS
+from drillnes.physics.presets import NES_PRESETS
 from drillnes.steady import classify
 from test_chain_files import THREE_NODE_PI, run
 

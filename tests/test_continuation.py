@@ -39,7 +39,7 @@ def test_hopf_points_from_continuation_equal_the_equilibria_module(fig8):
 def test_equilibrium_folds_are_not_hopf_points():
     """With b_u = 0.05 the equilibrium curve folds twice (a real eigenvalue through 0, on an already unstable
     part): the continuation passes the folds (the parameter turns) and labels them folds, not Hopf points."""
-    m = preset().with_params(b_u=0.05)
+    m = preset().with_parameter("b_u", 0.05)
     branch = continue_equilibria(Problem(m, "u"), (0.0, 0.16), ContinuationSettings(max_points=20000))
     assert branch.end_reason == "range_end"
     kinds = [(s["type"], s["u"]) for s in branch.special if s["type"] != "branch_end"]
@@ -61,7 +61,7 @@ def test_equilibrium_continuation_in_a_friction_parameter_matches_direct_solutio
     prob = Problem(preset(), "T_sl", 1.0)
     branch = continue_equilibria(prob, (0.2, 0.4))
     for p in branch.points[::10]:
-        e = eq.equilibrium(preset().with_params(T_sl=p["param"]), 1.0)
+        e = eq.equilibrium(preset().with_parameter("T_sl", p["param"]), 1.0)
         assert p["omega"] == pytest.approx(e.omega, rel=1e-9)
         assert p["stable"] == e.stable
 

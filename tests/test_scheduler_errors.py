@@ -14,7 +14,7 @@ import time
 import pytest
 
 from drillnes.batch import check_scheduler
-from drillnes.model import SetupError
+from drillnes.errors import SetupError
 
 
 @pytest.fixture

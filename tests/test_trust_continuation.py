@@ -350,7 +350,7 @@ def test_design_evaluation_continues_a_truncated_diagram():
     """design.evaluate with a point limit too small for the diagram computes it again with more points: the
     score equals the one from a complete diagram, and no truncation warning is left."""
     from drillnes.design import evaluate
-    from drillnes.model import NES_PRESETS
+    from drillnes.physics.presets import NES_PRESETS
 
     with warnings.catch_warnings():
         warnings.simplefilter("error", TruncatedBranchWarning)

@@ -16,7 +16,7 @@ from scipy.optimize import brentq
 
 from drillnes import simulate
 from drillnes.energy import energy_budget
-from drillnes.model import ParameterError
+from drillnes.errors import ParameterError
 from drillnes.physics.parts import Drive
 from drillnes.physics.well import GRAVITY, well_from_dict
 

@@ -27,8 +27,8 @@ LAYERS = (
 )
 
 if TYPE_CHECKING:
-    from .integrate import IntegrationError, SolverSettings, Trajectory, simulate
     from .errors import ParameterError
+    from .integrate import IntegrationError, SolverSettings, Trajectory, simulate
     from .physics import Absorber, Chain, Contact, Drive, Node, Spring, load_chain_toml
     from .physics.presets import preset
 

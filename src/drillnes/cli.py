@@ -737,7 +737,7 @@ def equilibria(
     m = _model(nes, model)
     _check_hopf_scan(m, hopf_grid)
     value = m.drive_value
-    lo, hi = m.names.span("diagram") or m.drive.range or (0.0, max(10.0, 2 * value))
+    lo, hi = m.published_span("diagram") or m.drive.range or (0.0, max(10.0, 2 * value))
     u_min, u_max = (lo if u_min is None else u_min), (hi if u_max is None else u_max)
     if m.drive.kind == "voltage":
         u_min, u_max = _voltage(u_min, "--u-min"), _voltage(u_max, "--u-max")
@@ -1032,7 +1032,7 @@ def bifurcation(
     m = _model(nes, model)
     prob = Problem(m, param, _drive_value(m, u))
     param = prob.param
-    span = (m.names.span("diagram") or m.drive.range) if prob.is_drive else None
+    span = (m.published_span("diagram") or m.drive.range) if prob.is_drive else None
     if lam_range is None:
         if span is None:
             raise CliError(
@@ -1382,7 +1382,7 @@ def sweep_command(
         diagram = None
         if with_branches:
             with progress.task("sweep: continuation branches under it"):
-                known = m.names.span("seeds") is not None or m.drive.range is not None
+                known = m.published_span("seeds") is not None or m.drive.range is not None
                 seeds = tuple(v for v in (study_ranges(m).seeds if known else ()) if lo <= v <= hi)
                 diagram = bifurcation_diagram(Problem(m, "u"), (lo, hi), seeds=seeds)
         plots.save(plots.sweep_figure(ds, diagram), plot)

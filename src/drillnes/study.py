@@ -68,9 +68,10 @@ def study_ranges(model: Chain) -> StudyRanges:
     """The spans its preset publishes (the paper's rig: Table 8, Figs. 8 and 12); else those of the module
     docstring, from the span of its drive parameter (``[drive] range``; a ParameterError when the file names
     none)."""
-    names = model.names
-    if names.span("diagram") is not None:
-        spans = {key: names.span(key) for key in ("diagram", "criterion1", "criterion2", "criterion3", "seeds")}
+    if model.published_span("diagram") is not None:
+        spans = {
+            key: model.published_span(key) for key in ("diagram", "criterion1", "criterion2", "criterion3", "seeds")
+        }
         return StudyRanges(model.drive_path, model.drive_unit, **spans)  # type: ignore[arg-type]
     return _chain_ranges(model)
 

@@ -294,6 +294,11 @@ class Chain:
         (``u``, ``omega_ref``, ``torque``)."""
         return self.names.drive_value or self.drive.parameter
 
+    def published_span(self, key: str) -> tuple[float, ...] | None:
+        """A span its preset publishes for its drive parameter (``diagram``, ``criterion1`` ... ``seeds``; the
+        paper's for its rig), None when it has none or drives another parameter."""
+        return self.names.span(key) if self.names.span_parameter == self.drive_path else None
+
     @property
     def bit_node(self) -> int:
         """The bit's node: the last one."""
@@ -321,7 +326,48 @@ class Chain:
                 out[f"absorber{j}_{k}"] = getattr(ab, k)
         if self.node_md is not None:
             out["node_md"] = list(self.node_md)
+        if self.names.title:  # a preset's names of its parameters too (the rig's k_theta, k_nl, ...)
+            out["preset"] = self.names.title
+            for name, paths in self.names.parameters:
+                with contextlib.suppress(ParameterError):  # a name of a part this chain lacks (an absorber)
+                    out.setdefault(name, self.parameter(paths.split("|")[0]))
         return out
+
+    def parameter_rows(self) -> list[tuple[str, str, float, str]]:
+        """Every parameter as (name, path, value, unit): by its preset's name where it has one (a name standing
+        for several paths once), else by its path."""
+        paths = [f"drive.{k}" for k in DRIVE_PARAMS[self.drive.kind] if getattr(self.drive, k) is not None]
+        for i, nd in enumerate(self.nodes):
+            paths += [f"node[{i}].J", f"node[{i}].d"]
+            if nd.contact is not None:
+                fields = ("T_s", "T_c", "b", "omega_s", "delta")
+                paths += [f"node[{i}].friction.{k}" for k in fields if getattr(nd.contact, k) is not None]
+        for i in range(len(self.springs)):
+            paths += [f"spring[{i}].k", f"spring[{i}].c"]
+        for j in range(len(self.absorbers)):
+            paths += [f"absorber[{j}].{k}" for k in ("J", "k_lin", "k_nl", "c")]
+        rows: dict[str, tuple[str, str, float, str]] = {}
+        for path in paths:
+            name = self.names.parameter_name(path)
+            unit = FIELD_UNITS.get(path.rpartition(".")[2], "")
+            rows.setdefault(name, (name, path, self.parameter(path), unit))
+        return list(rows.values())
+
+    def _repr_html_(self) -> str:
+        """Jupyter's display: a table of every parameter (name, value, unit, path)."""
+        import html
+
+        cells = "".join(
+            f"<tr><td><code>{html.escape(name)}</code></td><td>{value:.6g}</td><td>{html.escape(unit)}</td>"
+            f"<td style='text-align:left'><code>{html.escape(path)}</code></td></tr>"
+            for name, path, value, unit in self.parameter_rows()
+        )
+        title = self.names.title or f"{self.n_nodes}-node chain, {self.drive.kind} drive"
+        return (
+            f"<table><caption style='text-align:left'><b>{html.escape(title)}</b></caption>"
+            "<tr><th>parameter</th><th>value</th><th>unit</th><th style='text-align:left'>path</th></tr>"
+            f"{cells}</table>"
+        )
 
     def _locate(self, path: str) -> tuple[Drive | Node | Spring | Absorber | Contact, str, Callable[[Any], Chain]]:
         """(part, field, rebuild) for a parameter path: ``rebuild(new_part)`` returns the chain with it."""
@@ -492,6 +538,30 @@ class Chain:
             at += floats[-1].size
         return PackedChain(np.concatenate(floats).astype(np.float64), np.concatenate(ints).astype(np.int64))
 
+
+#: The unit of each parameter field (the last part of its path), in SI units.
+FIELD_UNITS = {
+    "J": "kg m^2",
+    "d": "N m s/rad",
+    "T_s": "N m",
+    "T_c": "N m",
+    "b": "N m s/rad",
+    "omega_s": "rad/s",
+    "delta": "1",
+    "k": "N m/rad",
+    "c": "N m s/rad",
+    "k_lin": "N m/rad",
+    "k_nl": "N m/rad^3",
+    "k_m": "N m/V",
+    "u": "V",
+    "torque": "N m",
+    "omega_ref": "rad/s",
+    "k_p": "N m s/rad",
+    "k_i": "N m/rad",
+    "tau_ref": "s",
+    "impedance": "N m s/rad",
+    "tau_hp": "s",
+}
 
 _PATH = re.compile(r"^(drive)\.(\w+)$|^(node|spring|absorber)\[(-?\d+)\]\.(?:(friction)\.)?(\w+)$")
 

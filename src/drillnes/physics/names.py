@@ -23,8 +23,10 @@ class Names:
     parameter path; a name standing for several fields of one part (the rig's T_su is both friction levels of
     its upper disc) lists them with ``|`` (``node[0].friction.T_s|node[0].friction.T_c``). ``drive_value``: the
     drive parameter's display name. ``absorber``: what an absorber is called. ``spans``: the studies' spans of
-    the drive parameter (``diagram``, ``criterion1`` ... ``criterion3``, and the ``seeds``), when the preset
-    has published ones; a chain without them takes its spans from ``[drive] range``."""
+    the drive parameter ``span_parameter`` (``diagram``, ``criterion1`` ... ``criterion3``, and the
+    ``seeds``), when the preset has published ones; they hold while the chain's drive parameter is that one
+    (:meth:`drillnes.physics.Chain.published_span`), and a chain without them takes its spans from
+    ``[drive] range``."""
 
     title: str = ""
     states: Pairs = ()
@@ -35,6 +37,7 @@ class Names:
     drive_value: str = ""
     absorber: str = "absorber"
     spans: tuple[tuple[str, tuple[float, ...]], ...] = ()
+    span_parameter: str = ""
 
     def state(self, name: str) -> str:
         return dict(self.states).get(name, name)

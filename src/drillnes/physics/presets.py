@@ -120,6 +120,7 @@ RIG_NAMES = Names(
         ("criterion3", paper.CRITERION3_RANGE),
         ("seeds", paper.DIAGRAM_SEEDS),
     ),
+    span_parameter="drive.u",
 )
 
 

@@ -145,15 +145,23 @@ def test_equilibria_of_a_three_node_pi_chain(chain_dir):
 @pytest.mark.parametrize(
     "args, message",
     [
-        (["sweep", "--model", "three.toml"], "is a general chain"),
         (["criteria", "--model", "three.toml"], "add range = [lo, hi] to its [drive] table"),
         (["simulate", "--model", "three.toml", "--u", "2"], "set drive.omega_ref"),
-        (["simulate", "--model", "three.toml", "--nes", "set1"], "put absorbers into the chain file"),
     ],
 )
 def test_chain_files_refused_in_one_line(chain_dir, args, message):
     r = run(args, chain_dir)
     assert r.returncode == 2 and message in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+def test_nes_option_puts_that_nes_on_the_bit_of_a_chain(chain_dir):
+    r = run(["simulate", "--model", "three.toml", "--nes", "set1", "--t-end", "50", "--json"], chain_dir)
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert out["absorbers"] == 1 and out["bit_node"] == 2
+    set1 = {"absorber[0].k_nl": 0.002515, "absorber[0].J": 0.025895, "absorber[0].c": 0.0105, "absorber[0].k_lin": 0.0}
+    assert out["absorber_parameters"] == set1
+    assert out["state_layout"][-3:] == ["alpha_a[0]", "omega_a[0]", "pi_integral"]
 
 
 def test_bifurcation_in_the_pi_set_point(tmp_path):

@@ -743,6 +743,8 @@ def equilibria(
         u_min, u_max = _voltage(u_min, "--u-min"), _voltage(u_max, "--u-max")
     if n < 2:
         raise CliError(f"--n must be >= 2, got {n}")
+    if not 0 <= u_min < u_max:
+        raise CliError(f"need 0 <= u_min < u_max, got --u-min {u_min:g} --u-max {u_max:g}")
     plot = _output_path(plot, "--plot")
     try:
         curve: dict[str, Any] | None = eq.equilibrium_curve(m, u_min, u_max, n)

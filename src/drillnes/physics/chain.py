@@ -376,8 +376,13 @@ class Chain:
             raise ParameterError(f"parameter {path!r} stands for {' and '.join(paths)}: give one path")
         m = _PATH.match(paths[0].replace(" ", ""))
         if m is None:
+            named = (
+                f"a name of the model ({', '.join(n for n, _ in self.names.parameters)}) or "
+                if self.names.parameters
+                else ""
+            )
             raise ParameterError(
-                f"parameter path {path!r}: use drive.<name>, node[i].J, node[i].d, "
+                f"unknown parameter {path!r}: use {named}a path: drive.<name>, node[i].J, node[i].d, "
                 "node[i].friction.<name>, spring[i].k, spring[i].c or absorber[j].<name>"
             )
         if m.group(1):
@@ -388,6 +393,10 @@ class Chain:
             {"node": self.nodes, "spring": self.springs, "absorber": self.absorbers}[kind],
         )
         if not -len(parts) <= index < len(parts):
+            if kind == "absorber" and not parts:
+                raise ParameterError(
+                    f"parameter {path!r} needs a model with an {self.names.absorber}: this one has no absorber"
+                )
             raise ParameterError(f"parameter path {path!r}: the chain has {len(parts)} {kind}(s)")
         index %= len(parts)
         field = {"node": "nodes", "spring": "springs", "absorber": "absorbers"}[kind]

@@ -124,9 +124,29 @@ RIG_NAMES = Names(
 )
 
 
+#: The rig's parameters that must be > 0 (the others >= 0), and those the equations divide by.
+_POSITIVE = {"J_u", "k_m", "T_su", "k_theta", "J_l", "T_sl", "omega_sl", "delta_sl", "J_add"}
+_DIVISORS = {"J_u", "J_l", "omega_sl", "J_add"}
+
+
+def _paper_value(name: str, value: object) -> float:
+    """A value of the rig's parameter ``name``, checked under that name (the chain's parts check it again)."""
+    v = check_real(value, name)
+    meaning = RIG_PARAMETER_UNITS[name][1]
+    if name in _POSITIVE and v <= 0:
+        raise ParameterError(f"{name} must be > 0 ({meaning}), got {v}")
+    if v < 0:
+        raise ParameterError(f"{name} must be >= 0 ({meaning}), got {v}")
+    return check_scale(v, name, divisor=name in _DIVISORS)
+
+
 def nes(k_nl: float, J_add: float, c_a: float, k_lin: float = 0.0) -> Absorber:
-    """The rig's absorber (on its lower disc) from the paper's names: an NES, or a TMD with ``k_lin``."""
-    return Absorber(node=1, J=J_add, k_lin=k_lin, k_nl=k_nl, c=c_a)
+    """The rig's absorber (on its lower disc) from the paper's names: an NES, or a TMD with ``k_lin``; each value
+    checked under its name."""
+    values = {
+        name: _paper_value(name, v) for name, v in (("k_nl", k_nl), ("J_add", J_add), ("c_a", c_a), ("k_lin", k_lin))
+    }
+    return Absorber(node=1, J=values["J_add"], k_lin=values["k_lin"], k_nl=values["k_nl"], c=values["c_a"])
 
 
 #: Tables 3 (``init``) and 7 (sets 1 to 3): the NES on the lower disc.
@@ -164,7 +184,7 @@ def rig(absorber: str | Absorber | None = None, u_c: float = RIG_VOLTAGE, **tabl
     unknown = set(table2) - set(TABLE2_NAMES)
     if unknown:
         raise ParameterError(f"unknown drill-string parameter(s): {', '.join(sorted(unknown))}")
-    d = {**paper.TABLE2, **{k: _table2_value(k, v) for k, v in table2.items()}}
+    d = {**paper.TABLE2, **{k: _paper_value(k, v) for k, v in table2.items()}}
     upper = Node(d["J_u"], Contact("coulomb", T_s=d["T_su"], T_c=d["T_su"], b=d["b_u"]))
     lower = Node(
         d["J_l"],
@@ -173,22 +193,6 @@ def rig(absorber: str | Absorber | None = None, u_c: float = RIG_VOLTAGE, **tabl
     a = nes_from_spec(absorber)
     drive = Drive("voltage", k_m=d["k_m"], u=u_c)
     return Chain((upper, lower), (Spring(d["k_theta"]),), drive, () if a is None else (a,), names=RIG_NAMES)
-
-
-#: Table 2's parameters that must be > 0 (the others >= 0), and those the equations divide by.
-_POSITIVE = {"J_u", "k_m", "T_su", "k_theta", "J_l", "T_sl", "omega_sl", "delta_sl"}
-_DIVISORS = {"J_u", "J_l", "omega_sl"}
-
-
-def _table2_value(name: str, value: object) -> float:
-    """A value of Table 2's parameter ``name``, checked under that name (the chain's parts check it again)."""
-    v = check_real(value, name)
-    meaning = RIG_PARAMETER_UNITS[name][1]
-    if name in _POSITIVE and v <= 0:
-        raise ParameterError(f"{name} must be > 0 ({meaning}), got {v}")
-    if v < 0:
-        raise ParameterError(f"{name} must be >= 0 ({meaning}), got {v}")
-    return check_scale(v, name, divisor=name in _DIVISORS)
 
 
 #: The drill-string presets by name.

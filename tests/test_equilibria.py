@@ -171,12 +171,11 @@ def test_stacked_equilibria_are_zeros_of_the_field_and_their_jacobians_its_deriv
     # the central difference of the field there, for a voltage-driven rig and a PI-driven chain.
     from dataclasses import replace
 
-    from drillnes.integrate import as_chain
     from drillnes.physics import Drive, balance
 
     if model == "pi":
-        model = replace(as_chain(preset(nes="set1")), drive=Drive("pi", omega_ref=5.0, k_p=0.8, k_i=0.3, tau_ref=2.0))
-    chain = as_chain(model)
+        model = replace(preset(nes="set1"), drive=Drive("pi", omega_ref=5.0, k_p=0.8, k_i=0.3, tau_ref=2.0))
+    chain = model
     ws = np.array([0.4, 1.5, 3.0, 7.0])
     states = balance.equilibrium_states(chain, ws)
     jacs = eq.jacobians(model, ws)

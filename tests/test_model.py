@@ -51,7 +51,7 @@ def test_invalid_drillstring_parameters_are_refused(bad):
 
 
 def test_invalid_nes_and_presets_are_refused():
-    with pytest.raises(ParameterError, match="absorber.J"):
+    with pytest.raises(ParameterError, match="J_add must be > 0"):
         nes(0.0025, 0.0, 0.01)
     with pytest.raises(ParameterError, match="unknown NES preset"):
         nes_from_spec("set9")

@@ -107,8 +107,15 @@ def test_parameters_show_as_tables_with_their_units_in_jupyter():
     parser = Rows()
     parser.feed(m._repr_html_())
     table = {r[0]: r[1:] for r in parser.rows if r and r[0] != "parameter"}
-    # The rig's parameters by the paper's names (Tables 2 and 7) and the drive's voltage, each once.
-    assert set(table) == {*paper.TABLE2, *paper.NES_SETS["set3"], "k_lin", "u_c"}
+    # The rig's parameters by the paper's names (Tables 2 and 7) and the drive's voltage, each once; beside
+    # them the chain's parameters the rig holds at 0 (damping to ground, the spring's damper), by path.
+    named = {*paper.TABLE2, *paper.NES_SETS["set3"], "k_lin", "u_c"}
+    assert named <= set(table)
+    assert {k: float(v[0]) for k, v in table.items() if k not in named} == {
+        "node[0].d": 0.0,
+        "node[1].d": 0.0,
+        "spring[0].c": 0.0,
+    }
     assert float(table["c_a"][0]) == paper.NES_SETS["set3"]["c_a"] and table["c_a"][1:] == [
         "N m s/rad",
         "absorber[0].c",

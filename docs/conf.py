@@ -1,6 +1,7 @@
 """Sphinx configuration of the drillnes documentation (built with ``sphinx-build -W docs docs/_build/html``)."""
 
 import shutil
+import sys
 from pathlib import Path
 
 import jupyter_server_mathjax
@@ -12,6 +13,9 @@ author = "the drillnes developers"
 copyright = "2026, the drillnes developers"
 version = release = drillnes.__version__
 
+# The extensions of this site (docs/_ext): the architecture page's layers, generated from drillnes.LAYERS.
+sys.path.insert(0, str(Path(__file__).resolve().parent / "_ext"))
+
 extensions = [
     "sphinx.ext.autodoc",
     "sphinx.ext.autosummary",
@@ -20,6 +24,7 @@ extensions = [
     "sphinx.ext.viewcode",
     "myst_nb",
     "sphinx_gallery.gen_gallery",
+    "architecture",
 ]
 
 # Markdown pages are MyST; notebooks (the tutorial, the command-line page) are executed at every build, so a

@@ -19,7 +19,6 @@ from drillnes.batch import (
     basin_stability,
     early_stop_rule,
     identify_attractors,
-    parallel_map,
     run_batch,
     run_chunk,
     summarize_trajectory,
@@ -340,16 +339,6 @@ def test_a_bad_basin_store_is_refused_before_any_run(tmp_path, monkeypatch):
     with pytest.raises(ParameterError, match="directory .* does not exist"):
         basin_grid(preset(), 2.0, (2, 2), store=tmp_path / "missing" / "grid.zarr")
     assert list(tmp_path.iterdir()) == []
-
-
-def _square_plus(x, offset):
-    return x * x + offset
-
-
-@pytest.mark.parametrize("workers", [1, 2])
-def test_parallel_map_keeps_the_input_order(workers):
-    assert parallel_map(_square_plus, [3, 1, 2], 10, workers=workers) == [19, 11, 14]
-    assert parallel_map(_square_plus, [], 10, workers=workers) == []  # nothing to do: no pool started
 
 
 # -- early stopping ------------------------------------------------------------------------------------------------

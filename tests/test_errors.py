@@ -381,11 +381,11 @@ def test_worker_watchdog_without_pdeathsig(tmp_path):
     """The portable fallback: a worker whose parent disappears ends itself within a second."""
     script = textwrap.dedent("""
         import os, sys, time
-        from drillnes.batch import _worker_init
+        from drillnes.pools import set_up_worker
         main = os.getpid()
         pid = os.fork()
         if pid == 0:
-            _worker_init(main, False)
+            set_up_worker(main, False)
             time.sleep(60)
             os._exit(0)
         open(sys.argv[1], "w").write(str(pid))

@@ -13,8 +13,8 @@ import time
 
 import pytest
 
-from drillnes.batch import check_scheduler
 from drillnes.model import SetupError
+from drillnes.pools import check_scheduler
 
 
 @pytest.fixture

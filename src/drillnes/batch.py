@@ -1,11 +1,11 @@
 """Many trajectories at once: attractor identification, basins of attraction, brute-force sweeps.
 
-Work is cut into chunks of trajectories that are independent tasks: they run in a process pool on the local
-cores (default), serially (``workers=1``), or on a Dask distributed cluster (``scheduler="tcp://HOST:PORT"``
-or the ``DRILLNES_SCHEDULER`` environment variable). Every trajectory depends only on its own inputs, so the
-result is identical for any chunk size, worker count or executor. Only a fixed-size summary per trajectory is
-kept (bounded memory); with a checkpoint directory each finished chunk is stored, and a rerun of the same job
-loads them and computes only the rest (resume after an interruption).
+Work is cut into chunks of trajectories that are independent tasks, which :func:`drillnes.pools.run_tasks` runs
+in a process pool on the local cores (default), serially (``workers=1``), or on a Dask distributed cluster
+(``scheduler="tcp://HOST:PORT"`` or the ``DRILLNES_SCHEDULER`` environment variable). Every trajectory depends
+only on its own inputs, so the result is identical for any chunk size, worker count or executor. Only a
+fixed-size summary per trajectory is kept (bounded memory); with a checkpoint directory each finished chunk is
+stored, and a rerun of the same job loads them and computes only the rest (resume after an interruption).
 
 Attractors (:func:`identify_attractors`): a trajectory's steady state is classified by
 :func:`drillnes.steady.classify` over the tail window (a stuck lower disc alone is never an equilibrium:
@@ -16,29 +16,22 @@ min of omega_l and the state at the Poincare section omega_l = omega_eq.
 
 from __future__ import annotations
 
-import contextlib
 import hashlib
 import json
-import multiprocessing
 import os
 import re
-import signal
-import socket
-import sys
 import tempfile
-import threading
-import time
-from collections.abc import Callable, Iterable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, TypeVar
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
 from numba import njit
 
-from . import interrupts, steady
 from . import progress as _progress
+from . import steady
 from .integrate import (
     BUFFER_CAPACITY,
     IntegrationError,
@@ -54,10 +47,11 @@ from .integrate import (
     state_of,
     state_units,
 )
-from .model import Model, ParameterError, SetupError
+from .model import Model, ParameterError
 from .physics import field as F
 from .physics.chain import IP_N_CONTACTS
 from .physics.codegen import count_steps
+from .pools import run_tasks, scheduler_address
 from .solvers import kernel as K
 from .steady import (
     EQ_TOL,
@@ -75,14 +69,9 @@ from .steady import (
 )
 
 if TYPE_CHECKING:
-    from concurrent.futures import ProcessPoolExecutor
-
     import xarray as xr
-    from distributed import Client
 
     from .equilibria import Equilibrium
-
-_T = TypeVar("_T")
 
 #: Codes of the steady-state kinds (:mod:`drillnes.steady`) in batch results; "failed": the run stopped
 #: with an IntegrationError.
@@ -509,259 +498,6 @@ def _open_checkpoint(
     return results
 
 
-# Dask scheduler addresses: [scheme://]host[:port], as distributed accepts them.
-_SCHEMES = ("tcp", "tls", "ws", "wss", "ucx")
-_ADDRESS = re.compile(
-    r"^(?:(?P<scheme>[A-Za-z]+)://)?(?P<host>\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.-]+)"
-    r"(?::(?P<port>[0-9]{1,5}))?/?$"
-)
-#: Seconds allowed to reach a Dask scheduler before giving up.
-CONNECT_TIMEOUT = 5.0
-#: Seconds a Dask scheduler has to greet a new connection: it sends its handshake as soon as it accepts one.
-HANDSHAKE_TIMEOUT = 3.0
-#: The largest first message a Dask scheduler greets with: its handshake takes under a hundred bytes. The first
-#: eight bytes are its length; those of an HTTP reply read as 3 EiB.
-_LARGEST_GREETING = 1 << 20
-
-
-def scheduler_address(scheduler: str | None = None) -> str | None:
-    """The Dask scheduler to use: ``scheduler``, else the ``DRILLNES_SCHEDULER`` environment variable, else
-    None (local processes). A malformed address raises ParameterError."""
-    source = "scheduler address"
-    if not scheduler:
-        scheduler = os.environ.get("DRILLNES_SCHEDULER") or None
-        source = "DRILLNES_SCHEDULER"
-    if scheduler is None:
-        return None
-    text = str(scheduler).strip()
-    m = _ADDRESS.match(text)
-    if m is None or (m["scheme"] or "tcp").lower() not in _SCHEMES or (m["port"] and not 0 < int(m["port"]) < 65536):
-        raise ParameterError(f"{source} {scheduler!r} is not a Dask scheduler address (tcp://HOST:PORT)")
-    return text
-
-
-def require_distributed() -> Any:
-    """The ``distributed`` module, or a SetupError naming the extra to install."""
-    try:
-        import distributed
-    except ImportError:
-        raise SetupError("a Dask scheduler needs the distributed package: pip install 'drillnes[dask]'") from None
-    return distributed
-
-
-def check_scheduler(address: str, timeout: float = CONNECT_TIMEOUT, handshake: float = HANDSHAKE_TIMEOUT) -> None:
-    """Fail fast with a SetupError when a tcp:// or tls:// scheduler accepts no connection within ``timeout``,
-    or when what answers at a tcp:// address is not a Dask scheduler: one greets a connection with its handshake
-    within ``handshake`` seconds (distributed's own client would wait for it without a limit, and read an HTTP
-    reply as the length of a message of exabytes)."""
-    m = _ADDRESS.match(address)
-    scheme = (m["scheme"] or "tcp").lower() if m is not None else None
-    if m is None or scheme not in ("tcp", "tls"):
-        return
-    host, port = m["host"].strip("[]"), int(m["port"] or 8786)
-    try:
-        conn = socket.create_connection((host, port), timeout=timeout)
-    except OSError as exc:
-        reason = exc.strerror or str(exc) or type(exc).__name__
-        raise SetupError(f"cannot reach the Dask scheduler at {address}: {reason}") from None
-    with conn:
-        if scheme == "tcp":  # a tls:// greeting is encrypted: distributed's client reads it
-            problem = _not_a_scheduler(conn, handshake)
-            if problem:
-                raise SetupError(f"the scheduler address {address} {problem}")
-
-
-def _not_a_scheduler(conn: socket.socket, wait: float) -> str | None:
-    """What is wrong with the peer of ``conn`` as a Dask scheduler (None: it greets as one), from what it sends
-    within ``wait`` seconds; a peer that stays silent is asked as an HTTP server would be, to say which it is."""
-    greeting = _first_bytes(conn, 8, wait)
-    if greeting is None:
-        try:
-            conn.sendall(b"HEAD / HTTP/1.0\r\n\r\n")
-        except OSError:
-            return "closed the connection without answering as a Dask scheduler"
-        reply = _first_bytes(conn, 5, 1.0)
-        if reply and reply.startswith(b"HTTP/"):
-            return "is not a Dask scheduler (it answered HTTP)"
-        return f"accepted the connection but did not answer as a Dask scheduler within {wait:g} s"
-    if not greeting:
-        return "closed the connection without answering as a Dask scheduler"
-    if greeting.startswith(b"HTTP/"):
-        return "is not a Dask scheduler (it answered HTTP)"
-    if len(greeting) < 8 or not 0 < int.from_bytes(greeting[:8], "little") <= _LARGEST_GREETING:
-        line = greeting.split(b"\n", 1)[0].strip()[:40]
-        if line and line.isascii() and line.decode("ascii").isprintable():
-            return f"is not a Dask scheduler (it answered {line.decode('ascii')!r})"
-        return "is not a Dask scheduler (its answer is not a Dask message)"
-    return None
-
-
-def _first_bytes(conn: socket.socket, n: int, wait: float) -> bytes | None:
-    """What the peer sends within ``wait`` seconds, once it has sent ``n`` bytes or more (up to a line's worth):
-    less if it closes the connection (b"" if at once), None if it sends nothing in that time."""
-    data = b""
-    deadline = time.monotonic() + wait
-    while len(data) < n:
-        left = deadline - time.monotonic()
-        if left <= 0:
-            break
-        conn.settimeout(left)
-        try:
-            chunk = conn.recv(80)
-        except TimeoutError:
-            break
-        except OSError:
-            return data
-        if not chunk:
-            return data
-        data += chunk
-    return data or None
-
-
-@contextlib.contextmanager
-def dask_client(address: str) -> Iterator[Client]:
-    """A distributed Client of the scheduler at ``address``; SetupError when it cannot be had."""
-    distributed = require_distributed()
-    check_scheduler(address)
-    try:
-        client = distributed.Client(address, timeout=f"{CONNECT_TIMEOUT:g}s")
-    except (OSError, TimeoutError) as exc:
-        raise SetupError(f"cannot connect to the Dask scheduler at {address}: {exc}") from None
-    except ValueError as exc:
-        raise ParameterError(f"scheduler address {address!r}: {exc}") from None
-    with client:
-        yield client
-
-
-def _worker_init(main_pid: int, pdeathsig: bool, start_method: str = "fork") -> None:
-    """Initializer of local worker processes: they die with the process that started them, even when it is
-    killed with SIGKILL (Linux: PR_SET_PDEATHSIG; everywhere: a watchdog thread that polls the parent), and
-    they ignore SIGINT (a Ctrl-C reaches the whole process group; the parent stops the pool itself)."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # a forked worker inherits the command line's handler
-    parent = os.getppid()
-    if start_method == "fork" and parent != main_pid:
-        os._exit(1)  # forked by main_pid, which is gone already (else the parent is a fork server)
-    if pdeathsig and sys.platform.startswith("linux"):
-        try:
-            import ctypes
-
-            ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGKILL), 0, 0, 0)  # PR_SET_PDEATHSIG = 1
-        except (OSError, AttributeError):
-            pass
-
-    def orphaned() -> bool:
-        if os.getppid() != parent:
-            return True
-        try:
-            os.kill(main_pid, 0)
-        except ProcessLookupError:
-            return True
-        except OSError:
-            pass
-        return False
-
-    if orphaned():
-        os._exit(1)
-
-    def watch() -> None:
-        while not orphaned():
-            time.sleep(0.25)
-        os._exit(1)
-
-    threading.Thread(target=watch, name="drillnes-parent-watchdog", daemon=True).start()
-
-
-def _stop_pool(pool: ProcessPoolExecutor) -> None:
-    """Stop a process pool now: cancel what has not started, terminate (then kill) the running workers."""
-    procs = list((getattr(pool, "_processes", None) or {}).values())
-    manager = getattr(pool, "_executor_manager_thread", None)  # shutdown() forgets it
-    for proc in procs:
-        if proc.is_alive():
-            proc.terminate()
-    pool.shutdown(wait=False, cancel_futures=True)
-    for proc in procs:
-        proc.join(timeout=3)
-        if proc.is_alive():
-            proc.kill()
-            proc.join(timeout=1)
-    # The pool's manager thread closes its wake-up pipe when it ends, but stays registered for the interpreter's
-    # exit hook, which then writes to the closed pipe and prints a traceback ("Bad file descriptor", CPython
-    # 3.11). Let it end, and unregister it: woken by shutdown(), it ends by itself, and the interpreter waits for
-    # it as for any thread.
-    if manager is not None:
-        manager.join(timeout=3)
-        from concurrent.futures import process as futures_process
-
-        getattr(futures_process, "_threads_wakeups", {}).pop(manager, None)
-
-
-@contextlib.contextmanager
-def local_pool(max_workers: int) -> Iterator[ProcessPoolExecutor]:
-    """A process pool whose workers die with this process (SIGKILL included) and which is stopped at once,
-    workers terminated, when the enclosed code raises (an error, Ctrl-C)."""
-    from concurrent.futures import ProcessPoolExecutor
-
-    context = multiprocessing.get_context()
-    # PR_SET_PDEATHSIG fires when the *thread* that forked the worker ends: only trust it from the main thread.
-    pool = ProcessPoolExecutor(
-        max_workers=max_workers,
-        mp_context=context,
-        initializer=_worker_init,
-        initargs=(os.getpid(), threading.current_thread() is threading.main_thread(), context.get_start_method()),
-    )
-    try:
-        yield pool
-    except BaseException:
-        _stop_pool(pool)
-        raise
-    pool.shutdown(wait=True)
-
-
-def parallel_map(
-    fn: Callable[..., _T],
-    items: Sequence[Any],
-    *args: Any,
-    workers: int | None = None,
-    scheduler: str | None = None,
-    task: _progress.Task | None = None,
-) -> list[_T]:
-    """``[fn(item, *args) for item in items]`` evaluated in parallel (local processes, or Dask with
-    ``scheduler``), results in input order; ``task`` (a :func:`drillnes.progress.task`) advances as each
-    finishes. ``fn`` and its arguments must be picklable (a module-level function)."""
-    results: list[Any] = [None] * len(items)  # every slot is filled before it returns
-    if not items:
-        return results
-
-    def finished(i: int, value: _T) -> None:
-        results[i] = value
-        if task is not None:
-            task.advance()
-
-    address = scheduler_address(scheduler)
-    if address:
-        with dask_client(address) as client:
-            from distributed import as_completed
-
-            # Any keys: the same name holds concurrent.futures Futures below.
-            futures: dict[Any, int] = {client.submit(fn, item, *args, pure=False): i for i, item in enumerate(items)}
-            for fut in as_completed(futures):  # type: ignore[no-untyped-call]  # distributed leaves it unannotated
-                finished(futures[fut], fut.result())
-        return results
-    if (workers or os.cpu_count() or 1) <= 1 or len(items) == 1:
-        for i, item in enumerate(items):
-            finished(i, fn(item, *args))
-        return results
-    from concurrent.futures import as_completed as done_futures
-
-    with local_pool(min(len(items), workers or os.cpu_count() or 1)) as pool:
-        with interrupts.deferred():  # the first submit forks the workers, where an interrupt is lost
-            futures = {pool.submit(fn, item, *args): i for i, item in enumerate(items)}
-        for fut in done_futures(futures):
-            finished(futures[fut], fut.result())
-    return results
-
-
 def run_batch(
     model: System,
     u_values: npt.ArrayLike,
@@ -803,46 +539,15 @@ def run_batch(
         description, total=int(u_values.size), completed=sum(bounds[i][1] - bounds[i][0] for i in results)
     ) as task:
 
-        def done(i: int, data: dict[str, npt.NDArray[Any]]) -> None:
+        def done(k: int, data: dict[str, npt.NDArray[Any]]) -> None:  # the k-th chunk of todo
+            i = todo[k]
             results[i] = data if keep else {}
             if directory is not None:
                 _save_chunk(directory, i, data)
             task.advance(bounds[i][1] - bounds[i][0])
 
-        if not todo:
-            pass
-        elif address:
-            with dask_client(address) as client:
-                from distributed import as_completed
-
-                # Any keys: the same name holds concurrent.futures Futures below.
-                futures: dict[Any, int] = {
-                    client.submit(run_chunk, md, u_values[a:b], x0s[a:b], settings, pure=False): i
-                    for i, (a, b) in ((i, bounds[i]) for i in todo)
-                }
-                for fut in as_completed(futures):  # type: ignore[no-untyped-call]  # distributed leaves it unannotated
-                    done(futures[fut], fut.result())
-        elif (workers or os.cpu_count() or 1) <= 1 or len(todo) == 1:
-            for i in todo:
-                a, b = bounds[i]
-                done(i, run_chunk(md, u_values[a:b], x0s[a:b], settings))
-        else:
-            from concurrent.futures import as_completed as done_futures
-
-            with local_pool(min(len(todo), workers or os.cpu_count() or 1)) as pool:
-                with interrupts.deferred():  # the first submit forks the workers, where an interrupt is lost
-                    futures = {
-                        pool.submit(
-                            run_chunk,
-                            md,
-                            u_values[bounds[i][0] : bounds[i][1]],
-                            x0s[bounds[i][0] : bounds[i][1]],
-                            settings,
-                        ): i
-                        for i in todo
-                    }
-                for fut in done_futures(futures):
-                    done(futures[fut], fut.result())
+        tasks = [(md, u_values[a:b], x0s[a:b], settings) for a, b in (bounds[i] for i in todo)]
+        run_tasks(run_chunk, tasks, done, workers=workers, scheduler=address)
     out: dict[str, npt.NDArray[Any]] = (
         {k: np.concatenate([results[i][k] for i in range(len(bounds))]) for k in SCALAR_FIELDS + VECTOR_FIELDS}
         if keep

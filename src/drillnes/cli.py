@@ -384,7 +384,7 @@ def _voltage(u: float, what: str = "--u") -> float:
 def _execution(workers: int | None, scheduler: str | None) -> dict[str, Any]:
     """Check --workers and the Dask scheduler (--scheduler or DRILLNES_SCHEDULER: well formed, the distributed
     package installed, the scheduler reachable) before any work; the execution keywords of the library."""
-    from .batch import check_scheduler, require_distributed, scheduler_address
+    from .pools import check_scheduler, require_distributed, scheduler_address
 
     if workers is not None and workers < 1:
         raise CliError(f"--workers must be >= 1, got {workers}")

@@ -34,10 +34,11 @@ import numpy as np
 import numpy.typing as npt
 
 from . import progress as _progress
-from .batch import BatchSettings, parallel_map, run_batch
+from .batch import BatchSettings, run_batch
 from .model import NES_PRESETS, DrillString, Model, ParameterError
 from .physics import Chain, balance
 from .physics.parts import ABSORBER_KINDS, Absorber, Drive
+from .pools import parallel_map
 from .study import CRITERION1_RANGE, CRITERION2_RANGE, DIAGRAM_RANGE, diagram_of, length_within, unstable_intervals
 
 if TYPE_CHECKING:

@@ -33,11 +33,11 @@ import numpy.typing as npt
 
 from . import interrupts
 from . import progress as _progress
-from .batch import parallel_map
 from .continuation import ContinuationSettings, extend_diagram
 from .integrate import System
 from .model import NES, DrillString, Model, ParameterError
 from .physics import Chain
+from .pools import parallel_map
 from .study import CRITERION2_RANGE, criterion3, diagram_of, linear_criteria, study_ranges, without_absorbers
 
 if TYPE_CHECKING:

@@ -33,13 +33,14 @@ from typing import TYPE_CHECKING, Any, TypeVar
 import numpy as np
 
 from . import paper, plots, progress
-from .batch import BatchSettings, basin_grid, parallel_map, periodic_range, sweep
+from .batch import BatchSettings, basin_grid, periodic_range, sweep
 from .continuation import ContinuationSettings, Problem, extended_diagram
 from .energy import energy_budget
 from .equilibria import equilibrium, stuck_voltage
 from .integrate import SolverSettings, simulate
 from .io import atomic_write_text, atomic_write_with
 from .model import NES, NES_PRESETS, Model, ParameterError, preset
+from .pools import parallel_map
 from .steady import classify
 from .study import CRITERION2_RANGE, CRITERION3_RANGE, DIAGRAM_RANGE, DIAGRAM_SEEDS, criterion3, linear_criteria
 from .version import __version__

@@ -122,7 +122,7 @@ def test_a_source_change_invalidates_the_cache(report_dir, monkeypatch, tmp_path
     out, _ = report_dir
     cache = report.Cache(out, report.PROFILES["test"])
     key = cache.key("timeseries", {"u": 1})
-    monkeypatch.setattr(report, "source_hash", lambda: "edited")
+    monkeypatch.setattr(report.cache, "source_hash", lambda: "edited")
     assert report.Cache(out, report.PROFILES["test"]).key("timeseries", {"u": 1}) != key
 
 
@@ -148,7 +148,7 @@ def test_a_rerun_reuses_the_stored_results_and_a_failed_stage_still_leaves_a_rep
     def broken(*args, **kwargs):
         raise RuntimeError("wavelet stage broken on purpose")
 
-    monkeypatch.setattr(report, "analyse", broken)
+    monkeypatch.setattr(report.stages.wavelets, "analyse", broken)
     res = reproduce(tmp_path, "test", workers=2)
     assert list(res["failed_stages"]) == ["Figs. 15 and 16: wavelets and energy"]
     assert "wavelet stage broken on purpose" in res["failed_stages"]["Figs. 15 and 16: wavelets and energy"]

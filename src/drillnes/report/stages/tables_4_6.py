@@ -10,8 +10,8 @@ import numpy as np
 
 from ... import paper, progress
 from ...batch import BatchSettings, periodic_range, sweep
-from ...pools import parallel_map
 from ...model import NES_PRESETS, Model
+from ...pools import parallel_map
 from ...study import criterion3
 from ..stage import Context, Section, Stage, StageResult, Table
 from .diagrams import complete_diagram

@@ -18,7 +18,7 @@ from .version import __version__
 
 #: The layers of the package, bottom first: (name, modules and subpackages).
 LAYERS = (
-    ("support", ("version", "errors", "checks", "legacy", "progress", "paper", "interrupts")),
+    ("support", ("version", "errors", "checks", "legacy", "progress", "paper", "interrupts", "pools")),
     ("physics", ("physics",)),
     ("solvers", ("solvers", "integrate")),
     ("analyses", ("steady", "energy", "equilibria", "periodic", "continuation", "batch", "wavelet", "io")),
@@ -44,7 +44,7 @@ _EXPORTS = {
 def __getattr__(name: str) -> Any:
     if name in _EXPORTS:
         value = getattr(importlib.import_module(f".{_EXPORTS[name]}", __name__), name)
-    elif any(name in modules for _, modules in LAYERS):  # a module of the package: drillnes.model after import drillnes
+    elif any(name in modules for _, modules in LAYERS):  # a module of the package: drillnes.batch after import drillnes
         value = importlib.import_module(f".{name}", __name__)
     else:
         raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

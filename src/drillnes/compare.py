@@ -34,13 +34,14 @@ import numpy as np
 import numpy.typing as npt
 
 from . import progress as _progress
-from .batch import BatchSettings, parallel_map, run_batch
+from .batch import BatchSettings, run_batch
 from .errors import ParameterError
 from .paper import CRITERION1_RANGE, CRITERION2_RANGE, DIAGRAM_RANGE
 from .physics import Chain, balance
 from .physics.names import Names
 from .physics.parts import ABSORBER_KINDS, Absorber, Drive
 from .physics.presets import NES_PRESETS, rig
+from .pools import parallel_map
 from .study import diagram_of, length_within, unstable_intervals
 
 if TYPE_CHECKING:

@@ -33,12 +33,12 @@ import numpy.typing as npt
 
 from . import interrupts
 from . import progress as _progress
-from .batch import parallel_map
 from .continuation import ContinuationSettings, extend_diagram
 from .errors import ParameterError
 from .paper import CRITERION2_RANGE
 from .physics import Absorber, Chain
 from .physics.presets import nes, rig
+from .pools import parallel_map
 from .study import criterion3, diagram_of, linear_criteria, study_ranges, without_absorbers
 
 if TYPE_CHECKING:

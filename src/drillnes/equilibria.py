@@ -1,6 +1,6 @@
 """Equilibria of the algebraic inclusion, their linear stability, and Hopf points.
 
-For u_c >= 0 the inclusion 0 in f(x) has (state layout in :mod:`drillnes.model`):
+For u_c >= 0 the inclusion 0 in f(x) has (state layout in :mod:`drillnes.physics.chain`):
 
 * for k_m u_c <= T_su + T_sl (u_c <= u_E): a *stuck equilibrium set*, both discs at rest and the twist in
   the interval where both static frictions hold, |k_m u_c + k_theta alpha| <= T_su and |k_theta alpha| <= T_sl

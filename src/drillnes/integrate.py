@@ -144,7 +144,7 @@ def state_long_name(name: str, chain: Chain | None = None) -> str:
 
 
 def state_of(model: Chain, x0: npt.ArrayLike | None = None) -> npt.NDArray[np.float64]:
-    """Validated initial state in the model's layout (rest when ``x0`` is None; :func:`drillnes.model.check_state`)."""
+    """Validated initial state in the model's layout (rest when ``x0`` is None; :func:`drillnes.checks.check_state`)."""
     return check_state(x0, check_model(model))
 
 
@@ -288,7 +288,7 @@ class Trajectory:
     """Result of :func:`simulate`, after ``scipy.integrate.OdeResult``.
 
     ``t`` (N,), ``y`` (n, N) model states in the layout of :mod:`drillnes.physics.chain` (for the paper's rig
-    that of :mod:`drillnes.model`), ``modes`` (Nc, N) contact modes (0 stick, +1/-1 slip), ``quadratures``
+    that of :mod:`drillnes.physics.chain`), ``modes`` (Nc, N) contact modes (0 stick, +1/-1 slip), ``quadratures``
     (Q, N) drive work and dissipations [J] since t0 (names: :func:`quadrature_names`), ``events``,
     ``monitors``, ``stats`` (steps, rejected, rhs_evals, events, tangential_events, in_step_events,
     surface_exits, wall_s). ``model`` is what was simulated, ``u_c`` the drive parameter's value

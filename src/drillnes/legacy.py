@@ -1,8 +1,8 @@
 """Old result keys and their new names, kept for one release so that existing scripts keep working.
 
-Results (``--json`` output, ``results.json``, netCDF variables and attributes) name the drive parameter, its
-unit and the bit by what they are, for every drive and every chain. Until the next release, :func:`upgrade`
-maps a result written under the old names onto the new ones (the table is documented on the results page).
+When a key of the results (``--json`` output, ``results.json``, netCDF variables and attributes) is renamed,
+its old name goes into :data:`LEGACY_KEYS`, and :func:`upgrade` maps a result written under the old names onto
+the new ones; ``benchmarks/results_against_reference.py`` compares results with a stored copy through it.
 """
 
 from __future__ import annotations

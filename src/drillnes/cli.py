@@ -1436,14 +1436,14 @@ def study(
     if values is not None:
         vals = _floats(values, "--values")
         m.parameter(param)  # a bad path fails before any work
-        table = {param: [(v, None, None) for v in vals]}
+        table: dict[str, list[tuple[float, str | None, float | None]]] = {param: [(v, None, None) for v in vals]}
         u_grid = np.linspace(*ranges.criterion2, 40) if brute_force else None
     else:  # the paper's Tables 4-6 (its values, shares and X), brute force over its voltages
         params = list(PAPER_TABLES_4_6) if param == "all" else [param]
         for p in params:
             if p not in PAPER_TABLES_4_6:
                 raise CliError(f"--param must be k_nl, J_add, c_a or all (or give --values), got {p!r}")
-        table = {p: PAPER_TABLES_4_6[p] for p in params}
+        table = {p: list(PAPER_TABLES_4_6[p]) for p in params}
         u_grid = np.round(np.arange(0.3, 4.2001, 0.1), 10) if brute_force else None
     unit = ranges.unit
     rows = []

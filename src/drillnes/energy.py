@@ -20,7 +20,7 @@ from typing import cast
 import numpy as np
 import numpy.typing as npt
 
-from .checks import ParameterError
+from .errors import ParameterError
 from .integrate import Trajectory, check_trajectory
 
 

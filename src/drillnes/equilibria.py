@@ -41,7 +41,8 @@ from numba import njit
 from scipy.optimize import brentq
 
 from . import progress
-from .checks import ParameterError, check_integer, check_real
+from .checks import check_integer, check_real
+from .errors import ParameterError
 from .integrate import check_model, drive_parameter_slot, packed_at
 from .physics import Chain, balance
 from .physics.chain import IP_N_CONTACTS

@@ -35,8 +35,9 @@ import numpy as np
 import numpy.typing as npt
 
 from . import interrupts, progress
-from .checks import ParameterError, check_instance, check_integer, check_real, check_reals, check_state, describe
+from .checks import check_instance, check_integer, check_real, check_reals, check_state, describe
 from .errors import IntegrationError as IntegrationError  # importable from here too
+from .errors import ParameterError
 from .physics import Chain, balance
 from .physics import field as F
 from .physics.codegen import count_steps, topology

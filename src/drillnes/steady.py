@@ -33,7 +33,8 @@ import numpy as np
 import numpy.typing as npt
 from numba import njit
 
-from .checks import ParameterError, check_real
+from .checks import check_real
+from .errors import ParameterError
 from .integrate import Trajectory, check_trajectory
 from .solvers import kernel as K
 

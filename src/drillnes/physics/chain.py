@@ -54,7 +54,8 @@ from typing import Any, NamedTuple, TypeVar, cast
 import numpy as np
 import numpy.typing as npt
 
-from ..checks import ParameterError, check_instance, check_real, check_text, describe
+from ..checks import check_instance, check_real, check_text, describe
+from ..errors import ParameterError
 from .names import Names
 from .parts import DRIVE_PARAMS, DRIVE_UNITS, Absorber, Contact, Drive, Node, Spring
 

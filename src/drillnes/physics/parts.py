@@ -16,7 +16,8 @@ from __future__ import annotations
 from dataclasses import dataclass, fields
 from typing import Any
 
-from ..checks import ParameterError, check_real, check_scale
+from ..checks import check_real, check_scale
+from ..errors import ParameterError
 
 LAWS = ("stribeck", "coulomb")
 DRIVE_KINDS = ("voltage", "torque", "pi", "impedance")

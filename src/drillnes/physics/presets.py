@@ -41,7 +41,8 @@ from __future__ import annotations
 from typing import Any
 
 from .. import paper
-from ..checks import ParameterError, check_real, check_scale, check_text, describe
+from ..checks import check_real, check_scale, check_text, describe
+from ..errors import ParameterError
 from .chain import Chain
 from .names import Names
 from .parts import Absorber, Contact, Drive, Node, Spring

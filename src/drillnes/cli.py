@@ -707,6 +707,11 @@ def compare(
         typer.echo(f"figure written to {plot}")
 
 
+#: The points of ``equilibria``'s curve by default, unless its eigenvalue problems would take longer than
+#: CURVE_SECONDS [s] (a long chain's): then it gives none unless --n asks for it.
+CURVE_POINTS, CURVE_SECONDS = 421, 30.0
+
+
 @app.command()
 @_errors
 def equilibria(
@@ -721,7 +726,12 @@ def equilibria(
         help=f"end of the drive parameter's span (a voltage: {U_HELP})",
         show_default="4.2 V on the paper's rig; a chain: the end of its [drive] range, else max(10, twice its value)",
     ),
-    n: int = typer.Option(421, "--n", help="number of sampled drive values"),
+    n: int | None = typer.Option(
+        None,
+        "--n",
+        help="number of sampled drive values of the curve (0: no curve)",
+        show_default=f"{CURVE_POINTS}, or no curve where that would take over {CURVE_SECONDS:g} s (a long chain)",
+    ),
     hopf_grid: int = typer.Option(
         4000,
         "--hopf-grid",
@@ -741,15 +751,17 @@ def equilibria(
     u_min, u_max = (lo if u_min is None else u_min), (hi if u_max is None else u_max)
     if m.drive.kind == "voltage":
         u_min, u_max = _voltage(u_min, "--u-min"), _voltage(u_max, "--u-max")
-    if n < 2:
-        raise CliError(f"--n must be >= 2, got {n}")
+    if n is not None and (n < 0 or n == 1):
+        raise CliError(f"--n must be 0 (no curve) or >= 2, got {n}")
+    if n is None:  # the curve by default where it is cheap: an eigenvalue problem per sampled value
+        n = CURVE_POINTS if eq.scan_seconds(m, CURVE_POINTS) <= CURVE_SECONDS else 0
     if not 0 <= u_min < u_max:
         raise CliError(f"need 0 <= u_min < u_max, got --u-min {u_min:g} --u-max {u_max:g}")
     plot = _output_path(plot, "--plot")
-    try:
-        curve: dict[str, Any] | None = eq.equilibrium_curve(m, u_min, u_max, n)
-    except ParameterError:
-        curve = None  # part of the span has no equilibrium (a speed loop at set point 0)
+    curve: dict[str, Any] | None = None
+    if n:
+        with contextlib.suppress(ParameterError):  # part of the span has no equilibrium (a speed loop at 0)
+            curve = eq.equilibrium_curve(m, u_min, u_max, n)
     try:
         e = eq.equilibrium(m, value)
     except ParameterError:
@@ -1545,7 +1557,7 @@ def wavelet(
         for a, b in result["capture_intervals"]:
             typer.echo(f"resonance capture (1:1) from {a:.2f} s to {b:.2f} s")
         dissipated = (
-            f"the {m.names.absorber}'s dashpots dissipated {budget.damper[-1]:.4g} J "
+            f"{m.names.absorber} dashpot{'s' if len(m.absorbers) > 1 else ''} dissipated {budget.damper[-1]:.4g} J "
             f"= {100 * budget.nes_dissipated_share:.3f} % of the drive's work"
             if m.absorbers
             else "no absorber to dissipate energy"

@@ -28,7 +28,8 @@ Check (from the repository root, with the code under test)::
 It runs every command of DIR's manifest (default DIR: ``benchmarks/reference_outputs``) again and compares the
 output with the stored one, both passed through ``drillnes.legacy.upgrade`` of the code under test (the renaming
 of old keys, :data:`drillnes.legacy.LEGACY_KEYS`; where the code under test has no ``drillnes.legacy``, as the
-old tree, nothing is renamed). The comparison is recursive: the same keys, lists of the same length, strings,
+old tree, nothing is renamed). The comparison is recursive: every stored key is there (a key the code under test adds is listed, not a
+difference: a result added), lists of the same length, strings,
 booleans and nulls equal, numbers exactly equal and of the same JSON type (integer or not) unless ``--rtol``
 allows a relative difference; the exit code must be the recorded one. Ignored: timings, any key containing
 ``time``, ``seconds``, ``wall``, ``elapsed``, ``duration`` or ``per_minute`` (``wall_s`` wherever it is,
@@ -222,8 +223,11 @@ def run(name: str, argv: list[str], chain_file: Path, timeout: float) -> dict[st
     }
 
 
-def compare(ref: Any, new: Any, rtol: float, path: str = "") -> list[tuple[str, Any, Any]]:
-    """The differences of ``new`` from ``ref``: (path, stored, new) for each."""
+def compare(
+    ref: Any, new: Any, rtol: float, path: str = "", added: list[str] | None = None
+) -> list[tuple[str, Any, Any]]:
+    """The differences of ``new`` from ``ref``: (path, stored, new) for each. A key ``new`` has beyond the stored
+    ones is a result added, not a difference: its path goes into ``added``."""
     where = path or "(top)"
     if isinstance(ref, dict) and isinstance(new, dict):
         diffs = []
@@ -234,16 +238,17 @@ def compare(ref: Any, new: Any, rtol: float, path: str = "") -> list[tuple[str, 
             if key not in new:
                 diffs.append((sub, ref[key], MISSING))
             elif key not in ref:
-                diffs.append((sub, MISSING, new[key]))
+                if added is not None:
+                    added.append(sub)
             else:
-                diffs += compare(ref[key], new[key], rtol, sub)
+                diffs += compare(ref[key], new[key], rtol, sub, added)
         return diffs
     if isinstance(ref, list) and isinstance(new, list):
         if len(ref) != len(new):
             return [(where, Marker(f"<{len(ref)} items>"), Marker(f"<{len(new)} items>"))]
         diffs = []
         for i, (a, b) in enumerate(zip(ref, new)):
-            diffs += compare(a, b, rtol, f"{path}[{i}]")
+            diffs += compare(a, b, rtol, f"{path}[{i}]", added)
         return diffs
     numbers = (int, float)
     if isinstance(ref, bool) or isinstance(new, bool) or not (isinstance(ref, numbers) and isinstance(new, numbers)):
@@ -264,14 +269,14 @@ def _short(value: Any) -> str:
 
 
 def _legacy_upgrade() -> tuple[Any, str]:
-    """drillnes.legacy.upgrade of the code under test, or the identity where it has none."""
+    """drillnes.legacy.upgrade of the code under test, as ``upgrade(result, command)``, or the identity where it
+    has none."""
     try:
-        from drillnes.legacy import upgrade
+        from drillnes.legacy import LEGACY_KEYS, upgrade
     except ImportError:
-        return (lambda result: result), "no drillnes.legacy here: no key renamed"
-    from drillnes.legacy import LEGACY_KEYS
-
-    return upgrade, f"drillnes.legacy.upgrade ({len(LEGACY_KEYS)} keys renamed)"
+        return (lambda result, command: result), "no drillnes.legacy here: no key renamed"
+    renamed = sum(len(v) if isinstance(v, dict) else 1 for v in LEGACY_KEYS.values())
+    return upgrade, f"drillnes.legacy.upgrade ({renamed} keys renamed)"
 
 
 def _under_test() -> dict[str, str]:
@@ -389,9 +394,12 @@ def check(directory: Path, rtol: float, only: str | None, timeout: float, save: 
             print(f"FAILED  {name:24s} {took}: exit code {r['exit_code']}, no output read: {last[0]}")
             continue
         stored = json.loads((directory / entry["output"]).read_text())
-        diffs = compare(upgrade(stored), upgrade(r["output"]), rtol)
+        command = name.split("__")[0]
+        added: list[str] = []
+        diffs = compare(upgrade(stored, command), upgrade(r["output"], command), rtol, added=added)
+        more = f" (and {len(added)} result(s) added: {', '.join(added[:SHOWN])}{', ...' if len(added) > SHOWN else ''})"
         if not diffs:
-            print(f"ok      {name:24s} {took}")
+            print(f"ok      {name:24s} {took}" + (more if added else ""))
             continue
         bad += 1
         shown = "; ".join(f"{p}: {_short(a)} -> {_short(b)}" for p, a, b in diffs[:SHOWN])

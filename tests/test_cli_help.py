@@ -161,8 +161,10 @@ def test_simulate_json_has_the_documented_keys_and_one_period(tmp_path):
     r = run(["simulate", "--model", "three.toml", "--t-end", "60", "--json"], tmp_path)
     assert r.returncode == 0, r.stderr
     chain = json.loads(r.stdout)
-    keys = ["<parameter>" if k == "omega_ref" else k for k in _keys(chain)]
+    # A chain's absorber parameters are named by their paths (absorber[0].k_nl, ...): not listed one by one.
+    keys = ["<parameter>" if k == "omega_ref" else k for k in _keys(chain) if not k.startswith("absorber_parameters.")]
     assert sorted(keys) == sorted(_schema("chain"))
+    assert set(chain["absorber_parameters"]) == {f"absorber[0].{k}" for k in ("k_nl", "J", "c", "k_lin")}
     assert len(chain["string"]["stick_fraction_per_node"]) == chain["n_nodes"] == 3
 
 

@@ -20,7 +20,6 @@ from numba import njit
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import legacy_kernels as K
 from drillnes import preset
-from drillnes.physics import Chain
 from drillnes.physics import codegen as G
 from drillnes.physics.field import chain_rhs
 
@@ -73,7 +72,7 @@ def main():
         m = preset(nes=nes)
         n = m.n_states
         p = K.parameter_vector(m, 2.0)
-        fpar, ipar = Chain.from_model(m, 2.0).packed()
+        fpar, ipar = m.with_drive_parameter(2.0).packed()
         for label, modes in (("slip, slip", (1, 1)), ("slip, lower stuck", (1, 0))):
             x = np.array([-1.0, 3.3, 2.0, 0.05, 2.1][:n])
             modes = np.array(modes, dtype=np.int64)

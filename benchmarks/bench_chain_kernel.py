@@ -13,6 +13,7 @@ import argparse
 import sys
 import time
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -43,7 +44,8 @@ def best_of(fn, repeats):
 def uniform_chain(n_nodes: int) -> Chain:
     """The paper's rig with its string cut into n_nodes - 1 equal springs (series stiffness k_theta) and light
     intermediate nodes (0.01 kg m^2) between the upper disc (Coulomb) and the bit (Stribeck), at 2 V."""
-    d = preset().drillstring
+    rig = preset()
+    d = SimpleNamespace(**{name: rig.parameter(name) for name in legacy.TABLE2_ORDER})  # Table 2 by its names
     top = Node(d.J_u, Contact("coulomb", T_s=d.T_su, T_c=d.T_su, b=d.b_u))
     bit = Node(d.J_l, Contact("stribeck", T_s=d.T_sl, T_c=d.T_cbl, b=d.b_l, omega_s=d.omega_sl, delta=d.delta_sl))
     middle = tuple(Node(0.01, d=0.001) for _ in range(n_nodes - 2))

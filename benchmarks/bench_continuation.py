@@ -9,8 +9,8 @@ import time
 
 from drillnes import preset
 from drillnes.continuation import Problem, bifurcation_diagram
+from drillnes.paper import DIAGRAM_RANGE, DIAGRAM_SEEDS
 from drillnes.periodic import find_periodic_orbit
-from drillnes.study import DIAGRAM_RANGE, DIAGRAM_SEEDS
 
 
 def main():

@@ -11,7 +11,7 @@ import json
 import time
 
 from drillnes.design import best_design, evaluate, optimize, score_from_record, verify
-from drillnes.model import NES_PRESETS
+from drillnes.physics.presets import NES_PRESETS
 
 
 def main():

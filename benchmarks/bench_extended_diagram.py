@@ -16,9 +16,9 @@ import time
 
 import numpy as np
 
+from drillnes import preset
 from drillnes.continuation import ContinuationSettings, Problem, bifurcation_diagram, extend_diagram, extended_diagram
-from drillnes.model import NES_PRESETS, Model
-from drillnes.study import DIAGRAM_RANGE, DIAGRAM_SEEDS
+from drillnes.paper import DIAGRAM_RANGE, DIAGRAM_SEEDS
 
 
 def same(a, b) -> bool:
@@ -31,7 +31,8 @@ def same(a, b) -> bool:
             np.array_equal(x.x0, y.x0) and x.param == y.param for x, y in zip(p.points, q.points)
         ):
             return False
-    return [(s["type"], s.get("u")) for s in a.points] == [(s["type"], s.get("u")) for s in b.points]
+    key = a.problem.param  # the drive parameter's path, drive.u
+    return [(s["type"], s.get(key)) for s in a.points] == [(s["type"], s.get(key)) for s in b.points]
 
 
 def main() -> None:
@@ -39,11 +40,11 @@ def main() -> None:
     ap.add_argument("--rows", nargs="+", default=["J_add=0.05179", "k_nl=1.0", "c_a=0.00105"])
     args = ap.parse_args()
     settings = ContinuationSettings(max_points=600)
-    bifurcation_diagram(Problem(Model(nes=NES_PRESETS["init"]), "u"), (1.6, 2.0), settings)  # load the kernels
+    bifurcation_diagram(Problem(preset(nes="init"), "u"), (1.6, 2.0), settings)  # load the kernels
     print(f"{'row':>16} {'stepwise [s]':>13} {'one pass [s]':>13} {'ratio':>6} {'max_points':>11}  same")
     for row in args.rows:
         name, value = row.split("=")
-        prob = Problem(Model(nes=NES_PRESETS["init"]).with_params(**{name: float(value)}), "u")
+        prob = Problem(preset(nes="init").with_parameter(name, float(value)), "u")
         t = time.perf_counter()
         stepwise = bifurcation_diagram(prob, DIAGRAM_RANGE, settings, seeds=DIAGRAM_SEEDS)
         for _ in range(2):

@@ -10,9 +10,10 @@ What it does
    ``scipy.integrate.solve_ivp(method="DOP853")``. Each disc (upper: speed x[1], lower: speed x[2]) is in
    mode stick (0), slip+ (+1) or slip- (-1); one smooth solve_ivp run per mode combination, stopped by
    terminal events (slip: the speed crosses zero; stick: |applied torque| reaches the static limit) and
-   restarted in the new mode. The equations are written out below from the model docstring
-   (:mod:`drillnes.model`), using only the parameter values of ``model.drillstring`` / ``model.nes``, so the
-   baseline doubles as an independent check of drillnes' compiled kernels. Maxima of omega_l are located
+   restarted in the new mode. The equations are written out below from the paper's form of the rig's equations
+   (the docstring of :mod:`drillnes.physics.presets`), using only the parameter values the rig's chain gives by
+   the paper's names (``model.parameter("k_theta")``, ...), so the baseline doubles as an independent check of
+   drillnes' compiled kernels. Maxima of omega_l are located
    by a non-terminal event on d(omega_l)/dt = 0 (direction -1) and read from ``sol.y_events``.
 2. Cases: u_c = 2 V, from rest, ``t_end`` s (400 by default), without NES (stick-slip limit cycle) and with
    NES set 1 (which suppresses the stick-slip: the run decays onto the slipping equilibrium).
@@ -41,8 +42,8 @@ import numpy as np
 import scipy
 from scipy.integrate import solve_ivp
 
+from drillnes import preset
 from drillnes.integrate import simulate
-from drillnes.model import preset
 
 STICK, SLIP_POS, SLIP_NEG = 0, 1, -1
 MODE_NAMES = {STICK: "stick", SLIP_POS: "slip+", SLIP_NEG: "slip-"}
@@ -60,7 +61,8 @@ U_C = 2.0
 
 
 class _Physics:
-    """Equations of motion of the model docstring, for fixed disc modes, in plain Python floats.
+    """Equations of motion of the rig (the docstring of drillnes.physics.presets), for fixed disc modes, in plain
+    Python floats.
 
     Friction in slip mode ``s`` (+1/-1) is ``s * T_c(|w|)``; inside the mode's domain (s*w >= 0) ``|w|``
     equals ``s*w``. With ``extension="analytic"`` (default) ``|w|`` is replaced by ``s*w`` in the viscous
@@ -70,15 +72,17 @@ class _Physics:
     The Stribeck exponential always uses |w| (it is C^2 at w = 0 for delta_sl > 2)."""
 
     def __init__(self, model, u_c, extension="analytic"):
-        d = model.drillstring
-        self.n = 3 if model.nes is None else 5
-        self.J_u, self.J_l = d.J_u, d.J_l
-        self.drive = d.k_m * float(u_c)
-        self.k_theta = d.k_theta
-        self.T_su, self.b_u = d.T_su, d.b_u
-        self.T_sl, self.T_cbl, self.omega_sl, self.delta_sl, self.b_l = d.T_sl, d.T_cbl, d.omega_sl, d.delta_sl, d.b_l
-        if model.nes is not None:
-            self.k_nl, self.J_add, self.c_a = model.nes.k_nl, model.nes.J_add, model.nes.c_a
+        p = model.parameter  # the rig's parameters by the paper's names
+        self.n = 3 if not model.absorbers else 5
+        self.J_u, self.J_l = p("J_u"), p("J_l")
+        self.drive = p("k_m") * float(u_c)
+        self.k_theta = p("k_theta")
+        self.T_su, self.b_u = p("T_su"), p("b_u")
+        self.T_sl, self.T_cbl, self.omega_sl, self.delta_sl, self.b_l = (
+            p(name) for name in ("T_sl", "T_cbl", "omega_sl", "delta_sl", "b_l")
+        )
+        if model.absorbers:
+            self.k_nl, self.J_add, self.c_a = p("k_nl"), p("J_add"), p("c_a")
         else:
             self.k_nl, self.J_add, self.c_a = 0.0, 1.0, 0.0
         if extension not in ("analytic", "abs"):
@@ -355,13 +359,13 @@ def compile_times(repo_root):
     cmd = [
         sys.executable,
         "-c",
-        "import time;t=time.time();from drillnes.model import preset;from drillnes.integrate import simulate;"
+        "import time;t=time.time();from drillnes import preset;from drillnes.integrate import simulate;"
         "simulate(preset(),2.0,1.0);print(time.time()-t)",
     ]
     imp = [
         sys.executable,
         "-c",
-        "import time;t=time.time();from drillnes.model import preset;from drillnes.integrate import simulate;"
+        "import time;t=time.time();from drillnes import preset;from drillnes.integrate import simulate;"
         "print(time.time()-t)",
     ]
     out = []

@@ -30,7 +30,6 @@ from bench_chain_kernel import best_of
 from bench_integrate import solve_ivp_event_driven
 from drillnes import preset
 from drillnes.integrate import SolverSettings, flow_with_monodromy
-from drillnes.physics import Chain
 from drillnes.physics import codegen as G
 
 RTOL, ATOL, T_END, U = 1e-9, 1e-11, 400.0, 2.0
@@ -60,7 +59,7 @@ def main():
     for nes in (None, "set1"):
         m = preset(nes=nes)
         x0 = np.zeros(m.n_states)
-        fpar, ipar = Chain.from_model(m, U).packed()
+        fpar, ipar = m.with_drive_parameter(U).packed()
         calls = 1_000_000
         x = np.array([-1.0, 3.3, 2.0, 0.05, 2.1][: m.n_states])
         modes = np.ones(2, dtype=np.int64)

@@ -1,11 +1,13 @@
 """FROZEN COPY, for benchmarks only: drillnes' hand-written kernel of the paper's rig as it was before the general chain
 (src/drillnes/_kernels.py at commit f2b0d97), kept so the general kernel (drillnes.solvers.kernel) can be
-timed and compared against it in the same run. Not part of the package and not imported by it; do not edit.
+timed and compared against it in the same run. Not part of the package and not imported by it; do not edit the
+kernels (only :func:`parameter_vector` reads today's model, the rig's chain, to fill the old vector).
 
 Compiled kernels: vector fields per friction mode, Leine's switch model, and the Dormand-Prince 5(4)
 integrator with exact location of stick/slip events.
 
-The state layout is documented once in :mod:`drillnes.model`. Every kernel works on an extended state of
+The state layout is the rig's (alpha, omega_u, omega_l[, alpha_a, omega_a]; see
+:mod:`drillnes.physics.presets`). Every kernel works on an extended state of
 ``n + N_QUAD`` entries: the ``n`` model states followed by four quadratures used for the energy balance
 (motor work, friction dissipation at the upper and the lower disc, NES dashpot dissipation), or on the
 ``n`` model states alone when the quadratures are not wanted. Quadratures do not enter the step-size control,
@@ -21,7 +23,7 @@ Disc 0 is the upper disc, disc 1 the lower disc.
 import numpy as np
 from numba import njit
 
-# The flat parameter vector of the old kernel (drillnes.model's P_* layout at f2b0d97).
+# The flat parameter vector of the old kernel (the P_* layout of the rig's model at f2b0d97).
 (
     P_J_U,
     P_K_M,
@@ -43,13 +45,17 @@ from numba import njit
 N_PARAMS = 16
 
 
+#: The rig's Table 2 names, in the order of the vector's first 11 entries.
+TABLE2_ORDER = ("J_u", "k_m", "T_su", "b_u", "k_theta", "J_l", "T_sl", "T_cbl", "omega_sl", "delta_sl", "b_l")
+
+
 def parameter_vector(model, u_c):
-    """The old kernel's parameter vector of a drillnes.model.Model at voltage u_c."""
-    d, e = model.drillstring, model.nes
+    """The old kernel's parameter vector of the paper's rig (a chain of drillnes.preset, with at most its one
+    NES) at voltage u_c, its values read from the chain by the paper's names."""
     p = np.zeros(N_PARAMS)
-    p[:11] = [d.J_u, d.k_m, d.T_su, d.b_u, d.k_theta, d.J_l, d.T_sl, d.T_cbl, d.omega_sl, d.delta_sl, d.b_l]
-    if e is not None:
-        p[P_K_NL], p[P_J_ADD], p[P_C_A], p[P_K_LIN] = e.k_nl, e.J_add, e.c_a, e.k_lin
+    p[:11] = [model.parameter(name) for name in TABLE2_ORDER]
+    if model.absorbers:
+        p[P_K_NL], p[P_J_ADD], p[P_C_A], p[P_K_LIN] = (model.parameter(k) for k in ("k_nl", "J_add", "c_a", "k_lin"))
     else:
         p[P_J_ADD] = 1.0
     p[P_U_C] = u_c

@@ -44,3 +44,16 @@ def lower_friction_slope(d, w):
     """d T_cl / d w for w > 0."""
     r = np.asarray(w, dtype=float) / d.omega_sl
     return -(d.T_sl - d.T_cbl) * np.exp(-(r**d.delta_sl)) * d.delta_sl * r ** (d.delta_sl - 1) / d.omega_sl + d.b_l
+
+
+def rig_parameters(model):
+    """The paper's names of a rig's parameters (Table 2, and the NES's when it has one) read from the chain by
+    those names: ``d.k_theta``, ``d.J_add``, ..., and ``d.J_tot`` = J_u + J_l."""
+    from types import SimpleNamespace
+
+    names = ["J_u", "k_m", "T_su", "b_u", "k_theta", "J_l", "T_sl", "T_cbl", "omega_sl", "delta_sl", "b_l"]
+    if model.absorbers:
+        names += ["k_nl", "J_add", "c_a", "k_lin"]
+    d = SimpleNamespace(**{k: model.parameter(k) for k in names})
+    d.J_tot = d.J_u + d.J_l
+    return d

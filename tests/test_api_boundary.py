@@ -7,36 +7,37 @@ import math
 import re
 from dataclasses import replace
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
 from drillnes import (
-    NES,
     Absorber,
     Chain,
     Contact,
-    DrillString,
     Drive,
-    Model,
     Node,
     SolverSettings,
     Spring,
     load_chain_toml,
+    paper,
     preset,
     simulate,
 )
+from drillnes.checks import PARAMETER_LIMITS
 from drillnes.energy import energy_budget
 from drillnes.equilibria import critical_real_part, equilibrium, equilibrium_curve, hopf_points
+from drillnes.errors import ParameterError
 from drillnes.integrate import flow_with_monodromy
 from drillnes.io import load_model, load_well
-from drillnes.model import PARAMETER_LIMITS, ParameterError
 from drillnes.physics import load_well_toml
+from drillnes.physics.presets import nes, rig
 from drillnes.steady import classify
 from test_errors import refused
 
 RIG = preset()
-TABLE2 = DrillString()
+TABLE2 = SimpleNamespace(**paper.TABLE2)
 WELL = load_well("wellB")
 TORQUE = Drive("torque", torque=1.0)
 CHAIN_TEXT = """[drive]
@@ -107,11 +108,11 @@ BAD_CALLS = [
     ("SolverSettings eta=1", lambda: SolverSettings(eta=1.0), "eta must be in (0, 0.1]"),
     ("SolverSettings max_steps=2.5", lambda: SolverSettings(max_steps=2.5), "max_steps"),
     # the model constructors
-    ("Model(nes='set1')", lambda: Model(nes="set1"), "preset(nes='set1')"),
-    ("Model(drillstring='tue')", lambda: Model("tue"), "drillstring"),
-    ("DrillString(J_u='2.0')", lambda: DrillString(J_u="2.0"), "J_u"),
-    ("DrillString(J_u=True)", lambda: DrillString(J_u=True), "J_u"),
-    ("NES(k_nl='a')", lambda: NES("a", 0.025895, 0.0105), "k_nl"),
+    ("rig(J_u='2.0')", lambda: rig(J_u="2.0"), "J_u"),
+    ("rig(J_u=True)", lambda: rig(J_u=True), "J_u"),
+    ("rig(absorber=2)", lambda: rig(2), "nes"),
+    ("nes(k_nl='a')", lambda: nes("a", 0.025895, 0.0105), "k_nl"),
+    ("Chain(names='rig')", lambda: Chain((Node(1.0),), (), TORQUE, names="rig"), "chain.names"),
     ("Chain(nodes='ab')", lambda: Chain("ab", (), TORQUE), "nodes"),
     ("Chain(nodes=None)", lambda: Chain(None, (), TORQUE), "nodes"),
     ("Chain(nodes=(Node, str))", lambda: Chain((Node(1.0), "x"), (Spring(1.0),), TORQUE), "nodes[1]"),
@@ -148,7 +149,7 @@ def test_the_refusals_say_what_is_expected():
     for call, expects in (
         (lambda: simulate(RIG, "2.0", 1.0), "u_c must be a real number, got str '2.0'"),
         (lambda: simulate(RIG, 2.0, 1.0, np.zeros((3, 1))), "shape (3,), got shape (3, 1)"),
-        (lambda: simulate("tue", 2.0, 1.0), "model must be a drillnes Model or Chain"),
+        (lambda: simulate("tue", 2.0, 1.0), "model must be a drillnes Chain"),
         (lambda: simulate(RIG, 2.0, 1.0, settings={}), "settings must be a drillnes.SolverSettings"),
         (lambda: load_chain_toml(b"x"), "decode bytes first"),
     ):
@@ -222,11 +223,11 @@ def test_model_text_and_files_are_told_apart(tmp_path):
 def test_parameter_limits_are_inclusive():
     lo, hi = PARAMETER_LIMITS
     assert (lo, hi) == (1e-12, 1e12)
-    ds = DrillString(J_u=hi, J_l=lo)
-    assert (ds.J_u, ds.J_l) == (hi, lo)
+    ds = rig(J_u=hi, J_l=lo)
+    assert (ds.parameter("J_u"), ds.parameter("J_l")) == (hi, lo)
     assert (Node(lo).J, Spring(hi).k, Drive("torque", torque=-hi).torque) == (lo, hi, -hi)
     assert Contact("coulomb", T_s=1e-15, T_c=0.0).T_s == 1e-15  # not a divisor: a tiny friction level is fine
-    for make in (lambda: Node(lo / 2), lambda: Spring(hi * 2), lambda: NES(0.0025, lo / 2, 0.01)):
+    for make in (lambda: Node(lo / 2), lambda: Spring(hi * 2), lambda: nes(0.0025, lo / 2, 0.01)):
         with pytest.raises(ParameterError, match="PARAMETER_LIMITS"):
             make()
 

@@ -67,7 +67,7 @@ def test_compiled_chunk_summarises_each_run_as_the_per_run_path(nes, method, ear
     x0 = np.zeros((10, m.n_states))
     x0[:, 0], x0[:, 2] = rng.uniform(-6, 2, 10), rng.uniform(0, 10, 10)
     x0[0] = equilibrium(m, u[0]).state + np.r_[0.01, 0.0, 0.01, np.zeros(m.n_states - 3)]  # settles on the equilibrium
-    compiled = run_chunk(m.to_dict(), u, x0, settings, capacity=4)
+    compiled = run_chunk(m, u, x0, settings, capacity=4)
     rules = {v: early_stop_rule(m, v, settings) for v in set(u.tolist())}
     per_run = [summarize_trajectory(m, v, x, settings, rules[v]) for v, x in zip(u.tolist(), x0)]
     kinds = set(compiled["kind"].tolist())
@@ -81,7 +81,7 @@ def test_compiled_chunk_reports_a_failed_run_as_the_per_run_path():
     m = preset()
     settings = BatchSettings(solver=SolverSettings(rtol=1e-8, atol=1e-10, max_steps=200))
     x0 = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 5.0]])
-    compiled = run_chunk(m.to_dict(), np.full(2, 2.0), x0, settings)
+    compiled = run_chunk(m, np.full(2, 2.0), x0, settings)
     per_run = [summarize_trajectory(m, 2.0, x, settings) for x in x0]
     assert compiled["kind"].tolist() == [KIND_CODES["failed"]] * 2 == [r["kind"] for r in per_run]
     assert np.all(np.isnan(compiled["final_state"])) and np.all(np.isnan(compiled["period"]))
@@ -221,7 +221,7 @@ def test_resume_computes_only_the_missing_chunks(tmp_path, monkeypatch):
     with progress.reporting(Recorder()) as rec:
         again = basin_grid(m, 1.65, (4, 5), settings=settings, workers=1, checkpoint_dir=tmp_path)
     assert computed == [4, 4]  # exactly the two missing chunks
-    assert rec.messages == [f"basin at 1.65 V: 3 of 5 chunks loaded from {str(tmp_path)!r}, computing 2"]
+    assert rec.messages == [f"basin at u_c = 1.65 V: 3 of 5 chunks loaded from {str(tmp_path)!r}, computing 2"]
     assert rec.updates == [12, 16, 20]  # started from the 12 loaded trajectories
     for k in ("kind", "attractor", "period", "wl_max"):
         np.testing.assert_array_equal(ref[k].values, again[k].values)
@@ -259,7 +259,9 @@ def test_interrupted_basin_run_resumes_to_the_same_result(tmp_path):
     _, err = rerun.communicate(timeout=600)
     assert rerun.returncode == 0, err
     # The rerun says what it reuses and computes only the rest.
-    assert f"basin at 2 V: {done_before} of 10 chunks loaded from {str(ckpt)!r}, computing {10 - done_before}" in err
+    assert (
+        f"basin at u_c = 2 V: {done_before} of 10 chunks loaded from {str(ckpt)!r}, computing {10 - done_before}" in err
+    )
     import xarray as xr
 
     with xr.open_dataset(tmp_path / "ref.nc") as a, xr.open_dataset(tmp_path / "resumed.nc") as b:
@@ -331,7 +333,7 @@ def test_a_basin_streamed_into_zarr_is_the_in_memory_grid(tmp_path, monkeypatch,
 
 def test_a_bad_basin_store_is_refused_before_any_run(tmp_path, monkeypatch):
     from drillnes import batch
-    from drillnes.model import ParameterError
+    from drillnes.errors import ParameterError
 
     monkeypatch.setattr(batch, "run_batch", lambda *a, **k: pytest.fail("the grid ran before its store was checked"))
     with pytest.raises(ParameterError, match=r"zarr store \(\*\.zarr\)"):

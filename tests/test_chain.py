@@ -4,20 +4,23 @@ its analytic Jacobian and event gradients against finite differences, and its mo
 
 import itertools
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
-from drillnes.model import NES, STATE_NAMES_NES, DrillString, Model, ParameterError, preset
+from drillnes.errors import ParameterError
 from drillnes.physics import Absorber, Chain, Contact, Drive, Node, Spring, load_chain_toml
 from drillnes.physics import field as F
-from paper_laws import RIG_AS_CHAIN
+from drillnes.physics.names import Names
+from drillnes.physics.presets import RIG_PARAMETERS, nes, preset, rig
+from paper_laws import RIG_AS_CHAIN, rig_parameters
 
 MODES = (-1, 0, 1)
 RIG_MODELS = {
     "no_nes": preset(),
     "set1": preset(nes="set1"),
-    "nltva": Model(DrillString(), NES(k_nl=0.002515, J_add=0.025895, c_a=0.0105, k_lin=0.0431)),
+    "nltva": rig(nes(k_nl=0.002515, J_add=0.025895, c_a=0.0105, k_lin=0.0431)),
 }
 
 PAPER_TOML = RIG_AS_CHAIN  # the paper's rig with NES set 1, as a chain model file
@@ -32,31 +35,31 @@ def rig_cases(name):
     model = RIG_MODELS[name]
     rng = np.random.default_rng(sum(map(ord, name)))
     u = float(rng.uniform(0.0, 5.0))
-    ca = Chain.from_model(model, u_c=u).packed()  # (fpar, ipar)
+    ca = model.with_drive_parameter(u).packed()  # (fpar, ipar)
     return model, u, ca, random_states(rng, model.n_states, 60)
 
 
 def paper_applied_torques(model, u, x):
     """Torques on the upper and lower disc from everything but their own friction (Eqs. 1-5, 12)."""
-    d, e = model.drillstring, model.nes
+    d = rig_parameters(model)
     upper = d.k_m * u + d.k_theta * x[0]
     lower = -d.k_theta * x[0]
-    if e is not None:
-        lower += e.k_lin * x[3] + e.k_nl * x[3] ** 3 + e.c_a * (x[4] - x[2])
+    if model.absorbers:
+        lower += d.k_lin * x[3] + d.k_nl * x[3] ** 3 + d.c_a * (x[4] - x[2])
     return upper, lower
 
 
 def paper_rhs(model, u, x, modes):
     """The paper's equations in the given disc modes; a slip mode's friction is sign * level + b w."""
-    d, e = model.drillstring, model.nes
+    d = rig_parameters(model)
     tu, tl = paper_applied_torques(model, u, x)
     wu, wl = x[1], x[2]
     fu = modes[0] * d.T_su + d.b_u * wu
     fl = modes[1] * (d.T_cbl + (d.T_sl - d.T_cbl) * math.exp(-(abs(wl / d.omega_sl) ** d.delta_sl))) + d.b_l * wl
     out = [wl - wu, 0.0 if modes[0] == 0 else (tu - fu) / d.J_u, 0.0 if modes[1] == 0 else (tl - fl) / d.J_l]
-    if e is not None:
-        torque = e.k_lin * x[3] + e.k_nl * x[3] ** 3 + e.c_a * (x[4] - wl)
-        out += [x[4] - wl, -torque / e.J_add]
+    if model.absorbers:
+        torque = d.k_lin * x[3] + d.k_nl * x[3] ** 3 + d.c_a * (x[4] - wl)
+        out += [x[4] - wl, -torque / d.J_add]
     return np.array(out)
 
 
@@ -80,14 +83,16 @@ def fd_jacobian(x, modes, ca, h=1e-6):
 
 # -- the paper's rig: the chain equals the paper's equations -----------------------------------------------------
 def test_layout_of_the_paper_rig():
-    chain = Chain.from_model(preset(nes="set1"))
+    chain = preset(nes="set1")
     assert chain.n_states == 5
-    assert chain.state_names == ("alpha[1]", "omega[0]", "omega[1]", "alpha_a[0]", "omega_a[0]")
-    # The same positions as drillnes.model's (alpha, omega_u, omega_l, alpha_a, omega_a).
-    legacy = dict(zip(STATE_NAMES_NES, range(5)))
-    assert chain.alpha_index(1) == legacy["alpha"]
-    assert chain.omega_index(0) == legacy["omega_u"] and chain.omega_index(1) == legacy["omega_l"]
-    assert Chain.from_model(preset()).state_names == ("alpha[1]", "omega[0]", "omega[1]")
+    assert chain.layout_names == ("alpha[1]", "omega[0]", "omega[1]", "alpha_a[0]", "omega_a[0]")
+    # Its names are the paper's, at the same positions (alpha, omega_u, omega_l, alpha_a, omega_a).
+    rig_names = dict(zip(chain.state_names, range(5)))
+    assert tuple(rig_names) == ("alpha", "omega_u", "omega_l", "alpha_a", "omega_a")
+    assert chain.alpha_index(1) == rig_names["alpha"]
+    assert chain.omega_index(0) == rig_names["omega_u"] and chain.omega_index(1) == rig_names["omega_l"]
+    assert preset().state_names == ("alpha", "omega_u", "omega_l")
+    assert replace(preset(), names=Names()).state_names == ("alpha[1]", "omega[0]", "omega[1]")
 
 
 @pytest.mark.parametrize("name", sorted(RIG_MODELS))
@@ -118,7 +123,7 @@ def test_rig_events_equal_the_paper(name):
     """Applied torques, static limits (T_su, T_sl = T_cl(0)) and the event functions: the speed in slip, the
     margined static limit minus |T_app| in stick."""
     model, u, ca, states = rig_cases(name)
-    d = model.drillstring
+    d = rig_parameters(model)
     for x in states:
         torques = paper_applied_torques(model, u, x)
         for disc, limit in ((0, d.T_su), (1, d.T_sl)):
@@ -252,11 +257,12 @@ def test_stuck_node_contact_balances_applied_torque():
 # -- model file --------------------------------------------------------------------------------------------------
 def test_paper_toml_gives_the_arrays_of_the_model():
     got = load_chain_toml(PAPER_TOML).parameter_arrays()
-    ref = Chain.from_model(preset(nes="set1")).parameter_arrays()
+    rig_set1 = preset(nes="set1").with_drive_parameter(0.0)  # the file names no voltage: 0 V
+    ref = rig_set1.parameter_arrays()
     for name in ref._fields:
         a, b = getattr(got, name), getattr(ref, name)
         assert a.dtype == b.dtype and a.shape == b.shape and np.array_equal(a, b), name
-    for a, b in zip(load_chain_toml(PAPER_TOML).packed(), Chain.from_model(preset(nes="set1")).packed()):
+    for a, b in zip(load_chain_toml(PAPER_TOML).packed(), rig_set1.packed()):
         assert a.dtype == b.dtype and np.array_equal(a, b)
     # Counted from the bit, node = -1 is the same node.
     assert load_chain_toml(PAPER_TOML.replace("node = 1", "node = -1")) == load_chain_toml(PAPER_TOML)
@@ -325,23 +331,32 @@ def test_invalid_parts_are_refused(make):
 
 
 def test_rig_parameter_paths_name_the_rig_parameters():
-    """Every path of RIG_PARAMETER_PATHS names, in the rig's chain, the value of the rig parameter it maps to."""
+    """Every path of the rig's names holds, in the rig's chain, the value the paper gives that name (Tables 2
+    and 7, k_lin and u_c as set here); a name standing for two paths (T_su) holds in both."""
+    from drillnes import paper
     from drillnes.continuation import Problem
-    from drillnes.model import RIG_PARAMETER_PATHS
 
-    model = preset(nes="set1").with_params(k_lin=0.01)
-    chain = Chain.from_model(model, u_c=1.7)
-    values = {**model.to_dict()["drillstring"], **model.to_dict()["nes"], "u": 1.7}
-    for path, name in RIG_PARAMETER_PATHS.items():
-        head, _, leaf = path.rpartition(".")
-        part = chain
-        for step in head.split("."):
-            kind, _, index = step.partition("[")
-            part = getattr(
-                part,
-                {"node": "nodes", "absorber": "absorbers", "spring": "springs", "friction": "contact"}.get(kind, kind),
-            )
-            if index:
-                part = part[int(index.rstrip("]"))]
-        assert getattr(part, leaf) == values[name], path
-        assert Problem(model, path).param == name
+    chain = preset(nes="set1").with_parameter("k_lin", 0.01).with_drive_parameter(1.7)
+    nes_values = {**paper.NES_SETS["set1"], "k_lin": 0.01}
+    values = {**paper.TABLE2, **nes_values, "u": 1.7, "u_c": 1.7}
+    for name, paths in RIG_PARAMETERS:
+        for path in paths.split("|"):
+            assert _value_at(chain, path) == values[name], path
+        assert chain.parameter(name) == values[name]
+        if "|" not in paths:
+            assert Problem(chain, name).param == (chain.drive_path if name in ("u", "u_c") else name)
+
+
+def _value_at(chain, path):
+    """The value a parameter path names, found by walking the chain's parts (not through Chain.parameter)."""
+    head, _, leaf = path.rpartition(".")
+    part = chain
+    for step in head.split("."):
+        kind, _, index = step.partition("[")
+        part = getattr(
+            part,
+            {"node": "nodes", "absorber": "absorbers", "spring": "springs", "friction": "contact"}.get(kind, kind),
+        )
+        if index:
+            part = part[int(index.rstrip("]"))]
+    return getattr(part, leaf)

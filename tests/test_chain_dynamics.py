@@ -12,14 +12,16 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
+import paper_laws
 from drillnes import preset, simulate
 from drillnes.energy import energy_budget
 from drillnes.equilibria import equilibrium, hopf_points
 from drillnes.periodic import find_periodic_orbit
 from drillnes.physics import Absorber, Chain, Contact, Drive, Node, Spring
+from drillnes.physics.names import Names
 from drillnes.steady import classify
 
-D = preset().drillstring
+D = paper_laws.rig_parameters(preset())
 MARGIN = 1e-10  # the same relative margin on the static limit as drillnes (see test_independent.py)
 
 
@@ -190,7 +192,7 @@ def test_shooting_on_the_three_node_chain_agrees_with_simulation(three_node_run)
 @pytest.mark.parametrize("u", [0.8, 2.0])
 def test_two_absorbers_energy_balance_closes(u):
     """An NES on the bit and an NLTVA on the top of the paper's rig, in stick-slip and in slip."""
-    rig = Chain.from_model(preset(nes="set1"))
+    rig = preset(nes="set1")
     two = replace(rig, absorbers=rig.absorbers + (Absorber(node=0, J=0.05, k_lin=0.02, k_nl=0.01, c=0.02),))
     tr = simulate(two, u, 200.0, rtol=1e-12, atol=1e-14)
     b = energy_budget(tr)
@@ -199,7 +201,7 @@ def test_two_absorbers_energy_balance_closes(u):
 
 
 def pi_rig(omega_ref: float) -> Chain:
-    return replace(Chain.from_model(preset()), drive=Drive("pi", omega_ref=omega_ref, k_p=2.0, k_i=1.0))
+    return replace(preset(), drive=Drive("pi", omega_ref=omega_ref, k_p=2.0, k_i=1.0), names=Names())
 
 
 def test_pi_drive_settles_on_its_set_point():

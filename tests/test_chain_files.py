@@ -14,7 +14,7 @@ import xarray as xr
 
 from drillnes import preset
 from drillnes.io import load_model
-from drillnes.physics import Chain
+from drillnes.physics.names import Names
 from paper_laws import RIG_AS_CHAIN, RIG_STRING
 
 # The rig without NES under a PI speed loop (k_p = 2 N m s/rad, k_i = 1 N m/rad).
@@ -58,10 +58,10 @@ def run(args, cwd):
 def test_the_rig_written_as_a_chain_is_the_rig(tmp_path):
     path = tmp_path / "rig.toml"
     path.write_text(RIG_AS_CHAIN)
-    assert load_model(path) == preset(nes="set1")
-    # Changing anything the rig cannot express (damping to ground) keeps it a general chain.
+    assert load_model(path) == preset(nes="set1").with_drive_parameter(0.0)  # the file names no voltage: 0 V
+    # Changing anything the rig cannot express (damping to ground) leaves a chain of structural names.
     path.write_text(RIG_AS_CHAIN.replace("J = 0.0414\n", "J = 0.0414\nd = 0.001\n"))
-    assert isinstance(load_model(path), Chain)
+    assert load_model(path).names == Names()
 
 
 def _without_wall_time(value):
@@ -77,7 +77,8 @@ def test_old_and_new_files_give_the_same_json(tmp_path):
     simulate, equilibria, periodic, bifurcation and criteria is the same (wall times aside)."""
     from drillnes.io import save_model
 
-    (tmp_path / "rig.toml").write_text(RIG_AS_CHAIN)
+    # The old format names no voltage: the rig's own 2 V.
+    (tmp_path / "rig.toml").write_text(RIG_AS_CHAIN.replace("k_m = 4.3228\n", "k_m = 4.3228\nu = 2.0\n"))
     save_model(preset(nes="set1"), tmp_path / "old.toml")
     assert "[drillstring]" in (tmp_path / "old.toml").read_text()
     for args in (
@@ -144,15 +145,23 @@ def test_equilibria_of_a_three_node_pi_chain(chain_dir):
 @pytest.mark.parametrize(
     "args, message",
     [
-        (["sweep", "--model", "three.toml"], "is a general chain"),
         (["criteria", "--model", "three.toml"], "add range = [lo, hi] to its [drive] table"),
         (["simulate", "--model", "three.toml", "--u", "2"], "set drive.omega_ref"),
-        (["simulate", "--model", "three.toml", "--nes", "set1"], "put absorbers into the chain file"),
     ],
 )
 def test_chain_files_refused_in_one_line(chain_dir, args, message):
     r = run(args, chain_dir)
     assert r.returncode == 2 and message in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+def test_nes_option_puts_that_nes_on_the_bit_of_a_chain(chain_dir):
+    r = run(["simulate", "--model", "three.toml", "--nes", "set1", "--t-end", "50", "--json"], chain_dir)
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert out["absorbers"] == 1 and out["bit_node"] == 2
+    set1 = {"absorber[0].k_nl": 0.002515, "absorber[0].J": 0.025895, "absorber[0].c": 0.0105, "absorber[0].k_lin": 0.0}
+    assert out["absorber_parameters"] == set1
+    assert out["state_layout"][-3:] == ["alpha_a[0]", "omega_a[0]", "pi_integral"]
 
 
 def test_bifurcation_in_the_pi_set_point(tmp_path):

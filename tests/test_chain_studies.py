@@ -14,15 +14,16 @@ from drillnes.design import (
     SearchParameter,
     chain_design,
     optimize_chain,
-    robustness_of,
     score_system,
     tuned_absorbers,
-    tuned_mass_damper,
+    uncertain_friction,
 )
-from drillnes.model import ParameterError
+from drillnes.errors import ParameterError
 from drillnes.paper import FIG8_POINTS
+from drillnes.periodic import find_periodic_orbit
 from drillnes.physics import Chain
 from drillnes.physics.chain import load_chain_toml
+from drillnes.physics.names import Names
 from drillnes.steady import classify
 from drillnes.study import criteria, study_ranges
 from drillnes.wavelet import analyse
@@ -39,7 +40,7 @@ THREE_NODE = '[drive]\nkind = "voltage"\nk_m = 4.3228\nu = 2.0\nrange = [0.0, 4.
 @pytest.fixture(scope="module")
 def rig_chain() -> Chain:
     chain = load_chain_toml(RIG_SPAN)
-    assert isinstance(chain, Chain) and chain.to_model() is None  # its own span keeps it a chain
+    assert isinstance(chain, Chain) and chain.names == Names()  # its own span: not the rig's names and spans
     return chain
 
 
@@ -57,9 +58,9 @@ def test_the_span_comes_from_the_model_file(rig_chain):
 
 
 def test_criteria_of_the_rig_as_a_chain_are_the_rigs(rig_chain):
-    """Two code paths, the rig's Model and the general chain, over the same span: criteria 1 and 2 agree to
-    1e-9; criterion 3 is the rig's stable cycles measured from the chain's own start (u_h2, not the printed
-    1.69 V)."""
+    """The rig from its file with its own span and the rig's preset with the paper's spans: criteria 1 and 2
+    agree to 1e-9; criterion 3 is the rig's stable cycles measured from the chain's own start (u_h2, not the
+    printed 1.69 V)."""
     chain = criteria(rig_chain)
     rig = criteria(preset(nes="set1"))
     assert chain["criterion1"] == pytest.approx(rig["criterion1"], abs=1e-9)
@@ -70,21 +71,27 @@ def test_criteria_of_the_rig_as_a_chain_are_the_rigs(rig_chain):
     assert np.allclose(chain["stable_cycle_intervals"], rig["stable_cycle_intervals"], atol=1e-8)
 
 
-def test_tmd_of_a_chain_is_tuned_to_its_simulated_limit_cycle(rig_chain):
+def test_tmd_is_tuned_to_the_limit_cycle(rig_chain):
+    """A TMD of the NES's inertia, dashpot and node, its spring tuned to the bare string's limit cycle: by
+    shooting on the rig's preset at its own 2 V, the same as by shooting on the rig's file, and as by
+    simulation."""
     tuned, period = tuned_absorbers(rig_chain, 2.0)
     (a,), (orig,) = tuned.absorbers, rig_chain.absorbers
     assert a.k_nl == 0 and a.J == orig.J and a.c == orig.c and a.node == orig.node
-    assert a.k_lin == pytest.approx(tuned_mass_damper(preset(nes="set1").nes, 2.0).k_lin, rel=1e-9)
+    assert math.sqrt(a.k_lin / a.J) == pytest.approx(2 * math.pi / period, rel=1e-12)
+    from_preset, preset_period = tuned_absorbers(preset(nes="set1"))
+    assert from_preset.absorbers[0].k_lin == pytest.approx(a.k_lin, rel=1e-9)
+    assert preset_period == pytest.approx(find_periodic_orbit(preset(), 2.0).period, rel=1e-12)
     bare = simulate(Chain(rig_chain.nodes, rig_chain.springs, rig_chain.drive), None, 400.0)
     assert classify(bare).period == pytest.approx(period, rel=1e-6)  # shooting against simulation
 
 
-def test_robustness_of_a_chain_varies_the_bits_friction(rig_chain):
-    tiny = robustness_of(rig_chain, n=2, rel_std=1e-9, seed=0, workers=2)
-    assert tiny["parameters"] == [f"node[1].friction.{k}" for k in ("T_s", "T_c", "omega_s", "delta", "b")]
-    for c in ("criterion1", "criterion2", "criterion3"):
-        assert tiny[c]["max"] - tiny[c]["min"] < 1e-3
-        assert tiny[c]["mean"] == pytest.approx(tiny["nominal"][c], abs=1e-3)
+def test_robustness_varies_the_bits_friction_by_its_names(rig_chain):
+    """The bit's friction parameters: by path on a chain, by the paper's names on the rig (the same ones)."""
+    paths = [f"node[1].friction.{k}" for k in ("T_s", "T_c", "omega_s", "delta", "b")]
+    assert list(uncertain_friction(rig_chain)) == paths
+    assert list(uncertain_friction(preset(nes="set3"))) == ["T_sl", "T_cbl", "omega_sl", "delta_sl", "b_l"]
+    assert [preset().parameter(p) for p in paths] == [preset().parameter(k) for k in uncertain_friction(preset())]
 
 
 def test_an_absorbers_node_is_a_parameter(rig_chain):

@@ -159,7 +159,7 @@ def test_bifurcation_json_and_files(tmp_path):
     out = json.loads(r.stdout)
     types = [p["type"] for p in out["points"]]
     assert types.count("hopf") == 2 and types.count("discontinuous_fold") == 2
-    assert all("u" in p for p in out["points"])
+    assert out["param"] == "drive.u" and all("drive.u" in p for p in out["points"])
     kinds = [b["kind"] for b in out["branches"]]
     assert kinds[0] == "equilibrium" and "periodic" in kinds
     per = out["branches"][1]
@@ -168,7 +168,7 @@ def test_bifurcation_json_and_files(tmp_path):
     import xarray as xr
 
     with xr.open_dataset(tmp_path / "branches.nc", engine="h5netcdf") as ds:
-        assert ds.attrs["param"] == "u" and ds.attrs["model_J_u"] == 0.4765
+        assert ds.attrs["param"] == "drive.u" and ds.attrs["model_J_u"] == 0.4765
         assert "continuation_ds_max" in ds.attrs and ds.sizes["point"] > 50
 
 
@@ -191,7 +191,7 @@ def test_criteria_json(tmp_path):
 def test_bifurcation_bad_input(tmp_path):
     for args, msg in (
         (["bifurcation", "--param", "k_nl", "--range", "1,2"], "needs a model with an NES"),
-        (["bifurcation", "--param", "mass", "--range", "1,2"], "unknown continuation parameter"),
+        (["bifurcation", "--param", "mass", "--range", "1,2"], "unknown parameter 'mass'"),
         (["bifurcation", "--range", "3,1"], "--range must be A,B"),
         (["bifurcation", "--nes", "set1", "--param", "c_a"], "--range is required"),
     ):
@@ -225,7 +225,9 @@ def test_basins_json_and_bad_grid(tmp_path):
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)  # stdout is exactly one JSON object ...
     assert r.stdout.count("\n") == 1 and r.stdout.startswith("{")
-    assert "basin at 2 V: 0/20" in r.stderr and "basin at 2 V: 20/20" in r.stderr  # ... progress is on stderr
+    assert (
+        "basin at u_c = 2 V: 0/20" in r.stderr and "basin at u_c = 2 V: 20/20" in r.stderr
+    )  # ... progress is on stderr
     # Fig. 13 with set 1: every grid point reaches the one slipping equilibrium.
     assert out["fractions"]["equilibrium"] == 1.0 and sum(out["fractions"].values()) == 1.0
     assert out["fractions_ci95"]["equilibrium"][0] > 0.8
@@ -265,11 +267,10 @@ def test_compare_json(tmp_path, shooting_2v):
     out = json.loads(r.stdout)
     # Figs. 9 and 11: from rest at 2 V the bare string ends on the stick-slip cycle, with set 1 on the
     # slipping equilibrium.
-    assert out["no_nes"]["kind"] == "periodic" and out["no_nes"]["period"] == pytest.approx(
-        shooting_2v.period, rel=1e-6
-    )
-    assert out["no_nes"]["wl_min"] == 0.0
-    assert out["nes"]["kind"] == "equilibrium"
+    bare, damped = out["without_absorbers"], out["with_absorbers"]
+    assert bare["kind"] == "periodic" and bare["period"] == pytest.approx(shooting_2v.period, rel=1e-6)
+    assert bare["wl_min"] == 0.0
+    assert damped["kind"] == "equilibrium"
     assert (tmp_path / "c.png").stat().st_size > 10_000
 
 

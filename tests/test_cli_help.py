@@ -13,8 +13,8 @@ from typer.testing import CliRunner
 
 from drillnes import preset, progress, simulate
 from drillnes.cli import DESIGN_NES, SIMULATE_JSON, STUDIED_NES, app
-from drillnes.model import NES_PRESETS
 from drillnes.physics import WELL_PRESETS
+from drillnes.physics.presets import NES_PRESETS
 from drillnes.steady import classify
 from test_chain_files import THREE_NODE_PI, run
 
@@ -104,15 +104,15 @@ def test_no_issue_numbers_in_help_code_or_docs():
     assert {k: v for k, v in found.items() if v} == {}
 
 
-def test_the_commands_of_the_rig_only_say_so_and_refuse_a_chain(tmp_path):
-    for command in ("friction", "sweep"):
-        assert "takesnochainorwell" in _option_blocks(_help(command))["--model"]
+def test_every_model_command_takes_any_model_file(tmp_path):
+    """Every command with --model takes a chain, a well or the rig; reproduce, the paper's, takes none."""
+    for command in ("friction", "sweep", "simulate", "bifurcation"):
+        assert "achainora[well]" in _option_blocks(_help(command))["--model"]
     assert "no model file" in re.sub(r"\s+", " ", _help("reproduce"))
     (tmp_path / "three.toml").write_text(THREE_NODE_PI)
-    for command in ("friction", "sweep"):
-        r = run([command, "--model", "three.toml", "--plot", "f.png"], tmp_path)
-        assert r.returncode == 2 and "is a general chain" in r.stderr, r.stderr
-        assert not (tmp_path / "f.png").exists()
+    r = run(["friction", "--model", "three.toml", "--plot", "f.png"], tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "f.png").stat().st_size > 10_000
 
 
 def test_wavelet_says_which_nes_it_used(tmp_path):
@@ -145,12 +145,14 @@ def _schema(models):
 def test_simulate_json_has_the_documented_keys_and_one_period(tmp_path):
     r = run(["simulate", "--u", "2", "--t-end", "100", "--nes", "set1", "--json"], tmp_path)
     assert r.returncode == 0, r.stderr
-    assert sorted(_keys(json.loads(r.stdout))) == sorted(_schema("rig"))
+    rig_keys = ["<parameter>" if k == "u_c" else k for k in _keys(json.loads(r.stdout))]
+    assert sorted(rig_keys) == sorted(_schema("rig"))
     r = run(["simulate", "--u", "2", "--t-end", "100", "--json"], tmp_path)
     assert r.returncode == 0, r.stderr
     bare = json.loads(r.stdout)
-    assert bare["nes"] is None
-    assert sorted(_keys(bare)) == sorted(k for k in _schema("rig") if not k.startswith("nes."))
+    assert bare["absorber_parameters"] is None and bare["absorbers"] == 0 and bare["u_c"] == 2.0
+    bare_keys = ["<parameter>" if k == "u_c" else k for k in _keys(bare)]
+    assert sorted(bare_keys) == sorted(k for k in _schema("rig") if not k.startswith("absorber_parameters."))
     # One period, the classifier's (a stick-slip cycle here), beside the bit's and the string's other figures.
     assert [k for k in _keys(bare) if k.endswith("period")] == ["steady.period"]
     assert bare["steady"]["period"] == classify(simulate(preset(), 2.0, 100.0)).period
@@ -159,8 +161,10 @@ def test_simulate_json_has_the_documented_keys_and_one_period(tmp_path):
     r = run(["simulate", "--model", "three.toml", "--t-end", "60", "--json"], tmp_path)
     assert r.returncode == 0, r.stderr
     chain = json.loads(r.stdout)
-    keys = ["<parameter>" if k == "omega_ref" else k for k in _keys(chain)]
+    # A chain's absorber parameters are named by their paths (absorber[0].k_nl, ...): not listed one by one.
+    keys = ["<parameter>" if k == "omega_ref" else k for k in _keys(chain) if not k.startswith("absorber_parameters.")]
     assert sorted(keys) == sorted(_schema("chain"))
+    assert set(chain["absorber_parameters"]) == {f"absorber[0].{k}" for k in ("k_nl", "J", "c", "k_lin")}
     assert len(chain["string"]["stick_fraction_per_node"]) == chain["n_nodes"] == 3
 
 
@@ -180,7 +184,7 @@ def test_robustness_counts_the_draws_it_was_asked_for(monkeypatch):
     monkeypatch.setattr(design, "_robust_sample", lambda *args, **kwargs: score)
     out = io.StringIO()
     with progress.reporting(progress.LineReporter(out, interval=0.0)):
-        res = design.robustness(NES_PRESETS["set3"], n=2, workers=1)
+        res = design.robustness(preset(nes="set3"), n=2, workers=1)
     lines = out.getvalue().splitlines()
     counts = [line for line in lines if re.search(r": \d+/\d+$", line)]
     assert counts == [

@@ -13,8 +13,8 @@ from numba import njit
 
 from drillnes import preset, progress, simulate
 from drillnes.continuation import Problem, bifurcation_diagram
+from drillnes.errors import ParameterError
 from drillnes.io import load_well
-from drillnes.model import ParameterError
 from drillnes.physics import well as well_module
 from test_errors import cli, refused
 

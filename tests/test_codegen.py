@@ -46,8 +46,8 @@ def two_free_nodes():
 
 
 CHAINS = {
-    "rig": lambda: Chain.from_model(preset(), 2.0),
-    "rig, NES set 1": lambda: Chain.from_model(preset(nes="set1"), 2.0),
+    "rig": lambda: preset().with_drive_parameter(2.0),
+    "rig, NES set 1": lambda: preset(nes="set1").with_drive_parameter(2.0),
     "free top, torque drive": two_free_nodes,
     **{f"three nodes, two absorbers, {d}": (lambda d=d: three_node_chain(DRIVES[d])) for d in sorted(DRIVES)},
 }
@@ -122,10 +122,10 @@ def test_topologies():
     """Same topology for the same parts whatever their values; the switch model and a lagged reference are
     topologies of their own; long chains use the generic code; the numba type carries the generator's source
     hash, so edited code is never loaded from numba's cache."""
-    rig = Chain.from_model(preset(), 2.0).packed()
-    rig_other_values = Chain.from_model(preset(), 3.1).packed()
+    rig = preset().with_drive_parameter(2.0).packed()
+    rig_other_values = preset().with_drive_parameter(3.1).packed()
     assert G.topology(*rig, False, True) is G.topology(*rig_other_values, False, True)
-    nes = Chain.from_model(preset(nes="set2"), 2.0).packed()
+    nes = preset(nes="set2").with_drive_parameter(2.0).packed()
     assert G.topology(*rig, False, True).spec != G.topology(*nes, False, True).spec
     assert G.topology(*rig, False, True).spec + ";switch" == G.topology(*rig, True, True).spec
     pi = three_node_chain(DRIVES["pi"]).packed()

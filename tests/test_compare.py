@@ -11,6 +11,7 @@ from drillnes import compare
 from drillnes.cli import app
 from drillnes.paper import FIG8_POINTS, TABLE8
 from drillnes.physics.parts import Absorber
+from drillnes.physics.presets import rig
 from drillnes.study import unstable_intervals
 
 
@@ -43,7 +44,7 @@ def test_the_rig_model_of_an_absorber_is_the_chain_with_it():
     from drillnes import simulate
 
     a = Absorber(node=1, J=0.02, k_lin=0.03, k_nl=0.004, c=0.01)
-    model = compare.as_rig_model(a)
+    model = rig(a)  # the preset, with the rig's names and spans
     chain = replace(compare.rig_chain(), absorbers=(a,))
     y_model = simulate(model, 2.0, 30.0).y
     y_chain = simulate(chain, 2.0, 30.0).y

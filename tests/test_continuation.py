@@ -24,7 +24,7 @@ def _points(diagram, kind):
 
 def test_hopf_points_from_continuation_equal_the_equilibria_module(fig8):
     ref = [h["u"] for h in eq.hopf_points(preset())]
-    found = [p["u"] for p in _points(fig8, "hopf")]
+    found = [p["drive.u"] for p in _points(fig8, "hopf")]
     assert np.allclose(found, ref, atol=1e-6, rtol=0)
     # B and C: a complex pair on the imaginary axis, with its frequency.
     assert found == pytest.approx([0.186314, 1.692021], abs=1e-6)  # regression pins (paper: C ~ 1.69 V)
@@ -39,10 +39,10 @@ def test_hopf_points_from_continuation_equal_the_equilibria_module(fig8):
 def test_equilibrium_folds_are_not_hopf_points():
     """With b_u = 0.05 the equilibrium curve folds twice (a real eigenvalue through 0, on an already unstable
     part): the continuation passes the folds (the parameter turns) and labels them folds, not Hopf points."""
-    m = preset().with_params(b_u=0.05)
+    m = preset().with_parameter("b_u", 0.05)
     branch = continue_equilibria(Problem(m, "u"), (0.0, 0.16), ContinuationSettings(max_points=20000))
     assert branch.end_reason == "range_end"
-    kinds = [(s["type"], s["u"]) for s in branch.special if s["type"] != "branch_end"]
+    kinds = [(s["type"], s["drive.u"]) for s in branch.special if s["type"] != "branch_end"]
     ref = [(c["type"], c["u"]) for c in eq.stability_changes(m, 0.16)]
     assert [k for k, _ in kinds] == ["hopf", "fold", "fold", "hopf"] == [k for k, _ in ref]
     assert np.allclose([u for _, u in kinds], [u for _, u in ref], atol=1e-9, rtol=0)
@@ -51,8 +51,8 @@ def test_equilibrium_folds_are_not_hopf_points():
     for s in (s for s in branch.special if s["type"] == "fold"):
         assert s["frequency_hz"] == 0.0
         # The parameter turns there: the branch points next to the fold lie on one side of it.
-        i = int(np.argmin(np.abs(u - s["u"]) + np.abs(w - s["omega"])))
-        side = np.sign(u[i - 3 : i + 4] - s["u"])
+        i = int(np.argmin(np.abs(u - s["drive.u"]) + np.abs(w - s["omega"])))
+        side = np.sign(u[i - 3 : i + 4] - s["drive.u"])
         assert np.all(side <= 0) or np.all(side >= 0)
 
 
@@ -61,7 +61,7 @@ def test_equilibrium_continuation_in_a_friction_parameter_matches_direct_solutio
     prob = Problem(preset(), "T_sl", 1.0)
     branch = continue_equilibria(prob, (0.2, 0.4))
     for p in branch.points[::10]:
-        e = eq.equilibrium(preset().with_params(T_sl=p["param"]), 1.0)
+        e = eq.equilibrium(preset().with_parameter("T_sl", p["param"]), 1.0)
         assert p["omega"] == pytest.approx(e.omega, rel=1e-9)
         assert p["stable"] == e.stable
 
@@ -72,8 +72,8 @@ def test_fig8_topology(fig8):
     hopf = _points(fig8, "hopf")
     dfold = _points(fig8, "discontinuous_fold")
     assert len(hopf) == 2 and len(dfold) == 2
-    u_b, u_c = hopf[0]["u"], hopf[1]["u"]
-    u_d, u_e = dfold[0]["u"], dfold[1]["u"]
+    u_b, u_c = hopf[0]["drive.u"], hopf[1]["drive.u"]
+    u_d, u_e = dfold[0]["drive.u"], dfold[1]["drive.u"]
     assert u_d < u_b < u_c < u_e
     assert u_c == pytest.approx(1.69, abs=0.01) and u_e == pytest.approx(3.83, abs=0.05)
     assert [h["criticality"] for h in hopf] == ["subcritical", "subcritical"]
@@ -98,7 +98,7 @@ def test_fig8_topology(fig8):
 
 def test_e_against_long_simulations(fig8):
     """The stick-slip cycle exists just below E and not just above."""
-    u_e = _points(fig8, "discontinuous_fold")[1]["u"]
+    u_e = _points(fig8, "discontinuous_fold")[1]["drive.u"]
     edge = max(fig8.periodic[0].points, key=lambda p: p.param)
     below = classify(simulate(preset(), u_e - 0.01, 600.0, x0=edge.x0))
     above = classify(simulate(preset(), u_e + 0.01, 600.0, x0=edge.x0))
@@ -122,8 +122,8 @@ def test_continuation_settings_step_control():
     """Coarser steps find the same E to the refinement tolerance (refinement does not depend on the path)."""
     coarse = bifurcation_diagram(Problem(preset(), "u"), (0.0, 4.2), ContinuationSettings(ds_max=1.0))
     fine = bifurcation_diagram(Problem(preset(), "u"), (0.0, 4.2), ContinuationSettings(ds_max=0.2))
-    e_c = _points(coarse, "discontinuous_fold")[-1]["u"]
-    e_f = _points(fine, "discontinuous_fold")[-1]["u"]
+    e_c = _points(coarse, "discontinuous_fold")[-1]["drive.u"]
+    e_f = _points(fine, "discontinuous_fold")[-1]["drive.u"]
     assert e_c == pytest.approx(e_f, abs=1e-7)
 
 
@@ -142,7 +142,7 @@ def test_a_saved_diagram_plots_its_branches_and_special_points(fig8, tmp_path):
         assert ds["special_wl"].attrs["units"] == "rad/s"
         fig = ds.drillnes.plot()
     ax = fig.axes[0]
-    hopf_u = sorted(float(p["u"]) for p in fig8.points if p["type"] == "hopf")
+    hopf_u = sorted(float(p["drive.u"]) for p in fig8.points if p["type"] == "hopf")
     marked = sorted(float(x) for line in ax.lines if line.get_marker() == "o" for x in line.get_xdata())
     np.testing.assert_allclose(marked, hopf_u, rtol=0, atol=1e-12)
     drawn = np.concatenate([np.asarray(line.get_xdata(), float) for line in ax.lines if line.get_marker() == "None"])

@@ -6,34 +6,26 @@ import pytest
 
 from drillnes import equilibria as eq
 from drillnes import preset, simulate
-from drillnes.design import evaluate, optimize, robustness, tuned_mass_damper
+from drillnes.design import evaluate, optimize, robustness
 from drillnes.energy import energy_budget
-from drillnes.model import NES, Model, ParameterError
+from drillnes.errors import ParameterError
 from drillnes.paper import TABLE8
-from drillnes.periodic import find_periodic_orbit
+from drillnes.physics.presets import NES_PRESETS, nes, rig
 
 
 def test_linear_absorber_has_no_neutral_eigenvalue_and_conserves_energy():
-    tmd = NES(k_nl=0.0, J_add=0.025895, c_a=0.021, k_lin=0.04)
-    m = Model(nes=tmd)
+    tmd = nes(k_nl=0.0, J_add=0.025895, c_a=0.021, k_lin=0.04)
+    m = rig(tmd)
     e = eq.equilibrium(m, 2.0)
     assert e.neutral == 0 and e.eigenvalues.size == 5
     tr = simulate(m, 2.0, 200.0, rtol=1e-11, atol=1e-13)
     assert energy_budget(tr).relative_residual < 1e-6
     with pytest.raises(ParameterError, match="needs a spring"):
-        NES(k_nl=0.0, J_add=0.02, c_a=0.01)
-
-
-def test_tmd_is_tuned_to_the_limit_cycle():
-    nes = preset(nes="set3").nes
-    tmd = tuned_mass_damper(nes, 2.0)
-    period = find_periodic_orbit(preset(), 2.0).period
-    assert tmd.J_add == nes.J_add and tmd.c_a == nes.c_a and tmd.k_nl == 0
-    assert math.sqrt(tmd.k_lin / tmd.J_add) == pytest.approx(2 * math.pi / period, rel=1e-12)
+        nes(k_nl=0.0, J_add=0.02, c_a=0.01)
 
 
 def test_design_objectives_of_set3():
-    s = evaluate(preset(nes="set3").nes)
+    s = evaluate(NES_PRESETS["set3"])
     assert s.mass_ratio == pytest.approx(0.05, rel=1e-3)
     assert s.criterion3 == pytest.approx(TABLE8["set3"]["criterion3"], abs=0.5)
     # One interval of stable cycles, which covers the whole interval of unstable equilibria (between the Hopf
@@ -92,10 +84,11 @@ def test_interrupted_optimisation_resumes(tmp_path):
 
 
 def test_robustness_propagates_the_uncertainty():
-    nes = preset(nes="set3").nes
-    tiny = robustness(nes, n=2, rel_std=1e-9, seed=0, workers=1)
+    model = preset(nes="set3")
+    tiny = robustness(model, n=2, rel_std=1e-9, seed=0, workers=1)
+    assert tiny["design"] == {"k_nl": 0.002515, "J_add": 0.025895, "c_a": 0.021, "k_lin": 0.0}
     for c in ("criterion1", "criterion2", "criterion3"):
         assert tiny[c]["max"] - tiny[c]["min"] < 1e-3
         assert tiny[c]["mean"] == pytest.approx(tiny["nominal"][c], abs=1e-3)
-    spread = robustness(nes, n=3, rel_std=0.05, seed=1, workers=2)
+    spread = robustness(model, n=3, rel_std=0.05, seed=1, workers=2)
     assert spread["criterion1"]["std"] > 0.01 and isinstance(spread["flagged"], bool)

@@ -46,7 +46,7 @@ def test_nes_adds_exactly_one_neutral_eigenvalue():
 
 def test_stuck_equilibrium_set_below_u_e():
     m = preset()
-    d = m.drillstring
+    d = paper_laws.rig_parameters(m)
     assert eq.stuck_voltage(m) == pytest.approx((d.T_su + d.T_sl) / d.k_m)
     e = eq.equilibrium(m, 0.1)
     lo, hi = e.alpha_range
@@ -128,8 +128,8 @@ def test_a_real_crossing_where_the_equilibrium_curve_folds_is_not_a_hopf_point()
     """With a weak upper-disc damping (b_u = 0.05 < the largest Stribeck slope ~0.13 N m s/rad) the curve
     u_c(w) folds: there det J = 0, a real eigenvalue crosses 0. Those crossings are folds (no frequency);
     hopf_points lists only the two complex crossings."""
-    m = preset().with_params(b_u=0.05)
-    d = m.drillstring
+    m = preset().with_parameter("b_u", 0.05)
+    d = paper_laws.rig_parameters(m)
     changes = eq.stability_changes(m)
     folds = [c for c in changes if c["type"] == "fold"]
     hopf = eq.hopf_points(m)
@@ -149,8 +149,8 @@ def test_all_slipping_equilibria():
     assert eq.slipping_equilibrium_speeds(m, 2.0) == [pytest.approx(eq.slipping_equilibrium_speed(m, 2.0), rel=1e-12)]
     # A steep Stribeck drop (T_sl = 12 N m): below u_E the stuck set holds, yet the motor torque balances the
     # friction at two speeds, a slow and a fast one; each solves k_m u = T_su + b_u w + T_cl(w).
-    steep = preset().with_params(T_sl=12.0)
-    d = steep.drillstring
+    steep = preset().with_parameter("T_sl", 12.0)
+    d = paper_laws.rig_parameters(steep)
     assert eq.stuck_voltage(steep) > 2.0
     speeds = eq.slipping_equilibrium_speeds(steep, 2.0)
     assert len(speeds) == 2 and speeds[0] < speeds[1]
@@ -171,12 +171,11 @@ def test_stacked_equilibria_are_zeros_of_the_field_and_their_jacobians_its_deriv
     # the central difference of the field there, for a voltage-driven rig and a PI-driven chain.
     from dataclasses import replace
 
-    from drillnes.integrate import as_chain
     from drillnes.physics import Drive, balance
 
     if model == "pi":
-        model = replace(as_chain(preset(nes="set1")), drive=Drive("pi", omega_ref=5.0, k_p=0.8, k_i=0.3, tau_ref=2.0))
-    chain = as_chain(model)
+        model = replace(preset(nes="set1"), drive=Drive("pi", omega_ref=5.0, k_p=0.8, k_i=0.3, tau_ref=2.0))
+    chain = model
     ws = np.array([0.4, 1.5, 3.0, 7.0])
     states = balance.equilibrium_states(chain, ws)
     jacs = eq.jacobians(model, ws)
@@ -201,7 +200,7 @@ def test_voltage_of_one_speed_is_the_paper_s_balance_and_the_array_path_s_bit_fo
     # both must be the paper's balance k_m u = T_fu(w) + T_fl(w) (upper and lower disc slipping at w, Eqs. 4-5),
     # and agree bit for bit so that a root found either way is the same.
     m = preset(nes="set1")
-    d = m.drillstring
+    d = paper_laws.rig_parameters(m)
     ws = np.geomspace(1e-6, 50.0, 400)
     many = eq.voltage_of_speed(m, ws)
     one = np.array([eq.voltage_of_speed(m, float(w)) for w in ws])

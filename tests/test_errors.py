@@ -17,8 +17,9 @@ from typer.testing import CliRunner
 
 import paper_laws
 from drillnes import preset
+from drillnes.checks import U_RANGE
 from drillnes.cli import app
-from drillnes.model import U_RANGE, ParameterError
+from drillnes.errors import ParameterError
 
 
 def cli(args, cwd, env=None, **kw):
@@ -234,11 +235,15 @@ def test_equilibrium_continuation_starts_on_the_fast_branch_beside_the_stuck_set
     # With T_sl in [10, 20] N m at 2 V the stuck set holds (k_m u_c < T_su + T_sl), but the Stribeck drop
     # leaves a fast slipping equilibrium too: k_m u_c = T_su + b_u w + T_cl(w). The branch starts there.
     branch = continue_equilibria(Problem(preset(), "T_sl", 2.0), (10, 20))
-    d = preset().drillstring
+    d = paper_laws.rig_parameters(preset())
     for p in (branch.points[0], branch.points[-1]):
-        m = preset().with_params(T_sl=p["param"])
+        m = preset().with_parameter("T_sl", p["param"])
         w = p["omega"]
-        torque = m.drillstring.T_su + m.drillstring.b_u * w + float(paper_laws.lower_friction(m.drillstring, w))
+        torque = (
+            paper_laws.rig_parameters(m).T_su
+            + paper_laws.rig_parameters(m).b_u * w
+            + float(paper_laws.lower_friction(paper_laws.rig_parameters(m), w))
+        )
         assert d.k_m * 2.0 == pytest.approx(torque, rel=1e-8)
         assert w > 1.0
     assert branch.points[0]["param"] == pytest.approx(10.0)

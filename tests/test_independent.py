@@ -1,6 +1,6 @@
 """drillnes against an independent integrator: a plain scipy ``solve_ivp`` event-restart implementation written
 here, from the paper's equations, and sharing no code with drillnes (only the parameter values of Table 2 / 7
-are taken from ``drillnes.model`` presets).
+are taken from the presets of ``drillnes.physics.presets``).
 
 Eq. (12) of Viguie et al. (2009), with the erratum (the upper-disc friction acts at omega_u = omega_l - alpha'),
 
@@ -30,6 +30,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
+import paper_laws
 from drillnes import preset, simulate
 
 STICK, POS, NEG, TRANSITION = 0, 1, -1, 2
@@ -43,15 +44,15 @@ class Reference:
     """Event-restart integration of the inclusion (``switch=False``) or of the switch model (``switch=True``)."""
 
     def __init__(self, model, u, switch=False, eta=1e-5, push=100.0):
-        d = model.drillstring
+        d = paper_laws.rig_parameters(model)
         self.u = float(u)
         self.J_u, self.J_l = d.J_u, d.J_l
         self.k_m, self.k_theta = d.k_m, d.k_theta
         self.T_su, self.b_u = d.T_su, d.b_u
         self.T_sl, self.T_cbl, self.omega_sl, self.delta_sl, self.b_l = (d.T_sl, d.T_cbl, d.omega_sl, d.delta_sl, d.b_l)
-        self.nes = model.nes is not None
+        self.nes = bool(model.absorbers)
         if self.nes:
-            self.k_nl, self.J_add, self.c_a = model.nes.k_nl, model.nes.J_add, model.nes.c_a
+            self.k_nl, self.J_add, self.c_a = d.k_nl, d.J_add, d.c_a
         self.switch, self.eta, self.push = switch, eta, push
 
     @staticmethod
@@ -224,7 +225,7 @@ class Reference:
 
 
 def _x0(model, alpha, omega_u=0.0, omega_l=0.0):
-    x = np.zeros(3 if model.nes is None else 5)
+    x = np.zeros(model.n_states)
     x[:3] = alpha, omega_u, omega_l
     return x
 
@@ -366,7 +367,7 @@ def _grazing_start(model, u, disc, depth):
 
     ref = Reference(model, u)
     f = ref.field((POS, POS))
-    d = model.drillstring
+    d = paper_laws.rig_parameters(model)
     if disc == 0:  # the upper disc slows down while the twist grows (omega_l > omega_u)
         base = lambda a: _x0(model, a, 1e-4, 5.0)
         drive = lambda a: d.k_m * u + d.k_theta * a - d.T_su
@@ -475,10 +476,10 @@ def test_stick_limit_grazed_inside_a_step_matches_the_reference():
         )
         return -r.fun
 
-    limit = m.drillstring.T_sl * (1 + MARGIN)
+    limit = m.parameter("T_sl") * (1 + MARGIN)
     a = brentq(lambda a: peak(a) - limit - 1e-7, -4.5, -3.0, xtol=1e-15)
     x0 = np.array([a, 0.0, 0.0, -1.0, 1.0])
-    assert abs(ref0.applied(0, x0)) < m.drillstring.T_su and ref0.applied(1, x0) < limit  # both stuck at t = 0
+    assert abs(ref0.applied(0, x0)) < m.parameter("T_su") and ref0.applied(1, x0) < limit  # both stuck at t = 0
     tr, ref, err = _compare(m, 0.0, x0, t_end, max_step=1e-3)
     ev = tr.events
     assert [(ev.contact[i], ev.old_mode[i], ev.new_mode[i]) for i in range(len(ev))] == [

@@ -5,6 +5,7 @@ pins derived from shooting."""
 import numpy as np
 import pytest
 
+import paper_laws
 from drillnes import IntegrationError, preset, simulate
 from drillnes.batch import KIND_CODES, BatchSettings, summarize_trajectory
 from drillnes.continuation import ContinuationSettings, PeriodicPoint, Problem, refine_boundary
@@ -150,7 +151,7 @@ def test_reversal_followed_by_a_quick_stick_is_located_inside_the_step():
     assert ev.new_mode[i + 1] == 0 and ev.contact[i + 1] == 1
     assert 1e-4 < ev.t[i + 1] - ev.t[i] < 1e-2
     # During the backward creep the applied torque really exceeded the static limit at the reversal.
-    d = preset().drillstring
+    d = paper_laws.rig_parameters(preset())
     assert abs(-d.k_theta * ev.state[i][0]) > d.T_sl
 
 
@@ -265,7 +266,7 @@ def test_physics_of_the_reversal_and_stop(nes, alpha, wl, kind):
     so omega_l = -(e t - r t^2 / 2) / J_l: back at zero at t* = 2 e / r, lowest at -e^2 / (2 r J_l). The energy
     balance closes through it."""
     m = preset(nes=nes)
-    d = m.drillstring
+    d = paper_laws.rig_parameters(m)
     _, fpar, ipar = packed_at(m, 2.0)
     n = m.n_states
     solver = BatchSettings().solver
@@ -286,7 +287,7 @@ def test_physics_of_the_reversal_and_stop(nes, alpha, wl, kind):
     f = vector_field(m, 2.0, x_rev, (upper, K.SLIP_NEG))
     r = -d.k_theta * f[0]
     if n == 5:
-        r += 3 * m.nes.k_nl * x_rev[3] ** 2 * f[3] + m.nes.c_a * (f[4] - f[2])
+        r += 3 * m.absorbers[0].k_nl * x_rev[3] ** 2 * f[3] + m.absorbers[0].c * (f[4] - f[2])
     assert r > 0
     assert ev.t[j] - ev.t[i] == pytest.approx(2 * e / r, rel=1e-3)
     # The speed during the backward creep: negative throughout, as deep as predicted.
@@ -322,7 +323,7 @@ def _on_the_stick_limit(model, u_c):
     tangentially (grad(g)^T f = 0 exactly) and left at once."""
     _, fpar, ipar = packed_at(model, u_c)
     n = model.n_states
-    a = -model.drillstring.T_sl * (1 + K.STICK_MARGIN) / model.drillstring.k_theta
+    a = -paper_laws.rig_parameters(model).T_sl * (1 + K.STICK_MARGIN) / paper_laws.rig_parameters(model).k_theta
     for _ in range(200):
         x = np.zeros(n)
         x[0] = a
@@ -336,7 +337,7 @@ def _on_the_stick_limit(model, u_c):
 @pytest.mark.parametrize("nes", [None, "set1"])
 def test_tangential_stick_exit_is_reported_and_integrated_through(nes):
     m = preset(nes=nes)
-    d = m.drillstring
+    d = paper_laws.rig_parameters(m)
     x0 = _on_the_stick_limit(m, 2.0)
     ts = np.array([0.0, 1e-3, 2e-3])
     tr = simulate(m, 2.0, 0.5, x0=x0, t_eval=ts, rtol=1e-11, atol=1e-14)

@@ -87,7 +87,7 @@ def test_the_package_loads_its_names_and_modules_on_first_use():
 
     script = (
         "import sys, drillnes; assert 'numpy' not in sys.modules; "
-        "print(drillnes.model.U_RANGE, drillnes.preset().drillstring.J_u)"
+        "print(drillnes.checks.U_RANGE, drillnes.preset().parameter('J_u'))"
     )
     r = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr

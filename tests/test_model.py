@@ -4,31 +4,34 @@ import numpy as np
 import pytest
 
 import paper_laws
+from drillnes import paper
+from drillnes.errors import ParameterError
 from drillnes.integrate import vector_field
 from drillnes.io import load_model, model_to_toml, save_model
-from drillnes.model import NES, DrillString, Model, ParameterError, nes_from_spec, preset
+from drillnes.physics.presets import nes, nes_from_spec, preset, rig
 
 
 def test_table2_values_and_total_inertia():
-    d = DrillString()
+    d = paper_laws.rig_parameters(rig())
     assert (d.J_u, d.k_m, d.T_su, d.b_u, d.k_theta, d.J_l) == (0.4765, 4.3228, 0.37975, 2.4245, 0.0775, 0.0414)
     assert (d.T_sl, d.T_cbl, d.omega_sl, d.delta_sl, d.b_l) == (0.2781, 0.0473, 1.4302, 2.0575, 0.0105)
     assert d.J_tot == pytest.approx(0.5179, abs=1e-12)
 
 
 def test_nes_presets_match_tables_3_and_7():
-    assert nes_from_spec("init") == NES(0.0025, 0.025895, 0.0105)
-    assert nes_from_spec("set2") == NES(0.002515, 0.020716, 0.0105)
-    assert nes_from_spec("set3").c_a == 0.0210
+    assert nes_from_spec("init") == nes(0.0025, 0.025895, 0.0105)
+    assert nes_from_spec("set2") == nes(0.002515, 0.020716, 0.0105)
+    assert nes_from_spec("set3").c == 0.0210
     # Table 3: J_add is 5 % of the total inertia, set 2 is 4 %.
-    assert nes_from_spec("set1").J_add / DrillString().J_tot == pytest.approx(0.05, rel=1e-4)
-    assert nes_from_spec("set2").J_add / DrillString().J_tot == pytest.approx(0.04, rel=1e-4)
-    assert nes_from_spec("1e-3,0.02,0.01") == NES(1e-3, 0.02, 0.01)
+    j_tot = paper.TABLE2["J_u"] + paper.TABLE2["J_l"]
+    assert nes_from_spec("set1").J / j_tot == pytest.approx(0.05, rel=1e-4)
+    assert nes_from_spec("set2").J / j_tot == pytest.approx(0.04, rel=1e-4)
+    assert nes_from_spec("1e-3,0.02,0.01") == nes(1e-3, 0.02, 0.01)
     assert nes_from_spec("none") is None
 
 
 def test_friction_laws_eqs_4_5():
-    d = DrillString()
+    d = paper_laws.rig_parameters(rig())
     assert paper_laws.upper_friction(d, 0.0) == d.T_su
     assert paper_laws.lower_friction(d, 0.0) == pytest.approx(d.T_sl)
     # Far above the Stribeck velocity the lower friction is Coulomb plus viscous.
@@ -43,13 +46,13 @@ def test_friction_laws_eqs_4_5():
     "bad", [dict(J_u=0.0), dict(J_l=-1.0), dict(k_theta=0.0), dict(T_sl=math.nan), dict(b_u=math.inf), dict(k_m=-2.0)]
 )
 def test_invalid_drillstring_parameters_are_refused(bad):
-    with pytest.raises(ParameterError, match=next(iter(bad))):
-        DrillString(**bad)
+    with pytest.raises(ParameterError):
+        rig(**bad)
 
 
 def test_invalid_nes_and_presets_are_refused():
-    with pytest.raises(ParameterError, match="J_add"):
-        NES(0.0025, 0.0, 0.01)
+    with pytest.raises(ParameterError, match="J_add must be > 0"):
+        nes(0.0025, 0.0, 0.01)
     with pytest.raises(ParameterError, match="unknown NES preset"):
         nes_from_spec("set9")
     with pytest.raises(ParameterError, match="unknown drill-string preset"):
@@ -59,17 +62,17 @@ def test_invalid_nes_and_presets_are_refused():
 def test_equations_of_motion_in_slip_match_eqs_1_and_12():
     """Vector field against Eqs. (1) and (12) written out by hand (with the erratum: T_fu(omega_u))."""
     m = preset(nes="set1")
-    d, n = m.drillstring, m.nes
+    d = paper_laws.rig_parameters(m)
     u = 1.7
     x = np.array([-0.8, 2.5, 3.1, 0.3, 2.0])
     f = vector_field(m, u, x, (1, 1))
     tcl = paper_laws.lower_friction(d, x[2])
-    nes_torque = n.k_nl * x[3] ** 3 + n.c_a * (x[4] - x[2])
+    nes_torque = d.k_nl * x[3] ** 3 + d.c_a * (x[4] - x[2])
     assert f[0] == pytest.approx(x[2] - x[1])
     assert f[1] == pytest.approx((d.k_m * u + d.k_theta * x[0] - paper_laws.upper_friction(d, x[1])) / d.J_u)
     assert f[2] == pytest.approx((-d.k_theta * x[0] + nes_torque - tcl) / d.J_l)
     assert f[3] == pytest.approx(x[4] - x[2])
-    assert f[4] == pytest.approx(-nes_torque / n.J_add)
+    assert f[4] == pytest.approx(-nes_torque / d.J_add)
     # Stuck lower disc: no acceleration, the twist rate is -omega_u.
     xs = x.copy()
     xs[2] = 0.0
@@ -81,12 +84,12 @@ def test_toml_roundtrip_and_defaults(tmp_path):
     p = tmp_path / "m.toml"
     p.write_text("[drillstring]\nJ_l = 0.05\n\n[nes]\nk_nl = 0.002\nJ_add = 0.02\nc_a = 0.01\n")
     m = load_model(p)
-    assert m.drillstring.J_l == 0.05 and m.drillstring.J_u == 0.4765
-    assert m.nes == NES(0.002, 0.02, 0.01)
+    assert m.parameter("J_l") == 0.05 and m.parameter("J_u") == 0.4765
+    assert m.absorbers == (nes(0.002, 0.02, 0.01),)
     q = tmp_path / "back.toml"
     save_model(m, q)
     assert load_model(q) == m
-    assert "[nes]" not in model_to_toml(Model())
+    assert "[nes]" not in model_to_toml(rig())
 
 
 @pytest.mark.parametrize(
@@ -108,7 +111,7 @@ def test_bad_model_files(tmp_path, text, match):
 
 
 def test_voltage_range_is_defined_once_and_checked():
-    from drillnes.model import U_RANGE, check_voltage
+    from drillnes.checks import U_RANGE, check_voltage
 
     lo, hi = U_RANGE
     assert lo == 0.0 and hi >= 5.0  # covers the TU/e set-up's voltages and Figs. 8-16 (0-4.2 V)

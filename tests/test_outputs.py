@@ -18,7 +18,7 @@ import pytest
 import xarray as xr
 
 from drillnes import io, plots
-from drillnes.model import ParameterError
+from drillnes.errors import ParameterError
 from test_errors import cli, refused
 
 pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")

@@ -6,7 +6,6 @@ import pytest
 from drillnes import equilibria as eq
 from drillnes import preset, simulate
 from drillnes.integrate import flow_with_monodromy, vector_field
-from drillnes.model import OMEGA_L
 from drillnes.periodic import (
     ShootingError,
     find_periodic_orbit,
@@ -99,8 +98,8 @@ def test_poincare_map_multipliers_are_the_monodromys_less_the_trivial_one(which,
     flow = flow_with_monodromy(m, o.u_c, o.x0, o.period)
     f = vector_field(m, o.u_c, flow.x, flow.modes)
     assert np.linalg.norm(o.monodromy @ f - f) < 1e-7 * np.linalg.norm(f)  # M f = f: f spans the trivial direction
-    assert abs(trivial_multiplier(o.monodromy, f) - 1.0) < 1e-8
-    p = poincare_matrix(o.monodromy, f)
+    assert abs(trivial_multiplier(o.monodromy, f, m.bit_speed_index) - 1.0) < 1e-8
+    p = poincare_matrix(o.monodromy, f, m.bit_speed_index)
     assert p.shape == (m.n_states - 1, m.n_states - 1)
     eig_m = np.linalg.eigvals(o.monodromy)
     i = int(np.argmin(np.abs(eig_m - 1.0)))
@@ -118,17 +117,18 @@ def test_projection_keeps_the_critical_multiplier_next_to_the_trivial_one():
     rng = np.random.default_rng(3)
     v = rng.normal(size=(3, 3))
     f = v[:, 0]
-    assert abs(f[OMEGA_L]) > 0.1
+    section = 2  # omega_l of the paper's rig
+    assert abs(f[section]) > 0.1
     mono = v @ np.diag([1 + 2e-7, 1 - 1e-7, 0.4]) @ np.linalg.inv(v)
     closest = np.delete(np.linalg.eigvals(mono), np.argmin(np.abs(np.linalg.eigvals(mono) - 1.0)))
     assert np.max(np.abs(closest)) > 1  # the naive choice: wrongly unstable
-    mu = poincare_multipliers(mono, f)
+    mu = poincare_multipliers(mono, f, section)
     assert multiset_close(mu, [1 - 1e-7, 0.4], 1e-9)
     assert np.all(np.abs(mu) < 1)
-    assert trivial_multiplier(mono, f) == pytest.approx(1 + 2e-7, abs=1e-12)
+    assert trivial_multiplier(mono, f, section) == pytest.approx(1 + 2e-7, abs=1e-12)
 
 
 def test_poincare_map_refuses_a_flow_tangent_to_the_section():
     f = np.array([1.0, 1.0, 0.0])
     with pytest.raises(ShootingError, match="tangent"):
-        poincare_matrix(np.eye(3), f)
+        poincare_matrix(np.eye(3), f, 2)

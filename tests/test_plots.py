@@ -10,7 +10,7 @@ import pytest
 from drillnes import equilibria as eq
 from drillnes import plots, preset
 from drillnes.continuation import ContinuationSettings, Problem, bifurcation_diagram
-from drillnes.study import DIAGRAM_RANGE
+from drillnes.paper import DIAGRAM_RANGE
 
 
 @pytest.fixture(scope="module")

@@ -91,7 +91,7 @@ def test_fig8_points_named_from_their_types(report_dir):
     assert res["fig8_label_problems"] == []
     assert pts["B"]["type"] == pts["C"]["type"] == "hopf"
     assert pts["D"]["type"] == pts["E"]["type"] == "discontinuous_fold"
-    assert pts["D"]["u"] < pts["B"]["u"] < pts["C"]["u"] < pts["E"]["u"]
+    assert pts["D"]["drive.u"] < pts["B"]["drive.u"] < pts["C"]["drive.u"] < pts["E"]["drive.u"]
     assert pts["B"]["criticality"] == pts["C"]["criticality"] == "subcritical"
 
 
@@ -100,7 +100,7 @@ def test_fig8_story_is_read_off_the_branch(report_dir):
     import pickle
 
     caption = _captions(out)["Fig. 8: bifurcation diagram without NES"]
-    assert f"leaves C ({res['fig8_points']['C']['u']:.4f} V)" in caption
+    assert f"leaves C ({res['fig8_points']['C']['drive.u']:.4f} V)" in caption
     diagram = pickle.loads(next((out / "cache").glob("diagram_none-*.pkl")).read_bytes())
     named, _ = plots.paper_point_names(diagram)
     assert report.fig8_story(diagram, named) is not None
@@ -113,7 +113,7 @@ def test_missing_points_are_reported(report_dir):
     import pickle
 
     diagram = pickle.loads(next((out / "cache").glob("diagram_none-*.pkl")).read_bytes())
-    diagram.points = [p for p in diagram.points if not (p["type"] == "hopf" and p["u"] > 1.0)]
+    diagram.points = [p for p in diagram.points if not (p["type"] == "hopf" and p["drive.u"] > 1.0)]
     named, problems = plots.paper_point_names(diagram)
     assert "C" not in named and problems == ["expected 2 Hopf points (B, C), found 1"]
 

@@ -7,6 +7,7 @@ import sys
 import numpy as np
 import pytest
 
+import paper_laws
 from drillnes import preset, simulate
 from drillnes.physics import Chain, Contact, Drive, Node, Spring
 
@@ -24,7 +25,7 @@ def test_the_dataset_carries_the_states_with_units_and_the_model(run_nes):
     assert ds["omega_l"].attrs["units"] == "rad/s" and ds["alpha"].attrs["units"] == "rad"
     assert "lower disc" in ds["omega_l"].attrs["long_name"]
     assert ds["motor_work"].attrs["units"] == "J"
-    assert ds.attrs["model_k_nl"] == preset(nes="set1").nes.k_nl
+    assert ds.attrs["model_k_nl"] == preset(nes="set1").absorbers[0].k_nl
     assert ds.sizes["event"] == len(run_nes.events)
 
 
@@ -34,13 +35,13 @@ def test_the_energy_balance_closes_on_the_dataframe(run_nes):
     m = preset(nes="set1")
     df = run_nes.to_dataframe()
     assert df.index.name == "time" and df.attrs["units"]["omega_u"] == "rad/s"
-    d, n = m.drillstring, m.nes
+    d = paper_laws.rig_parameters(m)
     stored = (
         0.5 * d.J_u * df.omega_u**2
         + 0.5 * d.J_l * df.omega_l**2
-        + 0.5 * n.J_add * df.omega_a**2
+        + 0.5 * d.J_add * df.omega_a**2
         + 0.5 * d.k_theta * df.alpha**2
-        + 0.25 * n.k_nl * df.alpha_a**4
+        + 0.25 * d.k_nl * df.alpha_a**4
     )
     dissipated = (
         df.upper_friction_dissipation
@@ -80,7 +81,7 @@ def test_parameters_show_as_tables_with_their_units_in_jupyter():
     """A model's HTML display lists every parameter once, with its value and its unit."""
     import html.parser
 
-    from drillnes.model import DRILLSTRING_PARAMS, NES_PARAMS
+    from drillnes import paper
 
     class Rows(html.parser.HTMLParser):
         def __init__(self):
@@ -106,10 +107,21 @@ def test_parameters_show_as_tables_with_their_units_in_jupyter():
     parser = Rows()
     parser.feed(m._repr_html_())
     table = {r[0]: r[1:] for r in parser.rows if r and r[0] != "parameter"}
-    specs = {**DRILLSTRING_PARAMS, **NES_PARAMS}
-    assert set(table) == set(specs)
-    assert float(table["c_a"][0]) == m.nes.c_a and table["c_a"][1] == NES_PARAMS["c_a"].unit
-    assert float(table["k_theta"][0]) == m.drillstring.k_theta and table["k_theta"][1] == "N m/rad"
+    # The rig's parameters by the paper's names (Tables 2 and 7) and the drive's voltage, each once; beside
+    # them the chain's parameters the rig holds at 0 (damping to ground, the spring's damper), by path.
+    named = {*paper.TABLE2, *paper.NES_SETS["set3"], "k_lin", "u_c"}
+    assert named <= set(table)
+    assert {k: float(v[0]) for k, v in table.items() if k not in named} == {
+        "node[0].d": 0.0,
+        "node[1].d": 0.0,
+        "spring[0].c": 0.0,
+    }
+    assert float(table["c_a"][0]) == paper.NES_SETS["set3"]["c_a"] and table["c_a"][1:] == [
+        "N m s/rad",
+        "absorber[0].c",
+    ]
+    assert float(table["k_theta"][0]) == paper.TABLE2["k_theta"] and table["k_theta"][1:] == ["N m/rad", "spring[0].k"]
+    assert len(parser.rows) - 1 == len(table)  # no name twice (T_su stands for both upper friction levels)
 
 
 def test_a_trajectory_dataset_plots_its_speeds_through_the_accessor(run_nes, tmp_path):

@@ -13,7 +13,7 @@ import time
 
 import pytest
 
-from drillnes.model import SetupError
+from drillnes.errors import SetupError
 from drillnes.pools import check_scheduler
 
 

@@ -28,9 +28,9 @@ from drillnes.continuation import (
     extended_diagram,
 )
 from drillnes.design import globally_stable_range
-from drillnes.paper import FIG8_POINTS, TABLE8
+from drillnes.paper import DIAGRAM_RANGE, DIAGRAM_SEEDS, FIG8_POINTS, TABLE8
 from drillnes.periodic import find_periodic_orbit, hopf_guess, shoot
-from drillnes.study import DIAGRAM_RANGE, DIAGRAM_SEEDS, criterion3
+from drillnes.study import criterion3
 from numerics_helpers import multiset_close
 
 REFINED_TYPES = ("fold", "period_doubling", "neimark_sacker", "grazing", "discontinuous_fold")
@@ -118,7 +118,9 @@ def test_one_pass_with_the_largest_limit_is_the_stepwise_extension(set3_continue
             assert all(np.array_equal(p.x0, q.x0) and p.param == q.param for p, q in zip(a.points, b.points))
         else:
             assert [(p["param"], p["omega"]) for p in a.points] == [(q["param"], q["omega"]) for q in b.points]
-    assert [(p["type"], p.get("u")) for p in one_pass.points] == [(p["type"], p.get("u")) for p in stepwise.points]
+    assert [(p["type"], p.get("drive.u")) for p in one_pass.points] == [
+        (p["type"], p.get("drive.u")) for p in stepwise.points
+    ]
 
 
 def test_every_branch_of_a_complete_diagram_has_an_end_reason():
@@ -171,8 +173,8 @@ def test_every_special_point_is_refined_independently_of_the_path(set1_diagrams)
     assert all(p["refined"] for p in specials)
     for p in specials:
         other = [q for q in fine.points if q["type"] == p["type"]]
-        q = min(other, key=lambda q: abs(q["u"] - p["u"]))
-        assert abs(q["u"] - p["u"]) < 2e-7, (p["type"], p["u"], q["u"])
+        q = min(other, key=lambda q: abs(q["drive.u"] - p["drive.u"]))
+        assert abs(q["drive.u"] - p["drive.u"]) < 2e-7, (p["type"], p["drive.u"], q["drive.u"])
     iv_c, iv_f = np.array(coarse.stable_cycle_intervals()), np.array(fine.stable_cycle_intervals())
     assert iv_c.shape == iv_f.shape and np.abs(iv_c - iv_f).max() < 2e-7
 
@@ -192,7 +194,7 @@ def test_refined_points_are_what_their_type_says(set1_diagrams):
             b = d.periodic[p["branch_index"]]
             i = p["point_index"]
             near = [b.points[j].param for j in range(max(0, i - 3), min(len(b.points), i + 3))]
-            assert min(near) >= p["u"] - 1e-9 or max(near) <= p["u"] + 1e-9
+            assert min(near) >= p["drive.u"] - 1e-9 or max(near) <= p["drive.u"] + 1e-9
             # ... and a multiplier passes +1 there (loosely: on the near-vertical parts of the branch the
             # multipliers vary fast along it while the parameter is already fixed to 1e-7).
             assert abs(complex(*p["multiplier"]) - 1.0) < 1e-2, p
@@ -205,7 +207,7 @@ def test_fig8_e_and_d_do_not_depend_on_the_path():
         bifurcation_diagram(Problem(preset(), "u"), DIAGRAM_RANGE, ContinuationSettings(ds_max=ds), seeds=seeds)
         for ds, seeds in ((1.0, ()), (0.2, (2.0,)), (0.5, DIAGRAM_SEEDS))
     ]
-    d_e = np.array([[p["u"] for p in r.points if p["type"] == "discontinuous_fold"] for r in runs])
+    d_e = np.array([[p["drive.u"] for p in r.points if p["type"] == "discontinuous_fold"] for r in runs])
     assert d_e.shape == (3, 2)
     assert np.ptp(d_e, axis=0).max() < 1e-7
     assert d_e[0, 1] == pytest.approx(FIG8_POINTS["E"], abs=0.05)  # the paper's "about 3.83 V"
@@ -223,13 +225,13 @@ def test_a_stable_stretch_of_one_point_is_kept():
     """One stable point between unstable ones, bounded by a refined fold and a refined Neimark-Sacker point
     (as at 1.22 V with set 1): its stretch is the interval between the two refined points."""
     pts = [_pt(1.25, False), _pt(1.22, True), _pt(1.218, False)]
-    b = Branch("periodic", "u", pts)
+    b = Branch("periodic", "drive.u", pts)
     b.special = [
-        {"type": "neimark_sacker", "u": 1.2324, "point_index": 1, "refined": True, "stable_boundary": True},
-        {"type": "fold", "u": 1.2165, "point_index": 2, "refined": True, "stable_boundary": True},
+        {"type": "neimark_sacker", "drive.u": 1.2324, "point_index": 1, "refined": True, "stable_boundary": True},
+        {"type": "fold", "drive.u": 1.2165, "point_index": 2, "refined": True, "stable_boundary": True},
     ]
     prob = Problem(preset(), "u")
-    eqb = Branch("equilibrium", "u", end_reason="range_end")
+    eqb = Branch("equilibrium", "drive.u", end_reason="range_end")
     b.end_reason = "hopf"
     d = Diagram(prob, (0.0, 4.2), eqb, [b], [], ContinuationSettings())
     assert d.stable_cycle_intervals() == [(1.2165, 1.2324)]
@@ -243,13 +245,13 @@ def test_stable_cycles_born_at_a_supercritical_hopf_point_reach_it(criticality, 
     """Branch switching starts 0.01 V from the Hopf point: at a supercritical Hopf point the stable small cycles
     fill that gap too; at a subcritical one a stable first point lies beyond a fold, so nothing is added."""
     pts = [_pt(2.01, True), _pt(2.05, True)]
-    b = Branch("periodic", "u", pts, end_reason="range_end")
-    b.start = {"kind": "hopf", "u": 2.0}
-    hopf = {"type": "hopf", "u": 2.0, "criticality": criticality, "branch": "equilibrium"}
+    b = Branch("periodic", "drive.u", pts, end_reason="range_end")
+    b.start = {"kind": "hopf", "drive.u": 2.0}
+    hopf = {"type": "hopf", "drive.u": 2.0, "criticality": criticality, "branch": "equilibrium"}
     d = Diagram(
         Problem(preset(), "u"),
         (0.0, 4.2),
-        Branch("equilibrium", "u", end_reason="range_end"),
+        Branch("equilibrium", "drive.u", end_reason="range_end"),
         [b],
         [hopf],
         ContinuationSettings(),
@@ -266,7 +268,7 @@ def test_the_single_stable_point_of_set1_is_bounded_by_refined_points(set1_diagr
         if b.points[i].stable and not b.points[i - 1].stable and not b.points[i + 1].stable
     ]
     assert lone
-    param = {sp["point_index"]: sp["u"] for sp in b.special if sp.get("stable_boundary")}
+    param = {sp["point_index"]: sp["drive.u"] for sp in b.special if sp.get("stable_boundary")}
     iv = d.stable_cycle_intervals()
     for i in lone:
         lo, hi = sorted((param[i], param[i + 1]))
@@ -350,7 +352,7 @@ def test_design_evaluation_continues_a_truncated_diagram():
     """design.evaluate with a point limit too small for the diagram computes it again with more points: the
     score equals the one from a complete diagram, and no truncation warning is left."""
     from drillnes.design import evaluate
-    from drillnes.model import NES_PRESETS
+    from drillnes.physics.presets import NES_PRESETS
 
     with warnings.catch_warnings():
         warnings.simplefilter("error", TruncatedBranchWarning)

@@ -109,8 +109,8 @@ def test_energy_transfer_balance_and_nes_share(set1_2v):
     assert b.relative_residual < 1e-6
     # The NES takes up energy relative to the lower disc in the transient and gives it to its dashpot: the
     # relative energy (relative motion + cubic spring) ends far below its transient peak.
-    nes = tr.model.nes
-    e_rel = 0.5 * nes.J_add * (tr.y[4] - tr.y[2]) ** 2 + 0.25 * nes.k_nl * tr.y[3] ** 4
+    (nes,) = tr.model.absorbers
+    e_rel = 0.5 * nes.J * (tr.y[4] - tr.y[2]) ** 2 + 0.25 * nes.k_nl * tr.y[3] ** 4
     assert e_rel[-1] < 1e-3 * e_rel.max()
     assert b.damper[-1] > 0 and 0 < b.nes_dissipated_share < 0.01
     transient = tr.t < 50

@@ -16,7 +16,7 @@ from scipy.optimize import brentq
 
 from drillnes import simulate
 from drillnes.energy import energy_budget
-from drillnes.model import ParameterError
+from drillnes.errors import ParameterError
 from drillnes.physics.parts import Drive
 from drillnes.physics.well import GRAVITY, well_from_dict
 
@@ -251,15 +251,17 @@ def test_off_bottom_stick_slip_needs_the_static_band():
 
 
 def test_set3_scaled_to_the_rig_itself_is_set3():
+    from drillnes import paper
     from drillnes.design import scaled_set3
-    from drillnes.model import NES_PRESETS, DrillString
+    from drillnes.physics.presets import NES_PRESETS
 
-    a = scaled_set3(DrillString().J_tot, 1.0, 1.0)
+    j_tot = paper.TABLE2["J_u"] + paper.TABLE2["J_l"]
+    a = scaled_set3(j_tot, 1.0, 1.0)
     s3 = NES_PRESETS["set3"]
-    assert a["J"] == pytest.approx(s3.J_add, rel=1e-12) and a["k_nl"] == pytest.approx(s3.k_nl, rel=1e-12)
-    assert a["c"] == pytest.approx(s3.c_a, rel=1e-12)
-    b = scaled_set3(2 * DrillString().J_tot, 2.0, 1.0)  # twice the inertia, twice as slow
-    assert b["J"] == pytest.approx(2 * s3.J_add) and b["c"] == pytest.approx(s3.c_a)
+    assert a["J"] == pytest.approx(s3.J, rel=1e-12) and a["k_nl"] == pytest.approx(s3.k_nl, rel=1e-12)
+    assert a["c"] == pytest.approx(s3.c, rel=1e-12)
+    b = scaled_set3(2 * j_tot, 2.0, 1.0)  # twice the inertia, twice as slow
+    assert b["J"] == pytest.approx(2 * s3.J) and b["c"] == pytest.approx(s3.c)
     assert b["k_nl"] == pytest.approx(s3.k_nl / 2)
 
 

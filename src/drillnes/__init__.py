@@ -2,7 +2,7 @@
 
 Any torsional chain (nodes with friction contacts, springs, absorbers, a drive) is described once, in
 :mod:`drillnes.physics` (the state layout in :mod:`drillnes.physics.chain`); the paper's rig is its two-node
-preset (:mod:`drillnes.model`, which also gives the paper's equations with the erratum).
+preset (:mod:`drillnes.physics.presets`, which also gives the paper's equations with the erratum).
 
 The modules are layered; each imports only from its own layer or the ones listed before it (checked by
 tests/test_layers.py): see :data:`LAYERS`.
@@ -18,8 +18,8 @@ from .version import __version__
 
 #: The layers of the package, bottom first: (name, modules and subpackages).
 LAYERS = (
-    ("support", ("version", "errors", "legacy", "progress", "paper", "interrupts", "pools")),
-    ("physics", ("model", "physics")),
+    ("support", ("version", "errors", "checks", "legacy", "progress", "paper", "interrupts", "pools")),
+    ("physics", ("physics",)),
     ("solvers", ("solvers", "integrate")),
     ("analyses", ("steady", "energy", "equilibria", "periodic", "continuation", "batch", "wavelet", "io")),
     ("studies", ("study", "design", "compare")),
@@ -27,14 +27,16 @@ LAYERS = (
 )
 
 if TYPE_CHECKING:
+    from .errors import ParameterError
     from .integrate import IntegrationError, SolverSettings, Trajectory, simulate
-    from .model import NES, DrillString, Model, ParameterError, preset
     from .physics import Absorber, Chain, Contact, Drive, Node, Spring, load_chain_toml
+    from .physics.presets import preset
 
 #: The module of each re-exported name.
 _EXPORTS = {
     **dict.fromkeys(("IntegrationError", "SolverSettings", "Trajectory", "simulate"), "integrate"),
-    **dict.fromkeys(("NES", "DrillString", "Model", "ParameterError", "preset"), "model"),
+    "ParameterError": "errors",
+    "preset": "physics.presets",
     **dict.fromkeys(("Absorber", "Chain", "Contact", "Drive", "Node", "Spring", "load_chain_toml"), "physics"),
 }
 
@@ -42,7 +44,7 @@ _EXPORTS = {
 def __getattr__(name: str) -> Any:
     if name in _EXPORTS:
         value = getattr(importlib.import_module(f".{_EXPORTS[name]}", __name__), name)
-    elif any(name in modules for _, modules in LAYERS):  # a module of the package: drillnes.model after import drillnes
+    elif any(name in modules for _, modules in LAYERS):  # a module of the package: drillnes.batch after import drillnes
         value = importlib.import_module(f".{name}", __name__)
     else:
         raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
@@ -56,14 +58,11 @@ def __dir__() -> list[str]:
 
 __all__ = [
     "LAYERS",
-    "NES",
     "Absorber",
     "Chain",
     "Contact",
-    "DrillString",
     "Drive",
     "IntegrationError",
-    "Model",
     "Node",
     "ParameterError",
     "SolverSettings",

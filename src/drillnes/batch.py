@@ -32,12 +32,12 @@ from numba import njit
 
 from . import progress as _progress
 from . import steady
+from .errors import ParameterError
 from .integrate import (
     BUFFER_CAPACITY,
     IntegrationError,
     SolverSettings,
-    System,
-    as_chain,
+    check_model,
     default_section_level,
     drive_parameter_value,
     kernel_settings,
@@ -47,7 +47,7 @@ from .integrate import (
     state_of,
     state_units,
 )
-from .model import Model, ParameterError
+from .physics import Chain
 from .physics import field as F
 from .physics.chain import IP_N_CONTACTS
 from .physics.codegen import count_steps
@@ -121,7 +121,7 @@ class BatchSettings:
         return a
 
 
-def early_stop_rule(model: System, u_c: float, settings: BatchSettings) -> RecurrenceStop | None:
+def early_stop_rule(model: Chain, u_c: float, settings: BatchSettings) -> RecurrenceStop | None:
     """The early-stopping rule of a batch's runs at drive parameter u_c (None when ``settings.early_stop`` is
     off): an equilibrium must have settled by the start of the full run's tail."""
     if not settings.early_stop:
@@ -140,7 +140,7 @@ def _sample_times(settings: BatchSettings) -> npt.NDArray[np.float64]:
 
 
 def summarize_trajectory(
-    model: System, u_c: float, x0: npt.ArrayLike | None, settings: BatchSettings, rule: RecurrenceStop | None = None
+    model: Chain, u_c: float, x0: npt.ArrayLike | None, settings: BatchSettings, rule: RecurrenceStop | None = None
 ) -> dict[str, Any]:
     """Fixed-size summary of one trajectory's steady state. With ``settings.early_stop`` the run ends as soon
     as ``rule`` (default: :func:`early_stop_rule`) knows its attractor, and is classified over the span that
@@ -293,7 +293,7 @@ def _summarize_runs(
 
 
 def _summarize_group(
-    model: System,
+    model: Chain,
     u: float,
     x0s: npt.NDArray[np.float64],
     settings: BatchSettings,
@@ -350,15 +350,14 @@ def _summarize_group(
 
 
 def run_chunk(
-    model_spec: dict[str, Any] | System,
+    model: Chain,
     u_values: npt.NDArray[np.float64],
     x0s: npt.NDArray[np.float64],
     settings: BatchSettings,
     capacity: int = BUFFER_CAPACITY,
 ) -> dict[str, npt.NDArray[Any]]:
-    """Summaries of a chunk of trajectories (one task; arguments are picklable: the rig as its dict, a chain as
-    itself), as :func:`summarize_trajectory` gives them, each drive value's runs in one compiled call."""
-    model = Model.from_dict(model_spec) if isinstance(model_spec, dict) else model_spec
+    """Summaries of a chunk of trajectories (one task; its arguments are picklable), as
+    :func:`summarize_trajectory` gives them, each drive value's runs in one compiled call."""
     u_values = np.asarray(u_values, dtype=float)
     x0s = np.asarray(x0s, dtype=float).reshape(u_values.size, model.n_states)
     out: dict[str, npt.NDArray[Any]] = {k: np.empty(u_values.size) for k in SCALAR_FIELDS}
@@ -375,10 +374,10 @@ def run_chunk(
 
 
 def _job_hash(
-    model: System, u_values: npt.NDArray[np.float64], x0s: npt.NDArray[np.float64], settings: BatchSettings
+    model: Chain, u_values: npt.NDArray[np.float64], x0s: npt.NDArray[np.float64], settings: BatchSettings
 ) -> str:
     h = hashlib.sha256()
-    h.update(json.dumps(model.to_dict() if isinstance(model, Model) else model.attrs(), sort_keys=True).encode())
+    h.update(json.dumps(model.attrs(), sort_keys=True).encode())
     h.update(json.dumps(settings.attrs(), sort_keys=True, default=str).encode())
     h.update(np.ascontiguousarray(u_values, dtype=float).tobytes())
     h.update(np.ascontiguousarray(x0s, dtype=float).tobytes())
@@ -499,7 +498,7 @@ def _open_checkpoint(
 
 
 def run_batch(
-    model: System,
+    model: Chain,
     u_values: npt.ArrayLike,
     x0s: npt.ArrayLike,
     settings: BatchSettings = BatchSettings(),
@@ -533,7 +532,6 @@ def run_batch(
                 f"{str(directory)!r}, computing {len(bounds) - len(results)}"
             )
     todo = [i for i in range(len(bounds)) if i not in results]
-    md = model.to_dict() if isinstance(model, Model) else model
 
     with _progress.task(
         description, total=int(u_values.size), completed=sum(bounds[i][1] - bounds[i][0] for i in results)
@@ -546,7 +544,7 @@ def run_batch(
                 _save_chunk(directory, i, data)
             task.advance(bounds[i][1] - bounds[i][0])
 
-        tasks = [(md, u_values[a:b], x0s[a:b], settings) for a, b in (bounds[i] for i in todo)]
+        tasks = [(model, u_values[a:b], x0s[a:b], settings) for a, b in (bounds[i] for i in todo)]
         run_tasks(run_chunk, tasks, done, workers=workers, scheduler=address)
     out: dict[str, npt.NDArray[Any]] = (
         {k: np.concatenate([results[i][k] for i in range(len(bounds))]) for k in SCALAR_FIELDS + VECTOR_FIELDS}
@@ -559,7 +557,7 @@ def run_batch(
 
 
 def identify_attractors(
-    model: System, summary: dict[str, npt.NDArray[Any]], rel_tol: float = 1e-3
+    model: Chain, summary: dict[str, npt.NDArray[Any]], rel_tol: float = 1e-3
 ) -> tuple[npt.NDArray[np.int32], list[dict[str, Any]]]:
     """Label each trajectory with an attractor: returns (ids, attractors) where ids[i] indexes ``attractors``
     (-1: no attractor identified: an unsettled, complex or failed run). Equilibria are grouped by their state,
@@ -573,9 +571,9 @@ class AttractorCatalogue:
     """The attractors met so far in a batch's summaries, labelled in order (:func:`identify_attractors`); a
     batch read chunk by chunk, in order, gets the labels of the whole batch at once."""
 
-    def __init__(self, model: System, rel_tol: float = 1e-3) -> None:
+    def __init__(self, model: Chain, rel_tol: float = 1e-3) -> None:
         self.model, self.rel_tol = model, rel_tol
-        self.bit = as_chain(model).bit_speed_index
+        self.bit = check_model(model).bit_speed_index
         self._found: list[dict[str, Any]] = []
         self._equilibria: dict[float, Equilibrium] = {}  # one per drive value: it took 0.2 ms a trajectory
         self._sections: list[npt.NDArray[np.float64]] = []  # each attractor's section state, as an array
@@ -672,7 +670,7 @@ def _execution_attrs(settings: BatchSettings) -> dict[str, Any]:
 
 
 def basin_grid(
-    model: System,
+    model: Chain,
     u_c: float | None,
     shape: tuple[int, int] = (50, 50),
     wl_range: tuple[float, float] = (0.0, 10.0),
@@ -700,10 +698,10 @@ def basin_grid(
     in-memory grid. ``history`` is then its CF history attribute."""
     import xarray as xr
 
-    chain = as_chain(model)
+    chain = check_model(model)
     names = list(model.state_names)
     if axes is None:
-        axes = ("omega_l", "alpha") if isinstance(model, Model) else (names[chain.bit_speed_index], names[0])
+        axes = (names[chain.bit_speed_index], names[0])
     axes = tuple(axes)
     for ax in axes:
         if ax not in names:
@@ -732,7 +730,7 @@ def basin_grid(
     i0, i1 = names.index(axes[0]), names.index(axes[1])
     x0s[:, i0] = W.ravel()
     x0s[:, i1] = A.ravel()
-    where = f"{u:g} V" if isinstance(model, Model) else f"{chain.drive.parameter} = {u:g}"
+    where = f"{chain.drive_label} = {u:g} {chain.drive_unit}"
     description = f"basin at {where}"
     u_all = np.full(W.size, u)
 
@@ -784,7 +782,7 @@ def _chunk_fields(path: Path) -> dict[str, npt.NDArray[Any]]:
 
 
 def _stream_basin(
-    model: System,
+    model: Chain,
     u_all: npt.NDArray[np.float64],
     x0s: npt.NDArray[np.float64],
     settings: BatchSettings,
@@ -859,26 +857,19 @@ def fractions_by_kind(kinds: npt.ArrayLike) -> dict[str, dict[str, Any]]:
     return out
 
 
-def default_box(model: System) -> dict[str, tuple[float, float]]:
+def default_box(model: Chain) -> dict[str, tuple[float, float]]:
     """The state box that basin stability samples by default: twists in [-6, 2] rad, node speeds in [0, 10]
     rad/s, absorber angles in [-2, 2] rad and speeds in [0, 10] rad/s (the paper's rig: alpha, omega_u,
     omega_l, alpha_a, omega_a). A drive's own states (a PI integrator) start at 0."""
-    names = model.state_names
-    if isinstance(model, Model):
-        default = {
-            "alpha": (-6.0, 2.0),
-            "omega_u": (0.0, 10.0),
-            "omega_l": (0.0, 10.0),
-            "alpha_a": (-2.0, 2.0),
-            "omega_a": (0.0, 10.0),
-        }
-        return {k: default[k] for k in names}
     prefix = {"alpha": (-6.0, 2.0), "omega": (0.0, 10.0), "alpha_a": (-2.0, 2.0), "omega_a": (0.0, 10.0)}
-    return {k: prefix.get(k.split("[")[0], (0.0, 0.0)) for k in names}
+    return {
+        name: prefix.get(structural.split("[")[0], (0.0, 0.0))
+        for name, structural in zip(model.state_names, model.layout_names)
+    }
 
 
 def basin_stability(
-    model: System,
+    model: Chain,
     u_c: float | None,
     n: int = 1000,
     box: dict[str, tuple[float, float]] | None = None,
@@ -904,7 +895,7 @@ def basin_stability(
 
 
 def sweep(
-    model: System,
+    model: Chain,
     u_values: npt.ArrayLike,
     settings: BatchSettings = BatchSettings(),
     extra_initial_states: Iterable[npt.ArrayLike] = (),

@@ -15,30 +15,22 @@ import warnings
 from collections.abc import Callable, Sequence
 from concurrent.futures.process import BrokenProcessPool
 from contextvars import ContextVar
+from dataclasses import replace
 from enum import Enum
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated, Any, Literal, NoReturn, ParamSpec, TypeVar, cast, overload
+from typing import TYPE_CHECKING, Annotated, Any, NoReturn, ParamSpec, TypeVar, cast, overload
 
 import numpy as np
 import typer
 
 from . import interrupts, progress
-from .integrate import IntegrationError, RunProgress, SolverSettings, as_chain, check_memory, trajectory_memory
+from .checks import U_RANGE, check_voltage
+from .errors import ParameterError, SetupError, ShootingError, TruncatedBranchError
+from .integrate import IntegrationError, RunProgress, SolverSettings, check_memory, trajectory_memory
 from .integrate import simulate as _simulate
-from .model import (
-    NES_PRESETS,
-    U_RANGE,
-    Model,
-    ParameterError,
-    SetupError,
-    ShootingError,
-    TruncatedBranchError,
-    check_voltage,
-    nes_from_spec,
-    preset,
-)
 from .physics import WELL_PRESETS, Chain
 from .physics.parts import ABSORBER_KINDS
+from .physics.presets import NES_PRESETS, nes_from_spec, preset
 from .version import __version__
 
 if TYPE_CHECKING:
@@ -49,13 +41,11 @@ if TYPE_CHECKING:
     from .batch import BatchSettings
     from .continuation import Diagram
     from .design import SearchParameter
-    from .model import NES
+    from .physics import Absorber
     from .physics.well import Well
 
 _P = ParamSpec("_P")
 _R = TypeVar("_R")
-
-NES_PRESETS_SET3 = NES_PRESETS["set3"]
 
 
 class _OneLineErrors(typer.core.TyperGroup):
@@ -224,78 +214,42 @@ def _errors(fn: Callable[_P, _R]) -> Callable[_P, _R]:
     return wrapper
 
 
-#: Commands that take any torsional chain from a model file; the others (the paper's figures and tables, the
-#: sweep and the friction plot of the two discs) need the paper's rig.
-CHAIN_COMMANDS = (
-    "simulate",
-    "compare",
-    "periodic",
-    "equilibria",
-    "bifurcation",
-    "basins",
-    "criteria",
-    "study",
-    "wavelet",
-    "optimize",
-    "robustness",
-    "tmd",
-)
+def _model(nes: str | None, model_file: Path | None, default_nes: str | None = None) -> Chain:
+    """The model of --nes / --model: the paper's rig without --model, else the model file's (a chain, a well or
+    the rig). --nes (or, without --model, ``default_nes``) puts that NES on the bit in place of the model's
+    absorbers; a model file keeps its own absorbers unless --nes names one."""
+    if model_file is None:
+        return preset("tue", nes if nes is not None else default_nes)
+    from .io import load_model
+
+    m = load_model(model_file)
+    if nes is None:
+        return m
+    absorber = nes_from_spec(nes)
+    return replace(m, absorbers=() if absorber is None else (replace(absorber, node=m.bit_node),))
 
 
-@overload
-def _model(
-    nes: str | None, model_file: Path | None, chains: Literal[False] = False, default_nes: str | None = None
-) -> Model: ...
-@overload
-def _model(
-    nes: str | None, model_file: Path | None, chains: bool = False, default_nes: str | None = None
-) -> Model | Chain: ...
-def _model(
-    nes: str | None, model_file: Path | None, chains: bool = False, default_nes: str | None = None
-) -> Model | Chain:
-    """The model of --nes / --model: a Model (the paper's rig, also when a chain file describes it), or, for
-    commands that take one (``chains``), a general Chain. Without --model the rig carries --nes, else
-    ``default_nes``; a rig file keeps its own NES unless --nes names one."""
-    if model_file is not None:
-        from .io import load_model
-
-        m = load_model(model_file)
-        if isinstance(m, Chain):
-            if not chains:
-                raise CliError(
-                    f"{model_file} is a general chain; so far only {', '.join(CHAIN_COMMANDS)} take "
-                    "one (the other commands need the paper's rig: [drillstring] / [nes])"
-                )
-            if nes is not None:
-                raise CliError("--nes applies to the paper's rig; put absorbers into the chain file ([[absorber]])")
-            return m
-        return m if nes is None else Model(m.drillstring, nes_from_spec(nes))
-    return preset("tue", nes if nes is not None else default_nes)
-
-
-def _nes_label(m: Model, nes: str | None, model_file: Path | None) -> str:
-    """Which NES the rig ``m`` of :func:`_model` carries: --nes as given, a model file's own, or the command's
-    default, said to be one (the commands' defaults differ)."""
-    if m.nes is None:
-        return "no NES"
+def _absorber_label(m: Chain, nes: str | None, model_file: Path | None) -> str:
+    """Which absorbers the model ``m`` of :func:`_model` carries: --nes as given, a model file's own, or the
+    command's default, said to be one (the commands' defaults differ)."""
+    what = m.names.absorber
+    if not m.absorbers:
+        return f"no {what}"
     if nes is not None:
-        return f"NES {nes}"
+        return f"{what} {nes}"
     if model_file is not None:
-        return f"the NES of {model_file}"
-    return f"NES {next(k for k, v in NES_PRESETS.items() if v == m.nes)} (default)"
+        return f"the {what} of {model_file}" if len(m.absorbers) == 1 else f"{len(m.absorbers)} absorbers"
+    return f"{what} {next((k for k, v in NES_PRESETS.items() if (v,) == m.absorbers), 'of the preset')} (default)"
 
 
-def _drive_value(m: Model | Chain, u: float | None, default: float = 2.0) -> float | None:
-    """The drive parameter a run is made at: --u (a voltage) for the paper's rig and voltage-driven chains;
-    a chain's own value from its file when --u is not given."""
-    if isinstance(m, Model):
-        return _voltage(default if u is None else u)
+def _drive_value(m: Chain, u: float | None) -> float:
+    """The drive parameter a run is made at: --u (a voltage) for a voltage drive; the model's own value (2 V on
+    the paper's rig) when --u is not given."""
     if u is None:
-        return None
+        return m.drive_value
     if m.drive.kind != "voltage":
         raise CliError(
-            f"--u sets a voltage drive; this chain's drive is {m.drive.kind}: set drive."
-            f"{m.drive.parameter} in its model file"
+            f"--u sets a voltage drive; this model's drive is {m.drive.kind}: set {m.drive_path} in its model file"
         )
     return _voltage(u)
 
@@ -377,7 +331,7 @@ def _hold(path: Path, what: str) -> None:
 
 
 def _voltage(u: float, what: str = "--u") -> float:
-    """A voltage option, within the range every command accepts (:data:`drillnes.model.U_RANGE`)."""
+    """A voltage option, within the range every command accepts (:data:`drillnes.checks.U_RANGE`)."""
     return check_voltage(u, what)
 
 
@@ -401,10 +355,10 @@ def _check_memory(need: float, t_end: float, advice: str) -> None:
 
 
 def _check_simulation_memory(
-    model: Model | Chain, t_end: float, dt: float, runs: int = 1, extra_per_sample: float = 0.0
+    model: Chain, t_end: float, dt: float, runs: int = 1, extra_per_sample: float = 0.0
 ) -> None:
     samples = math.floor(t_end / dt) + 1
-    chain = as_chain(model)
+    chain = model
     nc, na = len(chain.contact_nodes), len(chain.absorbers)
     need = runs * (
         trajectory_memory(model.n_states, t_end, samples, True, 3 + nc + na, nc) + samples * extra_per_sample
@@ -413,7 +367,7 @@ def _check_simulation_memory(
 
 
 def _check_batch_memory(
-    model: Model | Chain, settings: BatchSettings, workers: int | None, n_trajectories: int, count: str, fewer: str
+    model: Chain, settings: BatchSettings, workers: int | None, n_trajectories: int, count: str, fewer: str
 ) -> None:
     """Batches keep only the tail window of each trajectory, but events still grow with t_end. The advice names
     the larger part of the estimate: the runs under way (one per worker) grow with --t-end, the summaries kept
@@ -456,9 +410,8 @@ NES_HELP = f"NES: none, {', '.join(NES_PRESETS)}, or K,J,C (k_nl [N m/rad^3], J_
 #: those that assess a finished design (robustness, tmd) its best, set 3 (Table 8); the others the bare string.
 STUDIED_NES = "set1"
 DESIGN_NES = "set3"
-U_HELP = f"in [{U_RANGE[0]:g}, {U_RANGE[1]:g}] V, the range of every command (see drillnes.model.U_RANGE)"
+U_HELP = f"in [{U_RANGE[0]:g}, {U_RANGE[1]:g}] V, the range of every command (see drillnes.checks.U_RANGE)"
 MODEL_HELP = "model TOML file (the paper's rig, a chain or a [well]), or a preset well: " + ", ".join(WELL_PRESETS)
-RIG_MODEL_HELP = "model TOML file of the paper's rig ([drillstring] / [nes]); this command takes no chain or well"
 # Options shared by several commands.
 DriveOption = Annotated[
     float | None,
@@ -484,7 +437,6 @@ DesignNesOption = Annotated[
     ),
 ]
 ModelOption = Annotated[Path | None, typer.Option("--model", help=MODEL_HELP, show_default="the paper's rig")]
-RigModelOption = Annotated[Path | None, typer.Option("--model", help=RIG_MODEL_HELP, show_default="the paper's rig")]
 JsonOption = Annotated[bool, typer.Option("--json", help="print one JSON object")]
 WellTEndOption = Annotated[float, typer.Option("--t-end", help="a well: length of each run from rest [s]")]
 ElementLengthOption = Annotated[
@@ -501,16 +453,18 @@ ElementLengthOption = Annotated[
 #: the paper's rig, "chain": a chain or a well file, "all"), its unit and what it holds. The README and the guide's
 #: command-line page list the same keys; ``<parameter>`` stands for the name of a chain's drive parameter.
 SIMULATE_JSON: dict[str, tuple[str, str, str]] = {
-    "u_c": ("rig", "V", "input voltage"),
-    "nes": ("rig", "", "the NES (null without one)"),
-    "nes.k_nl": ("rig", "N m/rad^3", "its cubic stiffness"),
-    "nes.J_add": ("rig", "kg m^2", "its inertia"),
-    "nes.c_a": ("rig", "N m s/rad", "its damping"),
-    "nes.k_lin": ("rig", "N m/rad", "its linear stiffness (0 for an NES)"),
-    "drive": ("chain", "", "the kind of drive (voltage, pi, ...)"),
-    "<parameter>": ("chain", "the drive's", "the drive parameter, named as in the file (u, omega_ref, ...)"),
-    "n_nodes": ("chain", "", "number of nodes"),
-    "absorbers": ("chain", "", "number of absorbers"),
+    "drive": ("all", "", "the kind of drive (voltage, pi, ...)"),
+    "drive_parameter": ("all", "", "the drive parameter's path (drive.u, drive.omega_ref, ...)"),
+    "drive_unit": ("all", "", "its unit (V, rad/s, N m)"),
+    "<parameter>": ("all", "the drive's", "its value, named as the model names it (the rig's u_c; u, omega_ref)"),
+    "n_nodes": ("all", "", "number of nodes"),
+    "bit_node": ("all", "", "the bit's node (the last)"),
+    "absorbers": ("all", "", "number of absorbers"),
+    "absorber_parameters": ("all", "", "their parameters, named as the model names them (null without one)"),
+    "absorber_parameters.k_nl": ("rig", "N m/rad^3", "the NES's cubic stiffness"),
+    "absorber_parameters.J_add": ("rig", "kg m^2", "its inertia"),
+    "absorber_parameters.c_a": ("rig", "N m s/rad", "its damping"),
+    "absorber_parameters.k_lin": ("rig", "N m/rad", "its linear stiffness (0 for an NES)"),
     "method": ("all", "", "integration method: event or switch"),
     "steady": ("all", "", "the bit's steady state over the tail (drillnes.steady.classify)"),
     "steady.kind": ("all", "", "equilibrium, periodic, unsettled or complex"),
@@ -570,6 +524,28 @@ SIMULATE_JSON: dict[str, tuple[str, str, str]] = {
 }
 
 
+def _model_head(m: Chain, value: float) -> dict[str, Any]:
+    """What every command's JSON says of its model: the drive, its parameter's path, unit and value (named as
+    the model names it), the nodes, the bit's node and the absorbers."""
+    from .design import absorber_record
+
+    return {
+        "drive": m.drive.kind,
+        "drive_parameter": m.drive_path,
+        "drive_unit": m.drive_unit,
+        m.drive_label: value,
+        "n_nodes": m.n_nodes,
+        "bit_node": m.bit_node,
+        "absorbers": len(m.absorbers),
+        "absorber_parameters": absorber_record(m) or None,
+    }
+
+
+def _model_title(m: Chain) -> str:
+    """A model in a few words: its preset's title, or its nodes and drive."""
+    return m.names.title or f"{m.n_nodes}-node chain, {m.drive.kind} drive"
+
+
 @app.command()
 @_errors
 def simulate(
@@ -605,7 +581,7 @@ def simulate(
     """Simulate from x0 at constant voltage (or a chain's drive) and classify the bit's steady state."""
     from .steady import classify, string_summary
 
-    m = _model(nes, model, chains=True)
+    m = _model(nes, model)
     u = _drive_value(m, u)
     if not (math.isfinite(t_end) and t_end > 0):
         raise CliError(f"--t-end must be > 0, got {t_end}")
@@ -616,7 +592,7 @@ def simulate(
     x = _floats(x0, "--x0")
     instants = _floats(profiles_at, "--profiles-at")
     if instants is not None:
-        if isinstance(m, Model) or m.node_md is None:
+        if m.node_md is None:
             raise CliError("--profiles-at draws a well's depth profiles; this model is not a [well]")
         if plot is None:
             raise CliError("--profiles-at sets instants of the figure: give --plot too")
@@ -638,21 +614,13 @@ def simulate(
     if plot is not None:
         from . import plots
 
-        if isinstance(m, Model):
-            plots.save(plots.time_series([traj], ["no NES" if m.nes is None else "with NES"]), plot)
-        elif m.node_md is not None:
+        if m.node_md is not None:
             plots.save(plots.well_figure(traj, summary, instants), plot)
         else:
-            plots.save(plots.chain_time_series(traj), plot)
-    if isinstance(m, Model):
-        head: dict[str, Any] = {"u_c": u, "nes": m.to_dict().get("nes")}
-        title = f"u_c = {u:g} V, {'no NES' if m.nes is None else 'NES ' + str(m.to_dict()['nes'])}"
-        bit, who = "omega_l", "lower disc"
-    else:
-        param = m.drive.parameter
-        head = {"drive": m.drive.kind, param: traj.u_c, "n_nodes": m.n_nodes, "absorbers": len(m.absorbers)}
-        title = f"{m.n_nodes}-node chain, {m.drive.kind} drive, {param} = {traj.u_c:g}"
-        bit, who = f"omega[{m.n_nodes - 1}] (the bit)", "bit"
+            plots.save(plots.time_series([traj], [_absorber_label(m, nes, model)]), plot)
+    head = _model_head(m, traj.u_c)
+    title = f"{_model_title(m)}, {m.drive_label} = {traj.u_c:g} {m.drive_unit}"
+    bit = m.state_names[m.bit_speed_index]
     result = {
         **head,
         "method": method.value,
@@ -670,8 +638,8 @@ def simulate(
         typer.echo(title)
         typer.echo(f"steady state: {s.kind}" + (f", period {s.period:.9g} s" if s.period else ""))
         typer.echo(
-            f"{bit} over the tail: [{s.wl_min:.9g}, {s.wl_max:.9g}] rad/s, "
-            f"{who} stuck {100 * s.stick_fraction:.2f} % of the time"
+            f"{bit} (the bit) over the tail: [{s.wl_min:.9g}, {s.wl_max:.9g}] rad/s, "
+            f"stuck {100 * s.stick_fraction:.2f} % of the time"
         )
         typer.echo(f"final state ({', '.join(m.state_names)}): {np.array2string(traj.final_state, precision=8)}")
         st = traj.stats
@@ -703,39 +671,35 @@ def compare(
     from .steady import classify
     from .study import without_absorbers
 
-    m = _model(nes, model, chains=True, default_nes=STUDIED_NES)
-    with_nes: Model | Chain
-    if isinstance(m, Model):
-        if m.nes is None:
-            raise CliError("a comparison needs an NES: name one with --nes, or give a model file with [nes]")
-        with_nes, label = m, _nes_label(m, nes, model)
-    else:
-        if not m.absorbers:
-            raise CliError(f"{model} has no [[absorber]] to compare against")
-        with_nes, label = m, f"{len(m.absorbers)} absorber(s)"
-    base = without_absorbers(with_nes)
+    m = _model(nes, model, default_nes=STUDIED_NES)
+    if not m.absorbers:
+        raise CliError(
+            f"a comparison needs an {m.names.absorber}: name one with --nes, or give a model file with absorbers"
+        )
+    label = _absorber_label(m, nes, model)
+    base = without_absorbers(m)
     u = _drive_value(m, u)
     if not (math.isfinite(t_end) and t_end > 0):
         raise CliError(f"--t-end must be > 0, got {t_end}")
     plot = _output_path(plot, "--plot")
-    _check_simulation_memory(with_nes, t_end, 0.01, runs=2)
+    _check_simulation_memory(m, t_end, 0.01, runs=2)
     runs = []
-    for mm, which in ((base, "without"), (with_nes, "with")):
+    for mm, which in ((base, "without"), (m, "with")):
         with RunProgress(f"simulating {t_end:g} s {which} absorbers", 0.0, t_end) as run_progress:
             runs.append(_simulate(mm, u, t_end, early_stop=run_progress))
     steadies = [classify(r) for r in runs]
-    if isinstance(m, Model):
-        plots.save(plots.time_series(runs, ["no NES", label]), plot)
-        head: dict[str, Any] = {"u_c": u}
-    else:
-        plots.save(plots.chain_time_series(runs, ["no absorber", label]), plot)
-        head = {"drive": m.drive.kind, m.drive.parameter: runs[0].u_c}
-    result = {**head, "no_nes": steadies[0].to_dict(), "nes": steadies[1].to_dict(), "plot": str(plot)}
+    plots.save(plots.time_series(runs, [f"no {m.names.absorber}", label]), plot)
+    result = {
+        **_model_head(m, runs[0].u_c),
+        "without_absorbers": steadies[0].to_dict(),
+        "with_absorbers": steadies[1].to_dict(),
+        "plot": str(plot),
+    }
     if as_json:
         _print_json(result)
     else:
-        bit = "omega_l" if isinstance(m, Model) else "bit speed"
-        for lab, s in zip(("no absorber" if not isinstance(m, Model) else "no NES", label), steadies):
+        bit = m.state_names[m.bit_speed_index]
+        for lab, s in zip((f"no {m.names.absorber}", label), steadies):
             typer.echo(
                 f"{lab:>14}: {s.kind}"
                 + (f", period {s.period:.6g} s, {bit} in [{s.wl_min:.4g}, {s.wl_max:.4g}] rad/s" if s.period else "")
@@ -743,14 +707,31 @@ def compare(
         typer.echo(f"figure written to {plot}")
 
 
+#: The points of ``equilibria``'s curve by default, unless its eigenvalue problems would take longer than
+#: CURVE_SECONDS [s] (a long chain's): then it gives none unless --n asks for it.
+CURVE_POINTS, CURVE_SECONDS = 421, 30.0
+
+
 @app.command()
 @_errors
 def equilibria(
     nes: NesOption = None,
     model: ModelOption = None,
-    u_min: float = typer.Option(0.0, "--u-min", help=f"[V], {U_HELP}"),
-    u_max: float = typer.Option(4.2, "--u-max", help=f"[V], {U_HELP}"),
-    n: int = typer.Option(421, "--n", help="number of sampled voltages"),
+    u_min: float | None = typer.Option(
+        None, "--u-min", help=f"start of the drive parameter's span (a voltage: {U_HELP})", show_default="0"
+    ),
+    u_max: float | None = typer.Option(
+        None,
+        "--u-max",
+        help=f"end of the drive parameter's span (a voltage: {U_HELP})",
+        show_default="4.2 V on the paper's rig; a chain: the end of its [drive] range, else max(10, twice its value)",
+    ),
+    n: int | None = typer.Option(
+        None,
+        "--n",
+        help="number of sampled drive values of the curve (0: no curve)",
+        show_default=f"{CURVE_POINTS}, or no curve where that would take over {CURVE_SECONDS:g} s (a long chain)",
+    ),
     hopf_grid: int = typer.Option(
         4000,
         "--hopf-grid",
@@ -759,56 +740,102 @@ def equilibria(
     plot: Path | None = typer.Option(None, "--plot", help="write the equilibrium branch figure", show_default="none"),
     as_json: JsonOption = False,
 ) -> None:
-    """Equilibria of the algebraic inclusion over [u_min, u_max], their stability and the Hopf points (a chain
-    file: its all-slip equilibrium at the file's drive parameter and the Hopf points in that parameter)."""
+    """Equilibria of the algebraic inclusion over the drive parameter's span [u_min, u_max], their stability and
+    the Hopf points; and the equilibrium at the model's own drive value (an all-slip one, or the stuck set)."""
     from . import equilibria as eq
 
-    m = _model(nes, model, chains=True)
+    m = _model(nes, model)
     _check_hopf_scan(m, hopf_grid)
-    if isinstance(m, Chain):
-        _chain_equilibria(m, hopf_grid, as_json)
-        return
-    u_min, u_max = _voltage(u_min, "--u-min"), _voltage(u_max, "--u-max")
-    if n < 2:
-        raise CliError(f"--n must be >= 2, got {n}")
+    value = m.drive_value
+    lo, hi = m.published_span("diagram") or m.drive.range or (0.0, max(10.0, 2 * value))
+    u_min, u_max = (lo if u_min is None else u_min), (hi if u_max is None else u_max)
+    if m.drive.kind == "voltage":
+        u_min, u_max = _voltage(u_min, "--u-min"), _voltage(u_max, "--u-max")
+    if n is not None and (n < 0 or n == 1):
+        raise CliError(f"--n must be 0 (no curve) or >= 2, got {n}")
+    if n is None:  # the curve by default where it is cheap: an eigenvalue problem per sampled value
+        n = CURVE_POINTS if eq.scan_seconds(m, CURVE_POINTS) <= CURVE_SECONDS else 0
+    if not 0 <= u_min < u_max:
+        raise CliError(f"need 0 <= u_min < u_max, got --u-min {u_min:g} --u-max {u_max:g}")
     plot = _output_path(plot, "--plot")
-    curve = eq.equilibrium_curve(m, u_min, u_max, n)
+    curve: dict[str, Any] | None = None
+    if n:
+        with contextlib.suppress(ParameterError):  # part of the span has no equilibrium (a speed loop at 0)
+            curve = eq.equilibrium_curve(m, u_min, u_max, n)
+    try:
+        e = eq.equilibrium(m, value)
+    except ParameterError:
+        e = None  # neither turning nor at rest: a PI loop whose set point has no all-slip equilibrium
     scanned: list[dict[str, Any]] | None = None  # the Hopf points, when scanned for
     if hopf_grid:
-        scanned = [h for h in eq.hopf_points(m, max(u_max, 10.0), hopf_grid) if u_min <= h["u"] <= u_max]
+        reach = max(u_max, 10.0, 2 * value)
+        scanned = [h for h in eq.hopf_points(m, reach, hopf_grid) if u_min <= h["u"] <= u_max]
     hopf = scanned or []
     u_e = eq.stuck_voltage(m)
     neutral = (
-        "the NES cubic spring has no linear stiffness: one eigenvalue is exactly 0 (alpha_a); stability "
-        "is decided by the others"
-        if m.nes is not None
+        f"the {m.names.absorber}'s cubic spring has no linear stiffness: one eigenvalue is exactly 0 per such "
+        "absorber; stability is decided by the others"
+        if any(a.k_lin == 0 for a in m.absorbers)
         else None
     )
     if plot is not None:
+        if curve is None:
+            raise CliError(f"no equilibrium over part of [{u_min:g}, {u_max:g}] {m.drive_unit}: no branch to draw")
         from . import plots
 
         plots.save(plots.equilibrium_branch(curve, hopf, u_e), plot)
+    here = (
+        None
+        if e is None or e.stuck
+        else {
+            "speed": e.omega,
+            "state": e.state,
+            "stable": e.stable,
+            "max_real": e.max_real,
+            "neutral_eigenvalues": e.neutral,
+        }
+    )
+    rest = None if e is None or not e.stuck else {"twist_ranges": e.twist_ranges, "state": e.state}
     if as_json:
         _print_json(
             {
+                **_model_head(m, value),
+                "parameter": m.drive.parameter,
+                "state_layout": list(m.state_names),
+                "all_slip_equilibrium": here,
+                "stuck_set": rest,
                 "u_E": u_e,
                 "hopf": None if scanned is None else [h["u"] for h in scanned],
                 "hopf_points": scanned,
                 "neutral_eigenvalue": neutral,
-                "curve": {k: curve[k] for k in ("u", "wl", "alpha", "alpha_min", "alpha_max", "stable", "max_real")},
+                "curve": None
+                if curve is None
+                else {k: curve[k] for k in ("u", "wl", "alpha", "alpha_min", "alpha_max", "stable", "max_real")},
             }
         )
+        return
+    unit, name = m.drive_unit, m.drive_label
+    typer.echo(f"{name} below {u_e:.10g} {unit}: the string can rest stuck (the stuck equilibrium set)")
+    if e is None:
+        typer.echo(f"no equilibrium at {name} = {value:g} {unit}")
+    elif e.stuck:
+        assert e.twist_ranges is not None  # a stuck set has them
+        spans = ", ".join(f"{m.state_names[i]} in [{a:.6g}, {b:.6g}]" for i, (a, b) in enumerate(e.twist_ranges))
+        typer.echo(f"at {name} = {value:g} {unit} the string rests stuck: {spans} rad")
     else:
-        typer.echo(f"u_E = {u_e:.10g} V (both discs stuck below; stuck equilibrium set e1)")
-        for h in hopf:
-            typer.echo(
-                f"Hopf point at u_c = {h['u']:.10g} V (omega = {h['omega']:.8g} rad/s, "
-                f"{h['frequency_hz']:.6g} Hz), equilibrium {h['direction']}"
-            )
-        if scanned is None:
-            typer.echo(NO_HOPF_SCAN)
-        if neutral:
-            typer.echo(f"note: {neutral}")
+        typer.echo(
+            f"at {name} = {value:g} {unit}: all-slip equilibrium, every node at {e.omega:.8g} rad/s, "
+            f"{'stable' if e.stable else 'unstable'} (max Re = {e.max_real:.3g} 1/s)"
+        )
+    for h in hopf:
+        typer.echo(
+            f"Hopf point at {name} = {h['u']:.10g} {unit} (speed {h['omega']:.8g} rad/s, "
+            f"{h['frequency_hz']:.6g} Hz), equilibrium {h['direction']}"
+        )
+    if scanned is None:
+        typer.echo(NO_HOPF_SCAN)
+    if neutral:
+        typer.echo(f"note: {neutral}")
 
 
 #: The longest Hopf scan that ``equilibria`` starts [s]; a longer one is refused, naming a coarser --hopf-grid.
@@ -816,7 +843,7 @@ HOPF_SCAN_SECONDS = 600.0
 NO_HOPF_SCAN = "Hopf points: not scanned (--hopf-grid 0)"
 
 
-def _check_hopf_scan(model: Model | Chain, hopf_grid: int) -> None:
+def _check_hopf_scan(model: Chain, hopf_grid: int) -> None:
     """Refuse, before any work, a --hopf-grid out of range or a scan that would take longer than
     :data:`HOPF_SCAN_SECONDS` here (its eigenvalue problems grow with the cube of the model's states)."""
     from .equilibria import scan_seconds
@@ -841,61 +868,6 @@ def _check_hopf_scan(model: Model | Chain, hopf_grid: int) -> None:
     )
 
 
-def _chain_equilibria(chain: Chain, hopf_grid: int, as_json: bool) -> None:
-    from . import equilibria as eq
-
-    param = chain.drive.parameter
-    value = float(getattr(chain.drive, param))
-    try:
-        e = eq.equilibrium(chain, value)
-    except ParameterError:
-        e = None  # neither turning nor at rest: a PI loop whose set point has no all-slip equilibrium
-    hopf = eq.hopf_points(chain, max(10.0, 2 * value), hopf_grid) if hopf_grid else None
-    here = (
-        None
-        if e is None or e.stuck
-        else {
-            "speed": e.omega,
-            "state": e.state,
-            "stable": e.stable,
-            "max_real": e.max_real,
-            "neutral_eigenvalues": e.neutral,
-        }
-    )
-    rest = None if e is None or not e.stuck else {"twist_ranges": e.twist_ranges, "state": e.state}
-    if as_json:
-        _print_json(
-            {
-                "drive": chain.drive.kind,
-                "parameter": param,
-                param: value,
-                "state_layout": list(chain.state_names),
-                "all_slip_equilibrium": here,
-                "stuck_set": rest,
-                "hopf_points": hopf,
-            }
-        )
-        return
-    if e is None:
-        typer.echo(f"no equilibrium at {param} = {value:g}")
-    elif e.stuck:
-        assert e.twist_ranges is not None  # a chain's stuck set has them
-        spans = ", ".join(f"alpha[{i + 1}] in [{lo:.6g}, {hi:.6g}]" for i, (lo, hi) in enumerate(e.twist_ranges))
-        typer.echo(f"at {param} = {value:g} the string rests stuck (no all-slip equilibrium): {spans} rad")
-    else:
-        typer.echo(
-            f"all-slip equilibrium at {param} = {value:g}: every node at {e.omega:.8g} rad/s, "
-            f"{'stable' if e.stable else 'unstable'} (max Re = {e.max_real:.3g} 1/s)"
-        )
-    if hopf is None:
-        typer.echo(NO_HOPF_SCAN)
-    for h in hopf or []:
-        typer.echo(
-            f"Hopf point at {param} = {h['u']:.10g} (speed {h['omega']:.8g} rad/s, "
-            f"{h['frequency_hz']:.6g} Hz), equilibrium {h['direction']}"
-        )
-
-
 @app.command()
 @_errors
 def periodic(
@@ -911,9 +883,9 @@ def periodic(
     as_json: JsonOption = False,
 ) -> None:
     """Find a periodic orbit by shooting; Floquet multipliers from the saltation-based monodromy."""
-    from .periodic import find_periodic_orbit, shoot  # ShootingError: drillnes.model's, imported above
+    from .periodic import find_periodic_orbit, shoot  # ShootingError: drillnes.errors', imported above
 
-    m = _model(nes, model, chains=True)
+    m = _model(nes, model)
     u = _drive_value(m, u)
     guess = _floats(x0, "--x0")
     if (guess is None) != (period is None):
@@ -923,9 +895,8 @@ def periodic(
     except ShootingError as exc:
         raise CliError(str(exc)) from None
     mult = [float(z.real) if abs(z.imag) < 1e-14 else [float(z.real), float(z.imag)] for z in orbit.multipliers]
-    head: dict[str, Any] = {"u_c": u} if isinstance(m, Model) else {"drive": m.drive.kind, m.drive.parameter: orbit.u_c}
     result = {
-        **head,
+        **_model_head(m, orbit.u_c),
         "period": orbit.period,
         "x0": orbit.x0,
         "state_layout": list(m.state_names),
@@ -941,7 +912,7 @@ def periodic(
     if as_json:
         _print_json(result)
     else:
-        at = f"u_c = {u:g} V" if isinstance(m, Model) else f"{m.drive.parameter} = {orbit.u_c:g}"
+        at = f"{m.drive_label} = {orbit.u_c:g} {m.drive_unit}"
         typer.echo(
             f"periodic orbit at {at}: period {orbit.period:.10g} s, bit speed in "
             f"[{orbit.wl_min:.8g}, {orbit.wl_max:.8g}] rad/s, stuck {100 * orbit.stick_fraction:.2f} %"
@@ -1020,9 +991,17 @@ def bifurcation(
         "node[1].friction.T_s, spring[0].k, ...)",
     ),
     lam_range: str | None = typer.Option(
-        None, "--range", help="A,B: parameter range", show_default="0,4.2 for u; a chain: its [drive] range"
+        None,
+        "--range",
+        help="A,B: parameter range",
+        show_default="the drive parameter's span: 0,4.2 V on the paper's rig; a chain: its [drive] range",
     ),
-    u: float = typer.Option(2.0, "--u", help="fixed input voltage [V] when --param is not u"),
+    u: float | None = typer.Option(
+        None,
+        "--u",
+        help="fixed input voltage [V] when --param is not the drive parameter",
+        show_default="2 V on the paper's rig; a chain: its own drive value",
+    ),
     seeds: str | None = typer.Option(
         None,
         "--seeds",
@@ -1046,7 +1025,6 @@ def bifurcation(
     """Bifurcation diagram by pseudo-arclength continuation: equilibria, periodic branches, special points."""
     from . import progress
     from .continuation import ContinuationSettings, Problem, bifurcation_diagram
-    from .study import DIAGRAM_RANGE, DIAGRAM_SEEDS
 
     cont: dict[str, Any] = {}
     if max_points is not None:
@@ -1065,37 +1043,31 @@ def bifurcation(
             raise CliError(f"--ds-max must be a positive number, got {ds_max!r}")
         cont["ds"] = min(ContinuationSettings.ds, cont["ds_max"])
     settings = ContinuationSettings(**cont)
-    m = _model(nes, model, chains=True)
-    # A chain's drive parameter, where it is not the free one, is its file's.
-    prob = Problem(m, param, _voltage(u) if isinstance(m, Model) else None)
+    m = _model(nes, model)
+    prob = Problem(m, param, _drive_value(m, u))
     param = prob.param
-    chain_span = isinstance(m, Chain) and prob.is_drive and m.drive.range is not None
+    span = (m.published_span("diagram") or m.drive.range) if prob.is_drive else None
     if lam_range is None:
-        if chain_span:
-            assert isinstance(m, Chain) and m.drive.range is not None  # chain_span says so
-            rng = m.drive.range
-        elif param != "u":
+        if span is None:
             raise CliError(
-                "--range is required when --param is not u (the paper's rig's voltage) and the chain "
-                "names no [drive] range"
+                "--range is required when --param is not the drive parameter or the model names no span of it "
+                "([drive] range)"
             )
-        else:
-            rng = DIAGRAM_RANGE
+        rng = (float(span[0]), float(span[1]))
     else:
         vals = _floats(lam_range, "--range")
         if len(vals) != 2 or not vals[0] < vals[1]:
             raise CliError(f"--range must be A,B with A < B, got {lam_range!r}")
         rng = (vals[0], vals[1])
-        if param == "u":
+        if prob.is_drive and m.drive.kind == "voltage":
             rng = (_voltage(rng[0], "--range"), _voltage(rng[1], "--range"))
     if seeds is not None:
         seed_vals = tuple(_floats(seeds, "--seeds") or ())
-    elif chain_span and lam_range is None:
+    else:  # the study's seeds (the paper's 1.0, 1.6 and 2.0 V on its rig), those within the range
         from .study import study_ranges
 
-        seed_vals = study_ranges(m).seeds
-    else:  # the paper's seeds, those within the range asked for
-        seed_vals = tuple(v for v in DIAGRAM_SEEDS if rng[0] <= v <= rng[1]) if param == "u" else ()
+        study_seeds = study_ranges(m).seeds if span is not None else ()
+        seed_vals = tuple(v for v in study_seeds if rng[0] <= v <= rng[1])
     outside = [v for v in seed_vals if not rng[0] <= v <= rng[1]]
     if outside:
         raise CliError(
@@ -1109,10 +1081,7 @@ def bifurcation(
     if plot is not None:
         from . import plots
 
-        if isinstance(m, Model):
-            title = "no NES" if m.nes is None else f"NES {m.to_dict()['nes']}"
-        else:
-            title = f"{m.n_nodes}-node chain, {m.drive.kind} drive, {len(m.absorbers)} absorber(s)"
+        title = f"{_model_title(m)}, {_absorber_label(m, nes, model)}"
         plots.save(plots.bifurcation_figure(diagram, title), plot)
     if out is not None:
         from .io import diagram_dataset, history_line, write_netcdf
@@ -1147,13 +1116,15 @@ def fig12(
     """Draw Fig 12: bifurcation diagrams without NES, with NES sets 1, 2, 3, and sets 1 and 2 overlaid."""
     from . import plots
     from .continuation import Problem, bifurcation_diagram
-    from .study import DIAGRAM_RANGE, DIAGRAM_SEEDS
+    from .study import study_ranges
 
     plot = _output_path(plot, "--plot")
     diagrams = {}
     with progress.task("Fig. 12: bifurcation diagrams", total=4) as task:
         for key in ("none", "set1", "set2", "set3"):
-            diagrams[key] = bifurcation_diagram(Problem(preset("tue", key), "u"), DIAGRAM_RANGE, seeds=DIAGRAM_SEEDS)
+            rig = preset("tue", key)
+            spans = study_ranges(rig)
+            diagrams[key] = bifurcation_diagram(Problem(rig), spans.diagram, seeds=spans.seeds)
             task.advance()
             if not as_json:
                 typer.echo(
@@ -1182,26 +1153,25 @@ def criteria(
     parameter ([drive] range)."""
     from .study import criteria as compute
 
-    m = _model(nes, model, chains=True, default_nes=STUDIED_NES)
-    if not as_chain(m).absorbers:
-        raise CliError("criteria need an NES (--nes) or a chain with an [[absorber]]")
-    what = _nes_label(m, nes, model) if isinstance(m, Model) else str(model)
+    m = _model(nes, model, default_nes=STUDIED_NES)
+    if not m.absorbers:
+        raise CliError(f"criteria need an {m.names.absorber} (--nes) or a model file with absorbers")
+    what = _absorber_label(m, nes, model)
     execution = _execution(workers, scheduler)
     with progress.task(f"criteria 1-3 of {what}" + (" with the brute-force check" if confirm else "")):
         c = compute(m, confirm=confirm, **execution)
     result = {k: c[k] for k in ("criterion1", "criterion2", "criterion3")}
-    if not isinstance(m, Model):
-        from .study import study_ranges
+    from .study import study_ranges
 
-        r = study_ranges(m)
-        result["ranges"] = {
-            "parameter": r.parameter,
-            "unit": r.unit,
-            "criterion1": r.criterion1,
-            "criterion2": r.criterion2,
-            "criterion3": r.criterion3,
-            "diagram": r.diagram,
-        }
+    r = study_ranges(m)
+    result["ranges"] = {
+        "parameter": r.parameter,
+        "unit": r.unit,
+        "criterion1": r.criterion1,
+        "criterion2": r.criterion2,
+        "criterion3": r.criterion3,
+        "diagram": r.diagram,
+    }
     result["stable_cycle_intervals"] = c["stable_cycle_intervals"]
     result["unstable_equilibrium_intervals"] = c["unstable_intervals"]
     if "brute_force" in c:
@@ -1214,7 +1184,7 @@ def criteria(
             typer.echo(f"{k}: {result[k]:.2f} %")
         if "brute_force" in result:
             b = result["brute_force"]
-            unit = result["ranges"]["unit"] if "ranges" in result else "V"
+            unit = result["ranges"]["unit"]
             typer.echo(
                 f"criterion 3 edge by brute force: periodic runs {100 * b['below']['periodic_fraction']:.1f} % "
                 f"at {b['below']['u_c']:.3f} {unit}, {100 * b['above']['periodic_fraction']:.1f} % at "
@@ -1296,7 +1266,7 @@ def basins(
     from .batch import BatchSettings, basin_grid
     from .batch import basin_stability as stability
 
-    m = _model(nes, model, chains=True)
+    m = _model(nes, model)
     u = _drive_value(m, u)
     plane = None if axes is None else tuple(a.strip() for a in axes.split(","))
     if plane is not None and len(plane) != 2:
@@ -1382,9 +1352,11 @@ def basins(
 @_errors
 def sweep_command(
     nes: NesOption = None,
-    model: RigModelOption = None,
-    u_range: str = typer.Option("0.2,4.2", "--u-range", help=f"voltage range A,B [V], {U_HELP}"),
-    n: int = typer.Option(41, "--n", help="number of voltages"),
+    model: ModelOption = None,
+    u_range: str = typer.Option(
+        "0.2,4.2", "--u-range", help=f"range A,B of the drive parameter (a voltage [V]: {U_HELP})"
+    ),
+    n: int = typer.Option(41, "--n", help="number of drive values"),
     t_end: float = typer.Option(300.0, "--t-end", help="length of each run [s]"),
     workers: WorkersOption = None,
     scheduler: SchedulerOption = None,
@@ -1395,13 +1367,14 @@ def sweep_command(
     out: Path | None = typer.Option(None, "--out", help="write the sweep as netCDF", show_default="none"),
     as_json: JsonOption = False,
 ) -> None:
-    """Brute-force bifurcation diagram of the paper's rig over its voltage: sweeps up and down carrying the
-    state, and runs from rest (a chain or a well: bifurcation)."""
+    """Brute-force bifurcation diagram over the drive parameter: sweeps up and down carrying the state, and runs
+    from rest."""
     from .batch import BatchSettings, periodic_range, sweep
 
     m = _model(nes, model)
     lo, hi = _pair(u_range, "--u-range")
-    lo, hi = _voltage(lo, "--u-range"), _voltage(hi, "--u-range")
+    if m.drive.kind == "voltage":
+        lo, hi = _voltage(lo, "--u-range"), _voltage(hi, "--u-range")
     if n < 2:
         raise CliError(f"--n must be >= 2, got {n}")
     if not (math.isfinite(t_end) and t_end > 0):
@@ -1418,12 +1391,13 @@ def sweep_command(
     if plot is not None:
         from . import plots
         from .continuation import Problem, bifurcation_diagram
-        from .study import DIAGRAM_SEEDS
+        from .study import study_ranges
 
         diagram = None
         if with_branches:
             with progress.task("sweep: continuation branches under it"):
-                seeds = tuple(v for v in DIAGRAM_SEEDS if lo <= v <= hi)
+                known = m.published_span("seeds") is not None or m.drive.range is not None
+                seeds = tuple(v for v in (study_ranges(m).seeds if known else ()) if lo <= v <= hi)
                 diagram = bifurcation_diagram(Problem(m, "u"), (lo, hi), seeds=seeds)
         plots.save(plots.sweep_figure(ds, diagram), plot)
     rng = periodic_range(ds)
@@ -1446,13 +1420,14 @@ def study(
     param: str = typer.Option(
         "all",
         "--param",
-        help="k_nl, J_add, c_a or all (Tables 4, 5, 6); with a chain --model, a parameter path (absorber[0].k_nl, ...)",
+        help="k_nl, J_add, c_a or all (Tables 4, 5, 6); with --values, any parameter's name or path "
+        "(absorber[0].k_nl, ...)",
     ),
     values: str | None = typer.Option(
         None,
         "--values",
-        help="with a chain --model: the values of --param, comma-separated",
-        show_default="the paper's rig: Tables 4-6's",
+        help="the values of --param, comma-separated",
+        show_default="Tables 4-6's",
     ),
     model: ModelOption = None,
     brute_force: bool = typer.Option(
@@ -1462,60 +1437,46 @@ def study(
     scheduler: SchedulerOption = None,
     as_json: JsonOption = False,
 ) -> None:
-    """Tables 4-6: vary one NES parameter of Table 3; X above which only stable equilibria remain. With a chain
-    --model: vary one of its parameters (--param PATH --values A,B,...) over the span of its drive parameter."""
+    """Tables 4-6: vary one NES parameter of Table 3; X above which only stable equilibria remain. With --values:
+    vary any parameter of the model (--param PATH --values A,B,...) over the span of its drive parameter."""
     from .paper import TABLES_4_6 as PAPER_TABLES_4_6
     from .study import study_ranges, study_row
 
-    m = None if model is None else _model(None, model, chains=True)
+    m = _model(None, model, default_nes="init")
+    ranges = study_ranges(m)
     execution = _execution(workers, scheduler)
-    rows = []
-    if isinstance(m, Chain):
+    if values is not None:
         vals = _floats(values, "--values")
-        if not vals:
-            raise CliError("a chain study needs --param PATH and --values A,B,...")
-        m.parameter(param)
-        ranges = study_ranges(m)
+        m.parameter(param)  # a bad path fails before any work
+        table: dict[str, list[tuple[float, str | None, float | None]]] = {param: [(v, None, None) for v in vals]}
         u_grid = np.linspace(*ranges.criterion2, 40) if brute_force else None
-        with progress.task(f"study of {param}: values", total=len(vals)) as task:
-            for value in vals:
-                row = study_row(param, value, u_grid, execution, base=m)
+    else:  # the paper's Tables 4-6 (its values, shares and X), brute force over its voltages
+        params = list(PAPER_TABLES_4_6) if param == "all" else [param]
+        for p in params:
+            if p not in PAPER_TABLES_4_6:
+                raise CliError(f"--param must be k_nl, J_add, c_a or all (or give --values), got {p!r}")
+        table = {p: list(PAPER_TABLES_4_6[p]) for p in params}
+        u_grid = np.round(np.arange(0.3, 4.2001, 0.1), 10) if brute_force else None
+    unit = ranges.unit
+    rows = []
+    with progress.task("study: rows", total=sum(len(v) for v in table.values())) as task:
+        for p, entries in table.items():
+            for value, share, paper_x in entries:
+                row = study_row(p, value, u_grid, execution, base=m)
+                if share is not None:
+                    row.update({"share": share, "X_paper": paper_x})
                 rows.append(row)
                 task.advance()
                 if not as_json:
                     xc, xb = row["X_continuation"], row.get("X_brute_force")
                     typer.echo(
-                        f"{param} = {value:<10g}: X continuation {'-' if xc is None else f'{xc:.4g}'} "
-                        f"{ranges.unit} | brute force {'-' if xb is None else f'{xb:.4g}'} {ranges.unit}"
-                    )
-        if as_json:
-            _print_json({"parameter": ranges.parameter, "unit": ranges.unit, "rows": rows})
-        return
-    if values is not None:
-        raise CliError("--values belongs to a chain study (--model CHAIN.toml); the paper's tables fix them")
-    params = list(PAPER_TABLES_4_6) if param == "all" else [param]
-    for p in params:
-        if p not in PAPER_TABLES_4_6:
-            raise CliError(f"--param must be k_nl, J_add, c_a or all, got {p!r}")
-    u_grid = np.round(np.arange(0.3, 4.2001, 0.1), 10) if brute_force else None
-    base = None if m is None else Model(m.drillstring, NES_PRESETS["init"])
-    with progress.task("Tables 4-6: rows", total=sum(len(PAPER_TABLES_4_6[p]) for p in params)) as task:
-        for p in params:
-            for value, share, paper_x in PAPER_TABLES_4_6[p]:
-                row = study_row(p, value, u_grid, execution, base=base)
-                row.update({"share": share, "X_paper": paper_x})
-                rows.append(row)
-                task.advance()
-                if not as_json:
-                    xc = row["X_continuation"]
-                    xb = row.get("X_brute_force")
-                    typer.echo(
-                        f"{p:>6} = {value:<9g} ({share:>6}): X paper {paper_x:.1f} V | continuation "
-                        f"{'-' if xc is None else f'{xc:.3f}'} V | brute force "
-                        f"{'-' if xb is None else f'{xb:.1f}'} V"
+                        f"{p:>6} = {value:<9g}"
+                        + (f" ({share:>6}): X paper {paper_x:.1f} {unit}" if share is not None else ":")
+                        + f" | continuation {'-' if xc is None else f'{xc:.4g}'} {unit} | brute force "
+                        f"{'-' if xb is None else f'{xb:.4g}'} {unit}"
                     )
     if as_json:
-        _print_json({"rows": rows})
+        _print_json({"parameter": ranges.parameter, "unit": unit, "rows": rows})
 
 
 @app.command()
@@ -1543,7 +1504,7 @@ def wavelet(
     from .energy import energy_budget
     from .wavelet import CaptureSettings, analyse
 
-    m = _model(nes, model, chains=True, default_nes=STUDIED_NES)
+    m = _model(nes, model, default_nes=STUDIED_NES)
     u = _drive_value(m, u)
     if not (math.isfinite(t_end) and t_end > 0):
         raise CliError(f"--t-end must be > 0, got {t_end}")
@@ -1561,12 +1522,8 @@ def wavelet(
         )
     res = analyse(traj, n_freq, CaptureSettings(tolerance=tolerance, min_duration=min_duration))
     budget = energy_budget(traj)
-    if isinstance(m, Model):
-        where = f"u_c = {u:g} V"
-        label = _nes_label(m, nes, model)
-    else:
-        where = f"{m.drive.parameter} = {traj.u_c:g}"
-        label = f"{m.n_nodes}-node chain, {len(m.absorbers)} absorber(s)"
+    where = f"{m.drive_label} = {traj.u_c:g} {m.drive_unit}"
+    label = _absorber_label(m, nes, model)
     if plot is not None:
         from . import plots
 
@@ -1579,13 +1536,8 @@ def wavelet(
     ridge = {"t": traj.t[::step], "f_wl": res["f_wl"][::step], "valid": res["valid"][::step]}
     if "f_wa" in res:
         ridge["f_wa"] = res["f_wa"][::step]
-    head = (
-        {"u_c": u, "nes": m.to_dict().get("nes")}
-        if isinstance(m, Model)
-        else {"drive": m.drive.kind, m.drive.parameter: traj.u_c}
-    )
     result: dict[str, Any] = {
-        **head,
+        **_model_head(m, traj.u_c),
         "ridge": ridge,
         "ridge_step_s": step * dt,
         "frequency_band_hz": [res["scalogram_wl"].frequencies[0], res["scalogram_wl"].frequencies[-1]],
@@ -1605,9 +1557,9 @@ def wavelet(
         for a, b in result["capture_intervals"]:
             typer.echo(f"resonance capture (1:1) from {a:.2f} s to {b:.2f} s")
         dissipated = (
-            f"{'NES dashpot' if isinstance(m, Model) else 'absorber dashpots'} dissipated {budget.damper[-1]:.4g} J "
-            f"= {100 * budget.nes_dissipated_share:.3f} % of the motor work"
-            if as_chain(m).absorbers
+            f"{m.names.absorber} dashpot{'s' if len(m.absorbers) > 1 else ''} dissipated {budget.damper[-1]:.4g} J "
+            f"= {100 * budget.nes_dissipated_share:.3f} % of the drive's work"
+            if m.absorbers
             else "no absorber to dissipate energy"
         )
         typer.echo(f"{dissipated}; energy balance residual {budget.relative_residual:.1e}")
@@ -1680,7 +1632,7 @@ def optimize(
             raise CliError(f"--storage: directory {str(storage.resolve().parent)!r} does not exist")
     sampler_name = sampler.value
     execution = _execution(workers, scheduler)
-    m = None if model is None else _model(None, model, chains=True)
+    m = None if model is None else _model(None, model)
     if absorber is not None:
         if m is not None:
             raise CliError("--absorber searches an absorber on the paper's rig: leave out --model")
@@ -1704,8 +1656,6 @@ def optimize(
             as_json,
         )
         return
-    if isinstance(m, Model):
-        raise CliError(f"{model} is the paper's rig: optimize searches its NES without --model")
     if m is None and search:
         raise CliError("--search names parameters of a chain: give its --model")
     _on_interrupt(
@@ -1735,7 +1685,7 @@ def optimize(
     if beat != "none":
         with progress.task(f"reference design {beat}: criteria"):
             # an NES for beat != "none"; --beat None (other case) still gives None, as before
-            reference = design.evaluate(cast("NES", nes_from_spec(beat)))
+            reference = design.evaluate(cast("Absorber", nes_from_spec(beat)))
     res = design.optimize(
         budget,
         max_mass_ratio,
@@ -1746,7 +1696,7 @@ def optimize(
         **execution,
     )
     with progress.task("set 3: criteria"):
-        set3 = design.evaluate(NES_PRESETS_SET3)
+        set3 = design.evaluate(NES_PRESETS["set3"])
     best = design.best_design(res, set3)
     res["best_beating_set3"] = best
     if verify_best:
@@ -1767,7 +1717,7 @@ def optimize(
 
         refs = {}
         for name in ("set1", "set3"):
-            sc = design.evaluate(cast("NES", preset("tue", name).nes))
+            sc = design.evaluate(NES_PRESETS[name])
             refs[name] = (sc.mass_ratio, sc.globally_stable_range)
         plots.save(plots.pareto_figure(res, refs), plot)
     if as_json:
@@ -1991,17 +1941,14 @@ def robustness(
     the bit's friction parameters)."""
     from . import design
 
-    m = _model(nes, model, chains=True, default_nes=DESIGN_NES)
-    if not as_chain(m).absorbers:
-        raise CliError("robustness needs an NES (--nes) or a chain with an [[absorber]]")
+    m = _model(nes, model, default_nes=DESIGN_NES)
+    if not m.absorbers:
+        raise CliError(f"robustness needs an {m.names.absorber} (--nes) or a model file with absorbers")
     if n < 2 or not (0 < rel_std < 0.3):
         raise CliError("need --n >= 2 and 0 < --rel-std < 0.3")
     plot = _output_path(plot, "--plot")
     execution = _execution(workers, scheduler)
-    if isinstance(m, Model):
-        res = design.robustness(cast("NES", m.nes), n, rel_std, seed, **execution)  # absorbers checked above
-    else:
-        res = design.robustness_of(m, n, rel_std, seed, **execution)
+    res = design.robustness(m, n, rel_std, seed, **execution)
     if plot is not None:
         from . import plots
 
@@ -2009,7 +1956,7 @@ def robustness(
     if as_json:
         _print_json({k: v for k, v in res.items() if k != "samples"})
     else:
-        what = _nes_label(m, nes, model) if isinstance(m, Model) else f"the absorbers of {model}"
+        what = _absorber_label(m, nes, model)
         typer.echo(f"{what}: Table 8's criteria over {n} friction draws ({100 * rel_std:g} % relative spread)")
         for c in ("criterion1", "criterion2", "criterion3"):
             r = res[c]
@@ -2071,7 +2018,7 @@ def compare_absorbers(
 
         if not (math.isfinite(t_end) and t_end > 0):
             raise CliError(f"--t-end must be > 0, got {t_end}")
-        _model(None, model, chains=True)  # a missing or malformed file fails here, with its own message
+        _model(None, model)  # a missing or malformed file fails here, with its own message
         well = load_well(model)
         if well is None:
             raise CliError(
@@ -2165,11 +2112,11 @@ def tmd(
     (Table 8 criteria)."""
     from . import design
 
-    m = _model(nes, model, chains=True, default_nes=DESIGN_NES)
-    if not as_chain(m).absorbers:
-        raise CliError("tmd needs an NES to compare with (--nes) or a chain with an [[absorber]]")
-    if isinstance(m, Model):
-        u_tune = _voltage(2.0 if u_tune is None else u_tune, "--u-tune")
+    m = _model(nes, model, default_nes=DESIGN_NES)
+    if not m.absorbers:
+        raise CliError(f"tmd needs an {m.names.absorber} to compare with (--nes) or a model file with absorbers")
+    if u_tune is not None and m.drive.kind == "voltage":
+        u_tune = _voltage(u_tune, "--u-tune")
     elif u_tune is not None and not math.isfinite(u_tune):
         raise CliError(f"--u-tune must be finite, got {u_tune}")
     with progress.task("tmd: tuning the TMD to the limit cycle"):
@@ -2181,13 +2128,9 @@ def tmd(
         steps.advance()
     keys = ("criterion1", "criterion2", "criterion3", "globally_stable_range")
     result: dict[str, Any] = {
-        "u_tune": u_tune
-        if isinstance(m, Model)
-        else (u_tune if u_tune is not None else m.parameter(f"drive.{m.drive.parameter}")),
+        "u_tune": m.drive_value if u_tune is None else u_tune,
         "limit_cycle_period": period,
-        "tmd_k_lin": [ab.k_lin for ab in as_chain(tuned).absorbers]
-        if not isinstance(m, Model)
-        else cast("NES", cast(Model, tuned).nes).k_lin,  # a rig's TMD is a rig with an NES
+        "tmd_k_lin": [ab.k_lin for ab in tuned.absorbers],
         "nes": {k: a[k] for k in keys},
         "tmd": {k: b[k] for k in keys},
     }
@@ -2195,7 +2138,7 @@ def tmd(
         _print_json(result)
     else:
         k_lin = result["tmd_k_lin"]
-        what = _nes_label(m, nes, model) if isinstance(m, Model) else f"the absorbers of {model}"
+        what = _absorber_label(m, nes, model)
         typer.echo(f"{what} against tuned mass dampers of the same inertia")
         typer.echo(
             f"TMD: k_lin = {np.array2string(np.asarray(k_lin), precision=5)} N m/rad (tuned to the limit "
@@ -2239,10 +2182,11 @@ def reproduce(
 @app.command()
 @_errors
 def friction(
-    model: RigModelOption = None,
+    model: ModelOption = None,
     plot: Path = typer.Option(Path("friction.png"), "--plot", help="figure to write"),
 ) -> None:
-    """Plot the friction laws of the paper's rig, its upper and its lower disc (Figs 5 and 6)."""
+    """Plot the friction laws of the top's and the bit's contacts (the paper's rig: its upper and lower disc, Figs
+    5 and 6)."""
     from . import plots
 
     m = _model(None, model)

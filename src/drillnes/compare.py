@@ -35,11 +35,14 @@ import numpy.typing as npt
 
 from . import progress as _progress
 from .batch import BatchSettings, run_batch
-from .model import NES_PRESETS, DrillString, Model, ParameterError
+from .errors import ParameterError
+from .paper import CRITERION1_RANGE, CRITERION2_RANGE, DIAGRAM_RANGE
 from .physics import Chain, balance
+from .physics.names import Names
 from .physics.parts import ABSORBER_KINDS, Absorber, Drive
+from .physics.presets import NES_PRESETS, rig
 from .pools import parallel_map
-from .study import CRITERION1_RANGE, CRITERION2_RANGE, DIAGRAM_RANGE, diagram_of, length_within, unstable_intervals
+from .study import diagram_of, length_within, unstable_intervals
 
 if TYPE_CHECKING:
     from .continuation import ContinuationSettings
@@ -59,12 +62,13 @@ class Contender:
     chain: Chain
 
 
-def rig_chain(drillstring: DrillString = DrillString()) -> Chain:
-    """The paper's rig as a chain, open-loop (voltage drive), no absorber."""
-    return Chain.from_model(Model(drillstring))
+def rig_chain() -> Chain:
+    """The paper's rig as a chain of structural names and spans (a drive other than its motor leaves the
+    paper's voltage spans behind): open-loop (voltage drive at 0 V), no absorber."""
+    return replace(rig(u_c=0.0), names=Names())
 
 
-def rig_drives(drillstring: DrillString = DrillString()) -> dict[str, Drive]:
+def rig_drives() -> dict[str, Drive]:
     """The three drive laws of the comparison, their gains from the rig's first torsional mode w_n = sqrt(k /
     J_l) (the lower disc on the string with the top held):
 
@@ -75,21 +79,22 @@ def rig_drives(drillstring: DrillString = DrillString()) -> dict[str, Drive]:
       sqrt(k J_l) = k / w_n, the impedance that damps the lower disc's mode most (a dashpot in series with the
       string's spring, the lumped counterpart of a continuous string's J sqrt(G rho)); the torque's mean is
       taken over tau_hp = 4 periods of that mode."""
-    ds = drillstring
-    w_n = math.sqrt(ds.k_theta / ds.J_l)
+    chain = rig_chain()
+    k, J_u, J_l = chain.springs[0].k, chain.nodes[0].J, chain.nodes[1].J
+    w_n = math.sqrt(k / J_l)
     w_c = 10 * w_n
-    loop: dict[str, Any] = dict(omega_ref=1.0, k_p=2 * w_c * ds.J_u, k_i=w_c**2 * ds.J_u, tau_ref=1.0)
+    loop: dict[str, Any] = dict(omega_ref=1.0, k_p=2 * w_c * J_u, k_i=w_c**2 * J_u, tau_ref=1.0)
     return {
-        "open loop": rig_chain(ds).drive,
+        "open loop": chain.drive,
         "stiff PI": Drive("pi", **loop),
-        "impedance": Drive("impedance", impedance=math.sqrt(ds.k_theta * ds.J_l), tau_hp=4 * 2 * math.pi / w_n, **loop),
+        "impedance": Drive("impedance", impedance=math.sqrt(k * J_l), tau_hp=4 * 2 * math.pi / w_n, **loop),
     }
 
 
 def paper_absorbers() -> dict[str, Absorber]:
     """The paper's NES set 1 and set 3 on the lower disc, as absorbers."""
     return {
-        name: Absorber(node=1, J=NES_PRESETS[key].J_add, k_nl=NES_PRESETS[key].k_nl, c=NES_PRESETS[key].c_a)
+        name: Absorber(node=1, J=NES_PRESETS[key].J, k_nl=NES_PRESETS[key].k_nl, c=NES_PRESETS[key].c)
         for name, key in (("NES set 1", "set1"), ("NES set 3", "set3"))
     }
 
@@ -267,7 +272,7 @@ def absorber_search(kind: str, start: Absorber, max_share: float, j_nodes: float
     return out
 
 
-def starting_absorber(kind: str, drillstring: DrillString = DrillString()) -> Absorber:
+def starting_absorber(kind: str) -> Absorber:
     """Where each search starts: NES set 3; a TMD of set 3's inertia and dashpot tuned to the bare rig's limit
     cycle at 2 V (k_lin = J (2 pi / T)^2); an NLTVA with that linear spring and set 3's cubic one."""
     from .design import tuned_absorbers
@@ -275,7 +280,7 @@ def starting_absorber(kind: str, drillstring: DrillString = DrillString()) -> Ab
     set3 = paper_absorbers()["NES set 3"]
     if kind == "nes":
         return set3
-    tuned, _ = tuned_absorbers(replace(rig_chain(drillstring), absorbers=(set3,)), OPERATING_VOLTAGE)
+    tuned, _ = tuned_absorbers(replace(rig_chain(), absorbers=(set3,)), OPERATING_VOLTAGE)
     tmd = tuned.absorbers[0]
     return tmd if kind == "tmd" else replace(tmd, k_nl=set3.k_nl)
 
@@ -297,7 +302,6 @@ def optimise_absorber(
     budget: int,
     seed: int = 0,
     max_share: float = 0.05,
-    drillstring: DrillString = DrillString(),
     goal: Goal | None = None,
     **execution: Any,
 ) -> dict[str, Any]:
@@ -310,8 +314,8 @@ def optimise_absorber(
 
     if kind not in ABSORBER_KINDS:
         raise ParameterError(f"--absorber must be one of {', '.join(ABSORBER_KINDS)}, got {kind!r}")
-    start = starting_absorber(kind, drillstring)
-    chain = replace(rig_chain(drillstring), absorbers=(start,))
+    start = starting_absorber(kind)
+    chain = replace(rig_chain(), absorbers=(start,))
     chain = replace(chain, drive=replace(chain.drive, range=CRITERION2_RANGE))
     j_nodes = sum(nd.J for nd in chain.nodes)
     search = absorber_search(kind, start, max_share, j_nodes)
@@ -325,16 +329,6 @@ def optimise_absorber(
 
 #: The goal set for an NLTVA of at most 5 % of the rig's inertia, against set 3's 15.9 % and 97.7 %.
 NLTVA_GOAL = Goal(criterion1=25.0, criterion3=100.0)
-
-
-def as_rig_model(absorber: Absorber, drillstring: DrillString = DrillString()) -> Model:
-    """The paper's rig with this absorber on its lower disc, as a :class:`~drillnes.model.Model` (its NES
-    dataclass carries k_lin too), scored with Table 8's own definitions."""
-    from .model import NES
-
-    if absorber.node != 1:
-        raise ParameterError("the rig's model carries an absorber on the lower disc (node 1) only")
-    return Model(drillstring, NES(k_nl=absorber.k_nl, J_add=absorber.J, c_a=absorber.c, k_lin=absorber.k_lin))
 
 
 def _front(designs: list[dict[str, Any]], keys: tuple[str, ...] = ("criterion1", "criterion3")) -> list[dict[str, Any]]:
@@ -354,27 +348,26 @@ def absorber_study(
     max_share: float = 0.05,
     verify: bool = True,
     grid: int = 12,
-    drillstring: DrillString = DrillString(),
     **execution: Any,
 ) -> dict[str, Any]:
     """``optimize --absorber KIND``: :func:`optimise_absorber`, the best design scored again with Table 8's own
-    definitions on the rig (:func:`as_rig_model`), checked by basin grids beyond its last stable cycle
+    definitions on the rig (the preset, with the paper's spans), checked by basin grids beyond its last stable cycle
     (:func:`drillnes.design.verify_system`), whether it meets :data:`NLTVA_GOAL`, and the front of criterion 1
     against criterion 3 over every design searched (what is reachable)."""
-    from .design import score_system, verify_system
+    from .design import mass_ratio, score_system, verify_system
 
-    res = optimise_absorber(
-        kind, budget, seed, max_share, drillstring, NLTVA_GOAL if kind == "nltva" else None, **execution
-    )
+    res = optimise_absorber(kind, budget, seed, max_share, NLTVA_GOAL if kind == "nltva" else None, **execution)
     best = Absorber(**res["absorber"])
-    model = as_rig_model(best, drillstring)
+    if best.node != 1:
+        raise ParameterError("the rig's absorber hangs on the lower disc (node 1)")
+    model = rig(best)
     table8 = score_system(model)
     out: dict[str, Any] = {
         "kind": kind,
         "budget": budget,
         "seed": seed,
         "absorber": res["absorber"],
-        "mass_ratio": best.J / drillstring.J_tot,
+        "mass_ratio": mass_ratio(model),
         "table8": {
             k: table8[k]
             for k in ("criterion1", "criterion2", "criterion3", "globally_stable_range", "stable_cycle_intervals")
@@ -395,15 +388,15 @@ def absorber_study(
 
 
 # -- the comparison ----------------------------------------------------------------------------------------------
-def contenders(optimised: dict[str, Absorber], drillstring: DrillString = DrillString()) -> list[Contender]:
+def contenders(optimised: dict[str, Absorber]) -> list[Contender]:
     """No absorber under each drive law; NES set 1 and set 3 and the ``optimised`` absorbers (name -> absorber)
     under the open-loop drive; and each absorber under the stiff PI and the impedance drive."""
-    drives = rig_drives(drillstring)
-    rig = rig_chain(drillstring)
+    drives = rig_drives()
+    bare = rig_chain()
     absorbers = {**paper_absorbers(), **optimised}
-    out = [Contender(f"no absorber, {law}", replace(rig, drive=d)) for law, d in drives.items()]
+    out = [Contender(f"no absorber, {law}", replace(bare, drive=d)) for law, d in drives.items()]
     for law, d in drives.items():
-        out += [Contender(f"{name}, {law}", replace(rig, drive=d, absorbers=(a,))) for name, a in absorbers.items()]
+        out += [Contender(f"{name}, {law}", replace(bare, drive=d, absorbers=(a,))) for name, a in absorbers.items()]
     return out
 
 
@@ -461,7 +454,6 @@ def compare_absorbers(
     seed: int = 0,
     n_set_points: int = 12,
     n_robust: int = 0,
-    drillstring: DrillString = DrillString(),
     workers: int | None = None,
     scheduler: str | None = None,
 ) -> dict[str, Any]:
@@ -473,19 +465,19 @@ def compare_absorbers(
     diagram) is not JSON: pop it first."""
     execution: dict[str, Any] = {"workers": workers, "scheduler": scheduler}
     t0 = time.perf_counter()
-    scale = Scale.of(rig_chain(drillstring))
+    scale = Scale.of(rig_chain())
     optimised: dict[str, Absorber]
     searches: dict[str, dict[str, Any]]
     optimised, searches = {}, {}
     for kind, label in (("nes", "NES"), ("tmd", "TMD"), ("nltva", "NLTVA")):
         if budget > 0:
             with _progress.task(f"comparison: optimising the {label}"):
-                res = optimise_absorber(kind, budget, seed, drillstring=drillstring, **execution)
+                res = optimise_absorber(kind, budget, seed, **execution)
             searches[kind] = {k: res[k] for k in ("budget", "seed", "search", "best", "wall_s")}
             optimised[f"{label} optimised"] = Absorber(**res["absorber"])
         elif kind != "nes":
-            optimised[f"{label} tuned"] = starting_absorber(kind, drillstring)
-    field = contenders(optimised, drillstring)
+            optimised[f"{label} tuned"] = starting_absorber(kind)
+    field = contenders(optimised)
     set_points = np.linspace(scale.span[1] / n_set_points, scale.span[1], n_set_points)
     bare = {c.name: c.name.rsplit(", ", 1)[1] for c in field if not c.chain.absorbers}
     context: dict[str, Any] = {"scale": scale, "set_points": set_points.tolist(), "keep_diagrams": tuple(bare)}
@@ -585,7 +577,7 @@ def well_comparison(
     tail = min(40.0, 0.35 * t_end)
     bare = replace(well, absorbers=())
     if absorbers is None:
-        rig_period = find_periodic_orbit(Model(DrillString()), OPERATING_VOLTAGE).period
+        rig_period = find_periodic_orbit(rig(), OPERATING_VOLTAGE).period
         period = stick_slip_period(simulate(bare.chain(), None, t_end), t_end - tail)
         absorbers = {
             "NES set 3, scaled": WellAbsorber(

@@ -54,16 +54,14 @@ from scipy.optimize import brentq
 
 from . import equilibria as eq
 from . import progress as _progress
-from .integrate import IntegrationError, SolverSettings, System, as_chain, flow_with_monodromy, simulate, vector_field
-from .model import DRILLSTRING_PARAMS, NES_PARAMS, RIG_PARAMETER_PATHS, Model, ParameterError, TruncatedBranchError
+from .errors import ParameterError, TruncatedBranchError
+from .integrate import IntegrationError, SolverSettings, check_model, flow_with_monodromy, simulate, vector_field
 from .periodic import ShootingError, poincare_multipliers, trivial_multiplier
 from .physics import Chain
 
 if TYPE_CHECKING:
     from .integrate import Flow
     from .periodic import PeriodicOrbit
-
-PARAMETERS = ("u",) + tuple(DRILLSTRING_PARAMS) + tuple(NES_PARAMS)
 
 #: Why a branch ended (``Branch.end_reason``) and what that means.
 END_REASONS = {
@@ -87,74 +85,58 @@ class TruncatedBranchWarning(UserWarning):
 
 @dataclass(frozen=True)
 class Problem:
-    """Model, free parameter and the fixed input voltage (when the free parameter is not ``u``).
+    """Model, free parameter and the drive parameter's value while another parameter is free.
 
-    The model is the paper's rig (a :class:`Model`; parameters by name, ``u`` for the voltage, or by their chain
-    path, see RIG_PARAMETER_PATHS) or any :class:`Chain`: then ``param`` is a parameter path
-    (``drive.omega_ref``, ``node[1].friction.T_s``, ``absorber[0].k_nl``, ...; ``u`` means the drive
-    parameter) and ``u_c`` the drive parameter while another one is free (None: the chain's own)."""
+    ``param`` is a parameter path of the chain (``drive.omega_ref``, ``node[1].friction.T_s``,
+    ``absorber[0].k_nl``, ...) or its preset's name for it (the rig's ``k_nl``); ``u`` means the drive
+    parameter. ``u_c`` is the drive parameter's value while another one is free (None: the chain's own)."""
 
-    model: System
+    model: Chain
     param: str = "u"
-    u_c: float | None = 2.0
+    u_c: float | None = None
 
     def __post_init__(self) -> None:
-        if isinstance(self.model, Chain):
-            drive = f"drive.{self.model.drive.parameter}"
-            object.__setattr__(self, "param", drive if self.param == "u" else self.param.replace(" ", ""))
-            self.model.parameter(self.param)  # a ParameterError names a bad path
-            if self.u_c is None:
-                object.__setattr__(self, "u_c", self.model.parameter(drive))
-            return
-        # A parameter may be named by its path in the general chain (drive.u, node[1].friction.T_s, ...).
-        object.__setattr__(self, "param", RIG_PARAMETER_PATHS.get(self.param, self.param))
-        if self.param not in PARAMETERS:
-            raise ParameterError(
-                f"unknown continuation parameter {self.param!r}; use one of {', '.join(PARAMETERS)}"
-                f" or a path: {', '.join(RIG_PARAMETER_PATHS)}"
-            )
-        if self.param in NES_PARAMS and self.model.nes is None:
-            raise ParameterError(f"parameter {self.param} needs a model with an NES")
+        model = check_model(self.model)
+        param = self.param.replace(" ", "")
+        if param == "u" or model.names.paths(param) == (model.drive_path,):
+            param = model.drive_path
+        object.__setattr__(self, "param", param)
+        model.parameter(param)  # a ParameterError names a bad path
+        if self.u_c is None:
+            object.__setattr__(self, "u_c", model.drive_value)
 
     @property
     def is_drive(self) -> bool:
         """Whether the free parameter is the drive parameter (the rig's voltage u)."""
-        if isinstance(self.model, Chain):
-            return self.param == f"drive.{self.model.drive.parameter}"
-        return self.param == "u"
+        return self.param == self.model.drive_path
 
     @property
     def bit(self) -> int:
         """State index of the bit's speed (omega_l on the paper's rig): the Poincare section's coordinate."""
-        return as_chain(self.model).bit_speed_index
+        return self.model.bit_speed_index
 
     @property
     def bit_contact(self) -> int | None:
         """Index of the bit's friction contact (1 on the paper's rig), None if the bit has none."""
-        chain = as_chain(self.model)
+        chain = self.model
         return len(chain.contact_nodes) - 1 if chain.nodes[-1].contact is not None else None
 
     @property
     def slip_modes(self) -> npt.NDArray[np.int64]:
         """Every contact slipping forward."""
-        return np.ones(len(as_chain(self.model).contact_nodes), dtype=np.int64)
+        return np.ones(len(self.model.contact_nodes), dtype=np.int64)
 
-    def at(self, lam: float) -> tuple[System, float]:
-        # u_c: a float once __post_init__ has run (None is taken for a chain only, and replaced there)
+    def at(self, lam: float) -> tuple[Chain, float]:
+        # u_c: a float once __post_init__ has run
         if self.is_drive:
             return self.model, float(lam)
-        if isinstance(self.model, Chain):
-            return self.model.with_parameter(self.param, float(lam)), cast(float, self.u_c)
-        return self.model.with_params(**{self.param: float(lam)}), cast(float, self.u_c)
+        return self.model.with_parameter(self.param, float(lam)), cast(float, self.u_c)
 
     def value(self) -> float:
         """The free parameter's value in ``model`` (or u_c)."""
         if self.is_drive:
             return cast(float, self.u_c)
-        if isinstance(self.model, Chain):
-            return self.model.parameter(self.param)
-        src = self.model.nes if self.param in NES_PARAMS else self.model.drillstring
-        return float(getattr(src, self.param))
+        return self.model.parameter(self.param)
 
     def section_level(self, lam: float) -> float:
         model, u = self.at(lam)
@@ -294,7 +276,8 @@ def _branch_end(branch: Branch, param: str, where: float, **extra: Any) -> dict[
 
 def _equilibrium_residual(prob: Problem, w: float, lam: float) -> float:
     model, u = prob.at(lam)
-    scale = model.drillstring.k_m if isinstance(model, Model) else 1.0  # a torque balance on the rig [N m]
+    # A torque balance [N m] for a voltage drive (k_m u is the motor's torque).
+    scale = cast(float, model.drive.k_m) if model.drive.kind == "voltage" else 1.0
     return scale * (u - eq.voltage_of_speed(model, w))
 
 
@@ -463,7 +446,7 @@ def _eq_detect(
     at = _EqChord(prob, a, b, scale, settings)
     if a["n_unstable"] != b["n_unstable"]:
 
-        def point(t: float) -> tuple[System, float]:
+        def point(t: float) -> tuple[Chain, float]:
             z = at(t)
             return prob.at(z[1] * scale)[0], z[0]
 
@@ -619,8 +602,8 @@ class _PeriodicSystem:
         assert flow.monodromy is not None  # a flow from evaluate (variational)
         mult = np.linalg.eigvals(flow.monodromy)
         try:
-            sec = poincare_multipliers(flow.monodromy, f)
-            triv = trivial_multiplier(flow.monodromy, f)
+            sec = poincare_multipliers(flow.monodromy, f, self.prob.bit)
+            triv = trivial_multiplier(flow.monodromy, f, self.prob.bit)
         except ShootingError:  # the flow is tangent to the section (not at a converged orbit on it)
             sec, triv = np.delete(mult, int(np.argmin(np.abs(mult - 1.0)))), None
         return PeriodicPoint(

@@ -26,7 +26,7 @@ import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Protocol, cast, overload
+from typing import TYPE_CHECKING, Any, Protocol, cast
 
 import numpy as np
 import numpy.typing as npt
@@ -34,11 +34,12 @@ import numpy.typing as npt
 from . import interrupts
 from . import progress as _progress
 from .continuation import ContinuationSettings, extend_diagram
-from .integrate import System
-from .model import NES, DrillString, Model, ParameterError
-from .physics import Chain
+from .errors import ParameterError
+from .paper import CRITERION2_RANGE
+from .physics import Absorber, Chain
+from .physics.presets import nes, rig
 from .pools import parallel_map
-from .study import CRITERION2_RANGE, criterion3, diagram_of, linear_criteria, study_ranges, without_absorbers
+from .study import criterion3, diagram_of, linear_criteria, study_ranges, without_absorbers
 
 if TYPE_CHECKING:
     from optuna import Study
@@ -63,7 +64,6 @@ class _Criteria(Protocol):
 
 #: Search box: k_nl and c_a log-uniform, J_add as a mass ratio.
 BOUNDS = {"k_nl": (3e-4, 0.03), "c_a": (5e-3, 0.05), "mass_ratio": (0.005, 0.05)}
-FRICTION_UNCERTAIN = ("T_sl", "T_cbl", "omega_sl", "delta_sl", "b_l")
 
 
 @dataclass
@@ -92,7 +92,7 @@ class DesignScore:
         )
 
 
-def globally_stable_range(model: System, diagram: Diagram) -> float:
+def globally_stable_range(model: Chain, diagram: Diagram) -> float:
     """Length of the criterion-2 span ([0, 3.83] V on the paper's rig) with a locally stable equilibrium and no
     stable limit cycle, in the unit of the drive parameter. On a diagram with a branch stopped by max_points
     it warns (TruncatedBranchWarning): cycles beyond the cut are missing."""
@@ -107,7 +107,7 @@ def globally_stable_range(model: System, diagram: Diagram) -> float:
 
 
 def score_system(
-    model: System,
+    model: Chain,
     level: str = "continuation",
     settings: ContinuationSettings = ContinuationSettings(max_points=600),
     diagram: Diagram | None = None,
@@ -146,21 +146,21 @@ def score_system(
 
 
 def evaluate(
-    nes: NES,
+    absorber: Absorber,
     level: str = "continuation",
-    drillstring: DrillString = DrillString(),
     settings: ContinuationSettings = ContinuationSettings(max_points=600),
     diagram: Diagram | None = None,
 ) -> DesignScore:
     """Score one NES design on the paper's rig up to ``level`` ("linear" or "continuation"). A bifurcation
     ``diagram`` over u_c already computed for this design is used instead of computing one (so a design is
     scored once)."""
-    s = score_system(Model(drillstring, nes), level, settings, diagram)
-    return DesignScore(nes.k_nl, nes.J_add, nes.c_a, nes.J_add / drillstring.J_tot, **s)
+    model = rig(absorber)
+    s = score_system(model, level, settings, diagram)
+    return DesignScore(absorber.k_nl, absorber.J, absorber.c, mass_ratio(model), **s)
 
 
 def verify_system(
-    model: System,
+    model: Chain,
     stable_cycle_intervals: Iterable[Sequence[float]],
     grid: int = 12,
     n_values: int = 3,
@@ -191,7 +191,7 @@ def verify(score: DesignScore, grid: int = 12, n_voltages: int = 3, **execution:
     """:func:`verify_system` for an NES design on the paper's rig; sets ``score.verified``."""
     with _progress.task(f"basin check of k_nl={score.k_nl:.4g}, J_add={score.J_add:.4g}, c_a={score.c_a:.4g}"):
         out = verify_system(
-            Model(nes=NES(score.k_nl, score.J_add, score.c_a)),
+            rig(nes(score.k_nl, score.J_add, score.c_a)),
             score.stable_cycle_intervals,
             grid,
             n_voltages,
@@ -204,13 +204,16 @@ def verify(score: DesignScore, grid: int = 12, n_voltages: int = 3, **execution:
 def score_from_record(rec: dict[str, Any]) -> DesignScore:
     """A DesignScore from one of :func:`optimize`'s design records."""
     names = set(DesignScore.__dataclass_fields__)
-    return DesignScore(
-        **{"J_add": rec["mass_ratio"] * DrillString().J_tot, **{k: v for k, v in rec.items() if k in names}}
-    )
+    return DesignScore(**{"J_add": rec["mass_ratio"] * _rig_inertia(), **{k: v for k, v in rec.items() if k in names}})
 
 
-def _design_from_params(params: dict[str, float], drillstring: DrillString = DrillString()) -> NES:
-    return NES(params["k_nl"], params["mass_ratio"] * drillstring.J_tot, params["c_a"])
+def _rig_inertia() -> float:
+    """J_u + J_l of the paper's rig [kg m^2]: what its mass ratio divides by."""
+    return sum(nd.J for nd in rig().nodes)
+
+
+def _design_from_params(params: dict[str, float]) -> Absorber:
+    return nes(params["k_nl"], params["mass_ratio"] * _rig_inertia(), params["c_a"])
 
 
 def _evaluate_trial(params: dict[str, float], screen: dict[str, float]) -> dict[str, Any]:
@@ -647,35 +650,34 @@ def best_design(result: dict[str, Any], reference: DesignScore | None = None) ->
     return max(cands, key=lambda d: d["globally_stable_range"]) if cands else None
 
 
-def uncertain_friction(model: System) -> tuple[str, ...]:
-    """The friction parameters robustness varies: the lower disc's identified ones on the paper's rig
-    (T_sl, T_cbl, omega_sl, delta_sl, b_l); on a chain, those of the bit's contact that are not zero, by path."""
-    if isinstance(model, Model):
-        return FRICTION_UNCERTAIN
+def uncertain_friction(model: Chain) -> tuple[str, ...]:
+    """The friction parameters robustness varies: those of the bit's contact that are not zero (on the paper's
+    rig the lower disc's identified T_sl, T_cbl, omega_sl, delta_sl, b_l), by their preset's names or paths."""
     contact = model.nodes[-1].contact
     if contact is None:
         raise ParameterError("robustness varies the bit's friction; this chain's last node has no contact")
     return tuple(
-        f"node[{model.n_nodes - 1}].friction.{k}"
+        model.names.parameter_name(f"node[{model.n_nodes - 1}].friction.{k}")
         for k in ("T_s", "T_c", "omega_s", "delta", "b")
         if getattr(contact, k) not in (None, 0.0)
     )
 
 
-def _with_changes(model: System, changes: dict[str, float]) -> System:
-    if isinstance(model, Model):
-        return model.with_params(**changes)
-    return chain_design(model, changes)
+def absorber_record(model: Chain) -> dict[str, float]:
+    """The absorbers' parameters by their preset's names or paths (the rig's NES: k_nl, J_add, c_a, k_lin)."""
+    return {
+        model.names.parameter_name(f"absorber[{j}].{name}"): float(getattr(a, name))
+        for j, a in enumerate(model.absorbers)
+        for name in ("k_nl", "J", "c", "k_lin")
+    }
 
 
 def friction_samples(
-    model: System, parameters: tuple[str, ...], n: int, rel_std: float, seed: int
+    model: Chain, parameters: tuple[str, ...], n: int, rel_std: float, seed: int
 ) -> list[dict[str, float]]:
-    """``n`` draws of the friction ``parameters`` (paths), each normal with relative standard deviation
-    ``rel_std`` around the model's value, truncated at +-3 sigma (reproducible from ``seed``)."""
-    nominal = {
-        k: (getattr(model.drillstring, k) if isinstance(model, Model) else model.parameter(k)) for k in parameters
-    }
+    """``n`` draws of the friction ``parameters`` (paths or preset names), each normal with relative standard
+    deviation ``rel_std`` around the model's value, truncated at +-3 sigma (reproducible from ``seed``)."""
+    nominal = {k: model.parameter(k) for k in parameters}
     rng = np.random.default_rng(seed)
     samples: list[dict[str, float]] = []
     for _ in range(n):
@@ -684,8 +686,8 @@ def friction_samples(
     return samples
 
 
-def robustness_of(
-    model: System,
+def robustness(
+    model: Chain,
     n: int = 20,
     rel_std: float = 0.05,
     seed: int = 0,
@@ -698,7 +700,8 @@ def robustness_of(
     """Monte Carlo over friction ``parameters`` (default :func:`uncertain_friction`), each normal with relative
     standard deviation ``rel_std`` around the model's value (truncated at +-3 sigma), propagated to the three
     criteria. The design is flagged when more than 20 % of the samples lose more than ``drop_pp`` percentage
-    points of criterion 3 against the nominal friction."""
+    points of criterion 3 against the nominal friction. ``design`` is the model's absorbers
+    (:func:`absorber_record`), ``nominal`` their score at the nominal friction with their mass ratio."""
     parameters = tuple(parameters or uncertain_friction(model))
     samples = friction_samples(model, parameters, n, rel_std, seed)
     tasks: list[dict[str, Any]] = [{"model": model, "friction": s, "settings": settings} for s in samples]
@@ -706,12 +709,13 @@ def robustness_of(
         nominal_score = score_system(model, "continuation", settings)
     with _progress.task("robustness: friction draws", total=n) as task:
         scores = parallel_map(_robust_sample, tasks, None, workers=workers, scheduler=scheduler, task=task)
+    design = absorber_record(model)
     out: dict[str, Any] = {
+        "design": design,
         "n": n,
         "rel_std": rel_std,
         "seed": seed,
         "parameters": list(parameters),
-        "nominal": nominal_score,
         "samples": [
             {**t["friction"], **{k: s[k] for k in ("criterion1", "criterion2", "criterion3")}}
             for t, s in zip(tasks, scores)
@@ -728,64 +732,22 @@ def robustness_of(
     drops = np.array([nominal_score["criterion3"] - s["criterion3"] for s in scores])
     out["share_losing_criterion3"] = float(np.mean(drops > drop_pp))
     out["flagged"] = bool(out["share_losing_criterion3"] > 0.2)
+    out["nominal"] = {**design, "mass_ratio": mass_ratio(model), **nominal_score}
     return out
 
 
-def robustness(
-    nes: NES,
-    n: int = 20,
-    rel_std: float = 0.05,
-    seed: int = 0,
-    drop_pp: float = 5.0,
-    settings: ContinuationSettings = ContinuationSettings(max_points=600),
-    workers: int | None = None,
-    scheduler: str | None = None,
-) -> dict[str, Any]:
-    """:func:`robustness_of` an NES on the paper's rig (Table 2's friction, T_sl, T_cbl, omega_sl, delta_sl,
-    b_l uncertain)."""
-    out = robustness_of(
-        Model(DrillString(), nes), n, rel_std, seed, drop_pp, settings=settings, workers=workers, scheduler=scheduler
-    )
-    nominal = out.pop("nominal")
-    return {
-        "design": asdict(nes),
-        **out,
-        "nominal": asdict(DesignScore(nes.k_nl, nes.J_add, nes.c_a, nes.J_add / DrillString().J_tot, **nominal)),
-    }
-
-
 def _robust_sample(task: dict[str, Any], _screen: object = None) -> dict[str, Any]:
-    return score_system(_with_changes(task["model"], task["friction"]), "continuation", task["settings"])
+    return score_system(chain_design(task["model"], task["friction"]), "continuation", task["settings"])
 
 
-def tuned_mass_damper(nes: NES, u_tune: float = 2.0, drillstring: DrillString = DrillString()) -> NES:
-    """A linear TMD with the NES's inertia and dashpot, its spring tuned to the frequency of the limit cycle
-    of the bare drill string at ``u_tune``: k_lin = J_add (2 pi / T_LC)^2."""
-    from .periodic import find_periodic_orbit
-
-    orbit = find_periodic_orbit(Model(drillstring), u_tune)
-    k_lin = nes.J_add * (2 * math.pi / orbit.period) ** 2
-    return NES(k_nl=0.0, J_add=nes.J_add, c_a=nes.c_a, k_lin=k_lin)
-
-
-@overload
-def tuned_absorbers(model: Model, u_tune: float | None = None) -> tuple[Model, float]: ...
-@overload
-def tuned_absorbers(model: Chain, u_tune: float | None = None) -> tuple[Chain, float]: ...
-def tuned_absorbers(model: System, u_tune: float | None = None) -> tuple[System, float]:
+def tuned_absorbers(model: Chain, u_tune: float | None = None) -> tuple[Chain, float]:
     """The model with each NES or absorber turned into a linear TMD of the same inertia, dashpot and node, its
-    spring tuned to the limit cycle of the bare drill string at drive value ``u_tune`` (default: 2 V on the
-    paper's rig, the chain's own drive value): k_lin = J (2 pi / T_LC)^2, k_nl = 0. Returns it and T_LC."""
+    spring tuned to the limit cycle of the bare drill string at drive value ``u_tune`` (default: the model's
+    own; 2 V on the paper's rig): k_lin = J (2 pi / T_LC)^2, k_nl = 0. Returns it and T_LC."""
     from .periodic import find_periodic_orbit
 
-    if isinstance(model, Model):
-        if model.nes is None:
-            raise ParameterError("a TMD comparison needs an NES")
-        u = 2.0 if u_tune is None else u_tune
-        tmd = tuned_mass_damper(model.nes, u, model.drillstring)
-        return Model(model.drillstring, tmd), 2 * math.pi * math.sqrt(tmd.J_add / tmd.k_lin)
     if not model.absorbers:
-        raise ParameterError("a TMD comparison needs a chain with at least one [[absorber]]")
+        raise ParameterError(f"a TMD comparison needs a model with an {model.names.absorber}")
     orbit = find_periodic_orbit(without_absorbers(model), u_tune)
     omega = 2 * math.pi / orbit.period
     absorbers = tuple(replace(a, k_nl=0.0, k_lin=a.J * omega**2) for a in model.absorbers)
@@ -904,12 +866,12 @@ def scaled_set3(bha_inertia: float, period_ratio: float, md: float) -> dict[str,
     (J_add / (J_u + J_l) = 5 %), time stretched by ``period_ratio`` (the well's stick-slip period over the rig's
     at 2 V): c scales as inertia / time and k_nl as inertia / time^2 (angles kept). Returns an absorber's
     values at measured depth ``md``."""
-    from .model import NES_PRESETS
+    from .physics.presets import NES_PRESETS
 
     s3 = NES_PRESETS["set3"]
-    ratio = s3.J_add / DrillString().J_tot
-    beta = ratio * bha_inertia / s3.J_add
-    return {"md": md, "J": s3.J_add * beta, "k_nl": s3.k_nl * beta / period_ratio**2, "c": s3.c_a * beta / period_ratio}
+    ratio = s3.J / _rig_inertia()
+    beta = ratio * bha_inertia / s3.J
+    return {"md": md, "J": s3.J * beta, "k_nl": s3.k_nl * beta / period_ratio**2, "c": s3.c * beta / period_ratio}
 
 
 def _evaluate_well_trial(params: dict[str, float], context: dict[str, Any]) -> dict[str, Any]:
@@ -1039,9 +1001,8 @@ def well_design_study(
         r_bare = stick_free_range(bare.chain(), set_points, t_end, tail, **execution)
     # Set 3 is scaled by the bare well's stick-slip period at the file's set point against the rig's at 2 V.
     from .integrate import simulate
-    from .model import preset
 
-    rig_period = find_periodic_orbit(preset("tue"), 2.0).period
+    rig_period = find_periodic_orbit(rig(), 2.0).period
     period = stick_slip_period(simulate(bare.chain(), None, t_end), t_end - tail) or rig_period
     ratio = period / rig_period
     set3 = WellAbsorber(**scaled_set3(well.bha_inertia(), ratio, well.md))

@@ -20,8 +20,8 @@ from typing import cast
 import numpy as np
 import numpy.typing as npt
 
+from .errors import ParameterError
 from .integrate import Trajectory, check_trajectory
-from .model import ParameterError
 
 
 @dataclass

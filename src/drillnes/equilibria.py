@@ -1,6 +1,6 @@
 """Equilibria of the algebraic inclusion, their linear stability, and Hopf points.
 
-For u_c >= 0 the inclusion 0 in f(x) has (state layout in :mod:`drillnes.model`):
+For u_c >= 0 the inclusion 0 in f(x) has (state layout in :mod:`drillnes.physics.chain`):
 
 * for k_m u_c <= T_su + T_sl (u_c <= u_E): a *stuck equilibrium set*, both discs at rest and the twist in
   the interval where both static frictions hold, |k_m u_c + k_theta alpha| <= T_su and |k_theta alpha| <= T_sl
@@ -41,9 +41,10 @@ from numba import njit
 from scipy.optimize import brentq
 
 from . import progress
-from .integrate import System, as_chain, check_model, drive_parameter_slot, packed_at
-from .model import Model, ParameterError, check_integer, check_real
-from .physics import balance
+from .checks import check_integer, check_real
+from .errors import ParameterError
+from .integrate import check_model, drive_parameter_slot, packed_at
+from .physics import Chain, balance
 from .physics.chain import IP_N_CONTACTS
 from .physics.field import chain_jacobian
 
@@ -68,13 +69,10 @@ class Equilibrium:
         return float(np.max(self.eigenvalues.real)) if self.eigenvalues.size else -np.inf
 
 
-def stuck_voltage(model: System) -> float:
+def stuck_voltage(model: Chain) -> float:
     """The drive parameter up to which every contact can stay stuck: u_E = (T_su + T_sl) / k_m on the paper's
     rig [V]; for a chain, the sum of the static limits over k_m (voltage drive) or itself (torque drive). A PI
     drive has none (0): its integrator winds up until the string turns."""
-    if isinstance(model, Model):
-        d = model.drillstring
-        return (d.T_su + d.T_sl) / d.k_m
     dr = model.drive
     limits = sum(nd.contact.T_s for nd in model.nodes if nd.contact is not None)
     # k_m is set on a voltage drive (Drive.__post_init__)
@@ -82,22 +80,22 @@ def stuck_voltage(model: System) -> float:
 
 
 @overload
-def voltage_of_speed(model: System, w: float) -> float: ...
+def voltage_of_speed(model: Chain, w: float) -> float: ...
 @overload
-def voltage_of_speed(model: System, w: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]: ...
-def voltage_of_speed(model: System, w: float | npt.NDArray[np.float64]) -> float | npt.NDArray[np.float64]:
+def voltage_of_speed(model: Chain, w: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]: ...
+def voltage_of_speed(model: Chain, w: float | npt.NDArray[np.float64]) -> float | npt.NDArray[np.float64]:
     """The drive parameter (the rig's input voltage [V]) whose slipping equilibrium has speed w > 0 (w may be
     an array)."""
-    return balance.parameter_of_speed(as_chain(model), w)
+    return balance.parameter_of_speed(check_model(model), w)
 
 
-def twist_of_speed(model: System, w: float) -> float:
+def twist_of_speed(model: Chain, w: float) -> float:
     """The first spring's twist alpha[1] in the slipping equilibrium of speed w > 0 [rad] (-T_cl(w) / k_theta on
     the paper's rig)."""
-    return float(balance.equilibrium_state(as_chain(model), w)[0])
+    return float(balance.equilibrium_state(check_model(model), w)[0])
 
 
-def slipping_equilibrium_speed(model: System, u_c: float) -> float | None:
+def slipping_equilibrium_speed(model: Chain, u_c: float) -> float | None:
     """Speed w of the slipping equilibrium at the drive parameter u_c, or None when u_c <= u_E (no slip
     equilibrium)."""
     return _slipping_equilibrium_speed(model, float(u_c))
@@ -105,11 +103,11 @@ def slipping_equilibrium_speed(model: System, u_c: float) -> float | None:
 
 # A continuation asks for it at every flow (its Poincare level); the root finding costs 0.15 ms.
 @lru_cache(maxsize=4096)
-def _slipping_equilibrium_speed(model: System, u_c: float) -> float | None:
+def _slipping_equilibrium_speed(model: Chain, u_c: float) -> float | None:
     u = abs(float(u_c))
     if u <= stuck_voltage(model):
         return None
-    chain = as_chain(model)
+    chain = check_model(model)
     if chain.drive.speed_loop and cast(float, chain.drive.k_i) > 0:  # k_i is set on a speed loop
         return float(u_c)
     balance.parameter_of_speed(chain, 1.0)  # raises for a drive without torque
@@ -123,24 +121,24 @@ def _slipping_equilibrium_speed(model: System, u_c: float) -> float | None:
     return float(np.copysign(w, u_c))
 
 
-def slipping_equilibrium_speeds(model: System, u_c: float, w_max: float = 1e3) -> list[float]:
+def slipping_equilibrium_speeds(model: Chain, u_c: float, w_max: float = 1e3) -> list[float]:
     """Every speed 0 < w <= w_max of a slipping equilibrium at u_c >= 0, ascending. Where the Stribeck drop is
     steeper than the viscous terms (d u / d w < 0 somewhere) several coexist, and a fast one may exist beside
     the stuck set (u_c <= u_E); :func:`slipping_equilibrium_speed` is the unique one of Table 2's rig."""
-    return balance.all_slip_speeds(as_chain(model).with_drive_parameter(abs(float(u_c))), w_max)
+    return balance.all_slip_speeds(check_model(model).with_drive_parameter(abs(float(u_c))), w_max)
 
 
-def jacobian(model: System, w: float) -> npt.NDArray[np.float64]:
+def jacobian(model: Chain, w: float) -> npt.NDArray[np.float64]:
     """Jacobian of the vector field at the slipping equilibrium of speed w > 0 (full model layout): the chain's
     field Jacobian (drillnes.physics.field.chain_jacobian) with every contact slipping forward."""
     jac: npt.NDArray[np.float64] = jacobians(model, np.array([float(w)]))[0]
     return jac
 
 
-def jacobians(model: System, ws: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+def jacobians(model: Chain, ws: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
     """:func:`jacobian` at each of the speeds ``ws`` > 0 (stacked: speeds x states x states), in one compiled
     call."""
-    chain = as_chain(model)
+    chain = check_model(model)
     ws = np.asarray(ws, dtype=float).ravel()
     params = np.broadcast_to(balance.parameter_of_speed(chain, ws), ws.shape).astype(float)
     chain, fpar, ipar = packed_at(chain, None)
@@ -167,21 +165,21 @@ def _equilibrium_jacobians(
         chain_jacobian(states[i], modes, f, ipar, out[i])
 
 
-def deciding_eigenvalues(model: System, w: float) -> npt.NDArray[Any]:
+def deciding_eigenvalues(model: Chain, w: float) -> npt.NDArray[Any]:
     """Eigenvalues of the Jacobian at speed w that decide stability (the NES's neutral one removed)."""
     return _deciding_eigenvalues(model, w)[0]
 
 
-def _deciding_states(model: System) -> list[int] | None:
+def _deciding_states(model: Chain) -> list[int] | None:
     """The rows/columns of the Jacobian whose eigenvalues decide stability: all (None), or without alpha_a of
     each purely cubic absorber (an NES), whose column is zero so that its eigenvalue 0 splits off exactly."""
-    chain = as_chain(model)
+    chain = check_model(model)
     n = chain.n_nodes
     neutral = {2 * n - 1 + 2 * j for j, ab in enumerate(chain.absorbers) if ab.k_lin == 0}
     return [k for k in range(chain.n_states) if k not in neutral] if neutral else None
 
 
-def _deciding_eigenvalues(model: System, w: float) -> tuple[npt.NDArray[Any], int]:
+def _deciding_eigenvalues(model: Chain, w: float) -> tuple[npt.NDArray[Any], int]:
     jac = jacobian(model, w)
     keep = _deciding_states(model)
     if keep is None:
@@ -204,38 +202,30 @@ def classify_crossing(eigenvalues: npt.ArrayLike, tol: float = 1e-6) -> tuple[st
     return ("hopf" if abs(ev[j].imag) > tol * scale else "real"), complex(ev[j])
 
 
-def critical_real_part(model: System, w: float) -> float:
+def critical_real_part(model: Chain, w: float) -> float:
     """Largest real part among the stability-deciding eigenvalues at speed w."""
     return float(np.max(_deciding_eigenvalues(model, w)[0].real))
 
 
-def equilibrium(model: System, u_c: float) -> Equilibrium:
+def equilibrium(model: Chain, u_c: float) -> Equilibrium:
     """The equilibrium (slipping) or the stuck equilibrium set at u_c >= 0."""
     model = check_model(model)
     u = check_real(u_c, "u_c")
     if u < 0:
         raise ParameterError(f"u_c must be finite and >= 0, got {u_c}")
-    n = model.n_states
     w = slipping_equilibrium_speed(model, u)
-    if w is None and not isinstance(model, Model):
+    if w is None:
         rest = balance.stuck_set(model.with_drive_parameter(u))
         if rest is None:
-            raise ParameterError(f"no equilibrium at {model.drive.parameter} = {u:g}")
+            raise ParameterError(f"no equilibrium at {model.drive_label} = {u:g}")
         ranges, x = rest
         return Equilibrium(u, 0.0, x, True, ranges[0] if ranges else None, np.array([]), 0, True, tuple(ranges))
-    if w is None:
-        d = cast(Model, model).drillstring  # a chain returned above
-        lo = max(-d.T_sl, -d.T_su - d.k_m * u) / d.k_theta
-        hi = min(d.T_sl, d.T_su - d.k_m * u) / d.k_theta
-        x = np.zeros(n)
-        x[0] = 0.5 * (lo + hi)
-        return Equilibrium(u, 0.0, x, True, (lo, hi), np.array([]), 0, True)
-    x = balance.equilibrium_state(as_chain(model).with_drive_parameter(u), w)
+    x = balance.equilibrium_state(model.with_drive_parameter(u), w)
     eig, neutral = _deciding_eigenvalues(model, w)
     return Equilibrium(u, w, x, False, None, eig, neutral, bool(np.max(eig.real) < 0))
 
 
-def stability_changes(model: System, u_max: float = 10.0, n_grid: int = 4000) -> list[dict[str, Any]]:
+def stability_changes(model: Chain, u_max: float = 10.0, n_grid: int = 4000) -> list[dict[str, Any]]:
     """Where eigenvalues of the slipping equilibria with u_E < u_c <= u_max cross the imaginary axis, by
     increasing speed w: the number of eigenvalues with positive real part changes between grid points in w,
     and the crossing real part (the (k+1)-th largest, k the smaller count) is refined by Brent's method to
@@ -271,7 +261,7 @@ def stability_changes(model: System, u_max: float = 10.0, n_grid: int = 4000) ->
 
 
 def locate_crossing(
-    point: Callable[[float], tuple[System, float]], s_a: float, s_b: float, n_unstable_a: int, n_unstable_b: int
+    point: Callable[[float], tuple[Chain, float]], s_a: float, s_b: float, n_unstable_a: int, n_unstable_b: int
 ) -> dict[str, Any]:
     """An eigenvalue crossing of the imaginary axis on a path of slipping equilibria ``point(s) -> (model, w)``
     between s_a and s_b, where the number of unstable eigenvalues changes from ``n_unstable_a`` to
@@ -308,10 +298,10 @@ def locate_crossing(
 SCAN_BLOCK_BYTES = 64 * 2**20
 
 
-def _sorted_real_parts(model: System, ws: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+def _sorted_real_parts(model: Chain, ws: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
     """Real parts of the deciding eigenvalues at many speeds (a row per speed), descending."""
     keep = _deciding_states(model)
-    n = as_chain(model).n_states
+    n = check_model(model).n_states
     block = max(1, SCAN_BLOCK_BYTES // (8 * n * n))
     out = np.empty((ws.size, n if keep is None else len(keep)))
     # A scan of several blocks takes a while: it says how far it got.
@@ -327,7 +317,7 @@ def _sorted_real_parts(model: System, ws: npt.NDArray[np.float64]) -> npt.NDArra
     return out
 
 
-def scan_seconds(model: System, n_grid: int = 4000) -> float:
+def scan_seconds(model: Chain, n_grid: int = 4000) -> float:
     """About how long the stability scan of :func:`stability_changes` with ``n_grid`` speeds takes on this machine
     [s]: one eigenvalue problem per speed, timed on matrices of the model's size, stacked as the scan stacks small
     ones (above 1000 states, on one of 1000, scaled by the cube of the size: the work of a solve). Locating each
@@ -335,7 +325,7 @@ def scan_seconds(model: System, n_grid: int = 4000) -> float:
     n_grid = check_integer(n_grid, "n_grid")
     if n_grid < 2:
         raise ParameterError(f"n_grid must be >= 2, got {n_grid}")
-    n = as_chain(model).n_states
+    n = check_model(model).n_states
     size = min(n, 1000)
     stack = min(n_grid, max(1, (200 // size) ** 3))
     matrices = np.random.default_rng(0).standard_normal((stack, size, size))
@@ -344,14 +334,14 @@ def scan_seconds(model: System, n_grid: int = 4000) -> float:
     return n_grid * (time.perf_counter() - t0) / stack * (n / size) ** 3
 
 
-def hopf_points(model: System, u_max: float = 10.0, n_grid: int = 4000) -> list[dict[str, Any]]:
+def hopf_points(model: Chain, u_max: float = 10.0, n_grid: int = 4000) -> list[dict[str, Any]]:
     """Hopf points of the slipping equilibria with u_E < u_c <= u_max, ascending in w: the crossings of
     :func:`stability_changes` by a complex pair (a real eigenvalue through 0 is a fold, not a Hopf point)."""
     return [c for c in stability_changes(model, u_max, n_grid) if c["type"] == "hopf"]
 
 
 def equilibrium_curve(
-    model: System, u_min: float = 0.0, u_max: float = 4.2, n: int = 421
+    model: Chain, u_min: float = 0.0, u_max: float = 4.2, n: int = 421
 ) -> dict[str, npt.NDArray[Any]]:
     """Sampled equilibrium branch: voltage, speed, twist of the first spring (stuck: both ends of the set; NaN for
     a chain without springs, which has no twist), stability."""
@@ -363,7 +353,7 @@ def equilibrium_curve(
         raise ParameterError(f"n must be at least 2 (the curve's samples), got {n}")
     us = np.linspace(u_min, u_max, n)
     eqs = [equilibrium(model, u) for u in us]
-    twisted = len(as_chain(model).springs) > 0
+    twisted = len(check_model(model).springs) > 0
 
     def twist(e: Equilibrium, end: int) -> float:
         if not twisted:

@@ -2,9 +2,9 @@
 
 One front function, :func:`simulate`, returns a :class:`Trajectory` shaped like scipy's ``OdeResult``
 (``t``, ``y`` with one row per state, ``status``, ``message``, ``success``) plus contact modes, the list of
-switching events, Poincare-section and extremum records, energy quadratures and counters. The model is the
-paper's rig (:class:`drillnes.model.Model`, run as its two-node chain) or any :class:`drillnes.physics.Chain`;
-the compiled kernel is :mod:`drillnes.solvers.kernel`.
+switching events, Poincare-section and extremum records, energy quadratures and counters. The model is a
+:class:`drillnes.physics.Chain` (the paper's rig is its preset :func:`drillnes.physics.presets.rig`); the compiled
+kernel is :mod:`drillnes.solvers.kernel`.
 
 ``method="event"`` (default): Dormand-Prince 5(4) on each smooth mode; every switching event (a contact's
 speed reaching zero, a stuck contact's applied torque reaching its static limit, velocity reversal) is located
@@ -35,16 +35,15 @@ import numpy as np
 import numpy.typing as npt
 
 from . import interrupts, progress
+from .checks import check_instance, check_integer, check_real, check_reals, check_state, describe
 from .errors import IntegrationError as IntegrationError  # importable from here too
-from .model import Model, ParameterError, check_instance, check_integer, check_real, check_reals, check_state, describe
+from .errors import ParameterError
 from .physics import Chain, balance
 from .physics import field as F
 from .physics.codegen import count_steps, topology
 from .solvers import kernel as K
 
 MODE_NAMES = {F.STICK: "stick", F.SLIP_POS: "slip+", F.SLIP_NEG: "slip-"}
-#: Names of the paper rig's two contacts (contact 0 on the upper disc, 1 on the lower one).
-RIG_CONTACT_NAMES = ("upper disc", "lower disc")
 STATUS_MESSAGES = {
     K.DONE: "integration reached t_end",
     K.MAX_STEPS: "maximum number of steps reached",
@@ -60,8 +59,6 @@ EVENT_FLAGS = {
 }
 TANGENTIAL_TOL = K.TANGENTIAL_TOL
 
-System = Model | Chain
-
 if TYPE_CHECKING:
     import xarray as xr
 
@@ -75,23 +72,12 @@ if TYPE_CHECKING:
 
 
 #: What a model argument of the public functions takes.
-MODEL_EXPECTS = "a drillnes Model or Chain (drillnes.preset(), drillnes.io.load_model(path))"
+MODEL_EXPECTS = "a drillnes Chain (drillnes.preset(), drillnes.io.load_model(path))"
 
 
-def check_model(value: object, name: str = "model") -> System:
-    """``value`` when it is a model (the paper's rig or a chain); else a ParameterError naming ``name``."""
-    return cast(System, check_instance(value, (Model, Chain), name, MODEL_EXPECTS))
-
-
-def as_chain(model: System) -> Chain:
-    """The torsional chain of a model: the paper's rig (:class:`drillnes.model.Model`) as its two-node preset
-    (:meth:`Chain.from_model`), a :class:`Chain` as it is. Anything else is a ParameterError (:func:`check_model`)."""
-    return _as_chain(check_model(model))
-
-
-@lru_cache(maxsize=256)
-def _as_chain(model: System) -> Chain:
-    return model if isinstance(model, Chain) else Chain.from_model(model)
+def check_model(value: object, name: str = "model") -> Chain:
+    """``value`` when it is a model (a :class:`Chain`); else a ParameterError naming ``name``."""
+    return cast(Chain, check_instance(value, Chain, name, MODEL_EXPECTS))
 
 
 @lru_cache(maxsize=256)
@@ -102,43 +88,33 @@ def _packed(chain: Chain) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int64
     return fpar, ipar, chain.drive_parameter_slot()
 
 
-def drive_parameter_slot(model: System) -> int:
+def drive_parameter_slot(model: Chain) -> int:
     """Index into the packed ``fpar`` of the model's drive parameter (:meth:`Chain.drive_parameter_slot`)."""
-    return _packed(as_chain(model))[2]
+    return _packed(check_model(model))[2]
 
 
-def packed_at(model: System, value: float | None) -> tuple[Chain, npt.NDArray[np.float64], npt.NDArray[np.int64]]:
+def packed_at(model: Chain, value: float | None) -> tuple[Chain, npt.NDArray[np.float64], npt.NDArray[np.int64]]:
     """(chain, fpar, ipar) of a model with its drive parameter (the rig's voltage u_c; a chain's
     Drive.parameter) set to ``value``, or as the chain says when ``value`` is None."""
-    chain = as_chain(model)
+    chain = check_model(model)
     fpar, ipar, slot = _packed(chain)
     fpar = fpar.copy()
     if value is not None:
-        fpar[slot] = check_real(value, "u_c" if isinstance(model, Model) else f"u_c ({chain.drive.parameter})")
+        fpar[slot] = check_real(value, chain.drive_label)
     return chain, fpar, ipar
 
 
-#: The paper rig's names of the drive work and of its contacts' and absorber's dissipation (those of its own files).
-RIG_QUADRATURE_NAMES = {
-    "drive_work": "motor_work",
-    "contact_dissipation[0]": "upper_friction_dissipation",
-    "contact_dissipation[1]": "lower_friction_dissipation",
-    "absorber_dissipation[0]": "damper_dissipation",
-}
-
-
-def drive_parameter_value(model: System, value: float | None) -> float:
+def drive_parameter_value(model: Chain, value: float | None) -> float:
     """``value``, or the chain's own drive parameter when None."""
     if value is not None:
         return float(value)
-    chain = as_chain(model)
+    chain = check_model(model)
     return float(getattr(chain.drive, chain.drive.parameter))
 
 
-def quadrature_names(model: System) -> tuple[str, ...]:
+def quadrature_names(model: Chain) -> tuple[str, ...]:
     """Names of a trajectory's energy quadratures (:attr:`Trajectory.quadratures` rows) [J]."""
-    names = as_chain(model).quadrature_names
-    return tuple(RIG_QUADRATURE_NAMES.get(q, q) for q in names) if isinstance(model, Model) else names
+    return check_model(model).quadrature_names
 
 
 def state_units(name: str) -> str:
@@ -149,21 +125,12 @@ def state_units(name: str) -> str:
     return "rad/s" if name.startswith("omega") or name == "pi_reference" else "rad"
 
 
-#: Long names (CF ``long_name``) of the paper's rig's states; a chain's follow from their names (state_long_name).
-RIG_LONG_NAMES = {
-    "alpha": "twist of the string, theta_l - theta_u",
-    "omega_u": "speed of the upper disc",
-    "omega_l": "speed of the lower disc (the bit)",
-    "alpha_a": "twist of the NES, theta_a - theta_l",
-    "omega_a": "speed of the NES",
-}
-
-
-def state_long_name(name: str) -> str:
-    """A readable name of a state (the rig's, or a chain's ``alpha[i]``, ``omega[i]``, ``alpha_a[j]``,
-    ``omega_a[j]`` and drive states)."""
-    if name in RIG_LONG_NAMES:
-        return RIG_LONG_NAMES[name]
+def state_long_name(name: str, chain: Chain | None = None) -> str:
+    """A readable name of a state: its preset's (the rig's ``omega_l``), else from a chain's ``alpha[i]``,
+    ``omega[i]``, ``alpha_a[j]``, ``omega_a[j]`` and drive states."""
+    preset_name = chain.names.long_name(name) if chain is not None else None
+    if preset_name is not None:
+        return preset_name
     base, _, rest = name.partition("[")
     i = rest.rstrip("]")
     return {
@@ -177,8 +144,8 @@ def state_long_name(name: str) -> str:
     }.get(base, name)
 
 
-def state_of(model: System, x0: npt.ArrayLike | None = None) -> npt.NDArray[np.float64]:
-    """Validated initial state in the model's layout (rest when ``x0`` is None; :func:`drillnes.model.check_state`)."""
+def state_of(model: Chain, x0: npt.ArrayLike | None = None) -> npt.NDArray[np.float64]:
+    """Validated initial state in the model's layout (rest when ``x0`` is None; :func:`drillnes.checks.check_state`)."""
     return check_state(x0, check_model(model))
 
 
@@ -272,7 +239,7 @@ class Events:
     state: npt.NDArray[np.float64]
     flags: npt.NDArray[np.int8] | None = None  # None: no flags (filled in by __post_init__)
     cosine: npt.NDArray[np.float64] | None = None  # None: NaN (filled in by __post_init__)
-    contact_names: tuple[str, ...] = RIG_CONTACT_NAMES
+    contact_names: tuple[str, ...] = ("upper disc", "lower disc")
 
     def __post_init__(self) -> None:
         if self.flags is None:
@@ -322,10 +289,10 @@ class Trajectory:
     """Result of :func:`simulate`, after ``scipy.integrate.OdeResult``.
 
     ``t`` (N,), ``y`` (n, N) model states in the layout of :mod:`drillnes.physics.chain` (for the paper's rig
-    that of :mod:`drillnes.model`), ``modes`` (Nc, N) contact modes (0 stick, +1/-1 slip), ``quadratures``
+    that of :mod:`drillnes.physics.chain`), ``modes`` (Nc, N) contact modes (0 stick, +1/-1 slip), ``quadratures``
     (Q, N) drive work and dissipations [J] since t0 (names: :func:`quadrature_names`), ``events``,
     ``monitors``, ``stats`` (steps, rejected, rhs_evals, events, tangential_events, in_step_events,
-    surface_exits, wall_s). ``model`` is what was simulated (a Model or a Chain), ``u_c`` the drive parameter
+    surface_exits, wall_s). ``model`` is what was simulated, ``u_c`` the drive parameter's value
     (the rig's voltage). ``settled``: what the ``early_stop`` rule concluded when it ended the run at
     ``t_final`` < t_end (None otherwise; ``stopped_early``)."""
 
@@ -338,7 +305,7 @@ class Trajectory:
     stats: dict[str, float]
     status: int
     message: str
-    model: System
+    model: Chain
     u_c: float
     settings: SolverSettings
     t_final: float
@@ -352,8 +319,8 @@ class Trajectory:
 
     @property
     def chain(self) -> Chain:
-        """The torsional chain that was integrated (the paper's rig as its two-node preset)."""
-        return as_chain(self.model)
+        """The torsional chain that was integrated (the model itself)."""
+        return self.model
 
     @property
     def success(self) -> bool:
@@ -374,12 +341,11 @@ class Trajectory:
 
         names = self.model.state_names
         data: dict[str, tuple[str, npt.NDArray[Any], dict[str, Any]]] = {
-            name: ("time", self.y[i], {"units": state_units(name), "long_name": state_long_name(name)})
+            name: ("time", self.y[i], {"units": state_units(name), "long_name": state_long_name(name, self.chain)})
             for i, name in enumerate(names)
         }
-        rig = isinstance(self.model, Model)
         for c, contact in enumerate(self.events.contact_names):
-            name = ("mode_upper", "mode_lower")[c] if rig else f"mode_{contact}"
+            name = f"mode_{contact.split()[0]}"  # the first word of its name: mode_upper, mode_node[2]
             data[name] = (
                 "time",
                 self.modes[c],
@@ -412,11 +378,11 @@ class Trajectory:
         }
         attrs.update({f"model_{k}": v for k, v in self.model.attrs().items()})
         attrs.update({f"solver_{k}": v for k, v in self.settings.attrs().items()})
-        param = "u_c" if rig else self.chain.drive.parameter
+        param = self.chain.drive_label
         attrs.update(
             {
                 param: self.u_c,
-                f"{param}_units": {"u_c": "V", "u": "V", "omega_ref": "rad/s", "torque": "N m"}[param],
+                f"{param}_units": self.chain.drive_unit,
                 "t_final": self.t_final,
                 "status": self.message,
                 "steps": self.stats["steps"],
@@ -452,11 +418,11 @@ class Trajectory:
         return frame
 
 
-def default_section_level(model: System, u_c: float | None) -> float:
+def default_section_level(model: Chain, u_c: float | None) -> float:
     """The natural Poincare level: the speed of the (fastest) all-slip equilibrium at the drive parameter u_c,
     or 0.1 rad/s where there is none or where a voltage or torque drive is too weak to break every contact
     loose (below the sum of the static limits: u_E on the paper's rig)."""
-    chain = as_chain(model)
+    chain = check_model(model)
     if u_c is not None:
         chain = chain.with_drive_parameter(u_c)
     dr = chain.drive
@@ -682,7 +648,7 @@ class Flow:
 
 
 def flow_with_monodromy(
-    model: System,
+    model: Chain,
     u_c: float | None,
     x0: npt.ArrayLike | None,
     t_end: float,
@@ -813,7 +779,7 @@ def check_memory(need: float, what: str, advice: str) -> None:
 
 
 def simulate(
-    model: System,
+    model: Chain,
     u_c: float | None,
     t_end: float = 400.0,
     x0: npt.ArrayLike | None = None,
@@ -828,9 +794,9 @@ def simulate(
     early_stop: EarlyStop | None = None,
     **solver_options: Any,
 ) -> Trajectory:
-    """Integrate a model: the paper's rig (a :class:`~drillnes.model.Model`, with its NES if any) at constant
-    input voltage ``u_c`` [V], or any :class:`~drillnes.physics.Chain` with its drive parameter
-    (``Drive.parameter``: u, omega_ref or torque) set to ``u_c`` (as the chain says when None).
+    """Integrate a model (a :class:`~drillnes.physics.Chain`; the paper's rig is :func:`drillnes.preset`) with its
+    drive parameter (``Drive.parameter``: u, omega_ref or torque; the rig's input voltage u_c [V]) set to ``u_c``
+    (as the chain says when None).
 
     ``x0``: initial state (rest when None). ``t_eval``: sample times (default every ``dt`` s from t0 to
     t_end). ``settings`` or keyword ``solver_options`` (``method``, ``rtol``, ``atol``, ``eta``, ``push``,
@@ -855,8 +821,6 @@ def simulate(
     t_end = check_real(t_end, "t_end", allow_inf=True)
     if not np.isfinite(t_end) or t_end <= t0:
         raise ParameterError(f"t_end must be finite and > t0 = {t0}, got {t_end}")
-    if isinstance(model, Model) and u_c is None:
-        raise ParameterError("u_c is required for the paper's rig")
     for name, flag in (("quadratures", quadratures), ("raise_on_failure", raise_on_failure)):
         check_instance(flag, (bool, np.bool_), name, "True or False")
     if early_stop is not None and not (callable(early_stop) and hasattr(early_stop, "check_every")):
@@ -924,7 +888,7 @@ def simulate(
         mt[kinds == K.SPEED_MIN],
         mx[kinds == K.SPEED_MIN],
     )
-    names = RIG_CONTACT_NAMES if isinstance(model, Model) else chain.contact_names
+    names = chain.contact_names
     events = Events(
         ev_t[:i_ev].copy(),
         ev_contact[:i_ev].copy(),
@@ -959,7 +923,7 @@ def simulate(
     return result
 
 
-def vector_field(model: System, u_c: float | None, x: npt.ArrayLike, modes: npt.ArrayLike) -> npt.NDArray[np.float64]:
+def vector_field(model: Chain, u_c: float | None, x: npt.ArrayLike, modes: npt.ArrayLike) -> npt.NDArray[np.float64]:
     """The model's vector field at state ``x`` in the given contact modes (0 stick, +1/-1 slip)."""
     chain, fpar, ipar = packed_at(model, u_c)
     out = np.empty(chain.n_states)

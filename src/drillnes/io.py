@@ -1,4 +1,5 @@
-"""Files: model TOML (``[drillstring]`` and optional ``[nes]`` tables) and trajectories as netCDF.
+"""Files: model TOML (a chain, a well, or the paper's rig by its ``[drillstring]`` and ``[nes]`` tables) and
+trajectories as netCDF.
 
 Every netCDF file carries all model parameters and solver settings as attributes, so a result can be
 traced back to what made it.
@@ -12,16 +13,19 @@ import os
 import tempfile
 import tomllib
 from collections.abc import Callable, Iterable, Iterator
+from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 import xarray as xr
 
+from .checks import check_text
+from .errors import ParameterError, SetupError
 from .integrate import Trajectory
-from .model import Model, ParameterError, SetupError, check_text
 from .physics import Chain
 from .physics.chain import chain_from_dict, read_model_file
+from .physics.presets import RIG_NAMES, is_rig, rig_from_tables, rig_tables
 from .version import __version__
 
 if TYPE_CHECKING:
@@ -37,11 +41,12 @@ def model_path(path: object) -> Path:
     return Path(check_text(path, "path", "a model file's path (a str or pathlib.Path)"))
 
 
-def load_model(path: str | os.PathLike[str]) -> Model | Chain:
+def load_model(path: str | os.PathLike[str]) -> Chain:
     """Read a model TOML file: the paper's rig (``[drillstring]``, ``[nes]``; any drill-string key left out keeps
     its Table 2 value), a general chain (``[drive]``, ``[[node]]``, ``[[spring]]``, ``[[absorber]]``; see
     drillnes.physics.chain), or a well (``[well]``, drillnes.physics.well), lumped into its chain. A chain that
-    is the paper's rig is returned as its Model, so both file formats give the same results. A name of
+    is the paper's rig carries the rig's names (:func:`drillnes.physics.presets.is_rig`), so both file formats
+    give the same results. A name of
     drillnes.physics.WELL_PRESETS (``wellB``) that is not a file loads the packaged preset."""
     from .physics.well import WELL_PRESETS, preset_path, well_from_dict
 
@@ -59,8 +64,8 @@ def load_model(path: str | os.PathLike[str]) -> Model | Chain:
         return well_from_dict(data["well"]).chain()
     if isinstance(data, dict) and ("drive" in data or "node" in data):
         chain = chain_from_dict(data)
-        return chain.to_model() or chain
-    return Model.from_dict(data)
+        return replace(chain, names=RIG_NAMES) if is_rig(chain) else chain
+    return rig_from_tables(data)
 
 
 def load_well(path: str | os.PathLike[str]) -> Well | None:
@@ -82,11 +87,14 @@ def _fmt(v: float) -> str:
     return repr(float(v)) if math.isfinite(v) else str(v)
 
 
-def model_to_toml(model: Model) -> str:
-    lines = ["[drillstring]"]
-    lines += [f"{k} = {_fmt(v)}" for k, v in model.to_dict()["drillstring"].items()]
-    if model.nes is not None:
-        lines += ["", "[nes]"] + [f"{k} = {_fmt(v)}" for k, v in model.to_dict()["nes"].items()]
+def model_to_toml(model: Chain) -> str:
+    """The paper's rig as its ``[drillstring]`` and ``[nes]`` tables (a rig model file)."""
+    if not is_rig(model):
+        raise ParameterError("only the paper's rig is written as a model file")
+    tables = rig_tables(model)
+    lines = ["[drillstring]"] + [f"{k} = {_fmt(v)}" for k, v in tables["drillstring"].items()]
+    if "nes" in tables:
+        lines += ["", "[nes]"] + [f"{k} = {_fmt(v)}" for k, v in tables["nes"].items()]
     return "\n".join(lines) + "\n"
 
 
@@ -94,7 +102,7 @@ def model_to_toml(model: Model) -> str:
 MODEL_FILE_HEADER = "# written by drillnes"
 
 
-def save_model(model: Model, path: str | os.PathLike[str]) -> None:
+def save_model(model: Chain, path: str | os.PathLike[str]) -> None:
     check_target(path, "model file")
     atomic_write_text(Path(path), f"{MODEL_FILE_HEADER} {__version__}\n" + model_to_toml(model))
 
@@ -421,7 +429,9 @@ def diagram_dataset(diagram: Diagram) -> xr.Dataset:
         "period": {"long_name": "period of the orbit", "units": "s"},
     }
     data = {k: ("point", np.asarray(v), described.get(k, {})) for k, v in rows.items()}
-    param_attrs = {"long_name": f"continuation parameter {param}", **({"units": "V"} if param == "u" else {})}
+    model = diagram.problem.model
+    units = {"units": model.drive_unit} if diagram.problem.is_drive else {}
+    param_attrs = {"long_name": f"continuation parameter {param}", **units}
     data["param"] = ("point", np.asarray(rows["param"], float), param_attrs)
     data["stable"] = ("point", np.asarray(rows["stable"], dtype=np.int8), {"long_name": "stable (1) or not (0)"})
     data["special_type"] = ("special", np.array([p["type"] for p in diagram.points]), {"long_name": "special point"})

@@ -1,22 +1,56 @@
 """Old result keys and their new names, kept for one release so that existing scripts keep working.
 
-When a key of the results (``--json`` output, ``results.json``, netCDF variables and attributes) is renamed,
-its old name goes into :data:`LEGACY_KEYS`, and :func:`upgrade` maps a result written under the old names onto
-the new ones; ``benchmarks/results_against_reference.py`` compares results with a stored copy through it.
+Every model is a chain, and results name what they hold the same way for every model: the drive parameter by
+its path (``drive.u``), the absorbers as absorbers. Results written by the release before (``--json``
+output, ``results.json``) used the paper rig's words in places; :func:`upgrade` maps such a result onto the
+new names, command by command (:data:`LEGACY_KEYS`), and an old parameter name given as a value (a diagram's
+``"param": "u"``) onto its path (:data:`LEGACY_PARAMETERS`). ``benchmarks/results_against_reference.py``
+compares results with a stored copy through it.
+
+The renamed keys (old -> new):
+
+==================  ===========================  ===========================================================
+command             old key                      new key
+==================  ===========================  ===========================================================
+simulate, wavelet   ``nes``                      ``absorber_parameters`` (beside ``absorbers``, their count)
+compare             ``no_nes``, ``nes``          ``without_absorbers``, ``with_absorbers``
+bifurcation, fig12  ``u`` (of points, branches)  ``drive.u`` (the parameter's path; also ``param``'s value)
+reproduce           ``u`` (of Fig. 8's points)   ``drive.u``
+==================  ===========================  ===========================================================
 """
 
 from __future__ import annotations
 
 from typing import Any
 
-#: Old key (a dotted path's last part) -> new key.
-LEGACY_KEYS: dict[str, str] = {}
+#: Per command (``"*"``: every command), old key -> new key.
+LEGACY_KEYS: dict[str, dict[str, str]] = {
+    "simulate": {"nes": "absorber_parameters"},
+    "wavelet": {"nes": "absorber_parameters"},
+    "compare": {"no_nes": "without_absorbers", "nes": "with_absorbers"},
+    "bifurcation": {"u": "drive.u"},
+    "fig12": {"u": "drive.u"},
+    "reproduce": {"u": "drive.u"},
+}
+#: Old names of the continuation parameter, as the value of ``param`` or ``parameter`` -> its path.
+LEGACY_PARAMETERS = {"u": "drive.u"}
 
 
-def upgrade(result: Any) -> Any:
-    """``result`` (nested dicts and lists, as read from JSON) with every old key of :data:`LEGACY_KEYS` renamed."""
-    if isinstance(result, dict):
-        return {LEGACY_KEYS.get(k, k): upgrade(v) for k, v in result.items()}
-    if isinstance(result, list):
-        return [upgrade(v) for v in result]
-    return result
+def upgrade(result: Any, command: str = "*") -> Any:
+    """``result`` (nested dicts and lists, as read from JSON) of ``command`` with every old key of
+    :data:`LEGACY_KEYS` renamed, and an old parameter name in ``param`` or ``parameter`` replaced by its path."""
+    keys = {**LEGACY_KEYS.get("*", {}), **LEGACY_KEYS.get(command, {})}
+    return _renamed(result, keys)
+
+
+def _renamed(value: Any, keys: dict[str, str]) -> Any:
+    if isinstance(value, dict):
+        out = {}
+        for k, v in value.items():
+            if k in ("param", "parameter") and isinstance(v, str):
+                v = LEGACY_PARAMETERS.get(v, v)
+            out[keys.get(k, k)] = _renamed(v, keys)
+        return out
+    if isinstance(value, list):
+        return [_renamed(v, keys) for v in value]
+    return value

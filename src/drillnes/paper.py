@@ -1,11 +1,44 @@
 """Every value published in Viguié et al. (2009) that drillnes compares itself with, in one place.
 
-The model parameters of Tables 2, 3 and 7 are the presets of :mod:`drillnes.model`; this module holds the
-*results* the paper reports: Table 8's criteria, Tables 4-6's voltages and the points of Fig. 8 that the text
-gives a value for. Tests and the report read them here.
+The model parameters of Tables 2, 3 and 7 (the presets of :mod:`drillnes.physics.presets` are built from them),
+the *results* the paper reports (Table 8's criteria, Tables 4-6's voltages, the points of Fig. 8 that the text
+gives a value for) and the ranges its studies cover. Tests, the presets and the report read them here.
 """
 
 from __future__ import annotations
+
+#: Table 2: the TU/e set-up. J_u, J_l [kg m^2], k_m [N m/V], T_su, T_sl, T_cbl [N m], b_u, b_l [N m s/rad],
+#: k_theta [N m/rad], omega_sl [rad/s], delta_sl [1].
+TABLE2 = {
+    "J_u": 0.4765,
+    "k_m": 4.3228,
+    "T_su": 0.37975,
+    "b_u": 2.4245,
+    "k_theta": 0.0775,
+    "J_l": 0.0414,
+    "T_sl": 0.2781,
+    "T_cbl": 0.0473,
+    "omega_sl": 1.4302,
+    "delta_sl": 2.0575,
+    "b_l": 0.0105,
+}
+
+#: Tables 3 (``init``) and 7 (sets 1 to 3): the NES. k_nl [N m/rad^3], J_add [kg m^2], c_a [N m s/rad].
+NES_SETS = {
+    "init": {"k_nl": 0.0025, "J_add": 0.025895, "c_a": 0.0105},
+    "set1": {"k_nl": 0.002515, "J_add": 0.025895, "c_a": 0.0105},
+    "set2": {"k_nl": 0.002515, "J_add": 0.020716, "c_a": 0.0105},
+    "set3": {"k_nl": 0.002515, "J_add": 0.025895, "c_a": 0.0210},
+}
+
+#: The voltage spans of the paper's studies [V]: where criterion 1 counts unstable equilibria (both Hopf points
+#: lie inside), criteria 2 and 3 (Table 8), the bifurcation diagrams (Figs. 8 and 12), and the voltages where
+#: periodic branches not connected to a Hopf point are seeded by simulation.
+CRITERION1_RANGE = (0.0, 10.0)
+CRITERION2_RANGE = (0.0, 3.83)
+CRITERION3_RANGE = (1.69, 3.83)
+DIAGRAM_RANGE = (0.0, 4.2)
+DIAGRAM_SEEDS = (1.0, 1.6, 2.0)
 
 #: Table 8: quantitative assessment of NES sets 1 and 3, in percent.
 TABLE8 = {

@@ -29,12 +29,13 @@ import numpy as np
 import numpy.typing as npt
 
 from . import progress
+from .errors import ParameterError
+from .errors import ShootingError as ShootingError  # re-exported: callers catch it from here
 from .integrate import (
     IntegrationError,
     RunProgress,
     SolverSettings,
-    System,
-    as_chain,
+    check_model,
     default_section_level,
     drive_parameter_value,
     flow_with_monodromy,
@@ -42,8 +43,7 @@ from .integrate import (
     state_of,
     vector_field,
 )
-from .model import OMEGA_L, Model, ParameterError
-from .model import ShootingError as ShootingError  # re-exported: callers catch it from here
+from .physics import Chain
 from .steady import classify, stuck_time
 
 SHOOTING_SETTINGS = SolverSettings(rtol=1e-12, atol=1e-14)
@@ -81,7 +81,7 @@ class PeriodicOrbit:
         return np.delete(self.multipliers, i)
 
 
-def poincare_matrix(monodromy: npt.ArrayLike, f: npt.ArrayLike, section: int = OMEGA_L) -> npt.NDArray[np.float64]:
+def poincare_matrix(monodromy: npt.ArrayLike, f: npt.ArrayLike, section: int) -> npt.NDArray[np.float64]:
     """Jacobian of the Poincare map on the section x[section] = const through the orbit's point: the monodromy
     projected along the vector field f onto the section, P = (I - f e^T / (e^T f)) M, restricted to the
     section (rows and columns other than ``section``); (n - 1) x (n - 1)."""
@@ -97,27 +97,26 @@ def poincare_matrix(monodromy: npt.ArrayLike, f: npt.ArrayLike, section: int = O
     return p[np.ix_(keep, keep)]
 
 
-def poincare_multipliers(monodromy: npt.ArrayLike, f: npt.ArrayLike, section: int = OMEGA_L) -> npt.NDArray[Any]:
+def poincare_multipliers(monodromy: npt.ArrayLike, f: npt.ArrayLike, section: int) -> npt.NDArray[Any]:
     """The non-trivial Floquet multipliers: eigenvalues of :func:`poincare_matrix`."""
     return np.linalg.eigvals(poincare_matrix(monodromy, f, section))
 
 
-def trivial_multiplier(monodromy: npt.ArrayLike, f: npt.ArrayLike, section: int = OMEGA_L) -> float:
+def trivial_multiplier(monodromy: npt.ArrayLike, f: npt.ArrayLike, section: int) -> float:
     """The multiplier along the flow, e^T M f / e^T f (exactly 1 for an exact periodic orbit)."""
     f = np.asarray(f, dtype=float)
     return float((np.asarray(monodromy, dtype=float) @ f)[section] / f[section])
 
 
-def _where(model: System, u_c: float | None) -> str:
-    """Where a run is made, for messages: ``u_c = 2 V`` on the paper's rig, ``omega_ref = 5`` on a chain."""
-    if isinstance(model, Model):
-        return f"u_c = {u_c} V"
-    chain = as_chain(model)
-    return f"{chain.drive.parameter} = {drive_parameter_value(model, u_c):g}"
+def _where(model: Chain, u_c: float | None) -> str:
+    """Where a run is made, for messages: ``u_c = 2 V`` on the paper's rig, ``drive.omega_ref = 5 rad/s`` on a
+    chain."""
+    chain = check_model(model)
+    return f"{chain.drive_label} = {drive_parameter_value(model, u_c):g} {chain.drive_unit}"
 
 
 def shoot(
-    model: System,
+    model: Chain,
     u_c: float | None,
     x_guess: npt.ArrayLike,
     period_guess: float,
@@ -130,7 +129,7 @@ def shoot(
     """Newton's method on (x0, T); ``x_guess`` near the section omega_bit = level (omega_l on the paper's rig;
     any chain: the last node's speed, at the chain's drive parameter ``u_c``)."""
     n = model.n_states
-    sec = as_chain(model).bit_speed_index
+    sec = check_model(model).bit_speed_index
     where = _where(model, u_c)
     level = default_section_level(model, u_c) if level is None else float(level)
     x = state_of(model, x_guess).copy()
@@ -215,7 +214,7 @@ def shoot(
 
 
 def find_periodic_orbit(
-    model: System,
+    model: Chain,
     u_c: float | None,
     x0: npt.ArrayLike | None = None,
     *,
@@ -249,7 +248,7 @@ def find_periodic_orbit(
     )
 
 
-def hopf_guess(model: System, u_c: float, amplitude: float) -> tuple[npt.NDArray[np.float64], float]:
+def hopf_guess(model: Chain, u_c: float, amplitude: float) -> tuple[npt.NDArray[np.float64], float]:
     """A shooting guess near a small orbit around the slipping equilibrium at u_c: the equilibrium plus
     ``amplitude`` (in omega_l, rad/s) along the critical eigenvector, at the phase where omega_l crosses its
     equilibrium value upward, and the linear period 2 pi / Im(lambda)."""
@@ -261,14 +260,14 @@ def hopf_guess(model: System, u_c: float, amplitude: float) -> tuple[npt.NDArray
     lam, vec = np.linalg.eig(jacobian(model, e.omega))
     lam_oscillating = np.where(np.abs(lam.imag) > 1e-12, lam.real, -np.inf)
     j = int(np.argmax(lam_oscillating))
-    v = vec[:, j] / vec[as_chain(model).bit_speed_index, j]
+    v = vec[:, j] / vec[check_model(model).bit_speed_index, j]
     # Re(v e^{i phi}) has omega_l component cos(phi): phi = -pi/2 puts omega_l at its mean, increasing.
     x = e.state + amplitude * np.real(v * np.exp(-0.5j * np.pi * np.sign(lam[j].imag)))
     return x, 2 * np.pi / abs(lam[j].imag)
 
 
 def finite_difference_monodromy(
-    model: Model,
+    model: Chain,
     u_c: float,
     x0: npt.ArrayLike,
     period: float,

@@ -16,7 +16,6 @@ import xarray as xr
 from matplotlib.figure import Figure
 
 from .integrate import Trajectory
-from .model import Model
 
 if TYPE_CHECKING:
     import numpy.typing as npt
@@ -24,14 +23,15 @@ if TYPE_CHECKING:
 
     from .continuation import Diagram, PeriodicPoint
     from .energy import EnergyBudget
-
-
-def friction_curves(model: Model, w_max: float = 10.0) -> Figure:
-    """Figs. 5 and 6: friction torque against disc speed, with the set-valued part at zero speed."""
     from .physics import Chain
+
+
+def friction_curves(model: Chain, w_max: float = 10.0) -> Figure:
+    """Figs. 5 and 6: friction torque against disc speed at the top's and the bit's contacts (the rig's upper
+    and lower disc), with the set-valued part at zero speed."""
     from .physics.balance import slip_torque
 
-    upper, lower = (nd.contact for nd in Chain.from_model(model).nodes)
+    upper, lower = model.nodes[0].contact, model.nodes[-1].contact
     w = np.linspace(-w_max, w_max, 2001)
     w = w[w != 0]
     fig, axes = plt.subplots(1, 2, figsize=(10, 4), constrained_layout=True)
@@ -53,12 +53,12 @@ def friction_curves(model: Model, w_max: float = 10.0) -> Figure:
     return fig
 
 
-def chain_time_series(
-    trajs: Trajectory | Iterable[Trajectory], labels: list[str] | None = None, max_lines: int = 8
+def time_series(
+    trajs: Trajectory | Iterable[Trajectory], labels: list[str] | None = None, title: str = "", max_lines: int = 8
 ) -> Figure:
-    """Runs of a chain, one column each (a single trajectory or a list, with ``labels``): node speeds (the top,
-    the bit and up to ``max_lines`` nodes evenly between) and absorber speeds over time, and the twists of the
-    springs at the same nodes."""
+    """Runs of a drill string side by side, one column each (Figs. 9 and 11 on the paper's rig): the speeds of
+    the top, the bit and up to ``max_lines`` nodes evenly between, and of the absorbers, over time; below, the
+    twists of the springs above those nodes and of the absorbers."""
     trajs = [trajs] if isinstance(trajs, Trajectory) else list(trajs)
     labels = labels or [""] * len(trajs)
     fig, axes = plt.subplots(
@@ -71,58 +71,31 @@ def chain_time_series(
     )
     for col, (traj, label) in enumerate(zip(trajs, labels)):
         chain = traj.chain
-        n = chain.n_nodes
+        names = chain.state_names
+        n, n_abs = chain.n_nodes, len(chain.absorbers)
         top, bottom = axes[0, col], axes[1, col]
         nodes = sorted(set(np.linspace(0, n - 1, min(n, max_lines)).round().astype(int)))
         for i in nodes:
-            top.plot(
-                traj.t,
-                traj.y[chain.omega_index(i)],
-                lw=0.9,
-                label=f"omega[{i}]" + (" (top)" if i == 0 else " (bit)" if i == n - 1 else ""),
-            )
-        for j in range(len(chain.absorbers)):
-            top.plot(traj.t, traj.y[2 * n + 2 * j], lw=0.8, ls="--", label=f"omega_a[{j}]")
+            where = " (top)" if i == 0 and n > 2 else " (bit)" if i == n - 1 and n > 2 else ""
+            top.plot(traj.t, traj.y[chain.omega_index(i)], lw=1, label=_tex(names[chain.omega_index(i)]) + where)
+        for j in range(n_abs):
+            k = 2 * n + 2 * j
+            top.plot(traj.t, traj.y[k], lw=0.8, alpha=0.8, label=f"{_tex(names[k])} ({chain.names.absorber})")
         top.set_ylabel("speed [rad/s]")
-        top.legend(fontsize=7, ncol=2)
-        top.set_title(
-            f"{label + ', ' if label else ''}{n}-node chain, {chain.drive.kind} drive, "
-            f"{chain.drive.parameter} = {traj.u_c:g}",
-            fontsize=9,
-        )
+        top.legend(loc="upper right", fontsize=8, ncol=1 if len(nodes) + n_abs <= 4 else 2)
+        drive = _tex(chain.drive_label) if chain.drive_label == "u_c" else chain.drive_label
+        top.set_title(f"{label + ', ' if label else ''}{drive} = {traj.u_c:g} {chain.drive_unit}", fontsize=10)
         for i in [k for k in nodes if k > 0]:
-            bottom.plot(traj.t, traj.y[chain.alpha_index(i)], lw=0.9, label=f"alpha[{i}]")
+            bottom.plot(traj.t, traj.y[chain.alpha_index(i)], lw=1, label=_tex(names[chain.alpha_index(i)]))
+        for j in range(n_abs):
+            k = 2 * n - 1 + 2 * j
+            bottom.plot(traj.t, traj.y[k], lw=0.8, label=f"{_tex(names[k])} ({chain.names.absorber})")
         bottom.set_ylabel("twist [rad]")
         bottom.set_xlabel("time [s]")
-        if n > 1:
-            bottom.legend(fontsize=7, ncol=2)
+        if n > 1 or n_abs:
+            bottom.legend(loc="upper right", fontsize=8, ncol=1 if len(nodes) + n_abs <= 4 else 2)
         for ax in (top, bottom):
             ax.grid(alpha=0.3)
-    return fig
-
-
-def time_series(trajs: list[Trajectory], labels: list[str], title: str = "") -> Figure:
-    """Figs. 9 and 11: omega_u, omega_l (and omega_a) and the twist alpha over time, one column per run."""
-    ncol = len(trajs)
-    fig, axes = plt.subplots(2, ncol, figsize=(5.5 * ncol, 6), squeeze=False, sharex="col", constrained_layout=True)
-    for j, (tr, lab) in enumerate(zip(trajs, labels)):
-        ax = axes[0, j]
-        ax.plot(tr.t, tr.y[1], label=r"$\omega_u$", lw=1)
-        ax.plot(tr.t, tr.y[2], label=r"$\omega_l$", lw=1)
-        if tr.y.shape[0] == 5:
-            ax.plot(tr.t, tr.y[4], label=r"$\omega_a$ (NES)", lw=0.8, alpha=0.8)
-        ax.set_ylabel("speed [rad/s]")
-        ax.set_title(f"{lab}, $u_c$ = {tr.u_c:g} V")
-        ax.legend(loc="upper right", fontsize=8)
-        ax.grid(alpha=0.3)
-        ax = axes[1, j]
-        ax.plot(tr.t, tr.y[0], "k", lw=1, label=r"$\alpha$")
-        if tr.y.shape[0] == 5:
-            ax.plot(tr.t, tr.y[3], "g", lw=0.8, label=r"$\alpha_a$ (NES)")
-        ax.set_xlabel("time [s]")
-        ax.set_ylabel("twist [rad]")
-        ax.legend(loc="upper right", fontsize=8)
-        ax.grid(alpha=0.3)
     if title:
         fig.suptitle(title)
     return fig
@@ -182,6 +155,31 @@ SPECIAL_MARKERS = {
 }
 
 
+def _over_bare_drive(diagram: Diagram) -> bool:
+    """Whether a diagram is over the drive parameter of a string without absorbers (Fig. 8's kind)."""
+    return diagram.problem.is_drive and not diagram.problem.model.absorbers
+
+
+def _tex(name: str) -> str:
+    """A state's or parameter's name in math type: ``omega_l`` as $\\omega_l$, ``omega[3]`` as $\\omega_{3}$."""
+    base, _, index = name.partition("[")
+    head, _, sub = base.partition("_")
+    greek = {"omega": r"\omega", "alpha": r"\alpha"}.get(head)
+    if greek is None:
+        return name
+    subscript = "_".join(x for x in (sub, index.rstrip("]")) if x)
+    return f"${greek}_{{{subscript}}}$" if subscript else f"${greek}$"
+
+
+def parameter_label(diagram: Diagram) -> str:
+    """The axis label of a diagram's parameter: the drive's name and unit (the rig's $u_c$ [V]), else its path."""
+    model = diagram.problem.model
+    if not diagram.problem.is_drive:
+        return diagram.problem.param
+    name = model.drive_label
+    return f"${name}$ [{model.drive_unit}]" if name == "u_c" else f"{name} [{model.drive_unit}]"
+
+
 def paper_point_names(diagram: Diagram) -> tuple[dict[str, dict[str, Any]], list[str]]:
     """The paper's names for the special points of a diagram over u_c without NES (Fig. 8), from the points'
     types and positions: B and C are the Hopf points of the equilibrium branch (lower and upper), D the
@@ -189,12 +187,12 @@ def paper_point_names(diagram: Diagram) -> tuple[dict[str, dict[str, Any]], list
     E the discontinuous fold above C (where the stick-slip cycles end). Returns (name -> point, problems): each
     problem says why a name could not be given."""
     problems: list[str] = []
-    # A chain's Problem names its drive parameter by its path (drive.u, ...): param "u" means the paper's rig.
-    if diagram.problem.param != "u" or cast(Model, diagram.problem.model).nes is not None:
-        return {}, ["the paper's names B-E apply to the diagram over u_c without NES"]
+    if not _over_bare_drive(diagram):
+        return {}, ["the paper's names B-E apply to the diagram over the drive parameter without an absorber"]
+    u = diagram.problem.param
     pts = [p for p in diagram.points if p["type"] != "branch_end"]
-    hopf = sorted((p for p in pts if p["type"] == "hopf"), key=lambda p: p["u"])
-    dfold = sorted((p for p in pts if p["type"] == "discontinuous_fold"), key=lambda p: p["u"])
+    hopf = sorted((p for p in pts if p["type"] == "hopf"), key=lambda p: p[u])
+    dfold = sorted((p for p in pts if p["type"] == "discontinuous_fold"), key=lambda p: p[u])
     names: dict[str, dict[str, Any]] = {}
     if len(hopf) != 2:
         problems.append(f"expected 2 Hopf points (B, C), found {len(hopf)}")
@@ -203,8 +201,8 @@ def paper_point_names(diagram: Diagram) -> tuple[dict[str, dict[str, Any]], list
         for name, p in names.items():
             if "criticality" not in p:
                 problems.append(f"the criticality of {name} was not computed")
-        below_b = [p for p in dfold if p["u"] <= names["B"]["u"]]
-        above_c = [p for p in dfold if p["u"] > names["C"]["u"]]
+        below_b = [p for p in dfold if p[u] <= names["B"][u]]
+        above_c = [p for p in dfold if p[u] > names["C"][u]]
         if below_b:
             names["D"] = below_b[-1]
         else:
@@ -219,11 +217,7 @@ def paper_point_names(diagram: Diagram) -> tuple[dict[str, dict[str, Any]], list
 def diagram_labels(diagram: Diagram) -> list[tuple[str, dict[str, Any]]]:
     """Each special point with its name in the paper's convention (:func:`paper_point_names`), or ""."""
     pts = [p for p in diagram.points if p["type"] != "branch_end"]
-    named, _ = (
-        paper_point_names(diagram)
-        if diagram.problem.param == "u" and cast(Model, diagram.problem.model).nes is None  # "u": the paper's rig
-        else ({}, [])
-    )
+    named, _ = paper_point_names(diagram) if _over_bare_drive(diagram) else ({}, [])
     names = {id(p): n for n, p in named.items()}
     return [(names.get(id(p), ""), p) for p in pts]
 
@@ -237,7 +231,8 @@ def branch_labels(diagram: Diagram) -> dict[str, tuple[float, float]]:
         return {}
     from .equilibria import stuck_voltage
 
-    u_b, u_c, u_e = named["B"]["u"], named["C"]["u"], named["E"]["u"]
+    u = diagram.problem.param
+    u_b, u_c, u_e = named["B"][u], named["C"][u], named["E"][u]
     u_E = stuck_voltage(diagram.problem.model)
     eqa = diagram.equilibria.arrays()
 
@@ -258,7 +253,7 @@ def branch_labels(diagram: Diagram) -> dict[str, tuple[float, float]]:
         "e2": on_eq(0.5 * (u_E + u_b)),
         "e3": on_eq(0.5 * (u_b + u_c)),
         "e4": on_eq(0.5 * (u_c + 4.2)),
-        "p1": pick(lambda p: p.stick_signature[1] == 0 and p.param < u_b + 1e-9, 0.5 * (named["D"]["u"] + u_b)),
+        "p1": pick(lambda p: p.stick_signature[1] == 0 and p.param < u_b + 1e-9, 0.5 * (named["D"][u] + u_b)),
         "p2": pick(lambda p: p.stick_signature[1] > 0, 1.0),
         "p3": pick(lambda p: p.stick_signature[1] == 0 and p.param > u_c, 0.5 * (u_c + u_e)),
     }
@@ -347,7 +342,7 @@ def draw_diagram(
     y: npt.NDArray[Any] | float
     for x, y, st in _runs(eqa["param"], eqa["wl"], eqa["stable"]):
         ax.plot(*clip_polyline(x, y, lo, hi), color=color, ls="-" if st else ":", lw=1.5)
-    if param == "u":
+    if diagram.problem.is_drive:
         from .equilibria import stuck_voltage
 
         u_e = stuck_voltage(diagram.problem.model)
@@ -394,8 +389,8 @@ def draw_diagram(
                 )
     if label:
         ax.plot([], [], color=color, label=label)
-    ax.set_xlabel("$u_c$ [V]" if param == "u" else param)
-    bit = r"$\omega_l$" if isinstance(diagram.problem.model, Model) else "bit speed"
+    ax.set_xlabel(parameter_label(diagram))
+    bit = _tex(diagram.problem.model.state_names[diagram.problem.bit])
     ax.set_ylabel(bit + " [rad/s] (equilibrium; max/min over the orbit)")
     ax.grid(alpha=0.3)
 
@@ -428,7 +423,7 @@ def bifurcation_figure(
     fig, axes = plt.subplots(1, 2, figsize=(12, 4.8), constrained_layout=True)
     window = (
         _closeup_window(diagram, closeup if closeup is not None else LOW_VOLTAGE_CLOSEUP)
-        if diagram.problem.param == "u"
+        if diagram.problem.is_drive and diagram.problem.model.drive_unit == "V"
         else None
     )
     draw_diagram(axes[0], diagram, closeup=window)
@@ -447,15 +442,13 @@ def bifurcation_figure(
             for x, y, st in _runs(a["param"], a["period"], a["stable"]):
                 axes[1].plot(*clip_polyline(x, y, lo, hi), "b-" if st else "b:")
         axes[1].set_xlim(lo, hi)
-        axes[1].set_xlabel("$u_c$ [V]" if diagram.problem.param == "u" else diagram.problem.param)
+        axes[1].set_xlabel(parameter_label(diagram))
         axes[1].set_ylabel("period [s]")
         axes[1].grid(alpha=0.3)
         if diagram.problem.is_drive:
             axes[1].set_title("(b) period of the periodic branches")
         else:
-            fixed = (
-                "u_c" if isinstance(diagram.problem.model, Model) else f"drive.{diagram.problem.model.drive.parameter}"
-            )
+            fixed = diagram.problem.model.drive_label
             axes[1].set_title(f"(b) period of the periodic branches, {fixed} = {diagram.problem.u_c:g}")
     return fig
 
@@ -949,8 +942,9 @@ def diagram_dataset_figure(ds: xr.Dataset, title: str = "") -> Figure:
             marker, mc = SPECIAL_MARKERS[str(kind)]
             ax.plot(at, wl, marker=marker, color=mc, ms=5, ls="none")
     _special_legend(ax)
-    param = ds.attrs.get("param", "u")
-    ax.set_xlabel("$u_c$ [V]" if param == "u" else str(param))
+    param = str(ds.attrs.get("param", "drive.u"))
+    units = ds["param"].attrs.get("units")
+    ax.set_xlabel(f"{param} [{units}]" if units else param)
     ax.set_ylabel("bit speed [rad/s] (equilibrium; max/min over the orbit)")
     ax.grid(alpha=0.3)
     ax.set_title(title or "bifurcation diagram")

@@ -33,12 +33,13 @@ import numpy as np
 import numpy.typing as npt
 from numba import njit
 
+from .checks import check_real
+from .errors import ParameterError
 from .integrate import Trajectory, check_trajectory
-from .model import ParameterError, check_real
 from .solvers import kernel as K
 
 if TYPE_CHECKING:
-    from .integrate import KernelView, System
+    from .integrate import KernelView
     from .physics import Chain
 
 EQ_TOL = 1e-5  # rad, rad/s: range of alpha, omega_u, omega_l over the tail
@@ -795,7 +796,7 @@ class RecurrenceStop:
 
     def __init__(
         self,
-        model: System,
+        model: Chain,
         u_c: float | None,
         *,
         window: float = 30.0,
@@ -805,10 +806,10 @@ class RecurrenceStop:
         nes_creep_tol: float = NES_CREEP_TOL,
         period_tol: float = PERIOD_TOL,
     ) -> None:
-        from .integrate import as_chain
+        from .integrate import check_model
         from .physics import balance, field
 
-        chain = as_chain(model)
+        chain = check_model(model)
         if u_c is not None:
             chain = chain.with_drive_parameter(u_c)
         self.window, self.check_every = float(window), float(check_every)

@@ -30,30 +30,25 @@ from functools import lru_cache
 from typing import TYPE_CHECKING, Any
 
 from .equilibria import stability_changes
-from .integrate import System
-from .model import Model, ParameterError
+from .errors import ParameterError
+from .paper import CRITERION2_RANGE, DIAGRAM_RANGE, DIAGRAM_SEEDS
 from .physics import Chain
+from .physics.parts import DRIVE_UNITS
 
 if TYPE_CHECKING:
     import numpy.typing as npt
 
     from .continuation import ContinuationSettings, Diagram
 
-CRITERION1_RANGE = (0.0, 10.0)  # V, where unstable equilibria are counted (both Hopf points lie inside)
-CRITERION2_RANGE = (0.0, 3.83)  # V, Table 8
-CRITERION3_RANGE = (1.69, 3.83)  # V, Table 8
-DIAGRAM_RANGE = (0.0, 4.2)  # V, Figs. 8 and 12
-DIAGRAM_SEEDS = (1.0, 1.6, 2.0)  # V, simulation seeds for periodic branches not connected to a Hopf point
 #: Where in a chain's span (0 = start, 1 = end) periodic branches are also seeded by simulation: the paper's
 #: seeds relative to its diagram range.
 SEED_FRACTIONS = tuple(s / DIAGRAM_RANGE[1] for s in DIAGRAM_SEEDS)
-DRIVE_UNITS = {"u": "V", "omega_ref": "rad/s", "torque": "N m"}
 
 
 @dataclass(frozen=True)
 class StudyRanges:
-    """The spans of the drive parameter ``parameter`` (a continuation parameter: ``u`` on the paper's rig, a
-    path such as ``drive.omega_ref`` on a chain) that the criteria and diagrams of a model cover."""
+    """The spans of the drive parameter ``parameter`` (its path: ``drive.u``, ``drive.omega_ref``, ...) that the
+    criteria and diagrams of a model cover."""
 
     parameter: str
     unit: str
@@ -64,18 +59,20 @@ class StudyRanges:
     seeds: tuple[float, ...]
 
 
-def without_absorbers(model: System) -> System:
+def without_absorbers(model: Chain) -> Chain:
     """The same drill string with no NES or absorber: the reference of criterion 1."""
-    if isinstance(model, Model):
-        return Model(model.drillstring, None)
     return replace(model, absorbers=())
 
 
-def study_ranges(model: System) -> StudyRanges:
-    """The paper's ranges for its rig (Table 8, Figs. 8 and 12); for a chain, those of the module docstring,
-    from the span of its drive parameter (``[drive] range``; a ParameterError when the file names none)."""
-    if isinstance(model, Model):
-        return StudyRanges("u", "V", DIAGRAM_RANGE, CRITERION1_RANGE, CRITERION2_RANGE, CRITERION3_RANGE, DIAGRAM_SEEDS)
+def study_ranges(model: Chain) -> StudyRanges:
+    """The spans its preset publishes (the paper's rig: Table 8, Figs. 8 and 12); else those of the module
+    docstring, from the span of its drive parameter (``[drive] range``; a ParameterError when the file names
+    none)."""
+    if model.published_span("diagram") is not None:
+        spans = {
+            key: model.published_span(key) for key in ("diagram", "criterion1", "criterion2", "criterion3", "seeds")
+        }
+        return StudyRanges(model.drive_path, model.drive_unit, **spans)  # type: ignore[arg-type]
     return _chain_ranges(model)
 
 
@@ -95,12 +92,10 @@ def _chain_ranges(model: Chain) -> StudyRanges:
     ]
     c3 = (max(regains) if regains else lo, hi)
     seeds = tuple(lo + f * (hi - lo) for f in SEED_FRACTIONS)
-    return StudyRanges(
-        f"drive.{drive.parameter}", DRIVE_UNITS[drive.parameter], (lo, hi), (lo, hi), (lo, hi), c3, seeds
-    )
+    return StudyRanges(model.drive_path, DRIVE_UNITS[drive.parameter], (lo, hi), (lo, hi), (lo, hi), c3, seeds)
 
 
-def unstable_intervals(model: System, u_max: float = 10.0) -> list[tuple[float, float]]:
+def unstable_intervals(model: Chain, u_max: float = 10.0) -> list[tuple[float, float]]:
     """Drive-parameter intervals within [0, u_max] where the equilibrium is linearly unstable, from its
     stability changes (Hopf points, and folds where a real eigenvalue crosses 0)."""
     out: list[tuple[float, float]] = []
@@ -121,7 +116,7 @@ def length_within(intervals: Iterable[tuple[float, float]], lo: float, hi: float
     return sum(max(0.0, min(b, hi) - max(a, lo)) for a, b in intervals)
 
 
-def linear_criteria(model: System, reference: System | None = None) -> dict[str, Any]:
+def linear_criteria(model: Chain, reference: Chain | None = None) -> dict[str, Any]:
     """Table 8's criteria 1 and 2 in percent from linear stability; ``reference`` is the model without
     absorbers (default: the same drill string without NES or absorber)."""
     ref = reference if reference is not None else without_absorbers(model)
@@ -140,7 +135,7 @@ def linear_criteria(model: System, reference: System | None = None) -> dict[str,
     }
 
 
-def diagram_of(model: System, settings: ContinuationSettings | None = None, extensions: int = 0) -> Diagram:
+def diagram_of(model: Chain, settings: ContinuationSettings | None = None, extensions: int = 0) -> Diagram:
     """The bifurcation diagram of a model in its drive parameter over its diagram range (:func:`study_ranges`),
     with its simulation seeds; with ``extensions``, computed again with 4 times the points that many times while
     a branch is stopped by max_points (:func:`~drillnes.continuation.extended_diagram`)."""
@@ -148,7 +143,7 @@ def diagram_of(model: System, settings: ContinuationSettings | None = None, exte
 
     ranges = study_ranges(model)
     return extended_diagram(
-        Problem(model, ranges.parameter, None if isinstance(model, Chain) else 2.0),
+        Problem(model, ranges.parameter),
         ranges.diagram,
         settings or ContinuationSettings(),
         seeds=ranges.seeds,
@@ -156,7 +151,7 @@ def diagram_of(model: System, settings: ContinuationSettings | None = None, exte
     )
 
 
-def criterion3(model: System, diagram: Diagram | None = None, extend: bool = True) -> dict[str, Any]:
+def criterion3(model: Chain, diagram: Diagram | None = None, extend: bool = True) -> dict[str, Any]:
     """Table 8's criterion 3 in percent, from the bifurcation diagram in the drive parameter (computed when not
     given, :func:`diagram_of`).
 
@@ -185,7 +180,7 @@ def criterion3(model: System, diagram: Diagram | None = None, extend: bool = Tru
 
 
 def confirm_cycle_edge(
-    model: System, u_edge: float, margin: float | None = None, grid: int = 12, **execution: Any
+    model: Chain, u_edge: float, margin: float | None = None, grid: int = 12, **execution: Any
 ) -> dict[str, Any]:
     """Brute-force check of the end of the stable cycles found by continuation: a basin grid at
     u_edge + margin must find only the equilibrium, and one at u_edge - margin still some periodic runs
@@ -211,7 +206,7 @@ def confirm_cycle_edge(
     return out
 
 
-def criteria(model: System, confirm: bool = False, **execution: Any) -> dict[str, Any]:
+def criteria(model: Chain, confirm: bool = False, **execution: Any) -> dict[str, Any]:
     """Table 8's three criteria in percent for a model with an NES (or a chain with absorbers); with
     ``confirm``, the end of the stable cycles (criterion 3) is checked by brute force
     (:func:`confirm_cycle_edge`)."""
@@ -230,18 +225,16 @@ def study_row(
     value: float,
     brute_force_u: npt.ArrayLike | None = None,
     execution: dict[str, Any] | None = None,
-    base: System | None = None,
+    base: Chain | None = None,
 ) -> dict[str, Any]:
     """One row of Tables 4-6: ``base`` (default: the rig with the initial NES of Table 3) with ``param`` =
     ``value`` (a rig parameter name, or a chain's parameter path). X from continuation (upper end of the
     stable periodic orbits) and from a brute-force sweep (largest drive value at which a run from rest or a
     sweep carrying the state ends on a periodic orbit)."""
     from .batch import BatchSettings, periodic_range, sweep
-    from .model import NES_PRESETS
+    from .physics.presets import preset
 
-    if base is None:
-        base = Model(nes=NES_PRESETS["init"])
-    model = base.with_parameter(param, value) if isinstance(base, Chain) else base.with_params(**{param: value})
+    model = (base if base is not None else preset(nes="init")).with_parameter(param, value)
     c3 = criterion3(model)
     iv = c3["stable_cycle_intervals"]
     row: dict[str, Any] = {

@@ -2,7 +2,8 @@
 
 The one place the equations are written: the parts and their assembly into a chain (with the state layout),
 and the compiled field, Jacobian, event functions and energy flows derived from them. The paper's rig is the
-two-node preset (:meth:`Chain.from_model`); every solver integrates a chain through
+two-node preset (:func:`drillnes.physics.presets.rig`, with its display names, :mod:`.names`); every solver
+integrates a chain through
 :mod:`drillnes.physics.field`. Nothing here imports a solver, analysis or presentation module (the physics
 layer is the bottom one).
 """

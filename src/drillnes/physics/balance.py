@@ -26,7 +26,7 @@ import numpy as np
 import numpy.typing as npt
 from numba import njit
 
-from ..model import ParameterError
+from ..errors import ParameterError
 from . import field as F
 from .chain import LAW_CODES, Chain
 from .parts import Contact

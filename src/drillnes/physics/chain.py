@@ -15,8 +15,8 @@ State layout (defined here, once, for every chain)
                                    tau_ref > 0; impedance: the same, then
                                    torque_mean (m)
 
-For the paper's rig (2 nodes, one NES on node 1) this is exactly drillnes.model's
-``(alpha, omega_u, omega_l, alpha_a, omega_a)``.
+The paper's rig (2 nodes, one NES on node 1) is the preset :func:`drillnes.physics.presets.rig`; it names these
+states ``(alpha, omega_u, omega_l, alpha_a, omega_a)`` (:class:`~drillnes.physics.names.Names`).
 
 Model file (TOML)::
 
@@ -54,8 +54,10 @@ from typing import Any, NamedTuple, TypeVar, cast
 import numpy as np
 import numpy.typing as npt
 
-from ..model import Model, ParameterError, check_instance, check_real, check_text, describe
-from .parts import DRIVE_PARAMS, Absorber, Contact, Drive, Node, Spring
+from ..checks import check_instance, check_real, check_text, describe
+from ..errors import ParameterError
+from .names import Names
+from .parts import DRIVE_PARAMS, DRIVE_UNITS, Absorber, Contact, Drive, Node, Spring
 
 # Codes and columns of the parameter tables (ChainArrays, and their packed form below).
 LAW_STRIBECK, LAW_COULOMB = 0, 1
@@ -175,6 +177,8 @@ class Chain:
     absorbers: tuple[Absorber, ...] = ()
     #: Measured depth of every node [m] when the chain lumps a well (drillnes.physics.well), else None.
     node_md: tuple[float, ...] | None = None
+    #: Display names its preset gives it (the paper's rig: omega_l, u_c, the NES); structural ones by default.
+    names: Names = Names()  # noqa: RUF009 -- a frozen dataclass: one shared default is safe
 
     def __post_init__(self) -> None:
         for name, part in (("nodes", Node), ("springs", Spring), ("absorbers", Absorber)):
@@ -196,6 +200,7 @@ class Chain:
             raise ParameterError(f"a chain of {n} node(s) needs {n - 1} spring(s), got {len(self.springs)}")
         if not isinstance(self.drive, Drive):
             raise ParameterError("chain.drive must be a Drive")
+        check_instance(self.names, Names, "chain.names", "a drillnes.physics.names.Names")
         if self.drive.kind == "impedance" and n < 2:
             raise ParameterError(
                 "an impedance drive feeds back the first spring's torque: the chain needs at least two nodes"
@@ -227,12 +232,18 @@ class Chain:
         return i - 1
 
     @property
-    def state_names(self) -> tuple[str, ...]:
+    def layout_names(self) -> tuple[str, ...]:
+        """The states' structural names (``alpha[i]``, ``omega[i]``, ``alpha_a[j]``, ``omega_a[j]``, the drive's)."""
         n = self.n_nodes
         names = [f"alpha[{i}]" for i in range(1, n)] + [f"omega[{i}]" for i in range(n)]
         for j in range(len(self.absorbers)):
             names += [f"alpha_a[{j}]", f"omega_a[{j}]"]
         return tuple(names) + self.drive.state_names
+
+    @property
+    def state_names(self) -> tuple[str, ...]:
+        """The states' names: its preset's (the rig's ``omega_l``), else the structural ones."""
+        return tuple(self.names.state(name) for name in self.layout_names)
 
     @property
     def contact_nodes(self) -> tuple[int, ...]:
@@ -241,7 +252,9 @@ class Chain:
 
     @property
     def contact_names(self) -> tuple[str, ...]:
-        """A name per contact: the node it sits on (``node[i]``)."""
+        """A name per contact: its preset's, else the node it sits on (``node[i]``)."""
+        if len(self.names.contacts) == len(self.contact_nodes):
+            return self.names.contacts
         return tuple(f"node[{i}]" for i in self.contact_nodes)
 
     @property
@@ -252,12 +265,45 @@ class Chain:
     @property
     def quadrature_names(self) -> tuple[str, ...]:
         """Names of the energy quadratures (layout of drillnes.physics.field.power_flows) [J]."""
-        return (
+        names = (
             ("drive_work",)
             + tuple(f"contact_dissipation[{c}]" for c in range(len(self.contact_nodes)))
             + tuple(f"absorber_dissipation[{j}]" for j in range(len(self.absorbers)))
             + ("ground_damping_dissipation", "spring_damper_dissipation")
         )
+        return tuple(self.names.quadrature(name) for name in names)
+
+    # -- the drive parameter ------------------------------------------------------------------------------
+    @property
+    def drive_path(self) -> str:
+        """The drive parameter's path (``drive.u``, ``drive.omega_ref`` or ``drive.torque``)."""
+        return f"drive.{self.drive.parameter}"
+
+    @property
+    def drive_unit(self) -> str:
+        """The drive parameter's unit: V, rad/s or N m."""
+        return DRIVE_UNITS[self.drive.parameter]
+
+    @property
+    def drive_value(self) -> float:
+        """The drive parameter's value in this chain."""
+        return float(getattr(self.drive, self.drive.parameter))
+
+    @property
+    def drive_label(self) -> str:
+        """What the drive parameter is called: its preset's name (the rig's ``u_c``), else the drive's own
+        (``u``, ``omega_ref``, ``torque``)."""
+        return self.names.drive_value or self.drive.parameter
+
+    def published_span(self, key: str) -> tuple[float, ...] | None:
+        """A span its preset publishes for its drive parameter (``diagram``, ``criterion1`` ... ``seeds``; the
+        paper's for its rig), None when it has none or drives another parameter."""
+        return self.names.span(key) if self.names.span_parameter == self.drive_path else None
+
+    @property
+    def bit_node(self) -> int:
+        """The bit's node: the last one."""
+        return self.n_nodes - 1
 
     def attrs(self) -> dict[str, Any]:
         """Every parameter as a flat dict (for netCDF attributes): ``drive_kind``, ``drive_<name>``,
@@ -281,14 +327,63 @@ class Chain:
                 out[f"absorber{j}_{k}"] = getattr(ab, k)
         if self.node_md is not None:
             out["node_md"] = list(self.node_md)
+        if self.names.title:  # a preset's names of its parameters too (the rig's k_theta, k_nl, ...)
+            out["preset"] = self.names.title
+            for name, paths in self.names.parameters:
+                with contextlib.suppress(ParameterError):  # a name of a part this chain lacks (an absorber)
+                    out.setdefault(name, self.parameter(paths.split("|")[0]))
         return out
+
+    def parameter_rows(self) -> list[tuple[str, str, float, str]]:
+        """Every parameter as (name, path, value, unit): by its preset's name where it has one (a name standing
+        for several paths once), else by its path."""
+        paths = [f"drive.{k}" for k in DRIVE_PARAMS[self.drive.kind] if getattr(self.drive, k) is not None]
+        for i, nd in enumerate(self.nodes):
+            paths += [f"node[{i}].J", f"node[{i}].d"]
+            if nd.contact is not None:
+                fields = ("T_s", "T_c", "b", "omega_s", "delta")
+                paths += [f"node[{i}].friction.{k}" for k in fields if getattr(nd.contact, k) is not None]
+        for i in range(len(self.springs)):
+            paths += [f"spring[{i}].k", f"spring[{i}].c"]
+        for j in range(len(self.absorbers)):
+            paths += [f"absorber[{j}].{k}" for k in ("J", "k_lin", "k_nl", "c")]
+        rows: dict[str, tuple[str, str, float, str]] = {}
+        for path in paths:
+            name = self.names.parameter_name(path)
+            unit = FIELD_UNITS.get(path.rpartition(".")[2], "")
+            rows.setdefault(name, (name, path, self.parameter(path), unit))
+        return list(rows.values())
+
+    def _repr_html_(self) -> str:
+        """Jupyter's display: a table of every parameter (name, value, unit, path)."""
+        import html
+
+        cells = "".join(
+            f"<tr><td><code>{html.escape(name)}</code></td><td>{value:.6g}</td><td>{html.escape(unit)}</td>"
+            f"<td style='text-align:left'><code>{html.escape(path)}</code></td></tr>"
+            for name, path, value, unit in self.parameter_rows()
+        )
+        title = self.names.title or f"{self.n_nodes}-node chain, {self.drive.kind} drive"
+        return (
+            f"<table><caption style='text-align:left'><b>{html.escape(title)}</b></caption>"
+            "<tr><th>parameter</th><th>value</th><th>unit</th><th style='text-align:left'>path</th></tr>"
+            f"{cells}</table>"
+        )
 
     def _locate(self, path: str) -> tuple[Drive | Node | Spring | Absorber | Contact, str, Callable[[Any], Chain]]:
         """(part, field, rebuild) for a parameter path: ``rebuild(new_part)`` returns the chain with it."""
-        m = _PATH.match(path.replace(" ", ""))
+        paths = self.names.paths(path)
+        if len(paths) > 1:
+            raise ParameterError(f"parameter {path!r} stands for {' and '.join(paths)}: give one path")
+        m = _PATH.match(paths[0].replace(" ", ""))
         if m is None:
+            named = (
+                f"a name of the model ({', '.join(n for n, _ in self.names.parameters)}) or "
+                if self.names.parameters
+                else ""
+            )
             raise ParameterError(
-                f"parameter path {path!r}: use drive.<name>, node[i].J, node[i].d, "
+                f"unknown parameter {path!r}: use {named}a path: drive.<name>, node[i].J, node[i].d, "
                 "node[i].friction.<name>, spring[i].k, spring[i].c or absorber[j].<name>"
             )
         if m.group(1):
@@ -299,6 +394,10 @@ class Chain:
             {"node": self.nodes, "spring": self.springs, "absorber": self.absorbers}[kind],
         )
         if not -len(parts) <= index < len(parts):
+            if kind == "absorber" and not parts:
+                raise ParameterError(
+                    f"parameter {path!r} needs a model with an {self.names.absorber}: this one has no absorber"
+                )
             raise ParameterError(f"parameter path {path!r}: the chain has {len(parts)} {kind}(s)")
         index %= len(parts)
         field = {"node": "nodes", "spring": "springs", "absorber": "absorbers"}[kind]
@@ -317,8 +416,9 @@ class Chain:
 
     def parameter(self, path: str) -> float:
         """The value of a parameter named by its path (``drive.omega_ref``, ``node[1].friction.T_s``,
-        ``spring[0].k``, ``absorber[0].k_nl``; negative indices count from the bit)."""
-        part, name, _ = self._locate(path)
+        ``spring[0].k``, ``absorber[0].k_nl``; negative indices count from the bit) or its preset's name for it
+        (the rig's ``k_theta``)."""
+        part, name, _ = self._locate(self.names.paths(path)[0])
         value = getattr(part, name, None)
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ParameterError(f"parameter path {path!r} names no number of this chain")
@@ -326,14 +426,25 @@ class Chain:
 
     def with_parameter(self, path: str, value: float) -> Chain:
         """A copy with the parameter named by ``path`` set to ``value`` (validated like the model file).
-        ``absorber[j].node`` takes a whole number: the node the absorber moves to (negative: from the bit)."""
-        self.parameter(path)
-        part, name, rebuild = self._locate(path)
+        ``absorber[j].node`` takes a whole number: the node the absorber moves to (negative: from the bit). A
+        preset's name that stands for several fields of one part (the rig's T_su) sets them all."""
+        paths = self.names.paths(path)
+        for p in paths:
+            self.parameter(p)
+        located = [self._locate(p) for p in paths]
+        part, name, rebuild = located[0]
         if isinstance(part, Absorber) and name == "node":
             if isinstance(value, bool) or float(value) != round(float(value)):
                 raise ParameterError(f"{path} must be a whole node index, got {value!r}")
             value = int(round(float(value)))
-        return rebuild(replace(part, **cast("dict[str, Any]", {name: value})))
+        return rebuild(replace(part, **cast("dict[str, Any]", {field: value for _, field, _ in located})))
+
+    def with_parameters(self, changes: dict[str, float]) -> Chain:
+        """A copy with every parameter of ``changes`` (path or preset's name -> value) set, in order."""
+        chain = self
+        for path, value in changes.items():
+            chain = chain.with_parameter(path, value)
+        return chain
 
     def with_drive_parameter(self, value: float) -> Chain:
         """A copy with the drive parameter (Drive.parameter: u, omega_ref or torque) set to ``value``."""
@@ -359,65 +470,6 @@ class Chain:
             kin_a = kin_a + 0.5 * ab.J * wa**2
             el_a = el_a + 0.5 * ab.k_lin * a**2 + 0.25 * ab.k_nl * a**4
         return kin, el, kin_a, el_a
-
-    # -- conversions --------------------------------------------------------------------------------------
-    @classmethod
-    def from_model(cls, model: Model, u_c: float = 0.0) -> Chain:
-        """The paper's rig (drillnes.model.Model, with or without NES) as a chain, at input voltage ``u_c``."""
-        d = model.drillstring
-        upper = Node(d.J_u, Contact("coulomb", T_s=d.T_su, T_c=d.T_su, b=d.b_u))
-        lower = Node(d.J_l, Contact("stribeck", T_s=d.T_sl, T_c=d.T_cbl, b=d.b_l, omega_s=d.omega_sl, delta=d.delta_sl))
-        absorbers: tuple[Absorber, ...] = ()
-        if model.nes is not None:
-            e = model.nes
-            absorbers = (Absorber(node=1, J=e.J_add, k_lin=e.k_lin, k_nl=e.k_nl, c=e.c_a),)
-        return cls((upper, lower), (Spring(d.k_theta),), Drive("voltage", k_m=d.k_m, u=u_c), absorbers)
-
-    def to_model(self) -> Model | None:
-        """The paper's rig as a :class:`drillnes.model.Model` when this chain is one (two nodes, a Coulomb
-        contact with T_s = T_c on top, a Stribeck bit, one undamped spring, no damping to ground, a voltage
-        drive without a range of its own, at most one absorber, on the bit), else None. Loading such a chain
-        from a file gives the Model, so old and new files give the same results; a rig that names its own
-        ``range`` stays a chain, to be studied over that range instead of the paper's."""
-        from ..model import NES, DrillString
-
-        if self.n_nodes != 2 or self.drive.kind != "voltage" or len(self.absorbers) > 1 or self.drive.range is not None:
-            return None
-        top, bit = self.nodes
-        up, lo = top.contact, bit.contact
-        if (
-            up is None
-            or lo is None
-            or up.law != "coulomb"
-            or up.T_s != up.T_c
-            or lo.law != "stribeck"
-            or top.d != 0
-            or bit.d != 0
-            or self.springs[0].c != 0
-        ):
-            return None
-        if self.absorbers and self.absorbers[0].node != 1:
-            return None
-        assert self.drive.k_m is not None  # a voltage drive's k_m is required on construction
-        assert lo.omega_s is not None and lo.delta is not None  # required by the stribeck law on construction
-        ds = DrillString(
-            J_u=top.J,
-            k_m=self.drive.k_m,
-            T_su=up.T_s,
-            b_u=up.b,
-            k_theta=self.springs[0].k,
-            J_l=bit.J,
-            T_sl=lo.T_s,
-            T_cbl=lo.T_c,
-            omega_sl=lo.omega_s,
-            delta_sl=lo.delta,
-            b_l=lo.b,
-        )
-        nes = None
-        if self.absorbers:
-            a = self.absorbers[0]
-            nes = NES(k_nl=a.k_nl, J_add=a.J, c_a=a.c, k_lin=a.k_lin)
-        return Model(ds, nes)
 
     def parameter_arrays(self) -> ChainArrays:
         """The chain packed into float64 / int64 arrays for drillnes.physics.field."""
@@ -496,6 +548,30 @@ class Chain:
             at += floats[-1].size
         return PackedChain(np.concatenate(floats).astype(np.float64), np.concatenate(ints).astype(np.int64))
 
+
+#: The unit of each parameter field (the last part of its path), in SI units.
+FIELD_UNITS = {
+    "J": "kg m^2",
+    "d": "N m s/rad",
+    "T_s": "N m",
+    "T_c": "N m",
+    "b": "N m s/rad",
+    "omega_s": "rad/s",
+    "delta": "1",
+    "k": "N m/rad",
+    "c": "N m s/rad",
+    "k_lin": "N m/rad",
+    "k_nl": "N m/rad^3",
+    "k_m": "N m/V",
+    "u": "V",
+    "torque": "N m",
+    "omega_ref": "rad/s",
+    "k_p": "N m s/rad",
+    "k_i": "N m/rad",
+    "tau_ref": "s",
+    "impedance": "N m s/rad",
+    "tau_hp": "s",
+}
 
 _PATH = re.compile(r"^(drive)\.(\w+)$|^(node|spring|absorber)\[(-?\d+)\]\.(?:(friction)\.)?(\w+)$")
 

@@ -16,7 +16,8 @@ from __future__ import annotations
 from dataclasses import dataclass, fields
 from typing import Any
 
-from ..model import ParameterError, check_real, check_scale
+from ..checks import check_real, check_scale
+from ..errors import ParameterError
 
 LAWS = ("stribeck", "coulomb")
 DRIVE_KINDS = ("voltage", "torque", "pi", "impedance")
@@ -29,7 +30,7 @@ def _number(
     where: str, name: str, value: Any, *, positive: bool = False, nonneg: bool = False, divisor: bool = False
 ) -> float:
     """``value`` as a finite float (a real number, not a bool or a string), > 0 with ``positive``, >= 0 with
-    ``nonneg``, within drillnes.model.PARAMETER_LIMITS (bounded below as well for a ``divisor``: the equations
+    ``nonneg``, within drillnes.checks.PARAMETER_LIMITS (bounded below as well for a ``divisor``: the equations
     divide by it); else a ParameterError naming ``where.name``."""
     v = check_real(value, f"{where}.{name}")
     if positive and v <= 0:
@@ -133,6 +134,8 @@ class Absorber:
 #: equilibrium curves, Hopf points and default continuation.
 DRIVE_PARAMETER: dict[str, str] = {"voltage": "u", "torque": "torque", "pi": "omega_ref", "impedance": "omega_ref"}
 #: Parameters of each drive kind; those with a default may be left out.
+#: The unit of each drive parameter (Drive.parameter).
+DRIVE_UNITS = {"u": "V", "omega_ref": "rad/s", "torque": "N m"}
 DRIVE_PARAMS: dict[str, dict[str, float | None]] = {
     "voltage": {"k_m": None, "u": 0.0},
     "torque": {"torque": None},

@@ -80,7 +80,8 @@ import numpy as np
 import numpy.typing as npt
 
 from .. import progress
-from ..model import ParameterError, check_instance, check_real, describe
+from ..checks import check_instance, check_real, describe
+from ..errors import ParameterError
 from .chain import MAX_NODES, Chain, _build, _keys, _table, _tables, drive_from_table, parse_toml, toml_text
 from .parts import Absorber, Contact, Drive, Node, Spring, _number
 

@@ -14,7 +14,7 @@ from typing import Any
 from .. import progress
 from ..continuation import ContinuationSettings
 from ..io import atomic_write_text
-from ..model import preset
+from ..physics.presets import preset
 from ..version import __version__
 from .cache import Cache, source_hash
 from .output import check_report_directory, write_results

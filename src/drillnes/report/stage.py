@@ -18,7 +18,7 @@ if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
     from ..continuation import ContinuationSettings
-    from ..model import Model
+    from ..physics import Chain
     from .cache import Cache
     from .profiles import Profile
 
@@ -61,7 +61,7 @@ class Context:
     cache: Cache
     workers: int | None
     scheduler: str | None
-    models: Mapping[str, Model]  # the paper's rig without NES ("none") and with each NES set ("set1"-"set3")
+    models: Mapping[str, Chain]  # the paper's rig without NES ("none") and with each NES set ("set1"-"set3")
     continuation: ContinuationSettings
     inputs: Mapping[str, Any] = field(default_factory=dict)  # the products of the stages named by Stage.inputs
 

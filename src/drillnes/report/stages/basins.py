@@ -56,7 +56,7 @@ def _basins(ctx: Context, settings: BatchSettings) -> dict[tuple[float, str], xr
             m = ctx.models[key]
             ds = ctx.cache.get(
                 f"basin_{u}_{key}",
-                {"model": m.to_dict(), "u": u, "shape": shape, "settings": settings.attrs()},
+                {"model": m.attrs(), "u": u, "shape": shape, "settings": settings.attrs()},
                 lambda m=m, u=u: basin_grid(m, u, shape, settings=settings, **ctx.execution),
             )
             basins[(u, key)] = ds

@@ -12,15 +12,17 @@ import numpy as np
 from ... import paper, plots
 from ...continuation import Problem, extended_diagram
 from ...equilibria import stuck_voltage
-from ...model import preset
-from ...study import DIAGRAM_RANGE, DIAGRAM_SEEDS
+from ...paper import DIAGRAM_RANGE, DIAGRAM_SEEDS
+from ...physics.presets import preset
 from ..stage import Context, Section, Stage, StageResult, Table
 from .phrases import difference
 
 if TYPE_CHECKING:
     from ...continuation import ContinuationSettings, Diagram
-    from ...model import Model
+    from ...physics import Chain
 
+#: The parameter of the report's diagrams: the rig's voltage, by its path (the key of their special points).
+U = "drive.u"
 #: The paper's named points of Fig. 8, and what each is.
 FIG8_POINTS = (
     ("B", "u_h1, lower Hopf point"),
@@ -30,10 +32,10 @@ FIG8_POINTS = (
 )
 
 
-def complete_diagram(model: Model, settings: ContinuationSettings) -> Diagram:
+def complete_diagram(model: Chain, settings: ContinuationSettings) -> Diagram:
     """The report's bifurcation diagram over u_c: computed with ``settings`` and, where a branch was cut by
     ``max_points``, continued with 4x and then 16x the points (it may stay truncated; the report says so)."""
-    return extended_diagram(Problem(model, "u"), DIAGRAM_RANGE, settings, seeds=DIAGRAM_SEEDS)
+    return extended_diagram(Problem(model), DIAGRAM_RANGE, settings, seeds=DIAGRAM_SEEDS)
 
 
 def truncation_note(diagrams: Mapping[str, Diagram], key: str) -> str:
@@ -57,18 +59,18 @@ def fig8_story(diagram: Diagram, named: dict[str, dict[str, Any]]) -> str | None
         return None
     b = diagram.periodic[0]
     start = getattr(b, "start", None) or {}
-    folds = [sp["u"] for sp in b.special if sp["type"] == "discontinuous_fold"]
+    folds = [sp[U] for sp in b.special if sp["type"] == "discontinuous_fold"]
     if not (
         start.get("kind") == "hopf"
-        and abs(start.get("u", np.inf) - named["C"]["u"]) < 1e-6
-        and folds == [named["E"]["u"], named["D"]["u"]]
+        and abs(start.get(U, np.inf) - named["C"][U]) < 1e-6
+        and folds == [named["E"][U], named["D"][U]]
         and b.end_reason == "hopf"
-        and abs(b.points[-1].param - named["B"]["u"]) < 1e-3
+        and abs(b.points[-1].param - named["B"][U]) < 1e-3
     ):
         return None
     return (
-        f"One periodic branch leaves C ({named['C']['u']:.4f} V), turns at E ({named['E']['u']:.4f} V) and at "
-        f"D ({named['D']['u']:.4f} V), and ends on B ({named['B']['u']:.4f} V). "
+        f"One periodic branch leaves C ({named['C'][U]:.4f} V), turns at E ({named['E'][U]:.4f} V) and at "
+        f"D ({named['D'][U]:.4f} V), and ends on B ({named['B'][U]:.4f} V). "
     )
 
 
@@ -77,7 +79,7 @@ def _diagrams(ctx: Context) -> dict[str, Diagram]:
     return {
         key: ctx.cache.get(
             f"diagram_{key}",
-            {"model": m.to_dict(), "seeds": DIAGRAM_SEEDS, "range": DIAGRAM_RANGE, "settings": asdict(cont)},
+            {"model": m.attrs(), "seeds": DIAGRAM_SEEDS, "range": DIAGRAM_RANGE, "settings": asdict(cont)},
             lambda m=m: complete_diagram(m, cont),
         )
         for key, m in ctx.models.items()
@@ -94,8 +96,8 @@ def _fig8_rows(named: dict[str, dict[str, Any]]) -> list[list[str]]:
             [
                 label,
                 "-" if published is None else f"{published:g}",
-                "not found" if p is None else f"{p['u']:.4f}",
-                difference(published, p["u"]) if (p is not None and published is not None) else "",
+                "not found" if p is None else f"{p[U]:.4f}",
+                difference(published, p[U]) if (p is not None and published is not None) else "",
             ]
         )
     return rows
@@ -107,7 +109,7 @@ def _fig8_points(named: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any] |
         name: (
             None
             if p is None
-            else {k: p[k] for k in ("u", "type") if k in p}
+            else {k: p[k] for k in (U, "type") if k in p}
             | ({"criticality": p["criticality"]} if "criticality" in p else {})
         )
         for name, p in ((n, named.get(n)) for n in "BCDE")

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from ... import plots
-from ...model import preset
+from ...physics.presets import preset
 from ..stage import Context, Section, Stage, StageResult
 
 

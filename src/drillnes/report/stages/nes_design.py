@@ -8,8 +8,8 @@ from dataclasses import asdict, dataclass
 from typing import TYPE_CHECKING, Any
 
 from ... import design, plots
-from ...model import NES, NES_PRESETS, Model, preset
-from ...study import CRITERION2_RANGE
+from ...paper import CRITERION2_RANGE
+from ...physics.presets import NES_PRESETS, nes, preset, rig
 from ..profiles import DESIGN_MAX_MASS_RATIO, DESIGN_SEED, ROBUST_DROP_PP, ROBUST_REL_STD, ROBUST_SEED
 from ..stage import Context, Section, Stage, StageResult, Table
 from .diagrams import STAGE as DIAGRAMS
@@ -18,6 +18,7 @@ from .diagrams import complete_diagram
 if TYPE_CHECKING:
     from ...continuation import Diagram
     from ...design import DesignScore
+    from ...physics import Absorber
 
 TITLE = "Beyond the paper: NES design optimisation, robustness, tuned mass damper"
 HEADERS = [
@@ -75,11 +76,14 @@ def _best(ctx: Context, opt: dict[str, Any], set3: DesignScore, diagrams: dict[s
     if found is None:
         return None
     cont = ctx.continuation
-    nes = NES(found["k_nl"], found["mass_ratio"] * preset().drillstring.J_tot, found["c_a"])
+    j_tot = sum(node.J for node in preset().nodes)
+    absorber = nes(found["k_nl"], found["mass_ratio"] * j_tot, found["c_a"])
     diagram = ctx.cache.get(
-        "diagram_best", {"nes": asdict(nes), "settings": asdict(cont)}, lambda: complete_diagram(Model(nes=nes), cont)
+        "diagram_best",
+        {"nes": asdict(absorber), "settings": asdict(cont)},
+        lambda: complete_diagram(rig(absorber), cont),
     )
-    score = design.evaluate(nes, diagram=diagram)
+    score = design.evaluate(absorber, diagram=diagram)
     grid = max(8, ctx.profile.basin_grid // 3)
     check = ctx.cache.get(
         "verify_best", {"score": asdict(score), "grid": grid}, lambda: design.verify(score, grid=grid, **ctx.execution)
@@ -107,20 +111,20 @@ def _best_sentence(best: BestDesign, set3: DesignScore) -> str:
     )
 
 
-def _robustness(ctx: Context, name: str, nes: NES) -> tuple[dict[str, Any], str]:
+def _robustness(ctx: Context, name: str, absorber: Absorber) -> tuple[dict[str, Any], str]:
     """The friction Monte Carlo of one design: its entry of results.json and its sentence (the figure is drawn)."""
     prof = ctx.profile
     rob = ctx.cache.get(
         f"robustness_{name}",
         {
-            "nes": asdict(nes),
+            "nes": asdict(absorber),
             "n": prof.robust_n,
             "rel_std": ROBUST_REL_STD,
             "seed": ROBUST_SEED,
             "drop_pp": ROBUST_DROP_PP,
         },
         lambda: design.robustness(
-            nes, prof.robust_n, ROBUST_REL_STD, seed=ROBUST_SEED, drop_pp=ROBUST_DROP_PP, **ctx.execution
+            rig(absorber), prof.robust_n, ROBUST_REL_STD, seed=ROBUST_SEED, drop_pp=ROBUST_DROP_PP, **ctx.execution
         ),
     )
     ctx.figure(plots.robustness_figure(rob), f"robustness_{name}.png")
@@ -137,7 +141,8 @@ def _robustness(ctx: Context, name: str, nes: NES) -> tuple[dict[str, Any], str]
 
 def _tuned_mass_damper(ctx: Context, set3: DesignScore) -> tuple[list[str], DesignScore, str]:
     """The linear TMD of set 3's inertia and damping tuned to the 2 V cycle: its row, score and sentence."""
-    absorber = design.tuned_mass_damper(NES_PRESETS["set3"], 2.0)
+    tuned, _ = design.tuned_absorbers(preset(nes="set3"))  # at the rig's own 2 V
+    absorber = tuned.absorbers[0]
     cont = ctx.continuation
     tmd = ctx.cache.get(
         "tmd",
@@ -164,7 +169,7 @@ def _caption(ctx: Context, sentences: list[str]) -> str:
         f"{CRITERION2_RANGE[1]:g}] V with globally stable equilibria (continuation; cheap linear screen first). "
         "Every row is scored on the report's own bifurcation diagrams. 'Verified' means basin grids at voltages "
         f"in the claimed range reach the equilibrium everywhere. Robustness: {100 * ROBUST_REL_STD:g} % "
-        f"standard deviation on {', '.join(design.FRICTION_UNCERTAIN)}. " + " ".join(sentences)
+        f"standard deviation on {', '.join(design.uncertain_friction(preset()))}. " + " ".join(sentences)
     )
 
 
@@ -201,7 +206,7 @@ def run(ctx: Context) -> StageResult:
         images.append("best_vs_sets.png")
         sentences.append(_best_sentence(best, set3))
         results["best_design"] = {**asdict(s), "verification": best.verification}
-        robust.append(("best", NES(s.k_nl, s.J_add, s.c_a)))
+        robust.append(("best", nes(s.k_nl, s.J_add, s.c_a)))
     else:
         sentences.append("No design found beats set 3 on all three criteria.")
     results["optimisation"] = {
@@ -211,8 +216,8 @@ def run(ctx: Context) -> StageResult:
         "best_beating_set3": None if best is None else best.found,
         "designs_per_minute_per_core": opt["designs_per_minute_per_core"],
     }
-    for name, nes in robust:
-        results[f"robustness_{name}"], sentence = _robustness(ctx, name, nes)
+    for name, absorber in robust:
+        results[f"robustness_{name}"], sentence = _robustness(ctx, name, absorber)
         images.append(f"robustness_{name}.png")
         sentences.append(sentence)
     tmd_row, tmd, sentence = _tuned_mass_damper(ctx, set3)

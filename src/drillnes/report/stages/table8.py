@@ -6,7 +6,8 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 from ... import paper
-from ...study import CRITERION3_RANGE, criterion3, linear_criteria
+from ...paper import CRITERION3_RANGE
+from ...study import criterion3, linear_criteria
 from ..stage import Context, Section, Stage, StageResult, Table
 from .diagrams import STAGE as DIAGRAMS
 from .diagrams import truncation_note

@@ -10,7 +10,7 @@ import numpy as np
 
 from ... import paper, progress
 from ...batch import BatchSettings, periodic_range, sweep
-from ...model import NES_PRESETS, Model
+from ...physics.presets import preset
 from ...pools import parallel_map
 from ...study import criterion3
 from ..stage import Context, Section, Stage, StageResult, Table
@@ -31,7 +31,7 @@ HEADERS = [
 def table_4_6_row(spec: dict[str, Any]) -> dict[str, Any]:
     """One row of Tables 4-6 (a picklable task; ``settings`` a ContinuationSettings): X from continuation and,
     with a voltage grid, by brute force."""
-    m = Model(nes=NES_PRESETS["init"]).with_params(**{spec["param"]: spec["value"]})
+    m = preset(nes="init").with_parameter(spec["param"], spec["value"])
     c3 = criterion3(m, complete_diagram(m, spec["settings"]))
     iv = c3["stable_cycle_intervals"]
     row = {"X_continuation": iv[-1][1] if iv else None, "truncated": bool(c3["truncated"])}
@@ -56,7 +56,7 @@ def _rows(ctx: Context, entries: list[tuple[str, tuple[float, str, float]]]) -> 
     ]
     inputs = [
         {
-            "model": Model(nes=NES_PRESETS["init"]).with_params(**{sp["param"]: sp["value"]}).to_dict(),
+            "model": preset(nes="init").with_parameter(sp["param"], sp["value"]).attrs(),
             "settings": asdict(sp["settings"]),
             "grid": sp["grid"],
         }

@@ -6,7 +6,7 @@ from typing import TYPE_CHECKING, Any
 
 from ... import plots
 from ...integrate import simulate
-from ...model import preset
+from ...physics.presets import preset
 from ...steady import classify
 from ..stage import Context, Section, Stage, StageResult
 from .phrases import describe
@@ -19,7 +19,7 @@ if TYPE_CHECKING:
 def _runs(ctx: Context) -> dict[str, Trajectory]:
     return ctx.cache.get(
         "timeseries",
-        {"u": [2.0, 0.16], "models": [preset().to_dict(), preset(nes="set1").to_dict()]},
+        {"u": [2.0, 0.16], "models": [preset().attrs(), preset(nes="set1").attrs()]},
         lambda: {
             "lc": simulate(preset(), 2.0, 100.0),
             "eq": simulate(preset(), 0.16, 200.0),

@@ -33,7 +33,7 @@ def _analysed(ctx: Context, u: float, key: str, fig: str, efig: str) -> tuple[li
     m = ctx.models[key]
     tr = ctx.cache.get(
         f"wavelet_traj_{u}_{key}",
-        {"model": m.to_dict(), "u": u},
+        {"model": m.attrs(), "u": u},
         lambda: simulate(m, u, 400.0, settings=SolverSettings(rtol=1e-11, atol=1e-13)),
     )
     res = analyse(tr)

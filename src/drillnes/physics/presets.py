@@ -1,0 +1,270 @@
+"""Presets: the paper's rig, with or without its NES, as a chain of two nodes.
+
+The rig (Viguié et al. 2009, Table 2) is a chain of two discs on one spring: node 0 the upper disc, driven by a
+DC motor at input voltage u_c, with a Coulomb contact; node 1 the lower disc (the bit) with a Stribeck contact;
+an NES (Tables 3 and 7) hangs on node 1. Its states, in the chain's layout, are the paper's::
+
+    alpha   = theta_l - theta_u         twist of the torsional spring [rad]        (alpha[1])
+    omega_u                             upper-disc speed [rad/s]                    (omega[0])
+    omega_l                             lower-disc speed [rad/s]                    (omega[1])
+    alpha_a = theta_a - theta_l         twist of the NES cubic spring [rad]         (alpha_a[0])
+    omega_a                             absolute NES-disc speed [rad/s]             (omega_a[0])
+
+Equations of motion (Eqs. 1-5 and 12 of the paper)::
+
+    alpha'   = omega_l - omega_u
+    J_u omega_u' = k_m u_c + k_theta alpha - T_fu(omega_u)
+    J_l omega_l' = -k_theta alpha + k_nl alpha_a^3 + c_a (omega_a - omega_l) - T_fl(omega_l)
+    alpha_a' = omega_a - omega_l
+    J_add omega_a' = -k_nl alpha_a^3 - c_a (omega_a - omega_l)
+
+(An absorber may also have a linear spring k_lin alpha_a beside the cubic one: 0 for an NES, the tuning
+stiffness of a linear tuned mass damper, see :func:`drillnes.design.tuned_absorbers`.)
+
+Erratum: Eq. (12) of the paper prints the argument of T_fu as ``alpha' + omega_l``. Since
+``alpha = theta_l - theta_u`` the upper-disc speed is ``omega_u = omega_l - alpha'``, consistent with the
+inertia term ``J_u (omega_l' - alpha'') = J_u omega_u'`` of the same equation; drillnes uses ``T_fu(omega_u)``.
+
+Friction (set-valued at zero speed; evaluated, for every contact of any chain, by
+drillnes.physics.field.friction_law and drillnes.physics.balance.slip_torque)::
+
+    T_fu in T_cu(w) sgn(w),  T_cu(w) = T_su + b_u |w|,                        [-T_su, T_su] at w = 0
+    T_fl in T_cl(w) sgn(w),  T_cl(w) = T_cbl + (T_sl - T_cbl) exp(-|w/omega_sl|^delta_sl) + b_l |w|,
+                                                                            [-T_sl, T_sl] at w = 0
+
+The rig's own names (``alpha``, ``omega_l``, ``u_c``, ``k_theta``, the NES) are display names it carries
+(:data:`RIG_NAMES`); any of its parameters is also reachable by its path in the chain.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from .. import paper
+from ..checks import check_real, check_scale, check_text, describe
+from ..errors import ParameterError
+from .chain import Chain
+from .names import Names
+from .parts import Absorber, Contact, Drive, Node, Spring
+
+#: Paths in the chain of the rig's parameters (T_su is both friction levels of the upper disc's Coulomb law).
+RIG_PARAMETERS = (
+    ("u_c", "drive.u"),
+    ("u", "drive.u"),
+    ("k_m", "drive.k_m"),
+    ("J_u", "node[0].J"),
+    ("T_su", "node[0].friction.T_s|node[0].friction.T_c"),
+    ("b_u", "node[0].friction.b"),
+    ("k_theta", "spring[0].k"),
+    ("J_l", "node[1].J"),
+    ("T_sl", "node[1].friction.T_s"),
+    ("T_cbl", "node[1].friction.T_c"),
+    ("omega_sl", "node[1].friction.omega_s"),
+    ("delta_sl", "node[1].friction.delta"),
+    ("b_l", "node[1].friction.b"),
+    ("J_add", "absorber[0].J"),
+    ("k_nl", "absorber[0].k_nl"),
+    ("c_a", "absorber[0].c"),
+    ("k_lin", "absorber[0].k_lin"),
+)
+#: Units and meanings of the rig's parameters (Tables 2, 3 and 7).
+RIG_PARAMETER_UNITS = {
+    "J_u": ("kg m^2", "inertia of the upper disc"),
+    "k_m": ("N m/V", "motor constant"),
+    "T_su": ("N m", "static (and Coulomb) friction torque at the upper disc"),
+    "b_u": ("N m s/rad", "viscous friction coefficient at the upper disc"),
+    "k_theta": ("N m/rad", "torsional stiffness of the string"),
+    "J_l": ("kg m^2", "inertia of the lower disc"),
+    "T_sl": ("N m", "static friction torque at the lower disc"),
+    "T_cbl": ("N m", "Coulomb friction torque at the lower disc"),
+    "omega_sl": ("rad/s", "Stribeck velocity at the lower disc"),
+    "delta_sl": ("1", "Stribeck shape parameter"),
+    "b_l": ("N m s/rad", "viscous friction coefficient at the lower disc"),
+    "k_nl": ("N m/rad^3", "cubic stiffness of the NES spring"),
+    "J_add": ("kg m^2", "inertia of the NES disc"),
+    "c_a": ("N m s/rad", "NES dashpot coefficient"),
+    "k_lin": ("N m/rad", "linear stiffness of the absorber spring (0 for an NES; a TMD's tuning)"),
+}
+TABLE2_NAMES = tuple(paper.TABLE2)
+NES_NAMES = ("k_nl", "J_add", "c_a", "k_lin")
+
+RIG_NAMES = Names(
+    title="the paper's rig (Table 2)",
+    states=(
+        ("alpha[1]", "alpha"),
+        ("omega[0]", "omega_u"),
+        ("omega[1]", "omega_l"),
+        ("alpha_a[0]", "alpha_a"),
+        ("omega_a[0]", "omega_a"),
+    ),
+    quadratures=(
+        ("drive_work", "motor_work"),
+        ("contact_dissipation[0]", "upper_friction_dissipation"),
+        ("contact_dissipation[1]", "lower_friction_dissipation"),
+        ("absorber_dissipation[0]", "damper_dissipation"),
+    ),
+    long_names=(
+        ("alpha", "twist of the string, theta_l - theta_u"),
+        ("omega_u", "speed of the upper disc"),
+        ("omega_l", "speed of the lower disc (the bit)"),
+        ("alpha_a", "twist of the NES, theta_a - theta_l"),
+        ("omega_a", "speed of the NES"),
+    ),
+    contacts=("upper disc", "lower disc"),
+    parameters=RIG_PARAMETERS,
+    drive_value="u_c",
+    absorber="NES",
+    spans=(
+        ("diagram", paper.DIAGRAM_RANGE),
+        ("criterion1", paper.CRITERION1_RANGE),
+        ("criterion2", paper.CRITERION2_RANGE),
+        ("criterion3", paper.CRITERION3_RANGE),
+        ("seeds", paper.DIAGRAM_SEEDS),
+    ),
+    span_parameter="drive.u",
+)
+
+
+#: The rig's parameters that must be > 0 (the others >= 0), and those the equations divide by.
+_POSITIVE = {"J_u", "k_m", "T_su", "k_theta", "J_l", "T_sl", "omega_sl", "delta_sl", "J_add"}
+_DIVISORS = {"J_u", "J_l", "omega_sl", "J_add"}
+
+
+def _paper_value(name: str, value: object) -> float:
+    """A value of the rig's parameter ``name``, checked under that name (the chain's parts check it again)."""
+    v = check_real(value, name)
+    meaning = RIG_PARAMETER_UNITS[name][1]
+    if name in _POSITIVE and v <= 0:
+        raise ParameterError(f"{name} must be > 0 ({meaning}), got {v}")
+    if v < 0:
+        raise ParameterError(f"{name} must be >= 0 ({meaning}), got {v}")
+    return check_scale(v, name, divisor=name in _DIVISORS)
+
+
+def nes(k_nl: float, J_add: float, c_a: float, k_lin: float = 0.0) -> Absorber:
+    """The rig's absorber (on its lower disc) from the paper's names: an NES, or a TMD with ``k_lin``; each value
+    checked under its name."""
+    values = {
+        name: _paper_value(name, v) for name, v in (("k_nl", k_nl), ("J_add", J_add), ("c_a", c_a), ("k_lin", k_lin))
+    }
+    return Absorber(node=1, J=values["J_add"], k_lin=values["k_lin"], k_nl=values["k_nl"], c=values["c_a"])
+
+
+#: Tables 3 (``init``) and 7 (sets 1 to 3): the NES on the lower disc.
+NES_PRESETS = {name: nes(**values) for name, values in paper.NES_SETS.items()}
+
+
+def nes_from_spec(spec: str | Absorber | None) -> Absorber | None:
+    """An absorber of the rig from ``none``, a preset name (``init``, ``set1``, ``set2``, ``set3``), ``K,J,C``
+    (k_nl, J_add, c_a) or an Absorber; None for none."""
+    if spec is None or isinstance(spec, Absorber):
+        return spec
+    s = check_text(spec, "nes", "an Absorber, None, or a str: a preset name or K,J,C").strip()
+    if s.lower() == "none":
+        return None
+    if s in NES_PRESETS:
+        return NES_PRESETS[s]
+    parts = s.split(",")
+    if len(parts) == 3:
+        try:
+            k, j, c = (float(v) for v in parts)
+        except ValueError:
+            raise ParameterError(f"NES spec {s!r}: expected three numbers K,J,C") from None
+        return nes(k_nl=k, J_add=j, c_a=c)
+    raise ParameterError(f"unknown NES preset {s!r}; use none, {', '.join(NES_PRESETS)} or K,J,C (k_nl,J_add,c_a)")
+
+
+#: The rig's input voltage unless one is given [V]: that of the paper's parametric studies (Tables 4-6).
+RIG_VOLTAGE = 2.0
+
+
+def rig(absorber: str | Absorber | None = None, u_c: float = RIG_VOLTAGE, **table2: float) -> Chain:
+    """The paper's rig as a chain: Table 2's values, any of them changed by name (``k_theta=0.1``), at input
+    voltage ``u_c``, with an absorber on the lower disc (an NES preset name, ``K,J,C`` or an Absorber) or
+    none."""
+    unknown = set(table2) - set(TABLE2_NAMES)
+    if unknown:
+        raise ParameterError(f"unknown drill-string parameter(s): {', '.join(sorted(unknown))}")
+    d = {**paper.TABLE2, **{k: _paper_value(k, v) for k, v in table2.items()}}
+    upper = Node(d["J_u"], Contact("coulomb", T_s=d["T_su"], T_c=d["T_su"], b=d["b_u"]))
+    lower = Node(
+        d["J_l"],
+        Contact("stribeck", T_s=d["T_sl"], T_c=d["T_cbl"], b=d["b_l"], omega_s=d["omega_sl"], delta=d["delta_sl"]),
+    )
+    a = nes_from_spec(absorber)
+    drive = Drive("voltage", k_m=d["k_m"], u=u_c)
+    return Chain((upper, lower), (Spring(d["k_theta"]),), drive, () if a is None else (a,), names=RIG_NAMES)
+
+
+#: The drill-string presets by name.
+PRESETS = {"tue": rig}
+
+
+def preset(name: str = "tue", nes: str | Absorber | None = None) -> Chain:
+    """The chain of a named drill-string preset (``tue``: the paper's rig, Table 2) with an optional NES."""
+    if check_text(name, "name", "a drill-string preset name (str)") not in PRESETS:
+        raise ParameterError(f"unknown drill-string preset {name!r}; known: {', '.join(PRESETS)}")
+    return PRESETS[name](nes)
+
+
+def is_rig(chain: Chain) -> bool:
+    """Whether a chain is the paper's rig: two nodes, a Coulomb contact with T_s = T_c on top, a Stribeck bit,
+    one undamped spring, no damping to ground, a voltage drive without a range of its own, at most one
+    absorber, on the bit. The file readers give such a chain the rig's names, so that both file formats give
+    the same results; a rig that names its own ``range`` is studied over that range instead of the paper's."""
+    if chain.n_nodes != 2 or chain.drive.kind != "voltage" or len(chain.absorbers) > 1 or chain.drive.range:
+        return False
+    (top, bit), up, lo = chain.nodes, chain.nodes[0].contact, chain.nodes[1].contact
+    return (
+        up is not None
+        and lo is not None
+        and up.law == "coulomb"
+        and up.T_s == up.T_c
+        and lo.law == "stribeck"
+        and top.d == 0
+        and bit.d == 0
+        and chain.springs[0].c == 0
+        and all(a.node == 1 for a in chain.absorbers)
+    )
+
+
+def rig_from_tables(data: Any) -> Chain:
+    """The rig from ``{"drillstring": {...}, "nes": {...}}`` (a rig model file's tables): a drill-string key
+    left out keeps its Table 2 value; the NES needs k_nl, J_add and c_a (k_lin is optional)."""
+    if not isinstance(data, dict):
+        raise ParameterError(f"model description must be a table, got {describe(data)}")
+    unknown_tables = set(data) - {"drillstring", "nes"}
+    if unknown_tables:
+        raise ParameterError(f"unknown table(s) in model: {', '.join(sorted(unknown_tables))}")
+    ds = data.get("drillstring", {})
+    if not isinstance(ds, dict):
+        raise ParameterError("[drillstring] must be a table")
+    bad = set(ds) - set(TABLE2_NAMES)
+    if bad:
+        raise ParameterError(f"unknown key(s) in [drillstring]: {', '.join(sorted(bad))}")
+    absorber = None
+    if "nes" in data:
+        nd = data["nes"]
+        if not isinstance(nd, dict):
+            raise ParameterError("[nes] must be a table")
+        bad = set(nd) - set(NES_NAMES)
+        if bad:
+            raise ParameterError(f"unknown key(s) in [nes]: {', '.join(sorted(bad))}")
+        missing = {"k_nl", "J_add", "c_a"} - set(nd)
+        if missing:
+            raise ParameterError(f"[nes] lacks key(s): {', '.join(sorted(missing))}")
+        absorber = nes(**{k: check_real(v, k) for k, v in nd.items()})
+    return rig(absorber, **ds)
+
+
+def rig_tables(chain: Chain) -> dict[str, dict[str, float]]:
+    """The rig's tables (``drillstring``, and ``nes`` with an absorber) by the paper's names: what a rig model
+    file holds."""
+    out = {"drillstring": {k: chain.parameter(RIG_PATH[k]) for k in TABLE2_NAMES}}
+    if chain.absorbers:
+        out["nes"] = {k: chain.parameter(RIG_PATH[k]) for k in NES_NAMES}
+    return out
+
+
+#: The first path of each rig name.
+RIG_PATH = {name: path.split("|")[0] for name, path in RIG_PARAMETERS}

@@ -724,7 +724,7 @@ def equilibria(
         None,
         "--u-max",
         help=f"end of the drive parameter's span (a voltage: {U_HELP})",
-        show_default="4.2 V on the paper's rig; a chain: the end of its [drive] range, else max(10, twice its value)",
+        show_default="4.2 V on the paper's rig; else max(10, twice the model's own drive value)",
     ),
     n: int | None = typer.Option(
         None,
@@ -747,7 +747,7 @@ def equilibria(
     m = _model(nes, model)
     _check_hopf_scan(m, hopf_grid)
     value = m.drive_value
-    lo, hi = m.published_span("diagram") or m.drive.range or (0.0, max(10.0, 2 * value))
+    lo, hi = m.published_span("diagram") or (0.0, max(10.0, 2 * value))
     u_min, u_max = (lo if u_min is None else u_min), (hi if u_max is None else u_max)
     if m.drive.kind == "voltage":
         u_min, u_max = _voltage(u_min, "--u-min"), _voltage(u_max, "--u-max")
@@ -772,10 +772,12 @@ def equilibria(
         scanned = [h for h in eq.hopf_points(m, reach, hopf_grid) if u_min <= h["u"] <= u_max]
     hopf = scanned or []
     u_e = eq.stuck_voltage(m)
+    cubic = [m.state_names[2 * m.n_nodes - 1 + 2 * j] for j, a in enumerate(m.absorbers) if a.k_lin == 0]
     neutral = (
-        f"the {m.names.absorber}'s cubic spring has no linear stiffness: one eigenvalue is exactly 0 per such "
-        "absorber; stability is decided by the others"
-        if any(a.k_lin == 0 for a in m.absorbers)
+        f"the {m.names.absorber} cubic spring{'s have' if len(cubic) > 1 else ' has'} no linear stiffness: "
+        f"{'one eigenvalue each is' if len(cubic) > 1 else 'one eigenvalue is'} exactly 0 ({', '.join(cubic)}); "
+        "stability is decided by the others"
+        if cubic
         else None
     )
     if plot is not None:

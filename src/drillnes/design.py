@@ -732,7 +732,8 @@ def robustness(
     drops = np.array([nominal_score["criterion3"] - s["criterion3"] for s in scores])
     out["share_losing_criterion3"] = float(np.mean(drops > drop_pp))
     out["flagged"] = bool(out["share_losing_criterion3"] > 0.2)
-    out["nominal"] = {**design, "mass_ratio": mass_ratio(model), **nominal_score}
+    # The nominal design's score as a DesignScore reads: not checked by basin grids here.
+    out["nominal"] = {**design, "mass_ratio": mass_ratio(model), **nominal_score, "verified": None}
     return out
 
 

@@ -143,8 +143,8 @@ def test_compare_on_a_chain_runs_it_with_and_without_its_absorbers(tmp_path):
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
     bare = json.loads(run(["simulate", "--model", "bare.toml", "--t-end", "200", "--json"], tmp_path).stdout)
-    assert out["no_nes"] == bare["steady"] and out["no_nes"]["kind"] == "periodic"
+    assert out["without_absorbers"] == bare["steady"] and out["without_absorbers"]["kind"] == "periodic"
     with_nes = json.loads(run(["simulate", "--model", "rig.toml", "--t-end", "200", "--json"], tmp_path).stdout)
-    assert out["nes"] == with_nes["steady"]
+    assert out["with_absorbers"] == with_nes["steady"]
     assert (tmp_path / "c.png").stat().st_size > 0
     assert math.isclose(out["u"], 2.0)

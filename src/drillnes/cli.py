@@ -527,8 +527,6 @@ SIMULATE_JSON: dict[str, tuple[str, str, str]] = {
 def _model_head(m: Chain, value: float) -> dict[str, Any]:
     """What every command's JSON says of its model: the drive, its parameter's path, unit and value (named as
     the model names it), the nodes, the bit's node and the absorbers."""
-    from .design import absorber_record
-
     return {
         "drive": m.drive.kind,
         "drive_parameter": m.drive_path,
@@ -537,7 +535,7 @@ def _model_head(m: Chain, value: float) -> dict[str, Any]:
         "n_nodes": m.n_nodes,
         "bit_node": m.bit_node,
         "absorbers": len(m.absorbers),
-        "absorber_parameters": absorber_record(m) or None,
+        "absorber_parameters": m.absorber_parameters() or None,
     }
 
 

@@ -663,15 +663,6 @@ def uncertain_friction(model: Chain) -> tuple[str, ...]:
     )
 
 
-def absorber_record(model: Chain) -> dict[str, float]:
-    """The absorbers' parameters by their preset's names or paths (the rig's NES: k_nl, J_add, c_a, k_lin)."""
-    return {
-        model.names.parameter_name(f"absorber[{j}].{name}"): float(getattr(a, name))
-        for j, a in enumerate(model.absorbers)
-        for name in ("k_nl", "J", "c", "k_lin")
-    }
-
-
 def friction_samples(
     model: Chain, parameters: tuple[str, ...], n: int, rel_std: float, seed: int
 ) -> list[dict[str, float]]:
@@ -701,7 +692,7 @@ def robustness(
     standard deviation ``rel_std`` around the model's value (truncated at +-3 sigma), propagated to the three
     criteria. The design is flagged when more than 20 % of the samples lose more than ``drop_pp`` percentage
     points of criterion 3 against the nominal friction. ``design`` is the model's absorbers
-    (:func:`absorber_record`), ``nominal`` their score at the nominal friction with their mass ratio."""
+    (:meth:`Chain.absorber_parameters`), ``nominal`` their score at the nominal friction with their mass ratio."""
     parameters = tuple(parameters or uncertain_friction(model))
     samples = friction_samples(model, parameters, n, rel_std, seed)
     tasks: list[dict[str, Any]] = [{"model": model, "friction": s, "settings": settings} for s in samples]
@@ -709,7 +700,7 @@ def robustness(
         nominal_score = score_system(model, "continuation", settings)
     with _progress.task("robustness: friction draws", total=n) as task:
         scores = parallel_map(_robust_sample, tasks, None, workers=workers, scheduler=scheduler, task=task)
-    design = absorber_record(model)
+    design = model.absorber_parameters()
     out: dict[str, Any] = {
         "design": design,
         "n": n,

@@ -334,6 +334,14 @@ class Chain:
                     out.setdefault(name, self.parameter(paths.split("|")[0]))
         return out
 
+    def absorber_parameters(self) -> dict[str, float]:
+        """The absorbers' parameters by their preset's names or paths (the rig's NES: k_nl, J_add, c_a, k_lin)."""
+        return {
+            self.names.parameter_name(f"absorber[{j}].{name}"): float(getattr(a, name))
+            for j, a in enumerate(self.absorbers)
+            for name in ("k_nl", "J", "c", "k_lin")
+        }
+
     def parameter_rows(self) -> list[tuple[str, str, float, str]]:
         """Every parameter as (name, path, value, unit): by its preset's name where it has one (a name standing
         for several paths once), else by its path."""

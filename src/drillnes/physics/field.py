@@ -589,8 +589,8 @@ def chain_rhs(
 #   Q_CONTACT + Nc + j       dissipation of absorber j's dashpot, int c (omega_a - omega_node)^2 dt
 #   Q_CONTACT + Nc + Na      damping to ground, int sum_i d_i omega_i^2 dt
 #   Q_CONTACT + Nc + Na + 1  spring dampers, int sum_i c_i (omega_{i+1} - omega_i)^2 dt
-# For the paper's rig the first four are drillnes' historical (motor work, upper friction, lower friction, NES
-# dashpot).
+# For the paper's rig the first four are the motor's work, the upper and lower frictions' dissipation and the NES
+# dashpot's.
 Q_DRIVE, Q_CONTACT = 0, 1
 
 

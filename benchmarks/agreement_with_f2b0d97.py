@@ -21,10 +21,10 @@ from drillnes import preset
 from drillnes import equilibria as eq
 from drillnes.periodic import find_periodic_orbit
 from drillnes.study import criteria
-out = {"hopf_no_nes": [h["u"] for h in eq.hopf_points(preset())],
-       "hopf_set1": [h["u"] for h in eq.hopf_points(preset(nes="set1"))]}
+out = {"hopf_no_nes": [h["drive_value"] for h in eq.hopf_points(preset())],
+       "hopf_set1": [h["drive_value"] for h in eq.hopf_points(preset(nes="set1"))]}
 orbit = find_periodic_orbit(preset(), 2.0)
-out["period_2v"], out["wl_max_2v"] = float(orbit.period), float(orbit.wl_max)
+out["period_2v"], out["wl_max_2v"] = float(orbit.period), float(orbit.bit_max)
 for s in ("set1", "set3"):
     c = criteria(preset(nes=s))
     out[f"table8_{s}"] = [c["criterion1"], c["criterion2"], c["criterion3"]]

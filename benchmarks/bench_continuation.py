@@ -29,7 +29,7 @@ def main():
         its = sum(b.corrector_iterations for b in d.periodic)
         kinds = {}
         for p in d.points:
-            kinds[p["type"]] = kinds.get(p["type"], 0) + 1
+            kinds[p.kind] = kinds.get(p.kind, 0) + 1
         print(
             f"{name or 'none':>8} {wall:9.2f} {npts:7d} {1e3 * wall / max(npts, 1):8.2f} {its / max(npts, 1):10.2f}  "
             + ", ".join(f"{k} {v}" for k, v in sorted(kinds.items()))

@@ -28,11 +28,10 @@ def same(a, b) -> bool:
         if p.end_reason != q.end_reason or len(p.points) != len(q.points):
             return False
         if p.kind == "periodic" and not all(
-            np.array_equal(x.x0, y.x0) and x.param == y.param for x, y in zip(p.points, q.points)
+            np.array_equal(x.x0, y.x0) and x.parameter_value == y.parameter_value for x, y in zip(p.points, q.points)
         ):
             return False
-    key = a.problem.param  # the drive parameter's path, drive.u
-    return [(s["type"], s.get(key)) for s in a.points] == [(s["type"], s.get(key)) for s in b.points]
+    return [(s.kind, s.parameter_value) for s in a.points] == [(s.kind, s.parameter_value) for s in b.points]
 
 
 def main() -> None:

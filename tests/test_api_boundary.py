@@ -66,8 +66,8 @@ BAD_CALLS = [
     ("simulate u_c=b'2.0'", lambda: simulate(RIG, b"2.0", 1.0), "u_c"),
     ("simulate u_c=True", lambda: simulate(RIG, True, 1.0), "u_c"),
     ("simulate t_end='20'", lambda: simulate(RIG, 2.0, "20"), "t_end"),
-    ("equilibrium u_c='a'", lambda: equilibrium(RIG, "a"), "u_c"),
-    ("equilibrium u_c='2.0'", lambda: equilibrium(RIG, "2.0"), "u_c"),
+    ("equilibrium drive_value='a'", lambda: equilibrium(RIG, "a"), "drive_value"),
+    ("equilibrium drive_value='2.0'", lambda: equilibrium(RIG, "2.0"), "drive_value"),
     ("hopf_points u_max='10'", lambda: hopf_points(RIG, "10"), "u_max"),
     ("hopf_points n_grid=0.5", lambda: hopf_points(RIG, 10.0, 0.5), "n_grid"),
     # initial states

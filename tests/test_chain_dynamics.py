@@ -183,7 +183,7 @@ def test_shooting_on_the_three_node_chain_agrees_with_simulation(three_node_run)
     orbit = find_periodic_orbit(chain, None)
     s = classify(tr)
     assert orbit.period == pytest.approx(s.period, rel=1e-8)
-    assert orbit.wl_max == pytest.approx(s.wl_max, rel=1e-7)
+    assert orbit.bit_max == pytest.approx(s.wl_max, rel=1e-7)
     assert abs(orbit.trivial_multiplier - 1) < 1e-6
     # Sticking zeroes the bit's speed row: a multiplier exactly 0 (to rounding); the cycle attracts.
     assert np.min(np.abs(orbit.nontrivial_multipliers)) < 1e-8 and orbit.stable
@@ -221,7 +221,7 @@ def test_pi_drive_hopf_point_in_the_set_point_separates_decay_from_growth():
     side of the Hopf point in omega_ref."""
     hopf = [h for h in hopf_points(pi_rig(1.0)) if h["direction"] == "gains stability"]
     assert len(hopf) == 1
-    w_h = hopf[0]["u"]
+    w_h = hopf[0]["drive_value"]
     for factor, grows in ((0.9, True), (1.1, False)):
         chain = pi_rig(factor * w_h)
         eq = equilibrium(chain, factor * w_h)

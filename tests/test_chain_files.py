@@ -138,7 +138,7 @@ def test_equilibria_of_a_three_node_pi_chain(chain_dir):
     e = out["all_slip_equilibrium"]
     assert e["speed"] == 1.5 and not e["stable"]
     assert np.allclose(np.array(e["state"])[[2, 3, 4, 6]], 1.5)
-    crossings = [h["u"] for h in out["hopf_points"]]
+    crossings = [h["drive_value"] for h in out["hopf_points"]]
     assert crossings == sorted(crossings) and any(h["direction"] == "gains stability" for h in out["hopf_points"])
 
 
@@ -194,7 +194,7 @@ def test_bifurcation_in_the_pi_set_point(tmp_path):
     assert out["param"] == "drive.omega_ref" and not out["truncated"]
     chain = load_model(tmp_path / "pi.toml")
     hopf = [p["drive.omega_ref"] for p in out["points"] if p["type"] == "hopf"]
-    np.testing.assert_allclose(hopf, [h["u"] for h in hopf_points(chain)], rtol=1e-9)
+    np.testing.assert_allclose(hopf, [h["drive_value"] for h in hopf_points(chain)], rtol=1e-9)
     edge = out["stable_cycle_intervals"][-1][1]
     assert hopf[-1] < edge < 8
     x = simulate(chain, 5.0, 400.0, quadratures=False).final_state

@@ -62,20 +62,20 @@ def test_equilibria_json(tmp_path):
     out = json.loads(r.stdout)
     assert out["u_E"] == pytest.approx(stuck_voltage(preset()))
     assert out["u_E"] == pytest.approx((0.37975 + 0.2781) / 4.3228, rel=1e-12)  # (T_su + T_sl) / k_m
-    assert out["hopf"] == pytest.approx([h["u"] for h in hopf_points(preset())])
+    assert out["hopf"] == pytest.approx([h["drive_value"] for h in hopf_points(preset())])
     # The Hopf points B and C of Fig. 8: C against the paper's 1.69 V; B (no published value) is a regression
     # pin of drillnes's value, which continuation confirms independently (test_continuation).
     assert out["hopf"][1] == pytest.approx(FIG8_POINTS["C"], abs=0.005)
     assert out["hopf"][0] == pytest.approx(0.18631, abs=1e-4)  # regression pin
     assert [p["direction"] for p in out["hopf_points"]] == ["loses stability", "gains stability"]
-    u = out["curve"]["u"]
+    u = out["curve"]["drive_value"]
     stable = out["curve"]["stable"]
     assert all(
         s == (not (out["hopf"][0] < v < out["hopf"][1]))
         for v, s in zip(u, stable)
         if min(abs(v - h) for h in out["hopf"]) > 1e-2
     )
-    assert len(out["curve"]["u"]) == len(out["curve"]["stable"]) == len(out["curve"]["wl"])
+    assert len(out["curve"]["drive_value"]) == len(out["curve"]["stable"]) == len(out["curve"]["bit_speed"])
     assert (tmp_path / "eq.png").exists()
 
 

@@ -19,20 +19,20 @@ def fig8():
 
 
 def _points(diagram, kind):
-    return [p for p in diagram.points if p["type"] == kind]
+    return [p for p in diagram.points if p.kind == kind]
 
 
 def test_hopf_points_from_continuation_equal_the_equilibria_module(fig8):
-    ref = [h["u"] for h in eq.hopf_points(preset())]
-    found = [p["drive.u"] for p in _points(fig8, "hopf")]
+    ref = [h["drive_value"] for h in eq.hopf_points(preset())]
+    found = [p.parameter_value for p in _points(fig8, "hopf")]
     assert np.allclose(found, ref, atol=1e-6, rtol=0)
     # B and C: a complex pair on the imaginary axis, with its frequency.
     assert found == pytest.approx([0.186314, 1.692021], abs=1e-6)  # regression pins (paper: C ~ 1.69 V)
     for p in _points(fig8, "hopf"):
-        re, im = p["eigenvalue"]
-        assert abs(re) < 1e-9 and abs(im) > 0.1 and p["frequency_hz"] > 0.01
+        re, im = p.eigenvalue
+        assert abs(re) < 1e-9 and abs(im) > 0.1 and p.frequency_hz > 0.01
     assert not _points(fig8, "branch_point") and not [
-        p for p in fig8.points if p["type"] == "fold" and p.get("branch") == "equilibrium"
+        p for p in fig8.points if p.kind == "fold" and p.branch == "equilibrium"
     ]
 
 
@@ -42,17 +42,17 @@ def test_equilibrium_folds_are_not_hopf_points():
     m = preset().with_parameter("b_u", 0.05)
     branch = continue_equilibria(Problem(m, "u"), (0.0, 0.16), ContinuationSettings(max_points=20000))
     assert branch.end_reason == "range_end"
-    kinds = [(s["type"], s["drive.u"]) for s in branch.special if s["type"] != "branch_end"]
-    ref = [(c["type"], c["u"]) for c in eq.stability_changes(m, 0.16)]
+    kinds = [(s.kind, s.parameter_value) for s in branch.special if s.kind != "branch_end"]
+    ref = [(c["type"], c["drive_value"]) for c in eq.stability_changes(m, 0.16)]
     assert [k for k, _ in kinds] == ["hopf", "fold", "fold", "hopf"] == [k for k, _ in ref]
     assert np.allclose([u for _, u in kinds], [u for _, u in ref], atol=1e-9, rtol=0)
     u = np.array([p["param"] for p in branch.points])
     w = np.array([p["omega"] for p in branch.points])
-    for s in (s for s in branch.special if s["type"] == "fold"):
-        assert s["frequency_hz"] == 0.0
+    for s in (s for s in branch.special if s.kind == "fold"):
+        assert s.frequency_hz == 0.0
         # The parameter turns there: the branch points next to the fold lie on one side of it.
-        i = int(np.argmin(np.abs(u - s["drive.u"]) + np.abs(w - s["omega"])))
-        side = np.sign(u[i - 3 : i + 4] - s["drive.u"])
+        i = int(np.argmin(np.abs(u - s.parameter_value) + np.abs(w - s.omega)))
+        side = np.sign(u[i - 3 : i + 4] - s.parameter_value)
         assert np.all(side <= 0) or np.all(side >= 0)
 
 
@@ -72,16 +72,16 @@ def test_fig8_topology(fig8):
     hopf = _points(fig8, "hopf")
     dfold = _points(fig8, "discontinuous_fold")
     assert len(hopf) == 2 and len(dfold) == 2
-    u_b, u_c = hopf[0]["drive.u"], hopf[1]["drive.u"]
-    u_d, u_e = dfold[0]["drive.u"], dfold[1]["drive.u"]
+    u_b, u_c = hopf[0].parameter_value, hopf[1].parameter_value
+    u_d, u_e = dfold[0].parameter_value, dfold[1].parameter_value
     assert u_d < u_b < u_c < u_e
     assert u_c == pytest.approx(1.69, abs=0.01) and u_e == pytest.approx(3.83, abs=0.05)
-    assert [h["criticality"] for h in hopf] == ["subcritical", "subcritical"]
+    assert [h.criticality for h in hopf] == ["subcritical", "subcritical"]
     assert len(fig8.periodic) == 1  # one connected branch C -> E -> D -> B
     pts = fig8.periodic[0].points
     sticking = np.array([p.stick_signature[1] > 0 for p in pts])
     stable = np.array([p.stable for p in pts])
-    u = np.array([p.param for p in pts])
+    u = np.array([p.parameter_value for p in pts])
     # Slip-only orbits are unstable (p1, p3); stick-slip orbits are stable (p2).
     assert np.all(~stable[~sticking]) and np.all(stable[sticking])
     # The branch starts at C, runs up to E, down to D and ends at B.
@@ -98,8 +98,8 @@ def test_fig8_topology(fig8):
 
 def test_e_against_long_simulations(fig8):
     """The stick-slip cycle exists just below E and not just above."""
-    u_e = _points(fig8, "discontinuous_fold")[1]["drive.u"]
-    edge = max(fig8.periodic[0].points, key=lambda p: p.param)
+    u_e = _points(fig8, "discontinuous_fold")[1].parameter_value
+    edge = max(fig8.periodic[0].points, key=lambda p: p.parameter_value)
     below = classify(simulate(preset(), u_e - 0.01, 600.0, x0=edge.x0))
     above = classify(simulate(preset(), u_e + 0.01, 600.0, x0=edge.x0))
     assert below.kind == "periodic" and below.wl_min == 0.0
@@ -113,8 +113,8 @@ def test_criterion3_from_the_nes_diagrams(name):
     # The last stable cycle (the end of the stick-slip branch, where it grazes) is confirmed by simulation:
     # started on that cycle just below its end, the run stays on a stick-slip cycle.
     d = c["diagram"]
-    edge = max((p for b in d.periodic for p in b.points if p.stable), key=lambda p: p.param)
-    run = classify(simulate(preset(nes=name), edge.param, 600.0, x0=edge.x0))
+    edge = max((p for b in d.periodic for p in b.points if p.stable), key=lambda p: p.parameter_value)
+    run = classify(simulate(preset(nes=name), edge.parameter_value, 600.0, x0=edge.x0))
     assert run.kind == "periodic" and run.wl_min == 0.0
 
 
@@ -122,8 +122,8 @@ def test_continuation_settings_step_control():
     """Coarser steps find the same E to the refinement tolerance (refinement does not depend on the path)."""
     coarse = bifurcation_diagram(Problem(preset(), "u"), (0.0, 4.2), ContinuationSettings(ds_max=1.0))
     fine = bifurcation_diagram(Problem(preset(), "u"), (0.0, 4.2), ContinuationSettings(ds_max=0.2))
-    e_c = _points(coarse, "discontinuous_fold")[-1]["drive.u"]
-    e_f = _points(fine, "discontinuous_fold")[-1]["drive.u"]
+    e_c = _points(coarse, "discontinuous_fold")[-1].parameter_value
+    e_f = _points(fine, "discontinuous_fold")[-1].parameter_value
     assert e_c == pytest.approx(e_f, abs=1e-7)
 
 
@@ -142,7 +142,7 @@ def test_a_saved_diagram_plots_its_branches_and_special_points(fig8, tmp_path):
         assert ds["special_wl"].attrs["units"] == "rad/s"
         fig = ds.drillnes.plot()
     ax = fig.axes[0]
-    hopf_u = sorted(float(p["drive.u"]) for p in fig8.points if p["type"] == "hopf")
+    hopf_u = sorted(float(p.parameter_value) for p in fig8.points if p.kind == "hopf")
     marked = sorted(float(x) for line in ax.lines if line.get_marker() == "o" for x in line.get_xdata())
     np.testing.assert_allclose(marked, hopf_u, rtol=0, atol=1e-12)
     drawn = np.concatenate([np.asarray(line.get_xdata(), float) for line in ax.lines if line.get_marker() == "None"])

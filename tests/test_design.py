@@ -31,7 +31,7 @@ def test_design_objectives_of_set3():
     # One interval of stable cycles, which covers the whole interval of unstable equilibria (between the Hopf
     # points): the equilibrium is globally stable everywhere else in [0, 3.83] V.
     ((a, b),) = s.stable_cycle_intervals
-    hopf = [h["u"] for h in eq.hopf_points(preset(nes="set3"))]
+    hopf = [h["drive_value"] for h in eq.hopf_points(preset(nes="set3"))]
     assert a <= hopf[0] and hopf[1] <= b
     assert s.globally_stable_range == pytest.approx(3.83 - (b - a), abs=2e-3)
 

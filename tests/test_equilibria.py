@@ -64,12 +64,12 @@ def test_hopf_points_without_nes():
     m = preset()
     hopf = eq.hopf_points(m)
     assert [h["direction"] for h in hopf] == ["loses stability", "gains stability"]
-    u_h1, u_h2 = hopf[0]["u"], hopf[1]["u"]
+    u_h1, u_h2 = hopf[0]["drive_value"], hopf[1]["drive_value"]
     assert eq.stuck_voltage(m) < u_h1 < 0.3
     assert u_h2 == pytest.approx(1.69, abs=0.01)
     for h in hopf:
         # A pair of purely imaginary eigenvalues at the Hopf point.
-        e = eq.equilibrium(m, h["u"])
+        e = eq.equilibrium(m, h["drive_value"])
         j = np.argmax(e.eigenvalues.real)
         assert abs(e.eigenvalues[j].real) < 1e-10 and abs(e.eigenvalues[j].imag) > 0.1
     assert eq.equilibrium(m, 1.0).stable is False
@@ -89,7 +89,7 @@ def test_b_and_c_are_hopf_points_with_a_frequency():
     m = preset()
     changes = eq.stability_changes(m)
     assert [c["type"] for c in changes] == ["hopf", "hopf"]
-    assert [c["u"] for c in changes] == pytest.approx([0.186314, 1.692021], abs=1e-6)  # regression pins
+    assert [c["drive_value"] for c in changes] == pytest.approx([0.186314, 1.692021], abs=1e-6)  # regression pins
     for c in changes:
         re, im = c["eigenvalue"]
         assert abs(re) < 1e-10 and abs(im) > 0.1 and c["frequency_hz"] == pytest.approx(abs(im) / (2 * np.pi))
@@ -225,8 +225,8 @@ def test_equilibrium_curve_of_a_chain_without_springs():
     assert np.all(np.isnan(curve["alpha"])) and np.all(np.isnan(curve["alpha_min"]))
     assert np.all(np.isnan(curve["alpha_max"]))
     u_e = 0.2781 / 4.3228
-    assert np.all(curve["stuck"] == (curve["u"] <= u_e))
-    for u, w, stuck in zip(curve["u"], curve["wl"], curve["stuck"]):
+    assert np.all(curve["stuck"] == (curve["drive_value"] <= u_e))
+    for u, w, stuck in zip(curve["drive_value"], curve["bit_speed"], curve["stuck"]):
         if not stuck:
             assert w > 0
             assert vector_field(chain, u, np.array([w]), np.ones(1, dtype=np.int64))[0] == pytest.approx(0.0, abs=1e-9)

@@ -168,7 +168,7 @@ def test_2v_regression_pins_from_shooting(stick_slip_2v, shooting_2v):
     s = classify(stick_slip_2v)
     # Regression pins: period, max omega_l and stick fraction of the simulated cycle = the shooting values.
     assert s.period == pytest.approx(o.period, rel=1e-9)
-    assert s.wl_max == pytest.approx(o.wl_max, rel=1e-8)
+    assert s.wl_max == pytest.approx(o.bit_max, rel=1e-8)
     assert s.stick_fraction == pytest.approx(o.stick_fraction, rel=1e-8)
     # Regression pin: the time between consecutive stick onsets of the lower disc is the shooting period.
     ev = stick_slip_2v.events
@@ -191,27 +191,27 @@ def test_set1_grazing_point_does_not_depend_on_the_step_limit():
     (continuation.refine_boundary), must not depend on the largest step allowed."""
     m = preset(nes="set1")
     o = find_periodic_orbit(m, 1.7, x0=[-4.0, 0.0, 0.0, 0.0, 0.0])
-    assert o.stable and o.wl_min == 0.0
+    assert o.stable and o.bit_min == 0.0
     prob = Problem(m, "u")
     found = {}
     for h_max in (np.inf, 0.02, 0.005):
         solver = SolverSettings(rtol=1e-10, atol=1e-12, h_max=h_max)
         flow = flow_with_monodromy(m, 1.7, o.x0, o.period, solver)
         start = PeriodicPoint(
-            1.7,
-            o.x0,
-            o.period,
-            o.multipliers,
-            o.stable,
-            o.wl_min,
-            o.wl_max,
-            (flow.stick_count(0), flow.stick_count(1)),
-            0,
-            0.0,
+            parameter_value=1.7,
+            x0=o.x0,
+            period=o.period,
+            multipliers=o.multipliers,
+            stable=o.stable,
+            bit_min=o.bit_min,
+            bit_max=o.bit_max,
+            stick_signature=(flow.stick_count(0), flow.stick_count(1)),
+            newton_iterations=0,
+            tangent_param=0.0,
         )
         assert start.stick_signature == (0, 1)
         found[h_max] = refine_boundary(prob, start, +1.0, ContinuationSettings(solver=solver), tol=1e-10)
-    u_g = np.array([lam for lam, _ in found.values()])
+    u_g = np.array([value for value, _ in found.values()])
     assert u_g.max() - u_g.min() < 1e-7
     assert u_g[0] == pytest.approx(1.8047, abs=1e-4)  # regression pin (criterion 3 edge of set 1)
     # At the edge the stick phase lasts microseconds and, with unlimited steps, is found inside a step.

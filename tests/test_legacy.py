@@ -24,5 +24,11 @@ def test_an_old_diagram_names_its_parameter_by_its_path():
         "points": [{"type": "hopf", "drive.u": 1.69}],
         "branches": [{"param": "k_nl"}],
     }
-    # Elsewhere a key "u" is not the parameter (an equilibrium curve's voltages): kept.
-    assert legacy.upgrade({"curve": {"u": [0.0, 1.0]}}, "equilibria") == {"curve": {"u": [0.0, 1.0]}}
+    # Elsewhere a key "u" is not the parameter: an equilibrium curve's voltages are its drive values, and the
+    # model's own drive parameter, named by the model, is kept.
+    old = {"u": 2.0, "curve": {"u": [0.0, 1.0], "wl": [0.0, 0.5]}, "hopf_points": [{"u": 0.2, "omega": 0.1}]}
+    assert legacy.upgrade(old, "equilibria") == {
+        "u": 2.0,
+        "curve": {"drive_value": [0.0, 1.0], "bit_speed": [0.0, 0.5]},
+        "hopf_points": [{"drive_value": 0.2, "omega": 0.1}],
+    }

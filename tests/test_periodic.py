@@ -29,7 +29,7 @@ def stick_slip_orbit():
 def slip_only_orbit():
     """The unstable small orbit (branch p3) born at the subcritical Hopf point C, just above u_h2."""
     m = preset()
-    u = eq.hopf_points(m)[1]["u"] + 0.01
+    u = eq.hopf_points(m)[1]["drive_value"] + 0.01
     x, period = hopf_guess(m, u, 0.2)
     return shoot(m, u, x, period)
 
@@ -38,7 +38,7 @@ def test_shooting_matches_a_long_simulation(stick_slip_orbit):
     o = stick_slip_orbit
     long_run = classify(simulate(preset(), 2.0, 1000.0, rtol=1e-12, atol=1e-14))
     assert o.period == pytest.approx(long_run.period, rel=1e-6)
-    assert o.wl_max == pytest.approx(long_run.wl_max, rel=1e-6)
+    assert o.bit_max == pytest.approx(long_run.wl_max, rel=1e-6)
     assert o.stick_fraction == pytest.approx(long_run.stick_fraction, rel=1e-5)
     assert o.residual < 1e-9
 
@@ -58,7 +58,7 @@ def _relative_frobenius(a, b):
 
 def test_saltation_monodromy_equals_finite_differences_on_stick_slip_orbit(stick_slip_orbit):
     o = stick_slip_orbit
-    fd = finite_difference_monodromy(preset(), o.u_c, o.x0, o.period)
+    fd = finite_difference_monodromy(preset(), o.drive_value, o.x0, o.period)
     # All components: sticking collapses omega_l at the stick event, but the orbit starts on the section
     # in slip, so a perturbation of x0 moves the stick-in time smoothly and the flow map stays differentiable.
     assert _relative_frobenius(o.monodromy, fd) < 1e-5
@@ -66,8 +66,8 @@ def test_saltation_monodromy_equals_finite_differences_on_stick_slip_orbit(stick
 
 def test_saltation_monodromy_equals_finite_differences_on_slip_only_orbit(slip_only_orbit):
     o = slip_only_orbit
-    assert o.wl_min > 0 and o.stick_fraction == 0.0
-    fd = finite_difference_monodromy(preset(), o.u_c, o.x0, o.period)
+    assert o.bit_min > 0 and o.stick_fraction == 0.0
+    fd = finite_difference_monodromy(preset(), o.drive_value, o.x0, o.period)
     assert _relative_frobenius(o.monodromy, fd) < 1e-5
 
 
@@ -77,13 +77,13 @@ def test_orbit_born_at_subcritical_hopf_c_is_unstable(slip_only_orbit):
     assert not o.stable and np.max(np.abs(o.nontrivial_multipliers)) > 1.0
     assert abs(o.trivial_multiplier - 1.0) < 1e-6
     # Near the Hopf point the period approaches the linear one, 2 pi / Im(lambda).
-    _, linear_period = hopf_guess(preset(), o.u_c, 0.2)
+    _, linear_period = hopf_guess(preset(), o.drive_value, 0.2)
     assert o.period == pytest.approx(linear_period, rel=0.1)
 
 
 def test_shooting_refuses_to_return_the_equilibrium():
     m = preset()
-    u = eq.hopf_points(m)[1]["u"] + 0.01
+    u = eq.hopf_points(m)[1]["drive_value"] + 0.01
     x, period = hopf_guess(m, u, 0.01)
     with pytest.raises(ShootingError, match="equilibrium"):
         shoot(m, u, x, period)
@@ -95,8 +95,8 @@ def test_poincare_map_multipliers_are_the_monodromys_less_the_trivial_one(which,
     one (here well separated from the others, so removing the one closest to 1 is a safe reference)."""
     o = request.getfixturevalue(which)
     m = preset()
-    flow = flow_with_monodromy(m, o.u_c, o.x0, o.period)
-    f = vector_field(m, o.u_c, flow.x, flow.modes)
+    flow = flow_with_monodromy(m, o.drive_value, o.x0, o.period)
+    f = vector_field(m, o.drive_value, flow.x, flow.modes)
     assert np.linalg.norm(o.monodromy @ f - f) < 1e-7 * np.linalg.norm(f)  # M f = f: f spans the trivial direction
     assert abs(trivial_multiplier(o.monodromy, f, m.bit_speed_index) - 1.0) < 1e-8
     p = poincare_matrix(o.monodromy, f, m.bit_speed_index)

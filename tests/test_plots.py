@@ -51,7 +51,7 @@ def test_a_branch_cut_by_max_points_is_marked():
     ax = fig.axes[0]
     marks = [line for line in ax.lines if line.get_marker() == plots.CUT_MARKER[0] and len(line.get_xdata())]
     assert len(marks) == 1
-    assert marks[0].get_xdata()[0] == last["param"][-1] and marks[0].get_ydata()[0] == last["wl"][-1]
+    assert marks[0].get_xdata()[0] == last["param"][-1] and marks[0].get_ydata()[0] == last["bit_speed"][-1]
     assert plots.CUT_LABEL in [t.get_text() for t in ax.get_legend().get_texts()]
     plt.close(fig)
 

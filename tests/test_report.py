@@ -113,7 +113,7 @@ def test_missing_points_are_reported(report_dir):
     import pickle
 
     diagram = pickle.loads(next((out / "cache").glob("diagram_none-*.pkl")).read_bytes())
-    diagram.points = [p for p in diagram.points if not (p["type"] == "hopf" and p["drive.u"] > 1.0)]
+    diagram.points = [p for p in diagram.points if not (p.kind == "hopf" and p.parameter_value > 1.0)]
     named, problems = plots.paper_point_names(diagram)
     assert "C" not in named and problems == ["expected 2 Hopf points (B, C), found 1"]
 

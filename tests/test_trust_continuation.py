@@ -17,12 +17,15 @@ from drillnes.continuation import (
     END_REASONS,
     Branch,
     ContinuationSettings,
+    CycleFold,
     Diagram,
+    Hopf,
+    NeimarkSacker,
     PeriodicPoint,
+    PeriodicSystem,
     Problem,
     TruncatedBranchError,
     TruncatedBranchWarning,
-    _PeriodicSystem,
     bifurcation_diagram,
     extend_diagram,
     extended_diagram,
@@ -64,11 +67,11 @@ def test_a_branch_cut_by_max_points_says_so(set3_cut):
     assert cut and all(len(b.points) == 40 for b in cut)
     assert d.equilibria.truncated  # 40 points do not reach 4.2 V: the Hopf point C is missed
     assert d.truncated and len(d.truncated_branches()) == len(cut)
-    ends = [p for p in d.points if p["type"] == "branch_end"]
+    ends = [p for p in d.points if p.kind == "branch_end"]
     # Every branch (the equilibrium one too) has a branch_end point carrying its reason.
     assert len(ends) == 1 + len(d.periodic)
-    assert sum(p["reason"] == "max_points" for p in ends) == len(cut)
-    assert all(p["reason"] in END_REASONS and p["detail"] for p in ends)
+    assert sum(p.reason == "max_points" for p in ends) == len(cut)
+    assert all(p.reason in END_REASONS and p.detail for p in ends)
 
 
 def test_results_on_a_truncated_diagram_warn_or_raise(set3_cut):
@@ -115,11 +118,14 @@ def test_one_pass_with_the_largest_limit_is_the_stepwise_extension(set3_continue
     for a, b in zip(one_pass.branches, stepwise.branches):
         assert a.end_reason == b.end_reason and len(a.points) == len(b.points)
         if a.kind == "periodic":
-            assert all(np.array_equal(p.x0, q.x0) and p.param == q.param for p, q in zip(a.points, b.points))
+            assert all(
+                np.array_equal(p.x0, q.x0) and p.parameter_value == q.parameter_value
+                for p, q in zip(a.points, b.points)
+            )
         else:
             assert [(p["param"], p["omega"]) for p in a.points] == [(q["param"], q["omega"]) for q in b.points]
-    assert [(p["type"], p.get("drive.u")) for p in one_pass.points] == [
-        (p["type"], p.get("drive.u")) for p in stepwise.points
+    assert [(p.kind, p.parameter_value) for p in one_pass.points] == [
+        (p.kind, p.parameter_value) for p in stepwise.points
     ]
 
 
@@ -167,14 +173,14 @@ def test_every_special_point_is_refined_independently_of_the_path(set1_diagrams)
     """Set 1's folds, period doublings, Neimark-Sacker points, grazings and discontinuous folds, refined on two
     diagrams computed with different step limits (different branch points), agree to 2e-7 (each within 1e-7)."""
     coarse, fine = set1_diagrams[0.5], set1_diagrams[0.2]
-    specials = [p for p in coarse.points if p["type"] in REFINED_TYPES]
-    kinds = {p["type"] for p in specials}
+    specials = [p for p in coarse.points if p.kind in REFINED_TYPES]
+    kinds = {p.kind for p in specials}
     assert {"fold", "period_doubling", "neimark_sacker", "grazing", "discontinuous_fold"} <= kinds
-    assert all(p["refined"] for p in specials)
+    assert all(p.refined for p in specials)
     for p in specials:
-        other = [q for q in fine.points if q["type"] == p["type"]]
-        q = min(other, key=lambda q: abs(q["drive.u"] - p["drive.u"]))
-        assert abs(q["drive.u"] - p["drive.u"]) < 2e-7, (p["type"], p["drive.u"], q["drive.u"])
+        other = [q for q in fine.points if q.kind == p.kind]
+        q = min(other, key=lambda q: abs(q.parameter_value - p.parameter_value))
+        assert abs(q.parameter_value - p.parameter_value) < 2e-7, (p.kind, p.parameter_value, q.parameter_value)
     iv_c, iv_f = np.array(coarse.stable_cycle_intervals()), np.array(fine.stable_cycle_intervals())
     assert iv_c.shape == iv_f.shape and np.abs(iv_c - iv_f).max() < 2e-7
 
@@ -182,22 +188,22 @@ def test_every_special_point_is_refined_independently_of_the_path(set1_diagrams)
 def test_refined_points_are_what_their_type_says(set1_diagrams):
     d = set1_diagrams[0.5]
     for p in d.points:
-        if p.get("test") == "multiplier":
-            mu = complex(*p["multiplier"])
+        if getattr(p, "test", None) == "multiplier":
+            mu = complex(*p.multiplier)
             assert abs(abs(mu) - 1.0) < 1e-4, p
-            if p["type"] == "period_doubling":
+            if p.kind == "period_doubling":
                 assert mu.real < 0 and abs(mu.imag) < 1e-6
-            elif p["type"] == "neimark_sacker":
+            elif p.kind == "neimark_sacker":
                 assert abs(mu.imag) > 1e-3
-        if p["type"] == "fold" and p.get("test") == "turn":
+        if p.kind == "fold" and getattr(p, "test", None) == "turn":
             # A fold is an extremum of the parameter: the branch points on either side lie on one side of it.
-            b = d.periodic[p["branch_index"]]
-            i = p["point_index"]
-            near = [b.points[j].param for j in range(max(0, i - 3), min(len(b.points), i + 3))]
-            assert min(near) >= p["drive.u"] - 1e-9 or max(near) <= p["drive.u"] + 1e-9
+            b = d.periodic[p.branch_index]
+            i = p.point_index
+            near = [b.points[j].parameter_value for j in range(max(0, i - 3), min(len(b.points), i + 3))]
+            assert min(near) >= p.parameter_value - 1e-9 or max(near) <= p.parameter_value + 1e-9
             # ... and a multiplier passes +1 there (loosely: on the near-vertical parts of the branch the
             # multipliers vary fast along it while the parameter is already fixed to 1e-7).
-            assert abs(complex(*p["multiplier"]) - 1.0) < 1e-2, p
+            assert abs(complex(*p.multiplier) - 1.0) < 1e-2, p
 
 
 def test_fig8_e_and_d_do_not_depend_on_the_path():
@@ -207,18 +213,41 @@ def test_fig8_e_and_d_do_not_depend_on_the_path():
         bifurcation_diagram(Problem(preset(), "u"), DIAGRAM_RANGE, ContinuationSettings(ds_max=ds), seeds=seeds)
         for ds, seeds in ((1.0, ()), (0.2, (2.0,)), (0.5, DIAGRAM_SEEDS))
     ]
-    d_e = np.array([[p["drive.u"] for p in r.points if p["type"] == "discontinuous_fold"] for r in runs])
+    d_e = np.array([[p.parameter_value for p in r.points if p.kind == "discontinuous_fold"] for r in runs])
     assert d_e.shape == (3, 2)
     assert np.ptp(d_e, axis=0).max() < 1e-7
     assert d_e[0, 1] == pytest.approx(FIG8_POINTS["E"], abs=0.05)  # the paper's "about 3.83 V"
     assert d_e[0] == pytest.approx([0.1860625, 3.8495516], abs=2e-7)  # regression pins
-    assert all(
-        "slip minimum" in p["refine_method"] for r in runs for p in r.points if p["type"] == "discontinuous_fold"
+    assert all("slip minimum" in p.refine_method for r in runs for p in r.points if p.kind == "discontinuous_fold")
+
+
+def _pt(value, stable):
+    return PeriodicPoint(
+        parameter_value=value,
+        x0=np.zeros(3),
+        period=5.0,
+        multipliers=np.array([1.0, 0.5, 0.1]),
+        stable=stable,
+        bit_min=0.1,
+        bit_max=1.0,
+        stick_signature=(0, 1),
+        newton_iterations=3,
+        tangent_param=0.3,
     )
 
 
-def _pt(param, stable):
-    return PeriodicPoint(param, np.zeros(3), 5.0, np.array([1.0, 0.5, 0.1]), stable, 0.1, 1.0, (0, 1), 3, 0.3)
+def _boundary(kind, value, index):
+    """A refined special point at ``value`` that ends a stable stretch before branch point ``index``."""
+    where = dict(parameter="drive.u", parameter_value=value, branch="periodic", bit_max=1.0, bit_min=0.1)
+    return kind(
+        **where,
+        period=5.0,
+        point_index=index,
+        stability_change=True,
+        test="multiplier",
+        refined=True,
+        stable_boundary=True,
+    )
 
 
 def test_a_stable_stretch_of_one_point_is_kept():
@@ -226,10 +255,7 @@ def test_a_stable_stretch_of_one_point_is_kept():
     (as at 1.22 V with set 1): its stretch is the interval between the two refined points."""
     pts = [_pt(1.25, False), _pt(1.22, True), _pt(1.218, False)]
     b = Branch("periodic", "drive.u", pts)
-    b.special = [
-        {"type": "neimark_sacker", "drive.u": 1.2324, "point_index": 1, "refined": True, "stable_boundary": True},
-        {"type": "fold", "drive.u": 1.2165, "point_index": 2, "refined": True, "stable_boundary": True},
-    ]
+    b.special = [_boundary(NeimarkSacker, 1.2324, 1), _boundary(CycleFold, 1.2165, 2)]
     prob = Problem(preset(), "u")
     eqb = Branch("equilibrium", "drive.u", end_reason="range_end")
     b.end_reason = "hopf"
@@ -247,7 +273,17 @@ def test_stable_cycles_born_at_a_supercritical_hopf_point_reach_it(criticality, 
     pts = [_pt(2.01, True), _pt(2.05, True)]
     b = Branch("periodic", "drive.u", pts, end_reason="range_end")
     b.start = {"kind": "hopf", "drive.u": 2.0}
-    hopf = {"type": "hopf", "drive.u": 2.0, "criticality": criticality, "branch": "equilibrium"}
+    hopf = Hopf(
+        parameter="drive.u",
+        parameter_value=2.0,
+        branch="equilibrium",
+        omega=1.0,
+        eigenvalue=(0.0, 1.3),
+        frequency_hz=0.2,
+        n_unstable=(0, 2),
+        direction="loses stability",
+        criticality=criticality,
+    )
     d = Diagram(
         Problem(preset(), "u"),
         (0.0, 4.2),
@@ -268,11 +304,11 @@ def test_the_single_stable_point_of_set1_is_bounded_by_refined_points(set1_diagr
         if b.points[i].stable and not b.points[i - 1].stable and not b.points[i + 1].stable
     ]
     assert lone
-    param = {sp["point_index"]: sp["drive.u"] for sp in b.special if sp.get("stable_boundary")}
+    param = {sp.point_index: sp.parameter_value for sp in b.special if getattr(sp, "stable_boundary", None)}
     iv = d.stable_cycle_intervals()
     for i in lone:
         lo, hi = sorted((param[i], param[i + 1]))
-        assert lo < b.points[i].param < hi
+        assert lo < b.points[i].parameter_value < hi
         assert any(a <= lo and hi <= c for a, c in iv)
 
 
@@ -308,7 +344,7 @@ def test_critical_multiplier_next_to_the_trivial_one_near_the_hopf_point(set1_di
 
 def _orbits():
     m = preset()
-    u = eq.hopf_points(m)[1]["u"] + 0.01
+    u = eq.hopf_points(m)[1]["drive_value"] + 0.01
     x, period = hopf_guess(m, u, 0.2)
     m1 = preset(nes="set1")
     return [
@@ -323,7 +359,7 @@ def test_parameter_derivative_against_richardson_extrapolation(case):
     """The central difference with step 1e-6 that shooting uses for d phi / d u agrees with an independent
     value, Richardson-extrapolated (twice) from differences with steps 1, 2 and 4 mV, to 1e-6 relative."""
     name, m, u, o = _orbits()[case]
-    sys_ = _PeriodicSystem(Problem(m, "u"), ContinuationSettings(), 1.0)
+    sys_ = PeriodicSystem(Problem(m, "u"), ContinuationSettings(), 1.0)
     d = {h: sys_.param_derivative(o.x0, o.period, u, h) for h in (1e-6, 1e-3, 2e-3, 4e-3)}
     r1 = {h: (4 * d[h] - d[2 * h]) / 3 for h in (1e-3, 2e-3)}
     ref = (16 * r1[1e-3] - r1[2e-3]) / 15
@@ -336,7 +372,7 @@ def test_newton_converges_quadratically(case):
     """Pseudo-arclength corrector from a predictor 0.2 along the tangent: each residual is at most 10 times the
     square of the previous one until the noise floor (1e-11)."""
     name, m, u, o = _orbits()[case]
-    sys_ = _PeriodicSystem(Problem(m, "u"), ContinuationSettings(), 1.0)
+    sys_ = PeriodicSystem(Problem(m, "u"), ContinuationSettings(), 1.0)
     zs = np.concatenate([o.x0, [o.period, u]])
     _, jac, _ = sys_.evaluate(zs)
     tau = sys_.tangent(jac, np.eye(zs.size)[-1])

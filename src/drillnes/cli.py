@@ -767,7 +767,7 @@ def equilibria(
     scanned: list[dict[str, Any]] | None = None  # the Hopf points, when scanned for
     if hopf_grid:
         reach = max(u_max, 10.0, 2 * value)
-        scanned = [h for h in eq.hopf_points(m, reach, hopf_grid) if u_min <= h["u"] <= u_max]
+        scanned = [h for h in eq.hopf_points(m, reach, hopf_grid) if u_min <= h["drive_value"] <= u_max]
     hopf = scanned or []
     u_e = eq.stuck_voltage(m)
     cubic = [m.state_names[2 * m.n_nodes - 1 + 2 * j] for j, a in enumerate(m.absorbers) if a.k_lin == 0]
@@ -805,12 +805,15 @@ def equilibria(
                 "all_slip_equilibrium": here,
                 "stuck_set": rest,
                 "u_E": u_e,
-                "hopf": None if scanned is None else [h["u"] for h in scanned],
+                "hopf": None if scanned is None else [h["drive_value"] for h in scanned],
                 "hopf_points": scanned,
                 "neutral_eigenvalue": neutral,
                 "curve": None
                 if curve is None
-                else {k: curve[k] for k in ("u", "wl", "alpha", "alpha_min", "alpha_max", "stable", "max_real")},
+                else {
+                    k: curve[k]
+                    for k in ("drive_value", "bit_speed", "alpha", "alpha_min", "alpha_max", "stable", "max_real")
+                },
             }
         )
         return
@@ -896,7 +899,7 @@ def periodic(
         raise CliError(str(exc)) from None
     mult = [float(z.real) if abs(z.imag) < 1e-14 else [float(z.real), float(z.imag)] for z in orbit.multipliers]
     result = {
-        **_model_head(m, orbit.u_c),
+        **_model_head(m, orbit.drive_value),
         "period": orbit.period,
         "x0": orbit.x0,
         "state_layout": list(m.state_names),
@@ -904,18 +907,18 @@ def periodic(
         "stable": orbit.stable,
         "newton_iterations": orbit.newton_iterations,
         "residual": orbit.residual,
-        "wl_min": orbit.wl_min,
-        "wl_max": orbit.wl_max,
+        "bit_min": orbit.bit_min,
+        "bit_max": orbit.bit_max,
         "stick_fraction": orbit.stick_fraction,
         "section_level": orbit.level,
     }
     if as_json:
         _print_json(result)
     else:
-        at = f"{m.drive_label} = {orbit.u_c:g} {m.drive_unit}"
+        at = f"{m.drive_label} = {orbit.drive_value:g} {m.drive_unit}"
         typer.echo(
             f"periodic orbit at {at}: period {orbit.period:.10g} s, bit speed in "
-            f"[{orbit.wl_min:.8g}, {orbit.wl_max:.8g}] rad/s, stuck {100 * orbit.stick_fraction:.2f} %"
+            f"[{orbit.bit_min:.8g}, {orbit.bit_max:.8g}] rad/s, stuck {100 * orbit.stick_fraction:.2f} %"
         )
         typer.echo(
             f"Floquet multipliers: {np.array2string(orbit.multipliers, precision=6)} -> "
@@ -926,14 +929,7 @@ def periodic(
 
 def _diagram_json(diagram: Diagram) -> dict[str, Any]:
     param = diagram.problem.param
-    points = []
-    for p in diagram.points:
-        q = {k: v for k, v in p.items() if k not in ("from", "to")}
-        q["type"] = p["type"]
-        q[param] = p[param]
-        if "from" in p:
-            q["stick_sequence_from"], q["stick_sequence_to"] = list(p["from"]), list(p["to"])
-        points.append(q)
+    points = [p.as_dict() for p in diagram.points]
     e = diagram.equilibria
     branches = [
         {
@@ -953,8 +949,8 @@ def _diagram_json(diagram: Diagram) -> dict[str, Any]:
                 "param": param,
                 "values": a["param"],
                 "stable": a["stable"],
-                "wl_max": a["wl_max"],
-                "wl_min": a["wl_min"],
+                "bit_max": a["bit_max"],
+                "bit_min": a["bit_min"],
                 "period": a["period"],
                 "stick_onsets_lower": a["stick_lower"],
                 "max_multiplier": a["max_multiplier"],
@@ -967,7 +963,7 @@ def _diagram_json(diagram: Diagram) -> dict[str, Any]:
     # A truncated diagram is reported by the flags, so no warning here.
     return {
         "param": param,
-        "range": list(diagram.lam_range),
+        "range": list(diagram.parameter_range),
         "points": points,
         "branches": branches,
         "stable_cycle_intervals": diagram.stable_cycle_intervals(on_truncation="ignore"),
@@ -990,7 +986,7 @@ def bifurcation(
         "c_a, T_sl, ...) or its path (drive.u, absorber[0].k_nl, "
         "node[1].friction.T_s, spring[0].k, ...)",
     ),
-    lam_range: str | None = typer.Option(
+    parameter_range: str | None = typer.Option(
         None,
         "--range",
         help="A,B: parameter range",
@@ -1024,7 +1020,7 @@ def bifurcation(
 ) -> None:
     """Bifurcation diagram by pseudo-arclength continuation: equilibria, periodic branches, special points."""
     from . import progress
-    from .continuation import ContinuationSettings, Problem, bifurcation_diagram
+    from .continuation import BranchEnd, ContinuationSettings, Problem, bifurcation_diagram
 
     cont: dict[str, Any] = {}
     if max_points is not None:
@@ -1045,9 +1041,9 @@ def bifurcation(
     settings = ContinuationSettings(**cont)
     m = _model(nes, model)
     prob = Problem(m, param, _drive_value(m, u))
-    param = prob.param
+    param = prob.path
     span = (m.published_span("diagram") or m.drive.range) if prob.is_drive else None
-    if lam_range is None:
+    if parameter_range is None:
         if span is None:
             raise CliError(
                 "--range is required when --param is not the drive parameter or the model names no span of it "
@@ -1055,9 +1051,9 @@ def bifurcation(
             )
         rng = (float(span[0]), float(span[1]))
     else:
-        vals = _floats(lam_range, "--range")
+        vals = _floats(parameter_range, "--range")
         if len(vals) != 2 or not vals[0] < vals[1]:
-            raise CliError(f"--range must be A,B with A < B, got {lam_range!r}")
+            raise CliError(f"--range must be A,B with A < B, got {parameter_range!r}")
         rng = (vals[0], vals[1])
         if prob.is_drive and m.drive.kind == "voltage":
             rng = (_voltage(rng[0], "--range"), _voltage(rng[1], "--range"))
@@ -1072,7 +1068,7 @@ def bifurcation(
     if outside:
         raise CliError(
             f"--seeds: {', '.join(f'{v:g}' for v in outside)} outside the range [{rng[0]:g}, {rng[1]:g}]"
-            + ("" if lam_range is not None else " (the default range; set --range)")
+            + ("" if parameter_range is not None else " (the default range; set --range)")
         )
     plot = _output_path(plot, "--plot")
     out = _output_path(out, "--out")
@@ -1092,8 +1088,8 @@ def bifurcation(
     else:
         for p in diagram.points:
             typer.echo(
-                f"{p['type']:>20} at {param} = {p[param]:.8g}"
-                + (f"  ({p['branch']} branch: {p['reason']}, {p['detail']})" if p["type"] == "branch_end" else "")
+                f"{p.kind:>20} at {param} = {p.parameter_value:.8g}"
+                + (f"  ({p.branch} branch: {p.reason}, {p.detail})" if isinstance(p, BranchEnd) else "")
             )
         if diagram.truncated:
             typer.echo(

@@ -15,9 +15,9 @@ the dashpot bring alpha_a back (a nonlinear, algebraic decay), so drillnes decid
 other eigenvalues and reports the neutral one separately (``neutral`` in :class:`Equilibrium`).
 
 Any torsional chain (:mod:`drillnes.physics`): the same functions, with the chain's drive parameter (u,
-omega_ref or torque; :attr:`Drive.parameter`) in place of u_c, the all-slip equilibrium (every node at w, from
-:mod:`drillnes.physics.balance`) as the slipping one, and each purely cubic absorber contributing a neutral
-eigenvalue. Nodes joined by springs turn at one speed in any equilibrium, so a chain's equilibria are the
+omega_ref or torque; :attr:`Drive.parameter`; its value is ``drive_value`` in every function) in place of
+u_c, the all-slip equilibrium (every node at w, from :mod:`drillnes.physics.balance`) as the slipping one,
+and each purely cubic absorber contributing a neutral eigenvalue. Nodes joined by springs turn at one speed in any equilibrium, so a chain's equilibria are the
 all-slip branch and the stuck set (every node at rest: an equilibrium with some contacts stuck has them all at
 rest), whose twists are given by :func:`drillnes.physics.balance.stuck_set`.
 
@@ -53,7 +53,7 @@ from .physics.field import chain_jacobian
 class Equilibrium:
     """A slipping equilibrium (or, with ``stuck``, the stuck set: ``alpha_range``)."""
 
-    u_c: float
+    drive_value: float
     omega: float  # common speed of all discs [rad/s]
     state: npt.NDArray[np.float64]  # full state in the model layout (alpha at the middle of the set if stuck)
     stuck: bool
@@ -95,37 +95,37 @@ def twist_of_speed(model: Chain, w: float) -> float:
     return float(balance.equilibrium_state(check_model(model), w)[0])
 
 
-def slipping_equilibrium_speed(model: Chain, u_c: float) -> float | None:
-    """Speed w of the slipping equilibrium at the drive parameter u_c, or None when u_c <= u_E (no slip
-    equilibrium)."""
-    return _slipping_equilibrium_speed(model, float(u_c))
+def slipping_equilibrium_speed(model: Chain, drive_value: float) -> float | None:
+    """Speed w of the slipping equilibrium at the drive parameter's value ``drive_value``, or None when it is at
+    most u_E (no slip equilibrium)."""
+    return _slipping_equilibrium_speed(model, float(drive_value))
 
 
 # A continuation asks for it at every flow (its Poincare level); the root finding costs 0.15 ms.
 @lru_cache(maxsize=4096)
-def _slipping_equilibrium_speed(model: Chain, u_c: float) -> float | None:
-    u = abs(float(u_c))
+def _slipping_equilibrium_speed(model: Chain, drive_value: float) -> float | None:
+    u = abs(float(drive_value))
     if u <= stuck_voltage(model):
         return None
     chain = check_model(model)
     if chain.drive.speed_loop and cast(float, chain.drive.k_i) > 0:  # k_i is set on a speed loop
-        return float(u_c)
+        return float(drive_value)
     balance.parameter_of_speed(chain, 1.0)  # raises for a drive without torque
     parameter = balance.speed_balance(chain).parameter  # voltage_of_speed at one speed, without the model's lookup
     hi = 1.0
     while parameter(hi) < u:
         hi *= 2.0
         if hi > 1e12:
-            raise ParameterError(f"no slipping equilibrium found for u_c = {u_c}")
+            raise ParameterError(f"no slipping equilibrium found for {chain.drive_label} = {drive_value}")
     w = brentq(lambda w: parameter(w) - u, 0.0, hi, xtol=1e-15, rtol=1e-15, maxiter=200)
-    return float(np.copysign(w, u_c))
+    return float(np.copysign(w, drive_value))
 
 
-def slipping_equilibrium_speeds(model: Chain, u_c: float, w_max: float = 1e3) -> list[float]:
-    """Every speed 0 < w <= w_max of a slipping equilibrium at u_c >= 0, ascending. Where the Stribeck drop is
+def slipping_equilibrium_speeds(model: Chain, drive_value: float, w_max: float = 1e3) -> list[float]:
+    """Every speed 0 < w <= w_max of a slipping equilibrium at ``drive_value`` >= 0, ascending. Where the Stribeck drop is
     steeper than the viscous terms (d u / d w < 0 somewhere) several coexist, and a fast one may exist beside
-    the stuck set (u_c <= u_E); :func:`slipping_equilibrium_speed` is the unique one of Table 2's rig."""
-    return balance.all_slip_speeds(check_model(model).with_drive_parameter(abs(float(u_c))), w_max)
+    the stuck set (drive_value <= u_E); :func:`slipping_equilibrium_speed` is the unique one of Table 2's rig."""
+    return balance.all_slip_speeds(check_model(model).with_drive_parameter(abs(float(drive_value))), w_max)
 
 
 def jacobian(model: Chain, w: float) -> npt.NDArray[np.float64]:
@@ -207,12 +207,13 @@ def critical_real_part(model: Chain, w: float) -> float:
     return float(np.max(_deciding_eigenvalues(model, w)[0].real))
 
 
-def equilibrium(model: Chain, u_c: float) -> Equilibrium:
-    """The equilibrium (slipping) or the stuck equilibrium set at u_c >= 0."""
+def equilibrium(model: Chain, drive_value: float) -> Equilibrium:
+    """The equilibrium (slipping) or the stuck equilibrium set at the drive parameter's value ``drive_value``
+    >= 0."""
     model = check_model(model)
-    u = check_real(u_c, "u_c")
+    u = check_real(drive_value, "drive_value")
     if u < 0:
-        raise ParameterError(f"u_c must be finite and >= 0, got {u_c}")
+        raise ParameterError(f"drive_value must be finite and >= 0, got {drive_value}")
     w = slipping_equilibrium_speed(model, u)
     if w is None:
         rest = balance.stuck_set(model.with_drive_parameter(u))
@@ -226,11 +227,11 @@ def equilibrium(model: Chain, u_c: float) -> Equilibrium:
 
 
 def stability_changes(model: Chain, u_max: float = 10.0, n_grid: int = 4000) -> list[dict[str, Any]]:
-    """Where eigenvalues of the slipping equilibria with u_E < u_c <= u_max cross the imaginary axis, by
+    """Where eigenvalues of the slipping equilibria with u_E < drive_value <= u_max cross the imaginary axis, by
     increasing speed w: the number of eigenvalues with positive real part changes between grid points in w,
     and the crossing real part (the (k+1)-th largest, k the smaller count) is refined by Brent's method to
     ~1e-14 in w. Each crossing is classified (:func:`classify_crossing`): ``type`` ``"hopf"`` for a complex
-    pair (with its frequency), ``"fold"`` for a real eigenvalue through 0 (det J = 0, which here is
+    pair (with its frequency), at ``drive_value``, ``"fold"`` for a real eigenvalue through 0 (det J = 0, which here is
     du_c/dw = 0: the equilibrium curve folds). ``direction``: loses / gains stability, or stays unstable."""
     model = check_model(model)
     u_max = check_real(u_max, "u_max")
@@ -250,7 +251,7 @@ def stability_changes(model: Chain, u_max: float = 10.0, n_grid: int = 4000) -> 
         out.append(
             {
                 "type": "hopf" if c["kind"] == "hopf" else "fold",
-                "u": float(voltage_of_speed(model, c["w"])),
+                "drive_value": float(voltage_of_speed(model, c["w"])),
                 "omega": c["w"],
                 "frequency_hz": c["frequency_hz"],
                 "eigenvalue": c["eigenvalue"],
@@ -335,7 +336,7 @@ def scan_seconds(model: Chain, n_grid: int = 4000) -> float:
 
 
 def hopf_points(model: Chain, u_max: float = 10.0, n_grid: int = 4000) -> list[dict[str, Any]]:
-    """Hopf points of the slipping equilibria with u_E < u_c <= u_max, ascending in w: the crossings of
+    """Hopf points of the slipping equilibria with u_E < drive_value <= u_max, ascending in w: the crossings of
     :func:`stability_changes` by a complex pair (a real eigenvalue through 0 is a fold, not a Hopf point)."""
     return [c for c in stability_changes(model, u_max, n_grid) if c["type"] == "hopf"]
 
@@ -343,7 +344,8 @@ def hopf_points(model: Chain, u_max: float = 10.0, n_grid: int = 4000) -> list[d
 def equilibrium_curve(
     model: Chain, u_min: float = 0.0, u_max: float = 4.2, n: int = 421
 ) -> dict[str, npt.NDArray[Any]]:
-    """Sampled equilibrium branch: voltage, speed, twist of the first spring (stuck: both ends of the set; NaN for
+    """Sampled equilibrium branch: the drive parameter's value (``drive_value``), the bit's speed
+    (``bit_speed``), twist of the first spring (stuck: both ends of the set; NaN for
     a chain without springs, which has no twist), stability."""
     model = check_model(model)
     u_min, u_max, n = check_real(u_min, "u_min"), check_real(u_max, "u_max"), check_integer(n, "n")
@@ -361,8 +363,8 @@ def equilibrium_curve(
         return cast("tuple[float, float]", e.alpha_range)[end] if e.stuck else float(e.state[0])
 
     return {
-        "u": us,
-        "wl": np.array([e.omega for e in eqs]),
+        "drive_value": us,
+        "bit_speed": np.array([e.omega for e in eqs]),
         "alpha": np.array([e.state[0] if twisted else np.nan for e in eqs]),
         "alpha_min": np.array([twist(e, 0) for e in eqs]),
         "alpha_max": np.array([twist(e, 1) for e in eqs]),

@@ -402,8 +402,8 @@ def diagram_dataset(diagram: Diagram) -> xr.Dataset:
             ("branch", 0),
             ("kind", "equilibrium"),
             ("param", eqa["param"][i]),
-            ("wl_max", eqa["wl"][i]),
-            ("wl_min", eqa["wl"][i]),
+            ("wl_max", eqa["bit_speed"][i]),
+            ("wl_min", eqa["bit_speed"][i]),
             ("period", np.nan),
             ("stable", eqa["stable"][i]),
         ):
@@ -415,8 +415,8 @@ def diagram_dataset(diagram: Diagram) -> xr.Dataset:
                 ("branch", j),
                 ("kind", "periodic"),
                 ("param", a["param"][i]),
-                ("wl_max", a["wl_max"][i]),
-                ("wl_min", a["wl_min"][i]),
+                ("wl_max", a["bit_max"][i]),
+                ("wl_min", a["bit_min"][i]),
                 ("period", a["period"][i]),
                 ("stable", a["stable"][i]),
             ):
@@ -434,15 +434,15 @@ def diagram_dataset(diagram: Diagram) -> xr.Dataset:
     param_attrs = {"long_name": f"continuation parameter {param}", **units}
     data["param"] = ("point", np.asarray(rows["param"], float), param_attrs)
     data["stable"] = ("point", np.asarray(rows["stable"], dtype=np.int8), {"long_name": "stable (1) or not (0)"})
-    data["special_type"] = ("special", np.array([p["type"] for p in diagram.points]), {"long_name": "special point"})
+    data["special_type"] = ("special", np.array([p.kind for p in diagram.points]), {"long_name": "special point"})
     data["special_param"] = (
         "special",
-        np.array([float(p[param]) for p in diagram.points]),
+        np.array([p.parameter_value for p in diagram.points], dtype=float),
         {**param_attrs, "long_name": f"{param} at the special point"},
     )
     data["special_wl"] = (
         "special",
-        np.array([float(p.get("omega", p.get("wl_max", np.nan))) for p in diagram.points]),
+        np.array([np.nan if p.bit_speed is None else p.bit_speed for p in diagram.points], dtype=float),
         {"long_name": "bit speed at the special point (the equilibrium's, or the orbit's largest)", "units": "rad/s"},
     )
     attrs: dict[str, Any] = {f"model_{k}": v for k, v in diagram.problem.model.attrs().items()}
@@ -450,8 +450,8 @@ def diagram_dataset(diagram: Diagram) -> xr.Dataset:
     attrs.update(
         {
             "param": param,
-            "u_c_fixed": diagram.problem.u_c,
-            "range": list(diagram.lam_range),
+            "u_c_fixed": diagram.problem.drive_value,
+            "range": list(diagram.parameter_range),
             "drillnes_version": __version__,
         }
     )

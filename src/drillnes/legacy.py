@@ -3,7 +3,8 @@
 Every model is a chain, and results name what they hold the same way for every model: the drive parameter by
 its path (``drive.u``), the absorbers as absorbers. Results written by the release before (``--json``
 output, ``results.json``) used the paper rig's words in places; :func:`upgrade` maps such a result onto the
-new names, command by command (:data:`LEGACY_KEYS`), and an old parameter name given as a value (a diagram's
+new names, command by command (:data:`LEGACY_KEYS`; ``parent/key`` renames a key only inside the dict, or the
+list of dicts, held under ``parent``), and an old parameter name given as a value (a diagram's
 ``"param": "u"``) onto its path (:data:`LEGACY_PARAMETERS`). ``benchmarks/results_against_reference.py``
 compares results with a stored copy through it.
 
@@ -15,6 +16,12 @@ command             old key                      new key
 simulate, wavelet   ``nes``                      ``absorber_parameters`` (beside ``absorbers``, their count)
 compare             ``no_nes``, ``nes``          ``without_absorbers``, ``with_absorbers``
 bifurcation, fig12  ``u`` (of points, branches)  ``drive.u`` (the parameter's path; also ``param``'s value)
+bifurcation, fig12  ``wl_max``, ``wl_min``       ``bit_max``, ``bit_min`` (of points and periodic branches)
+bifurcation, fig12  ``wl`` (equilibrium branch)  ``bit_speed``
+periodic            ``wl_max``, ``wl_min``       ``bit_max``, ``bit_min``
+equilibria          ``u`` of ``hopf_points``     ``drive_value``
+equilibria          ``u``, ``wl`` of ``curve``   ``drive_value``, ``bit_speed``
+criteria            ``u_c`` of ``brute_force``   ``drive_value``
 reproduce           ``u`` (of Fig. 8's points)   ``drive.u``
 ==================  ===========================  ===========================================================
 """
@@ -23,13 +30,17 @@ from __future__ import annotations
 
 from typing import Any
 
-#: Per command (``"*"``: every command), old key -> new key.
+#: Per command (``"*"``: every command), old key -> new key; ``parent/key``: the key inside what ``parent``
+#: holds (a dict, or a list of dicts) only.
 LEGACY_KEYS: dict[str, dict[str, str]] = {
     "simulate": {"nes": "absorber_parameters"},
     "wavelet": {"nes": "absorber_parameters"},
     "compare": {"no_nes": "without_absorbers", "nes": "with_absorbers"},
-    "bifurcation": {"u": "drive.u"},
-    "fig12": {"u": "drive.u"},
+    "bifurcation": {"u": "drive.u", "wl_max": "bit_max", "wl_min": "bit_min", "wl": "bit_speed"},
+    "fig12": {"u": "drive.u", "wl_max": "bit_max", "wl_min": "bit_min", "wl": "bit_speed"},
+    "periodic": {"wl_max": "bit_max", "wl_min": "bit_min"},
+    "equilibria": {"hopf_points/u": "drive_value", "curve/u": "drive_value", "curve/wl": "bit_speed"},
+    "criteria": {"above/u_c": "drive_value", "below/u_c": "drive_value"},
     "reproduce": {"u": "drive.u"},
 }
 #: Old names of the continuation parameter, as the value of ``param`` or ``parameter`` -> its path.
@@ -40,17 +51,17 @@ def upgrade(result: Any, command: str = "*") -> Any:
     """``result`` (nested dicts and lists, as read from JSON) of ``command`` with every old key of
     :data:`LEGACY_KEYS` renamed, and an old parameter name in ``param`` or ``parameter`` replaced by its path."""
     keys = {**LEGACY_KEYS.get("*", {}), **LEGACY_KEYS.get(command, {})}
-    return _renamed(result, keys)
+    return _renamed(result, keys, None)
 
 
-def _renamed(value: Any, keys: dict[str, str]) -> Any:
+def _renamed(value: Any, keys: dict[str, str], parent: str | None) -> Any:
     if isinstance(value, dict):
         out = {}
         for k, v in value.items():
             if k in ("param", "parameter") and isinstance(v, str):
                 v = LEGACY_PARAMETERS.get(v, v)
-            out[keys.get(k, k)] = _renamed(v, keys)
+            out[keys.get(f"{parent}/{k}", keys.get(k, k))] = _renamed(v, keys, k)
         return out
     if isinstance(value, list):
-        return [_renamed(v, keys) for v in value]
+        return [_renamed(v, keys, parent) for v in value]
     return value

@@ -51,7 +51,7 @@ SHOOTING_SETTINGS = SolverSettings(rtol=1e-12, atol=1e-14)
 
 @dataclass
 class PeriodicOrbit:
-    u_c: float
+    drive_value: float
     x0: npt.NDArray[np.float64]  # state on the section omega_l = level (model layout)
     period: float  # s
     multipliers: npt.NDArray[Any]  # Floquet multipliers (eigenvalues of the monodromy matrix)
@@ -60,8 +60,8 @@ class PeriodicOrbit:
     newton_iterations: int
     residual: float  # |phi_T(x0) - x0| at convergence
     level: float
-    wl_min: float
-    wl_max: float
+    bit_min: float
+    bit_max: float
     stick_fraction: float
     section_multipliers: npt.NDArray[Any] | None = None  # eigenvalues of the Poincare map (n - 1 of them)
     trivial: float | None = None  # e^T M f / e^T f (1 on an exact orbit)
@@ -108,16 +108,16 @@ def trivial_multiplier(monodromy: npt.ArrayLike, f: npt.ArrayLike, section: int)
     return float((np.asarray(monodromy, dtype=float) @ f)[section] / f[section])
 
 
-def _where(model: Chain, u_c: float | None) -> str:
+def _where(model: Chain, drive_value: float | None) -> str:
     """Where a run is made, for messages: ``u_c = 2 V`` on the paper's rig, ``drive.omega_ref = 5 rad/s`` on a
     chain."""
     chain = check_model(model)
-    return f"{chain.drive_label} = {drive_parameter_value(model, u_c):g} {chain.drive_unit}"
+    return f"{chain.drive_label} = {drive_parameter_value(model, drive_value):g} {chain.drive_unit}"
 
 
 def shoot(
     model: Chain,
-    u_c: float | None,
+    drive_value: float | None,
     x_guess: npt.ArrayLike,
     period_guess: float,
     *,
@@ -127,11 +127,11 @@ def shoot(
     max_iter: int = 30,
 ) -> PeriodicOrbit:
     """Newton's method on (x0, T); ``x_guess`` near the section omega_bit = level (omega_l on the paper's rig;
-    any chain: the last node's speed, at the chain's drive parameter ``u_c``)."""
+    any chain: the last node's speed, at the chain's drive parameter ``drive_value``)."""
     n = model.n_states
     sec = check_model(model).bit_speed_index
-    where = _where(model, u_c)
-    level = default_section_level(model, u_c) if level is None else float(level)
+    where = _where(model, drive_value)
+    level = default_section_level(model, drive_value) if level is None else float(level)
     x = state_of(model, x_guess).copy()
     x[sec] = level
     period = float(period_guess)
@@ -145,7 +145,7 @@ def shoot(
         for it in range(1, max_iter + 1):
             newton.update(it - 1)
             try:
-                flow = flow_with_monodromy(model, u_c, x, period, settings)
+                flow = flow_with_monodromy(model, drive_value, x, period, settings)
                 x_t, mono, modes = flow.x, flow.monodromy, flow.modes
             except IntegrationError as exc:
                 raise ShootingError(f"shooting at {where} failed: {exc}") from None
@@ -156,7 +156,7 @@ def shoot(
                 break
             a = np.zeros((n + 1, n + 1))
             a[:n, :n] = mono - eye
-            a[:n, n] = vector_field(model, u_c, x_t, modes)
+            a[:n, n] = vector_field(model, drive_value, x_t, modes)
             a[n, sec] = 1.0
             try:
                 step = np.linalg.solve(a, np.concatenate([-r, [0.0]]))
@@ -175,11 +175,11 @@ def shoot(
                 f"shooting at {where} did not converge in {max_iter} iterations (residual {residual:.3g})"
             )
     mult = np.linalg.eigvals(mono)
-    f = vector_field(model, u_c, x_t, modes)
+    f = vector_field(model, drive_value, x_t, modes)
     others = poincare_multipliers(mono, f, sec)
     one = simulate(
         model,
-        u_c,
+        drive_value,
         period,
         x0=x,
         t_eval=np.linspace(0.0, period, 2001),
@@ -187,16 +187,16 @@ def shoot(
         section_level=level,
         quadratures=False,
     )
-    wl_max = float(max(one.y[sec].max(), one.monitors.max_x[:, sec].max(initial=-np.inf)))
-    wl_min = float(min(one.y[sec].min(), one.monitors.min_x[:, sec].min(initial=np.inf)))
-    if wl_max - wl_min < 1e-8 * max(1.0, abs(wl_max)):
+    bit_max = float(max(one.y[sec].max(), one.monitors.max_x[:, sec].max(initial=-np.inf)))
+    bit_min = float(min(one.y[sec].min(), one.monitors.min_x[:, sec].min(initial=np.inf)))
+    if bit_max - bit_min < 1e-8 * max(1.0, abs(bit_max)):
         raise ShootingError(
             f"shooting at {where} converged to the equilibrium, not to a periodic orbit; "
             "start from a guess farther from it"
         )
     stuck = stuck_time(one, 0.0, period)
     return PeriodicOrbit(
-        drive_parameter_value(model, u_c),
+        drive_parameter_value(model, drive_value),
         x,
         period,
         mult,
@@ -205,8 +205,8 @@ def shoot(
         it,
         residual,
         level,
-        wl_min,
-        wl_max,
+        bit_min,
+        bit_max,
         stuck / period,
         others,
         trivial_multiplier(mono, f, sec),
@@ -215,7 +215,7 @@ def shoot(
 
 def find_periodic_orbit(
     model: Chain,
-    u_c: float | None,
+    drive_value: float | None,
     x0: npt.ArrayLike | None = None,
     *,
     t_transient: float = 400.0,
@@ -223,13 +223,13 @@ def find_periodic_orbit(
     **kwargs: Any,
 ) -> PeriodicOrbit:
     """Seed the shooting with a simulation from ``x0`` (rest by default) that settles on a limit cycle."""
-    where = _where(model, u_c)
+    where = _where(model, drive_value)
     with RunProgress(
         f"periodic orbit at {where}: simulating the {t_transient:g} s transient", 0.0, t_transient
     ) as rule:
         tr = simulate(
             model,
-            u_c,
+            drive_value,
             t_transient,
             x0,
             settings=SolverSettings(rtol=1e-10, atol=1e-12),
@@ -244,31 +244,36 @@ def find_periodic_orbit(
         )
     assert s.period is not None  # a periodic steady state has its period
     return shoot(
-        model, u_c, tr.monitors.section_x[-1], s.period, level=tr.monitors.section_level, settings=settings, **kwargs
+        model,
+        drive_value,
+        tr.monitors.section_x[-1],
+        s.period,
+        level=tr.monitors.section_level,
+        settings=settings,
+        **kwargs,
     )
 
 
-def hopf_guess(model: Chain, u_c: float, amplitude: float) -> tuple[npt.NDArray[np.float64], float]:
-    """A shooting guess near a small orbit around the slipping equilibrium at u_c: the equilibrium plus
+def hopf_guess(model: Chain, drive_value: float, amplitude: float) -> tuple[npt.NDArray[np.float64], float]:
+    """A shooting guess near a small orbit around the slipping equilibrium at drive_value: the equilibrium plus
     ``amplitude`` (in omega_l, rad/s) along the critical eigenvector, at the phase where omega_l crosses its
     equilibrium value upward, and the linear period 2 pi / Im(lambda)."""
     from .equilibria import equilibrium, jacobian
 
-    e = equilibrium(model, u_c)
+    e = equilibrium(model, drive_value)
     if e.stuck:
-        raise ParameterError(f"no slipping equilibrium at {_where(model, u_c)}")
-    lam, vec = np.linalg.eig(jacobian(model, e.omega))
-    lam_oscillating = np.where(np.abs(lam.imag) > 1e-12, lam.real, -np.inf)
-    j = int(np.argmax(lam_oscillating))
+        raise ParameterError(f"no slipping equilibrium at {_where(model, drive_value)}")
+    eigenvalues, vec = np.linalg.eig(jacobian(model, e.omega))
+    j = int(np.argmax(np.where(np.abs(eigenvalues.imag) > 1e-12, eigenvalues.real, -np.inf)))
     v = vec[:, j] / vec[check_model(model).bit_speed_index, j]
     # Re(v e^{i phi}) has omega_l component cos(phi): phi = -pi/2 puts omega_l at its mean, increasing.
-    x = e.state + amplitude * np.real(v * np.exp(-0.5j * np.pi * np.sign(lam[j].imag)))
-    return x, 2 * np.pi / abs(lam[j].imag)
+    x = e.state + amplitude * np.real(v * np.exp(-0.5j * np.pi * np.sign(eigenvalues[j].imag)))
+    return x, 2 * np.pi / abs(eigenvalues[j].imag)
 
 
 def finite_difference_monodromy(
     model: Chain,
-    u_c: float,
+    drive_value: float,
     x0: npt.ArrayLike,
     period: float,
     h: float = 1e-6,
@@ -281,7 +286,7 @@ def finite_difference_monodromy(
     for j in range(n):
         dx = np.zeros(n)
         dx[j] = h
-        plus = flow_with_monodromy(model, u_c, x0 + dx, period, settings).x
-        minus = flow_with_monodromy(model, u_c, x0 - dx, period, settings).x
+        plus = flow_with_monodromy(model, drive_value, x0 + dx, period, settings).x
+        minus = flow_with_monodromy(model, drive_value, x0 - dx, period, settings).x
         out[:, j] = (plus - minus) / (2 * h)
     return out

@@ -21,7 +21,7 @@ if TYPE_CHECKING:
     import numpy.typing as npt
     from matplotlib.axes import Axes
 
-    from .continuation import Diagram, PeriodicPoint
+    from .continuation import Diagram, PeriodicPoint, SpecialPoint
     from .energy import EnergyBudget
     from .physics import Chain
 
@@ -105,15 +105,15 @@ def equilibrium_branch(curve: dict[str, Any], hopf: list[dict[str, Any]], u_e: f
     """Equilibrium speed over input voltage, stable solid, unstable dotted, Hopf points and u_E marked. The
     values of the marks are in the legend: near u_E the marks are too close together for labels beside them."""
     fig, ax = plt.subplots(figsize=(7, 4.5), constrained_layout=True)
-    u, wl, stable = curve["u"], curve["wl"], curve["stable"]
+    u, wl, stable = curve["drive_value"], curve["bit_speed"], curve["stable"]
     ax.plot(u, np.where(stable, wl, np.nan), "b-", label="stable equilibria")
     ax.plot(u, np.where(~stable, wl, np.nan), "b:", label="unstable equilibria")
     if hopf:
         ax.plot(
-            [h["u"] for h in hopf],
+            [h["drive_value"] for h in hopf],
             [h["omega"] for h in hopf],
             "ko",
-            label="Hopf points: " + ", ".join(f"{h['u']:.4f}" for h in hopf) + " V",
+            label="Hopf points: " + ", ".join(f"{h['drive_value']:.4f}" for h in hopf) + " V",
         )
     ax.axvline(u_e, color="gray", lw=0.8, ls="--", label=f"$u_E$ = {u_e:.4f} V: both discs stuck below")
     ax.set_xlabel("$u_c$ [V]")
@@ -175,12 +175,12 @@ def parameter_label(diagram: Diagram) -> str:
     """The axis label of a diagram's parameter: the drive's name and unit (the rig's $u_c$ [V]), else its path."""
     model = diagram.problem.model
     if not diagram.problem.is_drive:
-        return diagram.problem.param
+        return diagram.problem.path
     name = model.drive_label
     return f"${name}$ [{model.drive_unit}]" if name == "u_c" else f"{name} [{model.drive_unit}]"
 
 
-def paper_point_names(diagram: Diagram) -> tuple[dict[str, dict[str, Any]], list[str]]:
+def paper_point_names(diagram: Diagram) -> tuple[dict[str, SpecialPoint], list[str]]:
     """The paper's names for the special points of a diagram over u_c without NES (Fig. 8), from the points'
     types and positions: B and C are the Hopf points of the equilibrium branch (lower and upper), D the
     discontinuous fold just below B (where the unstable slip-only cycles from B meet the stick-slip cycles) and
@@ -189,20 +189,18 @@ def paper_point_names(diagram: Diagram) -> tuple[dict[str, dict[str, Any]], list
     problems: list[str] = []
     if not _over_bare_drive(diagram):
         return {}, ["the paper's names B-E apply to the diagram over the drive parameter without an absorber"]
-    u = diagram.problem.param
-    pts = [p for p in diagram.points if p["type"] != "branch_end"]
-    hopf = sorted((p for p in pts if p["type"] == "hopf"), key=lambda p: p[u])
-    dfold = sorted((p for p in pts if p["type"] == "discontinuous_fold"), key=lambda p: p[u])
-    names: dict[str, dict[str, Any]] = {}
+    hopf = sorted((p for p in diagram.points if p.kind == "hopf"), key=lambda p: p.parameter_value)
+    dfold = sorted((p for p in diagram.points if p.kind == "discontinuous_fold"), key=lambda p: p.parameter_value)
+    names: dict[str, SpecialPoint] = {}
     if len(hopf) != 2:
         problems.append(f"expected 2 Hopf points (B, C), found {len(hopf)}")
     else:
         names["B"], names["C"] = hopf
         for name, p in names.items():
-            if "criticality" not in p:
+            if getattr(p, "criticality", None) is None:
                 problems.append(f"the criticality of {name} was not computed")
-        below_b = [p for p in dfold if p[u] <= names["B"][u]]
-        above_c = [p for p in dfold if p[u] > names["C"][u]]
+        below_b = [p for p in dfold if p.parameter_value <= names["B"].parameter_value]
+        above_c = [p for p in dfold if p.parameter_value > names["C"].parameter_value]
         if below_b:
             names["D"] = below_b[-1]
         else:
@@ -214,9 +212,9 @@ def paper_point_names(diagram: Diagram) -> tuple[dict[str, dict[str, Any]], list
     return names, problems
 
 
-def diagram_labels(diagram: Diagram) -> list[tuple[str, dict[str, Any]]]:
+def diagram_labels(diagram: Diagram) -> list[tuple[str, SpecialPoint]]:
     """Each special point with its name in the paper's convention (:func:`paper_point_names`), or ""."""
-    pts = [p for p in diagram.points if p["type"] != "branch_end"]
+    pts = [p for p in diagram.points if p.kind != "branch_end"]
     named, _ = paper_point_names(diagram) if _over_bare_drive(diagram) else ({}, [])
     names = {id(p): n for n, p in named.items()}
     return [(names.get(id(p), ""), p) for p in pts]
@@ -231,13 +229,12 @@ def branch_labels(diagram: Diagram) -> dict[str, tuple[float, float]]:
         return {}
     from .equilibria import stuck_voltage
 
-    u = diagram.problem.param
-    u_b, u_c, u_e = named["B"][u], named["C"][u], named["E"][u]
+    u_b, u_c, u_e = (named[n].parameter_value for n in "BCE")
     u_E = stuck_voltage(diagram.problem.model)
     eqa = diagram.equilibria.arrays()
 
     def on_eq(u: float) -> tuple[float, float]:
-        return (u, float(np.interp(u, eqa["param"], eqa["wl"])))
+        return (u, float(np.interp(u, eqa["param"], eqa["bit_speed"])))
 
     pts = diagram.periodic[0].points
 
@@ -245,17 +242,20 @@ def branch_labels(diagram: Diagram) -> dict[str, tuple[float, float]]:
         cands = [p for p in pts if cond(p)]
         if not cands:
             return None
-        p = min(cands, key=lambda p: abs(p.param - target))
-        return (p.param, p.wl_max)
+        p = min(cands, key=lambda p: abs(p.parameter_value - target))
+        return (p.parameter_value, p.bit_max)
 
     out = {
         "e1": (0.5 * u_E, 0.0),
         "e2": on_eq(0.5 * (u_E + u_b)),
         "e3": on_eq(0.5 * (u_b + u_c)),
         "e4": on_eq(0.5 * (u_c + 4.2)),
-        "p1": pick(lambda p: p.stick_signature[1] == 0 and p.param < u_b + 1e-9, 0.5 * (named["D"][u] + u_b)),
+        "p1": pick(
+            lambda p: p.stick_signature[1] == 0 and p.parameter_value < u_b + 1e-9,
+            0.5 * (named["D"].parameter_value + u_b),
+        ),
         "p2": pick(lambda p: p.stick_signature[1] > 0, 1.0),
-        "p3": pick(lambda p: p.stick_signature[1] == 0 and p.param > u_c, 0.5 * (u_c + u_e)),
+        "p3": pick(lambda p: p.stick_signature[1] == 0 and p.parameter_value > u_c, 0.5 * (u_c + u_e)),
     }
     return {k: v for k, v in out.items() if v is not None}
 
@@ -331,8 +331,7 @@ def draw_diagram(
     unstable dotted; the last point of a branch cut short by max_points marked (:data:`CUT_MARKER`). Names of
     points and branches are drawn within ``view`` (u0, u1, w0, w1: what the axes show, default all), except those
     inside ``closeup``, left to a close-up drawn elsewhere."""
-    param = diagram.problem.param
-    lo, hi = diagram.lam_range
+    lo, hi = diagram.parameter_range
 
     def named(x: float, y: float) -> bool:
         return (view is None or _inside(x, y, view)) and (closeup is None or not _inside(x, y, closeup))
@@ -340,7 +339,7 @@ def draw_diagram(
     eqa = diagram.equilibria.arrays()
     x: npt.NDArray[Any] | float  # a branch's values, then a point's
     y: npt.NDArray[Any] | float
-    for x, y, st in _runs(eqa["param"], eqa["wl"], eqa["stable"]):
+    for x, y, st in _runs(eqa["param"], eqa["bit_speed"], eqa["stable"]):
         ax.plot(*clip_polyline(x, y, lo, hi), color=color, ls="-" if st else ":", lw=1.5)
     if diagram.problem.is_drive:
         from .equilibria import stuck_voltage
@@ -350,31 +349,32 @@ def draw_diagram(
             ax.plot([lo, min(u_e, hi)], [0, 0], color=color, lw=2.5)
     cut: list[tuple[float, float]] = []
     if diagram.equilibria.truncated:
-        cut.append((float(eqa["param"][-1]), float(eqa["wl"][-1])))
+        cut.append((float(eqa["param"][-1]), float(eqa["bit_speed"][-1])))
     for b in diagram.periodic:
         a = b.arrays()
-        for key in ("wl_max", "wl_min") if show_min else ("wl_max",):
+        for key in ("bit_max", "bit_min") if show_min else ("bit_max",):
             for x, y, st in _runs(a["param"], a[key], a["stable"]):
                 ax.plot(
                     *clip_polyline(x, y, lo, hi),
                     color=color,
                     ls="-" if st else ":",
                     lw=1.0,
-                    alpha=1.0 if key == "wl_max" else 0.6,
+                    alpha=1.0 if key == "bit_max" else 0.6,
                 )
         if b.truncated:
-            cut.append((float(a["param"][-1]), float(a["wl_max"][-1])))
+            cut.append((float(a["param"][-1]), float(a["bit_max"][-1])))
     for x, y in cut:
         if lo <= x <= hi:
             ax.plot(x, y, marker=CUT_MARKER[0], color=CUT_MARKER[1], ms=8, ls="none")
     for name, p in diagram_labels(diagram):
-        if not lo <= p[param] <= hi:
+        x = p.parameter_value
+        if not lo <= x <= hi:
             continue
-        marker, mc = SPECIAL_MARKERS.get(p["type"], ("x", "k"))
-        w = float(p.get("omega", p.get("wl_max", 0.0)))
-        ax.plot(p[param], w, marker=marker, color=mc, ms=5, ls="none")
-        if annotate and name and named(p[param], w):
-            ax.annotate(name, (p[param], w), textcoords="offset points", xytext=(4, 4), fontsize=11, weight="bold")
+        marker, mc = SPECIAL_MARKERS.get(p.kind, ("x", "k"))
+        w = float(p.bit_speed or 0.0)
+        ax.plot(x, w, marker=marker, color=mc, ms=5, ls="none")
+        if annotate and name and named(x, w):
+            ax.annotate(name, (x, w), textcoords="offset points", xytext=(4, 4), fontsize=11, weight="bold")
     if annotate:
         for name, (x, y) in branch_labels(diagram).items():
             if named(x, y):
@@ -410,7 +410,7 @@ def _closeup_window(
     diagram: Diagram, window: tuple[float, float, float, float]
 ) -> tuple[float, float, float, float] | None:
     """``window`` cut to the diagram's range; None where it leaves nothing of it."""
-    lo, hi = max(window[0], diagram.lam_range[0]), min(window[1], diagram.lam_range[1])
+    lo, hi = max(window[0], diagram.parameter_range[0]), min(window[1], diagram.parameter_range[1])
     return (lo, hi, window[2], window[3]) if lo < hi else None
 
 
@@ -427,7 +427,7 @@ def bifurcation_figure(
         else None
     )
     draw_diagram(axes[0], diagram, closeup=window)
-    axes[0].set_xlim(*diagram.lam_range)
+    axes[0].set_xlim(*diagram.parameter_range)
     _special_legend(axes[0], cut=diagram.truncated)
     axes[0].set_title(f"(a) {title}" if title else "(a)")
     if window is not None:
@@ -436,7 +436,7 @@ def bifurcation_figure(
         axes[1].set_ylim(window[2], window[3])
         axes[1].set_title("(b) close-up of the low-voltage range")
     else:
-        lo, hi = diagram.lam_range
+        lo, hi = diagram.parameter_range
         for b in diagram.periodic:
             a = b.arrays()
             for x, y, st in _runs(a["param"], a["period"], a["stable"]):
@@ -449,7 +449,7 @@ def bifurcation_figure(
             axes[1].set_title("(b) period of the periodic branches")
         else:
             fixed = diagram.problem.model.drive_label
-            axes[1].set_title(f"(b) period of the periodic branches, {fixed} = {diagram.problem.u_c:g}")
+            axes[1].set_title(f"(b) period of the periodic branches, {fixed} = {diagram.problem.drive_value:g}")
     return fig
 
 
@@ -483,7 +483,7 @@ def fig12(diagrams: Mapping[str, Diagram]) -> Figure:
     _special_legend(ax[5], cut=any(d.truncated for d in diagrams.values()))
     ax[5].axis("off")
     for a, key in zip(ax[:5], ("none", "set1", "set2", "set1", "set3")):
-        a.set_xlim(*diagrams[key].lam_range)
+        a.set_xlim(*diagrams[key].parameter_range)
     return fig
 
 
@@ -890,7 +890,7 @@ def drive_law_diagrams(diagrams: Mapping[str, Diagram]) -> Figure:
     )
     for ax, (name, d), letter in zip(axes[0], diagrams.items(), "abcdef"):
         draw_diagram(ax, d, annotate=False)
-        ax.set_xlabel("input voltage $u$ [V]" if d.problem.param.endswith("u") else r"set point $\omega_{ref}$ [rad/s]")
+        ax.set_xlabel("input voltage $u$ [V]" if d.problem.path.endswith("u") else r"set point $\omega_{ref}$ [rad/s]")
         ax.set_title(f"({letter}) no absorber, {name}")
     _special_legend(axes[0][0])
     return fig

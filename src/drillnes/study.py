@@ -86,9 +86,9 @@ def _chain_ranges(model: Chain) -> StudyRanges:
         )
     lo, hi = drive.range
     regains = [
-        h["u"]
+        h["drive_value"]
         for h in stability_changes(without_absorbers(model), hi)
-        if h["direction"] == "gains stability" and lo < h["u"] < hi
+        if h["direction"] == "gains stability" and lo < h["drive_value"] < hi
     ]
     c3 = (max(regains) if regains else lo, hi)
     seeds = tuple(lo + f * (hi - lo) for f in SEED_FRACTIONS)
@@ -102,9 +102,9 @@ def unstable_intervals(model: Chain, u_max: float = 10.0) -> list[tuple[float, f
     start: float | None = None
     for h in stability_changes(model, u_max):
         if h["direction"] == "loses stability":
-            start = h["u"]
+            start = h["drive_value"]
         elif h["direction"] == "gains stability" and start is not None:
-            out.append(tuple(sorted((start, h["u"]))))
+            out.append(tuple(sorted((start, h["drive_value"]))))
             start = None
     if start is not None:
         out.append((start, u_max))
@@ -180,10 +180,10 @@ def criterion3(model: Chain, diagram: Diagram | None = None, extend: bool = True
 
 
 def confirm_cycle_edge(
-    model: Chain, u_edge: float, margin: float | None = None, grid: int = 12, **execution: Any
+    model: Chain, edge: float, margin: float | None = None, grid: int = 12, **execution: Any
 ) -> dict[str, Any]:
-    """Brute-force check of the end of the stable cycles found by continuation: a basin grid at
-    u_edge + margin must find only the equilibrium, and one at u_edge - margin still some periodic runs
+    """Brute-force check of the end of the stable cycles found by continuation at the drive value ``edge``: a
+    basin grid at edge + margin must find only the equilibrium, and one at edge - margin still some periodic runs
     (Fig. 13 plane, or a chain's (bit speed, first twist) plane, all other states zero). The margin is 0.03 V
     on the paper's rig, the same share of the criterion-2 span on a chain."""
     import json
@@ -194,11 +194,11 @@ def confirm_cycle_edge(
         lo, hi = study_ranges(model).criterion2
         margin = 0.03 * (hi - lo) / (CRITERION2_RANGE[1] - CRITERION2_RANGE[0])
     out: dict[str, Any] = {}
-    for side, u in (("above", u_edge + margin), ("below", u_edge - margin)):
-        ds = basin_grid(model, u, (grid, grid), **execution)
+    for side, drive_value in (("above", edge + margin), ("below", edge - margin)):
+        ds = basin_grid(model, drive_value, (grid, grid), **execution)
         f = json.loads(ds.attrs["fractions"])
         out[side] = {
-            "u_c": u,
+            "drive_value": drive_value,
             "periodic_fraction": f["periodic"]["fraction"],
             "equilibrium_fraction": f["equilibrium"]["fraction"],
         }
@@ -223,7 +223,7 @@ def criteria(model: Chain, confirm: bool = False, **execution: Any) -> dict[str,
 def study_row(
     param: str,
     value: float,
-    brute_force_u: npt.ArrayLike | None = None,
+    brute_force_drive_values: npt.ArrayLike | None = None,
     execution: dict[str, Any] | None = None,
     base: Chain | None = None,
 ) -> dict[str, Any]:
@@ -243,10 +243,10 @@ def study_row(
         "X_continuation": iv[-1][1] if iv else None,
         "truncated": c3["truncated"],
     }
-    if brute_force_u is not None:
+    if brute_force_drive_values is not None:
         import numpy as np
 
-        ds = sweep(model, np.asarray(brute_force_u), BatchSettings(), **(execution or {}))
+        ds = sweep(model, np.asarray(brute_force_drive_values), BatchSettings(), **(execution or {}))
         rng = periodic_range(ds)
         row["X_brute_force"] = None if rng is None else rng[1]
     return row

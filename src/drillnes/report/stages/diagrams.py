@@ -18,7 +18,7 @@ from ..stage import Context, Section, Stage, StageResult, Table
 from .phrases import difference
 
 if TYPE_CHECKING:
-    from ...continuation import ContinuationSettings, Diagram
+    from ...continuation import ContinuationSettings, Diagram, SpecialPoint
     from ...physics import Chain
 
 #: The parameter of the report's diagrams: the rig's voltage, by its path (the key of their special points).
@@ -51,7 +51,7 @@ def truncation_note(diagrams: Mapping[str, Diagram], key: str) -> str:
     )
 
 
-def fig8_story(diagram: Diagram, named: dict[str, dict[str, Any]]) -> str | None:
+def fig8_story(diagram: Diagram, named: dict[str, SpecialPoint]) -> str | None:
     """Fig. 8's story when the diagram tells it: one periodic branch that starts at the Hopf point C, turns at
     the discontinuous folds E and then D (in that order along the branch) and ends on the Hopf point B. The
     sentence, from the branch's own start, special points and end; None when the branch does something else."""
@@ -59,18 +59,19 @@ def fig8_story(diagram: Diagram, named: dict[str, dict[str, Any]]) -> str | None
         return None
     b = diagram.periodic[0]
     start = getattr(b, "start", None) or {}
-    folds = [sp[U] for sp in b.special if sp["type"] == "discontinuous_fold"]
+    folds = [sp.parameter_value for sp in b.special if sp.kind == "discontinuous_fold"]
+    at = {name: p.parameter_value for name, p in named.items()}
     if not (
         start.get("kind") == "hopf"
-        and abs(start.get(U, np.inf) - named["C"][U]) < 1e-6
-        and folds == [named["E"][U], named["D"][U]]
+        and abs(start.get(U, np.inf) - at["C"]) < 1e-6
+        and folds == [at["E"], at["D"]]
         and b.end_reason == "hopf"
-        and abs(b.points[-1].param - named["B"][U]) < 1e-3
+        and abs(b.points[-1].parameter_value - at["B"]) < 1e-3
     ):
         return None
     return (
-        f"One periodic branch leaves C ({named['C'][U]:.4f} V), turns at E ({named['E'][U]:.4f} V) and at "
-        f"D ({named['D'][U]:.4f} V), and ends on B ({named['B'][U]:.4f} V). "
+        f"One periodic branch leaves C ({at['C']:.4f} V), turns at E ({at['E']:.4f} V) and at "
+        f"D ({at['D']:.4f} V), and ends on B ({at['B']:.4f} V). "
     )
 
 
@@ -86,37 +87,33 @@ def _diagrams(ctx: Context) -> dict[str, Diagram]:
     }
 
 
-def _fig8_rows(named: dict[str, dict[str, Any]]) -> list[list[str]]:
+def _fig8_rows(named: dict[str, SpecialPoint]) -> list[list[str]]:
     rows = [["u_E (end of the stuck set e1)", "-", f"{stuck_voltage(preset()):.4f}", ""]]
     for name, what in FIG8_POINTS:
         p = named.get(name)
         published = paper.FIG8_POINTS.get(name)
-        label = f"{name} ({what}" + (f", {p['criticality']}" if p is not None and "criticality" in p else "") + ")"
+        criticality = getattr(p, "criticality", None)
+        label = f"{name} ({what}" + (f", {criticality}" if criticality is not None else "") + ")"
         rows.append(
             [
                 label,
                 "-" if published is None else f"{published:g}",
-                "not found" if p is None else f"{p[U]:.4f}",
-                difference(published, p[U]) if (p is not None and published is not None) else "",
+                "not found" if p is None else f"{p.parameter_value:.4f}",
+                difference(published, p.parameter_value) if (p is not None and published is not None) else "",
             ]
         )
     return rows
 
 
-def _fig8_points(named: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any] | None]:
+def _fig8_points(named: dict[str, SpecialPoint]) -> dict[str, dict[str, Any] | None]:
     """The points B-E as results.json holds them: voltage, type and, for a Hopf point, its criticality."""
     return {
-        name: (
-            None
-            if p is None
-            else {k: p[k] for k in (U, "type") if k in p}
-            | ({"criticality": p["criticality"]} if "criticality" in p else {})
-        )
+        name: (None if p is None else {k: v for k, v in p.as_dict().items() if k in (U, "type", "criticality")})
         for name, p in ((n, named.get(n)) for n in "BCDE")
     }
 
 
-def _fig8_caption(diagrams: dict[str, Diagram], named: dict[str, dict[str, Any]], problems: list[str]) -> str:
+def _fig8_caption(diagrams: dict[str, Diagram], named: dict[str, SpecialPoint], problems: list[str]) -> str:
     caption = (
         "Pseudo-arclength continuation of equilibria and of periodic orbits (shooting with saltation "
         "matrices), switched onto at the Hopf points. Stable solid, unstable dotted; max and min of "
@@ -135,8 +132,8 @@ def _fig8_caption(diagrams: dict[str, Diagram], named: dict[str, dict[str, Any]]
 def _special_counts(diagram: Diagram) -> dict[str, int]:
     counts: dict[str, int] = {}
     for p in diagram.points:
-        if p["type"] not in ("branch_end", "hopf"):
-            counts[p["type"]] = counts.get(p["type"], 0) + 1
+        if p.kind not in ("branch_end", "hopf"):
+            counts[p.kind] = counts.get(p.kind, 0) + 1
     return dict(sorted(counts.items()))
 
 

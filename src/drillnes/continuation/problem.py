@@ -71,12 +71,6 @@ class Problem:
         # drive_value: a float once __post_init__ has run
         return self.model.with_parameter(self.path, float(parameter_value)), cast(float, self.drive_value)
 
-    def value(self) -> float:
-        """The free parameter's value in ``model`` (or ``drive_value``)."""
-        if self.is_drive:
-            return cast(float, self.drive_value)
-        return self.model.parameter(self.path)
-
     def section_level(self, parameter_value: float) -> float:
         """The Poincare section's level: the bit's speed at the slipping equilibrium."""
         model, drive_value = self.at(parameter_value)

@@ -163,7 +163,7 @@ def test_bifurcation_json_and_files(tmp_path):
     kinds = [b["kind"] for b in out["branches"]]
     assert kinds[0] == "equilibrium" and "periodic" in kinds
     per = out["branches"][1]
-    assert len(per["values"]) == len(per["stable"]) == len(per["wl_max"]) > 50
+    assert len(per["values"]) == len(per["stable"]) == len(per["bit_max"]) > 50
     assert (tmp_path / "fig8.png").exists()
     import xarray as xr
 

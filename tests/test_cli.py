@@ -183,7 +183,7 @@ def test_criteria_json(tmp_path):
     b = out["brute_force"]
     edge = out["stable_cycle_intervals"][-1][1]
     assert b["confirmed"] is True
-    assert b["above"]["u_c"] > edge > b["below"]["u_c"]
+    assert b["above"]["drive_value"] > edge > b["below"]["drive_value"]
     assert b["above"]["periodic_fraction"] == 0.0 and b["below"]["periodic_fraction"] > 0.0
     assert "criteria 1-3 of NES set3" in r.stderr and "basin at" in r.stderr  # progress on stderr
 

@@ -9,9 +9,10 @@ independently by a basin grid at several voltages in its claimed globally stable
 import argparse
 import json
 import time
+from dataclasses import asdict
 
-from drillnes.design import best_design, evaluate, optimize, score_from_record, verify
-from drillnes.physics.presets import NES_PRESETS
+from drillnes.design import design_absorbers, evaluate, rig_design, rig_problem, verify
+from drillnes.physics.presets import NES_PRESETS, rig
 
 
 def main():
@@ -24,12 +25,20 @@ def main():
     evaluate(NES_PRESETS["set3"], "linear")  # compile / load the kernels
     t = time.perf_counter()
     set3 = evaluate(NES_PRESETS["set3"])
-    res = optimize(args.budget, 0.05, args.seed, workers=args.workers, batch=4 * args.workers, beat=set3)
+    res = design_absorbers(
+        rig_problem(0.05, beat=set3),
+        args.budget,
+        seed=args.seed,
+        batch=4 * args.workers,
+        verify=False,
+        scored_references={"set3": asdict(set3)},
+        workers=args.workers,
+    )
     wall = time.perf_counter() - t
     print(f"{args.budget} designs, seed {args.seed}: {wall:.1f} s wall on {args.workers} workers")
-    for level, rate in res["designs_per_minute_per_core"].items():
+    for level, rate in res.designs_per_minute_per_core.items():
         print(
-            f"  {level:>12}: {res['evaluated'][level]} designs, {rate:.0f} designs/minute/core"
+            f"  {level:>12}: {res.evaluated[level]} designs, {rate:.0f} designs/minute/core"
             if rate
             else f"  {level:>12}: none"
         )
@@ -38,13 +47,13 @@ def main():
         f"globally stable over {set3.globally_stable_range:.3f} V"
     )
     print("Pareto front (mass ratio %, globally stable range V, k_nl, c_a):")
-    for d in res["pareto"]:
+    for d in res.pareto:
         print(f"  {100 * d['mass_ratio']:5.2f}  {d['globally_stable_range']:.3f}  {d['k_nl']:.4g}  {d['c_a']:.4g}")
-    best = best_design(res, set3)
+    best = res.best
     if best is None:
         print("no design within the bounds beats set 3 on all three criteria")
     else:
-        score = score_from_record(best)
+        score = evaluate(rig_design(rig(), best).absorbers[0])
         check = verify(score, grid=16, n_voltages=4, workers=args.workers)
         print(
             f"best design beating set 3: k_nl={best['k_nl']:.6g}, J_add/J_tot={100 * best['mass_ratio']:.3f} %, "
@@ -54,7 +63,7 @@ def main():
         print(f"  basin check: {json.dumps(check)}")
     if args.out:
         with open(args.out, "w") as fh:
-            json.dump(res, fh, default=str, indent=1)
+            json.dump(res.as_dict(), fh, default=str, indent=1)
 
 
 if __name__ == "__main__":

@@ -13,7 +13,8 @@ from drillnes import preset, simulate
 from drillnes.design import (
     SearchParameter,
     chain_design,
-    optimize_chain,
+    chain_problem,
+    design_absorbers,
     score_system,
     tuned_absorbers,
     uncertain_friction,
@@ -112,9 +113,13 @@ def test_an_absorbers_node_is_a_parameter(rig_chain):
 def test_design_search_over_named_parameters(rig_chain, tmp_path):
     """Each design the search reports is scored as the chain file with those values written in it."""
     search = [SearchParameter.parse("absorber[0].c=0.008:0.03:log")]
-    res = optimize_chain(rig_chain, search, budget=2, seed=1, workers=2)
-    assert len(res["designs"]) == 2 and res["best"] in res["designs"]
-    for d in res["designs"]:
+    res = design_absorbers(chain_problem(rig_chain, search), 2, seed=1, verify=False, workers=2)
+    assert len(res.designs) == 2 and res.best in res.designs
+    # The reference is the file's own design, scored as the chain is.
+    assert res.references["file_design"]["criterion2"] == pytest.approx(
+        score_system(rig_chain, "linear")["criterion2"], abs=1e-12
+    )
+    for d in res.designs:
         c = d["params"]["absorber[0].c"]
         assert 0.008 <= c <= 0.03
         written = load_chain_toml(RIG_SPAN.replace("c = 0.0105", f"c = {c!r}"))

@@ -6,7 +6,7 @@ import pytest
 
 from drillnes import equilibria as eq
 from drillnes import preset, simulate
-from drillnes.design import evaluate, optimize, robustness
+from drillnes.design import design_absorbers, evaluate, rig_problem, robustness
 from drillnes.energy import energy_budget
 from drillnes.errors import ParameterError
 from drillnes.paper import TABLE8
@@ -37,16 +37,25 @@ def test_design_objectives_of_set3():
 
 
 def test_optimisation_is_reproducible_from_its_seed():
-    a = optimize(budget=6, seed=3, workers=1, batch=3)
-    b = optimize(budget=6, seed=3, workers=2, batch=3)
+    a = design_absorbers(rig_problem(), 6, seed=3, batch=3, verify=False, workers=1)
+    b = design_absorbers(rig_problem(), 6, seed=3, batch=3, verify=False, workers=2)
     keys = ("k_nl", "c_a", "mass_ratio", "criterion1", "criterion2", "criterion3", "globally_stable_range")
-    assert [[d[k] for k in keys] for d in a["designs"]] == [[d[k] for k in keys] for d in b["designs"]]
-    assert all(d["mass_ratio"] <= 0.05 for d in a["designs"])
+    assert [[d[k] for k in keys] for d in a.designs] == [[d[k] for k in keys] for d in b.designs]
+    assert all(d["mass_ratio"] <= 0.05 for d in a.designs)
     # The expensive level ran too (the comparison covers the continuation's results, not just the screen).
-    assert a["evaluated"]["continuation"] > 0 and a["evaluated"] == b["evaluated"]
-    screened = [d for d in a["designs"] if d["level"] == "continuation"]
+    assert a.evaluated["continuation"] > 0 and a.evaluated == b.evaluated
+    screened = [d for d in a.designs if d["level"] == "continuation"]
     assert screened and all(math.isfinite(d["criterion3"]) and 0 <= d["criterion3"] <= 100 for d in screened)
     assert all(d["globally_stable_range"] > 0 for d in screened)
+    # The references are the paper's sets scored up to the continuation; the best design beats set 3.
+    set3 = a.references["set3"]
+    assert set3["criterion3"] == pytest.approx(TABLE8["set3"]["criterion3"], abs=0.5)
+    assert set3["mass_ratio"] == pytest.approx(0.05, rel=1e-3)
+    beating = [d for d in screened if all(d[c] > set3[c] for c in ("criterion1", "criterion2", "criterion3"))]
+    if beating:
+        assert a.best == max(beating, key=lambda d: (d["globally_stable_range"], -d["mass_ratio"]))
+    else:
+        assert a.best is None
 
 
 def test_optimisation_reports_its_trials():
@@ -69,18 +78,18 @@ def test_optimisation_reports_its_trials():
             pass
 
     with progress.reporting(Recorder()) as rec:
-        optimize(budget=3, seed=3, workers=1, batch=3)
+        design_absorbers(rig_problem(), 3, seed=3, batch=3, verify=False, workers=1)
     (key,) = [k for k, (d, _) in rec.tasks.items() if d == "optimisation: designs"]
     assert rec.tasks[key][1] == 3 and rec.last[key] == 3
 
 
 def test_interrupted_optimisation_resumes(tmp_path):
-    journal = tmp_path / "study.journal"
-    first = optimize(budget=3, seed=5, workers=1, batch=3, storage=str(journal))
-    resumed = optimize(budget=6, seed=5, workers=1, batch=3, storage=str(journal))
-    assert len(resumed["designs"]) == 6
-    assert sum(resumed["evaluated"].values()) == 3  # only the missing designs were evaluated
-    assert [d["k_nl"] for d in resumed["designs"][:3]] == [d["k_nl"] for d in first["designs"]]
+    journal = str(tmp_path / "study.journal")
+    first = design_absorbers(rig_problem(), 3, seed=5, storage=journal, batch=3, verify=False, workers=1)
+    resumed = design_absorbers(rig_problem(), 6, seed=5, storage=journal, batch=3, verify=False, workers=1)
+    assert len(resumed.designs) == 6
+    assert sum(resumed.evaluated.values()) == 3  # only the missing designs were evaluated
+    assert [d["k_nl"] for d in resumed.designs[:3]] == [d["k_nl"] for d in first.designs]
 
 
 def test_robustness_propagates_the_uncertainty():

@@ -40,7 +40,7 @@ if TYPE_CHECKING:
 
     from .batch import BatchSettings
     from .continuation import Diagram
-    from .design import SearchParameter
+    from .design import DesignProblem, DesignResult
     from .physics import Absorber
     from .physics.well import Well
 
@@ -1630,7 +1630,6 @@ def optimize(
             raise CliError(f"--storage: {str(storage)!r} is a directory; name a journal file")
         if not storage.resolve().parent.is_dir():
             raise CliError(f"--storage: directory {str(storage.resolve().parent)!r} does not exist")
-    sampler_name = sampler.value
     execution = _execution(workers, scheduler)
     m = None if model is None else _model(None, model)
     if absorber is not None:
@@ -1658,92 +1657,93 @@ def optimize(
         return
     if m is None and search:
         raise CliError("--search names parameters of a chain: give its --model")
+    if m is not None and beat != "none":
+        raise CliError("--beat compares with the paper's sets; a chain search reports its file's own design")
     _on_interrupt(
         f"rerun the same command to continue from the designs kept in {str(storage)!r}"
         if storage is not None
         else "nothing was kept: rerun with --storage FILE to keep finished designs and continue after an interruption"
     )
-    if m is not None:
-        if beat != "none":
-            raise CliError("--beat compares with the paper's sets; a chain search reports its file's own design")
-        _optimize_chain(
-            m,
-            [design.SearchParameter.parse(t) for t in search or []] or None,
-            budget,
-            max_mass_ratio,
-            seed,
-            storage,
-            sampler_name,
-            verify_best,
-            execution,
-            plot,
-            out,
-            as_json,
-        )
-        return
-    reference = None
-    if beat != "none":
-        with progress.task(f"reference design {beat}: criteria"):
-            # an NES for beat != "none"; --beat None (other case) still gives None, as before
-            reference = design.evaluate(cast("Absorber", nes_from_spec(beat)))
-    res = design.optimize(
+    if m is None:
+        problem = design.rig_problem(max_mass_ratio, None if beat == "none" else cast("Absorber", nes_from_spec(beat)))
+    else:
+        searched = [design.SearchParameter.parse(t) for t in search or []]
+        problem = design.chain_problem(m, searched or None, max_mass_ratio)
+    res = design.design_absorbers(
+        problem,
         budget,
-        max_mass_ratio,
-        seed,
-        None if storage is None else str(storage),
-        sampler=sampler_name,
-        beat=reference,
+        seed=seed,
+        storage=None if storage is None else str(storage),
+        sampler=sampler.value,
+        verify=verify_best,
         **execution,
     )
-    with progress.task("set 3: criteria"):
-        set3 = design.evaluate(NES_PRESETS["set3"])
-    best = design.best_design(res, set3)
-    res["best_beating_set3"] = best
-    if verify_best:
-        todo = [
-            d
-            for d in res["pareto"] + ([best] if best is not None else [])
-            if d.get("criterion3") is not None and "verified" not in d
-        ]
-        with progress.task("basin checks of the Pareto designs", total=len(todo)) as task:
-            for d in todo:
-                if "verified" not in d:  # the best design may be on the Pareto front too
-                    d["verified"] = design.verify(design.score_from_record(d), **execution)["verified"]
-                task.advance()
     if out is not None:
-        design.save_json(res, out)
+        design.save_json(res.as_dict(), out)
     if plot is not None:
-        from . import plots
-
-        refs = {}
-        for name in ("set1", "set3"):
-            sc = design.evaluate(NES_PRESETS[name])
-            refs[name] = (sc.mass_ratio, sc.globally_stable_range)
-        plots.save(plots.pareto_figure(res, refs), plot)
+        _pareto_plot(problem, res, plot)
     if as_json:
-        _print_json({k: v for k, v in res.items() if k != "designs"})
+        _print_json({k: v for k, v in res.as_dict().items() if k != "designs"})
+    else:
+        _print_designs(problem, res)
+
+
+def _pareto_plot(problem: DesignProblem, res: DesignResult, plot: Path) -> None:
+    """The Pareto front of a search beside its references."""
+    from . import plots
+    from .study import study_ranges
+
+    refs = {name: (s["mass_ratio"], s["globally_stable_range"]) for name, s in res.references.items()}
+    if problem.flat_params:  # the rig, by its own names
+        figure = plots.pareto_figure(res.as_dict(), refs)
+    else:
+        ranges = study_ranges(problem.model)
+        lo, hi = ranges.criterion2
+        figure = plots.pareto_figure(
+            res.as_dict(),
+            {name.replace("_", " "): v for name, v in refs.items()},
+            xlabel="absorber inertia / node inertia [%]",
+            ylabel=f"range of {ranges.parameter} with globally stable equilibria in [{lo:g}, {hi:g}] [{ranges.unit}]",
+        )
+    plots.save(figure, plot)
+
+
+def _print_designs(problem: DesignProblem, res: DesignResult) -> None:
+    """A search's costs, references, Pareto front and best design, in the model's unit."""
+    from .study import study_ranges
+
+    unit = study_ranges(problem.model).unit
+    rate = ", ".join(f"{k} {v:.0f}" for k, v in res.designs_per_minute_per_core.items() if v)
+    typer.echo(f"{res.budget} designs in {res.wall_s:.0f} s; designs per minute per core: {rate}")
+    for name, s in res.references.items():
+        typer.echo(
+            f"{name.replace('_', ' ')}: {100 * s['mass_ratio']:.2f} %, criteria {s['criterion1']:.2f} / "
+            f"{s['criterion2']:.2f} / {s['criterion3']:.2f} %, globally stable over "
+            f"{s['globally_stable_range']:.4g} {unit}"
+        )
+
+    def values(d: dict[str, Any]) -> str:
+        return ", ".join(f"{k}={v:.5g}" for k, v in problem.params_of(d).items())
+
+    def verified(d: dict[str, Any]) -> str:
+        return f"  basin check: {'ok' if d['verified'] else 'FAILED'}" if "verified" in d else ""
+
+    typer.echo("Pareto front (mass ratio, globally stable range):")
+    for d in res.pareto:
+        typer.echo(
+            f"  {100 * d['mass_ratio']:5.2f} %  {d['globally_stable_range'] or 0.0:.4g} {unit}  ({values(d)})"
+            + verified(d)
+        )
+    best = res.best
+    against = "" if problem.best_beats is None else f" beating {problem.best_beats} on all three criteria"
+    if best is None:
+        typer.echo(f"no design in the search{against or ' is feasible'}")
     else:
         typer.echo(
-            f"{budget} designs in {res['wall_s']:.0f} s; designs per minute per core: "
-            + ", ".join(f"{k} {v:.0f}" for k, v in res["designs_per_minute_per_core"].items() if v)
+            f"best design{against}: {values(best)}, {100 * best['mass_ratio']:.2f} %: criteria "
+            f"{best['criterion1']:.2f} / {best['criterion2']:.2f} / {(best['criterion3'] or 0.0):.2f} %, globally "
+            f"stable over {best['globally_stable_range'] or 0.0:.4g} {unit}" + verified(best)
         )
-        typer.echo("Pareto front (mass ratio, globally stable range):")
-        for d in res["pareto"]:
-            typer.echo(
-                f"  {100 * d['mass_ratio']:5.2f} %  {d['globally_stable_range']:.3f} V  "
-                f"(k_nl={d['k_nl']:.4g}, c_a={d['c_a']:.4g})"
-                + (f"  basin check: {'ok' if d['verified'] else 'FAILED'}" if "verified" in d else "")
-            )
-        if best is None:
-            typer.echo("no design in the search beats set 3 on all three criteria")
-        else:
-            typer.echo(
-                f"best design beating set 3: k_nl={best['k_nl']:.5g}, J_add/J_tot={100 * best['mass_ratio']:.2f} %, "
-                f"c_a={best['c_a']:.5g}: criteria {best['criterion1']:.2f} / {best['criterion2']:.2f} / "
-                f"{best['criterion3']:.2f} % (set 3: {set3.criterion1:.2f} / {set3.criterion2:.2f} / "
-                f"{set3.criterion3:.2f} %)"
-                + (f"; verified by basins: {best['verified']}" if "verified" in best else "")
-            )
 
 
 def _lumped(well: Well, element_length: float | None) -> Well:
@@ -1854,74 +1854,6 @@ def _optimize_well(
                 f"{sum(check['stick_free'])} of {len(check['stick_free'])} starts from "
                 f"{check['starts']} end without stick-slip"
             )
-
-
-def _optimize_chain(
-    m: Chain,
-    search: list[SearchParameter] | None,
-    budget: int,
-    max_mass_ratio: float,
-    seed: int,
-    storage: Path | None,
-    sampler: str,
-    verify_best: bool,
-    execution: dict[str, Any],
-    plot: Path | None,
-    out: Path | None,
-    as_json: bool,
-) -> None:
-    """optimize on a chain: the search, the basin check of the best design, the Pareto figure, the output."""
-    from . import design
-    from .study import study_ranges
-
-    ranges = study_ranges(m)
-    with progress.task("the file's own design: criteria"):
-        own = design.score_system(m)
-    res = design.optimize_chain(
-        m, search, budget, max_mass_ratio, seed, None if storage is None else str(storage), sampler=sampler, **execution
-    )
-    res["file_design"] = {"mass_ratio": design.mass_ratio(m), **own}
-    best = res["best"]
-    if verify_best and best is not None and best.get("criterion3") is not None:
-        best["verified"] = design.verify_system(
-            design.chain_design(m, best["params"]), best["stable_cycle_intervals"], **execution
-        )["verified"]
-    if out is not None:
-        design.save_json(res, out)
-    if plot is not None:
-        from . import plots
-
-        lo, hi = ranges.criterion2
-        plots.save(
-            plots.pareto_figure(
-                res,
-                {"file design": (design.mass_ratio(m), own["globally_stable_range"])},
-                xlabel="absorber inertia / node inertia [%]",
-                ylabel=f"range of {ranges.parameter} with globally stable equilibria in "
-                f"[{lo:g}, {hi:g}] [{ranges.unit}]",
-            ),
-            plot,
-        )
-    if as_json:
-        _print_json({k: v for k, v in res.items() if k != "designs"})
-        return
-    typer.echo(f"{budget} designs in {res['wall_s']:.0f} s")
-    typer.echo(
-        f"the file's design: {100 * design.mass_ratio(m):.2f} %, globally stable over "
-        f"{own['globally_stable_range']:.4g} {ranges.unit}"
-    )
-    typer.echo(f"Pareto front (mass ratio, globally stable range of {ranges.parameter}):")
-    for d in res["pareto"]:
-        typer.echo(
-            f"  {100 * d['mass_ratio']:5.2f} %  {d['globally_stable_range'] or 0.0:.4g} {ranges.unit}  "
-            + ", ".join(f"{k}={v:.4g}" for k, v in d["params"].items())
-        )
-    if best is not None:
-        typer.echo(
-            f"best: {', '.join(f'{k}={v:.5g}' for k, v in best['params'].items())}: globally stable over "
-            f"{best['globally_stable_range'] or 0.0:.4g} {ranges.unit}"
-            + (f"; verified by basins: {best['verified']}" if "verified" in best else "")
-        )
 
 
 @app.command()

@@ -305,12 +305,12 @@ def optimise_absorber(
     goal: Goal | None = None,
     **execution: Any,
 ) -> dict[str, Any]:
-    """The best absorber of ``kind`` (nes, tmd, nltva) on the open-loop rig: :func:`drillnes.design.optimize_chain`
+    """The best absorber of ``kind`` (nes, tmd, nltva) on the open-loop rig: :func:`drillnes.design.design_absorbers`
     over :func:`absorber_search`, the start (:func:`starting_absorber`) evaluated first, maximising the globally
     stable range over Table 8's [0, 3.83] V; with a ``goal``, the sampler is steered towards designs that meet
     it and the best is the widest-range design meeting it (if any). Returns the search's result with
     ``absorber`` (the best one)."""
-    from .design import chain_design, optimize_chain
+    from .design import chain_design, chain_problem, design_absorbers
 
     if kind not in ABSORBER_KINDS:
         raise ParameterError(f"--absorber must be one of {', '.join(ABSORBER_KINDS)}, got {kind!r}")
@@ -319,7 +319,8 @@ def optimise_absorber(
     chain = replace(chain, drive=replace(chain.drive, range=CRITERION2_RANGE))
     j_nodes = sum(nd.J for nd in chain.nodes)
     search = absorber_search(kind, start, max_share, j_nodes)
-    res = optimize_chain(chain, search, budget, max_share, seed, enqueue_start=True, beat=goal, **execution)
+    problem = replace(chain_problem(chain, search, max_share, beat=goal, enqueue_start=True), references={})
+    res = design_absorbers(problem, budget, seed=seed, verify=False, **execution).as_dict()
     meeting = [d for d in res["designs"] if goal is not None and goal.met_by(d)]
     best = max(meeting, key=lambda d: d["globally_stable_range"] or 0.0) if meeting else res["best"]
     res["absorber"] = asdict(chain_design(chain, best["params"]).absorbers[0] if best else start)

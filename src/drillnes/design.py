@@ -12,10 +12,14 @@ Objectives of a design (k_nl, J_add, c_a), cheapest first:
 
 The mass ratio is J_add / (J_u + J_l), the paper's convention (5 % for sets 1 and 3).
 
-Any torsional chain is designed the same way (:func:`optimize_chain`): the search runs over named parameters
-of its model file (``absorber[0].k_nl``, ``absorber[0].J``, the node ``absorber[0].node`` an absorber hangs
-on, any other path), the criteria over the span of its drive parameter (drillnes.study.study_ranges), and the
-mass ratio is the absorbers' inertia over the nodes' inertia.
+One pipeline designs absorbers (:func:`design_absorbers`): it scores the references, searches, picks the best
+design and verifies it by basins, on a :class:`DesignProblem`. The problems differ as data: the search space,
+how a design is scored and verified (:class:`StableRange` on Table 8's terms, :class:`StickFreeRange` for a
+well) and the references. :func:`rig_problem` is the NES on the paper's rig by its own names; on any torsional
+chain (:func:`chain_problem`) the search runs over named parameters of its model file (``absorber[0].k_nl``,
+``absorber[0].J``, the node ``absorber[0].node`` an absorber hangs on, any other path), the criteria over the
+span of its drive parameter (drillnes.study.study_ranges), and the mass ratio is the absorbers' inertia over
+the nodes' inertia; :func:`well_design_study` designs a well's absorbers for set points without stick-slip.
 """
 
 from __future__ import annotations
@@ -23,10 +27,10 @@ from __future__ import annotations
 import json
 import math
 import time
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Protocol, cast
+from typing import TYPE_CHECKING, Any, ClassVar, Protocol, cast
 
 import numpy as np
 import numpy.typing as npt
@@ -37,14 +41,14 @@ from .continuation import ContinuationSettings, extend_diagram
 from .errors import ParameterError
 from .paper import CRITERION2_RANGE
 from .physics import Absorber, Chain
-from .physics.presets import nes, rig
+from .physics.presets import NES_PRESETS, nes, rig
 from .pools import parallel_map
 from .study import criterion3, diagram_of, linear_criteria, study_ranges, without_absorbers
 
 if TYPE_CHECKING:
     from optuna import Study
     from optuna.samplers import BaseSampler
-    from optuna.trial import Trial
+    from optuna.trial import FrozenTrial, Trial
 
     from .continuation import Diagram
     from .physics.well import Well
@@ -179,10 +183,10 @@ def verify_system(
     values = np.linspace(start + 0.05 * scale, hi - 0.03 * scale, n_values)
     checks: list[dict[str, float]] = []
     with _progress.task("basin check: drive values", total=len(values)) as task:
-        for u in values:
-            ds = basin_grid(model, float(u), (grid, grid), **execution)
+        for drive_value in values:
+            ds = basin_grid(model, float(drive_value), (grid, grid), **execution)
             f = json.loads(ds.attrs["fractions"])
-            checks.append({"u_c": float(u), "equilibrium_fraction": f["equilibrium"]["fraction"]})
+            checks.append({"u_c": float(drive_value), "equilibrium_fraction": f["equilibrium"]["fraction"]})
             task.advance()
     return {"checks": checks, "verified": all(c["equilibrium_fraction"] == 1.0 for c in checks)}
 
@@ -199,30 +203,6 @@ def verify(score: DesignScore, grid: int = 12, n_voltages: int = 3, **execution:
         )
     score.verified = out["verified"]
     return out
-
-
-def score_from_record(rec: dict[str, Any]) -> DesignScore:
-    """A DesignScore from one of :func:`optimize`'s design records."""
-    names = set(DesignScore.__dataclass_fields__)
-    return DesignScore(**{"J_add": rec["mass_ratio"] * _rig_inertia(), **{k: v for k, v in rec.items() if k in names}})
-
-
-def _rig_inertia() -> float:
-    """J_u + J_l of the paper's rig [kg m^2]: what its mass ratio divides by."""
-    return sum(nd.J for nd in rig().nodes)
-
-
-def _design_from_params(params: dict[str, float]) -> Absorber:
-    return nes(params["k_nl"], params["mass_ratio"] * _rig_inertia(), params["c_a"])
-
-
-def _evaluate_trial(params: dict[str, float], screen: dict[str, float]) -> dict[str, Any]:
-    """Evaluate one trial (a process-pool or Dask task): linear screen, continuation if it passes."""
-    nes = _design_from_params(params)
-    s = evaluate(nes, "linear")
-    if s.criterion1 >= screen["criterion1"] and s.criterion2 >= screen["criterion2"]:
-        s = evaluate(nes, "continuation")
-    return asdict(s)
 
 
 def _check_journal_text(storage: str) -> None:
@@ -289,176 +269,6 @@ def _create_study(name: str, sampler: str, seed: int, budget: int, storage: str 
         return optuna.create_study(study_name=name, directions=["minimize", "maximize"], sampler=chosen, **kwargs)
 
 
-def optimize(
-    budget: int = 200,
-    max_mass_ratio: float = 0.05,
-    seed: int = 0,
-    storage: str | None = None,
-    batch: int | None = None,
-    workers: int | None = None,
-    scheduler: str | None = None,
-    screen: dict[str, float] | None = None,
-    sampler: str = "tpe",
-    beat: DesignScore | None = None,
-) -> dict[str, Any]:
-    """Multi-objective search of (k_nl, J_add, c_a) with Optuna's multivariate TPE sampler (``sampler="tpe"``,
-    sample-efficient for expensive objectives) or NSGA-II (``sampler="nsga2"``): minimise the mass ratio,
-    maximise the globally stable range. Trials are asked in batches and evaluated in parallel (local processes
-    or Dask), told back in trial order, so a run is reproducible from ``seed``. With ``storage`` (a journal
-    file) an interrupted optimisation resumes where it stopped. Designs whose linear criteria fall below
-    ``screen`` (default: set 1's) skip the continuation and score a globally stable range of 0. With ``beat``
-    (e.g. the paper's set 3), designs must also exceed its criteria 1 and 2 (constraints handed to the
-    sampler) and the linear screen is raised to them."""
-    import optuna
-
-    optuna.logging.set_verbosity(optuna.logging.WARNING)
-    if not 0 < max_mass_ratio <= BOUNDS["mass_ratio"][1] * 4:
-        raise ParameterError(f"max_mass_ratio must be in (0, 0.2], got {max_mass_ratio}")
-    screen = screen or (
-        {"criterion1": beat.criterion1, "criterion2": beat.criterion2}
-        if beat is not None
-        else {"criterion1": 10.0, "criterion2": 64.0}
-    )
-    study = _create_study(
-        f"drillnes-nes-seed{seed}" + ("" if beat is None else "-beat"), sampler, seed, budget, storage
-    )
-    batch = batch or max(1, workers or 2)
-    lo_m = BOUNDS["mass_ratio"][0]
-    t0 = time.perf_counter()
-    levels: dict[str, float] = {"linear": 0.0, "continuation": 0.0}
-    counts: dict[str, int] = {"linear": 0, "continuation": 0}
-    n_complete = len([t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE])
-    if n_complete:
-        _progress.message(f"optimisation: {min(n_complete, budget)} of {budget} designs loaded from {storage}")
-    with _progress.task("optimisation: designs", total=budget, completed=min(n_complete, budget)) as task:
-        _ask_evaluate_tell(
-            study,
-            budget,
-            batch,
-            lambda t: _suggest_rig(t, lo_m, max_mass_ratio),
-            _evaluate_trial,
-            screen,
-            beat,
-            workers,
-            scheduler,
-            levels,
-            counts,
-            task,
-        )
-    wall = time.perf_counter() - t0
-    complete = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
-    designs = [
-        {
-            "number": t.number,
-            "k_nl": t.params["k_nl"],
-            "c_a": t.params["c_a"],
-            "mass_ratio": t.params["mass_ratio"],
-            **t.user_attrs,
-        }
-        for t in complete
-    ]
-    pareto = sorted(
-        (
-            {
-                "number": t.number,
-                **t.params,
-                **t.user_attrs,
-                "mass_ratio": t.values[0],
-                "globally_stable_range": t.values[1],
-            }
-            for t in study.best_trials
-        ),
-        key=lambda d: d["mass_ratio"],
-    )
-    rate = {lvl: (60.0 * counts[lvl] / levels[lvl] if levels[lvl] > 0 else None) for lvl in levels}
-    return {
-        "seed": seed,
-        "budget": budget,
-        "max_mass_ratio": max_mass_ratio,
-        "designs": designs,
-        "pareto": pareto,
-        "wall_s": wall,
-        "evaluated": counts,
-        "designs_per_minute_per_core": rate,
-    }
-
-
-def _suggest_rig(trial: Trial, lo_m: float, max_mass_ratio: float) -> dict[str, float]:
-    return {
-        "k_nl": trial.suggest_float("k_nl", *BOUNDS["k_nl"], log=True),
-        "c_a": trial.suggest_float("c_a", *BOUNDS["c_a"], log=True),
-        "mass_ratio": trial.suggest_float("mass_ratio", lo_m, max_mass_ratio),
-    }
-
-
-RECORDED = (
-    "criterion1",
-    "criterion2",
-    "criterion3",
-    "globally_stable_range",
-    "level",
-    "wall_s",
-    "stable_cycle_intervals",
-)
-
-
-def _ask_evaluate_tell(
-    study: Study,
-    budget: int,
-    batch: int,
-    suggest: Callable[[Trial], dict[str, float]],
-    evaluate_trial: Callable[[dict[str, float], Any], dict[str, Any]],
-    context: Any,
-    beat: _Criteria | None,
-    workers: int | None,
-    scheduler: str | None,
-    levels: dict[str, float],
-    counts: dict[str, int],
-    task: _progress.Task,
-    mass_limit: float | None = None,
-    objectives: tuple[str, str] = ("mass_ratio", "globally_stable_range"),
-    recorded: tuple[str, ...] = RECORDED,
-) -> None:
-    """The optimisers' loop: ask a batch of trials (their parameters from ``suggest(trial)``), evaluate them in
-    parallel (``evaluate_trial(params, context)``, a module-level function for the worker processes), tell
-    them back in trial order: the two ``objectives`` (minimised, maximised) and the ``recorded`` keys of each
-    result. Constraints: better than ``beat`` on the three criteria, a mass ratio within ``mass_limit``."""
-    import optuna
-
-    while len([t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]) < budget:
-        done = len([t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE])
-        k = min(batch, budget - done)
-        trials: list[Trial] = []
-        told = 0
-        try:
-            # Every call on a trial appends to the journal: deferred, an interruption comes between two records
-            # (then here), never inside one.
-            with interrupts.deferred():
-                trials = [study.ask() for _ in range(k)]
-                params = [suggest(t) for t in trials]
-            scores = parallel_map(evaluate_trial, params, context, workers=workers, scheduler=scheduler, task=task)
-            with interrupts.deferred():
-                for t, s in zip(trials, scores):
-                    for key in recorded:
-                        t.set_user_attr(key, s[key])
-                    if beat is not None:  # feasible when every constraint is <= 0: better than the reference
-                        t.set_constraint("criterion1", beat.criterion1 - s["criterion1"])
-                        t.set_constraint("criterion2", beat.criterion2 - s["criterion2"])
-                        # a reference to beat has its criterion 3 (a DesignScore scored up to the continuation)
-                        t.set_constraint("criterion3", cast(float, beat.criterion3) - (s["criterion3"] or 0.0))
-                    if mass_limit is not None:
-                        t.set_constraint("mass_ratio", s["mass_ratio"] - mass_limit)
-                    levels[s["level"]] += s["wall_s"]
-                    counts[s["level"]] += 1
-                    study.tell(t, [s[objectives[0]], s[objectives[1]] or 0.0])
-                    told += 1
-        except BaseException:
-            with interrupts.deferred():
-                for t in trials[told:]:  # an interruption leaves no RUNNING trial behind in the journal
-                    study.tell(t, state=optuna.trial.TrialState.FAIL)
-            raise
-
-
 @dataclass(frozen=True)
 class SearchParameter:
     """One searched parameter of a chain: its path (drillnes.physics.Chain.parameter), its bounds, searched
@@ -521,133 +331,432 @@ def default_search(chain: Chain, max_mass_ratio: float = 0.05) -> list[SearchPar
     return out
 
 
-def chain_design(chain: Chain, params: dict[str, float]) -> Chain:
+def chain_design(chain: Chain, params: Mapping[str, float]) -> Chain:
     """``chain`` with the searched parameters (path -> value) set."""
     for path, value in params.items():
         chain = chain.with_parameter(path, value)
     return chain
 
 
-def _evaluate_chain_trial(params: dict[str, float], context: dict[str, Any]) -> dict[str, Any]:
-    """Evaluate one chain design (a process-pool or Dask task)."""
-    design = chain_design(context["chain"], params)
-    return {**score_system(design, "continuation"), "mass_ratio": mass_ratio(design)}
-
-
-def optimize_chain(
-    chain: Chain,
-    search: list[SearchParameter] | None = None,
-    budget: int = 100,
-    max_mass_ratio: float = 0.05,
-    seed: int = 0,
-    storage: str | None = None,
-    batch: int | None = None,
-    workers: int | None = None,
-    scheduler: str | None = None,
-    sampler: str = "tpe",
-    enqueue_start: bool = False,
-    beat: _Criteria | None = None,
-) -> dict[str, Any]:
-    """Multi-objective search over named parameters of a chain (``search``; default :func:`default_search`):
-    minimise the mass ratio (:func:`mass_ratio`), maximise the globally stable range of the drive parameter
-    over the chain's span (its ``[drive] range``). Designs above ``max_mass_ratio`` are infeasible. Trials
-    run in parallel and are told back in order (reproducible from ``seed``); ``storage`` resumes. With
-    ``enqueue_start`` the chain's own values are the first design, so the best found is at least as good. With
-    ``beat`` (anything with criterion1-3 attributes) the sampler is also told to exceed its three criteria."""
-    import optuna
-
-    optuna.logging.set_verbosity(optuna.logging.WARNING)
-    study_ranges(chain)  # a chain without a span fails here, before any design
-    search = list(search) if search is not None else default_search(chain, max_mass_ratio)
-    if not search:
-        raise ParameterError("nothing to search: name at least one parameter")
-    for sp in search:
-        chain.parameter(sp.path)  # a bad path fails before any design
-    study = _create_study(f"drillnes-chain-seed{seed}", sampler, seed, budget, storage)
-    if enqueue_start and not study.trials:
-        with interrupts.deferred():  # its records reach the journal whole
-            study.enqueue_trial(_values_of(chain, search))
-    levels: dict[str, float] = {"linear": 0.0, "continuation": 0.0}
-    counts: dict[str, int] = {"linear": 0, "continuation": 0}
-    t0 = time.perf_counter()
-
-    def suggest(trial: Trial) -> dict[str, float]:
-        return {sp.path: sp.suggest(trial) for sp in search}
-
-    with _progress.task("optimisation: designs", total=budget) as task:
-        _ask_evaluate_tell(
-            study,
-            budget,
-            batch or max(1, workers or 2),
-            suggest,
-            _evaluate_chain_trial,
-            {"chain": chain},
-            beat,
-            workers,
-            scheduler,
-            levels,
-            counts,
-            task,
-            mass_limit=max_mass_ratio,
-        )
-    complete = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
-    designs = [
-        {"number": t.number, "params": dict(t.params), "mass_ratio": t.values[0], **t.user_attrs} for t in complete
-    ]
-    feasible = [d for d in designs if d["mass_ratio"] <= max_mass_ratio]
-    pareto = _pareto(feasible)
-    rate = {lvl: (60.0 * counts[lvl] / levels[lvl] if levels[lvl] > 0 else None) for lvl in levels}
-    return {
-        "seed": seed,
-        "budget": budget,
-        "max_mass_ratio": max_mass_ratio,
-        "search": [asdict(sp) for sp in search],
-        "designs": designs,
-        "pareto": pareto,
-        "best": max(feasible, key=lambda d: d["globally_stable_range"] or 0.0) if feasible else None,
-        "wall_s": time.perf_counter() - t0,
-        "evaluated": counts,
-        "designs_per_minute_per_core": rate,
-    }
-
-
-def _values_of(chain: Chain, search: list[SearchParameter]) -> dict[str, float]:
+def _values_of(chain: Chain, search: Sequence[SearchParameter]) -> dict[str, float]:
     """The chain's own values of the searched parameters (an Optuna trial to enqueue)."""
     return {sp.path: (int(chain.parameter(sp.path)) if sp.integer else chain.parameter(sp.path)) for sp in search}
 
 
-def _pareto(designs: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """The designs no other one beats on both objectives (less mass, wider globally stable range)."""
+def _rig_inertia() -> float:
+    """J_u + J_l of the paper's rig [kg m^2]: what its mass ratio divides by."""
+    return sum(nd.J for nd in rig().nodes)
 
-    def rng(d: dict[str, Any]) -> float:
-        return d["globally_stable_range"] or 0.0
 
-    front = [
-        d
-        for d in designs
-        if not any(
-            o["mass_ratio"] <= d["mass_ratio"]
-            and rng(o) >= rng(d)
-            and (o["mass_ratio"] < d["mass_ratio"] or rng(o) > rng(d))
-            for o in designs
+def rig_design(chain: Chain, params: Mapping[str, float]) -> Chain:
+    """The rig ``chain`` with the NES of the paper's names: ``k_nl``, ``c_a`` and ``mass_ratio``
+    (J_add / (J_u + J_l)) on its lower disc."""
+    j_nodes = sum(nd.J for nd in chain.nodes)
+    return replace(chain, absorbers=(nes(params["k_nl"], params["mass_ratio"] * j_nodes, params["c_a"]),))
+
+
+RECORDED = (
+    "criterion1",
+    "criterion2",
+    "criterion3",
+    "globally_stable_range",
+    "level",
+    "wall_s",
+    "stable_cycle_intervals",
+)
+
+
+@dataclass(frozen=True, kw_only=True)
+class StableRange:
+    """A design scored on Table 8's terms: minimise the mass ratio (:func:`mass_ratio`), maximise the globally
+    stable range of the drive parameter (:func:`score_system`). A design whose linear criteria 1 and 2 fall
+    below ``screen`` skips the continuation and scores a range of 0. Verified: basin grids beyond the last
+    stable cycle (:func:`verify_system`) for the Pareto designs and the best."""
+
+    screen: tuple[float, float] | None = None
+    settings: ContinuationSettings = field(default_factory=lambda: ContinuationSettings(max_points=600))
+    objectives: ClassVar[tuple[str, str]] = ("mass_ratio", "globally_stable_range")
+    recorded: ClassVar[tuple[str, ...]] = RECORDED
+
+    def score(self, design: Chain) -> dict[str, Any]:
+        """One trial's score (a process-pool or Dask task): the linear screen, the continuation if it passes."""
+        if self.screen is not None:
+            linear = score_system(design, "linear")
+            if not (linear["criterion1"] >= self.screen[0] and linear["criterion2"] >= self.screen[1]):
+                return {**linear, "mass_ratio": mass_ratio(design)}
+        return self.score_reference(design)
+
+    def score_reference(self, design: Chain, **execution: Any) -> dict[str, Any]:
+        """A reference design's score: always up to the continuation."""
+        return {**score_system(design, "continuation", self.settings), "mass_ratio": mass_ratio(design)}
+
+    def verify(
+        self,
+        problem: DesignProblem,
+        pareto: list[dict[str, Any]],
+        best: dict[str, Any] | None,
+        references: Mapping[str, dict[str, Any]],
+        **execution: Any,
+    ) -> dict[str, dict[str, Any]]:
+        """Basin grids of the Pareto designs and the best, those scored up to the continuation; sets their
+        ``verified``. Returns the checks by trial number."""
+        todo = [d for d in pareto + ([best] if best is not None else []) if d.get("criterion3") is not None]
+        checks: dict[str, dict[str, Any]] = {}
+        with _progress.task("basin checks of the Pareto designs", total=len(todo)) as task:
+            for d in todo:
+                if "verified" not in d:  # the best design may be on the Pareto front too
+                    params = problem.params_of(d)
+                    with _progress.task("basin check of " + ", ".join(f"{k}={v:.4g}" for k, v in params.items())):
+                        check = verify_system(problem.design(params), d["stable_cycle_intervals"], **execution)
+                    d["verified"] = check["verified"]
+                    checks[str(d["number"])] = check
+                task.advance()
+        return checks
+
+
+@dataclass(frozen=True, kw_only=True)
+class StickFreeRange:
+    """A design scored in the field: minimise the absorbers' inertia, maximise the range of ``set_points``
+    turned at without stick-slip (:func:`stick_free_range`). Verified: the best design started from the states
+    of the ``bare`` reference's run (:func:`well_basin_check`) at its lowest stick-free set point that the bare
+    string does not turn at without stick-slip (else its lowest stick-free one)."""
+
+    set_points: tuple[float, ...]
+    t_end: float = 120.0
+    tail: float = 40.0
+    bare: str = "no_absorber"
+    objectives: ClassVar[tuple[str, str]] = ("absorber_inertia", "stick_free_range")
+    recorded: ClassVar[tuple[str, ...]] = ("stick_free_range", "stick_free", "bit_stick_fraction", "wall_s")
+
+    def score(self, design: Chain) -> dict[str, Any]:
+        """One trial's score (a process-pool or Dask task)."""
+        t0 = time.perf_counter()
+        r = stick_free_range(design, self.set_points, self.t_end, self.tail, workers=1)
+        return {
+            "absorber_inertia": sum(a.J for a in design.absorbers),
+            "stick_free_range": r["range"],
+            "stick_free": r["stick_free"],
+            "bit_stick_fraction": r["bit_stick_fraction"],
+            "level": "continuation",
+            "wall_s": time.perf_counter() - t0,
+        }
+
+    def score_reference(self, design: Chain, **execution: Any) -> dict[str, Any]:
+        """A reference design's set points without stick-slip, run in parallel."""
+        return stick_free_range(design, self.set_points, self.t_end, self.tail, **execution)
+
+    def verify(
+        self,
+        problem: DesignProblem,
+        pareto: list[dict[str, Any]],
+        best: dict[str, Any] | None,
+        references: Mapping[str, dict[str, Any]],
+        **execution: Any,
+    ) -> dict[str, dict[str, Any]]:
+        """The basin check of the best design; sets its ``basin_check``. Returns it by trial number."""
+        if best is None:
+            return {}
+        bare = references[self.bare]["stick_free"]
+        gained = [sp for sp, f, b in zip(self.set_points, best["stick_free"], bare) if f and not b]
+        free = gained or [sp for sp, f in zip(self.set_points, best["stick_free"]) if f]
+        if not free:
+            return {}
+        best["basin_check"] = well_basin_check(
+            problem.references[self.bare],
+            problem.design(problem.params_of(best)),
+            float(free[0]),
+            t_end=self.t_end,
+            tail=self.tail,
+            **execution,
         )
-    ]
-    return sorted(front, key=lambda d: d["mass_ratio"])
+        return {str(best["number"]): best["basin_check"]}
 
 
-def best_design(result: dict[str, Any], reference: DesignScore | None = None) -> dict[str, Any] | None:
-    """The design with the widest globally stable range that beats ``reference`` on all three criteria
-    (or simply the widest range without a reference)."""
-    cands = [d for d in result["designs"] if d.get("criterion3") is not None]
-    if reference is not None:
+@dataclass(frozen=True, kw_only=True)
+class DesignProblem:
+    """What :func:`design_absorbers` searches: the ``model``, the ``search`` over its parameters (the Optuna
+    parameters by their names), how a trial's values make a design (``to_design(model, values)``), how a design
+    is scored and verified (``objective``), and the ``references`` scored beside the search (name -> model).
+    The best design is the one with the widest range (then the least inertia) within ``max_mass_ratio`` (where
+    ``constrain_mass``) that beats the reference named ``best_beats`` on the three criteria (where given).
+    ``beat`` (anything with criteria 1-3) is told to the sampler as constraints to exceed. With
+    ``enqueue_start`` the model's own values are the first trial. ``flat_params``: the records list the
+    parameters by name beside the scores (the rig's k_nl, c_a, mass_ratio), else under ``params``."""
+
+    model: Chain
+    search: tuple[SearchParameter, ...]
+    objective: StableRange | StickFreeRange
+    study: str  # the Optuna study's name, "{seed}" replaced by the seed (a journal holds a study per name)
+    title: str = "optimisation"
+    to_design: Callable[[Chain, Mapping[str, float]], Chain] = chain_design
+    flat_params: bool = False
+    max_mass_ratio: float | None = None
+    constrain_mass: bool = True
+    beat: _Criteria | None = None
+    best_beats: str | None = None
+    enqueue_start: bool = False
+    references: Mapping[str, Chain] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if not self.search:
+            raise ParameterError("nothing to search: name at least one parameter")
+        if self.best_beats is not None and self.best_beats not in self.references:
+            raise ParameterError(f"the best design beats {self.best_beats!r}, which is not a reference")
+        taken = set(DesignResult.__dataclass_fields__) & set(self.references)
+        if taken:
+            raise ParameterError(f"a reference cannot be named {', '.join(sorted(taken))}: a result's key")
+
+    def design(self, params: Mapping[str, float]) -> Chain:
+        """The model with a trial's values."""
+        return self.to_design(self.model, params)
+
+    def params_of(self, record: Mapping[str, Any]) -> dict[str, float]:
+        """A design record's searched values, by name."""
+        return {sp.path: record[sp.path] for sp in self.search} if self.flat_params else dict(record["params"])
+
+    def record(self, trial: FrozenTrial, front: bool = False) -> dict[str, Any]:
+        """A trial as a design record: its number, values, first objective and recorded scores; on the Pareto
+        ``front`` both objectives as told."""
+        first, second = self.objective.objectives
+        params = dict(trial.params) if self.flat_params else {"params": dict(trial.params)}
+        out = {"number": trial.number, first: trial.values[0], **params, **trial.user_attrs}
+        return {**out, first: trial.values[0], second: trial.values[1]} if front else out
+
+
+@dataclass(frozen=True, kw_only=True)
+class DesignResult:
+    """What :func:`design_absorbers` found: the references' scores (by name), every design searched and the
+    Pareto front among the feasible ones (records of :meth:`DesignProblem.record`), the best design (or None),
+    the basin checks of the designs verified (by trial number), and the run's costs."""
+
+    seed: int
+    budget: int
+    max_mass_ratio: float | None
+    search: tuple[SearchParameter, ...]
+    references: dict[str, dict[str, Any]]
+    designs: list[dict[str, Any]]
+    pareto: list[dict[str, Any]]
+    best: dict[str, Any] | None
+    verification: dict[str, dict[str, Any]]
+    wall_s: float
+    evaluated: dict[str, int]
+    designs_per_minute_per_core: dict[str, float | None]
+
+    def as_dict(self) -> dict[str, Any]:
+        """The result as JSON-ready values: each reference's score under its name beside the other fields."""
+        out = asdict(self)
+        return {**{k: v for k, v in out.items() if k != "references"}, **out["references"]}
+
+
+def design_absorbers(
+    problem: DesignProblem,
+    budget: int,
+    *,
+    seed: int = 0,
+    storage: str | None = None,
+    sampler: str = "tpe",
+    batch: int | None = None,
+    verify: bool = True,
+    scored_references: Mapping[str, Mapping[str, Any]] | None = None,
+    workers: int | None = None,
+    scheduler: str | None = None,
+) -> DesignResult:
+    """The design pipeline: score the ``problem``'s references (those in ``scored_references`` taken as
+    scored), search ``budget`` designs with Optuna's multivariate TPE sampler (``sampler="tpe"``, sample-efficient
+    for expensive objectives) or NSGA-II (``"nsga2"``), pick the best design and, with ``verify``, check it (and
+    on Table 8's terms the Pareto designs) by basins. Trials are asked in batches (``batch``, default the
+    workers), evaluated in parallel (local processes or Dask) and told back in trial order, so a run is
+    reproducible from ``seed``; with ``storage`` (a journal file) an interrupted run resumes where it stopped."""
+    import optuna
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    execution: dict[str, Any] = {"workers": workers, "scheduler": scheduler}
+    objective = problem.objective
+    references = {k: dict(v) for k, v in (scored_references or {}).items() if k in problem.references}
+    for name, model in problem.references.items():
+        if name not in references:
+            with _progress.task(f"reference design {name}: scores"):
+                references[name] = objective.score_reference(model, **execution)
+    study = _create_study(problem.study.format(seed=seed), sampler, seed, budget, storage)
+    if problem.enqueue_start and not study.trials:  # the starting design first: the best is at least as good
+        with interrupts.deferred():  # its records reach the journal whole
+            study.enqueue_trial(_values_of(problem.model, problem.search))
+    levels: dict[str, float] = {"linear": 0.0, "continuation": 0.0}
+    counts: dict[str, int] = {"linear": 0, "continuation": 0}
+    t0 = time.perf_counter()
+    n_complete = len(_complete(study))
+    if n_complete:
+        _progress.message(f"{problem.title}: {min(n_complete, budget)} of {budget} designs loaded from {storage}")
+    with _progress.task(f"{problem.title}: designs", total=budget, completed=min(n_complete, budget)) as task:
+        _ask_evaluate_tell(study, problem, budget, batch or max(1, workers or 2), levels, counts, task, **execution)
+    wall = time.perf_counter() - t0
+    trials = _complete(study)
+    designs = [problem.record(t) for t in trials]
+    pareto = sorted(
+        (problem.record(t, front=True) for t in study.best_trials), key=lambda d: d[objective.objectives[0]]
+    )
+    best = _best(problem, designs, references)
+    verification = objective.verify(problem, pareto, best, references, **execution) if verify else {}
+    return DesignResult(
+        seed=seed,
+        budget=budget,
+        max_mass_ratio=problem.max_mass_ratio,
+        search=problem.search,
+        references=references,
+        designs=designs,
+        pareto=pareto,
+        best=best,
+        verification=verification,
+        wall_s=wall,
+        evaluated=counts,
+        designs_per_minute_per_core={
+            lvl: (60.0 * counts[lvl] / levels[lvl] if levels[lvl] > 0 else None) for lvl in levels
+        },
+    )
+
+
+def _complete(study: Study) -> list[FrozenTrial]:
+    from optuna.trial import TrialState
+
+    return [t for t in study.trials if t.state == TrialState.COMPLETE]
+
+
+def _best(
+    problem: DesignProblem, designs: list[dict[str, Any]], references: Mapping[str, Mapping[str, Any]]
+) -> dict[str, Any] | None:
+    """The widest-range design (then the one of least inertia) within the mass limit that beats the reference
+    ``problem.best_beats`` on all three criteria (where named)."""
+    first, second = problem.objective.objectives
+    cands = designs
+    if problem.constrain_mass and problem.max_mass_ratio is not None:
+        cands = [d for d in cands if d[first] <= problem.max_mass_ratio]
+    if problem.best_beats is not None:
+        ref = references[problem.best_beats]
         cands = [
             d
             for d in cands
-            if d["criterion1"] > reference.criterion1
-            and d["criterion2"] > reference.criterion2
-            and d["criterion3"] > reference.criterion3
+            if d.get("criterion3") is not None
+            and d["criterion1"] > ref["criterion1"]
+            and d["criterion2"] > ref["criterion2"]
+            and d["criterion3"] > ref["criterion3"]
         ]
-    return max(cands, key=lambda d: d["globally_stable_range"]) if cands else None
+    return max(cands, key=lambda d: (d[second] or 0.0, -d[first])) if cands else None
+
+
+def _evaluate_trial(params: dict[str, float], problem: DesignProblem) -> dict[str, Any]:
+    """Score one trial's design (a process-pool or Dask task)."""
+    return problem.objective.score(problem.design(params))
+
+
+def _ask_evaluate_tell(
+    study: Study,
+    problem: DesignProblem,
+    budget: int,
+    batch: int,
+    levels: dict[str, float],
+    counts: dict[str, int],
+    task: _progress.Task,
+    workers: int | None,
+    scheduler: str | None,
+) -> None:
+    """The search's loop: ask a batch of trials, evaluate them in parallel, tell them back in trial order: the
+    two objectives (minimised, maximised) and the recorded scores of each. Constraints: better than
+    ``problem.beat`` on the three criteria, the first objective within ``problem.max_mass_ratio`` (where
+    ``constrain_mass``)."""
+    from optuna.trial import TrialState
+
+    objective, beat = problem.objective, problem.beat
+    mass_limit = problem.max_mass_ratio if problem.constrain_mass else None
+    while len(_complete(study)) < budget:
+        k = min(batch, budget - len(_complete(study)))
+        trials: list[Trial] = []
+        told = 0
+        try:
+            # Every call on a trial appends to the journal: deferred, an interruption comes between two records
+            # (then here), never inside one.
+            with interrupts.deferred():
+                trials = [study.ask() for _ in range(k)]
+                params = [{sp.path: sp.suggest(t) for sp in problem.search} for t in trials]
+            scores = parallel_map(_evaluate_trial, params, problem, workers=workers, scheduler=scheduler, task=task)
+            with interrupts.deferred():
+                for t, s in zip(trials, scores):
+                    for key in objective.recorded:
+                        t.set_user_attr(key, s[key])
+                    if beat is not None:  # feasible when every constraint is <= 0: better than the reference
+                        t.set_constraint("criterion1", beat.criterion1 - s["criterion1"])
+                        t.set_constraint("criterion2", beat.criterion2 - s["criterion2"])
+                        # a reference to beat has its criterion 3 (a score up to the continuation)
+                        t.set_constraint("criterion3", cast(float, beat.criterion3) - (s["criterion3"] or 0.0))
+                    if mass_limit is not None:
+                        t.set_constraint("mass_ratio", s["mass_ratio"] - mass_limit)
+                    levels[s["level"]] += s["wall_s"]
+                    counts[s["level"]] += 1
+                    study.tell(t, [s[objective.objectives[0]], s[objective.objectives[1]] or 0.0])
+                    told += 1
+        except BaseException:
+            with interrupts.deferred():
+                for t in trials[told:]:  # an interruption leaves no RUNNING trial behind in the journal
+                    study.tell(t, state=TrialState.FAIL)
+            raise
+
+
+def rig_problem(max_mass_ratio: float = 0.05, beat: Absorber | _Criteria | None = None) -> DesignProblem:
+    """The NES on the paper's rig, by its own names (:data:`BOUNDS`): k_nl and c_a log-uniform, the mass ratio
+    J_add / (J_u + J_l) up to ``max_mass_ratio``. The references are the paper's sets 1 and 3; the best design
+    beats set 3. Designs whose linear criteria fall below set 1's (or ``beat``'s: an NES, scored here, or
+    anything with criteria 1-3) skip the continuation; with ``beat`` the sampler is told to exceed its three
+    criteria."""
+    if not 0 < max_mass_ratio <= BOUNDS["mass_ratio"][1] * 4:
+        raise ParameterError(f"max_mass_ratio must be in (0, 0.2], got {max_mass_ratio}")
+    if isinstance(beat, Absorber):
+        with _progress.task("reference design to beat: criteria"):
+            beat = evaluate(beat)
+    screen = (10.0, 64.0) if beat is None else (beat.criterion1, beat.criterion2)
+    return DesignProblem(
+        model=rig(),
+        search=(
+            SearchParameter("k_nl", *BOUNDS["k_nl"], log=True),
+            SearchParameter("c_a", *BOUNDS["c_a"], log=True),
+            SearchParameter("mass_ratio", BOUNDS["mass_ratio"][0], max_mass_ratio),
+        ),
+        objective=StableRange(screen=screen),
+        study="drillnes-nes-seed{seed}" + ("" if beat is None else "-beat"),
+        to_design=rig_design,
+        flat_params=True,
+        max_mass_ratio=max_mass_ratio,
+        constrain_mass=False,  # the search's bound on mass_ratio
+        beat=beat,
+        best_beats="set3",
+        references={name: rig(NES_PRESETS[name]) for name in ("set1", "set3")},
+    )
+
+
+def chain_problem(
+    chain: Chain,
+    search: Sequence[SearchParameter] | None = None,
+    max_mass_ratio: float = 0.05,
+    beat: _Criteria | None = None,
+    enqueue_start: bool = False,
+) -> DesignProblem:
+    """Named parameters of a chain (``search``; default :func:`default_search`) against the globally stable
+    range of its drive parameter over its span (its ``[drive] range``); designs above ``max_mass_ratio`` are
+    infeasible. The reference is the chain's own design (``file_design``). With ``enqueue_start`` it is the
+    first trial, so the best found is at least as good; with ``beat`` the sampler is told to exceed its three
+    criteria."""
+    study_ranges(chain)  # a chain without a span fails here, before any design
+    search = tuple(search) if search is not None else tuple(default_search(chain, max_mass_ratio))
+    for sp in search:
+        chain.parameter(sp.path)  # a bad path fails before any design
+    return DesignProblem(
+        model=chain,
+        search=search,
+        objective=StableRange(),
+        study="drillnes-chain-seed{seed}",
+        max_mass_ratio=max_mass_ratio,
+        beat=beat,
+        enqueue_start=enqueue_start,
+        references={"file_design": chain},
+    )
 
 
 def uncertain_friction(model: Chain) -> tuple[str, ...]:
@@ -858,26 +967,10 @@ def scaled_set3(bha_inertia: float, period_ratio: float, md: float) -> dict[str,
     (J_add / (J_u + J_l) = 5 %), time stretched by ``period_ratio`` (the well's stick-slip period over the rig's
     at 2 V): c scales as inertia / time and k_nl as inertia / time^2 (angles kept). Returns an absorber's
     values at measured depth ``md``."""
-    from .physics.presets import NES_PRESETS
-
     s3 = NES_PRESETS["set3"]
     ratio = s3.J / _rig_inertia()
     beta = ratio * bha_inertia / s3.J
     return {"md": md, "J": s3.J * beta, "k_nl": s3.k_nl * beta / period_ratio**2, "c": s3.c * beta / period_ratio}
-
-
-def _evaluate_well_trial(params: dict[str, float], context: dict[str, Any]) -> dict[str, Any]:
-    design = chain_design(context["chain"], params)
-    t0 = time.perf_counter()
-    r = stick_free_range(design, context["set_points"], context["t_end"], context["tail"], workers=1)
-    return {
-        "absorber_inertia": sum(a.J for a in design.absorbers),
-        "stick_free_range": r["range"],
-        "stick_free": r["stick_free"],
-        "bit_stick_fraction": r["bit_stick_fraction"],
-        "level": "continuation",
-        "wall_s": time.perf_counter() - t0,
-    }
 
 
 def well_search(chain: Chain, bha_inertia: float, max_share: float = 0.05) -> list[SearchParameter]:
@@ -896,71 +989,6 @@ def well_search(chain: Chain, bha_inertia: float, max_share: float = 0.05) -> li
     return out
 
 
-def optimize_well(
-    chain: Chain,
-    search: list[SearchParameter],
-    set_points: Iterable[float],
-    budget: int = 20,
-    seed: int = 0,
-    t_end: float = 120.0,
-    tail: float = 40.0,
-    storage: str | None = None,
-    workers: int | None = None,
-    scheduler: str | None = None,
-) -> dict[str, Any]:
-    """Where and how an absorber helps a well most: Optuna's TPE sampler over ``search`` (:func:`well_search`),
-    maximising the range of set points without stick-slip (:func:`stick_free_range`) and minimising the
-    absorbers' inertia. The chain's own absorbers are the first design. Designs are evaluated in parallel, told
-    back in order (reproducible from ``seed``)."""
-    import optuna
-
-    optuna.logging.set_verbosity(optuna.logging.WARNING)
-    for sp in search:
-        chain.parameter(sp.path)
-    study = _create_study(f"drillnes-well-seed{seed}", "tpe", seed, budget, storage)
-    if not study.trials:  # the starting design first: the best found is at least as good
-        with interrupts.deferred():  # its records reach the journal whole
-            study.enqueue_trial(_values_of(chain, search))
-    levels: dict[str, float] = {"linear": 0.0, "continuation": 0.0}
-    counts: dict[str, int] = {"linear": 0, "continuation": 0}
-    t0 = time.perf_counter()
-    context: dict[str, Any] = {"chain": chain, "set_points": list(map(float, set_points)), "t_end": t_end, "tail": tail}
-    with _progress.task("well design: designs", total=budget) as task:
-        _ask_evaluate_tell(
-            study,
-            budget,
-            max(1, workers or 2),
-            lambda t: {sp.path: sp.suggest(t) for sp in search},
-            _evaluate_well_trial,
-            context,
-            None,
-            workers,
-            scheduler,
-            levels,
-            counts,
-            task,
-            objectives=("absorber_inertia", "stick_free_range"),
-            recorded=("stick_free_range", "stick_free", "bit_stick_fraction", "wall_s"),
-        )
-    complete = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
-    designs = [
-        {"number": t.number, "params": dict(t.params), "absorber_inertia": t.values[0], **t.user_attrs}
-        for t in complete
-    ]
-    best = max(designs, key=lambda d: (d["stick_free_range"], -d["absorber_inertia"])) if designs else None
-    return {
-        "seed": seed,
-        "budget": budget,
-        "search": [asdict(sp) for sp in search],
-        "set_points": context["set_points"],
-        "t_end": t_end,
-        "tail": tail,
-        "designs": designs,
-        "best": best,
-        "wall_s": time.perf_counter() - t0,
-    }
-
-
 def well_design_study(
     well: Well,
     n_absorbers: int = 1,
@@ -974,58 +1002,61 @@ def well_design_study(
     scheduler: str | None = None,
 ) -> dict[str, Any]:
     """The field study of a well (drillnes.physics.Well): the range of set points across its drive's ``range``
-    without stick-slip (:func:`stick_free_range`), for the bare string, with the paper's set 3 scaled to it
-    (:func:`scaled_set3`, at the bit), and with the best of ``budget`` designs of ``n_absorbers`` NESs of at most
-    5 % of the BHA's inertia in all, their depths, springs and inertias searched (:func:`optimize_well`; the
-    well's own absorbers are the starting design when it has some). With ``verify``, a small basin grid at the
-    best design's lowest stick-free set point checks that steady rotation attracts other initial states too."""
+    without stick-slip (:func:`stick_free_range`), for the bare string (``no_absorber``), with the paper's set 3
+    scaled to it (``scaled_set3``: :func:`scaled_set3`, at the bit), and with the best of ``budget`` designs of
+    ``n_absorbers`` NESs of at most 5 % of the BHA's inertia in all, their depths, springs and inertias searched
+    (:func:`design_absorbers` over :func:`well_search`; the well's own absorbers are the starting design when it
+    has some). With ``verify``, a basin check at the best design's lowest stick-free set point checks that
+    steady rotation attracts other initial states too (:class:`StickFreeRange`)."""
+    from .integrate import simulate
     from .periodic import find_periodic_orbit
     from .physics.well import WellAbsorber
     from .steady import stick_slip_period
 
     if well.drive.range is None:
         raise ParameterError("the well's [well.drive] needs range = [lo, hi]: the set points to study")
-    execution: dict[str, Any] = {"workers": workers, "scheduler": scheduler}
-    set_points = np.linspace(*well.drive.range, n_set_points)
+    set_points = tuple(map(float, np.linspace(*well.drive.range, n_set_points)))
     tail = min(40.0, 0.35 * t_end)
     bare = replace(well, absorbers=())
-    with _progress.task("well: the bare string's set points"):
-        r_bare = stick_free_range(bare.chain(), set_points, t_end, tail, **execution)
     # Set 3 is scaled by the bare well's stick-slip period at the file's set point against the rig's at 2 V.
-    from .integrate import simulate
-
     rig_period = find_periodic_orbit(rig(), 2.0).period
     period = stick_slip_period(simulate(bare.chain(), None, t_end), t_end - tail) or rig_period
     ratio = period / rig_period
     set3 = WellAbsorber(**scaled_set3(well.bha_inertia(), ratio, well.md))
-    with _progress.task("well: the paper's set 3, scaled, at the bit"):
-        r_set3 = stick_free_range(replace(well, absorbers=(set3,)).chain(), set_points, t_end, tail, **execution)
     start = well.absorbers or tuple(
         WellAbsorber(**scaled_set3(well.bha_inertia() / n_absorbers, ratio, well.md)) for _ in range(n_absorbers)
     )
     chain = replace(well, absorbers=start).chain()
-    res = optimize_well(
-        chain, well_search(chain, well.bha_inertia()), set_points, budget, seed, t_end, tail, storage, **execution
+    search = tuple(well_search(chain, well.bha_inertia()))
+    for sp in search:
+        chain.parameter(sp.path)
+    problem = DesignProblem(
+        model=chain,
+        search=search,
+        objective=StickFreeRange(set_points=set_points, t_end=t_end, tail=tail),
+        study="drillnes-well-seed{seed}",
+        title="well design",
+        enqueue_start=True,
+        references={"no_absorber": bare.chain(), "scaled_set3": replace(well, absorbers=(set3,)).chain()},
     )
-    best = res["best"]
-    if best is not None:
+    res = design_absorbers(
+        problem, budget, seed=seed, storage=storage, verify=verify, workers=workers, scheduler=scheduler
+    )
+    if res.best is not None:
         assert chain.node_md is not None  # a well's chain names its nodes' depths
-        best["depths_md"] = [chain.node_md[int(best["params"][f"absorber[{j}].node"])] for j in range(len(start))]
-        # The basin check where the design gains most: its lowest stick-free set point the bare string
-        # does not turn at without stick-slip (or its lowest stick-free one).
-        gained = [u for u, f, b in zip(set_points, best["stick_free"], r_bare["stick_free"]) if f and not b]
-        free = gained or [u for u, f in zip(set_points, best["stick_free"]) if f]
-        if verify and free:
-            best["basin_check"] = well_basin_check(
-                bare.chain(), chain_design(chain, best["params"]), float(free[0]), t_end=t_end, tail=tail, **execution
-            )
-    res.update(
+        res.best["depths_md"] = [
+            chain.node_md[int(res.best["params"][f"absorber[{j}].node"])] for j in range(len(start))
+        ]
+    out = res.as_dict()
+    out.update(
         {
-            "no_absorber": r_bare,
-            "scaled_set3": {**r_set3, "absorber": asdict(set3)},
+            "set_points": list(set_points),
+            "t_end": t_end,
+            "tail": tail,
+            "scaled_set3": {**out["scaled_set3"], "absorber": asdict(set3)},
             "stick_slip_period": period,
             "period_ratio_to_rig": ratio,
             "bha_inertia": well.bha_inertia(),
         }
     )
-    return res
+    return out

@@ -16,6 +16,7 @@ simulate, wavelet   ``nes``                      ``absorber_parameters`` (beside
 compare             ``no_nes``, ``nes``          ``without_absorbers``, ``with_absorbers``
 bifurcation, fig12  ``u`` (of points, branches)  ``drive.u`` (the parameter's path; also ``param``'s value)
 reproduce           ``u`` (of Fig. 8's points)   ``drive.u``
+optimize            ``best_beating_set3``        ``best`` (on the paper's rig: the best design beating set 3)
 ==================  ===========================  ===========================================================
 """
 
@@ -31,6 +32,7 @@ LEGACY_KEYS: dict[str, dict[str, str]] = {
     "bifurcation": {"u": "drive.u"},
     "fig12": {"u": "drive.u"},
     "reproduce": {"u": "drive.u"},
+    "optimize": {"best_beating_set3": "best"},
 }
 #: Old names of the continuation parameter, as the value of ``param`` or ``parameter`` -> its path.
 LEGACY_PARAMETERS = {"u": "drive.u"}

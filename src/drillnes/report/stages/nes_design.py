@@ -53,31 +53,35 @@ def _row(name: str, s: DesignScore, verified: str = "-") -> list[str]:
     ]
 
 
-def _search(ctx: Context, beat: DesignScore | None) -> dict[str, Any]:
-    """The multi-objective search within the mass budget; with ``beat``, constrained to beat that design."""
+def _search(ctx: Context, references: dict[str, DesignScore], beat: DesignScore | None) -> design.DesignResult:
+    """The design pipeline within the mass budget, its references scored on the report's diagrams; with
+    ``beat``, constrained to beat that design. The best design is checked here, on its own diagram."""
     prof = ctx.profile
     inputs: dict[str, Any] = {"budget": prof.opt_budget, "seed": DESIGN_SEED, "max_mass_ratio": DESIGN_MAX_MASS_RATIO}
-    if beat is None:
-        return ctx.cache.get(
-            "optimize_free",
-            inputs,
-            lambda: design.optimize(prof.opt_budget, DESIGN_MAX_MASS_RATIO, seed=DESIGN_SEED, **ctx.execution),
+    scored = {name: asdict(s) for name, s in references.items()}
+
+    def search() -> design.DesignResult:
+        return design.design_absorbers(
+            design.rig_problem(DESIGN_MAX_MASS_RATIO, beat),
+            prof.opt_budget,
+            seed=DESIGN_SEED,
+            verify=False,
+            scored_references=scored,
+            **ctx.execution,
         )
-    return ctx.cache.get(
-        "optimize",
-        inputs | {"beat": asdict(beat)},
-        lambda: design.optimize(prof.opt_budget, DESIGN_MAX_MASS_RATIO, seed=DESIGN_SEED, **ctx.execution, beat=beat),
-    )
+
+    if beat is None:
+        return ctx.cache.get("optimize_free", inputs, search)
+    return ctx.cache.get("optimize", inputs | {"beat": asdict(beat)}, search)
 
 
-def _best(ctx: Context, opt: dict[str, Any], set3: DesignScore, diagrams: dict[str, Diagram]) -> BestDesign | None:
-    """The best design found that beats set 3, or None; its diagram is drawn beside sets 1 and 3."""
-    found = design.best_design(opt, set3)
+def _best(ctx: Context, found: dict[str, Any] | None, diagrams: dict[str, Diagram]) -> BestDesign | None:
+    """The best design found that beats set 3, scored on its own diagram and checked by basin grids, or None;
+    its diagram is drawn beside sets 1 and 3."""
     if found is None:
         return None
     cont = ctx.continuation
-    j_tot = sum(node.J for node in preset().nodes)
-    absorber = nes(found["k_nl"], found["mass_ratio"] * j_tot, found["c_a"])
+    absorber = design.rig_design(preset(), found).absorbers[0]
     diagram = ctx.cache.get(
         "diagram_best",
         {"nes": asdict(absorber), "settings": asdict(cont)},
@@ -178,22 +182,23 @@ def run(ctx: Context) -> StageResult:
     # The reference designs are scored on the very diagrams of Table 8: one value per quantity.
     set1 = design.evaluate(NES_PRESETS["set1"], diagram=diagrams["set1"])
     set3 = design.evaluate(NES_PRESETS["set3"], diagram=diagrams["set3"])
+    references = {"set1": set1, "set3": set3}
     refs = {
         "set 1": (set1.mass_ratio, set1.globally_stable_range),
         "set 3": (set3.mass_ratio, set3.globally_stable_range),
     }
-    opt = _search(ctx, beat=set3)
-    images = [ctx.figure(plots.pareto_figure(opt, refs), "pareto.png")]
+    opt = _search(ctx, references, beat=set3)
+    images = [ctx.figure(plots.pareto_figure(opt.as_dict(), refs), "pareto.png")]
     results: dict[str, Any] = {}
     if ctx.profile.pareto_free:
-        free = _search(ctx, beat=None)
-        images.append(ctx.figure(plots.pareto_figure(free, refs), "pareto_free.png"))
-        results["pareto_free"] = free["pareto"]
+        free = _search(ctx, references, beat=None)
+        images.append(ctx.figure(plots.pareto_figure(free.as_dict(), refs), "pareto_free.png"))
+        results["pareto_free"] = free.pareto
     results["design_references"] = {"set1": asdict(set1), "set3": asdict(set3)}
     rows = [_row("set 1 (paper)", set1), _row("set 3 (paper)", set3)]
-    sentences = [f"{len(opt['designs'])} designs evaluated; {len(opt['pareto'])} on the Pareto front."]
+    sentences = [f"{len(opt.designs)} designs evaluated; {len(opt.pareto)} on the Pareto front."]
     robust = [("set3", NES_PRESETS["set3"])]
-    best = _best(ctx, opt, set3, diagrams)
+    best = _best(ctx, opt.best, diagrams)
     if best is not None:
         s = best.score
         rows.append(
@@ -211,10 +216,10 @@ def run(ctx: Context) -> StageResult:
         sentences.append("No design found beats set 3 on all three criteria.")
     results["optimisation"] = {
         "budget": ctx.profile.opt_budget,
-        "wall_s": opt["wall_s"],
-        "pareto": opt["pareto"],
+        "wall_s": opt.wall_s,
+        "pareto": opt.pareto,
         "best_beating_set3": None if best is None else best.found,
-        "designs_per_minute_per_core": opt["designs_per_minute_per_core"],
+        "designs_per_minute_per_core": opt.designs_per_minute_per_core,
     }
     for name, absorber in robust:
         results[f"robustness_{name}"], sentence = _robustness(ctx, name, absorber)

@@ -572,12 +572,12 @@ def design_absorbers(
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     execution: dict[str, Any] = {"workers": workers, "scheduler": scheduler}
     objective = problem.objective
+    study = _create_study(problem.study.format(seed=seed), sampler, seed, budget, storage)  # refuses a bad journal
     references = {k: dict(v) for k, v in (scored_references or {}).items() if k in problem.references}
     for name, model in problem.references.items():
         if name not in references:
             with _progress.task(f"reference design {name}: scores"):
                 references[name] = objective.score_reference(model, **execution)
-    study = _create_study(problem.study.format(seed=seed), sampler, seed, budget, storage)
     if problem.enqueue_start and not study.trials:  # the starting design first: the best is at least as good
         with interrupts.deferred():  # its records reach the journal whole
             study.enqueue_trial(_values_of(problem.model, problem.search))

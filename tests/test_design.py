@@ -1,6 +1,7 @@
 """Beyond the paper: design objectives, optimisation (reproducible, resumable), robustness, TMD."""
 
 import math
+from dataclasses import replace
 
 import pytest
 
@@ -101,3 +102,23 @@ def test_robustness_propagates_the_uncertainty():
         assert tiny[c]["mean"] == pytest.approx(tiny["nominal"][c], abs=1e-3)
     spread = robustness(model, n=3, rel_std=0.05, seed=1, workers=2)
     assert spread["criterion1"]["std"] > 0.01 and isinstance(spread["flagged"], bool)
+
+
+def test_the_best_design_is_the_widest_range_then_the_lightest_within_the_mass_limit():
+    from drillnes.design import SearchParameter, _best, chain_problem
+
+    problem = chain_problem(preset(nes="set3"), [SearchParameter("absorber[0].c", 0.01, 0.03)], max_mass_ratio=0.05)
+    designs = [
+        {"number": 0, "mass_ratio": 0.04, "globally_stable_range": 2.0},
+        {"number": 1, "mass_ratio": 0.03, "globally_stable_range": 2.0},
+        {"number": 2, "mass_ratio": 0.06, "globally_stable_range": 3.0},  # beyond the mass limit
+    ]
+    assert _best(problem, designs, {})["number"] == 1
+    # On the rig the best must beat set 3 on all three criteria, strictly.
+    set3 = {"criterion1": 15.0, "criterion2": 66.0, "criterion3": 97.0}
+    scored = [
+        {**d, "criterion1": 16.0, "criterion2": 67.0, "criterion3": c3} for d, c3 in zip(designs, (98.0, 97.0, 99.0))
+    ]
+    assert _best(rig_problem(), scored, {"set3": set3})["number"] == 2
+    with pytest.raises(ParameterError, match="cannot be named"):
+        replace(problem, references={"best": preset()})

@@ -23,6 +23,7 @@ equilibria          ``u`` of ``hopf_points``     ``drive_value``
 equilibria          ``u``, ``wl`` of ``curve``   ``drive_value``, ``bit_speed``
 criteria            ``u_c`` of ``brute_force``   ``drive_value``
 reproduce           ``u`` (of Fig. 8's points)   ``drive.u``
+optimize            ``best_beating_set3``        ``best`` (on the paper's rig: the best design beating set 3)
 ==================  ===========================  ===========================================================
 """
 
@@ -42,6 +43,7 @@ LEGACY_KEYS: dict[str, dict[str, str]] = {
     "equilibria": {"hopf_points/u": "drive_value", "curve/u": "drive_value", "curve/wl": "bit_speed"},
     "criteria": {"above/u_c": "drive_value", "below/u_c": "drive_value"},
     "reproduce": {"u": "drive.u"},
+    "optimize": {"best_beating_set3": "best"},
 }
 #: Old names of the continuation parameter, as the value of ``param`` or ``parameter`` -> its path.
 LEGACY_PARAMETERS = {"u": "drive.u"}

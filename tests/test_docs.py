@@ -19,10 +19,12 @@ def test_every_module_of_the_package_is_on_the_api_page():
 
 
 def test_every_command_of_the_cli_has_a_section_on_the_cli_page():
+    import typer.main
+
     from drillnes.cli import app
 
     page = (ROOT / "docs" / "guide" / "cli.md").read_text()
-    commands = {c.name or c.callback.__name__.replace("_", "-") for c in app.registered_commands}
+    commands = set(typer.main.get_command(app).commands)
     documented = set(re.findall(r"^## `([\w-]+)`", page, re.M))
     assert len(commands) >= 18 and {"simulate", "basins", "compare-absorbers"} <= commands
     assert commands - {"version"} <= documented, f"undocumented commands: {sorted(commands - documented)}"

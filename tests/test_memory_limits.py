@@ -125,7 +125,11 @@ def test_running_out_of_memory_names_the_options_of_the_command(monkeypatch, tmp
     def exhausted(*args, **kwargs):
         raise MemoryError
 
-    for name in ("drillnes.cli._simulate", "drillnes.batch.basin_grid", "drillnes.periodic.find_periodic_orbit"):
+    for name in (
+        "drillnes.cli.simulation._simulate",
+        "drillnes.batch.basin_grid",
+        "drillnes.periodic.find_periodic_orbit",
+    ):
         monkeypatch.setattr(name, exhausted)
     assert refused_inproc(monkeypatch, tmp_path, args) == f"drillnes: error: {advice}"
 

@@ -439,11 +439,12 @@ def test_an_arithmetic_error_of_compiled_code_is_one_line(monkeypatch):
     from typer.testing import CliRunner
 
     from drillnes import cli
+    from drillnes.cli import simulation
 
     def divides_by_zero(*args, **kwargs):
         raise ZeroDivisionError("division by zero")
 
-    monkeypatch.setattr(cli, "_simulate", divides_by_zero)
+    monkeypatch.setattr(simulation, "_simulate", divides_by_zero)
     r = CliRunner().invoke(cli.app, ["simulate", "--t-end", "20"])
     assert r.exit_code == 2, r.output
     assert (

@@ -1,0 +1,312 @@
+"""The commands that run many trajectories: basins of attraction, the brute-force sweep over the drive parameter,
+and the study of one absorber parameter (Tables 4-6)."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import typer
+
+from .. import progress
+from .common import (
+    DATASET,
+    U_HELP,
+    CliError,
+    DriveOption,
+    JsonOption,
+    ModelOption,
+    NesOption,
+    SchedulerOption,
+    WorkersOption,
+    _check_batch_memory,
+    _drive_value,
+    _errors,
+    _execution,
+    _floats,
+    _model,
+    _on_interrupt,
+    _output_path,
+    _print_json,
+    _voltage,
+)
+
+app = typer.Typer()
+
+
+def _pair(text: str, what: str) -> tuple[float, float]:
+    vals = _floats(text, what)
+    if len(vals) != 2 or not vals[0] < vals[1]:
+        raise CliError(f"{what} must be A,B with A < B, got {text!r}")
+    return vals[0], vals[1]
+
+
+def _grid(text: str) -> tuple[int, int]:
+    try:
+        a, b = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise CliError(f"--grid must be NxM (e.g. 50x50), got {text!r}") from None
+    if a < 1 or b < 1:
+        raise CliError(f"--grid must be at least 1x1, got {text!r}")
+    return a, b
+
+
+@app.command()
+@_errors
+def basins(
+    u: DriveOption = None,
+    nes: NesOption = None,
+    model: ModelOption = None,
+    grid: str = typer.Option("50x50", "--grid", help="NxM: N values of the first axis, M of the second"),
+    axes: str | None = typer.Option(
+        None,
+        "--axes",
+        help="the two initial states of the plane, by name",
+        show_default="omega_l,alpha; a chain: omega[N-1],alpha[1]",
+    ),
+    x0: str | None = typer.Option(None, "--x0", help="the other initial states, comma-separated", show_default="0"),
+    wl_range: str = typer.Option("0,10", "--wl-range", help="range A,B of the first axis (omega_l [rad/s])"),
+    alpha_range: str = typer.Option("-6,2", "--alpha-range", help="range C,D of the second axis (alpha [rad])"),
+    t_end: float = typer.Option(300.0, "--t-end", help="length of each trajectory [s]"),
+    basin_stability: int = typer.Option(
+        0, "--basin-stability", help="also draw this many random initial states in the full state space"
+    ),
+    resume: Path | None = typer.Option(
+        None,
+        "--resume",
+        help="checkpoint directory: finished chunks are kept there and reused by a rerun",
+        show_default="none: nothing kept",
+    ),
+    chunk_size: int = typer.Option(250, "--chunk-size", help="trajectories per task"),
+    early_stop: bool = typer.Option(
+        True,
+        "--early-stop/--no-early-stop",
+        help="end each run once its attractor is known (the same classification as "
+        "runs of the full --t-end, which --no-early-stop makes)",
+    ),
+    workers: WorkersOption = None,
+    scheduler: SchedulerOption = None,
+    plot: Path | None = typer.Option(None, "--plot", help="write the basin map (Figs. 13, 14)", show_default="none"),
+    out: Path | None = typer.Option(
+        None, "--out", help="write the grid as netCDF (or zarr: *.zarr)", show_default="none"
+    ),
+    as_json: JsonOption = False,
+) -> None:
+    """Basins of attraction on the plane of two initial states, the paper's (omega_l, alpha) by default, the
+    other states from --x0 or zero (Figs. 13, 14)."""
+    from ..batch import BatchSettings, basin_grid
+    from ..batch import basin_stability as stability
+
+    m = _model(nes, model)
+    u = _drive_value(m, u)
+    plane = None if axes is None else tuple(a.strip() for a in axes.split(","))
+    if plane is not None and len(plane) != 2:
+        raise CliError(f"--axes must name two states, got {axes!r}")
+    base = _floats(x0, "--x0")
+    shape = _grid(grid)
+    wl, al = _pair(wl_range, "--wl-range"), _pair(alpha_range, "--alpha-range")
+    if not (math.isfinite(t_end) and t_end > 0):
+        raise CliError(f"--t-end must be > 0, got {t_end}")
+    if chunk_size < 1:
+        raise CliError(f"--chunk-size must be >= 1, got {chunk_size}")
+    if basin_stability < 0:
+        raise CliError(f"--basin-stability must be >= 0, got {basin_stability}")
+    if resume is not None and resume.exists() and not resume.is_dir():
+        raise CliError(f"--resume: {str(resume)!r} is a file; name a checkpoint directory (created if missing)")
+    settings = BatchSettings(t_end=t_end, tail=min(75.0, 0.25 * t_end), chunk_size=chunk_size, early_stop=early_stop)
+    plot, out = _output_path(plot, "--plot"), _output_path(out, "--out", DATASET)
+    execution = _execution(workers, scheduler)
+    _check_batch_memory(
+        m,
+        settings,
+        workers,
+        shape[0] * shape[1] + basin_stability,
+        f"--grid {grid}" + (f" with --basin-stability {basin_stability}" if basin_stability else ""),
+        "use a coarser --grid" + (" or a smaller --basin-stability" if basin_stability else ""),
+    )
+    _on_interrupt(
+        f"rerun the same command to continue from the chunks finished in {str(resume)!r}"
+        if resume is not None
+        else "nothing was kept: rerun with --resume DIR to keep finished chunks and continue after an interruption"
+    )
+    from ..io import history_line, write_dataset
+
+    # A zarr store takes the grid as it is computed (large grids: the summaries never all in memory).
+    streamed = out is not None and out.suffix == ".zarr"
+    ds = basin_grid(
+        m,
+        u,
+        shape,
+        wl,
+        al,
+        settings,
+        axes=plane,
+        x0=base,
+        checkpoint_dir=resume,
+        store=out if streamed else None,
+        history=history_line() if streamed else None,
+        **execution,
+    )
+    result = {
+        "u_c": ds.attrs["u_c"],
+        "axes": ds.attrs["axes"].split(","),
+        "grid": list(shape),
+        "fractions": {k: v["fraction"] for k, v in json.loads(ds.attrs["fractions"]).items()},
+        "fractions_ci95": {k: v["ci95"] for k, v in json.loads(ds.attrs["fractions"]).items()},
+        "attractors": json.loads(ds.attrs["attractors"]),
+    }
+    if basin_stability > 0:
+        result["basin_stability"] = stability(m, u, basin_stability, settings=settings, **execution)
+    if out is not None and not streamed:
+        write_dataset(ds, out, history_line())
+    if plot is not None:
+        from .. import plots
+
+        plots.save(plots.basin_map(ds), plot)
+    if as_json:
+        _print_json(result)
+    else:
+        for k, v in result["fractions"].items():
+            lo, hi = result["fractions_ci95"][k]
+            typer.echo(f"{k:>12}: {100 * v:6.2f} % of the grid (95 % CI {100 * lo:.2f}-{100 * hi:.2f} %)")
+        for a in result["attractors"]:
+            typer.echo(f"  attractor: {a['label']}")
+        if "basin_stability" in result:
+            b = result["basin_stability"]
+            typer.echo(
+                f"basin stability of the equilibrium: {100 * b['basin_stability']:.2f} % "
+                f"(95 % CI {100 * b['ci95'][0]:.2f}-{100 * b['ci95'][1]:.2f} %, n = {b['n']})"
+            )
+
+
+@app.command("sweep")
+@_errors
+def sweep_command(
+    nes: NesOption = None,
+    model: ModelOption = None,
+    u_range: str = typer.Option(
+        "0.2,4.2", "--u-range", help=f"range A,B of the drive parameter (a voltage [V]: {U_HELP})"
+    ),
+    n: int = typer.Option(41, "--n", help="number of drive values"),
+    t_end: float = typer.Option(300.0, "--t-end", help="length of each run [s]"),
+    workers: WorkersOption = None,
+    scheduler: SchedulerOption = None,
+    with_branches: bool = typer.Option(
+        True, "--branches/--no-branches", help="draw the continuation branches under the sweep"
+    ),
+    plot: Path | None = typer.Option(None, "--plot", help="write the brute-force diagram", show_default="none"),
+    out: Path | None = typer.Option(None, "--out", help="write the sweep as netCDF", show_default="none"),
+    as_json: JsonOption = False,
+) -> None:
+    """Brute-force bifurcation diagram over the drive parameter: sweeps up and down carrying the state, and runs
+    from rest."""
+    from ..batch import BatchSettings, periodic_range, sweep
+
+    m = _model(nes, model)
+    lo, hi = _pair(u_range, "--u-range")
+    if m.drive.kind == "voltage":
+        lo, hi = _voltage(lo, "--u-range"), _voltage(hi, "--u-range")
+    if n < 2:
+        raise CliError(f"--n must be >= 2, got {n}")
+    if not (math.isfinite(t_end) and t_end > 0):
+        raise CliError(f"--t-end must be > 0, got {t_end}")
+    plot, out = _output_path(plot, "--plot"), _output_path(out, "--out")
+    execution = _execution(workers, scheduler)
+    settings = BatchSettings(t_end=t_end, tail=min(75.0, 0.25 * t_end))
+    _check_batch_memory(m, settings, workers, 3 * n, f"--n {n}", "use a smaller --n")  # runs up, down and from rest
+    ds = sweep(m, np.linspace(lo, hi, n), settings, **execution)
+    if out is not None:
+        from ..io import history_line, write_netcdf
+
+        write_netcdf(ds, out, history_line())
+    if plot is not None:
+        from .. import plots
+        from ..continuation import Problem, bifurcation_diagram
+        from ..study import study_ranges
+
+        diagram = None
+        if with_branches:
+            with progress.task("sweep: continuation branches under it"):
+                known = m.published_span("seeds") is not None or m.drive.range is not None
+                seeds = tuple(v for v in (study_ranges(m).seeds if known else ()) if lo <= v <= hi)
+                diagram = bifurcation_diagram(Problem(m, "u"), (lo, hi), seeds=seeds)
+        plots.save(plots.sweep_figure(ds, diagram), plot)
+    rng = periodic_range(ds)
+    result = {
+        "u_c": ds["u_c"].values,
+        "runs": list(ds["run"].values),
+        "kind": {str(r): ds["kind"].sel(run=r).values for r in ds["run"].values},
+        "wl_max": {str(r): ds["wl_max"].sel(run=r).values for r in ds["run"].values},
+        "periodic_range": rng,
+    }
+    if as_json:
+        _print_json(result)
+    else:
+        typer.echo(f"periodic steady states for u_c in {rng}" if rng else "no periodic steady state found")
+
+
+@app.command()
+@_errors
+def study(
+    param: str = typer.Option(
+        "all",
+        "--param",
+        help="k_nl, J_add, c_a or all (Tables 4, 5, 6); with --values, any parameter's name or path "
+        "(absorber[0].k_nl, ...)",
+    ),
+    values: str | None = typer.Option(
+        None,
+        "--values",
+        help="the values of --param, comma-separated",
+        show_default="Tables 4-6's",
+    ),
+    model: ModelOption = None,
+    brute_force: bool = typer.Option(
+        True, "--brute-force/--no-brute-force", help="confirm X by a sweep of simulations"
+    ),
+    workers: WorkersOption = None,
+    scheduler: SchedulerOption = None,
+    as_json: JsonOption = False,
+) -> None:
+    """Tables 4-6: vary one NES parameter of Table 3; X above which only stable equilibria remain. With --values:
+    vary any parameter of the model (--param PATH --values A,B,...) over the span of its drive parameter."""
+    from ..paper import TABLES_4_6 as PAPER_TABLES_4_6
+    from ..study import study_ranges, study_row
+
+    m = _model(None, model, default_nes="init")
+    ranges = study_ranges(m)
+    execution = _execution(workers, scheduler)
+    if values is not None:
+        vals = _floats(values, "--values")
+        m.parameter(param)  # a bad path fails before any work
+        table: dict[str, list[tuple[float, str | None, float | None]]] = {param: [(v, None, None) for v in vals]}
+        u_grid = np.linspace(*ranges.criterion2, 40) if brute_force else None
+    else:  # the paper's Tables 4-6 (its values, shares and X), brute force over its voltages
+        params = list(PAPER_TABLES_4_6) if param == "all" else [param]
+        for p in params:
+            if p not in PAPER_TABLES_4_6:
+                raise CliError(f"--param must be k_nl, J_add, c_a or all (or give --values), got {p!r}")
+        table = {p: list(PAPER_TABLES_4_6[p]) for p in params}
+        u_grid = np.round(np.arange(0.3, 4.2001, 0.1), 10) if brute_force else None
+    unit = ranges.unit
+    rows = []
+    with progress.task("study: rows", total=sum(len(v) for v in table.values())) as task:
+        for p, entries in table.items():
+            for value, share, paper_x in entries:
+                row = study_row(p, value, u_grid, execution, base=m)
+                if share is not None:
+                    row.update({"share": share, "X_paper": paper_x})
+                rows.append(row)
+                task.advance()
+                if not as_json:
+                    xc, xb = row["X_continuation"], row.get("X_brute_force")
+                    typer.echo(
+                        f"{p:>6} = {value:<9g}"
+                        + (f" ({share:>6}): X paper {paper_x:.1f} {unit}" if share is not None else ":")
+                        + f" | continuation {'-' if xc is None else f'{xc:.4g}'} {unit} | brute force "
+                        f"{'-' if xb is None else f'{xb:.4g}'} {unit}"
+                    )
+    if as_json:
+        _print_json({"parameter": ranges.parameter, "unit": unit, "rows": rows})

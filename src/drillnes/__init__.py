@@ -21,7 +21,10 @@ LAYERS = (
     ("support", ("version", "errors", "checks", "legacy", "progress", "paper", "interrupts", "pools")),
     ("physics", ("physics",)),
     ("solvers", ("solvers", "integrate")),
-    ("analyses", ("steady", "energy", "equilibria", "periodic", "continuation", "batch", "wavelet", "io")),
+    (
+        "analyses",
+        ("steady", "energy", "equilibria", "equilibrium_survey", "periodic", "continuation", "batch", "wavelet", "io"),
+    ),
     ("studies", ("study", "design", "compare")),
     ("presentation", ("plots", "report", "cli", "__main__")),
 )

@@ -3,7 +3,6 @@ orbits, the bifurcation diagram, Fig. 12 and Table 8's criteria."""
 
 from __future__ import annotations
 
-import contextlib
 import math
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, cast
@@ -12,7 +11,8 @@ import numpy as np
 import typer
 
 from .. import progress
-from ..errors import ParameterError, ShootingError
+from ..equilibrium_survey import CURVE_POINTS, CURVE_SECONDS
+from ..errors import ShootingError
 from ..physics import Chain
 from ..physics.presets import preset
 from .common import (
@@ -46,20 +46,15 @@ if TYPE_CHECKING:
 app = typer.Typer()
 
 
-#: The points of ``equilibria``'s curve by default, unless its eigenvalue problems would take longer than
-#: CURVE_SECONDS [s] (a long chain's): then it gives none unless --n asks for it.
-CURVE_POINTS, CURVE_SECONDS = 421, 30.0
-
-
 @app.command()
 @_errors
 def equilibria(
     nes: NesOption = None,
     model: ModelOption = None,
-    u_min: float | None = typer.Option(
+    drive_value_min: float | None = typer.Option(
         None, "--u-min", help=f"start of the drive parameter's span (a voltage: {U_HELP})", show_default="0"
     ),
-    u_max: float | None = typer.Option(
+    drive_value_max: float | None = typer.Option(
         None,
         "--u-max",
         help=f"end of the drive parameter's span (a voltage: {U_HELP})",
@@ -81,37 +76,26 @@ def equilibria(
 ) -> None:
     """Equilibria of the algebraic inclusion over the drive parameter's span [u_min, u_max], their stability and
     the Hopf points; and the equilibrium at the model's own drive value (an all-slip one, or the stuck set)."""
-    from .. import equilibria as eq
+    from ..equilibrium_survey import default_curve_points, default_span, survey
 
     m = _model(nes, model)
     _check_hopf_scan(m, hopf_grid)
-    value = m.drive_value
-    lo, hi = m.published_span("diagram") or (0.0, max(10.0, 2 * value))
-    u_min, u_max = (lo if u_min is None else u_min), (hi if u_max is None else u_max)
+    start, end = default_span(m)
+    start = start if drive_value_min is None else drive_value_min
+    end = end if drive_value_max is None else drive_value_max
     if m.drive.kind == "voltage":
-        u_min, u_max = _voltage(u_min, "--u-min"), _voltage(u_max, "--u-max")
+        start, end = _voltage(start, "--u-min"), _voltage(end, "--u-max")
     if n is not None and (n < 0 or n == 1):
         raise CliError(f"--n must be 0 (no curve) or >= 2, got {n}")
     if n is None:  # the curve by default where it is cheap: an eigenvalue problem per sampled value
-        n = CURVE_POINTS if eq.scan_seconds(m, CURVE_POINTS) <= CURVE_SECONDS else 0
-    if not 0 <= u_min < u_max:
-        raise CliError(f"need 0 <= u_min < u_max, got --u-min {u_min:g} --u-max {u_max:g}")
+        n = default_curve_points(m)
+    if not 0 <= start < end:
+        raise CliError(f"need 0 <= u_min < u_max, got --u-min {start:g} --u-max {end:g}")
     plot = _output_path(plot, "--plot")
-    curve: dict[str, Any] | None = None
-    if n:
-        with contextlib.suppress(ParameterError):  # part of the span has no equilibrium (a speed loop at 0)
-            curve = eq.equilibrium_curve(m, u_min, u_max, n)
-    try:
-        e = eq.equilibrium(m, value)
-    except ParameterError:
-        e = None  # neither turning nor at rest: a PI loop whose set point has no all-slip equilibrium
-    scanned: list[dict[str, Any]] | None = None  # the Hopf points, when scanned for
-    if hopf_grid:
-        reach = max(u_max, 10.0, 2 * value)
-        scanned = [h for h in eq.hopf_points(m, reach, hopf_grid) if u_min <= h["u"] <= u_max]
+    found = survey(m, (start, end), n, hopf_grid)
+    e, curve, scanned = found.equilibrium, found.curve, found.hopf_points
     hopf = scanned or []
-    u_e = eq.stuck_voltage(m)
-    cubic = [m.state_names[2 * m.n_nodes - 1 + 2 * j] for j, a in enumerate(m.absorbers) if a.k_lin == 0]
+    cubic = found.neutral_states
     neutral = (
         f"the {m.names.absorber} cubic spring{'s have' if len(cubic) > 1 else ' has'} no linear stiffness: "
         f"{'one eigenvalue each is' if len(cubic) > 1 else 'one eigenvalue is'} exactly 0 ({', '.join(cubic)}); "
@@ -121,10 +105,10 @@ def equilibria(
     )
     if plot is not None:
         if curve is None:
-            raise CliError(f"no equilibrium over part of [{u_min:g}, {u_max:g}] {m.drive_unit}: no branch to draw")
+            raise CliError(f"no equilibrium over part of [{start:g}, {end:g}] {m.drive_unit}: no branch to draw")
         from .. import plots
 
-        plots.save(plots.equilibrium_branch(curve, hopf, u_e), plot)
+        plots.save(plots.equilibrium_branch(curve, hopf, found.stuck_drive_value), plot)
     here = (
         None
         if e is None or e.stuck
@@ -137,15 +121,16 @@ def equilibria(
         }
     )
     rest = None if e is None or not e.stuck else {"twist_ranges": e.twist_ranges, "state": e.state}
+    drive_value = found.drive_value
     if as_json:
         _print_json(
             {
-                **_model_head(m, value),
+                **_model_head(m, drive_value),
                 "parameter": m.drive.parameter,
                 "state_layout": list(m.state_names),
                 "all_slip_equilibrium": here,
                 "stuck_set": rest,
-                "u_E": u_e,
+                "u_E": found.stuck_drive_value,
                 "hopf": None if scanned is None else [h["u"] for h in scanned],
                 "hopf_points": scanned,
                 "neutral_eigenvalue": neutral,
@@ -156,16 +141,18 @@ def equilibria(
         )
         return
     unit, name = m.drive_unit, m.drive_label
-    typer.echo(f"{name} below {u_e:.10g} {unit}: the string can rest stuck (the stuck equilibrium set)")
+    typer.echo(
+        f"{name} below {found.stuck_drive_value:.10g} {unit}: the string can rest stuck (the stuck equilibrium set)"
+    )
     if e is None:
-        typer.echo(f"no equilibrium at {name} = {value:g} {unit}")
+        typer.echo(f"no equilibrium at {name} = {drive_value:g} {unit}")
     elif e.stuck:
         assert e.twist_ranges is not None  # a stuck set has them
         spans = ", ".join(f"{m.state_names[i]} in [{a:.6g}, {b:.6g}]" for i, (a, b) in enumerate(e.twist_ranges))
-        typer.echo(f"at {name} = {value:g} {unit} the string rests stuck: {spans} rad")
+        typer.echo(f"at {name} = {drive_value:g} {unit} the string rests stuck: {spans} rad")
     else:
         typer.echo(
-            f"at {name} = {value:g} {unit}: all-slip equilibrium, every node at {e.omega:.8g} rad/s, "
+            f"at {name} = {drive_value:g} {unit}: all-slip equilibrium, every node at {e.omega:.8g} rad/s, "
             f"{'stable' if e.stable else 'unstable'} (max Re = {e.max_real:.3g} 1/s)"
         )
     for h in hopf:

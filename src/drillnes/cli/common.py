@@ -169,16 +169,16 @@ def _absorber_label(m: Chain, nes: str | None, model_file: Path | None) -> str:
     return f"{what} {next((k for k, v in NES_PRESETS.items() if (v,) == m.absorbers), 'of the preset')} (default)"
 
 
-def _drive_value(m: Chain, u: float | None) -> float:
+def _drive_value(m: Chain, drive_value: float | None) -> float:
     """The drive parameter a run is made at: --u (a voltage) for a voltage drive; the model's own value (2 V on
     the paper's rig) when --u is not given."""
-    if u is None:
+    if drive_value is None:
         return m.drive_value
     if m.drive.kind != "voltage":
         raise CliError(
             f"--u sets a voltage drive; this model's drive is {m.drive.kind}: set {m.drive_path} in its model file"
         )
-    return _voltage(u)
+    return _voltage(drive_value)
 
 
 @overload
@@ -257,9 +257,9 @@ def _hold(path: Path, what: str) -> None:
     paths.add(key)
 
 
-def _voltage(u: float, what: str = "--u") -> float:
+def _voltage(drive_value: float, what: str = "--u") -> float:
     """A voltage option, within the range every command accepts (:data:`drillnes.checks.U_RANGE`)."""
-    return check_voltage(u, what)
+    return check_voltage(drive_value, what)
 
 
 def _execution(workers: int | None, scheduler: str | None) -> dict[str, Any]:
@@ -385,14 +385,14 @@ SchedulerOption = Annotated[
 ]
 
 
-def _model_head(m: Chain, value: float) -> dict[str, Any]:
+def _model_head(m: Chain, drive_value: float) -> dict[str, Any]:
     """What every command's JSON says of its model: the drive, its parameter's path, unit and value (named as
     the model names it), the nodes, the bit's node and the absorbers."""
     return {
         "drive": m.drive.kind,
         "drive_parameter": m.drive_path,
         "drive_unit": m.drive_unit,
-        m.drive_label: value,
+        m.drive_label: drive_value,
         "n_nodes": m.n_nodes,
         "bit_node": m.bit_node,
         "absorbers": len(m.absorbers),

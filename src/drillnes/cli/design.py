@@ -32,6 +32,7 @@ from .common import (
     _execution,
     _jsonable,
     _model,
+    _model_head,
     _on_interrupt,
     _output_path,
     _print_json,
@@ -448,7 +449,7 @@ def robustness(
 
         plots.save(plots.robustness_figure(res), plot)
     if as_json:
-        _print_json({k: v for k, v in res.items() if k != "samples"})
+        _print_json({**_model_head(m, m.drive_value), **{k: v for k, v in res.items() if k != "samples"}})
     else:
         what = _absorber_label(m, nes, model)
         typer.echo(f"{what}: Table 8's criteria over {n} friction draws ({100 * rel_std:g} % relative spread)")
@@ -594,7 +595,7 @@ def compare_absorbers(
 def tmd(
     nes: DesignNesOption = None,
     model: ModelOption = None,
-    u_tune: float | None = typer.Option(
+    tuning_drive_value: float | None = typer.Option(
         None,
         "--u-tune",
         help=f"drive value whose limit-cycle frequency the TMD is tuned to: a voltage [V], {U_HELP}",
@@ -609,12 +610,12 @@ def tmd(
     m = _model(nes, model, default_nes=DESIGN_NES)
     if not m.absorbers:
         raise CliError(f"tmd needs an {m.names.absorber} to compare with (--nes) or a model file with absorbers")
-    if u_tune is not None and m.drive.kind == "voltage":
-        u_tune = _voltage(u_tune, "--u-tune")
-    elif u_tune is not None and not math.isfinite(u_tune):
-        raise CliError(f"--u-tune must be finite, got {u_tune}")
+    if tuning_drive_value is not None and m.drive.kind == "voltage":
+        tuning_drive_value = _voltage(tuning_drive_value, "--u-tune")
+    elif tuning_drive_value is not None and not math.isfinite(tuning_drive_value):
+        raise CliError(f"--u-tune must be finite, got {tuning_drive_value}")
     with progress.task("tmd: tuning the TMD to the limit cycle"):
-        tuned, period = design.tuned_absorbers(m, u_tune)
+        tuned, period = design.tuned_absorbers(m, tuning_drive_value)
     with progress.task("tmd: Table 8's criteria of the NES and of the TMD", total=2) as steps:
         a = design.score_system(m)
         steps.advance()
@@ -622,7 +623,8 @@ def tmd(
         steps.advance()
     keys = ("criterion1", "criterion2", "criterion3", "globally_stable_range")
     result: dict[str, Any] = {
-        "u_tune": m.drive_value if u_tune is None else u_tune,
+        **_model_head(m, m.drive_value),
+        "u_tune": m.drive_value if tuning_drive_value is None else tuning_drive_value,
         "limit_cycle_period": period,
         "tmd_k_lin": [ab.k_lin for ab in tuned.absorbers],
         "nes": {k: a[k] for k in keys},

@@ -121,7 +121,7 @@ SIMULATE_JSON: dict[str, tuple[str, str, str]] = {
 @app.command()
 @_errors
 def simulate(
-    u: DriveOption = None,
+    drive_value: DriveOption = None,
     nes: NesOption = None,
     model: ModelOption = None,
     x0: str | None = typer.Option(None, "--x0", help="initial state, comma-separated", show_default="rest"),
@@ -154,7 +154,7 @@ def simulate(
     from ..steady import classify, string_summary
 
     m = _model(nes, model)
-    u = _drive_value(m, u)
+    drive_value = _drive_value(m, drive_value)
     if not (math.isfinite(t_end) and t_end > 0):
         raise CliError(f"--t-end must be > 0, got {t_end}")
     if not (math.isfinite(dt) and dt > 0):
@@ -176,7 +176,7 @@ def simulate(
     plot = _output_path(plot, "--plot")
     _check_simulation_memory(m, t_end, dt)
     with RunProgress(f"simulating {t_end:g} s", 0.0, t_end) as run_progress:
-        traj = _simulate(m, u, t_end, x, settings=settings, dt=dt, early_stop=run_progress)
+        traj = _simulate(m, drive_value, t_end, x, settings=settings, dt=dt, early_stop=run_progress)
     steady = classify(traj)
     if out is not None:
         from ..io import history_line, trajectory_dataset, write_netcdf
@@ -224,7 +224,7 @@ def simulate(
 @app.command()
 @_errors
 def compare(
-    u: DriveOption = None,
+    drive_value: DriveOption = None,
     nes: StudiedNesOption = None,
     model: Path | None = typer.Option(
         None,
@@ -250,7 +250,7 @@ def compare(
         )
     label = _absorber_label(m, nes, model)
     base = without_absorbers(m)
-    u = _drive_value(m, u)
+    drive_value = _drive_value(m, drive_value)
     if not (math.isfinite(t_end) and t_end > 0):
         raise CliError(f"--t-end must be > 0, got {t_end}")
     plot = _output_path(plot, "--plot")
@@ -258,7 +258,7 @@ def compare(
     runs = []
     for mm, which in ((base, "without"), (m, "with")):
         with RunProgress(f"simulating {t_end:g} s {which} absorbers", 0.0, t_end) as run_progress:
-            runs.append(_simulate(mm, u, t_end, early_stop=run_progress))
+            runs.append(_simulate(mm, drive_value, t_end, early_stop=run_progress))
     steadies = [classify(r) for r in runs]
     plots.save(plots.time_series(runs, [f"no {m.names.absorber}", label]), plot)
     result = {
@@ -282,7 +282,7 @@ def compare(
 @app.command()
 @_errors
 def wavelet(
-    u: DriveOption = None,
+    drive_value: DriveOption = None,
     nes: StudiedNesOption = None,
     model: ModelOption = None,
     t_end: float = typer.Option(400.0, "--t-end", help="end time [s]"),
@@ -305,7 +305,7 @@ def wavelet(
     from ..wavelet import CaptureSettings, analyse
 
     m = _model(nes, model, default_nes=STUDIED_NES)
-    u = _drive_value(m, u)
+    drive_value = _drive_value(m, drive_value)
     if not (math.isfinite(t_end) and t_end > 0):
         raise CliError(f"--t-end must be > 0, got {t_end}")
     if not (math.isfinite(dt) and 0 < dt < t_end / 8):
@@ -318,7 +318,7 @@ def wavelet(
     _check_simulation_memory(m, t_end, dt, extra_per_sample=3 * 2 * 16 * n_freq)
     with RunProgress(f"simulating {t_end:g} s", 0.0, t_end) as run_progress:
         traj = _simulate(
-            m, u, t_end, x, dt=dt, settings=SolverSettings(rtol=1e-11, atol=1e-13), early_stop=run_progress
+            m, drive_value, t_end, x, dt=dt, settings=SolverSettings(rtol=1e-11, atol=1e-13), early_stop=run_progress
         )
     res = analyse(traj, n_freq, CaptureSettings(tolerance=tolerance, min_duration=min_duration))
     budget = energy_budget(traj)

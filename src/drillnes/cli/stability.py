@@ -199,7 +199,7 @@ def _check_hopf_scan(model: Chain, hopf_grid: int) -> None:
 @app.command()
 @_errors
 def periodic(
-    u: DriveOption = None,
+    drive_value: DriveOption = None,
     nes: NesOption = None,
     model: ModelOption = None,
     x0: str | None = typer.Option(
@@ -214,12 +214,14 @@ def periodic(
     from ..periodic import find_periodic_orbit, shoot  # ShootingError: drillnes.errors', imported above
 
     m = _model(nes, model)
-    u = _drive_value(m, u)
+    drive_value = _drive_value(m, drive_value)
     guess = _floats(x0, "--x0")
     if (guess is None) != (period is None):
         raise CliError("give both --x0 and --period as a guess, or neither")
     try:
-        orbit = find_periodic_orbit(m, u) if guess is None else shoot(m, u, guess, cast(float, period))
+        orbit = (
+            find_periodic_orbit(m, drive_value) if guess is None else shoot(m, drive_value, guess, cast(float, period))
+        )
     except ShootingError as exc:
         raise CliError(str(exc)) from None
     mult = [float(z.real) if abs(z.imag) < 1e-14 else [float(z.real), float(z.imag)] for z in orbit.multipliers]
@@ -324,7 +326,7 @@ def bifurcation(
         help="A,B: parameter range",
         show_default="the drive parameter's span: 0,4.2 V on the paper's rig; a chain: its [drive] range",
     ),
-    u: float | None = typer.Option(
+    drive_value: float | None = typer.Option(
         None,
         "--u",
         help="fixed input voltage [V] when --param is not the drive parameter",
@@ -371,7 +373,8 @@ def bifurcation(
         cont["ds"] = min(ContinuationSettings.ds, cont["ds_max"])
     settings = ContinuationSettings(**cont)
     m = _model(nes, model)
-    prob = Problem(m, param, _drive_value(m, u))
+    drive_value = _drive_value(m, drive_value)
+    prob = Problem(m, param, drive_value)
     param = prob.param
     span = (m.published_span("diagram") or m.drive.range) if prob.is_drive else None
     if lam_range is None:
@@ -415,7 +418,7 @@ def bifurcation(
 
         write_netcdf(diagram_dataset(diagram), out, history_line())
     if as_json:
-        _print_json(_diagram_json(diagram))
+        _print_json({**_model_head(m, drive_value), **_diagram_json(diagram)})
     else:
         for p in diagram.points:
             typer.echo(
@@ -487,7 +490,7 @@ def criteria(
     execution = _execution(workers, scheduler)
     with progress.task(f"criteria 1-3 of {what}" + (" with the brute-force check" if confirm else "")):
         c = compute(m, confirm=confirm, **execution)
-    result = {k: c[k] for k in ("criterion1", "criterion2", "criterion3")}
+    result = {**_model_head(m, m.drive_value), **{k: c[k] for k in ("criterion1", "criterion2", "criterion3")}}
     from ..study import study_ranges
 
     r = study_ranges(m)

@@ -27,6 +27,7 @@ from .common import (
     _execution,
     _floats,
     _model,
+    _model_head,
     _on_interrupt,
     _output_path,
     _print_json,
@@ -56,7 +57,7 @@ def _grid(text: str) -> tuple[int, int]:
 @app.command()
 @_errors
 def basins(
-    u: DriveOption = None,
+    drive_value: DriveOption = None,
     nes: NesOption = None,
     model: ModelOption = None,
     grid: str = typer.Option("50x50", "--grid", help="NxM: N values of the first axis, M of the second"),
@@ -100,7 +101,7 @@ def basins(
     from ..batch import basin_stability as stability
 
     m = _model(nes, model)
-    u = _drive_value(m, u)
+    drive_value = _drive_value(m, drive_value)
     plane = None if axes is None else tuple(a.strip() for a in axes.split(","))
     if plane is not None and len(plane) != 2:
         raise CliError(f"--axes must name two states, got {axes!r}")
@@ -137,7 +138,7 @@ def basins(
     streamed = out is not None and out.suffix == ".zarr"
     ds = basin_grid(
         m,
-        u,
+        drive_value,
         shape,
         wl,
         al,
@@ -150,7 +151,7 @@ def basins(
         **execution,
     )
     result = {
-        "u_c": ds.attrs["u_c"],
+        **_model_head(m, ds.attrs["u_c"]),
         "axes": ds.attrs["axes"].split(","),
         "grid": list(shape),
         "fractions": {k: v["fraction"] for k, v in json.loads(ds.attrs["fractions"]).items()},
@@ -158,7 +159,7 @@ def basins(
         "attractors": json.loads(ds.attrs["attractors"]),
     }
     if basin_stability > 0:
-        result["basin_stability"] = stability(m, u, basin_stability, settings=settings, **execution)
+        result["basin_stability"] = stability(m, drive_value, basin_stability, settings=settings, **execution)
     if out is not None and not streamed:
         write_dataset(ds, out, history_line())
     if plot is not None:
@@ -186,7 +187,7 @@ def basins(
 def sweep_command(
     nes: NesOption = None,
     model: ModelOption = None,
-    u_range: str = typer.Option(
+    drive_range: str = typer.Option(
         "0.2,4.2", "--u-range", help=f"range A,B of the drive parameter (a voltage [V]: {U_HELP})"
     ),
     n: int = typer.Option(41, "--n", help="number of drive values"),
@@ -205,7 +206,7 @@ def sweep_command(
     from ..batch import BatchSettings, periodic_range, sweep
 
     m = _model(nes, model)
-    lo, hi = _pair(u_range, "--u-range")
+    lo, hi = _pair(drive_range, "--u-range")
     if m.drive.kind == "voltage":
         lo, hi = _voltage(lo, "--u-range"), _voltage(hi, "--u-range")
     if n < 2:
@@ -282,20 +283,20 @@ def study(
         vals = _floats(values, "--values")
         m.parameter(param)  # a bad path fails before any work
         table: dict[str, list[tuple[float, str | None, float | None]]] = {param: [(v, None, None) for v in vals]}
-        u_grid = np.linspace(*ranges.criterion2, 40) if brute_force else None
+        drive_values = np.linspace(*ranges.criterion2, 40) if brute_force else None
     else:  # the paper's Tables 4-6 (its values, shares and X), brute force over its voltages
         params = list(PAPER_TABLES_4_6) if param == "all" else [param]
         for p in params:
             if p not in PAPER_TABLES_4_6:
                 raise CliError(f"--param must be k_nl, J_add, c_a or all (or give --values), got {p!r}")
         table = {p: list(PAPER_TABLES_4_6[p]) for p in params}
-        u_grid = np.round(np.arange(0.3, 4.2001, 0.1), 10) if brute_force else None
+        drive_values = np.round(np.arange(0.3, 4.2001, 0.1), 10) if brute_force else None
     unit = ranges.unit
     rows = []
     with progress.task("study: rows", total=sum(len(v) for v in table.values())) as task:
         for p, entries in table.items():
-            for value, share, paper_x in entries:
-                row = study_row(p, value, u_grid, execution, base=m)
+            for parameter_value, share, paper_x in entries:
+                row = study_row(p, parameter_value, drive_values, execution, base=m)
                 if share is not None:
                     row.update({"share": share, "X_paper": paper_x})
                 rows.append(row)
@@ -303,10 +304,10 @@ def study(
                 if not as_json:
                     xc, xb = row["X_continuation"], row.get("X_brute_force")
                     typer.echo(
-                        f"{p:>6} = {value:<9g}"
+                        f"{p:>6} = {parameter_value:<9g}"
                         + (f" ({share:>6}): X paper {paper_x:.1f} {unit}" if share is not None else ":")
                         + f" | continuation {'-' if xc is None else f'{xc:.4g}'} {unit} | brute force "
                         f"{'-' if xb is None else f'{xb:.4g}'} {unit}"
                     )
     if as_json:
-        _print_json({"parameter": ranges.parameter, "unit": unit, "rows": rows})
+        _print_json({**_model_head(m, m.drive_value), "parameter": ranges.parameter, "unit": unit, "rows": rows})

@@ -240,7 +240,8 @@ def test_basins_of_a_chain_on_named_axes(tmp_path):
     )
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
-    assert out["axes"] == ["omega[1]", "alpha[1]"] and out["u_c"] == 5.0
+    assert out["axes"] == ["omega[1]", "alpha[1]"] and out["drive_parameter"] == "drive.omega_ref"
+    assert out["omega_ref"] == 5.0 and out["drive_unit"] == "rad/s"
     assert out["fractions"]["equilibrium"] > 0 and out["fractions"]["periodic"] > 0
     chain = load_model(tmp_path / "pi.toml")
     with xr.open_dataset(tmp_path / "b.nc", engine="h5netcdf") as ds:

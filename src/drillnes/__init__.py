@@ -25,7 +25,7 @@ LAYERS = (
         "analyses",
         ("steady", "energy", "equilibria", "equilibrium_survey", "periodic", "continuation", "batch", "wavelet", "io"),
     ),
-    ("studies", ("study", "design", "compare")),
+    ("studies", ("study", "study_plan", "design", "compare")),
     ("presentation", ("plots", "report", "cli", "__main__")),
 )
 

@@ -273,41 +273,29 @@ def study(
 ) -> None:
     """Tables 4-6: vary one NES parameter of Table 3; X above which only stable equilibria remain. With --values:
     vary any parameter of the model (--param PATH --values A,B,...) over the span of its drive parameter."""
-    from ..paper import TABLES_4_6 as PAPER_TABLES_4_6
     from ..study import study_ranges, study_row
+    from ..study_plan import study_plan
 
     m = _model(None, model, default_nes="init")
     ranges = study_ranges(m)
     execution = _execution(workers, scheduler)
-    if values is not None:
-        vals = _floats(values, "--values")
-        m.parameter(param)  # a bad path fails before any work
-        table: dict[str, list[tuple[float, str | None, float | None]]] = {param: [(v, None, None) for v in vals]}
-        drive_values = np.linspace(*ranges.criterion2, 40) if brute_force else None
-    else:  # the paper's Tables 4-6 (its values, shares and X), brute force over its voltages
-        params = list(PAPER_TABLES_4_6) if param == "all" else [param]
-        for p in params:
-            if p not in PAPER_TABLES_4_6:
-                raise CliError(f"--param must be k_nl, J_add, c_a or all (or give --values), got {p!r}")
-        table = {p: list(PAPER_TABLES_4_6[p]) for p in params}
-        drive_values = np.round(np.arange(0.3, 4.2001, 0.1), 10) if brute_force else None
+    plan = study_plan(m, param, None if values is None else _floats(values, "--values"), brute_force)
     unit = ranges.unit
     rows = []
-    with progress.task("study: rows", total=sum(len(v) for v in table.values())) as task:
-        for p, entries in table.items():
-            for parameter_value, share, paper_x in entries:
-                row = study_row(p, parameter_value, drive_values, execution, base=m)
-                if share is not None:
-                    row.update({"share": share, "X_paper": paper_x})
-                rows.append(row)
-                task.advance()
-                if not as_json:
-                    xc, xb = row["X_continuation"], row.get("X_brute_force")
-                    typer.echo(
-                        f"{p:>6} = {parameter_value:<9g}"
-                        + (f" ({share:>6}): X paper {paper_x:.1f} {unit}" if share is not None else ":")
-                        + f" | continuation {'-' if xc is None else f'{xc:.4g}'} {unit} | brute force "
-                        f"{'-' if xb is None else f'{xb:.4g}'} {unit}"
-                    )
+    with progress.task("study: rows", total=len(plan.entries)) as task:
+        for entry in plan.entries:
+            row = study_row(entry.parameter, entry.parameter_value, plan.drive_values, execution, base=m)
+            if entry.share is not None:
+                row.update({"share": entry.share, "X_paper": entry.x_paper})
+            rows.append(row)
+            task.advance()
+            if not as_json:
+                xc, xb = row["X_continuation"], row.get("X_brute_force")
+                typer.echo(
+                    f"{entry.parameter:>6} = {entry.parameter_value:<9g}"
+                    + (f" ({entry.share:>6}): X paper {entry.x_paper:.1f} {unit}" if entry.share is not None else ":")
+                    + f" | continuation {'-' if xc is None else f'{xc:.4g}'} {unit} | brute force "
+                    f"{'-' if xb is None else f'{xb:.4g}'} {unit}"
+                )
     if as_json:
         _print_json({**_model_head(m, m.drive_value), "parameter": ranges.parameter, "unit": unit, "rows": rows})

@@ -17,6 +17,9 @@ compare             ``no_nes``, ``nes``          ``without_absorbers``, ``with_a
 bifurcation, fig12  ``u`` (of points, branches)  ``drive.u`` (the parameter's path; also ``param``'s value)
 reproduce           ``u`` (of Fig. 8's points)   ``drive.u``
 ==================  ===========================  ===========================================================
+
+Not mapped, as the old result alone does not say which model it is of: ``basins``' drive value ``u_c`` is named
+as the model names it, the head's key (``u_c`` on the paper's rig; ``u``, ``omega_ref`` or ``torque`` on a chain).
 """
 
 from __future__ import annotations

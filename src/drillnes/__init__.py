@@ -21,8 +21,11 @@ LAYERS = (
     ("support", ("version", "errors", "checks", "legacy", "progress", "paper", "interrupts", "pools")),
     ("physics", ("physics",)),
     ("solvers", ("solvers", "integrate")),
-    ("analyses", ("steady", "energy", "equilibria", "periodic", "continuation", "batch", "wavelet", "io")),
-    ("studies", ("study", "design", "compare")),
+    (
+        "analyses",
+        ("steady", "energy", "equilibria", "equilibrium_survey", "periodic", "continuation", "batch", "wavelet", "io"),
+    ),
+    ("studies", ("study", "study_plan", "design", "compare")),
     ("presentation", ("plots", "report", "cli", "__main__")),
 )
 

@@ -25,6 +25,9 @@ criteria            ``u_c`` of ``brute_force``   ``drive_value``
 reproduce           ``u`` (of Fig. 8's points)   ``drive.u``
 optimize            ``best_beating_set3``        ``best`` (on the paper's rig: the best design beating set 3)
 ==================  ===========================  ===========================================================
+
+Not mapped, as the old result alone does not say which model it is of: ``basins``' drive value ``u_c`` is named
+as the model names it, the head's key (``u_c`` on the paper's rig; ``u``, ``omega_ref`` or ``torque`` on a chain).
 """
 
 from __future__ import annotations

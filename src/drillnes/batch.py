@@ -53,6 +53,7 @@ from .physics.chain import IP_N_CONTACTS
 from .physics.codegen import count_steps
 from .pools import run_tasks, scheduler_address
 from .solvers import kernel as K
+from .solvers.run import run
 from .steady import (
     EQ_TOL,
     EQUILIBRIUM_CODE,
@@ -238,17 +239,14 @@ def _summarize_runs(
         cur = K.Cursor(0.0, 0.0, 0, 0, 0)
         t_pause = rule.fp[RS_CHECK_EVERY] if early else np.inf
         settled, span = 0, 0.0
-        while True:
-            if early:
-                status, fields, t_pause, settled, span = advance_until_settled(
-                    fpar, ipar, ks, x, modes, t_end, t_pause, cur, b, rule
-                )
-            else:
-                status, fields = K.integrate(fpar, ipar, ks, x, modes, t_end, t_pause, cur, b)
-            cur = K.Cursor(*fields)
-            if status != K.BUFFER_FULL:
-                break
-            b = K.Buffers(*K.grown(b, cur, nc))
+        if early:
+            status, fields, buffer_fields, t_pause, settled, span = advance_until_settled(
+                fpar, ipar, ks, x, modes, t_end, t_pause, cur, b, rule
+            )
+        else:
+            status, fields, buffer_fields = run(fpar, ipar, ks, x, modes, t_end, t_pause, cur, b)
+        cur = K.Cursor(*fields)
+        b = K.Buffers(*buffer_fields)  # enlarged where they filled: the next run starts with them
         steps += b.counters[K.C_STEPS] + b.counters[K.C_REJECTED]
         if status != K.DONE:
             kind[r], multiplicity[r] = _FAILED, 0

@@ -42,6 +42,7 @@ from .physics import Chain, balance
 from .physics import field as F
 from .physics.codegen import count_steps, topology
 from .solvers import kernel as K
+from .solvers.run import run
 
 MODE_NAMES = {F.STICK: "stick", F.SLIP_POS: "slip+", F.SLIP_NEG: "slip-"}
 STATUS_MESSAGES = {
@@ -499,12 +500,11 @@ def _run_kernel(
     monitor_index: int,
     early_stop: EarlyStop | None = None,
 ) -> dict[str, Any]:
-    """Run the compiled kernel to t_end on the (extended) state ``x`` and ``modes``, both updated in place,
-    growing the event and monitor buffers as needed. With ``early_stop`` (see :func:`simulate`) the kernel
-    pauses every ``early_stop.check_every`` s and the run ends where ``early_stop(view)`` returns a verdict (or,
-    for a rule with an ``advance`` method, where that compiled loop over the pauses returns one)."""
-    nc = modes.size
-    buf = new_buffers(t_eval, x.size, nc)
+    """Run the compiled kernel (the run loop :func:`drillnes.solvers.run.run`) to t_end on the (extended) state
+    ``x`` and ``modes``, both updated in place. With ``early_stop`` (see :func:`simulate`) the kernel pauses
+    every ``early_stop.check_every`` s and the run ends where ``early_stop(view)`` returns a verdict (or, for a
+    rule with an ``advance`` method, where that compiled loop over the pauses returns one)."""
+    buf = new_buffers(t_eval, x.size, modes.size)
     ks = kernel_settings(fpar, ipar, settings, level, extension, monitor_index)
     cur = K.Cursor(float(t0), 0.0, 0, 0, 0)
     wall = time.perf_counter()
@@ -516,23 +516,20 @@ def _run_kernel(
     while True:
         interrupts.check()  # each kernel run is a safe point for an interruption (drillnes.interrupts)
         if advance is not None:
-            status, cur, t_pause, settled = advance(fpar, ipar, ks, x, modes, float(t_end), t_pause, cur, buf)
+            status, cur, buf, t_pause, settled = advance(fpar, ipar, ks, x, modes, float(t_end), t_pause, cur, buf)
             if settled is not None:
                 break
         else:
-            status, fields = K.integrate(fpar, ipar, ks, x, modes, float(t_end), t_pause, cur, buf)
-            cur = K.Cursor(*fields)
-        if status == K.PAUSED:
-            t_pause = cur.t + every
-            assert early_stop is not None  # the kernel pauses only when there is a rule (t_pause < inf)
-            settled = early_stop(KernelView(buf, cur, x, modes))
-            if settled is not None:
-                status = K.DONE
-                break
-            continue
-        if status != K.BUFFER_FULL:
+            status, fields, buffer_fields = run(fpar, ipar, ks, x, modes, float(t_end), t_pause, cur, buf)
+            cur, buf = K.Cursor(*fields), K.Buffers(*buffer_fields)
+        if status != K.PAUSED:
             break
-        buf = K.Buffers(*K.grown(buf, cur, nc))
+        t_pause = cur.t + every
+        assert early_stop is not None  # the kernel pauses only when there is a rule (t_pause < inf)
+        settled = early_stop(KernelView(buf, cur, x, modes))
+        if settled is not None:
+            status = K.DONE
+            break
     wall = time.perf_counter() - wall
     count_steps(fpar, ipar, ks.switch, int(buf.counters[K.C_STEPS] + buf.counters[K.C_REJECTED]), ks.topology)
     i_ev = cur.i_ev

@@ -37,6 +37,7 @@ from .checks import check_real
 from .errors import ParameterError
 from .integrate import Trajectory, check_trajectory
 from .solvers import kernel as K
+from .solvers.run import BufferFields, run
 
 if TYPE_CHECKING:
     from .integrate import KernelView
@@ -701,16 +702,16 @@ def advance_until_settled(
     cur: K.Cursor,
     b: K.Buffers,
     rule: PackedRule,
-) -> tuple[int, K.CursorFields, float, int, float]:
-    """The kernel, paused every RS_CHECK_EVERY s and judged by _verdict without leaving compiled code. Returns
-    (status, the cursor's fields (:data:`drillnes.solvers.kernel.CursorFields`), next pause, kind, span): DONE
-    with kind > 0 where the verdict stopped it; any status but PAUSED is handed back (BUFFER_FULL: enlarge the
-    buffers and call again)."""
+) -> tuple[int, K.CursorFields, BufferFields, float, int, float]:
+    """The run loop (:func:`drillnes.solvers.run.run`), paused every RS_CHECK_EVERY s and judged by _verdict
+    without leaving compiled code. Returns (status, the cursor's fields, the buffers' fields, next pause, kind,
+    span): DONE with kind > 0 where the verdict stopped it; any status but PAUSED is handed back."""
     while True:
-        status, fields = K.integrate(fpar, ipar, ks, x, modes, t_end, t_pause, cur, b)
+        status, fields, buffer_fields = run(fpar, ipar, ks, x, modes, t_end, t_pause, cur, b)
         if status != K.PAUSED:
-            return status, fields, t_pause, 0, 0.0
+            return status, fields, buffer_fields, t_pause, 0, 0.0
         cur = K.Cursor(*fields)
+        b = K.Buffers(*buffer_fields)
         t_pause = cur.t + rule.fp[RS_CHECK_EVERY]
         sec_t, sec_x = _section_records(b, cur.i_mon, cur.t - rule.fp[RS_WINDOW])
         kind, span = _verdict(
@@ -724,7 +725,7 @@ def advance_until_settled(
             rule,
         )
         if kind != 0:
-            return K.DONE, fields, t_pause, kind, span
+            return K.DONE, fields, buffer_fields, t_pause, kind, span
 
 
 def unused_rule(n_states: int) -> PackedRule:
@@ -905,10 +906,11 @@ class RecurrenceStop:
         t_pause: float,
         cur: K.Cursor,
         buffers: K.Buffers,
-    ) -> tuple[int, K.Cursor, float, Settled | None]:
-        """Run the kernel to the verdict, to t_end or to a status the caller must handle, judging every pause in
-        compiled code (no Python between pauses). Returns (status, cursor, next pause, Settled or None)."""
-        status, fields, t_pause, kind, span = advance_until_settled(
+    ) -> tuple[int, K.Cursor, K.Buffers, float, Settled | None]:
+        """Run the kernel to the verdict, to t_end or to a failure, judging every pause in compiled code (no
+        Python between pauses). Returns (status, cursor, buffers (enlarged where they filled), next pause,
+        Settled or None)."""
+        status, fields, buffer_fields, t_pause, kind, span = advance_until_settled(
             fpar, ipar, ks, x, modes, float(t_end), float(t_pause), cur, buffers, self.packed
         )
-        return status, K.Cursor(*fields), t_pause, self._settled(kind, span)
+        return status, K.Cursor(*fields), K.Buffers(*buffer_fields), t_pause, self._settled(kind, span)

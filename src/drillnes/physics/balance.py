@@ -30,6 +30,7 @@ from ..errors import ParameterError
 from . import field as F
 from .chain import LAW_CODES, Chain
 from .parts import Contact
+from .roots import illinois_narrowed, illinois_point
 
 
 def _law_args(contact: Contact) -> tuple[int, float, float, float, float, float]:
@@ -215,29 +216,17 @@ def _speeds(chain: Chain, target: float, w_max: float) -> tuple[float, ...]:
 
 
 def bracketed_root(f: Callable[[float], float], a: float, b: float, tol: float = 1e-15) -> float:
-    """The zero of a continuous f with f(a) f(b) < 0, to a bracket of width <= tol (1 + |x|): Illinois regula
-    falsi, the kernel's root finder. Written here because importing scipy.optimize for brentq costs 0.44 s, most
-    of a whole ``drillnes simulate``'s start."""
+    """The zero of a continuous f with f(a) f(b) < 0 (a < b), to a bracket of width <= tol (1 + |x|): Illinois
+    regula falsi, the kernel's root finder (:mod:`drillnes.physics.roots`). Not scipy's brentq: importing
+    scipy.optimize costs 0.44 s, most of a whole ``drillnes simulate``'s start."""
     a, b = float(a), float(b)
     fa, fb = f(a), f(b)
     side = 0
     for _ in range(400):
         if fa == 0.0 or fb == 0.0 or abs(b - a) <= tol * (1.0 + max(abs(a), abs(b))):
             break
-        c = b - fb * (b - a) / (fb - fa)
-        if not min(a, b) < c < max(a, b):
-            c = 0.5 * (a + b)
-        fc = f(c)
-        if (fc > 0) == (fa > 0):
-            a, fa = c, fc
-            if side == 1:
-                fb *= 0.5
-            side = 1
-        else:
-            b, fb = c, fc
-            if side == -1:
-                fa *= 0.5
-            side = -1
+        c = illinois_point(a, fa, b, fb)
+        a, fa, b, fb, side = illinois_narrowed(a, fa, b, fb, side, c, f(c))
     return a if abs(fa) < abs(fb) else b
 
 

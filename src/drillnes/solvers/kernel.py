@@ -25,7 +25,8 @@ from ..physics import codegen as G
 from ..physics import field as F
 from ..physics.chain import IP_CONTACT_NODE, IP_N_CONTACTS, IP_N_NODES
 from ..physics.codegen import NO_REFCOUNTS, Topology
-from .dopri5 import ERROR_EXPONENT, RK_A, RK_B, RK_E, dense, dense_bounds, error_norm
+from ..physics.roots import illinois_narrowed, illinois_point
+from .dopri5 import ERROR_EXPONENT, ORDER, RK_A, RK_B, RK_E, dense, dense_bounds, error_norm
 
 # Reference counts. numba counts references to every array a compiled function takes or slices (an atomic
 # increment and decrement each), and its pruning pass leaves most of them in a loop that calls functions: they
@@ -271,33 +272,22 @@ def _illinois(
     fd: npt.NDArray[np.float64],
     lo: float = 0.0,
 ) -> tuple[float, float]:
-    """Illinois regula falsi for the sign change of ``_scalar`` on [lo, hi] (in units of the step) along the
-    dense output. Returns the final bracket (a, b): b lies on the side of g1's sign, past the zero. With
-    ``kind == EVENT_REL`` the function is g(theta) / theta (lo = 0, g(0) = 0, g0 = h dg/dt at 0), which has the
-    sign of g inside the step but does not vanish at its start."""
+    """Illinois regula falsi (:mod:`drillnes.physics.roots`) for the sign change of ``_scalar`` on [lo, hi] (in
+    units of the step) along the dense output. Returns the final bracket (a, b): b lies on the side of g1's
+    sign, past the zero. With ``kind == EVENT_REL`` the function is g(theta) / theta (lo = 0, g(0) = 0,
+    g0 = h dg/dt at 0), which has the sign of g inside the step but does not vanish at its start."""
     a, b = lo, hi
     ga, gb = g0, g1
     side = 0
     for _ in range(100):
         if b - a <= 4e-16:
             break
-        cc = b - gb * (b - a) / (gb - ga)
-        if not (a < cc < b):
-            cc = 0.5 * (a + b)
+        cc = illinois_point(a, ga, b, gb)
         dense(x, h, k, cc, m, xd)
         gc = _scalar(kind, c, xd, modes, fpar, ipar, s, fd)
         if kind == EVENT_REL:
             gc /= cc
-        if (gc > 0) == (ga > 0):
-            a, ga = cc, gc
-            if side == 1:
-                gb *= 0.5
-            side = 1
-        else:
-            b, gb = cc, gc
-            if side == -1:
-                ga *= 0.5
-            side = -1
+        a, ga, b, gb, side = illinois_narrowed(a, ga, b, gb, side, cc, gc)
         if gc == 0.0:
             break
     return a, b
@@ -345,7 +335,7 @@ def _initial_step(
     if max(d1, d2) <= 1e-15:
         h1 = max(1e-6, h0 * 1e-3)
     else:
-        h1 = (0.01 / max(d1, d2)) ** 0.2
+        h1 = (0.01 / max(d1, d2)) ** (1.0 / ORDER)
     return min(100 * h0, h1, span)
 
 

@@ -94,7 +94,7 @@ def test_results_do_not_depend_on_chunking_or_workers():
     u = np.full(12, 1.65)
     a = run_batch(m, u, x0, BatchSettings(chunk_size=12), workers=1)
     b = run_batch(m, u, x0, BatchSettings(chunk_size=5), workers=2)
-    for k in ("kind", "period", "wl_max", "final_state"):
+    for k in ("kind", "period", "bit_max", "final_state"):
         np.testing.assert_array_equal(a[k], b[k])
 
 
@@ -110,7 +110,7 @@ def test_basins_at_2_volts_fig13(shooting_2v):
     assert sorted(a["kind"] for a in attractors) == ["equilibrium", "periodic"]
     cycle = next(a for a in attractors if a["kind"] == "periodic")
     # The basin's cycle is the shooting orbit (batch tolerances rtol 1e-8).
-    assert cycle["period"] == pytest.approx(shooting_2v.period, rel=1e-6) and cycle["wl_min"] == 0.0
+    assert cycle["period"] == pytest.approx(shooting_2v.period, rel=1e-6) and cycle["bit_min"] == 0.0
 
 
 def test_basins_at_1_65_volts_fig14():
@@ -166,7 +166,7 @@ def test_dask_result_is_identical_to_local():
         n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None
     ) as cluster:
         remote = basin_grid(m, 1.65, (6, 6), settings=BatchSettings(chunk_size=7), scheduler=cluster.scheduler_address)
-    for k in ("kind", "attractor", "period", "wl_max"):
+    for k in ("kind", "attractor", "period", "bit_max"):
         np.testing.assert_array_equal(local[k].values, remote[k].values)
 
 
@@ -213,9 +213,9 @@ def test_resume_computes_only_the_missing_chunks(tmp_path, monkeypatch):
     computed = []
     real = batch.run_chunk
 
-    def counting(model_dict, u_values, x0s, s):
-        computed.append(len(u_values))
-        return real(model_dict, u_values, x0s, s)
+    def counting(model_dict, drive_values, x0s, s):
+        computed.append(len(drive_values))
+        return real(model_dict, drive_values, x0s, s)
 
     monkeypatch.setattr(batch, "run_chunk", counting)
     with progress.reporting(Recorder()) as rec:
@@ -223,7 +223,7 @@ def test_resume_computes_only_the_missing_chunks(tmp_path, monkeypatch):
     assert computed == [4, 4]  # exactly the two missing chunks
     assert rec.messages == [f"basin at u_c = 1.65 V: 3 of 5 chunks loaded from {str(tmp_path)!r}, computing 2"]
     assert rec.updates == [12, 16, 20]  # started from the 12 loaded trajectories
-    for k in ("kind", "attractor", "period", "wl_max"):
+    for k in ("kind", "attractor", "period", "bit_max"):
         np.testing.assert_array_equal(ref[k].values, again[k].values)
     assert len(list(tmp_path.glob("chunk_*.npz"))) == 5
 
@@ -265,7 +265,7 @@ def test_interrupted_basin_run_resumes_to_the_same_result(tmp_path):
     import xarray as xr
 
     with xr.open_dataset(tmp_path / "ref.nc") as a, xr.open_dataset(tmp_path / "resumed.nc") as b:
-        for k in ("kind", "attractor", "period", "wl_max"):
+        for k in ("kind", "attractor", "period", "bit_max"):
             np.testing.assert_array_equal(a[k].values, b[k].values)
 
 

@@ -171,7 +171,7 @@ def test_three_node_chain_agrees_with_an_independent_integrator(three_node_run):
     ref_period = onsets[-1] - onsets[-2]
     assert s.period == pytest.approx(ref_period, rel=1e-6)
     tail = maxima[maxima[:, 0] > 400.0 - 2 * ref_period, 1]
-    assert s.wl_max == pytest.approx(tail.max(), rel=1e-6)
+    assert s.bit_max == pytest.approx(tail.max(), rel=1e-6)
     # The same stick onsets of the bit (contact 1: the middle node has none).
     ev = tr.events
     mine = ev.t[(ev.contact == 1) & (ev.new_mode == 0)]
@@ -183,7 +183,7 @@ def test_shooting_on_the_three_node_chain_agrees_with_simulation(three_node_run)
     orbit = find_periodic_orbit(chain, None)
     s = classify(tr)
     assert orbit.period == pytest.approx(s.period, rel=1e-8)
-    assert orbit.wl_max == pytest.approx(s.wl_max, rel=1e-7)
+    assert orbit.wl_max == pytest.approx(s.bit_max, rel=1e-7)
     assert abs(orbit.trivial_multiplier - 1) < 1e-6
     # Sticking zeroes the bit's speed row: a multiplier exactly 0 (to rounding); the cycle attracts.
     assert np.min(np.abs(orbit.nontrivial_multipliers)) < 1e-8 and orbit.stable

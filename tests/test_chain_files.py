@@ -119,7 +119,7 @@ def test_simulate_a_three_node_pi_chain(chain_dir):
     ]
     s = out["steady"]
     # At 1.5 rad/s, below the PI loop's Hopf points, the bit sticks and slips.
-    assert s["kind"] == "periodic" and 0 < s["stick_fraction"] < 1 and s["wl_min"] == 0.0
+    assert s["kind"] == "periodic" and 0 < s["stick_fraction"] < 1 and s["bit_min"] == 0.0
     with xr.open_dataset(chain_dir / "run.nc", engine="h5netcdf") as ds:
         assert ds["omega[2]"].attrs["units"] == "rad/s" and ds["pi_integral"].attrs["units"] == "rad"
         assert ds.attrs["omega_ref"] == 1.5 and ds.attrs["model_node1_d"] == 0.002

@@ -25,7 +25,7 @@ def test_simulate_json_and_outputs(tmp_path, shooting_2v):
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
     assert out["steady"]["kind"] == "periodic"
-    assert out["steady"]["wl_min"] == 0.0 and out["steady"]["wl_max"] > 8.0
+    assert out["steady"]["bit_min"] == 0.0 and out["steady"]["bit_max"] > 8.0
     # Regression pin (derived by shooting in the suite): the simulated cycle is the shooting orbit.
     assert out["steady"]["period"] == pytest.approx(shooting_2v.period, rel=1e-7)
     assert 0 < out["steady"]["stick_fraction"] < 1
@@ -269,7 +269,7 @@ def test_compare_json(tmp_path, shooting_2v):
     # slipping equilibrium.
     bare, damped = out["without_absorbers"], out["with_absorbers"]
     assert bare["kind"] == "periodic" and bare["period"] == pytest.approx(shooting_2v.period, rel=1e-6)
-    assert bare["wl_min"] == 0.0
+    assert bare["bit_min"] == 0.0
     assert damped["kind"] == "equilibrium"
     assert (tmp_path / "c.png").stat().st_size > 10_000
 

@@ -102,7 +102,7 @@ def test_e_against_long_simulations(fig8):
     edge = max(fig8.periodic[0].points, key=lambda p: p.param)
     below = classify(simulate(preset(), u_e - 0.01, 600.0, x0=edge.x0))
     above = classify(simulate(preset(), u_e + 0.01, 600.0, x0=edge.x0))
-    assert below.kind == "periodic" and below.wl_min == 0.0
+    assert below.kind == "periodic" and below.bit_min == 0.0
     assert above.kind == "equilibrium"
 
 
@@ -115,7 +115,7 @@ def test_criterion3_from_the_nes_diagrams(name):
     d = c["diagram"]
     edge = max((p for b in d.periodic for p in b.points if p.stable), key=lambda p: p.param)
     run = classify(simulate(preset(nes=name), edge.param, 600.0, x0=edge.x0))
-    assert run.kind == "periodic" and run.wl_min == 0.0
+    assert run.kind == "periodic" and run.bit_min == 0.0
 
 
 def test_continuation_settings_step_control():

@@ -274,7 +274,7 @@ def test_unreadable_checkpoint_chunks_are_computed_again(tmp_path):
         os.path.basename(str(w.message).split("'")[1]) for w in record if issubclass(w.category, CheckpointWarning)
     )
     assert redone == ["chunk_000000.npz", "chunk_000001.npz"]
-    for k in ("kind", "attractor", "period", "wl_max"):
+    for k in ("kind", "attractor", "period", "bit_max"):
         np.testing.assert_array_equal(ref[k].values, again[k].values)
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # the rewritten chunks are read back without complaint

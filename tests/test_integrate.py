@@ -23,7 +23,7 @@ def test_2v_without_nes_is_a_stick_slip_limit_cycle(stick_slip_2v):
     tr = stick_slip_2v
     s = classify(tr)
     assert s.kind == "periodic" and s.multiplicity == 1
-    assert s.wl_min == 0.0 and s.stick_fraction > 0.1
+    assert s.bit_min == 0.0 and s.stick_fraction > 0.1
     # The lower disc sticks once in every period of the tail, and omega_l is exactly zero while stuck.
     ev = tr.events
     stick_times = ev.t[(ev.contact == 1) & (ev.new_mode == 0) & (ev.t > s.tail_start)]
@@ -75,7 +75,7 @@ def test_event_and_switch_models_agree_on_the_limit_cycle(stick_slip_2v):
     s = classify(sw)
     assert s.kind == "periodic"
     assert s.period == pytest.approx(ref.period, rel=1e-3)
-    assert s.wl_max == pytest.approx(ref.wl_max, rel=1e-3)
+    assert s.bit_max == pytest.approx(ref.bit_max, rel=1e-3)
     # Shrinking the band moves the switch model towards the exact solution.
     coarse = classify(simulate(preset(), 2.0, 400.0, method="switch", eta=1e-2))
     assert abs(s.period - ref.period) < abs(coarse.period - ref.period)
@@ -93,7 +93,7 @@ def test_event_driven_convergence_order():
     for tol in tols:
         tr = simulate(m, 2.0, 200.0, rtol=tol, atol=tol * 1e-2)
         s = classify(tr)
-        errs.append(max(abs(s.period - rs.period) / rs.period, abs(s.wl_max - rs.wl_max) / rs.wl_max))
+        errs.append(max(abs(s.period - rs.period) / rs.period, abs(s.bit_max - rs.bit_max) / rs.bit_max))
         steps.append(tr.stats["steps"])
     errs, steps = np.array(errs), np.array(steps)
     assert np.all(np.diff(errs) < 0)
@@ -168,7 +168,7 @@ def test_2v_regression_pins_from_shooting(stick_slip_2v, shooting_2v):
     s = classify(stick_slip_2v)
     # Regression pins: period, max omega_l and stick fraction of the simulated cycle = the shooting values.
     assert s.period == pytest.approx(o.period, rel=1e-9)
-    assert s.wl_max == pytest.approx(o.wl_max, rel=1e-8)
+    assert s.bit_max == pytest.approx(o.wl_max, rel=1e-8)
     assert s.stick_fraction == pytest.approx(o.stick_fraction, rel=1e-8)
     # Regression pin: the time between consecutive stick onsets of the lower disc is the shooting period.
     ev = stick_slip_2v.events
@@ -253,7 +253,7 @@ def test_former_event_storm_states_integrate_and_classify(nes, alpha, wl, kind, 
     assert summary["kind"] == KIND_CODES[kind]
     assert summarize_trajectory(m, 2.0, _x0(m, alpha, wl), BatchSettings())["kind"] == KIND_CODES[kind]
     if kind == "periodic":
-        assert summary["period"] == pytest.approx(shooting_2v.period, rel=1e-6) and summary["wl_min"] == 0.0
+        assert summary["period"] == pytest.approx(shooting_2v.period, rel=1e-6) and summary["bit_min"] == 0.0
     else:
         assert np.allclose(summary["final_state"][:3], equilibrium(m, 2.0).state[:3], atol=1e-5, rtol=0)
 
@@ -377,3 +377,46 @@ def test_dense_bounds_enclose_the_continuous_extension():
         for i in range(3):
             lo, hi = dense_bounds(x, h, k, i)
             assert lo <= values[:, i].min() + 1e-12 and values[:, i].max() <= hi + 1e-12
+
+
+def test_the_run_loop_enlarges_full_buffers_without_changing_a_step():
+    """From rest at 2 V the rig sticks and slips: many more events and monitor records in 60 s than buffers of 4
+    hold. The run loop enlarges them as they fill, and the run is the one made with room for everything."""
+    from drillnes.integrate import kernel_settings, new_buffers
+    from drillnes.solvers import kernel
+    from drillnes.solvers.run import run
+
+    chain, fpar, ipar = packed_at(preset(), 2.0)
+    ks = kernel_settings(fpar, ipar, SolverSettings(), 0.5, kernel.EXT_NONE, chain.bit_speed_index)
+    t_eval = np.linspace(0.0, 60.0, 601)
+    runs = []
+    for capacity in (4, 4096):
+        x = np.zeros(chain.n_states)
+        modes = np.zeros(len(chain.contact_nodes), dtype=np.int64)
+        K.initial_modes(x, fpar, ipar, modes)
+        start = kernel.Cursor(0.0, 0.0, 0, 0, 0)
+        buffers = new_buffers(t_eval, x.size, modes.size, capacity)
+        status, cursor, fields = run(fpar, ipar, ks, x, modes, 60.0, np.inf, start, buffers)
+        runs.append((status, kernel.Cursor(*cursor), kernel.Buffers(*fields), x))
+    (status, cursor, grown, x), (status_roomy, cursor_roomy, roomy, x_roomy) = runs
+    assert status == status_roomy == kernel.DONE and cursor == cursor_roomy
+    assert cursor.i_ev > 4 and cursor.i_mon > 4 and grown.ev_t.size >= cursor.i_ev
+    np.testing.assert_array_equal(x, x_roomy)
+    np.testing.assert_array_equal(grown.out_y, roomy.out_y)
+    np.testing.assert_array_equal(grown.counters, roomy.counters)
+    for name in ("ev_t", "ev_contact", "ev_to", "ev_x", "ev_flag"):
+        np.testing.assert_array_equal(getattr(grown, name)[: cursor.i_ev], getattr(roomy, name)[: cursor.i_ev])
+    for name in ("mon_t", "mon_kind", "mon_x"):
+        np.testing.assert_array_equal(getattr(grown, name)[: cursor.i_mon], getattr(roomy, name)[: cursor.i_mon])
+
+
+@pytest.mark.parametrize("ends", [(0.0, 2.0), (2.0, 0.0)])
+def test_the_root_finder_brackets_a_zero_to_its_tolerance_from_either_end(ends):
+    """Illinois regula falsi (drillnes.physics.roots through balance.bracketed_root) on w**3 - 2, whose one
+    zero is the cube root of 2, narrows the bracket to tol (1 + |w|) whichever end comes first; a zero at an
+    end is that end."""
+    from drillnes.physics.balance import bracketed_root
+
+    root = bracketed_root(lambda w: w**3 - 2.0, *ends)
+    assert abs(root - 2.0 ** (1.0 / 3.0)) <= 2 * 1e-15 * (1.0 + 2.0)
+    assert bracketed_root(lambda w: w - 1.0, 1.0, 3.0) == 1.0

@@ -26,3 +26,10 @@ def test_an_old_diagram_names_its_parameter_by_its_path():
     }
     # Elsewhere a key "u" is not the parameter (an equilibrium curve's voltages): kept.
     assert legacy.upgrade({"curve": {"u": [0.0, 1.0]}}, "equilibria") == {"curve": {"u": [0.0, 1.0]}}
+
+
+def test_a_saved_datasets_old_variables_take_their_new_names_unless_both_are_there():
+    assert legacy.variable_names(["kind", "wl_max", "wl_min", "period"]) == {"wl_max": "bit_max", "wl_min": "bit_min"}
+    # A file holding the new name already keeps what it holds.
+    assert legacy.variable_names(["bit_max", "wl_max"]) == {}
+    assert legacy.variable_names(["kind", "bit_max"]) == {}

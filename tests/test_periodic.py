@@ -38,7 +38,7 @@ def test_shooting_matches_a_long_simulation(stick_slip_orbit):
     o = stick_slip_orbit
     long_run = classify(simulate(preset(), 2.0, 1000.0, rtol=1e-12, atol=1e-14))
     assert o.period == pytest.approx(long_run.period, rel=1e-6)
-    assert o.wl_max == pytest.approx(long_run.wl_max, rel=1e-6)
+    assert o.wl_max == pytest.approx(long_run.bit_max, rel=1e-6)
     assert o.stick_fraction == pytest.approx(long_run.stick_fraction, rel=1e-5)
     assert o.residual < 1e-9
 

@@ -18,7 +18,7 @@ from .version import __version__
 
 #: The layers of the package, bottom first: (name, modules and subpackages).
 LAYERS = (
-    ("support", ("version", "errors", "checks", "legacy", "progress", "paper", "interrupts", "pools")),
+    ("support", ("version", "errors", "checks", "legacy", "memory", "progress", "paper", "interrupts", "pools")),
     ("physics", ("physics",)),
     ("solvers", ("solvers", "integrate")),
     ("analyses", ("steady", "energy", "equilibria", "periodic", "continuation", "batch", "wavelet", "io")),

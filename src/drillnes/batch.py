@@ -30,8 +30,8 @@ import numpy as np
 import numpy.typing as npt
 from numba import njit
 
+from . import legacy, steady
 from . import progress as _progress
-from . import steady
 from .errors import ParameterError
 from .integrate import (
     BUFFER_CAPACITY,
@@ -90,8 +90,8 @@ FIELD_ATTRS: dict[str, dict[str, object]] = {
     },
     "attractor": {"long_name": "attractor id (see the attribute 'attractors'; -1: none)", "units": "1"},
     "period": {"long_name": "period of the periodic steady state", "units": "s"},
-    "wl_max": {"long_name": "largest bit speed over the steady state", "units": "rad/s"},
-    "wl_min": {"long_name": "smallest bit speed over the steady state", "units": "rad/s"},
+    "bit_max": {"long_name": "largest bit speed over the steady state", "units": "rad/s"},
+    "bit_min": {"long_name": "smallest bit speed over the steady state", "units": "rad/s"},
     "stick_fraction": {"long_name": "share of the steady state with the bit stuck", "units": "1"},
     "t_final": {"long_name": "end of the run (earlier than t_end where early stopping settled it)", "units": "s"},
 }
@@ -122,13 +122,13 @@ class BatchSettings:
         return a
 
 
-def early_stop_rule(model: Chain, u_c: float, settings: BatchSettings) -> RecurrenceStop | None:
-    """The early-stopping rule of a batch's runs at drive parameter u_c (None when ``settings.early_stop`` is
+def early_stop_rule(model: Chain, drive_value: float, settings: BatchSettings) -> RecurrenceStop | None:
+    """The early-stopping rule of a batch's runs at the drive value (None when ``settings.early_stop`` is
     off): an equilibrium must have settled by the start of the full run's tail."""
     if not settings.early_stop:
         return None
     return RecurrenceStop(
-        model, u_c, window=min(settings.early_window, settings.tail), settle_by=settings.t_end - settings.tail
+        model, drive_value, window=min(settings.early_window, settings.tail), settle_by=settings.t_end - settings.tail
     )
 
 
@@ -141,26 +141,37 @@ def _sample_times(settings: BatchSettings) -> npt.NDArray[np.float64]:
 
 
 def summarize_trajectory(
-    model: Chain, u_c: float, x0: npt.ArrayLike | None, settings: BatchSettings, rule: RecurrenceStop | None = None
+    model: Chain,
+    drive_value: float,
+    x0: npt.ArrayLike | None,
+    settings: BatchSettings,
+    rule: RecurrenceStop | None = None,
 ) -> dict[str, Any]:
     """Fixed-size summary of one trajectory's steady state. With ``settings.early_stop`` the run ends as soon
     as ``rule`` (default: :func:`early_stop_rule`) knows its attractor, and is classified over the span that
     settled it; otherwise over the tail of the full run."""
     n = model.n_states
     if settings.early_stop:
-        rule = rule if rule is not None else early_stop_rule(model, u_c, settings)
+        rule = rule if rule is not None else early_stop_rule(model, drive_value, settings)
     t_eval = _sample_times(settings)
     try:
         tr = simulate(
-            model, u_c, settings.t_end, x0, t_eval=t_eval, settings=settings.solver, quadratures=False, early_stop=rule
+            model,
+            drive_value,
+            settings.t_end,
+            x0,
+            t_eval=t_eval,
+            settings=settings.solver,
+            quadratures=False,
+            early_stop=rule,
         )
     except IntegrationError:
         nan = np.full(n, np.nan)
         return {
             "kind": KIND_CODES["failed"],
             "period": np.nan,
-            "wl_min": np.nan,
-            "wl_max": np.nan,
+            "bit_min": np.nan,
+            "bit_max": np.nan,
             "stick_fraction": np.nan,
             "multiplicity": 0,
             "t_final": np.nan,
@@ -172,8 +183,8 @@ def summarize_trajectory(
     return {
         "kind": KIND_CODES[s.kind],
         "period": np.nan if s.period is None else s.period,
-        "wl_min": s.wl_min,
-        "wl_max": s.wl_max,
+        "bit_min": s.bit_min,
+        "bit_max": s.bit_max,
         "stick_fraction": s.stick_fraction,
         "multiplicity": 0 if s.multiplicity is None else s.multiplicity,
         "t_final": tr.t_final,
@@ -183,7 +194,7 @@ def summarize_trajectory(
 
 
 #: t_final: where the run ended, t_end or earlier where early stopping settled it [s].
-SCALAR_FIELDS = ("kind", "period", "wl_min", "wl_max", "stick_fraction", "multiplicity", "t_final")
+SCALAR_FIELDS = ("kind", "period", "bit_min", "bit_max", "stick_fraction", "multiplicity", "t_final")
 VECTOR_FIELDS = ("final_state", "section_state")
 
 
@@ -212,8 +223,8 @@ def _summarize_runs(
     absorber_nodes: npt.NDArray[np.int64],
     kind: npt.NDArray[np.int64],
     period: npt.NDArray[np.float64],
-    wl_min: npt.NDArray[np.float64],
-    wl_max: npt.NDArray[np.float64],
+    bit_min: npt.NDArray[np.float64],
+    bit_max: npt.NDArray[np.float64],
     stick_fraction: npt.NDArray[np.float64],
     multiplicity: npt.NDArray[np.int64],
     t_final: npt.NDArray[np.float64],
@@ -250,7 +261,7 @@ def _summarize_runs(
         steps += b.counters[K.C_STEPS] + b.counters[K.C_REJECTED]
         if status != K.DONE:
             kind[r], multiplicity[r] = _FAILED, 0
-            period[r] = wl_min[r] = wl_max[r] = stick_fraction[r] = t_final[r] = np.nan
+            period[r] = bit_min[r] = bit_max[r] = stick_fraction[r] = t_final[r] = np.nan
             final_state[r, :] = np.nan
             section_state[r, :] = np.nan
             continue
@@ -277,7 +288,7 @@ def _summarize_runs(
         if settled == KIND_EQUILIBRIUM and code != EQUILIBRIUM_CODE:
             # settled by linear decay: still moving, but bounded to settle (classify_settled)
             code, per, stick, mult = EQUILIBRIUM_CODE, np.nan, 0.0, 0
-        kind[r], period[r], wl_min[r], wl_max[r], stick_fraction[r], multiplicity[r] = code, per, lo, hi, stick, mult
+        kind[r], period[r], bit_min[r], bit_max[r], stick_fraction[r], multiplicity[r] = code, per, lo, hi, stick, mult
         t_final[r] = cur.t
         for j in range(n):
             final_state[r, j] = x[j]
@@ -292,20 +303,20 @@ def _summarize_runs(
 
 def _summarize_group(
     model: Chain,
-    u: float,
+    drive_value: float,
     x0s: npt.NDArray[np.float64],
     settings: BatchSettings,
     rule: RecurrenceStop | None,
     capacity: int = BUFFER_CAPACITY,
 ) -> dict[str, npt.NDArray[Any]]:
-    """:func:`summarize_trajectory` for every row of ``x0s`` at drive parameter ``u``, one compiled call for them
-    all (``rule``: the group's :func:`early_stop_rule`); ``capacity``: the buffers' initial room for events and
-    monitor records."""
-    chain, fpar, ipar = packed_at(model, u)
+    """:func:`summarize_trajectory` for every row of ``x0s`` at the drive value ``drive_value``, one compiled call
+    for them all (``rule``: the group's :func:`early_stop_rule`); ``capacity``: the buffers' initial room for
+    events and monitor records."""
+    chain, fpar, ipar = packed_at(model, drive_value)
     n = chain.n_states
     rows = x0s.shape[0]
     t_eval = _sample_times(settings)
-    level = default_section_level(model, u)
+    level = default_section_level(model, drive_value)
     ks = kernel_settings(fpar, ipar, settings.solver, level, K.EXT_NONE, chain.bit_speed_index)
     # Without a rule the compiled loop ignores the rule's arrays: any of their types do.
     packed_rule = rule.packed if rule is not None else steady.unused_rule(n)
@@ -314,7 +325,7 @@ def _summarize_group(
     out: dict[str, npt.NDArray[Any]] = {
         "kind": np.empty(rows, dtype=np.int64),
         "multiplicity": np.empty(rows, dtype=np.int64),
-        **{k: np.empty(rows) for k in ("period", "wl_min", "wl_max", "stick_fraction", "t_final")},
+        **{k: np.empty(rows) for k in ("period", "bit_min", "bit_max", "stick_fraction", "t_final")},
         **{k: np.empty((rows, n)) for k in VECTOR_FIELDS},
     }
     steps = _summarize_runs(
@@ -333,8 +344,8 @@ def _summarize_group(
         nodes,
         out["kind"],
         out["period"],
-        out["wl_min"],
-        out["wl_max"],
+        out["bit_min"],
+        out["bit_max"],
         out["stick_fraction"],
         out["multiplicity"],
         out["t_final"],
@@ -349,35 +360,37 @@ def _summarize_group(
 
 def run_chunk(
     model: Chain,
-    u_values: npt.NDArray[np.float64],
+    drive_values: npt.NDArray[np.float64],
     x0s: npt.NDArray[np.float64],
     settings: BatchSettings,
     capacity: int = BUFFER_CAPACITY,
 ) -> dict[str, npt.NDArray[Any]]:
     """Summaries of a chunk of trajectories (one task; its arguments are picklable), as
     :func:`summarize_trajectory` gives them, each drive value's runs in one compiled call."""
-    u_values = np.asarray(u_values, dtype=float)
-    x0s = np.asarray(x0s, dtype=float).reshape(u_values.size, model.n_states)
-    out: dict[str, npt.NDArray[Any]] = {k: np.empty(u_values.size) for k in SCALAR_FIELDS}
-    out["kind"] = np.empty(u_values.size, dtype=np.int8)
-    out["multiplicity"] = np.empty(u_values.size, dtype=np.int16)
+    drive_values = np.asarray(drive_values, dtype=float)
+    x0s = np.asarray(x0s, dtype=float).reshape(drive_values.size, model.n_states)
+    out: dict[str, npt.NDArray[Any]] = {k: np.empty(drive_values.size) for k in SCALAR_FIELDS}
+    out["kind"] = np.empty(drive_values.size, dtype=np.int8)
+    out["multiplicity"] = np.empty(drive_values.size, dtype=np.int16)
     for k in VECTOR_FIELDS:
-        out[k] = np.empty((u_values.size, model.n_states))
-    for u in dict.fromkeys(u_values.tolist()):  # each drive value once, in order of appearance
-        rows = np.flatnonzero(u_values == u)
-        group = _summarize_group(model, u, x0s[rows], settings, early_stop_rule(model, u, settings), capacity)
+        out[k] = np.empty((drive_values.size, model.n_states))
+    for drive_value in dict.fromkeys(drive_values.tolist()):  # each drive value once, in order of appearance
+        rows = np.flatnonzero(drive_values == drive_value)
+        group = _summarize_group(
+            model, drive_value, x0s[rows], settings, early_stop_rule(model, drive_value, settings), capacity
+        )
         for k, v in group.items():
             out[k][rows] = v
     return out
 
 
 def _job_hash(
-    model: Chain, u_values: npt.NDArray[np.float64], x0s: npt.NDArray[np.float64], settings: BatchSettings
+    model: Chain, drive_values: npt.NDArray[np.float64], x0s: npt.NDArray[np.float64], settings: BatchSettings
 ) -> str:
     h = hashlib.sha256()
     h.update(json.dumps(model.attrs(), sort_keys=True).encode())
     h.update(json.dumps(settings.attrs(), sort_keys=True, default=str).encode())
-    h.update(np.ascontiguousarray(u_values, dtype=float).tobytes())
+    h.update(np.ascontiguousarray(drive_values, dtype=float).tobytes())
     h.update(np.ascontiguousarray(x0s, dtype=float).tobytes())
     from .version import __version__
 
@@ -418,7 +431,8 @@ def _load_chunk(path: Path, rows: int, n_states: int) -> dict[str, npt.NDArray[A
     """A checkpoint chunk, checked to hold every field for ``rows`` trajectories (else an exception)."""
     # Our own handle: np.load leaks its own when the file is not a zip archive.
     with open(path, "rb") as fh, np.load(fh, allow_pickle=False) as z:
-        data = {k: z[k] for k in z.files}
+        renamed = legacy.variable_names(z.files)  # a chunk written by the release before
+        data = {renamed.get(k, k): z[k] for k in z.files}
     for k in SCALAR_FIELDS + VECTOR_FIELDS:
         if k not in data:
             raise ValueError(f"field {k!r} missing")
@@ -497,7 +511,7 @@ def _open_checkpoint(
 
 def run_batch(
     model: Chain,
-    u_values: npt.ArrayLike,
+    drive_values: npt.ArrayLike,
     x0s: npt.ArrayLike,
     settings: BatchSettings = BatchSettings(),
     *,
@@ -507,23 +521,26 @@ def run_batch(
     description: str = "trajectories",
     keep: bool = True,
 ) -> dict[str, npt.NDArray[Any]]:
-    """Summaries for trajectories (u_values[i], x0s[i]), in input order.
+    """Summaries for trajectories (drive_values[i], x0s[i]), in input order.
 
     Progress (trajectories done) goes to the reporter installed by :func:`drillnes.progress.reporting`. With ``checkpoint_dir`` a rerun loads the finished
     chunks and computes only the others; it says how many of each through :func:`drillnes.progress.message`.
     With ``keep=False`` (which needs ``checkpoint_dir``) no summary stays in memory: each chunk is only in its
-    file there (:func:`chunk_path`, chunks of :func:`chunk_bounds`), and the result holds u_c and x0 alone."""
-    u_values = np.asarray(u_values, dtype=float).ravel()
-    x0s = np.asarray(x0s, dtype=float).reshape(u_values.size, model.n_states)
+    file there (:func:`chunk_path`, chunks of :func:`chunk_bounds`), and the result holds u_c (the drive values) and
+    x0 alone."""
+    drive_values = np.asarray(drive_values, dtype=float).ravel()
+    x0s = np.asarray(x0s, dtype=float).reshape(drive_values.size, model.n_states)
     if not keep and checkpoint_dir is None:
         raise ParameterError("a batch that keeps no summaries in memory needs a checkpoint directory")
-    bounds = chunk_bounds(u_values.size, settings.chunk_size)
+    bounds = chunk_bounds(drive_values.size, settings.chunk_size)
     address = scheduler_address(scheduler)
     results: dict[int, dict[str, npt.NDArray[Any]]] = {}
     directory: Path | None = None
     if checkpoint_dir is not None:
         directory = Path(checkpoint_dir)
-        results = _open_checkpoint(directory, _job_hash(model, u_values, x0s, settings), bounds, model.n_states, keep)
+        results = _open_checkpoint(
+            directory, _job_hash(model, drive_values, x0s, settings), bounds, model.n_states, keep
+        )
         if results:
             _progress.message(
                 f"{description}: {len(results)} of {len(bounds)} chunks loaded from "
@@ -532,7 +549,7 @@ def run_batch(
     todo = [i for i in range(len(bounds)) if i not in results]
 
     with _progress.task(
-        description, total=int(u_values.size), completed=sum(bounds[i][1] - bounds[i][0] for i in results)
+        description, total=int(drive_values.size), completed=sum(bounds[i][1] - bounds[i][0] for i in results)
     ) as task:
 
         def done(k: int, data: dict[str, npt.NDArray[Any]]) -> None:  # the k-th chunk of todo
@@ -542,14 +559,14 @@ def run_batch(
                 _save_chunk(directory, i, data)
             task.advance(bounds[i][1] - bounds[i][0])
 
-        tasks = [(model, u_values[a:b], x0s[a:b], settings) for a, b in (bounds[i] for i in todo)]
+        tasks = [(model, drive_values[a:b], x0s[a:b], settings) for a, b in (bounds[i] for i in todo)]
         run_tasks(run_chunk, tasks, done, workers=workers, scheduler=address)
     out: dict[str, npt.NDArray[Any]] = (
         {k: np.concatenate([results[i][k] for i in range(len(bounds))]) for k in SCALAR_FIELDS + VECTOR_FIELDS}
         if keep
         else {}
     )
-    out["u_c"] = u_values
+    out["u_c"] = drive_values
     out["x0"] = x0s
     return out
 
@@ -590,25 +607,30 @@ class AttractorCatalogue:
         ids = np.full(summary["kind"].size, -1, dtype=np.int32)
         for i in range(ids.size):
             kind = KIND_NAMES[int(summary["kind"][i])]
-            u = float(summary["u_c"][i])
+            drive_value = float(summary["u_c"][i])
             if kind == "equilibrium":
                 x = summary["final_state"][i]
-                if u not in equilibria:
-                    equilibria[u] = equilibrium(model, u)
-                e = equilibria[u]
+                if drive_value not in equilibria:
+                    equilibria[drive_value] = equilibrium(model, drive_value)
+                e = equilibria[drive_value]
                 label = "stuck set" if e.stuck else "slipping equilibrium"
                 if not e.stuck and abs(x[bit] - e.omega) > 1e-4 * max(1.0, e.omega):
                     label = "other equilibrium"
-                key = ("equilibrium", label, round(u, 9))
-                desc: dict[str, Any] = {"kind": "equilibrium", "label": label, "u_c": u, "omega_l": float(x[bit])}
+                key = ("equilibrium", label, round(drive_value, 9))
+                desc: dict[str, Any] = {
+                    "kind": "equilibrium",
+                    "label": label,
+                    "u_c": drive_value,
+                    "omega_l": float(x[bit]),
+                }
             elif kind == "periodic":
                 key = None
                 desc = {
                     "kind": "periodic",
-                    "u_c": u,
+                    "u_c": drive_value,
                     "period": float(summary["period"][i]),
-                    "wl_max": float(summary["wl_max"][i]),
-                    "wl_min": float(summary["wl_min"][i]),
+                    "bit_max": float(summary["bit_max"][i]),
+                    "bit_min": float(summary["bit_min"][i]),
                     "multiplicity": int(summary["multiplicity"][i]),
                     "section_state": summary["section_state"][i].tolist(),
                     "label": "",
@@ -624,14 +646,14 @@ class AttractorCatalogue:
                 if (
                     kind == "periodic"
                     and a["kind"] == "periodic"
-                    and a["u_c"] == u
+                    and a["u_c"] == drive_value
                     and a["multiplicity"] == desc["multiplicity"]
                     and abs(a["period"] - desc["period"]) <= rel_tol * desc["period"]
-                    and abs(a["wl_max"] - desc["wl_max"]) <= rel_tol * max(1.0, desc["wl_max"])
-                    and abs(a["wl_min"] - desc["wl_min"]) <= rel_tol * max(1.0, desc["wl_max"])
+                    and abs(a["bit_max"] - desc["bit_max"]) <= rel_tol * max(1.0, desc["bit_max"])
+                    and abs(a["bit_min"] - desc["bit_min"]) <= rel_tol * max(1.0, desc["bit_max"])
                     and (
                         desc["multiplicity"] != 1
-                        or float(np.max(np.abs(sections[j] - sec))) <= rel_tol * max(1.0, desc["wl_max"])
+                        or float(np.max(np.abs(sections[j] - sec))) <= rel_tol * max(1.0, desc["bit_max"])
                     )
                 ):
                     # A period-1 cycle crosses the section once per period: its Poincare point must agree too.
@@ -642,7 +664,7 @@ class AttractorCatalogue:
                 desc["key"] = key
                 if kind == "periodic":
                     desc["label"] = (
-                        f"{'stick-slip' if desc['wl_min'] <= 0 else 'slip'} cycle, T = {desc['period']:.4g} s"
+                        f"{'stick-slip' if desc['bit_min'] <= 0 else 'slip'} cycle, T = {desc['period']:.4g} s"
                     )
                 attractors.append(desc)
                 match = len(attractors) - 1
@@ -669,7 +691,7 @@ def _execution_attrs(settings: BatchSettings) -> dict[str, Any]:
 
 def basin_grid(
     model: Chain,
-    u_c: float | None,
+    drive_value: float | None,
     shape: tuple[int, int] = (50, 50),
     wl_range: tuple[float, float] = (0.0, 10.0),
     alpha_range: tuple[float, float] = (-6.0, 2.0),
@@ -685,15 +707,14 @@ def basin_grid(
 
     ``axes`` names the two states (default: the paper's (omega_l, alpha) plane of Sec. 5.2; for a chain, the
     bit's speed and the first twist, (omega[N-1], alpha[1])); ``wl_range`` and ``alpha_range`` are the
-    ranges of the first and the second. ``u_c``: the drive parameter (a chain's own when None). Returns an
+    ranges of the first and the second. ``drive_value``: the drive parameter (a chain's own when None). Returns an
     ``xarray.Dataset`` (dims: the two axes) with the steady-state kind and attractor id of every grid point, and
-    in its attributes the model, u_c, batch and solver settings, the attractors found and the share of each
-    kind with a 95 % Wilson interval (``fractions``).
-
-    With ``store`` (a ``.zarr`` path; needs the ``zarr`` extra) the grid streams there: each finished chunk goes to
-    a file (in ``checkpoint_dir`` if given), never all of them into memory, and the store is written a block of
-    rows at a time and then put in place of ``store``; the result is the store opened lazily, equal to the
-    in-memory grid. ``history`` is then its CF history attribute."""
+    in its attributes the model, the drive value (u_c), batch and solver settings, the attractors found and the
+    share of each kind with a 95 % Wilson interval (``fractions``). With ``store`` (a ``.zarr`` path; needs the
+    ``zarr`` extra) the grid streams there: each finished chunk goes to a file (in ``checkpoint_dir`` if given),
+    never all of them into memory, and the store is written a block of rows at a time and then put in place of
+    ``store``; the result is the store opened lazily, equal to the in-memory grid. ``history`` is then its CF
+    history attribute."""
     import xarray as xr
 
     chain = check_model(model)
@@ -720,7 +741,7 @@ def basin_grid(
         if not (np.isfinite(a) and np.isfinite(b) and a < b):
             raise ParameterError(f"{name} must be A,B with A < B, got {a},{b}")
     base = state_of(model, x0)
-    u = drive_parameter_value(model, u_c)
+    drive_value = drive_parameter_value(model, drive_value)
     first = np.linspace(wl_range[0], wl_range[1], nw)
     second = np.linspace(alpha_range[0], alpha_range[1], na)
     W, A = np.meshgrid(first, second, indexing="ij")
@@ -728,9 +749,9 @@ def basin_grid(
     i0, i1 = names.index(axes[0]), names.index(axes[1])
     x0s[:, i0] = W.ravel()
     x0s[:, i1] = A.ravel()
-    where = f"{chain.drive_label} = {u:g} {chain.drive_unit}"
+    where = f"{chain.drive_label} = {drive_value:g} {chain.drive_unit}"
     description = f"basin at {where}"
-    u_all = np.full(W.size, u)
+    run_drive_values = np.full(W.size, drive_value)
 
     def grid(summary: dict[str, npt.NDArray[Any]], rows: slice, attrs: dict[str, Any]) -> xr.Dataset:
         """The grid's rows ``rows`` from the summaries of their points."""
@@ -748,7 +769,7 @@ def basin_grid(
         return {
             **{f"model_{k}": v for k, v in model.attrs().items()},
             **_execution_attrs(settings),
-            "u_c": u,
+            "u_c": drive_value,
             "fractions": json.dumps(fractions),
             "attractors": json.dumps(attractors),
             "axes": ",".join(axes),
@@ -757,20 +778,20 @@ def basin_grid(
         }
 
     if store is None:
-        summary = run_batch(model, u_all, x0s, settings, description=description, **execution)
+        summary = run_batch(model, run_drive_values, x0s, settings, description=description, **execution)
         summary["attractor"], attractors = identify_attractors(model, summary)
         return grid(summary, slice(0, nw), attrs(fractions_by_kind(summary["kind"]), attractors))
-    return _stream_basin(model, u_all, x0s, settings, Path(store), description, na, grid, attrs, execution)
+    return _stream_basin(model, run_drive_values, x0s, settings, Path(store), description, na, grid, attrs, execution)
 
 
 #: The per-point fields of a basin grid.
-GRID_FIELDS = ("kind", "attractor", "period", "wl_max", "t_final")
+GRID_FIELDS = ("kind", "attractor", "period", "bit_max", "t_final")
 #: A streamed basin store's chunks: about this many points (2 MiB of a float field) ...
 STORE_CHUNK_POINTS = 1 << 18
 #: ... written this many at a time (a block: about 10 MiB of the client's memory per chunk).
 STORE_BLOCK_CHUNKS = 1
 #: What a streamed basin store takes from the chunk files besides the kinds and ids.
-_BLOCK_FIELDS = ("period", "wl_max", "t_final")
+_BLOCK_FIELDS = ("period", "bit_max", "t_final")
 
 
 def _chunk_fields(path: Path) -> dict[str, npt.NDArray[Any]]:
@@ -781,7 +802,7 @@ def _chunk_fields(path: Path) -> dict[str, npt.NDArray[Any]]:
 
 def _stream_basin(
     model: Chain,
-    u_all: npt.NDArray[np.float64],
+    run_drive_values: npt.NDArray[np.float64],
     x0s: npt.NDArray[np.float64],
     settings: BatchSettings,
     path: Path,
@@ -801,15 +822,22 @@ def _stream_basin(
     with tempfile.TemporaryDirectory(dir=path.parent if str(path.parent) else ".", prefix=f".{path.name}.") as tmp:
         directory = Path(execution.pop("checkpoint_dir", None) or Path(tmp) / "chunks")
         run_batch(
-            model, u_all, x0s, settings, description=description, checkpoint_dir=directory, keep=False, **execution
+            model,
+            run_drive_values,
+            x0s,
+            settings,
+            description=description,
+            checkpoint_dir=directory,
+            keep=False,
+            **execution,
         )
-        bounds = chunk_bounds(u_all.size, settings.chunk_size)
+        bounds = chunk_bounds(run_drive_values.size, settings.chunk_size)
         n = model.n_states
         catalogue = AttractorCatalogue(model)
-        kinds = np.empty(u_all.size, dtype=np.int8)
-        ids = np.empty(u_all.size, dtype=np.int32)
+        kinds = np.empty(run_drive_values.size, dtype=np.int8)
+        ids = np.empty(run_drive_values.size, dtype=np.int32)
         for i, (a, b) in enumerate(bounds):
-            chunk = {**_load_chunk(chunk_path(directory, i), b - a, n), "u_c": u_all[a:b]}
+            chunk = {**_load_chunk(chunk_path(directory, i), b - a, n), "u_c": run_drive_values[a:b]}
             kinds[a:b] = chunk["kind"]
             ids[a:b] = catalogue.label(chunk)
         header = attrs(fractions_by_kind(kinds), catalogue.attractors())
@@ -817,7 +845,7 @@ def _stream_basin(
         # xarray costs tens of ms: few, large blocks)
         chunk_rows = max(1, STORE_CHUNK_POINTS // na)
         rows_per_block = chunk_rows * STORE_BLOCK_CHUNKS
-        nw = u_all.size // na
+        nw = run_drive_values.size // na
         with zarr_store_in_place(path) as target:
             loaded: dict[int, dict[str, npt.NDArray[Any]]] = {}
             for r0 in range(0, nw, rows_per_block):
@@ -868,7 +896,7 @@ def default_box(model: Chain) -> dict[str, tuple[float, float]]:
 
 def basin_stability(
     model: Chain,
-    u_c: float | None,
+    drive_value: float | None,
     n: int = 1000,
     box: dict[str, tuple[float, float]] | None = None,
     seed: int = 0,
@@ -876,71 +904,72 @@ def basin_stability(
     **execution: Any,
 ) -> dict[str, Any]:
     """Share of random initial conditions (uniform in ``box``: state name -> (low, high), default
-    :func:`default_box`) that reach the equilibrium, with a 95 % Wilson interval. ``u_c``: the drive parameter
+    :func:`default_box`) that reach the equilibrium, with a 95 % Wilson interval. ``drive_value``: the drive parameter
     (a chain's own when None)."""
     names = model.state_names
     box = {**default_box(model), **(box or {})}
     unknown = set(box) - set(names)
     if unknown:
         raise ParameterError(f"unknown state(s) in box: {', '.join(sorted(unknown))}")
-    u = drive_parameter_value(model, u_c)
+    drive_value = drive_parameter_value(model, drive_value)
     rng = np.random.default_rng(seed)
     x0 = np.column_stack([rng.uniform(*box[k], size=n) for k in names])
-    summary = run_batch(model, np.full(n, u), x0, settings, description=f"basin stability at {u:g}", **execution)
+    summary = run_batch(
+        model, np.full(n, drive_value), x0, settings, description=f"basin stability at {drive_value:g}", **execution
+    )
     k = int(np.sum(summary["kind"] == KIND_CODES["equilibrium"]))
     lo, hi = wilson_interval(k, n)
-    return {"u_c": u, "n": n, "seed": seed, "box": box, "basin_stability": k / n, "ci95": [lo, hi]}
+    return {"u_c": drive_value, "n": n, "seed": seed, "box": box, "basin_stability": k / n, "ci95": [lo, hi]}
 
 
 def sweep(
     model: Chain,
-    u_values: npt.ArrayLike,
+    drive_values: npt.ArrayLike,
     settings: BatchSettings = BatchSettings(),
     extra_initial_states: Iterable[npt.ArrayLike] = (),
     **execution: Any,
 ) -> xr.Dataset:
-    """Brute-force bifurcation diagram over u_c: a sweep up and a sweep down, each run starting from the
-    previous run's final state, plus fresh runs from rest (and from ``extra_initial_states``) at every u_c.
-    Returns an ``xarray.Dataset`` over ``u_c`` and ``run`` (up, down, rest, extra_1, ...).
-
-    The up and down runs go to ``t_end`` whatever ``settings.early_stop`` says: the next run starts where this
+    """Brute-force bifurcation diagram over the drive values: a sweep up and a sweep down, each run starting
+    from the previous run's final state, plus fresh runs from rest (and from ``extra_initial_states``) at every
+    drive value. Returns an ``xarray.Dataset`` over ``u_c`` (the drive values) and ``run`` (up, down, rest, extra_1,
+    ...). The up and down runs go to ``t_end`` whatever ``settings.early_stop`` says: the next run starts where this
     one ends, and near a fold of cycles the phase at which a run on a cycle ends decides the basin the next one
-    starts in (with early stopping the sweep up left the 3.7 V cycle at a phase from which the 3.8 V run found
-    the equilibrium)."""
+    starts in (with early stopping the sweep up left the 3.7 V cycle at a phase from which the 3.8 V run found the
+    equilibrium)."""
     import xarray as xr
 
-    u_values = np.asarray(u_values, dtype=float)
+    drive_values = np.asarray(drive_values, dtype=float)
     n = model.n_states
     fresh = [np.zeros(n)] + [np.asarray(x, float) for x in extra_initial_states]
-    u_all = np.repeat(u_values, len(fresh))
-    x_all = np.tile(np.array(fresh), (u_values.size, 1))
-    free = run_batch(model, u_all, x_all, settings, description="sweep: fresh runs", **execution)
+    run_drive_values = np.repeat(drive_values, len(fresh))
+    x_all = np.tile(np.array(fresh), (drive_values.size, 1))
+    free = run_batch(model, run_drive_values, x_all, settings, description="sweep: fresh runs", **execution)
     carried = replace(settings, early_stop=False)
     runs: dict[str, list[dict[str, Any]]] = {}
-    for direction, order in (("up", np.arange(u_values.size)), ("down", np.arange(u_values.size)[::-1])):
+    for direction, order in (("up", np.arange(drive_values.size)), ("down", np.arange(drive_values.size)[::-1])):
         x = np.zeros(n)
-        rows: list[Any] = [None] * u_values.size  # every row is filled by the loop below
-        with _progress.task(f"sweep {direction}: voltages", total=int(u_values.size)) as task:
+        rows: list[Any] = [None] * drive_values.size  # every row is filled by the loop below
+        with _progress.task(f"sweep {direction}: voltages", total=int(drive_values.size)) as task:
             for i in order:
-                r = summarize_trajectory(model, u_values[i], x, carried)
+                r = summarize_trajectory(model, drive_values[i], x, carried)
                 rows[i] = r
                 if np.all(np.isfinite(r["final_state"])):
                     x = r["final_state"]
                 task.advance()
         runs[direction] = rows
     names = ["up", "down", "rest"] + [f"extra_{i}" for i in range(1, len(fresh))]
-    fields = ("kind", "wl_max", "wl_min", "period", "stick_fraction")
+    fields = ("kind", "bit_max", "bit_min", "period", "stick_fraction")
     data: dict[str, tuple[tuple[str, str], npt.NDArray[Any], dict[str, object]]] = {}
     for f in fields:
-        arr = np.empty((u_values.size, len(names)))
+        arr = np.empty((drive_values.size, len(names)))
         for j, name in enumerate(names[:2]):
             arr[:, j] = [r[f] for r in runs[name]]
-        arr[:, 2:] = free[f].reshape(u_values.size, len(fresh))
+        arr[:, 2:] = free[f].reshape(drive_values.size, len(fresh))
         data[f] = (("u_c", "run"), arr.astype(np.int8) if f == "kind" else arr, FIELD_ATTRS[f])
     return xr.Dataset(
         data,
         coords={
-            "u_c": ("u_c", u_values, {"units": "V", "long_name": "input voltage"}),
+            "u_c": ("u_c", drive_values, {"units": "V", "long_name": "input voltage"}),
             "run": ("run", names, {"long_name": "start of the run (up, down: the previous run's end)"}),
         },
         attrs={
@@ -952,7 +981,7 @@ def sweep(
 
 
 def periodic_range(ds: xr.Dataset) -> tuple[float, float] | None:
-    """Smallest and largest u_c of a sweep dataset at which any run ended on a periodic orbit."""
+    """Smallest and largest drive value (``u_c``) of a sweep dataset at which any run ended on a periodic orbit."""
     periodic = (ds["kind"] == KIND_CODES["periodic"]).any("run").values
-    u = ds["u_c"].values[periodic]
-    return (float(u.min()), float(u.max())) if u.size else None
+    drive_values = ds["u_c"].values[periodic]
+    return (float(drive_values.min()), float(drive_values.max())) if drive_values.size else None

@@ -26,8 +26,9 @@ import typer
 from . import interrupts, progress
 from .checks import U_RANGE, check_voltage
 from .errors import ParameterError, SetupError, ShootingError, TruncatedBranchError
-from .integrate import IntegrationError, RunProgress, SolverSettings, check_memory, trajectory_memory
+from .integrate import IntegrationError, RunProgress, SolverSettings, trajectory_memory
 from .integrate import simulate as _simulate
+from .memory import check_memory
 from .physics import WELL_PRESETS, Chain
 from .physics.parts import ABSORBER_KINDS
 from .physics.presets import NES_PRESETS, nes_from_spec, preset
@@ -468,8 +469,8 @@ SIMULATE_JSON: dict[str, tuple[str, str, str]] = {
     "method": ("all", "", "integration method: event or switch"),
     "steady": ("all", "", "the bit's steady state over the tail (drillnes.steady.classify)"),
     "steady.kind": ("all", "", "equilibrium, periodic, unsettled or complex"),
-    "steady.wl_min": ("all", "rad/s", "the bit's lowest speed over the tail"),
-    "steady.wl_max": ("all", "rad/s", "the bit's highest speed over the tail"),
+    "steady.bit_min": ("all", "rad/s", "the bit's lowest speed over the tail"),
+    "steady.bit_max": ("all", "rad/s", "the bit's highest speed over the tail"),
     "steady.period": ("all", "s", "the period of a periodic steady state (else null): the output's only period"),
     "steady.stick_fraction": ("all", "", "share of the period (else of the tail) the bit is stuck, from its events"),
     "steady.multiplicity": ("all", "", "crossings of the Poincare section per period (null unless periodic)"),
@@ -616,8 +617,8 @@ def simulate(
             plots.save(plots.well_figure(traj, summary, instants), plot)
         else:
             plots.save(plots.time_series([traj], [_absorber_label(m, nes, model)]), plot)
-    head = _model_head(m, traj.u_c)
-    title = f"{_model_title(m)}, {m.drive_label} = {traj.u_c:g} {m.drive_unit}"
+    head = _model_head(m, traj.drive_value)
+    title = f"{_model_title(m)}, {m.drive_label} = {traj.drive_value:g} {m.drive_unit}"
     bit = m.state_names[m.bit_speed_index]
     result = {
         **head,
@@ -636,7 +637,7 @@ def simulate(
         typer.echo(title)
         typer.echo(f"steady state: {s.kind}" + (f", period {s.period:.9g} s" if s.period else ""))
         typer.echo(
-            f"{bit} (the bit) over the tail: [{s.wl_min:.9g}, {s.wl_max:.9g}] rad/s, "
+            f"{bit} (the bit) over the tail: [{s.bit_min:.9g}, {s.bit_max:.9g}] rad/s, "
             f"stuck {100 * s.stick_fraction:.2f} % of the time"
         )
         typer.echo(f"final state ({', '.join(m.state_names)}): {np.array2string(traj.final_state, precision=8)}")
@@ -688,7 +689,7 @@ def compare(
     steadies = [classify(r) for r in runs]
     plots.save(plots.time_series(runs, [f"no {m.names.absorber}", label]), plot)
     result = {
-        **_model_head(m, runs[0].u_c),
+        **_model_head(m, runs[0].drive_value),
         "without_absorbers": steadies[0].to_dict(),
         "with_absorbers": steadies[1].to_dict(),
         "plot": str(plot),
@@ -700,7 +701,7 @@ def compare(
         for lab, s in zip((f"no {m.names.absorber}", label), steadies):
             typer.echo(
                 f"{lab:>14}: {s.kind}"
-                + (f", period {s.period:.6g} s, {bit} in [{s.wl_min:.4g}, {s.wl_max:.4g}] rad/s" if s.period else "")
+                + (f", period {s.period:.6g} s, {bit} in [{s.bit_min:.4g}, {s.bit_max:.4g}] rad/s" if s.period else "")
             )
         typer.echo(f"figure written to {plot}")
 
@@ -1405,7 +1406,7 @@ def sweep_command(
         "u_c": ds["u_c"].values,
         "runs": list(ds["run"].values),
         "kind": {str(r): ds["kind"].sel(run=r).values for r in ds["run"].values},
-        "wl_max": {str(r): ds["wl_max"].sel(run=r).values for r in ds["run"].values},
+        "bit_max": {str(r): ds["bit_max"].sel(run=r).values for r in ds["run"].values},
         "periodic_range": rng,
     }
     if as_json:
@@ -1522,7 +1523,7 @@ def wavelet(
         )
     res = analyse(traj, n_freq, CaptureSettings(tolerance=tolerance, min_duration=min_duration))
     budget = energy_budget(traj)
-    where = f"{m.drive_label} = {traj.u_c:g} {m.drive_unit}"
+    where = f"{m.drive_label} = {traj.drive_value:g} {m.drive_unit}"
     label = _absorber_label(m, nes, model)
     if plot is not None:
         from . import plots
@@ -1537,7 +1538,7 @@ def wavelet(
     if "f_wa" in res:
         ridge["f_wa"] = res["f_wa"][::step]
     result: dict[str, Any] = {
-        **_model_head(m, traj.u_c),
+        **_model_head(m, traj.drive_value),
         "ridge": ridge,
         "ridge_step_s": step * dt,
         "frequency_band_hz": [res["scalogram_wl"].frequencies[0], res["scalogram_wl"].frequencies[-1]],

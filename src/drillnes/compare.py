@@ -100,10 +100,10 @@ def paper_absorbers() -> dict[str, Absorber]:
 
 
 # -- the set-point scale -----------------------------------------------------------------------------------------
-def set_point_speed(chain: Chain, value: float) -> float:
+def set_point_speed(chain: Chain, drive_value: float) -> float:
     """The set point a drive parameter value stands for: the speed of the (fastest) all-slip equilibrium, 0
     where there is none (a voltage drive below u_E rests)."""
-    speeds = balance.all_slip_speeds(chain.with_drive_parameter(float(value)))
+    speeds = balance.all_slip_speeds(chain.with_drive_parameter(float(drive_value)))
     return speeds[-1] if speeds else 0.0
 
 

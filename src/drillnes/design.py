@@ -786,7 +786,7 @@ def stick_free_range(
         workers=workers,
         scheduler=scheduler,
     )
-    free = (summary["stick_fraction"] == 0.0) & (summary["wl_min"] > 0.0)
+    free = (summary["stick_fraction"] == 0.0) & (summary["bit_min"] > 0.0)
     edges = np.concatenate([[u[0]], 0.5 * (u[:-1] + u[1:]), [u[-1]]])
     return {
         "set_points": u.tolist(),
@@ -841,7 +841,7 @@ def well_basin_check(
         workers=workers,
         scheduler=scheduler,
     )
-    free = (summary["stick_fraction"] == 0.0) & (summary["wl_min"] > 0.0)
+    free = (summary["stick_fraction"] == 0.0) & (summary["bit_min"] > 0.0)
     return {
         "set_point": float(set_point),
         "starts": "the bare string's stick-slip cycle" if bare_sticks else "the bare string's steady rotation",

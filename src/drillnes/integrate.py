@@ -24,11 +24,9 @@ adaptive step-size control resolves the band. Results depend on eta: report it (
 
 from __future__ import annotations
 
-import os
 import time
 from dataclasses import dataclass, field, fields
 from functools import lru_cache
-from pathlib import Path
 from typing import TYPE_CHECKING, Any, Protocol, cast
 
 import numpy as np
@@ -38,6 +36,7 @@ from . import interrupts, progress
 from .checks import check_instance, check_integer, check_real, check_reals, check_state, describe
 from .errors import IntegrationError as IntegrationError  # importable from here too
 from .errors import ParameterError
+from .memory import check_memory
 from .physics import Chain, balance
 from .physics import field as F
 from .physics.codegen import count_steps, topology
@@ -94,21 +93,21 @@ def drive_parameter_slot(model: Chain) -> int:
     return _packed(check_model(model))[2]
 
 
-def packed_at(model: Chain, value: float | None) -> tuple[Chain, npt.NDArray[np.float64], npt.NDArray[np.int64]]:
-    """(chain, fpar, ipar) of a model with its drive parameter (the rig's voltage u_c; a chain's
-    Drive.parameter) set to ``value``, or as the chain says when ``value`` is None."""
+def packed_at(model: Chain, drive_value: float | None) -> tuple[Chain, npt.NDArray[np.float64], npt.NDArray[np.int64]]:
+    """(chain, fpar, ipar) of a model with its drive parameter (:attr:`Chain.drive_path`; the rig's voltage
+    u_c) set to ``drive_value``, or as the chain says when ``drive_value`` is None."""
     chain = check_model(model)
     fpar, ipar, slot = _packed(chain)
     fpar = fpar.copy()
-    if value is not None:
-        fpar[slot] = check_real(value, chain.drive_label)
+    if drive_value is not None:
+        fpar[slot] = check_real(drive_value, chain.drive_label)
     return chain, fpar, ipar
 
 
-def drive_parameter_value(model: Chain, value: float | None) -> float:
-    """``value``, or the chain's own drive parameter when None."""
-    if value is not None:
-        return float(value)
+def drive_parameter_value(model: Chain, drive_value: float | None) -> float:
+    """``drive_value``, or the chain's own drive parameter's value when None."""
+    if drive_value is not None:
+        return float(drive_value)
     chain = check_model(model)
     return float(getattr(chain.drive, chain.drive.parameter))
 
@@ -293,7 +292,7 @@ class Trajectory:
     that of :mod:`drillnes.physics.chain`), ``modes`` (Nc, N) contact modes (0 stick, +1/-1 slip), ``quadratures``
     (Q, N) drive work and dissipations [J] since t0 (names: :func:`quadrature_names`), ``events``,
     ``monitors``, ``stats`` (steps, rejected, rhs_evals, events, tangential_events, in_step_events,
-    surface_exits, wall_s). ``model`` is what was simulated, ``u_c`` the drive parameter's value
+    surface_exits, wall_s). ``model`` is what was simulated, ``drive_value`` the drive parameter's value
     (the rig's voltage). ``settled``: what the ``early_stop`` rule concluded when it ended the run at
     ``t_final`` < t_end (None otherwise; ``stopped_early``)."""
 
@@ -307,7 +306,7 @@ class Trajectory:
     status: int
     message: str
     model: Chain
-    u_c: float
+    drive_value: float
     settings: SolverSettings
     t_final: float
     final_state: npt.NDArray[np.float64]
@@ -382,7 +381,7 @@ class Trajectory:
         param = self.chain.drive_label
         attrs.update(
             {
-                param: self.u_c,
+                param: self.drive_value,
                 f"{param}_units": self.chain.drive_unit,
                 "t_final": self.t_final,
                 "status": self.message,
@@ -419,13 +418,13 @@ class Trajectory:
         return frame
 
 
-def default_section_level(model: Chain, u_c: float | None) -> float:
-    """The natural Poincare level: the speed of the (fastest) all-slip equilibrium at the drive parameter u_c,
+def default_section_level(model: Chain, drive_value: float | None) -> float:
+    """The natural Poincare level: the speed of the (fastest) all-slip equilibrium at the drive value,
     or 0.1 rad/s where there is none or where a voltage or torque drive is too weak to break every contact
     loose (below the sum of the static limits: u_E on the paper's rig)."""
     chain = check_model(model)
-    if u_c is not None:
-        chain = chain.with_drive_parameter(u_c)
+    if drive_value is not None:
+        chain = chain.with_drive_parameter(drive_value)
     dr = chain.drive
     if not dr.speed_loop:
         # The drive's own validation sets the parameters of its kind: k_m and u for a voltage drive, else torque.
@@ -646,7 +645,7 @@ class Flow:
 
 def flow_with_monodromy(
     model: Chain,
-    u_c: float | None,
+    drive_value: float | None,
     x0: npt.ArrayLike | None,
     t_end: float,
     settings: SolverSettings | None = None,
@@ -659,7 +658,7 @@ def flow_with_monodromy(
     if settings.method != "event":
         raise ParameterError("the monodromy needs the event-driven method")
     t_end = check_real(t_end, "t_end")
-    chain, fpar, ipar = packed_at(model, u_c)
+    chain, fpar, ipar = packed_at(model, drive_value)
     n = chain.n_states
     x = np.zeros(n + n * n if variational else n)
     x[:n] = state_of(model, x0)
@@ -716,42 +715,6 @@ EVENTS_PER_S = 2.0
 RECORDS_PER_S = 2.0
 
 
-def available_memory() -> int | None:
-    """Bytes of memory available to this process (MemAvailable, within a cgroup limit), None if unknown."""
-    avail = None
-    try:
-        with open("/proc/meminfo") as f:
-            for line in f:
-                if line.startswith("MemAvailable:"):
-                    avail = int(line.split()[1]) * 1024
-    except (OSError, ValueError, IndexError):
-        try:
-            avail = os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
-        except (ValueError, OSError, AttributeError):
-            avail = None
-    try:
-        limit = Path("/sys/fs/cgroup/memory.max").read_text().strip()
-        if limit != "max":
-            used = int(Path("/sys/fs/cgroup/memory.current").read_text())
-            # The page cache counts as used but is given back under pressure (like MemAvailable).
-            for line in Path("/sys/fs/cgroup/memory.stat").read_text().splitlines():
-                if line.startswith("inactive_file "):
-                    used -= int(line.split()[1])
-            room = int(limit) - used
-            avail = room if avail is None else min(avail, room)
-    except (OSError, ValueError):
-        pass
-    return avail
-
-
-def _size(n: float) -> str:
-    for unit in ("B", "kB", "MB", "GB", "TB", "PB"):
-        if n < 1000 or unit == "PB":
-            return f"{n:.3g} {unit}"
-        n /= 1000
-    return f"{n:.3g} B"
-
-
 def trajectory_memory(
     n_states: int, t_end: float, samples: float, quadratures: bool = True, n_quadratures: int = 6, n_contacts: int = 2
 ) -> float:
@@ -766,18 +729,9 @@ def trajectory_memory(
     return samples * per_sample + 3 * t_end * (EVENTS_PER_S * per_event + RECORDS_PER_S * per_record)
 
 
-def check_memory(need: float, what: str, advice: str) -> None:
-    """Raise a ParameterError when ``need`` bytes exceed 80 % of the memory available, before allocating."""
-    avail = available_memory()
-    if avail is not None and need > 0.8 * avail:
-        raise ParameterError(
-            f"{what} would need about {_size(need)} of memory, more than the {_size(avail)} available; {advice}"
-        )
-
-
 def simulate(
     model: Chain,
-    u_c: float | None,
+    drive_value: float | None,
     t_end: float = 400.0,
     x0: npt.ArrayLike | None = None,
     *,
@@ -792,8 +746,8 @@ def simulate(
     **solver_options: Any,
 ) -> Trajectory:
     """Integrate a model (a :class:`~drillnes.physics.Chain`; the paper's rig is :func:`drillnes.preset`) with its
-    drive parameter (``Drive.parameter``: u, omega_ref or torque; the rig's input voltage u_c [V]) set to ``u_c``
-    (as the chain says when None).
+    drive parameter (``Drive.parameter``: u, omega_ref or torque; the rig's input voltage u_c [V]) set to
+    ``drive_value`` (as the chain says when None).
 
     ``x0``: initial state (rest when None). ``t_eval``: sample times (default every ``dt`` s from t0 to
     t_end). ``settings`` or keyword ``solver_options`` (``method``, ``rtol``, ``atol``, ``eta``, ``push``,
@@ -824,7 +778,7 @@ def simulate(
         raise ParameterError(
             f"early_stop must be a rule: a callable with a check_every attribute [s], got {describe(early_stop)}"
         )
-    chain, fpar, ipar = packed_at(model, u_c)
+    chain, fpar, ipar = packed_at(model, drive_value)
     n = chain.n_states
     nq = F.n_quadratures(ipar)
     m = n + nq if quadratures else n
@@ -847,7 +801,11 @@ def simulate(
     t_eval = np.asarray(t_eval, dtype=float)
     if t_eval.ndim != 1 or np.any(np.diff(t_eval) < 0) or (t_eval.size and (t_eval[0] < t0 or t_eval[-1] > t_end)):
         raise ParameterError("t_eval must be sorted and lie within [t0, t_end]")
-    level = default_section_level(model, u_c) if section_level is None else check_real(section_level, "section_level")
+    level = (
+        default_section_level(model, drive_value)
+        if section_level is None
+        else check_real(section_level, "section_level")
+    )
 
     modes = np.zeros(len(chain.contact_nodes), dtype=np.int64)
     if settings.method == "switch":
@@ -908,7 +866,7 @@ def simulate(
         status=int(status),
         message=STATUS_MESSAGES[int(status)],
         model=model,
-        u_c=float(fpar[_packed(chain)[2]]),
+        drive_value=float(fpar[_packed(chain)[2]]),
         settings=settings,
         t_final=float(t),
         final_state=x[:n].copy(),
@@ -920,9 +878,11 @@ def simulate(
     return result
 
 
-def vector_field(model: Chain, u_c: float | None, x: npt.ArrayLike, modes: npt.ArrayLike) -> npt.NDArray[np.float64]:
-    """The model's vector field at state ``x`` in the given contact modes (0 stick, +1/-1 slip)."""
-    chain, fpar, ipar = packed_at(model, u_c)
+def vector_field(
+    model: Chain, drive_value: float | None, x: npt.ArrayLike, modes: npt.ArrayLike
+) -> npt.NDArray[np.float64]:
+    """The model's vector field at the drive value, state ``x`` and contact modes (0 stick, +1/-1 slip)."""
+    chain, fpar, ipar = packed_at(model, drive_value)
     out = np.empty(chain.n_states)
     F.chain_rhs(np.asarray(x, dtype=float), np.asarray(modes, dtype=np.int64), fpar, ipar, out)
     return out

@@ -391,8 +391,8 @@ def diagram_dataset(diagram: Diagram) -> xr.Dataset:
         "branch": [],
         "kind": [],
         "param": [],
-        "wl_max": [],
-        "wl_min": [],
+        "bit_max": [],
+        "bit_min": [],
         "period": [],
         "stable": [],
     }
@@ -402,8 +402,8 @@ def diagram_dataset(diagram: Diagram) -> xr.Dataset:
             ("branch", 0),
             ("kind", "equilibrium"),
             ("param", eqa["param"][i]),
-            ("wl_max", eqa["wl"][i]),
-            ("wl_min", eqa["wl"][i]),
+            ("bit_max", eqa["wl"][i]),
+            ("bit_min", eqa["wl"][i]),
             ("period", np.nan),
             ("stable", eqa["stable"][i]),
         ):
@@ -415,8 +415,8 @@ def diagram_dataset(diagram: Diagram) -> xr.Dataset:
                 ("branch", j),
                 ("kind", "periodic"),
                 ("param", a["param"][i]),
-                ("wl_max", a["wl_max"][i]),
-                ("wl_min", a["wl_min"][i]),
+                ("bit_max", a["wl_max"][i]),
+                ("bit_min", a["wl_min"][i]),
                 ("period", a["period"][i]),
                 ("stable", a["stable"][i]),
             ):
@@ -424,8 +424,8 @@ def diagram_dataset(diagram: Diagram) -> xr.Dataset:
     described = {
         "branch": {"long_name": "branch number (0: the equilibria)"},
         "kind": {"long_name": "branch kind"},
-        "wl_max": {"long_name": "largest bit speed on the orbit (the equilibrium's speed)", "units": "rad/s"},
-        "wl_min": {"long_name": "smallest bit speed on the orbit (the equilibrium's speed)", "units": "rad/s"},
+        "bit_max": {"long_name": "largest bit speed on the orbit (the equilibrium's speed)", "units": "rad/s"},
+        "bit_min": {"long_name": "smallest bit speed on the orbit (the equilibrium's speed)", "units": "rad/s"},
         "period": {"long_name": "period of the orbit", "units": "s"},
     }
     data = {k: ("point", np.asarray(v), described.get(k, {})) for k, v in rows.items()}

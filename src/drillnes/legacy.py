@@ -16,24 +16,41 @@ simulate, wavelet   ``nes``                      ``absorber_parameters`` (beside
 compare             ``no_nes``, ``nes``          ``without_absorbers``, ``with_absorbers``
 bifurcation, fig12  ``u`` (of points, branches)  ``drive.u`` (the parameter's path; also ``param``'s value)
 reproduce           ``u`` (of Fig. 8's points)   ``drive.u``
+simulate, compare   ``wl_min``, ``wl_max``       ``bit_min``, ``bit_max`` (the bit speed's extremes, ``steady``)
+sweep, reproduce    ``wl_max``                   ``bit_max`` (a sweep's runs, the report's time series)
 ==================  ===========================  ===========================================================
+
+Saved datasets (netCDF, zarr) and a batch's checkpoint chunks are read with their variables renamed
+(:data:`LEGACY_VARIABLES`, :func:`variable_names`): ``wl_min``, ``wl_max`` -> ``bit_min``, ``bit_max``.
 """
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from typing import Any
 
 #: Per command (``"*"``: every command), old key -> new key.
 LEGACY_KEYS: dict[str, dict[str, str]] = {
-    "simulate": {"nes": "absorber_parameters"},
+    "simulate": {"nes": "absorber_parameters", "wl_min": "bit_min", "wl_max": "bit_max"},
     "wavelet": {"nes": "absorber_parameters"},
-    "compare": {"no_nes": "without_absorbers", "nes": "with_absorbers"},
+    "compare": {"no_nes": "without_absorbers", "nes": "with_absorbers", "wl_min": "bit_min", "wl_max": "bit_max"},
+    "sweep": {"wl_max": "bit_max"},
     "bifurcation": {"u": "drive.u"},
     "fig12": {"u": "drive.u"},
-    "reproduce": {"u": "drive.u"},
+    "reproduce": {"u": "drive.u", "wl_max": "bit_max"},
 }
+#: Variables of a saved dataset (a basin grid, a sweep, a bifurcation diagram) or of a batch's checkpoint chunk,
+#: old -> new.
+LEGACY_VARIABLES = {"wl_min": "bit_min", "wl_max": "bit_max"}
 #: Old names of the continuation parameter, as the value of ``param`` or ``parameter`` -> its path.
 LEGACY_PARAMETERS = {"u": "drive.u"}
+
+
+def variable_names(names: Iterable[str]) -> dict[str, str]:
+    """The renaming (old -> new, :data:`LEGACY_VARIABLES`) that brings the variables ``names`` of a file written
+    by the release before onto the new names: the old names present whose new names are not."""
+    present = set(names)
+    return {old: new for old, new in LEGACY_VARIABLES.items() if old in present and new not in present}
 
 
 def upgrade(result: Any, command: str = "*") -> Any:

@@ -15,6 +15,7 @@ import numpy as np
 import xarray as xr
 from matplotlib.figure import Figure
 
+from . import legacy
 from .integrate import Trajectory
 
 if TYPE_CHECKING:
@@ -84,7 +85,7 @@ def time_series(
         top.set_ylabel("speed [rad/s]")
         top.legend(loc="upper right", fontsize=8, ncol=1 if len(nodes) + n_abs <= 4 else 2)
         drive = _tex(chain.drive_label) if chain.drive_label == "u_c" else chain.drive_label
-        top.set_title(f"{label + ', ' if label else ''}{drive} = {traj.u_c:g} {chain.drive_unit}", fontsize=10)
+        top.set_title(f"{label + ', ' if label else ''}{drive} = {traj.drive_value:g} {chain.drive_unit}", fontsize=10)
         for i in [k for k in nodes if k > 0]:
             bottom.plot(traj.t, traj.y[chain.alpha_index(i)], lw=1, label=_tex(names[chain.alpha_index(i)]))
         for j in range(n_abs):
@@ -550,8 +551,8 @@ def sweep_figure(ds: xr.Dataset, diagram: Diagram | None = None, title: str = ""
     for run in ds["run"].values:
         m, c = style.get(str(run), (".", "tab:orange"))
         sel = ds.sel(run=run)
-        ax.plot(u, sel["wl_max"].values, m, color=c, ms=4, ls="none", label=f"{run}: max $\\omega_l$")
-        ax.plot(u, sel["wl_min"].values, m, color=c, ms=3, ls="none", mfc="none")
+        ax.plot(u, sel["bit_max"].values, m, color=c, ms=4, ls="none", label=f"{run}: max $\\omega_l$")
+        ax.plot(u, sel["bit_min"].values, m, color=c, ms=3, ls="none", mfc="none")
     ax.set_xlabel("$u_c$ [V]")
     ax.set_ylabel(r"$\omega_l$ over the steady state [rad/s]")
     ax.grid(alpha=0.3)
@@ -819,7 +820,7 @@ def well_figure(traj: Trajectory, summary: dict[str, Any], instants: Iterable[fl
         "\n".join(
             [
                 f"{n} nodes, {len(chain.contact_nodes)} contacts, {len(chain.absorbers)} absorber(s)",
-                f"drive: {chain.drive.kind}, {chain.drive.parameter} = {traj.u_c:.4g}",
+                f"drive: {chain.drive.kind}, {chain.drive.parameter} = {traj.drive_value:.4g}",
                 f"top-drive torque: max {summary['drive_torque']['max'] / 1e3:.3f} kN m, "
                 f"tail mean {summary['drive_torque']['mean_tail'] / 1e3:.3f} kN m",
                 f"bit speed over the tail: [{rpm * summary['speeds']['bit']['min']:.1f}, "
@@ -934,7 +935,7 @@ def diagram_dataset_figure(ds: xr.Dataset, title: str = "") -> Figure:
     for number in np.unique(branch):
         on = branch == number
         x, stable = ds["param"].values[on], ds["stable"].values[on].astype(bool)
-        for key in ("wl_max", "wl_min") if number > 0 else ("wl_max",):
+        for key in ("bit_max", "bit_min") if number > 0 else ("bit_max",):
             for xs, ys, st in _runs(x, ds[key].values[on], stable):
                 ax.plot(xs, ys, color="b", ls="-" if st else ":", lw=1.5 if number == 0 else 1.0)
     for kind, at, wl in zip(ds["special_type"].values, ds["special_param"].values, ds["special_wl"].values):
@@ -991,11 +992,13 @@ class DrillnesAccessor:
         raise ValueError("not a drillnes result: expected a basin grid, a sweep, a bifurcation diagram or a trajectory")
 
     def plot(self, title: str = "") -> Figure:
-        """The figure of this result (a matplotlib Figure)."""
+        """The figure of this result (a matplotlib Figure); a file written by the release before is read with its
+        variables' names upgraded (:func:`drillnes.legacy.variable_names`)."""
+        ds = self._ds.rename(legacy.variable_names(map(str, self._ds.variables)))
         draw: dict[str, Callable[[xr.Dataset, str], Figure]] = {
             "basins": basin_map,
             "sweep": lambda ds, title: sweep_figure(ds, title=title),
             "bifurcation_diagram": diagram_dataset_figure,
             "trajectory": trajectory_dataset_figure,
         }
-        return draw[self.result](self._ds, title)
+        return draw[self.result](ds, title)

@@ -56,8 +56,8 @@ KINDS = ("equilibrium", "periodic", "unsettled", "complex")
 @dataclass(frozen=True)
 class SteadyState:
     kind: str  # one of KINDS
-    wl_min: float  # rad/s, over the tail
-    wl_max: float
+    bit_min: float  # rad/s, over the tail
+    bit_max: float
     period: float | None  # s, when periodic
     stick_fraction: float  # share of the period (or of the tail) with the lower disc stuck
     multiplicity: int | None  # section crossings per period, when periodic
@@ -152,7 +152,7 @@ def classify_arrays(
     """:func:`classify` on arrays: the samples (times ``t``, states ``y`` as rows, the contact modes at the first
     sample), the events (time, contact, new mode) and the monitor records (time, kind, state as a row, its first
     ``y.shape[1]`` entries the state), the bit's speed index and contact (-1: none), the absorbers' angle and
-    node speed indices. Returns (kind code, wl_min, wl_max, period (NaN unless periodic), stick fraction,
+    node speed indices. Returns (kind code, bit_min, bit_max, period (NaN unless periodic), stick fraction,
     multiplicity (0 unless periodic))."""
     n = y.shape[1]
     t_a = t_end - tail
@@ -160,8 +160,8 @@ def classify_arrays(
     rows = t.shape[0] - i0
     first_stuck = contact >= 0 and t.shape[0] > 0 and first_modes[contact] == 0
     stuck_tail = _stuck_time(ev_t, ev_contact, ev_to, contact, first_stuck, t_a, t_end) if contact >= 0 else 0.0
-    wl_max = -np.inf
-    wl_min = np.inf
+    bit_max = -np.inf
+    bit_min = np.inf
     lo = np.empty(n)
     hi = np.empty(n)
     for j in range(n):
@@ -172,18 +172,18 @@ def classify_arrays(
             lo[j] = min(lo[j], y[r, j])
             hi[j] = max(hi[j], y[r, j])
     if rows > 0:
-        wl_max, wl_min = hi[bit], lo[bit]
+        bit_max, bit_min = hi[bit], lo[bit]
     k = 0  # the tail's section points
     for r in range(mon_t.shape[0]):
         if mon_t[r] >= t_a:
             if mon_kind[r] == K.SPEED_MAX:
-                wl_max = max(wl_max, mon_x[r, bit])
+                bit_max = max(bit_max, mon_x[r, bit])
             elif mon_kind[r] == K.SPEED_MIN:
-                wl_min = min(wl_min, mon_x[r, bit])
+                bit_min = min(bit_min, mon_x[r, bit])
             elif mon_kind[r] == K.SECTION:
                 k += 1
     if stuck_tail > 0:
-        wl_min = min(wl_min, 0.0)
+        bit_min = min(bit_min, 0.0)
     stick = stuck_tail / tail if tail > 0 else 0.0
 
     if rows >= 2:
@@ -202,7 +202,7 @@ def classify_arrays(
             for r in range(i0, t.shape[0]):
                 creep = max(creep, abs(y[r, angles[q] + 1] - y[r, absorber_nodes[q]]))
         if still and creep < nes_creep_tol:
-            return EQUILIBRIUM_CODE, wl_min, wl_max, np.nan, stuck_tail / tail, 0
+            return EQUILIBRIUM_CODE, bit_min, bit_max, np.nan, stuck_tail / tail, 0
 
     ts = np.empty(k)
     xs = np.empty((k, n))
@@ -229,8 +229,8 @@ def classify_arrays(
                 stuck = stuck_tail
                 if period <= tail and contact >= 0:
                     stuck = _stuck_time(ev_t, ev_contact, ev_to, contact, first_stuck, t_end - period, t_end)
-                return PERIODIC_CODE, wl_min, wl_max, period, stuck / period, mult
-    return _unrecurring_kind(xs, scale), wl_min, wl_max, np.nan, stick, 0
+                return PERIODIC_CODE, bit_min, bit_max, period, stuck / period, mult
+    return _unrecurring_kind(xs, scale), bit_min, bit_max, np.nan, stick, 0
 
 
 @njit(cache=True)
@@ -318,7 +318,7 @@ def classify(
     ev = traj.events
     mon_t, mon_kind, mon_x = _monitor_records(traj)
     first_modes = traj.modes[:, 0].astype(np.int8) if traj.modes.shape[1] else np.zeros(0, dtype=np.int8)
-    kind, wl_min, wl_max, period, stick, mult = classify_arrays(
+    kind, bit_min, bit_max, period, stick, mult = classify_arrays(
         np.ascontiguousarray(traj.t, dtype=float),
         np.ascontiguousarray(traj.y.T, dtype=float),
         first_modes,
@@ -340,8 +340,8 @@ def classify(
     )
     return SteadyState(
         KINDS[kind],
-        float(wl_min),
-        float(wl_max),
+        float(bit_min),
+        float(bit_max),
         None if kind != PERIODIC_CODE else float(period),
         float(stick),
         None if kind != PERIODIC_CODE else int(mult),
@@ -354,7 +354,7 @@ def drive_torque(traj: Trajectory) -> npt.NDArray[np.float64]:
     """The drive's torque on node 0 along the trajectory [N m] (k_m u, the constant torque, or the PI law)."""
     from .physics import field
 
-    fpar, ipar = traj.chain.with_drive_parameter(traj.u_c).packed()
+    fpar, ipar = traj.chain.with_drive_parameter(traj.drive_value).packed()
     out = np.empty(traj.t.size)
     field.drive_torque_series(np.ascontiguousarray(traj.y), fpar, ipar, out)
     return out
@@ -758,7 +758,7 @@ def classify_settled(traj: Trajectory) -> SteadyState:
     settled = cast(Settled, traj.settled)  # a RecurrenceStop's verdict: Trajectory.settled is typed object
     s = classify(traj, tail=settled.span)
     if settled.kind == "equilibrium" and s.kind != "equilibrium":
-        s = SteadyState("equilibrium", s.wl_min, s.wl_max, None, 0.0, None, s.tail_start, s.settings)
+        s = SteadyState("equilibrium", s.bit_min, s.bit_max, None, 0.0, None, s.tail_start, s.settings)
     return s
 
 
@@ -798,7 +798,7 @@ class RecurrenceStop:
     def __init__(
         self,
         model: Chain,
-        u_c: float | None,
+        drive_value: float | None,
         *,
         window: float = 30.0,
         check_every: float = 2.5,
@@ -811,8 +811,8 @@ class RecurrenceStop:
         from .physics import balance, field
 
         chain = check_model(model)
-        if u_c is not None:
-            chain = chain.with_drive_parameter(u_c)
+        if drive_value is not None:
+            chain = chain.with_drive_parameter(drive_value)
         self.window, self.check_every = float(window), float(check_every)
         self.settle_by = None if settle_by is None else float(settle_by)
         self.eq_tol, self.nes_creep_tol, self.period_tol = eq_tol, nes_creep_tol, period_tol

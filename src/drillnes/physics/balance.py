@@ -216,8 +216,8 @@ def _speeds(chain: Chain, target: float, w_max: float) -> tuple[float, ...]:
 
 
 def bracketed_root(f: Callable[[float], float], a: float, b: float, tol: float = 1e-15) -> float:
-    """The zero of a continuous f with f(a) f(b) < 0 (a < b), to a bracket of width <= tol (1 + |x|): Illinois
-    regula falsi, the kernel's root finder (:mod:`drillnes.physics.roots`). Not scipy's brentq: importing
+    """The zero of a continuous f with f(a) f(b) < 0, to a bracket of width <= tol (1 + |x|): Illinois regula
+    falsi, the kernel's root finder (:mod:`drillnes.physics.roots`). Not scipy's brentq: importing
     scipy.optimize costs 0.44 s, most of a whole ``drillnes simulate``'s start."""
     a, b = float(a), float(b)
     fa, fb = f(a), f(b)

@@ -13,16 +13,14 @@ def describe(steady: SteadyState) -> str:
     if steady.kind == "equilibrium":
         return (
             "an equilibrium with the lower disc stuck"
-            if abs(steady.wl_max) < 1e-9
-            else f"an equilibrium at omega_l = {steady.wl_max:.4g} rad/s"
+            if abs(steady.bit_max) < 1e-9
+            else f"an equilibrium at omega_l = {steady.bit_max:.4g} rad/s"
         )
     if steady.kind == "periodic":
         kind = "stick-slip" if steady.stick_fraction > 0 else "slip-only"
         mult = "" if steady.multiplicity == 1 else f"period-{steady.multiplicity} "
         stuck = f", lower disc stuck {100 * steady.stick_fraction:.1f} % of it" if steady.stick_fraction > 0 else ""
-        return (
-            f"a {mult}{kind} limit cycle (period {steady.period:.4f} s, omega_l up to {steady.wl_max:.3f} rad/s{stuck})"
-        )
+        return f"a {mult}{kind} limit cycle (period {steady.period:.4f} s, omega_l up to {steady.bit_max:.3f} rad/s{stuck})"
     if steady.kind == "complex":
         return "bounded motion whose Poincare section never repeats (quasi-periodic or chaotic)"
     return "a transient that has not settled by the end of the run"

@@ -32,9 +32,9 @@ def _runs(ctx: Context) -> dict[str, Trajectory]:
 def _summary(runs: dict[str, Trajectory], steady: dict[str, SteadyState]) -> dict[str, Any]:
     return {
         k: {
-            "u_c": float(runs[k].u_c),
+            "u_c": float(runs[k].drive_value),
             "t_end": float(runs[k].t_final),
-            **{f: getattr(s, f) for f in ("kind", "period", "wl_max", "stick_fraction")},
+            **{f: getattr(s, f) for f in ("kind", "period", "bit_max", "stick_fraction")},
         }
         for k, s in steady.items()
     }

@@ -519,7 +519,10 @@ def _run_kernel(
             if settled is not None:
                 break
         else:
-            status, fields, buffer_fields = run(fpar, ipar, ks, x, modes, float(t_end), t_pause, cur, buf)
+            # The run loop's Python form: a compiled call handing arrays back boxes them by calling Python code,
+            # which an interruption breaks (see drillnes.solvers.kernel.CursorFields); the kernel's calls in it
+            # hand back scalars, and arrays only where the buffers grew.
+            status, fields, buffer_fields = run.py_func(fpar, ipar, ks, x, modes, float(t_end), t_pause, cur, buf)
             cur, buf = K.Cursor(*fields), K.Buffers(*buffer_fields)
         if status != K.PAUSED:
             break

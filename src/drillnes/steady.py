@@ -33,6 +33,7 @@ import numpy as np
 import numpy.typing as npt
 from numba import njit
 
+from . import interrupts
 from .checks import check_real
 from .errors import ParameterError
 from .integrate import Trajectory, check_trajectory
@@ -910,7 +911,10 @@ class RecurrenceStop:
         """Run the kernel to the verdict, to t_end or to a failure, judging every pause in compiled code (no
         Python between pauses). Returns (status, cursor, buffers (enlarged where they filled), next pause,
         Settled or None)."""
-        status, fields, buffer_fields, t_pause, kind, span = advance_until_settled(
-            fpar, ipar, ks, x, modes, float(t_end), float(t_pause), cur, buffers, self.packed
-        )
+        # The compiled loop hands the buffers back as arrays, which numba boxes by calling Python code: an
+        # interruption must not land there (see drillnes.solvers.kernel.CursorFields), so it waits for the end.
+        with interrupts.deferred():
+            status, fields, buffer_fields, t_pause, kind, span = advance_until_settled(
+                fpar, ipar, ks, x, modes, float(t_end), float(t_pause), cur, buffers, self.packed
+            )
         return status, K.Cursor(*fields), K.Buffers(*buffer_fields), t_pause, self._settled(kind, span)

@@ -1,7 +1,9 @@
 """The run loop around the compiled kernel: integrate to the end or to the next pause, enlarging the event and
 monitor buffers whenever they fill, so that a caller sees only the statuses it acts on (DONE, PAUSED, a
-failure). Compiled, so that compiled loops (a batch of runs, a rule judging its pauses) and Python callers run
-the same loop; the kernel is called with the same cursors either way, so a run takes the same steps.
+failure). Compiled loops (a batch of runs, a rule judging its pauses) call it compiled; Python calls its
+Python form (``run.py_func``), whose kernel calls hand back scalars (arrays only where the buffers grew), so an
+interruption can land anywhere in it. The kernel is called with the same cursors either way, so a run takes the
+same steps.
 """
 
 from typing import Any

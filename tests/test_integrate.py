@@ -403,7 +403,10 @@ def test_the_run_loop_enlarges_full_buffers_without_changing_a_step():
     assert cursor.i_ev > 4 and cursor.i_mon > 4 and grown.ev_t.size >= cursor.i_ev
     np.testing.assert_array_equal(x, x_roomy)
     np.testing.assert_array_equal(grown.out_y, roomy.out_y)
-    np.testing.assert_array_equal(grown.counters, roomy.counters)
+    # The same steps, rejections and events; each resumption evaluates the field once more at its start.
+    rhs = kernel.C_RHS
+    np.testing.assert_array_equal(np.delete(grown.counters, rhs), np.delete(roomy.counters, rhs))
+    assert roomy.counters[rhs] < grown.counters[rhs] <= roomy.counters[rhs] + 16
     for name in ("ev_t", "ev_contact", "ev_to", "ev_x", "ev_flag"):
         np.testing.assert_array_equal(getattr(grown, name)[: cursor.i_ev], getattr(roomy, name)[: cursor.i_ev])
     for name in ("mon_t", "mon_kind", "mon_x"):

@@ -32,3 +32,10 @@ def test_an_old_diagram_names_its_parameter_by_its_path():
         "curve": {"drive_value": [0.0, 1.0], "bit_speed": [0.0, 0.5]},
         "hopf_points": [{"drive_value": 0.2, "omega": 0.1}],
     }
+
+
+def test_a_saved_datasets_old_variables_take_their_new_names_unless_both_are_there():
+    assert legacy.variable_names(["kind", "wl_max", "wl_min", "period"]) == {"wl_max": "bit_max", "wl_min": "bit_min"}
+    # A file holding the new name already keeps what it holds.
+    assert legacy.variable_names(["bit_max", "wl_max"]) == {}
+    assert legacy.variable_names(["kind", "bit_max"]) == {}

@@ -23,8 +23,13 @@ equilibria          ``u`` of ``hopf_points``     ``drive_value``
 equilibria          ``u``, ``wl`` of ``curve``   ``drive_value``, ``bit_speed``
 criteria            ``u_c`` of ``brute_force``   ``drive_value``
 reproduce           ``u`` (of Fig. 8's points)   ``drive.u``
+simulate, compare   ``wl_min``, ``wl_max``       ``bit_min``, ``bit_max`` (the bit speed's extremes, ``steady``)
+sweep, reproduce    ``wl_max``                   ``bit_max`` (a sweep's runs, the report's time series)
 optimize            ``best_beating_set3``        ``best`` (on the paper's rig: the best design beating set 3)
 ==================  ===========================  ===========================================================
+
+Saved datasets (netCDF, zarr) and a batch's checkpoint chunks are read with their variables renamed
+(:data:`LEGACY_VARIABLES`, :func:`variable_names`): ``wl_min``, ``wl_max`` -> ``bit_min``, ``bit_max``.
 
 Not mapped, as the old result alone does not say which model it is of: ``basins``' drive value ``u_c`` is named
 as the model names it, the head's key (``u_c`` on the paper's rig; ``u``, ``omega_ref`` or ``torque`` on a chain).
@@ -32,24 +37,36 @@ as the model names it, the head's key (``u_c`` on the paper's rig; ``u``, ``omeg
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from typing import Any
 
 #: Per command (``"*"``: every command), old key -> new key; ``parent/key``: the key inside what ``parent``
 #: holds (a dict, or a list of dicts) only.
 LEGACY_KEYS: dict[str, dict[str, str]] = {
-    "simulate": {"nes": "absorber_parameters"},
+    "simulate": {"nes": "absorber_parameters", "wl_min": "bit_min", "wl_max": "bit_max"},
     "wavelet": {"nes": "absorber_parameters"},
-    "compare": {"no_nes": "without_absorbers", "nes": "with_absorbers"},
+    "compare": {"no_nes": "without_absorbers", "nes": "with_absorbers", "wl_min": "bit_min", "wl_max": "bit_max"},
+    "sweep": {"wl_max": "bit_max"},
     "bifurcation": {"u": "drive.u", "wl_max": "bit_max", "wl_min": "bit_min", "wl": "bit_speed"},
     "fig12": {"u": "drive.u", "wl_max": "bit_max", "wl_min": "bit_min", "wl": "bit_speed"},
     "periodic": {"wl_max": "bit_max", "wl_min": "bit_min"},
     "equilibria": {"hopf_points/u": "drive_value", "curve/u": "drive_value", "curve/wl": "bit_speed"},
     "criteria": {"above/u_c": "drive_value", "below/u_c": "drive_value"},
-    "reproduce": {"u": "drive.u"},
+    "reproduce": {"u": "drive.u", "wl_max": "bit_max"},
     "optimize": {"best_beating_set3": "best"},
 }
+#: Variables of a saved dataset (a basin grid, a sweep, a bifurcation diagram) or of a batch's checkpoint chunk,
+#: old -> new.
+LEGACY_VARIABLES = {"wl_min": "bit_min", "wl_max": "bit_max"}
 #: Old names of the continuation parameter, as the value of ``param`` or ``parameter`` -> its path.
 LEGACY_PARAMETERS = {"u": "drive.u"}
+
+
+def variable_names(names: Iterable[str]) -> dict[str, str]:
+    """The renaming (old -> new, :data:`LEGACY_VARIABLES`) that brings the variables ``names`` of a file written
+    by the release before onto the new names: the old names present whose new names are not."""
+    present = set(names)
+    return {old: new for old, new in LEGACY_VARIABLES.items() if old in present and new not in present}
 
 
 def upgrade(result: Any, command: str = "*") -> Any:

@@ -24,7 +24,8 @@ import typer
 from .. import interrupts, progress
 from ..checks import U_RANGE, check_voltage
 from ..errors import ParameterError, SetupError, ShootingError, TruncatedBranchError
-from ..integrate import IntegrationError, check_memory, trajectory_memory
+from ..integrate import IntegrationError, trajectory_memory
+from ..memory import check_memory
 from ..physics import WELL_PRESETS, Chain
 from ..physics.presets import NES_PRESETS, nes_from_spec, preset
 

@@ -513,6 +513,6 @@ def criteria(
             unit = result["ranges"]["unit"]
             typer.echo(
                 f"criterion 3 edge by brute force: periodic runs {100 * b['below']['periodic_fraction']:.1f} % "
-                f"at {b['below']['u_c']:.3f} {unit}, {100 * b['above']['periodic_fraction']:.1f} % at "
-                f"{b['above']['u_c']:.3f} {unit} -> {'confirmed' if b['confirmed'] else 'NOT confirmed'}"
+                f"at {b['below']['drive_value']:.3f} {unit}, {100 * b['above']['periodic_fraction']:.1f} % at "
+                f"{b['above']['drive_value']:.3f} {unit} -> {'confirmed' if b['confirmed'] else 'NOT confirmed'}"
             )

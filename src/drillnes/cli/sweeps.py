@@ -239,7 +239,7 @@ def sweep_command(
         "u_c": ds["u_c"].values,
         "runs": list(ds["run"].values),
         "kind": {str(r): ds["kind"].sel(run=r).values for r in ds["run"].values},
-        "wl_max": {str(r): ds["wl_max"].sel(run=r).values for r in ds["run"].values},
+        "bit_max": {str(r): ds["bit_max"].sel(run=r).values for r in ds["run"].values},
         "periodic_range": rng,
     }
     if as_json:

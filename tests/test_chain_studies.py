@@ -137,7 +137,7 @@ def test_wavelet_ridge_of_a_three_node_chain_is_its_inverse_period():
     period = classify(tr).period
     assert period is not None
     res = analyse(tr)
-    f = res["f_wl"][res["valid"] & (tr.t > 100)]
+    f = res["f_bit"][res["valid"] & (tr.t > 100)]
     assert np.median(f) * period == pytest.approx(1.0, abs=0.02)
 
 

@@ -255,7 +255,7 @@ def test_wavelet_json(tmp_path):
     )
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
-    assert len(out["ridge"]["t"]) == len(out["ridge"]["f_wl"]) == len(out["ridge"]["f_wa"]) > 1000
+    assert len(out["ridge"]["t"]) == len(out["ridge"]["f_bit"]) == len(out["ridge"]["f_absorber"]) > 1000
     assert out["capture_intervals"] and all(a < b for a, b in out["capture_intervals"])
     assert out["energy"]["balance_residual"] < 1e-6 and 0 < out["energy"]["nes_dissipated_share"] < 1
     assert (tmp_path / "fig15.png").exists() and (tmp_path / "e.png").exists()

@@ -139,7 +139,7 @@ def test_a_saved_diagram_plots_its_branches_and_special_points(fig8, tmp_path):
     write_netcdf(diagram_dataset(fig8), path)
     with xr.open_dataset(path) as ds:
         assert ds.drillnes.result == "bifurcation_diagram"
-        assert ds["special_wl"].attrs["units"] == "rad/s"
+        assert ds["special_bit_speed"].attrs["units"] == "rad/s"
         fig = ds.drillnes.plot()
     ax = fig.axes[0]
     hopf_u = sorted(float(p.parameter_value) for p in fig8.points if p.kind == "hopf")

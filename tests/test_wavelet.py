@@ -70,7 +70,7 @@ def test_limit_cycle_ridge_is_the_inverse_period():
     period = classify(tr).period
     res = analyse(tr)
     tail = res["valid"] & (tr.t > 100)
-    f = res["f_wl"][tail]
+    f = res["f_bit"][tail]
     assert np.median(f) * period == pytest.approx(1.0, abs=0.02)
     # Stick-slip is far from sinusoidal: a few instants at the stick transitions sit on harmonics.
     assert np.mean(np.abs(f * period - 1) < 0.02) > 0.95

@@ -566,7 +566,7 @@ def run_batch(
         if keep
         else {}
     )
-    out["u_c"] = drive_values
+    out["drive_value"] = drive_values
     out["x0"] = x0s
     return out
 
@@ -603,11 +603,15 @@ class AttractorCatalogue:
         from .equilibria import equilibrium
 
         model, rel_tol, bit = self.model, self.rel_tol, self.bit
+        drive_name, bit_name = (
+            model.drive_label,
+            model.state_names[bit],
+        )  # the attractors' keys, as the model names them
         attractors, equilibria, sections = self._found, self._equilibria, self._sections
         ids = np.full(summary["kind"].size, -1, dtype=np.int32)
         for i in range(ids.size):
             kind = KIND_NAMES[int(summary["kind"][i])]
-            drive_value = float(summary["u_c"][i])
+            drive_value = float(summary["drive_value"][i])
             if kind == "equilibrium":
                 x = summary["final_state"][i]
                 if drive_value not in equilibria:
@@ -620,14 +624,14 @@ class AttractorCatalogue:
                 desc: dict[str, Any] = {
                     "kind": "equilibrium",
                     "label": label,
-                    "u_c": drive_value,
-                    "omega_l": float(x[bit]),
+                    drive_name: drive_value,
+                    bit_name: float(x[bit]),
                 }
             elif kind == "periodic":
                 key = None
                 desc = {
                     "kind": "periodic",
-                    "u_c": drive_value,
+                    drive_name: drive_value,
                     "period": float(summary["period"][i]),
                     "bit_max": float(summary["bit_max"][i]),
                     "bit_min": float(summary["bit_min"][i]),
@@ -646,7 +650,7 @@ class AttractorCatalogue:
                 if (
                     kind == "periodic"
                     and a["kind"] == "periodic"
-                    and a["u_c"] == drive_value
+                    and a[drive_name] == drive_value
                     and a["multiplicity"] == desc["multiplicity"]
                     and abs(a["period"] - desc["period"]) <= rel_tol * desc["period"]
                     and abs(a["bit_max"] - desc["bit_max"]) <= rel_tol * max(1.0, desc["bit_max"])
@@ -769,7 +773,8 @@ def basin_grid(
         return {
             **{f"model_{k}": v for k, v in model.attrs().items()},
             **_execution_attrs(settings),
-            "u_c": drive_value,
+            **model.drive_attrs(),
+            model.drive_label: drive_value,
             "fractions": json.dumps(fractions),
             "attractors": json.dumps(attractors),
             "axes": ",".join(axes),
@@ -837,7 +842,7 @@ def _stream_basin(
         kinds = np.empty(run_drive_values.size, dtype=np.int8)
         ids = np.empty(run_drive_values.size, dtype=np.int32)
         for i, (a, b) in enumerate(bounds):
-            chunk = {**_load_chunk(chunk_path(directory, i), b - a, n), "u_c": run_drive_values[a:b]}
+            chunk = {**_load_chunk(chunk_path(directory, i), b - a, n), "drive_value": run_drive_values[a:b]}
             kinds[a:b] = chunk["kind"]
             ids[a:b] = catalogue.label(chunk)
         header = attrs(fractions_by_kind(kinds), catalogue.attractors())
@@ -919,7 +924,14 @@ def basin_stability(
     )
     k = int(np.sum(summary["kind"] == KIND_CODES["equilibrium"]))
     lo, hi = wilson_interval(k, n)
-    return {"u_c": drive_value, "n": n, "seed": seed, "box": box, "basin_stability": k / n, "ci95": [lo, hi]}
+    return {
+        model.drive_label: drive_value,
+        "n": n,
+        "seed": seed,
+        "box": box,
+        "basin_stability": k / n,
+        "ci95": [lo, hi],
+    }
 
 
 def sweep(
@@ -931,7 +943,7 @@ def sweep(
 ) -> xr.Dataset:
     """Brute-force bifurcation diagram over the drive values: a sweep up and a sweep down, each run starting
     from the previous run's final state, plus fresh runs from rest (and from ``extra_initial_states``) at every
-    drive value. Returns an ``xarray.Dataset`` over ``u_c`` (the drive values) and ``run`` (up, down, rest, extra_1,
+    drive value. Returns an ``xarray.Dataset`` over the drive values (named as the model names its drive parameter: ``u_c`` on the paper's rig) and ``run`` (up, down, rest, extra_1,
     ...). The up and down runs go to ``t_end`` whatever ``settings.early_stop`` says: the next run starts where this
     one ends, and near a fold of cycles the phase at which a run on a cycle ends decides the basin the next one
     starts in (with early stopping the sweep up left the 3.7 V cycle at a phase from which the 3.8 V run found the
@@ -958,6 +970,7 @@ def sweep(
                 task.advance()
         runs[direction] = rows
     names = ["up", "down", "rest"] + [f"extra_{i}" for i in range(1, len(fresh))]
+    drive_name = model.drive_label  # the coordinate, as the model names its drive parameter (the rig's u_c)
     fields = ("kind", "bit_max", "bit_min", "period", "stick_fraction")
     data: dict[str, tuple[tuple[str, str], npt.NDArray[Any], dict[str, object]]] = {}
     for f in fields:
@@ -965,23 +978,29 @@ def sweep(
         for j, name in enumerate(names[:2]):
             arr[:, j] = [r[f] for r in runs[name]]
         arr[:, 2:] = free[f].reshape(drive_values.size, len(fresh))
-        data[f] = (("u_c", "run"), arr.astype(np.int8) if f == "kind" else arr, FIELD_ATTRS[f])
+        data[f] = ((drive_name, "run"), arr.astype(np.int8) if f == "kind" else arr, FIELD_ATTRS[f])
     return xr.Dataset(
         data,
         coords={
-            "u_c": ("u_c", drive_values, {"units": "V", "long_name": "input voltage"}),
+            drive_name: (
+                drive_name,
+                drive_values,
+                {"units": model.drive_unit, "long_name": f"drive parameter {model.drive_path}"},
+            ),
             "run": ("run", names, {"long_name": "start of the run (up, down: the previous run's end)"}),
         },
         attrs={
             **{f"model_{k}": v for k, v in model.attrs().items()},
             **_execution_attrs(settings),
+            **model.drive_attrs(),
             "kind_codes": json.dumps(KIND_CODES),
         },
     )
 
 
 def periodic_range(ds: xr.Dataset) -> tuple[float, float] | None:
-    """Smallest and largest drive value (``u_c``) of a sweep dataset at which any run ended on a periodic orbit."""
+    """Smallest and largest drive value (the sweep's first coordinate) of a sweep dataset at which any run ended on
+    a periodic orbit."""
     periodic = (ds["kind"] == KIND_CODES["periodic"]).any("run").values
-    drive_values = ds["u_c"].values[periodic]
+    drive_values = ds[ds["kind"].dims[0]].values[periodic]
     return (float(drive_values.min()), float(drive_values.max())) if drive_values.size else None

@@ -186,7 +186,7 @@ def verify_system(
         for drive_value in values:
             ds = basin_grid(model, float(drive_value), (grid, grid), **execution)
             f = json.loads(ds.attrs["fractions"])
-            checks.append({"u_c": float(drive_value), "equilibrium_fraction": f["equilibrium"]["fraction"]})
+            checks.append({model.drive_label: float(drive_value), "equilibrium_fraction": f["equilibrium"]["fraction"]})
             task.advance()
     return {"checks": checks, "verified": all(c["equilibrium_fraction"] == 1.0 for c in checks)}
 

@@ -440,7 +440,7 @@ def diagram_dataset(diagram: Diagram) -> xr.Dataset:
         np.array([p.parameter_value for p in diagram.points], dtype=float),
         {**param_attrs, "long_name": f"{param} at the special point"},
     )
-    data["special_wl"] = (
+    data["special_bit_speed"] = (
         "special",
         np.array([np.nan if p.bit_speed is None else p.bit_speed for p in diagram.points], dtype=float),
         {"long_name": "bit speed at the special point (the equilibrium's, or the orbit's largest)", "units": "rad/s"},
@@ -450,7 +450,8 @@ def diagram_dataset(diagram: Diagram) -> xr.Dataset:
     attrs.update(
         {
             "param": param,
-            "u_c_fixed": diagram.problem.drive_value,
+            **diagram.problem.model.drive_attrs(),
+            "fixed_drive_value": diagram.problem.drive_value,  # while another parameter is free
             "range": list(diagram.parameter_range),
             "drillnes_version": __version__,
         }

@@ -14,6 +14,7 @@ The renamed keys (old -> new):
 command             old key                      new key
 ==================  ===========================  ===========================================================
 simulate, wavelet   ``nes``                      ``absorber_parameters`` (beside ``absorbers``, their count)
+wavelet             ``f_wl`` (of ``ridge``)      ``f_bit`` (the bit speed's ridge frequency)
 compare             ``no_nes``, ``nes``          ``without_absorbers``, ``with_absorbers``
 bifurcation, fig12  ``u`` (of points, branches)  ``drive.u`` (the parameter's path; also ``param``'s value)
 bifurcation, fig12  ``wl_max``, ``wl_min``       ``bit_max``, ``bit_min`` (of points and periodic branches)
@@ -29,10 +30,15 @@ optimize            ``best_beating_set3``        ``best`` (on the paper's rig: t
 ==================  ===========================  ===========================================================
 
 Saved datasets (netCDF, zarr) and a batch's checkpoint chunks are read with their variables renamed
-(:data:`LEGACY_VARIABLES`, :func:`variable_names`): ``wl_min``, ``wl_max`` -> ``bit_min``, ``bit_max``.
+(:data:`LEGACY_VARIABLES`, :func:`variable_names`): ``wl_min``, ``wl_max`` -> ``bit_min``, ``bit_max``, a
+diagram's ``special_wl`` -> ``special_bit_speed``.
 
-Not mapped, as the old result alone does not say which model it is of: ``basins``' drive value ``u_c`` is named
-as the model names it, the head's key (``u_c`` on the paper's rig; ``u``, ``omega_ref`` or ``torque`` on a chain).
+Not mapped, as the old result alone does not say which model it is of: on a chain, a result names the drive value
+as the model names it, the head's key (``u_c`` on the paper's rig; ``u``, ``omega_ref`` or ``torque`` on a chain),
+where it said ``u_c`` for every model: ``basins``' value and its attractors' (whose bit speed is under the bit's
+state name, ``omega_l`` on the rig, ``omega[N-1]`` on a chain), a sweep's coordinate and ``--json`` key, a basin
+stability record and a design's basin checks. Datasets say the drive parameter's path, unit and name and the bit's
+node in their attributes (``drive_parameter``, ``drive_unit``, ``drive_name``, ``bit_node``).
 """
 
 from __future__ import annotations
@@ -44,7 +50,7 @@ from typing import Any
 #: holds (a dict, or a list of dicts) only.
 LEGACY_KEYS: dict[str, dict[str, str]] = {
     "simulate": {"nes": "absorber_parameters", "wl_min": "bit_min", "wl_max": "bit_max"},
-    "wavelet": {"nes": "absorber_parameters"},
+    "wavelet": {"nes": "absorber_parameters", "f_wl": "f_bit"},
     "compare": {"no_nes": "without_absorbers", "nes": "with_absorbers", "wl_min": "bit_min", "wl_max": "bit_max"},
     "sweep": {"wl_max": "bit_max"},
     "bifurcation": {"u": "drive.u", "wl_max": "bit_max", "wl_min": "bit_min", "wl": "bit_speed"},
@@ -57,7 +63,7 @@ LEGACY_KEYS: dict[str, dict[str, str]] = {
 }
 #: Variables of a saved dataset (a basin grid, a sweep, a bifurcation diagram) or of a batch's checkpoint chunk,
 #: old -> new.
-LEGACY_VARIABLES = {"wl_min": "bit_min", "wl_max": "bit_max"}
+LEGACY_VARIABLES = {"wl_min": "bit_min", "wl_max": "bit_max", "special_wl": "special_bit_speed"}
 #: Old names of the continuation parameter, as the value of ``param`` or ``parameter`` -> its path.
 LEGACY_PARAMETERS = {"u": "drive.u"}
 

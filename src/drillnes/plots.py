@@ -527,7 +527,10 @@ def basin_map(ds: xr.Dataset, title: str = "") -> Figure:
     ax.set_xlabel(f"initial {label.get(second, second)} [{ds[second].attrs.get('units', '')}]")
     ax.set_ylabel(f"initial {label.get(first, first)} [{ds[first].attrs.get('units', '')}]")
     if "model_drive_kind" in ds.attrs:
-        what = f"{ds.attrs['model_n_nodes']}-node chain, {ds.attrs['model_drive_kind']} drive = {ds.attrs['u_c']:g}"
+        drive_name = ds.attrs.get("drive_name", "u_c")  # a file written before results named their drive parameter
+        what = (
+            f"{ds.attrs['model_n_nodes']}-node chain, {ds.attrs['model_drive_kind']} drive = {ds.attrs[drive_name]:g}"
+        )
     else:
         nes = (
             "no NES"
@@ -547,14 +550,16 @@ def sweep_figure(ds: xr.Dataset, diagram: Diagram | None = None, title: str = ""
     if diagram is not None:
         draw_diagram(ax, diagram, color="0.5", annotate=False)
     style = {"up": ("^", "tab:green"), "down": ("v", "tab:purple"), "rest": ("o", "tab:red")}
-    u = ds["u_c"].values
+    drive = ds[ds["kind"].dims[0]]
+    u = drive.values
     for run in ds["run"].values:
         m, c = style.get(str(run), (".", "tab:orange"))
         sel = ds.sel(run=run)
-        ax.plot(u, sel["bit_max"].values, m, color=c, ms=4, ls="none", label=f"{run}: max $\\omega_l$")
+        ax.plot(u, sel["bit_max"].values, m, color=c, ms=4, ls="none", label=f"{run}: max")
         ax.plot(u, sel["bit_min"].values, m, color=c, ms=3, ls="none", mfc="none")
-    ax.set_xlabel("$u_c$ [V]")
-    ax.set_ylabel(r"$\omega_l$ over the steady state [rad/s]")
+    name = str(drive.name)
+    ax.set_xlabel(f"{'$u_c$' if name == 'u_c' else _tex(name)} [{drive.attrs.get('units', 'V')}]")
+    ax.set_ylabel(r"the bit's speed over the steady state [rad/s]")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="upper left")
     if title:
@@ -565,11 +570,11 @@ def sweep_figure(ds: xr.Dataset, diagram: Diagram | None = None, title: str = ""
 def scalogram_figure(result: dict[str, Any], title: str = "") -> Figure:
     """Figs. 15 and 16: (a) shaded scalograms of omega_l and omega_a, (b) their ridges (maximum
     frequencies), with the resonance-capture intervals shaded and the cone of influence hatched."""
-    has_nes = "scalogram_wa" in result
+    has_nes = "scalogram_absorber" in result
     rows = 3 if has_nes else 2
     fig, axes = plt.subplots(rows, 1, figsize=(10, 3.0 * rows), sharex=True, constrained_layout=True)
     t = result["t"]
-    for ax, key, name in ((axes[0], "scalogram_wl", r"$\omega_l$"), (axes[1], "scalogram_wa", r"$\omega_a$")):
+    for ax, key, name in ((axes[0], "scalogram_bit", r"$\omega_l$"), (axes[1], "scalogram_absorber", r"$\omega_a$")):
         if key not in result:
             continue
         sg = result[key]
@@ -600,7 +605,7 @@ def scalogram_figure(result: dict[str, Any], title: str = "") -> Figure:
         ax.set_yscale("log")
         ax.set_ylabel("frequency [Hz]")
         ax.set_title(
-            f"(a) |W| of {name} (Morlet, L1-normalised) [rad/s]" if key == "scalogram_wl" else f"|W| of {name} (NES)"
+            f"(a) |W| of {name} (Morlet, L1-normalised) [rad/s]" if key == "scalogram_bit" else f"|W| of {name} (NES)"
         )
     ax = axes[-1]
     floor = result["capture_settings"].min_amplitude
@@ -609,9 +614,9 @@ def scalogram_figure(result: dict[str, Any], title: str = "") -> Figure:
         # hide the ridge where the signal has died out (it is then only noise)
         return np.where(result["valid"] & (amp > floor * np.max(amp)), f, np.nan)
 
-    ax.plot(t, shown(result["f_wl"], result["amp_wl"]), "b", lw=0.8, label=r"$\omega_l$")
+    ax.plot(t, shown(result["f_bit"], result["amp_bit"]), "b", lw=0.8, label=r"$\omega_l$")
     if has_nes:
-        ax.plot(t, shown(result["f_wa"], result["amp_wa"]), "r", lw=0.8, alpha=0.8, label=r"$\omega_a$ (NES)")
+        ax.plot(t, shown(result["f_absorber"], result["amp_absorber"]), "r", lw=0.8, alpha=0.8, label=r"$\omega_a$ (NES)")
     for c in result["capture_intervals"]:
         ax.axvspan(c["t_start"], c["t_end"], color="orange", alpha=0.25)
     if result["capture_intervals"]:
@@ -938,7 +943,7 @@ def diagram_dataset_figure(ds: xr.Dataset, title: str = "") -> Figure:
         for key in ("bit_max", "bit_min") if number > 0 else ("bit_max",):
             for xs, ys, st in _runs(x, ds[key].values[on], stable):
                 ax.plot(xs, ys, color="b", ls="-" if st else ":", lw=1.5 if number == 0 else 1.0)
-    for kind, at, wl in zip(ds["special_type"].values, ds["special_param"].values, ds["special_wl"].values):
+    for kind, at, wl in zip(ds["special_type"].values, ds["special_param"].values, ds["special_bit_speed"].values):
         if str(kind) in SPECIAL_MARKERS:
             marker, mc = SPECIAL_MARKERS[str(kind)]
             ax.plot(at, wl, marker=marker, color=mc, ms=5, ls="none")
@@ -985,7 +990,7 @@ class DrillnesAccessor:
             return "trajectory"
         if "point" in ds.dims and "special_type" in ds:
             return "bifurcation_diagram"
-        if {"u_c", "run"} <= set(ds.dims):
+        if "run" in ds.dims and "kind" in ds and ds["kind"].dims[-1] == "run":
             return "sweep"
         if "kind" in ds and "attractor" in ds and ds["kind"].ndim == 2:
             return "basins"

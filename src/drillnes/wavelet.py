@@ -173,7 +173,7 @@ def capture_intervals(
 
 
 def analyse(traj: Trajectory, n_freq: int = 200, capture: CaptureSettings = CaptureSettings()) -> dict[str, Any]:
-    """Scalograms and ridges of the bit's speed (omega_l on the paper's rig; the keys keep its names ``wl``)
+    """Scalograms and ridges of the bit's speed (omega_l on the paper's rig)
     and, with an absorber, of the first absorber's speed omega_a, and the resonance-capture intervals. The
     trajectory must be sampled uniformly."""
     t = traj.t
@@ -185,13 +185,13 @@ def analyse(traj: Trajectory, n_freq: int = 200, capture: CaptureSettings = Capt
     freqs = choose_band(bit, dt, n_freq)
     sg_l = cwt(bit, dt, freqs)
     f_l, a_l = ridge(sg_l)
-    out: dict[str, Any] = {"t": t, "scalogram_wl": sg_l, "f_wl": f_l, "amp_wl": a_l}
+    out: dict[str, Any] = {"t": t, "scalogram_bit": sg_l, "f_bit": f_l, "amp_bit": a_l}
     valid = sg_l.valid_along(f_l)
     out["valid"] = valid
     if chain.absorbers:
         sg_a = cwt(traj.y[2 * chain.n_nodes], dt, freqs)  # omega_a[0] (state layout of drillnes.physics.chain)
         f_a, a_a = ridge(sg_a)
-        out.update({"scalogram_wa": sg_a, "f_wa": f_a, "amp_wa": a_a})
+        out.update({"scalogram_absorber": sg_a, "f_absorber": f_a, "amp_absorber": a_a})
         out["capture_intervals"] = capture_intervals(t, f_l, f_a, a_l, a_a, valid, capture)
     else:
         out["capture_intervals"] = []

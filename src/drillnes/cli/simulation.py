@@ -333,14 +333,14 @@ def wavelet(
 
         plots.save(plots.energy_figure(budget, where), energy_plot)
     step = max(1, traj.t.size // 4000)
-    ridge = {"t": traj.t[::step], "f_wl": res["f_wl"][::step], "valid": res["valid"][::step]}
-    if "f_wa" in res:
-        ridge["f_wa"] = res["f_wa"][::step]
+    ridge = {"t": traj.t[::step], "f_bit": res["f_bit"][::step], "valid": res["valid"][::step]}
+    if "f_absorber" in res:
+        ridge["f_absorber"] = res["f_absorber"][::step]
     result: dict[str, Any] = {
         **_model_head(m, traj.drive_value),
         "ridge": ridge,
         "ridge_step_s": step * dt,
-        "frequency_band_hz": [res["scalogram_wl"].frequencies[0], res["scalogram_wl"].frequencies[-1]],
+        "frequency_band_hz": [res["scalogram_bit"].frequencies[0], res["scalogram_bit"].frequencies[-1]],
         "capture_intervals": [[c["t_start"], c["t_end"]] for c in res["capture_intervals"]],
         "energy": {
             "balance_residual": budget.relative_residual,

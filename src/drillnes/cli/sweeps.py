@@ -151,7 +151,7 @@ def basins(
         **execution,
     )
     result = {
-        **_model_head(m, ds.attrs["u_c"]),
+        **_model_head(m, ds.attrs[m.drive_label]),
         "axes": ds.attrs["axes"].split(","),
         "grid": list(shape),
         "fractions": {k: v["fraction"] for k, v in json.loads(ds.attrs["fractions"]).items()},
@@ -236,7 +236,7 @@ def sweep_command(
         plots.save(plots.sweep_figure(ds, diagram), plot)
     rng = periodic_range(ds)
     result = {
-        "u_c": ds["u_c"].values,
+        m.drive_label: ds[m.drive_label].values,
         "runs": list(ds["run"].values),
         "kind": {str(r): ds["kind"].sel(run=r).values for r in ds["run"].values},
         "bit_max": {str(r): ds["bit_max"].sel(run=r).values for r in ds["run"].values},

@@ -305,6 +305,16 @@ class Chain:
         """The bit's node: the last one."""
         return self.n_nodes - 1
 
+    def drive_attrs(self) -> dict[str, Any]:
+        """What a result says of its drive parameter and bit: the parameter's path, unit and name (under which a
+        result holds its value: the rig's ``u_c``), and the bit's node."""
+        return {
+            "drive_parameter": self.drive_path,
+            "drive_unit": self.drive_unit,
+            "drive_name": self.drive_label,
+            "bit_node": self.bit_node,
+        }
+
     def attrs(self) -> dict[str, Any]:
         """Every parameter as a flat dict (for netCDF attributes): ``drive_kind``, ``drive_<name>``,
         ``node<i>_J``, ``node<i>_d``, ``node<i>_friction_<name>``, ``spring<i>_k``, ``absorber<j>_<name>``."""

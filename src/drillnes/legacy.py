@@ -14,7 +14,7 @@ The renamed keys (old -> new):
 command             old key                      new key
 ==================  ===========================  ===========================================================
 simulate, wavelet   ``nes``                      ``absorber_parameters`` (beside ``absorbers``, their count)
-wavelet             ``f_wl`` (of ``ridge``)      ``f_bit`` (the bit speed's ridge frequency)
+wavelet             ``f_wl``, ``f_wa``           ``f_bit``, ``f_absorber`` (the ridges' frequencies)
 compare             ``no_nes``, ``nes``          ``without_absorbers``, ``with_absorbers``
 bifurcation, fig12  ``u`` (of points, branches)  ``drive.u`` (the parameter's path; also ``param``'s value)
 bifurcation, fig12  ``wl_max``, ``wl_min``       ``bit_max``, ``bit_min`` (of points and periodic branches)
@@ -50,7 +50,7 @@ from typing import Any
 #: holds (a dict, or a list of dicts) only.
 LEGACY_KEYS: dict[str, dict[str, str]] = {
     "simulate": {"nes": "absorber_parameters", "wl_min": "bit_min", "wl_max": "bit_max"},
-    "wavelet": {"nes": "absorber_parameters", "f_wl": "f_bit"},
+    "wavelet": {"nes": "absorber_parameters", "f_wl": "f_bit", "f_wa": "f_absorber"},
     "compare": {"no_nes": "without_absorbers", "nes": "with_absorbers", "wl_min": "bit_min", "wl_max": "bit_max"},
     "sweep": {"wl_max": "bit_max"},
     "bifurcation": {"u": "drive.u", "wl_max": "bit_max", "wl_min": "bit_min", "wl": "bit_speed"},

@@ -18,7 +18,10 @@ from .version import __version__
 
 #: The layers of the package, bottom first: (name, modules and subpackages).
 LAYERS = (
-    ("support", ("version", "errors", "checks", "legacy", "memory", "progress", "paper", "interrupts", "pools")),
+    (
+        "support",
+        ("version", "errors", "checks", "atomic", "legacy", "memory", "progress", "paper", "interrupts", "pools"),
+    ),
     ("physics", ("physics",)),
     ("solvers", ("solvers", "integrate")),
     (

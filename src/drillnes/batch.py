@@ -410,7 +410,7 @@ def chunk_path(directory: str | os.PathLike[str], index: int) -> Path:
 
 
 def _save_chunk(directory: Path, index: int, data: dict[str, npt.NDArray[Any]]) -> None:
-    from .io import atomic_write_with
+    from .atomic import atomic_write_with
 
     def write(tmp: str) -> None:
         with open(tmp, "wb") as fh:  # a file object: np.savez would append ".npz" to a name
@@ -485,7 +485,7 @@ def _open_checkpoint(
                 raise ParameterError(
                     f"checkpoint directory {str(directory)!r} belongs to a different job; remove it or choose another"
                 )
-    from .io import atomic_write_text
+    from .atomic import atomic_write_text
 
     atomic_write_text(
         manifest,

@@ -858,7 +858,8 @@ def tuned_absorbers(model: Chain, u_tune: float | None = None) -> tuple[Chain, f
 def save_json(obj: dict[str, Any], path: str | Path) -> None:
     """Write ``obj`` as JSON atomically, marked as drillnes output (its ``drillnes_version`` key); a file already
     at ``path`` is replaced only if drillnes wrote it."""
-    from .io import OUTPUT_MARK, atomic_write_text, check_target
+    from .atomic import atomic_write_text
+    from .io import OUTPUT_MARK, check_target
     from .version import __version__
 
     check_target(path)

@@ -12,7 +12,7 @@ import math
 import os
 import tempfile
 import tomllib
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Iterable, Iterator
 from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, cast
@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING, Any, cast
 import numpy as np
 import xarray as xr
 
+from .atomic import atomic_write_text, atomic_write_with, default_mode
 from .checks import check_text
 from .errors import ParameterError, SetupError
 from .integrate import Trajectory
@@ -105,45 +106,6 @@ MODEL_FILE_HEADER = "# written by drillnes"
 def save_model(model: Chain, path: str | os.PathLike[str]) -> None:
     check_target(path, "model file")
     atomic_write_text(Path(path), f"{MODEL_FILE_HEADER} {__version__}\n" + model_to_toml(model))
-
-
-def current_umask() -> int:
-    """The process's file-creation mask (read without changing it where /proc allows)."""
-    try:
-        with open("/proc/self/status") as f:
-            for line in f:
-                if line.startswith("Umask:"):
-                    return int(line.split()[1], 8)
-    except (OSError, ValueError, IndexError):
-        pass
-    mask = os.umask(0o022)
-    os.umask(mask)
-    return mask
-
-
-def default_mode(directory: bool = False) -> int:
-    """Permissions of a new file (or directory) under the user's umask, as open() or mkdir() would give."""
-    return (0o777 if directory else 0o666) & ~current_umask()
-
-
-def atomic_write_with(path: Path, write: Callable[[str], object]) -> None:
-    """Call ``write(tmp)`` on a temporary file beside ``path``, then rename it: a failure (or an interruption)
-    leaves nothing. The file gets the user's umask like any new file (``mkstemp`` alone would make it 0600). An
-    error writing the temporary file names ``path``, the file the caller asked for."""
-    try:
-        fd, tmp = tempfile.mkstemp(dir=path.parent if str(path.parent) else ".", prefix=f".{path.name}.", suffix=".tmp")
-    except OSError as exc:
-        raise OSError(exc.errno, exc.strerror, str(path)) from None
-    os.close(fd)
-    try:
-        write(tmp)
-        os.chmod(tmp, default_mode())
-        os.replace(tmp, path)
-    except BaseException as exc:
-        Path(tmp).unlink(missing_ok=True)
-        if isinstance(exc, OSError) and exc.filename is not None and exc.filename in (tmp, path.name, str(path)):
-            raise OSError(exc.errno, exc.strerror, str(path)) from None
-        raise
 
 
 #: The attribute (of a dataset), key (of a JSON object) or text (in a figure's, page's or model file's metadata)
@@ -281,11 +243,6 @@ def hold_target(path: str | os.PathLike[str], what: str = "output") -> Iterator[
         with contextlib.suppress(OSError):
             os.unlink(lock)
         os.close(fd)
-
-
-def atomic_write_text(path: Path, text: str) -> None:
-    """Write text atomically."""
-    atomic_write_with(Path(path), lambda tmp: Path(tmp).write_text(text))
 
 
 def history_line(argv: Iterable[object] | None = None) -> str:

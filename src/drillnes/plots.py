@@ -131,7 +131,8 @@ def save(fig: Figure, path: str | os.PathLike[str], in_own_directory: bool = Fal
     an interrupted write leaves no partial figure. The figure's metadata marks it as drillnes output; a file
     already at ``path`` is replaced only if drillnes wrote it (:func:`drillnes.io.check_target`), unless
     ``in_own_directory`` says the folder is one drillnes made for its output (a report's)."""
-    from .io import atomic_write_with, check_target, figure_metadata
+    from .atomic import atomic_write_with
+    from .io import check_target, figure_metadata
 
     path = Path(path)
     try:
@@ -616,7 +617,9 @@ def scalogram_figure(result: dict[str, Any], title: str = "") -> Figure:
 
     ax.plot(t, shown(result["f_bit"], result["amp_bit"]), "b", lw=0.8, label=r"$\omega_l$")
     if has_nes:
-        ax.plot(t, shown(result["f_absorber"], result["amp_absorber"]), "r", lw=0.8, alpha=0.8, label=r"$\omega_a$ (NES)")
+        ax.plot(
+            t, shown(result["f_absorber"], result["amp_absorber"]), "r", lw=0.8, alpha=0.8, label=r"$\omega_a$ (NES)"
+        )
     for c in result["capture_intervals"]:
         ax.axvspan(c["t_start"], c["t_end"], color="orange", alpha=0.25)
     if result["capture_intervals"]:

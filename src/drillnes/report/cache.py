@@ -20,7 +20,7 @@ from typing import Any, TypeVar
 
 import numpy as np
 
-from ..io import atomic_write_text, atomic_write_with
+from ..atomic import atomic_write_text, atomic_write_with
 from ..version import __version__
 from .profiles import Profile
 

@@ -8,8 +8,9 @@ from typing import Any
 
 import numpy as np
 
+from ..atomic import atomic_write_text
 from ..errors import ParameterError
-from ..io import atomic_write_text, written_by_drillnes
+from ..io import written_by_drillnes
 from .cache import CACHE_MARKER
 
 

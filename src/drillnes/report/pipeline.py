@@ -12,8 +12,8 @@ from pathlib import Path
 from typing import Any
 
 from .. import progress
+from ..atomic import atomic_write_text
 from ..continuation import ContinuationSettings
-from ..io import atomic_write_text
 from ..physics.presets import preset
 from ..version import __version__
 from .cache import Cache, source_hash

@@ -540,7 +540,7 @@ def basin_map(ds: xr.Dataset, title: str = "") -> Figure:
                 f"NES k_nl={ds.attrs['model_k_nl']:g}, J_add={ds.attrs['model_J_add']:g}, c_a={ds.attrs['model_c_a']:g}"
             )
         )
-        what = f"$u_c$ = {ds.attrs['u_c']:g} V, {nes}"
+        what = f"$u_c$ = {ds.attrs[ds.attrs.get('drive_name', 'u_c')]:g} V, {nes}"
     ax.set_title(title or f"basins at {what}", fontsize=10)
     return fig
 

@@ -160,7 +160,7 @@ def equilibria(
         )
     for h in hopf:
         typer.echo(
-            f"Hopf point at {name} = {h['u']:.10g} {unit} (speed {h['omega']:.8g} rad/s, "
+            f"Hopf point at {name} = {h['drive_value']:.10g} {unit} (speed {h['omega']:.8g} rad/s, "
             f"{h['frequency_hz']:.6g} Hz), equilibrium {h['direction']}"
         )
     if scanned is None:

@@ -841,15 +841,15 @@ def _robust_sample(task: dict[str, Any], _screen: object = None) -> dict[str, An
     return score_system(chain_design(task["model"], task["friction"]), "continuation", task["settings"])
 
 
-def tuned_absorbers(model: Chain, u_tune: float | None = None) -> tuple[Chain, float]:
+def tuned_absorbers(model: Chain, drive_value: float | None = None) -> tuple[Chain, float]:
     """The model with each NES or absorber turned into a linear TMD of the same inertia, dashpot and node, its
-    spring tuned to the limit cycle of the bare drill string at drive value ``u_tune`` (default: the model's
+    spring tuned to the limit cycle of the bare drill string at drive value ``drive_value`` (default: the model's
     own; 2 V on the paper's rig): k_lin = J (2 pi / T_LC)^2, k_nl = 0. Returns it and T_LC."""
     from .periodic import find_periodic_orbit
 
     if not model.absorbers:
         raise ParameterError(f"a TMD comparison needs a model with an {model.names.absorber}")
-    orbit = find_periodic_orbit(without_absorbers(model), u_tune)
+    orbit = find_periodic_orbit(without_absorbers(model), drive_value)
     omega = 2 * math.pi / orbit.period
     absorbers = tuple(replace(a, k_nl=0.0, k_lin=a.J * omega**2) for a in model.absorbers)
     return replace(model, absorbers=absorbers), orbit.period

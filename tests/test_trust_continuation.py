@@ -254,12 +254,19 @@ def test_a_stable_stretch_of_one_point_is_kept():
     """One stable point between unstable ones, bounded by a refined fold and a refined Neimark-Sacker point
     (as at 1.22 V with set 1): its stretch is the interval between the two refined points."""
     pts = [_pt(1.25, False), _pt(1.22, True), _pt(1.218, False)]
-    b = Branch("periodic", "drive.u", pts)
+    b = Branch(kind="periodic", param="drive.u", points=pts)
     b.special = [_boundary(NeimarkSacker, 1.2324, 1), _boundary(CycleFold, 1.2165, 2)]
     prob = Problem(preset(), "u")
-    eqb = Branch("equilibrium", "drive.u", end_reason="range_end")
+    eqb = Branch(kind="equilibrium", param="drive.u", end_reason="range_end")
     b.end_reason = "hopf"
-    d = Diagram(prob, (0.0, 4.2), eqb, [b], [], ContinuationSettings())
+    d = Diagram(
+        problem=prob,
+        parameter_range=(0.0, 4.2),
+        equilibria=eqb,
+        periodic=[b],
+        points=[],
+        settings=ContinuationSettings(),
+    )
     assert d.stable_cycle_intervals() == [(1.2165, 1.2324)]
     # Without refined boundaries the point itself is kept (a zero-length interval), not dropped.
     b.special = []
@@ -271,7 +278,7 @@ def test_stable_cycles_born_at_a_supercritical_hopf_point_reach_it(criticality, 
     """Branch switching starts 0.01 V from the Hopf point: at a supercritical Hopf point the stable small cycles
     fill that gap too; at a subcritical one a stable first point lies beyond a fold, so nothing is added."""
     pts = [_pt(2.01, True), _pt(2.05, True)]
-    b = Branch("periodic", "drive.u", pts, end_reason="range_end")
+    b = Branch(kind="periodic", param="drive.u", points=pts, end_reason="range_end")
     b.start = {"kind": "hopf", "drive.u": 2.0}
     hopf = Hopf(
         parameter="drive.u",
@@ -285,12 +292,12 @@ def test_stable_cycles_born_at_a_supercritical_hopf_point_reach_it(criticality, 
         criticality=criticality,
     )
     d = Diagram(
-        Problem(preset(), "u"),
-        (0.0, 4.2),
-        Branch("equilibrium", "drive.u", end_reason="range_end"),
-        [b],
-        [hopf],
-        ContinuationSettings(),
+        problem=Problem(preset(), "u"),
+        parameter_range=(0.0, 4.2),
+        equilibria=Branch(kind="equilibrium", param="drive.u", end_reason="range_end"),
+        periodic=[b],
+        points=[hopf],
+        settings=ContinuationSettings(),
     )
     assert d.stable_cycle_intervals() == [(2.0 if reaches else 2.01, 2.05)]
 

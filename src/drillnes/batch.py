@@ -97,7 +97,7 @@ FIELD_ATTRS: dict[str, dict[str, object]] = {
 }
 
 
-@dataclass(frozen=True)
+@dataclass(kw_only=True, frozen=True)
 class BatchSettings:
     t_end: float = 300.0  # s, length of each trajectory
     tail: float = 75.0  # s, window at the end used to classify the steady state

@@ -70,7 +70,7 @@ class _Criteria(Protocol):
 BOUNDS = {"k_nl": (3e-4, 0.03), "c_a": (5e-3, 0.05), "mass_ratio": (0.005, 0.05)}
 
 
-@dataclass
+@dataclass(kw_only=True)
 class DesignScore:
     k_nl: float
     J_add: float
@@ -160,7 +160,7 @@ def evaluate(
     scored once)."""
     model = rig(absorber)
     s = score_system(model, level, settings, diagram)
-    return DesignScore(absorber.k_nl, absorber.J, absorber.c, mass_ratio(model), **s)
+    return DesignScore(k_nl=absorber.k_nl, J_add=absorber.J, c_a=absorber.c, mass_ratio=mass_ratio(model), **s)
 
 
 def verify_system(

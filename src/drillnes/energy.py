@@ -24,7 +24,7 @@ from .errors import ParameterError
 from .integrate import Trajectory, check_trajectory
 
 
-@dataclass
+@dataclass(kw_only=True)
 class EnergyBudget:
     """Energy terms along a trajectory [J]: stored in the string (nodes and springs) and in the absorbers, the
     drive's work (``motor_work``), each contact's friction dissipation (``contact_friction``, one row per
@@ -78,14 +78,14 @@ def energy_budget(traj: Trajectory) -> EnergyBudget:
     nc, na = len(chain.contact_nodes), len(chain.absorbers)
     kin, el, kin_a, el_a = chain.stored_energy(traj.y)
     return EnergyBudget(
-        traj.t,
-        kin,
-        kin_a,
-        el,
-        el_a,
-        q[0],
-        q[1 : 1 + nc],
-        q[1 + nc : 1 + nc + na].sum(axis=0),
-        q[1 + nc + na] + q[2 + nc + na],
-        traj.events.contact_names,
+        t=traj.t,
+        kinetic_primary=kin,
+        kinetic_nes=kin_a,
+        elastic_primary=el,
+        elastic_nes=el_a,
+        motor_work=q[0],
+        contact_friction=q[1 : 1 + nc],
+        damper=q[1 + nc : 1 + nc + na].sum(axis=0),
+        damping=q[1 + nc + na] + q[2 + nc + na],
+        contact_names=traj.events.contact_names,
     )

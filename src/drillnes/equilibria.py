@@ -48,7 +48,7 @@ from .physics.chain import IP_N_CONTACTS
 from .physics.field import chain_jacobian
 
 
-@dataclass(frozen=True)
+@dataclass(kw_only=True, frozen=True)
 class Equilibrium:
     """A slipping equilibrium (or, with ``stuck``, the stuck set: ``alpha_range``)."""
 
@@ -219,10 +219,29 @@ def equilibrium(model: Chain, drive_value: float) -> Equilibrium:
         if rest is None:
             raise ParameterError(f"no equilibrium at {model.drive_label} = {u:g}")
         ranges, x = rest
-        return Equilibrium(u, 0.0, x, True, ranges[0] if ranges else None, np.array([]), 0, True, tuple(ranges))
+        return Equilibrium(
+            drive_value=u,
+            omega=0.0,
+            state=x,
+            stuck=True,
+            alpha_range=ranges[0] if ranges else None,
+            eigenvalues=np.array([]),
+            neutral=0,
+            stable=True,
+            twist_ranges=tuple(ranges),
+        )
     x = balance.equilibrium_state(model.with_drive_parameter(u), w)
     eig, neutral = _deciding_eigenvalues(model, w)
-    return Equilibrium(u, w, x, False, None, eig, neutral, bool(np.max(eig.real) < 0))
+    return Equilibrium(
+        drive_value=u,
+        omega=w,
+        state=x,
+        stuck=False,
+        alpha_range=None,
+        eigenvalues=eig,
+        neutral=neutral,
+        stable=bool(np.max(eig.real) < 0),
+    )
 
 
 def stability_changes(model: Chain, u_max: float = 10.0, n_grid: int = 4000) -> list[dict[str, Any]]:

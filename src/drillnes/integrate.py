@@ -174,7 +174,7 @@ def check_trajectory(value: object, name: str = "traj") -> Trajectory:
     return cast(Trajectory, check_instance(value, Trajectory, name, "a Trajectory (the result of drillnes.simulate)"))
 
 
-@dataclass(frozen=True)
+@dataclass(kw_only=True, frozen=True)
 class SolverSettings:
     """Solver settings; all of them travel with saved results."""
 
@@ -219,7 +219,7 @@ class SolverSettings:
         }
 
 
-@dataclass
+@dataclass(kw_only=True)
 class Events:
     """Switching events: time, contact (numbered in node order: for the paper's rig 0 is the upper disc, 1 the
     lower disc), old and new mode, extended state after the event.
@@ -269,7 +269,7 @@ class Events:
         )
 
 
-@dataclass
+@dataclass(kw_only=True)
 class Monitors:
     """Located crossings of the Poincare section omega_bit = ``section_level`` (upward) and extrema of the
     bit's speed omega_bit (omega_l on the paper's rig) while it slips (switch model: outside the band); each
@@ -284,7 +284,7 @@ class Monitors:
     min_x: npt.NDArray[np.float64]
 
 
-@dataclass
+@dataclass(kw_only=True)
 class Trajectory:
     """Result of :func:`simulate`, after ``scipy.integrate.OdeResult``.
 
@@ -612,7 +612,7 @@ def _stats(counters: npt.NDArray[np.int64], wall: float) -> dict[str, float]:
     }
 
 
-@dataclass
+@dataclass(kw_only=True)
 class Flow:
     """Result of :func:`flow_with_monodromy`: the end state, the fundamental matrix, the end modes, the
     switching events on the way (contact, new mode, time, flags as in :class:`Events`), located extrema of
@@ -626,8 +626,8 @@ class Flow:
     event_t: npt.NDArray[np.float64]
     event_contact: npt.NDArray[np.int64]
     event_new_mode: npt.NDArray[np.int8]
-    omega_l_max: float
-    omega_l_min: float
+    bit_max: float
+    bit_min: float
     stats: dict[str, float]
     event_flags: npt.NDArray[np.int8] | None = None
 
@@ -690,24 +690,24 @@ def flow_with_monodromy(
     ev_t, ev_contact, _, ev_to, _, i_ev = raw["events"]
     _, mon_kind, mon_x, i_mon = raw["monitors"]
     kinds = mon_kind[:i_mon]
-    wl = np.concatenate([[start[bit], x[bit]], mon_x[:i_mon][kinds != K.SECTION, bit]])
+    bit_speeds = np.concatenate([[start[bit], x[bit]], mon_x[:i_mon][kinds != K.SECTION, bit]])
     ev_contact, ev_to = ev_contact[:i_ev].copy(), ev_to[:i_ev].copy()
     if chain.nodes[-1].contact is not None and np.any(
         (ev_contact == len(chain.contact_nodes) - 1) & (ev_to == F.STICK)
     ):
-        wl = np.append(wl, 0.0)  # the bit stuck on the way: its speed was 0 there
+        bit_speeds = np.append(bit_speeds, 0.0)  # the bit stuck on the way: its speed was 0 there
     mono = x[n:].reshape(n, n).copy() if variational else None
     return Flow(
-        x[:n].copy(),
-        mono,
-        modes.astype(np.int8),
-        ev_t[:i_ev].copy(),
-        ev_contact,
-        ev_to,
-        float(wl.max()),
-        float(wl.min()),
-        stats,
-        raw["event_flags"],
+        x=x[:n].copy(),
+        monodromy=mono,
+        modes=modes.astype(np.int8),
+        event_t=ev_t[:i_ev].copy(),
+        event_contact=ev_contact,
+        event_new_mode=ev_to,
+        bit_max=float(bit_speeds.max()),
+        bit_min=float(bit_speeds.min()),
+        stats=stats,
+        event_flags=raw["event_flags"],
     )
 
 
@@ -838,24 +838,24 @@ def simulate(
     kinds = mon_kind[:i_mon]
     mt, mx = mon_t[:i_mon], mon_x[:i_mon, :n]
     monitors = Monitors(
-        level,
-        mt[kinds == K.SECTION],
-        mx[kinds == K.SECTION],
-        mt[kinds == K.SPEED_MAX],
-        mx[kinds == K.SPEED_MAX],
-        mt[kinds == K.SPEED_MIN],
-        mx[kinds == K.SPEED_MIN],
+        section_level=level,
+        section_t=mt[kinds == K.SECTION],
+        section_x=mx[kinds == K.SECTION],
+        max_t=mt[kinds == K.SPEED_MAX],
+        max_x=mx[kinds == K.SPEED_MAX],
+        min_t=mt[kinds == K.SPEED_MIN],
+        min_x=mx[kinds == K.SPEED_MIN],
     )
     names = chain.contact_names
     events = Events(
-        ev_t[:i_ev].copy(),
-        ev_contact[:i_ev].copy(),
-        ev_from[:i_ev].copy(),
-        ev_to[:i_ev].copy(),
-        ev_x[:i_ev].copy(),
-        raw["event_flags"],
-        raw["event_cosine"],
-        names,
+        t=ev_t[:i_ev].copy(),
+        contact=ev_contact[:i_ev].copy(),
+        old_mode=ev_from[:i_ev].copy(),
+        new_mode=ev_to[:i_ev].copy(),
+        state=ev_x[:i_ev].copy(),
+        flags=raw["event_flags"],
+        cosine=raw["event_cosine"],
+        contact_names=names,
     )
     stats = _stats(counters, wall)
     result = Trajectory(

@@ -49,7 +49,7 @@ from .steady import classify, stuck_time
 SHOOTING_SETTINGS = SolverSettings(rtol=1e-12, atol=1e-14)
 
 
-@dataclass
+@dataclass(kw_only=True)
 class PeriodicOrbit:
     drive_value: float
     x0: npt.NDArray[np.float64]  # state on the section omega_l = level (model layout)
@@ -196,20 +196,20 @@ def shoot(
         )
     stuck = stuck_time(one, 0.0, period)
     return PeriodicOrbit(
-        drive_parameter_value(model, drive_value),
-        x,
-        period,
-        mult,
-        mono,
-        bool(np.all(np.abs(others) < 1.0)),
-        it,
-        residual,
-        level,
-        bit_min,
-        bit_max,
-        stuck / period,
-        others,
-        trivial_multiplier(mono, f, sec),
+        drive_value=drive_parameter_value(model, drive_value),
+        x0=x,
+        period=period,
+        multipliers=mult,
+        monodromy=mono,
+        stable=bool(np.all(np.abs(others) < 1.0)),
+        newton_iterations=it,
+        residual=residual,
+        level=level,
+        bit_min=bit_min,
+        bit_max=bit_max,
+        stick_fraction=stuck / period,
+        section_multipliers=others,
+        trivial=trivial_multiplier(mono, f, sec),
     )
 
 

@@ -54,7 +54,7 @@ CONVERGING_FACTOR = 0.5  # return distance shrinking below this share over the t
 KINDS = ("equilibrium", "periodic", "unsettled", "complex")
 
 
-@dataclass(frozen=True)
+@dataclass(kw_only=True, frozen=True)
 class SteadyState:
     kind: str  # one of KINDS
     bit_min: float  # rad/s, over the tail
@@ -340,14 +340,14 @@ def classify(
         float(period_tol),
     )
     return SteadyState(
-        KINDS[kind],
-        float(bit_min),
-        float(bit_max),
-        None if kind != PERIODIC_CODE else float(period),
-        float(stick),
-        None if kind != PERIODIC_CODE else int(mult),
-        t_end - tail,
-        settings,
+        kind=KINDS[kind],
+        bit_min=float(bit_min),
+        bit_max=float(bit_max),
+        period=None if kind != PERIODIC_CODE else float(period),
+        stick_fraction=float(stick),
+        multiplicity=None if kind != PERIODIC_CODE else int(mult),
+        tail_start=t_end - tail,
+        settings=settings,
     )
 
 
@@ -759,7 +759,16 @@ def classify_settled(traj: Trajectory) -> SteadyState:
     settled = cast(Settled, traj.settled)  # a RecurrenceStop's verdict: Trajectory.settled is typed object
     s = classify(traj, tail=settled.span)
     if settled.kind == "equilibrium" and s.kind != "equilibrium":
-        s = SteadyState("equilibrium", s.bit_min, s.bit_max, None, 0.0, None, s.tail_start, s.settings)
+        s = SteadyState(
+            kind="equilibrium",
+            bit_min=s.bit_min,
+            bit_max=s.bit_max,
+            period=None,
+            stick_fraction=0.0,
+            multiplicity=None,
+            tail_start=s.tail_start,
+            settings=s.settings,
+        )
     return s
 
 

@@ -45,7 +45,7 @@ if TYPE_CHECKING:
 SEED_FRACTIONS = tuple(s / DIAGRAM_RANGE[1] for s in DIAGRAM_SEEDS)
 
 
-@dataclass(frozen=True)
+@dataclass(kw_only=True, frozen=True)
 class StudyRanges:
     """The spans of the drive parameter ``parameter`` (its path: ``drive.u``, ``drive.omega_ref``, ...) that the
     criteria and diagrams of a model cover."""
@@ -72,7 +72,7 @@ def study_ranges(model: Chain) -> StudyRanges:
         spans = {
             key: model.published_span(key) for key in ("diagram", "criterion1", "criterion2", "criterion3", "seeds")
         }
-        return StudyRanges(model.drive_path, model.drive_unit, **spans)  # type: ignore[arg-type]
+        return StudyRanges(parameter=model.drive_path, unit=model.drive_unit, **spans)  # type: ignore[arg-type]
     return _chain_ranges(model)
 
 
@@ -92,7 +92,15 @@ def _chain_ranges(model: Chain) -> StudyRanges:
     ]
     c3 = (max(regains) if regains else lo, hi)
     seeds = tuple(lo + f * (hi - lo) for f in SEED_FRACTIONS)
-    return StudyRanges(model.drive_path, DRIVE_UNITS[drive.parameter], (lo, hi), (lo, hi), (lo, hi), c3, seeds)
+    return StudyRanges(
+        parameter=model.drive_path,
+        unit=DRIVE_UNITS[drive.parameter],
+        diagram=(lo, hi),
+        criterion1=(lo, hi),
+        criterion2=(lo, hi),
+        criterion3=c3,
+        seeds=seeds,
+    )
 
 
 def unstable_intervals(model: Chain, u_max: float = 10.0) -> list[tuple[float, float]]:

@@ -32,7 +32,7 @@ END_REASONS = {
 COMPLETE_END_REASONS = ("range_end", "hopf", "rejoined", "loop", "equilibrium_ends")
 
 
-@dataclass(frozen=True)
+@dataclass(kw_only=True, frozen=True)
 class ContinuationSettings:
     ds: float = 0.05  # initial step, scaled arclength
     ds_min: float = 1e-5
@@ -109,7 +109,7 @@ class PeriodicPoint:
         return int(np.sum(np.abs(self.nontrivial_multipliers) > 1.0))
 
 
-@dataclass
+@dataclass(kw_only=True)
 class Branch:
     kind: str  # "equilibrium" or "periodic"
     param: str

@@ -35,7 +35,7 @@ class TruncatedBranchWarning(UserWarning):
     """A result was computed on a diagram with a branch stopped by ``max_points``."""
 
 
-@dataclass
+@dataclass(kw_only=True)
 class Diagram:
     """A bifurcation diagram: the equilibrium branch, the periodic branches and their special points."""
 
@@ -211,7 +211,16 @@ def bifurcation_diagram(
         b.special = [refine(prob, b, replace(sp, branch_index=bi), settings) for sp in b.special]
         points.extend(b.special)
     points.sort(key=lambda s: s.parameter_value)
-    return Diagram(prob, parameter_range, eq_branch, branches, points, settings, time.perf_counter() - t0, tuple(seeds))
+    return Diagram(
+        problem=prob,
+        parameter_range=parameter_range,
+        equilibria=eq_branch,
+        periodic=branches,
+        points=points,
+        settings=settings,
+        wall_s=time.perf_counter() - t0,
+        seeds=tuple(seeds),
+    )
 
 
 def extend_diagram(diagram: Diagram, factor: int = 4) -> Diagram:

@@ -36,7 +36,7 @@ def continue_equilibria(
     ``max_points``."""
     t0 = time.perf_counter()
     lo, hi = parameter_range
-    branch = Branch("equilibrium", prob.path)
+    branch = Branch(kind="equilibrium", param=prob.path)
     parameter_value = lo
     w = _equilibrium_speed(prob, parameter_value) or _fastest_slipping_speed(prob, parameter_value)
     if w is None:

@@ -47,7 +47,7 @@ def continue_periodic(
     scale = param_scale(prob, settings, parameter_value)
     sys_ = PeriodicSystem(prob, settings, scale)
     n = sys_.n
-    branch = Branch("periodic", prob.path, scale=scale)
+    branch = Branch(kind="periodic", param=prob.path, scale=scale)
     zs = np.concatenate([np.asarray(x0, float), [period, parameter_value]]) / sys_.sc
     zs, jac_s, flow, ok, its = sys_.correct(zs, np.eye(n + 2)[n + 1])  # fix the parameter for the first point
     if not ok:
@@ -98,7 +98,7 @@ def continue_periodic(
         if len(branch.points) > 3 and any(k.holds(pt) for k in known):
             branch.end_reason = "rejoined"
             break
-        if len(branch.points) > 20 and Branch("periodic", prob.path, branch.points[:6]).holds(pt):
+        if len(branch.points) > 20 and Branch(kind="periodic", param=prob.path, points=branch.points[:6]).holds(pt):
             branch.end_reason = "loop"
             break
         if len(branch.points) > 100:

@@ -162,7 +162,7 @@ class WellAbsorber:
     c: float = 0.0
 
 
-@dataclass(frozen=True)
+@dataclass(kw_only=True, frozen=True)
 class Well:
     """A well described by its geometry (see the module docstring). ``sections`` are from the top down and
     sum to ``md``; the survey is (measured depth [m], inclination [rad]) pairs, linear in between."""
@@ -470,12 +470,12 @@ def well_from_dict(data: dict[str, Any]) -> Well:
             c=ab.get("c", 0.0),
         )  # validates the absorber's own values
     return Well(
-        tuple(sections),
-        s_md,
-        tuple(s_inc),
-        _number("well", "top_drive_inertia", w["top_drive_inertia"], positive=True),
-        drive,
-        _number("well", "element_length", w["element_length"], positive=True),
+        sections=tuple(sections),
+        survey_md=s_md,
+        survey_inclination=tuple(s_inc),
+        top_drive_inertia=_number("well", "top_drive_inertia", w["top_drive_inertia"], positive=True),
+        drive=drive,
+        element_length=_number("well", "element_length", w["element_length"], positive=True),
         mu=_number("well.side_friction", "mu", sf.get("mu", 0.0), nonneg=True),
         sliding_ratio=_number("well.side_friction", "sliding_ratio", sf.get("sliding_ratio", 1.0), positive=True),
         static_speed=static_speed,

@@ -12,6 +12,5 @@ from drillnes.study import diagram_of
 
 diagram = diagram_of(preset(nes="set1"))
 fig = plots.bifurcation_figure(diagram, "NES set 1")
-u = diagram.problem.param  # the drive parameter's path, drive.u: the key of each point's voltage
-for point in diagram.points:
-    print(f"{point['type']:>20s} at u_c = {point[u]:.4f} V")
+for point in diagram.points:  # each a dataclass of its kind, at its drive value
+    print(f"{point.kind:>20s} at u_c = {point.parameter_value:.4f} V")

@@ -15,8 +15,8 @@ from numba import njit
 from ..physics.chain import IP_N_CONTACTS
 from . import kernel as K
 
-#: The fields of the buffers as :func:`run` hands them back, rebuilt by the caller (``Buffers(*fields)``): a
-#: plain tuple, as :data:`kernel.CursorFields` and for the same reason.
+# The fields of the buffers as run() hands them back, rebuilt by the caller (Buffers(*fields)): a plain tuple,
+# as kernel.CursorFields and for the same reason.
 BufferFields = tuple[npt.NDArray[Any], ...]
 
 
